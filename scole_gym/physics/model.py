@@ -1,0 +1,325 @@
+"""The public model object: parameters, discretization, modes, nonlinear and perturbation models.
+
+``make_model("orbit" | "lab", n_modes=10, **overrides)`` returns a :class:`SCOLEModel`.  What the
+environments and the classical controllers read from it:
+
+* ``params`` (SI), ``config``, ``n_modes``, ``u_max`` ([Mx, My, Mz] N m, [Fx, Fy] N);
+* ``frequencies_hz``: the elastic natural frequencies, ascending (orbit: the free-free structure
+  without gravity gradient; lab: every non-zero natural frequency of the structure as suspended --
+  pendulum about B, cable and elastic -- from the linearization at the hanging equilibrium);
+* ``modal_frequencies_hz``: the frequencies of the retained structural modes (free-free);
+* ``dynamics``: the nonlinear equations (:class:`~scole_gym.physics.nonlinear.OrbitDynamics` or
+  :class:`~scole_gym.physics.nonlinear.LabDynamics`) with ``rhs``, ``accelerations``,
+  ``energy``, ``integrator(dt)``;
+* ``maneuver(spec)``: the zero-order bang-bang slew for ``"roll20"``, ``"pitch90"``, ``"hold"``
+  or ``(axis, angle_deg)``; ``reference_command(maneuver)``: its u0(t);
+* ``perturbation(maneuver, dt, horizon)``: the cached discretized first-order model;
+* ``pointing_error_deg(C, zeta, target_los)``, ``elastic_energy(zeta, zeta_dot)``,
+  ``los_inertial(C, zeta)``, ``target_los(maneuver)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+from .maneuver import bang_bang, resolve_maneuver
+from .nonlinear import LabDynamics, OrbitDynamics
+from .parameters import LabParameters, OrbitParameters
+from .perturbation import PerturbationModel
+from .rotation import cross, skew
+from .structure import discretize_appendage
+
+__all__ = ["SCOLEModel", "make_model", "CONFIGS", "free_free_modes"]
+
+CONFIGS = ("orbit", "lab")
+_PARAMETER_CLASSES = {"orbit": OrbitParameters, "lab": LabParameters}
+
+
+def _full_mass_model(p):
+    return discretize_appendage(
+        length=p.mast_length,
+        mass_per_length=p.mast_mass_per_length,
+        ei_x=p.mast_ei_x,
+        ei_y=p.mast_ei_y,
+        gj=p.mast_gj,
+        torsional_inertia_per_length=p.mast_torsional_inertia_per_length,
+        n_elements=p.n_elements,
+        tip_mass=p.reflector_mass,
+        tip_inertia=p.reflector_inertia,
+        tip_offset=p.reflector_offset,
+        root_mass=p.shuttle_mass,
+        root_inertia=p.shuttle_inertia,
+    )
+
+
+def free_free_modes(mm, n_modes=None):
+    """Elastic modes of the free-free structure (no gravity), in the q coordinates.
+
+    The rigid-body motion is eliminated through momentum: the effective mass of q is the Schur
+    complement ``M_eff = Mqq - P'P/m - Hc' Jc^-1 Hc`` (translation and rotation about the c.m.),
+    and ``K v = w^2 M_eff v``.  Returns (frequencies in rad/s, vectors normalized v' M_eff v = 1).
+    """
+    m, S0, P = mm.total_mass, mm.first_moment, mm.P
+    sk = skew(S0)
+    Jc = mm.inertia + sk @ sk / m
+    Hc = mm.H0 - sk @ P / m
+    M_eff = mm.mass_matrix_qq - P.T @ P / m - Hc.T @ np.linalg.solve(Jc, Hc)
+    M_eff = 0.5 * (M_eff + M_eff.T)
+    sel = None if n_modes is None else (0, n_modes - 1)
+    w2, vecs = sla.eigh(mm.stiffness, M_eff, subset_by_index=sel)
+    return np.sqrt(np.maximum(w2, 0.0)), vecs
+
+
+def _cable_functions(n_c, length):
+    """Admissible functions of the cable (s from the ceiling, fixed there; B at s = L).
+
+    psi_1 = s/L (the cable swinging as a rigid pendulum), psi_k = sin((k-1) pi s / L).
+    Returns a function s -> (psi, dpsi/ds), each (n_c, len(s)).
+    """
+
+    def f(s):
+        s = np.asarray(s, float)
+        psi = [s / length]
+        dpsi = [np.full_like(s, 1.0 / length)]
+        for k in range(1, n_c):
+            psi.append(np.sin(k * math.pi * s / length))
+            dpsi.append(k * math.pi / length * np.cos(k * math.pi * s / length))
+        return np.array(psi), np.array(dpsi)
+
+    return f
+
+
+def _cable_matrices(p, structure_mass):
+    """Mass and tension-stiffness matrices of one lateral plane of the cable (seed Eqs. 27a, 29b)."""
+    n_c, L = p.n_cable_functions, p.cable_length
+    xg, wg = np.polynomial.legendre.leggauss(40)
+    s = 0.5 * L * (xg + 1)
+    wq = 0.5 * L * wg
+    psi, dpsi = _cable_functions(n_c, L)(s)
+    tension = p.gravity * (structure_mass + p.cable_mass_per_length * (L - s))
+    M_cab = (psi * wq * p.cable_mass_per_length) @ psi.T
+    K = (dpsi * wq * tension) @ dpsi.T
+    psi_B, _ = _cable_functions(n_c, L)(np.array([L]))
+    return M_cab, K, psi_B[:, 0]
+
+
+class SCOLEModel:
+    """See the module docstring."""
+
+    def __init__(self, config, params, n_modes):
+        self.config = config
+        self.params = params
+        self.n_modes = int(n_modes)
+        self.u_max = params.u_max
+        mm = _full_mass_model(params)
+        n_dof = mm.n
+        if not (1 <= self.n_modes <= min(n_dof - 1, 60)):
+            raise ValueError(
+                f"n_modes must be an integer in [1, {min(n_dof - 1, 60)}] for n_elements={params.n_elements}, "
+                f"got {n_modes!r}"
+            )
+        self.full_mass_model = mm
+        w, vecs = free_free_modes(mm, self.n_modes)
+        self.modal_frequencies_rad = w
+        self.modal_frequencies_hz = w / (2 * math.pi)
+        self.mode_shapes = vecs
+        if config == "orbit":
+            self.dynamics = OrbitDynamics(
+                mm.project(vecs),
+                self.n_modes,
+                w,
+                params.damping_ratio,
+                params.u_max,
+                orbit_rate=params.orbit_rate,
+                gravity_gradient=params.gravity_gradient,
+            )
+            self.frequencies_hz = self.modal_frequencies_hz.copy()
+        else:
+            self.dynamics = self._build_lab(mm, w, vecs)
+            self.frequencies_hz = self._suspended_frequencies_hz()
+        self._perturbation_cache = {}
+
+    # ---- laboratory assembly ----------------------------------------------------------
+    def _build_lab(self, mm, w, vecs):
+        p = self.params
+        g_I = np.array([0.0, 0.0, -p.gravity])
+        # static deflection of the appendage under its weight, hanging with body z up
+        f_grav = np.einsum("j,jai,a->i", mm.masses, mm.phi, g_I)
+        q_s = np.linalg.solve(mm.stiffness, f_grav)
+        deformed = mm.deformed(q_s)
+        c = deformed.first_moment / deformed.total_mass
+        joint = c + np.array([0.0, 0.0, p.joint_offset])  # B above the c.m. by e
+        self.joint_position = joint
+        self.static_deflection = q_s
+        about_B = deformed.project(vecs, shift=joint)
+        m = mm.total_mass
+        M_cab, K_c, psi_B = _cable_matrices(p, m)
+        n_c = p.n_cable_functions
+        Z = np.zeros((n_c, n_c))
+        M_cab2 = np.block([[M_cab, Z], [Z, M_cab]])
+        K_c2 = np.block([[K_c, Z], [Z, K_c]])
+        tip = np.zeros((3, 2 * n_c))
+        tip[0, :n_c] = psi_B
+        tip[1, n_c:] = psi_B
+        M_c = M_cab2 + m * tip.T @ tip  # seed Eq. 27a: the structure lumped at the cable end
+        # modal damping of the cable (with the structure at its end) at cable_damping_ratio
+        wc2, vc = sla.eigh(K_c2, M_c)
+        Mv = M_c @ vc
+        D_c = Mv @ np.diag(2 * p.cable_damping_ratio * np.sqrt(np.maximum(wc2, 0))) @ Mv.T
+        return LabDynamics(
+            about_B,
+            self.n_modes,
+            w,
+            p.damping_ratio,
+            p.u_max,
+            static_force=-(vecs.T @ mm.stiffness @ q_s),
+            los_base=mm.reflector_position + mm.reflector_phi @ q_s,
+            los_phi=mm.reflector_phi @ vecs,
+            gravity=p.gravity,
+            cable_mass=M_c,
+            cable_stiffness=K_c2,
+            cable_damping=D_c,
+            cable_tip=tip,
+            friction_viscous=p.friction_viscous,
+            friction_coulomb=p.friction_coulomb,
+            friction_smoothing_rate=p.friction_smoothing_rate,
+        )
+
+    def _suspended_frequencies_hz(self):
+        hold = self.maneuver("hold")
+        pm = PerturbationModel.__new__(PerturbationModel)
+        pm.dyn, pm.maneuver = self.dynamics, hold
+        pm.reference_command = self.reference_command(hold)
+        pm.n_p = self.dynamics.n_p
+        pm.n_x, pm.n_u = 6 + 2 * pm.n_p, self.dynamics.n_u
+        A, _, _ = pm.coefficients([0.0])
+        n_q = 3 + pm.n_p
+        stiff = A[0, n_q:, :n_q]  # velocity rows, position columns: M^-1 (-K) at rest
+        lam = np.linalg.eigvals(stiff)
+        w2 = np.sort(-lam.real)
+        return np.sqrt(w2[w2 > 1e-10]) / (2 * math.pi)
+
+    # ---- maneuvers ----------------------------------------------------------------
+    def maneuver(self, spec="roll20", authority=1.0):
+        """The zero-order bang-bang slew (see :mod:`scole_gym.physics.maneuver`)."""
+        axis, angle_deg, name = resolve_maneuver(spec)
+        return bang_bang(
+            axis,
+            angle_deg,
+            self.dynamics.rigid_inertia,
+            self.params.shuttle_moment_max,
+            gravity_torque=self.dynamics.rigid_gravity_torque if self.config == "lab" else None,
+            authority=authority,
+            name=name,
+        )
+
+    def reference_command(self, maneuver):
+        """u0(t) -> (..., 5): the zero-order shuttle moments, reflector forces zero."""
+        inertia = self.dynamics.rigid_inertia
+        grav = self.dynamics.rigid_gravity_torque if self.config == "lab" else None
+
+        Je = inertia @ maneuver.axis
+        gyro = np.cross(maneuver.axis, Je)
+        T, alpha = maneuver.duration, maneuver.alpha
+        dyn = self.dynamics
+
+        def u0(t):
+            if np.ndim(t) == 0:  # fast scalar path (called at every integrator stage)
+                t = float(t)
+                if t < 0.0 or t >= T:
+                    td = tdd = 0.0
+                elif t < T / 2:
+                    td, tdd = alpha * t, alpha
+                else:
+                    td, tdd = alpha * (T - t), -alpha
+                out = np.zeros(5)
+                out[:3] = tdd * Je + (td * td) * gyro
+                if grav is not None:
+                    out[:3] -= grav(maneuver.dcm(t))
+                return out
+            M = maneuver.command(t, inertia, grav)
+            return np.concatenate([M, np.zeros(M.shape[:-1] + (2,))], axis=-1)
+
+        return u0
+
+    def perturbation(self, maneuver, dt, horizon, n_substeps=None):
+        """The discretized first-order model about ``maneuver`` (cached per model instance)."""
+        key = (maneuver.name, tuple(maneuver.axis), maneuver.angle, maneuver.alpha, float(dt), float(horizon), n_substeps)
+        if key not in self._perturbation_cache:
+            self._perturbation_cache[key] = PerturbationModel(
+                self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps
+            )
+        return self._perturbation_cache[key]
+
+    # ---- outputs --------------------------------------------------------------------
+    def los_inertial(self, C, zeta):
+        """Unit line of sight, feed (mast root) to reflector c.m., inertial axes."""
+        r = self.dynamics.los_body(zeta[..., : self.n_modes])
+        li = (np.swapaxes(C, -1, -2) @ r[..., None])[..., 0]
+        return li / np.linalg.norm(li, axis=-1, keepdims=True)
+
+    def initial_los(self):
+        r = self.dynamics.los_base
+        return r / np.linalg.norm(r)
+
+    def target_los(self, maneuver):
+        """The initial LOS rotated by the maneuver (SCOLE.md section 2)."""
+        return maneuver.final_rotation @ self.initial_los()
+
+    def pointing_error_deg(self, C, zeta, target_los):
+        """Angle between the LOS and the target LOS (degrees); atan2 keeps small angles exact."""
+        los = self.los_inertial(C, zeta)
+        s = np.linalg.norm(np.cross(los, target_los), axis=-1)
+        c = np.sum(los * target_los, axis=-1)
+        return np.degrees(np.arctan2(s, c))
+
+    def elastic_energy(self, zeta, zeta_dot):
+        """Kinetic plus strain energy of the elastic modes (J)."""
+        n = self.n_modes
+        return self.dynamics.elastic_energy(zeta[..., :n], zeta_dot[..., :n])
+
+    def describe(self):
+        lines = [f"SCOLE model: config={self.config}, n_modes={self.n_modes}, n_elements={self.params.n_elements}"]
+        lines.append("frequencies (Hz): " + ", ".join(f"{f:.4f}" for f in self.frequencies_hz[:10]))
+        return "\n".join(lines)
+
+
+_MODEL_CACHE: dict = {}
+_MODEL_CACHE_SIZE = 16
+
+
+def _freeze(value):
+    if isinstance(value, np.ndarray):
+        return ("__array__", tuple(value.shape), tuple(value.ravel().tolist()))
+    return value
+
+
+def make_model(config="orbit", n_modes=10, **overrides):
+    """Build (or fetch from an in-process cache) the SCOLE model for ``config``.
+
+    Args:
+        config: ``"orbit"`` (seed Eqs. 1-18) or ``"lab"`` (seed Eqs. 19-33).
+        n_modes: number of retained elastic modes (the lowest free-free ones).
+        **overrides: any field of :class:`OrbitParameters` / :class:`LabParameters` (SI units).
+    """
+    if config not in CONFIGS:
+        raise ValueError(f"config must be one of {list(CONFIGS)}, got {config!r}")
+    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)):
+        raise ValueError(f"n_modes must be a positive integer, got {n_modes!r}")
+    cls = _PARAMETER_CLASSES[config]
+    names = {f.name for f in dataclasses.fields(cls)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise ValueError(f"unknown parameter(s) {bad} for config {config!r}; allowed: {sorted(names)}")
+    params = cls(**overrides)  # validates
+    key = tuple(sorted((k, _freeze(getattr(params, k))) for k in names))
+    key = (config, int(n_modes), key)
+    if key not in _MODEL_CACHE:
+        if len(_MODEL_CACHE) >= _MODEL_CACHE_SIZE:
+            _MODEL_CACHE.pop(next(iter(_MODEL_CACHE)))
+        _MODEL_CACHE[key] = SCOLEModel(config, params, int(n_modes))
+    return _MODEL_CACHE[key]

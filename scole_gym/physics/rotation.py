@@ -1,0 +1,105 @@
+"""Rotation utilities, batched over leading axes and safe for complex-step differentiation.
+
+Conventions: ``skew(v) @ w == cross(v, w)``.  A quaternion ``[w, x, y, z]`` (scalar first) is the
+rotation from body to inertial axes; ``dcm(quat)`` is its transpose ``C``, the rotation from inertial
+to body axes used throughout (``v_body = C @ v_inertial``), as in the seed's Eq. (9).
+Nothing here calls ``abs`` or ``norm`` on values that may carry a complex perturbation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "skew",
+    "cross",
+    "dcm",
+    "quat_from_axis_angle",
+    "quat_multiply",
+    "quat_derivative",
+    "rotation_matrix",
+    "rotvec_to_dcm",
+]
+
+
+def skew(v):
+    v = np.asarray(v)
+    z = np.zeros_like(v[..., 0])
+    return np.stack(
+        [
+            np.stack([z, -v[..., 2], v[..., 1]], axis=-1),
+            np.stack([v[..., 2], z, -v[..., 0]], axis=-1),
+            np.stack([-v[..., 1], v[..., 0], z], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def cross(a, b):
+    """Cross product on the last axis (works for complex arrays; np.cross does too but is slower)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def rotation_matrix(quat):
+    """Body-to-inertial rotation matrix of a unit quaternion [w, x, y, z] (batched)."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def dcm(quat):
+    """Inertial-to-body rotation matrix C (the transpose of :func:`rotation_matrix`)."""
+    return np.swapaxes(rotation_matrix(quat), -1, -2)
+
+
+def quat_from_axis_angle(axis, angle):
+    axis = np.asarray(axis, dtype=float)
+    angle = np.asarray(angle, dtype=float)
+    half = 0.5 * angle
+    return np.concatenate([np.cos(half)[..., None], np.sin(half)[..., None] * axis], axis=-1)
+
+
+def quat_multiply(p, q):
+    pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_derivative(quat, omega_body):
+    """dq/dt = 1/2 q (x) [0, omega] for body angular velocity omega."""
+    zero = np.zeros_like(omega_body[..., :1])
+    return 0.5 * quat_multiply(quat, np.concatenate([zero, omega_body], axis=-1))
+
+
+def rotvec_to_dcm(phi):
+    """exp(-skew(phi)): the body-frame attitude error used by the perturbation model.
+
+    The perturbed attitude is ``C = rotvec_to_dcm(dphi) @ C0``, i.e. the body axes are rotated by
+    the small rotation vector ``dphi`` (body components) away from the nominal ones.
+    """
+    phi = np.asarray(phi, dtype=float)
+    theta2 = np.sum(phi * phi, axis=-1)[..., None, None]
+    theta = np.sqrt(theta2)
+    small = theta2 < 1e-12
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(safe)) / np.where(small, 1.0, theta2))
+    k = skew(phi)
+    eye = np.broadcast_to(np.eye(3), k.shape)
+    return eye - a * k + b * (k @ k)
