@@ -191,11 +191,7 @@ class SCOLEModel:
 
     def _suspended_frequencies_hz(self):
         hold = self.maneuver("hold")
-        pm = PerturbationModel.__new__(PerturbationModel)
-        pm.dyn, pm.maneuver = self.dynamics, hold
-        pm.reference_command = self.reference_command(hold)
-        pm.n_p = self.dynamics.n_p
-        pm.n_x, pm.n_u = 6 + 2 * pm.n_p, self.dynamics.n_u
+        pm = PerturbationModel(self.dynamics, hold, self.reference_command(hold), 1.0, 1.0, discretize=False)
         A, _, _ = pm.coefficients([0.0])
         n_q = 3 + pm.n_p
         stiff = A[0, n_q:, :n_q]  # velocity rows, position columns: M^-1 (-K) at rest
@@ -246,12 +242,21 @@ class SCOLEModel:
 
         return u0
 
-    def perturbation(self, maneuver, dt, horizon, n_substeps=None):
-        """The discretized first-order model about ``maneuver`` (cached per model instance)."""
-        key = (maneuver.name, tuple(maneuver.axis), maneuver.angle, maneuver.alpha, float(dt), float(horizon), n_substeps)
+    def perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True):
+        """The discretized first-order model about ``maneuver`` (cached per model instance).
+
+        ``feedforward=False``: linearized about the maneuver, but its command is not applied (the
+        input is the whole command); see :class:`~scole_gym.physics.perturbation.PerturbationModel`.
+        """
+        key = (
+            maneuver.name, tuple(maneuver.axis), maneuver.angle, maneuver.alpha,
+            float(dt), float(horizon), n_substeps, bool(feedforward),
+        )
         if key not in self._perturbation_cache:
+            if len(self._perturbation_cache) >= 8:
+                self._perturbation_cache.pop(next(iter(self._perturbation_cache)))
             self._perturbation_cache[key] = PerturbationModel(
-                self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps
+                self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps, feedforward
             )
         return self._perturbation_cache[key]
 

@@ -55,16 +55,23 @@ class PerturbationModel:
         horizon: the discretization covers [0, horizon]; beyond it the last interval is reused
             (at rest after the maneuver the model is time-invariant except for the slow
             gravity-gradient rotation in orbit).
+        feedforward: if True (the default) the zero-order command u0(t) is applied and ``du`` is
+            the feedback on top of it; if False the model is still linearized about the
+            maneuver's nominal trajectory but u0 is *not* applied, so ``du`` is the whole command
+            (the environments' ``reference="none"``).
         n_substeps: Magnus substeps per control interval (per piece between breakpoints); the
             default is the dynamics' ``default_magnus_substeps`` (2 in orbit, 4 in the laboratory,
             whose stiff cable modes are coupled to the rotation; see tests/physics for the
             accuracy against solve_ivp).
     """
 
-    def __init__(self, dynamics, maneuver, reference_command, dt, horizon, n_substeps=None):
+    def __init__(
+        self, dynamics, maneuver, reference_command, dt, horizon, n_substeps=None, feedforward=True, discretize=True
+    ):
         self.dyn = dynamics
         self.maneuver = maneuver
         self.reference_command = reference_command
+        self.feedforward = bool(feedforward)
         self.dt = float(dt)
         self.horizon = float(horizon)
         if n_substeps is None:
@@ -77,7 +84,8 @@ class PerturbationModel:
         self.n_x = 6 + 2 * n_p
         self.n_u = dynamics.n_u
         self.n_steps = max(1, int(math.ceil(self.horizon / self.dt - 1e-9)))
-        self.Phi, self.Gamma, self.c = self._discretize()
+        if discretize:  # discretize=False: only the continuous-time coefficients are wanted
+            self.Phi, self.Gamma, self.c = self._discretize()
 
     # ---- layout helpers ---------------------------------------------------------------
     @property
@@ -156,6 +164,8 @@ class PerturbationModel:
         d = np.zeros((T, n_x))
         d[:, 3 + n_p :] = acc[:, 0].real
         d[:, 3 + n_p : 6 + n_p] -= omd0
+        if not self.feedforward:  # u0 not applied: remove its (linear) effect from the forcing
+            d -= (B @ u0[:, :, None])[..., 0]
         return A, B, d
 
     def rhs(self, t, x, du):
@@ -227,6 +237,12 @@ class PerturbationModel:
             Phi_aug[:, :n_x, n_x : n_x + n_u].copy(),
             Phi_aug[:, :n_x, -1].copy(),
         )
+
+    def grid_coefficients(self):
+        """A, B, d at the control instants t_k = k dt, k = 0..n_steps (cached; for sensor models)."""
+        if not hasattr(self, "_grid"):
+            self._grid = self.coefficients(self.dt * np.arange(self.n_steps + 1))
+        return self._grid
 
     def step_index(self, k):
         return min(int(k), self.n_steps - 1)

@@ -1,0 +1,308 @@
+"""The single SCOLE slew environments (``scole_gym/OrbitSlew-v0``, ``scole_gym/LabSlew-v0``)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions
+
+_DOC = """
+    ## Description
+
+    The NASA SCOLE problem{where}: a rigid Space Shuttle carries a flexible mast (two bending
+    planes and torsion) with a reflector whose centre of mass is offset from the mast tip. Slew
+    the line of sight (LOS, from the mast root to the reflector c.m.) through the maneuver in
+    minimum time, then hold it within {tol} degrees while the lightly damped mast (0.3 % of
+    critical) rings. The dynamics are the perturbation model of Meirovitch, Quinn and Norris
+    (1984, Eq. 34) about a rigid bang-bang slew, or their hybrid nonlinear equations
+    ({eqs}); see ``scole_gym.physics``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (n_act,), float32)``, scaled to the actuator limits. With
+    ``reference="bang-bang"`` the action is the feedback added to the zero-order bang-bang
+    command; with ``reference="none"`` it is the whole command. The total command saturates at
+    the limits; actions outside [-1, 1] are clipped; a NaN, infinite or wrongly shaped action
+    raises ``ValueError``.
+
+    | index (actuators="both") | meaning | min | max | unit |
+    |---|---|---|---|---|
+    | 0, 1, 2 | shuttle moments about body x, y, z | -{mmax} | {mmax} | N m |
+    | 3, 4 | reflector forces along body x, y (at its c.m.) | -{fmax} | {fmax} | N |
+
+    ``actuators="shuttle"`` keeps indices 0-2, ``"reflector"`` indices 3-4.
+
+    ## Observation Space
+
+    ``Box(-10, 10, (d,), float32)``. Every entry is ``asinh(value / scale) / asinh(1000)``: one
+    *scale* is the 0.02 degree tolerance (or the rate, modal amplitude or acceleration that
+    produces it), so 1 means 1000 tolerances and the small errors that matter stay visible.
+
+    * ``observation="state"`` (d = 6 + 2 n_p + 2): attitude error (3, body, relative to the
+      nominal maneuver; relative to the target with ``reference="none"``), the generalized
+      coordinates (n_p: the n elastic modes{cable}), the rate error (3), the generalized rates
+      (n_p); then ``t / max_time_s`` and the maneuver phase in [-1, 1].
+    * ``observation="sensors"`` (d = 16): rate gyros on the shuttle and on the reflector (3 + 3),
+      accelerometers at the mast root and at the reflector (3 + 3), a LOS sensor (2), with white
+      noise (``sensor_noise``, default {noise}); then the two time entries.
+
+    ## Rewards
+
+    Per step, with ``f = control_dt / T_ref`` (``T_ref`` the rigid bang-bang time of the
+    maneuver, at least 5 first-mode periods) so that returns compare across maneuvers:
+
+        r = - f [ w_time 1(not settled) + w_pointing ln(1 + e/0.02 deg)/ln(1001)
+                  + w_energy ln(1 + E/E_ref)/ln(1001) + w_effort mean((u/u_max)^2) ]
+            + w_settle_bonus 1(settles now) - w_diverge_penalty 1(diverged)
+
+    e the pointing error, E the elastic energy, ``E_ref`` the energy of a first-mode vibration
+    whose LOS amplitude is the tolerance. Default weights: {weights}. Every component is in
+    ``info["reward_components"]``.
+
+    ## Starting State
+
+    At rest at the initial attitude. For ``maneuver="hold"`` the structure starts ringing in its
+    first two modes, each giving a LOS error of 5 tolerances. ``randomize={{"initial": s}}`` adds a
+    uniform deviation of s scale units to every state entry; ``"stiffness"``, ``"damping"``,
+    ``"mass"`` (relative spreads) draw ``n_variants`` (default 4) perturbed structures once, from
+    the generator of the first reset, and each reset picks one of them or the nominal one. The
+    zero-order maneuver and the observation scales always come from the nominal model.
+
+    ## Episode End
+
+    * ``terminated`` when settled: pointing error <= 0.02 deg, elastic energy <= E_ref / 4 and
+      rate error <= 0.002 deg/s, all held for a dwell of max(1 s, one first-mode period)
+      (``terminate_on_settle=False`` runs on to the time limit);
+    * ``terminated`` when diverged: a non-finite state or a pointing error beyond the maneuver
+      angle + 30 deg (``info["diverged"]``, with the penalty);
+    * ``truncated`` at ``max_time_s`` (default: slew time + {extra} s).
+
+    ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j``, ``settled``,
+    ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
+    ``feedback`` (the part added to the reference) and ``reward_components``.
+
+    ## Arguments
+
+    ```python
+    import gymnasium as gym
+    import scole_gym
+
+    env = gym.make("scole_gym/{env_id}", maneuver="roll20", dynamics="perturbation",
+                   n_modes=10, control_dt={dt}, reference="bang-bang", actuators="both",
+                   observation="state")
+    ```
+
+    * ``maneuver``: ``"roll20"`` (20 deg about body x), ``"pitch90"``, ``"hold"``, or
+      ``(axis, angle_deg)``;
+    * ``dynamics``: ``"perturbation"`` (linear time-varying, one matrix-vector product per step)
+      or ``"nonlinear"`` (Lawson RK4, 2 substeps per step);
+    * ``n_modes``, ``control_dt`` (s), ``max_time_s``;
+    * ``reference``: ``"bang-bang"``, ``"none"`` or a ``scole_gym.physics.Maneuver`` (for
+      example ``model.maneuver("roll20", authority=0.8)``, a slower slew that leaves feedback
+      margin). With ``"none"`` the perturbation model is still linearized about the bang-bang
+      trajectory of the maneuver (not about rest), so it is accurate for slews that stay near it
+      and loses accuracy for ones far from it (see ``benchmarks/reference_none_error.py``);
+    * ``actuators``: ``"both"``, ``"shuttle"``, ``"reflector"``;
+    * ``observation``: ``"state"`` or ``"sensors"``; ``sensor_noise``: dict with ``gyro`` (rad/s),
+      ``accel`` (m/s^2), ``los`` (rad);
+    * ``randomize``: None or a dict (see Starting State); ``reward_weights``: dict of weights;
+    * ``model_overrides``: physical parameters passed to ``scole_gym.make_model``;
+    * ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_exaggeration`` (default 100).
+
+    ## Version History
+
+    * v0: initial version.
+"""
+
+
+class SCOLESlewEnv(gym.Env):
+    """Base class; use :class:`OrbitSlewEnv` or :class:`LabSlewEnv`."""
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    config = "orbit"
+
+    def __init__(
+        self,
+        maneuver="roll20",
+        dynamics="perturbation",
+        n_modes=10,
+        control_dt=None,
+        max_time_s=None,
+        reference="bang-bang",
+        actuators="both",
+        observation="state",
+        sensor_noise=None,
+        randomize=None,
+        reward_weights=None,
+        terminate_on_settle=True,
+        model_overrides=None,
+        render_mode=None,
+        render_exaggeration=100.0,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; allowed: {self.metadata['render_modes'] + [None]}")
+        if not (isinstance(render_exaggeration, (int, float)) and math.isfinite(render_exaggeration) and render_exaggeration > 0):
+            raise ValueError(f"render_exaggeration={render_exaggeration!r} is not allowed; allowed: a finite number > 0")
+        opts = TaskOptions(
+            config=self.config, maneuver=maneuver, dynamics=dynamics, n_modes=n_modes, control_dt=control_dt,
+            max_time_s=max_time_s, reference=reference, actuators=actuators, observation=observation,
+            sensor_noise=sensor_noise, randomize=randomize, reward_weights=reward_weights,
+            terminate_on_settle=terminate_on_settle, model_overrides=model_overrides,
+        )
+        self.task = SlewTask(opts, n_envs=1)
+        self.model = self.task.nominal_model
+        self.render_mode = render_mode
+        self.render_exaggeration = float(render_exaggeration)
+        n_act = len(self.task.act_idx)
+        self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        self.observation_space = spaces.Box(-10.0, 10.0, (self.task.obs_dim,), np.float32)
+        self._rngs = None
+        self._window = None
+        self._last = None
+        self._needs_reset = True
+
+    @property
+    def control_dt(self):
+        return self.task.dt
+
+    @property
+    def max_time_s(self):
+        return self.task.max_time_s
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if options:
+            raise ValueError(f"reset options are not supported, got {options!r}")
+        self._rngs = [self.np_random]
+        self.task.ensure_variants(self.np_random)
+        self.task.reset(np.array([0]), self._rngs)
+        m = self.task.measure(np.zeros((1, 5)), update=False)
+        self._last = m
+        self._needs_reset = False
+        obs = self.task.observe(m, self._rngs)[0]
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(m)
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step() (and after an episode ends)")
+        m = self.task.step(action)
+        self._last = m
+        obs = self.task.observe(m, self._rngs)[0]
+        settled = bool(m["newly_settled"][0]) and self.task.opts.terminate_on_settle
+        diverged = bool(m["diverged"][0])
+        terminated = settled or diverged
+        truncated = bool((not terminated) and self.task.sim.k[0] >= self.task.max_steps)
+        self._needs_reset = terminated or truncated
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(m["reward"][0]), terminated, truncated, self._info(m)
+
+    @staticmethod
+    def _info(m):
+        return {
+            "pointing_error_deg": float(m["pointing_error_deg"][0]),
+            "elastic_energy_j": float(m["elastic_energy_j"][0]),
+            "settled": bool(m["settled"][0]),
+            "diverged": bool(m["diverged"][0]),
+            "time_s": float(m["time_s"][0]),
+            "command": m["command"][0].copy(),
+            "feedback": m["feedback"][0].copy(),
+            "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
+        }
+
+    # ---- rendering --------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        frame = self._frame()
+        if self.render_mode == "rgb_array":
+            return frame
+        from .rendering import show_frame
+
+        self._window = show_frame(frame, self._window)
+        return None
+
+    def _frame(self):
+        from .rendering import render_frame
+
+        task, model = self.task, self.model
+        if self._last is None:
+            raise RuntimeError("call reset() before render()")
+        x = self._last["x"][0]
+        t = float(self._last["time_s"][0])
+        C, zeta, _ = _configuration(task, x, t)
+        ex = self.render_exaggeration
+        mm = model.full_mass_model
+        q = model.mode_shapes @ zeta[: model.n_modes]
+        if model.config == "lab":
+            q = q + model.static_deflection
+        a = mm.positions
+        on_mast = (np.abs(a[:, 0]) + np.abs(a[:, 1]) < 1e-12) & (a[:, 2] < 0)
+        pts_body = np.vstack([[0.0, 0.0, 0.0], a[on_mast] + ex * (mm.phi[on_mast] @ q)])
+        order = np.argsort(-pts_body[:, 2])
+        pts_body = pts_body[order]
+        tip = np.array([0.0, 0.0, -model.params.mast_length])
+        tip_disp = ex * (mm.reflector_phi @ q)
+        refl_body = tip + model.params.reflector_offset + tip_disp
+        R = C.T
+        los = model.los_inertial(C, zeta)
+        p = model.params
+        half = np.array([max(p.mast_length * 0.47, 0.1), max(p.mast_length * 0.30, 0.05), max(p.mast_length * 0.06, 0.02)])
+        return render_frame(
+            pts_body @ R.T, R @ refl_body, los, task.target_los, R, half, ex,
+            time_s=t, pointing_error_deg=float(self._last["pointing_error_deg"][0]),
+        )
+
+    def close(self):
+        if self._window is not None:
+            try:
+                import matplotlib.pyplot as plt
+
+                plt.close(self._window)
+            except Exception:  # noqa: BLE001 - closing a display must never raise
+                pass
+            self._window = None
+
+
+def _configuration(task, x, t):
+    from ..physics.rotation import rotvec_to_dcm
+
+    n_p = task.nominal_model.dynamics.n_p
+    C = rotvec_to_dcm(x[:3]) @ task.maneuver.dcm(t)
+    zeta = x[3 : 3 + n_p]
+    w = x[3 + n_p :].copy()
+    w[:3] += task.maneuver.omega(t)
+    return C, zeta, w
+
+
+def _doc(where, eqs, env_id, dt, extra, mmax, fmax, cable):
+    return _DOC.format(
+        where=where, eqs=eqs, tol=TOLERANCE_DEG, env_id=env_id, dt=dt, extra=extra, mmax=mmax, fmax=fmax,
+        cable=cable, weights=DEFAULT_REWARD_WEIGHTS, noise=DEFAULT_SENSOR_NOISE,
+    )
+
+
+class OrbitSlewEnv(SCOLESlewEnv):
+    config = "orbit"
+
+
+class LabSlewEnv(SCOLESlewEnv):
+    config = "lab"
+
+
+OrbitSlewEnv.__doc__ = "SCOLE in a circular orbit (seed Eqs. 1-18).\n" + _doc(
+    " in orbit (300 km circular orbit, gravity gradient on the rigid body and the elastic coordinates)",
+    "seed Eq. 18", "OrbitSlew-v0", 0.05, 40, "13,558 (10,000 ft lbf)", "3,559 (800 lbf)", "",
+)
+LabSlewEnv.__doc__ = "The SCOLE laboratory model hung from a cable (seed Eqs. 19-33).\n" + _doc(
+    " in the laboratory (the representative article hangs upside down from a cable by a ball joint"
+    " with friction; uniform gravity)",
+    "seed Eq. 33", "LabSlew-v0", 0.02, 15, "50", "5", ", then the cable's 2 x n_cable_functions coordinates",
+)

@@ -1,0 +1,615 @@
+"""The slew-and-point task over a batch of SCOLE structures, shared by the single and vector envs.
+
+The physics (``scole_gym.physics``) knows nothing of this: here are the options, the simulators
+that advance a batch of structures (perturbation or nonlinear dynamics), the observation, the
+reward, the settling and divergence logic.  :class:`SlewTask` works on arrays with a leading batch
+axis; the single environment is a batch of one, so that single and batched environments run the
+same code and return the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..physics import make_model
+from ..physics.maneuver import Maneuver, PRESETS
+from ..physics.rotation import dcm, quat_from_axis_angle, rotation_matrix, rotvec_to_dcm
+
+TOLERANCE_DEG = 0.02
+TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
+
+DYNAMICS = ("perturbation", "nonlinear")
+REFERENCES = ("bang-bang", "none")
+ACTUATORS = {"both": (0, 1, 2, 3, 4), "shuttle": (0, 1, 2), "reflector": (3, 4)}
+OBSERVATIONS = ("state", "sensors")
+DEFAULT_REWARD_WEIGHTS = {
+    "time": 1.0,  # per unit of (time / T_ref) while not settled: the slew-time term
+    "pointing": 1.0,  # log-scaled pointing error (see reward docs)
+    "energy": 0.5,  # log-scaled elastic energy relative to E_ref
+    "effort": 0.05,  # mean squared command fraction
+    "settle_bonus": 1.0,  # once, when the episode settles
+    "diverge_penalty": 10.0,  # once, when it diverges
+}
+DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
+DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
+RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants")
+_LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
+
+
+def _fail(name, value, allowed):
+    raise ValueError(f"{name}={value!r} is not allowed; allowed: {allowed}")
+
+
+def _positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not (
+        math.isfinite(value) and value > 0
+    ):
+        _fail(name, value, "a finite number > 0")
+    return float(value)
+
+
+@dataclass
+class TaskOptions:
+    """Validated options of a SCOLE slew environment (see the environment docstrings)."""
+
+    config: str
+    maneuver: object = "roll20"
+    dynamics: str = "perturbation"
+    n_modes: int = 10
+    control_dt: float | None = None
+    max_time_s: float | None = None
+    reference: object = "bang-bang"
+    actuators: str = "both"
+    observation: str = "state"
+    sensor_noise: dict | None = None
+    randomize: dict | None = None
+    reward_weights: dict | None = None
+    terminate_on_settle: bool = True
+    model_overrides: dict | None = None
+
+    def __post_init__(self):
+        if self.dynamics not in DYNAMICS:
+            _fail("dynamics", self.dynamics, list(DYNAMICS))
+        if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, (int, np.integer)) or not 1 <= self.n_modes <= 40:
+            _fail("n_modes", self.n_modes, "an integer in [1, 40]")
+        self.control_dt = DEFAULT_CONTROL_DT[self.config] if self.control_dt is None else _positive("control_dt", self.control_dt)
+        if self.control_dt > 1.0:
+            _fail("control_dt", self.control_dt, "at most 1.0 s")
+        if self.max_time_s is not None:
+            self.max_time_s = _positive("max_time_s", self.max_time_s)
+        if isinstance(self.maneuver, str):
+            if self.maneuver not in PRESETS:
+                _fail("maneuver", self.maneuver, sorted(PRESETS) + ["(axis, angle_deg)"])
+        else:
+            try:
+                axis, angle = self.maneuver
+                axis = np.asarray(axis, float)
+                angle = float(angle)
+            except (TypeError, ValueError):
+                _fail("maneuver", self.maneuver, sorted(PRESETS) + ["(axis, angle_deg)"])
+            if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.any(axis) or not (0 <= angle <= 180):
+                _fail("maneuver", self.maneuver, "an (axis, angle_deg) pair: a non-zero 3-vector and an angle in [0, 180]")
+            self.maneuver = (tuple(axis.tolist()), angle)
+        if not (isinstance(self.reference, str) and self.reference in REFERENCES) and not isinstance(self.reference, Maneuver):
+            _fail("reference", self.reference, list(REFERENCES) + ["a scole_gym.physics.Maneuver"])
+        if self.actuators not in ACTUATORS:
+            _fail("actuators", self.actuators, list(ACTUATORS))
+        if self.observation not in OBSERVATIONS:
+            _fail("observation", self.observation, list(OBSERVATIONS))
+        noise = dict(DEFAULT_SENSOR_NOISE)
+        for key, val in (self.sensor_noise or {}).items():
+            if key not in DEFAULT_SENSOR_NOISE:
+                _fail("sensor_noise key", key, list(DEFAULT_SENSOR_NOISE))
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
+                _fail(f"sensor_noise[{key!r}]", val, "a finite number >= 0")
+            noise[key] = float(val)
+        self.sensor_noise = noise
+        weights = dict(DEFAULT_REWARD_WEIGHTS)
+        for key, val in (self.reward_weights or {}).items():
+            if key not in DEFAULT_REWARD_WEIGHTS:
+                _fail("reward_weights key", key, list(DEFAULT_REWARD_WEIGHTS))
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
+                _fail(f"reward_weights[{key!r}]", val, "a finite number >= 0")
+            weights[key] = float(val)
+        self.reward_weights = weights
+        if self.randomize is not None:
+            if not isinstance(self.randomize, dict):
+                _fail("randomize", self.randomize, f"None or a dict with keys {list(RANDOMIZE_KEYS)}")
+            for key, val in self.randomize.items():
+                if key not in RANDOMIZE_KEYS:
+                    _fail("randomize key", key, list(RANDOMIZE_KEYS))
+                if key == "n_variants":
+                    if isinstance(val, bool) or not isinstance(val, int) or not 1 <= val <= 64:
+                        _fail("randomize['n_variants']", val, "an integer in [1, 64]")
+                elif isinstance(val, bool) or not isinstance(val, (int, float)) or not (
+                    math.isfinite(val) and 0 <= val < (10.0 if key == "initial" else 1.0)
+                ):
+                    _fail(f"randomize[{key!r}]", val, "a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
+        if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
+            _fail("terminate_on_settle", self.terminate_on_settle, [True, False])
+
+
+# ---------------------------------------------------------------------------------------------
+# simulators: advance a batch of structures; expose configuration and deviations
+# ---------------------------------------------------------------------------------------------
+class _PerturbationSim:
+    """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k]."""
+
+    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs):
+        self.model = model
+        self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
+        pm = self.pm
+        # one fused affine map per step: x_next = M[k] @ [x, du, 1]
+        self._M = np.concatenate([pm.Phi, pm.Gamma, pm.c[:, :, None]], axis=2)
+        self.n_x = pm.n_x
+        self.x = np.zeros((n_envs, self.n_x))
+        self.k = np.zeros(n_envs, dtype=np.int64)
+        self._aug = np.ones((n_envs, self.n_x + 6))
+
+    def reset(self, idx, x_dev):
+        self.x[idx] = x_dev
+        self.k[idx] = 0
+
+    def step(self, du):
+        aug = self._aug
+        aug[:, : self.n_x] = self.x
+        aug[:, self.n_x : self.n_x + 5] = du
+        kk = np.minimum(self.k, self.pm.n_steps - 1)
+        if len(kk) == 1 or np.all(kk == kk[0]):
+            self.x = aug @ self._M[kk[0]].T
+        else:
+            self.x = np.einsum("nij,nj->ni", self._M[kk], aug)
+        self.k += 1
+
+    def deviation(self):
+        return self.x
+
+    def finite(self):
+        return np.isfinite(self.x).all(axis=1)
+
+    def accelerations(self, du):
+        """d w / dt at the current instant (for the accelerometers)."""
+        A, B, d = self.pm.grid_coefficients()
+        kk = np.minimum(self.k, self.pm.n_steps)
+        rows = slice(3 + self.pm.n_p, None)
+        return np.einsum("nij,nj->ni", A[kk][:, rows], self.x) + np.einsum("nij,nj->ni", B[kk][:, rows], du) + d[kk][:, rows]
+
+
+class _NonlinearSim:
+    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path)."""
+
+    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=2):
+        self.model = model
+        self.dyn = model.dynamics
+        self.man = maneuver
+        self.dt = opts.control_dt
+        self.u0 = model.reference_command(maneuver) if feedforward else None
+        self.integ = self.dyn.integrator(self.dt, n_substeps, maneuver.breakpoints if feedforward else ())
+        self.n_p = self.dyn.n_p
+        self.n_x = 6 + 2 * self.n_p
+        self.x = np.tile(self.dyn.rest_state(), (n_envs, 1))
+        self.k = np.zeros(n_envs, dtype=np.int64)
+
+    def reset(self, idx, x_dev):
+        """Start from a perturbation-coordinates deviation about the nominal at t = 0."""
+        n_p = self.n_p
+        for i, xd in zip(np.atleast_1d(np.arange(len(self.k))[idx]), np.atleast_2d(x_dev)):
+            x = self.dyn.rest_state()
+            C = rotvec_to_dcm(xd[:3]) @ self.man.dcm(0.0)
+            x[:4] = _quat_from_dcm(C)
+            x[4 : 4 + n_p] = xd[3 : 3 + n_p]
+            x[4 + n_p :] = xd[3 + n_p :]
+            x[4 + n_p : 7 + n_p] += self.man.omega(0.0)
+            self.x[i] = x
+            self.k[i] = 0
+
+    def step(self, du):
+        for i in range(len(self.k)):
+            t = self.k[i] * self.dt
+            if self.u0 is None:
+                u = du[i]
+            else:
+                u0, dui = self.u0, du[i]
+                u = lambda tt, u0=u0, dui=dui: u0(tt) + dui  # noqa: E731
+            self.x[i] = self.integ.step(t, self.x[i], u)
+        self.k += 1
+
+    def deviation(self):
+        """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
+        t = self.k * self.dt
+        n_p = self.n_p
+        C = dcm(self.x[:, :4])
+        C0 = self.man.dcm(t)
+        out = np.empty((len(self.k), self.n_x))
+        out[:, :3] = -_rotvec_from_dcm(C @ np.swapaxes(C0, -1, -2))
+        out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
+        out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
+        out[:, 3 + n_p : 6 + n_p] -= self.man.omega(t)
+        return out
+
+    def finite(self):
+        return np.isfinite(self.x).all(axis=1)
+
+    def accelerations(self, du):
+        out = np.empty((len(self.k), 3 + self.n_p))
+        for i in range(len(self.k)):
+            t = self.k[i] * self.dt
+            u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
+            out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
+        return out
+
+
+def _quat_from_dcm(C):
+    """Unit quaternion [w, x, y, z] of the body-to-inertial rotation C' (Shepperd's method)."""
+    R = C.T
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0] * 4
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q = np.array(q)
+    return q / np.linalg.norm(q)
+
+
+def _rotvec_from_dcm(R):
+    """Rotation vector of a batch of rotation matrices (log map), accurate near identity."""
+    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    s = 0.5 * np.linalg.norm(v, axis=-1)
+    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
+    angle = np.arctan2(s, c)
+    factor = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 1.0 + angle**2 / 6.0)
+    return 0.5 * factor[..., None] * v
+
+
+# ---------------------------------------------------------------------------------------------
+# the task
+# ---------------------------------------------------------------------------------------------
+class SlewTask:
+    """Options, simulator, observation, reward and termination for a batch of ``n_envs``."""
+
+    def __init__(self, opts: TaskOptions, n_envs: int = 1):
+        self.opts = opts
+        self.n_envs = int(n_envs)
+        self.nominal_model = make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
+        model = self.nominal_model
+        spec = opts.maneuver if isinstance(opts.maneuver, str) else opts.maneuver
+        if isinstance(opts.reference, Maneuver):
+            self.maneuver = opts.reference
+            target_spec = (opts.reference.axis, math.degrees(opts.reference.angle))
+            self.target_maneuver = model.maneuver(target_spec)
+        else:
+            self.maneuver = model.maneuver(spec)
+            self.target_maneuver = self.maneuver
+        self.feedforward = opts.reference != "none"
+        self.angle_deg = math.degrees(self.target_maneuver.angle)
+        if opts.max_time_s is None:
+            extra = 40.0 if opts.config == "orbit" else 15.0
+            self.max_time_s = math.ceil(self.maneuver.duration + extra)
+        else:
+            self.max_time_s = opts.max_time_s
+        self.dt = opts.control_dt
+        self.max_steps = int(math.ceil(self.max_time_s / self.dt - 1e-9))
+        self.act_idx = np.array(ACTUATORS[opts.actuators])
+        self.u_max = model.u_max
+        self._setup_scales(model)
+        self._setup_reference_bounds(model)
+        self._variants = None
+        self._build_sims([model])
+        # episode bookkeeping
+        self.variant = np.zeros(self.n_envs, dtype=np.int64)
+        self.in_spec_steps = np.zeros(self.n_envs, dtype=np.int64)
+        self.settled = np.zeros(self.n_envs, dtype=bool)
+        self.last_du = np.zeros((self.n_envs, 5))
+
+    # ---- setup ----------------------------------------------------------------------------
+    def _setup_scales(self, model):
+        """Scales that make every observation entry of order one (units of the tolerance)."""
+        dyn = model.dynamics
+        n, n_p = model.n_modes, dyn.n_p
+        r = dyn.los_base
+        L = float(np.linalg.norm(r))
+        los_hat = r / L
+        perp = np.eye(3) - np.outer(los_hat, los_hat)
+        sens = np.linalg.norm(perp @ dyn.los_phi, axis=0) / L  # LOS angle per unit modal coordinate
+        w = model.modal_frequencies_rad
+        w1 = float(w[0])
+        s1 = TOLERANCE_RAD / max(sens[0], 1e-12)
+        #: reference elastic energy: a first-mode vibration whose LOS amplitude is the tolerance
+        self.energy_ref_j = 0.5 * w1**2 * s1**2
+        s_modes = np.minimum(TOLERANCE_RAD / np.maximum(sens, 1e-12), np.sqrt(2 * self.energy_ref_j) / w)
+        att = np.full(3, TOLERANCE_RAD)
+        rate = np.full(3, TOLERANCE_RAD * w1)
+        pos = [s_modes]
+        vel = [s_modes * w]
+        if n_p > n:  # laboratory cable coordinates (m): a B displacement of tolerance x mast length
+            nc = n_p - n
+            pos.append(np.full(nc, TOLERANCE_RAD * L))
+            vel.append(np.full(nc, TOLERANCE_RAD * L * 2 * math.pi * 0.4))
+        self.state_scale = np.concatenate([att, *pos, rate, *vel])
+        self.rate_tol = TOLERANCE_RAD / 10.0  # rad/s: drifts less than the tolerance in 10 s
+        self.dwell_s = max(1.0, 1.0 / model.modal_frequencies_hz[0])
+        self.dwell_steps = int(math.ceil(self.dwell_s / self.dt - 1e-9))
+        self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
+        self.diverge_deg = min(self.angle_deg + 30.0, 179.0)
+        self.los_length = L
+        # sensors: gyro, reflector gyro, accelerometers (shuttle, reflector), LOS (2)
+        acc = TOLERANCE_RAD * L * w1**2
+        self.sensor_scale = np.concatenate([rate, rate, np.full(3, acc), np.full(3, acc), np.full(2, TOLERANCE_RAD)])
+
+    def _setup_reference_bounds(self, model):
+        """Per-interval bounds on the feedback so that u0(t) + du stays within the limits."""
+        K = self.max_steps
+        lo = np.tile(-self.u_max, (K + 1, 1))
+        hi = np.tile(self.u_max, (K + 1, 1))
+        self.u0_start = np.zeros((K + 1, 5))
+        if self.feedforward:
+            u0 = model.reference_command(self.maneuver)
+            ts = self.dt * (np.arange(K)[:, None] + np.linspace(0, 1, 9)[None, :])
+            ts = np.clip(ts, 0, None)
+            vals = u0(ts.ravel()).reshape(K, 9, 5)
+            self.u0_start[:K] = vals[:, 0]  # the reference command at each interval start
+            # include the values just either side of the breakpoints
+            for bp in self.maneuver.breakpoints:
+                k = int(bp // self.dt)
+                if 0 <= k < K:
+                    side = u0(np.array([bp - 1e-9, bp + 1e-9]))
+                    vals[k, 0] = np.minimum(vals[k, 0], side.min(axis=0))
+                    vals[k, -1] = np.maximum(vals[k, -1], side.max(axis=0))
+            lo[:K] = -self.u_max - vals.min(axis=1)
+            hi[:K] = self.u_max - vals.max(axis=1)
+        self.du_lo = np.minimum(lo, 0.0)
+        self.du_hi = np.maximum(hi, 0.0)
+        self._u0_fun = model.reference_command(self.maneuver) if self.feedforward else None
+
+    def _build_sims(self, models):
+        horizon = self.max_time_s + self.dt
+        self.models = models
+        if self.opts.dynamics == "perturbation":
+            self.sims = [
+                _PerturbationSim(m, self._maneuver_for(m), self.opts, horizon, self.feedforward, self.n_envs) for m in models
+            ]
+        else:
+            self.sims = [_NonlinearSim(m, self._maneuver_for(m), self.opts, self.feedforward, self.n_envs) for m in models]
+        self.sim = self.sims[0]
+        # target LOS in inertial axes, and its nominal body-frame track for the pointing error
+        self.target_los = self.nominal_model.target_los(self.target_maneuver)
+
+    def _maneuver_for(self, model):
+        # the zero-order maneuver is designed on the nominal model (a controller does not know the
+        # randomized truth); every variant flies the same nominal slew
+        return self.maneuver
+
+    def ensure_variants(self, rng):
+        """Draw the randomized structures (once per task, from the first env's generator)."""
+        rnd = self.opts.randomize
+        if not rnd or self._variants is not None:
+            return
+        n_var = int(rnd.get("n_variants", 4))
+        base = self.nominal_model.params
+        models = [self.nominal_model]
+        for _ in range(n_var):
+            ov = dict(self.opts.model_overrides or {})
+            s = rnd.get("stiffness", 0.0)
+            if s:
+                f = 1.0 + s * rng.uniform(-1, 1, 3)
+                ov.update(mast_ei_x=base.mast_ei_x * f[0], mast_ei_y=base.mast_ei_y * f[1], mast_gj=base.mast_gj * f[2])
+            d = rnd.get("damping", 0.0)
+            if d:
+                ov["damping_ratio"] = base.damping_ratio * (1.0 + d * rng.uniform(-1, 1))
+            mm = rnd.get("mass", 0.0)
+            if mm:
+                f = 1.0 + mm * rng.uniform(-1, 1, 2)
+                ov.update(reflector_mass=base.reflector_mass * f[0], mast_mass_per_length=base.mast_mass_per_length * f[1])
+            models.append(make_model(self.opts.config, n_modes=int(self.opts.n_modes), **ov))
+        self._variants = models[1:]
+        self._build_sims(models)
+        self._sim_of_env = np.zeros(self.n_envs, dtype=np.int64)
+
+    # ---- episode -----------------------------------------------------------------------
+    def initial_deviation(self, rng):
+        """The first-order state at t = 0 (perturbation coordinates)."""
+        x = np.zeros(self.sim.n_x)
+        if self.angle_deg == 0.0:
+            # "hold": the structure starts ringing in its first two modes, each giving a LOS
+            # error of 5 x the tolerance (the design challenge's second task)
+            n = self.nominal_model.n_modes
+            x[3 : 3 + min(2, n)] = 5.0 * self.state_scale[3 : 3 + min(2, n)]
+        scale = (self.opts.randomize or {}).get("initial", 0.0)
+        if scale:
+            x += scale * self.state_scale * rng.uniform(-1, 1, x.size)
+        return x
+
+    def reset(self, idx, rngs):
+        """Reset the envs in ``idx`` (an index array), each with its own generator."""
+        for i in np.atleast_1d(idx):
+            rng = rngs[i]
+            v = int(rng.integers(len(self.sims))) if len(self.sims) > 1 else 0
+            self.variant[i] = v
+            x0 = self.initial_deviation(rng)
+            for j, sim in enumerate(self.sims):
+                # every variant's simulator holds a state for every env (only env i's variant is used)
+                sim.reset(np.array([i]), x0[None, :])
+            self.in_spec_steps[i] = 0
+            self.settled[i] = False
+            self.last_du[i] = 0.0
+
+    def scale_action(self, action):
+        """Validated action in [-1, 1] (clipped) -> 5-vector of commands (physical units)."""
+        a = np.asarray(action, dtype=np.float64)
+        expected = (self.n_envs, len(self.act_idx))
+        if a.shape != expected and not (self.n_envs == 1 and a.shape == expected[1:]):
+            raise ValueError(f"action has shape {a.shape}; expected {expected[1:] if self.n_envs == 1 else expected}")
+        a = a.reshape(expected)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
+        a = np.clip(a, -1.0, 1.0)
+        u = np.zeros((self.n_envs, 5))
+        u[:, self.act_idx] = a * self.u_max[self.act_idx]
+        return u
+
+    def step(self, action):
+        """Advance every env one control interval; returns the per-env step quantities."""
+        u = self.scale_action(action)
+        k = np.minimum(self._k(), self.max_steps)
+        du = np.clip(u, self.du_lo[k], self.du_hi[k])  # the total command saturates at the limits
+        if len(self.sims) == 1:
+            self.sim.step(du)
+        else:
+            for sim in self.sims:
+                sim.step(du)
+        self.last_du = du
+        return self.measure(du)
+
+    def _k(self):
+        return self.sim.k
+
+    def current(self):
+        """(deviation x (N, n_x), finite mask) for the variant each env runs."""
+        if len(self.sims) == 1:
+            return self.sim.deviation(), self.sim.finite()
+        x = np.empty((self.n_envs, self.sim.n_x))
+        fin = np.empty(self.n_envs, dtype=bool)
+        for j, sim in enumerate(self.sims):
+            sel = self.variant == j
+            if sel.any():
+                x[sel] = sim.deviation()[sel]
+                fin[sel] = sim.finite()[sel]
+        return x, fin
+
+    def pointing_and_energy(self, x):
+        """Pointing error (deg) and elastic energy (J) of perturbation-coordinate states."""
+        model = self.nominal_model
+        t = self._k() * self.dt
+        n, n_p = model.n_modes, model.dynamics.n_p
+        dyn = model.dynamics
+        r = dyn.los_base + x[:, 3 : 3 + n] @ dyn.los_phi.T
+        # body LOS of the perturbed attitude C = exp(-skew dphi) C0, compared in nominal body axes:
+        # C0 l_inertial = exp(skew dphi) r
+        v = np.swapaxes(rotvec_to_dcm(x[:, :3]), -1, -2) @ r[..., None]
+        tgt_b = self.target_maneuver_dcm(t) @ self.target_los
+        v = v[..., 0]
+        cr = np.linalg.norm(np.cross(v, tgt_b), axis=-1)
+        pe = np.degrees(np.arctan2(cr, np.sum(v * tgt_b, axis=-1)))
+        w = model.modal_frequencies_rad
+        eta, etad = x[:, 3 : 3 + n], x[:, 3 + n_p + 3 : 3 + n_p + 3 + n]
+        energy = 0.5 * np.sum(etad**2 + w**2 * eta**2, axis=-1)
+        return pe, energy
+
+    def target_maneuver_dcm(self, t):
+        return self.maneuver.dcm(t)
+
+    def measure(self, du, update=True):
+        """Measure the batch; ``update=False`` (at reset) leaves the settling counters alone."""
+        x, finite = self.current()
+        x_safe = np.where(np.isfinite(x), x, 0.0)
+        pe, energy = self.pointing_and_energy(x_safe)
+        t = self._k() * self.dt
+        om_err = x_safe[:, 3 + self.nominal_model.dynamics.n_p : 6 + self.nominal_model.dynamics.n_p]
+        if not self.feedforward:
+            # the agent flies the slew: rate error relative to rest at the target
+            om_err = om_err + self.maneuver.omega(t)
+        in_spec = (
+            (pe <= TOLERANCE_DEG)
+            & (energy <= 0.25 * self.energy_ref_j)
+            & (np.linalg.norm(om_err, axis=-1) <= self.rate_tol)
+        )
+        if update:
+            self.in_spec_steps = np.where(in_spec, self.in_spec_steps + 1, 0)
+            newly_settled = (self.in_spec_steps >= self.dwell_steps) & ~self.settled
+            self.settled |= newly_settled
+        else:
+            newly_settled = np.zeros(self.n_envs, dtype=bool)
+        diverged = ~finite | ~np.isfinite(pe) | (pe > self.diverge_deg)
+        pe = np.where(np.isfinite(pe), pe, 180.0)
+        energy = np.where(np.isfinite(energy), energy, 0.0)
+        k = np.minimum(self._k() - 1, self.max_steps)
+        total = du + (self.u0_start[np.maximum(k, 0)] if self.feedforward else 0.0)
+        wts = self.opts.reward_weights
+        f = self.dt / self.t_ref
+        comp_time = -f * wts["time"] * (~self.settled | newly_settled)
+        comp_point = -f * wts["pointing"] * np.log1p(pe / TOLERANCE_DEG) / _LOG_SPAN
+        comp_energy = -f * wts["energy"] * np.log1p(np.minimum(energy, 1e300) / self.energy_ref_j) / _LOG_SPAN
+        comp_effort = -f * wts["effort"] * np.mean((total / self.u_max) ** 2, axis=-1)
+        comp_settle = wts["settle_bonus"] * newly_settled
+        comp_div = -wts["diverge_penalty"] * diverged
+        reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
+        return {
+            "x": x_safe,
+            "pointing_error_deg": pe,
+            "elastic_energy_j": energy,
+            "settled": self.settled.copy(),
+            "newly_settled": newly_settled,
+            "diverged": diverged,
+            "time_s": t.astype(float),
+            "command": total,
+            "feedback": du,
+            "reward": reward,
+            "reward_components": {
+                "time": comp_time, "pointing": comp_point, "energy": comp_energy,
+                "effort": comp_effort, "settle_bonus": comp_settle, "diverge_penalty": comp_div,
+            },
+        }
+
+    # ---- observation -----------------------------------------------------------------------
+    @property
+    def obs_dim(self):
+        base = self.sim.n_x if self.opts.observation == "state" else 14
+        return base + 2
+
+    def observe(self, m, rngs=None):
+        x = m["x"]
+        t = m["time_s"]
+        if self.opts.observation == "state":
+            z = x.copy()
+            if not self.feedforward:
+                z = self._relative_to_target(z, t)
+            raw = z / self.state_scale
+        else:
+            raw = self._sensors(x, t, rngs) / self.sensor_scale
+        T = self.maneuver.duration
+        phase = np.clip(t / T, 0.0, 1.0) if T > 0 else np.ones_like(t)
+        obs = np.concatenate(
+            [np.arcsinh(raw) / math.asinh(1000.0), (t / self.max_time_s)[:, None], (2 * phase - 1)[:, None]], axis=1
+        )
+        return np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0).astype(np.float32)
+
+    def _relative_to_target(self, z, t):
+        """Attitude error relative to the target and absolute rates (reference "none")."""
+        n_p = self.nominal_model.dynamics.n_p
+        C = rotvec_to_dcm(z[:, :3]) @ self.maneuver.dcm(t)
+        C_tgt = self.maneuver.dcm(np.full_like(t, self.maneuver.duration + 1.0))
+        z[:, :3] = -_rotvec_from_dcm(C @ np.swapaxes(C_tgt, -1, -2))
+        z[:, 3 + n_p : 6 + n_p] += self.maneuver.omega(t)
+        return z
+
+    def _sensors(self, x, t, rngs):
+        """Rate gyros (shuttle, reflector), accelerometers (shuttle, reflector), LOS sensor (2).
+
+        Readings are deviations from their nominal values along the reference (known to the
+        controller), in body axes; noise from each env's own generator.
+        """
+        from .sensors import sensor_readings
+
+        wdot = np.zeros((self.n_envs, 3 + self.nominal_model.dynamics.n_p))
+        for j, sim in enumerate(self.sims):
+            sel = self.variant == j
+            if sel.any():
+                wdot[sel] = sim.accelerations(self.last_du)[sel]
+        y = sensor_readings(self, x, wdot, t)
+        if rngs is not None:
+            sig = self.opts.sensor_noise
+            std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])
+            noise = np.stack([rngs[i].standard_normal(14) for i in range(self.n_envs)]) * std
+            y = y + noise
+        return y

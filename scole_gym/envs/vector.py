@@ -1,0 +1,107 @@
+"""Batched SCOLE environments (Gymnasium ``VectorEnv``, like ``CartPoleVectorEnv``).
+
+The state of all copies is one array; a perturbation-dynamics step is one batched affine map.
+Autoreset follows Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends resets that copy
+(its action is ignored) and returns the first observation with reward 0. Copy i of
+``reset(seed=s)`` draws from the same generator as a single environment reset with seed s + i, so
+for the same seeds and actions the batch returns what the single environments return.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from .task import SlewTask, TaskOptions
+
+
+class SCOLESlewVectorEnv(VectorEnv):
+    """``num_envs`` copies of a SCOLE slew environment; see :class:`scole_gym.envs.OrbitSlewEnv`."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    config = "orbit"
+
+    def __init__(self, num_envs=1, render_mode=None, **kwargs):
+        if render_mode is not None:
+            raise ValueError(f"render_mode={render_mode!r} is not allowed for the vector env; allowed: [None]")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} is not allowed; allowed: an integer >= 1")
+        self.num_envs = int(num_envs)
+        opts = TaskOptions(config=self.config, **kwargs)
+        self.task = SlewTask(opts, n_envs=self.num_envs)
+        self.model = self.task.nominal_model
+        n_act = len(self.task.act_idx)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        self.single_observation_space = spaces.Box(-10.0, 10.0, (self.task.obs_dim,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, n_act), np.float32)
+        self.observation_space = spaces.Box(-10.0, 10.0, (self.num_envs, self.task.obs_dim), np.float32)
+        self.render_mode = None
+        self._rngs = None
+        self._prev_done = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self, *, seed=None, options=None):
+        if options:
+            raise ValueError(f"reset options are not supported, got {options!r}")
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed has {len(seeds)} entries; expected num_envs={self.num_envs}")
+        self._rngs = [seeding.np_random(s)[0] for s in seeds]
+        self._np_random = self._rngs[0]
+        self.task.ensure_variants(self._rngs[0])
+        self.task.reset(np.arange(self.num_envs), self._rngs)
+        self._prev_done[:] = False
+        m = self.task.measure(np.zeros((self.num_envs, 5)), update=False)
+        return self.task.observe(m, self._rngs), self._infos(m)
+
+    def step(self, actions):
+        if self._rngs is None:
+            raise RuntimeError("call reset() before step()")
+        task = self.task
+        m = task.step(actions)
+        terminated = (m["newly_settled"] & task.opts.terminate_on_settle) | m["diverged"]
+        truncated = ~terminated & (task.sim.k >= task.max_steps)
+        reward = m["reward"].copy()
+        if self._prev_done.any():
+            idx = np.flatnonzero(self._prev_done)
+            task.reset(idx, self._rngs)
+            m0 = task.measure(np.zeros((self.num_envs, 5)), update=False)
+            for key, val in m.items():
+                if isinstance(val, dict):
+                    for k2 in val:
+                        val[k2][idx] = 0.0
+                elif key not in ("reward",):
+                    val[idx] = m0[key][idx]
+            reward[idx] = 0.0
+            terminated[idx] = False
+            truncated[idx] = False
+        obs = task.observe(m, self._rngs)
+        self._prev_done = terminated | truncated
+        return obs, reward, terminated, truncated, self._infos(m)
+
+    @staticmethod
+    def _infos(m):
+        return {
+            "pointing_error_deg": m["pointing_error_deg"].copy(),
+            "elastic_energy_j": m["elastic_energy_j"].copy(),
+            "settled": m["settled"].copy(),
+            "diverged": m["diverged"].copy(),
+            "time_s": m["time_s"].copy(),
+            "command": m["command"].copy(),
+            "feedback": m["feedback"].copy(),
+            "reward_components": {k: v.copy() for k, v in m["reward_components"].items()},
+        }
+
+
+class OrbitSlewVectorEnv(SCOLESlewVectorEnv):
+    config = "orbit"
+
+
+class LabSlewVectorEnv(SCOLESlewVectorEnv):
+    config = "lab"
