@@ -191,6 +191,16 @@ class SCOLESlewEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
+        fast = self.task.step_one(action)
+        if fast is not None:
+            obs, reward, newly_settled, diverged, info = fast
+            self._last = None  # the batched record is built on demand (render)
+            terminated = (newly_settled and self.task.opts.terminate_on_settle) or diverged
+            truncated = (not terminated) and int(self.task.sim.k[0]) >= self.task.max_steps
+            self._needs_reset = terminated or truncated
+            if self.render_mode == "human":
+                self.render()
+            return obs, reward, terminated, truncated, info
         m = self.task.step(action)
         self._last = m
         obs = self.task.observe(m, self._rngs)[0]
@@ -233,8 +243,10 @@ class SCOLESlewEnv(gym.Env):
         from .rendering import render_frame
 
         task, model = self.task, self.model
-        if self._last is None:
+        if self._needs_reset and self._last is None:
             raise RuntimeError("call reset() before render()")
+        if self._last is None:  # after fast-path steps, measure the current state
+            self._last = task.measure(task.last_du, update=False)
         x = self._last["x"][0]
         t = float(self._last["time_s"][0])
         C, zeta, _ = _configuration(task, x, t)

@@ -138,6 +138,8 @@ class TaskOptions:
 class _PerturbationSim:
     """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k]."""
 
+    is_linear = True  # its state *is* the deviation
+
     def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs):
         self.model = model
         self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
@@ -145,9 +147,16 @@ class _PerturbationSim:
         # one fused affine map per step: x_next = M[k] @ [x, du, 1]
         self._M = np.concatenate([pm.Phi, pm.Gamma, pm.c[:, :, None]], axis=2)
         self.n_x = pm.n_x
-        self.x = np.zeros((n_envs, self.n_x))
         self.k = np.zeros(n_envs, dtype=np.int64)
-        self._aug = np.ones((n_envs, self.n_x + 6))
+        self._aug = np.ones((n_envs, self.n_x + 6))  # [x, du, 1]: the state lives in here
+
+    @property
+    def x(self):
+        return self._aug[:, : self.n_x]
+
+    @x.setter
+    def x(self, value):
+        self._aug[:, : self.n_x] = value
 
     def reset(self, idx, x_dev):
         self.x[idx] = x_dev
@@ -155,14 +164,31 @@ class _PerturbationSim:
 
     def step(self, du):
         aug = self._aug
-        aug[:, : self.n_x] = self.x
         aug[:, self.n_x : self.n_x + 5] = du
         kk = np.minimum(self.k, self.pm.n_steps - 1)
         if len(kk) == 1 or np.all(kk == kk[0]):
-            self.x = aug @ self._M[kk[0]].T
+            aug[:, : self.n_x] = aug @ self._M[kk[0]].T
         else:
-            self.x = np.einsum("nij,nj->ni", self._M[kk], aug)
+            aug[:, : self.n_x] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
+
+    def fuse_outputs(self, rows):
+        """Stack ``rows`` (r x n_x, applied to the next state) under the step map, so that one
+        matrix-vector product gives the next state and those outputs (single-env fast path)."""
+        M = self._M
+        extra = np.einsum("ij,kjl->kil", rows[:, : self.n_x], M)
+        extra[:, :, -1] += rows[:, self.n_x]
+        self._M_fused = np.concatenate([M, extra], axis=1)
+
+    def step_one(self, du):
+        """Single-environment step (n_envs == 1): returns [x_next, fused outputs]."""
+        aug = self._aug[0]
+        aug[self.n_x : self.n_x + 5] = du
+        k = int(self.k[0])
+        y = self._M_fused[k if k < self.pm.n_steps else self.pm.n_steps - 1] @ aug
+        aug[: self.n_x] = y[: self.n_x]
+        self.k[0] = k + 1
+        return y
 
     def deviation(self):
         return self.x
@@ -180,6 +206,8 @@ class _PerturbationSim:
 
 class _NonlinearSim:
     """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path)."""
+
+    is_linear = False
 
     def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=2):
         self.model = model
@@ -217,6 +245,10 @@ class _NonlinearSim:
             self.x[i] = self.integ.step(t, self.x[i], u)
         self.k += 1
 
+    def step_one(self, du):
+        self.step(du[None, :])
+        return None
+
     def deviation(self):
         """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
         t = self.k * self.dt
@@ -240,6 +272,14 @@ class _NonlinearSim:
             u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
             out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
         return out
+
+
+def _cross(a, b):
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def _quat_from_dcm(C):
@@ -304,6 +344,7 @@ class SlewTask:
         self.u_max = model.u_max
         self._setup_scales(model)
         self._setup_reference_bounds(model)
+        self._setup_tables(model)
         self._variants = None
         self._build_sims([model])
         # episode bookkeeping
@@ -372,6 +413,38 @@ class SlewTask:
         self.du_hi = np.maximum(hi, 0.0)
         self._u0_fun = model.reference_command(self.maneuver) if self.feedforward else None
 
+    def _setup_tables(self, model):
+        """Per-step nominal quantities, so that a step needs no trigonometry."""
+        K = self.max_steps
+        t = self.dt * np.arange(K + 1)
+        target = model.target_los(self.target_maneuver)
+        self.tgt_body = self.maneuver.dcm(t) @ target  # the target LOS in nominal body axes
+        self.om0_table = self.maneuver.omega(t)
+        dyn = model.dynamics
+        n, n_p = model.n_modes, dyn.n_p
+        self._n, self._n_p = n, n_p
+        # elastic energy = 0.5 sum(qdiag * x^2)
+        qdiag = np.zeros(6 + 2 * n_p)
+        qdiag[3 : 3 + n] = model.modal_frequencies_rad**2
+        qdiag[6 + n_p : 6 + n_p + n] = 1.0
+        self._qdiag_half = 0.5 * qdiag
+        self._inv_state_scale = 1.0 / self.state_scale
+        self._asinh_norm = 1.0 / math.asinh(1000.0)
+        # fused outputs of the single-env fast path: scaled state (n_x) and body LOS vector (3)
+        n_x = 6 + 2 * n_p
+        rows = np.zeros((n_x + 3, n_x + 1))
+        rows[:n_x, :n_x] = np.diag(self._inv_state_scale)
+        rows[n_x:, 3 : 3 + n] = dyn.los_phi
+        rows[n_x:, n_x] = dyn.los_base
+        self._fused_rows = rows
+        self._duration = self.maneuver.duration
+        self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
+        self._u0_list = self.u0_start.tolist()
+        self._du_lo_list = self.du_lo.tolist()
+        self._du_hi_list = self.du_hi.tolist()
+        self._umax_list = self.u_max.tolist()
+        self._act_list = self.act_idx.tolist()
+
     def _build_sims(self, models):
         horizon = self.max_time_s + self.dt
         self.models = models
@@ -382,6 +455,8 @@ class SlewTask:
         else:
             self.sims = [_NonlinearSim(m, self._maneuver_for(m), self.opts, self.feedforward, self.n_envs) for m in models]
         self.sim = self.sims[0]
+        if self.n_envs == 1 and self.sim.is_linear and hasattr(self, "_fused_rows"):
+            self.sim.fuse_outputs(self._fused_rows)
         # target LOS in inertial axes, and its nominal body-frame track for the pointing error
         self.target_los = self.nominal_model.target_los(self.target_maneuver)
 
@@ -468,7 +543,7 @@ class SlewTask:
         else:
             for sim in self.sims:
                 sim.step(du)
-        self.last_du = du
+        self.last_du = du.copy()
         return self.measure(du)
 
     def _k(self):
@@ -487,23 +562,27 @@ class SlewTask:
                 fin[sel] = sim.finite()[sel]
         return x, fin
 
-    def pointing_and_energy(self, x):
-        """Pointing error (deg) and elastic energy (J) of perturbation-coordinate states."""
-        model = self.nominal_model
-        t = self._k() * self.dt
-        n, n_p = model.n_modes, model.dynamics.n_p
-        dyn = model.dynamics
-        r = dyn.los_base + x[:, 3 : 3 + n] @ dyn.los_phi.T
-        # body LOS of the perturbed attitude C = exp(-skew dphi) C0, compared in nominal body axes:
-        # C0 l_inertial = exp(skew dphi) r
-        v = np.swapaxes(rotvec_to_dcm(x[:, :3]), -1, -2) @ r[..., None]
-        tgt_b = self.target_maneuver_dcm(t) @ self.target_los
-        v = v[..., 0]
-        cr = np.linalg.norm(np.cross(v, tgt_b), axis=-1)
-        pe = np.degrees(np.arctan2(cr, np.sum(v * tgt_b, axis=-1)))
-        w = model.modal_frequencies_rad
-        eta, etad = x[:, 3 : 3 + n], x[:, 3 + n_p + 3 : 3 + n_p + 3 + n]
-        energy = 0.5 * np.sum(etad**2 + w**2 * eta**2, axis=-1)
+    def pointing_and_energy(self, x, k=None):
+        """Pointing error (deg) and elastic energy (J) of perturbation-coordinate states.
+
+        The LOS of the perturbed attitude C = exp(-skew dphi) C0 is compared with the target in
+        nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).
+        """
+        dyn = self.nominal_model.dynamics
+        k = np.minimum(self._k() if k is None else k, self.max_steps)
+        r = dyn.los_base + x[:, 3 : 3 + self._n] @ dyn.los_phi.T
+        phi = x[:, :3]
+        th2 = np.einsum("ij,ij->i", phi, phi)
+        th = np.sqrt(th2)
+        small = th2 < 1e-8
+        a = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / np.where(small, 1.0, th))
+        b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / np.where(small, 1.0, th2))
+        pr = _cross(phi, r)
+        v = r + a[:, None] * pr + b[:, None] * _cross(phi, pr)
+        tgt = self.tgt_body[k]
+        cr = _cross(v, tgt)
+        pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
+        energy = (x * x) @ self._qdiag_half
         return pe, energy
 
     def target_maneuver_dcm(self, t):
@@ -512,17 +591,22 @@ class SlewTask:
     def measure(self, du, update=True):
         """Measure the batch; ``update=False`` (at reset) leaves the settling counters alone."""
         x, finite = self.current()
-        x_safe = np.where(np.isfinite(x), x, 0.0)
-        pe, energy = self.pointing_and_energy(x_safe)
-        t = self._k() * self.dt
-        om_err = x_safe[:, 3 + self.nominal_model.dynamics.n_p : 6 + self.nominal_model.dynamics.n_p]
+        all_finite = bool(finite.all())
+        if not all_finite:
+            x = np.where(np.isfinite(x), x, 0.0)
+        k_now = self._k()
+        k = np.minimum(k_now, self.max_steps)
+        pe, energy = self.pointing_and_energy(x, k)
+        t = k_now * self.dt
+        n_p = self._n_p
+        om_err = x[:, 3 + n_p : 6 + n_p]
         if not self.feedforward:
             # the agent flies the slew: rate error relative to rest at the target
-            om_err = om_err + self.maneuver.omega(t)
+            om_err = om_err + self.om0_table[k]
         in_spec = (
             (pe <= TOLERANCE_DEG)
             & (energy <= 0.25 * self.energy_ref_j)
-            & (np.linalg.norm(om_err, axis=-1) <= self.rate_tol)
+            & (np.einsum("ij,ij->i", om_err, om_err) <= self.rate_tol**2)
         )
         if update:
             self.in_spec_steps = np.where(in_spec, self.in_spec_steps + 1, 0)
@@ -530,22 +614,22 @@ class SlewTask:
             self.settled |= newly_settled
         else:
             newly_settled = np.zeros(self.n_envs, dtype=bool)
-        diverged = ~finite | ~np.isfinite(pe) | (pe > self.diverge_deg)
-        pe = np.where(np.isfinite(pe), pe, 180.0)
-        energy = np.where(np.isfinite(energy), energy, 0.0)
-        k = np.minimum(self._k() - 1, self.max_steps)
-        total = du + (self.u0_start[np.maximum(k, 0)] if self.feedforward else 0.0)
+        diverged = ~finite | (pe > self.diverge_deg)
+        if not all_finite:
+            pe = np.where(np.isfinite(pe), pe, 180.0)
+            energy = np.where(np.isfinite(energy), energy, 0.0)
+        total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
         wts = self.opts.reward_weights
         f = self.dt / self.t_ref
-        comp_time = -f * wts["time"] * (~self.settled | newly_settled)
-        comp_point = -f * wts["pointing"] * np.log1p(pe / TOLERANCE_DEG) / _LOG_SPAN
-        comp_energy = -f * wts["energy"] * np.log1p(np.minimum(energy, 1e300) / self.energy_ref_j) / _LOG_SPAN
-        comp_effort = -f * wts["effort"] * np.mean((total / self.u_max) ** 2, axis=-1)
+        comp_time = (-f * wts["time"]) * (~self.settled | newly_settled)
+        comp_point = (-f * wts["pointing"] / _LOG_SPAN) * np.log1p(pe / TOLERANCE_DEG)
+        comp_energy = (-f * wts["energy"] / _LOG_SPAN) * np.log1p(energy / self.energy_ref_j)
+        comp_effort = (-f * wts["effort"] / 5.0) * (((total / self.u_max) ** 2).sum(axis=1))
         comp_settle = wts["settle_bonus"] * newly_settled
         comp_div = -wts["diverge_penalty"] * diverged
         reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
         return {
-            "x": x_safe,
+            "x": x,
             "pointing_error_deg": pe,
             "elastic_energy_j": energy,
             "settled": self.settled.copy(),
@@ -553,13 +637,136 @@ class SlewTask:
             "diverged": diverged,
             "time_s": t.astype(float),
             "command": total,
-            "feedback": du,
+            "feedback": du.copy(),
             "reward": reward,
             "reward_components": {
                 "time": comp_time, "pointing": comp_point, "energy": comp_energy,
                 "effort": comp_effort, "settle_bonus": comp_settle, "diverge_penalty": comp_div,
             },
         }
+
+    # ---- the single-environment fast path ---------------------------------------------------
+    def step_one(self, action):
+        """One step of a batch of one, with Python scalars for the 3-vectors.
+
+        Same quantities as :meth:`step` + :meth:`measure` + :meth:`observe` (the tests compare the
+        two paths); it exists because a step of one environment is dominated by per-call
+        overhead, not arithmetic.  Falls back to the batched path for sensors, variants, and
+        non-finite states.
+        """
+        if self.opts.observation != "state" or len(self.sims) > 1:
+            return None
+        a = np.asarray(action, dtype=np.float64)
+        n_act = len(self.act_idx)
+        if a.shape != (n_act,) and a.shape != (1, n_act):
+            raise ValueError(f"action has shape {a.shape}; expected {(n_act,)}")
+        al = a.ravel().tolist()
+        if not all(map(math.isfinite, al)):
+            raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
+        sim = self.sim
+        k0 = int(sim.k[0])
+        kb = min(k0, self.max_steps)
+        # clip to [-1, 1], scale, then saturate the total command (Python scalars: 5 entries)
+        lo, hi = self._du_lo_list[kb], self._du_hi_list[kb]
+        dul = [0.0] * 5
+        for j, aj in zip(self._act_list, al):
+            v = (1.0 if aj > 1.0 else -1.0 if aj < -1.0 else aj) * self._umax_list[j]
+            dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
+        du = np.array(dul)
+        y = sim.step_one(dul if sim.is_linear else du)
+        self.last_du = du[None, :]
+        x = sim.x[0] if sim.is_linear else sim.deviation()[0]
+        xx = x * x
+        energy, big = (xx @ self._quad2).tolist()
+        if not (math.isfinite(energy) and math.isfinite(big)):  # rare (diverged): the batched path sanitizes
+            m = self.measure(self.last_du)
+            info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
+                    for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
+            info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
+                        reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
+            return self.observe(m)[0], float(m["reward"][0]), bool(m["newly_settled"][0]), True, info
+        k = k0 + 1
+        kk = min(k, self.max_steps)
+        n, n_p = self._n, self._n_p
+        dyn = self.nominal_model.dynamics
+        n_x = x.shape[0]
+        if y is not None:
+            r0, r1, r2 = y[2 * n_x :].tolist()
+        else:
+            r0, r1, r2 = (dyn.los_base + dyn.los_phi @ x[3 : 3 + n]).tolist()
+        xs = x.tolist()
+        p0, p1, p2 = xs[0], xs[1], xs[2]
+        th2 = p0 * p0 + p1 * p1 + p2 * p2
+        if th2 < 1e-8:
+            ca, cb = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+        else:
+            th = math.sqrt(th2)
+            ca, cb = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+        q0, q1, q2 = p1 * r2 - p2 * r1, p2 * r0 - p0 * r2, p0 * r1 - p1 * r0
+        s0, s1, s2 = p1 * q2 - p2 * q1, p2 * q0 - p0 * q2, p0 * q1 - p1 * q0
+        v0, v1, v2 = r0 + ca * q0 + cb * s0, r1 + ca * q1 + cb * s1, r2 + ca * q2 + cb * s2
+        t0, t1, t2 = self.tgt_body[kk].tolist()
+        c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
+        pe = math.degrees(math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
+        w0, w1, w2 = xs[3 + n_p], xs[4 + n_p], xs[5 + n_p]
+        if not self.feedforward:
+            o0, o1, o2 = self.om0_table[kk].tolist()
+            w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
+        in_spec = pe <= TOLERANCE_DEG and energy <= 0.25 * self.energy_ref_j and (
+            w0 * w0 + w1 * w1 + w2 * w2 <= self.rate_tol**2
+        )
+        self.in_spec_steps[0] = self.in_spec_steps[0] + 1 if in_spec else 0
+        newly = bool(self.in_spec_steps[0] >= self.dwell_steps and not self.settled[0])
+        if newly:
+            self.settled[0] = True
+        diverged = pe > self.diverge_deg
+        if self.feedforward:
+            u0 = self._u0_list[kk - 1]
+            totl = [dul[j] + u0[j] for j in range(5)]
+        else:
+            totl = dul
+        effort = 0.0
+        for v, um in zip(totl, self._umax_list):
+            effort += (v / um) * (v / um)
+        total = np.array(totl)
+        wts = self.opts.reward_weights
+        f = self.dt / self.t_ref
+        comp = {
+            "time": -f * wts["time"] * (1.0 if (newly or not self.settled[0]) else 0.0),
+            "pointing": -f * wts["pointing"] / _LOG_SPAN * math.log1p(pe / TOLERANCE_DEG),
+            "energy": -f * wts["energy"] / _LOG_SPAN * math.log1p(energy / self.energy_ref_j),
+            "effort": -f * wts["effort"] / 5.0 * effort,
+            "settle_bonus": wts["settle_bonus"] * newly,
+            "diverge_penalty": -wts["diverge_penalty"] * diverged,
+        }
+        reward = comp["time"] + comp["pointing"] + comp["energy"] + comp["effort"] + comp["settle_bonus"] + comp["diverge_penalty"]
+        t = k * self.dt
+        if self.feedforward and y is not None:
+            raw = y[n_x : 2 * n_x]
+        elif self.feedforward:
+            raw = x * self._inv_state_scale
+        else:
+            raw = self._relative_to_target(x[None, :].copy(), np.array([t]))[0] * self._inv_state_scale
+        obs = np.empty(n_x + 2, dtype=np.float32)
+        np.arcsinh(raw, out=obs[:n_x], casting="same_kind")
+        obs[:n_x] *= self._asinh_norm
+        obs[n_x] = t / self.max_time_s
+        T = self._duration
+        obs[n_x + 1] = (2.0 * min(t / T, 1.0) - 1.0) if T > 0 else 1.0
+        # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
+        if diverged or big > 1e60:
+            obs = np.clip(obs, -10.0, 10.0)
+        info = {
+            "pointing_error_deg": pe,
+            "elastic_energy_j": energy,
+            "settled": bool(self.settled[0]),
+            "diverged": bool(diverged),
+            "time_s": t,
+            "command": total,
+            "feedback": du.copy(),
+            "reward_components": comp,
+        }
+        return obs, reward, newly, diverged, info
 
     # ---- observation -----------------------------------------------------------------------
     @property
@@ -571,18 +778,22 @@ class SlewTask:
         x = m["x"]
         t = m["time_s"]
         if self.opts.observation == "state":
-            z = x.copy()
-            if not self.feedforward:
-                z = self._relative_to_target(z, t)
-            raw = z / self.state_scale
+            if self.feedforward:
+                raw = x * self._inv_state_scale
+            else:
+                raw = self._relative_to_target(x.copy(), t) * self._inv_state_scale
         else:
             raw = self._sensors(x, t, rngs) / self.sensor_scale
         T = self.maneuver.duration
-        phase = np.clip(t / T, 0.0, 1.0) if T > 0 else np.ones_like(t)
-        obs = np.concatenate(
-            [np.arcsinh(raw) / math.asinh(1000.0), (t / self.max_time_s)[:, None], (2 * phase - 1)[:, None]], axis=1
-        )
-        return np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0).astype(np.float32)
+        d = raw.shape[1]
+        obs = np.empty((raw.shape[0], d + 2))
+        np.arcsinh(raw, out=obs[:, :d])
+        obs[:, :d] *= self._asinh_norm
+        obs[:, d] = t / self.max_time_s
+        obs[:, d + 1] = (2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else 1.0
+        if np.abs(obs[:, :d]).max(initial=0.0) > 10.0 or bool(m["diverged"].any()):
+            obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
+        return obs.astype(np.float32)
 
     def _relative_to_target(self, z, t):
         """Attitude error relative to the target and absolute rates (reference "none")."""
