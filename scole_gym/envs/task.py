@@ -784,16 +784,19 @@ class SlewTask:
                 raw = self._relative_to_target(x.copy(), t) * self._inv_state_scale
         else:
             raw = self._sensors(x, t, rngs) / self.sensor_scale
-        T = self.maneuver.duration
+        T = self._duration
         d = raw.shape[1]
-        obs = np.empty((raw.shape[0], d + 2))
-        np.arcsinh(raw, out=obs[:, :d])
-        obs[:, :d] *= self._asinh_norm
+        obs = np.empty((raw.shape[0], d + 2), dtype=np.float32)
+        big = np.abs(raw).max(initial=0.0) > 1e30
+        if big:
+            raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
+        np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision
+        obs[:, :d] *= np.float32(self._asinh_norm)
         obs[:, d] = t / self.max_time_s
         obs[:, d + 1] = (2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else 1.0
-        if np.abs(obs[:, :d]).max(initial=0.0) > 10.0 or bool(m["diverged"].any()):
+        if big or bool(m["diverged"].any()):
             obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
-        return obs.astype(np.float32)
+        return obs
 
     def _relative_to_target(self, z, t):
         """Attitude error relative to the target and absolute rates (reference "none")."""
