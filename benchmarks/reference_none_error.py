@@ -24,7 +24,7 @@ def fly(env_cls, dynamics, commands, **kw):
     env = env_cls(reference="none", dynamics=dynamics, terminate_on_settle=False, **kw)
     env.reset(seed=0)
     u_max = env.model.u_max
-    pe, dev = [], []
+    pe = []
     for u in commands:
         obs, r, te, tr, info = env.step((u / u_max).astype(np.float32))
         pe.append(info["pointing_error_deg"])

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..physics import make_model
 from ..physics.maneuver import Maneuver, PRESETS
-from ..physics.rotation import dcm, quat_from_axis_angle, rotation_matrix, rotvec_to_dcm
+from ..physics.rotation import dcm, rotvec_to_dcm
 
 TOLERANCE_DEG = 0.02
 TOLERANCE_RAD = math.radians(TOLERANCE_DEG)

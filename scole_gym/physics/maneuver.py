@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotation import quat_from_axis_angle, rotation_matrix, skew
+from .rotation import quat_from_axis_angle, rotation_matrix
 
 __all__ = ["Maneuver", "PRESETS", "bang_bang", "resolve_maneuver"]
 

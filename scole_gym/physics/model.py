@@ -30,7 +30,7 @@ from .maneuver import bang_bang, resolve_maneuver
 from .nonlinear import LabDynamics, OrbitDynamics
 from .parameters import LabParameters, OrbitParameters
 from .perturbation import PerturbationModel
-from .rotation import cross, skew
+from .rotation import skew
 from .structure import discretize_appendage
 
 __all__ = ["SCOLEModel", "make_model", "CONFIGS", "free_free_modes"]
@@ -221,7 +221,6 @@ class SCOLEModel:
         Je = inertia @ maneuver.axis
         gyro = np.cross(maneuver.axis, Je)
         T, alpha = maneuver.duration, maneuver.alpha
-        dyn = self.dynamics
 
         def u0(t):
             if np.ndim(t) == 0:  # fast scalar path (called at every integrator stage)

@@ -53,11 +53,6 @@ __all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics"]
 _EYE3 = np.eye(3)
 
 
-def _sk(v):
-    """Skew matrix of one 3-vector (np.cross on single vectors costs ~30 us in numpy 2)."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def _spd_solve(M, rhs):
     """Solve with the symmetric positive-definite mass matrix (Cholesky, LAPACK dposv)."""
     _, x, info = _lapack.dposv(M, rhs)
@@ -95,17 +90,6 @@ class NonlinearDynamics:
         self._Gc = -2.0 * np.einsum("abc,aibl->cil", eps, W)
         self.refl_phi = mm.reflector_phi
         self.refl_pos = mm.reflector_position
-        # flattened forms for the single-state fast path (one matrix product per tensor)
-        n = n_modes
-        self._Wr = W.transpose(1, 0, 2, 3).reshape(n, 9 * n)  # q @ Wr -> Wq (3,3,n)
-        self._Er = self.E.reshape(n, 9)
-        H1t = np.einsum("abc,bicl->ial", eps, W)  # H1 = sum_i q_i H1t[i]
-        self._H1r = H1t.reshape(n, 3 * n)
-        Jl = np.empty((n, 3, 3))
-        for i in range(n):
-            Jl[i] = 2.0 * np.trace(self.E[i]) * np.eye(3) - (self.E[i] + self.E[i].T)
-        self._Jlr = Jl.reshape(n, 9)
-        self._Gcr = self._Gc.reshape(3, n * n)
         self._Mr_qq = self.Mqq - self.P.T @ self.P / self.m
         self.omega_modes = np.asarray(frequencies_rad, float)
         self.K_eta = np.diag(self.omega_modes**2)
@@ -171,22 +155,6 @@ class NonlinearDynamics:
         b_q_inert = self._phiT_X_r(X, Wq) + np.einsum("...c,cil,...l->...i", om, self._Gc, qd)
         return S, J, H, Wq, Pqd, b_om_inert, b_q_inert
 
-    def _single_terms(self, q, qd, om):
-        """Unbatched version of :meth:`_structure_terms` (fast path for one state)."""
-        n = self.n
-        Om = np.array([[0.0, -om[2], om[1]], [om[2], 0.0, -om[0]], [-om[1], om[0], 0.0]])
-        S = self.S0 + self.P @ q
-        Wq = (q @ self._Wr).reshape(9, n)
-        Q2 = (Wq @ q).reshape(3, 3)
-        J = self.J0 + (q @ self._Jlr).reshape(3, 3) + (Q2[0, 0] + Q2[1, 1] + Q2[2, 2]) * _EYE3 - Q2
-        H = self.H0 + (q @ self._H1r).reshape(3, n)
-        N = (qd @ self._Er).reshape(3, 3) + (Wq @ qd).reshape(3, 3).T
-        Pqd = self.P @ qd
-        b_om = Om @ (J @ om + self.H_rot @ qd) + 2.0 * (om * (N[0, 0] + N[1, 1] + N[2, 2]) - N @ om)
-        X = Om @ Om
-        b_q = self._Er @ X.ravel() + X.T.ravel() @ Wq + (om @ self._Gcr).reshape(n, n) @ qd
-        return Om, S, J, H, Wq, Pqd, b_om, b_q
-
     def _phiT_X_r(self, X, Wq):
         """sum_j m_j Phi_j' X r_j for a (batched) 3x3 X, with r_j = a_j + Phi_j q."""
         return np.einsum("iab,...ab->...i", self.E, X) + np.einsum("...ab,...bai->...i", X, Wq)
@@ -206,24 +174,119 @@ class NonlinearDynamics:
 
     def _rhs_single(self, t, x, u):
         n_p = self.n_p
-        qw, qx, qy, qz = x[0], x[1], x[2], x[3]
-        C = np.array(
-            [
-                [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz), 2 * (qx * qz - qw * qy)],
-                [2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + qw * qx)],
-                [2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)],
-            ]
-        )
-        w = x[4 + n_p :]
-        wx, wy, wz = w[0], w[1], w[2]
+        d, wdot = self._fast_parts(t, x[:4].tolist(), x[4:], u)
         out = np.empty_like(x)
-        out[0] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-        out[1] = 0.5 * (qw * wx + qy * wz - qz * wy)
-        out[2] = 0.5 * (qw * wy - qx * wz + qz * wx)
-        out[3] = 0.5 * (qw * wz + qx * wy - qy * wx)
-        out[4 : 4 + n_p] = w[3:]
-        out[4 + n_p :] = self._accelerations_single(C, x[4 : 4 + n_p], w, u, t)
+        out[:4] = d
+        out[4 : 4 + n_p] = x[7 + n_p :]
+        out[4 + n_p :] = wdot
         return out
+
+    # ---- single-state fast path -------------------------------------------------------------
+    #
+    # For one real state the equations are evaluated from coefficients fitted once (in
+    # ``_fast_setup``) to the batched formulas above; being polynomials, the fit is exact to
+    # rounding.  With a = [1, q]:
+    #
+    # * the rotational inertia (Jc in orbit, J in the laboratory) is the only part of M(zeta)
+    #   and of the right-hand side f (of M wdot = f) that is of second order in q; it is
+    #   evaluated as c0 + L q + (A q) q and enters f through -om x (J om) (+ 3 n^2 o x (Jc o));
+    # * the rest of f is bilinear, f = sum_kj G[k, r, j] sigma_k a_j, in a and a feature
+    #   vector sigma of the other variables (om om', o o', u, zeta_dot, om zeta_dot', ...),
+    #   evaluated as one vector-matrix product (sigma @ G) followed by one with a.
+    #
+    # Only the upper triangle of the mass-matrix buffer is kept current (dposv reads that one).
+
+    @staticmethod
+    def _fit_in_q(fun, n):
+        """(c0, lin, quad) of a function at most quadratic in q: fun(Q (B, n)) -> (B, K)."""
+        eye = np.eye(n)
+        iu, ju = np.triu_indices(n, 1)
+        F = fun(np.concatenate([np.zeros((1, n)), eye, -eye, eye[iu] + eye[ju]]))
+        f0, fp, fm = F[0], F[1 : 1 + n], F[1 + n : 1 + 2 * n]
+        quad = np.zeros((n, n, F.shape[1]))
+        quad[np.arange(n), np.arange(n)] = 0.5 * (fp + fm) - f0
+        off = 0.5 * (F[1 + 2 * n :] - fp[iu] - fp[ju] + f0)
+        quad[iu, ju] = off
+        quad[ju, iu] = off
+        return f0, 0.5 * (fp - fm), quad
+
+    def _fit_mass(self, fun, n_quad):
+        """Fit fun(Q) -> (B, K), whose first n_quad outputs may be quadratic in q, the rest linear.
+
+        ``self._fGm @ a`` is then [constant + linear part (K), quadratic part (n_quad, n) @ q].
+        """
+        n = self.n
+        c0, lin, quad = self._fit_in_q(fun, n)
+        Gq = np.zeros((n_quad, n, n + 1))
+        Gq[:, :, 1:] = quad[:, :, :n_quad].transpose(2, 0, 1)
+        self._fK = len(c0)
+        lin_part = np.concatenate([c0[:, None], lin.T], axis=1)
+        self._fGm = np.ascontiguousarray(np.concatenate([lin_part, Gq.reshape(-1, n + 1)]))
+
+    @staticmethod
+    def _sym3(v):
+        """[v0 v0, v0 v1, v0 v2, v1 v1, v1 v2, v2 v2] (batched)."""
+        v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+        return np.stack([v0 * v0, v0 * v1, v0 * v2, v1 * v1, v1 * v2, v2 * v2], axis=-1)
+
+    def _fit_rhs(self, f_lin, sigma, n_py, n_a, quad_rows):
+        """Fit the bilinear part of f.
+
+        ``f_lin(Q)`` -> (n_s, n+1, R): f less its second-order (inertia) terms at the n_s feature
+        points and at q in Q = [0, e_1, ..., e_n]; ``sigma`` (n_s, n_s): the feature vectors at the
+        points, the first ``n_py`` of them the ones built from Python floats (paired with a for
+        every row), the others array features, paired with a for the first ``n_a`` rows of f and
+        with 1 for the rest.  ``quad_rows``: the rows of f receiving the three inertia terms,
+        which are appended to the Python features.
+        """
+        n = self.n
+        F = f_lin(np.concatenate([np.zeros((1, n)), np.eye(n)]))
+        F[:, 1:] -= F[:, :1]
+        n_s, _, R = F.shape
+        T = np.linalg.solve(sigma, F.reshape(n_s, -1)).reshape(n_s, n + 1, R).transpose(0, 2, 1)
+        T[n_py:, n_a:, 1:] = 0.0  # structurally zero (exactly so in exact arithmetic)
+        Tq = np.zeros((3, R, n + 1))
+        Tq[np.arange(3), quad_rows, 0] = 1.0
+        G = np.concatenate([T[:n_py], Tq, T[n_py:]])
+        self._fR, self._fn_py, self._fn_a = R, n_py + 3, n_a
+        # one product with all of sigma, or (for many modes, where most of that matrix would be
+        # the zeros above) one with the Python features and one with the array features
+        self._fsplit = (n_s - n_py) * (R - n_a) * n > 40000
+        if self._fsplit:
+            self._fG = np.ascontiguousarray(G[: n_py + 3].reshape(n_py + 3, -1))
+            A = G[n_py + 3 :]
+            self._fG1 = np.ascontiguousarray(np.concatenate([A[:, :n_a].reshape(len(A), -1), A[:, n_a:, 0]], axis=1))
+        else:
+            self._fG = np.ascontiguousarray(G.reshape(n_s + 3, -1))
+        self._fa = np.ones(n + 1)
+        self._fs = np.zeros(n_s + 3)
+
+    def _fast_f(self):
+        """f (R,) from the feature vector self._fs and a = self._fa."""
+        s, a, n1 = self._fs, self._fa, self.n + 1
+        if not self._fsplit:
+            return (s @ self._fG).reshape(self._fR, n1) @ a
+        n_py, n_a = self._fn_py, self._fn_a
+        f = (s[:n_py] @ self._fG).reshape(self._fR, n1) @ a
+        z = s[n_py:] @ self._fG1
+        f[:n_a] += z[: n_a * n1].reshape(n_a, n1) @ a
+        f[n_a:] += z[n_a * n1 :]
+        return f
+
+    @staticmethod
+    def _fast_qdot(p, om):
+        qw, qx, qy, qz = p
+        wx, wy, wz = om
+        return (
+            0.5 * (-qx * wx - qy * wy - qz * wz),
+            0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy - qx * wz + qz * wx),
+            0.5 * (qw * wz + qx * wy - qy * wx),
+        )
+
+    def _fast_parts(self, t, p, z, u):
+        """(quaternion rate (4 floats), wdot) for quaternion p (4 floats) and z = x[4:]."""
+        raise NotImplementedError
 
     def elastic_coordinates(self, zeta):
         return zeta[..., : self.n]
@@ -270,6 +333,11 @@ class LawsonRK4:
         self.breakpoints = np.sort(np.asarray(breakpoints, float))
         self._L = dyn._linear_part()
         self._expm_cache = {}
+        # single-state fast path: N's zeta rows vanish (L's top rows are [0, I]), so only the
+        # w rows of N are formed, N_w = wdot - L_w x[4:]
+        self._n_p = dyn.n_p
+        self._LwT = np.ascontiguousarray(self._L[dyn.n_p :].T)
+        self._fast_cache = {}
 
     def _exps(self, h):
         key = round(h, 15)
@@ -279,6 +347,21 @@ class LawsonRK4:
             E_half = sla.expm(self._L * (h / 2))
             self._expm_cache[key] = (E_half.T.copy(), (E_half @ E_half).T.copy())
         return self._expm_cache[key]
+
+    def _fast_exps(self, h):
+        """(x[4:] -> [E_h x, E_f x, L_w x], N_w -> [E_h N, E_f N] (rows of the w part), E_h's w rows)."""
+        key = round(h, 15)
+        if key not in self._fast_cache:
+            if len(self._fast_cache) > 64:
+                self._fast_cache.clear()
+            EhT, EfT = self._exps(h)
+            n_p = self._n_p
+            self._fast_cache[key] = (
+                np.ascontiguousarray(np.concatenate([EhT, EfT, self._LwT], axis=1)),
+                np.ascontiguousarray(np.concatenate([EhT[n_p:], EfT[n_p:]], axis=1)),
+                np.ascontiguousarray(EhT[n_p:]),
+            )
+        return self._fast_cache[key]
 
     def _N(self, t, x, u):
         f = self.dyn.rhs(t, x, u)
@@ -301,6 +384,40 @@ class LawsonRK4:
         x[..., :4] /= np.sqrt(np.sum(x[..., :4] ** 2, axis=-1, keepdims=True))
         return x
 
+    def _fast_substep(self, t, p, z, h, ufun):
+        """:meth:`_substep` for one state: quaternion p (4 floats), z = x[4:] (not modified)."""
+        EzT, EkT, EhwT = self._fast_exps(h)
+        parts = self.dyn._fast_parts
+        LwT = self._LwT
+        n_p, m = self._n_p, z.size
+        h2, h6 = 0.5 * h, h / 6
+        t2, t4 = t + h / 2, t + h
+        p0, p1, p2, p3 = p
+        y = z @ EzT
+        Ez, Efz = y[:m], y[m : 2 * m]
+        d, f = parts(t, p, z, ufun(t))
+        k1 = f - y[2 * m :]
+        e1 = k1 @ EkT  # [E_h k1, E_f k1]
+        d1 = d
+        z2 = Ez + h2 * e1[:m]
+        d, f = parts(t2, (p0 + h2 * d[0], p1 + h2 * d[1], p2 + h2 * d[2], p3 + h2 * d[3]), z2, ufun(t2))
+        k2 = f - z2 @ LwT
+        d2 = d
+        z3 = Ez.copy()
+        z3[n_p:] += h2 * k2
+        d, f = parts(t2, (p0 + h2 * d[0], p1 + h2 * d[1], p2 + h2 * d[2], p3 + h2 * d[3]), z3, ufun(t2))
+        k3 = f - z3 @ LwT
+        d3 = d
+        z4 = Efz + (h * k3) @ EhwT
+        d, f = parts(t4, (p0 + h * d[0], p1 + h * d[1], p2 + h * d[2], p3 + h * d[3]), z4, ufun(t4))
+        k4 = f - z4 @ LwT
+        acc = e1[m:] + (2.0 * (k2 + k3)) @ EhwT
+        acc[n_p:] += k4
+        zn = Efz + h6 * acc
+        pn = [pi + h6 * (a + 2 * (b + c) + e) for pi, a, b, c, e in zip(p, d1, d2, d3, d)]
+        r = math.sqrt(pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2] + pn[3] * pn[3])
+        return [pi / r for pi in pn], zn
+
     def step(self, t, x, u):
         """Advance x (batched allowed) from t over dt with u held constant (zero-order hold).
 
@@ -312,18 +429,47 @@ class LawsonRK4:
             ufun = u
         else:
             ufun = lambda _t: u  # noqa: E731
+        fast = (
+            isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64 and hasattr(self.dyn, "_fast_parts")
+        )
         a, b = t, t + self.dt
         bp = self.breakpoints
         inside = bp[(bp > a + 1e-12) & (bp < b - 1e-12)] if bp.size else bp
         cuts = [a, *inside.tolist(), b]
+        if fast:
+            p, z = x[:4].tolist(), x[4:]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
             h = (hi - lo) / self.n_substeps
             eps = 1e-12 * max(1.0, abs(hi))
             # evaluate a piecewise command on the piece's own side of a breakpoint
             pf = (lambda _t, lo=lo, hi=hi, eps=eps: ufun(min(max(_t, lo + eps), hi - eps))) if callable(u) else ufun
+            if not fast:
+                for j in range(self.n_substeps):
+                    x = self._substep(lo + j * h, x, h, pf)
+                continue
+            if callable(u):
+                pf = _last_value_cache(pf)
             for j in range(self.n_substeps):
-                x = self._substep(lo + j * h, x, h, pf)
+                p, z = self._fast_substep(lo + j * h, p, z, h, pf)
+        if fast:
+            x = np.empty_like(x)
+            x[:4] = p
+            x[4:] = z
         return x
+
+
+def _last_value_cache(fun):
+    """fun, re-using its last value when called again at the same time (two RK stages share
+    t + h/2, and a substep's last stage time is usually the next one's first)."""
+    last_t, last_v = None, None
+
+    def cached(t):
+        nonlocal last_t, last_v
+        if t != last_t:
+            last_t, last_v = t, fun(t)
+        return last_v
+
+    return cached
 
 
 class OrbitDynamics(NonlinearDynamics):
@@ -338,7 +484,7 @@ class OrbitDynamics(NonlinearDynamics):
         self.los_phi = self.refl_phi.copy()
         self._M_buffer = np.zeros((3 + self.n, 3 + self.n))
         self._M_buffer[3:, 3:] = self._Mr_qq
-        self._f_buffer = np.zeros(3 + self.n)
+        self._fast_setup()
 
     @property
     def n_p(self):
@@ -404,37 +550,143 @@ class OrbitDynamics(NonlinearDynamics):
         rhs = np.concatenate([f_om, f_q], axis=-1)
         return np.linalg.solve(Mfull, rhs[..., None])[..., 0]
 
-    def _accelerations_single(self, C, q, w, u, t):
-        om, qd = w[:3], w[3:]
+    # ---- single-state fast path (see NonlinearDynamics) -------------------------------------
+    def _fast_reference(self, q, om, qd, u, o):
+        """Batched f = [f_om, f_q] of M wdot = f, and Jc, Hr, for o the orbit direction (body axes).
+
+        The formulas of :meth:`accelerations` up to the solve (keep the two in step: the fast
+        path is fitted to this one, and a test compares it with the batched path).
+        """
         m, P = self.m, self.P
-        Om, S, J, H, Wq, Pqd, b_om, b_q = self._single_terms(q, qd, om)
-        sk = _sk(S)
-        v = (sk @ om - Pqd) / m
-        om_x_v = Om @ v
-        b_v = m * om_x_v + Om @ (Om @ S) + 2.0 * (Om @ Pqd)
-        b_om = b_om + sk @ om_x_v
+        S, J, H, Wq, Pqd, b_om, b_q = self._structure_terms(q, qd, om)
+        v = (cross(S, om) - Pqd) / m
+        om_x_v = cross(om, v)
+        b_v = m * om_x_v + cross(om, cross(om, S)) + 2.0 * cross(om, Pqd)
+        b_om = b_om + cross(S, om_x_v)
         b_q = b_q + om_x_v @ P
-        F = np.array([u[3], u[4], 0.0])
-        r_R = self.refl_pos + self.refl_phi @ q
-        f_om = u[:3] + _sk(r_R - S / m) @ F - b_om + (sk @ b_v) / m
-        f_q = (F @ (self.refl_phi - P / m)) - self.omega_modes**2 * q - self.D_eta @ qd - b_q + (b_v @ P) / m
-        Jc = J + (sk @ sk) / m
+        Mc, F = u[..., :3], np.concatenate([u[..., 3:5], np.zeros_like(u[..., :1])], axis=-1)
+        r_R = self.refl_pos + q @ self.refl_phi.T
+        f_om = Mc + cross(r_R - S / m, F) - b_om + cross(S, b_v) / m
+        f_q = F @ (self.refl_phi - P / m) - q @ self.K_eta.T - qd @ self.D_eta.T - b_q + b_v @ P / m
+        sk = skew(S)
+        Jc = J + sk @ sk / m
         if self.gravity_gradient:
             n2 = self.orbit_rate**2
-            nt = self.orbit_rate * t
-            o = C @ np.array([np.sin(nt), 0.0, np.cos(nt)])
-            f_om = f_om + 3.0 * n2 * (_sk(o) @ (Jc @ o))
-            X = 3.0 * np.outer(o, o) - _EYE3
-            f_q = f_q + n2 * (self._Er @ X.ravel() + X.T.ravel() @ Wq - ((X @ S) @ P) / m)
-        Hr = H - (sk @ P) / m
+            f_om = f_om + 3.0 * n2 * cross(o, (Jc @ o[..., None])[..., 0])
+            X = 3.0 * o[..., :, None] * o[..., None, :] - _EYE3
+            f_q = f_q + n2 * (self._phiT_X_r(X, Wq) - ((X @ S[..., None])[..., 0] @ P) / m)
+        Hr = H - sk @ P / m
+        return np.concatenate([f_om, f_q], axis=-1), Jc, Hr
+
+    def _fast_inertia_terms(self, Jc, om, o):
+        """The second-order part of f_om: -om x (Jc om) + 3 n^2 o x (Jc o) (batched)."""
+        out = -cross(om, (Jc @ om[..., None])[..., 0])
+        if self.gravity_gradient:
+            out = out + 3.0 * self.orbit_rate**2 * cross(o, (Jc @ o[..., None])[..., 0])
+        return out
+
+    def _fast_setup(self):
+        """Fit the single-state coefficients (see NonlinearDynamics) to :meth:`_fast_reference`."""
+        n, grav = self.n, self.gravity_gradient
+        z3 = np.zeros((1, 3))
+
+        def mass(Q):
+            zb = np.zeros((len(Q), 3))
+            _, Jc, Hr = self._fast_reference(Q, zb, np.zeros_like(Q), np.zeros((len(Q), 5)), zb)
+            return np.concatenate([Jc.reshape(-1, 9), Hr.reshape(-1, 3 * n)], axis=1)
+
+        self._fit_mass(mass, 9)
+        # feature points: 0; om = e_a, e_a + e_b; o = e_a, e_a + e_b; u = e_k; qd = e_l; om = e_a with qd = e_l
+        e3, e5, en = np.eye(3), np.eye(5), np.eye(n)
+        pair = e3[[0, 0, 1]] + e3[[1, 2, 2]]
+        om_pts = [z3, e3, pair] + [np.zeros((6 if grav else 0, 3))] + [np.zeros((5 + n, 3)), np.repeat(e3, n, axis=0)]
+        o_pts = [z3, np.zeros((6, 3))] + ([e3, pair] if grav else []) + [np.zeros((5 + 4 * n, 3))]
+        om, o = np.concatenate(om_pts), np.concatenate(o_pts)
+        n_s = len(om)
+        u = np.zeros((n_s, 5))
+        u[n_s - 5 - 4 * n : n_s - 4 * n] = e5
+        qd = np.zeros((n_s, n))
+        qd[n_s - 4 * n : n_s - 3 * n] = en
+        qd[n_s - 3 * n :] = np.tile(en, (3, 1))
+        py = [np.ones((n_s, 1)), self._sym3(om)] + ([self._sym3(o)] if grav else [])
+        arr = [u, qd, (om[:, :, None] * qd[:, None, :]).reshape(n_s, 3 * n)]
+        sigma = np.concatenate(py + arr, axis=1)
+        n_py = sum(f.shape[1] for f in py)
+
+        def f_lin(Q):
+            nq = len(Q)
+            b = lambda v: np.repeat(v, nq, axis=0)  # noqa: E731
+            qq = np.tile(Q, (n_s, 1))
+            f, Jc, _ = self._fast_reference(qq, b(om), b(qd), b(u), b(o))
+            f[:, :3] -= self._fast_inertia_terms(Jc, b(om), b(o))
+            return f.reshape(n_s, nq, -1)
+
+        self._fit_rhs(f_lin, sigma, n_py, 3, [0, 1, 2])
+        self._f3n2 = 3.0 * self.orbit_rate**2
+        s = self._fs[self._fn_py :]
+        self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
+        self._fs_omqd = s[5 + n :].reshape(3, n)
+
+    def _fast_core(self, q, w, om, u, o):
+        """wdot for one state; om = w[:3] and o (the orbit direction, or None) as Python floats."""
+        n = self.n
+        a = self._fa
+        a[1:] = q
+        Y = self._fGm @ a  # [Jc constant + linear (9), Hr (3n), Jc quadratic (9, n) @ q]
+        Jc = Y[:9] + Y[self._fK :].reshape(9, n) @ q
+        j00, j01, j02, j10, j11, j12, j20, j21, j22 = Jc.tolist()
+        wx, wy, wz = om
+        p0 = j00 * wx + j01 * wy + j02 * wz
+        p1 = j10 * wx + j11 * wy + j12 * wz
+        p2 = j20 * wx + j21 * wy + j22 * wz
+        c0, c1, c2 = wz * p1 - wy * p2, wx * p2 - wz * p0, wy * p0 - wx * p1
+        s = self._fs
+        if o is None:
+            s[: self._fn_py] = (1.0, wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz, c0, c1, c2)
+        else:
+            ox, oy, oz = o
+            k = self._f3n2
+            p0 = j00 * ox + j01 * oy + j02 * oz
+            p1 = j10 * ox + j11 * oy + j12 * oz
+            p2 = j20 * ox + j21 * oy + j22 * oz
+            c0 += k * (oy * p2 - oz * p1)
+            c1 += k * (oz * p0 - ox * p2)
+            c2 += k * (ox * p1 - oy * p0)
+            s[: self._fn_py] = (
+                1.0, wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz,
+                ox * ox, ox * oy, ox * oz, oy * oy, oy * oz, oz * oz, c0, c1, c2,
+            )
+        self._fs_u[:] = u
+        qd = w[3:]
+        self._fs_qd[:] = qd
+        np.multiply(w[:3, None], qd, out=self._fs_omqd)
+        f = self._fast_f()
         M = self._M_buffer
-        M[:3, :3] = Jc
-        M[:3, 3:] = Hr
-        M[3:, :3] = Hr.T
-        rhs = self._f_buffer
-        rhs[:3] = f_om
-        rhs[3:] = f_q
-        return _spd_solve(M, rhs)
+        M[:3, :3] = Jc.reshape(3, 3)
+        M[:3, 3:] = Y[9 : self._fK].reshape(3, n)
+        return _spd_solve(M, f)
+
+    def _fast_parts(self, t, p, z, u):
+        n = self.n
+        om = z[n : n + 3].tolist()
+        qw, qx, qy, qz = p
+        o = None
+        if self.gravity_gradient:
+            nt = self.orbit_rate * t
+            s, c = math.sin(nt), math.cos(nt)
+            o = (
+                s * (1 - 2 * (qy * qy + qz * qz)) + c * (2 * (qx * qz - qw * qy)),
+                s * (2 * (qx * qy - qw * qz)) + c * (2 * (qy * qz + qw * qx)),
+                s * (2 * (qx * qz + qw * qy)) + c * (1 - 2 * (qx * qx + qy * qy)),
+            )
+        return self._fast_qdot(p, om), self._fast_core(z[:n], z[n:], om, u, o)
+
+    def _accelerations_single(self, C, q, w, u, t):
+        o = None
+        if self.gravity_gradient:
+            nt = self.orbit_rate * t
+            o = (C @ np.array([math.sin(nt), 0.0, math.cos(nt)])).tolist()
+        return self._fast_core(q, w, w[:3].tolist(), u, o)
 
     def energy(self, x):
         """Total mechanical energy (kinetic about the c.m. + strain), gravity gradient excluded (J)."""
@@ -510,7 +762,7 @@ class LabDynamics(NonlinearDynamics):
         self._M_buffer = np.zeros((3 + self.n_p, 3 + self.n_p))
         self._M_buffer[3 : 3 + n, 3 : 3 + n] = self.Mqq
         self._M_buffer[3 + n :, 3 + n :] = self.cable_mass
-        self._f_buffer = np.zeros(3 + self.n_p)
+        self._fast_setup()
 
     @property
     def n_p(self):
@@ -575,36 +827,145 @@ class LabDynamics(NonlinearDynamics):
         rhs = np.concatenate([f_om, f_q, f_c], axis=-1)
         return np.linalg.solve(M, rhs[..., None])[..., 0]
 
-    def _accelerations_single(self, C, zeta, w, u, t):
+    # ---- single-state fast path (see NonlinearDynamics) -------------------------------------
+    def _fast_reference(self, zeta, om, w3, u, g_b, fom):
+        """Batched f = [g3, f_om, f_q, f_cl] and J, H, S, with f_c = Psi_b' g3 + f_cl.
+
+        The formulas of :meth:`accelerations` up to the solve (keep the two in step: the fast
+        path is fitted to this one, and a test compares it with the batched path), with the
+        weight g_b (body axes) and the friction moment fom as inputs; ``w3`` = w[3:].
+        """
         n = self.n
-        q, ec = zeta[:n], zeta[n:]
-        om, qd, ecd = w[:3], w[3 : 3 + n], w[3 + n :]
-        Om, S, J, H, Wq, Pqd, b_om, b_q = self._single_terms(q, qd, om)
+        q, ec = zeta[..., :n], zeta[..., n:]
+        qd, ecd = w3[..., :n], w3[..., n:]
+        S, J, H, Wq, Pqd, b_om, b_q = self._structure_terms(q, qd, om)
+        Mc, F = u[..., :3], np.concatenate([u[..., 3:5], np.zeros_like(u[..., :1])], axis=-1)
+        r_R = self.refl_pos + q @ self.refl_phi.T
+        f_om = Mc + cross(r_R, F) + cross(S, g_b) + fom - b_om
+        f_q = F @ self.refl_phi + g_b @ self.P + self.static_force - q @ self.K_eta.T - qd @ self.D_eta.T - b_q
+        g3 = F - (cross(om, cross(om, S)) + 2.0 * cross(om, Pqd))
+        f_cl = -ec @ self.cable_stiffness.T - ecd @ self.cable_damping.T
+        return np.concatenate([g3, f_om, f_q, f_cl], axis=-1), J, H, S
+
+    def _fast_setup(self):
+        """Fit the single-state coefficients (see NonlinearDynamics) to :meth:`_fast_reference`."""
+        n, n_c = self.n, self.n_c
+        n_p = n + n_c
+
+        def mass(Q):
+            B = len(Q)
+            z = lambda k: np.zeros((B, k))  # noqa: E731
+            _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n_p), z(5), z(3), z(3))
+            return np.concatenate([J.reshape(-1, 9), H.reshape(-1, 3 * n), S], axis=1)
+
+        self._fit_mass(mass, 9)
+        # feature points: 0; om = e_a, e_a + e_b; g_b = e_a; fom = e_a; u = e_k; qd = e_l;
+        # om = e_a with qd = e_l; ec = e_c; ecd = e_c
+        e3 = np.eye(3)
+        pair = e3[[0, 0, 1]] + e3[[1, 2, 2]]
+        n_s = 1 + 6 + 3 + 3 + 5 + n + 3 * n + 2 * n_c
+        om, gb, fom = np.zeros((n_s, 3)), np.zeros((n_s, 3)), np.zeros((n_s, 3))
+        u, zeta, w3 = np.zeros((n_s, 5)), np.zeros((n_s, n_p)), np.zeros((n_s, n_p))
+        i = 1
+        om[i : i + 3] = e3
+        om[i + 3 : i + 6] = pair
+        i += 6
+        gb[i : i + 3] = e3
+        i += 3
+        fom[i : i + 3] = e3
+        i += 3
+        u[i : i + 5] = np.eye(5)
+        i += 5
+        w3[i : i + n, :n] = np.eye(n)
+        i += n
+        om[i : i + 3 * n] = np.repeat(e3, n, axis=0)
+        w3[i : i + 3 * n, :n] = np.tile(np.eye(n), (3, 1))
+        i += 3 * n
+        zeta[i : i + n_c, n:] = np.eye(n_c)
+        i += n_c
+        w3[i : i + n_c, n:] = np.eye(n_c)
+        qd = w3[:, :n]
+        py = [np.ones((n_s, 1)), self._sym3(om), gb, fom]
+        arr = [u, qd, (om[:, :, None] * qd[:, None, :]).reshape(n_s, 3 * n), zeta[:, n:], w3[:, n:]]
+        sigma = np.concatenate(py + arr, axis=1)
+
+        def f_lin(Q):
+            nq = len(Q)
+            b = lambda v: np.repeat(v, nq, axis=0)  # noqa: E731
+            zz = b(zeta)
+            zz[:, :n] = np.tile(Q, (n_s, 1))
+            f, J, _, _ = self._fast_reference(zz, b(om), b(w3), b(u), b(gb), b(fom))
+            f[:, 3:6] += cross(b(om), (J @ b(om)[..., None])[..., 0])
+            return f.reshape(n_s, nq, -1)
+
+        self._fit_rhs(f_lin, sigma, 13, 6, [3, 4, 5])
+        s = self._fs[self._fn_py :]
+        self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
+        self._fs_omqd = s[5 + n : 5 + 4 * n].reshape(3, n)
+        self._fs_ec, self._fs_ecd = s[5 + 4 * n : 5 + 4 * n + n_c], s[5 + 4 * n + n_c :]
+        self._fskP = np.zeros((3 + n, 3))
+        self._fskP[3:] = self.P.T
+        self._fgz = float(self.g_inertial[2])  # g_inertial = [0, 0, -gravity]
+        self._fws2 = self.friction_smoothing_rate**2
+
+    def _fast_core(self, zeta, w, om, u, C, gb):
+        """wdot for one state; om = w[:3] and gb = C g (body axes) as Python floats."""
+        n = self.n
+        q = zeta[:n]
+        a = self._fa
+        a[1:] = q
+        Y = self._fGm @ a  # [J constant + linear (9), H (3n), S (3), J quadratic (9, n) @ q]
+        J = Y[:9] + Y[self._fK :].reshape(9, n) @ q
+        j00, j01, j02, j10, j11, j12, j20, j21, j22 = J.tolist()
+        wx, wy, wz = om
+        p0 = j00 * wx + j01 * wy + j02 * wz
+        p1 = j10 * wx + j11 * wy + j12 * wz
+        p2 = j20 * wx + j21 * wy + j22 * wz
+        mag = math.sqrt(wx * wx + wy * wy + wz * wz + self._fws2)
+        cv, cc = self.friction_viscous, self.friction_coulomb
+        s = self._fs
+        s[: self._fn_py] = (
+            1.0, wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz, gb[0], gb[1], gb[2],
+            -cv * wx - cc * wx / mag, -cv * wy - cc * wy / mag, -cv * wz - cc * wz / mag,
+            wz * p1 - wy * p2, wx * p2 - wz * p0, wy * p0 - wx * p1,
+        )
+        w3 = w[3:]
+        self._fs_u[:] = u
+        qd = w3[:n]
+        self._fs_qd[:] = qd
+        np.multiply(w[:3, None], qd, out=self._fs_omqd)
+        self._fs_ec[:] = zeta[n:]
+        self._fs_ecd[:] = w3[n:]
+        f = self._fast_f()  # [g3, f_om, f_q, f_cl]
         Psi_b = C @ self.cable_tip
-        b_c = (Om @ (Om @ S) + 2.0 * (Om @ Pqd)) @ Psi_b
-        g_b = C @ self.g_inertial
-        F = np.array([u[3], u[4], 0.0])
-        r_R = self.refl_pos + self.refl_phi @ q
-        mag = np.sqrt(om @ om + self.friction_smoothing_rate**2)
-        sk = _sk(S)
-        f_om = u[:3] + _sk(r_R) @ F + sk @ g_b - (self.friction_viscous + self.friction_coulomb / mag) * om - b_om
-        f_q = F @ self.refl_phi + g_b @ self.P + self.static_force - self.omega_modes**2 * q - self.D_eta @ qd - b_q
-        f_c = F @ Psi_b - self.cable_stiffness @ ec - self.cable_damping @ ecd - b_c
-        A = sk @ Psi_b
-        Bq = self.P.T @ Psi_b
+        f[6 + n :] += f[:3] @ Psi_b
+        S0, S1, S2 = Y[9 + 3 * n : self._fK].tolist()
+        skP = self._fskP
+        skP[:3] = ((0.0, -S2, S1), (S2, 0.0, -S0), (-S1, S0, 0.0))
         M = self._M_buffer
-        M[:3, :3] = J
-        M[:3, 3 : 3 + n] = H
-        M[3 : 3 + n, :3] = H.T
-        M[:3, 3 + n :] = A
-        M[3 + n :, :3] = A.T
-        M[3 : 3 + n, 3 + n :] = Bq
-        M[3 + n :, 3 : 3 + n] = Bq.T
-        rhs = self._f_buffer
-        rhs[:3] = f_om
-        rhs[3 : 3 + n] = f_q
-        rhs[3 + n :] = f_c
-        return _spd_solve(M, rhs)
+        M[:3, :3] = J.reshape(3, 3)
+        M[:3, 3 : 3 + n] = Y[9 : 9 + 3 * n].reshape(3, n)
+        M[: 3 + n, 3 + n :] = skP @ Psi_b
+        return _spd_solve(M, f[3:])
+
+    def _fast_parts(self, t, p, z, u):
+        n_p = self.n_p
+        om = z[n_p : n_p + 3].tolist()
+        qw, qx, qy, qz = p
+        c02, c12, c22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+        C = np.array(
+            [
+                [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz), c02],
+                [2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), c12],
+                [2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), c22],
+            ]
+        )
+        g = self._fgz
+        return self._fast_qdot(p, om), self._fast_core(z[:n_p], z[n_p:], om, u, C, (g * c02, g * c12, g * c22))
+
+    def _accelerations_single(self, C, zeta, w, u, t):
+        C = np.asarray(C, dtype=float)
+        return self._fast_core(zeta, w, w[:3].tolist(), u, C, (C @ self.g_inertial).tolist())
 
     def energy(self, x):
         """Kinetic + strain + cable + gravitational potential energy (J, up to a constant)."""

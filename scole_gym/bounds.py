@@ -1,0 +1,661 @@
+"""Lower bounds on the slew time that every result is compared with (``shared/SCOLE.md`` section 2).
+
+Two bounds, both for the *same actuators* as the controller being judged:
+
+* :func:`rigid_min_time`: the rigid-body time-optimal rest-to-rest time.  With the shuttle moments
+  alone (``actuators="shuttle"``) it is the bang-bang eigen-axis time of the zero-order maneuver,
+  ``model.maneuver(spec).duration``.  With the reflector forces (``"both"``, ``"reflector"``) it is
+  a linear program on a rigid model (see :func:`rigid_min_time`).
+* :func:`flexible_min_time`: the flexible time-optimal time of the discretized perturbation model:
+  the shortest horizon N (whole control intervals) for which actuator-bounded, zero-order-held
+  inputs exist that bring *every* state, rigid and elastic, exactly to rest at the target.  It is
+  a linear-programming feasibility problem (``scipy.optimize.linprog(method="highs")``), bisected
+  over N.
+
+:func:`lower_bounds` gives both for an environment (its actuators and control interval), cached.
+
+What these are bounds *of*
+--------------------------
+
+Both are exact for their *linear* models and are lower bounds there: no actuator-bounded command
+sequence on the same control grid can bring that model to rest at the target in fewer intervals.
+They are not rigorous bounds for the nonlinear equations (a 20 degree slew is not small), and
+"every state exactly at rest" is stricter than the settling criterion (the LOS within 0.02 deg): a
+controller may enter the tolerance band somewhat earlier than the exact-rest time.  The
+linearization error is quantified in ``tests/baselines/test_bounds.py`` (the report printed by
+``python tests/baselines/test_bounds.py``): the open-loop LP command of the flexible bound, flown on
+the nonlinear equations, misses the target (orbit roll20, n_modes 4, dt 0.05: 0.004 deg with the
+shuttle moments, 0.26 deg with all actuators at the end of the command, ~1.3 deg after 10 s of
+coasting, because the all-actuator solution slews ~3x faster than the bang-bang reference and
+bends the mast hard).  That is why :class:`baselines.time_optimal.TimeOptimal` closes a loop
+around it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.optimize as so
+
+from .physics.maneuver import Maneuver
+from .physics.perturbation import PerturbationModel
+from .physics.rotation import rotvec_to_dcm, skew
+
+__all__ = [
+    "ACTUATORS",
+    "attitude_controllable",
+    "cache_clear",
+    "cache_info",
+    "flexible_min_time",
+    "lower_bounds",
+    "nominal_initial_state",
+    "rigid_min_time",
+    "rotvec_from_dcm",
+    "target_state",
+]
+
+#: the environments' actuator sets (indices into [Mx, My, Mz, Fx, Fy])
+ACTUATORS = {"both": (0, 1, 2, 3, 4), "shuttle": (0, 1, 2), "reflector": (3, 4)}
+#: the environments' default control intervals (s)
+DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
+#: the environments' default record beyond the bang-bang duration (s): the slew model's horizon
+_EXTRA_TIME_S = {"orbit": 40.0, "lab": 15.0}
+LINEARIZATIONS = ("slew", "target")
+
+_CACHE: dict = {}
+_CACHE_SIZE = 64
+_STATS = {"hits": 0, "misses": 0}
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers
+# ---------------------------------------------------------------------------------------------
+def cache_info():
+    """{"hits", "misses", "size"} of the bounds cache (flexible LPs, rest models, lower_bounds)."""
+    return {**_STATS, "size": len(_CACHE)}
+
+
+def cache_clear():
+    _CACHE.clear()
+    _STATS["hits"] = _STATS["misses"] = 0
+
+
+def _cached(key, build):
+    if key in _CACHE:
+        _STATS["hits"] += 1
+        return _CACHE[key]
+    _STATS["misses"] += 1
+    value = build()
+    if len(_CACHE) >= _CACHE_SIZE:
+        _CACHE.pop(next(iter(_CACHE)))
+    _CACHE[key] = value
+    return value
+
+
+def _model_key(model):
+    # the model is kept alive by the cache entries (values hold it), so its id is not reused
+    return (id(model), model.config, model.n_modes)
+
+
+def rotvec_from_dcm(R):
+    """Rotation vector v with R = exp(skew(v)) (log map; angles up to pi)."""
+    R = np.asarray(R, float)
+    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    s = 0.5 * np.linalg.norm(v, axis=-1)
+    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
+    angle = np.arctan2(s, c)
+    factor = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 1.0 + angle**2 / 6.0)
+    return 0.5 * factor[..., None] * v
+
+
+def _actuator_indices(actuators):
+    if isinstance(actuators, str):
+        if actuators not in ACTUATORS:
+            raise ValueError(f"actuators={actuators!r} is not allowed; allowed: {list(ACTUATORS)} or indices into 0..4")
+        return ACTUATORS[actuators]
+    try:
+        idx = tuple(sorted({int(i) for i in actuators}))
+    except (TypeError, ValueError):
+        raise ValueError(f"actuators must be one of {list(ACTUATORS)} or indices into 0..4, got {actuators!r}") from None
+    if not idx or idx[0] < 0 or idx[-1] > 4:
+        raise ValueError(f"actuator indices must be in 0..4, got {actuators!r}")
+    return idx
+
+
+def _actuator_name(idx):
+    for name, val in ACTUATORS.items():
+        if tuple(val) == tuple(idx):
+            return name
+    return str(tuple(idx))
+
+
+def _resolve(model, maneuver_spec):
+    if isinstance(maneuver_spec, Maneuver):
+        return maneuver_spec
+    return model.maneuver(maneuver_spec)
+
+
+def _with_modes(model, n_modes):
+    if n_modes is None or int(n_modes) == model.n_modes:
+        return model
+    from .physics import make_model
+
+    fields = {f.name: getattr(model.params, f.name) for f in dataclasses.fields(model.params)}
+    return make_model(model.config, n_modes=int(n_modes), **fields)
+
+
+def _check_dt(dt):
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) or not (
+        math.isfinite(dt) and 0 < dt <= 1.0
+    ):
+        raise ValueError(f"dt must be a number in (0, 1] s, got {dt!r}")
+    return float(dt)
+
+
+def _steps(time_s, dt):
+    """Whole control intervals covering ``time_s`` (a continuous time rounded up)."""
+    return int(math.ceil(time_s / dt - 1e-9))
+
+
+def target_state(maneuver, t, n_p):
+    """The state "at rest at the target" in the perturbation coordinates about ``maneuver`` at t.
+
+    x = [dphi, 0, -omega0(t), 0] with ``exp(-skew(dphi)) C0(t) = C_target`` (so that the attitude
+    is the target's and the absolute rate is zero).  After the maneuver (t >= duration) it is 0.
+    """
+    n_x = 6 + 2 * n_p
+    x = np.zeros(n_x)
+    C_T = maneuver.dcm(maneuver.duration)
+    x[:3] = -rotvec_from_dcm(C_T @ maneuver.dcm(t).T)
+    x[3 + n_p : 6 + n_p] = -np.asarray(maneuver.omega(t))
+    return x
+
+
+class _RestAt:
+    """A "maneuver" at rest at a fixed attitude C from t = 0 (duck-types Maneuver for the
+    perturbation model): the reference for the rest-at-target linearization."""
+
+    def __init__(self, C, name="rest-at-target"):
+        self.C = np.asarray(C, float)
+        self.name = name
+        self.axis = np.array([1.0, 0.0, 0.0])
+        self.angle = 0.0
+        self.alpha = 1.0
+        self.duration = 0.0
+        self.breakpoints = np.array([0.0])
+
+    def dcm(self, t):
+        t = np.asarray(t, float)
+        return np.broadcast_to(self.C, t.shape + (3, 3)).copy()
+
+    def omega(self, t):
+        return np.zeros(np.shape(t) + (3,))
+
+    omega_dot = omega
+
+
+def _zero_command(t):
+    return np.zeros(np.shape(t) + (5,))
+
+
+# ---------------------------------------------------------------------------------------------
+# the LP machinery
+# ---------------------------------------------------------------------------------------------
+class _LinearProblem:
+    """x[k+1] = Phi[k] x + Gamma[k] u + c[k] (arrays of length >= N), x0, the target x_N(N)."""
+
+    def __init__(self, Phi, Gamma, c, x0, target, u_max, act):
+        self.Phi, self.Gamma, self.c = Phi, Gamma, c
+        self.x0 = np.asarray(x0, float)
+        self.target = target  # N -> required x_N
+        self.u_max = np.asarray(u_max, float)
+        self.act = list(act)
+        self.n_x = Phi.shape[1]
+
+    @property
+    def max_steps(self):
+        return len(self.Phi)
+
+    def reach(self, N):
+        """(G, free): x_N = free + G @ u (u the (N, n_act) inputs, raveled row-major)."""
+        n_x, na = self.n_x, len(self.act)
+        G = np.empty((n_x, N, na))
+        P = np.eye(n_x)
+        aff = np.zeros(n_x)
+        for k in range(N - 1, -1, -1):
+            G[:, k, :] = P @ self.Gamma[k][:, self.act]
+            aff += P @ self.c[k]
+            P = P @ self.Phi[k]
+        return G.reshape(n_x, N * na), P @ self.x0 + aff
+
+    def solve(self, N, limit):
+        """Feasibility LP at horizon N with |u_i| <= limit_i: (feasible, u (N, 5) or None, info)."""
+        N = int(N)
+        na = len(self.act)
+        b = self.target(N)
+        if N == 0:
+            res = b - self.x0
+            ok = bool(np.all(np.abs(res) <= 1e-12 * (1.0 + np.abs(self.x0))))
+            return ok, (np.zeros((0, 5)) if ok else None), {"status": 0 if ok else 2}
+        G, free = self.reach(N)
+        lim = np.tile(np.asarray(limit, float)[self.act], N)
+        A = G * lim[None, :]  # in v = u / limit, |v| <= 1
+        rhs = b - free
+        s = np.abs(A).max(axis=1)
+        s = np.where(s > 0, s, 1.0)
+        A_s, r_s = A / s[:, None], rhs / s
+        out = so.linprog(np.zeros(A.shape[1]), A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0), method="highs")
+        info = {"status": int(out.status), "message": str(out.message)}
+        if out.status != 0:
+            return False, None, info
+        v = np.clip(out.x, -1.0, 1.0)
+        # polish: remove the LP's equality residual (its feasibility tolerance) with a least-squares
+        # step on the inputs strictly inside their bounds, if it keeps them inside
+        inner = np.abs(v) < 1.0 - 1e-9
+        if inner.any():
+            d = np.linalg.lstsq(A_s[:, inner], r_s - A_s @ v, rcond=None)[0]
+            w = v.copy()
+            w[inner] += d
+            if np.all(np.abs(w) <= 1.0) and np.linalg.norm(r_s - A_s @ w) <= np.linalg.norm(r_s - A_s @ v):
+                v = w
+        u = np.zeros((N, 5))
+        u[:, self.act] = (v * lim).reshape(N, na)
+        return True, u, info
+
+    def simulate(self, u):
+        x = [self.x0]
+        for k in range(len(u)):
+            x.append(self.Phi[k] @ x[-1] + self.Gamma[k] @ u[k] + self.c[k])
+        return np.array(x)
+
+
+def _bisect(problem, limit, n_hi=None):
+    """Smallest N in [0, problem.max_steps] with a feasible LP; assumes feasibility is monotone in
+    N (it is checked at the answer: feasible at N, infeasible at N - 1).  Returns
+    (N or None, u, info at N, info at N - 1)."""
+    n_max = problem.max_steps
+    lo, hi = -1, None  # lo: known infeasible (-1: nothing known); hi: known feasible
+    sol = {}
+    cand = min(n_max, n_hi) if n_hi else n_max
+    while True:
+        ok, u, info = problem.solve(cand, limit)
+        sol[cand] = (ok, u, info)
+        if ok:
+            hi = cand
+            break
+        lo = cand
+        if cand >= n_max:
+            return None, None, info, info
+        cand = min(n_max, 2 * cand)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2 if lo >= 0 else hi // 2
+        if mid == hi:
+            mid = hi - 1
+        ok, u, info = problem.solve(mid, limit)
+        sol[mid] = (ok, u, info)
+        if ok:
+            hi = mid
+        else:
+            lo = mid
+        if lo < 0 and hi == 0:
+            break
+    if hi - 1 >= 0 and (hi - 1) not in sol:
+        sol[hi - 1] = problem.solve(hi - 1, limit)
+    below = sol.get(hi - 1, (False, None, {"status": 2}))
+    return hi, sol[hi][1], sol[hi][2], below[2]
+
+
+# ---------------------------------------------------------------------------------------------
+# rigid bound
+# ---------------------------------------------------------------------------------------------
+def _lever_arm(model):
+    """The reflector c.m. relative to the point the rigid body turns about (c.m. / ball joint)."""
+    dyn = model.dynamics
+    return dyn.refl_pos - dyn.S0 / dyn.m if model.config == "orbit" else dyn.refl_pos
+
+
+def attitude_controllable(model, actuators):
+    """Whether the actuators give moments about every axis (rank 3 of the rigid moment map
+    [I | skew(r)[:, :2]]).  The reflector forces alone give none about the lever arm r (close to
+    the LOS): the attitude is then not controllable to first order at rest, and any finite
+    flexible "bound" comes only from second-order effects of the linearization (the slew's
+    gyroscopic coupling, the slow gravity-gradient variation), not from the physics."""
+    act = list(_actuator_indices(actuators))
+    B_u = np.concatenate([np.eye(3), skew(_lever_arm(model))[:, :2]], axis=1)[:, act]
+    sv = np.linalg.svd(B_u / np.abs(B_u).max(), compute_uv=False)
+    return bool(len(sv) >= 3 and sv[2] > 1e-9 * sv[0])
+
+
+def _rigid_problem(model, maneuver, act, dt, n_steps):
+    """Rigid rest-to-rest model about rest at the target, exact zero-order-hold discretization.
+
+    State [phi (3), omega (3)]: phi the attitude error relative to the target (body axes), omega
+    the body rate.  ``J omega' = M + r x F + tau_g(C)``: J the rigid inertia of the undeformed
+    structure (about the system c.m. in orbit, about the ball joint B in the laboratory), r the
+    reflector c.m. relative to that point, F = [Fx, Fy, 0]; tau_g the moment of the weight in the
+    laboratory, linearized about the target attitude (affine: its value there plus its gradient).
+    Linearizations: phi' = omega (exact for a rotation about a fixed axis, such as the eigen-axis
+    slew); the gyroscopic term omega x J omega (second order in the rate) is dropped, and so is the
+    orbit's gravity-gradient torque (~1e-3 of the shuttle moment limits).
+    """
+    import scipy.linalg as sla
+
+    dyn = model.dynamics
+    J = dyn.rigid_inertia
+    r = _lever_arm(model)  # the lab positions are relative to B, the pivot
+    B_u = np.concatenate([np.eye(3), skew(r)[:, :2]], axis=1)
+    C_T = maneuver.dcm(maneuver.duration)
+    tau = np.asarray(dyn.rigid_gravity_torque(C_T), float)
+    K_g = np.zeros((3, 3))
+    h = 1e-6
+    for j in range(3):  # gradient of the weight's moment wrt the attitude error (exp(-skew) convention)
+        e = np.zeros(3)
+        e[j] = h
+        K_g[:, j] = (dyn.rigid_gravity_torque(rotvec_to_dcm(e) @ C_T) - dyn.rigid_gravity_torque(rotvec_to_dcm(-e) @ C_T)) / (2 * h)
+    Jinv = np.linalg.inv(J)
+    n = 6 + 5 + 1
+    Aug = np.zeros((n, n))
+    Aug[0:3, 3:6] = np.eye(3)
+    Aug[3:6, 0:3] = Jinv @ K_g
+    Aug[3:6, 6:11] = Jinv @ B_u
+    Aug[3:6, 11] = Jinv @ tau
+    E = sla.expm(Aug * dt)
+    Phi = np.broadcast_to(E[:6, :6], (n_steps, 6, 6))
+    Gamma = np.broadcast_to(E[:6, 6:11], (n_steps, 6, 5))
+    c = np.broadcast_to(E[:6, 11], (n_steps, 6))
+    x0 = np.zeros(6)
+    x0[:3] = -rotvec_from_dcm(maneuver.dcm(0.0) @ C_T.T)
+    return _LinearProblem(Phi, Gamma, c, x0, lambda N: np.zeros(6), model.u_max, act)
+
+
+def rigid_min_time(model, maneuver_spec="roll20", actuators="shuttle", dt=None, method="auto"):
+    """Rigid-body time-optimal rest-to-rest time (s) for ``actuators``.
+
+    Args:
+        model: a :class:`~scole_gym.physics.SCOLEModel`.
+        maneuver_spec: ``"roll20"``, ``"pitch90"``, ``"hold"``, ``(axis, angle_deg)`` or a Maneuver.
+        actuators: ``"shuttle"``, ``"both"``, ``"reflector"`` or indices into [Mx, My, Mz, Fx, Fy].
+        dt: control interval.  None: continuous time for the bang-bang (the LP then uses the
+            config's default control interval); given: whole intervals (the time rounded up).
+        method: ``"auto"`` (bang-bang for the shuttle moments alone, LP otherwise),
+            ``"bang-bang"`` (the zero-order maneuver's eigen-axis time; needs the shuttle moments)
+            or ``"lp"`` (the shortest horizon of the rigid linear model of :func:`_rigid_problem`,
+            bisected; ``inf`` if the actuators cannot do the maneuver).
+
+    The bang-bang time is the minimum over eigen-axis slews with the full nonlinear rigid
+    dynamics (gyroscopic term included); the LP is the unconstrained-path minimum of the linear
+    rigid model.  For orbit roll20 with the shuttle moments they agree to one interval (LP 260
+    steps of 0.05 s, bang-bang 12.957 s -> 260 steps).
+    """
+    man = _resolve(model, maneuver_spec)
+    act = _actuator_indices(actuators)
+    if method not in ("auto", "bang-bang", "lp"):
+        raise ValueError(f"method={method!r} is not allowed; allowed: ['auto', 'bang-bang', 'lp']")
+    if dt is not None:
+        dt = _check_dt(dt)
+    if man.angle == 0.0:
+        return 0.0
+    if method == "auto":
+        method = "bang-bang" if tuple(act) == ACTUATORS["shuttle"] else "lp"
+    if method == "bang-bang":
+        if not set(ACTUATORS["shuttle"]) <= set(act):
+            raise ValueError(f"the bang-bang rigid time needs the shuttle moments; actuators={actuators!r}")
+        T = man.duration
+        return T if dt is None else _steps(T, dt) * dt
+    dt_lp = DEFAULT_CONTROL_DT[model.config] if dt is None else dt
+    key = ("rigid", _model_key(model), man.name, tuple(man.axis), man.angle, man.alpha, tuple(act), dt_lp)
+
+    def build():
+        T = model.maneuver((man.axis, math.degrees(man.angle))).duration
+        n_max = max(4 * _steps(T, dt_lp), 20)
+        prob = _rigid_problem(model, man, act, dt_lp, n_max)
+        N, _, _, _ = _bisect(prob, model.u_max, n_hi=_steps(T, dt_lp))
+        return (model, math.inf if N is None else N * dt_lp)
+
+    return _cached(key, build)[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# flexible bound
+# ---------------------------------------------------------------------------------------------
+def _slew_horizon(model, maneuver, dt):
+    """The environments' default record (and so their cached perturbation model's horizon)."""
+    return math.ceil(maneuver.duration + _EXTRA_TIME_S[model.config]) + dt
+
+
+def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon):
+    n_p = model.dynamics.n_p
+    n_x = 6 + 2 * n_p
+    x0 = np.zeros(n_x) if x0 is None else np.asarray(x0, float)
+    if x0.shape != (n_x,):
+        raise ValueError(f"x0 must have shape ({n_x},), got {x0.shape}")
+    if linearization == "slew":
+        pm = model.perturbation(maneuver, dt, horizon, feedforward=False)
+        return _LinearProblem(pm.Phi, pm.Gamma, pm.c, x0, lambda N: target_state(maneuver, N * dt, n_p), model.u_max, act), pm
+    C_T = maneuver.dcm(maneuver.duration)
+    key = ("rest-model", _model_key(model), tuple(np.round(C_T, 15).ravel()), dt, horizon)
+
+    def build():
+        rest = _RestAt(C_T)
+        # one Magnus substep per interval: at rest the coefficients vary only with the orbit (2 n t)
+        return (model, PerturbationModel(model.dynamics, rest, _zero_command, dt, horizon, n_substeps=1, feedforward=False))
+
+    pm = _cached(key, build)[1]
+    # the initial state (perturbation coordinates about the maneuver at t = 0) relative to the target
+    xr = x0.copy()
+    C = rotvec_to_dcm(x0[:3]) @ maneuver.dcm(0.0)
+    xr[:3] = -rotvec_from_dcm(C @ C_T.T)
+    xr[3 + n_p : 6 + n_p] = x0[3 + n_p : 6 + n_p] + maneuver.omega(0.0)
+    return _LinearProblem(pm.Phi, pm.Gamma, pm.c, xr, lambda N: np.zeros(n_x), model.u_max, act), pm
+
+
+def flexible_min_time(
+    model,
+    maneuver_spec="roll20",
+    actuators="both",
+    dt=0.05,
+    n_modes=None,
+    return_command=False,
+    *,
+    margin=1.0,
+    linearization="slew",
+    x0=None,
+    horizon=None,
+):
+    """Flexible time-optimal rest-to-rest time of the discretized perturbation model.
+
+    The shortest horizon N (control intervals of ``dt``, zero-order-held inputs) for which inputs
+    with ``|u_i| <= margin * u_max_i`` on the chosen actuators exist that bring every state (the
+    attitude error, the rates, the elastic coordinates and rates) exactly to rest at the target:
+    an LP feasibility problem (``x_N = target`` as equality constraints, the limits as bounds,
+    zero objective), solved with HiGHS and bisected over the integer N (feasibility is assumed
+    monotone in N, and checked where it matters: feasible at N, infeasible at N - 1).
+
+    Formulation (``linearization``):
+
+    * ``"slew"`` (default): the project's perturbation model (seed Eq. 34), linearized about the
+      bang-bang maneuver of the same slew, with the command *not* applied
+      (``model.perturbation(maneuver, dt, horizon, feedforward=False)``, the model the
+      environments simulate, from the model's cache), so that the input is the whole command.
+      From x0 (default 0: at rest at the initial attitude) the LP requires
+      ``x_N = target_state(maneuver, N dt)``: the target attitude with zero absolute rate and the
+      structure undeformed, expressed in the coordinates about the nominal at t_N (zero once the
+      nominal has arrived).  Requiring x_N = 0 instead would force N >= the bang-bang duration,
+      which is not a bound for the reflector forces; with the target state it is a bound for
+      any actuators.  This is the bound of the environments' ``dynamics="perturbation"`` plant
+      itself, for either reference (the bang-bang reference only shifts the command by u0).
+    * ``"target"``: the same equations linearized about rest at the target attitude (input the
+      whole command), from the initial deviation (the rotation from the target back to the
+      start, ~20 deg for roll20) to x_N = 0.  A different first-order model of the same slew;
+      the two give the same N or differ by an interval or so (orbit roll20), which measures the
+      sensitivity of the bound to the linearization point.
+
+    Both are linear models of a large-angle slew; see the module docstring for how far the LP
+    command misses on the nonlinear equations.
+
+    Args:
+        model: a :class:`~scole_gym.physics.SCOLEModel`.
+        maneuver_spec: preset name, ``(axis, angle_deg)`` or a Maneuver (the target and, for
+            ``"slew"``, the reference of the linearization; use the bang-bang one).
+        actuators: ``"both"``, ``"shuttle"``, ``"reflector"`` or indices into the 5 inputs.
+        dt: control interval (s).
+        n_modes: elastic modes (None: the model's own).
+        return_command: also return ``command`` (N, 5) and the predicted ``states`` (N + 1, n_x).
+        margin: fraction of the limits the LP may use (1 for the bound; < 1 leaves feedback
+            authority, as :class:`baselines.time_optimal.TimeOptimal` does).
+        x0: initial state in the perturbation coordinates about the maneuver at t = 0.
+        horizon: the discretization's horizon (s); None: the environments' default record for
+            ``"slew"`` (so the env's cached model is reused), ~1.5 x the bang-bang time for
+            ``"target"``.  It is doubled while the LP is infeasible at its end and the horizon is
+            shorter than 4 bang-bang times (and 20 s).
+
+    Returns:
+        dict with ``min_time_s`` (= N dt; ``inf`` if no horizon up to the limit is feasible, e.g.
+        the reflector forces alone cannot turn the structure about the LOS), ``n_steps`` (N),
+        ``feasible_at`` (N), ``infeasible_at`` (N - 1), ``dt``, ``actuators`` (indices),
+        ``margin``, ``linearization``, ``n_modes``, ``attitude_controllable`` (see
+        :func:`attitude_controllable`: False for the reflector forces alone, whose finite N is an
+        artifact of the linearization and not a physical bound), ``residual`` (max |x_N - target| of the
+        command simulated on the same discrete model), ``lp_status`` (HiGHS status at N and
+        N - 1) and, with ``return_command``, ``command`` (N, 5) in N m / N (zeros on unused
+        actuators), ``states`` (N + 1, n_x) and ``target`` (the required x_N).
+    """
+    model = _with_modes(model, n_modes)
+    man = _resolve(model, maneuver_spec)
+    act = _actuator_indices(actuators)
+    dt = _check_dt(dt)
+    if linearization not in LINEARIZATIONS:
+        raise ValueError(f"linearization={linearization!r} is not allowed; allowed: {list(LINEARIZATIONS)}")
+    if not (isinstance(margin, (int, float, np.floating)) and 0.0 < margin <= 1.0):
+        raise ValueError(f"margin must be in (0, 1], got {margin!r}")
+    if horizon is None:
+        if linearization == "slew":
+            horizon = _slew_horizon(model, man, dt)
+        else:
+            horizon = max(1.5 * man.duration, man.duration + 5.0, 10.0 * dt)
+    horizon = float(horizon)
+    x0_key = None if x0 is None else tuple(np.asarray(x0, float).ravel().tolist())
+    key = ("flexible", _model_key(model), man.name, tuple(man.axis), man.angle, man.alpha, tuple(act), dt,
+           float(margin), linearization, x0_key, horizon)
+
+    def build():
+        h = horizon
+        guess = max(1, _steps(man.duration, dt))
+        while True:
+            prob, pm = _flexible_problem(model, man, act, dt, x0, linearization, h)
+            N, u, info_n, info_below = _bisect(prob, margin * model.u_max, n_hi=guess)
+            # infeasible over the whole horizon: extend it while it is shorter than 4 bang-bang
+            # times (beyond that, the actuators cannot do it: e.g. the reflector forces alone)
+            if N is not None or h >= max(4.0 * man.duration, 20.0):
+                break
+            guess = prob.max_steps
+            h = 2.0 * h
+        out = {
+            "min_time_s": math.inf if N is None else N * dt,
+            "n_steps": N,
+            "feasible_at": N,
+            "infeasible_at": None if N is None else N - 1,
+            "dt": dt,
+            "actuators": tuple(act),
+            "margin": float(margin),
+            "linearization": linearization,
+            "n_modes": model.n_modes,
+            "lp_status": (info_n.get("status"), info_below.get("status")),
+            "attitude_controllable": attitude_controllable(model, act),
+        }
+        if N is not None:
+            xs = prob.simulate(u)
+            tgt = prob.target(N)
+            out["residual"] = float(np.max(np.abs(xs[-1] - tgt)))
+            out["command"] = u
+            out["states"] = xs
+            out["target"] = tgt
+        else:
+            out["residual"] = math.nan
+        return (model, out)
+
+    res = dict(_cached(key, build)[1])
+    if not return_command:
+        for k in ("command", "states", "target"):
+            res.pop(k, None)
+    else:
+        for k in ("command", "states", "target"):
+            if k in res:
+                res[k] = res[k].copy()
+    return res
+
+
+# ---------------------------------------------------------------------------------------------
+# environment helper
+# ---------------------------------------------------------------------------------------------
+class _ZeroRNG:
+    """Stands in for a generator so that ``task.initial_deviation`` gives its nominal part."""
+
+    def uniform(self, low=0.0, high=1.0, size=None):
+        return np.zeros(size) if size is not None else 0.0
+
+    def integers(self, *args, **kwargs):
+        return 0
+
+
+def _task_of(env):
+    task = getattr(getattr(env, "unwrapped", env), "task", None)
+    if task is None:
+        raise ValueError(f"expected a scole_gym slew environment (possibly wrapped), got {env!r}")
+    return task
+
+
+def nominal_initial_state(task):
+    """The env's initial state without randomization (0, or the hold's initial ringing)."""
+    return np.asarray(task.initial_deviation(_ZeroRNG()), float)
+
+
+def lower_bounds(env, linearization="slew"):
+    """Both lower bounds for an environment (possibly wrapped): its actuators, control interval,
+    maneuver, nominal model and nominal initial state.
+
+    Returns a dict (a copy of a cached one):
+
+    * ``rigid_min_time_s``: :func:`rigid_min_time` for the env's actuators on its control grid;
+    * ``rigid_min_time_shuttle_s``: the shuttle-only (bang-bang) rigid time on the control grid,
+      ``rigid_min_time_shuttle_continuous_s`` the same in continuous time;
+    * ``flexible_min_time_s``: :func:`flexible_min_time` for the env's actuators and interval
+      (``inf`` when those actuators cannot bring every state to rest), ``flexible_n_steps``;
+    * ``attitude_controllable`` (False for ``actuators="reflector"``: see
+      :func:`attitude_controllable`; the flexible number is then not a physical bound);
+    * ``dt``, ``actuators``, ``n_modes``, ``maneuver``, ``linearization``.
+    """
+    task = _task_of(env)
+    model = task.nominal_model
+    man = task.target_maneuver
+    spec = task.opts.maneuver if not isinstance(task.opts.reference, Maneuver) else None
+    act = tuple(int(i) for i in task.act_idx)
+    dt = float(task.dt)
+    x0 = nominal_initial_state(task)
+    horizon = float(task.max_time_s) + dt
+    key = ("lower_bounds", _model_key(model), man.name, tuple(man.axis), man.angle, act, dt,
+           tuple(x0.tolist()), horizon, linearization)
+
+    def build():
+        ref = man  # the bang-bang slew to the target (the env's own maneuver unless its reference is custom)
+        flex = flexible_min_time(model, ref, act, dt, x0=x0, horizon=horizon if linearization == "slew" else None,
+                                 linearization=linearization)
+        shuttle_cont = rigid_min_time(model, ref, "shuttle")
+        out = {
+            "rigid_min_time_s": rigid_min_time(model, ref, act, dt=dt),
+            "rigid_min_time_shuttle_s": _steps(shuttle_cont, dt) * dt,
+            "rigid_min_time_shuttle_continuous_s": shuttle_cont,
+            "flexible_min_time_s": flex["min_time_s"],
+            "flexible_n_steps": flex["n_steps"],
+            "attitude_controllable": flex["attitude_controllable"],
+            "dt": dt,
+            "actuators": _actuator_name(act),
+            "n_modes": model.n_modes,
+            "maneuver": spec if isinstance(spec, str) else (tuple(man.axis.tolist()), math.degrees(man.angle)),
+            "linearization": linearization,
+        }
+        return (model, out)
+
+    return dict(_cached(key, build)[1])
