@@ -221,6 +221,11 @@ class SCOLEModel:
         Je = inertia @ maneuver.axis
         gyro = np.cross(maneuver.axis, Je)
         T, alpha = maneuver.duration, maneuver.alpha
+        ex, ey, ez = maneuver.axis.tolist()
+        e3 = (ex, ey, ez)
+        if grav is not None:
+            g_I = self.dynamics.g_inertial.tolist()
+            S0 = self.dynamics.S0.tolist()
 
         def u0(t):
             if np.ndim(t) == 0:  # fast scalar path (called at every integrator stage)
@@ -234,7 +239,24 @@ class SCOLEModel:
                 out = np.zeros(5)
                 out[:3] = tdd * Je + (td * td) * gyro
                 if grav is not None:
-                    out[:3] -= grav(maneuver.dcm(t))
+                    # the weight's moment about B at the nominal attitude, in plain floats:
+                    # S0 x (C0 g) with C0 = R(axis, theta)^T
+                    if t <= 0.0:
+                        th = 0.0
+                    elif t < T / 2:
+                        th = 0.5 * alpha * t * t
+                    elif t < T:
+                        th = maneuver.angle - 0.5 * alpha * (T - t) ** 2
+                    else:
+                        th = maneuver.angle
+                    c, s_ = math.cos(th), math.sin(th)
+                    gv = g_I  # inertial gravity; C0 g = g c + (g x e) s + e (e.g)(1 - c) (rotation by -theta)
+                    eg = ex * gv[0] + ey * gv[1] + ez * gv[2]
+                    gxe = (gv[1] * ez - gv[2] * ey, gv[2] * ex - gv[0] * ez, gv[0] * ey - gv[1] * ex)
+                    gb = [gv[i] * c + gxe[i] * s_ + e3[i] * eg * (1 - c) for i in range(3)]
+                    out[0] -= S0[1] * gb[2] - S0[2] * gb[1]
+                    out[1] -= S0[2] * gb[0] - S0[0] * gb[2]
+                    out[2] -= S0[0] * gb[1] - S0[1] * gb[0]
                 return out
             M = maneuver.command(t, inertia, grav)
             return np.concatenate([M, np.zeros(M.shape[:-1] + (2,))], axis=-1)

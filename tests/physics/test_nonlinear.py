@@ -132,3 +132,17 @@ def test_open_loop_roll20_reaches_target_attitude():
     pe = np.array(pe)
     assert pe[0] > 19.0 and pe[-1] < 0.1
     assert np.all(np.abs(u0(np.linspace(0, man.duration, 500))[:, :3]) <= m.u_max[:3] * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("config", ["orbit", "lab"])
+def test_reference_command_scalar_path_equals_batched(config):
+    m = scole_gym.make_model(config, n_modes=3)
+    for spec in ("roll20", "pitch90", ([1.0, 2.0, -1.0], 37.0)):
+        man = m.maneuver(spec)
+        u0 = m.reference_command(man)
+        ts = np.linspace(-1.0, 1.2 * man.duration, 41)
+        batched = u0(ts)
+        scalar = np.array([u0(float(t)) for t in ts])
+        np.testing.assert_allclose(scalar, batched, rtol=1e-12, atol=1e-12 * np.abs(batched).max())
+        # within the limits at every instant
+        assert np.all(np.abs(batched[:, :3]) <= m.u_max[:3] * (1 + 1e-12))
