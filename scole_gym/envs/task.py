@@ -438,6 +438,11 @@ class SlewTask:
         rows[n_x:, n_x] = dyn.los_base
         self._fused_rows = rows
         self._duration = self.maneuver.duration
+        w, f = self.opts.reward_weights, self.dt / self.t_ref
+        self._reward_factors = (
+            -f * w["time"], -f * w["pointing"] / _LOG_SPAN, -f * w["energy"] / _LOG_SPAN,
+            -f * w["effort"] / 5.0, w["settle_bonus"], -w["diverge_penalty"],
+        )
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
         self._u0_list = self.u0_start.tolist()
         self._du_lo_list = self.du_lo.tolist()
@@ -715,8 +720,11 @@ class SlewTask:
         in_spec = pe <= TOLERANCE_DEG and energy <= 0.25 * self.energy_ref_j and (
             w0 * w0 + w1 * w1 + w2 * w2 <= self.rate_tol**2
         )
-        self.in_spec_steps[0] = self.in_spec_steps[0] + 1 if in_spec else 0
-        newly = bool(self.in_spec_steps[0] >= self.dwell_steps and not self.settled[0])
+        counters = self.in_spec_steps
+        n_in = int(counters[0]) + 1 if in_spec else 0
+        counters[0] = n_in
+        was_settled = bool(self.settled[0])
+        newly = n_in >= self.dwell_steps and not was_settled
         if newly:
             self.settled[0] = True
         diverged = pe > self.diverge_deg
@@ -729,15 +737,14 @@ class SlewTask:
         for v, um in zip(totl, self._umax_list):
             effort += (v / um) * (v / um)
         total = np.array(totl)
-        wts = self.opts.reward_weights
-        f = self.dt / self.t_ref
+        c_time, c_point, c_energy, c_effort, c_settle, c_div = self._reward_factors
         comp = {
-            "time": -f * wts["time"] * (1.0 if (newly or not self.settled[0]) else 0.0),
-            "pointing": -f * wts["pointing"] / _LOG_SPAN * math.log1p(pe / TOLERANCE_DEG),
-            "energy": -f * wts["energy"] / _LOG_SPAN * math.log1p(energy / self.energy_ref_j),
-            "effort": -f * wts["effort"] / 5.0 * effort,
-            "settle_bonus": wts["settle_bonus"] * newly,
-            "diverge_penalty": -wts["diverge_penalty"] * diverged,
+            "time": c_time if not was_settled else 0.0,
+            "pointing": c_point * math.log1p(pe / TOLERANCE_DEG),
+            "energy": c_energy * math.log1p(energy / self.energy_ref_j),
+            "effort": c_effort * effort,
+            "settle_bonus": c_settle if newly else 0.0,
+            "diverge_penalty": c_div if diverged else -0.0,
         }
         reward = comp["time"] + comp["pointing"] + comp["energy"] + comp["effort"] + comp["settle_bonus"] + comp["diverge_penalty"]
         t = k * self.dt
@@ -759,8 +766,8 @@ class SlewTask:
         info = {
             "pointing_error_deg": pe,
             "elastic_energy_j": energy,
-            "settled": bool(self.settled[0]),
-            "diverged": bool(diverged),
+            "settled": was_settled or newly,
+            "diverged": diverged,
             "time_s": t,
             "command": total,
             "feedback": du.copy(),
