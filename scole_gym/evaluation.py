@@ -213,7 +213,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
             (an SB3 model works as is), optionally with ``reset()`` (called at every episode
             start).  ``episode_start=np.array([True])`` is passed on the first step of an
             episode.  A callable without ``predict`` (for example ``LQR.from_env``) is called
-            once with the environment to build the controller.
+            once with the environment to build the controller; so is a class (through its
+            ``from_env`` if it has one).
         env_id: a registered id (``"scole_gym/OrbitSlew-v0"``, ``"scole_gym/LabSlew-v0"``) or
             ``"orbit"`` / ``"lab"``; anything else raises ``ValueError``.
         episodes: number of episodes; episode i is reset with ``seed + i``.
@@ -245,7 +246,9 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     kwargs["terminate_on_settle"] = False
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:
-        if not hasattr(controller, "predict"):
+        if isinstance(controller, type):  # a controller class: build it for this env
+            controller = controller.from_env(env) if hasattr(controller, "from_env") else controller(env)
+        elif not hasattr(controller, "predict"):
             if not callable(controller):
                 raise TypeError("controller must have predict(observation, state, episode_start, deterministic) or be a callable env -> controller")
             controller = controller(env)

@@ -1,0 +1,27 @@
+"""Classical baseline controllers for the SCOLE slew environments.
+
+Every controller is built as ``Name.from_env(env)`` from the env's nominal model and its own
+discretization, and acts through the stable-baselines3 interface ``predict(obs, state=None,
+episode_start=None, deterministic=True) -> (action, state)`` (plus ``reset()``), so that
+:func:`scole_gym.evaluation.evaluate` runs it like a trained agent.
+
+* :class:`BangBang` (``"bang-bang"``): the open-loop rigid-body minimum-time slew;
+* :class:`LQR` (``"lqr"``): discrete infinite-horizon LQR about the target, u = -K x;
+* :class:`TrackingLQR` (``"tracking-lqr"``): time-varying LQR along the maneuver (the seed's
+  approach), reference="bang-bang" only.
+"""
+
+from .bang_bang import BangBang, Baseline
+from .lqr import LQR, TrackingLQR
+
+__all__ = ["BASELINES", "LQR", "BangBang", "Baseline", "TrackingLQR", "make_baseline"]
+
+#: the names accepted by :func:`make_baseline`
+BASELINES = {"bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR}
+
+
+def make_baseline(name, env, **kwargs):
+    """``BASELINES[name].from_env(env, **kwargs)``; an unknown name raises ``ValueError``."""
+    if not isinstance(name, str) or name not in BASELINES:
+        raise ValueError(f"baseline name={name!r} is not allowed; allowed: {list(BASELINES)}")
+    return BASELINES[name].from_env(env, **kwargs)

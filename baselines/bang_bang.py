@@ -1,0 +1,144 @@
+"""The open-loop rigid-body bang-bang slew, and the base class of the baselines.
+
+Every baseline is built with ``Name.from_env(env)`` (``env`` may be wrapped) from the
+environment's *nominal* model and its own discretization only (never from a randomized truth),
+and acts through the stable-baselines3 interface
+``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``,
+reading nothing but the observation.  ``reset()`` is a no-op for these memoryless controllers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["BangBang", "Baseline"]
+
+_ASINH_1000 = math.asinh(1000.0)
+
+
+def task_of(env):
+    """The :class:`~scole_gym.envs.task.SlewTask` of a (possibly wrapped) single SCOLE env."""
+    task = getattr(getattr(env, "unwrapped", env), "task", None)
+    if task is None or getattr(task, "n_envs", 1) != 1:
+        raise ValueError(f"expected a single scole_gym slew environment (OrbitSlew-v0 / LabSlew-v0), got {env!r}")
+    return task
+
+
+def _interval_means(u0, dt, n, breakpoints, order=4):
+    """Mean of u0 over [k dt, (k+1) dt] for k < n, exact for piecewise polynomials of degree
+    < 2 order between the breakpoints."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    out = np.zeros((n, 5))
+    bps = np.asarray(breakpoints, dtype=float)
+    for k in range(n):
+        a, b = k * dt, (k + 1) * dt
+        cuts = [a] + [p for p in bps if a + 1e-12 < p < b - 1e-12] + [b]
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            h = 0.5 * (hi - lo)
+            out[k] += (h * w) @ np.asarray(u0(lo + h * (x + 1.0)), dtype=float)
+        out[k] /= dt
+    return out
+
+
+class Baseline:
+    """Common decoding of the observation; subclasses implement :meth:`command`."""
+
+    name = "baseline"
+
+    def __init__(self, task):
+        self.dt = float(task.dt)
+        self.max_time_s = float(task.max_time_s)
+        self.act_idx = np.asarray(task.act_idx)
+        self.u_max = np.asarray(task.u_max, dtype=float)
+        self.u_max_act = self.u_max[self.act_idx]
+        self.state_scale = np.asarray(task.state_scale, dtype=float)
+        self.n_x = len(self.state_scale)
+        self.feedforward = bool(task.feedforward)
+        self.observation_kind = task.opts.observation
+        self.reference = "bang-bang" if task.feedforward else "none"
+        self.max_steps = int(task.max_steps)
+        self.maneuver_duration = float(task.maneuver.duration)
+
+    @classmethod
+    def from_env(cls, env, **kwargs):
+        """Build the controller for ``env`` (its nominal model and discretization)."""
+        return cls(task_of(env), **kwargs)
+
+    def reset(self):
+        """Nothing to reset (the baselines are memoryless)."""
+
+    # ---- observation decoding ---------------------------------------------------------------
+    def step_index(self, obs):
+        """k with t = k dt, from the ``t / max_time_s`` entry (second to last, any observation)."""
+        return int(round(float(obs[-2]) * self.max_time_s / self.dt))
+
+    def decode_state(self, obs):
+        """The perturbation state x (physical units) of a ``observation="state"`` observation."""
+        return np.sinh(np.asarray(obs[: self.n_x], dtype=float) * _ASINH_1000) * self.state_scale
+
+    # ---- SB3 interface ----------------------------------------------------------------------
+    def command(self, obs):
+        """Feedback (reference "bang-bang") or whole command (reference "none") on the env's
+        actuators, physical units, for one observation."""
+        raise NotImplementedError
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=float)
+        if obs.ndim not in (1, 2):
+            raise ValueError(f"observation must be 1-D or a batch (2-D), got shape {obs.shape}")
+        rows = np.atleast_2d(obs)
+        act = np.stack([self.command(o) / self.u_max_act for o in rows])
+        act = np.clip(act, -1.0, 1.0).astype(np.float32)
+        return (act[0] if obs.ndim == 1 else act), state
+
+    def __call__(self, observation):
+        return self.predict(observation)[0]
+
+
+class BangBang(Baseline):
+    """Open-loop rigid-body minimum-time slew (the zero-order maneuver of the env).
+
+    * ``reference="bang-bang"``: the env already applies the bang-bang command, so the action
+      is zero feedback.
+    * ``reference="none"``: the action is the zero-order command u0(t) of
+      ``model.reference_command(task.maneuver)`` held over each control interval, scaled to the
+      action.  It needs the shuttle moments.  ``hold="average"`` (the default) holds the mean
+      of u0 over the interval (Gauss-Legendre on the pieces between the switching times), so
+      every interval delivers the reference's impulse and the rigid body ends at rest;
+      ``hold="midpoint"`` holds u0 at the interval midpoint, which gives an interval that
+      straddles a switching time the value of one side only (on orbit roll20 at dt = 0.05 s
+      that leaves a residual rate and about 1 deg of pointing error at the end of the record).
+
+    Works with either observation, since it only reads the time entry.
+    """
+
+    name = "bang-bang"
+    HOLDS = ("average", "midpoint")
+
+    def __init__(self, task, hold="average"):
+        super().__init__(task)
+        self.hold = hold
+        if not self.feedforward:
+            if not {0, 1, 2} <= set(self.act_idx.tolist()):
+                raise ValueError(
+                    f"BangBang with reference='none' needs the shuttle moments; actuators={task.opts.actuators!r}"
+                )
+            if hold not in self.HOLDS:
+                raise ValueError(f"hold={hold!r} is not allowed; allowed: {list(self.HOLDS)}")
+            u0 = task.nominal_model.reference_command(task.maneuver)
+            n = self.max_steps + 1
+            if hold == "midpoint":
+                table = u0(self.dt * (np.arange(n) + 0.5))
+            else:
+                table = _interval_means(u0, self.dt, n, task.maneuver.breakpoints)
+            self.table = np.asarray(table, dtype=float)[:, self.act_idx]
+        else:
+            self.table = np.zeros((1, len(self.act_idx)))
+
+    def command(self, obs):
+        if self.feedforward:
+            return self.table[0]
+        k = min(max(self.step_index(obs), 0), len(self.table) - 1)
+        return self.table[k]

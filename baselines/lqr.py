@@ -1,0 +1,261 @@
+"""Linear-quadratic regulators on the environment's own discretized perturbation model.
+
+Both controllers are designed from the env's *nominal* model and its own discretization,
+``model.perturbation(task.maneuver, dt, task.max_time_s + dt, feedforward=task.feedforward)``
+(the very object the perturbation env steps, from the model's cache): x[k+1] = Phi[k] x[k] +
+Gamma[k] du[k] + c[k].  They read the state from the observation
+(``x = sinh(obs[:n_x] asinh(1000)) state_scale``, so ``observation="state"`` is required) and the
+step index from its time entry.
+
+Cost (no factor 0.5 anywhere: the Riccati solution P is the cost-to-go itself)
+
+    J = sum_k  x_k' Q x_k + u_k' R u_k,     Q = diag(q / state_scale^2),  R = diag(r / u_max^2)
+
+with u the feedback on the env's actuators (physical units) and q, r dimensionless weights in
+units of the observation scales (one scale = the 0.02 deg tolerance or the modal amplitude, rate
+or energy that produces it; see ``SlewTask._setup_scales``) and of the actuator limits.  For the
+infinite-horizon regulator, ``x0' P x0`` is the cost of u = -K x from x0 when c = 0.  The Riccati
+equations are solved in those scaled coordinates (z = x / state_scale, v = u / u_max), which keeps
+them well conditioned; ``.K``, ``.P``, ``.Q``, ``.R`` are returned in physical units.
+
+Default weights (:data:`DEFAULT_Q`, :data:`DEFAULT_R`): q = 10 on the attitude error and on its
+rate, 1 on the elastic coordinates and rates (one scale of a mode is the amplitude whose LOS
+error is the tolerance or whose energy is the reference energy, whichever is smaller), r = 1 on
+every actuator.  Chosen on orbit ``roll20`` (perturbation dynamics, n_modes = 6 and 10): against
+q = 1 everywhere they bring the env's settle criterion about 1.2 s earlier for both controllers
+(LQR 17.45 s instead of 18.70 s, tracking LQR 16.25 s instead of 17.35 s), and raising the
+attitude weights further (100) or lowering r (0.1) changed nothing by more than 0.05 s.
+
+The forcing c[k]:
+
+* :class:`LQR` is a pure state regulator, u = -K x: it ignores c (after the maneuver c is the
+  small gravity-gradient torque and its static deflection in orbit, zero in the laboratory, and
+  during the slew it is the excitation of the maneuver) and rejects it as a disturbance.  The
+  steady offset this leaves is far below the tolerance in orbit (the gravity-gradient torque is
+  ~1e-3 of the moment limit).  ``cancel_bias=True`` adds the optimal constant feedforward of the
+  post-maneuver model (the affine term of the average-cost LQ problem with constant c), which
+  removes that offset.
+* :class:`TrackingLQR` includes c[k] (``affine=True``, the default): it solves the finite-horizon
+  LQ problem of the affine time-varying model exactly, so it anticipates the maneuver's known
+  excitation of the modes (value function x'P_k x + 2 s_k'x + const; u_k = -K_k x - f_k).  With
+  ``affine=False`` it is the plain time-varying regulator u_k = -K_k x.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+from .bang_bang import Baseline
+
+__all__ = ["DEFAULT_Q", "DEFAULT_R", "LQR", "TrackingLQR"]
+
+#: default state weights, per group (units of the observation scales)
+DEFAULT_Q = {"attitude": 10.0, "elastic": 1.0, "rate": 10.0, "elastic_rate": 1.0}
+#: default input weight (units of the actuator limits)
+DEFAULT_R = 1.0
+
+
+def _state_weights(q, n_p, n_x):
+    """q: None, a scalar, an (n_x,) array, or a dict with keys of DEFAULT_Q (missing -> default)."""
+    if q is None:
+        q = DEFAULT_Q
+    if isinstance(q, dict):
+        bad = sorted(set(q) - set(DEFAULT_Q))
+        if bad:
+            raise ValueError(f"unknown q key(s) {bad}; allowed: {list(DEFAULT_Q)}")
+        g = {**DEFAULT_Q, **q}
+        w = np.concatenate(
+            [np.full(3, g["attitude"]), np.full(n_p, g["elastic"]), np.full(3, g["rate"]), np.full(n_p, g["elastic_rate"])]
+        ).astype(float)
+    else:
+        w = np.broadcast_to(np.asarray(q, dtype=float), (n_x,)).copy()
+    if w.shape != (n_x,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise ValueError(f"q must give {n_x} finite weights >= 0, got {q!r}")
+    return w
+
+
+def _input_weights(r, n_u):
+    w = np.broadcast_to(np.asarray(DEFAULT_R if r is None else r, dtype=float), (n_u,)).copy()
+    if not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise ValueError(f"r must give {n_u} finite weights > 0, got {r!r}")
+    return w
+
+
+def _gain(A, B, P, Rz):
+    """K = (R + B'PB)^-1 B'PA and the factor (R + B'PB) (scaled coordinates)."""
+    S = Rz + B.T @ P @ B
+    S = 0.5 * (S + S.T)
+    cho = sla.cho_factor(S)
+    return sla.cho_solve(cho, B.T @ P @ A), cho
+
+
+def _solve_dare(Az, Bz, Qz, Rz, actuators):
+    """Stabilizing solution of the DARE (scaled coordinates), checked; ValueError if none."""
+    try:
+        Pz = sla.solve_discrete_are(Az, Bz, Qz, Rz)
+        Pz = 0.5 * (Pz + Pz.T)
+        Kz, _ = _gain(Az, Bz, Pz, Rz)
+        res = Az.T @ Pz @ Az - Pz - Az.T @ Pz @ Bz @ Kz + Qz
+        rel = float(np.abs(res).max() / max(1.0, np.abs(Pz).max()))
+        rho = float(np.max(np.abs(np.linalg.eigvals(Az - Bz @ Kz))))
+        psd = float(np.linalg.eigvalsh(Pz).min()) > -1e-9 * max(1.0, np.abs(Pz).max())
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        rel, rho, psd, err = math.inf, math.inf, False, exc
+    else:
+        err = None
+    if err is not None or not (rel < 1e-6 and rho < 1.0 and psd):
+        raise ValueError(
+            f"LQR design failed with actuators={actuators!r}: no stabilizing Riccati solution "
+            f"(relative residual {rel:.2e}, closed-loop spectral radius {rho:.6f}{', ' + repr(err) if err else ''}); "
+            "the post-maneuver model is not (numerically) stabilizable with these actuators. "
+            "(The two reflector forces alone give moments in a plane only: one axis of the rigid attitude "
+            "is then uncontrollable but for the weak gravity-gradient coupling.)"
+        )
+    return Pz, Kz
+
+
+class LQR(Baseline):
+    """Discrete infinite-horizon LQR about the target: u = -K x.
+
+    Designed on the env's discretization of one control interval after the maneuver has ended
+    (``design_step``, default the first interval entirely after it; for a hold, step 0), where the
+    model is time-invariant (exactly in the laboratory and without gravity gradient; up to the
+    slow twice-orbital-rate variation of the gravity gradient otherwise).
+
+    With ``reference="bang-bang"`` it regulates the deviation from the nominal maneuver
+    throughout, during the slew too, with this post-maneuver gain (the env adds it to the
+    bang-bang command and saturates the total).  With ``reference="none"`` the observation is
+    relative to the target, so it is a saturating regulator that flies the whole slew.
+
+    Args:
+        q: state weights (see module docstring): scalar, (n_x,) array or dict of groups.
+        r: input weights, scalar or one per env actuator.
+        cancel_bias: add the optimal constant feedforward for the post-maneuver forcing c.
+        design_step: the step index whose (Phi, Gamma) are used.
+
+    Attributes: ``K`` (n_act, n_x), ``P`` (n_x, n_x), ``Q``, ``R`` (physical units), ``u_bias``
+    (the constant feedforward, zeros unless ``cancel_bias``), ``A``, ``B`` (the design model).
+    """
+
+    name = "lqr"
+
+    def __init__(self, task, q=None, r=None, cancel_bias=False, design_step=None):
+        super().__init__(task)
+        if task.opts.observation != "state":
+            raise ValueError(f"{type(self).__name__} needs observation='state', got {task.opts.observation!r}")
+        model = task.nominal_model
+        self.pm = model.perturbation(task.maneuver, task.dt, task.max_time_s + task.dt, feedforward=task.feedforward)
+        pm = self.pm
+        n_p = pm.n_p
+        self.q = _state_weights(q, n_p, self.n_x)
+        self.r = _input_weights(r, len(self.act_idx))
+        if design_step is None:
+            design_step = int(math.ceil(self.maneuver_duration / self.dt - 1e-9))
+        self.design_step = min(int(design_step), pm.n_steps - 1)
+        k = self.design_step
+        self.A = pm.Phi[k]
+        self.B = pm.Gamma[k][:, self.act_idx]
+        self.c_post = pm.c[k]
+        self._sx = self.state_scale
+        self._su = self.u_max_act
+        Az, Bz = self._scaled(self.A, self.B)
+        Qz, Rz = np.diag(self.q), np.diag(self.r)
+        Pz, Kz = _solve_dare(Az, Bz, Qz, Rz, task.opts.actuators)
+        self._Pz, self._Kz, self._Qz, self._Rz = Pz, Kz, Qz, Rz
+        inv_s = 1.0 / self._sx
+        self.P = Pz * np.outer(inv_s, inv_s)
+        self.K = (self._su[:, None] * Kz) * inv_s[None, :]
+        self.Q = np.diag(self.q * inv_s**2)
+        self.R = np.diag(self.r / self._su**2)
+        # the affine term of the post-maneuver (constant c) problem: V(z) = z'Pz + 2 s'z
+        Acl = Az - Bz @ Kz
+        cz = self.c_post / self._sx
+        self._s_post = np.linalg.solve(np.eye(self.n_x) - Acl.T, Acl.T @ Pz @ cz)
+        _, cho = _gain(Az, Bz, Pz, Rz)
+        self._fz_post = sla.cho_solve(cho, Bz.T @ (Pz @ cz + self._s_post))
+        self.cancel_bias = bool(cancel_bias)
+        self.u_bias = -(self._su * self._fz_post) if self.cancel_bias else np.zeros(len(self.act_idx))
+
+    def _scaled(self, Phi, Gamma):
+        """(Phi, Gamma) in z = x / state_scale, v = u / u_max coordinates."""
+        sx, su = self._sx, self._su
+        return Phi * sx[None, :] / sx[:, None], Gamma * su[None, :] / sx[:, None]
+
+    @property
+    def closed_loop_spectral_radius(self):
+        return float(np.max(np.abs(np.linalg.eigvals(self.A - self.B @ self.K))))
+
+    def stage_cost(self, x, u):
+        """x'Qx + u'Ru (no factor 0.5), u on the env's actuators in physical units."""
+        return float(x @ self.Q @ x + u @ self.R @ u)
+
+    def feedback(self, x, k=None):
+        """u = -K x (+ the bias feedforward), physical units on the env's actuators."""
+        return -self.K @ x + self.u_bias
+
+    def command(self, obs):
+        return self.feedback(self.decode_state(obs), self.step_index(obs))
+
+
+class TrackingLQR(LQR):
+    """Time-varying discrete LQR along the maneuver (the seed's approach), reference="bang-bang".
+
+    The Riccati recursion runs backward over the env's whole discretized horizon
+    (``pm.n_steps`` intervals, through the maneuver and after it), from the steady-state P of
+    :class:`LQR` at its end:
+
+        K_k = (R + G_k' P_{k+1} G_k)^-1 G_k' P_{k+1} Phi_k
+        P_k = Q + Phi_k' P_{k+1} (Phi_k - G_k K_k)
+
+    giving K_k for every step, and the steady-state K beyond the horizon.  With ``affine=True``
+    the known forcing c_k is included exactly (s_N = the post-maneuver affine term):
+
+        f_k = (R + G_k' P_{k+1} G_k)^-1 G_k' (P_{k+1} c_k + s_{k+1}),   u_k = -K_k x_k - f_k
+        s_k = (Phi_k - G_k K_k)' (P_{k+1} c_k + s_{k+1})
+
+    Attributes (physical units): ``K_t`` (n_steps, n_act, n_x), ``u_ff`` (n_steps, n_act) the
+    feedforward -f_k (zeros if ``affine=False``), ``P0`` (the cost-to-go matrix at step 0), and
+    those of :class:`LQR` (the terminal / steady-state design).
+    """
+
+    name = "tracking-lqr"
+
+    def __init__(self, task, q=None, r=None, affine=True, design_step=None):
+        if not task.feedforward:
+            raise ValueError("TrackingLQR needs reference='bang-bang' (it regulates the deviation from the bang-bang maneuver)")
+        super().__init__(task, q=q, r=r, cancel_bias=affine, design_step=design_step)
+        self.affine = bool(affine)
+        pm = self.pm
+        N = pm.n_steps
+        sx, su = self._sx, self._su
+        Phi_z = pm.Phi * sx[None, None, :] / sx[None, :, None]
+        G_z = pm.Gamma[:, :, self.act_idx] * su[None, None, :] / sx[None, :, None]
+        c_z = pm.c / sx[None, :]
+        Kz_t = np.empty((N, len(self.act_idx), self.n_x))
+        fz_t = np.zeros((N, len(self.act_idx)))
+        P = self._Pz.copy()
+        s = self._s_post.copy() if self.affine else np.zeros(self.n_x)
+        for k in range(N - 1, -1, -1):
+            A, B = Phi_z[k], G_z[k]
+            Kk, cho = _gain(A, B, P, self._Rz)
+            Acl = A - B @ Kk
+            if self.affine:
+                g = P @ c_z[k] + s
+                fz_t[k] = sla.cho_solve(cho, B.T @ g)
+                s = Acl.T @ g
+            P = self._Qz + A.T @ P @ Acl
+            P = 0.5 * (P + P.T)
+            Kz_t[k] = Kk
+        inv_s = 1.0 / sx
+        self.K_t = su[None, :, None] * Kz_t * inv_s[None, None, :]
+        self.u_ff = -(su[None, :] * fz_t)
+        self.P0 = P * np.outer(inv_s, inv_s)
+        self.n_steps = N
+
+    def feedback(self, x, k=None):
+        if k is None or k >= self.n_steps or k < 0:
+            return -self.K @ x + self.u_bias
+        return -self.K_t[k] @ x + self.u_ff[k]
