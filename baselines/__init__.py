@@ -8,16 +8,19 @@ episode_start=None, deterministic=True) -> (action, state)`` (plus ``reset()``),
 * :class:`BangBang` (``"bang-bang"``): the open-loop rigid-body minimum-time slew;
 * :class:`LQR` (``"lqr"``): discrete infinite-horizon LQR about the target, u = -K x;
 * :class:`TrackingLQR` (``"tracking-lqr"``): time-varying LQR along the maneuver (the seed's
-  approach), reference="bang-bang" only.
+  approach), reference="bang-bang" only;
+* :class:`TimeOptimal` (``"time-optimal"``): the flexible time-optimal open-loop command (LP over
+  the discretized model, all of the env's actuators) plus LQR feedback; reference="none" only.
 """
 
 from .bang_bang import BangBang, Baseline
 from .lqr import LQR, TrackingLQR
+from .time_optimal import TimeOptimal
 
-__all__ = ["BASELINES", "LQR", "BangBang", "Baseline", "TrackingLQR", "make_baseline"]
+__all__ = ["BASELINES", "LQR", "BangBang", "Baseline", "TimeOptimal", "TrackingLQR", "make_baseline"]
 
 #: the names accepted by :func:`make_baseline`
-BASELINES = {"bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR}
+BASELINES = {"bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR, "time-optimal": TimeOptimal}
 
 
 def make_baseline(name, env, **kwargs):

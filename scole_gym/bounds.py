@@ -24,11 +24,17 @@ They are not rigorous bounds for the nonlinear equations (a 20 degree slew is no
 controller may enter the tolerance band somewhat earlier than the exact-rest time.  The
 linearization error is quantified in ``tests/baselines/test_bounds.py`` (the report printed by
 ``python tests/baselines/test_bounds.py``): the open-loop LP command of the flexible bound, flown on
-the nonlinear equations, misses the target (orbit roll20, n_modes 4, dt 0.05: 0.004 deg with the
-shuttle moments, 0.26 deg with all actuators at the end of the command, ~1.3 deg after 10 s of
-coasting, because the all-actuator solution slews ~3x faster than the bang-bang reference and
-bends the mast hard).  That is why :class:`baselines.time_optimal.TimeOptimal` closes a loop
-around it.
+the nonlinear equations (:func:`open_loop_error`), misses the target.  Orbit roll20, dt 0.05,
+n_modes 4 (10): with the shuttle moments 0.004 (0.003) deg at the end of the command; with all
+actuators 0.26 (0.28) deg at the end and up to 1.5 (1.8) deg in the following 10 s of coasting,
+because the all-actuator solution slews 3x faster than the bang-bang reference (the gyroscopic
+and centrifugal terms grow with the rate squared) and bends the mast hard.  That is why
+:class:`baselines.time_optimal.TimeOptimal` closes a loop around it.
+
+Numbers (orbit roll20, dt 0.05 s, n_modes 4 and 10 alike): rigid 12.957 s with the shuttle
+moments (bang-bang; 260 intervals), 3.85 s with all actuators (LP); flexible 12.95 s (259) with
+the shuttle moments and 4.25 s (85) with all actuators (slew linearization; about rest at the
+target 13.00 s and 4.25 s).
 """
 
 from __future__ import annotations
@@ -48,9 +54,11 @@ __all__ = [
     "attitude_controllable",
     "cache_clear",
     "cache_info",
+    "flexible_feasible",
     "flexible_min_time",
     "lower_bounds",
     "nominal_initial_state",
+    "open_loop_error",
     "rigid_min_time",
     "rotvec_from_dcm",
     "target_state",
@@ -156,7 +164,7 @@ def _check_dt(dt):
 
 def _steps(time_s, dt):
     """Whole control intervals covering ``time_s`` (a continuous time rounded up)."""
-    return int(math.ceil(time_s / dt - 1e-9))
+    return math.ceil(time_s / dt - 1e-9)
 
 
 def target_state(maneuver, t, n_p):
@@ -288,7 +296,7 @@ def _bisect(problem, limit, n_hi=None):
         lo = cand
         if cand >= n_max:
             return None, None, info, info
-        cand = min(n_max, 2 * cand)
+        cand = min(n_max, max(1, 2 * cand))
     while hi - lo > 1:
         mid = (lo + hi) // 2 if lo >= 0 else hi // 2
         if mid == hi:
@@ -319,9 +327,11 @@ def _lever_arm(model):
 def attitude_controllable(model, actuators):
     """Whether the actuators give moments about every axis (rank 3 of the rigid moment map
     [I | skew(r)[:, :2]]).  The reflector forces alone give none about the lever arm r (close to
-    the LOS): the attitude is then not controllable to first order at rest, and any finite
-    flexible "bound" comes only from second-order effects of the linearization (the slew's
-    gyroscopic coupling, the slow gravity-gradient variation), not from the physics."""
+    the LOS): the attitude of the free rigid body is then not controllable at rest, and a finite
+    N comes from couplings that are weak or artifacts of the linearization -- in orbit the slew
+    linearization's gyroscopic coupling with the (not flown) nominal rate, or the slow
+    gravity-gradient variation; in the laboratory the weight's moment.  Treat such a number with
+    caution (orbit roll20: 4.8 s "flexible" with the slew linearization, infeasible at rest)."""
     act = list(_actuator_indices(actuators))
     B_u = np.concatenate([np.eye(3), skew(_lever_arm(model))[:, :2]], axis=1)[:, act]
     sv = np.linalg.svd(B_u / np.abs(B_u).max(), compute_uv=False)
@@ -451,6 +461,32 @@ def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon):
     return _LinearProblem(pm.Phi, pm.Gamma, pm.c, xr, lambda N: np.zeros(n_x), model.u_max, act), pm
 
 
+def _default_horizon(model, man, dt, linearization, horizon):
+    if horizon is not None:
+        return float(horizon)
+    if linearization == "slew":
+        return _slew_horizon(model, man, dt)
+    return max(1.5 * man.duration, man.duration + 5.0, 10.0 * dt)
+
+
+def flexible_feasible(model, maneuver_spec, actuators, dt, n_steps, *, margin=1.0, linearization="slew", x0=None, horizon=None):
+    """The LP of :func:`flexible_min_time` at one horizon: (feasible, command (N, 5) or None).
+
+    For checking a bound (``flexible_feasible(..., result["infeasible_at"])`` is False) or for a
+    command of a chosen length.  The discretization's horizon must cover ``n_steps``.
+    """
+    man = _resolve(model, maneuver_spec)
+    act = _actuator_indices(actuators)
+    dt = _check_dt(dt)
+    if linearization not in LINEARIZATIONS:
+        raise ValueError(f"linearization={linearization!r} is not allowed; allowed: {list(LINEARIZATIONS)}")
+    horizon = _default_horizon(model, man, dt, linearization, horizon)
+    horizon = max(horizon, (int(n_steps) + 1) * dt)
+    prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, horizon)
+    ok, u, _ = prob.solve(int(n_steps), margin * model.u_max)
+    return ok, u
+
+
 def flexible_min_time(
     model,
     maneuver_spec="roll20",
@@ -493,7 +529,13 @@ def flexible_min_time(
       sensitivity of the bound to the linearization point.
 
     Both are linear models of a large-angle slew; see the module docstring for how far the LP
-    command misses on the nonlinear equations.
+    command misses on the nonlinear equations.  One artifact of ``"slew"`` when N is shorter than
+    the bang-bang duration: rest at the target is not an equilibrium of the model while its
+    nominal is still moving (second-order terms in the deviation, such as the gyroscopic
+    omega0 x J omega0, are missing), so a structure that has arrived drifts in that model unless
+    commanded (orbit roll20, all actuators: 0.09 deg of attitude by the time the nominal arrives,
+    with zero input).  ``"target"`` has no such artifact (rest at the target is its equilibrium,
+    up to the gravity-gradient forcing in orbit).
 
     Args:
         model: a :class:`~scole_gym.physics.SCOLEModel`.
@@ -530,12 +572,9 @@ def flexible_min_time(
         raise ValueError(f"linearization={linearization!r} is not allowed; allowed: {list(LINEARIZATIONS)}")
     if not (isinstance(margin, (int, float, np.floating)) and 0.0 < margin <= 1.0):
         raise ValueError(f"margin must be in (0, 1], got {margin!r}")
-    if horizon is None:
-        if linearization == "slew":
-            horizon = _slew_horizon(model, man, dt)
-        else:
-            horizon = max(1.5 * man.duration, man.duration + 5.0, 10.0 * dt)
-    horizon = float(horizon)
+    horizon = _default_horizon(model, man, dt, linearization, horizon)
+    if x0 is not None and not np.any(x0):
+        x0 = None  # rest at the initial attitude: the default (one cache entry)
     x0_key = None if x0 is None else tuple(np.asarray(x0, float).ravel().tolist())
     key = ("flexible", _model_key(model), man.name, tuple(man.axis), man.angle, man.alpha, tuple(act), dt,
            float(margin), linearization, x0_key, horizon)
@@ -544,7 +583,7 @@ def flexible_min_time(
         h = horizon
         guess = max(1, _steps(man.duration, dt))
         while True:
-            prob, pm = _flexible_problem(model, man, act, dt, x0, linearization, h)
+            prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h)
             N, u, info_n, info_below = _bisect(prob, margin * model.u_max, n_hi=guess)
             # infeasible over the whole horizon: extend it while it is shorter than 4 bang-bang
             # times (beyond that, the actuators cannot do it: e.g. the reflector forces alone)
@@ -659,3 +698,61 @@ def lower_bounds(env, linearization="slew"):
         return (model, out)
 
     return dict(_cached(key, build)[1])
+
+
+# ---------------------------------------------------------------------------------------------
+# linearization error of the bound's command
+# ---------------------------------------------------------------------------------------------
+def open_loop_error(model, maneuver_spec, result, coast_s=10.0, n_substeps=2):
+    """Fly the LP command of a :func:`flexible_min_time` result (``return_command=True``) open
+    loop on the *nonlinear* equations, from the same initial state, then coast (zero command)
+    for ``coast_s``; returns the pointing error at the end of the command, the largest one during
+    the coast, and the attitude-error and rate norms at the end of the command.
+
+    This is the linearization error of the bound: on its own linear model the command ends
+    exactly at rest at the target (``result["residual"]``).
+    """
+    from .physics.rotation import dcm
+
+    if "command" not in result:
+        raise ValueError("open_loop_error needs a flexible_min_time result with return_command=True")
+    man = _resolve(model, maneuver_spec)
+    dyn = model.dynamics
+    dt = float(result["dt"])
+    u = result["command"]
+    n_p = dyn.n_p
+    x0 = result["states"][0] if result["linearization"] == "slew" else None
+    X = dyn.rest_state()
+    if x0 is not None and np.any(x0):
+        phi = x0[:3]  # C = exp(-skew(phi)) C0(0), C0(0) = I: body-to-inertial exp(skew(phi))
+        th = float(np.linalg.norm(phi))
+        X[:4] = [math.cos(th / 2), *(math.sin(th / 2) * phi / th if th > 0 else np.zeros(3))]
+        X[4 : 4 + n_p] = x0[3 : 3 + n_p]
+        X[4 + n_p :] = x0[3 + n_p :]
+        X[4 + n_p : 7 + n_p] += man.omega(0.0)
+    integ = dyn.integrator(dt, n_substeps)
+    tgt = model.target_los(man)
+    C_T = man.dcm(man.duration)
+
+    def measure(X):
+        q, z, w = dyn.split(X)
+        C = dcm(q)
+        return float(model.pointing_error_deg(C, z, tgt)), C, z, w
+
+    for k in range(len(u)):
+        X = integ.step(k * dt, X, u[k])
+    pe_end, C, z, w = measure(X)
+    att = float(np.linalg.norm(rotvec_from_dcm(C @ C_T.T)))
+    rate = float(np.linalg.norm(w[:3]))
+    peak = pe_end
+    zero = np.zeros(5)
+    for k in range(len(u), len(u) + _steps(coast_s, dt)):
+        X = integ.step(k * dt, X, zero)
+        peak = max(peak, measure(X)[0])
+    return {
+        "pointing_error_end_deg": pe_end,
+        "max_pointing_error_coast_deg": peak,
+        "attitude_error_end_deg": math.degrees(att),
+        "rate_end_deg_s": math.degrees(rate),
+        "elastic_energy_end_j": float(model.elastic_energy(z, w[3:])),
+    }

@@ -1,0 +1,221 @@
+"""The lower bounds (scole_gym.bounds) and the time-optimal baseline (baselines/time_optimal.py).
+
+Orbit roll20, dt 0.05 s, n_modes 4 (measured with n_modes 10 too: the same N).  Measured, for the
+record (``python tests/baselines/test_bounds.py`` prints them):
+
+* rigid bound, shuttle moments: 12.957 s bang-bang (260 intervals; the rigid LP also 260);
+* rigid bound, all actuators (LP on the rigid linear model): 3.85 s (77 intervals);
+* flexible bound (slew linearization, the envs' perturbation model): shuttle 12.95 s (259),
+  all actuators 4.25 s (85); rest-at-target linearization: 13.00 s (260) and 4.25 s (85);
+* linearization error (the LP command flown open loop on the nonlinear equations): shuttle
+  0.004 deg at the end of the command; all actuators 0.26 deg at the end, 1.5 deg peak in the
+  following 10 s of coasting (rest-at-target linearization: 0.023 and 0.34 deg);
+* TimeOptimal (LP at 95 % of the limits, 4.35 s, plus LQR): settles (0.02 deg, for the rest of the
+  record) at 4.35 s on the perturbation dynamics and at 6.7 s on the nonlinear dynamics.
+"""
+
+import math
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from scole_gym import bounds, make_model
+from scole_gym.envs import OrbitSlewEnv
+
+DT = 0.05
+TOL_DEG = 0.02
+
+
+def _time_optimal_module():
+    try:
+        from baselines import time_optimal
+    except Exception:  # noqa: BLE001 -- baselines/__init__.py is written elsewhere: load the file by path
+        import importlib.util
+        from pathlib import Path
+
+        path = Path(__file__).resolve().parents[2] / "baselines" / "time_optimal.py"
+        spec = importlib.util.spec_from_file_location("_scole_time_optimal", path)
+        time_optimal = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(time_optimal)
+    return time_optimal
+
+
+@pytest.fixture(scope="module")
+def model():
+    return make_model("orbit", n_modes=4)
+
+
+@pytest.fixture(scope="module")
+def flex(model):
+    return {
+        act: bounds.flexible_min_time(model, "roll20", act, DT, return_command=True) for act in ("both", "shuttle")
+    }
+
+
+def _settling_time(times, pe):
+    outside = np.flatnonzero(~(np.asarray(pe) <= TOL_DEG))
+    if outside.size == 0:
+        return float(times[0])
+    if outside[-1] == len(pe) - 1:
+        return math.inf
+    return float(times[outside[-1] + 1])
+
+
+@pytest.mark.parametrize("act", ["both", "shuttle"])
+def test_flexible_bound_is_a_bound(model, flex, act):
+    res = flex[act]
+    N = res["n_steps"]
+    assert res["feasible_at"] == N and res["infeasible_at"] == N - 1
+    assert res["min_time_s"] == pytest.approx(N * DT)
+    # one interval shorter: no actuator-bounded command exists
+    ok, _ = bounds.flexible_feasible(model, "roll20", act, DT, N - 1)
+    assert not ok
+    # at N: every limit met, zero on the unused actuators
+    u = res["command"]
+    assert u.shape == (N, 5)
+    assert np.all(np.abs(u) <= model.u_max * (1 + 1e-9))
+    unused = [i for i in range(5) if i not in bounds.ACTUATORS[act]]
+    assert np.all(u[:, unused] == 0.0)
+    # ... and on the same discretized model (the envs' cached one, built independently here) it
+    # brings every state to rest at the target: |x_N - target| <= 1e-9 |x_0 - target(0)|
+    man = model.maneuver("roll20")
+    pm = model.perturbation(man, DT, math.ceil(man.duration + 40.0) + DT, feedforward=False)
+    x = np.zeros(pm.n_x)
+    for k in range(N):
+        x = pm.Phi[k] @ x + pm.Gamma[k] @ u[k] + pm.c[k]
+    target_N = bounds.target_state(man, N * DT, pm.n_p)
+    gap0 = np.linalg.norm(np.zeros(pm.n_x) - bounds.target_state(man, 0.0, pm.n_p))
+    assert gap0 == pytest.approx(math.radians(20.0))
+    assert np.linalg.norm(x - target_N) <= 1e-9 * gap0
+    assert np.allclose(res["states"][-1], x, rtol=0, atol=1e-9 * gap0)
+    assert res["residual"] <= 1e-9 * gap0
+
+
+def test_flexible_bound_against_the_rigid_bounds(model, flex):
+    T_bb = model.maneuver("roll20").duration
+    assert bounds.rigid_min_time(model, "roll20", "shuttle") == pytest.approx(T_bb)
+    assert bounds.rigid_min_time(model, "roll20", "shuttle", dt=DT) == pytest.approx(math.ceil(T_bb / DT) * DT)
+    # the reflector forces give ~10x the shuttle's moment about x: a much faster slew
+    assert flex["both"]["min_time_s"] < 0.5 * T_bb
+    # with the shuttle alone the structure cannot beat the rigid body (by more than one interval)
+    assert flex["shuttle"]["min_time_s"] >= T_bb - DT
+    # rigid LP: shuttle within one interval of the bang-bang; all actuators faster, but not
+    # faster than the flexible bound would allow to undercut (the flexible one has more to stop)
+    rig_lp = bounds.rigid_min_time(model, "roll20", "shuttle", dt=DT, method="lp")
+    assert abs(rig_lp - T_bb) <= DT
+    rig_both = bounds.rigid_min_time(model, "roll20", "both", dt=DT)
+    assert rig_both < T_bb
+    assert rig_both <= flex["both"]["min_time_s"]
+    # the reflector forces alone cannot turn the rigid body about every axis
+    assert bounds.rigid_min_time(model, "roll20", "reflector", dt=DT) == math.inf
+    assert not bounds.attitude_controllable(model, "reflector") and bounds.attitude_controllable(model, "both")
+
+
+def test_rest_at_target_linearization_agrees(model, flex):
+    """The same bound about rest at the target: within one interval of the slew linearization."""
+    res = bounds.flexible_min_time(model, "roll20", "both", DT, linearization="target")
+    assert abs(res["n_steps"] - flex["both"]["n_steps"]) <= 1
+    assert res["residual"] <= 1e-9
+
+
+def test_linearization_error_is_reported(model, flex):
+    err = bounds.open_loop_error(model, "roll20", flex["both"], coast_s=2.0)
+    # a fast 20 deg slew: the open-loop LP command misses on the nonlinear equations, by a
+    # fraction of a degree (0.26 deg measured), far beyond the tolerance -- hence the feedback
+    assert TOL_DEG < err["pointing_error_end_deg"] < 2.0
+    err_s = bounds.open_loop_error(model, "roll20", flex["shuttle"], coast_s=0.0)
+    assert err_s["pointing_error_end_deg"] < 0.05  # close to the bang-bang reference: small
+
+
+def test_lower_bounds_of_env():
+    env = OrbitSlewEnv(reference="none", dynamics="perturbation", n_modes=4)
+    info0 = bounds.cache_info()
+    t0 = time.perf_counter()
+    lb = bounds.lower_bounds(env)
+    t1 = time.perf_counter()
+    for key in ("rigid_min_time_s", "flexible_min_time_s", "rigid_min_time_shuttle_s"):
+        assert key in lb and lb[key] > 0 and math.isfinite(lb[key])
+    assert lb["actuators"] == "both" and lb["dt"] == DT
+    assert lb["flexible_min_time_s"] < lb["rigid_min_time_shuttle_s"]
+    hits = bounds.cache_info()["hits"]
+    lb2 = bounds.lower_bounds(env)
+    t2 = time.perf_counter()
+    assert lb2 == lb
+    assert bounds.cache_info()["hits"] == hits + 1
+    assert bounds.cache_info()["misses"] >= info0["misses"]
+    assert t2 - t1 < max(0.05, 0.2 * (t1 - t0))
+    # wrapped env, shuttle actuators: the flexible bound is the rigid one within an interval
+    import gymnasium as gym
+
+    env_s = gym.wrappers.TimeLimit(OrbitSlewEnv(reference="none", actuators="shuttle", n_modes=4), 2000)
+    lb_s = bounds.lower_bounds(env_s)
+    assert lb_s["rigid_min_time_s"] == lb_s["rigid_min_time_shuttle_s"]
+    assert lb_s["flexible_min_time_s"] >= lb_s["rigid_min_time_shuttle_continuous_s"] - DT
+
+
+def test_time_optimal_needs_reference_none():
+    mod = _time_optimal_module()
+    env = OrbitSlewEnv(n_modes=4, dynamics="nonlinear")  # reference="bang-bang"
+    with pytest.raises(ValueError, match="reference='none'"):
+        mod.TimeOptimal.from_env(env)
+
+
+def _fly(dynamics):
+    mod = _time_optimal_module()
+    env = OrbitSlewEnv(reference="none", dynamics=dynamics, n_modes=4, terminate_on_settle=False)
+    ctl = mod.TimeOptimal.from_env(env)
+    obs, info = env.reset(seed=0)
+    ctl.reset()
+    times, pe = [0.0], [info["pointing_error_deg"]]
+    env_settled = False
+    actions = []
+    while True:
+        a, _ = ctl.predict(obs)
+        actions.append(a)
+        obs, _, term, trunc, info = env.step(a)
+        times.append(info["time_s"])
+        pe.append(info["pointing_error_deg"])
+        env_settled |= bool(info["settled"])
+        assert not info["diverged"]
+        if term or trunc:
+            break
+    assert trunc and times[-1] == pytest.approx(env.unwrapped.task.max_time_s)
+    return ctl, np.array(times), np.array(pe), env_settled, np.array(actions), bounds.lower_bounds(env)
+
+
+@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
+def test_time_optimal_slews_and_settles(dynamics):
+    ctl, t, pe, env_settled, actions, lb = _fly(dynamics)
+    assert np.all(np.abs(actions) <= 1.0)
+    settle = _settling_time(t, pe)
+    assert pe[-1] <= TOL_DEG and env_settled and math.isfinite(settle)
+    # the settling time against the bounds (stdout with pytest -s)
+    print(
+        f"\nTimeOptimal orbit roll20 {dynamics}: settles at {settle:.2f} s; flexible bound "
+        f"{lb['flexible_min_time_s']:.2f} s, its LP at {ctl.bound['margin']:.0%} of the limits "
+        f"{ctl.bound['min_time_s']:.2f} s, rigid shuttle bang-bang {lb['rigid_min_time_shuttle_continuous_s']:.2f} s"
+    )
+    # exact-rest is stricter than the tolerance band: a controller may settle a little earlier
+    assert settle >= lb["rigid_min_time_s"]
+    if dynamics == "perturbation":
+        # the plant is the LP's own model: it arrives at the end of the LP command
+        assert settle <= ctl.bound["min_time_s"] + DT
+        assert pe[ctl.n_lp] < 1e-4
+    else:
+        assert settle < lb["rigid_min_time_shuttle_s"]  # still far faster than the bang-bang
+
+
+if __name__ == "__main__":  # the report
+    m = make_model("orbit", n_modes=int(sys.argv[1]) if len(sys.argv) > 1 else 4)
+    print(f"orbit roll20, dt {DT}, n_modes {m.n_modes}")
+    print("rigid, shuttle (bang-bang):", bounds.rigid_min_time(m, "roll20", "shuttle"))
+    print("rigid, all (LP):", bounds.rigid_min_time(m, "roll20", "both", dt=DT))
+    for lin in bounds.LINEARIZATIONS:
+        for act in ("shuttle", "both"):
+            r = bounds.flexible_min_time(m, "roll20", act, DT, linearization=lin, return_command=True)
+            e = bounds.open_loop_error(m, "roll20", r)
+            print(f"flexible {lin:6s} {act:7s}: {r['min_time_s']:.2f} s ({r['n_steps']}), open loop on the nonlinear "
+                  f"equations: {e['pointing_error_end_deg']:.4f} deg at the end, {e['max_pointing_error_coast_deg']:.4f} deg "
+                  "peak in 10 s of coast")
