@@ -109,7 +109,7 @@ def test_lqr_cost_identity_and_env_rollout():
 @pytest.fixture(scope="module")
 def roll_results():
     out = {}
-    for name in BASELINES:
+    for name in ("bang-bang", "lqr", "tracking-lqr"):  # reference="bang-bang" baselines
         out[name] = evaluate(lambda env, name=name: make_baseline(name, env), "orbit", env_kwargs=ROLL, progress=False)
     env = OrbitSlewEnv(**ROLL)
     return out, env.unwrapped.task
