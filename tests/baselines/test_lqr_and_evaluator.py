@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import scole_gym  # noqa: F401  (registers the ids)
-from baselines import BASELINES, LQR, BangBang, TrackingLQR, make_baseline
+from baselines import LQR, BangBang, TrackingLQR, make_baseline
 from scole_gym.envs import OrbitSlewEnv
 from scole_gym.envs.task import TOLERANCE_DEG
 from scole_gym.evaluation import EvaluationResult, evaluate, settling_time
