@@ -46,6 +46,7 @@ def sensor_readings(task, x, wdot, t):
     r = dyn.los_base + x[:, 3 : 3 + n] @ dyn.los_phi.T
     v = (np.swapaxes(rotvec_to_dcm(x[:, :3]), -1, -2) @ r[..., None])[..., 0]
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    tgt_b = task.maneuver.dcm(t) @ task.target_los
+    k = np.clip(np.rint(np.asarray(t, float) / task.dt).astype(int), 0, task.max_steps)
+    tgt_b = task.tgt_body[k]
     los = (v - tgt_b)[:, :2]
     return np.concatenate([gyro_s, gyro_r, a_root, a_refl, los], axis=1)

@@ -323,7 +323,7 @@ class SlewTask:
         self.n_envs = int(n_envs)
         self.nominal_model = make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
         model = self.nominal_model
-        spec = opts.maneuver if isinstance(opts.maneuver, str) else opts.maneuver
+        spec = opts.maneuver
         if isinstance(opts.reference, Maneuver):
             self.maneuver = opts.reference
             target_spec = (opts.reference.axis, math.degrees(opts.reference.angle))
@@ -451,24 +451,21 @@ class SlewTask:
         self._act_list = self.act_idx.tolist()
 
     def _build_sims(self, models):
+        # every variant flies the same zero-order slew, designed on the nominal model (a
+        # controller does not know the randomized truth)
         horizon = self.max_time_s + self.dt
         self.models = models
         if self.opts.dynamics == "perturbation":
             self.sims = [
-                _PerturbationSim(m, self._maneuver_for(m), self.opts, horizon, self.feedforward, self.n_envs) for m in models
+                _PerturbationSim(m, self.maneuver, self.opts, horizon, self.feedforward, self.n_envs) for m in models
             ]
         else:
-            self.sims = [_NonlinearSim(m, self._maneuver_for(m), self.opts, self.feedforward, self.n_envs) for m in models]
+            self.sims = [_NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
         self.sim = self.sims[0]
         if self.n_envs == 1 and self.sim.is_linear and hasattr(self, "_fused_rows"):
             self.sim.fuse_outputs(self._fused_rows)
         # target LOS in inertial axes, and its nominal body-frame track for the pointing error
         self.target_los = self.nominal_model.target_los(self.target_maneuver)
-
-    def _maneuver_for(self, model):
-        # the zero-order maneuver is designed on the nominal model (a controller does not know the
-        # randomized truth); every variant flies the same nominal slew
-        return self.maneuver
 
     def ensure_variants(self, rng):
         """Draw the randomized structures (once per task, from the first env's generator)."""
@@ -589,9 +586,6 @@ class SlewTask:
         pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
         energy = (x * x) @ self._qdiag_half
         return pe, energy
-
-    def target_maneuver_dcm(self, t):
-        return self.maneuver.dcm(t)
 
     def measure(self, du, update=True):
         """Measure the batch; ``update=False`` (at reset) leaves the settling counters alone."""
