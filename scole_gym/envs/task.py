@@ -443,6 +443,7 @@ class SlewTask:
             -f * w["time"], -f * w["pointing"] / _LOG_SPAN, -f * w["energy"] / _LOG_SPAN,
             -f * w["effort"] / 5.0, w["settle_bonus"], -w["diverge_penalty"],
         )
+        self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
         self._u0_list = self.u0_start.tolist()
         self._du_lo_list = self.du_lo.tolist()
@@ -574,11 +575,10 @@ class SlewTask:
         k = np.minimum(self._k() if k is None else k, self.max_steps)
         r = dyn.los_base + x[:, 3 : 3 + self._n] @ dyn.los_phi.T
         phi = x[:, :3]
-        th2 = np.einsum("ij,ij->i", phi, phi)
-        th = np.sqrt(th2)
-        small = th2 < 1e-8
-        a = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / np.where(small, 1.0, th))
-        b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / np.where(small, 1.0, th2))
+        th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
+        # sin(t)/t and (1 - cos t)/t^2 = 0.5 (sin(t/2)/(t/2))^2, both exact at t = 0 via sinc
+        a = np.sinc(th * (1.0 / math.pi))
+        b = 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
         pr = _cross(phi, r)
         v = r + a[:, None] * pr + b[:, None] * _cross(phi, pr)
         tgt = self.tgt_body[k]
@@ -623,7 +623,7 @@ class SlewTask:
         comp_time = (-f * wts["time"]) * (~self.settled | newly_settled)
         comp_point = (-f * wts["pointing"] / _LOG_SPAN) * np.log1p(pe / TOLERANCE_DEG)
         comp_energy = (-f * wts["energy"] / _LOG_SPAN) * np.log1p(energy / self.energy_ref_j)
-        comp_effort = (-f * wts["effort"] / 5.0) * (((total / self.u_max) ** 2).sum(axis=1))
+        comp_effort = (-f * wts["effort"] / 5.0) * ((total * total) @ self._inv_umax2)
         comp_settle = wts["settle_bonus"] * newly_settled
         comp_div = -wts["diverge_penalty"] * diverged
         reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
