@@ -220,3 +220,15 @@ def test_render_rgb_array_frame():
     lab = LabSlewEnv(n_modes=3, render_mode="rgb_array")
     lab.reset(seed=0)
     assert lab.render().shape == frame.shape
+
+
+def test_render_human_mode_runs_headless():
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    env = OrbitSlewEnv(n_modes=3, max_time_s=0.2, render_mode="human")
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(5, np.float32))
+    assert env._window is not None
+    env.close()
+    assert env._window is None
