@@ -1,0 +1,546 @@
+"""Evaluate baselines (and saved agents) on a SCOLE slew environment and compare them with the
+lower bounds.
+
+    python evaluate.py --env scole_gym/OrbitSlew-v0 \\
+        --controllers bang-bang,lqr,tracking-lqr,time-optimal[,PATH_TO_AGENT] \\
+        --episodes N --out DIR [--env-kwargs JSON] [--seed S] [--no-progress]
+
+``--env`` is ``scole_gym/OrbitSlew-v0`` (default) or ``scole_gym/LabSlew-v0`` (``orbit`` / ``lab``
+are accepted too).  Every controller runs ``--episodes`` fixed-length episodes
+(:func:`scole_gym.evaluation.evaluate`: ``terminate_on_settle=False``, records to
+``max_time_s``; episode i is reset with seed ``S + i``) on an environment made with
+``--env-kwargs`` plus the options that controller needs (:data:`CONTROLLER_ENV_OPTIONS`, e.g.
+``reference="none"`` for ``time-optimal``).  A user option that contradicts what a controller
+needs is an error, not silently overridden.
+
+A controller that is not a baseline name is taken as a path to a saved agent, loaded with
+``agents.load(path)`` (the project's ``agents`` package).  If the loaded object has an
+``env_kwargs`` dict attribute, those are the env options it needs (merged like a baseline's).
+
+Written to ``--out``:
+
+* ``results.md``: the lower bounds (rigid and flexible time-optimal for the env's actuators and
+  control interval, and the rigid shuttle-only bang-bang time; :func:`scole_gym.bounds.lower_bounds`)
+  and a table with one row per controller of the summary metrics (means over the episodes); the
+  table is printed to stdout too;
+* ``results.csv``: one row per controller per episode, every scalar metric plus the ratio of the
+  settling time to the flexible bound;
+* ``pointing_error.png``, ``elastic_energy.png``, ``commands.png``: the first episode of every
+  controller (pointing error on a log scale with the 0.02 deg line; elastic energy; each
+  actuator's command over its limit, with the +-1 lines).
+
+User errors (unknown controller or env, bad JSON, conflicting options, invalid env options)
+exit with status 2 and a message (``argparse``'s ``parser.error``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+#: the env options each baseline needs (names not listed need none).  An option given in
+#: ``--env-kwargs`` with a different value is an error.
+CONTROLLER_ENV_OPTIONS = {
+    "bang-bang": {"reference": "bang-bang"},
+    "lqr": {"reference": "bang-bang"},
+    "tracking-lqr": {"reference": "bang-bang"},
+    "time-optimal": {"reference": "none"},
+    "lqg": {"observation": "sensors"},
+    "input-shaped": {"reference": "none"},
+}
+
+DEFAULT_CONTROLLERS = "bang-bang,lqr,tracking-lqr,time-optimal"
+ACTUATOR_NAMES = ("Mx", "My", "Mz", "Fx", "Fy")
+
+#: (column header, summary key, format) of the results.md table
+TABLE_COLUMNS = (
+    ("settling time (s)", "settling_time_s", "{:.2f}"),
+    ("settling / flexible bound", "settling_over_flexible_bound", "{:.2f}"),
+    ("settled fraction", "settled_fraction", "{:.2f}"),
+    ("peak pointing error after slew (deg)", "peak_pointing_error_after_slew_deg", "{:.4g}"),
+    ("final pointing error (deg)", "final_pointing_error_deg", "{:.3g}"),
+    ("residual elastic energy (J)", "residual_elastic_energy_j", "{:.3g}"),
+    ("control effort (s)", "control_effort", "{:.3g}"),
+    ("peak command fraction", "peak_command_fraction", "{:.3f}"),
+    ("return", "return", "{:.2f}"),
+)
+
+#: per-episode scalar columns of results.csv (after controller, episode, seed)
+CSV_METRICS = (
+    "settling_time_s",
+    "settling_over_flexible_bound",
+    "settled",
+    "env_settle_time_s",
+    "env_settled",
+    "peak_pointing_error_deg",
+    "peak_pointing_error_after_slew_deg",
+    "final_pointing_error_deg",
+    "residual_elastic_energy_j",
+    "control_effort",
+    "peak_command_fraction",
+    "return",
+    "diverged",
+    "record_length_s",
+    "n_steps",
+)
+CSV_BOUNDS = ("flexible_min_time_s", "rigid_min_time_s", "rigid_min_time_shuttle_s")
+CSV_COLUMNS = ("controller", "episode", "seed") + CSV_METRICS + CSV_BOUNDS + ("env_id", "env_kwargs")
+
+
+class UserError(Exception):
+    """A mistake in the command line; :func:`run` reports it through ``parser.error``."""
+
+
+# ---------------------------------------------------------------------------------------------
+# command line
+# ---------------------------------------------------------------------------------------------
+def build_parser():
+    ap = argparse.ArgumentParser(
+        prog="python evaluate.py",
+        description="Evaluate SCOLE baselines and agents on fixed-length records and compare them with the lower bounds.",
+    )
+    ap.add_argument("--env", default="scole_gym/OrbitSlew-v0",
+                    help="scole_gym/OrbitSlew-v0 (default) or scole_gym/LabSlew-v0; 'orbit' and 'lab' are accepted")
+    ap.add_argument("--controllers", default=DEFAULT_CONTROLLERS,
+                    help=f"comma-separated baseline names and/or agent paths (default {DEFAULT_CONTROLLERS})")
+    ap.add_argument("--episodes", type=int, default=1, help="episodes per controller (default 1)")
+    ap.add_argument("--out", default=os.path.join("runs", "evaluate"), help="output directory (default runs/evaluate)")
+    ap.add_argument("--env-kwargs", default="{}", help='JSON object of env options, e.g. \'{"maneuver": "pitch90", "n_modes": 4}\'')
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i uses seed + i)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return ap
+
+
+def resolve_env_id(env):
+    from scole_gym.envs import ENV_IDS
+    from scole_gym.evaluation import ENV_ALIASES
+
+    key = env.split(":", 1)[1] if env.startswith("scole_gym:") else env
+    if key in ENV_ALIASES:
+        return ENV_ALIASES[key]
+    if key in ENV_IDS:
+        return key
+    raise UserError(f"--env {env!r} is not allowed; allowed: {list(ENV_IDS)} (or {sorted(ENV_ALIASES)})")
+
+
+def parse_env_kwargs(text):
+    try:
+        kwargs = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserError(f"--env-kwargs is not valid JSON ({exc}): {text!r}") from None
+    if not isinstance(kwargs, dict):
+        raise UserError(f"--env-kwargs must be a JSON object (a dict of env options), got {text!r}")
+    return kwargs
+
+
+def baseline_names():
+    from baselines import BASELINES
+
+    return list(BASELINES)
+
+
+def _load_agent(path):
+    try:
+        agents = importlib.import_module("agents")
+    except ImportError as exc:
+        raise UserError(f"controller {path!r} is an existing path, but the 'agents' package cannot be imported ({exc}), "
+                        "so there is no agents.load(path) to load it with") from None
+    load = getattr(agents, "load", None)
+    if not callable(load):
+        raise UserError(f"controller {path!r} is an existing path, but agents.load is not available (the 'agents' "
+                        "package has no load function yet), so it cannot be loaded")
+    return load(path)
+
+
+def resolve_controllers(spec):
+    """``[(label, kind, obj)]`` for the comma-separated ``spec``: kind ``"baseline"`` (obj the
+    name) or ``"agent"`` (obj the loaded agent)."""
+    names = [s.strip() for s in spec.split(",") if s.strip()]
+    if not names:
+        raise UserError("--controllers is empty; give baseline names and/or agent paths, comma-separated")
+    allowed = baseline_names()
+    out, seen = [], set()
+    for name in names:
+        if name in seen:
+            raise UserError(f"controller {name!r} is given twice in --controllers")
+        seen.add(name)
+        if name in allowed:
+            out.append((name, "baseline", name))
+        elif os.path.exists(name):
+            out.append((name, "agent", _load_agent(name)))
+        else:
+            raise UserError(f"controller {name!r} is neither a baseline (allowed: {allowed}) nor an existing agent path")
+    return out
+
+
+def required_env_options(label, kind, obj):
+    """The env options a controller needs."""
+    if kind == "baseline":
+        return dict(CONTROLLER_ENV_OPTIONS.get(obj, {}))
+    opts = getattr(obj, "env_kwargs", None)
+    return dict(opts) if isinstance(opts, dict) else {}
+
+
+def merge_env_kwargs(label, user_kwargs, required):
+    """``user_kwargs`` plus ``required``; a key set to another value in both is an error."""
+    merged = dict(user_kwargs)
+    for key, val in required.items():
+        if key in merged and merged[key] != val:
+            raise UserError(
+                f"controller {label!r} needs the env option {key}={val!r}, but --env-kwargs sets {key}={merged[key]!r}; "
+                f"drop {key!r} from --env-kwargs (each controller gets the options it needs) or evaluate {label!r} on its own"
+            )
+        merged[key] = val
+    return merged
+
+
+# ---------------------------------------------------------------------------------------------
+# evaluation
+# ---------------------------------------------------------------------------------------------
+class _StepProgress:
+    """Wraps a controller (SB3 interface) and advances a progress bar at every ``predict``."""
+
+    def __init__(self, inner, bar):
+        self.inner = inner
+        self.bar = bar
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        out = self.inner.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        self.bar.update()
+        return out
+
+    def reset(self):
+        reset = getattr(self.inner, "reset", None)
+        if callable(reset):
+            reset()
+
+    def __getattr__(self, name):  # everything else from the wrapped controller
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
+class _BuildError(Exception):
+    def __init__(self, label, exc):
+        super().__init__(f"controller {label!r} cannot be built for this env: {exc}")
+
+
+def _make_bar(label, total):
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # optional dependency: no bar
+        return None
+    return tqdm(total=total, desc=f"{label:>14s}", unit="step", leave=True, file=sys.stderr)
+
+
+def _factory(label, kind, obj, bars, episodes):
+    """A callable env -> controller for :func:`scole_gym.evaluation.evaluate`; with ``bars`` (a
+    list) the controller is wrapped so that a progress bar (appended to ``bars``) counts steps."""
+
+    def build(env):
+        try:
+            if kind == "baseline":
+                from baselines import make_baseline
+
+                ctrl = make_baseline(obj, env)
+            elif hasattr(obj, "predict"):
+                ctrl = obj
+            elif isinstance(obj, type):
+                ctrl = obj.from_env(env) if hasattr(obj, "from_env") else obj(env)
+            elif callable(obj):
+                ctrl = obj(env)
+            else:
+                raise TypeError(f"agents.load returned {type(obj).__name__}, which has no predict() and is not callable")
+        except (ValueError, TypeError) as exc:
+            raise _BuildError(label, exc) from exc
+        if bars is None:
+            return ctrl
+        bar = _make_bar(label, episodes * int(env.unwrapped.task.max_steps))
+        if bar is None:
+            return ctrl
+        bars.append(bar)
+        return _StepProgress(ctrl, bar)
+
+    return build
+
+
+def _check_env(env_id, kwargs, label):
+    """Make the env once (validates the options) and return its lower bounds and a description."""
+    import gymnasium as gym
+
+    from scole_gym.bounds import lower_bounds
+
+    try:
+        env = gym.make(env_id, disable_env_checker=True, **dict(kwargs, terminate_on_settle=False))
+    except (ValueError, TypeError) as exc:
+        raise UserError(f"the env options for controller {label!r} are not valid: {exc}") from None
+    try:
+        task = env.unwrapped.task
+        bounds = lower_bounds(env)
+        bounds["max_time_s"] = float(task.max_time_s)
+        bounds["max_steps"] = int(task.max_steps)
+        bounds["bang_bang_duration_s"] = float(task.maneuver.duration)
+        bounds["u_max"] = np.asarray(task.u_max, dtype=float).copy()
+    finally:
+        env.close()
+    return bounds
+
+
+def _ratio(settle, bound):
+    if not (math.isfinite(bound) and bound > 0):
+        return math.nan
+    return settle / bound
+
+
+def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progress):
+    """Run every controller; returns ``[{label, kind, env_kwargs, bounds, result}]``."""
+    from scole_gym.evaluation import evaluate
+
+    plans = []
+    for label, kind, obj in controllers:
+        kwargs = merge_env_kwargs(label, user_kwargs, required_env_options(label, kind, obj))
+        plans.append((label, kind, obj, kwargs))
+    # validate every env (and compute the bounds, cached per configuration) before the long runs
+    if progress:
+        print("computing the lower bounds ...", file=sys.stderr, flush=True)
+    bounds = [_check_env(env_id, kwargs, label) for label, _, _, kwargs in plans]
+    out = []
+    for (label, kind, obj, kwargs), bnd in zip(plans, bounds):
+        bars = [] if progress else None
+        if progress:
+            print(f"building {label} ...", file=sys.stderr, flush=True)
+        try:
+            res = evaluate(_factory(label, kind, obj, bars, episodes), env_id, episodes=episodes, seed=seed,
+                           env_kwargs=kwargs, progress=False)
+        except _BuildError as exc:
+            raise UserError(str(exc)) from None
+        finally:
+            for bar in bars or ():
+                bar.close()
+        flex = float(bnd["flexible_min_time_s"])
+        for ep in res.episodes:
+            ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), flex)
+        res.summary["settling_over_flexible_bound"] = _ratio(float(res.summary["settling_time_s"]), flex)
+        out.append({"label": label, "kind": kind, "env_kwargs": kwargs, "bounds": bnd, "result": res})
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# reports
+# ---------------------------------------------------------------------------------------------
+def _fmt(fmt, value):
+    v = float(value)
+    if math.isnan(v):
+        return "n/a"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return fmt.format(v)
+
+
+def markdown_table(runs):
+    head = "| controller | " + " | ".join(c[0] for c in TABLE_COLUMNS) + " |"
+    sep = "|---|" + "---:|" * len(TABLE_COLUMNS)
+    rows = [head, sep]
+    for r in runs:
+        s = r["result"].summary
+        rows.append(f"| {r['label']} | " + " | ".join(_fmt(fmt, s[key]) for _, key, fmt in TABLE_COLUMNS) + " |")
+    return "\n".join(rows)
+
+
+def _bounds_key(b):
+    return tuple(b[k] for k in ("rigid_min_time_s", "flexible_min_time_s", "rigid_min_time_shuttle_s", "dt", "actuators", "n_modes",
+                                "max_time_s"))
+
+
+def bounds_text(runs):
+    groups = {}
+    for r in runs:
+        groups.setdefault(_bounds_key(r["bounds"]), []).append(r)
+    lines = []
+    for rs in groups.values():
+        b = rs[0]["bounds"]
+        who = "" if len(groups) == 1 else f" (for {', '.join(r['label'] for r in rs)})"
+        man = b["maneuver"]
+        man = man if isinstance(man, str) else f"{man[1]:g} deg about {list(man[0])}"
+        lines.append(
+            f"Lower bounds{who}: maneuver {man}, actuators {b['actuators']!r}, control interval {b['dt']:g} s, "
+            f"{b['n_modes']} modes, record {b['max_time_s']:g} s ({b['max_steps']} steps):"
+        )
+        lines.append("")
+        lines.append(f"- rigid time-optimal, same actuators: **{_fmt('{:.3f}', b['rigid_min_time_s'])} s**")
+        flex_note = "" if b.get("attitude_controllable", True) else " (these actuators cannot turn the attitude: not a physical bound)"
+        lines.append(
+            f"- flexible time-optimal, same actuators (perturbation model, every state at rest at the target): "
+            f"**{_fmt('{:.3f}', b['flexible_min_time_s'])} s**{flex_note}"
+        )
+        lines.append(
+            f"- rigid, shuttle moments only (bang-bang eigen-axis slew): {_fmt('{:.3f}', b['rigid_min_time_shuttle_s'])} s "
+            f"on the control grid ({_fmt('{:.3f}', b['rigid_min_time_shuttle_continuous_s'])} s continuous)"
+        )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def markdown_report(env_id, runs, user_kwargs, episodes, seed):
+    lines = [f"# SCOLE evaluation: {env_id}", ""]
+    seeds = f"seed {seed}" if episodes == 1 else f"seeds {seed}..{seed + episodes - 1}"
+    lines.append(f"{episodes} episode(s) per controller ({seeds}); --env-kwargs {json.dumps(user_kwargs, sort_keys=True)}; "
+                 "fixed-length records (terminate_on_settle=False); tolerance 0.02 deg.")
+    lines.append("")
+    lines.append(bounds_text(runs))
+    lines.append(markdown_table(runs))
+    lines.append("")
+    lines.append("Means over the episodes (an unsettled episode makes the mean settling time inf). "
+                 "Settling time: the first time after which the pointing error stays <= 0.02 deg to the end of the record. "
+                 "Peak pointing error after slew: from the end of the bang-bang reference maneuver on "
+                 f"({runs[0]['bounds']['bang_bang_duration_s']:.3f} s), for every controller. "
+                 "Control effort: sum over the 5 actuators of |command| / limit integrated over time (s of full authority).")
+    lines.append("")
+    lines.append("Env options per controller:")
+    lines.append("")
+    for r in runs:
+        lines.append(f"- {r['label']}: {json.dumps(r['env_kwargs'], sort_keys=True, default=str)}")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _csv_value(v):
+    if isinstance(v, (bool, np.bool_)):
+        return int(bool(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return v
+
+
+def write_csv(path, env_id, runs):
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for r in runs:
+            b = r["bounds"]
+            for i, ep in enumerate(r["result"].episodes):
+                row = [r["label"], i, ep["seed"]]
+                row += [_csv_value(ep[k]) for k in CSV_METRICS]
+                row += [_csv_value(float(b[k])) for k in CSV_BOUNDS]
+                row += [env_id, json.dumps(r["env_kwargs"], sort_keys=True, default=str)]
+                w.writerow(row)
+
+
+def write_plots(out_dir, env_id, runs):
+    """The three figures (first episode of every controller); returns the paths written, or []
+    without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("matplotlib not installed (pip install -e '.[plot]'): no plots written", file=sys.stderr)
+        return []
+    from scole_gym.envs.task import TOLERANCE_DEG
+
+    title = env_id.split("/")[-1]
+    paths = []
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for r in runs:
+        tr = r["result"].episodes[0]["trace"]
+        ax.semilogy(tr["time_s"], np.maximum(tr["pointing_error_deg"], 1e-7), label=r["label"])
+    ax.axhline(TOLERANCE_DEG, color="k", ls="--", lw=1, label="0.02 deg")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pointing error (deg)")
+    ax.set_title(f"{title}: pointing error (first episode)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    paths.append(os.path.join(out_dir, "pointing_error.png"))
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for r in runs:
+        tr = r["result"].episodes[0]["trace"]
+        ax.semilogy(tr["time_s"], np.maximum(tr["elastic_energy_j"], 1e-12), label=r["label"])
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("elastic energy (J)")
+    ax.set_title(f"{title}: elastic energy (first episode)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    paths.append(os.path.join(out_dir, "elastic_energy.png"))
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(len(ACTUATOR_NAMES), 1, figsize=(9, 10), sharex=True)
+    u_max = None
+    for r in runs:
+        tr = r["result"].episodes[0]["trace"]
+        u_max = r["bounds"]["u_max"]
+        t, cmd = tr["time_s"], tr["command"]
+        if len(cmd) == 0:
+            continue
+        frac = cmd / u_max[None, :]
+        for i, ax in enumerate(axes):
+            ax.step(t, np.r_[frac[:, i], frac[-1, i]], where="post", lw=1, label=r["label"])
+    for i, ax in enumerate(axes):
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.axhline(-1.0, color="k", lw=0.8, ls="--")
+        ax.set_ylim(-1.15, 1.15)
+        unit = "N m" if i < 3 else "N"
+        lim = "" if u_max is None else f" (limit {u_max[i]:.4g} {unit})"
+        ax.set_ylabel(f"{ACTUATOR_NAMES[i]} / limit", fontsize=8)
+        ax.set_title(f"{ACTUATOR_NAMES[i]}{lim}", fontsize=8, loc="left")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=min(len(runs), 4))
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"{title}: total commands / limits (first episode)")
+    fig.tight_layout()
+    paths.append(os.path.join(out_dir, "commands.png"))
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    return paths
+
+
+# ---------------------------------------------------------------------------------------------
+# entry point
+# ---------------------------------------------------------------------------------------------
+def run(argv=None):
+    """Parse ``argv``, evaluate, write the reports; returns 0.  User errors: ``SystemExit(2)``
+    with the message on stderr (``parser.error``)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.episodes < 1:
+            raise UserError(f"--episodes must be an integer >= 1, got {args.episodes}")
+        env_id = resolve_env_id(args.env)
+        user_kwargs = parse_env_kwargs(args.env_kwargs)
+        controllers = resolve_controllers(args.controllers)
+        runs = evaluate_controllers(env_id, controllers, user_kwargs, args.episodes, args.seed, not args.no_progress)
+    except UserError as exc:
+        parser.error(str(exc))
+    os.makedirs(args.out, exist_ok=True)
+    report = markdown_report(env_id, runs, user_kwargs, args.episodes, args.seed)
+    with open(os.path.join(args.out, "results.md"), "w") as fh:
+        fh.write(report)
+    write_csv(os.path.join(args.out, "results.csv"), env_id, runs)
+    plots = write_plots(args.out, env_id, runs)
+    print(bounds_text(runs))
+    print(markdown_table(runs))
+    written = ["results.md", "results.csv"] + [os.path.basename(p) for p in plots]
+    print(f"\nwrote {', '.join(written)} to {args.out}")
+    return 0
+
+
+def main(argv=None):
+    return run(argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,148 @@
+"""``python evaluate.py``: runs end to end, writes results.md / results.csv / the plots, and reports
+user errors (exit status 2, a message naming what is wrong and what is allowed)."""
+
+import csv
+import importlib.util
+import json
+import math
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from baselines import BASELINES, BangBang
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = json.dumps({"n_modes": 4, "max_time_s": 20})
+
+
+def _load_script():
+    spec = importlib.util.spec_from_file_location("scole_evaluate_script", ROOT / "evaluate.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+script = _load_script()
+
+
+def _read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _user_error(argv, capsys):
+    """Run the script expecting a user error; returns its message (stderr)."""
+    with pytest.raises(SystemExit) as exc:
+        script.run(argv)
+    assert exc.value.code == 2
+    return capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def orbit_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    argv = ["--env", "orbit", "--controllers", "bang-bang,lqr", "--episodes", "1", "--env-kwargs", SMALL,
+            "--out", str(out), "--no-progress"]
+    assert script.run(argv) == 0
+    return out
+
+
+def test_writes_reports_and_plots(orbit_run, capsys):
+    out = orbit_run
+    for name in ("results.md", "results.csv", "pointing_error.png", "elastic_energy.png", "commands.png"):
+        assert (out / name).is_file(), name
+    for name in ("pointing_error.png", "elastic_energy.png", "commands.png"):
+        assert (out / name).stat().st_size > 10_000, name
+
+    md = (out / "results.md").read_text()
+    assert "scole_gym/OrbitSlew-v0" in md
+    assert "rigid time-optimal" in md and "flexible time-optimal" in md and "shuttle moments only" in md
+    # orbit roll20, all actuators, dt 0.05 (scole_gym/bounds.py): rigid 3.85 s, flexible 4.25 s,
+    # shuttle-only bang-bang 13.00 s on the control grid
+    assert "**3.850 s**" in md and "**4.250 s**" in md and "13.000 s" in md
+    table = [line for line in md.splitlines() if line.startswith("| ")]
+    assert table[0].startswith("| controller | settling time (s) | settling / flexible bound | settled fraction |")
+    assert [row.split("|")[1].strip() for row in table[1:]] == ["bang-bang", "lqr"]
+
+    rows = _read_csv(out / "results.csv")
+    assert tuple(rows[0].keys()) == script.CSV_COLUMNS
+    for col in ("settling_time_s", "settling_over_flexible_bound", "peak_pointing_error_after_slew_deg",
+                "final_pointing_error_deg", "residual_elastic_energy_j", "control_effort", "peak_command_fraction",
+                "return", "flexible_min_time_s"):
+        assert col in rows[0]
+    assert [(r["controller"], r["episode"], r["seed"]) for r in rows] == [("bang-bang", "0", "0"), ("lqr", "0", "0")]
+    for r in rows:
+        assert float(r["flexible_min_time_s"]) == pytest.approx(4.25)
+        assert float(r["record_length_s"]) == pytest.approx(20.0)
+        settle = float(r["settling_time_s"])
+        ratio = float(r["settling_over_flexible_bound"])
+        assert math.isfinite(settle) and ratio == pytest.approx(settle / 4.25)
+        assert json.loads(r["env_kwargs"])["reference"] == "bang-bang"
+
+
+def test_conflicting_env_kwargs(capsys):
+    msg = _user_error(["--controllers", "lqr", "--env-kwargs", '{"reference": "none"}', "--no-progress"], capsys)
+    assert "'lqr'" in msg and "reference='bang-bang'" in msg and "reference='none'" in msg
+
+
+def test_bad_controller_name(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # so that "lqrr" is not a path either
+    msg = _user_error(["--controllers", "bang-bang,lqrr", "--out", str(tmp_path), "--no-progress"], capsys)
+    assert "'lqrr'" in msg and "neither a baseline" in msg
+    for name in BASELINES:
+        assert repr(name) in msg
+
+
+def test_nonexistent_agent_path(capsys, tmp_path):
+    path = str(tmp_path / "no_such_agent.zip")
+    msg = _user_error(["--controllers", path, "--no-progress"], capsys)
+    assert repr(path) in msg and "nor an existing agent path" in msg
+
+
+def test_existing_path_without_agents_load(capsys, tmp_path, monkeypatch):
+    path = tmp_path / "agent.zip"
+    path.write_bytes(b"")
+    monkeypatch.setitem(sys.modules, "agents", types.ModuleType("agents"))  # a package without load()
+    msg = _user_error(["--controllers", str(path), "--no-progress"], capsys)
+    assert "agents.load" in msg and "not available" in msg
+
+
+def test_agent_path_loaded_with_agents_load(capsys, tmp_path, monkeypatch):
+    path = tmp_path / "agent.zip"
+    path.write_bytes(b"")
+    fake = types.ModuleType("agents")
+    loaded = []
+
+    def load(p):
+        loaded.append(p)
+        return BangBang.from_env  # a callable env -> controller, as evaluate() accepts
+
+    fake.load = load
+    monkeypatch.setitem(sys.modules, "agents", fake)
+    out = tmp_path / "out"
+    assert script.run(["--controllers", str(path), "--env-kwargs", SMALL,
+                       "--out", str(out), "--no-progress"]) == 0
+    assert loaded == [str(path)]
+    rows = _read_csv(out / "results.csv")
+    assert [r["controller"] for r in rows] == [str(path)]
+
+
+def test_bad_env(capsys):
+    msg = _user_error(["--env", "scole_gym/Nope-v0", "--controllers", "lqr", "--no-progress"], capsys)
+    assert "'scole_gym/Nope-v0'" in msg and "scole_gym/OrbitSlew-v0" in msg and "scole_gym/LabSlew-v0" in msg
+
+
+def test_bad_env_kwargs(capsys):
+    msg = _user_error(["--env-kwargs", "{not json", "--no-progress"], capsys)
+    assert "--env-kwargs" in msg and "JSON" in msg
+    msg = _user_error(["--env-kwargs", "[1, 2]", "--no-progress"], capsys)
+    assert "JSON object" in msg
+    msg = _user_error(["--controllers", "lqr", "--env-kwargs", '{"n_modes": 0}', "--no-progress"], capsys)
+    assert "n_modes" in msg and "not valid" in msg
+
+
+def test_bad_episodes(capsys):
+    msg = _user_error(["--episodes", "0", "--no-progress"], capsys)
+    assert "--episodes" in msg
