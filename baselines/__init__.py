@@ -10,17 +10,28 @@ episode_start=None, deterministic=True) -> (action, state)`` (plus ``reset()``),
 * :class:`TrackingLQR` (``"tracking-lqr"``): time-varying LQR along the maneuver (the seed's
   approach), reference="bang-bang" only;
 * :class:`TimeOptimal` (``"time-optimal"``): the flexible time-optimal open-loop command (LP over
-  the discretized model, all of the env's actuators) plus LQR feedback; reference="none" only.
+  the discretized model, all of the env's actuators) plus LQR feedback; reference="none" only;
+* :class:`LQG` (``"lqg"``): a Kalman filter on the sensors (observation="sensors" only) with the
+  tracking-LQR (reference="bang-bang") or LQR gains;
+* :class:`InputShaped` (``"input-shaped"``): the bang-bang slew convolved with a ZV / ZVD shaper
+  tuned to the dominant modes, plus LQR on the deviation from it; reference="none" only.
 """
 
 from .bang_bang import BangBang, Baseline
+from .input_shaping import InputShaped
+from .lqg import LQG
 from .lqr import LQR, TrackingLQR
 from .time_optimal import TimeOptimal
 
-__all__ = ["BASELINES", "LQR", "BangBang", "Baseline", "TimeOptimal", "TrackingLQR", "make_baseline"]
+__all__ = [
+    "BASELINES", "LQG", "LQR", "BangBang", "Baseline", "InputShaped", "TimeOptimal", "TrackingLQR", "make_baseline",
+]
 
 #: the names accepted by :func:`make_baseline`
-BASELINES = {"bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR, "time-optimal": TimeOptimal}
+BASELINES = {
+    "bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR, "time-optimal": TimeOptimal,
+    "lqg": LQG, "input-shaped": InputShaped,
+}
 
 
 def make_baseline(name, env, **kwargs):

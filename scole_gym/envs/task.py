@@ -271,6 +271,7 @@ class _NonlinearSim:
             t = self.k[i] * self.dt
             u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
             out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
+            out[i, :3] -= self.man.omega_dot(t)  # deviation from the nominal, as the linear model's
         return out
 
 
