@@ -518,44 +518,21 @@ class OrbitDynamics(NonlinearDynamics):
     def accelerations(self, C, zeta, w, u, t):
         if zeta.ndim == 1 and not np.iscomplexobj(zeta) and not np.iscomplexobj(w) and not np.iscomplexobj(C):
             return self._accelerations_single(C, zeta, w, u, t)
-        q, om, qd = zeta, w[..., :3], w[..., 3:]
-        m, P = self.m, self.P
-        S, J, H, Wq, Pqd, b_om, b_q = self._structure_terms(q, qd, om)
-        v = (cross(S, om) - Pqd) / m
-        om_x_v = cross(om, v)
-        b_v = m * om_x_v + cross(om, cross(om, S)) + 2.0 * cross(om, Pqd)
-        b_om = b_om + cross(S, om_x_v)
-        b_q = b_q + om_x_v @ P
-        Mc, F = u[..., :3], np.concatenate([u[..., 3:5], np.zeros_like(u[..., :1])], axis=-1)
-        r_R = self.refl_pos + q @ self.refl_phi.T
-        f_om = Mc + cross(r_R - S / m, F) - b_om + cross(S, b_v) / m
-        f_q = F @ (self.refl_phi - P / m) - q @ self.K_eta.T - qd @ self.D_eta.T - b_q + b_v @ P / m
-        sk = skew(S)
-        Jc = J + sk @ sk / m
-        if self.gravity_gradient:
-            n2 = self.orbit_rate**2
-            o = (C @ self.orbit_direction_inertial(t)[..., None])[..., 0]
-            f_om = f_om + 3.0 * n2 * cross(o, (Jc @ o[..., None])[..., 0])
-            X = 3.0 * o[..., :, None] * o[..., None, :] - _EYE3
-            f_q = f_q + n2 * (self._phiT_X_r(X, Wq) - ((X @ S[..., None])[..., 0] @ P) / m)
-        Hr = H - sk @ P / m
-        Mr = self.Mqq - P.T @ P / m
+        om, qd = w[..., :3], w[..., 3:]
+        o = (C @ self.orbit_direction_inertial(t)[..., None])[..., 0] if self.gravity_gradient else None
+        rhs, Jc, Hr = self._fast_reference(zeta, om, qd, u, o)
+        Mr = np.broadcast_to(self._Mr_qq, Hr.shape[:-2] + self._Mr_qq.shape)
         Mfull = np.concatenate(
-            [
-                np.concatenate([Jc, Hr], axis=-1),
-                np.concatenate([np.swapaxes(Hr, -1, -2), np.broadcast_to(Mr, Hr.shape[:-2] + Mr.shape)], axis=-1),
-            ],
-            axis=-2,
+            [np.concatenate([Jc, Hr], axis=-1), np.concatenate([np.swapaxes(Hr, -1, -2), Mr], axis=-1)], axis=-2
         )
-        rhs = np.concatenate([f_om, f_q], axis=-1)
         return np.linalg.solve(Mfull, rhs[..., None])[..., 0]
 
     # ---- single-state fast path (see NonlinearDynamics) -------------------------------------
     def _fast_reference(self, q, om, qd, u, o):
         """Batched f = [f_om, f_q] of M wdot = f, and Jc, Hr, for o the orbit direction (body axes).
 
-        The formulas of :meth:`accelerations` up to the solve (keep the two in step: the fast
-        path is fitted to this one, and a test compares it with the batched path).
+        The equations up to the solve: :meth:`accelerations` solves with them, and the fast
+        single-state path is fitted to them (a test compares the two paths).
         """
         m, P = self.m, self.P
         S, J, H, Wq, Pqd, b_om, b_q = self._structure_terms(q, qd, om)
@@ -807,33 +784,23 @@ class LabDynamics(NonlinearDynamics):
     def accelerations(self, C, zeta, w, u, t):
         if zeta.ndim == 1 and not np.iscomplexobj(zeta) and not np.iscomplexobj(w) and not np.iscomplexobj(C):
             return self._accelerations_single(C, zeta, w, u, t)
-        n = self.n
-        q, ec, S, Psi_b = self._blocks(C, zeta)
-        om, qd, ecd = w[..., :3], w[..., 3 : 3 + n], w[..., 3 + n :]
-        S_, J, H, Wq, Pqd, b_om, b_q = self._structure_terms(q, qd, om)
-        b_c = (np.swapaxes(Psi_b, -1, -2) @ (cross(om, cross(om, S)) + 2.0 * cross(om, Pqd))[..., None])[..., 0]
-        g_b = (C @ self.g_inertial)
-        Mc, F = u[..., :3], np.concatenate([u[..., 3:5], np.zeros_like(u[..., :1])], axis=-1)
-        r_R = self.refl_pos + q @ self.refl_phi.T
-        f_om = Mc + cross(r_R, F) + cross(S, g_b) + self.friction_moment(om) - b_om
-        f_q = F @ self.refl_phi + g_b @ self.P + self.static_force - q @ self.K_eta.T - qd @ self.D_eta.T - b_q
-        f_c = (
-            (np.swapaxes(Psi_b, -1, -2) @ F[..., None])[..., 0]
-            - ec @ self.cable_stiffness.T
-            - ecd @ self.cable_damping.T
-            - b_c
-        )
+        om = w[..., :3]
+        g_b = C @ self.g_inertial
+        f, J, H, S = self._fast_reference(zeta, om, w[..., 3:], u, g_b, self.friction_moment(om))
+        Psi_b = C @ self.cable_tip
+        # f_c = Psi_b' g3 + f_cl (the cable rows see the structure's force through B)
+        f_c = (np.swapaxes(Psi_b, -1, -2) @ f[..., :3, None])[..., 0] + f[..., 3 + 3 + self.n :]
+        rhs = np.concatenate([f[..., 3 : 6 + self.n], f_c], axis=-1)
         M = self._mass(J, H, S, Psi_b)
-        rhs = np.concatenate([f_om, f_q, f_c], axis=-1)
         return np.linalg.solve(M, rhs[..., None])[..., 0]
 
     # ---- single-state fast path (see NonlinearDynamics) -------------------------------------
     def _fast_reference(self, zeta, om, w3, u, g_b, fom):
         """Batched f = [g3, f_om, f_q, f_cl] and J, H, S, with f_c = Psi_b' g3 + f_cl.
 
-        The formulas of :meth:`accelerations` up to the solve (keep the two in step: the fast
-        path is fitted to this one, and a test compares it with the batched path), with the
-        weight g_b (body axes) and the friction moment fom as inputs; ``w3`` = w[3:].
+        The equations up to the solve (:meth:`accelerations` solves with them; the fast
+        single-state path is fitted to them), with the weight g_b (body axes) and the friction
+        moment fom as inputs; ``w3`` = w[3:].
         """
         n = self.n
         q, ec = zeta[..., :n], zeta[..., n:]
