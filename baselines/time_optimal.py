@@ -40,19 +40,11 @@ import scipy.linalg as sla
 from scole_gym.bounds import flexible_min_time, nominal_initial_state, rotvec_from_dcm
 from scole_gym.physics.rotation import rotvec_to_dcm
 
+from .bang_bang import Baseline
+
 __all__ = ["TimeOptimal"]
 
-_ASINH_1000 = math.asinh(1000.0)
-
-
-def _task_of(env):
-    task = getattr(getattr(env, "unwrapped", env), "task", None)
-    if task is None or getattr(task, "n_envs", 1) != 1:
-        raise ValueError(f"expected a single scole_gym slew environment (OrbitSlew-v0 / LabSlew-v0), got {env!r}")
-    return task
-
-
-class TimeOptimal:
+class TimeOptimal(Baseline):
     """Flexible time-optimal open-loop slew plus LQR tracking (see the module docstring).
 
     Args (of :meth:`from_env`):
@@ -75,20 +67,9 @@ class TimeOptimal:
             )
         if task.opts.observation != "state":
             raise ValueError(f"TimeOptimal needs observation='state', got {task.opts.observation!r}")
-        self.dt = float(task.dt)
-        self.max_time_s = float(task.max_time_s)
-        self.act_idx = np.asarray(task.act_idx)
-        self.u_max = np.asarray(task.u_max, dtype=float)
-        self.u_max_act = self.u_max[self.act_idx]
-        self.state_scale = np.asarray(task.state_scale, dtype=float)
-        self.n_x = len(self.state_scale)
-        self.feedforward = False
-        self.reference = "none"
-        self.observation_kind = "state"
-        self.max_steps = int(task.max_steps)
+        super().__init__(task)
         model = task.nominal_model
         self.maneuver = task.maneuver
-        self.maneuver_duration = float(self.maneuver.duration)
         self.n_p = model.dynamics.n_p
         horizon = self.max_time_s + self.dt
         self.bound = flexible_min_time(
@@ -129,11 +110,6 @@ class TimeOptimal:
         self.Q = np.diag(qw / sx**2)
         self.R = np.diag(rw / su**2)
 
-    @classmethod
-    def from_env(cls, env, **kwargs):
-        """Build the controller for ``env`` (possibly wrapped; its nominal model and interval)."""
-        return cls(_task_of(env), **kwargs)
-
     def reset(self):
         """Nothing to reset: the step index is read from the observation's time entry."""
 
@@ -141,16 +117,7 @@ class TimeOptimal:
     def closed_loop_spectral_radius(self):
         return float(np.max(np.abs(np.linalg.eigvals(self.A - self.B @ self.K))))
 
-    # ---- observation decoding ---------------------------------------------------------------
-    def step_index(self, obs):
-        """k with t = k dt, from the ``t / max_time_s`` entry (second to last)."""
-        return round(float(obs[-2]) * self.max_time_s / self.dt)
-
-    def decode_state(self, obs):
-        """The observation's state (physical units): attitude error relative to the target,
-        elastic coordinates, absolute rates, elastic rates."""
-        return np.sinh(np.asarray(obs[: self.n_x], dtype=float) * _ASINH_1000) * self.state_scale
-
+    # ---- observation decoding (the observation's attitude and rates are relative to the target)
     def to_model_coordinates(self, x_target, k):
         """The perturbation state about the bang-bang nominal at step k (the LP's coordinates)
         of a state relative to the target (the observation's), as the env converts it."""
@@ -170,15 +137,3 @@ class TimeOptimal:
             e = self.to_model_coordinates(x_tgt, k) - self.x_lp[k]
             return self.u_lp[k] - self.K @ e
         return -self.K @ x_tgt
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = np.asarray(observation, dtype=float)
-        if obs.ndim not in (1, 2):
-            raise ValueError(f"observation must be 1-D or a batch (2-D), got shape {obs.shape}")
-        rows = np.atleast_2d(obs)
-        act = np.stack([self.command(o) / self.u_max_act for o in rows])
-        act = np.clip(act, -1.0, 1.0).astype(np.float32)
-        return (act[0] if obs.ndim == 1 else act), state
-
-    def __call__(self, observation):
-        return self.predict(observation)[0]
