@@ -1,0 +1,62 @@
+"""Learned controllers for the SCOLE slew environments: stable-baselines3 PPO and SAC.
+
+The default agent is *residual*: a policy that adds a bounded correction to a stabilizing
+classical controller (``baselines.TrackingLQR`` on the bang-bang reference), because a plain
+policy on the double-integrator attitude drifts (any bias in its command integrates twice).  A
+"pure" agent (``residual: {base: null}``) acts on the env's action directly.
+
+    import agents
+    hp = agents.load_hyperparams("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml
+    venv = agents.make_vec_env("scole_gym/OrbitSlew-v0", hp, seed=0)     # ResidualWrapper, VecNormalize
+    model = agents.make_agent("ppo", venv, hp, seed=0, tensorboard_log=None)
+    model.learn(10_000)
+
+    agent = agents.load("runs/OrbitSlew-v0_ppo_0")                        # run dir or model .zip
+    from scole_gym.evaluation import evaluate
+    evaluate(agent, agent.env_id, episodes=3, env_kwargs=agent.env_kwargs)
+
+Training from the command line: ``python train.py`` (see its docstring).
+"""
+
+from .factory import algo_class, make_agent, make_env, make_vec_env
+from .hyperparams import (
+    ALGOS,
+    env_name,
+    hyperparams_path,
+    load_hyperparams,
+    resolve_env_id,
+    validate_hyperparams,
+)
+from .persistence import (
+    AgentFileError,
+    CorruptFileError,
+    LoadedAgent,
+    MissingFileError,
+    latest_checkpoint,
+    load,
+    save_checkpoint,
+)
+from .residual import BASES, ResidualWrapper, make_base
+
+__all__ = [
+    "ALGOS",
+    "BASES",
+    "AgentFileError",
+    "CorruptFileError",
+    "LoadedAgent",
+    "MissingFileError",
+    "ResidualWrapper",
+    "algo_class",
+    "env_name",
+    "hyperparams_path",
+    "latest_checkpoint",
+    "load",
+    "load_hyperparams",
+    "make_agent",
+    "make_base",
+    "make_env",
+    "make_vec_env",
+    "resolve_env_id",
+    "save_checkpoint",
+    "validate_hyperparams",
+]

@@ -1,0 +1,144 @@
+"""Final evaluation of a trained agent against the classical baselines, as a table and plots."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+
+__all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
+
+#: the baselines the agent is compared with (those that cannot run on the agent's env kwargs --
+#: tracking-lqr needs reference="bang-bang", time-optimal reference="none" -- are reported as n/a)
+BASELINE_NAMES = ("bang-bang", "lqr", "tracking-lqr", "time-optimal")
+
+#: (summary key, column header)
+COLUMNS = (
+    ("settling_time_s", "settling time (s, mean)"),
+    ("settling_time_s_median", "settling time (s, median)"),
+    ("settled_fraction", "settled fraction"),
+    ("env_settle_time_s", "env settle time (s)"),
+    ("peak_pointing_error_after_slew_deg", "peak error after slew (deg)"),
+    ("final_pointing_error_deg", "final error (deg)"),
+    ("residual_elastic_energy_j", "final elastic energy (J)"),
+    ("control_effort", "control effort (s)"),
+    ("return", "return"),
+    ("diverged_fraction", "diverged fraction"),
+)
+
+
+def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BASELINE_NAMES, progress=False):
+    """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline with
+    :func:`scole_gym.evaluation.evaluate` on the same env kwargs and seeds.  Returns a list of
+    ``(name, EvaluationResult or None, note)``, agents first; a baseline that cannot be built for
+    these kwargs gets ``None`` and the reason."""
+    from baselines import make_baseline
+    from scole_gym.evaluation import evaluate
+
+    rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=env_kwargs, progress=progress), "")
+            for name, c in controllers]
+    for b in baselines:
+        try:
+            res = evaluate(lambda env, b=b: make_baseline(b, env), env_id, episodes=episodes, seed=seed, env_kwargs=env_kwargs, progress=progress)
+            rows.append((b, res, ""))
+        except ValueError as exc:
+            rows.append((b, None, str(exc).split(";")[0].split(" (")[0]))
+    return rows
+
+
+def _fmt(v):
+    if v is None:
+        return "n/a"
+    v = float(v)
+    if math.isinf(v):
+        return "inf"
+    if math.isnan(v):
+        return "nan"
+    if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+        return f"{v:.3e}"
+    return f"{v:.4g}"
+
+
+def markdown_table(rows, title=None):
+    head = "| controller | " + " | ".join(h for _, h in COLUMNS) + " |"
+    lines = ([f"**{title}**", ""] if title else []) + [head, "|" + "---|" * (len(COLUMNS) + 1)]
+    for name, res, note in rows:
+        if res is None:
+            lines.append(f"| {name} | " + " | ".join(["n/a"] * len(COLUMNS)) + " |")
+        else:
+            lines.append(f"| {name} | " + " | ".join(_fmt(res.summary.get(k)) for k, _ in COLUMNS) + " |")
+    notes = [f"* {name}: n/a ({note})" for name, res, note in rows if res is None]
+    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
+
+
+def write_csv(rows, path):
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["controller"] + [k for k, _ in COLUMNS] + ["note"])
+        for name, res, note in rows:
+            vals = ["" if res is None else res.summary.get(k) for k, _ in COLUMNS]
+            w.writerow([name] + vals + [note])
+
+
+def _plt():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    return plt
+
+
+def plot_pointing(rows, path, tol=0.02, title=""):
+    """Pointing error against time (log scale, the 0.02 deg line), first episode of each row."""
+    plt = _plt()
+    if plt is None:
+        return None
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for name, res, _ in rows:
+        if res is None:
+            continue
+        tr = res.episodes[0]["trace"]
+        lw = 2.0 if name == rows[0][0] else 1.0
+        ax.semilogy(tr["time_s"], [max(e, 1e-7) for e in tr["pointing_error_deg"]], label=name, lw=lw)
+    ax.axhline(tol, color="k", ls="--", lw=1, label=f"{tol} deg")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pointing error (deg)")
+    ax.set_title(title or "pointing error (first evaluation episode)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_learning_curve(eval_csv, path, reference=None):
+    """Evaluation return and settling time against training steps, from ``eval_log.csv``;
+    ``reference``: {name: EvaluationResult summary} drawn as horizontal lines."""
+    plt = _plt()
+    if plt is None or not os.path.exists(eval_csv):
+        return None
+    with open(eval_csv) as f:
+        data = list(csv.DictReader(f))
+    if not data:
+        return None
+    steps = [int(float(r["timesteps"])) for r in data]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, key, label in ((axes[0], "return", "evaluation return"), (axes[1], "settling_time_s", "settling time (s)")):
+        vals = [float(r[key]) for r in data]
+        ax.plot(steps, vals, "o-", label="agent")
+        for name, summ in (reference or {}).items():
+            v = float(summ.get(key, math.nan))
+            if math.isfinite(v):
+                ax.axhline(v, ls="--", lw=1, label=name, color="C1" if name == "tracking-lqr" else None)
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,111 @@
+"""Residual control: a learned correction on top of a stabilizing classical controller.
+
+The rigid attitude of the spacecraft is a double integrator, so a policy that leaves any bias in
+its command drifts off the target; a learner that starts from a stabilizing controller and adds a
+bounded correction does not have to discover stabilization first.  :class:`ResidualWrapper`
+applies
+
+    applied = clip(base.predict(obs) + scale * a, -1, 1)
+
+to the wrapped environment, where ``a`` in [-1, 1] is the agent's action and ``base`` a controller
+with the stable-baselines3 ``predict`` interface (the classical baselines of ``baselines``), built
+for the wrapped environment and reset with it.  ``scale`` is the residual authority: a fraction of
+the actuator limits (one number, or one per actuator of the env).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["BASES", "ResidualWrapper", "make_base"]
+
+#: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
+BASES = ("tracking-lqr", "lqr", "bang-bang")
+
+
+def make_base(name, env, **kwargs):
+    """The classical controller ``name`` built for ``env`` (``baselines.make_baseline``); None
+    for ``name`` in (None, "none")."""
+    if name is None or name == "none":
+        return None
+    if name not in BASES:
+        raise ValueError(f"residual base={name!r} is not allowed; allowed: {list(BASES) + [None]}")
+    from baselines import make_baseline
+
+    return make_baseline(name, env, **kwargs)
+
+
+def _check_scale(scale, n_act):
+    s = np.asarray(scale, dtype=np.float64)
+    if s.ndim > 1 or (s.ndim == 1 and s.shape != (n_act,)):
+        raise ValueError(f"residual scale must be a number or {n_act} numbers (one per actuator), got {scale!r}")
+    if not np.all(np.isfinite(s)) or np.any(s < 0) or np.any(s > 2):
+        raise ValueError(f"residual scale must be finite and in [0, 2] (fractions of the actuator limits), got {scale!r}")
+    return np.broadcast_to(s, (n_act,)).astype(np.float32)
+
+
+class ResidualWrapper(gym.Wrapper):
+    """Residual action wrapper: the applied action is ``clip(base.predict(obs) + scale * a, -1, 1)``.
+
+    Args:
+        env: a single SCOLE slew env (or any env with a ``Box(-1, 1)`` action space).
+        base_controller: an object with ``predict(obs, state=None, episode_start=None,
+            deterministic=True) -> (action, state)`` and optionally ``reset()``, acting on the
+            *unnormalized* observation of ``env``; or a base name (see :data:`BASES`), built
+            for ``env`` with :func:`make_base`.
+        scale: the residual authority, a fraction of the actuator limits (scalar or one per
+            actuator).
+
+    The action space is ``Box(-1, 1)`` of the env's shape; the observation is the env's own.
+    ``base.reset()`` is called on every ``reset``.  The last applied action is kept in
+    ``last_applied`` and, on every step, in ``info["residual"]`` = {"base": ..., "applied": ...}.
+    """
+
+    def __init__(self, env, base_controller, scale=0.1):
+        super().__init__(env)
+        if isinstance(base_controller, str):
+            base_controller = make_base(base_controller, env)
+        if base_controller is None or not hasattr(base_controller, "predict"):
+            raise ValueError(f"base_controller must have predict(obs, ...); got {base_controller!r}")
+        space = env.action_space
+        if not isinstance(space, spaces.Box) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+            raise ValueError(f"ResidualWrapper needs a Box(-1, 1) action space, got {space!r}")
+        self.base = base_controller
+        self.scale = _check_scale(scale, space.shape[0])
+        self.action_space = spaces.Box(-1.0, 1.0, space.shape, np.float32)
+        self._obs = None
+        self.last_applied = None
+
+    def base_action(self, obs):
+        """The base controller's action (in [-1, 1]) for an unnormalized observation."""
+        act, _ = self.base.predict(obs, deterministic=True)
+        return np.asarray(act, dtype=np.float32)
+
+    def combine(self, base_action, action):
+        """clip(base_action + scale * clip(action, -1, 1), -1, 1)."""
+        a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+        return np.clip(base_action + self.scale * a, -1.0, 1.0).astype(np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        if hasattr(self.base, "reset") and callable(self.base.reset):
+            self.base.reset()
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float32)
+        if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite with shape {self.action_space.shape}, got {np.asarray(action).tolist()!r}")
+        base = self.base_action(self._obs)
+        applied = self.combine(base, a)
+        self.last_applied = applied
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        self._obs = obs
+        info = dict(info)
+        info["residual"] = {"base": base, "applied": applied}
+        return obs, reward, terminated, truncated, info

@@ -1,0 +1,355 @@
+"""Learned controllers: train.py end to end (short PPO and SAC runs), save/load, resume,
+normalization round trip, corrupt checkpoints, the residual wrapper, SB3 tooling by id.
+
+Every run is a few hundred steps on a small problem (orbit roll20, 4 modes, 15 s records) with
+tiny networks, so that the module stays well under a minute on two cores; nothing here checks
+that the agents learn (see the report of a real run for that).
+"""
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+import scole_gym  # noqa: F401  (registers the ids)
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+import agents
+import train
+from agents.persistence import CorruptFileError, MissingFileError
+
+ENV_ID = "scole_gym/OrbitSlew-v0"
+SMALL = {"maneuver": "roll20", "n_modes": 4, "max_time_s": 15.0}
+
+PPO_HP = {
+    "policy": "MlpPolicy",
+    "policy_kwargs": {"net_arch": {"pi": [16, 16], "vf": [16, 16]}, "log_std_init": -1.0},
+    "n_timesteps": 256,
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "n_epochs": 2,
+    "learning_rate": 1.0e-3,
+    "gamma": 0.99,
+    "normalize": {"norm_obs": True, "norm_reward": True},
+    "env_kwargs": SMALL,
+    "residual": {"base": "tracking-lqr", "scale": 0.1},
+    "eval": {"every": 128, "episodes": 1, "seed": 7},
+}
+SAC_HP = {
+    "policy": "MlpPolicy",
+    "policy_kwargs": {"net_arch": [16, 16]},
+    "n_timesteps": 160,
+    "n_envs": 1,
+    "buffer_size": 1000,
+    "learning_starts": 40,
+    "batch_size": 32,
+    "train_freq": 4,
+    "gradient_steps": 1,
+    "learning_rate": 1.0e-3,
+    "gamma": 0.99,
+    "normalize": {"norm_obs": True, "norm_reward": False},
+    "env_kwargs": SMALL,
+    "residual": {"base": "lqr", "scale": 0.1},
+    "eval": {"every": 80, "episodes": 1, "seed": 7},
+}
+
+
+def _yaml(tmp_path, name, hp):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({ENV_ID: hp}))
+    return str(path)
+
+
+def _obs_batch(env_kwargs, n=40, seed=3):
+    """Observations of the plain env along a TrackingLQR-free rollout with random actions."""
+    import gymnasium as gym
+
+    env = gym.make(ENV_ID, **env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [obs]
+    for _ in range(n - 1):
+        obs, _, te, tr, _ = env.step(rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32))
+        out.append(obs)
+        if te or tr:
+            obs, _ = env.reset()
+    return np.array(out, dtype=np.float32)
+
+
+def _read_csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def _vecnorm(model):
+    from agents.callbacks import _vecnormalize_of
+
+    return _vecnormalize_of(model)
+
+
+def _expected_actions(model, vecnorm, base, scale, obs):
+    """The action a residual agent must take, from the in-memory training objects."""
+    a, _ = model.predict(vecnorm.normalize_obs(obs) if vecnorm is not None else obs, deterministic=True)
+    b, _ = base.predict(obs)
+    return np.clip(b + scale * np.clip(a, -1, 1), -1, 1)
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("ppo")
+    hp = _yaml(tmp, "ppo.yml", PPO_HP)
+    out = str(tmp / "run")
+    res = train.run(["--algo", "ppo", "--hyperparams", hp, "--out", out, "--seed", "3", "--no-progress", "--verbose", "0"])
+    return res, out, hp
+
+
+def test_ppo_run_writes_the_run_directory(ppo_run):
+    res, out, _ = ppo_run
+    assert res["num_timesteps"] >= 256
+    for name in ("model.zip", "vecnormalize.pkl", "config.json", "hyperparams.yml", "eval_log.csv", "train_log.csv",
+                 "evaluation.md", "evaluation.csv", "pointing_error.png", "learning_curve.png"):
+        assert os.path.isfile(os.path.join(out, name)), name
+    assert os.listdir(os.path.join(out, "tb"))
+    latest = json.load(open(os.path.join(out, "checkpoints", "latest.json")))
+    assert latest["num_timesteps"] == res["num_timesteps"]
+    assert os.path.isfile(os.path.join(out, "checkpoints", latest["model"]))
+    assert not [n for n in os.listdir(os.path.join(out, "checkpoints")) if n.endswith(".tmp")]
+    # the table compares with the baselines that run on these kwargs
+    table = open(os.path.join(out, "evaluation.md")).read()
+    for name in ("ppo + tracking-lqr", "bang-bang", "lqr", "tracking-lqr"):
+        assert f"| {name} |" in table
+    rows = _read_csv(os.path.join(out, "eval_log.csv"))
+    assert [int(r["timesteps"]) for r in rows][0] == 0 and int(rows[-1]["timesteps"]) == res["num_timesteps"]
+    assert float(_read_csv(os.path.join(out, "train_log.csv"))[0]["steps_per_s"]) > 0
+    cfg = json.load(open(os.path.join(out, "config.json")))
+    assert cfg["env_kwargs"] == SMALL and cfg["residual"]["base"] == "tracking-lqr" and cfg["algo"] == "ppo"
+    # best/: the model of the highest evaluation return, a loadable run directory
+    best = json.load(open(os.path.join(out, "best", "best.json")))
+    assert best["return"] == max(float(r["return"]) for r in rows)
+    assert agents.load(os.path.join(out, "best")).num_timesteps == best["timesteps"]
+
+
+def test_ppo_save_load_predict_identical_and_normalization_round_trip(ppo_run):
+    res, out, _ = ppo_run
+    model, vn = res["model"], _vecnorm(res["model"])
+    agent = agents.load(out)
+    assert agent.env_kwargs == SMALL and agent.env_id == ENV_ID and agent.num_timesteps == res["num_timesteps"]
+    # normalization statistics survive the round trip
+    np.testing.assert_array_equal(agent.vecnormalize.obs_rms.mean, vn.obs_rms.mean)
+    np.testing.assert_array_equal(agent.vecnormalize.obs_rms.var, vn.obs_rms.var)
+    assert agent.vecnormalize.ret_rms.var == vn.ret_rms.var and agent.vecnormalize.clip_obs == vn.clip_obs
+    obs = _obs_batch(SMALL)
+    base = agents.make_base("tracking-lqr", agents.make_env(ENV_ID, SMALL))
+    expected = _expected_actions(model, vn, base, 0.1, obs)
+    got_batch, _ = agent.predict(obs, deterministic=True)
+    got_single = np.array([agent.predict(o, deterministic=True)[0] for o in obs])
+    np.testing.assert_array_equal(got_batch, expected.astype(np.float32))
+    expected_single = np.array([_expected_actions(model, vn, base, 0.1, o) for o in obs], dtype=np.float32)
+    np.testing.assert_array_equal(got_single, expected_single)
+    # one row at a time or as a batch: the same up to float32 rounding of the batched matrix product
+    np.testing.assert_allclose(got_single, got_batch, rtol=0, atol=1e-6)
+    # the model zip path loads the same agent; so does the latest checkpoint (same step count)
+    again = agents.load(os.path.join(out, "model.zip"))
+    np.testing.assert_array_equal(again.predict(obs)[0], got_batch)
+    ck = agents.latest_checkpoint(out)
+    from_ckpt = agents.load(ck["model"])
+    np.testing.assert_array_equal(from_ckpt.predict(obs)[0], got_batch)
+    # the loaded agent runs in the shared evaluator on a plain env built from its env_kwargs
+    from scole_gym.evaluation import evaluate
+
+    r = evaluate(agent, agent.env_id, episodes=1, seed=7, env_kwargs=agent.env_kwargs, progress=False)
+    r2 = evaluate(agent.for_env, agent.env_id, episodes=1, seed=7, env_kwargs=agent.env_kwargs, progress=False)
+    assert r.summary["return"] == r2.summary["return"]
+
+
+def test_ppo_resume_continues_steps_and_logs(ppo_run, tmp_path):
+    res, out, hp = ppo_run
+    import shutil
+
+    run2 = str(tmp_path / "resumed")
+    shutil.copytree(out, run2)
+    before = res["num_timesteps"]
+    rows_before = _read_csv(os.path.join(run2, "eval_log.csv"))
+    tb_before = sorted(os.listdir(os.path.join(run2, "tb")))
+    res2 = train.run(["--resume", "--out", run2, "--timesteps", "512", "--no-progress", "--no-plots", "--verbose", "0"])
+    assert res2["num_timesteps"] > before and res2["num_timesteps"] >= 512
+    assert res2["config"]["algo"] == "ppo"
+    rows = _read_csv(os.path.join(run2, "eval_log.csv"))
+    assert rows[: len(rows_before)] == rows_before and len(rows) > len(rows_before)
+    steps = [int(r["timesteps"]) for r in rows]
+    assert steps == sorted(steps) and steps[len(rows_before)] > before and steps[-1] == res2["num_timesteps"]
+    assert sorted(os.listdir(os.path.join(run2, "tb"))) == tb_before  # the same TensorBoard run continues
+    assert len(_read_csv(os.path.join(run2, "train_log.csv"))) == 2
+    assert yaml.safe_load(open(os.path.join(run2, "hyperparams.yml")))[ENV_ID]["n_timesteps"] == 512
+    # the resumed model started from the checkpoint's statistics: they keep accumulating
+    assert _vecnorm(res2["model"]).obs_rms.count > _vecnorm(res["model"]).obs_rms.count
+    # a run that already met its budget has nothing to train
+    res3 = train.run(["--resume", "--out", run2, "--timesteps", "512", "--no-progress", "--no-plots", "--verbose", "0"])
+    assert res3["num_timesteps"] == res2["num_timesteps"]
+
+
+def test_sac_run_save_load_resume(tmp_path):
+    hp = _yaml(tmp_path, "sac.yml", SAC_HP)
+    out = str(tmp_path / "sac")
+    res = train.run(["--algo", "sac", "--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"])
+    model, vn = res["model"], _vecnorm(res["model"])
+    assert res["num_timesteps"] == 160
+    agent = agents.load(out)
+    assert agent.algo == "sac" and agent.residual["base"] == "lqr"
+    np.testing.assert_array_equal(agent.vecnormalize.obs_rms.mean, vn.obs_rms.mean)
+    np.testing.assert_array_equal(agent.vecnormalize.obs_rms.var, vn.obs_rms.var)
+    obs = _obs_batch(SMALL, n=20)
+    base = agents.make_base("lqr", agents.make_env(ENV_ID, SMALL))
+    np.testing.assert_array_equal(agent.predict(obs)[0], _expected_actions(model, vn, base, 0.1, obs).astype(np.float32))
+    ck = agents.latest_checkpoint(out)
+    assert ck["replay_buffer"] and os.path.isfile(ck["replay_buffer"])
+    res2 = train.run(["--resume", "--out", out, "--timesteps", "240", "--no-progress", "--no-plots", "--verbose", "0"])
+    assert res2["num_timesteps"] == 240 > res["num_timesteps"]
+    assert res2["model"].replay_buffer.size() >= 160  # the buffer came back with the checkpoint
+    steps = [int(r["timesteps"]) for r in _read_csv(os.path.join(out, "eval_log.csv"))]
+    assert steps == sorted(steps) and steps[-1] == 240
+
+
+def test_keyboard_interrupt_saves_a_checkpoint_then_resume(tmp_path):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Interrupt(BaseCallback):
+        def _on_step(self):
+            if self.num_timesteps >= 100:
+                raise KeyboardInterrupt
+            return True
+
+    hp = _yaml(tmp_path, "ppo.yml", {**PPO_HP, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
+    out = str(tmp_path / "int")
+    with pytest.raises(KeyboardInterrupt):
+        train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"], callbacks=[Interrupt()])
+    ck = agents.latest_checkpoint(out)
+    assert 100 <= ck["num_timesteps"] < 256
+    assert agents.load(out).num_timesteps == ck["num_timesteps"]
+    row = _read_csv(os.path.join(out, "train_log.csv"))[-1]
+    assert row["interrupted"] == "True"
+    res = train.run(["--resume", "--out", out, "--no-progress", "--no-plots", "--verbose", "0"])
+    assert res["num_timesteps"] >= 256
+
+
+def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path):
+    import shutil
+
+    _, out, _ = ppo_run
+    run2 = str(tmp_path / "corrupt")
+    shutil.copytree(out, run2)
+    ck = agents.latest_checkpoint(run2)
+    with open(ck["model"], "r+b") as f:  # truncate the checkpoint zip
+        f.truncate(os.path.getsize(ck["model"]) // 2)
+    with pytest.raises(CorruptFileError, match=ck["model"]):
+        train.run(["--resume", "--out", run2, "--timesteps", "1024", "--no-progress", "--verbose", "0"])
+    with pytest.raises(CorruptFileError, match=ck["model"]):
+        agents.load(ck["model"])
+    with open(ck["vecnormalize"], "r+b") as f:
+        f.truncate(10)
+    with pytest.raises(CorruptFileError, match=ck["vecnormalize"]):
+        agents.persistence.load_vecnormalize(ck["vecnormalize"])
+    with open(os.path.join(run2, "model.zip"), "wb") as f:
+        f.write(b"not a zip")
+    with pytest.raises(CorruptFileError, match="model.zip"):
+        agents.load(run2)
+    missing = str(tmp_path / "nothing")
+    os.makedirs(missing)
+    with pytest.raises(MissingFileError, match="latest.json"):
+        train.run(["--resume", "--out", missing, "--no-progress", "--verbose", "0"]) if os.path.exists(
+            os.path.join(missing, "config.json")) else agents.latest_checkpoint(missing)
+    with pytest.raises(MissingFileError, match="config.json"):
+        train.run(["--resume", "--out", missing, "--no-progress", "--verbose", "0"])
+    with pytest.raises(MissingFileError, match="model.zip"):
+        agents.load(missing)
+    with pytest.raises(MissingFileError, match="nope.zip"):
+        agents.load(str(tmp_path / "nope.zip"))
+    os.unlink(os.path.join(run2, "checkpoints", "latest.json"))
+    with pytest.raises(MissingFileError, match="latest.json"):
+        train.run(["--resume", "--out", run2, "--no-progress", "--verbose", "0"])
+    # a new run refuses to overwrite an existing one
+    with pytest.raises(SystemExit, match="--resume"):
+        train.run(["--out", out, "--no-progress", "--verbose", "0"])
+
+
+def test_residual_wrapper_applies_base_plus_scaled_action():
+    import gymnasium as gym
+
+    env = agents.ResidualWrapper(gym.make(ENV_ID, **SMALL), "tracking-lqr", scale=0.25)
+    twin = gym.make(ENV_ID, **SMALL)  # the plain env, fed the expected applied action
+    ref = agents.make_base("tracking-lqr", twin)
+    assert env.action_space.shape == twin.action_space.shape
+    assert float(env.action_space.low.min()) == -1.0 and float(env.action_space.high.max()) == 1.0
+    obs, _ = env.reset(seed=0)
+    tobs, _ = twin.reset(seed=0)
+    n = env.action_space.shape[0]
+    for k in range(30):
+        a = np.zeros(n, np.float32) if k % 2 == 0 else np.ones(n, np.float32)
+        b, _ = ref.predict(obs)
+        expected = np.clip(b + 0.25 * a, -1.0, 1.0)
+        obs, r, te, tr, info = env.step(a)
+        np.testing.assert_array_equal(info["residual"]["base"], b)
+        np.testing.assert_array_equal(info["residual"]["applied"], expected)
+        if k % 2 == 0:
+            np.testing.assert_array_equal(info["residual"]["applied"], b)  # a = 0: the base's own action
+        tobs, tr_r, *_ = twin.step(expected)
+        np.testing.assert_array_equal(obs, tobs)
+        assert r == tr_r
+    # per-actuator scale, and validation
+    env2 = agents.ResidualWrapper(gym.make(ENV_ID, **SMALL), ref, scale=[0.1, 0.2, 0.3, 0.0, 0.0])
+    np.testing.assert_allclose(env2.scale, [0.1, 0.2, 0.3, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        agents.ResidualWrapper(gym.make(ENV_ID, **SMALL), ref, scale=[0.1, 0.2])
+    with pytest.raises(ValueError):
+        agents.make_base("pid", twin)
+
+
+def test_sb3_tooling_by_id_only():
+    """Standard SB3 tooling that knows only an id and a package to import."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    venv = make_vec_env("scole_gym:scole_gym/OrbitSlew-v0", n_envs=2, seed=0, env_kwargs=SMALL)
+    obs = venv.reset()
+    assert obs.shape == (2,) + venv.observation_space.shape
+    obs, rew, done, info = venv.step(np.zeros((2,) + venv.action_space.shape, np.float32))
+    assert rew.shape == (2,) and "pointing_error_deg" in info[0]
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, policy_kwargs={"net_arch": [8]}, seed=0)
+    model.learn(32)
+    assert model.num_timesteps == 32
+    venv.close()
+
+
+def test_shipped_hyperparameters_load_and_build():
+    for env_id in ("scole_gym/OrbitSlew-v0", "scole_gym/LabSlew-v0"):
+        for algo in ("ppo", "sac"):
+            hp = agents.load_hyperparams(env_id, algo)
+            assert hp["n_timesteps"] > 0 and hp["n_envs"] >= 1
+            assert hp["residual"]["base"] in ("tracking-lqr", "lqr", None)
+            assert hp["policy"] == "MlpPolicy" and "net_arch" in hp["policy_kwargs"]
+            assert hp["normalize"] is False or set(hp["normalize"]) == {"norm_obs", "norm_reward", "clip_obs", "clip_reward"}
+            kw = agents.hyperparams.sb3_kwargs(hp)
+            assert "gamma" in kw and "learning_rate" in kw and "batch_size" in kw
+    with pytest.raises(ValueError):
+        agents.load_hyperparams("scole_gym/OrbitSlew-v0", "dqn")
+    with pytest.raises(ValueError):
+        agents.resolve_env_id("CartPole-v1")
+    assert agents.resolve_env_id("orbit") == agents.resolve_env_id("OrbitSlew-v0") == "scole_gym/OrbitSlew-v0"
+
+
+def test_pure_agent_has_no_base(tmp_path):
+    hp = _yaml(tmp_path, "pure.yml", {**PPO_HP, "n_timesteps": 128, "residual": {"base": None}, "normalize": False,
+                                      "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
+    out = str(tmp_path / "pure")
+    res = train.run(["--hyperparams", hp, "--out", out, "--residual", "none", "--no-progress", "--no-plots", "--verbose", "0"])
+    agent = agents.load(out)
+    assert not agent.is_residual and agent.base is None and agent.vecnormalize is None
+    obs = _obs_batch(SMALL, n=10)
+    a, _ = res["model"].predict(obs, deterministic=True)
+    np.testing.assert_array_equal(agent.predict(obs)[0], np.clip(a, -1, 1).astype(np.float32))
