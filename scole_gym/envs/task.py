@@ -249,17 +249,21 @@ class _NonlinearSim:
         self.step(du[None, :])
         return None
 
+    def set_tables(self, C0_table, om0_table):
+        """Nominal attitude and rate at every control instant (shared with the task)."""
+        self._C0T = np.swapaxes(C0_table, -1, -2)
+        self._om0 = om0_table
+
     def deviation(self):
         """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
-        t = self.k * self.dt
         n_p = self.n_p
+        kk = np.minimum(self.k, len(self._om0) - 1)
         C = dcm(self.x[:, :4])
-        C0 = self.man.dcm(t)
         out = np.empty((len(self.k), self.n_x))
-        out[:, :3] = -_rotvec_from_dcm(C @ np.swapaxes(C0, -1, -2))
+        out[:, :3] = -_rotvec_from_dcm(C @ self._C0T[kk])
         out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
         out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
-        out[:, 3 + n_p : 6 + n_p] -= self.man.omega(t)
+        out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
         return out
 
     def finite(self):
@@ -419,7 +423,8 @@ class SlewTask:
         K = self.max_steps
         t = self.dt * np.arange(K + 1)
         target = model.target_los(self.target_maneuver)
-        self.tgt_body = self.maneuver.dcm(t) @ target  # the target LOS in nominal body axes
+        self.C0_table = self.maneuver.dcm(t)
+        self.tgt_body = self.C0_table @ target  # the target LOS in nominal body axes
         self.om0_table = self.maneuver.omega(t)
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
@@ -463,6 +468,8 @@ class SlewTask:
             ]
         else:
             self.sims = [_NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
+            for sim in self.sims:
+                sim.set_tables(self.C0_table, self.om0_table)
         self.sim = self.sims[0]
         if self.n_envs == 1 and self.sim.is_linear and hasattr(self, "_fused_rows"):
             self.sim.fuse_outputs(self._fused_rows)
