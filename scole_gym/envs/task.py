@@ -193,9 +193,6 @@ class _PerturbationSim:
     def deviation(self):
         return self.x
 
-    def finite(self):
-        return np.isfinite(self.x).all(axis=1)
-
     def accelerations(self, du):
         """d w / dt at the current instant (for the accelerometers)."""
         A, B, d = self.pm.grid_coefficients()
@@ -265,9 +262,6 @@ class _NonlinearSim:
         out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
         out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
         return out
-
-    def finite(self):
-        return np.isfinite(self.x).all(axis=1)
 
     def accelerations(self, du):
         out = np.empty((len(self.k), 3 + self.n_p))
@@ -435,6 +429,7 @@ class SlewTask:
         qdiag[6 + n_p : 6 + n_p + n] = 1.0
         self._qdiag_half = 0.5 * qdiag
         self._inv_state_scale = 1.0 / self.state_scale
+        self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
         self._asinh_norm = 1.0 / math.asinh(1000.0)
         # fused outputs of the single-env fast path: scaled state (n_x) and body LOS vector (3)
         n_x = 6 + 2 * n_p
@@ -537,18 +532,24 @@ class SlewTask:
         if a.shape != expected and not (self.n_envs == 1 and a.shape == expected[1:]):
             raise ValueError(f"action has shape {a.shape}; expected {expected[1:] if self.n_envs == 1 else expected}")
         a = a.reshape(expected)
-        if not np.all(np.isfinite(a)):
+        if not math.isfinite(float(a.sum())):  # a NaN or an infinity anywhere makes the sum one
             raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
-        a = np.clip(a, -1.0, 1.0)
         u = np.zeros((self.n_envs, 5))
-        u[:, self.act_idx] = a * self.u_max[self.act_idx]
+        u[:, self.act_idx] = np.minimum(np.maximum(a, -1.0), 1.0) * self.u_max[self.act_idx]
         return u
+
+    def _step_index(self):
+        """The control-step index of the batch: one integer when the envs are in lockstep (the
+        common case, which avoids gathering per-step tables), else the per-env array."""
+        k = np.minimum(self._k(), self.max_steps)
+        k0 = int(k[0])
+        return k0 if (len(k) == 1 or bool((k == k0).all())) else k
 
     def step(self, action):
         """Advance every env one control interval; returns the per-env step quantities."""
         u = self.scale_action(action)
-        k = np.minimum(self._k(), self.max_steps)
-        du = np.clip(u, self.du_lo[k], self.du_hi[k])  # the total command saturates at the limits
+        k = self._step_index()
+        du = np.minimum(np.maximum(u, self.du_lo[k]), self.du_hi[k])  # the total saturates at the limits
         if len(self.sims) == 1:
             self.sim.step(du)
         else:
@@ -561,19 +562,22 @@ class SlewTask:
         return self.sim.k
 
     def current(self):
-        """(deviation x (N, n_x), finite mask) for the variant each env runs."""
+        """(deviation x, scaled deviation z = x / state_scale, finite mask) of the batch, for
+        the variant each env runs."""
         if len(self.sims) == 1:
-            return self.sim.deviation(), self.sim.finite()
-        x = np.empty((self.n_envs, self.sim.n_x))
-        fin = np.empty(self.n_envs, dtype=bool)
-        for j, sim in enumerate(self.sims):
-            sel = self.variant == j
-            if sel.any():
-                x[sel] = sim.deviation()[sel]
-                fin[sel] = sim.finite()[sel]
-        return x, fin
+            x = self.sim.deviation()
+        else:
+            x = np.empty((self.n_envs, self.sim.n_x))
+            for j, sim in enumerate(self.sims):
+                sel = self.variant == j
+                if sel.any():
+                    x[sel] = sim.deviation()[sel]
+        z = x * self._inv_state_scale
+        # a NaN or an infinity in a row makes its sum of squares non-finite
+        finite = np.isfinite(np.einsum("ij,ij->i", z, z))
+        return x, z, finite
 
-    def pointing_and_energy(self, x, k=None):
+    def pointing_and_energy(self, x, k=None, z=None):
         """Pointing error (deg) and elastic energy (J) of perturbation-coordinate states.
 
         The LOS of the perturbed attitude C = exp(-skew dphi) C0 is compared with the target in
@@ -590,20 +594,25 @@ class SlewTask:
         pr = _cross(phi, r)
         v = r + a[:, None] * pr + b[:, None] * _cross(phi, pr)
         tgt = self.tgt_body[k]
+        if tgt.ndim == 1:  # lockstep: one target for the whole batch
+            tgt = np.broadcast_to(tgt, v.shape)
         cr = _cross(v, tgt)
         pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
-        energy = (x * x) @ self._qdiag_half
+        if z is None:
+            z = x * self._inv_state_scale
+        energy = np.einsum("ij,ij->i", z, z * self._qdiag_half_scaled)
         return pe, energy
 
     def measure(self, du, update=True):
         """Measure the batch; ``update=False`` (at reset) leaves the settling counters alone."""
-        x, finite = self.current()
+        x, z, finite = self.current()
         all_finite = bool(finite.all())
         if not all_finite:
             x = np.where(np.isfinite(x), x, 0.0)
+            z = x * self._inv_state_scale
         k_now = self._k()
-        k = np.minimum(k_now, self.max_steps)
-        pe, energy = self.pointing_and_energy(x, k)
+        k = self._step_index()
+        pe, energy = self.pointing_and_energy(x, k, z)
         t = k_now * self.dt
         n_p = self._n_p
         om_err = x[:, 3 + n_p : 6 + n_p]
@@ -637,6 +646,7 @@ class SlewTask:
         reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
         return {
             "x": x,
+            "z": z,
             "pointing_error_deg": pe,
             "elastic_energy_j": energy,
             "settled": self.settled.copy(),
@@ -788,7 +798,7 @@ class SlewTask:
         t = m["time_s"]
         if self.opts.observation == "state":
             if self.feedforward:
-                raw = x * self._inv_state_scale
+                raw = m["z"]
             else:
                 raw = self._relative_to_target(x.copy(), t) * self._inv_state_scale
         else:
