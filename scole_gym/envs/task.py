@@ -149,6 +149,7 @@ class _PerturbationSim:
         self.n_x = pm.n_x
         self.k = np.zeros(n_envs, dtype=np.int64)
         self._aug = np.ones((n_envs, self.n_x + 6))  # [x, du, 1]: the state lives in here
+        self._MT = None
 
     @property
     def x(self):
@@ -167,7 +168,11 @@ class _PerturbationSim:
         aug[:, self.n_x : self.n_x + 5] = du
         kk = np.minimum(self.k, self.pm.n_steps - 1)
         if len(kk) == 1 or np.all(kk == kk[0]):
-            aug[:, : self.n_x] = aug @ self._M[kk[0]].T
+            if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
+                self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
+                self._next = np.empty((aug.shape[0], self.n_x))
+            np.matmul(aug, self._MT[kk[0]], out=self._next)
+            aug[:, : self.n_x] = self._next
         else:
             aug[:, : self.n_x] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
