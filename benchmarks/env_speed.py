@@ -1,7 +1,8 @@
 """Environment throughput: single env through gymnasium.make (vs Pendulum-v1 in the same run),
-the batched env, and the nonlinear dynamics.
+the batched env, and the nonlinear dynamics.  Each figure is the best of ``--repeats`` timed
+runs (the machine is shared; the best run is the least disturbed one).
 
-    python benchmarks/env_speed.py [--steps 20000] [--num-envs 1024]
+    python benchmarks/env_speed.py [--steps 20000] [--num-envs 1024] [--repeats 3]
 
 A benchmark script (its figures go in the closing notes), not a test.
 """
@@ -17,16 +18,22 @@ import numpy as np
 import scole_gym  # noqa: F401
 
 
+REPEATS = 3
+
+
 def single(env_id, steps, **kw):
     env = gym.make(env_id, **kw)
     env.reset(seed=0)
     a = np.zeros(env.action_space.shape, env.action_space.dtype)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, te, tr, _ = env.step(a)
-        if te or tr:
-            env.reset()
-    return steps / (time.perf_counter() - t0)
+    best = 0.0
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, te, tr, _ = env.step(a)
+            if te or tr:
+                env.reset()
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
 
 
 def batched(env_id, num_envs, steps, **kw):
@@ -35,17 +42,23 @@ def batched(env_id, num_envs, steps, **kw):
     a = np.zeros(env.action_space.shape, np.float32)
     for _ in range(5):
         env.step(a)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step(a)
-    return steps * num_envs / (time.perf_counter() - t0)
+    best = 0.0
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(a)
+        best = max(best, steps * num_envs / (time.perf_counter() - t0))
+    return best
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--num-envs", type=int, default=1024)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
+    global REPEATS
+    REPEATS = max(1, args.repeats)
     print("| environment | steps/s |")
     print("|---|---|")
     print(f"| Pendulum-v1 (gymnasium.make, default wrappers) | {single('Pendulum-v1', args.steps):,.0f} |")
