@@ -12,22 +12,13 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import os
 
 import numpy as np
 
 from .envs import LabSlewEnv, OrbitSlewEnv
 from .envs.task import TOLERANCE_DEG
-
-
-def _settling_time(t, pe, tol=TOLERANCE_DEG):
-    above = np.flatnonzero(pe > tol)
-    if len(above) == 0:
-        return 0.0
-    if above[-1] == len(pe) - 1:
-        return math.inf
-    return float(t[above[-1] + 1])
+from .evaluation import settling_time
 
 
 def fly(env_cls, dynamics, maneuver, n_modes, progress=True):
@@ -77,7 +68,7 @@ def main(argv=None):
     for d, r in recs.items():
         after = r["time_s"] > slew
         print(
-            f"| {d} | {_settling_time(r['time_s'], r['pointing_error_deg']):.2f} | "
+            f"| {d} | {settling_time(r['time_s'], r['pointing_error_deg']):.2f} | "
             f"{r['pointing_error_deg'][after].max():.4f} | {r['pointing_error_deg'][-1]:.4f} | "
             f"{r['elastic_energy_j'].max():.4g} | {r['elastic_energy_j'][-1]:.4g} |"
         )
