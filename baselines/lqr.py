@@ -50,6 +50,8 @@ import scipy.linalg as sla
 
 from .bang_bang import Baseline
 
+TOLERANCE_RAD = math.radians(0.02)
+
 __all__ = ["DEFAULT_Q", "DEFAULT_R", "LQR", "TrackingLQR"]
 
 #: default state weights, per group (units of the observation scales)
@@ -135,6 +137,14 @@ class LQR(Baseline):
         r: input weights, scalar or one per env actuator.
         cancel_bias: add the optimal constant feedforward for the post-maneuver forcing c.
         design_step: the step index whose (Phi, Gamma) are used.
+        setpoint: ``"equilibrium"`` (default) regulates to the equilibrium
+            (x*, u*) of the post-maneuver model whose line of sight points at the target, the
+            least-norm one in scale units: x* = Phi x* + Gamma u* + c and G x* = 0 (G the
+            linearized LOS error). In orbit x* is ~0 (the gravity-gradient torque); in the
+            laboratory the tilted article sags differently from the upright one, so eta = 0 is
+            not an equilibrium there and x = 0 would take reflector forces beyond their limits
+            (measured on LabSlew roll20: "zero" never settles, 0.19 deg final error; "equilibrium"
+            settles in 3.1 s). ``"zero"`` regulates x to 0.
 
     Attributes: ``K`` (n_act, n_x), ``P`` (n_x, n_x), ``Q``, ``R`` (physical units), ``u_bias``
     (the constant feedforward, zeros unless ``cancel_bias``), ``A``, ``B`` (the design model).
@@ -142,8 +152,10 @@ class LQR(Baseline):
 
     name = "lqr"
 
-    def __init__(self, task, q=None, r=None, cancel_bias=False, design_step=None):
+    def __init__(self, task, q=None, r=None, cancel_bias=False, design_step=None, setpoint="equilibrium"):
         super().__init__(task)
+        if setpoint not in ("zero", "equilibrium"):
+            raise ValueError(f"setpoint={setpoint!r} is not allowed; allowed: ['zero', 'equilibrium']")
         if task.opts.observation != "state":
             raise ValueError(f"{type(self).__name__} needs observation='state', got {task.opts.observation!r}")
         model = task.nominal_model
@@ -178,6 +190,11 @@ class LQR(Baseline):
         self._fz_post = sla.cho_solve(cho, Bz.T @ (Pz @ cz + self._s_post))
         self.cancel_bias = bool(cancel_bias)
         self.u_bias = -(self._su * self._fz_post) if self.cancel_bias else np.zeros(len(self.act_idx))
+        self.setpoint = setpoint
+        self.x_star = np.zeros(self.n_x)
+        self.u_star = np.zeros(len(self.act_idx))
+        if setpoint == "equilibrium":
+            self.x_star, self.u_star = self._pointing_equilibrium(model)
 
     def _scaled(self, Phi, Gamma):
         """(Phi, Gamma) in z = x / state_scale, v = u / u_max coordinates."""
@@ -192,9 +209,28 @@ class LQR(Baseline):
         """x'Qx + u'Ru (no factor 0.5), u on the env's actuators in physical units."""
         return float(x @ self.Q @ x + u @ self.R @ u)
 
+    def _pointing_equilibrium(self, model):
+        """Least-norm (x*, u*) (in scale units) with x* = A x* + B u* + c and G x* = 0."""
+        dyn = model.dynamics
+        n, n_x, n_u = model.n_modes, self.n_x, len(self.act_idx)
+        r0 = dyn.los_base
+        L = float(np.linalg.norm(r0))
+        rh = r0 / L
+        proj = (np.eye(3) - np.outer(rh, rh)) / L
+        G = np.zeros((3, n_x))
+        G[:, :3] = -proj @ np.array([[0, -r0[2], r0[1]], [r0[2], 0, -r0[0]], [-r0[1], r0[0], 0]])
+        G[:, 3 : 3 + n] = proj @ dyn.los_phi
+        # least norm in (x / (1000 scale), u / u_max): the setpoint may sit many tolerance units
+        # away (a different sag, a tilt that re-points the LOS) but must stay within the limits
+        sx, su = 1000.0 * self._sx, self._su
+        top = np.hstack([(np.eye(n_x) - self.A) * sx[None, :], -self.B * su[None, :]])
+        bottom = np.hstack([G * sx[None, :] / TOLERANCE_RAD, np.zeros((3, n_u))])
+        sol = np.linalg.lstsq(np.vstack([top, bottom]), np.concatenate([self.c_post, np.zeros(3)]), rcond=None)[0]
+        return sol[:n_x] * sx, sol[n_x:] * su
+
     def feedback(self, x, k=None):
-        """u = -K x (+ the bias feedforward), physical units on the env's actuators."""
-        return -self.K @ x + self.u_bias
+        """u = u* - K (x - x*) (+ the bias feedforward), physical units on the env's actuators."""
+        return self.u_star - self.K @ (x - self.x_star) + self.u_bias
 
     def command(self, obs):
         return self.feedback(self.decode_state(obs), self.step_index(obs))

@@ -7,7 +7,7 @@ import pytest
 
 import scole_gym  # noqa: F401  (registers the ids)
 from baselines import LQR, BangBang, TrackingLQR, make_baseline
-from scole_gym.envs import OrbitSlewEnv
+from scole_gym.envs import LabSlewEnv, OrbitSlewEnv
 from scole_gym.envs.task import TOLERANCE_DEG
 from scole_gym.evaluation import EvaluationResult, evaluate, settling_time
 
@@ -275,3 +275,20 @@ def test_evaluate_runs_the_fixed_record_past_settling():
     assert ep["env_settled"] and ep["env_settle_time_s"] < 10.0
     assert ep["record_length_s"] == pytest.approx(10.0) and ep["n_steps"] == 200
     assert ep["settling_time_s"] < ep["env_settle_time_s"]
+
+
+def test_lqr_equilibrium_setpoint_settles_the_laboratory_slew():
+    """At the tilted target the upright sag (eta = 0) is not an equilibrium: regulating to zero
+    never settles; regulating to the pointing equilibrium (about 2 N m of extra shuttle moment)
+    settles within a few tenths of a second of the rigid bang-bang time."""
+    kw = {"n_modes": 4, "maneuver": "roll20"}
+    eq = evaluate(lambda env: LQR.from_env(env), "lab", env_kwargs=kw, progress=False).episodes[0]
+    zero = evaluate(lambda env: LQR.from_env(env, setpoint="zero"), "lab", env_kwargs=kw, progress=False).episodes[0]
+    env = LabSlewEnv(**kw)
+    rigid = env.unwrapped.task.maneuver.duration
+    assert eq["settling_time_s"] < rigid + 1.0
+    assert zero["settling_time_s"] == float("inf") and zero["final_pointing_error_deg"] > 0.1
+    c = LQR.from_env(env)
+    assert np.all(np.abs(c.u_star) <= c.u_max_act)  # the setpoint is within the limits
+    with pytest.raises(ValueError, match="setpoint='middle' is not allowed"):
+        LQR.from_env(env, setpoint="middle")
