@@ -195,6 +195,7 @@ class LQR(Baseline):
         self.u_star = np.zeros(len(self.act_idx))
         if setpoint == "equilibrium":
             self.x_star, self.u_star = self._pointing_equilibrium(model)
+            self.u_bias = np.zeros(len(self.act_idx))  # the setpoint already balances c_post
 
     def _scaled(self, Phi, Gamma):
         """(Phi, Gamma) in z = x / state_scale, v = u / u_max coordinates."""
@@ -259,17 +260,28 @@ class TrackingLQR(LQR):
 
     name = "tracking-lqr"
 
-    def __init__(self, task, q=None, r=None, affine=True, design_step=None):
+    def __init__(self, task, q=None, r=None, affine=True, design_step=None, setpoint="equilibrium"):
         if not task.feedforward:
             raise ValueError("TrackingLQR needs reference='bang-bang' (it regulates the deviation from the bang-bang maneuver)")
-        super().__init__(task, q=q, r=r, cancel_bias=affine, design_step=design_step)
+        super().__init__(task, q=q, r=r, cancel_bias=affine, design_step=design_step, setpoint=setpoint)
         self.affine = bool(affine)
         pm = self.pm
         N = pm.n_steps
         sx, su = self._sx, self._su
+        # setpoints: 0 during the slew, the pointing equilibrium (x*, u*) after it; the recursion
+        # runs on e = x - x*_k, v = u - u*_k with the forcing c'_k = Phi x*_k + Gamma u*_k + c_k - x*_{k+1}
+        after = np.arange(N + 1) >= self.design_step
+        self._xs_t = after[:, None] * self.x_star[None, :]
+        self._us_t = after[:N, None] * self.u_star[None, :]
+        Gam = pm.Gamma[:, :, self.act_idx]
+        c_shift = (
+            pm.c + np.einsum("kij,kj->ki", pm.Phi, self._xs_t[:N]) + np.einsum("kij,kj->ki", Gam, self._us_t) - self._xs_t[1:]
+        )
         Phi_z = pm.Phi * sx[None, None, :] / sx[None, :, None]
-        G_z = pm.Gamma[:, :, self.act_idx] * su[None, None, :] / sx[None, :, None]
-        c_z = pm.c / sx[None, :]
+        G_z = Gam * su[None, None, :] / sx[None, :, None]
+        c_z = c_shift / sx[None, :]
+        if setpoint == "equilibrium":  # after the slew c' = 0: no steady affine term
+            self._s_post = np.zeros(self.n_x)
         Kz_t = np.empty((N, len(self.act_idx), self.n_x))
         fz_t = np.zeros((N, len(self.act_idx)))
         P = self._Pz.copy()
@@ -293,5 +305,5 @@ class TrackingLQR(LQR):
 
     def feedback(self, x, k=None):
         if k is None or k >= self.n_steps or k < 0:
-            return -self.K @ x + self.u_bias
-        return -self.K_t[k] @ x + self.u_ff[k]
+            return self.u_star - self.K @ (x - self.x_star) + self.u_bias
+        return self._us_t[k] - self.K_t[k] @ (x - self._xs_t[k]) + self.u_ff[k]

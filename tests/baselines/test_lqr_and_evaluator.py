@@ -292,3 +292,6 @@ def test_lqr_equilibrium_setpoint_settles_the_laboratory_slew():
     assert np.all(np.abs(c.u_star) <= c.u_max_act)  # the setpoint is within the limits
     with pytest.raises(ValueError, match="setpoint='middle' is not allowed"):
         LQR.from_env(env, setpoint="middle")
+    # the tracking LQR regulates to the same setpoint after the slew
+    tr = evaluate(lambda env: TrackingLQR.from_env(env), "lab", env_kwargs=kw, progress=False).episodes[0]
+    assert tr["settling_time_s"] < rigid + 1.0
