@@ -351,4 +351,6 @@ class InputShaped(Baseline):
         if k < self.n_shaped:
             e = self.to_model_coordinates(x_tgt, k) - self.x_s[k]
             return self.u_s[k] - self.K @ e
-        return -self.K @ x_tgt
+        # after the slew: the LQR about its pointing equilibrium (x* ~ 0 in orbit; in the
+        # laboratory it holds the tilted article's weight and re-points the sagging LOS)
+        return self.lqr.u_star - self.K @ (x_tgt - self.lqr.x_star)
