@@ -119,15 +119,12 @@ def build_parser():
 
 
 def resolve_env_id(env):
-    from scole_gym.envs import ENV_IDS
-    from scole_gym.evaluation import ENV_ALIASES
+    from scole_gym.evaluation import resolve_env_id as resolve
 
-    key = env.split(":", 1)[1] if env.startswith("scole_gym:") else env
-    if key in ENV_ALIASES:
-        return ENV_ALIASES[key]
-    if key in ENV_IDS:
-        return key
-    raise UserError(f"--env {env!r} is not allowed; allowed: {list(ENV_IDS)} (or {sorted(ENV_ALIASES)})")
+    try:
+        return resolve(env)
+    except ValueError as exc:
+        raise UserError(f"--env: {exc}") from None
 
 
 def parse_env_kwargs(text):
@@ -449,34 +446,25 @@ def write_plots(out_dir, env_id, runs):
     title = env_id.split("/")[-1]
     paths = []
 
-    fig, ax = plt.subplots(figsize=(9, 5))
-    for r in runs:
-        tr = r["result"].episodes[0]["trace"]
-        ax.semilogy(tr["time_s"], np.maximum(tr["pointing_error_deg"], 1e-7), label=r["label"])
-    ax.axhline(TOLERANCE_DEG, color="k", ls="--", lw=1, label="0.02 deg")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("pointing error (deg)")
-    ax.set_title(f"{title}: pointing error (first episode)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    paths.append(os.path.join(out_dir, "pointing_error.png"))
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    def trace_plot(key, floor, ylabel, name, tolerance_line=False):
+        fig, ax = plt.subplots(figsize=(9, 5))
+        for r in runs:
+            tr = r["result"].episodes[0]["trace"]
+            ax.semilogy(tr["time_s"], np.maximum(tr[key], floor), label=r["label"])
+        if tolerance_line:
+            ax.axhline(TOLERANCE_DEG, color="k", ls="--", lw=1, label="0.02 deg")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"{title}: {ylabel.split(' (')[0]} (first episode)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        paths.append(os.path.join(out_dir, name))
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(9, 5))
-    for r in runs:
-        tr = r["result"].episodes[0]["trace"]
-        ax.semilogy(tr["time_s"], np.maximum(tr["elastic_energy_j"], 1e-12), label=r["label"])
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("elastic energy (J)")
-    ax.set_title(f"{title}: elastic energy (first episode)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    paths.append(os.path.join(out_dir, "elastic_energy.png"))
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    trace_plot("pointing_error_deg", 1e-7, "pointing error (deg)", "pointing_error.png", tolerance_line=True)
+    trace_plot("elastic_energy_j", 1e-12, "elastic energy (J)", "elastic_energy.png")
 
     fig, axes = plt.subplots(len(ACTUATOR_NAMES), 1, figsize=(9, 10), sharex=True)
     u_max = None

@@ -30,6 +30,8 @@ import os
 
 import yaml
 
+from scole_gym.evaluation import resolve_env_id
+
 __all__ = [
     "AGENT_KEYS",
     "ALGOS",
@@ -46,24 +48,8 @@ ALGOS = ("ppo", "sac")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
 AGENT_KEYS = ("n_timesteps", "n_envs", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
-_ENV_IDS = ("scole_gym/OrbitSlew-v0", "scole_gym/LabSlew-v0")
-_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 _EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
-
-
-def resolve_env_id(env):
-    """The registered id for ``env``: an id, its bare name (``OrbitSlew-v0``), ``orbit`` / ``lab``,
-    or the ``scole_gym:`` form that names the module to import."""
-    if isinstance(env, str):
-        key = env.split(":", 1)[1] if env.startswith("scole_gym:") else env
-        if key in _ALIASES:
-            return _ALIASES[key]
-        if key in _ENV_IDS:
-            return key
-        if "scole_gym/" + key in _ENV_IDS:
-            return "scole_gym/" + key
-    raise ValueError(f"env={env!r} is not allowed; allowed: {list(_ENV_IDS)} (or {['OrbitSlew-v0', 'LabSlew-v0'] + list(_ALIASES)})")
 
 
 def env_name(env_id):

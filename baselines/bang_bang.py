@@ -61,6 +61,15 @@ class Baseline:
         self.max_steps = int(task.max_steps)
         self.maneuver_duration = float(task.maneuver.duration)
 
+    @staticmethod
+    def require(task, who, reference=None, observation=None, why=""):
+        """Raise ValueError unless the env was made with this ``reference`` / ``observation``."""
+        ref = "bang-bang" if task.feedforward else "none"
+        if reference is not None and ref != reference:
+            raise ValueError(f"{who} needs the env created with reference={reference!r}{why}; got reference={task.opts.reference!r}")
+        if observation is not None and task.opts.observation != observation:
+            raise ValueError(f"{who} needs observation={observation!r}, got observation={task.opts.observation!r}")
+
     @classmethod
     def from_env(cls, env, **kwargs):
         """Build the controller for ``env`` (its nominal model and discretization)."""

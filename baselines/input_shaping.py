@@ -191,13 +191,7 @@ class InputShaped(Baseline):
     def __init__(self, task, shaper="zvd", modes=None, max_modes=2, threshold=0.2, authority=0.95,
                  feedback=True, terminal_correction=True, q=None, r=None):
         super().__init__(task)
-        if task.feedforward:
-            raise ValueError(
-                "InputShaped needs reference='none' (its action is the whole shaped command); "
-                f"got reference={task.opts.reference!r}"
-            )
-        if task.opts.observation != "state":
-            raise ValueError(f"InputShaped needs observation='state', got observation={task.opts.observation!r}")
+        self.require(task, "InputShaped", reference="none", observation="state", why=" (its action is the whole shaped command)")
         if shaper not in SHAPERS:
             raise ValueError(f"shaper={shaper!r} is not allowed; allowed: {list(SHAPERS)}")
         if not {0, 1, 2} <= set(self.act_idx.tolist()):

@@ -140,8 +140,7 @@ class LQG(Baseline):
 
     def __init__(self, task, gain=None, q=None, r=None, process_noise=None):
         super().__init__(task)
-        if task.opts.observation != "sensors":
-            raise ValueError(f"LQG needs observation='sensors' (it filters the sensor readings), got observation={task.opts.observation!r}")
+        Baseline.require(task, "LQG (it filters the sensor readings)", observation="sensors")
         if gain is None:
             gain = "tracking" if task.feedforward else "lqr"
         if gain not in self.GAINS:

@@ -156,8 +156,7 @@ class LQR(Baseline):
         super().__init__(task)
         if setpoint not in ("zero", "equilibrium"):
             raise ValueError(f"setpoint={setpoint!r} is not allowed; allowed: ['zero', 'equilibrium']")
-        if task.opts.observation != "state":
-            raise ValueError(f"{type(self).__name__} needs observation='state', got {task.opts.observation!r}")
+        self.require(task, type(self).__name__, observation="state")
         model = task.nominal_model
         self.pm = model.perturbation(task.maneuver, task.dt, task.max_time_s + task.dt, feedforward=task.feedforward)
         pm = self.pm
@@ -261,8 +260,7 @@ class TrackingLQR(LQR):
     name = "tracking-lqr"
 
     def __init__(self, task, q=None, r=None, affine=True, design_step=None, setpoint="equilibrium"):
-        if not task.feedforward:
-            raise ValueError("TrackingLQR needs reference='bang-bang' (it regulates the deviation from the bang-bang maneuver)")
+        self.require(task, "TrackingLQR", reference="bang-bang", why=" (it regulates the deviation from the bang-bang maneuver)")
         super().__init__(task, q=q, r=r, cancel_bias=affine, design_step=design_step, setpoint=setpoint)
         self.affine = bool(affine)
         pm = self.pm

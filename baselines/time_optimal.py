@@ -60,13 +60,7 @@ class TimeOptimal(Baseline):
     name = "time-optimal"
 
     def __init__(self, task, margin=0.95, q=1.0, r=1.0):
-        if task.feedforward:
-            raise ValueError(
-                "TimeOptimal needs the env created with reference='none' (its action is the whole "
-                f"command); got reference={task.opts.reference!r}"
-            )
-        if task.opts.observation != "state":
-            raise ValueError(f"TimeOptimal needs observation='state', got {task.opts.observation!r}")
+        self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
         model = task.nominal_model
         self.maneuver = task.maneuver

@@ -25,7 +25,7 @@ import numpy as np
 
 from .envs.task import TOLERANCE_DEG
 
-__all__ = ["ENV_ALIASES", "EvaluationResult", "evaluate", "settling_time"]
+__all__ = ["ENV_ALIASES", "EvaluationResult", "evaluate", "resolve_env_id", "settling_time"]
 
 #: short names accepted by :func:`evaluate` for the registered ids
 ENV_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
@@ -112,16 +112,20 @@ class EvaluationResult:
         )
 
 
-def _resolve_env_id(env_id):
+def resolve_env_id(env_id):
+    """The registered id for ``env_id``: an id, its bare name (``OrbitSlew-v0``), ``orbit`` /
+    ``lab``, or the ``scole_gym:`` form that names the module to import."""
     from .envs import ENV_IDS
 
-    allowed = sorted(ENV_ALIASES) + list(ENV_IDS)
     if isinstance(env_id, str):
         key = env_id.split(":", 1)[1] if env_id.startswith("scole_gym:") else env_id
         if key in ENV_ALIASES:
             return ENV_ALIASES[key]
         if key in ENV_IDS:
             return key
+        if "scole_gym/" + key in ENV_IDS:
+            return "scole_gym/" + key
+    allowed = sorted(ENV_ALIASES) + list(ENV_IDS) + [i.split("/", 1)[1] for i in ENV_IDS]
     raise ValueError(f"env_id={env_id!r} is not allowed; allowed: {allowed}")
 
 
@@ -237,7 +241,7 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
 
     import scole_gym  # noqa: F401  (registers the ids)
 
-    resolved = _resolve_env_id(env_id)
+    resolved = resolve_env_id(env_id)
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes={episodes!r} is not allowed; allowed: an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
