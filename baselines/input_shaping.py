@@ -86,10 +86,11 @@ import math
 
 import numpy as np
 
-from scole_gym.bounds import nominal_initial_state, rotvec_from_dcm
+from scole_gym.bounds import nominal_initial_state
 from scole_gym.physics.rotation import (
     quat_from_axis_angle,
     rotation_matrix,
+    rotvec_from_dcm,
     rotvec_to_dcm,
 )
 

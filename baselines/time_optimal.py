@@ -37,8 +37,8 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-from scole_gym.bounds import flexible_min_time, nominal_initial_state, rotvec_from_dcm
-from scole_gym.physics.rotation import rotvec_to_dcm
+from scole_gym.bounds import flexible_min_time, nominal_initial_state
+from scole_gym.physics.rotation import rotvec_from_dcm, rotvec_to_dcm
 
 from .bang_bang import Baseline
 

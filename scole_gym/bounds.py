@@ -47,7 +47,7 @@ import scipy.optimize as so
 
 from .physics.maneuver import Maneuver
 from .physics.perturbation import PerturbationModel
-from .physics.rotation import rotvec_to_dcm, skew
+from .physics.rotation import rotvec_from_dcm, rotvec_to_dcm, skew
 
 __all__ = [
     "ACTUATORS",
@@ -105,17 +105,6 @@ def _cached(key, build):
 def _model_key(model):
     # the model is kept alive by the cache entries (values hold it), so its id is not reused
     return (id(model), model.config, model.n_modes)
-
-
-def rotvec_from_dcm(R):
-    """Rotation vector v with R = exp(skew(v)) (log map; angles up to pi)."""
-    R = np.asarray(R, float)
-    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
-    s = 0.5 * np.linalg.norm(v, axis=-1)
-    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
-    angle = np.arctan2(s, c)
-    factor = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 1.0 + angle**2 / 6.0)
-    return 0.5 * factor[..., None] * v
 
 
 def _actuator_indices(actuators):

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..physics import make_model
 from ..physics.maneuver import Maneuver, PRESETS
-from ..physics.rotation import dcm, rotvec_to_dcm
+from ..physics.rotation import dcm, rotvec_from_dcm, rotvec_to_dcm
 
 TOLERANCE_DEG = 0.02
 TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
@@ -262,7 +262,7 @@ class _NonlinearSim:
         kk = np.minimum(self.k, len(self._om0) - 1)
         C = dcm(self.x[:, :4])
         out = np.empty((len(self.k), self.n_x))
-        out[:, :3] = -_rotvec_from_dcm(C @ self._C0T[kk])
+        out[:, :3] = -rotvec_from_dcm(C @ self._C0T[kk])
         out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
         out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
         out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
@@ -304,16 +304,6 @@ def _quat_from_dcm(C):
         q[1 + k] = (R[k, i] + R[i, k]) / s
     q = np.array(q)
     return q / np.linalg.norm(q)
-
-
-def _rotvec_from_dcm(R):
-    """Rotation vector of a batch of rotation matrices (log map), accurate near identity."""
-    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
-    s = 0.5 * np.linalg.norm(v, axis=-1)
-    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
-    angle = np.arctan2(s, c)
-    factor = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 1.0 + angle**2 / 6.0)
-    return 0.5 * factor[..., None] * v
 
 
 # ---------------------------------------------------------------------------------------------
@@ -827,7 +817,7 @@ class SlewTask:
         n_p = self.nominal_model.dynamics.n_p
         C = rotvec_to_dcm(z[:, :3]) @ self.maneuver.dcm(t)
         C_tgt = self.maneuver.dcm(np.full_like(t, self.maneuver.duration + 1.0))
-        z[:, :3] = -_rotvec_from_dcm(C @ np.swapaxes(C_tgt, -1, -2))
+        z[:, :3] = -rotvec_from_dcm(C @ np.swapaxes(C_tgt, -1, -2))
         z[:, 3 + n_p : 6 + n_p] += self.maneuver.omega(t)
         return z
 

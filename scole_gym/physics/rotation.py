@@ -19,6 +19,7 @@ __all__ = [
     "quat_derivative",
     "rotation_matrix",
     "rotvec_to_dcm",
+    "rotvec_from_dcm",
 ]
 
 
@@ -103,3 +104,17 @@ def rotvec_to_dcm(phi):
     k = skew(phi)
     eye = np.broadcast_to(np.eye(3), k.shape)
     return eye - a * k + b * (k @ k)
+
+
+def rotvec_from_dcm(R):
+    """Rotation vector v with R = exp(skew(v)) (the log map, batched; angles up to pi).
+
+    The inverse of :func:`rotvec_to_dcm` up to sign: ``rotvec_from_dcm(rotvec_to_dcm(p)) = -p``.
+    """
+    R = np.asarray(R, float)
+    v = np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], axis=-1)
+    s = 0.5 * np.linalg.norm(v, axis=-1)
+    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
+    angle = np.arctan2(s, c)
+    factor = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 1.0 + angle**2 / 6.0)
+    return 0.5 * factor[..., None] * v
