@@ -47,14 +47,7 @@ import numpy as np
 
 #: the env options each baseline needs (names not listed need none).  An option given in
 #: ``--env-kwargs`` with a different value is an error.
-CONTROLLER_ENV_OPTIONS = {
-    "bang-bang": {"reference": "bang-bang"},
-    "lqr": {"reference": "bang-bang"},
-    "tracking-lqr": {"reference": "bang-bang"},
-    "time-optimal": {"reference": "none"},
-    "lqg": {"observation": "sensors"},
-    "input-shaped": {"reference": "none"},
-}
+from baselines import ENV_OPTIONS as CONTROLLER_ENV_OPTIONS
 
 DEFAULT_CONTROLLERS = "bang-bang,lqr,tracking-lqr,time-optimal"
 ACTUATOR_NAMES = ("Mx", "My", "Mz", "Fx", "Fy")

@@ -41,7 +41,7 @@ import time
 
 __all__ = ["build_parser", "main", "run"]
 
-RESIDUAL_CHOICES = ("tracking-lqr", "lqr", "none")
+RESIDUAL_CHOICES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang", "none")
 
 
 def build_parser():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 
 from .hyperparams import resolve_env_id, sb3_kwargs, validate_hyperparams
 from .residual import ResidualWrapper, make_base
@@ -23,6 +24,19 @@ def algo_class(algo):
 ALGO_CLASSES = ("ppo", "sac")
 
 
+class ZeroController:
+    """The zero command (the "base" of a pure agent whose authority is scaled down)."""
+
+    def __init__(self, shape):
+        self.shape = tuple(shape)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(self.shape, dtype=np.float32), state
+
+    def reset(self):
+        pass
+
+
 def make_env(env_id, env_kwargs=None, residual=None, monitor=False):
     """One training environment: ``gym.make(env_id, **env_kwargs)``, wrapped in
     :class:`ResidualWrapper` when ``residual["base"]`` names a base controller (built for this
@@ -34,6 +48,9 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False):
     base = make_base(res.get("base"), env, **dict(res.get("base_kwargs") or {}))
     if base is not None:
         env = ResidualWrapper(env, base, res.get("scale", 0.1))
+    elif res and not np.all(np.asarray(res.get("scale", 1.0)) == 1.0):
+        # a pure agent with a reduced authority: applied = scale * a (a residual over zero)
+        env = ResidualWrapper(env, ZeroController(env.action_space.shape), res["scale"])
     if monitor:
         from stable_baselines3.common.monitor import Monitor
 

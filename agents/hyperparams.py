@@ -13,8 +13,9 @@ mapping keyed by the full environment id (``scole_gym/OrbitSlew-v0``), as rl-zoo
 * ``normalize``: ``false`` or ``{norm_obs, norm_reward, clip_obs, clip_reward}`` (``VecNormalize``;
   its ``gamma`` is the algorithm's);
 * ``env_kwargs``: keyword arguments of the environment (JSON-serializable values only);
-* ``residual``: ``{base: "tracking-lqr" | "lqr" | "bang-bang" | null, scale: fraction of the
-  limits, base_kwargs: {...}}``; ``base: null`` trains a pure policy on the env's own action;
+* ``residual``: ``{base: "tracking-lqr" | "time-optimal" | "lqr" | "bang-bang" | null, scale:
+  fraction of the limits, base_kwargs: {...}}``; ``base: null`` trains a pure policy on the env's
+  own action, scaled by ``scale`` (default 1: the whole authority);
 * ``eval``: ``{every: steps, episodes: n, seed: s}`` for the periodic evaluation with
   ``scole_gym.evaluation.evaluate``;
 * ``checkpoint_every``: steps between checkpoints (default: ``eval.every``);

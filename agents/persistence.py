@@ -335,6 +335,8 @@ class LoadedAgent:
         if self.is_residual:
             base, _ = self.base.predict(obs, deterministic=True)
             a = np.clip(np.asarray(base, dtype=np.float32) + self._scale * a, -1.0, 1.0)
+        elif not np.all(self._scale == 1.0):  # a pure agent with a reduced authority (agents.factory.make_env)
+            a = self._scale * a
         return a.astype(np.float32), state
 
     def __repr__(self):

@@ -8,8 +8,9 @@ import os
 
 __all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
 
-#: the baselines the agent is compared with (those that cannot run on the agent's env kwargs --
-#: tracking-lqr needs reference="bang-bang", time-optimal reference="none" -- are reported as n/a)
+#: the baselines the agent is compared with, each on the agent's env kwargs with the options it
+#: needs (``baselines.ENV_OPTIONS``: tracking-lqr runs with reference="bang-bang", time-optimal
+#: with reference="none"); one that still cannot be built is reported as n/a
 BASELINE_NAMES = ("bang-bang", "lqr", "tracking-lqr", "time-optimal")
 
 #: (summary key, column header)
@@ -29,17 +30,19 @@ COLUMNS = (
 
 def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BASELINE_NAMES, progress=False):
     """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline with
-    :func:`scole_gym.evaluation.evaluate` on the same env kwargs and seeds.  Returns a list of
-    ``(name, EvaluationResult or None, note)``, agents first; a baseline that cannot be built for
-    these kwargs gets ``None`` and the reason."""
-    from baselines import make_baseline
+    :func:`scole_gym.evaluation.evaluate` on the same seeds: the agents on ``env_kwargs``, each
+    baseline on ``env_kwargs`` with the options it needs (``baselines.ENV_OPTIONS``, e.g. the
+    reference) set.  Returns a list of ``(name, EvaluationResult or None, note)``, agents first;
+    a baseline that cannot be built for these kwargs gets ``None`` and the reason."""
+    from baselines import ENV_OPTIONS, make_baseline
     from scole_gym.evaluation import evaluate
 
     rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=env_kwargs, progress=progress), "")
             for name, c in controllers]
     for b in baselines:
+        kwargs = {**(env_kwargs or {}), **ENV_OPTIONS.get(b, {})}
         try:
-            res = evaluate(lambda env, b=b: make_baseline(b, env), env_id, episodes=episodes, seed=seed, env_kwargs=env_kwargs, progress=progress)
+            res = evaluate(lambda env, b=b: make_baseline(b, env), env_id, episodes=episodes, seed=seed, env_kwargs=kwargs, progress=progress)
             rows.append((b, res, ""))
         except ValueError as exc:
             rows.append((b, None, str(exc).split(";")[0].split(" (")[0]))

@@ -22,7 +22,7 @@ from gymnasium import spaces
 __all__ = ["BASES", "ResidualWrapper", "make_base"]
 
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
-BASES = ("tracking-lqr", "lqr", "bang-bang")
+BASES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang")
 
 
 def make_base(name, env, **kwargs):

@@ -24,13 +24,24 @@ from .lqr import LQR, TrackingLQR
 from .time_optimal import TimeOptimal
 
 __all__ = [
-    "BASELINES", "LQG", "LQR", "BangBang", "Baseline", "InputShaped", "TimeOptimal", "TrackingLQR", "make_baseline",
+    "BASELINES", "ENV_OPTIONS", "LQG", "LQR", "BangBang", "Baseline", "InputShaped", "TimeOptimal", "TrackingLQR", "make_baseline",
 ]
 
 #: the names accepted by :func:`make_baseline`
 BASELINES = {
     "bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR, "time-optimal": TimeOptimal,
     "lqg": LQG, "input-shaped": InputShaped,
+}
+
+#: the env options each baseline needs (names not listed need none): the evaluators
+#: (``evaluate.py``, ``agents.report.compare``) run each baseline with these set
+ENV_OPTIONS = {
+    "bang-bang": {"reference": "bang-bang"},
+    "lqr": {"reference": "bang-bang"},
+    "tracking-lqr": {"reference": "bang-bang"},
+    "time-optimal": {"reference": "none"},
+    "lqg": {"observation": "sensors"},
+    "input-shaped": {"reference": "none"},
 }
 
 

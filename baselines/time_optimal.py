@@ -38,7 +38,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
-from scole_gym.physics.rotation import rotvec_from_dcm, rotvec_to_dcm
+from scole_gym.physics.rotation import relative_rotvec_one
 
 from .bang_bang import Baseline
 
@@ -83,6 +83,8 @@ class TimeOptimal(Baseline):
         t = self.dt * np.arange(self.n_lp + 1)
         self._C0 = self.maneuver.dcm(t)
         self._om0 = np.asarray(self.maneuver.omega(t)).reshape(len(t), 3)
+        # C_T C0[k]' per step, as nested lists for the scalar log map (relative_rotvec_one)
+        self._rel_list = (self._C_T[None] @ np.swapaxes(self._C0, -1, -2)).tolist()
         # LQR at rest at the target: the first interval after the bang-bang maneuver
         pm = model.perturbation(self.maneuver, self.dt, horizon, feedforward=False)
         k = min(math.ceil(self.maneuver_duration / self.dt - 1e-9), pm.n_steps - 1)
@@ -117,8 +119,9 @@ class TimeOptimal(Baseline):
         of a state relative to the target (the observation's), as the env converts it."""
         n_p = self.n_p
         x = np.array(x_target, dtype=float)
-        C = rotvec_to_dcm(x[:3]) @ self._C_T
-        x[:3] = -rotvec_from_dcm(C @ self._C0[k].T)
+        # -rotvec_from_dcm(rotvec_to_dcm(x[:3]) @ C_T @ C0[k]'), in scalars
+        e0, e1, e2 = relative_rotvec_one(x[:3].tolist(), self._rel_list[k])
+        x[0], x[1], x[2] = -e0, -e1, -e2
         x[3 + n_p : 6 + n_p] -= self._om0[k]
         return x
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..physics import make_model
 from ..physics.maneuver import Maneuver, PRESETS
-from ..physics.rotation import dcm, rotvec_from_dcm, rotvec_to_dcm
+from ..physics.rotation import dcm, relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
 
 TOLERANCE_DEG = 0.02
 TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
@@ -415,6 +415,11 @@ class SlewTask:
         self.C0_table = self.maneuver.dcm(t)
         self.tgt_body = self.C0_table @ target  # the target LOS in nominal body axes
         self.om0_table = self.maneuver.omega(t)
+        # reference "none": the nominal attitude relative to the target at every step
+        C_tgt = self.maneuver.dcm(self.maneuver.duration + 1.0)
+        self._C0_rel_table = self.C0_table @ C_tgt.T
+        self._C0_rel_list = self._C0_rel_table.tolist()
+        self._om0_list = self.om0_table.tolist()
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
         self._n, self._n_p = n, n_p
@@ -759,8 +764,15 @@ class SlewTask:
             raw = y[n_x : 2 * n_x]
         elif self.feedforward:
             raw = x * self._inv_state_scale
-        else:
-            raw = self._relative_to_target(x[None, :].copy(), np.array([t]))[0] * self._inv_state_scale
+        else:  # reference "none": relative to the target (_relative_to_target, in scalars)
+            z = x.copy()
+            e0, e1, e2 = relative_rotvec_one(xs[:3], self._C0_rel_list[kk])
+            o0, o1, o2 = self._om0_list[kk]
+            z[0], z[1], z[2] = -e0, -e1, -e2
+            z[3 + n_p] += o0
+            z[4 + n_p] += o1
+            z[5 + n_p] += o2
+            raw = z * self._inv_state_scale
         obs = np.empty(n_x + 2, dtype=np.float32)
         np.arcsinh(raw, out=obs[:n_x], casting="same_kind")
         obs[:n_x] *= self._asinh_norm
@@ -813,12 +825,12 @@ class SlewTask:
         return obs
 
     def _relative_to_target(self, z, t):
-        """Attitude error relative to the target and absolute rates (reference "none")."""
-        n_p = self.nominal_model.dynamics.n_p
-        C = rotvec_to_dcm(z[:, :3]) @ self.maneuver.dcm(t)
-        C_tgt = self.maneuver.dcm(np.full_like(t, self.maneuver.duration + 1.0))
-        z[:, :3] = -rotvec_from_dcm(C @ np.swapaxes(C_tgt, -1, -2))
-        z[:, 3 + n_p : 6 + n_p] += self.maneuver.omega(t)
+        """Attitude error relative to the target and absolute rates (reference "none"), at the
+        control instants t (the per-step tables of the nominal attitude and rate)."""
+        n_p = self._n_p
+        kk = np.clip(np.rint(np.asarray(t) / self.dt).astype(np.int64), 0, self.max_steps)
+        z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ self._C0_rel_table[kk])
+        z[:, 3 + n_p : 6 + n_p] += self.om0_table[kk]
         return z
 
     def _sensors(self, x, t, rngs):

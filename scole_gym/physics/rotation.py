@@ -8,6 +8,8 @@ Nothing here calls ``abs`` or ``norm`` on values that may carry a complex pertur
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -20,6 +22,7 @@ __all__ = [
     "rotation_matrix",
     "rotvec_to_dcm",
     "rotvec_from_dcm",
+    "relative_rotvec_one",
 ]
 
 
@@ -118,3 +121,37 @@ def rotvec_from_dcm(R):
     angle = np.arctan2(s, c)
     factor = np.where(s > 1e-12, angle / np.maximum(s, 1e-300), 1.0 + angle**2 / 6.0)
     return 0.5 * factor[..., None] * v
+
+
+def relative_rotvec_one(phi, M):
+    """``rotvec_from_dcm(rotvec_to_dcm(phi) @ M)`` for one rotation vector ``phi`` (3 floats) and
+    one 3x3 matrix ``M`` (nested lists), in plain Python floats: the per-step attitude error of a
+    single environment, where numpy's per-call overhead would dominate."""
+    p0, p1, p2 = phi
+    th2 = p0 * p0 + p1 * p1 + p2 * p2
+    if th2 < 1e-12:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    d = 1.0 - b * th2
+    # R = d I - a skew(phi) + b phi phi'
+    r00, r01, r02 = d + b * p0 * p0, a * p2 + b * p0 * p1, -a * p1 + b * p0 * p2
+    r10, r11, r12 = -a * p2 + b * p1 * p0, d + b * p1 * p1, a * p0 + b * p1 * p2
+    r20, r21, r22 = a * p1 + b * p2 * p0, -a * p0 + b * p2 * p1, d + b * p2 * p2
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M
+    c00 = r00 * m00 + r01 * m10 + r02 * m20
+    c11 = r10 * m01 + r11 * m11 + r12 * m21
+    c22 = r20 * m02 + r21 * m12 + r22 * m22
+    c01 = r00 * m01 + r01 * m11 + r02 * m21
+    c02 = r00 * m02 + r01 * m12 + r02 * m22
+    c10 = r10 * m00 + r11 * m10 + r12 * m20
+    c12 = r10 * m02 + r11 * m12 + r12 * m22
+    c20 = r20 * m00 + r21 * m10 + r22 * m20
+    c21 = r20 * m01 + r21 * m11 + r22 * m21
+    v0, v1, v2 = c21 - c12, c02 - c20, c10 - c01
+    sn = 0.5 * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    cs = 0.5 * (c00 + c11 + c22 - 1.0)
+    ang = math.atan2(sn, cs)
+    f = 0.5 * (ang / sn if sn > 1e-12 else 1.0 + ang * ang / 6.0)
+    return f * v0, f * v1, f * v2

@@ -331,7 +331,7 @@ def test_shipped_hyperparameters_load_and_build():
         for algo in ("ppo", "sac"):
             hp = agents.load_hyperparams(env_id, algo)
             assert hp["n_timesteps"] > 0 and hp["n_envs"] >= 1
-            assert hp["residual"]["base"] in ("tracking-lqr", "lqr", None)
+            assert hp["residual"]["base"] in agents.BASES + (None,)
             assert hp["policy"] == "MlpPolicy" and "net_arch" in hp["policy_kwargs"]
             assert hp["normalize"] is False or set(hp["normalize"]) == {"norm_obs", "norm_reward", "clip_obs", "clip_reward"}
             kw = agents.hyperparams.sb3_kwargs(hp)
@@ -353,3 +353,40 @@ def test_pure_agent_has_no_base(tmp_path):
     obs = _obs_batch(SMALL, n=10)
     a, _ = res["model"].predict(obs, deterministic=True)
     np.testing.assert_array_equal(agent.predict(obs)[0], np.clip(a, -1, 1).astype(np.float32))
+
+
+def test_pure_agent_with_reduced_authority(tmp_path):
+    """residual base None with scale < 1: the applied action is scale * a, in training and in
+    agents.load's predict."""
+    import gymnasium as gym
+
+    hp = _yaml(tmp_path, "pure.yml", {**PPO_HP, "n_timesteps": 128, "residual": {"base": None, "scale": 0.05},
+                                      "normalize": False, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
+    out = str(tmp_path / "pure_scaled")
+    res = train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"])
+    agent = agents.load(out)
+    assert not agent.is_residual
+    obs = _obs_batch(SMALL, n=10)
+    a, _ = res["model"].predict(obs, deterministic=True)
+    np.testing.assert_allclose(agent.predict(obs)[0], 0.05 * np.clip(a, -1, 1), rtol=1e-6)
+    env = agents.make_env(ENV_ID, SMALL, {"base": None, "scale": 0.05})
+    env.reset(seed=0)
+    *_, info = env.step(np.ones(env.action_space.shape, np.float32))
+    np.testing.assert_allclose(info["residual"]["applied"], 0.05)
+    assert not isinstance(agents.make_env(ENV_ID, SMALL, {"base": None, "scale": 1.0}), agents.ResidualWrapper)
+
+
+def test_residual_over_time_optimal_and_baselines_on_their_own_options(tmp_path):
+    """A residual over TimeOptimal needs reference="none"; the final comparison runs every
+    baseline on the agent's env kwargs with the options it needs (tracking-lqr: bang-bang)."""
+    from agents.report import compare
+
+    kw = {**SMALL, "reference": "none"}
+    env = agents.make_env(ENV_ID, kw, {"base": "time-optimal", "scale": 0.02})
+    assert isinstance(env, agents.ResidualWrapper) and env.base.name == "time-optimal"
+    with pytest.raises(ValueError, match="reference"):
+        agents.make_env(ENV_ID, SMALL, {"base": "time-optimal", "scale": 0.02})  # the default bang-bang reference
+    rows = compare([], ENV_ID, kw, episodes=1, seed=0, baselines=("tracking-lqr", "time-optimal"))
+    assert [r[0] for r in rows] == ["tracking-lqr", "time-optimal"]
+    assert all(res is not None for _, res, _ in rows), rows
+    assert rows[1][1].summary["settling_time_s"] < rows[0][1].summary["settling_time_s"]

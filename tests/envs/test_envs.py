@@ -232,3 +232,27 @@ def test_render_human_mode_runs_headless():
     assert env._window is not None
     env.close()
     assert env._window is None
+
+
+def test_reference_none_observation_is_the_error_relative_to_the_target():
+    """reference="none": the observation's attitude is the rotation from the target attitude,
+    its rates absolute (the task's per-step tables against the maneuver's own formulas)."""
+    from scole_gym.physics.rotation import rotvec_from_dcm, rotvec_to_dcm
+
+    env = gym.make("scole_gym/OrbitSlew-v0", reference="none", randomize={"initial": 2.0})
+    task = env.unwrapped.task
+    env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    man, n_p = task.maneuver, task.nominal_model.dynamics.n_p
+    C_tgt = man.dcm(man.duration + 1.0)
+    for _ in range(40):
+        obs, *_ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        x = task.sim.x[0]
+        t = task.sim.k[0] * task.dt
+        want = x.copy()
+        want[:3] = -rotvec_from_dcm(rotvec_to_dcm(x[:3]) @ man.dcm(t) @ C_tgt.T)
+        want[3 + n_p : 6 + n_p] += man.omega(t)
+        z = np.sinh(obs[: len(x)].astype(np.float64) * np.arcsinh(1000.0)) * task.state_scale
+        np.testing.assert_allclose(z, want, rtol=2e-6, atol=1e-9 * task.state_scale.max())
+        got_batched = task._relative_to_target(x[None, :].copy(), np.array([t]))[0]
+        np.testing.assert_allclose(got_batched, want, rtol=1e-9, atol=1e-15)
