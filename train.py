@@ -21,6 +21,9 @@ training session: steps, wall time, steps per second), ``evaluation.md`` / ``eva
 evaluation return so far, a loadable run directory; also in the table when it is not the final
 one) and the plots ``pointing_error.png`` and ``learning_curve.png``.
 
+``--no-baselines`` evaluates only the agent at the end (``evaluation.md`` / ``.csv`` then hold the
+agent's rows alone): what ``sweep.py`` uses, since the baselines score the same in every trial.
+
 ``--timesteps`` is the total budget of the run: ``--resume`` trains until the model has seen that
 many steps (so an interrupted run resumed with the same arguments completes its budget; pass a
 larger ``--timesteps`` to train further).  Ctrl-C saves a checkpoint (and ``model.zip``) first.
@@ -63,6 +66,7 @@ def build_parser():
     ap.add_argument("--hyperparams", default=None, metavar="YAML", help="hyperparameter file (default agents/hyperparams/<EnvName>_<algo>.yml)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--no-plots", action="store_true", help="do not write the plots")
+    ap.add_argument("--no-baselines", action="store_true", help="final evaluation of the agent only, without the baselines")
     ap.add_argument("--verbose", type=int, default=1, help="0: quiet, 1: evaluations and summary (default), 2: SB3 logs too")
     return ap
 
@@ -199,6 +203,7 @@ def run(argv=None, callbacks=None):
         save_model_files,
     )
     from agents.report import (
+        BASELINE_NAMES,
         compare,
         markdown_table,
         plot_learning_curve,
@@ -323,8 +328,9 @@ def run(argv=None, callbacks=None):
         best = agents.load(best_dir)
         if best.num_timesteps != agent.num_timesteps:
             controllers.append((f"{label} (best evaluation, {best.num_timesteps} steps)", best))
-    rows = compare(controllers, env_id, hp["env_kwargs"], episodes=ev["episodes"], seed=ev["seed"], progress=False)
-    title = f"{algo.upper()} agent ({model.num_timesteps} steps) vs baselines on {env_id} {hp['env_kwargs']}, {ev['episodes']} episode(s) from seed {ev['seed']}"
+    rows = compare(controllers, env_id, hp["env_kwargs"], episodes=ev["episodes"], seed=ev["seed"],
+                   baselines=() if args.no_baselines else BASELINE_NAMES, progress=False)
+    title = f"{algo.upper()} agent ({model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {env_id} {hp['env_kwargs']}, {ev['episodes']} episode(s) from seed {ev['seed']}"
     table = markdown_table(rows, title)
     with open(os.path.join(out, "evaluation.md"), "w") as f:
         f.write(table)

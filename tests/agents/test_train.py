@@ -8,6 +8,7 @@ that the agents learn (see the report of a real run for that).
 
 import csv
 import json
+import math
 import os
 
 import numpy as np
@@ -390,3 +391,15 @@ def test_residual_over_time_optimal_and_baselines_on_their_own_options(tmp_path)
     assert [r[0] for r in rows] == ["tracking-lqr", "time-optimal"]
     assert all(res is not None for _, res, _ in rows), rows
     assert rows[1][1].summary["settling_time_s"] < rows[0][1].summary["settling_time_s"]
+
+
+def test_no_baselines_evaluates_the_agent_only(tmp_path):
+    """--no-baselines (what sweep.py passes): the final table holds the agent's rows alone."""
+    hp = _yaml(tmp_path, "ppo.yml", {**PPO_HP, "n_timesteps": 128, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
+    out = str(tmp_path / "agent_only")
+    res = train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--no-baselines", "--verbose", "0"])
+    names = [name for name, _, _ in res["rows"]]  # the final agent, and the best-evaluated one if it differs
+    assert names[0] == "ppo + tracking-lqr" and all(n.startswith("ppo + tracking-lqr") for n in names), names
+    assert math.isfinite(res["rows"][0][1].summary["return"])
+    assert [r["controller"] for r in _read_csv(os.path.join(out, "evaluation.csv"))] == names
+    assert "| lqr |" not in open(os.path.join(out, "evaluation.md")).read()
