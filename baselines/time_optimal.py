@@ -24,8 +24,14 @@ equation is solved in those scaled coordinates.
 
 On ``dynamics="perturbation"`` the plant is the LP's own model, so the feedback sees only the
 float32 rounding of the observation and the slew arrives at rest at the target at N dt.  On
-``dynamics="nonlinear"`` the open-loop command misses by a fraction of a degree (the linearization
-error of a fast 20 deg slew) and the feedback removes it.
+``dynamics="nonlinear"`` the LP command misses by a fraction of a degree (the linearization error
+of a 3x faster slew than the bang-bang one the model is linearized about: orbit roll20, 20 scale
+units, settling 6.70 s with feedback alone), so it is corrected by shooting on the nominal
+nonlinear model with the env's own integrator (``correct=True``, :meth:`TimeOptimal.
+_correct_for_nonlinear`): the LP's terminal target is shifted by the nonlinear miss and the LP
+re-solved for the command nearest the previous one, until the miss is below 0.1 scale units
+(orbit roll20: 20.4, 1.27, 0.10, 0.012 in four runs; settling 4.35 s, as on the perturbation
+model), and the feedback tracks the nonlinear prediction.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 """
@@ -36,6 +42,8 @@ import math
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.optimize as so
+import scipy.sparse as sp
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
 from scole_gym.physics.rotation import relative_rotvec_one
@@ -44,6 +52,39 @@ from .bang_bang import Baseline
 
 __all__ = ["TimeOptimal"]
 
+#: corrected commands, per configuration (the correction costs a few LPs and nonlinear runs)
+_CORRECTIONS = {}
+
+
+def _solve_near(prob, N, limit, u_prev):
+    """The LP of ``prob`` at horizon N, with the command nearest to ``u_prev`` (N, 5) in the
+    1-norm (of the inputs over their limits) instead of any feasible one, so that a small change
+    of the target changes the command a little: min sum t, A v = r, |v - v_prev| <= t,
+    |v| <= 1.  Returns (feasible, u (N, 5) or None)."""
+    act = prob.act
+    G, free = prob.reach(N)
+    lim = np.tile(np.asarray(limit, float)[act], N)
+    A = G * lim[None, :]
+    rhs = prob.target(N) - free
+    sc = np.abs(A).max(axis=1)
+    sc = np.where(sc > 0, sc, 1.0)
+    A, rhs = A / sc[:, None], rhs / sc
+    n = A.shape[1]
+    v0 = np.clip(np.asarray(u_prev, float)[:N][:, act].ravel() / lim, -1.0, 1.0)
+    eye = sp.identity(n, format="csr")
+    A_ub = sp.vstack([sp.hstack([eye, -eye]), sp.hstack([-eye, -eye])], format="csr")
+    b_ub = np.concatenate([v0, -v0])
+    A_eq = sp.hstack([sp.csr_matrix(A), sp.csr_matrix((A.shape[0], n))], format="csr")
+    c = np.concatenate([np.zeros(n), np.ones(n)])
+    bounds = [(-1.0, 1.0)] * n + [(0.0, None)] * n
+    out = so.linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=rhs, bounds=bounds, method="highs")
+    if out.status != 0:
+        return False, None
+    u = np.zeros((N, 5))
+    u[:, act] = (np.clip(out.x[:n], -1.0, 1.0) * lim).reshape(N, len(act))
+    return True, u
+
+
 class TimeOptimal(Baseline):
     """Flexible time-optimal open-loop slew plus LQR tracking (see the module docstring).
 
@@ -51,6 +92,9 @@ class TimeOptimal(Baseline):
         margin: fraction of each actuator limit the LP command may use (0 < margin <= 1).
         q: state weight(s) in observation-scale units: scalar or (n_x,) array.
         r: input weight(s) in actuator-limit units: scalar or one per env actuator.
+        correct: on ``dynamics="nonlinear"``, correct the LP command for the nonlinear plant by
+            shooting (see :meth:`_correct_for_nonlinear`); False: the linear LP command as is.
+        max_iterations: shooting iterations at most.
 
     Attributes: ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
     ``n_lp`` (its N), ``u_lp`` (N, n_act), ``x_lp`` (N + 1, n_x), ``K`` (n_act, n_x, physical
@@ -59,7 +103,7 @@ class TimeOptimal(Baseline):
 
     name = "time-optimal"
 
-    def __init__(self, task, margin=0.95, q=1.0, r=1.0):
+    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
         model = task.nominal_model
@@ -78,6 +122,15 @@ class TimeOptimal(Baseline):
         self.n_lp = int(self.bound["n_steps"])
         self.u_lp = self.bound["command"][:, self.act_idx]
         self.x_lp = self.bound["states"]
+        #: the nonlinear shooting correction (dynamics "nonlinear" with ``correct=True``): its
+        #: iterations' terminal misses (max |x_N - target| in observation-scale units)
+        self.correction = None
+        if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
+            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+        self._max_iterations = int(max_iterations)
+        self._gain = 1.0
+        if task.opts.dynamics == "nonlinear" and correct:
+            self._correct_for_nonlinear(task, margin, horizon)
         self._C_T = self.maneuver.dcm(self.maneuver.duration)
         # nominal attitude and rate along the LP horizon (for the coordinate change)
         t = self.dt * np.arange(self.n_lp + 1)
@@ -105,6 +158,76 @@ class TimeOptimal(Baseline):
         self.K = su[:, None] * Kz / sx[None, :]
         self.Q = np.diag(qw / sx**2)
         self.R = np.diag(rw / su**2)
+
+    def _simulate_nonlinear(self, task, u):
+        """The nominal nonlinear model (the env's integrator) under the command u (N, 5) from the
+        nominal initial state: the states (N + 1, n_x) in the LP's coordinates."""
+        from scole_gym.envs.task import _NonlinearSim
+
+        sim = _NonlinearSim(task.nominal_model, self.maneuver, task.opts, False, 1)
+        sim.set_tables(task.C0_table, task.om0_table)
+        sim.reset(0, nominal_initial_state(task)[None, :])
+        xs = [sim.deviation()[0]]
+        for k in range(len(u)):
+            sim.step(u[k][None, :])
+            xs.append(sim.deviation()[0])
+        return np.array(xs)
+
+    def _correct_for_nonlinear(self, task, margin, horizon):
+        """Shooting correction of the LP command for the nonlinear plant.
+
+        The LP model (linearized about the bang-bang slew) misses on the nonlinear equations by
+        d = x_nl(N) - x_lin(N) (orbit roll20: a few tenths of a degree, the second-order terms
+        of a 3x faster slew).  Treating d as a disturbance fixed by the command, re-solve the LP
+        for x_lin(N) = target - d and re-simulate, until the nonlinear terminal miss is below a
+        tenth of the observation scales (fixed-point iteration; the miss changes little with
+        the correction, so it converges in a few iterations); if the LP at N becomes
+        infeasible, one interval more.  The feedback then tracks the nonlinear prediction
+        (``x_lp`` := the simulated nonlinear states) instead of the linear one, which it would
+        otherwise fight.  Built from the nominal model and the env's own integrator only.
+        """
+        from scole_gym.bounds import _flexible_problem, _model_key
+
+        model = task.nominal_model
+        x0 = nominal_initial_state(task)
+        key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, tuple(self.act_idx),
+               self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations, self._gain)
+        if key in _CORRECTIONS:
+            self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
+            return
+        act = [int(i) for i in self.act_idx]
+        prob, _ = _flexible_problem(model, self.maneuver, act, self.dt, x0, "slew", horizon)
+        target = prob.target
+        lim = margin * model.u_max
+        N = self.n_lp
+        u = np.zeros((N, 5))
+        u[:, self.act_idx] = self.u_lp
+        misses = []
+        best = None
+        shift = np.zeros_like(target(N))
+        for _ in range(self._max_iterations):
+            xs = self._simulate_nonlinear(task, u)
+            miss = float(np.max(np.abs((xs[N] - target(N)) / self.state_scale)))
+            misses.append(miss)
+            if best is None or miss < best[0]:
+                best = (miss, N, u, xs)
+            if miss < 0.1:
+                break
+            shift = shift + self._gain * (xs[N] - target(N))
+            prob.target = lambda M, s=shift: target(M) - s
+            ok, u_new = _solve_near(prob, N, lim, u)
+            while not ok and N + 1 < prob.max_steps:
+                N += 1
+                ok, u_new = _solve_near(prob, N, lim, np.vstack([u, np.zeros((N - len(u), 5))]))
+            if not ok:
+                break
+            u = u_new
+        miss, N, u, xs = best
+        self.correction = {"terminal_miss": misses, "n_steps": N}
+        self.n_lp = N
+        self.u_lp = u[:, self.act_idx]
+        self.x_lp = xs
+        _CORRECTIONS[key] = (self.correction, self.n_lp, self.u_lp, self.x_lp)
 
     def reset(self):
         """Nothing to reset: the step index is read from the observation's time entry."""

@@ -204,7 +204,24 @@ def test_time_optimal_slews_and_settles(dynamics):
         assert settle <= ctl.bound["min_time_s"] + DT
         assert pe[ctl.n_lp] < 1e-4
     else:
-        assert settle < lb["rigid_min_time_shuttle_s"]  # still far faster than the bang-bang
+        # the shooting correction: the nonlinear terminal miss falls below 0.1 scale units, the
+        # feedback tracks the nonlinear prediction, and the slew settles within 1.3 x the bound
+        miss = ctl.correction["terminal_miss"]
+        assert miss[0] > 1.0 and miss[-1] < 0.1 and miss[-1] < miss[0] / 10
+        assert settle <= 1.3 * lb["flexible_min_time_s"]
+        assert settle <= ctl.n_lp * ctl.dt + 0.5
+
+
+def test_time_optimal_correction_off_and_bad_options():
+    mod = _time_optimal_module()
+    env = OrbitSlewEnv(reference="none", dynamics="nonlinear", n_modes=4)
+    ctl = mod.TimeOptimal.from_env(env, correct=False)
+    assert ctl.correction is None
+    pert = mod.TimeOptimal.from_env(OrbitSlewEnv(reference="none", n_modes=4))
+    assert pert.correction is None  # the perturbation plant is the LP's own model
+    np.testing.assert_array_equal(ctl.u_lp, pert.u_lp)
+    with pytest.raises(ValueError, match="max_iterations"):
+        mod.TimeOptimal.from_env(env, max_iterations=0)
 
 
 if __name__ == "__main__":  # the report
