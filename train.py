@@ -26,7 +26,7 @@ agent's rows alone): what ``sweep.py`` uses, since the baselines score the same 
 
 ``--timesteps`` is the total budget of the run: ``--resume`` trains until the model has seen that
 many steps (so an interrupted run resumed with the same arguments completes its budget; pass a
-larger ``--timesteps`` to train further).  Ctrl-C saves a checkpoint (and ``model.zip``) first.
+larger ``--timesteps`` to train further).  Ctrl-C or SIGTERM saves a checkpoint (and ``model.zip``) first.
 
 Programmatic use: ``train.run(argv)`` does everything ``python train.py`` does and returns a dict
 (``out``, ``model``, ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``); ``callbacks`` adds SB3
@@ -348,7 +348,18 @@ def run(argv=None, callbacks=None):
     }
 
 
+def _terminate_as_interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv=None):
+    # SIGTERM (a scheduler, `kill`, a container stop) interrupts like Ctrl-C: the run saves a
+    # checkpoint and model.zip before it exits (a background job ignores SIGINT)
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
         run(argv)
     except KeyboardInterrupt:

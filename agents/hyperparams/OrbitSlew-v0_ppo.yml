@@ -1,34 +1,40 @@
 # PPO on scole_gym/OrbitSlew-v0 (roll20, perturbation dynamics): the default agent of train.py,
-# a residual policy over TrackingLQR on the bang-bang reference.
+# a residual policy over TimeOptimal (the flexible time-optimal LP command with LQR feedback).
 #
-# Why these settings (measured on this task, 3-minute runs of 360k steps):
-# * residual over tracking-lqr, scale 0.02 (2 % of each actuator limit), log_std_init -2
-#   (exploration std 0.135 of the residual, i.e. 0.27 % of the limits).  The env's settle
-#   criterion (0.02 deg, E_ref/4, 0.002 deg/s, held 3.6 s) is very tight: white noise added to
-#   TrackingLQR delays it by 0.05 s at 0.1 % of the limits, 0.3 s at 0.3 %, and at 1 % no
-#   episode ever settles.  With scale 0.1 and log_std_init -1 (3.7 %) PPO drove the
-#   evaluation return from -0.51 to -4.1 in 120k steps (it never saw a settled episode).
-# * env_kwargs terminate_on_settle: false: train on the same fixed-length records the shared
-#   evaluator measures; with termination at settle the policy never saw the hold after it and
-#   left a bias there (final error 2e-3 deg against TrackingLQR's 6e-7 deg).
+# Why a residual over time-optimal (reference "none": the action is the whole command):
+# * it is the only base that uses the reflector forces during the slew, so the agent starts at
+#   1.02-1.07 x the flexible bound (4.35-4.57 s against 4.25 s) instead of TrackingLQR's 12.70 s
+#   on the bang-bang reference (2.99 x); a residual of a few per cent of the limits cannot turn
+#   the 13 s shuttle-moment slew into a 4 s one, and a pure policy has to discover both the slew
+#   and a stabilizing feedback of a double integrator held to 0.02 deg (see the pure files);
+# * on the nonlinear dynamics the base's LP command (planned on the perturbation model
+#   linearized about the bang-bang slew) misses by more and settles at 6.70 s: the gap a
+#   correction could close -- though this file trains on the perturbation model, as the
+#   comparison requires.
+# * randomize {initial: 1}: a uniform initial deviation of one observation scale unit per state
+#   entry (0.02 deg, the matching modal amplitudes and rates), so training and the evaluation
+#   episodes differ; without it every episode of the deterministic env is the same one.
+# * residual scale 0.02 (2 % of each limit; the LP keeps 5 % for feedback) and log_std_init -2
+#   (exploration std 0.27 % of the limits): the settle criterion (0.02 deg, E_ref/4, 0.002 deg/s
+#   held 3.6 s) is tight -- white noise added to TrackingLQR delays it by 0.3 s at 0.3 % of the
+#   limits and at 1 % no episode settles.
+# * terminate_on_settle false: train on the fixed-length records the shared evaluator measures.
 # * normalize: the observation is already scaled (asinh of tolerance units), so only the
 #   return is normalized (per-step rewards are ~1e-3).
-# * small steps (lr 1e-4, clip 0.1, target_kl 0.01, 8192-step rollouts): TrackingLQR is close to
-#   the limit of this task (it enters the spec at 12.65 s, when the bang-bang nominal LOS enters
-#   the 0.02 deg band, 12.67 s), so the policy starts at a near-optimum and large noisy steps
-#   only random-walk away from it.  best/ keeps the best-evaluated model.
+# * small steps (lr 1e-4, clip 0.1, target_kl 0.01, 8192-step rollouts): the base is near the
+#   bound, so large noisy updates only random-walk away from it.  best/ keeps the best-evaluated
+#   model (the 0-step evaluation is the base itself plus the untrained policy's mean).
 #
-# Budget: measured 2,490-3,060 steps/s for this configuration (8 DummyVecEnv envs, one process,
-# torch.set_num_threads(1), evaluation of 3 episodes every 40k steps included; a 2-core VM shared
-# with other jobs, Dec 2026), and 2,080 steps/s for n_steps 512 / 10 epochs.  2M steps therefore
-# take 11-16 minutes: within the 20-minute limit with margin for a slower or busier core.
+# Budget: 600k steps (~650 steps/s measured with two runs sharing the 2 cores).  Measured for this configuration (8 DummyVecEnv envs, one process,
+# torch.set_num_threads(1)) on a 2-core VM shared with other jobs (Dec 2026): see
+# docs/results.md for the wall times of the recorded runs (within the 20-minute limit).
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs:
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
     log_std_init: -2.0
-  n_timesteps: 2000000
+  n_timesteps: 600000
   n_envs: 8
   n_steps: 1024
   batch_size: 512
@@ -42,6 +48,6 @@ scole_gym/OrbitSlew-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
-  env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, terminate_on_settle: false}
-  residual: {base: tracking-lqr, scale: 0.02}
-  eval: {every: 50000, episodes: 3, seed: 1000}
+  env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: none, terminate_on_settle: false, randomize: {initial: 1.0}}
+  residual: {base: time-optimal, scale: 0.02}
+  eval: {every: 100000, episodes: 3, seed: 1000}

@@ -1,22 +1,21 @@
-# SAC on scole_gym/OrbitSlew-v0 (roll20, perturbation dynamics), residual over TrackingLQR.
+# SAC on scole_gym/OrbitSlew-v0 (roll20, perturbation dynamics), residual over TimeOptimal.
 #
-# Same task design as OrbitSlew-v0_ppo.yml (residual scale 0.02, fixed-length training records,
-# return normalization only).  Not tuned beyond that; SAC's initial exploration (uniform actions
-# for learning_starts steps, then a policy std near 1) is much wider than PPO's, so expect the
-# first evaluations to be worse than the base; best/ keeps the best-evaluated model.
+# Same task design as OrbitSlew-v0_ppo.yml (residual over time-optimal, scale 0.02, reference
+# "none", initial deviations randomized, fixed-length training records, return normalization
+# only).  Not tuned beyond that.  SAC's initial exploration (uniform actions for learning_starts
+# steps, then a policy std near 1) is much wider than PPO's: at scale 0.02 that is 2 % of the
+# limits, inside the 5 % the base keeps for feedback.  best/ keeps the best-evaluated model.
 #
-# Budget: SAC is bound by its gradient steps, not by the env.  Measured on one core
-# (torch.set_num_threads(1), 2-core VM shared with other jobs, Dec 2026): 53 steps/s for
-# [256, 256] with one gradient step per env step, 108 for [64, 64], 198 for [256, 256] with
-# train_freq 4; this configuration ([128, 128], one gradient step every 2 env steps) 175 steps/s.
-# 180k steps therefore take about 17 minutes (evaluations included): within the 20-minute limit.
+# Budget: SAC is bound by its gradient steps, not by the env (175 steps/s measured for [128,
+# 128] with one gradient step every 2 env steps, one core, Dec 2026), so 100k steps take about
+# 10 minutes; the recorded wall times are in docs/results.md.
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs:
     net_arch: [128, 128]
-  n_timesteps: 180000
+  n_timesteps: 100000
   n_envs: 1
-  buffer_size: 180000
+  buffer_size: 100000
   learning_starts: 5000
   batch_size: 256
   train_freq: 2
@@ -26,7 +25,7 @@ scole_gym/OrbitSlew-v0:
   tau: 0.005
   ent_coef: auto
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
-  env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, terminate_on_settle: false}
-  residual: {base: tracking-lqr, scale: 0.02}
+  env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: none, terminate_on_settle: false, randomize: {initial: 1.0}}
+  residual: {base: time-optimal, scale: 0.02}
   eval: {every: 20000, episodes: 3, seed: 1000}
   save_replay_buffer: true

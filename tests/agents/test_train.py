@@ -403,3 +403,34 @@ def test_no_baselines_evaluates_the_agent_only(tmp_path):
     assert math.isfinite(res["rows"][0][1].summary["return"])
     assert [r["controller"] for r in _read_csv(os.path.join(out, "evaluation.csv"))] == names
     assert "| lqr |" not in open(os.path.join(out, "evaluation.md")).read()
+
+
+def test_sigterm_saves_a_checkpoint(tmp_path):
+    """`kill` (SIGTERM) of `python train.py` interrupts like Ctrl-C: checkpoint, model.zip, exit 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    hp = _yaml(tmp_path, "ppo.yml", {**PPO_HP, "n_timesteps": 10_000_000, "eval": {"every": 10_000_000, "episodes": 1, "seed": 7},
+                                     "checkpoint_every": 128})
+    out = tmp_path / "term"
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    proc = subprocess.Popen([sys.executable, os.path.join(root, "train.py"), "--hyperparams", hp, "--out", str(out),
+                             "--no-progress", "--no-plots", "--verbose", "0"], cwd=root,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out / "checkpoints" / "latest.json").exists():  # training has started
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted at" in err
+    assert (out / "model.zip").exists()
+    ck = agents.latest_checkpoint(str(out))
+    assert ck["num_timesteps"] >= 128 and agents.load(str(out)).num_timesteps == ck["num_timesteps"]
+    assert _read_csv(str(out / "train_log.csv"))[-1]["interrupted"] == "True"

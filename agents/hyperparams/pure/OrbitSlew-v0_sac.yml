@@ -1,0 +1,25 @@
+# A pure SAC policy (no base controller) on scole_gym/OrbitSlew-v0, roll20, perturbation dynamics.
+#
+#     python train.py --algo sac --hyperparams agents/hyperparams/pure/OrbitSlew-v0_sac.yml --out runs/pure_sac_0
+#
+# As pure/OrbitSlew-v0_ppo.yml: the whole feedback on the bang-bang reference, authority 5 % of
+# the limits, no base controller; SAC settings as ../OrbitSlew-v0_sac.yml.
+scole_gym/OrbitSlew-v0:
+  policy: MlpPolicy
+  policy_kwargs:
+    net_arch: [128, 128]
+  n_timesteps: 100000
+  n_envs: 1
+  buffer_size: 100000
+  learning_starts: 5000
+  batch_size: 256
+  train_freq: 2
+  gradient_steps: 1
+  learning_rate: 3.0e-4
+  gamma: 0.995
+  tau: 0.005
+  ent_coef: auto
+  normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
+  env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: bang-bang, terminate_on_settle: false, randomize: {initial: 1.0}}
+  residual: {base: null, scale: 0.05}
+  eval: {every: 20000, episodes: 3, seed: 1000}
