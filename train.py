@@ -1,9 +1,9 @@
 """Train a PPO or SAC agent on a SCOLE slew environment, then compare it with the baselines.
 
-    python train.py                                    # residual PPO over TrackingLQR, OrbitSlew-v0
+    python train.py                                    # residual PPO over TimeOptimal, OrbitSlew-v0
     python train.py --algo sac --timesteps 100000 --seed 1
     python train.py --env LabSlew-v0 --env-kwargs '{"maneuver": "roll20", "n_modes": 6}'
-    python train.py --residual none                    # a "pure" policy, no base controller
+    python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml   # a pure policy, no base
     python train.py --resume                           # continue runs/OrbitSlew-v0_ppo_0
 
 The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``--hyperparams``),
