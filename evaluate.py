@@ -15,7 +15,11 @@ needs is an error, not silently overridden.
 
 A controller that is not a baseline name is taken as a path to a saved agent, loaded with
 ``agents.load(path)`` (the project's ``agents`` package).  If the loaded object has an
-``env_kwargs`` dict attribute, those are the env options it needs (merged like a baseline's).
+``env_kwargs`` dict attribute (the options it was trained with), those that define its
+observation and action (:data:`AGENT_INTERFACE_OPTIONS`: maneuver, reference, observation,
+actuators, n_modes, control_dt, max_time_s) are the options it needs (merged like a baseline's);
+the others (dynamics, randomize, terminate_on_settle, ...) are conditions of the training, and
+the evaluation's own (``--env-kwargs``) apply to every controller alike.
 
 Written to ``--out``:
 
@@ -48,6 +52,10 @@ import numpy as np
 #: the env options each baseline needs (names not listed need none).  An option given in
 #: ``--env-kwargs`` with a different value is an error.
 from baselines import ENV_OPTIONS as CONTROLLER_ENV_OPTIONS
+
+#: the env options of a saved agent that define its observation and action (the others it was
+#: trained with -- dynamics, randomize, terminate_on_settle, ... -- are evaluation conditions)
+AGENT_INTERFACE_OPTIONS = ("maneuver", "reference", "observation", "actuators", "n_modes", "control_dt", "max_time_s")
 
 DEFAULT_CONTROLLERS = "bang-bang,lqr,tracking-lqr,time-optimal"
 ACTUATOR_NAMES = ("Mx", "My", "Mz", "Fx", "Fy")
@@ -175,7 +183,9 @@ def required_env_options(label, kind, obj):
     if kind == "baseline":
         return dict(CONTROLLER_ENV_OPTIONS.get(obj, {}))
     opts = getattr(obj, "env_kwargs", None)
-    return dict(opts) if isinstance(opts, dict) else {}
+    if not isinstance(opts, dict):
+        return {}
+    return {k: v for k, v in opts.items() if k in AGENT_INTERFACE_OPTIONS}
 
 
 def merge_env_kwargs(label, user_kwargs, required):

@@ -146,3 +146,16 @@ def test_bad_env_kwargs(capsys):
 def test_bad_episodes(capsys):
     msg = _user_error(["--episodes", "0", "--no-progress"], capsys)
     assert "--episodes" in msg
+
+
+def test_agent_needs_only_its_interface_options():
+    """A saved agent needs the options of its observation and action; the conditions it was
+    trained under (dynamics, randomize, ...) give way to the evaluation's own."""
+    agent = types.SimpleNamespace(env_kwargs={"reference": "none", "n_modes": 10, "dynamics": "perturbation",
+                                              "randomize": {"initial": 1.0}, "terminate_on_settle": False})
+    req = script.required_env_options("run", "agent", agent)
+    assert req == {"reference": "none", "n_modes": 10}
+    merged = script.merge_env_kwargs("run", {"dynamics": "nonlinear"}, req)
+    assert merged == {"dynamics": "nonlinear", "reference": "none", "n_modes": 10}
+    with pytest.raises(script.UserError, match="reference"):
+        script.merge_env_kwargs("run", {"reference": "bang-bang"}, req)
