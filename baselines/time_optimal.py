@@ -11,8 +11,12 @@ the bound (orbit roll20, all actuators, dt 0.05: 4.35 s against 4.25 s).
 
 First order: ``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs (k < N), with x and
 x_lp in the LP model's coordinates (the perturbation state about the bang-bang nominal), and
-``u = -K x_target`` afterwards, x_target the state relative to rest at the target (the
-observation's own coordinates).  K is the discrete infinite-horizon LQR
+``u = u* - K (x_target - x*)`` afterwards, x_target the state relative to rest at the target
+(the observation's own coordinates) and (x*, u*) the pointing equilibrium of :class:`~baselines.
+LQR` (its default setpoint; ~0 in orbit, a different sag and a holding command against gravity
+in the laboratory), which is also where the LP ends (``target_offset``).  Modes above the
+Nyquist frequency of the control interval are left free at the end of the LP
+(:func:`scole_gym.bounds.constrained_states`).  K is the discrete infinite-horizon LQR
 (``scipy.linalg.solve_discrete_are``) of the model at rest at the target (the first control
 interval after the bang-bang maneuver), with
 
@@ -63,9 +67,10 @@ def _solve_near(prob, N, limit, u_prev):
     |v| <= 1.  Returns (feasible, u (N, 5) or None)."""
     act = prob.act
     G, free = prob.reach(N)
+    rows = prob.rows
     lim = np.tile(np.asarray(limit, float)[act], N)
-    A = G * lim[None, :]
-    rhs = prob.target(N) - free
+    A = G[rows] * lim[None, :]
+    rhs = (prob.target(N) - free)[rows]
     sc = np.abs(A).max(axis=1)
     sc = np.where(sc > 0, sc, 1.0)
     A, rhs = A / sc[:, None], rhs / sc
@@ -110,9 +115,16 @@ class TimeOptimal(Baseline):
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
         horizon = self.max_time_s + self.dt
+        # the pointing equilibrium (x*, u*) that holds the target (LQR's default setpoint): ~0
+        # in orbit; in the laboratory the tilted article sags differently and gravity needs a
+        # holding command, so the LP ends there and the feedback holds it
+        from .lqr import LQR
+
+        eq = LQR(task)
+        self.x_star, self.u_star = eq.x_star, eq.u_star
         self.bound = flexible_min_time(
             model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
-            x0=nominal_initial_state(task), horizon=horizon, return_command=True,
+            x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
         )
         if self.bound["n_steps"] is None:
             raise ValueError(
@@ -181,8 +193,10 @@ class TimeOptimal(Baseline):
         of a 3x faster slew).  Treating d as a disturbance fixed by the command, re-solve the LP
         for x_lin(N) = target - d and re-simulate, until the nonlinear terminal miss is below a
         tenth of the observation scales (fixed-point iteration; the miss changes little with
-        the correction, so it converges in a few iterations); if the LP at N becomes
-        infeasible, one interval more.  The feedback then tracks the nonlinear prediction
+        the correction, so it converges in a few iterations); if the shifted target is out of
+        reach at N (the laboratory roll20: miss 3.5 scale units, the LP at 95 % of the limits
+        has no room), the best command so far is kept and the feedback removes the rest.  The
+        feedback then tracks the nonlinear prediction
         (``x_lp`` := the simulated nonlinear states) instead of the linear one, which it would
         otherwise fight.  Built from the nominal model and the env's own integrator only.
         """
@@ -197,7 +211,7 @@ class TimeOptimal(Baseline):
             return
         act = [int(i) for i in self.act_idx]
         prob, _ = _flexible_problem(model, self.maneuver, act, self.dt, x0, "slew", horizon)
-        target = prob.target
+        target = lambda M, t0=prob.target: t0(M) + self.x_star  # noqa: E731
         lim = margin * model.u_max
         N = self.n_lp
         u = np.zeros((N, 5))
@@ -207,7 +221,7 @@ class TimeOptimal(Baseline):
         shift = np.zeros_like(target(N))
         for _ in range(self._max_iterations):
             xs = self._simulate_nonlinear(task, u)
-            miss = float(np.max(np.abs((xs[N] - target(N)) / self.state_scale)))
+            miss = float(np.max(np.abs((xs[N] - target(N)) / self.state_scale)[prob.rows]))
             misses.append(miss)
             if best is None or miss < best[0]:
                 best = (miss, N, u, xs)
@@ -216,10 +230,7 @@ class TimeOptimal(Baseline):
             shift = shift + self._gain * (xs[N] - target(N))
             prob.target = lambda M, s=shift: target(M) - s
             ok, u_new = _solve_near(prob, N, lim, u)
-            while not ok and N + 1 < prob.max_steps:
-                N += 1
-                ok, u_new = _solve_near(prob, N, lim, np.vstack([u, np.zeros((N - len(u), 5))]))
-            if not ok:
+            if not ok:  # the shifted target is out of reach at N: keep the best command so far
                 break
             u = u_new
         miss, N, u, xs = best
@@ -256,4 +267,4 @@ class TimeOptimal(Baseline):
         if k < self.n_lp:
             e = self.to_model_coordinates(x_tgt, k) - self.x_lp[k]
             return self.u_lp[k] - self.K @ e
-        return -self.K @ x_tgt
+        return self.u_star - self.K @ (x_tgt - self.x_star)

@@ -54,6 +54,7 @@ __all__ = [
     "attitude_controllable",
     "cache_clear",
     "cache_info",
+    "constrained_states",
     "flexible_feasible",
     "flexible_min_time",
     "lower_bounds",
@@ -203,13 +204,15 @@ def _zero_command(t):
 class _LinearProblem:
     """x[k+1] = Phi[k] x + Gamma[k] u + c[k] (arrays of length >= N), x0, the target x_N(N)."""
 
-    def __init__(self, Phi, Gamma, c, x0, target, u_max, act):
+    def __init__(self, Phi, Gamma, c, x0, target, u_max, act, rows=None):
         self.Phi, self.Gamma, self.c = Phi, Gamma, c
         self.x0 = np.asarray(x0, float)
         self.target = target  # N -> required x_N
         self.u_max = np.asarray(u_max, float)
         self.act = list(act)
         self.n_x = Phi.shape[1]
+        #: the constrained entries of x_N (the others are free: modes above the Nyquist frequency)
+        self.rows = np.arange(self.n_x) if rows is None else np.asarray(rows, dtype=np.int64)
 
     @property
     def max_steps(self):
@@ -231,12 +234,14 @@ class _LinearProblem:
         """Feasibility LP at horizon N with |u_i| <= limit_i: (feasible, u (N, 5) or None, info)."""
         N = int(N)
         na = len(self.act)
-        b = self.target(N)
+        rows = self.rows
+        b = self.target(N)[rows]
         if N == 0:
-            res = b - self.x0
-            ok = bool(np.all(np.abs(res) <= 1e-12 * (1.0 + np.abs(self.x0))))
+            res = b - self.x0[rows]
+            ok = bool(np.all(np.abs(res) <= 1e-12 * (1.0 + np.abs(self.x0[rows]))))
             return ok, (np.zeros((0, 5)) if ok else None), {"status": 0 if ok else 2}
         G, free = self.reach(N)
+        G, free = G[rows], free[rows]
         lim = np.tile(np.asarray(limit, float)[self.act], N)
         A = G * lim[None, :]  # in v = u / limit, |v| <= 1
         rhs = b - free
@@ -424,15 +429,35 @@ def _slew_horizon(model, maneuver, dt):
     return math.ceil(maneuver.duration + _EXTRA_TIME_S[model.config]) + dt
 
 
-def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon):
+def constrained_states(model, dt, max_mode_hz=None):
+    """Indices of the states the flexible bound brings to rest: all but the modal coordinates and
+    rates of the elastic modes above ``max_mode_hz`` (default the Nyquist frequency 1 / (2 dt)).
+
+    A zero-order-held command at interval dt cannot steer a mode above the Nyquist frequency
+    independently of its alias below it, and one whose period divides dt not at all (the held
+    input integrates to zero over whole periods): the laboratory article's 10-mode model has
+    such modes at dt = 0.02 s, which made "every state exactly at rest" infeasible at any horizon
+    while the LQR settles the slew in 3 s.  Those modes are left free (and reported by the
+    bound's ``free_modes``); the orbit models at their default intervals have none.
+    """
+    n, n_p = model.n_modes, model.dynamics.n_p
+    n_x = 6 + 2 * n_p
+    f_max = 0.5 / dt if max_mode_hz is None else float(max_mode_hz)
+    free = np.flatnonzero(np.asarray(model.modal_frequencies_hz[:n]) > f_max)
+    drop = set((3 + free).tolist()) | set((6 + n_p + free).tolist())
+    return np.array([i for i in range(n_x) if i not in drop], dtype=np.int64), free
+
+
+def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon, max_mode_hz=None):
     n_p = model.dynamics.n_p
     n_x = 6 + 2 * n_p
+    rows, _ = constrained_states(model, dt, max_mode_hz)
     x0 = np.zeros(n_x) if x0 is None else np.asarray(x0, float)
     if x0.shape != (n_x,):
         raise ValueError(f"x0 must have shape ({n_x},), got {x0.shape}")
     if linearization == "slew":
         pm = model.perturbation(maneuver, dt, horizon, feedforward=False)
-        return _LinearProblem(pm.Phi, pm.Gamma, pm.c, x0, lambda N: target_state(maneuver, N * dt, n_p), model.u_max, act), pm
+        return _LinearProblem(pm.Phi, pm.Gamma, pm.c, x0, lambda N: target_state(maneuver, N * dt, n_p), model.u_max, act, rows), pm
     C_T = maneuver.dcm(maneuver.duration)
     key = ("rest-model", _model_key(model), tuple(np.round(C_T, 15).ravel()), dt, horizon)
 
@@ -447,7 +472,7 @@ def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon):
     C = rotvec_to_dcm(x0[:3]) @ maneuver.dcm(0.0)
     xr[:3] = -rotvec_from_dcm(C @ C_T.T)
     xr[3 + n_p : 6 + n_p] = x0[3 + n_p : 6 + n_p] + maneuver.omega(0.0)
-    return _LinearProblem(pm.Phi, pm.Gamma, pm.c, xr, lambda N: np.zeros(n_x), model.u_max, act), pm
+    return _LinearProblem(pm.Phi, pm.Gamma, pm.c, xr, lambda N: np.zeros(n_x), model.u_max, act, rows), pm
 
 
 def _default_horizon(model, man, dt, linearization, horizon):
@@ -458,7 +483,8 @@ def _default_horizon(model, man, dt, linearization, horizon):
     return max(1.5 * man.duration, man.duration + 5.0, 10.0 * dt)
 
 
-def flexible_feasible(model, maneuver_spec, actuators, dt, n_steps, *, margin=1.0, linearization="slew", x0=None, horizon=None):
+def flexible_feasible(model, maneuver_spec, actuators, dt, n_steps, *, margin=1.0, linearization="slew", x0=None, horizon=None,
+                      max_mode_hz=None):
     """The LP of :func:`flexible_min_time` at one horizon: (feasible, command (N, 5) or None).
 
     For checking a bound (``flexible_feasible(..., result["infeasible_at"])`` is False) or for a
@@ -471,7 +497,7 @@ def flexible_feasible(model, maneuver_spec, actuators, dt, n_steps, *, margin=1.
         raise ValueError(f"linearization={linearization!r} is not allowed; allowed: {list(LINEARIZATIONS)}")
     horizon = _default_horizon(model, man, dt, linearization, horizon)
     horizon = max(horizon, (int(n_steps) + 1) * dt)
-    prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, horizon)
+    prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, horizon, max_mode_hz)
     ok, u, _ = prob.solve(int(n_steps), margin * model.u_max)
     return ok, u
 
@@ -488,6 +514,8 @@ def flexible_min_time(
     linearization="slew",
     x0=None,
     horizon=None,
+    max_mode_hz=None,
+    target_offset=None,
 ):
     """Flexible time-optimal rest-to-rest time of the discretized perturbation model.
 
@@ -537,6 +565,12 @@ def flexible_min_time(
         margin: fraction of the limits the LP may use (1 for the bound; < 1 leaves feedback
             authority, as :class:`baselines.time_optimal.TimeOptimal` does).
         x0: initial state in the perturbation coordinates about the maneuver at t = 0.
+        target_offset: added to the required x_N (n_x,), e.g. the pointing equilibrium of a
+            controller that holds the target against a constant load (the laboratory's gravity
+            on the tilted article); None: rest at the target itself (the bound).
+        max_mode_hz: elastic modes above this frequency are left free at N (default: the
+            Nyquist frequency 1 / (2 dt); ``math.inf``: every mode at rest); see
+            :func:`constrained_states`.
         horizon: the discretization's horizon (s); None: the environments' default record for
             ``"slew"`` (so the env's cached model is reused), ~1.5 x the bang-bang time for
             ``"target"``.  It is doubled while the LP is infeasible at its end and the horizon is
@@ -565,14 +599,21 @@ def flexible_min_time(
     if x0 is not None and not np.any(x0):
         x0 = None  # rest at the initial attitude: the default (one cache entry)
     x0_key = None if x0 is None else tuple(np.asarray(x0, float).ravel().tolist())
+    rows, free_modes = constrained_states(model, dt, max_mode_hz)
+    if target_offset is not None and not np.any(target_offset):
+        target_offset = None
+    off_key = None if target_offset is None else tuple(np.asarray(target_offset, float).ravel().tolist())
     key = ("flexible", _model_key(model), man.name, tuple(man.axis), man.angle, man.alpha, tuple(act), dt,
-           float(margin), linearization, x0_key, horizon)
+           float(margin), linearization, x0_key, horizon, tuple(rows.tolist()), off_key)
 
     def build():
         h = horizon
         guess = max(1, _steps(man.duration, dt))
         while True:
-            prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h)
+            prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h, max_mode_hz)
+            if target_offset is not None:
+                off = np.asarray(target_offset, float)
+                prob.target = lambda M, t0=prob.target, off=off: t0(M) + off
             N, u, info_n, info_below = _bisect(prob, margin * model.u_max, n_hi=guess)
             # infeasible over the whole horizon: extend it while it is shorter than 4 bang-bang
             # times (beyond that, the actuators cannot do it: e.g. the reflector forces alone)
@@ -592,11 +633,12 @@ def flexible_min_time(
             "n_modes": model.n_modes,
             "lp_status": (info_n.get("status"), info_below.get("status")),
             "attitude_controllable": attitude_controllable(model, act),
+            "free_modes": tuple(int(i) for i in free_modes),
         }
         if N is not None:
             xs = prob.simulate(u)
             tgt = prob.target(N)
-            out["residual"] = float(np.max(np.abs(xs[-1] - tgt)))
+            out["residual"] = float(np.max(np.abs(xs[-1] - tgt)[rows]))
             out["command"] = u
             out["states"] = xs
             out["target"] = tgt

@@ -24,7 +24,7 @@ test asserts that, with the measured numbers (orbit, 4 modes, seed 0):
 
 Measured for the closed-loop baselines (settling time s; orbit, 4 modes):
 roll20 perturbation lqr 13.25, tracking-lqr 12.70, time-optimal 4.35; roll20 nonlinear lqr 13.25,
-tracking-lqr 12.70, time-optimal 6.70; pitch90 perturbation lqr 65.90, tracking-lqr 66.00,
+tracking-lqr 12.70, time-optimal 4.35 (6.70 before the shooting correction); pitch90 perturbation lqr 65.90, tracking-lqr 66.00,
 time-optimal 25.10.
 """
 

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from scole_gym import bounds, make_model
+from baselines import LQR
 from scole_gym.envs import OrbitSlewEnv
 
 DT = 0.05
@@ -236,3 +237,30 @@ if __name__ == "__main__":  # the report
             print(f"flexible {lin:6s} {act:7s}: {r['min_time_s']:.2f} s ({r['n_steps']}), open loop on the nonlinear "
                   f"equations: {e['pointing_error_end_deg']:.4f} deg at the end, {e['max_pointing_error_coast_deg']:.4f} deg "
                   "peak in 10 s of coast")
+
+
+def test_lab_bound_leaves_modes_above_nyquist_free_and_time_optimal_settles():
+    """The laboratory article (10 modes, dt 0.02 s) has modes above the 25 Hz Nyquist frequency,
+    one at 100.8 Hz (2.02 periods per interval: a held input barely reaches it), which made
+    "every state at rest" infeasible at any horizon.  Left free, the bound exists; TimeOptimal
+    ends its LP at the LQR's pointing equilibrium and holds it against gravity."""
+    from scole_gym.envs import LabSlewEnv
+    from scole_gym.evaluation import evaluate
+
+    m = make_model("lab", n_modes=10)
+    rows, free = bounds.constrained_states(m, 0.02)
+    assert np.all(m.modal_frequencies_hz[free] > 25.0) and np.all(np.delete(m.modal_frequencies_hz, free) <= 25.0)
+    assert len(rows) == 6 + 2 * m.dynamics.n_p - 2 * len(free)
+    r = bounds.flexible_min_time(m, "roll20", "both", 0.02)
+    assert math.isfinite(r["min_time_s"]) and r["free_modes"] == tuple(free)
+    assert not bounds.flexible_feasible(m, "roll20", "both", 0.02, r["infeasible_at"])[0]
+    assert r["min_time_s"] >= bounds.rigid_min_time(m, "roll20", "both", dt=0.02) - 1e-9
+    mod = _time_optimal_module()
+    kw = {"reference": "none", "n_modes": 10}
+    res = evaluate(lambda env: mod.TimeOptimal.from_env(env), "lab", episodes=1, seed=0, env_kwargs=kw, progress=False)
+    ep = res.episodes[0]
+    assert math.isfinite(ep["settling_time_s"]) and ep["final_pointing_error_deg"] < 0.1 * TOL_DEG
+    lqr = evaluate(lambda env: LQR.from_env(env), "lab", episodes=1, seed=0, env_kwargs=kw, progress=False).episodes[0]
+    assert ep["settling_time_s"] < lqr["settling_time_s"]
+    ctl = mod.TimeOptimal.from_env(LabSlewEnv(**kw))
+    assert np.any(ctl.u_star != 0)  # the holding command against gravity
