@@ -1,0 +1,351 @@
+"""``sweep.py``: seed and hyperparameter sweeps of train.py on Ray Tune.
+
+A tiny sweep on a local Ray instance with 2 CPUs (2 trials of 256 steps on a small problem --
+orbit roll20, 4 modes, 15 s records, 16-unit networks -- and 1 evaluation episode): both trials
+finish, the table has both rows, the best is the argmax / argmin of the stated metric and its run
+directory is copied; a failing trial (a negative learning rate, which torch's Adam rejects) is
+recorded with its error while the other finishes; resuming runs no finished trial again (counted
+by the attempts each trial records in its run directory, and the model files left untouched),
+including after a real interruption (Ctrl-C of ``python sweep.py`` in a subprocess); the
+description's validation; the message without Ray.
+
+The in-process sweeps share one local Ray instance per pytest-xdist worker (a module fixture);
+two workers each starting one is fine (independent local instances).  Nothing here checks that
+the agents learn.
+"""
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+import sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV_ID = "scole_gym/OrbitSlew-v0"
+SMALL = {"maneuver": "roll20", "n_modes": 4, "max_time_s": 15.0}
+TINY_HP = {
+    "policy": "MlpPolicy",
+    "policy_kwargs": {"net_arch": {"pi": [16, 16], "vf": [16, 16]}, "log_std_init": -1.0},
+    "n_timesteps": 256,
+    "n_envs": 2,
+    "n_steps": 64,
+    "batch_size": 64,
+    "n_epochs": 2,
+    "learning_rate": 1.0e-3,
+    "gamma": 0.99,
+    "normalize": {"norm_obs": True, "norm_reward": True},
+    "env_kwargs": SMALL,
+    "residual": {"base": "tracking-lqr", "scale": 0.1},
+    "eval": {"every": 10_000, "episodes": 1, "seed": 7},
+}
+
+
+def _description(tmp_path, **changes):
+    """A tiny sweep description (a dict) over a tiny hyperparameter file in ``tmp_path``."""
+    hp_file = tmp_path / "tiny_ppo.yml"
+    if not hp_file.exists():
+        hp_file.write_text(yaml.safe_dump({ENV_ID: TINY_HP}))
+    desc = {
+        "algo": "ppo", "env": "orbit", "hyperparams_file": str(hp_file), "seeds": [0], "timesteps": 256,
+        "eval": {"every": 10_000, "episodes": 1, "seed": 7}, "search": {"learning_rate": [1.0e-3, 5.0e-4]},
+        "metric": "return", "plots": False,
+    }
+    desc.update(changes)
+    return desc
+
+
+def _write(tmp_path, desc, name="sweep.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(desc, sort_keys=False))
+    return str(path)
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _attempts(out, trial):
+    with open(os.path.join(out, "runs", trial, sweep.TRIAL_FILE)) as f:
+        return json.load(f)["attempts"]
+
+
+def _mtime(out, trial):
+    return os.stat(os.path.join(out, "runs", trial, "model.zip")).st_mtime_ns
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    ray = pytest.importorskip("ray")
+    started = not ray.is_initialized()
+    if started:
+        sweep.init_ray(num_cpus=2, verbose=0)
+    yield ray
+    if started:
+        ray.shutdown()
+
+
+# ---------------------------------------------------------------------------------------------
+# the description (no Ray needed)
+# ---------------------------------------------------------------------------------------------
+def test_load_sweep_normalizes_the_description(tmp_path):
+    desc = _description(
+        tmp_path, seeds=[3, 4], env_kwargs={"n_modes": 6}, overrides={"n_envs": 1, "policy_kwargs.log_std_init": -2.0},
+        search={"learning_rate": [1.0e-3, 3.0e-4], "clip_range": {"grid": [0.1, 0.2, 0.3]},
+                "gae_lambda": {"type": "choice", "values": [0.9, 0.95]}, "ent_coef": {"type": "uniform", "low": 0, "high": 0.01},
+                "max_grad_norm": {"type": "loguniform", "low": "1e-2", "high": 1}, "n_epochs": {"type": "randint", "low": 2, "high": 5},
+                "residual.scale": [0.05, 0.1]},
+        num_samples=2, metric="settling_time_s",
+    )
+    spec = sweep.load_sweep(_write(tmp_path, desc))
+    assert spec["env_id"] == ENV_ID and spec["algo"] == "ppo" and spec["mode"] == "min"
+    assert spec["n_trials"] == 2 * (2 * 3 * 2) * 2
+    hp = spec["hyperparams"]
+    assert hp["env_kwargs"] == {**SMALL, "n_modes": 6} and hp["n_envs"] == 1 and hp["n_timesteps"] == 256
+    assert hp["policy_kwargs"] == {"net_arch": {"pi": [16, 16], "vf": [16, 16]}, "log_std_init": -2.0}
+    assert hp["eval"] == {"every": 10_000, "episodes": 1, "seed": 7} and hp["checkpoint_every"] == 10_000
+    s = spec["search"]
+    assert s["learning_rate"] == {"type": "grid", "values": [1.0e-3, 3.0e-4]}
+    assert s["clip_range"] == {"type": "grid", "values": [0.1, 0.2, 0.3]}
+    assert s["max_grad_norm"] == {"type": "loguniform", "low": 0.01, "high": 1.0}  # "1e-2": YAML's string, read as a number
+    assert s["n_epochs"] == {"type": "randint", "low": 2, "high": 5}
+    assert sweep.load_sweep(_description(tmp_path, metric="return"))["mode"] == "max"
+    assert sweep.load_sweep(_description(tmp_path, metric="return", mode="min"))["mode"] == "min"
+    # the shipped example is valid, and the default hyperparameter file is the shipped one
+    example = sweep.load_sweep(str(ROOT / "sweeps" / "orbit_ppo_seeds.yaml"))
+    assert example["n_trials"] == 6 and example["hyperparams_file"].endswith(os.path.join("hyperparams", "OrbitSlew-v0_ppo.yml"))
+
+
+def test_the_module_docstring_example_is_a_valid_description():
+    import textwrap
+
+    head = "Sweep description (YAML mapping; relative paths are relative to the file's directory)::\n\n"
+    block = sweep.__doc__.split(head, 1)[1].split("\n\nKeys of", 1)[0]
+    desc = yaml.safe_load(textwrap.dedent(block))
+    assert set(desc) == set(sweep.SWEEP_KEYS)
+    desc.pop("hyperparams_file")  # a placeholder name
+    spec = sweep.load_sweep(desc)
+    assert spec["n_trials"] == 3 * 2 * 2 * 2 and spec["search"]["n_epochs"]["type"] == "randint"
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"algorithm": "ppo"}, r"unknown key\(s\) \['algorithm'\]; allowed: \['algo'"),
+    ({"algo": "dqn"}, r"algo='dqn' is not allowed; allowed: \['ppo', 'sac'\]"),
+    ({"env": "Pendulum-v1"}, r"env: env_id='Pendulum-v1' is not allowed"),
+    ({"metric": "reward"}, r"metric='reward' is not allowed; allowed \(the evaluator's metrics\): \['settling_time_s'"),
+    ({"mode": "best"}, r"mode='best' is not allowed; allowed: \['min', 'max'\]"),
+    ({"seeds": []}, r"seeds=\[\] is not allowed; allowed: a non-empty list of integers"),
+    ({"seeds": [0, 0]}, r"repeats a seed"),
+    ({"timesteps": 0}, r"timesteps=0 is not allowed; allowed: >= 1"),
+    ({"search": {"learning_rate": 3e-4}}, r"search.learning_rate=0.0003 is not allowed; allowed: a list \(a grid\) or a mapping"),
+    ({"search": {"learning_rate": {"type": "normal", "mean": 0}}}, r"type='normal' is not allowed; allowed: \['grid', 'choice'"),
+    ({"search": {"learning_rate": {"type": "uniform", "low": 1}}}, r"type uniform needs \['low', 'high'\], missing \['high'\]"),
+    ({"search": {"learning_rate": {"type": "uniform", "low": 1, "high": 2, "q": 1}}}, r"unknown key\(s\) \['q'\] for type uniform"),
+    ({"search": {"learning_rate": {"type": "uniform", "low": 2, "high": 1}}}, r"low=2.0 must be below high=1.0"),
+    ({"search": {"learning_rate": {"type": "loguniform", "low": 0, "high": 1}}}, r"low=0.0 is not allowed for loguniform; allowed: > 0"),
+    ({"search": {"n_epochs": {"type": "randint", "low": 1.5, "high": 4}}}, r"n_epochs.low=1.5 is not allowed; allowed: an integer"),
+    ({"search": {"learning_rate": {"type": "choice", "values": []}}}, r"values=\[\] is not allowed; allowed: a non-empty list"),
+    ({"search": {"learningrate": [1e-3]}}, r"search key 'learningrate' is not a hyperparameter of this algorithm; allowed: \["),
+    ({"search": {"n_timesteps": [100]}}, r"the budget is the sweep's 'timesteps'"),
+    ({"search": {"eval.seed": [1, 2]}}, r"the evaluation is the sweep's 'eval'"),
+    ({"search": {"residual.base": ["tracking-lqr", "pid"]}}, r"search.residual.base='pid'.*residual base='pid' is not allowed"),
+    ({"overrides": {"buffer_size": 10}}, r"overrides key 'buffer_size' is not a hyperparameter"),  # a SAC argument
+    ({"eval": {"episodes": 1, "every_steps": 5}}, r"eval: unknown key\(s\) \['every_steps'\]"),
+    ({"hyperparams_file": "missing.yml"}, r"hyperparams_file: hyperparameter file not found"),
+])
+def test_bad_descriptions_name_the_key_and_what_is_allowed(tmp_path, changes, match):
+    with pytest.raises(ValueError, match=match):
+        sweep.load_sweep(_description(tmp_path, **changes))
+
+
+def test_missing_keys_and_command_line_errors(tmp_path, capsys):
+    desc = _description(tmp_path)
+    del desc["metric"], desc["seeds"]
+    with pytest.raises(ValueError, match=r"missing required key\(s\) \['seeds', 'metric'\]"):
+        sweep.load_sweep(desc)
+    bad = _write(tmp_path, _description(tmp_path, metric="reward"), "bad.yaml")
+    with pytest.raises(SystemExit, match=r"^sweep.py: error: .*bad.yaml: metric='reward' is not allowed"):
+        sweep.main([bad, "--out", str(tmp_path / "out")])
+    (tmp_path / "broken.yaml").write_text("algo: [ppo\n")
+    with pytest.raises(SystemExit, match=r"broken.yaml: not valid YAML"):
+        sweep.main([str(tmp_path / "broken.yaml")])
+    with pytest.raises(SystemExit, match="--retry-errored needs --resume"):
+        sweep.main([bad, "--retry-errored"])
+    with pytest.raises(SystemExit) as exc:
+        sweep.main([str(ROOT / "sweeps" / "orbit_ppo_seeds.yaml"), "--help"])
+    assert exc.value.code == 0 and "--address" in capsys.readouterr().out
+
+
+def test_missing_ray_gives_the_install_command(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    monkeypatch.setitem(sys.modules, "ray.tune", None)
+    with pytest.raises(SystemExit) as exc:
+        sweep.main([_write(tmp_path, _description(tmp_path)), "--out", str(tmp_path / "out")])
+    assert str(exc.value.code) == 'sweep.py: error: Ray is not installed; pip install -e ".[ray]"'
+
+
+def test_rank_rows_handles_infinite_settling_times_and_ties():
+    rows = [
+        {"trial": "a", "status": "ok", "settling_time_s": math.inf, "return": -1.0},
+        {"trial": "b", "status": "ok", "settling_time_s": 12.0, "return": -3.0},
+        {"trial": "c", "status": "error"},
+        {"trial": "d", "status": "ok", "settling_time_s": math.nan, "return": 0.0},
+        {"trial": "e", "status": "ok", "settling_time_s": 12.0, "return": -2.0},
+        {"trial": "f", "status": "ok", "settling_time_s": math.inf, "return": -0.5},
+    ]
+    assert [r["trial"] for r in sweep.rank_rows(rows, "settling_time_s", "min")] == ["e", "b", "f", "a", "d"]
+    assert [r["trial"] for r in sweep.rank_rows(rows, "return", "max")] == ["d", "f", "a", "e", "b"]
+    assert [r["trial"] for r in sweep.rank_rows(rows, "settling_time_s", "max")][:2] == ["f", "a"]
+
+
+def test_param_space_maps_the_search_to_ray_domains(tmp_path):
+    pytest.importorskip("ray")
+    from ray import tune
+    from ray.tune.search.sample import Categorical, Float, Integer
+
+    spec = sweep.load_sweep(_description(tmp_path, seeds=[1, 2], search={
+        "learning_rate": [1e-3], "gamma": {"type": "choice", "values": [0.9, 0.99]},
+        "ent_coef": {"type": "uniform", "low": 0, "high": 0.1}, "max_grad_norm": {"type": "loguniform", "low": 0.1, "high": 1},
+        "n_epochs": {"type": "randint", "low": 1, "high": 3}}))
+    space = sweep.param_space(spec, runs_dir="/x")
+    assert space["seed"] == tune.grid_search([1, 2]) and space["params"]["learning_rate"] == tune.grid_search([1e-3])
+    p = space["params"]
+    assert isinstance(p["gamma"], Categorical) and isinstance(p["ent_coef"], Float) and isinstance(p["n_epochs"], Integer)
+    assert p["max_grad_norm"].lower == 0.1 and p["n_epochs"].upper == 3
+    assert space["job"]["hyperparams"] == spec["hyperparams"] and space["job"]["runs_dir"] == "/x"
+
+
+# ---------------------------------------------------------------------------------------------
+# sweeps on a local Ray instance
+# ---------------------------------------------------------------------------------------------
+def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
+    import agents
+
+    path = _write(tmp_path, _description(tmp_path))
+    out = str(tmp_path / "sweep")
+    res = sweep.run(path, out=out, verbose=0)
+    rows = res["rows"]
+    assert res["complete"] and len(rows) == 2 and [r["status"] for r in rows] == ["ok", "ok"]
+    assert sorted(r["learning_rate"] for r in rows) == [5.0e-4, 1.0e-3] and {r["seed"] for r in rows} == {0}
+    table = _read_csv(os.path.join(out, "results.csv"))
+    assert [t["trial"] for t in table] == [r["trial"] for r in rows]
+    for col in ["trial", "status", "rank", "seed", "learning_rate", *sweep.SWEEP_METRICS, "timesteps", "wall_s", "error"]:
+        assert col in table[0], col
+    assert all(int(t["timesteps"]) >= 256 and float(t["wall_s"]) > 0 and t["status"] == "ok" for t in table)
+    assert all(t["env_settle_time_s"] == "inf" for t in table)  # 15 s records never meet the env's dwell: inf, kept
+    # the best is the argmax of the metric over the table (mode max: the default for return)
+    best = max(table, key=lambda t: float(t["return"]))
+    assert res["best"]["trial"] == best["trial"] and best["rank"] == "1"
+    md = open(os.path.join(out, "results.md")).read()
+    assert all(f"| {r['trial']} | ok |" in md for r in rows) and "ranked by return (max)" in md
+    info = json.load(open(os.path.join(out, "best", "best.json")))
+    assert info["trial"] == best["trial"] and info["value"] == pytest.approx(float(best["return"]))
+    assert info["settings"] == {"learning_rate": float(best["learning_rate"])} and info["seed"] == 0
+    agent = agents.load(os.path.join(out, "best"))
+    assert agent.num_timesteps == int(best["timesteps"]) and agent.env_kwargs == SMALL
+    assert yaml.safe_load(open(os.path.join(out, "best", "hyperparams.yml")))[ENV_ID]["learning_rate"] == float(best["learning_rate"])
+
+    # resuming a finished sweep runs nothing again
+    before = {r["trial"]: _mtime(out, r["trial"]) for r in rows}
+    again = sweep.run(path, out=out, resume=True, verbose=0)
+    assert [r["trial"] for r in again["rows"]] == [r["trial"] for r in rows]
+    assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
+    for r in rows:
+        assert len(_attempts(out, r["trial"])) == 1 and _mtime(out, r["trial"]) == before[r["trial"]]
+    # a sweep directory needs --resume or --overwrite; a resume runs the same description
+    with pytest.raises(SystemExit, match="already holds a sweep; pass --resume"):
+        sweep.run(path, out=out, verbose=0)
+    changed = _write(tmp_path, _description(tmp_path, timesteps=512), "changed.yaml")
+    with pytest.raises(SystemExit, match=r"the sweep description changed .*\(hyperparams, timesteps\)"):
+        sweep.run(changed, out=out, resume=True, verbose=0)
+
+
+def test_failing_trial_is_recorded_and_the_other_finishes(ray_local, tmp_path):
+    path = _write(tmp_path, _description(tmp_path, search={"learning_rate": [1.0e-3, -1.0e-3]}, metric="settling_time_s"))
+    out = str(tmp_path / "sweep")
+    res = sweep.run(path, out=out, verbose=0)
+    by_lr = {r["learning_rate"]: r for r in res["rows"]}
+    ok, bad = by_lr[1.0e-3], by_lr[-1.0e-3]
+    assert res["complete"] and ok["status"] == "ok" and math.isfinite(ok["settling_time_s"])
+    assert bad["status"] == "error" and "Invalid learning rate: -0.001" in bad["error"] and bad.get("rank") is None
+    assert res["best"]["trial"] == ok["trial"]
+    table = {t["trial"]: t for t in _read_csv(os.path.join(out, "results.csv"))}
+    assert table[bad["trial"]]["status"] == "error" and "Invalid learning rate" in table[bad["trial"]]["error"]
+    assert table[bad["trial"]]["settling_time_s"] == "" and table[ok["trial"]]["rank"] == "1"
+    assert _attempts(out, bad["trial"])[0]["status"] == "error"
+
+    # --retry-errored runs the failed trial again (from scratch: Ray gives it a new id), not the finished one
+    mtime = _mtime(out, ok["trial"])
+    again = sweep.run(path, out=out, resume=True, retry_errored=True, verbose=0)
+    assert len(again["rows"]) == 2 and {r["status"] for r in again["rows"]} == {"ok", "error"}
+    retried = next(r for r in again["rows"] if r["status"] == "error")
+    assert retried["trial"] != bad["trial"] and "Invalid learning rate" in retried["error"]
+    assert len(_attempts(out, ok["trial"])) == 1 and _mtime(out, ok["trial"]) == mtime
+
+
+def test_uri_storage_sends_the_run_as_a_checkpoint(ray_local, tmp_path):
+    """--storage as a URI (s3://... on a cluster; file:// here): the run directories travel as the
+    trials' Ray checkpoints and the best one is fetched from the storage."""
+    import agents
+
+    store = tmp_path / "store"
+    store.mkdir()
+    path = _write(tmp_path, _description(tmp_path, search={}, seeds=[2]))
+    out = str(tmp_path / "sweep")
+    res = sweep.run(path, out=out, storage=f"file://{store}", verbose=0)
+    assert res["complete"] and [r["status"] for r in res["rows"]] == ["ok"]
+    assert res["experiment"] == f"file://{store}/sweep" and (store / "sweep" / "tuner.pkl").is_file()
+    assert not os.path.exists(os.path.join(out, "runs"))
+    assert agents.load(os.path.join(out, "best")).num_timesteps == res["rows"][0]["timesteps"]
+
+
+def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tmp_path):
+    """Ctrl-C of ``python sweep.py`` while the second of two trials runs (one at a time), then
+    ``--resume``: the finished trial is not run again, the interrupted one completes.  Both runs
+    attach to the module's Ray instance with ``--address`` (as on a cluster: the repository
+    travels as the job's working_dir)."""
+    address = ray_local.get_runtime_context().gcs_address
+    path = _write(tmp_path, _description(tmp_path, search={}, seeds=[0, 1], max_concurrent_trials=1))
+    out = str(tmp_path / "sweep")
+    cmd = [sys.executable, str(ROOT / "sweep.py"), path, "--out", out, "--address", address]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    runs = os.path.join(out, "runs")
+    deadline = time.monotonic() + 240
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if os.path.isdir(runs) and len(os.listdir(runs)) >= 2:  # the second trial has started
+                break
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.communicate()[0]
+        proc.send_signal(signal.SIGINT)
+        log = proc.communicate(timeout=180)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, log
+    first = {t["trial"]: t["status"] for t in _read_csv(os.path.join(out, "results.csv"))}
+    done = [t for t, s in first.items() if s == "ok"]
+    assert sorted(first.values()) == ["ok", "unfinished"], log
+    mtime = _mtime(out, done[0])
+
+    again = subprocess.run(cmd + ["--resume"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    assert again.returncode == 0, again.stdout + again.stderr
+    table = {t["trial"]: t for t in _read_csv(os.path.join(out, "results.csv"))}
+    assert set(table) == set(first) and {t["status"] for t in table.values()} == {"ok"}
+    (todo,) = set(first) - set(done)
+    assert len(_attempts(out, done[0])) == 1 and _mtime(out, done[0]) == mtime  # not run again
+    assert len(_attempts(out, todo)) == 2  # started again (continuing its train.py run when it had a checkpoint)
+    assert "resuming" in again.stdout
