@@ -231,7 +231,7 @@ def _set_dotted(hp, key, value):
         if node.get(part) is None:
             node[part] = {}
         if not isinstance(node[part], dict):
-            raise ValueError(f"{key}: {'.'.join(parts[:i + 1])} is {node[part]!r}, not a mapping")
+            raise ValueError(f"{key}: {'.'.join(parts[:i + 1])} is {node[part]!r}, not a mapping")  # noqa: TRY004 (a description error)
         node = node[part]
     node[parts[-1]] = copy.deepcopy(value)
     return hp
@@ -243,7 +243,7 @@ def _search_spec(key, spec, source):
     if isinstance(spec, list):
         spec = {"grid": spec}
     if not isinstance(spec, dict):
-        raise ValueError(f"{source}: {where}={spec!r} is not allowed; allowed: a list (a grid) or a mapping "
+        raise ValueError(f"{source}: {where}={spec!r} is not allowed; allowed: a list (a grid) or a mapping "  # noqa: TRY004
                          f"{{type: {'|'.join(SEARCH_TYPES)}, ...}} (a fixed value goes in 'overrides')")
     if "grid" in spec and "type" not in spec:
         _check(set(spec) == {"grid"}, source, f"{where}: a grid is {{grid: [values]}}, got keys {sorted(spec)}")
@@ -598,7 +598,7 @@ class _DropTrialErrorLogs(logging.Filter):
 
     def filter(self, record):
         msg = str(record.msg)
-        return not (msg.startswith("Trial task failed") or msg.startswith("Trials did not complete"))
+        return not msg.startswith(("Trial task failed", "Trials did not complete"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -633,8 +633,8 @@ def _trial_error(trial):
             with open(path) as f:
                 lines = [ln.strip() for ln in f if ln.strip()]
             return lines[-1] if lines else ""
-    except Exception:  # a progress line is not worth failing the sweep
-        pass
+    except Exception as exc:  # noqa: BLE001 (a progress line is not worth failing the sweep)
+        return f"see Ray's error.txt of the trial ({exc!r})"
     return "see Ray's error.txt of the trial"
 
 
@@ -675,7 +675,7 @@ def _row(result, spec, runs_dir):
     m = dict(result.metrics or {})
     path = str(result.path or "")
     base = os.path.basename(path.rstrip("/"))
-    trial_id = m.get("trial_id") or (base[len("trial_"):] if base.startswith("trial_") else base)
+    trial_id = m.get("trial_id") or base.removeprefix("trial_")
     row = {"trial": trial_id, "seed": cfg.get("seed")}
     params = cfg.get("params") or {}
     for key in spec["search"]:
@@ -881,7 +881,7 @@ def run(sweep, out=None, resume=False, overwrite=False, retry_errored=False, add
              + (f", best: trial {best['trial']}" if best else ""))
     table = _write_tables(rows, spec, out, title)
     if best is not None:
-        _copy_best(best, dict((id(p[0]), p[1]) for p in pairs).get(id(best)), spec, out)
+        _copy_best(best, next(res for row, res in pairs if row is best), spec, out)
     else:
         shutil.rmtree(os.path.join(out, "best"), ignore_errors=True)
     if verbose:

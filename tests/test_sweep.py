@@ -248,14 +248,14 @@ def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
     # the best is the argmax of the metric over the table (mode max: the default for return)
     best = max(table, key=lambda t: float(t["return"]))
     assert res["best"]["trial"] == best["trial"] and best["rank"] == "1"
-    md = open(os.path.join(out, "results.md")).read()
+    md = Path(out, "results.md").read_text()
     assert all(f"| {r['trial']} | ok |" in md for r in rows) and "ranked by return (max)" in md
-    info = json.load(open(os.path.join(out, "best", "best.json")))
+    info = json.loads(Path(out, "best", "best.json").read_text())
     assert info["trial"] == best["trial"] and info["value"] == pytest.approx(float(best["return"]))
     assert info["settings"] == {"learning_rate": float(best["learning_rate"])} and info["seed"] == 0
     agent = agents.load(os.path.join(out, "best"))
     assert agent.num_timesteps == int(best["timesteps"]) and agent.env_kwargs == SMALL
-    assert yaml.safe_load(open(os.path.join(out, "best", "hyperparams.yml")))[ENV_ID]["learning_rate"] == float(best["learning_rate"])
+    assert yaml.safe_load(Path(out, "best", "hyperparams.yml").read_text())[ENV_ID]["learning_rate"] == float(best["learning_rate"])
 
     # resuming a finished sweep runs nothing again
     before = {r["trial"]: _mtime(out, r["trial"]) for r in rows}
@@ -341,7 +341,7 @@ def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tm
     assert sorted(first.values()) == ["ok", "unfinished"], log
     mtime = _mtime(out, done[0])
 
-    again = subprocess.run(cmd + ["--resume"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    again = subprocess.run(cmd + ["--resume"], check=False, cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
     assert again.returncode == 0, again.stdout + again.stderr
     table = {t["trial"]: t for t in _read_csv(os.path.join(out, "results.csv"))}
     assert set(table) == set(first) and {t["status"] for t in table.values()} == {"ok"}
