@@ -237,6 +237,8 @@ def test_render_human_mode_runs_headless():
 def test_reference_none_observation_is_the_error_relative_to_the_target():
     """reference="none": the observation's attitude is the rotation from the target attitude,
     its rates absolute (the task's per-step tables against the maneuver's own formulas)."""
+    import gymnasium as gym
+
     from scole_gym.physics.rotation import rotvec_from_dcm, rotvec_to_dcm
 
     env = gym.make("scole_gym/OrbitSlew-v0", reference="none", randomize={"initial": 2.0})
