@@ -250,6 +250,8 @@ def _factory(label, kind, obj, bars, episodes):
                 from baselines import make_baseline
 
                 ctrl = make_baseline(obj, env)
+            elif hasattr(obj, "for_env"):  # a loaded agent: its base controller built for this env
+                ctrl = obj.for_env(env)
             elif hasattr(obj, "predict"):
                 ctrl = obj
             elif isinstance(obj, type):

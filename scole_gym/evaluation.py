@@ -218,7 +218,9 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
             start).  ``episode_start=np.array([True])`` is passed on the first step of an
             episode.  A callable without ``predict`` (for example ``LQR.from_env``) is called
             once with the environment to build the controller; so is a class (through its
-            ``from_env`` if it has one).
+            ``from_env`` if it has one).  An object with ``for_env(env)`` (an agent of
+            ``agents.load``) is replaced by ``controller.for_env(env)``: a residual agent's base
+            controller is then built for the evaluation's env (its dynamics), not the training's.
         env_id: a registered id (``"scole_gym/OrbitSlew-v0"``, ``"scole_gym/LabSlew-v0"``) or
             ``"orbit"`` / ``"lab"``; anything else raises ``ValueError``.
         episodes: number of episodes; episode i is reset with ``seed + i``.
@@ -252,6 +254,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     try:
         if isinstance(controller, type):  # a controller class: build it for this env
             controller = controller.from_env(env) if hasattr(controller, "from_env") else controller(env)
+        elif hasattr(controller, "for_env"):  # a loaded agent: its base controller built for this env
+            controller = controller.for_env(env)
         elif not hasattr(controller, "predict"):
             if not callable(controller):
                 raise TypeError("controller must have predict(observation, state, episode_start, deterministic) or be a callable env -> controller")

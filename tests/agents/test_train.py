@@ -434,3 +434,29 @@ def test_sigterm_saves_a_checkpoint(tmp_path):
     ck = agents.latest_checkpoint(str(out))
     assert ck["num_timesteps"] >= 128 and agents.load(str(out)).num_timesteps == ck["num_timesteps"]
     assert _read_csv(str(out / "train_log.csv"))[-1]["interrupted"] == "True"
+
+
+def test_evaluate_builds_a_residual_agents_base_for_the_evaluation_env(tmp_path):
+    """A residual agent trained on the perturbation model and evaluated on the nonlinear one gets
+    its base controller built for the nonlinear env (TimeOptimal: with the shooting correction)."""
+    from scole_gym.evaluation import evaluate
+
+    kw = {**SMALL, "reference": "none"}
+    hp = _yaml(tmp_path, "to.yml", {**PPO_HP, "n_timesteps": 128, "env_kwargs": kw, "normalize": False,
+                                    "residual": {"base": "time-optimal", "scale": 0.02},
+                                    "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
+    out = str(tmp_path / "to")
+    train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--no-baselines", "--verbose", "0"])
+    agent = agents.load(out)
+    seen = []
+    original = agent.for_env
+
+    def spy(env):
+        other = original(env)
+        seen.append((env.unwrapped.task.opts.dynamics, other.base.correction))
+        return other
+
+    agent.for_env = spy
+    res = evaluate(agent, ENV_ID, episodes=1, seed=0, env_kwargs={**kw, "dynamics": "nonlinear"})
+    assert seen and seen[0][0] == "nonlinear" and seen[0][1] is not None  # the corrected base
+    assert math.isfinite(res.summary["settling_time_s"])
