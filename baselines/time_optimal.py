@@ -34,8 +34,9 @@ units, settling 6.70 s with feedback alone), so it is corrected by shooting on t
 nonlinear model with the env's own integrator (``correct=True``, :meth:`TimeOptimal.
 _correct_for_nonlinear`): the LP's terminal target is shifted by the nonlinear miss and the LP
 re-solved for the command nearest the previous one, until the miss is below 0.1 scale units
-(orbit roll20: 20.4, 1.27, 0.10, 0.012 in four runs; settling 4.35 s, as on the perturbation
-model), and the feedback tracks the nonlinear prediction.
+(orbit roll20, 10 modes: 20.4, 1.27, 0.10, 0.012 in four runs; settling 4.50 s, against 6.70 s
+uncorrected and 4.35 s on the perturbation model), and the feedback tracks the nonlinear
+prediction.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 """
