@@ -111,6 +111,8 @@ import shutil
 import sys
 import time
 
+from scole_gym.evaluation import SUMMARY_METRICS
+
 __all__ = [
     "DEFAULT_MODES",
     "SEARCH_TYPES",
@@ -129,20 +131,7 @@ REPO = os.path.dirname(os.path.abspath(__file__))
 RAY_MISSING = 'Ray is not installed; pip install -e ".[ray]"'
 
 #: the metrics a sweep can rank by: the evaluator's summary (``EvaluationResult.summary``)
-SWEEP_METRICS = (
-    "settling_time_s",
-    "settling_time_s_median",
-    "settled_fraction",
-    "env_settle_time_s",
-    "peak_pointing_error_deg",
-    "peak_pointing_error_after_slew_deg",
-    "final_pointing_error_deg",
-    "residual_elastic_energy_j",
-    "control_effort",
-    "peak_command_fraction",
-    "return",
-    "diverged_fraction",
-)
+SWEEP_METRICS = SUMMARY_METRICS
 #: the default ``mode`` of the metrics that are better large (the others: ``min``)
 DEFAULT_MODES = {"return": "max", "settled_fraction": "max"}
 #: the keys of a sweep description: (required, meaning)

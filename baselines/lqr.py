@@ -48,11 +48,11 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from scole_gym.envs.task import TOLERANCE_RAD
+
 from .bang_bang import Baseline
 
-TOLERANCE_RAD = math.radians(0.02)
-
-__all__ = ["DEFAULT_Q", "DEFAULT_R", "LQR", "TrackingLQR"]
+__all__ = ["DEFAULT_Q", "DEFAULT_R", "LQR", "TrackingLQR", "pointing_equilibrium"]
 
 #: default state weights, per group (units of the observation scales)
 DEFAULT_Q = {"attitude": 10.0, "elastic": 1.0, "rate": 10.0, "elastic_rate": 1.0}
@@ -117,6 +117,27 @@ def _solve_dare(Az, Bz, Qz, Rz, actuators):
             "is then uncontrollable but for the weak gravity-gradient coupling.)"
         )
     return Pz, Kz
+
+
+def pointing_equilibrium(model, A, B, c, state_scale, u_max):
+    """The equilibrium (x*, u*) of x' = A x + B u + c whose line of sight points at the target
+    (G x* = 0, G the linearized LOS error), the least-norm one in (x / (1000 state_scale),
+    u / u_max): the setpoint may sit many tolerance units away (a different sag, a tilt that
+    re-points the LOS) but must stay within the limits.  ``u_max`` is per column of B."""
+    dyn = model.dynamics
+    n_x, n_u, n = A.shape[0], B.shape[1], model.n_modes
+    r0 = dyn.los_base
+    L = float(np.linalg.norm(r0))
+    rh = r0 / L
+    proj = (np.eye(3) - np.outer(rh, rh)) / L
+    G = np.zeros((3, n_x))
+    G[:, :3] = -proj @ np.array([[0, -r0[2], r0[1]], [r0[2], 0, -r0[0]], [-r0[1], r0[0], 0]])
+    G[:, 3 : 3 + n] = proj @ dyn.los_phi
+    sx, su = 1000.0 * np.asarray(state_scale, float), np.asarray(u_max, float)
+    top = np.hstack([(np.eye(n_x) - A) * sx[None, :], -B * su[None, :]])
+    bottom = np.hstack([G * sx[None, :] / TOLERANCE_RAD, np.zeros((3, n_u))])
+    sol = np.linalg.lstsq(np.vstack([top, bottom]), np.concatenate([c, np.zeros(3)]), rcond=None)[0]
+    return sol[:n_x] * sx, sol[n_x:] * su
 
 
 class LQR(Baseline):
@@ -211,22 +232,7 @@ class LQR(Baseline):
 
     def _pointing_equilibrium(self, model):
         """Least-norm (x*, u*) (in scale units) with x* = A x* + B u* + c and G x* = 0."""
-        dyn = model.dynamics
-        n, n_x, n_u = model.n_modes, self.n_x, len(self.act_idx)
-        r0 = dyn.los_base
-        L = float(np.linalg.norm(r0))
-        rh = r0 / L
-        proj = (np.eye(3) - np.outer(rh, rh)) / L
-        G = np.zeros((3, n_x))
-        G[:, :3] = -proj @ np.array([[0, -r0[2], r0[1]], [r0[2], 0, -r0[0]], [-r0[1], r0[0], 0]])
-        G[:, 3 : 3 + n] = proj @ dyn.los_phi
-        # least norm in (x / (1000 scale), u / u_max): the setpoint may sit many tolerance units
-        # away (a different sag, a tilt that re-points the LOS) but must stay within the limits
-        sx, su = 1000.0 * self._sx, self._su
-        top = np.hstack([(np.eye(n_x) - self.A) * sx[None, :], -self.B * su[None, :]])
-        bottom = np.hstack([G * sx[None, :] / TOLERANCE_RAD, np.zeros((3, n_u))])
-        sol = np.linalg.lstsq(np.vstack([top, bottom]), np.concatenate([self.c_post, np.zeros(3)]), rcond=None)[0]
-        return sol[:n_x] * sx, sol[n_x:] * su
+        return pointing_equilibrium(model, self.A, self.B, self.c_post, self._sx, self._su)
 
     def feedback(self, x, k=None):
         """u = u* - K (x - x*) (+ the bias feedforward), physical units on the env's actuators."""

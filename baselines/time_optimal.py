@@ -47,48 +47,17 @@ import math
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.optimize as so
-import scipy.sparse as sp
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
 from scole_gym.physics.rotation import relative_rotvec_one
 
 from .bang_bang import Baseline
+from .lqr import pointing_equilibrium
 
 __all__ = ["TimeOptimal"]
 
 #: corrected commands, per configuration (the correction costs a few LPs and nonlinear runs)
 _CORRECTIONS = {}
-
-
-def _solve_near(prob, N, limit, u_prev):
-    """The LP of ``prob`` at horizon N, with the command nearest to ``u_prev`` (N, 5) in the
-    1-norm (of the inputs over their limits) instead of any feasible one, so that a small change
-    of the target changes the command a little: min sum t, A v = r, |v - v_prev| <= t,
-    |v| <= 1.  Returns (feasible, u (N, 5) or None)."""
-    act = prob.act
-    G, free = prob.reach(N)
-    rows = prob.rows
-    lim = np.tile(np.asarray(limit, float)[act], N)
-    A = G[rows] * lim[None, :]
-    rhs = (prob.target(N) - free)[rows]
-    sc = np.abs(A).max(axis=1)
-    sc = np.where(sc > 0, sc, 1.0)
-    A, rhs = A / sc[:, None], rhs / sc
-    n = A.shape[1]
-    v0 = np.clip(np.asarray(u_prev, float)[:N][:, act].ravel() / lim, -1.0, 1.0)
-    eye = sp.identity(n, format="csr")
-    A_ub = sp.vstack([sp.hstack([eye, -eye]), sp.hstack([-eye, -eye])], format="csr")
-    b_ub = np.concatenate([v0, -v0])
-    A_eq = sp.hstack([sp.csr_matrix(A), sp.csr_matrix((A.shape[0], n))], format="csr")
-    c = np.concatenate([np.zeros(n), np.ones(n)])
-    bounds = [(-1.0, 1.0)] * n + [(0.0, None)] * n
-    out = so.linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=rhs, bounds=bounds, method="highs")
-    if out.status != 0:
-        return False, None
-    u = np.zeros((N, 5))
-    u[:, act] = (np.clip(out.x[:n], -1.0, 1.0) * lim).reshape(N, len(act))
-    return True, u
 
 
 class TimeOptimal(Baseline):
@@ -116,13 +85,16 @@ class TimeOptimal(Baseline):
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
         horizon = self.max_time_s + self.dt
+        # the LQR design model at rest at the target: the first interval after the bang-bang
+        pm = model.perturbation(self.maneuver, self.dt, horizon, feedforward=False)
+        k = min(math.ceil(self.maneuver_duration / self.dt - 1e-9), pm.n_steps - 1)
+        self.design_step = k
+        self.A = pm.Phi[k]
+        self.B = pm.Gamma[k][:, self.act_idx]
         # the pointing equilibrium (x*, u*) that holds the target (LQR's default setpoint): ~0
         # in orbit; in the laboratory the tilted article sags differently and gravity needs a
         # holding command, so the LP ends there and the feedback holds it
-        from .lqr import LQR
-
-        eq = LQR(task)
-        self.x_star, self.u_star = eq.x_star, eq.u_star
+        self.x_star, self.u_star = pointing_equilibrium(model, self.A, self.B, pm.c[k], self.state_scale, self.u_max_act)
         self.bound = flexible_min_time(
             model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
             x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
@@ -151,12 +123,7 @@ class TimeOptimal(Baseline):
         self._om0 = np.asarray(self.maneuver.omega(t)).reshape(len(t), 3)
         # C_T C0[k]' per step, as nested lists for the scalar log map (relative_rotvec_one)
         self._rel_list = (self._C_T[None] @ np.swapaxes(self._C0, -1, -2)).tolist()
-        # LQR at rest at the target: the first interval after the bang-bang maneuver
-        pm = model.perturbation(self.maneuver, self.dt, horizon, feedforward=False)
-        k = min(math.ceil(self.maneuver_duration / self.dt - 1e-9), pm.n_steps - 1)
-        self.design_step = k
-        self.A = pm.Phi[k]
-        self.B = pm.Gamma[k][:, self.act_idx]
+        # LQR on the design model (A, B above)
         sx, su = self.state_scale, self.u_max_act
         qw = np.broadcast_to(np.asarray(q, float), (self.n_x,))
         rw = np.broadcast_to(np.asarray(r, float), (len(su),))
@@ -212,7 +179,7 @@ class TimeOptimal(Baseline):
             return
         act = [int(i) for i in self.act_idx]
         prob, _ = _flexible_problem(model, self.maneuver, act, self.dt, x0, "slew", horizon)
-        target = lambda M, t0=prob.target: t0(M) + self.x_star  # noqa: E731
+        target = lambda M, t0=prob.target: t0(M) + self.x_star
         lim = margin * model.u_max
         N = self.n_lp
         u = np.zeros((N, 5))
@@ -230,7 +197,7 @@ class TimeOptimal(Baseline):
                 break
             shift = shift + self._gain * (xs[N] - target(N))
             prob.target = lambda M, s=shift: target(M) - s
-            ok, u_new = _solve_near(prob, N, lim, u)
+            ok, u_new = prob.solve_near(N, lim, u)
             if not ok:  # the shifted target is out of reach at N: keep the best command so far
                 break
             u = u_new

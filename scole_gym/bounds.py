@@ -230,25 +230,33 @@ class _LinearProblem:
             P = P @ self.Phi[k]
         return G.reshape(n_x, N * na), P @ self.x0 + aff
 
+    def _scaled_system(self, N, limit):
+        """The terminal equalities at horizon N >= 1 in v = u / limit (|v| <= 1), each row scaled
+        to a unit maximum: (A_s, r_s, lim) with A_s v = r_s, lim the limits per column."""
+        G, free = self.reach(N)
+        rows = self.rows
+        lim = np.tile(np.asarray(limit, float)[self.act], N)
+        A = G[rows] * lim[None, :]
+        rhs = (self.target(N) - free)[rows]
+        s = np.abs(A).max(axis=1)
+        s = np.where(s > 0, s, 1.0)
+        return A / s[:, None], rhs / s, lim
+
+    def _command(self, v, lim, N):
+        u = np.zeros((N, 5))
+        u[:, self.act] = (v * lim).reshape(N, len(self.act))
+        return u
+
     def solve(self, N, limit):
         """Feasibility LP at horizon N with |u_i| <= limit_i: (feasible, u (N, 5) or None, info)."""
         N = int(N)
-        na = len(self.act)
         rows = self.rows
-        b = self.target(N)[rows]
         if N == 0:
-            res = b - self.x0[rows]
+            res = self.target(N)[rows] - self.x0[rows]
             ok = bool(np.all(np.abs(res) <= 1e-12 * (1.0 + np.abs(self.x0[rows]))))
             return ok, (np.zeros((0, 5)) if ok else None), {"status": 0 if ok else 2}
-        G, free = self.reach(N)
-        G, free = G[rows], free[rows]
-        lim = np.tile(np.asarray(limit, float)[self.act], N)
-        A = G * lim[None, :]  # in v = u / limit, |v| <= 1
-        rhs = b - free
-        s = np.abs(A).max(axis=1)
-        s = np.where(s > 0, s, 1.0)
-        A_s, r_s = A / s[:, None], rhs / s
-        out = so.linprog(np.zeros(A.shape[1]), A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0), method="highs")
+        A_s, r_s, lim = self._scaled_system(N, limit)
+        out = so.linprog(np.zeros(A_s.shape[1]), A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0), method="highs")
         info = {"status": int(out.status), "message": str(out.message)}
         if out.status != 0:
             return False, None, info
@@ -262,9 +270,27 @@ class _LinearProblem:
             w[inner] += d
             if np.all(np.abs(w) <= 1.0) and np.linalg.norm(r_s - A_s @ w) <= np.linalg.norm(r_s - A_s @ v):
                 v = w
-        u = np.zeros((N, 5))
-        u[:, self.act] = (v * lim).reshape(N, na)
-        return True, u, info
+        return True, self._command(v, lim, N), info
+
+    def solve_near(self, N, limit, u_prev):
+        """The LP at horizon N >= 1 with the command nearest ``u_prev`` (N, 5) in the 1-norm of
+        the inputs over their limits, instead of any feasible one, so that a small change of the
+        target changes the command a little: min sum t, A v = r, |v - v_prev| <= t, |v| <= 1.
+        Returns (feasible, u (N, 5) or None)."""
+        import scipy.sparse as sp
+
+        N = int(N)
+        A_s, r_s, lim = self._scaled_system(N, limit)
+        n = A_s.shape[1]
+        v0 = np.clip(np.asarray(u_prev, float)[:N][:, self.act].ravel() / lim, -1.0, 1.0)
+        eye = sp.identity(n, format="csr")
+        A_ub = sp.vstack([sp.hstack([eye, -eye]), sp.hstack([-eye, -eye])], format="csr")
+        A_eq = sp.hstack([sp.csr_matrix(A_s), sp.csr_matrix((A_s.shape[0], n))], format="csr")
+        out = so.linprog(np.concatenate([np.zeros(n), np.ones(n)]), A_ub=A_ub, b_ub=np.concatenate([v0, -v0]),
+                         A_eq=A_eq, b_eq=r_s, bounds=[(-1.0, 1.0)] * n + [(0.0, None)] * n, method="highs")
+        if out.status != 0:
+            return False, None
+        return True, self._command(np.clip(out.x[:n], -1.0, 1.0), lim, N)
 
     def simulate(self, u):
         x = [self.x0]

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..physics import make_model
-from ..physics.maneuver import Maneuver, PRESETS
+from ..physics.maneuver import PRESETS, Maneuver
 from ..physics.rotation import dcm, relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
 
 TOLERANCE_DEG = 0.02
@@ -726,8 +726,8 @@ class SlewTask:
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
         pe = math.degrees(math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
         w0, w1, w2 = xs[3 + n_p], xs[4 + n_p], xs[5 + n_p]
-        if not self.feedforward:
-            o0, o1, o2 = self.om0_table[kk].tolist()
+        if not self.feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
+            o0, o1, o2 = self._om0_list[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
         in_spec = pe <= TOLERANCE_DEG and energy <= 0.25 * self.energy_ref_j and (
             w0 * w0 + w1 * w1 + w2 * w2 <= self.rate_tol**2
@@ -767,7 +767,6 @@ class SlewTask:
         else:  # reference "none": relative to the target (_relative_to_target, in scalars)
             z = x.copy()
             e0, e1, e2 = relative_rotvec_one(xs[:3], self._C0_rel_list[kk])
-            o0, o1, o2 = self._om0_list[kk]
             z[0], z[1], z[2] = -e0, -e1, -e2
             z[3 + n_p] += o0
             z[4 + n_p] += o1

@@ -261,6 +261,9 @@ def test_evaluate_sb3_shaped_two_episodes():
     assert res.episodes[0]["trace"]["pointing_error_deg"][0] != res.episodes[1]["trace"]["pointing_error_deg"][0]
     for key in ("settling_time_s", "control_effort", "return", "settled_fraction"):
         assert key in res.summary
+    from scole_gym.evaluation import SUMMARY_METRICS
+
+    assert set(SUMMARY_METRICS) <= set(res.summary)  # what sweep.py may rank by exists
     assert res.summary["control_effort"] == pytest.approx(np.mean([ep["control_effort"] for ep in res.episodes]))
     assert res.env_kwargs["terminate_on_settle"] is False
     # the same seed reproduces the episode
