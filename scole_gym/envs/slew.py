@@ -164,6 +164,8 @@ class SCOLESlewEnv(gym.Env):
         self._window = None
         self._last = None
         self._needs_reset = True
+        self._terminate_on_settle = self.task.opts.terminate_on_settle
+        self._max_steps = self.task.max_steps
 
     @property
     def control_dt(self):
@@ -193,10 +195,10 @@ class SCOLESlewEnv(gym.Env):
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         fast = self.task.step_one(action)
         if fast is not None:
-            obs, reward, newly_settled, diverged, info = fast
+            obs, reward, newly_settled, diverged, info, k = fast
             self._last = None  # the batched record is built on demand (render)
-            terminated = (newly_settled and self.task.opts.terminate_on_settle) or diverged
-            truncated = (not terminated) and int(self.task.sim.k[0]) >= self.task.max_steps
+            terminated = (newly_settled and self._terminate_on_settle) or diverged
+            truncated = (not terminated) and k >= self._max_steps
             self._needs_reset = terminated or truncated
             if self.render_mode == "human":
                 self.render()

@@ -37,6 +37,9 @@ DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^
 DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
 RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants")
 _LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
+# the single-env fast path's scalar functions, bound once
+_INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
+_atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
 
 
 def _fail(name, value, allowed):
@@ -144,20 +147,20 @@ class _PerturbationSim:
         self.model = model
         self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
         pm = self.pm
-        # one fused affine map per step: x_next = M[k] @ [x, du, 1]
-        self._M = np.concatenate([pm.Phi, pm.Gamma, pm.c[:, :, None]], axis=2)
+        # one fused affine map per step: x_next = M[k] @ [1, du, x]
+        self._M = np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2)
         self.n_x = pm.n_x
         self.k = np.zeros(n_envs, dtype=np.int64)
-        self._aug = np.ones((n_envs, self.n_x + 6))  # [x, du, 1]: the state lives in here
+        self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
         self._MT = None
 
     @property
     def x(self):
-        return self._aug[:, : self.n_x]
+        return self._aug[:, 6:]
 
     @x.setter
     def x(self, value):
-        self._aug[:, : self.n_x] = value
+        self._aug[:, 6:] = value
 
     def reset(self, idx, x_dev):
         self.x[idx] = x_dev
@@ -165,35 +168,56 @@ class _PerturbationSim:
 
     def step(self, du):
         aug = self._aug
-        aug[:, self.n_x : self.n_x + 5] = du
+        aug[:, 1:6] = du
         kk = np.minimum(self.k, self.pm.n_steps - 1)
         if len(kk) == 1 or np.all(kk == kk[0]):
             if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
                 self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
                 self._next = np.empty((aug.shape[0], self.n_x))
             np.matmul(aug, self._MT[kk[0]], out=self._next)
-            aug[:, : self.n_x] = self._next
+            aug[:, 6:] = self._next
         else:
-            aug[:, : self.n_x] = np.einsum("nij,nj->ni", self._M[kk], aug)
+            aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
 
-    def fuse_outputs(self, rows):
-        """Stack ``rows`` (r x n_x, applied to the next state) under the step map, so that one
-        matrix-vector product gives the next state and those outputs (single-env fast path)."""
-        M = self._M
-        extra = np.einsum("ij,kjl->kil", rows[:, : self.n_x], M)
-        extra[:, :, -1] += rows[:, self.n_x]
-        self._M_fused = np.concatenate([M, extra], axis=1)
+    def fuse_outputs(self, state_rows, step_rows):
+        """The single-environment fast path's map (n_envs == 1).
 
-    def step_one(self, du):
-        """Single-environment step (n_envs == 1): returns [x_next, fused outputs]."""
-        aug = self._aug[0]
-        aug[self.n_x : self.n_x + 5] = du
-        k = int(self.k[0])
-        y = self._M_fused[k if k < self.pm.n_steps else self.pm.n_steps - 1] @ aug
-        aug[: self.n_x] = y[: self.n_x]
+        ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
+        (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
+        itself).  A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
+        on, so a step is one matrix-vector product from one of two buffers into the other, and
+        the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
+        first rows (no second copy).
+        """
+        M, n_x = self._M, self.n_x
+        on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
+        on_next[:, :, 0] += state_rows[:, n_x]
+        G = np.concatenate([M, on_next, step_rows], axis=1)
+        bufs = np.zeros((2, 6 + G.shape[1]))
+        bufs[:, : n_x + 6] = self._aug[0]
+        self._G, self._M, self._MT = G, G[:, :n_x, :], None
+        self._k_last = G.shape[0] - 1
+        self.bufs = bufs
+        self.cur = 0
+        self._out1 = (bufs[0, 6:], bufs[1, 6:])
+        self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
+        self._du1 = (bufs[0, 1:6], bufs[1, 1:6])
+        self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
+        self._aug = self._aug2[0]
+
+    def step_one(self, du, k):
+        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`)
+        with the feedback ``du`` (5 numbers): returns the index of the buffer that now holds
+        ``[1, du (of the next step), x_next, outputs]``."""
+        cur = self.cur
+        self._du1[cur][...] = du
+        nxt = 1 - cur
+        self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
+        self.cur = nxt
+        self._aug = self._aug2[nxt]
         self.k[0] = k + 1
-        return y
+        return nxt
 
     def deviation(self):
         return self.x
@@ -340,6 +364,7 @@ class SlewTask:
         self._setup_reference_bounds(model)
         self._setup_tables(model)
         self._variants = None
+        self._n_variant_draws = 1
         self._build_sims([model])
         # episode bookkeeping
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
@@ -373,6 +398,8 @@ class SlewTask:
             vel.append(np.full(nc, TOLERANCE_RAD * L * 2 * math.pi * 0.4))
         self.state_scale = np.concatenate([att, *pos, rate, *vel])
         self.rate_tol = TOLERANCE_RAD / 10.0  # rad/s: drifts less than the tolerance in 10 s
+        self._rate_tol2 = self.rate_tol**2
+        self._energy_in_spec = 0.25 * self.energy_ref_j
         self.dwell_s = max(1.0, 1.0 / model.modal_frequencies_hz[0])
         self.dwell_steps = int(math.ceil(self.dwell_s / self.dt - 1e-9))
         self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
@@ -420,6 +447,7 @@ class SlewTask:
         self._C0_rel_table = self.C0_table @ C_tgt.T
         self._C0_rel_list = self._C0_rel_table.tolist()
         self._om0_list = self.om0_table.tolist()
+        self._tgt_body_list = self.tgt_body.tolist()
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
         self._n, self._n_p = n, n_p
@@ -431,13 +459,16 @@ class SlewTask:
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
         self._asinh_norm = 1.0 / math.asinh(1000.0)
-        # fused outputs of the single-env fast path: scaled state (n_x) and body LOS vector (3)
+        # outputs of the single-env fast path, after [1, du, x_next]: the body LOS vector (3,
+        # these rows); the total command (5) is appended per step in _setup_fast_path
         n_x = 6 + 2 * n_p
-        rows = np.zeros((n_x + 3, n_x + 1))
-        rows[:n_x, :n_x] = np.diag(self._inv_state_scale)
-        rows[n_x:, 3 : 3 + n] = dyn.los_phi
-        rows[n_x:, n_x] = dyn.los_base
+        rows = np.zeros((3, n_x + 1))
+        rows[:, 3 : 3 + n] = dyn.los_phi
+        rows[:, n_x] = dyn.los_base
         self._fused_rows = rows
+        self._o_los, self._o_tot = n_x + 6, n_x + 9
+        self._obs_norm = np.full(n_x + 2, self._asinh_norm, dtype=np.float32)
+        self._n_x = n_x
         self._duration = self.maneuver.duration
         w, f = self.opts.reward_weights, self.dt / self.t_ref
         self._reward_factors = (
@@ -446,11 +477,12 @@ class SlewTask:
         )
         self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
-        self._u0_list = self.u0_start.tolist()
         self._du_lo_list = self.du_lo.tolist()
         self._du_hi_list = self.du_hi.tolist()
-        self._umax_list = self.u_max.tolist()
-        self._act_list = self.act_idx.tolist()
+        self._inv_umax_list = (1.0 / self.u_max).tolist()
+        self._act_umax = list(zip(self.act_idx.tolist(), self.u_max[self.act_idx].tolist()))
+        self._act_shape = (len(self.act_idx),)
+        self._inv_scale_list = self._inv_state_scale.tolist()
 
     def _build_sims(self, models):
         # every variant flies the same zero-order slew, designed on the nominal model (a
@@ -466,10 +498,43 @@ class SlewTask:
             for sim in self.sims:
                 sim.set_tables(self.C0_table, self.om0_table)
         self.sim = self.sims[0]
-        if self.n_envs == 1 and self.sim.is_linear and hasattr(self, "_fused_rows"):
-            self.sim.fuse_outputs(self._fused_rows)
+        self._fast_ok = self.n_envs == 1 and len(self.sims) == 1 and self.opts.observation == "state"
+        if self._fast_ok:
+            self._setup_fast_path()
         # target LOS in inertial axes, and its nominal body-frame track for the pointing error
         self.target_los = self.nominal_model.target_los(self.target_maneuver)
+
+    def _setup_fast_path(self):
+        """Buffers of the single-environment step (:meth:`step_one`): ``[1, du (5), x, LOS (3),
+        total command (5)]``, two that the perturbation simulator alternates between (its fused
+        map writes all from x on), one for the nonlinear simulator; and the scaled state ``z``
+        (n_x, then two zeros where the time features go)."""
+        sim, n_x = self.sim, self.sim.n_x
+        if sim.is_linear:
+            K = sim.pm.n_steps
+            step_rows = np.zeros((K, 5, n_x + 6))
+            step_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
+            if self.feedforward:  # total = du + u0 at the interval's start
+                step_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
+            sim.fuse_outputs(self._fused_rows, step_rows)
+            bufs = sim.bufs
+        else:
+            bufs = np.zeros((1, self._o_tot + 5))
+        self._fast_buf = bufs
+        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot :]) for b in bufs]
+        self._fast_du = [b[1:6] for b in bufs]
+        self._z_ext = np.zeros(n_x + 2)
+        self._z = self._z_ext[:n_x]
+        # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
+        self._fast_consts = (
+            self.max_steps, self._act_shape, self._act_umax, self._du_lo_list, self._du_hi_list,
+            self._fast_views, self._fast_du, self._o_los, self._o_tot, self._tgt_body_list,
+            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._quad2,
+            self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
+            self._energy_in_spec, self._rate_tol2, self.dwell_steps, self.diverge_deg,
+            self.energy_ref_j, self._inv_umax_list, self._reward_factors, self.dt,
+            self.max_time_s, self._duration,
+        )
 
     def ensure_variants(self, rng):
         """Draw the randomized structures (once per task, from the first env's generator)."""
@@ -477,6 +542,12 @@ class SlewTask:
         if not rnd or self._variants is not None:
             return
         n_var = int(rnd.get("n_variants", 4))
+        self._n_variant_draws = n_var + 1  # each reset draws one (the nominal or a variant)
+        if not any(rnd.get(key, 0.0) for key in ("stiffness", "damping", "mass")):
+            # only the initial state is randomized: the variants would all be the nominal
+            # structure, so none is built; the reset still makes the draw (same streams)
+            self._variants = []
+            return
         base = self.nominal_model.params
         models = [self.nominal_model]
         for _ in range(n_var):
@@ -495,7 +566,6 @@ class SlewTask:
             models.append(make_model(self.opts.config, n_modes=int(self.opts.n_modes), **ov))
         self._variants = models[1:]
         self._build_sims(models)
-        self._sim_of_env = np.zeros(self.n_envs, dtype=np.int64)
 
     # ---- episode -----------------------------------------------------------------------
     def initial_deviation(self, rng):
@@ -515,7 +585,9 @@ class SlewTask:
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
         for i in np.atleast_1d(idx):
             rng = rngs[i]
-            v = int(rng.integers(len(self.sims))) if len(self.sims) > 1 else 0
+            n_draws = self._n_variant_draws
+            v = int(rng.integers(n_draws)) if n_draws > 1 else 0
+            v = v if len(self.sims) > 1 else 0
             self.variant[i] = v
             x0 = self.initial_deviation(rng)
             for j, sim in enumerate(self.sims):
@@ -664,122 +736,127 @@ class SlewTask:
 
     # ---- the single-environment fast path ---------------------------------------------------
     def step_one(self, action):
-        """One step of a batch of one, with Python scalars for the 3-vectors.
+        """One step of a batch of one, in Python scalars and preallocated buffers.
 
         Same quantities as :meth:`step` + :meth:`measure` + :meth:`observe` (the tests compare the
         two paths); it exists because a step of one environment is dominated by per-call
-        overhead, not arithmetic.  Falls back to the batched path for sensors, variants, and
-        non-finite states.
+        overhead, not arithmetic: the perturbation simulator's fused map gives the next state
+        and its linear outputs (LOS vector, total command) in one product, and the options it
+        needs are read once (``_fast_consts``).  Returns ``(obs, reward, newly_settled,
+        diverged, info, k)``, or None where the batched path is needed (sensors, structural
+        variants).  A non-finite state is measured by the batched path, which sanitizes it.
         """
-        if self.opts.observation != "state" or len(self.sims) > 1:
+        if not self._fast_ok:
             return None
-        a = np.asarray(action, dtype=np.float64)
-        n_act = len(self.act_idx)
-        if a.shape != (n_act,) and a.shape != (1, n_act):
-            raise ValueError(f"action has shape {a.shape}; expected {(n_act,)}")
-        al = a.ravel().tolist()
-        if not all(map(math.isfinite, al)):
+        (max_steps, act_shape, act_umax, du_lo, du_hi, views, fb_views, o_los, o_tot, tgt_body,
+         om0, c0_rel, feedforward, n_p, quad2, inv_scale, inv_scale_list, z, z_ext, obs_norm,
+         energy_in_spec, rate_tol2, dwell_steps, diverge_deg, energy_ref, inv_umax, factors,
+         dt, max_time, duration) = self._fast_consts
+        a = action
+        if type(a) is not np.ndarray or a.dtype.kind != "f":
+            a = np.asarray(a, dtype=np.float64)
+        if a.shape != act_shape:
+            if a.shape != (1,) + act_shape:
+                raise ValueError(f"action has shape {a.shape}; expected {act_shape}")
+            a = a[0]
+        al = a.tolist()
+        s = sum(al)
+        if not (-_INF < s < _INF) and not all(map(_isfinite, al)):
             raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
         sim = self.sim
         k0 = int(sim.k[0])
-        kb = min(k0, self.max_steps)
-        # clip to [-1, 1], scale, then saturate the total command (Python scalars: 5 entries)
-        lo, hi = self._du_lo_list[kb], self._du_hi_list[kb]
+        kb = k0 if k0 < max_steps else max_steps
+        # clip to [-1, 1], scale, then saturate the total command (Python scalars)
+        lo, hi = du_lo[kb], du_hi[kb]
         dul = [0.0] * 5
-        for j, aj in zip(self._act_list, al):
-            v = (1.0 if aj > 1.0 else -1.0 if aj < -1.0 else aj) * self._umax_list[j]
+        for (j, um), aj in zip(act_umax, al):
+            v = um if aj >= 1.0 else -um if aj <= -1.0 else aj * um
             dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
-        du = np.array(dul)
-        y = sim.step_one(dul if sim.is_linear else du)
-        self.last_du = du[None, :]
-        x = sim.x[0] if sim.is_linear else sim.deviation()[0]
-        xx = x * x
-        energy, big = (xx @ self._quad2).tolist()
-        if not (math.isfinite(energy) and math.isfinite(big)):  # rare (diverged): the batched path sanitizes
+        if sim.is_linear:
+            nxt = sim.step_one(dul, k0)
+            row, x, tot = views[nxt]
+            # the feedback stays in the input buffer's du slot until the step after next
+            fb = fb_views[1 - nxt]
+            du = fb.copy()
+            self.last_du = fb[None, :]
+        else:
+            du = np.array(dul)
+            self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
+            row, x, tot = views[0]
+            sim.step_one(du)
+            x[:] = sim.deviation()[0]
+            rows = self._fused_rows
+            row[o_los:o_tot] = rows[:, :-1] @ x + rows[:, -1]
+            tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
+        energy, sq = np.square(x).dot(quad2).tolist()
+        if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
             m = self.measure(self.last_du)
             info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
                     for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
             info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
                         reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
-            return self.observe(m)[0], float(m["reward"][0]), bool(m["newly_settled"][0]), True, info
+            return self.observe(m)[0], float(m["reward"][0]), bool(m["newly_settled"][0]), True, info, k0 + 1
+        yl = row.tolist()
         k = k0 + 1
-        kk = min(k, self.max_steps)
-        n, n_p = self._n, self._n_p
-        dyn = self.nominal_model.dynamics
-        n_x = x.shape[0]
-        if y is not None:
-            r0, r1, r2 = y[2 * n_x :].tolist()
-        else:
-            r0, r1, r2 = (dyn.los_base + dyn.los_phi @ x[3 : 3 + n]).tolist()
-        xs = x.tolist()
-        p0, p1, p2 = xs[0], xs[1], xs[2]
+        kk = k if k < max_steps else max_steps
+        # pointing error: the LOS of C = exp(-skew dphi) C0 against the target (pointing_and_energy)
+        p0, p1, p2 = yl[6], yl[7], yl[8]  # the buffer is [1, du, x, LOS, total]
+        r0, r1, r2 = yl[o_los], yl[o_los + 1], yl[o_los + 2]
         th2 = p0 * p0 + p1 * p1 + p2 * p2
         if th2 < 1e-8:
             ca, cb = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
         else:
-            th = math.sqrt(th2)
-            ca, cb = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+            th = _sqrt(th2)
+            ca, cb = _sin(th) / th, (1.0 - _cos(th)) / th2
         q0, q1, q2 = p1 * r2 - p2 * r1, p2 * r0 - p0 * r2, p0 * r1 - p1 * r0
         s0, s1, s2 = p1 * q2 - p2 * q1, p2 * q0 - p0 * q2, p0 * q1 - p1 * q0
         v0, v1, v2 = r0 + ca * q0 + cb * s0, r1 + ca * q1 + cb * s1, r2 + ca * q2 + cb * s2
-        t0, t1, t2 = self.tgt_body[kk].tolist()
+        t0, t1, t2 = tgt_body[kk]
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
-        pe = math.degrees(math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
-        w0, w1, w2 = xs[3 + n_p], xs[4 + n_p], xs[5 + n_p]
-        if not self.feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
-            o0, o1, o2 = self._om0_list[kk]
+        pe = _degrees(_atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
+        w0, w1, w2 = yl[9 + n_p], yl[10 + n_p], yl[11 + n_p]
+        if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
+            o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
-        in_spec = pe <= TOLERANCE_DEG and energy <= 0.25 * self.energy_ref_j and (
-            w0 * w0 + w1 * w1 + w2 * w2 <= self.rate_tol**2
-        )
+        in_spec = pe <= TOLERANCE_DEG and energy <= energy_in_spec and w0 * w0 + w1 * w1 + w2 * w2 <= rate_tol2
         counters = self.in_spec_steps
         n_in = int(counters[0]) + 1 if in_spec else 0
         counters[0] = n_in
         was_settled = bool(self.settled[0])
-        newly = n_in >= self.dwell_steps and not was_settled
+        newly = n_in >= dwell_steps and not was_settled
         if newly:
             self.settled[0] = True
-        diverged = pe > self.diverge_deg
-        if self.feedforward:
-            u0 = self._u0_list[kk - 1]
-            totl = [dul[j] + u0[j] for j in range(5)]
-        else:
-            totl = dul
-        effort = 0.0
-        for v, um in zip(totl, self._umax_list):
-            effort += (v / um) * (v / um)
-        total = np.array(totl)
-        c_time, c_point, c_energy, c_effort, c_settle, c_div = self._reward_factors
-        comp = {
-            "time": c_time if not was_settled else 0.0,
-            "pointing": c_point * math.log1p(pe / TOLERANCE_DEG),
-            "energy": c_energy * math.log1p(energy / self.energy_ref_j),
-            "effort": c_effort * effort,
-            "settle_bonus": c_settle if newly else 0.0,
-            "diverge_penalty": c_div if diverged else -0.0,
-        }
-        reward = comp["time"] + comp["pointing"] + comp["energy"] + comp["effort"] + comp["settle_bonus"] + comp["diverge_penalty"]
-        t = k * self.dt
-        if self.feedforward and y is not None:
-            raw = y[n_x : 2 * n_x]
-        elif self.feedforward:
-            raw = x * self._inv_state_scale
-        else:  # reference "none": relative to the target (_relative_to_target, in scalars)
-            z = x.copy()
-            e0, e1, e2 = relative_rotvec_one(xs[:3], self._C0_rel_list[kk])
-            z[0], z[1], z[2] = -e0, -e1, -e2
-            z[3 + n_p] += o0
-            z[4 + n_p] += o1
-            z[5 + n_p] += o2
-            raw = z * self._inv_state_scale
-        obs = np.empty(n_x + 2, dtype=np.float32)
-        np.arcsinh(raw, out=obs[:n_x], casting="same_kind")
-        obs[:n_x] *= self._asinh_norm
-        obs[n_x] = t / self.max_time_s
-        T = self._duration
-        obs[n_x + 1] = (2.0 * min(t / T, 1.0) - 1.0) if T > 0 else 1.0
+        diverged = pe > diverge_deg
+        a0, a1, a2, a3, a4 = yl[o_tot : o_tot + 5]  # the total command
+        i0, i1, i2, i3, i4 = inv_umax
+        a0, a1, a2, a3, a4 = a0 * i0, a1 * i1, a2 * i2, a3 * i3, a4 * i4
+        effort = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4
+        c_time, c_point, c_energy, c_effort, c_settle, c_div = factors
+        r_time = c_time if not was_settled else 0.0
+        r_point = c_point * _log1p(pe / TOLERANCE_DEG)
+        r_energy = c_energy * _log1p(energy / energy_ref)
+        r_effort = c_effort * effort
+        r_settle = c_settle if newly else 0.0
+        r_div = c_div if diverged else -0.0
+        reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
+        comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
+                "settle_bonus": r_settle, "diverge_penalty": r_div}
+        t = k * dt
+        np.multiply(x, inv_scale, out=z)
+        if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)
+            e0, e1, e2 = relative_rotvec_one(yl[6:9], c0_rel[kk])
+            isc = inv_scale_list
+            z[0], z[1], z[2] = -e0 * isc[0], -e1 * isc[1], -e2 * isc[2]
+            z[3 + n_p] += o0 * isc[3 + n_p]
+            z[4 + n_p] += o1 * isc[4 + n_p]
+            z[5 + n_p] += o2 * isc[5 + n_p]
+        obs = np.arcsinh(z_ext, dtype=np.float32)  # float32, as observe(); the last two are time features
+        np.multiply(obs, obs_norm, out=obs)
+        n_x = len(z)
+        obs[n_x] = t / max_time
+        obs[n_x + 1] = (2.0 * (t / duration if t < duration else 1.0) - 1.0) if duration > 0 else 1.0
         # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
-        if diverged or big > 1e60:
+        if diverged or sq > 1e60:
             obs = np.clip(obs, -10.0, 10.0)
         info = {
             "pointing_error_deg": pe,
@@ -787,11 +864,11 @@ class SlewTask:
             "settled": was_settled or newly,
             "diverged": diverged,
             "time_s": t,
-            "command": total,
-            "feedback": du.copy(),
+            "command": tot.copy(),
+            "feedback": du,
             "reward_components": comp,
         }
-        return obs, reward, newly, diverged, info
+        return obs, reward, newly, diverged, info, k
 
     # ---- observation -----------------------------------------------------------------------
     @property

@@ -99,6 +99,65 @@ def test_batched_equals_single(config, dynamics):
     assert n_truncated == 2 * n  # the limit was reached twice per copy: autoreset was exercised
 
 
+@pytest.mark.parametrize(
+    "config, dynamics, reference",
+    [("orbit", "perturbation", "bang-bang"), ("lab", "perturbation", "bang-bang"), ("orbit", "perturbation", "none"),
+     ("lab", "perturbation", "none"), ("orbit", "nonlinear", "bang-bang"), ("lab", "nonlinear", "none")],
+)
+def test_single_env_fast_path_equals_the_batched_path(config, dynamics, reference):
+    """The single env's scalar step (SlewTask.step_one) returns what the batched path
+    (step + measure + observe) does: observation, reward, flags and every info entry, over a
+    whole episode with saturating actions, through a reset; the info arrays are the caller's."""
+    kw = dict(n_modes=3, max_time_s=1.5, control_dt=0.05, randomize={"initial": 3.0}, dynamics=dynamics,
+              reference=reference)
+    fast, slow = ENVS[config][0](**kw), ENVS[config][0](**kw)
+    slow.task._fast_ok = False  # step_one returns None: the env takes the batched path
+    rng = np.random.default_rng(3)
+    kept = []
+    for episode in range(2):
+        fo, _ = fast.reset(seed=20 + episode)
+        so, _ = slow.reset(seed=20 + episode)
+        np.testing.assert_allclose(fo, so, rtol=1e-6, atol=1e-7)
+        for _ in range(40):
+            act = rng.uniform(-1.5, 1.5, fast.action_space.shape).astype(np.float32)
+            fo, fr, fte, ftr, fi = fast.step(act)
+            so, sr, ste, s_tr, si = slow.step(act)
+            assert fo.dtype == np.float32 and fo.shape == so.shape
+            np.testing.assert_allclose(fo, so, rtol=1e-6, atol=1e-7)
+            assert fr == pytest.approx(sr, rel=1e-9, abs=1e-12)
+            assert (fte, ftr) == (ste, s_tr)
+            assert set(fi) == set(si)
+            for key in ("pointing_error_deg", "elastic_energy_j", "time_s"):
+                assert fi[key] == pytest.approx(si[key], rel=1e-9, abs=1e-15), key
+            assert (fi["settled"], fi["diverged"]) == (si["settled"], si["diverged"])
+            for key in ("command", "feedback"):
+                np.testing.assert_allclose(fi[key], si[key], rtol=1e-12, atol=1e-9 * np.abs(si[key]).max())
+            for key, value in si["reward_components"].items():
+                assert fi["reward_components"][key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+            kept.append((fi["feedback"], fi["feedback"].copy(), fi["command"], fi["command"].copy()))
+            if fte or ftr:
+                break
+    # later steps and resets did not write into arrays already handed out
+    for fb, fb0, cmd, cmd0 in kept:
+        np.testing.assert_array_equal(fb, fb0)
+        np.testing.assert_array_equal(cmd, cmd0)
+    assert fast.task._fast_ok and not slow.task._fast_ok
+
+
+def test_initial_only_randomization_builds_no_variants_and_keeps_the_draws():
+    """randomize={"initial": s} alone builds no structural variants (they would all be the
+    nominal), but each reset still draws the variant index first: the same streams as before."""
+    env = OrbitSlewEnv(randomize={"initial": 2.0}, n_modes=3)
+    env.reset(seed=11)
+    assert len(env.task.sims) == 1 and env.task._fast_ok
+    rng = np.random.default_rng(11)  # what gymnasium seeds np_random with
+    for _ in range(3):
+        assert 0 <= rng.integers(5) < 5  # the variant draw (n_variants 4 + the nominal)
+        want = 2.0 * env.task.state_scale * rng.uniform(-1, 1, env.task.sim.n_x)
+        np.testing.assert_array_equal(env.task.sim.x[0], want)
+        env.reset()
+
+
 def test_truncation_at_the_time_limit():
     env = OrbitSlewEnv(n_modes=3, max_time_s=2.0, control_dt=0.1)
     env.reset(seed=0)
