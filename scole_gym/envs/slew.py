@@ -164,8 +164,7 @@ class SCOLESlewEnv(gym.Env):
         self._window = None
         self._last = None
         self._needs_reset = True
-        self._terminate_on_settle = self.task.opts.terminate_on_settle
-        self._max_steps = self.task.max_steps
+        self._step_one = self.task.step_one
 
     @property
     def control_dt(self):
@@ -193,16 +192,13 @@ class SCOLESlewEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        fast = self.task.step_one(action)
+        fast = self._step_one(action)
         if fast is not None:
-            obs, reward, newly_settled, diverged, info, k = fast
             self._last = None  # the batched record is built on demand (render)
-            terminated = (newly_settled and self._terminate_on_settle) or diverged
-            truncated = (not terminated) and k >= self._max_steps
-            self._needs_reset = terminated or truncated
+            self._needs_reset = fast[2] or fast[3]
             if self.render_mode == "human":
                 self.render()
-            return obs, reward, terminated, truncated, info
+            return fast
         m = self.task.step(action)
         self._last = m
         obs = self.task.observe(m, self._rngs)[0]

@@ -370,6 +370,7 @@ class SlewTask:
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
         self.in_spec_steps = np.zeros(self.n_envs, dtype=np.int64)
         self.settled = np.zeros(self.n_envs, dtype=bool)
+        self._last_fb = None
         self.last_du = np.zeros((self.n_envs, 5))
 
     # ---- setup ----------------------------------------------------------------------------
@@ -533,7 +534,7 @@ class SlewTask:
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
             self._energy_in_spec, self._rate_tol2, self.dwell_steps, self.diverge_deg,
             self.energy_ref_j, self._inv_umax_list, self._reward_factors, self.dt,
-            self.max_time_s, self._duration,
+            self.max_time_s, self._duration, self.opts.terminate_on_settle,
         )
 
     def ensure_variants(self, rng):
@@ -566,6 +567,16 @@ class SlewTask:
             models.append(make_model(self.opts.config, n_modes=int(self.opts.n_modes), **ov))
         self._variants = models[1:]
         self._build_sims(models)
+
+    @property
+    def last_du(self):
+        """The feedback of the last step, (n_envs, 5) (zero after a reset)."""
+        fb = self._last_fb
+        return self._last_du if fb is None else fb[None, :]
+
+    @last_du.setter
+    def last_du(self, value):
+        self._last_du, self._last_fb = value, None
 
     # ---- episode -----------------------------------------------------------------------
     def initial_deviation(self, rng):
@@ -742,8 +753,8 @@ class SlewTask:
         two paths); it exists because a step of one environment is dominated by per-call
         overhead, not arithmetic: the perturbation simulator's fused map gives the next state
         and its linear outputs (LOS vector, total command) in one product, and the options it
-        needs are read once (``_fast_consts``).  Returns ``(obs, reward, newly_settled,
-        diverged, info, k)``, or None where the batched path is needed (sensors, structural
+        needs are read once (``_fast_consts``).  Returns the env's ``(obs, reward, terminated,
+        truncated, info)``, or None where the batched path is needed (sensors, structural
         variants).  A non-finite state is measured by the batched path, which sanitizes it.
         """
         if not self._fast_ok:
@@ -751,7 +762,7 @@ class SlewTask:
         (max_steps, act_shape, act_umax, du_lo, du_hi, views, fb_views, o_los, o_tot, tgt_body,
          om0, c0_rel, feedforward, n_p, quad2, inv_scale, inv_scale_list, z, z_ext, obs_norm,
          energy_in_spec, rate_tol2, dwell_steps, diverge_deg, energy_ref, inv_umax, factors,
-         dt, max_time, duration) = self._fast_consts
+         dt, max_time, duration, terminate_on_settle) = self._fast_consts
         a = action
         if type(a) is not np.ndarray or a.dtype.kind != "f":
             a = np.asarray(a, dtype=np.float64)
@@ -764,7 +775,7 @@ class SlewTask:
         if not (-_INF < s < _INF) and not all(map(_isfinite, al)):
             raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
         sim = self.sim
-        k0 = int(sim.k[0])
+        k0 = sim.k.item()  # (item(): a Python int without the numpy scalar)
         kb = k0 if k0 < max_steps else max_steps
         # clip to [-1, 1], scale, then saturate the total command (Python scalars)
         lo, hi = du_lo[kb], du_hi[kb]
@@ -778,7 +789,7 @@ class SlewTask:
             # the feedback stays in the input buffer's du slot until the step after next
             fb = fb_views[1 - nxt]
             du = fb.copy()
-            self.last_du = fb[None, :]
+            self._last_fb = fb  # last_du, without building its (1, 5) view every step
         else:
             du = np.array(dul)
             self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
@@ -795,7 +806,7 @@ class SlewTask:
                     for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
             info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
                         reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
-            return self.observe(m)[0], float(m["reward"][0]), bool(m["newly_settled"][0]), True, info, k0 + 1
+            return self.observe(m)[0], float(m["reward"][0]), True, False, info
         yl = row.tolist()
         k = k0 + 1
         kk = k if k < max_steps else max_steps
@@ -820,9 +831,9 @@ class SlewTask:
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
         in_spec = pe <= TOLERANCE_DEG and energy <= energy_in_spec and w0 * w0 + w1 * w1 + w2 * w2 <= rate_tol2
         counters = self.in_spec_steps
-        n_in = int(counters[0]) + 1 if in_spec else 0
+        n_in = counters.item() + 1 if in_spec else 0
         counters[0] = n_in
-        was_settled = bool(self.settled[0])
+        was_settled = self.settled.item()
         newly = n_in >= dwell_steps and not was_settled
         if newly:
             self.settled[0] = True
@@ -868,7 +879,8 @@ class SlewTask:
             "feedback": du,
             "reward_components": comp,
         }
-        return obs, reward, newly, diverged, info, k
+        terminated = (newly and terminate_on_settle) or diverged
+        return obs, reward, terminated, (not terminated) and k >= max_steps, info
 
     # ---- observation -----------------------------------------------------------------------
     @property
