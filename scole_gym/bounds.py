@@ -9,8 +9,8 @@ Two bounds, both for the *same actuators* as the controller being judged:
 * :func:`flexible_min_time`: the flexible time-optimal time of the discretized perturbation model:
   the shortest horizon N (whole control intervals) for which actuator-bounded, zero-order-held
   inputs exist that bring *every* state, rigid and elastic, exactly to rest at the target.  It is
-  a linear-programming feasibility problem (``scipy.optimize.linprog(method="highs")``), bisected
-  over N.
+  a linear-programming feasibility problem (``scipy.optimize.linprog(method="highs")``), searched
+  over N upward from the rigid bound and bisected (:func:`_first_feasible`).
 
 :func:`lower_bounds` gives both for an environment (its actuators and control interval), cached.
 
@@ -335,6 +335,62 @@ def _bisect(problem, limit, n_hi=None):
     return hi, sol[hi][1], sol[hi][2], below[2]
 
 
+def _first_feasible(problem, limit, start, fine_until, sol=None):
+    """Smallest feasible N in [0, problem.max_steps], searched from ``start`` without assuming
+    that feasibility is monotone in N over the whole range.
+
+    Upward from ``start`` (downward first if ``start`` is already feasible) in steps of 1/16 of
+    N below ``fine_until`` and doubling beyond it, to the first feasible N; then bisected within
+    that last bracket, where feasibility is assumed monotone and checked at the answer (feasible
+    at N, infeasible at N - 1).  A plain bisection from a guess above the answer can miss it:
+    the laboratory pitch90 (all actuators, dt 0.02 s) is feasible at 14 s and infeasible at the
+    27 s of the bang-bang slew (the least max |u / u_max| of the LP is 0.91 at 14 s and 1.16 at
+    28 s), because in the model linearized about the slower bang-bang slew, gravity on the
+    tilting article must be countered on top of the slew's own moments.  ``sol`` caches the LPs
+    solved (N -> (feasible, u, info)).  Returns (N or None, u, info at N, info at N - 1).
+    """
+    n_max = problem.max_steps
+    sol = {} if sol is None else sol
+
+    def solve(n):
+        if n not in sol:
+            sol[n] = problem.solve(n, limit)
+        return sol[n]
+
+    def step(n):
+        return max(1, -(-n // 16)) if n < fine_until else max(1, n)
+
+    cand = min(max(0, int(start)), n_max)
+    if solve(cand)[0]:
+        lo, hi = -1, cand
+        while hi > 0:
+            c = max(0, hi - step(hi))
+            if solve(c)[0]:
+                hi = c
+            else:
+                lo = c
+                break
+    else:
+        lo = cand
+        while True:
+            if lo >= n_max:
+                info = sol[lo][2]
+                return None, None, info, info
+            c = min(n_max, lo + step(lo))
+            if solve(c)[0]:
+                hi = c
+                break
+            lo = c
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if solve(mid)[0]:
+            hi = mid
+        else:
+            lo = mid
+    below = solve(hi - 1) if hi >= 1 else (False, None, {"status": 2})
+    return hi, sol[hi][1], sol[hi][2], below[2]
+
+
 # ---------------------------------------------------------------------------------------------
 # rigid bound
 # ---------------------------------------------------------------------------------------------
@@ -549,8 +605,11 @@ def flexible_min_time(
     with ``|u_i| <= margin * u_max_i`` on the chosen actuators exist that bring every state (the
     attitude error, the rates, the elastic coordinates and rates) exactly to rest at the target:
     an LP feasibility problem (``x_N = target`` as equality constraints, the limits as bounds,
-    zero objective), solved with HiGHS and bisected over the integer N (feasibility is assumed
-    monotone in N, and checked where it matters: feasible at N, infeasible at N - 1).
+    zero objective), solved with HiGHS and searched over the integer N from just below the rigid
+    bound of the same actuators upward, then bisected within the last bracket (:func:`_first_feasible`:
+    feasibility is not monotone in N everywhere -- the laboratory pitch90 is feasible at 13.26 s
+    and infeasible at the 27.2 s bang-bang time -- so the search does not start from above; it is
+    checked where it matters: feasible at N, infeasible at N - 1).
 
     Formulation (``linearization``):
 
@@ -634,18 +693,25 @@ def flexible_min_time(
 
     def build():
         h = horizon
-        guess = max(1, _steps(man.duration, dt))
+        # the search starts a little below the rigid bound of the same actuators (the flexible
+        # one may undercut it by an interval: the discretization); without one (the reflector
+        # forces alone), at the bang-bang time
+        rigid = rigid_min_time(model, man, act, dt) if attitude_controllable(model, act) else math.inf
+        start = int(0.9 * rigid / dt) if math.isfinite(rigid) else max(1, _steps(man.duration, dt))
+        fine_until = 2 * max(start, 1)
+        sol = {}
         while True:
             prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h, max_mode_hz)
             if target_offset is not None:
                 off = np.asarray(target_offset, float)
                 prob.target = lambda M, t0=prob.target, off=off: t0(M) + off
-            N, u, info_n, info_below = _bisect(prob, margin * model.u_max, n_hi=guess)
+            # (a longer horizon leaves the first steps' model as it was: the LPs solved stay valid)
+            N, u, info_n, info_below = _first_feasible(prob, margin * model.u_max, start, fine_until, sol)
             # infeasible over the whole horizon: extend it while it is shorter than 4 bang-bang
             # times (beyond that, the actuators cannot do it: e.g. the reflector forces alone)
             if N is not None or h >= max(4.0 * man.duration, 20.0):
                 break
-            guess = prob.max_steps
+            start = prob.max_steps
             h = 2.0 * h
         out = {
             "min_time_s": math.inf if N is None else N * dt,

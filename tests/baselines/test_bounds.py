@@ -264,3 +264,53 @@ def test_lab_bound_leaves_modes_above_nyquist_free_and_time_optimal_settles():
     assert ep["settling_time_s"] < lqr["settling_time_s"]
     ctl = mod.TimeOptimal.from_env(LabSlewEnv(**kw))
     assert np.any(ctl.u_star != 0)  # the holding command against gravity
+
+
+class _Pattern:
+    """A stand-in LP whose feasibility in N is a given set (counts the LPs solved)."""
+
+    def __init__(self, feasible, n_max):
+        self.feasible, self.max_steps, self.calls = feasible, n_max, []
+
+    def solve(self, N, limit):
+        self.calls.append(N)
+        ok = self.feasible(N)
+        return ok, (np.zeros((N, 5)) if ok else None), {"status": 0 if ok else 2}
+
+
+@pytest.mark.parametrize(
+    "feasible, start, want",
+    [
+        (lambda N: 7 <= N <= 12 or N >= 30, 3, 7),  # an island below an infeasible stretch
+        (lambda N: N >= 9, 15, 9),  # the start is already feasible: downward first
+        (lambda N: N >= 250, 20, 250),  # far above the start: the doubling stage
+        (lambda N: N >= 0, 5, 0),
+        (lambda N: False, 5, None),  # nowhere within the horizon
+    ],
+)
+def test_first_feasible_finds_the_smallest_horizon_without_monotonicity(feasible, start, want):
+    prob = _Pattern(feasible, n_max=400)
+    N, u, info, below = bounds._first_feasible(prob, np.ones(5), start, fine_until=2 * start)
+    assert N == want
+    if want is None:
+        assert u is None and prob.max_steps in prob.calls
+    else:
+        assert u.shape == (want, 5) and info["status"] == 0
+        assert want == 0 or (below["status"] == 2 and (want - 1) in prob.calls)
+    assert len(prob.calls) == len(set(prob.calls)) and len(prob.calls) < 40  # no LP solved twice
+    if want == 7:  # a bisection from a guess above the island misses it (what the bound did before)
+        assert bounds._bisect(_Pattern(feasible, 400), np.ones(5), n_hi=20)[0] == 30
+
+
+def test_lab_pitch90_bound_is_found_below_an_infeasible_bang_bang_horizon():
+    """The laboratory pitch90 (all actuators, 10 modes, dt 0.02 s) is feasible at 13.26 s but not
+    at the 27.2 s of the bang-bang slew (in the model linearized about that slower slew, gravity
+    on the tilting article is countered on top of the slew's moments): the search from the rigid
+    bound finds it, where a bisection from the bang-bang time found nothing for 20 minutes."""
+    m = make_model("lab", n_modes=10)
+    r = bounds.flexible_min_time(m, "pitch90", "both", 0.02)
+    assert r["n_steps"] == 663 and r["residual"] < 1e-9
+    assert r["min_time_s"] >= bounds.rigid_min_time(m, "pitch90", "both", dt=0.02)
+    assert not bounds.flexible_feasible(m, "pitch90", "both", 0.02, r["infeasible_at"])[0]
+    n_bang_bang = math.ceil(m.maneuver("pitch90").duration / 0.02)
+    assert not bounds.flexible_feasible(m, "pitch90", "both", 0.02, n_bang_bang)[0]
