@@ -36,7 +36,13 @@ _correct_for_nonlinear`): the LP's terminal target is shifted by the nonlinear m
 re-solved for the command nearest the previous one, until the miss is below 0.1 scale units
 (orbit roll20, 10 modes: 20.4, 1.27, 0.10, 0.012 in four runs; settling 4.50 s, against 6.70 s
 uncorrected and 4.35 s on the perturbation model), and the feedback tracks the nonlinear
-prediction.
+prediction.  Before the shooting, the LP is re-solved on the model linearized about an eigen-axis
+bang-bang slew as fast as the LP's own (``relinearize=True``, :meth:`TimeOptimal._relinearize`),
+keeping the command with the smallest open-loop nonlinear miss: orbit pitch90 (10 modes) misses
+by 1,529 scale units (~30 deg) about the env's 67 s slew, 511 about a 20.3 s one, which the
+shooting brings to 0.96; it settles at 20.35 s, where it did not settle at all before.  The
+laboratory pitch90 (gravity on the tilting article) misses by ~300 units either way, and does
+not settle within its record.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 """
@@ -49,6 +55,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
+from scole_gym.physics.maneuver import Maneuver
 from scole_gym.physics.rotation import relative_rotvec_one
 
 from .bang_bang import Baseline
@@ -70,6 +77,9 @@ class TimeOptimal(Baseline):
         correct: on ``dynamics="nonlinear"``, correct the LP command for the nonlinear plant by
             shooting (see :meth:`_correct_for_nonlinear`); False: the linear LP command as is.
         max_iterations: shooting iterations at most.
+        relinearize: on ``dynamics="nonlinear"`` (with ``correct``), solve the LP on the model
+            linearized about an eigen-axis bang-bang slew of the LP's own duration instead of the
+            env's slower one (:meth:`_relinearize`); False: about the env's bang-bang slew.
 
     Attributes: ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
     ``n_lp`` (its N), ``u_lp`` (N, n_act), ``x_lp`` (N + 1, n_x), ``K`` (n_act, n_x, physical
@@ -78,7 +88,7 @@ class TimeOptimal(Baseline):
 
     name = "time-optimal"
 
-    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8):
+    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
         model = task.nominal_model
@@ -114,13 +124,20 @@ class TimeOptimal(Baseline):
             raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         self._max_iterations = int(max_iterations)
         self._gain = 1.0
+        #: the slew the LP model is linearized about (its coordinates are the feedback's while
+        #: the LP command runs): the env's bang-bang maneuver, or on the nonlinear dynamics with
+        #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
+        self.linearization = self.maneuver
+        self.relinearization = None
         if task.opts.dynamics == "nonlinear" and correct:
+            if relinearize:
+                self._relinearize(task, margin, horizon)
             self._correct_for_nonlinear(task, margin, horizon)
         self._C_T = self.maneuver.dcm(self.maneuver.duration)
         # nominal attitude and rate along the LP horizon (for the coordinate change)
         t = self.dt * np.arange(self.n_lp + 1)
-        self._C0 = self.maneuver.dcm(t)
-        self._om0 = np.asarray(self.maneuver.omega(t)).reshape(len(t), 3)
+        self._C0 = self.linearization.dcm(t)
+        self._om0 = np.asarray(self.linearization.omega(t)).reshape(len(t), 3)
         # C_T C0[k]' per step, as nested lists for the scalar log map (relative_rotvec_one)
         self._rel_list = (self._C_T[None] @ np.swapaxes(self._C0, -1, -2)).tolist()
         # LQR on the design model (A, B above)
@@ -139,13 +156,63 @@ class TimeOptimal(Baseline):
         self.Q = np.diag(qw / sx**2)
         self.R = np.diag(rw / su**2)
 
-    def _simulate_nonlinear(self, task, u):
+    def _relinearize(self, task, margin, horizon):
+        """Re-solve the LP on the model linearized about an eigen-axis bang-bang slew of the LP's
+        own duration N dt instead of the env's slower bang-bang one (all actuators slew 2-3x
+        faster than the shuttle moments: orbit pitch90 25.1 s against 66.7 s), repeated while the
+        LP comes out shorter than the slew it is linearized about (at most 4 times), so that the
+        linearization error on the nonlinear plant is that of the path's shape, not of its speed.
+        Of these LP commands (the env's linearization's included) the one whose open-loop
+        nonlinear terminal miss is smallest is kept (a faster slew can be a worse model: the
+        laboratory pitch90, where gravity on the tilting article dominates); the shooting
+        correction follows.  ``relinearization``: (slew duration, LP N, miss) per candidate."""
+        man = self.maneuver
+        best = (self._nonlinear_miss(task, man, self.u_lp), man, self.n_lp, self.u_lp, self.x_lp)
+        self.relinearization = [(man.duration, self.n_lp, best[0])]
+        lin_T, N = man.duration, self.n_lp
+        for _ in range(4):  # until the LP takes about as long as the slew it is linearized about
+            T = N * self.dt
+            if not (man.angle > 0 and 0 < T < 0.9 * lin_T):
+                break
+            fast = Maneuver(axis=np.asarray(man.axis, float), angle=man.angle, alpha=4.0 * man.angle / T**2,
+                            name=f"{man.name}-in-{T:.2f}s")
+            bound = flexible_min_time(
+                task.nominal_model, fast, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
+                x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
+            )
+            if bound["n_steps"] is None:
+                break
+            lin_T, N = fast.duration, int(bound["n_steps"])
+            u = bound["command"][:, self.act_idx]
+            miss = self._nonlinear_miss(task, fast, u)
+            self.relinearization.append((fast.duration, N, miss))
+            if miss < best[0]:
+                best = (miss, fast, N, u, bound["states"])
+        _, self.linearization, self.n_lp, self.u_lp, self.x_lp = best
+
+    def _nonlinear_miss(self, task, lin, u_act):
+        """max |x_N - target| / state_scale (constrained states) of the command u_act (N, n_act)
+        flown open loop on the nominal nonlinear model, in the coordinates about ``lin``."""
+        from scole_gym.bounds import constrained_states, target_state
+
+        N = len(u_act)
+        u = np.zeros((N, 5))
+        u[:, self.act_idx] = u_act
+        xs = self._simulate_nonlinear(task, u, lin)
+        rows, _ = constrained_states(task.nominal_model, self.dt)
+        tgt = target_state(lin, N * self.dt, self.n_p) + self.x_star
+        return float(np.max(np.abs((xs[N] - tgt) / self.state_scale)[rows]))
+
+    def _simulate_nonlinear(self, task, u, lin=None):
         """The nominal nonlinear model (the env's integrator) under the command u (N, 5) from the
-        nominal initial state: the states (N + 1, n_x) in the LP's coordinates."""
+        nominal initial state: the states (N + 1, n_x) in the LP's coordinates (about ``lin``,
+        default ``self.linearization``)."""
         from scole_gym.envs.task import _NonlinearSim
 
-        sim = _NonlinearSim(task.nominal_model, self.maneuver, task.opts, False, 1)
-        sim.set_tables(task.C0_table, task.om0_table)
+        lin = self.linearization if lin is None else lin
+        sim = _NonlinearSim(task.nominal_model, lin, task.opts, False, 1)
+        t = task.dt * np.arange(len(task.C0_table))
+        sim.set_tables(lin.dcm(t), np.asarray(lin.omega(t)).reshape(len(t), 3))
         sim.reset(0, nominal_initial_state(task)[None, :])
         xs = [sim.deviation()[0]]
         for k in range(len(u)):
@@ -172,13 +239,15 @@ class TimeOptimal(Baseline):
 
         model = task.nominal_model
         x0 = nominal_initial_state(task)
-        key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, tuple(self.act_idx),
-               self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations, self._gain)
+        lin = self.linearization
+        key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, lin.alpha,
+               tuple(self.act_idx), self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations,
+               self._gain)
         if key in _CORRECTIONS:
             self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
             return
         act = [int(i) for i in self.act_idx]
-        prob, _ = _flexible_problem(model, self.maneuver, act, self.dt, x0, "slew", horizon)
+        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon)
         target = lambda M, t0=prob.target: t0(M) + self.x_star
         lim = margin * model.u_max
         N = self.n_lp

@@ -213,6 +213,33 @@ def test_time_optimal_slews_and_settles(dynamics):
         assert settle <= ctl.n_lp * ctl.dt + 0.5
 
 
+def test_time_optimal_relinearizes_a_large_slew_on_the_nonlinear_dynamics():
+    """Orbit pitch90 on the nonlinear dynamics: the LP linearized about the env's 67 s bang-bang
+    slew misses by ~1,500 scale units (~30 deg) flown open loop, and the shooting correction
+    could not recover it (the slew never settled).  Relinearized about an eigen-axis slew as fast
+    as the LP's own, the miss is a third of that, the shooting brings it down by 100x, and the
+    slew settles.  Without relinearization the LP command is the env model's."""
+    from scole_gym.evaluation import evaluate
+
+    mod = _time_optimal_module()
+    kw = {"maneuver": "pitch90", "dynamics": "nonlinear", "reference": "none", "n_modes": 4}
+    built = []
+    res = evaluate(lambda env: built.append(mod.TimeOptimal.from_env(env)) or built[-1], "orbit", episodes=1, seed=0,
+                   env_kwargs=kw, progress=False)
+    ctl, ep = built[0], res.episodes[0]
+    durations, n_steps, misses = zip(*ctl.relinearization)
+    assert durations[0] == pytest.approx(ctl.maneuver.duration) and len(durations) >= 2
+    assert ctl.linearization is not ctl.maneuver and ctl.linearization.duration < 0.5 * ctl.maneuver.duration
+    assert min(misses) < 0.5 * misses[0]
+    shots = ctl.correction["terminal_miss"]
+    assert shots[0] == pytest.approx(min(misses)) and shots[-1] < shots[0] / 100
+    assert math.isfinite(ep["settling_time_s"]) and ep["final_pointing_error_deg"] < 0.1 * TOL_DEG
+    print(f"\nTimeOptimal orbit pitch90 nonlinear (4 modes): relinearization {ctl.relinearization}, "
+          f"shooting {np.round(shots, 3).tolist()}, settles at {ep['settling_time_s']:.2f} s")
+    plain = mod.TimeOptimal.from_env(OrbitSlewEnv(**kw), relinearize=False)
+    assert plain.linearization is plain.maneuver and plain.relinearization is None
+
+
 def test_time_optimal_correction_off_and_bad_options():
     mod = _time_optimal_module()
     env = OrbitSlewEnv(reference="none", dynamics="nonlinear", n_modes=4)
