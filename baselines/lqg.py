@@ -69,8 +69,10 @@ settle criterion): roll20, 4 or 5 modes, perturbation and nonlinear dynamics: 12
 the same as the full-state :class:`~baselines.lqr.TrackingLQR` on ``observation="state"``;
 ``gain="lqr"`` 13.25 s (= full-state LQR); ``reference="none"`` 37.15 s (= full-state LQR
 flying the whole slew); pitch90 (4 modes, perturbation) 66.00 s.  Ten times the default noise
-changes nothing at the 0.05 s resolution.  The laboratory configuration is not settled by this
-(nor by the full-state LQR / tracking LQR) on roll20 within its 15 s record extension.
+changes nothing at the 0.05 s resolution.  The laboratory (10 modes): roll20 and pitch90 settle
+on the perturbation model (3.32 s, 28.86 s) but not on the nonlinear one (final errors 0.34 and
+1.6 deg): the filter, built on the linear model, keeps a bias against the nonlinear plant (more
+process noise lowers it to a 0.035 deg floor on roll20; see ``docs/results/README.md``).
 """
 
 from __future__ import annotations

@@ -77,6 +77,8 @@ class TimeOptimal(Baseline):
         correct: on ``dynamics="nonlinear"``, correct the LP command for the nonlinear plant by
             shooting (see :meth:`_correct_for_nonlinear`); False: the linear LP command as is.
         max_iterations: shooting iterations at most.
+        tolerance: the shooting stops once the terminal miss is below this (observation-scale
+            units, default 0.1).
         relinearize: on ``dynamics="nonlinear"`` (with ``correct``), solve the LP on the model
             linearized about an eigen-axis bang-bang slew of the LP's own duration instead of the
             env's slower one (:meth:`_relinearize`); False: about the env's bang-bang slew.
@@ -88,7 +90,7 @@ class TimeOptimal(Baseline):
 
     name = "time-optimal"
 
-    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True):
+    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
         model = task.nominal_model
@@ -124,6 +126,9 @@ class TimeOptimal(Baseline):
             raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         self._max_iterations = int(max_iterations)
         self._gain = 1.0
+        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
+        self._tolerance = float(tolerance)
         #: the slew the LP model is linearized about (its coordinates are the feedback's while
         #: the LP command runs): the env's bang-bang maneuver, or on the nonlinear dynamics with
         #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
@@ -162,10 +167,12 @@ class TimeOptimal(Baseline):
         faster than the shuttle moments: orbit pitch90 25.1 s against 66.7 s), repeated while the
         LP comes out shorter than the slew it is linearized about (at most 4 times), so that the
         linearization error on the nonlinear plant is that of the path's shape, not of its speed.
-        Of these LP commands (the env's linearization's included) the one whose open-loop
-        nonlinear terminal miss is smallest is kept (a faster slew can be a worse model: the
-        laboratory pitch90, where gravity on the tilting article dominates); the shooting
-        correction follows.  ``relinearization``: (slew duration, LP N, miss) per candidate."""
+        Of these LP commands the one whose open-loop nonlinear terminal miss is smallest is kept,
+        if it is less than half the env linearization's (a faster slew can be a worse model: the
+        laboratory pitch90, where gravity on the tilting article dominates; and orbit roll20's
+        1.3x smaller miss, 16.2 against 20.8 scale units, settled its 20 randomized episodes
+        later, 5.20 s against 4.89 s, after the shooting); the shooting correction follows.
+        ``relinearization``: (slew duration, LP N, miss) per candidate."""
         man = self.maneuver
         best = (self._nonlinear_miss(task, man, self.u_lp), man, self.n_lp, self.u_lp, self.x_lp)
         self.relinearization = [(man.duration, self.n_lp, best[0])]
@@ -186,7 +193,7 @@ class TimeOptimal(Baseline):
             u = bound["command"][:, self.act_idx]
             miss = self._nonlinear_miss(task, fast, u)
             self.relinearization.append((fast.duration, N, miss))
-            if miss < best[0]:
+            if miss < best[0] and miss < 0.5 * self.relinearization[0][2]:
                 best = (miss, fast, N, u, bound["states"])
         _, self.linearization, self.n_lp, self.u_lp, self.x_lp = best
 
@@ -242,7 +249,7 @@ class TimeOptimal(Baseline):
         lin = self.linearization
         key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, lin.alpha,
                tuple(self.act_idx), self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations,
-               self._gain)
+               self._gain, self._tolerance)
         if key in _CORRECTIONS:
             self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
             return
@@ -262,7 +269,7 @@ class TimeOptimal(Baseline):
             misses.append(miss)
             if best is None or miss < best[0]:
                 best = (miss, N, u, xs)
-            if miss < 0.1:
+            if miss < self._tolerance:
                 break
             shift = shift + self._gain * (xs[N] - target(N))
             prob.target = lambda M, s=shift: target(M) - s

@@ -209,6 +209,9 @@ def test_time_optimal_slews_and_settles(dynamics):
         # feedback tracks the nonlinear prediction, and the slew settles within 1.3 x the bound
         miss = ctl.correction["terminal_miss"]
         assert miss[0] > 1.0 and miss[-1] < 0.1 and miss[-1] < miss[0] / 10
+        # a faster linearization misses by less, but not by half: the env's one is kept
+        (_, _, m_env), *others = ctl.relinearization
+        assert others and ctl.linearization is ctl.maneuver and all(m >= 0.5 * m_env for _, _, m in others)
         assert settle <= 1.3 * lb["flexible_min_time_s"]
         assert settle <= ctl.n_lp * ctl.dt + 0.5
 
@@ -250,6 +253,9 @@ def test_time_optimal_correction_off_and_bad_options():
     np.testing.assert_array_equal(ctl.u_lp, pert.u_lp)
     with pytest.raises(ValueError, match="max_iterations"):
         mod.TimeOptimal.from_env(env, max_iterations=0)
+    for bad in (0.0, -1.0, math.nan, True):
+        with pytest.raises(ValueError, match="tolerance"):
+            mod.TimeOptimal.from_env(env, tolerance=bad)
 
 
 if __name__ == "__main__":  # the report
