@@ -478,8 +478,10 @@ class SlewTask:
         )
         self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
-        self._du_lo_list = self.du_lo.tolist()
-        self._du_hi_list = self.du_hi.tolist()
+        # the fast path's one clip per actuator: clip(clip(a, -1, 1) u_max, lo, hi) is
+        # clip(a u_max, max(-u_max, lo), min(u_max, hi)), the two intervals sharing 0
+        self._du_lo_list = np.maximum(self.du_lo, -self.u_max).tolist()
+        self._du_hi_list = np.minimum(self.du_hi, self.u_max).tolist()
         self._inv_umax_list = (1.0 / self.u_max).tolist()
         self._act_umax = list(zip(self.act_idx.tolist(), self.u_max[self.act_idx].tolist()))
         self._act_shape = (len(self.act_idx),)
@@ -777,11 +779,11 @@ class SlewTask:
         sim = self.sim
         k0 = sim.k.item()  # (item(): a Python int without the numpy scalar)
         kb = k0 if k0 < max_steps else max_steps
-        # clip to [-1, 1], scale, then saturate the total command (Python scalars)
+        # clip to [-1, 1], scale, then saturate the total command, in one clip (Python scalars)
         lo, hi = du_lo[kb], du_hi[kb]
         dul = [0.0] * 5
         for (j, um), aj in zip(act_umax, al):
-            v = um if aj >= 1.0 else -um if aj <= -1.0 else aj * um
+            v = aj * um
             dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
         if sim.is_linear:
             nxt = sim.step_one(dul, k0)
