@@ -169,7 +169,7 @@ class _PerturbationSim:
     def step(self, du):
         aug = self._aug
         aug[:, 1:6] = du
-        kk = np.minimum(self.k, self.pm.n_steps - 1)
+        kk = np.minimum(self.k, len(self._M) - 1)  # (the single-env map may end where it turns constant)
         if len(kk) == 1 or np.all(kk == kk[0]):
             if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
                 self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
@@ -194,6 +194,12 @@ class _PerturbationSim:
         on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
         on_next[:, :, 0] += state_rows[:, n_x]
         G = np.concatenate([M, on_next, step_rows], axis=1)
+        # where the maps are the same from some step on (the laboratory after the maneuver: no
+        # orbit), one copy serves every later step (less memory, and it stays in the cache)
+        changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
+        k_const = int(changes[-1]) + 1 if len(changes) else 0
+        if k_const < len(G) - 1:
+            G = G[: k_const + 1].copy()
         bufs = np.zeros((2, 6 + G.shape[1]))
         bufs[:, : n_x + 6] = self._aug[0]
         self._G, self._M, self._MT = G, G[:, :n_x, :], None

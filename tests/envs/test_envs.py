@@ -100,16 +100,19 @@ def test_batched_equals_single(config, dynamics):
 
 
 @pytest.mark.parametrize(
-    "config, dynamics, reference",
-    [("orbit", "perturbation", "bang-bang"), ("lab", "perturbation", "bang-bang"), ("orbit", "perturbation", "none"),
-     ("lab", "perturbation", "none"), ("orbit", "nonlinear", "bang-bang"), ("lab", "nonlinear", "none")],
+    "config, dynamics, reference, maneuver",
+    [("orbit", "perturbation", "bang-bang", "roll20"), ("lab", "perturbation", "bang-bang", "roll20"),
+     ("orbit", "perturbation", "none", "roll20"), ("lab", "perturbation", "none", "roll20"),
+     ("orbit", "nonlinear", "bang-bang", "roll20"), ("lab", "nonlinear", "none", "roll20"),
+     ("lab", "perturbation", "bang-bang", "hold")],
 )
-def test_single_env_fast_path_equals_the_batched_path(config, dynamics, reference):
+def test_single_env_fast_path_equals_the_batched_path(config, dynamics, reference, maneuver):
     """The single env's scalar step (SlewTask.step_one) returns what the batched path
     (step + measure + observe) does: observation, reward, flags and every info entry, over a
-    whole episode with saturating actions, through a reset; the info arrays are the caller's."""
+    whole episode with saturating actions, through a reset; the info arrays are the caller's.
+    (The laboratory hold's maps are the same at every step: the fast path keeps one copy.)"""
     kw = dict(n_modes=3, max_time_s=1.5, control_dt=0.05, randomize={"initial": 3.0}, dynamics=dynamics,
-              reference=reference)
+              reference=reference, maneuver=maneuver)
     fast, slow = ENVS[config][0](**kw), ENVS[config][0](**kw)
     slow.task._fast_ok = False  # step_one returns None: the env takes the batched path
     rng = np.random.default_rng(3)
@@ -142,6 +145,8 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
         np.testing.assert_array_equal(fb, fb0)
         np.testing.assert_array_equal(cmd, cmd0)
     assert fast.task._fast_ok and not slow.task._fast_ok
+    if maneuver == "hold" and config == "lab":
+        assert len(fast.task.sim._G) == 1 < fast.task.max_steps
 
 
 def test_initial_only_randomization_builds_no_variants_and_keeps_the_draws():
