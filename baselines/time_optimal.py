@@ -38,11 +38,12 @@ re-solved for the command nearest the previous one, until the miss is below 0.1 
 uncorrected and 4.35 s on the perturbation model), and the feedback tracks the nonlinear
 prediction.  Before the shooting, the LP is re-solved on the model linearized about an eigen-axis
 bang-bang slew as fast as the LP's own (``relinearize=True``, :meth:`TimeOptimal._relinearize`),
-keeping the command with the smallest open-loop nonlinear miss: orbit pitch90 (10 modes) misses
-by 1,529 scale units (~30 deg) about the env's 67 s slew, 511 about a 20.3 s one, which the
-shooting brings to 0.96; it settles at 20.35 s, where it did not settle at all before.  The
-laboratory pitch90 (gravity on the tilting article) misses by ~300 units either way, and does
-not settle within its record.
+keeping the command with the smallest open-loop nonlinear miss where it is less than half the
+env linearization's: orbit pitch90 (10 modes) misses by 1,529 scale units (~30 deg) about the
+env's 67 s slew, 511 about a 20.3 s one, which the shooting brings to 0.96; it settles at
+20.35 s, where it did not settle at all before; the laboratory roll20 3.46 -> 0.70 (settling
+2.48 -> 2.24 s).  Orbit roll20 (20.8 -> 16.2) and the laboratory pitch90 (338 -> 294; gravity on
+the tilting article, which does not settle within its record either way) keep the env's.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 """

@@ -220,7 +220,7 @@ def test_time_optimal_relinearizes_a_large_slew_on_the_nonlinear_dynamics():
     """Orbit pitch90 on the nonlinear dynamics: the LP linearized about the env's 67 s bang-bang
     slew misses by ~1,500 scale units (~30 deg) flown open loop, and the shooting correction
     could not recover it (the slew never settled).  Relinearized about an eigen-axis slew as fast
-    as the LP's own, the miss is a third of that, the shooting brings it down by 100x, and the
+    as the LP's own, the miss is less than half, the shooting brings it down by 100x, and the
     slew settles.  Without relinearization the LP command is the env model's."""
     from scole_gym.evaluation import evaluate
 
