@@ -201,28 +201,31 @@ class _PerturbationSim:
         if k_const < len(G) - 1:
             G = G[: k_const + 1].copy()
         bufs = np.zeros((2, 6 + G.shape[1]))
-        bufs[:, : n_x + 6] = self._aug[0]
+        bufs[:, 0] = 1.0
+        bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
         self._G, self._M, self._MT = G, G[:, :n_x, :], None
         self._k_last = G.shape[0] - 1
         self.bufs = bufs
         self.cur = 0
         self._out1 = (bufs[0, 6:], bufs[1, 6:])
         self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
-        self._du1 = (bufs[0, 1:6], bufs[1, 1:6])
+        #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
+        #: numpy's); the single step index likewise
+        self.du_slots = (memoryview(bufs[0, 1:6]), memoryview(bufs[1, 1:6]))
+        self.k_slot = memoryview(self.k)
         self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
         self._aug = self._aug2[0]
 
-    def step_one(self, du, k):
-        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`)
-        with the feedback ``du`` (5 numbers): returns the index of the buffer that now holds
-        ``[1, du (of the next step), x_next, outputs]``."""
+    def step_one(self, k):
+        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
+        the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
+        holds ``[1, du (of the next step), x_next, outputs]``."""
         cur = self.cur
-        self._du1[cur][...] = du
         nxt = 1 - cur
         self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
         self.cur = nxt
         self._aug = self._aug2[nxt]
-        self.k[0] = k + 1
+        self.k_slot[0] = k + 1
         return nxt
 
     def deviation(self):
@@ -783,16 +786,18 @@ class SlewTask:
         if not (-_INF < s < _INF) and not all(map(_isfinite, al)):
             raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
         sim = self.sim
-        k0 = sim.k.item()  # (item(): a Python int without the numpy scalar)
+        linear = sim.is_linear
+        k0 = sim.k_slot[0] if linear else sim.k.item()
         kb = k0 if k0 < max_steps else max_steps
-        # clip to [-1, 1], scale, then saturate the total command, in one clip (Python scalars)
+        # clip to [-1, 1], scale, then saturate the total command, in one clip (Python scalars),
+        # straight into the simulator's du slot (the other actuators' entries stay 0)
         lo, hi = du_lo[kb], du_hi[kb]
-        dul = [0.0] * 5
+        dul = sim.du_slots[sim.cur] if linear else [0.0] * 5
         for (j, um), aj in zip(act_umax, al):
             v = aj * um
             dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
-        if sim.is_linear:
-            nxt = sim.step_one(dul, k0)
+        if linear:
+            nxt = sim.step_one(k0)
             row, x, tot = views[nxt]
             # the feedback stays in the input buffer's du slot until the step after next
             fb = fb_views[1 - nxt]
