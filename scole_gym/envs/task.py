@@ -379,6 +379,8 @@ class SlewTask:
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
         self.in_spec_steps = np.zeros(self.n_envs, dtype=np.int64)
         self.settled = np.zeros(self.n_envs, dtype=bool)
+        # the single-env step reads and writes them through memoryviews (both updated in place)
+        self._episode_slots = (memoryview(self.in_spec_steps), memoryview(self.settled))
         self._last_fb = None
         self.last_du = np.zeros((self.n_envs, 5))
 
@@ -719,7 +721,7 @@ class SlewTask:
             & (np.einsum("ij,ij->i", om_err, om_err) <= self.rate_tol**2)
         )
         if update:
-            self.in_spec_steps = np.where(in_spec, self.in_spec_steps + 1, 0)
+            self.in_spec_steps[:] = np.where(in_spec, self.in_spec_steps + 1, 0)
             newly_settled = (self.in_spec_steps >= self.dwell_steps) & ~self.settled
             self.settled |= newly_settled
         else:
@@ -843,13 +845,13 @@ class SlewTask:
             o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
         in_spec = pe <= TOLERANCE_DEG and energy <= energy_in_spec and w0 * w0 + w1 * w1 + w2 * w2 <= rate_tol2
-        counters = self.in_spec_steps
-        n_in = counters.item() + 1 if in_spec else 0
+        counters, settled = self._episode_slots
+        n_in = counters[0] + 1 if in_spec else 0
         counters[0] = n_in
-        was_settled = self.settled.item()
+        was_settled = settled[0]
         newly = n_in >= dwell_steps and not was_settled
         if newly:
-            self.settled[0] = True
+            settled[0] = True
         diverged = pe > diverge_deg
         a0, a1, a2, a3, a4 = yl[o_tot : o_tot + 5]  # the total command
         i0, i1, i2, i3, i4 = inv_umax
