@@ -11,7 +11,8 @@ record (``python tests/baselines/test_bounds.py`` prints them):
   0.004 deg at the end of the command; all actuators 0.26 deg at the end, 1.5 deg peak in the
   following 10 s of coasting (rest-at-target linearization: 0.023 and 0.34 deg);
 * TimeOptimal (LP at 95 % of the limits, 4.35 s, plus LQR): settles (0.02 deg, for the rest of the
-  record) at 4.35 s on the perturbation dynamics and at 6.7 s on the nonlinear dynamics.
+  record) at 4.35 s on the perturbation dynamics and at 4.35-4.5 s on the nonlinear dynamics
+  with its shooting correction (6.7 s without).
 """
 
 import math
