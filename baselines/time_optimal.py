@@ -135,6 +135,7 @@ class TimeOptimal(Baseline):
         #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
         self.linearization = self.maneuver
         self.relinearization = None
+        self._first_shot = None  # the states of the LP command flown on the nonlinear model
         if task.opts.dynamics == "nonlinear" and correct:
             if relinearize:
                 self._relinearize(task, margin, horizon)
@@ -175,8 +176,9 @@ class TimeOptimal(Baseline):
         later, 5.20 s against 4.89 s, after the shooting); the shooting correction follows.
         ``relinearization``: (slew duration, LP N, miss) per candidate."""
         man = self.maneuver
-        best = (self._nonlinear_miss(task, man, self.u_lp), man, self.n_lp, self.u_lp, self.x_lp)
-        self.relinearization = [(man.duration, self.n_lp, best[0])]
+        miss, xs_nl = self._nonlinear_miss(task, man, self.u_lp)
+        best = (miss, man, self.n_lp, self.u_lp, self.x_lp, xs_nl)
+        self.relinearization = [(man.duration, self.n_lp, miss)]
         lin_T, N = man.duration, self.n_lp
         for _ in range(4):  # until the LP takes about as long as the slew it is linearized about
             T = N * self.dt
@@ -192,24 +194,29 @@ class TimeOptimal(Baseline):
                 break
             lin_T, N = fast.duration, int(bound["n_steps"])
             u = bound["command"][:, self.act_idx]
-            miss = self._nonlinear_miss(task, fast, u)
+            miss, xs_nl = self._nonlinear_miss(task, fast, u)
             self.relinearization.append((fast.duration, N, miss))
             if miss < best[0] and miss < 0.5 * self.relinearization[0][2]:
-                best = (miss, fast, N, u, bound["states"])
-        _, self.linearization, self.n_lp, self.u_lp, self.x_lp = best
+                best = (miss, fast, N, u, bound["states"], xs_nl)
+        _, self.linearization, self.n_lp, self.u_lp, self.x_lp, self._first_shot = best
 
     def _nonlinear_miss(self, task, lin, u_act):
-        """max |x_N - target| / state_scale (constrained states) of the command u_act (N, n_act)
-        flown open loop on the nominal nonlinear model, in the coordinates about ``lin``."""
-        from scole_gym.bounds import constrained_states, target_state
+        """(miss, states) of the command u_act (N, n_act) flown open loop on the nominal
+        nonlinear model, in the coordinates about ``lin``: :meth:`_terminal_miss` of its end."""
+        from scole_gym.bounds import target_state
 
         N = len(u_act)
         u = np.zeros((N, 5))
         u[:, self.act_idx] = u_act
         xs = self._simulate_nonlinear(task, u, lin)
+        return self._terminal_miss(task, xs[N], target_state(lin, N * self.dt, self.n_p) + self.x_star), xs
+
+    def _terminal_miss(self, task, x_N, target):
+        """max |x_N - target| / state_scale over the states the LP constrains."""
+        from scole_gym.bounds import constrained_states
+
         rows, _ = constrained_states(task.nominal_model, self.dt)
-        tgt = target_state(lin, N * self.dt, self.n_p) + self.x_star
-        return float(np.max(np.abs((xs[N] - tgt) / self.state_scale)[rows]))
+        return float(np.max(np.abs((x_N - target) / self.state_scale)[rows]))
 
     def _simulate_nonlinear(self, task, u, lin=None):
         """The nominal nonlinear model (the env's integrator) under the command u (N, 5) from the
@@ -264,9 +271,11 @@ class TimeOptimal(Baseline):
         misses = []
         best = None
         shift = np.zeros_like(target(N))
+        xs = self._first_shot  # the relinearization flew this command already (or None)
         for _ in range(self._max_iterations):
-            xs = self._simulate_nonlinear(task, u)
-            miss = float(np.max(np.abs((xs[N] - target(N)) / self.state_scale)[prob.rows]))
+            if xs is None:
+                xs = self._simulate_nonlinear(task, u)
+            miss = self._terminal_miss(task, xs[N], target(N))
             misses.append(miss)
             if best is None or miss < best[0]:
                 best = (miss, N, u, xs)
@@ -277,7 +286,7 @@ class TimeOptimal(Baseline):
             ok, u_new = prob.solve_near(N, lim, u)
             if not ok:  # the shifted target is out of reach at N: keep the best command so far
                 break
-            u = u_new
+            u, xs = u_new, None
         miss, N, u, xs = best
         self.correction = {"terminal_miss": misses, "n_steps": N}
         self.n_lp = N

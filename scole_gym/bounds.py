@@ -299,48 +299,13 @@ class _LinearProblem:
         return np.array(x)
 
 
-def _bisect(problem, limit, n_hi=None):
-    """Smallest N in [0, problem.max_steps] with a feasible LP; assumes feasibility is monotone in
-    N (it is checked at the answer: feasible at N, infeasible at N - 1).  Returns
-    (N or None, u, info at N, info at N - 1)."""
-    n_max = problem.max_steps
-    lo, hi = -1, None  # lo: known infeasible (-1: nothing known); hi: known feasible
-    sol = {}
-    cand = min(n_max, n_hi) if n_hi else n_max
-    while True:
-        ok, u, info = problem.solve(cand, limit)
-        sol[cand] = (ok, u, info)
-        if ok:
-            hi = cand
-            break
-        lo = cand
-        if cand >= n_max:
-            return None, None, info, info
-        cand = min(n_max, max(1, 2 * cand))
-    while hi - lo > 1:
-        mid = (lo + hi) // 2 if lo >= 0 else hi // 2
-        if mid == hi:
-            mid = hi - 1
-        ok, u, info = problem.solve(mid, limit)
-        sol[mid] = (ok, u, info)
-        if ok:
-            hi = mid
-        else:
-            lo = mid
-        if lo < 0 and hi == 0:
-            break
-    if hi - 1 >= 0 and (hi - 1) not in sol:
-        sol[hi - 1] = problem.solve(hi - 1, limit)
-    below = sol.get(hi - 1, (False, None, {"status": 2}))
-    return hi, sol[hi][1], sol[hi][2], below[2]
-
-
 def _first_feasible(problem, limit, start, fine_until, sol=None):
     """Smallest feasible N in [0, problem.max_steps], searched from ``start`` without assuming
     that feasibility is monotone in N over the whole range.
 
     Upward from ``start`` (downward first if ``start`` is already feasible) in steps of 1/16 of
-    N below ``fine_until`` and doubling beyond it, to the first feasible N; then bisected within
+    N below ``fine_until`` and doubling beyond it (``fine_until=0``: a plain bisection, doubling
+    up or straight down to 0 first), to the first feasible N; then bisected within
     that last bracket, where feasibility is assumed monotone and checked at the answer (feasible
     at N, infeasible at N - 1).  A plain bisection from a guess above the answer can miss it:
     the laboratory pitch90 (all actuators, dt 0.02 s) is feasible at 14 s and infeasible at the
@@ -468,7 +433,7 @@ def rigid_min_time(model, maneuver_spec="roll20", actuators="shuttle", dt=None, 
         method: ``"auto"`` (bang-bang for the shuttle moments alone, LP otherwise),
             ``"bang-bang"`` (the zero-order maneuver's eigen-axis time; needs the shuttle moments)
             or ``"lp"`` (the shortest horizon of the rigid linear model of :func:`_rigid_problem`,
-            bisected; ``inf`` if the actuators cannot do the maneuver).
+            bisected from the bang-bang time; ``inf`` if the actuators cannot do the maneuver).
 
     The bang-bang time is the minimum over eigen-axis slews with the full nonlinear rigid
     dynamics (gyroscopic term included); the LP is the unconstrained-path minimum of the linear
@@ -497,7 +462,8 @@ def rigid_min_time(model, maneuver_spec="roll20", actuators="shuttle", dt=None, 
         T = model.maneuver((man.axis, math.degrees(man.angle))).duration
         n_max = max(4 * _steps(T, dt_lp), 20)
         prob = _rigid_problem(model, man, act, dt_lp, n_max)
-        N, _, _, _ = _bisect(prob, model.u_max, n_hi=_steps(T, dt_lp))
+        # feasibility of the rigid LP is monotone in N: a bisection from the bang-bang time
+        N, _, _, _ = _first_feasible(prob, model.u_max, _steps(T, dt_lp), fine_until=0)
         return (model, math.inf if N is None else N * dt_lp)
 
     return _cached(key, build)[1]

@@ -49,18 +49,9 @@ METRICS = (
 #: the keys of :attr:`EvaluationResult.summary` that are metrics (means of METRICS but the
 #: bookkeeping ones, and the aggregates :func:`_summarize` adds): what a sweep may rank by
 SUMMARY_METRICS = (
-    "settling_time_s",
-    "settling_time_s_median",
-    "settled_fraction",
-    "env_settle_time_s",
-    "peak_pointing_error_deg",
-    "peak_pointing_error_after_slew_deg",
-    "final_pointing_error_deg",
-    "residual_elastic_energy_j",
-    "control_effort",
-    "peak_command_fraction",
-    "return",
-    "diverged_fraction",
+    ("settling_time_s", "settling_time_s_median", "settled_fraction")
+    + tuple(m for m in METRICS[1:] if m not in ("diverged", "record_length_s"))
+    + ("diverged_fraction",)
 )
 
 

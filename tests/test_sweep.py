@@ -31,25 +31,11 @@ pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
 import sweep
+from tests.tiny_config import ENV_ID, PPO_HP, SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV_ID = "scole_gym/OrbitSlew-v0"
-SMALL = {"maneuver": "roll20", "n_modes": 4, "max_time_s": 15.0}
-TINY_HP = {
-    "policy": "MlpPolicy",
-    "policy_kwargs": {"net_arch": {"pi": [16, 16], "vf": [16, 16]}, "log_std_init": -1.0},
-    "n_timesteps": 256,
-    "n_envs": 2,
-    "n_steps": 64,
-    "batch_size": 64,
-    "n_epochs": 2,
-    "learning_rate": 1.0e-3,
-    "gamma": 0.99,
-    "normalize": {"norm_obs": True, "norm_reward": True},
-    "env_kwargs": SMALL,
-    "residual": {"base": "tracking-lqr", "scale": 0.1},
-    "eval": {"every": 10_000, "episodes": 1, "seed": 7},
-}
+
+TINY_HP = {**PPO_HP, "eval": {"every": 10_000, "episodes": 1, "seed": 7}}
 
 
 def _description(tmp_path, **changes):

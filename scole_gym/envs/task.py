@@ -480,7 +480,6 @@ class SlewTask:
         self._fused_rows = rows
         self._o_los, self._o_tot = n_x + 6, n_x + 9
         self._obs_norm = np.full(n_x + 2, self._asinh_norm, dtype=np.float32)
-        self._n_x = n_x
         self._duration = self.maneuver.duration
         w, f = self.opts.reward_weights, self.dt / self.t_ref
         self._reward_factors = (
@@ -534,7 +533,6 @@ class SlewTask:
             bufs = sim.bufs
         else:
             bufs = np.zeros((1, self._o_tot + 5))
-        self._fast_buf = bufs
         self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot :]) for b in bufs]
         self._fast_du = [b[1:6] for b in bufs]
         self._z_ext = np.zeros(n_x + 2)

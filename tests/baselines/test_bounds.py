@@ -333,7 +333,7 @@ def test_first_feasible_finds_the_smallest_horizon_without_monotonicity(feasible
         assert want == 0 or (below["status"] == 2 and (want - 1) in prob.calls)
     assert len(prob.calls) == len(set(prob.calls)) and len(prob.calls) < 40  # no LP solved twice
     if want == 7:  # a bisection from a guess above the island misses it (what the bound did before)
-        assert bounds._bisect(_Pattern(feasible, 400), np.ones(5), n_hi=20)[0] == 30
+        assert bounds._first_feasible(_Pattern(feasible, 400), np.ones(5), 20, fine_until=0)[0] == 30
 
 
 def test_lab_pitch90_bound_is_found_below_an_infeasible_bang_bang_horizon():
