@@ -3,7 +3,7 @@
     python sweep.py sweeps/orbit_ppo_seeds.yaml                   # a local Ray instance on every core
     python sweep.py sweeps/orbit_ppo_seeds.yaml --num-cpus 2      # ... on two of them
     python sweep.py sweeps/orbit_ppo_seeds.yaml --resume          # continue an interrupted sweep
-    python sweep.py sweeps/orbit_ppo_seeds.yaml --address HEAD:6379 --storage /shared/sweeps
+    python sweep.py sweeps/orbit_ppo_seeds.yaml --address HEAD:6379 --storage /mnt/nfs/sweeps
 
 Every trial is one ``train.run([...])`` -- the same training, checkpoints and final evaluation as
 ``python train.py`` -- in its own run directory, with its own seed, the sweep's budget and the

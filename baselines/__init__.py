@@ -7,8 +7,8 @@ episode_start=None, deterministic=True) -> (action, state)`` (plus ``reset()``),
 
 * :class:`BangBang` (``"bang-bang"``): the open-loop rigid-body minimum-time slew;
 * :class:`LQR` (``"lqr"``): discrete infinite-horizon LQR about the target, u = -K x;
-* :class:`TrackingLQR` (``"tracking-lqr"``): time-varying LQR along the maneuver (the seed's
-  approach), reference="bang-bang" only;
+* :class:`TrackingLQR` (``"tracking-lqr"``): time-varying LQR along the maneuver (the
+  approach of Meirovitch, Quinn and Norris 1984), reference="bang-bang" only;
 * :class:`TimeOptimal` (``"time-optimal"``): the flexible time-optimal open-loop command (LP over
   the discretized model, all of the env's actuators) plus LQR feedback; reference="none" only;
 * :class:`LQG` (``"lqg"``): a Kalman filter on the sensors (observation="sensors" only) with the

@@ -243,7 +243,8 @@ class LQR(Baseline):
 
 
 class TrackingLQR(LQR):
-    """Time-varying discrete LQR along the maneuver (the seed's approach), reference="bang-bang".
+    """Time-varying discrete LQR along the maneuver, reference="bang-bang": the approach of
+    Meirovitch, Quinn and Norris (1984).
 
     The Riccati recursion runs backward over the env's whole discretized horizon
     (``pm.n_steps`` intervals, through the maneuver and after it), from the steady-state P of

@@ -1,4 +1,4 @@
-"""Lower bounds on the slew time that every result is compared with (``shared/SCOLE.md`` section 2).
+"""Lower bounds on the slew time that every result is compared with (``docs/scole.md`` section 5).
 
 Two bounds, both for the *same actuators* as the controller being judged:
 
@@ -579,7 +579,7 @@ def flexible_min_time(
 
     Formulation (``linearization``):
 
-    * ``"slew"`` (default): the project's perturbation model (seed Eq. 34), linearized about the
+    * ``"slew"`` (default): the project's perturbation model (Meirovitch, Quinn and Norris 1984, Eq. 34), linearized about the
       bang-bang maneuver of the same slew, with the command *not* applied
       (``model.perturbation(maneuver, dt, horizon, feedforward=False)``, the model the
       environments simulate, from the model's cache), so that the input is the whole command.

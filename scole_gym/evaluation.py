@@ -1,6 +1,6 @@
 """Evaluation of controllers on the SCOLE slew environments, on fixed-length records.
 
-``shared/SCOLE.md`` (section 2) defines the settling time as *the first time after which the
+``docs/scole.md`` (section 4) defines the settling time as *the first time after which the
 pointing error stays at or below 0.02 degrees for the rest of the record*, measured on a
 fixed-length record, not at an early termination.  :func:`evaluate` therefore always builds the
 environment with ``terminate_on_settle=False`` and runs every episode to ``max_time_s`` (or to a
@@ -56,7 +56,7 @@ SUMMARY_METRICS = (
 
 
 def settling_time(times, pointing_error_deg, tol=TOLERANCE_DEG):
-    """The settling time of a sampled record (SCOLE.md section 2).
+    """The settling time of a sampled record (``docs/scole.md`` section 4).
 
     Definition (on the samples; nothing is interpolated between them): the time of the first
     sample of the final run of samples whose pointing error is ``<= tol``, i.e. ``times[j + 1]``

@@ -1,4 +1,5 @@
-"""Zero-order maneuvers: rest-to-rest rigid-body slews (the seed's "open-loop, rigid body maneuver").
+"""Zero-order maneuvers: rest-to-rest rigid-body slews (the "open-loop, rigid body maneuver"
+of Meirovitch, Quinn and Norris 1984).
 
 The default is the minimum-time bang-bang eigen-axis slew of the rigid structure with the shuttle
 moments: the structure rotates about a fixed axis e with angular acceleration +alpha then -alpha,

@@ -94,7 +94,7 @@ def _cable_functions(n_c, length):
 
 
 def _cable_matrices(p, structure_mass):
-    """Mass and tension-stiffness matrices of one lateral plane of the cable (seed Eqs. 27a, 29b)."""
+    """Mass and tension-stiffness matrices of one lateral plane of the cable (Meirovitch, Quinn and Norris 1984, Eqs. 27a, 29b)."""
     n_c, L = p.n_cable_functions, p.cable_length
     xg, wg = np.polynomial.legendre.leggauss(40)
     s = 0.5 * L * (xg + 1)
@@ -165,7 +165,7 @@ class SCOLEModel:
         tip = np.zeros((3, 2 * n_c))
         tip[0, :n_c] = psi_B
         tip[1, n_c:] = psi_B
-        M_c = M_cab2 + m * tip.T @ tip  # seed Eq. 27a: the structure lumped at the cable end
+        M_c = M_cab2 + m * tip.T @ tip  # their Eq. 27a: the structure lumped at the cable end
         # modal damping of the cable (with the structure at its end) at cable_damping_ratio
         wc2, vc = sla.eigh(K_c2, M_c)
         Mv = M_c @ vc
@@ -293,7 +293,7 @@ class SCOLEModel:
         return r / np.linalg.norm(r)
 
     def target_los(self, maneuver):
-        """The initial LOS rotated by the maneuver (SCOLE.md section 2)."""
+        """The initial LOS rotated by the maneuver (``docs/scole.md`` section 4)."""
         return maneuver.final_rotation @ self.initial_los()
 
     def pointing_error_deg(self, C, zeta, target_los):
@@ -328,7 +328,7 @@ def make_model(config="orbit", n_modes=10, **overrides):
     """Build (or fetch from an in-process cache) the SCOLE model for ``config``.
 
     Args:
-        config: ``"orbit"`` (seed Eqs. 1-18) or ``"lab"`` (seed Eqs. 19-33).
+        config: ``"orbit"`` (Meirovitch, Quinn and Norris 1984, Eqs. 1-18) or ``"lab"`` (Eqs. 19-33).
         n_modes: number of retained elastic modes (the lowest free-free ones).
         **overrides: any field of :class:`OrbitParameters` / :class:`LabParameters` (SI units).
     """

@@ -1,23 +1,24 @@
-"""Hybrid nonlinear equations of motion: seed Eq. (18) (orbit) and Eq. (33) (laboratory).
+"""Hybrid nonlinear equations of motion: Eq. (18) (orbit) and Eq. (33) (laboratory) of
+Meirovitch, Quinn and Norris (1984).
 
-Both are Lagrange's equations in quasi-coordinates (``shared/SCOLE.md`` section 4) for the
+Both are Lagrange's equations in quasi-coordinates (``docs/scole.md`` section 3) for the
 discretized, modally reduced structure, written with a singularity-free attitude (a quaternion)
-instead of the seed's Euler angles.  They are obtained here by Kane's method on the mass points and
+instead of the report's Euler angles.  They are obtained here by Kane's method on the mass points and
 rotary inertias of :class:`~scole_gym.physics.structure.MassModel`, which is equivalent to
 Lagrange's equations for the same kinetic energy and keeps the mass matrix M(q) *whole* (no
 second-order terms in q are dropped from it), so that energy and angular momentum are conserved to
 integration accuracy.  The Coriolis and centrifugal terms coupling the maneuver rate to q -- the
-ones the seed argues must be kept in a minimum-time maneuver -- are all present.
+ones the report argues must be kept in a minimum-time maneuver -- are all present.
 
 State ``x = [quat (4), zeta (n_p), w (3 + n_p)]`` with generalized coordinates ``zeta`` and
 generalized speeds ``w = [omega (body), zeta_dot]``:
 
 * orbit: ``zeta = eta``, the n elastic modal coordinates;
 * laboratory: ``zeta = [eta, eta_c]``, elastic modes and the cable's admissible-function
-  coordinates (the seed's eta, Eq. 26) in the two lateral inertial directions.
+  coordinates (the report's eta, Eq. 26) in the two lateral inertial directions.
 
 Orbit: the orbital translation of the centre of mass is left out of the attitude problem (an
-assumption of SCOLE.md section 3): the equations are written in the frame that translates with the
+assumption, ``docs/scole.md`` section 2): the equations are written in the frame that translates with the
 system c.m. (exact for the relative motion: the c.m. acceleration enters as a uniform inertial
 force), so the velocity of the body origin O is ``v = (S x omega - P qdot)/m`` and the mass matrix
 is the Schur complement of the translational block.  Gravity gradient acts on the rigid body and on
@@ -25,7 +26,7 @@ q (torque ``3 n^2 o x J o`` and force ``n^2 int Phi' (3 o o' - I) r dm``, o the 
 Earth's centre in body axes; circular orbit of rate n, o(0) = +z body so the mast points at the Earth,
 the orbit velocity along inertial +x).
 
-Laboratory: the equations are written about the ball joint B (the seed's Eq. 19-33 with e = O - B),
+Laboratory: the equations are written about the ball joint B (the report's Eqs. 19-33 with e = O - B),
 the cable's lower end moving with it; gravity is uniform, the cable a string whose stiffness is its
 tension (``1/2 int T(s) w'(s)^2 ds``, T the weight hanging below s); ball-joint friction is an
 external moment ``-c_v w - M_c w / sqrt(|w|^2 + w_s^2)`` (viscous plus smoothed Coulomb; the cable
@@ -727,7 +728,7 @@ class LabDynamics(NonlinearDynamics):
         self.los_base = np.asarray(los_base, float)
         self.los_phi = np.asarray(los_phi, float)
         self.g_inertial = np.array([0.0, 0.0, -float(gravity)])
-        self.cable_mass = np.asarray(cable_mass, float)  # M_C of seed Eq. 27a, structure mass at the end included
+        self.cable_mass = np.asarray(cable_mass, float)  # M_C of the report's Eq. 27a, structure mass at the end included
         self.cable_stiffness = np.asarray(cable_stiffness, float)
         self.cable_damping = np.asarray(cable_damping, float)
         self.cable_tip = np.asarray(cable_tip, float)  # (3, n_c): displacement of B, inertial axes

@@ -4,10 +4,11 @@ Two parameter sets are defined:
 
 * :class:`OrbitParameters` -- the SCOLE design-challenge values for the Space Shuttle with its
   130 ft mast and reflector in orbit.  They are given here in the source units (slug, ft, lbf) of
-  ``shared/SCOLE.md`` section 1 and converted to SI **once**, in this module.  Provenance: *as
+  ``docs/scole.md`` section 1 and converted to SI **once**, in this module.  Provenance: *as
   commonly quoted (Taylor and Balakrishnan, 1984); verify against the design-challenge text*.  They
   could not be checked against the primary text here.
-* :class:`LabParameters` -- a *representative* laboratory article (the seed gives no dimensions):
+* :class:`LabParameters` -- a *representative* laboratory article (Meirovitch, Quinn and Norris 1984
+  give no dimensions):
   a steel-plate "shuttle", a 10 ft steel-tube mast, a light hexagonal aluminium "reflector" and a
   steel cable with a ball joint.  Masses and inertias are derived from the stated geometry and
   material densities by :func:`lab_article`; every value is marked "representative".
@@ -56,12 +57,12 @@ def _provenance(note: str):
 
 
 _QUOTED = "SCOLE design challenge, as commonly quoted; verify against the design-challenge text"
-_REPR = "representative laboratory article (derived from geometry and density; not from the seed)"
-_ASSUMED = "assumption of this project (documented in shared/SCOLE.md)"
+_REPR = "representative laboratory article (derived from geometry and density; not from Meirovitch, Quinn and Norris 1984)"
+_ASSUMED = "assumption of this project (documented in docs/scole.md)"
 
 
 def _shuttle_inertia_orbit() -> np.ndarray:
-    # x-z is the plane of symmetry: Ixy = Iyz = 0; J[0,2] = J[2,0] = +145,393 slug ft^2 (SCOLE.md).
+    # x-z is the plane of symmetry: Ixy = Iyz = 0; J[0,2] = J[2,0] = +145,393 slug ft^2 (docs/scole.md).
     return np.array(
         [[905_443.0, 0.0, 145_393.0], [0.0, 6_789_100.0, 0.0], [145_393.0, 0.0, 7_086_601.0]]
     ) * SLUG_FT2
@@ -154,9 +155,6 @@ class _StructureParameters:
                 raise ValueError(f"{name} must be > 0 in every axis, got {getattr(self, name).tolist()!r}")
         if not (isinstance(self.n_elements, (int, np.integer)) and 1 <= self.n_elements <= 400):
             raise ValueError(f"n_elements must be an integer in [1, 400], got {self.n_elements!r}")
-        if self.reflector_offset[2] != 0.0:
-            # The reflector c.m. offset is in the plane normal to the mast (SCOLE.md section 1).
-            pass
 
     def replace(self, **overrides):
         """A copy with some fields replaced (validated again). Unknown names raise ValueError."""
@@ -212,7 +210,7 @@ PROVENANCE_ORBIT = {
 class OrbitParameters(_StructureParameters):
     """The SCOLE structure in a circular orbit (SI units).
 
-    Defaults: the design-challenge values of ``shared/SCOLE.md`` (as commonly quoted; verify against
+    Defaults: the design-challenge values of ``docs/scole.md`` (as commonly quoted; verify against
     the design-challenge text), converted from slug/ft/lbf.  ``orbit_altitude`` is an assumption
     (300 km); ``gravity_gradient=False`` switches the gravity-gradient terms off.
     """
@@ -279,7 +277,7 @@ def lab_article(
       its c.m. sits off the mast tip at the SCOLE proportions (18.75, -32.5)/130 of the mast length;
     * cable: a solid steel wire of diameter ``cable_diameter``.
 
-    All values are representative (not from the seed), derived here from geometry and density.
+    All values are representative (not from the report), derived here from geometry and density.
     The proportions keep what makes SCOLE SCOLE: the shuttle dominates the rotational inertia
     (about 40 % of the inertia about the joint is in the appendage, as in orbit), and the mast is
     stiff enough that its gravity sag does not cancel the pendulum stiffness m g e (with a 1 in
@@ -333,7 +331,7 @@ class LabParameters(_StructureParameters):
 
     The shuttle plate is at the top, the mast hangs down (body -z is the direction of gravity at
     the hanging equilibrium) and the reflector is at the bottom.  The cable's lower end joins the
-    shuttle at a ball joint B placed ``joint_offset`` (the seed's e) above the system centre of
+    shuttle at a ball joint B placed ``joint_offset`` (the report's e) above the system centre of
     mass at the static, gravity-deflected equilibrium.  Every value is *representative*.
     """
 

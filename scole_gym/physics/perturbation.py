@@ -1,4 +1,4 @@
-"""The perturbation model of the seed's Eq. (34) and its zero-order-hold discretization.
+"""The perturbation model of Meirovitch, Quinn and Norris (1984, Eq. 34) and its zero-order-hold discretization.
 
 Motion = a known rigid-body maneuver (zero order: attitude C0(t), rate omega0(t), the command
 u0(t), q = 0) + small deviations (first order).  The first-order state is

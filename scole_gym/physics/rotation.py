@@ -2,7 +2,8 @@
 
 Conventions: ``skew(v) @ w == cross(v, w)``.  A quaternion ``[w, x, y, z]`` (scalar first) is the
 rotation from body to inertial axes; ``dcm(quat)`` is its transpose ``C``, the rotation from inertial
-to body axes used throughout (``v_body = C @ v_inertial``), as in the seed's Eq. (9).
+to body axes used throughout (``v_body = C @ v_inertial``), as in Eq. (9) of Meirovitch, Quinn
+and Norris (1984).
 Nothing here calls ``abs`` or ``norm`` on values that may carry a complex perturbation.
 """
 

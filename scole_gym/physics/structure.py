@@ -1,7 +1,8 @@
-"""Discretization of the appendage (mast plus reflector) and the mass integrals of the seed.
+"""Discretization of the appendage (mast plus reflector) and the mass integrals of Meirovitch,
+Quinn and Norris (1984).
 
 The mast is a cantilever on the rigid shuttle, along body -z from the mast root at the origin
-(``shared/SCOLE.md`` section 1).  It bends in the x-z and y-z planes and twists; it is axially
+(``docs/scole.md`` section 1).  It bends in the x-z and y-z planes and twists; it is axially
 rigid.  Finite elements: Hermite cubics for the two bending displacements, linear elements for
 torsion; nodal degrees of freedom ``[ux, theta_y, uy, theta_x, theta_z]`` (with ``ux' = -theta_y``,
 ``uy' = theta_x`` for a beam along -z).  The root node is clamped.
@@ -11,9 +12,9 @@ Rather than carrying element matrices, the mass distribution is represented by *
 c.m.) and *rotary inertias* (the reflector, the shuttle, and the mast cross-sections), each with
 its displacement map ``u = Phi q`` and rotation map ``theta = Psi q``.  Four Gauss points per
 element integrate every product of the cubic shape functions exactly, so the sums below *are* the
-consistent-mass integrals of the seed's Eqs. (9)-(10) (and (22)-(27) in the laboratory):
+consistent-mass integrals of their Eqs. (9)-(10) (and (22)-(27) in the laboratory):
 
-* ``P = int Phi dm``                (the seed's Phi-bar, Eq. 10a),
+* ``P = int Phi dm``                (their Phi-bar, Eq. 10a),
 * ``H0 = int skew(a) Phi dm + sum I_k Psi_k``  (its a-tilde Phi integral, Eq. 10b, plus rotary terms),
 * ``Mqq = int Phi' Phi dm + sum Psi_k' I_k Psi_k``   (the appendage mass matrix, Eq. 10c),
 * ``W[a,i,b,l] = int Phi[a,i] Phi[b,l] dm`` for the terms of second order in q (Eq. 18d's J(w)),
@@ -49,7 +50,7 @@ class MassModel:
         masses (Np,), positions (Np, 3), phi (Np, 3, n): point masses, undeformed positions a_j
             relative to the body origin, displacement maps.
         inertias (Nr, 3, 3), psi (Nr, 3, n): rotary inertias (about their own c.m.) and rotation maps.
-        stiffness (n, n): the strain-energy matrix K (the seed's K_A, Eq. 14).
+        stiffness (n, n): the strain-energy matrix K (their K_A, Eq. 14).
         reflector_phi (3, n), reflector_position (3,): the reflector c.m. map and position (LOS).
     """
 
@@ -100,7 +101,7 @@ class MassModel:
             tip_psi=self.tip_psi,
         )
 
-    # --- the seed's mass integrals ----------------------------------------------------------
+    # --- the report's mass integrals ---------------------------------------------------------
     @property
     def total_mass(self) -> float:
         return float(self.masses.sum())

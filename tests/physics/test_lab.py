@@ -1,4 +1,4 @@
-"""The laboratory model (seed Eqs. 19-33): the analytic pendulum limit and the hanging equilibrium."""
+"""The laboratory model (Meirovitch, Quinn and Norris 1984, Eqs. 19-33): the analytic pendulum limit and the hanging equilibrium."""
 
 import numpy as np
 import pytest

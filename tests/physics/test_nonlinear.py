@@ -9,7 +9,7 @@ from scole_gym.physics.rotation import dcm
 
 
 def _spinning_state(dyn, rng):
-    """A large maneuver-like rate (0.06 rad/s, the seed's peak roll rate) and elastic motion."""
+    """A large maneuver-like rate (0.06 rad/s, the peak roll rate Meirovitch, Quinn and Norris estimate) and elastic motion."""
     x = dyn.rest_state()
     n_p = dyn.n_p
     x[4 + n_p : 7 + n_p] = np.array([0.05, -0.025, 0.02])
@@ -120,7 +120,7 @@ def test_open_loop_roll20_reaches_target_attitude():
     dyn = m.dynamics
     man = m.maneuver("roll20")
     assert man.duration == pytest.approx(12.96, abs=0.05)  # SCOLE: about 13 s
-    assert man.peak_rate == pytest.approx(0.054, abs=0.003)  # the seed: about 0.06 rad/s
+    assert man.peak_rate == pytest.approx(0.054, abs=0.003)  # Meirovitch, Quinn and Norris: about 0.06 rad/s
     u0 = m.reference_command(man)
     integ = dyn.integrator(0.05, 2, man.breakpoints)
     x = dyn.rest_state()

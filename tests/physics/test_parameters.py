@@ -16,7 +16,7 @@ def test_orbit_defaults_are_the_scole_values_in_si():
     assert p.reflector_offset == pytest.approx(np.array([18.75, -32.5, 0.0]) * 0.3048)
     assert p.shuttle_moment_max == pytest.approx(np.full(3, 10_000 * LBF * FT))
     assert p.reflector_force_max == pytest.approx(np.full(2, 800 * LBF))
-    # the mast weighs what the reflector weighs (SCOLE.md: 12.42 slug each)
+    # the mast weighs what the reflector weighs (docs/scole.md: 12.42 slug each)
     assert p.mast_mass_per_length * p.mast_length == pytest.approx(12.42 * SLUG, rel=1e-3)
 
 

@@ -1,4 +1,4 @@
-"""The perturbation model (seed Eq. 34): linearization, discretization, agreement with the nonlinear model."""
+"""The perturbation model (Meirovitch, Quinn and Norris 1984, Eq. 34): linearization, discretization, agreement with the nonlinear model."""
 
 import numpy as np
 import pytest

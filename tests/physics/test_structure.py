@@ -62,7 +62,7 @@ def test_free_free_frequencies_converge_and_match_scole():
         assert np.all(table[b] <= table[a] * (1 + 1e-7))  # up to eigen-solver rounding
     # 16 elements (the default) agree with 32 to 1e-4 on the first six modes
     np.testing.assert_allclose(table[16], table[32], rtol=1e-4)
-    # SCOLE.md section 1: first elastic modes near 0.28, 0.31, 0.81, 1.19, 2.05 Hz
+    # docs/scole.md section 1: first elastic modes near 0.28, 0.31, 0.81, 1.19, 2.05 Hz
     np.testing.assert_allclose(table[32][:5], [0.28, 0.31, 0.81, 1.19, 2.05], atol=0.006)
 
 
