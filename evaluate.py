@@ -9,15 +9,16 @@ lower bounds.
 are accepted too).  Every controller runs ``--episodes`` fixed-length episodes
 (:func:`scole_gym.evaluation.evaluate`: ``terminate_on_settle=False``, records to
 ``max_time_s``; episode i is reset with seed ``S + i``) on an environment made with
-``--env-kwargs`` plus the options that controller needs (:data:`CONTROLLER_ENV_OPTIONS`, e.g.
+``--env-kwargs`` plus the options that controller needs (``baselines.ENV_OPTIONS``, e.g.
 ``reference="none"`` for ``time-optimal``).  A user option that contradicts what a controller
-needs is an error, not silently overridden.
+needs is an error, not silently overridden (:func:`scole_gym.reporting.controller_env_kwargs`).
 
 A controller that is not a baseline name is taken as a path to a saved agent, loaded with
 ``agents.load(path)`` (the project's ``agents`` package).  If the loaded object has an
 ``env_kwargs`` dict attribute (the options it was trained with), those that define its
-observation and action (:data:`AGENT_INTERFACE_OPTIONS`: maneuver, reference, observation,
-actuators, n_modes, control_dt, max_time_s) are the options it needs (merged like a baseline's);
+observation and action (``scole_gym.reporting.AGENT_INTERFACE_OPTIONS``: maneuver, reference,
+observation, actuators, n_modes, control_dt, max_time_s) are the options it needs (merged like a
+baseline's);
 the others (dynamics, randomize, terminate_on_settle, ...) are conditions of the training, and
 the evaluation's own (``--env-kwargs``) apply to every controller alike.
 
@@ -40,7 +41,6 @@ exit with status 2 and a message (``argparse``'s ``parser.error``).
 from __future__ import annotations
 
 import argparse
-import csv
 import importlib
 import json
 import math
@@ -49,13 +49,10 @@ import sys
 
 import numpy as np
 
-#: the env options each baseline needs (names not listed need none).  An option given in
-#: ``--env-kwargs`` with a different value is an error.
-from baselines import ENV_OPTIONS as CONTROLLER_ENV_OPTIONS
-
-#: the env options of a saved agent that define its observation and action (the others it was
-#: trained with -- dynamics, randomize, terminate_on_settle, ... -- are evaluation conditions)
-AGENT_INTERFACE_OPTIONS = ("maneuver", "reference", "observation", "actuators", "n_modes", "control_dt", "max_time_s")
+from scole_gym.evaluation import build_controller
+from scole_gym.reporting import CSV_METRICS, controller_env_kwargs, format_number, markdown_table as _table
+from scole_gym.reporting import required_env_options as _required
+from scole_gym.reporting import write_csv as _write_csv
 
 DEFAULT_CONTROLLERS = "bang-bang,lqr,tracking-lqr,time-optimal"
 ACTUATOR_NAMES = ("Mx", "My", "Mz", "Fx", "Fy")
@@ -73,24 +70,6 @@ TABLE_COLUMNS = (
     ("return", "return", "{:.2f}"),
 )
 
-#: per-episode scalar columns of results.csv (after controller, episode, seed)
-CSV_METRICS = (
-    "settling_time_s",
-    "settling_over_flexible_bound",
-    "settled",
-    "env_settle_time_s",
-    "env_settled",
-    "peak_pointing_error_deg",
-    "peak_pointing_error_after_slew_deg",
-    "final_pointing_error_deg",
-    "residual_elastic_energy_j",
-    "control_effort",
-    "peak_command_fraction",
-    "return",
-    "diverged",
-    "record_length_s",
-    "n_steps",
-)
 CSV_BOUNDS = ("flexible_min_time_s", "rigid_min_time_s", "rigid_min_time_shuttle_s")
 CSV_COLUMNS = ("controller", "episode", "seed") + CSV_METRICS + CSV_BOUNDS + ("env_id", "env_kwargs")
 
@@ -179,26 +158,16 @@ def resolve_controllers(spec):
 
 
 def required_env_options(label, kind, obj):
-    """The env options a controller needs."""
-    if kind == "baseline":
-        return dict(CONTROLLER_ENV_OPTIONS.get(obj, {}))
-    opts = getattr(obj, "env_kwargs", None)
-    if not isinstance(opts, dict):
-        return {}
-    return {k: v for k, v in opts.items() if k in AGENT_INTERFACE_OPTIONS}
+    """The env options a controller needs (:func:`scole_gym.reporting.required_env_options`)."""
+    return _required(kind, obj)
 
 
 def merge_env_kwargs(label, user_kwargs, required):
-    """``user_kwargs`` plus ``required``; a key set to another value in both is an error."""
-    merged = dict(user_kwargs)
-    for key, val in required.items():
-        if key in merged and merged[key] != val:
-            raise UserError(
-                f"controller {label!r} needs the env option {key}={val!r}, but --env-kwargs sets {key}={merged[key]!r}; "
-                f"drop {key!r} from --env-kwargs (each controller gets the options it needs) or evaluate {label!r} on its own"
-            )
-        merged[key] = val
-    return merged
+    """``user_kwargs`` plus ``required``; a key set to another value in both is a ``UserError``."""
+    try:
+        return controller_env_kwargs(label, user_kwargs, required)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -250,16 +219,8 @@ def _factory(label, kind, obj, bars, episodes):
                 from baselines import make_baseline
 
                 ctrl = make_baseline(obj, env)
-            elif hasattr(obj, "for_env"):  # a loaded agent: its base controller built for this env
-                ctrl = obj.for_env(env)
-            elif hasattr(obj, "predict"):
-                ctrl = obj
-            elif isinstance(obj, type):
-                ctrl = obj.from_env(env) if hasattr(obj, "from_env") else obj(env)
-            elif callable(obj):
-                ctrl = obj(env)
             else:
-                raise TypeError(f"agents.load returned {type(obj).__name__}, which has no predict() and is not callable")
+                ctrl = build_controller(obj, env)
         except (ValueError, TypeError) as exc:
             raise _BuildError(label, exc) from exc
         if bars is None:
@@ -338,22 +299,12 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
 # reports
 # ---------------------------------------------------------------------------------------------
 def _fmt(fmt, value):
-    v = float(value)
-    if math.isnan(v):
-        return "n/a"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return fmt.format(v)
+    return format_number(float(value), fmt)
 
 
 def markdown_table(runs):
-    head = "| controller | " + " | ".join(c[0] for c in TABLE_COLUMNS) + " |"
-    sep = "|---|" + "---:|" * len(TABLE_COLUMNS)
-    rows = [head, sep]
-    for r in runs:
-        s = r["result"].summary
-        rows.append(f"| {r['label']} | " + " | ".join(_fmt(fmt, s[key]) for _, key, fmt in TABLE_COLUMNS) + " |")
-    return "\n".join(rows)
+    rows = [[r["label"]] + [_fmt(fmt, r["result"].summary[key]) for _, key, fmt in TABLE_COLUMNS] for r in runs]
+    return _table(["controller"] + [c[0] for c in TABLE_COLUMNS], rows, numeric_from=1)
 
 
 def _bounds_key(b):
@@ -422,17 +373,16 @@ def _csv_value(v):
 
 
 def write_csv(path, env_id, runs):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_COLUMNS)
-        for r in runs:
-            b = r["bounds"]
-            for i, ep in enumerate(r["result"].episodes):
-                row = [r["label"], i, ep["seed"]]
-                row += [_csv_value(ep[k]) for k in CSV_METRICS]
-                row += [_csv_value(float(b[k])) for k in CSV_BOUNDS]
-                row += [env_id, json.dumps(r["env_kwargs"], sort_keys=True, default=str)]
-                w.writerow(row)
+    rows = []
+    for r in runs:
+        b = r["bounds"]
+        for i, ep in enumerate(r["result"].episodes):
+            row = [r["label"], i, ep["seed"]]
+            row += [_csv_value(ep[k]) for k in CSV_METRICS]
+            row += [_csv_value(float(b[k])) for k in CSV_BOUNDS]
+            row += [env_id, json.dumps(r["env_kwargs"], sort_keys=True, default=str)]
+            rows.append(row)
+    _write_csv(path, CSV_COLUMNS, rows)
 
 
 def write_plots(out_dir, env_id, runs):

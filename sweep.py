@@ -102,7 +102,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import csv
 import json
 import logging
 import math
@@ -112,6 +111,7 @@ import sys
 import time
 
 from scole_gym.evaluation import SUMMARY_METRICS
+from scole_gym.reporting import format_number, markdown_table, write_csv
 
 __all__ = [
     "DEFAULT_MODES",
@@ -628,20 +628,7 @@ def _trial_error(trial):
 
 
 def _fmt(v):
-    if v is None or v == "":
-        return ""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return str(v)
-    v = float(v)
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    if math.isnan(v):
-        return "nan"
-    if v == int(v) and abs(v) < 1e6:
-        return str(int(v))
-    if abs(v) < 1e-3 or abs(v) >= 1e5:
-        return f"{v:.3e}"
-    return f"{v:.4g}"
+    return format_number(v, missing="")
 
 
 def rank_rows(rows, metric, mode):
@@ -692,21 +679,17 @@ def _columns(spec):
 
 def _write_tables(rows, spec, out, title):
     cols = _columns(spec)
-    with open(os.path.join(out, "results.csv"), "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow(["" if r.get(c) is None else r.get(c) for c in cols])
-    lines = [f"**{title}**", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    write_csv(os.path.join(out, "results.csv"), cols, [["" if r.get(c) is None else r.get(c) for c in cols] for r in rows])
+    cells = []
     for r in rows:
-        cells = []
+        row = []
         for c in cols:
             v = r.get(c)
             if c == "error" and v:
                 v = str(v).replace("|", "/")[:160]
-            cells.append(_fmt(v) if c not in ("trial", "status", "error") else str(v or ""))
-        lines.append("| " + " | ".join(cells) + " |")
-    table = "\n".join(lines) + "\n"
+            row.append(_fmt(v) if c not in ("trial", "status", "error") else str(v or ""))
+        cells.append(row)
+    table = markdown_table(cols, cells, title) + "\n"
     with open(os.path.join(out, "results.md"), "w") as f:
         f.write(table)
     return table

@@ -6,6 +6,10 @@ import csv
 import math
 import os
 
+from scole_gym.reporting import controller_env_kwargs, format_number, required_env_options
+from scole_gym.reporting import markdown_table as _table
+from scole_gym.reporting import write_csv as _write_csv
+
 __all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
 
 #: the baselines the agent is compared with, each on the agent's env kwargs with the options it
@@ -32,15 +36,16 @@ def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BA
     """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline with
     :func:`scole_gym.evaluation.evaluate` on the same seeds: the agents on ``env_kwargs``, each
     baseline on ``env_kwargs`` with the options it needs (``baselines.ENV_OPTIONS``, e.g. the
-    reference) set.  Returns a list of ``(name, EvaluationResult or None, note)``, agents first;
+    reference) set over the agent's (:func:`scole_gym.reporting.controller_env_kwargs` with
+    ``explicit=()``).  Returns a list of ``(name, EvaluationResult or None, note)``, agents first;
     a baseline that cannot be built for these kwargs gets ``None`` and the reason."""
-    from baselines import ENV_OPTIONS, make_baseline
+    from baselines import make_baseline
     from scole_gym.evaluation import evaluate
 
     rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=env_kwargs, progress=progress), "")
             for name, c in controllers]
     for b in baselines:
-        kwargs = {**(env_kwargs or {}), **ENV_OPTIONS.get(b, {})}
+        kwargs = controller_env_kwargs(b, env_kwargs, required_env_options("baseline", b), explicit=())
         try:
             res = evaluate(lambda env, b=b: make_baseline(b, env), env_id, episodes=episodes, seed=seed, env_kwargs=kwargs, progress=progress)
             rows.append((b, res, ""))
@@ -49,38 +54,17 @@ def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BA
     return rows
 
 
-def _fmt(v):
-    if v is None:
-        return "n/a"
-    v = float(v)
-    if math.isinf(v):
-        return "inf"
-    if math.isnan(v):
-        return "nan"
-    if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
-        return f"{v:.3e}"
-    return f"{v:.4g}"
-
-
 def markdown_table(rows, title=None):
-    head = "| controller | " + " | ".join(h for _, h in COLUMNS) + " |"
-    lines = ([f"**{title}**", ""] if title else []) + [head, "|" + "---|" * (len(COLUMNS) + 1)]
-    for name, res, note in rows:
-        if res is None:
-            lines.append(f"| {name} | " + " | ".join(["n/a"] * len(COLUMNS)) + " |")
-        else:
-            lines.append(f"| {name} | " + " | ".join(_fmt(res.summary.get(k)) for k, _ in COLUMNS) + " |")
+    cells = [[name] + [format_number(None if res is None else res.summary.get(k)) for k, _ in COLUMNS]
+             for name, res, _ in rows]
     notes = [f"* {name}: n/a ({note})" for name, res, note in rows if res is None]
-    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
+    table = _table(["controller"] + [h for _, h in COLUMNS], cells, title)
+    return "\n".join([table] + ([""] + notes if notes else [])) + "\n"
 
 
 def write_csv(rows, path):
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["controller"] + [k for k, _ in COLUMNS] + ["note"])
-        for name, res, note in rows:
-            vals = ["" if res is None else res.summary.get(k) for k, _ in COLUMNS]
-            w.writerow([name] + vals + [note])
+    _write_csv(path, ["controller"] + [k for k, _ in COLUMNS] + ["note"],
+               [[name] + ["" if res is None else res.summary.get(k) for k, _ in COLUMNS] + [note] for name, res, note in rows])
 
 
 def _plt():

@@ -45,6 +45,7 @@ import math
 import numpy as np
 import scipy.optimize as so
 
+from .envs.task import ACTUATORS, DEFAULT_CONTROL_DT
 from .physics.maneuver import Maneuver
 from .physics.perturbation import PerturbationModel
 from .physics.rotation import rotvec_from_dcm, rotvec_to_dcm, skew
@@ -65,10 +66,6 @@ __all__ = [
     "target_state",
 ]
 
-#: the environments' actuator sets (indices into [Mx, My, Mz, Fx, Fy])
-ACTUATORS = {"both": (0, 1, 2, 3, 4), "shuttle": (0, 1, 2), "reflector": (3, 4)}
-#: the environments' default control intervals (s)
-DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
 #: the environments' default record beyond the bang-bang duration (s): the slew model's horizon
 _EXTRA_TIME_S = {"orbit": 40.0, "lab": 15.0}
 LINEARIZATIONS = ("slew", "target")

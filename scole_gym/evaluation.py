@@ -25,7 +25,7 @@ import numpy as np
 
 from .envs.task import TOLERANCE_DEG
 
-__all__ = ["ENV_ALIASES", "EvaluationResult", "evaluate", "resolve_env_id", "settling_time"]
+__all__ = ["ENV_ALIASES", "EvaluationResult", "build_controller", "evaluate", "resolve_env_id", "settling_time"]
 
 #: short names accepted by :func:`evaluate` for the registered ids
 ENV_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
@@ -136,6 +136,26 @@ def resolve_env_id(env_id):
             return "scole_gym/" + key
     allowed = sorted(ENV_ALIASES) + list(ENV_IDS) + [i.split("/", 1)[1] for i in ENV_IDS]
     raise ValueError(f"env_id={env_id!r} is not allowed; allowed: {allowed}")
+
+
+def build_controller(controller, env):
+    """The controller that :func:`evaluate` runs on ``env``, from what it was given.
+
+    An object with ``for_env(env)`` (an agent of ``agents.load``) gives ``controller.for_env(env)``
+    (a residual agent's base controller built for this env); one with ``predict`` is used as is;
+    a class is built by its ``from_env(env)`` (or called with ``env``); another callable is
+    called with ``env``.  Anything else raises ``TypeError``.
+    """
+    if isinstance(controller, type):
+        return controller.from_env(env) if hasattr(controller, "from_env") else controller(env)
+    if hasattr(controller, "for_env"):
+        return controller.for_env(env)
+    if hasattr(controller, "predict"):
+        return controller
+    if callable(controller):
+        return controller(env)
+    raise TypeError(f"controller must have predict(observation, state, episode_start, deterministic) or be a callable "
+                    f"env -> controller, got {type(controller).__name__}")
 
 
 def _progress(iterable, enabled, total):
@@ -261,14 +281,7 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     kwargs["terminate_on_settle"] = False
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:
-        if isinstance(controller, type):  # a controller class: build it for this env
-            controller = controller.from_env(env) if hasattr(controller, "from_env") else controller(env)
-        elif hasattr(controller, "for_env"):  # a loaded agent: its base controller built for this env
-            controller = controller.for_env(env)
-        elif not hasattr(controller, "predict"):
-            if not callable(controller):
-                raise TypeError("controller must have predict(observation, state, episode_start, deterministic) or be a callable env -> controller")
-            controller = controller(env)
+        controller = build_controller(controller, env)
         task = env.unwrapped.task
         u_max = np.asarray(task.u_max, dtype=float)
         duration = float(task.maneuver.duration)
