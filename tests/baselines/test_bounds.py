@@ -1,47 +1,22 @@
 """The lower bounds (scole_gym.bounds) and the time-optimal baseline (baselines/time_optimal.py).
 
-Orbit roll20, dt 0.05 s, n_modes 4 (measured with n_modes 10 too: the same N).  Measured, for the
-record (``python tests/baselines/test_bounds.py`` prints them):
-
-* rigid bound, shuttle moments: 12.957 s bang-bang (260 intervals; the rigid LP also 260);
-* rigid bound, all actuators (LP on the rigid linear model): 3.85 s (77 intervals);
-* flexible bound (slew linearization, the envs' perturbation model): shuttle 12.95 s (259),
-  all actuators 4.25 s (85); rest-at-target linearization: 13.00 s (260) and 4.25 s (85);
-* linearization error (the LP command flown open loop on the nonlinear equations): shuttle
-  0.004 deg at the end of the command; all actuators 0.26 deg at the end, 1.5 deg peak in the
-  following 10 s of coasting (rest-at-target linearization: 0.023 and 0.34 deg);
-* TimeOptimal (LP at 95 % of the limits, 4.35 s, plus LQR): settles (0.02 deg, for the rest of the
-  record) at 4.35 s on the perturbation dynamics and at 4.35-4.5 s on the nonlinear dynamics
-  with its shooting correction (6.7 s without).
+Orbit roll20, dt 0.05 s, 4 modes unless a test says otherwise.  The bounds themselves and the
+linearization error of their commands, with the commands that print them: ``docs/scole.md``
+section 5 and ``docs/results/README.md``.
 """
 
 import math
-import sys
-import time
 
 import numpy as np
 import pytest
 
-from scole_gym import bounds, make_model
 from baselines import LQR
+from baselines.time_optimal import TimeOptimal
+from scole_gym import bounds, make_model
 from scole_gym.envs import OrbitSlewEnv
 
 DT = 0.05
 TOL_DEG = 0.02
-
-
-def _time_optimal_module():
-    try:
-        from baselines import time_optimal
-    except Exception:  # noqa: BLE001 -- baselines/__init__.py is written elsewhere: load the file by path
-        import importlib.util
-        from pathlib import Path
-
-        path = Path(__file__).resolve().parents[2] / "baselines" / "time_optimal.py"
-        spec = importlib.util.spec_from_file_location("_scole_time_optimal", path)
-        time_optimal = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(time_optimal)
-    return time_optimal
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +100,7 @@ def test_rest_at_target_linearization_agrees(model, flex):
 def test_linearization_error_is_reported(model, flex):
     err = bounds.open_loop_error(model, "roll20", flex["both"], coast_s=2.0)
     # a fast 20 deg slew: the open-loop LP command misses on the nonlinear equations, by a
-    # fraction of a degree (0.26 deg measured), far beyond the tolerance -- hence the feedback
+    # fraction of a degree, far beyond the tolerance -- hence the feedback
     assert TOL_DEG < err["pointing_error_end_deg"] < 2.0
     err_s = bounds.open_loop_error(model, "roll20", flex["shuttle"], coast_s=0.0)
     assert err_s["pointing_error_end_deg"] < 0.05  # close to the bang-bang reference: small
@@ -134,20 +109,18 @@ def test_linearization_error_is_reported(model, flex):
 def test_lower_bounds_of_env():
     env = OrbitSlewEnv(reference="none", dynamics="perturbation", n_modes=4)
     info0 = bounds.cache_info()
-    t0 = time.perf_counter()
     lb = bounds.lower_bounds(env)
-    t1 = time.perf_counter()
     for key in ("rigid_min_time_s", "flexible_min_time_s", "rigid_min_time_shuttle_s"):
         assert key in lb and lb[key] > 0 and math.isfinite(lb[key])
     assert lb["actuators"] == "both" and lb["dt"] == DT
     assert lb["flexible_min_time_s"] < lb["rigid_min_time_shuttle_s"]
     hits = bounds.cache_info()["hits"]
+    misses = bounds.cache_info()["misses"]
     lb2 = bounds.lower_bounds(env)
-    t2 = time.perf_counter()
     assert lb2 == lb
-    assert bounds.cache_info()["hits"] == hits + 1
-    assert bounds.cache_info()["misses"] >= info0["misses"]
-    assert t2 - t1 < max(0.05, 0.2 * (t1 - t0))
+    # the second call is served from the cache: one hit, nothing computed
+    assert bounds.cache_info()["hits"] == hits + 1 and bounds.cache_info()["misses"] == misses
+    assert misses >= info0["misses"]
     # wrapped env, shuttle actuators: the flexible bound is the rigid one within an interval
     import gymnasium as gym
 
@@ -158,16 +131,14 @@ def test_lower_bounds_of_env():
 
 
 def test_time_optimal_needs_reference_none():
-    mod = _time_optimal_module()
     env = OrbitSlewEnv(n_modes=4, dynamics="nonlinear")  # reference="bang-bang"
     with pytest.raises(ValueError, match="reference='none'"):
-        mod.TimeOptimal.from_env(env)
+        TimeOptimal.from_env(env)
 
 
 def _fly(dynamics):
-    mod = _time_optimal_module()
     env = OrbitSlewEnv(reference="none", dynamics=dynamics, n_modes=4, terminate_on_settle=False)
-    ctl = mod.TimeOptimal.from_env(env)
+    ctl = TimeOptimal.from_env(env)
     obs, info = env.reset(seed=0)
     ctl.reset()
     times, pe = [0.0], [info["pointing_error_deg"]]
@@ -225,10 +196,9 @@ def test_time_optimal_relinearizes_a_large_slew_on_the_nonlinear_dynamics():
     slew settles.  Without relinearization the LP command is the env model's."""
     from scole_gym.evaluation import evaluate
 
-    mod = _time_optimal_module()
     kw = {"maneuver": "pitch90", "dynamics": "nonlinear", "reference": "none", "n_modes": 4}
     built = []
-    res = evaluate(lambda env: built.append(mod.TimeOptimal.from_env(env)) or built[-1], "orbit", episodes=1, seed=0,
+    res = evaluate(lambda env: built.append(TimeOptimal.from_env(env)) or built[-1], "orbit", episodes=1, seed=0,
                    env_kwargs=kw, progress=False)
     ctl, ep = built[0], res.episodes[0]
     durations, n_steps, misses = zip(*ctl.relinearization)
@@ -240,37 +210,22 @@ def test_time_optimal_relinearizes_a_large_slew_on_the_nonlinear_dynamics():
     assert math.isfinite(ep["settling_time_s"]) and ep["final_pointing_error_deg"] < 0.1 * TOL_DEG
     print(f"\nTimeOptimal orbit pitch90 nonlinear (4 modes): relinearization {ctl.relinearization}, "
           f"shooting {np.round(shots, 3).tolist()}, settles at {ep['settling_time_s']:.2f} s")
-    plain = mod.TimeOptimal.from_env(OrbitSlewEnv(**kw), relinearize=False)
+    plain = TimeOptimal.from_env(OrbitSlewEnv(**kw), relinearize=False)
     assert plain.linearization is plain.maneuver and plain.relinearization is None
 
 
 def test_time_optimal_correction_off_and_bad_options():
-    mod = _time_optimal_module()
     env = OrbitSlewEnv(reference="none", dynamics="nonlinear", n_modes=4)
-    ctl = mod.TimeOptimal.from_env(env, correct=False)
+    ctl = TimeOptimal.from_env(env, correct=False)
     assert ctl.correction is None
-    pert = mod.TimeOptimal.from_env(OrbitSlewEnv(reference="none", n_modes=4))
+    pert = TimeOptimal.from_env(OrbitSlewEnv(reference="none", n_modes=4))
     assert pert.correction is None  # the perturbation plant is the LP's own model
     np.testing.assert_array_equal(ctl.u_lp, pert.u_lp)
     with pytest.raises(ValueError, match="max_iterations"):
-        mod.TimeOptimal.from_env(env, max_iterations=0)
+        TimeOptimal.from_env(env, max_iterations=0)
     for bad in (0.0, -1.0, math.nan, True):
         with pytest.raises(ValueError, match="tolerance"):
-            mod.TimeOptimal.from_env(env, tolerance=bad)
-
-
-if __name__ == "__main__":  # the report
-    m = make_model("orbit", n_modes=int(sys.argv[1]) if len(sys.argv) > 1 else 4)
-    print(f"orbit roll20, dt {DT}, n_modes {m.n_modes}")
-    print("rigid, shuttle (bang-bang):", bounds.rigid_min_time(m, "roll20", "shuttle"))
-    print("rigid, all (LP):", bounds.rigid_min_time(m, "roll20", "both", dt=DT))
-    for lin in bounds.LINEARIZATIONS:
-        for act in ("shuttle", "both"):
-            r = bounds.flexible_min_time(m, "roll20", act, DT, linearization=lin, return_command=True)
-            e = bounds.open_loop_error(m, "roll20", r)
-            print(f"flexible {lin:6s} {act:7s}: {r['min_time_s']:.2f} s ({r['n_steps']}), open loop on the nonlinear "
-                  f"equations: {e['pointing_error_end_deg']:.4f} deg at the end, {e['max_pointing_error_coast_deg']:.4f} deg "
-                  "peak in 10 s of coast")
+            TimeOptimal.from_env(env, tolerance=bad)
 
 
 def test_lab_bound_leaves_modes_above_nyquist_free_and_time_optimal_settles():
@@ -289,14 +244,13 @@ def test_lab_bound_leaves_modes_above_nyquist_free_and_time_optimal_settles():
     assert math.isfinite(r["min_time_s"]) and r["free_modes"] == tuple(free)
     assert not bounds.flexible_feasible(m, "roll20", "both", 0.02, r["infeasible_at"])[0]
     assert r["min_time_s"] >= bounds.rigid_min_time(m, "roll20", "both", dt=0.02) - 1e-9
-    mod = _time_optimal_module()
     kw = {"reference": "none", "n_modes": 10}
-    res = evaluate(lambda env: mod.TimeOptimal.from_env(env), "lab", episodes=1, seed=0, env_kwargs=kw, progress=False)
+    res = evaluate(lambda env: TimeOptimal.from_env(env), "lab", episodes=1, seed=0, env_kwargs=kw, progress=False)
     ep = res.episodes[0]
     assert math.isfinite(ep["settling_time_s"]) and ep["final_pointing_error_deg"] < 0.1 * TOL_DEG
     lqr = evaluate(lambda env: LQR.from_env(env), "lab", episodes=1, seed=0, env_kwargs=kw, progress=False).episodes[0]
     assert ep["settling_time_s"] < lqr["settling_time_s"]
-    ctl = mod.TimeOptimal.from_env(LabSlewEnv(**kw))
+    ctl = TimeOptimal.from_env(LabSlewEnv(**kw))
     assert np.any(ctl.u_star != 0)  # the holding command against gravity
 
 

@@ -1,10 +1,7 @@
 """LQG (Kalman filter on the sensors + LQR gains) and the input-shaped slew.
 
 Orbit, roll20, 5 modes, perturbation dynamics unless stated (the env's default record: 53 s).
-Measured with these settings (seed 0, default sensor noise): LQG settles at 12.70 s (the
-full-state TrackingLQR on observation="state": 12.70 s), 12.70 s on the nonlinear dynamics too;
-InputShaped (ZVD on mode index 1, 0.313 Hz) at 15.40 s, its open-loop shaped slew leaves
-0.0034 J of elastic energy at the end of the record against BangBang's 0.040 J.
+The settling times these give: ``docs/results/README.md``.
 """
 
 import math
@@ -121,8 +118,8 @@ def test_lqg_settles_roll20_with_default_noise(dynamics):
 
 def test_lqg_filter_tracks_the_state(sensor_env):
     """The estimate follows the true state: after the first second, every entry's error is below
-    0.05 state scale (the scale: the 0.02 deg tolerance or the modal amplitude that produces it;
-    measured worst 0.0044), and the filter's reset restores the prior."""
+    0.05 state scale (the scale: the 0.02 deg tolerance or the modal amplitude that produces it),
+    and the filter's reset restores the prior."""
     task = sensor_env.unwrapped.task
     lqg = make_baseline("lqg", sensor_env)
     assert lqg.gain == "tracking" and isinstance(lqg.controller, TrackingLQR)
@@ -235,8 +232,7 @@ def test_input_shaped_design(shaped_runs):
 
 def test_input_shaped_prediction_is_the_env_trajectory(shaped_runs):
     """The open-loop shaped command on the perturbation env follows the predicted x_s (the env
-    steps the very model it was predicted on; the float32 action is the only difference: measured
-    7.5e-6 state scales at worst)."""
+    steps the very model it was predicted on; the float32 action is the only difference)."""
     made, *_ = shaped_runs
     ctl = made[True]
     env = OrbitSlewEnv(**NONE)

@@ -140,18 +140,31 @@ def test_bang_bang_roll20_metrics(roll_results):
     assert tr["pointing_error_deg"][0] == pytest.approx(start, rel=1e-9)
     assert start <= ep["peak_pointing_error_deg"] < start + 0.01
     assert ep["peak_pointing_error_deg"] == tr["pointing_error_deg"].max()
-    frac = np.abs(tr["command"]) / task.u_max
-    assert ep["control_effort"] == pytest.approx(float((frac.sum(axis=1) * task.dt).sum()))
-    assert ep["peak_command_fraction"] == pytest.approx(1.0, abs=1e-9)  # bang-bang: at the limit
-    assert ep["settling_time_s"] == settling_time(tr["time_s"], tr["pointing_error_deg"])
-    assert res.summary["settled_fraction"] in (0.0, 1.0) and res.summary["episodes"] == 1
+    # the bang-bang acceleration is the largest that keeps every moment within its limit
+    assert ep["peak_command_fraction"] == pytest.approx(1.0, abs=1e-9)
+    # control effort against the rigid eigen-axis command M = J e theta'' + theta'^2 e x (J e),
+    # integrated on a fine grid (the record holds it at each interval start: within 2 intervals
+    # of the 259 of the slew)
+    man, J = task.maneuver, task.nominal_model.dynamics.rigid_inertia
+    a, T, e = man.alpha, man.duration, man.axis
+    t = (np.arange(100_000) + 0.5) / 100_000 * T
+    acc = np.where(t < T / 2, a, -a)
+    rate = np.where(t < T / 2, a * t, a * (T - t))
+    M = np.outer(acc, J @ e) + np.outer(rate**2, np.cross(e, J @ e))
+    effort = float((np.abs(M) / task.u_max[:3]).sum(axis=1).mean() * T)
+    assert ep["control_effort"] == pytest.approx(effort, rel=2 * task.dt / T)
+    # a rigid LOS enters the band sqrt(2 tol / alpha) before the end of the slew (0.29 s); the
+    # lag of the mast moves that by a few intervals, and the perturbation model's ringing stays
+    # inside the band (12.35 s measured)
+    tau = math.sqrt(2 * math.radians(TOLERANCE_DEG) / a)
+    assert T - tau - 0.5 <= ep["settling_time_s"] <= T
+    assert res.summary["settled_fraction"] == 1.0 and res.summary["episodes"] == 1
 
 
 @pytest.mark.parametrize("name", ["lqr", "tracking-lqr"])
 def test_lqr_baselines_settle_roll20(roll_results, name):
-    """Measured (orbit roll20, perturbation, n_modes=6, default weights): settling time 13.35 s
-    (LQR), 12.70 s (tracking LQR), rigid bang-bang time 12.96 s; env settle criterion met at
-    17.45 s and 16.25 s (including its 3.6 s dwell)."""
+    """Both settle the pointing within 2 s of the end of the rigid bang-bang slew, and meet the
+    env's settle criterion within the record (the times: ``docs/results/README.md``)."""
     results, task = roll_results
     ep = results[name].episodes[0]
     assert not ep["diverged"]
