@@ -40,62 +40,27 @@ Sweep description (YAML mapping; relative paths are relative to the file's direc
     plots: true                      # optional: train.py's plots in every run directory
     max_concurrent_trials: 8         # optional: at most this many trials at once (default: one per CPU)
 
-Keys of ``overrides`` and ``search`` name hyperparameters of the base set (see
-:mod:`agents.hyperparams`): an SB3 constructor argument of the algorithm, ``policy``,
-``policy_kwargs``, ``n_envs``, ``normalize``, ``env_kwargs``, ``residual``, ``checkpoint_every``,
-``save_replay_buffer``; a dotted key (``policy_kwargs.log_std_init``, ``residual.scale``,
-``env_kwargs.maneuver``) sets one entry of a mapping.  The budget is ``timesteps`` and the
-evaluation ``eval``, not hyperparameters to search.  A search value is checked when the trial
-runs: a value that train.py or stable-baselines3 rejects (a negative learning rate, say) fails
-that trial, which is recorded with its error while the others go on.  The sweep has
-``len(seeds) x (product of the grid sizes) x num_samples`` trials.  Numbers may be written
-``1e-4`` (YAML reads that as a string; it is converted).
+Keys of ``overrides`` and ``search`` name hyperparameters of the base set (:mod:`agents.hyperparams`;
+a dotted key sets one entry of a mapping); ``timesteps`` and ``eval`` are not searched.  A value
+that train.py or stable-baselines3 rejects fails that trial only; it is recorded with its error.
+There are ``len(seeds) x (product of the grid sizes) x num_samples`` trials.
 
-Ranking: by ``metric`` in ``mode``; an infinite settling time (an episode that never settles)
-ranks after every finite one and is written ``inf``; ties go to the higher ``return``, then to the
-earlier trial.  Failed and unfinished trials are not ranked.
+Ranking: by ``metric`` in ``mode``, an infinite settling time after every finite one, ties to the
+higher ``return`` and then to the earlier trial; failed and unfinished trials are not ranked.
 
-Output, in ``--out DIR`` (default ``runs/sweeps/<file name>``):
+Output, in ``--out DIR`` (default ``runs/sweeps/<file name>``): ``results.csv`` / ``results.md``
+(one row per trial: status, rank, seed, settings, every metric of :data:`SWEEP_METRICS`, steps,
+wall time, error), ``best/`` (the best trial's run directory, loadable with ``agents.load``, and
+``best.json`` with the ``train.py`` command that repeats it), ``runs/<trial id>/`` (every trial's
+run directory) and ``sweep.json`` (the validated description, checked on ``--resume``).
 
-* ``results.csv``, ``results.md``: one row per trial: trial id, status (``ok``, ``error``,
-  ``unfinished``), rank, seed, the searched settings, every metric of :data:`SWEEP_METRICS`, the
-  trained steps, the trial's wall time and, for a failed trial, its error;
-* ``best/``: a copy of the best trial's run directory (``model.zip``, ``config.json``,
-  ``hyperparams.yml``, ... -- ``agents.load("DIR/best")`` loads it) and ``best/best.json`` (its
-  trial id, metric and value, seed, settings, metrics, and the ``train.py`` command that repeats it);
-* ``runs/<trial id>/``: each trial's ``train.py`` run directory, with ``trial_hyperparams.yml``
-  (the set it was given) and ``sweep_trial.json`` (its settings and every attempt at it: start,
-  wall time, status, error);
-* ``sweep.json`` (the validated description; a resume checks it is unchanged) and, unless
-  ``--storage`` puts it elsewhere, Ray Tune's own experiment (``tuner.pkl``,
-  ``experiment_state-*.json``, ``trial_<id>/`` with Ray's result and error files).
+``--resume`` restores an interrupted sweep (finished trials are kept; unfinished ones continue
+their checkpoints; failed ones run again only with ``--retry-errored``); ``--overwrite`` starts
+over.  Exit status: 0 when every trial ran, 1 if none succeeded, 130 when interrupted.  Ray
+clusters and shared storage (``--address``, ``--storage``): README, "Scaling out with Ray".
 
-Progress: one line per trial started, finished or failed, with the best so far (``--verbose 2``
-adds Ray's own tables and the trials' output).
-
-Interruption and resume: Ctrl-C stops the sweep (Ray saves its state); ``--resume`` restores it
-with ``ray.tune.Tuner.restore``: finished trials are kept, not run again; unfinished ones start
-again and continue their ``train.py`` checkpoints (``train.py --resume``) when their run directory
-has one; failed ones stay failed unless ``--retry-errored`` (they then run again from scratch, as
-new trials with new ids).  Resuming is explicit: a directory that already holds a sweep needs
-``--resume`` or ``--overwrite`` (which deletes it, and its Ray experiment, first).  Exit status:
-0 when every trial ran (failed ones are in the table), 1 if none succeeded, 130 when interrupted.
-
-Ray: ``pip install -e ".[ray]"``.  Without ``--address`` the sweep starts a local Ray instance
-(``--num-cpus``, default every core) and shuts it down at the end; ``--address HOST:PORT`` (or
-``auto``) attaches to a running cluster (README, "Scaling out with Ray"), whose nodes must all
-have the project's dependencies; the repository is shipped to them as the job's ``working_dir``.
-On a cluster of several machines ``--storage`` must be shared by all of them: a filesystem path
-mounted on every node (the run directories are then written there too, in ``runs/``) or a URI
-such as ``s3://bucket/sweeps`` (each run directory is then written in the temporary directory of
-the trial's node and travels to the storage as the trial's Ray checkpoint; the best one is
-fetched from there).  Ray's experiment is ``<storage>/<name of the --out directory>``; without
-``--storage`` it is ``--out`` itself.
-
-Programmatic use: ``sweep.run("sweeps/FILE.yaml", out=..., ...)`` (or a description dict) does
-everything ``python sweep.py`` does and returns a dict (``rows``, ``best``, ``out``, ``table``,
-``complete``, ``experiment``); :func:`load_sweep` validates a description; :func:`init_ray`
-starts or attaches to Ray the way ``sweep.py`` does (``run`` then uses that instance).
+``sweep.run("sweeps/FILE.yaml", out=...)`` (or a description dict) does what ``python sweep.py``
+does and returns a dict (``rows``, ``best``, ``out``, ``table``, ``complete``, ``experiment``).
 """
 
 from __future__ import annotations

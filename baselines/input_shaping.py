@@ -1,83 +1,37 @@
 """Input-shaped bang-bang slew (ZV / ZVD shapers) with LQR feedback on the shaped reference.
 
-The standard spacecraft practice for slewing a flexible structure: the rigid-body bang-bang slew
-convolved with an impulse sequence ("shaper") that cancels the residual vibration of the dominant
-flexible modes, plus feedback that regulates the deviation from the shaped trajectory.
-
-Shapers (Singer and Seering 1990), for a mode of natural frequency w (rad/s) and damping ratio
-zeta, damped frequency w_d = w sqrt(1 - zeta^2), half damped period tau = pi / w_d,
-K = exp(-zeta pi / sqrt(1 - zeta^2)):
+The rigid-body bang-bang slew convolved with an impulse sequence (a "shaper", Singer and Seering
+1990) that cancels the residual vibration of the dominant flexible modes, plus feedback that
+regulates the deviation from the shaped trajectory.  For a mode of frequency w (rad/s) and damping
+ratio zeta, with w_d = w sqrt(1 - zeta^2), tau = pi / w_d and K = exp(-zeta pi / sqrt(1 - zeta^2)):
 
 * ZV:  amplitudes [1, K] / (1 + K)                at times [0, tau];
-* ZVD: amplitudes [1, 2K, K^2] / (1 + K)^2        at times [0, tau, 2 tau]
-  (zero residual vibration *and* zero derivative with respect to the frequency: robust to
+* ZVD: amplitudes [1, 2K, K^2] / (1 + K)^2        at times [0, tau, 2 tau] (also robust to a
   frequency error).
 
-The amplitudes are positive and sum to 1.  The residual vibration of a mode after the last impulse
-t_N, relative to a single unit impulse, is
-``V = exp(-zeta w t_N) |sum_i A_i exp(zeta w t_i) exp(1j w_d t_i)|`` (:func:`residual_vibration`;
-zero at the design frequency).  Several modes: the shapers are convolved (:func:`convolve_shapers`),
-the durations add.
+Several modes: the shapers are convolved (:func:`convolve_shapers`); :func:`residual_vibration`
+gives what a shaper leaves.  The shaped command is the exact rigid command of the shaped profile,
 
-Zero order (``reference="none"``: the action is the whole command).  The rigid eigen-axis
-bang-bang of the env's maneuver (angle theta_f about e, angular acceleration +-alpha, duration T;
-:func:`scole_gym.physics.maneuver.bang_bang` with ``authority`` x the moment limits), shaped:
+    M_s(t) = J e theta''_s + theta'_s^2 e x (J e) [- tau_g(C_s(t)) in the laboratory],
 
-    theta''_s(t) = sum_i A_i theta''_bb(t - t_i)          (and theta'_s, theta_s likewise)
-    M_s(t)       = J e theta''_s + theta'_s^2 e x (J e) [- tau_g(C_s(t)) in the laboratory]
+theta_s the sum of the time-shifted bang-bangs scaled by the amplitudes.  The amplitudes are
+positive and sum to 1, so M_s stays within ``authority`` (default 0.95) x the limits at the
+bang-bang's alpha, and the slew is longer by the shaper's duration.
 
-i.e. the sum of time-shifted, scaled bang-bangs, with the exact rigid command of the shaped
-profile (the model's ``reference_command`` formula).  Since the A_i are positive and sum to 1,
-|theta''_s| <= alpha and theta'_s^2 <= alpha theta_f, which are exactly the bounds the bang-bang's
-alpha was chosen for: the shaped command stays within ``authority`` x the limits at the same alpha,
-and the slew is longer by the shaper's duration t_N.  The default ``authority=0.95`` keeps 5 % of
-the shuttle moments for the feedback during the slew (as :class:`baselines.TimeOptimal` does).  The
-command is held over each control interval at its interval mean (Gauss-Legendre on the pieces
-between all the switching times; exact), as :class:`baselines.BangBang` does.
+Mode selection (``modes=None``): the modes with the largest pointing participation
+``p_j = s_j max_t |f_j(t)| / w_j^2`` (f_j the maneuver's modal forcing, s_j the LOS angle per unit
+modal coordinate: it bounds the residual ``4 sin^2(w_j T / 4) p_j`` a bang-bang leaves), those
+with ``p_j >= threshold`` (default 0.2) x max p, at most ``max_modes`` (default 2).
 
-Mode selection (``modes=None``): the modes the maneuver excites most *in pointing*.  For each
-retained mode j, the participation is the quasi-static LOS deflection that the maneuver's forcing
-holds in it,
-
-    p_j = s_j max_t |f_j(t)| / w_j^2,
-
-f_j(t) the modal-acceleration row of the forcing of the perturbation model with the zero-order
-command applied (``d(t) + B(t) u0(t)`` of the ``feedforward=False`` model on its grid), s_j the LOS
-angle per unit modal coordinate.  The residual vibration that a rest-to-rest bang-bang leaves in
-mode j is ``4 sin^2(w_j T / 4) p_j``, so p_j bounds it independently of the (fragile) phase
-w_j T.  The modes with p_j >= ``threshold`` x max p (default 0.2), at most ``max_modes``
-(default 2), in order of p, are shaped.  Orbit roll20 (5 or 6 modes): p = [0.81, 8.35, 0.013,
-0.019, ...] tolerances, so mode index 1 (0.313 Hz) alone; pitch90: p = [1.45, 0.70, ...], so
-modes 0 and 1 (0.278 and 0.313 Hz).  (On roll20, perturbation, 5 modes, ZVD: mode 1 alone settles
-the pointing at 15.4 s; ``threshold=0.05``, which adds mode 0, at 18.5 s: the 0.28 Hz ZVD adds
-3.6 s to the slew for a mode that holds a tenth of the pointing participation.)
-
-Terminal correction (``terminal_correction=True``): the first-order model, linearized about the
-bang-bang nominal, drops the second-order terms of the shaped slew's deviation from it (up to
-9 deg on roll20; e.g. the gyroscopic (theta_s' - theta_0')^2 e x Je), so on it the exact rigid
-command alone ends ~0.1 deg off in pitch.  The least-squares shuttle-moment correction (in units of
-the limits; < 1 % of them on roll20) that brings the predicted rigid states exactly to rest at
-the target at N_s is added over the shaped slew.
-
-First order: ``u = u_s[k] - K (x - x_s[k])`` while the shaped command runs (k < N_s), x in the
-perturbation model's coordinates (deviation from the bang-bang nominal, converted from the
-observation's target-relative state as the env converts it) and x_s the shaped trajectory predicted
-by simulating u_s on the env's own discretized model
-(``model.perturbation(task.maneuver, dt, max_time_s + dt, feedforward=False)``, from the model's
-cache); afterwards ``u = -K x_target`` (rest at the target).  K is :class:`baselines.lqr.LQR`'s
-(steady-state, post-maneuver).  ``feedback=False`` gives the open-loop shaped slew.
+``terminal_correction=True`` adds a least-squares shuttle-moment correction that brings the
+predicted rigid states exactly to rest at the target (the first-order model drops second-order
+terms of the shaped slew's deviation from the bang-bang nominal).  Feedback:
+``u = u_s[k] - K (x - x_s[k])`` while the shaped command runs, x_s its trajectory on the env's own
+discretized model, then ``u = -K x_target``; K is :class:`baselines.lqr.LQR`'s.
+``feedback=False`` gives the open-loop shaped slew.
 
 Requirements: ``reference="none"``, ``observation="state"``, actuators including the shuttle
-moments.
-
-Measured (orbit, seed 0; settling time of the pointing error / the env's own settle criterion):
-roll20, 4 or 5 modes, perturbation and nonlinear: ZVD (default, mode index 1, shaped slew 16.48 s)
-15.40 s / 20.05 s; ZV 14.00 s / 20.15 s; ZVD on modes 1 and 0 (``threshold=0.05``) 18.50 s /
-23.60 s; pitch90 (4 modes, perturbation, modes 0 and 1) 72.40 s.  For comparison the tracking LQR
-settles roll20 at 12.70 s: the bang-bang of roll20 happens to end near a node of the dominant
-mode (it leaves 0.31 tolerance of its 8.35 participation), so shaping buys less here than it
-costs in slew time.  Open loop (``feedback=False``) on roll20, perturbation, 5 modes, the
-elastic energy at the end of the record is 0.0034 J against the open-loop bang-bang's 0.040 J.
+moments.  Measured settling times: ``docs/results/README.md``.
 """
 
 from __future__ import annotations

@@ -21,10 +21,7 @@ them well conditioned; ``.K``, ``.P``, ``.Q``, ``.R`` are returned in physical u
 Default weights (:data:`DEFAULT_Q`, :data:`DEFAULT_R`): q = 10 on the attitude error and on its
 rate, 1 on the elastic coordinates and rates (one scale of a mode is the amplitude whose LOS
 error is the tolerance or whose energy is the reference energy, whichever is smaller), r = 1 on
-every actuator.  Chosen on orbit ``roll20`` (perturbation dynamics, n_modes = 6 and 10): against
-q = 1 everywhere they bring the env's settle criterion about 1.2 s earlier for both controllers
-(LQR 17.45 s instead of 18.70 s, tracking LQR 16.25 s instead of 17.35 s), and raising the
-attitude weights further (100) or lowering r (0.1) changed nothing by more than 0.05 s.
+every actuator (chosen on orbit ``roll20``: ``docs/results/README.md``).
 
 The forcing c[k]:
 
@@ -163,9 +160,8 @@ class LQR(Baseline):
             least-norm one in scale units: x* = Phi x* + Gamma u* + c and G x* = 0 (G the
             linearized LOS error). In orbit x* is ~0 (the gravity-gradient torque); in the
             laboratory the tilted article sags differently from the upright one, so eta = 0 is
-            not an equilibrium there and x = 0 would take reflector forces beyond their limits
-            (measured on LabSlew roll20: "zero" never settles, 0.19 deg final error; "equilibrium"
-            settles in 3.1 s). ``"zero"`` regulates x to 0.
+            not an equilibrium there and x = 0 would take reflector forces beyond their limits.
+            ``"zero"`` regulates x to 0.
 
     Attributes: ``K`` (n_act, n_x), ``P`` (n_x, n_x), ``Q``, ``R`` (physical units), ``u_bias``
     (the constant feedforward, zeros unless ``cancel_bias``), ``A``, ``B`` (the design model).

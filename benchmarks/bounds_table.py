@@ -5,7 +5,7 @@
 Rigid and flexible time-optimal times (``scole_gym.bounds``) for orbit and laboratory, roll20 and
 pitch90, all actuators (and, with ``--shuttle``, the shuttle moments alone: the laboratory
 pitch90 one searches every horizon up to 4 bang-bang times and takes minutes), at the
-environments' default control intervals.  A benchmark script (its figures go in the notes).
+environments' default control intervals.  A benchmark script (its figures: ``docs/scole.md`` section 5).
 """
 
 from __future__ import annotations

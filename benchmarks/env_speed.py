@@ -7,7 +7,7 @@ The single environments are timed in interleaved rounds (Pendulum-v1, then each 
 chunks of ``--chunk`` steps, ``--rounds`` times), so that a disturbance of the shared machine
 hits them alike; each figure is the best round, and the ratio to Pendulum-v1 is also given as
 the median over rounds of the per-round ratio.  The batched and nonlinear figures are the best
-of ``--repeats`` timed runs.  A benchmark script (its figures go in the closing notes), not a test.
+of ``--repeats`` timed runs.  A benchmark script, not a test (its figures: ``docs/performance.md``).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ models, and the cost of one perturbation step and one nonlinear step.
 
     python benchmarks/physics_report.py [--config orbit|lab] [--n-modes 10]
 
-A benchmark script (its figures go in the closing notes), not a test.
+A benchmark script, not a test.
 """
 
 from __future__ import annotations

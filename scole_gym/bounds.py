@@ -14,27 +14,12 @@ Two bounds, both for the *same actuators* as the controller being judged:
 
 :func:`lower_bounds` gives both for an environment (its actuators and control interval), cached.
 
-What these are bounds *of*
---------------------------
-
-Both are exact for their *linear* models and are lower bounds there: no actuator-bounded command
-sequence on the same control grid can bring that model to rest at the target in fewer intervals.
-They are not rigorous bounds for the nonlinear equations (a 20 degree slew is not small), and
-"every state exactly at rest" is stricter than the settling criterion (the LOS within 0.02 deg): a
-controller may enter the tolerance band somewhat earlier than the exact-rest time.  The
-linearization error is quantified in ``tests/baselines/test_bounds.py`` (the report printed by
-``python tests/baselines/test_bounds.py``): the open-loop LP command of the flexible bound, flown on
-the nonlinear equations (:func:`open_loop_error`), misses the target.  Orbit roll20, dt 0.05,
-n_modes 4 (10): with the shuttle moments 0.004 (0.003) deg at the end of the command; with all
-actuators 0.26 (0.28) deg at the end and up to 1.5 (1.8) deg in the following 10 s of coasting,
-because the all-actuator solution slews 3x faster than the bang-bang reference (the gyroscopic
-and centrifugal terms grow with the rate squared) and bends the mast hard.  That is why
-:class:`baselines.time_optimal.TimeOptimal` closes a loop around it.
-
-Numbers (orbit roll20, dt 0.05 s, n_modes 4 and 10 alike): rigid 12.957 s with the shuttle
-moments (bang-bang; 260 intervals), 3.85 s with all actuators (LP); flexible 12.95 s (259) with
-the shuttle moments and 4.25 s (85) with all actuators (slew linearization; about rest at the
-target 13.00 s and 4.25 s).
+Both are exact lower bounds of their *linear* models on the same control grid, not rigorous
+bounds for the nonlinear equations (a 20 degree slew is not small), and "every state exactly at
+rest" is stricter than the 0.02 deg tolerance, so a controller may settle a little earlier.
+:func:`open_loop_error` flies a bound's command on the nonlinear equations: the miss is the
+linearization error (``python benchmarks/bounds_linearization.py``; the numbers in
+``docs/results/README.md``).
 """
 
 from __future__ import annotations
@@ -304,12 +289,10 @@ def _first_feasible(problem, limit, start, fine_until, sol=None):
     N below ``fine_until`` and doubling beyond it (``fine_until=0``: a plain bisection, doubling
     up or straight down to 0 first), to the first feasible N; then bisected within
     that last bracket, where feasibility is assumed monotone and checked at the answer (feasible
-    at N, infeasible at N - 1).  A plain bisection from a guess above the answer can miss it:
-    the laboratory pitch90 (all actuators, dt 0.02 s) is feasible at 14 s and infeasible at the
-    27 s of the bang-bang slew (the least max |u / u_max| of the LP is 0.91 at 14 s and 1.16 at
-    28 s), because in the model linearized about the slower bang-bang slew, gravity on the
-    tilting article must be countered on top of the slew's own moments.  ``sol`` caches the LPs
-    solved (N -> (feasible, u, info)).  Returns (N or None, u, info at N, info at N - 1).
+    at N, infeasible at N - 1).  A plain bisection from a guess above the answer can miss it (the
+    laboratory pitch90 is feasible at 13.26 s and not at its 27.2 s bang-bang time).  ``sol``
+    caches the LPs solved (N -> (feasible, u, info)).  Returns (N or None, u, info at N, info at
+    N - 1).
     """
     n_max = problem.max_steps
     sol = {} if sol is None else sol
@@ -369,7 +352,7 @@ def attitude_controllable(model, actuators):
     N comes from couplings that are weak or artifacts of the linearization -- in orbit the slew
     linearization's gyroscopic coupling with the (not flown) nominal rate, or the slow
     gravity-gradient variation; in the laboratory the weight's moment.  Treat such a number with
-    caution (orbit roll20: 4.8 s "flexible" with the slew linearization, infeasible at rest)."""
+    caution."""
     act = list(_actuator_indices(actuators))
     B_u = np.concatenate([np.eye(3), skew(_lever_arm(model))[:, :2]], axis=1)[:, act]
     sv = np.linalg.svd(B_u / np.abs(B_u).max(), compute_uv=False)
@@ -434,8 +417,7 @@ def rigid_min_time(model, maneuver_spec="roll20", actuators="shuttle", dt=None, 
 
     The bang-bang time is the minimum over eigen-axis slews with the full nonlinear rigid
     dynamics (gyroscopic term included); the LP is the unconstrained-path minimum of the linear
-    rigid model.  For orbit roll20 with the shuttle moments they agree to one interval (LP 260
-    steps of 0.05 s, bang-bang 12.957 s -> 260 steps).
+    rigid model.
     """
     man = _resolve(model, maneuver_spec)
     act = _actuator_indices(actuators)
@@ -565,42 +547,18 @@ def flexible_min_time(
     """Flexible time-optimal rest-to-rest time of the discretized perturbation model.
 
     The shortest horizon N (control intervals of ``dt``, zero-order-held inputs) for which inputs
-    with ``|u_i| <= margin * u_max_i`` on the chosen actuators exist that bring every state (the
-    attitude error, the rates, the elastic coordinates and rates) exactly to rest at the target:
-    an LP feasibility problem (``x_N = target`` as equality constraints, the limits as bounds,
-    zero objective), solved with HiGHS and searched over the integer N from just below the rigid
-    bound of the same actuators upward, then bisected within the last bracket (:func:`_first_feasible`:
-    feasibility is not monotone in N everywhere -- the laboratory pitch90 is feasible at 13.26 s
-    and infeasible at the 27.2 s bang-bang time -- so the search does not start from above; it is
-    checked where it matters: feasible at N, infeasible at N - 1).
+    with ``|u_i| <= margin * u_max_i`` on the chosen actuators bring every state exactly to rest
+    at the target: an LP feasibility problem (HiGHS), searched upward from just below the rigid
+    bound and bisected in the last bracket (:func:`_first_feasible`; feasibility is not monotone
+    in N everywhere), checked as feasible at N and infeasible at N - 1.
 
-    Formulation (``linearization``):
-
-    * ``"slew"`` (default): the project's perturbation model (Meirovitch, Quinn and Norris 1984, Eq. 34), linearized about the
-      bang-bang maneuver of the same slew, with the command *not* applied
-      (``model.perturbation(maneuver, dt, horizon, feedforward=False)``, the model the
-      environments simulate, from the model's cache), so that the input is the whole command.
-      From x0 (default 0: at rest at the initial attitude) the LP requires
-      ``x_N = target_state(maneuver, N dt)``: the target attitude with zero absolute rate and the
-      structure undeformed, expressed in the coordinates about the nominal at t_N (zero once the
-      nominal has arrived).  Requiring x_N = 0 instead would force N >= the bang-bang duration,
-      which is not a bound for the reflector forces; with the target state it is a bound for
-      any actuators.  This is the bound of the environments' ``dynamics="perturbation"`` plant
-      itself, for either reference (the bang-bang reference only shifts the command by u0).
-    * ``"target"``: the same equations linearized about rest at the target attitude (input the
-      whole command), from the initial deviation (the rotation from the target back to the
-      start, ~20 deg for roll20) to x_N = 0.  A different first-order model of the same slew;
-      the two give the same N or differ by an interval or so (orbit roll20), which measures the
-      sensitivity of the bound to the linearization point.
-
-    Both are linear models of a large-angle slew; see the module docstring for how far the LP
-    command misses on the nonlinear equations.  One artifact of ``"slew"`` when N is shorter than
-    the bang-bang duration: rest at the target is not an equilibrium of the model while its
-    nominal is still moving (second-order terms in the deviation, such as the gyroscopic
-    omega0 x J omega0, are missing), so a structure that has arrived drifts in that model unless
-    commanded (orbit roll20, all actuators: 0.09 deg of attitude by the time the nominal arrives,
-    with zero input).  ``"target"`` has no such artifact (rest at the target is its equilibrium,
-    up to the gravity-gradient forcing in orbit).
+    ``linearization``: ``"slew"`` (default) is the environments' own perturbation model about the
+    bang-bang slew, with the command not applied (the input is the whole command), from x0 to
+    ``target_state(maneuver, N dt)``: the bound of the ``dynamics="perturbation"`` plant for
+    either reference.  While its nominal still moves, rest at the target is not an equilibrium
+    of this model (second-order terms are missing).  ``"target"`` linearizes about rest at the
+    target instead, from the initial deviation to x_N = 0: a second first-order model of the
+    same slew, which measures the bound's sensitivity to the linearization point.
 
     Args:
         model: a :class:`~scole_gym.physics.SCOLEModel`.
