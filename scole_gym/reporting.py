@@ -15,6 +15,7 @@ import numbers
 from .evaluation import METRICS
 
 __all__ = [
+    "AGENT_INTERFACE_OPTIONS",
     "CSV_METRICS",
     "controller_env_kwargs",
     "format_number",
