@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 
 from .hyperparams import resolve_env_id, sb3_kwargs, validate_hyperparams
-from .residual import ResidualWrapper, make_base
+from .residual import ResidualWrapper, ZeroController, make_base
 
 __all__ = ["ALGO_CLASSES", "algo_class", "make_agent", "make_env", "make_vec_env"]
 
@@ -22,19 +22,6 @@ def algo_class(algo):
 
 
 ALGO_CLASSES = ("ppo", "sac")
-
-
-class ZeroController:
-    """The zero command (the "base" of a pure agent whose authority is scaled down)."""
-
-    def __init__(self, shape):
-        self.shape = tuple(shape)
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return np.zeros(self.shape, dtype=np.float32), state
-
-    def reset(self):
-        pass
 
 
 def make_env(env_id, env_kwargs=None, residual=None, monitor=False):

@@ -1,26 +1,49 @@
-"""Hyperparameters: rl-zoo3-style YAML files, one per environment id and algorithm.
+"""Hyperparameters: YAML files in the rl-zoo3 layout, one per environment id and algorithm.
 
-``agents/hyperparams/<EnvName>_<algo>.yml`` (for example ``OrbitSlew-v0_ppo.yml``) holds one
-mapping keyed by the full environment id (``scole_gym/OrbitSlew-v0``), as rl-zoo3 does.  Keys:
+``agents/hyperparams/<EnvName>_<algo>.yml`` (for example ``OrbitSlew-v0_ppo.yml``) loads in
+rl-zoo3 as it is::
 
-* the stable-baselines3 constructor arguments of the algorithm (``learning_rate``, ``batch_size``,
-  ``n_steps``, ``gamma``, ``buffer_size``, ...), passed through unchanged, except that
-  ``learning_rate: lin_3e-4`` is a linear schedule from 3e-4 to 0 (rl-zoo3's notation) and
-  ``policy_kwargs.activation_fn`` may be a name (``tanh``, ``relu``, ``elu``, ``leaky_relu``);
-* ``policy`` (default ``MlpPolicy``) and ``policy_kwargs`` (``net_arch`` ...);
-* ``n_timesteps``: the total training budget (environment steps, all envs together);
-* ``n_envs``: parallel environments (``DummyVecEnv``, one process);
-* ``normalize``: ``false`` or ``{norm_obs, norm_reward, clip_obs, clip_reward}`` (``VecNormalize``;
-  its ``gamma`` is the algorithm's);
-* ``env_kwargs``: keyword arguments of the environment (JSON-serializable values only);
-* ``residual``: ``{base: "tracking-lqr" | "time-optimal" | "lqr" | "bang-bang" | null, scale:
-  fraction of the limits, base_kwargs: {...}}``; ``base: null`` trains a pure policy on the env's
-  own action, scaled by ``scale`` (default 1: the whole authority);
-* ``eval``: ``{every: steps, episodes: n, seed: s}`` for the periodic evaluation with
-  ``scole_gym.evaluation.evaluate``;
-* ``checkpoint_every``: steps between checkpoints (default: ``eval.every``);
-* ``save_replay_buffer``: off-policy algorithms: keep the replay buffer in the checkpoints so
-  that ``--resume`` continues with it (default true).
+    python -m rl_zoo3.train --algo ppo --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \\
+        -conf agents/hyperparams/OrbitSlew-v0_ppo.yml
+
+and in ``train.py`` (:func:`load_hyperparams`).  The file holds two top-level mappings:
+
+* one keyed by the full environment id (``scole_gym/OrbitSlew-v0``), which rl-zoo3 reads:
+
+  - the stable-baselines3 constructor arguments of the algorithm (``learning_rate``,
+    ``batch_size``, ``n_steps``, ``gamma``, ``buffer_size``, ...); ``learning_rate: lin_3e-4`` is
+    a linear schedule from 3e-4 to 0;
+  - ``policy`` (default ``MlpPolicy``) and ``policy_kwargs``, a mapping or, as rl-zoo3 writes it,
+    a string such as ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``
+    (``activation_fn``: ``nn.Tanh``, ``nn.ReLU``, ``nn.ELU``, ``nn.LeakyReLU``; in a mapping
+    also the names ``tanh``, ``relu``, ``elu``, ``leaky_relu``);
+  - ``n_timesteps``: the total training budget (environment steps, all envs together);
+  - ``n_envs``: parallel environments (``DummyVecEnv``, one process);
+  - ``normalize``: ``false``, ``true`` or ``{norm_obs, norm_reward, clip_obs, clip_reward}``
+    (``VecNormalize``; its ``gamma`` is the algorithm's);
+  - ``env_kwargs``: keyword arguments of the environment (JSON-serializable values only);
+  - ``env_wrapper``: the residual controller, as rl-zoo3 spells a wrapper with arguments::
+
+        env_wrapper:
+          - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
+
+    ``base_controller`` is one of :data:`agents.residual.BASES`, or null for a pure policy whose
+    authority is reduced to ``scale`` (a fraction of the limits); ``base_kwargs`` are passed to
+    the base.  Without a wrapper the policy acts on the env's own action (a pure policy).
+
+* ``train.py`` (:data:`PROJECT_SECTION`), read by this project and ignored by rl-zoo3:
+
+  - ``eval``: ``{every: steps, episodes: n, seed: s}`` for the periodic evaluation with
+    ``scole_gym.evaluation.evaluate``;
+  - ``checkpoint_every``: steps between checkpoints (default: ``eval.every``);
+  - ``save_replay_buffer``: off-policy algorithms: keep the replay buffer in the checkpoints so
+    that ``--resume`` continues with it (default true).
+
+In memory (what :func:`load_hyperparams` and :func:`validate_hyperparams` return, and what
+``train.py`` and ``sweep.py`` work on) a set is one flat dict: the keys of the env section, with
+``env_wrapper`` replaced by ``residual: {base, scale, base_kwargs}``, plus ``eval``,
+``checkpoint_every`` and ``save_replay_buffer``.  :func:`validate_hyperparams` also takes that
+flat form, and :func:`to_file_document` turns it back into the file layout.
 """
 
 from __future__ import annotations
@@ -38,10 +61,15 @@ __all__ = [
     "ALGOS",
     "DEFAULT_HYPERPARAMS_DIR",
     "env_name",
+    "from_file_document",
     "hyperparams_path",
     "load_hyperparams",
     "resolve_env_id",
+    "PROJECT_KEYS",
+    "PROJECT_SECTION",
+    "RESIDUAL_WRAPPER",
     "sb3_kwargs",
+    "to_file_document",
     "validate_hyperparams",
 ]
 
@@ -51,6 +79,15 @@ DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)
 AGENT_KEYS = ("n_timesteps", "n_envs", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 _EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
+#: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
+PROJECT_SECTION = "train.py"
+#: the keys of :data:`PROJECT_SECTION`
+PROJECT_KEYS = ("eval", "checkpoint_every", "save_replay_buffer")
+#: the dotted name of the residual wrapper in ``env_wrapper`` (rl-zoo3 imports it)
+RESIDUAL_WRAPPER = "agents.residual.ResidualWrapper"
+_WRAPPER_KEYS = ("base_controller", "scale", "base_kwargs")
+#: activation names of ``policy_kwargs`` and the torch class each stands for
+_ACTIVATION_CLASSES = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU"}
 
 
 def env_name(env_id):
@@ -70,8 +107,8 @@ def hyperparams_path(env_id, algo, directory=None):
 
 
 def load_hyperparams(env_id, algo, path=None):
-    """The validated hyperparameters (a new dict) for ``env_id`` and ``algo``, from ``path``
-    (a YAML file in the rl-zoo3 layout) or the shipped file."""
+    """The validated hyperparameters (a new flat dict, see the module docstring) for ``env_id``
+    and ``algo``, from ``path`` (a YAML file in the rl-zoo3 layout) or the shipped file."""
     env_id = resolve_env_id(env_id)
     path = path or hyperparams_path(env_id, algo)
     if not os.path.isfile(path):
@@ -81,10 +118,111 @@ def load_hyperparams(env_id, algo, path=None):
             doc = yaml.safe_load(f)
     except yaml.YAMLError as exc:
         raise ValueError(f"hyperparameter file {path} is not valid YAML: {exc}") from exc
+    return from_file_document(doc, env_id, algo, source=path)
+
+
+def from_file_document(doc, env_id, algo, source="hyperparameters"):
+    """The validated flat set of a parsed hyperparameter file ``doc``: its ``env_id`` section
+    with the :data:`PROJECT_SECTION` keys added."""
     if not isinstance(doc, dict) or env_id not in doc:
         keys = list(doc) if isinstance(doc, dict) else doc
-        raise ValueError(f"hyperparameter file {path} has no entry for {env_id!r} (found {keys!r})")
-    return validate_hyperparams(doc[env_id], algo, source=path)
+        raise ValueError(f"hyperparameter file {source} has no entry for {env_id!r} (found {keys!r})")
+    hp = doc[env_id]
+    if not isinstance(hp, dict):
+        raise ValueError(f"{source}: the {env_id!r} entry must be a mapping, got {hp!r}")
+    hp = dict(hp)
+    project = doc.get(PROJECT_SECTION) or {}
+    if not isinstance(project, dict):
+        raise ValueError(f"{source}: the {PROJECT_SECTION!r} section must be a mapping, got {project!r}")
+    bad = sorted(set(project) - set(PROJECT_KEYS))
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) {bad} in the {PROJECT_SECTION!r} section; allowed: {list(PROJECT_KEYS)}")
+    both = sorted(set(project) & set(hp))
+    if both:
+        raise ValueError(f"{source}: {both} given both in the {env_id!r} entry and in the {PROJECT_SECTION!r} section; keep one")
+    hp.update(project)
+    return validate_hyperparams(hp, algo, source=source)
+
+
+def to_file_document(env_id, hp):
+    """The file layout (a dict for ``yaml.safe_dump``) of the flat set ``hp``: what
+    :func:`load_hyperparams` reads back and rl-zoo3 loads (``policy_kwargs`` as rl-zoo3's
+    string, the residual as ``env_wrapper``, the project's keys in :data:`PROJECT_SECTION`)."""
+    section = {k: copy.deepcopy(v) for k, v in hp.items() if k not in PROJECT_KEYS and k != "residual"}
+    if section.get("policy_kwargs"):
+        section["policy_kwargs"] = _policy_kwargs_text(section["policy_kwargs"])
+    res = hp.get("residual") or {"base": None}
+    scale = res.get("scale", 1.0)
+    if res.get("base") is not None or not _all_one(scale):
+        kwargs = {"base_controller": res.get("base"), "scale": scale}
+        if res.get("base_kwargs"):
+            kwargs["base_kwargs"] = dict(res["base_kwargs"])
+        section["env_wrapper"] = [{RESIDUAL_WRAPPER: kwargs}]
+    return {env_id: section, PROJECT_SECTION: {k: copy.deepcopy(hp[k]) for k in PROJECT_KEYS if k in hp}}
+
+
+def _all_one(scale):
+    return all(float(v) == 1.0 for v in (scale if isinstance(scale, (list, tuple)) else [scale]))
+
+
+def _policy_kwargs_text(pk):
+    """rl-zoo3's string form of a ``policy_kwargs`` mapping (activation names -> ``nn.Class``)."""
+    if isinstance(pk, str):
+        return pk
+    items = []
+    for key, val in pk.items():
+        if key == "activation_fn":
+            items.append(f"activation_fn=nn.{_ACTIVATION_CLASSES[val]}")
+        else:
+            items.append(f"{key}={val!r}")
+    return "dict(" + ", ".join(items) + ")"
+
+
+def _parse_policy_kwargs(pk, source):
+    """``policy_kwargs`` as a mapping with activation names: a mapping is checked, rl-zoo3's
+    string (``"dict(net_arch=[64], activation_fn=nn.Tanh)"``) is evaluated with ``dict`` and the
+    activations of :data:`_ACTIVATION_CLASSES` as ``nn.<Class>`` and nothing else in scope."""
+    if pk is None:
+        return {}
+    if isinstance(pk, str):
+        import types
+
+        nn = types.SimpleNamespace(**{cls: name for name, cls in _ACTIVATION_CLASSES.items()})
+        try:
+            pk = eval(pk, {"__builtins__": {}}, {"dict": dict, "nn": nn})  # noqa: S307 (rl-zoo3's notation)
+        except Exception as exc:
+            allowed = [f"nn.{c}" for c in _ACTIVATION_CLASSES.values()]
+            raise ValueError(f"{source}: policy_kwargs={pk!r} cannot be read ({exc}); write it as "
+                             f"\"dict(net_arch=..., activation_fn=nn.Tanh)\" with activation_fn one of {allowed}") from None
+    if not isinstance(pk, dict):
+        raise ValueError(f"{source}: policy_kwargs must be a mapping or rl-zoo3's \"dict(...)\" string, got {pk!r}")
+    act = pk.get("activation_fn")
+    if act is not None and act not in _ACTIVATION_CLASSES:
+        raise ValueError(f"{source}: policy_kwargs.activation_fn={act!r} is not allowed; allowed: {list(_ACTIVATION_CLASSES)} "
+                         f"(nn.{', nn.'.join(_ACTIVATION_CLASSES.values())} in the string form)")
+    return dict(pk)
+
+
+def _residual_from_wrapper(wrapper, source):
+    """The ``residual`` mapping of an ``env_wrapper`` entry naming :data:`RESIDUAL_WRAPPER`."""
+    entries = wrapper if isinstance(wrapper, list) else [wrapper]
+    if len(entries) != 1:
+        raise ValueError(f"{source}: env_wrapper must name one wrapper, {RESIDUAL_WRAPPER}, got {wrapper!r}")
+    entry = entries[0]
+    name, kwargs = (next(iter(entry.items())) if isinstance(entry, dict) and len(entry) == 1 else (entry, {}))
+    if name != RESIDUAL_WRAPPER:
+        raise ValueError(f"{source}: env_wrapper={wrapper!r} is not allowed; train.py applies only {RESIDUAL_WRAPPER} "
+                         "(with base_controller, scale, base_kwargs)")
+    kwargs = kwargs or {}
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{source}: the arguments of {RESIDUAL_WRAPPER} must be a mapping, got {kwargs!r}")
+    bad = sorted(set(kwargs) - set(_WRAPPER_KEYS))
+    if bad:
+        raise ValueError(f"{source}: unknown {RESIDUAL_WRAPPER} argument(s) {bad}; allowed: {list(_WRAPPER_KEYS)}")
+    res = {"base": kwargs.get("base_controller"), "base_kwargs": kwargs.get("base_kwargs") or {}}
+    if "scale" in kwargs:
+        res["scale"] = kwargs["scale"]
+    return res
 
 
 def validate_hyperparams(hp, algo, source="hyperparameters"):
@@ -93,7 +231,13 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     if not isinstance(hp, dict):
         raise ValueError(f"{source}: expected a mapping, got {hp!r}")
     hp = copy.deepcopy(hp)
+    if "env_wrapper" in hp:
+        if "residual" in hp:
+            raise ValueError(f"{source}: give the residual either as env_wrapper or as residual, not both")
+        hp["residual"] = _residual_from_wrapper(hp.pop("env_wrapper"), source)
     hp.setdefault("policy", "MlpPolicy")
+    if "policy_kwargs" in hp:
+        hp["policy_kwargs"] = _parse_policy_kwargs(hp["policy_kwargs"], source)
     if "n_timesteps" not in hp:
         raise ValueError(f"{source}: n_timesteps (the training budget) is required")
     hp["n_timesteps"] = int(float(hp["n_timesteps"]))
@@ -160,9 +304,6 @@ def _schedule(value):
     return value
 
 
-_ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
-
-
 def sb3_kwargs(hp):
     """The SB3 constructor keyword arguments of a hyperparameter set (policy excluded)."""
     kw = {k: v for k, v in hp.items() if k not in AGENT_KEYS and k != "policy"}
@@ -174,15 +315,11 @@ def sb3_kwargs(hp):
             kw[key] = int(float(kw[key]))
     if "train_freq" in kw and isinstance(kw["train_freq"], list):
         kw["train_freq"] = tuple(kw["train_freq"])
-    pk = dict(kw.get("policy_kwargs") or {})
-    act = pk.get("activation_fn")
-    if isinstance(act, str):
+    pk = _parse_policy_kwargs(kw.get("policy_kwargs"), "hyperparameters")
+    if isinstance(pk.get("activation_fn"), str):
         from torch import nn
 
-        table = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
-        if act not in table:
-            raise ValueError(f"policy_kwargs.activation_fn={act!r} is not allowed; allowed: {list(_ACTIVATIONS)}")
-        pk["activation_fn"] = table[act]
+        pk["activation_fn"] = getattr(nn, _ACTIVATION_CLASSES[pk["activation_fn"]])
     if pk:
         kw["policy_kwargs"] = pk
     return kw

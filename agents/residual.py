@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["BASES", "ResidualWrapper", "make_base"]
+__all__ = ["BASES", "ResidualWrapper", "ZeroController", "make_base"]
 
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
 BASES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang")
@@ -35,6 +35,20 @@ def make_base(name, env, **kwargs):
     from baselines import make_baseline
 
     return make_baseline(name, env, **kwargs)
+
+
+class ZeroController:
+    """The zero command: the "base" of a pure policy whose authority is scaled down
+    (``applied = scale * a``)."""
+
+    def __init__(self, shape):
+        self.shape = tuple(shape)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(self.shape, dtype=np.float32), state
+
+    def reset(self):
+        pass
 
 
 def _check_scale(scale, n_act):
@@ -54,20 +68,29 @@ class ResidualWrapper(gym.Wrapper):
         base_controller: an object with ``predict(obs, state=None, episode_start=None,
             deterministic=True) -> (action, state)`` and optionally ``reset()``, acting on the
             *unnormalized* observation of ``env``; or a base name (see :data:`BASES`), built
-            for ``env`` with :func:`make_base`.
+            for ``env`` with :func:`make_base`; or None: the zero command (a pure policy whose
+            authority is ``scale``).
         scale: the residual authority, a fraction of the actuator limits (scalar or one per
             actuator).
+        base_kwargs: keyword arguments of :func:`make_base` when ``base_controller`` is a name.
+
+    This is the ``env_wrapper`` of the shipped hyperparameter files, so rl-zoo3 builds it too::
+
+        env_wrapper:
+          - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
 
     The action space is ``Box(-1, 1)`` of the env's shape; the observation is the env's own.
     ``base.reset()`` is called on every ``reset``.  The last applied action is kept in
     ``last_applied`` and, on every step, in ``info["residual"]`` = {"base": ..., "applied": ...}.
     """
 
-    def __init__(self, env, base_controller, scale=0.1):
+    def __init__(self, env, base_controller, scale=0.1, base_kwargs=None):
         super().__init__(env)
         if isinstance(base_controller, str):
-            base_controller = make_base(base_controller, env)
-        if base_controller is None or not hasattr(base_controller, "predict"):
+            base_controller = make_base(base_controller, env, **dict(base_kwargs or {}))
+        elif base_controller is None:
+            base_controller = ZeroController(env.action_space.shape)
+        if not hasattr(base_controller, "predict"):
             raise ValueError(f"base_controller must have predict(obs, ...); got {base_controller!r}")
         space = env.action_space
         if not isinstance(space, spaces.Box) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):

@@ -11,10 +11,7 @@
 # (2,100-3,000 steps/s for this PPO on one core) sizes it the same: 2M steps, 11-16 minutes.
 scole_gym/LabSlew-v0:
   policy: MlpPolicy
-  policy_kwargs:
-    net_arch: {pi: [64, 64], vf: [64, 64]}
-    activation_fn: tanh
-    log_std_init: -2.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-2.0)"
   n_timesteps: 2000000
   n_envs: 8
   n_steps: 1024
@@ -30,5 +27,8 @@ scole_gym/LabSlew-v0:
   max_grad_norm: 0.5
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, terminate_on_settle: false}
-  residual: {base: lqr, scale: 0.05}
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base_controller: lqr, scale: 0.05}
+# read by train.py (agents/hyperparams.py), ignored by rl-zoo3
+train.py:
   eval: {every: 50000, episodes: 3, seed: 1000}

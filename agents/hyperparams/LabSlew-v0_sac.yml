@@ -6,8 +6,7 @@
 # measurement (175 steps/s on one core) sizes it the same: 180k steps, about 17 minutes.
 scole_gym/LabSlew-v0:
   policy: MlpPolicy
-  policy_kwargs:
-    net_arch: [128, 128]
+  policy_kwargs: "dict(net_arch=[128, 128])"
   n_timesteps: 180000
   n_envs: 1
   buffer_size: 180000
@@ -21,6 +20,9 @@ scole_gym/LabSlew-v0:
   ent_coef: auto
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, terminate_on_settle: false}
-  residual: {base: lqr, scale: 0.05}
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base_controller: lqr, scale: 0.05}
+# read by train.py (agents/hyperparams.py), ignored by rl-zoo3
+train.py:
   eval: {every: 20000, episodes: 3, seed: 1000}
   save_replay_buffer: true

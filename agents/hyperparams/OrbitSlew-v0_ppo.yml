@@ -30,10 +30,7 @@
 # docs/results.md for the wall times of the recorded runs (within the 20-minute limit).
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
-  policy_kwargs:
-    net_arch: {pi: [64, 64], vf: [64, 64]}
-    activation_fn: tanh
-    log_std_init: -2.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-2.0)"
   n_timesteps: 600000
   n_envs: 8
   n_steps: 1024
@@ -49,5 +46,8 @@ scole_gym/OrbitSlew-v0:
   max_grad_norm: 0.5
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: none, terminate_on_settle: false, randomize: {initial: 1.0}}
-  residual: {base: time-optimal, scale: 0.02}
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
+# read by train.py (agents/hyperparams.py), ignored by rl-zoo3
+train.py:
   eval: {every: 100000, episodes: 3, seed: 1000}

@@ -6,8 +6,7 @@
 # the limits, no base controller; SAC settings as ../OrbitSlew-v0_sac.yml.
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
-  policy_kwargs:
-    net_arch: [128, 128]
+  policy_kwargs: "dict(net_arch=[128, 128])"
   n_timesteps: 100000
   n_envs: 1
   buffer_size: 100000
@@ -21,5 +20,8 @@ scole_gym/OrbitSlew-v0:
   ent_coef: auto
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: bang-bang, terminate_on_settle: false, randomize: {initial: 1.0}}
-  residual: {base: null, scale: 0.05}
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.05}
+# read by train.py (agents/hyperparams.py), ignored by rl-zoo3
+train.py:
   eval: {every: 20000, episodes: 3, seed: 1000}
