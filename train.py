@@ -15,9 +15,13 @@ actuator limits) at most, added to a stabilizing base controller (``--residual``
 ``vecnormalize.pkl`` (observation/return normalization statistics), ``config.json`` (algorithm,
 env id, env kwargs, residual base: what ``agents.load`` needs), ``hyperparams.yml``, ``tb/``
 (TensorBoard), ``checkpoints/`` (atomic; ``latest.json`` names the last one and its step count),
-``eval_log.csv`` (the periodic evaluations: the learning curve), ``train_log.csv`` (one row per
-training session: steps, wall time, steps per second), ``evaluation.md`` / ``evaluation.csv``
-(the final comparison with the baselines), ``best/`` (the model of the highest periodic
+``eval_log.csv`` (the periodic evaluations on the training env options, ``eval.episodes`` from
+``eval.seed``: the learning curve), ``train_log.csv`` (one row per training session: steps, wall
+time, steps per second), ``evaluation.md`` / ``evaluation.csv`` (the final comparison with the
+baselines, run as ``python evaluate.py`` runs it on the run directory: ``eval.episodes``
+fixed-length episodes from seed 0, every controller on the agent's maneuver, actuators, modes,
+control interval and record length plus the options it needs; ``evaluation.md`` states the seeds,
+the options and the equivalent ``evaluate.py`` command above the table), ``best/`` (the model of the highest periodic
 evaluation return so far, a loadable run directory; also in the table when it is not the final
 one) and the plots ``pointing_error.png`` and ``learning_curve.png``.
 
@@ -26,11 +30,19 @@ agent's rows alone): what ``sweep.py`` uses, since the baselines score the same 
 
 ``--timesteps`` is the total budget of the run: ``--resume`` trains until the model has seen that
 many steps (so an interrupted run resumed with the same arguments completes its budget; pass a
-larger ``--timesteps`` to train further).  Ctrl-C or SIGTERM saves a checkpoint (and ``model.zip``) first.
+larger ``--timesteps`` to train further).  Training runs in whole rollouts (PPO: ``n_envs x
+n_steps`` steps per update; SAC: ``n_envs x train_freq``), so the steps left are rounded up to a
+whole number of them; the start message says so and the progress bar counts the rounded steps.
+Ctrl-C or SIGTERM saves a checkpoint (and ``model.zip``) first.
 
-Programmatic use: ``train.run(argv)`` does everything ``python train.py`` does and returns a dict
-(``out``, ``model``, ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``); ``callbacks`` adds SB3
-callbacks to the training.
+Mistakes in the command line, the hyperparameter file or the env options (``--env-kwargs``, which
+are checked by building the env and its residual base before anything is written) end with
+``python train.py: error: ...`` and exit status 2.
+
+Programmatic use: ``train.run(argv)`` does everything ``python train.py`` does -- :func:`build` or
+:func:`resume`, :func:`train`, :func:`report` -- and returns a dict (``out``, ``model``,
+``num_timesteps``, ``steps_per_s``, ``rows``, ``table``); ``callbacks`` adds SB3 callbacks to the
+training.
 """
 
 from __future__ import annotations
@@ -42,7 +54,7 @@ import os
 import sys
 import time
 
-__all__ = ["build_parser", "main", "run"]
+__all__ = ["build", "build_parser", "final_evaluation_plan", "main", "report", "resume", "rollout_steps", "run", "steps_to_train", "train"]
 
 RESIDUAL_CHOICES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang", "none")
 
@@ -52,14 +64,18 @@ def build_parser():
     ap.add_argument("--algo", choices=["ppo", "sac"], default=None, help="algorithm (default ppo, or the run's own with --resume)")
     ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
-    ap.add_argument("--timesteps", type=float, default=None, help="total training budget in env steps (default: the YAML's n_timesteps)")
+    ap.add_argument("--timesteps", type=float, default=None,
+                    help="total training budget in env steps (default: the YAML's n_timesteps), rounded up to whole "
+                         "rollouts: PPO collects n_envs x n_steps steps per update, SAC n_envs x train_freq; the start "
+                         "message and the progress bar show the steps that will be trained")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's n_envs)")
     ap.add_argument("--out", default=None, help="run directory (default runs/<EnvName>_<algo>_<seed>)")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     ap.add_argument("--overwrite", action="store_true", help="start a new run in an --out that already holds one")
     ap.add_argument("--eval-every", type=float, default=None, help="steps between evaluations (default: the YAML's eval.every)")
-    ap.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default: the YAML's eval.episodes)")
+    ap.add_argument("--eval-episodes", type=int, default=None,
+                    help="episodes per evaluation, periodic and final (default: the YAML's eval.episodes)")
     ap.add_argument("--checkpoint-every", type=float, default=None, help="steps between checkpoints (default: the eval interval)")
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help="base controller under the policy (none: a pure policy)")
     ap.add_argument("--residual-scale", type=float, default=None, help="residual authority, a fraction of the actuator limits")
@@ -71,8 +87,20 @@ def build_parser():
     return ap
 
 
+class UserError(Exception):
+    """A mistake in the command line or its files; :func:`run` reports it through
+    ``parser.error`` (``python train.py: error: ...``, exit status 2)."""
+
+
 def _fail(msg):
-    raise SystemExit(f"train.py: error: {msg}")
+    raise UserError(msg)
+
+
+#: the env options of the problem itself (not of a controller's interface): the final comparison
+#: runs every controller on the agent's values of these
+PROBLEM_OPTIONS = ("maneuver", "actuators", "n_modes", "control_dt", "max_time_s")
+#: the first seed of the final evaluation: evaluate.py's default ``--seed``
+FINAL_SEED = 0
 
 
 def _has_run(out):
@@ -94,8 +122,18 @@ def _clean_run_dir(out):
             os.unlink(os.path.join(out, name))
 
 
+def _check_numbers(args):
+    """The numeric options: whole step counts >= 1, a finite residual scale."""
+    for flag, val in (("--timesteps", args.timesteps), ("--eval-every", args.eval_every), ("--checkpoint-every", args.checkpoint_every),
+                      ("--n-envs", args.n_envs), ("--eval-episodes", args.eval_episodes)):
+        if val is not None and not (math.isfinite(val) and val >= 1 and float(val) == int(val)):
+            _fail(f"{flag} must be a whole number >= 1, got {val:g}")
+    if args.residual_scale is not None and not (math.isfinite(args.residual_scale) and 0 <= args.residual_scale <= 2):
+        _fail(f"--residual-scale must be in [0, 2] (a fraction of the actuator limits), got {args.residual_scale:g}")
+
+
 def _apply_overrides(hp, args, resumed, cfg=None):
-    """Command-line overrides of a hyperparameter set (in place)."""
+    """Command-line overrides of a hyperparameter set (in place); returns it validated."""
     from agents.hyperparams import validate_hyperparams
 
     if args.env_kwargs is not None:
@@ -131,12 +169,16 @@ def _apply_overrides(hp, args, resumed, cfg=None):
         hp["eval"]["episodes"] = int(args.eval_episodes)
     if args.checkpoint_every is not None:
         hp["checkpoint_every"] = int(args.checkpoint_every)
-    return validate_hyperparams(hp, cfg["algo"] if cfg else args.algo)
+    try:
+        return validate_hyperparams(hp, cfg["algo"] if cfg else args.algo)
+    except ValueError as exc:
+        _fail(str(exc))
 
 
 def _write_run_files(out, algo, env_id, seed, hp):
     import yaml
 
+    from agents.hyperparams import to_file_document
     from agents.persistence import CONFIG_FILE, HYPERPARAMS_FILE, _write_text
 
     cfg = {
@@ -154,14 +196,14 @@ def _write_run_files(out, algo, env_id, seed, hp):
         ),
     }
     _write_text(os.path.join(out, CONFIG_FILE), json.dumps(cfg, indent=2) + "\n")
-    _write_text(os.path.join(out, HYPERPARAMS_FILE), yaml.safe_dump({env_id: hp}, sort_keys=False))
+    _write_text(os.path.join(out, HYPERPARAMS_FILE), yaml.safe_dump(to_file_document(env_id, hp), sort_keys=False))
     return cfg
 
 
 def _read_run_hyperparams(out, cfg):
     import yaml
 
-    from agents.hyperparams import validate_hyperparams
+    from agents.hyperparams import from_file_document
     from agents.persistence import HYPERPARAMS_FILE, CorruptFileError, MissingFileError
 
     path = os.path.join(out, HYPERPARAMS_FILE)
@@ -170,137 +212,173 @@ def _read_run_hyperparams(out, cfg):
     try:
         with open(path) as f:
             doc = yaml.safe_load(f)
-        return validate_hyperparams(doc[cfg["env_id"]], cfg["algo"], source=path)
+        return from_file_document(doc, cfg["env_id"], cfg["algo"], source=path)
     except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
         raise CorruptFileError(f"cannot resume: {path} is corrupt: {exc!r}", path) from exc
 
 
-def run(argv=None, callbacks=None):
-    """Everything ``python train.py ARGS`` does (see the module docstring); returns a dict."""
-    args = build_parser().parse_args(argv)
-    import torch
+def rollout_steps(algo, hp):
+    """The environment steps of one collection between updates (all envs together): ``learn``
+    trains whole ones, so a budget is rounded up to a multiple of this."""
+    n_envs = int(hp["n_envs"])
+    if algo == "ppo":
+        return n_envs * int(float(hp.get("n_steps", 2048)))
+    freq = hp.get("train_freq", 1)
+    if isinstance(freq, (list, tuple)):
+        freq = int(freq[0]) if len(freq) == 2 and str(freq[1]) == "step" else 1  # episodes: no fixed length
+    return n_envs * int(freq)
 
-    torch.set_num_threads(1)
 
-    from stable_baselines3.common.callbacks import CallbackList
+def steps_to_train(algo, hp, num_timesteps):
+    """The steps this session trains: what the budget ``hp["n_timesteps"]`` leaves after
+    ``num_timesteps``, rounded up to whole rollouts (:func:`rollout_steps`); 0 when met."""
+    remaining = int(hp["n_timesteps"]) - int(num_timesteps)
+    if remaining <= 0:
+        return 0
+    per = rollout_steps(algo, hp)
+    return -(-remaining // per) * per
 
+
+class _Session:
+    """What the steps of :func:`run` share: the run directory, its algorithm, env, seed,
+    hyperparameters and config, and the training env and model."""
+
+    def __init__(self, out, algo, env_id, seed, hp, cfg, venv, model, resumed):
+        self.out, self.algo, self.env_id, self.seed = out, algo, env_id, seed
+        self.hp, self.cfg, self.venv, self.model, self.resumed = hp, cfg, venv, model, resumed
+
+
+def _out_dir(args, env_arg):
+    from agents.hyperparams import env_name
+
+    return args.out or os.path.join("runs", f"{env_name(env_arg or 'scole_gym/OrbitSlew-v0')}_{args.algo or 'ppo'}_{args.seed}")
+
+
+def _build_venv(env_id, hp, seed, normalize=True):
+    """The training env; invalid env options or an impossible residual base are user errors."""
     import agents
-    from agents.callbacks import (
-        CheckpointCallback,
-        EvalCallback,
-        SpeedCallback,
-        append_csv,
-    )
-    from agents.hyperparams import env_name, load_hyperparams, resolve_env_id
-    from agents.persistence import (
-        MODEL_FILE,
-        VECNORM_FILE,
-        latest_checkpoint,
-        load_model,
-        load_vecnormalize,
-        read_config,
-        save_checkpoint,
-        save_model_files,
-    )
-    from agents.report import (
-        BASELINE_NAMES,
-        compare,
-        markdown_table,
-        plot_learning_curve,
-        plot_pointing,
-        write_csv,
-    )
 
     try:
-        env_arg = resolve_env_id(args.env) if args.env is not None else None
-    except ValueError as exc:
-        _fail(str(exc))
-    out = args.out or os.path.join("runs", f"{env_name(env_arg or 'scole_gym/OrbitSlew-v0')}_{args.algo or 'ppo'}_{args.seed}")
-    verbose = int(args.verbose)
+        return agents.make_vec_env(env_id, hp, seed=seed, normalize=normalize)
+    except (ValueError, TypeError) as exc:
+        _fail(f"the env options {json.dumps(hp['env_kwargs'], sort_keys=True)} (with residual base {hp['residual']['base']!r}) "
+              f"are not valid for {env_id}: {exc}")
 
-    if args.resume:
-        cfg = read_config(out)
-        if args.algo is not None and args.algo != cfg["algo"]:
-            _fail(f"--algo {args.algo} but the run in {out} is {cfg['algo']}")
-        if env_arg is not None and env_arg != cfg["env_id"]:
-            _fail(f"--env {env_arg} but the run in {out} is on {cfg['env_id']}")
-        algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg.get("seed", args.seed))
-        hp = _apply_overrides(_read_run_hyperparams(out, cfg), args, resumed=True, cfg=cfg)
-        ck = latest_checkpoint(out)  # clear error if missing / corrupt index
-        cfg = _write_run_files(out, algo, env_id, seed, hp)
-        venv = agents.make_vec_env(env_id, hp, seed=seed + ck["num_timesteps"], normalize=False)
-        if hp["normalize"]:
-            if ck["vecnormalize"] is None:
-                _fail(f"the checkpoint {ck['model']} has no normalization statistics but the run normalizes")
-            venv = load_vecnormalize(ck["vecnormalize"], venv)
-            venv.training = True
-        model = load_model(ck["model"], algo, env=venv)
-        if ck.get("replay_buffer") and hasattr(model, "load_replay_buffer"):
-            from agents.persistence import CorruptFileError
 
-            try:
-                model.load_replay_buffer(ck["replay_buffer"])
-            except Exception as exc:
-                raise CorruptFileError(f"replay buffer {ck['replay_buffer']} is corrupt: {exc!r}", ck["replay_buffer"]) from exc
-        model.tensorboard_log = os.path.join(out, "tb")
-        model.set_random_seed(seed + ck["num_timesteps"])
-        if verbose:
-            print(f"resuming {out} from {ck['model']} at {model.num_timesteps} steps")
-    else:
-        algo = args.algo or "ppo"
-        env_id = env_arg or "scole_gym/OrbitSlew-v0"
-        seed = args.seed
-        if _has_run(out) and not args.overwrite:
-            _fail(f"{out} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
+def build(args, verbose):
+    """Step 1, a new run: load and check the hyperparameters, build the training env and the
+    model (every user error is raised before the run directory is touched), then write the
+    run's files.  Returns a :class:`_Session`."""
+    import agents
+    from agents.hyperparams import load_hyperparams
+
+    algo = args.algo or "ppo"
+    env_id = args.env or "scole_gym/OrbitSlew-v0"
+    out = _out_dir(args, env_id)
+    if _has_run(out) and not args.overwrite:
+        _fail(f"{out} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
+    try:
         hp = load_hyperparams(env_id, algo, args.hyperparams)
-        args.algo = algo
-        hp = _apply_overrides(hp, args, resumed=False)
-        os.makedirs(out, exist_ok=True)
-        _clean_run_dir(out)
-        cfg = _write_run_files(out, algo, env_id, seed, hp)
-        venv = agents.make_vec_env(env_id, hp, seed=seed)
-        model = agents.make_agent(algo, venv, hp, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=1 if verbose >= 2 else 0)
+    except (OSError, ValueError) as exc:
+        _fail(f"--hyperparams: {exc}")
+    args.algo = algo
+    hp = _apply_overrides(hp, args, resumed=False)
+    venv = _build_venv(env_id, hp, args.seed)
+    try:
+        model = agents.make_agent(algo, venv, hp, seed=args.seed, tensorboard_log=os.path.join(out, "tb"),
+                                  verbose=1 if verbose >= 2 else 0)
+    except (ValueError, TypeError) as exc:
+        venv.close()
+        _fail(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
+    os.makedirs(out, exist_ok=True)
+    _clean_run_dir(out)
+    cfg = _write_run_files(out, algo, env_id, args.seed, hp)
+    return _Session(out, algo, env_id, args.seed, hp, cfg, venv, model, resumed=False)
 
-    from agents.callbacks import _vecnormalize_of
 
+def resume(args, verbose):
+    """Step 1, ``--resume``: the run's config and hyperparameters (with the overrides that may
+    change), its latest checkpoint and normalization statistics.  Returns a :class:`_Session`."""
+    from agents.persistence import CorruptFileError, latest_checkpoint, load_model, load_vecnormalize, read_config
+
+    out = _out_dir(args, args.env)
+    cfg = read_config(out)
+    if args.algo is not None and args.algo != cfg["algo"]:
+        _fail(f"--algo {args.algo} but the run in {out} is {cfg['algo']}")
+    if args.env is not None and args.env != cfg["env_id"]:
+        _fail(f"--env {args.env} but the run in {out} is on {cfg['env_id']}")
+    algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg.get("seed", args.seed))
+    hp = _apply_overrides(_read_run_hyperparams(out, cfg), args, resumed=True, cfg=cfg)
+    ck = latest_checkpoint(out)  # clear error if missing / corrupt index
+    venv = _build_venv(env_id, hp, seed + ck["num_timesteps"], normalize=False)
+    if hp["normalize"]:
+        if ck["vecnormalize"] is None:
+            _fail(f"the checkpoint {ck['model']} has no normalization statistics but the run normalizes")
+        venv = load_vecnormalize(ck["vecnormalize"], venv)
+        venv.training = True
+    model = load_model(ck["model"], algo, env=venv)
+    if ck.get("replay_buffer") and hasattr(model, "load_replay_buffer"):
+        try:
+            model.load_replay_buffer(ck["replay_buffer"])
+        except Exception as exc:
+            raise CorruptFileError(f"replay buffer {ck['replay_buffer']} is corrupt: {exc!r}", ck["replay_buffer"]) from exc
+    model.tensorboard_log = os.path.join(out, "tb")
+    model.set_random_seed(seed + ck["num_timesteps"])
+    cfg = _write_run_files(out, algo, env_id, seed, hp)
+    if verbose:
+        print(f"resuming {out} from {ck['model']} at {model.num_timesteps} steps")
+    return _Session(out, algo, env_id, seed, hp, cfg, venv, model, resumed=True)
+
+
+_TRAIN_FIELDS = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "interrupted", "finished_at")
+
+
+def train(s, args, callbacks=None, verbose=1):
+    """Step 2: train the budget's remaining steps (whole rollouts) with the periodic evaluation
+    and checkpoints, then save ``model.zip``.  Ctrl-C / SIGTERM saves a checkpoint and re-raises.
+    Returns ``(steps_per_s, eval_history)``."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from agents.callbacks import CheckpointCallback, EvalCallback, SpeedCallback, _vecnormalize_of, append_csv
+    from agents.persistence import MODEL_FILE, VECNORM_FILE, save_checkpoint, save_model_files
+
+    model, hp, out = s.model, s.hp, s.out
     vecnorm = _vecnormalize_of(model)
     total = int(hp["n_timesteps"])
-    remaining = total - int(model.num_timesteps)
+    n_train = steps_to_train(s.algo, hp, model.num_timesteps)
     speed = SpeedCallback()
-    ckpt = CheckpointCallback(out, hp["checkpoint_every"], save_replay_buffer=hp["save_replay_buffer"] and algo == "sac")
+    ckpt = CheckpointCallback(out, hp["checkpoint_every"], save_replay_buffer=hp["save_replay_buffer"] and s.algo == "sac")
     eval_csv = os.path.join(out, "eval_log.csv")
     ev = hp["eval"]
     evalcb = EvalCallback(
-        cfg, ev["every"], ev["episodes"], ev["seed"], csv_path=eval_csv,
+        s.cfg, ev["every"], ev["episodes"], ev["seed"], csv_path=eval_csv,
         at_start=not os.path.exists(eval_csv), speed=speed, verbose=1 if verbose else 0, best_dir=os.path.join(out, "best"),
     )
-    cbs = CallbackList([speed, ckpt, evalcb] + list(callbacks or []))
     if verbose:
         base = hp["residual"]["base"]
         kind = f"residual over {base} (scale {hp['residual']['scale']})" if base else "pure (no base controller)"
-        print(
-            f"{algo.upper()} on {env_id} {hp['env_kwargs']}, {kind}; {hp['n_envs']} env(s), "
-            f"budget {total} steps ({max(remaining, 0)} to go); run dir {out}"
-        )
+        left = max(total - int(model.num_timesteps), 0)
+        rounded = f", rounded up to {n_train} (whole rollouts of {rollout_steps(s.algo, hp)} steps)" if n_train != left else ""
+        print(f"{s.algo.upper()} on {s.env_id} {hp['env_kwargs']}, {kind}; {hp['n_envs']} env(s), "
+              f"budget {total} steps ({left} to go{rounded}); run dir {out}")
 
-    def _session_row(interrupted):
+    def session_row(interrupted):
         return {
             "start_timesteps": speed.steps0, "end_timesteps": int(model.num_timesteps), "wall_s": round(speed.wall_s, 3),
             "steps_per_s": round(speed.steps_per_s, 2) if math.isfinite(speed.steps_per_s) else "", "interrupted": interrupted,
             "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
         }
 
-    train_fields = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "interrupted", "finished_at")
-    if remaining > 0:
+    if n_train > 0:
         try:
             model.learn(
-                total_timesteps=remaining, callback=cbs, tb_log_name=algo.upper(), reset_num_timesteps=not args.resume,
-                progress_bar=not args.no_progress,
+                total_timesteps=n_train, callback=CallbackList([speed, ckpt, evalcb] + list(callbacks or [])),
+                tb_log_name=s.algo.upper(), reset_num_timesteps=not s.resumed, progress_bar=not args.no_progress,
             )
         except KeyboardInterrupt:
             rec = save_checkpoint(out, model, vecnorm, save_replay_buffer=ckpt.save_replay_buffer)
             save_model_files(model, vecnorm, os.path.join(out, MODEL_FILE), os.path.join(out, VECNORM_FILE))
-            append_csv(os.path.join(out, "train_log.csv"), train_fields, _session_row(True))
+            append_csv(os.path.join(out, "train_log.csv"), _TRAIN_FIELDS, session_row(True))
             print(
                 f"\ninterrupted at {rec['num_timesteps']} steps: checkpoint saved in {os.path.join(out, 'checkpoints')} "
                 f"({speed.steps_per_s:.0f} steps/s); continue with: python train.py --resume --out {out}",
@@ -311,40 +389,119 @@ def run(argv=None, callbacks=None):
             ckpt.save()
         if evalcb.last != int(model.num_timesteps):
             evalcb.evaluate_now()
-        append_csv(os.path.join(out, "train_log.csv"), train_fields, _session_row(False))
+        append_csv(os.path.join(out, "train_log.csv"), _TRAIN_FIELDS, session_row(False))
+        if verbose:
+            print(f"trained {speed.steps} steps in {speed.wall_s:.1f} s: {speed.steps_per_s:.0f} steps/s "
+                  f"(model at {model.num_timesteps} steps)")
     elif verbose:
         print(f"nothing to train: the model has {model.num_timesteps} steps >= the budget {total}")
     save_model_files(model, vecnorm, os.path.join(out, MODEL_FILE), os.path.join(out, VECNORM_FILE) if vecnorm is not None else None)
-    sps = speed.steps_per_s
-    if verbose and remaining > 0:
-        print(f"trained {speed.steps} steps in {speed.wall_s:.1f} s: {sps:.0f} steps/s (model at {model.num_timesteps} steps)")
+    return speed.steps_per_s, evalcb.history
 
-    # ---- final evaluation of the saved agent against the baselines -------------------------
-    agent = agents.load(out)
-    label = f"{algo}" + (f" + {hp['residual']['base']}" if hp["residual"]["base"] else "")
-    controllers = [(label, agent)]
-    best_dir = os.path.join(out, "best")
+
+def final_evaluation_plan(s, with_baselines=True):
+    """The final evaluation, as ``python evaluate.py`` runs it on the run directory: a dict with
+    the ``controllers`` (``[(label, agent)]``: the saved agent, and the best-evaluated one when it
+    differs), the ``baselines``, the common ``env_kwargs`` (the agent's :data:`PROBLEM_OPTIONS`:
+    every controller adds the options it needs; the training conditions -- dynamics,
+    randomization -- are not carried over), ``episodes`` and ``seed`` (evaluate.py's first seed),
+    and the equivalent ``command``."""
+    import shlex
+
+    import agents
+    from agents.persistence import MODEL_FILE
+    from agents.report import BASELINE_NAMES
+
+    hp = s.hp
+    label = s.algo + (f" + {hp['residual']['base']}" if hp["residual"]["base"] else "")
+    agent = agents.load(s.out)
+    controllers, paths = [(label, agent)], [s.out]
+    best_dir = os.path.join(s.out, "best")
     if os.path.exists(os.path.join(best_dir, MODEL_FILE)):
         best = agents.load(best_dir)
         if best.num_timesteps != agent.num_timesteps:
             controllers.append((f"{label} (best evaluation, {best.num_timesteps} steps)", best))
-    rows = compare(controllers, env_id, hp["env_kwargs"], episodes=ev["episodes"], seed=ev["seed"],
-                   baselines=() if args.no_baselines else BASELINE_NAMES, progress=False)
-    title = f"{algo.upper()} agent ({model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {env_id} {hp['env_kwargs']}, {ev['episodes']} episode(s) from seed {ev['seed']}"
-    table = markdown_table(rows, title)
-    with open(os.path.join(out, "evaluation.md"), "w") as f:
+            paths.append(best_dir)
+    baselines = BASELINE_NAMES if with_baselines else ()
+    common = {k: v for k, v in hp["env_kwargs"].items() if k in PROBLEM_OPTIONS}
+    episodes = int(hp["eval"]["episodes"])
+    cmd = ["python", "evaluate.py", "--env", s.env_id, "--controllers", ",".join(list(baselines) + paths), "--episodes", str(episodes)]
+    if common:
+        cmd += ["--env-kwargs", json.dumps(common, sort_keys=True)]
+    return {"controllers": controllers, "baselines": baselines, "env_kwargs": common, "episodes": episodes,
+            "seed": FINAL_SEED, "command": shlex.join(cmd)}
+
+
+def report(s, args, verbose=1):
+    """Step 3: the final evaluation of the saved agent (and the baselines) as
+    :func:`final_evaluation_plan` describes it, written to ``evaluation.md`` / ``evaluation.csv``
+    with the seeds and options stated above the table, and the plots.  Returns ``(rows, table,
+    agent)``."""
+    from agents.report import compare, markdown_table, plot_learning_curve, plot_pointing, write_csv
+
+    plan = final_evaluation_plan(s, with_baselines=not args.no_baselines)
+    try:
+        rows = compare(plan["controllers"], s.env_id, plan["env_kwargs"], episodes=plan["episodes"], seed=plan["seed"],
+                       baselines=plan["baselines"], progress=False)
+    except ValueError as exc:
+        _fail(f"the final evaluation cannot run: {exc}")
+    n, seed = plan["episodes"], plan["seed"]
+    seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
+    title = (f"{s.algo.upper()} agent ({s.model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {s.env_id}, "
+             f"{n} episode(s) per controller ({seeds})")
+    lines = [
+        f"Final evaluation: fixed-length records (terminate_on_settle=False), {seeds}, every controller on "
+        f"{json.dumps(plan['env_kwargs'], sort_keys=True)} plus the options it needs; the same as `{plan['command']}`.",
+        "The training conditions (" + json.dumps({k: v for k, v in s.hp["env_kwargs"].items() if k not in plan["env_kwargs"]},
+                                                  sort_keys=True)
+        + f") apply to the periodic evaluations (eval_log.csv: {s.hp['eval']['episodes']} episode(s) from seed "
+          f"{s.hp['eval']['seed']}), not here. Env options per controller:",
+        "",
+    ]
+    for name, res, _ in rows:
+        if res is not None:
+            opts = {k: v for k, v in res.env_kwargs.items() if k != "terminate_on_settle"}
+            lines.append(f"- {name}: {json.dumps(opts, sort_keys=True, default=str)}")
+    table = markdown_table(rows, title) + "\n" + "\n".join(lines) + "\n"
+    with open(os.path.join(s.out, "evaluation.md"), "w") as f:
         f.write(table)
-    write_csv(rows, os.path.join(out, "evaluation.csv"))
+    write_csv(rows, os.path.join(s.out, "evaluation.csv"))
     if verbose:
         print(table)
     if not args.no_plots:
-        plot_pointing(rows, os.path.join(out, "pointing_error.png"), title=f"{env_id} {hp['env_kwargs'].get('maneuver', '')}")
+        plot_pointing(rows, os.path.join(s.out, "pointing_error.png"), title=f"{s.env_id} {s.hp['env_kwargs'].get('maneuver', '')}")
         refs = {name: res.summary for name, res, _ in rows[1:] if res is not None and name in ("tracking-lqr", "lqr")}
-        plot_learning_curve(eval_csv, os.path.join(out, "learning_curve.png"), refs)
-    venv.close()
+        plot_learning_curve(os.path.join(s.out, "eval_log.csv"), os.path.join(s.out, "learning_curve.png"), refs)
+    return rows, table, plan["controllers"][0][1]
+
+
+def run(argv=None, callbacks=None):
+    """Everything ``python train.py ARGS`` does (see the module docstring): build or resume,
+    train, report; returns a dict.  A user error exits through ``parser.error`` (status 2)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    verbose = int(args.verbose)
+    import torch
+
+    torch.set_num_threads(1)
+    from agents.hyperparams import resolve_env_id
+
+    try:
+        _check_numbers(args)
+        if args.env is not None:
+            try:
+                args.env = resolve_env_id(args.env)
+            except ValueError as exc:
+                _fail(f"--env: {exc}")
+        s = resume(args, verbose) if args.resume else build(args, verbose)
+        sps, history = train(s, args, callbacks, verbose)
+        rows, table, agent = report(s, args, verbose)
+    except UserError as exc:
+        parser.error(str(exc))
+    s.venv.close()
     return {
-        "out": out, "model": model, "agent": agent, "num_timesteps": int(model.num_timesteps), "steps_per_s": sps,
-        "rows": rows, "table": table, "eval_history": evalcb.history, "hyperparams": hp, "config": cfg,
+        "out": s.out, "model": s.model, "agent": agent, "num_timesteps": int(s.model.num_timesteps), "steps_per_s": sps,
+        "rows": rows, "table": table, "eval_history": history, "hyperparams": s.hp, "config": s.cfg,
     }
 
 

@@ -13,7 +13,7 @@ policy on the double-integrator attitude drifts (any bias in its command integra
 
     agent = agents.load("runs/OrbitSlew-v0_ppo_0")                        # run dir or model .zip
     from scole_gym.evaluation import evaluate
-    evaluate(agent, agent.env_id, episodes=3, env_kwargs=agent.env_kwargs)
+    evaluate(agent, "scole_gym/OrbitSlew-v0", episodes=3)                # its reference, modes ... come with it
 
 Training from the command line: ``python train.py`` (see its docstring).
 """

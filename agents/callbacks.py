@@ -16,7 +16,7 @@ __all__ = ["EVAL_FIELDS", "CheckpointCallback", "EvalCallback", "SpeedCallback",
 #: columns of ``eval_log.csv`` (the learning curve)
 EVAL_FIELDS = (
     "timesteps", "wall_s", "steps_per_s", "return", "settling_time_s", "settling_time_s_median",
-    "settled_fraction", "env_settle_time_s", "peak_pointing_error_after_slew_deg", "final_pointing_error_deg",
+    "settled_fraction", "peak_pointing_error_after_slew_deg", "final_pointing_error_deg",
     "residual_elastic_energy_j", "control_effort", "diverged_fraction",
 )
 

@@ -261,6 +261,9 @@ class LoadedAgent:
     kwargs, ``agent.for_env(env)`` returns a copy whose base is built for ``env`` (and
     ``evaluate(agent.for_env, ...)`` does that for the evaluation env).
 
+    ``scole_gym.evaluation.evaluate(agent, env_id)`` adds the options of :attr:`env_kwargs` that
+    define the agent's observation and action to its env options.
+
     Attributes: ``model`` (the SB3 model), ``algo``, ``env_id``, ``env_kwargs``, ``residual``
     ({"base", "scale", "base_kwargs"}), ``vecnormalize`` (or None), ``num_timesteps``, ``path``.
     """
@@ -360,7 +363,8 @@ def load(path, device="cpu"):
     included for residual agents) that :func:`scole_gym.evaluation.evaluate` accepts::
 
         agent = agents.load("runs/OrbitSlew-v0_ppo_0")
-        evaluate(agent, agent.env_id, episodes=3, env_kwargs=agent.env_kwargs)
+        evaluate(agent, "scole_gym/OrbitSlew-v0", episodes=3)   # on the options it acts on
+        evaluate(agent, agent.env_id, episodes=3, env_kwargs=agent.env_kwargs)   # ... and trained on
 
     A directory loads its ``model.zip`` (or, if there is none, its latest checkpoint) with its
     ``vecnormalize.pkl``; a ``.zip`` path loads that model with the statistics saved beside it

@@ -12,7 +12,7 @@ from scole_gym.reporting import write_csv as _write_csv
 
 __all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
 
-#: the baselines the agent is compared with, each on the agent's env kwargs with the options it
+#: the baselines the agent is compared with, each on the common env options with the options it
 #: needs (``baselines.ENV_OPTIONS``: tracking-lqr runs with reference="bang-bang", time-optimal
 #: with reference="none"); one that still cannot be built is reported as n/a
 BASELINE_NAMES = ("bang-bang", "lqr", "tracking-lqr", "time-optimal")
@@ -22,7 +22,6 @@ COLUMNS = (
     ("settling_time_s", "settling time (s, mean)"),
     ("settling_time_s_median", "settling time (s, median)"),
     ("settled_fraction", "settled fraction"),
-    ("env_settle_time_s", "env settle time (s)"),
     ("peak_pointing_error_after_slew_deg", "peak error after slew (deg)"),
     ("final_pointing_error_deg", "final error (deg)"),
     ("residual_elastic_energy_j", "final elastic energy (J)"),
@@ -34,18 +33,22 @@ COLUMNS = (
 
 def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BASELINE_NAMES, progress=False):
     """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline with
-    :func:`scole_gym.evaluation.evaluate` on the same seeds: the agents on ``env_kwargs``, each
-    baseline on ``env_kwargs`` with the options it needs (``baselines.ENV_OPTIONS``, e.g. the
-    reference) set over the agent's (:func:`scole_gym.reporting.controller_env_kwargs` with
-    ``explicit=()``).  Returns a list of ``(name, EvaluationResult or None, note)``, agents first;
-    a baseline that cannot be built for these kwargs gets ``None`` and the reason."""
+    :func:`scole_gym.evaluation.evaluate` on the same seeds, as ``evaluate.py`` does: every
+    controller on the common ``env_kwargs`` plus the options it needs (an agent: the interface
+    options of its ``env_kwargs``; a baseline: ``baselines.ENV_OPTIONS``, e.g. the reference).  An
+    option of ``env_kwargs`` that contradicts what a controller needs raises ``ValueError`` naming
+    both values (:func:`scole_gym.reporting.controller_env_kwargs`).  Returns a list of ``(name,
+    EvaluationResult or None, note)``, agents first; a baseline that cannot be built for its
+    options gets ``None`` and the reason."""
     from baselines import make_baseline
     from scole_gym.evaluation import evaluate
 
-    rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=env_kwargs, progress=progress), "")
+    common = dict(env_kwargs or {})
+    plans = [(b, controller_env_kwargs(b, common, required_env_options("baseline", b), source="env_kwargs"))
+             for b in baselines]  # conflicts raise before anything runs
+    rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=common, progress=progress), "")
             for name, c in controllers]
-    for b in baselines:
-        kwargs = controller_env_kwargs(b, env_kwargs, required_env_options("baseline", b), explicit=())
+    for b, kwargs in plans:
         try:
             res = evaluate(lambda env, b=b: make_baseline(b, env), env_id, episodes=episodes, seed=seed, env_kwargs=kwargs, progress=progress)
             rows.append((b, res, ""))

@@ -158,6 +158,15 @@ def build_controller(controller, env):
                     f"env -> controller, got {type(controller).__name__}")
 
 
+def _label(controller):
+    """A name for ``controller`` in messages: its ``path`` or ``name``, else its type's name."""
+    for attr in ("path", "name"):
+        val = getattr(controller, attr, None)
+        if isinstance(val, str):
+            return val
+    return type(controller).__name__
+
+
 def _progress(iterable, enabled, total):
     if not enabled:
         return iterable
@@ -255,7 +264,12 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         episodes: number of episodes; episode i is reset with ``seed + i``.
         seed: the first seed.
         env_kwargs: keyword arguments of the environment.  ``terminate_on_settle`` is forced to
-            False: the metrics come from the whole record up to ``max_time_s``.
+            False: the metrics come from the whole record up to ``max_time_s``.  A saved agent
+            (a controller with an ``env_kwargs`` dict, as ``agents.load`` gives) adds the options
+            it acts on (``scole_gym.reporting.AGENT_INTERFACE_OPTIONS``: reference, observation,
+            actuators, modes, control interval, record length, maneuver), so
+            ``evaluate(agents.load(run), "scole_gym/OrbitSlew-v0")`` works on the bare id; one
+            that ``env_kwargs`` sets otherwise raises ``ValueError`` naming both values.
         progress: a tqdm bar over the episodes (silently none if tqdm is missing).
 
     Per-episode metrics (see :class:`EvaluationResult`): ``settling_time_s``
@@ -277,7 +291,10 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         raise ValueError(f"episodes={episodes!r} is not allowed; allowed: an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"seed={seed!r} is not allowed; allowed: an integer")
-    kwargs = dict(env_kwargs or {})
+    from .reporting import controller_env_kwargs, required_env_options
+
+    # a saved agent (an object with an ``env_kwargs`` dict: agents.load) brings the options it acts on
+    kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options("agent", controller), source="env_kwargs")
     kwargs["terminate_on_settle"] = False
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:

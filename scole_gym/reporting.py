@@ -9,6 +9,7 @@ and ``sweep.py``, so that every report writes numbers, Markdown and CSV the same
 from __future__ import annotations
 
 import csv
+import json
 import math
 import numbers
 
@@ -99,23 +100,32 @@ def required_env_options(kind, controller):
     return {k: v for k, v in opts.items() if k in AGENT_INTERFACE_OPTIONS}
 
 
-def controller_env_kwargs(label, env_kwargs, required, explicit=None):
+def controller_env_kwargs(label, env_kwargs, required, source="--env-kwargs"):
     """The env options controller ``label`` is evaluated on: ``env_kwargs`` with the options it
-    needs (``required``) set.
+    needs (``required``) added.
 
-    The one policy for a conflict: a required option replaces the value ``env_kwargs`` gives it,
-    unless the key is in ``explicit`` (the options a user asked for by name; default: every key
-    of ``env_kwargs``), where a different value raises ``ValueError`` naming both values.
-    ``agents.report.compare`` passes ``explicit=()``: the agent's training options are
-    conditions that a baseline's own options replace.
+    The one policy of every evaluator (:func:`scole_gym.evaluation.evaluate`, ``evaluate.py``,
+    ``agents.report.compare``, ``train.py``'s final table) for a conflict: an option that
+    ``env_kwargs`` (named ``source`` in the message) sets to another value than the controller
+    needs raises ``ValueError`` naming the controller, the key and both values; nothing is
+    replaced silently.
     """
     merged = dict(env_kwargs or {})
-    explicit = set(merged) if explicit is None else set(explicit)
-    for key, val in required.items():
-        if key in explicit and key in merged and merged[key] != val:
+    for key, val in dict(required or {}).items():
+        if key in merged and not _same_option(merged[key], val):
             raise ValueError(
-                f"controller {label!r} needs the env option {key}={val!r}, but --env-kwargs sets {key}={merged[key]!r}; "
-                f"drop {key!r} from --env-kwargs (each controller gets the options it needs) or evaluate {label!r} on its own"
+                f"controller {label!r} needs the env option {key}={val!r}, but {source} sets {key}={merged[key]!r}; "
+                f"drop {key!r} from {source} (each controller gets the options it needs) or evaluate {label!r} on its own"
             )
         merged[key] = val
     return merged
+
+
+def _same_option(a, b):
+    """Equal values, or equal once written as JSON (a maneuver tuple and the list it reads back as)."""
+    if a == b:
+        return True
+    try:
+        return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    except TypeError:
+        return False

@@ -52,10 +52,12 @@ def test_csv_metrics_hold_every_evaluator_metric_in_order():
 
 def test_one_policy_for_conflicting_options():
     required = {"reference": "none"}
-    # an option the user set explicitly is never replaced silently
-    with pytest.raises(ValueError, match="reference='none'.*reference='bang-bang'"):
-        controller_env_kwargs("time-optimal", {"reference": "bang-bang"}, required)
-    # an inherited one (explicit=()) gives way to what the controller needs
-    merged = controller_env_kwargs("time-optimal", {"reference": "bang-bang", "n_modes": 4}, required, explicit=())
+    # an option set otherwise is never replaced silently: the message names both values
+    with pytest.raises(ValueError, match="'time-optimal' needs the env option reference='none'.*env_kwargs sets reference='bang-bang'"):
+        controller_env_kwargs("time-optimal", {"reference": "bang-bang", "n_modes": 4}, required, source="env_kwargs")
+    merged = controller_env_kwargs("time-optimal", {"n_modes": 4}, required)
     assert merged == {"reference": "none", "n_modes": 4}
+    # a maneuver given as a tuple is the list it reads back as from a run's config.json
+    axis_angle = {"maneuver": [[0, 0, 1], 10.0]}
+    assert controller_env_kwargs("agent", {"maneuver": ((0, 0, 1), 10.0)}, axis_angle) == axis_angle
     assert controller_env_kwargs("lqr", None, {}) == {}

@@ -223,7 +223,7 @@ def test_keyboard_interrupt_saves_a_checkpoint_then_resume(tmp_path):
     assert res["num_timesteps"] >= 256
 
 
-def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path):
+def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path, capsys):
     import shutil
 
     _, out, _ = ppo_run
@@ -259,8 +259,10 @@ def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path):
     with pytest.raises(MissingFileError, match="latest.json"):
         train.run(["--resume", "--out", run2, "--no-progress", "--verbose", "0"])
     # a new run refuses to overwrite an existing one
-    with pytest.raises(SystemExit, match="--resume"):
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
         train.run(["--out", out, "--no-progress", "--verbose", "0"])
+    assert exc.value.code == 2 and "--resume" in capsys.readouterr().err
 
 
 def test_residual_wrapper_applies_base_plus_scaled_action():
@@ -371,10 +373,14 @@ def test_residual_over_time_optimal_and_baselines_on_their_own_options(tmp_path)
     assert isinstance(env, agents.ResidualWrapper) and env.base.name == "time-optimal"
     with pytest.raises(ValueError, match="reference"):
         agents.make_env(ENV_ID, SMALL, {"base": "time-optimal", "scale": 0.02})  # the default bang-bang reference
-    rows = compare([], ENV_ID, kw, episodes=1, seed=0, baselines=("tracking-lqr", "time-optimal"))
+    rows = compare([], ENV_ID, SMALL, episodes=1, seed=0, baselines=("tracking-lqr", "time-optimal"))
     assert [r[0] for r in rows] == ["tracking-lqr", "time-optimal"]
     assert all(res is not None for _, res, _ in rows), rows
+    assert rows[0][1].env_kwargs["reference"] == "bang-bang" and rows[1][1].env_kwargs["reference"] == "none"
     assert rows[1][1].summary["settling_time_s"] < rows[0][1].summary["settling_time_s"]
+    # a common option that contradicts what a baseline needs is an error, as in evaluate.py
+    with pytest.raises(ValueError, match=r"'tracking-lqr' needs the env option reference='bang-bang'.*reference='none'"):
+        compare([], ENV_ID, kw, episodes=1, seed=0, baselines=("tracking-lqr", "time-optimal"))
 
 
 def test_no_baselines_evaluates_the_agent_only(tmp_path):
