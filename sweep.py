@@ -8,9 +8,9 @@
 Every trial is one ``train.run([...])`` -- the same training, checkpoints and final evaluation as
 ``python train.py`` -- in its own run directory, with its own seed, the sweep's budget and the
 trial's hyperparameters, run by Ray Tune as a function trainable on one CPU.  It then reports the
-evaluator's summary metrics of the trained agent (:func:`scole_gym.evaluation.evaluate` on the
-sweep's fixed evaluation episodes and seed: ``eval.episodes`` from ``eval.seed``); the sweep ranks
-the trials by the description's ``metric``.  ``train.py --no-baselines`` is passed: the baselines
+evaluator's summary metrics of the trained agent (``train.py``'s final evaluation: ``eval.episodes``
+fixed-length episodes from seed 0 on the agent's own options, as ``python evaluate.py`` runs it);
+the sweep ranks the trials by the description's ``metric``.  ``train.py --no-baselines`` is passed: the baselines
 score the same in every trial (``python evaluate.py`` compares the best agent with them).
 
 Sweep description (YAML mapping; relative paths are relative to the file's directory)::

@@ -1,9 +1,10 @@
 """Learned controllers for the SCOLE slew environments: stable-baselines3 PPO and SAC.
 
 The default agent is *residual*: a policy that adds a bounded correction to a stabilizing
-classical controller (``baselines.TrackingLQR`` on the bang-bang reference), because a plain
-policy on the double-integrator attitude drifts (any bias in its command integrates twice).  A
-"pure" agent (``residual: {base: null}``) acts on the env's action directly.
+classical controller (the shipped files: ``baselines.TimeOptimal`` on reference "none"), because a
+plain policy on the double-integrator attitude drifts (any bias in its command integrates twice).
+A "pure" agent (no ``env_wrapper`` in the hyperparameter file; in memory ``residual: {base:
+None}``) acts on the env's action directly.
 
     import agents
     hp = agents.load_hyperparams("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml

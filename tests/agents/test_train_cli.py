@@ -1,0 +1,185 @@
+"""train.py as a user meets it: argparse-style errors for bad input, the budget in whole rollouts,
+a final evaluation that evaluate.py repeats, and a loaded agent evaluated on the bare env id."""
+
+import csv
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+import agents
+import train
+from scole_gym.evaluation import evaluate
+
+from tests.tiny_config import ENV_ID, PPO_HP, SMALL
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+#: the default agent's kind (a residual over TimeOptimal, reference "none"), tiny
+TO_HP = {**PPO_HP, "n_timesteps": 128, "env_kwargs": {**SMALL, "reference": "none"}, "normalize": False,
+         "residual": {"base": "time-optimal", "scale": 0.02}, "eval": {"every": 10_000, "episodes": 2, "seed": 7}}
+
+
+def _yaml(tmp_path, name, hp):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump({ENV_ID: hp}))
+    return str(path)
+
+
+def _user_error(argv, capsys):
+    """train.run expecting a user error: exit status 2 and a one-line argparse message."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exc:
+        train.run(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "python train.py: error: " in err and "Traceback" not in err
+    return err.split("python train.py: error: ", 1)[1]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--env-kwargs", '{"maneuver": "bogus"}'], ["maneuver", "'bogus'", "roll20"]),
+    (["--env-kwargs", '{"n_modes": -1}'], ["n_modes", "-1", "[1, 40]"]),
+    (["--env-kwargs", '{"no_such_option": 1}'], ["no_such_option"]),
+    (["--env-kwargs", '{"maneuver": '], ["--env-kwargs", "JSON"]),
+    (["--env-kwargs", "[1]"], ["--env-kwargs", "JSON object"]),
+    (["--env-kwargs", '{"reference": "bang-bang"}'], ["TimeOptimal", "reference='none'"]),  # the default base needs "none"
+    (["--timesteps", "0"], ["--timesteps", ">= 1", "0"]),
+    (["--timesteps", "12.5"], ["--timesteps", "whole number"]),
+    (["--n-envs", "0"], ["--n-envs"]),
+    (["--eval-episodes", "0"], ["--eval-episodes"]),
+    (["--residual-scale", "-1"], ["--residual-scale", "[0, 2]"]),
+    (["--env", "CartPole-v1"], ["--env", "CartPole-v1", "scole_gym/OrbitSlew-v0"]),
+])
+def test_bad_input_is_an_argparse_error_and_writes_nothing(argv, words, tmp_path, capsys):
+    out = tmp_path / "run"
+    hp = _yaml(tmp_path, "to.yml", TO_HP)  # the default agent's kind, small
+    msg = _user_error(["--hyperparams", hp, "--out", str(out), "--no-progress", "--verbose", "0"] + argv, capsys)
+    for w in words:
+        assert w in msg, (w, msg)
+    assert not out.exists()
+
+
+def test_bad_hyperparameter_file_is_an_argparse_error(tmp_path, capsys):
+    bad = _yaml(tmp_path, "bad.yml", {**PPO_HP, "no_such_ppo_argument": 1})
+    msg = _user_error(["--hyperparams", bad, "--out", str(tmp_path / "r"), "--no-progress", "--verbose", "0"], capsys)
+    assert "PPO" in msg and "no_such_ppo_argument" in msg
+    msg = _user_error(["--hyperparams", str(tmp_path / "missing.yml"), "--out", str(tmp_path / "r"), "--verbose", "0"], capsys)
+    assert "missing.yml" in msg
+
+
+def test_the_script_prints_no_traceback():
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "train.py"), "--timesteps", "0"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120,
+                          env=dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == "python train.py: error: --timesteps must be a whole number >= 1, got 0"
+
+
+def test_budget_is_rounded_up_to_whole_rollouts_and_said_so(tmp_path, capsys):
+    """PPO trains whole rollouts (here 2 envs x 64 steps = 128): a budget of 200 trains 256 steps,
+    and the start message and the progress bar (SB3's, whose total is learn()'s
+    total_timesteps) say 256, not 200."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Total(BaseCallback):
+        def _on_training_start(self):
+            self.total = self.locals["total_timesteps"] - self.model.num_timesteps  # the progress bar's total
+
+        def _on_step(self):
+            return True
+
+    assert "rounded up" in train.build_parser().format_help()
+    assert train.rollout_steps("ppo", PPO_HP) == 2 * 64
+    hp = _yaml(tmp_path, "ppo.yml", {**PPO_HP, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
+    cb = Total()
+    capsys.readouterr()
+    res = train.run(["--hyperparams", hp, "--out", str(tmp_path / "r"), "--timesteps", "200", "--no-progress", "--no-plots",
+                     "--no-baselines"], callbacks=[cb])
+    assert res["num_timesteps"] == 256 and cb.total == 256
+    printed = capsys.readouterr().out
+    assert "budget 200 steps (200 to go, rounded up to 256 (whole rollouts of 128 steps))" in printed
+    # resumed with a larger budget: the rest (512 - 256 = 256) is two whole rollouts, trained exactly
+    cb2 = Total()
+    res2 = train.run(["--resume", "--out", str(tmp_path / "r"), "--timesteps", "500", "--no-progress", "--no-plots",
+                      "--no-baselines", "--verbose", "0"], callbacks=[cb2])
+    assert cb2.total == 256 and res2["num_timesteps"] == 512
+
+
+@pytest.fixture(scope="module")
+def to_run(tmp_path_factory):
+    """A tiny run of the default agent's kind (residual over TimeOptimal on reference "none")."""
+    tmp = tmp_path_factory.mktemp("to")
+    hp = _yaml(tmp, "to.yml", TO_HP)
+    out = str(tmp / "run")
+    res = train.run(["--hyperparams", hp, "--out", out, "--seed", "1", "--no-progress", "--no-plots", "--verbose", "0"])
+    return res, out
+
+
+def test_evaluate_takes_a_loaded_agent_on_the_bare_id(to_run):
+    """evaluate(agents.load(run), id): the agent brings its reference, modes and record length."""
+    _, out = to_run
+    agent = agents.load(out)
+    bare = evaluate(agent, ENV_ID, episodes=1, seed=3, progress=False)
+    assert agent.env_options == {**SMALL, "reference": "none"}
+    assert bare.env_kwargs["reference"] == "none" and bare.env_kwargs["n_modes"] == 4
+    explicit = evaluate(agent, ENV_ID, episodes=1, seed=3, env_kwargs=agent.env_kwargs, progress=False)
+    assert bare.summary["return"] == explicit.summary["return"]  # randomize off or on: same deterministic episode
+    assert bare.episodes[0]["n_steps"] == round(15.0 / 0.05)  # the agent's 15 s record, not the default one
+    # the evaluation's own conditions apply; an option the agent needs cannot be overridden
+    nonlinear = evaluate(agent, ENV_ID, episodes=1, seed=3, env_kwargs={"dynamics": "nonlinear"}, progress=False)
+    assert nonlinear.env_kwargs["dynamics"] == "nonlinear"
+    with pytest.raises(ValueError, match=r"needs the env option reference='none', but env_kwargs sets reference='bang-bang'"):
+        evaluate(agent, ENV_ID, episodes=1, env_kwargs={"reference": "bang-bang"}, progress=False)
+
+
+def test_compare_raises_on_an_agent_conflict(to_run):
+    from agents.report import compare
+
+    _, out = to_run
+    with pytest.raises(ValueError, match=r"n_modes=4.*n_modes=6"):
+        compare([("agent", agents.load(out))], ENV_ID, {"n_modes": 6}, episodes=1, seed=0, baselines=())
+
+
+def _load_evaluate_script():
+    spec = importlib.util.spec_from_file_location("scole_evaluate_script_for_train", os.path.join(ROOT, "evaluate.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
+    """The final table states its seeds, options and the evaluate.py command; running that
+    command gives the same agent and baseline rows.  One settling time, under one name."""
+    res, out = to_run
+    md = open(os.path.join(out, "evaluation.md")).read()
+    assert "seeds 0..1" in md and "terminate_on_settle=False" in md
+    assert "env settle" not in md and md.count("settling time (s, mean)") == 1
+    with open(os.path.join(out, "eval_log.csv")) as f:
+        assert "env_settle_time_s" not in next(csv.reader(f))
+    with open(os.path.join(out, "evaluation.csv")) as f:
+        assert "env_settle_time_s" not in next(csv.reader(f))
+    cmd = md.split("the same as `", 1)[1].split("`", 1)[0]
+    import shlex
+
+    argv = shlex.split(cmd)
+    assert argv[:2] == ["python", "evaluate.py"]
+    assert json.loads(argv[argv.index("--env-kwargs") + 1]) == SMALL
+    script = _load_evaluate_script()
+    runs = script.evaluate_controllers(
+        script.resolve_env_id(argv[argv.index("--env") + 1]),
+        script.resolve_controllers(argv[argv.index("--controllers") + 1]),
+        json.loads(argv[argv.index("--env-kwargs") + 1]), int(argv[argv.index("--episodes") + 1]), 0, False)
+    by_label = {r["label"]: r["result"] for r in runs}
+    ours = {name: r for name, r, _ in res["rows"]}
+    assert by_label[out].summary["settling_time_s"] == ours["ppo + time-optimal"].summary["settling_time_s"]
+    assert by_label[out].summary["return"] == ours["ppo + time-optimal"].summary["return"]
+    for name in ("bang-bang", "lqr", "tracking-lqr", "time-optimal"):
+        assert by_label[name].summary["return"] == ours[name].summary["return"], name
+        assert by_label[name].env_kwargs == ours[name].env_kwargs, name
+    assert [ep["seed"] for ep in ours["ppo + time-optimal"].episodes] == [0, 1]
