@@ -445,6 +445,9 @@ def report(s, args, verbose=1):
                        baselines=plan["baselines"], progress=False)
     except ValueError as exc:
         _fail(f"the final evaluation cannot run: {exc}")
+    from scole_gym.evaluation import INTERFACE_OPTIONS
+
+    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in INTERFACE_OPTIONS}
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
     title = (f"{s.algo.upper()} agent ({s.model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {s.env_id}, "
@@ -452,17 +455,16 @@ def report(s, args, verbose=1):
     lines = [
         f"Final evaluation: fixed-length records (terminate_on_settle=False), {seeds}, every controller on "
         f"{json.dumps(plan['env_kwargs'], sort_keys=True)} plus the options it needs; the same as `{plan['command']}`.",
-        "The training conditions (" + json.dumps({k: v for k, v in s.hp["env_kwargs"].items() if k not in plan["env_kwargs"]},
-                                                  sort_keys=True)
-        + f") apply to the periodic evaluations (eval_log.csv: {s.hp['eval']['episodes']} episode(s) from seed "
-          f"{s.hp['eval']['seed']}), not here. Env options per controller:",
+        f"The training conditions ({json.dumps(conditions, sort_keys=True)}) apply to the periodic evaluations "
+        f"(eval_log.csv: {s.hp['eval']['episodes']} episode(s) from seed {s.hp['eval']['seed']}), not here. "
+        "Env options per controller:",
         "",
     ]
     for name, res, _ in rows:
         if res is not None:
             opts = {k: v for k, v in res.env_kwargs.items() if k != "terminate_on_settle"}
             lines.append(f"- {name}: {json.dumps(opts, sort_keys=True, default=str)}")
-    table = markdown_table(rows, title) + "\n" + "\n".join(lines) + "\n"
+    table = f"**{title}**\n\n" + "\n".join(lines) + "\n\n" + markdown_table(rows)
     with open(os.path.join(s.out, "evaluation.md"), "w") as f:
         f.write(table)
     write_csv(rows, os.path.join(s.out, "evaluation.csv"))
