@@ -478,7 +478,7 @@ def sweep_trial(config):
         try:
             res = train.run(argv)
         except SystemExit as exc:  # train.py's user errors: a plain exception for Ray
-            raise RuntimeError(str(exc.code)) from None
+            raise RuntimeError(str(exc)) from None
         summary = res["rows"][0][1].summary
         metrics = {k: float(summary[k]) for k in SWEEP_METRICS}
         steps_per_s = res["steps_per_s"]

@@ -88,8 +88,20 @@ def build_parser():
 
 
 class UserError(Exception):
-    """A mistake in the command line or its files; :func:`run` reports it through
-    ``parser.error`` (``python train.py: error: ...``, exit status 2)."""
+    """A mistake in the command line or its files; :func:`run` reports it as ``parser.error``
+    does (``python train.py: error: ...``, exit status 2: :class:`UsageExit`)."""
+
+
+class UsageExit(SystemExit):
+    """The ``SystemExit`` of a user error: exit status 2 (``code``), as ``parser.error`` gives;
+    ``str()`` is the message, which :func:`run` has printed to stderr after the usage line."""
+
+    def __init__(self, message):
+        super().__init__(2)
+        self.message = message
+
+    def __str__(self):
+        return f"python train.py: error: {self.message}"
 
 
 def _fail(msg):
@@ -479,7 +491,8 @@ def report(s, args, verbose=1):
 
 def run(argv=None, callbacks=None):
     """Everything ``python train.py ARGS`` does (see the module docstring): build or resume,
-    train, report; returns a dict.  A user error exits through ``parser.error`` (status 2)."""
+    train, report; returns a dict.  A user error prints the usage and the message, as
+    ``parser.error`` does, and raises :class:`UsageExit` (status 2)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     verbose = int(args.verbose)
@@ -499,7 +512,10 @@ def run(argv=None, callbacks=None):
         sps, history = train(s, args, callbacks, verbose)
         rows, table, agent = report(s, args, verbose)
     except UserError as exc:
-        parser.error(str(exc))
+        parser.print_usage(sys.stderr)
+        err = UsageExit(str(exc))
+        print(err, file=sys.stderr)
+        raise err from None
     s.venv.close()
     return {
         "out": s.out, "model": s.model, "agent": agent, "num_timesteps": int(s.model.num_timesteps), "steps_per_s": sps,

@@ -38,7 +38,8 @@ def _user_error(argv, capsys):
         train.run(argv)
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "python train.py: error: " in err and "Traceback" not in err
+    assert err.startswith("usage: python train.py") and "Traceback" not in err
+    assert err.rstrip().splitlines()[-1] == str(exc.value)  # the message, also for callers (sweep.py)
     return err.split("python train.py: error: ", 1)[1]
 
 
