@@ -457,9 +457,9 @@ def report(s, args, verbose=1):
                        baselines=plan["baselines"], progress=False)
     except ValueError as exc:
         _fail(f"the final evaluation cannot run: {exc}")
-    from scole_gym.evaluation import INTERFACE_OPTIONS
+    from scole_gym.reporting import AGENT_INTERFACE_OPTIONS
 
-    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in INTERFACE_OPTIONS}
+    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in AGENT_INTERFACE_OPTIONS}
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
     title = (f"{s.algo.upper()} agent ({s.model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {s.env_id}, "
