@@ -60,7 +60,8 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False):
 
 def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     """The training vector env of a hyperparameter set: ``n_envs`` (default ``hyperparams
-    ["n_envs"]``) monitored envs in a ``DummyVecEnv``, seeded ``seed, seed + 1, ...``, under a
+    ["n_envs"]``) monitored envs in a ``DummyVecEnv`` (or, with ``vec_env: batched``, the copies
+    of one :class:`agents.batched.BatchedVecEnv`), seeded ``seed, seed + 1, ...``, under a
     ``VecNormalize`` with the set's ``normalize`` options (gamma: the algorithm's) when
     ``normalize`` is true and the set normalizes anything."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -68,7 +69,12 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     n = int(n_envs or hyperparams.get("n_envs", 1))
     env_kwargs = hyperparams.get("env_kwargs") or {}
     residual = hyperparams.get("residual") or {}
-    venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True) for _ in range(n)])
+    if hyperparams.get("vec_env", "dummy") == "batched":
+        from .batched import BatchedVecEnv
+
+        venv = BatchedVecEnv(env_id, n, env_kwargs, residual)
+    else:
+        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True) for _ in range(n)])
     venv.seed(int(seed))
     norm = hyperparams.get("normalize") or False
     if normalize and norm:

@@ -9,7 +9,10 @@ mapping keyed by the full environment id (``scole_gym/OrbitSlew-v0``), as rl-zoo
   ``policy_kwargs.activation_fn`` may be a name (``tanh``, ``relu``, ``elu``, ``leaky_relu``);
 * ``policy`` (default ``MlpPolicy``) and ``policy_kwargs`` (``net_arch`` ...);
 * ``n_timesteps``: the total training budget (environment steps, all envs together);
-* ``n_envs``: parallel environments (``DummyVecEnv``, one process);
+* ``n_envs``: parallel environments, all in one process;
+* ``vec_env``: ``dummy`` (default: SB3's ``DummyVecEnv`` of single envs) or ``batched`` (every
+  copy in one native batched env, :class:`agents.batched.BatchedVecEnv`: the same episodes, ten
+  times the steps per second);
 * ``normalize``: ``false`` or ``{norm_obs, norm_reward, clip_obs, clip_reward}`` (``VecNormalize``;
   its ``gamma`` is the algorithm's);
 * ``env_kwargs``: keyword arguments of the environment (JSON-serializable values only);
@@ -43,12 +46,15 @@ __all__ = [
     "resolve_env_id",
     "sb3_kwargs",
     "validate_hyperparams",
+    "VEC_ENVS",
 ]
 
 ALGOS = ("ppo", "sac")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
-AGENT_KEYS = ("n_timesteps", "n_envs", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
+AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
+#: the training vector envs (``vec_env``)
+VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 _EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 
@@ -100,6 +106,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     hp["n_envs"] = int(hp.get("n_envs", 1))
     if hp["n_timesteps"] < 1 or hp["n_envs"] < 1:
         raise ValueError(f"{source}: n_timesteps and n_envs must be >= 1, got {hp['n_timesteps']}, {hp['n_envs']}")
+    hp["vec_env"] = hp.get("vec_env", "dummy")
+    if hp["vec_env"] not in VEC_ENVS:
+        raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed; allowed: {list(VEC_ENVS)}")
     norm = hp.get("normalize", False)
     if norm is True:
         norm = dict(_NORMALIZE_KEYS)

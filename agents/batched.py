@@ -1,0 +1,212 @@
+"""Training on the native batched environments: a stable-baselines3 ``VecEnv`` over them.
+
+SB3's ``DummyVecEnv`` steps one Python environment after another; the SCOLE vector envs
+(:class:`scole_gym.envs.vector.SCOLESlewVectorEnv`) step every copy in one batched affine map.
+:class:`BatchedVecEnv` gives SB3 the second with the semantics of the first:
+
+* a copy whose episode ends is reset in the same step; its last observation is in
+  ``info["terminal_observation"]`` and the returned observation is the new episode's first;
+* ``info["TimeLimit.truncated"]`` is true for an episode cut by the time limit (SB3's PPO and
+  SAC then bootstrap from the terminal observation instead of treating it as terminal);
+* ``info["episode"] = {"r", "l", "t"}`` at the end of every episode, as SB3's ``Monitor``
+  writes it (the logger's ``rollout/ep_rew_mean``), and ``info["is_success"]`` (settled);
+* ``seed(s)`` seeds copy i with ``s + i`` at the next ``reset()``, exactly as a ``DummyVecEnv``
+  of single envs seeded the same way; later resets continue each copy's own generator.
+
+For the same seeds and actions it returns what ``DummyVecEnv([Monitor(gym.make(id)) ...])``
+returns (``tests/agents/test_batched.py``). A residual base (:mod:`agents.residual`) runs on the
+whole batch: ``applied = clip(base.predict(obs_batch) + scale * clip(a, -1, 1), -1, 1)``.
+
+Use it through the hyperparameter key ``vec_env: batched`` (:func:`agents.factory.make_vec_env`)
+or directly::
+
+    from agents.batched import BatchedVecEnv
+    venv = BatchedVecEnv("scole_gym/OrbitSlew-v0", n_envs=256, env_kwargs={"maneuver": "roll20"})
+    venv.seed(0)
+    obs = venv.reset()
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from .residual import _check_scale, make_base
+
+__all__ = ["BatchedVecEnv"]
+
+
+def _vector_class(env_id):
+    """The native vector-env class registered for ``env_id`` (its ``vector_entry_point``)."""
+    import scole_gym  # noqa: F401  (registers the ids)
+    from scole_gym.evaluation import resolve_env_id
+
+    spec = gym.spec(resolve_env_id(env_id))
+    entry = spec.vector_entry_point
+    if entry is None:
+        raise ValueError(f"{spec.id} has no batched (vector_entry_point) implementation")
+    if isinstance(entry, str):
+        from gymnasium.envs.registration import load_env_creator
+
+        entry = load_env_creator(entry)
+    return spec, entry
+
+
+class BatchedVecEnv(VecEnv):
+    """``n_envs`` copies of a SCOLE slew env as one SB3 ``VecEnv`` (see the module docstring).
+
+    Args:
+        env_id: ``scole_gym/OrbitSlew-v0`` or ``scole_gym/LabSlew-v0`` (or a short name).
+        n_envs: number of copies (an integer >= 1).
+        env_kwargs: the env's keyword arguments (as for ``gym.make``).
+        residual: ``{"base": name or None, "scale": s, "base_kwargs": {...}}``: the applied action
+            is ``clip(base + s a, -1, 1)``; with no base and ``s != 1`` it is ``s a`` (a pure
+            agent with reduced authority), as :func:`agents.factory.make_env` builds it.
+        info_keys: per-step entries of the env's info to copy into every copy's info dict
+            (default none: only what SB3 reads, which keeps a step of 1,024 copies cheap).
+    """
+
+    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=()):
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs={n_envs!r} is not allowed; allowed: an integer >= 1")
+        env_kwargs = dict(env_kwargs or {})
+        self.spec, cls = _vector_class(env_id)
+        self.env_id = self.spec.id
+        self.env_kwargs = env_kwargs
+        self.venv = cls(num_envs=int(n_envs), **env_kwargs)
+        self.task = self.venv.task
+        self.render_mode = None
+        super().__init__(int(n_envs), self.venv.single_observation_space, self.venv.single_action_space)
+        self.info_keys = tuple(info_keys)
+        res = dict(residual or {})
+        n_act = self.action_space.shape[0]
+        self.base = None
+        if res.get("base") not in (None, "none"):
+            single = gym.make(self.env_id, **env_kwargs)
+            self.base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
+            single.close()
+            self.scale = _check_scale(res.get("scale", 0.1), n_act)
+        else:
+            self.scale = _check_scale(res.get("scale", 1.0), n_act)
+        self._rngs = None
+        self._scratch = np.random.default_rng(0)  # absorbs the noise draws of copies not being reset
+        self._obs = None
+        self._actions = None
+        self._ep_return = np.zeros(self.num_envs)
+        self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
+        self._ep_start = np.zeros(self.num_envs)
+        self._t0 = time.time()
+
+    # ---- the SB3 interface ------------------------------------------------------------------
+    def reset(self):
+        from gymnasium.utils import seeding
+
+        if self._rngs is None or any(s is not None for s in self._seeds):
+            self._rngs = [seeding.np_random(s)[0] for s in self._seeds]
+            self.task.ensure_variants(self._rngs[0])
+        self._reset_seeds()
+        self._reset_options()
+        idx = np.arange(self.num_envs)
+        self.task.reset(idx, self._rngs)
+        m = self.task.measure(np.zeros((self.num_envs, 5)), update=False)
+        self._obs = self.task.observe(m, self._rngs)
+        self._reset_base(idx)
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
+        self._ep_start[:] = time.time()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self._obs.copy()
+
+    def step_async(self, actions):
+        self._actions = actions
+
+    def step_wait(self):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        task = self.task
+        applied = self._applied(self._actions)
+        m = task.step(applied)
+        terminated = (m["newly_settled"] & bool(task.opts.terminate_on_settle)) | m["diverged"]
+        truncated = ~terminated & (task.sim.k >= task.max_steps)
+        done = terminated | truncated
+        reward = np.asarray(m["reward"], dtype=np.float32)
+        obs = task.observe(m, self._rngs)
+        self._ep_return += m["reward"]
+        self._ep_length += 1
+        infos = [{} for _ in range(self.num_envs)]
+        for key in self.info_keys:
+            val = m[key]
+            for i in range(self.num_envs):
+                infos[i][key] = val[i].copy() if isinstance(val[i], np.ndarray) else val[i].item()
+        if done.any():
+            idx = np.flatnonzero(done)
+            now = time.time()
+            settled = m["settled"]
+            for i in idx:
+                info = infos[i]
+                info["terminal_observation"] = obs[i].copy()
+                info["TimeLimit.truncated"] = bool(truncated[i])
+                info["episode"] = {
+                    "r": round(float(self._ep_return[i]), 6), "l": int(self._ep_length[i]), "t": round(now - self._t0, 6),
+                }
+                info["is_success"] = bool(settled[i])
+                info["final_pointing_error_deg"] = float(m["pointing_error_deg"][i])
+            task.reset(idx, self._rngs)
+            m0 = task.measure(np.zeros((self.num_envs, 5)), update=False)
+            obs[idx] = self._observe_rows(m0, idx)
+            self._reset_base(idx)
+            self._ep_return[idx] = 0.0
+            self._ep_length[idx] = 0
+            self._ep_start[idx] = now
+        self._obs = obs
+        return obs.copy(), reward, done, infos
+
+    def _observe_rows(self, m, idx):
+        """Observations of the copies in ``idx`` alone: the sensor noise is drawn from their
+        generators only, so the other copies' streams stay those of single envs."""
+        rngs = [self._scratch] * self.num_envs
+        for i in idx:
+            rngs[i] = self._rngs[i]
+        return self.task.observe(m, rngs)[idx]
+
+    def _applied(self, actions):
+        a = np.asarray(actions, dtype=np.float32)
+        expected = (self.num_envs,) + self.action_space.shape
+        if a.shape != expected:
+            raise ValueError(f"actions have shape {a.shape}; expected {expected}")
+        a = np.clip(a, -1.0, 1.0)
+        if self.base is None:
+            return a * self.scale if not np.all(self.scale == 1.0) else a
+        base, _ = self.base.predict(self._obs, deterministic=True)
+        return np.clip(base + self.scale * a, -1.0, 1.0)
+
+    def _reset_base(self, idx):
+        if self.base is not None and hasattr(self.base, "reset"):
+            self.base.reset()
+
+    def close(self):
+        self.venv.close()
+
+    # ---- attributes (SB3 asks the copies for these) -------------------------------------------
+    def get_attr(self, attr_name, indices=None):
+        n = len(list(self._get_indices(indices)))
+        if attr_name == "render_mode":
+            return [None] * n
+        return [getattr(self.venv, attr_name)] * n
+
+    def set_attr(self, attr_name, value, indices=None):
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        raise NotImplementedError(f"BatchedVecEnv has no per-copy env_method ({method_name!r})")
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        from stable_baselines3.common.monitor import Monitor
+
+        return [wrapper_class is Monitor] * len(list(self._get_indices(indices)))
+
+    def get_images(self):
+        return [None] * self.num_envs
