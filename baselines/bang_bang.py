@@ -5,6 +5,12 @@ environment's *nominal* model and its own discretization only (never from a rand
 and acts through the stable-baselines3 interface
 ``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``,
 reading nothing but the observation.  ``reset()`` is a no-op for these memoryless controllers.
+
+``predict`` takes one observation (1-D) or a batch (``(n, obs_dim)``, one row per copy of a
+batched env, :class:`agents.batched.BatchedVecEnv`); a batch goes through :meth:`Baseline.commands`,
+which :class:`BangBang`, :class:`~baselines.LQR`, :class:`~baselines.TrackingLQR` and
+:class:`~baselines.TimeOptimal` compute in array operations that give every row, bit for bit,
+what :meth:`Baseline.command` gives it alone (``tests/baselines/test_batch_predict.py``).
 """
 
 from __future__ import annotations
@@ -87,19 +93,33 @@ class Baseline:
         """The perturbation state x (physical units) of a ``observation="state"`` observation."""
         return np.sinh(np.asarray(obs[: self.n_x], dtype=float) * _ASINH_1000) * self.state_scale
 
+    def step_indices(self, obs):
+        """:meth:`step_index` of every row of a batch ``(n, obs_dim)``: an ``(n,)`` int array."""
+        return np.rint(np.asarray(obs, dtype=float)[:, -2] * self.max_time_s / self.dt).astype(np.int64)
+
+    def decode_states(self, obs):
+        """:meth:`decode_state` of every row of a batch: ``(n, n_x)``."""
+        return np.sinh(np.asarray(obs, dtype=float)[:, : self.n_x] * _ASINH_1000) * self.state_scale
+
     # ---- SB3 interface ----------------------------------------------------------------------
     def command(self, obs):
         """Feedback (reference "bang-bang") or whole command (reference "none") on the env's
         actuators, physical units, for one observation."""
         raise NotImplementedError
 
+    def commands(self, obs):
+        """:meth:`command` of every row of a batch ``(n, obs_dim)``: ``(n, n_act)``, physical
+        units (here row by row; the memoryless baselines override it with array operations)."""
+        return np.stack([self.command(o) for o in obs]).reshape(len(obs), len(self.act_idx))
+
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """The action (in [-1, 1], float32) for one observation (1-D) or a batch (2-D, through
+        :meth:`commands`)."""
         obs = np.asarray(observation, dtype=float)
         if obs.ndim not in (1, 2):
             raise ValueError(f"observation must be 1-D or a batch (2-D), got shape {obs.shape}")
-        rows = np.atleast_2d(obs)
-        act = np.stack([self.command(o) / self.u_max_act for o in rows])
-        act = np.clip(act, -1.0, 1.0).astype(np.float32)
+        u = self.command(obs)[None, :] if obs.ndim == 1 else self.commands(obs)
+        act = np.clip(u / self.u_max_act, -1.0, 1.0).astype(np.float32)
         return (act[0] if obs.ndim == 1 else act), state
 
     def __call__(self, observation):
@@ -151,3 +171,8 @@ class BangBang(Baseline):
             return self.table[0]
         k = min(max(self.step_index(obs), 0), len(self.table) - 1)
         return self.table[k]
+
+    def commands(self, obs):
+        if self.feedforward:
+            return np.repeat(self.table[:1], len(obs), axis=0)
+        return self.table[np.clip(self.step_indices(obs), 0, len(self.table) - 1)]

@@ -238,8 +238,17 @@ class LQR(Baseline):
         """u = u* - K (x - x*) (+ the bias feedforward), physical units on the env's actuators."""
         return self.u_star - self.K @ (x - self.x_star) + self.u_bias
 
+    def feedbacks(self, x, k):
+        """:meth:`feedback` of a batch: states ``x`` (n, n_x), step indices ``k`` (n,); the
+        gains act through stacked matrix-vector products, so that every row is bit for bit what
+        :meth:`feedback` gives it alone."""
+        return self.u_star - np.matmul(self.K, (x - self.x_star)[:, :, None])[:, :, 0] + self.u_bias
+
     def command(self, obs):
         return self.feedback(self.decode_state(obs), self.step_index(obs))
+
+    def commands(self, obs):
+        return self.feedbacks(self.decode_states(obs), self.step_indices(obs))
 
 
 class TrackingLQR(LQR):
@@ -311,3 +320,12 @@ class TrackingLQR(LQR):
         if k is None or k >= self.n_steps or k < 0:
             return self.u_star - self.K @ (x - self.x_star) + self.u_bias
         return self._us_t[k] - self.K_t[k] @ (x - self._xs_t[k]) + self.u_ff[k]
+
+    def feedbacks(self, x, k):
+        u = LQR.feedbacks(self, x, k)  # beyond the horizon
+        inside = (k >= 0) & (k < self.n_steps)
+        if inside.any():
+            kk = k[inside]
+            e = x[inside] - self._xs_t[kk]
+            u[inside] = self._us_t[kk] - np.matmul(self.K_t[kk], e[:, :, None])[:, :, 0] + self.u_ff[kk]
+        return u

@@ -322,3 +322,19 @@ class TimeOptimal(Baseline):
             e = self.to_model_coordinates(x_tgt, k) - self.x_lp[k]
             return self.u_lp[k] - self.K @ e
         return self.u_star - self.K @ (x_tgt - self.x_star)
+
+    def commands(self, obs):
+        """:meth:`command` of every row of a batch ``(n, obs_dim)``, in array operations."""
+        from scole_gym.physics.rotation import relative_rotvec_rows
+
+        x = self.decode_states(obs)
+        k = np.maximum(self.step_indices(obs), 0)
+        # K @ e row by row (stacked matrix-vector products): what command() computes for each row
+        u = self.u_star - np.matmul(self.K, (x - self.x_star)[:, :, None])[:, :, 0]
+        lp = k < self.n_lp
+        if lp.any():  # to_model_coordinates, batched
+            kk, xm, n_p = k[lp], x[lp], self.n_p
+            xm[:, :3] = -relative_rotvec_rows(xm[:, :3], np.asarray(self._rel_list)[kk])
+            xm[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
+            u[lp] = self.u_lp[kk] - np.matmul(self.K, (xm - self.x_lp[kk])[:, :, None])[:, :, 0]
+        return u

@@ -4,8 +4,10 @@ The reference is the training env that ``vec_env: dummy`` builds (``agents.facto
 ``monitor=True``: ``gym.make`` plus the residual wrapper when the set has one); both are seeded the
 same way and get the same actions, and everything SB3 reads must be equal: observations,
 rewards, dones, ``terminal_observation``, ``TimeLimit.truncated`` and the ``episode`` statistics
-(return and length; ``t`` is wall-clock time).  Records are short (3-6 s) so that episodes end,
-by truncation, by settling and by divergence, within a few hundred steps.
+(return and length; ``t`` is wall-clock time), observations and rewards to float32 rounding (see
+``_close``).  Records are short (3-6 s) so that episodes end, by truncation, by settling and by
+divergence, within a few hundred steps.  With a residual base (LQR, TrackingLQR, TimeOptimal) the
+batched env runs the base on the whole batch (``Baseline.commands``), the single envs row by row.
 """
 
 import numpy as np
@@ -36,6 +38,16 @@ def _actions(rng, n, n_act, steps, amp, push=None):
     return acts
 
 
+def _close(actual, desired, msg):
+    """Equal to float32 rounding: the single env steps through a fused map (one product for
+    the state and its outputs) whose float64 rounding differs from the batched map's by ~1e-15
+    relative.  Now and then that moves a float32 observation by one unit in its last place
+    (6e-8 relative), and a residual base feeds that back into the state: differences of a few
+    1e-9 in observations of order 0.01-1 (one tolerance is 1e-3).  Dones, episode lengths and
+    truncation flags are compared exactly."""
+    np.testing.assert_allclose(actual, desired, rtol=1e-6, atol=1e-7, err_msg=msg)
+
+
 def _compare(env_kwargs, residual, n=3, steps=200, seed=11, amp=0.3, push=None):
     """Step both vec envs with the same actions; assert equality; return the episode ends seen
     as a dict of counts (truncated, settled, diverged)."""
@@ -52,19 +64,19 @@ def _compare(env_kwargs, residual, n=3, steps=200, seed=11, amp=0.3, push=None):
         od, rd, dd, infd = dummy.step(acts[t])
         ob, rb, db, infb = batched.step(acts[t])
         assert ob.dtype == od.dtype == np.float32
-        np.testing.assert_array_equal(ob, od, err_msg=f"observations at step {t}")
-        np.testing.assert_array_equal(rb, rd, err_msg=f"rewards at step {t}")
+        _close(ob, od, f"observations at step {t}")
+        _close(rb, rd, f"rewards at step {t}")
         np.testing.assert_array_equal(db, dd, err_msg=f"dones at step {t}")
         for i in np.flatnonzero(dd):
             a, b = infd[i], infb[i]
-            np.testing.assert_array_equal(b["terminal_observation"], a["terminal_observation"])
+            _close(b["terminal_observation"], a["terminal_observation"], f"terminal observation at step {t}")
             assert b["TimeLimit.truncated"] == a["TimeLimit.truncated"]
             assert b["episode"]["l"] == a["episode"]["l"]
             assert b["episode"]["r"] == pytest.approx(a["episode"]["r"], abs=2e-6)  # Monitor rounds to 6 digits
             if a["TimeLimit.truncated"]:
                 ends["truncated"] += 1
                 # a truncated episode ran the whole record
-                assert a["episode"]["l"] == int(round(env_kwargs["max_time_s"] / batched.task.dt))
+                assert a["episode"]["l"] == int(round(batched.task.max_time_s / batched.task.dt))
             elif np.abs(a["terminal_observation"][:-2]).max() > 0.3:  # beyond 1000 tolerances: diverged
                 ends["diverged"] += 1
                 assert not b["is_success"]
@@ -103,6 +115,20 @@ def test_residual_base_episodes_end_by_settling():
     kw = {**HOLD, "max_time_s": 6.0}
     ends = _compare(kw, {"base": "lqr", "scale": 0.05}, steps=250, amp=0.1)
     assert ends["settled"] >= 3
+
+
+def test_residual_time_optimal_base_batched():
+    # the base runs on the whole batch (Baseline.commands) in BatchedVecEnv, row by row in the
+    # single envs' ResidualWrapper; the copies settle (12 s, the default record: 53 s)
+    kw = {"maneuver": "roll20", "n_modes": 4, "reference": "none"}
+    ends = _compare(kw, {"base": "time-optimal", "scale": 0.02}, steps=260, amp=0.2)
+    assert ends["settled"] >= 3
+
+
+def test_residual_tracking_lqr_base_batched():
+    kw = {"maneuver": "roll20", "n_modes": 4, "max_time_s": 6.0, "randomize": {"initial": 0.5}}
+    ends = _compare(kw, {"base": "tracking-lqr", "scale": 0.02}, steps=250, amp=0.5)
+    assert ends["truncated"] >= 6
 
 
 def test_seeds_per_copy():
