@@ -1,0 +1,231 @@
+"""Training throughput: PPO and SAC on SB3's DummyVecEnv and on the batched path, in one run.
+
+    python benchmarks/train_speed.py                       # the default cases (about 2-3 minutes)
+    python benchmarks/train_speed.py --cases ppo:batched:1024:400000 ppo:dummy:8:30000
+    python benchmarks/train_speed.py --set residual        # the residual files (over TimeOptimal)
+    python benchmarks/train_speed.py --cases ppo:batched:256:200000 --override n_epochs=2 batch_size=4096
+
+Every case ``ALGO:VEC_ENV:N_ENVS:STEPS`` trains a fresh agent for STEPS environment steps (all
+copies together) with ``model.learn`` in this process, ``torch.set_num_threads(1)``, and prints
+one row of a Markdown table: environment steps per second of wall time and per second of CPU
+time (the process's: on a shared machine the wall time also counts the other jobs' turns), and
+the environment's share of each -- the time spent in the vector env's ``step_wait`` and
+``reset`` (timed by a wrapper directly around the ``DummyVecEnv`` or
+:class:`agents.batched.BatchedVecEnv`, under the ``VecNormalize``; with a residual set it
+includes the base controller) over the time of ``learn``.  The rest is the algorithm: the
+policy's forward passes, the rollout buffer, the gradient steps.
+
+The hyperparameters are the shipped files of ``--set`` (``pure``: ``agents/hyperparams/pure``,
+the default, a policy on the env's own action; ``residual``: ``agents/hyperparams``), with
+``n_envs`` and ``vec_env`` from the case, and, so that a case changes the env and not the
+algorithm:
+
+* PPO keeps the file's rollout of ``n_envs * n_steps`` steps per update (``n_steps`` becomes
+  that over the case's ``n_envs``, at least 8) and its minibatch size and epochs;
+* SAC keeps the file's gradient steps per environment step (``gradient_steps`` is multiplied by
+  the case's ``n_envs``: one ``train_freq`` interval brings ``n_envs`` times as many
+  transitions), and starts learning after a tenth of the case's steps (``learning_starts``;
+  before that it only collects).
+
+``--override KEY=VALUE ...`` sets hyperparameters of every case after that (VALUE is YAML: a
+number, a list, a mapping).  No evaluation or checkpoint callbacks run.  The env options (``--maneuver``, ``--n-modes``,
+default the file's: roll20, 10 modes) apply to every case.  A benchmark script (its figures go
+in ``docs/performance.md`` with the command that made them), not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+DEFAULT_CASES = (
+    "ppo:dummy:8:30000",
+    "ppo:batched:256:200000",
+    "ppo:batched:1024:200000",
+    "sac:dummy:1:2000",
+    "sac:batched:16:2000",
+)
+SETS = ("pure", "residual")
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """A pass-through VecEnv wrapper that adds up the wall time (``env_s``) and the CPU time of
+    the calling thread (``env_cpu_s``) of ``step_wait`` and ``reset`` of the env it wraps, and
+    counts its steps."""
+
+    def __init__(self, venv):
+        super().__init__(venv)
+        self.clear()
+
+    def clear(self):
+        self.env_s = self.env_cpu_s = 0.0
+        self.steps = 0
+
+    def _timed(self, fn, *args):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        out = fn(*args)
+        self.env_s += time.perf_counter() - t0
+        self.env_cpu_s += time.thread_time() - c0
+        return out
+
+    def reset(self):
+        return self._timed(self.venv.reset)
+
+    def step_async(self, actions):
+        self.venv.step_async(actions)
+
+    def step_wait(self):
+        self.steps += self.num_envs
+        return self._timed(self.venv.step_wait)
+
+
+def parse_case(text):
+    """``"ALGO:VEC_ENV:N_ENVS:STEPS"`` -> (algo, vec_env, n_envs, steps); ValueError if malformed."""
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise ValueError(f"case {text!r} is not ALGO:VEC_ENV:N_ENVS:STEPS (for example ppo:batched:256:200000)")
+    algo, vec_env, n, steps = parts
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f"case {text!r}: algo={algo!r} is not allowed; allowed: ['ppo', 'sac']")
+    if vec_env not in ("dummy", "batched"):
+        raise ValueError(f"case {text!r}: vec_env={vec_env!r} is not allowed; allowed: ['dummy', 'batched']")
+    try:
+        n, steps = int(n), int(float(steps))
+    except ValueError:
+        raise ValueError(f"case {text!r}: N_ENVS and STEPS must be integers") from None
+    if n < 1 or steps < n:
+        raise ValueError(f"case {text!r}: N_ENVS must be >= 1 and STEPS >= N_ENVS")
+    return algo, vec_env, n, steps
+
+
+def parse_overrides(items):
+    """``["n_epochs=2", "batch_size=4096"]`` -> ``{"n_epochs": 2, "batch_size": 4096}`` (values
+    parsed as YAML); ValueError for an item without ``=``."""
+    import yaml
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--override {item!r} is not KEY=VALUE")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def case_hyperparams(hp, algo, vec_env, n_envs, steps):
+    """The file's set ``hp`` adapted to a case (see the module docstring); a new dict."""
+    hp = dict(hp)
+    rollout = int(hp["n_envs"]) * int(hp.get("n_steps", 2048))
+    hp.update(n_envs=int(n_envs), vec_env=vec_env, n_timesteps=int(steps))
+    if algo == "ppo":
+        hp["n_steps"] = max(8, rollout // n_envs)
+        hp["batch_size"] = min(int(hp.get("batch_size", 64)), hp["n_steps"] * n_envs)
+    else:
+        hp["gradient_steps"] = int(hp.get("gradient_steps", 1)) * n_envs
+        hp["learning_starts"] = max(1, steps // 10)
+        hp["buffer_size"] = max(int(hp.get("buffer_size", 1_000_000)), steps)
+    return hp
+
+
+def run_case(env_id, hp, algo, seed=0):
+    """Train one case; returns a dict of the measured quantities."""
+    import agents
+    from agents.hyperparams import validate_hyperparams
+
+    hp = validate_hyperparams(hp, algo)
+    venv = agents.make_vec_env(env_id, hp, seed=seed, normalize=False)
+    timed = TimedVecEnv(venv)
+    env = timed
+    norm = hp.get("normalize") or False
+    if norm:
+        env = VecNormalize(timed, norm_obs=bool(norm["norm_obs"]), norm_reward=bool(norm["norm_reward"]),
+                           clip_obs=float(norm["clip_obs"]), clip_reward=float(norm["clip_reward"]),
+                           gamma=float(hp.get("gamma", 0.99)))
+    model = agents.make_agent(algo, env, hp, seed=seed)
+    timed.clear()
+    t0, c0 = time.perf_counter(), time.process_time()
+    model.learn(total_timesteps=int(hp["n_timesteps"]))
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    env.close()
+    steps = int(model.num_timesteps)
+    return {
+        "steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu,
+        "env_share": timed.env_s / wall, "env_cpu_share": timed.env_cpu_s / cpu,
+        "env_steps_per_cpu_s": timed.steps / timed.env_cpu_s if timed.env_cpu_s > 0 else float("nan"),
+    }
+
+
+def _describe(algo, hp):
+    if algo == "ppo":
+        return f"n_steps {hp['n_steps']}, batch {hp['batch_size']}, epochs {hp.get('n_epochs', 10)}"
+    return f"train_freq {hp.get('train_freq', 1)}, gradient_steps {hp['gradient_steps']}, batch {hp.get('batch_size', 256)}"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="+", default=list(DEFAULT_CASES), metavar="ALGO:VEC_ENV:N_ENVS:STEPS")
+    ap.add_argument("--set", choices=SETS, default="pure", help="pure (agents/hyperparams/pure) or residual (agents/hyperparams)")
+    ap.add_argument("--env", default="scole_gym/OrbitSlew-v0")
+    ap.add_argument("--maneuver", default=None, help="env maneuver (default: the file's)")
+    ap.add_argument("--n-modes", type=int, default=None, help="env n_modes (default: the file's)")
+    ap.add_argument("--override", nargs="+", default=[], metavar="KEY=VALUE", help="hyperparameters set in every case")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    try:
+        cases = [parse_case(c) for c in args.cases]
+        overrides = parse_overrides(args.override)
+    except ValueError as exc:
+        ap.error(str(exc))
+
+    import torch
+
+    torch.set_num_threads(1)
+    import scole_gym  # noqa: F401
+    from agents.hyperparams import DEFAULT_HYPERPARAMS_DIR, env_name, load_hyperparams, resolve_env_id
+
+    env_id = resolve_env_id(args.env)
+    folder = os.path.join(DEFAULT_HYPERPARAMS_DIR, "pure") if args.set == "pure" else DEFAULT_HYPERPARAMS_DIR
+    import stable_baselines3
+
+    print(f"Training throughput on {env_id}, hyperparameters {os.path.relpath(folder, os.getcwd())}/{env_name(env_id)}_<algo>.yml "
+          f"(Python {platform.python_version()}, numpy {np.__version__}, torch {torch.__version__}, "
+          f"stable-baselines3 {stable_baselines3.__version__}, torch threads 1)\n")
+    rows = []
+    for algo, vec_env, n, steps in cases:
+        hp = load_hyperparams(env_id, algo, os.path.join(folder, f"{env_name(env_id)}_{algo}.yml"))
+        kw = dict(hp["env_kwargs"])
+        if args.maneuver is not None:
+            kw["maneuver"] = args.maneuver
+        if args.n_modes is not None:
+            kw["n_modes"] = args.n_modes
+        hp["env_kwargs"] = kw
+        chp = {**case_hyperparams(hp, algo, vec_env, n, steps), **overrides}
+        res = run_case(env_id, chp, algo, seed=args.seed)
+        rows.append((algo, vec_env, n, chp, res))
+        print(f"  {algo} {vec_env} x{n}: {res['steps']} steps in {res['wall_s']:.1f} s ({res['cpu_s']:.1f} s CPU), "
+              f"{res['steps_per_s']:,.0f} steps/s, env {100 * res['env_share']:.0f} %", file=sys.stderr, flush=True)
+    base = rows[0][3]["residual"]["base"] if rows else None
+    print(f"env_kwargs {rows[0][3]['env_kwargs'] if rows else {}}; residual base {base or 'none'} "
+          f"(scale {rows[0][3]['residual']['scale'] if rows else ''})\n")
+    if overrides:
+        print(f"overrides in every case: {overrides}\n")
+    print("| algo | vec env | copies | settings | steps | wall s | CPU s | steps/s (wall) | steps per CPU s "
+          "| env share (wall) | env share (CPU) | env alone, steps per CPU s |")
+    print("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for algo, vec_env, n, chp, r in rows:
+        print(f"| {algo.upper()} | {vec_env} | {n} | {_describe(algo, chp)} | {r['steps']:,} | {r['wall_s']:.1f} | "
+              f"{r['cpu_s']:.1f} | {r['steps_per_s']:,.0f} | {r['steps_per_cpu_s']:,.0f} | {100 * r['env_share']:.0f} % | "
+              f"{100 * r['env_cpu_share']:.0f} % | {r['env_steps_per_cpu_s']:,.0f} |")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""benchmarks/train_speed.py: the case syntax, the per-case settings and one tiny timed case."""
+
+import os
+import sys
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+
+import train_speed  # noqa: E402
+
+from tests.tiny_config import ENV_ID, PPO_HP, SMALL  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("ppo:batched:256", "ALGO:VEC_ENV:N_ENVS:STEPS"),
+        ("a2c:batched:256:1000", "algo='a2c'"),
+        ("ppo:subproc:8:1000", "vec_env='subproc'"),
+        ("ppo:batched:x:1000", "integers"),
+        ("ppo:batched:0:1000", "N_ENVS must be >= 1"),
+        ("ppo:batched:256:100", "STEPS >= N_ENVS"),
+    ],
+)
+def test_bad_case(text, match):
+    with pytest.raises(ValueError, match=match):
+        train_speed.parse_case(text)
+
+
+def test_case_keeps_the_algorithm():
+    assert train_speed.parse_case("sac:dummy:1:3e3") == ("sac", "dummy", 1, 3000)
+    # PPO: the file's rollout (8 x 1024 = 8192 steps per update) over 256 copies
+    hp = {"n_envs": 8, "n_steps": 1024, "batch_size": 512}
+    ppo = train_speed.case_hyperparams(hp, "ppo", "batched", 256, 200_000)
+    assert (ppo["n_steps"], ppo["batch_size"], ppo["n_envs"], ppo["vec_env"]) == (32, 512, 256, "batched")
+    # SAC: one gradient step per two transitions, with 16 copies too
+    sac = train_speed.case_hyperparams({"n_envs": 1, "train_freq": 2, "gradient_steps": 1}, "sac", "batched", 16, 3000)
+    assert sac["gradient_steps"] / (sac["train_freq"] * sac["n_envs"]) == 1 / 2
+    assert sac["learning_starts"] == 300
+
+
+def test_tiny_case_is_timed():
+    hp = {**PPO_HP, "n_envs": 4, "vec_env": "batched", "n_steps": 16, "n_timesteps": 128, "residual": {"base": None, "scale": 1.0},
+          "env_kwargs": SMALL}
+    del hp["eval"]
+    res = train_speed.run_case(ENV_ID, hp, "ppo")
+    assert res["steps"] == 128
+    assert 0.0 < res["env_share"] < 1.0 and 0.0 < res["env_cpu_share"] < 1.0
+    assert res["steps_per_s"] == pytest.approx(res["steps"] / res["wall_s"])
+
+
+def test_overrides():
+    assert train_speed.parse_overrides(["n_epochs=2", "policy_kwargs={net_arch: [8]}"]) == {
+        "n_epochs": 2, "policy_kwargs": {"net_arch": [8]}}
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        train_speed.parse_overrides(["n_epochs"])
