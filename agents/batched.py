@@ -14,8 +14,12 @@ SB3's ``DummyVecEnv`` steps one Python environment after another; the SCOLE vect
   of single envs seeded the same way; later resets continue each copy's own generator.
 
 For the same seeds and actions it returns what ``DummyVecEnv([Monitor(gym.make(id)) ...])``
-returns (``tests/agents/test_batched.py``). A residual base (:mod:`agents.residual`) runs on the
-whole batch: ``applied = clip(base.predict(obs_batch) + scale * clip(a, -1, 1), -1, 1)``.
+returns (``tests/agents/test_batched.py``): the same dones, truncation flags and episode lengths,
+and observations and rewards equal to float32 rounding (the single env's fused step rounds
+differently in float64, which now and then moves an observation by one unit in its last
+place). A residual base (:mod:`agents.residual`) runs on the whole batch:
+``applied = clip(base.predict(obs_batch) + scale * clip(a, -1, 1), -1, 1)``, where the
+baselines' batched ``predict`` gives every row what it gets alone (``Baseline.commands``).
 
 Use it through the hyperparameter key ``vec_env: batched`` (:func:`agents.factory.make_vec_env`)
 or directly::
