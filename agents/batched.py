@@ -69,11 +69,13 @@ class BatchedVecEnv(VecEnv):
         residual: ``{"base": name or None, "scale": s, "base_kwargs": {...}}``: the applied action
             is ``clip(base + s a, -1, 1)``; with no base and ``s != 1`` it is ``s a`` (a pure
             agent with reduced authority), as :func:`agents.factory.make_env` builds it.
+        observation_transform: ``"asinh"`` (the env's own observation) or ``"linear"``
+            (:func:`agents.wrappers.linear_observation`).
         info_keys: per-step entries of the env's info to copy into every copy's info dict
             (default none: only what SB3 reads, which keeps a step of 1,024 copies cheap).
     """
 
-    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=()):
+    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform="asinh"):
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs={n_envs!r} is not allowed; allowed: an integer >= 1")
         env_kwargs = dict(env_kwargs or {})
@@ -83,7 +85,13 @@ class BatchedVecEnv(VecEnv):
         self.venv = cls(num_envs=int(n_envs), **env_kwargs)
         self.task = self.venv.task
         self.render_mode = None
-        super().__init__(int(n_envs), self.venv.single_observation_space, self.venv.single_action_space)
+        from .wrappers import LinearObservation, transform_observation
+
+        self._transform = transform_observation(observation_transform)
+        obs_space = self.venv.single_observation_space
+        if self._transform is not None:
+            obs_space = LinearObservation(gym.make(self.env_id, **env_kwargs)).observation_space
+        super().__init__(int(n_envs), obs_space, self.venv.single_action_space)
         self.info_keys = tuple(info_keys)
         res = dict(residual or {})
         n_act = self.action_space.shape[0]
@@ -122,7 +130,10 @@ class BatchedVecEnv(VecEnv):
         self._ep_length[:] = 0
         self._ep_start[:] = time.time()
         self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self._obs.copy()
+        return self._out(self._obs)
+
+    def _out(self, obs):
+        return obs.copy() if self._transform is None else self._transform(obs)
 
     def step_async(self, actions):
         self._actions = actions
@@ -151,7 +162,7 @@ class BatchedVecEnv(VecEnv):
             settled = m["settled"]
             for i in idx:
                 info = infos[i]
-                info["terminal_observation"] = obs[i].copy()
+                info["terminal_observation"] = self._out(obs[i])
                 info["TimeLimit.truncated"] = bool(truncated[i])
                 info["episode"] = {
                     "r": round(float(self._ep_return[i]), 6), "l": int(self._ep_length[i]), "t": round(now - self._t0, 6),
@@ -166,7 +177,7 @@ class BatchedVecEnv(VecEnv):
             self._ep_length[idx] = 0
             self._ep_start[idx] = now
         self._obs = obs
-        return obs.copy(), reward, done, infos
+        return self._out(obs), reward, done, infos
 
     def _observe_rows(self, m, idx):
         """Observations of the copies in ``idx`` alone: the sensor noise is drawn from their

@@ -1,0 +1,90 @@
+"""Augmented Random Search with every candidate in one batched environment.
+
+sb3-contrib's ``ARS`` (Mania, Guy and Recht 2018) perturbs the policy weights in ``n_delta``
+random directions, scores the ``2 n_delta`` candidates by their episode returns and steps along
+the return differences.  It evaluates the candidates one after another; :class:`BatchedARS`
+keeps its update rule and evaluates all of them at once on a
+:class:`agents.batched.BatchedVecEnv` of ``2 n_delta n_eval_episodes`` copies, copy ``c
+n_eval_episodes + e`` flying candidate ``c``: one batched step moves every candidate's
+episodes, an order of magnitude faster than the sequential loop.  A candidate and its mirror
+image (``+delta`` and ``-delta``) fly the same initial states (common random numbers), so their
+return difference measures the direction, not the draw.
+
+Only the linear policy (``policy="LinearPolicy"``) is batched; the candidates' actions are
+``clip(W_c obs, -1, 1)``.  Needs the ``contrib`` extra (``pip install -e ".[contrib]"``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+
+try:
+    from sb3_contrib import ARS
+except ImportError as exc:  # pragma: no cover - the optional extra
+    raise ImportError('BatchedARS needs sb3-contrib: pip install -e ".[contrib]"') from exc
+
+from .batched import BatchedVecEnv
+
+__all__ = ["BatchedARS"]
+
+
+class BatchedARS(ARS):
+    """sb3-contrib ``ARS`` whose candidates are evaluated together (see the module docstring).
+
+    ``env`` must be a :class:`~agents.batched.BatchedVecEnv` with exactly ``2 * n_delta *
+    n_eval_episodes`` copies (:meth:`n_envs_for` computes it) and ``terminate_on_settle`` as
+    the task wants it; every other argument is ARS's own.
+    """
+
+    @staticmethod
+    def n_envs_for(n_delta, n_eval_episodes=1):
+        """The number of env copies a :class:`BatchedARS` with these settings needs."""
+        return 2 * int(n_delta) * int(n_eval_episodes)
+
+    def _setup_model(self):
+        super()._setup_model()
+        env = self.env.unwrapped if hasattr(self.env, "unwrapped") else self.env
+        if not isinstance(env, BatchedVecEnv):
+            raise ValueError(f"BatchedARS needs an agents.batched.BatchedVecEnv, got {type(env).__name__}")
+        if self.env is not env:
+            raise ValueError("BatchedARS: no VecEnv wrapper (VecNormalize ...) is supported on its env")
+        need = self.n_envs_for(self.n_delta, self.n_eval_episodes)
+        if env.num_envs != need:
+            raise ValueError(f"BatchedARS needs 2 * n_delta * n_eval_episodes = {need} env copies, got {env.num_envs}")
+        layers = [m for m in self.policy.action_net.modules() if isinstance(m, th.nn.Linear)]
+        if len(layers) != 1 or layers[0].bias is not None or self.policy.squash_output:
+            raise ValueError('BatchedARS batches the linear policy only: policy="LinearPolicy" (no bias, no squashing)')
+        self._n_act, self._n_obs = layers[0].weight.shape
+        # the generator of the candidates' initial states (the ARS seed through SB3's seeding)
+        self._episode_rng = np.random.default_rng(self.seed)
+
+    def evaluate_candidates(self, candidate_weights, callback, async_eval):
+        env = self.env
+        n_cand, n_ep = self.pop_size, self.n_eval_episodes
+        W = candidate_weights.detach().cpu().numpy().astype(np.float64).reshape(n_cand, self._n_act, self._n_obs)
+        # copy c * n_ep + e flies candidate c; +delta (c < n_delta) and -delta share initial states
+        seeds = self._episode_rng.integers(0, 2**31 - 1, size=(self.n_delta, n_ep))
+        env._seeds = [int(s) for s in np.concatenate([seeds, seeds]).ravel()]
+        obs = env.reset().astype(np.float64)
+        owner = np.repeat(np.arange(n_cand), n_ep)
+        Wc = W[owner]
+        returns = np.zeros(env.num_envs)
+        lengths = np.zeros(env.num_envs, dtype=np.int64)
+        alive = np.ones(env.num_envs, dtype=bool)
+        self.ep_info_buffer = []
+        callback.on_rollout_start()
+        while alive.any():
+            act = np.clip(np.einsum("nij,nj->ni", Wc, obs), -1.0, 1.0).astype(np.float32)
+            obs, reward, done, _ = env.step(act)
+            obs = obs.astype(np.float64)
+            returns += np.where(alive, reward, 0.0)
+            lengths += alive
+            self.num_timesteps += int(alive.sum())
+            alive &= ~done
+            if callback.on_step() is False:
+                break
+        self._mimic_monitor_wrapper(returns, lengths)
+        callback.on_rollout_end()
+        per_cand = returns.reshape(n_cand, n_ep).sum(axis=1) + self.alive_bonus_offset * lengths.reshape(n_cand, n_ep).sum(axis=1)
+        return th.as_tensor(per_cand, dtype=th.float32, device=self.device)
