@@ -18,7 +18,7 @@ and in ``train.py`` (:func:`load_hyperparams`).  The file holds two top-level ma
     (``activation_fn``: ``nn.Tanh``, ``nn.ReLU``, ``nn.ELU``, ``nn.LeakyReLU``; in a mapping
     also the names ``tanh``, ``relu``, ``elu``, ``leaky_relu``);
   - ``n_timesteps``: the total training budget (environment steps, all envs together);
-  - ``n_envs``: parallel environments (``DummyVecEnv``, one process);
+  - ``n_envs``: parallel environments, in one process (``vec_env`` below says how);
   - ``normalize``: ``false``, ``true`` or ``{norm_obs, norm_reward, clip_obs, clip_reward}``
     (``VecNormalize``; its ``gamma`` is the algorithm's);
   - ``env_kwargs``: keyword arguments of the environment (JSON-serializable values only);
@@ -32,6 +32,10 @@ and in ``train.py`` (:func:`load_hyperparams`).  The file holds two top-level ma
     the base.  Without a wrapper the policy acts on the env's own action (a pure policy).
 
 * ``train.py`` (:data:`PROJECT_SECTION`), read by this project and ignored by rl-zoo3:
+
+  - ``vec_env``: ``dummy`` (default: SB3's ``DummyVecEnv`` of single envs, as rl-zoo3 trains)
+    or ``batched`` (every copy in one native batched env, :class:`agents.batched.BatchedVecEnv`:
+    the same episodes at several times the steps per second);
 
   - ``eval``: ``{every: steps, episodes: n, seed: s}`` for the periodic evaluation with
     ``scole_gym.evaluation.evaluate``;
@@ -67,6 +71,7 @@ __all__ = [
     "resolve_env_id",
     "PROJECT_KEYS",
     "PROJECT_SECTION",
+    "VEC_ENVS",
     "RESIDUAL_WRAPPER",
     "sb3_kwargs",
     "to_file_document",
@@ -76,13 +81,15 @@ __all__ = [
 ALGOS = ("ppo", "sac")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
-AGENT_KEYS = ("n_timesteps", "n_envs", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
+AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
+#: the training vector envs (``vec_env``)
+VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 _EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
 #: the keys of :data:`PROJECT_SECTION`
-PROJECT_KEYS = ("eval", "checkpoint_every", "save_replay_buffer")
+PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer")
 #: the dotted name of the residual wrapper in ``env_wrapper`` (rl-zoo3 imports it)
 RESIDUAL_WRAPPER = "agents.residual.ResidualWrapper"
 _WRAPPER_KEYS = ("base_controller", "scale", "base_kwargs")
@@ -244,6 +251,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     hp["n_envs"] = int(hp.get("n_envs", 1))
     if hp["n_timesteps"] < 1 or hp["n_envs"] < 1:
         raise ValueError(f"{source}: n_timesteps and n_envs must be >= 1, got {hp['n_timesteps']}, {hp['n_envs']}")
+    hp["vec_env"] = hp.get("vec_env", "dummy")
+    if hp["vec_env"] not in VEC_ENVS:
+        raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed; allowed: {list(VEC_ENVS)}")
     norm = hp.get("normalize", False)
     if norm is True:
         norm = dict(_NORMALIZE_KEYS)
