@@ -37,6 +37,9 @@ class BatchedARS(ARS):
     the task wants it; every other argument is ARS's own.
     """
 
+    #: a candidate and its mirror fly the same initial states (False: independent draws)
+    common_random_numbers = True
+
     @staticmethod
     def n_envs_for(n_delta, n_eval_episodes=1):
         """The number of env copies a :class:`BatchedARS` with these settings needs."""
@@ -65,7 +68,8 @@ class BatchedARS(ARS):
         W = candidate_weights.detach().cpu().numpy().astype(np.float64).reshape(n_cand, self._n_act, self._n_obs)
         # copy c * n_ep + e flies candidate c; +delta (c < n_delta) and -delta share initial states
         seeds = self._episode_rng.integers(0, 2**31 - 1, size=(self.n_delta, n_ep))
-        env._seeds = [int(s) for s in np.concatenate([seeds, seeds]).ravel()]
+        mirror = seeds if self.common_random_numbers else self._episode_rng.integers(0, 2**31 - 1, size=seeds.shape)
+        env._seeds = [int(s) for s in np.concatenate([seeds, mirror]).ravel()]
         obs = env.reset().astype(np.float64)
         owner = np.repeat(np.arange(n_cand), n_ep)
         Wc = W[owner]

@@ -1,0 +1,286 @@
+"""The learnability study: what makes a pure learned controller settle ``roll20``.
+
+Each row trains one learner for a wall-time budget on the batched environment
+(:class:`agents.batched.BatchedVecEnv`), then scores it with the shared evaluator on 20
+randomized episodes (seeds 2000-2019) and appends a line to ``--csv``::
+
+    python benchmarks/learnability.py --list                       # the rows
+    python benchmarks/learnability.py ars-linear --minutes 5 --seed 0
+    python benchmarks/learnability.py ars-linear --minutes 5 --dynamics nonlinear   # evaluated there too
+
+Every row is a pure policy on the bang-bang reference (no classical controller in the loop)
+unless it says otherwise; the recorded table and its commands are in ``docs/results.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+ENV_ID = "scole_gym/OrbitSlew-v0"
+BASE_KW = {"maneuver": "roll20", "randomize": {"initial": 1.0}}
+
+#: name -> (what changed, settings); learner "ars" (BatchedARS, linear policy) or "ppo" (SB3 PPO)
+ROWS = {
+    "nothing": ("doing nothing: the bang-bang reference alone", {"learner": "none"}),
+    "ppo-shipped": ("PPO, the former pure settings (MLP 64x64, asinh observation, 5 % authority)",
+                    {"learner": "ppo", "scale": 0.05, "transform": "asinh", "net": [64, 64], "log_std": -1.0}),
+    "ppo-linear": ("PPO, linear policy (no hidden layer) on the linear observation, 10 % authority",
+                   {"learner": "ppo", "scale": 0.1, "transform": "linear", "net": [], "log_std": -1.0}),
+    "bc-ppo": ("PPO from a policy cloned from TrackingLQR (MLP 64x64, full authority)",
+               {"learner": "bc-ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0}),
+    "ars-asinh": ("ARS, linear policy on the asinh observation (10 % authority)",
+                  {"learner": "ars", "scale": 0.1, "transform": "asinh"}),
+    "ars-linear": ("ARS, linear policy on the linear observation (10 % authority): the shipped settings",
+                   {"learner": "ars", "scale": 0.1, "transform": "linear"}),
+    "ars-full-authority": ("ARS as ars-linear, full authority", {"learner": "ars", "scale": 1.0, "transform": "linear"}),
+    "ars-3pct": ("ARS as ars-linear, 3 % authority", {"learner": "ars", "scale": 0.03, "transform": "linear"}),
+    "ars-horizon30": ("ARS as ars-linear, training episodes cut at 30 s (evaluated on the full 53 s)",
+                      {"learner": "ars", "scale": 0.1, "transform": "linear", "train_kw": {"max_time_s": 30.0}}),
+    "ars-no-bonus": ("ARS as ars-linear, no settle bonus", {"learner": "ars", "scale": 0.1, "transform": "linear",
+                                                            "train_kw": {"reward_weights": {"settle_bonus": 0.0}}}),
+    "ars-bonus10": ("ARS as ars-linear, settle bonus 10", {"learner": "ars", "scale": 0.1, "transform": "linear",
+                                                           "train_kw": {"reward_weights": {"settle_bonus": 10.0}}}),
+    "ars-no-crn": ("ARS as ars-linear, mirror candidates on independent initial states",
+                   {"learner": "ars", "scale": 0.1, "transform": "linear", "crn": False}),
+    "ars-residual-time-optimal": ("ARS, linear residual (2 % authority, zero start) over TimeOptimal, reference none",
+                                  {"learner": "ars", "scale": 0.02, "transform": "linear", "base": "time-optimal",
+                                   "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
+    "ars-lab": ("ARS as ars-linear on LabSlew-v0", {"learner": "ars", "scale": 0.1, "transform": "linear", "env": "scole_gym/LabSlew-v0"}),
+    "ars-moonshot-linear": ("ARS, linear policy flying the whole slew (reference none, full authority, linear observation)",
+                            {"learner": "ars", "scale": 1.0, "transform": "linear", "delta_std": 0.002,
+                             "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
+    "ars-moonshot-asinh": ("ARS, linear policy flying the whole slew (reference none, full authority, asinh observation)",
+                           {"learner": "ars", "scale": 1.0, "transform": "asinh",
+                            "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
+    "ars-nonlinear": ("ARS as ars-linear, trained on the nonlinear dynamics",
+                      {"learner": "ars", "scale": 0.1, "transform": "linear", "train_kw": {"dynamics": "nonlinear"}}),
+}
+FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_dynamics", "episodes",
+          "settled_fraction", "settling_time_s", "settling_time_s_std", "final_pointing_error_deg",
+          "final_pointing_error_deg_max", "return"]
+
+
+class _Policy:
+    """The trained policy as a controller of the single env: transform, policy, authority, and
+    the residual base (built for the evaluation env by ``for_env``)."""
+
+    def __init__(self, predict, scale, transform, base=None):
+        from agents.wrappers import transform_observation
+
+        self._predict, self.scale, self._t = predict, scale, transform_observation(transform)
+        self.base_name, self.base = base, None
+
+    def for_env(self, env):
+        if self.base_name is not None:
+            from agents.residual import make_base
+
+            self.base = make_base(self.base_name, env)
+        return self
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = observation if self._t is None else self._t(observation)
+        a = self.scale * np.clip(np.asarray(self._predict(o), dtype=np.float32), -1.0, 1.0)
+        if self.base is not None:
+            a = np.clip(self.base.predict(observation)[0] + a, -1.0, 1.0)
+        return a.astype(np.float32), state
+
+
+def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
+    from agents.ars import BatchedARS
+    from agents.batched import BatchedVecEnv
+
+    n_delta, n_ep = cfg.get("n_delta", 16), cfg.get("n_eval_episodes", 4)
+    venv = BatchedVecEnv(cfg.get("env", ENV_ID), BatchedARS.n_envs_for(n_delta, n_ep), kw,
+                         residual={"base": cfg.get("base"), "scale": cfg["scale"]}, observation_transform=cfg["transform"])
+    model = BatchedARS("LinearPolicy", venv, n_delta=n_delta, n_top=cfg.get("n_top", 8), learning_rate=cfg.get("lr", 0.02),
+                       delta_std=cfg.get("delta_std", 0.02), n_eval_episodes=n_ep, seed=seed, device="cpu")
+    if cfg.get("crn") is False:
+        model.common_random_numbers = False
+    t0, next_eval = time.time(), 0.0
+    while time.time() - t0 < 60 * minutes:
+        if curve is not None and time.time() - t0 >= next_eval:
+            curve(lambda o: model.predict(o, deterministic=True)[0], model.num_timesteps, time.time() - t0)
+            next_eval += 30.0
+        model.learn(1, reset_num_timesteps=False)
+        progress(model.num_timesteps, time.time() - t0)
+    return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
+
+
+def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.batched import BatchedVecEnv
+
+    venv = BatchedVecEnv(ENV_ID, 256, {**kw, "terminate_on_settle": False},
+                         residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
+    venv.seed(seed)
+    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=0.995)
+    net = cfg["net"]
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=4096, n_epochs=5, learning_rate=3e-4, gamma=0.995,
+                gae_lambda=0.95, clip_range=0.2, target_kl=0.02, seed=seed, device="cpu",
+                policy_kwargs={"net_arch": {"pi": net, "vf": [64, 64]}, "activation_fn": torch.nn.Tanh, "log_std_init": cfg["log_std"]})
+    if clone_from is not None:
+        _behaviour_clone(model, clone_from, kw)
+    t0 = time.time()
+
+    class Stop(BaseCallback):
+        def _on_step(self):
+            progress(self.num_timesteps, time.time() - t0)
+            return time.time() - t0 < 60 * minutes
+
+    model.learn(10**12, callback=Stop())
+    return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
+
+
+def _behaviour_clone(model, teacher_name, kw, episodes=64, epochs=300):
+    """Fit the PPO actor's mean to a classical controller's actions on its own rollouts."""
+    import gymnasium as gym
+    import torch
+
+    from agents.batched import BatchedVecEnv
+    from baselines import make_baseline
+
+    venv = BatchedVecEnv(ENV_ID, episodes, {**kw, "terminate_on_settle": False})
+    venv.seed(10_000)
+    teacher = make_baseline(teacher_name, gym.make(ENV_ID, **kw))
+    obs, xs, ys = venv.reset(), [], []
+    for _ in range(venv.task.max_steps):
+        act, _ = teacher.predict(obs)
+        xs.append(obs.copy())
+        ys.append(act)
+        obs, *_ = venv.step(act)
+    x = torch.as_tensor(np.concatenate(xs))
+    y = torch.as_tensor(np.concatenate(ys))
+    pol = model.policy
+    opt = torch.optim.Adam(pol.parameters(), lr=1e-3)
+    for _ in range(epochs):
+        for idx in torch.randperm(len(x)).split(4096):
+            mean = pol.action_net(pol.mlp_extractor.forward_actor(pol.extract_features(x[idx], pol.pi_features_extractor)))
+            loss = ((mean - y[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+
+def _curve_writer(path, name, seed, cfg):
+    """A learning-curve recorder (5 evaluation episodes, seeds 1000-1004) appending to ``path``."""
+    if path is None:
+        return None
+    from scole_gym.evaluation import evaluate
+
+    def record(predict, steps, wall):
+        controller = _Policy(predict, cfg.get("scale", 1.0), cfg.get("transform", "asinh"), cfg.get("base"))
+        s = evaluate(controller, cfg.get("env", ENV_ID), episodes=5, seed=1000, env_kwargs={**BASE_KW, **cfg.get("eval_kw", {})},
+                     progress=False).summary
+        new = not os.path.exists(path)
+        with open(path, "a", newline="") as f:
+            w = csv.writer(f)
+            if new:
+                w.writerow(["row", "seed", "steps", "wall_s", "settled_fraction", "final_pointing_error_deg", "return"])
+            w.writerow([name, seed, steps, round(wall, 1), s["settled_fraction"], s["final_pointing_error_deg"], s["return"]])
+
+    return record
+
+
+def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curve_csv=None):
+    """Train row ``name`` and evaluate it; returns one dict per evaluation dynamics."""
+    from scole_gym.evaluation import evaluate
+
+    what, cfg = ROWS[name]
+    kw = {**BASE_KW, **cfg.get("train_kw", {})}
+    bar = _bar(progress, minutes)
+    if cfg["learner"] == "none":
+        predict, steps, wall = (lambda o: np.zeros(o.shape[:-1] + (5,), np.float32)), 0, 0.0
+    elif cfg["learner"] == "ars":
+        predict, steps, wall = _train_ars(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
+    elif cfg["learner"] == "ppo":
+        predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar)
+    else:
+        predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar, clone_from="tracking-lqr")
+    controller = _Policy(predict, cfg.get("scale", 1.0), cfg.get("transform", "asinh"), cfg.get("base"))
+    rows = []
+    for dyn in eval_dynamics:
+        res = evaluate(controller, cfg.get("env", ENV_ID), episodes=episodes, seed=2000,
+                       env_kwargs={**BASE_KW, **cfg.get("eval_kw", {}), "dynamics": dyn}, progress=False)
+        eps = res.episodes
+        settle = np.array([e["settling_time_s"] for e in eps], dtype=float)
+        fin = np.array([e["final_pointing_error_deg"] for e in eps], dtype=float)
+        ok = np.isfinite(settle)
+        rows.append({
+            "row": name, "what": what, "learner": cfg["learner"], "seed": seed, "minutes": minutes, "steps": steps,
+            "wall_s": round(wall, 1), "eval_dynamics": dyn, "episodes": episodes,
+            "settled_fraction": float(ok.mean()),
+            "settling_time_s": float(settle[ok].mean()) if ok.any() else math.inf,
+            "settling_time_s_std": float(settle[ok].std(ddof=1)) if ok.sum() > 1 else math.nan,
+            "final_pointing_error_deg": float(fin.mean()), "final_pointing_error_deg_max": float(fin.max()),
+            "return": float(res.summary["return"]),
+        })
+    return rows
+
+
+def _bar(progress, minutes):
+    if not progress:
+        return lambda steps, wall: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=int(60 * minutes), unit="s", desc="training (wall s)")
+
+    def update(steps, wall):
+        bar.n = min(int(wall), bar.total)
+        bar.set_postfix(steps=f"{steps:,}", refresh=False)
+        bar.refresh()
+
+    return update
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python benchmarks/learnability.py", description=__doc__.splitlines()[0])
+    ap.add_argument("rows", nargs="*", help="row names (see --list)")
+    ap.add_argument("--list", action="store_true", help="list the rows and exit")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--minutes", type=float, default=5.0, help="training wall time per row")
+    ap.add_argument("--dynamics", default="perturbation,nonlinear", help="evaluation dynamics, comma-separated")
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--csv", default="runs/learnability.csv")
+    ap.add_argument("--curve-csv", default=None, help="ARS rows: a learning curve (every 30 s of training) appended here")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    if args.list or not args.rows:
+        for k, (what, _) in ROWS.items():
+            print(f"{k:20s} {what}")
+        return 0
+    bad = [r for r in args.rows if r not in ROWS]
+    if bad:
+        ap.error(f"unknown row(s) {bad}; allowed: {list(ROWS)}")
+    dyn = [d for d in args.dynamics.split(",") if d]
+    import torch
+
+    torch.set_num_threads(1)
+    os.makedirs(os.path.dirname(os.path.abspath(args.csv)), exist_ok=True)
+    for name in args.rows:
+        for r in run_row(name, args.seed, args.minutes, dyn, args.episodes, progress=not args.no_progress, curve_csv=args.curve_csv):
+            new = not os.path.exists(args.csv)
+            with open(args.csv, "a", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=FIELDS)
+                if new:
+                    w.writeheader()
+                w.writerow(r)
+            print(json.dumps(r))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
