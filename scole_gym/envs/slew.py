@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions
+from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions, as_action
 
 _DOC = """
     ## Description
@@ -68,9 +68,11 @@ _DOC = """
     At rest at the initial attitude. For ``maneuver="hold"`` the structure starts ringing in its
     first two modes, each giving a LOS error of 5 tolerances. ``randomize={{"initial": s}}`` adds a
     uniform deviation of s scale units to every state entry; ``"stiffness"``, ``"damping"``,
-    ``"mass"`` (relative spreads) draw ``n_variants`` (default 4) perturbed structures once, from
-    the generator of the first reset, and each reset picks one of them or the nominal one. The
-    zero-order maneuver and the observation scales always come from the nominal model.
+    ``"mass"`` (relative spreads) build ``n_variants`` (default 4) perturbed structures once, from
+    a generator of their own seeded by ``"variant_seed"`` (default 0), so that the same options
+    give the same structures in every env and the same reset seed gives the same episode
+    whenever it is given; each reset picks one of them or the nominal one. The zero-order
+    maneuver and the observation scales always come from the nominal model.
 
     ## Episode End
 
@@ -79,7 +81,15 @@ _DOC = """
       (``terminate_on_settle=False`` runs on to the time limit);
     * ``terminated`` when diverged: a non-finite state or a pointing error beyond the maneuver
       angle + 30 deg (``info["diverged"]``, with the penalty);
-    * ``truncated`` at ``max_time_s`` (default: slew time + {extra} s).
+    * ``truncated`` at ``max_time_s`` (default: slew time + {extra} s), that is after
+      ``env.unwrapped.max_episode_steps`` = ceil(max_time_s / control_dt) steps.
+
+    The env enforces this limit itself, so ``env.spec.max_episode_steps`` is ``None``: the
+    number depends on the options (the maneuver's slew time, ``max_time_s``, ``control_dt``),
+    and a fixed registered value would make ``gymnasium.make`` add a ``TimeLimit`` that cuts
+    longer slews short (and would be passed to the vector entry point as an option). Read
+    ``env.unwrapped.max_episode_steps`` (the vector env: ``envs.unwrapped.max_episode_steps``),
+    for example for sb3-contrib's ``TimeFeatureWrapper(env, max_steps=...)``.
 
     ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j``, ``settled``,
     ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
@@ -166,20 +176,38 @@ class SCOLESlewEnv(gym.Env):
         self._needs_reset = True
         self._step_one = self.task.step_one
 
+    def __getstate__(self):
+        # a display window does not travel (the copy opens its own); the bound fast step is
+        # bound again to the copy's task
+        state = self.__dict__.copy()
+        state["_window"] = None
+        state.pop("_step_one", None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._step_one = self.task.step_one
+
     @property
     def control_dt(self):
         return self.task.dt
 
     @property
     def max_time_s(self):
+        """The episode's time limit (s)."""
         return self.task.max_time_s
+
+    @property
+    def max_episode_steps(self):
+        """The steps after which an episode is truncated: ceil(max_time_s / control_dt)."""
+        return self.task.max_steps
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")
         self._rngs = [self.np_random]
-        self.task.ensure_variants(self.np_random)
+        self.task.ensure_variants()
         self.task.reset(np.array([0]), self._rngs)
         m = self.task.measure(np.zeros((1, 5)), update=False)
         self._last = m
@@ -199,7 +227,7 @@ class SCOLESlewEnv(gym.Env):
             if self.render_mode == "human":
                 self.render()
             return fast
-        m = self.task.step(action)
+        m = self.task.step(as_action(action, self.action_space.shape)[None, :])
         self._last = m
         obs = self.task.observe(m, self._rngs)[0]
         settled = bool(m["newly_settled"][0]) and self.task.opts.terminate_on_settle
@@ -241,9 +269,9 @@ class SCOLESlewEnv(gym.Env):
         from .rendering import render_frame
 
         task, model = self.task, self.model
-        if self._needs_reset and self._last is None:
+        if self._rngs is None:
             raise RuntimeError("call reset() before render()")
-        if self._last is None:  # after fast-path steps, measure the current state
+        if self._last is None:  # after fast-path steps (the last one too), measure the current state
             self._last = task.measure(task.last_du, update=False)
         x = self._last["x"][0]
         t = float(self._last["time_s"][0])

@@ -35,11 +35,31 @@ DEFAULT_REWARD_WEIGHTS = {
 }
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
 DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
-RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants")
+MAX_STEPS = 1_000_000  # steps per episode (max_time_s / control_dt)
+MAX_TABLE_GIB = 4.0  # memory of the per-step tables of one environment
+RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "variant_seed")
+_VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's
 _LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
 _atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
+
+
+def as_action(action, shape):
+    """``action`` as a float64 array of ``shape``; raises ValueError, naming the value and what is
+    allowed, for another shape, a complex or non-numeric value, a NaN or an infinity."""
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError):  # ragged nesting
+        _fail("action", action, f"a real array of shape {shape}")
+    if a.dtype.kind not in "fiu":
+        _fail("action", action, f"a real (float or integer) array of shape {shape}, not dtype {a.dtype}")
+    if a.shape != shape:
+        raise ValueError(f"action has shape {a.shape}; expected {shape}")
+    a = a.astype(np.float64, copy=False)
+    if not math.isfinite(float(a.sum())):  # a NaN or an infinity anywhere makes the sum one
+        raise ValueError(f"action must be finite, got {a.tolist()!r}")
+    return a
 
 
 def _fail(name, value, allowed):
@@ -127,6 +147,9 @@ class TaskOptions:
                 if key == "n_variants":
                     if isinstance(val, bool) or not isinstance(val, int) or not 1 <= val <= 64:
                         _fail("randomize['n_variants']", val, "an integer in [1, 64]")
+                elif key == "variant_seed":
+                    if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 0:
+                        _fail("randomize['variant_seed']", val, "an integer >= 0")
                 elif isinstance(val, bool) or not isinstance(val, (int, float)) or not (
                     math.isfinite(val) and 0 <= val < (10.0 if key == "initial" else 1.0)
                 ):
@@ -203,10 +226,19 @@ class _PerturbationSim:
         bufs = np.zeros((2, 6 + G.shape[1]))
         bufs[:, 0] = 1.0
         bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
-        self._G, self._M, self._MT = G, G[:, :n_x, :], None
+        self._G = G
         self._k_last = G.shape[0] - 1
         self.bufs = bufs
         self.cur = 0
+        self._bind_views()
+
+    #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
+    #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
+    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug")
+
+    def _bind_views(self):
+        bufs, n_x = self.bufs, self.n_x
+        self._M, self._MT = self._G[:, :n_x, :], None
         self._out1 = (bufs[0, 6:], bufs[1, 6:])
         self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
         #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
@@ -214,7 +246,19 @@ class _PerturbationSim:
         self.du_slots = (memoryview(bufs[0, 1:6]), memoryview(bufs[1, 1:6]))
         self.k_slot = memoryview(self.k)
         self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
-        self._aug = self._aug2[0]
+        self._aug = self._aug2[self.cur]
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        if "bufs" in state:  # fused: the views are made again on the copy's arrays
+            for key in self._VIEWS:
+                state.pop(key, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if "bufs" in state:
+            self._bind_views()
 
     def step_one(self, k):
         """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
@@ -366,6 +410,7 @@ class SlewTask:
         else:
             self.max_time_s = opts.max_time_s
         self.dt = opts.control_dt
+        self._check_horizon(model)
         self.max_steps = int(math.ceil(self.max_time_s / self.dt - 1e-9))
         self.act_idx = np.array(ACTUATORS[opts.actuators])
         self.u_max = model.u_max
@@ -385,6 +430,22 @@ class SlewTask:
         self.last_du = np.zeros((self.n_envs, 5))
 
     # ---- setup ----------------------------------------------------------------------------
+    def _check_horizon(self, model):
+        """The episode's steps and per-step tables must fit in memory (MAX_STEPS, MAX_TABLE_GIB)."""
+        steps = self.max_time_s / self.dt
+        n_x = 6 + 2 * model.dynamics.n_p
+        # the perturbation model keeps ~3 maps of n_x x (n_x + 6) per step
+        gib = steps * 8.0 * (3 * n_x * (n_x + 6) if self.opts.dynamics == "perturbation" else 64) / 2**30
+        if not (steps <= MAX_STEPS and gib <= MAX_TABLE_GIB):
+            why = "" if self.opts.max_time_s is not None else (
+                f" (the default: the {self.maneuver.duration:.6g} s slew + margin"
+                + (f", with model_overrides={self.opts.model_overrides!r})" if self.opts.model_overrides else ")"))
+            raise ValueError(
+                f"max_time_s={self.max_time_s!r}{why} at control_dt={self.dt!r} is {steps:.6g} steps, whose per-step "
+                f"tables need {gib:.3g} GiB; allowed: at most {MAX_STEPS:,} steps and {MAX_TABLE_GIB} GiB (a shorter "
+                "max_time_s, a larger control_dt or fewer n_modes)"
+            )
+
     def _setup_scales(self, model):
         """Scales that make every observation entry of order one (units of the tolerance)."""
         dyn = model.dynamics
@@ -530,12 +591,41 @@ class SlewTask:
             if self.feedforward:  # total = du + u0 at the interval's start
                 step_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
             sim.fuse_outputs(self._fused_rows, step_rows)
-            bufs = sim.bufs
+            self._fast_bufs = sim.bufs
         else:
-            bufs = np.zeros((1, self._o_tot + 5))
+            self._fast_bufs = np.zeros((1, self._o_tot + 5))
+        self._z_ext = np.zeros(n_x + 2)
+        self._bind_fast_path()
+
+    #: views into the task's and its simulator's arrays (the fast path's and the episode
+    #: counters' memoryviews): a copy or a pickle drops them and :meth:`__setstate__` makes them
+    #: again on the copy's arrays (numpy's copies do not keep one array a view of another)
+    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_fast_consts", "_last_fb")
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        for key in self._VIEWS:
+            state.pop(key, None)
+        fb = self._last_fb  # a view of one of the simulator's du slots: keep which one
+        state["_last_fb_slot"] = None if fb is None else next(i for i, v in enumerate(self._fast_du) if v is fb)
+        return state
+
+    def __setstate__(self, state):
+        slot = state.pop("_last_fb_slot")
+        self.__dict__.update(state)
+        self._episode_slots = (memoryview(self.in_spec_steps), memoryview(self.settled))
+        self._last_fb = None
+        if self._fast_ok:
+            self._fast_bufs = self.sim.bufs if self.sim.is_linear else self._fast_bufs
+            self._bind_fast_path()
+            if slot is not None:
+                self._last_fb = self._fast_du[slot]
+
+    def _bind_fast_path(self):
+        """The fast path's views of its buffers, and the tuple of what it reads."""
+        bufs, n_x = self._fast_bufs, self.sim.n_x
         self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot :]) for b in bufs]
         self._fast_du = [b[1:6] for b in bufs]
-        self._z_ext = np.zeros(n_x + 2)
         self._z = self._z_ext[:n_x]
         # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
         self._fast_consts = (
@@ -548,11 +638,19 @@ class SlewTask:
             self.max_time_s, self._duration, self.opts.terminate_on_settle,
         )
 
-    def ensure_variants(self, rng):
-        """Draw the randomized structures (once per task, from the first env's generator)."""
+    def ensure_variants(self):
+        """Build the randomized structures, once per task, from a generator of their own.
+
+        The generator is seeded by ``randomize["variant_seed"]`` (default 0), not drawn from
+        an episode's generator: the same options give the same structures in every env (single
+        or batched) and process, whatever seeds the resets are given, so that a reset seed
+        gives the same episode whenever it is given.  Each reset then picks one of them (or
+        the nominal one) from its episode's generator.
+        """
         rnd = self.opts.randomize
         if not rnd or self._variants is not None:
             return
+        rng = np.random.default_rng(np.random.SeedSequence(int(rnd.get("variant_seed", 0)), spawn_key=(_VARIANT_STREAM,)))
         n_var = int(rnd.get("n_variants", 4))
         self._n_variant_draws = n_var + 1  # each reset draws one (the nominal or a variant)
         if not any(rnd.get(key, 0.0) for key in ("stiffness", "damping", "mass")):
@@ -620,14 +718,9 @@ class SlewTask:
             self.last_du[i] = 0.0
 
     def scale_action(self, action):
-        """Validated action in [-1, 1] (clipped) -> 5-vector of commands (physical units)."""
-        a = np.asarray(action, dtype=np.float64)
-        expected = (self.n_envs, len(self.act_idx))
-        if a.shape != expected and not (self.n_envs == 1 and a.shape == expected[1:]):
-            raise ValueError(f"action has shape {a.shape}; expected {expected[1:] if self.n_envs == 1 else expected}")
-        a = a.reshape(expected)
-        if not math.isfinite(float(a.sum())):  # a NaN or an infinity anywhere makes the sum one
-            raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
+        """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
+        (physical units)."""
+        a = as_action(action, (self.n_envs, len(self.act_idx)))
         u = np.zeros((self.n_envs, 5))
         u[:, self.act_idx] = np.minimum(np.maximum(a, -1.0), 1.0) * self.u_max[self.act_idx]
         return u
@@ -775,12 +868,8 @@ class SlewTask:
          energy_in_spec, rate_tol2, dwell_steps, diverge_deg, energy_ref, inv_umax, factors,
          dt, max_time, duration, terminate_on_settle) = self._fast_consts
         a = action
-        if type(a) is not np.ndarray or a.dtype.kind != "f":
-            a = np.asarray(a, dtype=np.float64)
-        if a.shape != act_shape:
-            if a.shape != (1,) + act_shape:
-                raise ValueError(f"action has shape {a.shape}; expected {act_shape}")
-            a = a[0]
+        if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
+            a = as_action(a, act_shape)
         al = a.tolist()
         s = sum(al)
         if not (-_INF < s < _INF) and not all(map(_isfinite, al)):

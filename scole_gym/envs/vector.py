@@ -41,6 +41,11 @@ class SCOLESlewVectorEnv(VectorEnv):
         self._rngs = None
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
 
+    @property
+    def max_episode_steps(self):
+        """The steps after which a copy's episode is truncated (see the single env's docs)."""
+        return self.task.max_steps
+
     def reset(self, *, seed=None, options=None):
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")
@@ -54,7 +59,7 @@ class SCOLESlewVectorEnv(VectorEnv):
                 raise ValueError(f"seed has {len(seeds)} entries; expected num_envs={self.num_envs}")
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._np_random = self._rngs[0]
-        self.task.ensure_variants(self._rngs[0])
+        self.task.ensure_variants()
         self.task.reset(np.arange(self.num_envs), self._rngs)
         self._prev_done[:] = False
         m = self.task.measure(np.zeros((self.num_envs, 5)), update=False)

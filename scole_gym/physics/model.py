@@ -33,7 +33,7 @@ from .perturbation import PerturbationModel
 from .rotation import skew
 from .structure import discretize_appendage
 
-__all__ = ["SCOLEModel", "make_model", "CONFIGS", "free_free_modes"]
+__all__ = ["SCOLEModel", "ReferenceCommand", "make_model", "CONFIGS", "free_free_modes"]
 
 CONFIGS = ("orbit", "lab")
 _PARAMETER_CLASSES = {"orbit": OrbitParameters, "lab": LabParameters}
@@ -107,6 +107,12 @@ def _cable_matrices(p, structure_mass):
     return M_cab, K, psi_B[:, 0]
 
 
+def _changed(params):
+    """The fields of ``params`` that differ from their defaults (for error messages)."""
+    default = type(params)().to_dict()
+    return {k: v for k, v in params.to_dict().items() if v != default[k]}
+
+
 class SCOLEModel:
     """See the module docstring."""
 
@@ -123,7 +129,17 @@ class SCOLEModel:
                 f"got {n_modes!r}"
             )
         self.full_mass_model = mm
-        w, vecs = free_free_modes(mm, self.n_modes)
+        try:
+            w, vecs = free_free_modes(mm, self.n_modes)
+        except np.linalg.LinAlgError as e:
+            raise ValueError(f"the parameters {_changed(params)} give no elastic modes ({e}); allowed: a mass "
+                             "matrix that stays positive definite in floating point") from None
+        if not (np.all(np.isfinite(w)) and w.min() > 0):
+            raise ValueError(
+                f"the parameters {_changed(params)} give elastic frequencies {np.round(w[:3], 6).tolist()} rad/s "
+                "(the lowest: not finite and > 0 in floating point, so the stiffness and the inertia are too far "
+                "apart); allowed: parameters whose elastic frequencies are finite and > 0"
+            )
         self.modal_frequencies_rad = w
         self.modal_frequencies_hz = w / (2 * math.pi)
         self.mode_shapes = vecs
@@ -214,54 +230,9 @@ class SCOLEModel:
         )
 
     def reference_command(self, maneuver):
-        """u0(t) -> (..., 5): the zero-order shuttle moments, reflector forces zero."""
-        inertia = self.dynamics.rigid_inertia
-        grav = self.dynamics.rigid_gravity_torque if self.config == "lab" else None
-
-        Je = inertia @ maneuver.axis
-        gyro = np.cross(maneuver.axis, Je)
-        T, alpha = maneuver.duration, maneuver.alpha
-        ex, ey, ez = maneuver.axis.tolist()
-        e3 = (ex, ey, ez)
-        if grav is not None:
-            g_I = self.dynamics.g_inertial.tolist()
-            S0 = self.dynamics.S0.tolist()
-
-        def u0(t):
-            if np.ndim(t) == 0:  # fast scalar path (called at every integrator stage)
-                t = float(t)
-                if t < 0.0 or t >= T:
-                    td = tdd = 0.0
-                elif t < T / 2:
-                    td, tdd = alpha * t, alpha
-                else:
-                    td, tdd = alpha * (T - t), -alpha
-                out = np.zeros(5)
-                out[:3] = tdd * Je + (td * td) * gyro
-                if grav is not None:
-                    # the weight's moment about B at the nominal attitude, in plain floats:
-                    # S0 x (C0 g) with C0 = R(axis, theta)^T
-                    if t <= 0.0:
-                        th = 0.0
-                    elif t < T / 2:
-                        th = 0.5 * alpha * t * t
-                    elif t < T:
-                        th = maneuver.angle - 0.5 * alpha * (T - t) ** 2
-                    else:
-                        th = maneuver.angle
-                    c, s_ = math.cos(th), math.sin(th)
-                    gv = g_I  # inertial gravity; C0 g = g c + (g x e) s + e (e.g)(1 - c) (rotation by -theta)
-                    eg = ex * gv[0] + ey * gv[1] + ez * gv[2]
-                    gxe = (gv[1] * ez - gv[2] * ey, gv[2] * ex - gv[0] * ez, gv[0] * ey - gv[1] * ex)
-                    gb = [gv[i] * c + gxe[i] * s_ + e3[i] * eg * (1 - c) for i in range(3)]
-                    out[0] -= S0[1] * gb[2] - S0[2] * gb[1]
-                    out[1] -= S0[2] * gb[0] - S0[0] * gb[2]
-                    out[2] -= S0[0] * gb[1] - S0[1] * gb[0]
-                return out
-            M = maneuver.command(t, inertia, grav)
-            return np.concatenate([M, np.zeros(M.shape[:-1] + (2,))], axis=-1)
-
-        return u0
+        """u0(t) -> (..., 5): the zero-order shuttle moments, reflector forces zero
+        (a :class:`ReferenceCommand`, which pickles)."""
+        return ReferenceCommand(self, maneuver)
 
     def perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True):
         """The discretized first-order model about ``maneuver`` (cached per model instance).
@@ -312,6 +283,62 @@ class SCOLEModel:
         lines = [f"SCOLE model: config={self.config}, n_modes={self.n_modes}, n_elements={self.params.n_elements}"]
         lines.append("frequencies (Hz): " + ", ".join(f"{f:.4f}" for f in self.frequencies_hz[:10]))
         return "\n".join(lines)
+
+
+class ReferenceCommand:
+    """The zero-order command of a maneuver on a model: ``u0(t) -> (..., 5)``, the shuttle
+    moments that fly the rigid body along the bang-bang slew (against gravity in the
+    laboratory), the reflector forces zero.  Built by :meth:`SCOLEModel.reference_command`; a
+    plain object (not a closure), so that models, environments and controllers pickle."""
+
+    def __init__(self, model, maneuver):
+        dyn = model.dynamics
+        self.maneuver = maneuver
+        self.inertia = dyn.rigid_inertia
+        self.gravity_torque = dyn.rigid_gravity_torque if model.config == "lab" else None
+        self.Je = self.inertia @ maneuver.axis
+        self.gyro = np.cross(maneuver.axis, self.Je)
+        self.T, self.alpha = maneuver.duration, maneuver.alpha
+        self.e3 = tuple(maneuver.axis.tolist())
+        if self.gravity_torque is not None:
+            self.g_I = dyn.g_inertial.tolist()
+            self.S0 = dyn.S0.tolist()
+
+    def __call__(self, t):
+        if np.ndim(t) == 0:  # fast scalar path (called at every integrator stage)
+            t = float(t)
+            T, alpha = self.T, self.alpha
+            if t < 0.0 or t >= T:
+                td = tdd = 0.0
+            elif t < T / 2:
+                td, tdd = alpha * t, alpha
+            else:
+                td, tdd = alpha * (T - t), -alpha
+            out = np.zeros(5)
+            out[:3] = tdd * self.Je + (td * td) * self.gyro
+            if self.gravity_torque is not None:
+                # the weight's moment about B at the nominal attitude, in plain floats:
+                # S0 x (C0 g) with C0 = R(axis, theta)^T
+                if t <= 0.0:
+                    th = 0.0
+                elif t < T / 2:
+                    th = 0.5 * alpha * t * t
+                elif t < T:
+                    th = self.maneuver.angle - 0.5 * alpha * (T - t) ** 2
+                else:
+                    th = self.maneuver.angle
+                c, s_ = math.cos(th), math.sin(th)
+                gv, S0, e3 = self.g_I, self.S0, self.e3  # C0 g = g c + (g x e) s + e (e.g)(1 - c)
+                ex, ey, ez = e3
+                eg = ex * gv[0] + ey * gv[1] + ez * gv[2]
+                gxe = (gv[1] * ez - gv[2] * ey, gv[2] * ex - gv[0] * ez, gv[0] * ey - gv[1] * ex)
+                gb = [gv[i] * c + gxe[i] * s_ + e3[i] * eg * (1 - c) for i in range(3)]
+                out[0] -= S0[1] * gb[2] - S0[2] * gb[1]
+                out[1] -= S0[2] * gb[0] - S0[0] * gb[2]
+                out[2] -= S0[0] * gb[1] - S0[1] * gb[0]
+            return out
+        M = self.maneuver.command(t, self.inertia, self.gravity_torque)
+        return np.concatenate([M, np.zeros(M.shape[:-1] + (2,))], axis=-1)
 
 
 _MODEL_CACHE: dict = {}
