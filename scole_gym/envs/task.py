@@ -35,7 +35,7 @@ DEFAULT_REWARD_WEIGHTS = {
 }
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
 DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
-MAX_STEPS = 1_000_000  # steps per episode (max_time_s / control_dt)
+MAX_STEPS = 200_000  # steps per episode (max_time_s / control_dt)
 MAX_TABLE_GIB = 4.0  # memory of the per-step tables of one environment
 RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "variant_seed")
 _VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's

@@ -288,6 +288,24 @@ class NonlinearDynamics:
         """(quaternion rate (4 floats), wdot) for quaternion p (4 floats) and z = x[4:]."""
         raise NotImplementedError
 
+    def _bind_fast_views(self):
+        """Make the views of the feature vector ``_fs`` that the fast path writes into."""
+
+    #: views of ``_fs``: a copy or a pickle drops them and makes them again on the copy's ``_fs``
+    #: (numpy's copies do not keep one array a view of another)
+    _FAST_VIEWS = ("_fs_u", "_fs_qd", "_fs_omqd", "_fs_ec", "_fs_ecd")
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        for key in self._FAST_VIEWS:
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if "_fs" in state:
+            self._bind_fast_views()
+
     def elastic_coordinates(self, zeta):
         return zeta[..., : self.n]
 
@@ -600,7 +618,10 @@ class OrbitDynamics(NonlinearDynamics):
 
         self._fit_rhs(f_lin, sigma, n_py, 3, [0, 1, 2])
         self._f3n2 = 3.0 * self.orbit_rate**2
-        s = self._fs[self._fn_py :]
+        self._bind_fast_views()
+
+    def _bind_fast_views(self):
+        n, s = self.n, self._fs[self._fn_py :]
         self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
         self._fs_omqd = s[5 + n :].reshape(3, n)
 
@@ -866,14 +887,17 @@ class LabDynamics(NonlinearDynamics):
             return f.reshape(n_s, nq, -1)
 
         self._fit_rhs(f_lin, sigma, 13, 6, [3, 4, 5])
-        s = self._fs[self._fn_py :]
-        self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
-        self._fs_omqd = s[5 + n : 5 + 4 * n].reshape(3, n)
-        self._fs_ec, self._fs_ecd = s[5 + 4 * n : 5 + 4 * n + n_c], s[5 + 4 * n + n_c :]
+        self._bind_fast_views()
         self._fskP = np.zeros((3 + n, 3))
         self._fskP[3:] = self.P.T
         self._fgz = float(self.g_inertial[2])  # g_inertial = [0, 0, -gravity]
         self._fws2 = self.friction_smoothing_rate**2
+
+    def _bind_fast_views(self):
+        n, n_c, s = self.n, self.n_c, self._fs[self._fn_py :]
+        self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
+        self._fs_omqd = s[5 + n : 5 + 4 * n].reshape(3, n)
+        self._fs_ec, self._fs_ecd = s[5 + 4 * n : 5 + 4 * n + n_c], s[5 + 4 * n + n_c :]
 
     def _fast_core(self, zeta, w, om, u, C, gb):
         """wdot for one state; om = w[:3] and gb = C g (body axes) as Python floats."""
