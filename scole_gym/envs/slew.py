@@ -26,8 +26,8 @@ _DOC = """
     ``Box(-1, 1, (n_act,), float32)``, scaled to the actuator limits. With
     ``reference="bang-bang"`` the action is the feedback added to the zero-order bang-bang
     command; with ``reference="none"`` it is the whole command. The total command saturates at
-    the limits; actions outside [-1, 1] are clipped; a NaN, infinite or wrongly shaped action
-    raises ``ValueError``.
+    the limits; actions outside [-1, 1] are clipped; a NaN, infinite, complex or non-numeric
+    action, or one of another shape than ``(n_act,)`` (``(1, n_act)`` too), raises ``ValueError``.
 
     | index (actuators="both") | meaning | min | max | unit |
     |---|---|---|---|---|
