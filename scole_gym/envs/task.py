@@ -638,14 +638,15 @@ class SlewTask:
             self.max_time_s, self._duration, self.opts.terminate_on_settle,
         )
 
-    def ensure_variants(self):
+    def ensure_variants(self, rng=None):
         """Build the randomized structures, once per task, from a generator of their own.
 
         The generator is seeded by ``randomize["variant_seed"]`` (default 0), not drawn from
         an episode's generator: the same options give the same structures in every env (single
         or batched) and process, whatever seeds the resets are given, so that a reset seed
         gives the same episode whenever it is given.  Each reset then picks one of them (or
-        the nominal one) from its episode's generator.
+        the nominal one) from its episode's generator.  ``rng`` is not used (callers that
+        pass an episode's generator get the same structures).
         """
         rnd = self.opts.randomize
         if not rnd or self._variants is not None:
