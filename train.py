@@ -1,12 +1,14 @@
-"""Train a PPO or SAC agent on a SCOLE slew environment, then compare it with the baselines.
+"""Train a PPO, SAC or ARS agent on a SCOLE slew environment, then compare it with the baselines.
 
     python train.py                                    # residual PPO over TimeOptimal, OrbitSlew-v0
     python train.py --algo sac --timesteps 100000 --seed 1
     python train.py --env LabSlew-v0 --env-kwargs '{"maneuver": "roll20", "n_modes": 6}'
     python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml   # a pure policy, no base
     python train.py --resume                           # continue runs/OrbitSlew-v0_ppo_0
+    python train.py --algo ars                         # a pure linear policy by random search (the contrib extra)
 
-The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``--hyperparams``),
+The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or, where there is none,
+as for ARS, ``agents/hyperparams/pure/<EnvName>_<algo>.yml``; or ``--hyperparams``),
 with the command-line overrides applied; the resolved set is saved in the run directory.  The
 default agent is residual: its action is a correction, ``residual.scale`` (a fraction of the
 actuator limits) at most, added to a stabilizing base controller (``--residual``).
@@ -33,6 +35,11 @@ many steps (so an interrupted run resumed with the same arguments completes its 
 larger ``--timesteps`` to train further).  Training runs in whole rollouts (PPO: ``n_envs x
 n_steps`` steps per update; SAC: ``n_envs x train_freq``), so the steps left are rounded up to a
 whole number of them; the start message says so and the progress bar counts the rounded steps.
+ARS (``--algo ars``: sb3-contrib's Augmented Random Search, :class:`agents.ars.BatchedARS`, from
+the ``contrib`` extra) trains whole iterations -- ``2 n_delta`` candidates x ``n_eval_episodes``
+episodes, whose lengths are not known in advance (an episode ends when it settles) -- until
+the model has seen at least the budget, so its last iteration overshoots it; its bar counts
+the model's steps towards the budget.
 Ctrl-C or SIGTERM saves a checkpoint (and ``model.zip``) first.
 
 Mistakes in the command line, the hyperparameter file or the env options (``--env-kwargs``, which
@@ -61,15 +68,19 @@ RESIDUAL_CHOICES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang", "none")
 
 def build_parser():
     ap = argparse.ArgumentParser(prog="python train.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--algo", choices=["ppo", "sac"], default=None, help="algorithm (default ppo, or the run's own with --resume)")
+    ap.add_argument("--algo", choices=["ppo", "sac", "ars"], default=None,
+                    help="algorithm (default ppo, or the run's own with --resume); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
     ap.add_argument("--timesteps", type=float, default=None,
                     help="total training budget in env steps (default: the YAML's n_timesteps), rounded up to whole "
                          "rollouts: PPO collects n_envs x n_steps steps per update, SAC n_envs x train_freq; the start "
-                         "message and the progress bar show the steps that will be trained")
+                         "message and the progress bar show the steps that will be trained. ARS trains whole iterations "
+                         "(2 n_delta x n_eval_episodes episodes, of lengths not known in advance) until the model has "
+                         "seen at least the budget")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's n_envs)")
+    ap.add_argument("--n-envs", type=int, default=None,
+                    help="parallel envs (default: the YAML's n_envs; ARS: 2 n_delta n_eval_episodes, derived)")
     ap.add_argument("--out", default=None, help="run directory (default runs/<EnvName>_<algo>_<seed>)")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     ap.add_argument("--overwrite", action="store_true", help="start a new run in an --out that already holds one")
@@ -202,6 +213,7 @@ def _write_run_files(out, algo, env_id, seed, hp):
         "residual": hp["residual"],
         "normalize": hp["normalize"],
         "policy": hp.get("policy", "MlpPolicy"),
+        "observation_transform": hp.get("observation_transform", "asinh"),
         "note": (
             "agents.load(run_dir) acts on gym.make(env_id, **env_kwargs) (any terminate_on_settle); "
             "a residual agent rebuilds its base controller for those kwargs"
@@ -231,7 +243,10 @@ def _read_run_hyperparams(out, cfg):
 
 def rollout_steps(algo, hp):
     """The environment steps of one collection between updates (all envs together): ``learn``
-    trains whole ones, so a budget is rounded up to a multiple of this."""
+    trains whole ones, so a budget is rounded up to a multiple of this.  None for ARS, whose
+    iteration (``2 n_delta x n_eval_episodes`` episodes) has no length known in advance."""
+    if algo == "ars":
+        return None
     n_envs = int(hp["n_envs"])
     if algo == "ppo":
         return n_envs * int(float(hp.get("n_steps", 2048)))
@@ -243,11 +258,15 @@ def rollout_steps(algo, hp):
 
 def steps_to_train(algo, hp, num_timesteps):
     """The steps this session trains: what the budget ``hp["n_timesteps"]`` leaves after
-    ``num_timesteps``, rounded up to whole rollouts (:func:`rollout_steps`); 0 when met."""
+    ``num_timesteps``, rounded up to whole rollouts (:func:`rollout_steps`); 0 when met.  For
+    ARS the steps left themselves: it trains until ``num_timesteps`` reaches the budget and
+    ends with the iteration that passes it."""
     remaining = int(hp["n_timesteps"]) - int(num_timesteps)
     if remaining <= 0:
         return 0
     per = rollout_steps(algo, hp)
+    if per is None:
+        return remaining
     return -(-remaining // per) * per
 
 
@@ -299,7 +318,7 @@ def build(args, verbose):
     try:
         model = agents.make_agent(algo, venv, hp, seed=args.seed, tensorboard_log=os.path.join(out, "tb"),
                                   verbose=1 if verbose >= 2 else 0)
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, ImportError) as exc:
         venv.close()
         _fail(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
     os.makedirs(out, exist_ok=True)
@@ -351,7 +370,7 @@ def train(s, args, callbacks=None, verbose=1):
     Returns ``(steps_per_s, eval_history)``."""
     from stable_baselines3.common.callbacks import CallbackList
 
-    from agents.callbacks import CheckpointCallback, EvalCallback, SpeedCallback, _vecnormalize_of, append_csv
+    from agents.callbacks import CheckpointCallback, EvalCallback, SpeedCallback, TimestepsProgressBar, _vecnormalize_of, append_csv
     from agents.persistence import MODEL_FILE, VECNORM_FILE, save_checkpoint, save_model_files
 
     model, hp, out = s.model, s.hp, s.out
@@ -370,7 +389,11 @@ def train(s, args, callbacks=None, verbose=1):
         base = hp["residual"]["base"]
         kind = f"residual over {base} (scale {hp['residual']['scale']})" if base else "pure (no base controller)"
         left = max(total - int(model.num_timesteps), 0)
-        rounded = f", rounded up to {n_train} (whole rollouts of {rollout_steps(s.algo, hp)} steps)" if n_train != left else ""
+        if s.algo == "ars":
+            rounded = (f"; whole iterations of {2 * hp['n_delta']} candidates x {hp['n_eval_episodes']} episode(s) "
+                       f"until the model has seen {total}")
+        else:
+            rounded = f", rounded up to {n_train} (whole rollouts of {rollout_steps(s.algo, hp)} steps)" if n_train != left else ""
         print(f"{s.algo.upper()} on {s.env_id} {hp['env_kwargs']}, {kind}; {hp['n_envs']} env(s), "
               f"budget {total} steps ({left} to go{rounded}); run dir {out}")
 
@@ -381,11 +404,16 @@ def train(s, args, callbacks=None, verbose=1):
             "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
         }
 
+    cbs = [speed, ckpt, evalcb]
+    sb3_bar = not args.no_progress
+    if s.algo == "ars" and sb3_bar:  # SB3's bar would count every copy at every batched step
+        cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {total})"))
+        sb3_bar = False
     if n_train > 0:
         try:
             model.learn(
-                total_timesteps=n_train, callback=CallbackList([speed, ckpt, evalcb] + list(callbacks or [])),
-                tb_log_name=s.algo.upper(), reset_num_timesteps=not s.resumed, progress_bar=not args.no_progress,
+                total_timesteps=n_train, callback=CallbackList(cbs + list(callbacks or [])),
+                tb_log_name=s.algo.upper(), reset_num_timesteps=not s.resumed, progress_bar=sb3_bar,
             )
         except KeyboardInterrupt:
             rec = save_checkpoint(out, model, vecnorm, save_replay_buffer=ckpt.save_replay_buffer)

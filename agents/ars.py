@@ -43,7 +43,10 @@ class BatchedARS(ARS):
         return 2 * int(n_delta) * int(n_eval_episodes)
 
     def _setup_model(self):
-        super()._setup_model()
+        super()._setup_model()  # calls set_random_seed(self.seed): the generator of the initial states
+        if self.env is None:  # BatchedARS.load(path) without an env: a policy to predict with
+            self._check_policy()
+            return
         env = self.env.unwrapped if hasattr(self.env, "unwrapped") else self.env
         if not isinstance(env, BatchedVecEnv):
             raise ValueError(f"BatchedARS needs an agents.batched.BatchedVecEnv, got {type(env).__name__}")
@@ -52,12 +55,25 @@ class BatchedARS(ARS):
         need = self.n_envs_for(self.n_delta, self.n_eval_episodes)
         if env.num_envs != need:
             raise ValueError(f"BatchedARS needs 2 * n_delta * n_eval_episodes = {need} env copies, got {env.num_envs}")
+        self._check_policy()
+
+    def _check_policy(self):
         layers = [m for m in self.policy.action_net.modules() if isinstance(m, th.nn.Linear)]
         if len(layers) != 1 or layers[0].bias is not None or self.policy.squash_output:
             raise ValueError('BatchedARS batches the linear policy only: policy="LinearPolicy" (no bias, no squashing)')
         self._n_act, self._n_obs = layers[0].weight.shape
-        # the generator of the candidates' initial states (the ARS seed through SB3's seeding)
-        self._episode_rng = np.random.default_rng(self.seed)
+
+    def set_random_seed(self, seed=None):
+        """SB3's seeding, and the generator of the candidates' initial states from the same seed
+        (``train.py --resume`` reseeds with ``seed + num_timesteps``: a new stream of states)."""
+        super().set_random_seed(seed)
+        self._episode_rng = np.random.default_rng(seed)
+
+    def _update_current_progress_remaining(self, num_timesteps, total_timesteps):
+        # ARS.learn passes the steps of this call, not the target step count that _setup_learn
+        # made of them: on a continued run (reset_num_timesteps=False) the progress went
+        # negative and a "lin_" schedule gave a negative learning rate
+        super()._update_current_progress_remaining(num_timesteps, self._total_timesteps)
 
     def evaluate_candidates(self, candidate_weights, callback, async_eval):
         env = self.env

@@ -11,7 +11,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from .persistence import LoadedAgent, save_best, save_checkpoint
 
-__all__ = ["EVAL_FIELDS", "CheckpointCallback", "EvalCallback", "SpeedCallback", "append_csv"]
+__all__ = ["EVAL_FIELDS", "CheckpointCallback", "EvalCallback", "SpeedCallback", "TimestepsProgressBar", "append_csv"]
 
 #: columns of ``eval_log.csv`` (the learning curve)
 EVAL_FIELDS = (
@@ -194,3 +194,33 @@ class EvalCallback(BaseCallback):
 
     def _on_step(self):
         return True
+
+
+class TimestepsProgressBar(BaseCallback):
+    """A tqdm bar of the model's own step count, ``num_timesteps`` from its value at the start
+    to that plus ``steps``: for learners whose ``on_step`` is not one step of every env copy
+    (:class:`agents.ars.BatchedARS` calls it once per batched step and counts only the copies
+    whose episode is still running; SB3's own bar would count them all)."""
+
+    def __init__(self, steps, desc=None):
+        super().__init__()
+        self.steps = int(steps)
+        self.desc = desc
+        self.pbar = None
+        self._start = 0
+
+    def _on_training_start(self):
+        from tqdm.rich import tqdm
+
+        self._start = int(self.model.num_timesteps)
+        self.pbar = tqdm(total=self.steps, desc=self.desc)
+
+    def _on_step(self):
+        self.pbar.n = int(self.model.num_timesteps) - self._start
+        self.pbar.refresh()
+        return True
+
+    def _on_training_end(self):
+        self.pbar.n = int(self.model.num_timesteps) - self._start
+        self.pbar.refresh()
+        self.pbar.close()

@@ -11,23 +11,34 @@ from .residual import ResidualWrapper, ZeroController, make_base
 __all__ = ["ALGO_CLASSES", "algo_class", "make_agent", "make_env", "make_vec_env"]
 
 
+ALGO_CLASSES = ("ppo", "sac", "ars")
+
+
 def algo_class(algo):
-    """The SB3 class of ``algo`` ("ppo" or "sac")."""
+    """The class of ``algo``: SB3's ``PPO`` or ``SAC``, or for ``"ars"``
+    :class:`agents.ars.BatchedARS` (sb3-contrib's ARS on a batched env; imported here, on first
+    use, and an ``ImportError`` naming the ``contrib`` extra when sb3-contrib is missing)."""
+    if algo not in ALGO_CLASSES:
+        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(ALGO_CLASSES)}")
+    if algo == "ars":
+        try:
+            from .ars import BatchedARS
+        except ImportError as exc:
+            raise ImportError(f'algo "ars" needs sb3-contrib, the optional extra "contrib": pip install -e ".[contrib]" ({exc})') from exc
+        return BatchedARS
     from stable_baselines3 import PPO, SAC
 
-    table = {"ppo": PPO, "sac": SAC}
-    if algo not in table:
-        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(table)}")
-    return table[algo]
+    return {"ppo": PPO, "sac": SAC}[algo]
 
 
-ALGO_CLASSES = ("ppo", "sac")
-
-
-def make_env(env_id, env_kwargs=None, residual=None, monitor=False):
+def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform="asinh"):
     """One training environment: ``gym.make(env_id, **env_kwargs)``, wrapped in
     :class:`ResidualWrapper` when ``residual["base"]`` names a base controller (built for this
-    env), then in SB3's ``Monitor`` if ``monitor``."""
+    env, acting on the env's own observation), then in
+    :class:`agents.wrappers.LinearObservation` for ``observation_transform="linear"`` (what the
+    policy observes), then in SB3's ``Monitor`` if ``monitor``."""
+    from .wrappers import LinearObservation, transform_observation
+
     import scole_gym  # noqa: F401  (registers the ids)
 
     env = gym.make(resolve_env_id(env_id), **dict(env_kwargs or {}))
@@ -38,6 +49,8 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False):
     elif res and not np.all(np.asarray(res.get("scale", 1.0)) == 1.0):
         # a pure agent with a reduced authority: applied = scale * a (a residual over zero)
         env = ResidualWrapper(env, ZeroController(env.action_space.shape), res["scale"])
+    if transform_observation(observation_transform) is not None:
+        env = LinearObservation(env)
     if monitor:
         from stable_baselines3.common.monitor import Monitor
 
@@ -48,20 +61,34 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False):
 def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     """The training vector env of a hyperparameter set: ``n_envs`` (default ``hyperparams
     ["n_envs"]``) monitored envs in a ``DummyVecEnv`` (or, with ``vec_env: batched``, the copies
-    of one :class:`agents.batched.BatchedVecEnv`), seeded ``seed, seed + 1, ...``, under a
-    ``VecNormalize`` with the set's ``normalize`` options (gamma: the algorithm's) when
-    ``normalize`` is true and the set normalizes anything."""
+    of one :class:`agents.batched.BatchedVecEnv`), observed through the set's
+    ``observation_transform``, seeded ``seed, seed + 1, ...``, under a ``VecNormalize`` with the
+    set's ``normalize`` options (gamma: the algorithm's) when ``normalize`` is true and the set
+    normalizes anything.
+
+    An ARS set (``algo: ars``, recognized by its ``n_delta``) always gets the batched env of
+    ``BatchedARS.n_envs_for(n_delta, n_eval_episodes)`` copies and no ``VecNormalize``
+    (:func:`agents.hyperparams.validate_hyperparams` derives its ``n_envs`` and refuses
+    anything else); an ``n_envs`` argument that disagrees is a ``ValueError``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     n = int(n_envs or hyperparams.get("n_envs", 1))
     env_kwargs = hyperparams.get("env_kwargs") or {}
     residual = hyperparams.get("residual") or {}
-    if hyperparams.get("vec_env", "dummy") == "batched":
+    transform = hyperparams.get("observation_transform", "asinh")
+    is_ars = "n_delta" in hyperparams
+    if is_ars:
+        need = 2 * int(hyperparams["n_delta"]) * int(hyperparams.get("n_eval_episodes", 1))
+        if n != need:
+            raise ValueError(f"n_envs={n} is not allowed for ARS: it needs 2 * n_delta * n_eval_episodes = {need} copies")
+        normalize = False
+    if is_ars or hyperparams.get("vec_env", "dummy") == "batched":
         from .batched import BatchedVecEnv
 
-        venv = BatchedVecEnv(env_id, n, env_kwargs, residual)
+        venv = BatchedVecEnv(env_id, n, env_kwargs, residual, observation_transform=transform)
     else:
-        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True) for _ in range(n)])
+        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True, observation_transform=transform)
+                            for _ in range(n)])
     venv.seed(int(seed))
     norm = hyperparams.get("normalize") or False
     if normalize and norm:
@@ -77,7 +104,7 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
 
 
 def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, device="cpu"):
-    """A new SB3 ``PPO`` or ``SAC`` on ``env`` (a VecEnv, for example :func:`make_vec_env`, or a
+    """A new SB3 ``PPO`` or ``SAC`` (or :class:`agents.ars.BatchedARS`) on ``env`` (a VecEnv, for example :func:`make_vec_env`, or a
     gym env) with the constructor arguments of ``hyperparams`` (a hyperparameter set, see
     :mod:`agents.hyperparams`; the agent keys -- budget, normalization, residual ... -- are not
     constructor arguments and are ignored here)."""
@@ -86,6 +113,6 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
     cls = algo_class(algo)
     kwargs = sb3_kwargs(hyperparams)
     return cls(
-        hyperparams.get("policy", "MlpPolicy"), env, seed=seed, tensorboard_log=tensorboard_log,
+        hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy"), env, seed=seed, tensorboard_log=tensorboard_log,
         verbose=verbose, device=device, **kwargs,
     )

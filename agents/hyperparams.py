@@ -41,7 +41,19 @@ and in ``train.py`` (:func:`load_hyperparams`).  The file holds two top-level ma
     ``scole_gym.evaluation.evaluate``;
   - ``checkpoint_every``: steps between checkpoints (default: ``eval.every``);
   - ``save_replay_buffer``: off-policy algorithms: keep the replay buffer in the checkpoints so
-    that ``--resume`` continues with it (default true).
+    that ``--resume`` continues with it (default true);
+  - ``observation_transform``: what the policy observes: ``asinh`` (default, the env's own
+    observation) or ``linear`` (:func:`agents.wrappers.linear_observation`: the asinh undone, in
+    tolerance units, so that a linear policy is a linear state feedback), on either ``vec_env``;
+    the run's ``config.json`` records it and :func:`agents.load` applies it.  rl-zoo3 does not
+    read this section, so it trains on the env's own observation.
+
+ARS (``algo: ars``, :class:`agents.ars.BatchedARS`, the ``contrib`` extra) takes ``n_delta``,
+``n_top`` (<= ``n_delta``, default ``n_delta``), ``learning_rate``, ``delta_std`` (numbers or
+``lin_<x>`` schedules), ``n_eval_episodes``, ``zero_policy``, ``alive_bonus_offset`` and
+``policy: LinearPolicy`` (the default and the only one batched); it always trains on the batched
+env (``vec_env`` batched, the default for ARS) of ``n_envs = 2 n_delta n_eval_episodes`` copies,
+which is derived (an ``n_envs`` that disagrees is an error), and without normalization.
 
 In memory (what :func:`load_hyperparams` and :func:`validate_hyperparams` return, and what
 ``train.py`` and ``sweep.py`` work on) a set is one flat dict: the keys of the env section, with
@@ -54,6 +66,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 import os
 
 import yaml
@@ -63,6 +76,7 @@ from scole_gym.evaluation import resolve_env_id
 __all__ = [
     "AGENT_KEYS",
     "ALGOS",
+    "ARS_KEYS",
     "DEFAULT_HYPERPARAMS_DIR",
     "env_name",
     "from_file_document",
@@ -78,10 +92,11 @@ __all__ = [
     "validate_hyperparams",
 ]
 
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
-AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer")
+AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer",
+              "observation_transform")
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -89,7 +104,10 @@ _EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
 #: the keys of :data:`PROJECT_SECTION`
-PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer")
+PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform")
+#: the keys of an ARS set besides the agent keys (sb3-contrib ARS constructor arguments)
+ARS_KEYS = ("policy", "policy_kwargs", "n_delta", "n_top", "learning_rate", "delta_std", "n_eval_episodes", "zero_policy",
+            "alive_bonus_offset")
 #: the dotted name of the residual wrapper in ``env_wrapper`` (rl-zoo3 imports it)
 RESIDUAL_WRAPPER = "agents.residual.ResidualWrapper"
 _WRAPPER_KEYS = ("base_controller", "scale", "base_kwargs")
@@ -108,9 +126,16 @@ def _check_algo(algo):
 
 
 def hyperparams_path(env_id, algo, directory=None):
-    """Path of the shipped YAML file for ``env_id`` and ``algo``."""
+    """Path of the shipped YAML file for ``env_id`` and ``algo``: ``<EnvName>_<algo>.yml``, or,
+    where the directory has none and its ``pure/`` has one (ARS: a pure policy only),
+    ``pure/<EnvName>_<algo>.yml``."""
     _check_algo(algo)
-    return os.path.join(directory or DEFAULT_HYPERPARAMS_DIR, f"{env_name(env_id)}_{algo}.yml")
+    d = directory or DEFAULT_HYPERPARAMS_DIR
+    name = f"{env_name(env_id)}_{algo}.yml"
+    path = os.path.join(d, name)
+    if not os.path.isfile(path) and os.path.isfile(os.path.join(d, "pure", name)):
+        return os.path.join(d, "pure", name)
+    return path
 
 
 def load_hyperparams(env_id, algo, path=None):
@@ -242,18 +267,35 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         if "residual" in hp:
             raise ValueError(f"{source}: give the residual either as env_wrapper or as residual, not both")
         hp["residual"] = _residual_from_wrapper(hp.pop("env_wrapper"), source)
-    hp.setdefault("policy", "MlpPolicy")
+    hp.setdefault("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
+    if algo == "ars":
+        _check_ars(hp, source)
     if "policy_kwargs" in hp:
         hp["policy_kwargs"] = _parse_policy_kwargs(hp["policy_kwargs"], source)
     if "n_timesteps" not in hp:
         raise ValueError(f"{source}: n_timesteps (the training budget) is required")
     hp["n_timesteps"] = int(float(hp["n_timesteps"]))
+    if algo == "ars":
+        need = 2 * hp["n_delta"] * hp["n_eval_episodes"]
+        if "n_envs" in hp and int(hp["n_envs"]) != need:
+            raise ValueError(f"{source}: n_envs={hp['n_envs']!r} is not allowed for ARS: it is 2 * n_delta * n_eval_episodes = "
+                             f"{need} (one copy per candidate and episode; leave n_envs out and it is derived)")
+        hp["n_envs"] = need
     hp["n_envs"] = int(hp.get("n_envs", 1))
     if hp["n_timesteps"] < 1 or hp["n_envs"] < 1:
         raise ValueError(f"{source}: n_timesteps and n_envs must be >= 1, got {hp['n_timesteps']}, {hp['n_envs']}")
-    hp["vec_env"] = hp.get("vec_env", "dummy")
+    hp["vec_env"] = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
     if hp["vec_env"] not in VEC_ENVS:
         raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed; allowed: {list(VEC_ENVS)}")
+    if algo == "ars" and hp["vec_env"] != "batched":
+        raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed for ARS; allowed: ['batched'] "
+                         "(BatchedARS evaluates every candidate in one batched env)")
+    transform = hp.get("observation_transform", "asinh")
+    from .wrappers import OBSERVATION_TRANSFORMS
+
+    if transform not in OBSERVATION_TRANSFORMS:
+        raise ValueError(f"{source}: observation_transform={transform!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
+    hp["observation_transform"] = transform
     norm = hp.get("normalize", False)
     if norm is True:
         norm = dict(_NORMALIZE_KEYS)
@@ -268,6 +310,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
             norm = False
     else:
         raise ValueError(f"{source}: normalize must be true, false or a mapping, got {norm!r}")
+    if algo == "ars" and norm:
+        raise ValueError(f"{source}: normalize={hp['normalize']!r} is not allowed for ARS; allowed: false "
+                         "(BatchedARS acts on the observation itself; observation_transform: linear gives it linear units)")
     hp["normalize"] = norm
     env_kwargs = hp.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
@@ -305,6 +350,43 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     return hp
 
 
+def _positive_int(hp, key, default, source):
+    val = hp.get(key, default)
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or float(val) != int(val) or int(val) < 1:
+        raise ValueError(f"{source}: {key}={val!r} is not allowed; allowed: a whole number >= 1")
+    hp[key] = int(val)
+
+
+def _check_ars(hp, source):
+    """The ARS keys of a set (in place): known keys only, whole numbers, ``n_top <= n_delta``,
+    the linear policy."""
+    bad = sorted(set(hp) - set(ARS_KEYS) - set(AGENT_KEYS))
+    if bad:
+        raise ValueError(f"{source}: unknown key(s) {bad} for ARS; allowed: {list(ARS_KEYS)} and {list(AGENT_KEYS)}")
+    if hp["policy"] != "LinearPolicy":
+        raise ValueError(f"{source}: policy={hp['policy']!r} is not allowed for ARS; allowed: ['LinearPolicy'] "
+                         "(BatchedARS batches the linear policy only)")
+    _positive_int(hp, "n_delta", 8, source)
+    _positive_int(hp, "n_eval_episodes", 1, source)
+    if hp.get("n_top") is not None:
+        _positive_int(hp, "n_top", None, source)
+        if hp["n_top"] > hp["n_delta"]:
+            raise ValueError(f"{source}: n_top={hp['n_top']} is not allowed with n_delta={hp['n_delta']}; allowed: 1 .. n_delta "
+                             "(the best directions kept out of the n_delta tried)")
+    for key in ("learning_rate", "delta_std"):
+        if key in hp:
+            val = hp[key]
+            try:
+                num = float(val[4:] if isinstance(val, str) and val.startswith("lin_") else val)
+                ok = num > 0 and math.isfinite(num) and not isinstance(val, bool)
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError(f"{source}: {key}={val!r} is not allowed; allowed: a number > 0 or \"lin_<number>\"")
+            if not isinstance(val, str):
+                hp[key] = float(val)
+
+
 def _schedule(value):
     if isinstance(value, str):
         if value.startswith("lin_"):
@@ -317,7 +399,7 @@ def _schedule(value):
 def sb3_kwargs(hp):
     """The SB3 constructor keyword arguments of a hyperparameter set (policy excluded)."""
     kw = {k: v for k, v in hp.items() if k not in AGENT_KEYS and k != "policy"}
-    for key in ("learning_rate", "clip_range"):
+    for key in ("learning_rate", "clip_range", "delta_std"):
         if key in kw:
             kw[key] = _schedule(kw[key])
     for key in ("buffer_size", "learning_starts", "n_steps", "batch_size", "n_epochs", "gradient_steps"):

@@ -2,11 +2,13 @@
 
 A run directory (``train.py --out DIR``) holds
 
-* ``model.zip`` -- the SB3 model (``PPO`` / ``SAC``);
+* ``model.zip`` -- the SB3 model (``PPO`` / ``SAC``, or sb3-contrib ``ARS`` as
+  :class:`agents.ars.BatchedARS`);
 * ``vecnormalize.pkl`` -- the ``VecNormalize`` statistics (observation mean/var, return var) and
   options, pickled exactly as ``VecNormalize.save`` does (``VecNormalize.load`` reads it);
 * ``config.json`` -- what the model needs to act: ``algo``, ``env_id``, ``env_kwargs``,
-  ``residual`` (base name, scale, base kwargs), ``normalize``; and ``hyperparams.yml``, the
+  ``residual`` (base name, scale, base kwargs), ``normalize``, ``observation_transform`` (what
+  the policy observes; ``asinh`` when absent); and ``hyperparams.yml``, the
   resolved hyperparameters in the rl-zoo3 layout;
 * ``checkpoints/ckpt_<steps>.zip`` (+ ``_vecnormalize.pkl``, ``_replay_buffer.pkl`` for SAC) and
   ``checkpoints/latest.json`` naming the last complete checkpoint and its step count.
@@ -192,7 +194,7 @@ def latest_checkpoint(run_dir):
 # loading
 # ---------------------------------------------------------------------------------------------
 def load_model(path, algo, env=None, device="cpu", **kwargs):
-    """``PPO.load`` / ``SAC.load`` of ``path``, with a clear error for a missing or corrupt file."""
+    """``PPO.load`` / ``SAC.load`` / ``BatchedARS.load`` of ``path``, with a clear error for a missing or corrupt file."""
     from .factory import algo_class
 
     path = os.fspath(path)
@@ -200,8 +202,9 @@ def load_model(path, algo, env=None, device="cpu", **kwargs):
         raise MissingFileError(f"model file {path} does not exist", path)
     if not zipfile.is_zipfile(path):
         raise CorruptFileError(f"model file {path} is corrupt (not a valid zip archive; truncated?)", path)
+    cls = algo_class(algo)  # ImportError naming the extra when the algorithm's package is missing
     try:
-        return algo_class(algo).load(path, env=env, device=device, **kwargs)
+        return cls.load(path, env=env, device=device, **kwargs)
     except Exception as exc:
         raise CorruptFileError(f"model file {path} is corrupt or not a {algo.upper()} model: {exc!r}", path) from exc
 
@@ -247,7 +250,8 @@ class LoadedAgent:
     """A trained agent with the SB3 ``predict`` interface, acting on the *plain* env's observation.
 
     ``predict(observation, state=None, episode_start=None, deterministic=True) -> (action,
-    state)`` normalizes the observation with the saved ``VecNormalize`` statistics (if the agent
+    state)`` applies the run's ``observation_transform`` (:mod:`agents.wrappers`; ``linear``:
+    the asinh undone), normalizes the observation with the saved ``VecNormalize`` statistics (if the agent
     was trained with ``norm_obs``), asks the policy, and for a residual agent returns
     ``clip(base.predict(observation) + scale * a, -1, 1)``: the action of the plain env built with
     :attr:`env_kwargs` (any ``terminate_on_settle``).  A batch of observations (2-D) gives a
@@ -265,7 +269,8 @@ class LoadedAgent:
     define the agent's observation and action to its env options.
 
     Attributes: ``model`` (the SB3 model), ``algo``, ``env_id``, ``env_kwargs``, ``residual``
-    ({"base", "scale", "base_kwargs"}), ``vecnormalize`` (or None), ``num_timesteps``, ``path``.
+    ({"base", "scale", "base_kwargs"}), ``observation_transform``, ``vecnormalize`` (or None),
+    ``num_timesteps``, ``path``.
     """
 
     def __init__(self, model, config, vecnormalize=None, path=None):
@@ -275,6 +280,10 @@ class LoadedAgent:
         self.env_kwargs = dict(config.get("env_kwargs") or {})
         self.residual = dict(config.get("residual") or {"base": None})
         self.config = dict(config)
+        from .wrappers import transform_observation
+
+        self.observation_transform = config.get("observation_transform") or "asinh"
+        self._transform = transform_observation(self.observation_transform)
         #: the VecNormalize whose statistics normalize the observation (only ``normalize_obs`` is
         #: used, which reads and never updates them)
         self.vecnormalize = vecnormalize
@@ -322,7 +331,11 @@ class LoadedAgent:
             self._base.reset()
 
     def normalize_obs(self, observation):
+        """What the policy observes: the plain env's ``observation`` transformed, then
+        normalized."""
         obs = np.asarray(observation, dtype=np.float32)
+        if self._transform is not None:
+            obs = self._transform(obs)
         if self.vecnormalize is not None and self.vecnormalize.norm_obs:
             obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
         return obs

@@ -1,0 +1,35 @@
+# A pure linear policy (no base controller) found by Augmented Random Search on
+# scole_gym/OrbitSlew-v0, roll20 (needs the contrib extra: pip install -e ".[contrib]").
+#
+#     python train.py --algo ars --out runs/pure_ars_0
+#     python train.py --algo ars --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ars.yml --out runs/pure_ars_0
+#
+# The policy is the whole feedback on top of the env's bang-bang reference (the default
+# reference: the zero-order maneuver is applied, the action is added to it), with no stabilizing
+# controller under it: applied = 0.1 a, a = clip(W x, -1, 1), with x the observation in linear
+# units (observation_transform: linear, the asinh undone, one unit = one tolerance), so that the
+# policy is a linear state feedback.  agents.ars.BatchedARS flies the 2 n_delta candidates x
+# n_eval_episodes episodes in one batched env (n_envs = 2 x 16 x 4 = 128, derived), each pair of
+# mirror candidates from the same randomized initial states; an episode ends when it settles
+# (terminate_on_settle, the env default), so a faster settle is a higher return.
+# rl-zoo3 (python -m rl_zoo3.train --algo ars ... -conf FILE) reads only the first section: it
+# trains sb3-contrib's sequential ARS on the env's own (asinh) observation.
+scole_gym/OrbitSlew-v0:
+  policy: LinearPolicy
+  n_timesteps: 25000000
+  n_delta: 16
+  n_top: 8
+  learning_rate: 0.02
+  delta_std: 0.02
+  n_eval_episodes: 4
+  zero_policy: true
+  alive_bonus_offset: 0
+  normalize: false
+  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: true}
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
+# read by train.py (agents/hyperparams.py), ignored by rl-zoo3
+train.py:
+  vec_env: batched
+  observation_transform: linear
+  eval: {every: 2500000, episodes: 10, seed: 1000}
