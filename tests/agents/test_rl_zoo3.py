@@ -32,13 +32,15 @@ def _env_and_algo(path):
 
 
 def test_every_shipped_file_is_found():
-    assert len(FILES) == 6, FILES
+    assert len(FILES) == 7, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
 def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeypatch):
     """rl-zoo3's own reading and preprocessing of the file leave only constructor arguments of the
-    algorithm, a policy_kwargs mapping SB3 builds, and the residual as the env wrapper."""
+    algorithm, a policy_kwargs mapping SB3 builds, and the residual as the env wrapper.  (For ARS
+    rl-zoo3 builds sb3-contrib's ARS, of which train.py's BatchedARS is a subclass.)"""
+    from rl_zoo3 import ALGOS as ZOO_ALGOS
     from rl_zoo3.exp_manager import ExperimentManager
 
     monkeypatch.chdir(ROOT)  # rl-zoo3 imports agents.residual.ResidualWrapper by name
@@ -46,15 +48,19 @@ def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeyp
     em = ExperimentManager(argparse.Namespace(), algo, env_id, str(tmp_path), config=path, verbose=0)
     hp, _ = em.read_hyperparameters()
     kwargs, wrapper, callbacks, vec_wrapper = em._preprocess_hyperparams(hp)
-    cls = agents.algo_class(algo)
+    cls = ZOO_ALGOS[algo]
+    assert issubclass(agents.algo_class(algo), cls)
     allowed = set(inspect.signature(cls.__init__).parameters)
     assert set(kwargs) <= allowed, sorted(set(kwargs) - allowed)
     assert callbacks == [] and vec_wrapper is None
     # the same agent as train.py's: env kwargs, normalization, residual base and scale
     ours = agents.load_hyperparams(env_id, algo, path)
     assert em.env_kwargs == ours["env_kwargs"]
-    norm = dict(em.normalize_kwargs)
-    assert norm.pop("gamma") == ours["gamma"] and norm == ours["normalize"]
+    if ours["normalize"]:
+        norm = dict(em.normalize_kwargs)
+        assert norm.pop("gamma") == ours["gamma"] and norm == ours["normalize"]
+    else:
+        assert not em.normalize
     env = wrapper(gym.make(env_id, **em.env_kwargs))
     assert isinstance(env, agents.ResidualWrapper)
     base = ours["residual"]["base"]
@@ -65,7 +71,7 @@ def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeyp
 
     small = {**kwargs, "buffer_size": 1000} if "buffer_size" in kwargs else kwargs
     model = cls(env=DummyVecEnv([lambda: env]), device="cpu", **small)
-    act = ours["policy_kwargs"].get("activation_fn")
+    act = (ours.get("policy_kwargs") or {}).get("activation_fn")
     if act is not None:  # rl-zoo3's nn.Tanh is the activation train.py's "tanh" names
         assert act == "tanh" and any(isinstance(m, torch.nn.Tanh) for m in model.policy.modules())
     # the project's own keys are in a section that rl-zoo3 does not read
