@@ -15,7 +15,7 @@ score the same in every trial (``python evaluate.py`` compares the best agent wi
 
 Sweep description (YAML mapping; relative paths are relative to the file's directory)::
 
-    algo: ppo                        # required: ppo | sac
+    algo: ppo                        # required: ppo | sac | ars
     env: scole_gym/OrbitSlew-v0      # required: an env id (OrbitSlew-v0, LabSlew-v0, orbit, lab)
     env_kwargs: {maneuver: roll20}   # optional: merged over the hyperparameter file's env_kwargs
     hyperparams_file: FILE.yml       # optional: the base set (default agents/hyperparams/<Env>_<algo>.yml)
@@ -101,7 +101,7 @@ SWEEP_METRICS = SUMMARY_METRICS
 DEFAULT_MODES = {"return": "max", "settled_fraction": "max"}
 #: the keys of a sweep description: (required, meaning)
 SWEEP_KEYS = {
-    "algo": (True, "ppo | sac"),
+    "algo": (True, "ppo | sac | ars"),
     "env": (True, "an environment id"),
     "env_kwargs": (False, "env keyword arguments over the hyperparameter file's"),
     "hyperparams_file": (False, "the base hyperparameter YAML (default: the shipped one)"),

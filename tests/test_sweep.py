@@ -128,7 +128,7 @@ def test_the_module_docstring_example_is_a_valid_description():
 
 @pytest.mark.parametrize("changes, match", [
     ({"algorithm": "ppo"}, r"unknown key\(s\) \['algorithm'\]; allowed: \['algo'"),
-    ({"algo": "dqn"}, r"algo='dqn' is not allowed; allowed: \['ppo', 'sac'\]"),
+    ({"algo": "dqn"}, r"algo='dqn' is not allowed; allowed: \['ppo', 'sac', 'ars'\]"),
     ({"env": "Pendulum-v1"}, r"env: env_id='Pendulum-v1' is not allowed"),
     ({"metric": "reward"}, r"metric='reward' is not allowed; allowed \(the evaluator's metrics\): \['settling_time_s'"),
     ({"mode": "best"}, r"mode='best' is not allowed; allowed: \['min', 'max'\]"),
