@@ -1,4 +1,5 @@
-"""Learned controllers for the SCOLE slew environments: stable-baselines3 PPO and SAC.
+"""Learned controllers for the SCOLE slew environments: stable-baselines3 PPO and SAC, and
+sb3-contrib's ARS (:class:`agents.ars.BatchedARS`, the ``contrib`` extra; a linear policy).
 
 The default agent is *residual*: a policy that adds a bounded correction to a stabilizing
 classical controller (the shipped files: ``baselines.TimeOptimal`` on reference "none"), because a
