@@ -15,7 +15,7 @@ actuator limits) at most, added to a stabilizing base controller (``--residual``
 
 ``--out DIR`` (default ``runs/<EnvName>_<algo>_<seed>``) receives ``model.zip``,
 ``vecnormalize.pkl`` (observation/return normalization statistics), ``config.json`` (algorithm,
-env id, env kwargs, residual base: what ``agents.load`` needs), ``hyperparams.yml``, ``tb/``
+env id, env kwargs, residual base, observation transform: what ``agents.load`` needs), ``hyperparams.yml``, ``tb/``
 (TensorBoard), ``checkpoints/`` (atomic; ``latest.json`` names the last one and its step count),
 ``eval_log.csv`` (the periodic evaluations on the training env options, ``eval.episodes`` from
 ``eval.seed``: the learning curve), ``train_log.csv`` (one row per training session: steps, wall
