@@ -205,3 +205,19 @@ def test_observation_transform_round_trips_through_the_file_layout():
     doc = to_file_document(ENV_ID, hp)
     assert doc["train.py"]["observation_transform"] == "linear" and "observation_transform" not in doc[ENV_ID]
     assert from_file_document(doc, ENV_ID, "ars") == hp
+
+
+def test_loaded_ppo_agent_applies_the_linear_transform():
+    """A PPO run recorded with ``observation_transform: linear``: the loaded agent's policy sees
+    the plain observation with the asinh undone, as in training."""
+    from agents.persistence import LoadedAgent
+
+    hp = validate_hyperparams({**PPO_HP, "normalize": False, "observation_transform": "linear"}, "ppo")
+    venv = agents.make_vec_env(ENV_ID, hp, seed=0)
+    model = agents.make_agent("ppo", venv, hp, seed=0)
+    cfg = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": SMALL, "residual": {"base": None, "scale": 1.0},
+           "observation_transform": "linear"}
+    obs = _plain_observations({**SMALL, "randomize": {"initial": 1.0}})
+    expected, _ = model.predict(_linear_by_hand(obs).astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(LoadedAgent(model, cfg).predict(obs)[0], np.clip(expected, -1, 1), rtol=1e-5, atol=1e-6)
+    venv.close()
