@@ -468,6 +468,13 @@ class SlewTask:
         qdiag[3 : 3 + n] = model.modal_frequencies_rad**2
         qdiag[6 + n_p : 6 + n_p + n] = 1.0
         self._qdiag_half = 0.5 * qdiag
+        # the laboratory: the energy is that of the vibration about the static deflection at the
+        # current attitude, eta_s = map @ [1, C g] (dynamics.static_deflection); the weight in
+        # nominal body axes C0 g per step, rotated by the attitude error at each measurement
+        smap = dyn.static_deflection_map
+        self._static_map = None if smap is None else np.ascontiguousarray(smap)
+        self._gravity_body = None if smap is None else self.C0_table @ dyn.g_inertial
+        self._w2_half = 0.5 * model.modal_frequencies_rad**2
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
         self._asinh_norm = 1.0 / math.asinh(1000.0)
@@ -488,6 +495,9 @@ class SlewTask:
         )
         self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
+        if smap is not None:  # the fast path's first column then gives the kinetic part alone
+            self._quad2[3 : 3 + n, 0] = 0.0
+            self._gravity_body_list = self._gravity_body.tolist()
         # the fast path's one clip per actuator: clip(clip(a, -1, 1) u_max, lo, hi) is
         # clip(a u_max, max(-u_max, lo), min(u_max, hi)), the two intervals sharing 0
         self._du_lo_list = np.maximum(self.du_lo, -self.u_max).tolist()
@@ -672,10 +682,13 @@ class SlewTask:
         return x, z, finite
 
     def pointing_and_energy(self, x, k=None, z=None):
-        """Pointing error (deg) and elastic energy (J) of perturbation-coordinate states.
+        """Pointing error (deg) and vibration energy (J) of perturbation-coordinate states.
 
         The LOS of the perturbed attitude C = exp(-skew dphi) C0 is compared with the target in
-        nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).
+        nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).  The
+        energy is the elastic modes' kinetic plus strain energy about the static deflection at the
+        attitude C (``dynamics.static_deflection``; zero in orbit, so there it is the elastic
+        energy): in the laboratory a structure at rest at any attitude has none.
         """
         dyn = self.nominal_model.dynamics
         k = np.minimum(self._k() if k is None else k, self.max_steps)
@@ -694,7 +707,18 @@ class SlewTask:
         pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
         if z is None:
             z = x * self._inv_state_scale
-        energy = np.einsum("ij,ij->i", z, z * self._qdiag_half_scaled)
+        if self._static_map is None:
+            energy = np.einsum("ij,ij->i", z, z * self._qdiag_half_scaled)
+        else:  # about the static deflection at C = exp(-skew dphi) C0: C g by Rodrigues' formula
+            g0 = self._gravity_body[k]
+            if g0.ndim == 1:
+                g0 = np.broadcast_to(g0, phi.shape)
+            pg = _cross(phi, g0)
+            gb = g0 - a[:, None] * pg + b[:, None] * _cross(phi, pg)
+            smap = self._static_map
+            dev = x[:, 3 : 3 + self._n] - (smap[:, 0] + gb @ smap[:, 1:].T)
+            rates = x[:, 6 + self._n_p : 6 + self._n_p + self._n]
+            energy = np.einsum("ij,ij->i", dev, dev * self._w2_half) + 0.5 * np.einsum("ij,ij->i", rates, rates)
         return pe, energy
 
     def measure(self, du, update=True):
@@ -838,6 +862,13 @@ class SlewTask:
         t0, t1, t2 = tgt_body[kk]
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
         pe = _degrees(_atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
+        smap = self._static_map
+        if smap is not None:  # the laboratory: the strain energy about eta_s(C) (pointing_and_energy)
+            g0, g1, g2 = self._gravity_body_list[kk]  # C g = exp(-skew dphi) C0 g
+            h0, h1, h2 = p1 * g2 - p2 * g1, p2 * g0 - p0 * g2, p0 * g1 - p1 * g0
+            j0, j1, j2 = p1 * h2 - p2 * h1, p2 * h0 - p0 * h2, p0 * h1 - p1 * h0
+            dev = x[3 : 3 + self._n] - smap.dot((1.0, g0 - ca * h0 + cb * j0, g1 - ca * h1 + cb * j1, g2 - ca * h2 + cb * j2))
+            energy += dev.dot(self._w2_half * dev)
         w0, w1, w2 = yl[9 + n_p], yl[10 + n_p], yl[11 + n_p]
         if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
             o0, o1, o2 = om0[kk]

@@ -15,6 +15,7 @@ environments and the classical controllers read from it:
   or ``(axis, angle_deg)``; ``reference_command(maneuver)``: its u0(t);
 * ``perturbation(maneuver, dt, horizon)``: the cached discretized first-order model;
 * ``pointing_error_deg(C, zeta, target_los)``, ``elastic_energy(zeta, zeta_dot)``,
+  ``vibration_energy(C, zeta, zeta_dot)`` (about the static deflection at attitude C),
   ``los_inertial(C, zeta)``, ``target_los(maneuver)``.
 """
 
@@ -307,6 +308,12 @@ class SCOLEModel:
         """Kinetic plus strain energy of the elastic modes (J)."""
         n = self.n_modes
         return self.dynamics.elastic_energy(zeta[..., :n], zeta_dot[..., :n])
+
+    def vibration_energy(self, C, zeta, zeta_dot):
+        """Kinetic plus strain energy of the elastic vibration about the static equilibrium at
+        attitude C (J; see ``dynamics.static_deflection``): the elastic energy in orbit."""
+        n = self.n_modes
+        return self.dynamics.vibration_energy(C, zeta[..., :n], zeta_dot[..., :n])
 
     def describe(self):
         lines = [f"SCOLE model: config={self.config}, n_modes={self.n_modes}, n_elements={self.params.n_elements}"]

@@ -295,6 +295,27 @@ class NonlinearDynamics:
         """Kinetic plus strain energy of the elastic motion (J): sum 1/2 (eta_dot^2 + w^2 eta^2)."""
         return 0.5 * np.sum(eta_dot**2 + (self.omega_modes**2) * eta**2, axis=-1)
 
+    #: ``static_deflection_map @ [1, g_b]`` is the static deflection eta_s (see
+    #: :meth:`static_deflection`) for the weight per unit mass g_b in body axes; None where no
+    #: uniform gravity acts on the structure (in orbit)
+    static_deflection_map = None
+
+    def static_deflection(self, C):
+        """eta_s(C): the elastic coordinates at which the structure rests, held at attitude C
+        (the inertial-to-body rotation, batched (..., 3, 3)), under gravity alone (no command, no rates).
+
+        In orbit there is no uniform gravity, and the modes are those of the free-free structure:
+        eta_s = 0 (the gravity gradient's own static deflection is of order n^2 / w^2 and is not
+        subtracted; docs/physics.md gives its size).
+        """
+        return np.zeros(np.shape(C)[:-2] + (self.n,))
+
+    def vibration_energy(self, C, eta, eta_dot):
+        """Kinetic plus strain energy of the vibration about the static equilibrium at attitude C
+        (J): :meth:`elastic_energy` of ``(eta - static_deflection(C), eta_dot)``.  The measure of
+        the environments' settling test and reward; it is the elastic energy in orbit."""
+        return self.elastic_energy(eta - self.static_deflection(C), eta_dot)
+
     def los_body(self, eta):
         """Vector from the feed (mast root) to the reflector c.m., body axes (m)."""
         return self.los_base + eta @ self.los_phi.T
@@ -964,6 +985,27 @@ class LabDynamics(NonlinearDynamics):
     def rigid_inertia(self):
         """Inertia of the (statically deflected) structure about the ball joint B."""
         return self.J0
+
+    def static_deflection(self, C):
+        """eta_s(C) = W^-2 (P' C g + f_s): the elastic coordinates at which the structure rests,
+        held at attitude C under its weight (no command, no rates).
+
+        At rest the modal equations reduce to ``K eta = P' g_b + f_s`` (the weight's modal force
+        at the attitude, g_b = C g, plus the modal force ``static_force`` of the deflection that
+        the modes are measured from, upright), exactly: the weight's modal force does not depend
+        on eta, and the cable then hangs straight (eta_c = 0) with the shuttle moment holding
+        the weight's moment about B.  eta_s(I) = 0: the modes are measured from the upright
+        static deflection.
+        """
+        g_b = np.asarray(C, dtype=float) @ self.g_inertial
+        return (g_b @ self.P + self.static_force) / self.omega_modes**2
+
+    @property
+    def static_deflection_map(self):
+        """(n, 4): ``static_deflection_map @ [1, g_b]`` = eta_s for the body-axes weight per
+        unit mass g_b (:meth:`static_deflection`, affine in g_b)."""
+        w2 = self.omega_modes**2
+        return np.concatenate([(self.static_force / w2)[:, None], self.P.T / w2[:, None]], axis=1)
 
     def rigid_gravity_torque(self, C):
         """Moment of the weight about B for the rigid structure at attitude C (body axes)."""
