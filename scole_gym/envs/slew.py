@@ -59,8 +59,10 @@ _DOC = """
                   + w_energy ln(1 + E/E_ref)/ln(1001) + w_effort mean((u/u_max)^2) ]
             + w_settle_bonus 1(settles now) - w_diverge_penalty 1(diverged)
 
-    e the pointing error, E the elastic energy, ``E_ref`` the energy of a first-mode vibration
-    whose LOS amplitude is the tolerance. Default weights: {weights}. Every component is in
+    e the pointing error, E the vibration energy (the elastic modes' kinetic plus strain energy
+    about their static deflection at the current attitude: in the laboratory a structure at rest
+    at any attitude has none; in orbit it is the elastic energy), ``E_ref`` the energy of a
+    first-mode vibration whose LOS amplitude is the tolerance. Default weights: {weights}. Every component is in
     ``info["reward_components"]``.
 
     ## Starting State
@@ -74,15 +76,17 @@ _DOC = """
 
     ## Episode End
 
-    * ``terminated`` when settled: pointing error <= 0.02 deg, elastic energy <= E_ref / 4 and
-      rate error <= 0.002 deg/s, all held for a dwell of max(1 s, one first-mode period)
-      (``terminate_on_settle=False`` runs on to the time limit);
+    * ``terminated`` when settled: pointing error <= 0.02 deg, vibration energy <= E_ref and
+      rate error <= 0.005 deg/s (the tolerance per 4 s) at a sample; so the flag comes on where
+      the pointing error enters the band for good, the settling time that
+      ``scole_gym.evaluation`` measures on the whole record (``terminate_on_settle=False`` runs
+      on to the time limit);
     * ``terminated`` when diverged: a non-finite state or a pointing error beyond the maneuver
       angle + 30 deg (``info["diverged"]``, with the penalty);
     * ``truncated`` at ``max_time_s`` (default: slew time + {extra} s).
 
-    ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j``, ``settled``,
-    ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
+    ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j`` (the vibration energy E),
+    ``settled``, ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
     ``feedback`` (the part added to the reference) and ``reward_components``.
 
     ## Arguments

@@ -244,8 +244,10 @@ class _NonlinearSim:
 
     is_linear = False
 
-    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=2):
+    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=None):
         self.model = model
+        if n_substeps is None:
+            n_substeps = model.dynamics.default_lawson_substeps
         self.dyn = model.dynamics
         self.man = maneuver
         self.dt = opts.control_dt
@@ -409,11 +411,17 @@ class SlewTask:
             pos.append(np.full(nc, TOLERANCE_RAD * L))
             vel.append(np.full(nc, TOLERANCE_RAD * L * 2 * math.pi * 0.4))
         self.state_scale = np.concatenate([att, *pos, rate, *vel])
-        self.rate_tol = TOLERANCE_RAD / 10.0  # rad/s: drifts less than the tolerance in 10 s
+        # the settle test (one sample, no dwell): the pointing error within the tolerance, the
+        # vibration energy within E_ref (alone it could move the LOS by at most the tolerance,
+        # were it all in the first mode) and the rate below the tolerance per 4 s (a slew
+        # passing through the band is not settled; a pendulum swing of a fraction of the band
+        # is): the flag comes on where the pointing error enters the band for good, the
+        # settling time of scole_gym.evaluation (tests/envs/test_settling.py)
+        self.rate_tol = TOLERANCE_RAD / 4.0  # rad/s
         self._rate_tol2 = self.rate_tol**2
-        self._energy_in_spec = 0.25 * self.energy_ref_j
-        self.dwell_s = max(1.0, 1.0 / model.modal_frequencies_hz[0])
-        self.dwell_steps = int(math.ceil(self.dwell_s / self.dt - 1e-9))
+        self._energy_in_spec = self.energy_ref_j
+        self.dwell_s = self.dt
+        self.dwell_steps = 1
         self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
         self.diverge_deg = min(self.angle_deg + 30.0, 179.0)
         self.los_length = L
@@ -739,7 +747,7 @@ class SlewTask:
             om_err = om_err + self.om0_table[k]
         in_spec = (
             (pe <= TOLERANCE_DEG)
-            & (energy <= 0.25 * self.energy_ref_j)
+            & (energy <= self._energy_in_spec)
             & (np.einsum("ij,ij->i", om_err, om_err) <= self.rate_tol**2)
         )
         if update:

@@ -69,6 +69,8 @@ class NonlinearDynamics:
     """Common machinery: tensors of the reduced structure, the state layout, integration."""
 
     n_u = 5
+    #: the environments' Lawson-RK4 substeps per control interval
+    default_lawson_substeps = 2
 
     def __init__(self, mass_model, n_modes, frequencies_rad, damping_ratio, u_max):
         mm = mass_model
@@ -768,6 +770,10 @@ class LabDynamics(NonlinearDynamics):
 
     harmonic_rate = None  # autonomous: no explicit time dependence
     default_magnus_substeps = 4
+    #: Lawson-RK4 substeps per 0.02 s control interval: with 2, the RK4 part (h w ~ 6-11 in the
+    #: 94-180 Hz modes) leaves a sustained numerical vibration of ~5e-3 J in them after a slew
+    #: (4 E_ref); with 4 it is ~1e-5 J (docs/physics.md)
+    default_lawson_substeps = 4
 
     def _blocks(self, C, zeta):
         n = self.n
