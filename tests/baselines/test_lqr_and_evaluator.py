@@ -121,8 +121,14 @@ def test_bang_bang_roll20_metrics(roll_results):
     assert isinstance(res, EvaluationResult) and len(res.episodes) == 1
     ep = res.episodes[0]
     assert ep["final_pointing_error_deg"] > 0.0  # the open loop leaves the mast ringing
-    assert ep["residual_elastic_energy_j"] > 0.25 * task.energy_ref_j  # never within the env's energy spec
-    assert not ep["env_settled"] and not ep["diverged"]
+    # the pointing error stays in the band from ~12 s on, but the env's flag waits until the
+    # ringing has decayed to E_ref (its settle test), long after
+    tr = ep["trace"]
+    assert ep["env_settled"] and not ep["diverged"]
+    assert ep["env_settle_time_s"] > ep["settling_time_s"] + 10.0
+    i = int(np.searchsorted(tr["time_s"], ep["env_settle_time_s"] - 1e-9))
+    between = (tr["time_s"] >= ep["settling_time_s"]) & (tr["time_s"] < ep["env_settle_time_s"])
+    assert tr["elastic_energy_j"][i] <= task.energy_ref_j < tr["elastic_energy_j"][between].max()
     for key in ("peak_pointing_error_deg", "final_pointing_error_deg", "residual_elastic_energy_j",
                 "control_effort", "peak_command_fraction", "return", "record_length_s"):
         assert math.isfinite(ep[key]), key
@@ -149,15 +155,15 @@ def test_bang_bang_roll20_metrics(roll_results):
 
 @pytest.mark.parametrize("name", ["lqr", "tracking-lqr"])
 def test_lqr_baselines_settle_roll20(roll_results, name):
-    """Measured (orbit roll20, perturbation, n_modes=6, default weights): settling time 13.35 s
-    (LQR), 12.70 s (tracking LQR), rigid bang-bang time 12.96 s; env settle criterion met at
-    17.45 s and 16.25 s (including its 3.6 s dwell)."""
+    """Orbit roll20 (perturbation, n_modes=6, default weights): both settle within 2 s of the
+    bang-bang reference's end, and the env's own flag comes on within 10 % of the evaluator's
+    settling time (one definition of settling)."""
     results, task = roll_results
     ep = results[name].episodes[0]
     assert not ep["diverged"]
     assert ep["settling_time_s"] < task.max_time_s
     assert ep["settling_time_s"] <= task.maneuver.duration + 2.0
-    assert ep["env_settled"] and ep["env_settle_time_s"] < task.max_time_s
+    assert ep["env_settled"] and abs(ep["env_settle_time_s"] - ep["settling_time_s"]) <= 0.1 * ep["settling_time_s"]
     assert ep["final_pointing_error_deg"] < 0.01 * TOLERANCE_DEG
     assert ep["residual_elastic_energy_j"] < 1e-3 * task.energy_ref_j
     assert results[name].summary["settled_fraction"] == 1.0
