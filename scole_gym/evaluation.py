@@ -96,8 +96,8 @@ class EvaluationResult:
 
     Attributes:
         episodes: one dict per episode with the metrics of :data:`METRICS`, plus ``seed``,
-            ``settled`` (finite settling time), ``env_settled`` (the env's own settle criterion:
-            pointing, energy and rate within spec for its dwell), ``n_steps`` and ``trace``:
+            ``settled`` (finite settling time), ``env_settled`` (the env's own flag came on),
+            ``n_steps`` and ``trace``:
             ``time_s`` (T+1,), ``pointing_error_deg`` (T+1,), ``elastic_energy_j`` (T+1,) from
             the reset sample on, and ``command`` (T, 5), the total command held over
             ``[time_s[i], time_s[i+1])`` in physical units ([Mx, My, Mz] N m, [Fx, Fy] N).
@@ -247,6 +247,15 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     and the 5 actuators of ``|command_i| / u_max_i * dt``, in seconds of full authority),
     ``peak_command_fraction`` (max of ``|command_i| / u_max_i``), ``return`` (sum of rewards),
     ``diverged``, ``env_settle_time_s`` (first time the env reports ``settled``), plus the trace.
+
+    Settling has one definition, the pointing error's entry into the band for good.
+    ``settling_time_s`` measures it on the whole record; the env's flag is its causal form, which
+    cannot see the rest of the record and reads the state instead: in the band, with the
+    vibration energy about the static deflection within E_ref and the rate within the tolerance
+    per 4 s (``scole_gym.envs.slew``).  So ``env_settle_time_s`` is the settling time where the
+    remaining motion cannot take the error out of the band again; it is later where a ringing
+    that leaves the error in the band decays slowly (docs/settling.md gives both for the
+    baselines).
     """
     import gymnasium as gym
 

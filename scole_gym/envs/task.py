@@ -180,12 +180,12 @@ class _PerturbationSim:
             aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
 
-    def fuse_outputs(self, state_rows, step_rows):
+    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
         """The single-environment fast path's map (n_envs == 1).
 
         ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
         (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself).  A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
+        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).  A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
         on, so a step is one matrix-vector product from one of two buffers into the other, and
         the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
         first rows (no second copy).
@@ -193,7 +193,12 @@ class _PerturbationSim:
         M, n_x = self._M, self.n_x
         on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
         on_next[:, :, 0] += state_rows[:, n_x]
-        G = np.concatenate([M, on_next, step_rows], axis=1)
+        blocks = [M, on_next, step_rows]
+        if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
+            extra = np.einsum("kij,kjl->kil", next_rows[:, :, :n_x], M)
+            extra[:, :, 0] += next_rows[:, :, n_x]
+            blocks.append(extra)
+        G = np.concatenate(blocks, axis=1)
         # where the maps are the same from some step on (the laboratory after the maneuver: no
         # orbit), one copy serves every later step (less memory, and it stays in the cache)
         changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
@@ -318,6 +323,14 @@ def _cross(a, b):
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _skew_batch(v):
+    """skew(v) for each row of v (N, 3) -> (N, 3, 3)."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
     return out
 
 
@@ -479,9 +492,7 @@ class SlewTask:
         # the laboratory: the energy is that of the vibration about the static deflection at the
         # current attitude, eta_s = map @ [1, C g] (dynamics.static_deflection); the weight in
         # nominal body axes C0 g per step, rotated by the attitude error at each measurement
-        smap = dyn.static_deflection_map
-        self._static_map = None if smap is None else np.ascontiguousarray(smap)
-        self._gravity_body = None if smap is None else self.C0_table @ dyn.g_inertial
+        self._gravity_body = None if dyn.static_deflection_map is None else self.C0_table @ dyn.g_inertial
         self._w2_half = 0.5 * model.modal_frequencies_rad**2
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
@@ -503,9 +514,6 @@ class SlewTask:
         )
         self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
-        if smap is not None:  # the fast path's first column then gives the kinetic part alone
-            self._quad2[3 : 3 + n, 0] = 0.0
-            self._gravity_body_list = self._gravity_body.tolist()
         # the fast path's one clip per actuator: clip(clip(a, -1, 1) u_max, lo, hi) is
         # clip(a u_max, max(-u_max, lo), min(u_max, hi)), the two intervals sharing 0
         self._du_lo_list = np.maximum(self.du_lo, -self.u_max).tolist()
@@ -529,6 +537,9 @@ class SlewTask:
             for sim in self.sims:
                 sim.set_tables(self.C0_table, self.om0_table)
         self.sim = self.sims[0]
+        self._static_maps = (
+            None if self._gravity_body is None else np.stack([m.dynamics.static_deflection_map for m in models])
+        )
         self._fast_ok = self.n_envs == 1 and len(self.sims) == 1 and self.opts.observation == "state"
         if self._fast_ok:
             self._setup_fast_path()
@@ -547,11 +558,36 @@ class SlewTask:
             step_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
             if self.feedforward:  # total = du + u0 at the interval's start
                 step_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
-            sim.fuse_outputs(self._fused_rows, step_rows)
+            next_rows = None
+            if self._static_maps is not None:  # the laboratory: eta - eta_s after the total
+                n = self._n
+                smap = self._static_maps[0]
+                g0 = self._gravity_body[np.minimum(np.arange(K) + 1, self.max_steps)]
+                A = smap[:, 1:]
+                next_rows = np.zeros((K, n, n_x + 1))
+                next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
+                next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
+                next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
+            sim.fuse_outputs(self._fused_rows, step_rows, next_rows)
             bufs = sim.bufs
         else:
-            bufs = np.zeros((1, self._o_tot + 5))
-        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot :]) for b in bufs]
+            bufs = np.zeros((1, self._o_tot + 5 + (0 if self._static_maps is None else self._n)))
+        o_dev = self._o_tot + 5
+        # the fast path's energy and scaled norm: one product of the squared entries from x on
+        # with two columns (orbit: x alone; laboratory: its kinetic part and the strain of eta - eta_s)
+        if self._static_maps is None:
+            self._fast_quad2 = self._quad2
+            self._fast_sq = [b[6 : 6 + n_x] for b in bufs]
+            self._fast_dev = None
+        else:
+            q = np.zeros((bufs.shape[1] - 6, 2))
+            q[:n_x] = self._quad2
+            q[3 : 3 + self._n, 0] = 0.0
+            q[o_dev - 6 :, 0] = self._w2_half
+            self._fast_quad2 = q
+            self._fast_sq = [b[6:] for b in bufs]
+            self._fast_dev = bufs[0, o_dev:]
+        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot : o_dev], sq) for b, sq in zip(bufs, self._fast_sq)]
         self._fast_du = [b[1:6] for b in bufs]
         self._z_ext = np.zeros(n_x + 2)
         self._z = self._z_ext[:n_x]
@@ -559,7 +595,7 @@ class SlewTask:
         self._fast_consts = (
             self.max_steps, self._act_shape, self._act_umax, self._du_lo_list, self._du_hi_list,
             self._fast_views, self._fast_du, self._o_los, self._o_tot, self._tgt_body_list,
-            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._quad2,
+            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad2,
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
             self._energy_in_spec, self._rate_tol2, self.dwell_steps, self.diverge_deg,
             self.energy_ref_j, self._inv_umax_list, self._reward_factors, self.dt,
@@ -715,19 +751,42 @@ class SlewTask:
         pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
         if z is None:
             z = x * self._inv_state_scale
-        if self._static_map is None:
+        if self._static_maps is None:
             energy = np.einsum("ij,ij->i", z, z * self._qdiag_half_scaled)
-        else:  # about the static deflection at C = exp(-skew dphi) C0: C g by Rodrigues' formula
-            g0 = self._gravity_body[k]
-            if g0.ndim == 1:
-                g0 = np.broadcast_to(g0, phi.shape)
-            pg = _cross(phi, g0)
-            gb = g0 - a[:, None] * pg + b[:, None] * _cross(phi, pg)
-            smap = self._static_map
-            dev = x[:, 3 : 3 + self._n] - (smap[:, 0] + gb @ smap[:, 1:].T)
+        else:
+            dev = self.static_offset(x, k, a, b)
             rates = x[:, 6 + self._n_p : 6 + self._n_p + self._n]
             energy = np.einsum("ij,ij->i", dev, dev * self._w2_half) + 0.5 * np.einsum("ij,ij->i", rates, rates)
         return pe, energy
+
+    def static_offset(self, x, k, a=None, b=None):
+        """eta - eta_s (n_envs, n), the laboratory's elastic coordinates less their static
+        deflection at the attitude C = exp(-skew dphi) C0[k] of perturbation-coordinate states x
+        (``dynamics.static_deflection``, for each env's structure): exact on the nonlinear
+        dynamics (C g by Rodrigues' formula; a, b = sin t / t, (1 - cos t) / t^2 of |dphi| if
+        known); on the perturbation dynamics to first order in dphi (C g = C0 g - dphi x C0 g),
+        as the perturbation model's gravity terms are.  (That model's own rest state differs from
+        it by a term of second order in the sag, from linearizing M(q)^-1 f about the sagging
+        nominal: ~7e-7 J after roll20, 5e-4 E_ref.)"""
+        phi = x[:, :3]
+        g0 = self._gravity_body[k]
+        if g0.ndim == 1:
+            g0 = np.broadcast_to(g0, phi.shape)
+        pg = _cross(phi, g0)
+        if self.sim.is_linear:
+            gb = g0 - pg
+        else:
+            if a is None:
+                th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
+                a, b = np.sinc(th * (1.0 / math.pi)), 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
+            gb = g0 - a[:, None] * pg + b[:, None] * _cross(phi, pg)
+        maps = self._static_maps
+        if len(maps) == 1:
+            eta_s = maps[0][:, 0] + gb @ maps[0][:, 1:].T
+        else:
+            m = maps[self.variant]
+            eta_s = m[:, :, 0] + np.einsum("eij,ej->ei", m[:, :, 1:], gb)
+        return x[:, 3 : 3 + self._n] - eta_s
 
     def measure(self, du, update=True):
         """Measure the batch; ``update=False`` (at reset) leaves the settling counters alone."""
@@ -830,7 +889,7 @@ class SlewTask:
             dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
         if linear:
             nxt = sim.step_one(k0)
-            row, x, tot = views[nxt]
+            row, x, tot, xe = views[nxt]
             # the feedback stays in the input buffer's du slot until the step after next
             fb = fb_views[1 - nxt]
             du = fb.copy()
@@ -838,13 +897,15 @@ class SlewTask:
         else:
             du = np.array(dul)
             self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
-            row, x, tot = views[0]
+            row, x, tot, xe = views[0]
             sim.step_one(du)
             x[:] = sim.deviation()[0]
             rows = self._fused_rows
             row[o_los:o_tot] = rows[:, :-1] @ x + rows[:, -1]
             tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
-        energy, sq = np.square(x).dot(quad2).tolist()
+            if self._fast_dev is not None:
+                self._fast_dev[:] = self.static_offset(x[None, :], min(k0 + 1, max_steps))[0]
+        energy, sq = np.square(xe).dot(quad2).tolist()
         if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
             m = self.measure(self.last_du)
             info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
@@ -870,13 +931,6 @@ class SlewTask:
         t0, t1, t2 = tgt_body[kk]
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
         pe = _degrees(_atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
-        smap = self._static_map
-        if smap is not None:  # the laboratory: the strain energy about eta_s(C) (pointing_and_energy)
-            g0, g1, g2 = self._gravity_body_list[kk]  # C g = exp(-skew dphi) C0 g
-            h0, h1, h2 = p1 * g2 - p2 * g1, p2 * g0 - p0 * g2, p0 * g1 - p1 * g0
-            j0, j1, j2 = p1 * h2 - p2 * h1, p2 * h0 - p0 * h2, p0 * h1 - p1 * h0
-            dev = x[3 : 3 + self._n] - smap.dot((1.0, g0 - ca * h0 + cb * j0, g1 - ca * h1 + cb * j1, g2 - ca * h2 + cb * j2))
-            energy += dev.dot(self._w2_half * dev)
         w0, w1, w2 = yl[9 + n_p], yl[10 + n_p], yl[11 + n_p]
         if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
             o0, o1, o2 = om0[kk]

@@ -134,9 +134,9 @@ def test_lqg_filter_tracks_the_state(sensor_env):
         if k >= 20:
             worst = max(worst, float(np.max(np.abs(lqg.x_hat - task.sim.x[0]) / task.state_scale)))
         obs, _, terminated, truncated, _ = sensor_env.step(action)
-        if terminated or truncated:  # settled (about 16 s in)
+        if terminated or truncated:  # settled (about 12.7 s in)
             break
-    assert k > 300
+    assert k > 200
     assert worst < 0.05, worst
     lqg.reset()
     assert np.array_equal(lqg.x_hat, lqg.x0) and lqg._k is None

@@ -118,13 +118,52 @@ def test_lab_env_energy_is_zero_at_rest_at_the_current_attitude(dynamics, refere
     task = env.unwrapped.task
     k_end = int(math.ceil(task.maneuver.duration / task.dt)) + 1
     dyn = task.nominal_model.dynamics
-    for k, dphi in ((0, np.zeros(3)), (k_end, np.zeros(3)), (k_end // 2, np.array([0.05, -0.02, 0.03]))):
+    # off the nominal attitude only on the nonlinear dynamics: the perturbation model's own
+    # equilibrium is first order in dphi (test_perturbation_equilibrium_off_the_nominal_attitude)
+    tilt = np.array([0.05, -0.02, 0.03]) if dynamics == "nonlinear" else np.zeros(3)
+    for k, dphi in ((0, np.zeros(3)), (k_end, np.zeros(3)), (k_end // 2, tilt)):
         m, eta_s = _rest_at(env, k, dphi)
         e_sag = float(dyn.elastic_energy(eta_s - dyn.static_deflection(task.C0_table[-1]), np.zeros(dyn.n)))
         assert m["elastic_energy_j"][0] < 1e-9 * task.energy_ref_j, (k, m["elastic_energy_j"][0])
         if k == 0:
             assert e_sag > 100 * task.energy_ref_j  # the target's deflection is not the upright one
     e_upright = float(dyn.elastic_energy(dyn.static_deflection(task.C0_table[k_end]), np.zeros(dyn.n)))
+    assert e_upright > 100 * task.energy_ref_j
+
+
+def test_perturbation_equilibrium_off_the_nominal_attitude():
+    """On the perturbation dynamics, at rest after roll20 with an attitude error dphi: the state
+    that the discrete model keeps still under shuttle moments alone (found by least squares from
+    Phi, Gamma, c) has a vibration energy below 1e-3 E_ref, on the single-env fast path and the
+    batched one (the measure takes the static deflection to first order in dphi; the model's
+    own rest state differs from it by a term of second order in the sag, from linearizing
+    M(q)^-1 f about the sagging nominal).  The upright measure gave it 260 E_ref."""
+    kw = dict(maneuver="roll20", n_modes=N_MODES, terminate_on_settle=False)
+    env, slow = LabSlewEnv(**kw), LabSlewEnv(**kw)
+    slow.unwrapped.task._fast_ok = False
+    task = env.unwrapped.task
+    pm = task.sim.pm
+    k = task.max_steps - 2
+    n_x, n_p = pm.n_x, pm.n_p
+    dphi = np.array([2e-3, -1e-3, 1.5e-3])
+    # unknowns: zeta (n_p) and the shuttle moments (3); rates zero
+    Phi, Gam, c = pm.Phi[k], pm.Gamma[k][:, :3], pm.c[k]
+    lhs = np.hstack([(Phi - np.eye(n_x))[:, 3 : 3 + n_p], Gam]) / task.state_scale[:, None]
+    rhs = -((Phi - np.eye(n_x))[:, :3] @ dphi + c) / task.state_scale
+    sol, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
+    assert np.abs(lhs @ sol - rhs).max() < 1e-6 * np.abs(rhs).max()  # a true equilibrium
+    x = np.zeros(n_x)
+    x[:3], x[3 : 3 + n_p] = dphi, sol[:n_p]
+    u = np.zeros(5)
+    u[:3] = sol[n_p:]
+    for e in (env, slow):
+        e.reset(seed=0)
+        t = e.unwrapped.task
+        t.sim.x = x[None, :]
+        t.sim.k[:] = k
+        _, _, _, _, info = e.step((u / t.u_max).astype(np.float32))
+        assert info["elastic_energy_j"] < 1e-3 * t.energy_ref_j, info["elastic_energy_j"]
+    e_upright = float(task.nominal_model.elastic_energy(x[3 : 3 + task._n], np.zeros(task._n)))
     assert e_upright > 100 * task.energy_ref_j
 
 
