@@ -185,7 +185,8 @@ class _PerturbationSim:
 
         ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
         (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).  A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
+        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
+        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
         on, so a step is one matrix-vector product from one of two buffers into the other, and
         the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
         first rows (no second copy).

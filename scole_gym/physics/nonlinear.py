@@ -772,7 +772,7 @@ class LabDynamics(NonlinearDynamics):
     default_magnus_substeps = 4
     #: Lawson-RK4 substeps per 0.02 s control interval: with 2, the RK4 part (h w ~ 6-11 in the
     #: 94-180 Hz modes) leaves a sustained numerical vibration of ~5e-3 J in them after a slew
-    #: (4 E_ref); with 4 it is ~1e-5 J (docs/physics.md)
+    #: (4 E_ref); with 4 it is ~1e-5 J (docs/settling.md)
     default_lawson_substeps = 4
 
     def _blocks(self, C, zeta):

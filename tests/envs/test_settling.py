@@ -196,13 +196,15 @@ def _lab_kwargs(name, maneuver, dynamics):
     return {"maneuver": maneuver, "dynamics": dynamics, **ENV_OPTIONS[name]}
 
 
-@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
-@pytest.mark.parametrize("name", ["lqr", "time-optimal"])
+@pytest.mark.parametrize(
+    "name, dynamics", [("lqr", "perturbation"), ("time-optimal", "perturbation"), ("lqr", "nonlinear")]
+)
 def test_lab_roll20_env_settled_flag_agrees_with_the_evaluator(name, dynamics):
     """LabSlew roll20 (the default 10 modes): the env's own flag (info["settled"], recorded by
     the evaluator as env_settle_time_s) comes on within 10 % of the evaluator's settling time
     (the pointing error stays within 0.02 deg from then on, to the end of the record).
-    pitch90 takes ~1 min per controller: benchmarks/settling_agreement.py, docs/performance.md."""
+    TimeOptimal on the nonlinear dynamics (its shooting correction takes ~10 s) and pitch90
+    (30-60 s per controller) are measured by benchmarks/settling_agreement.py (docs/settling.md)."""
     res = evaluate(lambda env: make_baseline(name, env), "lab", env_kwargs=_lab_kwargs(name, "roll20", dynamics), progress=False)
     ep = res.episodes[0]
     assert math.isfinite(ep["settling_time_s"]) and ep["env_settled"], ep["env_settle_time_s"]
