@@ -107,7 +107,9 @@ def _rest_at(env, k, dphi):
     return task.measure(np.zeros((1, 5)), update=False), eta_s
 
 
-@pytest.mark.parametrize("dynamics, reference", [("perturbation", "bang-bang"), ("perturbation", "none"), ("nonlinear", "bang-bang")])
+@pytest.mark.parametrize(
+    "dynamics, reference", [("perturbation", "bang-bang"), ("perturbation", "none"), ("nonlinear", "bang-bang")]
+)
 def test_lab_env_energy_is_zero_at_rest_at_the_current_attitude(dynamics, reference):
     """The env's energy is about the static deflection at the *current* attitude: zero at rest
     upright before the slew, at rest at the target after it, and at rest at an attitude off
@@ -205,7 +207,8 @@ def test_lab_roll20_env_settled_flag_agrees_with_the_evaluator(name, dynamics):
     (the pointing error stays within 0.02 deg from then on, to the end of the record).
     TimeOptimal on the nonlinear dynamics (its shooting correction takes ~10 s) and pitch90
     (30-60 s per controller) are measured by benchmarks/settling_agreement.py (docs/settling.md)."""
-    res = evaluate(lambda env: make_baseline(name, env), "lab", env_kwargs=_lab_kwargs(name, "roll20", dynamics), progress=False)
+    kw = _lab_kwargs(name, "roll20", dynamics)
+    res = evaluate(lambda env: make_baseline(name, env), "lab", env_kwargs=kw, progress=False)
     ep = res.episodes[0]
     assert math.isfinite(ep["settling_time_s"]) and ep["env_settled"], ep["env_settle_time_s"]
     assert abs(ep["env_settle_time_s"] - ep["settling_time_s"]) <= 0.1 * ep["settling_time_s"], (
@@ -215,6 +218,7 @@ def test_lab_roll20_env_settled_flag_agrees_with_the_evaluator(name, dynamics):
 def test_lab_roll20_open_loop_is_never_settled():
     """The open-loop bang-bang slew leaves the mast ringing: no settling time, and the flag
     never comes on (the relaxed test does not flag a passing or ringing structure)."""
-    res = evaluate(lambda env: make_baseline("bang-bang", env), "lab", env_kwargs=_lab_kwargs("bang-bang", "roll20", "perturbation"), progress=False)
+    kw = _lab_kwargs("bang-bang", "roll20", "perturbation")
+    res = evaluate(lambda env: make_baseline("bang-bang", env), "lab", env_kwargs=kw, progress=False)
     ep = res.episodes[0]
     assert ep["settling_time_s"] == math.inf and not ep["env_settled"]
