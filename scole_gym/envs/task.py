@@ -203,12 +203,13 @@ class _PerturbationSim:
             aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
 
-    def fuse_outputs(self, state_rows, step_rows):
+    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
         """The single-environment fast path's map (n_envs == 1).
 
         ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
         (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself).  A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
+        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
+        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
         on, so a step is one matrix-vector product from one of two buffers into the other, and
         the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
         first rows (no second copy).
@@ -216,7 +217,12 @@ class _PerturbationSim:
         M, n_x = self._M, self.n_x
         on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
         on_next[:, :, 0] += state_rows[:, n_x]
-        G = np.concatenate([M, on_next, step_rows], axis=1)
+        blocks = [M, on_next, step_rows]
+        if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
+            extra = np.einsum("kij,kjl->kil", next_rows[:, :, :n_x], M)
+            extra[:, :, 0] += next_rows[:, :, n_x]
+            blocks.append(extra)
+        G = np.concatenate(blocks, axis=1)
         # where the maps are the same from some step on (the laboratory after the maneuver: no
         # orbit), one copy serves every later step (less memory, and it stays in the cache)
         changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
@@ -288,8 +294,10 @@ class _NonlinearSim:
 
     is_linear = False
 
-    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=2):
+    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=None):
         self.model = model
+        if n_substeps is None:
+            n_substeps = model.dynamics.default_lawson_substeps
         self.dyn = model.dynamics
         self.man = maneuver
         self.dt = opts.control_dt
@@ -360,6 +368,14 @@ def _cross(a, b):
     out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _skew_batch(v):
+    """skew(v) for each row of v (N, 3) -> (N, 3, 3)."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
     return out
 
 
@@ -470,11 +486,17 @@ class SlewTask:
             pos.append(np.full(nc, TOLERANCE_RAD * L))
             vel.append(np.full(nc, TOLERANCE_RAD * L * 2 * math.pi * 0.4))
         self.state_scale = np.concatenate([att, *pos, rate, *vel])
-        self.rate_tol = TOLERANCE_RAD / 10.0  # rad/s: drifts less than the tolerance in 10 s
+        # the settle test (one sample, no dwell): the pointing error within the tolerance, the
+        # vibration energy within E_ref (alone it could move the LOS by at most the tolerance,
+        # were it all in the first mode) and the rate below the tolerance per 4 s (a slew
+        # passing through the band is not settled; a pendulum swing of a fraction of the band
+        # is): the flag comes on where the pointing error enters the band for good, the
+        # settling time of scole_gym.evaluation (tests/envs/test_settling.py)
+        self.rate_tol = TOLERANCE_RAD / 4.0  # rad/s
         self._rate_tol2 = self.rate_tol**2
-        self._energy_in_spec = 0.25 * self.energy_ref_j
-        self.dwell_s = max(1.0, 1.0 / model.modal_frequencies_hz[0])
-        self.dwell_steps = int(math.ceil(self.dwell_s / self.dt - 1e-9))
+        self._energy_in_spec = self.energy_ref_j
+        self.dwell_s = self.dt
+        self.dwell_steps = 1
         self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
         self.diverge_deg = min(self.angle_deg + 30.0, 179.0)
         self.los_length = L
@@ -529,6 +551,11 @@ class SlewTask:
         qdiag[3 : 3 + n] = model.modal_frequencies_rad**2
         qdiag[6 + n_p : 6 + n_p + n] = 1.0
         self._qdiag_half = 0.5 * qdiag
+        # the laboratory: the energy is that of the vibration about the static deflection at the
+        # current attitude, eta_s = map @ [1, C g] (dynamics.static_deflection); the weight in
+        # nominal body axes C0 g per step, rotated by the attitude error at each measurement
+        self._gravity_body = None if dyn.static_deflection_map is None else self.C0_table @ dyn.g_inertial
+        self._w2_half = 0.5 * model.modal_frequencies_rad**2
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
         self._asinh_norm = 1.0 / math.asinh(1000.0)
@@ -572,6 +599,9 @@ class SlewTask:
             for sim in self.sims:
                 sim.set_tables(self.C0_table, self.om0_table)
         self.sim = self.sims[0]
+        self._static_maps = (
+            None if self._gravity_body is None else np.stack([m.dynamics.static_deflection_map for m in models])
+        )
         self._fast_ok = self.n_envs == 1 and len(self.sims) == 1 and self.opts.observation == "state"
         if self._fast_ok:
             self._setup_fast_path()
@@ -590,17 +620,38 @@ class SlewTask:
             step_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
             if self.feedforward:  # total = du + u0 at the interval's start
                 step_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
-            sim.fuse_outputs(self._fused_rows, step_rows)
+            next_rows = None
+            if self._static_maps is not None:  # the laboratory: eta - eta_s after the total
+                n = self._n
+                smap = self._static_maps[0]
+                g0 = self._gravity_body[np.minimum(np.arange(K) + 1, self.max_steps)]
+                A = smap[:, 1:]
+                next_rows = np.zeros((K, n, n_x + 1))
+                next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
+                next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
+                next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
+            sim.fuse_outputs(self._fused_rows, step_rows, next_rows)
             self._fast_bufs = sim.bufs
         else:
-            self._fast_bufs = np.zeros((1, self._o_tot + 5))
+            self._fast_bufs = np.zeros((1, self._o_tot + 5 + (0 if self._static_maps is None else self._n)))
+        o_dev = self._o_tot + 5
+        # the fast path's energy and scaled norm: one product of the squared entries from x on
+        # with two columns (orbit: x alone; laboratory: its kinetic part and the strain of eta - eta_s)
+        if self._static_maps is None:
+            self._fast_quad2 = self._quad2
+        else:
+            q = np.zeros((self._fast_bufs.shape[1] - 6, 2))
+            q[:n_x] = self._quad2
+            q[3 : 3 + self._n, 0] = 0.0
+            q[o_dev - 6 :, 0] = self._w2_half
+            self._fast_quad2 = q
         self._z_ext = np.zeros(n_x + 2)
         self._bind_fast_path()
 
     #: views into the task's and its simulator's arrays (the fast path's and the episode
     #: counters' memoryviews): a copy or a pickle drops them and :meth:`__setstate__` makes them
     #: again on the copy's arrays (numpy's copies do not keep one array a view of another)
-    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_fast_consts", "_last_fb")
+    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_fast_consts", "_last_fb", "_fast_sq", "_fast_dev")
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -624,14 +675,21 @@ class SlewTask:
     def _bind_fast_path(self):
         """The fast path's views of its buffers, and the tuple of what it reads."""
         bufs, n_x = self._fast_bufs, self.sim.n_x
-        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot :]) for b in bufs]
+        o_dev = self._o_tot + 5
+        if self._static_maps is None:
+            self._fast_sq = [b[6 : 6 + n_x] for b in bufs]
+            self._fast_dev = None
+        else:
+            self._fast_sq = [b[6:] for b in bufs]
+            self._fast_dev = bufs[0, o_dev:]
+        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot : o_dev], sq) for b, sq in zip(bufs, self._fast_sq)]
         self._fast_du = [b[1:6] for b in bufs]
         self._z = self._z_ext[:n_x]
         # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
         self._fast_consts = (
             self.max_steps, self._act_shape, self._act_umax, self._du_lo_list, self._du_hi_list,
             self._fast_views, self._fast_du, self._o_los, self._o_tot, self._tgt_body_list,
-            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._quad2,
+            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad2,
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
             self._energy_in_spec, self._rate_tol2, self.dwell_steps, self.diverge_deg,
             self.energy_ref_j, self._inv_umax_list, self._reward_factors, self.dt,
@@ -766,10 +824,13 @@ class SlewTask:
         return x, z, finite
 
     def pointing_and_energy(self, x, k=None, z=None):
-        """Pointing error (deg) and elastic energy (J) of perturbation-coordinate states.
+        """Pointing error (deg) and vibration energy (J) of perturbation-coordinate states.
 
         The LOS of the perturbed attitude C = exp(-skew dphi) C0 is compared with the target in
-        nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).
+        nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).  The
+        energy is the elastic modes' kinetic plus strain energy about the static deflection at the
+        attitude C (``dynamics.static_deflection``; zero in orbit, so there it is the elastic
+        energy): in the laboratory a structure at rest at any attitude has none.
         """
         dyn = self.nominal_model.dynamics
         k = np.minimum(self._k() if k is None else k, self.max_steps)
@@ -788,8 +849,42 @@ class SlewTask:
         pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
         if z is None:
             z = x * self._inv_state_scale
-        energy = np.einsum("ij,ij->i", z, z * self._qdiag_half_scaled)
+        if self._static_maps is None:
+            energy = np.einsum("ij,ij->i", z, z * self._qdiag_half_scaled)
+        else:
+            dev = self.static_offset(x, k, a, b)
+            rates = x[:, 6 + self._n_p : 6 + self._n_p + self._n]
+            energy = np.einsum("ij,ij->i", dev, dev * self._w2_half) + 0.5 * np.einsum("ij,ij->i", rates, rates)
         return pe, energy
+
+    def static_offset(self, x, k, a=None, b=None):
+        """eta - eta_s (n_envs, n), the laboratory's elastic coordinates less their static
+        deflection at the attitude C = exp(-skew dphi) C0[k] of perturbation-coordinate states x
+        (``dynamics.static_deflection``, for each env's structure): exact on the nonlinear
+        dynamics (C g by Rodrigues' formula; a, b = sin t / t, (1 - cos t) / t^2 of |dphi| if
+        known); on the perturbation dynamics to first order in dphi (C g = C0 g - dphi x C0 g),
+        as the perturbation model's gravity terms are.  (That model's own rest state differs from
+        it by a term of second order in the sag, from linearizing M(q)^-1 f about the sagging
+        nominal: ~7e-7 J after roll20, 5e-4 E_ref.)"""
+        phi = x[:, :3]
+        g0 = self._gravity_body[k]
+        if g0.ndim == 1:
+            g0 = np.broadcast_to(g0, phi.shape)
+        pg = _cross(phi, g0)
+        if self.sim.is_linear:
+            gb = g0 - pg
+        else:
+            if a is None:
+                th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
+                a, b = np.sinc(th * (1.0 / math.pi)), 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
+            gb = g0 - a[:, None] * pg + b[:, None] * _cross(phi, pg)
+        maps = self._static_maps
+        if len(maps) == 1:
+            eta_s = maps[0][:, 0] + gb @ maps[0][:, 1:].T
+        else:
+            m = maps[self.variant]
+            eta_s = m[:, :, 0] + np.einsum("eij,ej->ei", m[:, :, 1:], gb)
+        return x[:, 3 : 3 + self._n] - eta_s
 
     def measure(self, du, update=True):
         """Measure the batch; ``update=False`` (at reset) leaves the settling counters alone."""
@@ -809,7 +904,7 @@ class SlewTask:
             om_err = om_err + self.om0_table[k]
         in_spec = (
             (pe <= TOLERANCE_DEG)
-            & (energy <= 0.25 * self.energy_ref_j)
+            & (energy <= self._energy_in_spec)
             & (np.einsum("ij,ij->i", om_err, om_err) <= self.rate_tol**2)
         )
         if update:
@@ -888,7 +983,7 @@ class SlewTask:
             dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
         if linear:
             nxt = sim.step_one(k0)
-            row, x, tot = views[nxt]
+            row, x, tot, xe = views[nxt]
             # the feedback stays in the input buffer's du slot until the step after next
             fb = fb_views[1 - nxt]
             du = fb.copy()
@@ -896,13 +991,15 @@ class SlewTask:
         else:
             du = np.array(dul)
             self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
-            row, x, tot = views[0]
+            row, x, tot, xe = views[0]
             sim.step_one(du)
             x[:] = sim.deviation()[0]
             rows = self._fused_rows
             row[o_los:o_tot] = rows[:, :-1] @ x + rows[:, -1]
             tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
-        energy, sq = np.square(x).dot(quad2).tolist()
+            if self._fast_dev is not None:
+                self._fast_dev[:] = self.static_offset(x[None, :], min(k0 + 1, max_steps))[0]
+        energy, sq = np.square(xe).dot(quad2).tolist()
         if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
             m = self.measure(self.last_du)
             info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
