@@ -31,4 +31,5 @@ scole_gym/LabSlew-v0:
     - agents.residual.ResidualWrapper: {base_controller: lqr, scale: 0.05}
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
+  vec_env: batched    # every copy in one native batched env (agents.batched): the same episodes, faster
   eval: {every: 50000, episodes: 3, seed: 1000}

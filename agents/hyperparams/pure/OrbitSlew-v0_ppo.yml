@@ -32,4 +32,5 @@ scole_gym/OrbitSlew-v0:
     - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.05}
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
+  vec_env: batched    # every copy in one native batched env (agents.batched): the same episodes, faster
   eval: {every: 100000, episodes: 3, seed: 1000}
