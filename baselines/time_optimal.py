@@ -64,6 +64,9 @@ from .lqr import pointing_equilibrium
 
 __all__ = ["TimeOptimal"]
 
+#: the default largest deviation (deg) of the LP's attitude from the eigen-axis path
+DEFAULT_PATH_LIMIT_DEG = 5.0
+
 #: corrected commands, per configuration (the correction costs a few LPs and nonlinear runs)
 _CORRECTIONS = {}
 
@@ -91,9 +94,16 @@ class TimeOptimal(Baseline):
 
     name = "time-optimal"
 
-    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1):
+    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1,
+                 path_limit_deg=DEFAULT_PATH_LIMIT_DEG):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
+        if path_limit_deg is not None and (
+            isinstance(path_limit_deg, bool) or not isinstance(path_limit_deg, (int, float))
+            or not (math.isfinite(path_limit_deg) and path_limit_deg > 0)
+        ):
+            raise ValueError(f"path_limit_deg must be None or a finite angle > 0 (degrees), got {path_limit_deg!r}")
+        self.path_limit = None if path_limit_deg is None else math.radians(path_limit_deg)
         model = task.nominal_model
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
@@ -111,6 +121,7 @@ class TimeOptimal(Baseline):
         self.bound = flexible_min_time(
             model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
             x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
+            path_limit=self.path_limit,
         )
         if self.bound["n_steps"] is None:
             raise ValueError(
@@ -189,6 +200,7 @@ class TimeOptimal(Baseline):
             bound = flexible_min_time(
                 task.nominal_model, fast, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
                 x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
+                path_limit=self.path_limit,
             )
             if bound["n_steps"] is None:
                 break
@@ -257,12 +269,12 @@ class TimeOptimal(Baseline):
         lin = self.linearization
         key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, lin.alpha,
                tuple(self.act_idx), self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations,
-               self._gain, self._tolerance)
+               self._gain, self._tolerance, self.path_limit)
         if key in _CORRECTIONS:
             self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
             return
         act = [int(i) for i in self.act_idx]
-        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon)
+        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon, path_limit=self.path_limit)
         target = lambda M, t0=prob.target: t0(M) + self.x_star
         lim = margin * model.u_max
         N = self.n_lp
@@ -283,10 +295,16 @@ class TimeOptimal(Baseline):
                 break
             shift = shift + self._gain * (xs[N] - target(N))
             prob.target = lambda M, s=shift: target(M) - s
-            ok, u_new = prob.solve_near(N, lim, u)
-            if not ok:  # the shifted target is out of reach at N: keep the best command so far
+            # the shifted target may be out of reach at N (the LP's N is the least one at this
+            # margin): a few intervals longer, then keep the best command so far
+            for n_try in (N, N + 1, N + 2, N + 4, N + 8):
+                u_prev = np.vstack([u, np.zeros((max(0, n_try - len(u)), 5))])
+                ok, u_new = prob.solve_near(n_try, lim, u_prev)
+                if ok:
+                    break
+            if not ok:
                 break
-            u, xs = u_new, None
+            N, u, xs = n_try, u_new, None
         miss, N, u, xs = best
         self.correction = {"terminal_miss": misses, "n_steps": N}
         self.n_lp = N

@@ -204,7 +204,7 @@ def _zero_command(t):
 class _LinearProblem:
     """x[k+1] = Phi[k] x + Gamma[k] u + c[k] (arrays of length >= N), x0, the target x_N(N)."""
 
-    def __init__(self, Phi, Gamma, c, x0, target, u_max, act, rows=None):
+    def __init__(self, Phi, Gamma, c, x0, target, u_max, act, rows=None, path=None):
         self.Phi, self.Gamma, self.c = Phi, Gamma, c
         self.x0 = np.asarray(x0, float)
         self.target = target  # N -> required x_N
@@ -213,6 +213,80 @@ class _LinearProblem:
         self.n_x = Phi.shape[1]
         #: the constrained entries of x_N (the others are free: modes above the Nyquist frequency)
         self.rows = np.arange(self.n_x) if rows is None else np.asarray(rows, dtype=np.int64)
+        #: None, or (E (m, n_x), limit (m,)): |E x_k| <= limit at every step k < N (the path
+        #: constraint of :func:`flexible_min_time`'s ``path_limit``)
+        self.path = path
+        self.dt = None  # for the spacing of the path's constraint rows (set by its builder)
+        self._path_cache = {}
+        self._path_active = set()  # the steps constrained so far (a good start at another N)
+
+    def _path_rows(self, k):
+        """(R, f) with E x_k = f + R @ u[:k] (u raveled row-major), cached per step k."""
+        if k not in self._path_cache:
+            E = self.path[0]
+            na = len(self.act)
+            R = np.empty((E.shape[0], k, na))
+            L = E
+            f = np.zeros(E.shape[0])
+            for j in range(k - 1, -1, -1):
+                R[:, j, :] = L @ self.Gamma[j][:, self.act]
+                f += L @ self.c[j]
+                L = L @ self.Phi[j]
+            self._path_cache[k] = (R.reshape(E.shape[0], k * na), f + L @ self.x0)
+        return self._path_cache[k]
+
+    def _path_system(self, N, lim, ks):
+        """The path constraint at the steps ``ks`` (< N) in v = u / limit: (A_ub, b_ub) with
+        A_ub v <= b_ub, each row scaled to a unit maximum; (None, None) for no steps."""
+        if not ks:
+            return None, None
+        rows, rhs = [], []
+        for k in sorted(ks):
+            R, f = self._path_rows(k)
+            A = np.zeros((R.shape[0], len(lim)))
+            A[:, : R.shape[1]] = R * lim[None, : R.shape[1]]
+            rows += [A, -A]
+            rhs += [self.path[1] - f, self.path[1] + f]
+        A, b = np.vstack(rows), np.concatenate(rhs)
+        s = np.abs(A).max(axis=1)
+        s = np.where(s > 0, s, 1.0)
+        return A / s[:, None], b / s
+
+    def path_excess(self, u):
+        """max over the steps k < N of |E x_k| / limit - 1 (<= 0: the path is within its limit)
+        and the steps in order of decreasing excess, for the command u (N, 5)."""
+        E, limit = self.path
+        xs = self.simulate(u)[1:-1]
+        exc = (np.abs(xs @ E.T) / limit).max(axis=1) - 1.0
+        order = np.argsort(-exc)
+        return (float(exc[order[0]]) if len(exc) else -1.0), order + 1, exc[order]
+
+    def _with_path(self, N, lp):
+        """Run ``lp(A_ub, b_ub) -> (ok, u, info)`` adding the steps where the path leaves its
+        limit as constraints until it stays within it (to ``PATH_TOLERANCE`` of the limit):
+        constraint generation, since only a few steps of the path are ever active."""
+        if self.path is None or N < 2:
+            return lp(None, None)
+        ks = {k for k in self._path_active if k < N}
+        while True:
+            ok, u, info = lp(*self._path_system(N, self._lim_N, ks))
+            if not ok:
+                return ok, u, info
+            exc, order, vals = self.path_excess(u)
+            if exc <= PATH_TOLERANCE:
+                self._path_active |= ks
+                return ok, u, info
+            # the worst steps, a few per round, at least a quarter second apart
+            gap = max(1, int(round(PATH_CHECK_INTERVAL_S / self.dt))) if self.dt else 1
+            new = []
+            for k, e in zip(order.tolist(), vals.tolist()):
+                if e <= PATH_TOLERANCE or len(new) >= 16:
+                    break
+                if k not in ks and all(abs(k - j) >= gap for j in new):
+                    new.append(k)
+            if not new:  # (numerically stuck: the violated steps are constrained already)
+                return ok, u, info
+            ks |= set(new)
 
     @property
     def max_steps(self):
@@ -256,21 +330,30 @@ class _LinearProblem:
             ok = bool(np.all(np.abs(res) <= 1e-12 * (1.0 + np.abs(self.x0[rows]))))
             return ok, (np.zeros((0, 5)) if ok else None), {"status": 0 if ok else 2}
         A_s, r_s, lim = self._scaled_system(N, limit)
-        out = so.linprog(np.zeros(A_s.shape[1]), A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0), method="highs")
-        info = {"status": int(out.status), "message": str(out.message)}
-        if out.status != 0:
-            return False, None, info
-        v = np.clip(out.x, -1.0, 1.0)
-        # polish: remove the LP's equality residual (its feasibility tolerance) with a least-squares
-        # step on the inputs strictly inside their bounds, if it keeps them inside
-        inner = np.abs(v) < 1.0 - 1e-9
-        if inner.any():
-            d = np.linalg.lstsq(A_s[:, inner], r_s - A_s @ v, rcond=None)[0]
-            w = v.copy()
-            w[inner] += d
-            if np.all(np.abs(w) <= 1.0) and np.linalg.norm(r_s - A_s @ w) <= np.linalg.norm(r_s - A_s @ v):
-                v = w
-        return True, self._command(v, lim, N), info
+        self._lim_N = lim
+
+        def lp(A_ub, b_ub):
+            # (dense path rows: the interior-point method is many times faster than the simplex)
+            out = so.linprog(np.zeros(A_s.shape[1]), A_ub=A_ub, b_ub=b_ub, A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0),
+                             method="highs" if A_ub is None else "highs-ipm")
+            info = {"status": int(out.status), "message": str(out.message)}
+            if out.status != 0:
+                return False, None, info
+            v = np.clip(out.x, -1.0, 1.0)
+            # polish: remove the LP's equality residual (its feasibility tolerance) with a
+            # least-squares step on the inputs strictly inside their bounds, if it keeps them
+            # inside (and the constrained path steps within their limits)
+            inner = np.abs(v) < 1.0 - 1e-9
+            if inner.any():
+                d = np.linalg.lstsq(A_s[:, inner], r_s - A_s @ v, rcond=None)[0]
+                w = v.copy()
+                w[inner] += d
+                path_ok = A_ub is None or np.all(A_ub @ w <= b_ub + 1e-7)
+                if path_ok and np.all(np.abs(w) <= 1.0) and np.linalg.norm(r_s - A_s @ w) <= np.linalg.norm(r_s - A_s @ v):
+                    v = w
+            return True, self._command(v, lim, N), info
+
+        return self._with_path(N, lp)
 
     def solve_near(self, N, limit, u_prev):
         """The LP at horizon N >= 1 with the command nearest ``u_prev`` (N, 5) in the 1-norm of
@@ -281,16 +364,27 @@ class _LinearProblem:
 
         N = int(N)
         A_s, r_s, lim = self._scaled_system(N, limit)
+        self._lim_N = lim
         n = A_s.shape[1]
         v0 = np.clip(np.asarray(u_prev, float)[:N][:, self.act].ravel() / lim, -1.0, 1.0)
         eye = sp.identity(n, format="csr")
-        A_ub = sp.vstack([sp.hstack([eye, -eye]), sp.hstack([-eye, -eye])], format="csr")
+        near = sp.vstack([sp.hstack([eye, -eye]), sp.hstack([-eye, -eye])], format="csr")
         A_eq = sp.hstack([sp.csr_matrix(A_s), sp.csr_matrix((A_s.shape[0], n))], format="csr")
-        out = so.linprog(np.concatenate([np.zeros(n), np.ones(n)]), A_ub=A_ub, b_ub=np.concatenate([v0, -v0]),
-                         A_eq=A_eq, b_eq=r_s, bounds=[(-1.0, 1.0)] * n + [(0.0, None)] * n, method="highs")
-        if out.status != 0:
-            return False, None
-        return True, self._command(np.clip(out.x[:n], -1.0, 1.0), lim, N)
+
+        def lp(P_ub, p_ub):
+            A_ub, b_ub = near, np.concatenate([v0, -v0])
+            if P_ub is not None:
+                A_ub = sp.vstack([A_ub, sp.hstack([sp.csr_matrix(P_ub), sp.csr_matrix((P_ub.shape[0], n))])], format="csr")
+                b_ub = np.concatenate([b_ub, p_ub])
+            out = so.linprog(np.concatenate([np.zeros(n), np.ones(n)]), A_ub=A_ub, b_ub=b_ub,
+                             A_eq=A_eq, b_eq=r_s, bounds=[(-1.0, 1.0)] * n + [(0.0, None)] * n,
+                             method="highs" if P_ub is None else "highs-ipm")
+            if out.status != 0:
+                return False, None, {"status": int(out.status)}
+            return True, self._command(np.clip(out.x[:n], -1.0, 1.0), lim, N), {"status": 0}
+
+        ok, u, _ = self._with_path(N, lp)
+        return ok, u
 
     def simulate(self, u):
         x = [self.x0]
@@ -496,16 +590,51 @@ def constrained_states(model, dt, max_mode_hz=None):
     return np.array([i for i in range(n_x) if i not in drop], dtype=np.int64), free
 
 
-def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon, max_mode_hz=None):
+#: the path constraint of :func:`flexible_min_time` (``path_limit``): the least spacing (s) of
+#: the steps constrained in one round of its constraint generation, and the excess over the
+#: limit (relative) accepted at the other steps
+PATH_CHECK_INTERVAL_S = 0.25
+PATH_TOLERANCE = 0.02
+
+
+def _check_path_limit(path_limit):
+    if path_limit is None:
+        return None
+    if isinstance(path_limit, bool) or not isinstance(path_limit, (int, float, np.integer, np.floating)) or not (
+        math.isfinite(path_limit) and path_limit > 0
+    ):
+        raise ValueError(f"path_limit must be None or a finite angle > 0 (rad), got {path_limit!r}")
+    return float(path_limit)
+
+
+def _path_constraint(maneuver, n_x, dt, path_limit):
+    """(E, limit) of the LP's path constraint: E takes the state to the two attitude
+    components perpendicular to the slew axis (the deviation from the eigen-axis path, in either
+    linearization's coordinates: both rotate about that fixed axis)."""
+    if path_limit is None:
+        return None
+    a = np.asarray(maneuver.axis, float)
+    a = a / np.linalg.norm(a)
+    basis = np.linalg.svd(np.eye(3) - np.outer(a, a))[0][:, :2]  # orthonormal, perpendicular to a
+    E = np.zeros((2, n_x))
+    E[:, :3] = basis.T
+    return E, np.full(2, path_limit)
+
+
+def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon, max_mode_hz=None, path_limit=None):
     n_p = model.dynamics.n_p
     n_x = 6 + 2 * n_p
     rows, _ = constrained_states(model, dt, max_mode_hz)
     x0 = np.zeros(n_x) if x0 is None else np.asarray(x0, float)
     if x0.shape != (n_x,):
         raise ValueError(f"x0 must have shape ({n_x},), got {x0.shape}")
+    path = _path_constraint(maneuver, n_x, dt, path_limit)
     if linearization == "slew":
         pm = model.perturbation(maneuver, dt, horizon, feedforward=False)
-        return _LinearProblem(pm.Phi, pm.Gamma, pm.c, x0, lambda N: target_state(maneuver, N * dt, n_p), model.u_max, act, rows), pm
+        prob = _LinearProblem(pm.Phi, pm.Gamma, pm.c, x0, lambda N: target_state(maneuver, N * dt, n_p), model.u_max, act, rows,
+                              path)
+        prob.dt = dt
+        return prob, pm
     C_T = maneuver.dcm(maneuver.duration)
     key = ("rest-model", _model_key(model), tuple(np.round(C_T, 15).ravel()), dt, horizon)
 
@@ -520,7 +649,9 @@ def _flexible_problem(model, maneuver, act, dt, x0, linearization, horizon, max_
     C = rotvec_to_dcm(x0[:3]) @ maneuver.dcm(0.0)
     xr[:3] = -rotvec_from_dcm(C @ C_T.T)
     xr[3 + n_p : 6 + n_p] = x0[3 + n_p : 6 + n_p] + maneuver.omega(0.0)
-    return _LinearProblem(pm.Phi, pm.Gamma, pm.c, xr, lambda N: np.zeros(n_x), model.u_max, act, rows), pm
+    prob = _LinearProblem(pm.Phi, pm.Gamma, pm.c, xr, lambda N: np.zeros(n_x), model.u_max, act, rows, path)
+    prob.dt = dt
+    return prob, pm
 
 
 def _default_horizon(model, man, dt, linearization, horizon):
@@ -564,6 +695,7 @@ def flexible_min_time(
     horizon=None,
     max_mode_hz=None,
     target_offset=None,
+    path_limit=None,
 ):
     """Flexible time-optimal rest-to-rest time of the discretized perturbation model.
 
@@ -619,6 +751,13 @@ def flexible_min_time(
         target_offset: added to the required x_N (n_x,), e.g. the pointing equilibrium of a
             controller that holds the target against a constant load (the laboratory's gravity
             on the tilted article); None: rest at the target itself (the bound).
+        path_limit: None (the bound), or the largest deviation (rad) of the attitude from the
+            eigen-axis path, in each of the two components perpendicular to the slew axis, at
+            every ``PATH_CHECK_INTERVAL_S`` of the command: a trust region of the linearization.
+            Without it, the LP may exploit terms of the model that are linear in the deviation
+            where the true ones are quadratic (the gyroscopic coupling with the nominal rate):
+            about an axis other than roll it swings tens of degrees off the path, where the
+            model no longer holds, and undercuts the rigid bound of the same actuators.
         max_mode_hz: elastic modes above this frequency are left free at N (default: the
             Nyquist frequency 1 / (2 dt); ``math.inf``: every mode at rest); see
             :func:`constrained_states`.
@@ -654,8 +793,9 @@ def flexible_min_time(
     if target_offset is not None and not np.any(target_offset):
         target_offset = None
     off_key = None if target_offset is None else tuple(np.asarray(target_offset, float).ravel().tolist())
+    path_limit = _check_path_limit(path_limit)
     key = ("flexible", _model_key(model), man.name, tuple(man.axis), man.angle, man.alpha, tuple(act), dt,
-           float(margin), linearization, x0_key, horizon, tuple(rows.tolist()), off_key)
+           float(margin), linearization, x0_key, horizon, tuple(rows.tolist()), off_key, path_limit)
 
     def build():
         h = horizon
@@ -664,10 +804,15 @@ def flexible_min_time(
         # forces alone), at the bang-bang time
         rigid = rigid_min_time(model, man, act, dt) if attitude_controllable(model, act) else math.inf
         start = int(0.9 * rigid / dt) if math.isfinite(rigid) else max(1, _steps(man.duration, dt))
+        if path_limit is not None:  # the LP without the path constraint is a lower bound of it
+            free = flexible_min_time(model, man, act, dt, margin=margin, linearization=linearization, x0=x0,
+                                     horizon=horizon, max_mode_hz=max_mode_hz, target_offset=target_offset)
+            if free["n_steps"] is not None:
+                start = free["n_steps"]
         fine_until = 2 * max(start, 1)
         sol = {}
         while True:
-            prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h, max_mode_hz)
+            prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h, max_mode_hz, path_limit)
             if target_offset is not None:
                 off = np.asarray(target_offset, float)
                 prob.target = lambda M, t0=prob.target, off=off: t0(M) + off
@@ -692,6 +837,7 @@ def flexible_min_time(
             "lp_status": (info_n.get("status"), info_below.get("status")),
             "attitude_controllable": attitude_controllable(model, act),
             "free_modes": tuple(int(i) for i in free_modes),
+            "path_limit": path_limit,
         }
         if N is not None:
             xs = prob.simulate(u)
