@@ -57,7 +57,7 @@ import scipy.linalg as sla
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
 from scole_gym.physics.maneuver import Maneuver
-from scole_gym.physics.rotation import relative_rotvec_one
+from scole_gym.physics.rotation import relative_rotvec_one, rotvec_to_dcm
 
 from .bang_bang import Baseline
 from .lqr import pointing_equilibrium
@@ -118,22 +118,6 @@ class TimeOptimal(Baseline):
         # in orbit; in the laboratory the tilted article sags differently and gravity needs a
         # holding command, so the LP ends there and the feedback holds it
         self.x_star, self.u_star = pointing_equilibrium(model, self.A, self.B, pm.c[k], self.state_scale, self.u_max_act)
-        self.bound = flexible_min_time(
-            model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
-            x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
-            path_limit=self.path_limit,
-        )
-        if self.bound["n_steps"] is None:
-            raise ValueError(
-                f"no command within {margin:.0%} of the limits of actuators={task.opts.actuators!r} brings the "
-                f"structure to rest at the target within {horizon:.1f} s"
-            )
-        self.n_lp = int(self.bound["n_steps"])
-        self.u_lp = self.bound["command"][:, self.act_idx]
-        self.x_lp = self.bound["states"]
-        #: the nonlinear shooting correction (dynamics "nonlinear" with ``correct=True``): its
-        #: iterations' terminal misses (max |x_N - target| in observation-scale units)
-        self.correction = None
         if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
             raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         self._max_iterations = int(max_iterations)
@@ -141,16 +125,21 @@ class TimeOptimal(Baseline):
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
             raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
         self._tolerance = float(tolerance)
-        #: the slew the LP model is linearized about (its coordinates are the feedback's while
-        #: the LP command runs): the env's bang-bang maneuver, or on the nonlinear dynamics with
-        #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
-        self.linearization = self.maneuver
-        self.relinearization = None
-        self._first_shot = None  # the states of the LP command flown on the nonlinear model
-        if task.opts.dynamics == "nonlinear" and correct:
-            if relinearize:
-                self._relinearize(task, margin, horizon)
-            self._correct_for_nonlinear(task, margin, horizon)
+        shoot = task.opts.dynamics == "nonlinear" and correct
+        # the plan without a path constraint first; the path-limited one where it is unusable
+        found = self._plan(task, margin, horizon, None, shoot, relinearize)
+        first = self._snapshot() if found else None
+        if self.path_limit is not None and not (found and self._usable(task, shoot)):
+            if self._plan(task, margin, horizon, self.path_limit, shoot, relinearize):
+                if first is not None and self._score(task, shoot) > self._score(task, shoot, first):
+                    self._restore(first)
+            elif first is not None:
+                self._restore(first)
+        if self.bound["n_steps"] is None:
+            raise ValueError(
+                f"no command within {margin:.0%} of the limits of actuators={task.opts.actuators!r} brings the "
+                f"structure to rest at the target within {horizon:.1f} s"
+            )
         self._C_T = self.maneuver.dcm(self.maneuver.duration)
         # nominal attitude and rate along the LP horizon (for the coordinate change)
         t = self.dt * np.arange(self.n_lp + 1)
@@ -173,6 +162,70 @@ class TimeOptimal(Baseline):
         self.K = su[:, None] * Kz / sx[None, :]
         self.Q = np.diag(qw / sx**2)
         self.R = np.diag(rw / su**2)
+
+    _PLAN = ("bound", "n_lp", "u_lp", "x_lp", "correction", "linearization", "relinearization", "_first_shot", "path")
+
+    def _plan(self, task, margin, horizon, path_limit, shoot, relinearize):
+        """The LP command (with ``path_limit``, or none) and, on the nonlinear dynamics, its
+        relinearization and shooting correction: sets the attributes of ``_PLAN``; False if the
+        LP is infeasible within the horizon."""
+        self.path = path_limit
+        self.bound = flexible_min_time(
+            task.nominal_model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
+            x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
+            path_limit=path_limit,
+        )
+        #: the slew the LP model is linearized about (its coordinates are the feedback's while
+        #: the LP command runs): the env's bang-bang maneuver, or on the nonlinear dynamics with
+        #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
+        self.linearization = self.maneuver
+        self.relinearization = None
+        #: the nonlinear shooting correction (dynamics "nonlinear" with ``correct=True``): its
+        #: iterations' terminal misses (max |x_N - target| in observation-scale units)
+        self.correction = None
+        self._first_shot = None  # the states of the LP command flown on the nonlinear model
+        if self.bound["n_steps"] is None:
+            return False
+        self.n_lp = int(self.bound["n_steps"])
+        self.u_lp = self.bound["command"][:, self.act_idx]
+        self.x_lp = self.bound["states"]
+        if shoot:
+            if relinearize:
+                self._relinearize(task, margin, horizon)
+            self._correct_for_nonlinear(task, margin, horizon)
+        return True
+
+    def _snapshot(self):
+        return {name: getattr(self, name) for name in self._PLAN}
+
+    def _restore(self, snap):
+        for name, value in snap.items():
+            setattr(self, name, value)
+
+    def predicted_peak_error_deg(self, task, snap=None):
+        """The largest pointing error (deg) of the predicted trajectory ``x_lp`` (the LP's, or
+        the nonlinear flight of the corrected command)."""
+        snap = self._snapshot() if snap is None else snap
+        lin, xs = snap["linearization"], snap["x_lp"]
+        model = task.nominal_model
+        C0 = lin.dcm(self.dt * np.arange(len(xs)))
+        C = np.array([rotvec_to_dcm(x[:3]) for x in xs]) @ C0
+        return float(np.max(model.pointing_error_deg(C, xs[:, 3 : 3 + self.n_p], task.target_los)))
+
+    def _usable(self, task, shoot, snap=None):
+        """The plan keeps its predicted pointing error 10 deg inside the env's divergence limit
+        and, on the nonlinear dynamics, its shooting has converged."""
+        snap = self._snapshot() if snap is None else snap
+        if self.predicted_peak_error_deg(task, snap) > task.diverge_deg - 10.0:
+            return False
+        return not shoot or min(snap["correction"]["terminal_miss"]) < self._tolerance
+
+    def _score(self, task, shoot, snap=None):
+        """Order of preference between two plans (smaller is better): usable, then the terminal
+        miss of the nonlinear flight, then the length of the command."""
+        snap = self._snapshot() if snap is None else snap
+        miss = min(snap["correction"]["terminal_miss"]) if shoot else 0.0
+        return (not self._usable(task, shoot, snap), miss, snap["n_lp"])
 
     def _relinearize(self, task, margin, horizon):
         """Re-solve the LP on the model linearized about an eigen-axis bang-bang slew of the LP's
@@ -200,7 +253,7 @@ class TimeOptimal(Baseline):
             bound = flexible_min_time(
                 task.nominal_model, fast, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
                 x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
-                path_limit=self.path_limit,
+                path_limit=self.path,
             )
             if bound["n_steps"] is None:
                 break
@@ -269,12 +322,12 @@ class TimeOptimal(Baseline):
         lin = self.linearization
         key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, lin.alpha,
                tuple(self.act_idx), self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations,
-               self._gain, self._tolerance, self.path_limit)
+               self._gain, self._tolerance, self.path)
         if key in _CORRECTIONS:
             self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
             return
         act = [int(i) for i in self.act_idx]
-        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon, path_limit=self.path_limit)
+        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon, path_limit=self.path)
         target = lambda M, t0=prob.target: t0(M) + self.x_star
         lim = margin * model.u_max
         N = self.n_lp
