@@ -64,8 +64,8 @@ from .lqr import pointing_equilibrium
 
 __all__ = ["TimeOptimal"]
 
-#: the default largest deviation (deg) of the LP's attitude from the eigen-axis path
-DEFAULT_PATH_LIMIT_DEG = 5.0
+#: the path limits (deg) tried in turn where the LP without one is unusable (see TimeOptimal)
+DEFAULT_PATH_LIMIT_DEG = (15.0, 5.0)
 
 #: corrected commands, per configuration (the correction costs a few LPs and nonlinear runs)
 _CORRECTIONS = {}
@@ -98,12 +98,11 @@ class TimeOptimal(Baseline):
                  path_limit_deg=DEFAULT_PATH_LIMIT_DEG):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
-        if path_limit_deg is not None and (
-            isinstance(path_limit_deg, bool) or not isinstance(path_limit_deg, (int, float))
-            or not (math.isfinite(path_limit_deg) and path_limit_deg > 0)
-        ):
-            raise ValueError(f"path_limit_deg must be None or a finite angle > 0 (degrees), got {path_limit_deg!r}")
-        self.path_limit = None if path_limit_deg is None else math.radians(path_limit_deg)
+        limits = () if path_limit_deg is None else np.atleast_1d(np.asarray(path_limit_deg, dtype=object)).tolist()
+        if not all(not isinstance(d, bool) and isinstance(d, (int, float)) and math.isfinite(d) and d > 0 for d in limits):
+            raise ValueError(f"path_limit_deg must be None, an angle > 0 (degrees) or a sequence of them, got {path_limit_deg!r}")
+        #: the path limits (rad) tried, in order, where the LP without one is unusable
+        self.path_limits = tuple(math.radians(d) for d in limits)
         model = task.nominal_model
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
@@ -127,14 +126,17 @@ class TimeOptimal(Baseline):
         self._tolerance = float(tolerance)
         shoot = task.opts.dynamics == "nonlinear" and correct
         # the plan without a path constraint first; the path-limited one where it is unusable
-        found = self._plan(task, margin, horizon, None, shoot, relinearize)
-        first = self._snapshot() if found else None
-        if self.path_limit is not None and not (found and self._usable(task, shoot)):
-            if self._plan(task, margin, horizon, self.path_limit, shoot, relinearize):
-                if first is not None and self._score(task, shoot) > self._score(task, shoot, first):
-                    self._restore(first)
-            elif first is not None:
-                self._restore(first)
+        # (the first usable one is kept, else the best by _score)
+        best = None
+        for limit in (None,) + self.path_limits:
+            if self._plan(task, margin, horizon, limit, shoot, relinearize):
+                snap = self._snapshot()
+                if best is None or self._score(task, shoot, snap) < self._score(task, shoot, best):
+                    best = snap
+                if self._usable(task, shoot, snap):
+                    break
+        if best is not None:
+            self._restore(best)
         if self.bound["n_steps"] is None:
             raise ValueError(
                 f"no command within {margin:.0%} of the limits of actuators={task.opts.actuators!r} brings the "
