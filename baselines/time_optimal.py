@@ -191,7 +191,10 @@ class TimeOptimal(Baseline):
         self.n_lp = int(self.bound["n_steps"])
         self.u_lp = self.bound["command"][:, self.act_idx]
         self.x_lp = self.bound["states"]
-        if shoot:
+        if shoot and self.predicted_peak_error_deg(task) > task.diverge_deg - 10.0:
+            # its path is unusable before any nonlinear flight: no relinearization or shooting
+            self.correction = {"terminal_miss": [math.inf], "n_steps": self.n_lp}
+        elif shoot:
             if relinearize:
                 self._relinearize(task, margin, horizon)
             self._correct_for_nonlinear(task, margin, horizon)

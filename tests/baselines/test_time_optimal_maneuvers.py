@@ -1,0 +1,75 @@
+"""TimeOptimal and TrackingLQR on maneuvers other than the presets (issue 12, defect 12).
+
+The flexible time-optimal LP (:func:`scole_gym.bounds.flexible_min_time`) is linearized about the
+env's bang-bang slew.  Its terms linear in the deviation include the gyroscopic coupling with the
+nominal rate, whose true counterpart is quadratic; a feasibility LP free to choose its path uses
+them with tens of degrees off the eigen-axis path (orbit, 10 deg yaw: ~100 deg of roll), which
+tripped the env's divergence limit on the perturbation model and left the nonlinear plant far
+off.  TimeOptimal now keeps such an LP within a few degrees of the path (``path_limit``).
+
+Judged against independent numbers: the flexible bound of :func:`scole_gym.bounds.lower_bounds`
+(the LP without any path limit, at 100 % of the limits) and the settling time of
+:func:`scole_gym.evaluation.evaluate` (fixed-length record).  Orbit and laboratory, both
+dynamics, 4 modes, axes with and without a yaw component.
+"""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import scole_gym  # noqa: F401  (registers the ids)
+from baselines import TimeOptimal, TrackingLQR
+from scole_gym import bounds
+from scole_gym.evaluation import evaluate
+from scole_gym.physics import make_model
+
+#: (axis, angle_deg): a pure yaw, and a roll-and-pitch axis without yaw (the issue's two)
+MANEUVERS = [((0.0, 0.0, 1.0), 10.0), ((1.0, 1.0, 0.0), 35.0)]
+IDS = ["yaw10", "roll-pitch35"]
+CONFIGS = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
+#: TimeOptimal's settling time at most this many flexible bounds
+WITHIN = {"perturbation": 1.15, "nonlinear": 1.3}
+
+
+def _kwargs(maneuver, dynamics, reference):
+    return {"maneuver": maneuver, "dynamics": dynamics, "reference": reference, "n_modes": 4}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dynamics", list(WITHIN))
+@pytest.mark.parametrize("config", list(CONFIGS))
+@pytest.mark.parametrize("maneuver", MANEUVERS, ids=IDS)
+def test_time_optimal_and_tracking_lqr_settle_any_maneuver(maneuver, config, dynamics):
+    kw = _kwargs(maneuver, dynamics, "none")
+    bound = bounds.lower_bounds(gym.make(CONFIGS[config], **kw))["flexible_min_time_s"]
+    assert math.isfinite(bound)
+    ep = evaluate(TimeOptimal.from_env, config, env_kwargs=kw, progress=False).episodes[0]
+    assert not ep["diverged"], ep["final_pointing_error_deg"]
+    assert ep["settling_time_s"] <= WITHIN[dynamics] * bound, (
+        f"TimeOptimal {config} {maneuver} {dynamics}: settles at {ep['settling_time_s']} s, bound {bound} s, "
+        f"final error {ep['final_pointing_error_deg']:.3g} deg"
+    )
+    tl = evaluate(TrackingLQR.from_env, config, env_kwargs=_kwargs(maneuver, dynamics, "bang-bang"), progress=False)
+    assert tl.summary["settled_fraction"] == 1.0 and tl.summary["diverged_fraction"] == 0.0, tl.episodes[0]["final_pointing_error_deg"]
+
+
+def test_path_limit_keeps_the_lp_near_the_eigen_axis_path():
+    """The LP of a 10 deg yaw in orbit: without a path limit it swings far off the eigen-axis
+    path; with one, every step's attitude stays within it (to the constraint generation's 2 %)
+    on the same linear model, and the command still brings that model to rest at the target."""
+    model = make_model("orbit", n_modes=4)
+    man = model.maneuver(((0.0, 0.0, 1.0), 10.0))
+    perp = np.eye(3)[:, :2]  # roll and pitch: perpendicular to the yaw axis
+    free = bounds.flexible_min_time(model, man, "both", 0.05, margin=0.95, return_command=True)
+    limit = math.radians(5.0)
+    held = bounds.flexible_min_time(model, man, "both", 0.05, margin=0.95, return_command=True, path_limit=limit)
+    assert np.abs(free["states"][:, :3] @ perp).max() > 4 * limit
+    assert np.abs(held["states"][:, :3] @ perp).max() <= 1.02 * limit
+    assert held["n_steps"] >= free["n_steps"] and held["residual"] < 1e-6
+    with pytest.raises(ValueError, match="path_limit"):
+        bounds.flexible_min_time(model, man, "both", 0.05, path_limit=-1.0)
+    env = gym.make("scole_gym/OrbitSlew-v0", **_kwargs(((0.0, 0.0, 1.0), 10.0), "perturbation", "none"))
+    with pytest.raises(ValueError, match="path_limit_deg"):
+        TimeOptimal.from_env(env, path_limit_deg=0.0)
