@@ -4,46 +4,41 @@ feedback on the deviation from its predicted trajectory.
 Zero order: the open-loop command of the flexible time-optimal LP for the env's actuators and
 control interval, on the env's own discretized perturbation model (linearized about the bang-bang
 slew, command not applied: ``model.perturbation(maneuver, dt, max_time_s + dt,
-feedforward=False)``, from the model's cache), computed with a margin: the LP may use only
-``margin`` (default 95 %) of each limit, so that the feedback keeps 5 % of the authority during the
-slew.  The bound itself (``scole_gym.bounds``) uses 100 %, so this slew takes a little longer than
-the bound (orbit roll20, all actuators, dt 0.05: 4.35 s against 4.25 s).
+feedforward=False)``), using only ``margin`` (default 95 %) of each limit so that the feedback
+keeps the rest.  The LP ends at the pointing equilibrium (x*, u*) of :class:`~baselines.LQR`
+(``target_offset``; ~0 in orbit, a different sag and a holding command in the laboratory).
+Modes above the Nyquist frequency of the control interval are left free at its end
+(:func:`scole_gym.bounds.constrained_states`).
+
+Path: the LP model's terms linear in the deviation include the gyroscopic coupling with the
+nominal rate, whose true counterpart is quadratic, and a feasibility LP free to choose its path
+can lean on them far from the eigen-axis path (where the model does not hold, and where the env
+may declare a divergence).  A plan is *usable* when its predicted pointing error stays 10 deg
+inside the env's divergence limit and, on the nonlinear dynamics, its shooting correction (below)
+converges.  The LP without a path constraint is tried first; where it is not usable, the LP with
+``path_limit`` (:func:`~scole_gym.bounds.flexible_min_time`) of each of ``path_limit_deg`` in
+turn; the first usable plan is kept, else the best one (usable, then smallest terminal miss,
+then shortest).
 
 First order: ``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs (k < N), with x and
-x_lp in the LP model's coordinates (the perturbation state about the bang-bang nominal), and
-``u = u* - K (x_target - x*)`` afterwards, x_target the state relative to rest at the target
-(the observation's own coordinates) and (x*, u*) the pointing equilibrium of :class:`~baselines.
-LQR` (its default setpoint; ~0 in orbit, a different sag and a holding command against gravity
-in the laboratory), which is also where the LP ends (``target_offset``).  Modes above the
-Nyquist frequency of the control interval are left free at the end of the LP
-(:func:`scole_gym.bounds.constrained_states`).  K is the discrete infinite-horizon LQR
+x_lp in the LP model's coordinates (the perturbation state about the slew it is linearized
+about), and ``u = u* - K (x_target - x*)`` afterwards (x_target: the observation's state,
+relative to rest at the target).  K is the discrete infinite-horizon LQR
 (``scipy.linalg.solve_discrete_are``) of the model at rest at the target (the first control
 interval after the bang-bang maneuver), with
 
     Q = diag(q / state_scale^2),  R = diag(r / u_max^2)
 
-(defaults q = 1, r = 1: one unit of cost per observation scale -- the 0.02 deg tolerance or the
-modal amplitude, rate or energy that produces it -- and per actuator limit).  The Riccati
-equation is solved in those scaled coordinates.
+(defaults q = 1, r = 1: one unit of cost per observation scale and per actuator limit), solved
+in those scaled coordinates.
 
-On ``dynamics="perturbation"`` the plant is the LP's own model, so the feedback sees only the
-float32 rounding of the observation and the slew arrives at rest at the target at N dt.  On
-``dynamics="nonlinear"`` the LP command misses by a fraction of a degree (the linearization error
-of a 3x faster slew than the bang-bang one the model is linearized about: orbit roll20, 20 scale
-units, settling 6.70 s with feedback alone), so it is corrected by shooting on the nominal
-nonlinear model with the env's own integrator (``correct=True``, :meth:`TimeOptimal.
-_correct_for_nonlinear`): the LP's terminal target is shifted by the nonlinear miss and the LP
-re-solved for the command nearest the previous one, until the miss is below 0.1 scale units
-(orbit roll20, 10 modes: 20.4, 1.27, 0.10, 0.012 in four runs; settling 4.50 s, against 6.70 s
-uncorrected and 4.35 s on the perturbation model), and the feedback tracks the nonlinear
-prediction.  Before the shooting, the LP is re-solved on the model linearized about an eigen-axis
-bang-bang slew as fast as the LP's own (``relinearize=True``, :meth:`TimeOptimal._relinearize`),
-keeping the command with the smallest open-loop nonlinear miss where it is less than half the
-env linearization's: orbit pitch90 (10 modes) misses by 1,529 scale units (~30 deg) about the
-env's 67 s slew, 511 about a 20.3 s one, which the shooting brings to 0.96; it settles at
-20.35 s, where it did not settle at all before; the laboratory roll20 3.46 -> 0.70 (settling
-2.48 -> 2.24 s).  Orbit roll20 (20.8 -> 16.2) and the laboratory pitch90 (338 -> 294; gravity on
-the tilting article, which does not settle within its record either way) keep the env's.
+On ``dynamics="nonlinear"`` (with ``correct=True``) the LP command is corrected for the
+nonlinear plant, from the nominal model and the env's own integrator only: the LP is re-solved
+about an eigen-axis bang-bang slew as fast as its own (``relinearize``, :meth:`TimeOptimal.
+_relinearize`), then its terminal target is shifted by the nonlinear miss and the LP re-solved
+for the command nearest the previous one until the miss is below ``tolerance``
+(:meth:`TimeOptimal._correct_for_nonlinear`); the feedback then tracks the nonlinear prediction.
+Measured settling times and shooting histories: ``docs/results/README.md``.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 """
@@ -86,8 +81,12 @@ class TimeOptimal(Baseline):
         relinearize: on ``dynamics="nonlinear"`` (with ``correct``), solve the LP on the model
             linearized about an eigen-axis bang-bang slew of the LP's own duration instead of the
             env's slower one (:meth:`_relinearize`); False: about the env's bang-bang slew.
+        path_limit_deg: the path limits (deg, largest deviation of the LP's attitude from the
+            eigen-axis path) tried in turn where the LP without one is not usable (see the
+            module docstring): an angle, a sequence of them, or None (never limit the path).
 
-    Attributes: ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
+    Attributes: ``path`` (the path limit of the plan kept, rad, or None), ``path_limits``,
+    ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
     ``n_lp`` (its N), ``u_lp`` (N, n_act), ``x_lp`` (N + 1, n_x), ``K`` (n_act, n_x, physical
     units), ``A``, ``B`` (the LQR design model), ``closed_loop_spectral_radius``.
     """
@@ -234,15 +233,12 @@ class TimeOptimal(Baseline):
 
     def _relinearize(self, task, margin, horizon):
         """Re-solve the LP on the model linearized about an eigen-axis bang-bang slew of the LP's
-        own duration N dt instead of the env's slower bang-bang one (all actuators slew 2-3x
-        faster than the shuttle moments: orbit pitch90 25.1 s against 66.7 s), repeated while the
-        LP comes out shorter than the slew it is linearized about (at most 4 times), so that the
-        linearization error on the nonlinear plant is that of the path's shape, not of its speed.
-        Of these LP commands the one whose open-loop nonlinear terminal miss is smallest is kept,
-        if it is less than half the env linearization's (a faster slew can be a worse model: the
-        laboratory pitch90, where gravity on the tilting article dominates; and orbit roll20's
-        1.3x smaller miss, 16.2 against 20.8 scale units, settled its 20 randomized episodes
-        later, 5.20 s against 4.89 s, after the shooting); the shooting correction follows.
+        own duration N dt instead of the env's slower one, repeated while the LP comes out
+        shorter than the slew it is linearized about (at most 4 times), so that the
+        linearization error on the nonlinear plant is that of the path's shape, not of its
+        speed.  Of these LP commands the one whose open-loop nonlinear terminal miss is
+        smallest is kept, if it is less than half the env linearization's (a faster slew can be
+        a worse model: gravity on the tilting laboratory article); the shooting follows.
         ``relinearization``: (slew duration, LP N, miss) per candidate."""
         man = self.maneuver
         miss, xs_nl = self._nonlinear_miss(task, man, self.u_lp)
@@ -308,17 +304,13 @@ class TimeOptimal(Baseline):
     def _correct_for_nonlinear(self, task, margin, horizon):
         """Shooting correction of the LP command for the nonlinear plant.
 
-        The LP model (linearized about the bang-bang slew) misses on the nonlinear equations by
-        d = x_nl(N) - x_lin(N) (orbit roll20: a few tenths of a degree, the second-order terms
-        of a 3x faster slew).  Treating d as a disturbance fixed by the command, re-solve the LP
-        for x_lin(N) = target - d and re-simulate, until the nonlinear terminal miss is below a
-        tenth of the observation scales (fixed-point iteration; the miss changes little with
-        the correction, so it converges in a few iterations); if the shifted target is out of
-        reach at N (the laboratory roll20: miss 3.5 scale units, the LP at 95 % of the limits
-        has no room), the best command so far is kept and the feedback removes the rest.  The
-        feedback then tracks the nonlinear prediction
-        (``x_lp`` := the simulated nonlinear states) instead of the linear one, which it would
-        otherwise fight.  Built from the nominal model and the env's own integrator only.
+        The LP model misses on the nonlinear equations by d = x_nl(N) - x_lin(N).  Treating d as
+        a disturbance fixed by the command, re-solve the LP (the command nearest the previous
+        one) for x_lin(N) = target - d and fly it again, until the nonlinear terminal miss is
+        below ``tolerance`` (fixed-point iteration).  Where the shifted target is out of reach
+        at N (N is the least horizon at this margin), a few intervals longer are tried; failing
+        that, the best command so far is kept and the feedback removes the rest.  ``x_lp``
+        becomes the simulated nonlinear states, which the feedback tracks.
         """
         from scole_gym.bounds import _flexible_problem, _model_key
 
