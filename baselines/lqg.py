@@ -64,15 +64,8 @@ Gains (``gain=``):
 The LQR designs are the classes of :mod:`baselines.lqr` themselves (built on a view of the task that
 reports ``observation="state"``); no Riccati code is repeated here.
 
-Measured (orbit, seed 0, default sensor noise, settling time of the pointing error / the env's own
-settle criterion): roll20, 4 or 5 modes, perturbation and nonlinear dynamics: 12.70 s / 16.25 s,
-the same as the full-state :class:`~baselines.lqr.TrackingLQR` on ``observation="state"``;
-``gain="lqr"`` 13.25 s (= full-state LQR); ``reference="none"`` 37.15 s (= full-state LQR
-flying the whole slew); pitch90 (4 modes, perturbation) 66.00 s.  Ten times the default noise
-changes nothing at the 0.05 s resolution.  The laboratory (10 modes): roll20 and pitch90 settle
-on the perturbation model (3.32 s, 28.86 s) but not on the nonlinear one (final errors 0.34 and
-1.6 deg): the filter, built on the linear model, keeps a bias against the nonlinear plant (more
-process noise lowers it to a 0.035 deg floor on roll20; see ``docs/results/README.md``).
+Limitation: the filter is built on the linear model; on the nonlinear laboratory plant it keeps a
+bias (the slew does not settle there).  Measured settling times: ``docs/results/README.md``.
 """
 
 from __future__ import annotations
