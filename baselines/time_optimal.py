@@ -15,7 +15,7 @@ nominal rate, whose true counterpart is quadratic, and a feasibility LP free to 
 can lean on them far from the eigen-axis path (where the model does not hold, and where the env
 may declare a divergence).  A plan is *usable* when its predicted pointing error stays 10 deg
 inside the env's divergence limit and, on the nonlinear dynamics, its shooting correction (below)
-converges.  The LP without a path constraint is tried first; where it is not usable, the LP with
+brings the terminal miss below ``USABLE_MISS`` (one scale unit).  The LP without a path constraint is tried first; where it is not usable, the LP with
 ``path_limit`` (:func:`~scole_gym.bounds.flexible_min_time`) of each of ``path_limit_deg`` in
 turn; the first usable plan is kept, else the best one (usable, then smallest terminal miss,
 then shortest).
@@ -61,6 +61,10 @@ __all__ = ["TimeOptimal"]
 
 #: the path limits (deg) tried in turn where the LP without one is unusable (see TimeOptimal)
 DEFAULT_PATH_LIMIT_DEG = (15.0, 5.0)
+
+#: the terminal miss (observation-scale units) of a usable plan's nonlinear flight: what the
+#: feedback removes without a second slew
+USABLE_MISS = 1.0
 
 #: corrected commands, per configuration (the correction costs a few LPs and nonlinear runs)
 _CORRECTIONS = {}
@@ -218,11 +222,12 @@ class TimeOptimal(Baseline):
 
     def _usable(self, task, shoot, snap=None):
         """The plan keeps its predicted pointing error 10 deg inside the env's divergence limit
-        and, on the nonlinear dynamics, its shooting has converged."""
+        and, on the nonlinear dynamics, its shooting has brought the terminal miss below
+        :data:`USABLE_MISS`."""
         snap = self._snapshot() if snap is None else snap
         if self.predicted_peak_error_deg(task, snap) > task.diverge_deg - 10.0:
             return False
-        return not shoot or min(snap["correction"]["terminal_miss"]) < self._tolerance
+        return not shoot or min(snap["correction"]["terminal_miss"]) < USABLE_MISS
 
     def _score(self, task, shoot, snap=None):
         """Order of preference between two plans (smaller is better): usable, then the terminal
