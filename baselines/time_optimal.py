@@ -59,8 +59,10 @@ from .lqr import pointing_equilibrium
 
 __all__ = ["TimeOptimal"]
 
-#: the path limits (deg) tried in turn where the LP without one is unusable (see TimeOptimal)
-DEFAULT_PATH_LIMIT_DEG = (15.0, 5.0)
+#: the path limits (deg) tried in turn where the LP without one is unusable (see TimeOptimal):
+#: with a shooting correction on the nonlinear plant (the linearization must hold along the
+#: path), and without one (the path need only stay clear of the divergence limit)
+DEFAULT_PATH_LIMIT_DEG = {"shooting": (5.0,), "linear": (15.0, 5.0)}
 
 #: the terminal miss (observation-scale units) of a usable plan's nonlinear flight: what the
 #: feedback removes without a second slew
@@ -87,7 +89,9 @@ class TimeOptimal(Baseline):
             env's slower one (:meth:`_relinearize`); False: about the env's bang-bang slew.
         path_limit_deg: the path limits (deg, largest deviation of the LP's attitude from the
             eigen-axis path) tried in turn where the LP without one is not usable (see the
-            module docstring): an angle, a sequence of them, or None (never limit the path).
+            module docstring): an angle, a sequence of them, None (never limit the path) or
+            ``"auto"`` (:data:`DEFAULT_PATH_LIMIT_DEG`: 5 deg with the shooting correction, else
+            15 then 5 deg).
 
     Attributes: ``path`` (the path limit of the plan kept, rad, or None), ``path_limits``,
     ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
@@ -98,9 +102,12 @@ class TimeOptimal(Baseline):
     name = "time-optimal"
 
     def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1,
-                 path_limit_deg=DEFAULT_PATH_LIMIT_DEG):
+                 path_limit_deg="auto"):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
+        shoot = task.opts.dynamics == "nonlinear" and correct
+        if isinstance(path_limit_deg, str) and path_limit_deg == "auto":
+            path_limit_deg = DEFAULT_PATH_LIMIT_DEG["shooting" if shoot else "linear"]
         limits = () if path_limit_deg is None else np.atleast_1d(np.asarray(path_limit_deg, dtype=object)).tolist()
         if not all(not isinstance(d, bool) and isinstance(d, (int, float)) and math.isfinite(d) and d > 0 for d in limits):
             raise ValueError(f"path_limit_deg must be None, an angle > 0 (degrees) or a sequence of them, got {path_limit_deg!r}")
@@ -127,7 +134,6 @@ class TimeOptimal(Baseline):
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
             raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
         self._tolerance = float(tolerance)
-        shoot = task.opts.dynamics == "nonlinear" and correct
         # the plan without a path constraint first; the path-limited one where it is unusable
         # (the first usable one is kept, else the best by _score)
         best = None
