@@ -261,7 +261,7 @@ class _LinearProblem:
         order = np.argsort(-exc)
         return (float(exc[order[0]]) if len(exc) else -1.0), order + 1, exc[order]
 
-    def _with_path(self, N, lp):
+    def _with_path(self, N, lim, lp):
         """Run ``lp(A_ub, b_ub) -> (ok, u, info)`` adding the steps where the path leaves its
         limit as constraints until it stays within it (to ``PATH_TOLERANCE`` of the limit):
         constraint generation, since only a few steps of the path are ever active."""
@@ -269,7 +269,7 @@ class _LinearProblem:
             return lp(None, None)
         ks = {k for k in self._path_active if k < N}
         while True:
-            ok, u, info = lp(*self._path_system(N, self._lim_N, ks))
+            ok, u, info = lp(*self._path_system(N, lim, ks))
             if not ok:
                 return ok, u, info
             exc, order, vals = self.path_excess(u)
@@ -330,7 +330,6 @@ class _LinearProblem:
             ok = bool(np.all(np.abs(res) <= 1e-12 * (1.0 + np.abs(self.x0[rows]))))
             return ok, (np.zeros((0, 5)) if ok else None), {"status": 0 if ok else 2}
         A_s, r_s, lim = self._scaled_system(N, limit)
-        self._lim_N = lim
 
         def lp(A_ub, b_ub):
             # (dense path rows: the interior-point method is many times faster than the simplex)
@@ -353,7 +352,7 @@ class _LinearProblem:
                     v = w
             return True, self._command(v, lim, N), info
 
-        return self._with_path(N, lp)
+        return self._with_path(N, lim, lp)
 
     def solve_near(self, N, limit, u_prev):
         """The LP at horizon N >= 1 with the command nearest ``u_prev`` (N, 5) in the 1-norm of
@@ -364,7 +363,6 @@ class _LinearProblem:
 
         N = int(N)
         A_s, r_s, lim = self._scaled_system(N, limit)
-        self._lim_N = lim
         n = A_s.shape[1]
         v0 = np.clip(np.asarray(u_prev, float)[:N][:, self.act].ravel() / lim, -1.0, 1.0)
         eye = sp.identity(n, format="csr")
@@ -383,7 +381,7 @@ class _LinearProblem:
                 return False, None, {"status": int(out.status)}
             return True, self._command(np.clip(out.x[:n], -1.0, 1.0), lim, N), {"status": 0}
 
-        ok, u, _ = self._with_path(N, lp)
+        ok, u, _ = self._with_path(N, lim, lp)
         return ok, u
 
     def simulate(self, u):
