@@ -4,46 +4,41 @@ feedback on the deviation from its predicted trajectory.
 Zero order: the open-loop command of the flexible time-optimal LP for the env's actuators and
 control interval, on the env's own discretized perturbation model (linearized about the bang-bang
 slew, command not applied: ``model.perturbation(maneuver, dt, max_time_s + dt,
-feedforward=False)``, from the model's cache), computed with a margin: the LP may use only
-``margin`` (default 95 %) of each limit, so that the feedback keeps 5 % of the authority during the
-slew.  The bound itself (``scole_gym.bounds``) uses 100 %, so this slew takes a little longer than
-the bound (orbit roll20, all actuators, dt 0.05: 4.35 s against 4.25 s).
+feedforward=False)``), using only ``margin`` (default 95 %) of each limit so that the feedback
+keeps the rest.  The LP ends at the pointing equilibrium (x*, u*) of :class:`~baselines.LQR`
+(``target_offset``; ~0 in orbit, a different sag and a holding command in the laboratory).
+Modes above the Nyquist frequency of the control interval are left free at its end
+(:func:`scole_gym.bounds.constrained_states`).
+
+Path: the LP model's terms linear in the deviation include the gyroscopic coupling with the
+nominal rate, whose true counterpart is quadratic, and a feasibility LP free to choose its path
+can lean on them far from the eigen-axis path (where the model does not hold, and where the env
+may declare a divergence).  A plan is *usable* when its predicted pointing error stays 10 deg
+inside the env's divergence limit and, on the nonlinear dynamics, its shooting correction (below)
+brings the terminal miss below ``USABLE_MISS`` (one scale unit).  The LP without a path constraint is tried first; where it is not usable, the LP with
+``path_limit`` (:func:`~scole_gym.bounds.flexible_min_time`) of each of ``path_limit_deg`` in
+turn; the first usable plan is kept, else the best one (usable, then smallest terminal miss,
+then shortest).
 
 First order: ``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs (k < N), with x and
-x_lp in the LP model's coordinates (the perturbation state about the bang-bang nominal), and
-``u = u* - K (x_target - x*)`` afterwards, x_target the state relative to rest at the target
-(the observation's own coordinates) and (x*, u*) the pointing equilibrium of :class:`~baselines.
-LQR` (its default setpoint; ~0 in orbit, a different sag and a holding command against gravity
-in the laboratory), which is also where the LP ends (``target_offset``).  Modes above the
-Nyquist frequency of the control interval are left free at the end of the LP
-(:func:`scole_gym.bounds.constrained_states`).  K is the discrete infinite-horizon LQR
+x_lp in the LP model's coordinates (the perturbation state about the slew it is linearized
+about), and ``u = u* - K (x_target - x*)`` afterwards (x_target: the observation's state,
+relative to rest at the target).  K is the discrete infinite-horizon LQR
 (``scipy.linalg.solve_discrete_are``) of the model at rest at the target (the first control
 interval after the bang-bang maneuver), with
 
     Q = diag(q / state_scale^2),  R = diag(r / u_max^2)
 
-(defaults q = 1, r = 1: one unit of cost per observation scale -- the 0.02 deg tolerance or the
-modal amplitude, rate or energy that produces it -- and per actuator limit).  The Riccati
-equation is solved in those scaled coordinates.
+(defaults q = 1, r = 1: one unit of cost per observation scale and per actuator limit), solved
+in those scaled coordinates.
 
-On ``dynamics="perturbation"`` the plant is the LP's own model, so the feedback sees only the
-float32 rounding of the observation and the slew arrives at rest at the target at N dt.  On
-``dynamics="nonlinear"`` the LP command misses by a fraction of a degree (the linearization error
-of a 3x faster slew than the bang-bang one the model is linearized about: orbit roll20, 20 scale
-units, settling 6.70 s with feedback alone), so it is corrected by shooting on the nominal
-nonlinear model with the env's own integrator (``correct=True``, :meth:`TimeOptimal.
-_correct_for_nonlinear`): the LP's terminal target is shifted by the nonlinear miss and the LP
-re-solved for the command nearest the previous one, until the miss is below 0.1 scale units
-(orbit roll20, 10 modes: 20.4, 1.27, 0.10, 0.012 in four runs; settling 4.50 s, against 6.70 s
-uncorrected and 4.35 s on the perturbation model), and the feedback tracks the nonlinear
-prediction.  Before the shooting, the LP is re-solved on the model linearized about an eigen-axis
-bang-bang slew as fast as the LP's own (``relinearize=True``, :meth:`TimeOptimal._relinearize`),
-keeping the command with the smallest open-loop nonlinear miss where it is less than half the
-env linearization's: orbit pitch90 (10 modes) misses by 1,529 scale units (~30 deg) about the
-env's 67 s slew, 511 about a 20.3 s one, which the shooting brings to 0.96; it settles at
-20.35 s, where it did not settle at all before; the laboratory roll20 3.46 -> 0.70 (settling
-2.48 -> 2.24 s).  Orbit roll20 (20.8 -> 16.2) and the laboratory pitch90 (338 -> 294; gravity on
-the tilting article, which does not settle within its record either way) keep the env's.
+On ``dynamics="nonlinear"`` (with ``correct=True``) the LP command is corrected for the
+nonlinear plant, from the nominal model and the env's own integrator only: the LP is re-solved
+about an eigen-axis bang-bang slew as fast as its own (``relinearize``, :meth:`TimeOptimal.
+_relinearize`), then its terminal target is shifted by the nonlinear miss and the LP re-solved
+for the command nearest the previous one until the miss is below ``tolerance``
+(:meth:`TimeOptimal._correct_for_nonlinear`); the feedback then tracks the nonlinear prediction.
+Measured settling times and shooting histories: ``docs/results/README.md``.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 """
@@ -57,12 +52,21 @@ import scipy.linalg as sla
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
 from scole_gym.physics.maneuver import Maneuver
-from scole_gym.physics.rotation import relative_rotvec_one
+from scole_gym.physics.rotation import relative_rotvec_one, rotvec_to_dcm
 
 from .bang_bang import Baseline
 from .lqr import pointing_equilibrium
 
 __all__ = ["TimeOptimal"]
+
+#: the path limits (deg) tried in turn where the LP without one is unusable (see TimeOptimal):
+#: with a shooting correction on the nonlinear plant (the linearization must hold along the
+#: path), and without one (the path need only stay clear of the divergence limit)
+DEFAULT_PATH_LIMIT_DEG = {"shooting": (5.0,), "linear": (15.0, 5.0)}
+
+#: the terminal miss (observation-scale units) of a usable plan's nonlinear flight: what the
+#: feedback removes without a second slew
+USABLE_MISS = 1.0
 
 #: corrected commands, per configuration (the correction costs a few LPs and nonlinear runs)
 _CORRECTIONS = {}
@@ -83,17 +87,32 @@ class TimeOptimal(Baseline):
         relinearize: on ``dynamics="nonlinear"`` (with ``correct``), solve the LP on the model
             linearized about an eigen-axis bang-bang slew of the LP's own duration instead of the
             env's slower one (:meth:`_relinearize`); False: about the env's bang-bang slew.
+        path_limit_deg: the path limits (deg, largest deviation of the LP's attitude from the
+            eigen-axis path) tried in turn where the LP without one is not usable (see the
+            module docstring): an angle, a sequence of them, None (never limit the path) or
+            ``"auto"`` (:data:`DEFAULT_PATH_LIMIT_DEG`: 5 deg with the shooting correction, else
+            15 then 5 deg).
 
-    Attributes: ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
+    Attributes: ``path`` (the path limit of the plan kept, rad, or None), ``path_limits``,
+    ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
     ``n_lp`` (its N), ``u_lp`` (N, n_act), ``x_lp`` (N + 1, n_x), ``K`` (n_act, n_x, physical
     units), ``A``, ``B`` (the LQR design model), ``closed_loop_spectral_radius``.
     """
 
     name = "time-optimal"
 
-    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1):
+    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1,
+                 path_limit_deg="auto"):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
+        shoot = task.opts.dynamics == "nonlinear" and correct
+        if isinstance(path_limit_deg, str) and path_limit_deg == "auto":
+            path_limit_deg = DEFAULT_PATH_LIMIT_DEG["shooting" if shoot else "linear"]
+        limits = () if path_limit_deg is None else np.atleast_1d(np.asarray(path_limit_deg, dtype=object)).tolist()
+        if not all(not isinstance(d, bool) and isinstance(d, (int, float)) and math.isfinite(d) and d > 0 for d in limits):
+            raise ValueError(f"path_limit_deg must be None, an angle > 0 (degrees) or a sequence of them, got {path_limit_deg!r}")
+        #: the path limits (rad) tried, in order, where the LP without one is unusable
+        self.path_limits = tuple(math.radians(d) for d in limits)
         model = task.nominal_model
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
@@ -108,21 +127,6 @@ class TimeOptimal(Baseline):
         # in orbit; in the laboratory the tilted article sags differently and gravity needs a
         # holding command, so the LP ends there and the feedback holds it
         self.x_star, self.u_star = pointing_equilibrium(model, self.A, self.B, pm.c[k], self.state_scale, self.u_max_act)
-        self.bound = flexible_min_time(
-            model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
-            x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
-        )
-        if self.bound["n_steps"] is None:
-            raise ValueError(
-                f"no command within {margin:.0%} of the limits of actuators={task.opts.actuators!r} brings the "
-                f"structure to rest at the target within {horizon:.1f} s"
-            )
-        self.n_lp = int(self.bound["n_steps"])
-        self.u_lp = self.bound["command"][:, self.act_idx]
-        self.x_lp = self.bound["states"]
-        #: the nonlinear shooting correction (dynamics "nonlinear" with ``correct=True``): its
-        #: iterations' terminal misses (max |x_N - target| in observation-scale units)
-        self.correction = None
         if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
             raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         self._max_iterations = int(max_iterations)
@@ -130,16 +134,23 @@ class TimeOptimal(Baseline):
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
             raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
         self._tolerance = float(tolerance)
-        #: the slew the LP model is linearized about (its coordinates are the feedback's while
-        #: the LP command runs): the env's bang-bang maneuver, or on the nonlinear dynamics with
-        #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
-        self.linearization = self.maneuver
-        self.relinearization = None
-        self._first_shot = None  # the states of the LP command flown on the nonlinear model
-        if task.opts.dynamics == "nonlinear" and correct:
-            if relinearize:
-                self._relinearize(task, margin, horizon)
-            self._correct_for_nonlinear(task, margin, horizon)
+        # the plan without a path constraint first; the path-limited one where it is unusable
+        # (the first usable one is kept, else the best by _score)
+        best = None
+        for limit in (None,) + self.path_limits:
+            if self._plan(task, margin, horizon, limit, shoot, relinearize):
+                snap = self._snapshot()
+                if best is None or self._score(task, shoot, snap) < self._score(task, shoot, best):
+                    best = snap
+                if self._usable(task, shoot, snap):
+                    break
+        if best is not None:
+            self._restore(best)
+        if self.bound["n_steps"] is None:
+            raise ValueError(
+                f"no command within {margin:.0%} of the limits of actuators={task.opts.actuators!r} brings the "
+                f"structure to rest at the target within {horizon:.1f} s"
+            )
         self._C_T = self.maneuver.dcm(self.maneuver.duration)
         # nominal attitude and rate along the LP horizon (for the coordinate change)
         t = self.dt * np.arange(self.n_lp + 1)
@@ -163,17 +174,82 @@ class TimeOptimal(Baseline):
         self.Q = np.diag(qw / sx**2)
         self.R = np.diag(rw / su**2)
 
+    _PLAN = ("bound", "n_lp", "u_lp", "x_lp", "correction", "linearization", "relinearization", "_first_shot", "path")
+
+    def _plan(self, task, margin, horizon, path_limit, shoot, relinearize):
+        """The LP command (with ``path_limit``, or none) and, on the nonlinear dynamics, its
+        relinearization and shooting correction: sets the attributes of ``_PLAN``; False if the
+        LP is infeasible within the horizon."""
+        self.path = path_limit
+        self.bound = flexible_min_time(
+            task.nominal_model, self.maneuver, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
+            x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
+            path_limit=path_limit,
+        )
+        #: the slew the LP model is linearized about (its coordinates are the feedback's while
+        #: the LP command runs): the env's bang-bang maneuver, or on the nonlinear dynamics with
+        #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
+        self.linearization = self.maneuver
+        self.relinearization = None
+        #: the nonlinear shooting correction (dynamics "nonlinear" with ``correct=True``): its
+        #: iterations' terminal misses (max |x_N - target| in observation-scale units)
+        self.correction = None
+        self._first_shot = None  # the states of the LP command flown on the nonlinear model
+        if self.bound["n_steps"] is None:
+            return False
+        self.n_lp = int(self.bound["n_steps"])
+        self.u_lp = self.bound["command"][:, self.act_idx]
+        self.x_lp = self.bound["states"]
+        if shoot and self.predicted_peak_error_deg(task) > task.diverge_deg - 10.0:
+            # its path is unusable before any nonlinear flight: no relinearization or shooting
+            self.correction = {"terminal_miss": [math.inf], "n_steps": self.n_lp}
+        elif shoot:
+            if relinearize:
+                self._relinearize(task, margin, horizon)
+            self._correct_for_nonlinear(task, margin, horizon)
+        return True
+
+    def _snapshot(self):
+        return {name: getattr(self, name) for name in self._PLAN}
+
+    def _restore(self, snap):
+        for name, value in snap.items():
+            setattr(self, name, value)
+
+    def predicted_peak_error_deg(self, task, snap=None):
+        """The largest pointing error (deg) of the predicted trajectory ``x_lp`` (the LP's, or
+        the nonlinear flight of the corrected command)."""
+        snap = self._snapshot() if snap is None else snap
+        lin, xs = snap["linearization"], snap["x_lp"]
+        model = task.nominal_model
+        C0 = lin.dcm(self.dt * np.arange(len(xs)))
+        C = np.array([rotvec_to_dcm(x[:3]) for x in xs]) @ C0
+        return float(np.max(model.pointing_error_deg(C, xs[:, 3 : 3 + self.n_p], task.target_los)))
+
+    def _usable(self, task, shoot, snap=None):
+        """The plan keeps its predicted pointing error 10 deg inside the env's divergence limit
+        and, on the nonlinear dynamics, its shooting has brought the terminal miss below
+        :data:`USABLE_MISS`."""
+        snap = self._snapshot() if snap is None else snap
+        if self.predicted_peak_error_deg(task, snap) > task.diverge_deg - 10.0:
+            return False
+        return not shoot or min(snap["correction"]["terminal_miss"]) < USABLE_MISS
+
+    def _score(self, task, shoot, snap=None):
+        """Order of preference between two plans (smaller is better): usable, then the terminal
+        miss of the nonlinear flight, then the length of the command."""
+        snap = self._snapshot() if snap is None else snap
+        miss = min(snap["correction"]["terminal_miss"]) if shoot else 0.0
+        return (not self._usable(task, shoot, snap), miss, snap["n_lp"])
+
     def _relinearize(self, task, margin, horizon):
         """Re-solve the LP on the model linearized about an eigen-axis bang-bang slew of the LP's
-        own duration N dt instead of the env's slower bang-bang one (all actuators slew 2-3x
-        faster than the shuttle moments: orbit pitch90 25.1 s against 66.7 s), repeated while the
-        LP comes out shorter than the slew it is linearized about (at most 4 times), so that the
-        linearization error on the nonlinear plant is that of the path's shape, not of its speed.
-        Of these LP commands the one whose open-loop nonlinear terminal miss is smallest is kept,
-        if it is less than half the env linearization's (a faster slew can be a worse model: the
-        laboratory pitch90, where gravity on the tilting article dominates; and orbit roll20's
-        1.3x smaller miss, 16.2 against 20.8 scale units, settled its 20 randomized episodes
-        later, 5.20 s against 4.89 s, after the shooting); the shooting correction follows.
+        own duration N dt instead of the env's slower one, repeated while the LP comes out
+        shorter than the slew it is linearized about (at most 4 times), so that the
+        linearization error on the nonlinear plant is that of the path's shape, not of its
+        speed.  Of these LP commands the one whose open-loop nonlinear terminal miss is
+        smallest is kept, if it is less than half the env linearization's (a faster slew can be
+        a worse model: gravity on the tilting laboratory article); the shooting follows.
         ``relinearization``: (slew duration, LP N, miss) per candidate."""
         man = self.maneuver
         miss, xs_nl = self._nonlinear_miss(task, man, self.u_lp)
@@ -189,6 +265,7 @@ class TimeOptimal(Baseline):
             bound = flexible_min_time(
                 task.nominal_model, fast, tuple(int(i) for i in self.act_idx), self.dt, margin=margin,
                 x0=nominal_initial_state(task), horizon=horizon, return_command=True, target_offset=self.x_star,
+                path_limit=self.path,
             )
             if bound["n_steps"] is None:
                 break
@@ -238,17 +315,13 @@ class TimeOptimal(Baseline):
     def _correct_for_nonlinear(self, task, margin, horizon):
         """Shooting correction of the LP command for the nonlinear plant.
 
-        The LP model (linearized about the bang-bang slew) misses on the nonlinear equations by
-        d = x_nl(N) - x_lin(N) (orbit roll20: a few tenths of a degree, the second-order terms
-        of a 3x faster slew).  Treating d as a disturbance fixed by the command, re-solve the LP
-        for x_lin(N) = target - d and re-simulate, until the nonlinear terminal miss is below a
-        tenth of the observation scales (fixed-point iteration; the miss changes little with
-        the correction, so it converges in a few iterations); if the shifted target is out of
-        reach at N (the laboratory roll20: miss 3.5 scale units, the LP at 95 % of the limits
-        has no room), the best command so far is kept and the feedback removes the rest.  The
-        feedback then tracks the nonlinear prediction
-        (``x_lp`` := the simulated nonlinear states) instead of the linear one, which it would
-        otherwise fight.  Built from the nominal model and the env's own integrator only.
+        The LP model misses on the nonlinear equations by d = x_nl(N) - x_lin(N).  Treating d as
+        a disturbance fixed by the command, re-solve the LP (the command nearest the previous
+        one) for x_lin(N) = target - d and fly it again, until the nonlinear terminal miss is
+        below ``tolerance`` (fixed-point iteration).  Where the shifted target is out of reach
+        at N (N is the least horizon at this margin), a few intervals longer are tried; failing
+        that, the best command so far is kept and the feedback removes the rest.  ``x_lp``
+        becomes the simulated nonlinear states, which the feedback tracks.
         """
         from scole_gym.bounds import _flexible_problem, _model_key
 
@@ -257,12 +330,12 @@ class TimeOptimal(Baseline):
         lin = self.linearization
         key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, lin.alpha,
                tuple(self.act_idx), self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations,
-               self._gain, self._tolerance)
+               self._gain, self._tolerance, self.path)
         if key in _CORRECTIONS:
             self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
             return
         act = [int(i) for i in self.act_idx]
-        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon)
+        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon, path_limit=self.path)
         target = lambda M, t0=prob.target: t0(M) + self.x_star
         lim = margin * model.u_max
         N = self.n_lp
@@ -283,10 +356,16 @@ class TimeOptimal(Baseline):
                 break
             shift = shift + self._gain * (xs[N] - target(N))
             prob.target = lambda M, s=shift: target(M) - s
-            ok, u_new = prob.solve_near(N, lim, u)
-            if not ok:  # the shifted target is out of reach at N: keep the best command so far
+            # the shifted target may be out of reach at N (the LP's N is the least one at this
+            # margin): a few intervals longer, then keep the best command so far
+            for n_try in (N, N + 1, N + 2, N + 4, N + 8):
+                u_prev = np.vstack([u, np.zeros((max(0, n_try - len(u)), 5))])
+                ok, u_new = prob.solve_near(n_try, lim, u_prev)
+                if ok:
+                    break
+            if not ok:
                 break
-            u, xs = u_new, None
+            N, u, xs = n_try, u_new, None
         miss, N, u, xs = best
         self.correction = {"terminal_miss": misses, "n_steps": N}
         self.n_lp = N
