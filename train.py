@@ -1,11 +1,12 @@
 """Train a PPO, SAC or ARS agent on a SCOLE slew environment, then compare it with the baselines.
 
-    python train.py                                    # residual PPO over TimeOptimal, OrbitSlew-v0
+    python train.py                                    # the default: a linear ARS residual over TimeOptimal, OrbitSlew-v0
     python train.py --algo sac --timesteps 100000 --seed 1
     python train.py --env LabSlew-v0 --env-kwargs '{"maneuver": "roll20", "n_modes": 6}'
     python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml   # a pure policy, no base
-    python train.py --resume                           # continue runs/OrbitSlew-v0_ppo_0
-    python train.py --algo ars                         # a pure linear policy by random search (the contrib extra)
+    python train.py --resume                           # continue runs/OrbitSlew-v0_ars_0
+    python train.py --algo ppo                         # residual PPO over TimeOptimal
+    python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ars.yml   # a pure linear policy
 
 The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or, where there is none,
 as for ARS, ``agents/hyperparams/pure/<EnvName>_<algo>.yml``; or ``--hyperparams``),
@@ -63,13 +64,16 @@ import time
 
 __all__ = ["build", "build_parser", "final_evaluation_plan", "main", "report", "resume", "rollout_steps", "run", "steps_to_train", "train"]
 
+#: the algorithm of ``python train.py`` with no arguments: the best learned controller of the
+#: study in docs/results.md (a linear residual over TimeOptimal, agents/hyperparams/OrbitSlew-v0_ars.yml)
+DEFAULT_ALGO = "ars"
 RESIDUAL_CHOICES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang", "none")
 
 
 def build_parser():
     ap = argparse.ArgumentParser(prog="python train.py", description=__doc__.splitlines()[0])
     ap.add_argument("--algo", choices=["ppo", "sac", "ars"], default=None,
-                    help="algorithm (default ppo, or the run's own with --resume); ars needs the contrib extra")
+                    help="algorithm (default ars, or the run's own with --resume); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
     ap.add_argument("--timesteps", type=float, default=None,
@@ -282,7 +286,7 @@ class _Session:
 def _out_dir(args, env_arg):
     from agents.hyperparams import env_name
 
-    return args.out or os.path.join("runs", f"{env_name(env_arg or 'scole_gym/OrbitSlew-v0')}_{args.algo or 'ppo'}_{args.seed}")
+    return args.out or os.path.join("runs", f"{env_name(env_arg or 'scole_gym/OrbitSlew-v0')}_{args.algo or DEFAULT_ALGO}_{args.seed}")
 
 
 def _build_venv(env_id, hp, seed, normalize=True):
@@ -303,7 +307,7 @@ def build(args, verbose):
     import agents
     from agents.hyperparams import load_hyperparams
 
-    algo = args.algo or "ppo"
+    algo = args.algo or DEFAULT_ALGO
     env_id = args.env or "scole_gym/OrbitSlew-v0"
     out = _out_dir(args, env_id)
     if _has_run(out) and not args.overwrite:

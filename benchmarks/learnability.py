@@ -38,15 +38,17 @@ ROWS = {
                    {"learner": "ppo", "scale": 0.1, "transform": "linear", "net": [], "log_std": -1.0}),
     "bc-ppo": ("PPO from a policy cloned from TrackingLQR (MLP 64x64, full authority)",
                {"learner": "bc-ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0}),
+    "bc": ("the policy cloned from TrackingLQR, before any PPO update (MLP 64x64, full authority)",
+           {"learner": "bc-ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0, "minutes": 0.0}),
     "ars-asinh": ("ARS, linear policy on the asinh observation (10 % authority)",
                   {"learner": "ars", "scale": 0.1, "transform": "asinh"}),
-    "ars-linear": ("ARS, linear policy on the linear observation (10 % authority): the shipped settings",
+    "ars-linear": ("ARS, linear policy on the linear observation (10 % authority), episodes end on the env's settled flag",
                    {"learner": "ars", "scale": 0.1, "transform": "linear"}),
     "ars-full-authority": ("ARS as ars-linear, full authority", {"learner": "ars", "scale": 1.0, "transform": "linear"}),
     "ars-3pct": ("ARS as ars-linear, 3 % authority", {"learner": "ars", "scale": 0.03, "transform": "linear"}),
     "ars-horizon30": ("ARS as ars-linear, training episodes cut at 30 s (evaluated on the full 53 s)",
                       {"learner": "ars", "scale": 0.1, "transform": "linear", "train_kw": {"max_time_s": 30.0}}),
-    "ars-run-on": ("ARS as ars-linear, training episodes run on after settling (terminate_on_settle false)",
+    "ars-run-on": ("ARS as ars-linear, training episodes run on after settling (terminate_on_settle false): the shipped settings",
                    {"learner": "ars", "scale": 0.1, "transform": "linear", "train_kw": {"terminate_on_settle": False}}),
     "ars-run-on-30": ("ARS as ars-linear, training episodes run on after settling, cut at 30 s",
                       {"learner": "ars", "scale": 0.1, "transform": "linear",
@@ -144,7 +146,7 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None):
     class Stop(BaseCallback):
         def _on_step(self):
             progress(self.num_timesteps, time.time() - t0)
-            return time.time() - t0 < 60 * minutes
+            return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
 
     model.learn(10**12, callback=Stop())
     return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
@@ -214,7 +216,7 @@ def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curv
     elif cfg["learner"] == "ppo":
         predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar)
     else:
-        predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar, clone_from="tracking-lqr")
+        predict, steps, wall = _train_ppo(cfg, kw, seed, cfg.get("minutes", minutes), bar, clone_from="tracking-lqr")
     controller = _Policy(predict, cfg.get("scale", 1.0), cfg.get("transform", "asinh"), cfg.get("base"))
     rows = []
     for dyn in eval_dynamics:
@@ -251,6 +253,23 @@ def _bar(progress, minutes):
     return update
 
 
+def markdown_table(path):
+    """The rows of a study CSV as the Markdown ablation table of docs/results.md."""
+    from scole_gym.reporting import format_number as fmt
+
+    lines = ["| row | what changed | seed | steps | wall time (s) | dynamics | settled | mean settling time (s) +- std | "
+             "final error (deg), mean / max | return |", "|---|---|---:|---:|---:|---|---:|---:|---:|---:|"]
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            t, sd = float(r["settling_time_s"]), float(r["settling_time_s_std"])
+            settle = "inf" if not math.isfinite(t) else (f"{t:.2f}" + (f" +- {sd:.2f}" if math.isfinite(sd) else ""))
+            lines.append(
+                f"| {r['row']} | {r['what']} | {r['seed']} | {int(float(r['steps'])):,} | {float(r['wall_s']):.0f} | "
+                f"{r['eval_dynamics']} | {float(r['settled_fraction']) * int(r['episodes']):.0f}/{r['episodes']} | {settle} | "
+                f"{fmt(float(r['final_pointing_error_deg']))} / {fmt(float(r['final_pointing_error_deg_max']))} | {float(r['return']):.2f} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python benchmarks/learnability.py", description=__doc__.splitlines()[0])
     ap.add_argument("rows", nargs="*", help="row names (see --list)")
@@ -262,7 +281,11 @@ def main(argv=None):
     ap.add_argument("--csv", default="runs/learnability.csv")
     ap.add_argument("--curve-csv", default=None, help="ARS rows: a learning curve (every 30 s of training) appended here")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--table", metavar="CSV", help="print the Markdown table of a study CSV and exit")
     args = ap.parse_args(argv)
+    if args.table:
+        print(markdown_table(args.table))
+        return 0
     if args.list or not args.rows:
         for k, (what, _) in ROWS.items():
             print(f"{k:20s} {what}")

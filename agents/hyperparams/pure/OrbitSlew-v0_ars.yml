@@ -10,8 +10,11 @@
 # units (observation_transform: linear, the asinh undone, one unit = one tolerance), so that the
 # policy is a linear state feedback.  agents.ars.BatchedARS flies the 2 n_delta candidates x
 # n_eval_episodes episodes in one batched env (n_envs = 2 x 16 x 4 = 128, derived), each pair of
-# mirror candidates from the same randomized initial states; an episode ends when it settles
-# (terminate_on_settle, the env default), so a faster settle is a higher return.
+# mirror candidates from the same randomized initial states.  Episodes run on to the end of the
+# record after they settle (terminate_on_settle: false): the env's settled flag comes on at the
+# first sample inside the band, so an episode that ended there would not pay for a policy that
+# drifts out again (measured: 80 % of 20 episodes settled for good when training ended on the
+# flag, 100 % when it ran on; docs/results.md, the learnability table).
 # rl-zoo3 (python -m rl_zoo3.train --algo ars ... -conf FILE) reads only the first section: it
 # trains sb3-contrib's sequential ARS on the env's own (asinh) observation.
 scole_gym/OrbitSlew-v0:
@@ -25,7 +28,7 @@ scole_gym/OrbitSlew-v0:
   zero_policy: true
   alive_bonus_offset: 0
   normalize: false
-  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: true}
+  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: false}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3

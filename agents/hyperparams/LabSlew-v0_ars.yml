@@ -1,0 +1,27 @@
+# A pure linear policy on scole_gym/LabSlew-v0, roll20 (the laboratory article hung from its
+# cable), found by Augmented Random Search (the contrib extra: pip install -e ".[contrib]"):
+#
+#     python train.py --env LabSlew-v0 --algo ars
+#
+# As ../pure/OrbitSlew-v0_ars.yml: the whole feedback on the env's bang-bang reference at 10 %
+# authority, applied = 0.1 clip(W x, -1, 1) with x the observation in linear units, no base
+# controller.  Learnability study and results: docs/results.md.
+scole_gym/LabSlew-v0:
+  policy: LinearPolicy
+  n_timesteps: 12000000
+  n_delta: 16
+  n_top: 8
+  learning_rate: 0.02
+  delta_std: 0.02
+  n_eval_episodes: 4
+  zero_policy: true
+  alive_bonus_offset: 0
+  normalize: false
+  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}}
+  env_wrapper:
+    - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
+# read by train.py (agents/hyperparams.py), ignored by rl-zoo3
+train.py:
+  vec_env: batched
+  observation_transform: linear
+  eval: {every: 2000000, episodes: 10, seed: 1000}
