@@ -17,9 +17,7 @@ import numpy as np
 from ..physics import make_model
 from ..physics.maneuver import PRESETS, Maneuver
 from ..physics.rotation import dcm, relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
-
-TOLERANCE_DEG = 0.02
-TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
+from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward
 
 DYNAMICS = ("perturbation", "nonlinear")
 REFERENCES = ("bang-bang", "none")
@@ -39,10 +37,9 @@ MAX_STEPS = 200_000  # steps per episode (max_time_s / control_dt)
 MAX_TABLE_GIB = 4.0  # memory of the per-step tables of one environment
 RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "variant_seed")
 _VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's
-_LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
-_atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
+_atan2, _degrees = math.atan2, math.degrees
 
 
 def as_action(action, shape):
@@ -493,8 +490,6 @@ class SlewTask:
         # is): the flag comes on where the pointing error enters the band for good, the
         # settling time of scole_gym.evaluation (tests/envs/test_settling.py)
         self.rate_tol = TOLERANCE_RAD / 4.0  # rad/s
-        self._rate_tol2 = self.rate_tol**2
-        self._energy_in_spec = self.energy_ref_j
         self.dwell_s = self.dt
         self.dwell_steps = 1
         self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
@@ -569,10 +564,10 @@ class SlewTask:
         self._o_los, self._o_tot = n_x + 6, n_x + 9
         self._obs_norm = np.full(n_x + 2, self._asinh_norm, dtype=np.float32)
         self._duration = self.maneuver.duration
-        w, f = self.opts.reward_weights, self.dt / self.t_ref
-        self._reward_factors = (
-            -f * w["time"], -f * w["pointing"] / _LOG_SPAN, -f * w["energy"] / _LOG_SPAN,
-            -f * w["effort"] / 5.0, w["settle_bonus"], -w["diverge_penalty"],
+        #: the reward, the settle test and the divergence test
+        self.reward = SlewReward.from_weights(
+            self.opts.reward_weights, self.dt, self.t_ref, self.energy_ref_j, energy_in_spec_j=self.energy_ref_j,
+            rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
         )
         self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
@@ -691,8 +686,7 @@ class SlewTask:
             self._fast_views, self._fast_du, self._o_los, self._o_tot, self._tgt_body_list,
             self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad2,
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
-            self._energy_in_spec, self._rate_tol2, self.dwell_steps, self.diverge_deg,
-            self.energy_ref_j, self._inv_umax_list, self._reward_factors, self.dt,
+            self.reward, self._inv_umax_list, self.dt,
             self.max_time_s, self._duration, self.opts.terminate_on_settle,
         )
 
@@ -902,30 +896,22 @@ class SlewTask:
         if not self.feedforward:
             # the agent flies the slew: rate error relative to rest at the target
             om_err = om_err + self.om0_table[k]
-        in_spec = (
-            (pe <= TOLERANCE_DEG)
-            & (energy <= self._energy_in_spec)
-            & (np.einsum("ij,ij->i", om_err, om_err) <= self.rate_tol**2)
-        )
+        rew = self.reward
+        in_spec = rew.in_spec(pe, energy, np.einsum("ij,ij->i", om_err, om_err))
+        unsettled = ~self.settled
         if update:
-            self.in_spec_steps[:] = np.where(in_spec, self.in_spec_steps + 1, 0)
-            newly_settled = (self.in_spec_steps >= self.dwell_steps) & ~self.settled
+            self.in_spec_steps[:], newly_settled = rew.settle(self.in_spec_steps, in_spec, unsettled)
             self.settled |= newly_settled
         else:
             newly_settled = np.zeros(self.n_envs, dtype=bool)
-        diverged = ~finite | (pe > self.diverge_deg)
+        diverged = ~finite | rew.diverged(pe)
         if not all_finite:
             pe = np.where(np.isfinite(pe), pe, 180.0)
             energy = np.where(np.isfinite(energy), energy, 0.0)
         total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
-        wts = self.opts.reward_weights
-        f = self.dt / self.t_ref
-        comp_time = (-f * wts["time"]) * (~self.settled | newly_settled)
-        comp_point = (-f * wts["pointing"] / _LOG_SPAN) * np.log1p(pe / TOLERANCE_DEG)
-        comp_energy = (-f * wts["energy"] / _LOG_SPAN) * np.log1p(energy / self.energy_ref_j)
-        comp_effort = (-f * wts["effort"] / 5.0) * ((total * total) @ self._inv_umax2)
-        comp_settle = wts["settle_bonus"] * newly_settled
-        comp_div = -wts["diverge_penalty"] * diverged
+        effort = (total * total) @ self._inv_umax2
+        comps = rew.terms(pe, energy, effort, unsettled, newly_settled, diverged, np.log1p)
+        comp_time, comp_point, comp_energy, comp_effort, comp_settle, comp_div = comps
         reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
         return {
             "x": x,
@@ -939,10 +925,7 @@ class SlewTask:
             "command": total,
             "feedback": du.copy(),
             "reward": reward,
-            "reward_components": {
-                "time": comp_time, "pointing": comp_point, "energy": comp_energy,
-                "effort": comp_effort, "settle_bonus": comp_settle, "diverge_penalty": comp_div,
-            },
+            "reward_components": dict(zip(TERMS, comps)),
         }
 
     # ---- the single-environment fast path ---------------------------------------------------
@@ -961,8 +944,7 @@ class SlewTask:
             return None
         (max_steps, act_shape, act_umax, du_lo, du_hi, views, fb_views, o_los, o_tot, tgt_body,
          om0, c0_rel, feedforward, n_p, quad2, inv_scale, inv_scale_list, z, z_ext, obs_norm,
-         energy_in_spec, rate_tol2, dwell_steps, diverge_deg, energy_ref, inv_umax, factors,
-         dt, max_time, duration, terminate_on_settle) = self._fast_consts
+         rew, inv_umax, dt, max_time, duration, terminate_on_settle) = self._fast_consts
         a = action
         if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
             a = as_action(a, act_shape)
@@ -1029,29 +1011,21 @@ class SlewTask:
         if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
             o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
-        in_spec = pe <= TOLERANCE_DEG and energy <= energy_in_spec and w0 * w0 + w1 * w1 + w2 * w2 <= rate_tol2
+        in_spec = rew.in_spec(pe, energy, w0 * w0 + w1 * w1 + w2 * w2)
         counters, settled = self._episode_slots
-        n_in = counters[0] + 1 if in_spec else 0
-        counters[0] = n_in
         was_settled = settled[0]
-        newly = n_in >= dwell_steps and not was_settled
+        counters[0], newly = rew.settle(counters[0], in_spec, not was_settled)
         if newly:
             settled[0] = True
-        diverged = pe > diverge_deg
+        diverged = rew.diverged(pe)
         a0, a1, a2, a3, a4 = yl[o_tot : o_tot + 5]  # the total command
         i0, i1, i2, i3, i4 = inv_umax
         a0, a1, a2, a3, a4 = a0 * i0, a1 * i1, a2 * i2, a3 * i3, a4 * i4
         effort = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4
-        c_time, c_point, c_energy, c_effort, c_settle, c_div = factors
-        r_time = c_time if not was_settled else 0.0
-        r_point = c_point * _log1p(pe / TOLERANCE_DEG)
-        r_energy = c_energy * _log1p(energy / energy_ref)
-        r_effort = c_effort * effort
-        r_settle = c_settle if newly else 0.0
-        r_div = c_div if diverged else -0.0
+        terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged)
+        r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
-        comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
-                "settle_bonus": r_settle, "diverge_penalty": r_div}
+        comp = dict(zip(TERMS, terms))
         t = k * dt
         np.multiply(x, inv_scale, out=z)
         if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)

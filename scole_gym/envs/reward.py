@@ -1,0 +1,102 @@
+"""The slew task's reward, settle test and divergence test, each defined once.
+
+:class:`SlewReward` holds the per-step factors; its methods take either numpy arrays of shape
+``(n_envs,)`` (the batched :meth:`SlewTask.measure <scole_gym.envs.task.SlewTask.measure>`) or
+Python scalars (the single-environment fast path ``SlewTask.step_one``), and give the same
+numbers for both: only ``+``, ``*``, ``&`` and comparisons are used, and the logarithm is passed
+in (``numpy.log1p`` for arrays, ``math.log1p``, the default, for floats).
+
+The reward of a step is the sum of six terms (the weights are ``reward_weights``; dt the control
+interval, T_ref the reference time, E_ref the reference elastic energy, L = log(1001)):
+
+* time: ``-w_time dt / T_ref`` while the episode is not yet settled;
+* pointing: ``-w_pointing dt / T_ref * log1p(pe / tolerance) / L``;
+* energy: ``-w_energy dt / T_ref * log1p(E / E_ref) / L``;
+* effort: ``-w_effort dt / T_ref * sum((u / u_max)^2) / 5`` (u the total command);
+* settle bonus: ``+w_settle_bonus`` once, at the step that settles;
+* diverge penalty: ``-w_diverge_penalty`` once, at the step that diverges.
+
+The settle test: a step is in specification when the pointing error is within the tolerance,
+the vibration energy within E_ref and the rate error below ``rate_tol``; the episode settles at
+the ``dwell_steps``-th consecutive step in specification.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+TOLERANCE_DEG = 0.02
+TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
+LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
+
+#: the reward's terms, in the order :meth:`SlewReward.terms` returns them
+TERMS = ("time", "pointing", "energy", "effort", "settle_bonus", "diverge_penalty")
+
+
+@dataclass(frozen=True)
+class SlewReward:
+    """Per-step reward factors and the settle and divergence thresholds of one task.
+
+    Build it with :meth:`from_weights`; the factor attributes are the reward per step of each
+    term at unit argument (negative for costs).
+    """
+
+    time: float
+    pointing: float
+    energy: float
+    effort: float
+    settle_bonus: float
+    diverge_penalty: float
+    energy_ref_j: float  #: E_ref, the energy term's scale (J)
+    energy_in_spec_j: float  #: the settle test's energy threshold (J)
+    rate_tol2: float  #: the settle test's threshold on the squared rate error ((rad/s)^2)
+    dwell_steps: int  #: consecutive steps in specification that settle the episode
+    diverge_deg: float  #: a pointing error above it (deg) ends the episode as diverged
+
+    @classmethod
+    def from_weights(cls, weights, dt, t_ref, energy_ref_j, energy_in_spec_j, rate_tol, dwell_steps, diverge_deg):
+        """The factors of ``weights`` (a dict with the keys :data:`TERMS`) at control interval
+        ``dt`` and reference time ``t_ref`` (s)."""
+        f = dt / t_ref
+        return cls(
+            time=-f * weights["time"],
+            pointing=-f * weights["pointing"] / LOG_SPAN,
+            energy=-f * weights["energy"] / LOG_SPAN,
+            effort=-f * weights["effort"] / 5.0,
+            settle_bonus=weights["settle_bonus"],
+            diverge_penalty=-weights["diverge_penalty"],
+            energy_ref_j=energy_ref_j,
+            energy_in_spec_j=energy_in_spec_j,
+            rate_tol2=rate_tol**2,
+            dwell_steps=int(dwell_steps),
+            diverge_deg=diverge_deg,
+        )
+
+    def in_spec(self, pe, energy, rate2):
+        """The settle test of one step: pointing error ``pe`` (deg), vibration energy (J) and
+        squared rate error ``rate2`` ((rad/s)^2) all within their thresholds."""
+        return (pe <= TOLERANCE_DEG) & (energy <= self.energy_in_spec_j) & (rate2 <= self.rate_tol2)
+
+    def settle(self, count, in_spec, unsettled):
+        """``(count, newly)``: the consecutive steps in specification after this one, and whether
+        the episode settles now (``unsettled``: it had not settled before)."""
+        count = (count + 1) * in_spec
+        return count, (count >= self.dwell_steps) & unsettled
+
+    def diverged(self, pe):
+        """Whether a finite pointing error ``pe`` (deg) ends the episode as diverged."""
+        return pe > self.diverge_deg
+
+    def terms(self, pe, energy, effort, unsettled, newly, diverged, log1p=math.log1p):
+        """The six reward terms (:data:`TERMS`) of a step: pointing error ``pe`` (deg), vibration
+        energy (J), ``effort = sum((u / u_max)^2)`` of the total command, and the step's flags
+        (``unsettled``: not settled before this step)."""
+        return (
+            self.time * unsettled,
+            self.pointing * log1p(pe / TOLERANCE_DEG),
+            self.energy * log1p(energy / self.energy_ref_j),
+            self.effort * effort,
+            self.settle_bonus * newly,
+            self.diverge_penalty * diverged,
+        )
