@@ -16,12 +16,12 @@ import numpy as np
 
 from ..physics import make_model
 from ..physics.maneuver import PRESETS, Maneuver
+from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem
 from ..physics.rotation import dcm, relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward
 
 DYNAMICS = ("perturbation", "nonlinear")
 REFERENCES = ("bang-bang", "none")
-ACTUATORS = {"both": (0, 1, 2, 3, 4), "shuttle": (0, 1, 2), "reflector": (3, 4)}
 OBSERVATIONS = ("state", "sensors")
 DEFAULT_REWARD_WEIGHTS = {
     "time": 1.0,  # per unit of (time / T_ref) while not settled: the slew-time term
@@ -32,9 +32,6 @@ DEFAULT_REWARD_WEIGHTS = {
     "diverge_penalty": 10.0,  # once, when it diverges
 }
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
-DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
-MAX_STEPS = 200_000  # steps per episode (max_time_s / control_dt)
-MAX_TABLE_GIB = 4.0  # memory of the per-step tables of one environment
 RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "variant_seed")
 _VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's
 # the single-env fast path's scalar functions, bound once
@@ -405,30 +402,10 @@ class SlewTask:
     def __init__(self, opts: TaskOptions, n_envs: int = 1):
         self.opts = opts
         self.n_envs = int(n_envs)
-        self.nominal_model = make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
+        #: the nominal problem (:class:`~scole_gym.envs.problem.SlewProblem`): what a controller may know
+        self.problem = SlewProblem.from_options(opts)
         model = self.nominal_model
-        spec = opts.maneuver
-        if isinstance(opts.reference, Maneuver):
-            self.maneuver = opts.reference
-            target_spec = (opts.reference.axis, math.degrees(opts.reference.angle))
-            self.target_maneuver = model.maneuver(target_spec)
-        else:
-            self.maneuver = model.maneuver(spec)
-            self.target_maneuver = self.maneuver
-        self.feedforward = opts.reference != "none"
-        self.angle_deg = math.degrees(self.target_maneuver.angle)
-        if opts.max_time_s is None:
-            extra = 40.0 if opts.config == "orbit" else 15.0
-            self.max_time_s = math.ceil(self.maneuver.duration + extra)
-        else:
-            self.max_time_s = opts.max_time_s
-        self.dt = opts.control_dt
-        self._check_horizon(model)
-        self.max_steps = int(math.ceil(self.max_time_s / self.dt - 1e-9))
-        self.act_idx = np.array(ACTUATORS[opts.actuators])
-        self.u_max = model.u_max
-        self._setup_scales(model)
-        self._setup_reference_bounds(model)
+        self._setup_settling(model)
         self._setup_tables(model)
         self._variants = None
         self._n_variant_draws = 1
@@ -442,47 +419,31 @@ class SlewTask:
         self._last_fb = None
         self.last_du = np.zeros((self.n_envs, 5))
 
-    # ---- setup ----------------------------------------------------------------------------
-    def _check_horizon(self, model):
-        """The episode's steps and per-step tables must fit in memory (MAX_STEPS, MAX_TABLE_GIB)."""
-        steps = self.max_time_s / self.dt
-        n_x = 6 + 2 * model.dynamics.n_p
-        # the perturbation model keeps ~3 maps of n_x x (n_x + 6) per step
-        gib = steps * 8.0 * (3 * n_x * (n_x + 6) if self.opts.dynamics == "perturbation" else 64) / 2**30
-        if not (steps <= MAX_STEPS and gib <= MAX_TABLE_GIB):
-            why = "" if self.opts.max_time_s is not None else (
-                f" (the default: the {self.maneuver.duration:.6g} s slew + margin"
-                + (f", with model_overrides={self.opts.model_overrides!r})" if self.opts.model_overrides else ")"))
-            raise ValueError(
-                f"max_time_s={self.max_time_s!r}{why} at control_dt={self.dt!r} is {steps:.6g} steps, whose per-step "
-                f"tables need {gib:.3g} GiB; allowed: at most {MAX_STEPS:,} steps and {MAX_TABLE_GIB} GiB (a shorter "
-                "max_time_s, a larger control_dt or fewer n_modes)"
-            )
+    # ---- the problem's fields, read-only (``task.problem`` holds them) ---------------------
+    nominal_model = property(lambda self: self.problem.nominal_model)
+    maneuver = property(lambda self: self.problem.maneuver)
+    target_maneuver = property(lambda self: self.problem.target_maneuver)
+    feedforward = property(lambda self: self.problem.feedforward)
+    angle_deg = property(lambda self: self.problem.angle_deg)
+    dt = property(lambda self: self.problem.dt)
+    max_time_s = property(lambda self: self.problem.max_time_s)
+    max_steps = property(lambda self: self.problem.max_steps)
+    state_scale = property(lambda self: self.problem.state_scale)
+    energy_ref_j = property(lambda self: self.problem.energy_ref_j)
+    sensor_scale = property(lambda self: self.problem.sensor_scale)
+    los_length = property(lambda self: self.problem.los_length)
+    u_max = property(lambda self: self.problem.u_max)
+    act_idx = property(lambda self: self.problem.act_idx)
+    du_lo = property(lambda self: self.problem.du_lo)
+    du_hi = property(lambda self: self.problem.du_hi)
+    u0_start = property(lambda self: self.problem.u0_start)
+    C0_table = property(lambda self: self.problem.C0_table)
+    om0_table = property(lambda self: self.problem.om0_table)
+    tgt_body = property(lambda self: self.problem.tgt_body)
 
-    def _setup_scales(self, model):
-        """Scales that make every observation entry of order one (units of the tolerance)."""
-        dyn = model.dynamics
-        n, n_p = model.n_modes, dyn.n_p
-        r = dyn.los_base
-        L = float(np.linalg.norm(r))
-        los_hat = r / L
-        perp = np.eye(3) - np.outer(los_hat, los_hat)
-        sens = np.linalg.norm(perp @ dyn.los_phi, axis=0) / L  # LOS angle per unit modal coordinate
-        w = model.modal_frequencies_rad
-        w1 = float(w[0])
-        s1 = TOLERANCE_RAD / max(sens[0], 1e-12)
-        #: reference elastic energy: a first-mode vibration whose LOS amplitude is the tolerance
-        self.energy_ref_j = 0.5 * w1**2 * s1**2
-        s_modes = np.minimum(TOLERANCE_RAD / np.maximum(sens, 1e-12), np.sqrt(2 * self.energy_ref_j) / w)
-        att = np.full(3, TOLERANCE_RAD)
-        rate = np.full(3, TOLERANCE_RAD * w1)
-        pos = [s_modes]
-        vel = [s_modes * w]
-        if n_p > n:  # laboratory cable coordinates (m): a B displacement of tolerance x mast length
-            nc = n_p - n
-            pos.append(np.full(nc, TOLERANCE_RAD * L))
-            vel.append(np.full(nc, TOLERANCE_RAD * L * 2 * math.pi * 0.4))
-        self.state_scale = np.concatenate([att, *pos, rate, *vel])
+    # ---- setup ----------------------------------------------------------------------------
+    def _setup_settling(self, model):
+        """The settle test's thresholds, the reward's reference time and the divergence angle."""
         # the settle test (one sample, no dwell): the pointing error within the tolerance, the
         # vibration energy within E_ref (alone it could move the LOS by at most the tolerance,
         # were it all in the first mode) and the rate below the tolerance per 4 s (a slew
@@ -494,44 +455,11 @@ class SlewTask:
         self.dwell_steps = 1
         self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
         self.diverge_deg = min(self.angle_deg + 30.0, 179.0)
-        self.los_length = L
-        # sensors: gyro, reflector gyro, accelerometers (shuttle, reflector), LOS (2)
-        acc = TOLERANCE_RAD * L * w1**2
-        self.sensor_scale = np.concatenate([rate, rate, np.full(3, acc), np.full(3, acc), np.full(2, TOLERANCE_RAD)])
-
-    def _setup_reference_bounds(self, model):
-        """Per-interval bounds on the feedback so that u0(t) + du stays within the limits."""
-        K = self.max_steps
-        lo = np.tile(-self.u_max, (K + 1, 1))
-        hi = np.tile(self.u_max, (K + 1, 1))
-        self.u0_start = np.zeros((K + 1, 5))
-        if self.feedforward:
-            u0 = model.reference_command(self.maneuver)
-            ts = self.dt * (np.arange(K)[:, None] + np.linspace(0, 1, 9)[None, :])
-            ts = np.clip(ts, 0, None)
-            vals = u0(ts.ravel()).reshape(K, 9, 5)
-            self.u0_start[:K] = vals[:, 0]  # the reference command at each interval start
-            # include the values just either side of the breakpoints
-            for bp in self.maneuver.breakpoints:
-                k = int(bp // self.dt)
-                if 0 <= k < K:
-                    side = u0(np.array([bp - 1e-9, bp + 1e-9]))
-                    vals[k, 0] = np.minimum(vals[k, 0], side.min(axis=0))
-                    vals[k, -1] = np.maximum(vals[k, -1], side.max(axis=0))
-            lo[:K] = -self.u_max - vals.min(axis=1)
-            hi[:K] = self.u_max - vals.max(axis=1)
-        self.du_lo = np.minimum(lo, 0.0)
-        self.du_hi = np.maximum(hi, 0.0)
-        self._u0_fun = model.reference_command(self.maneuver) if self.feedforward else None
 
     def _setup_tables(self, model):
         """Per-step nominal quantities, so that a step needs no trigonometry."""
         K = self.max_steps
         t = self.dt * np.arange(K + 1)
-        target = model.target_los(self.target_maneuver)
-        self.C0_table = self.maneuver.dcm(t)
-        self.tgt_body = self.C0_table @ target  # the target LOS in nominal body axes
-        self.om0_table = self.maneuver.omega(t)
         # reference "none": the nominal attitude relative to the target at every step
         C_tgt = self.maneuver.dcm(self.maneuver.duration + 1.0)
         self._C0_rel_table = self.C0_table @ C_tgt.T
@@ -742,17 +670,9 @@ class SlewTask:
 
     # ---- episode -----------------------------------------------------------------------
     def initial_deviation(self, rng):
-        """The first-order state at t = 0 (perturbation coordinates)."""
-        x = np.zeros(self.sim.n_x)
-        if self.angle_deg == 0.0:
-            # "hold": the structure starts ringing in its first two modes, each giving a LOS
-            # error of 5 x the tolerance (the design challenge's second task)
-            n = self.nominal_model.n_modes
-            x[3 : 3 + min(2, n)] = 5.0 * self.state_scale[3 : 3 + min(2, n)]
-        scale = (self.opts.randomize or {}).get("initial", 0.0)
-        if scale:
-            x += scale * self.state_scale * rng.uniform(-1, 1, x.size)
-        return x
+        """The first-order state at t = 0 (perturbation coordinates), drawn from ``rng``
+        (:meth:`SlewProblem.initial_state <scole_gym.envs.problem.SlewProblem.initial_state>`)."""
+        return self.problem.initial_state(rng)
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
