@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from scole_gym.envs.problem import problem_of
+
 __all__ = ["BangBang", "Baseline"]
 
 _ASINH_1000 = math.asinh(1000.0)
@@ -54,27 +56,32 @@ class Baseline:
     name = "baseline"
 
     def __init__(self, task):
-        self.dt = float(task.dt)
-        self.max_time_s = float(task.max_time_s)
-        self.act_idx = np.asarray(task.act_idx)
-        self.u_max = np.asarray(task.u_max, dtype=float)
+        """``task``: the env's task or its :class:`~scole_gym.envs.problem.SlewProblem` (the
+        controller reads the problem only)."""
+        problem = problem_of(task)
+        self.dt = float(problem.dt)
+        self.max_time_s = float(problem.max_time_s)
+        self.act_idx = np.asarray(problem.act_idx)
+        self.u_max = np.asarray(problem.u_max, dtype=float)
         self.u_max_act = self.u_max[self.act_idx]
-        self.state_scale = np.asarray(task.state_scale, dtype=float)
+        self.state_scale = np.asarray(problem.state_scale, dtype=float)
         self.n_x = len(self.state_scale)
-        self.feedforward = bool(task.feedforward)
-        self.observation_kind = task.opts.observation
-        self.reference = "bang-bang" if task.feedforward else "none"
-        self.max_steps = int(task.max_steps)
-        self.maneuver_duration = float(task.maneuver.duration)
+        self.feedforward = bool(problem.feedforward)
+        self.observation_kind = problem.observation
+        self.reference = "bang-bang" if problem.feedforward else "none"
+        self.max_steps = int(problem.max_steps)
+        self.maneuver_duration = float(problem.maneuver.duration)
 
     @staticmethod
     def require(task, who, reference=None, observation=None, why=""):
-        """Raise ValueError unless the env was made with this ``reference`` / ``observation``."""
-        ref = "bang-bang" if task.feedforward else "none"
+        """Raise ValueError unless the env (its task or problem) was made with this ``reference``
+        / ``observation``."""
+        problem = problem_of(task)
+        ref = "bang-bang" if problem.feedforward else "none"
         if reference is not None and ref != reference:
-            raise ValueError(f"{who} needs the env created with reference={reference!r}{why}; got reference={task.opts.reference!r}")
-        if observation is not None and task.opts.observation != observation:
-            raise ValueError(f"{who} needs observation={observation!r}, got observation={task.opts.observation!r}")
+            raise ValueError(f"{who} needs the env created with reference={reference!r}{why}; got reference={problem.reference!r}")
+        if observation is not None and problem.observation != observation:
+            raise ValueError(f"{who} needs observation={observation!r}, got observation={problem.observation!r}")
 
     @classmethod
     def from_env(cls, env, **kwargs):
@@ -132,7 +139,7 @@ class BangBang(Baseline):
     * ``reference="bang-bang"``: the env already applies the bang-bang command, so the action
       is zero feedback.
     * ``reference="none"``: the action is the zero-order command u0(t) of
-      ``model.reference_command(task.maneuver)`` held over each control interval, scaled to the
+      ``model.reference_command(problem.maneuver)`` held over each control interval, scaled to the
       action.  It needs the shuttle moments.  ``hold="average"`` (the default) holds the mean
       of u0 over the interval (Gauss-Legendre on the pieces between the switching times), so
       every interval delivers the reference's impulse and the rigid body ends at rest;
@@ -148,20 +155,21 @@ class BangBang(Baseline):
 
     def __init__(self, task, hold="average"):
         super().__init__(task)
+        problem = problem_of(task)
         self.hold = hold
         if not self.feedforward:
             if not {0, 1, 2} <= set(self.act_idx.tolist()):
                 raise ValueError(
-                    f"BangBang with reference='none' needs the shuttle moments; actuators={task.opts.actuators!r}"
+                    f"BangBang with reference='none' needs the shuttle moments; actuators={problem.actuators!r}"
                 )
             if hold not in self.HOLDS:
                 raise ValueError(f"hold={hold!r} is not allowed; allowed: {list(self.HOLDS)}")
-            u0 = task.nominal_model.reference_command(task.maneuver)
+            u0 = problem.nominal_model.reference_command(problem.maneuver)
             n = self.max_steps + 1
             if hold == "midpoint":
                 table = u0(self.dt * (np.arange(n) + 0.5))
             else:
-                table = _interval_means(u0, self.dt, n, task.maneuver.breakpoints)
+                table = _interval_means(u0, self.dt, n, problem.maneuver.breakpoints)
             self.table = np.asarray(table, dtype=float)[:, self.act_idx]
         else:
             self.table = np.zeros((1, len(self.act_idx)))

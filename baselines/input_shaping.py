@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from scole_gym.bounds import nominal_initial_state
+from scole_gym.envs.problem import problem_of
 from scole_gym.physics.rotation import (
     quat_from_axis_angle,
     rotation_matrix,
@@ -146,25 +146,26 @@ class InputShaped(Baseline):
     def __init__(self, task, shaper="zvd", modes=None, max_modes=2, threshold=0.2, authority=0.95,
                  feedback=True, terminal_correction=True, q=None, r=None):
         super().__init__(task)
-        self.require(task, "InputShaped", reference="none", observation="state", why=" (its action is the whole shaped command)")
+        problem = problem_of(task)
+        self.require(problem, "InputShaped", reference="none", observation="state", why=" (its action is the whole shaped command)")
         if shaper not in SHAPERS:
             raise ValueError(f"shaper={shaper!r} is not allowed; allowed: {list(SHAPERS)}")
         if not {0, 1, 2} <= set(self.act_idx.tolist()):
-            raise ValueError(f"InputShaped needs the shuttle moments; actuators={task.opts.actuators!r}")
+            raise ValueError(f"InputShaped needs the shuttle moments; actuators={problem.actuators!r}")
         if isinstance(authority, bool) or not (np.isscalar(authority) and 0.0 < authority <= 1.0):
             raise ValueError(f"authority={authority!r} is not allowed; allowed: a number in (0, 1]")
         if isinstance(max_modes, bool) or not isinstance(max_modes, (int, np.integer)) or max_modes < 1:
             raise ValueError(f"max_modes={max_modes!r} is not allowed; allowed: an integer >= 1")
         if isinstance(threshold, bool) or not (np.isscalar(threshold) and 0.0 <= threshold <= 1.0):
             raise ValueError(f"threshold={threshold!r} is not allowed; allowed: a number in [0, 1]")
-        model = task.nominal_model
+        model = problem.nominal_model
         dyn = model.dynamics
         self.shaper = shaper
         self.feedback_on = bool(feedback)
-        self.maneuver = task.maneuver
+        self.maneuver = problem.maneuver
         self.n_p = dyn.n_p
         n = model.n_modes
-        self.lqr = LQR(task, q=q, r=r)
+        self.lqr = LQR(problem, q=q, r=r)
         self.K = self.lqr.K
         self.pm = pm = self.lqr.pm  # feedforward=False: the env's own model
         self.participation = self._participation(model, pm)
@@ -190,7 +191,7 @@ class InputShaped(Baseline):
         T = self.base.duration
         self.duration = T + float(self.times[-1]) if T > 0 else 0.0
         self.n_shaped = min(math.ceil(self.duration / self.dt - 1e-9), self.max_steps)
-        self.x0 = nominal_initial_state(task)
+        self.x0 = problem.initial_state()
         if self.n_shaped > 0:
             bps = sorted({float(ti + b) for ti in self.times for b in self.base.breakpoints})
             table = _interval_means(self._command_fn(model, dyn), self.dt, self.n_shaped, bps)

@@ -6,7 +6,7 @@ the mast root and at the reflector c.m., and the 2-axis LOS sensor; see
 discretization, the object the perturbation env steps:
 
     x[k+1] = Phi[k] x[k] + Gamma[k] du[k] + c[k]
-    (``model.perturbation(task.maneuver, dt, max_time_s + dt, feedforward=task.feedforward)``)
+    (``model.perturbation(maneuver, dt, max_time_s + dt, feedforward=feedforward)`` of the env's problem)
 
 Measurement model (derived from :func:`scole_gym.envs.sensors.sensor_readings`; ``tests/baselines``
 checks it against the env's own noise-free readings).  The reading at t_k is taken after the step
@@ -30,7 +30,7 @@ into x_k, with the feedback du_{k-1} held over the last interval (``task.last_du
 The observation is ``asinh(y / sensor_scale) / asinh(1000)`` (float32) then the two time entries;
 it is inverted exactly (the step index comes from the ``t / max_time_s`` entry).
 
-Noise: measurement covariance ``R = diag(sigma^2)`` from ``task.opts.sensor_noise`` (1 sigma per
+Noise: measurement covariance ``R = diag(sigma^2)`` from the problem's ``sensor_noise`` (1 sigma per
 sensor kind), plus a floor for the float32 observation (``(1e-6 sensor_scale)^2 + (6e-7 |y|)^2``,
 so that zero noise is allowed).  Process noise (documented choice, dimensionless, see
 :data:`DEFAULT_PROCESS_NOISE`): a white disturbance on all five actuator channels of
@@ -42,11 +42,11 @@ perturbation plant the model is exact and any small values work.
 Filter: time-varying Kalman filter (the model is time-varying during the slew and the
 accelerometer rows are too), run online: at each step, predict with the last *applied* feedback
 (the action this controller sent, decoded and saturated exactly as the env does: float32, clip
-to [-1, 1], times u_max, clip to ``task.du_lo/du_hi``), then update with the measurement (Joseph
+to [-1, 1], times u_max, clip to the problem's ``du_lo/du_hi``), then update with the measurement (Joseph
 form, in scaled coordinates x / state_scale and y / sigma).
 
 Initial estimate (``reset()``): the env's nominal initial deviation (zero for a slew, the hold's
-initial ringing for ``maneuver="hold"``, read from ``task.initial_deviation`` without randomness),
+initial ringing for ``maneuver="hold"``, ``SlewProblem.initial_state()``),
 covariance ``diag(s^2 / 3 + 1e-6) state_scale^2`` with s = ``randomize["initial"]`` (the env adds
 ``s state_scale U(-1, 1)`` to each entry).
 
@@ -61,7 +61,7 @@ Gains (``gain=``):
   nominal, is converted to the target-relative state that LQR regulates, as the env does for
   ``observation="state"``).
 
-The LQR designs are the classes of :mod:`baselines.lqr` themselves (built on a view of the task that
+The LQR designs are the classes of :mod:`baselines.lqr` themselves (built on a copy of the env's problem that
 reports ``observation="state"``); no Riccati code is repeated here.
 
 Measured (orbit, seed 0, default sensor noise, settling time of the pointing error / the env's own
@@ -77,13 +77,12 @@ process noise lowers it to a 0.035 deg floor on roll20; see ``docs/results/READM
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
 import scipy.linalg as sla
 
-from scole_gym.bounds import nominal_initial_state
+from scole_gym.envs.problem import problem_of
 from scole_gym.physics.rotation import rotvec_from_dcm, rotvec_to_dcm, skew
 
 from .bang_bang import Baseline
@@ -97,18 +96,6 @@ _ASINH_1000 = math.asinh(1000.0)
 DEFAULT_PROCESS_NOISE = {"input": 1e-3, "state": 1e-5}
 _SENSOR_KINDS = ("gyro",) * 6 + ("accel",) * 6 + ("los",) * 2
 _N_Y = 14
-
-
-class _StateView:
-    """The task as seen by a full-state controller: same everything, ``observation="state"``."""
-
-    def __init__(self, task):
-        self._task = task
-        self.opts = copy.copy(task.opts)
-        self.opts.observation = "state"
-
-    def __getattr__(self, name):
-        return getattr(self._task, name)
 
 
 def _left_jacobian(phi):
@@ -142,12 +129,13 @@ class LQG(Baseline):
 
     def __init__(self, task, gain=None, q=None, r=None, process_noise=None):
         super().__init__(task)
-        Baseline.require(task, "LQG (it filters the sensor readings)", observation="sensors")
+        problem = problem_of(task)
+        Baseline.require(problem, "LQG (it filters the sensor readings)", observation="sensors")
         if gain is None:
-            gain = "tracking" if task.feedforward else "lqr"
+            gain = "tracking" if problem.feedforward else "lqr"
         if gain not in self.GAINS:
             raise ValueError(f"gain={gain!r} is not allowed; allowed: {list(self.GAINS)}")
-        if gain == "tracking" and not task.feedforward:
+        if gain == "tracking" and not problem.feedforward:
             raise ValueError("gain='tracking' needs reference='bang-bang'; with reference='none' use gain='lqr'")
         noise = dict(DEFAULT_PROCESS_NOISE)
         if process_noise is not None:
@@ -161,32 +149,32 @@ class LQG(Baseline):
                 noise[key] = float(val)
         self.gain = gain
         self.process_noise = noise
-        view = _StateView(task)
+        view = problem.replace(observation="state")  # the problem as a full-state controller sees it
         self.controller = TrackingLQR(view, q=q, r=r) if gain == "tracking" else LQR(view, q=q, r=r)
         self.pm = pm = self.controller.pm
-        model = task.nominal_model
+        model = problem.nominal_model
         dyn = model.dynamics
         self.config = model.config
         self.n, self.n_p = model.n_modes, dyn.n_p
-        self.maneuver = task.maneuver
-        self.du_lo = np.asarray(task.du_lo, float).copy()
-        self.du_hi = np.asarray(task.du_hi, float).copy()
-        self.sensor_scale = np.asarray(task.sensor_scale, float).copy()
-        sig = task.opts.sensor_noise
+        self.maneuver = problem.maneuver
+        self.du_lo = np.asarray(problem.du_lo, float).copy()
+        self.du_hi = np.asarray(problem.du_hi, float).copy()
+        self.sensor_scale = np.asarray(problem.sensor_scale, float).copy()
+        sig = problem.sensor_noise
         self.sigma = np.array([sig[kind] for kind in _SENSOR_KINDS], dtype=float)
         self._sig_floor2 = (1e-6 * self.sensor_scale) ** 2
-        self._build_measurement_model(task, model, dyn)
+        self._build_measurement_model(problem, model, dyn)
         self._build_filter_model(pm)
         # prior
-        self.x0 = nominal_initial_state(task)
-        s = float((task.opts.randomize or {}).get("initial", 0.0))
+        self.x0 = problem.initial_state()
+        s = float(problem.initial_spread)
         self._Pz0 = np.diag(np.full(self.n_x, s * s / 3.0 + 1e-6))
         # target-relative conversion (reference "none")
-        self._C_T = task.maneuver.dcm(task.maneuver.duration + 1.0)
+        self._C_T = problem.maneuver.dcm(problem.maneuver.duration + 1.0)
         self.reset()
 
     # ---- the measurement model ------------------------------------------------------------
-    def _build_measurement_model(self, task, model, dyn):
+    def _build_measurement_model(self, problem, model, dyn):
         n, n_p, n_x = self.n, self.n_p, self.n_x
         tip_psi = model.full_mass_model.tip_psi @ model.mode_shapes  # (3, n)
         # gyros
@@ -224,7 +212,7 @@ class LQG(Baseline):
         L = float(np.linalg.norm(self.los_base))
         self._r_hat = self.los_base / L
         # the target LOS in nominal body axes at t_k, k = 0..max_steps (the env's own table)
-        self.tgt_body = np.asarray(task.tgt_body, float).copy()
+        self.tgt_body = np.asarray(problem.tgt_body, float).copy()
 
     def _tgt(self, k):
         return self.tgt_body[min(k, len(self.tgt_body) - 1)]

@@ -1,7 +1,7 @@
 """Linear-quadratic regulators on the environment's own discretized perturbation model.
 
 Both controllers are designed from the env's *nominal* model and its own discretization,
-``model.perturbation(task.maneuver, dt, task.max_time_s + dt, feedforward=task.feedforward)``
+``model.perturbation(problem.maneuver, dt, problem.max_time_s + dt, feedforward=problem.feedforward)``
 (the very object the perturbation env steps, from the model's cache): x[k+1] = Phi[k] x[k] +
 Gamma[k] du[k] + c[k].  They read the state from the observation
 (``x = sinh(obs[:n_x] asinh(1000)) state_scale``, so ``observation="state"`` is required) and the
@@ -45,7 +45,8 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-from scole_gym.envs.task import TOLERANCE_RAD
+from scole_gym.envs.problem import problem_of
+from scole_gym.envs.reward import TOLERANCE_RAD
 
 from .bang_bang import Baseline
 
@@ -174,8 +175,9 @@ class LQR(Baseline):
         if setpoint not in ("zero", "equilibrium"):
             raise ValueError(f"setpoint={setpoint!r} is not allowed; allowed: ['zero', 'equilibrium']")
         self.require(task, type(self).__name__, observation="state")
-        model = task.nominal_model
-        self.pm = model.perturbation(task.maneuver, task.dt, task.max_time_s + task.dt, feedforward=task.feedforward)
+        problem = problem_of(task)
+        model = problem.nominal_model
+        self.pm = model.perturbation(problem.maneuver, problem.dt, problem.max_time_s + problem.dt, feedforward=problem.feedforward)
         pm = self.pm
         n_p = pm.n_p
         self.q = _state_weights(q, n_p, self.n_x)
@@ -191,7 +193,7 @@ class LQR(Baseline):
         self._su = self.u_max_act
         Az, Bz = self._scaled(self.A, self.B)
         Qz, Rz = np.diag(self.q), np.diag(self.r)
-        Pz, Kz = _solve_dare(Az, Bz, Qz, Rz, task.opts.actuators)
+        Pz, Kz = _solve_dare(Az, Bz, Qz, Rz, problem.actuators)
         self._Pz, self._Kz, self._Qz, self._Rz = Pz, Kz, Qz, Rz
         inv_s = 1.0 / self._sx
         self.P = Pz * np.outer(inv_s, inv_s)

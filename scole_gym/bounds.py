@@ -30,8 +30,8 @@ import math
 import numpy as np
 import scipy.optimize as so
 
-from .envs.task import ACTUATORS, DEFAULT_CONTROL_DT
-from .physics.maneuver import Maneuver
+from .envs.problem import ACTUATORS, DEFAULT_CONTROL_DT, problem_of
+from .physics.maneuver import PRESETS, Maneuver
 from .physics.perturbation import PerturbationModel
 from .physics.rotation import rotvec_from_dcm, rotvec_to_dcm, skew
 
@@ -673,26 +673,10 @@ def flexible_min_time(
 # ---------------------------------------------------------------------------------------------
 # environment helper
 # ---------------------------------------------------------------------------------------------
-class _ZeroRNG:
-    """Stands in for a generator so that ``task.initial_deviation`` gives its nominal part."""
-
-    def uniform(self, low=0.0, high=1.0, size=None):
-        return np.zeros(size) if size is not None else 0.0
-
-    def integers(self, *args, **kwargs):
-        return 0
-
-
-def _task_of(env):
-    task = getattr(getattr(env, "unwrapped", env), "task", None)
-    if task is None:
-        raise ValueError(f"expected a scole_gym slew environment (possibly wrapped), got {env!r}")
-    return task
-
-
-def nominal_initial_state(task):
-    """The env's initial state without randomization (0, or the hold's initial ringing)."""
-    return np.asarray(task.initial_deviation(_ZeroRNG()), float)
+def nominal_initial_state(env):
+    """The initial state of an env (possibly wrapped), its task or its problem, without
+    randomization (0, or the hold's initial ringing): ``SlewProblem.initial_state()``."""
+    return problem_of(env).initial_state()
 
 
 def lower_bounds(env, linearization="slew"):
@@ -710,14 +694,14 @@ def lower_bounds(env, linearization="slew"):
       :func:`attitude_controllable`; the flexible number is then not a physical bound);
     * ``dt``, ``actuators``, ``n_modes``, ``maneuver``, ``linearization``.
     """
-    task = _task_of(env)
-    model = task.nominal_model
-    man = task.target_maneuver
-    spec = task.opts.maneuver if not isinstance(task.opts.reference, Maneuver) else None
-    act = tuple(int(i) for i in task.act_idx)
-    dt = float(task.dt)
-    x0 = nominal_initial_state(task)
-    horizon = float(task.max_time_s) + dt
+    problem = problem_of(env)
+    model = problem.nominal_model
+    man = problem.target_maneuver
+    spec = man.name if man.name in PRESETS else None
+    act = tuple(int(i) for i in problem.act_idx)
+    dt = float(problem.dt)
+    x0 = problem.initial_state()
+    horizon = float(problem.max_time_s) + dt
     key = ("lower_bounds", _model_key(model), man.name, tuple(man.axis), man.angle, act, dt,
            tuple(x0.tolist()), horizon, linearization)
 
