@@ -21,18 +21,21 @@ import numpy as np
 from ..physics.rotation import cross, rotvec_to_dcm
 
 
-def sensor_readings(task, x, wdot, t):
-    model = task.nominal_model
+def sensor_readings(problem, x, wdot, t):
+    """The 14 noise-free readings (n_envs, 14) of perturbation-coordinate states ``x`` (n_envs,
+    n_x) with accelerations ``wdot`` (n_envs, 3 + n_p: d domega / dt, then the elastic
+    coordinates' second derivatives) at times ``t`` (s), for a
+    :class:`~scole_gym.envs.problem.SlewProblem` (its nominal model and target table)."""
+    model = problem.nominal_model
     dyn = model.dynamics
     n, n_p = model.n_modes, dyn.n_p
-    if not hasattr(task, "_tip_psi"):
-        task._tip_psi = model.full_mass_model.tip_psi @ model.mode_shapes
+    tip_psi = model.full_mass_model.tip_psi @ model.mode_shapes  # the tip rotation per modal coordinate
     dom = x[:, 3 + n_p : 6 + n_p]
     etad = x[:, 6 + n_p : 6 + n_p + n]
     domd = wdot[:, :3]
     etadd = wdot[:, 3 : 3 + n]
     gyro_s = dom
-    gyro_r = dom + etad @ task._tip_psi.T
+    gyro_r = dom + etad @ tip_psi.T
     if model.config == "orbit":
         a_root = (cross(np.broadcast_to(dyn.S0, domd.shape), domd) - etadd @ dyn.P.T) / dyn.m
         r_R = dyn.los_base
@@ -46,7 +49,7 @@ def sensor_readings(task, x, wdot, t):
     r = dyn.los_base + x[:, 3 : 3 + n] @ dyn.los_phi.T
     v = (np.swapaxes(rotvec_to_dcm(x[:, :3]), -1, -2) @ r[..., None])[..., 0]
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    k = np.clip(np.rint(np.asarray(t, float) / task.dt).astype(int), 0, task.max_steps)
-    tgt_b = task.tgt_body[k]
+    k = np.clip(np.rint(np.asarray(t, float) / problem.dt).astype(int), 0, problem.max_steps)
+    tgt_b = problem.tgt_body[k]
     los = (v - tgt_b)[:, :2]
     return np.concatenate([gyro_s, gyro_r, a_root, a_refl, los], axis=1)

@@ -1028,7 +1028,7 @@ class SlewTask:
             sel = self.variant == j
             if sel.any():
                 wdot[sel] = sim.accelerations(self.last_du)[sel]
-        y = sensor_readings(self, x, wdot, t)
+        y = sensor_readings(self.problem, x, wdot, t)
         if rngs is not None:
             sig = self.opts.sensor_noise
             std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])

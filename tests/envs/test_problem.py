@@ -60,3 +60,20 @@ def test_a_baseline_built_on_the_problem_equals_one_built_on_the_env():
 
     env = gym.make("scole_gym/OrbitSlew-v0", **FAST)
     np.testing.assert_array_equal(LQR(problem_of(env)).K, LQR.from_env(env).K)
+
+
+def test_sensor_readings_read_the_problem_only():
+    from scole_gym.envs.sensors import sensor_readings
+
+    env = gym.make("scole_gym/OrbitSlew-v0", observation="sensors", **FAST)
+    problem = problem_of(env)
+    before = set(vars(env.unwrapped.task))
+    x = np.zeros((2, problem.n_x))
+    y = sensor_readings(problem, x, np.zeros((2, 3 + problem.nominal_model.dynamics.n_p)), np.array([0.0, 1.0]))
+    assert y.shape == (2, 14)
+    assert not y[:, :12].any()  # at rest on the nominal: no rate, no acceleration
+    # the LOS reading of the nominal at t = 0 is the 20 deg roll still to go (small-angle components)
+    assert np.linalg.norm(y[0, 12:]) > 0.1
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    assert set(vars(env.unwrapped.task)) == before  # the sensors keep no state in the task
