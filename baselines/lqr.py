@@ -13,7 +13,7 @@ Cost (no factor 0.5 anywhere: the Riccati solution P is the cost-to-go itself)
 
 with u the feedback on the env's actuators (physical units) and q, r dimensionless weights in
 units of the observation scales (one scale = the 0.02 deg tolerance or the modal amplitude, rate
-or energy that produces it; see ``SlewTask._setup_scales``) and of the actuator limits.  For the
+or energy that produces it; see ``SlewProblem.state_scale``) and of the actuator limits.  For the
 infinite-horizon regulator, ``x0' P x0`` is the cost of u = -K x from x0 when c = 0.  The Riccati
 equations are solved in those scaled coordinates (z = x / state_scale, v = u / u_max), which keeps
 them well conditioned; ``.K``, ``.P``, ``.Q``, ``.R`` are returned in physical units.

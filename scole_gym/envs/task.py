@@ -1,10 +1,19 @@
 """The slew-and-point task over a batch of SCOLE structures, shared by the single and vector envs.
 
-The physics (``scole_gym.physics``) knows nothing of this: here are the options, the simulators
-that advance a batch of structures (perturbation or nonlinear dynamics), the observation, the
-reward, the settling and divergence logic.  :class:`SlewTask` works on arrays with a leading batch
-axis; the single environment is a batch of one, so that single and batched environments run the
-same code and return the same numbers.
+The physics (``scole_gym.physics``) knows nothing of this.  The task is made of:
+
+* :class:`TaskOptions`, the validated options;
+* :class:`~scole_gym.envs.problem.SlewProblem` (``task.problem``), the frozen nominal problem a
+  controller may know: model, maneuver, discretization, scales, limits, reference tables, initial
+  state;
+* the simulators (:mod:`scole_gym.envs.simulators`) that advance a batch of structures;
+* the randomizer (:mod:`scole_gym.envs.randomizer`), the structural variants and each reset's draw;
+* the reward, the settle test and the divergence test (:mod:`scole_gym.envs.reward`);
+* :class:`SlewTask`, here: the episode state, the measurement, the observation, and the
+  single-environment fast path :meth:`SlewTask.step_one`.
+
+:class:`SlewTask` works on arrays with a leading batch axis; the single environment is a batch of
+one, so that single and batched environments run the same code and return the same numbers.
 """
 
 from __future__ import annotations
@@ -14,11 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics import make_model
 from ..physics.maneuver import PRESETS, Maneuver
-from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem
-from ..physics.rotation import dcm, relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
-from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward
+from ..physics.rotation import relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
+from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
+from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models
+from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
+from .simulators import NonlinearSim, PerturbationSim, _cross, _skew_batch
+
+_NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names older code imports
 
 DYNAMICS = ("perturbation", "nonlinear")
 REFERENCES = ("bang-bang", "none")
@@ -32,8 +44,6 @@ DEFAULT_REWARD_WEIGHTS = {
     "diverge_penalty": 10.0,  # once, when it diverges
 }
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
-RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "variant_seed")
-_VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
 _atan2, _degrees = math.atan2, math.degrees
@@ -150,247 +160,6 @@ class TaskOptions:
                     _fail(f"randomize[{key!r}]", val, "a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
         if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
             _fail("terminate_on_settle", self.terminate_on_settle, [True, False])
-
-
-# ---------------------------------------------------------------------------------------------
-# simulators: advance a batch of structures; expose configuration and deviations
-# ---------------------------------------------------------------------------------------------
-class _PerturbationSim:
-    """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k]."""
-
-    is_linear = True  # its state *is* the deviation
-
-    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs):
-        self.model = model
-        self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
-        pm = self.pm
-        # one fused affine map per step: x_next = M[k] @ [1, du, x]
-        self._M = np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2)
-        self.n_x = pm.n_x
-        self.k = np.zeros(n_envs, dtype=np.int64)
-        self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
-        self._MT = None
-
-    @property
-    def x(self):
-        return self._aug[:, 6:]
-
-    @x.setter
-    def x(self, value):
-        self._aug[:, 6:] = value
-
-    def reset(self, idx, x_dev):
-        self.x[idx] = x_dev
-        self.k[idx] = 0
-
-    def step(self, du):
-        aug = self._aug
-        aug[:, 1:6] = du
-        kk = np.minimum(self.k, len(self._M) - 1)  # (the single-env map may end where it turns constant)
-        if len(kk) == 1 or np.all(kk == kk[0]):
-            if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
-                self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
-                self._next = np.empty((aug.shape[0], self.n_x))
-            np.matmul(aug, self._MT[kk[0]], out=self._next)
-            aug[:, 6:] = self._next
-        else:
-            aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
-        self.k += 1
-
-    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
-        """The single-environment fast path's map (n_envs == 1).
-
-        ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
-        (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
-        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
-        on, so a step is one matrix-vector product from one of two buffers into the other, and
-        the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
-        first rows (no second copy).
-        """
-        M, n_x = self._M, self.n_x
-        on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
-        on_next[:, :, 0] += state_rows[:, n_x]
-        blocks = [M, on_next, step_rows]
-        if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
-            extra = np.einsum("kij,kjl->kil", next_rows[:, :, :n_x], M)
-            extra[:, :, 0] += next_rows[:, :, n_x]
-            blocks.append(extra)
-        G = np.concatenate(blocks, axis=1)
-        # where the maps are the same from some step on (the laboratory after the maneuver: no
-        # orbit), one copy serves every later step (less memory, and it stays in the cache)
-        changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
-        k_const = int(changes[-1]) + 1 if len(changes) else 0
-        if k_const < len(G) - 1:
-            G = G[: k_const + 1].copy()
-        bufs = np.zeros((2, 6 + G.shape[1]))
-        bufs[:, 0] = 1.0
-        bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
-        self._G = G
-        self._k_last = G.shape[0] - 1
-        self.bufs = bufs
-        self.cur = 0
-        self._bind_views()
-
-    #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
-    #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug")
-
-    def _bind_views(self):
-        bufs, n_x = self.bufs, self.n_x
-        self._M, self._MT = self._G[:, :n_x, :], None
-        self._out1 = (bufs[0, 6:], bufs[1, 6:])
-        self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
-        #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
-        #: numpy's); the single step index likewise
-        self.du_slots = (memoryview(bufs[0, 1:6]), memoryview(bufs[1, 1:6]))
-        self.k_slot = memoryview(self.k)
-        self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
-        self._aug = self._aug2[self.cur]
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        if "bufs" in state:  # fused: the views are made again on the copy's arrays
-            for key in self._VIEWS:
-                state.pop(key, None)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        if "bufs" in state:
-            self._bind_views()
-
-    def step_one(self, k):
-        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
-        the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
-        holds ``[1, du (of the next step), x_next, outputs]``."""
-        cur = self.cur
-        nxt = 1 - cur
-        self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
-        self.cur = nxt
-        self._aug = self._aug2[nxt]
-        self.k_slot[0] = k + 1
-        return nxt
-
-    def deviation(self):
-        return self.x
-
-    def accelerations(self, du):
-        """d w / dt at the current instant (for the accelerometers)."""
-        A, B, d = self.pm.grid_coefficients()
-        kk = np.minimum(self.k, self.pm.n_steps)
-        rows = slice(3 + self.pm.n_p, None)
-        return np.einsum("nij,nj->ni", A[kk][:, rows], self.x) + np.einsum("nij,nj->ni", B[kk][:, rows], du) + d[kk][:, rows]
-
-
-class _NonlinearSim:
-    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path)."""
-
-    is_linear = False
-
-    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=None):
-        self.model = model
-        if n_substeps is None:
-            n_substeps = model.dynamics.default_lawson_substeps
-        self.dyn = model.dynamics
-        self.man = maneuver
-        self.dt = opts.control_dt
-        self.u0 = model.reference_command(maneuver) if feedforward else None
-        self.integ = self.dyn.integrator(self.dt, n_substeps, maneuver.breakpoints if feedforward else ())
-        self.n_p = self.dyn.n_p
-        self.n_x = 6 + 2 * self.n_p
-        self.x = np.tile(self.dyn.rest_state(), (n_envs, 1))
-        self.k = np.zeros(n_envs, dtype=np.int64)
-
-    def reset(self, idx, x_dev):
-        """Start from a perturbation-coordinates deviation about the nominal at t = 0."""
-        n_p = self.n_p
-        for i, xd in zip(np.atleast_1d(np.arange(len(self.k))[idx]), np.atleast_2d(x_dev)):
-            x = self.dyn.rest_state()
-            C = rotvec_to_dcm(xd[:3]) @ self.man.dcm(0.0)
-            x[:4] = _quat_from_dcm(C)
-            x[4 : 4 + n_p] = xd[3 : 3 + n_p]
-            x[4 + n_p :] = xd[3 + n_p :]
-            x[4 + n_p : 7 + n_p] += self.man.omega(0.0)
-            self.x[i] = x
-            self.k[i] = 0
-
-    def step(self, du):
-        for i in range(len(self.k)):
-            t = self.k[i] * self.dt
-            if self.u0 is None:
-                u = du[i]
-            else:
-                u0, dui = self.u0, du[i]
-                u = lambda tt, u0=u0, dui=dui: u0(tt) + dui  # noqa: E731
-            self.x[i] = self.integ.step(t, self.x[i], u)
-        self.k += 1
-
-    def step_one(self, du):
-        self.step(du[None, :])
-        return None
-
-    def set_tables(self, C0_table, om0_table):
-        """Nominal attitude and rate at every control instant (shared with the task)."""
-        self._C0T = np.swapaxes(C0_table, -1, -2)
-        self._om0 = om0_table
-
-    def deviation(self):
-        """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
-        n_p = self.n_p
-        kk = np.minimum(self.k, len(self._om0) - 1)
-        C = dcm(self.x[:, :4])
-        out = np.empty((len(self.k), self.n_x))
-        out[:, :3] = -rotvec_from_dcm(C @ self._C0T[kk])
-        out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
-        out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
-        out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
-        return out
-
-    def accelerations(self, du):
-        out = np.empty((len(self.k), 3 + self.n_p))
-        for i in range(len(self.k)):
-            t = self.k[i] * self.dt
-            u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
-            out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
-            out[i, :3] -= self.man.omega_dot(t)  # deviation from the nominal, as the linear model's
-        return out
-
-
-def _cross(a, b):
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _skew_batch(v):
-    """skew(v) for each row of v (N, 3) -> (N, 3, 3)."""
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return out
-
-
-def _quat_from_dcm(C):
-    """Unit quaternion [w, x, y, z] of the body-to-inertial rotation C' (Shepperd's method)."""
-    R = C.T
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = [0.0] * 4
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    q = np.array(q)
-    return q / np.linalg.norm(q)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -515,10 +284,10 @@ class SlewTask:
         self.models = models
         if self.opts.dynamics == "perturbation":
             self.sims = [
-                _PerturbationSim(m, self.maneuver, self.opts, horizon, self.feedforward, self.n_envs) for m in models
+                PerturbationSim(m, self.maneuver, self.opts, horizon, self.feedforward, self.n_envs) for m in models
             ]
         else:
-            self.sims = [_NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
+            self.sims = [NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
             for sim in self.sims:
                 sim.set_tables(self.C0_table, self.om0_table)
         self.sim = self.sims[0]
@@ -619,44 +388,13 @@ class SlewTask:
         )
 
     def ensure_variants(self, rng=None):
-        """Build the randomized structures, once per task, from a generator of their own.
-
-        The generator is seeded by ``randomize["variant_seed"]`` (default 0), not drawn from
-        an episode's generator: the same options give the same structures in every env (single
-        or batched) and process, whatever seeds the resets are given, so that a reset seed
-        gives the same episode whenever it is given.  Each reset then picks one of them (or
-        the nominal one) from its episode's generator.  ``rng`` is not used (callers that
-        pass an episode's generator get the same structures).
-        """
-        rnd = self.opts.randomize
-        if not rnd or self._variants is not None:
+        """Build the randomized structures, once per task (:mod:`scole_gym.envs.randomizer`:
+        from a generator of their own, so ``rng``, an episode's generator, is not used)."""
+        if not self.opts.randomize or self._variants is not None:
             return
-        rng = np.random.default_rng(np.random.SeedSequence(int(rnd.get("variant_seed", 0)), spawn_key=(_VARIANT_STREAM,)))
-        n_var = int(rnd.get("n_variants", 4))
-        self._n_variant_draws = n_var + 1  # each reset draws one (the nominal or a variant)
-        if not any(rnd.get(key, 0.0) for key in ("stiffness", "damping", "mass")):
-            # only the initial state is randomized: the variants would all be the nominal
-            # structure, so none is built; the reset still makes the draw (same streams)
-            self._variants = []
-            return
-        base = self.nominal_model.params
-        models = [self.nominal_model]
-        for _ in range(n_var):
-            ov = dict(self.opts.model_overrides or {})
-            s = rnd.get("stiffness", 0.0)
-            if s:
-                f = 1.0 + s * rng.uniform(-1, 1, 3)
-                ov.update(mast_ei_x=base.mast_ei_x * f[0], mast_ei_y=base.mast_ei_y * f[1], mast_gj=base.mast_gj * f[2])
-            d = rnd.get("damping", 0.0)
-            if d:
-                ov["damping_ratio"] = base.damping_ratio * (1.0 + d * rng.uniform(-1, 1))
-            mm = rnd.get("mass", 0.0)
-            if mm:
-                f = 1.0 + mm * rng.uniform(-1, 1, 2)
-                ov.update(reflector_mass=base.reflector_mass * f[0], mast_mass_per_length=base.mast_mass_per_length * f[1])
-            models.append(make_model(self.opts.config, n_modes=int(self.opts.n_modes), **ov))
-        self._variants = models[1:]
-        self._build_sims(models)
+        self._variants, self._n_variant_draws = variant_models(self.opts, self.nominal_model)
+        if self._variants:
+            self._build_sims([self.nominal_model, *self._variants])
 
     @property
     def last_du(self):
@@ -678,10 +416,7 @@ class SlewTask:
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
         for i in np.atleast_1d(idx):
             rng = rngs[i]
-            n_draws = self._n_variant_draws
-            v = int(rng.integers(n_draws)) if n_draws > 1 else 0
-            v = v if len(self.sims) > 1 else 0
-            self.variant[i] = v
+            self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
             x0 = self.initial_deviation(rng)
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)

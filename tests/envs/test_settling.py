@@ -98,7 +98,7 @@ def _rest_at(env, k, dphi):
             x[3 + dyn.n_p : 6 + dyn.n_p] = -task.om0_table[k]  # absolute rates zero
         sim.x = x[None, :]
     else:
-        from scole_gym.envs.task import _quat_from_dcm
+        from scole_gym.envs.simulators import _quat_from_dcm
 
         x = dyn.rest_state(_quat_from_dcm(C))
         x[4 : 4 + dyn.n] = eta_s

@@ -1,0 +1,256 @@
+"""The simulators of the slew task: they advance a batch of SCOLE structures one control interval.
+
+* :class:`PerturbationSim`: the discrete perturbation model about the nominal maneuver,
+  ``x[k+1] = Phi[k] x + Gamma[k] du + c[k]`` (one fused affine map per step, and a fused
+  single-environment map that also gives the task's linear outputs);
+* :class:`NonlinearSim`: the nonlinear equations, one Lawson-RK4 integrator call per environment.
+
+Both hold the state of every environment, step with the feedback ``du`` (n_envs, 5) and report
+the state in perturbation coordinates (:meth:`deviation`); the task (:mod:`scole_gym.envs.task`)
+measures, rewards and observes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..physics.rotation import dcm, rotvec_from_dcm, rotvec_to_dcm
+
+class PerturbationSim:
+    """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k]."""
+
+    is_linear = True  # its state *is* the deviation
+
+    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs):
+        self.model = model
+        self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
+        pm = self.pm
+        # one fused affine map per step: x_next = M[k] @ [1, du, x]
+        self._M = np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2)
+        self.n_x = pm.n_x
+        self.k = np.zeros(n_envs, dtype=np.int64)
+        self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
+        self._MT = None
+
+    @property
+    def x(self):
+        return self._aug[:, 6:]
+
+    @x.setter
+    def x(self, value):
+        self._aug[:, 6:] = value
+
+    def reset(self, idx, x_dev):
+        self.x[idx] = x_dev
+        self.k[idx] = 0
+
+    def step(self, du):
+        aug = self._aug
+        aug[:, 1:6] = du
+        kk = np.minimum(self.k, len(self._M) - 1)  # (the single-env map may end where it turns constant)
+        if len(kk) == 1 or np.all(kk == kk[0]):
+            if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
+                self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
+                self._next = np.empty((aug.shape[0], self.n_x))
+            np.matmul(aug, self._MT[kk[0]], out=self._next)
+            aug[:, 6:] = self._next
+        else:
+            aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
+        self.k += 1
+
+    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
+        """The single-environment fast path's map (n_envs == 1).
+
+        ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
+        (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
+        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
+        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
+        on, so a step is one matrix-vector product from one of two buffers into the other, and
+        the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
+        first rows (no second copy).
+        """
+        M, n_x = self._M, self.n_x
+        on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
+        on_next[:, :, 0] += state_rows[:, n_x]
+        blocks = [M, on_next, step_rows]
+        if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
+            extra = np.einsum("kij,kjl->kil", next_rows[:, :, :n_x], M)
+            extra[:, :, 0] += next_rows[:, :, n_x]
+            blocks.append(extra)
+        G = np.concatenate(blocks, axis=1)
+        # where the maps are the same from some step on (the laboratory after the maneuver: no
+        # orbit), one copy serves every later step (less memory, and it stays in the cache)
+        changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
+        k_const = int(changes[-1]) + 1 if len(changes) else 0
+        if k_const < len(G) - 1:
+            G = G[: k_const + 1].copy()
+        bufs = np.zeros((2, 6 + G.shape[1]))
+        bufs[:, 0] = 1.0
+        bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
+        self._G = G
+        self._k_last = G.shape[0] - 1
+        self.bufs = bufs
+        self.cur = 0
+        self._bind_views()
+
+    #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
+    #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
+    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug")
+
+    def _bind_views(self):
+        bufs, n_x = self.bufs, self.n_x
+        self._M, self._MT = self._G[:, :n_x, :], None
+        self._out1 = (bufs[0, 6:], bufs[1, 6:])
+        self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
+        #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
+        #: numpy's); the single step index likewise
+        self.du_slots = (memoryview(bufs[0, 1:6]), memoryview(bufs[1, 1:6]))
+        self.k_slot = memoryview(self.k)
+        self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
+        self._aug = self._aug2[self.cur]
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        if "bufs" in state:  # fused: the views are made again on the copy's arrays
+            for key in self._VIEWS:
+                state.pop(key, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        if "bufs" in state:
+            self._bind_views()
+
+    def step_one(self, k):
+        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
+        the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
+        holds ``[1, du (of the next step), x_next, outputs]``."""
+        cur = self.cur
+        nxt = 1 - cur
+        self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
+        self.cur = nxt
+        self._aug = self._aug2[nxt]
+        self.k_slot[0] = k + 1
+        return nxt
+
+    def deviation(self):
+        return self.x
+
+    def accelerations(self, du):
+        """d w / dt at the current instant (for the accelerometers)."""
+        A, B, d = self.pm.grid_coefficients()
+        kk = np.minimum(self.k, self.pm.n_steps)
+        rows = slice(3 + self.pm.n_p, None)
+        return np.einsum("nij,nj->ni", A[kk][:, rows], self.x) + np.einsum("nij,nj->ni", B[kk][:, rows], du) + d[kk][:, rows]
+
+
+class NonlinearSim:
+    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path)."""
+
+    is_linear = False
+
+    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=None):
+        self.model = model
+        if n_substeps is None:
+            n_substeps = model.dynamics.default_lawson_substeps
+        self.dyn = model.dynamics
+        self.man = maneuver
+        self.dt = opts.control_dt
+        self.u0 = model.reference_command(maneuver) if feedforward else None
+        self.integ = self.dyn.integrator(self.dt, n_substeps, maneuver.breakpoints if feedforward else ())
+        self.n_p = self.dyn.n_p
+        self.n_x = 6 + 2 * self.n_p
+        self.x = np.tile(self.dyn.rest_state(), (n_envs, 1))
+        self.k = np.zeros(n_envs, dtype=np.int64)
+
+    def reset(self, idx, x_dev):
+        """Start from a perturbation-coordinates deviation about the nominal at t = 0."""
+        n_p = self.n_p
+        for i, xd in zip(np.atleast_1d(np.arange(len(self.k))[idx]), np.atleast_2d(x_dev)):
+            x = self.dyn.rest_state()
+            C = rotvec_to_dcm(xd[:3]) @ self.man.dcm(0.0)
+            x[:4] = _quat_from_dcm(C)
+            x[4 : 4 + n_p] = xd[3 : 3 + n_p]
+            x[4 + n_p :] = xd[3 + n_p :]
+            x[4 + n_p : 7 + n_p] += self.man.omega(0.0)
+            self.x[i] = x
+            self.k[i] = 0
+
+    def step(self, du):
+        for i in range(len(self.k)):
+            t = self.k[i] * self.dt
+            if self.u0 is None:
+                u = du[i]
+            else:
+                u0, dui = self.u0, du[i]
+                u = lambda tt, u0=u0, dui=dui: u0(tt) + dui  # noqa: E731
+            self.x[i] = self.integ.step(t, self.x[i], u)
+        self.k += 1
+
+    def step_one(self, du):
+        self.step(du[None, :])
+        return None
+
+    def set_tables(self, C0_table, om0_table):
+        """Nominal attitude and rate at every control instant (shared with the task)."""
+        self._C0T = np.swapaxes(C0_table, -1, -2)
+        self._om0 = om0_table
+
+    def deviation(self):
+        """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
+        n_p = self.n_p
+        kk = np.minimum(self.k, len(self._om0) - 1)
+        C = dcm(self.x[:, :4])
+        out = np.empty((len(self.k), self.n_x))
+        out[:, :3] = -rotvec_from_dcm(C @ self._C0T[kk])
+        out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
+        out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
+        out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
+        return out
+
+    def accelerations(self, du):
+        out = np.empty((len(self.k), 3 + self.n_p))
+        for i in range(len(self.k)):
+            t = self.k[i] * self.dt
+            u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
+            out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
+            out[i, :3] -= self.man.omega_dot(t)  # deviation from the nominal, as the linear model's
+        return out
+
+
+def _cross(a, b):
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _skew_batch(v):
+    """skew(v) for each row of v (N, 3) -> (N, 3, 3)."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def _quat_from_dcm(C):
+    """Unit quaternion [w, x, y, z] of the body-to-inertial rotation C' (Shepperd's method)."""
+    R = C.T
+    tr = np.trace(R)
+    if tr > 0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        q = [0.0] * 4
+        q[0] = (R[k, j] - R[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (R[j, i] + R[i, j]) / s
+        q[1 + k] = (R[k, i] + R[i, k]) / s
+    q = np.array(q)
+    return q / np.linalg.norm(q)
