@@ -57,20 +57,21 @@ class SlewReward:
     @classmethod
     def from_weights(cls, weights, dt, t_ref, energy_ref_j, energy_in_spec_j, rate_tol, dwell_steps, diverge_deg):
         """The factors of ``weights`` (a dict with the keys :data:`TERMS`) at control interval
-        ``dt`` and reference time ``t_ref`` (s)."""
+        ``dt`` and reference time ``t_ref`` (s).  The fields are Python floats (exact
+        conversions), which keep the scalar path's arithmetic on Python floats, not numpy's."""
         f = dt / t_ref
         return cls(
-            time=-f * weights["time"],
-            pointing=-f * weights["pointing"] / LOG_SPAN,
-            energy=-f * weights["energy"] / LOG_SPAN,
-            effort=-f * weights["effort"] / 5.0,
-            settle_bonus=weights["settle_bonus"],
-            diverge_penalty=-weights["diverge_penalty"],
-            energy_ref_j=energy_ref_j,
-            energy_in_spec_j=energy_in_spec_j,
-            rate_tol2=rate_tol**2,
+            time=float(-f * weights["time"]),
+            pointing=float(-f * weights["pointing"] / LOG_SPAN),
+            energy=float(-f * weights["energy"] / LOG_SPAN),
+            effort=float(-f * weights["effort"] / 5.0),
+            settle_bonus=float(weights["settle_bonus"]),
+            diverge_penalty=float(-weights["diverge_penalty"]),
+            energy_ref_j=float(energy_ref_j),
+            energy_in_spec_j=float(energy_in_spec_j),
+            rate_tol2=float(rate_tol**2),
             dwell_steps=int(dwell_steps),
-            diverge_deg=diverge_deg,
+            diverge_deg=float(diverge_deg),
         )
 
     def in_spec(self, pe, energy, rate2):

@@ -680,7 +680,8 @@ class SlewTask:
         terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged)
         r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
-        comp = dict(zip(TERMS, terms))
+        comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
+                "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
         t = k * dt
         np.multiply(x, inv_scale, out=z)
         if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)
