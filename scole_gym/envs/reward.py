@@ -74,15 +74,13 @@ class SlewReward:
             diverge_deg=float(diverge_deg),
         )
 
-    def in_spec(self, pe, energy, rate2):
-        """The settle test of one step: pointing error ``pe`` (deg), vibration energy (J) and
-        squared rate error ``rate2`` ((rad/s)^2) all within their thresholds."""
-        return (pe <= TOLERANCE_DEG) & (energy <= self.energy_in_spec_j) & (rate2 <= self.rate_tol2)
-
-    def settle(self, count, in_spec, unsettled):
-        """``(count, newly)``: the consecutive steps in specification after this one, and whether
-        the episode settles now (``unsettled``: it had not settled before)."""
-        count = (count + 1) * in_spec
+    def settle(self, count, unsettled, pe, energy, rate2):
+        """The settle test: ``(count, newly)``, the consecutive steps in specification after this
+        one, from ``count`` before it, and whether the episode settles now (``unsettled``: it
+        had not settled before).  A step is in specification when its pointing error ``pe``
+        (deg), vibration energy (J) and squared rate error ``rate2`` ((rad/s)^2) are all within
+        their thresholds."""
+        count = (count + 1) * ((pe <= TOLERANCE_DEG) & (energy <= self.energy_in_spec_j) & (rate2 <= self.rate_tol2))
         return count, (count >= self.dwell_steps) & unsettled
 
     def diverged(self, pe):

@@ -552,10 +552,11 @@ class SlewTask:
             # the agent flies the slew: rate error relative to rest at the target
             om_err = om_err + self.om0_table[k]
         rew = self.reward
-        in_spec = rew.in_spec(pe, energy, np.einsum("ij,ij->i", om_err, om_err))
         unsettled = ~self.settled
         if update:
-            self.in_spec_steps[:], newly_settled = rew.settle(self.in_spec_steps, in_spec, unsettled)
+            self.in_spec_steps[:], newly_settled = rew.settle(
+                self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err)
+            )
             self.settled |= newly_settled
         else:
             newly_settled = np.zeros(self.n_envs, dtype=bool)
@@ -666,10 +667,9 @@ class SlewTask:
         if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
             o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
-        in_spec = rew.in_spec(pe, energy, w0 * w0 + w1 * w1 + w2 * w2)
         counters, settled = self._episode_slots
         was_settled = settled[0]
-        counters[0], newly = rew.settle(counters[0], in_spec, not was_settled)
+        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, w0 * w0 + w1 * w1 + w2 * w2)
         if newly:
             settled[0] = True
         diverged = rew.diverged(pe)

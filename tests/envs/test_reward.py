@@ -33,7 +33,8 @@ def test_settle_counts_consecutive_steps_in_spec():
     rew = _reward(dwell=3)
     count, settled, newly_at = 0, False, []
     for k, ok in enumerate([True, True, False, True, True, True, True]):
-        count, newly = rew.settle(count, ok, not settled)
+        pe = 0.5 * TOLERANCE_DEG if ok else 1.5 * TOLERANCE_DEG
+        count, newly = rew.settle(count, not settled, pe, 1.0, 0.0)
         settled |= newly
         if newly:
             newly_at.append(k)
@@ -43,10 +44,14 @@ def test_settle_counts_consecutive_steps_in_spec():
 
 def test_in_spec_and_diverged_thresholds():
     rew = _reward()
-    assert rew.in_spec(TOLERANCE_DEG, 2.0, 1e-6)
-    assert not rew.in_spec(1.001 * TOLERANCE_DEG, 0.0, 0.0)
-    assert not rew.in_spec(0.0, 2.001, 0.0)
-    assert not rew.in_spec(0.0, 0.0, 1.001e-6)
+
+    def in_spec(pe, energy, rate2):
+        return rew.settle(0, True, pe, energy, rate2)[0] == 1
+
+    assert in_spec(TOLERANCE_DEG, 2.0, 1e-6)
+    assert not in_spec(1.001 * TOLERANCE_DEG, 0.0, 0.0)
+    assert not in_spec(0.0, 2.001, 0.0)
+    assert not in_spec(0.0, 0.0, 1.001e-6)
     assert rew.diverged(50.1) and not rew.diverged(50.0)
 
 
@@ -60,14 +65,14 @@ def test_floats_give_what_arrays_give():
     effort = rng.uniform(0, 5, n)
     count = rng.integers(0, 3, n)
     unsettled = rng.uniform(size=n) < 0.5
-    ok = rew.in_spec(pe, energy, rate2)
-    cnt, newly = rew.settle(count, ok, unsettled)
+    ok = (pe <= TOLERANCE_DEG) & (energy <= 2.0) & (rate2 <= 1e-6)  # the thresholds of _reward
+    cnt, newly = rew.settle(count, unsettled, pe, energy, rate2)
+    np.testing.assert_array_equal(cnt, (count + 1) * ok)
     div = rew.diverged(pe)
     arr = rew.terms(pe, energy, effort, unsettled, newly, div, np.log1p)
     for i in range(n):
-        ok_i = rew.in_spec(float(pe[i]), float(energy[i]), float(rate2[i]))
-        c_i, newly_i = rew.settle(int(count[i]), ok_i, bool(unsettled[i]))
-        assert (ok_i, c_i, newly_i) == (ok[i], cnt[i], newly[i])
+        c_i, newly_i = rew.settle(int(count[i]), bool(unsettled[i]), float(pe[i]), float(energy[i]), float(rate2[i]))
+        assert (c_i, newly_i) == (cnt[i], newly[i])
         one = rew.terms(float(pe[i]), float(energy[i]), float(effort[i]), bool(unsettled[i]), newly_i,
                         rew.diverged(float(pe[i])), math.log1p)
         want = tuple(float(t[i]) for t in arr)
