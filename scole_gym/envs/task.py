@@ -1,10 +1,19 @@
 """The slew-and-point task over a batch of SCOLE structures, shared by the single and vector envs.
 
-The physics (``scole_gym.physics``) knows nothing of this: here are the options, the simulators
-that advance a batch of structures (perturbation or nonlinear dynamics), the observation, the
-reward, the settling and divergence logic.  :class:`SlewTask` works on arrays with a leading batch
-axis; the single environment is a batch of one, so that single and batched environments run the
-same code and return the same numbers.
+The physics (``scole_gym.physics``) knows nothing of this.  The task is made of:
+
+* :class:`TaskOptions`, the validated options;
+* :class:`~scole_gym.envs.problem.SlewProblem` (``task.problem``), the frozen nominal problem a
+  controller may know: model, maneuver, discretization, scales, limits, reference tables, initial
+  state;
+* the simulators (:mod:`scole_gym.envs.simulators`) that advance a batch of structures;
+* the randomizer (:mod:`scole_gym.envs.randomizer`), the structural variants and each reset's draw;
+* the reward, the settle test and the divergence test (:mod:`scole_gym.envs.reward`);
+* :class:`SlewTask`, here: the episode state, the measurement, the observation, and the
+  single-environment fast path :meth:`SlewTask.step_one`.
+
+:class:`SlewTask` works on arrays with a leading batch axis; the single environment is a batch of
+one, so that single and batched environments run the same code and return the same numbers.
 """
 
 from __future__ import annotations
@@ -14,16 +23,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics import make_model
 from ..physics.maneuver import PRESETS, Maneuver
-from ..physics.rotation import dcm, relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
+from ..physics.rotation import relative_rotvec_one, rotvec_from_dcm, rotvec_to_dcm
+from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
+from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models
+from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
+from .simulators import NonlinearSim, PerturbationSim, _cross, _skew_batch
 
-TOLERANCE_DEG = 0.02
-TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
+_NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names older code imports
 
 DYNAMICS = ("perturbation", "nonlinear")
 REFERENCES = ("bang-bang", "none")
-ACTUATORS = {"both": (0, 1, 2, 3, 4), "shuttle": (0, 1, 2), "reflector": (3, 4)}
 OBSERVATIONS = ("state", "sensors")
 DEFAULT_REWARD_WEIGHTS = {
     "time": 1.0,  # per unit of (time / T_ref) while not settled: the slew-time term
@@ -34,15 +44,9 @@ DEFAULT_REWARD_WEIGHTS = {
     "diverge_penalty": 10.0,  # once, when it diverges
 }
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
-DEFAULT_CONTROL_DT = {"orbit": 0.05, "lab": 0.02}
-MAX_STEPS = 200_000  # steps per episode (max_time_s / control_dt)
-MAX_TABLE_GIB = 4.0  # memory of the per-step tables of one environment
-RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "variant_seed")
-_VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's
-_LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
-_atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
+_atan2, _degrees = math.atan2, math.degrees
 
 
 def as_action(action, shape):
@@ -159,247 +163,6 @@ class TaskOptions:
 
 
 # ---------------------------------------------------------------------------------------------
-# simulators: advance a batch of structures; expose configuration and deviations
-# ---------------------------------------------------------------------------------------------
-class _PerturbationSim:
-    """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k]."""
-
-    is_linear = True  # its state *is* the deviation
-
-    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs):
-        self.model = model
-        self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
-        pm = self.pm
-        # one fused affine map per step: x_next = M[k] @ [1, du, x]
-        self._M = np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2)
-        self.n_x = pm.n_x
-        self.k = np.zeros(n_envs, dtype=np.int64)
-        self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
-        self._MT = None
-
-    @property
-    def x(self):
-        return self._aug[:, 6:]
-
-    @x.setter
-    def x(self, value):
-        self._aug[:, 6:] = value
-
-    def reset(self, idx, x_dev):
-        self.x[idx] = x_dev
-        self.k[idx] = 0
-
-    def step(self, du):
-        aug = self._aug
-        aug[:, 1:6] = du
-        kk = np.minimum(self.k, len(self._M) - 1)  # (the single-env map may end where it turns constant)
-        if len(kk) == 1 or np.all(kk == kk[0]):
-            if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
-                self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
-                self._next = np.empty((aug.shape[0], self.n_x))
-            np.matmul(aug, self._MT[kk[0]], out=self._next)
-            aug[:, 6:] = self._next
-        else:
-            aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
-        self.k += 1
-
-    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
-        """The single-environment fast path's map (n_envs == 1).
-
-        ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
-        (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
-        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
-        on, so a step is one matrix-vector product from one of two buffers into the other, and
-        the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
-        first rows (no second copy).
-        """
-        M, n_x = self._M, self.n_x
-        on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
-        on_next[:, :, 0] += state_rows[:, n_x]
-        blocks = [M, on_next, step_rows]
-        if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
-            extra = np.einsum("kij,kjl->kil", next_rows[:, :, :n_x], M)
-            extra[:, :, 0] += next_rows[:, :, n_x]
-            blocks.append(extra)
-        G = np.concatenate(blocks, axis=1)
-        # where the maps are the same from some step on (the laboratory after the maneuver: no
-        # orbit), one copy serves every later step (less memory, and it stays in the cache)
-        changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
-        k_const = int(changes[-1]) + 1 if len(changes) else 0
-        if k_const < len(G) - 1:
-            G = G[: k_const + 1].copy()
-        bufs = np.zeros((2, 6 + G.shape[1]))
-        bufs[:, 0] = 1.0
-        bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
-        self._G = G
-        self._k_last = G.shape[0] - 1
-        self.bufs = bufs
-        self.cur = 0
-        self._bind_views()
-
-    #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
-    #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug")
-
-    def _bind_views(self):
-        bufs, n_x = self.bufs, self.n_x
-        self._M, self._MT = self._G[:, :n_x, :], None
-        self._out1 = (bufs[0, 6:], bufs[1, 6:])
-        self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
-        #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
-        #: numpy's); the single step index likewise
-        self.du_slots = (memoryview(bufs[0, 1:6]), memoryview(bufs[1, 1:6]))
-        self.k_slot = memoryview(self.k)
-        self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
-        self._aug = self._aug2[self.cur]
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        if "bufs" in state:  # fused: the views are made again on the copy's arrays
-            for key in self._VIEWS:
-                state.pop(key, None)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        if "bufs" in state:
-            self._bind_views()
-
-    def step_one(self, k):
-        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
-        the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
-        holds ``[1, du (of the next step), x_next, outputs]``."""
-        cur = self.cur
-        nxt = 1 - cur
-        self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
-        self.cur = nxt
-        self._aug = self._aug2[nxt]
-        self.k_slot[0] = k + 1
-        return nxt
-
-    def deviation(self):
-        return self.x
-
-    def accelerations(self, du):
-        """d w / dt at the current instant (for the accelerometers)."""
-        A, B, d = self.pm.grid_coefficients()
-        kk = np.minimum(self.k, self.pm.n_steps)
-        rows = slice(3 + self.pm.n_p, None)
-        return np.einsum("nij,nj->ni", A[kk][:, rows], self.x) + np.einsum("nij,nj->ni", B[kk][:, rows], du) + d[kk][:, rows]
-
-
-class _NonlinearSim:
-    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path)."""
-
-    is_linear = False
-
-    def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=None):
-        self.model = model
-        if n_substeps is None:
-            n_substeps = model.dynamics.default_lawson_substeps
-        self.dyn = model.dynamics
-        self.man = maneuver
-        self.dt = opts.control_dt
-        self.u0 = model.reference_command(maneuver) if feedforward else None
-        self.integ = self.dyn.integrator(self.dt, n_substeps, maneuver.breakpoints if feedforward else ())
-        self.n_p = self.dyn.n_p
-        self.n_x = 6 + 2 * self.n_p
-        self.x = np.tile(self.dyn.rest_state(), (n_envs, 1))
-        self.k = np.zeros(n_envs, dtype=np.int64)
-
-    def reset(self, idx, x_dev):
-        """Start from a perturbation-coordinates deviation about the nominal at t = 0."""
-        n_p = self.n_p
-        for i, xd in zip(np.atleast_1d(np.arange(len(self.k))[idx]), np.atleast_2d(x_dev)):
-            x = self.dyn.rest_state()
-            C = rotvec_to_dcm(xd[:3]) @ self.man.dcm(0.0)
-            x[:4] = _quat_from_dcm(C)
-            x[4 : 4 + n_p] = xd[3 : 3 + n_p]
-            x[4 + n_p :] = xd[3 + n_p :]
-            x[4 + n_p : 7 + n_p] += self.man.omega(0.0)
-            self.x[i] = x
-            self.k[i] = 0
-
-    def step(self, du):
-        for i in range(len(self.k)):
-            t = self.k[i] * self.dt
-            if self.u0 is None:
-                u = du[i]
-            else:
-                u0, dui = self.u0, du[i]
-                u = lambda tt, u0=u0, dui=dui: u0(tt) + dui  # noqa: E731
-            self.x[i] = self.integ.step(t, self.x[i], u)
-        self.k += 1
-
-    def step_one(self, du):
-        self.step(du[None, :])
-        return None
-
-    def set_tables(self, C0_table, om0_table):
-        """Nominal attitude and rate at every control instant (shared with the task)."""
-        self._C0T = np.swapaxes(C0_table, -1, -2)
-        self._om0 = om0_table
-
-    def deviation(self):
-        """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
-        n_p = self.n_p
-        kk = np.minimum(self.k, len(self._om0) - 1)
-        C = dcm(self.x[:, :4])
-        out = np.empty((len(self.k), self.n_x))
-        out[:, :3] = -rotvec_from_dcm(C @ self._C0T[kk])
-        out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
-        out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
-        out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
-        return out
-
-    def accelerations(self, du):
-        out = np.empty((len(self.k), 3 + self.n_p))
-        for i in range(len(self.k)):
-            t = self.k[i] * self.dt
-            u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
-            out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
-            out[i, :3] -= self.man.omega_dot(t)  # deviation from the nominal, as the linear model's
-        return out
-
-
-def _cross(a, b):
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _skew_batch(v):
-    """skew(v) for each row of v (N, 3) -> (N, 3, 3)."""
-    out = np.zeros(v.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return out
-
-
-def _quat_from_dcm(C):
-    """Unit quaternion [w, x, y, z] of the body-to-inertial rotation C' (Shepperd's method)."""
-    R = C.T
-    tr = np.trace(R)
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        q = [0.0] * 4
-        q[0] = (R[k, j] - R[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (R[j, i] + R[i, j]) / s
-        q[1 + k] = (R[k, i] + R[i, k]) / s
-    q = np.array(q)
-    return q / np.linalg.norm(q)
-
-
-# ---------------------------------------------------------------------------------------------
 # the task
 # ---------------------------------------------------------------------------------------------
 class SlewTask:
@@ -408,30 +171,10 @@ class SlewTask:
     def __init__(self, opts: TaskOptions, n_envs: int = 1):
         self.opts = opts
         self.n_envs = int(n_envs)
-        self.nominal_model = make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
+        #: the nominal problem (:class:`~scole_gym.envs.problem.SlewProblem`): what a controller may know
+        self.problem = SlewProblem.from_options(opts)
         model = self.nominal_model
-        spec = opts.maneuver
-        if isinstance(opts.reference, Maneuver):
-            self.maneuver = opts.reference
-            target_spec = (opts.reference.axis, math.degrees(opts.reference.angle))
-            self.target_maneuver = model.maneuver(target_spec)
-        else:
-            self.maneuver = model.maneuver(spec)
-            self.target_maneuver = self.maneuver
-        self.feedforward = opts.reference != "none"
-        self.angle_deg = math.degrees(self.target_maneuver.angle)
-        if opts.max_time_s is None:
-            extra = 40.0 if opts.config == "orbit" else 15.0
-            self.max_time_s = math.ceil(self.maneuver.duration + extra)
-        else:
-            self.max_time_s = opts.max_time_s
-        self.dt = opts.control_dt
-        self._check_horizon(model)
-        self.max_steps = int(math.ceil(self.max_time_s / self.dt - 1e-9))
-        self.act_idx = np.array(ACTUATORS[opts.actuators])
-        self.u_max = model.u_max
-        self._setup_scales(model)
-        self._setup_reference_bounds(model)
+        self._setup_settling(model)
         self._setup_tables(model)
         self._variants = None
         self._n_variant_draws = 1
@@ -445,47 +188,31 @@ class SlewTask:
         self._last_fb = None
         self.last_du = np.zeros((self.n_envs, 5))
 
-    # ---- setup ----------------------------------------------------------------------------
-    def _check_horizon(self, model):
-        """The episode's steps and per-step tables must fit in memory (MAX_STEPS, MAX_TABLE_GIB)."""
-        steps = self.max_time_s / self.dt
-        n_x = 6 + 2 * model.dynamics.n_p
-        # the perturbation model keeps ~3 maps of n_x x (n_x + 6) per step
-        gib = steps * 8.0 * (3 * n_x * (n_x + 6) if self.opts.dynamics == "perturbation" else 64) / 2**30
-        if not (steps <= MAX_STEPS and gib <= MAX_TABLE_GIB):
-            why = "" if self.opts.max_time_s is not None else (
-                f" (the default: the {self.maneuver.duration:.6g} s slew + margin"
-                + (f", with model_overrides={self.opts.model_overrides!r})" if self.opts.model_overrides else ")"))
-            raise ValueError(
-                f"max_time_s={self.max_time_s!r}{why} at control_dt={self.dt!r} is {steps:.6g} steps, whose per-step "
-                f"tables need {gib:.3g} GiB; allowed: at most {MAX_STEPS:,} steps and {MAX_TABLE_GIB} GiB (a shorter "
-                "max_time_s, a larger control_dt or fewer n_modes)"
-            )
+    # ---- the problem's fields, read-only (``task.problem`` holds them) ---------------------
+    nominal_model = property(lambda self: self.problem.nominal_model)
+    maneuver = property(lambda self: self.problem.maneuver)
+    target_maneuver = property(lambda self: self.problem.target_maneuver)
+    feedforward = property(lambda self: self.problem.feedforward)
+    angle_deg = property(lambda self: self.problem.angle_deg)
+    dt = property(lambda self: self.problem.dt)
+    max_time_s = property(lambda self: self.problem.max_time_s)
+    max_steps = property(lambda self: self.problem.max_steps)
+    state_scale = property(lambda self: self.problem.state_scale)
+    energy_ref_j = property(lambda self: self.problem.energy_ref_j)
+    sensor_scale = property(lambda self: self.problem.sensor_scale)
+    los_length = property(lambda self: self.problem.los_length)
+    u_max = property(lambda self: self.problem.u_max)
+    act_idx = property(lambda self: self.problem.act_idx)
+    du_lo = property(lambda self: self.problem.du_lo)
+    du_hi = property(lambda self: self.problem.du_hi)
+    u0_start = property(lambda self: self.problem.u0_start)
+    C0_table = property(lambda self: self.problem.C0_table)
+    om0_table = property(lambda self: self.problem.om0_table)
+    tgt_body = property(lambda self: self.problem.tgt_body)
 
-    def _setup_scales(self, model):
-        """Scales that make every observation entry of order one (units of the tolerance)."""
-        dyn = model.dynamics
-        n, n_p = model.n_modes, dyn.n_p
-        r = dyn.los_base
-        L = float(np.linalg.norm(r))
-        los_hat = r / L
-        perp = np.eye(3) - np.outer(los_hat, los_hat)
-        sens = np.linalg.norm(perp @ dyn.los_phi, axis=0) / L  # LOS angle per unit modal coordinate
-        w = model.modal_frequencies_rad
-        w1 = float(w[0])
-        s1 = TOLERANCE_RAD / max(sens[0], 1e-12)
-        #: reference elastic energy: a first-mode vibration whose LOS amplitude is the tolerance
-        self.energy_ref_j = 0.5 * w1**2 * s1**2
-        s_modes = np.minimum(TOLERANCE_RAD / np.maximum(sens, 1e-12), np.sqrt(2 * self.energy_ref_j) / w)
-        att = np.full(3, TOLERANCE_RAD)
-        rate = np.full(3, TOLERANCE_RAD * w1)
-        pos = [s_modes]
-        vel = [s_modes * w]
-        if n_p > n:  # laboratory cable coordinates (m): a B displacement of tolerance x mast length
-            nc = n_p - n
-            pos.append(np.full(nc, TOLERANCE_RAD * L))
-            vel.append(np.full(nc, TOLERANCE_RAD * L * 2 * math.pi * 0.4))
-        self.state_scale = np.concatenate([att, *pos, rate, *vel])
+    # ---- setup ----------------------------------------------------------------------------
+    def _setup_settling(self, model):
+        """The settle test's thresholds, the reward's reference time and the divergence angle."""
         # the settle test (one sample, no dwell): the pointing error within the tolerance, the
         # vibration energy within E_ref (alone it could move the LOS by at most the tolerance,
         # were it all in the first mode) and the rate below the tolerance per 4 s (a slew
@@ -493,50 +220,15 @@ class SlewTask:
         # is): the flag comes on where the pointing error enters the band for good, the
         # settling time of scole_gym.evaluation (tests/envs/test_settling.py)
         self.rate_tol = TOLERANCE_RAD / 4.0  # rad/s
-        self._rate_tol2 = self.rate_tol**2
-        self._energy_in_spec = self.energy_ref_j
         self.dwell_s = self.dt
         self.dwell_steps = 1
         self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
         self.diverge_deg = min(self.angle_deg + 30.0, 179.0)
-        self.los_length = L
-        # sensors: gyro, reflector gyro, accelerometers (shuttle, reflector), LOS (2)
-        acc = TOLERANCE_RAD * L * w1**2
-        self.sensor_scale = np.concatenate([rate, rate, np.full(3, acc), np.full(3, acc), np.full(2, TOLERANCE_RAD)])
-
-    def _setup_reference_bounds(self, model):
-        """Per-interval bounds on the feedback so that u0(t) + du stays within the limits."""
-        K = self.max_steps
-        lo = np.tile(-self.u_max, (K + 1, 1))
-        hi = np.tile(self.u_max, (K + 1, 1))
-        self.u0_start = np.zeros((K + 1, 5))
-        if self.feedforward:
-            u0 = model.reference_command(self.maneuver)
-            ts = self.dt * (np.arange(K)[:, None] + np.linspace(0, 1, 9)[None, :])
-            ts = np.clip(ts, 0, None)
-            vals = u0(ts.ravel()).reshape(K, 9, 5)
-            self.u0_start[:K] = vals[:, 0]  # the reference command at each interval start
-            # include the values just either side of the breakpoints
-            for bp in self.maneuver.breakpoints:
-                k = int(bp // self.dt)
-                if 0 <= k < K:
-                    side = u0(np.array([bp - 1e-9, bp + 1e-9]))
-                    vals[k, 0] = np.minimum(vals[k, 0], side.min(axis=0))
-                    vals[k, -1] = np.maximum(vals[k, -1], side.max(axis=0))
-            lo[:K] = -self.u_max - vals.min(axis=1)
-            hi[:K] = self.u_max - vals.max(axis=1)
-        self.du_lo = np.minimum(lo, 0.0)
-        self.du_hi = np.maximum(hi, 0.0)
-        self._u0_fun = model.reference_command(self.maneuver) if self.feedforward else None
 
     def _setup_tables(self, model):
         """Per-step nominal quantities, so that a step needs no trigonometry."""
         K = self.max_steps
         t = self.dt * np.arange(K + 1)
-        target = model.target_los(self.target_maneuver)
-        self.C0_table = self.maneuver.dcm(t)
-        self.tgt_body = self.C0_table @ target  # the target LOS in nominal body axes
-        self.om0_table = self.maneuver.omega(t)
         # reference "none": the nominal attitude relative to the target at every step
         C_tgt = self.maneuver.dcm(self.maneuver.duration + 1.0)
         self._C0_rel_table = self.C0_table @ C_tgt.T
@@ -569,10 +261,10 @@ class SlewTask:
         self._o_los, self._o_tot = n_x + 6, n_x + 9
         self._obs_norm = np.full(n_x + 2, self._asinh_norm, dtype=np.float32)
         self._duration = self.maneuver.duration
-        w, f = self.opts.reward_weights, self.dt / self.t_ref
-        self._reward_factors = (
-            -f * w["time"], -f * w["pointing"] / _LOG_SPAN, -f * w["energy"] / _LOG_SPAN,
-            -f * w["effort"] / 5.0, w["settle_bonus"], -w["diverge_penalty"],
+        #: the reward, the settle test and the divergence test
+        self.reward = SlewReward.from_weights(
+            self.opts.reward_weights, self.dt, self.t_ref, self.energy_ref_j, energy_in_spec_j=self.energy_ref_j,
+            rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
         )
         self._inv_umax2 = 1.0 / self.u_max**2
         self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
@@ -592,10 +284,10 @@ class SlewTask:
         self.models = models
         if self.opts.dynamics == "perturbation":
             self.sims = [
-                _PerturbationSim(m, self.maneuver, self.opts, horizon, self.feedforward, self.n_envs) for m in models
+                PerturbationSim(m, self.maneuver, self.opts, horizon, self.feedforward, self.n_envs) for m in models
             ]
         else:
-            self.sims = [_NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
+            self.sims = [NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
             for sim in self.sims:
                 sim.set_tables(self.C0_table, self.om0_table)
         self.sim = self.sims[0]
@@ -691,50 +383,18 @@ class SlewTask:
             self._fast_views, self._fast_du, self._o_los, self._o_tot, self._tgt_body_list,
             self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad2,
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
-            self._energy_in_spec, self._rate_tol2, self.dwell_steps, self.diverge_deg,
-            self.energy_ref_j, self._inv_umax_list, self._reward_factors, self.dt,
+            self.reward, self._inv_umax_list, self.dt,
             self.max_time_s, self._duration, self.opts.terminate_on_settle,
         )
 
     def ensure_variants(self, rng=None):
-        """Build the randomized structures, once per task, from a generator of their own.
-
-        The generator is seeded by ``randomize["variant_seed"]`` (default 0), not drawn from
-        an episode's generator: the same options give the same structures in every env (single
-        or batched) and process, whatever seeds the resets are given, so that a reset seed
-        gives the same episode whenever it is given.  Each reset then picks one of them (or
-        the nominal one) from its episode's generator.  ``rng`` is not used (callers that
-        pass an episode's generator get the same structures).
-        """
-        rnd = self.opts.randomize
-        if not rnd or self._variants is not None:
+        """Build the randomized structures, once per task (:mod:`scole_gym.envs.randomizer`:
+        from a generator of their own, so ``rng``, an episode's generator, is not used)."""
+        if not self.opts.randomize or self._variants is not None:
             return
-        rng = np.random.default_rng(np.random.SeedSequence(int(rnd.get("variant_seed", 0)), spawn_key=(_VARIANT_STREAM,)))
-        n_var = int(rnd.get("n_variants", 4))
-        self._n_variant_draws = n_var + 1  # each reset draws one (the nominal or a variant)
-        if not any(rnd.get(key, 0.0) for key in ("stiffness", "damping", "mass")):
-            # only the initial state is randomized: the variants would all be the nominal
-            # structure, so none is built; the reset still makes the draw (same streams)
-            self._variants = []
-            return
-        base = self.nominal_model.params
-        models = [self.nominal_model]
-        for _ in range(n_var):
-            ov = dict(self.opts.model_overrides or {})
-            s = rnd.get("stiffness", 0.0)
-            if s:
-                f = 1.0 + s * rng.uniform(-1, 1, 3)
-                ov.update(mast_ei_x=base.mast_ei_x * f[0], mast_ei_y=base.mast_ei_y * f[1], mast_gj=base.mast_gj * f[2])
-            d = rnd.get("damping", 0.0)
-            if d:
-                ov["damping_ratio"] = base.damping_ratio * (1.0 + d * rng.uniform(-1, 1))
-            mm = rnd.get("mass", 0.0)
-            if mm:
-                f = 1.0 + mm * rng.uniform(-1, 1, 2)
-                ov.update(reflector_mass=base.reflector_mass * f[0], mast_mass_per_length=base.mast_mass_per_length * f[1])
-            models.append(make_model(self.opts.config, n_modes=int(self.opts.n_modes), **ov))
-        self._variants = models[1:]
-        self._build_sims(models)
+        self._variants, self._n_variant_draws = variant_models(self.opts, self.nominal_model)
+        if self._variants:
+            self._build_sims([self.nominal_model, *self._variants])
 
     @property
     def last_du(self):
@@ -748,26 +408,15 @@ class SlewTask:
 
     # ---- episode -----------------------------------------------------------------------
     def initial_deviation(self, rng):
-        """The first-order state at t = 0 (perturbation coordinates)."""
-        x = np.zeros(self.sim.n_x)
-        if self.angle_deg == 0.0:
-            # "hold": the structure starts ringing in its first two modes, each giving a LOS
-            # error of 5 x the tolerance (the design challenge's second task)
-            n = self.nominal_model.n_modes
-            x[3 : 3 + min(2, n)] = 5.0 * self.state_scale[3 : 3 + min(2, n)]
-        scale = (self.opts.randomize or {}).get("initial", 0.0)
-        if scale:
-            x += scale * self.state_scale * rng.uniform(-1, 1, x.size)
-        return x
+        """The first-order state at t = 0 (perturbation coordinates), drawn from ``rng``
+        (:meth:`SlewProblem.initial_state <scole_gym.envs.problem.SlewProblem.initial_state>`)."""
+        return self.problem.initial_state(rng)
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
         for i in np.atleast_1d(idx):
             rng = rngs[i]
-            n_draws = self._n_variant_draws
-            v = int(rng.integers(n_draws)) if n_draws > 1 else 0
-            v = v if len(self.sims) > 1 else 0
-            self.variant[i] = v
+            self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
             x0 = self.initial_deviation(rng)
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)
@@ -902,30 +551,23 @@ class SlewTask:
         if not self.feedforward:
             # the agent flies the slew: rate error relative to rest at the target
             om_err = om_err + self.om0_table[k]
-        in_spec = (
-            (pe <= TOLERANCE_DEG)
-            & (energy <= self._energy_in_spec)
-            & (np.einsum("ij,ij->i", om_err, om_err) <= self.rate_tol**2)
-        )
+        rew = self.reward
+        unsettled = ~self.settled
         if update:
-            self.in_spec_steps[:] = np.where(in_spec, self.in_spec_steps + 1, 0)
-            newly_settled = (self.in_spec_steps >= self.dwell_steps) & ~self.settled
+            self.in_spec_steps[:], newly_settled = rew.settle(
+                self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err)
+            )
             self.settled |= newly_settled
         else:
             newly_settled = np.zeros(self.n_envs, dtype=bool)
-        diverged = ~finite | (pe > self.diverge_deg)
+        diverged = ~finite | rew.diverged(pe)
         if not all_finite:
             pe = np.where(np.isfinite(pe), pe, 180.0)
             energy = np.where(np.isfinite(energy), energy, 0.0)
         total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
-        wts = self.opts.reward_weights
-        f = self.dt / self.t_ref
-        comp_time = (-f * wts["time"]) * (~self.settled | newly_settled)
-        comp_point = (-f * wts["pointing"] / _LOG_SPAN) * np.log1p(pe / TOLERANCE_DEG)
-        comp_energy = (-f * wts["energy"] / _LOG_SPAN) * np.log1p(energy / self.energy_ref_j)
-        comp_effort = (-f * wts["effort"] / 5.0) * ((total * total) @ self._inv_umax2)
-        comp_settle = wts["settle_bonus"] * newly_settled
-        comp_div = -wts["diverge_penalty"] * diverged
+        effort = (total * total) @ self._inv_umax2
+        comps = rew.terms(pe, energy, effort, unsettled, newly_settled, diverged, np.log1p)
+        comp_time, comp_point, comp_energy, comp_effort, comp_settle, comp_div = comps
         reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
         return {
             "x": x,
@@ -939,10 +581,7 @@ class SlewTask:
             "command": total,
             "feedback": du.copy(),
             "reward": reward,
-            "reward_components": {
-                "time": comp_time, "pointing": comp_point, "energy": comp_energy,
-                "effort": comp_effort, "settle_bonus": comp_settle, "diverge_penalty": comp_div,
-            },
+            "reward_components": dict(zip(TERMS, comps)),
         }
 
     # ---- the single-environment fast path ---------------------------------------------------
@@ -961,8 +600,7 @@ class SlewTask:
             return None
         (max_steps, act_shape, act_umax, du_lo, du_hi, views, fb_views, o_los, o_tot, tgt_body,
          om0, c0_rel, feedforward, n_p, quad2, inv_scale, inv_scale_list, z, z_ext, obs_norm,
-         energy_in_spec, rate_tol2, dwell_steps, diverge_deg, energy_ref, inv_umax, factors,
-         dt, max_time, duration, terminate_on_settle) = self._fast_consts
+         rew, inv_umax, dt, max_time, duration, terminate_on_settle) = self._fast_consts
         a = action
         if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
             a = as_action(a, act_shape)
@@ -1029,29 +667,21 @@ class SlewTask:
         if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
             o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
-        in_spec = pe <= TOLERANCE_DEG and energy <= energy_in_spec and w0 * w0 + w1 * w1 + w2 * w2 <= rate_tol2
         counters, settled = self._episode_slots
-        n_in = counters[0] + 1 if in_spec else 0
-        counters[0] = n_in
         was_settled = settled[0]
-        newly = n_in >= dwell_steps and not was_settled
+        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, w0 * w0 + w1 * w1 + w2 * w2)
         if newly:
             settled[0] = True
-        diverged = pe > diverge_deg
+        diverged = rew.diverged(pe)
         a0, a1, a2, a3, a4 = yl[o_tot : o_tot + 5]  # the total command
         i0, i1, i2, i3, i4 = inv_umax
         a0, a1, a2, a3, a4 = a0 * i0, a1 * i1, a2 * i2, a3 * i3, a4 * i4
         effort = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4
-        c_time, c_point, c_energy, c_effort, c_settle, c_div = factors
-        r_time = c_time if not was_settled else 0.0
-        r_point = c_point * _log1p(pe / TOLERANCE_DEG)
-        r_energy = c_energy * _log1p(energy / energy_ref)
-        r_effort = c_effort * effort
-        r_settle = c_settle if newly else 0.0
-        r_div = c_div if diverged else -0.0
+        terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged)
+        r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
-                "settle_bonus": r_settle, "diverge_penalty": r_div}
+                "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
         t = k * dt
         np.multiply(x, inv_scale, out=z)
         if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)
@@ -1134,7 +764,7 @@ class SlewTask:
             sel = self.variant == j
             if sel.any():
                 wdot[sel] = sim.accelerations(self.last_du)[sel]
-        y = sensor_readings(self, x, wdot, t)
+        y = sensor_readings(self.problem, x, wdot, t)
         if rngs is not None:
             sig = self.opts.sensor_noise
             std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])
