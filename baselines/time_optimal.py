@@ -299,7 +299,7 @@ class TimeOptimal(Baseline):
         """The nominal nonlinear model (the env's integrator) under the command u (N, 5) from the
         nominal initial state: the states (N + 1, n_x) in the LP's coordinates (about ``lin``,
         default ``self.linearization``)."""
-        from scole_gym.envs.task import _NonlinearSim
+        from scole_gym.envs.simulators import NonlinearSim as _NonlinearSim
 
         lin = self.linearization if lin is None else lin
         sim = _NonlinearSim(task.nominal_model, lin, task.opts, False, 1)
