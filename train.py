@@ -73,7 +73,8 @@ RESIDUAL_CHOICES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang", "none")
 def build_parser():
     ap = argparse.ArgumentParser(prog="python train.py", description=__doc__.splitlines()[0])
     ap.add_argument("--algo", choices=["ppo", "sac", "ars"], default=None,
-                    help="algorithm (default ars, or the run's own with --resume); ars needs the contrib extra")
+                    help="algorithm (default ars; with --hyperparams the _<algo> of the file's name, else ppo; "
+                         "with --resume the run's own); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
     ap.add_argument("--timesteps", type=float, default=None,
@@ -300,6 +301,16 @@ def _build_venv(env_id, hp, seed, normalize=True):
               f"are not valid for {env_id}: {exc}")
 
 
+def _default_algo(hyperparams):
+    """The algorithm when ``--algo`` is not given: :data:`DEFAULT_ALGO` for the shipped files;
+    for a ``--hyperparams`` file, the ``_<algo>`` of its name (``OrbitSlew-v0_sac.yml``), else PPO."""
+    if hyperparams is None:
+        return DEFAULT_ALGO
+    stem = os.path.splitext(os.path.basename(hyperparams))[0]
+    suffix = stem.rsplit("_", 1)[-1] if "_" in stem else None
+    return suffix if suffix in ("ppo", "sac", "ars") else "ppo"
+
+
 def build(args, verbose):
     """Step 1, a new run: load and check the hyperparameters, build the training env and the
     model (every user error is raised before the run directory is touched), then write the
@@ -307,8 +318,9 @@ def build(args, verbose):
     import agents
     from agents.hyperparams import load_hyperparams
 
-    algo = args.algo or DEFAULT_ALGO
+    algo = args.algo or _default_algo(args.hyperparams)
     env_id = args.env or "scole_gym/OrbitSlew-v0"
+    args.algo = algo
     out = _out_dir(args, env_id)
     if _has_run(out) and not args.overwrite:
         _fail(f"{out} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")

@@ -32,7 +32,7 @@ def _env_and_algo(path):
 
 
 def test_every_shipped_file_is_found():
-    assert len(FILES) == 7, FILES
+    assert len(FILES) == 9, FILES  # ppo, sac for both envs; ars for both (orbit: residual); pure ppo, sac, ars
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))

@@ -137,12 +137,18 @@ def test_ars_schedule_progress_counts_the_steps_of_a_continued_run():
     assert model._current_progress_remaining == pytest.approx(0.5)
 
 
-def test_shipped_ars_file_is_the_default_of_algo_ars():
+def test_shipped_ars_files():
+    """The default ARS file is the residual over TimeOptimal; the pure one runs on after settling."""
     hp = agents.load_hyperparams(ENV_ID, "ars")
-    assert agents.hyperparams_path(ENV_ID, "ars").endswith(os.path.join("pure", "OrbitSlew-v0_ars.yml"))
+    assert agents.hyperparams_path(ENV_ID, "ars").endswith("OrbitSlew-v0_ars.yml")
     assert hp["n_envs"] == 2 * 16 * 4 and hp["vec_env"] == "batched" and hp["observation_transform"] == "linear"
-    assert hp["residual"] == {"base": None, "scale": 0.1, "base_kwargs": {}} and hp["normalize"] is False
-    assert hp["env_kwargs"]["terminate_on_settle"] is True
+    assert hp["residual"] == {"base": "time-optimal", "scale": 0.02, "base_kwargs": {}} and hp["normalize"] is False
+    assert hp["env_kwargs"]["reference"] == "none"
+    pure = agents.load_hyperparams(ENV_ID, "ars", os.path.join(os.path.dirname(agents.hyperparams_path(ENV_ID, "ars")), "pure", "OrbitSlew-v0_ars.yml"))
+    assert pure["residual"] == {"base": None, "scale": 0.1, "base_kwargs": {}}
+    assert pure["env_kwargs"]["terminate_on_settle"] is False
+    lab = agents.load_hyperparams("scole_gym/LabSlew-v0", "ars")
+    assert lab["residual"]["base"] is None and lab["n_envs"] == 128
 
 
 @pytest.mark.parametrize(
