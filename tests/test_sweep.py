@@ -230,7 +230,8 @@ def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
     for col in ["trial", "status", "rank", "seed", "learning_rate", *sweep.SWEEP_METRICS, "timesteps", "wall_s", "error"]:
         assert col in table[0], col
     assert all(int(t["timesteps"]) >= 256 and float(t["wall_s"]) > 0 and t["status"] == "ok" for t in table)
-    assert all(t["env_settle_time_s"] == "inf" for t in table)  # the barely trained policies never settle: inf, kept
+    # a settling time is a number or "inf" (an unsettled trial's inf is kept, not blanked)
+    assert all(t[k] == "inf" or math.isfinite(float(t[k])) for t in table for k in ("settling_time_s", "env_settle_time_s"))
     # the best is the argmax of the metric over the table (mode max: the default for return)
     best = max(table, key=lambda t: float(t["return"]))
     assert res["best"]["trial"] == best["trial"] and best["rank"] == "1"

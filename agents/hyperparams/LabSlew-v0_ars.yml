@@ -3,9 +3,11 @@
 #
 #     python train.py --env LabSlew-v0 --algo ars
 #
-# As ../pure/OrbitSlew-v0_ars.yml: the whole feedback on the env's bang-bang reference at 10 %
+# As pure/OrbitSlew-v0_ars.yml: the whole feedback on the env's bang-bang reference at 10 %
 # authority, applied = 0.1 clip(W x, -1, 1) with x the observation in linear units, no base
-# controller.  Learnability study and results: docs/results.md.
+# controller, training episodes running on after they settle (terminate_on_settle: false; with
+# the default termination seeds 0, 1, 2 settled 17, 20 and 10 of 20 episodes, docs/results.md).
+# Learnability study and results: docs/results.md.
 scole_gym/LabSlew-v0:
   policy: LinearPolicy
   n_timesteps: 12000000
@@ -17,7 +19,7 @@ scole_gym/LabSlew-v0:
   zero_policy: true
   alive_bonus_offset: 0
   normalize: false
-  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}}
+  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: false}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3

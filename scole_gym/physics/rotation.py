@@ -125,19 +125,10 @@ def rotvec_from_dcm(R):
     return 0.5 * factor[..., None] * v
 
 
-def relative_rotvec_one(phi, M):
-    """``rotvec_from_dcm(rotvec_to_dcm(phi) @ M)`` for one rotation vector ``phi`` (3 floats) and
-    one 3x3 matrix ``M`` (nested lists), in plain Python floats: the per-step attitude error of a
-    single environment, where numpy's per-call overhead would dominate."""
-    p0, p1, p2 = phi
-    th2 = p0 * p0 + p1 * p1 + p2 * p2
-    if th2 < 1e-12:
-        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
-    else:
-        th = math.sqrt(th2)
-        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
-    d = 1.0 - b * th2
-    # R = d I - a skew(phi) + b phi phi'
+def _product_axis(a, b, d, p0, p1, p2, M, sqrt):
+    """The axis vector, half-sine and half-(trace - 1) of ``R M``, R = d I - a skew(phi) + b phi
+    phi': the same operations in the same order on floats or on arrays (one code for
+    :func:`relative_rotvec_one` and :func:`relative_rotvec_rows`, equal bit for bit)."""
     r00, r01, r02 = d + b * p0 * p0, a * p2 + b * p0 * p1, -a * p1 + b * p0 * p2
     r10, r11, r12 = -a * p2 + b * p1 * p0, d + b * p1 * p1, a * p0 + b * p1 * p2
     r20, r21, r22 = a * p1 + b * p2 * p0, -a * p0 + b * p2 * p1, d + b * p2 * p2
@@ -152,8 +143,22 @@ def relative_rotvec_one(phi, M):
     c20 = r20 * m00 + r21 * m10 + r22 * m20
     c21 = r20 * m01 + r21 * m11 + r22 * m21
     v0, v1, v2 = c21 - c12, c02 - c20, c10 - c01
-    sn = 0.5 * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    cs = 0.5 * (c00 + c11 + c22 - 1.0)
+    return v0, v1, v2, 0.5 * sqrt(v0 * v0 + v1 * v1 + v2 * v2), 0.5 * (c00 + c11 + c22 - 1.0)
+
+
+def relative_rotvec_one(phi, M):
+    """``rotvec_from_dcm(rotvec_to_dcm(phi) @ M)`` for one rotation vector ``phi`` (3 floats) and
+    one 3x3 matrix ``M`` (nested lists), in plain Python floats: the per-step attitude error of a
+    single environment, where numpy's per-call overhead would dominate."""
+    p0, p1, p2 = phi
+    th2 = p0 * p0 + p1 * p1 + p2 * p2
+    if th2 < 1e-12:
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    d = 1.0 - b * th2
+    v0, v1, v2, sn, cs = _product_axis(a, b, d, p0, p1, p2, M, math.sqrt)
     ang = math.atan2(sn, cs)
     f = 0.5 * (ang / sn if sn > 1e-12 else 1.0 + ang * ang / 6.0)
     return f * v0, f * v1, f * v2
@@ -178,24 +183,8 @@ def relative_rotvec_rows(phi, M):
         a = np.where(small, 1.0 - th2 / 6.0, sin_th / th)
         b = np.where(small, 0.5 - th2 / 24.0, (1.0 - cos_th) / th2)
     d = 1.0 - b * th2
-    r00, r01, r02 = d + b * p0 * p0, a * p2 + b * p0 * p1, -a * p1 + b * p0 * p2
-    r10, r11, r12 = -a * p2 + b * p1 * p0, d + b * p1 * p1, a * p0 + b * p1 * p2
-    r20, r21, r22 = a * p1 + b * p2 * p0, -a * p0 + b * p2 * p1, d + b * p2 * p2
-    m00, m01, m02 = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
-    m10, m11, m12 = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
-    m20, m21, m22 = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
-    c00 = r00 * m00 + r01 * m10 + r02 * m20
-    c11 = r10 * m01 + r11 * m11 + r12 * m21
-    c22 = r20 * m02 + r21 * m12 + r22 * m22
-    c01 = r00 * m01 + r01 * m11 + r02 * m21
-    c02 = r00 * m02 + r01 * m12 + r02 * m22
-    c10 = r10 * m00 + r11 * m10 + r12 * m20
-    c12 = r10 * m02 + r11 * m12 + r12 * m22
-    c20 = r20 * m00 + r21 * m10 + r22 * m20
-    c21 = r20 * m01 + r21 * m11 + r22 * m21
-    v0, v1, v2 = c21 - c12, c02 - c20, c10 - c01
-    sn = 0.5 * np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    cs = 0.5 * (c00 + c11 + c22 - 1.0)
+    M3 = ((M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]), (M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]), (M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]))
+    v0, v1, v2, sn, cs = _product_axis(a, b, d, p0, p1, p2, M3, np.sqrt)
     ang = np.array([math.atan2(y, x) for y, x in zip(sn.tolist(), cs.tolist())])
     with np.errstate(divide="ignore", invalid="ignore"):
         f = 0.5 * np.where(sn > 1e-12, ang / sn, 1.0 + ang * ang / 6.0)
