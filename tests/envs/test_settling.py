@@ -205,10 +205,22 @@ def test_lab_roll20_env_settled_flag_agrees_with_the_evaluator(name, dynamics):
     """LabSlew roll20 (the default 10 modes): the env's own flag (info["settled"], recorded by
     the evaluator as env_settle_time_s) comes on within 10 % of the evaluator's settling time
     (the pointing error stays within 0.02 deg from then on, to the end of the record).
-    TimeOptimal on the nonlinear dynamics (its shooting correction takes ~10 s) and pitch90
-    (30-60 s per controller) are measured by benchmarks/settling_agreement.py (docs/settling.md)."""
+    TimeOptimal on the nonlinear dynamics (its shooting correction takes ~10 s) is measured by
+    benchmarks/settling_agreement.py (docs/settling.md); pitch90: the test below."""
     kw = _lab_kwargs(name, "roll20", dynamics)
     res = evaluate(lambda env: make_baseline(name, env), "lab", env_kwargs=kw, progress=False)
+    ep = res.episodes[0]
+    assert math.isfinite(ep["settling_time_s"]) and ep["env_settled"], ep["env_settle_time_s"]
+    assert abs(ep["env_settle_time_s"] - ep["settling_time_s"]) <= 0.1 * ep["settling_time_s"], (
+        ep["env_settle_time_s"], ep["settling_time_s"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["lqr", "time-optimal"])
+def test_lab_pitch90_env_settled_flag_agrees_with_the_evaluator(name):
+    """LabSlew pitch90, perturbation dynamics (the slow slew, where gravity's moment on the tilting
+    article is largest): the env's flag within 10 % of the evaluator's settling time."""
+    res = evaluate(lambda env: make_baseline(name, env), "lab", env_kwargs=_lab_kwargs(name, "pitch90", "perturbation"), progress=False)
     ep = res.episodes[0]
     assert math.isfinite(ep["settling_time_s"]) and ep["env_settled"], ep["env_settle_time_s"]
     assert abs(ep["env_settle_time_s"] - ep["settling_time_s"]) <= 0.1 * ep["settling_time_s"], (
