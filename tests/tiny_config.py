@@ -18,3 +18,20 @@ PPO_HP = {
     "residual": {"base": "tracking-lqr", "scale": 0.1},
     "eval": {"every": 128, "episodes": 1, "seed": 7},
 }
+
+
+def plain_observations(env_kwargs, n=40, seed=3, env_id=ENV_ID):
+    """Observations of the plain env along a rollout with small random actions (resets included)."""
+    import gymnasium as gym
+    import numpy as np
+
+    env = gym.make(env_id, **env_kwargs)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [obs]
+    for _ in range(n - 1):
+        obs, _, te, tr, _ = env.step(rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32))
+        out.append(obs)
+        if te or tr:
+            obs, _ = env.reset()
+    return np.array(out, dtype=np.float32)

@@ -24,7 +24,7 @@ import agents
 import train
 from agents.persistence import CorruptFileError, MissingFileError
 
-from tests.tiny_config import ENV_ID, PPO_HP, SMALL
+from tests.tiny_config import ENV_ID, PPO_HP, SMALL, plain_observations
 
 SAC_HP = {
     "policy": "MlpPolicy",
@@ -53,18 +53,7 @@ def _yaml(tmp_path, name, hp):
 
 def _obs_batch(env_kwargs, n=40, seed=3):
     """Observations of the plain env along a TrackingLQR-free rollout with random actions."""
-    import gymnasium as gym
-
-    env = gym.make(ENV_ID, **env_kwargs)
-    obs, _ = env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    out = [obs]
-    for _ in range(n - 1):
-        obs, _, te, tr, _ = env.step(rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32))
-        out.append(obs)
-        if te or tr:
-            obs, _ = env.reset()
-    return np.array(out, dtype=np.float32)
+    return plain_observations(env_kwargs, n, seed)
 
 
 def _read_csv(path):

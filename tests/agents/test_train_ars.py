@@ -31,7 +31,7 @@ import train
 from agents.hyperparams import from_file_document, validate_hyperparams
 from scole_gym.evaluation import evaluate
 
-from tests.tiny_config import ENV_ID, PPO_HP, SMALL
+from tests.tiny_config import ENV_ID, PPO_HP, SMALL, plain_observations
 
 KW = {**SMALL, "max_time_s": 2.0}
 ITERATION = 4 * 40  # 2 n_delta x n_eval_episodes copies x 40 steps
@@ -69,16 +69,7 @@ def _linear_by_hand(obs):
 
 
 def _plain_observations(env_kwargs, n=30, seed=3):
-    env = gym.make(ENV_ID, **env_kwargs)
-    obs, _ = env.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    out = [obs]
-    for _ in range(n - 1):
-        obs, _, te, tr, _ = env.step(rng.uniform(-0.05, 0.05, env.action_space.shape).astype(np.float32))
-        out.append(obs)
-        if te or tr:
-            obs, _ = env.reset()
-    return np.array(out, dtype=np.float32)
+    return plain_observations(env_kwargs, n, seed)
 
 
 def test_ars_run_trains_checkpoints_resumes_and_loads_on_the_bare_id(tmp_path):
