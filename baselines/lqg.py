@@ -64,8 +64,8 @@ Gains (``gain=``):
 The LQR designs are the classes of :mod:`baselines.lqr` themselves (built on a copy of the env's problem that
 reports ``observation="state"``); no Riccati code is repeated here.
 
-Limitation: the filter is built on the linear model; on the nonlinear laboratory plant it keeps a
-bias (the slew does not settle there).  Measured settling times: ``docs/results/README.md``.
+The filter is built on the linear model; on the nonlinear plant that model is the approximation.
+Measured settling times: ``docs/results/README.md``.
 """
 
 from __future__ import annotations
