@@ -25,9 +25,9 @@
 #   bound, so large noisy updates only random-walk away from it.  best/ keeps the best-evaluated
 #   model (the 0-step evaluation is the base itself plus the untrained policy's mean).
 #
-# Budget: 600k steps (~650 steps/s measured with two runs sharing the 2 cores).  Measured for this configuration (8 DummyVecEnv envs, one process,
-# torch.set_num_threads(1)) on a 2-core VM shared with other jobs (Dec 2026): see
-# docs/results.md for the wall times of the recorded runs (within the 20-minute limit).
+# Budget: 600k steps.  Its former recorded runs stayed within 1 % of their base and were withdrawn
+# (their models were not kept); the default agent is now the ARS residual (OrbitSlew-v0_ars.yml,
+# docs/results.md).  Training throughput of this file on both vec envs: docs/performance.md.
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-2.0)"

@@ -8,7 +8,7 @@
 #
 # Budget: SAC is bound by its gradient steps, not by the env (175 steps/s measured for [128,
 # 128] with one gradient step every 2 env steps, one core, Dec 2026), so 100k steps take about
-# 10 minutes; the recorded wall times are in docs/results.md.
+# 10 minutes (docs/performance.md: SAC on both vec envs).
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
