@@ -109,7 +109,6 @@ class BatchedVecEnv(VecEnv):
         self._actions = None
         self._ep_return = np.zeros(self.num_envs)
         self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
-        self._ep_start = np.zeros(self.num_envs)
         self._t0 = time.time()
 
     # ---- the SB3 interface ------------------------------------------------------------------
@@ -128,7 +127,6 @@ class BatchedVecEnv(VecEnv):
         self._reset_base(idx)
         self._ep_return[:] = 0.0
         self._ep_length[:] = 0
-        self._ep_start[:] = time.time()
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self._out(self._obs)
 
@@ -175,7 +173,6 @@ class BatchedVecEnv(VecEnv):
             self._reset_base(idx)
             self._ep_return[idx] = 0.0
             self._ep_length[idx] = 0
-            self._ep_start[idx] = now
         self._obs = obs
         return self._out(obs), reward, done, infos
 
@@ -199,6 +196,8 @@ class BatchedVecEnv(VecEnv):
         return np.clip(base + self.scale * a, -1.0, 1.0)
 
     def _reset_base(self, idx):
+        """Reset the base for the copies in ``idx``: the residual bases (:data:`agents.residual.BASES`)
+        are memoryless, so their ``reset()`` is called once for the batch."""
         if self.base is not None and hasattr(self.base, "reset"):
             self.base.reset()
 
