@@ -337,6 +337,13 @@ def build(args, verbose):
     except (ValueError, TypeError, ImportError) as exc:
         venv.close()
         _fail(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
+    if hp.get("clone"):
+        from agents.policies import clone_controller
+
+        r2 = clone_controller(model.policy, hp["clone"], env_id, hp["env_kwargs"], seed=10_000 + int(args.seed))
+        if verbose:
+            print(f"the policy's linear path starts as {hp['clone']} (least squares on its own rollouts, "
+                  f"R^2 per actuator {', '.join(f'{v:.4f}' for v in r2)})")
     os.makedirs(out, exist_ok=True)
     _clean_run_dir(out)
     cfg = _write_run_files(out, algo, env_id, args.seed, hp)
@@ -421,6 +428,10 @@ def train(s, args, callbacks=None, verbose=1):
         }
 
     cbs = [speed, ckpt, evalcb]
+    if hp.get("critic_warmup"):
+        from agents.callbacks import CriticWarmup
+
+        cbs.insert(0, CriticWarmup(hp["critic_warmup"]))
     sb3_bar = not args.no_progress
     if s.algo == "ars" and sb3_bar:  # SB3's bar would count every copy at every batched step
         cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {total})"))

@@ -7,11 +7,15 @@ import math
 import os
 import time
 
+import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from .persistence import LoadedAgent, save_best, save_checkpoint
 
-__all__ = ["EVAL_FIELDS", "CheckpointCallback", "EvalCallback", "SpeedCallback", "TimestepsProgressBar", "append_csv"]
+__all__ = [
+    "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
+    "append_csv",
+]
 
 #: columns of ``eval_log.csv`` (the learning curve)
 EVAL_FIELDS = (
@@ -224,3 +228,47 @@ class TimestepsProgressBar(BaseCallback):
         self.pbar.n = int(self.model.num_timesteps) - self._start
         self.pbar.refresh()
         self.pbar.close()
+
+
+class CriticWarmup(BaseCallback):
+    """Train only the critic of an on-policy actor-critic (PPO, A2C) for its first ``steps``
+    environment steps: the actor's parameters are frozen (``requires_grad=False``) until then.
+
+    A policy that starts good (cloned from a controller) is otherwise moved by advantages
+    from a critic that starts cold; warming the critic on the start policy's own transitions
+    first is the remedy.  The rollouts collected meanwhile still come from the (unchanging)
+    actor.  The first update after ``steps`` steps trains both."""
+
+    def __init__(self, steps):
+        super().__init__()
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ValueError(f"steps={steps!r} is not allowed; allowed: an integer >= 0")
+        self.steps = steps
+        self.frozen = False
+
+    def _actor_parameters(self):
+        pol = self.model.policy
+        mods = [pol.action_net, pol.mlp_extractor.policy_net]
+        if not pol.share_features_extractor:
+            mods.append(pol.pi_features_extractor)
+        params = [p for m in mods for p in m.parameters()]
+        return params + ([pol.log_std] if isinstance(getattr(pol, "log_std", None), th.nn.Parameter) else [])
+
+    def _set(self, frozen):
+        for p in self._actor_parameters():
+            p.requires_grad_(not frozen)
+        self.frozen = frozen
+
+    def _on_training_start(self):
+        self._set(self.model.num_timesteps < self.steps)
+
+    def _on_rollout_end(self):  # before the update that uses this rollout
+        if self.frozen and self.model.num_timesteps > self.steps:
+            self._set(False)
+
+    def _on_step(self):
+        return True
+
+    def _on_training_end(self):
+        if self.frozen:
+            self._set(False)

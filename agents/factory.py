@@ -112,7 +112,7 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
         hyperparams = validate_hyperparams({"n_timesteps": 1, **hyperparams}, algo)
     cls = algo_class(algo)
     kwargs = sb3_kwargs(hyperparams)
-    return cls(
-        hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy"), env, seed=seed, tensorboard_log=tensorboard_log,
-        verbose=verbose, device=device, **kwargs,
-    )
+    policy = hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
+    if policy == "LinearMlpPolicy":
+        from .policies import LinearMlpPolicy as policy
+    return cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)

@@ -96,7 +96,7 @@ ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
 AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer",
-              "observation_transform")
+              "observation_transform", "clone", "critic_warmup")
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -104,7 +104,7 @@ _EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
 #: the keys of :data:`PROJECT_SECTION`
-PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform")
+PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup")
 #: the keys of an ARS set besides the agent keys (sb3-contrib ARS constructor arguments)
 ARS_KEYS = ("policy", "policy_kwargs", "n_delta", "n_top", "learning_rate", "delta_std", "n_eval_episodes", "zero_policy",
             "alive_bonus_offset")
@@ -347,7 +347,36 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     hp["eval"] = ev
     hp["checkpoint_every"] = int(float(hp.get("checkpoint_every") or ev["every"]))
     hp["save_replay_buffer"] = bool(hp.get("save_replay_buffer", True))
+    _check_clone(hp, algo, source)
     return hp
+
+
+def _check_clone(hp, algo, source):
+    """``clone`` (a classical controller whose gain starts the policy's linear path) and
+    ``critic_warmup`` (steps of critic-only training first), in place: PPO with
+    ``policy: LinearMlpPolicy`` on the env's own observation, a pure policy at full authority."""
+    clone, warm = hp.get("clone"), hp.get("critic_warmup", 0)
+    if isinstance(warm, bool) or not isinstance(warm, (int, float)) or float(warm) != int(warm) or int(warm) < 0:
+        raise ValueError(f"{source}: critic_warmup={warm!r} is not allowed; allowed: a whole number of steps >= 0")
+    hp["critic_warmup"] = int(warm)
+    if warm and algo != "ppo":
+        raise ValueError(f"{source}: critic_warmup={warm!r} is not allowed for {algo.upper()}; allowed: 0 (it is PPO's)")
+    if clone is None:
+        hp["clone"] = None
+        return
+    from baselines import BASELINES
+
+    if clone not in BASELINES:
+        raise ValueError(f"{source}: clone={clone!r} is not allowed; allowed: {sorted(BASELINES)} or null")
+    if algo != "ppo" or hp.get("policy") != "LinearMlpPolicy":
+        raise ValueError(f"{source}: clone={clone!r} needs algo ppo with policy: LinearMlpPolicy (it sets the linear path); "
+                         f"got {algo} with policy {hp.get('policy')!r}")
+    if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != 1.0:
+        raise ValueError(f"{source}: clone={clone!r} needs a pure policy at full authority (residual base null, scale 1); "
+                         f"got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
+    if hp["observation_transform"] != "asinh":
+        raise ValueError(f"{source}: clone={clone!r} needs observation_transform: asinh (LinearMlpPolicy reads the env's own "
+                         f"observation); got {hp['observation_transform']!r}")
 
 
 def _positive_int(hp, key, default, source):

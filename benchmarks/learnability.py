@@ -71,6 +71,24 @@ ROWS = {
                             "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
     "ars-nonlinear": ("ARS as ars-linear, trained on the nonlinear dynamics",
                       {"learner": "ars", "scale": 0.1, "transform": "linear", "train_kw": {"dynamics": "nonlinear"}}),
+    "ppo-linear-mlp": ("PPO, a linear path beside an MLP 64x64 (zero start), full authority",
+                       {"learner": "ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0,
+                        "policy": "linear-mlp"}),
+    "bc-lqr": ("the linear path beside an MLP set to LQR's gain (least squares), before any PPO update, full authority",
+               {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                "log_std": -3.0, "policy": "linear-mlp", "minutes": 0.0}),
+    "bc-lqr-ppo": ("PPO from bc-lqr (critic from scratch)",
+                   {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                    "log_std": -3.0, "policy": "linear-mlp"}),
+    "bc-lqr-ppo-warm": ("PPO from bc-lqr, the critic trained alone on the clone's rollouts for the first 1 M steps",
+                        {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                         "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000}),
+    "bc-lqr-ppo-warm-g99": ("bc-lqr-ppo-warm with discount 0.99 (PPO and the return normalization)",
+                            {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                             "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "gamma": 0.99}),
+    "bc-lqr-ppo-warm-g999": ("bc-lqr-ppo-warm with discount 0.999",
+                             {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                              "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "gamma": 0.999}),
 }
 FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_dynamics", "episodes",
           "settled_fraction", "settling_time_s", "settling_time_s_std", "final_pointing_error_deg",
@@ -123,55 +141,65 @@ def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
     return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
 
 
-def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None):
+def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.batched import BatchedVecEnv
+    from agents.callbacks import CriticWarmup
+    from agents.policies import LinearMlpPolicy
 
+    gamma = cfg.get("gamma", 0.995)
     venv = BatchedVecEnv(ENV_ID, 256, {**kw, "terminate_on_settle": False},
                          residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
     venv.seed(seed)
-    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=0.995)
+    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
     net = cfg["net"]
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=4096, n_epochs=5, learning_rate=3e-4, gamma=0.995,
-                gae_lambda=0.95, clip_range=0.2, target_kl=0.02, seed=seed, device="cpu",
-                policy_kwargs={"net_arch": {"pi": net, "vf": [64, 64]}, "activation_fn": torch.nn.Tanh, "log_std_init": cfg["log_std"]})
+    policy_kwargs = {"net_arch": {"pi": net, "vf": [64, 64]}, "activation_fn": torch.nn.Tanh, "log_std_init": cfg["log_std"]}
+    policy = "MlpPolicy"
+    if cfg.get("policy") == "linear-mlp":
+        policy = LinearMlpPolicy
+    model = PPO(policy, venv, n_steps=64, batch_size=4096, n_epochs=5, learning_rate=cfg.get("lr", 3e-4), gamma=gamma,
+                gae_lambda=0.95, clip_range=0.2, target_kl=0.02, seed=seed, device="cpu", policy_kwargs=policy_kwargs)
     if clone_from is not None:
-        _behaviour_clone(model, clone_from, kw)
-    t0 = time.time()
+        _behaviour_clone(model, clone_from, kw, cfg["transform"])
+    t0, next_eval = time.time(), [0.0]
+    predict = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
 
     class Stop(BaseCallback):
+        def _on_rollout_start(self):  # between updates
+            if curve is not None and time.time() - t0 >= next_eval[0]:
+                curve(predict, self.num_timesteps, time.time() - t0)
+                next_eval[0] += 30.0
+
         def _on_step(self):
             progress(self.num_timesteps, time.time() - t0)
             return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
 
-    model.learn(10**12, callback=Stop())
-    return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
+    model.learn(10**12, callback=CallbackList([CriticWarmup(int(cfg.get("critic_warmup", 0))), Stop()]))
+    return predict, model.num_timesteps, time.time() - t0
 
 
-def _behaviour_clone(model, teacher_name, kw, episodes=64, epochs=300):
-    """Fit the PPO actor's mean to a classical controller's actions on its own rollouts."""
-    import gymnasium as gym
+def _behaviour_clone(model, teacher_name, kw, transform="asinh", epochs=300):
+    """Fit the PPO actor's mean to a classical controller's actions on its own rollouts: the
+    linear path of a :class:`agents.policies.LinearMlpPolicy` by least squares, an MLP by
+    regression."""
     import torch
 
-    from agents.batched import BatchedVecEnv
-    from baselines import make_baseline
+    from agents.policies import LinearMlpPolicy, clone_linear, controller_rollouts
+    from agents.wrappers import transform_observation
 
-    venv = BatchedVecEnv(ENV_ID, episodes, {**kw, "terminate_on_settle": False})
-    venv.seed(10_000)
-    teacher = make_baseline(teacher_name, gym.make(ENV_ID, **kw))
-    obs, xs, ys = venv.reset(), [], []
-    for _ in range(venv.task.max_steps):
-        act, _ = teacher.predict(obs)
-        xs.append(obs.copy())
-        ys.append(act)
-        obs, *_ = venv.step(act)
-    x = torch.as_tensor(np.concatenate(xs))
-    y = torch.as_tensor(np.concatenate(ys))
+    xs, ys = controller_rollouts(teacher_name, ENV_ID, kw)
     pol = model.policy
+    if isinstance(pol, LinearMlpPolicy):
+        r2 = clone_linear(pol, xs, ys)
+        print(f"cloned {teacher_name} into the linear path: R^2 per actuator {np.round(r2, 4).tolist()}")
+        return
+    t = transform_observation(transform)
+    x = torch.as_tensor(xs if t is None else t(xs))
+    y = torch.as_tensor(ys)
     opt = torch.optim.Adam(pol.parameters(), lr=1e-3)
     for _ in range(epochs):
         for idx in torch.randperm(len(x)).split(4096):
@@ -196,8 +224,9 @@ def _curve_writer(path, name, seed, cfg):
         with open(path, "a", newline="") as f:
             w = csv.writer(f)
             if new:
-                w.writerow(["row", "seed", "steps", "wall_s", "settled_fraction", "final_pointing_error_deg", "return"])
-            w.writerow([name, seed, steps, round(wall, 1), s["settled_fraction"], s["final_pointing_error_deg"], s["return"]])
+                w.writerow(["row", "seed", "steps", "wall_s", "settled_fraction", "settling_time_s", "final_pointing_error_deg", "return"])
+            w.writerow([name, seed, steps, round(wall, 1), s["settled_fraction"], s["settling_time_s"],
+                        s["final_pointing_error_deg"], s["return"]])
 
     return record
 
@@ -214,9 +243,11 @@ def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curv
     elif cfg["learner"] == "ars":
         predict, steps, wall = _train_ars(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
     elif cfg["learner"] == "ppo":
-        predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar)
+        predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
     else:
-        predict, steps, wall = _train_ppo(cfg, kw, seed, cfg.get("minutes", minutes), bar, clone_from="tracking-lqr")
+        predict, steps, wall = _train_ppo(cfg, kw, seed, cfg.get("minutes", minutes), bar,
+                                          clone_from=cfg.get("teacher", "tracking-lqr"),
+                                          curve=_curve_writer(curve_csv, name, seed, cfg))
     controller = _Policy(predict, cfg.get("scale", 1.0), cfg.get("transform", "asinh"), cfg.get("base"))
     rows = []
     for dyn in eval_dynamics:
@@ -279,7 +310,7 @@ def main(argv=None):
     ap.add_argument("--dynamics", default="perturbation,nonlinear", help="evaluation dynamics, comma-separated")
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--csv", default="runs/learnability.csv")
-    ap.add_argument("--curve-csv", default=None, help="ARS rows: a learning curve (every 30 s of training) appended here")
+    ap.add_argument("--curve-csv", default=None, help="a learning curve (every 30 s of training) appended here")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--table", metavar="CSV", help="print the Markdown table of a study CSV and exit")
     args = ap.parse_args(argv)

@@ -1,0 +1,156 @@
+"""Policies for the SCOLE envs: an actor with a linear path beside its MLP.
+
+:class:`LinearMlpPolicy` is an SB3 ``ActorCriticPolicy`` (PPO, A2C) whose action mean is
+
+    mean = W_lin f(obs) + W_mlp mlp(obs) + b
+
+``f`` the observation in linear units divided by ``linear_scale`` (:func:`agents.wrappers.
+linear_observation`: one unit is one tolerance, or the rate, amplitude ... that gives it) and
+clipped to [-1, 1]; ``mlp`` the usual tanh MLP of the env's own (asinh) observation.  The linear
+path is a state feedback, the form LQR proves sufficient near the band; the MLP adds a bounded
+correction.  Both output weights start at zero (``zero_init=True``), so the policy starts at
+``mean = 0``, and :func:`clone_linear` sets the linear path to a classical controller's gain by
+least squares.  Use it by class, ``PPO(LinearMlpPolicy, env, policy_kwargs={...})``, or by name
+(``policy: LinearMlpPolicy`` in a hyperparameter file): importing this module registers the name
+with PPO, which is how rl-zoo3 finds it (``--gym-packages agents.policies``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
+
+__all__ = ["LinearMlpPolicy", "clone_controller", "clone_linear", "controller_rollouts"]
+
+_ASINH_1000 = math.asinh(1000.0)
+
+
+class _LinearBesideMlp(MlpExtractor):
+    """An ``MlpExtractor`` whose actor latent is ``[f(obs), mlp(obs)]`` (the critic's is the MLP's)."""
+
+    def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale):
+        super().__init__(feature_dim, net_arch, activation_fn, device)
+        self.linear_scale = float(linear_scale)
+        self.n_linear = feature_dim
+        self.latent_dim_pi += feature_dim
+
+    def linear_features(self, obs):
+        """``f(obs)``: the state entries in linear units / ``linear_scale``, clipped to [-1, 1];
+        the two time entries as they are."""
+        state = th.sinh(th.clamp(obs[..., :-2], -1.5, 1.5) * _ASINH_1000) / self.linear_scale
+        return th.cat([th.clamp(state, -1.0, 1.0), obs[..., -2:]], dim=-1)
+
+    def forward_actor(self, features):
+        return th.cat([self.linear_features(features), self.policy_net(features)], dim=-1)
+
+    def forward(self, features):
+        return self.forward_actor(features), self.forward_critic(features)
+
+
+class LinearMlpPolicy(ActorCriticPolicy):
+    """``ActorCriticPolicy`` with a linear path beside the actor's MLP (see the module).
+
+    Extra keyword arguments: ``linear_scale`` (linear units per unit of the linear path's
+    input, default 1000: one unit is 1000 tolerances, 20 deg) and ``zero_init`` (start both
+    output weights and the bias at zero, default True).  The observation must be the SCOLE
+    env's own (``observation_transform="asinh"``)."""
+
+    def __init__(self, *args, linear_scale=1000.0, zero_init=True, **kwargs):
+        if not (isinstance(linear_scale, (int, float)) and math.isfinite(linear_scale) and linear_scale > 0):
+            raise ValueError(f"linear_scale={linear_scale!r} is not allowed; allowed: a finite number > 0")
+        self.linear_scale, self.zero_init = float(linear_scale), bool(zero_init)
+        super().__init__(*args, **kwargs)
+
+    def _build_mlp_extractor(self):
+        self.mlp_extractor = _LinearBesideMlp(
+            self.features_dim, self.net_arch, self.activation_fn, self.device, self.linear_scale
+        )
+
+    def _build(self, lr_schedule):
+        super()._build(lr_schedule)
+        if self.zero_init:
+            with th.no_grad():
+                self.action_net.weight.zero_()
+                self.action_net.bias.zero_()
+
+    def _get_constructor_parameters(self):
+        data = super()._get_constructor_parameters()
+        data.update(linear_scale=self.linear_scale, zero_init=self.zero_init)
+        return data
+
+    def set_linear(self, weight, bias):
+        """Set the linear path to ``mean = weight @ f(obs) + bias`` and the MLP's output weights
+        to zero (``weight`` (n_act, n_obs), ``bias`` (n_act,), in the units of ``f``)."""
+        n_lin = self.mlp_extractor.n_linear
+        weight, bias = np.asarray(weight, np.float32), np.asarray(bias, np.float32)
+        if weight.shape != (self.action_net.out_features, n_lin) or bias.shape != (self.action_net.out_features,):
+            raise ValueError(
+                f"weight {weight.shape} / bias {bias.shape} do not fit; allowed: "
+                f"({self.action_net.out_features}, {n_lin}) and ({self.action_net.out_features},)"
+            )
+        with th.no_grad():
+            self.action_net.weight.zero_()
+            self.action_net.weight[:, :n_lin] = th.as_tensor(weight)
+            self.action_net.bias[:] = th.as_tensor(bias)
+
+
+def clone_linear(policy, observations, actions, margin=0.999):
+    """Fit ``policy``'s linear path to a teacher's ``actions`` (n, n_act) on ``observations``
+    (n, n_obs) by least squares, per actuator on the samples where the teacher is not saturated
+    (``|a| < margin``), and set it (:meth:`LinearMlpPolicy.set_linear`).  Returns the R^2 of
+    each actuator's fit (1 for a teacher that is an affine state feedback)."""
+    obs = th.as_tensor(np.asarray(observations, np.float32))
+    with th.no_grad():
+        f = policy.mlp_extractor.linear_features(obs).double().numpy()
+    a = np.asarray(actions, np.float64)
+    X = np.hstack([f, np.ones((len(f), 1))])
+    W, r2 = np.zeros((a.shape[1], X.shape[1])), np.zeros(a.shape[1])
+    for j in range(a.shape[1]):
+        keep = np.abs(a[:, j]) < margin
+        if keep.sum() <= X.shape[1]:
+            raise ValueError(f"actuator {j}: {int(keep.sum())} unsaturated samples; need more than {X.shape[1]}")
+        W[j] = np.linalg.lstsq(X[keep], a[keep, j], rcond=None)[0]
+        res = a[keep, j] - X[keep] @ W[j]
+        r2[j] = 1.0 - res.var() / max(a[keep, j].var(), 1e-300)
+    policy.set_linear(W[:, :-1], W[:, -1])
+    return r2
+
+
+def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000):
+    """A classical controller's (``baselines`` name) observations and actions on ``episodes``
+    of its own whole records (one batched env, copy i seeded ``seed + i``, running on after
+    settling): two arrays (episodes x steps, n_obs) and (episodes x steps, n_act)."""
+    import gymnasium as gym
+
+    from baselines import make_baseline
+
+    from .batched import BatchedVecEnv
+
+    kw = {**(env_kwargs or {}), "terminate_on_settle": False}
+    venv = BatchedVecEnv(env_id, episodes, kw)
+    venv.seed(seed)
+    teacher = make_baseline(name, gym.make(env_id, **kw))
+    obs, xs, ys = venv.reset(), [], []
+    for _ in range(venv.task.max_steps):
+        act, _ = teacher.predict(obs)
+        xs.append(obs.copy())
+        ys.append(act)
+        obs, *_ = venv.step(act)
+    venv.close()
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def clone_controller(policy, name, env_id, env_kwargs, episodes=64, seed=10_000):
+    """Set ``policy``'s linear path to the classical controller ``name`` fitted on its own
+    rollouts (:func:`controller_rollouts`, :func:`clone_linear`); returns the R^2 per actuator."""
+    if not isinstance(policy, LinearMlpPolicy):
+        raise ValueError(f"cloning {name!r} needs a LinearMlpPolicy; got {type(policy).__name__}")
+    return clone_linear(policy, *controller_rollouts(name, env_id, env_kwargs, episodes, seed))
+
+
+PPO.policy_aliases.setdefault("LinearMlpPolicy", LinearMlpPolicy)
