@@ -21,6 +21,12 @@ place). A residual base (:mod:`agents.residual`) runs on the whole batch:
 ``applied = clip(base.predict(obs_batch) + scale * clip(a, -1, 1), -1, 1)``, where the
 baselines' batched ``predict`` gives every row what it gets alone (``Baseline.commands``).
 
+An env ``curriculum`` (see :class:`scole_gym.envs.OrbitSlewEnv`) counts the batch's steps, as a
+single env of the ``DummyVecEnv`` counts its own; :attr:`BatchedVecEnv.curriculum_progress`,
+:meth:`BatchedVecEnv.set_curriculum_progress` (also through ``env_method``, as on a
+``DummyVecEnv``, and so through ``VecNormalize``) and :attr:`BatchedVecEnv.tolerance_deg` (per
+copy; ``get_attr("tolerance_deg")`` gives each copy's) read and set it.
+
 Use it through the hyperparameter key ``vec_env: batched`` (:func:`agents.factory.make_vec_env`)
 or directly::
 
@@ -204,17 +210,45 @@ class BatchedVecEnv(VecEnv):
     def close(self):
         self.venv.close()
 
+    # ---- the curriculum ---------------------------------------------------------------------
+    @property
+    def curriculum_progress(self):
+        """The env curriculum's progress in [0, 1] (1 without a curriculum)."""
+        return self.venv.curriculum_progress
+
+    def set_curriculum_progress(self, progress):
+        """Set every copy's curriculum progress (in [0, 1]); it applies from each copy's next reset."""
+        self.venv.set_curriculum_progress(progress)
+
+    @property
+    def tolerance_deg(self):
+        """Each copy's band (deg) of its current episode, (n_envs,)."""
+        return self.venv.tolerance_deg
+
     # ---- attributes (SB3 asks the copies for these) -------------------------------------------
+    #: attributes with one value per copy (the others are the batch's, the same for every copy)
+    _PER_COPY = ("tolerance_deg", "initial_fraction")
+
     def get_attr(self, attr_name, indices=None):
-        n = len(list(self._get_indices(indices)))
+        idx = list(self._get_indices(indices))
+        n = len(idx)
         if attr_name == "render_mode":
             return [None] * n
+        if attr_name in self._PER_COPY:
+            values = getattr(self.venv, attr_name)
+            return [float(values[i]) for i in idx]
         return [getattr(self.venv, attr_name)] * n
 
     def set_attr(self, attr_name, value, indices=None):
         setattr(self.venv, attr_name, value)
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        if method_name == "set_curriculum_progress":  # the batch's, set once for every copy
+            n = len(list(self._get_indices(indices)))
+            if n != self.num_envs:
+                raise ValueError(f"set_curriculum_progress sets every copy of a BatchedVecEnv; got indices={indices!r}")
+            self.set_curriculum_progress(*method_args, **method_kwargs)
+            return [None] * n
         raise NotImplementedError(f"BatchedVecEnv has no per-copy env_method ({method_name!r})")
 
     def env_is_wrapped(self, wrapper_class, indices=None):

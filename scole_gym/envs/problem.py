@@ -110,13 +110,15 @@ class SlewProblem:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
-    def initial_state(self, rng=None):
+    def initial_state(self, rng=None, fraction=1.0):
         """The state at t = 0 in perturbation coordinates, (n_x,).
 
         Without ``rng`` the nominal one: zero, or for the hold (a zero-angle maneuver) a
         structure ringing in its first two modes, each giving a LOS error of 5 x the tolerance.
-        With a generator, plus ``initial_spread * state_scale * uniform(-1, 1)`` per entry (the
-        env's reset draws it from the episode's generator).
+        With a generator, plus ``fraction * initial_spread * state_scale * uniform(-1, 1)`` per
+        entry (the env's reset draws it from the episode's generator; ``fraction``, in [0, 1], is
+        a curriculum's: the draw is made whatever its value, so the generator's later draws do
+        not depend on it).
         """
         x = np.zeros(self.n_x)
         if self.angle_deg == 0.0:
@@ -124,7 +126,10 @@ class SlewProblem:
             x[3 : 3 + min(2, n)] = 5.0 * self.state_scale[3 : 3 + min(2, n)]
         scale = self.initial_spread
         if rng is not None and scale:
-            x += scale * self.state_scale * rng.uniform(-1, 1, x.size)
+            dx = scale * self.state_scale * rng.uniform(-1, 1, x.size)
+            if fraction != 1.0:
+                dx *= fraction
+            x += dx
         return x
 
     # ---- construction -------------------------------------------------------------------------

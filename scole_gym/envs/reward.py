@@ -19,6 +19,12 @@ interval, T_ref the reference time, E_ref the reference elastic energy, L = log(
 The settle test: a step is in specification when the pointing error is within the tolerance,
 the vibration energy within E_ref and the rate error below ``rate_tol``; the episode settles at
 the ``dwell_steps``-th consecutive step in specification.
+
+The tolerance is 0.02 deg (:data:`TOLERANCE_DEG`), the methods' default.  A curriculum (the env
+option ``curriculum``) passes a looser band ``tolerance_deg`` instead: the pointing term is then
+``log1p(pe / tolerance_deg)``, and the settle test's three thresholds scale with the band, the
+pointing error's by ``tolerance_deg / 0.02``, the energy's and the squared rate's by
+``spec_scale2 = (tolerance_deg / 0.02) ** 2`` (each threshold is the tolerance's image).
 """
 
 from __future__ import annotations
@@ -74,26 +80,31 @@ class SlewReward:
             diverge_deg=float(diverge_deg),
         )
 
-    def settle(self, count, unsettled, pe, energy, rate2):
+    def settle(self, count, unsettled, pe, energy, rate2, tolerance_deg=TOLERANCE_DEG, spec_scale2=1.0):
         """The settle test: ``(count, newly)``, the consecutive steps in specification after this
         one, from ``count`` before it, and whether the episode settles now (``unsettled``: it
         had not settled before).  A step is in specification when its pointing error ``pe``
         (deg), vibration energy (J) and squared rate error ``rate2`` ((rad/s)^2) are all within
-        their thresholds."""
-        count = (count + 1) * ((pe <= TOLERANCE_DEG) & (energy <= self.energy_in_spec_j) & (rate2 <= self.rate_tol2))
+        their thresholds: ``tolerance_deg``, and ``energy_in_spec_j`` and ``rate_tol2`` times
+        ``spec_scale2`` (``(tolerance_deg / 0.02) ** 2`` for a curriculum's band; scalars or
+        arrays like ``pe``)."""
+        count = (count + 1) * (
+            (pe <= tolerance_deg) & (energy <= self.energy_in_spec_j * spec_scale2) & (rate2 <= self.rate_tol2 * spec_scale2)
+        )
         return count, (count >= self.dwell_steps) & unsettled
 
     def diverged(self, pe):
         """Whether a finite pointing error ``pe`` (deg) ends the episode as diverged."""
         return pe > self.diverge_deg
 
-    def terms(self, pe, energy, effort, unsettled, newly, diverged, log1p=math.log1p):
+    def terms(self, pe, energy, effort, unsettled, newly, diverged, log1p=math.log1p, tolerance_deg=TOLERANCE_DEG):
         """The six reward terms (:data:`TERMS`) of a step: pointing error ``pe`` (deg), vibration
         energy (J), ``effort = sum((u / u_max)^2)`` of the total command, and the step's flags
-        (``unsettled``: not settled before this step)."""
+        (``unsettled``: not settled before this step); the pointing term's band
+        ``tolerance_deg`` (deg; a scalar or an array like ``pe``)."""
         return (
             self.time * unsettled,
-            self.pointing * log1p(pe / TOLERANCE_DEG),
+            self.pointing * log1p(pe / tolerance_deg),
             self.energy * log1p(energy / self.energy_ref_j),
             self.effort * effort,
             self.settle_bonus * newly,

@@ -97,7 +97,26 @@ _DOC = """
 
     ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j`` (the vibration energy E),
     ``settled``, ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
-    ``feedback`` (the part added to the reference) and ``reward_components``.
+    ``feedback`` (the part added to the reference) and ``reward_components``; with a curriculum
+    also ``tolerance_deg``, the episode's band.
+
+    ## Curriculum
+
+    A training device, off by default (``curriculum=None``). ``curriculum={{"tolerance_deg": 2.0,
+    "steps": 200_000}}`` starts the band of the reward's pointing term and of the settle test at
+    2 deg and tightens it geometrically to 0.02 deg, ``tol(p) = start (0.02 / start)^p``, as the
+    progress p = min(1, steps taken / ``steps``) goes from 0 to 1; the settle test's energy and
+    rate thresholds scale with the band (by ``(tol / 0.02)^2`` and ``tol / 0.02``).
+    ``"initial": f`` (with ``randomize["initial"] > 0``) starts the randomized initial deviation
+    at the fraction f of its size and grows it linearly to 1 (the draw is made and then scaled, so
+    a seed draws what it draws without a curriculum). ``"stages": k`` moves p in k equal steps
+    instead of continuously. The env counts its own steps across episodes (a batched env of n
+    copies its batch steps, so ``steps`` x n in all), so any learner drives it; each episode's
+    band and fraction are fixed at its reset. ``env.unwrapped.curriculum_progress``,
+    ``set_curriculum_progress(p)`` (for a callback that drives it), ``tolerance_deg`` and
+    ``initial_fraction`` (the current episode's) read and set it; copies and pickles keep it. At
+    p = 1 the env is the one without a curriculum. ``scole_gym.evaluation.evaluate`` always
+    measures at 0.02 deg and drops the option.
 
     ## Arguments
 
@@ -125,6 +144,9 @@ _DOC = """
       ``accel`` (m/s^2), ``los`` (rad);
     * ``randomize``: None or a dict (see Starting State); ``reward_weights``: dict of weights;
     * ``model_overrides``: physical parameters passed to ``scole_gym.make_model``;
+    * ``curriculum``: None or a dict with ``tolerance_deg`` (in (0.02, 10]), ``initial`` (in
+      [0, 1]), ``steps`` (an integer >= 1, required) and ``stages`` (None or an integer >= 1);
+      see Curriculum;
     * ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_exaggeration`` (default 100).
 
     ## Version History
@@ -154,6 +176,7 @@ class SCOLESlewEnv(gym.Env):
         reward_weights=None,
         terminate_on_settle=True,
         model_overrides=None,
+        curriculum=None,
         render_mode=None,
         render_exaggeration=100.0,
     ):
@@ -165,7 +188,7 @@ class SCOLESlewEnv(gym.Env):
             config=self.config, maneuver=maneuver, dynamics=dynamics, n_modes=n_modes, control_dt=control_dt,
             max_time_s=max_time_s, reference=reference, actuators=actuators, observation=observation,
             sensor_noise=sensor_noise, randomize=randomize, reward_weights=reward_weights,
-            terminate_on_settle=terminate_on_settle, model_overrides=model_overrides,
+            terminate_on_settle=terminate_on_settle, model_overrides=model_overrides, curriculum=curriculum,
         )
         self.task = SlewTask(opts, n_envs=1)
         self.model = self.task.nominal_model
@@ -206,6 +229,26 @@ class SCOLESlewEnv(gym.Env):
         """The steps after which an episode is truncated: ceil(max_time_s / control_dt)."""
         return self.task.max_steps
 
+    # ---- the curriculum (see the class docs' Curriculum) ---------------------------------------
+    @property
+    def curriculum_progress(self):
+        """The curriculum's progress in [0, 1] (1 without a curriculum)."""
+        return self.task.curriculum_progress
+
+    def set_curriculum_progress(self, progress):
+        """Set the curriculum's progress (in [0, 1]); it applies from the next reset on."""
+        self.task.set_curriculum_progress(progress)
+
+    @property
+    def tolerance_deg(self):
+        """The band (deg) of the current episode's reward and settle test (0.02 without a curriculum)."""
+        return float(self.task.tolerance_deg[0])
+
+    @property
+    def initial_fraction(self):
+        """The fraction of the randomized initial deviation the current episode started with."""
+        return float(self.task.initial_fraction[0])
+
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         if options:
@@ -245,7 +288,7 @@ class SCOLESlewEnv(gym.Env):
 
     @staticmethod
     def _info(m):
-        return {
+        info = {
             "pointing_error_deg": float(m["pointing_error_deg"][0]),
             "elastic_energy_j": float(m["elastic_energy_j"][0]),
             "settled": bool(m["settled"][0]),
@@ -255,6 +298,9 @@ class SCOLESlewEnv(gym.Env):
             "feedback": m["feedback"][0].copy(),
             "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
         }
+        if "tolerance_deg" in m:  # a curriculum's band
+            info["tolerance_deg"] = float(m["tolerance_deg"][0])
+        return info
 
     # ---- rendering --------------------------------------------------------------------------
     def render(self):

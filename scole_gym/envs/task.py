@@ -46,7 +46,7 @@ DEFAULT_REWARD_WEIGHTS = {
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
-_atan2, _degrees = math.atan2, math.degrees
+_atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
 
 
 def as_action(action, shape):
@@ -96,6 +96,7 @@ class TaskOptions:
     reward_weights: dict | None = None
     terminate_on_settle: bool = True
     model_overrides: dict | None = None
+    curriculum: dict | None = None
 
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
@@ -160,6 +161,92 @@ class TaskOptions:
                     _fail(f"randomize[{key!r}]", val, "a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
         if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
             _fail("terminate_on_settle", self.terminate_on_settle, [True, False])
+        self.curriculum = check_curriculum(self.curriculum, self.randomize)
+
+
+#: the keys of the ``curriculum`` option (:func:`check_curriculum`)
+CURRICULUM_KEYS = ("tolerance_deg", "initial", "steps", "stages")
+#: the loosest starting band of a curriculum (deg)
+MAX_CURRICULUM_TOLERANCE_DEG = 10.0
+
+
+def _is_number(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _is_integer(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
+
+
+def check_curriculum(curriculum, randomize=None):
+    """The validated ``curriculum`` option: None, or a dict of the given keys of
+    :data:`CURRICULUM_KEYS` as Python numbers (``stages`` None where not given).
+
+    * ``tolerance_deg``: the starting band (deg), a finite number in (0.02, 10];
+    * ``initial``: the starting fraction of the randomized initial deviation, in [0, 1] (needs
+      ``randomize["initial"] > 0``);
+    * ``steps``: the steps of each copy over which the progress goes from 0 to 1, an integer >= 1;
+    * ``stages``: None (continuous progress) or an integer >= 1 (the progress in as many equal steps).
+
+    At least one of ``tolerance_deg`` and ``initial``, and ``steps``, are required.  Raises
+    ValueError naming the bad key or value and what is allowed.
+    """
+    if curriculum is None:
+        return None
+    allowed = f"None or a dict with keys {list(CURRICULUM_KEYS)} (steps and one of tolerance_deg, initial required)"
+    if not isinstance(curriculum, dict):
+        _fail("curriculum", curriculum, allowed)
+    for key in curriculum:
+        if key not in CURRICULUM_KEYS:
+            _fail("curriculum key", key, list(CURRICULUM_KEYS))
+    if "tolerance_deg" not in curriculum and "initial" not in curriculum:
+        _fail("curriculum", curriculum, "a dict with at least one of 'tolerance_deg', 'initial' (and 'steps')")
+    out = {"stages": None}
+    if "tolerance_deg" in curriculum:
+        tol = curriculum["tolerance_deg"]
+        if not _is_number(tol) or not (math.isfinite(tol) and TOLERANCE_DEG < tol <= MAX_CURRICULUM_TOLERANCE_DEG):
+            _fail("curriculum['tolerance_deg']", tol, f"a finite number in ({TOLERANCE_DEG}, {MAX_CURRICULUM_TOLERANCE_DEG}] (deg)")
+        out["tolerance_deg"] = float(tol)
+    if "initial" in curriculum:
+        frac = curriculum["initial"]
+        if not _is_number(frac) or not (math.isfinite(frac) and 0.0 <= frac <= 1.0):
+            _fail("curriculum['initial']", frac, "a fraction in [0, 1] of the randomized initial deviation")
+        if not (randomize or {}).get("initial", 0.0):
+            _fail("curriculum['initial']", frac, "only with randomize['initial'] > 0 (it scales that deviation), "
+                  f"but randomize={randomize!r}")
+        out["initial"] = float(frac)
+    if "steps" not in curriculum:
+        _fail("curriculum", curriculum, "a dict with 'steps' (an integer >= 1: the steps of each copy over which the band tightens)")
+    steps = curriculum["steps"]
+    if not _is_integer(steps) or steps < 1:
+        _fail("curriculum['steps']", steps, "an integer >= 1")
+    out["steps"] = int(steps)
+    stages = curriculum.get("stages")
+    if stages is not None:
+        if not _is_integer(stages) or stages < 1:
+            _fail("curriculum['stages']", stages, "None (continuous) or an integer >= 1")
+        out["stages"] = int(stages)
+    return out
+
+
+def curriculum_band(curriculum, progress):
+    """``(tolerance_deg, initial_fraction)`` of a validated curriculum at ``progress`` in [0, 1]
+    (before quantization): the band ``start * (0.02 / start) ** p`` (exactly 0.02 at p = 1) and
+    the fraction ``start + (1 - start) p`` (exactly 1 at p = 1), with p the progress quantized
+    down to ``k / stages`` where ``stages`` is given; 0.02 and 1 for a key not given."""
+    p = min(max(float(progress), 0.0), 1.0)
+    stages = curriculum["stages"]
+    if stages is not None:
+        p = math.floor(p * stages + 1e-9) / stages
+    tol, frac = TOLERANCE_DEG, 1.0
+    if p < 1.0:
+        start = curriculum.get("tolerance_deg")
+        if start is not None:
+            tol = start * (TOLERANCE_DEG / start) ** p
+        start = curriculum.get("initial")
+        if start is not None:
+            frac = start + (1.0 - start) * p
+    return tol, frac
 
 
 # ---------------------------------------------------------------------------------------------
@@ -173,6 +260,7 @@ class SlewTask:
         self.n_envs = int(n_envs)
         #: the nominal problem (:class:`~scole_gym.envs.problem.SlewProblem`): what a controller may know
         self.problem = SlewProblem.from_options(opts)
+        self._setup_curriculum()
         model = self.nominal_model
         self._setup_settling(model)
         self._setup_tables(model)
@@ -384,7 +472,7 @@ class SlewTask:
             self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad2,
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
             self.reward, self._inv_umax_list, self.dt,
-            self.max_time_s, self._duration, self.opts.terminate_on_settle,
+            self.max_time_s, self._duration, self.opts.terminate_on_settle, self._band,
         )
 
     def ensure_variants(self, rng=None):
@@ -407,17 +495,72 @@ class SlewTask:
         self._last_du, self._last_fb = value, None
 
     # ---- episode -----------------------------------------------------------------------
-    def initial_deviation(self, rng):
-        """The first-order state at t = 0 (perturbation coordinates), drawn from ``rng``
+    def initial_deviation(self, rng, fraction=1.0):
+        """The first-order state at t = 0 (perturbation coordinates), drawn from ``rng``, its
+        randomized part times ``fraction``
         (:meth:`SlewProblem.initial_state <scole_gym.envs.problem.SlewProblem.initial_state>`)."""
-        return self.problem.initial_state(rng)
+        return self.problem.initial_state(rng, float(fraction))
+
+    # ---- the curriculum ---------------------------------------------------------------------
+    def _setup_curriculum(self):
+        """The curriculum's state: each copy's steps before its current episode, and the band and
+        initial fraction its episode runs with (0.02 deg and 1 without a curriculum)."""
+        #: the validated ``curriculum`` option (None: none)
+        self.curriculum = self.opts.curriculum
+        n = self.n_envs
+        self._steps_before = np.zeros(n)  # steps of each copy before its current episode began
+        #: each copy's band of the current episode (deg)
+        self.tolerance_deg = np.full(n, TOLERANCE_DEG)
+        #: each copy's fraction of the randomized initial deviation, of the current episode
+        self.initial_fraction = np.ones(n)
+        self._spec_scale2 = np.ones(n)  # (tolerance_deg / 0.02) ** 2: the settle test's energy and rate
+        # copy 0's (tolerance_deg, spec_scale2) and whether there is a curriculum, for step_one
+        self._band = [TOLERANCE_DEG, 1.0, self.curriculum is not None]
+
+    def curriculum_steps(self):
+        """The steps each copy has taken (n_envs,), counted across its episodes."""
+        return self._steps_before + self._k()
+
+    @property
+    def curriculum_progress(self):
+        """The curriculum's progress in [0, 1] (copy 0's; every copy of a batch steps together):
+        ``min(1, steps / curriculum["steps"])``, before any quantization into stages; 1 without
+        a curriculum."""
+        if self.curriculum is None:
+            return 1.0
+        return min(1.0, float(self.curriculum_steps()[0]) / self.curriculum["steps"])
+
+    def set_curriculum_progress(self, progress):
+        """Set the progress of every copy to ``progress`` in [0, 1] (its step count to
+        ``progress * steps``); the band and initial fraction follow from the next reset of each
+        copy on.  Raises ValueError without a curriculum or for a progress outside [0, 1]."""
+        if self.curriculum is None:
+            raise ValueError("set_curriculum_progress needs an env made with a curriculum (curriculum=None)")
+        if isinstance(progress, (bool, np.bool_)) or not isinstance(progress, (int, float, np.integer, np.floating)) or not (
+            0.0 <= progress <= 1.0
+        ):
+            _fail("progress", progress, "a number in [0, 1]")
+        self._steps_before[:] = float(progress) * self.curriculum["steps"] - self._k()
+
+    def _begin_episode(self, i):
+        """Fix copy i's band and initial fraction for the episode it begins, from its progress."""
+        done = self._steps_before[i] + self._k()[i]
+        self._steps_before[i] = done
+        tol, frac = curriculum_band(self.curriculum, min(1.0, done / self.curriculum["steps"]))
+        scale2 = (tol / TOLERANCE_DEG) ** 2
+        self.tolerance_deg[i], self.initial_fraction[i], self._spec_scale2[i] = tol, frac, scale2
+        if i == 0:
+            self._band[:2] = (tol, scale2)
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
+        curriculum = self.curriculum
         for i in np.atleast_1d(idx):
             rng = rngs[i]
+            if curriculum is not None:
+                self._begin_episode(i)
             self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
-            x0 = self.initial_deviation(rng)
+            x0 = self.initial_deviation(rng) if curriculum is None else self.initial_deviation(rng, self.initial_fraction[i])
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)
                 sim.reset(np.array([i]), x0[None, :])
@@ -553,9 +696,13 @@ class SlewTask:
             om_err = om_err + self.om0_table[k]
         rew = self.reward
         unsettled = ~self.settled
+        if self.curriculum is None:
+            tol, scale2 = TOLERANCE_DEG, 1.0
+        else:
+            tol, scale2 = self.tolerance_deg, self._spec_scale2
         if update:
             self.in_spec_steps[:], newly_settled = rew.settle(
-                self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err)
+                self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err), tol, scale2
             )
             self.settled |= newly_settled
         else:
@@ -566,10 +713,10 @@ class SlewTask:
             energy = np.where(np.isfinite(energy), energy, 0.0)
         total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
         effort = (total * total) @ self._inv_umax2
-        comps = rew.terms(pe, energy, effort, unsettled, newly_settled, diverged, np.log1p)
+        comps = rew.terms(pe, energy, effort, unsettled, newly_settled, diverged, np.log1p, tol)
         comp_time, comp_point, comp_energy, comp_effort, comp_settle, comp_div = comps
         reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
-        return {
+        m = {
             "x": x,
             "z": z,
             "pointing_error_deg": pe,
@@ -583,6 +730,9 @@ class SlewTask:
             "reward": reward,
             "reward_components": dict(zip(TERMS, comps)),
         }
+        if self.curriculum is not None:
+            m["tolerance_deg"] = self.tolerance_deg.copy()
+        return m
 
     # ---- the single-environment fast path ---------------------------------------------------
     def step_one(self, action):
@@ -600,7 +750,7 @@ class SlewTask:
             return None
         (max_steps, act_shape, act_umax, du_lo, du_hi, views, fb_views, o_los, o_tot, tgt_body,
          om0, c0_rel, feedforward, n_p, quad2, inv_scale, inv_scale_list, z, z_ext, obs_norm,
-         rew, inv_umax, dt, max_time, duration, terminate_on_settle) = self._fast_consts
+         rew, inv_umax, dt, max_time, duration, terminate_on_settle, band) = self._fast_consts
         a = action
         if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
             a = as_action(a, act_shape)
@@ -669,7 +819,8 @@ class SlewTask:
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
         counters, settled = self._episode_slots
         was_settled = settled[0]
-        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, w0 * w0 + w1 * w1 + w2 * w2)
+        tol, scale2, curriculum = band  # the episode's band (0.02 deg, 1 without a curriculum)
+        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, w0 * w0 + w1 * w1 + w2 * w2, tol, scale2)
         if newly:
             settled[0] = True
         diverged = rew.diverged(pe)
@@ -677,7 +828,7 @@ class SlewTask:
         i0, i1, i2, i3, i4 = inv_umax
         a0, a1, a2, a3, a4 = a0 * i0, a1 * i1, a2 * i2, a3 * i3, a4 * i4
         effort = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4
-        terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged)
+        terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged, _log1p, tol)
         r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
@@ -709,6 +860,8 @@ class SlewTask:
             "feedback": du,
             "reward_components": comp,
         }
+        if curriculum:
+            info["tolerance_deg"] = tol
         terminated = (newly and terminate_on_settle) or diverged
         return obs, reward, terminated, (not terminated) and k >= max_steps, info
 

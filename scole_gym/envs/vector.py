@@ -5,6 +5,11 @@ Autoreset follows Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends
 (its action is ignored) and returns the first observation with reward 0. Copy i of
 ``reset(seed=s)`` draws from the same generator as a single environment reset with seed s + i, so
 for the same seeds and actions the batch returns what the single environments return.
+
+A ``curriculum`` (see :class:`scole_gym.envs.OrbitSlewEnv`) counts the batch's steps: every copy
+steps with the batch, so its progress after N batch steps is that of a single env after N
+steps (N x num_envs environment steps in all); each copy's band is fixed at its own reset
+(``tolerance_deg``, one entry per copy).
 """
 
 from __future__ import annotations
@@ -45,6 +50,26 @@ class SCOLESlewVectorEnv(VectorEnv):
     def max_episode_steps(self):
         """The steps after which a copy's episode is truncated (see the single env's docs)."""
         return self.task.max_steps
+
+    # ---- the curriculum ---------------------------------------------------------------------
+    @property
+    def curriculum_progress(self):
+        """The curriculum's progress in [0, 1] (1 without a curriculum), the same for every copy."""
+        return self.task.curriculum_progress
+
+    def set_curriculum_progress(self, progress):
+        """Set every copy's curriculum progress (in [0, 1]); it applies from each copy's next reset."""
+        self.task.set_curriculum_progress(progress)
+
+    @property
+    def tolerance_deg(self):
+        """Each copy's band (deg) of its current episode, (num_envs,) (0.02 without a curriculum)."""
+        return self.task.tolerance_deg.copy()
+
+    @property
+    def initial_fraction(self):
+        """Each copy's fraction of the randomized initial deviation in its current episode, (num_envs,)."""
+        return self.task.initial_fraction.copy()
 
     def reset(self, *, seed=None, options=None):
         if options:
@@ -92,7 +117,7 @@ class SCOLESlewVectorEnv(VectorEnv):
 
     @staticmethod
     def _infos(m):
-        return {
+        infos = {
             "pointing_error_deg": m["pointing_error_deg"].copy(),
             "elastic_energy_j": m["elastic_energy_j"].copy(),
             "settled": m["settled"].copy(),
@@ -102,6 +127,9 @@ class SCOLESlewVectorEnv(VectorEnv):
             "feedback": m["feedback"].copy(),
             "reward_components": {k: v.copy() for k, v in m["reward_components"].items()},
         }
+        if "tolerance_deg" in m:  # a curriculum's band, per copy
+            infos["tolerance_deg"] = m["tolerance_deg"].copy()
+        return infos
 
 
 class OrbitSlewVectorEnv(SCOLESlewVectorEnv):
