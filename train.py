@@ -371,6 +371,9 @@ def resume(args, verbose):
             raise CorruptFileError(f"replay buffer {ck['replay_buffer']} is corrupt: {exc!r}", ck["replay_buffer"]) from exc
     model.tensorboard_log = os.path.join(out, "tb")
     model.set_random_seed(seed + ck["num_timesteps"])
+    curriculum = hp["env_kwargs"].get("curriculum")
+    if curriculum:  # the fresh envs count from 0: give them the steps each copy has taken
+        venv.env_method("set_curriculum_progress", min(1.0, model.num_timesteps / hp["n_envs"] / curriculum["steps"]))
     cfg = _write_run_files(out, algo, env_id, seed, hp)
     if verbose:
         print(f"resuming {out} from {ck['model']} at {model.num_timesteps} steps")
@@ -503,7 +506,8 @@ def report(s, args, verbose=1):
         _fail(f"the final evaluation cannot run: {exc}")
     from scole_gym.reporting import AGENT_INTERFACE_OPTIONS
 
-    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in AGENT_INTERFACE_OPTIONS}
+    # (a curriculum is a training device: evaluate drops it from the periodic evaluations too)
+    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in AGENT_INTERFACE_OPTIONS and k != "curriculum"}
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
     title = (f"{s.algo.upper()} agent ({s.model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {s.env_id}, "

@@ -264,7 +264,9 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         episodes: number of episodes; episode i is reset with ``seed + i``.
         seed: the first seed.
         env_kwargs: keyword arguments of the environment.  ``terminate_on_settle`` is forced to
-            False: the metrics come from the whole record up to ``max_time_s``.  A saved agent
+            False: the metrics come from the whole record up to ``max_time_s``.  A ``curriculum``
+            (a training device) is dropped: the evaluation is of the problem itself, at 0.02 deg
+            and the full initial randomization.  A saved agent
             (a controller with an ``env_kwargs`` dict, as ``agents.load`` gives) adds the options
             it acts on (``scole_gym.reporting.AGENT_INTERFACE_OPTIONS``: reference, observation,
             actuators, modes, control interval, record length, maneuver), so
@@ -305,6 +307,7 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     # a saved agent (an object with an ``env_kwargs`` dict: agents.load) brings the options it acts on
     kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options("agent", controller), source="env_kwargs")
     kwargs["terminate_on_settle"] = False
+    kwargs.pop("curriculum", None)
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:
         controller = build_controller(controller, env)
