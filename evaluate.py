@@ -291,7 +291,9 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
         for ep in res.episodes:
             ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), flex)
         res.summary["settling_over_flexible_bound"] = _ratio(float(res.summary["settling_time_s"]), flex)
-        out.append({"label": label, "kind": kind, "env_kwargs": kwargs, "bounds": bnd, "result": res})
+        # what it ran on (evaluate drops a curriculum, a training device)
+        ran_on = {k: v for k, v in kwargs.items() if k != "curriculum"}
+        out.append({"label": label, "kind": kind, "env_kwargs": ran_on, "bounds": bnd, "result": res})
     return out
 
 

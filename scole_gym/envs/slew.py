@@ -114,9 +114,10 @@ _DOC = """
     copies its batch steps, so ``steps`` x n in all), so any learner drives it; each episode's
     band and fraction are fixed at its reset. ``env.unwrapped.curriculum_progress``,
     ``set_curriculum_progress(p)`` (for a callback that drives it), ``tolerance_deg`` and
-    ``initial_fraction`` (the current episode's) read and set it; copies and pickles keep it. At
-    p = 1 the env is the one without a curriculum. ``scole_gym.evaluation.evaluate`` always
-    measures at 0.02 deg and drops the option.
+    ``initial_fraction`` (the current episode's) read and set it; copies and pickles keep it
+    (``train.py --resume`` sets it from the run's steps). At p = 1 the env steps as the one
+    without a curriculum. ``scole_gym.evaluation.evaluate`` always measures at 0.02 deg and
+    drops the option.
 
     ## Arguments
 
