@@ -63,7 +63,7 @@ _DOC = """
     about their static deflection at the current attitude: in the laboratory a structure at rest
     at any attitude has none; in orbit it is the elastic energy), ``E_ref`` the energy of a
     first-mode vibration whose LOS amplitude is the tolerance. Default weights: {weights}. Every component is in
-    ``info["reward_components"]``.
+    ``info["reward_components"]``. A curriculum puts its band in place of the 0.02 deg (see Curriculum).
 
     ## Starting State
 

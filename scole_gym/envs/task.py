@@ -794,6 +794,8 @@ class SlewTask:
                     for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
             info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
                         reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
+            if "tolerance_deg" in m:
+                info["tolerance_deg"] = float(m["tolerance_deg"][0])
             return self.observe(m)[0], float(m["reward"][0]), True, False, info
         yl = row.tolist()
         k = k0 + 1

@@ -323,3 +323,25 @@ def test_ars_run_with_a_curriculum_trains_resumes_and_evaluates_without_it(tmp_p
     # a resumed run's fresh envs continue from the steps each copy has taken
     res2 = train.run(["--resume", "--out", out, "--timesteps", str(2 * ITERATION + 1)] + ARGS)
     assert res2["model"].env.curriculum_progress == pytest.approx(3 * ITERATION / 4 / steps)
+
+
+def test_fast_and_batched_paths_agree_with_a_curriculum():
+    cur = {"tolerance_deg": 1.0, "initial": 0.5, "steps": 40, "stages": 4}
+    fast = OrbitSlewEnv(curriculum=cur, randomize=RND, **HOLD)
+    slow = OrbitSlewEnv(curriculum=cur, randomize=RND, **HOLD)
+    slow.task._fast_ok = False  # step_one returns None: the env takes the batched path
+    np.testing.assert_array_equal(fast.reset(seed=8)[0], slow.reset(seed=8)[0])
+    rng = np.random.default_rng(1)
+    seen = set()
+    for t in range(120):
+        a = rng.uniform(-0.3, 0.3, 5).astype(np.float32)
+        of, rf, tef, trf, inf_f = fast.step(a)
+        os_, rs, tes, trs, inf_s = slow.step(a)
+        np.testing.assert_allclose(of, os_, rtol=1e-6, atol=1e-7, err_msg=f"step {t}")
+        assert rf == pytest.approx(rs, rel=1e-9, abs=1e-12)
+        assert (tef, trf, inf_f["settled"], inf_f["tolerance_deg"]) == (tes, trs, inf_s["settled"], inf_s["tolerance_deg"])
+        seen.add(inf_f["tolerance_deg"])
+        if tef or trf:
+            fast.reset()
+            slow.reset()
+    assert len(seen) >= 3  # the band moved through the stages
