@@ -1,20 +1,11 @@
 """Classical baseline controllers for the SCOLE slew environments.
 
-Every controller is built as ``Name.from_env(env)`` from the env's nominal model and its own
-discretization, and acts through the stable-baselines3 interface ``predict(obs, state=None,
-episode_start=None, deterministic=True) -> (action, state)`` (plus ``reset()``), so that
-:func:`scole_gym.evaluation.evaluate` runs it like a trained agent.
-
-* :class:`BangBang` (``"bang-bang"``): the open-loop rigid-body minimum-time slew;
-* :class:`LQR` (``"lqr"``): discrete infinite-horizon LQR about the target, u = -K x;
-* :class:`TrackingLQR` (``"tracking-lqr"``): time-varying LQR along the maneuver (the
-  approach of Meirovitch, Quinn and Norris 1984), reference="bang-bang" only;
-* :class:`TimeOptimal` (``"time-optimal"``): the flexible time-optimal open-loop command (LP over
-  the discretized model, all of the env's actuators) plus LQR feedback; reference="none" only;
-* :class:`LQG` (``"lqg"``): a Kalman filter on the sensors (observation="sensors" only) with the
-  tracking-LQR (reference="bang-bang") or LQR gains;
-* :class:`InputShaped` (``"input-shaped"``): the bang-bang slew convolved with a ZV / ZVD shaper
-  tuned to the dominant modes, plus LQR on the deviation from it; reference="none" only.
+Each is built as ``Name.from_env(env)`` from the env's nominal model and discretization, and acts
+through the stable-baselines3 ``predict(obs, ...) -> (action, state)`` interface (plus
+``reset()``), so :func:`scole_gym.evaluation.evaluate` runs it like a trained agent:
+:class:`BangBang` (``"bang-bang"``), :class:`LQR` (``"lqr"``), :class:`TrackingLQR`
+(``"tracking-lqr"``), :class:`TimeOptimal` (``"time-optimal"``), :class:`LQG` (``"lqg"``),
+:class:`InputShaped` (``"input-shaped"``).  What each is and needs: ``docs/baselines.md``.
 """
 
 from .bang_bang import BangBang, Baseline

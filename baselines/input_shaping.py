@@ -1,37 +1,14 @@
 """Input-shaped bang-bang slew (ZV / ZVD shapers) with LQR feedback on the shaped reference.
 
 The rigid-body bang-bang slew convolved with an impulse sequence (a "shaper", Singer and Seering
-1990) that cancels the residual vibration of the dominant flexible modes, plus feedback that
-regulates the deviation from the shaped trajectory.  For a mode of frequency w (rad/s) and damping
-ratio zeta, with w_d = w sqrt(1 - zeta^2), tau = pi / w_d and K = exp(-zeta pi / sqrt(1 - zeta^2)):
-
-* ZV:  amplitudes [1, K] / (1 + K)                at times [0, tau];
-* ZVD: amplitudes [1, 2K, K^2] / (1 + K)^2        at times [0, tau, 2 tau] (also robust to a
-  frequency error).
-
-Several modes: the shapers are convolved (:func:`convolve_shapers`); :func:`residual_vibration`
-gives what a shaper leaves.  The shaped command is the exact rigid command of the shaped profile,
-
-    M_s(t) = J e theta''_s + theta'_s^2 e x (J e) [- tau_g(C_s(t)) in the laboratory],
-
-theta_s the sum of the time-shifted bang-bangs scaled by the amplitudes.  The amplitudes are
-positive and sum to 1, so M_s stays within ``authority`` (default 0.95) x the limits at the
-bang-bang's alpha, and the slew is longer by the shaper's duration.
-
-Mode selection (``modes=None``): the modes with the largest pointing participation
-``p_j = s_j max_t |f_j(t)| / w_j^2`` (f_j the maneuver's modal forcing, s_j the LOS angle per unit
-modal coordinate: it bounds the residual ``4 sin^2(w_j T / 4) p_j`` a bang-bang leaves), those
-with ``p_j >= threshold`` (default 0.2) x max p, at most ``max_modes`` (default 2).
-
-``terminal_correction=True`` adds a least-squares shuttle-moment correction that brings the
-predicted rigid states exactly to rest at the target (the first-order model drops second-order
-terms of the shaped slew's deviation from the bang-bang nominal).  Feedback:
-``u = u_s[k] - K (x - x_s[k])`` while the shaped command runs, x_s its trajectory on the env's own
-discretized model, then ``u = -K x_target``; K is :class:`baselines.lqr.LQR`'s.
-``feedback=False`` gives the open-loop shaped slew.
+1990) that cancels the residual vibration of the dominant flexible modes, plus the
+:class:`baselines.lqr.LQR` gain on the deviation from the shaped trajectory.
+:func:`zv_shaper`, :func:`zvd_shaper`, :func:`convolve_shapers` and :func:`residual_vibration` are
+the shaper algebra.  The shaper formulas, the mode selection and the terminal correction:
+``docs/baselines.md``; measured settling times: ``docs/results/README.md``.
 
 Requirements: ``reference="none"``, ``observation="state"``, actuators including the shuttle
-moments.  Measured settling times: ``docs/results/README.md``.
+moments.
 """
 
 from __future__ import annotations
@@ -123,22 +100,20 @@ def residual_vibration(amplitudes, times, freq_hz, zeta=0.0):
 
 
 class InputShaped(Baseline):
-    """Shaped bang-bang slew plus LQR on the deviation from it (see the module docstring).
+    """Shaped bang-bang slew plus LQR on the deviation from it (``docs/baselines.md``).
 
     Args (of :meth:`from_env`):
         shaper: ``"zvd"`` (default) or ``"zv"``.
         modes: indices (0-based) of the retained modes to shape; None: automatic selection.
-        max_modes, threshold: the automatic selection (see the module docstring).
+        max_modes, threshold: the automatic selection (the modes with pointing participation
+            >= threshold x the largest, at most max_modes).
         authority: fraction of the shuttle moment limits the shaped command uses (0 < a <= 1).
         feedback: False for the open-loop shaped slew.
-        terminal_correction: add the rigid-state terminal correction (see the module docstring).
-        q, r: the LQR weights (see :mod:`baselines.lqr`).
-
-    Attributes: ``modes``, ``frequencies_hz`` (the shaped modes), ``participation`` (p_j for every
-    retained mode, rad), ``amplitudes``, ``times`` (the shaper), ``duration`` (the shaped slew,
-    s), ``n_shaped`` (its control intervals N_s), ``u_s`` (N_s, n_act), ``x_s`` (N_s + 1, n_x),
-    ``u_rigid`` (N_s, 5: the shaped rigid command before the terminal correction),
-    ``correction`` (N_s, 5), ``lqr`` (the :class:`LQR` design), ``K``.
+        terminal_correction: add the least-squares rigid-state terminal correction.
+        q, r: the LQR weights (see :class:`baselines.lqr.LQR`).
+    Attributes: ``modes``, ``frequencies_hz``, ``participation`` (rad), ``amplitudes``, ``times``,
+    ``duration`` (s), ``n_shaped`` (N_s), ``u_s`` (N_s, n_act), ``x_s`` (N_s + 1, n_x), ``u_rigid``
+    and ``correction`` (N_s, 5), ``lqr`` (the :class:`LQR` design), ``K``.
     """
 
     name = "input-shaped"

@@ -1,71 +1,15 @@
 """LQG: the LQR gains of :mod:`baselines.lqr` on a Kalman filter of the env's sensors.
 
-For ``observation="sensors"`` (14 readings: shuttle and reflector rate gyros, accelerometers at
-the mast root and at the reflector c.m., and the 2-axis LOS sensor; see
-:mod:`scole_gym.envs.sensors`).  Everything is built from the env's *nominal* model and its own
-discretization, the object the perturbation env steps:
+For ``observation="sensors"`` (the 14 readings of :mod:`scole_gym.envs.sensors`).  Everything is
+built from the env's *nominal* model and its own discretization (the object the perturbation env
+steps).  The filter is a time-varying Kalman filter run online, predicting with the feedback
+actually applied (decoded and saturated as the env does) and evaluating the LOS sensor exactly
+(an EKF in those two rows); ``gain="tracking"`` (default for ``reference="bang-bang"``) uses
+:class:`~baselines.lqr.TrackingLQR`, ``gain="lqr"`` the steady-state :class:`~baselines.lqr.LQR`
+(the only choice for ``reference="none"``).  Process noise: :data:`DEFAULT_PROCESS_NOISE`.
 
-    x[k+1] = Phi[k] x[k] + Gamma[k] du[k] + c[k]
-    (``model.perturbation(maneuver, dt, max_time_s + dt, feedforward=feedforward)`` of the env's problem)
-
-Measurement model (derived from :func:`scole_gym.envs.sensors.sensor_readings`; ``tests/baselines``
-checks it against the env's own noise-free readings).  The reading at t_k is taken after the step
-into x_k, with the feedback du_{k-1} held over the last interval (``task.last_du``; 0 at the reset):
-
-* gyros (6), exactly linear: ``domega`` and ``domega + Psi_tip eta_dot``;
-* accelerometers (6), exactly linear in the state derivative ``w' = [domega', zeta'']`` (the velocity
-  rows of the continuous model at the instant, ``A(t_k) x_k + B(t_k) du_{k-1} + d(t_k)``, from
-  ``pm.grid_coefficients()``): orbit ``a_root = (S0 x domega' - P eta'')/m``, lab
-  ``a_root = cable_tip ec'' + domega' x r_O``; reflector ``a_root + domega' x r_R + Phi_R eta''``.
-  So they are ``S (A_k x + B_k du + d_k)`` with a constant 6 x (3 + n_p) matrix S: rows
-  ``H_acc[k] = S A_k`` (velocity rows), ``D_acc[k] = S B_k``, offset ``S d_k`` (on both dynamics
-  the env reports the deviation of the angular acceleration from the nominal omega0'(t));
-* LOS (2): body x, y of ``exp(skew dphi) r / |r| - C0(t_k) l_target``, r = r_base + Phi_los zeta.
-  Linearized about the nominal: ``-skew(r_hat)`` on dphi, ``(I - r_hat r_hat') Phi_los / |r|`` on
-  zeta, offset ``r_hat - C0(t_k) l_target`` (up to 20 deg during the slew: known, subtracted).  The
-  filter evaluates this sensor exactly and relinearizes it about the predicted estimate (an EKF in
-  these two rows only); for the small deviations of ``reference="bang-bang"`` that is the linear
-  Kalman filter to rounding.
-
-The observation is ``asinh(y / sensor_scale) / asinh(1000)`` (float32) then the two time entries;
-it is inverted exactly (the step index comes from the ``t / max_time_s`` entry).
-
-Noise: measurement covariance ``R = diag(sigma^2)`` from the problem's ``sensor_noise`` (1 sigma per
-sensor kind), plus a floor for the float32 observation (``(1e-6 sensor_scale)^2 + (6e-7 |y|)^2``,
-so that zero noise is allowed).  Process noise (documented choice, dimensionless, see
-:data:`DEFAULT_PROCESS_NOISE`): a white disturbance on all five actuator channels of
-``input`` x the limit (1 sigma, held over each interval; it enters through Gamma[k]) plus a white
-state noise of ``state`` x the observation's state scale on every state.  The defaults (1e-3 and
-1e-5) stand for unmodelled loads and the linearization error of the nonlinear plant; on the
-perturbation plant the model is exact and any small values work.
-
-Filter: time-varying Kalman filter (the model is time-varying during the slew and the
-accelerometer rows are too), run online: at each step, predict with the last *applied* feedback
-(the action this controller sent, decoded and saturated exactly as the env does: float32, clip
-to [-1, 1], times u_max, clip to the problem's ``du_lo/du_hi``), then update with the measurement (Joseph
-form, in scaled coordinates x / state_scale and y / sigma).
-
-Initial estimate (``reset()``): the env's nominal initial deviation (zero for a slew, the hold's
-initial ringing for ``maneuver="hold"``, ``SlewProblem.initial_state()``),
-covariance ``diag(s^2 / 3 + 1e-6) state_scale^2`` with s = ``randomize["initial"]`` (the env adds
-``s state_scale U(-1, 1)`` to each entry).
-
-Gains (``gain=``):
-
-* ``"tracking"`` (default for ``reference="bang-bang"``): the time-varying affine
-  :class:`~baselines.lqr.TrackingLQR` along the maneuver, ``du = -K_k x_hat - f_k``: with the
-  Kalman filter this is the LQG-optimal (certainty-equivalent) controller of the affine
-  time-varying model, input limits aside;
-* ``"lqr"``: the steady-state post-maneuver :class:`~baselines.lqr.LQR` gain ``du = -K x_hat``
-  (the only choice for ``reference="none"``, where the estimate, a deviation from the bang-bang
-  nominal, is converted to the target-relative state that LQR regulates, as the env does for
-  ``observation="state"``).
-
-The LQR designs are the classes of :mod:`baselines.lqr` themselves (built on a copy of the env's problem that
-reports ``observation="state"``); no Riccati code is repeated here.
-
-The filter is built on the linear model; on the nonlinear plant that model is the approximation.
-Measured settling times: ``docs/results/README.md``.
+The measurement model, the noise, the initial estimate and the gains in detail:
+``docs/baselines.md``; measured settling times: ``docs/results/README.md``.
 """
 
 from __future__ import annotations

@@ -1,41 +1,17 @@
 """Linear-quadratic regulators on the environment's own discretized perturbation model.
 
-Both controllers are designed from the env's *nominal* model and its own discretization,
-``model.perturbation(problem.maneuver, dt, problem.max_time_s + dt, feedforward=problem.feedforward)``
-(the very object the perturbation env steps, from the model's cache): x[k+1] = Phi[k] x[k] +
-Gamma[k] du[k] + c[k].  They read the state from the observation
-(``x = sinh(obs[:n_x] asinh(1000)) state_scale``, so ``observation="state"`` is required) and the
-step index from its time entry.
-
-Cost (no factor 0.5 anywhere: the Riccati solution P is the cost-to-go itself)
+Both are designed from the env's *nominal* model and its own discretization, x[k+1] = Phi[k] x[k]
++ Gamma[k] du[k] + c[k] (the very object the perturbation env steps).  They read the state from
+the observation (so ``observation="state"`` is required) and the step index from its time entry.
+The cost, in units of the observation scales and the actuator limits (no factor 0.5: P is the
+cost-to-go itself), is
 
     J = sum_k  x_k' Q x_k + u_k' R u_k,     Q = diag(q / state_scale^2),  R = diag(r / u_max^2)
 
-with u the feedback on the env's actuators (physical units) and q, r dimensionless weights in
-units of the observation scales (one scale = the 0.02 deg tolerance or the modal amplitude, rate
-or energy that produces it; see ``SlewProblem.state_scale``) and of the actuator limits.  For the
-infinite-horizon regulator, ``x0' P x0`` is the cost of u = -K x from x0 when c = 0.  The Riccati
-equations are solved in those scaled coordinates (z = x / state_scale, v = u / u_max), which keeps
-them well conditioned; ``.K``, ``.P``, ``.Q``, ``.R`` are returned in physical units.
-
-Default weights (:data:`DEFAULT_Q`, :data:`DEFAULT_R`): q = 10 on the attitude error and on its
-rate, 1 on the elastic coordinates and rates (one scale of a mode is the amplitude whose LOS
-error is the tolerance or whose energy is the reference energy, whichever is smaller), r = 1 on
-every actuator (chosen on orbit ``roll20``: ``docs/results/README.md``).
-
-The forcing c[k]:
-
-* :class:`LQR` is a pure state regulator, u = -K x: it ignores c (after the maneuver c is the
-  small gravity-gradient torque and its static deflection in orbit, zero in the laboratory, and
-  during the slew it is the excitation of the maneuver) and rejects it as a disturbance.  The
-  steady offset this leaves is far below the tolerance in orbit (the gravity-gradient torque is
-  ~1e-3 of the moment limit).  ``cancel_bias=True`` adds the optimal constant feedforward of the
-  post-maneuver model (the affine term of the average-cost LQ problem with constant c), which
-  removes that offset.
-* :class:`TrackingLQR` includes c[k] (``affine=True``, the default): it solves the finite-horizon
-  LQ problem of the affine time-varying model exactly, so it anticipates the maneuver's known
-  excitation of the modes (value function x'P_k x + 2 s_k'x + const; u_k = -K_k x - f_k).  With
-  ``affine=False`` it is the plain time-varying regulator u_k = -K_k x.
+with the default weights :data:`DEFAULT_Q`, :data:`DEFAULT_R`.  :class:`LQR` is a state regulator
+that rejects the forcing c as a disturbance; :class:`TrackingLQR` includes c exactly (the
+affine time-varying LQ problem).  The design in detail: ``docs/baselines.md``; the measurements
+behind the default weights: ``docs/results/README.md``.
 """
 
 from __future__ import annotations
@@ -141,31 +117,18 @@ def pointing_equilibrium(model, A, B, c, state_scale, u_max):
 class LQR(Baseline):
     """Discrete infinite-horizon LQR about the target: u = -K x.
 
-    Designed on the env's discretization of one control interval after the maneuver has ended
-    (``design_step``, default the first interval entirely after it; for a hold, step 0), where the
-    model is time-invariant (exactly in the laboratory and without gravity gradient; up to the
-    slow twice-orbital-rate variation of the gravity gradient otherwise).
-
-    With ``reference="bang-bang"`` it regulates the deviation from the nominal maneuver
-    throughout, during the slew too, with this post-maneuver gain (the env adds it to the
-    bang-bang command and saturates the total).  With ``reference="none"`` the observation is
-    relative to the target, so it is a saturating regulator that flies the whole slew.
+    Designed on one control interval after the maneuver (``design_step``), where the model is
+    time-invariant.  With ``reference="bang-bang"`` it regulates the deviation from the nominal
+    maneuver throughout; with ``reference="none"`` it flies the whole slew (``docs/baselines.md``).
 
     Args:
-        q: state weights (see module docstring): scalar, (n_x,) array or dict of groups.
-        r: input weights, scalar or one per env actuator.
+        q: state weights (in observation scales): scalar, (n_x,) array or dict of groups.
+        r: input weights (in actuator limits), scalar or one per env actuator.
         cancel_bias: add the optimal constant feedforward for the post-maneuver forcing c.
         design_step: the step index whose (Phi, Gamma) are used.
-        setpoint: ``"equilibrium"`` (default) regulates to the equilibrium
-            (x*, u*) of the post-maneuver model whose line of sight points at the target, the
-            least-norm one in scale units: x* = Phi x* + Gamma u* + c and G x* = 0 (G the
-            linearized LOS error). In orbit x* is ~0 (the gravity-gradient torque); in the
-            laboratory the tilted article sags differently from the upright one, so eta = 0 is
-            not an equilibrium there and x = 0 would take reflector forces beyond their limits.
-            ``"zero"`` regulates x to 0.
-
-    Attributes: ``K`` (n_act, n_x), ``P`` (n_x, n_x), ``Q``, ``R`` (physical units), ``u_bias``
-    (the constant feedforward, zeros unless ``cancel_bias``), ``A``, ``B`` (the design model).
+        setpoint: ``"equilibrium"`` (default): the post-maneuver equilibrium (x*, u*) that
+            points at the target (the tilted laboratory article sags); ``"zero"``: x = 0.
+    Attributes: ``K``, ``P``, ``Q``, ``R`` (physical units), ``u_bias``, ``A``, ``B``.
     """
 
     name = "lqr"
@@ -253,18 +216,10 @@ class TrackingLQR(LQR):
     """Time-varying discrete LQR along the maneuver, reference="bang-bang": the approach of
     Meirovitch, Quinn and Norris (1984).
 
-    The Riccati recursion runs backward over the env's whole discretized horizon
-    (``pm.n_steps`` intervals, through the maneuver and after it), from the steady-state P of
-    :class:`LQR` at its end:
-
-        K_k = (R + G_k' P_{k+1} G_k)^-1 G_k' P_{k+1} Phi_k
-        P_k = Q + Phi_k' P_{k+1} (Phi_k - G_k K_k)
-
-    giving K_k for every step, and the steady-state K beyond the horizon.  With ``affine=True``
-    the known forcing c_k is included exactly (s_N = the post-maneuver affine term):
-
-        f_k = (R + G_k' P_{k+1} G_k)^-1 G_k' (P_{k+1} c_k + s_{k+1}),   u_k = -K_k x_k - f_k
-        s_k = (Phi_k - G_k K_k)' (P_{k+1} c_k + s_{k+1})
+    The Riccati recursion runs backward over the env's whole discretized horizon from the
+    steady-state P of :class:`LQR`, giving K_k for every step (the steady-state K beyond it).
+    With ``affine=True`` (default) the known forcing c_k is included exactly:
+    u_k = -K_k x_k - f_k.  The recursion: ``docs/baselines.md``.
 
     Attributes (physical units): ``K_t`` (n_steps, n_act, n_x), ``u_ff`` (n_steps, n_act) the
     feedforward -f_k (zeros if ``affine=False``), ``P0`` (the cost-to-go matrix at step 0), and

@@ -1,46 +1,17 @@
 """The flexible time-optimal slew (the LP of :func:`scole_gym.bounds.flexible_min_time`) with LQR
 feedback on the deviation from its predicted trajectory.
 
-Zero order: the open-loop command of the flexible time-optimal LP for the env's actuators and
-control interval, on the env's own discretized perturbation model (linearized about the bang-bang
-slew, command not applied: ``model.perturbation(maneuver, dt, max_time_s + dt,
-feedforward=False)``), using only ``margin`` (default 95 %) of each limit so that the feedback
-keeps the rest.  The LP ends at the pointing equilibrium (x*, u*) of :class:`~baselines.LQR`
-(``target_offset``; ~0 in orbit, a different sag and a holding command in the laboratory).
-Modes above the Nyquist frequency of the control interval are left free at its end
-(:func:`scole_gym.bounds.constrained_states`).
-
-Path: the LP model's terms linear in the deviation include the gyroscopic coupling with the
-nominal rate, whose true counterpart is quadratic, and a feasibility LP free to choose its path
-can lean on them far from the eigen-axis path (where the model does not hold, and where the env
-may declare a divergence).  A plan is *usable* when its predicted pointing error stays 10 deg
-inside the env's divergence limit and, on the nonlinear dynamics, its shooting correction (below)
-brings the terminal miss below ``USABLE_MISS`` (one scale unit).  The LP without a path constraint is tried first; where it is not usable, the LP with
-``path_limit`` (:func:`~scole_gym.bounds.flexible_min_time`) of each of ``path_limit_deg`` in
-turn; the first usable plan is kept, else the best one (usable, then smallest terminal miss,
-then shortest).
-
-First order: ``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs (k < N), with x and
-x_lp in the LP model's coordinates (the perturbation state about the slew it is linearized
-about), and ``u = u* - K (x_target - x*)`` afterwards (x_target: the observation's state,
-relative to rest at the target).  K is the discrete infinite-horizon LQR
-(``scipy.linalg.solve_discrete_are``) of the model at rest at the target (the first control
-interval after the bang-bang maneuver), with
-
-    Q = diag(q / state_scale^2),  R = diag(r / u_max^2)
-
-(defaults q = 1, r = 1: one unit of cost per observation scale and per actuator limit), solved
-in those scaled coordinates.
-
-On ``dynamics="nonlinear"`` (with ``correct=True``) the LP command is corrected for the
-nonlinear plant, from the nominal model and the env's own integrator only: the LP is re-solved
-about an eigen-axis bang-bang slew as fast as its own (``relinearize``, :meth:`TimeOptimal.
-_relinearize`), then its terminal target is shifted by the nonlinear miss and the LP re-solved
-for the command nearest the previous one until the miss is below ``tolerance``
-(:meth:`TimeOptimal._correct_for_nonlinear`); the feedback then tracks the nonlinear prediction.
-Measured settling times and shooting histories: ``docs/results/README.md``.
+Zero order: the open-loop command of the flexible time-optimal LP on the env's own discretized
+perturbation model, using only ``margin`` (default 95 %) of each limit so that the feedback keeps
+the rest, ending at the pointing equilibrium of :class:`~baselines.LQR`.  Where that plan is not
+usable (its predicted path nears the env's divergence limit, or its nonlinear correction misses),
+the LP is solved again with a bound on the path (``path_limit_deg``).  First order:
+``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs, then LQR about the target.  On
+``dynamics="nonlinear"`` (``correct=True``) the LP command is corrected for the nonlinear plant by
+shooting with the env's own integrator.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
+Design: ``docs/baselines.md``; measured settling times: ``docs/results/README.md``.
 """
 
 from __future__ import annotations
@@ -73,30 +44,20 @@ _CORRECTIONS = {}
 
 
 class TimeOptimal(Baseline):
-    """Flexible time-optimal open-loop slew plus LQR tracking (see the module docstring).
+    """Flexible time-optimal open-loop slew plus LQR tracking (``docs/baselines.md``).
 
     Args (of :meth:`from_env`):
         margin: fraction of each actuator limit the LP command may use (0 < margin <= 1).
-        q: state weight(s) in observation-scale units: scalar or (n_x,) array.
-        r: input weight(s) in actuator-limit units: scalar or one per env actuator.
-        correct: on ``dynamics="nonlinear"``, correct the LP command for the nonlinear plant by
-            shooting (see :meth:`_correct_for_nonlinear`); False: the linear LP command as is.
-        max_iterations: shooting iterations at most.
-        tolerance: the shooting stops once the terminal miss is below this (observation-scale
-            units, default 0.1).
-        relinearize: on ``dynamics="nonlinear"`` (with ``correct``), solve the LP on the model
-            linearized about an eigen-axis bang-bang slew of the LP's own duration instead of the
-            env's slower one (:meth:`_relinearize`); False: about the env's bang-bang slew.
-        path_limit_deg: the path limits (deg, largest deviation of the LP's attitude from the
-            eigen-axis path) tried in turn where the LP without one is not usable (see the
-            module docstring): an angle, a sequence of them, None (never limit the path) or
-            ``"auto"`` (:data:`DEFAULT_PATH_LIMIT_DEG`: 5 deg with the shooting correction, else
-            15 then 5 deg).
-
-    Attributes: ``path`` (the path limit of the plan kept, rad, or None), ``path_limits``,
-    ``bound`` (the LP result at this margin: ``min_time_s``, ``n_steps``, ...),
-    ``n_lp`` (its N), ``u_lp`` (N, n_act), ``x_lp`` (N + 1, n_x), ``K`` (n_act, n_x, physical
-    units), ``A``, ``B`` (the LQR design model), ``closed_loop_spectral_radius``.
+        q, r: state and input weights (observation scales, actuator limits), as for LQR.
+        correct: on ``dynamics="nonlinear"``, correct the LP command by shooting
+            (:meth:`_correct_for_nonlinear`); False: the linear LP command as is.
+        max_iterations, tolerance: the shooting's iterations, and the miss that stops it.
+        relinearize: with ``correct``, solve the LP about an eigen-axis bang-bang slew of its own
+            duration (:meth:`_relinearize`); False: about the env's bang-bang slew.
+        path_limit_deg: path limits (deg from the eigen-axis path) tried in turn where the free LP
+            is not usable: an angle, a sequence, None, or ``"auto"`` (:data:`DEFAULT_PATH_LIMIT_DEG`).
+    Attributes: ``path``, ``path_limits``, ``bound`` (the LP result), ``n_lp``, ``u_lp``, ``x_lp``,
+    ``K``, ``A``, ``B``, ``closed_loop_spectral_radius``.
     """
 
     name = "time-optimal"
