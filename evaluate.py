@@ -1,41 +1,15 @@
 """Evaluate baselines (and saved agents) on a SCOLE slew environment and compare them with the
 lower bounds.
 
-    python evaluate.py --env scole_gym/OrbitSlew-v0 \\
-        --controllers bang-bang,lqr,tracking-lqr,time-optimal[,PATH_TO_AGENT] \\
+    python evaluate.py --env scole_gym/OrbitSlew-v0 \
+        --controllers bang-bang,lqr,tracking-lqr,time-optimal[,PATH_TO_AGENT] \
         --episodes N --out DIR [--env-kwargs JSON] [--seed S] [--no-progress]
 
-``--env`` is ``scole_gym/OrbitSlew-v0`` (default) or ``scole_gym/LabSlew-v0`` (``orbit`` / ``lab``
-are accepted too).  Every controller runs ``--episodes`` fixed-length episodes
-(:func:`scole_gym.evaluation.evaluate`: ``terminate_on_settle=False``, records to
-``max_time_s``; episode i is reset with seed ``S + i``) on an environment made with
-``--env-kwargs`` plus the options that controller needs (``baselines.ENV_OPTIONS``, e.g.
-``reference="none"`` for ``time-optimal``).  A user option that contradicts what a controller
-needs is an error, not silently overridden (:func:`scole_gym.reporting.controller_env_kwargs`).
-
-A controller that is not a baseline name is taken as a path to a saved agent, loaded with
-``agents.load(path)`` (the project's ``agents`` package).  If the loaded object has an
-``env_kwargs`` dict attribute (the options it was trained with), those that define its
-observation and action (``scole_gym.reporting.AGENT_INTERFACE_OPTIONS``: maneuver, reference,
-observation, actuators, n_modes, control_dt, max_time_s) are the options it needs (merged like a
-baseline's);
-the others (dynamics, randomize, terminate_on_settle, ...) are conditions of the training, and
-the evaluation's own (``--env-kwargs``) apply to every controller alike.
-
-Written to ``--out``:
-
-* ``results.md``: the lower bounds (rigid and flexible time-optimal for the env's actuators and
-  control interval, and the rigid shuttle-only bang-bang time; :func:`scole_gym.bounds.lower_bounds`)
-  and a table with one row per controller of the summary metrics (means over the episodes); the
-  table is printed to stdout too;
-* ``results.csv``: one row per controller per episode, every scalar metric plus the ratio of the
-  settling time to the flexible bound;
-* ``pointing_error.png``, ``elastic_energy.png``, ``commands.png``: the first episode of every
-  controller (pointing error on a log scale with the 0.02 deg line; elastic energy; each
-  actuator's command over its limit, with the +-1 lines).
-
-User errors (unknown controller or env, bad JSON, conflicting options, invalid env options)
-exit with status 2 and a message (``argparse``'s ``parser.error``).
+Every controller runs ``--episodes`` fixed-length episodes (:func:`scole_gym.evaluation.evaluate`)
+on an env made with ``--env-kwargs`` plus the options that controller needs; a controller that is
+not a baseline name is a path to a saved agent (``agents.load``).  Writes ``results.md`` (the
+bounds and the table of summary metrics, also printed), ``results.csv`` and the plots of the
+first episode to ``--out``; user errors exit with status 2.  In detail: ``docs/training.md``.
 """
 
 from __future__ import annotations

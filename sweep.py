@@ -5,62 +5,11 @@
     python sweep.py sweeps/orbit_ppo_seeds.yaml --resume          # continue an interrupted sweep
     python sweep.py sweeps/orbit_ppo_seeds.yaml --address HEAD:6379 --storage /mnt/nfs/sweeps
 
-Every trial is one ``train.run([...])`` -- the same training, checkpoints and final evaluation as
-``python train.py`` -- in its own run directory, with its own seed, the sweep's budget and the
-trial's hyperparameters, run by Ray Tune as a function trainable on one CPU.  It then reports the
-evaluator's summary metrics of the trained agent (``train.py``'s final evaluation: ``eval.episodes``
-fixed-length episodes from seed 0 on the agent's own options, as ``python evaluate.py`` runs it);
-the sweep ranks the trials by the description's ``metric``.  ``train.py --no-baselines`` is passed: the baselines
-score the same in every trial (``python evaluate.py`` compares the best agent with them).
-
-Sweep description (YAML mapping; relative paths are relative to the file's directory)::
-
-    algo: ppo                        # required: ppo | sac | ars
-    env: scole_gym/OrbitSlew-v0      # required: an env id (OrbitSlew-v0, LabSlew-v0, orbit, lab)
-    env_kwargs: {maneuver: roll20}   # optional: merged over the hyperparameter file's env_kwargs
-    hyperparams_file: FILE.yml       # optional: the base set (default agents/hyperparams/<Env>_<algo>.yml)
-    overrides: {n_envs: 4}           # optional: fixed hyperparameters over the base set
-    seeds: [0, 1, 2]                 # required: training seeds, crossed with the grid
-    timesteps: 49152                 # required: the training budget of every trial (env steps; PPO
-                                     # trains whole rollouts of n_steps x n_envs)
-    eval: {every: 24576, episodes: 3, seed: 1000}   # optional: over the base set's eval
-    search:                          # optional: the hyperparameters searched
-      learning_rate: [1.0e-4, 3.0e-4]               # a list: a grid (every value)
-      clip_range: {grid: [0.1, 0.2]}                # the same, spelled out
-      gae_lambda: {type: choice, values: [0.9, 0.95]}      # random search: one value per sample
-      ent_coef: {type: uniform, low: 0.0, high: 0.01}
-      max_grad_norm: {type: loguniform, low: 0.1, high: 1.0}
-      n_epochs: {type: randint, low: 3, high: 11}   # integers low <= n < high
-      policy_kwargs.log_std_init: {type: uniform, low: -3.0, high: -1.0}
-      env_kwargs.maneuver: [roll20, pitch90]        # maneuvers and configurations too
-    num_samples: 1                   # optional: repeats of the whole grid, random values drawn anew
-    metric: settling_time_s          # required: one of SWEEP_METRICS (the evaluator's summary)
-    mode: min                        # optional: min | max (default: max for return and
-                                     # settled_fraction, min for the others)
-    plots: true                      # optional: train.py's plots in every run directory
-    max_concurrent_trials: 8         # optional: at most this many trials at once (default: one per CPU)
-
-Keys of ``overrides`` and ``search`` name hyperparameters of the base set (:mod:`agents.hyperparams`;
-a dotted key sets one entry of a mapping); ``timesteps`` and ``eval`` are not searched.  A value
-that train.py or stable-baselines3 rejects fails that trial only; it is recorded with its error.
-There are ``len(seeds) x (product of the grid sizes) x num_samples`` trials.
-
-Ranking: by ``metric`` in ``mode``, an infinite settling time after every finite one, ties to the
-higher ``return`` and then to the earlier trial; failed and unfinished trials are not ranked.
-
-Output, in ``--out DIR`` (default ``runs/sweeps/<file name>``): ``results.csv`` / ``results.md``
-(one row per trial: status, rank, seed, settings, every metric of :data:`SWEEP_METRICS`, steps,
-wall time, error), ``best/`` (the best trial's run directory, loadable with ``agents.load``, and
-``best.json`` with the ``train.py`` command that repeats it), ``runs/<trial id>/`` (every trial's
-run directory) and ``sweep.json`` (the validated description, checked on ``--resume``).
-
-``--resume`` restores an interrupted sweep (finished trials are kept; unfinished ones continue
-their checkpoints; failed ones run again only with ``--retry-errored``); ``--overwrite`` starts
-over.  Exit status: 0 when every trial ran, 1 if none succeeded, 130 when interrupted.  Ray
-clusters and shared storage (``--address``, ``--storage``): README, "Scaling out with Ray".
-
-``sweep.run("sweeps/FILE.yaml", out=...)`` (or a description dict) does what ``python sweep.py``
-does and returns a dict (``rows``, ``best``, ``out``, ``table``, ``complete``, ``experiment``).
+Every trial is one ``train.run([...])`` in its own run directory, with its own seed, the sweep's
+budget and the trial's hyperparameters; the sweep ranks the trials by the evaluator's metric the
+description names.  ``sweep.run("sweeps/FILE.yaml", out=...)`` does what ``python sweep.py`` does.
+The description's schema, the ranking, the outputs and ``--resume``: ``docs/training.md``; Ray
+clusters and shared storage: README, "Scaling out with Ray".
 """
 
 from __future__ import annotations
@@ -845,7 +794,7 @@ def sweep_trial_fn():
 
 def build_parser():
     ap = argparse.ArgumentParser(prog="python sweep.py", description=__doc__.splitlines()[0],
-                                 epilog="The description's schema, outputs and resume: see the module docstring (pydoc sweep).")
+                                 epilog="The description's schema, outputs and resume: docs/training.md.")
     ap.add_argument("sweep", metavar="FILE.yaml", help="the sweep description (e.g. sweeps/orbit_ppo_seeds.yaml)")
     ap.add_argument("--out", default=None, help="sweep directory (default runs/sweeps/<file name>)")
     ap.add_argument("--resume", action="store_true", help="continue the sweep in --out: finished trials are not run again")

@@ -5,52 +5,12 @@
     python train.py --env LabSlew-v0 --env-kwargs '{"maneuver": "roll20", "n_modes": 6}'
     python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml   # a pure policy, no base
     python train.py --resume                           # continue runs/OrbitSlew-v0_ars_0
-    python train.py --algo ppo                         # residual PPO over TimeOptimal
-    python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ars.yml   # a pure linear policy
 
-The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or, where there is none,
-as for ARS, ``agents/hyperparams/pure/<EnvName>_<algo>.yml``; or ``--hyperparams``),
-with the command-line overrides applied; the resolved set is saved in the run directory.  The
-default agent is residual: its action is a correction, ``residual.scale`` (a fraction of the
-actuator limits) at most, added to a stabilizing base controller (``--residual``).
-
-``--out DIR`` (default ``runs/<EnvName>_<algo>_<seed>``) receives ``model.zip``,
-``vecnormalize.pkl`` (observation/return normalization statistics), ``config.json`` (algorithm,
-env id, env kwargs, residual base, observation transform: what ``agents.load`` needs), ``hyperparams.yml``, ``tb/``
-(TensorBoard), ``checkpoints/`` (atomic; ``latest.json`` names the last one and its step count),
-``eval_log.csv`` (the periodic evaluations on the training env options, ``eval.episodes`` from
-``eval.seed``: the learning curve), ``train_log.csv`` (one row per training session: steps, wall
-time, steps per second), ``evaluation.md`` / ``evaluation.csv`` (the final comparison with the
-baselines, run as ``python evaluate.py`` runs it on the run directory: ``eval.episodes``
-fixed-length episodes from seed 0, every controller on the agent's maneuver, actuators, modes,
-control interval and record length plus the options it needs; ``evaluation.md`` states the seeds,
-the options and the equivalent ``evaluate.py`` command above the table), ``best/`` (the model of the highest periodic
-evaluation return so far, a loadable run directory; also in the table when it is not the final
-one) and the plots ``pointing_error.png`` and ``learning_curve.png``.
-
-``--no-baselines`` evaluates only the agent at the end (``evaluation.md`` / ``.csv`` then hold the
-agent's rows alone): what ``sweep.py`` uses, since the baselines score the same in every trial.
-
-``--timesteps`` is the total budget of the run: ``--resume`` trains until the model has seen that
-many steps (so an interrupted run resumed with the same arguments completes its budget; pass a
-larger ``--timesteps`` to train further).  Training runs in whole rollouts (PPO: ``n_envs x
-n_steps`` steps per update; SAC: ``n_envs x train_freq``), so the steps left are rounded up to a
-whole number of them; the start message says so and the progress bar counts the rounded steps.
-ARS (``--algo ars``: sb3-contrib's Augmented Random Search, :class:`agents.ars.BatchedARS`, from
-the ``contrib`` extra) trains whole iterations -- ``2 n_delta`` candidates x ``n_eval_episodes``
-episodes, whose lengths are not known in advance (an episode ends when it settles) -- until
-the model has seen at least the budget, so its last iteration overshoots it; its bar counts
-the model's steps towards the budget.
-Ctrl-C or SIGTERM saves a checkpoint (and ``model.zip``) first.
-
-Mistakes in the command line, the hyperparameter file or the env options (``--env-kwargs``, which
-are checked by building the env and its residual base before anything is written) end with
-``python train.py: error: ...`` and exit status 2.
-
-Programmatic use: ``train.run(argv)`` does everything ``python train.py`` does -- :func:`build` or
-:func:`resume`, :func:`train`, :func:`report` -- and returns a dict (``out``, ``model``,
-``num_timesteps``, ``steps_per_s``, ``rows``, ``table``); ``callbacks`` adds SB3 callbacks to the
-training.
+The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``--hyperparams``)
+with the command-line overrides; the run directory (``--out``) receives the model, checkpoints,
+logs, the final comparison with the baselines and the plots.  ``train.run(argv)`` does what
+``python train.py`` does (:func:`build` or :func:`resume`, :func:`train`, :func:`report`).
+The run directory's files, the budget and resuming: ``docs/training.md``.
 """
 
 from __future__ import annotations

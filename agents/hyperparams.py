@@ -1,65 +1,17 @@
 """Hyperparameters: YAML files in the rl-zoo3 layout, one per environment id and algorithm.
 
-``agents/hyperparams/<EnvName>_<algo>.yml`` (for example ``OrbitSlew-v0_ppo.yml``) loads in
-rl-zoo3 as it is::
-
-    python -m rl_zoo3.train --algo ppo --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \\
-        -conf agents/hyperparams/OrbitSlew-v0_ppo.yml
-
-and in ``train.py`` (:func:`load_hyperparams`).  The file holds two top-level mappings:
-
-* one keyed by the full environment id (``scole_gym/OrbitSlew-v0``), which rl-zoo3 reads:
-
-  - the stable-baselines3 constructor arguments of the algorithm (``learning_rate``,
-    ``batch_size``, ``n_steps``, ``gamma``, ``buffer_size``, ...); ``learning_rate: lin_3e-4`` is
-    a linear schedule from 3e-4 to 0;
-  - ``policy`` (default ``MlpPolicy``) and ``policy_kwargs``, a mapping or, as rl-zoo3 writes it,
-    a string such as ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``
-    (``activation_fn``: ``nn.Tanh``, ``nn.ReLU``, ``nn.ELU``, ``nn.LeakyReLU``; in a mapping
-    also the names ``tanh``, ``relu``, ``elu``, ``leaky_relu``);
-  - ``n_timesteps``: the total training budget (environment steps, all envs together);
-  - ``n_envs``: parallel environments, in one process (``vec_env`` below says how);
-  - ``normalize``: ``false``, ``true`` or ``{norm_obs, norm_reward, clip_obs, clip_reward}``
-    (``VecNormalize``; its ``gamma`` is the algorithm's);
-  - ``env_kwargs``: keyword arguments of the environment (JSON-serializable values only);
-  - ``env_wrapper``: the residual controller, as rl-zoo3 spells a wrapper with arguments::
-
-        env_wrapper:
-          - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
-
-    ``base_controller`` is one of :data:`agents.residual.BASES`, or null for a pure policy whose
-    authority is reduced to ``scale`` (a fraction of the limits); ``base_kwargs`` are passed to
-    the base.  Without a wrapper the policy acts on the env's own action (a pure policy).
-
-* ``train.py`` (:data:`PROJECT_SECTION`), read by this project and ignored by rl-zoo3:
-
-  - ``vec_env``: ``dummy`` (default: SB3's ``DummyVecEnv`` of single envs, as rl-zoo3 trains)
-    or ``batched`` (every copy in one native batched env, :class:`agents.batched.BatchedVecEnv`:
-    the same episodes at several times the steps per second);
-
-  - ``eval``: ``{every: steps, episodes: n, seed: s}`` for the periodic evaluation with
-    ``scole_gym.evaluation.evaluate``;
-  - ``checkpoint_every``: steps between checkpoints (default: ``eval.every``);
-  - ``save_replay_buffer``: off-policy algorithms: keep the replay buffer in the checkpoints so
-    that ``--resume`` continues with it (default true);
-  - ``observation_transform``: what the policy observes: ``asinh`` (default, the env's own
-    observation) or ``linear`` (:func:`agents.wrappers.linear_observation`: the asinh undone, in
-    tolerance units, so that a linear policy is a linear state feedback), on either ``vec_env``;
-    the run's ``config.json`` records it and :func:`agents.load` applies it.  rl-zoo3 does not
-    read this section, so it trains on the env's own observation.
-
-ARS (``algo: ars``, :class:`agents.ars.BatchedARS`, the ``contrib`` extra) takes ``n_delta``,
-``n_top`` (<= ``n_delta``, default ``n_delta``), ``learning_rate``, ``delta_std`` (numbers or
-``lin_<x>`` schedules), ``n_eval_episodes``, ``zero_policy``, ``alive_bonus_offset`` and
-``policy: LinearPolicy`` (the default and the only one batched); it always trains on the batched
-env (``vec_env`` batched, the default for ARS) of ``n_envs = 2 n_delta n_eval_episodes`` copies,
-which is derived (an ``n_envs`` that disagrees is an error), and without normalization.
+``agents/hyperparams/<EnvName>_<algo>.yml`` loads in rl-zoo3 as it is and in ``train.py``
+(:func:`load_hyperparams`).  It holds two top-level mappings: one keyed by the full environment id
+(the stable-baselines3 arguments, ``policy``/``policy_kwargs``, ``n_timesteps``, ``n_envs``,
+``normalize``, ``env_kwargs`` and the residual as ``env_wrapper``), which rl-zoo3 reads, and
+``train.py`` (:data:`PROJECT_SECTION`: ``vec_env``, ``eval``, ``checkpoint_every``,
+``save_replay_buffer``, ``observation_transform``), which only this project reads.
 
 In memory (what :func:`load_hyperparams` and :func:`validate_hyperparams` return, and what
 ``train.py`` and ``sweep.py`` work on) a set is one flat dict: the keys of the env section, with
 ``env_wrapper`` replaced by ``residual: {base, scale, base_kwargs}``, plus ``eval``,
-``checkpoint_every`` and ``save_replay_buffer``.  :func:`validate_hyperparams` also takes that
-flat form, and :func:`to_file_document` turns it back into the file layout.
+``checkpoint_every`` and ``save_replay_buffer``; :func:`to_file_document` turns it back into the
+file layout.  Every key, ARS's included: ``docs/training.md``.
 """
 
 from __future__ import annotations

@@ -114,12 +114,10 @@ def test_load_sweep_normalizes_the_description(tmp_path):
     assert example["n_trials"] == 6 and example["hyperparams_file"].endswith(os.path.join("hyperparams", "OrbitSlew-v0_ppo.yml"))
 
 
-def test_the_module_docstring_example_is_a_valid_description():
-    import textwrap
-
-    head = "Sweep description (YAML mapping; relative paths are relative to the file's directory)::\n\n"
-    block = sweep.__doc__.split(head, 1)[1].split("\n\nKeys of", 1)[0]
-    desc = yaml.safe_load(textwrap.dedent(block))
+def test_the_documented_example_is_a_valid_description():
+    text = (ROOT / "docs" / "training.md").read_text()
+    block = text.split("### The sweep description", 1)[1].split("```yaml\n", 1)[1].split("```", 1)[0]
+    desc = yaml.safe_load(block)
     assert set(desc) == set(sweep.SWEEP_KEYS)
     desc.pop("hyperparams_file")  # a placeholder name
     spec = sweep.load_sweep(desc)
