@@ -5,32 +5,11 @@
     python benchmarks/train_speed.py --set residual        # the residual files (over TimeOptimal)
     python benchmarks/train_speed.py --cases ppo:batched:256:200000 --override n_epochs=2 batch_size=4096
 
-Every case ``ALGO:VEC_ENV:N_ENVS:STEPS`` trains a fresh agent for STEPS environment steps (all
-copies together) with ``model.learn`` in this process, ``torch.set_num_threads(1)``, and prints
-one row of a Markdown table: environment steps per second of wall time and per second of CPU
-time (the process's: on a shared machine the wall time also counts the other jobs' turns), and
-the environment's share of each -- the time spent in the vector env's ``step_wait`` and
-``reset`` (timed by a wrapper directly around the ``DummyVecEnv`` or
-:class:`agents.batched.BatchedVecEnv`, under the ``VecNormalize``; with a residual set it
-includes the base controller) over the time of ``learn``.  The rest is the algorithm: the
-policy's forward passes, the rollout buffer, the gradient steps.
-
-The hyperparameters are the shipped files of ``--set`` (``pure``: ``agents/hyperparams/pure``,
-the default, a policy on the env's own action; ``residual``: ``agents/hyperparams``), with
-``n_envs`` and ``vec_env`` from the case, and, so that a case changes the env and not the
-algorithm:
-
-* PPO keeps the file's rollout of ``n_envs * n_steps`` steps per update (``n_steps`` becomes
-  that over the case's ``n_envs``, at least 8) and its minibatch size and epochs;
-* SAC keeps the file's gradient steps per environment step (``gradient_steps`` is multiplied by
-  the case's ``n_envs``: one ``train_freq`` interval brings ``n_envs`` times as many
-  transitions), and starts learning after a tenth of the case's steps (``learning_starts``;
-  before that it only collects).
-
-``--override KEY=VALUE ...`` sets hyperparameters of every case after that (VALUE is YAML: a
-number, a list, a mapping).  No evaluation or checkpoint callbacks run.  The env options (``--maneuver``, ``--n-modes``,
-default the file's: roll20, 10 modes) apply to every case.  A benchmark script (its figures go
-in ``docs/performance.md`` with the command that made them), not a test.
+Every case ``ALGO:VEC_ENV:N_ENVS:STEPS`` trains a fresh agent for STEPS environment steps on the
+shipped hyperparameter files of ``--set`` and prints one row of a Markdown table: environment
+steps per second of wall time and of CPU time, and the environment's share of each.  How the
+cases are built, and the figures with their commands: ``docs/performance.md``.  A benchmark
+script, not a test.
 """
 
 from __future__ import annotations
