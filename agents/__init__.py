@@ -1,23 +1,17 @@
 """Learned controllers for the SCOLE slew environments: stable-baselines3 PPO and SAC, and
 sb3-contrib's ARS (:class:`agents.ars.BatchedARS`, the ``contrib`` extra; a linear policy).
 
-The default agent is *residual*: a policy that adds a bounded correction to a stabilizing
-classical controller (the shipped files: ``baselines.TimeOptimal`` on reference "none"), because a
-plain policy on the double-integrator attitude drifts (any bias in its command integrates twice).
-A "pure" agent (no ``env_wrapper`` in the hyperparameter file; in memory ``residual: {base:
-None}``) acts on the env's action directly.
+The default agent is *residual*: a bounded correction added to a stabilizing classical controller
+(the shipped files: ``baselines.TimeOptimal``), because a plain policy on the double-integrator
+attitude drifts.  A "pure" agent (no ``env_wrapper``) acts on the env's action directly.
 
-    import agents
     hp = agents.load_hyperparams("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml
     venv = agents.make_vec_env("scole_gym/OrbitSlew-v0", hp, seed=0)     # ResidualWrapper, VecNormalize
     model = agents.make_agent("ppo", venv, hp, seed=0, tensorboard_log=None)
     model.learn(10_000)
-
     agent = agents.load("runs/OrbitSlew-v0_ppo_0")                        # run dir or model .zip
-    from scole_gym.evaluation import evaluate
-    evaluate(agent, "scole_gym/OrbitSlew-v0", episodes=3)                # its reference, modes ... come with it
 
-Training from the command line: ``python train.py`` (see its docstring).
+From the command line: ``python train.py`` (``docs/training.md``).
 """
 
 from .factory import algo_class, make_agent, make_env, make_vec_env

@@ -2,32 +2,15 @@
 
 SB3's ``DummyVecEnv`` steps one Python environment after another; the SCOLE vector envs
 (:class:`scole_gym.envs.vector.SCOLESlewVectorEnv`) step every copy in one batched affine map.
-:class:`BatchedVecEnv` gives SB3 the second with the semantics of the first:
-
-* a copy whose episode ends is reset in the same step; its last observation is in
-  ``info["terminal_observation"]`` and the returned observation is the new episode's first;
-* ``info["TimeLimit.truncated"]`` is true for an episode cut by the time limit (SB3's PPO and
-  SAC then bootstrap from the terminal observation instead of treating it as terminal);
-* ``info["episode"] = {"r", "l", "t"}`` at the end of every episode, as SB3's ``Monitor``
-  writes it (the logger's ``rollout/ep_rew_mean``), and ``info["is_success"]`` (settled);
-* ``seed(s)`` seeds copy i with ``s + i`` at the next ``reset()``, exactly as a ``DummyVecEnv``
-  of single envs seeded the same way; later resets continue each copy's own generator.
-
-For the same seeds and actions it returns what ``DummyVecEnv([Monitor(gym.make(id)) ...])``
-returns (``tests/agents/test_batched.py``): the same dones, truncation flags and episode lengths,
-and observations and rewards equal to float32 rounding (the single env's fused step rounds
-differently in float64, which now and then moves an observation by one unit in its last
-place). A residual base (:mod:`agents.residual`) runs on the whole batch:
-``applied = clip(base.predict(obs_batch) + scale * clip(a, -1, 1), -1, 1)``, where the
-baselines' batched ``predict`` gives every row what it gets alone (``Baseline.commands``).
+:class:`BatchedVecEnv` gives SB3 the second with the semantics of the first: same-step resets
+with ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]``, Monitor-style
+``info["episode"]`` and per-copy seeds; for the same seeds and actions it returns what
+``DummyVecEnv([Monitor(gym.make(id)) ...])`` returns (``tests/agents/test_batched.py``).  A
+residual base (:mod:`agents.residual`) runs on the whole batch.
 
 Use it through the hyperparameter key ``vec_env: batched`` (:func:`agents.factory.make_vec_env`)
-or directly::
-
-    from agents.batched import BatchedVecEnv
-    venv = BatchedVecEnv("scole_gym/OrbitSlew-v0", n_envs=256, env_kwargs={"maneuver": "roll20"})
-    venv.seed(0)
-    obs = venv.reset()
+or as ``BatchedVecEnv("scole_gym/OrbitSlew-v0", n_envs=256, env_kwargs={...})``.  The semantics
+in detail: ``docs/training.md``.
 """
 
 from __future__ import annotations

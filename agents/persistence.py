@@ -1,21 +1,11 @@
 """Saving and loading trained agents: run directories, atomic checkpoints, :func:`load`.
 
-A run directory (``train.py --out DIR``) holds
-
-* ``model.zip`` -- the SB3 model (``PPO`` / ``SAC``, or sb3-contrib ``ARS`` as
-  :class:`agents.ars.BatchedARS`);
-* ``vecnormalize.pkl`` -- the ``VecNormalize`` statistics (observation mean/var, return var) and
-  options, pickled exactly as ``VecNormalize.save`` does (``VecNormalize.load`` reads it);
-* ``config.json`` -- what the model needs to act: ``algo``, ``env_id``, ``env_kwargs``,
-  ``residual`` (base name, scale, base kwargs), ``normalize``, ``observation_transform`` (what
-  the policy observes; ``asinh`` when absent); and ``hyperparams.yml``, the
-  resolved hyperparameters in the rl-zoo3 layout;
-* ``checkpoints/ckpt_<steps>.zip`` (+ ``_vecnormalize.pkl``, ``_replay_buffer.pkl`` for SAC) and
-  ``checkpoints/latest.json`` naming the last complete checkpoint and its step count.
-
-Every file is written atomically (a temporary file in the same directory, flushed and fsynced,
-then ``os.replace``), and a checkpoint becomes the latest only once all its files are in place
-(``latest.json`` is replaced last), so an interrupted run always leaves the last good checkpoint.
+A run directory (``train.py --out DIR``) holds ``model.zip``, ``vecnormalize.pkl``,
+``config.json`` (what the model needs to act), ``hyperparams.yml`` and ``checkpoints/`` (with
+``latest.json`` naming the last complete checkpoint).  Every file is written atomically (a
+temporary file, fsynced, then ``os.replace``), and a checkpoint becomes the latest only once all
+its files are in place, so an interrupted run always leaves the last good checkpoint.  Each
+file's contents: ``docs/training.md``.
 """
 
 from __future__ import annotations
@@ -249,28 +239,18 @@ def read_config(run_dir):
 class LoadedAgent:
     """A trained agent with the SB3 ``predict`` interface, acting on the *plain* env's observation.
 
-    ``predict(observation, state=None, episode_start=None, deterministic=True) -> (action,
-    state)`` applies the run's ``observation_transform`` (:mod:`agents.wrappers`; ``linear``:
-    the asinh undone), normalizes the observation with the saved ``VecNormalize`` statistics (if the agent
-    was trained with ``norm_obs``), asks the policy, and for a residual agent returns
-    ``clip(base.predict(observation) + scale * a, -1, 1)``: the action of the plain env built with
-    :attr:`env_kwargs` (any ``terminate_on_settle``).  A batch of observations (2-D) gives a
-    batch of actions.  ``reset()`` resets the base controller (``evaluate`` calls it at every
-    episode start).
+    ``predict(observation, state=None, episode_start=None, deterministic=True)`` applies the run's
+    ``observation_transform``, the saved ``VecNormalize`` statistics (if trained with
+    ``norm_obs``) and the policy, and for a residual agent returns
+    ``clip(base.predict(observation) + scale * a, -1, 1)``; a 2-D batch gives a batch of actions.
+    ``reset()`` resets the base controller (``evaluate`` calls it at every episode start).
 
-    The base controller is built lazily, the first time it is needed, for
-    ``gym.make(env_id, **env_kwargs)`` (its nominal model and discretization; the base depends on
-    ``maneuver``, ``n_modes``, ``control_dt``, ``max_time_s``, ``reference``, ``actuators``,
-    ``model_overrides``; not on ``dynamics``, ``randomize`` or the reward).  To evaluate on other
-    kwargs, ``agent.for_env(env)`` returns a copy whose base is built for ``env`` (and
-    ``evaluate(agent.for_env, ...)`` does that for the evaluation env).
+    The base is built lazily for ``gym.make(env_id, **env_kwargs)`` (it depends on the maneuver,
+    modes, control interval, record length, reference, actuators and model overrides, not on the
+    dynamics, randomization or reward); ``agent.for_env(env)`` returns a copy built for ``env``.
 
-    ``scole_gym.evaluation.evaluate(agent, env_id)`` adds the options of :attr:`env_kwargs` that
-    define the agent's observation and action to its env options.
-
-    Attributes: ``model`` (the SB3 model), ``algo``, ``env_id``, ``env_kwargs``, ``residual``
-    ({"base", "scale", "base_kwargs"}), ``observation_transform``, ``vecnormalize`` (or None),
-    ``num_timesteps``, ``path``.
+    Attributes: ``model``, ``algo``, ``env_id``, ``env_kwargs``, ``residual``, ``observation_transform``,
+    ``vecnormalize`` (or None), ``num_timesteps``, ``path``.
     """
 
     def __init__(self, model, config, vecnormalize=None, path=None):
@@ -372,20 +352,17 @@ def _vecnorm_path_for(model_path):
 
 def load(path, device="cpu"):
     """Load a trained agent from a run directory or a model ``.zip``; returns a
-    :class:`LoadedAgent` (SB3 ``predict`` interface, saved normalization applied, base controller
-    included for residual agents) that :func:`scole_gym.evaluation.evaluate` accepts::
+    :class:`LoadedAgent` that :func:`scole_gym.evaluation.evaluate` accepts::
 
         agent = agents.load("runs/OrbitSlew-v0_ppo_0")
         evaluate(agent, "scole_gym/OrbitSlew-v0", episodes=3)   # on the options it acts on
-        evaluate(agent, agent.env_id, episodes=3, env_kwargs=agent.env_kwargs)   # ... and trained on
 
     A directory loads its ``model.zip`` (or, if there is none, its latest checkpoint) with its
     ``vecnormalize.pkl``; a ``.zip`` path loads that model with the statistics saved beside it
-    (``model.zip`` -> ``vecnormalize.pkl``, ``checkpoints/ckpt_N.zip`` ->
-    ``ckpt_N_vecnormalize.pkl``).  The ``config.json`` of the run directory (the zip's directory,
-    or its parent for a checkpoint) supplies ``algo``, ``env_id``, ``env_kwargs`` and the residual
-    base.  A missing or corrupt file raises :class:`MissingFileError` / :class:`CorruptFileError`
-    naming its path.
+    (``checkpoints/ckpt_N.zip`` -> ``ckpt_N_vecnormalize.pkl``).  The run directory's
+    ``config.json`` supplies ``algo``, ``env_id``, ``env_kwargs`` and the residual base.  A
+    missing or corrupt file raises :class:`MissingFileError` / :class:`CorruptFileError` naming
+    its path.
     """
     path = os.fspath(path)
     if os.path.isdir(path):

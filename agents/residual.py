@@ -65,23 +65,16 @@ class ResidualWrapper(gym.Wrapper):
 
     Args:
         env: a single SCOLE slew env (or any env with a ``Box(-1, 1)`` action space).
-        base_controller: an object with ``predict(obs, state=None, episode_start=None,
-            deterministic=True) -> (action, state)`` and optionally ``reset()``, acting on the
-            *unnormalized* observation of ``env``; or a base name (see :data:`BASES`), built
-            for ``env`` with :func:`make_base`; or None: the zero command (a pure policy whose
-            authority is ``scale``).
-        scale: the residual authority, a fraction of the actuator limits (scalar or one per
-            actuator).
+        base_controller: an object with the SB3 ``predict`` (and optionally ``reset()``), acting
+            on the *unnormalized* observation of ``env``; or a base name (:data:`BASES`), built
+            with :func:`make_base`; or None: the zero command (a pure policy of authority ``scale``).
+        scale: the residual authority, a fraction of the actuator limits (scalar or per actuator).
         base_kwargs: keyword arguments of :func:`make_base` when ``base_controller`` is a name.
 
-    This is the ``env_wrapper`` of the shipped hyperparameter files, so rl-zoo3 builds it too::
-
-        env_wrapper:
-          - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
-
-    The action space is ``Box(-1, 1)`` of the env's shape; the observation is the env's own.
-    ``base.reset()`` is called on every ``reset``.  The last applied action is kept in
-    ``last_applied`` and, on every step, in ``info["residual"]`` = {"base": ..., "applied": ...}.
+    This is the ``env_wrapper`` of the shipped hyperparameter files (rl-zoo3 builds it too).  The
+    action space is ``Box(-1, 1)`` of the env's shape; the observation is the env's own.
+    ``base.reset()`` is called on every ``reset``; the last applied action is in ``last_applied``
+    and, on every step, in ``info["residual"]`` = {"base": ..., "applied": ...}.
     """
 
     def __init__(self, env, base_controller, scale=0.1, base_kwargs=None):
