@@ -1,25 +1,17 @@
 """Lower bounds on the slew time that every result is compared with (``docs/scole.md`` section 5).
 
-Two bounds, both for the *same actuators* as the controller being judged:
+Both are for the *same actuators* as the controller being judged:
 
-* :func:`rigid_min_time`: the rigid-body time-optimal rest-to-rest time.  With the shuttle moments
-  alone (``actuators="shuttle"``) it is the bang-bang eigen-axis time of the zero-order maneuver,
-  ``model.maneuver(spec).duration``.  With the reflector forces (``"both"``, ``"reflector"``) it is
-  a linear program on a rigid model (see :func:`rigid_min_time`).
-* :func:`flexible_min_time`: the flexible time-optimal time of the discretized perturbation model:
-  the shortest horizon N (whole control intervals) for which actuator-bounded, zero-order-held
-  inputs exist that bring *every* state, rigid and elastic, exactly to rest at the target.  It is
-  a linear-programming feasibility problem (``scipy.optimize.linprog(method="highs")``), searched
-  over N upward from the rigid bound and bisected (:func:`_first_feasible`).
+* :func:`rigid_min_time`: the rigid-body time-optimal rest-to-rest time (the bang-bang eigen-axis
+  time with the shuttle moments alone, a linear program on a rigid model otherwise);
+* :func:`flexible_min_time`: the shortest horizon of whole control intervals for which bounded
+  inputs bring *every* state, rigid and elastic, exactly to rest at the target on the discretized
+  perturbation model (a linear-programming feasibility problem, HiGHS).
 
-:func:`lower_bounds` gives both for an environment (its actuators and control interval), cached.
-
-Both are exact lower bounds of their *linear* models on the same control grid, not rigorous
-bounds for the nonlinear equations (a 20 degree slew is not small), and "every state exactly at
-rest" is stricter than the 0.02 deg tolerance, so a controller may settle a little earlier.
-:func:`open_loop_error` flies a bound's command on the nonlinear equations: the miss is the
-linearization error (``python benchmarks/bounds_linearization.py``; the numbers in
-``docs/results/README.md``).
+:func:`lower_bounds` gives both for an environment, cached.  They are exact bounds of their
+*linear* models on the control grid, not of the nonlinear equations: :func:`open_loop_error`
+flies a bound's command on the nonlinear equations (``python benchmarks/bounds_linearization.py``;
+the numbers in ``docs/results/README.md``).
 """
 
 from __future__ import annotations
@@ -503,13 +495,10 @@ def rigid_min_time(model, maneuver_spec="roll20", actuators="shuttle", dt=None, 
         dt: control interval.  None: continuous time for the bang-bang (the LP then uses the
             config's default control interval); given: whole intervals (the time rounded up).
         method: ``"auto"`` (bang-bang for the shuttle moments alone, LP otherwise),
-            ``"bang-bang"`` (the zero-order maneuver's eigen-axis time; needs the shuttle moments)
-            or ``"lp"`` (the shortest horizon of the rigid linear model of :func:`_rigid_problem`,
-            bisected from the bang-bang time; ``inf`` if the actuators cannot do the maneuver).
-
-    The bang-bang time is the minimum over eigen-axis slews with the full nonlinear rigid
-    dynamics (gyroscopic term included); the LP is the unconstrained-path minimum of the linear
-    rigid model.
+            ``"bang-bang"`` (the eigen-axis minimum with the full nonlinear rigid dynamics; needs
+            the shuttle moments) or ``"lp"`` (the shortest horizon of the rigid linear model of
+            :func:`_rigid_problem`, an unconstrained-path minimum bisected from the bang-bang
+            time; ``inf`` if the actuators cannot do the maneuver).
     """
     man = _resolve(model, maneuver_spec)
     act = _actuator_indices(actuators)
@@ -676,59 +665,18 @@ def flexible_min_time(
 ):
     """Flexible time-optimal rest-to-rest time of the discretized perturbation model.
 
-    The shortest horizon N (control intervals of ``dt``, zero-order-held inputs) for which inputs
-    with ``|u_i| <= margin * u_max_i`` on the chosen actuators bring every state exactly to rest
-    at the target: an LP feasibility problem (HiGHS), searched upward from just below the rigid
-    bound and bisected in the last bracket (:func:`_first_feasible`; feasibility is not monotone
-    in N everywhere), checked as feasible at N and infeasible at N - 1.
+    The shortest horizon N (control intervals of ``dt``, zero-order-held inputs with ``|u_i| <=
+    margin * u_max_i`` on ``actuators``) that brings every state exactly to rest at the target: an
+    LP feasibility problem (HiGHS), checked feasible at N and infeasible at N - 1.  Args: ``model``
+    (a :class:`~scole_gym.physics.SCOLEModel`), ``maneuver_spec`` (preset, ``(axis, angle_deg)`` or
+    a Maneuver), ``actuators`` (``"both"``, ``"shuttle"``, ``"reflector"`` or indices), ``dt`` (s),
+    ``n_modes`` (None: the model's), ``return_command``, ``margin`` (1 for the bound), ``x0``,
+    ``target_offset``, ``path_limit`` (rad), ``max_mode_hz``, ``horizon`` (s), ``linearization``
+    (``"slew"`` or ``"target"``); what each does: ``docs/scole.md`` section 5.
 
-    ``linearization``: ``"slew"`` (default) is the environments' own perturbation model about the
-    bang-bang slew, with the command not applied (the input is the whole command), from x0 to
-    ``target_state(maneuver, N dt)``: the bound of the ``dynamics="perturbation"`` plant for
-    either reference.  While its nominal still moves, rest at the target is not an equilibrium
-    of this model (second-order terms are missing).  ``"target"`` linearizes about rest at the
-    target instead, from the initial deviation to x_N = 0: a second first-order model of the
-    same slew, which measures the bound's sensitivity to the linearization point.
-
-    Args:
-        model: a :class:`~scole_gym.physics.SCOLEModel`.
-        maneuver_spec: preset name, ``(axis, angle_deg)`` or a Maneuver (the target and, for
-            ``"slew"``, the reference of the linearization; use the bang-bang one).
-        actuators: ``"both"``, ``"shuttle"``, ``"reflector"`` or indices into the 5 inputs.
-        dt: control interval (s).
-        n_modes: elastic modes (None: the model's own).
-        return_command: also return ``command`` (N, 5) and the predicted ``states`` (N + 1, n_x).
-        margin: fraction of the limits the LP may use (1 for the bound; < 1 leaves feedback
-            authority, as :class:`baselines.time_optimal.TimeOptimal` does).
-        x0: initial state in the perturbation coordinates about the maneuver at t = 0.
-        target_offset: added to the required x_N (n_x,), e.g. the pointing equilibrium of a
-            controller that holds the target against a constant load (the laboratory's gravity
-            on the tilted article); None: rest at the target itself (the bound).
-        path_limit: None (the bound), or the largest deviation (rad) of the attitude from the
-            eigen-axis path, in each of the two components perpendicular to the slew axis, at
-            every ``PATH_CHECK_INTERVAL_S`` of the command: a trust region of the linearization.
-            Without it, the LP may exploit terms of the model that are linear in the deviation
-            where the true ones are quadratic (the gyroscopic coupling with the nominal rate):
-            about an axis other than roll it swings tens of degrees off the path, where the
-            model no longer holds, and undercuts the rigid bound of the same actuators.
-        max_mode_hz: elastic modes above this frequency are left free at N (default: the
-            Nyquist frequency 1 / (2 dt); ``math.inf``: every mode at rest); see
-            :func:`constrained_states`.
-        horizon: the discretization's horizon (s); None: the environments' default record for
-            ``"slew"`` (so the env's cached model is reused), ~1.5 x the bang-bang time for
-            ``"target"``.  It is doubled while the LP is infeasible at its end and the horizon is
-            shorter than 4 bang-bang times (and 20 s).
-
-    Returns:
-        dict with ``min_time_s`` (= N dt; ``inf`` if no horizon up to the limit is feasible, e.g.
-        the reflector forces alone cannot turn the structure about the LOS), ``n_steps`` (N),
-        ``feasible_at`` (N), ``infeasible_at`` (N - 1), ``dt``, ``actuators`` (indices),
-        ``margin``, ``linearization``, ``n_modes``, ``attitude_controllable`` (see
-        :func:`attitude_controllable`: False for the reflector forces alone, whose finite N is an
-        artifact of the linearization and not a physical bound), ``residual`` (max |x_N - target| of the
-        command simulated on the same discrete model), ``lp_status`` (HiGHS status at N and
-        N - 1) and, with ``return_command``, ``command`` (N, 5) in N m / N (zeros on unused
-        actuators), ``states`` (N + 1, n_x) and ``target`` (the required x_N).
+    Returns a dict: ``min_time_s`` (N dt, or ``inf``), ``n_steps``, ``feasible_at``, ``infeasible_at``,
+    the options used, ``attitude_controllable``, ``residual``, ``lp_status`` and, with ``return_command``,
+    ``command`` (N, 5; N m / N), ``states`` (N + 1, n_x) and ``target`` (the required x_N).
     """
     model = _with_modes(model, n_modes)
     man = _resolve(model, maneuver_spec)
