@@ -42,31 +42,18 @@ def _frozen(a):
 class SlewProblem:
     """The nominal problem of a slew environment (read-only; arrays are read-only views).
 
-    Model and maneuver:
-        config: ``"orbit"`` or ``"lab"``; nominal_model: the :class:`~scole_gym.physics.SCOLEModel`
-        the controllers design on (randomized structures are not in it); dynamics:
-        ``"perturbation"`` or ``"nonlinear"`` (the simulated equations); maneuver: the
-        reference flown (the bang-bang slew, or the custom ``reference``); target_maneuver: the
-        slew to the target; feedforward: True where the reference command is applied by the
-        env (``reference != "none"``), so that the action is the feedback; reference: the
-        ``reference`` option as given.
-    Discretization:
-        dt (control interval, s), max_time_s (episode length, s), max_steps (steps per episode).
-    Scales:
-        state_scale (n_x,): the observation's state scale (units of the pointing tolerance);
-        energy_ref_j: E_ref, a first-mode vibration whose LOS amplitude is the tolerance;
-        sensor_scale (14,): the sensors' scales; los_length: |LOS base vector| (m).
-    Limits:
-        u_max (5,): the actuator limits; act_idx: the actuators the action drives (``actuators``
-        names them); du_lo, du_hi (max_steps + 1, 5): per-interval bounds on the feedback so
-        that the total command ``u0 + du`` stays within ``u_max``.
-    Reference tables (index k = 0..max_steps, t = k dt):
-        u0_start (max_steps + 1, 5): the reference command at each interval's start (zeros
-        without feedforward); C0_table (.., 3, 3), om0_table (.., 3): the nominal attitude and
-        rate; tgt_body (.., 3): the target LOS in nominal body axes.
-    Observation and initial state:
-        observation (``"state"`` or ``"sensors"``), sensor_noise (1 sigma per sensor kind),
-        initial_spread (``randomize["initial"]``, 0 without): see :meth:`initial_state`.
+    Model: config (``"orbit"``/``"lab"``), nominal_model (the unrandomized ``SCOLEModel``),
+    dynamics (``"perturbation"``/``"nonlinear"``), maneuver (the reference flown), target_maneuver
+    (the slew to the target), reference (the option as given), feedforward (the env applies the
+    reference command, so the action is the feedback).  Discretization: dt (s), max_time_s (s),
+    max_steps.  Scales: state_scale (n_x,) (units of the pointing tolerance), energy_ref_j (E_ref:
+    a first-mode vibration whose LOS amplitude is the tolerance), sensor_scale (14,), los_length (m).
+    Limits: u_max (5,), actuators and act_idx (what the action drives), du_lo/du_hi (max_steps + 1,
+    5): per-interval feedback bounds that keep ``u0 + du`` within ``u_max``.
+    Tables (k = 0..max_steps, t = k dt): u0_start (.., 5), the reference command (zeros without
+    feedforward); C0_table (.., 3, 3), om0_table (.., 3): the nominal attitude and rate; tgt_body
+    (.., 3): the target LOS in nominal body axes.  Observation: observation, sensor_noise (1 sigma
+    per sensor kind), initial_spread (``randomize["initial"]``): see :meth:`initial_state`.
     """
 
     config: str

@@ -2,24 +2,16 @@
 
 :func:`render_frame` draws one frame of the SCOLE structure (the rigid shuttle, the deformed mast,
 the offset reflector, the actual and the target line of sight, and a few lines of text) into a
-``(height, width, 3)`` ``uint8`` array using **numpy only**: no OpenGL, no pygame, no matplotlib,
-so ``render_mode="rgb_array"`` works on headless machines and in CI.
+``(height, width, 3)`` ``uint8`` array using **numpy only** (no OpenGL, pygame or matplotlib), so
+``render_mode="rgb_array"`` works on headless machines and in CI.  The projection is orthographic
+along an inertial axis or the (1, 1, 1) diagonal; lines are clipped (Liang-Barsky), sampled every
+half pixel and stamped for thickness; the reflector is a filled disc.  Text uses a built-in 5x7
+bitmap font for digits, a-z (upper case drawn as lower case), space and ``. , = - + x : / ( ) % _
+?``; other characters show as ``?``.
 
-How it draws:
-
-* orthographic projection along an inertial axis (``view="x"``, ``"y"``, ``"z"``: the viewer sits on
-  the + side looking toward -) or along the diagonal (1, 1, 1) (``view="iso"``);
-* line segments are clipped to the frame (Liang-Barsky), sampled every half pixel and stamped with
-  a small square for thickness, all vectorized;
-* the reflector is a filled disc made from a distance mask;
-* text uses a built-in 5x7 bitmap font (plus one descender row) for digits, a-z (upper case is
-  drawn as lower case), space and ``. , = - + x : / ( ) % _ ?``; other characters show as ``?``.
-
-Deformations are tiny compared with the 39.6 m mast, so the caller exaggerates them before calling
-(the factor is only printed on the frame).  :func:`show_frame` puts a frame in a matplotlib window
-for ``render_mode="human"``; matplotlib (the ``plot`` extra) is imported only there.
-
-The module keeps no state: every call builds its frame from its arguments alone.
+Deformations are tiny beside the 39.6 m mast, so the caller exaggerates them (the factor is only
+printed).  :func:`show_frame` puts a frame in a matplotlib window for ``render_mode="human"``
+(matplotlib, the ``plot`` extra, is imported only there).  The module keeps no state.
 """
 
 from __future__ import annotations
@@ -301,48 +293,20 @@ def render_frame(
     height=480,
     scale=None,
 ) -> np.ndarray:
-    """Render one SCOLE frame as an RGB image (numpy only, no OpenGL).
+    """Render one SCOLE frame as a ``(height, width, 3)`` ``uint8`` RGB image (numpy only).
 
-    Parameters
-    ----------
-    mast_points : (M, 3) array
-        Inertial positions (m) of points along the deformed mast, root first, tip last, with the
-        deformation already exaggerated by the caller.  The shuttle box is centred on the root
-        (the mast is clamped at the shuttle's body origin).
-    reflector_center : (3,) array
-        Inertial position (m) of the reflector c.m. (exaggerated deformation applied by the caller).
-    los, target_los : (3,) arrays
-        Actual and target line of sight (feed -> reflector), inertial.  Each is drawn from the mast
-        root with length |reflector_center - mast root|; the LOS solid, the target dashed.  They are
-        normalized here; a zero vector is skipped.
-    shuttle_axes : (3, 3) array
-        Columns = body x, y, z axes in inertial axes (body-to-inertial rotation matrix).
-    shuttle_size : (3,) array
-        Half-extents (m) of the shuttle box along body x, y, z.  Edges of the body +x face are
-        drawn in a second colour so the attitude reads unambiguously.
-    exaggeration : float
-        Deformation exaggeration factor, printed as ``deformation x100``.
-    time_s, pointing_error_deg : float or None
-        Printed as ``t = 12.3 s`` and ``error 0.0123 deg`` when given.
-    view : {"x", "y", "z", "iso"}
-        Orthographic view along that inertial axis, the viewer on the + side looking toward -
-        (screen right/up: "x": +y/+z, "y": -x/+z, "z": +x/+y), or along -(1, 1, 1) with +z up.
-    width, height : int
-        Frame size in pixels (at least 8 each).
-    scale : float or None
-        Metres per pixel.  None fits this frame's scene (shuttle, mast, reflector and both LOS
-        lines) with a margin; pass a fixed value for a steady scale across an animation.  The view
-        is always centred on the midpoint of the mast root and the reflector.
-
-    Returns
-    -------
-    (height, width, 3) uint8 array.
-
-    Raises
-    ------
-    ValueError
-        On NaN/inf or ill-shaped input (the message names the argument), an unknown ``view``, a
-        non-positive ``scale`` or a too small frame.
+    Args:
+        mast_points: (M, 3) inertial positions (m) along the deformed mast, root first (the shuttle
+            box is centred on it); reflector_center: (3,) the reflector c.m. (m); both exaggerated.
+        los, target_los: (3,) inertial, drawn from the root (solid, dashed); a zero one is skipped.
+        shuttle_axes: (3, 3) body-to-inertial rotation; shuttle_size: (3,) half-extents (m) of the
+            box along body x, y, z (the edges of the +x face in a second colour).
+        exaggeration, time_s, pointing_error_deg: printed on the frame (the last two if not None).
+        view: ``"x"``, ``"y"``, ``"z"`` (along that axis, viewer on the + side; screen right/up:
+            +y/+z, -x/+z, +x/+y) or ``"iso"`` (along -(1, 1, 1), +z up).
+        width, height: pixels (>= 8); scale: metres per pixel, None to fit this frame's scene (fix
+            it for a steady animation); the view is centred between the mast root and the reflector.
+    Raises ValueError naming the argument: NaN/inf, bad shape, unknown view, scale <= 0, tiny frame.
     """
     mast = _finite_array(mast_points, "mast_points", (None, 3))
     if len(mast) == 0:

@@ -6,19 +6,10 @@ Python scalars (the single-environment fast path ``SlewTask.step_one``), and giv
 numbers for both: only ``+``, ``*``, ``&`` and comparisons are used, and the logarithm is passed
 in (``numpy.log1p`` for arrays, ``math.log1p``, the default, for floats).
 
-The reward of a step is the sum of six terms (the weights are ``reward_weights``; dt the control
-interval, T_ref the reference time, E_ref the reference elastic energy, L = log(1001)):
-
-* time: ``-w_time dt / T_ref`` while the episode is not yet settled;
-* pointing: ``-w_pointing dt / T_ref * log1p(pe / tolerance) / L``;
-* energy: ``-w_energy dt / T_ref * log1p(E / E_ref) / L``;
-* effort: ``-w_effort dt / T_ref * sum((u / u_max)^2) / 5`` (u the total command);
-* settle bonus: ``+w_settle_bonus`` once, at the step that settles;
-* diverge penalty: ``-w_diverge_penalty`` once, at the step that diverges.
-
-The settle test: a step is in specification when the pointing error is within the tolerance,
-the vibration energy within E_ref and the rate error below ``rate_tol``; the episode settles at
-the ``dwell_steps``-th consecutive step in specification.
+The reward of a step is the sum of six terms (time, pointing, energy, effort, a settle bonus and
+a divergence penalty, weighted by ``reward_weights``); the episode settles at the
+``dwell_steps``-th consecutive step with the pointing error, the vibration energy and the rate
+error in specification.  The formulas: ``docs/scole.md`` section 4, "The reward".
 """
 
 from __future__ import annotations

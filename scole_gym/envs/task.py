@@ -1,16 +1,12 @@
 """The slew-and-point task over a batch of SCOLE structures, shared by the single and vector envs.
 
-The physics (``scole_gym.physics``) knows nothing of this.  The task is made of:
-
-* :class:`TaskOptions`, the validated options;
-* :class:`~scole_gym.envs.problem.SlewProblem` (``task.problem``), the frozen nominal problem a
-  controller may know: model, maneuver, discretization, scales, limits, reference tables, initial
-  state;
-* the simulators (:mod:`scole_gym.envs.simulators`) that advance a batch of structures;
-* the randomizer (:mod:`scole_gym.envs.randomizer`), the structural variants and each reset's draw;
-* the reward, the settle test and the divergence test (:mod:`scole_gym.envs.reward`);
-* :class:`SlewTask`, here: the episode state, the measurement, the observation, and the
-  single-environment fast path :meth:`SlewTask.step_one`.
+The physics (``scole_gym.physics``) knows nothing of this.  The task is made of
+:class:`TaskOptions` (the validated options); :class:`~scole_gym.envs.problem.SlewProblem`
+(``task.problem``), the frozen nominal problem a controller may know; the simulators
+(:mod:`scole_gym.envs.simulators`); the randomizer (:mod:`scole_gym.envs.randomizer`); the reward,
+settle and divergence tests (:mod:`scole_gym.envs.reward`); and :class:`SlewTask`, here: the
+episode state, the measurement, the observation, and the single-environment fast path
+:meth:`SlewTask.step_one`.
 
 :class:`SlewTask` works on arrays with a leading batch axis; the single environment is a batch of
 one, so that single and batched environments run the same code and return the same numbers.
