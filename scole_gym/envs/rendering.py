@@ -298,10 +298,10 @@ def render_frame(
     Args:
         mast_points: (M, 3) inertial positions (m) along the deformed mast, root first (the shuttle
             box is centred on it); reflector_center: (3,) the reflector c.m. (m); both exaggerated.
-        los, target_los: (3,) inertial, drawn from the root (solid, dashed); a zero one is skipped.
-        shuttle_axes: (3, 3) body-to-inertial rotation; shuttle_size: (3,) half-extents (m) of the
-            box along body x, y, z (the edges of the +x face in a second colour).
-        exaggeration, time_s, pointing_error_deg: printed on the frame (the last two if not None).
+        los, target_los: (3,) inertial, drawn from the root, |reflector - root| long (solid,
+            dashed); a zero one is skipped.
+        shuttle_axes: (3, 3) body-to-inertial; shuttle_size: (3,) the box's half-extents (m).
+        exaggeration, time_s, pointing_error_deg: printed (the last two if not None).
         view: ``"x"``, ``"y"``, ``"z"`` (along that axis, viewer on the + side; screen right/up:
             +y/+z, -x/+z, +x/+y) or ``"iso"`` (along -(1, 1, 1), +z up).
         width, height: pixels (>= 8); scale: metres per pixel, None to fit this frame's scene (fix
