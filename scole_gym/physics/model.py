@@ -1,22 +1,16 @@
 """The public model object: parameters, discretization, modes, nonlinear and perturbation models.
 
 ``make_model("orbit" | "lab", n_modes=10, **overrides)`` returns a :class:`SCOLEModel`.  What the
-environments and the classical controllers read from it:
-
-* ``params`` (SI), ``config``, ``n_modes``, ``u_max`` ([Mx, My, Mz] N m, [Fx, Fy] N);
-* ``frequencies_hz``: the elastic natural frequencies, ascending (orbit: the free-free structure
-  without gravity gradient; lab: every non-zero natural frequency of the structure as suspended --
-  pendulum about B, cable and elastic -- from the linearization at the hanging equilibrium);
-* ``modal_frequencies_hz``: the frequencies of the retained structural modes (free-free);
-* ``dynamics``: the nonlinear equations (:class:`~scole_gym.physics.nonlinear.OrbitDynamics` or
-  :class:`~scole_gym.physics.nonlinear.LabDynamics`) with ``rhs``, ``accelerations``,
-  ``energy``, ``integrator(dt)``;
-* ``maneuver(spec)``: the zero-order bang-bang slew for ``"roll20"``, ``"pitch90"``, ``"hold"``
-  or ``(axis, angle_deg)``; ``reference_command(maneuver)``: its u0(t);
-* ``perturbation(maneuver, dt, horizon)``: the cached discretized first-order model;
-* ``pointing_error_deg(C, zeta, target_los)``, ``elastic_energy(zeta, zeta_dot)``,
-  ``vibration_energy(C, zeta, zeta_dot)`` (about the static deflection at attitude C),
-  ``los_inertial(C, zeta)``, ``target_los(maneuver)``.
+environments and the classical controllers read from it: ``params`` (SI), ``config``,
+``n_modes``, ``u_max`` ([Mx, My, Mz] N m, [Fx, Fy] N); ``frequencies_hz`` (the natural frequencies,
+ascending: orbit free-free without gravity gradient; lab every non-zero one of the structure as
+suspended, pendulum and cable included); ``modal_frequencies_hz`` (the retained structural
+modes, free-free); ``dynamics`` (:class:`~scole_gym.physics.nonlinear.OrbitDynamics` or
+:class:`~scole_gym.physics.nonlinear.LabDynamics`: ``rhs``, ``accelerations``, ``energy``,
+``integrator(dt)``); ``maneuver(spec)`` (the zero-order bang-bang slew) and
+``reference_command(maneuver)`` (its u0(t)); ``perturbation(maneuver, dt, horizon)`` (the cached
+discretized first-order model); ``pointing_error_deg``, ``elastic_energy``, ``vibration_energy``
+(about the static deflection at attitude C), ``los_inertial`` and ``target_los``.
 """
 
 from __future__ import annotations

@@ -2,41 +2,16 @@
 Meirovitch, Quinn and Norris (1984).
 
 Both are Lagrange's equations in quasi-coordinates (``docs/scole.md`` section 3) for the
-discretized, modally reduced structure, written with a singularity-free attitude (a quaternion)
-instead of the report's Euler angles.  They are obtained here by Kane's method on the mass points and
-rotary inertias of :class:`~scole_gym.physics.structure.MassModel`, which is equivalent to
-Lagrange's equations for the same kinetic energy and keeps the mass matrix M(q) *whole* (no
-second-order terms in q are dropped from it), so that energy and angular momentum are conserved to
-integration accuracy.  The Coriolis and centrifugal terms coupling the maneuver rate to q -- the
-ones the report argues must be kept in a minimum-time maneuver -- are all present.
+discretized, modally reduced structure, with a quaternion attitude, obtained by Kane's method on
+the mass points and rotary inertias of :class:`~scole_gym.physics.structure.MassModel`; the mass
+matrix M(q) is kept whole, so energy and angular momentum are conserved to integration accuracy.
 
-State ``x = [quat (4), zeta (n_p), w (3 + n_p)]`` with generalized coordinates ``zeta`` and
-generalized speeds ``w = [omega (body), zeta_dot]``:
-
-* orbit: ``zeta = eta``, the n elastic modal coordinates;
-* laboratory: ``zeta = [eta, eta_c]``, elastic modes and the cable's admissible-function
-  coordinates (the report's eta, Eq. 26) in the two lateral inertial directions.
-
-Orbit: the orbital translation of the centre of mass is left out of the attitude problem (an
-assumption, ``docs/scole.md`` section 2): the equations are written in the frame that translates with the
-system c.m. (exact for the relative motion: the c.m. acceleration enters as a uniform inertial
-force), so the velocity of the body origin O is ``v = (S x omega - P qdot)/m`` and the mass matrix
-is the Schur complement of the translational block.  Gravity gradient acts on the rigid body and on
-q (torque ``3 n^2 o x J o`` and force ``n^2 int Phi' (3 o o' - I) r dm``, o the unit vector from the
-Earth's centre in body axes; circular orbit of rate n, o(0) = +z body so the mast points at the Earth,
-the orbit velocity along inertial +x).
-
-Laboratory: the equations are written about the ball joint B (the report's Eqs. 19-33 with e = O - B),
-the cable's lower end moving with it; gravity is uniform, the cable a string whose stiffness is its
-tension (``1/2 int T(s) w'(s)^2 ds``, T the weight hanging below s); ball-joint friction is an
-external moment ``-c_v w - M_c w / sqrt(|w|^2 + w_s^2)`` (viscous plus smoothed Coulomb; the cable
-end's own small rotation is neglected in the relative rate).
-
-Inputs ``u = [Mx, My, Mz, Fx, Fy]``: shuttle moments (N m) and reflector forces (N) at the
-reflector c.m., all in body axes.
-
-Every function here is written for batched arrays (a leading axis) and is analytic, so that
-complex-step differentiation gives its exact Jacobian (used by the perturbation model).
+State ``x = [quat (4), zeta (n_p), w (3 + n_p)]``, ``w = [omega (body), zeta_dot]``; orbit
+``zeta = eta`` (the elastic modal coordinates), laboratory ``zeta = [eta, eta_c]`` (plus the cable's
+coordinates).  Inputs ``u = [Mx, My, Mz, Fx, Fy]``: shuttle moments (N m) and reflector forces (N)
+at the reflector c.m., all in body axes.  Every function is batched (a leading axis) and analytic,
+so complex-step differentiation gives its exact Jacobian.  The frames, gravity, cable and friction
+models: ``docs/physics.md``.
 """
 
 from __future__ import annotations

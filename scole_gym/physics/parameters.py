@@ -1,21 +1,17 @@
 """Physical parameters of the SCOLE structure, in SI units.
 
-Two parameter sets are defined:
-
 * :class:`OrbitParameters` -- the SCOLE design-challenge values for the Space Shuttle with its
-  130 ft mast and reflector in orbit.  They are given here in the source units (slug, ft, lbf) of
-  ``docs/scole.md`` section 1 and converted to SI **once**, in this module.  Provenance: *as
-  commonly quoted (Taylor and Balakrishnan, 1984); verify against the design-challenge text*.  They
-  could not be checked against the primary text here.
-* :class:`LabParameters` -- a *representative* laboratory article (Meirovitch, Quinn and Norris 1984
-  give no dimensions):
-  a steel-plate "shuttle", a 10 ft steel-tube mast, a light hexagonal aluminium "reflector" and a
-  steel cable with a ball joint.  Masses and inertias are derived from the stated geometry and
-  material densities by :func:`lab_article`; every value is marked "representative".
+  130 ft mast and reflector in orbit, given in the source units (slug, ft, lbf) of
+  ``docs/scole.md`` section 1 and converted to SI **once**, here.  Provenance: as commonly quoted
+  (Taylor and Balakrishnan, 1984), not checked against the primary text (``docs/scole.md``).
+* :class:`LabParameters` -- a *representative* laboratory article (Meirovitch, Quinn and Norris
+  1984 give no dimensions): a steel-plate "shuttle", a 10 ft steel-tube mast, a light hexagonal
+  aluminium "reflector" and a steel cable with a ball joint; masses and inertias are derived from
+  the geometry and densities by :func:`lab_article`.
 
-Every field can be overridden (``OrbitParameters(mast_ei=...)`` or ``params.replace(...)``), and
-every value is validated: a non-positive mass or stiffness, a non-symmetric or non-positive-definite
-inertia, a damping ratio outside [0, 1) raise :class:`ValueError` naming the field and the value.
+Every field can be overridden (``OrbitParameters(mast_ei=...)`` or ``params.replace(...)``) and is
+validated: a non-positive mass or stiffness, a non-symmetric or non-positive-definite inertia, a
+damping ratio outside [0, 1) raise :class:`ValueError` naming the field and the value.
 """
 
 from __future__ import annotations

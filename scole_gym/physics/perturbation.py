@@ -1,32 +1,14 @@
 """The perturbation model of Meirovitch, Quinn and Norris (1984, Eq. 34) and its zero-order-hold discretization.
 
 Motion = a known rigid-body maneuver (zero order: attitude C0(t), rate omega0(t), the command
-u0(t), q = 0) + small deviations (first order).  The first-order state is
-
-    x = [dphi (3), zeta (n_p), domega (3), zeta_dot (n_p)]
-
-with ``C = exp(-skew(dphi)) C0(t)`` (a body-frame attitude error), and the first-order equations
-are linear with known time-varying coefficients,
-
-    x' = A(t) x + B(t) du + d(t),
-
-where ``du`` is the feedback added to u0(t).  The mass matrix of the velocity rows is constant;
-skew(omega0) terms give time-varying gyroscopic and centrifugal matrices; and d(t), the residual
-of the rigid maneuver in the nonlinear equations, is the forcing with which the maneuver itself
-(omega0', omega0 x (omega0 x a)) excites q.  The attitude rows are the exact linearization of the
-kinematics, ``dphi' = domega - omega0 x dphi``.
-
-A(t), B(t) and d(t) are the exact first derivatives of the nonlinear equations of
-:mod:`scole_gym.physics.nonlinear` along the nominal, computed by complex-step differentiation
-(which has no truncation error: the derivative is exact to rounding), so this model is by
-construction the first-order expansion of the nonlinear one.  ``tests/physics`` checks them against
-central finite differences.
-
-Discretization: over each control interval (feedback held constant), the augmented system
-``[x; du; 1]' = [[A, B, d], [0, 0, 0]] [x; du; 1]`` is propagated with the fourth-order Magnus
-integrator on substeps that never straddle a jump of the maneuver's acceleration, and the matrix
-exponentials give ``x[k+1] = Phi[k] x[k] + Gamma[k] du[k] + c[k]``.  It is computed once per
-(model, maneuver, dt, horizon) and cached, so a step is one matrix-vector product.
+u0(t), q = 0) + small deviations (first order), with the state
+``x = [dphi (3), zeta (n_p), domega (3), zeta_dot (n_p)]`` (``C = exp(-skew(dphi)) C0(t)``) and the
+linear time-varying equations ``x' = A(t) x + B(t) du + d(t)`` (``du`` the feedback added to u0).
+A, B and d are the exact first derivatives of :mod:`scole_gym.physics.nonlinear` along the
+nominal (complex-step differentiation).  Each control interval is propagated with a fourth-order
+Magnus integrator into ``x[k+1] = Phi[k] x[k] + Gamma[k] du[k] + c[k]``, computed once per (model,
+maneuver, dt, horizon) and cached, so a step is one matrix-vector product.  The derivation and
+the discretization in detail: ``docs/physics.md``.
 """
 
 from __future__ import annotations
@@ -53,16 +35,12 @@ class PerturbationModel:
         reference_command: ``u0(t) -> (..., 5)``, the zero-order input.
         dt: control interval (s).
         horizon: the discretization covers [0, horizon]; beyond it the last interval is reused
-            (at rest after the maneuver the model is time-invariant except for the slow
-            gravity-gradient rotation in orbit).
-        feedforward: if True (the default) the zero-order command u0(t) is applied and ``du`` is
-            the feedback on top of it; if False the model is still linearized about the
-            maneuver's nominal trajectory but u0 is *not* applied, so ``du`` is the whole command
-            (the environments' ``reference="none"``).
-        n_substeps: Magnus substeps per control interval (per piece between breakpoints); the
-            default is the dynamics' ``default_magnus_substeps`` (2 in orbit, 4 in the laboratory,
-            whose stiff cable modes are coupled to the rotation; see tests/physics for the
-            accuracy against solve_ivp).
+            (after the maneuver the model is time-invariant but for the slow gravity gradient).
+        feedforward: True (default): u0(t) is applied and ``du`` is the feedback on top of it;
+            False: u0 is *not* applied, so ``du`` is the whole command (``reference="none"``).
+        n_substeps: Magnus substeps per control interval (per piece between breakpoints; default
+            the dynamics' ``default_magnus_substeps``: 2 in orbit, 4 in the laboratory, whose stiff
+            cable modes are coupled to the rotation).
     """
 
     def __init__(

@@ -2,28 +2,13 @@
 Quinn and Norris (1984).
 
 The mast is a cantilever on the rigid shuttle, along body -z from the mast root at the origin
-(``docs/scole.md`` section 1).  It bends in the x-z and y-z planes and twists; it is axially
-rigid.  Finite elements: Hermite cubics for the two bending displacements, linear elements for
-torsion; nodal degrees of freedom ``[ux, theta_y, uy, theta_x, theta_z]`` (with ``ux' = -theta_y``,
-``uy' = theta_x`` for a beam along -z).  The root node is clamped.
-
-Rather than carrying element matrices, the mass distribution is represented by *mass points*
-(Gauss points of every element with their share of the mast mass, the reflector c.m., the shuttle
-c.m.) and *rotary inertias* (the reflector, the shuttle, and the mast cross-sections), each with
-its displacement map ``u = Phi q`` and rotation map ``theta = Psi q``.  Four Gauss points per
-element integrate every product of the cubic shape functions exactly, so the sums below *are* the
-consistent-mass integrals of their Eqs. (9)-(10) (and (22)-(27) in the laboratory):
-
-* ``P = int Phi dm``                (their Phi-bar, Eq. 10a),
-* ``H0 = int skew(a) Phi dm + sum I_k Psi_k``  (its a-tilde Phi integral, Eq. 10b, plus rotary terms),
-* ``Mqq = int Phi' Phi dm + sum Psi_k' I_k Psi_k``   (the appendage mass matrix, Eq. 10c),
-* ``W[a,i,b,l] = int Phi[a,i] Phi[b,l] dm`` for the terms of second order in q (Eq. 18d's J(w)),
-* ``E[i] = int Phi[:,i] a' dm`` for the terms bilinear in a and q.
-
-The reflector is rigid at the tip: its c.m. displaces by ``Phi_tip - skew(r) Psi_tip`` and rotates
-by ``Psi_tip`` (r its offset from the tip).  Its inertia axes are taken as fixed in the shuttle frame
-(the rotation of I_R by the small tip rotation is of second order and is dropped, consistently in
-the kinetic energy, so energy and momentum are still conserved exactly).
+(``docs/scole.md`` section 1), bending in two planes and twisting, axially rigid, clamped at the
+root: Hermite cubics for bending, linear elements for torsion, nodal degrees of freedom
+``[ux, theta_y, uy, theta_x, theta_z]``.  The mass distribution is carried as *mass points* (Gauss
+points, the reflector and shuttle c.m.) and *rotary inertias*, each with its displacement map
+``u = Phi q`` and rotation map ``theta = Psi q``, so the sums are the consistent-mass integrals of
+the report's Eqs. (9)-(10) and (22)-(27) (``P``, ``H0``, ``Mqq``, ``W``, ``E``).  The reflector is
+rigid at the tip.  The integrals and the approximations: ``docs/physics.md``.
 """
 
 from __future__ import annotations
