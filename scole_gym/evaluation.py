@@ -1,19 +1,16 @@
 """Evaluation of controllers on the SCOLE slew environments, on fixed-length records.
 
-``docs/scole.md`` (section 4) defines the settling time as *the first time after which the
-pointing error stays at or below 0.02 degrees for the rest of the record*, measured on a
-fixed-length record, not at an early termination.  :func:`evaluate` therefore always builds the
-environment with ``terminate_on_settle=False`` and runs every episode to ``max_time_s`` (or to a
-divergence, which ends the record and makes the settling time infinite).
+The settling time (``docs/scole.md`` section 4) is *the first time after which the pointing error
+stays at or below 0.02 degrees for the rest of the record*, measured on a fixed-length record:
+:func:`evaluate` always builds the environment with ``terminate_on_settle=False`` and runs every
+episode to ``max_time_s`` (or to a divergence, which makes the settling time infinite).
 
-    from scole_gym.evaluation import evaluate, settling_time, EvaluationResult
+    from scole_gym.evaluation import evaluate
     from baselines import LQR
-
     res = evaluate(LQR.from_env, "orbit", episodes=3, env_kwargs={"maneuver": "roll20"})
     res.summary["settling_time_s"], res.episodes[0]["trace"]["pointing_error_deg"]
 
-The lower bounds that results are compared with (rigid and flexible time-optimal times) live in
-``scole_gym.bounds``, not here.
+The lower bounds results are compared with live in :mod:`scole_gym.bounds`.
 """
 
 from __future__ import annotations
@@ -58,17 +55,11 @@ SUMMARY_METRICS = (
 def settling_time(times, pointing_error_deg, tol=TOLERANCE_DEG):
     """The settling time of a sampled record (``docs/scole.md`` section 4).
 
-    Definition (on the samples; nothing is interpolated between them): the time of the first
-    sample of the final run of samples whose pointing error is ``<= tol``, i.e. ``times[j + 1]``
-    where ``j`` is the last sample above ``tol``.  Consequently
-
-    * the last sample above ``tol`` (the record ends out of tolerance): ``math.inf``;
-    * never above ``tol``: ``times[0]`` (0.0 for the records of :func:`evaluate`, which start at
-      the reset, t = 0);
-    * an error that enters the band, leaves it and comes back: the time of the *last* entry.
-
-    A NaN error counts as out of tolerance.  The resolution is one sample interval (the control
-    interval for :func:`evaluate`'s records).
+    The time of the first sample of the final run of samples whose pointing error is ``<= tol``
+    (``times[j + 1]``, ``j`` the last sample above ``tol``; nothing is interpolated): ``math.inf``
+    if the last sample is above ``tol``, ``times[0]`` if none is, the *last* entry for an error
+    that enters the band, leaves it and comes back.  A NaN error counts as out of tolerance.  The
+    resolution is one sample interval (the control interval for :func:`evaluate`'s records).
 
     Args:
         times: 1-D increasing sample times (s).
@@ -250,46 +241,17 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     """Run ``controller`` for ``episodes`` fixed-length episodes and measure them.
 
     Args:
-        controller: anything with the stable-baselines3 shape
-            ``predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)``
-            (an SB3 model works as is), optionally with ``reset()`` (called at every episode
-            start).  ``episode_start=np.array([True])`` is passed on the first step of an
-            episode.  A callable without ``predict`` (for example ``LQR.from_env``) is called
-            once with the environment to build the controller; so is a class (through its
-            ``from_env`` if it has one).  An object with ``for_env(env)`` (an agent of
-            ``agents.load``) is replaced by ``controller.for_env(env)``: a residual agent's base
-            controller is then built for the evaluation's env (its dynamics), not the training's.
-        env_id: a registered id (``"scole_gym/OrbitSlew-v0"``, ``"scole_gym/LabSlew-v0"``) or
-            ``"orbit"`` / ``"lab"``; anything else raises ``ValueError``.
-        episodes: number of episodes; episode i is reset with ``seed + i``.
-        seed: the first seed.
-        env_kwargs: keyword arguments of the environment.  ``terminate_on_settle`` is forced to
-            False: the metrics come from the whole record up to ``max_time_s``.  A saved agent
-            (a controller with an ``env_kwargs`` dict, as ``agents.load`` gives) adds the options
-            it acts on (``scole_gym.reporting.AGENT_INTERFACE_OPTIONS``: reference, observation,
-            actuators, modes, control interval, record length, maneuver), so
-            ``evaluate(agents.load(run), "scole_gym/OrbitSlew-v0")`` works on the bare id; one
-            that ``env_kwargs`` sets otherwise raises ``ValueError`` naming both values.
+        controller: anything with the stable-baselines3 ``predict(observation, state=None,
+            episode_start=None, deterministic=True) -> (action, state)`` (optionally ``reset()``);
+            a callable or class without ``predict`` (e.g. ``LQR.from_env``) is called once with the
+            env to build it; an object with ``for_env(env)`` (an ``agents.load`` agent) is replaced
+            by ``controller.for_env(env)``.
+        env_id: a registered id or ``"orbit"`` / ``"lab"`` (else ``ValueError``); episodes, seed:
+            episode i is reset with ``seed + i``.
+        env_kwargs: the env's options; ``terminate_on_settle`` is forced to False.  A saved agent
+            adds the options it acts on; one that ``env_kwargs`` contradicts raises ``ValueError``.
         progress: a tqdm bar over the episodes (silently none if tqdm is missing).
-
-    Per-episode metrics (see :class:`EvaluationResult`): ``settling_time_s``
-    (:func:`settling_time` of the pointing error on the whole record, including the reset
-    sample; ``inf`` if it ends above the tolerance or diverged), ``peak_pointing_error_deg``
-    (whole record, so at least the slew angle for a slew), ``peak_pointing_error_after_slew_deg``
-    (from the end of the zero-order maneuver on), ``final_pointing_error_deg``,
-    ``residual_elastic_energy_j`` (at the end of the record), ``control_effort`` (sum over steps
-    and the 5 actuators of ``|command_i| / u_max_i * dt``, in seconds of full authority),
-    ``peak_command_fraction`` (max of ``|command_i| / u_max_i``), ``return`` (sum of rewards),
-    ``diverged``, ``env_settle_time_s`` (first time the env reports ``settled``), plus the trace.
-
-    Settling has one definition, the pointing error's entry into the band for good.
-    ``settling_time_s`` measures it on the whole record; the env's flag is its causal form, which
-    cannot see the rest of the record and reads the state instead: in the band, with the
-    vibration energy about the static deflection within E_ref and the rate within the tolerance
-    per 4 s (``scole_gym.envs.slew``).  So ``env_settle_time_s`` is the settling time where the
-    remaining motion cannot take the error out of the band again; it is later where a ringing
-    that leaves the error in the band decays slowly (docs/settling.md gives both for the
-    baselines).
+    Returns an :class:`EvaluationResult`; the metrics of :data:`METRICS`: ``docs/training.md``.
     """
     import gymnasium as gym
 
