@@ -1,5 +1,5 @@
 """The baseline controllers pickle (users send them to worker processes and to Ray), and a
-controller and its env, pickled mid-episode, go on exactly as the originals (issue 12)."""
+controller and its env, pickled mid-episode, go on exactly as the originals."""
 
 import pickle
 

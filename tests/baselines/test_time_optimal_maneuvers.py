@@ -1,11 +1,11 @@
-"""TimeOptimal and TrackingLQR on maneuvers other than the presets (issue 12, defect 12).
+"""TimeOptimal and TrackingLQR on maneuvers other than the presets.
 
 The flexible time-optimal LP (:func:`scole_gym.bounds.flexible_min_time`) is linearized about the
 env's bang-bang slew.  Its terms linear in the deviation include the gyroscopic coupling with the
 nominal rate, whose true counterpart is quadratic; a feasibility LP free to choose its path uses
-them with tens of degrees off the eigen-axis path (orbit, 10 deg yaw: ~100 deg of roll), which
-tripped the env's divergence limit on the perturbation model and left the nonlinear plant far
-off.  TimeOptimal now keeps such an LP within a few degrees of the path (``path_limit``).
+them with tens of degrees off the eigen-axis path (orbit, 10 deg yaw: ~100 deg of roll), where
+the env may declare a divergence and the model does not hold; TimeOptimal keeps such an LP within
+a few degrees of the path (``path_limit``).
 
 Judged against independent numbers: the flexible bound of :func:`scole_gym.bounds.lower_bounds`
 (the LP without any path limit, at 100 % of the limits) and the settling time of

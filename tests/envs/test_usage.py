@@ -1,5 +1,5 @@
 """What users and their tools do with an env: render the last frame, record videos, copy and
-pickle it, re-seed it, pass it wrong inputs, read its step limit (issue 12)."""
+pickle it, re-seed it, pass it wrong inputs, read its step limit."""
 
 import copy
 import math
