@@ -308,6 +308,48 @@ def render_frame(
             it for a steady animation); the view is centred between the mast root and the reflector.
     Raises ValueError naming the argument: NaN/inf, bad shape, unknown view, scale <= 0, tiny frame.
     """
+    mast, reflector, los, target_los, axes, half, exaggeration, time_s, pointing_error_deg, width, height, scale = (
+        _check_frame_inputs(mast_points, reflector_center, los, target_los, shuttle_axes, shuttle_size,
+                            exaggeration, time_s, pointing_error_deg, width, height, scale))
+    right, up = _view_basis(view)
+
+    root = mast[0]
+    los_lines = _los_lines(root, reflector, los, target_los)
+    corners, edges, signs = _box_corners(root, axes, np.abs(half))
+
+    # Projection: metres on the screen plane, then pixels.
+    center3 = 0.5 * (root + reflector)
+    cu, cv = float(center3 @ right), float(center3 @ up)
+    short = min(width, height)
+    disc_r = max(0.03 * short, 2.0)
+    if scale is None:
+        scene = np.vstack([mast, reflector[None], corners] + [end[None] for end, _, _ in los_lines])
+        scale = _fit_scale(scene, right, up, cu, cv, width, height, disc_r)
+
+    def to_px(points):
+        points = np.atleast_2d(points)
+        x = 0.5 * width + (points @ right - cu) / scale
+        y = 0.5 * height - (points @ up - cv) / scale
+        return np.stack([x, y], axis=-1)
+
+    base = max(1, round(short / 160))  # 3 px at 480
+    thin = max(1, base - 1)
+    text_scale = max(1, round(short / 240))
+    canvas = np.empty((height, width, 3), dtype=np.uint8)
+    canvas[...] = PALETTE["background"]
+    _draw_structure(canvas, to_px, mast, reflector, corners, edges, signs, los_lines, base, thin, disc_r)
+
+    # Texts: top-left status, top-right legend, bottom-left view triad.
+    pad = 4 * text_scale
+    _draw_status(canvas, exaggeration, time_s, pointing_error_deg, text_scale, pad)
+    _draw_legend(canvas, text_scale, pad)
+    _draw_view_triad(canvas, view, right, up, text_scale, pad)
+    return canvas
+
+
+def _check_frame_inputs(mast_points, reflector_center, los, target_los, shuttle_axes, shuttle_size,
+                        exaggeration, time_s, pointing_error_deg, width, height, scale):
+    """:func:`render_frame`'s arguments as float64 arrays and Python numbers, or ValueError."""
     mast = _finite_array(mast_points, "mast_points", (None, 3))
     if len(mast) == 0:
         raise ValueError("mast_points must hold at least one point (the mast root)")
@@ -328,44 +370,35 @@ def render_frame(
         scale = _finite_scalar(scale, "scale")
         if scale <= 0:
             raise ValueError(f"scale must be > 0 metres per pixel, got {scale!r}")
-    right, up = _view_basis(view)
+    return mast, reflector, los, target_los, axes, half, exaggeration, time_s, pointing_error_deg, width, height, scale
 
-    root = mast[0]
+
+def _los_lines(root, reflector, los, target_los):
+    """``[(end point, colour name, dash)]`` of the LOS (solid) and the target LOS (dashed), drawn
+    from the mast root as long as the chord to the reflector; a zero vector is left out."""
     chord = float(np.linalg.norm(reflector - root))
-    los_lines = []  # (end point, colour name, dash)
+    lines = []
     for vec, name, dash in ((los, "los", None), (target_los, "target", (8.0, 5.0))):
         norm = float(np.linalg.norm(vec))
         if norm > 1e-12 and chord > 0:
-            los_lines.append((root + vec / norm * chord, name, dash))
-    corners, edges, signs = _box_corners(root, axes, np.abs(half))
+            lines.append((root + vec / norm * chord, name, dash))
+    return lines
 
-    # Projection: metres on the screen plane, then pixels.
-    center3 = 0.5 * (root + reflector)
-    cu, cv = float(center3 @ right), float(center3 @ up)
-    short = min(width, height)
-    disc_r = max(0.03 * short, 2.0)
-    if scale is None:
-        scene = np.vstack([mast, reflector[None], corners] + [end[None] for end, _, _ in los_lines])
-        du = np.max(np.abs(scene @ right - cu))
-        dv = np.max(np.abs(scene @ up - cv))
-        usable_w = max(0.45 * width - disc_r, 1.0)
-        usable_h = max(0.45 * height - disc_r, 1.0)
-        scale = max(du / usable_w, dv / usable_h)
-        if not scale > 0:
-            scale = 1.0
 
-    def to_px(points):
-        points = np.atleast_2d(points)
-        x = 0.5 * width + (points @ right - cu) / scale
-        y = 0.5 * height - (points @ up - cv) / scale
-        return np.stack([x, y], axis=-1)
+def _fit_scale(scene, right, up, cu, cv, width, height, disc_r):
+    """Metres per pixel that fit the ``scene`` points about the centre ``(cu, cv)`` with a margin."""
+    du = np.max(np.abs(scene @ right - cu))
+    dv = np.max(np.abs(scene @ up - cv))
+    usable_w = max(0.45 * width - disc_r, 1.0)
+    usable_h = max(0.45 * height - disc_r, 1.0)
+    scale = max(du / usable_w, dv / usable_h)
+    if not scale > 0:
+        scale = 1.0
+    return scale
 
-    base = max(1, round(short / 160))  # 3 px at 480
-    thin = max(1, base - 1)
-    text_scale = max(1, round(short / 240))
-    canvas = np.empty((height, width, 3), dtype=np.uint8)
-    canvas[...] = PALETTE["background"]
 
+def _draw_structure(canvas, to_px, mast, reflector, corners, edges, signs, los_lines, base, thin, disc_r):
+    """The shuttle box, the mast, the reflector and the lines of sight, projected by ``to_px``."""
     # Shuttle: the projected box edges; the +x face in the nose colour.
     cpx = to_px(corners)
     nose = (signs[edges[:, 0], 0] > 0) & (signs[edges[:, 1], 0] > 0)
@@ -385,8 +418,9 @@ def render_frame(
     for end, name, dash in los_lines:
         _draw_segments(canvas, rootpx, to_px(end)[0], PALETTE[name], thin, dash=dash)
 
-    # Texts: top-left status, top-right legend, bottom-left view triad.
-    pad = 4 * text_scale
+
+def _draw_status(canvas, exaggeration, time_s, pointing_error_deg, text_scale, pad):
+    """The top-left status lines: the exaggeration, and the time and pointing error if given."""
     line_h = _LINE_ADVANCE * text_scale
     lines = [f"deformation x{exaggeration:g}"]
     if time_s is not None:
@@ -397,14 +431,18 @@ def render_frame(
     _darken(canvas, 0, 0, tw + 2 * pad, pad + len(lines) * line_h + pad // 2)
     for i, s in enumerate(lines):
         draw_text(canvas, s, pad, pad + i * line_h, PALETTE["text"], text_scale)
+
+
+def _draw_legend(canvas, text_scale, pad):
+    """The top-right legend of the two line-of-sight colours."""
+    width = canvas.shape[1]
+    line_h = _LINE_ADVANCE * text_scale
     legend = ("los", "target")
     tw = max(text_size(name, text_scale)[0] for name in legend)
     _darken(canvas, width - tw - 2 * pad, 0, width, pad + len(legend) * line_h + pad // 2)
     for i, name in enumerate(legend):
         tw = text_size(name, text_scale)[0]
         draw_text(canvas, name, width - pad - tw, pad + i * line_h, PALETTE[name], text_scale)
-    _draw_view_triad(canvas, view, right, up, text_scale, pad)
-    return canvas
 
 
 def _draw_view_triad(canvas, view, right, up, text_scale, pad):
