@@ -699,57 +699,8 @@ def flexible_min_time(
            float(margin), linearization, x0_key, horizon, tuple(rows.tolist()), off_key, path_limit)
 
     def build():
-        h = horizon
-        # the search starts a little below the rigid bound of the same actuators (the flexible
-        # one may undercut it by an interval: the discretization); without one (the reflector
-        # forces alone), at the bang-bang time
-        rigid = rigid_min_time(model, man, act, dt) if attitude_controllable(model, act) else math.inf
-        start = int(0.9 * rigid / dt) if math.isfinite(rigid) else max(1, _steps(man.duration, dt))
-        if path_limit is not None:  # the LP without the path constraint is a lower bound of it
-            free = flexible_min_time(model, man, act, dt, margin=margin, linearization=linearization, x0=x0,
-                                     horizon=horizon, max_mode_hz=max_mode_hz, target_offset=target_offset)
-            if free["n_steps"] is not None:
-                start = free["n_steps"]
-        fine_until = 2 * max(start, 1)
-        sol = {}
-        while True:
-            prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h, max_mode_hz, path_limit)
-            if target_offset is not None:
-                off = np.asarray(target_offset, float)
-                prob.target = lambda M, t0=prob.target, off=off: t0(M) + off
-            # (a longer horizon leaves the first steps' model as it was: the LPs solved stay valid)
-            N, u, info_n, info_below = _first_feasible(prob, margin * model.u_max, start, fine_until, sol)
-            # infeasible over the whole horizon: extend it while it is shorter than 4 bang-bang
-            # times (beyond that, the actuators cannot do it: e.g. the reflector forces alone)
-            if N is not None or h >= max(4.0 * man.duration, 20.0):
-                break
-            start = prob.max_steps
-            h = 2.0 * h
-        out = {
-            "min_time_s": math.inf if N is None else N * dt,
-            "n_steps": N,
-            "feasible_at": N,
-            "infeasible_at": None if N is None else N - 1,
-            "dt": dt,
-            "actuators": tuple(act),
-            "margin": float(margin),
-            "linearization": linearization,
-            "n_modes": model.n_modes,
-            "lp_status": (info_n.get("status"), info_below.get("status")),
-            "attitude_controllable": attitude_controllable(model, act),
-            "free_modes": tuple(int(i) for i in free_modes),
-            "path_limit": path_limit,
-        }
-        if N is not None:
-            xs = prob.simulate(u)
-            tgt = prob.target(N)
-            out["residual"] = float(np.max(np.abs(xs[-1] - tgt)[rows]))
-            out["command"] = u
-            out["states"] = xs
-            out["target"] = tgt
-        else:
-            out["residual"] = math.nan
-        return (model, out)
+        return (model, _solve_flexible(model, man, act, dt, margin, linearization, x0, horizon, max_mode_hz,
+                                       target_offset, path_limit, rows, free_modes))
 
     res = dict(_cached(key, build)[1])
     if not return_command:
@@ -760,6 +711,71 @@ def flexible_min_time(
             if k in res:
                 res[k] = res[k].copy()
     return res
+
+
+def _flexible_search_start(model, man, act, dt, margin, linearization, x0, horizon, max_mode_hz, target_offset,
+                           path_limit):
+    """The first horizon N :func:`flexible_min_time` tries: a little below the rigid bound of the
+    same actuators (the flexible one may undercut it by an interval: the discretization), at the
+    bang-bang time without one (the reflector forces alone), or, with a path limit, the free LP's
+    N (a lower bound of the constrained one)."""
+    rigid = rigid_min_time(model, man, act, dt) if attitude_controllable(model, act) else math.inf
+    start = int(0.9 * rigid / dt) if math.isfinite(rigid) else max(1, _steps(man.duration, dt))
+    if path_limit is not None:
+        free = flexible_min_time(model, man, act, dt, margin=margin, linearization=linearization, x0=x0,
+                                 horizon=horizon, max_mode_hz=max_mode_hz, target_offset=target_offset)
+        if free["n_steps"] is not None:
+            start = free["n_steps"]
+    return start
+
+
+def _solve_flexible(model, man, act, dt, margin, linearization, x0, horizon, max_mode_hz, target_offset,
+                    path_limit, rows, free_modes):
+    """:func:`flexible_min_time`'s result dict (with ``command``, ``states`` and ``target`` where
+    feasible), the horizon doubled while the LP is infeasible over it."""
+    h = horizon
+    start = _flexible_search_start(model, man, act, dt, margin, linearization, x0, horizon, max_mode_hz,
+                                   target_offset, path_limit)
+    fine_until = 2 * max(start, 1)
+    sol = {}
+    while True:
+        prob, _ = _flexible_problem(model, man, act, dt, x0, linearization, h, max_mode_hz, path_limit)
+        if target_offset is not None:
+            off = np.asarray(target_offset, float)
+            prob.target = lambda M, t0=prob.target, off=off: t0(M) + off
+        # (a longer horizon leaves the first steps' model as it was: the LPs solved stay valid)
+        N, u, info_n, info_below = _first_feasible(prob, margin * model.u_max, start, fine_until, sol)
+        # infeasible over the whole horizon: extend it while it is shorter than 4 bang-bang
+        # times (beyond that, the actuators cannot do it: e.g. the reflector forces alone)
+        if N is not None or h >= max(4.0 * man.duration, 20.0):
+            break
+        start = prob.max_steps
+        h = 2.0 * h
+    out = {
+        "min_time_s": math.inf if N is None else N * dt,
+        "n_steps": N,
+        "feasible_at": N,
+        "infeasible_at": None if N is None else N - 1,
+        "dt": dt,
+        "actuators": tuple(act),
+        "margin": float(margin),
+        "linearization": linearization,
+        "n_modes": model.n_modes,
+        "lp_status": (info_n.get("status"), info_below.get("status")),
+        "attitude_controllable": attitude_controllable(model, act),
+        "free_modes": tuple(int(i) for i in free_modes),
+        "path_limit": path_limit,
+    }
+    if N is not None:
+        xs = prob.simulate(u)
+        tgt = prob.target(N)
+        out["residual"] = float(np.max(np.abs(xs[-1] - tgt)[rows]))
+        out["command"] = u
+        out["states"] = xs
+        out["target"] = tgt
+    else:
+        out["residual"] = math.nan
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
