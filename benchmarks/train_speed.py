@@ -100,7 +100,7 @@ def parse_overrides(items):
 
 
 def case_hyperparams(hp, algo, vec_env, n_envs, steps):
-    """The file's set ``hp`` adapted to a case (see the module docstring); a new dict."""
+    """The file's set ``hp`` adapted to a case (``docs/performance.md``, how a case is built); a new dict."""
     hp = dict(hp)
     rollout = int(hp["n_envs"]) * int(hp.get("n_steps", 2048))
     hp.update(n_envs=int(n_envs), vec_env=vec_env, n_timesteps=int(steps))
