@@ -8,9 +8,8 @@
 linear_observation`: one unit is one tolerance, or the rate, amplitude ... that gives it) and
 clipped to [-1, 1]; ``mlp`` the usual tanh MLP of the env's own (asinh) observation.  The linear
 path is a state feedback, the form LQR proves sufficient near the band; the MLP adds a bounded
-correction.  Both output weights start at zero (``zero_init=True``), so the policy starts at
-``mean = 0``, and :func:`clone_linear` sets the linear path to a classical controller's gain by
-least squares.  Use it by class, ``PPO(LinearMlpPolicy, env, policy_kwargs={...})``, or by name
+correction.  Both output weights start at zero (``zero_init=True``); :func:`clone_linear` sets
+the linear path to a classical controller's gain by least squares.  Use it by class, ``PPO(LinearMlpPolicy, env, policy_kwargs={...})``, or by name
 (``policy: LinearMlpPolicy`` in a hyperparameter file): importing this module registers the name
 with PPO, which is how rl-zoo3 finds it (``--gym-packages agents.policies``).
 """

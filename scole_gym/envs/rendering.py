@@ -2,24 +2,16 @@
 
 :func:`render_frame` draws one frame of the SCOLE structure (the rigid shuttle, the deformed mast,
 the offset reflector, the actual and the target line of sight, and a few lines of text) into a
-``(height, width, 3)`` ``uint8`` array using **numpy only**: no OpenGL, no pygame, no matplotlib,
-so ``render_mode="rgb_array"`` works on headless machines and in CI.
+``(height, width, 3)`` ``uint8`` array using **numpy only** (no OpenGL, pygame or matplotlib), so
+``render_mode="rgb_array"`` works on headless machines and in CI.  The projection is orthographic
+along an inertial axis or the (1, 1, 1) diagonal; lines are clipped (Liang-Barsky), sampled every
+half pixel and stamped for thickness; the reflector is a filled disc.  Text uses a built-in 5x7
+bitmap font for digits, a-z (upper case drawn as lower case), space and ``. , = - + x : / ( ) % _
+?``; other characters show as ``?``.
 
-How it draws:
-
-* orthographic projection along an inertial axis (``view="x"``, ``"y"``, ``"z"``: the viewer sits on
-  the + side looking toward -) or along the diagonal (1, 1, 1) (``view="iso"``);
-* line segments are clipped to the frame (Liang-Barsky), sampled every half pixel and stamped with
-  a small square for thickness, all vectorized;
-* the reflector is a filled disc made from a distance mask;
-* text uses a built-in 5x7 bitmap font (plus one descender row) for digits, a-z (upper case is
-  drawn as lower case), space and ``. , = - + x : / ( ) % _ ?``; other characters show as ``?``.
-
-Deformations are tiny compared with the 39.6 m mast, so the caller exaggerates them before calling
-(the factor is only printed on the frame).  :func:`show_frame` puts a frame in a matplotlib window
-for ``render_mode="human"``; matplotlib (the ``plot`` extra) is imported only there.
-
-The module keeps no state: every call builds its frame from its arguments alone.
+Deformations are tiny beside the 39.6 m mast, so the caller exaggerates them (the factor is only
+printed).  :func:`show_frame` puts a frame in a matplotlib window for ``render_mode="human"``
+(matplotlib, the ``plot`` extra, is imported only there).  The module keeps no state.
 """
 
 from __future__ import annotations
@@ -301,49 +293,63 @@ def render_frame(
     height=480,
     scale=None,
 ) -> np.ndarray:
-    """Render one SCOLE frame as an RGB image (numpy only, no OpenGL).
+    """Render one SCOLE frame as a ``(height, width, 3)`` ``uint8`` RGB image (numpy only).
 
-    Parameters
-    ----------
-    mast_points : (M, 3) array
-        Inertial positions (m) of points along the deformed mast, root first, tip last, with the
-        deformation already exaggerated by the caller.  The shuttle box is centred on the root
-        (the mast is clamped at the shuttle's body origin).
-    reflector_center : (3,) array
-        Inertial position (m) of the reflector c.m. (exaggerated deformation applied by the caller).
-    los, target_los : (3,) arrays
-        Actual and target line of sight (feed -> reflector), inertial.  Each is drawn from the mast
-        root with length |reflector_center - mast root|; the LOS solid, the target dashed.  They are
-        normalized here; a zero vector is skipped.
-    shuttle_axes : (3, 3) array
-        Columns = body x, y, z axes in inertial axes (body-to-inertial rotation matrix).
-    shuttle_size : (3,) array
-        Half-extents (m) of the shuttle box along body x, y, z.  Edges of the body +x face are
-        drawn in a second colour so the attitude reads unambiguously.
-    exaggeration : float
-        Deformation exaggeration factor, printed as ``deformation x100``.
-    time_s, pointing_error_deg : float or None
-        Printed as ``t = 12.3 s`` and ``error 0.0123 deg`` when given.
-    view : {"x", "y", "z", "iso"}
-        Orthographic view along that inertial axis, the viewer on the + side looking toward -
-        (screen right/up: "x": +y/+z, "y": -x/+z, "z": +x/+y), or along -(1, 1, 1) with +z up.
-    width, height : int
-        Frame size in pixels (at least 8 each).
-    scale : float or None
-        Metres per pixel.  None fits this frame's scene (shuttle, mast, reflector and both LOS
-        lines) with a margin; pass a fixed value for a steady scale across an animation.  The view
-        is always centred on the midpoint of the mast root and the reflector.
-
-    Returns
-    -------
-    (height, width, 3) uint8 array.
-
-    Raises
-    ------
-    ValueError
-        On NaN/inf or ill-shaped input (the message names the argument), an unknown ``view``, a
-        non-positive ``scale`` or a too small frame.
+    Args:
+        mast_points: (M, 3) inertial positions (m) along the deformed mast, root first (the shuttle
+            box is centred on it); reflector_center: (3,) the reflector c.m. (m); both exaggerated.
+        los, target_los: (3,) inertial, drawn from the root, |reflector - root| long (solid,
+            dashed); a zero one is skipped.
+        shuttle_axes: (3, 3) body-to-inertial; shuttle_size: (3,) the box's half-extents (m).
+        exaggeration, time_s, pointing_error_deg: printed (the last two if not None).
+        view: ``"x"``, ``"y"``, ``"z"`` (along that axis, viewer on the + side; screen right/up:
+            +y/+z, -x/+z, +x/+y) or ``"iso"`` (along -(1, 1, 1), +z up).
+        width, height: pixels (>= 8); scale: metres per pixel, None to fit this frame's scene (fix
+            it for a steady animation); the view is centred between the mast root and the reflector.
+    Raises ValueError naming the argument: NaN/inf, bad shape, unknown view, scale <= 0, tiny frame.
     """
+    mast, reflector, los, target_los, axes, half, exaggeration, time_s, pointing_error_deg, width, height, scale = (
+        _check_frame_inputs(mast_points, reflector_center, los, target_los, shuttle_axes, shuttle_size,
+                            exaggeration, time_s, pointing_error_deg, width, height, scale))
+    right, up = _view_basis(view)
+
+    root = mast[0]
+    los_lines = _los_lines(root, reflector, los, target_los)
+    corners, edges, signs = _box_corners(root, axes, np.abs(half))
+
+    # Projection: metres on the screen plane, then pixels.
+    center3 = 0.5 * (root + reflector)
+    cu, cv = float(center3 @ right), float(center3 @ up)
+    short = min(width, height)
+    disc_r = max(0.03 * short, 2.0)
+    if scale is None:
+        scene = np.vstack([mast, reflector[None], corners] + [end[None] for end, _, _ in los_lines])
+        scale = _fit_scale(scene, right, up, cu, cv, width, height, disc_r)
+
+    def to_px(points):
+        points = np.atleast_2d(points)
+        x = 0.5 * width + (points @ right - cu) / scale
+        y = 0.5 * height - (points @ up - cv) / scale
+        return np.stack([x, y], axis=-1)
+
+    base = max(1, round(short / 160))  # 3 px at 480
+    thin = max(1, base - 1)
+    text_scale = max(1, round(short / 240))
+    canvas = np.empty((height, width, 3), dtype=np.uint8)
+    canvas[...] = PALETTE["background"]
+    _draw_structure(canvas, to_px, mast, reflector, corners, edges, signs, los_lines, base, thin, disc_r)
+
+    # Texts: top-left status, top-right legend, bottom-left view triad.
+    pad = 4 * text_scale
+    _draw_status(canvas, exaggeration, time_s, pointing_error_deg, text_scale, pad)
+    _draw_legend(canvas, text_scale, pad)
+    _draw_view_triad(canvas, view, right, up, text_scale, pad)
+    return canvas
+
+
+def _check_frame_inputs(mast_points, reflector_center, los, target_los, shuttle_axes, shuttle_size,
+                        exaggeration, time_s, pointing_error_deg, width, height, scale):
+    """:func:`render_frame`'s arguments as float64 arrays and Python numbers, or ValueError."""
     mast = _finite_array(mast_points, "mast_points", (None, 3))
     if len(mast) == 0:
         raise ValueError("mast_points must hold at least one point (the mast root)")
@@ -364,44 +370,35 @@ def render_frame(
         scale = _finite_scalar(scale, "scale")
         if scale <= 0:
             raise ValueError(f"scale must be > 0 metres per pixel, got {scale!r}")
-    right, up = _view_basis(view)
+    return mast, reflector, los, target_los, axes, half, exaggeration, time_s, pointing_error_deg, width, height, scale
 
-    root = mast[0]
+
+def _los_lines(root, reflector, los, target_los):
+    """``[(end point, colour name, dash)]`` of the LOS (solid) and the target LOS (dashed), drawn
+    from the mast root as long as the chord to the reflector; a zero vector is left out."""
     chord = float(np.linalg.norm(reflector - root))
-    los_lines = []  # (end point, colour name, dash)
+    lines = []
     for vec, name, dash in ((los, "los", None), (target_los, "target", (8.0, 5.0))):
         norm = float(np.linalg.norm(vec))
         if norm > 1e-12 and chord > 0:
-            los_lines.append((root + vec / norm * chord, name, dash))
-    corners, edges, signs = _box_corners(root, axes, np.abs(half))
+            lines.append((root + vec / norm * chord, name, dash))
+    return lines
 
-    # Projection: metres on the screen plane, then pixels.
-    center3 = 0.5 * (root + reflector)
-    cu, cv = float(center3 @ right), float(center3 @ up)
-    short = min(width, height)
-    disc_r = max(0.03 * short, 2.0)
-    if scale is None:
-        scene = np.vstack([mast, reflector[None], corners] + [end[None] for end, _, _ in los_lines])
-        du = np.max(np.abs(scene @ right - cu))
-        dv = np.max(np.abs(scene @ up - cv))
-        usable_w = max(0.45 * width - disc_r, 1.0)
-        usable_h = max(0.45 * height - disc_r, 1.0)
-        scale = max(du / usable_w, dv / usable_h)
-        if not scale > 0:
-            scale = 1.0
 
-    def to_px(points):
-        points = np.atleast_2d(points)
-        x = 0.5 * width + (points @ right - cu) / scale
-        y = 0.5 * height - (points @ up - cv) / scale
-        return np.stack([x, y], axis=-1)
+def _fit_scale(scene, right, up, cu, cv, width, height, disc_r):
+    """Metres per pixel that fit the ``scene`` points about the centre ``(cu, cv)`` with a margin."""
+    du = np.max(np.abs(scene @ right - cu))
+    dv = np.max(np.abs(scene @ up - cv))
+    usable_w = max(0.45 * width - disc_r, 1.0)
+    usable_h = max(0.45 * height - disc_r, 1.0)
+    scale = max(du / usable_w, dv / usable_h)
+    if not scale > 0:
+        scale = 1.0
+    return scale
 
-    base = max(1, round(short / 160))  # 3 px at 480
-    thin = max(1, base - 1)
-    text_scale = max(1, round(short / 240))
-    canvas = np.empty((height, width, 3), dtype=np.uint8)
-    canvas[...] = PALETTE["background"]
 
+def _draw_structure(canvas, to_px, mast, reflector, corners, edges, signs, los_lines, base, thin, disc_r):
+    """The shuttle box, the mast, the reflector and the lines of sight, projected by ``to_px``."""
     # Shuttle: the projected box edges; the +x face in the nose colour.
     cpx = to_px(corners)
     nose = (signs[edges[:, 0], 0] > 0) & (signs[edges[:, 1], 0] > 0)
@@ -421,8 +418,9 @@ def render_frame(
     for end, name, dash in los_lines:
         _draw_segments(canvas, rootpx, to_px(end)[0], PALETTE[name], thin, dash=dash)
 
-    # Texts: top-left status, top-right legend, bottom-left view triad.
-    pad = 4 * text_scale
+
+def _draw_status(canvas, exaggeration, time_s, pointing_error_deg, text_scale, pad):
+    """The top-left status lines: the exaggeration, and the time and pointing error if given."""
     line_h = _LINE_ADVANCE * text_scale
     lines = [f"deformation x{exaggeration:g}"]
     if time_s is not None:
@@ -433,14 +431,18 @@ def render_frame(
     _darken(canvas, 0, 0, tw + 2 * pad, pad + len(lines) * line_h + pad // 2)
     for i, s in enumerate(lines):
         draw_text(canvas, s, pad, pad + i * line_h, PALETTE["text"], text_scale)
+
+
+def _draw_legend(canvas, text_scale, pad):
+    """The top-right legend of the two line-of-sight colours."""
+    width = canvas.shape[1]
+    line_h = _LINE_ADVANCE * text_scale
     legend = ("los", "target")
     tw = max(text_size(name, text_scale)[0] for name in legend)
     _darken(canvas, width - tw - 2 * pad, 0, width, pad + len(legend) * line_h + pad // 2)
     for i, name in enumerate(legend):
         tw = text_size(name, text_scale)[0]
         draw_text(canvas, name, width - pad - tw, pad + i * line_h, PALETTE[name], text_scale)
-    _draw_view_triad(canvas, view, right, up, text_scale, pad)
-    return canvas
 
 
 def _draw_view_triad(canvas, view, right, up, text_scale, pad):
