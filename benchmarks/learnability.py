@@ -89,6 +89,23 @@ ROWS = {
     "bc-lqr-ppo-warm-g999": ("bc-lqr-ppo-warm with discount 0.999",
                              {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
                               "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "gamma": 0.999}),
+    "ars-curriculum": ("ARS as ars-linear, the band tightened from 0.2 deg to 0.02 deg over the first 40,000 steps of each copy "
+                       "(5.1 M steps in all)",
+                       {"learner": "ars", "scale": 0.1, "transform": "linear",
+                        "train_kw": {"curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}}),
+    "ppo-curriculum": ("ppo-linear-mlp with a curriculum: initial deviations grown from 0 and the band tightened from 1 deg "
+                       "to 0.02 deg over the first 8,000 steps of each copy (2 M steps in all)",
+                       {"learner": "ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0,
+                        "policy": "linear-mlp",
+                        "train_kw": {"curriculum": {"tolerance_deg": 1.0, "initial": 0.0, "steps": 8_000}}}),
+    "ars-moonshot-asinh-notime": ("ars-moonshot-asinh with the policy's weights on the two time entries held at zero "
+                                  "(a pure state feedback: no time-varying bias)",
+                                  {"learner": "ars", "scale": 1.0, "transform": "asinh", "no_time": True,
+                                   "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
+    "ars-run-on-curriculum": ("ars-run-on with the band tightened from 0.2 deg to 0.02 deg over the first 40,000 steps "
+                              "of each copy (5.1 M steps in all)",
+                              {"learner": "ars", "scale": 0.1, "transform": "linear",
+                               "train_kw": {"terminate_on_settle": False, "curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}}),
 }
 FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_dynamics", "episodes",
           "settled_fraction", "settling_time_s", "settling_time_s_std", "final_pointing_error_deg",
@@ -121,6 +138,8 @@ class _Policy:
 
 
 def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
+    import torch
+
     from agents.ars import BatchedARS
     from agents.batched import BatchedVecEnv
 
@@ -137,6 +156,9 @@ def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
             curve(lambda o: model.predict(o, deterministic=True)[0], model.num_timesteps, time.time() - t0)
             next_eval += 30.0
         model.learn(1, reset_num_timesteps=False)
+        if cfg.get("no_time"):  # the policy's weights on the two time entries held at zero
+            with torch.no_grad():
+                model.policy.action_net[0].weight[:, -2:] = 0.0
         progress(model.num_timesteps, time.time() - t0)
     return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
 

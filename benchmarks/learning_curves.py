@@ -51,6 +51,8 @@ def load_run(path):
         "return": [_float(r["return"]) for r in rows],
         "settling": [_float(r["settling_time_s_median"]) for r in rows],
         "wall_s": wall,
+        "title": f"{cfg['env_id'].split('/')[-1]} {(cfg.get('env_kwargs') or {}).get('maneuver', 'roll20')} "
+                 f"({(cfg.get('env_kwargs') or {}).get('dynamics', 'perturbation')})",
     }
 
 
@@ -85,14 +87,17 @@ def main(argv=None):
                 axes[0].axhline(_float(row["return"]), color="k", ls=ls, lw=1, label=row["controller"])
                 axes[1].axhline(_float(row["settling_time_s_median"]), color="k", ls=ls, lw=1, label=row["controller"])
     axes[0].set_ylabel("evaluation return (mean of the episodes)")
-    axes[0].set_yscale("symlog", linthresh=0.1)
+    finite = [abs(v) for r in runs for v in r["return"] if math.isfinite(v) and v != 0]
+    if finite and max(finite) / min(finite) > 10:  # returns over more than a decade: symlog
+        axes[0].set_yscale("symlog", linthresh=0.1)
     axes[1].set_ylabel("settling time, median (s); gaps: never settles")
     for ax in axes:
         ax.set_xlabel("environment steps")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[1].legend(fontsize=8)
-    fig.suptitle("OrbitSlew-v0 roll20 (perturbation): periodic evaluations during training")
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle(f"{runs[0]['title']}: periodic evaluations during training")
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     fig.savefig(args.out, dpi=120)

@@ -1,13 +1,12 @@
-# A pure linear policy on scole_gym/LabSlew-v0, roll20 (the laboratory article hung from its
-# cable), found by Augmented Random Search (the contrib extra: pip install -e ".[contrib]"):
+# A linear residual over TimeOptimal on scole_gym/LabSlew-v0, roll20 (the laboratory article hung
+# from its cable), found by Augmented Random Search (the contrib extra: pip install -e ".[contrib]"):
 #
 #     python train.py --env LabSlew-v0 --algo ars
 #
-# As pure/OrbitSlew-v0_ars.yml: the whole feedback on the env's bang-bang reference at 10 %
-# authority, applied = 0.1 clip(W x, -1, 1) with x the observation in linear units, no base
-# controller, training episodes running on after they settle (terminate_on_settle: false; with
-# the default termination seeds 0, 1, 2 settled 17, 20 and 10 of 20 episodes, docs/results.md).
-# Learnability study and results: docs/results.md.
+# As ../OrbitSlew-v0_ars.yml: applied = clip(base + 0.02 a, -1, 1), base the TimeOptimal
+# controller (reference "none"), a = clip(W x, -1, 1) a linear feedback of the observation in
+# linear units, starting from W = 0 (the base itself).  The pure linear policy for the laboratory:
+# pure/LabSlew-v0_ars.yml.  Learnability study and results: docs/results.md.
 scole_gym/LabSlew-v0:
   policy: LinearPolicy
   n_timesteps: 12000000
@@ -19,9 +18,9 @@ scole_gym/LabSlew-v0:
   zero_policy: true
   alive_bonus_offset: 0
   normalize: false
-  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: false}
+  env_kwargs: {maneuver: roll20, reference: none, randomize: {initial: 1.0}}
   env_wrapper:
-    - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
+    - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched

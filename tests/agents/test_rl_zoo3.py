@@ -18,6 +18,7 @@ import gymnasium as gym
 import torch
 
 import agents
+import agents.policies  # noqa: F401  (registers LinearMlpPolicy with PPO, as --gym-packages agents.policies does)
 import scole_gym  # noqa: F401  (registers the ids)
 from agents.hyperparams import DEFAULT_HYPERPARAMS_DIR, PROJECT_SECTION
 
@@ -32,7 +33,7 @@ def _env_and_algo(path):
 
 
 def test_every_shipped_file_is_found():
-    assert len(FILES) == 9, FILES  # ppo, sac for both envs; ars for both (orbit: residual); pure ppo, sac, ars
+    assert len(FILES) == 10, FILES  # ppo, sac, ars (residual) for both envs; pure: orbit ppo, sac, ars and lab ars
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))

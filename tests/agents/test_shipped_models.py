@@ -17,7 +17,8 @@ LEARNED = os.path.join(ROOT, "docs", "results", "learned")
 RUNS = os.path.join(LEARNED, "runs")
 SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if os.path.isfile(os.path.join(RUNS, d, "config.json")))
 #: the evaluation folder of each kind of run (its perturbation-dynamics table)
-FOLDER = {"ars_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation"}
+FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
+          "ars_lab_residual": "lab_residual_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
 
 pytest.importorskip("stable_baselines3")
@@ -33,7 +34,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 9, SHIPPED
+    assert len(SHIPPED) == 15, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 

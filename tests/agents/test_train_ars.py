@@ -129,7 +129,7 @@ def test_ars_schedule_progress_counts_the_steps_of_a_continued_run():
 
 
 def test_shipped_ars_files():
-    """The default ARS file is the residual over TimeOptimal; the pure one runs on after settling."""
+    """The default ARS files are residuals over TimeOptimal; the pure ones run on after settling."""
     hp = agents.load_hyperparams(ENV_ID, "ars")
     assert agents.hyperparams_path(ENV_ID, "ars").endswith("OrbitSlew-v0_ars.yml")
     assert hp["n_envs"] == 2 * 16 * 4 and hp["vec_env"] == "batched" and hp["observation_transform"] == "linear"
@@ -139,7 +139,10 @@ def test_shipped_ars_files():
     assert pure["residual"] == {"base": None, "scale": 0.1, "base_kwargs": {}}
     assert pure["env_kwargs"]["terminate_on_settle"] is False
     lab = agents.load_hyperparams("scole_gym/LabSlew-v0", "ars")
-    assert lab["residual"]["base"] is None and lab["n_envs"] == 128
+    assert lab["residual"] == {"base": "time-optimal", "scale": 0.02, "base_kwargs": {}} and lab["n_envs"] == 128
+    lab_pure = agents.load_hyperparams("scole_gym/LabSlew-v0", "ars", os.path.join(
+        os.path.dirname(agents.hyperparams_path(ENV_ID, "ars")), "pure", "LabSlew-v0_ars.yml"))
+    assert lab_pure["residual"]["base"] is None and lab_pure["env_kwargs"]["terminate_on_settle"] is False
 
 
 @pytest.mark.parametrize(

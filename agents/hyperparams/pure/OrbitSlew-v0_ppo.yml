@@ -1,22 +1,25 @@
-# A pure PPO policy (no base controller) on scole_gym/OrbitSlew-v0, roll20, perturbation dynamics.
+# A pure PPO policy (no base controller) on scole_gym/OrbitSlew-v0, roll20: the whole feedback on
+# the env's bang-bang reference at full authority, started from a clone of LQR and fine-tuned.
 #
 #     python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml --out runs/pure_ppo_0
 #
-# The policy is the whole feedback on top of the bang-bang reference (reference "bang-bang": the
-# zero-order maneuver is applied, the action is added to it), with no stabilizing controller
-# under it.  Its authority is 5 % of each limit (ResidualWrapper base_controller null, scale 0.05: applied =
-# 0.05 a): ample for the 0.02 deg errors after the slew (5 % of the reflector forces is 178 N at
-# 40 m), and small enough that exploration noise (log_std_init -1: std 0.37 of that, 1.8 % of the
-# limits) does not throw the attitude far from the target.  With the initial deviations
-# randomized the bang-bang command alone drifts off (the rigid attitude is a double integrator),
-# so the policy must learn a stabilizing feedback; the rest as in ../OrbitSlew-v0_ppo.yml.
+# The policy is agents.policies.LinearMlpPolicy: action mean = a linear path (a state feedback of
+# the observation in linear units) + an MLP 64x64 of the env's own observation.  train.py sets
+# the linear path to LQR's gain by least squares on 64 of LQR's own episodes (clone: lqr; LQR is
+# an affine state feedback, so the clone is exact and flies as LQR does) and trains the critic
+# alone on the clone's rollouts for the first 1 M steps (critic_warmup), so that the first policy
+# updates use a value estimate of the start policy, not a cold one.  The PPO settings are those
+# of the learnability study (docs/results.md, rows bc-lqr-*); the budget stops where the study's
+# longer run had started to drift.  rl-zoo3 (which knows neither clone nor critic_warmup) trains
+# the same policy from its zero start: python -m rl_zoo3.train --algo ppo --env
+# scole_gym/OrbitSlew-v0 --gym-packages scole_gym agents.policies -conf <this file>.
 scole_gym/OrbitSlew-v0:
-  policy: MlpPolicy
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-1.0)"
-  n_timesteps: 600000
-  n_envs: 8
-  n_steps: 1024
-  batch_size: 512
+  policy: LinearMlpPolicy
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-3.0)"
+  n_timesteps: 5000000
+  n_envs: 256
+  n_steps: 64
+  batch_size: 4096
   n_epochs: 5
   learning_rate: 3.0e-4
   target_kl: 0.02
@@ -27,10 +30,12 @@ scole_gym/OrbitSlew-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   normalize: {norm_obs: false, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
-  env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: bang-bang, terminate_on_settle: false, randomize: {initial: 1.0}}
+  env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: false}
   env_wrapper:
-    - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.05}
+    - agents.residual.ResidualWrapper: {base_controller: null, scale: 1.0}
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
-  vec_env: batched    # every copy in one native batched env (agents.batched): the same episodes, faster
-  eval: {every: 100000, episodes: 3, seed: 1000}
+  vec_env: batched
+  clone: lqr
+  critic_warmup: 1000000
+  eval: {every: 500000, episodes: 10, seed: 1000}

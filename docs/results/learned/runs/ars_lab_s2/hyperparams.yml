@@ -1,6 +1,6 @@
 scole_gym/LabSlew-v0:
   policy: LinearPolicy
-  n_timesteps: 12000000
+  n_timesteps: 30000000
   n_delta: 16
   n_top: 8
   learning_rate: 0.02
@@ -22,9 +22,11 @@ scole_gym/LabSlew-v0:
 train.py:
   vec_env: batched
   eval:
-    every: 2000000
+    every: 5000000
     episodes: 10
     seed: 1000
-  checkpoint_every: 2000000
+  checkpoint_every: 5000000
   save_replay_buffer: true
   observation_transform: linear
+  clone: null
+  critic_warmup: 0
