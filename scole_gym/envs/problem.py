@@ -122,7 +122,7 @@ class SlewProblem:
     # ---- construction -------------------------------------------------------------------------
     @classmethod
     def from_options(cls, opts):
-        """The problem of validated :class:`~scole_gym.envs.task.TaskOptions`; raises ValueError
+        """The problem of validated :class:`~scole_gym.envs.options.TaskOptions`; raises ValueError
         where the episode's per-step tables would not fit in memory."""
         model = make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
         if isinstance(opts.reference, Maneuver):

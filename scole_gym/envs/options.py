@@ -1,0 +1,230 @@
+"""The options of a SCOLE slew environment, validated: :class:`TaskOptions` and the curriculum.
+
+Every bad value raises ValueError naming the option, the value and what is allowed
+(``name=value is not allowed; allowed: ...``).  :func:`as_action` checks an action the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..physics.maneuver import PRESETS, Maneuver
+from .problem import ACTUATORS, DEFAULT_CONTROL_DT
+from .randomizer import RANDOMIZE_KEYS
+from .reward import TOLERANCE_DEG
+
+DYNAMICS = ("perturbation", "nonlinear")
+REFERENCES = ("bang-bang", "none")
+OBSERVATIONS = ("state", "sensors")
+DEFAULT_REWARD_WEIGHTS = {
+    "time": 1.0,  # per unit of (time / T_ref) while not settled: the slew-time term
+    "pointing": 1.0,  # log-scaled pointing error (see reward docs)
+    "energy": 0.5,  # log-scaled elastic energy relative to E_ref
+    "effort": 0.05,  # mean squared command fraction
+    "settle_bonus": 1.0,  # once, when the episode settles
+    "diverge_penalty": 10.0,  # once, when it diverges
+}
+DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
+
+
+def as_action(action, shape):
+    """``action`` as a float64 array of ``shape``; raises ValueError, naming the value and what is
+    allowed, for another shape, a complex or non-numeric value, a NaN or an infinity."""
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError):  # ragged nesting
+        _fail("action", action, f"a real array of shape {shape}")
+    if a.dtype.kind not in "fiu":
+        _fail("action", action, f"a real (float or integer) array of shape {shape}, not dtype {a.dtype}")
+    if a.shape != shape:
+        raise ValueError(f"action has shape {a.shape}; expected {shape}")
+    a = a.astype(np.float64, copy=False)
+    if not math.isfinite(float(a.sum())):  # a NaN or an infinity anywhere makes the sum one
+        raise ValueError(f"action must be finite, got {a.tolist()!r}")
+    return a
+
+
+def _fail(name, value, allowed):
+    raise ValueError(f"{name}={value!r} is not allowed; allowed: {allowed}")
+
+
+def _positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not (
+        math.isfinite(value) and value > 0
+    ):
+        _fail(name, value, "a finite number > 0")
+    return float(value)
+
+
+@dataclass
+class TaskOptions:
+    """Validated options of a SCOLE slew environment (see the environment docstrings)."""
+
+    config: str
+    maneuver: object = "roll20"
+    dynamics: str = "perturbation"
+    n_modes: int = 10
+    control_dt: float | None = None
+    max_time_s: float | None = None
+    reference: object = "bang-bang"
+    actuators: str = "both"
+    observation: str = "state"
+    sensor_noise: dict | None = None
+    randomize: dict | None = None
+    reward_weights: dict | None = None
+    terminate_on_settle: bool = True
+    model_overrides: dict | None = None
+    curriculum: dict | None = None
+
+    def __post_init__(self):
+        if self.dynamics not in DYNAMICS:
+            _fail("dynamics", self.dynamics, list(DYNAMICS))
+        if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, (int, np.integer)) or not 1 <= self.n_modes <= 40:
+            _fail("n_modes", self.n_modes, "an integer in [1, 40]")
+        self.control_dt = DEFAULT_CONTROL_DT[self.config] if self.control_dt is None else _positive("control_dt", self.control_dt)
+        if self.control_dt > 1.0:
+            _fail("control_dt", self.control_dt, "at most 1.0 s")
+        if self.max_time_s is not None:
+            self.max_time_s = _positive("max_time_s", self.max_time_s)
+        if isinstance(self.maneuver, str):
+            if self.maneuver not in PRESETS:
+                _fail("maneuver", self.maneuver, sorted(PRESETS) + ["(axis, angle_deg)"])
+        else:
+            try:
+                axis, angle = self.maneuver
+                axis = np.asarray(axis, float)
+                angle = float(angle)
+            except (TypeError, ValueError):
+                _fail("maneuver", self.maneuver, sorted(PRESETS) + ["(axis, angle_deg)"])
+            if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.any(axis) or not (0 <= angle <= 180):
+                _fail("maneuver", self.maneuver, "an (axis, angle_deg) pair: a non-zero 3-vector and an angle in [0, 180]")
+            self.maneuver = (tuple(axis.tolist()), angle)
+        if not (isinstance(self.reference, str) and self.reference in REFERENCES) and not isinstance(self.reference, Maneuver):
+            _fail("reference", self.reference, list(REFERENCES) + ["a scole_gym.physics.Maneuver"])
+        if self.actuators not in ACTUATORS:
+            _fail("actuators", self.actuators, list(ACTUATORS))
+        if self.observation not in OBSERVATIONS:
+            _fail("observation", self.observation, list(OBSERVATIONS))
+        noise = dict(DEFAULT_SENSOR_NOISE)
+        for key, val in (self.sensor_noise or {}).items():
+            if key not in DEFAULT_SENSOR_NOISE:
+                _fail("sensor_noise key", key, list(DEFAULT_SENSOR_NOISE))
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
+                _fail(f"sensor_noise[{key!r}]", val, "a finite number >= 0")
+            noise[key] = float(val)
+        self.sensor_noise = noise
+        weights = dict(DEFAULT_REWARD_WEIGHTS)
+        for key, val in (self.reward_weights or {}).items():
+            if key not in DEFAULT_REWARD_WEIGHTS:
+                _fail("reward_weights key", key, list(DEFAULT_REWARD_WEIGHTS))
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
+                _fail(f"reward_weights[{key!r}]", val, "a finite number >= 0")
+            weights[key] = float(val)
+        self.reward_weights = weights
+        if self.randomize is not None:
+            if not isinstance(self.randomize, dict):
+                _fail("randomize", self.randomize, f"None or a dict with keys {list(RANDOMIZE_KEYS)}")
+            for key, val in self.randomize.items():
+                if key not in RANDOMIZE_KEYS:
+                    _fail("randomize key", key, list(RANDOMIZE_KEYS))
+                if key == "n_variants":
+                    if isinstance(val, bool) or not isinstance(val, int) or not 1 <= val <= 64:
+                        _fail("randomize['n_variants']", val, "an integer in [1, 64]")
+                elif key == "variant_seed":
+                    if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 0:
+                        _fail("randomize['variant_seed']", val, "an integer >= 0")
+                elif isinstance(val, bool) or not isinstance(val, (int, float)) or not (
+                    math.isfinite(val) and 0 <= val < (10.0 if key == "initial" else 1.0)
+                ):
+                    _fail(f"randomize[{key!r}]", val, "a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
+        if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
+            _fail("terminate_on_settle", self.terminate_on_settle, [True, False])
+        self.curriculum = check_curriculum(self.curriculum, self.randomize)
+
+
+#: the keys of the ``curriculum`` option (:func:`check_curriculum`)
+CURRICULUM_KEYS = ("tolerance_deg", "initial", "steps", "stages")
+#: the loosest starting band of a curriculum (deg)
+MAX_CURRICULUM_TOLERANCE_DEG = 10.0
+
+
+def _is_number(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _is_integer(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
+
+
+def check_curriculum(curriculum, randomize=None):
+    """The validated ``curriculum`` option: None, or a dict of the given keys of
+    :data:`CURRICULUM_KEYS` as Python numbers (``stages`` None where not given).
+
+    * ``tolerance_deg``: the starting band (deg), a finite number in (0.02, 10];
+    * ``initial``: the starting fraction of the randomized initial deviation, in [0, 1] (needs
+      ``randomize["initial"] > 0``);
+    * ``steps``: the steps of each copy over which the progress goes from 0 to 1, an integer >= 1;
+    * ``stages``: None (continuous progress) or an integer >= 1 (the progress in as many equal steps).
+
+    At least one of ``tolerance_deg`` and ``initial``, and ``steps``, are required.  Raises
+    ValueError naming the bad key or value and what is allowed.
+    """
+    if curriculum is None:
+        return None
+    allowed = f"None or a dict with keys {list(CURRICULUM_KEYS)} (steps and one of tolerance_deg, initial required)"
+    if not isinstance(curriculum, dict):
+        _fail("curriculum", curriculum, allowed)
+    for key in curriculum:
+        if key not in CURRICULUM_KEYS:
+            _fail("curriculum key", key, list(CURRICULUM_KEYS))
+    if "tolerance_deg" not in curriculum and "initial" not in curriculum:
+        _fail("curriculum", curriculum, "a dict with at least one of 'tolerance_deg', 'initial' (and 'steps')")
+    out = {"stages": None}
+    if "tolerance_deg" in curriculum:
+        tol = curriculum["tolerance_deg"]
+        if not _is_number(tol) or not (math.isfinite(tol) and TOLERANCE_DEG < tol <= MAX_CURRICULUM_TOLERANCE_DEG):
+            _fail("curriculum['tolerance_deg']", tol, f"a finite number in ({TOLERANCE_DEG}, {MAX_CURRICULUM_TOLERANCE_DEG}] (deg)")
+        out["tolerance_deg"] = float(tol)
+    if "initial" in curriculum:
+        frac = curriculum["initial"]
+        if not _is_number(frac) or not (math.isfinite(frac) and 0.0 <= frac <= 1.0):
+            _fail("curriculum['initial']", frac, "a fraction in [0, 1] of the randomized initial deviation")
+        if not (randomize or {}).get("initial", 0.0):
+            _fail("curriculum['initial']", frac, "only with randomize['initial'] > 0 (it scales that deviation), "
+                  f"but randomize={randomize!r}")
+        out["initial"] = float(frac)
+    if "steps" not in curriculum:
+        _fail("curriculum", curriculum, "a dict with 'steps' (an integer >= 1: the steps of each copy over which the band tightens)")
+    steps = curriculum["steps"]
+    if not _is_integer(steps) or steps < 1:
+        _fail("curriculum['steps']", steps, "an integer >= 1")
+    out["steps"] = int(steps)
+    stages = curriculum.get("stages")
+    if stages is not None:
+        if not _is_integer(stages) or stages < 1:
+            _fail("curriculum['stages']", stages, "None (continuous) or an integer >= 1")
+        out["stages"] = int(stages)
+    return out
+
+
+def curriculum_band(curriculum, progress):
+    """``(tolerance_deg, initial_fraction)`` of a validated curriculum at ``progress`` in [0, 1]
+    (before quantization): the band ``start * (0.02 / start) ** p`` (exactly 0.02 at p = 1) and
+    the fraction ``start + (1 - start) p`` (exactly 1 at p = 1), with p the progress quantized
+    down to ``k / stages`` where ``stages`` is given; 0.02 and 1 for a key not given."""
+    p = min(max(float(progress), 0.0), 1.0)
+    stages = curriculum["stages"]
+    if stages is not None:
+        p = math.floor(p * stages + 1e-9) / stages
+    tol, frac = TOLERANCE_DEG, 1.0
+    if p < 1.0:
+        start = curriculum.get("tolerance_deg")
+        if start is not None:
+            tol = start * (TOLERANCE_DEG / start) ** p
+        start = curriculum.get("initial")
+        if start is not None:
+            frac = start + (1.0 - start) * p
+    return tol, frac
