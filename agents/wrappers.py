@@ -60,3 +60,4 @@ class LinearObservation(gym.ObservationWrapper):
 
     def observation(self, observation):
         return linear_observation(observation)
+

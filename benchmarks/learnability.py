@@ -106,6 +106,13 @@ ROWS = {
                               "of each copy (5.1 M steps in all)",
                               {"learner": "ars", "scale": 0.1, "transform": "linear",
                                "train_kw": {"terminate_on_settle": False, "curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}}),
+    "ppo-linear-mlp-shaped": ("ppo-linear-mlp with potential-based shaping, Phi = -0.1 log1p(|attitude deviation| in "
+                              "tolerances) (agents.shaping)",
+                              {"learner": "ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0,
+                               "policy": "linear-mlp", "shaping": True}),
+    "bc-lqr-ppo-warm-shaped": ("bc-lqr-ppo-warm with the potential-based shaping of ppo-linear-mlp-shaped",
+                               {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                                "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "shaping": True}),
 }
 FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_dynamics", "episodes",
           "settled_fraction", "settling_time_s", "settling_time_s_std", "final_pointing_error_deg",
@@ -177,6 +184,10 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
     venv = BatchedVecEnv(ENV_ID, 256, {**kw, "terminate_on_settle": False},
                          residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
     venv.seed(seed)
+    if cfg.get("shaping"):
+        from agents.shaping import PotentialShaping
+
+        venv = PotentialShaping(venv, gamma=gamma)
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
     net = cfg["net"]
     policy_kwargs = {"net_arch": {"pi": net, "vf": [64, 64]}, "activation_fn": torch.nn.Tanh, "log_std_init": cfg["log_std"]}

@@ -1,0 +1,59 @@
+"""Potential-based reward shaping for SCOLE learners (Ng, Harada and Russell 1999).
+
+:class:`PotentialShaping` is a stable-baselines3 ``VecEnvWrapper`` that adds
+``gamma * Phi(s') - Phi(s)`` to every reward; for any potential ``Phi`` this keeps the optimal
+policies of the discounted task, and the shaped discounted return of an episode is the
+unshaped one plus ``gamma^T Phi(s_T) - Phi(s_0)``.  :func:`attitude_potential` is a potential
+of the attitude error in tolerances.  Put it under ``VecNormalize``, with the learner's gamma::
+
+    venv = VecNormalize(PotentialShaping(BatchedVecEnv(...), gamma=0.995), gamma=0.995)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from .wrappers import linear_observation
+
+__all__ = ["PotentialShaping", "attitude_potential"]
+
+
+def attitude_potential(obs, weight=0.1):
+    """``Phi = -weight * log1p(|attitude error| in tolerances)`` of SCOLE observations (n, n_obs)
+    in the env's own (asinh) units: the deviation from the reference, or the error to the target
+    with ``reference="none"``."""
+    att = linear_observation(obs)[..., :3].astype(np.float64)
+    return -float(weight) * np.log1p(np.sqrt((att * att).sum(axis=-1)))
+
+
+class PotentialShaping(VecEnvWrapper):
+    """``reward + gamma * Phi(s') - Phi(s)``.  ``Phi(s')`` of a truncated episode is that of its
+    ``terminal_observation`` (SB3 bootstraps from it), of a terminated one 0 (the absorbing
+    state).  ``potential`` maps an observation batch (n, n_obs) to (n,)."""
+
+    def __init__(self, venv, potential=attitude_potential, gamma=0.99):
+        super().__init__(venv)
+        if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
+            raise ValueError(f"gamma={gamma!r} is not allowed; allowed: a number in (0, 1]")
+        self.potential, self.gamma = potential, float(gamma)
+        self._phi = None
+
+    def _phis(self, obs):
+        return np.asarray(self.potential(obs), dtype=np.float64)
+
+    def reset(self):
+        obs = self.venv.reset()
+        self._phi = self._phis(obs)
+        return obs
+
+    def step_wait(self):
+        obs, rew, done, infos = self.venv.step_wait()
+        phi_next = self._phis(obs)
+        phi_end = phi_next.copy()
+        for i in np.flatnonzero(done):
+            truncated = infos[i].get("TimeLimit.truncated", False)
+            phi_end[i] = float(self._phis(infos[i]["terminal_observation"][None, :])[0]) if truncated else 0.0
+        shaped = rew + (self.gamma * phi_end - self._phi).astype(rew.dtype)
+        self._phi = phi_next  # where done, the next episode's first observation
+        return obs, shaped, done, infos
