@@ -60,4 +60,3 @@ class LinearObservation(gym.ObservationWrapper):
 
     def observation(self, observation):
         return linear_observation(observation)
-
