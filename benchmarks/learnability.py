@@ -106,7 +106,7 @@ ROWS = {
                               "of each copy (5.1 M steps in all)",
                               {"learner": "ars", "scale": 0.1, "transform": "linear",
                                "train_kw": {"terminate_on_settle": False, "curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}}),
-    "ppo-linear-mlp-shaped": ("ppo-linear-mlp with potential-based shaping, Phi = -0.1 log1p(|attitude deviation| in "
+    "ppo-linear-mlp-shaped": ("ppo-linear-mlp with potential-based shaping, Phi = -0.1 log1p(norm of the attitude deviation in "
                               "tolerances) (agents.shaping)",
                               {"learner": "ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0,
                                "policy": "linear-mlp", "shaping": True}),
