@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions, as_action
+from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, CurriculumAccess, SlewTask, TaskOptions, as_action
 
 _DOC = """
     ## Description
@@ -156,7 +156,7 @@ _DOC = """
 """
 
 
-class SCOLESlewEnv(gym.Env):
+class SCOLESlewEnv(CurriculumAccess, gym.Env):
     """Base class; use :class:`OrbitSlewEnv` or :class:`LabSlewEnv`."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
@@ -230,25 +230,9 @@ class SCOLESlewEnv(gym.Env):
         """The steps after which an episode is truncated: ceil(max_time_s / control_dt)."""
         return self.task.max_steps
 
-    # ---- the curriculum (see the class docs' Curriculum) ---------------------------------------
-    @property
-    def curriculum_progress(self):
-        """The curriculum's progress in [0, 1] (1 without a curriculum)."""
-        return self.task.curriculum_progress
-
-    def set_curriculum_progress(self, progress):
-        """Set the curriculum's progress (in [0, 1]); it applies from the next reset on."""
-        self.task.set_curriculum_progress(progress)
-
-    @property
-    def tolerance_deg(self):
-        """The band (deg) of the current episode's reward and settle test (0.02 without a curriculum)."""
-        return float(self.task.tolerance_deg[0])
-
-    @property
-    def initial_fraction(self):
-        """The fraction of the randomized initial deviation the current episode started with."""
-        return float(self.task.initial_fraction[0])
+    @staticmethod
+    def _per_copy(values):  # the curriculum's per-copy values (CurriculumAccess) of a batch of one
+        return float(values[0])
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

@@ -45,6 +45,31 @@ _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.si
 _atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
 
 
+class CurriculumAccess:
+    """The curriculum of an env that holds a :class:`SlewTask` as ``task``: its progress, set from
+    outside, and the band and initial fraction of the current episodes (``_per_copy`` gives the
+    env's form: a float for a single env, an array for a batch)."""
+
+    @property
+    def curriculum_progress(self):
+        """The curriculum's progress in [0, 1] (1 without a curriculum), the same for every copy."""
+        return self.task.curriculum_progress
+
+    def set_curriculum_progress(self, progress):
+        """Set the curriculum's progress (in [0, 1]); it applies from each copy's next reset on."""
+        self.task.set_curriculum_progress(progress)
+
+    @property
+    def tolerance_deg(self):
+        """The band (deg) of the current episode's reward and settle test (0.02 without a curriculum)."""
+        return self._per_copy(self.task.tolerance_deg)
+
+    @property
+    def initial_fraction(self):
+        """The fraction of the randomized initial deviation the current episode started with."""
+        return self._per_copy(self.task.initial_fraction)
+
+
 # ---------------------------------------------------------------------------------------------
 # the task
 # ---------------------------------------------------------------------------------------------

@@ -19,10 +19,10 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .task import SlewTask, TaskOptions
+from .task import CurriculumAccess, SlewTask, TaskOptions
 
 
-class SCOLESlewVectorEnv(VectorEnv):
+class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
     """``num_envs`` copies of a SCOLE slew environment; see :class:`scole_gym.envs.OrbitSlewEnv`."""
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -51,25 +51,9 @@ class SCOLESlewVectorEnv(VectorEnv):
         """The steps after which a copy's episode is truncated (see the single env's docs)."""
         return self.task.max_steps
 
-    # ---- the curriculum ---------------------------------------------------------------------
-    @property
-    def curriculum_progress(self):
-        """The curriculum's progress in [0, 1] (1 without a curriculum), the same for every copy."""
-        return self.task.curriculum_progress
-
-    def set_curriculum_progress(self, progress):
-        """Set every copy's curriculum progress (in [0, 1]); it applies from each copy's next reset."""
-        self.task.set_curriculum_progress(progress)
-
-    @property
-    def tolerance_deg(self):
-        """Each copy's band (deg) of its current episode, (num_envs,) (0.02 without a curriculum)."""
-        return self.task.tolerance_deg.copy()
-
-    @property
-    def initial_fraction(self):
-        """Each copy's fraction of the randomized initial deviation in its current episode, (num_envs,)."""
-        return self.task.initial_fraction.copy()
+    @staticmethod
+    def _per_copy(values):  # the curriculum's per-copy values (CurriculumAccess): one per copy
+        return values.copy()
 
     def reset(self, *, seed=None, options=None):
         if options:
