@@ -97,11 +97,12 @@ class PerturbationSim:
 
     #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
     #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug")
+    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G_rows")
 
     def _bind_views(self):
         bufs, n_x = self.bufs, self.n_x
         self._M, self._MT = self._G[:, :n_x, :], None
+        self._G_rows = list(self._G)  # each step's map as its own view (a list is faster to index)
         self._out1 = (bufs[0, 6:], bufs[1, 6:])
         self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
         #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
@@ -129,7 +130,7 @@ class PerturbationSim:
         holds ``[1, du (of the next step), x_next, outputs]``."""
         cur = self.cur
         nxt = 1 - cur
-        self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
+        self._G_rows[k if k < self._k_last else self._k_last].dot(self._aug1[cur], self._out1[nxt])
         self.cur = nxt
         self._aug = self._aug2[nxt]
         self.k_slot[0] = k + 1

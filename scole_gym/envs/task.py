@@ -174,13 +174,13 @@ class SlewTask:
             rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
         )
         self._inv_umax2 = 1.0 / self.u_max**2
-        self._quad2 = np.stack([self._qdiag_half, self._inv_state_scale**2], axis=1)
         # the fast path's one clip per actuator: clip(clip(a, -1, 1) u_max, lo, hi) is
         # clip(a u_max, max(-u_max, lo), min(u_max, hi)), the two intervals sharing 0
         self._du_lo_list = np.maximum(self.du_lo, -self.u_max).tolist()
         self._du_hi_list = np.minimum(self.du_hi, self.u_max).tolist()
-        self._inv_umax_list = (1.0 / self.u_max).tolist()
         self._act_umax = list(zip(self.act_idx.tolist(), self.u_max[self.act_idx].tolist()))
+        # all five actuators (the default): the fast path's clip unrolled, on their limits
+        self._umax5 = self.u_max.tolist() if self.act_idx.tolist() == [0, 1, 2, 3, 4] else None
         self._act_shape = (len(self.act_idx),)
         self._inv_scale_list = self._inv_state_scale.tolist()
 
@@ -233,24 +233,29 @@ class SlewTask:
             self._fast_bufs = sim.bufs
         else:
             self._fast_bufs = np.zeros((1, self._o_tot + 5 + (0 if self._static_maps is None else self._n)))
-        o_dev = self._o_tot + 5
-        # the fast path's energy and scaled norm: one product of the squared entries from x on
-        # with two columns (orbit: x alone; laboratory: its kinetic part and the strain of eta - eta_s)
-        if self._static_maps is None:
-            self._fast_quad2 = self._quad2
-        else:
-            q = np.zeros((self._fast_bufs.shape[1] - 6, 2))
-            q[:n_x] = self._quad2
-            q[3 : 3 + self._n, 0] = 0.0
-            q[o_dev - 6 :, 0] = self._w2_half
-            self._fast_quad2 = q
+        o_tot, n, n_p = self._o_tot, self._n, self._n_p
+        # the fast path's quadratic forms: one product of the squared buffer entries from x on
+        # with four columns: the vibration energy (orbit: of x; laboratory: its kinetic part
+        # and the strain of eta - eta_s), the squared norm of z = x / scale (a non-finite state
+        # makes it non-finite), the effort sum((total / u_max)^2) and the squared rate error
+        q = np.zeros((self._fast_bufs.shape[1] - 6, 4))
+        q[:n_x, 0] = self._qdiag_half
+        if self._static_maps is not None:
+            q[3 : 3 + n, 0] = 0.0
+            q[o_tot - 1 :, 0] = self._w2_half
+        q[:n_x, 1] = self._inv_state_scale**2
+        q[o_tot - 6 : o_tot - 1, 2] = self._inv_umax2
+        q[3 + n_p : 6 + n_p, 3] = 1.0
+        self._fast_quad = q
         self._z_ext = np.zeros(n_x + 2)
+        # each step's time and the observation's time entries, as Python floats
+        self._time_table = self._time_rows(np.arange(self.max_steps + 1))
         self._bind_fast_path()
 
     #: views into the task's and its simulator's arrays (the fast path's and the episode
     #: counters' memoryviews): a copy or a pickle drops them and :meth:`__setstate__` makes them
     #: again on the copy's arrays (numpy's copies do not keep one array a view of another)
-    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_fast_consts", "_last_fb", "_fast_sq", "_fast_dev")
+    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_fast_consts", "_last_fb", "_fast_dev")
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -275,23 +280,17 @@ class SlewTask:
         """The fast path's views of its buffers, and the tuple of what it reads."""
         bufs, n_x = self._fast_bufs, self.sim.n_x
         o_dev = self._o_tot + 5
-        if self._static_maps is None:
-            self._fast_sq = [b[6 : 6 + n_x] for b in bufs]
-            self._fast_dev = None
-        else:
-            self._fast_sq = [b[6:] for b in bufs]
-            self._fast_dev = bufs[0, o_dev:]
-        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot : o_dev], sq) for b, sq in zip(bufs, self._fast_sq)]
+        self._fast_dev = None if self._static_maps is None else bufs[0, o_dev:]
+        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot : o_dev], b[6:]) for b in bufs]
         self._fast_du = [b[1:6] for b in bufs]
         self._z = self._z_ext[:n_x]
         # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
         self._fast_consts = (
-            self.max_steps, self._act_shape, self._act_umax, self._du_lo_list, self._du_hi_list,
-            self._fast_views, self._fast_du, self._o_los, self._o_tot, self._tgt_body_list,
-            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad2,
+            self.max_steps, self._act_shape, self._umax5, self._act_umax, self._du_lo_list, self._du_hi_list,
+            self._fast_views, self._fast_du, self._o_los, self._tgt_body_list,
+            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad,
             self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
-            self.reward, self._inv_umax_list, self.dt,
-            self.max_time_s, self._duration, self.opts.terminate_on_settle, self._band,
+            self.reward, self._time_table, self.opts.terminate_on_settle, self._band,
         )
 
     def ensure_variants(self, rng=None):
@@ -567,9 +566,9 @@ class SlewTask:
         """
         if not self._fast_ok:
             return None
-        (max_steps, act_shape, act_umax, du_lo, du_hi, views, fb_views, o_los, o_tot, tgt_body,
-         om0, c0_rel, feedforward, n_p, quad2, inv_scale, inv_scale_list, z, z_ext, obs_norm,
-         rew, inv_umax, dt, max_time, duration, terminate_on_settle, band) = self._fast_consts
+        (max_steps, act_shape, umax5, act_umax, du_lo, du_hi, views, fb_views, o_los, tgt_body,
+         om0, c0_rel, feedforward, n_p, quad, inv_scale, inv_scale_list, z, z_ext, obs_norm,
+         rew, time_table, terminate_on_settle, band) = self._fast_consts
         a = action
         if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
             a = as_action(a, act_shape)
@@ -585,9 +584,25 @@ class SlewTask:
         # straight into the simulator's du slot (the other actuators' entries stay 0)
         lo, hi = du_lo[kb], du_hi[kb]
         dul = sim.du_slots[sim.cur] if linear else [0.0] * 5
-        for (j, um), aj in zip(act_umax, al):
-            v = aj * um
-            dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
+        if umax5 is not None:  # the five actuators: the same clip, unrolled
+            a0, a1, a2, a3, a4 = al
+            u0, u1, u2, u3, u4 = umax5
+            l0, l1, l2, l3, l4 = lo
+            h0, h1, h2, h3, h4 = hi
+            v = a0 * u0
+            dul[0] = h0 if v > h0 else l0 if v < l0 else v
+            v = a1 * u1
+            dul[1] = h1 if v > h1 else l1 if v < l1 else v
+            v = a2 * u2
+            dul[2] = h2 if v > h2 else l2 if v < l2 else v
+            v = a3 * u3
+            dul[3] = h3 if v > h3 else l3 if v < l3 else v
+            v = a4 * u4
+            dul[4] = h4 if v > h4 else l4 if v < l4 else v
+        else:
+            for (j, um), aj in zip(act_umax, al):
+                v = aj * um
+                dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
         if linear:
             nxt = sim.step_one(k0)
             row, x, tot, xe = views[nxt]
@@ -602,11 +617,11 @@ class SlewTask:
             sim.step_one(du)
             x[:] = sim.deviation()[0]
             rows = self._fused_rows
-            row[o_los:o_tot] = rows[:, :-1] @ x + rows[:, -1]
+            row[o_los : o_los + 3] = rows[:, :-1] @ x + rows[:, -1]
             tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
             if self._fast_dev is not None:
                 self._fast_dev[:] = self.static_offset(x[None, :], min(k0 + 1, max_steps))[0]
-        energy, sq = np.square(xe).dot(quad2).tolist()
+        energy, sq, effort, rate2 = np.square(xe).dot(quad).tolist()
         if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
             m = self.measure(self.last_du)
             info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
@@ -634,40 +649,36 @@ class SlewTask:
         t0, t1, t2 = tgt_body[kk]
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
         pe = _degrees(_atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
-        w0, w1, w2 = yl[9 + n_p], yl[10 + n_p], yl[11 + n_p]
-        if not feedforward:  # absolute rates: add the nominal's (o0, o1, o2 reused below)
+        if not feedforward:  # absolute rates: the nominal's added (the product's rate2 is the deviation's)
             o0, o1, o2 = om0[kk]
-            w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
+            w0, w1, w2 = yl[9 + n_p] + o0, yl[10 + n_p] + o1, yl[11 + n_p] + o2
+            rate2 = w0 * w0 + w1 * w1 + w2 * w2
         counters, settled = self._episode_slots
         was_settled = settled[0]
         tol, scale2, curriculum = band  # the episode's band (0.02 deg, 1 without a curriculum)
-        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, w0 * w0 + w1 * w1 + w2 * w2, tol, scale2)
+        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, rate2, tol, scale2)
         if newly:
             settled[0] = True
         diverged = rew.diverged(pe)
-        a0, a1, a2, a3, a4 = yl[o_tot : o_tot + 5]  # the total command
-        i0, i1, i2, i3, i4 = inv_umax
-        a0, a1, a2, a3, a4 = a0 * i0, a1 * i1, a2 * i2, a3 * i3, a4 * i4
-        effort = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3 + a4 * a4
         terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged, _log1p, tol)
         r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                 "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
-        t = k * dt
+        t, t_frac, phase = time_table[k] if k <= max_steps else self._time_rows(np.array([k]))[0]
         np.multiply(x, inv_scale, out=z)
         if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)
             e0, e1, e2 = relative_rotvec_one(yl[6:9], c0_rel[kk])
             isc = inv_scale_list
             z[0], z[1], z[2] = -e0 * isc[0], -e1 * isc[1], -e2 * isc[2]
-            z[3 + n_p] += o0 * isc[3 + n_p]
-            z[4 + n_p] += o1 * isc[4 + n_p]
-            z[5 + n_p] += o2 * isc[5 + n_p]
+            z[3 + n_p] = w0 * isc[3 + n_p]
+            z[4 + n_p] = w1 * isc[4 + n_p]
+            z[5 + n_p] = w2 * isc[5 + n_p]
         obs = np.arcsinh(z_ext, dtype=np.float32)  # float32, as observe(); the last two are time features
         np.multiply(obs, obs_norm, out=obs)
         n_x = len(z)
-        obs[n_x] = t / max_time
-        obs[n_x + 1] = (2.0 * (t / duration if t < duration else 1.0) - 1.0) if duration > 0 else 1.0
+        obs[n_x] = t_frac
+        obs[n_x + 1] = phase
         # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
         if diverged or sq > 1e60:
             obs = np.clip(obs, -10.0, 10.0)
@@ -702,7 +713,6 @@ class SlewTask:
                 raw = self._relative_to_target(x.copy(), t) * self._inv_state_scale
         else:
             raw = self._sensors(x, t, rngs) / self.sensor_scale
-        T = self._duration
         d = raw.shape[1]
         obs = np.empty((raw.shape[0], d + 2), dtype=np.float32)
         big = np.abs(raw).max(initial=0.0) > 1e30
@@ -710,11 +720,22 @@ class SlewTask:
             raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
         np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision
         obs[:, :d] *= np.float32(self._asinh_norm)
-        obs[:, d] = t / self.max_time_s
-        obs[:, d + 1] = (2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else 1.0
+        obs[:, d], obs[:, d + 1] = self._time_entries(t)
         if big or bool(m["diverged"].any()):
             obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
         return obs
+
+    def _time_entries(self, t):
+        """The observation's last two entries at times ``t`` (s, an array): ``t / max_time_s`` and
+        the maneuver's phase, from -1 at its start to 1 at its end and after."""
+        T = self._duration
+        return t / self.max_time_s, ((2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else np.ones_like(t))
+
+    def _time_rows(self, k):
+        """``(t, t / max_time_s, phase)`` of the step indices ``k`` (an array), as a list of tuples of
+        Python floats (the single-env fast path's table)."""
+        t = k * self.dt
+        return list(zip(t.tolist(), *(e.tolist() for e in self._time_entries(t))))
 
     def _relative_to_target(self, z, t):
         """Attitude error relative to the target and absolute rates (reference "none"), at the
