@@ -60,15 +60,16 @@ class PerturbationSim:
             aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
 
-    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
+    def fuse_outputs(self, state_rows, step_rows, next_rows=None, n_scratch=0):
         """The single-environment fast path's map (n_envs == 1).
 
         ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
         (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
         itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
-        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
-        on, so a step is one matrix-vector product from one of two buffers into the other, and
-        the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
+        A buffer is ``[1, du, x, outputs]``, then ``n_scratch`` entries for the caller that
+        the product does not write: the product is written from its 7th entry on, so a step
+        is one matrix-vector product from one of two buffers into the other, and the ``[1, du]``
+        slots are never computed.  The step map ``M`` becomes a view of ``G``'s
         first rows (no second copy).
         """
         M, n_x = self._M, self.n_x
@@ -86,7 +87,7 @@ class PerturbationSim:
         k_const = int(changes[-1]) + 1 if len(changes) else 0
         if k_const < len(G) - 1:
             G = G[: k_const + 1].copy()
-        bufs = np.zeros((2, 6 + G.shape[1]))
+        bufs = np.zeros((2, 6 + G.shape[1] + n_scratch))
         bufs[:, 0] = 1.0
         bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
         self._G = G
@@ -103,7 +104,8 @@ class PerturbationSim:
         bufs, n_x = self.bufs, self.n_x
         self._M, self._MT = self._G[:, :n_x, :], None
         self._G_rows = list(self._G)  # each step's map as its own view (a list is faster to index)
-        self._out1 = (bufs[0, 6:], bufs[1, 6:])
+        n_out = self._G.shape[1]
+        self._out1 = (bufs[0, 6 : 6 + n_out], bufs[1, 6 : 6 + n_out])
         self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
         #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
         #: numpy's); the single step index likewise

@@ -209,10 +209,12 @@ class SlewTask:
 
     def _setup_fast_path(self):
         """Buffers of the single-environment step (:meth:`step_one`): ``[1, du (5), x, LOS (3),
-        total command (5)]``, two that the perturbation simulator alternates between (its fused
-        map writes all from x on), one for the nonlinear simulator; and the scaled state ``z``
-        (n_x, then two zeros where the time features go)."""
+        total command (5), (laboratory) eta - eta_s (n), then the squares of the entries from x
+        on]``, two that the perturbation simulator alternates between (its fused map writes the
+        entries from x to the squares), one for the nonlinear simulator; and the readout
+        (:meth:`_setup_readout`)."""
         sim, n_x = self.sim, self.sim.n_x
+        n_out = self._o_tot - 1 + (0 if self._static_maps is None else self._n)  # entries from x on
         if sim.is_linear:
             K = sim.pm.n_steps
             step_rows = np.zeros((K, 5, n_x + 6))
@@ -229,33 +231,50 @@ class SlewTask:
                 next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
                 next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
                 next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
-            sim.fuse_outputs(self._fused_rows, step_rows, next_rows)
+            sim.fuse_outputs(self._fused_rows, step_rows, next_rows, n_scratch=n_out)
             self._fast_bufs = sim.bufs
         else:
-            self._fast_bufs = np.zeros((1, self._o_tot + 5 + (0 if self._static_maps is None else self._n)))
-        o_tot, n, n_p = self._o_tot, self._n, self._n_p
-        # the fast path's quadratic forms: one product of the squared buffer entries from x on
-        # with four columns: the vibration energy (orbit: of x; laboratory: its kinetic part
-        # and the strain of eta - eta_s), the squared norm of z = x / scale (a non-finite state
-        # makes it non-finite), the effort sum((total / u_max)^2) and the squared rate error
-        q = np.zeros((self._fast_bufs.shape[1] - 6, 4))
-        q[:n_x, 0] = self._qdiag_half
-        if self._static_maps is not None:
-            q[3 : 3 + n, 0] = 0.0
-            q[o_tot - 1 :, 0] = self._w2_half
-        q[:n_x, 1] = self._inv_state_scale**2
-        q[o_tot - 6 : o_tot - 1, 2] = self._inv_umax2
-        q[3 + n_p : 6 + n_p, 3] = 1.0
-        self._fast_quad = q
-        self._z_ext = np.zeros(n_x + 2)
+            self._fast_bufs = np.zeros((1, 6 + 2 * n_out))
+        self._setup_readout(n_out)
         # each step's time and the observation's time entries, as Python floats
         self._time_table = self._time_rows(np.arange(self.max_steps + 1))
         self._bind_fast_path()
 
+    #: the fast path's readout: its scalars, in this order, then z = x / scale and two zeros
+    _READ = ("energy", "sq", "effort", "rate2", "p0", "p1", "p2", "r0", "r1", "r2", "w0", "w1", "w2")
+
+    def _setup_readout(self, n_out):
+        """The readout of the single-env step: one product of a buffer's entries from x on (``W``:
+        the ``n_out`` entries, then their squares) gives :data:`_READ`: the vibration energy
+        (orbit: of x; laboratory: its kinetic part and the strain of eta - eta_s), the squared
+        norm of z (a non-finite state makes it non-finite), the effort
+        ``sum((total / u_max)^2)``, the squared rate error (of the deviation), the attitude
+        error dphi, the body LOS vector and the deviation's rates; then z = x / scale (each
+        entry one product, as ``measure``'s) and two zeros where the observation's time entries
+        go, into ``_read`` (``_z_ext`` is its tail)."""
+        n_x, n, n_p, o_tot = self.sim.n_x, self._n, self._n_p, self._o_tot
+        m = len(self._READ)
+        R = np.zeros((m + n_x + 2, 2 * n_out))
+        sq = R[:, n_out:]  # on the squares; the entries' offsets from x on: x 0, LOS n_x, total n_x + 3
+        sq[0, :n_x] = self._qdiag_half
+        if self._static_maps is not None:
+            sq[0, 3 : 3 + n] = 0.0
+            sq[0, n_x + 8 :] = self._w2_half
+        sq[1, :n_x] = self._inv_state_scale**2
+        sq[2, o_tot - 6 : o_tot - 1] = self._inv_umax2
+        sq[3, 3 + n_p : 6 + n_p] = 1.0
+        R[4:7, :3] = np.eye(3)
+        R[7:10, n_x : n_x + 3] = np.eye(3)
+        R[10:13, 3 + n_p : 6 + n_p] = np.eye(3)
+        R[m + np.arange(n_x), np.arange(n_x)] = self._inv_state_scale
+        self._readout = R
+        self._read = np.zeros(len(R))
+
     #: views into the task's and its simulator's arrays (the fast path's and the episode
     #: counters' memoryviews): a copy or a pickle drops them and :meth:`__setstate__` makes them
     #: again on the copy's arrays (numpy's copies do not keep one array a view of another)
-    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_fast_consts", "_last_fb", "_fast_dev")
+    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_z_ext", "_read_scalars", "_fast_consts", "_last_fb",
+              "_fast_dev")
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -280,17 +299,22 @@ class SlewTask:
         """The fast path's views of its buffers, and the tuple of what it reads."""
         bufs, n_x = self._fast_bufs, self.sim.n_x
         o_dev = self._o_tot + 5
-        self._fast_dev = None if self._static_maps is None else bufs[0, o_dev:]
-        self._fast_views = [(b, b[6 : 6 + n_x], b[self._o_tot : o_dev], b[6:]) for b in bufs]
+        n_out = (bufs.shape[1] - 6) // 2
+        self._fast_dev = None if self._static_maps is None else bufs[0, o_dev : 6 + n_out]
+        # per buffer: W (from x on, with the squares), its entries to square, where the squares
+        # go, x, the total command
+        self._fast_views = [
+            (b[6:], b[6 : 6 + n_out], b[6 + n_out :], b[6 : 6 + n_x], b[self._o_tot : o_dev]) for b in bufs
+        ]
         self._fast_du = [b[1:6] for b in bufs]
-        self._z = self._z_ext[:n_x]
+        m = len(self._READ)
+        self._read_scalars, self._z_ext, self._z = self._read[:m], self._read[m:], self._read[m : m + n_x]
         # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
         self._fast_consts = (
             self.max_steps, self._act_shape, self._umax5, self._act_umax, self._du_lo_list, self._du_hi_list,
-            self._fast_views, self._fast_du, self._o_los, self._tgt_body_list,
-            self._om0_list, self._C0_rel_list, self.feedforward, self._n_p, self._fast_quad,
-            self._inv_state_scale, self._inv_scale_list, self._z, self._z_ext, self._obs_norm,
-            self.reward, self._time_table, self.opts.terminate_on_settle, self._band,
+            self._fast_views, self._fast_du, self._tgt_body_list, self._om0_list, self._C0_rel_list,
+            self.feedforward, self._n_p, self._readout, self._read, self._read_scalars, self._inv_scale_list,
+            self._z_ext, self._obs_norm, self.reward, self._time_table, self.opts.terminate_on_settle, self._band,
         )
 
     def ensure_variants(self, rng=None):
@@ -566,9 +590,9 @@ class SlewTask:
         """
         if not self._fast_ok:
             return None
-        (max_steps, act_shape, umax5, act_umax, du_lo, du_hi, views, fb_views, o_los, tgt_body,
-         om0, c0_rel, feedforward, n_p, quad, inv_scale, inv_scale_list, z, z_ext, obs_norm,
-         rew, time_table, terminate_on_settle, band) = self._fast_consts
+        (max_steps, act_shape, umax5, act_umax, du_lo, du_hi, views, fb_views, tgt_body, om0, c0_rel,
+         feedforward, n_p, readout, read, read_scalars, inv_scale_list, z_ext, obs_norm, rew, time_table,
+         terminate_on_settle, band) = self._fast_consts
         a = action
         if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
             a = as_action(a, act_shape)
@@ -605,7 +629,7 @@ class SlewTask:
                 dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
         if linear:
             nxt = sim.step_one(k0)
-            row, x, tot, xe = views[nxt]
+            w, lin, sqs, x, tot = views[nxt]
             # the feedback stays in the input buffer's du slot until the step after next
             fb = fb_views[1 - nxt]
             du = fb.copy()
@@ -613,15 +637,18 @@ class SlewTask:
         else:
             du = np.array(dul)
             self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
-            row, x, tot, xe = views[0]
+            w, lin, sqs, x, tot = views[0]
             sim.step_one(du)
             x[:] = sim.deviation()[0]
             rows = self._fused_rows
-            row[o_los : o_los + 3] = rows[:, :-1] @ x + rows[:, -1]
+            n_x = len(x)
+            lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
             tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
             if self._fast_dev is not None:
                 self._fast_dev[:] = self.static_offset(x[None, :], min(k0 + 1, max_steps))[0]
-        energy, sq, effort, rate2 = np.square(xe).dot(quad).tolist()
+        np.square(lin, out=sqs)
+        readout.dot(w, read)  # the scalars of _READ, then z
+        energy, sq, effort, rate2, p0, p1, p2, r0, r1, r2, w0, w1, w2 = read_scalars.tolist()
         if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
             m = self.measure(self.last_du)
             info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
@@ -631,12 +658,9 @@ class SlewTask:
             if "tolerance_deg" in m:
                 info["tolerance_deg"] = float(m["tolerance_deg"][0])
             return self.observe(m)[0], float(m["reward"][0]), True, False, info
-        yl = row.tolist()
         k = k0 + 1
         kk = k if k < max_steps else max_steps
-        # pointing error: the LOS of C = exp(-skew dphi) C0 against the target (pointing_and_energy)
-        p0, p1, p2 = yl[6], yl[7], yl[8]  # the buffer is [1, du, x, LOS, total]
-        r0, r1, r2 = yl[o_los], yl[o_los + 1], yl[o_los + 2]
+        # pointing error: the LOS r of C = exp(-skew dphi) C0 against the target (pointing_and_energy)
         th2 = p0 * p0 + p1 * p1 + p2 * p2
         if th2 < 1e-8:
             ca, cb = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
@@ -651,7 +675,7 @@ class SlewTask:
         pe = _degrees(_atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
         if not feedforward:  # absolute rates: the nominal's added (the product's rate2 is the deviation's)
             o0, o1, o2 = om0[kk]
-            w0, w1, w2 = yl[9 + n_p] + o0, yl[10 + n_p] + o1, yl[11 + n_p] + o2
+            w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
             rate2 = w0 * w0 + w1 * w1 + w2 * w2
         counters, settled = self._episode_slots
         was_settled = settled[0]
@@ -666,19 +690,17 @@ class SlewTask:
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                 "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
         t, t_frac, phase = time_table[k] if k <= max_steps else self._time_rows(np.array([k]))[0]
-        np.multiply(x, inv_scale, out=z)
         if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)
-            e0, e1, e2 = relative_rotvec_one(yl[6:9], c0_rel[kk])
+            e0, e1, e2 = relative_rotvec_one((p0, p1, p2), c0_rel[kk])
             isc = inv_scale_list
-            z[0], z[1], z[2] = -e0 * isc[0], -e1 * isc[1], -e2 * isc[2]
-            z[3 + n_p] = w0 * isc[3 + n_p]
-            z[4 + n_p] = w1 * isc[4 + n_p]
-            z[5 + n_p] = w2 * isc[5 + n_p]
-        obs = np.arcsinh(z_ext, dtype=np.float32)  # float32, as observe(); the last two are time features
-        np.multiply(obs, obs_norm, out=obs)
-        n_x = len(z)
-        obs[n_x] = t_frac
-        obs[n_x + 1] = phase
+            z_ext[0], z_ext[1], z_ext[2] = -e0 * isc[0], -e1 * isc[1], -e2 * isc[2]
+            z_ext[3 + n_p] = w0 * isc[3 + n_p]
+            z_ext[4 + n_p] = w1 * isc[4 + n_p]
+            z_ext[5 + n_p] = w2 * isc[5 + n_p]
+        obs = np.arcsinh(z_ext.astype(np.float32))  # float32, as observe(); the last two are time features
+        obs *= obs_norm
+        obs[-2] = t_frac
+        obs[-1] = phase
         # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
         if diverged or sq > 1e60:
             obs = np.clip(obs, -10.0, 10.0)
