@@ -98,7 +98,7 @@ class PerturbationSim:
 
     #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
     #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G_rows")
+    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G_rows", "_flips")
 
     def _bind_views(self):
         bufs, n_x = self.bufs, self.n_x
@@ -113,6 +113,8 @@ class PerturbationSim:
         self.k_slot = memoryview(self.k)
         self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
         self._aug = self._aug2[self.cur]
+        # from buffer cur: the product's input and output, the next batch view and index
+        self._flips = [(self._aug1[c], self._out1[1 - c], self._aug2[1 - c], 1 - c) for c in (0, 1)]
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -130,11 +132,10 @@ class PerturbationSim:
         """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
         the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
         holds ``[1, du (of the next step), x_next, outputs]``."""
-        cur = self.cur
-        nxt = 1 - cur
-        self._G_rows[k if k < self._k_last else self._k_last].dot(self._aug1[cur], self._out1[nxt])
+        src, dst, aug, nxt = self._flips[self.cur]
+        self._G_rows[k if k < self._k_last else self._k_last].dot(src, dst)
         self.cur = nxt
-        self._aug = self._aug2[nxt]
+        self._aug = aug
         self.k_slot[0] = k + 1
         return nxt
 

@@ -43,6 +43,7 @@ _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names old
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
 _atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
+_float32 = np.float32
 
 
 class CurriculumAccess:
@@ -646,7 +647,7 @@ class SlewTask:
             tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
             if self._fast_dev is not None:
                 self._fast_dev[:] = self.static_offset(x[None, :], min(k0 + 1, max_steps))[0]
-        np.square(lin, out=sqs)
+        np.square(lin, sqs)
         readout.dot(w, read)  # the scalars of _READ, then z
         energy, sq, effort, rate2, p0, p1, p2, r0, r1, r2, w0, w1, w2 = read_scalars.tolist()
         if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
@@ -697,7 +698,7 @@ class SlewTask:
             z_ext[3 + n_p] = w0 * isc[3 + n_p]
             z_ext[4 + n_p] = w1 * isc[4 + n_p]
             z_ext[5 + n_p] = w2 * isc[5 + n_p]
-        obs = np.arcsinh(z_ext.astype(np.float32))  # float32, as observe(); the last two are time features
+        obs = np.arcsinh(z_ext.astype(_float32))  # float32, as observe(); the last two are time features
         obs *= obs_norm
         obs[-2] = t_frac
         obs[-1] = phase
