@@ -44,6 +44,7 @@ _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names old
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
 _atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
 _float32 = np.float32
+_F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)  # the actions the fast path takes as they are
 
 
 class CurriculumAccess:
@@ -595,10 +596,14 @@ class SlewTask:
          feedforward, n_p, readout, read, read_scalars, inv_scale_list, z_ext, obs_norm, rew, time_table,
          terminate_on_settle, band) = self._fast_consts
         a = action
-        if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != act_shape:
+        if type(a) is not np.ndarray or (a.dtype is not _F32 and a.dtype is not _F64) or a.shape != act_shape:
             a = as_action(a, act_shape)
         al = a.tolist()
-        s = sum(al)
+        if umax5 is not None:
+            a0, a1, a2, a3, a4 = al
+            s = a0 + a1 + a2 + a3 + a4
+        else:
+            s = sum(al)
         if not (-_INF < s < _INF) and not all(map(_isfinite, al)):
             raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
         sim = self.sim
@@ -610,7 +615,6 @@ class SlewTask:
         lo, hi = du_lo[kb], du_hi[kb]
         dul = sim.du_slots[sim.cur] if linear else [0.0] * 5
         if umax5 is not None:  # the five actuators: the same clip, unrolled
-            a0, a1, a2, a3, a4 = al
             u0, u1, u2, u3, u4 = umax5
             l0, l1, l2, l3, l4 = lo
             h0, h1, h2, h3, h4 = hi
