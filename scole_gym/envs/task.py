@@ -702,7 +702,8 @@ class SlewTask:
             z_ext[3 + n_p] = w0 * isc[3 + n_p]
             z_ext[4 + n_p] = w1 * isc[4 + n_p]
             z_ext[5 + n_p] = w2 * isc[5 + n_p]
-        obs = np.arcsinh(z_ext.astype(_float32))  # float32, as observe(); the last two are time features
+        obs = z_ext.astype(_float32)  # float32, as observe(); the last two are time features
+        np.arcsinh(obs, obs)
         obs *= obs_norm
         obs[-2] = t_frac
         obs[-1] = phase
