@@ -254,7 +254,7 @@ class SlewTask:
         error dphi, the body LOS vector and the deviation's rates; then z = x / scale (each
         entry one product, as ``measure``'s) and two zeros where the observation's time entries
         go, into ``_read`` (``_z_ext`` is its tail)."""
-        n_x, n, n_p, o_tot = self.sim.n_x, self._n, self._n_p, self._o_tot
+        n_x, n, n_p = self.sim.n_x, self._n, self._n_p
         m = len(self._READ)
         R = np.zeros((m + n_x + 2, 2 * n_out))
         sq = R[:, n_out:]  # on the squares; the entries' offsets from x on: x 0, LOS n_x, total n_x + 3
@@ -263,7 +263,7 @@ class SlewTask:
             sq[0, 3 : 3 + n] = 0.0
             sq[0, n_x + 8 :] = self._w2_half
         sq[1, :n_x] = self._inv_state_scale**2
-        sq[2, o_tot - 6 : o_tot - 1] = self._inv_umax2
+        sq[2, n_x + 3 : n_x + 8] = self._inv_umax2
         sq[3, 3 + n_p : 6 + n_p] = 1.0
         R[4:7, :3] = np.eye(3)
         R[7:10, n_x : n_x + 3] = np.eye(3)
@@ -275,8 +275,9 @@ class SlewTask:
     #: views into the task's and its simulator's arrays (the fast path's and the episode
     #: counters' memoryviews): a copy or a pickle drops them and :meth:`__setstate__` makes them
     #: again on the copy's arrays (numpy's copies do not keep one array a view of another)
-    _VIEWS = ("_episode_slots", "_fast_views", "_fast_du", "_z", "_z_ext", "_read_scalars", "_fast_consts", "_last_fb",
-              "_fast_dev")
+    _VIEWS = (
+        "_episode_slots", "_fast_views", "_fast_du", "_z_ext", "_read_scalars", "_fast_consts", "_last_fb", "_fast_dev",
+    )
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -310,7 +311,7 @@ class SlewTask:
         ]
         self._fast_du = [b[1:6] for b in bufs]
         m = len(self._READ)
-        self._read_scalars, self._z_ext, self._z = self._read[:m], self._read[m:], self._read[m : m + n_x]
+        self._read_scalars, self._z_ext = self._read[:m], self._read[m:]
         # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
         self._fast_consts = (
             self.max_steps, self._act_shape, self._umax5, self._act_umax, self._du_lo_list, self._du_hi_list,
