@@ -60,15 +60,16 @@ class PerturbationSim:
             aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
 
-    def fuse_outputs(self, state_rows, step_rows, next_rows=None):
+    def fuse_outputs(self, state_rows, step_rows, next_rows=None, n_scratch=0):
         """The single-environment fast path's map (n_envs == 1).
 
         ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
         (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
         itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
-        A buffer is ``[1, du, x, outputs]``: the product is written from its 7th entry
-        on, so a step is one matrix-vector product from one of two buffers into the other, and
-        the ``[1, du]`` slots are never computed.  The step map ``M`` becomes a view of ``G``'s
+        A buffer is ``[1, du, x, outputs]``, then ``n_scratch`` entries for the caller that
+        the product does not write: the product is written from its 7th entry on, so a step
+        is one matrix-vector product from one of two buffers into the other, and the ``[1, du]``
+        slots are never computed.  The step map ``M`` becomes a view of ``G``'s
         first rows (no second copy).
         """
         M, n_x = self._M, self.n_x
@@ -86,7 +87,7 @@ class PerturbationSim:
         k_const = int(changes[-1]) + 1 if len(changes) else 0
         if k_const < len(G) - 1:
             G = G[: k_const + 1].copy()
-        bufs = np.zeros((2, 6 + G.shape[1]))
+        bufs = np.zeros((2, 6 + G.shape[1] + n_scratch))
         bufs[:, 0] = 1.0
         bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
         self._G = G
@@ -97,12 +98,14 @@ class PerturbationSim:
 
     #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
     #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug")
+    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G_rows", "_flips")
 
     def _bind_views(self):
         bufs, n_x = self.bufs, self.n_x
         self._M, self._MT = self._G[:, :n_x, :], None
-        self._out1 = (bufs[0, 6:], bufs[1, 6:])
+        self._G_rows = list(self._G)  # each step's map as its own view (a list is faster to index)
+        n_out = self._G.shape[1]
+        self._out1 = (bufs[0, 6 : 6 + n_out], bufs[1, 6 : 6 + n_out])
         self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
         #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
         #: numpy's); the single step index likewise
@@ -110,6 +113,8 @@ class PerturbationSim:
         self.k_slot = memoryview(self.k)
         self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
         self._aug = self._aug2[self.cur]
+        # from buffer cur: the product's input and output, the next batch view and index
+        self._flips = [(self._aug1[c], self._out1[1 - c], self._aug2[1 - c], 1 - c) for c in (0, 1)]
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -127,11 +132,10 @@ class PerturbationSim:
         """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
         the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
         holds ``[1, du (of the next step), x_next, outputs]``."""
-        cur = self.cur
-        nxt = 1 - cur
-        self._G[k if k < self._k_last else self._k_last].dot(self._aug1[cur], out=self._out1[nxt])
+        src, dst, aug, nxt = self._flips[self.cur]
+        self._G_rows[k if k < self._k_last else self._k_last].dot(src, dst)
         self.cur = nxt
-        self._aug = self._aug2[nxt]
+        self._aug = aug
         self.k_slot[0] = k + 1
         return nxt
 
