@@ -113,6 +113,10 @@ ROWS = {
     "bc-lqr-ppo-warm-shaped": ("bc-lqr-ppo-warm with the potential-based shaping of ppo-linear-mlp-shaped",
                                {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
                                 "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "shaping": True}),
+    "bc-lqr-ppo-warm-shaped-none": ("bc-lqr-ppo-warm-shaped flying the whole slew (reference none; the clone is LQR's on it)",
+                                    {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
+                                     "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "shaping": True,
+                                     "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
 }
 FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_dynamics", "episodes",
           "settled_fraction", "settling_time_s", "settling_time_s_std", "final_pointing_error_deg",
