@@ -3,7 +3,7 @@
     python train.py                                    # the default: a linear ARS residual over TimeOptimal, OrbitSlew-v0
     python train.py --algo sac --timesteps 100000 --seed 1
     python train.py --env LabSlew-v0 --env-kwargs '{"maneuver": "roll20", "n_modes": 6}'
-    python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml   # a pure policy, no base
+    python train.py --hyperparams agents/hyperparams/pure/OrbitSlew-v0_ppo.yml   # a pure PPO policy, started as LQR
     python train.py --resume                           # continue runs/OrbitSlew-v0_ars_0
 
 The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``--hyperparams``)
