@@ -24,9 +24,9 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 
-__all__ = ["LinearMlpPolicy", "clone_controller", "clone_linear", "controller_rollouts"]
+from .wrappers import _ASINH_1000
 
-_ASINH_1000 = math.asinh(1000.0)
+__all__ = ["LinearMlpPolicy", "clone_controller", "clone_linear", "controller_rollouts"]
 
 
 class _LinearBesideMlp(MlpExtractor):

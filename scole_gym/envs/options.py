@@ -51,12 +51,30 @@ def _fail(name, value, allowed):
     raise ValueError(f"{name}={value!r} is not allowed; allowed: {allowed}")
 
 
+def _is_number(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _is_integer(value):
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
+
+
 def _positive(name, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not (
-        math.isfinite(value) and value > 0
-    ):
+    if not _is_number(value) or not (math.isfinite(value) and value > 0):
         _fail(name, value, "a finite number > 0")
     return float(value)
+
+
+def _nonnegative_dict(name, given, defaults):
+    """``defaults`` updated with ``given`` (a dict of the same keys, each a finite number >= 0)."""
+    out = dict(defaults)
+    for key, val in (given or {}).items():
+        if key not in defaults:
+            _fail(f"{name} key", key, list(defaults))
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
+            _fail(f"{name}[{key!r}]", val, "a finite number >= 0")
+        out[key] = float(val)
+    return out
 
 
 @dataclass
@@ -108,22 +126,8 @@ class TaskOptions:
             _fail("actuators", self.actuators, list(ACTUATORS))
         if self.observation not in OBSERVATIONS:
             _fail("observation", self.observation, list(OBSERVATIONS))
-        noise = dict(DEFAULT_SENSOR_NOISE)
-        for key, val in (self.sensor_noise or {}).items():
-            if key not in DEFAULT_SENSOR_NOISE:
-                _fail("sensor_noise key", key, list(DEFAULT_SENSOR_NOISE))
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
-                _fail(f"sensor_noise[{key!r}]", val, "a finite number >= 0")
-            noise[key] = float(val)
-        self.sensor_noise = noise
-        weights = dict(DEFAULT_REWARD_WEIGHTS)
-        for key, val in (self.reward_weights or {}).items():
-            if key not in DEFAULT_REWARD_WEIGHTS:
-                _fail("reward_weights key", key, list(DEFAULT_REWARD_WEIGHTS))
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
-                _fail(f"reward_weights[{key!r}]", val, "a finite number >= 0")
-            weights[key] = float(val)
-        self.reward_weights = weights
+        self.sensor_noise = _nonnegative_dict("sensor_noise", self.sensor_noise, DEFAULT_SENSOR_NOISE)
+        self.reward_weights = _nonnegative_dict("reward_weights", self.reward_weights, DEFAULT_REWARD_WEIGHTS)
         if self.randomize is not None:
             if not isinstance(self.randomize, dict):
                 _fail("randomize", self.randomize, f"None or a dict with keys {list(RANDOMIZE_KEYS)}")
@@ -149,14 +153,6 @@ class TaskOptions:
 CURRICULUM_KEYS = ("tolerance_deg", "initial", "steps", "stages")
 #: the loosest starting band of a curriculum (deg)
 MAX_CURRICULUM_TOLERANCE_DEG = 10.0
-
-
-def _is_number(value):
-    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
-
-
-def _is_integer(value):
-    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
 
 
 def check_curriculum(curriculum, randomize=None):
