@@ -22,6 +22,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from scole_gym.envs.task import CurriculumAccess
+
 from .residual import _check_scale, make_base
 
 __all__ = ["BatchedVecEnv"]
@@ -43,7 +45,7 @@ def _vector_class(env_id):
     return spec, entry
 
 
-class BatchedVecEnv(VecEnv):
+class BatchedVecEnv(CurriculumAccess, VecEnv):
     """``n_envs`` copies of a SCOLE slew env as one SB3 ``VecEnv`` (see the module docstring).
 
     Args:
@@ -188,20 +190,9 @@ class BatchedVecEnv(VecEnv):
     def close(self):
         self.venv.close()
 
-    # ---- the curriculum ---------------------------------------------------------------------
-    @property
-    def curriculum_progress(self):
-        """The env curriculum's progress in [0, 1] (1 without a curriculum)."""
-        return self.venv.curriculum_progress
-
-    def set_curriculum_progress(self, progress):
-        """Set every copy's curriculum progress (in [0, 1]); it applies from each copy's next reset."""
-        self.venv.set_curriculum_progress(progress)
-
-    @property
-    def tolerance_deg(self):
-        """Each copy's band (deg) of its current episode, (n_envs,)."""
-        return self.venv.tolerance_deg
+    @staticmethod
+    def _per_copy(values):  # the curriculum's per-copy values (CurriculumAccess): one per copy
+        return values.copy()
 
     # ---- attributes (SB3 asks the copies for these) -------------------------------------------
     #: attributes with one value per copy (the others are the batch's, the same for every copy)
