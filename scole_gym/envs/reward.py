@@ -3,7 +3,7 @@
 :class:`SlewReward` holds the per-step factors; its methods take either numpy arrays of shape
 ``(n_envs,)`` (the batched :meth:`SlewTask.measure <scole_gym.envs.task.SlewTask.measure>`) or
 Python scalars (the single-environment fast path ``SlewTask.step_one``), and give the same
-numbers for both: only ``+``, ``*``, ``&`` and comparisons are used, and the logarithm is passed
+numbers for both: only ``+``, ``*``, ``&``, ``|`` and comparisons are used, and the logarithm is passed
 in (``numpy.log1p`` for arrays, ``math.log1p``, the default, for floats).
 
 The reward of a step is the sum of six terms (time, pointing, energy, effort, a settle bonus and
@@ -23,7 +23,7 @@ TOLERANCE_DEG = 0.02
 TOLERANCE_RAD = math.radians(TOLERANCE_DEG)
 LOG_SPAN = math.log1p(1000.0)  # log-scaled costs are 1 at 1000 x their reference
 
-#: the reward's terms, in the order :meth:`SlewReward.terms` returns them
+#: the reward's terms, in the order :meth:`SlewReward.assess` returns them
 TERMS = ("time", "pointing", "energy", "effort", "settle_bonus", "diverge_penalty")
 
 
@@ -67,29 +67,28 @@ class SlewReward:
             diverge_deg=float(diverge_deg),
         )
 
-    def settle(self, count, unsettled, pe, energy, rate2, tolerance_deg=TOLERANCE_DEG, spec_scale2=1.0):
-        """The settle test: ``(count, newly)``, the consecutive steps in specification after this
-        one, from ``count`` before it, and whether the episode settles now (``unsettled``: it
-        had not settled before).  A step is in specification when its pointing error ``pe``
-        (deg), vibration energy (J) and squared rate error ``rate2`` ((rad/s)^2) are all within
-        their thresholds: ``tolerance_deg``, and ``energy_in_spec_j`` and ``rate_tol2`` times
-        ``spec_scale2`` (``(tolerance_deg / 0.02) ** 2`` for a curriculum's band; scalars or
-        arrays like ``pe``)."""
-        count = (count + 1) * (
-            (pe <= tolerance_deg) & (energy <= self.energy_in_spec_j * spec_scale2) & (rate2 <= self.rate_tol2 * spec_scale2)
-        )
-        return count, (count >= self.dwell_steps) & unsettled
+    def assess(self, count, unsettled, pe, energy, rate2, effort, log1p=math.log1p,
+               tolerance_deg=TOLERANCE_DEG, spec_scale2=1.0, nonfinite=False, settle=True):
+        """One step's settle test, divergence test and reward, the one definition of each.
 
-    def diverged(self, pe):
-        """Whether a finite pointing error ``pe`` (deg) ends the episode as diverged."""
-        return pe > self.diverge_deg
-
-    def terms(self, pe, energy, effort, unsettled, newly, diverged, log1p=math.log1p, tolerance_deg=TOLERANCE_DEG):
-        """The six reward terms (:data:`TERMS`) of a step: pointing error ``pe`` (deg), vibration
-        energy (J), ``effort = sum((u / u_max)^2)`` of the total command, and the step's flags
-        (``unsettled``: not settled before this step); the pointing term's band
-        ``tolerance_deg`` (deg; a scalar or an array like ``pe``)."""
-        return (
+        Takes the consecutive steps in specification before this one (``count``), whether the
+        episode had not settled before it (``unsettled``), its pointing error ``pe`` (deg),
+        vibration energy (J), squared rate error ``rate2`` ((rad/s)^2) and ``effort =
+        sum((u / u_max)^2)`` of the total command; the band ``tolerance_deg`` (deg) and
+        ``spec_scale2``, the factor of the energy and squared-rate thresholds (a curriculum's
+        ``(tolerance_deg / 0.02) ** 2``); ``nonfinite``: the state is not finite (diverged);
+        ``settle=False``: the episode may not settle now (a reset's measurement).  Returns
+        ``(count, newly, diverged, reward, terms)``: the count after this step, whether the
+        episode settles now, whether it diverged, the reward and its six terms (:data:`TERMS`).
+        A step is in specification when the pointing error, the energy and the rate error are
+        all within their thresholds; the episode settles at the ``dwell_steps``-th such step
+        in a row, and diverges above ``diverge_deg``.
+        """
+        s2 = spec_scale2
+        count = (count + 1) * ((pe <= tolerance_deg) & (energy <= self.energy_in_spec_j * s2) & (rate2 <= self.rate_tol2 * s2))
+        newly = (count >= self.dwell_steps) & unsettled & settle
+        diverged = (pe > self.diverge_deg) | nonfinite
+        terms = (
             self.time * unsettled,
             self.pointing * log1p(pe / tolerance_deg),
             self.energy * log1p(energy / self.energy_ref_j),
@@ -97,3 +96,5 @@ class SlewReward:
             self.settle_bonus * newly,
             self.diverge_penalty * diverged,
         )
+        t0, t1, t2, t3, t4, t5 = terms
+        return count, newly, diverged, t0 + t1 + t2 + t3 + t4 + t5, terms

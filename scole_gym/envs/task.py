@@ -47,6 +47,16 @@ _float32 = np.float32
 _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)  # the actions the fast path takes as they are
 
 
+def step_rows(table):
+    """The rows of a per-step table (K, ...) as nested tuples of Python floats, rows equal bit
+    for bit one shared tuple: the fast path reads one row a step, and after a maneuver most rows
+    are the same object, which stays in the cache (a list of lists is K objects to fetch)."""
+    table = np.ascontiguousarray(table, dtype=np.float64)
+    to_tuple = (lambda r: tuple(map(tuple, r))) if table.ndim == 3 else tuple
+    shared = {}
+    return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
+
+
 class CurriculumAccess:
     """The curriculum of an env that holds a :class:`SlewTask` as ``task``: its progress, set from
     outside, and the band and initial fraction of the current episodes (``_per_copy`` gives the
@@ -141,9 +151,9 @@ class SlewTask:
         # reference "none": the nominal attitude relative to the target at every step
         C_tgt = self.maneuver.dcm(self.maneuver.duration + 1.0)
         self._C0_rel_table = self.C0_table @ C_tgt.T
-        self._C0_rel_list = self._C0_rel_table.tolist()
-        self._om0_list = self.om0_table.tolist()
-        self._tgt_body_list = self.tgt_body.tolist()
+        self._C0_rel_list = step_rows(self._C0_rel_table)
+        self._om0_list = step_rows(self.om0_table)
+        self._tgt_body_list = step_rows(self.tgt_body)
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
         self._n, self._n_p = n, n_p
@@ -178,8 +188,8 @@ class SlewTask:
         self._inv_umax2 = 1.0 / self.u_max**2
         # the fast path's one clip per actuator: clip(clip(a, -1, 1) u_max, lo, hi) is
         # clip(a u_max, max(-u_max, lo), min(u_max, hi)), the two intervals sharing 0
-        self._du_lo_list = np.maximum(self.du_lo, -self.u_max).tolist()
-        self._du_hi_list = np.minimum(self.du_hi, self.u_max).tolist()
+        self._du_lo_list = step_rows(np.maximum(self.du_lo, -self.u_max))
+        self._du_hi_list = step_rows(np.minimum(self.du_hi, self.u_max))
         self._act_umax = list(zip(self.act_idx.tolist(), self.u_max[self.act_idx].tolist()))
         # all five actuators (the default): the fast path's clip unrolled, on their limits
         self._umax5 = self.u_max.tolist() if self.act_idx.tolist() == [0, 1, 2, 3, 4] else None
@@ -545,22 +555,21 @@ class SlewTask:
             tol, scale2 = TOLERANCE_DEG, 1.0
         else:
             tol, scale2 = self.tolerance_deg, self._spec_scale2
-        if update:
-            self.in_spec_steps[:], newly_settled = rew.settle(
-                self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err), tol, scale2
-            )
-            self.settled |= newly_settled
-        else:
-            newly_settled = np.zeros(self.n_envs, dtype=bool)
-        diverged = ~finite | rew.diverged(pe)
-        if not all_finite:
+        settle, nonfinite = update, False
+        if not all_finite:  # a non-finite state, error or energy: diverged, not settled
+            nonfinite = ~(finite & np.isfinite(pe) & np.isfinite(energy))
+            settle = update & ~nonfinite
             pe = np.where(np.isfinite(pe), pe, 180.0)
             energy = np.where(np.isfinite(energy), energy, 0.0)
         total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
         effort = (total * total) @ self._inv_umax2
-        comps = rew.terms(pe, energy, effort, unsettled, newly_settled, diverged, np.log1p, tol)
-        comp_time, comp_point, comp_energy, comp_effort, comp_settle, comp_div = comps
-        reward = comp_time + comp_point + comp_energy + comp_effort + comp_settle + comp_div
+        count, newly_settled, diverged, reward, comps = rew.assess(
+            self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err), effort, np.log1p,
+            tol, scale2, nonfinite, settle,
+        )
+        if update:
+            self.in_spec_steps[:] = count
+            self.settled |= newly_settled
         m = {
             "x": x,
             "z": z,
@@ -686,13 +695,12 @@ class SlewTask:
         counters, settled = self._episode_slots
         was_settled = settled[0]
         tol, scale2, curriculum = band  # the episode's band (0.02 deg, 1 without a curriculum)
-        counters[0], newly = rew.settle(counters[0], not was_settled, pe, energy, rate2, tol, scale2)
+        counters[0], newly, diverged, reward, terms = rew.assess(
+            counters[0], not was_settled, pe, energy, rate2, effort, _log1p, tol, scale2
+        )
         if newly:
             settled[0] = True
-        diverged = rew.diverged(pe)
-        terms = rew.terms(pe, energy, effort, not was_settled, newly, diverged, _log1p, tol)
         r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
-        reward = r_time + r_point + r_energy + r_effort + r_settle + r_div
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                 "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
         t, t_frac, phase = time_table[k] if k <= max_steps else self._time_rows(np.array([k]))[0]

@@ -1,6 +1,6 @@
-"""The reward, settle and divergence tests of scole_gym.envs.reward: analytic values, and the same
-numbers for Python floats (the single-env fast path) as for arrays (the batched path), but for the
-last bit of a logarithm."""
+"""The reward, settle and divergence tests of scole_gym.envs.reward (SlewReward.assess):
+analytic values, and the same numbers for Python floats (the single-env fast path) as for arrays
+(the batched path), but for the last bit of a logarithm."""
 
 import math
 
@@ -20,13 +20,19 @@ def _reward(dwell=1):
 def test_terms_at_their_reference_values():
     rew = _reward()
     # log-scaled costs are 1 (times the weight) at 1000 x their reference; dt / t_ref = 0.01
-    terms = rew.terms(1000.0 * TOLERANCE_DEG, 2000.0, 5.0, True, True, True)
-    assert dict(zip(TERMS, terms)) == pytest.approx(
-        {"time": -0.01, "pointing": -0.02, "energy": -0.005, "effort": -0.001, "settle_bonus": 3.0, "diverge_penalty": -10.0},
-        rel=1e-12,
-    )
+    count, newly, diverged, reward, terms = rew.assess(0, True, 1000.0 * TOLERANCE_DEG, 2000.0, 0.0, 5.0)
+    want = {"time": -0.01, "pointing": -0.02, "energy": -0.005, "effort": -0.001, "settle_bonus": 0.0,
+            "diverge_penalty": 0.0}
+    assert dict(zip(TERMS, terms)) == pytest.approx(want, rel=1e-12)
+    assert (count, newly, diverged) == (0, False, False)
+    assert reward == pytest.approx(-0.036, rel=1e-12)
+    # in specification from unsettled: the bonus; above diverge_deg: the penalty
+    assert rew.assess(0, True, 0.0, 0.0, 0.0, 0.0)[4] == pytest.approx((-0.01, 0.0, 0.0, 0.0, 3.0, 0.0), abs=1e-15)
+    _, newly, diverged, reward, terms = rew.assess(0, True, 60.0, 0.0, 0.0, 0.0)
+    assert (newly, diverged) == (False, True) and terms[5] == -10.0
+    assert reward == pytest.approx(sum(terms), rel=1e-15)
     # settled before this step, not settling nor diverging now, at zero error: nothing at all
-    assert rew.terms(0.0, 0.0, 0.0, False, False, False) == pytest.approx((0.0,) * 6, abs=0.0)
+    assert rew.assess(5, False, 0.0, 0.0, 0.0, 0.0)[3:] == (0.0, (0.0,) * 6)
 
 
 def test_settle_counts_consecutive_steps_in_spec():
@@ -34,7 +40,7 @@ def test_settle_counts_consecutive_steps_in_spec():
     count, settled, newly_at = 0, False, []
     for k, ok in enumerate([True, True, False, True, True, True, True]):
         pe = 0.5 * TOLERANCE_DEG if ok else 1.5 * TOLERANCE_DEG
-        count, newly = rew.settle(count, not settled, pe, 1.0, 0.0)
+        count, newly, *_ = rew.assess(count, not settled, pe, 1.0, 0.0, 0.0)
         settled |= newly
         if newly:
             newly_at.append(k)
@@ -45,20 +51,32 @@ def test_settle_counts_consecutive_steps_in_spec():
 def test_in_spec_and_diverged_thresholds():
     rew = _reward()
 
-    def in_spec(pe, energy, rate2):
-        return rew.settle(0, True, pe, energy, rate2)[0] == 1
+    def in_spec(pe, energy, rate2, **kw):
+        return rew.assess(0, True, pe, energy, rate2, 0.0, **kw)[0] == 1
 
     assert in_spec(TOLERANCE_DEG, 2.0, 1e-6)
     assert not in_spec(1.001 * TOLERANCE_DEG, 0.0, 0.0)
     assert not in_spec(0.0, 2.001, 0.0)
     assert not in_spec(0.0, 0.0, 1.001e-6)
-    assert rew.diverged(50.1) and not rew.diverged(50.0)
+    # a curriculum's band: the tolerance, and the energy and squared-rate thresholds x scale2
+    assert in_spec(0.1, 2.0 * 25.0, 0.99 * 25e-6, tolerance_deg=0.1, spec_scale2=25.0)
+    assert not in_spec(0.1, 0.0, 1.01 * 25e-6, tolerance_deg=0.1, spec_scale2=25.0)
+    assert not in_spec(0.1, 2.001 * 25.0, 0.0, tolerance_deg=0.1, spec_scale2=25.0)
+    assert rew.assess(0, True, 50.1, 0.0, 0.0, 0.0)[2] and not rew.assess(0, True, 50.0, 0.0, 0.0, 0.0)[2]
+
+
+def test_nonfinite_diverges_and_settle_false_does_not_settle():
+    rew = _reward()
+    _, newly, diverged, _, terms = rew.assess(0, True, 0.0, 0.0, 0.0, 0.0, nonfinite=True)
+    assert diverged and terms[5] == -10.0
+    count, newly, diverged, _, terms = rew.assess(0, True, 0.0, 0.0, 0.0, 0.0, settle=False)
+    assert count == 1 and not newly and not diverged and terms[4] == 0.0
 
 
 def test_floats_give_what_arrays_give():
     rew = _reward(dwell=2)
     rng = np.random.default_rng(0)
-    n = 64
+    n = 256
     pe = TOLERANCE_DEG * 10.0 ** rng.uniform(-2, 4, n)
     energy = 2.0 * 10.0 ** rng.uniform(-3, 3, n)
     rate2 = 1e-6 * 10.0 ** rng.uniform(-2, 2, n)
@@ -66,16 +84,17 @@ def test_floats_give_what_arrays_give():
     count = rng.integers(0, 3, n)
     unsettled = rng.uniform(size=n) < 0.5
     ok = (pe <= TOLERANCE_DEG) & (energy <= 2.0) & (rate2 <= 1e-6)  # the thresholds of _reward
-    cnt, newly = rew.settle(count, unsettled, pe, energy, rate2)
+    cnt, newly, div, reward, arr = rew.assess(count, unsettled, pe, energy, rate2, effort, np.log1p)
     np.testing.assert_array_equal(cnt, (count + 1) * ok)
-    div = rew.diverged(pe)
-    arr = rew.terms(pe, energy, effort, unsettled, newly, div, np.log1p)
+    np.testing.assert_array_equal(newly, (cnt >= 2) & unsettled)
+    np.testing.assert_array_equal(div, pe > 50.0)
+    assert newly.any() and div.any()  # both branches are exercised
     for i in range(n):
-        c_i, newly_i = rew.settle(int(count[i]), bool(unsettled[i]), float(pe[i]), float(energy[i]), float(rate2[i]))
-        assert (c_i, newly_i) == (cnt[i], newly[i])
-        one = rew.terms(float(pe[i]), float(energy[i]), float(effort[i]), bool(unsettled[i]), newly_i,
-                        rew.diverged(float(pe[i])), math.log1p)
+        c_i, newly_i, div_i, reward_i, one = rew.assess(
+            int(count[i]), bool(unsettled[i]), float(pe[i]), float(energy[i]), float(rate2[i]), float(effort[i]))
+        assert (c_i, newly_i, div_i) == (cnt[i], newly[i], div[i])
         want = tuple(float(t[i]) for t in arr)
         # numpy's and math's log1p may differ in the last bit; the other terms are exact
         assert one == pytest.approx(want, rel=1e-14, abs=0.0)
         assert [one[j] for j in (0, 3, 4, 5)] == [want[j] for j in (0, 3, 4, 5)]
+        assert reward_i == pytest.approx(float(reward[i]), rel=1e-14, abs=1e-15)
