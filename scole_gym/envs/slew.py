@@ -241,13 +241,18 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         self._rngs = [self.np_random]
         self.task.ensure_variants()
         self.task.reset(np.array([0]), self._rngs)
-        m = self.task.measure(np.zeros((1, 5)), update=False)
-        self._last = m
         self._needs_reset = False
-        obs = self.task.observe(m, self._rngs)[0]
+        record = self._step_one(None)  # the fast path's record of the state as it is
+        if record is not None:
+            self._last = None
+            obs, info = record[0], record[4]
+        else:
+            m = self.task.measure(np.zeros((1, 5)), update=False)
+            self._last = m
+            obs, info = self.task.observe(m, self._rngs)[0], self._info(m)
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(m)
+        return obs, info
 
     def step(self, action):
         if self._needs_reset:

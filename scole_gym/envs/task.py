@@ -42,7 +42,8 @@ _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names old
 
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
-_atan2, _degrees, _log1p = math.atan2, math.degrees, math.log1p
+_atan2, _hypot, _log1p = math.atan2, math.hypot, math.log1p
+_RAD2DEG = 180.0 / math.pi  # numpy's degrees(): x * (180 / pi)
 _float32 = np.float32
 _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)  # the actions the fast path takes as they are
 
@@ -253,14 +254,14 @@ class SlewTask:
         self._bind_fast_path()
 
     #: the fast path's readout: its scalars, in this order, then z = x / scale and two zeros
-    _READ = ("energy", "sq", "effort", "rate2", "p0", "p1", "p2", "r0", "r1", "r2", "w0", "w1", "w2")
+    _READ = ("energy", "sq", "effort", "rate2", "th2", "p0", "p1", "p2", "r0", "r1", "r2", "w0", "w1", "w2")
 
     def _setup_readout(self, n_out):
         """The readout of the single-env step: one product of a buffer's entries from x on (``W``:
         the ``n_out`` entries, then their squares) gives :data:`_READ`: the vibration energy
         (orbit: of x; laboratory: its kinetic part and the strain of eta - eta_s), the squared
         norm of z (a non-finite state makes it non-finite), the effort
-        ``sum((total / u_max)^2)``, the squared rate error (of the deviation), the attitude
+        ``sum((total / u_max)^2)``, the squared rate error (of the deviation), |dphi|^2, the attitude
         error dphi, the body LOS vector and the deviation's rates; then z = x / scale (each
         entry one product, as ``measure``'s) and two zeros where the observation's time entries
         go, into ``_read`` (``_z_ext`` is its tail)."""
@@ -275,9 +276,10 @@ class SlewTask:
         sq[1, :n_x] = self._inv_state_scale**2
         sq[2, n_x + 3 : n_x + 8] = self._inv_umax2
         sq[3, 3 + n_p : 6 + n_p] = 1.0
-        R[4:7, :3] = np.eye(3)
-        R[7:10, n_x : n_x + 3] = np.eye(3)
-        R[10:13, 3 + n_p : 6 + n_p] = np.eye(3)
+        sq[4, :3] = 1.0
+        R[5:8, :3] = np.eye(3)
+        R[8:11, n_x : n_x + 3] = np.eye(3)
+        R[11:14, 3 + n_p : 6 + n_p] = np.eye(3)
         R[m + np.arange(n_x), np.arange(n_x)] = self._inv_state_scale
         self._readout = R
         self._read = np.zeros(len(R))
@@ -596,7 +598,8 @@ class SlewTask:
         two paths); it exists because a step of one environment is dominated by per-call
         overhead, not arithmetic: the perturbation simulator's fused map gives the next state
         and its linear outputs (LOS vector, total command) in one product, and the options it
-        needs are read once (``_fast_consts``).  Returns the env's ``(obs, reward, terminated,
+        needs are read once (``_fast_consts``).  ``action=None`` measures the state as it is
+        (a reset's record: no step, no settling).  Returns the env's ``(obs, reward, terminated,
         truncated, info)``, or None where the batched path is needed (sensors, structural
         variants).  A non-finite state is measured by the batched path, which sanitizes it.
         """
@@ -605,78 +608,69 @@ class SlewTask:
         (max_steps, act_shape, umax5, act_umax, du_lo, du_hi, views, fb_views, tgt_body, om0, c0_rel,
          feedforward, n_p, readout, read, read_scalars, inv_scale_list, z_ext, obs_norm, rew, time_table,
          terminate_on_settle, band) = self._fast_consts
-        a = action
-        if type(a) is not np.ndarray or (a.dtype is not _F32 and a.dtype is not _F64) or a.shape != act_shape:
-            a = as_action(a, act_shape)
-        al = a.tolist()
-        if umax5 is not None:
-            a0, a1, a2, a3, a4 = al
-            s = a0 + a1 + a2 + a3 + a4
-        else:
-            s = sum(al)
-        if not (-_INF < s < _INF) and not all(map(_isfinite, al)):
-            raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
         sim = self.sim
         linear = sim.is_linear
         k0 = sim.k_slot[0] if linear else sim.k.item()
-        kb = k0 if k0 < max_steps else max_steps
-        # clip to [-1, 1], scale, then saturate the total command, in one clip (Python scalars),
-        # straight into the simulator's du slot (the other actuators' entries stay 0)
-        lo, hi = du_lo[kb], du_hi[kb]
-        dul = sim.du_slots[sim.cur] if linear else [0.0] * 5
-        if umax5 is not None:  # the five actuators: the same clip, unrolled
-            u0, u1, u2, u3, u4 = umax5
-            l0, l1, l2, l3, l4 = lo
-            h0, h1, h2, h3, h4 = hi
-            v = a0 * u0
-            dul[0] = h0 if v > h0 else l0 if v < l0 else v
-            v = a1 * u1
-            dul[1] = h1 if v > h1 else l1 if v < l1 else v
-            v = a2 * u2
-            dul[2] = h2 if v > h2 else l2 if v < l2 else v
-            v = a3 * u3
-            dul[3] = h3 if v > h3 else l3 if v < l3 else v
-            v = a4 * u4
-            dul[4] = h4 if v > h4 else l4 if v < l4 else v
+        settle = action is not None
+        if not settle:  # the state as it is, at step k0
+            du = np.zeros(5)
+            k = k0
+            w, lin, sqs, x, tot = self._fill_outputs(views[sim.cur if linear else 0], du, k)
         else:
-            for (j, um), aj in zip(act_umax, al):
-                v = aj * um
-                dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
-        if linear:
-            nxt = sim.step_one(k0)
-            w, lin, sqs, x, tot = views[nxt]
-            # the feedback stays in the input buffer's du slot until the step after next
-            fb = fb_views[1 - nxt]
-            du = fb.copy()
-            self._last_fb = fb  # last_du, without building its (1, 5) view every step
-        else:
-            du = np.array(dul)
-            self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
-            w, lin, sqs, x, tot = views[0]
-            sim.step_one(du)
-            x[:] = sim.deviation()[0]
-            rows = self._fused_rows
-            n_x = len(x)
-            lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
-            tot[:] = du + self.u0_start[min(k0 + 1, max_steps) - 1] if feedforward else du
-            if self._fast_dev is not None:
-                self._fast_dev[:] = self.static_offset(x[None, :], min(k0 + 1, max_steps))[0]
+            a = action
+            if type(a) is not np.ndarray or (a.dtype is not _F32 and a.dtype is not _F64) or a.shape != act_shape:
+                a = as_action(a, act_shape)
+            al = a.tolist()
+            if umax5 is not None:
+                a0, a1, a2, a3, a4 = al
+                s = a0 + a1 + a2 + a3 + a4
+            else:
+                s = sum(al)
+            if not (-_INF < s < _INF) and not all(map(_isfinite, al)):
+                raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
+            kb = k0 if k0 < max_steps else max_steps
+            # clip to [-1, 1], scale, then saturate the total command, in one clip (Python scalars),
+            # straight into the simulator's du slot (the other actuators' entries stay 0)
+            lo, hi = du_lo[kb], du_hi[kb]
+            dul = sim.du_slots[sim.cur] if linear else [0.0] * 5
+            if umax5 is not None:  # the five actuators: the same clip, unrolled
+                u0, u1, u2, u3, u4 = umax5
+                l0, l1, l2, l3, l4 = lo
+                h0, h1, h2, h3, h4 = hi
+                v = a0 * u0
+                dul[0] = h0 if v > h0 else l0 if v < l0 else v
+                v = a1 * u1
+                dul[1] = h1 if v > h1 else l1 if v < l1 else v
+                v = a2 * u2
+                dul[2] = h2 if v > h2 else l2 if v < l2 else v
+                v = a3 * u3
+                dul[3] = h3 if v > h3 else l3 if v < l3 else v
+                v = a4 * u4
+                dul[4] = h4 if v > h4 else l4 if v < l4 else v
+            else:
+                for (j, um), aj in zip(act_umax, al):
+                    v = aj * um
+                    dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
+            k = k0 + 1
+            if linear:
+                nxt = sim.step_one(k0)
+                w, lin, sqs, x, tot = views[nxt]
+                # the feedback stays in the input buffer's du slot until the step after next
+                fb = fb_views[1 - nxt]
+                du = fb.copy()
+                self._last_fb = fb  # last_du, without building its (1, 5) view every step
+            else:
+                du = np.array(dul)
+                self.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
+                sim.step_one(du)
+                w, lin, sqs, x, tot = self._fill_outputs(views[0], du, k)
         np.square(lin, sqs)
         readout.dot(w, read)  # the scalars of _READ, then z
-        energy, sq, effort, rate2, p0, p1, p2, r0, r1, r2, w0, w1, w2 = read_scalars.tolist()
-        if not _isfinite(energy + sq):  # diverged to a non-finite state: the batched path sanitizes
-            m = self.measure(self.last_du)
-            info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
-                    for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
-            info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
-                        reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
-            if "tolerance_deg" in m:
-                info["tolerance_deg"] = float(m["tolerance_deg"][0])
-            return self.observe(m)[0], float(m["reward"][0]), True, False, info
-        k = k0 + 1
+        energy, sq, effort, rate2, th2, p0, p1, p2, r0, r1, r2, w0, w1, w2 = read_scalars.tolist()
+        if not energy + sq < _INF:  # diverged to a non-finite state: the batched path sanitizes
+            return self._measure_nonfinite(settle)
         kk = k if k < max_steps else max_steps
         # pointing error: the LOS r of C = exp(-skew dphi) C0 against the target (pointing_and_energy)
-        th2 = p0 * p0 + p1 * p1 + p2 * p2
         if th2 < 1e-8:
             ca, cb = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
         else:
@@ -687,7 +681,7 @@ class SlewTask:
         v0, v1, v2 = r0 + ca * q0 + cb * s0, r1 + ca * q1 + cb * s1, r2 + ca * q2 + cb * s2
         t0, t1, t2 = tgt_body[kk]
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
-        pe = _degrees(_atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2))
+        pe = _atan2(_hypot(c0, c1, c2), v0 * t0 + v1 * t1 + v2 * t2) * _RAD2DEG
         if not feedforward:  # absolute rates: the nominal's added (the product's rate2 is the deviation's)
             o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
@@ -695,11 +689,13 @@ class SlewTask:
         counters, settled = self._episode_slots
         was_settled = settled[0]
         tol, scale2, curriculum = band  # the episode's band (0.02 deg, 1 without a curriculum)
-        counters[0], newly, diverged, reward, terms = rew.assess(
-            counters[0], not was_settled, pe, energy, rate2, effort, _log1p, tol, scale2
+        count, newly, diverged, reward, terms = rew.assess(
+            counters[0], not was_settled, pe, energy, rate2, effort, _log1p, tol, scale2, False, settle
         )
-        if newly:
-            settled[0] = True
+        if settle:
+            counters[0] = count
+            if newly:
+                settled[0] = True
         r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                 "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
@@ -733,6 +729,32 @@ class SlewTask:
             info["tolerance_deg"] = tol
         terminated = (newly and terminate_on_settle) or diverged
         return obs, reward, terminated, (not terminated) and k >= max_steps, info
+
+    def _fill_outputs(self, view, du, k):
+        """Write the linear outputs of the state in ``view`` (one buffer's views, its x set) at
+        step ``k``: the LOS vector, the total command with feedback ``du`` and (laboratory)
+        eta - eta_s, as the fused map writes them; returns ``view``."""
+        w, lin, sqs, x, tot = view
+        if not self.sim.is_linear:
+            x[:] = self.sim.deviation()[0]
+        rows, n_x, kk = self._fused_rows, len(x), min(k, self.max_steps)
+        lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
+        tot[:] = du + self.u0_start[max(kk - 1, 0)] if self.feedforward else du
+        if self._fast_dev is not None:
+            self._fast_dev[:] = self.static_offset(x[None, :], kk)[0]
+        return view
+
+    def _measure_nonfinite(self, settle):
+        """The fast path's step (``settle``) or reset record for a non-finite state, by the
+        batched path, which sanitizes it (:meth:`measure`)."""
+        m = self.measure(self.last_du, update=settle)
+        info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
+                for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
+        info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
+                    reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
+        if "tolerance_deg" in m:
+            info["tolerance_deg"] = float(m["tolerance_deg"][0])
+        return self.observe(m)[0], float(m["reward"][0]), True, False, info
 
     # ---- observation -----------------------------------------------------------------------
     @property

@@ -109,7 +109,8 @@ def test_batched_equals_single(config, dynamics):
 def test_single_env_fast_path_equals_the_batched_path(config, dynamics, reference, maneuver):
     """The single env's scalar step (SlewTask.step_one) returns what the batched path
     (step + measure + observe) does: observation, reward, flags and every info entry, over a
-    whole episode with saturating actions, through a reset; the info arrays are the caller's.
+    whole episode with saturating actions, through a reset (whose record the fast path makes
+    too); the info arrays are the caller's.
     (The laboratory hold's maps are the same at every step: the fast path keeps one copy.)"""
     kw = dict(n_modes=3, max_time_s=1.5, control_dt=0.05, randomize={"initial": 3.0}, dynamics=dynamics,
               reference=reference, maneuver=maneuver)
@@ -117,10 +118,23 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
     slow.task._fast_ok = False  # step_one returns None: the env takes the batched path
     rng = np.random.default_rng(3)
     kept = []
+
+    def same_info(fi, si):
+        assert set(fi) == set(si)
+        for key in ("pointing_error_deg", "elastic_energy_j", "time_s"):
+            assert fi[key] == pytest.approx(si[key], rel=1e-9, abs=1e-15), key
+        assert (fi["settled"], fi["diverged"]) == (si["settled"], si["diverged"])
+        for key in ("command", "feedback"):
+            np.testing.assert_allclose(fi[key], si[key], rtol=1e-12, atol=1e-9 * np.abs(si[key]).max())
+        for key, value in si["reward_components"].items():
+            assert fi["reward_components"][key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+
     for episode in range(2):
-        fo, _ = fast.reset(seed=20 + episode)
-        so, _ = slow.reset(seed=20 + episode)
+        fo, fi = fast.reset(seed=20 + episode)
+        so, si = slow.reset(seed=20 + episode)
+        assert fo.dtype == np.float32 and fo.shape == so.shape
         np.testing.assert_allclose(fo, so, rtol=1e-6, atol=1e-7)
+        same_info(fi, si)  # the reset's record, by the fast path too
         for _ in range(40):
             act = rng.uniform(-1.5, 1.5, fast.action_space.shape).astype(np.float32)
             fo, fr, fte, ftr, fi = fast.step(act)
@@ -129,14 +143,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
             np.testing.assert_allclose(fo, so, rtol=1e-6, atol=1e-7)
             assert fr == pytest.approx(sr, rel=1e-9, abs=1e-12)
             assert (fte, ftr) == (ste, s_tr)
-            assert set(fi) == set(si)
-            for key in ("pointing_error_deg", "elastic_energy_j", "time_s"):
-                assert fi[key] == pytest.approx(si[key], rel=1e-9, abs=1e-15), key
-            assert (fi["settled"], fi["diverged"]) == (si["settled"], si["diverged"])
-            for key in ("command", "feedback"):
-                np.testing.assert_allclose(fi[key], si[key], rtol=1e-12, atol=1e-9 * np.abs(si[key]).max())
-            for key, value in si["reward_components"].items():
-                assert fi["reward_components"][key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
+            same_info(fi, si)
             kept.append((fi["feedback"], fi["feedback"].copy(), fi["command"], fi["command"].copy()))
             if fte or ftr:
                 break
