@@ -214,8 +214,10 @@ class SlewTask:
         self._static_maps = (
             None if self._gravity_body is None else np.stack([m.dynamics.static_deflection_map for m in models])
         )
-        self._fast_ok = self.n_envs == 1 and len(self.sims) == 1 and self.opts.observation == "state"
-        if self._fast_ok:
+        #: whether :meth:`step_one` serves the single env (a batch of one, the state observation, no
+        #: structural variants); set it False to take the batched path instead (the tests compare them)
+        self.fast_path = self.n_envs == 1 and len(self.sims) == 1 and self.opts.observation == "state"
+        if self.fast_path:
             self._setup_fast_path()
         # target LOS in inertial axes, and its nominal body-frame track for the pointing error
         self.target_los = self.nominal_model.target_los(self.target_maneuver)
@@ -304,7 +306,7 @@ class SlewTask:
         self.__dict__.update(state)
         self._episode_slots = (memoryview(self.in_spec_steps), memoryview(self.settled))
         self._last_fb = None
-        if self._fast_ok:
+        if self.fast_path:
             self._fast_bufs = self.sim.bufs if self.sim.is_linear else self._fast_bufs
             self._bind_fast_path()
             if slot is not None:
@@ -603,7 +605,7 @@ class SlewTask:
         truncated, info)``, or None where the batched path is needed (sensors, structural
         variants).  A non-finite state is measured by the batched path, which sanitizes it.
         """
-        if not self._fast_ok:
+        if not self.fast_path:
             return None
         (max_steps, act_shape, umax5, act_umax, du_lo, du_hi, views, fb_views, tgt_body, om0, c0_rel,
          feedforward, n_p, readout, read, read_scalars, inv_scale_list, z_ext, obs_norm, rew, time_table,
@@ -700,7 +702,7 @@ class SlewTask:
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                 "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
         t, t_frac, phase = time_table[k] if k <= max_steps else self._time_rows(np.array([k]))[0]
-        if not feedforward:  # reference "none": relative to the target (_relative_to_target, in scalars)
+        if not feedforward:  # reference "none": relative to the target (relative_to_target, in scalars)
             e0, e1, e2 = relative_rotvec_one((p0, p1, p2), c0_rel[kk])
             isc = inv_scale_list
             z_ext[0], z_ext[1], z_ext[2] = -e0 * isc[0], -e1 * isc[1], -e2 * isc[2]
@@ -769,9 +771,9 @@ class SlewTask:
             if self.feedforward:
                 raw = m["z"]
             else:
-                raw = self._relative_to_target(x.copy(), t) * self._inv_state_scale
+                raw = self.relative_to_target(x.copy(), t) * self._inv_state_scale
         else:
-            raw = self._sensors(x, t, rngs) / self.sensor_scale
+            raw = self.sensors(x, t, rngs) / self.sensor_scale
         d = raw.shape[1]
         obs = np.empty((raw.shape[0], d + 2), dtype=np.float32)
         big = np.abs(raw).max(initial=0.0) > 1e30
@@ -796,20 +798,24 @@ class SlewTask:
         t = k * self.dt
         return list(zip(t.tolist(), *(e.tolist() for e in self._time_entries(t))))
 
-    def _relative_to_target(self, z, t):
-        """Attitude error relative to the target and absolute rates (reference "none"), at the
-        control instants t (the per-step tables of the nominal attitude and rate)."""
+    def relative_to_target(self, z, t):
+        """Deviations ``z`` (n, n_x; changed in place and returned) as reference "none" observes
+        them: the attitude error relative to the target and the absolute rates, at the control
+        instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate)."""
         n_p = self._n_p
         kk = np.clip(np.rint(np.asarray(t) / self.dt).astype(np.int64), 0, self.max_steps)
         z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ self._C0_rel_table[kk])
         z[:, 3 + n_p : 6 + n_p] += self.om0_table[kk]
         return z
 
-    def _sensors(self, x, t, rngs):
-        """Rate gyros (shuttle, reflector), accelerometers (shuttle, reflector), LOS sensor (2).
+    def sensors(self, x, t, rngs):
+        """The 14 sensor readings (n_envs, 14) of the batch's current states ``x`` (n_envs, n_x)
+        at times ``t`` (s, (n_envs,)): rate gyros (shuttle, reflector), accelerometers (shuttle,
+        reflector; from the simulators' accelerations now), LOS sensor (2).
 
         Readings are deviations from their nominal values along the reference (known to the
-        controller), in body axes; noise from each env's own generator.
+        controller), in body axes, unscaled; noise from each env's own generator in ``rngs``
+        (None: noise-free).
         """
         from .sensors import sensor_readings
 

@@ -59,7 +59,7 @@ def test_lqg_measurement_model_matches_env_sensors(sensor_env):
             task.sim.x[0] = x
             task.sim.k[0] = k
             task.last_du[0] = du
-            y = task._sensors(x[None, :], np.array([k * task.dt]), None)[0]
+            y = task.sensors(x[None, :], np.array([k * task.dt]), None)[0]
             dev = np.abs(y - o)
             err = np.abs(y - (H @ x + D @ du + o))
             assert np.all(err[:12] <= 1e-9 * dev[:12] + 1e-15), (k, err[:12], dev[:12])
@@ -70,7 +70,7 @@ def test_lqg_measurement_model_matches_env_sensors(sensor_env):
         # a large deviation (EKF rows): exact LOS and its Jacobian against central differences
         x = 300.0 * task.state_scale * rng.standard_normal(n_x)  # dphi ~ 0.1 rad
         task.sim.x[0] = x
-        y = task._sensors(x[None, :], np.array([k * task.dt]), None)[0]
+        y = task.sensors(x[None, :], np.array([k * task.dt]), None)[0]
         y_los, J = lqg.los(x, k)
         assert np.abs(y_los - y[12:]).max() < 1e-12
         h = 1e-7
@@ -91,7 +91,7 @@ def test_lqg_decodes_the_observation():
     for _ in range(140):  # into the second half of the slew
         obs, *_ = env.step(np.zeros(5))
     x = task.sim.x[0].copy()
-    y = task._sensors(x[None, :], np.array([task.sim.k[0] * task.dt]), None)[0]
+    y = task.sensors(x[None, :], np.array([task.sim.k[0] * task.dt]), None)[0]
     y_dec = lqg.decode_sensors(obs)
     assert np.all(np.abs(y_dec - y) <= 1e-6 * np.abs(y) + 1e-9 * task.sensor_scale)
     assert lqg.step_index(obs) == 140

@@ -329,7 +329,7 @@ def test_fast_and_batched_paths_agree_with_a_curriculum():
     cur = {"tolerance_deg": 1.0, "initial": 0.5, "steps": 40, "stages": 4}
     fast = OrbitSlewEnv(curriculum=cur, randomize=RND, **HOLD)
     slow = OrbitSlewEnv(curriculum=cur, randomize=RND, **HOLD)
-    slow.task._fast_ok = False  # step_one returns None: the env takes the batched path
+    slow.task.fast_path = False  # step_one returns None: the env takes the batched path
     np.testing.assert_array_equal(fast.reset(seed=8)[0], slow.reset(seed=8)[0])
     rng = np.random.default_rng(1)
     seen = set()

@@ -115,7 +115,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
     kw = dict(n_modes=3, max_time_s=1.5, control_dt=0.05, randomize={"initial": 3.0}, dynamics=dynamics,
               reference=reference, maneuver=maneuver)
     fast, slow = ENVS[config][0](**kw), ENVS[config][0](**kw)
-    slow.task._fast_ok = False  # step_one returns None: the env takes the batched path
+    slow.task.fast_path = False  # step_one returns None: the env takes the batched path
     rng = np.random.default_rng(3)
     kept = []
 
@@ -151,7 +151,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
     for fb, fb0, cmd, cmd0 in kept:
         np.testing.assert_array_equal(fb, fb0)
         np.testing.assert_array_equal(cmd, cmd0)
-    assert fast.task._fast_ok and not slow.task._fast_ok
+    assert fast.task.fast_path and not slow.task.fast_path
     if maneuver == "hold" and config == "lab":
         assert len(fast.task.sim._G) == 1 < fast.task.max_steps
 
@@ -161,7 +161,7 @@ def test_initial_only_randomization_builds_no_variants_and_keeps_the_draws():
     nominal), but each reset still draws the variant index first: the same streams as before."""
     env = OrbitSlewEnv(randomize={"initial": 2.0}, n_modes=3)
     env.reset(seed=11)
-    assert len(env.task.sims) == 1 and env.task._fast_ok
+    assert len(env.task.sims) == 1 and env.task.fast_path
     rng = np.random.default_rng(11)  # what gymnasium seeds np_random with
     for _ in range(3):
         assert 0 <= rng.integers(5) < 5  # the variant draw (n_variants 4 + the nominal)
@@ -327,5 +327,5 @@ def test_reference_none_observation_is_the_error_relative_to_the_target():
         want[3 + n_p : 6 + n_p] += man.omega(t)
         z = np.sinh(obs[: len(x)].astype(np.float64) * np.arcsinh(1000.0)) * task.state_scale
         np.testing.assert_allclose(z, want, rtol=2e-6, atol=1e-9 * task.state_scale.max())
-        got_batched = task._relative_to_target(x[None, :].copy(), np.array([t]))[0]
+        got_batched = task.relative_to_target(x[None, :].copy(), np.array([t]))[0]
         np.testing.assert_allclose(got_batched, want, rtol=1e-9, atol=1e-15)

@@ -142,7 +142,7 @@ def test_perturbation_equilibrium_off_the_nominal_attitude():
     M(q)^-1 f about the sagging nominal).  The upright measure gave it 260 E_ref."""
     kw = dict(maneuver="roll20", n_modes=N_MODES, terminate_on_settle=False)
     env, slow = LabSlewEnv(**kw), LabSlewEnv(**kw)
-    slow.unwrapped.task._fast_ok = False
+    slow.unwrapped.task.fast_path = False
     task = env.unwrapped.task
     pm = task.sim.pm
     k = task.max_steps - 2
@@ -165,7 +165,8 @@ def test_perturbation_equilibrium_off_the_nominal_attitude():
         t.sim.k[:] = k
         _, _, _, _, info = e.step((u / t.u_max).astype(np.float32))
         assert info["elastic_energy_j"] < 1e-3 * t.energy_ref_j, info["elastic_energy_j"]
-    e_upright = float(task.nominal_model.elastic_energy(x[3 : 3 + task._n], np.zeros(task._n)))
+    n = task.nominal_model.n_modes
+    e_upright = float(task.nominal_model.elastic_energy(x[3 : 3 + n], np.zeros(n)))
     assert e_upright > 100 * task.energy_ref_j
 
 

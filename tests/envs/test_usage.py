@@ -40,7 +40,7 @@ def test_render_after_the_step_that_ends_the_episode(config):
     of an env that took the batched path (which keeps its own record of the last step)."""
     fast = ENVS[config][0](render_mode="rgb_array", maneuver="hold", **SHORT)
     slow = ENVS[config][0](render_mode="rgb_array", maneuver="hold", **SHORT)
-    slow.task._fast_ok = False
+    slow.task.fast_path = False
     for env in (fast, slow):
         env.reset(seed=1)
     done, n = False, 0
@@ -245,7 +245,7 @@ def test_variant_seed_is_validated():
 )
 def test_wrong_actions_raise_naming_the_value_and_what_is_allowed(action, match, fast):
     env = OrbitSlewEnv(**SHORT)
-    env.task._fast_ok = fast
+    env.task.fast_path = fast
     env.reset(seed=0)
     with pytest.raises(ValueError, match=match):
         env.step(action)
