@@ -67,10 +67,13 @@ def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeyp
     base = ours["residual"]["base"]
     assert (getattr(env.base, "name", None) == base) if base else isinstance(env.base, agents.residual.ZeroController)
     assert float(env.scale[0]) == pytest.approx(ours["residual"]["scale"], rel=1e-6)
-    # the algorithm builds with these arguments (a small replay buffer, for speed)
+    # the algorithm builds with these arguments (a small replay buffer, for speed; on one copy, a
+    # rollout of n_steps, so the minibatch is at most that)
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    small = {**kwargs, "buffer_size": 1000} if "buffer_size" in kwargs else kwargs
+    small = {**kwargs, "buffer_size": 1000} if "buffer_size" in kwargs else dict(kwargs)
+    if "n_steps" in small and "batch_size" in small:
+        small["batch_size"] = min(small["batch_size"], small["n_steps"])
     model = cls(env=DummyVecEnv([lambda: env]), device="cpu", **small)
     act = (ours.get("policy_kwargs") or {}).get("activation_fn")
     if act is not None:  # rl-zoo3's nn.Tanh is the activation train.py's "tanh" names
