@@ -1,5 +1,5 @@
 """Environment throughput: single env through gymnasium.make (vs Pendulum-v1 in the same run),
-the batched env, and the nonlinear dynamics.
+the batched env, the nonlinear dynamics, and the frames per second of ``render()``.
 
     python benchmarks/env_speed.py [--steps 20000] [--num-envs 1024] [--repeats 3]
 
@@ -13,6 +13,7 @@ of ``--repeats`` timed runs.  A benchmark script, not a test (its figures: ``doc
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -56,6 +57,22 @@ def interleaved(chunk, rounds, **kw):
     return rates
 
 
+def frames(env_id, n=20, **kw):
+    """Frames/s of ``render()`` (``render_mode="rgb_array"``), the best of ``n``, mid-slew."""
+    env = gym.make(env_id, render_mode="rgb_array", **kw)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, env.action_space.dtype)
+    for _ in range(20):
+        env.step(a)
+    best = math.inf
+    for _ in range(n):
+        env.step(a)
+        t0 = time.perf_counter()
+        env.render()
+        best = min(best, time.perf_counter() - t0)
+    return 1.0 / best
+
+
 def batched(env_id, num_envs, steps, **kw):
     env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw)
     env.reset(seed=0)
@@ -96,6 +113,8 @@ def main():
     for env_id in SINGLE_IDS[1:]:
         sps = single(env_id, max(200, args.steps // 50), n_modes=10, dynamics="nonlinear")
         print(f"| {env_id}, nonlinear, 10 modes, gymnasium.make | {sps:,.0f} | | |")
+    for env_id in SINGLE_IDS[1:]:
+        print(f"| {env_id}, render() frames/s (rgb_array, 480 x 480) | {frames(env_id, n_modes=10):,.0f} | | |")
 
 
 if __name__ == "__main__":

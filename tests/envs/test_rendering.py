@@ -1,7 +1,6 @@
 """Tests of the OpenGL-free renderer (scole_gym.envs.rendering)."""
 
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -170,22 +169,22 @@ def test_target_los_is_dashed():
 
 
 def test_geometry_far_outside_the_frame_is_clipped():
-    start = time.perf_counter()
+    """Lines kilometres off-screen are clipped to the frame before they are sampled (Liang-Barsky):
+    the visible part of a segment ends on the frame's edges, one wholly outside has none."""
+    from scole_gym.envs.rendering import _clip_segments
+
+    p0 = np.array([[-1e9, 240.0], [-1e9, -1e9], [100.0, -5e8], [-1e9, -50.0]])
+    p1 = np.array([[1e9, 240.0], [1e9, 1e9], [100.0, 5e8], [1e9, -50.0]])
+    t0, t1, visible = _clip_segments(p0, p1, 0.0, 480.0, 0.0, 480.0)
+    assert visible.tolist() == [True, True, True, False]  # the last runs above the frame
+    d = p1 - p0
+    q0, q1 = p0 + t0[:, None] * d, p0 + t1[:, None] * d
+    want0 = np.array([[0.0, 240.0], [0.0, 0.0], [100.0, 0.0]])
+    want1 = np.array([[480.0, 240.0], [480.0, 480.0], [100.0, 480.0]])
+    np.testing.assert_allclose(q0[:3], want0, atol=1e-6)
+    np.testing.assert_allclose(q1[:3], want1, atol=1e-6)
     img = frame(scale=1e-6)  # everything but the root region lies kilometres off-screen
-    assert time.perf_counter() - start < 1.0
     assert img.shape == (480, 480, 3)
-
-
-def test_frame_is_fast():
-    frame()  # warm-up
-    best = min(_timed(frame) for _ in range(5))
-    assert best < 0.05
-
-
-def _timed(fn):
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
 
 
 def test_draw_text():
