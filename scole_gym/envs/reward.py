@@ -77,12 +77,12 @@ class SlewReward:
         sum((u / u_max)^2)`` of the total command; the band ``tolerance_deg`` (deg) and
         ``spec_scale2``, the factor of the energy and squared-rate thresholds (a curriculum's
         ``(tolerance_deg / 0.02) ** 2``); ``nonfinite``: the state is not finite (diverged);
-        ``settle=False``: the episode may not settle now (a reset's measurement).  Returns
-        ``(count, newly, diverged, reward, terms)``: the count after this step, whether the
-        episode settles now, whether it diverged, the reward and its six terms (:data:`TERMS`).
+        ``settle=False``: it may not settle now (a reset's record; the caller keeps its count).
+        Returns ``(count, newly, diverged, reward, terms)``: the count after this step, whether
+        the episode settles now, whether it diverged, the reward and its six terms (:data:`TERMS`).
         A step is in specification when the pointing error, the energy and the rate error are
-        all within their thresholds; the episode settles at the ``dwell_steps``-th such step
-        in a row, and diverges above ``diverge_deg``.
+        all within their thresholds; the episode settles at the ``dwell_steps``-th such step in
+        a row, and diverges above ``diverge_deg``.
         """
         s2 = spec_scale2
         count = (count + 1) * ((pe <= tolerance_deg) & (energy <= self.energy_in_spec_j * s2) & (rate2 <= self.rate_tol2 * s2))

@@ -42,7 +42,7 @@ _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names old
 
 # the single-env fast path's scalar functions, bound once
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
-_atan2, _hypot, _log1p = math.atan2, math.hypot, math.log1p
+_atan2, _log1p = math.atan2, math.log1p
 _RAD2DEG = 180.0 / math.pi  # numpy's degrees(): x * (180 / pi)
 _float32 = np.float32
 _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)  # the actions the fast path takes as they are
@@ -232,10 +232,10 @@ class SlewTask:
         n_out = self._o_tot - 1 + (0 if self._static_maps is None else self._n)  # entries from x on
         if sim.is_linear:
             K = sim.pm.n_steps
-            step_rows = np.zeros((K, 5, n_x + 6))
-            step_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
+            total_rows = np.zeros((K, 5, n_x + 6))
+            total_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
             if self.feedforward:  # total = du + u0 at the interval's start
-                step_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
+                total_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
             next_rows = None
             if self._static_maps is not None:  # the laboratory: eta - eta_s after the total
                 n = self._n
@@ -246,7 +246,7 @@ class SlewTask:
                 next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
                 next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
                 next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
-            sim.fuse_outputs(self._fused_rows, step_rows, next_rows, n_scratch=n_out)
+            sim.fuse_outputs(self._fused_rows, total_rows, next_rows, n_scratch=n_out)
             self._fast_bufs = sim.bufs
         else:
             self._fast_bufs = np.zeros((1, 6 + 2 * n_out))
@@ -290,7 +290,7 @@ class SlewTask:
     #: counters' memoryviews): a copy or a pickle drops them and :meth:`__setstate__` makes them
     #: again on the copy's arrays (numpy's copies do not keep one array a view of another)
     _VIEWS = (
-        "_episode_slots", "_fast_views", "_fast_du", "_z_ext", "_read_scalars", "_fast_consts", "_last_fb", "_fast_dev",
+        "_episode_slots", "_fast_views", "_fast_du", "_z_ext", "_read_scalars", "_fast_consts", "_last_fb",
     )
 
     def __getstate__(self):
@@ -317,7 +317,6 @@ class SlewTask:
         bufs, n_x = self._fast_bufs, self.sim.n_x
         o_dev = self._o_tot + 5
         n_out = (bufs.shape[1] - 6) // 2
-        self._fast_dev = None if self._static_maps is None else bufs[0, o_dev : 6 + n_out]
         # per buffer: W (from x on, with the squares), its entries to square, where the squares
         # go, x, the total command
         self._fast_views = [
@@ -560,9 +559,10 @@ class SlewTask:
         else:
             tol, scale2 = self.tolerance_deg, self._spec_scale2
         settle, nonfinite = update, False
-        if not all_finite:  # a non-finite state, error or energy: diverged, not settled
-            nonfinite = ~(finite & np.isfinite(pe) & np.isfinite(energy))
-            settle = update & ~nonfinite
+        ok = finite & np.isfinite(pe) & np.isfinite(energy)
+        if not ok.all():  # a non-finite state, error or energy: diverged, not settled
+            nonfinite = ~ok
+            settle = update & ok
             pe = np.where(np.isfinite(pe), pe, 180.0)
             energy = np.where(np.isfinite(energy), energy, 0.0)
         total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
@@ -683,7 +683,7 @@ class SlewTask:
         v0, v1, v2 = r0 + ca * q0 + cb * s0, r1 + ca * q1 + cb * s1, r2 + ca * q2 + cb * s2
         t0, t1, t2 = tgt_body[kk]
         c0, c1, c2 = v1 * t2 - v2 * t1, v2 * t0 - v0 * t2, v0 * t1 - v1 * t0
-        pe = _atan2(_hypot(c0, c1, c2), v0 * t0 + v1 * t1 + v2 * t2) * _RAD2DEG
+        pe = _atan2(_sqrt(c0 * c0 + c1 * c1 + c2 * c2), v0 * t0 + v1 * t1 + v2 * t2) * _RAD2DEG
         if not feedforward:  # absolute rates: the nominal's added (the product's rate2 is the deviation's)
             o0, o1, o2 = om0[kk]
             w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
@@ -742,8 +742,8 @@ class SlewTask:
         rows, n_x, kk = self._fused_rows, len(x), min(k, self.max_steps)
         lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
         tot[:] = du + self.u0_start[max(kk - 1, 0)] if self.feedforward else du
-        if self._fast_dev is not None:
-            self._fast_dev[:] = self.static_offset(x[None, :], kk)[0]
+        if self._static_maps is not None:  # after x, the LOS and the total
+            lin[n_x + 8 :] = self.static_offset(x[None, :], kk)[0]
         return view
 
     def _measure_nonfinite(self, settle):

@@ -129,13 +129,17 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
         for key, value in si["reward_components"].items():
             assert fi["reward_components"][key] == pytest.approx(value, rel=1e-9, abs=1e-15), key
 
-    for episode in range(2):
+    # the first episode stops after an odd number of steps: the second reset finds the fused
+    # simulator's other buffer current
+    for episode, n_steps in enumerate((7, 40)):
+        if episode and fast.task.sim.is_linear:
+            assert fast.task.sim.cur == 1
         fo, fi = fast.reset(seed=20 + episode)
         so, si = slow.reset(seed=20 + episode)
         assert fo.dtype == np.float32 and fo.shape == so.shape
         np.testing.assert_allclose(fo, so, rtol=1e-6, atol=1e-7)
         same_info(fi, si)  # the reset's record, by the fast path too
-        for _ in range(40):
+        for _ in range(n_steps):
             act = rng.uniform(-1.5, 1.5, fast.action_space.shape).astype(np.float32)
             fo, fr, fte, ftr, fi = fast.step(act)
             so, sr, ste, s_tr, si = slow.step(act)
