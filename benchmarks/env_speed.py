@@ -1,5 +1,6 @@
 """Environment throughput: single env through gymnasium.make (vs Pendulum-v1 in the same run),
-the batched env, the nonlinear dynamics, and the frames per second of ``render()``.
+the batched env, the nonlinear dynamics, the frames per second of ``render()`` and the time of a
+single env's ``reset()``.
 
     python benchmarks/env_speed.py [--steps 20000] [--num-envs 1024] [--repeats 3]
 
@@ -73,6 +74,19 @@ def frames(env_id, n=20, **kw):
     return 1.0 / best
 
 
+def reset_us(env_id, n=500, **kw):
+    """Microseconds per ``reset()`` of the single env (``env.unwrapped``), the best of 5 loops of ``n``."""
+    env = gym.make(env_id, **kw).unwrapped
+    env.reset(seed=0)
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            env.reset()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return 1e6 * best
+
+
 def batched(env_id, num_envs, steps, **kw):
     env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw)
     env.reset(seed=0)
@@ -115,6 +129,8 @@ def main():
         print(f"| {env_id}, nonlinear, 10 modes, gymnasium.make | {sps:,.0f} | | |")
     for env_id in SINGLE_IDS[1:]:
         print(f"| {env_id}, render() frames/s (rgb_array, 480 x 480) | {frames(env_id, n_modes=10):,.0f} | | |")
+    for env_id in SINGLE_IDS:
+        print(f"| {env_id}, reset(), us (not steps/s) | {reset_us(env_id, **({} if env_id.startswith('Pendulum') else {'n_modes': 10})):,.1f} | | |")
 
 
 if __name__ == "__main__":
