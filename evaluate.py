@@ -1,4 +1,4 @@
-"""Evaluate baselines (and saved agents) on a SCOLE slew environment and compare them with the
+r"""Evaluate baselines (and saved agents) on a SCOLE slew environment and compare them with the
 lower bounds.
 
     python evaluate.py --env scole_gym/OrbitSlew-v0 \
@@ -24,7 +24,7 @@ import sys
 import numpy as np
 
 from scole_gym.evaluation import build_controller
-from scole_gym.reporting import CSV_METRICS, controller_env_kwargs, format_number, markdown_table as _table
+from scole_gym.reporting import CSV_METRICS, TRAINING_ONLY_OPTIONS, controller_env_kwargs, format_number, markdown_table as _table
 from scole_gym.reporting import required_env_options as _required
 from scole_gym.reporting import write_csv as _write_csv
 
@@ -265,8 +265,8 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
         for ep in res.episodes:
             ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), flex)
         res.summary["settling_over_flexible_bound"] = _ratio(float(res.summary["settling_time_s"]), flex)
-        # what it ran on (evaluate drops a curriculum, a training device)
-        ran_on = {k: v for k, v in kwargs.items() if k != "curriculum"}
+        # what it ran on (evaluate drops the training devices)
+        ran_on = {k: v for k, v in kwargs.items() if k not in TRAINING_ONLY_OPTIONS}
         out.append({"label": label, "kind": kind, "env_kwargs": ran_on, "bounds": bnd, "result": res})
     return out
 

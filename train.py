@@ -475,10 +475,10 @@ def report(s, args, verbose=1):
                        baselines=plan["baselines"], progress=False)
     except ValueError as exc:
         _fail(f"the final evaluation cannot run: {exc}")
-    from scole_gym.reporting import AGENT_INTERFACE_OPTIONS
+    from scole_gym.reporting import AGENT_INTERFACE_OPTIONS, TRAINING_ONLY_OPTIONS
 
     # (a curriculum is a training device: evaluate drops it from the periodic evaluations too)
-    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in AGENT_INTERFACE_OPTIONS and k != "curriculum"}
+    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in AGENT_INTERFACE_OPTIONS + TRAINING_ONLY_OPTIONS}
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
     title = (f"{s.algo.upper()} agent ({s.model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {s.env_id}, "

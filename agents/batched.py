@@ -190,10 +190,6 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
     def close(self):
         self.venv.close()
 
-    @staticmethod
-    def _per_copy(values):  # the curriculum's per-copy values (CurriculumAccess): one per copy
-        return values.copy()
-
     # ---- attributes (SB3 asks the copies for these) -------------------------------------------
     #: attributes with one value per copy (the others are the batch's, the same for every copy)
     _PER_COPY = ("tolerance_deg", "initial_fraction")

@@ -307,10 +307,8 @@ def _check_clone(hp, algo, source):
     """``clone`` (a classical controller whose gain starts the policy's linear path) and
     ``critic_warmup`` (steps of critic-only training first), in place: PPO with
     ``policy: LinearMlpPolicy`` on the env's own observation, a pure policy at full authority."""
-    clone, warm = hp.get("clone"), hp.get("critic_warmup", 0)
-    if isinstance(warm, bool) or not isinstance(warm, (int, float)) or float(warm) != int(warm) or int(warm) < 0:
-        raise ValueError(f"{source}: critic_warmup={warm!r} is not allowed; allowed: a whole number of steps >= 0")
-    hp["critic_warmup"] = int(warm)
+    _positive_int(hp, "critic_warmup", 0, source, minimum=0)
+    clone, warm = hp.get("clone"), hp["critic_warmup"]
     if warm and algo != "ppo":
         raise ValueError(f"{source}: critic_warmup={warm!r} is not allowed for {algo.upper()}; allowed: 0 (it is PPO's)")
     if clone is None:
@@ -331,10 +329,10 @@ def _check_clone(hp, algo, source):
                          f"observation); got {hp['observation_transform']!r}")
 
 
-def _positive_int(hp, key, default, source):
+def _positive_int(hp, key, default, source, minimum=1):
     val = hp.get(key, default)
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or float(val) != int(val) or int(val) < 1:
-        raise ValueError(f"{source}: {key}={val!r} is not allowed; allowed: a whole number >= 1")
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or float(val) != int(val) or int(val) < minimum:
+        raise ValueError(f"{source}: {key}={val!r} is not allowed; allowed: a whole number >= {minimum}")
     hp[key] = int(val)
 
 

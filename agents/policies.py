@@ -44,11 +44,8 @@ class _LinearBesideMlp(MlpExtractor):
         state = th.sinh(th.clamp(obs[..., :-2], -1.5, 1.5) * _ASINH_1000) / self.linear_scale
         return th.cat([th.clamp(state, -1.0, 1.0), obs[..., -2:]], dim=-1)
 
-    def forward_actor(self, features):
+    def forward_actor(self, features):  # (MlpExtractor.forward calls it)
         return th.cat([self.linear_features(features), self.policy_net(features)], dim=-1)
-
-    def forward(self, features):
-        return self.forward_actor(features), self.forward_critic(features)
 
 
 class LinearMlpPolicy(ActorCriticPolicy):

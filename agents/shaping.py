@@ -51,9 +51,13 @@ class PotentialShaping(VecEnvWrapper):
         obs, rew, done, infos = self.venv.step_wait()
         phi_next = self._phis(obs)
         phi_end = phi_next.copy()
-        for i in np.flatnonzero(done):
-            truncated = infos[i].get("TimeLimit.truncated", False)
-            phi_end[i] = float(self._phis(infos[i]["terminal_observation"][None, :])[0]) if truncated else 0.0
+        ended = np.flatnonzero(done)
+        if len(ended):  # the terminal observations' potentials in one call (0 where terminated)
+            truncated = np.array([infos[i].get("TimeLimit.truncated", False) for i in ended], dtype=bool)
+            phi_end[ended] = 0.0
+            if truncated.any():
+                last = ended[truncated]
+                phi_end[last] = self._phis(np.stack([infos[i]["terminal_observation"] for i in last]))
         shaped = rew + (self.gamma * phi_end - self._phi).astype(rew.dtype)
         self._phi = phi_next  # where done, the next episode's first observation
         return obs, shaped, done, infos

@@ -75,11 +75,12 @@ def frames(env_id, n=20, **kw):
 
 
 def reset_us(env_id, n=500, **kw):
-    """Microseconds per ``reset()`` of the single env (``env.unwrapped``), the best of 5 loops of ``n``."""
-    env = gym.make(env_id, **kw).unwrapped
+    """Microseconds per ``reset()`` of the single env (``env.unwrapped``), the best of ``REPEATS``
+    loops of ``n`` (``kw``, the SCOLE options, not given to Pendulum-v1)."""
+    env = gym.make(env_id, **({} if env_id.startswith("Pendulum") else kw)).unwrapped
     env.reset(seed=0)
     best = math.inf
-    for _ in range(5):
+    for _ in range(REPEATS):
         t0 = time.perf_counter()
         for _ in range(n):
             env.reset()
@@ -130,7 +131,7 @@ def main():
     for env_id in SINGLE_IDS[1:]:
         print(f"| {env_id}, render() frames/s (rgb_array, 480 x 480) | {frames(env_id, n_modes=10):,.0f} | | |")
     for env_id in SINGLE_IDS:
-        print(f"| {env_id}, reset(), us (not steps/s) | {reset_us(env_id, **({} if env_id.startswith('Pendulum') else {'n_modes': 10})):,.1f} | | |")
+        print(f"| {env_id}, reset(), us (not steps/s) | {reset_us(env_id, n_modes=10):,.1f} | | |")
 
 
 if __name__ == "__main__":

@@ -225,15 +225,15 @@ def _behaviour_clone(model, teacher_name, kw, transform="asinh", epochs=300):
     regression."""
     import torch
 
-    from agents.policies import LinearMlpPolicy, clone_linear, controller_rollouts
+    from agents.policies import LinearMlpPolicy, clone_controller, controller_rollouts
     from agents.wrappers import transform_observation
 
-    xs, ys = controller_rollouts(teacher_name, ENV_ID, kw)
     pol = model.policy
     if isinstance(pol, LinearMlpPolicy):
-        r2 = clone_linear(pol, xs, ys)
+        r2 = clone_controller(pol, teacher_name, ENV_ID, kw)
         print(f"cloned {teacher_name} into the linear path: R^2 per actuator {np.round(r2, 4).tolist()}")
         return
+    xs, ys = controller_rollouts(teacher_name, ENV_ID, kw)
     t = transform_observation(transform)
     x = torch.as_tensor(xs if t is None else t(xs))
     y = torch.as_tensor(ys)

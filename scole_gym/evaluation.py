@@ -262,12 +262,13 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         raise ValueError(f"episodes={episodes!r} is not allowed; allowed: an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"seed={seed!r} is not allowed; allowed: an integer")
-    from .reporting import controller_env_kwargs, required_env_options
+    from .reporting import TRAINING_ONLY_OPTIONS, controller_env_kwargs, required_env_options
 
     # a saved agent (an object with an ``env_kwargs`` dict: agents.load) brings the options it acts on
     kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options("agent", controller), source="env_kwargs")
     kwargs["terminate_on_settle"] = False
-    kwargs.pop("curriculum", None)
+    for key in TRAINING_ONLY_OPTIONS:
+        kwargs.pop(key, None)
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:
         controller = build_controller(controller, env)

@@ -18,6 +18,7 @@ from .evaluation import METRICS
 __all__ = [
     "AGENT_INTERFACE_OPTIONS",
     "CSV_METRICS",
+    "TRAINING_ONLY_OPTIONS",
     "controller_env_kwargs",
     "format_number",
     "markdown_table",
@@ -34,6 +35,8 @@ CSV_METRICS = tuple(c for m in METRICS for c in (m, *_DERIVED.get(m, ()))) + ("n
 #: the env options of a saved agent that define its observation and action (the others it was
 #: trained with -- dynamics, randomize, terminate_on_settle, ... -- are evaluation conditions)
 AGENT_INTERFACE_OPTIONS = ("maneuver", "reference", "observation", "actuators", "n_modes", "control_dt", "max_time_s")
+#: the env options that are training devices: every evaluation drops them (it scores the problem itself)
+TRAINING_ONLY_OPTIONS = ("curriculum",)
 
 
 def format_number(value, fmt=None, missing="n/a"):

@@ -71,7 +71,7 @@ def _nonnegative_dict(name, given, defaults):
     for key, val in (given or {}).items():
         if key not in defaults:
             _fail(f"{name} key", key, list(defaults))
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val >= 0):
+        if not _is_number(val) or not (math.isfinite(val) and val >= 0):
             _fail(f"{name}[{key!r}]", val, "a finite number >= 0")
         out[key] = float(val)
     return out
@@ -100,7 +100,7 @@ class TaskOptions:
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
             _fail("dynamics", self.dynamics, list(DYNAMICS))
-        if isinstance(self.n_modes, bool) or not isinstance(self.n_modes, (int, np.integer)) or not 1 <= self.n_modes <= 40:
+        if not _is_integer(self.n_modes) or not 1 <= self.n_modes <= 40:
             _fail("n_modes", self.n_modes, "an integer in [1, 40]")
         self.control_dt = DEFAULT_CONTROL_DT[self.config] if self.control_dt is None else _positive("control_dt", self.control_dt)
         if self.control_dt > 1.0:
@@ -135,14 +135,12 @@ class TaskOptions:
                 if key not in RANDOMIZE_KEYS:
                     _fail("randomize key", key, list(RANDOMIZE_KEYS))
                 if key == "n_variants":
-                    if isinstance(val, bool) or not isinstance(val, int) or not 1 <= val <= 64:
+                    if not _is_integer(val) or not 1 <= val <= 64:
                         _fail("randomize['n_variants']", val, "an integer in [1, 64]")
                 elif key == "variant_seed":
-                    if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 0:
+                    if not _is_integer(val) or val < 0:
                         _fail("randomize['variant_seed']", val, "an integer >= 0")
-                elif isinstance(val, bool) or not isinstance(val, (int, float)) or not (
-                    math.isfinite(val) and 0 <= val < (10.0 if key == "initial" else 1.0)
-                ):
+                elif not _is_number(val) or not (math.isfinite(val) and 0 <= val < (10.0 if key == "initial" else 1.0)):
                     _fail(f"randomize[{key!r}]", val, "a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
         if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
             _fail("terminate_on_settle", self.terminate_on_settle, [True, False])

@@ -113,10 +113,7 @@ class SlewProblem:
             x[3 : 3 + min(2, n)] = 5.0 * self.state_scale[3 : 3 + min(2, n)]
         scale = self.initial_spread
         if rng is not None and scale:
-            dx = scale * self.state_scale * rng.uniform(-1, 1, x.size)
-            if fraction != 1.0:
-                dx *= fraction
-            x += dx
+            x += scale * self.state_scale * rng.uniform(-1, 1, x.size) * fraction
         return x
 
     # ---- construction -------------------------------------------------------------------------

@@ -8,7 +8,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, CurriculumAccess, SlewTask, TaskOptions, as_action
+from .task import (
+    DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, CurriculumAccess, SlewTask, TaskOptions, as_action,
+    info_of_first,
+)
 
 _DOC = """
     ## Description
@@ -249,7 +252,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         else:
             m = self.task.measure(np.zeros((1, 5)), update=False)
             self._last = m
-            obs, info = self.task.observe(m, self._rngs)[0], self._info(m)
+            obs, info = self.task.observe(m, self._rngs)[0], info_of_first(m)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -274,23 +277,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         self._needs_reset = terminated or truncated
         if self.render_mode == "human":
             self.render()
-        return obs, float(m["reward"][0]), terminated, truncated, self._info(m)
-
-    @staticmethod
-    def _info(m):
-        info = {
-            "pointing_error_deg": float(m["pointing_error_deg"][0]),
-            "elastic_energy_j": float(m["elastic_energy_j"][0]),
-            "settled": bool(m["settled"][0]),
-            "diverged": bool(m["diverged"][0]),
-            "time_s": float(m["time_s"][0]),
-            "command": m["command"][0].copy(),
-            "feedback": m["feedback"][0].copy(),
-            "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
-        }
-        if "tolerance_deg" in m:  # a curriculum's band
-            info["tolerance_deg"] = float(m["tolerance_deg"][0])
-        return info
+        return obs, float(m["reward"][0]), terminated, truncated, info_of_first(m)
 
     # ---- rendering --------------------------------------------------------------------------
     def render(self):

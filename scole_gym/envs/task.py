@@ -29,6 +29,7 @@ from .options import (  # noqa: F401 (re-exported)
     REFERENCES,
     TaskOptions,
     _fail,
+    _is_number,
     as_action,
     check_curriculum,
     curriculum_band,
@@ -58,10 +59,32 @@ def step_rows(table):
     return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
 
 
+def info_of_first(m):
+    """The single env's ``info`` of a batch record ``m`` (:meth:`SlewTask.measure`): copy 0's
+    entries as Python scalars and its own arrays."""
+    info = {
+        "pointing_error_deg": float(m["pointing_error_deg"][0]),
+        "elastic_energy_j": float(m["elastic_energy_j"][0]),
+        "settled": bool(m["settled"][0]),
+        "diverged": bool(m["diverged"][0]),
+        "time_s": float(m["time_s"][0]),
+        "command": m["command"][0].copy(),
+        "feedback": m["feedback"][0].copy(),
+        "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
+    }
+    if "tolerance_deg" in m:  # a curriculum's band
+        info["tolerance_deg"] = float(m["tolerance_deg"][0])
+    return info
+
+
 class CurriculumAccess:
     """The curriculum of an env that holds a :class:`SlewTask` as ``task``: its progress, set from
     outside, and the band and initial fraction of the current episodes (``_per_copy`` gives the
-    env's form: a float for a single env, an array for a batch)."""
+    env's form: an array, one entry per copy, unless the env overrides it)."""
+
+    @staticmethod
+    def _per_copy(values):
+        return values.copy()
 
     @property
     def curriculum_progress(self):
@@ -394,9 +417,7 @@ class SlewTask:
         copy on.  Raises ValueError without a curriculum or for a progress outside [0, 1]."""
         if self.curriculum is None:
             raise ValueError("set_curriculum_progress needs an env made with a curriculum (curriculum=None)")
-        if isinstance(progress, (bool, np.bool_)) or not isinstance(progress, (int, float, np.integer, np.floating)) or not (
-            0.0 <= progress <= 1.0
-        ):
+        if not _is_number(progress) or not 0.0 <= progress <= 1.0:
             _fail("progress", progress, "a number in [0, 1]")
         self._steps_before[:] = float(progress) * self.curriculum["steps"] - self._k()
 
@@ -412,13 +433,12 @@ class SlewTask:
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
-        curriculum = self.curriculum
         for i in np.atleast_1d(idx):
             rng = rngs[i]
-            if curriculum is not None:
+            if self.curriculum is not None:
                 self._begin_episode(i)
             self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
-            x0 = self.initial_deviation(rng) if curriculum is None else self.initial_deviation(rng, self.initial_fraction[i])
+            x0 = self.initial_deviation(rng, self.initial_fraction[i])  # 1 without a curriculum
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)
                 sim.reset(np.array([i]), x0[None, :])
@@ -554,10 +574,7 @@ class SlewTask:
             om_err = om_err + self.om0_table[k]
         rew = self.reward
         unsettled = ~self.settled
-        if self.curriculum is None:
-            tol, scale2 = TOLERANCE_DEG, 1.0
-        else:
-            tol, scale2 = self.tolerance_deg, self._spec_scale2
+        tol, scale2 = self.tolerance_deg, self._spec_scale2  # 0.02 and 1 without a curriculum
         settle, nonfinite = update, False
         ok = finite & np.isfinite(pe) & np.isfinite(energy)
         if not ok.all():  # a non-finite state, error or energy: diverged, not settled
@@ -750,13 +767,7 @@ class SlewTask:
         """The fast path's step (``settle``) or reset record for a non-finite state, by the
         batched path, which sanitizes it (:meth:`measure`)."""
         m = self.measure(self.last_du, update=settle)
-        info = {key: (float(m[key][0]) if m[key].dtype != bool else bool(m[key][0]))
-                for key in ("pointing_error_deg", "elastic_energy_j", "settled", "diverged", "time_s")}
-        info.update(command=m["command"][0].copy(), feedback=m["feedback"][0].copy(),
-                    reward_components={c: float(v[0]) for c, v in m["reward_components"].items()})
-        if "tolerance_deg" in m:
-            info["tolerance_deg"] = float(m["tolerance_deg"][0])
-        return self.observe(m)[0], float(m["reward"][0]), True, False, info
+        return self.observe(m)[0], float(m["reward"][0]), True, False, info_of_first(m)
 
     # ---- observation -----------------------------------------------------------------------
     @property

@@ -51,10 +51,6 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         """The steps after which a copy's episode is truncated (see the single env's docs)."""
         return self.task.max_steps
 
-    @staticmethod
-    def _per_copy(values):  # the curriculum's per-copy values (CurriculumAccess): one per copy
-        return values.copy()
-
     def reset(self, *, seed=None, options=None):
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")

@@ -16,7 +16,7 @@ from stable_baselines3 import PPO
 
 from agents.batched import BatchedVecEnv
 from agents.callbacks import CriticWarmup
-from agents.policies import LinearMlpPolicy, clone_linear
+from agents.policies import LinearMlpPolicy, clone_linear, controller_rollouts
 from baselines import make_baseline
 
 from tests.tiny_config import ENV_ID, SMALL, plain_observations
@@ -62,15 +62,9 @@ def test_bad_arguments_are_named():
         CriticWarmup(-5)
 
 
-def _lqr_rollouts(lqr, n, seed):
+def _lqr_rollouts(n, seed):
     """LQR's observations on its own randomized episodes (n copies of the batched env)."""
-    venv = BatchedVecEnv(ENV_ID, n, {**KW, "randomize": {"initial": 1.0}, "terminate_on_settle": False})
-    venv.seed(seed)
-    obs, out = venv.reset(), []
-    for _ in range(venv.task.max_steps):
-        out.append(obs)
-        obs, *_ = venv.step(lqr.predict(obs)[0])
-    return np.concatenate(out)
+    return controller_rollouts("lqr", ENV_ID, {**KW, "randomize": {"initial": 1.0}}, episodes=n, seed=seed)[0]
 
 
 def test_clone_of_lqr_acts_as_lqr():
@@ -78,10 +72,10 @@ def test_clone_of_lqr_acts_as_lqr():
     policy's actions equal LQR's on states where LQR does not saturate."""
     model = _model()
     lqr = make_baseline("lqr", gym.make(ENV_ID, **KW, randomize={"initial": 1.0}))
-    obs = _lqr_rollouts(lqr, 4, seed=0)
+    obs = _lqr_rollouts(4, seed=0)
     r2 = clone_linear(model.policy, obs, lqr.predict(obs)[0])
     np.testing.assert_allclose(r2, 1.0, atol=1e-6)
-    new = _lqr_rollouts(lqr, 2, seed=11)
+    new = _lqr_rollouts(2, seed=11)
     want = lqr.predict(new)[0]
     ok = np.all(np.abs(want) < 0.99, axis=1)
     assert ok.sum() > 50
