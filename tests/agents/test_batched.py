@@ -167,12 +167,15 @@ def test_vecnormalize_on_top_and_save_load(tmp_path):
     for a in acts:  # one episode end (40 steps) inside
         od, rd, dd, infd = nd.step(a)
         ob, rb, db, infb = nb.step(a)
-        np.testing.assert_array_equal(ob, od)
-        np.testing.assert_array_equal(rb, rd)
+        # the two paths round differently (``_close``); the normalization divides by running
+        # standard deviations, so compare the normalized values to the same relative tolerance
+        _close(ob, od, "normalized observations")
+        _close(rb, rd, "normalized rewards")
+        np.testing.assert_array_equal(db, dd)
         for i in np.flatnonzero(dd):  # VecNormalize normalizes the terminal observation too
-            np.testing.assert_array_equal(infb[i]["terminal_observation"], infd[i]["terminal_observation"])
-    np.testing.assert_array_equal(nb.obs_rms.mean, nd.obs_rms.mean)
-    np.testing.assert_array_equal(nb.ret_rms.var, nd.ret_rms.var)
+            _close(infb[i]["terminal_observation"], infd[i]["terminal_observation"], "terminal observation")
+    _close(nb.obs_rms.mean, nd.obs_rms.mean, "observation means")
+    _close(nb.ret_rms.var, nd.ret_rms.var, "return variances")
     path = tmp_path / "vecnormalize.pkl"
     nb.save(str(path))
     loaded = VecNormalize.load(str(path), BatchedVecEnv(ENV_ID, 2, kw, res))

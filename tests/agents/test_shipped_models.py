@@ -2,8 +2,14 @@
 
 The run directories under ``docs/results/learned/runs/`` are the ones the tables of
 docs/results.md were made from.  Each must load with ``agents.load`` and, on the first recorded
-episode (seed 5000, perturbation dynamics), repeat the settling time and final error that its
-``results.csv`` row holds.
+episode (seed 5000, perturbation dynamics), repeat what its ``results.csv`` row holds: the same
+verdict (settled or not), the settling time within one control step and the final error within
+:data:`FINAL_ERROR_RTOL`.  Not the same bits: the replay is ~1,000 closed-loop steps through
+torch's and BLAS's float32 and float64 kernels, which round differently on another CPU (on one,
+a final error of 0.0006387984 deg against a recorded 0.0006387817), and a settling time moves by
+a step when the error grazes the band.  Each run flies again with the plant perturbed by 1e-12
+relative (``tests/sensitivity.py``) and must give the same verdicts: a check that holds only
+for one machine's bits fails there on every machine.
 """
 
 import csv
@@ -23,6 +29,14 @@ EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"
 
 pytest.importorskip("stable_baselines3")
 
+from tests.sensitivity import PERTURBATIONS, perturbed_kwargs
+
+#: the final error of a replay against the recorded one (relative): 40 times what one CPU
+#: against another gave (2.6e-5); the errors are ~1e-3 deg, 20 times inside the 0.02 deg band
+FINAL_ERROR_RTOL = 1e-3
+#: and absolute (deg), for an error near zero: 5e-5 of the band
+FINAL_ERROR_ATOL = 1e-6
+
 
 def _recorded(run, seed=5000):
     folder = FOLDER[run.rsplit("_", 1)[0]]
@@ -38,14 +52,27 @@ def test_the_results_file_cites_every_shipped_run():
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
+@pytest.mark.parametrize("rel", PERTURBATIONS, ids=lambda r: f"perturbed{r:g}" if r else "nominal")
 @pytest.mark.parametrize("run", SHIPPED)
-def test_shipped_model_repeats_its_recorded_episode(run):
+def test_shipped_model_repeats_its_recorded_episode(run, rel):
     import agents
     from scole_gym.evaluation import evaluate
 
     agent = agents.load(os.path.join(RUNS, run))
-    ep = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=EVAL_KWARGS, progress=False).episodes[0]
+    config = "lab" if "Lab" in agent.env_id else "orbit"
+    kwargs = perturbed_kwargs(config, EVAL_KWARGS, rel)
+    res = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=kwargs, progress=False)
+    ep, dt = res.episodes[0], _control_dt(agent)
     rec = _recorded(run)
     t, t_rec = ep["settling_time_s"], float(rec["settling_time_s"])
-    assert (t == t_rec) if not math.isfinite(t_rec) else t == pytest.approx(t_rec, abs=1e-9)
-    assert ep["final_pointing_error_deg"] == pytest.approx(float(rec["final_pointing_error_deg"]), rel=1e-6, abs=1e-12)
+    assert math.isfinite(t) == math.isfinite(t_rec), (t, t_rec)  # the same verdict
+    if math.isfinite(t_rec):
+        assert abs(t - t_rec) <= dt * (1 + 1e-9), f"settles at {t} s, recorded {t_rec} s (control step {dt} s)"
+    assert ep["final_pointing_error_deg"] == pytest.approx(float(rec["final_pointing_error_deg"]), rel=FINAL_ERROR_RTOL,
+                                                           abs=FINAL_ERROR_ATOL)
+
+
+def _control_dt(agent):
+    import gymnasium as gym
+
+    return gym.make(agent.env_id, **agent.env_kwargs).unwrapped.task.dt

@@ -21,7 +21,9 @@ def _actions(n, n_act, seed=0):
 
 
 def _assert_same_step(a, b):
-    """Two step results are identical (observation, reward, flags, every info entry)."""
+    """Two step results are identical (observation, reward, flags, every info entry): for two
+    runs of the same code path in one process (a copy and its original), which give the same
+    bits on any machine."""
     (oa, ra, ta, tra, ia), (ob, rb, tb, trb, ib) = a, b
     np.testing.assert_array_equal(oa, ob)
     assert (ra, ta, tra) == (rb, tb, trb)
@@ -53,7 +55,13 @@ def test_render_after_the_step_that_ends_the_episode(config):
     assert tr and n == fast.max_episode_steps
     last = fast.render()
     assert last.dtype == np.uint8 and last.ndim == 3
-    np.testing.assert_array_equal(last, slow.render())
+    # the two paths' states agree to ~1e-15 relative (tests/envs/test_envs.py), not bit for bit
+    # on every CPU: a line sample that lands on a pixel edge (np.rint) may move to the next
+    # pixel, so a few pixels of the frame may differ, nothing more
+    other = slow.render()
+    assert other.shape == last.shape and other.dtype == last.dtype
+    differ = (last != other).any(axis=-1).mean()
+    assert differ <= 1e-3, f"{differ:.2%} of the pixels differ"
     with pytest.raises(RuntimeError, match="call reset"):
         ENVS[config][0](render_mode="rgb_array", **SHORT).render()
 
