@@ -24,14 +24,35 @@ __all__ = ["BASES", "ResidualWrapper", "ZeroController", "make_base"]
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
 BASES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang")
 
+#: the env option each base needs beyond the defaults (the baselines check it): the example of
+#: the fix the wrapper's error gives
+_BASE_ENV_OPTIONS = {"time-optimal": {"reference": "none"}, "tracking-lqr": {"reference": "bang-bang"}}
+
+
+def _rl_zoo3_hint(name, env):
+    """How to make the env a base needs when rl-zoo3 built it: its evaluation env comes from
+    ``--eval-env-kwargs`` (or else ``--env-kwargs``), never from the file's ``env_kwargs``."""
+    spec = getattr(env, "spec", None)
+    made = dict(getattr(spec, "kwargs", None) or {})
+    example = " ".join(f"{k}:\"{v!r}\"" for k, v in _BASE_ENV_OPTIONS.get(name, {}).items()) or "KEY:VALUE"
+    return (f"The env it wraps was made with env kwargs {made!r}. Under rl-zoo3 this is its evaluation env when the "
+            "command lacks --eval-env-kwargs: rl-zoo3 builds the evaluation env from --eval-env-kwargs (or else "
+            "--env-kwargs), never from the hyperparameter file's env_kwargs. Fix: add --eval-env-kwargs with all of "
+            f"the file's env_kwargs, each as key:value with a Python literal, e.g. --eval-env-kwargs {example} ... "
+            "(each shipped file under agents/hyperparams/ prints its full rl-zoo3 command in its header).")
+
+
+def _check_base_name(name):
+    if name not in BASES and name not in (None, "none"):
+        raise ValueError(f"residual base={name!r} is not allowed; allowed: {list(BASES) + [None]}")
+
 
 def make_base(name, env, **kwargs):
     """The classical controller ``name`` built for ``env`` (``baselines.make_baseline``); None
     for ``name`` in (None, "none")."""
     if name is None or name == "none":
         return None
-    if name not in BASES:
-        raise ValueError(f"residual base={name!r} is not allowed; allowed: {list(BASES) + [None]}")
+    _check_base_name(name)
     from baselines import make_baseline
 
     return make_baseline(name, env, **kwargs)
@@ -80,7 +101,12 @@ class ResidualWrapper(gym.Wrapper):
     def __init__(self, env, base_controller, scale=0.1, base_kwargs=None):
         super().__init__(env)
         if isinstance(base_controller, str):
-            base_controller = make_base(base_controller, env, **dict(base_kwargs or {}))
+            name = base_controller
+            _check_base_name(name)
+            try:
+                base_controller = make_base(name, env, **dict(base_kwargs or {}))
+            except ValueError as err:  # the env lacks an option the base needs
+                raise ValueError(f"ResidualWrapper(base_controller={name!r}): {err}. {_rl_zoo3_hint(name, env)}") from err
         elif base_controller is None:
             base_controller = ZeroController(env.action_space.shape)
         if not hasattr(base_controller, "predict"):

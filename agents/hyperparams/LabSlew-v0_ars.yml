@@ -7,6 +7,13 @@
 # controller (reference "none"), a = clip(W x, -1, 1) a linear feedback of the observation in
 # linear units, starting from W = 0 (the base itself).  The pure linear policy for the laboratory:
 # pure/LabSlew-v0_ars.yml.  Learnability study and results: docs/results.md.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ars --env scole_gym/LabSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/LabSlew-v0_ars.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" reference:"'none'" randomize:"{'initial': 1.0}"
 scole_gym/LabSlew-v0:
   policy: LinearPolicy
   n_timesteps: 12000000

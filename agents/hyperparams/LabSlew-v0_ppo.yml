@@ -9,6 +9,14 @@
 #   about 10 s (1 / (1 - gamma) = 500 steps) on the 950-step record.
 # Budget: the laboratory env steps about as fast as the orbit one, so the orbit measurement
 # (2,100-3,000 steps/s for this PPO on one core) sizes it the same: 2M steps, 11-16 minutes.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ppo --env scole_gym/LabSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/LabSlew-v0_ppo.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" dynamics:"'perturbation'" n_modes:10 \
+#         terminate_on_settle:False
 scole_gym/LabSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-2.0)"

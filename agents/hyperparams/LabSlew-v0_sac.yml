@@ -4,6 +4,14 @@
 # LabSlew-v0_ppo.yml for why) and gamma 0.998 (0.02 s control interval: a horizon of about
 # 500 steps = 10 s).  Budget: SAC is bound by its gradient steps, not by the env, so the orbit
 # measurement (175 steps/s on one core) sizes it the same: 180k steps, about 17 minutes.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo sac --env scole_gym/LabSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/LabSlew-v0_sac.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" dynamics:"'perturbation'" n_modes:10 \
+#         terminate_on_settle:False
 scole_gym/LabSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"

@@ -11,6 +11,13 @@
 # base is and cannot start worse.  agents.ars.BatchedARS flies 2 x 16 candidates x 4 episodes in
 # one batched env (n_envs 128, derived; the base runs on the whole batch), mirror candidates from
 # the same randomized initial states.  Learnability study and results: docs/results.md.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ars --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/OrbitSlew-v0_ars.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" reference:"'none'" randomize:"{'initial': 1.0}"
 scole_gym/OrbitSlew-v0:
   policy: LinearPolicy
   n_timesteps: 12000000

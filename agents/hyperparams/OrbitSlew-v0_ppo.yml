@@ -28,6 +28,14 @@
 # Budget: 600k steps.  Its former recorded runs stayed within 1 % of their base and were withdrawn
 # (their models were not kept); the default agent is now the ARS residual (OrbitSlew-v0_ars.yml,
 # docs/results.md).  Training throughput of this file on both vec envs: docs/performance.md.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ppo --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/OrbitSlew-v0_ppo.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" dynamics:"'perturbation'" n_modes:10 \
+#         reference:"'none'" terminate_on_settle:False randomize:"{'initial': 1.0}"
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-2.0)"

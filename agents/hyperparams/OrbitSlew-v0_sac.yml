@@ -9,6 +9,14 @@
 # Budget: SAC is bound by its gradient steps, not by the env (175 steps/s measured for [128,
 # 128] with one gradient step every 2 env steps, one core, Dec 2026), so 100k steps take about
 # 10 minutes (docs/performance.md: SAC on both vec envs).
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo sac --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/OrbitSlew-v0_sac.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" dynamics:"'perturbation'" n_modes:10 \
+#         reference:"'none'" terminate_on_settle:False randomize:"{'initial': 1.0}"
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"

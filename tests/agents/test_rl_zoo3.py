@@ -101,3 +101,120 @@ def test_rl_zoo3_trains_on_the_shipped_default_file(tmp_path):
     assert os.path.isfile(os.path.join(run, "scole_gym-OrbitSlew-v0", "vecnormalize.pkl"))
     saved = open(os.path.join(run, "scole_gym-OrbitSlew-v0", "config.yml")).read()  # rl-zoo3's record of what it used
     assert "agents.residual.ResidualWrapper" in saved and "time-optimal" in saved
+
+
+# -- the rl-zoo3 commands the project prints ---------------------------------------------------
+#
+# rl-zoo3 builds its evaluation env (EvalCallback, on by default) from --eval-env-kwargs, or else
+# from --env-kwargs, never from the file's env_kwargs; so every printed command passes the file's
+# env_kwargs as --eval-env-kwargs, and these tests hold each printed command to its file.
+
+README = os.path.join(ROOT, "README.md")
+TRAINING_DOC = os.path.join(ROOT, "docs", "training.md")
+
+
+def _printed_commands(path):
+    """Every ``python -m rl_zoo3.train ...`` command printed in ``path`` (Markdown, or a YAML
+    file's comments), its backslash-continued lines joined, as an argv list."""
+    import shlex
+
+    lines = open(path).read().splitlines()
+    if path.endswith(".yml"):
+        lines = [ln.lstrip("#") if ln.startswith("#") else "" for ln in lines]
+    commands, i = [], 0
+    while i < len(lines):
+        if lines[i].strip().startswith("python -m rl_zoo3.train"):
+            text = lines[i].strip()
+            while text.endswith("\\") and i + 1 < len(lines):
+                i += 1
+                text = text[:-1] + " " + lines[i].strip()
+            commands.append(shlex.split(text))
+        i += 1
+    return commands
+
+
+def _parse_command(argv):
+    """The options of an rl-zoo3 command line that name the problem, parsed as rl-zoo3 parses them
+    (its StoreDict for the env kwargs)."""
+    from rl_zoo3.utils import StoreDict
+
+    assert argv[:3] == ["python", "-m", "rl_zoo3.train"], argv
+    p = argparse.ArgumentParser()
+    p.add_argument("--algo")
+    p.add_argument("--env")
+    p.add_argument("--gym-packages", nargs="+", default=[])
+    p.add_argument("-conf", "--conf-file")
+    p.add_argument("--env-kwargs", nargs="+", action=StoreDict)
+    p.add_argument("--eval-env-kwargs", nargs="+", action=StoreDict)
+    args, rest = p.parse_known_args(argv[3:])
+    assert rest == [], rest
+    return args
+
+
+def _file_section(path):
+    doc = yaml.safe_load(open(path))
+    (env_id,) = set(doc) - {PROJECT_SECTION}
+    return env_id, doc[env_id]
+
+
+def _check_command(argv):
+    """The command trains the file it names, on its env and algorithm, and evaluates on the
+    problem the file trains on (the file's env_kwargs as --eval-env-kwargs)."""
+    args = _parse_command(argv)
+    path = os.path.join(ROOT, args.conf_file)
+    assert path in FILES, args.conf_file
+    env_id, section = _file_section(path)
+    assert (args.env, args.algo) == _env_and_algo(path) == (env_id, args.algo)
+    assert "scole_gym" in args.gym_packages
+    if section.get("policy") == "LinearMlpPolicy":
+        assert "agents.policies" in args.gym_packages
+    assert args.env_kwargs is None  # it would replace the file's env_kwargs
+    assert args.eval_env_kwargs == section["env_kwargs"], (args.conf_file, args.eval_env_kwargs, section["env_kwargs"])
+    return path
+
+
+@pytest.mark.parametrize("doc", [README, TRAINING_DOC], ids=os.path.basename)
+def test_documented_rl_zoo3_commands_evaluate_on_the_files_problem(doc):
+    commands = _printed_commands(doc)
+    assert commands, f"{doc} prints no rl-zoo3 command"
+    for argv in commands:
+        _check_command(argv)
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
+def test_every_shipped_file_prints_its_rl_zoo3_command(path):
+    """Each file's header prints the rl-zoo3 command that trains it, evaluation on its problem."""
+    assert path in [_check_command(argv) for argv in _printed_commands(path)], f"{path} prints no rl-zoo3 command for itself"
+
+
+def test_readme_rl_zoo3_command_runs_with_evaluation(tmp_path):
+    """The README's rl-zoo3 command, as printed, with a small budget and rl-zoo3's evaluation on
+    (every 2000 steps, one episode): it exits 0 and rl-zoo3's EvalCallback has evaluated."""
+    (argv,) = [c for c in _printed_commands(README) if "agents/hyperparams/OrbitSlew-v0_ppo.yml" in c]
+    cmd = [sys.executable] + argv[1:] + ["-n", "4000", "--eval-freq", "2000", "--eval-episodes", "1",
+                                         "-f", str(tmp_path), "--seed", "0"]
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    (run,) = glob.glob(os.path.join(str(tmp_path), "ppo", "scole_gym-OrbitSlew-v0_*"))
+    import numpy as np
+
+    evals = np.load(os.path.join(run, "evaluations.npz"))
+    assert len(evals["timesteps"]) >= 1 and evals["results"].shape[1] == 1
+    assert os.path.isfile(os.path.join(run, "best_model.zip"))
+
+
+def test_residual_base_on_the_wrong_env_says_how_to_fix_it_for_rl_zoo3():
+    """A base that needs an env option the env lacks (rl-zoo3's evaluation env without
+    --eval-env-kwargs) names the bad value, the one allowed, and the rl-zoo3 fix."""
+    env = gym.make("scole_gym/OrbitSlew-v0")  # reference "bang-bang"
+    with pytest.raises(ValueError) as err:
+        agents.ResidualWrapper(env, "time-optimal", scale=0.02)
+    msg = str(err.value)
+    assert "reference='bang-bang'" in msg and "reference='none'" in msg
+    assert "--eval-env-kwargs" in msg and "reference:\"'none'\"" in msg
+    env = gym.make("scole_gym/OrbitSlew-v0", reference="none")
+    with pytest.raises(ValueError) as err:
+        agents.ResidualWrapper(env, "tracking-lqr", scale=0.02)
+    msg = str(err.value)
+    assert "reference='none'" in msg and "reference='bang-bang'" in msg and "reference:\"'bang-bang'\"" in msg

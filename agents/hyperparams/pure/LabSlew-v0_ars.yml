@@ -7,6 +7,14 @@
 # authority, applied = 0.1 clip(W x, -1, 1) with x the observation in linear units, no base
 # controller, training episodes running on after they settle (terminate_on_settle: false).
 # Learnability study and results: docs/results.md.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ars --env scole_gym/LabSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/pure/LabSlew-v0_ars.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" randomize:"{'initial': 1.0}" \
+#         terminate_on_settle:False
 scole_gym/LabSlew-v0:
   policy: LinearPolicy
   n_timesteps: 30000000

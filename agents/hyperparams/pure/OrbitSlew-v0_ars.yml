@@ -15,8 +15,14 @@
 # first sample inside the band, so an episode that ended there would not pay for a policy that
 # drifts out again (measured: 80 % of 20 episodes settled for good when training ended on the
 # flag, 100 % when it ran on; docs/results.md, the learnability table).
-# rl-zoo3 (python -m rl_zoo3.train --algo ars ... -conf FILE) reads only the first section: it
-# trains sb3-contrib's sequential ARS on the env's own (asinh) observation.
+# rl-zoo3 reads only the first section: it trains sb3-contrib's sequential ARS on the env's own
+# (asinh) observation; it trains on env_kwargs below but builds its evaluation env from the
+# command line only, so the command repeats them as --eval-env-kwargs (docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ars --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/pure/OrbitSlew-v0_ars.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" randomize:"{'initial': 1.0}" \
+#         terminate_on_settle:False
 scole_gym/OrbitSlew-v0:
   policy: LinearPolicy
   n_timesteps: 25000000

@@ -11,8 +11,15 @@
 # updates use a value estimate of the start policy, not a cold one.  The PPO settings are those
 # of the learnability study (docs/results.md, rows bc-lqr-*); the budget stops where the study's
 # longer run had started to drift.  rl-zoo3 (which knows neither clone nor critic_warmup) trains
-# the same policy from its zero start: python -m rl_zoo3.train --algo ppo --env
-# scole_gym/OrbitSlew-v0 --gym-packages scole_gym agents.policies -conf <this file>.
+# the same policy from its zero start; it trains on env_kwargs below but builds its evaluation
+# env from the command line only, so the command repeats them as --eval-env-kwargs
+# (docs/training.md):
+#
+#     python -m rl_zoo3.train --algo ppo --env scole_gym/OrbitSlew-v0 \
+#         --gym-packages scole_gym agents.policies \
+#         -conf agents/hyperparams/pure/OrbitSlew-v0_ppo.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" randomize:"{'initial': 1.0}" \
+#         terminate_on_settle:False
 scole_gym/OrbitSlew-v0:
   policy: LinearMlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-3.0)"

@@ -4,6 +4,14 @@
 #
 # As pure/OrbitSlew-v0_ppo.yml: the whole feedback on the bang-bang reference, authority 5 % of
 # the limits, no base controller; SAC settings as ../OrbitSlew-v0_sac.yml.
+#
+# rl-zoo3 (it trains on env_kwargs below but builds its evaluation env from the command line
+# only, so the command repeats them as --eval-env-kwargs; docs/training.md):
+#
+#     python -m rl_zoo3.train --algo sac --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/pure/OrbitSlew-v0_sac.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" dynamics:"'perturbation'" n_modes:10 \
+#         reference:"'bang-bang'" terminate_on_settle:False randomize:"{'initial': 1.0}"
 scole_gym/OrbitSlew-v0:
   policy: MlpPolicy
   policy_kwargs: "dict(net_arch=[128, 128])"
