@@ -362,12 +362,12 @@ class LabSlewEnv(SCOLESlewEnv):
     config = "lab"
 
 
-OrbitSlewEnv.__doc__ = "SCOLE in a circular orbit (seed Eqs. 1-18).\n" + _doc(
+OrbitSlewEnv.__doc__ = "SCOLE in a circular orbit: Meirovitch, Quinn and Norris (1984), Eqs. 1-18.\n" + _doc(
     " in orbit (300 km circular orbit, gravity gradient on the rigid body and the elastic coordinates)",
-    "seed Eq. 18", "OrbitSlew-v0", 0.05, 40, "13,558 (10,000 ft lbf)", "3,559 (800 lbf)", "",
+    "1984, Eq. 18", "OrbitSlew-v0", 0.05, 40, "13,558 (10,000 ft lbf)", "3,559 (800 lbf)", "",
 )
-LabSlewEnv.__doc__ = "The SCOLE laboratory model hung from a cable (seed Eqs. 19-33).\n" + _doc(
+LabSlewEnv.__doc__ = "The SCOLE laboratory model hung from a cable: Meirovitch, Quinn and Norris (1984), Eqs. 19-33.\n" + _doc(
     " in the laboratory (the representative article hangs upside down from a cable by a ball joint"
     " with friction; uniform gravity)",
-    "seed Eq. 33", "LabSlew-v0", 0.02, 15, "50", "5", ", then the cable's 2 x n_cable_functions coordinates",
+    "1984, Eq. 33", "LabSlew-v0", 0.02, 15, "50", "5", ", then the cable's 2 x n_cable_functions coordinates",
 )

@@ -490,7 +490,7 @@ def _last_value_cache(fun):
 
 
 class OrbitDynamics(NonlinearDynamics):
-    """Seed Eq. (18): the SCOLE structure in a circular orbit (see the module docstring)."""
+    """Meirovitch, Quinn and Norris (1984), Eq. 18: the SCOLE structure in a circular orbit (see the module docstring)."""
 
     def __init__(self, mass_model, n_modes, frequencies_rad, damping_ratio, u_max, orbit_rate, gravity_gradient=True):
         super().__init__(mass_model, n_modes, frequencies_rad, damping_ratio, u_max)
@@ -720,7 +720,7 @@ class OrbitDynamics(NonlinearDynamics):
 
 
 class LabDynamics(NonlinearDynamics):
-    """Seed Eq. (33): the laboratory article hanging from a cable (see the module docstring)."""
+    """Meirovitch, Quinn and Norris (1984), Eq. 33: the laboratory article hanging from a cable (see the module docstring)."""
 
     def __init__(
         self,
