@@ -24,17 +24,14 @@ __all__ = ["BASES", "ResidualWrapper", "ZeroController", "make_base"]
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
 BASES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang")
 
-#: the env option each base needs beyond the defaults (the baselines check it): the example of
-#: the fix the wrapper's error gives
-_BASE_ENV_OPTIONS = {"time-optimal": {"reference": "none"}, "tracking-lqr": {"reference": "bang-bang"}}
-
-
 def _rl_zoo3_hint(name, env):
     """How to make the env a base needs when rl-zoo3 built it: its evaluation env comes from
     ``--eval-env-kwargs`` (or else ``--env-kwargs``), never from the file's ``env_kwargs``."""
     spec = getattr(env, "spec", None)
     made = dict(getattr(spec, "kwargs", None) or {})
-    example = " ".join(f"{k}:\"{v!r}\"" for k, v in _BASE_ENV_OPTIONS.get(name, {}).items()) or "KEY:VALUE"
+    from baselines import ENV_OPTIONS  # what each base needs of the env
+
+    example = " ".join(f"{k}:\"{v!r}\"" for k, v in ENV_OPTIONS.get(name, {}).items()) or "KEY:VALUE"
     return (f"The env it wraps was made with env kwargs {made!r}. Under rl-zoo3 this is its evaluation env when the "
             "command lacks --eval-env-kwargs: rl-zoo3 builds the evaluation env from --eval-env-kwargs (or else "
             "--env-kwargs), never from the hyperparameter file's env_kwargs. Fix: add --eval-env-kwargs with all of "
@@ -100,6 +97,8 @@ class ResidualWrapper(gym.Wrapper):
 
     def __init__(self, env, base_controller, scale=0.1, base_kwargs=None):
         super().__init__(env)
+        if isinstance(base_controller, str) and base_controller == "none":
+            base_controller = None  # the name of "no base" (make_base's), as None
         if isinstance(base_controller, str):
             name = base_controller
             _check_base_name(name)

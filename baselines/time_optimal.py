@@ -62,7 +62,7 @@ class TimeOptimal(Baseline):
 
     name = "time-optimal"
 
-    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=8, relinearize=True, tolerance=0.1,
+    def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=30, relinearize=True, tolerance=0.1,
                  path_limit_deg="auto"):
         self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
         super().__init__(task)
@@ -91,7 +91,6 @@ class TimeOptimal(Baseline):
         if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
             raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         self._max_iterations = int(max_iterations)
-        self._gain = 1.0
         if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
             raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
         self._tolerance = float(tolerance)
@@ -274,64 +273,42 @@ class TimeOptimal(Baseline):
         return np.array(xs)
 
     def _correct_for_nonlinear(self, task, margin, horizon):
-        """Shooting correction of the LP command for the nonlinear plant.
-
-        The LP model misses on the nonlinear equations by d = x_nl(N) - x_lin(N).  Treating d as
-        a disturbance fixed by the command, re-solve the LP (the command nearest the previous
-        one) for x_lin(N) = target - d and fly it again, until the nonlinear terminal miss is
-        below ``tolerance`` (fixed-point iteration).  Where the shifted target is out of reach
-        at N (N is the least horizon at this margin), a few intervals longer are tried; failing
-        that, the best command so far is kept and the feedback removes the rest.  ``x_lp``
-        becomes the simulated nonlinear states, which the feedback tracks.
+        """Successive convexification of the LP command on the nonlinear plant
+        (:func:`baselines.scvx.convexify`): linearize the env's own integrator about the
+        trajectory the command flies, solve the LP of that model for the nearest command within
+        a trust region (with a virtual control on the terminal condition), fly it, and repeat
+        until the flight ends within ``tolerance`` of the target.  The best command is kept
+        either way, and ``x_lp`` becomes its nonlinear flight, which the feedback tracks.
+        ``correction``: the terminal misses of the accepted iterates, the LPs solved and
+        whether it converged.
         """
-        from scole_gym.bounds import _flexible_problem, _model_key
+        from scole_gym.bounds import _model_key, _path_constraint, constrained_states, target_state
+
+        from .scvx import NonlinearShooting, convexify
 
         model = task.nominal_model
         x0 = nominal_initial_state(task)
         lin = self.linearization
         key = (_model_key(model), self.maneuver.name, tuple(self.maneuver.axis), self.maneuver.angle, lin.alpha,
                tuple(self.act_idx), self.dt, float(margin), float(horizon), tuple(np.round(x0, 15)), self._max_iterations,
-               self._gain, self._tolerance, self.path)
+               self._tolerance, self.path)
         if key in _CORRECTIONS:
             self.correction, self.n_lp, self.u_lp, self.x_lp = _CORRECTIONS[key]
             return
         act = [int(i) for i in self.act_idx]
-        prob, _ = _flexible_problem(model, lin, act, self.dt, x0, "slew", horizon, path_limit=self.path)
-        target = lambda M, t0=prob.target: t0(M) + self.x_star
-        lim = margin * model.u_max
-        N = self.n_lp
-        u = np.zeros((N, 5))
-        u[:, self.act_idx] = self.u_lp
-        misses = []
-        best = None
-        shift = np.zeros_like(target(N))
-        xs = self._first_shot  # the relinearization flew this command already (or None)
-        for _ in range(self._max_iterations):
-            if xs is None:
-                xs = self._simulate_nonlinear(task, u)
-            miss = self._terminal_miss(task, xs[N], target(N))
-            misses.append(miss)
-            if best is None or miss < best[0]:
-                best = (miss, N, u, xs)
-            if miss < self._tolerance:
-                break
-            shift = shift + self._gain * (xs[N] - target(N))
-            prob.target = lambda M, s=shift: target(M) - s
-            # the shifted target may be out of reach at N (the LP's N is the least one at this
-            # margin): a few intervals longer, then keep the best command so far
-            for n_try in (N, N + 1, N + 2, N + 4, N + 8):
-                u_prev = np.vstack([u, np.zeros((max(0, n_try - len(u)), 5))])
-                ok, u_new = prob.solve_near(n_try, lim, u_prev)
-                if ok:
-                    break
-            if not ok:
-                break
-            N, u, xs = n_try, u_new, None
-        miss, N, u, xs = best
-        self.correction = {"terminal_miss": misses, "n_steps": N}
-        self.n_lp = N
-        self.u_lp = u[:, self.act_idx]
-        self.x_lp = xs
+        rows, _ = constrained_states(model, self.dt)
+        n_p, n_x = self.n_p, self.n_x
+        target = lambda M: target_state(lin, M * self.dt, n_p) + self.x_star  # noqa: E731
+        u = np.zeros((self.n_lp, 5))
+        u[:, act] = self.u_lp
+        res = convexify(NonlinearShooting(model, lin, self.dt), u, x0, target, margin * model.u_max, act, rows,
+                        self.state_scale, path=_path_constraint(self.maneuver, n_x, self.dt, self.path),
+                        tolerance=self._tolerance, max_iterations=self._max_iterations, xs0=self._first_shot, dt=self.dt)
+        self.correction = {"terminal_miss": res["terminal_miss"], "n_steps": res["n_steps"], "iterations": res["iterations"],
+                           "converged": res["converged"]}
+        self.n_lp = int(res["n_steps"])
+        self.u_lp = res["u"][:, self.act_idx]
+        self.x_lp = res["states"]
         _CORRECTIONS[key] = (self.correction, self.n_lp, self.u_lp, self.x_lp)
 
     def reset(self):

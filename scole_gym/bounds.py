@@ -358,6 +358,47 @@ class _LinearProblem:
         ok, u, _ = self._with_path(N, lim, lp)
         return ok, u
 
+    def solve_trust(self, N, limit, u_prev, radius, weight, x_scale):
+        """One convex subproblem of successive convexification (``baselines.scvx``): the command
+        at horizon N nearest ``u_prev`` (1-norm of the inputs over their limits) within the trust
+        region |v - v_prev| <= ``radius`` (max norm), with a virtual control s on the terminal
+        condition, ``A v + s = r``, penalized by ``weight`` per observation-scale unit
+        (``x_scale``) of the 1-norm of s, so that the LP is always feasible:
+        min sum t + weight sum |s|, |v - v_prev| <= t.  Returns (solved, u (N, 5) or None,
+        sum |s| in observation-scale units: the terminal miss the linear model predicts)."""
+        import scipy.sparse as sp
+
+        N = int(N)
+        A_s, r_s, lim = self._scaled_system(N, limit)
+        G, _ = self.reach(N)
+        row_max = np.abs(G[self.rows] * lim[None, :]).max(axis=1)
+        row_max = np.where(row_max > 0, row_max, 1.0)
+        # the slack of scaled row i in observation-scale units: A_s v + (x_scale_i / s_i) s = r_s
+        sl = np.asarray(x_scale, float)[self.rows] / row_max
+        n, m = A_s.shape[1], A_s.shape[0]
+        v0 = np.clip(np.asarray(u_prev, float)[:N][:, self.act].ravel() / lim, -1.0, 1.0)
+        eye = sp.identity(n, format="csr")
+        near = sp.vstack([sp.hstack([eye, -eye]), sp.hstack([-eye, -eye])], format="csr")
+        near = sp.hstack([near, sp.csr_matrix((2 * n, 2 * m))], format="csr")
+        D = sp.diags(sl)
+        A_eq = sp.hstack([sp.csr_matrix(A_s), sp.csr_matrix((m, n)), D, -D], format="csr")
+        bounds = ([(max(-1.0, a - radius), min(1.0, a + radius)) for a in v0] + [(0.0, None)] * n + [(0.0, None)] * (2 * m))
+        cost = np.concatenate([np.zeros(n), np.ones(n), np.full(2 * m, float(weight))])
+
+        def lp(P_ub, p_ub):
+            A_ub, b_ub = near, np.concatenate([v0, -v0])
+            if P_ub is not None:
+                A_ub = sp.vstack([A_ub, sp.hstack([sp.csr_matrix(P_ub), sp.csr_matrix((P_ub.shape[0], n + 2 * m))])], format="csr")
+                b_ub = np.concatenate([b_ub, p_ub])
+            out = so.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=r_s, bounds=bounds, method="highs")
+            if out.status != 0:
+                return False, None, {"status": int(out.status)}
+            s = out.x[2 * n :]
+            return True, self._command(np.clip(out.x[:n], -1.0, 1.0), lim, N), {"slack": float(np.sum(s))}
+
+        ok, u, info = self._with_path(N, lim, lp)
+        return ok, u, (info.get("slack", math.inf) if ok else math.inf)
+
     def simulate(self, u):
         x = [self.x0]
         for k in range(len(u)):
