@@ -61,3 +61,55 @@ def test_one_policy_for_conflicting_options():
     axis_angle = {"maneuver": [[0, 0, 1], 10.0]}
     assert controller_env_kwargs("agent", {"maneuver": ((0, 0, 1), 10.0)}, axis_angle) == axis_angle
     assert controller_env_kwargs("lqr", None, {}) == {}
+
+
+def _eps(times, seed0=0):
+    return [{"seed": seed0 + i, "settling_time_s": t} for i, t in enumerate(times)]
+
+
+def test_paired_settling_pairs_finite_episodes_and_counts_the_unsettled():
+    """The paired difference of settling times, agent minus base per episode: its mean equals the
+    difference of the means over the episodes both settle, SE = std(ddof=1)/sqrt(n); an unsettled
+    episode (inf, NaN) is counted, not averaged."""
+    import numpy as np
+
+    from scole_gym.reporting import paired_settling, paired_verdict
+
+    a = [4.10, 4.20, math.inf, 4.05, 4.30, math.nan]
+    b = [4.35, 4.40, 4.35, math.inf, 4.45, math.nan]
+    cmp = paired_settling(_eps(a), _eps(b))
+    d = np.array([4.10 - 4.35, 4.20 - 4.40, 4.30 - 4.45])
+    assert cmp["n"] == 3 and cmp["episodes"] == 6
+    assert cmp["mean"] == pytest.approx(np.mean([4.10, 4.20, 4.30]) - np.mean([4.35, 4.40, 4.45]))
+    assert cmp["mean"] == pytest.approx(d.mean())
+    assert cmp["se"] == pytest.approx(np.std(d, ddof=1) / np.sqrt(3))
+    assert cmp["percent"] == pytest.approx(-100 * d.mean() / np.mean([4.35, 4.40, 4.45]))
+    assert (cmp["agent_only_unsettled"], cmp["base_only_unsettled"], cmp["both_unsettled"]) == (1, 1, 1)
+    assert cmp["verdict"] == "it does not win"  # faster where both settle, but it leaves one the base settles
+    line = paired_verdict("agent", "base", cmp)
+    assert "unsettled by agent only" in line and "over the 3 both settle" in line and line.endswith("it does not win (rule: mean + 2 SE < 0 to win).")
+
+
+@pytest.mark.parametrize("agent, base, verdict", [
+    ([4.1, 4.2, 4.1, 4.15], [4.35, 4.4, 4.35, 4.4], "it wins"),                    # consistently faster
+    ([4.1, 4.2, 4.1, 4.15, math.inf], [4.35, 4.4, 4.35, 4.4, math.inf], "it wins"),  # unsettled by both: not counted
+    ([4.6, 4.7, 4.6, 4.65], [4.35, 4.4, 4.35, 4.4], "it does not win"),            # consistently slower
+    ([4.0, 4.8, 4.1, 4.7], [4.35, 4.4, 4.35, 4.4], "not distinguishable"),         # mean -0.0 +- noise
+    ([4.35, 4.4, 4.35, 4.4], [4.35, 4.4, 4.35, 4.4], "not distinguishable"),       # identical: SE 0, mean 0
+    ([4.1], [4.35], "not distinguishable"),                                         # one pair: no SE
+    ([4.5, 4.6, 4.5, 4.6, 4.1], [4.35, 4.4, 4.35, 4.4, math.inf], "not distinguishable"),  # slower, but settles one more
+])
+def test_paired_verdict_rule(agent, base, verdict):
+    from scole_gym.reporting import paired_settling
+
+    cmp = paired_settling(_eps(agent), _eps(base))
+    assert cmp["verdict"] == verdict, cmp
+
+
+def test_paired_settling_refuses_different_episodes():
+    from scole_gym.reporting import paired_settling
+
+    with pytest.raises(ValueError, match="seeds"):
+        paired_settling(_eps([4.0, 4.1]), _eps([4.0, 4.1], seed0=5))
+    with pytest.raises(ValueError, match="number"):
+        paired_settling(_eps([4.0, 4.1]), _eps([4.0]))
