@@ -9,7 +9,12 @@ Every controller runs ``--episodes`` fixed-length episodes (:func:`scole_gym.eva
 on an env made with ``--env-kwargs`` plus the options that controller needs; a controller that is
 not a baseline name is a path to a saved agent (``agents.load``).  Writes ``results.md`` (the
 bounds and the table of summary metrics, also printed), ``results.csv`` and the plots of the
-first episode to ``--out``; user errors exit with status 2.  In detail: ``docs/training.md``.
+first episode to ``--out``; user errors exit with status 2.  A saved residual agent flown beside
+its base controller (``--controllers time-optimal,RUN_DIR``) gets the paired comparison of their
+settling times on the same episodes and a verdict line (:func:`scole_gym.reporting.paired_settling`).
+To score an agent on the conditions it trained for, give them in ``--env-kwargs`` (e.g.
+``{"randomize": {"initial": 1.0}}``): they apply to every controller alike.  In detail:
+``docs/training.md``.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ import sys
 import numpy as np
 
 from scole_gym.evaluation import build_controller
-from scole_gym.reporting import CSV_METRICS, TRAINING_ONLY_OPTIONS, controller_env_kwargs, format_number, markdown_table as _table
+from scole_gym.reporting import CSV_METRICS, PAIRED_RULE, TRAINING_ONLY_OPTIONS, controller_env_kwargs, format_number, markdown_table as _table
+from scole_gym.reporting import paired_settling, paired_verdict
 from scole_gym.reporting import required_env_options as _required
 from scole_gym.reporting import write_csv as _write_csv
 
@@ -267,8 +273,27 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
         res.summary["settling_over_flexible_bound"] = _ratio(float(res.summary["settling_time_s"]), flex)
         # what it ran on (evaluate drops the training devices)
         ran_on = {k: v for k, v in kwargs.items() if k not in TRAINING_ONLY_OPTIONS}
-        out.append({"label": label, "kind": kind, "env_kwargs": ran_on, "bounds": bnd, "result": res})
+        base = (getattr(obj, "residual", None) or {}).get("base") if kind == "agent" else None
+        out.append({"label": label, "kind": kind, "env_kwargs": ran_on, "bounds": bnd, "result": res, "base": base})
     return out
+
+
+def paired_comparisons(runs):
+    """``[(agent label, base label, paired_settling result)]``: every residual agent among ``runs``
+    whose base controller (``agent.residual["base"]``) was flown too, on the same seeds."""
+    baselines = {r["label"]: r for r in runs if r["kind"] == "baseline"}
+    out = []
+    for r in runs:
+        base = r.get("base")
+        if r["kind"] == "agent" and base in baselines:
+            out.append((r["label"], base, paired_settling(r["result"].episodes, baselines[base]["result"].episodes)))
+    return out
+
+
+def paired_text(runs):
+    """The verdict lines of :func:`paired_comparisons` (one per agent), or ``""``."""
+    pairs = paired_comparisons(runs)
+    return "\n".join(f"- {paired_verdict(a, b, cmp)}" for a, b, cmp in pairs)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -326,6 +351,10 @@ def markdown_report(env_id, runs, user_kwargs, episodes, seed):
     lines.append(bounds_text(runs))
     lines.append(markdown_table(runs))
     lines.append("")
+    paired = paired_text(runs)
+    if paired:
+        lines += ["Each agent against its base controller, episode by episode:", "", paired, "",
+                  f"Rule: {PAIRED_RULE}.", ""]
     lines.append("Means over the episodes (an unsettled episode makes the mean settling time inf). "
                  "Settling time: the first time after which the pointing error stays <= 0.02 deg to the end of the record. "
                  "Peak pointing error after slew: from the end of the bang-bang reference maneuver on "
@@ -452,6 +481,9 @@ def run(argv=None):
     plots = write_plots(args.out, env_id, runs)
     print(bounds_text(runs))
     print(markdown_table(runs))
+    paired = paired_text(runs)
+    if paired:
+        print("\n" + paired)
     written = ["results.md", "results.csv"] + [os.path.basename(p) for p in plots]
     print(f"\nwrote {', '.join(written)} to {args.out}")
     return 0
