@@ -22,7 +22,7 @@ import os
 import sys
 import time
 
-__all__ = ["build", "build_parser", "final_evaluation_plan", "main", "report", "resume", "rollout_steps", "run", "steps_to_train", "train"]
+__all__ = ["build", "build_parser", "final_evaluation_plan", "main", "paired_lines", "report", "resume", "rollout_steps", "run", "steps_to_train", "train"]
 
 #: the algorithm of ``python train.py`` with no arguments: the best learned controller of the
 #: study in docs/results.md (a linear residual over TimeOptimal, agents/hyperparams/OrbitSlew-v0_ars.yml)
@@ -51,14 +51,18 @@ def build_parser():
     ap.add_argument("--overwrite", action="store_true", help="start a new run in an --out that already holds one")
     ap.add_argument("--eval-every", type=float, default=None, help="steps between evaluations (default: the YAML's eval.every)")
     ap.add_argument("--eval-episodes", type=int, default=None,
-                    help="episodes per evaluation, periodic and final (default: the YAML's eval.episodes)")
+                    help="episodes per periodic evaluation (default: the YAML's eval.episodes)")
+    ap.add_argument("--final-episodes", type=int, default=None,
+                    help=f"episodes of the final table, per controller, from seed {FINAL_SEED} (default {FINAL_EPISODES}, "
+                         "or the YAML's eval.episodes if larger)")
     ap.add_argument("--checkpoint-every", type=float, default=None, help="steps between checkpoints (default: the eval interval)")
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help="base controller under the policy (none: a pure policy)")
     ap.add_argument("--residual-scale", type=float, default=None, help="residual authority, a fraction of the actuator limits")
     ap.add_argument("--hyperparams", default=None, metavar="YAML", help="hyperparameter file (default agents/hyperparams/<EnvName>_<algo>.yml)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--no-plots", action="store_true", help="do not write the plots")
-    ap.add_argument("--no-baselines", action="store_true", help="final evaluation of the agent only, without the baselines")
+    ap.add_argument("--no-baselines", action="store_true",
+                    help="final evaluation of the agent only, without the baselines (so without its base and the paired comparison)")
     ap.add_argument("--verbose", type=int, default=1, help="0: quiet, 1: evaluations and summary (default), 2: SB3 logs too")
     return ap
 
@@ -87,8 +91,16 @@ def _fail(msg):
 #: the env options of the problem itself (not of a controller's interface): the final comparison
 #: runs every controller on the agent's values of these
 PROBLEM_OPTIONS = ("maneuver", "actuators", "n_modes", "control_dt", "max_time_s")
-#: the first seed of the final evaluation: evaluate.py's default ``--seed``
+#: the env options that each controller sets for itself in the final comparison (the agent its
+#: own, a baseline those of ``baselines.ENV_OPTIONS``): its interface, not the problem's
+CONTROLLER_OPTIONS = ("reference", "observation")
+#: the first seed of the final evaluation: evaluate.py's default ``--seed``.  Held out: the
+#: periodic evaluations (which pick ``best/``) fly ``eval.seed`` on (1000 in the shipped files),
+#: ARS's training episodes draw 31-bit seeds at random
 FINAL_SEED = 0
+#: the final table's episodes per controller when ``--final-episodes`` is not given (the YAML's
+#: ``eval.episodes`` if larger): enough for a paired standard error of the settling time
+FINAL_EPISODES = 20
 
 
 def _has_run(out):
@@ -113,7 +125,8 @@ def _clean_run_dir(out):
 def _check_numbers(args):
     """The numeric options: whole step counts >= 1, a finite residual scale."""
     for flag, val in (("--timesteps", args.timesteps), ("--eval-every", args.eval_every), ("--checkpoint-every", args.checkpoint_every),
-                      ("--n-envs", args.n_envs), ("--eval-episodes", args.eval_episodes)):
+                      ("--n-envs", args.n_envs), ("--eval-episodes", args.eval_episodes),
+                      ("--final-episodes", args.final_episodes)):
         if val is not None and not (math.isfinite(val) and val >= 1 and float(val) == int(val)):
             _fail(f"{flag} must be a whole number >= 1, got {val:g}")
     if args.residual_scale is not None and not (math.isfinite(args.residual_scale) and 0 <= args.residual_scale <= 2):
@@ -429,21 +442,26 @@ def train(s, args, callbacks=None, verbose=1):
     return speed.steps_per_s, evalcb.history
 
 
-def final_evaluation_plan(s, with_baselines=True):
+def final_evaluation_plan(s, with_baselines=True, episodes=None):
     """The final evaluation, as ``python evaluate.py`` runs it on the run directory: a dict with
     the ``controllers`` (``[(label, agent)]``: the saved agent, and the best-evaluated one when it
-    differs), the ``baselines``, the common ``env_kwargs`` (the agent's :data:`PROBLEM_OPTIONS`:
-    every controller adds the options it needs; the training conditions -- dynamics,
-    randomization -- are not carried over), ``episodes`` and ``seed`` (evaluate.py's first seed),
-    and the equivalent ``command``."""
+    differs), the ``baselines`` (the agent's residual base first, beside it), its ``base`` (None
+    for a pure agent or without baselines), the common ``env_kwargs`` -- the training env's
+    options, so its conditions (randomization, dynamics, ...), less the training-only ones
+    (:data:`scole_gym.reporting.TRAINING_ONLY_OPTIONS`, a curriculum) and the
+    :data:`CONTROLLER_OPTIONS` that every controller sets for itself -- the ``dropped`` options,
+    ``episodes`` (``episodes``, else :data:`FINAL_EPISODES` or the YAML's ``eval.episodes`` if
+    larger), ``seed`` (:data:`FINAL_SEED`, held out) and the equivalent ``command``."""
     import shlex
 
     import agents
     from agents.persistence import MODEL_FILE
     from agents.report import BASELINE_NAMES
+    from scole_gym.reporting import TRAINING_ONLY_OPTIONS
 
     hp = s.hp
-    label = s.algo + (f" + {hp['residual']['base']}" if hp["residual"]["base"] else "")
+    base = hp["residual"]["base"]
+    label = s.algo + (f" + {base}" if base else "")
     agent = agents.load(s.out)
     controllers, paths = [(label, agent)], [s.out]
     best_dir = os.path.join(s.out, "best")
@@ -452,50 +470,86 @@ def final_evaluation_plan(s, with_baselines=True):
         if best.num_timesteps != agent.num_timesteps:
             controllers.append((f"{label} (best evaluation, {best.num_timesteps} steps)", best))
             paths.append(best_dir)
-    baselines = BASELINE_NAMES if with_baselines else ()
-    common = {k: v for k, v in hp["env_kwargs"].items() if k in PROBLEM_OPTIONS}
-    episodes = int(hp["eval"]["episodes"])
-    cmd = ["python", "evaluate.py", "--env", s.env_id, "--controllers", ",".join(list(baselines) + paths), "--episodes", str(episodes)]
+    baselines = ()
+    if with_baselines:
+        baselines = tuple(([base] if base else []) + [b for b in BASELINE_NAMES if b != base])
+    dropped = {k: v for k, v in hp["env_kwargs"].items() if k in TRAINING_ONLY_OPTIONS}
+    common = {k: v for k, v in hp["env_kwargs"].items()
+              if k not in CONTROLLER_OPTIONS + TRAINING_ONLY_OPTIONS and k != "terminate_on_settle"}
+    if episodes is None:
+        episodes = max(FINAL_EPISODES, int(hp["eval"]["episodes"]))
+    episodes = int(episodes)
+    cmd = ["python", "evaluate.py", "--env", s.env_id, "--controllers", ",".join(list(baselines) + paths),
+           "--episodes", str(episodes), "--seed", str(FINAL_SEED)]
     if common:
         cmd += ["--env-kwargs", json.dumps(common, sort_keys=True)]
-    return {"controllers": controllers, "baselines": baselines, "env_kwargs": common, "episodes": episodes,
-            "seed": FINAL_SEED, "command": shlex.join(cmd)}
+    return {"controllers": controllers, "baselines": baselines, "base": base if with_baselines else None,
+            "env_kwargs": common, "dropped": dropped, "episodes": episodes, "seed": FINAL_SEED, "command": shlex.join(cmd)}
+
+
+def paired_lines(rows, base):
+    """``[(agent name, paired_settling result, verdict line)]``: each agent row (those before the
+    baselines) against the row of its ``base`` controller, on the same episodes."""
+    from scole_gym.reporting import paired_settling, paired_verdict
+
+    by_name = {name: res for name, res, _ in rows}
+    base_res = by_name.get(base) if base else None
+    if base_res is None:
+        return []
+    out = []
+    for name, res, _ in rows:
+        if name == base:
+            break
+        if res is not None:
+            cmp = paired_settling(res.episodes, base_res.episodes)
+            out.append((name, cmp, paired_verdict(name, base, cmp)))
+    return out
 
 
 def report(s, args, verbose=1):
-    """Step 3: the final evaluation of the saved agent (and the baselines) as
+    """Step 3: the final evaluation of the saved agent, its base and the other baselines as
     :func:`final_evaluation_plan` describes it, written to ``evaluation.md`` / ``evaluation.csv``
-    with the seeds and options stated above the table, and the plots.  Returns ``(rows, table,
-    agent)``."""
+    with the seeds, the options and the command stated above the table and the paired
+    comparison with the base (:func:`paired_lines`) below it, and the plots.  Returns ``(rows,
+    table, agent)``."""
     from agents.report import compare, markdown_table, plot_learning_curve, plot_pointing, write_csv
+    from scole_gym.reporting import PAIRED_RULE
 
-    plan = final_evaluation_plan(s, with_baselines=not args.no_baselines)
+    plan = final_evaluation_plan(s, with_baselines=not args.no_baselines, episodes=getattr(args, "final_episodes", None))
     try:
         rows = compare(plan["controllers"], s.env_id, plan["env_kwargs"], episodes=plan["episodes"], seed=plan["seed"],
                        baselines=plan["baselines"], progress=False)
     except ValueError as exc:
         _fail(f"the final evaluation cannot run: {exc}")
-    from scole_gym.reporting import AGENT_INTERFACE_OPTIONS, TRAINING_ONLY_OPTIONS
-
-    # (a curriculum is a training device: evaluate drops it from the periodic evaluations too)
-    conditions = {k: v for k, v in s.hp["env_kwargs"].items() if k not in AGENT_INTERFACE_OPTIONS + TRAINING_ONLY_OPTIONS}
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
     title = (f"{s.algo.upper()} agent ({s.model.num_timesteps} steps){'' if args.no_baselines else ' vs baselines'} on {s.env_id}, "
              f"{n} episode(s) per controller ({seeds})")
+    dropped = (f"; the training-only options {json.dumps(plan['dropped'], sort_keys=True)} are left out"
+               if plan["dropped"] else "")
     lines = [
-        f"Final evaluation: fixed-length records (terminate_on_settle=False), {seeds}, every controller on "
-        f"{json.dumps(plan['env_kwargs'], sort_keys=True)} plus the options it needs; the same as `{plan['command']}`.",
-        f"The training conditions ({json.dumps(conditions, sort_keys=True)}) apply to the periodic evaluations "
-        f"(eval_log.csv: {s.hp['eval']['episodes']} episode(s) from seed {s.hp['eval']['seed']}), not here. "
-        "Env options per controller:",
+        f"Final evaluation on the distribution the agent trained for: {n} held-out episode(s) ({seeds}; the periodic "
+        f"evaluations of eval_log.csv, which pick best/, use {s.hp['eval']['episodes']} episode(s) from seed {s.hp['eval']['seed']} on), "
+        f"fixed-length records (terminate_on_settle=False), every controller on the training env's options "
+        f"{json.dumps(plan['env_kwargs'], sort_keys=True)} plus the options it needs{dropped}; "
+        f"the same as `{plan['command']}`. Env options per controller:",
         "",
     ]
     for name, res, _ in rows:
         if res is not None:
             opts = {k: v for k, v in res.env_kwargs.items() if k != "terminate_on_settle"}
             lines.append(f"- {name}: {json.dumps(opts, sort_keys=True, default=str)}")
-    table = f"**{title}**\n\n" + "\n".join(lines) + "\n\n" + markdown_table(rows)
+    pairs = paired_lines(rows, plan["base"])
+    verdict = ""
+    if pairs:
+        verdict = ("\n**Against its base, episode by episode:**\n\n" + "\n".join(f"- {line}" for _, _, line in pairs)
+                   + f"\n\nRule: {PAIRED_RULE}.\n")
+        if s.hp["residual"].get("base_kwargs"):
+            verdict += (f"\n(The {plan['base']} row is the default {plan['base']}; the agent's base has the base_kwargs "
+                        f"{json.dumps(s.hp['residual']['base_kwargs'], sort_keys=True)}.)\n")
+    elif s.hp["residual"]["base"] and args.no_baselines:
+        verdict = f"\n(--no-baselines: its base, {s.hp['residual']['base']}, is not flown; no paired comparison.)\n"
+    table = f"**{title}**\n\n" + "\n".join(lines) + "\n\n" + markdown_table(rows) + verdict
     with open(os.path.join(s.out, "evaluation.md"), "w") as f:
         f.write(table)
     write_csv(rows, os.path.join(s.out, "evaluation.csv"))
@@ -505,6 +559,7 @@ def report(s, args, verbose=1):
         plot_pointing(rows, os.path.join(s.out, "pointing_error.png"), title=f"{s.env_id} {s.hp['env_kwargs'].get('maneuver', '')}")
         refs = {name: res.summary for name, res, _ in rows[1:] if res is not None and name in ("tracking-lqr", "lqr")}
         plot_learning_curve(os.path.join(s.out, "eval_log.csv"), os.path.join(s.out, "learning_curve.png"), refs)
+    s.paired = pairs
     return rows, table, plan["controllers"][0][1]
 
 
@@ -538,7 +593,8 @@ def run(argv=None, callbacks=None):
     s.venv.close()
     return {
         "out": s.out, "model": s.model, "agent": agent, "num_timesteps": int(s.model.num_timesteps), "steps_per_s": sps,
-        "rows": rows, "table": table, "eval_history": history, "hyperparams": s.hp, "config": s.cfg,
+        "rows": rows, "table": table, "paired": getattr(s, "paired", []), "eval_history": history, "hyperparams": s.hp,
+        "config": s.cfg,
     }
 
 

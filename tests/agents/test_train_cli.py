@@ -118,7 +118,8 @@ def to_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("to")
     hp = _yaml(tmp, "to.yml", TO_HP)
     out = str(tmp / "run")
-    res = train.run(["--hyperparams", hp, "--out", out, "--seed", "1", "--no-progress", "--no-plots", "--verbose", "0"])
+    res = train.run(["--hyperparams", hp, "--out", out, "--seed", "1", "--no-progress", "--no-plots", "--verbose", "0",
+                     "--final-episodes", "2"])
     return res, out
 
 
@@ -173,11 +174,13 @@ def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
     argv = shlex.split(cmd)
     assert argv[:2] == ["python", "evaluate.py"]
     assert json.loads(argv[argv.index("--env-kwargs") + 1]) == SMALL
+    assert argv[argv.index("--seed") + 1] == "0" and argv[argv.index("--episodes") + 1] == "2"
     script = _load_evaluate_script()
     runs = script.evaluate_controllers(
         script.resolve_env_id(argv[argv.index("--env") + 1]),
         script.resolve_controllers(argv[argv.index("--controllers") + 1]),
-        json.loads(argv[argv.index("--env-kwargs") + 1]), int(argv[argv.index("--episodes") + 1]), 0, False)
+        json.loads(argv[argv.index("--env-kwargs") + 1]), int(argv[argv.index("--episodes") + 1]),
+        int(argv[argv.index("--seed") + 1]), False)
     by_label = {r["label"]: r["result"] for r in runs}
     ours = {name: r for name, r, _ in res["rows"]}
     assert by_label[out].summary["settling_time_s"] == ours["ppo + time-optimal"].summary["settling_time_s"]
@@ -186,3 +189,121 @@ def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
         assert by_label[name].summary["return"] == ours[name].summary["return"], name
         assert by_label[name].env_kwargs == ours[name].env_kwargs, name
     assert [ep["seed"] for ep in ours["ppo + time-optimal"].episodes] == [0, 1]
+
+
+#: the default agent's kind trained on conditions: randomized initial deviations (a condition of
+#: the problem, which the final table must fly) and a curriculum (a training device, which it must not)
+COND_KWARGS = {**SMALL, "reference": "none", "randomize": {"initial": 1.0}, "curriculum": {"tolerance_deg": 1.0, "steps": 1000}}
+COND_HP = {**TO_HP, "env_kwargs": COND_KWARGS}
+
+
+@pytest.fixture(scope="module")
+def cond_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cond")
+    out = str(tmp / "run")
+    res = train.run(["--hyperparams", _yaml(tmp, "cond.yml", COND_HP), "--out", out, "--seed", "1", "--no-progress",
+                     "--no-plots", "--verbose", "0", "--final-episodes", "4"])
+    return res, out
+
+
+def _command_argv(out):
+    import shlex
+
+    md = open(os.path.join(out, "evaluation.md")).read()
+    argv = shlex.split(md.split("the same as `", 1)[1].split("`", 1)[0])
+    assert argv[:2] == ["python", "evaluate.py"]
+    return argv[2:]
+
+
+def _opt(argv, flag):
+    return argv[argv.index(flag) + 1]
+
+
+def test_final_table_flies_the_training_conditions_without_the_curriculum(cond_run):
+    """The final table scores the agent on the distribution it trained on (randomize), not on
+    one unrandomized episode; the curriculum (training only) is dropped; the seeds are the held-out
+    final ones; its base sits beside it."""
+    res, out = cond_run
+    names = [name for name, _, _ in res["rows"]]
+    agent_rows = [n for n in names if n.startswith("ppo + time-optimal")]
+    assert names[len(agent_rows)] == "time-optimal"  # the base, right after the agent's row(s)
+    assert set(names) >= {"bang-bang", "lqr", "tracking-lqr", "time-optimal"}
+    for name, r, _ in res["rows"]:
+        assert r.env_kwargs["randomize"] == {"initial": 1.0}, name
+        assert "curriculum" not in r.env_kwargs, name
+        assert [ep["seed"] for ep in r.episodes] == [train.FINAL_SEED + i for i in range(4)], name
+    agent, base = res["rows"][0][1], dict((n, r) for n, r, _ in res["rows"])["time-optimal"]
+    first = [ep["trace"]["pointing_error_deg"][0] for ep in agent.episodes]
+    assert len(set(first)) == 4  # randomized: four different initial states ...
+    assert first == [ep["trace"]["pointing_error_deg"][0] for ep in base.episodes]  # ... the same for the base
+    argv = _command_argv(out)
+    kw = json.loads(_opt(argv, "--env-kwargs"))
+    assert kw == {k: v for k, v in COND_KWARGS.items() if k not in ("curriculum", "reference")}
+    assert _opt(argv, "--seed") == str(train.FINAL_SEED) and _opt(argv, "--episodes") == "4"
+    md = open(os.path.join(out, "evaluation.md")).read()
+    assert '"randomize": {"initial": 1.0}' in md and "training-only options" in md and "seeds 0..3" in md
+
+
+def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_run):
+    import numpy as np
+
+    from scole_gym.reporting import paired_verdict
+
+    res, out = cond_run
+    by_name = {n: r for n, r, _ in res["rows"]}
+    ta = np.array([ep["settling_time_s"] for ep in res["rows"][0][1].episodes])
+    tb = np.array([ep["settling_time_s"] for ep in by_name["time-optimal"].episodes])
+    ok = np.isfinite(ta) & np.isfinite(tb)
+    assert ok.sum() >= 2  # the tiny agent is its base plus a small residual: it settles
+    name, cmp, line = res["paired"][0]
+    assert name == res["rows"][0][0] and cmp["n"] == ok.sum() and cmp["episodes"] == 4
+    d = ta[ok] - tb[ok]
+    assert cmp["differences"] == pytest.approx(d.tolist())
+    assert cmp["mean"] == pytest.approx(ta[ok].mean() - tb[ok].mean(), abs=1e-12)  # mean of differences = difference of means
+    assert cmp["se"] == pytest.approx(np.std(d, ddof=1) / np.sqrt(ok.sum()), abs=1e-12)
+    rule = ("it wins" if cmp["mean"] + 2 * cmp["se"] < 0 and cmp["agent_only_unsettled"] == 0 else
+            "it does not win" if cmp["agent_only_unsettled"] or cmp["mean"] - 2 * cmp["se"] > 0 else "not distinguishable")
+    assert cmp["verdict"] == rule
+    md = open(os.path.join(out, "evaluation.md")).read()
+    assert line == paired_verdict(name, "time-optimal", cmp) and f"- {line}" in md
+    assert "paired difference" in line and "standard error" in line and line.endswith(f": {rule} (rule: mean + 2 SE < 0 to win).")
+    assert "mean + 2 SE < 0" in md
+
+
+def test_the_stated_command_reproduces_the_final_table(cond_run, tmp_path, capsys):
+    """`python evaluate.py` with the command stated above the table gives the same episodes, the
+    same means and the same paired comparison."""
+    res, out = cond_run
+    script = _load_evaluate_script()
+    capsys.readouterr()
+    assert script.run(_command_argv(out) + ["--out", str(tmp_path), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    with open(tmp_path / "results.csv") as f:
+        per_ep = list(csv.DictReader(f))
+    ours = {("ppo + time-optimal" if n.startswith("ppo + time-optimal") and "best" not in n else n): r for n, r, _ in res["rows"]}
+    labels = {r["controller"] for r in per_ep}
+    assert labels == {out, "bang-bang", "lqr", "tracking-lqr", "time-optimal"} | ({os.path.join(out, "best")} & labels)
+    for label in ("time-optimal", "bang-bang", "lqr", "tracking-lqr", out):
+        mine = ours["ppo + time-optimal" if label == out else label]
+        theirs = [r for r in per_ep if r["controller"] == label]
+        assert [int(r["seed"]) for r in theirs] == [ep["seed"] for ep in mine.episodes], label
+        assert [float(r["settling_time_s"]) for r in theirs] == [ep["settling_time_s"] for ep in mine.episodes], label
+        assert [float(r["return"]) for r in theirs] == [ep["return"] for ep in mine.episodes], label
+    from scole_gym.reporting import paired_verdict
+
+    _, cmp, _ = res["paired"][0]
+    line = paired_verdict(out, "time-optimal", cmp)  # the same line, under evaluate.py's label (the path)
+    assert line in printed and line in (tmp_path / "results.md").read_text()
+
+
+def test_final_episodes_default_to_enough_for_a_standard_error(to_run):
+    """Without --final-episodes the final table flies FINAL_EPISODES (20) episodes, or the YAML's
+    eval.episodes if more; --final-episodes sets it."""
+    res, out = to_run
+    hp = res["hyperparams"]
+    s = train._Session(out, "ppo", ENV_ID, 1, hp, res["config"], None, None, False)
+    assert train.FINAL_EPISODES >= 20 and train.final_evaluation_plan(s)["episodes"] == train.FINAL_EPISODES
+    s.hp = {**hp, "eval": {**hp["eval"], "episodes": 30}}
+    assert train.final_evaluation_plan(s)["episodes"] == 30
+    assert train.final_evaluation_plan(s, episodes=3)["episodes"] == 3
+    assert "--final-episodes" in train.build_parser().format_help()
