@@ -8,7 +8,13 @@
 
 The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``--hyperparams``)
 with the command-line overrides; the run directory (``--out``) receives the model, checkpoints,
-logs, the final comparison with the baselines and the plots.  ``train.run(argv)`` does what
+logs, the final comparison with the baselines and the plots.  The final table (``evaluation.md``)
+scores the agent on the distribution it trained for -- the training env's options (randomization,
+dynamics, ...) but the training-only ones (a curriculum) -- on ``--final-episodes`` held-out
+episodes (default 20, from seed 0), with its residual base beside it on the same episodes, the
+paired difference of settling time (agent - base) and its standard error, and a one-line verdict
+(it wins if mean + 2 SE < 0 and it settles every episode its base settles); it is what the
+``python evaluate.py`` command stated above it gives.  ``train.run(argv)`` does what
 ``python train.py`` does (:func:`build` or :func:`resume`, :func:`train`, :func:`report`).
 The run directory's files, the budget and resuming: ``docs/training.md``.
 """
@@ -88,11 +94,9 @@ def _fail(msg):
     raise UserError(msg)
 
 
-#: the env options of the problem itself (not of a controller's interface): the final comparison
-#: runs every controller on the agent's values of these
-PROBLEM_OPTIONS = ("maneuver", "actuators", "n_modes", "control_dt", "max_time_s")
 #: the env options that each controller sets for itself in the final comparison (the agent its
-#: own, a baseline those of ``baselines.ENV_OPTIONS``): its interface, not the problem's
+#: own, a baseline those of ``baselines.ENV_OPTIONS``): its interface, not the problem's; every
+#: other option of the training env (the problem and its conditions) applies to every controller
 CONTROLLER_OPTIONS = ("reference", "observation")
 #: the first seed of the final evaluation: evaluate.py's default ``--seed``.  Held out: the
 #: periodic evaluations (which pick ``best/``) fly ``eval.seed`` on (1000 in the shipped files),

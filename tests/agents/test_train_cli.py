@@ -54,6 +54,7 @@ def _user_error(argv, capsys):
     (["--timesteps", "12.5"], ["--timesteps", "whole number"]),
     (["--n-envs", "0"], ["--n-envs"]),
     (["--eval-episodes", "0"], ["--eval-episodes"]),
+    (["--final-episodes", "0"], ["--final-episodes", ">= 1"]),
     (["--residual-scale", "-1"], ["--residual-scale", "[0, 2]"]),
     (["--env", "CartPole-v1"], ["--env", "CartPole-v1", "scole_gym/OrbitSlew-v0"]),
 ])
