@@ -11,7 +11,7 @@ with the command-line overrides; the run directory (``--out``) receives the mode
 logs, the final comparison with the baselines and the plots.  The final table (``evaluation.md``)
 scores the agent on the distribution it trained for -- the training env's options (randomization,
 dynamics, ...) but the training-only ones (a curriculum) -- on ``--final-episodes`` held-out
-episodes (default 20, from seed 0), with its residual base beside it on the same episodes, the
+episodes (default 20, from seed 5000), with its residual base beside it on the same episodes, the
 paired difference of settling time (agent - base) and its standard error, and a one-line verdict
 (it wins if mean + 2 SE < 0 and it settles every episode its base settles); it is what the
 ``python evaluate.py`` command stated above it gives.  ``train.run(argv)`` does what
@@ -98,10 +98,12 @@ def _fail(msg):
 #: own, a baseline those of ``baselines.ENV_OPTIONS``): its interface, not the problem's; every
 #: other option of the training env (the problem and its conditions) applies to every controller
 CONTROLLER_OPTIONS = ("reference", "observation")
-#: the first seed of the final evaluation: evaluate.py's default ``--seed``.  Held out: the
+#: the first seed of the final evaluation (stated in its evaluate.py command).  Held out: the
 #: periodic evaluations (which pick ``best/``) fly ``eval.seed`` on (1000 in the shipped files),
-#: ARS's training episodes draw 31-bit seeds at random
-FINAL_SEED = 0
+#: ARS's training episodes draw 31-bit seeds at random, and the training copies of PPO and SAC
+#: start from ``--seed + i`` (i < n_envs) and then continue their generators; 5000 is also the
+#: first seed of the recorded evaluations in docs/results.md
+FINAL_SEED = 5000
 #: the final table's episodes per controller when ``--final-episodes`` is not given (the YAML's
 #: ``eval.episodes`` if larger): enough for a paired standard error of the settling time
 FINAL_EPISODES = 20

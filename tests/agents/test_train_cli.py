@@ -163,7 +163,7 @@ def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
     command gives the same agent and baseline rows.  One settling time, under one name."""
     res, out = to_run
     md = open(os.path.join(out, "evaluation.md")).read()
-    assert "seeds 0..1" in md and "terminate_on_settle=False" in md
+    assert "seeds 5000..5001" in md and "terminate_on_settle=False" in md
     assert "env settle" not in md and md.count("settling time (s, mean)") == 1
     with open(os.path.join(out, "eval_log.csv")) as f:
         assert "env_settle_time_s" not in next(csv.reader(f))
@@ -175,7 +175,7 @@ def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
     argv = shlex.split(cmd)
     assert argv[:2] == ["python", "evaluate.py"]
     assert json.loads(argv[argv.index("--env-kwargs") + 1]) == SMALL
-    assert argv[argv.index("--seed") + 1] == "0" and argv[argv.index("--episodes") + 1] == "2"
+    assert argv[argv.index("--seed") + 1] == str(train.FINAL_SEED) and argv[argv.index("--episodes") + 1] == "2"
     script = _load_evaluate_script()
     runs = script.evaluate_controllers(
         script.resolve_env_id(argv[argv.index("--env") + 1]),
@@ -242,7 +242,7 @@ def test_final_table_flies_the_training_conditions_without_the_curriculum(cond_r
     assert kw == {k: v for k, v in COND_KWARGS.items() if k not in ("curriculum", "reference")}
     assert _opt(argv, "--seed") == str(train.FINAL_SEED) and _opt(argv, "--episodes") == "4"
     md = open(os.path.join(out, "evaluation.md")).read()
-    assert '"randomize": {"initial": 1.0}' in md and "training-only options" in md and "seeds 0..3" in md
+    assert '"randomize": {"initial": 1.0}' in md and "training-only options" in md and "seeds 5000..5003" in md
 
 
 def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_run):
