@@ -189,7 +189,7 @@ def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
     for name in ("bang-bang", "lqr", "tracking-lqr", "time-optimal"):
         assert by_label[name].summary["return"] == ours[name].summary["return"], name
         assert by_label[name].env_kwargs == ours[name].env_kwargs, name
-    assert [ep["seed"] for ep in ours["ppo + time-optimal"].episodes] == [0, 1]
+    assert [ep["seed"] for ep in ours["ppo + time-optimal"].episodes] == [train.FINAL_SEED, train.FINAL_SEED + 1]
 
 
 #: the default agent's kind trained on conditions: randomized initial deviations (a condition of
