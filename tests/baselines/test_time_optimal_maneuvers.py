@@ -5,7 +5,10 @@ env's bang-bang slew.  Its terms linear in the deviation include the gyroscopic 
 nominal rate, whose true counterpart is quadratic; a feasibility LP free to choose its path uses
 them with tens of degrees off the eigen-axis path (orbit, 10 deg yaw: ~100 deg of roll), where
 the env may declare a divergence and the model does not hold; TimeOptimal keeps such an LP within
-a few degrees of the path (``path_limit``).
+a few degrees of the path (``path_limit``) where its plan is unusable, and on the nonlinear
+dynamics convexifies it on the nonlinear plant (``baselines.scvx``).  Each case is flown again
+with the plant perturbed by 1e-9 relative (``tests/sensitivity.py``) and must settle at the same
+time to one control step: the plan may not hang on the vertex a solver returns.
 
 Judged against independent numbers: the flexible bound of :func:`scole_gym.bounds.lower_bounds`
 (the LP without any path limit, at 100 % of the limits) and the settling time of
@@ -21,6 +24,7 @@ import pytest
 
 import scole_gym  # noqa: F401  (registers the ids)
 from baselines import TimeOptimal, TrackingLQR
+from tests.sensitivity import perturbed_kwargs
 from scole_gym import bounds
 from scole_gym.evaluation import evaluate
 from scole_gym.physics import make_model
@@ -31,6 +35,10 @@ IDS = ["yaw10", "roll-pitch35"]
 CONFIGS = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
 #: TimeOptimal's settling time at most this many flexible bounds
 WITHIN = {"perturbation": 1.15, "nonlinear": 1.3}
+#: the relative perturbation of the plant (masses, inertias, stiffnesses) under which TimeOptimal
+#: must settle at the same time within one control step: its plan must not depend on which vertex
+#: of a degenerate LP the solver returns (another CPU's rounding picks another)
+PERTURBATION = 1e-9
 
 
 def _kwargs(maneuver, dynamics, reference):
@@ -50,6 +58,12 @@ def test_time_optimal_and_tracking_lqr_settle_any_maneuver(maneuver, config, dyn
     assert ep["settling_time_s"] <= WITHIN[dynamics] * bound, (
         f"TimeOptimal {config} {maneuver} {dynamics}: settles at {ep['settling_time_s']} s, bound {bound} s, "
         f"final error {ep['final_pointing_error_deg']:.3g} deg"
+    )
+    # the same plan, to one control step, for a plant perturbed by PERTURBATION relative
+    dt = gym.make(CONFIGS[config], **kw).unwrapped.task.dt
+    again = evaluate(TimeOptimal.from_env, config, env_kwargs=perturbed_kwargs(config, kw, PERTURBATION), progress=False).episodes[0]
+    assert not again["diverged"] and abs(again["settling_time_s"] - ep["settling_time_s"]) <= dt * (1 + 1e-9), (
+        f"perturbed by {PERTURBATION:g}: settles at {again['settling_time_s']} s, nominal {ep['settling_time_s']} s"
     )
     tl = evaluate(TrackingLQR.from_env, config, env_kwargs=_kwargs(maneuver, dynamics, "bang-bang"), progress=False)
     assert tl.summary["settled_fraction"] == 1.0 and tl.summary["diverged_fraction"] == 0.0, tl.episodes[0]["final_pointing_error_deg"]
