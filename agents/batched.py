@@ -83,6 +83,11 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         n_act = self.action_space.shape[0]
         self.base = None
         if res.get("base") not in (None, "none"):
+            if self.task.n_maneuvers > 1:
+                raise ValueError(f"residual base={res['base']!r} with maneuver={env_kwargs.get('maneuver')!r}: the batched "
+                                 "env runs one base for every copy, and a classical base is planned for one maneuver; "
+                                 "allowed: a fixed maneuver, or vec_env: dummy (ResidualWrapper builds the base for each "
+                                 "episode's maneuver), or no base")
             single = gym.make(self.env_id, **env_kwargs)
             self.base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
             single.close()

@@ -99,6 +99,10 @@ class ResidualWrapper(gym.Wrapper):
         super().__init__(env)
         if isinstance(base_controller, str) and base_controller == "none":
             base_controller = None  # the name of "no base" (make_base's), as None
+        #: a named base is built again for each maneuver of a maneuver distribution (at its resets)
+        self._base_name = base_controller if isinstance(base_controller, str) else None
+        self._base_kwargs = dict(base_kwargs or {})
+        self._bases = {}
         if isinstance(base_controller, str):
             name = base_controller
             _check_base_name(name)
@@ -106,6 +110,9 @@ class ResidualWrapper(gym.Wrapper):
                 base_controller = make_base(name, env, **dict(base_kwargs or {}))
             except ValueError as err:  # the env lacks an option the base needs
                 raise ValueError(f"ResidualWrapper(base_controller={name!r}): {err}. {_rl_zoo3_hint(name, env)}") from err
+            task = getattr(env.unwrapped, "task", None)
+            if task is not None:
+                self._bases[int(task.m_idx[0])] = base_controller
         elif base_controller is None:
             base_controller = ZeroController(env.action_space.shape)
         if not hasattr(base_controller, "predict"):
@@ -131,6 +138,13 @@ class ResidualWrapper(gym.Wrapper):
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
+        task = getattr(self.env.unwrapped, "task", None)
+        if self._base_name is not None and getattr(task, "n_maneuvers", 1) > 1:
+            # a maneuver distribution: the named base planned for this episode's maneuver (once each)
+            m = int(task.m_idx[0])
+            if m not in self._bases:
+                self._bases[m] = make_base(self._base_name, self.env, **self._base_kwargs)
+            self.base = self._bases[m]
         if hasattr(self.base, "reset") and callable(self.base.reset):
             self.base.reset()
         self._obs = obs

@@ -4,11 +4,14 @@ feedback on the deviation from its predicted trajectory.
 Zero order: the open-loop command of the flexible time-optimal LP on the env's own discretized
 perturbation model, using only ``margin`` (default 95 %) of each limit so that the feedback keeps
 the rest, ending at the pointing equilibrium of :class:`~baselines.LQR`.  Where that plan is not
-usable (its predicted path nears the env's divergence limit, or its nonlinear correction misses),
+usable (its predicted path nears the env's divergence limit, or its convexification misses),
 the LP is solved again with a bound on the path (``path_limit_deg``).  First order:
 ``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs, then LQR about the target.  On
-``dynamics="nonlinear"`` (``correct=True``) the LP command is corrected for the nonlinear plant by
-shooting with the env's own integrator.
+``dynamics="perturbation"`` the plan is exact on the plant (the LP's model is the env's); on
+``dynamics="nonlinear"`` (``correct=True``) the LP command is convexified on the nonlinear plant
+(:mod:`baselines.scvx`: the env's own integrator linearized about the trajectory the command
+flies, the LP solved again within a trust region, repeated until the flown trajectory ends at
+the target), and the feedback tracks that flight.
 
 Requirements: ``reference="none"`` (the action is the whole command) and ``observation="state"``.
 Design: ``docs/baselines.md``; measured settling times: ``docs/results/README.md``.
@@ -31,9 +34,11 @@ from .lqr import pointing_equilibrium
 __all__ = ["TimeOptimal"]
 
 #: the path limits (deg) tried in turn where the LP without one is unusable (see TimeOptimal):
-#: with a shooting correction on the nonlinear plant (the linearization must hold along the
-#: path), and without one (the path need only stay clear of the divergence limit)
-DEFAULT_PATH_LIMIT_DEG = {"shooting": (5.0,), "linear": (15.0, 5.0)}
+#: with the convexification on the nonlinear plant (its first linearization must hold along the
+#: path), and without one (the path need only stay clear of the divergence limit: the loosest
+#: usable limit gives the shortest command; orbit, (0, 1, 1) 25 deg: 25.90 s at 30 deg against
+#: 27.00 s at 15, the flexible bound 23.20 s)
+DEFAULT_PATH_LIMIT_DEG = {"shooting": (5.0,), "linear": (30.0, 15.0, 5.0)}
 
 #: the terminal miss (observation-scale units) of a usable plan's nonlinear flight: what the
 #: feedback removes without a second slew
@@ -49,9 +54,10 @@ class TimeOptimal(Baseline):
     Args (of :meth:`from_env`):
         margin: fraction of each actuator limit the LP command may use (0 < margin <= 1).
         q, r: state and input weights (observation scales, actuator limits), as for LQR.
-        correct: on ``dynamics="nonlinear"``, correct the LP command by shooting
+        correct: on ``dynamics="nonlinear"``, convexify the LP command on the nonlinear plant
             (:meth:`_correct_for_nonlinear`); False: the linear LP command as is.
-        max_iterations, tolerance: the shooting's iterations, and the miss that stops it.
+        max_iterations, tolerance: the convexification's LPs at most, and the terminal miss
+            (observation-scale units) that ends it.
         relinearize: with ``correct``, solve the LP about an eigen-axis bang-bang slew of its own
             duration (:meth:`_relinearize`); False: about the env's bang-bang slew.
         path_limit_deg: path limits (deg from the eigen-axis path) tried in turn where the free LP
@@ -138,7 +144,7 @@ class TimeOptimal(Baseline):
 
     def _plan(self, task, margin, horizon, path_limit, shoot, relinearize):
         """The LP command (with ``path_limit``, or none) and, on the nonlinear dynamics, its
-        relinearization and shooting correction: sets the attributes of ``_PLAN``; False if the
+        relinearization and convexification: sets the attributes of ``_PLAN``; False if the
         LP is infeasible within the horizon."""
         self.path = path_limit
         self.bound = flexible_min_time(
@@ -151,7 +157,7 @@ class TimeOptimal(Baseline):
         #: ``relinearize`` an eigen-axis bang-bang slew as fast as the LP's own
         self.linearization = self.maneuver
         self.relinearization = None
-        #: the nonlinear shooting correction (dynamics "nonlinear" with ``correct=True``): its
+        #: the convexification on the nonlinear plant (dynamics "nonlinear" with ``correct=True``): its
         #: iterations' terminal misses (max |x_N - target| in observation-scale units)
         self.correction = None
         self._first_shot = None  # the states of the LP command flown on the nonlinear model
@@ -161,7 +167,7 @@ class TimeOptimal(Baseline):
         self.u_lp = self.bound["command"][:, self.act_idx]
         self.x_lp = self.bound["states"]
         if shoot and self.predicted_peak_error_deg(task) > task.diverge_deg - 10.0:
-            # its path is unusable before any nonlinear flight: no relinearization or shooting
+            # its path is unusable before any nonlinear flight: no relinearization or convexification
             self.correction = {"terminal_miss": [math.inf], "n_steps": self.n_lp}
         elif shoot:
             if relinearize:
@@ -188,7 +194,7 @@ class TimeOptimal(Baseline):
 
     def _usable(self, task, shoot, snap=None):
         """The plan keeps its predicted pointing error 10 deg inside the env's divergence limit
-        and, on the nonlinear dynamics, its shooting has brought the terminal miss below
+        and, on the nonlinear dynamics, its convexification has brought the terminal miss below
         :data:`USABLE_MISS`."""
         snap = self._snapshot() if snap is None else snap
         if self.predicted_peak_error_deg(task, snap) > task.diverge_deg - 10.0:
@@ -209,7 +215,7 @@ class TimeOptimal(Baseline):
         linearization error on the nonlinear plant is that of the path's shape, not of its
         speed.  Of these LP commands the one whose open-loop nonlinear terminal miss is
         smallest is kept, if it is less than half the env linearization's (a faster slew can be
-        a worse model: gravity on the tilting laboratory article); the shooting follows.
+        a worse model: gravity on the tilting laboratory article); the convexification follows.
         ``relinearization``: (slew duration, LP N, miss) per candidate."""
         man = self.maneuver
         miss, xs_nl = self._nonlinear_miss(task, man, self.u_lp)

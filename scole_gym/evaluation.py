@@ -168,8 +168,18 @@ def _progress(iterable, enabled, total):
     return tqdm(iterable, total=total, desc="evaluate", unit="episode")
 
 
-def _run_episode(env, controller, seed, u_max, duration):
+def _run_episode(env, controller, seed, u_max, per_maneuver=None):
+    """One fixed-length episode; ``per_maneuver`` (a maneuver library's env): ``(builder,
+    cache)``, the controller built after the reset for the episode's maneuver (once each)."""
     obs, info = env.reset(seed=seed)
+    task = env.unwrapped.task
+    if per_maneuver is not None:
+        builder, cache = per_maneuver
+        m = int(task.m_idx[0])
+        if m not in cache:
+            cache[m] = build_controller(builder, env)  # the env's problem is the episode's now
+        controller = cache[m]
+    duration = float(task.maneuver.duration)
     if hasattr(controller, "reset") and callable(controller.reset):
         controller.reset()
     times = [float(info["time_s"])]
@@ -206,6 +216,7 @@ def _run_episode(env, controller, seed, u_max, duration):
     after = e[t >= duration - 1e-9]
     return {
         "seed": seed,
+        "maneuver": info["maneuver"],
         "settling_time_s": math.inf if diverged else settling_time(t, e),
         "env_settle_time_s": math.inf if diverged else env_settle_time,
         "peak_pointing_error_deg": float(np.max(e)),
@@ -245,7 +256,10 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
             episode_start=None, deterministic=True) -> (action, state)`` (optionally ``reset()``);
             a callable or class without ``predict`` (e.g. ``LQR.from_env``) is called once with the
             env to build it; an object with ``for_env(env)`` (an ``agents.load`` agent) is replaced
-            by ``controller.for_env(env)``.
+            by ``controller.for_env(env)``.  On a maneuver distribution (``env_kwargs["maneuver"]``
+            a dict or list) such a builder is called after each reset, for the episode's own
+            maneuver (once per maneuver of the library), and each episode records its
+            ``maneuver``.
         env_id: a registered id or ``"orbit"`` / ``"lab"`` (else ``ValueError``); episodes, seed:
             episode i is reset with ``seed + i``.
         env_kwargs: the env's options (``terminate_on_settle`` forced to False, ``curriculum``
@@ -271,13 +285,18 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         kwargs.pop(key, None)
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:
-        controller = build_controller(controller, env)
         task = env.unwrapped.task
         u_max = np.asarray(task.u_max, dtype=float)
-        duration = float(task.maneuver.duration)
+        per_maneuver = None
+        if task.n_maneuvers > 1 and not (hasattr(controller, "predict") and not hasattr(controller, "for_env")):
+            # a maneuver distribution: a builder (a baseline's from_env, an agent's for_env) is
+            # built for each episode's own maneuver; a ready controller flies them all
+            per_maneuver = (controller, {})
+        else:
+            controller = build_controller(controller, env)
         results = []
         for i in _progress(range(int(episodes)), progress, int(episodes)):
-            results.append(_run_episode(env, controller, int(seed) + i, u_max, duration))
+            results.append(_run_episode(env, controller, int(seed) + i, u_max, per_maneuver))
     finally:
         env.close()
     return EvaluationResult(episodes=results, summary=_summarize(results), env_id=resolved, env_kwargs=kwargs)

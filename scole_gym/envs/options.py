@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics.maneuver import PRESETS, Maneuver
+from ..physics.maneuver import Maneuver
+from .maneuvers import maneuver_set
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT
 from .randomizer import RANDOMIZE_KEYS
 from .reward import TOLERANCE_DEG
@@ -96,6 +97,7 @@ class TaskOptions:
     terminate_on_settle: bool = True
     model_overrides: dict | None = None
     curriculum: dict | None = None
+    observe_target: bool | None = None
 
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
@@ -107,19 +109,17 @@ class TaskOptions:
             _fail("control_dt", self.control_dt, "at most 1.0 s")
         if self.max_time_s is not None:
             self.max_time_s = _positive("max_time_s", self.max_time_s)
-        if isinstance(self.maneuver, str):
-            if self.maneuver not in PRESETS:
-                _fail("maneuver", self.maneuver, sorted(PRESETS) + ["(axis, angle_deg)"])
-        else:
-            try:
-                axis, angle = self.maneuver
-                axis = np.asarray(axis, float)
-                angle = float(angle)
-            except (TypeError, ValueError):
-                _fail("maneuver", self.maneuver, sorted(PRESETS) + ["(axis, angle_deg)"])
-            if axis.shape != (3,) or not np.all(np.isfinite(axis)) or not np.any(axis) or not (0 <= angle <= 180):
-                _fail("maneuver", self.maneuver, "an (axis, angle_deg) pair: a non-zero 3-vector and an angle in [0, 180]")
-            self.maneuver = (tuple(axis.tolist()), angle)
+        #: the validated maneuver option (:mod:`scole_gym.envs.maneuvers`): the library drawn from
+        self.maneuver_set = maneuver_set(self.maneuver)
+        self.maneuver = self.maneuver_set.spec
+        if self.observe_target is None:
+            self.observe_target = self.maneuver_set.distribution
+        elif not isinstance(self.observe_target, (bool, np.bool_)):
+            _fail("observe_target", self.observe_target, [None, True, False])
+        self.observe_target = bool(self.observe_target)
+        if isinstance(self.reference, Maneuver) and len(self.maneuver_set) > 1:
+            _fail("reference", self.reference, "'bang-bang' or 'none' with a maneuver distribution (a Maneuver reference "
+                  "flies one maneuver)")
         if not (isinstance(self.reference, str) and self.reference in REFERENCES) and not isinstance(self.reference, Maneuver):
             _fail("reference", self.reference, list(REFERENCES) + ["a scole_gym.physics.Maneuver"])
         if self.actuators not in ACTUATORS:

@@ -118,21 +118,23 @@ class SlewProblem:
 
     # ---- construction -------------------------------------------------------------------------
     @classmethod
-    def from_options(cls, opts):
-        """The problem of validated :class:`~scole_gym.envs.options.TaskOptions`; raises ValueError
-        where the episode's per-step tables would not fit in memory."""
-        model = make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
+    def from_options(cls, opts, maneuver=None, max_time_s=None):
+        """The problem of validated :class:`~scole_gym.envs.options.TaskOptions` for one of its
+        maneuvers (``maneuver``, a preset name or pair of ``opts.maneuver_set``; default its
+        first), with the episode length ``max_time_s`` (default the option's, else the slew plus
+        :data:`EXTRA_TIME_S`); raises ValueError where the episode's per-step tables would not
+        fit in memory."""
+        model = nominal_model(opts)
+        spec = opts.maneuver_set.maneuvers[0] if maneuver is None else maneuver
         if isinstance(opts.reference, Maneuver):
             maneuver = opts.reference
             target_maneuver = model.maneuver((opts.reference.axis, math.degrees(opts.reference.angle)))
         else:
-            maneuver = model.maneuver(opts.maneuver)
+            maneuver = model.maneuver(spec)
             target_maneuver = maneuver
         feedforward = opts.reference != "none"
-        if opts.max_time_s is None:
-            max_time_s = math.ceil(maneuver.duration + EXTRA_TIME_S[opts.config])
-        else:
-            max_time_s = opts.max_time_s
+        if max_time_s is None:
+            max_time_s = default_max_time_s(opts, [maneuver])
         dt = opts.control_dt
         _check_horizon(opts, model, maneuver, max_time_s, dt)
         max_steps = int(math.ceil(max_time_s / dt - 1e-9))
@@ -151,6 +153,20 @@ class SlewProblem:
             om0_table=_frozen(maneuver.omega(t)), tgt_body=_frozen(tgt_body), observation=opts.observation,
             sensor_noise=dict(opts.sensor_noise), initial_spread=(opts.randomize or {}).get("initial", 0.0),
         )
+
+
+def nominal_model(opts):
+    """The unrandomized model of validated options (``make_model``'s in-process cache)."""
+    return make_model(opts.config, n_modes=int(opts.n_modes), **(opts.model_overrides or {}))
+
+
+def default_max_time_s(opts, maneuvers):
+    """The episode length of options whose maneuvers are ``maneuvers`` (zero-order
+    :class:`Maneuver` objects): ``max_time_s`` if given, else the longest slew plus
+    :data:`EXTRA_TIME_S`, in whole seconds."""
+    if opts.max_time_s is not None:
+        return opts.max_time_s
+    return math.ceil(max(m.duration for m in maneuvers) + EXTRA_TIME_S[opts.config])
 
 
 def problem_of(obj):

@@ -19,20 +19,34 @@ import numpy as np
 from ..physics.rotation import dcm, rotvec_from_dcm, rotvec_to_dcm
 
 class PerturbationSim:
-    """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k]."""
+    """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k].
+
+    ``maneuver``: one :class:`~scole_gym.physics.maneuver.Maneuver` or a list (a maneuver
+    library; ``pms`` their perturbation models, if already made); each copy flies the maneuver
+    ``m_idx[i]`` (set by the task at a reset, then :meth:`select`), and the copies share each
+    maneuver's maps.
+    """
 
     is_linear = True  # its state *is* the deviation
 
-    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs):
+    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs, pms=None):
         self.model = model
-        self.pm = model.perturbation(maneuver, opts.control_dt, horizon, feedforward=feedforward)
-        pm = self.pm
-        # one fused affine map per step: x_next = M[k] @ [1, du, x]
-        self._M = np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2)
-        self.n_x = pm.n_x
+        maneuvers = list(maneuver) if isinstance(maneuver, (list, tuple)) else [maneuver]
+        if pms is None:
+            pms = [model.perturbation(m, opts.control_dt, horizon, feedforward=feedforward) for m in maneuvers]
+        self.pms = list(pms)
+        self.pm = self.pms[0]
+        # one fused affine map per step and maneuver: x_next = M[k] @ [1, du, x]
+        self._Ms = [np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2) for pm in self.pms]
+        self._M = self._Ms[0]
+        self.n_x = self.pm.n_x
         self.k = np.zeros(n_envs, dtype=np.int64)
+        #: each copy's maneuver (an index of ``pms``)
+        self.m_idx = np.zeros(n_envs, dtype=np.int64)
+        self._m0 = 0  # the one maneuver of every copy, or None where they differ
         self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
         self._MT = None
+        self._stacked = None
 
     @property
     def x(self):
@@ -42,6 +56,19 @@ class PerturbationSim:
     def x(self, value):
         self._aug[:, 6:] = value
 
+    def select(self):
+        """Take up the copies' maneuvers (``m_idx``, after a reset changed them)."""
+        m = self.m_idx
+        m0 = int(m[0])
+        m0 = m0 if len(m) == 1 or bool((m == m0).all()) else None
+        if m0 != self._m0:
+            self._m0 = m0
+            self._MT = None
+            if m0 is not None:
+                self._M = self._Ms[m0]
+            if "bufs" in self.__dict__ and m0 is not None:  # fused (a batch of one)
+                self._select_fused(m0)
+
     def reset(self, idx, x_dev):
         self.x[idx] = x_dev
         self.k[idx] = 0
@@ -49,6 +76,14 @@ class PerturbationSim:
     def step(self, du):
         aug = self._aug
         aug[:, 1:6] = du
+        if self._m0 is None:  # copies on different maneuvers: each gathers its own map
+            if self._stacked is None:
+                K = min(len(M) for M in self._Ms)
+                self._stacked = np.stack([M[:K] for M in self._Ms])
+            kk = np.minimum(self.k, self._stacked.shape[1] - 1)
+            aug[:, 6:] = np.einsum("nij,nj->ni", self._stacked[self.m_idx, kk], aug)
+            self.k += 1
+            return
         kk = np.minimum(self.k, len(self._M) - 1)  # (the single-env map may end where it turns constant)
         if len(kk) == 1 or np.all(kk == kk[0]):
             if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
@@ -61,50 +96,56 @@ class PerturbationSim:
         self.k += 1
 
     def fuse_outputs(self, state_rows, step_rows, next_rows=None, n_scratch=0):
-        """The single-environment fast path's map (n_envs == 1).
+        """The single-environment fast path's maps (n_envs == 1), one per maneuver.
 
         ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
         (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``).
+        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``);
+        ``step_rows`` and ``next_rows`` are lists, one per maneuver.
         A buffer is ``[1, du, x, outputs]``, then ``n_scratch`` entries for the caller that
         the product does not write: the product is written from its 7th entry on, so a step
         is one matrix-vector product from one of two buffers into the other, and the ``[1, du]``
-        slots are never computed.  The step map ``M`` becomes a view of ``G``'s
+        slots are never computed.  Each maneuver's step map becomes a view of its ``G``'s
         first rows (no second copy).
         """
-        M, n_x = self._M, self.n_x
-        on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
-        on_next[:, :, 0] += state_rows[:, n_x]
-        blocks = [M, on_next, step_rows]
-        if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
-            extra = np.einsum("kij,kjl->kil", next_rows[:, :, :n_x], M)
-            extra[:, :, 0] += next_rows[:, :, n_x]
-            blocks.append(extra)
-        G = np.concatenate(blocks, axis=1)
-        # where the maps are the same from some step on (the laboratory after the maneuver: no
-        # orbit), one copy serves every later step (less memory, and it stays in the cache)
-        changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
-        k_const = int(changes[-1]) + 1 if len(changes) else 0
-        if k_const < len(G) - 1:
-            G = G[: k_const + 1].copy()
-        bufs = np.zeros((2, 6 + G.shape[1] + n_scratch))
+        n_x = self.n_x
+        Gs = []
+        for j, M in enumerate(self._Ms):
+            on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
+            on_next[:, :, 0] += state_rows[:, n_x]
+            blocks = [M, on_next, step_rows[j]]
+            if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
+                extra = np.einsum("kij,kjl->kil", next_rows[j][:, :, :n_x], M)
+                extra[:, :, 0] += next_rows[j][:, :, n_x]
+                blocks.append(extra)
+            G = np.concatenate(blocks, axis=1)
+            # where the maps are the same from some step on (the laboratory after the maneuver: no
+            # orbit), one copy serves every later step (less memory, and it stays in the cache)
+            changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
+            k_const = int(changes[-1]) + 1 if len(changes) else 0
+            if k_const < len(G) - 1:
+                G = G[: k_const + 1].copy()
+            Gs.append(G)
+        bufs = np.zeros((2, 6 + Gs[0].shape[1] + n_scratch))
         bufs[:, 0] = 1.0
         bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
-        self._G = G
-        self._k_last = G.shape[0] - 1
+        self._Gs = Gs
         self.bufs = bufs
         self.cur = 0
         self._bind_views()
 
-    #: the attributes of a fused simulator that are views of ``_G``, ``bufs`` and ``k`` (a copy
+    #: the attributes of a fused simulator that are views of ``_Gs``, ``bufs`` and ``k`` (a copy
     #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G_rows", "_flips")
+    _VIEWS = ("_M", "_Ms", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G", "_G_rows",
+              "_G_rows_all", "_k_last", "_flips", "_stacked")
 
     def _bind_views(self):
         bufs, n_x = self.bufs, self.n_x
-        self._M, self._MT = self._G[:, :n_x, :], None
-        self._G_rows = list(self._G)  # each step's map as its own view (a list is faster to index)
-        n_out = self._G.shape[1]
+        self._Ms = [G[:, :n_x, :] for G in self._Gs]
+        self._MT = None
+        self._stacked = None
+        self._G_rows_all = [list(G) for G in self._Gs]  # each step's map as its own view (a list is faster to index)
+        n_out = self._Gs[0].shape[1]
         self._out1 = (bufs[0, 6 : 6 + n_out], bufs[1, 6 : 6 + n_out])
         self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
         #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
@@ -115,12 +156,22 @@ class PerturbationSim:
         self._aug = self._aug2[self.cur]
         # from buffer cur: the product's input and output, the next batch view and index
         self._flips = [(self._aug1[c], self._out1[1 - c], self._aug2[1 - c], 1 - c) for c in (0, 1)]
+        self._select_fused(self._m0 if self._m0 is not None else int(self.m_idx[0]))
+
+    def _select_fused(self, m):
+        self._G = self._Gs[m]
+        self._G_rows = self._G_rows_all[m]
+        self._k_last = self._G.shape[0] - 1
+        self._M = self._Ms[m]
 
     def __getstate__(self):
         state = self.__dict__.copy()
         if "bufs" in state:  # fused: the views are made again on the copy's arrays
             for key in self._VIEWS:
                 state.pop(key, None)
+        else:
+            state.pop("_stacked", None)
+            state["_stacked"] = None
         return state
 
     def __setstate__(self, state):
@@ -143,15 +194,24 @@ class PerturbationSim:
         return self.x
 
     def accelerations(self, du):
-        """d w / dt at the current instant (for the accelerometers)."""
-        A, B, d = self.pm.grid_coefficients()
-        kk = np.minimum(self.k, self.pm.n_steps)
+        """d w / dt at the current instant (for the accelerometers), each copy on its maneuver."""
         rows = slice(3 + self.pm.n_p, None)
-        return np.einsum("nij,nj->ni", A[kk][:, rows], self.x) + np.einsum("nij,nj->ni", B[kk][:, rows], du) + d[kk][:, rows]
+        out = np.empty((len(self.k), self.n_x - 3 - self.pm.n_p))
+        for j in np.unique(self.m_idx):
+            sel = self.m_idx == j
+            pm = self.pms[j]
+            A, B, d = pm.grid_coefficients()
+            kk = np.minimum(self.k[sel], pm.n_steps)
+            out[sel] = (np.einsum("nij,nj->ni", A[kk][:, rows], self.x[sel]) + np.einsum("nij,nj->ni", B[kk][:, rows], du[sel])
+                        + d[kk][:, rows])
+        return out
 
 
 class NonlinearSim:
-    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path)."""
+    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path).
+
+    ``maneuver``: one :class:`~scole_gym.physics.maneuver.Maneuver` or a list (each copy flies
+    ``m_idx[i]``, set by the task at a reset)."""
 
     is_linear = False
 
@@ -160,37 +220,51 @@ class NonlinearSim:
         if n_substeps is None:
             n_substeps = model.dynamics.default_lawson_substeps
         self.dyn = model.dynamics
-        self.man = maneuver
+        self.mans = list(maneuver) if isinstance(maneuver, (list, tuple)) else [maneuver]
+        self.man = self.mans[0]
         self.dt = opts.control_dt
-        self.u0 = model.reference_command(maneuver) if feedforward else None
-        self.integ = self.dyn.integrator(self.dt, n_substeps, maneuver.breakpoints if feedforward else ())
+        self.u0s = [model.reference_command(m) if feedforward else None for m in self.mans]
+        self.u0 = self.u0s[0]
+        if feedforward:  # the integrator's pieces end at each reference's breakpoints
+            self.integs = [self.dyn.integrator(self.dt, n_substeps, m.breakpoints) for m in self.mans]
+        else:
+            self.integs = [self.dyn.integrator(self.dt, n_substeps, ())] * len(self.mans)
+        self.integ = self.integs[0]
         self.n_p = self.dyn.n_p
         self.n_x = 6 + 2 * self.n_p
         self.x = np.tile(self.dyn.rest_state(), (n_envs, 1))
         self.k = np.zeros(n_envs, dtype=np.int64)
+        #: each copy's maneuver (an index of ``mans``)
+        self.m_idx = np.zeros(n_envs, dtype=np.int64)
+
+    def select(self):
+        """Take up the copies' maneuvers (``m_idx``; read at every step)."""
 
     def reset(self, idx, x_dev):
         """Start from a perturbation-coordinates deviation about the nominal at t = 0."""
         n_p = self.n_p
         for i, xd in zip(np.atleast_1d(np.arange(len(self.k))[idx]), np.atleast_2d(x_dev)):
+            man = self.mans[self.m_idx[i]]
             x = self.dyn.rest_state()
-            C = rotvec_to_dcm(xd[:3]) @ self.man.dcm(0.0)
+            C = rotvec_to_dcm(xd[:3]) @ man.dcm(0.0)
             x[:4] = _quat_from_dcm(C)
             x[4 : 4 + n_p] = xd[3 : 3 + n_p]
             x[4 + n_p :] = xd[3 + n_p :]
-            x[4 + n_p : 7 + n_p] += self.man.omega(0.0)
+            x[4 + n_p : 7 + n_p] += man.omega(0.0)
             self.x[i] = x
             self.k[i] = 0
 
     def step(self, du):
         for i in range(len(self.k)):
             t = self.k[i] * self.dt
-            if self.u0 is None:
+            m = self.m_idx[i]
+            u0 = self.u0s[m]
+            if u0 is None:
                 u = du[i]
             else:
-                u0, dui = self.u0, du[i]
+                dui = du[i]
                 u = lambda tt, u0=u0, dui=dui: u0(tt) + dui  # noqa: E731
-            self.x[i] = self.integ.step(t, self.x[i], u)
+            self.x[i] = self.integs[m].step(t, self.x[i], u)
         self.k += 1
 
     def step_one(self, du):
@@ -198,29 +272,34 @@ class NonlinearSim:
         return None
 
     def set_tables(self, C0_table, om0_table):
-        """Nominal attitude and rate at every control instant (shared with the task)."""
-        self._C0T = np.swapaxes(C0_table, -1, -2)
-        self._om0 = om0_table
+        """Nominal attitude and rate at every control instant (shared with the task): (K, 3, 3)
+        and (K, 3) for one maneuver, or (M, K, 3, 3) and (M, K, 3), one row per maneuver."""
+        C0, om0 = np.asarray(C0_table), np.asarray(om0_table)
+        if C0.ndim == 3:
+            C0, om0 = C0[None], om0[None]
+        self._C0T = np.swapaxes(C0, -1, -2)
+        self._om0 = om0
 
     def deviation(self):
-        """Perturbation coordinates of the nonlinear state about the nominal maneuver."""
+        """Perturbation coordinates of the nonlinear state about each copy's nominal maneuver."""
         n_p = self.n_p
-        kk = np.minimum(self.k, len(self._om0) - 1)
+        kk = np.minimum(self.k, self._om0.shape[1] - 1)
         C = dcm(self.x[:, :4])
         out = np.empty((len(self.k), self.n_x))
-        out[:, :3] = -rotvec_from_dcm(C @ self._C0T[kk])
+        out[:, :3] = -rotvec_from_dcm(C @ self._C0T[self.m_idx, kk])
         out[:, 3 : 3 + n_p] = self.x[:, 4 : 4 + n_p]
         out[:, 3 + n_p :] = self.x[:, 4 + n_p :]
-        out[:, 3 + n_p : 6 + n_p] -= self._om0[kk]
+        out[:, 3 + n_p : 6 + n_p] -= self._om0[self.m_idx, kk]
         return out
 
     def accelerations(self, du):
         out = np.empty((len(self.k), 3 + self.n_p))
         for i in range(len(self.k)):
             t = self.k[i] * self.dt
-            u = du[i] + (self.u0(t) if self.u0 is not None else 0.0)
+            m = self.m_idx[i]
+            u = du[i] + (self.u0s[m](t) if self.u0s[m] is not None else 0.0)
             out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
-            out[i, :3] -= self.man.omega_dot(t)  # deviation from the nominal, as the linear model's
+            out[i, :3] -= self.mans[m].omega_dot(t)  # deviation from the nominal, as the linear model's
         return out
 
 

@@ -48,10 +48,12 @@ _DOC = """
     * ``observation="state"`` (d = 6 + 2 n_p + 2): attitude error (3, body, relative to the
       nominal maneuver; relative to the target with ``reference="none"``), the generalized
       coordinates (n_p: the n elastic modes{cable}), the rate error (3), the generalized rates
-      (n_p); then ``t / max_time_s`` and the maneuver phase in [-1, 1].
+      (n_p); then ``t / max_time_s`` and the maneuver phase in [-1, 1]; then, with
+      ``observe_target`` (the default for a maneuver distribution; d + 3), the episode's target:
+      the slew's rotation vector (unit axis times angle, rad) over pi.
     * ``observation="sensors"`` (d = 16): rate gyros on the shuttle and on the reflector (3 + 3),
       accelerometers at the mast root and at the reflector (3 + 3), a LOS sensor (2), with white
-      noise (``sensor_noise``, default {noise}); then the two time entries.
+      noise (``sensor_noise``, default {noise}); then the two time entries (and the target's three).
 
     ## Rewards
 
@@ -134,7 +136,16 @@ _DOC = """
     ```
 
     * ``maneuver``: ``"roll20"`` (20 deg about body x), ``"pitch90"``, ``"hold"``, or
-      ``(axis, angle_deg)``;
+      ``(axis, angle_deg)``; or a distribution drawn from at every reset (from the episode's own
+      generator): ``{{"axis": "random", "angle_deg": [lo, hi]}}`` (an axis uniform on the sphere,
+      the angle uniform in the range), ``{{"axis": [x, y, z], "angle_deg": [lo, hi]}}``, or a list
+      of maneuvers. A distribution is a library of ``n`` maneuvers (default 32) drawn once from
+      its own ``seed`` (default 0), each with its perturbation model built once and cached on disk
+      (``scole_gym.envs.library``); ``info["maneuver"]`` is the episode's ``((x, y, z), angle_deg)``
+      at reset and every step, and after a reset ``env.unwrapped.task.problem`` is the episode's
+      (a baseline's ``from_env`` plans it). The reward's ``T_ref`` and the divergence angle are
+      those of the library's longest and largest slews, ``max_time_s`` (default) its longest
+      slew's; ``observe_target``: None (the default: for a distribution), True or False;
     * ``dynamics``: ``"perturbation"`` (linear time-varying, one matrix-vector product per step)
       or ``"nonlinear"`` (Lawson RK4, 2 substeps per step);
     * ``n_modes``, ``control_dt`` (s), ``max_time_s``;
@@ -181,6 +192,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         terminate_on_settle=True,
         model_overrides=None,
         curriculum=None,
+        observe_target=None,
         render_mode=None,
         render_exaggeration=100.0,
     ):
@@ -193,6 +205,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
             max_time_s=max_time_s, reference=reference, actuators=actuators, observation=observation,
             sensor_noise=sensor_noise, randomize=randomize, reward_weights=reward_weights,
             terminate_on_settle=terminate_on_settle, model_overrides=model_overrides, curriculum=curriculum,
+            observe_target=observe_target,
         )
         self.task = SlewTask(opts, n_envs=1)
         self.model = self.task.nominal_model

@@ -71,10 +71,23 @@ def info_of_first(m):
         "command": m["command"][0].copy(),
         "feedback": m["feedback"][0].copy(),
         "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
+        "maneuver": (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
     }
     if "tolerance_deg" in m:  # a curriculum's band
         info["tolerance_deg"] = float(m["tolerance_deg"][0])
     return info
+
+
+def _problems(opts):
+    """The :class:`SlewProblem` of every maneuver of the options' library, of one episode length."""
+    from .problem import default_max_time_s, nominal_model
+
+    specs = opts.maneuver_set.maneuvers
+    if len(specs) == 1:
+        return [SlewProblem.from_options(opts)]
+    model = nominal_model(opts)
+    max_time_s = default_max_time_s(opts, [model.maneuver(m) for m in specs])
+    return [SlewProblem.from_options(opts, m, max_time_s) for m in specs]
 
 
 class CurriculumAccess:
@@ -115,8 +128,12 @@ class SlewTask:
     def __init__(self, opts: TaskOptions, n_envs: int = 1):
         self.opts = opts
         self.n_envs = int(n_envs)
-        #: the nominal problem (:class:`~scole_gym.envs.problem.SlewProblem`): what a controller may know
-        self.problem = SlewProblem.from_options(opts)
+        #: the nominal problem of each maneuver of the library (:class:`~scole_gym.envs.problem.SlewProblem`:
+        #: what a controller may know), all of one episode length
+        self.problems = _problems(opts)
+        #: each copy's maneuver (an index of ``problems``), drawn at its reset
+        self.m_idx = np.zeros(self.n_envs, dtype=np.int64)
+        self._m0 = 0  # the maneuver of every copy, or None where they differ
         self._setup_curriculum()
         model = self.nominal_model
         self._setup_settling(model)
@@ -132,6 +149,17 @@ class SlewTask:
         self._episode_slots = (memoryview(self.in_spec_steps), memoryview(self.settled))
         self._last_fb = None
         self.last_du = np.zeros((self.n_envs, 5))
+
+    @property
+    def problem(self):
+        """The nominal problem (:class:`~scole_gym.envs.problem.SlewProblem`) of copy 0's
+        episode: the single env's (a batch's copies may fly other maneuvers: ``problems``)."""
+        return self.problems[int(self.m_idx[0])]
+
+    @property
+    def n_maneuvers(self):
+        """The maneuvers of the library (1 for a fixed maneuver)."""
+        return len(self.problems)
 
     # ---- the problem's fields, read-only (``task.problem`` holds them) ---------------------
     nominal_model = property(lambda self: self.problem.nominal_model)
@@ -157,7 +185,8 @@ class SlewTask:
 
     # ---- setup ----------------------------------------------------------------------------
     def _setup_settling(self, model):
-        """The settle test's thresholds, the reward's reference time and the divergence angle."""
+        """The settle test's thresholds, the reward's reference time and the divergence angle
+        (of the longest and largest slew of the library: one reward scale for every episode)."""
         # the settle test (one sample, no dwell): the pointing error within the tolerance, the
         # vibration energy within E_ref (alone it could move the LOS by at most the tolerance,
         # were it all in the first mode) and the rate below the tolerance per 4 s (a slew
@@ -165,19 +194,35 @@ class SlewTask:
         # is): the flag comes on where the pointing error enters the band for good, the
         # settling time of scole_gym.evaluation (tests/envs/test_settling.py)
         self.rate_tol = TOLERANCE_RAD / 4.0  # rad/s
-        self.dwell_s = self.dt
         self.dwell_steps = 1
-        self.t_ref = max(self.maneuver.duration, 5.0 / model.modal_frequencies_hz[0])
-        self.diverge_deg = min(self.angle_deg + 30.0, 179.0)
+        duration = max(p.maneuver.duration for p in self.problems)
+        self.t_ref = max(duration, 5.0 / model.modal_frequencies_hz[0])
+        self.diverge_deg = min(max(p.angle_deg for p in self.problems) + 30.0, 179.0)
 
     def _setup_tables(self, model):
-        """Per-step nominal quantities, so that a step needs no trigonometry."""
+        """Per-step nominal quantities of every maneuver (M, K + 1, ...), so that a step needs
+        no trigonometry."""
+        P = self.problems
+        self._du_lo = np.stack([p.du_lo for p in P])
+        self._du_hi = np.stack([p.du_hi for p in P])
+        self._u0_start = np.stack([p.u0_start for p in P])
+        self._C0 = np.stack([p.C0_table for p in P])
+        self._om0 = np.stack([p.om0_table for p in P])
+        self._tgt = np.stack([p.tgt_body for p in P])
         # reference "none": the nominal attitude relative to the target at every step
-        C_tgt = self.maneuver.dcm(self.maneuver.duration + 1.0)
-        self._C0_rel_table = self.C0_table @ C_tgt.T
-        self._C0_rel_list = step_rows(self._C0_rel_table)
-        self._om0_list = step_rows(self.om0_table)
-        self._tgt_body_list = step_rows(self.tgt_body)
+        self._C0_rel = np.stack([p.C0_table @ p.maneuver.dcm(p.maneuver.duration + 1.0).T for p in P])
+        self._durations = np.array([p.maneuver.duration for p in P])
+        #: the target LOS (inertial axes) of each maneuver
+        self._target_los = np.stack([model.target_los(p.target_maneuver) for p in P])
+        #: the observation's target entries of each maneuver (observe_target): the rotation vector
+        #: of the slew (axis times angle, rad) over pi
+        self._target_obs = np.stack([np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi for p in P]
+                                    ).astype(np.float32)
+        self._n_target = 3 if self.opts.observe_target else 0
+        #: ``info["maneuver"]`` of each: ((x, y, z), angle_deg)
+        self._maneuver_info = [(tuple(np.asarray(p.target_maneuver.axis, float).tolist()), float(p.angle_deg)) for p in P]
+        self._man_axes = np.array([a for a, _ in self._maneuver_info])
+        self._man_angles = np.array([t for _, t in self._maneuver_info])
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
         self._n, self._n_p = n, n_p
@@ -189,7 +234,7 @@ class SlewTask:
         # the laboratory: the energy is that of the vibration about the static deflection at the
         # current attitude, eta_s = map @ [1, C g] (dynamics.static_deflection); the weight in
         # nominal body axes C0 g per step, rotated by the attitude error at each measurement
-        self._gravity_body = None if dyn.static_deflection_map is None else self.C0_table @ dyn.g_inertial
+        self._gravity = None if dyn.static_deflection_map is None else self._C0 @ dyn.g_inertial
         self._w2_half = 0.5 * model.modal_frequencies_rad**2
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
@@ -201,81 +246,108 @@ class SlewTask:
         rows[:, 3 : 3 + n] = dyn.los_phi
         rows[:, n_x] = dyn.los_base
         self._fused_rows = rows
-        self._o_los, self._o_tot = n_x + 6, n_x + 9
-        self._obs_norm = np.full(n_x + 2, self._asinh_norm, dtype=np.float32)
-        self._duration = self.maneuver.duration
+        self._o_tot = n_x + 9
+        self._obs_norm = np.full(n_x + 2 + self._n_target, self._asinh_norm, dtype=np.float32)
         #: the reward, the settle test and the divergence test
         self.reward = SlewReward.from_weights(
             self.opts.reward_weights, self.dt, self.t_ref, self.energy_ref_j, energy_in_spec_j=self.energy_ref_j,
             rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
         )
         self._inv_umax2 = 1.0 / self.u_max**2
-        # the fast path's one clip per actuator: clip(clip(a, -1, 1) u_max, lo, hi) is
-        # clip(a u_max, max(-u_max, lo), min(u_max, hi)), the two intervals sharing 0
-        self._du_lo_list = step_rows(np.maximum(self.du_lo, -self.u_max))
-        self._du_hi_list = step_rows(np.minimum(self.du_hi, self.u_max))
         self._act_umax = list(zip(self.act_idx.tolist(), self.u_max[self.act_idx].tolist()))
         # all five actuators (the default): the fast path's clip unrolled, on their limits
         self._umax5 = self.u_max.tolist() if self.act_idx.tolist() == [0, 1, 2, 3, 4] else None
         self._act_shape = (len(self.act_idx),)
         self._inv_scale_list = self._inv_state_scale.tolist()
 
+    def _at(self, table, k):
+        """Rows of a per-maneuver table (M, K + 1, ...) at step(s) ``k`` for every copy: one
+        maneuver's rows where every copy flies it, else each copy's own."""
+        m0 = self._m0
+        if m0 is not None:
+            return table[m0][k]
+        return table[self.m_idx, k]
+
+    @property
+    def target_los(self):
+        """The target LOS in inertial axes of copy 0's maneuver."""
+        return self._target_los[int(self.m_idx[0])]
+
     def _build_sims(self, models):
-        # every variant flies the same zero-order slew, designed on the nominal model (a
+        # every variant flies the same zero-order slews, designed on the nominal model (a
         # controller does not know the randomized truth)
         horizon = self.max_time_s + self.dt
         self.models = models
+        maneuvers = [p.maneuver for p in self.problems]
         if self.opts.dynamics == "perturbation":
-            self.sims = [
-                PerturbationSim(m, self.maneuver, self.opts, horizon, self.feedforward, self.n_envs) for m in models
-            ]
+            self.sims = []
+            for m in models:
+                pms = None
+                if len(maneuvers) > 1:  # a library: built once, shared, cached on disk
+                    from .library import perturbation_models
+
+                    pms = perturbation_models(m, maneuvers, self.dt, horizon, self.feedforward)
+                self.sims.append(PerturbationSim(m, maneuvers, self.opts, horizon, self.feedforward, self.n_envs, pms=pms))
         else:
-            self.sims = [NonlinearSim(m, self.maneuver, self.opts, self.feedforward, self.n_envs) for m in models]
+            self.sims = [NonlinearSim(m, maneuvers, self.opts, self.feedforward, self.n_envs) for m in models]
             for sim in self.sims:
-                sim.set_tables(self.C0_table, self.om0_table)
+                sim.set_tables(self._C0, self._om0)
+        for sim in self.sims:
+            sim.m_idx = self.m_idx  # one array: the task draws the copies' maneuvers at their resets
         self.sim = self.sims[0]
         self._static_maps = (
-            None if self._gravity_body is None else np.stack([m.dynamics.static_deflection_map for m in models])
+            None if self._gravity is None else np.stack([m.dynamics.static_deflection_map for m in models])
         )
         #: whether :meth:`step_one` serves the single env (a batch of one, the state observation, no
         #: structural variants); set it False to take the batched path instead (the tests compare them)
         self.fast_path = self.n_envs == 1 and len(self.sims) == 1 and self.opts.observation == "state"
         if self.fast_path:
             self._setup_fast_path()
-        # target LOS in inertial axes, and its nominal body-frame track for the pointing error
-        self.target_los = self.nominal_model.target_los(self.target_maneuver)
 
     def _setup_fast_path(self):
         """Buffers of the single-environment step (:meth:`step_one`): ``[1, du (5), x, LOS (3),
         total command (5), (laboratory) eta - eta_s (n), then the squares of the entries from x
         on]``, two that the perturbation simulator alternates between (its fused map writes the
         entries from x to the squares), one for the nonlinear simulator; and the readout
-        (:meth:`_setup_readout`)."""
+        (:meth:`_setup_readout`); and every maneuver's per-step rows (:meth:`_select_fast`)."""
         sim, n_x = self.sim, self.sim.n_x
         n_out = self._o_tot - 1 + (0 if self._static_maps is None else self._n)  # entries from x on
         if sim.is_linear:
             K = sim.pm.n_steps
-            total_rows = np.zeros((K, 5, n_x + 6))
-            total_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
-            if self.feedforward:  # total = du + u0 at the interval's start
-                total_rows[:, :, 0] = self.u0_start[np.minimum(np.arange(K) + 1, self.max_steps) - 1]
-            next_rows = None
-            if self._static_maps is not None:  # the laboratory: eta - eta_s after the total
-                n = self._n
-                smap = self._static_maps[0]
-                g0 = self._gravity_body[np.minimum(np.arange(K) + 1, self.max_steps)]
-                A = smap[:, 1:]
-                next_rows = np.zeros((K, n, n_x + 1))
-                next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
-                next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
-                next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
-            sim.fuse_outputs(self._fused_rows, total_rows, next_rows, n_scratch=n_out)
+            steps = np.minimum(np.arange(K) + 1, self.max_steps)
+            totals, nexts = [], None if self._static_maps is None else []
+            for j in range(self.n_maneuvers):
+                total_rows = np.zeros((K, 5, n_x + 6))
+                total_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
+                if self.feedforward:  # total = du + u0 at the interval's start
+                    total_rows[:, :, 0] = self._u0_start[j][steps - 1]
+                totals.append(total_rows)
+                if nexts is not None:  # the laboratory: eta - eta_s after the total
+                    n = self._n
+                    smap = self._static_maps[0]
+                    g0 = self._gravity[j][steps]
+                    A = smap[:, 1:]
+                    next_rows = np.zeros((K, n, n_x + 1))
+                    next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
+                    next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
+                    next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
+                    nexts.append(next_rows)
+            sim.fuse_outputs(self._fused_rows, totals, nexts, n_scratch=n_out)
             self._fast_bufs = sim.bufs
         else:
             self._fast_bufs = np.zeros((1, 6 + 2 * n_out))
         self._setup_readout(n_out)
-        # each step's time and the observation's time entries, as Python floats
-        self._time_table = self._time_rows(np.arange(self.max_steps + 1))
+        # each maneuver's per-step rows as shared tuples of Python floats (step_rows), and each
+        # step's time and the observation's time entries
+        du_lo = np.maximum(self._du_lo, -self.u_max)
+        du_hi = np.minimum(self._du_hi, self.u_max)
+        k_all = np.arange(self.max_steps + 1)
+        self._fast_rows = [
+            (step_rows(du_lo[j]), step_rows(du_hi[j]), step_rows(self._tgt[j]), step_rows(self._om0[j]),
+             step_rows(self._C0_rel[j]), self._time_rows(k_all, j), self._target_obs[j], self._maneuver_info[j])
+            for j in range(self.n_maneuvers)
+        ]
+        self._fast_m = 0
         self._bind_fast_path()
 
     #: the fast path's readout: its scalars, in this order, then z = x / scale and two zeros
@@ -292,7 +364,7 @@ class SlewTask:
         go, into ``_read`` (``_z_ext`` is its tail)."""
         n_x, n, n_p = self.sim.n_x, self._n, self._n_p
         m = len(self._READ)
-        R = np.zeros((m + n_x + 2, 2 * n_out))
+        R = np.zeros((m + n_x + 2 + self._n_target, 2 * n_out))  # z, two time entries, the target
         sq = R[:, n_out:]  # on the squares; the entries' offsets from x on: x 0, LOS n_x, total n_x + 3
         sq[0, :n_x] = self._qdiag_half
         if self._static_maps is not None:
@@ -348,12 +420,19 @@ class SlewTask:
         self._fast_du = [b[1:6] for b in bufs]
         m = len(self._READ)
         self._read_scalars, self._z_ext = self._read[:m], self._read[m:]
-        # what step_one reads, once (it is called ~10^5 times a second; attribute lookups count)
+        self._select_fast(self._fast_m)
+
+    def _select_fast(self, j):
+        """Bind the fast path to maneuver ``j``'s per-step rows: the tuple of what
+        :meth:`step_one` reads, once (it is called ~10^5 times a second; attribute lookups count)."""
+        du_lo, du_hi, tgt, om0, c0_rel, time_table, target_obs, man_info = self._fast_rows[j]
+        self._fast_m = j
         self._fast_consts = (
-            self.max_steps, self._act_shape, self._umax5, self._act_umax, self._du_lo_list, self._du_hi_list,
-            self._fast_views, self._fast_du, self._tgt_body_list, self._om0_list, self._C0_rel_list,
+            self.max_steps, self._act_shape, self._umax5, self._act_umax, du_lo, du_hi,
+            self._fast_views, self._fast_du, tgt, om0, c0_rel,
             self.feedforward, self._n_p, self._readout, self._read, self._read_scalars, self._inv_scale_list,
-            self._z_ext, self._obs_norm, self.reward, self._time_table, self.opts.terminate_on_settle, self._band,
+            self._z_ext, self._obs_norm, self.reward, time_table, self.opts.terminate_on_settle, self._band,
+            target_obs if self._n_target else None, man_info,
         )
 
     def ensure_variants(self, rng=None):
@@ -376,11 +455,11 @@ class SlewTask:
         self._last_du, self._last_fb = value, None
 
     # ---- episode -----------------------------------------------------------------------
-    def initial_deviation(self, rng, fraction=1.0):
-        """The first-order state at t = 0 (perturbation coordinates), drawn from ``rng``, its
-        randomized part times ``fraction``
+    def initial_deviation(self, rng, fraction=1.0, maneuver=0):
+        """The first-order state at t = 0 (perturbation coordinates) of the library's maneuver
+        ``maneuver``, drawn from ``rng``, its randomized part times ``fraction``
         (:meth:`SlewProblem.initial_state <scole_gym.envs.problem.SlewProblem.initial_state>`)."""
-        return self.problem.initial_state(rng, float(fraction))
+        return self.problems[maneuver].initial_state(rng, float(fraction))
 
     # ---- the curriculum ---------------------------------------------------------------------
     def _setup_curriculum(self):
@@ -433,18 +512,34 @@ class SlewTask:
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
+        M = len(self.problems)
         for i in np.atleast_1d(idx):
             rng = rngs[i]
+            if M > 1:  # the episode's maneuver, uniform over the library (a fixed one draws nothing)
+                self.m_idx[i] = rng.integers(M)
             if self.curriculum is not None:
                 self._begin_episode(i)
             self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
-            x0 = self.initial_deviation(rng, self.initial_fraction[i])  # 1 without a curriculum
+            x0 = self.initial_deviation(rng, self.initial_fraction[i], int(self.m_idx[i]))  # fraction 1 without a curriculum
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)
                 sim.reset(np.array([i]), x0[None, :])
             self.in_spec_steps[i] = 0
             self.settled[i] = False
             self.last_du[i] = 0.0
+        if M > 1:
+            self._select_maneuvers()
+
+    def _select_maneuvers(self):
+        """Take up the copies' maneuvers after a reset drew them: the tables' one maneuver where
+        every copy flies it, the simulators', and the fast path's rows."""
+        m = self.m_idx
+        m0 = int(m[0])
+        self._m0 = m0 if len(m) == 1 or bool((m == m0).all()) else None
+        for sim in self.sims:
+            sim.select()
+        if self.fast_path and m0 != self._fast_m:
+            self._select_fast(m0)
 
     def scale_action(self, action):
         """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
@@ -465,7 +560,7 @@ class SlewTask:
         """Advance every env one control interval; returns the per-env step quantities."""
         u = self.scale_action(action)
         k = self._step_index()
-        du = np.minimum(np.maximum(u, self.du_lo[k]), self.du_hi[k])  # the total saturates at the limits
+        du = np.minimum(np.maximum(u, self._at(self._du_lo, k)), self._at(self._du_hi, k))  # the total saturates at the limits
         if len(self.sims) == 1:
             self.sim.step(du)
         else:
@@ -512,7 +607,7 @@ class SlewTask:
         b = 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
         pr = _cross(phi, r)
         v = r + a[:, None] * pr + b[:, None] * _cross(phi, pr)
-        tgt = self.tgt_body[k]
+        tgt = self._at(self._tgt, k)
         if tgt.ndim == 1:  # lockstep: one target for the whole batch
             tgt = np.broadcast_to(tgt, v.shape)
         cr = _cross(v, tgt)
@@ -537,7 +632,7 @@ class SlewTask:
         it by a term of second order in the sag, from linearizing M(q)^-1 f about the sagging
         nominal: ~7e-7 J after roll20, 5e-4 E_ref.)"""
         phi = x[:, :3]
-        g0 = self._gravity_body[k]
+        g0 = self._at(self._gravity, k)
         if g0.ndim == 1:
             g0 = np.broadcast_to(g0, phi.shape)
         pg = _cross(phi, g0)
@@ -571,7 +666,7 @@ class SlewTask:
         om_err = x[:, 3 + n_p : 6 + n_p]
         if not self.feedforward:
             # the agent flies the slew: rate error relative to rest at the target
-            om_err = om_err + self.om0_table[k]
+            om_err = om_err + self._at(self._om0, k)
         rew = self.reward
         unsettled = ~self.settled
         tol, scale2 = self.tolerance_deg, self._spec_scale2  # 0.02 and 1 without a curriculum
@@ -582,7 +677,7 @@ class SlewTask:
             settle = update & ok
             pe = np.where(np.isfinite(pe), pe, 180.0)
             energy = np.where(np.isfinite(energy), energy, 0.0)
-        total = du + self.u0_start[np.maximum(k - 1, 0)] if self.feedforward else du.copy()
+        total = du + self._at(self._u0_start, np.maximum(k - 1, 0)) if self.feedforward else du.copy()
         effort = (total * total) @ self._inv_umax2
         count, newly_settled, diverged, reward, comps = rew.assess(
             self.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err), effort, np.log1p,
@@ -604,6 +699,8 @@ class SlewTask:
             "feedback": du.copy(),
             "reward": reward,
             "reward_components": dict(zip(TERMS, comps)),
+            "maneuver_axis": self._man_axes[self.m_idx],
+            "maneuver_angle_deg": self._man_angles[self.m_idx],
         }
         if self.curriculum is not None:
             m["tolerance_deg"] = self.tolerance_deg.copy()
@@ -626,7 +723,7 @@ class SlewTask:
             return None
         (max_steps, act_shape, umax5, act_umax, du_lo, du_hi, views, fb_views, tgt_body, om0, c0_rel,
          feedforward, n_p, readout, read, read_scalars, inv_scale_list, z_ext, obs_norm, rew, time_table,
-         terminate_on_settle, band) = self._fast_consts
+         terminate_on_settle, band, target_obs, man_info) = self._fast_consts
         sim = self.sim
         linear = sim.is_linear
         k0 = sim.k_slot[0] if linear else sim.k.item()
@@ -718,7 +815,7 @@ class SlewTask:
         r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
         comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                 "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
-        t, t_frac, phase = time_table[k] if k <= max_steps else self._time_rows(np.array([k]))[0]
+        t, t_frac, phase = time_table[k] if k <= max_steps else self._time_rows(np.array([k]), self._fast_m)[0]
         if not feedforward:  # reference "none": relative to the target (relative_to_target, in scalars)
             e0, e1, e2 = relative_rotvec_one((p0, p1, p2), c0_rel[kk])
             isc = inv_scale_list
@@ -729,8 +826,13 @@ class SlewTask:
         obs = z_ext.astype(_float32)  # float32, as observe(); the last two are time features
         np.arcsinh(obs, obs)
         obs *= obs_norm
-        obs[-2] = t_frac
-        obs[-1] = phase
+        if target_obs is None:
+            obs[-2] = t_frac
+            obs[-1] = phase
+        else:  # then the episode's target
+            obs[-5] = t_frac
+            obs[-4] = phase
+            obs[-3:] = target_obs
         # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
         if diverged or sq > 1e60:
             obs = np.clip(obs, -10.0, 10.0)
@@ -743,6 +845,7 @@ class SlewTask:
             "command": tot.copy(),
             "feedback": du,
             "reward_components": comp,
+            "maneuver": man_info,
         }
         if curriculum:
             info["tolerance_deg"] = tol
@@ -758,7 +861,7 @@ class SlewTask:
             x[:] = self.sim.deviation()[0]
         rows, n_x, kk = self._fused_rows, len(x), min(k, self.max_steps)
         lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
-        tot[:] = du + self.u0_start[max(kk - 1, 0)] if self.feedforward else du
+        tot[:] = du + self._u0_start[self._fast_m][max(kk - 1, 0)] if self.feedforward else du
         if self._static_maps is not None:  # after x, the LOS and the total
             lin[n_x + 8 :] = self.static_offset(x[None, :], kk)[0]
         return view
@@ -772,8 +875,10 @@ class SlewTask:
     # ---- observation -----------------------------------------------------------------------
     @property
     def obs_dim(self):
+        """The observation's size: the state (n_x) or the sensors (14), two time entries and,
+        with ``observe_target``, the target's three."""
         base = self.sim.n_x if self.opts.observation == "state" else 14
-        return base + 2
+        return base + 2 + self._n_target
 
     def observe(self, m, rngs=None):
         x = m["x"]
@@ -786,28 +891,40 @@ class SlewTask:
         else:
             raw = self.sensors(x, t, rngs) / self.sensor_scale
         d = raw.shape[1]
-        obs = np.empty((raw.shape[0], d + 2), dtype=np.float32)
+        obs = np.empty((raw.shape[0], d + 2 + self._n_target), dtype=np.float32)
         big = np.abs(raw).max(initial=0.0) > 1e30
         if big:
             raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
         np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision
         obs[:, :d] *= np.float32(self._asinh_norm)
         obs[:, d], obs[:, d + 1] = self._time_entries(t)
+        if self._n_target:  # the episode's target: the slew's rotation vector over pi
+            obs[:, d + 2 :] = self._target_obs[self.m_idx]
         if big or bool(m["diverged"].any()):
             obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
         return obs
 
-    def _time_entries(self, t):
-        """The observation's last two entries at times ``t`` (s, an array): ``t / max_time_s`` and
-        the maneuver's phase, from -1 at its start to 1 at its end and after."""
-        T = self._duration
+    def _time_entries(self, t, maneuver=None):
+        """The observation's two time entries at times ``t`` (s, an array; of every copy, or of
+        the library's maneuver ``maneuver``): ``t / max_time_s`` and the maneuver's phase, from -1
+        at its start to 1 at its end and after."""
+        if maneuver is not None:
+            T = self._durations[maneuver]
+        elif self._m0 is not None:
+            T = self._durations[self._m0]
+        else:
+            T = self._durations[self.m_idx]
+            safe = np.where(T > 0, T, 1.0)
+            return t / self.max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
         return t / self.max_time_s, ((2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else np.ones_like(t))
 
-    def _time_rows(self, k):
-        """``(t, t / max_time_s, phase)`` of the step indices ``k`` (an array), as a list of tuples of
-        Python floats (the single-env fast path's table)."""
+    def _time_rows(self, k, maneuver=None):
+        """``(t, t / max_time_s, phase)`` of the step indices ``k`` (an array) of maneuver
+        ``maneuver`` (default copy 0's), as a list of tuples of Python floats (the single-env
+        fast path's table)."""
         t = k * self.dt
-        return list(zip(t.tolist(), *(e.tolist() for e in self._time_entries(t))))
+        j = int(self.m_idx[0]) if maneuver is None else maneuver
+        return list(zip(t.tolist(), *(e.tolist() for e in self._time_entries(t, j))))
 
     def relative_to_target(self, z, t):
         """Deviations ``z`` (n, n_x; changed in place and returned) as reference "none" observes
@@ -815,8 +932,8 @@ class SlewTask:
         instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate)."""
         n_p = self._n_p
         kk = np.clip(np.rint(np.asarray(t) / self.dt).astype(np.int64), 0, self.max_steps)
-        z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ self._C0_rel_table[kk])
-        z[:, 3 + n_p : 6 + n_p] += self.om0_table[kk]
+        z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ self._at(self._C0_rel, kk))
+        z[:, 3 + n_p : 6 + n_p] += self._at(self._om0, kk)
         return z
 
     def sensors(self, x, t, rngs):
@@ -835,7 +952,13 @@ class SlewTask:
             sel = self.variant == j
             if sel.any():
                 wdot[sel] = sim.accelerations(self.last_du)[sel]
-        y = sensor_readings(self.problem, x, wdot, t)
+        if self._m0 is not None:
+            y = sensor_readings(self.problems[self._m0], x, wdot, t)
+        else:  # each copy against its own maneuver's nominal readings
+            y = np.empty((len(x), 14))
+            for j in np.unique(self.m_idx):
+                sel = self.m_idx == j
+                y[sel] = sensor_readings(self.problems[j], x[sel], wdot[sel], np.asarray(t)[sel])
         if rngs is not None:
             sig = self.opts.sensor_noise
             std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])

@@ -109,6 +109,8 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         }
         if "tolerance_deg" in m:  # a curriculum's band, per copy
             infos["tolerance_deg"] = m["tolerance_deg"].copy()
+        # each copy's maneuver of the episode: its unit axis and angle
+        infos["maneuver"] = {"axis": m["maneuver_axis"].copy(), "angle_deg": m["maneuver_angle_deg"].copy()}
         return infos
 
 

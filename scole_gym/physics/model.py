@@ -235,10 +235,10 @@ class SCOLEModel:
         ``feedforward=False``: linearized about the maneuver, but its command is not applied (the
         input is the whole command); see :class:`~scole_gym.physics.perturbation.PerturbationModel`.
         """
-        key = (
-            maneuver.name, tuple(maneuver.axis), maneuver.angle, maneuver.alpha,
-            float(dt), float(horizon), n_substeps, bool(feedforward),
-        )
+        key = self._perturbation_key(maneuver, dt, horizon, n_substeps, feedforward)
+        pinned = self.__dict__.setdefault("_pinned_perturbations", {})
+        if key in pinned:
+            return pinned[key]
         if key not in self._perturbation_cache:
             if len(self._perturbation_cache) >= 8:
                 self._perturbation_cache.pop(next(iter(self._perturbation_cache)))
@@ -246,6 +246,31 @@ class SCOLEModel:
                 self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps, feedforward
             )
         return self._perturbation_cache[key]
+
+    @staticmethod
+    def _perturbation_key(maneuver, dt, horizon, n_substeps, feedforward):
+        return (tuple(np.asarray(maneuver.axis, float).tolist()), float(maneuver.angle), float(maneuver.alpha),
+                float(dt), float(horizon), n_substeps, bool(feedforward))
+
+    def stored_perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True):
+        """The perturbation model :meth:`perturbation` would return, if this model holds it
+        already (else None): nothing is built."""
+        key = self._perturbation_key(maneuver, dt, horizon, n_substeps, feedforward)
+        return self.__dict__.get("_pinned_perturbations", {}).get(key) or self._perturbation_cache.get(key)
+
+    def store_perturbation(self, pm, pin=False):
+        """Keep ``pm`` (a :class:`~scole_gym.physics.perturbation.PerturbationModel` of this
+        model, e.g. read from the disk cache of :mod:`scole_gym.envs.library`) as what
+        :meth:`perturbation` returns for its maneuver and discretization; ``pin``: never evicted
+        (a maneuver library's models)."""
+        key = self._perturbation_key(pm.maneuver, pm.dt, pm.horizon, None if pm._n_substeps_given is None else pm.n_substeps,
+                                     pm.feedforward)
+        if pin:
+            self.__dict__.setdefault("_pinned_perturbations", {})[key] = pm
+        elif key not in self._perturbation_cache:
+            if len(self._perturbation_cache) >= 8:
+                self._perturbation_cache.pop(next(iter(self._perturbation_cache)))
+            self._perturbation_cache[key] = pm
 
     # ---- outputs --------------------------------------------------------------------
     def los_inertial(self, C, zeta):

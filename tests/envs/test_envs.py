@@ -188,7 +188,7 @@ def test_truncation_at_the_time_limit():
 
 def test_termination_on_settling_with_bonus():
     env = OrbitSlewEnv(maneuver="hold", n_modes=3, max_time_s=30.0)
-    env.task.initial_deviation = lambda rng, fraction=1.0: np.zeros(env.task.sim.n_x)  # start settled
+    env.task.initial_deviation = lambda rng, fraction=1.0, maneuver=0: np.zeros(env.task.sim.n_x)  # start settled
     env.reset(seed=0)
     dwell = env.task.dwell_steps
     for k in range(1, dwell + 1):

@@ -29,7 +29,7 @@ def _assert_same_step(a, b):
     assert (ra, ta, tra) == (rb, tb, trb)
     assert set(ia) == set(ib)
     for key in ia:
-        if key == "reward_components":
+        if key in ("reward_components", "maneuver"):
             assert ia[key] == ib[key]
         else:
             np.testing.assert_array_equal(ia[key], ib[key], err_msg=key)

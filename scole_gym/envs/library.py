@@ -1,0 +1,195 @@
+"""The library of perturbation models of an environment's maneuvers: built once, shared, cached on disk.
+
+The discrete perturbation model of one maneuver (:class:`~scole_gym.physics.perturbation.PerturbationModel`:
+``Phi``, ``Gamma``, ``c`` for every control interval) takes about a second to build.  An
+environment with a maneuver distribution (:mod:`scole_gym.envs.maneuvers`) needs one for every
+maneuver of its library; :func:`perturbation_models` gives them, in this order of preference:
+
+1. the model's own in-process store (``SCOLEModel.perturbation``, which every env, baseline and
+   bound of the process shares; a library's models are pinned there, not evicted);
+2. the disk cache: one ``.npz`` file per model under :func:`cache_dir`, named by a hash of
+   everything that defines it (:func:`model_key`: the code's format version, the configuration,
+   every physical parameter, the number of modes, the maneuver's axis, angle and acceleration,
+   the control interval, the horizon, the Magnus substeps and the feedforward flag), written
+   atomically, so that a hit gives bit-identical maps and a changed option misses;
+3. built, in parallel worker processes where there are several to build and cores to build them
+   on, with a progress bar (tqdm) on the way.
+
+The cache directory is ``$SCOLE_GYM_CACHE`` if set (``off`` or an empty string: no disk cache),
+else ``~/.cache/scole_gym``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+
+import numpy as np
+
+__all__ = ["CACHE_ENV", "cache_dir", "model_key", "perturbation_models"]
+
+#: the environment variable naming the cache directory ("off" or "": none)
+CACHE_ENV = "SCOLE_GYM_CACHE"
+#: the format of the cached files; a change of the discretization must change it
+FORMAT_VERSION = 1
+
+
+def cache_dir():
+    """The disk cache's directory (created on first write), or None when it is off."""
+    value = os.environ.get(CACHE_ENV)
+    if value is None:
+        return os.path.join(os.path.expanduser("~"), ".cache", "scole_gym")
+    if value.strip() in ("", "off", "0", "none"):
+        return None
+    return value
+
+
+def _jsonable(v):
+    if isinstance(v, np.ndarray):
+        return [_jsonable(x) for x in v.tolist()]
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        return float(v).hex()  # every bit of it
+    if isinstance(v, (np.integer, int, bool, np.bool_)):
+        return int(v)
+    return v
+
+
+def model_key(model, maneuver, dt, horizon, n_substeps, feedforward):
+    """The hash naming a perturbation model: of everything that defines it (module docstring)."""
+    import dataclasses
+
+    params = {f.name: _jsonable(getattr(model.params, f.name)) for f in dataclasses.fields(model.params)}
+    desc = {
+        "version": FORMAT_VERSION, "config": model.config, "n_modes": int(model.n_modes), "params": params,
+        "axis": _jsonable(np.asarray(maneuver.axis, float)), "angle": _jsonable(float(maneuver.angle)),
+        "alpha": _jsonable(float(maneuver.alpha)), "dt": _jsonable(float(dt)), "horizon": _jsonable(float(horizon)),
+        "n_substeps": None if n_substeps is None else int(n_substeps), "feedforward": bool(feedforward),
+    }
+    return hashlib.sha256(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _path(directory, key):
+    return os.path.join(directory, f"perturbation-{key}.npz")
+
+
+def _load(model, maneuver, dt, horizon, n_substeps, feedforward, path):
+    from ..physics.perturbation import PerturbationModel
+
+    try:
+        with np.load(path) as f:
+            Phi, Gamma, c = f["Phi"], f["Gamma"], f["c"]
+    except (OSError, KeyError, ValueError, EOFError):  # missing, truncated or corrupt: build it again
+        return None
+    pm = PerturbationModel(model.dynamics, maneuver, model.reference_command(maneuver), dt, horizon, n_substeps,
+                           feedforward, discretize=False)
+    if Phi.shape != (pm.n_steps, pm.n_x, pm.n_x) or Gamma.shape != (pm.n_steps, pm.n_x, pm.n_u) or c.shape != (pm.n_steps, pm.n_x):
+        return None
+    pm.Phi, pm.Gamma, pm.c = Phi, Gamma, c
+    return pm
+
+
+def _save(pm, path):
+    directory = os.path.dirname(path)
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, Phi=pm.Phi, Gamma=pm.Gamma, c=pm.c)
+        os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
+    except OSError:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def _build(args):
+    """Worker: the maps of one maneuver (module-level, so that a process pool can run it)."""
+    config, n_modes, overrides, maneuver, dt, horizon, n_substeps, feedforward = args
+    from ..physics import make_model
+    from ..physics.perturbation import PerturbationModel
+
+    model = make_model(config, n_modes=n_modes, **overrides)
+    pm = PerturbationModel(model.dynamics, maneuver, model.reference_command(maneuver), dt, horizon, n_substeps, feedforward)
+    return pm.Phi, pm.Gamma, pm.c
+
+
+def _overrides(model):
+    import dataclasses
+
+    default = type(model.params)()
+    out = {}
+    for f in dataclasses.fields(model.params):
+        v, d = getattr(model.params, f.name), getattr(default, f.name)
+        if not np.array_equal(np.asarray(v), np.asarray(d)):
+            out[f.name] = v
+    return out
+
+
+def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_substeps=None, progress=None, workers=None):
+    """The perturbation models of ``model`` about each of ``maneuvers`` (zero-order
+    :class:`~scole_gym.physics.maneuver.Maneuver` objects), as a list in their order (module
+    docstring: in-process store, disk cache, or built).
+
+    ``progress``: a progress bar while building (default: when more than one is built);
+    ``workers``: processes that build in parallel (default: the cores, at most one per model to
+    build; 1: in this process).
+    """
+    from ..physics.perturbation import PerturbationModel
+
+    out = [model.stored_perturbation(m, dt, horizon, n_substeps, feedforward) for m in maneuvers]
+    directory = cache_dir()
+    todo = []
+    for i, m in enumerate(maneuvers):
+        if out[i] is not None:
+            continue
+        key = model_key(model, m, dt, horizon, n_substeps, feedforward)
+        path = None if directory is None else _path(directory, key)
+        if path is not None and os.path.exists(path):
+            out[i] = _load(model, m, dt, horizon, n_substeps, feedforward, path)
+        if out[i] is None:
+            todo.append((i, path))
+    if todo:
+        n_workers = min(len(todo), os.cpu_count() or 1) if workers is None else max(1, int(workers))
+        args = [(model.config, int(model.n_modes), _overrides(model), maneuvers[i], float(dt), float(horizon), n_substeps,
+                 bool(feedforward)) for i, _ in todo]
+        show = (len(todo) > 1) if progress is None else bool(progress)
+        bar = None
+        if show:
+            try:
+                from tqdm.auto import tqdm
+
+                bar = tqdm(total=len(todo), desc=f"perturbation models ({model.config}, {model.n_modes} modes)", unit="model")
+            except ImportError:
+                bar = None
+        if n_workers > 1 and len(todo) > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            with cf.ProcessPoolExecutor(n_workers, mp_context=mp.get_context("spawn")) as pool:
+                results = []
+                for res in pool.map(_build, args):
+                    results.append(res)
+                    if bar is not None:
+                        bar.update(1)
+        else:
+            results = []
+            for a in args:
+                results.append(_build(a))
+                if bar is not None:
+                    bar.update(1)
+        if bar is not None:
+            bar.close()
+        for (i, path), (Phi, Gamma, c) in zip(todo, results):
+            m = maneuvers[i]
+            pm = PerturbationModel(model.dynamics, m, model.reference_command(m), dt, horizon, n_substeps, feedforward,
+                                   discretize=False)
+            pm.Phi, pm.Gamma, pm.c = Phi, Gamma, c
+            if path is not None:
+                _save(pm, path)
+            out[i] = pm
+    for m, pm in zip(maneuvers, out):
+        model.store_perturbation(pm, pin=len(maneuvers) > 1)
+    return out

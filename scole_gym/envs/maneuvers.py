@@ -1,0 +1,220 @@
+"""The maneuvers of an environment: one fixed slew, or a distribution drawn from at every reset.
+
+The ``maneuver`` option (:func:`maneuver_set` validates it) is one of
+
+* a preset name (``"roll20"``, ``"pitch90"``, ``"hold"``) or an ``(axis, angle_deg)`` pair: one
+  maneuver, every episode (the one-point case of a distribution);
+* ``{"axis": "random", "angle_deg": [lo, hi]}``: an axis uniform on the sphere and an angle
+  uniform in [lo, hi] (deg, 0 < lo < hi <= 180);
+* ``{"axis": [x, y, z], "angle_deg": [lo, hi]}``: a fixed axis, the angle uniform in [lo, hi]
+  (``"angle_deg": a``, a number: one maneuver);
+* a list of fixed maneuvers (presets or pairs), drawn with equal probability.
+
+A distribution is represented by a library of ``n`` maneuvers (default
+:data:`DEFAULT_LIBRARY_SIZE`; key ``"n"``) drawn once from a generator of its own (key ``"seed"``,
+default 0; the stream :data:`MANEUVER_STREAM`, apart from any reset seed's), as the structural
+variants of ``randomize`` are: the perturbation model of a maneuver takes about a second to
+build, so each library maneuver is built once (and cached on disk,
+:mod:`scole_gym.envs.library`) and a reset only picks one, uniformly, from the episode's own
+generator.  The same options give the same library everywhere, and a reset seed the same
+maneuver.  A list is its own library.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..physics.maneuver import PRESETS
+
+__all__ = ["DEFAULT_LIBRARY_SIZE", "MANEUVER_KEYS", "MANEUVER_STREAM", "ManeuverSet", "maneuver_set"]
+
+#: the keys of a distribution dict
+MANEUVER_KEYS = ("axis", "angle_deg", "n", "seed")
+#: maneuvers in a distribution's library when ``"n"`` is not given
+DEFAULT_LIBRARY_SIZE = 32
+#: the most maneuvers a library may hold (each costs a perturbation model: docs/performance.md)
+MAX_LIBRARY_SIZE = 1024
+#: the library's generator: a stream apart from any reset seed's
+MANEUVER_STREAM = 0x5C0AE
+
+_ALLOWED = (str(sorted(PRESETS)) + " (a preset), an (axis, angle_deg) pair, a list of them, or a dict "
+            "{'axis': 'random' | [x, y, z], 'angle_deg': [lo, hi] | a, 'n': int, 'seed': int}")
+
+
+def _fail(value, allowed=_ALLOWED, name="maneuver"):
+    raise ValueError(f"{name}={value!r} is not allowed; allowed: {allowed}")
+
+
+def _is_int(v):
+    return not isinstance(v, (bool, np.bool_)) and isinstance(v, (int, np.integer))
+
+
+def _is_num(v):
+    return not isinstance(v, (bool, np.bool_)) and isinstance(v, (int, float, np.integer, np.floating))
+
+
+def _pair(spec):
+    """``(axis tuple, angle_deg)`` of an (axis, angle_deg) pair, or None if ``spec`` is not one."""
+    try:
+        axis, angle = spec
+        if isinstance(axis, str) or not _is_num(angle):
+            return None
+        axis = np.asarray(axis, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if axis.shape != (3,):
+        return None
+    return axis, float(angle)
+
+
+def _check_axis(axis, value, name="maneuver axis"):
+    if not (np.all(np.isfinite(axis)) and np.any(axis)):
+        _fail(value, "an axis of non-zero length (a finite 3-vector)" + ("" if name == "maneuver axis" else
+              " in an (axis, angle_deg) pair"), name)
+    return tuple(axis.tolist())
+
+
+def _fixed(spec, value):
+    """A fixed maneuver, canonical: a preset name or ``(axis tuple, angle_deg)``."""
+    if isinstance(spec, str):
+        if spec not in PRESETS:
+            _fail(value)
+        return spec
+    pair = _pair(spec)
+    if pair is None:
+        _fail(value)
+    axis, angle = pair
+    axis = _check_axis(axis, spec, "maneuver")
+    if not (math.isfinite(angle) and 0.0 <= angle <= 180.0):
+        _fail(angle, "an angle in [0, 180] (deg)", "maneuver angle_deg")
+    return (axis, angle)
+
+
+@dataclass(frozen=True)
+class ManeuverSet:
+    """The validated ``maneuver`` option: ``spec`` (as given, canonical), ``maneuvers`` (the
+    library: preset names and ``(axis, angle_deg)`` pairs), ``distribution`` (whether the option
+    was a distribution or a list, so that the observation carries the target), and for a dict
+    the angle range ``angle_range`` (deg) and the axis (``"random"`` or a tuple)."""
+
+    spec: object
+    maneuvers: tuple
+    distribution: bool
+    axis: object = None
+    angle_range: tuple | None = None
+
+    def __len__(self):
+        return len(self.maneuvers)
+
+    def contains(self, maneuver):
+        """Whether a fixed maneuver (preset or pair) lies inside this set: in the list, or on
+        the distribution's axis (any, for a random axis) with its angle in the range."""
+        m = resolve(maneuver)
+        if self.angle_range is None:
+            return any(np.allclose(m[0], resolve(x)[0]) and math.isclose(m[1], resolve(x)[1]) for x in self.maneuvers)
+        lo, hi = self.angle_range
+        if not lo - 1e-9 <= m[1] <= hi + 1e-9:
+            return False
+        return self.axis == "random" or bool(np.allclose(m[0], unit(self.axis)))
+
+
+def unit(axis):
+    a = np.asarray(axis, dtype=float)
+    return a / np.linalg.norm(a)
+
+
+def resolve(maneuver):
+    """``(unit axis (3,), angle_deg)`` of a fixed maneuver (preset name or pair)."""
+    if isinstance(maneuver, str):
+        axis, angle = PRESETS[maneuver]
+        return unit(axis), float(angle)
+    axis, angle = maneuver
+    return unit(axis), float(angle)
+
+
+def maneuver_info(maneuver):
+    """``info["maneuver"]``: ``((x, y, z), angle_deg)`` of a fixed maneuver, the axis a unit
+    vector of Python floats."""
+    axis, angle = resolve(maneuver)
+    return tuple(axis.tolist()), angle
+
+
+def maneuver_set(spec):
+    """The :class:`ManeuverSet` of a ``maneuver`` option; raises ValueError naming the bad value
+    and what is allowed (a reversed, empty or out-of-range angle range, an axis of zero length,
+    an unknown key, a library size or seed that is not an integer)."""
+    if isinstance(spec, ManeuverSet):
+        return spec
+    if isinstance(spec, dict):
+        return _distribution(spec)
+    if isinstance(spec, str) or _pair(spec) is not None:
+        m = _fixed(spec, spec)
+        return ManeuverSet(spec=m, maneuvers=(m,), distribution=False)
+    if isinstance(spec, (list, tuple)):
+        if len(spec) == 0:
+            _fail(spec, "a non-empty list of maneuvers (preset names or (axis, angle_deg) pairs)")
+        items = tuple(_fixed(s, s) for s in spec)
+        return ManeuverSet(spec=list(items), maneuvers=items, distribution=True)
+    _fail(spec)
+
+
+def _distribution(spec):
+    for key in spec:
+        if key not in MANEUVER_KEYS:
+            _fail(key, list(MANEUVER_KEYS), "maneuver key")
+    if "axis" not in spec or "angle_deg" not in spec:
+        _fail(spec, "a dict with 'axis' and 'angle_deg' (and optionally 'n', 'seed')")
+    axis = spec["axis"]
+    if isinstance(axis, str):
+        if axis != "random":
+            _fail(axis, "'random' or a 3-vector", "maneuver axis")
+    else:
+        try:
+            a = np.asarray(axis, dtype=float)
+        except (TypeError, ValueError):
+            _fail(axis, "'random' or a 3-vector", "maneuver axis")
+        if a.shape != (3,):
+            _fail(axis, "'random' or a 3-vector", "maneuver axis")
+        axis = _check_axis(a, axis)
+    angle = spec["angle_deg"]
+    if _is_num(angle):
+        lo = hi = float(angle)
+        if not (math.isfinite(lo) and 0.0 < lo <= 180.0):
+            _fail(angle, "an angle in (0, 180] (deg) or a range [lo, hi] inside it", "maneuver angle_deg")
+    else:
+        try:
+            lo, hi = angle
+        except (TypeError, ValueError):
+            _fail(angle, "a range [lo, hi] (deg) with 0 < lo < hi <= 180, or one angle", "maneuver angle_deg")
+        if not (_is_num(lo) and _is_num(hi)):
+            _fail(angle, "a range [lo, hi] of numbers (deg)", "maneuver angle_deg")
+        lo, hi = float(lo), float(hi)
+        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+            _fail(angle, "a range [lo, hi] with lo < hi (this one is reversed)" if lo > hi else "finite bounds",
+                  "maneuver angle_deg")
+        if lo == hi:
+            _fail(angle, "a range [lo, hi] with lo < hi (this one is empty: give one angle as a number)",
+                  "maneuver angle_deg")
+        if not (0.0 < lo and hi <= 180.0):
+            _fail(angle, "a range inside (0, 180] (deg)", "maneuver angle_deg")
+    one = lo == hi and axis != "random"
+    n = spec.get("n", 1 if one else DEFAULT_LIBRARY_SIZE)
+    if not _is_int(n) or not 1 <= n <= MAX_LIBRARY_SIZE:
+        _fail(n, f"an integer in [1, {MAX_LIBRARY_SIZE}] (the library's size)", "maneuver n")
+    seed = spec.get("seed", 0)
+    if not _is_int(seed) or seed < 0:
+        _fail(seed, "an integer >= 0 (the library's seed)", "maneuver seed")
+    n, seed = int(n), int(seed)
+    rng = np.random.default_rng([MANEUVER_STREAM, seed])
+    if axis == "random":  # uniform on the sphere: a normalized Gaussian vector
+        v = rng.standard_normal((n, 3))
+        axes = v / np.linalg.norm(v, axis=1, keepdims=True)
+    else:
+        axes = np.tile(unit(axis), (n, 1))
+    angles = lo + (hi - lo) * rng.random(n) if hi > lo else np.full(n, lo)
+    items = tuple((tuple(a.tolist()), float(t)) for a, t in zip(axes, angles))
+    canon = {"axis": axis if axis == "random" else list(axis), "angle_deg": lo if lo == hi else [lo, hi], "n": n, "seed": seed}
+    return ManeuverSet(spec=canon, maneuvers=items, distribution=True, axis=axis, angle_range=(lo, hi))
