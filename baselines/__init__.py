@@ -24,16 +24,11 @@ BASELINES = {
     "lqg": LQG, "input-shaped": InputShaped,
 }
 
-#: the env options each baseline needs (names not listed need none): the evaluators
-#: (``evaluate.py``, ``agents.report.compare``) run each baseline with these set
-ENV_OPTIONS = {
-    "bang-bang": {"reference": "bang-bang"},
-    "lqr": {"reference": "bang-bang"},
-    "tracking-lqr": {"reference": "bang-bang"},
-    "time-optimal": {"reference": "none"},
-    "lqg": {"observation": "sensors"},
-    "input-shaped": {"reference": "none"},
-}
+#: the env options each baseline is evaluated with (names not listed need none): the evaluators
+#: that take a baseline by name (``evaluate.py``, ``agents.report.compare``) run each with these
+#: set; what each class declares (:attr:`Baseline.compared_with` and :attr:`Baseline.env_options`)
+ENV_OPTIONS = {name: {**cls.compared_with, **cls.env_options} for name, cls in BASELINES.items()
+               if cls.compared_with or cls.env_options}
 
 
 def make_baseline(name, env, **kwargs):

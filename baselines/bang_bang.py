@@ -51,9 +51,28 @@ def _interval_means(u0, dt, n, breakpoints, order=4):
 
 
 class Baseline:
-    """Common decoding of the observation; subclasses implement :meth:`command`."""
+    """Common decoding of the observation; subclasses implement :meth:`command`.
+
+    A baseline states the env options it needs in two class attributes, which every evaluator
+    reads (none of them lists the baselines):
+
+    * :attr:`env_options`: the options it cannot run without.  ``__init__`` raises ``ValueError``
+      on an env made otherwise (:meth:`require` reads them from here), and
+      :func:`scole_gym.evaluation.evaluate` makes its env with them set when it is given the
+      controller, its class or its ``from_env`` (an option of ``env_kwargs`` that says otherwise
+      is a ``ValueError`` naming both values, :func:`scole_gym.controller_options.controller_env_kwargs`).
+    * :attr:`compared_with`: the options it is flown with in the comparisons where it runs on
+      either value (``bang-bang`` and ``lqr`` on ``reference="bang-bang"``).
+
+    ``baselines.ENV_OPTIONS[name]`` is the two together: what ``evaluate.py --controllers NAME``
+    and ``agents.report.compare`` set for a baseline named on their command line.
+    """
 
     name = "baseline"
+    #: the env options this controller needs (``{}``: it runs on any env)
+    env_options = {}
+    #: the env options it is compared on besides :attr:`env_options`, where it runs on either value
+    compared_with = {}
 
     def __init__(self, task):
         """``task``: the env's task or its :class:`~scole_gym.envs.problem.SlewProblem` (the
@@ -151,6 +170,8 @@ class BangBang(Baseline):
     """
 
     name = "bang-bang"
+    #: it runs on either reference; the comparisons fly it on the env's bang-bang
+    compared_with = {"reference": "bang-bang"}
     HOLDS = ("average", "midpoint")
 
     def __init__(self, task, hold="average"):

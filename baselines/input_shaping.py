@@ -117,12 +117,13 @@ class InputShaped(Baseline):
     """
 
     name = "input-shaped"
+    env_options = {"reference": "none"}
 
     def __init__(self, task, shaper="zvd", modes=None, max_modes=2, threshold=0.2, authority=0.95,
                  feedback=True, terminal_correction=True, q=None, r=None):
         super().__init__(task)
         problem = problem_of(task)
-        self.require(problem, "InputShaped", reference="none", observation="state", why=" (its action is the whole shaped command)")
+        self.require(problem, "InputShaped", **self.env_options, observation="state", why=" (its action is the whole shaped command)")
         if shaper not in SHAPERS:
             raise ValueError(f"shaper={shaper!r} is not allowed; allowed: {list(SHAPERS)}")
         if not {0, 1, 2} <= set(self.act_idx.tolist()):

@@ -62,12 +62,13 @@ class LQG(Baseline):
     """
 
     name = "lqg"
+    env_options = {"observation": "sensors"}
     GAINS = ("tracking", "lqr")
 
     def __init__(self, task, gain=None, q=None, r=None, process_noise=None):
         super().__init__(task)
         problem = problem_of(task)
-        Baseline.require(problem, "LQG (it filters the sensor readings)", observation="sensors")
+        Baseline.require(problem, "LQG (it filters the sensor readings)", **self.env_options)
         if gain is None:
             gain = "tracking" if problem.feedforward else "lqr"
         if gain not in self.GAINS:

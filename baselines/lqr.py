@@ -132,6 +132,8 @@ class LQR(Baseline):
     """
 
     name = "lqr"
+    #: it runs on either reference; the comparisons fly it on the bang-bang one
+    compared_with = {"reference": "bang-bang"}
 
     def __init__(self, task, q=None, r=None, cancel_bias=False, design_step=None, setpoint="equilibrium"):
         super().__init__(task)
@@ -227,9 +229,10 @@ class TrackingLQR(LQR):
     """
 
     name = "tracking-lqr"
+    env_options = {"reference": "bang-bang"}
 
     def __init__(self, task, q=None, r=None, affine=True, design_step=None, setpoint="equilibrium"):
-        self.require(task, "TrackingLQR", reference="bang-bang", why=" (it regulates the deviation from the bang-bang maneuver)")
+        self.require(task, "TrackingLQR", **self.env_options, why=" (it regulates the deviation from the bang-bang maneuver)")
         super().__init__(task, q=q, r=r, cancel_bias=affine, design_step=design_step, setpoint=setpoint)
         self.affine = bool(affine)
         pm = self.pm

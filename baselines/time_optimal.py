@@ -61,10 +61,11 @@ class TimeOptimal(Baseline):
     """
 
     name = "time-optimal"
+    env_options = {"reference": "none"}
 
     def __init__(self, task, margin=0.95, q=1.0, r=1.0, correct=True, max_iterations=30, relinearize=True, tolerance=0.1,
                  path_limit_deg="auto"):
-        self.require(task, "TimeOptimal", reference="none", observation="state", why=" (its action is the whole command)")
+        self.require(task, "TimeOptimal", **self.env_options, observation="state", why=" (its action is the whole command)")
         super().__init__(task)
         shoot = task.opts.dynamics == "nonlinear" and correct
         if isinstance(path_limit_deg, str) and path_limit_deg == "auto":
