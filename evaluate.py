@@ -28,10 +28,11 @@ import sys
 
 import numpy as np
 
-from scole_gym.evaluation import build_controller
-from scole_gym.reporting import CSV_METRICS, PAIRED_RULE, TRAINING_ONLY_OPTIONS, controller_env_kwargs, format_number, markdown_table as _table
+from scole_gym.controller_options import TRAINING_ONLY_OPTIONS, controller_env_kwargs
+from scole_gym.controller_options import required_env_options as _required
+from scole_gym.evaluation import METRICS, build_controller
+from scole_gym.reporting import PAIRED_RULE, format_number, markdown_table as _table
 from scole_gym.reporting import paired_settling, paired_verdict
-from scole_gym.reporting import required_env_options as _required
 from scole_gym.reporting import write_csv as _write_csv
 
 DEFAULT_CONTROLLERS = "bang-bang,lqr,tracking-lqr,time-optimal"
@@ -50,6 +51,12 @@ TABLE_COLUMNS = (
     ("return", "return", "{:.2f}"),
 )
 
+#: the columns results.csv adds after some of the evaluator's per-episode METRICS (its
+#: ``settled`` / ``env_settled`` flags, and the ratio to the flexible bound computed here)
+_DERIVED = {"settling_time_s": ("settling_over_flexible_bound", "settled"), "env_settle_time_s": ("env_settled",)}
+#: per-episode scalar columns of results.csv: the evaluator's METRICS, each followed by what is
+#: derived from it, then the number of steps
+CSV_METRICS = tuple(c for m in METRICS for c in (m, *_DERIVED.get(m, ()))) + ("n_steps",)
 CSV_BOUNDS = ("flexible_min_time_s", "rigid_min_time_s", "rigid_min_time_shuttle_s")
 CSV_COLUMNS = ("controller", "episode", "seed") + CSV_METRICS + CSV_BOUNDS + ("env_id", "env_kwargs")
 
@@ -79,7 +86,8 @@ def build_parser():
 
 
 def resolve_env_id(env):
-    from scole_gym.evaluation import resolve_env_id as resolve
+    """:func:`scole_gym.envs.resolve_env_id`; a name it does not know is a ``UserError``."""
+    from scole_gym.envs import resolve_env_id as resolve
 
     try:
         return resolve(env)
@@ -138,8 +146,14 @@ def resolve_controllers(spec):
 
 
 def required_env_options(label, kind, obj):
-    """The env options a controller needs (:func:`scole_gym.reporting.required_env_options`)."""
-    return _required(kind, obj)
+    """The env options a controller needs: a baseline (``obj`` its name) those of
+    ``baselines.ENV_OPTIONS``, an agent its ``env_options``
+    (:func:`scole_gym.controller_options.required_env_options`)."""
+    if kind == "baseline":
+        from baselines import ENV_OPTIONS
+
+        return dict(ENV_OPTIONS.get(obj, {}))
+    return _required(obj)
 
 
 def merge_env_kwargs(label, user_kwargs, required):

@@ -185,7 +185,7 @@ def load_sweep(sweep, source=None):
     import yaml
 
     from agents.hyperparams import ALGOS, load_hyperparams, validate_hyperparams
-    from scole_gym.evaluation import resolve_env_id
+    from scole_gym.envs import resolve_env_id
 
     if isinstance(sweep, (str, os.PathLike)):
         path = os.fspath(sweep)

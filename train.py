@@ -454,7 +454,7 @@ def final_evaluation_plan(s, with_baselines=True, episodes=None):
     differs), the ``baselines`` (the agent's residual base first, beside it), its ``base`` (None
     for a pure agent or without baselines), the common ``env_kwargs`` -- the training env's
     options, so its conditions (randomization, dynamics, ...), less the training-only ones
-    (:data:`scole_gym.reporting.TRAINING_ONLY_OPTIONS`, a curriculum) and the
+    (:data:`scole_gym.controller_options.TRAINING_ONLY_OPTIONS`, a curriculum) and the
     :data:`CONTROLLER_OPTIONS` that every controller sets for itself -- the ``dropped`` options,
     ``episodes`` (``episodes``, else :data:`FINAL_EPISODES` or the YAML's ``eval.episodes`` if
     larger), ``seed`` (:data:`FINAL_SEED`, held out) and the equivalent ``command``."""
@@ -463,7 +463,7 @@ def final_evaluation_plan(s, with_baselines=True, episodes=None):
     import agents
     from agents.persistence import MODEL_FILE
     from agents.report import BASELINE_NAMES
-    from scole_gym.reporting import TRAINING_ONLY_OPTIONS
+    from scole_gym.controller_options import TRAINING_ONLY_OPTIONS
 
     hp = s.hp
     base = hp["residual"]["base"]

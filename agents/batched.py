@@ -32,7 +32,7 @@ __all__ = ["BatchedVecEnv"]
 def _vector_class(env_id):
     """The native vector-env class registered for ``env_id`` (its ``vector_entry_point``)."""
     import scole_gym  # noqa: F401  (registers the ids)
-    from scole_gym.evaluation import resolve_env_id
+    from scole_gym.envs import resolve_env_id
 
     spec = gym.spec(resolve_env_id(env_id))
     entry = spec.vector_entry_point

@@ -23,7 +23,7 @@ import os
 
 import yaml
 
-from scole_gym.evaluation import resolve_env_id
+from scole_gym.envs import resolve_env_id
 
 __all__ = [
     "AGENT_KEYS",

@@ -249,7 +249,8 @@ class LoadedAgent:
     modes, control interval, record length, reference, actuators and model overrides, not on the
     dynamics, randomization or reward); ``agent.for_env(env)`` returns a copy built for ``env``.
 
-    Attributes: ``model``, ``algo``, ``env_id``, ``env_kwargs``, ``residual``, ``observation_transform``,
+    Attributes: ``model``, ``algo``, ``env_id``, ``env_kwargs``, ``env_options`` (the interface
+    options of ``env_kwargs``, which the evaluators set), ``residual``, ``observation_transform``,
     ``vecnormalize`` (or None), ``num_timesteps``, ``path``.
     """
 
@@ -275,6 +276,16 @@ class LoadedAgent:
     @property
     def num_timesteps(self):
         return int(self.model.num_timesteps)
+
+    @property
+    def env_options(self):
+        """The env options this agent needs, which every evaluator makes its env with: those of
+        its ``env_kwargs`` that define its observation and action
+        (:data:`scole_gym.controller_options.AGENT_INTERFACE_OPTIONS`); the others it was trained
+        with are conditions of the training."""
+        from scole_gym.controller_options import AGENT_INTERFACE_OPTIONS
+
+        return {k: v for k, v in self.env_kwargs.items() if k in AGENT_INTERFACE_OPTIONS}
 
     @property
     def is_residual(self):

@@ -6,7 +6,8 @@ import csv
 import math
 import os
 
-from scole_gym.reporting import controller_env_kwargs, format_number, required_env_options
+from scole_gym.controller_options import controller_env_kwargs
+from scole_gym.reporting import format_number
 from scole_gym.reporting import markdown_table as _table
 from scole_gym.reporting import write_csv as _write_csv
 
@@ -34,17 +35,17 @@ COLUMNS = (
 def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BASELINE_NAMES, progress=False):
     """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline with
     :func:`scole_gym.evaluation.evaluate` on the same seeds, as ``evaluate.py`` does: every
-    controller on the common ``env_kwargs`` plus the options it needs (an agent: the interface
-    options of its ``env_kwargs``; a baseline: ``baselines.ENV_OPTIONS``, e.g. the reference).  An
+    controller on the common ``env_kwargs`` plus the options it needs (an agent: its ``env_options``,
+    the interface options of its ``env_kwargs``; a baseline: ``baselines.ENV_OPTIONS``, e.g. the reference).  An
     option of ``env_kwargs`` that contradicts what a controller needs raises ``ValueError`` naming
-    both values (:func:`scole_gym.reporting.controller_env_kwargs`).  Returns a list of ``(name,
+    both values (:func:`scole_gym.controller_options.controller_env_kwargs`).  Returns a list of ``(name,
     EvaluationResult or None, note)``, agents first; a baseline that cannot be built for its
     options gets ``None`` and the reason."""
-    from baselines import make_baseline
+    from baselines import ENV_OPTIONS, make_baseline
     from scole_gym.evaluation import evaluate
 
     common = dict(env_kwargs or {})
-    plans = [(b, controller_env_kwargs(b, common, required_env_options("baseline", b), source="env_kwargs"))
+    plans = [(b, controller_env_kwargs(b, common, ENV_OPTIONS.get(b, {}), source="env_kwargs"))
              for b in baselines]  # conflicts raise before anything runs
     rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=common, progress=progress), "")
             for name, c in controllers]

@@ -20,12 +20,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .controller_options import TRAINING_ONLY_OPTIONS, controller_env_kwargs, required_env_options
+from .envs import resolve_env_id
 from .envs.task import TOLERANCE_DEG
 
-__all__ = ["ENV_ALIASES", "EvaluationResult", "build_controller", "evaluate", "resolve_env_id", "settling_time"]
-
-#: short names accepted by :func:`evaluate` for the registered ids
-ENV_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
+__all__ = ["EvaluationResult", "build_controller", "evaluate", "settling_time"]
 
 #: per-episode scalar metrics that :attr:`EvaluationResult.summary` averages
 METRICS = (
@@ -112,23 +111,6 @@ class EvaluationResult:
         )
 
 
-def resolve_env_id(env_id):
-    """The registered id for ``env_id``: an id, its bare name (``OrbitSlew-v0``), ``orbit`` /
-    ``lab``, or the ``scole_gym:`` form that names the module to import."""
-    from .envs import ENV_IDS
-
-    if isinstance(env_id, str):
-        key = env_id.split(":", 1)[1] if env_id.startswith("scole_gym:") else env_id
-        if key in ENV_ALIASES:
-            return ENV_ALIASES[key]
-        if key in ENV_IDS:
-            return key
-        if "scole_gym/" + key in ENV_IDS:
-            return "scole_gym/" + key
-    allowed = sorted(ENV_ALIASES) + list(ENV_IDS) + [i.split("/", 1)[1] for i in ENV_IDS]
-    raise ValueError(f"env_id={env_id!r} is not allowed; allowed: {allowed}")
-
-
 def build_controller(controller, env):
     """The controller that :func:`evaluate` runs on ``env``, from what it was given.
 
@@ -150,11 +132,14 @@ def build_controller(controller, env):
 
 
 def _label(controller):
-    """A name for ``controller`` in messages: its ``path`` or ``name``, else its type's name."""
-    for attr in ("path", "name"):
-        val = getattr(controller, attr, None)
-        if isinstance(val, str):
-            return val
+    """A name for ``controller`` in messages: its ``path`` or ``name`` (a factory's class's, for
+    a bound classmethod such as ``TimeOptimal.from_env``), else its type's name."""
+    owner = getattr(controller, "__self__", None)
+    for obj in (controller, owner) if isinstance(owner, type) else (controller,):
+        for attr in ("path", "name"):
+            val = getattr(obj, attr, None)
+            if isinstance(val, str):
+                return val
     return type(controller).__name__
 
 
@@ -249,7 +234,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         env_id: a registered id or ``"orbit"`` / ``"lab"`` (else ``ValueError``); episodes, seed:
             episode i is reset with ``seed + i``.
         env_kwargs: the env's options (``terminate_on_settle`` forced to False, ``curriculum``
-            dropped); a saved agent adds the options it acts on (a contradiction: ValueError).
+            dropped); the controller adds the options it needs, its ``env_options`` (a saved
+            agent's interface, a baseline's reference; a contradiction: ValueError).
         progress: a tqdm bar over the episodes (silently none if tqdm is missing).
     Returns an :class:`EvaluationResult`; the metrics of :data:`METRICS`: ``docs/training.md``.
     """
@@ -262,10 +248,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         raise ValueError(f"episodes={episodes!r} is not allowed; allowed: an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"seed={seed!r} is not allowed; allowed: an integer")
-    from .reporting import TRAINING_ONLY_OPTIONS, controller_env_kwargs, required_env_options
-
-    # a saved agent (an object with an ``env_kwargs`` dict: agents.load) brings the options it acts on
-    kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options("agent", controller), source="env_kwargs")
+    # the controller brings the options it needs (its ``env_options``: a saved agent's interface, a baseline's reference)
+    kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options(controller), source="env_kwargs")
     kwargs["terminate_on_settle"] = False
     for key in TRAINING_ONLY_OPTIONS:
         kwargs.pop(key, None)

@@ -151,11 +151,30 @@ def test_bad_episodes(capsys):
 def test_agent_needs_only_its_interface_options():
     """A saved agent needs the options of its observation and action; the conditions it was
     trained under (dynamics, randomize, ...) give way to the evaluation's own."""
-    agent = types.SimpleNamespace(env_kwargs={"reference": "none", "n_modes": 10, "dynamics": "perturbation",
-                                              "randomize": {"initial": 1.0}, "terminate_on_settle": False})
+    from agents.persistence import LoadedAgent
+
+    model = types.SimpleNamespace(action_space=types.SimpleNamespace(shape=(5,)), num_timesteps=0)
+    env_kwargs = {"reference": "none", "n_modes": 10, "dynamics": "perturbation", "randomize": {"initial": 1.0},
+                  "terminate_on_settle": False}
+    agent = LoadedAgent(model, {"algo": "ppo", "env_id": "scole_gym/OrbitSlew-v0", "env_kwargs": env_kwargs})
+    assert agent.env_options == {"reference": "none", "n_modes": 10}
     req = script.required_env_options("run", "agent", agent)
     assert req == {"reference": "none", "n_modes": 10}
     merged = script.merge_env_kwargs("run", {"dynamics": "nonlinear"}, req)
     assert merged == {"dynamics": "nonlinear", "reference": "none", "n_modes": 10}
     with pytest.raises(script.UserError, match="reference"):
         script.merge_env_kwargs("run", {"reference": "bang-bang"}, req)
+
+
+def test_a_baseline_needs_the_options_of_baselines_env_options():
+    from baselines import ENV_OPTIONS
+
+    assert script.required_env_options("time-optimal", "baseline", "time-optimal") == {"reference": "none"}
+    assert all(script.required_env_options(n, "baseline", n) == ENV_OPTIONS.get(n, {}) for n in BASELINES)
+
+
+def test_csv_metrics_hold_every_evaluator_metric_in_order():
+    from scole_gym.evaluation import METRICS
+
+    assert [m for m in script.CSV_METRICS if m in METRICS] == list(METRICS)
+    assert script.CSV_METRICS[-1] == "n_steps" and len(set(script.CSV_METRICS)) == len(script.CSV_METRICS)

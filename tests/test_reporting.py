@@ -1,13 +1,15 @@
-"""``scole_gym.reporting``: the number formatting, tables and option policy every report uses."""
+"""``scole_gym.reporting``: the number formatting and tables every report uses, and
+``scole_gym.controller_options``: the option policy of every evaluator."""
 
 import csv
 import math
+import types
 
 import numpy as np
 import pytest
 
-from scole_gym.evaluation import METRICS
-from scole_gym.reporting import CSV_METRICS, controller_env_kwargs, format_number, markdown_table, write_csv
+from scole_gym.controller_options import controller_env_kwargs, required_env_options
+from scole_gym.reporting import format_number, markdown_table, write_csv
 
 
 @pytest.mark.parametrize("value, fmt, expected", [
@@ -45,11 +47,6 @@ def test_write_csv_round_trip(tmp_path):
         assert list(csv.reader(fh)) == [["a", "b"], ["1", "x"], ["2.5", ""]]
 
 
-def test_csv_metrics_hold_every_evaluator_metric_in_order():
-    assert [m for m in CSV_METRICS if m in METRICS] == list(METRICS)
-    assert CSV_METRICS[-1] == "n_steps" and len(set(CSV_METRICS)) == len(CSV_METRICS)
-
-
 def test_one_policy_for_conflicting_options():
     required = {"reference": "none"}
     # an option set otherwise is never replaced silently: the message names both values
@@ -61,6 +58,24 @@ def test_one_policy_for_conflicting_options():
     axis_angle = {"maneuver": [[0, 0, 1], 10.0]}
     assert controller_env_kwargs("agent", {"maneuver": ((0, 0, 1), 10.0)}, axis_angle) == axis_angle
     assert controller_env_kwargs("lqr", None, {}) == {}
+
+
+def test_a_controller_states_the_options_it_needs():
+    """The evaluators read ``env_options`` off the controller: an object, a class, or the class
+    behind a bound classmethod (``TimeOptimal.from_env``); anything else needs none."""
+    from baselines import BASELINES, ENV_OPTIONS, LQG, BangBang, TimeOptimal
+
+    assert required_env_options(TimeOptimal) == required_env_options(TimeOptimal.from_env) == {"reference": "none"}
+    assert required_env_options(LQG.from_env) == {"observation": "sensors"}
+    assert required_env_options(BangBang.from_env) == {}  # it runs on either reference
+    assert required_env_options(lambda env: None) == {} and required_env_options(object()) == {}
+    assert required_env_options(types.SimpleNamespace(env_options={"n_modes": 4})) == {"n_modes": 4}
+    req = required_env_options(TimeOptimal)
+    req["reference"] = "bang-bang"  # a copy
+    assert TimeOptimal.env_options == {"reference": "none"}
+    # baselines.ENV_OPTIONS: what each class declares, what it needs and what it is compared on
+    assert ENV_OPTIONS == {n: {**c.compared_with, **c.env_options} for n, c in BASELINES.items()}
+    assert ENV_OPTIONS["lqr"] == {"reference": "bang-bang"} and ENV_OPTIONS["input-shaped"] == {"reference": "none"}
 
 
 def _eps(times, seed0=0):

@@ -3,9 +3,31 @@
 from .slew import LabSlewEnv, OrbitSlewEnv, SCOLESlewEnv
 from .vector import LabSlewVectorEnv, OrbitSlewVectorEnv, SCOLESlewVectorEnv
 
-__all__ = ["LabSlewEnv", "LabSlewVectorEnv", "OrbitSlewEnv", "OrbitSlewVectorEnv", "SCOLESlewEnv", "SCOLESlewVectorEnv", "register_envs"]
+__all__ = [
+    "ENV_ALIASES", "ENV_IDS", "LabSlewEnv", "LabSlewVectorEnv", "OrbitSlewEnv", "OrbitSlewVectorEnv", "SCOLESlewEnv",
+    "SCOLESlewVectorEnv", "register_envs", "resolve_env_id",
+]
 
+#: the ids :func:`register_envs` registers
 ENV_IDS = ("scole_gym/OrbitSlew-v0", "scole_gym/LabSlew-v0")
+#: short names :func:`resolve_env_id` accepts for the registered ids
+ENV_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
+
+
+def resolve_env_id(env_id):
+    """The registered id for ``env_id``: an id, its bare name (``OrbitSlew-v0``), ``orbit`` /
+    ``lab``, or the ``scole_gym:`` form that names the module to import; else ``ValueError``
+    listing the allowed names."""
+    if isinstance(env_id, str):
+        key = env_id.split(":", 1)[1] if env_id.startswith("scole_gym:") else env_id
+        if key in ENV_ALIASES:
+            return ENV_ALIASES[key]
+        if key in ENV_IDS:
+            return key
+        if "scole_gym/" + key in ENV_IDS:
+            return "scole_gym/" + key
+    allowed = sorted(ENV_ALIASES) + list(ENV_IDS) + [i.split("/", 1)[1] for i in ENV_IDS]
+    raise ValueError(f"env_id={env_id!r} is not allowed; allowed: {allowed}")
 
 
 def register_envs():

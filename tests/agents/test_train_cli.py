@@ -129,9 +129,9 @@ def test_evaluate_takes_a_loaded_agent_on_the_bare_id(to_run):
     _, out = to_run
     agent = agents.load(out)
     bare = evaluate(agent, ENV_ID, episodes=1, seed=3, progress=False)
-    from scole_gym.reporting import required_env_options
+    from scole_gym.controller_options import required_env_options
 
-    assert required_env_options("agent", agent) == {**SMALL, "reference": "none"}
+    assert agent.env_options == required_env_options(agent) == {**SMALL, "reference": "none"}
     assert bare.env_kwargs["reference"] == "none" and bare.env_kwargs["n_modes"] == 4
     explicit = evaluate(agent, ENV_ID, episodes=1, seed=3, env_kwargs=agent.env_kwargs, progress=False)
     assert bare.summary["return"] == explicit.summary["return"]  # randomize off or on: same deterministic episode

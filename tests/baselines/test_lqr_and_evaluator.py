@@ -244,6 +244,19 @@ def test_baseline_option_errors():
         LQR.from_env(OrbitSlewEnv(maneuver="hold", n_modes=4, max_time_s=1.0), q={"angle": 1.0})
 
 
+def test_evaluate_sets_what_a_baseline_needs():
+    """evaluate reads the options a baseline cannot run without off its class (behind
+    ``from_env`` too): a contradiction is the evaluators' one error, raised before anything runs;
+    an option it runs on either way is the caller's."""
+    with pytest.raises(ValueError, match="controller 'tracking-lqr' needs the env option reference='bang-bang', but "
+                                         "env_kwargs sets reference='none'"):
+        evaluate(TrackingLQR.from_env, "orbit", env_kwargs={"reference": "none"}, progress=False)
+    kw = dict(maneuver="hold", n_modes=4, max_time_s=1.0, reference="none")
+    assert evaluate(LQR.from_env, "orbit", env_kwargs=kw, progress=False).env_kwargs["reference"] == "none"
+    kw.pop("reference")
+    assert evaluate(TrackingLQR, "orbit", env_kwargs=kw, progress=False).env_kwargs["reference"] == "bang-bang"
+
+
 def test_evaluate_bad_env_id():
     with pytest.raises(ValueError, match=r"'CartPole-v1'.*allowed.*orbit.*scole_gym/OrbitSlew-v0"):
         evaluate(None, "CartPole-v1")

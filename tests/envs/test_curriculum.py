@@ -313,9 +313,7 @@ def test_ars_run_with_a_curriculum_trains_resumes_and_evaluates_without_it(tmp_p
     assert venv.curriculum_progress == pytest.approx(2 * ITERATION / 4 / steps)
     agent = agents.load(out)
     assert agent.env_kwargs["curriculum"] == cur
-    from scole_gym.reporting import required_env_options
-
-    assert "curriculum" not in required_env_options("agent", agent)  # not an interface option
+    assert "curriculum" not in agent.env_options  # not an interface option
     ev = evaluate(agent, ENV_ID, episodes=1, seed=7, progress=False)
     assert "curriculum" not in ev.env_kwargs
     # the run's periodic evaluation (on the training kwargs, curriculum dropped) saw the same episode
