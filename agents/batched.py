@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from scole_gym.envs.task import CurriculumAccess
 
-from .residual import _check_scale, make_base
+from .residual import _check_scale, base_name, make_base
 
 __all__ = ["BatchedVecEnv"]
 
@@ -82,7 +82,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         res = dict(residual or {})
         n_act = self.action_space.shape[0]
         self.base = None
-        if res.get("base") not in (None, "none"):
+        if base_name(res.get("base")) is not None:
             single = gym.make(self.env_id, **env_kwargs)
             self.base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
             single.close()

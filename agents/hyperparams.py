@@ -34,6 +34,8 @@ __all__ = [
     "from_file_document",
     "hyperparams_path",
     "load_hyperparams",
+    "parse_env_kwargs",
+    "set_eval",
     "resolve_env_id",
     "PROJECT_KEYS",
     "PROJECT_SECTION",
@@ -282,13 +284,12 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     bad = sorted(set(res) - {"base", "scale", "base_kwargs"})
     if bad:
         raise ValueError(f"{source}: unknown residual key(s) {bad}; allowed: ['base', 'scale', 'base_kwargs']")
-    base = res.get("base")
-    if base == "none":
-        base = None
-    from .residual import BASES
+    from .residual import base_name
 
-    if base is not None and base not in BASES:
-        raise ValueError(f"{source}: residual base={base!r} is not allowed; allowed: {list(BASES) + [None]}")
+    try:
+        base = base_name(res.get("base"))
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
     res = {"base": base, "scale": res.get("scale", 0.1 if base else 1.0), "base_kwargs": dict(res.get("base_kwargs") or {})}
     hp["residual"] = res
     ev = {**_EVAL_DEFAULTS, **(hp.get("eval") or {})}
@@ -297,10 +298,37 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(_EVAL_DEFAULTS)}")
     ev = {k: int(float(v)) for k, v in ev.items()}
     hp["eval"] = ev
-    hp["checkpoint_every"] = int(float(hp.get("checkpoint_every") or ev["every"]))
+    hp["checkpoint_every"] = int(float(hp.get("checkpoint_every") or ev["every"]))  # default: eval.every (as set_eval moves it)
     hp["save_replay_buffer"] = bool(hp.get("save_replay_buffer", True))
     _check_clone(hp, algo, source)
     return hp
+
+
+def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, checkpoints_follow=True):
+    """Set the periodic evaluation of the set ``hp`` (in place; None leaves a key as it is):
+    ``eval.every``, ``eval.episodes``, ``eval.seed`` and ``checkpoint_every``.  A new
+    ``every`` moves the checkpoints with it (their default is the evaluation interval) unless
+    ``checkpoint_every`` is given or ``checkpoints_follow`` is false.  Returns ``hp``."""
+    ev = hp.setdefault("eval", {})
+    for key, value in (("every", every), ("episodes", episodes), ("seed", seed)):
+        if value is not None:
+            ev[key] = int(value)
+    if checkpoint_every is not None:
+        hp["checkpoint_every"] = int(checkpoint_every)
+    elif every is not None and checkpoints_follow:
+        hp["checkpoint_every"] = int(every)
+    return hp
+
+
+def parse_env_kwargs(text, flag="--env-kwargs"):
+    """The env options of a command-line JSON object ``text``; ``ValueError`` naming ``flag``."""
+    try:
+        kwargs = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{flag} is not valid JSON: {exc}") from None
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
+    return kwargs
 
 
 def _check_clone(hp, algo, source):

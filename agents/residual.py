@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["BASES", "ResidualWrapper", "ZeroController", "make_base"]
+__all__ = ["BASES", "ResidualWrapper", "ZeroController", "base_name", "make_base"]
 
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
 BASES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang")
@@ -39,17 +39,23 @@ def _rl_zoo3_hint(name, env):
             "(each shipped file under agents/hyperparams/ prints its full rl-zoo3 command in its header).")
 
 
-def _check_base_name(name):
-    if name not in BASES and name not in (None, "none"):
+def base_name(name):
+    """The base controller ``name`` stands for: None for no base (``None`` or ``"none"``, the name
+    of "no base" on the command line and in ``env_wrapper``), else a name of :data:`BASES`
+    (``ValueError`` for any other)."""
+    if name is None or name == "none":
+        return None
+    if name not in BASES:
         raise ValueError(f"residual base={name!r} is not allowed; allowed: {list(BASES) + [None]}")
+    return name
 
 
 def make_base(name, env, **kwargs):
     """The classical controller ``name`` built for ``env`` (``baselines.make_baseline``); None
     for ``name`` in (None, "none")."""
-    if name is None or name == "none":
+    name = base_name(name)
+    if name is None:
         return None
-    _check_base_name(name)
     from baselines import make_baseline
 
     return make_baseline(name, env, **kwargs)
@@ -97,11 +103,10 @@ class ResidualWrapper(gym.Wrapper):
 
     def __init__(self, env, base_controller, scale=0.1, base_kwargs=None):
         super().__init__(env)
-        if isinstance(base_controller, str) and base_controller == "none":
-            base_controller = None  # the name of "no base" (make_base's), as None
+        if isinstance(base_controller, str):
+            base_controller = base_name(base_controller)
         if isinstance(base_controller, str):
             name = base_controller
-            _check_base_name(name)
             try:
                 base_controller = make_base(name, env, **dict(base_kwargs or {}))
             except ValueError as err:  # the env lacks an option the base needs
