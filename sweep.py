@@ -394,6 +394,7 @@ def sweep_trial(config):
     from ray import tune
 
     import train
+    from agents.rundir import RunDirectory
 
     ctx = tune.get_context()
     trial_id = ctx.get_trial_id()
@@ -418,7 +419,7 @@ def sweep_trial(config):
         hp_path = os.path.join(out, TRIAL_HYPERPARAMS)
         with open(hp_path, "w") as f:
             yaml.safe_dump({job["env_id"]: hp}, f, sort_keys=False)
-        resume = train._has_run(out)
+        resume = RunDirectory(out).has_run()
         attempt["resumed_train_run"] = bool(resume)
         argv = ["--algo", job["algo"], "--env", job["env_id"], "--hyperparams", hp_path, "--out", out, "--seed", str(seed),
                 "--timesteps", str(job["timesteps"]), "--no-progress", "--no-baselines", "--verbose", "0"]

@@ -10,7 +10,9 @@ attitude drifts.  A "pure" agent (no ``env_wrapper``) acts on the env's action d
     model = agents.make_agent("ppo", venv, hp, seed=0, tensorboard_log=None)
     model.learn(10_000)
     agent = agents.load("runs/OrbitSlew-v0_ppo_0")                        # run dir or model .zip
+    agents.RunDirectory("runs/OrbitSlew-v0_ppo_0").latest_checkpoint()    # its files
 
+A whole training run, as ``python train.py`` does it: :func:`agents.training.train_run`.
 From the command line: ``python train.py`` (``docs/training.md``).
 """
 
@@ -23,16 +25,10 @@ from .hyperparams import (
     resolve_env_id,
     validate_hyperparams,
 )
-from .persistence import (
-    AgentFileError,
-    CorruptFileError,
-    LoadedAgent,
-    MissingFileError,
-    latest_checkpoint,
-    load,
-    save_checkpoint,
-)
+from .inference import LoadedAgent, load
+from .persistence import AgentFileError, CorruptFileError, MissingFileError
 from .residual import BASES, ResidualWrapper, make_base
+from .rundir import RunDirectory
 
 __all__ = [
     "ALGOS",
@@ -42,10 +38,10 @@ __all__ = [
     "LoadedAgent",
     "MissingFileError",
     "ResidualWrapper",
+    "RunDirectory",
     "algo_class",
     "env_name",
     "hyperparams_path",
-    "latest_checkpoint",
     "load",
     "load_hyperparams",
     "make_agent",
@@ -53,6 +49,5 @@ __all__ = [
     "make_env",
     "make_vec_env",
     "resolve_env_id",
-    "save_checkpoint",
     "validate_hyperparams",
 ]

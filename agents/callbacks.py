@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
 
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import CheckpointCallback as SB3CheckpointCallback
 
-from .persistence import LoadedAgent, save_best, save_checkpoint
+from .inference import LoadedAgent
+from .rundir import RunDirectory
 
 __all__ = [
     "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
-    "append_csv",
+    "vecnormalize_of",
 ]
 
 #: columns of ``eval_log.csv`` (the learning curve)
@@ -25,26 +26,11 @@ EVAL_FIELDS = (
 )
 
 
-def append_csv(path, fields, row):
-    """Append ``row`` (a dict) to the CSV ``path``, writing the header if the file is new."""
-    new = not os.path.exists(path) or os.path.getsize(path) == 0
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(fields), extrasaction="ignore")
-        if new:
-            w.writeheader()
-        w.writerow(row)
-        f.flush()
+def vecnormalize_of(model):
+    """The ``VecNormalize`` of ``model``'s env (None when it has none): SB3's ``unwrap_vec_normalize``."""
+    from stable_baselines3.common.vec_env import unwrap_vec_normalize
 
-
-def _vecnormalize_of(model):
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    env = model.get_env()
-    while env is not None:
-        if isinstance(env, VecNormalize):
-            return env
-        env = getattr(env, "venv", None)
-    return None
+    return unwrap_vec_normalize(model.get_env())
 
 
 class SpeedCallback(BaseCallback):
@@ -80,32 +66,37 @@ class SpeedCallback(BaseCallback):
         return True
 
 
-class CheckpointCallback(BaseCallback):
-    """Atomic checkpoint (model, VecNormalize statistics, replay buffer if asked, step count)
-    every ``every`` environment steps, at the first rollout start after that many (see
-    :func:`agents.persistence.save_checkpoint`)."""
+class CheckpointCallback(SB3CheckpointCallback):
+    """SB3's ``CheckpointCallback`` with the run directory's atomic checkpoints
+    (:meth:`agents.rundir.RunDirectory.save_checkpoint`: model, VecNormalize statistics, replay
+    buffer if asked, ``latest.json``), every ``every`` environment steps counted from the model's
+    step count (SB3's counts calls), at the first rollout start after that many, so that the
+    checkpoint holds the parameters that the step count claims.  :meth:`save` also saves at once
+    (at the end of training, on an interrupt)."""
 
     def __init__(self, run_dir, every, save_replay_buffer=False, keep=3):
-        super().__init__()
+        run_dir = run_dir if isinstance(run_dir, RunDirectory) else RunDirectory(run_dir)
+        super().__init__(max(1, int(every)), run_dir.checkpoint_dir, name_prefix="ckpt", save_replay_buffer=bool(save_replay_buffer),
+                         save_vecnormalize=True)
         self.run_dir = run_dir
-        self.every = max(1, int(every))
-        self.save_replay_buffer = bool(save_replay_buffer)
         self.keep = keep
         self.last = None
+
+    @property
+    def every(self):
+        return self.save_freq
 
     def _on_training_start(self):
         self.last = int(self.model.num_timesteps)
 
     def save(self):
-        rec = save_checkpoint(
-            self.run_dir, self.model, _vecnormalize_of(self.model), save_replay_buffer=self.save_replay_buffer, keep=self.keep
-        )
+        """Write a checkpoint of the model now; returns its ``latest.json`` record."""
+        rec = self.run_dir.save_checkpoint(self.model, vecnormalize_of(self.model), save_replay_buffer=self.save_replay_buffer,
+                                           keep=self.keep)
         self.last = int(self.model.num_timesteps)
         return rec
 
-    # checked at the start of a rollout, i.e. after the previous update, so that the checkpoint holds
-    # the parameters that the step count claims (train.py saves once more after learn())
-    def _on_rollout_start(self):
+    def _on_rollout_start(self):  # after the previous update
         if self.model.num_timesteps - self.last >= self.every:
             self.save()
 
@@ -116,36 +107,31 @@ class CheckpointCallback(BaseCallback):
 class EvalCallback(BaseCallback):
     """Every ``every`` steps, evaluate the current policy with :func:`scole_gym.evaluation.evaluate`
     (``episodes`` fixed episodes from ``seed``, on ``config["env_kwargs"]``, through a
-    :class:`~agents.persistence.LoadedAgent` that applies the current normalization statistics and
-    the base controller); log ``eval/*`` to TensorBoard and append a row to ``csv_path``.
+    :class:`~agents.inference.LoadedAgent` that applies the current normalization statistics and
+    the base controller); log ``eval/*`` to TensorBoard and, with a ``run_dir``, append a row to
+    its ``eval_log.csv`` and keep in its ``best/`` the model with the highest evaluation return so
+    far (``model.zip``, ``vecnormalize.pkl``, ``config.json``, ``best.json``; loadable with
+    :func:`agents.load`).
 
     ``at_start``: also evaluate before the first update (the untrained policy: for a residual
-    agent, the base controller plus the initial policy's mean).  ``best_dir``: keep there the
-    model with the highest evaluation return so far (``model.zip``, ``vecnormalize.pkl``,
-    ``config.json``, ``best.json``; loadable with :func:`agents.load`)."""
+    agent, the base controller plus the initial policy's mean); default: when the run has no
+    ``eval_log.csv`` yet.  (Not SB3's ``EvalCallback``: that one flies an eval VecEnv with
+    ``evaluate_policy``; the project's evaluator flies its own envs, the residual base included,
+    and returns its metrics.)"""
 
-    def __init__(self, config, every, episodes=3, seed=1000, csv_path=None, at_start=True, speed=None, verbose=0, best_dir=None):
+    def __init__(self, config, every, episodes=3, seed=1000, run_dir=None, at_start=None, speed=None, verbose=0):
         super().__init__(verbose)
         self.config = dict(config)
         self.every = max(1, int(every))
         self.episodes = int(episodes)
         self.seed = int(seed)
-        self.csv_path = csv_path
-        self.at_start = at_start
+        self.run_dir = run_dir if run_dir is None or isinstance(run_dir, RunDirectory) else RunDirectory(run_dir)
+        self.at_start = (self.run_dir is None or not os.path.exists(self.run_dir.eval_log)) if at_start is None else at_start
         self.speed = speed
         self.last = None
         self.history = []
         self._agent = None
-        self.best_dir = best_dir
-        self.best_return = -math.inf
-        if best_dir is not None and os.path.exists(os.path.join(best_dir, "best.json")):
-            import json
-
-            try:
-                with open(os.path.join(best_dir, "best.json")) as f:
-                    self.best_return = float(json.load(f)["return"])
-            except (OSError, ValueError, KeyError):
-                pass
+        self.best_return = self.run_dir.best_return() if self.run_dir is not None else -math.inf
 
     def _on_training_start(self):
         self.last = int(self.model.num_timesteps)
@@ -153,12 +139,11 @@ class EvalCallback(BaseCallback):
             self.evaluate_now()
 
     def agent(self):
-        """A :class:`LoadedAgent` view of the model being trained (base built once)."""
-        vn = _vecnormalize_of(self.model)  # the training env's own, live statistics
-        if self._agent is None or self._agent.vecnormalize is not vn or self._agent.model is not self.model:
-            base = self._agent._base if self._agent is not None else None
-            self._agent = LoadedAgent(self.model, self.config, vn)
-            self._agent._base = base
+        """A :class:`LoadedAgent` view of the model being trained (base built once) with the
+        training env's own, live normalization statistics."""
+        if self._agent is None or self._agent.model is not self.model:
+            self._agent = LoadedAgent(self.model, self.config)
+        self._agent.vecnormalize = vecnormalize_of(self.model)
         return self._agent
 
     def evaluate_now(self):
@@ -179,11 +164,11 @@ class EvalCallback(BaseCallback):
             if math.isfinite(row[key]):  # an infinite settling time (never settled) is left out of TensorBoard
                 self.logger.record(f"eval/{key}", row[key])
         self.logger.dump(int(self.model.num_timesteps))
-        if self.csv_path:
-            append_csv(self.csv_path, EVAL_FIELDS, row)
-        if self.best_dir is not None and math.isfinite(row["return"]) and row["return"] > self.best_return:
-            self.best_return = row["return"]
-            save_best(self.best_dir, self.model, _vecnormalize_of(self.model), self.config, row)
+        if self.run_dir is not None:
+            self.run_dir.append_eval_log(EVAL_FIELDS, row)
+            if math.isfinite(row["return"]) and row["return"] > self.best_return:
+                self.best_return = row["return"]
+                self.run_dir.save_best(self.model, vecnormalize_of(self.model), self.config, row)
         if self.verbose:
             print(
                 f"[eval] {row['timesteps']:>9d} steps  return {row['return']:+.4f}  settling {row['settling_time_s']:.2f} s  "

@@ -62,9 +62,9 @@ def _read_csv(path):
 
 
 def _vecnorm(model):
-    from agents.callbacks import _vecnormalize_of
+    from agents.callbacks import vecnormalize_of
 
-    return _vecnormalize_of(model)
+    return vecnormalize_of(model)
 
 
 def _expected_actions(model, vecnorm, base, scale, obs):
@@ -131,7 +131,7 @@ def test_ppo_save_load_predict_identical_and_normalization_round_trip(ppo_run):
     # the model zip path loads the same agent; so does the latest checkpoint (same step count)
     again = agents.load(os.path.join(out, "model.zip"))
     np.testing.assert_array_equal(again.predict(obs)[0], got_batch)
-    ck = agents.latest_checkpoint(out)
+    ck = agents.RunDirectory(out).latest_checkpoint()
     from_ckpt = agents.load(ck["model"])
     np.testing.assert_array_equal(from_ckpt.predict(obs)[0], got_batch)
     # the loaded agent runs in the shared evaluator on a plain env built from its env_kwargs
@@ -181,7 +181,7 @@ def test_sac_run_save_load_resume(tmp_path):
     obs = _obs_batch(SMALL, n=20)
     base = agents.make_base("lqr", agents.make_env(ENV_ID, SMALL))
     np.testing.assert_array_equal(agent.predict(obs)[0], _expected_actions(model, vn, base, 0.1, obs).astype(np.float32))
-    ck = agents.latest_checkpoint(out)
+    ck = agents.RunDirectory(out).latest_checkpoint()
     assert ck["replay_buffer"] and os.path.isfile(ck["replay_buffer"])
     res2 = train.run(["--resume", "--out", out, "--timesteps", "240", "--no-progress", "--no-plots", "--verbose", "0"])
     assert res2["num_timesteps"] == 240 > res["num_timesteps"]
@@ -203,7 +203,7 @@ def test_keyboard_interrupt_saves_a_checkpoint_then_resume(tmp_path):
     out = str(tmp_path / "int")
     with pytest.raises(KeyboardInterrupt):
         train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"], callbacks=[Interrupt()])
-    ck = agents.latest_checkpoint(out)
+    ck = agents.RunDirectory(out).latest_checkpoint()
     assert 100 <= ck["num_timesteps"] < 256
     assert agents.load(out).num_timesteps == ck["num_timesteps"]
     row = _read_csv(os.path.join(out, "train_log.csv"))[-1]
@@ -218,7 +218,7 @@ def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path, capsys):
     _, out, _ = ppo_run
     run2 = str(tmp_path / "corrupt")
     shutil.copytree(out, run2)
-    ck = agents.latest_checkpoint(run2)
+    ck = agents.RunDirectory(run2).latest_checkpoint()
     with open(ck["model"], "r+b") as f:  # truncate the checkpoint zip
         f.truncate(os.path.getsize(ck["model"]) // 2)
     with pytest.raises(CorruptFileError, match=ck["model"]):
@@ -237,7 +237,7 @@ def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path, capsys):
     os.makedirs(missing)
     with pytest.raises(MissingFileError, match="latest.json"):
         train.run(["--resume", "--out", missing, "--no-progress", "--verbose", "0"]) if os.path.exists(
-            os.path.join(missing, "config.json")) else agents.latest_checkpoint(missing)
+            os.path.join(missing, "config.json")) else agents.RunDirectory(missing).latest_checkpoint()
     with pytest.raises(MissingFileError, match="config.json"):
         train.run(["--resume", "--out", missing, "--no-progress", "--verbose", "0"])
     with pytest.raises(MissingFileError, match="model.zip"):
@@ -410,7 +410,7 @@ def test_sigterm_saves_a_checkpoint(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted at" in err
     assert (out / "model.zip").exists()
-    ck = agents.latest_checkpoint(str(out))
+    ck = agents.RunDirectory(str(out)).latest_checkpoint()
     assert ck["num_timesteps"] >= 128 and agents.load(str(out)).num_timesteps == ck["num_timesteps"]
     assert _read_csv(str(out / "train_log.csv"))[-1]["interrupted"] == "True"
 

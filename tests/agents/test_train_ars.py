@@ -210,7 +210,7 @@ def test_observation_transform_round_trips_through_the_file_layout():
 def test_loaded_ppo_agent_applies_the_linear_transform():
     """A PPO run recorded with ``observation_transform: linear``: the loaded agent's policy sees
     the plain observation with the asinh undone, as in training."""
-    from agents.persistence import LoadedAgent
+    from agents.inference import LoadedAgent
 
     hp = validate_hyperparams({**PPO_HP, "normalize": False, "observation_transform": "linear"}, "ppo")
     venv = agents.make_vec_env(ENV_ID, hp, seed=0)

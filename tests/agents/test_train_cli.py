@@ -15,6 +15,7 @@ pytest.importorskip("stable_baselines3")
 
 import agents
 import train
+from agents import training
 from scole_gym.evaluation import evaluate
 
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL
@@ -97,7 +98,7 @@ def test_budget_is_rounded_up_to_whole_rollouts_and_said_so(tmp_path, capsys):
             return True
 
     assert "rounded up" in train.build_parser().format_help()
-    assert train.rollout_steps("ppo", PPO_HP) == 2 * 64
+    assert training.rollout_steps("ppo", PPO_HP) == 2 * 64
     hp = _yaml(tmp_path, "ppo.yml", {**PPO_HP, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
     cb = Total()
     capsys.readouterr()
@@ -302,9 +303,9 @@ def test_final_episodes_default_to_enough_for_a_standard_error(to_run):
     eval.episodes if more; --final-episodes sets it."""
     res, out = to_run
     hp = res["hyperparams"]
-    s = train._Session(out, "ppo", ENV_ID, 1, hp, res["config"], None, None, False)
-    assert train.FINAL_EPISODES >= 20 and train.final_evaluation_plan(s)["episodes"] == train.FINAL_EPISODES
+    s = training.TrainingRun(out, "ppo", ENV_ID, 1, hp, res["config"])
+    assert train.FINAL_EPISODES >= 20 and training.final_evaluation_plan(s)["episodes"] == train.FINAL_EPISODES
     s.hp = {**hp, "eval": {**hp["eval"], "episodes": 30}}
-    assert train.final_evaluation_plan(s)["episodes"] == 30
-    assert train.final_evaluation_plan(s, episodes=3)["episodes"] == 3
+    assert training.final_evaluation_plan(s)["episodes"] == 30
+    assert training.final_evaluation_plan(s, episodes=3)["episodes"] == 3
     assert "--final-episodes" in train.build_parser().format_help()

@@ -1,0 +1,156 @@
+"""Inference: :func:`load` a trained agent from a run directory or a model file, and the
+:class:`LoadedAgent` that acts with it (what :func:`scole_gym.evaluation.evaluate` flies).
+
+The files themselves belong to :class:`agents.rundir.RunDirectory`.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+
+import numpy as np
+
+from .persistence import MissingFileError, load_model, load_vecnormalize
+from .rundir import RunDirectory
+
+__all__ = ["LoadedAgent", "load"]
+
+
+class LoadedAgent:
+    """A trained agent with the SB3 ``predict`` interface, acting on the *plain* env's observation.
+
+    ``predict(observation, state=None, episode_start=None, deterministic=True)`` applies the run's
+    ``observation_transform``, the saved ``VecNormalize`` statistics (if trained with
+    ``norm_obs``) and the policy, and for a residual agent returns
+    ``clip(base.predict(observation) + scale * a, -1, 1)``; a 2-D batch gives a batch of actions.
+    ``reset()`` resets the base controller (``evaluate`` calls it at every episode start).
+
+    The base is built lazily for ``gym.make(env_id, **env_kwargs)`` (it depends on the maneuver,
+    modes, control interval, record length, reference, actuators and model overrides, not on the
+    dynamics, randomization or reward); ``agent.for_env(env)`` returns a copy built for ``env``.
+
+    Attributes: ``model``, ``algo``, ``env_id``, ``env_kwargs``, ``residual``, ``observation_transform``,
+    ``vecnormalize`` (or None), ``num_timesteps``, ``path``.
+    """
+
+    def __init__(self, model, config, vecnormalize=None, path=None):
+        self.model = model
+        self.algo = config["algo"]
+        self.env_id = config["env_id"]
+        self.env_kwargs = dict(config.get("env_kwargs") or {})
+        self.residual = dict(config.get("residual") or {"base": None})
+        self.config = dict(config)
+        from .wrappers import transform_observation
+
+        self.observation_transform = config.get("observation_transform") or "asinh"
+        self._transform = transform_observation(self.observation_transform)
+        #: the VecNormalize whose statistics normalize the observation (only ``normalize_obs`` is
+        #: used, which reads and never updates them)
+        self.vecnormalize = vecnormalize
+        self.path = path
+        self._base = None
+        n_act = int(np.prod(model.action_space.shape))
+        self._scale = np.broadcast_to(np.asarray(self.residual.get("scale", 1.0), dtype=np.float32), (n_act,))
+
+    @property
+    def num_timesteps(self):
+        return int(self.model.num_timesteps)
+
+    @property
+    def is_residual(self):
+        return self.residual.get("base") is not None
+
+    @property
+    def base(self):
+        """The base controller (None for a pure agent), built on first use."""
+        if self.is_residual and self._base is None:
+            import gymnasium as gym
+
+            import scole_gym  # noqa: F401  (registers the ids)
+
+            env = gym.make(self.env_id, disable_env_checker=True, **self.env_kwargs)
+            try:
+                self._base = self._make_base(env)
+            finally:
+                env.close()
+        return self._base
+
+    def _make_base(self, env):
+        from .residual import make_base
+
+        return make_base(self.residual["base"], env, **dict(self.residual.get("base_kwargs") or {}))
+
+    def for_env(self, env):
+        """A copy of this agent whose base controller is built for ``env``."""
+        other = copy.copy(self)
+        other._base = other._make_base(env) if self.is_residual else None
+        return other
+
+    def reset(self):
+        if self._base is not None and hasattr(self._base, "reset"):
+            self._base.reset()
+
+    def normalize_obs(self, observation):
+        """What the policy observes: the plain env's ``observation`` transformed, then
+        normalized."""
+        obs = np.asarray(observation, dtype=np.float32)
+        if self._transform is not None:
+            obs = self._transform(obs)
+        if self.vecnormalize is not None and self.vecnormalize.norm_obs:
+            obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
+        return obs
+
+    def policy_action(self, observation, deterministic=True):
+        """The policy's own action (the residual ``a`` for a residual agent)."""
+        act, _ = self.model.predict(self.normalize_obs(observation), deterministic=deterministic)
+        return np.asarray(act, dtype=np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float32)
+        a = np.clip(self.policy_action(obs, deterministic=deterministic), -1.0, 1.0)
+        if self.is_residual:
+            base, _ = self.base.predict(obs, deterministic=True)
+            a = np.clip(np.asarray(base, dtype=np.float32) + self._scale * a, -1.0, 1.0)
+        elif not np.all(self._scale == 1.0):  # a pure agent with a reduced authority (agents.factory.make_env)
+            a = self._scale * a
+        return a.astype(np.float32), state
+
+    def __repr__(self):
+        return (
+            f"LoadedAgent(algo={self.algo!r}, env_id={self.env_id!r}, residual={self.residual!r}, "
+            f"num_timesteps={self.num_timesteps}, path={self.path!r})"
+        )
+
+
+def load(path, device="cpu"):
+    """Load a trained agent from a run directory or a model ``.zip``; returns a
+    :class:`LoadedAgent` that :func:`scole_gym.evaluation.evaluate` accepts::
+
+        agent = agents.load("runs/OrbitSlew-v0_ppo_0")
+        evaluate(agent, "scole_gym/OrbitSlew-v0", episodes=3)   # on the options it acts on
+
+    A directory loads its ``model.zip`` (or, if there is none, its latest checkpoint) with its
+    ``vecnormalize.pkl``; a ``.zip`` path loads that model with the statistics saved beside it
+    (``checkpoints/ckpt_N.zip`` -> ``ckpt_N_vecnormalize.pkl``).  The run directory's
+    ``config.json`` supplies ``algo``, ``env_id``, ``env_kwargs`` and the residual base.  A
+    missing or corrupt file raises :class:`MissingFileError` / :class:`CorruptFileError` naming
+    its path.
+    """
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        run = RunDirectory(path)
+        model_path, vec_path = run.model_files()
+    else:
+        if not os.path.exists(path):
+            raise MissingFileError(f"model file {path} does not exist", path)
+        model_path = path
+        run, vec_path = RunDirectory.of_model_file(path)
+    cfg = run.read_config()
+    model = load_model(model_path, cfg["algo"], device=device)
+    vecnorm = None
+    if cfg.get("normalize"):
+        if vec_path is None:
+            raise MissingFileError(f"the agent was trained with normalization but its checkpoint lists no statistics file ({model_path})", model_path)
+        vecnorm = load_vecnormalize(vec_path)
+    return LoadedAgent(model, cfg, vecnorm, path=model_path)
