@@ -31,6 +31,7 @@ pytest.importorskip("torch")
 pytest.importorskip("stable_baselines3")
 
 import sweep
+from agents import sweeps
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +65,7 @@ def _read_csv(path):
 
 
 def _attempts(out, trial):
-    with open(os.path.join(out, "runs", trial, sweep.TRIAL_FILE)) as f:
+    with open(os.path.join(out, "runs", trial, sweeps.TRIAL_FILE)) as f:
         return json.load(f)["attempts"]
 
 
@@ -77,7 +78,7 @@ def ray_local():
     ray = pytest.importorskip("ray")
     started = not ray.is_initialized()
     if started:
-        sweep.init_ray(num_cpus=2, verbose=0)
+        sweeps.init_ray(num_cpus=2, verbose=0)
     yield ray
     if started:
         ray.shutdown()
@@ -95,7 +96,7 @@ def test_load_sweep_normalizes_the_description(tmp_path):
                 "residual.scale": [0.05, 0.1]},
         num_samples=2, metric="settling_time_s",
     )
-    spec = sweep.load_sweep(_write(tmp_path, desc))
+    spec = sweeps.load_sweep(_write(tmp_path, desc))
     assert spec["env_id"] == ENV_ID and spec["algo"] == "ppo" and spec["mode"] == "min"
     assert spec["n_trials"] == 2 * (2 * 3 * 2) * 2
     hp = spec["hyperparams"]
@@ -107,10 +108,10 @@ def test_load_sweep_normalizes_the_description(tmp_path):
     assert s["clip_range"] == {"type": "grid", "values": [0.1, 0.2, 0.3]}
     assert s["max_grad_norm"] == {"type": "loguniform", "low": 0.01, "high": 1.0}  # "1e-2": YAML's string, read as a number
     assert s["n_epochs"] == {"type": "randint", "low": 2, "high": 5}
-    assert sweep.load_sweep(_description(tmp_path, metric="return"))["mode"] == "max"
-    assert sweep.load_sweep(_description(tmp_path, metric="return", mode="min"))["mode"] == "min"
+    assert sweeps.load_sweep(_description(tmp_path, metric="return"))["mode"] == "max"
+    assert sweeps.load_sweep(_description(tmp_path, metric="return", mode="min"))["mode"] == "min"
     # the shipped example is valid, and the default hyperparameter file is the shipped one
-    example = sweep.load_sweep(str(ROOT / "sweeps" / "orbit_ppo_seeds.yaml"))
+    example = sweeps.load_sweep(str(ROOT / "sweeps" / "orbit_ppo_seeds.yaml"))
     assert example["n_trials"] == 6 and example["hyperparams_file"].endswith(os.path.join("hyperparams", "OrbitSlew-v0_ppo.yml"))
 
 
@@ -118,9 +119,9 @@ def test_the_documented_example_is_a_valid_description():
     text = (ROOT / "docs" / "training.md").read_text()
     block = text.split("### The sweep description", 1)[1].split("```yaml\n", 1)[1].split("```", 1)[0]
     desc = yaml.safe_load(block)
-    assert set(desc) == set(sweep.SWEEP_KEYS)
+    assert set(desc) == set(sweeps.SWEEP_KEYS)
     desc.pop("hyperparams_file")  # a placeholder name
-    spec = sweep.load_sweep(desc)
+    spec = sweeps.load_sweep(desc)
     assert spec["n_trials"] == 3 * 2 * 2 * 2 and spec["search"]["n_epochs"]["type"] == "randint"
 
 
@@ -151,14 +152,14 @@ def test_the_documented_example_is_a_valid_description():
 ])
 def test_bad_descriptions_name_the_key_and_what_is_allowed(tmp_path, changes, match):
     with pytest.raises(ValueError, match=match):
-        sweep.load_sweep(_description(tmp_path, **changes))
+        sweeps.load_sweep(_description(tmp_path, **changes))
 
 
 def test_missing_keys_and_command_line_errors(tmp_path, capsys):
     desc = _description(tmp_path)
     del desc["metric"], desc["seeds"]
     with pytest.raises(ValueError, match=r"missing required key\(s\) \['seeds', 'metric'\]"):
-        sweep.load_sweep(desc)
+        sweeps.load_sweep(desc)
     bad = _write(tmp_path, _description(tmp_path, metric="reward"), "bad.yaml")
     with pytest.raises(SystemExit, match=r"^sweep.py: error: .*bad.yaml: metric='reward' is not allowed"):
         sweep.main([bad, "--out", str(tmp_path / "out")])
@@ -189,9 +190,9 @@ def test_rank_rows_handles_infinite_settling_times_and_ties():
         {"trial": "e", "status": "ok", "settling_time_s": 12.0, "return": -2.0},
         {"trial": "f", "status": "ok", "settling_time_s": math.inf, "return": -0.5},
     ]
-    assert [r["trial"] for r in sweep.rank_rows(rows, "settling_time_s", "min")] == ["e", "b", "f", "a", "d"]
-    assert [r["trial"] for r in sweep.rank_rows(rows, "return", "max")] == ["d", "f", "a", "e", "b"]
-    assert [r["trial"] for r in sweep.rank_rows(rows, "settling_time_s", "max")][:2] == ["f", "a"]
+    assert [r["trial"] for r in sweeps.rank_rows(rows, "settling_time_s", "min")] == ["e", "b", "f", "a", "d"]
+    assert [r["trial"] for r in sweeps.rank_rows(rows, "return", "max")] == ["d", "f", "a", "e", "b"]
+    assert [r["trial"] for r in sweeps.rank_rows(rows, "settling_time_s", "max")][:2] == ["f", "a"]
 
 
 def test_param_space_maps_the_search_to_ray_domains(tmp_path):
@@ -199,11 +200,11 @@ def test_param_space_maps_the_search_to_ray_domains(tmp_path):
     from ray import tune
     from ray.tune.search.sample import Categorical, Float, Integer
 
-    spec = sweep.load_sweep(_description(tmp_path, seeds=[1, 2], search={
+    spec = sweeps.load_sweep(_description(tmp_path, seeds=[1, 2], search={
         "learning_rate": [1e-3], "gamma": {"type": "choice", "values": [0.9, 0.99]},
         "ent_coef": {"type": "uniform", "low": 0, "high": 0.1}, "max_grad_norm": {"type": "loguniform", "low": 0.1, "high": 1},
         "n_epochs": {"type": "randint", "low": 1, "high": 3}}))
-    space = sweep.param_space(spec, runs_dir="/x")
+    space = sweeps.param_space(spec, runs_dir="/x")
     assert space["seed"] == tune.grid_search([1, 2]) and space["params"]["learning_rate"] == tune.grid_search([1e-3])
     p = space["params"]
     assert isinstance(p["gamma"], Categorical) and isinstance(p["ent_coef"], Float) and isinstance(p["n_epochs"], Integer)
@@ -225,14 +226,20 @@ def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
     assert sorted(r["learning_rate"] for r in rows) == [5.0e-4, 1.0e-3] and {r["seed"] for r in rows} == {0}
     table = _read_csv(os.path.join(out, "results.csv"))
     assert [t["trial"] for t in table] == [r["trial"] for r in rows]
-    for col in ["trial", "status", "rank", "seed", "learning_rate", *sweep.SWEEP_METRICS, "timesteps", "wall_s", "error"]:
+    for col in ["trial", "status", "rank", "seed", "learning_rate", *sweeps.SWEEP_METRICS, "timesteps", "wall_s", "error"]:
         assert col in table[0], col
     assert all(int(t["timesteps"]) >= 256 and float(t["wall_s"]) > 0 and t["status"] == "ok" for t in table)
     # a settling time is a number or "inf" (an unsettled trial's inf is kept, not blanked)
     assert all(t[k] == "inf" or math.isfinite(float(t[k])) for t in table for k in ("settling_time_s", "env_settle_time_s"))
-    # the best is the argmax of the metric over the table (mode max: the default for return)
-    best = max(table, key=lambda t: float(t["return"]))
-    assert res["best"]["trial"] == best["trial"] and best["rank"] == "1"
+    # the best is the argmax of the metric (mode max: the default for return), by sources other
+    # than the table: Ray Tune's own pick over the metrics the trials reported, and the final
+    # evaluation each trial's run directory holds (evaluation.csv, the agent's row first)
+    ray_best = res["results"].get_best_result("return", "max")
+    assert res["best"]["trial"] == ray_best.metrics["trial_id"] and res["best"]["return"] == ray_best.metrics["return"]
+    own = {r["trial"]: float(_read_csv(os.path.join(r["run_dir"], "evaluation.csv"))[0]["return"]) for r in rows}
+    assert own[res["best"]["trial"]] == max(own.values()) and res["best"]["return"] == pytest.approx(own[res["best"]["trial"]])
+    best = next(t for t in table if t["trial"] == res["best"]["trial"])
+    assert best["rank"] == "1" and float(best["return"]) == pytest.approx(own[best["trial"]])
     md = Path(out, "results.md").read_text()
     assert all(f"| {r['trial']} | ok |" in md for r in rows) and "ranked by return (max)" in md
     info = json.loads(Path(out, "best", "best.json").read_text())
@@ -298,23 +305,24 @@ def test_uri_storage_sends_the_run_as_a_checkpoint(ray_local, tmp_path):
 
 def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tmp_path):
     """Ctrl-C of ``python sweep.py`` while the second of two trials runs (one at a time), then
-    ``--resume``: the finished trial is not run again, the interrupted one completes.  Both runs
-    attach to the module's Ray instance with ``--address`` (as on a cluster: the repository
-    travels as the job's working_dir)."""
+    ``--resume``: the finished trial is not run again, the interrupted one completes.  The first
+    run is ``sweep.main`` with a training callback that holds the second trial at its training
+    start (``tests/sweep_interrupt.py``): the interrupt comes when it is known to be running and
+    unable to finish.  Both runs attach to the module's Ray instance with ``--address`` (as on a
+    cluster: the repository travels as the job's working_dir)."""
     address = ray_local.get_runtime_context().gcs_address
     path = _write(tmp_path, _description(tmp_path, search={}, seeds=[0, 1], max_concurrent_trials=1))
     out = str(tmp_path / "sweep")
-    cmd = [sys.executable, str(ROOT / "sweep.py"), path, "--out", out, "--address", address]
+    gate = tmp_path / "gate"
+    cmd = [path, "--out", out, "--address", address]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    runs = os.path.join(out, "runs")
+    proc = subprocess.Popen([sys.executable, "-m", "tests.sweep_interrupt", str(gate), *cmd], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 240
     try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if os.path.isdir(runs) and len(os.listdir(runs)) >= 2:  # the second trial has started
-                break
+        while time.monotonic() < deadline and proc.poll() is None and not (gate / "held").exists():
             time.sleep(0.1)
-        assert proc.poll() is None, proc.communicate()[0]
+        assert (gate / "held").exists() and proc.poll() is None, proc.communicate()[0]
         proc.send_signal(signal.SIGINT)
         log = proc.communicate(timeout=180)[0]
     finally:
@@ -326,7 +334,8 @@ def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tm
     assert sorted(first.values()) == ["ok", "unfinished"], log
     mtime = _mtime(out, done[0])
 
-    again = subprocess.run(cmd + ["--resume"], check=False, cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    again = subprocess.run([sys.executable, str(ROOT / "sweep.py"), *cmd, "--resume"], check=False, cwd=ROOT, env=env,
+                           capture_output=True, text=True, timeout=240)
     assert again.returncode == 0, again.stdout + again.stderr
     table = {t["trial"]: t for t in _read_csv(os.path.join(out, "results.csv"))}
     assert set(table) == set(first) and {t["status"] for t in table.values()} == {"ok"}

@@ -1,0 +1,279 @@
+"""A sweep's description: the YAML file of ``python sweep.py FILE.yaml``, loaded, validated and
+normalized by :func:`load_sweep` (its schema: ``docs/training.md``, "sweep.py")."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+
+from scole_gym.evaluation import SUMMARY_METRICS
+
+__all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]
+
+#: the metrics a sweep can rank by: the evaluator's summary (``EvaluationResult.summary``)
+SWEEP_METRICS = SUMMARY_METRICS
+#: the default ``mode`` of the metrics that are better large (the others: ``min``)
+DEFAULT_MODES = {"return": "max", "settled_fraction": "max"}
+#: the keys of a sweep description: (required, meaning)
+SWEEP_KEYS = {
+    "algo": (True, "ppo | sac | ars"),
+    "env": (True, "an environment id"),
+    "env_kwargs": (False, "env keyword arguments over the hyperparameter file's"),
+    "hyperparams_file": (False, "the base hyperparameter YAML (default: the shipped one)"),
+    "overrides": (False, "fixed hyperparameters over the base set"),
+    "seeds": (True, "a list of integer training seeds"),
+    "timesteps": (True, "the training budget of every trial"),
+    "eval": (False, "{every, episodes, seed} of the evaluations"),
+    "search": (False, "the hyperparameter search space"),
+    "num_samples": (False, "repeats of the grid (random search)"),
+    "metric": (True, "the metric to optimize"),
+    "mode": (False, "min | max"),
+    "plots": (False, "train.py's plots in every run directory"),
+    "max_concurrent_trials": (False, "the most trials at once"),
+}
+#: ``{type: ...}`` search specifications and their keys
+SEARCH_TYPES = {
+    "grid": ("values",),
+    "choice": ("values",),
+    "uniform": ("low", "high"),
+    "loguniform": ("low", "high"),
+    "randint": ("low", "high"),
+}
+#: hyperparameters of a base set that are not SB3 constructor arguments but may be overridden
+_AGENT_KEYS = ("policy", "policy_kwargs", "n_envs", "normalize", "env_kwargs", "residual", "checkpoint_every", "save_replay_buffer")
+#: ... and those that may not (the sweep has its own keys for them)
+_RESERVED = {"n_timesteps": "the budget is the sweep's 'timesteps'", "eval": "the evaluation is the sweep's 'eval'",
+             "seed": "the seeds are the sweep's 'seeds'"}
+_NOT_HYPERPARAMS = ("self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model", "kwargs")
+
+
+def _check(cond, source, msg):
+    if not cond:
+        raise ValueError(f"{source}: {msg}")
+
+
+def _number(value, source, key, integer=False):
+    kind = "an integer" if integer else "a number"
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        out = float(value)  # YAML reads 1e-4 (no dot) as a string
+        if integer:
+            _check(out == int(out), source, f"{key}={value!r} is not allowed; allowed: {kind}")
+            return int(out)
+        return out
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{source}: {key}={value!r} is not allowed; allowed: {kind}") from None
+
+
+def _hyperparam_names(algo):
+    import inspect
+
+    from agents.factory import algo_class
+
+    names = [p for p in inspect.signature(algo_class(algo).__init__).parameters if p not in _NOT_HYPERPARAMS]
+    return sorted(set(names) | set(_AGENT_KEYS))
+
+
+def _check_hyperparam_key(key, allowed, source, where):
+    _check(isinstance(key, str) and key, source, f"{where} key {key!r} is not allowed; allowed: a hyperparameter name")
+    top = key.split(".", 1)[0]
+    if top in _RESERVED:
+        raise ValueError(f"{source}: {where} key {key!r} is not allowed: {_RESERVED[top]}")
+    if top not in allowed:
+        raise ValueError(f"{source}: {where} key {key!r} is not a hyperparameter of this algorithm; allowed: {allowed} "
+                         "(a dotted key such as policy_kwargs.log_std_init sets one entry of a mapping)")
+    _check(all(key.split(".")), source, f"{where} key {key!r} has an empty part")
+
+
+def set_dotted(hp, key, value):
+    """``hp[a][b] = value`` for ``key = "a.b"`` (mappings created where missing); in place."""
+    parts = key.split(".")
+    node = hp
+    for i, part in enumerate(parts[:-1]):
+        if node.get(part) is None:
+            node[part] = {}
+        if not isinstance(node[part], dict):
+            raise ValueError(f"{key}: {'.'.join(parts[:i + 1])} is {node[part]!r}, not a mapping")  # noqa: TRY004 (a description error)
+        node = node[part]
+    node[parts[-1]] = copy.deepcopy(value)
+    return hp
+
+
+def _search_spec(key, spec, source):
+    """The normalized ``{type, ...}`` of one search entry."""
+    where = f"search.{key}"
+    if isinstance(spec, list):
+        spec = {"grid": spec}
+    if not isinstance(spec, dict):
+        raise ValueError(f"{source}: {where}={spec!r} is not allowed; allowed: a list (a grid) or a mapping "  # noqa: TRY004
+                         f"{{type: {'|'.join(SEARCH_TYPES)}, ...}} (a fixed value goes in 'overrides')")
+    if "grid" in spec and "type" not in spec:
+        _check(set(spec) == {"grid"}, source, f"{where}: a grid is {{grid: [values]}}, got keys {sorted(spec)}")
+        spec = {"type": "grid", "values": spec["grid"]}
+    kind = spec.get("type")
+    if kind not in SEARCH_TYPES:
+        raise ValueError(f"{source}: {where}: type={kind!r} is not allowed; allowed: {list(SEARCH_TYPES)} (or a list: a grid)")
+    keys = SEARCH_TYPES[kind]
+    bad = sorted(set(spec) - {"type", *keys})
+    missing = [k for k in keys if k not in spec]
+    _check(not bad, source, f"{where}: unknown key(s) {bad} for type {kind}; allowed: {list(keys)}")
+    _check(not missing, source, f"{where}: type {kind} needs {list(keys)}, missing {missing}")
+    if kind in ("grid", "choice"):
+        vals = spec["values"]
+        _check(isinstance(vals, list) and vals, source, f"{where}: values={vals!r} is not allowed; allowed: a non-empty list")
+        return {"type": kind, "values": copy.deepcopy(vals)}
+    integer = kind == "randint"
+    low = _number(spec["low"], source, f"{where}.low", integer)
+    high = _number(spec["high"], source, f"{where}.high", integer)
+    _check(low < high, source, f"{where}: low={low!r} must be below high={high!r}")
+    if kind == "loguniform":
+        _check(low > 0, source, f"{where}: low={low!r} is not allowed for loguniform; allowed: > 0")
+    return {"type": kind, "low": low, "high": high}
+
+
+def _read_document(sweep, source):
+    """``(doc, base_dir, source)`` of a YAML path or a mapping."""
+    import yaml
+
+    if not isinstance(sweep, (str, os.PathLike)):
+        return sweep, os.getcwd(), source or "sweep"
+    path = os.fspath(sweep)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"sweep description not found: {path}")
+    source = source or path
+    try:
+        with open(path) as f:
+            doc = yaml.safe_load(f)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{source}: not valid YAML: {exc}") from None
+    return doc, os.path.dirname(os.path.abspath(path)), source
+
+
+def _check_keys(doc, source):
+    _check(isinstance(doc, dict), source, f"expected a mapping of {list(SWEEP_KEYS)}, got {doc!r}")
+    bad = sorted(set(doc) - set(SWEEP_KEYS))
+    _check(not bad, source, f"unknown key(s) {bad}; allowed: {list(SWEEP_KEYS)}")
+    missing = [k for k, (req, _) in SWEEP_KEYS.items() if req and k not in doc]
+    _check(not missing, source, f"missing required key(s) {missing} ({'; '.join(f'{k}: {SWEEP_KEYS[k][1]}' for k in missing)})")
+    for key in ("env_kwargs", "overrides", "eval", "search"):
+        val = doc.get(key)
+        _check(val is None or isinstance(val, dict), source, f"{key}={val!r} is not allowed; allowed: a mapping")
+
+
+def _settings(doc, source):
+    """The description's own settings: algorithm, env, metric and mode, seeds, budget, samples,
+    concurrency, plots."""
+    from agents.hyperparams import ALGOS
+    from scole_gym.evaluation import resolve_env_id
+
+    algo = doc["algo"]
+    _check(algo in ALGOS, source, f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
+    try:
+        env_id = resolve_env_id(doc["env"])
+    except ValueError as exc:
+        raise ValueError(f"{source}: env: {exc}") from None
+    metric = doc["metric"]
+    _check(metric in SWEEP_METRICS, source, f"metric={metric!r} is not allowed; allowed (the evaluator's metrics): {list(SWEEP_METRICS)}")
+    mode = doc.get("mode") or DEFAULT_MODES.get(metric, "min")
+    _check(mode in ("min", "max"), source, f"mode={mode!r} is not allowed; allowed: ['min', 'max']")
+    seeds = doc["seeds"]
+    _check(isinstance(seeds, list) and seeds, source, f"seeds={seeds!r} is not allowed; allowed: a non-empty list of integers")
+    seeds = [_number(s, source, "seeds[]", integer=True) for s in seeds]
+    _check(len(set(seeds)) == len(seeds), source, f"seeds={seeds!r} repeats a seed")
+    timesteps = _number(doc["timesteps"], source, "timesteps", integer=True)
+    _check(timesteps >= 1, source, f"timesteps={timesteps} is not allowed; allowed: >= 1")
+    num_samples = _number(doc.get("num_samples", 1), source, "num_samples", integer=True)
+    _check(num_samples >= 1, source, f"num_samples={num_samples} is not allowed; allowed: >= 1")
+    mct = doc.get("max_concurrent_trials")
+    if mct is not None:
+        mct = _number(mct, source, "max_concurrent_trials", integer=True)
+        _check(mct >= 1, source, f"max_concurrent_trials={mct} is not allowed; allowed: >= 1")
+    plots = doc.get("plots", True)
+    _check(isinstance(plots, bool), source, f"plots={plots!r} is not allowed; allowed: true or false")
+    return {"algo": algo, "env_id": env_id, "metric": metric, "mode": mode, "seeds": seeds, "timesteps": timesteps,
+            "num_samples": num_samples, "max_concurrent_trials": mct, "plots": plots}
+
+
+def _base_hyperparams(doc, source, base_dir, algo, env_id, timesteps, allowed):
+    """``(hyperparams, file)``: the base set of every trial, the file's with the description's
+    ``env_kwargs``, ``overrides``, ``eval`` and budget applied, validated."""
+    from agents.hyperparams import hyperparams_path, load_hyperparams, set_eval, validate_hyperparams
+
+    hp_file = doc.get("hyperparams_file")
+    if hp_file is not None:
+        _check(isinstance(hp_file, str), source, f"hyperparams_file={hp_file!r} is not allowed; allowed: a path")
+        hp_file = os.path.normpath(os.path.join(base_dir, os.path.expanduser(hp_file)))
+    try:
+        hp = load_hyperparams(env_id, algo, hp_file)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ValueError(f"{source}: hyperparams_file: {exc}") from None
+    hp["env_kwargs"] = {**hp["env_kwargs"], **(doc.get("env_kwargs") or {})}
+    overrides = doc.get("overrides") or {}
+    for key, value in overrides.items():
+        _check_hyperparam_key(key, allowed, source, "overrides")
+        try:
+            set_dotted(hp, key, value)
+        except ValueError as exc:
+            raise ValueError(f"{source}: overrides.{exc}") from None
+    ev = doc.get("eval") or {}
+    bad = sorted(set(ev) - {"every", "episodes", "seed"})
+    _check(not bad, source, f"eval: unknown key(s) {bad}; allowed: ['every', 'episodes', 'seed']")
+    set_eval(hp, **{k: _number(v, source, f"eval.{k}", integer=True) for k, v in ev.items()},
+             checkpoints_follow="checkpoint_every" not in overrides)
+    hp["n_timesteps"] = timesteps
+    try:
+        hp = validate_hyperparams(hp, algo, source=f"{source} (hyperparameters)")
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: {exc}" if isinstance(exc, TypeError) else str(exc)) from None
+    return hp, hp_file or hyperparams_path(env_id, algo)
+
+
+def _search(doc, source, hp, algo, allowed):
+    """The normalized search space, each grid value checked on the base set."""
+    from agents.hyperparams import validate_hyperparams
+
+    search = {}
+    for key, spec in (doc.get("search") or {}).items():
+        _check_hyperparam_key(key, allowed, source, "search")
+        search[key] = _search_spec(key, spec, source)
+        for value in search[key].get("values", ()):  # what can be checked before a trial runs
+            where = f"{source}: search.{key}={value!r}"
+            try:
+                validate_hyperparams(set_dotted(copy.deepcopy(hp), key, value), algo, source=where)
+            except (TypeError, ValueError) as exc:
+                msg = str(exc)
+                raise ValueError(msg if msg.startswith(where) else f"{where}: {msg}") from None
+    return search
+
+
+def load_sweep(sweep, source=None):
+    """The validated, normalized description of a sweep (a new JSON-serializable dict).
+
+    ``sweep``: a YAML file path or a mapping (relative paths in a mapping are relative to the
+    current directory).  Raises ``ValueError`` naming the bad key or value and what is allowed
+    (``FileNotFoundError`` for a missing file).  The result holds ``algo``, ``env_id``, the
+    resolved base ``hyperparams`` (file, ``env_kwargs``, ``overrides``, ``eval`` and the budget
+    applied), ``hyperparams_file``, ``search`` (``{key: {type, ...}}``), ``seeds``,
+    ``num_samples``, ``timesteps``, ``metric``, ``mode``, ``plots``, ``max_concurrent_trials`` and
+    ``n_trials`` (seeds x grid points x ``num_samples``)."""
+    doc, base_dir, source = _read_document(sweep, source)
+    _check_keys(doc, source)
+    settings = _settings(doc, source)
+    algo = settings["algo"]
+    allowed = _hyperparam_names(algo)
+    hp, hp_file = _base_hyperparams(doc, source, base_dir, algo, settings["env_id"], settings["timesteps"], allowed)
+    search = _search(doc, source, hp, algo, allowed)
+    n_grid = 1
+    for spec in search.values():
+        if spec["type"] == "grid":
+            n_grid *= len(spec["values"])
+    out = {"format": 1, "algo": algo, "env_id": settings["env_id"], "hyperparams_file": hp_file, "hyperparams": hp,
+           "search": search, **{k: settings[k] for k in ("seeds", "num_samples", "timesteps", "metric", "mode", "plots",
+                                                        "max_concurrent_trials")},
+           "n_trials": len(settings["seeds"]) * n_grid * settings["num_samples"]}
+    try:
+        return json.loads(json.dumps(out))
+    except TypeError as exc:
+        raise ValueError(f"{source}: values must be plain YAML scalars, lists and mappings: {exc}") from None
