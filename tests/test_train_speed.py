@@ -2,6 +2,7 @@
 
 import os
 import sys
+import time
 
 import pytest
 
@@ -46,10 +47,17 @@ def test_tiny_case_is_timed():
     hp = {**PPO_HP, "n_envs": 4, "vec_env": "batched", "n_steps": 16, "n_timesteps": 128, "residual": {"base": None, "scale": 1.0},
           "env_kwargs": SMALL}
     del hp["eval"]
+    t0 = time.perf_counter()
     res = train_speed.run_case(ENV_ID, hp, "ppo")
+    outer = time.perf_counter() - t0
     assert res["steps"] == 128
     assert 0.0 < res["env_share"] < 1.0 and 0.0 < res["env_cpu_share"] < 1.0
-    assert res["steps_per_s"] == pytest.approx(res["steps"] / res["wall_s"])
+    # the timed interval is the training alone, within the call (building the env and the model is
+    # left out), so its rate beats the call's
+    assert 0.0 < res["wall_s"] < outer and res["steps_per_s"] > res["steps"] / outer
+    # the env steps counted by the timing wrapper are the steps trained: its rate on the env's own
+    # CPU time beats the training's on all of it
+    assert res["env_steps_per_cpu_s"] > res["steps_per_cpu_s"]
 
 
 def test_overrides():
