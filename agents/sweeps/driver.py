@@ -13,7 +13,9 @@ import sys
 import time
 
 from .description import SWEEP_METRICS, load_sweep, set_dotted
-from .results import STATE_FILE, TRIAL_FILE, copy_best, fmt, rank_rows, read_json, trial_error, trial_row, write_json, write_tables
+from .results import (
+    BEST_DIR, STATE_FILE, TRIAL_FILE, copy_best, fmt, rank_rows, read_json, remove_best, trial_error, trial_row, write_json, write_tables,
+)
 
 __all__ = ["RAY_MISSING", "REPO", "SweepError", "init_ray", "param_space", "run", "trial"]
 
@@ -369,7 +371,7 @@ def _report(results, spec, out, runs_dir):
     if best is not None:
         copy_best(best, next(res for row, res in pairs if row is best), spec, out)
     else:
-        shutil.rmtree(os.path.join(out, "best"), ignore_errors=True)
+        remove_best(out)
     return rows, best, table
 
 
@@ -398,7 +400,7 @@ def run(sweep, out=None, resume=False, overwrite=False, retry_errored=False, add
         print(table)
         if best is not None:
             print(f"best: trial {best['trial']} ({spec['metric']} {fmt(best[spec['metric']])}); model and settings in "
-                  f"{os.path.join(out, 'best')}")
+                  f"{os.path.join(out, BEST_DIR)}")
         if n_unf:
             print(f"{n_unf} trial(s) unfinished; continue with: python sweep.py {sweep if isinstance(sweep, str) else 'FILE'} "
                   f"--resume --out {out}", file=sys.stderr)

@@ -16,13 +16,17 @@ from agents.rundir import RunDirectory
 
 from .description import SWEEP_METRICS
 
-__all__ = ["STATE_FILE", "TRIAL_FILE", "columns", "copy_best", "error_message", "rank_rows", "read_json", "trial_error",
+__all__ = ["STATE_FILE", "TRIAL_FILE", "columns", "copy_best", "error_message", "rank_rows", "read_json", "remove_best", "trial_error",
            "trial_row", "write_json", "write_tables"]
 
 #: a trial's record of its attempts, in its run directory
 TRIAL_FILE = "sweep_trial.json"
 #: the sweep's own record in its ``--out``: the description and where Ray keeps the experiment
 STATE_FILE = "sweep.json"
+#: the tables of the sweep's ``--out``
+RESULTS_CSV, RESULTS_MD = "results.csv", "results.md"
+#: the best trial's run directory, copied into the sweep's ``--out``, and the sweep's record there
+BEST_DIR, BEST_RECORD = "best", "best.json"
 
 
 def write_json(path, doc):
@@ -130,7 +134,7 @@ def columns(spec):
 def write_tables(rows, spec, out, title):
     """``results.csv`` and ``results.md`` (titled ``title``) of the rows; returns the markdown."""
     cols = columns(spec)
-    write_csv(os.path.join(out, "results.csv"), cols, [["" if r.get(c) is None else r.get(c) for c in cols] for r in rows])
+    write_csv(os.path.join(out, RESULTS_CSV), cols, [["" if r.get(c) is None else r.get(c) for c in cols] for r in rows])
     cells = []
     for r in rows:
         row = []
@@ -141,17 +145,22 @@ def write_tables(rows, spec, out, title):
             row.append(fmt(v) if c not in ("trial", "status", "error") else str(v or ""))
         cells.append(row)
     table = markdown_table(cols, cells, title) + "\n"
-    with open(os.path.join(out, "results.md"), "w") as f:
+    with open(os.path.join(out, RESULTS_MD), "w") as f:
         f.write(table)
     return table
+
+
+def remove_best(out):
+    """Remove the sweep's ``best/`` (no trial succeeded)."""
+    shutil.rmtree(os.path.join(out, BEST_DIR), ignore_errors=True)
 
 
 def copy_best(best, result, spec, out):
     """Copy the best trial's run directory (or, from remote storage, its Ray checkpoint) to
     ``out/best`` and write ``best.json`` there (the trial, its metric, settings and the
     ``train.py`` command that repeats it); returns the directory, or None when it is not here."""
-    dest = os.path.join(out, "best")
-    shutil.rmtree(dest, ignore_errors=True)
+    dest = os.path.join(out, BEST_DIR)
+    remove_best(out)
     src = best.get("run_dir")
     if src and os.path.isdir(src):
         shutil.copytree(src, dest)
@@ -165,7 +174,7 @@ def copy_best(best, result, spec, out):
     hp_file = RunDirectory(dest).hyperparams_path  # the run's own, in the layout --hyperparams reads
     cmd = (f"python train.py --algo {spec['algo']} --env {spec['env_id']} --hyperparams {hp_file} --seed {best['seed']} "
            f"--timesteps {spec['timesteps']} --out runs/{best['trial']}")
-    write_json(os.path.join(dest, "best.json"), {
+    write_json(os.path.join(dest, BEST_RECORD), {
         "trial": best["trial"], "metric": spec["metric"], "mode": spec["mode"], "value": best[spec["metric"]],
         "seed": best["seed"], "settings": settings, "metrics": {k: best.get(k) for k in SWEEP_METRICS},
         "timesteps": best.get("timesteps"), "run_dir": src, "hyperparams": os.path.basename(hp_file), "train_command": cmd,
