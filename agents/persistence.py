@@ -8,6 +8,7 @@ write leaves the previous file.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import tempfile
@@ -19,6 +20,7 @@ __all__ = [
     "MissingFileError",
     "atomic_save",
     "atomic_write",
+    "deferred_interrupts",
     "load_model",
     "load_vecnormalize",
     "write_text",
@@ -90,6 +92,34 @@ def atomic_save(path, save):
         _discard(tmp)
         raise
     return path
+
+
+@contextlib.contextmanager
+def deferred_interrupts():
+    """Hold SIGINT and SIGTERM while the block runs (in the main thread; elsewhere a no-op), then
+    deliver them to the handlers they had: a Ctrl-C or ``kill`` during a save interrupts after
+    it.  (``torch.save`` writes through the file object's Python ``write``: a ``KeyboardInterrupt``
+    raised in there comes out as a ``RuntimeError`` of its zip writer.)"""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    signals = (signal.SIGINT, signal.SIGTERM)
+    old = {s: signal.getsignal(s) for s in signals}
+    for s in signals:
+        if old[s] is not None:  # None: a handler not installed from Python, left alone
+            signal.signal(s, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for s in signals:
+            if old[s] is not None:
+                signal.signal(s, old[s])
+        for s in dict.fromkeys(held):
+            signal.raise_signal(s)
 
 
 def write_text(path, text):

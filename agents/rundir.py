@@ -20,7 +20,9 @@ import math
 import os
 import shutil
 
-from .persistence import CorruptFileError, MissingFileError, atomic_save, atomic_write, load_model, load_vecnormalize, write_text
+from .persistence import (
+    CorruptFileError, MissingFileError, atomic_save, atomic_write, deferred_interrupts, load_model, load_vecnormalize, write_text,
+)
 
 __all__ = ["RunDirectory", "append_csv", "run_config"]
 
@@ -184,10 +186,12 @@ class RunDirectory:
 
     # -- the model ----------------------------------------------------------------------------
     def save_model(self, model, vecnorm=None):
-        """``model.zip`` (SB3 ``save``) and, with ``vecnorm``, ``vecnormalize.pkl`` (``VecNormalize.save``)."""
-        atomic_write(self.model_path, model.save)
-        if vecnorm is not None:
-            atomic_save(self.vecnormalize_path, vecnorm.save)
+        """``model.zip`` (SB3 ``save``) and, with ``vecnorm``, ``vecnormalize.pkl`` (``VecNormalize.save``);
+        an interrupt meanwhile comes after them."""
+        with deferred_interrupts():
+            atomic_write(self.model_path, model.save)
+            if vecnorm is not None:
+                atomic_save(self.vecnormalize_path, vecnorm.save)
 
     def model_files(self):
         """``(model, vecnormalize)``: the paths an agent loads from, ``model.zip`` and
@@ -217,7 +221,12 @@ class RunDirectory:
     def save_checkpoint(self, model, vecnorm=None, save_replay_buffer=False, keep=3, extra=None):
         """Write checkpoint ``checkpoints/ckpt_<num_timesteps>`` of ``model`` (and its
         normalization statistics, and for off-policy models optionally the replay buffer), then
-        make it the latest.  Keeps the ``keep`` newest checkpoints.  Returns the ``latest.json`` record."""
+        make it the latest.  Keeps the ``keep`` newest checkpoints.  An interrupt meanwhile comes
+        after it.  Returns the ``latest.json`` record."""
+        with deferred_interrupts():
+            return self._save_checkpoint(model, vecnorm, save_replay_buffer, keep, extra)
+
+    def _save_checkpoint(self, model, vecnorm, save_replay_buffer, keep, extra):
         d = self.checkpoint_dir
         os.makedirs(d, exist_ok=True)
         steps = int(model.num_timesteps)

@@ -439,3 +439,32 @@ def test_evaluate_builds_a_residual_agents_base_for_the_evaluation_env(tmp_path)
     res = evaluate(agent, ENV_ID, episodes=1, seed=0, env_kwargs={**kw, "dynamics": "nonlinear"})
     assert seen and seen[0][0] == "nonlinear" and seen[0][1] is not None  # the corrected base
     assert math.isfinite(res.summary["settling_time_s"])
+
+
+def test_an_interrupt_during_a_save_comes_after_it(tmp_path):
+    """Ctrl-C (or SIGTERM) while a checkpoint is written: the checkpoint completes and becomes the
+    latest, then the KeyboardInterrupt comes (inside ``torch.save``'s writer it would come out as
+    a RuntimeError of the zip writer, and the run would end without its interrupt path)."""
+    import signal
+
+    hp = agents.validate_hyperparams({**PPO_HP, "n_timesteps": 64, "residual": {"base": None}, "env_kwargs": SMALL}, "ppo")
+    venv = agents.make_vec_env(ENV_ID, hp, seed=0)
+    model = agents.make_agent("ppo", venv, hp, seed=0)
+    run = agents.RunDirectory(str(tmp_path / "run"))
+    run.write_run_files("ppo", ENV_ID, 0, hp)
+    save = model.save
+
+    def interrupted_save(f):
+        os.kill(os.getpid(), signal.SIGINT)
+        save(f)
+
+    model.save = interrupted_save
+    with pytest.raises(KeyboardInterrupt):
+        run.save_checkpoint(model, _vecnorm(model))
+    ck = run.latest_checkpoint()
+    assert ck["num_timesteps"] == 0 and agents.load(ck["model"]).num_timesteps == 0
+    with pytest.raises(KeyboardInterrupt):
+        run.save_model(model)
+    assert os.path.isfile(run.model_path)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    venv.close()
