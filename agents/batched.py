@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from scole_gym.envs.task import CurriculumAccess
 
-from .residual import _check_scale, make_base
+from .residual import _check_scale, base_name, make_base
 
 __all__ = ["BatchedVecEnv"]
 
@@ -82,7 +82,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         res = dict(residual or {})
         n_act = self.action_space.shape[0]
         self.base = None
-        if res.get("base") not in (None, "none"):
+        if base_name(res.get("base")) is not None:
             if self.task.n_maneuvers > 1:
                 raise ValueError(f"residual base={res['base']!r} with maneuver={env_kwargs.get('maneuver')!r}: the batched "
                                  "env runs one base for every copy, and a classical base is planned for one maneuver; "

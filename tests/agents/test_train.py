@@ -62,9 +62,9 @@ def _read_csv(path):
 
 
 def _vecnorm(model):
-    from agents.callbacks import _vecnormalize_of
+    from agents.callbacks import vecnormalize_of
 
-    return _vecnormalize_of(model)
+    return vecnormalize_of(model)
 
 
 def _expected_actions(model, vecnorm, base, scale, obs):
@@ -131,7 +131,7 @@ def test_ppo_save_load_predict_identical_and_normalization_round_trip(ppo_run):
     # the model zip path loads the same agent; so does the latest checkpoint (same step count)
     again = agents.load(os.path.join(out, "model.zip"))
     np.testing.assert_array_equal(again.predict(obs)[0], got_batch)
-    ck = agents.latest_checkpoint(out)
+    ck = agents.RunDirectory(out).latest_checkpoint()
     from_ckpt = agents.load(ck["model"])
     np.testing.assert_array_equal(from_ckpt.predict(obs)[0], got_batch)
     # the loaded agent runs in the shared evaluator on a plain env built from its env_kwargs
@@ -181,7 +181,7 @@ def test_sac_run_save_load_resume(tmp_path):
     obs = _obs_batch(SMALL, n=20)
     base = agents.make_base("lqr", agents.make_env(ENV_ID, SMALL))
     np.testing.assert_array_equal(agent.predict(obs)[0], _expected_actions(model, vn, base, 0.1, obs).astype(np.float32))
-    ck = agents.latest_checkpoint(out)
+    ck = agents.RunDirectory(out).latest_checkpoint()
     assert ck["replay_buffer"] and os.path.isfile(ck["replay_buffer"])
     res2 = train.run(["--resume", "--out", out, "--timesteps", "240", "--no-progress", "--no-plots", "--verbose", "0"])
     assert res2["num_timesteps"] == 240 > res["num_timesteps"]
@@ -203,7 +203,7 @@ def test_keyboard_interrupt_saves_a_checkpoint_then_resume(tmp_path):
     out = str(tmp_path / "int")
     with pytest.raises(KeyboardInterrupt):
         train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"], callbacks=[Interrupt()])
-    ck = agents.latest_checkpoint(out)
+    ck = agents.RunDirectory(out).latest_checkpoint()
     assert 100 <= ck["num_timesteps"] < 256
     assert agents.load(out).num_timesteps == ck["num_timesteps"]
     row = _read_csv(os.path.join(out, "train_log.csv"))[-1]
@@ -218,7 +218,7 @@ def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path, capsys):
     _, out, _ = ppo_run
     run2 = str(tmp_path / "corrupt")
     shutil.copytree(out, run2)
-    ck = agents.latest_checkpoint(run2)
+    ck = agents.RunDirectory(run2).latest_checkpoint()
     with open(ck["model"], "r+b") as f:  # truncate the checkpoint zip
         f.truncate(os.path.getsize(ck["model"]) // 2)
     with pytest.raises(CorruptFileError, match=ck["model"]):
@@ -237,7 +237,7 @@ def test_missing_and_corrupt_files_give_clear_errors(ppo_run, tmp_path, capsys):
     os.makedirs(missing)
     with pytest.raises(MissingFileError, match="latest.json"):
         train.run(["--resume", "--out", missing, "--no-progress", "--verbose", "0"]) if os.path.exists(
-            os.path.join(missing, "config.json")) else agents.latest_checkpoint(missing)
+            os.path.join(missing, "config.json")) else agents.RunDirectory(missing).latest_checkpoint()
     with pytest.raises(MissingFileError, match="config.json"):
         train.run(["--resume", "--out", missing, "--no-progress", "--verbose", "0"])
     with pytest.raises(MissingFileError, match="model.zip"):
@@ -410,7 +410,7 @@ def test_sigterm_saves_a_checkpoint(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted at" in err
     assert (out / "model.zip").exists()
-    ck = agents.latest_checkpoint(str(out))
+    ck = agents.RunDirectory(str(out)).latest_checkpoint()
     assert ck["num_timesteps"] >= 128 and agents.load(str(out)).num_timesteps == ck["num_timesteps"]
     assert _read_csv(str(out / "train_log.csv"))[-1]["interrupted"] == "True"
 
@@ -439,3 +439,32 @@ def test_evaluate_builds_a_residual_agents_base_for_the_evaluation_env(tmp_path)
     res = evaluate(agent, ENV_ID, episodes=1, seed=0, env_kwargs={**kw, "dynamics": "nonlinear"})
     assert seen and seen[0][0] == "nonlinear" and seen[0][1] is not None  # the corrected base
     assert math.isfinite(res.summary["settling_time_s"])
+
+
+def test_an_interrupt_during_a_save_comes_after_it(tmp_path):
+    """Ctrl-C (or SIGTERM) while a checkpoint is written: the checkpoint completes and becomes the
+    latest, then the KeyboardInterrupt comes (inside ``torch.save``'s writer it would come out as
+    a RuntimeError of the zip writer, and the run would end without its interrupt path)."""
+    import signal
+
+    hp = agents.validate_hyperparams({**PPO_HP, "n_timesteps": 64, "residual": {"base": None}, "env_kwargs": SMALL}, "ppo")
+    venv = agents.make_vec_env(ENV_ID, hp, seed=0)
+    model = agents.make_agent("ppo", venv, hp, seed=0)
+    run = agents.RunDirectory(str(tmp_path / "run"))
+    run.write_run_files("ppo", ENV_ID, 0, hp)
+    save = model.save
+
+    def interrupted_save(f):
+        os.kill(os.getpid(), signal.SIGINT)
+        save(f)
+
+    model.save = interrupted_save
+    with pytest.raises(KeyboardInterrupt):
+        run.save_checkpoint(model, _vecnorm(model))
+    ck = run.latest_checkpoint()
+    assert ck["num_timesteps"] == 0 and agents.load(ck["model"]).num_timesteps == 0
+    with pytest.raises(KeyboardInterrupt):
+        run.save_model(model)
+    assert os.path.isfile(run.model_path)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    venv.close()
