@@ -151,7 +151,7 @@ def test_bad_episodes(capsys):
 def test_agent_needs_only_its_interface_options():
     """A saved agent needs the options of its observation and action; the conditions it was
     trained under (dynamics, randomize, ...) give way to the evaluation's own."""
-    from agents.persistence import LoadedAgent
+    from agents.inference import LoadedAgent
 
     model = types.SimpleNamespace(action_space=types.SimpleNamespace(shape=(5,)), num_timesteps=0)
     env_kwargs = {"reference": "none", "n_modes": 10, "dynamics": "perturbation", "randomize": {"initial": 1.0},
