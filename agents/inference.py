@@ -65,8 +65,15 @@ class LoadedAgent:
         (:data:`scole_gym.controller_options.AGENT_INTERFACE_OPTIONS`); the others it was trained
         with are conditions of the training."""
         from scole_gym.controller_options import AGENT_INTERFACE_OPTIONS
+        from scole_gym.envs.maneuvers import distribution_interface
 
-        return {k: v for k, v in self.env_kwargs.items() if k in AGENT_INTERFACE_OPTIONS}
+        opts = {k: v for k, v in self.env_kwargs.items() if k in AGENT_INTERFACE_OPTIONS}
+        # trained on a maneuver distribution: its observation's target entries and time scale
+        # (the library's record length) go with it to a fixed maneuver inside the distribution
+        config = "lab" if "LabSlew" in self.env_id else "orbit"
+        for k, v in distribution_interface(config, self.env_kwargs).items():
+            opts.setdefault(k, v)
+        return opts
 
     @property
     def is_residual(self):

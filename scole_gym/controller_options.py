@@ -21,7 +21,8 @@ __all__ = ["AGENT_INTERFACE_OPTIONS", "TRAINING_ONLY_OPTIONS", "controller_env_k
 
 #: the env options of a saved agent that define its observation and action (the others it was
 #: trained with -- dynamics, randomize, terminate_on_settle, ... -- are evaluation conditions)
-AGENT_INTERFACE_OPTIONS = ("maneuver", "reference", "observation", "actuators", "n_modes", "control_dt", "max_time_s")
+AGENT_INTERFACE_OPTIONS = ("maneuver", "reference", "observation", "actuators", "n_modes", "control_dt", "max_time_s",
+                           "observe_target")
 #: the env options that are training devices: every evaluation drops them (it scores the problem itself)
 TRAINING_ONLY_OPTIONS = ("curriculum",)
 
@@ -48,6 +49,11 @@ def controller_env_kwargs(label, env_kwargs, required, source="--env-kwargs"):
     """
     merged = dict(env_kwargs or {})
     for key, val in dict(required or {}).items():
+        if key == "maneuver" and key in merged and _is_distribution(val):
+            # a controller made for a distribution flies any maneuver inside it (the one-point
+            # case of the distribution); one outside it is an error
+            _check_inside(label, val, merged[key], source)
+            continue
         if key in merged and not _same_option(merged[key], val):
             raise ValueError(
                 f"controller {label!r} needs the env option {key}={val!r}, but {source} sets {key}={merged[key]!r}; "
@@ -55,6 +61,36 @@ def controller_env_kwargs(label, env_kwargs, required, source="--env-kwargs"):
             )
         merged[key] = val
     return merged
+
+
+def _is_distribution(maneuver):
+    return isinstance(maneuver, (dict, list)) and not _is_pair(maneuver)
+
+
+def _is_pair(maneuver):
+    from .envs.maneuvers import _pair
+
+    return _pair(maneuver) is not None
+
+
+def _check_inside(label, trained, given, source):
+    """``given`` (a maneuver option) lies inside the distribution ``trained``: each of its
+    maneuvers (a fixed one, a list's, a distribution's angle range and axis) is one
+    ``trained`` contains; else ValueError naming both."""
+    from .envs.maneuvers import maneuver_set
+
+    dist, want = maneuver_set(trained), maneuver_set(given)
+    if want.angle_range is not None and dist.angle_range is not None:
+        lo, hi = want.angle_range
+        inside = (dist.angle_range[0] - 1e-9 <= lo and hi <= dist.angle_range[1] + 1e-9
+                  and (dist.axis == "random" or want.axis == dist.axis))
+    else:
+        inside = all(dist.contains(m) for m in want.maneuvers)
+    if not inside:
+        raise ValueError(
+            f"controller {label!r} was made for maneuver={trained!r}, but {source} sets maneuver={given!r}, which lies "
+            f"outside it; allowed: a maneuver inside that distribution (a fixed one, or a narrower distribution)"
+        )
 
 
 def _same_option(a, b):

@@ -218,3 +218,31 @@ def _distribution(spec):
     items = tuple((tuple(a.tolist()), float(t)) for a, t in zip(axes, angles))
     canon = {"axis": axis if axis == "random" else list(axis), "angle_deg": lo if lo == hi else [lo, hi], "n": n, "seed": seed}
     return ManeuverSet(spec=canon, maneuvers=items, distribution=True, axis=axis, angle_range=(lo, hi))
+
+
+def distribution_interface(config, env_kwargs):
+    """The interface options a controller made on ``config``'s env (``"orbit"`` or ``"lab"``) with
+    ``env_kwargs`` keeps when it flies a fixed maneuver inside its maneuver distribution:
+    ``observe_target`` (its observation's target entries) and ``max_time_s`` (the library's
+    record length, the scale of the observation's time entry); ``{}`` for a fixed maneuver."""
+    from ..physics import make_model
+    from .problem import EXTRA_TIME_S
+
+    kwargs = dict(env_kwargs or {})
+    spec = kwargs.get("maneuver", "roll20")
+    if not _is_distribution_spec(spec):
+        return {}
+    ms = maneuver_set(spec)
+    observe = kwargs.get("observe_target")
+    out = {"observe_target": ms.distribution if observe is None else bool(observe)}
+    if kwargs.get("max_time_s") is not None:
+        out["max_time_s"] = float(kwargs["max_time_s"])
+    else:
+        model = make_model(config, n_modes=int(kwargs.get("n_modes", 10)), **dict(kwargs.get("model_overrides") or {}))
+        longest = max(model.maneuver(m).duration for m in ms.maneuvers)
+        out["max_time_s"] = float(math.ceil(longest + EXTRA_TIME_S[config]))
+    return out
+
+
+def _is_distribution_spec(spec):
+    return isinstance(spec, dict) or (isinstance(spec, (list, tuple)) and not isinstance(spec, str) and _pair(spec) is None)

@@ -34,6 +34,8 @@ from .options import (  # noqa: F401 (re-exported)
     check_curriculum,
     curriculum_band,
 )
+from ..physics.maneuver import Maneuver
+from .maneuvers import maneuver_info
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
 from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models  # noqa: F401 (re-exported)
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
@@ -220,7 +222,10 @@ class SlewTask:
                                     ).astype(np.float32)
         self._n_target = 3 if self.opts.observe_target else 0
         #: ``info["maneuver"]`` of each: ((x, y, z), angle_deg)
-        self._maneuver_info = [(tuple(np.asarray(p.target_maneuver.axis, float).tolist()), float(p.angle_deg)) for p in P]
+        if isinstance(self.opts.reference, Maneuver):  # (one maneuver: the reference's target)
+            self._maneuver_info = [maneuver_info((P[0].target_maneuver.axis, P[0].angle_deg))]
+        else:  # as the option gives them (a unit axis, the angle as given)
+            self._maneuver_info = [maneuver_info(m) for m in self.opts.maneuver_set.maneuvers]
         self._man_axes = np.array([a for a, _ in self._maneuver_info])
         self._man_angles = np.array([t for _, t in self._maneuver_info])
         dyn = model.dynamics
