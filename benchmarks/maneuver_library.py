@@ -10,7 +10,7 @@ with a maneuver per copy against the one-maneuver batched env.
 * memory: the bytes of one maneuver's perturbation maps (Phi, Gamma, c) and of what a single env
   and a batched env keep per maneuver besides (the fused step maps, the per-step tables).
 * reset: the single env's ``reset()`` on the distribution (a draw from the library) against the
-  one-maneuver env's, best of ``--rounds`` rounds of 2,000.
+  one-maneuver env's, with and without a seed, best of ``--rounds`` rounds of 2,000.
 * batched: steps/s of ``num_envs`` copies of the native vector env, every copy on the one
   maneuver (roll20 at the distribution's largest angle about x) against every copy on its own
   maneuver of the library, timed in alternation (``--rounds`` rounds of ``--steps`` steps; the
@@ -92,17 +92,20 @@ def memory(config, spec, n_modes):
 
 
 def resets(config, spec, n_modes, rounds):
+    """us per ``reset()`` (best of ``rounds`` rounds of 2,000): with a new seed each time (which
+    makes the generator: part of the cost) and without (the episode's generator continues)."""
     out = {}
     for name, man in (("distribution", spec), ("one maneuver", "roll20")):
         env = gym.make(IDS[config], maneuver=man, n_modes=n_modes)
         env.reset(seed=0)
-        best = float("inf")
-        for r in range(rounds):
-            t0 = time.perf_counter()
-            for i in range(2000):
-                env.reset(seed=i)
-            best = min(best, (time.perf_counter() - t0) / 2000)
-        out[name] = best * 1e6
+        for seeded in (True, False):
+            best = float("inf")
+            for _ in range(rounds):
+                t0 = time.perf_counter()
+                for i in range(2000):
+                    env.reset(seed=i) if seeded else env.reset()
+                best = min(best, (time.perf_counter() - t0) / 2000)
+            out[(name, seeded)] = best * 1e6
     return out
 
 
@@ -153,7 +156,8 @@ def main(argv=None):
           f"batched env's step maps {mem['batched_maps_bytes'] / mib:.2f} MiB plus the gather's stacked copy "
           f"{mem['batched_gather_bytes'] / mib:.2f} MiB")
     r = resets(args.config, spec, args.n_modes, args.rounds)
-    print(f"  single env reset(): distribution {r['distribution']:.1f} us, one maneuver {r['one maneuver']:.1f} us")
+    print(f"  single env reset() with a seed: distribution {r[('distribution', True)]:.1f} us, one maneuver "
+          f"{r[('one maneuver', True)]:.1f} us; without: {r[('distribution', False)]:.1f} us, {r[('one maneuver', False)]:.1f} us")
     rates, ratio, distinct = batched(args.config, spec, args.n_modes, args.num_envs, args.steps, args.rounds)
     print(f"  batched env, {args.num_envs} copies ({distinct} distinct maneuvers): one maneuver {rates['one maneuver']:,.0f} steps/s, "
           f"per-copy maneuvers {rates['per-copy maneuvers']:,.0f} steps/s; ratio {rates['per-copy maneuvers'] / rates['one maneuver']:.3f} "

@@ -47,6 +47,7 @@ class PerturbationSim:
         self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
         self._MT = None
         self._stacked = None
+        self._groups = None
 
     @property
     def x(self):
@@ -61,6 +62,11 @@ class PerturbationSim:
         m = self.m_idx
         m0 = int(m[0])
         m0 = m0 if len(m) == 1 or bool((m == m0).all()) else None
+        self._groups = None
+        if m0 is None:  # the copies of each maneuver, for one product per maneuver in lockstep
+            order = np.argsort(m, kind="stable")
+            cuts = np.flatnonzero(np.diff(m[order])) + 1
+            self._groups = [(int(m[g[0]]), g) for g in np.split(order, cuts)]
         if m0 != self._m0:
             self._m0 = m0
             self._MT = None
@@ -76,8 +82,17 @@ class PerturbationSim:
     def step(self, du):
         aug = self._aug
         aug[:, 1:6] = du
-        if self._m0 is None:  # copies on different maneuvers: each gathers its own map
-            if self._stacked is None:
+        if self._m0 is None:  # copies on different maneuvers
+            k0 = int(self.k[0])
+            if bool((self.k == k0).all()):  # in lockstep: one product per maneuver, on its copies
+                nxt = np.empty((aug.shape[0], self.n_x))
+                for m, idx in self._groups:
+                    M = self._Ms[m]
+                    nxt[idx] = aug[idx] @ M[min(k0, len(M) - 1)].T
+                aug[:, 6:] = nxt
+                self.k += 1
+                return
+            if self._stacked is None:  # else each copy gathers its own map
                 K = min(len(M) for M in self._Ms)
                 self._stacked = np.stack([M[:K] for M in self._Ms])
             kk = np.minimum(self.k, self._stacked.shape[1] - 1)

@@ -521,7 +521,7 @@ class SlewTask:
         for i in np.atleast_1d(idx):
             rng = rngs[i]
             if M > 1:  # the episode's maneuver, uniform over the library (a fixed one draws nothing)
-                self.m_idx[i] = rng.integers(M)
+                self.m_idx[i] = int(rng.random() * M)
             if self.curriculum is not None:
                 self._begin_episode(i)
             self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
@@ -540,7 +540,12 @@ class SlewTask:
         every copy flies it, the simulators', and the fast path's rows."""
         m = self.m_idx
         m0 = int(m[0])
-        self._m0 = m0 if len(m) == 1 or bool((m == m0).all()) else None
+        if len(m) == 1:
+            if m0 == self._m0:  # the single env on the same maneuver again: nothing to change
+                return
+            self._m0 = m0
+        else:
+            self._m0 = m0 if bool((m == m0).all()) else None
         for sim in self.sims:
             sim.select()
         if self.fast_path and m0 != self._fast_m:
