@@ -240,3 +240,25 @@ def test_the_cache_can_be_turned_off(tmp_path, monkeypatch):
     mans = [model.maneuver(((0.0, 1.0, 0.0), 6.0)), model.maneuver(((0.0, 1.0, 1.0), 6.0))]
     perturbation_models(model, mans, 0.05, 1.0, workers=1, progress=False)
     assert not list(tmp_path.iterdir())
+
+
+def test_lower_bounds_bound_the_episode_maneuver():
+    """After a reset, ``lower_bounds(env)`` of a distribution env is that of the episode's own
+    maneuver: the same as a fixed-maneuver env of it gives (on the library's record)."""
+    from scole_gym import bounds
+
+    kw = {"n_modes": 2, "reference": "none", "actuators": "shuttle"}
+    env = gym.make(ENV_ID, maneuver=[((1.0, 0.0, 0.0), 4.0), ((0.0, 1.0, 0.0), 3.0)], **kw)
+    seen = set()
+    for seed in range(8):
+        _, info = env.reset(seed=seed)
+        if info["maneuver"] in seen:
+            continue
+        seen.add(info["maneuver"])
+        b = bounds.lower_bounds(env)
+        fixed = gym.make(ENV_ID, maneuver=info["maneuver"], max_time_s=env.unwrapped.max_time_s, **kw)
+        want = bounds.lower_bounds(fixed)
+        assert math.isfinite(b["flexible_min_time_s"]) and math.isfinite(b["rigid_min_time_s"])
+        assert b["flexible_min_time_s"] == pytest.approx(want["flexible_min_time_s"], abs=1e-9)
+        assert b["rigid_min_time_s"] == pytest.approx(want["rigid_min_time_s"], abs=1e-9)
+    assert len(seen) >= 2
