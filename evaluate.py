@@ -96,13 +96,13 @@ def resolve_env_id(env):
 
 
 def parse_env_kwargs(text):
+    """``--env-kwargs`` as a dict (``scole_gym.envs.options.parse_env_kwargs``), a user error otherwise."""
+    from scole_gym.envs.options import parse_env_kwargs as parse
+
     try:
-        kwargs = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise UserError(f"--env-kwargs is not valid JSON ({exc}): {text!r}") from None
-    if not isinstance(kwargs, dict):
-        raise UserError(f"--env-kwargs must be a JSON object (a dict of env options), got {text!r}")
-    return kwargs
+        return parse(text)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
 
 
 def baseline_names():

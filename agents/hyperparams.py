@@ -24,6 +24,7 @@ import os
 import yaml
 
 from scole_gym.envs import resolve_env_id
+from scole_gym.envs.options import parse_env_kwargs  # noqa: F401  (re-exported: train.py reads it here)
 
 __all__ = [
     "AGENT_KEYS",
@@ -320,15 +321,6 @@ def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, ch
     return hp
 
 
-def parse_env_kwargs(text, flag="--env-kwargs"):
-    """The env options of a command-line JSON object ``text``; ``ValueError`` naming ``flag``."""
-    try:
-        kwargs = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{flag} is not valid JSON: {exc}") from None
-    if not isinstance(kwargs, dict):
-        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
-    return kwargs
 
 
 def _check_clone(hp, algo, source):

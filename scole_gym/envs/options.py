@@ -48,6 +48,20 @@ def as_action(action, shape):
     return a
 
 
+def parse_env_kwargs(text, flag="--env-kwargs"):
+    """The env options of a command-line JSON object ``text`` (``train.py``'s and ``evaluate.py``'s
+    ``--env-kwargs``); ``ValueError`` naming ``flag`` and the text."""
+    import json
+
+    try:
+        kwargs = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{flag} is not valid JSON ({exc}): {text!r}") from None
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{flag} must be a JSON object (a dict of env options), got {text!r}")
+    return kwargs
+
+
 def _fail(name, value, allowed):
     raise ValueError(f"{name}={value!r} is not allowed; allowed: {allowed}")
 

@@ -184,8 +184,7 @@ class PerturbationSim:
         if "bufs" in state:  # fused: the views are made again on the copy's arrays
             for key in self._VIEWS:
                 state.pop(key, None)
-        else:
-            state.pop("_stacked", None)
+        else:  # the gather's stacked copy of the maps is made again on first use
             state["_stacked"] = None
         return state
 
