@@ -161,6 +161,44 @@ def _bending_stiffness(ei, le):
     )
 
 
+def _element_points(e, le, dofs, sign_x, ndof, mass_per_length, torsional_inertia_per_length):
+    """The Gauss points of element ``e`` as lumped mass points: ``(mass, position, phi (3, ndof),
+    rotary inertia (3, 3), psi (3, ndof))`` each, the shape functions Hermite in bending (``ix``:
+    ux and theta_y, ``iy``: uy and theta_x) and linear in torsion (``it``), -1 for the clamped root."""
+    ix, iy, it = dofs
+    for xg, wg in zip(_GAUSS_X, _GAUSS_W):
+        n, dn = _hermite(xg, le)
+        s = (e + xg) * le
+        phi = np.zeros((3, ndof))
+        psi = np.zeros((3, ndof))
+        for k in range(4):
+            if ix[k] >= 0:
+                phi[0, ix[k]] += sign_x[k] * n[k]
+                psi[1, ix[k]] += -sign_x[k] * dn[k]  # theta_y = -ux'
+            if iy[k] >= 0:
+                phi[1, iy[k]] += n[k]
+                psi[0, iy[k]] += dn[k]  # theta_x = uy'
+        for k, lk in enumerate((1.0 - xg, xg)):
+            if it[k] >= 0:
+                psi[2, it[k]] += lk
+        # thin-tube cross-section: polar inertia rho*Ip about the mast axis, half of it about
+        # each bending axis (Rayleigh-beam rotary inertia; negligible but regularizing)
+        yield (mass_per_length * le * wg, [0.0, 0.0, -s], phi, torsional_inertia_per_length * le * wg * np.diag([0.5, 0.5, 1.0]),
+               psi)
+
+
+def _tip_shapes(tip, ndof):
+    """(phi, psi) of the tip node (its dofs ``tip``): displacement and rotation, (3, ndof) each."""
+    phi_tip = np.zeros((3, ndof))
+    psi_tip = np.zeros((3, ndof))
+    phi_tip[0, tip[0]] = 1.0
+    phi_tip[1, tip[2]] = 1.0
+    psi_tip[0, tip[3]] = 1.0
+    psi_tip[1, tip[1]] = 1.0
+    psi_tip[2, tip[4]] = 1.0
+    return phi_tip, psi_tip
+
+
 def discretize_appendage(
     *,
     length,
@@ -214,37 +252,15 @@ def discretize_appendage(
         scatter(K, ix, sign_x[:, None] * kb_x * sign_x[None, :])
         scatter(K, iy, kb_y)
         scatter(K, it, kt)
-        for xg, wg in zip(_GAUSS_X, _GAUSS_W):
-            n, dn = _hermite(xg, le)
-            s = (e + xg) * le
-            phi = np.zeros((3, ndof))
-            psi = np.zeros((3, ndof))
-            for k in range(4):
-                if ix[k] >= 0:
-                    phi[0, ix[k]] += sign_x[k] * n[k]
-                    psi[1, ix[k]] += -sign_x[k] * dn[k]  # theta_y = -ux'
-                if iy[k] >= 0:
-                    phi[1, iy[k]] += n[k]
-                    psi[0, iy[k]] += dn[k]  # theta_x = uy'
-            for k, lk in enumerate((1.0 - xg, xg)):
-                if it[k] >= 0:
-                    psi[2, it[k]] += lk
-            masses.append(mass_per_length * le * wg)
-            positions.append([0.0, 0.0, -s])
+        for mass, position, phi, inertia, psi in _element_points(e, le, (ix, iy, it), sign_x, ndof, mass_per_length,
+                                                                 torsional_inertia_per_length):
+            masses.append(mass)
+            positions.append(position)
             phis.append(phi)
-            # thin-tube cross-section: polar inertia rho*Ip about the mast axis, half of it about
-            # each bending axis (Rayleigh-beam rotary inertia; negligible but regularizing)
-            inertias.append(torsional_inertia_per_length * le * wg * np.diag([0.5, 0.5, 1.0]))
+            inertias.append(inertia)
             psis.append(psi)
 
-    tip = node_dofs(ne)
-    phi_tip = np.zeros((3, ndof))
-    psi_tip = np.zeros((3, ndof))
-    phi_tip[0, tip[0]] = 1.0
-    phi_tip[1, tip[2]] = 1.0
-    psi_tip[0, tip[3]] = 1.0
-    psi_tip[1, tip[1]] = 1.0
-    psi_tip[2, tip[4]] = 1.0
+    phi_tip, psi_tip = _tip_shapes(node_dofs(ne), ndof)
     tip_position = np.array([0.0, 0.0, -length])
     refl_position = tip_position + tip_offset
     refl_phi = phi_tip - skew(tip_offset) @ psi_tip  # u_R = u_tip + theta_tip x r
