@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from scole_gym.envs.task import CurriculumAccess
 
-from .residual import _check_scale, base_name, make_base
+from .residual import _check_scale, base_name, make_base, residual_action
 
 __all__ = ["BatchedVecEnv"]
 
@@ -180,11 +180,8 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         expected = (self.num_envs,) + self.action_space.shape
         if a.shape != expected:
             raise ValueError(f"actions have shape {a.shape}; expected {expected}")
-        a = np.clip(a, -1.0, 1.0)
-        if self.base is None:
-            return a * self.scale if not np.all(self.scale == 1.0) else a
-        base, _ = self.base.predict(self._obs, deterministic=True)
-        return np.clip(base + self.scale * a, -1.0, 1.0)
+        base = None if self.base is None else self.base.predict(self._obs, deterministic=True)[0]
+        return residual_action(base, a, self.scale)
 
     def _reset_base(self, idx):
         """Reset the base for the copies in ``idx``: the residual bases (:data:`agents.residual.BASES`)

@@ -78,7 +78,9 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     transform = hyperparams.get("observation_transform", "asinh")
     is_ars = "n_delta" in hyperparams
     if is_ars:
-        need = 2 * int(hyperparams["n_delta"]) * int(hyperparams.get("n_eval_episodes", 1))
+        from .ars import BatchedARS
+
+        need = BatchedARS.n_envs_for(hyperparams["n_delta"], hyperparams.get("n_eval_episodes", 1))
         if n != need:
             raise ValueError(f"n_envs={n} is not allowed for ARS: it needs 2 * n_delta * n_eval_episodes = {need} copies")
         normalize = False

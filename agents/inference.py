@@ -126,13 +126,12 @@ class LoadedAgent:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
-        a = np.clip(self.policy_action(obs, deterministic=deterministic), -1.0, 1.0)
-        if self.is_residual:
-            base, _ = self.base.predict(obs, deterministic=True)
-            a = np.clip(np.asarray(base, dtype=np.float32) + self._scale * a, -1.0, 1.0)
-        elif not np.all(self._scale == 1.0):  # a pure agent with a reduced authority (agents.factory.make_env)
-            a = self._scale * a
-        return a.astype(np.float32), state
+        from .residual import residual_action
+
+        a = self.policy_action(obs, deterministic=deterministic)
+        # a pure agent of reduced authority is a residual over zero (agents.factory.make_env)
+        base = self.base.predict(obs, deterministic=True)[0] if self.is_residual else None
+        return residual_action(base, a, self._scale), state
 
     def __repr__(self):
         return (

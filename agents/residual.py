@@ -75,6 +75,17 @@ class ZeroController:
         pass
 
 
+def residual_action(base, action, scale):
+    """The applied action of a residual policy, the one rule of every path (the wrapper, the
+    batched env, a loaded agent): ``clip(base + scale * clip(a, -1, 1), -1, 1)``; with no base
+    (``base=None``) ``scale * clip(a, -1, 1)``, a pure policy of authority ``scale``. float32, as
+    the action space is; rows of a batch alike."""
+    a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+    if base is None:
+        return a if np.all(scale == 1.0) else (scale * a).astype(np.float32)
+    return np.clip(np.asarray(base, dtype=np.float32) + scale * a, -1.0, 1.0).astype(np.float32)
+
+
 def _check_scale(scale, n_act):
     s = np.asarray(scale, dtype=np.float64)
     if s.ndim > 1 or (s.ndim == 1 and s.shape != (n_act,)):
@@ -137,9 +148,8 @@ class ResidualWrapper(gym.Wrapper):
         return np.asarray(act, dtype=np.float32)
 
     def combine(self, base_action, action):
-        """clip(base_action + scale * clip(action, -1, 1), -1, 1)."""
-        a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
-        return np.clip(base_action + self.scale * a, -1.0, 1.0).astype(np.float32)
+        """clip(base_action + scale * clip(action, -1, 1), -1, 1) (:func:`residual_action`)."""
+        return residual_action(base_action, action, self.scale)
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
