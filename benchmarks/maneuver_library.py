@@ -79,7 +79,9 @@ def build_and_load(config, n, n_modes):
 
 
 def memory(config, spec, n_modes):
-    single = gym.make(IDS[config], maneuver=spec, n_modes=n_modes).unwrapped.task
+    env = gym.make(IDS[config], maneuver=spec, n_modes=n_modes)
+    env.reset(seed=0)  # the fast step (and its fused maps) is made at the first reset
+    single = env.unwrapped.task
     sim = single.sim
     fused = _nbytes(*sim._Gs) / len(sim._Gs)
     tables = _nbytes(single._du_lo, single._du_hi, single._u0_start, single._C0, single._om0, single._tgt, single._C0_rel,

@@ -2,7 +2,7 @@
 
 :class:`SlewReward` holds the per-step factors; its methods take either numpy arrays of shape
 ``(n_envs,)`` (the batched :meth:`SlewTask.measure <scole_gym.envs.task.SlewTask.measure>`) or
-Python scalars (the single-environment fast path ``SlewTask.step_one``), and give the same
+Python scalars (the single-environment fast step, :mod:`scole_gym.envs.fast_step`), and give the same
 numbers for both: only ``+``, ``*``, ``&``, ``|`` and comparisons are used, and the logarithm is passed
 in (``numpy.log1p`` for arrays, ``math.log1p``, the default, for floats).
 

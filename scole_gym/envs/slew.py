@@ -8,10 +8,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .task import (
-    DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, CurriculumAccess, SlewTask, TaskOptions, as_action,
-    info_of_first,
-)
+from .curriculum import CurriculumAccess
+from .fast_step import FastStepper
+from .observation import info_of_first
+from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions, as_action
 
 _DOC = """
     ## Description
@@ -216,21 +216,17 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         self.observation_space = spaces.Box(-10.0, 10.0, (self.task.obs_dim,), np.float32)
         self._rngs = None
         self._window = None
-        self._last = None
         self._needs_reset = True
-        self._step_one = self.task.step_one
+        #: the step: a :class:`~scole_gym.envs.fast_step.FastStepper` where it applies, else a
+        #: :class:`BatchedStepper`; chosen at the first reset, once the structural variants are
+        #: built (one set before, a BatchedStepper for example, is kept)
+        self.stepper = None
 
     def __getstate__(self):
-        # a display window does not travel (the copy opens its own); the bound fast step is
-        # bound again to the copy's task
+        # a display window does not travel (the copy opens its own)
         state = self.__dict__.copy()
         state["_window"] = None
-        state.pop("_step_one", None)
         return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._step_one = self.task.step_one
 
     @property
     def control_dt(self):
@@ -255,17 +251,13 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")
         self._rngs = [self.np_random]
-        self.task.ensure_variants()
-        self.task.reset(np.array([0]), self._rngs)
+        task = self.task
+        task.ensure_variants()
+        if self.stepper is None:
+            self.stepper = FastStepper(task) if FastStepper.applies(task) else BatchedStepper(task)
+        task.reset(np.array([0]), self._rngs)
         self._needs_reset = False
-        record = self._step_one(None)  # the fast path's record of the state as it is
-        if record is not None:
-            self._last = None
-            obs, info = record[0], record[4]
-        else:
-            m = self.task.measure(np.zeros((1, 5)), update=False)
-            self._last = m
-            obs, info = self.task.observe(m, self._rngs)[0], info_of_first(m)
+        obs, info = self.stepper.reset(self._rngs)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -273,24 +265,11 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        fast = self._step_one(action)
-        if fast is not None:
-            self._last = None  # the batched record is built on demand (render)
-            self._needs_reset = fast[2] or fast[3]
-            if self.render_mode == "human":
-                self.render()
-            return fast
-        m = self.task.step(as_action(action, self.action_space.shape)[None, :])
-        self._last = m
-        obs = self.task.observe(m, self._rngs)[0]
-        settled = bool(m["newly_settled"][0]) and self.task.opts.terminate_on_settle
-        diverged = bool(m["diverged"][0])
-        terminated = settled or diverged
-        truncated = bool((not terminated) and self.task.sim.k[0] >= self.task.max_steps)
-        self._needs_reset = terminated or truncated
+        out = self.stepper.step(action)
+        self._needs_reset = out[2] or out[3]
         if self.render_mode == "human":
             self.render()
-        return obs, float(m["reward"][0]), terminated, truncated, info_of_first(m)
+        return out
 
     # ---- rendering --------------------------------------------------------------------------
     def render(self):
@@ -311,10 +290,9 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         task, model = self.task, self.model
         if self._rngs is None:
             raise RuntimeError("call reset() before render()")
-        if self._last is None:  # after fast-path steps (the last one too), measure the current state
-            self._last = task.measure(task.last_du, update=False)
-        x = self._last["x"][0]
-        t = float(self._last["time_s"][0])
+        last = self.stepper.record()
+        x = last["x"][0]
+        t = float(last["time_s"][0])
         C, zeta, _ = _configuration(task, x, t)
         ex = self.render_exaggeration
         mm = model.full_mass_model
@@ -335,7 +313,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         half = np.array([max(p.mast_length * 0.47, 0.1), max(p.mast_length * 0.30, 0.05), max(p.mast_length * 0.06, 0.02)])
         return render_frame(
             pts_body @ R.T, R @ refl_body, los, task.target_los, R, half, ex,
-            time_s=t, pointing_error_deg=float(self._last["pointing_error_deg"][0]),
+            time_s=t, pointing_error_deg=float(last["pointing_error_deg"][0]),
         )
 
     def close(self):
@@ -347,6 +325,38 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
             except Exception:  # noqa: BLE001 - closing a display must never raise
                 pass
             self._window = None
+
+
+class BatchedStepper:
+    """The single env's step by the batched path (``task.step`` + ``task.measure`` +
+    ``task.observe``), where :class:`~scole_gym.envs.fast_step.FastStepper` does not apply
+    (sensors, structural variants); the same interface."""
+
+    def __init__(self, task):
+        self.task = task
+        self._rngs = None
+        self._last = None
+
+    def reset(self, rngs):
+        """The reset's ``(obs, info)``, after ``task.reset`` (``rngs``: the env's generators,
+        for the sensor noise)."""
+        self._rngs = rngs
+        m = self._last = self.task.measure(np.zeros((1, 5)), update=False)
+        return self.task.observe(m, rngs)[0], info_of_first(m)
+
+    def step(self, action):
+        task = self.task
+        m = self._last = task.step(as_action(action, (len(task.act_idx),))[None, :])
+        obs = task.observe(m, self._rngs)[0]
+        settled = bool(m["newly_settled"][0]) and task.opts.terminate_on_settle
+        diverged = bool(m["diverged"][0])
+        terminated = settled or diverged
+        truncated = bool((not terminated) and task.sim.k[0] >= task.max_steps)
+        return obs, float(m["reward"][0]), terminated, truncated, info_of_first(m)
+
+    def record(self):
+        """The batched record of the last step or reset."""
+        return self._last
 
 
 def _configuration(task, x, t):

@@ -19,7 +19,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .task import CurriculumAccess, SlewTask, TaskOptions
+from .curriculum import CurriculumAccess
+from .task import SlewTask, TaskOptions
 
 
 class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):

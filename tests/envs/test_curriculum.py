@@ -12,6 +12,7 @@ import pytest
 
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs import OrbitSlewEnv, OrbitSlewVectorEnv
+from scole_gym.envs.slew import BatchedStepper
 
 ENV_ID = "scole_gym/OrbitSlew-v0"
 FAST = {"maneuver": "roll20", "n_modes": 3, "max_time_s": 6.0}
@@ -327,7 +328,7 @@ def test_fast_and_batched_paths_agree_with_a_curriculum():
     cur = {"tolerance_deg": 1.0, "initial": 0.5, "steps": 40, "stages": 4}
     fast = OrbitSlewEnv(curriculum=cur, randomize=RND, **HOLD)
     slow = OrbitSlewEnv(curriculum=cur, randomize=RND, **HOLD)
-    slow.task.fast_path = False  # step_one returns None: the env takes the batched path
+    slow.stepper = BatchedStepper(slow.task)  # the batched path
     np.testing.assert_array_equal(fast.reset(seed=8)[0], slow.reset(seed=8)[0])
     rng = np.random.default_rng(1)
     seen = set()

@@ -9,6 +9,8 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs import LabSlewEnv, LabSlewVectorEnv, OrbitSlewEnv, OrbitSlewVectorEnv
+from scole_gym.envs.fast_step import FastStepper
+from scole_gym.envs.slew import BatchedStepper
 from scole_gym.envs.task import TOLERANCE_DEG
 
 ENVS = {"orbit": (OrbitSlewEnv, OrbitSlewVectorEnv), "lab": (LabSlewEnv, LabSlewVectorEnv)}
@@ -107,7 +109,7 @@ def test_batched_equals_single(config, dynamics):
      ("lab", "perturbation", "bang-bang", "hold")],
 )
 def test_single_env_fast_path_equals_the_batched_path(config, dynamics, reference, maneuver):
-    """The single env's scalar step (SlewTask.step_one) returns what the batched path
+    """The single env's scalar step (FastStepper) returns what the batched path
     (step + measure + observe) does: observation, reward, flags and every info entry, over a
     whole episode with saturating actions, through a reset (whose record the fast path makes
     too); the info arrays are the caller's.
@@ -115,7 +117,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
     kw = dict(n_modes=3, max_time_s=1.5, control_dt=0.05, randomize={"initial": 3.0}, dynamics=dynamics,
               reference=reference, maneuver=maneuver)
     fast, slow = ENVS[config][0](**kw), ENVS[config][0](**kw)
-    slow.task.fast_path = False  # step_one returns None: the env takes the batched path
+    slow.stepper = BatchedStepper(slow.task)  # the batched path
     rng = np.random.default_rng(3)
     kept = []
 
@@ -155,7 +157,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
     for fb, fb0, cmd, cmd0 in kept:
         np.testing.assert_array_equal(fb, fb0)
         np.testing.assert_array_equal(cmd, cmd0)
-    assert fast.task.fast_path and not slow.task.fast_path
+    assert isinstance(fast.stepper, FastStepper) and isinstance(slow.stepper, BatchedStepper)
     if maneuver == "hold" and config == "lab":
         assert len(fast.task.sim._G) == 1 < fast.task.max_steps
 
@@ -165,7 +167,7 @@ def test_initial_only_randomization_builds_no_variants_and_keeps_the_draws():
     nominal), but each reset still draws the variant index first: the same streams as before."""
     env = OrbitSlewEnv(randomize={"initial": 2.0}, n_modes=3)
     env.reset(seed=11)
-    assert len(env.task.sims) == 1 and env.task.fast_path
+    assert len(env.task.sims) == 1 and isinstance(env.stepper, FastStepper)
     rng = np.random.default_rng(11)  # what gymnasium seeds np_random with
     for _ in range(3):
         assert 0 <= rng.integers(5) < 5  # the variant draw (n_variants 4 + the nominal)

@@ -15,6 +15,7 @@ import pytest
 import scole_gym
 from baselines import ENV_OPTIONS, make_baseline
 from scole_gym.envs import LabSlewEnv, OrbitSlewEnv
+from scole_gym.envs.slew import BatchedStepper
 from scole_gym.evaluation import evaluate
 from scole_gym.physics.rotation import cross, dcm, quat_from_axis_angle, rotvec_to_dcm
 
@@ -142,7 +143,7 @@ def test_perturbation_equilibrium_off_the_nominal_attitude():
     M(q)^-1 f about the sagging nominal).  The upright measure gave it 260 E_ref."""
     kw = dict(maneuver="roll20", n_modes=N_MODES, terminate_on_settle=False)
     env, slow = LabSlewEnv(**kw), LabSlewEnv(**kw)
-    slow.unwrapped.task.fast_path = False
+    slow.unwrapped.stepper = BatchedStepper(slow.unwrapped.task)
     task = env.unwrapped.task
     pm = task.sim.pm
     k = task.max_steps - 2

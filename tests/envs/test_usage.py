@@ -11,6 +11,7 @@ import pytest
 
 import scole_gym
 from scole_gym.envs import LabSlewEnv, LabSlewVectorEnv, OrbitSlewEnv, OrbitSlewVectorEnv
+from scole_gym.envs.slew import BatchedStepper
 
 ENVS = {"orbit": (OrbitSlewEnv, OrbitSlewVectorEnv), "lab": (LabSlewEnv, LabSlewVectorEnv)}
 SHORT = dict(n_modes=3, max_time_s=0.5, control_dt=0.05)
@@ -42,7 +43,7 @@ def test_render_after_the_step_that_ends_the_episode(config):
     of an env that took the batched path (which keeps its own record of the last step)."""
     fast = ENVS[config][0](render_mode="rgb_array", maneuver="hold", **SHORT)
     slow = ENVS[config][0](render_mode="rgb_array", maneuver="hold", **SHORT)
-    slow.task.fast_path = False
+    slow.stepper = BatchedStepper(slow.task)
     for env in (fast, slow):
         env.reset(seed=1)
     done, n = False, 0
@@ -253,7 +254,8 @@ def test_variant_seed_is_validated():
 )
 def test_wrong_actions_raise_naming_the_value_and_what_is_allowed(action, match, fast):
     env = OrbitSlewEnv(**SHORT)
-    env.task.fast_path = fast
+    if not fast:
+        env.stepper = BatchedStepper(env.task)
     env.reset(seed=0)
     with pytest.raises(ValueError, match=match):
         env.step(action)

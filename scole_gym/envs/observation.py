@@ -1,0 +1,134 @@
+"""The observation of a batch of slew episodes, and the sensors: functions of a
+:class:`~scole_gym.envs.task.SlewTask` (its constants and episode state) and a measurement record
+(:func:`scole_gym.envs.measure.measure`); :class:`SlewTask` binds them as its methods.
+
+An observation is ``asinh(value / scale) / asinh(1000)`` of the scaled state (reference
+"none": relative to the target) or of the 14 sensor readings, then two time entries (``t /
+max_time_s`` and the maneuver's phase) and, with ``observe_target``, the slew's rotation vector
+over pi.  :func:`info_of_first` is the single env's ``info`` of a batch record.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..physics.rotation import rotvec_from_dcm, rotvec_to_dcm
+
+
+def obs_dim(task):
+    """The observation's size: the state (n_x) or the sensors (14), two time entries and,
+    with ``observe_target``, the target's three."""
+    base = task.sim.n_x if task.opts.observation == "state" else 14
+    return base + 2 + task._n_target
+
+
+def observe(task, m, rngs=None):
+    """The observations (n_envs, obs_dim), float32, of the measurement record ``m``; sensor noise
+    from each env's generator in ``rngs`` (None: noise-free)."""
+    x = m["x"]
+    t = m["time_s"]
+    if task.opts.observation == "state":
+        if task.feedforward:
+            raw = m["z"]
+        else:
+            raw = relative_to_target(task, x.copy(), t) * task._inv_state_scale
+    else:
+        raw = sensors(task, x, t, rngs) / task.sensor_scale
+    d = raw.shape[1]
+    obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
+    big = np.abs(raw).max(initial=0.0) > 1e30
+    if big:
+        raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
+    np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision
+    obs[:, :d] *= np.float32(task._asinh_norm)
+    obs[:, d], obs[:, d + 1] = time_entries(task, t)
+    if task._n_target:  # the episode's target: the slew's rotation vector over pi
+        obs[:, d + 2 :] = task._target_obs[task.m_idx]
+    if big or bool(m["diverged"].any()):
+        obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
+    return obs
+
+
+def time_entries(task, t, maneuver=None):
+    """The observation's two time entries at times ``t`` (s, an array; of every copy, or of
+    the library's maneuver ``maneuver``): ``t / max_time_s`` and the maneuver's phase, from -1
+    at its start to 1 at its end and after."""
+    if maneuver is not None:
+        T = task._durations[maneuver]
+    elif task._m0 is not None:
+        T = task._durations[task._m0]
+    else:
+        T = task._durations[task.m_idx]
+        safe = np.where(T > 0, T, 1.0)
+        return t / task.max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
+    return t / task.max_time_s, ((2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else np.ones_like(t))
+
+
+def time_rows(task, k, maneuver=None):
+    """``(t, t / max_time_s, phase)`` of the step indices ``k`` (an array) of maneuver
+    ``maneuver`` (default copy 0's), as a list of tuples of Python floats (the single-env
+    step's table)."""
+    t = k * task.dt
+    j = int(task.m_idx[0]) if maneuver is None else maneuver
+    return list(zip(t.tolist(), *(e.tolist() for e in time_entries(task, t, j))))
+
+
+def relative_to_target(task, z, t):
+    """Deviations ``z`` (n, n_x; changed in place and returned) as reference "none" observes
+    them: the attitude error relative to the target and the absolute rates, at the control
+    instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate)."""
+    n_p = task._n_p
+    kk = np.clip(np.rint(np.asarray(t) / task.dt).astype(np.int64), 0, task.max_steps)
+    z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ task._at(task._C0_rel, kk))
+    z[:, 3 + n_p : 6 + n_p] += task._at(task._om0, kk)
+    return z
+
+
+def sensors(task, x, t, rngs):
+    """The 14 sensor readings (n_envs, 14) of the batch's current states ``x`` (n_envs, n_x)
+    at times ``t`` (s, (n_envs,)): rate gyros (shuttle, reflector), accelerometers (shuttle,
+    reflector; from the simulators' accelerations now), LOS sensor (2).
+
+    Readings are deviations from their nominal values along the reference (known to the
+    controller), in body axes, unscaled; noise from each env's own generator in ``rngs``
+    (None: noise-free).
+    """
+    from .sensors import sensor_readings
+
+    wdot = np.zeros((task.n_envs, 3 + task.nominal_model.dynamics.n_p))
+    for j, sim in enumerate(task.sims):
+        sel = task.variant == j
+        if sel.any():
+            wdot[sel] = sim.accelerations(task.last_du)[sel]
+    if task._m0 is not None:
+        y = sensor_readings(task.problems[task._m0], x, wdot, t)
+    else:  # each copy against its own maneuver's nominal readings
+        y = np.empty((len(x), 14))
+        for j in np.unique(task.m_idx):
+            sel = task.m_idx == j
+            y[sel] = sensor_readings(task.problems[j], x[sel], wdot[sel], np.asarray(t)[sel])
+    if rngs is not None:
+        sig = task.opts.sensor_noise
+        std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])
+        noise = np.stack([rngs[i].standard_normal(14) for i in range(task.n_envs)]) * std
+        y = y + noise
+    return y
+
+
+def info_of_first(m):
+    """The single env's ``info`` of a batch record ``m`` (:func:`~scole_gym.envs.measure.measure`):
+    copy 0's entries as Python scalars and its own arrays."""
+    info = {
+        "pointing_error_deg": float(m["pointing_error_deg"][0]),
+        "elastic_energy_j": float(m["elastic_energy_j"][0]),
+        "settled": bool(m["settled"][0]),
+        "diverged": bool(m["diverged"][0]),
+        "time_s": float(m["time_s"][0]),
+        "command": m["command"][0].copy(),
+        "feedback": m["feedback"][0].copy(),
+        "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
+        "maneuver": (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
+    }
+    if "tolerance_deg" in m:  # a curriculum's band
+        info["tolerance_deg"] = float(m["tolerance_deg"][0])
+    return info
