@@ -7,10 +7,10 @@
 #   on the bang-bang reference (2.99 x); a residual of a few per cent of the limits cannot turn
 #   the 13 s shuttle-moment slew into a 4 s one, and a pure policy has to discover both the slew
 #   and a stabilizing feedback of a double integrator held to 0.02 deg (see the pure files);
-# * on the nonlinear dynamics the base's LP command (planned on the perturbation model
-#   linearized about the bang-bang slew) misses by more and settles at 6.70 s: the gap a
-#   correction could close -- though this file trains on the perturbation model, as the
-#   comparison requires.
+# * on the nonlinear dynamics the base plans on the nonlinear plant (TimeOptimal's successive
+#   convexification) and settles at 4.35 s (4.41 s mean on 20 randomized episodes), so the
+#   gap a correction could close there is small; this file trains on the perturbation model, as
+#   the comparison requires.
 # * randomize {initial: 1}: a uniform initial deviation of one observation scale unit per state
 #   entry (0.02 deg, the matching modal amplitudes and rates), so training and the evaluation
 #   episodes differ; without it every episode of the deterministic env is the same one.
