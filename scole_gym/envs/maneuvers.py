@@ -226,7 +226,7 @@ def distribution_interface(config, env_kwargs):
     ``observe_target`` (its observation's target entries) and ``max_time_s`` (the library's
     record length, the scale of the observation's time entry); ``{}`` for a fixed maneuver."""
     from ..physics import make_model
-    from .problem import EXTRA_TIME_S
+    from .problem import record_length
 
     kwargs = dict(env_kwargs or {})
     spec = kwargs.get("maneuver", "roll20")
@@ -239,8 +239,7 @@ def distribution_interface(config, env_kwargs):
         out["max_time_s"] = float(kwargs["max_time_s"])
     else:
         model = make_model(config, n_modes=int(kwargs.get("n_modes", 10)), **dict(kwargs.get("model_overrides") or {}))
-        longest = max(model.maneuver(m).duration for m in ms.maneuvers)
-        out["max_time_s"] = float(math.ceil(longest + EXTRA_TIME_S[config]))
+        out["max_time_s"] = float(record_length(config, [model.maneuver(m) for m in ms.maneuvers]))
     return out
 
 

@@ -53,15 +53,10 @@ def time_entries(task, t, maneuver=None):
     """The observation's two time entries at times ``t`` (s, an array; of every copy, or of
     the library's maneuver ``maneuver``): ``t / max_time_s`` and the maneuver's phase, from -1
     at its start to 1 at its end and after."""
-    if maneuver is not None:
-        T = task._durations[maneuver]
-    elif task._m0 is not None:
-        T = task._durations[task._m0]
-    else:
-        T = task._durations[task.m_idx]
-        safe = np.where(T > 0, T, 1.0)
-        return t / task.max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
-    return t / task.max_time_s, ((2.0 * np.minimum(t / T, 1.0) - 1.0) if T > 0 else np.ones_like(t))
+    which = maneuver if maneuver is not None else task._m0 if task._m0 is not None else task.m_idx
+    T = task._durations[which]  # one duration, or each copy's
+    safe = np.where(T > 0, T, 1.0)  # (a hold: phase 1 throughout)
+    return t / task.max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
 
 
 def time_rows(task, k, maneuver=None):

@@ -162,11 +162,16 @@ def nominal_model(opts):
 
 def default_max_time_s(opts, maneuvers):
     """The episode length of options whose maneuvers are ``maneuvers`` (zero-order
-    :class:`Maneuver` objects): ``max_time_s`` if given, else the longest slew plus
-    :data:`EXTRA_TIME_S`, in whole seconds."""
+    :class:`Maneuver` objects): ``max_time_s`` if given, else :func:`record_length`."""
     if opts.max_time_s is not None:
         return opts.max_time_s
-    return math.ceil(max(m.duration for m in maneuvers) + EXTRA_TIME_S[opts.config])
+    return record_length(opts.config, maneuvers)
+
+
+def record_length(config, maneuvers):
+    """The default record of ``config`` for ``maneuvers``: the longest slew plus
+    :data:`EXTRA_TIME_S`, in whole seconds."""
+    return math.ceil(max(m.duration for m in maneuvers) + EXTRA_TIME_S[config])
 
 
 def problem_of(obj):

@@ -57,11 +57,10 @@ class PerturbationSim:
     def x(self, value):
         self._aug[:, 6:] = value
 
-    def select(self):
-        """Take up the copies' maneuvers (``m_idx``, after a reset changed them)."""
+    def select(self, m0):
+        """Take up the copies' maneuvers (``m_idx``, after a reset changed them); ``m0`` is the
+        one every copy flies, or None where they differ (the task's ``_m0``)."""
         m = self.m_idx
-        m0 = int(m[0])
-        m0 = m0 if len(m) == 1 or bool((m == m0).all()) else None
         self._groups = None
         if m0 is None:  # the copies of each maneuver, for one product per maneuver in lockstep
             order = np.argsort(m, kind="stable")
@@ -85,7 +84,9 @@ class PerturbationSim:
         if self._m0 is None:  # copies on different maneuvers
             k0 = int(self.k[0])
             if bool((self.k == k0).all()):  # in lockstep: one product per maneuver, on its copies
-                nxt = np.empty((aug.shape[0], self.n_x))
+                nxt = self.__dict__.get("_next")
+                if nxt is None or nxt.shape != (aug.shape[0], self.n_x):
+                    nxt = self._next = np.empty((aug.shape[0], self.n_x))
                 for m, idx in self._groups:
                     M = self._Ms[m]
                     nxt[idx] = aug[idx] @ M[min(k0, len(M) - 1)].T
@@ -251,8 +252,8 @@ class NonlinearSim:
         #: each copy's maneuver (an index of ``mans``)
         self.m_idx = np.zeros(n_envs, dtype=np.int64)
 
-    def select(self):
-        """Take up the copies' maneuvers (``m_idx``; read at every step)."""
+    def select(self, m0):
+        """Take up the copies' maneuvers (``m_idx``, read at every step: nothing to do)."""
 
     def reset(self, idx, x_dev):
         """Start from a perturbation-coordinates deviation about the nominal at t = 0."""

@@ -306,7 +306,7 @@ class SlewTask:
         else:
             self._m0 = m0 if bool((m == m0).all()) else None
         for sim in self.sims:
-            sim.select()
+            sim.select(self._m0)
 
     def scale_action(self, action):
         """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
