@@ -46,11 +46,42 @@ def one(args):
     tl = evaluate(TrackingLQR.from_env, config, env_kwargs={**kw, "reference": "bang-bang"}, progress=False).episodes[0]
     axis, angle = maneuver
     return {
-        "config": config, "dynamics": dynamics, "axis": " ".join(f"{a:.4f}" for a in axis), "angle_deg": angle,
+        "config": config, "dynamics": dynamics, "n_modes": n_modes, "axis": _axis_text(axis), "angle_deg": angle,
         "flexible_bound_s": b["flexible_min_time_s"], "rigid_bound_s": b["rigid_min_time_s"],
         "time_optimal_s": to["settling_time_s"], "time_optimal_diverged": to["diverged"], "plan_and_fly_s": plan_s,
         "tracking_lqr_s": tl["settling_time_s"], "ratio": to["settling_time_s"] / b["flexible_min_time_s"],
     }
+
+
+FIELDS = ["config", "dynamics", "n_modes", "axis", "angle_deg", "flexible_bound_s", "rigid_bound_s", "time_optimal_s",
+          "time_optimal_diverged", "plan_and_fly_s", "tracking_lqr_s", "ratio"]
+_FLOATS = {"angle_deg", "flexible_bound_s", "rigid_bound_s", "time_optimal_s", "plan_and_fly_s", "tracking_lqr_s", "ratio"}
+
+
+def _axis_text(axis):
+    return " ".join(f"{a:.4f}" for a in axis)
+
+
+def _key(row):
+    return (row["config"], row["dynamics"], int(row["n_modes"]), row["axis"], f"{float(row['angle_deg']):.9f}")
+
+
+def _key_of_job(job):
+    config, (axis, angle), dynamics, n_modes = job
+    return (config, dynamics, int(n_modes), _axis_text(axis), f"{float(angle):.9f}")
+
+
+def _read_rows(path):
+    """The rows of an earlier (possibly interrupted) run of the same --out, with numbers as numbers."""
+    if not os.path.exists(path):
+        return []
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for k in _FLOATS:
+            r[k] = float(r[k])
+        r["time_optimal_diverged"] = r["time_optimal_diverged"] == "True"
+    return rows
 
 
 def summarize(rows, config, dynamics):
@@ -90,21 +121,33 @@ def main(argv=None):
         lib = maneuver_set({"axis": "random", "angle_deg": ANGLES[config], "n": args.maneuvers, "seed": args.seed})
         for dyn in args.dynamics.split(","):
             jobs += [(config, m, dyn, args.n_modes) for m in lib.maneuvers]
-    rows = []
+    # rows are appended to results.csv as they come, and a rerun with the same --out skips the
+    # (config, dynamics, axis, angle) already there: an interrupted run loses nothing
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, "results.csv")
+    rows = _read_rows(path)
+    done = {_key(r) for r in rows}
+    todo = [j for j in jobs if _key_of_job(j) not in done]
     try:
         from tqdm.auto import tqdm
     except ImportError:  # no bar
         tqdm = None
     import multiprocessing as mp
 
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        it = pool.imap_unordered(one, jobs)
-        for r in (tqdm(it, total=len(jobs), desc="maneuvers") if tqdm else it):
-            rows.append(r)
-    os.makedirs(args.out, exist_ok=True)
-    keys = list(rows[0])
-    with open(os.path.join(args.out, "results.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, keys)
+    if todo:
+        with mp.get_context("spawn").Pool(args.workers) as pool, open(path, "a", newline="") as f:
+            w = csv.DictWriter(f, FIELDS)
+            if not rows:
+                w.writeheader()
+            it = pool.imap_unordered(one, todo)
+            for r in (tqdm(it, total=len(todo), desc="maneuvers") if tqdm else it):
+                w.writerow(r)
+                f.flush()
+                rows.append(r)
+    wanted = {_key_of_job(j) for j in jobs}
+    rows = [r for r in rows if _key(r) in wanted]
+    with open(path, "w", newline="") as f:  # sorted, once complete
+        w = csv.DictWriter(f, FIELDS)
         w.writeheader()
         w.writerows(sorted(rows, key=lambda r: (r["config"], r["dynamics"], r["axis"], r["angle_deg"])))
     head = ("| config | dynamics | maneuvers | ratio min | median | q90 | q95 | max | TimeOptimal within | "
