@@ -13,7 +13,9 @@ time to one control step: the plan may not hang on the vertex a solver returns.
 Judged against independent numbers: the flexible bound of :func:`scole_gym.bounds.lower_bounds`
 (the LP without any path limit, at 100 % of the limits) and the settling time of
 :func:`scole_gym.evaluation.evaluate` (fixed-length record).  Orbit and laboratory, both
-dynamics, 4 modes, axes with and without a yaw component.
+dynamics, 4 modes, axes with and without a yaw component; and a second set of axes the code was
+not tuned on: two maneuvers per configuration drawn from the issue's distributions (orbit 5-30
+deg, laboratory 5-20 deg, any axis) with a seed chosen for this test and run once, as drawn.
 """
 
 import math
@@ -26,6 +28,7 @@ import scole_gym  # noqa: F401  (registers the ids)
 from baselines import TimeOptimal, TrackingLQR
 from tests.sensitivity import perturbed_kwargs
 from scole_gym import bounds
+from scole_gym.envs.maneuvers import maneuver_set
 from scole_gym.evaluation import evaluate
 from scole_gym.physics import make_model
 
@@ -64,6 +67,34 @@ def test_time_optimal_and_tracking_lqr_settle_any_maneuver(maneuver, config, dyn
     again = evaluate(TimeOptimal.from_env, config, env_kwargs=perturbed_kwargs(config, kw, PERTURBATION), progress=False).episodes[0]
     assert not again["diverged"] and abs(again["settling_time_s"] - ep["settling_time_s"]) <= dt * (1 + 1e-9), (
         f"perturbed by {PERTURBATION:g}: settles at {again['settling_time_s']} s, nominal {ep['settling_time_s']} s"
+    )
+    tl = evaluate(TrackingLQR.from_env, config, env_kwargs=_kwargs(maneuver, dynamics, "bang-bang"), progress=False)
+    assert tl.summary["settled_fraction"] == 1.0 and tl.summary["diverged_fraction"] == 0.0, tl.episodes[0]["final_pointing_error_deg"]
+
+
+#: the second set: drawn, not chosen (the seeds are this test's own; no other test or tuning uses
+#: them; one per configuration, so the four axes differ)
+UNTUNED_SEEDS = {"orbit": 31415, "lab": 27182}
+UNTUNED_ANGLES = {"orbit": [5.0, 30.0], "lab": [5.0, 20.0]}
+UNTUNED = [(config, m) for config in CONFIGS
+           for m in maneuver_set({"axis": "random", "angle_deg": UNTUNED_ANGLES[config], "n": 2,
+                                  "seed": UNTUNED_SEEDS[config]}).maneuvers]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dynamics", list(WITHIN))
+@pytest.mark.parametrize("config,maneuver", UNTUNED,
+                         ids=[f"{c}-{i % 2}" for i, (c, _) in enumerate(UNTUNED)])
+def test_time_optimal_and_tracking_lqr_settle_untuned_axes(config, maneuver, dynamics):
+    """The grid's tolerances on maneuvers drawn from the distributions, none of which the path
+    limits or the convexification were tuned on."""
+    kw = _kwargs(maneuver, dynamics, "none")
+    bound = bounds.lower_bounds(gym.make(CONFIGS[config], **kw))["flexible_min_time_s"]
+    assert math.isfinite(bound)
+    ep = evaluate(TimeOptimal.from_env, config, env_kwargs=kw, progress=False).episodes[0]
+    assert not ep["diverged"] and ep["settling_time_s"] <= WITHIN[dynamics] * bound, (
+        f"TimeOptimal {config} {maneuver} {dynamics}: settles at {ep['settling_time_s']} s, bound {bound} s, "
+        f"final error {ep['final_pointing_error_deg']:.3g} deg"
     )
     tl = evaluate(TrackingLQR.from_env, config, env_kwargs=_kwargs(maneuver, dynamics, "bang-bang"), progress=False)
     assert tl.summary["settled_fraction"] == 1.0 and tl.summary["diverged_fraction"] == 0.0, tl.episodes[0]["final_pointing_error_deg"]
