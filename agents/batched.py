@@ -71,9 +71,9 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self.venv = cls(num_envs=int(n_envs), **env_kwargs)
         self.task = self.venv.task
         self.render_mode = None
-        from .wrappers import LinearObservation, transform_observation
+        from .wrappers import LinearObservation, transform_observation, unscaled_entries
 
-        self._transform = transform_observation(observation_transform)
+        self._transform = transform_observation(observation_transform, unscaled_entries(self.venv))
         obs_space = self.venv.single_observation_space
         if self._transform is not None:
             obs_space = LinearObservation(gym.make(self.env_id, **env_kwargs)).observation_space

@@ -4,10 +4,14 @@
     python benchmarks/train_speed.py --cases ppo:batched:1024:400000 ppo:dummy:8:30000
     python benchmarks/train_speed.py --set residual        # the residual files (over TimeOptimal)
     python benchmarks/train_speed.py --cases ppo:batched:256:200000 --override n_epochs=2 batch_size=4096
+    python benchmarks/train_speed.py --cases sac:batched:16:4000 sac:reference:1:4000   # SAC beside SB3 on Pendulum-v1
 
 Every case ``ALGO:VEC_ENV:N_ENVS:STEPS`` trains a fresh agent for STEPS environment steps on the
 shipped hyperparameter files of ``--set`` and prints one row of a Markdown table: environment
-steps per second of wall time and of CPU time, and the environment's share of each.  How the
+steps per second of wall time and of CPU time, the environment's share of each, and for SAC its
+gradient steps per second of the learner's own CPU time (the process's less the environment's).  The
+vec env ``reference`` is SB3's SAC on gymnasium's ``Pendulum-v1`` (one ``DummyVecEnv`` copy)
+with the case's network, batch and update settings: SB3's own speed for that network size.  How the
 cases are built, and the figures with their commands: ``docs/performance.md``.  A benchmark
 script, not a test.
 """
@@ -33,6 +37,9 @@ DEFAULT_CASES = (
     "sac:batched:16:2000",
 )
 SETS = ("pure", "residual")
+#: ``reference``: SB3's SAC on gymnasium's Pendulum-v1 with the case's settings (the learner's reference speed)
+VEC_ENVS = ("dummy", "batched", "reference")
+REFERENCE_ENV = "Pendulum-v1"
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -74,8 +81,10 @@ def parse_case(text):
     algo, vec_env, n, steps = parts
     if algo not in ("ppo", "sac"):
         raise ValueError(f"case {text!r}: algo={algo!r} is not allowed; allowed: ['ppo', 'sac']")
-    if vec_env not in ("dummy", "batched"):
-        raise ValueError(f"case {text!r}: vec_env={vec_env!r} is not allowed; allowed: ['dummy', 'batched']")
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"case {text!r}: vec_env={vec_env!r} is not allowed; allowed: {list(VEC_ENVS)}")
+    if vec_env == "reference" and algo != "sac":
+        raise ValueError(f"case {text!r}: the reference vec env (SB3 on Pendulum-v1) is for sac only")
     try:
         n, steps = int(n), int(float(steps))
     except ValueError:
@@ -114,16 +123,25 @@ def case_hyperparams(hp, algo, vec_env, n_envs, steps):
     return hp
 
 
+def _reference_venv(seed):
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(REFERENCE_ENV, n_envs=1, seed=seed)
+
+
 def run_case(env_id, hp, algo, seed=0):
-    """Train one case; returns a dict of the measured quantities."""
+    """Train one case; returns a dict of the measured quantities.  ``hp["vec_env"] ==
+    "reference"``: SB3's SAC, built by this project's :func:`agents.make_agent` from the same
+    settings, on gymnasium's Pendulum-v1 instead of the SCOLE env."""
     import agents
     from agents.hyperparams import validate_hyperparams
 
-    hp = validate_hyperparams(hp, algo)
-    venv = agents.make_vec_env(env_id, hp, seed=seed, normalize=False)
+    reference = hp.get("vec_env") == "reference"
+    hp = validate_hyperparams({**hp, "vec_env": "dummy"} if reference else hp, algo)
+    venv = _reference_venv(seed) if reference else agents.make_vec_env(env_id, hp, seed=seed, normalize=False)
     timed = TimedVecEnv(venv)
     env = timed
-    norm = hp.get("normalize") or False
+    norm = False if reference else (hp.get("normalize") or False)
     if norm:
         env = VecNormalize(timed, norm_obs=bool(norm["norm_obs"]), norm_reward=bool(norm["norm_reward"]),
                            clip_obs=float(norm["clip_obs"]), clip_reward=float(norm["clip_reward"]),
@@ -135,7 +153,11 @@ def run_case(env_id, hp, algo, seed=0):
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
     steps = int(model.num_timesteps)
+    # SB3's own count of gradient steps (what its logger reports as train/n_updates)
+    updates = int(getattr(model, "_n_updates", 0))
+    learner_cpu_s = cpu - timed.env_cpu_s  # one torch thread: the learner's CPU time is the process's less the env's
     return {
+        "gradient_steps": updates, "gradient_steps_per_cpu_s": updates / learner_cpu_s if updates else float("nan"),
         "steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu,
         "env_share": timed.env_s / wall, "env_cpu_share": timed.env_cpu_s / cpu,
         "env_steps_per_cpu_s": timed.steps / timed.env_cpu_s if timed.env_cpu_s > 0 else float("nan"),
@@ -145,7 +167,9 @@ def run_case(env_id, hp, algo, seed=0):
 def _describe(algo, hp):
     if algo == "ppo":
         return f"n_steps {hp['n_steps']}, batch {hp['batch_size']}, epochs {hp.get('n_epochs', 10)}"
-    return f"train_freq {hp.get('train_freq', 1)}, gradient_steps {hp['gradient_steps']}, batch {hp.get('batch_size', 256)}"
+    net = (hp.get("policy_kwargs") or {}).get("net_arch", "default")
+    return (f"train_freq {hp.get('train_freq', 1)}, gradient_steps {hp['gradient_steps']}, batch {hp.get('batch_size', 256)}, "
+            f"net {net}")
 
 
 def main(argv=None):
@@ -189,7 +213,8 @@ def main(argv=None):
         chp = {**case_hyperparams(hp, algo, vec_env, n, steps), **overrides}
         res = run_case(env_id, chp, algo, seed=args.seed)
         rows.append((algo, vec_env, n, chp, res))
-        print(f"  {algo} {vec_env} x{n}: {res['steps']} steps in {res['wall_s']:.1f} s ({res['cpu_s']:.1f} s CPU), "
+        where = REFERENCE_ENV if vec_env == "reference" else env_id
+        print(f"  {algo} {vec_env} x{n} on {where}: {res['steps']} steps in {res['wall_s']:.1f} s ({res['cpu_s']:.1f} s CPU), "
               f"{res['steps_per_s']:,.0f} steps/s, env {100 * res['env_share']:.0f} %", file=sys.stderr, flush=True)
     base = rows[0][3]["residual"]["base"] if rows else None
     print(f"env_kwargs {rows[0][3]['env_kwargs'] if rows else {}}; residual base {base or 'none'} "
@@ -197,12 +222,14 @@ def main(argv=None):
     if overrides:
         print(f"overrides in every case: {overrides}\n")
     print("| algo | vec env | copies | settings | steps | wall s | CPU s | steps/s (wall) | steps per CPU s "
-          "| env share (wall) | env share (CPU) | env alone, steps per CPU s |")
-    print("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| env share (wall) | env share (CPU) | env alone, steps per CPU s | gradient steps | gradient steps per learner CPU s |")
+    print("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for algo, vec_env, n, chp, r in rows:
-        print(f"| {algo.upper()} | {vec_env} | {n} | {_describe(algo, chp)} | {r['steps']:,} | {r['wall_s']:.1f} | "
+        name = f"reference ({REFERENCE_ENV})" if vec_env == "reference" else vec_env
+        print(f"| {algo.upper()} | {name} | {n} | {_describe(algo, chp)} | {r['steps']:,} | {r['wall_s']:.1f} | "
               f"{r['cpu_s']:.1f} | {r['steps_per_s']:,.0f} | {r['steps_per_cpu_s']:,.0f} | {100 * r['env_share']:.0f} % | "
-              f"{100 * r['env_cpu_share']:.0f} % | {r['env_steps_per_cpu_s']:,.0f} |")
+              f"{100 * r['env_cpu_share']:.0f} % | {r['env_steps_per_cpu_s']:,.0f} | {r['gradient_steps']:,} | "
+              f"{r['gradient_steps_per_cpu_s']:,.1f} |")
     return rows
 
 

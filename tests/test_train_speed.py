@@ -65,3 +65,24 @@ def test_overrides():
         "n_epochs": 2, "policy_kwargs": {"net_arch": [8]}}
     with pytest.raises(ValueError, match="KEY=VALUE"):
         train_speed.parse_overrides(["n_epochs"])
+
+
+@pytest.mark.parametrize("vec_env", ["batched", "reference"])
+def test_sac_counts_its_gradient_steps(vec_env):
+    """SAC's gradient steps are SB3's own count: one per ``train_freq`` interval once past
+    ``learning_starts`` (200 steps, 2 per interval, from step 20: 90 intervals), on the SCOLE env
+    and on the Pendulum-v1 reference alike; their rate is over the learner's time alone."""
+    case = train_speed.parse_case(f"sac:{vec_env}:1:200")
+    assert case == ("sac", vec_env, 1, 200)
+    hp = {"n_envs": 1, "train_freq": 2, "gradient_steps": 1, "batch_size": 16, "policy_kwargs": {"net_arch": [8]},
+          "residual": {"base": None, "scale": 1.0}, "env_kwargs": SMALL}
+    hp = train_speed.case_hyperparams(hp, *case)
+    assert hp["learning_starts"] == 20
+    res = train_speed.run_case(ENV_ID, hp, "sac")
+    assert res["steps"] == 200 and res["gradient_steps"] == 90
+    assert res["gradient_steps_per_cpu_s"] > res["gradient_steps"] / res["cpu_s"]
+
+
+def test_reference_is_for_sac():
+    with pytest.raises(ValueError, match="for sac only"):
+        train_speed.parse_case("ppo:reference:1:1000")

@@ -21,9 +21,11 @@ else ``~/.cache/scole_gym``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+import sys
 import tempfile
 
 import numpy as np
@@ -128,6 +130,26 @@ def _overrides(model):
     return out
 
 
+@contextlib.contextmanager
+def _main_not_reimported():
+    """While the build's worker processes start: the caller's ``__main__`` hidden from
+    ``multiprocessing``'s spawn, so that the workers, which need only :func:`_build`, do not
+    re-run the user's script (which, without an ``if __name__ == "__main__":`` guard, would
+    build the library again in every worker and fail)."""
+    main = sys.modules.get("__main__")
+    if main is None:
+        yield
+        return
+    saved = {k: vars(main)[k] for k in ("__spec__", "__file__") if k in vars(main)}
+    try:
+        main.__spec__ = None
+        vars(main).pop("__file__", None)
+        yield
+    finally:
+        vars(main).pop("__spec__", None)
+        vars(main).update(saved)
+
+
 def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_substeps=None, progress=None, workers=None):
     """The perturbation models of ``model`` about each of ``maneuvers`` (zero-order
     :class:`~scole_gym.physics.maneuver.Maneuver` objects), as a list in their order (module
@@ -168,7 +190,7 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
             import concurrent.futures as cf
             import multiprocessing as mp
 
-            with cf.ProcessPoolExecutor(n_workers, mp_context=mp.get_context("spawn")) as pool:
+            with _main_not_reimported(), cf.ProcessPoolExecutor(n_workers, mp_context=mp.get_context("spawn")) as pool:
                 results = []
                 for res in pool.map(_build, args):
                     results.append(res)

@@ -15,6 +15,13 @@ import numpy as np
 from ..physics.rotation import rotvec_from_dcm, rotvec_to_dcm
 
 
+def n_unscaled(task):
+    """The observation's trailing entries that are not asinh-scaled values: the two time entries
+    and, with ``observe_target``, the target's three (what a linear-units transform leaves as
+    they are)."""
+    return 2 + task._n_target
+
+
 def obs_dim(task):
     """The observation's size: the state (n_x) or the sensors (14), two time entries and,
     with ``observe_target``, the target's three."""

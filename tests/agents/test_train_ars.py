@@ -60,11 +60,12 @@ def _saved_weights(model_zip):
     return state[key].numpy().astype(np.float64)
 
 
-def _linear_by_hand(obs):
-    """The observation in linear units: value / scale = sinh(observation * asinh(1000)), the two
-    time entries as they are."""
+def _linear_by_hand(obs, tail=2):
+    """The observation in linear units: value / scale = sinh(observation * asinh(1000)), the
+    ``tail`` trailing entries (the two time entries, and the target's three on a distribution)
+    as they are."""
     out = np.array(obs, dtype=np.float64)
-    out[..., :-2] = np.sinh(out[..., :-2] * math.asinh(1000.0))
+    out[..., :-tail] = np.sinh(out[..., :-tail] * math.asinh(1000.0))
     return out
 
 
@@ -195,6 +196,33 @@ def test_linear_observation_transform_on_both_vec_envs(vec_env):
     assert obs.dtype == np.float32 and venv.observation_space.shape == plain.shape
     np.testing.assert_allclose(obs[0], _linear_by_hand(plain), rtol=1e-5)
     assert np.abs(obs[0] - plain).max() > 0.5  # not the env's own observation
+    venv.close()
+
+
+@pytest.mark.parametrize("vec_env", ["dummy", "batched"])
+def test_linear_observation_leaves_the_target_entries_as_they_are(vec_env):
+    """On a maneuver distribution the observation ends with the two time entries and the
+    target's three (the slew's rotation vector over pi): the linear transform leaves all five,
+    on both vec envs and in a loaded agent (which knows them from its env options)."""
+    from agents.inference import LoadedAgent
+
+    kw = {**SMALL, "maneuver": {"axis": "random", "angle_deg": [5.0, 30.0], "n": 3, "seed": 2}, "randomize": {"initial": 1.0}}
+    hp = validate_hyperparams({**PPO_HP, "env_kwargs": kw, "n_envs": 1, "vec_env": vec_env, "normalize": False,
+                               "residual": {"base": None, "scale": 1.0},
+                               "observation_transform": "linear"}, "ppo")
+    venv = agents.make_vec_env(ENV_ID, hp, seed=5, normalize=False)
+    plain, info = gym.make(ENV_ID, **kw).reset(seed=5)
+    axis, angle = info["maneuver"]
+    np.testing.assert_allclose(plain[-3:], np.asarray(axis) * math.radians(angle) / math.pi, rtol=1e-6)
+    obs = venv.reset()
+    np.testing.assert_allclose(obs[0], _linear_by_hand(plain, tail=5), rtol=1e-5)
+    np.testing.assert_array_equal(obs[0, -5:], plain[-5:])
+    assert venv.observation_space.low[-5:].tolist() == [-1.0] * 5
+    model = agents.make_agent("ppo", venv, hp, seed=0)
+    cfg = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": kw, "residual": {"base": None, "scale": 1.0},
+           "observation_transform": "linear"}
+    expected, _ = model.predict(_linear_by_hand(plain, tail=5).astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(LoadedAgent(model, cfg).predict(plain)[0], np.clip(expected, -1, 1), rtol=1e-5, atol=1e-6)
     venv.close()
 
 

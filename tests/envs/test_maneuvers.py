@@ -262,3 +262,22 @@ def test_lower_bounds_bound_the_episode_maneuver():
         assert b["flexible_min_time_s"] == pytest.approx(want["flexible_min_time_s"], abs=1e-9)
         assert b["rigid_min_time_s"] == pytest.approx(want["rigid_min_time_s"], abs=1e-9)
     assert len(seen) >= 2
+
+
+def test_a_script_without_a_main_guard_builds_in_parallel(tmp_path):
+    """The library's workers (spawned) do not re-run the user's script: a plain top-level script
+    that makes a distribution env builds its models in 2 workers and runs once."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "plain.py"
+    script.write_text(
+        "import gymnasium as gym\nimport scole_gym\n"
+        f"env = gym.make({ENV_ID!r}, maneuver={RANDOM!r}, n_modes=2, max_time_s=3.0)\n"
+        "obs, info = env.reset(seed=0)\nprint('RAN', info['maneuver'][1])\n"
+    )
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = {**os.environ, CACHE_ENV: "off", "PYTHONPATH": root, "OMP_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.count("RAN") == 1 and "bootstrapping" not in out.stderr
