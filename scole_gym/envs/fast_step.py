@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ..physics.rotation import relative_rotvec_one
-from .observation import info_of_first, time_rows
+from .observation import info_of_first, make_info as _make_info, time_rows
 from .options import as_action
 from .simulators import _skew_batch
 
@@ -303,7 +303,8 @@ class FastStepper:
         task = self.task
         _, _, tgt_body, om0, c0_rel, time_table, target_obs, man_info = rows
         tol, scale2 = band
-        curriculum, terminate_on_settle = task.curriculum.active, task.opts.terminate_on_settle
+        terminate_on_settle, make_info = task.opts.terminate_on_settle, _make_info
+        band_tol = tol if task.curriculum.active else None  # info["tolerance_deg"]: a curriculum's band
         max_steps, feedforward, n_p, rew, j = task.max_steps, task.feedforward, task._n_p, task.reward, self._m
         readout, read, read_scalars, z_ext, obs_norm = self._readout, self._read, self._read_scalars, self._z_ext, self._obs_norm
         isc, (counters, settled), nonfinite = task._inv_state_scale.tolist(), self._slots, self._measure_nonfinite
@@ -364,19 +365,7 @@ class FastStepper:
             # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
             if diverged or sq > 1e60:
                 obs = np.clip(obs, -10.0, 10.0)
-            info = {
-                "pointing_error_deg": pe,
-                "elastic_energy_j": energy,
-                "settled": was_settled or newly,
-                "diverged": diverged,
-                "time_s": t,
-                "command": tot.copy(),
-                "feedback": du,
-                "reward_components": comp,
-                "maneuver": man_info,
-            }
-            if curriculum:
-                info["tolerance_deg"] = tol
+            info = make_info(pe, energy, was_settled or newly, diverged, t, tot.copy(), du, comp, man_info, band_tol)
             terminated = (newly and terminate_on_settle) or diverged
             return obs, reward, terminated, (not terminated) and k >= max_steps, info
 

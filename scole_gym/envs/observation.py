@@ -5,7 +5,8 @@
 An observation is ``asinh(value / scale) / asinh(1000)`` of the scaled state (reference
 "none": relative to the target) or of the 14 sensor readings, then two time entries (``t /
 max_time_s`` and the maneuver's phase) and, with ``observe_target``, the slew's rotation vector
-over pi.  :func:`info_of_first` is the single env's ``info`` of a batch record.
+over pi.  :func:`make_info` builds every ``info``; :func:`info_of_first` and :func:`infos_of_batch`
+are the single env's and the vector env's of a batch record.
 """
 
 from __future__ import annotations
@@ -117,20 +118,47 @@ def sensors(task, x, t, rngs):
     return y
 
 
+def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, command, feedback, reward_components,
+              maneuver, tolerance_deg=None):
+    """The ``info`` of a step or reset, the one builder of every path (the single env's batched and
+    fast steps, the vector env): its keys, in the order the env docs list them, with the values
+    given -- Python scalars and one env's arrays, or a batch's arrays, one entry per copy --
+    and ``tolerance_deg`` (a curriculum's band) only where it is given."""
+    info = {
+        "pointing_error_deg": pointing_error_deg,
+        "elastic_energy_j": elastic_energy_j,
+        "settled": settled,
+        "diverged": diverged,
+        "time_s": time_s,
+        "command": command,
+        "feedback": feedback,
+        "reward_components": reward_components,
+        "maneuver": maneuver,
+    }
+    if tolerance_deg is not None:
+        info["tolerance_deg"] = tolerance_deg
+    return info
+
+
 def info_of_first(m):
     """The single env's ``info`` of a batch record ``m`` (:func:`~scole_gym.envs.measure.measure`):
-    copy 0's entries as Python scalars and its own arrays."""
-    info = {
-        "pointing_error_deg": float(m["pointing_error_deg"][0]),
-        "elastic_energy_j": float(m["elastic_energy_j"][0]),
-        "settled": bool(m["settled"][0]),
-        "diverged": bool(m["diverged"][0]),
-        "time_s": float(m["time_s"][0]),
-        "command": m["command"][0].copy(),
-        "feedback": m["feedback"][0].copy(),
-        "reward_components": {k: float(v[0]) for k, v in m["reward_components"].items()},
-        "maneuver": (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
-    }
-    if "tolerance_deg" in m:  # a curriculum's band
-        info["tolerance_deg"] = float(m["tolerance_deg"][0])
-    return info
+    copy 0's entries as Python scalars and its own arrays (:func:`make_info`)."""
+    return make_info(
+        float(m["pointing_error_deg"][0]), float(m["elastic_energy_j"][0]), bool(m["settled"][0]), bool(m["diverged"][0]),
+        float(m["time_s"][0]), m["command"][0].copy(), m["feedback"][0].copy(),
+        {k: float(v[0]) for k, v in m["reward_components"].items()},
+        (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
+        float(m["tolerance_deg"][0]) if "tolerance_deg" in m else None,
+    )
+
+
+def infos_of_batch(m):
+    """The vector env's ``info`` of a batch record ``m``: every entry an array of one value per
+    copy (copied), ``maneuver`` as ``{"axis": (n, 3), "angle_deg": (n,)}`` (:func:`make_info`)."""
+    return make_info(
+        m["pointing_error_deg"].copy(), m["elastic_energy_j"].copy(), m["settled"].copy(), m["diverged"].copy(),
+        m["time_s"].copy(), m["command"].copy(), m["feedback"].copy(),
+        {k: v.copy() for k, v in m["reward_components"].items()},
+        {"axis": m["maneuver_axis"].copy(), "angle_deg": m["maneuver_angle_deg"].copy()},
+        m["tolerance_deg"].copy() if "tolerance_deg" in m else None,
+    )

@@ -20,6 +20,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .curriculum import CurriculumAccess
+from .observation import infos_of_batch
 from .task import SlewTask, TaskOptions
 
 
@@ -69,7 +70,7 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         self.task.reset(np.arange(self.num_envs), self._rngs)
         self._prev_done[:] = False
         m = self.task.measure(np.zeros((self.num_envs, 5)), update=False)
-        return self.task.observe(m, self._rngs), self._infos(m)
+        return self.task.observe(m, self._rngs), infos_of_batch(m)
 
     def step(self, actions):
         if self._rngs is None:
@@ -94,25 +95,7 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
             truncated[idx] = False
         obs = task.observe(m, self._rngs)
         self._prev_done = terminated | truncated
-        return obs, reward, terminated, truncated, self._infos(m)
-
-    @staticmethod
-    def _infos(m):
-        infos = {
-            "pointing_error_deg": m["pointing_error_deg"].copy(),
-            "elastic_energy_j": m["elastic_energy_j"].copy(),
-            "settled": m["settled"].copy(),
-            "diverged": m["diverged"].copy(),
-            "time_s": m["time_s"].copy(),
-            "command": m["command"].copy(),
-            "feedback": m["feedback"].copy(),
-            "reward_components": {k: v.copy() for k, v in m["reward_components"].items()},
-        }
-        if "tolerance_deg" in m:  # a curriculum's band, per copy
-            infos["tolerance_deg"] = m["tolerance_deg"].copy()
-        # each copy's maneuver of the episode: its unit axis and angle
-        infos["maneuver"] = {"axis": m["maneuver_axis"].copy(), "angle_deg": m["maneuver_angle_deg"].copy()}
-        return infos
+        return obs, reward, terminated, truncated, infos_of_batch(m)
 
 
 class OrbitSlewVectorEnv(SCOLESlewVectorEnv):
