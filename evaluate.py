@@ -28,6 +28,7 @@ import sys
 
 import numpy as np
 
+from baselines import STANDARD
 from scole_gym.controller_options import TRAINING_ONLY_OPTIONS, controller_env_kwargs
 from scole_gym.controller_options import required_env_options as _required
 from scole_gym.evaluation import METRICS, build_controller
@@ -35,7 +36,8 @@ from scole_gym.reporting import PAIRED_RULE, format_number, markdown_table as _t
 from scole_gym.reporting import paired_settling, paired_verdict
 from scole_gym.reporting import write_csv as _write_csv
 
-DEFAULT_CONTROLLERS = "bang-bang,lqr,tracking-lqr,time-optimal"
+#: the default ``--controllers``: the standard baselines (:data:`baselines.STANDARD`)
+DEFAULT_CONTROLLERS = ",".join(STANDARD)
 ACTUATOR_NAMES = ("Mx", "My", "Mz", "Fx", "Fy")
 
 #: (column header, summary key, format) of the results.md table

@@ -25,14 +25,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.training import FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run
+from agents.training import ALGOS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run
 
 __all__ = ["FINAL_EPISODES", "FINAL_SEED", "UsageExit", "build_parser", "main", "options", "run"]
 
 
 def build_parser():
     ap = argparse.ArgumentParser(prog="python train.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--algo", choices=["ppo", "sac", "ars"], default=None,
+    ap.add_argument("--algo", choices=ALGOS, default=None,
                     help="algorithm (default ars; with --hyperparams the _<algo> of the file's name, else ppo; "
                          "with --resume the run's own); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")

@@ -5,21 +5,18 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from .hyperparams import resolve_env_id, sb3_kwargs, validate_hyperparams
+from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
 from .residual import ResidualWrapper, ZeroController, make_base
 
-__all__ = ["ALGO_CLASSES", "algo_class", "make_agent", "make_env", "make_vec_env"]
-
-
-ALGO_CLASSES = ("ppo", "sac", "ars")
+__all__ = ["algo_class", "make_agent", "make_env", "make_vec_env"]
 
 
 def algo_class(algo):
-    """The class of ``algo``: SB3's ``PPO`` or ``SAC``, or for ``"ars"``
+    """The class of ``algo`` (one of :data:`agents.hyperparams.ALGOS`): SB3's ``PPO`` or ``SAC``, or for ``"ars"``
     :class:`agents.ars.BatchedARS` (sb3-contrib's ARS on a batched env; imported here, on first
     use, and an ``ImportError`` naming the ``contrib`` extra when sb3-contrib is missing)."""
-    if algo not in ALGO_CLASSES:
-        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(ALGO_CLASSES)}")
+    if algo not in ALGOS:
+        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
     if algo == "ars":
         try:
             from .ars import BatchedARS

@@ -47,6 +47,7 @@ __all__ = [
     "validate_hyperparams",
 ]
 
+#: the algorithms, the one list of them (``train.py --algo``, a sweep's ``algo``, :func:`agents.factory.algo_class`)
 ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm

@@ -6,6 +6,7 @@ import csv
 import math
 import os
 
+from baselines import STANDARD
 from scole_gym.controller_options import controller_env_kwargs
 from scole_gym.reporting import format_number
 from scole_gym.reporting import markdown_table as _table
@@ -13,10 +14,11 @@ from scole_gym.reporting import write_csv as _write_csv
 
 __all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
 
-#: the baselines the agent is compared with, each on the common env options with the options it
-#: needs (``baselines.ENV_OPTIONS``: tracking-lqr runs with reference="bang-bang", time-optimal
-#: with reference="none"); one that still cannot be built is reported as n/a
-BASELINE_NAMES = ("bang-bang", "lqr", "tracking-lqr", "time-optimal")
+#: the baselines the agent is compared with (:data:`baselines.STANDARD`), each on the common env
+#: options with the options it needs (``baselines.ENV_OPTIONS``: tracking-lqr runs with
+#: reference="bang-bang", time-optimal with reference="none"); one that still cannot be built is
+#: reported as n/a
+BASELINE_NAMES = STANDARD
 
 #: (summary key, column header)
 COLUMNS = (

@@ -19,10 +19,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from baselines import STANDARD
+
 __all__ = ["BASES", "ResidualWrapper", "ZeroController", "base_name", "make_base"]
 
-#: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base)
-BASES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang")
+#: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base): the
+#: standard baselines (:data:`baselines.STANDARD`)
+BASES = STANDARD
+
 
 def _rl_zoo3_hint(name, env):
     """How to make the env a base needs when rl-zoo3 built it: its evaluation env comes from

@@ -25,10 +25,12 @@ import os
 import sys
 import time
 
+from .hyperparams import ALGOS
+from .residual import BASES
 from .rundir import RunDirectory
 
 __all__ = [
-    "CONTROLLER_OPTIONS", "DEFAULT_ALGO", "DEFAULT_ENV", "FINAL_EPISODES", "FINAL_SEED", "RESIDUAL_CHOICES", "TrainOptions",
+    "ALGOS", "CONTROLLER_OPTIONS", "DEFAULT_ALGO", "DEFAULT_ENV", "FINAL_EPISODES", "FINAL_SEED", "RESIDUAL_CHOICES", "TrainOptions",
     "TrainingRun", "UserError", "build", "default_algo", "default_out", "final_evaluation_plan", "paired_lines", "report",
     "resume", "rollout_steps", "steps_to_train", "train", "train_run",
 ]
@@ -37,7 +39,8 @@ __all__ = [
 #: study in docs/results.md (a linear residual over TimeOptimal, agents/hyperparams/OrbitSlew-v0_ars.yml)
 DEFAULT_ALGO = "ars"
 DEFAULT_ENV = "scole_gym/OrbitSlew-v0"
-RESIDUAL_CHOICES = ("tracking-lqr", "time-optimal", "lqr", "bang-bang", "none")
+#: the ``residual`` option's values (``--residual``): a base of :data:`agents.residual.BASES`, or "none"
+RESIDUAL_CHOICES = BASES + ("none",)
 #: the env options that each controller sets for itself in the final comparison (the agent its
 #: own, a baseline those of ``baselines.ENV_OPTIONS``): its interface, not the problem's; every
 #: other option of the training env (the problem and its conditions) applies to every controller
@@ -137,7 +140,7 @@ def default_algo(hyperparams):
         return "ppo"
     stem = os.path.splitext(os.path.basename(hyperparams))[0]
     suffix = stem.rsplit("_", 1)[-1] if "_" in stem else None
-    return suffix if suffix in ("ppo", "sac", "ars") else "ppo"
+    return suffix if suffix in ALGOS else "ppo"
 
 
 def default_out(env_id, algo, seed):

@@ -15,7 +15,8 @@ from .lqr import LQR, TrackingLQR
 from .time_optimal import TimeOptimal
 
 __all__ = [
-    "BASELINES", "ENV_OPTIONS", "LQG", "LQR", "BangBang", "Baseline", "InputShaped", "TimeOptimal", "TrackingLQR", "make_baseline",
+    "BASELINES", "ENV_OPTIONS", "LQG", "LQR", "STANDARD", "BangBang", "Baseline", "InputShaped", "TimeOptimal", "TrackingLQR",
+    "make_baseline",
 ]
 
 #: the names accepted by :func:`make_baseline`
@@ -23,6 +24,12 @@ BASELINES = {
     "bang-bang": BangBang, "lqr": LQR, "tracking-lqr": TrackingLQR, "time-optimal": TimeOptimal,
     "lqg": LQG, "input-shaped": InputShaped,
 }
+
+#: the baselines of the standard comparison, in its tables' order, the one list of them:
+#: ``evaluate.py``'s default controllers, the baselines a trained agent's final table flies
+#: (``agents.report.BASELINE_NAMES``) and the bases a residual agent may stand on
+#: (``agents.residual.BASES``); LQG (it reads the sensors) and InputShaped fly where they are named
+STANDARD = ("bang-bang", "lqr", "tracking-lqr", "time-optimal")
 
 #: the env options each baseline is evaluated with (names not listed need none): the evaluators
 #: that take a baseline by name (``evaluate.py``, ``agents.report.compare``) run each with these

@@ -9,6 +9,8 @@ import os
 
 from scole_gym.evaluation import SUMMARY_METRICS
 
+from ..hyperparams import ALGOS
+
 __all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]
 
 #: the metrics a sweep can rank by: the evaluator's summary (``EvaluationResult.summary``)
@@ -17,7 +19,7 @@ SWEEP_METRICS = SUMMARY_METRICS
 DEFAULT_MODES = {"return": "max", "settled_fraction": "max"}
 #: the keys of a sweep description: (required, meaning)
 SWEEP_KEYS = {
-    "algo": (True, "ppo | sac | ars"),
+    "algo": (True, " | ".join(ALGOS)),
     "env": (True, "an environment id"),
     "env_kwargs": (False, "env keyword arguments over the hyperparameter file's"),
     "hyperparams_file": (False, "the base hyperparameter YAML (default: the shipped one)"),
@@ -165,7 +167,6 @@ def _check_keys(doc, source):
 def _settings(doc, source):
     """The description's own settings: algorithm, env, metric and mode, seeds, budget, samples,
     concurrency, plots."""
-    from agents.hyperparams import ALGOS
     from scole_gym.envs import resolve_env_id
 
     algo = doc["algo"]
