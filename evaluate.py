@@ -35,6 +35,7 @@ from scole_gym.evaluation import METRICS, build_controller
 from scole_gym.reporting import PAIRED_RULE, format_number, markdown_table as _table
 from scole_gym.reporting import paired_settling, paired_verdict
 from scole_gym.reporting import write_csv as _write_csv
+from scole_gym.validation import check_int
 
 #: the default ``--controllers``: the standard baselines (:data:`baselines.STANDARD`)
 DEFAULT_CONTROLLERS = ",".join(STANDARD)
@@ -481,8 +482,10 @@ def run(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        if args.episodes < 1:
-            raise UserError(f"--episodes must be an integer >= 1, got {args.episodes}")
+        try:
+            check_int("--episodes", args.episodes, 1)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
         env_id = resolve_env_id(args.env)
         user_kwargs = parse_env_kwargs(args.env_kwargs)
         controllers = resolve_controllers(args.controllers)

@@ -30,6 +30,13 @@ from agents.training import ALGOS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES,
 __all__ = ["FINAL_EPISODES", "FINAL_SEED", "UsageExit", "build_parser", "main", "options", "run"]
 
 
+def number(text):
+    """A step count of the command line (``--timesteps``, ...): a number, ``1e6`` too, as an int
+    where it is whole (the check of :class:`agents.training.TrainOptions` names what is allowed)."""
+    value = float(text)
+    return int(value) if value.is_integer() else value
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="python train.py", description=__doc__.splitlines()[0])
     ap.add_argument("--algo", choices=ALGOS, default=None,
@@ -37,7 +44,7 @@ def build_parser():
                          "with --resume the run's own); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
-    ap.add_argument("--timesteps", type=float, default=None,
+    ap.add_argument("--timesteps", type=number, default=None,
                     help="total training budget in env steps (default: the YAML's n_timesteps), rounded up to whole "
                          "rollouts: PPO collects n_envs x n_steps steps per update, SAC n_envs x train_freq; the start "
                          "message and the progress bar show the steps that will be trained. ARS trains whole iterations "
@@ -49,13 +56,13 @@ def build_parser():
     ap.add_argument("--out", default=None, help="run directory (default runs/<EnvName>_<algo>_<seed>)")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     ap.add_argument("--overwrite", action="store_true", help="start a new run in an --out that already holds one")
-    ap.add_argument("--eval-every", type=float, default=None, help="steps between evaluations (default: the YAML's eval.every)")
+    ap.add_argument("--eval-every", type=number, default=None, help="steps between evaluations (default: the YAML's eval.every)")
     ap.add_argument("--eval-episodes", type=int, default=None,
                     help="episodes per periodic evaluation (default: the YAML's eval.episodes)")
     ap.add_argument("--final-episodes", type=int, default=None,
                     help=f"episodes of the final table, per controller, from seed {FINAL_SEED} (default {FINAL_EPISODES}, "
                          "or the YAML's eval.episodes if larger)")
-    ap.add_argument("--checkpoint-every", type=float, default=None, help="steps between checkpoints (default: the eval interval)")
+    ap.add_argument("--checkpoint-every", type=number, default=None, help="steps between checkpoints (default: the eval interval)")
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help="base controller under the policy (none: a pure policy)")
     ap.add_argument("--residual-scale", type=float, default=None, help="residual authority, a fraction of the actuator limits")
     ap.add_argument("--hyperparams", default=None, metavar="YAML", help="hyperparameter file (default agents/hyperparams/<EnvName>_<algo>.yml)")

@@ -62,8 +62,9 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
     """
 
     def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform="asinh"):
-        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs={n_envs!r} is not allowed; allowed: an integer >= 1")
+        from scole_gym.validation import check_int
+
+        n_envs = check_int("n_envs", n_envs, 1)
         env_kwargs = dict(env_kwargs or {})
         self.spec, cls = _vector_class(env_id)
         self.env_id = self.spec.id

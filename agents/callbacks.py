@@ -226,9 +226,9 @@ class CriticWarmup(BaseCallback):
 
     def __init__(self, steps):
         super().__init__()
-        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
-            raise ValueError(f"steps={steps!r} is not allowed; allowed: an integer >= 0")
-        self.steps = steps
+        from scole_gym.validation import check_int
+
+        self.steps = check_int("steps", steps, 0)
         self.frozen = False
 
     def _actor_parameters(self):

@@ -24,6 +24,7 @@ import os
 import yaml
 
 from scole_gym.envs import resolve_env_id
+from scole_gym.validation import check_int, check_whole, fail
 from scole_gym.envs.options import parse_env_kwargs  # noqa: F401  (re-exported: train.py reads it here)
 
 __all__ = [
@@ -230,16 +231,14 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         hp["policy_kwargs"] = _parse_policy_kwargs(hp["policy_kwargs"], source)
     if "n_timesteps" not in hp:
         raise ValueError(f"{source}: n_timesteps (the training budget) is required")
-    hp["n_timesteps"] = int(float(hp["n_timesteps"]))
+    hp["n_timesteps"] = check_int("n_timesteps", int(float(hp["n_timesteps"])), 1, where=source)
     if algo == "ars":
         need = 2 * hp["n_delta"] * hp["n_eval_episodes"]
         if "n_envs" in hp and int(hp["n_envs"]) != need:
             raise ValueError(f"{source}: n_envs={hp['n_envs']!r} is not allowed for ARS: it is 2 * n_delta * n_eval_episodes = "
                              f"{need} (one copy per candidate and episode; leave n_envs out and it is derived)")
         hp["n_envs"] = need
-    hp["n_envs"] = int(hp.get("n_envs", 1))
-    if hp["n_timesteps"] < 1 or hp["n_envs"] < 1:
-        raise ValueError(f"{source}: n_timesteps and n_envs must be >= 1, got {hp['n_timesteps']}, {hp['n_envs']}")
+    hp["n_envs"] = check_int("n_envs", int(hp.get("n_envs", 1)), 1, where=source)
     hp["vec_env"] = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
     if hp["vec_env"] not in VEC_ENVS:
         raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed; allowed: {list(VEC_ENVS)}")
@@ -351,10 +350,7 @@ def _check_clone(hp, algo, source):
 
 
 def _positive_int(hp, key, default, source, minimum=1):
-    val = hp.get(key, default)
-    if isinstance(val, bool) or not isinstance(val, (int, float)) or float(val) != int(val) or int(val) < minimum:
-        raise ValueError(f"{source}: {key}={val!r} is not allowed; allowed: a whole number >= {minimum}")
-    hp[key] = int(val)
+    hp[key] = check_whole(key, hp.get(key, default), minimum, where=source)
 
 
 def _check_ars(hp, source):
@@ -382,7 +378,7 @@ def _check_ars(hp, source):
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise ValueError(f"{source}: {key}={val!r} is not allowed; allowed: a number > 0 or \"lin_<number>\"")
+                fail(key, val, 'a number > 0 or "lin_<number>"', where=source)
             if not isinstance(val, str):
                 hp[key] = float(val)
 

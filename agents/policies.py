@@ -16,8 +16,6 @@ with PPO, which is how rl-zoo3 finds it (``--gym-packages agents.policies``).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch as th
 from stable_baselines3 import PPO
@@ -57,9 +55,9 @@ class LinearMlpPolicy(ActorCriticPolicy):
     env's own (``observation_transform="asinh"``)."""
 
     def __init__(self, *args, linear_scale=1000.0, zero_init=True, **kwargs):
-        if not (isinstance(linear_scale, (int, float)) and math.isfinite(linear_scale) and linear_scale > 0):
-            raise ValueError(f"linear_scale={linear_scale!r} is not allowed; allowed: a finite number > 0")
-        self.linear_scale, self.zero_init = float(linear_scale), bool(zero_init)
+        from scole_gym.validation import check_positive
+
+        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), bool(zero_init)
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self):

@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from baselines import STANDARD
+from scole_gym.validation import fail
 
 __all__ = ["BASES", "ResidualWrapper", "ZeroController", "base_name", "make_base"]
 
@@ -93,9 +94,9 @@ def residual_action(base, action, scale):
 def _check_scale(scale, n_act):
     s = np.asarray(scale, dtype=np.float64)
     if s.ndim > 1 or (s.ndim == 1 and s.shape != (n_act,)):
-        raise ValueError(f"residual scale must be a number or {n_act} numbers (one per actuator), got {scale!r}")
+        fail("residual scale", scale, f"a number or {n_act} numbers (one per actuator)")
     if not np.all(np.isfinite(s)) or np.any(s < 0) or np.any(s > 2):
-        raise ValueError(f"residual scale must be finite and in [0, 2] (fractions of the actuator limits), got {scale!r}")
+        fail("residual scale", scale, "finite numbers in [0, 2] (fractions of the actuator limits)")
     return np.broadcast_to(s, (n_act,)).astype(np.float32)
 
 

@@ -34,9 +34,9 @@ class PotentialShaping(VecEnvWrapper):
 
     def __init__(self, venv, potential=attitude_potential, gamma=0.99):
         super().__init__(venv)
-        if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
-            raise ValueError(f"gamma={gamma!r} is not allowed; allowed: a number in (0, 1]")
-        self.potential, self.gamma = potential, float(gamma)
+        from scole_gym.validation import check_number
+
+        self.potential, self.gamma = potential, check_number("gamma", gamma, 0.0, 1.0, lo_open=True, allowed="a number in (0, 1]")
         self._phi = None
 
     def _phis(self, obs):

@@ -98,17 +98,23 @@ class TrainOptions:
     verbose: int = 1
 
     def check(self):
-        """The numeric options: whole step counts >= 1, a finite residual scale; the env id resolved."""
+        """The numeric options: whole step counts >= 1, a finite residual scale
+        (:mod:`scole_gym.validation`, named by their command-line flags); the env id resolved."""
+        from scole_gym.validation import check_number, check_whole
+
         from .hyperparams import resolve_env_id
 
-        for flag, val in (("--timesteps", self.timesteps), ("--eval-every", self.eval_every),
-                          ("--checkpoint-every", self.checkpoint_every), ("--n-envs", self.n_envs),
-                          ("--eval-episodes", self.eval_episodes), ("--final-episodes", self.final_episodes)):
-            if val is not None and not (math.isfinite(val) and val >= 1 and float(val) == int(val)):
-                _fail(f"{flag} must be a whole number >= 1, got {val:g}")
-        scale = self.residual_scale
-        if scale is not None and not (math.isfinite(scale) and 0 <= scale <= 2):
-            _fail(f"--residual-scale must be in [0, 2] (a fraction of the actuator limits), got {scale:g}")
+        try:
+            for flag, val in (("--timesteps", self.timesteps), ("--eval-every", self.eval_every),
+                              ("--checkpoint-every", self.checkpoint_every), ("--n-envs", self.n_envs),
+                              ("--eval-episodes", self.eval_episodes), ("--final-episodes", self.final_episodes)):
+                if val is not None:
+                    check_whole(flag, val, 1)
+            if self.residual_scale is not None:
+                check_number("--residual-scale", self.residual_scale, 0, 2,
+                             allowed="a number in [0, 2] (a fraction of the actuator limits)")
+        except ValueError as exc:
+            _fail(str(exc))
         if self.env is not None:
             try:
                 self.env = resolve_env_id(self.env)

@@ -23,6 +23,7 @@ import numpy as np
 from .controller_options import TRAINING_ONLY_OPTIONS, controller_env_kwargs, required_env_options
 from .envs import resolve_env_id
 from .envs.task import TOLERANCE_DEG
+from .validation import check_int
 
 __all__ = ["EvaluationResult", "build_controller", "evaluate", "settling_time"]
 
@@ -258,10 +259,7 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     import scole_gym  # noqa: F401  (registers the ids)
 
     resolved = resolve_env_id(env_id)
-    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r} is not allowed; allowed: an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed={seed!r} is not allowed; allowed: an integer")
+    episodes, seed = check_int("episodes", episodes, 1), check_int("seed", seed)
     # the controller brings the options it needs (its ``env_options``: a saved agent's interface, a baseline's reference)
     kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options(controller), source="env_kwargs")
     kwargs["terminate_on_settle"] = False

@@ -133,7 +133,7 @@ def test_the_documented_example_is_a_valid_description():
     ({"mode": "best"}, r"mode='best' is not allowed; allowed: \['min', 'max'\]"),
     ({"seeds": []}, r"seeds=\[\] is not allowed; allowed: a non-empty list of integers"),
     ({"seeds": [0, 0]}, r"repeats a seed"),
-    ({"timesteps": 0}, r"timesteps=0 is not allowed; allowed: >= 1"),
+    ({"timesteps": 0}, r"timesteps=0 is not allowed; allowed: an integer >= 1"),
     ({"search": {"learning_rate": 3e-4}}, r"search.learning_rate=0.0003 is not allowed; allowed: a list \(a grid\) or a mapping"),
     ({"search": {"learning_rate": {"type": "normal", "mean": 0}}}, r"type='normal' is not allowed; allowed: \['grid', 'choice'"),
     ({"search": {"learning_rate": {"type": "uniform", "low": 1}}}, r"type uniform needs \['low', 'high'\], missing \['high'\]"),

@@ -8,6 +8,7 @@ import json
 import os
 
 from scole_gym.evaluation import SUMMARY_METRICS
+from scole_gym.validation import check_int, parse_number
 
 from ..hyperparams import ALGOS
 
@@ -56,17 +57,12 @@ def _check(cond, source, msg):
 
 
 def _number(value, source, key, integer=False):
-    kind = "an integer" if integer else "a number"
-    try:
-        if isinstance(value, bool):
-            raise TypeError
-        out = float(value)  # YAML reads 1e-4 (no dot) as a string
-        if integer:
-            _check(out == int(out), source, f"{key}={value!r} is not allowed; allowed: {kind}")
-            return int(out)
-        return out
-    except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{source}: {key}={value!r} is not allowed; allowed: {kind}") from None
+    return parse_number(key, value, integer, where=source)  # YAML reads 1e-4 (no dot) as a string
+
+
+def _count(value, source, key):
+    """A count of the description: an integer >= 1."""
+    return check_int(key, _number(value, source, key, integer=True), 1, where=source)
 
 
 def _hyperparam_names(algo):
@@ -183,14 +179,11 @@ def _settings(doc, source):
     _check(isinstance(seeds, list) and seeds, source, f"seeds={seeds!r} is not allowed; allowed: a non-empty list of integers")
     seeds = [_number(s, source, "seeds[]", integer=True) for s in seeds]
     _check(len(set(seeds)) == len(seeds), source, f"seeds={seeds!r} repeats a seed")
-    timesteps = _number(doc["timesteps"], source, "timesteps", integer=True)
-    _check(timesteps >= 1, source, f"timesteps={timesteps} is not allowed; allowed: >= 1")
-    num_samples = _number(doc.get("num_samples", 1), source, "num_samples", integer=True)
-    _check(num_samples >= 1, source, f"num_samples={num_samples} is not allowed; allowed: >= 1")
+    timesteps = _count(doc["timesteps"], source, "timesteps")
+    num_samples = _count(doc.get("num_samples", 1), source, "num_samples")
     mct = doc.get("max_concurrent_trials")
     if mct is not None:
-        mct = _number(mct, source, "max_concurrent_trials", integer=True)
-        _check(mct >= 1, source, f"max_concurrent_trials={mct} is not allowed; allowed: >= 1")
+        mct = _count(mct, source, "max_concurrent_trials")
     plots = doc.get("plots", True)
     _check(isinstance(plots, bool), source, f"plots={plots!r} is not allowed; allowed: true or false")
     return {"algo": algo, "env_id": env_id, "metric": metric, "mode": mode, "seeds": seeds, "timesteps": timesteps,

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .options import _fail, _is_number, curriculum_band
+from ..validation import check_number
+from .options import curriculum_band
 from .reward import TOLERANCE_DEG
 
 
@@ -51,9 +52,8 @@ class Curriculum:
         copy on.  Raises ValueError without a curriculum or for a progress outside [0, 1]."""
         if not self.active:
             raise ValueError("set_curriculum_progress needs an env made with a curriculum (curriculum=None)")
-        if not _is_number(progress) or not 0.0 <= progress <= 1.0:
-            _fail("progress", progress, "a number in [0, 1]")
-        self.steps_before[:] = float(progress) * self.spec["steps"] - k
+        progress = check_number("progress", progress, 0.0, 1.0, allowed="a number in [0, 1]")
+        self.steps_before[:] = progress * self.spec["steps"] - k
 
     def begin_episode(self, i, k_i):
         """Fix copy i's band and initial fraction for the episode it begins (``k_i``: the steps

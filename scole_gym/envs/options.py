@@ -1,7 +1,8 @@
 """The options of a SCOLE slew environment, validated: :class:`TaskOptions` and the curriculum.
 
 Every bad value raises ValueError naming the option, the value and what is allowed
-(``name=value is not allowed; allowed: ...``).  :func:`as_action` checks an action the same way.
+(``name=value is not allowed; allowed: ...``, :mod:`scole_gym.validation`).  :func:`as_action`
+checks an action the same way.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..physics.maneuver import Maneuver
+from ..validation import check_int, check_number, check_positive, fail
 from .maneuvers import maneuver_set
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT
 from .randomizer import RANDOMIZE_KEYS
@@ -37,9 +39,9 @@ def as_action(action, shape):
     try:
         a = np.asarray(action)
     except (TypeError, ValueError):  # ragged nesting
-        _fail("action", action, f"a real array of shape {shape}")
+        fail("action", action, f"a real array of shape {shape}")
     if a.dtype.kind not in "fiu":
-        _fail("action", action, f"a real (float or integer) array of shape {shape}, not dtype {a.dtype}")
+        fail("action", action, f"a real (float or integer) array of shape {shape}, not dtype {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}; expected {shape}")
     a = a.astype(np.float64, copy=False)
@@ -62,33 +64,13 @@ def parse_env_kwargs(text, flag="--env-kwargs"):
     return kwargs
 
 
-def _fail(name, value, allowed):
-    raise ValueError(f"{name}={value!r} is not allowed; allowed: {allowed}")
-
-
-def _is_number(value):
-    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer, np.floating))
-
-
-def _is_integer(value):
-    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
-
-
-def _positive(name, value):
-    if not _is_number(value) or not (math.isfinite(value) and value > 0):
-        _fail(name, value, "a finite number > 0")
-    return float(value)
-
-
 def _nonnegative_dict(name, given, defaults):
     """``defaults`` updated with ``given`` (a dict of the same keys, each a finite number >= 0)."""
     out = dict(defaults)
     for key, val in (given or {}).items():
         if key not in defaults:
-            _fail(f"{name} key", key, list(defaults))
-        if not _is_number(val) or not (math.isfinite(val) and val >= 0):
-            _fail(f"{name}[{key!r}]", val, "a finite number >= 0")
-        out[key] = float(val)
+            fail(f"{name} key", key, list(defaults))
+        out[key] = check_number(f"{name}[{key!r}]", val, 0)
     return out
 
 
@@ -115,49 +97,47 @@ class TaskOptions:
 
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
-            _fail("dynamics", self.dynamics, list(DYNAMICS))
-        if not _is_integer(self.n_modes) or not 1 <= self.n_modes <= 40:
-            _fail("n_modes", self.n_modes, "an integer in [1, 40]")
-        self.control_dt = DEFAULT_CONTROL_DT[self.config] if self.control_dt is None else _positive("control_dt", self.control_dt)
+            fail("dynamics", self.dynamics, list(DYNAMICS))
+        check_int("n_modes", self.n_modes, 1, 40)
+        self.control_dt = DEFAULT_CONTROL_DT[self.config] if self.control_dt is None else check_positive("control_dt", self.control_dt)
         if self.control_dt > 1.0:
-            _fail("control_dt", self.control_dt, "at most 1.0 s")
+            fail("control_dt", self.control_dt, "at most 1.0 s")
         if self.max_time_s is not None:
-            self.max_time_s = _positive("max_time_s", self.max_time_s)
+            self.max_time_s = check_positive("max_time_s", self.max_time_s)
         #: the validated maneuver option (:mod:`scole_gym.envs.maneuvers`): the library drawn from
         self.maneuver_set = maneuver_set(self.maneuver)
         self.maneuver = self.maneuver_set.spec
         if self.observe_target is None:
             self.observe_target = self.maneuver_set.distribution
         elif not isinstance(self.observe_target, (bool, np.bool_)):
-            _fail("observe_target", self.observe_target, [None, True, False])
+            fail("observe_target", self.observe_target, [None, True, False])
         self.observe_target = bool(self.observe_target)
         if isinstance(self.reference, Maneuver) and len(self.maneuver_set) > 1:
-            _fail("reference", self.reference, "'bang-bang' or 'none' with a maneuver distribution (a Maneuver reference "
+            fail("reference", self.reference, "'bang-bang' or 'none' with a maneuver distribution (a Maneuver reference "
                   "flies one maneuver)")
         if not (isinstance(self.reference, str) and self.reference in REFERENCES) and not isinstance(self.reference, Maneuver):
-            _fail("reference", self.reference, list(REFERENCES) + ["a scole_gym.physics.Maneuver"])
+            fail("reference", self.reference, list(REFERENCES) + ["a scole_gym.physics.Maneuver"])
         if self.actuators not in ACTUATORS:
-            _fail("actuators", self.actuators, list(ACTUATORS))
+            fail("actuators", self.actuators, list(ACTUATORS))
         if self.observation not in OBSERVATIONS:
-            _fail("observation", self.observation, list(OBSERVATIONS))
+            fail("observation", self.observation, list(OBSERVATIONS))
         self.sensor_noise = _nonnegative_dict("sensor_noise", self.sensor_noise, DEFAULT_SENSOR_NOISE)
         self.reward_weights = _nonnegative_dict("reward_weights", self.reward_weights, DEFAULT_REWARD_WEIGHTS)
         if self.randomize is not None:
             if not isinstance(self.randomize, dict):
-                _fail("randomize", self.randomize, f"None or a dict with keys {list(RANDOMIZE_KEYS)}")
+                fail("randomize", self.randomize, f"None or a dict with keys {list(RANDOMIZE_KEYS)}")
             for key, val in self.randomize.items():
                 if key not in RANDOMIZE_KEYS:
-                    _fail("randomize key", key, list(RANDOMIZE_KEYS))
+                    fail("randomize key", key, list(RANDOMIZE_KEYS))
                 if key == "n_variants":
-                    if not _is_integer(val) or not 1 <= val <= 64:
-                        _fail("randomize['n_variants']", val, "an integer in [1, 64]")
+                    check_int("randomize['n_variants']", val, 1, 64)
                 elif key == "variant_seed":
-                    if not _is_integer(val) or val < 0:
-                        _fail("randomize['variant_seed']", val, "an integer >= 0")
-                elif not _is_number(val) or not (math.isfinite(val) and 0 <= val < (10.0 if key == "initial" else 1.0)):
-                    _fail(f"randomize[{key!r}]", val, "a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
+                    check_int("randomize['variant_seed']", val, 0)
+                else:
+                    check_number(f"randomize[{key!r}]", val, 0, 10.0 if key == "initial" else 1.0, hi_open=True,
+                                 allowed="a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
         if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
-            _fail("terminate_on_settle", self.terminate_on_settle, [True, False])
+            fail("terminate_on_settle", self.terminate_on_settle, [True, False])
         self.curriculum = check_curriculum(self.curriculum, self.randomize)
 
 
@@ -184,37 +164,30 @@ def check_curriculum(curriculum, randomize=None):
         return None
     allowed = f"None or a dict with keys {list(CURRICULUM_KEYS)} (steps and one of tolerance_deg, initial required)"
     if not isinstance(curriculum, dict):
-        _fail("curriculum", curriculum, allowed)
+        fail("curriculum", curriculum, allowed)
     for key in curriculum:
         if key not in CURRICULUM_KEYS:
-            _fail("curriculum key", key, list(CURRICULUM_KEYS))
+            fail("curriculum key", key, list(CURRICULUM_KEYS))
     if "tolerance_deg" not in curriculum and "initial" not in curriculum:
-        _fail("curriculum", curriculum, "a dict with at least one of 'tolerance_deg', 'initial' (and 'steps')")
+        fail("curriculum", curriculum, "a dict with at least one of 'tolerance_deg', 'initial' (and 'steps')")
     out = {"stages": None}
     if "tolerance_deg" in curriculum:
-        tol = curriculum["tolerance_deg"]
-        if not _is_number(tol) or not (math.isfinite(tol) and TOLERANCE_DEG < tol <= MAX_CURRICULUM_TOLERANCE_DEG):
-            _fail("curriculum['tolerance_deg']", tol, f"a finite number in ({TOLERANCE_DEG}, {MAX_CURRICULUM_TOLERANCE_DEG}] (deg)")
-        out["tolerance_deg"] = float(tol)
+        out["tolerance_deg"] = check_number(
+            "curriculum['tolerance_deg']", curriculum["tolerance_deg"], TOLERANCE_DEG, MAX_CURRICULUM_TOLERANCE_DEG, lo_open=True,
+            allowed=f"a finite number in ({TOLERANCE_DEG}, {MAX_CURRICULUM_TOLERANCE_DEG}] (deg)")
     if "initial" in curriculum:
-        frac = curriculum["initial"]
-        if not _is_number(frac) or not (math.isfinite(frac) and 0.0 <= frac <= 1.0):
-            _fail("curriculum['initial']", frac, "a fraction in [0, 1] of the randomized initial deviation")
+        frac = check_number("curriculum['initial']", curriculum["initial"], 0.0, 1.0,
+                            allowed="a fraction in [0, 1] of the randomized initial deviation")
         if not (randomize or {}).get("initial", 0.0):
-            _fail("curriculum['initial']", frac, "only with randomize['initial'] > 0 (it scales that deviation), "
+            fail("curriculum['initial']", curriculum["initial"], "only with randomize['initial'] > 0 (it scales that deviation), "
                   f"but randomize={randomize!r}")
         out["initial"] = float(frac)
     if "steps" not in curriculum:
-        _fail("curriculum", curriculum, "a dict with 'steps' (an integer >= 1: the steps of each copy over which the band tightens)")
-    steps = curriculum["steps"]
-    if not _is_integer(steps) or steps < 1:
-        _fail("curriculum['steps']", steps, "an integer >= 1")
-    out["steps"] = int(steps)
+        fail("curriculum", curriculum, "a dict with 'steps' (an integer >= 1: the steps of each copy over which the band tightens)")
+    out["steps"] = check_int("curriculum['steps']", curriculum["steps"], 1)
     stages = curriculum.get("stages")
     if stages is not None:
-        if not _is_integer(stages) or stages < 1:
-            _fail("curriculum['stages']", stages, "None (continuous) or an integer >= 1")
-        out["stages"] = int(stages)
+        out["stages"] = check_int("curriculum['stages']", stages, 1, allowed="None (continuous) or an integer >= 1")
     return out
 
 

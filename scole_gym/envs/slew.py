@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from ..validation import check_positive
 from .curriculum import CurriculumAccess
 from .fast_step import FastStepper
 from .observation import info_of_first
@@ -198,8 +197,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is not allowed; allowed: {self.metadata['render_modes'] + [None]}")
-        if not (isinstance(render_exaggeration, (int, float)) and math.isfinite(render_exaggeration) and render_exaggeration > 0):
-            raise ValueError(f"render_exaggeration={render_exaggeration!r} is not allowed; allowed: a finite number > 0")
+        check_positive("render_exaggeration", render_exaggeration)
         opts = TaskOptions(
             config=self.config, maneuver=maneuver, dynamics=dynamics, n_modes=n_modes, control_dt=control_dt,
             max_time_s=max_time_s, reference=reference, actuators=actuators, observation=observation,

@@ -35,8 +35,6 @@ from .options import (  # noqa: F401 (re-exported)
     OBSERVATIONS,
     REFERENCES,
     TaskOptions,
-    _fail,
-    _is_number,
     as_action,
     check_curriculum,
     curriculum_band,

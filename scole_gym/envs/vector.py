@@ -19,6 +19,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from ..validation import check_int
 from .curriculum import CurriculumAccess
 from .observation import infos_of_batch
 from .task import SlewTask, TaskOptions
@@ -33,9 +34,7 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
     def __init__(self, num_envs=1, render_mode=None, **kwargs):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r} is not allowed for the vector env; allowed: [None]")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r} is not allowed; allowed: an integer >= 1")
-        self.num_envs = int(num_envs)
+        self.num_envs = check_int("num_envs", num_envs, 1)
         opts = TaskOptions(config=self.config, **kwargs)
         self.task = SlewTask(opts, n_envs=self.num_envs)
         self.model = self.task.nominal_model

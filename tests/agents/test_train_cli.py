@@ -81,7 +81,7 @@ def test_the_script_prints_no_traceback():
                           capture_output=True, text=True, timeout=120,
                           env=dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert proc.stderr.strip().splitlines()[-1] == "python train.py: error: --timesteps must be a whole number >= 1, got 0"
+    assert proc.stderr.strip().splitlines()[-1] == "python train.py: error: --timesteps=0 is not allowed; allowed: a whole number >= 1"
 
 
 def test_budget_is_rounded_up_to_whole_rollouts_and_said_so(tmp_path, capsys):
