@@ -20,6 +20,7 @@ To score an agent on the conditions it trained for, give them in ``--env-kwargs`
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import json
 import math
@@ -28,18 +29,17 @@ import sys
 
 import numpy as np
 
-from baselines import STANDARD
-from scole_gym.controller_options import TRAINING_ONLY_OPTIONS, controller_env_kwargs
-from scole_gym.controller_options import required_env_options as _required
+from baselines import STANDARD, NamedBaseline
+from scole_gym import reporting
+from scole_gym.comparison import plan, run_plan
+from scole_gym.controller_options import record_env_kwargs
+from scole_gym.envs.reward import TOLERANCE_DEG
 from scole_gym.evaluation import METRICS, build_controller
-from scole_gym.reporting import PAIRED_RULE, format_number, markdown_table as _table
-from scole_gym.reporting import paired_settling, paired_verdict
-from scole_gym.reporting import write_csv as _write_csv
+from scole_gym.reporting import PAIRED_RULE, format_number, paired_settling, paired_verdict
 from scole_gym.validation import check_int
 
 #: the default ``--controllers``: the standard baselines (:data:`baselines.STANDARD`)
 DEFAULT_CONTROLLERS = ",".join(STANDARD)
-ACTUATOR_NAMES = ("Mx", "My", "Mz", "Fx", "Fy")
 
 #: (column header, summary key, format) of the results.md table
 TABLE_COLUMNS = (
@@ -89,13 +89,13 @@ def build_parser():
 
 
 def resolve_env_id(env):
-    """:func:`scole_gym.envs.resolve_env_id`; a name it does not know is a ``UserError``."""
+    """:func:`scole_gym.envs.resolve_env_id` of ``--env``; a name it does not know is a ``UserError``."""
     from scole_gym.envs import resolve_env_id as resolve
 
     try:
-        return resolve(env)
+        return resolve(env, where="--env")
     except ValueError as exc:
-        raise UserError(f"--env: {exc}") from None
+        raise UserError(str(exc)) from None
 
 
 def parse_env_kwargs(text):
@@ -128,8 +128,9 @@ def _load_agent(path):
 
 
 def resolve_controllers(spec):
-    """``[(label, kind, obj)]`` for the comma-separated ``spec``: kind ``"baseline"`` (obj the
-    name) or ``"agent"`` (obj the loaded agent)."""
+    """``[(label, kind, obj)]`` for the comma-separated ``spec``: kind ``"baseline"`` (obj a
+    :class:`baselines.NamedBaseline`) or ``"agent"`` (obj the loaded agent); each states the env
+    options it needs (``env_options``)."""
     names = [s.strip() for s in spec.split(",") if s.strip()]
     if not names:
         raise UserError("--controllers is empty; give baseline names and/or agent paths, comma-separated")
@@ -140,31 +141,12 @@ def resolve_controllers(spec):
             raise UserError(f"controller {name!r} is given twice in --controllers")
         seen.add(name)
         if name in allowed:
-            out.append((name, "baseline", name))
+            out.append((name, "baseline", NamedBaseline(name)))
         elif os.path.exists(name):
             out.append((name, "agent", _load_agent(name)))
         else:
             raise UserError(f"controller {name!r} is neither a baseline (allowed: {allowed}) nor an existing agent path")
     return out
-
-
-def required_env_options(label, kind, obj):
-    """The env options a controller needs: a baseline (``obj`` its name) those of
-    ``baselines.ENV_OPTIONS``, an agent its ``env_options``
-    (:func:`scole_gym.controller_options.required_env_options`)."""
-    if kind == "baseline":
-        from baselines import ENV_OPTIONS
-
-        return dict(ENV_OPTIONS.get(obj, {}))
-    return _required(obj)
-
-
-def merge_env_kwargs(label, user_kwargs, required):
-    """``user_kwargs`` plus ``required``; a key set to another value in both is a ``UserError``."""
-    try:
-        return controller_env_kwargs(label, user_kwargs, required)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -206,18 +188,14 @@ def _make_bar(label, total):
     return tqdm(total=total, desc=f"{label:>14s}", unit="step", leave=True, file=sys.stderr)
 
 
-def _factory(label, kind, obj, bars, episodes):
-    """A callable env -> controller for :func:`scole_gym.evaluation.evaluate`; with ``bars`` (a
-    list) the controller is wrapped so that a progress bar (appended to ``bars``) counts steps."""
+def _factory(label, obj, bars, episodes):
+    """A callable env -> controller for :func:`scole_gym.evaluation.evaluate`: ``obj`` built for
+    the env (a build error is a :class:`_BuildError`); with ``bars`` (a list) the controller is
+    wrapped so that a progress bar (appended to ``bars``) counts steps."""
 
     def build(env):
         try:
-            if kind == "baseline":
-                from baselines import make_baseline
-
-                ctrl = make_baseline(obj, env)
-            else:
-                ctrl = build_controller(obj, env)
+            ctrl = build_controller(obj, env)
         except (ValueError, TypeError) as exc:
             raise _BuildError(label, exc) from exc
         if bars is None:
@@ -238,7 +216,7 @@ def _check_env(env_id, kwargs, label):
     from scole_gym.bounds import lower_bounds
 
     try:
-        env = gym.make(env_id, disable_env_checker=True, **dict(kwargs, terminate_on_settle=False))
+        env = gym.make(env_id, disable_env_checker=True, **record_env_kwargs(kwargs))
     except (ValueError, TypeError) as exc:
         raise UserError(f"the env options for controller {label!r} are not valid: {exc}") from None
     try:
@@ -260,25 +238,24 @@ def _ratio(settle, bound):
 
 
 def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progress):
-    """Run every controller; returns ``[{label, kind, env_kwargs, bounds, result}]``."""
-    from scole_gym.evaluation import evaluate
-
-    plans = []
-    for label, kind, obj in controllers:
-        kwargs = merge_env_kwargs(label, user_kwargs, required_env_options(label, kind, obj))
-        plans.append((label, kind, obj, kwargs))
+    """Run every controller on the same episodes, on ``--env-kwargs`` plus the options it needs
+    (:mod:`scole_gym.comparison`, the path of a training run's final table too); returns
+    ``[{label, kind, env_kwargs, bounds, result, base}]``."""
+    try:
+        entries = plan([(label, obj) for label, _, obj in controllers], user_kwargs, source="--env-kwargs")
+    except ValueError as exc:  # a key set to another value than a controller needs
+        raise UserError(str(exc)) from None
     # validate every env (and compute the bounds, cached per configuration) before the long runs
     if progress:
         print("computing the lower bounds ...", file=sys.stderr, flush=True)
-    bounds = [_check_env(env_id, kwargs, label) for label, _, _, kwargs in plans]
+    bounds = [_check_env(env_id, e.env_kwargs, e.label) for e in entries]
     out = []
-    for (label, kind, obj, kwargs), bnd in zip(plans, bounds):
+    for (label, kind, obj), e, bnd in zip(controllers, entries, bounds):
         bars = [] if progress else None
         if progress:
             print(f"building {label} ...", file=sys.stderr, flush=True)
         try:
-            res = evaluate(_factory(label, kind, obj, bars, episodes), env_id, episodes=episodes, seed=seed,
-                           env_kwargs=kwargs, progress=False)
+            res = run_plan([e], env_id, episodes, seed, wrap=lambda e: _factory(e.label, e.controller, bars, episodes))[0][1]
         except _BuildError as exc:
             raise UserError(str(exc)) from None
         finally:
@@ -288,10 +265,8 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
         for ep in res.episodes:
             ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), flex)
         res.summary["settling_over_flexible_bound"] = _ratio(float(res.summary["settling_time_s"]), flex)
-        # what it ran on (evaluate drops the training devices)
-        ran_on = {k: v for k, v in kwargs.items() if k not in TRAINING_ONLY_OPTIONS}
         base = (getattr(obj, "residual", None) or {}).get("base") if kind == "agent" else None
-        out.append({"label": label, "kind": kind, "env_kwargs": ran_on, "bounds": bnd, "result": res, "base": base})
+        out.append({"label": label, "kind": kind, "env_kwargs": e.env_kwargs, "bounds": bnd, "result": res, "base": base})
     return out
 
 
@@ -322,7 +297,7 @@ def _fmt(fmt, value):
 
 def markdown_table(runs):
     rows = [[r["label"]] + [_fmt(fmt, r["result"].summary[key]) for _, key, fmt in TABLE_COLUMNS] for r in runs]
-    return _table(["controller"] + [c[0] for c in TABLE_COLUMNS], rows, numeric_from=1)
+    return reporting.markdown_table(["controller"] + [c[0] for c in TABLE_COLUMNS], rows, numeric_from=1)
 
 
 def _bounds_key(b):
@@ -404,73 +379,28 @@ def write_csv(path, env_id, runs):
             row += [_csv_value(float(b[k])) for k in CSV_BOUNDS]
             row += [env_id, json.dumps(r["env_kwargs"], sort_keys=True, default=str)]
             rows.append(row)
-    _write_csv(path, CSV_COLUMNS, rows)
+    reporting.write_csv(path, CSV_COLUMNS, rows)
 
 
 def write_plots(out_dir, env_id, runs):
-    """The three figures (first episode of every controller); returns the paths written, or []
-    without matplotlib."""
-    try:
-        import matplotlib
+    """The three figures (first episode of every controller, :mod:`scole_gym.plots`); returns the
+    paths written, or [] without matplotlib."""
+    from scole_gym.plots import plot_commands, plot_trace, pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    if pyplot() is None:
         print("matplotlib not installed (pip install -e '.[plot]'): no plots written", file=sys.stderr)
         return []
-    from scole_gym.envs.task import TOLERANCE_DEG
-
     title = env_id.split("/")[-1]
-    paths = []
-
-    def trace_plot(key, floor, ylabel, name, tolerance_line=False):
-        fig, ax = plt.subplots(figsize=(9, 5))
-        for r in runs:
-            tr = r["result"].episodes[0]["trace"]
-            ax.semilogy(tr["time_s"], np.maximum(tr[key], floor), label=r["label"])
-        if tolerance_line:
-            ax.axhline(TOLERANCE_DEG, color="k", ls="--", lw=1, label="0.02 deg")
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel(ylabel)
-        ax.set_title(f"{title}: {ylabel.split(' (')[0]} (first episode)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-        fig.tight_layout()
-        paths.append(os.path.join(out_dir, name))
-        fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
-
-    trace_plot("pointing_error_deg", 1e-7, "pointing error (deg)", "pointing_error.png", tolerance_line=True)
-    trace_plot("elastic_energy_j", 1e-12, "elastic energy (J)", "elastic_energy.png")
-
-    fig, axes = plt.subplots(len(ACTUATOR_NAMES), 1, figsize=(9, 10), sharex=True)
-    u_max = None
-    for r in runs:
-        tr = r["result"].episodes[0]["trace"]
-        u_max = r["bounds"]["u_max"]
-        t, cmd = tr["time_s"], tr["command"]
-        if len(cmd) == 0:
-            continue
-        frac = cmd / u_max[None, :]
-        for i, ax in enumerate(axes):
-            ax.step(t, np.r_[frac[:, i], frac[-1, i]], where="post", lw=1, label=r["label"])
-    for i, ax in enumerate(axes):
-        ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        ax.axhline(-1.0, color="k", lw=0.8, ls="--")
-        ax.set_ylim(-1.15, 1.15)
-        unit = "N m" if i < 3 else "N"
-        lim = "" if u_max is None else f" (limit {u_max[i]:.4g} {unit})"
-        ax.set_ylabel(f"{ACTUATOR_NAMES[i]} / limit", fontsize=8)
-        ax.set_title(f"{ACTUATOR_NAMES[i]}{lim}", fontsize=8, loc="left")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=7, ncol=min(len(runs), 4))
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"{title}: total commands / limits (first episode)")
-    fig.tight_layout()
-    paths.append(os.path.join(out_dir, "commands.png"))
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
-    return paths
+    rows = [(r["label"], r["result"]) for r in runs]
+    path = functools.partial(os.path.join, out_dir)
+    return [
+        plot_trace(rows, path("pointing_error.png"), "pointing_error_deg", "pointing error (deg)",
+                   title=f"{title}: pointing error (first episode)", tolerance_deg=TOLERANCE_DEG),
+        plot_trace(rows, path("elastic_energy.png"), "elastic_energy_j", "elastic energy (J)", floor=1e-12,
+                   title=f"{title}: elastic energy (first episode)"),
+        plot_commands(rows, path("commands.png"), runs[-1]["bounds"]["u_max"],
+                      title=f"{title}: total commands / limits (first episode)"),
+    ]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -299,7 +299,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(_EVAL_DEFAULTS)}")
     ev = {k: int(float(v)) for k, v in ev.items()}
     hp["eval"] = ev
-    hp["checkpoint_every"] = int(float(hp.get("checkpoint_every") or ev["every"]))  # default: eval.every (as set_eval moves it)
+    # the one rule of the checkpoints' interval: eval.every where it is not given (set_eval
+    # clears it when it moves eval.every and the checkpoints follow)
+    hp["checkpoint_every"] = int(float(hp.get("checkpoint_every") or ev["every"]))
     hp["save_replay_buffer"] = bool(hp.get("save_replay_buffer", True))
     _check_clone(hp, algo, source)
     return hp
@@ -308,8 +310,10 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
 def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, checkpoints_follow=True):
     """Set the periodic evaluation of the set ``hp`` (in place; None leaves a key as it is):
     ``eval.every``, ``eval.episodes``, ``eval.seed`` and ``checkpoint_every``.  A new
-    ``every`` moves the checkpoints with it (their default is the evaluation interval) unless
-    ``checkpoint_every`` is given or ``checkpoints_follow`` is false.  Returns ``hp``."""
+    ``every`` moves the checkpoints with it unless ``checkpoint_every`` is given or
+    ``checkpoints_follow`` is false: it clears ``checkpoint_every``, whose default
+    (:func:`validate_hyperparams`, which the set goes through next) is the evaluation interval.
+    Returns ``hp``."""
     ev = hp.setdefault("eval", {})
     for key, value in (("every", every), ("episodes", episodes), ("seed", seed)):
         if value is not None:
@@ -317,7 +321,7 @@ def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, ch
     if checkpoint_every is not None:
         hp["checkpoint_every"] = int(checkpoint_every)
     elif every is not None and checkpoints_follow:
-        hp["checkpoint_every"] = int(every)
+        hp.pop("checkpoint_every", None)
     return hp
 
 

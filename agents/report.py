@@ -7,7 +7,6 @@ import math
 import os
 
 from baselines import STANDARD
-from scole_gym.controller_options import controller_env_kwargs
 from scole_gym.reporting import format_number
 from scole_gym.reporting import markdown_table as _table
 from scole_gym.reporting import write_csv as _write_csv
@@ -35,29 +34,20 @@ COLUMNS = (
 
 
 def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BASELINE_NAMES, progress=False):
-    """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline with
-    :func:`scole_gym.evaluation.evaluate` on the same seeds, as ``evaluate.py`` does: every
-    controller on the common ``env_kwargs`` plus the options it needs (an agent: its ``env_options``,
-    the interface options of its ``env_kwargs``; a baseline: ``baselines.ENV_OPTIONS``, e.g. the reference).  An
-    option of ``env_kwargs`` that contradicts what a controller needs raises ``ValueError`` naming
-    both values (:func:`scole_gym.controller_options.controller_env_kwargs`).  Returns a list of ``(name,
+    """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline on
+    the same seeds by the path ``evaluate.py`` takes (:func:`scole_gym.comparison.compare`):
+    every controller on the common ``env_kwargs`` plus the options it needs (an agent: its
+    ``env_options``, the interface options of its ``env_kwargs``; a baseline: ``baselines.ENV_OPTIONS``,
+    e.g. the reference).  An option of ``env_kwargs`` that contradicts what a controller needs
+    raises ``ValueError`` naming both values, before anything runs
+    (:func:`scole_gym.controller_options.controller_env_kwargs`).  Returns a list of ``(name,
     EvaluationResult or None, note)``, agents first; a baseline that cannot be built for its
     options gets ``None`` and the reason."""
-    from baselines import ENV_OPTIONS, make_baseline
-    from scole_gym.evaluation import evaluate
+    from baselines import NamedBaseline
+    from scole_gym.comparison import compare as compare_on_same_episodes
 
-    common = dict(env_kwargs or {})
-    plans = [(b, controller_env_kwargs(b, common, ENV_OPTIONS.get(b, {}), source="env_kwargs"))
-             for b in baselines]  # conflicts raise before anything runs
-    rows = [(name, evaluate(c, env_id, episodes=episodes, seed=seed, env_kwargs=common, progress=progress), "")
-            for name, c in controllers]
-    for b, kwargs in plans:
-        try:
-            res = evaluate(lambda env, b=b: make_baseline(b, env), env_id, episodes=episodes, seed=seed, env_kwargs=kwargs, progress=progress)
-            rows.append((b, res, ""))
-        except ValueError as exc:
-            rows.append((b, None, str(exc).split(";")[0].split(" (")[0]))
-    return rows
+    entries = list(controllers) + [(b, NamedBaseline(b)) for b in baselines]
+    return compare_on_same_episodes(entries, env_id, env_kwargs, episodes, seed, optional=tuple(baselines), progress=progress)
 
 
 def markdown_table(rows, title=None):
@@ -73,45 +63,22 @@ def write_csv(rows, path):
                [[name] + ["" if res is None else res.summary.get(k) for k, _ in COLUMNS] + [note] for name, res, note in rows])
 
 
-def _plt():
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return None
-    return plt
-
-
 def plot_pointing(rows, path, tol=0.02, title=""):
-    """Pointing error against time (log scale, the 0.02 deg line), first episode of each row."""
-    plt = _plt()
-    if plt is None:
-        return None
-    fig, ax = plt.subplots(figsize=(9, 5))
-    for name, res, _ in rows:
-        if res is None:
-            continue
-        tr = res.episodes[0]["trace"]
-        lw = 2.0 if name == rows[0][0] else 1.0
-        ax.semilogy(tr["time_s"], [max(e, 1e-7) for e in tr["pointing_error_deg"]], label=name, lw=lw)
-    ax.axhline(tol, color="k", ls="--", lw=1, label=f"{tol} deg")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("pointing error (deg)")
-    ax.set_title(title or "pointing error (first evaluation episode)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    """Pointing error against time (log scale, the 0.02 deg line), first episode of each row, the
+    agent's thicker (:func:`scole_gym.plots.plot_trace`, as ``evaluate.py`` draws it)."""
+    from scole_gym.plots import plot_trace
+
+    return plot_trace([(name, res) for name, res, _ in rows], path, "pointing_error_deg", "pointing error (deg)",
+                      title=title or "pointing error (first evaluation episode)", tolerance_deg=tol,
+                      emphasize_first=True, dpi=120)
 
 
 def plot_learning_curve(eval_csv, path, reference=None):
     """Evaluation return and settling time against training steps, from ``eval_log.csv``;
     ``reference``: {name: EvaluationResult summary} drawn as horizontal lines."""
-    plt = _plt()
+    from scole_gym.plots import pyplot
+
+    plt = pyplot()
     if plt is None or not os.path.exists(eval_csv):
         return None
     with open(eval_csv) as f:

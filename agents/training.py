@@ -113,13 +113,10 @@ class TrainOptions:
             if self.residual_scale is not None:
                 check_number("--residual-scale", self.residual_scale, 0, 2,
                              allowed="a number in [0, 2] (a fraction of the actuator limits)")
+            if self.env is not None:
+                self.env = resolve_env_id(self.env, where="--env")
         except ValueError as exc:
             _fail(str(exc))
-        if self.env is not None:
-            try:
-                self.env = resolve_env_id(self.env)
-            except ValueError as exc:
-                _fail(f"--env: {exc}")
         return self
 
 
@@ -431,7 +428,7 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None):
     larger), ``seed`` (:data:`FINAL_SEED`, held out) and the equivalent ``command``."""
     import shlex
 
-    from scole_gym.controller_options import TRAINING_ONLY_OPTIONS
+    from scole_gym.controller_options import split_training_only
 
     from .report import BASELINE_NAMES
 
@@ -441,9 +438,9 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None):
     baselines = ()
     if with_baselines:
         baselines = tuple(([base] if base else []) + [b for b in BASELINE_NAMES if b != base])
-    dropped = {k: v for k, v in hp["env_kwargs"].items() if k in TRAINING_ONLY_OPTIONS}
-    common = {k: v for k, v in hp["env_kwargs"].items()
-              if k not in CONTROLLER_OPTIONS + TRAINING_ONLY_OPTIONS and k != "terminate_on_settle"}
+    kept, dropped = split_training_only(hp["env_kwargs"])
+    # (every evaluation records to the time limit: terminate_on_settle is its own)
+    common = {k: v for k, v in kept.items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
     episodes = int(max(FINAL_EPISODES, int(hp["eval"]["episodes"])) if episodes is None else episodes)
     cmd = ["python", "evaluate.py", "--env", r.env_id, "--controllers", ",".join(list(baselines) + paths),
            "--episodes", str(episodes), "--seed", str(FINAL_SEED)]

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .controller_options import TRAINING_ONLY_OPTIONS, controller_env_kwargs, required_env_options
+from .controller_options import controller_env_kwargs, record_env_kwargs, required_env_options
 from .envs import resolve_env_id
 from .envs.task import TOLERANCE_DEG
 from .validation import check_int
@@ -261,10 +261,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
     resolved = resolve_env_id(env_id)
     episodes, seed = check_int("episodes", episodes, 1), check_int("seed", seed)
     # the controller brings the options it needs (its ``env_options``: a saved agent's interface, a baseline's reference)
-    kwargs = controller_env_kwargs(_label(controller), env_kwargs, required_env_options(controller), source="env_kwargs")
-    kwargs["terminate_on_settle"] = False
-    for key in TRAINING_ONLY_OPTIONS:
-        kwargs.pop(key, None)
+    kwargs = record_env_kwargs(controller_env_kwargs(_label(controller), env_kwargs, required_env_options(controller),
+                                                     source="env_kwargs"))
     env = gym.make(resolved, disable_env_checker=True, **kwargs)
     try:
         task = env.unwrapped.task

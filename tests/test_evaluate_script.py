@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from baselines import BASELINES, BangBang
+from scole_gym.comparison import plan
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = json.dumps({"n_modes": 4, "max_time_s": 20})
@@ -158,19 +159,23 @@ def test_agent_needs_only_its_interface_options():
                   "terminate_on_settle": False}
     agent = LoadedAgent(model, {"algo": "ppo", "env_id": "scole_gym/OrbitSlew-v0", "env_kwargs": env_kwargs})
     assert agent.env_options == {"reference": "none", "n_modes": 10}
-    req = script.required_env_options("run", "agent", agent)
-    assert req == {"reference": "none", "n_modes": 10}
-    merged = script.merge_env_kwargs("run", {"dynamics": "nonlinear"}, req)
-    assert merged == {"dynamics": "nonlinear", "reference": "none", "n_modes": 10}
-    with pytest.raises(script.UserError, match="reference"):
-        script.merge_env_kwargs("run", {"reference": "bang-bang"}, req)
+    [entry] = plan([("run", agent)], {"dynamics": "nonlinear"})
+    assert entry.env_kwargs == {"dynamics": "nonlinear", "reference": "none", "n_modes": 10}
+    with pytest.raises(ValueError, match="reference"):
+        plan([("run", agent)], {"reference": "bang-bang"})
+    # evaluate.py reports the conflict as a user error, before anything runs
+    with pytest.raises(script.UserError, match=r"'run' needs the env option reference='none', but --env-kwargs sets"):
+        script.evaluate_controllers("scole_gym/OrbitSlew-v0", [("run", "agent", agent)], {"reference": "bang-bang"}, 1, 0, False)
 
 
 def test_a_baseline_needs_the_options_of_baselines_env_options():
     from baselines import ENV_OPTIONS
 
-    assert script.required_env_options("time-optimal", "baseline", "time-optimal") == {"reference": "none"}
-    assert all(script.required_env_options(n, "baseline", n) == ENV_OPTIONS.get(n, {}) for n in BASELINES)
+    controllers = script.resolve_controllers(",".join(BASELINES))
+    assert [kind for _, kind, _ in controllers] == ["baseline"] * len(BASELINES)
+    entries = plan([(label, obj) for label, _, obj in controllers], {"n_modes": 4})
+    assert {e.label: e.env_kwargs for e in entries} == {n: {"n_modes": 4, **ENV_OPTIONS.get(n, {})} for n in BASELINES}
+    assert entries[list(BASELINES).index("time-optimal")].env_kwargs["reference"] == "none"
 
 
 def test_csv_metrics_hold_every_evaluator_metric_in_order():

@@ -167,10 +167,7 @@ def _settings(doc, source):
 
     algo = doc["algo"]
     _check(algo in ALGOS, source, f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
-    try:
-        env_id = resolve_env_id(doc["env"])
-    except ValueError as exc:
-        raise ValueError(f"{source}: env: {exc}") from None
+    env_id = resolve_env_id(doc["env"], where=f"{source}: env")
     metric = doc["metric"]
     _check(metric in SWEEP_METRICS, source, f"metric={metric!r} is not allowed; allowed (the evaluator's metrics): {list(SWEEP_METRICS)}")
     mode = doc.get("mode") or DEFAULT_MODES.get(metric, "min")

@@ -14,10 +14,11 @@ ENV_IDS = ("scole_gym/OrbitSlew-v0", "scole_gym/LabSlew-v0")
 ENV_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
 
 
-def resolve_env_id(env_id):
+def resolve_env_id(env_id, where=None):
     """The registered id for ``env_id``: an id, its bare name (``OrbitSlew-v0``), ``orbit`` /
     ``lab``, or the ``scole_gym:`` form that names the module to import; else ``ValueError``
-    listing the allowed names."""
+    listing the allowed names (after ``where: ``, what gave it: ``--env``, a file's key), the
+    one resolution of every command line and file."""
     if isinstance(env_id, str):
         key = env_id.split(":", 1)[1] if env_id.startswith("scole_gym:") else env_id
         if key in ENV_ALIASES:
@@ -26,8 +27,9 @@ def resolve_env_id(env_id):
             return key
         if "scole_gym/" + key in ENV_IDS:
             return "scole_gym/" + key
-    allowed = sorted(ENV_ALIASES) + list(ENV_IDS) + [i.split("/", 1)[1] for i in ENV_IDS]
-    raise ValueError(f"env_id={env_id!r} is not allowed; allowed: {allowed}")
+    from ..validation import fail
+
+    fail("env_id", env_id, sorted(ENV_ALIASES) + list(ENV_IDS) + [i.split("/", 1)[1] for i in ENV_IDS], where)
 
 
 def register_envs():
