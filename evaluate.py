@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import importlib
 import json
 import math
 import os
@@ -115,15 +114,13 @@ def baseline_names():
 
 
 def _load_agent(path):
+    """The saved agent at ``path`` (``agents.load``); a ``UserError`` where the ``agents``
+    package cannot be imported (its dependencies missing)."""
     try:
-        agents = importlib.import_module("agents")
+        from agents import load
     except ImportError as exc:
         raise UserError(f"controller {path!r} is an existing path, but the 'agents' package cannot be imported ({exc}), "
                         "so there is no agents.load(path) to load it with") from None
-    load = getattr(agents, "load", None)
-    if not callable(load):
-        raise UserError(f"controller {path!r} is an existing path, but agents.load is not available (the 'agents' "
-                        "package has no load function yet), so it cannot be loaded")
     return load(path)
 
 

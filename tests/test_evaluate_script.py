@@ -102,12 +102,14 @@ def test_nonexistent_agent_path(capsys, tmp_path):
     assert repr(path) in msg and "nor an existing agent path" in msg
 
 
-def test_existing_path_without_agents_load(capsys, tmp_path, monkeypatch):
+def test_existing_path_without_the_agents_package(capsys, tmp_path, monkeypatch):
+    """An agent path where ``agents`` cannot be imported (its dependencies missing): a user error
+    naming the path and the reason, not a traceback."""
     path = tmp_path / "agent.zip"
     path.write_bytes(b"")
-    monkeypatch.setitem(sys.modules, "agents", types.ModuleType("agents"))  # a package without load()
+    monkeypatch.setitem(sys.modules, "agents", None)  # import agents -> ImportError
     msg = _user_error(["--controllers", str(path), "--no-progress"], capsys)
-    assert "agents.load" in msg and "not available" in msg
+    assert repr(str(path)) in msg and "'agents' package cannot be imported" in msg and "agents.load" in msg
 
 
 def test_agent_path_loaded_with_agents_load(capsys, tmp_path, monkeypatch):
