@@ -83,7 +83,7 @@ def memory(config, spec, n_modes):
     env.reset(seed=0)  # the fast step (and its fused maps) is made at the first reset
     single = env.unwrapped.task
     sim = single.sim
-    fused = _nbytes(*sim._Gs) / len(sim._Gs)
+    fused = _nbytes(*sim.fused.Gs) / len(sim.fused.Gs)
     tables = _nbytes(single._du_lo, single._du_hi, single._u0_start, single._C0, single._om0, single._tgt, single._C0_rel,
                      single._gravity if single._gravity is not None else None) / single.n_maneuvers
     venv = gym.make_vec(IDS[config], num_envs=2, vectorization_mode="vector_entry_point", maneuver=spec, n_modes=n_modes)

@@ -5,11 +5,11 @@ one, the state observation, no structural variants).
 It gives what the batched path (``task.step`` + ``task.measure`` + ``task.observe``) gives, the
 same numbers (the tests compare the two), in Python scalars and preallocated buffers: a step of
 one environment is dominated by per-call overhead, not arithmetic.  The perturbation simulator's
-fused map (:meth:`~scole_gym.envs.simulators.PerturbationSim.fuse_outputs`) gives the next state
-and its linear outputs (LOS vector, total command) in one product, one more product (the
-readout) gives the scalars the reward needs, and what a step reads is bound once, as the
-closures' own variables (:meth:`FastStepper._make_step`, :meth:`FastStepper._make_finish`), for
-the episode's maneuver and band at each reset.  A non-finite state is measured by the batched
+fused maps (:mod:`scole_gym.envs.fused`) give the next state and its linear outputs (LOS vector,
+total command) in one product, one more product (the readout) gives the scalars the reward
+needs, and what a step reads is bound once, as the closures' own variables
+(:meth:`FastStepper._make_step`, :meth:`FastStepper._make_finish`), for the episode's maneuver
+and band at each reset.  A non-finite state is measured by the batched
 path, which sanitizes it.
 """
 
@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ..physics.rotation import relative_rotvec_one
+from .fused import fuse
 from .observation import info_of_first, make_info as _make_info, time_rows
 from .options import as_action
 from .simulators import _skew_batch
@@ -74,7 +75,7 @@ class FastStepper:
         n_out = self._o_tot - 1 + (0 if task._static_maps is None else task._n)  # entries from x on
         if sim.is_linear:
             self._fuse(n_out)
-            self._bufs = None  # the simulator's
+            self._bufs = None  # the fused map's
         else:
             self._bufs = np.zeros((1, 6 + 2 * n_out))
         self._readout = self._make_readout(n_out)
@@ -94,7 +95,7 @@ class FastStepper:
         """The perturbation simulator's fused maps, per maneuver: the LOS rows, the total command
         ``du + u0`` at the interval's start, (laboratory) eta - eta_s after the total; buffers
         ``[1, du (5), x, LOS (3), total (5), (eta - eta_s (n)), then the squares of the entries
-        from x on]``, two that the simulator alternates between."""
+        from x on]``, two that the step alternates between (:func:`scole_gym.envs.fused.fuse`)."""
         task = self.task
         sim, n_x = task.sim, task.sim.n_x
         K = sim.pm.n_steps
@@ -116,7 +117,7 @@ class FastStepper:
                 next_rows[:, np.arange(n), 3 + np.arange(n)] = 1.0
                 next_rows[:, :, n_x] = -(smap[:, 0] + g0 @ A.T)
                 nexts.append(next_rows)
-        sim.fuse_outputs(self._los_rows, totals, nexts, n_scratch=n_out)
+        fuse(sim, self._los_rows, totals, nexts, n_scratch=n_out)
 
     def _make_readout(self, n_out):
         """The readout: one product of a buffer's entries from x on (``W``: the ``n_out``
@@ -163,7 +164,7 @@ class FastStepper:
     def _bind(self):
         """The views of the buffers and the episode counters, and the step for the episode."""
         task = self.task
-        bufs, n_x = (task.sim.bufs if self._bufs is None else self._bufs), task.sim.n_x
+        bufs, n_x = (task.sim.fused.bufs if self._bufs is None else self._bufs), task.sim.n_x
         o_tot = self._o_tot
         n_out = (bufs.shape[1] - 6) // 2
         # per buffer: W (from x on, with the squares), its entries to square, where the squares
@@ -203,10 +204,10 @@ class FastStepper:
         after ``task.reset`` (``rngs``: not used, the state observation has no noise)."""
         self._select()
         sim = self.task.sim
-        linear = sim.is_linear
-        k = sim.k_slot[0] if linear else sim.k.item()
+        fused = sim.fused if sim.is_linear else None
+        k = fused.k_slot[0] if fused is not None else sim.k.item()
         du = np.zeros(5)
-        record = self._finish(self._fill_outputs(self._views[sim.cur if linear else 0], du, k), du, k, False)
+        record = self._finish(self._fill_outputs(self._views[fused.cur if fused is not None else 0], du, k), du, k, False)
         return record[0], record[4]
 
     def record(self):
@@ -246,9 +247,12 @@ class FastStepper:
         act_shape, act_umax, umax5 = self._act
         du_lo, du_hi = rows[0], rows[1]
         views, fb_views, fill = self._views, self._fb_views, self._fill_outputs
+        # the fused map's slots and step, bound once (the nonlinear simulator steps itself)
+        fused = sim.fused if linear else None
+        k_slot, du_slots, step_one = (fused.k_slot, fused.du_slots, fused.step_one) if linear else (None, None, None)
 
         def step(action):
-            k0 = sim.k_slot[0] if linear else sim.k.item()
+            k0 = k_slot[0] if linear else sim.k.item()
             a = action
             if type(a) is not np.ndarray or (a.dtype is not _F32 and a.dtype is not _F64) or a.shape != act_shape:
                 a = as_action(a, act_shape)
@@ -262,7 +266,7 @@ class FastStepper:
                 raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r}")
             kb = k0 if k0 < max_steps else max_steps
             lo, hi = du_lo[kb], du_hi[kb]
-            dul = sim.du_slots[sim.cur] if linear else [0.0] * 5
+            dul = du_slots[fused.cur] if linear else [0.0] * 5
             if umax5 is not None:  # the five actuators: the same clip, unrolled
                 u0, u1, u2, u3, u4 = umax5
                 l0, l1, l2, l3, l4 = lo
@@ -283,14 +287,14 @@ class FastStepper:
                     dul[j] = hi[j] if v > hi[j] else lo[j] if v < lo[j] else v
             k = k0 + 1
             if linear:
-                nxt = sim.step_one(k0)
+                nxt = step_one(k0)
                 # the feedback stays in the input buffer's du slot until the step after next
                 fb = fb_views[1 - nxt]
                 task._last_fb = fb  # last_du, without building its (1, 5) view every step
                 return finish(views[nxt], fb.copy(), k, True)
             du = np.array(dul)
             task.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
-            sim.step_one(du)
+            sim.step(du[None, :])
             return finish(fill(views[0], du, k), du, k, True)
 
         return step

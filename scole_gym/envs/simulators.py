@@ -1,8 +1,8 @@
 """The simulators of the slew task: they advance a batch of SCOLE structures one control interval.
 
 * :class:`PerturbationSim`: the discrete perturbation model about the nominal maneuver,
-  ``x[k+1] = Phi[k] x + Gamma[k] du + c[k]`` (one fused affine map per step, and a fused
-  single-environment map that also gives the task's linear outputs);
+  ``x[k+1] = Phi[k] x + Gamma[k] du + c[k]`` (one fused affine map per step; for a single
+  environment, maps that also give the task's linear outputs: :mod:`scole_gym.envs.fused`);
 * :class:`NonlinearSim`: the nonlinear equations, one Lawson-RK4 integrator call per environment.
 
 Both hold the state of every environment, step with the feedback ``du`` (n_envs, 5) and report
@@ -48,14 +48,23 @@ class PerturbationSim:
         self._MT = None
         self._stacked = None
         self._groups = None
+        #: the single environment's fused maps (:class:`~scole_gym.envs.fused.FusedMap`, made by
+        #: :func:`~scole_gym.envs.fused.fuse`), which then hold the state; None until then
+        self.fused = None
+
+    @property
+    def aug(self):
+        """``[1, du, x]`` of every copy (n_envs, n_x + 6), where the state lives (fused: the
+        fused map's current buffer)."""
+        return self._aug if self.fused is None else self.fused.aug
 
     @property
     def x(self):
-        return self._aug[:, 6:]
+        return self.aug[:, 6:]
 
     @x.setter
     def x(self, value):
-        self._aug[:, 6:] = value
+        self.aug[:, 6:] = value
 
     def select(self, m0):
         """Take up the copies' maneuvers (``m_idx``, after a reset changed them); ``m0`` is the
@@ -71,15 +80,15 @@ class PerturbationSim:
             self._MT = None
             if m0 is not None:
                 self._M = self._Ms[m0]
-            if "bufs" in self.__dict__ and m0 is not None:  # fused (a batch of one)
-                self._select_fused(m0)
+                if self.fused is not None:  # (a batch of one)
+                    self.fused.select(m0)
 
     def reset(self, idx, x_dev):
         self.x[idx] = x_dev
         self.k[idx] = 0
 
     def step(self, du):
-        aug = self._aug
+        aug = self.aug
         aug[:, 1:6] = du
         if self._m0 is None:  # copies on different maneuvers
             k0 = int(self.k[0])
@@ -111,79 +120,19 @@ class PerturbationSim:
             aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
         self.k += 1
 
-    def fuse_outputs(self, state_rows, step_rows, next_rows=None, n_scratch=0):
-        """The single-environment fast path's maps (n_envs == 1), one per maneuver.
-
-        ``G[k]`` takes ``aug = [1, du, x]`` to ``[x_next, outputs]``: ``state_rows`` (r x
-        (n_x + 1), on ``[x_next, 1]``) then ``step_rows`` (K x r2 x (n_x + 6), on ``aug``
-        itself), then ``next_rows`` if given (K x r3 x (n_x + 1), per step on ``[x_next, 1]``);
-        ``step_rows`` and ``next_rows`` are lists, one per maneuver.
-        A buffer is ``[1, du, x, outputs]``, then ``n_scratch`` entries for the caller that
-        the product does not write: the product is written from its 7th entry on, so a step
-        is one matrix-vector product from one of two buffers into the other, and the ``[1, du]``
-        slots are never computed.  Each maneuver's step map becomes a view of its ``G``'s
-        first rows (no second copy).
-        """
-        n_x = self.n_x
-        Gs = []
-        for j, M in enumerate(self._Ms):
-            on_next = np.einsum("ij,kjl->kil", state_rows[:, :n_x], M)
-            on_next[:, :, 0] += state_rows[:, n_x]
-            blocks = [M, on_next, step_rows[j]]
-            if next_rows is not None:  # per-step rows on [x_next, 1] (K x r3 x (n_x + 1)), last
-                extra = np.einsum("kij,kjl->kil", next_rows[j][:, :, :n_x], M)
-                extra[:, :, 0] += next_rows[j][:, :, n_x]
-                blocks.append(extra)
-            G = np.concatenate(blocks, axis=1)
-            # where the maps are the same from some step on (the laboratory after the maneuver: no
-            # orbit), one copy serves every later step (less memory, and it stays in the cache)
-            changes = np.flatnonzero(np.any(G[1:] != G[:-1], axis=(1, 2)))
-            k_const = int(changes[-1]) + 1 if len(changes) else 0
-            if k_const < len(G) - 1:
-                G = G[: k_const + 1].copy()
-            Gs.append(G)
-        bufs = np.zeros((2, 6 + Gs[0].shape[1] + n_scratch))
-        bufs[:, 0] = 1.0
-        bufs[:, 6 : n_x + 6] = self._aug[0, 6:]
-        self._Gs = Gs
-        self.bufs = bufs
-        self.cur = 0
-        self._bind_views()
-
-    #: the attributes of a fused simulator that are views of ``_Gs``, ``bufs`` and ``k`` (a copy
-    #: or a pickle drops them and :meth:`_bind_views` makes them again on the copy's arrays)
-    _VIEWS = ("_M", "_Ms", "_MT", "_next", "_out1", "_aug1", "du_slots", "k_slot", "_aug2", "_aug", "_G", "_G_rows",
-              "_G_rows_all", "_k_last", "_flips", "_stacked")
-
-    def _bind_views(self):
-        bufs, n_x = self.bufs, self.n_x
-        self._Ms = [G[:, :n_x, :] for G in self._Gs]
-        self._MT = None
-        self._stacked = None
-        self._G_rows_all = [list(G) for G in self._Gs]  # each step's map as its own view (a list is faster to index)
-        n_out = self._Gs[0].shape[1]
-        self._out1 = (bufs[0, 6 : 6 + n_out], bufs[1, 6 : 6 + n_out])
-        self._aug1 = (bufs[0, : n_x + 6], bufs[1, : n_x + 6])
-        #: the du slots as memoryviews (an item assignment of a Python float is ~5x cheaper than
-        #: numpy's); the single step index likewise
-        self.du_slots = (memoryview(bufs[0, 1:6]), memoryview(bufs[1, 1:6]))
-        self.k_slot = memoryview(self.k)
-        self._aug2 = (bufs[0:1, : n_x + 6], bufs[1:2, : n_x + 6])
-        self._aug = self._aug2[self.cur]
-        # from buffer cur: the product's input and output, the next batch view and index
-        self._flips = [(self._aug1[c], self._out1[1 - c], self._aug2[1 - c], 1 - c) for c in (0, 1)]
-        self._select_fused(self._m0 if self._m0 is not None else int(self.m_idx[0]))
-
-    def _select_fused(self, m):
-        self._G = self._Gs[m]
-        self._G_rows = self._G_rows_all[m]
-        self._k_last = self._G.shape[0] - 1
-        self._M = self._Ms[m]
+    def take_fused_maps(self):
+        """After :func:`~scole_gym.envs.fused.fuse` (and after a copy or a pickle of a fused
+        simulator): the per-step maps become views of the fused ones, and the state lives in the
+        fused map's buffers (``aug``)."""
+        self._Ms = self.fused.state_maps()
+        self._M = self._Ms[self.fused.m]
+        self._MT = self._stacked = self._aug = None
+        self.__dict__.pop("_next", None)
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        if "bufs" in state:  # fused: the views are made again on the copy's arrays
-            for key in self._VIEWS:
+        if state.get("fused") is not None:  # the maps' views are made again on the copy's arrays
+            for key in ("_M", "_Ms", "_MT", "_next", "_stacked"):
                 state.pop(key, None)
         else:  # the gather's stacked copy of the maps is made again on first use
             state["_stacked"] = None
@@ -191,19 +140,8 @@ class PerturbationSim:
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        if "bufs" in state:
-            self._bind_views()
-
-    def step_one(self, k):
-        """Single-environment step from step ``k`` (``self.k[0]``, after :meth:`fuse_outputs`),
-        the feedback already in ``du_slots[cur]``: returns the index of the buffer that now
-        holds ``[1, du (of the next step), x_next, outputs]``."""
-        src, dst, aug, nxt = self._flips[self.cur]
-        self._G_rows[k if k < self._k_last else self._k_last].dot(src, dst)
-        self.cur = nxt
-        self._aug = aug
-        self.k_slot[0] = k + 1
-        return nxt
+        if self.__dict__.setdefault("fused", None) is not None:
+            self.take_fused_maps()
 
     def deviation(self):
         return self.x
@@ -281,10 +219,6 @@ class NonlinearSim:
                 u = lambda tt, u0=u0, dui=dui: u0(tt) + dui  # noqa: E731
             self.x[i] = self.integs[m].step(t, self.x[i], u)
         self.k += 1
-
-    def step_one(self, du):
-        self.step(du[None, :])
-        return None
 
     def set_tables(self, C0_table, om0_table):
         """Nominal attitude and rate at every control instant (shared with the task): (K, 3, 3)

@@ -95,7 +95,7 @@ class SlewTask:
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
         self.in_spec_steps = np.zeros(self.n_envs, dtype=np.int64)
         self.settled = np.zeros(self.n_envs, dtype=bool)
-        self._last_fb = None  # the fast step's feedback: a view of the fused simulator's du slot
+        self._last_fb = None  # the fast step's feedback: a view of the fused map's du slot
         self.last_du = np.zeros((self.n_envs, 5))
 
     @property
@@ -219,13 +219,13 @@ class SlewTask:
     def __getstate__(self):
         state = self.__dict__.copy()
         fb = self._last_fb  # a view of one of the fused simulator's buffers (a copy would not keep it one): which
-        state["_last_fb"] = None if fb is None else next(i for i, b in enumerate(self.sim.bufs) if np.shares_memory(fb, b))
+        state["_last_fb"] = None if fb is None else next(i for i, b in enumerate(self.sim.fused.bufs) if np.shares_memory(fb, b))
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
         if self._last_fb is not None:
-            self._last_fb = self.sim.bufs[self._last_fb, 1:6]
+            self._last_fb = self.sim.fused.bufs[self._last_fb, 1:6]
 
     def ensure_variants(self, rng=None):
         """Build the randomized structures, once per task (:mod:`scole_gym.envs.randomizer`:

@@ -135,7 +135,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
     # simulator's other buffer current
     for episode, n_steps in enumerate((7, 40)):
         if episode and fast.task.sim.is_linear:
-            assert fast.task.sim.cur == 1
+            assert fast.task.sim.fused.cur == 1
         fo, fi = fast.reset(seed=20 + episode)
         so, si = slow.reset(seed=20 + episode)
         assert fo.dtype == np.float32 and fo.shape == so.shape
@@ -159,7 +159,7 @@ def test_single_env_fast_path_equals_the_batched_path(config, dynamics, referenc
         np.testing.assert_array_equal(cmd, cmd0)
     assert isinstance(fast.stepper, FastStepper) and isinstance(slow.stepper, BatchedStepper)
     if maneuver == "hold" and config == "lab":
-        assert len(fast.task.sim._G) == 1 < fast.task.max_steps
+        assert len(fast.task.sim.fused.Gs[0]) == 1 < fast.task.max_steps
 
 
 def test_initial_only_randomization_builds_no_variants_and_keeps_the_draws():
