@@ -29,7 +29,7 @@ from .simulators import _skew_batch
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
 _atan2, _log1p = math.atan2, math.log1p
 _RAD2DEG = 180.0 / math.pi  # numpy's degrees(): x * (180 / pi)
-_float32 = np.float32
+_float32, _ndarray, _square, _arcsinh = np.float32, np.ndarray, np.square, np.arcsinh
 _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)  # the actions the step takes as they are
 
 
@@ -247,14 +247,15 @@ class FastStepper:
         act_shape, act_umax, umax5 = self._act
         du_lo, du_hi = rows[0], rows[1]
         views, fb_views, fill = self._views, self._fb_views, self._fill_outputs
-        # the fused map's slots and step, bound once (the nonlinear simulator steps itself)
+        # the fused map's slots and step, bound once (the nonlinear simulator steps itself); a
+        # maneuver change (a reset) binds both the fused step and this one again
         fused = sim.fused if linear else None
         k_slot, du_slots, step_one = (fused.k_slot, fused.du_slots, fused.step_one) if linear else (None, None, None)
 
         def step(action):
             k0 = k_slot[0] if linear else sim.k.item()
             a = action
-            if type(a) is not np.ndarray or (a.dtype is not _F32 and a.dtype is not _F64) or a.shape != act_shape:
+            if type(a) is not _ndarray or (a.dtype is not _F32 and a.dtype is not _F64) or a.shape != act_shape:
                 a = as_action(a, act_shape)
             al = a.tolist()
             if umax5 is not None:
@@ -316,7 +317,7 @@ class FastStepper:
 
         def finish(view, du, k, settle):
             w, lin, sqs, x, tot = view
-            np.square(lin, sqs)
+            _square(lin, sqs)
             readout.dot(w, read)  # the scalars of READ, then z
             energy, sq, effort, rate2, th2, p0, p1, p2, r0, r1, r2, w0, w1, w2 = read_scalars.tolist()
             if not energy + sq < _INF:  # diverged to a non-finite state: the batched path sanitizes
@@ -357,7 +358,7 @@ class FastStepper:
                 z_ext[4 + n_p] = w1 * isc[4 + n_p]
                 z_ext[5 + n_p] = w2 * isc[5 + n_p]
             obs = z_ext.astype(_float32)  # float32, as observe(); the last two are time features
-            np.arcsinh(obs, obs)
+            _arcsinh(obs, obs)
             obs *= obs_norm
             if target_obs is None:
                 obs[-2] = t_frac

@@ -65,13 +65,13 @@ def fuse(sim, state_rows, step_rows, next_rows=None, n_scratch=0):
 
 class FusedMap:
     """The fused maps ``Gs`` (one per maneuver, each (K, rows, n_x + 6)) and the two buffers
-    ``bufs`` of a simulator of one env: :meth:`step_one` steps from buffer ``cur`` into the other;
+    ``bufs`` of a simulator of one env: :attr:`step_one` steps from buffer ``cur`` into the other;
     ``aug`` is the current buffer's ``[1, du, x]`` as a batch of one (the simulator's state),
     ``du_slots`` the buffers' du slots and ``k_slot`` the step index (the simulator's ``k``), as
     memoryviews (an item assignment of a Python float is ~5x cheaper than numpy's)."""
 
     #: what a copy or a pickle drops (views of ``Gs``, ``bufs`` and ``k``) and :meth:`_bind_views` makes again
-    _VIEWS = ("_G_rows_all", "_G_rows", "_k_last", "_flips", "du_slots", "k_slot", "_aug2", "aug")
+    _VIEWS = ("_G_rows_all", "_flips", "du_slots", "k_slot", "_aug2", "aug", "step_one")
 
     def __init__(self, Gs, bufs, n_x, k, m):
         self.Gs, self.bufs, self.n_x = Gs, bufs, n_x
@@ -95,26 +95,31 @@ class FusedMap:
         self.select(self.m)
 
     def select(self, m):
-        """Bind the step to maneuver ``m``'s maps."""
+        """Bind the step (:attr:`step_one`) to maneuver ``m``'s maps."""
         self.m = m
-        self._G_rows = self._G_rows_all[m]
-        self._k_last = len(self._G_rows) - 1
+        self.step_one = self._make_step_one(self._G_rows_all[m])
 
     def state_maps(self):
         """The simulator's per-step maps of each maneuver, views of the fused ones (their first
         n_x rows)."""
         return [G[:, : self.n_x, :] for G in self.Gs]
 
-    def step_one(self, k):
-        """The step from step ``k`` (``k_slot[0]``), the feedback already in ``du_slots[cur]``:
-        returns the index of the buffer that now holds ``[1, du (of the next step), x_next,
-        outputs]`` (the new ``cur``)."""
-        src, dst, aug, nxt = self._flips[self.cur]
-        self._G_rows[k if k < self._k_last else self._k_last].dot(src, dst)
-        self.cur = nxt
-        self.aug = aug
-        self.k_slot[0] = k + 1
-        return nxt
+    def _make_step_one(self, G_rows):
+        """``step_one(k)``, the step from step ``k`` (``k_slot[0]``) by the maps ``G_rows`` (one
+        maneuver's, a list of row views), the feedback already in ``du_slots[cur]``: it returns
+        the index of the buffer that now holds ``[1, du (of the next step), x_next, outputs]``
+        (the new ``cur``).  A closure: what it reads is bound once, as its own variables."""
+        flips, k_slot, k_last, fused = self._flips, self.k_slot, len(G_rows) - 1, self
+
+        def step_one(k):
+            src, dst, aug, nxt = flips[fused.cur]
+            G_rows[k if k < k_last else k_last].dot(src, dst)
+            fused.cur = nxt
+            fused.aug = aug
+            k_slot[0] = k + 1
+            return nxt
+
+        return step_one
 
     def __getstate__(self):
         state = self.__dict__.copy()
