@@ -60,7 +60,7 @@ _DERIVED = {"settling_time_s": ("settling_over_flexible_bound", "settled"), "env
 #: derived from it, then the number of steps
 CSV_METRICS = tuple(c for m in METRICS for c in (m, *_DERIVED.get(m, ()))) + ("n_steps",)
 CSV_BOUNDS = ("flexible_min_time_s", "rigid_min_time_s", "rigid_min_time_shuttle_s")
-CSV_COLUMNS = ("controller", "episode", "seed") + CSV_METRICS + CSV_BOUNDS + ("env_id", "env_kwargs")
+CSV_COLUMNS = ("controller", "episode", "seed", "maneuver") + CSV_METRICS + CSV_BOUNDS + ("env_id", "env_kwargs")
 
 
 class UserError(Exception):
@@ -223,9 +223,20 @@ def _check_env(env_id, kwargs, label):
         bounds["max_steps"] = int(task.max_steps)
         bounds["bang_bang_duration_s"] = float(task.maneuver.duration)
         bounds["u_max"] = np.asarray(task.u_max, dtype=float).copy()
+        bounds["n_maneuvers"] = int(task.n_maneuvers)
     finally:
         env.close()
     return bounds
+
+
+def _episode_bounds(env_id, kwargs, maneuver, cache):
+    """The lower bounds of one episode's maneuver ``(axis, angle_deg)`` on a maneuver distribution:
+    the env's options with that fixed maneuver (cached per maneuver)."""
+    man = (tuple(float(a) for a in maneuver[0]), float(maneuver[1]))
+    key = (env_id, json.dumps({k: v for k, v in kwargs.items() if k != "maneuver"}, sort_keys=True, default=str), man)
+    if key not in cache:
+        cache[key] = _check_env(env_id, {**kwargs, "maneuver": man}, "")
+    return cache[key]
 
 
 def _ratio(settle, bound):
@@ -246,6 +257,7 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
     if progress:
         print("computing the lower bounds ...", file=sys.stderr, flush=True)
     bounds = [_check_env(env_id, e.env_kwargs, e.label) for e in entries]
+    episode_bounds = {}
     out = []
     for (label, kind, obj), e, bnd in zip(controllers, entries, bounds):
         bars = [] if progress else None
@@ -258,12 +270,16 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
         finally:
             for bar in bars or ():
                 bar.close()
-        flex = float(bnd["flexible_min_time_s"])
-        for ep in res.episodes:
-            ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), flex)
-        res.summary["settling_over_flexible_bound"] = _ratio(float(res.summary["settling_time_s"]), flex)
+        # on a maneuver distribution every episode is compared with its own maneuver's bound
+        per_episode = ([_episode_bounds(env_id, e.env_kwargs, ep["maneuver"], episode_bounds) for ep in res.episodes]
+                       if bnd["n_maneuvers"] > 1 else [bnd] * len(res.episodes))
+        for ep, b in zip(res.episodes, per_episode):
+            ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), float(b["flexible_min_time_s"]))
+        # the mean of the episodes' ratios (for one maneuver: the mean settling time over its bound)
+        res.summary["settling_over_flexible_bound"] = float(np.mean([ep["settling_over_flexible_bound"] for ep in res.episodes]))
         base = (getattr(obj, "residual", None) or {}).get("base") if kind == "agent" else None
-        out.append({"label": label, "kind": kind, "env_kwargs": e.env_kwargs, "bounds": bnd, "result": res, "base": base})
+        out.append({"label": label, "kind": kind, "env_kwargs": e.env_kwargs, "bounds": bnd, "episode_bounds": per_episode,
+                    "result": res, "base": base})
     return out
 
 
@@ -302,6 +318,33 @@ def _bounds_key(b):
                                 "max_time_s"))
 
 
+def _maneuver_text(man):
+    """A preset's name, or ``"<angle> deg about [x, y, z]"``."""
+    if isinstance(man, str):
+        return man
+    return f"{float(man[1]):g} deg about [{', '.join(f'{float(a):.4f}' for a in man[0])}]"
+
+
+def _distribution_bounds_text(rs):
+    """The lines of a maneuver distribution's bounds: their range over the episodes flown."""
+    b = rs[0]["bounds"]
+    who = "" if len(rs) == 1 else f" (for {', '.join(r['label'] for r in rs)})"
+    eps = [eb for r in rs for eb in r["episode_bounds"]]
+    flex = np.array([eb["flexible_min_time_s"] for eb in eps], dtype=float)
+    rigid = np.array([eb["rigid_min_time_s"] for eb in eps], dtype=float)
+    return [
+        f"Lower bounds{who}: a maneuver distribution of {b['n_maneuvers']} maneuvers, each episode against its own "
+        f"maneuver's bounds (results.csv: maneuver, flexible_min_time_s); actuators {b['actuators']!r}, control interval "
+        f"{b['dt']:g} s, {b['n_modes']} modes, record {b['max_time_s']:g} s ({b['max_steps']} steps):",
+        "",
+        f"- rigid time-optimal over the episodes: {_fmt('{:.3f}', rigid.min())} to {_fmt('{:.3f}', rigid.max())} s "
+        f"(mean {_fmt('{:.3f}', rigid.mean())} s)",
+        f"- flexible time-optimal over the episodes: {_fmt('{:.3f}', flex.min())} to {_fmt('{:.3f}', flex.max())} s "
+        f"(mean {_fmt('{:.3f}', flex.mean())} s); the table's ratio is the mean of the episodes' ratios",
+        "",
+    ]
+
+
 def bounds_text(runs):
     groups = {}
     for r in runs:
@@ -309,6 +352,9 @@ def bounds_text(runs):
     lines = []
     for rs in groups.values():
         b = rs[0]["bounds"]
+        if b["n_maneuvers"] > 1:
+            lines += _distribution_bounds_text(rs)
+            continue
         who = "" if len(groups) == 1 else f" (for {', '.join(r['label'] for r in rs)})"
         man = b["maneuver"]
         man = man if isinstance(man, str) else f"{man[1]:g} deg about {list(man[0])}"
@@ -347,7 +393,7 @@ def markdown_report(env_id, runs, user_kwargs, episodes, seed):
     lines.append("Means over the episodes (an unsettled episode makes the mean settling time inf). "
                  "Settling time: the first time after which the pointing error stays <= 0.02 deg to the end of the record. "
                  "Peak pointing error after slew: from the end of the bang-bang reference maneuver on "
-                 f"({runs[0]['bounds']['bang_bang_duration_s']:.3f} s), for every controller. "
+                 f"({_duration_text(runs[0]['bounds'])}), for every controller. "
                  "Control effort: sum over the 5 actuators of |command| / limit integrated over time (s of full authority).")
     lines.append("")
     lines.append("Env options per controller:")
@@ -356,6 +402,12 @@ def markdown_report(env_id, runs, user_kwargs, episodes, seed):
         lines.append(f"- {r['label']}: {json.dumps(r['env_kwargs'], sort_keys=True, default=str)}")
     lines.append("")
     return "\n".join(lines)
+
+
+def _duration_text(b):
+    if b["n_maneuvers"] > 1:
+        return "each episode's own maneuver"
+    return f"{b['bang_bang_duration_s']:.3f} s"
 
 
 def _csv_value(v):
@@ -369,9 +421,8 @@ def _csv_value(v):
 def write_csv(path, env_id, runs):
     rows = []
     for r in runs:
-        b = r["bounds"]
-        for i, ep in enumerate(r["result"].episodes):
-            row = [r["label"], i, ep["seed"]]
+        for i, (ep, b) in enumerate(zip(r["result"].episodes, r["episode_bounds"])):
+            row = [r["label"], i, ep["seed"], _maneuver_text(ep["maneuver"])]
             row += [_csv_value(ep[k]) for k in CSV_METRICS]
             row += [_csv_value(float(b[k])) for k in CSV_BOUNDS]
             row += [env_id, json.dumps(r["env_kwargs"], sort_keys=True, default=str)]

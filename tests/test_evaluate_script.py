@@ -185,3 +185,32 @@ def test_csv_metrics_hold_every_evaluator_metric_in_order():
 
     assert [m for m in script.CSV_METRICS if m in METRICS] == list(METRICS)
     assert script.CSV_METRICS[-1] == "n_steps" and len(set(script.CSV_METRICS)) == len(script.CSV_METRICS)
+
+
+def test_a_distribution_compares_each_episode_with_its_own_maneuvers_bound(tmp_path, capsys):
+    """On a maneuver distribution every episode's ratio is to the bound of the maneuver it flew
+    (results.csv names it), not to the first episode's; the report gives the bounds' range."""
+    import gymnasium as gym
+
+    import scole_gym  # noqa: F401
+    from scole_gym.bounds import lower_bounds
+
+    dist = {"axis": "random", "angle_deg": [5, 30], "n": 2, "seed": 4}
+    kw = {"n_modes": 2, "max_time_s": 20, "maneuver": dist}
+    argv = ["--env", "orbit", "--controllers", "lqr", "--episodes", "4", "--env-kwargs", json.dumps(kw),
+            "--out", str(tmp_path), "--no-progress"]
+    assert script.run(argv) == 0
+    rows = _read_csv(tmp_path / "results.csv")
+    assert len({r["maneuver"] for r in rows}) == 2  # 4 episodes of a library of 2 (seeds 0..3)
+    env = gym.make("scole_gym/OrbitSlew-v0", **{**kw, "reference": "bang-bang"})
+    for r in rows:
+        _, info = env.reset(seed=int(r["seed"]))
+        assert script._maneuver_text(info["maneuver"]) == r["maneuver"]
+        axis, angle = info["maneuver"]
+        own = lower_bounds(gym.make("scole_gym/OrbitSlew-v0", **{**kw, "maneuver": (axis, angle)}))
+        assert float(r["flexible_min_time_s"]) == pytest.approx(own["flexible_min_time_s"])
+        assert float(r["settling_over_flexible_bound"]) == pytest.approx(float(r["settling_time_s"]) / own["flexible_min_time_s"])
+    flex = sorted({float(r["flexible_min_time_s"]) for r in rows})
+    assert len(flex) == 2 and flex[0] < flex[1]  # two angles, two bounds
+    md = (tmp_path / "results.md").read_text()
+    assert "a maneuver distribution of 2 maneuvers" in md and f"{flex[0]:.3f} to {flex[1]:.3f} s" in md
