@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from ..physics.rotation import relative_rotvec_one
+from ..pickling import RebindsViews
 from .fused import fuse
 from .observation import info_of_first, make_info as _make_info, time_rows
 from .options import as_action
@@ -43,7 +44,7 @@ def step_rows(table):
     return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
 
 
-class FastStepper:
+class FastStepper(RebindsViews):
     """The single env's step on a ready task: :meth:`reset` after each ``task.reset`` gives the
     reset's ``(obs, info)``, :attr:`step` (a closure) the env's ``(obs, reward, terminated,
     truncated, info)``; :meth:`record` the batched record of the state as it is (rendering)."""
@@ -188,14 +189,7 @@ class FastStepper:
             self._finish = self._make_finish(self._rows[self._m], key[1:])
             self.step = self._make_step(self._rows[self._m], self._finish)
 
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        for key in self._VIEWS:
-            state.pop(key, None)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
+    def _rebind_views(self):
         self._bind()
 
     # ---- reset and records ------------------------------------------------------------------

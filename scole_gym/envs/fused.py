@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..pickling import RebindsViews
+
 __all__ = ["FusedMap", "fuse"]
 
 
@@ -63,7 +65,7 @@ def fuse(sim, state_rows, step_rows, next_rows=None, n_scratch=0):
     return sim.fused
 
 
-class FusedMap:
+class FusedMap(RebindsViews):
     """The fused maps ``Gs`` (one per maneuver, each (K, rows, n_x + 6)) and the two buffers
     ``bufs`` of a simulator of one env: :attr:`step_one` steps from buffer ``cur`` into the other;
     ``aug`` is the current buffer's ``[1, du, x]`` as a batch of one (the simulator's state),
@@ -121,12 +123,5 @@ class FusedMap:
 
         return step_one
 
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        for key in self._VIEWS:
-            state.pop(key, None)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
+    def _rebind_views(self):
         self._bind_views()

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack as _lapack
 
+from ..pickling import RebindsViews
 from .rotation import cross, dcm, quat_derivative, skew
 
 __all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics"]
@@ -41,7 +42,7 @@ def _tr(a):
     return a[..., 0, 0] + a[..., 1, 1] + a[..., 2, 2]
 
 
-class NonlinearDynamics:
+class NonlinearDynamics(RebindsViews):
     """Common machinery: tensors of the reduced structure, the state layout, integration."""
 
     n_u = 5
@@ -271,17 +272,10 @@ class NonlinearDynamics:
 
     #: views of ``_fs``: a copy or a pickle drops them and makes them again on the copy's ``_fs``
     #: (numpy's copies do not keep one array a view of another)
-    _FAST_VIEWS = ("_fs_u", "_fs_qd", "_fs_omqd", "_fs_ec", "_fs_ecd")
+    _VIEWS = ("_fs_u", "_fs_qd", "_fs_omqd", "_fs_ec", "_fs_ecd")
 
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        for key in self._FAST_VIEWS:
-            state.pop(key, None)
-        return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        if "_fs" in state:
+    def _rebind_views(self):
+        if "_fs" in self.__dict__:
             self._bind_fast_views()
 
     def elastic_coordinates(self, zeta):
