@@ -33,7 +33,8 @@ def _env_and_algo(path):
 
 
 def test_every_shipped_file_is_found():
-    assert len(FILES) == 10, FILES  # ppo, sac, ars (residual) for both envs; pure: orbit ppo, sac, ars and lab ars
+    # ppo, sac, ars (residual) for both envs; pure: orbit ppo, sac, ars and lab ars; any (the distribution): orbit ars
+    assert len(FILES) == 11, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))

@@ -24,8 +24,10 @@ RUNS = os.path.join(LEARNED, "runs")
 SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if os.path.isfile(os.path.join(RUNS, d, "config.json")))
 #: the evaluation folder of each kind of run (its perturbation-dynamics table)
 FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
-          "ars_lab_residual": "lab_residual_perturbation"}
+          "ars_lab_residual": "lab_residual_perturbation", "ars_any": "any_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
+#: the one policy for every slew flies the orbit distribution it was trained on (any axis, 5-30 deg)
+EVAL_KWARGS_OF = {"ars_any": {**EVAL_KWARGS, "maneuver": {"axis": "random", "angle_deg": [5, 30]}}}
 
 pytest.importorskip("stable_baselines3")
 
@@ -48,19 +50,24 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 15, SHIPPED
+    assert len(SHIPPED) == 18, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
-@pytest.mark.parametrize("rel", PERTURBATIONS, ids=lambda r: f"perturbed{r:g}" if r else "nominal")
-@pytest.mark.parametrize("run", SHIPPED)
+#: (run, rel) replayed: every run nominal and perturbed, except the distribution's (a perturbed
+#: model rebuilds its whole library of 32 maneuvers, about a minute): its first seed only
+CASES = [(run, rel) for run in SHIPPED for rel in PERTURBATIONS
+         if not rel or not run.startswith("ars_any_") or run == "ars_any_s0"]
+
+
+@pytest.mark.parametrize("run, rel", CASES, ids=[f"{r}-{f'perturbed{p:g}' if p else 'nominal'}" for r, p in CASES])
 def test_shipped_model_repeats_its_recorded_episode(run, rel):
     import agents
     from scole_gym.evaluation import evaluate
 
     agent = agents.load(os.path.join(RUNS, run))
     config = "lab" if "Lab" in agent.env_id else "orbit"
-    kwargs = perturbed_kwargs(config, EVAL_KWARGS, rel)
+    kwargs = perturbed_kwargs(config, EVAL_KWARGS_OF.get(run.rsplit("_", 1)[0], EVAL_KWARGS), rel)
     res = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=kwargs, progress=False)
     ep, dt = res.episodes[0], _control_dt(agent)
     rec = _recorded(run)
