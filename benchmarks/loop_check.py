@@ -108,9 +108,11 @@ def main(argv=None):
                 w.writerow(r)
                 f.flush()
                 rows.append({k: str(v) for k, v in r.items()})
-    cmd = f"python benchmarks/loop_check.py --algos {args.algos} --seeds {args.seeds} --episodes {args.episodes} --out {args.out}"
-    lines = [f"The training loop on {ENV} (`{cmd}`): rl-zoo3's hyperparameters, this project's "
-             "`validate_hyperparams` and `make_agent`, SB3's `evaluate_policy` (deterministic):", "",
+    cmd = f"python benchmarks/loop_check.py --algos ALGO --seeds SEED --episodes {args.episodes} --out {args.out}"
+    lines = [f"The training loop on {ENV} (`{cmd}`; each row is the run of its algorithm and seed, the rows of "
+             "results.csv accumulate over runs with the same --out): rl-zoo3's hyperparameters, this project's "
+             "`validate_hyperparams` and `make_agent`, SB3's `evaluate_policy` (deterministic).  The wall time "
+             "counts the other jobs on a shared machine; the CPU time is the run's own:", "",
              "| algo | seed | steps | wall s | CPU s | mean return +- std | rl-zoo3 reference | passes |",
              "|---|---:|---:|---:|---:|---:|---:|---|"]
     for r in sorted(rows, key=lambda r: (r["algo"], int(r["seed"]))):
