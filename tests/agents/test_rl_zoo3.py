@@ -63,7 +63,10 @@ def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeyp
         assert norm.pop("gamma") == ours["gamma"] and norm == ours["normalize"]
     else:
         assert not em.normalize
-    env = wrapper(gym.make(env_id, **em.env_kwargs))
+    env_kwargs = dict(em.env_kwargs)
+    if isinstance(env_kwargs.get("maneuver"), dict):  # a distribution: a library of 2 of it (its 32 take a minute)
+        env_kwargs["maneuver"] = {**env_kwargs["maneuver"], "n": 2}
+    env = wrapper(gym.make(env_id, **env_kwargs))
     assert isinstance(env, agents.ResidualWrapper)
     base = ours["residual"]["base"]
     assert (getattr(env.base, "name", None) == base) if base else isinstance(env.base, agents.residual.ZeroController)

@@ -2,7 +2,8 @@
 
 The run directories under ``docs/results/learned/runs/`` are the ones the tables of
 docs/results.md were made from.  Each must load with ``agents.load`` and, on the first recorded
-episode (seed 5000, perturbation dynamics), repeat what its ``results.csv`` row holds: the same
+episode (seed 5000, perturbation dynamics; the one policy for every slew: its first held-out
+flight), repeat what its ``results.csv`` (``flights.csv``) row holds: the same
 verdict (settled or not), the settling time within one control step and the final error within
 :data:`FINAL_ERROR_RTOL`.  Not the same bits: the replay is ~1,000 closed-loop steps through
 torch's and BLAS's float32 and float64 kernels, which round differently on another CPU (on one,
@@ -24,10 +25,13 @@ RUNS = os.path.join(LEARNED, "runs")
 SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if os.path.isfile(os.path.join(RUNS, d, "config.json")))
 #: the evaluation folder of each kind of run (its perturbation-dynamics table)
 FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
-          "ars_lab_residual": "lab_residual_perturbation", "ars_any": "any_perturbation"}
+          "ars_lab_residual": "lab_residual_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
-#: the one policy for every slew flies the orbit distribution it was trained on (any axis, 5-30 deg)
-EVAL_KWARGS_OF = {"ars_any": {**EVAL_KWARGS, "maneuver": {"axis": "random", "angle_deg": [5, 30]}}}
+#: the runs of the one policy for every slew repeat their first recorded held-out flight instead
+#: (docs/results/learned/any_slew/flights.csv: the first maneuver of the library of 100 of seed
+#: 9001, perturbation dynamics, nominal initial state): one fixed maneuver's model, where the
+#: distribution's episodes need the library of 32 (a minute and a half of the suite, twice)
+ANY_SLEW = os.path.join(LEARNED, "any_slew", "flights.csv")
 
 pytest.importorskip("stable_baselines3")
 
@@ -38,6 +42,21 @@ from tests.sensitivity import PERTURBATIONS, perturbed_kwargs
 FINAL_ERROR_RTOL = 1e-3
 #: and absolute (deg), for an error near zero: 5e-5 of the band
 FINAL_ERROR_ATOL = 1e-6
+
+
+def _held_out_maneuver():
+    from scole_gym.envs.maneuvers import maneuver_set
+
+    axis, angle = maneuver_set({"axis": "random", "angle_deg": [5.0, 30.0], "n": 100, "seed": 9001}).maneuvers[0]
+    return tuple(float(a) for a in axis), float(angle)
+
+
+def _recorded_flight(run, maneuver):
+    with open(ANY_SLEW, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["run"] == f"docs/results/learned/runs/{run}" and r["dynamics"] == "perturbation"
+                and float(r["angle_deg"]) == maneuver[1]]
+    assert len(rows) == 1, (run, maneuver)
+    return {"settling_time_s": rows[0]["learned_s"], "final_pointing_error_deg": rows[0]["learned_final_error_deg"]}
 
 
 def _recorded(run, seed=5000):
@@ -54,23 +73,24 @@ def test_the_results_file_cites_every_shipped_run():
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
-#: (run, rel) replayed: every run nominal and perturbed, except the distribution's (a perturbed
-#: model rebuilds its whole library of 32 maneuvers, about a minute): its first seed only
-CASES = [(run, rel) for run in SHIPPED for rel in PERTURBATIONS
-         if not rel or not run.startswith("ars_any_") or run == "ars_any_s0"]
-
-
-@pytest.mark.parametrize("run, rel", CASES, ids=[f"{r}-{f'perturbed{p:g}' if p else 'nominal'}" for r, p in CASES])
+@pytest.mark.parametrize("rel", PERTURBATIONS, ids=lambda r: f"perturbed{r:g}" if r else "nominal")
+@pytest.mark.parametrize("run", SHIPPED)
 def test_shipped_model_repeats_its_recorded_episode(run, rel):
     import agents
     from scole_gym.evaluation import evaluate
 
     agent = agents.load(os.path.join(RUNS, run))
     config = "lab" if "Lab" in agent.env_id else "orbit"
-    kwargs = perturbed_kwargs(config, EVAL_KWARGS_OF.get(run.rsplit("_", 1)[0], EVAL_KWARGS), rel)
-    res = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=kwargs, progress=False)
-    ep, dt = res.episodes[0], _control_dt(agent)
-    rec = _recorded(run)
+    if run.startswith("ars_any_"):
+        maneuver = _held_out_maneuver()
+        kwargs = perturbed_kwargs(config, {"maneuver": maneuver, "dynamics": "perturbation", "n_modes": 10}, rel)
+        res = evaluate(agent, agent.env_id, episodes=1, seed=0, env_kwargs=kwargs, progress=False)
+        rec = _recorded_flight(run, maneuver)
+    else:
+        kwargs = perturbed_kwargs(config, EVAL_KWARGS, rel)
+        res = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=kwargs, progress=False)
+        rec = _recorded(run)
+    ep, dt = res.episodes[0], _control_dt(agent, kwargs.get("maneuver"))
     t, t_rec = ep["settling_time_s"], float(rec["settling_time_s"])
     assert math.isfinite(t) == math.isfinite(t_rec), (t, t_rec)  # the same verdict
     if math.isfinite(t_rec):
@@ -79,7 +99,8 @@ def test_shipped_model_repeats_its_recorded_episode(run, rel):
                                                            abs=FINAL_ERROR_ATOL)
 
 
-def _control_dt(agent):
+def _control_dt(agent, maneuver=None):
     import gymnasium as gym
 
-    return gym.make(agent.env_id, **agent.env_kwargs).unwrapped.task.dt
+    kwargs = {**agent.env_kwargs, "maneuver": maneuver} if isinstance(maneuver, tuple) else agent.env_kwargs
+    return gym.make(agent.env_id, **kwargs).unwrapped.task.dt
