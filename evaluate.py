@@ -356,8 +356,7 @@ def bounds_text(runs):
             lines += _distribution_bounds_text(rs)
             continue
         who = "" if len(groups) == 1 else f" (for {', '.join(r['label'] for r in rs)})"
-        man = b["maneuver"]
-        man = man if isinstance(man, str) else f"{man[1]:g} deg about {list(man[0])}"
+        man = _maneuver_text(b["maneuver"])
         lines.append(
             f"Lower bounds{who}: maneuver {man}, actuators {b['actuators']!r}, control interval {b['dt']:g} s, "
             f"{b['n_modes']} modes, record {b['max_time_s']:g} s ({b['max_steps']} steps):"
