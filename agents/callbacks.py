@@ -216,7 +216,7 @@ class TimestepsProgressBar(BaseCallback):
 
 
 class CriticWarmup(BaseCallback):
-    """Train only the critic of an on-policy actor-critic (PPO, A2C) for its first ``steps``
+    """Train only the critic of an actor-critic (PPO, A2C, SAC) for its first ``steps``
     environment steps: the actor's parameters are frozen (``requires_grad=False``) until then.
 
     A policy that starts good (cloned from a controller) is otherwise moved by advantages
@@ -232,6 +232,8 @@ class CriticWarmup(BaseCallback):
         self.frozen = False
 
     def _actor_parameters(self):
+        if hasattr(self.model, "actor"):  # SAC: its actor network (its own features extractor included)
+            return list(self.model.actor.parameters())
         pol = self.model.policy
         mods = [pol.action_net, pol.mlp_extractor.policy_net]
         if not pol.share_features_extractor:

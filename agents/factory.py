@@ -114,4 +114,8 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
     policy = hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
     if policy == "LinearMlpPolicy":
         from .policies import LinearMlpPolicy as policy
+    elif policy == "LinearActorPolicy":  # PPO's or SAC's (agents.policies registers both names)
+        from . import policies
+
+        policy = policies.LinearActorSACPolicy if algo == "sac" else policies.LinearActorPolicy
     return cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)

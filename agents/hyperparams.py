@@ -329,12 +329,13 @@ def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, ch
 
 def _check_clone(hp, algo, source):
     """``clone`` (a classical controller whose gain starts the policy's linear path) and
-    ``critic_warmup`` (steps of critic-only training first), in place: PPO with
-    ``policy: LinearMlpPolicy`` on the env's own observation, a pure policy at full authority."""
+    ``critic_warmup`` (steps of critic-only training first, PPO or SAC), in place: a clone
+    needs PPO with ``policy: LinearMlpPolicy`` on the env's own observation, a pure policy at
+    full authority."""
     _positive_int(hp, "critic_warmup", 0, source, minimum=0)
     clone, warm = hp.get("clone"), hp["critic_warmup"]
-    if warm and algo != "ppo":
-        raise ValueError(f"{source}: critic_warmup={warm!r} is not allowed for {algo.upper()}; allowed: 0 (it is PPO's)")
+    if warm and algo not in ("ppo", "sac"):
+        raise ValueError(f"{source}: critic_warmup={warm!r} is not allowed for {algo.upper()}; allowed: 0 (it is PPO's and SAC's)")
     if clone is None:
         hp["clone"] = None
         return

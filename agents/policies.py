@@ -18,13 +18,15 @@ from __future__ import annotations
 
 import numpy as np
 import torch as th
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import MlpExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
+from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from .wrappers import _ASINH_1000
 
-__all__ = ["LinearMlpPolicy", "clone_controller", "clone_linear", "controller_rollouts"]
+__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "clone_controller", "clone_linear",
+           "controller_rollouts", "linear_units"]
 
 
 class _LinearBesideMlp(MlpExtractor):
@@ -147,4 +149,129 @@ def clone_controller(policy, name, env_id, env_kwargs, episodes=64, seed=10_000)
     return clone_linear(policy, *controller_rollouts(name, env_id, env_kwargs, episodes, seed))
 
 
+def linear_units(obs, scale=1.0):
+    """The SCOLE env's own (asinh) observation in linear units (one unit one tolerance, the rate,
+    amplitude ... that gives it; :func:`agents.wrappers.linear_observation`) divided by
+    ``scale``, the two time entries as they are: a torch tensor of the same shape."""
+    state = th.sinh(th.clamp(obs[..., :-2], -1.5, 1.5) * _ASINH_1000) / scale
+    return th.cat([state, obs[..., -2:]], dim=-1)
+
+
+class _LinearActorExtractor(MlpExtractor):
+    """An ``MlpExtractor`` whose actor latent is the observation in linear units and whose
+    critic is the usual MLP of the env's own (asinh) observation."""
+
+    def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale):
+        pi_free = {"pi": [], "vf": net_arch.get("vf", []) if isinstance(net_arch, dict) else list(net_arch)}
+        super().__init__(feature_dim, pi_free, activation_fn, device)
+        self.latent_dim_pi, self.linear_scale = feature_dim, float(linear_scale)
+
+    def forward_actor(self, features):
+        return linear_units(features, self.linear_scale)
+
+
+class LinearActorPolicy(ActorCriticPolicy):
+    """``ActorCriticPolicy`` (PPO) whose action mean is a linear state feedback,
+    ``mean = W x + b`` with ``x`` the observation in linear units (:func:`linear_units`: the
+    policy ARS finds, and LQR's form), and whose critic is an MLP of the env's own asinh
+    observation: the critic's inputs stay within [-1.5, 1.5] while the actor acts on tolerances.
+
+    With ``use_sde=True`` the exploration (gSDE) is ``E x``, a perturbation of the feedback gain
+    held for the noise's lifetime, as ARS perturbs its weights; ``log_std_init`` is then the log
+    of the standard deviation of each entry of ``E`` (per tolerance).  ``W`` and ``b`` start at
+    zero (``zero_init=True``), the policy that adds nothing to the env's reference.  Use
+    ``net_arch=dict(vf=[64, 64])`` (the actor has no hidden layer; a ``pi`` entry is ignored).
+    The observation must be the SCOLE env's own (``observation_transform="asinh"``)."""
+
+    def __init__(self, *args, linear_scale=1.0, zero_init=True, **kwargs):
+        from scole_gym.validation import check_positive
+
+        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), bool(zero_init)
+        super().__init__(*args, **kwargs)
+
+    def _build_mlp_extractor(self):
+        self.mlp_extractor = _LinearActorExtractor(self.features_dim, self.net_arch, self.activation_fn, self.device,
+                                                   self.linear_scale)
+
+    def _build(self, lr_schedule):
+        super()._build(lr_schedule)
+        if self.zero_init:
+            with th.no_grad():
+                self.action_net.weight.zero_()
+                self.action_net.bias.zero_()
+
+    def _get_constructor_parameters(self):
+        data = super()._get_constructor_parameters()
+        data.update(linear_scale=self.linear_scale, zero_init=self.zero_init)
+        return data
+
+
+class LinearUnits(BaseFeaturesExtractor):
+    """Features extractor: the SCOLE env's own observation in linear units (:func:`linear_units`)
+    and a constant 1, all divided by ``scale`` (the constant stands for a bias in the same
+    units); with ``scale_all=False`` the state entries alone divided by ``scale``, no constant."""
+
+    def __init__(self, observation_space, scale=1.0, scale_all=True):
+        self.scale, self.scale_all = float(scale), bool(scale_all)
+        super().__init__(observation_space, int(np.prod(observation_space.shape)) + int(self.scale_all))
+
+    def forward(self, observations):
+        obs = th.flatten(observations, start_dim=1)
+        if not self.scale_all:
+            return linear_units(obs, self.scale)
+        x = linear_units(obs)
+        return th.cat([x, th.ones_like(x[:, :1])], dim=1) / self.scale
+
+
+class LinearActorSACPolicy(SACPolicy):
+    """SAC's policy with a linear actor, ``mean = [W b] [x 1] / linear_scale`` on the observation
+    in linear units (features extractor :class:`LinearUnits`, no hidden layer), and critics that
+    are MLPs of the env's own asinh observation (``net_arch=dict(pi=[], qf=[256, 256])``; a
+    ``pi`` entry other than [] is an error).  Every actor parameter, the bias and the weights of
+    the time entries included, is in units of ``1 / linear_scale``: Adam moves each parameter by
+    about the learning rate per step, so ``linear_scale`` divides the actor's steps in the gain
+    (SB3's SAC has one learning rate for the actor and the critics).  ``scale_all=False``
+    divides the state's entries alone and keeps the layer's own bias.  As
+    :class:`LinearActorPolicy`: gSDE (``use_sde=True``) perturbs the gain, the weights start at
+    zero (``zero_init``); SAC squashes the action with tanh.  The name ``LinearActorPolicy`` in a
+    hyperparameter file means this class for SAC."""
+
+    def __init__(self, observation_space, action_space, lr_schedule, net_arch=None, *args, linear_scale=1.0, scale_all=True,
+                 zero_init=True, **kwargs):
+        from scole_gym.validation import check_positive
+
+        pi = net_arch.get("pi", []) if isinstance(net_arch, dict) else (None if net_arch is None else list(net_arch))
+        if pi not in (None, []):
+            raise ValueError(f"net_arch={net_arch!r}: the actor of LinearActorPolicy is linear; allowed: dict(pi=[], qf=[...])")
+        qf = net_arch.get("qf", [256, 256]) if isinstance(net_arch, dict) else [256, 256]
+        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), bool(zero_init)
+        self.scale_all = bool(scale_all)
+        kwargs["share_features_extractor"] = False
+        super().__init__(observation_space, action_space, lr_schedule, {"pi": [], "qf": qf}, *args, **kwargs)
+
+    def make_actor(self, features_extractor=None):
+        features = LinearUnits(self.observation_space, self.linear_scale, self.scale_all)
+        actor_kwargs = self._update_features_extractor(self.actor_kwargs, features)
+        actor = Actor(**actor_kwargs)
+        lin = actor.mu[0] if isinstance(actor.mu, th.nn.Sequential) else actor.mu
+        # the bias is the constant feature's weight (scale_all) or the layer's own
+        mu = th.nn.Linear(lin.in_features, lin.out_features, bias=not self.scale_all)
+        if self.zero_init:
+            with th.no_grad():
+                for p in mu.parameters():
+                    p.zero_()
+        if isinstance(actor.mu, th.nn.Sequential):
+            actor.mu[0] = mu
+        else:
+            actor.mu = mu
+        return actor.to(self.device)
+
+    def _get_constructor_parameters(self):
+        data = super()._get_constructor_parameters()
+        data.update(linear_scale=self.linear_scale, scale_all=self.scale_all, zero_init=self.zero_init)
+        return data
+
+
 PPO.policy_aliases.setdefault("LinearMlpPolicy", LinearMlpPolicy)
+PPO.policy_aliases.setdefault("LinearActorPolicy", LinearActorPolicy)
+SAC.policy_aliases.setdefault("LinearActorPolicy", LinearActorSACPolicy)

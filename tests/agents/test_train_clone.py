@@ -68,6 +68,7 @@ def test_bad_clone_settings_are_named(change, match):
         validate_hyperparams({**HP, **change}, "ppo")
 
 
-def test_critic_warmup_is_ppo_only():
-    with pytest.raises(ValueError, match="critic_warmup=5 is not allowed for SAC"):
-        validate_hyperparams({"n_timesteps": 10, "critic_warmup": 5}, "sac")
+def test_critic_warmup_is_ppos_and_sacs_only():
+    assert validate_hyperparams({"n_timesteps": 10, "critic_warmup": 5}, "sac")["critic_warmup"] == 5
+    with pytest.raises(ValueError, match=r"critic_warmup=5 is not allowed for ARS; allowed: 0 \(it is PPO's and SAC's\)"):
+        validate_hyperparams({"n_timesteps": 10, "n_delta": 2, "n_eval_episodes": 1, "critic_warmup": 5}, "ars")

@@ -1,0 +1,134 @@
+"""agents.policies.LinearActorPolicy (PPO) and LinearActorSACPolicy (SAC): a linear state
+feedback of the observation in tolerances as the actor, an MLP of the asinh observation as the
+critic, gSDE as a perturbation of the gain; and agents.callbacks.CriticWarmup on SAC."""
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+
+import scole_gym  # noqa: F401  (registers the ids)
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3 import PPO, SAC
+
+from agents.batched import BatchedVecEnv
+from agents.callbacks import CriticWarmup
+from agents.policies import LinearActorPolicy, LinearActorSACPolicy
+
+from tests.tiny_config import ENV_ID, SMALL, plain_observations
+
+KW = {**SMALL, "max_time_s": 4.0, "randomize": {"initial": 1.0}}
+
+
+def _venv(n_envs=2):
+    venv = BatchedVecEnv(ENV_ID, n_envs, KW)
+    venv.seed(0)
+    return venv
+
+
+def _ppo(**policy_kwargs):
+    kw = {"net_arch": {"vf": [8]}, "log_std_init": -3.9, "full_std": True, **policy_kwargs}
+    return PPO(LinearActorPolicy, _venv(), n_steps=16, batch_size=32, n_epochs=2, use_sde=True, seed=0, device="cpu",
+               policy_kwargs=kw)
+
+
+def _sac(**policy_kwargs):
+    kw = {"net_arch": {"pi": [], "qf": [8]}, "log_std_init": -3.9, **policy_kwargs}
+    return SAC(LinearActorSACPolicy, _venv(), learning_starts=8, batch_size=16, train_freq=4, gradient_steps=2,
+               use_sde=True, use_sde_at_warmup=True, seed=0, device="cpu", policy_kwargs=kw)
+
+
+def _linear(obs, scale=1.0):
+    """The observation in linear units, computed independently (sinh undoes asinh(v) / asinh(1000))."""
+    f = np.array(obs, dtype=np.float64)
+    f[..., :-2] = np.sinh(f[..., :-2] * math.asinh(1000.0)) / scale
+    return f
+
+
+def _set(layer, W, b):
+    with th.no_grad():
+        layer.weight[:] = th.as_tensor(W, dtype=th.float32)
+        layer.bias[:] = th.as_tensor(b, dtype=th.float32)
+
+
+def test_zero_start_and_the_affine_feedback_in_tolerances():
+    """Both start at the policy that adds nothing, and their mean is W x + b on the state in
+    tolerances (PPO clips it to the action box; SAC squashes it with tanh)."""
+    obs = plain_observations(KW, n=30)
+    rng = np.random.default_rng(1)
+    W, b = rng.normal(0, 0.01, (5, obs.shape[1])), rng.normal(0, 0.1, 5)
+    ppo, sac = _ppo(linear_scale=10.0), _sac(linear_scale=10.0)
+    for model in (ppo, sac):
+        assert np.all(model.predict(obs, deterministic=True)[0] == 0.0)
+    _set(ppo.policy.action_net, W, b)
+    np.testing.assert_allclose(ppo.predict(obs, deterministic=True)[0], np.clip(_linear(obs, 10.0) @ W.T + b, -1, 1), atol=2e-5)
+    with th.no_grad():  # SAC: every actor parameter in units of 1 / linear_scale, the bias a constant feature's weight
+        sac.actor.mu[0].weight[:] = th.as_tensor(np.hstack([W, b[:, None]]) * 10.0, dtype=th.float32)
+    want = np.tanh(np.clip(_linear(obs) @ W.T + b, -2.0, 2.0))  # SAC's mean is clipped to +-2 before tanh
+    np.testing.assert_allclose(sac.predict(obs, deterministic=True)[0], want, atol=2e-5)
+
+
+def test_the_critics_read_the_asinh_observation():
+    """A state thousands of tolerances off reaches the critic within [-1.5, 1.5]: its value is
+    the MLP of the observation itself, not of the linear units."""
+    ppo = _ppo()
+    obs = th.as_tensor(plain_observations(KW, n=5), dtype=th.float32)
+    pol = ppo.policy
+    want = pol.value_net(pol.mlp_extractor.value_net(obs))
+    th.testing.assert_close(pol.predict_values(obs), want)
+    sac = _sac()
+    assert not isinstance(sac.critic.features_extractor, type(sac.actor.features_extractor))
+
+
+def test_gsde_exploration_is_a_perturbation_of_the_gain():
+    """With gSDE the exploration is E x (one draw of E shared by the rows here): from the zero
+    start the noise of the state 2 x is twice that of x (time entries at zero), and the zero
+    state gets none."""
+    x = np.array(plain_observations(KW, n=1), dtype=np.float64)
+    x[..., -2:] = 0.0
+    x2 = x.copy()
+    x2[..., :-2] = np.arcsinh(2 * _linear(x)[..., :-2]) / math.asinh(1000.0)
+    obs = th.as_tensor(np.concatenate([x, x2, np.zeros_like(x)]), dtype=th.float32)
+    ppo, sac = _ppo(), _sac()
+    ppo.policy.reset_noise(1)
+    with th.no_grad():
+        noise_ppo = ppo.policy.get_distribution(obs).get_actions(deterministic=False).numpy()
+    sac.actor.reset_noise(1)
+    with th.no_grad():
+        noise_sac = th.atanh(sac.actor(obs, deterministic=False)).numpy()  # the mean is 0: tanh(noise)
+    np.testing.assert_array_equal(noise_ppo[2], 0.0)
+    noise_sac = noise_sac - noise_sac[2]  # SAC's constant feature (its bias) is perturbed too
+    for noise in (noise_ppo, noise_sac):
+        assert np.abs(noise[0]).max() > 1e-3
+        np.testing.assert_allclose(noise[1], 2 * noise[0], rtol=1e-3, atol=1e-6)
+
+
+def test_save_load_and_bad_arguments(tmp_path):
+    for model, cls in ((_ppo(linear_scale=50.0), PPO), (_sac(linear_scale=50.0), SAC)):
+        model.learn(32)
+        model.save(tmp_path / "m.zip")
+        back = cls.load(tmp_path / "m.zip", device="cpu")
+        assert back.policy.linear_scale == 50.0
+        obs = plain_observations(KW, n=10)
+        np.testing.assert_array_equal(back.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+    with pytest.raises(ValueError, match="linear_scale=-2"):
+        _ppo(linear_scale=-2.0)
+    with pytest.raises(ValueError, match="linear_scale=0"):
+        _sac(linear_scale=0.0)
+    with pytest.raises(ValueError, match=r"net_arch=.*'pi': \[16\].*allowed: dict\(pi=\[\]"):
+        _sac(net_arch={"pi": [16], "qf": [8]})
+
+
+def test_critic_warmup_freezes_sacs_actor_only_while_warming():
+    model = _sac()
+    actor0 = [p.detach().clone() for p in model.actor.parameters()]
+    critic0 = [p.detach().clone() for p in model.critic.parameters()]
+    model.learn(64, callback=CriticWarmup(64))
+    assert all(th.equal(p, q) for p, q in zip(model.actor.parameters(), actor0))
+    assert not all(th.equal(p, q) for p, q in zip(model.critic.parameters(), critic0))
+    assert all(p.requires_grad for p in model.actor.parameters())  # unfrozen at the end
+    model.learn(32, callback=CriticWarmup(64), reset_num_timesteps=False)
+    assert not all(th.equal(p, q) for p, q in zip(model.actor.parameters(), actor0))
