@@ -12,6 +12,13 @@ correction.  Both output weights start at zero (``zero_init=True``); :func:`clon
 the linear path to a classical controller's gain by least squares.  Use it by class, ``PPO(LinearMlpPolicy, env, policy_kwargs={...})``, or by name
 (``policy: LinearMlpPolicy`` in a hyperparameter file): importing this module registers the name
 with PPO, which is how rl-zoo3 finds it (``--gym-packages agents.policies``).
+
+:class:`LinearActorPolicy` (PPO) and :class:`LinearActorSACPolicy` (SAC; both ``policy:
+LinearActorPolicy`` in a file, registered with each algorithm) have no MLP in the actor: the
+action mean is the linear state feedback ``W x + b`` of the observation in tolerances, from zero,
+and the critics are MLPs of the env's own asinh observation.  With gSDE their exploration is a
+perturbation of the gain, ``E x``, as ARS explores: the policy PPO learns from scratch
+(``agents/hyperparams/scratch/``; docs/results.md).
 """
 
 from __future__ import annotations
@@ -48,24 +55,22 @@ class _LinearBesideMlp(MlpExtractor):
         return th.cat([self.linear_features(features), self.policy_net(features)], dim=-1)
 
 
-class LinearMlpPolicy(ActorCriticPolicy):
-    """``ActorCriticPolicy`` with a linear path beside the actor's MLP (see the module).
+class _LinearPathPolicy(ActorCriticPolicy):
+    """The part :class:`LinearMlpPolicy` and :class:`LinearActorPolicy` share: ``linear_scale``
+    and ``zero_init``, the actor latent built by ``_extractor``, and the action layer's zero start."""
 
-    Extra keyword arguments: ``linear_scale`` (linear units per unit of the linear path's
-    input, default 1000: one unit is 1000 tolerances, 20 deg) and ``zero_init`` (start both
-    output weights and the bias at zero, default True).  The observation must be the SCOLE
-    env's own (``observation_transform="asinh"``)."""
+    _extractor = None  # the MlpExtractor class: (feature_dim, net_arch, activation_fn, device, linear_scale)
+    _default_scale = 1.0
 
-    def __init__(self, *args, linear_scale=1000.0, zero_init=True, **kwargs):
+    def __init__(self, *args, linear_scale=None, zero_init=True, **kwargs):
         from scole_gym.validation import check_positive
 
-        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), bool(zero_init)
+        scale = self._default_scale if linear_scale is None else linear_scale
+        self.linear_scale, self.zero_init = check_positive("linear_scale", scale), bool(zero_init)
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self):
-        self.mlp_extractor = _LinearBesideMlp(
-            self.features_dim, self.net_arch, self.activation_fn, self.device, self.linear_scale
-        )
+        self.mlp_extractor = self._extractor(self.features_dim, self.net_arch, self.activation_fn, self.device, self.linear_scale)
 
     def _build(self, lr_schedule):
         super()._build(lr_schedule)
@@ -78,6 +83,18 @@ class LinearMlpPolicy(ActorCriticPolicy):
         data = super()._get_constructor_parameters()
         data.update(linear_scale=self.linear_scale, zero_init=self.zero_init)
         return data
+
+
+class LinearMlpPolicy(_LinearPathPolicy):
+    """``ActorCriticPolicy`` with a linear path beside the actor's MLP (see the module).
+
+    Extra keyword arguments: ``linear_scale`` (linear units per unit of the linear path's
+    input, default 1000: one unit is 1000 tolerances, 20 deg) and ``zero_init`` (start both
+    output weights and the bias at zero, default True).  The observation must be the SCOLE
+    env's own (``observation_transform="asinh"``)."""
+
+    _extractor = _LinearBesideMlp
+    _default_scale = 1000.0
 
     def set_linear(self, weight, bias):
         """Set the linear path to ``mean = weight @ f(obs) + bias`` and the MLP's output weights
@@ -170,7 +187,7 @@ class _LinearActorExtractor(MlpExtractor):
         return linear_units(features, self.linear_scale)
 
 
-class LinearActorPolicy(ActorCriticPolicy):
+class LinearActorPolicy(_LinearPathPolicy):
     """``ActorCriticPolicy`` (PPO) whose action mean is a linear state feedback,
     ``mean = W x + b`` with ``x`` the observation in linear units (:func:`linear_units`: the
     policy ARS finds, and LQR's form), and whose critic is an MLP of the env's own asinh
@@ -181,29 +198,10 @@ class LinearActorPolicy(ActorCriticPolicy):
     of the standard deviation of each entry of ``E`` (per tolerance).  ``W`` and ``b`` start at
     zero (``zero_init=True``), the policy that adds nothing to the env's reference.  Use
     ``net_arch=dict(vf=[64, 64])`` (the actor has no hidden layer; a ``pi`` entry is ignored).
-    The observation must be the SCOLE env's own (``observation_transform="asinh"``)."""
+    ``linear_scale`` (default 1) divides the state's entries.  The observation must be the SCOLE
+    env's own (``observation_transform="asinh"``)."""
 
-    def __init__(self, *args, linear_scale=1.0, zero_init=True, **kwargs):
-        from scole_gym.validation import check_positive
-
-        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), bool(zero_init)
-        super().__init__(*args, **kwargs)
-
-    def _build_mlp_extractor(self):
-        self.mlp_extractor = _LinearActorExtractor(self.features_dim, self.net_arch, self.activation_fn, self.device,
-                                                   self.linear_scale)
-
-    def _build(self, lr_schedule):
-        super()._build(lr_schedule)
-        if self.zero_init:
-            with th.no_grad():
-                self.action_net.weight.zero_()
-                self.action_net.bias.zero_()
-
-    def _get_constructor_parameters(self):
-        data = super()._get_constructor_parameters()
-        data.update(linear_scale=self.linear_scale, zero_init=self.zero_init)
-        return data
+    _extractor = _LinearActorExtractor
 
 
 class LinearUnits(BaseFeaturesExtractor):

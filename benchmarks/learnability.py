@@ -117,6 +117,42 @@ ROWS = {
                                     {"learner": "bc-ppo", "teacher": "lqr", "scale": 1.0, "transform": "asinh", "net": [64, 64],
                                      "log_std": -3.0, "policy": "linear-mlp", "critic_warmup": 1_000_000, "shaping": True,
                                      "train_kw": {"reference": "none"}, "eval_kw": {"reference": "none"}}),
+    "ppo-gsde-linear": ("PPO, linear policy on the linear observation, 10 % authority, gSDE: the exploration is a "
+                        "perturbation of the policy's weights (std 0.02 each, ARS's delta_std), held for each 64-step rollout",
+                        {"learner": "ppo", "scale": 0.1, "transform": "linear", "net": [], "log_std": -3.9, "sde": True}),
+    "ppo-gsde-linear-actor": ("ppo-gsde-linear with the critic on the env's own (asinh) observation "
+                              "(agents.policies.LinearActorPolicy: the actor a linear feedback of the state in tolerances, zero start)",
+                              {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,
+                               "policy": "linear-actor"}),
+    "sac-gsde-linear-actor": ("SAC, linear actor on the state in tolerances (agents.policies.LinearActorSACPolicy, zero start), "
+                              "critics 256x256 on the env's own (asinh) observation, 10 % authority, gSDE (std 0.02 per gain entry), "
+                              "fixed entropy coefficient 1e-4",
+                              {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,
+                               "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"scale_all": False}}),
+    "sac-gsde-linear-actor-slow": ("sac-gsde-linear-actor with the gSDE noise also in the warm-up steps (no uniform random actions) "
+                                   "and the actor's input in 100 tolerances (its Adam steps 100 x smaller in the gain; noise std 0.02 per tolerance)",
+                                   {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+                                    "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0, "scale_all": False},
+                                    "warmup_sde": True}),
+    "sac-gsde-linear-actor-warm": ("sac-gsde-linear-actor-slow with the critics trained alone for the first 50,000 steps "
+                                   "(agents.callbacks.CriticWarmup)",
+                                   {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+                                    "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0, "scale_all": False},
+                                    "warmup_sde": True, "critic_warmup": 50_000}),
+    "sac-gsde-linear-actor-scaled": ("sac-gsde-linear-actor-warm with every actor parameter in units of 1/100 (the bias and the "
+                                     "time entries' weights too: agents.policies.LinearActorSACPolicy; before, only the state's gains)",
+                                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605,
+                                      "sde": True, "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0},
+                                      "warmup_sde": True, "critic_warmup": 50_000}),
+    "sac-dt025": ("sac-gsde-linear-actor-scaled at a control interval of 0.25 s (212 steps a record), gamma 0.98 (the same "
+                  "10 s horizon) and a critic warm-up of 10,000 steps (the same 2,500 s of flight)",
+                  {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+                   "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
+                   "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25}, "eval_kw": {"control_dt": 0.25}}),
+    "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
+                                 "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
+                                 {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,
+                                  "policy": "linear-actor", "n_envs": 64, "n_steps": 1060, "gamma": 0.999, "gae_lambda": 0.99}),
 }
 FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_dynamics", "episodes",
           "settled_fraction", "settling_time_s", "settling_time_s_std", "final_pointing_error_deg",
@@ -182,10 +218,10 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
 
     from agents.batched import BatchedVecEnv
     from agents.callbacks import CriticWarmup
-    from agents.policies import LinearMlpPolicy
+    from agents.policies import LinearActorPolicy, LinearMlpPolicy
 
     gamma = cfg.get("gamma", 0.995)
-    venv = BatchedVecEnv(ENV_ID, 256, {**kw, "terminate_on_settle": False},
+    venv = BatchedVecEnv(ENV_ID, cfg.get("n_envs", 256), {**kw, "terminate_on_settle": False},
                          residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
     venv.seed(seed)
     if cfg.get("shaping"):
@@ -198,8 +234,13 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
     policy = "MlpPolicy"
     if cfg.get("policy") == "linear-mlp":
         policy = LinearMlpPolicy
-    model = PPO(policy, venv, n_steps=64, batch_size=4096, n_epochs=5, learning_rate=cfg.get("lr", 3e-4), gamma=gamma,
-                gae_lambda=0.95, clip_range=0.2, target_kl=0.02, seed=seed, device="cpu", policy_kwargs=policy_kwargs)
+    elif cfg.get("policy") == "linear-actor":
+        policy = LinearActorPolicy
+    if cfg.get("sde"):
+        policy_kwargs["full_std"] = True
+    model = PPO(policy, venv, n_steps=cfg.get("n_steps", 64), batch_size=4096, n_epochs=5, learning_rate=cfg.get("lr", 3e-4),
+                gamma=gamma, gae_lambda=cfg.get("gae_lambda", 0.95), clip_range=0.2, target_kl=0.02, seed=seed, device="cpu",
+                policy_kwargs=policy_kwargs, use_sde=bool(cfg.get("sde")), sde_sample_freq=cfg.get("sde_sample_freq", -1))
     if clone_from is not None:
         _behaviour_clone(model, clone_from, kw, cfg["transform"])
     t0, next_eval = time.time(), [0.0]
@@ -214,6 +255,49 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
         def _on_step(self):
             progress(self.num_timesteps, time.time() - t0)
             return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
+
+    model.learn(10**12, callback=CallbackList([CriticWarmup(int(cfg.get("critic_warmup", 0))), Stop()]))
+    return predict, model.num_timesteps, time.time() - t0
+
+
+def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
+    import torch
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.batched import BatchedVecEnv
+
+    gamma = cfg.get("gamma", 0.995)
+    venv = BatchedVecEnv(ENV_ID, cfg.get("n_envs", 16), {**kw, "terminate_on_settle": False},
+                         residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
+    venv.seed(seed)
+    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
+    policy_kwargs = {"net_arch": {"pi": cfg["net"], "qf": cfg.get("qf", [256, 256])}, "log_std_init": cfg["log_std"],
+                     **cfg.get("policy_kwargs", {})}
+    from agents.policies import LinearActorSACPolicy
+
+    policy = LinearActorSACPolicy if cfg.get("policy") == "linear-actor" else "MlpPolicy"
+    model = SAC(policy, venv, buffer_size=cfg.get("buffer", 1_000_000), learning_starts=cfg.get("learning_starts", 10_000),
+                batch_size=cfg.get("batch", 256), train_freq=cfg.get("train_freq", 4), gradient_steps=cfg.get("gradient_steps", 8),
+                learning_rate=cfg.get("lr", 3e-4), gamma=gamma, tau=cfg.get("tau", 0.005), ent_coef=cfg.get("ent_coef", "auto"),
+                target_entropy=cfg.get("target_entropy", "auto"), use_sde=bool(cfg.get("sde")),
+                sde_sample_freq=cfg.get("sde_sample_freq", -1), use_sde_at_warmup=bool(cfg.get("warmup_sde")), seed=seed, device="cpu",
+                policy_kwargs=policy_kwargs)
+    t0, next_eval = time.time(), [0.0]
+    predict = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
+
+    class Stop(BaseCallback):
+        def _on_rollout_start(self):
+            if curve is not None and time.time() - t0 >= next_eval[0]:
+                curve(predict, self.num_timesteps, time.time() - t0)
+                next_eval[0] += 30.0
+
+        def _on_step(self):
+            progress(self.num_timesteps, time.time() - t0)
+            return time.time() - t0 < 60 * minutes
+
+    from agents.callbacks import CriticWarmup
 
     model.learn(10**12, callback=CallbackList([CriticWarmup(int(cfg.get("critic_warmup", 0))), Stop()]))
     return predict, model.num_timesteps, time.time() - t0
@@ -279,6 +363,8 @@ def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curv
         predict, steps, wall = (lambda o: np.zeros(o.shape[:-1] + (5,), np.float32)), 0, 0.0
     elif cfg["learner"] == "ars":
         predict, steps, wall = _train_ars(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
+    elif cfg["learner"] == "sac":
+        predict, steps, wall = _train_sac(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
     elif cfg["learner"] == "ppo":
         predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
     else:
