@@ -251,6 +251,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     if transform not in OBSERVATION_TRANSFORMS:
         raise ValueError(f"{source}: observation_transform={transform!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
     hp["observation_transform"] = transform
+    if hp.get("policy") == "LinearActorPolicy" and transform != "asinh":
+        raise ValueError(f"{source}: observation_transform={transform!r} is not allowed with policy {hp['policy']}; allowed: "
+                         "['asinh'] (the policy reads the env's own observation and takes the linear units itself)")
     norm = hp.get("normalize", False)
     if norm is True:
         norm = dict(_NORMALIZE_KEYS)

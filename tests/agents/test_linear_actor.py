@@ -132,3 +132,14 @@ def test_critic_warmup_freezes_sacs_actor_only_while_warming():
     assert all(p.requires_grad for p in model.actor.parameters())  # unfrozen at the end
     model.learn(32, callback=CriticWarmup(64), reset_num_timesteps=False)
     assert not all(th.equal(p, q) for p, q in zip(model.actor.parameters(), actor0))
+
+
+def test_a_hyperparameter_file_with_the_policy_names_a_wrong_transform():
+    from agents.hyperparams import validate_hyperparams
+
+    hp = {"n_timesteps": 10, "policy": "LinearActorPolicy", "observation_transform": "linear"}
+    for algo in ("ppo", "sac"):
+        with pytest.raises(ValueError, match=r"observation_transform='linear' is not allowed with policy LinearActorPolicy; "
+                                             r"allowed: \['asinh'\]"):
+            validate_hyperparams(hp, algo)
+    assert validate_hyperparams({**hp, "observation_transform": "asinh"}, "sac")["policy"] == "LinearActorPolicy"
