@@ -261,7 +261,6 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
 
 
 def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
-    import torch
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
