@@ -32,6 +32,12 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from .wrappers import _ASINH_1000
 
+def _check_bool(name, value):
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}={value!r} is not allowed; allowed: True or False")
+    return bool(value)
+
+
 __all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "clone_controller", "clone_linear",
            "controller_rollouts", "linear_units"]
 
@@ -66,7 +72,7 @@ class _LinearPathPolicy(ActorCriticPolicy):
         from scole_gym.validation import check_positive
 
         scale = self._default_scale if linear_scale is None else linear_scale
-        self.linear_scale, self.zero_init = check_positive("linear_scale", scale), bool(zero_init)
+        self.linear_scale, self.zero_init = check_positive("linear_scale", scale), _check_bool("zero_init", zero_init)
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self):
@@ -242,8 +248,8 @@ class LinearActorSACPolicy(SACPolicy):
         if pi not in (None, []):
             raise ValueError(f"net_arch={net_arch!r}: the actor of LinearActorPolicy is linear; allowed: dict(pi=[], qf=[...])")
         qf = net_arch.get("qf", [256, 256]) if isinstance(net_arch, dict) else [256, 256]
-        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), bool(zero_init)
-        self.scale_all = bool(scale_all)
+        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), _check_bool("zero_init", zero_init)
+        self.scale_all = _check_bool("scale_all", scale_all)
         kwargs["share_features_extractor"] = False
         super().__init__(observation_space, action_space, lr_schedule, {"pi": [], "qf": qf}, *args, **kwargs)
 

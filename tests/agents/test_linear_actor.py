@@ -118,6 +118,10 @@ def test_save_load_and_bad_arguments(tmp_path):
         _ppo(linear_scale=-2.0)
     with pytest.raises(ValueError, match="linear_scale=0"):
         _sac(linear_scale=0.0)
+    with pytest.raises(ValueError, match=r"scale_all='no' is not allowed; allowed: True or False"):
+        _sac(scale_all="no")
+    with pytest.raises(ValueError, match=r"zero_init=1 is not allowed; allowed: True or False"):
+        _ppo(zero_init=1)
     with pytest.raises(ValueError, match=r"net_arch=.*'pi': \[16\].*allowed: dict\(pi=\[\]"):
         _sac(net_arch={"pi": [16], "qf": [8]})
 
