@@ -54,8 +54,8 @@ class _LinearBesideMlp(MlpExtractor):
     def linear_features(self, obs):
         """``f(obs)``: the state entries in linear units / ``linear_scale``, clipped to [-1, 1];
         the two time entries as they are."""
-        state = th.sinh(th.clamp(obs[..., :-2], -1.5, 1.5) * _ASINH_1000) / self.linear_scale
-        return th.cat([th.clamp(state, -1.0, 1.0), obs[..., -2:]], dim=-1)
+        f = linear_units(obs, self.linear_scale)
+        return th.cat([th.clamp(f[..., :-2], -1.0, 1.0), f[..., -2:]], dim=-1)
 
     def forward_actor(self, features):  # (MlpExtractor.forward calls it)
         return th.cat([self.linear_features(features), self.policy_net(features)], dim=-1)

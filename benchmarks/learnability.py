@@ -210,14 +210,37 @@ def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
     return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
 
 
+def _learn_for(model, minutes, progress, curve, critic_warmup):
+    """Train an SB3 model for ``minutes`` of wall time (its critic alone for the first
+    ``critic_warmup`` steps), recording the curve every 30 s between rollouts; returns the
+    deterministic policy, the steps and the wall time."""
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    from agents.callbacks import CriticWarmup
+
+    t0, next_eval = time.time(), [0.0]
+    predict = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
+
+    class Stop(BaseCallback):
+        def _on_rollout_start(self):  # between updates
+            if curve is not None and time.time() - t0 >= next_eval[0]:
+                curve(predict, self.num_timesteps, time.time() - t0)
+                next_eval[0] += 30.0
+
+        def _on_step(self):
+            progress(self.num_timesteps, time.time() - t0)
+            return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
+
+    model.learn(10**12, callback=CallbackList([CriticWarmup(critic_warmup), Stop()]))
+    return predict, model.num_timesteps, time.time() - t0
+
+
 def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.batched import BatchedVecEnv
-    from agents.callbacks import CriticWarmup
     from agents.policies import LinearActorPolicy, LinearMlpPolicy
 
     gamma = cfg.get("gamma", 0.995)
@@ -243,26 +266,11 @@ def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
                 policy_kwargs=policy_kwargs, use_sde=bool(cfg.get("sde")), sde_sample_freq=cfg.get("sde_sample_freq", -1))
     if clone_from is not None:
         _behaviour_clone(model, clone_from, kw, cfg["transform"])
-    t0, next_eval = time.time(), [0.0]
-    predict = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
-
-    class Stop(BaseCallback):
-        def _on_rollout_start(self):  # between updates
-            if curve is not None and time.time() - t0 >= next_eval[0]:
-                curve(predict, self.num_timesteps, time.time() - t0)
-                next_eval[0] += 30.0
-
-        def _on_step(self):
-            progress(self.num_timesteps, time.time() - t0)
-            return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
-
-    model.learn(10**12, callback=CallbackList([CriticWarmup(int(cfg.get("critic_warmup", 0))), Stop()]))
-    return predict, model.num_timesteps, time.time() - t0
+    return _learn_for(model, minutes, progress, curve, int(cfg.get("critic_warmup", 0)))
 
 
 def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
     from stable_baselines3 import SAC
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.batched import BatchedVecEnv
@@ -283,23 +291,7 @@ def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
                 target_entropy=cfg.get("target_entropy", "auto"), use_sde=bool(cfg.get("sde")),
                 sde_sample_freq=cfg.get("sde_sample_freq", -1), use_sde_at_warmup=bool(cfg.get("warmup_sde")), seed=seed, device="cpu",
                 policy_kwargs=policy_kwargs)
-    t0, next_eval = time.time(), [0.0]
-    predict = lambda o: model.predict(o, deterministic=True)[0]  # noqa: E731
-
-    class Stop(BaseCallback):
-        def _on_rollout_start(self):
-            if curve is not None and time.time() - t0 >= next_eval[0]:
-                curve(predict, self.num_timesteps, time.time() - t0)
-                next_eval[0] += 30.0
-
-        def _on_step(self):
-            progress(self.num_timesteps, time.time() - t0)
-            return time.time() - t0 < 60 * minutes
-
-    from agents.callbacks import CriticWarmup
-
-    model.learn(10**12, callback=CallbackList([CriticWarmup(int(cfg.get("critic_warmup", 0))), Stop()]))
-    return predict, model.num_timesteps, time.time() - t0
+    return _learn_for(model, minutes, progress, curve, int(cfg.get("critic_warmup", 0)))
 
 
 def _behaviour_clone(model, teacher_name, kw, transform="asinh", epochs=300):
