@@ -149,6 +149,32 @@ ROWS = {
                   {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
                    "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
                    "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25}, "eval_kw": {"control_dt": 0.25}}),
+    "sac-dt025-n8": ("sac-dt025 with 8-step returns in the critics' targets (SB3's n_steps: 2 s of the episode's own rewards "
+                     "before the bootstrap)",
+                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+                      "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
+                      "critic_warmup": 10_000, "gamma": 0.98, "n_steps": 8, "train_kw": {"control_dt": 0.25},
+                      "eval_kw": {"control_dt": 0.25}}),
+    "sac-dt05": ("sac-dt025 at a control interval of 0.5 s (106 steps a record), gamma 0.96 (the same 12.5 s horizon) and a "
+                 "critic warm-up of 5,000 steps",
+                 {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+                  "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
+                  "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+    "sac-dt05-s30": ("sac-dt05 with the actor's parameters in units of 1/30 (linear_scale 30: Adam's steps in the gain 3.3 x "
+                     "larger; the noise still 0.02 per tolerance)",
+                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": math.log(0.02 * 30), "sde": True,
+                      "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 30.0}, "warmup_sde": True,
+                      "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+    "sac-dt05-s10": ("sac-dt05 with the actor's parameters in units of 1/10 (linear_scale 10: Adam's steps in the gain 10 x "
+                     "larger; the noise still 0.02 per tolerance)",
+                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": math.log(0.02 * 10), "sde": True,
+                      "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 10.0}, "warmup_sde": True,
+                      "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+    "sac-dt05-s30-n4": ("sac-dt05-s30 with 4-step returns in the critics' targets (2 s, as sac-dt025-n8)",
+                        {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": math.log(0.02 * 30),
+                         "sde": True, "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 30.0},
+                         "warmup_sde": True, "critic_warmup": 5_000, "gamma": 0.96, "n_steps": 4,
+                         "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
     "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
                                  "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
                                  {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,
@@ -287,6 +313,7 @@ def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
     policy = LinearActorSACPolicy if cfg.get("policy") == "linear-actor" else "MlpPolicy"
     model = SAC(policy, venv, buffer_size=cfg.get("buffer", 1_000_000), learning_starts=cfg.get("learning_starts", 10_000),
                 batch_size=cfg.get("batch", 256), train_freq=cfg.get("train_freq", 4), gradient_steps=cfg.get("gradient_steps", 8),
+                n_steps=cfg.get("n_steps", 1),
                 learning_rate=cfg.get("lr", 3e-4), gamma=gamma, tau=cfg.get("tau", 0.005), ent_coef=cfg.get("ent_coef", "auto"),
                 target_entropy=cfg.get("target_entropy", "auto"), use_sde=bool(cfg.get("sde")),
                 sde_sample_freq=cfg.get("sde_sample_freq", -1), use_sde_at_warmup=bool(cfg.get("warmup_sde")), seed=seed, device="cpu",

@@ -193,7 +193,7 @@ def test_time_optimal_relinearizes_a_large_slew_on_the_nonlinear_dynamics():
     slew misses by ~1,500 scale units (~30 deg) flown open loop, and the shooting correction
     could not recover it (the slew never settled).  Relinearized about an eigen-axis slew as fast
     as the LP's own, the miss is less than half, the shooting brings it down by 100x, and the
-    slew settles.  Without relinearization the LP command is the env model's."""
+    slew settles.  Without relinearization (roll20) the LP command is the env model's."""
     from scole_gym.evaluation import evaluate
 
     kw = {"maneuver": "pitch90", "dynamics": "nonlinear", "reference": "none", "n_modes": 4}
@@ -210,7 +210,11 @@ def test_time_optimal_relinearizes_a_large_slew_on_the_nonlinear_dynamics():
     assert math.isfinite(ep["settling_time_s"]) and ep["final_pointing_error_deg"] < 0.1 * TOL_DEG
     print(f"\nTimeOptimal orbit pitch90 nonlinear (4 modes): relinearization {ctl.relinearization}, "
           f"shooting {np.round(shots, 3).tolist()}, settles at {ep['settling_time_s']:.2f} s")
-    plain = TimeOptimal.from_env(OrbitSlewEnv(**kw), relinearize=False)
+    # relinearize=False (on roll20, whose plan is a second's work: the 67 s pitch90 plan again
+    # would double the test): no relinearization is tried, the LP is the env model's
+    roll = {**kw, "maneuver": "roll20"}
+    assert TimeOptimal.from_env(OrbitSlewEnv(**roll)).relinearization is not None
+    plain = TimeOptimal.from_env(OrbitSlewEnv(**roll), relinearize=False)
     assert plain.linearization is plain.maneuver and plain.relinearization is None
 
 

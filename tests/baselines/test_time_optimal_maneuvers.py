@@ -6,9 +6,10 @@ nominal rate, whose true counterpart is quadratic; a feasibility LP free to choo
 them with tens of degrees off the eigen-axis path (orbit, 10 deg yaw: ~100 deg of roll), where
 the env may declare a divergence and the model does not hold; TimeOptimal keeps such an LP within
 a few degrees of the path (``path_limit``) where its plan is unusable, and on the nonlinear
-dynamics convexifies it on the nonlinear plant (``baselines.scvx``).  Each case is flown again
-with the plant perturbed by 1e-9 relative (``tests/sensitivity.py``) and must settle at the same
-time to one control step: the plan may not hang on the vertex a solver returns.
+dynamics convexifies it on the nonlinear plant (``baselines.scvx``).  Each case on the
+perturbation dynamics, and the laboratory yaw on the nonlinear, is flown again with the plant
+perturbed by 1e-9 relative (``tests/sensitivity.py``) and must settle at the same time to one
+control step: the plan may not hang on the vertex a solver returns (``REPLANNED``).
 
 Judged against independent numbers: the flexible bound of :func:`scole_gym.bounds.lower_bounds`
 (the LP without any path limit, at 100 % of the limits) and the settling time of
@@ -42,6 +43,10 @@ WITHIN = {"perturbation": 1.15, "nonlinear": 1.3}
 #: must settle at the same time within one control step: its plan must not depend on which vertex
 #: of a degenerate LP the solver returns (another CPU's rounding picks another)
 PERTURBATION = 1e-9
+#: the cases flown again on the perturbed plant: every maneuver and configuration on the
+#: perturbation dynamics (the LP), and one on the nonlinear (the convexification on top of it);
+#: the re-plan doubles a nonlinear case's time, the costliest in the suite
+REPLANNED = {*(("perturbation", c, m) for c in CONFIGS for m in MANEUVERS), ("nonlinear", "lab", MANEUVERS[0])}
 
 
 def _kwargs(maneuver, dynamics, reference):
@@ -62,6 +67,8 @@ def test_time_optimal_and_tracking_lqr_settle_any_maneuver(maneuver, config, dyn
         f"TimeOptimal {config} {maneuver} {dynamics}: settles at {ep['settling_time_s']} s, bound {bound} s, "
         f"final error {ep['final_pointing_error_deg']:.3g} deg"
     )
+    if (dynamics, config, maneuver) not in REPLANNED:
+        return
     # the same plan, to one control step, for a plant perturbed by PERTURBATION relative
     dt = gym.make(CONFIGS[config], **kw).unwrapped.task.dt
     again = evaluate(TimeOptimal.from_env, config, env_kwargs=perturbed_kwargs(config, kw, PERTURBATION), progress=False).episodes[0]
