@@ -67,14 +67,14 @@ def test_time_optimal_and_tracking_lqr_settle_any_maneuver(maneuver, config, dyn
         f"TimeOptimal {config} {maneuver} {dynamics}: settles at {ep['settling_time_s']} s, bound {bound} s, "
         f"final error {ep['final_pointing_error_deg']:.3g} deg"
     )
-    if (dynamics, config, maneuver) not in REPLANNED:
-        return
-    # the same plan, to one control step, for a plant perturbed by PERTURBATION relative
-    dt = gym.make(CONFIGS[config], **kw).unwrapped.task.dt
-    again = evaluate(TimeOptimal.from_env, config, env_kwargs=perturbed_kwargs(config, kw, PERTURBATION), progress=False).episodes[0]
-    assert not again["diverged"] and abs(again["settling_time_s"] - ep["settling_time_s"]) <= dt * (1 + 1e-9), (
-        f"perturbed by {PERTURBATION:g}: settles at {again['settling_time_s']} s, nominal {ep['settling_time_s']} s"
-    )
+    if (dynamics, config, maneuver) in REPLANNED:
+        # the same plan, to one control step, for a plant perturbed by PERTURBATION relative
+        dt = gym.make(CONFIGS[config], **kw).unwrapped.task.dt
+        again = evaluate(TimeOptimal.from_env, config, env_kwargs=perturbed_kwargs(config, kw, PERTURBATION),
+                         progress=False).episodes[0]
+        assert not again["diverged"] and abs(again["settling_time_s"] - ep["settling_time_s"]) <= dt * (1 + 1e-9), (
+            f"perturbed by {PERTURBATION:g}: settles at {again['settling_time_s']} s, nominal {ep['settling_time_s']} s"
+        )
     tl = evaluate(TrackingLQR.from_env, config, env_kwargs=_kwargs(maneuver, dynamics, "bang-bang"), progress=False)
     assert tl.summary["settled_fraction"] == 1.0 and tl.summary["diverged_fraction"] == 0.0, tl.episodes[0]["final_pointing_error_deg"]
 

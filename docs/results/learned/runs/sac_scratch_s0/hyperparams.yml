@@ -1,8 +1,8 @@
 scole_gym/OrbitSlew-v0:
   policy: LinearActorPolicy
-  policy_kwargs: 'dict(net_arch={''pi'': [], ''qf'': [256, 256]}, log_std_init=0.705,
-    linear_scale=100.0)'
-  n_timesteps: 600000
+  policy_kwargs: 'dict(net_arch={''pi'': [], ''qf'': [256, 256]}, log_std_init=-0.5108,
+    linear_scale=30.0)'
+  n_timesteps: 800000
   n_envs: 16
   buffer_size: 1000000
   learning_starts: 10000
@@ -10,7 +10,7 @@ scole_gym/OrbitSlew-v0:
   train_freq: 4
   gradient_steps: 8
   learning_rate: 0.0003
-  gamma: 0.995
+  gamma: 0.96
   tau: 0.005
   ent_coef: 0.0001
   use_sde: true
@@ -26,6 +26,7 @@ scole_gym/OrbitSlew-v0:
     randomize:
       initial: 1.0
     terminate_on_settle: false
+    control_dt: 0.5
   env_wrapper:
   - agents.residual.ResidualWrapper:
       base_controller: null
@@ -40,4 +41,4 @@ train.py:
   save_replay_buffer: true
   observation_transform: asinh
   clone: null
-  critic_warmup: 50000
+  critic_warmup: 5000
