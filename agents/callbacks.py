@@ -222,7 +222,8 @@ class CriticWarmup(BaseCallback):
     A policy that starts good (cloned from a controller) is otherwise moved by advantages
     from a critic that starts cold; warming the critic on the start policy's own transitions
     first is the remedy.  The rollouts collected meanwhile still come from the (unchanging)
-    actor.  The first update after ``steps`` steps trains both."""
+    actor.  The first update after ``steps`` steps trains both.  A parameter the policy holds
+    fixed itself (``requires_grad=False`` at the start, e.g. ``learn_log_std=False``) stays fixed."""
 
     def __init__(self, steps):
         super().__init__()
@@ -230,8 +231,15 @@ class CriticWarmup(BaseCallback):
 
         self.steps = check_int("steps", steps, 0)
         self.frozen = False
+        self._trainable = None
 
     def _actor_parameters(self):
+        """The actor's trainable parameters, as they were when this callback first saw them."""
+        if self._trainable is None:
+            self._trainable = [p for p in self._all_actor_parameters() if p.requires_grad]
+        return self._trainable
+
+    def _all_actor_parameters(self):
         if hasattr(self.model, "actor"):  # SAC: its actor network (its own features extractor included)
             return list(self.model.actor.parameters())
         pol = self.model.policy

@@ -237,11 +237,13 @@ class LinearActorSACPolicy(SACPolicy):
     (SB3's SAC has one learning rate for the actor and the critics).  ``scale_all=False``
     divides the state's entries alone and keeps the layer's own bias.  As
     :class:`LinearActorPolicy`: gSDE (``use_sde=True``) perturbs the gain, the weights start at
-    zero (``zero_init``); SAC squashes the action with tanh.  The name ``LinearActorPolicy`` in a
-    hyperparameter file means this class for SAC."""
+    zero (``zero_init``); SAC squashes the action with tanh.  ``learn_log_std=False`` holds the
+    gSDE noise at ``log_std_init`` (no gradient step moves it), so the exploration stays the size
+    it was set to.  The name ``LinearActorPolicy`` in a hyperparameter file means this class for
+    SAC."""
 
     def __init__(self, observation_space, action_space, lr_schedule, net_arch=None, *args, linear_scale=1.0, scale_all=True,
-                 zero_init=True, **kwargs):
+                 zero_init=True, learn_log_std=True, **kwargs):
         from scole_gym.validation import check_positive
 
         pi = net_arch.get("pi", []) if isinstance(net_arch, dict) else (None if net_arch is None else list(net_arch))
@@ -250,6 +252,7 @@ class LinearActorSACPolicy(SACPolicy):
         qf = net_arch.get("qf", [256, 256]) if isinstance(net_arch, dict) else [256, 256]
         self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), _check_bool("zero_init", zero_init)
         self.scale_all = _check_bool("scale_all", scale_all)
+        self.learn_log_std = _check_bool("learn_log_std", learn_log_std)
         kwargs["share_features_extractor"] = False
         super().__init__(observation_space, action_space, lr_schedule, {"pi": [], "qf": qf}, *args, **kwargs)
 
@@ -268,11 +271,17 @@ class LinearActorSACPolicy(SACPolicy):
             actor.mu[0] = mu
         else:
             actor.mu = mu
+        if not self.learn_log_std:
+            if not isinstance(getattr(actor, "log_std", None), th.nn.Parameter):
+                raise ValueError("learn_log_std=False holds the gSDE noise fixed; it needs use_sde=True "
+                                 "(without gSDE the noise is a layer of the state, not a parameter)")
+            actor.log_std.requires_grad_(False)  # Adam skips a parameter without a gradient
         return actor.to(self.device)
 
     def _get_constructor_parameters(self):
         data = super()._get_constructor_parameters()
-        data.update(linear_scale=self.linear_scale, scale_all=self.scale_all, zero_init=self.zero_init)
+        data.update(linear_scale=self.linear_scale, scale_all=self.scale_all, zero_init=self.zero_init,
+                    learn_log_std=self.learn_log_std)
         return data
 
 

@@ -29,7 +29,20 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ENV_ID = "scole_gym/OrbitSlew-v0"
 BASE_KW = {"maneuver": "roll20", "randomize": {"initial": 1.0}}
 
-#: name -> (what changed, settings); learner "ars" (BatchedARS, linear policy) or "ppo" (SB3 PPO)
+#: the SAC rows at a longer control interval, from sac-gsde-linear-actor-scaled
+_SAC_DT025 = {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+              "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
+              "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25}, "eval_kw": {"control_dt": 0.25}}
+_SAC_DT05 = {**_SAC_DT025, "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}
+
+
+def _sac_scaled(cfg, linear_scale, noise=0.02, **policy_kwargs):
+    """``cfg`` with the actor in units of 1/``linear_scale`` and the gSDE noise ``noise`` per tolerance."""
+    return {**cfg, "log_std": math.log(noise * linear_scale), "policy_kwargs": {"linear_scale": linear_scale, **policy_kwargs}}
+
+
+#: name -> (what changed, settings); learner "ars" (BatchedARS, linear policy), "ppo" or "sac" (SB3), "bc-ppo"
+#: (PPO from a clone) or "none"
 ROWS = {
     "nothing": ("doing nothing: the bang-bang reference alone", {"learner": "none"}),
     "ppo-shipped": ("PPO, the former pure settings (MLP 64x64, asinh observation, 5 % authority)",
@@ -145,36 +158,22 @@ ROWS = {
                                       "sde": True, "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0},
                                       "warmup_sde": True, "critic_warmup": 50_000}),
     "sac-dt025": ("sac-gsde-linear-actor-scaled at a control interval of 0.25 s (212 steps a record), gamma 0.98 (the same "
-                  "10 s horizon) and a critic warm-up of 10,000 steps (the same 2,500 s of flight)",
-                  {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
-                   "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
-                   "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25}, "eval_kw": {"control_dt": 0.25}}),
+                  "10 s horizon) and a critic warm-up of 10,000 steps (the same 2,500 s of flight)", _SAC_DT025),
     "sac-dt025-n8": ("sac-dt025 with 8-step returns in the critics' targets (SB3's n_steps: 2 s of the episode's own rewards "
-                     "before the bootstrap)",
-                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
-                      "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
-                      "critic_warmup": 10_000, "gamma": 0.98, "n_steps": 8, "train_kw": {"control_dt": 0.25},
-                      "eval_kw": {"control_dt": 0.25}}),
+                     "before the bootstrap)", {**_SAC_DT025, "n_steps": 8}),
     "sac-dt05": ("sac-dt025 at a control interval of 0.5 s (106 steps a record), gamma 0.96 (the same 12.5 s horizon) and a "
-                 "critic warm-up of 5,000 steps",
-                 {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
-                  "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
-                  "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+                 "critic warm-up of 5,000 steps", _SAC_DT05),
     "sac-dt05-s30": ("sac-dt05 with the actor's parameters in units of 1/30 (linear_scale 30: Adam's steps in the gain 3.3 x "
-                     "larger; the noise still 0.02 per tolerance)",
-                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": math.log(0.02 * 30), "sde": True,
-                      "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 30.0}, "warmup_sde": True,
-                      "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+                     "larger; the noise still 0.02 per tolerance)", _sac_scaled(_SAC_DT05, 30.0)),
     "sac-dt05-s10": ("sac-dt05 with the actor's parameters in units of 1/10 (linear_scale 10: Adam's steps in the gain 10 x "
-                     "larger; the noise still 0.02 per tolerance)",
-                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": math.log(0.02 * 10), "sde": True,
-                      "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 10.0}, "warmup_sde": True,
-                      "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+                     "larger; the noise still 0.02 per tolerance)", _sac_scaled(_SAC_DT05, 10.0)),
     "sac-dt05-s30-n4": ("sac-dt05-s30 with 4-step returns in the critics' targets (2 s, as sac-dt025-n8)",
-                        {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": math.log(0.02 * 30),
-                         "sde": True, "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 30.0},
-                         "warmup_sde": True, "critic_warmup": 5_000, "gamma": 0.96, "n_steps": 4,
-                         "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}),
+                        {**_sac_scaled(_SAC_DT05, 30.0), "n_steps": 4}),
+    "sac-dt05-s30-fixed": ("sac-dt05-s30 with the gSDE noise held at 0.02 per tolerance (learn_log_std=False: in "
+                           "sac-dt05-s30's 25-minute run half the noise entries shrank more than e times)",
+                           _sac_scaled(_SAC_DT05, 30.0, learn_log_std=False)),
+    "sac-dt05-s30-fixed05": ("sac-dt05-s30-fixed with the noise held at 0.05 per tolerance",
+                             _sac_scaled(_SAC_DT05, 30.0, noise=0.05, learn_log_std=False)),
     "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
                                  "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
                                  {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,

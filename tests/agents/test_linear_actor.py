@@ -147,3 +147,26 @@ def test_a_hyperparameter_file_with_the_policy_names_a_wrong_transform():
                                              r"allowed: \['asinh'\]"):
             validate_hyperparams(hp, algo)
     assert validate_hyperparams({**hp, "observation_transform": "asinh"}, "sac")["policy"] == "LinearActorPolicy"
+
+
+def test_learn_log_std_false_holds_the_noise_through_the_critic_warmup(tmp_path):
+    """learn_log_std=False: no gradient step moves the gSDE noise, not even after CriticWarmup
+    releases the actor (it unfreezes only what it froze); the gain still learns; saved and
+    loaded, the noise stays fixed; a value that is not a bool is refused by name."""
+    model = _sac(learn_log_std=False)
+    std0, gain0 = model.actor.log_std.detach().clone(), model.actor.mu[0].weight.detach().clone()
+    model.learn(96, callback=CriticWarmup(32))
+    assert th.equal(model.actor.log_std.detach(), std0) and not model.actor.log_std.requires_grad
+    assert not th.equal(model.actor.mu[0].weight.detach(), gain0)
+    model.save(tmp_path / "m.zip")
+    back = SAC.load(tmp_path / "m.zip", device="cpu")
+    assert back.policy.learn_log_std is False and not back.actor.log_std.requires_grad
+    learned = _sac()
+    std1 = learned.actor.log_std.detach().clone()
+    learned.learn(96, callback=CriticWarmup(32))
+    assert not th.equal(learned.actor.log_std.detach(), std1)  # the default learns it
+    with pytest.raises(ValueError, match=r"learn_log_std=0 is not allowed; allowed: True or False"):
+        _sac(learn_log_std=0)
+    with pytest.raises(ValueError, match=r"learn_log_std=False .* needs use_sde=True"):
+        SAC(LinearActorSACPolicy, _venv(), use_sde=False, device="cpu",
+            policy_kwargs={"net_arch": {"pi": [], "qf": [8]}, "learn_log_std": False})

@@ -16,8 +16,8 @@
 # * a control interval of 0.5 s (106 steps a record; gamma 0.96, a 12.5 s horizon) instead of
 #   0.05 s: an action's effect on the return is larger against the critics' error;
 # * the critics trained alone for the first 5,000 steps (critic_warmup).
-# It does not settle (docs/results.md: about 0.3 deg off after 800,000 steps, 28 minutes); it is
-# the best SAC configuration found, shipped so that the result can be repeated.
+# It does not settle (docs/results.md: 0.17 deg off on 20 held-out episodes after 800,000 steps,
+# 25 minutes); it is the best SAC configuration found, shipped so that the result can be repeated.
 # rl-zoo3 (--gym-packages agents.policies registers LinearActorPolicy; critic_warmup is
 # train.py's own):
 #
