@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 import torch as th
 from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor
+from stable_baselines3.common.policies import ActorCriticPolicy, ContinuousCritic
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor, create_mlp
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from .wrappers import _ASINH_1000
@@ -38,8 +38,8 @@ def _check_bool(name, value):
     return bool(value)
 
 
-__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "clone_controller", "clone_linear",
-           "controller_rollouts", "linear_units"]
+__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "clone_controller",
+           "clone_linear", "controller_rollouts", "linear_units"]
 
 
 class _LinearBesideMlp(MlpExtractor):
@@ -227,6 +227,51 @@ class LinearUnits(BaseFeaturesExtractor):
         return th.cat([x, th.ones_like(x[:, :1])], dim=1) / self.scale
 
 
+class QuadraticCritic(ContinuousCritic):
+    """SAC critics quadratic in the action: ``Q(s, a) = V(s) - 1/2 |L(s)^T (a - m(s))|^2``.
+
+    Each critic is one MLP of the features (``net_arch``) with three heads: the value ``V``, the
+    critic's own best action ``m`` (in [-1, 1], tanh) and a lower-triangular ``L`` (its diagonal
+    positive, softplus), so that ``P = L L^T`` is the curvature (the normalized-advantage form of
+    Gu et al., 2016).  The action gradient ``-P (a - m)`` is smooth and points at ``m`` however
+    small the action's share of ``Q`` is.  Built by :class:`LinearActorSACPolicy` with
+    ``critic_form="quadratic"``."""
+
+    def __init__(self, observation_space, action_space, net_arch, features_extractor, features_dim, activation_fn=th.nn.ReLU,
+                 normalize_images=True, n_critics=2, share_features_extractor=True):
+        super().__init__(observation_space, action_space, net_arch, features_extractor, features_dim, activation_fn,
+                         normalize_images, n_critics, share_features_extractor)
+        n = int(np.prod(action_space.shape))
+        self._n_act = n
+        self._tril = th.tril_indices(n, n)
+        self.q_networks = []
+        for idx in range(n_critics):
+            q_net = th.nn.Sequential(*create_mlp(features_dim, 1 + n + n * (n + 1) // 2, net_arch, activation_fn))
+            self.add_module(f"qf{idx}", q_net)
+            self.q_networks.append(q_net)
+
+    def _q(self, q_net, features, actions):
+        out = q_net(features)
+        n = self._n_act
+        value, best, raw = out[:, :1], th.tanh(out[:, 1 : 1 + n]), out[:, 1 + n :]
+        L = th.zeros(out.shape[0], n, n, dtype=out.dtype, device=out.device)
+        L[:, self._tril[0], self._tril[1]] = raw
+        diag = th.arange(n, device=out.device)
+        L[:, diag, diag] = th.nn.functional.softplus(L[:, diag, diag]) + 1e-3
+        lt_d = th.bmm(L.transpose(1, 2), (actions - best).unsqueeze(-1)).squeeze(-1)
+        return value - 0.5 * (lt_d**2).sum(dim=1, keepdim=True)
+
+    def forward(self, obs, actions):
+        with th.set_grad_enabled(not self.share_features_extractor):
+            features = self.extract_features(obs, self.features_extractor)
+        return tuple(self._q(q_net, features, actions) for q_net in self.q_networks)
+
+    def q1_forward(self, obs, actions):
+        with th.no_grad():
+            features = self.extract_features(obs, self.features_extractor)
+        return self._q(self.q_networks[0], features, actions)
+
+
 class LinearActorSACPolicy(SACPolicy):
     """SAC's policy with a linear actor, ``mean = [W b] [x 1] / linear_scale`` on the observation
     in linear units (features extractor :class:`LinearUnits`, no hidden layer), and critics that
@@ -239,11 +284,12 @@ class LinearActorSACPolicy(SACPolicy):
     :class:`LinearActorPolicy`: gSDE (``use_sde=True``) perturbs the gain, the weights start at
     zero (``zero_init``); SAC squashes the action with tanh.  ``learn_log_std=False`` holds the
     gSDE noise at ``log_std_init`` (no gradient step moves it), so the exploration stays the size
-    it was set to.  The name ``LinearActorPolicy`` in a hyperparameter file means this class for
-    SAC."""
+    it was set to.  ``critic_form="quadratic"`` makes the critics :class:`QuadraticCritic` (quadratic
+    in the action); ``"mlp"`` (the default) is SB3's.  The name ``LinearActorPolicy`` in a
+    hyperparameter file means this class for SAC."""
 
     def __init__(self, observation_space, action_space, lr_schedule, net_arch=None, *args, linear_scale=1.0, scale_all=True,
-                 zero_init=True, learn_log_std=True, **kwargs):
+                 zero_init=True, learn_log_std=True, critic_form="mlp", **kwargs):
         from scole_gym.validation import check_positive
 
         pi = net_arch.get("pi", []) if isinstance(net_arch, dict) else (None if net_arch is None else list(net_arch))
@@ -253,6 +299,9 @@ class LinearActorSACPolicy(SACPolicy):
         self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), _check_bool("zero_init", zero_init)
         self.scale_all = _check_bool("scale_all", scale_all)
         self.learn_log_std = _check_bool("learn_log_std", learn_log_std)
+        if critic_form not in ("mlp", "quadratic"):
+            raise ValueError(f"critic_form={critic_form!r} is not allowed; allowed: 'mlp' or 'quadratic'")
+        self.critic_form = critic_form
         kwargs["share_features_extractor"] = False
         super().__init__(observation_space, action_space, lr_schedule, {"pi": [], "qf": qf}, *args, **kwargs)
 
@@ -278,10 +327,16 @@ class LinearActorSACPolicy(SACPolicy):
             actor.log_std.requires_grad_(False)  # Adam skips a parameter without a gradient
         return actor.to(self.device)
 
+    def make_critic(self, features_extractor=None):
+        if self.critic_form == "mlp":
+            return super().make_critic(features_extractor)
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return QuadraticCritic(**critic_kwargs).to(self.device)
+
     def _get_constructor_parameters(self):
         data = super()._get_constructor_parameters()
         data.update(linear_scale=self.linear_scale, scale_all=self.scale_all, zero_init=self.zero_init,
-                    learn_log_std=self.learn_log_std)
+                    learn_log_std=self.learn_log_std, critic_form=self.critic_form)
         return data
 
 

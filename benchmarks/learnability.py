@@ -29,10 +29,12 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 ENV_ID = "scole_gym/OrbitSlew-v0"
 BASE_KW = {"maneuver": "roll20", "randomize": {"initial": 1.0}}
 
-#: the SAC rows at a longer control interval, from sac-gsde-linear-actor-scaled
-_SAC_DT025 = {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
-              "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
-              "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25}, "eval_kw": {"control_dt": 0.25}}
+#: sac-gsde-linear-actor-scaled, and the SAC rows at a longer control interval made from it
+_SAC_SCALED = {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605, "sde": True,
+               "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0}, "warmup_sde": True,
+               "critic_warmup": 50_000}
+_SAC_DT025 = {**_SAC_SCALED, "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25},
+              "eval_kw": {"control_dt": 0.25}}
 _SAC_DT05 = {**_SAC_DT025, "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}
 
 
@@ -154,9 +156,7 @@ ROWS = {
                                     "warmup_sde": True, "critic_warmup": 50_000}),
     "sac-gsde-linear-actor-scaled": ("sac-gsde-linear-actor-warm with every actor parameter in units of 1/100 (the bias and the "
                                      "time entries' weights too: agents.policies.LinearActorSACPolicy; before, only the state's gains)",
-                                     {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9 + 4.605,
-                                      "sde": True, "ent_coef": 1e-4, "policy": "linear-actor", "policy_kwargs": {"linear_scale": 100.0},
-                                      "warmup_sde": True, "critic_warmup": 50_000}),
+                                     _SAC_SCALED),
     "sac-dt025": ("sac-gsde-linear-actor-scaled at a control interval of 0.25 s (212 steps a record), gamma 0.98 (the same "
                   "10 s horizon) and a critic warm-up of 10,000 steps (the same 2,500 s of flight)", _SAC_DT025),
     "sac-dt025-n8": ("sac-dt025 with 8-step returns in the critics' targets (SB3's n_steps: 2 s of the episode's own rewards "
@@ -174,6 +174,13 @@ ROWS = {
                            _sac_scaled(_SAC_DT05, 30.0, learn_log_std=False)),
     "sac-dt05-s30-fixed05": ("sac-dt05-s30-fixed with the noise held at 0.05 per tolerance",
                              _sac_scaled(_SAC_DT05, 30.0, noise=0.05, learn_log_std=False)),
+    "sac-gsde-linear-actor-scaled-quad": ("sac-gsde-linear-actor-scaled (0.05 s) with critics quadratic in the action "
+                                          "(as sac-dt05-s30-quad)",
+                                          {**_SAC_SCALED, "policy_kwargs": {"linear_scale": 100.0, "critic_form": "quadratic"}}),
+    "sac-dt05-s30-quad": ("sac-dt05-s30 with critics quadratic in the action, Q = V(s) - |L(s)^T (a - m(s))|^2 / 2 "
+                          "(agents.policies.QuadraticCritic: the action gradient -P (a - m) points at the critic's own best "
+                          "action however small the action's share of Q)",
+                          _sac_scaled(_SAC_DT05, 30.0, critic_form="quadratic")),
     "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
                                  "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
                                  {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,

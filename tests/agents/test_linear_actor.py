@@ -170,3 +170,40 @@ def test_learn_log_std_false_holds_the_noise_through_the_critic_warmup(tmp_path)
     with pytest.raises(ValueError, match=r"learn_log_std=False .* needs use_sde=True"):
         SAC(LinearActorSACPolicy, _venv(), use_sde=False, device="cpu",
             policy_kwargs={"net_arch": {"pi": [], "qf": [8]}, "learn_log_std": False})
+
+
+def test_quadratic_critic_is_a_quadratic_in_the_action_with_its_maximum_at_m(tmp_path):
+    """critic_form="quadratic": each critic is V(s) - |L^T (a - m(s))|^2 / 2, so its action
+    gradient matches central differences, Q(s, m(s)) = V(s) is the largest over the actions, and
+    Q is exactly quadratic along any line in the action (its second difference is constant);
+    it trains, saves and loads; a wrong form is refused by name."""
+    from agents.policies import QuadraticCritic
+
+    model = _sac(critic_form="quadratic")
+    critic = model.critic
+    assert isinstance(critic, QuadraticCritic) and isinstance(model.critic_target, QuadraticCritic)
+    obs = th.as_tensor(plain_observations(KW, n=4))
+    gen = th.Generator().manual_seed(0)
+    a = (th.rand(4, 5, generator=gen, dtype=th.float32) * 2 - 1).requires_grad_(True)
+    (q,) = critic(obs, a)[:1]
+    (grad,) = th.autograd.grad(q.sum(), a)
+    eps = 1e-2
+    fd = th.stack([(critic(obs, a + eps * e)[0] - critic(obs, a - eps * e)[0]).squeeze(-1) / (2 * eps) for e in th.eye(5)], 1)
+    np.testing.assert_allclose(grad.numpy(), fd.detach().numpy(), rtol=1e-3, atol=1e-5)
+    net = critic.q_networks[0]
+    best = th.tanh(net(obs)[:, 1:6]).detach()
+    q_best = critic.q1_forward(obs, best)
+    np.testing.assert_allclose(q_best.detach().numpy(), net(obs)[:, :1].detach().numpy(), rtol=1e-6, atol=1e-6)
+    assert (critic.q1_forward(obs, a.detach()) <= q_best + 1e-6).all()
+    d = th.randn(4, 5, generator=gen)
+    second = [critic.q1_forward(obs, a.detach() + t * d) for t in (-1.0, 0.0, 1.0, 2.0)]
+    np.testing.assert_allclose((second[2] - 2 * second[1] + second[0]).detach().numpy(),
+                               (second[3] - 2 * second[2] + second[1]).detach().numpy(), rtol=1e-4, atol=1e-5)
+    model.learn(64)
+    model.save(tmp_path / "m.zip")
+    back = SAC.load(tmp_path / "m.zip", device="cpu")
+    assert back.policy.critic_form == "quadratic" and isinstance(back.critic, QuadraticCritic)
+    np.testing.assert_array_equal(back.critic.q1_forward(obs, best).detach().numpy(),
+                                  model.critic.q1_forward(obs, best).detach().numpy())
+    with pytest.raises(ValueError, match=r"critic_form='cubic' is not allowed; allowed: 'mlp' or 'quadratic'"):
+        _sac(critic_form="cubic")
