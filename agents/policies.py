@@ -32,12 +32,6 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from .wrappers import _ASINH_1000
 
-def _check_bool(name, value):
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name}={value!r} is not allowed; allowed: True or False")
-    return bool(value)
-
-
 __all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "clone_controller",
            "clone_linear", "controller_rollouts", "linear_units"]
 
@@ -69,10 +63,10 @@ class _LinearPathPolicy(ActorCriticPolicy):
     _default_scale = 1.0
 
     def __init__(self, *args, linear_scale=None, zero_init=True, **kwargs):
-        from scole_gym.validation import check_positive
+        from scole_gym.validation import check_bool, check_positive
 
         scale = self._default_scale if linear_scale is None else linear_scale
-        self.linear_scale, self.zero_init = check_positive("linear_scale", scale), _check_bool("zero_init", zero_init)
+        self.linear_scale, self.zero_init = check_positive("linear_scale", scale), check_bool("zero_init", zero_init)
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self):
@@ -243,7 +237,7 @@ class QuadraticCritic(ContinuousCritic):
                          normalize_images, n_critics, share_features_extractor)
         n = int(np.prod(action_space.shape))
         self._n_act = n
-        self._tril = th.tril_indices(n, n)
+        self.register_buffer("_tril", th.tril_indices(n, n), persistent=False)  # moves with .to(device)
         self.q_networks = []
         for idx in range(n_critics):
             q_net = th.nn.Sequential(*create_mlp(features_dim, 1 + n + n * (n + 1) // 2, net_arch, activation_fn))
@@ -290,15 +284,15 @@ class LinearActorSACPolicy(SACPolicy):
 
     def __init__(self, observation_space, action_space, lr_schedule, net_arch=None, *args, linear_scale=1.0, scale_all=True,
                  zero_init=True, learn_log_std=True, critic_form="mlp", **kwargs):
-        from scole_gym.validation import check_positive
+        from scole_gym.validation import check_bool, check_positive
 
         pi = net_arch.get("pi", []) if isinstance(net_arch, dict) else (None if net_arch is None else list(net_arch))
         if pi not in (None, []):
             raise ValueError(f"net_arch={net_arch!r}: the actor of LinearActorPolicy is linear; allowed: dict(pi=[], qf=[...])")
         qf = net_arch.get("qf", [256, 256]) if isinstance(net_arch, dict) else [256, 256]
-        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), _check_bool("zero_init", zero_init)
-        self.scale_all = _check_bool("scale_all", scale_all)
-        self.learn_log_std = _check_bool("learn_log_std", learn_log_std)
+        self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), check_bool("zero_init", zero_init)
+        self.scale_all = check_bool("scale_all", scale_all)
+        self.learn_log_std = check_bool("learn_log_std", learn_log_std)
         if critic_form not in ("mlp", "quadratic"):
             raise ValueError(f"critic_form={critic_form!r} is not allowed; allowed: 'mlp' or 'quadratic'")
         self.critic_form = critic_form

@@ -25,8 +25,9 @@ initial deviations (perturbation dynamics):
   steps, gamma 0.999, lambda 0.99: ``ppo-mc``);
 * ``sac``: SAC's actor gradient (``alpha log pi - min Q`` by reparameterization, alpha 1e-4) on
   a batch of 256 replayed transitions, and on ``--repeats`` x 256, after its critics alone have
-  been trained on ``--sac-warmup`` steps of the zero policy's gSDE transitions
-  (``agents.policies.LinearActorSACPolicy``).
+  been trained on ``--sac-warmup`` steps of the zero policy's gSDE transitions (16 copies, 8
+  gradient steps after each of their steps from step 100;
+  ``agents.policies.LinearActorSACPolicy``).
 
 Reported: the cosine of each estimate with the reference (1 = uphill exactly, 0 = no
 information, < 0 downhill), mean and standard deviation over the repeats, the cosine of the mean
@@ -168,7 +169,10 @@ def sac_estimates(seed, warmup, repeats, batch=256, log_std=-3.9, ent_coef=1e-4)
     venv = BatchedVecEnv(ENV_ID, 16, KW, residual={"base": None, "scale": SCALE}, observation_transform="asinh")
     venv.seed(seed)
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=0.995)
-    model = SAC(LinearActorSACPolicy, venv,  # linear_scale 1: the features [x, 1] in tolerances, the weight [W | b] buffer_size=1_000_000, learning_starts=10_000, batch_size=batch, train_freq=4,
+    # linear_scale 1: the features [x, 1] in tolerances, the weight [W | b]; the critics train from
+    # step 100, 8 gradient steps after every step of the 16 copies (train_freq 1; the recorded
+    # results were made so)
+    model = SAC(LinearActorSACPolicy, venv, buffer_size=1_000_000, learning_starts=100, batch_size=batch, train_freq=1,
                 gradient_steps=8, gamma=0.995, ent_coef=ent_coef, use_sde=True, use_sde_at_warmup=True, seed=seed, device="cpu",
                 policy_kwargs={"net_arch": {"pi": [], "qf": [256, 256]}, "log_std_init": log_std})
     params = list(model.actor.parameters())

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["check_choice", "check_int", "check_number", "check_positive", "check_whole", "fail", "is_integer", "is_number",
+__all__ = ["check_bool", "check_choice", "check_int", "check_number", "check_positive", "check_whole", "fail", "is_integer", "is_number",
            "parse_number"]
 
 
@@ -40,7 +40,9 @@ def is_integer(value):
 
 
 def _is_bool(value):
-    return isinstance(value, bool) or type(value).__name__ == "bool_"  # numpy's bool, without importing numpy
+    # numpy's bool, without importing numpy: numpy.bool_ (numpy 1), numpy.bool (numpy 2)
+    t = type(value)
+    return isinstance(value, bool) or (t.__module__ == "numpy" and t.__name__ in ("bool_", "bool"))
 
 
 def _range(lo, hi, lo_open, hi_open):
@@ -93,6 +95,13 @@ def check_whole(name, value, lo=None, hi=None, *, allowed=None, where=None):
     if not ok:
         fail(name, value, allowed or _allowed("a whole number", lo, hi), where)
     return int(value)
+
+
+def check_bool(name, value, *, where=None):
+    """``value`` as a bool when it is one (Python's or numpy's); else the error naming it."""
+    if not _is_bool(value):
+        fail(name, value, "True or False", where)
+    return bool(value)
 
 
 def check_choice(name, value, choices, *, where=None):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from scole_gym.validation import check_choice, check_int, check_number, check_positive, check_whole, parse_number
+from scole_gym.validation import check_bool, check_choice, check_int, check_number, check_positive, check_whole, parse_number
 
 
 @pytest.mark.parametrize("call, message", [
@@ -21,6 +21,7 @@ from scole_gym.validation import check_choice, check_int, check_number, check_po
     (lambda: check_whole("--timesteps", 12.5, 1), "--timesteps=12.5 is not allowed; allowed: a whole number >= 1"),
     (lambda: check_whole("n", math.inf, 1), "n=inf is not allowed; allowed: a whole number >= 1"),
     (lambda: check_choice("mode", "best", ("min", "max")), "mode='best' is not allowed; allowed: ['min', 'max']"),
+    (lambda: check_bool("zero_init", 1), "zero_init=1 is not allowed; allowed: True or False"),
     (lambda: parse_number("seeds[]", "x", integer=True, where="f.yaml"), "f.yaml: seeds[]='x' is not allowed; allowed: an integer"),
     (lambda: parse_number("lr", True), "lr=True is not allowed; allowed: a number"),
     (lambda: check_int("k", 0, 1, allowed="None or an integer >= 1"), "k=0 is not allowed; allowed: None or an integer >= 1"),
@@ -37,5 +38,6 @@ def test_good_values_come_back_as_python_numbers():
     assert check_whole("n", 1e6, 1) == 1_000_000 and type(check_whole("n", 5.0)) is int
     assert parse_number("lr", "1e-4") == 1e-4 and parse_number("n", "2e3", integer=True) == 2000
     assert check_choice("mode", "min", ("min", "max")) == "min"
+    assert check_bool("flag", np.bool_(False)) is False and check_bool("flag", True) is True
     with pytest.raises(ValueError):
         check_int("flag", np.bool_(True))
