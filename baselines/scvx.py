@@ -73,7 +73,7 @@ class NonlinearShooting:
     ``x[k+1] = F_k(x[k], u[k])``: the state is the perturbation state about ``lin`` at t_k = k dt
     (``[dphi, zeta, domega, zeta_dot]``, ``C = exp(-skew(dphi)) C0(t_k)``), the input the whole
     command (reference "none", N x 5 in physical units) held over the interval, and the step the
-    env's own integrator (``model.dynamics.integrator(dt, default_lawson_substeps)``).
+    env's own integrator (``model.dynamics.integrator(dt, model.dynamics.lawson_substeps(dt))``).
     """
 
     def __init__(self, model, lin, dt, n_substeps=None):
@@ -82,7 +82,7 @@ class NonlinearShooting:
         self.lin = lin
         self.dt = float(dt)
         if n_substeps is None:
-            n_substeps = self.dyn.default_lawson_substeps
+            n_substeps = self.dyn.lawson_substeps(self.dt)
         self.integ = self.dyn.integrator(self.dt, n_substeps, ())
         self.n_p = self.dyn.n_p
         self.n_x = 6 + 2 * self.n_p

@@ -170,12 +170,12 @@ class NonlinearSim:
 
     def __init__(self, model, maneuver, opts, feedforward, n_envs, n_substeps=None):
         self.model = model
-        if n_substeps is None:
-            n_substeps = model.dynamics.default_lawson_substeps
         self.dyn = model.dynamics
         self.mans = list(maneuver) if isinstance(maneuver, (list, tuple)) else [maneuver]
         self.man = self.mans[0]
         self.dt = opts.control_dt
+        if n_substeps is None:
+            n_substeps = self.dyn.lawson_substeps(self.dt)
         self.u0s = [model.reference_command(m) if feedforward else None for m in self.mans]
         self.u0 = self.u0s[0]
         if feedforward:  # the integrator's pieces end at each reference's breakpoints

@@ -146,7 +146,8 @@ _DOC = """
       those of the library's longest and largest slews, ``max_time_s`` (default) its longest
       slew's; ``observe_target``: None (the default: for a distribution), True or False;
     * ``dynamics``: ``"perturbation"`` (linear time-varying, one matrix-vector product per step)
-      or ``"nonlinear"`` (Lawson RK4, 2 substeps per step);
+      or ``"nonlinear"`` (Lawson RK4 in substeps of at most 25 ms, 5 ms in the laboratory: 2 and 4
+      per step at the default control intervals);
     * ``n_modes``, ``control_dt`` (s), ``max_time_s``;
     * ``reference``: ``"bang-bang"``, ``"none"`` or a ``scole_gym.physics.Maneuver`` (for
       example ``model.maneuver("roll20", authority=0.8)``, a slower slew that leaves feedback

@@ -23,6 +23,7 @@ import scipy.linalg as sla
 from scipy.linalg import lapack as _lapack
 
 from ..pickling import RebindsViews
+from ..validation import check_positive
 from .rotation import cross, dcm, quat_derivative, skew
 
 __all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics"]
@@ -46,8 +47,15 @@ class NonlinearDynamics(RebindsViews):
     """Common machinery: tensors of the reduced structure, the state layout, integration."""
 
     n_u = 5
-    #: the environments' Lawson-RK4 substeps per control interval
-    default_lawson_substeps = 2
+    #: the environments' longest Lawson-RK4 substep (s): 2 substeps per 0.05 s control interval
+    max_lawson_substep_s = 0.025
+
+    def lawson_substeps(self, dt):
+        """The Lawson-RK4 substeps the environments take per control interval of ``dt`` (s): the
+        fewest that keep each within :attr:`max_lawson_substep_s`, so that the integration error
+        does not grow with the control interval (2 at the orbit's 0.05 s, 20 at 0.5 s)."""
+        dt = check_positive("dt", dt)
+        return max(1, math.ceil(dt / self.max_lawson_substep_s - 1e-9))
 
     def __init__(self, mass_model, n_modes, frequencies_rad, damping_ratio, u_max):
         mm = mass_model
@@ -761,10 +769,10 @@ class LabDynamics(NonlinearDynamics):
 
     harmonic_rate = None  # autonomous: no explicit time dependence
     default_magnus_substeps = 4
-    #: Lawson-RK4 substeps per 0.02 s control interval: with 2, the RK4 part (h w ~ 6-11 in the
-    #: 94-180 Hz modes) leaves a sustained numerical vibration of ~5e-3 J in them after a slew
-    #: (4 E_ref); with 4 it is ~1e-5 J (docs/settling.md)
-    default_lawson_substeps = 4
+    #: the longest Lawson-RK4 substep (s), 4 per 0.02 s control interval: with 2, the RK4 part
+    #: (h w ~ 6-11 in the 94-180 Hz modes) leaves a sustained numerical vibration of ~5e-3 J in
+    #: them after a slew (4 E_ref); with 4 it is ~1e-5 J (docs/settling.md)
+    max_lawson_substep_s = 0.005
 
     def _blocks(self, C, zeta):
         n = self.n

@@ -113,6 +113,46 @@ def test_lawson_integrator_converges_fourth_order():
     assert errs[1] < 1e-4 * scale
 
 
+def test_the_substeps_are_a_length_so_a_long_control_interval_keeps_the_accuracy():
+    """The environments' Lawson-RK4 substeps are at most 25 ms long (5 ms in the laboratory),
+    whatever the control interval: 10 s of a held command in 0.5 s steps (20 substeps each)
+    match 10 s in 0.05 s steps and a DOP853 reference.  Two substeps per 0.5 s step, the former
+    count per interval, are thousands of times farther off."""
+    import gymnasium as gym
+
+    m = scole_gym.make_model("orbit", n_modes=4)
+    dyn = m.dynamics
+    assert [dyn.lawson_substeps(dt) for dt in (0.05, 0.25, 0.5, 0.01)] == [2, 10, 20, 1]
+    assert scole_gym.make_model("lab", n_modes=2).dynamics.lawson_substeps(0.02) == 4
+    env = gym.make("scole_gym/OrbitSlew-v0", dynamics="nonlinear", control_dt=0.5, n_modes=4)
+    assert env.unwrapped.task.sim.integ.n_substeps == 20
+    with pytest.raises(ValueError, match="dt"):
+        dyn.lawson_substeps(0.0)
+    rng = np.random.default_rng(0)
+    n_p = dyn.n_p
+    x0 = dyn.rest_state()
+    x0[4 + n_p : 7 + n_p] = [0.002, -0.001, 0.001]
+    x0[4 : 4 + n_p] = 1e-3 * rng.standard_normal(n_p)
+    x0[7 + n_p :] = 1e-3 * rng.standard_normal(n_p)
+    u = 0.1 * m.u_max * np.array([1.0, -1.0, 1.0, 1.0, -1.0])
+    T = 10.0
+    ref = solve_ivp(lambda t, x: dyn.rhs(t, x, u), (0, T), x0, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
+
+    def fly(dt, n_substeps):
+        integ, x = dyn.integrator(dt, n_substeps, ()), x0.copy()
+        for k in range(round(T / dt)):
+            x = integ.step(dt * k, x, lambda t: u)
+        return x
+
+    scale = np.abs(ref).max()
+    long, short = fly(0.5, dyn.lawson_substeps(0.5)), fly(0.05, dyn.lawson_substeps(0.05))
+    err = np.abs(long - ref).max()
+    print("error of 0.5 s steps, 20 and 2 substeps:", err, np.abs(fly(0.5, 2) - ref).max())
+    assert np.abs(long - short).max() < 1e-9 * scale  # the same 25 ms substeps
+    assert err < 1e-6 * scale  # measured 3.8e-7 of 11
+    assert np.abs(fly(0.5, 2) - ref).max() > 1000 * err  # measured 4.4e-3: 11,000 times
+
+
 def test_open_loop_roll20_reaches_target_attitude():
     """The zero-order command slews the (flexible) structure to the target: the LOS ends within
     a fraction of a degree of the target, and the remaining error is elastic ringing."""
