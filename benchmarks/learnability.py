@@ -181,6 +181,24 @@ ROWS = {
                           "(agents.policies.QuadraticCritic: the action gradient -P (a - m) points at the critic's own best "
                           "action however small the action's share of Q)",
                           _sac_scaled(_SAC_DT05, 30.0, critic_form="quadratic")),
+    "sac-dt05-s30-markov": ("sac-dt05-s30 trained on the reward's Markov terms only (reward_weights time 0 and settle_bonus 0): "
+                            "the time term and the settle bonus depend on whether and for how long the episode has been in "
+                            "specification, which the observation does not hold, so near the band the critics' targets carry "
+                            "rewards they cannot predict from the state (evaluated on the full reward)",
+                            {**_sac_scaled(_SAC_DT05, 30.0),
+                             "train_kw": {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}}),
+    "sac-dt05-s30-markov-b100k": ("sac-dt05-s30-markov with a replay buffer of 100,000 transitions (about 940 episodes, "
+                                  "the last 3 minutes of a 10-minute run, instead of the whole run)",
+                                  {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 100_000,
+                                   "train_kw": {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}}),
+    "sac-dt05-s30-b100k": ("sac-dt05-s30 with a replay buffer of 100,000 transitions (as sac-dt05-s30-markov-b100k, on the "
+                           "full reward)", {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 100_000}),
+    "sac-dt05-s30-markov-b30k": ("sac-dt05-s30-markov with a replay buffer of 30,000 transitions (about 280 episodes of "
+                                  "106 steps, the last minute of training)",
+                                 {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 30_000,
+                                  "train_kw": {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}}),
+    "sac-dt05-s30-b30k": ("sac-dt05-s30 with a replay buffer of 30,000 transitions (as sac-dt05-s30-markov-b30k, on the "
+                          "full reward)", {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 30_000}),
     "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
                                  "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
                                  {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,

@@ -69,7 +69,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 22, SHIPPED
+    assert len(SHIPPED) == 24, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
