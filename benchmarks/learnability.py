@@ -36,6 +36,8 @@ _SAC_SCALED = {"learner": "sac", "scale": 0.1, "transform": "asinh", "net": [], 
 _SAC_DT025 = {**_SAC_SCALED, "critic_warmup": 10_000, "gamma": 0.98, "train_kw": {"control_dt": 0.25},
               "eval_kw": {"control_dt": 0.25}}
 _SAC_DT05 = {**_SAC_DT025, "critic_warmup": 5_000, "gamma": 0.96, "train_kw": {"control_dt": 0.5}, "eval_kw": {"control_dt": 0.5}}
+#: the reward's Markov terms only (no time term, no settle bonus), at 0.5 s: the sac-*-markov rows' training env
+_MARKOV_DT05 = {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}
 
 
 def _sac_scaled(cfg, linear_scale, noise=0.02, **policy_kwargs):
@@ -185,20 +187,32 @@ ROWS = {
                             "the time term and the settle bonus depend on whether and for how long the episode has been in "
                             "specification, which the observation does not hold, so near the band the critics' targets carry "
                             "rewards they cannot predict from the state (evaluated on the full reward)",
-                            {**_sac_scaled(_SAC_DT05, 30.0),
-                             "train_kw": {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}}),
+                            {**_sac_scaled(_SAC_DT05, 30.0), "train_kw": _MARKOV_DT05}),
     "sac-dt05-s30-markov-b100k": ("sac-dt05-s30-markov with a replay buffer of 100,000 transitions (about 940 episodes, "
                                   "the last 3 minutes of a 10-minute run, instead of the whole run)",
-                                  {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 100_000,
-                                   "train_kw": {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}}),
+                                  {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 100_000, "train_kw": _MARKOV_DT05}),
     "sac-dt05-s30-b100k": ("sac-dt05-s30 with a replay buffer of 100,000 transitions (as sac-dt05-s30-markov-b100k, on the "
                            "full reward)", {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 100_000}),
     "sac-dt05-s30-markov-b30k": ("sac-dt05-s30-markov with a replay buffer of 30,000 transitions (about 280 episodes of "
-                                  "106 steps, the last minute of training)",
-                                 {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 30_000,
-                                  "train_kw": {**_SAC_DT05["train_kw"], "reward_weights": {"time": 0.0, "settle_bonus": 0.0}}}),
+                                 "106 steps, the last minute of training)",
+                                 {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 30_000, "train_kw": _MARKOV_DT05}),
     "sac-dt05-s30-b30k": ("sac-dt05-s30 with a replay buffer of 30,000 transitions (as sac-dt05-s30-markov-b30k, on the "
                           "full reward)", {**_sac_scaled(_SAC_DT05, 30.0), "buffer": 30_000}),
+    "sac-moonshot": ("sac-dt05-s30-markov-b30k flying the whole slew (reference none) at full authority, in the same "
+                     "torque units: the actor's parameters in units of 1/300 and the gSDE noise 0.002 per tolerance (both "
+                     "x 10 for 10 x the authority)",
+                     {**_sac_scaled(_SAC_DT05, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000,
+                      "train_kw": {**_MARKOV_DT05, "reference": "none"},
+                      "eval_kw": {**_SAC_DT05["eval_kw"], "reference": "none"}}),
+    "sac-moonshot-time": ("sac-moonshot on the full reward (the time term charges every step before the episode settles)",
+                          {**_sac_scaled(_SAC_DT05, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000,
+                           "train_kw": {**_SAC_DT05["train_kw"], "reference": "none"},
+                           "eval_kw": {**_SAC_DT05["eval_kw"], "reference": "none"}}),
+    "sac-moonshot-time-dt025": ("sac-moonshot-time at a control interval of 0.25 s (gamma 0.98, the same 12.5 s horizon; "
+                                "critic warm-up 10,000 steps): the reflector forces' switching times on a finer grid",
+                                {**_sac_scaled(_SAC_DT025, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000,
+                                 "train_kw": {**_SAC_DT025["train_kw"], "reference": "none"},
+                                 "eval_kw": {**_SAC_DT025["eval_kw"], "reference": "none"}}),
     "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
                                  "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
                                  {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,
