@@ -284,7 +284,7 @@ class LinearActorSACPolicy(SACPolicy):
 
     def __init__(self, observation_space, action_space, lr_schedule, net_arch=None, *args, linear_scale=1.0, scale_all=True,
                  zero_init=True, learn_log_std=True, critic_form="mlp", **kwargs):
-        from scole_gym.validation import check_bool, check_positive
+        from scole_gym.validation import check_bool, check_positive, fail
 
         pi = net_arch.get("pi", []) if isinstance(net_arch, dict) else (None if net_arch is None else list(net_arch))
         if pi not in (None, []):
@@ -294,7 +294,7 @@ class LinearActorSACPolicy(SACPolicy):
         self.scale_all = check_bool("scale_all", scale_all)
         self.learn_log_std = check_bool("learn_log_std", learn_log_std)
         if critic_form not in ("mlp", "quadratic"):
-            raise ValueError(f"critic_form={critic_form!r} is not allowed; allowed: 'mlp' or 'quadratic'")
+            fail("critic_form", critic_form, "'mlp' or 'quadratic'")
         self.critic_form = critic_form
         kwargs["share_features_extractor"] = False
         super().__init__(observation_space, action_space, lr_schedule, {"pi": [], "qf": qf}, *args, **kwargs)

@@ -45,6 +45,14 @@ def _sac_scaled(cfg, linear_scale, noise=0.02, **policy_kwargs):
     return {**cfg, "log_std": math.log(noise * linear_scale), "policy_kwargs": {"linear_scale": linear_scale, **policy_kwargs}}
 
 
+def _sac_moonshot(cfg, train_kw):
+    """``cfg`` flying the whole slew (reference none) at full authority with the 30,000-transition
+    buffer, in the torque units of the 10 % rows: the actor in units of 1/300, the noise 0.002 per
+    tolerance; trained on ``train_kw``."""
+    return {**_sac_scaled(cfg, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000, "train_kw": {**train_kw, "reference": "none"},
+            "eval_kw": {**cfg["eval_kw"], "reference": "none"}}
+
+
 #: name -> (what changed, settings); learner "ars" (BatchedARS, linear policy), "ppo" or "sac" (SB3), "bc-ppo"
 #: (PPO from a clone) or "none"
 ROWS = {
@@ -201,18 +209,12 @@ ROWS = {
     "sac-moonshot": ("sac-dt05-s30-markov-b30k flying the whole slew (reference none) at full authority, in the same "
                      "torque units: the actor's parameters in units of 1/300 and the gSDE noise 0.002 per tolerance (both "
                      "x 10 for 10 x the authority)",
-                     {**_sac_scaled(_SAC_DT05, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000,
-                      "train_kw": {**_MARKOV_DT05, "reference": "none"},
-                      "eval_kw": {**_SAC_DT05["eval_kw"], "reference": "none"}}),
+                     _sac_moonshot(_SAC_DT05, _MARKOV_DT05)),
     "sac-moonshot-time": ("sac-moonshot on the full reward (the time term charges every step before the episode settles)",
-                          {**_sac_scaled(_SAC_DT05, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000,
-                           "train_kw": {**_SAC_DT05["train_kw"], "reference": "none"},
-                           "eval_kw": {**_SAC_DT05["eval_kw"], "reference": "none"}}),
+                          _sac_moonshot(_SAC_DT05, _SAC_DT05["train_kw"])),
     "sac-moonshot-time-dt025": ("sac-moonshot-time at a control interval of 0.25 s (gamma 0.98, the same 12.5 s horizon; "
                                 "critic warm-up 10,000 steps): the reflector forces' switching times on a finer grid",
-                                {**_sac_scaled(_SAC_DT025, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000,
-                                 "train_kw": {**_SAC_DT025["train_kw"], "reference": "none"},
-                                 "eval_kw": {**_SAC_DT025["eval_kw"], "reference": "none"}}),
+                                _sac_moonshot(_SAC_DT025, _SAC_DT025["train_kw"])),
     "ppo-gsde-linear-actor-mc": ("ppo-gsde-linear-actor on whole episodes: 64 copies, rollouts of 1,060 steps (the record; one "
                                  "gain perturbation per episode, as ARS), gamma 0.999, GAE lambda 0.99",
                                  {"learner": "ppo", "scale": 0.1, "transform": "asinh", "net": [], "log_std": -3.9, "sde": True,
