@@ -9,7 +9,8 @@ maneuver of its library; :func:`perturbation_models` gives them, in this order o
    bound of the process shares; a library's models are pinned there, not evicted);
 2. the disk cache: one ``.npz`` file per model under :func:`cache_dir`, named by a hash of
    everything that defines it (:func:`model_key`: the code's format version, the configuration,
-   every physical parameter, the number of modes, the maneuver's axis, angle and acceleration,
+   every physical parameter, the nominal model a variant's modes are aligned to (``aligned_to``),
+   the number of modes, the maneuver's axis, angle and acceleration,
    the control interval, the horizon, the Magnus substeps and the feedforward flag), written
    atomically, so that a hit gives bit-identical maps and a changed option misses;
 3. built, in parallel worker processes where there are several to build and cores to build them
@@ -64,13 +65,19 @@ def model_key(model, maneuver, dt, horizon, n_substeps, feedforward):
     """The hash naming a perturbation model: of everything that defines it (module docstring)."""
     import dataclasses
 
-    params = {f.name: _jsonable(getattr(model.params, f.name)) for f in dataclasses.fields(model.params)}
+    def fields(params):
+        return {f.name: _jsonable(getattr(params, f.name)) for f in dataclasses.fields(params)}
+
+    params = fields(model.params)
+    ref = getattr(model, "aligned_to", None)
     desc = {
         "version": FORMAT_VERSION, "config": model.config, "n_modes": int(model.n_modes), "params": params,
         "axis": _jsonable(np.asarray(maneuver.axis, float)), "angle": _jsonable(float(maneuver.angle)),
         "alpha": _jsonable(float(maneuver.alpha)), "dt": _jsonable(float(dt)), "horizon": _jsonable(float(horizon)),
         "n_substeps": None if n_substeps is None else int(n_substeps), "feedforward": bool(feedforward),
     }
+    if ref is not None:  # a structural variant, its modes aligned to the nominal's (an unaligned one misses)
+        desc["aligned_to"] = fields(ref.params)
     return hashlib.sha256(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:32]
 
 
@@ -109,18 +116,22 @@ def _save(pm, path):
 
 def _build(args):
     """Worker: the maps of one maneuver (module-level, so that a process pool can run it)."""
-    config, n_modes, overrides, maneuver, dt, horizon, n_substeps, feedforward = args
+    config, n_modes, overrides, ref_overrides, maneuver, dt, horizon, n_substeps, feedforward = args
     from ..physics import make_model
     from ..physics.perturbation import PerturbationModel
 
-    model = make_model(config, n_modes=n_modes, **overrides)
+    ref = None if ref_overrides is None else make_model(config, n_modes=n_modes, **ref_overrides)
+    model = make_model(config, n_modes=n_modes, align_modes_to=ref, **overrides)
     pm = PerturbationModel(model.dynamics, maneuver, model.reference_command(maneuver), dt, horizon, n_substeps, feedforward)
     return pm.Phi, pm.Gamma, pm.c
 
 
 def _overrides(model):
+    """The parameters of ``model`` that differ from their defaults (None for None)."""
     import dataclasses
 
+    if model is None:
+        return None
     default = type(model.params)()
     out = {}
     for f in dataclasses.fields(model.params):
@@ -175,7 +186,7 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
             todo.append((i, path))
     if todo:
         n_workers = min(len(todo), os.cpu_count() or 1) if workers is None else max(1, int(workers))
-        args = [(model.config, int(model.n_modes), _overrides(model), maneuvers[i], float(dt), float(horizon), n_substeps,
+        args = [(model.config, int(model.n_modes), _overrides(model), _overrides(model.aligned_to), maneuvers[i], float(dt), float(horizon), n_substeps,
                  bool(feedforward)) for i, _ in todo]
         show = (len(todo) > 1) if progress is None else bool(progress)
         bar = None

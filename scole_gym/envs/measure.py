@@ -35,7 +35,8 @@ def current(task):
 
 
 def pointing_and_energy(task, x, k=None, z=None):
-    """Pointing error (deg) and vibration energy (J) of perturbation-coordinate states.
+    """Pointing error (deg) and vibration energy (J) of perturbation-coordinate states, each copy
+    of the structure it flies (its own LOS geometry and frequencies, where there are variants).
 
     The LOS of the perturbed attitude C = exp(-skew dphi) C0 is compared with the target in
     nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).  The
@@ -43,9 +44,14 @@ def pointing_and_energy(task, x, k=None, z=None):
     attitude C (``dynamics.static_deflection``; zero in orbit, so there it is the elastic
     energy): in the laboratory a structure at rest at any attitude has none.
     """
-    dyn = task.nominal_model.dynamics
     k = np.minimum(task._k() if k is None else k, task.max_steps)
-    r = dyn.los_base + x[:, 3 : 3 + task._n] @ dyn.los_phi.T
+    several = len(task.sims) > 1  # structural variants: each copy's own structure's LOS and frequencies
+    if not several:
+        dyn = task.nominal_model.dynamics
+        r = dyn.los_base + x[:, 3 : 3 + task._n] @ dyn.los_phi.T
+    else:
+        v = task.variant
+        r = task._struct_los_base[v] + np.einsum("eij,ej->ei", task._struct_los_phi[v], x[:, 3 : 3 + task._n])
     phi = x[:, :3]
     th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
     # sin(t)/t and (1 - cos t)/t^2 = 0.5 (sin(t/2)/(t/2))^2, both exact at t = 0 via sinc
@@ -53,6 +59,8 @@ def pointing_and_energy(task, x, k=None, z=None):
     b = 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
     pr = _cross(phi, r)
     v = r + a[:, None] * pr + b[:, None] * _cross(phi, pr)
+    # the target is the nominal's, an inertial direction whatever the structure: a variant of the
+    # laboratory whose sag tilts its LOS at rest has that tilt as an error (docs/scole.md section 4)
     tgt = task._at(task._tgt, k)
     if tgt.ndim == 1:  # lockstep: one target for the whole batch
         tgt = np.broadcast_to(tgt, v.shape)
@@ -61,11 +69,13 @@ def pointing_and_energy(task, x, k=None, z=None):
     if z is None:
         z = x * task._inv_state_scale
     if task._static_maps is None:
-        energy = np.einsum("ij,ij->i", z, z * task._qdiag_half_scaled)
+        q = task._struct_qdiag_half_scaled[task.variant] if several else task._qdiag_half_scaled
+        energy = np.einsum("ij,ij->i", z, z * q)
     else:
         dev = static_offset(task, x, k, a, b)
         rates = x[:, 6 + task._n_p : 6 + task._n_p + task._n]
-        energy = np.einsum("ij,ij->i", dev, dev * task._w2_half) + 0.5 * np.einsum("ij,ij->i", rates, rates)
+        w2h = task._struct_w2_half[task.variant] if several else task._w2_half
+        energy = np.einsum("ij,ij->i", dev, dev * w2h) + 0.5 * np.einsum("ij,ij->i", rates, rates)
     return pe, energy
 
 

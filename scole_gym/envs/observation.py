@@ -90,7 +90,8 @@ def relative_to_target(task, z, t):
 def sensors(task, x, t, rngs):
     """The 14 sensor readings (n_envs, 14) of the batch's current states ``x`` (n_envs, n_x)
     at times ``t`` (s, (n_envs,)): rate gyros (shuttle, reflector), accelerometers (shuttle,
-    reflector; from the simulators' accelerations now), LOS sensor (2).
+    reflector; from the simulators' accelerations now), LOS sensor (2), each copy's read on the
+    structure it flies (a structural variant's geometry and mode shapes).
 
     Readings are deviations from their nominal values along the reference (known to the
     controller), in body axes, unscaled; noise from each env's own generator in ``rngs``
@@ -103,13 +104,15 @@ def sensors(task, x, t, rngs):
         sel = task.variant == j
         if sel.any():
             wdot[sel] = sim.accelerations(task.last_du)[sel]
-    if task._m0 is not None:
+    if task._m0 is not None and len(task.sims) == 1:
         y = sensor_readings(task.problems[task._m0], x, wdot, t)
-    else:  # each copy against its own maneuver's nominal readings
+    else:  # each copy against its own maneuver's nominal readings, on the structure it flies
         y = np.empty((len(x), 14))
-        for j in np.unique(task.m_idx):
-            sel = task.m_idx == j
-            y[sel] = sensor_readings(task.problems[j], x[sel], wdot[sel], np.asarray(t)[sel])
+        t = np.broadcast_to(np.asarray(t, float), (len(x),))
+        groups = np.stack([np.broadcast_to(task.m_idx, (len(x),)), task.variant], axis=1)
+        for j, v in np.unique(groups, axis=0):
+            sel = (groups[:, 0] == j) & (groups[:, 1] == v)
+            y[sel] = sensor_readings(task.problems[j], x[sel], wdot[sel], t[sel], model=task.models[v])
     if rngs is not None:
         sig = task.opts.sensor_noise
         std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])

@@ -48,7 +48,10 @@ def variant_models(opts, nominal_model):
         if mm:
             f = 1.0 + mm * rng.uniform(-1, 1, 2)
             ov.update(reflector_mass=base.reflector_mass * f[0], mast_mass_per_length=base.mast_mass_per_length * f[1])
-        models.append(make_model(opts.config, n_modes=int(opts.n_modes), **ov))
+        # its modes matched to the nominal's (signs, and order where frequencies cross): a modal
+        # coordinate of the variant means the motion it means on the nominal model, which the
+        # controllers are designed on
+        models.append(make_model(opts.config, n_modes=int(opts.n_modes), align_modes_to=nominal_model, **ov))
     return models, n_var + 1
 
 

@@ -21,12 +21,14 @@ import numpy as np
 from ..physics.rotation import cross, rotvec_to_dcm
 
 
-def sensor_readings(problem, x, wdot, t):
+def sensor_readings(problem, x, wdot, t, model=None):
     """The 14 noise-free readings (n_envs, 14) of perturbation-coordinate states ``x`` (n_envs,
     n_x) with accelerations ``wdot`` (n_envs, 3 + n_p: d domega / dt, then the elastic
     coordinates' second derivatives) at times ``t`` (s), for a
-    :class:`~scole_gym.envs.problem.SlewProblem` (its nominal model and target table)."""
-    model = problem.nominal_model
+    :class:`~scole_gym.envs.problem.SlewProblem` (its target table) on the structure ``model``
+    that flies (its geometry and mode shapes: a structural variant's; default the problem's
+    nominal model)."""
+    model = problem.nominal_model if model is None else model
     dyn = model.dynamics
     n, n_p = model.n_modes, dyn.n_p
     tip_psi = model.full_mass_model.tip_psi @ model.mode_shapes  # the tip rotation per modal coordinate
@@ -50,6 +52,6 @@ def sensor_readings(problem, x, wdot, t):
     v = (np.swapaxes(rotvec_to_dcm(x[:, :3]), -1, -2) @ r[..., None])[..., 0]
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
     k = np.clip(np.rint(np.asarray(t, float) / problem.dt).astype(int), 0, problem.max_steps)
-    tgt_b = problem.tgt_body[k]
+    tgt_b = problem.tgt_body[k]  # the target: an inertial direction, the nominal's whatever the structure
     los = (v - tgt_b)[:, :2]
     return np.concatenate([gyro_s, gyro_r, a_root, a_refl, los], axis=1)

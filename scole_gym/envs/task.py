@@ -215,6 +215,16 @@ class SlewTask:
         self._static_maps = (
             None if self._gravity is None else np.stack([m.dynamics.static_deflection_map for m in models])
         )
+        # each structure's own geometry and frequencies, for what the task measures of the structure
+        # that flies (its LOS and vibration energy) where there are several (structural variants)
+        self._struct_los_base = np.stack([m.dynamics.los_base for m in models])
+        self._struct_los_phi = np.stack([m.dynamics.los_phi for m in models])
+        w2 = np.stack([m.modal_frequencies_rad**2 for m in models])
+        self._struct_w2_half = 0.5 * w2
+        qd = np.zeros((len(models), len(self._qdiag_half)))
+        qd[:] = self._qdiag_half
+        qd[:, 3 : 3 + self._n] = 0.5 * w2
+        self._struct_qdiag_half_scaled = qd * self.state_scale**2
 
     def __getstate__(self):
         state = self.__dict__.copy()

@@ -51,22 +51,59 @@ def _full_mass_model(p):
     )
 
 
-def free_free_modes(mm, n_modes=None):
-    """Elastic modes of the free-free structure (no gravity), in the q coordinates.
-
-    The rigid-body motion is eliminated through momentum: the effective mass of q is the Schur
-    complement ``M_eff = Mqq - P'P/m - Hc' Jc^-1 Hc`` (translation and rotation about the c.m.),
-    and ``K v = w^2 M_eff v``.  Returns (frequencies in rad/s, vectors normalized v' M_eff v = 1).
-    """
+def _effective_mass(mm):
+    """The effective mass of the elastic coordinates q of the free-free structure: the Schur
+    complement ``M_eff = Mqq - P'P/m - Hc' Jc^-1 Hc`` (translation and rotation about the c.m.
+    eliminated through momentum), symmetrized."""
     m, S0, P = mm.total_mass, mm.first_moment, mm.P
     sk = skew(S0)
     Jc = mm.inertia + sk @ sk / m
     Hc = mm.H0 - sk @ P / m
     M_eff = mm.mass_matrix_qq - P.T @ P / m - Hc.T @ np.linalg.solve(Jc, Hc)
-    M_eff = 0.5 * (M_eff + M_eff.T)
-    sel = None if n_modes is None else (0, n_modes - 1)
-    w2, vecs = sla.eigh(mm.stiffness, M_eff, subset_by_index=sel)
-    return np.sqrt(np.maximum(w2, 0.0)), vecs
+    return 0.5 * (M_eff + M_eff.T)
+
+
+#: how many more modes than the reference's an aligned structure's eigensolve keeps as candidates
+#: (a mode of the reference may have moved up past the lowest n_modes of the variant)
+ALIGN_EXTRA_MODES = 6
+
+
+def free_free_modes(mm, n_modes=None, reference=None):
+    """Elastic modes of the free-free structure (no gravity), in the q coordinates.
+
+    The rigid-body motion is eliminated through momentum (:func:`_effective_mass`), and
+    ``K v = w^2 M_eff v``.  Returns (frequencies in rad/s, vectors normalized v' M_eff v = 1).
+
+    ``reference`` (n_dof, n_modes), the mode shapes of another structure of the same
+    discretization (the nominal one of a randomized variant): the modes are those that match
+    the reference's one for one, in the reference's order and with its signs, instead of the
+    lowest ``n_modes`` in ascending order with the eigensolver's signs.  The match maximizes the
+    summed modal assurance criterion MAC_ij = (r_i' M v_j)^2 / ((r_i' M r_i)(v_j' M v_j)) over
+    the lowest ``n_modes + ALIGN_EXTRA_MODES`` modes (an assignment: frequencies that cross keep
+    their meaning), and each sign makes r_i' M v_i > 0.  Returns (frequencies, vectors, MAC of
+    each matched pair); the frequencies are then in the reference's order, not necessarily
+    ascending.
+    """
+    M_eff = _effective_mass(mm)
+    if reference is None:
+        sel = None if n_modes is None else (0, n_modes - 1)
+        w2, vecs = sla.eigh(mm.stiffness, M_eff, subset_by_index=sel)
+        return np.sqrt(np.maximum(w2, 0.0)), vecs
+    from scipy.optimize import linear_sum_assignment
+
+    ref = np.asarray(reference, float)
+    if ref.ndim != 2 or ref.shape[0] != M_eff.shape[0]:
+        raise ValueError(f"reference mode shapes of shape {ref.shape} do not fit a structure of {M_eff.shape[0]} "
+                         "degrees of freedom; allowed: (n_dof, n_modes) of the same discretization")
+    n = ref.shape[1]
+    n_cand = min(n + ALIGN_EXTRA_MODES, M_eff.shape[0] - 1)
+    w2, cand = sla.eigh(mm.stiffness, M_eff, subset_by_index=(0, n_cand - 1))
+    cross = ref.T @ M_eff @ cand  # (n, n_cand); cand' M cand = I
+    ref_norm = np.einsum("ij,ij->j", ref, M_eff @ ref)
+    mac = cross**2 / ref_norm[:, None]
+    rows, cols = linear_sum_assignment(-mac)
+    signs = np.where(cross[rows, cols] < 0.0, -1.0, 1.0)
+    return np.sqrt(np.maximum(w2[cols], 0.0)), cand[:, cols] * signs, mac[rows, cols]
 
 
 def _cable_functions(n_c, length):
@@ -108,13 +145,31 @@ def _changed(params):
     return {k: v for k, v in params.to_dict().items() if v != default[k]}
 
 
+def _alignment_reference(reference, config, params, n_modes):
+    """The mode shapes a model is aligned to (``align_modes_to``), checked: a model of the same
+    configuration, number of modes and discretization, itself aligned to nothing."""
+    if not isinstance(reference, SCOLEModel):
+        raise ValueError(f"align_modes_to must be a SCOLEModel (make_model's), got {type(reference).__name__}")
+    if reference.aligned_to is not None:
+        raise ValueError("align_modes_to must be a model aligned to nothing (the nominal structure); "
+                         "got one that is itself aligned to another")
+    got = (reference.config, reference.n_modes, reference.params.n_elements)
+    want = (config, n_modes, params.n_elements)
+    if got != want:
+        raise ValueError(f"align_modes_to is a model of (config, n_modes, n_elements) = {got}; allowed: the "
+                         f"aligned model's own, {want}")
+    return reference.mode_shapes
+
+
 class SCOLEModel:
     """See the module docstring."""
 
-    def __init__(self, config, params, n_modes):
+    def __init__(self, config, params, n_modes, align_modes_to=None):
         self.config = config
         self.params = params
         self.n_modes = int(n_modes)
+        #: the model whose modes this one's are matched to (:func:`make_model`'s ``align_modes_to``), or None
+        self.aligned_to = align_modes_to
         self.u_max = params.u_max
         mm = _full_mass_model(params)
         n_dof = mm.n
@@ -124,8 +179,15 @@ class SCOLEModel:
                 f"got {n_modes!r}"
             )
         self.full_mass_model = mm
+        ref = None
+        if align_modes_to is not None:
+            ref = _alignment_reference(align_modes_to, config, params, self.n_modes)
         try:
-            w, vecs = free_free_modes(mm, self.n_modes)
+            if ref is None:
+                w, vecs = free_free_modes(mm, self.n_modes)
+                mac = np.ones(self.n_modes)
+            else:
+                w, vecs, mac = free_free_modes(mm, reference=ref)
         except np.linalg.LinAlgError as e:
             raise ValueError(f"the parameters {_changed(params)} give no elastic modes ({e}); allowed: a mass "
                              "matrix that stays positive definite in floating point") from None
@@ -135,6 +197,9 @@ class SCOLEModel:
                 "(the lowest: not finite and > 0 in floating point, so the stiffness and the inertia are too far "
                 "apart); allowed: parameters whose elastic frequencies are finite and > 0"
             )
+        #: the modal assurance criterion of each mode against the one of ``aligned_to`` it stands for
+        #: (all 1 for a model aligned to nothing): near 1, the modal coordinate means the same motion
+        self.mode_mac = mac
         self.modal_frequencies_rad = w
         self.modal_frequencies_hz = w / (2 * math.pi)
         self.mode_shapes = vecs
@@ -377,12 +442,21 @@ def _freeze(value):
     return value
 
 
-def make_model(config="orbit", n_modes=10, **overrides):
+def make_model(config="orbit", n_modes=10, align_modes_to=None, **overrides):
     """Build (or fetch from an in-process cache) the SCOLE model for ``config``.
 
     Args:
         config: ``"orbit"`` (Meirovitch, Quinn and Norris 1984, Eqs. 1-18) or ``"lab"`` (Eqs. 19-33).
         n_modes: number of retained elastic modes (the lowest free-free ones).
+        align_modes_to: None, or another model of the same configuration, ``n_modes`` and
+            discretization (the nominal structure, say, of a perturbed one): the modes retained
+            are those that match its modes one for one by the modal assurance criterion, in its
+            order and with its signs (:func:`free_free_modes`; ``mode_mac`` gives each match), so
+            that a modal coordinate of this model means the motion it means in the other.  An
+            eigensolver's signs are arbitrary: without it, a 0.1 % change of the stiffness can
+            flip modes, and a feedback designed on the other model then pushes where it should
+            damp.  The structural variants of the environments' ``randomize`` are aligned to the
+            nominal model.
         **overrides: any field of :class:`OrbitParameters` / :class:`LabParameters` (SI units).
     """
     if config not in CONFIGS:
@@ -396,9 +470,18 @@ def make_model(config="orbit", n_modes=10, **overrides):
         raise ValueError(f"unknown parameter(s) {bad} for config {config!r}; allowed: {sorted(names)}")
     params = cls(**overrides)  # validates
     key = tuple(sorted((k, _freeze(getattr(params, k))) for k in names))
-    key = (config, int(n_modes), key)
+    if align_modes_to is not None:
+        _alignment_reference(align_modes_to, config, params, int(n_modes))
+    ref_key = None if align_modes_to is None else _model_params_key(align_modes_to)
+    key = (config, int(n_modes), key, ref_key)
     if key not in _MODEL_CACHE:
         if len(_MODEL_CACHE) >= _MODEL_CACHE_SIZE:
             _MODEL_CACHE.pop(next(iter(_MODEL_CACHE)))
-        _MODEL_CACHE[key] = SCOLEModel(config, params, int(n_modes))
+        _MODEL_CACHE[key] = SCOLEModel(config, params, int(n_modes), align_modes_to=align_modes_to)
     return _MODEL_CACHE[key]
+
+
+def _model_params_key(model):
+    """What defines an unaligned model: its configuration, number of modes and parameters."""
+    names = [f.name for f in dataclasses.fields(model.params)]
+    return (model.config, int(model.n_modes), tuple(sorted((k, _freeze(getattr(model.params, k))) for k in names)))
