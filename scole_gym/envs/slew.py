@@ -78,7 +78,11 @@ _DOC = """
     a generator of their own seeded by ``"variant_seed"`` (default 0), so that the same options
     give the same structures in every env and the same reset seed gives the same episode
     whenever it is given; each reset picks one of them or the nominal one. The zero-order
-    maneuver and the observation scales always come from the nominal model.
+    maneuver and the observation scales always come from the nominal model. A variant's modes
+    are matched to the nominal's (signs, and order where frequencies cross: ``make_model``'s
+    ``align_modes_to``), so its modal coordinates mean the nominal's motions; its pointing
+    error, vibration energy and sensor readings are those of its own structure, and its target
+    is the nominal's (an inertial direction).
 
     ## Episode End
 
