@@ -5,7 +5,8 @@ environments and the classical controllers read from it: ``params`` (SI), ``conf
 ``n_modes``, ``u_max`` ([Mx, My, Mz] N m, [Fx, Fy] N); ``frequencies_hz`` (the natural frequencies,
 ascending: orbit free-free without gravity gradient; lab every non-zero one of the structure as
 suspended, pendulum and cable included); ``modal_frequencies_hz`` (the retained structural
-modes, free-free); ``dynamics`` (:class:`~scole_gym.physics.nonlinear.OrbitDynamics` or
+modes, free-free; ascending, but for a model made with ``align_modes_to``, whose modes are in its
+reference's order, with ``mode_shapes`` and ``mode_mac``); ``dynamics`` (:class:`~scole_gym.physics.nonlinear.OrbitDynamics` or
 :class:`~scole_gym.physics.nonlinear.LabDynamics`: ``rhs``, ``accelerations``, ``energy``,
 ``integrator(dt)``); ``maneuver(spec)`` (the zero-order bang-bang slew) and
 ``reference_command(maneuver)`` (its u0(t)); ``perturbation(maneuver, dt, horizon)`` (the cached
