@@ -18,7 +18,9 @@ L = 0 the nominal structure alone.  The controller knows only the nominal model.
 
 Each cell (controller, configuration, level, dynamics) is appended to ``cells.csv`` in
 ``--out`` as it finishes, and a rerun skips the cells already there (an interrupted run loses at
-most the cells in flight); cells run in ``--workers`` processes with a progress bar.  Writes
+most the cells in flight); the levels of a controller, configuration and dynamics run in one
+process (a baseline is built once per maneuver for all of them: TimeOptimal plans each maneuver
+once), in ``--workers`` processes with a progress bar.  Writes
 ``results.csv`` (one row per cell: settled fraction, mean settling time of the settled episodes,
 worst final error, diverged fraction) and ``results.md`` (the table, per configuration and
 dynamics, with the command).  A benchmark script, not a test.
@@ -61,30 +63,54 @@ def run_config(controller):
     return "lab" if "LabSlew" in env_id else "orbit"
 
 
+class _PlannedOnce:
+    """A baseline by name (``NamedBaseline``) built once per maneuver for every level of a cell:
+    the controller knows only the nominal model, which no level changes, so TimeOptimal's plan
+    of a maneuver serves them all (its ``reset`` starts each episode afresh)."""
+
+    def __init__(self, name):
+        from baselines import NamedBaseline
+
+        self.named = NamedBaseline(name)
+        self.env_options = self.named.env_options
+        self.built = {}
+
+    def __call__(self, env):
+        man = env.unwrapped.task.problem.maneuver
+        key = (tuple(np.round(np.asarray(man.axis, float), 12)), round(float(man.angle), 12))
+        if key not in self.built:
+            self.built[key] = self.named(env)
+        return self.built[key]
+
+
 def cell(args):
-    """One cell: its row of ``FIELDS``."""
-    controller, config, maneuver, level, dynamics, episodes, seed = args
+    """The cells of one controller, configuration, maneuver and dynamics at each of its levels:
+    their rows of ``FIELDS``."""
+    controller, config, maneuver, levels, dynamics, episodes, seed = args
     import torch
 
     torch.set_num_threads(1)
-    from baselines import BASELINES, NamedBaseline
+    from baselines import BASELINES
     from scole_gym.evaluation import evaluate
 
-    t0 = time.perf_counter()
-    ctrl = NamedBaseline(controller) if controller in BASELINES else _load(controller)
-    kw = {"maneuver": DISTRIBUTION if maneuver == "distribution" else maneuver, "dynamics": dynamics,
-          "randomize": randomize(level)}
-    res = evaluate(ctrl, IDS[config], episodes=episodes, seed=seed, env_kwargs=kw, progress=False)
-    st = np.array([ep["settling_time_s"] for ep in res.episodes], dtype=float)
-    ok = np.isfinite(st)
-    return {
-        "controller": controller, "config": config, "maneuver": maneuver, "level": level, "dynamics": dynamics,
-        "episodes": episodes, "settled_fraction": float(ok.mean()),
-        "mean_settling_s": float(st[ok].mean()) if ok.any() else math.inf,
-        "worst_final_error_deg": float(max(ep["final_pointing_error_deg"] for ep in res.episodes)),
-        "diverged_fraction": float(np.mean([ep["diverged"] for ep in res.episodes])),
-        "settling_times_s": " ".join(f"{t:.2f}" for t in st), "wall_s": time.perf_counter() - t0,
-    }
+    ctrl = _PlannedOnce(controller) if controller in BASELINES else _load(controller)
+    rows = []
+    for level in levels:
+        t0 = time.perf_counter()
+        kw = {"maneuver": DISTRIBUTION if maneuver == "distribution" else maneuver, "dynamics": dynamics,
+              "randomize": randomize(level)}
+        res = evaluate(ctrl, IDS[config], episodes=episodes, seed=seed, env_kwargs=kw, progress=False)
+        st = np.array([ep["settling_time_s"] for ep in res.episodes], dtype=float)
+        ok = np.isfinite(st)
+        rows.append({
+            "controller": controller, "config": config, "maneuver": maneuver, "level": level, "dynamics": dynamics,
+            "episodes": episodes, "settled_fraction": float(ok.mean()),
+            "mean_settling_s": float(st[ok].mean()) if ok.any() else math.inf,
+            "worst_final_error_deg": float(max(ep["final_pointing_error_deg"] for ep in res.episodes)),
+            "diverged_fraction": float(np.mean([ep["diverged"] for ep in res.episodes])),
+            "settling_times_s": " ".join(f"{t:.2f}" for t in st), "wall_s": time.perf_counter() - t0,
+        })
+    return rows
 
 
 def _load(path):
@@ -167,7 +193,7 @@ def main(argv=None):
         check_choice("--configs", c, tuple(IDS))
     from baselines import BASELINES
 
-    todo = []
+    todo = []  # (controller, config, maneuver, level, dynamics): one row each
     for c in args.controllers.split(","):
         own = run_config(c)
         if own is None and c not in BASELINES:
@@ -175,27 +201,34 @@ def main(argv=None):
         for config in ([own] if own else configs):
             for d in dynamics:
                 for lv in levels:
-                    todo.append((c, config, args.maneuver, lv, d, args.episodes, args.seed))
+                    todo.append((c, config, args.maneuver, lv, d))
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "cells.csv")
     done = read_cells(path)
-    pending = [t for t in todo if (t[0], t[1], t[2], f"{t[3]:g}", t[4]) not in done]
+    # the rows to make, one job per controller, configuration and dynamics (its levels share its plans)
+    jobs = {}
+    for c, config, man, lv, d in todo:
+        if (c, config, man, f"{lv:g}", d) not in done:
+            jobs.setdefault((c, config, man, d), []).append(lv)
+    pending = [(c, config, man, lvs, d, args.episodes, args.seed) for (c, config, man, d), lvs in jobs.items()]
     try:
         from tqdm.auto import tqdm
     except ImportError:
         tqdm = None
-    bar = None if (tqdm is None or args.no_progress) else tqdm(total=len(pending), desc="robustness cells", unit="cell")
+    bar = None if (tqdm is None or args.no_progress) else tqdm(total=sum(len(t[3]) for t in pending), desc="robustness cells",
+                                                               unit="cell")
     with open(path, "a", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
         if not done:
             w.writeheader()
 
-        def keep(row):
-            w.writerow(row)
+        def keep(rows):
+            for row in rows:
+                w.writerow(row)
+                done[_key(row)] = row
             f.flush()
-            done[_key(row)] = row
             if bar is not None:
-                bar.update(1)
+                bar.update(len(rows))
 
         if args.workers > 1 and len(pending) > 1:
             import concurrent.futures as cf
@@ -211,7 +244,7 @@ def main(argv=None):
                 keep(cell(t))
     if bar is not None:
         bar.close()
-    rows = [done[(t[0], t[1], t[2], f"{t[3]:g}", t[4])] for t in todo]
+    rows = [done[(c, config, man, f"{lv:g}", d)] for c, config, man, lv, d in todo]
     with open(os.path.join(args.out, "results.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
         w.writeheader()
