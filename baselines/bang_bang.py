@@ -90,6 +90,9 @@ class Baseline:
         self.reference = "bang-bang" if problem.feedforward else "none"
         self.max_steps = int(problem.max_steps)
         self.maneuver_duration = float(problem.maneuver.duration)
+        #: the observation's layout (the problem's): its size and where its ``t / max_time_s`` entry lies
+        self.obs_dim = int(problem.obs_dim)
+        self.time_index = int(problem.time_index)
 
     @staticmethod
     def require(task, who, reference=None, observation=None, why=""):
@@ -112,8 +115,9 @@ class Baseline:
 
     # ---- observation decoding ---------------------------------------------------------------
     def step_index(self, obs):
-        """k with t = k dt, from the ``t / max_time_s`` entry (second to last, any observation)."""
-        return int(round(float(obs[-2]) * self.max_time_s / self.dt))
+        """k with t = k dt, from the observation's ``t / max_time_s`` entry (at :attr:`time_index`,
+        the env's layout: :attr:`SlewProblem.time_index <scole_gym.envs.problem.SlewProblem.time_index>`)."""
+        return int(round(float(obs[self.time_index]) * self.max_time_s / self.dt))
 
     def decode_state(self, obs):
         """The perturbation state x (physical units) of a ``observation="state"`` observation."""
@@ -121,7 +125,7 @@ class Baseline:
 
     def step_indices(self, obs):
         """:meth:`step_index` of every row of a batch ``(n, obs_dim)``: an ``(n,)`` int array."""
-        return np.rint(np.asarray(obs, dtype=float)[:, -2] * self.max_time_s / self.dt).astype(np.int64)
+        return np.rint(np.asarray(obs, dtype=float)[:, self.time_index] * self.max_time_s / self.dt).astype(np.int64)
 
     def decode_states(self, obs):
         """:meth:`decode_state` of every row of a batch: ``(n, n_x)``."""
@@ -141,12 +145,22 @@ class Baseline:
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """The action (in [-1, 1], float32) for one observation (1-D) or a batch (2-D, through
         :meth:`commands`)."""
-        obs = np.asarray(observation, dtype=float)
-        if obs.ndim not in (1, 2):
-            raise ValueError(f"observation must be 1-D or a batch (2-D), got shape {obs.shape}")
+        obs = self.check_observation(observation)
         u = self.command(obs)[None, :] if obs.ndim == 1 else self.commands(obs)
         act = np.clip(u / self.u_max_act, -1.0, 1.0).astype(np.float32)
         return (act[0] if obs.ndim == 1 else act), state
+
+    def check_observation(self, observation):
+        """``observation`` as a float array, 1-D or a batch (2-D), of the env's :attr:`obs_dim`
+        entries per row; ValueError naming its shape and what is allowed."""
+        obs = np.asarray(observation, dtype=float)
+        if obs.ndim not in (1, 2):
+            raise ValueError(f"observation must be 1-D or a batch (2-D), got shape {obs.shape}")
+        if obs.shape[-1] != self.obs_dim:
+            raise ValueError(f"observation has shape {obs.shape}; allowed: {self.obs_dim} entries per row (the layout of the "
+                             f"env this {type(self).__name__} was built for: observation={self.observation_kind!r}, "
+                             f"{'with' if self.obs_dim > self.time_index + 2 else 'without'} the target's entries)")
+        return obs
 
     def __call__(self, observation):
         return self.predict(observation)[0]

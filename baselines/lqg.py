@@ -274,8 +274,8 @@ class LQG(Baseline):
         return self.controller.feedback(x, k)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = np.asarray(observation, dtype=float)
-        if obs.ndim not in (1, 2) or (obs.ndim == 2 and obs.shape[0] != 1):
+        obs = self.check_observation(observation)
+        if obs.ndim == 2 and obs.shape[0] != 1:
             raise ValueError(f"LQG filters one environment: observation must be 1-D or (1, d), got shape {obs.shape}")
         o = obs.reshape(-1)
         if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):

@@ -4,7 +4,7 @@ feedback on the deviation from its predicted trajectory.
 Zero order: the open-loop command of the flexible time-optimal LP on the env's own discretized
 perturbation model, using only ``margin`` (default 95 %) of each limit so that the feedback keeps
 the rest, ending at the pointing equilibrium of :class:`~baselines.LQR`.  Where that plan is not
-usable (its predicted path nears the env's divergence limit, or its convexification misses),
+usable (its predicted path nears the maneuver's divergence limit, or its convexification misses),
 the LP is solved again with a bound on the path (``path_limit_deg``).  First order:
 ``u = u_lp[k] - K (x - x_lp[k])`` while the LP command runs, then LQR about the target.  On
 ``dynamics="perturbation"`` the plan is exact on the plant (the LP's model is the env's); on
@@ -84,6 +84,9 @@ class TimeOptimal(Baseline):
         model = task.nominal_model
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
+        #: the divergence angle of the maneuver flown alone (deg; ``SlewProblem.diverge_deg``): the plan is
+        #: the maneuver's, whether its env is the maneuver's alone or a library's (which diverges later)
+        self.diverge_deg = float(task.problem.diverge_deg)
         horizon = self.max_time_s + self.dt
         # the LQR design model at rest at the target: the first interval after the bang-bang
         pm = model.perturbation(self.maneuver, self.dt, horizon, feedforward=False)
@@ -167,7 +170,7 @@ class TimeOptimal(Baseline):
         self.n_lp = int(self.bound["n_steps"])
         self.u_lp = self.bound["command"][:, self.act_idx]
         self.x_lp = self.bound["states"]
-        if shoot and self.predicted_peak_error_deg(task) > task.diverge_deg - 10.0:
+        if shoot and self.predicted_peak_error_deg(task) > self.diverge_deg - 10.0:
             # its path is unusable before any nonlinear flight: no relinearization or convexification
             self.correction = {"terminal_miss": [math.inf], "n_steps": self.n_lp}
         elif shoot:
@@ -194,11 +197,11 @@ class TimeOptimal(Baseline):
         return float(np.max(model.pointing_error_deg(C, xs[:, 3 : 3 + self.n_p], task.target_los)))
 
     def _usable(self, task, shoot, snap=None):
-        """The plan keeps its predicted pointing error 10 deg inside the env's divergence limit
+        """The plan keeps its predicted pointing error 10 deg inside the maneuver's divergence limit
         and, on the nonlinear dynamics, its convexification has brought the terminal miss below
         :data:`USABLE_MISS`."""
         snap = self._snapshot() if snap is None else snap
-        if self.predicted_peak_error_deg(task, snap) > task.diverge_deg - 10.0:
+        if self.predicted_peak_error_deg(task, snap) > self.diverge_deg - 10.0:
             return False
         return not shoot or min(snap["correction"]["terminal_miss"]) < USABLE_MISS
 

@@ -308,6 +308,7 @@ class FastStepper(RebindsViews):
         readout, read, read_scalars, z_ext, obs_norm = self._readout, self._read, self._read_scalars, self._z_ext, self._obs_norm
         isc, (counters, settled), nonfinite = task._inv_state_scale.tolist(), self._slots, self._measure_nonfinite
         target_obs = target_obs if task._n_target else None
+        ti = task.problem.time_index  # the observation's layout (SlewProblem): t / max_time_s, phase, target
 
         def finish(view, du, k, settle):
             w, lin, sqs, x, tot = view
@@ -354,13 +355,10 @@ class FastStepper(RebindsViews):
             obs = z_ext.astype(_float32)  # float32, as observe(); the last two are time features
             _arcsinh(obs, obs)
             obs *= obs_norm
-            if target_obs is None:
-                obs[-2] = t_frac
-                obs[-1] = phase
-            else:  # then the episode's target
-                obs[-5] = t_frac
-                obs[-4] = phase
-                obs[-3:] = target_obs
+            obs[ti] = t_frac
+            obs[ti + 1] = phase
+            if target_obs is not None:  # then the episode's target
+                obs[ti + 2 :] = target_obs
             # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
             if diverged or sq > 1e60:
                 obs = np.clip(obs, -10.0, 10.0)

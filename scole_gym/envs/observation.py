@@ -26,8 +26,7 @@ def n_unscaled(task):
 def obs_dim(task):
     """The observation's size: the state (n_x) or the sensors (14), two time entries and,
     with ``observe_target``, the target's three."""
-    base = task.sim.n_x if task.opts.observation == "state" else 14
-    return base + 2 + task._n_target
+    return task.problem.obs_dim  # (the layout: SlewProblem.time_index, obs_dim)
 
 
 def observe(task, m, rngs=None):
@@ -42,7 +41,7 @@ def observe(task, m, rngs=None):
             raw = relative_to_target(task, x.copy(), t) * task._inv_state_scale
     else:
         raw = sensors(task, x, t, rngs) / task.sensor_scale
-    d = raw.shape[1]
+    d = task.problem.time_index  # (= raw.shape[1])
     obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
     big = np.abs(raw).max(initial=0.0) > 1e30
     if big:

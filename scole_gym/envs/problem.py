@@ -53,7 +53,10 @@ class SlewProblem:
     Tables (k = 0..max_steps, t = k dt): u0_start (.., 5), the reference command (zeros without
     feedforward); C0_table (.., 3, 3), om0_table (.., 3): the nominal attitude and rate; tgt_body
     (.., 3): the target LOS in nominal body axes.  Observation: observation, sensor_noise (1 sigma
-    per sensor kind), initial_spread (``randomize["initial"]``): see :meth:`initial_state`.
+    per sensor kind), initial_spread (``randomize["initial"]``): see :meth:`initial_state`;
+    observe_target (the observation ends with the target's three entries).  The observation's
+    layout (:attr:`time_index`, :attr:`obs_dim`, :attr:`n_target`) is read from here, by the env
+    that writes it and by the controllers that read it.
     """
 
     config: str
@@ -82,6 +85,7 @@ class SlewProblem:
     observation: str
     sensor_noise: dict
     initial_spread: float
+    observe_target: bool = False
 
     @property
     def angle_deg(self):
@@ -92,6 +96,34 @@ class SlewProblem:
     def n_x(self):
         """The number of perturbation coordinates: attitude (3), elastic (n_p), rates (3 + n_p)."""
         return 6 + 2 * self.nominal_model.dynamics.n_p
+
+    @property
+    def n_measured(self):
+        """The observation's leading asinh-scaled entries: the state's n_x (``observation="state"``)
+        or the 14 sensor readings (``"sensors"``)."""
+        return self.n_x if self.observation == "state" else 14
+
+    @property
+    def n_target(self):
+        """The observation's trailing target entries: 3 with ``observe_target``, else 0."""
+        return 3 if self.observe_target else 0
+
+    @property
+    def time_index(self):
+        """The index of the observation's ``t / max_time_s`` entry (the maneuver's phase follows
+        it, then the target's entries where ``observe_target``)."""
+        return self.n_measured
+
+    @property
+    def obs_dim(self):
+        """The observation's size: the measured entries, the two time entries and the target's."""
+        return self.n_measured + 2 + self.n_target
+
+    @property
+    def diverge_deg(self):
+        """The divergence angle of this maneuver flown alone (deg): its angle + 30, at most 179
+        (an env of a library diverges at the largest of its maneuvers')."""
+        return min(self.angle_deg + 30.0, 179.0)
 
     def replace(self, **changes):
         """A copy with some fields changed (``dataclasses.replace``)."""
@@ -152,6 +184,7 @@ class SlewProblem:
             du_hi=_frozen(du_hi), u0_start=_frozen(u0_start), C0_table=_frozen(C0_table),
             om0_table=_frozen(maneuver.omega(t)), tgt_body=_frozen(tgt_body), observation=opts.observation,
             sensor_noise=dict(opts.sensor_noise), initial_spread=(opts.randomize or {}).get("initial", 0.0),
+            observe_target=bool(opts.observe_target),
         )
 
 

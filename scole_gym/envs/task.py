@@ -125,7 +125,7 @@ class SlewTask:
         self.dwell_steps = 1
         duration = max(p.maneuver.duration for p in self.problems)
         self.t_ref = max(duration, 5.0 / model.modal_frequencies_hz[0])
-        self.diverge_deg = min(max(p.angle_deg for p in self.problems) + 30.0, 179.0)
+        self.diverge_deg = max(p.diverge_deg for p in self.problems)
 
     def _setup_tables(self, model):
         """Per-step nominal quantities of every maneuver (M, K + 1, ...), so that a step needs
@@ -146,7 +146,7 @@ class SlewTask:
         #: of the slew (axis times angle, rad) over pi
         self._target_obs = np.stack([np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi for p in P]
                                     ).astype(np.float32)
-        self._n_target = 3 if self.opts.observe_target else 0
+        self._n_target = P[0].n_target  # (the problem's layout: every maneuver's is the same)
         #: ``info["maneuver"]`` of each: ((x, y, z), angle_deg)
         if isinstance(self.opts.reference, Maneuver):  # (one maneuver: the reference's target)
             self._maneuver_info = [maneuver_info((P[0].target_maneuver.axis, P[0].angle_deg))]
