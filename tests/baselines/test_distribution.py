@@ -99,12 +99,12 @@ def test_baseline_flies_a_drawn_maneuver_as_the_fixed_one(label, name, options, 
     _same_flight(_episode(dist), _episode(fixed), dt, kw.get("observation") == "sensors", f"{label} {config} {dynamics}")
 
 
-def _fly_vector(venv, reset, step):
-    """(settling time, steps, final error) of copy 0 of a one-copy vector env under the baseline
-    built by ``from_env`` after ``reset()`` (which returns the first observation and pointing
-    error); ``step(ctrl, obs)`` returns (obs, time, pointing error, done)."""
+def _fly_vector(venv, name, reset, step):
+    """(settling time, steps, final error) of copy 0 of the one-copy vector env ``venv`` under the
+    baseline ``name`` built by ``from_env`` after ``reset()`` (which returns the first observation
+    and pointing error); ``step(ctrl, obs)`` returns (obs, time, pointing error, done)."""
     obs, pe0 = reset()
-    ctrl = make_baseline(venv.name, venv.env)
+    ctrl = make_baseline(name, venv)
     ctrl.reset()
     times, errors = [0.0], [pe0]
     while True:
@@ -113,11 +113,6 @@ def _fly_vector(venv, reset, step):
         errors.append(pe)
         if done:
             return settling_time(np.array(times), np.array(errors)), len(times) - 1, errors[-1]
-
-
-class _Named:
-    def __init__(self, name, env):
-        self.name, self.env = name, env
 
 
 def _gym_vector(env_id, kwargs, seed, name):
@@ -131,7 +126,7 @@ def _gym_vector(env_id, kwargs, seed, name):
         obs, _, terminated, truncated, info = venv.step(ctrl.predict(obs)[0])
         return obs, float(info["time_s"][0]), float(info["pointing_error_deg"][0]), bool(terminated[0] or truncated[0])
 
-    return _fly_vector(_Named(name, venv), reset, step)
+    return _fly_vector(venv, name, reset, step)
 
 
 def _batched(env_id, kwargs, seed, name):
@@ -149,7 +144,7 @@ def _batched(env_id, kwargs, seed, name):
         obs, _, done, infos = venv.step(ctrl.predict(obs)[0])
         return obs, float(infos[0]["time_s"]), float(infos[0]["pointing_error_deg"]), bool(done[0])
 
-    return _fly_vector(_Named(name, venv), reset, step)
+    return _fly_vector(venv, name, reset, step)
 
 
 @pytest.mark.slow
@@ -180,7 +175,7 @@ def test_the_problem_states_the_observation_layout(maneuver, observation):
     env = gym.make("scole_gym/OrbitSlew-v0", maneuver=maneuver, n_modes=4, observation=observation)
     obs, _ = env.reset(seed=1)
     for _ in range(7):
-        obs, *_ , info = env.step(np.zeros(env.action_space.shape, np.float32))
+        obs, *_, info = env.step(np.zeros(env.action_space.shape, np.float32))
     problem = problem_of(env)
     assert obs.shape == (problem.obs_dim,) == env.observation_space.shape
     assert problem.observe_target == isinstance(maneuver, list) and problem.n_target == 3 * problem.observe_target
