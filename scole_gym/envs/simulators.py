@@ -3,7 +3,9 @@
 * :class:`PerturbationSim`: the discrete perturbation model about the nominal maneuver,
   ``x[k+1] = Phi[k] x + Gamma[k] du + c[k]`` (one fused affine map per step; for a single
   environment, maps that also give the task's linear outputs: :mod:`scole_gym.envs.fused`);
-* :class:`NonlinearSim`: the nonlinear equations, one Lawson-RK4 integrator call per environment.
+* :class:`NonlinearSim`: the nonlinear equations: a single environment one Lawson-RK4 call (the
+  fitted single-state path), a batch one vectorized call for every copy (:class:`NonlinearBatch`,
+  :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4`).
 
 Both hold the state of every environment, step with the feedback ``du`` (n_envs, 5) and report
 the state in perturbation coordinates (:meth:`deviation`); the task (:mod:`scole_gym.envs.task`)
@@ -16,7 +18,9 @@ import math
 
 import numpy as np
 
+from ..physics.nonlinear import BatchedLawsonRK4
 from ..physics.rotation import dcm, rotvec_from_dcm, rotvec_to_dcm
+
 
 class PerturbationSim:
     """Batched discrete perturbation model: x[k+1] = Phi[k] x + Gamma[k] du + c[k].
@@ -161,7 +165,10 @@ class PerturbationSim:
 
 
 class NonlinearSim:
-    """The nonlinear model, one Lawson-RK4 integrator call per environment (single-state fast path).
+    """The nonlinear model of one structure: a single environment steps through the Lawson-RK4
+    integrator's single-state fast path, a batch (``n_envs > 1``) in one vectorized call for
+    every copy (:class:`NonlinearBatch`; the task's makes one call for the copies of all its
+    structures).
 
     ``maneuver``: one :class:`~scole_gym.physics.maneuver.Maneuver` or a list (each copy flies
     ``m_idx[i]``, set by the task at a reset)."""
@@ -208,6 +215,12 @@ class NonlinearSim:
             self.k[i] = 0
 
     def step(self, du):
+        if len(self.k) > 1:  # a batch: every copy in one vectorized call
+            batch = self.__dict__.get("_batch")
+            if batch is None:
+                batch = self._batch = NonlinearBatch([self])
+            batch.step(du)
+            return
         for i in range(len(self.k)):
             t = self.k[i] * self.dt
             m = self.m_idx[i]
@@ -242,6 +255,16 @@ class NonlinearSim:
         return out
 
     def accelerations(self, du):
+        """d w / dt at the current instant (for the accelerometers), less the nominal
+        angular acceleration of each copy's maneuver."""
+        if len(self.k) > 1:  # a batch: one vectorized evaluation
+            t = self.k * self.dt
+            u = du if self.u0 is None else _BatchedReference([self.u0s]).select(None, self.m_idx)(t, None) + du
+            out = self.dyn.batch_parts(t, self.x[:, :4], self.x[:, 4:], u)[1]
+            for m in np.unique(self.m_idx):
+                sel = self.m_idx == m
+                out[sel, :3] -= self.mans[m].omega_dot(t[sel])
+            return out
         out = np.empty((len(self.k), 3 + self.n_p))
         for i in range(len(self.k)):
             t = self.k[i] * self.dt
@@ -249,6 +272,112 @@ class NonlinearSim:
             u = du[i] + (self.u0s[m](t) if self.u0s[m] is not None else 0.0)
             out[i] = self.dyn.rhs(t, self.x[i], u)[4 + self.n_p :]
             out[i, :3] -= self.mans[m].omega_dot(t)  # deviation from the nominal, as the linear model's
+        return out
+
+
+class NonlinearBatch:
+    """Steps a batch's copies, each on its structure's :class:`NonlinearSim` (``sims[variant[i]]``,
+    whose state holds the copy), in one :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4`
+    call: every copy from its own time ``k[i] dt``, on its maneuver ``m_idx[i]`` (its reference
+    command and that command's breakpoints) with its feedback.
+
+    Each copy takes the substeps its single environment takes (:meth:`LawsonRK4.step
+    <scole_gym.physics.nonlinear.LawsonRK4.step>`); the copies a structure's simulator holds for
+    the other structures are not stepped (nothing reads them; a reset sets them again)."""
+
+    def __init__(self, sims):
+        self.sims = list(sims)
+        sim = self.sims[0]
+        self.integ = BatchedLawsonRK4([s.integs[0] for s in self.sims])
+        self.ref = None if sim.u0 is None else _BatchedReference([s.u0s for s in self.sims])
+        self.bp = None
+        if sim.u0 is not None:  # each maneuver's breakpoints, padded with inf
+            bps = [np.sort(np.asarray(m.breakpoints, float)) for m in sim.mans]
+            self.bp = np.full((len(bps), max(len(b) for b in bps)), np.inf)
+            for j, b in enumerate(bps):
+                self.bp[j, : len(b)] = b
+
+    def step(self, du, variant=None):
+        """Advance every copy one control interval with the feedback ``du`` (n_envs, 5);
+        ``variant`` (n_envs,): each copy's structure (an index of ``sims``; None: the first)."""
+        sims, sim = self.sims, self.sims[0]
+        t = sim.k * sim.dt
+        m = sim.m_idx
+        s_idx = None if (len(sims) == 1 or variant is None) else np.asarray(variant)
+        if s_idx is None:
+            x = sim.x
+        else:
+            x = np.empty_like(sim.x)
+            sels = [(j, s_idx == j) for j in range(len(sims))]
+            for j, sel in sels:
+                x[sel] = sims[j].x[sel]
+        if self.ref is None:
+            u = du
+        else:
+            ref = self.ref.select(s_idx, m)
+
+            def u(tt, rows):
+                return ref(tt, rows) + (du if rows is None else du[rows])
+
+        xn = self.integ.step(t, x, u, s_idx, None if self.bp is None else self.bp[m])
+        if s_idx is None:
+            sim.x[...] = xn
+        else:
+            for j, sel in sels:
+                sims[j].x[sel] = xn[sel]
+        for s in sims:
+            s.k += 1
+
+
+class _BatchedReference:
+    """The reference commands (:class:`~scole_gym.physics.model.ReferenceCommand`) of every
+    structure and maneuver, ``u0s[s][m]``, evaluated for many copies at once as the single
+    command's scalar path evaluates them."""
+
+    def __init__(self, u0s):
+        cmds = [list(row) for row in u0s]
+        c0 = cmds[0][0]
+        self.lab = c0.gravity_torque is not None
+        self.Je = np.array([[c.Je for c in row] for row in cmds])  # (S, M, 3)
+        self.gyro = np.array([[c.gyro for c in row] for row in cmds])
+        self.T = np.array([[c.T for c in row] for row in cmds])  # (S, M)
+        self.alpha = np.array([[c.alpha for c in row] for row in cmds])
+        if self.lab:
+            self.axis = np.array([[c.e3 for c in row] for row in cmds])
+            self.angle = np.array([[c.maneuver.angle for c in row] for row in cmds])
+            self.S0 = np.array([[c.S0 for c in row] for row in cmds])
+            self.g = np.array(c0.g_I)
+
+    def select(self, s_idx, m_idx):
+        """The commands of copies on the structures ``s_idx`` (None: the first) and maneuvers ``m_idx``:
+        a callable ``(tt, rows) -> (len(rows), 5)`` (rows None: every copy)."""
+        s = 0 if s_idx is None else s_idx
+        P = {key: getattr(self, key)[s, m_idx] for key in ("Je", "gyro", "T", "alpha")}
+        if self.lab:
+            P.update({key: getattr(self, key)[s, m_idx] for key in ("axis", "angle", "S0")})
+        return lambda tt, rows: self._eval(tt, P if rows is None else {k: v[rows] for k, v in P.items()})
+
+    def _eval(self, t, P):
+        T, alpha = P["T"], P["alpha"]
+        off = (t < 0.0) | (t >= T)
+        first = t < T / 2
+        td = np.where(off, 0.0, np.where(first, alpha * t, alpha * (T - t)))
+        tdd = np.where(off, 0.0, np.where(first, alpha, -alpha))
+        out = np.zeros((len(t), 5))
+        out[:, :3] = tdd[:, None] * P["Je"] + (td * td)[:, None] * P["gyro"]
+        if self.lab:  # the weight's moment about B at the nominal attitude
+            angle = P["angle"]
+            th = np.where(t <= 0.0, 0.0, np.where(t < T / 2, 0.5 * alpha * t * t,
+                                                  np.where(t < T, angle - 0.5 * alpha * (T - t) ** 2, angle)))
+            c, s_ = np.cos(th)[:, None], np.sin(th)[:, None]
+            g, e = self.g, P["axis"]
+            eg = (e[:, 0] * g[0] + e[:, 1] * g[1] + e[:, 2] * g[2])[:, None]
+            gxe = np.stack([g[1] * e[:, 2] - g[2] * e[:, 1], g[2] * e[:, 0] - g[0] * e[:, 2], g[0] * e[:, 1] - g[1] * e[:, 0]], 1)
+            gb = g * c + gxe * s_ + e * eg * (1 - c)
+            S0 = P["S0"]
+            out[:, 0] -= S0[:, 1] * gb[:, 2] - S0[:, 2] * gb[:, 1]
+            out[:, 1] -= S0[:, 2] * gb[:, 0] - S0[:, 0] * gb[:, 2]
+            out[:, 2] -= S0[:, 0] * gb[:, 1] - S0[:, 1] * gb[:, 0]
         return out
 
 

@@ -44,7 +44,7 @@ from .maneuvers import maneuver_info
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
 from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models  # noqa: F401 (re-exported)
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
-from .simulators import NonlinearSim, PerturbationSim
+from .simulators import NonlinearBatch, NonlinearSim, PerturbationSim
 
 _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names older code imports
 
@@ -212,6 +212,8 @@ class SlewTask:
         for sim in self.sims:
             sim.m_idx = self.m_idx  # one array: the task draws the copies' maneuvers at their resets
         self.sim = self.sims[0]
+        #: a batch on the nonlinear equations: one vectorized step for the copies of every structure
+        self._nl_batch = NonlinearBatch(self.sims) if (self.opts.dynamics != "perturbation" and self.n_envs > 1) else None
         self._static_maps = (
             None if self._gravity is None else np.stack([m.dynamics.static_deflection_map for m in models])
         )
@@ -326,7 +328,9 @@ class SlewTask:
         u = self.scale_action(action)
         k = self._step_index()
         du = np.minimum(np.maximum(u, self._at(self._du_lo, k)), self._at(self._du_hi, k))  # the total saturates at the limits
-        if len(self.sims) == 1:
+        if self._nl_batch is not None:  # (each copy stepped on its own structure only)
+            self._nl_batch.step(du, self.variant if len(self.sims) > 1 else None)
+        elif len(self.sims) == 1:
             self.sim.step(du)
         else:
             for sim in self.sims:

@@ -26,7 +26,7 @@ from ..pickling import RebindsViews
 from ..validation import check_positive
 from .rotation import cross, dcm, quat_derivative, skew
 
-__all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics"]
+__all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics", "LawsonRK4", "BatchedLawsonRK4"]
 
 _EYE3 = np.eye(3)
 
@@ -41,6 +41,21 @@ def _spd_solve(M, rhs):
 
 def _tr(a):
     return a[..., 0, 0] + a[..., 1, 1] + a[..., 2, 2]
+
+
+def _solve3(S, r):
+    """x (B, 3) of S x = r for symmetric positive-definite S (B, 3, 3) (its upper triangle), by cofactors."""
+    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
+    d, e, f = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
+    A, Bc, Cc = d * f - e * e, c * e - b * f, b * e - c * d
+    D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
+    inv_det = 1.0 / (a * A + b * Bc + c * Cc)
+    r0, r1, r2 = r[:, 0], r[:, 1], r[:, 2]
+    x = np.empty_like(r)
+    x[:, 0] = (A * r0 + Bc * r1 + Cc * r2) * inv_det
+    x[:, 1] = (Bc * r0 + D * r1 + E * r2) * inv_det
+    x[:, 2] = (Cc * r0 + E * r1 + F * r2) * inv_det
+    return x
 
 
 class NonlinearDynamics(RebindsViews):
@@ -275,6 +290,89 @@ class NonlinearDynamics(RebindsViews):
         """(quaternion rate (4 floats), wdot) for quaternion p (4 floats) and z = x[4:]."""
         raise NotImplementedError
 
+    # ---- many-state path: the fitted equations of the fast path, batched ----------------------
+    def batch_parts(self, t, p, z, u):
+        """(quaternion rate (B, 4), wdot (B, 3 + n_p)) of B states at once: the single-state fast
+        path's fitted equations (:meth:`_fast_parts`) over a leading batch axis.
+
+        ``t`` (B,) the times (s), ``p`` (B, 4) the quaternions, ``z`` (B, 2 n_p + 3) the rest of
+        each state (``x[:, 4:]``), ``u`` (B, 5) the inputs; the mass matrix is solved through the
+        Schur complement of its constant modal block.  Equal to :meth:`rhs` to rounding (a test
+        compares them); what :class:`BatchedLawsonRK4` evaluates at its stages.
+        """
+        raise NotImplementedError
+
+    def _batch_inertia(self, q):
+        """(a = [1, q] (B, n + 1), Y = a @ fGm' (B, K + 9 n), the rotational inertia (B, 3, 3))."""
+        B, n = q.shape
+        a = np.empty((B, n + 1))
+        a[:, 0] = 1.0
+        a[:, 1:] = q
+        Y = a @ self._fGm.T
+        J = Y[:, :9] + (Y[:, self._fK :].reshape(B, 9, n) @ q[:, :, None])[:, :, 0]
+        return a, Y, J.reshape(B, 3, 3)
+
+    def _batch_f(self, s, a):
+        """f (B, R) from the feature vectors s (B, n_s + 3) and a = [1, q] (B, n + 1): :meth:`_fast_f` batched.
+
+        Always in the split form (one product with the Python features, one with the array
+        features, most of whose coefficients are the structural zeros of ``_fit_rhs``)."""
+        B, n1, R = len(s), self.n + 1, self._fR
+        n_py, n_a = self._fn_py, self._fn_a
+        if self._fsplit:
+            G0, G1 = self._fG, self._fG1
+        else:  # the split coefficients, made once from the whole ones
+            split = self.__dict__.get("_batch_G")
+            if split is None:
+                G = self._fG.reshape(len(self._fG), R, n1)
+                A = G[n_py:]
+                split = self._batch_G = (
+                    np.ascontiguousarray(G[:n_py].reshape(n_py, -1)),
+                    np.ascontiguousarray(np.concatenate([A[:, :n_a].reshape(len(A), -1), A[:, n_a:, 0]], axis=1)),
+                )
+            G0, G1 = split
+        f = ((s[:, :n_py] @ G0).reshape(B, R, n1) @ a[:, :, None])[:, :, 0]
+        zz = s[:, n_py:] @ G1
+        f[:, :n_a] += (zz[:, : n_a * n1].reshape(B, n_a, n1) @ a[:, :, None])[:, :, 0]
+        f[:, n_a:] += zz[:, n_a * n1 :]
+        return f
+
+    @staticmethod
+    def _batch_qdot(p, om):
+        """The quaternion rate (B, 4) of quaternions p (B, 4) at body rates om (B, 3) (:meth:`_fast_qdot`)."""
+        qw, qx, qy, qz = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+        wx, wy, wz = om[:, 0], om[:, 1], om[:, 2]
+        out = np.empty_like(p)
+        out[:, 0] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+        out[:, 1] = 0.5 * (qw * wx + qy * wz - qz * wy)
+        out[:, 2] = 0.5 * (qw * wy - qx * wz + qz * wx)
+        out[:, 3] = 0.5 * (qw * wz + qx * wy - qy * wx)
+        return out
+
+    @staticmethod
+    def _batch_dcm(p):
+        """The inertial-to-body rotations C (B, 3, 3) of quaternions p (B, 4), as :meth:`LabDynamics._fast_parts` forms them."""
+        qw, qx, qy, qz = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+        C = np.empty((len(p), 3, 3))
+        C[:, 0, 0] = 1 - 2 * (qy * qy + qz * qz)
+        C[:, 0, 1] = 2 * (qx * qy + qw * qz)
+        C[:, 0, 2] = 2 * (qx * qz - qw * qy)
+        C[:, 1, 0] = 2 * (qx * qy - qw * qz)
+        C[:, 1, 1] = 1 - 2 * (qx * qx + qz * qz)
+        C[:, 1, 2] = 2 * (qy * qz + qw * qx)
+        C[:, 2, 0] = 2 * (qx * qz + qw * qy)
+        C[:, 2, 1] = 2 * (qy * qz - qw * qx)
+        C[:, 2, 2] = 1 - 2 * (qx * qx + qy * qy)
+        return C
+
+    def _modal_inverse(self):
+        """The inverse of the constant modal block of the mass matrix (made once, on first use)."""
+        Mi = self.__dict__.get("_batch_Mi")
+        if Mi is None:
+            Mi = np.linalg.inv(self._M_buffer[3 : 3 + self.n, 3 : 3 + self.n])
+            Mi = self._batch_Mi = 0.5 * (Mi + Mi.T)
+        return Mi
+
     def _bind_fast_views(self):
         """Make the views of the feature vector ``_fs`` that the fast path writes into."""
 
@@ -475,6 +573,163 @@ class LawsonRK4:
             x[:4] = p
             x[4:] = z
         return x
+
+
+class BatchedLawsonRK4:
+    """:class:`LawsonRK4` over a batch of copies in one call, each copy with its own time,
+    command and structure.
+
+    ``integrators``: one :class:`LawsonRK4` per structure (the same ``dt``, substep count and
+    state layout; their exponentials are shared with them).  :meth:`step` advances every copy
+    over one control interval from its own time ``t[i]``, copy i on structure ``s_idx[i]``,
+    with the stages evaluated by :meth:`NonlinearDynamics.batch_parts` (one product per
+    structure on its copies).  A copy's interval is cut at its own command's breakpoints as
+    :meth:`LawsonRK4.step` cuts it: each piece takes ``n_substeps`` equal substeps, and the
+    command is evaluated just inside the piece.  The copies with no breakpoint in their
+    interval (nearly all) step together; the pieces of the others step in groups of equal
+    length, each group one batched call.  Every copy gets the substeps, stage times and
+    exponentials its own :meth:`LawsonRK4.step` would use: it agrees with that to rounding.
+    """
+
+    def __init__(self, integrators):
+        self.integs = list(integrators)
+        ig = self.integs[0]
+        self.dt, self.n_substeps, self._n_p = ig.dt, ig.n_substeps, ig._n_p
+        for other in self.integs[1:]:
+            if (other.dt, other.n_substeps, other._n_p) != (self.dt, self.n_substeps, self._n_p):
+                raise ValueError("the structures' integrators differ in dt, substeps or state layout")
+        self.dyns = [ig.dyn for ig in self.integs]
+
+    def step(self, t, x, u, s_idx=None, breakpoints=None):
+        """Advance the states x (B, n_x) from the times t (B,) over ``dt``; returns the new states.
+
+        ``u``: (B, 5) held over the interval, or a callable ``u(tt, rows)`` -> (len(rows), 5), the
+        command of the copies ``rows`` (an index array, or None for every copy) at their times
+        ``tt``; ``s_idx`` (B,): each copy's structure (None: every copy on the first);
+        ``breakpoints`` (B, n_b): each copy's breakpoints (times where its command jumps),
+        padded with inf (None: none).
+        """
+        t = np.asarray(t, float)
+        B = len(x)
+        a = t
+        b = t + self.dt
+        if callable(u):
+            ufun = u
+        else:
+            u = np.asarray(u, float)
+            ufun = lambda _t, rows: u if rows is None else u[rows]  # noqa: E731
+        P, Z = x[:, :4].copy(), x[:, 4:].copy()
+        cut = None
+        if breakpoints is not None:
+            bp = np.asarray(breakpoints, float)
+            inside = (bp > a[:, None] + 1e-12) & (bp < b[:, None] - 1e-12)
+            if inside.any():
+                cut = np.flatnonzero(inside.any(axis=1))
+        if cut is None:
+            self._pieces(None, a, b, P, Z, ufun, s_idx)
+        else:
+            plain = np.setdiff1d(np.arange(B), cut)
+            if plain.size:
+                self._pieces(plain, a[plain], b[plain], P, Z, ufun, s_idx)
+            # the other copies' pieces, in order: [a, bp_1, ..., b]
+            cuts = {int(i): [a[i], *bp[i][inside[i]].tolist(), b[i]] for i in cut}
+            for r in range(max(len(c) for c in cuts.values()) - 1):
+                rows = np.array([i for i, c in cuts.items() if len(c) > r + 1])
+                lo = np.array([cuts[i][r] for i in rows])
+                hi = np.array([cuts[i][r + 1] for i in rows])
+                key = np.round((hi - lo) / self.n_substeps, 15)
+                for h in np.unique(key):
+                    sel = key == h
+                    self._pieces(rows[sel], lo[sel], hi[sel], P, Z, ufun, s_idx)
+        out = np.empty_like(x)
+        out[:, :4] = P
+        out[:, 4:] = Z
+        return out
+
+    def _pieces(self, rows, lo, hi, P, Z, ufun, s_idx):
+        """``n_substeps`` substeps over [lo, hi] (per copy) of the copies ``rows`` (None: all) of
+        P and Z (updated in place), their pieces of one length (one set of exponentials)."""
+        p, z = (P, Z) if rows is None else (P[rows], Z[rows])
+        s = s_idx if (s_idx is None or rows is None) else s_idx[rows]
+        groups = None
+        if s is not None and len(self.integs) > 1:
+            s0 = int(s[0])
+            if not bool((s == s0).all()):
+                groups = [(int(j), np.flatnonzero(s == j)) for j in np.unique(s)]
+            else:
+                groups = s0
+        ns = self.n_substeps
+        h = ((hi - lo) / ns)[:, None]
+        eps = 1e-12 * np.maximum(1.0, np.abs(hi))
+
+        def command(tt):  # the command just inside the piece (its own side of a breakpoint)
+            return ufun(np.minimum(np.maximum(tt, lo + eps), hi - eps), rows)
+
+        for j in range(ns):
+            p, z = self._substep(lo + j * h[:, 0], p, z, h, float(h[0, 0]), command, groups)
+        if rows is None:
+            P[...] = p
+            Z[...] = z
+        else:
+            P[rows] = p
+            Z[rows] = z
+
+    def _substep(self, t, p, z, h, h0, command, groups):
+        """:meth:`LawsonRK4._fast_substep` for a batch: t (B,), p (B, 4), z (B, m), h (B, 1) the
+        copies' substeps (of one length h0, which picks the exponentials)."""
+        n_p = self._n_p
+        m = z.shape[1]
+        if groups is None or isinstance(groups, int):
+            k = 0 if groups is None else groups
+            EzT, EkT, EhwT = self.integs[k]._fast_exps(h0)
+            LwT = self.integs[k]._LwT
+            dyn = self.dyns[k]
+            mul = lambda A, which: A @ which  # noqa: E731
+            parts = dyn.batch_parts
+        else:
+            mats = [(self.integs[s]._fast_exps(h0), self.integs[s]._LwT) for s, _ in groups]
+
+            def mul(A, which):
+                out = None
+                for (s, idx), (E, LwT_s) in zip(groups, mats):
+                    M = LwT_s if which is None else E[which]
+                    r = A[idx] @ M
+                    if out is None:
+                        out = np.empty((len(A), r.shape[1]))
+                    out[idx] = r
+                return out
+
+            def parts(tt, pp, zz, uu):
+                d, f = np.empty_like(pp), np.empty((len(zz), m - n_p))
+                for s, idx in groups:
+                    d[idx], f[idx] = self.dyns[s].batch_parts(tt[idx], pp[idx], zz[idx], uu[idx])
+                return d, f
+
+            EzT, EkT, EhwT, LwT = 0, 1, 2, None
+        h2, h6 = 0.5 * h, h / 6
+        t2, t4 = t + 0.5 * h[:, 0], t + h[:, 0]
+        y = mul(z, EzT)
+        Ez, Efz = y[:, :m], y[:, m : 2 * m]
+        d1, f = parts(t, p, z, command(t))
+        k1 = f - y[:, 2 * m :]
+        e1 = mul(k1, EkT)  # [E_h k1, E_f k1]
+        z2 = Ez + h2 * e1[:, :m]
+        u2 = command(t2)
+        d2, f = parts(t2, p + h2 * d1, z2, u2)
+        k2 = f - mul(z2, LwT)
+        z3 = Ez.copy()
+        z3[:, n_p:] += h2 * k2
+        d3, f = parts(t2, p + h2 * d2, z3, u2)
+        k3 = f - mul(z3, LwT)
+        z4 = Efz + mul(h * k3, EhwT)
+        d4, f = parts(t4, p + h * d3, z4, command(t4))
+        k4 = f - mul(z4, LwT)
+        acc = e1[:, m:] + mul(2.0 * (k2 + k3), EhwT)
+        acc[:, n_p:] += k4
+        zn = Efz + h6 * acc
+        pn = p + h6 * (d1 + 2 * (d2 + d3) + d4)
+        pn /= np.sqrt((pn * pn).sum(axis=1, keepdims=True))
+        return pn, zn
 
 
 def _last_value_cache(fun):
@@ -686,6 +941,42 @@ class OrbitDynamics(NonlinearDynamics):
             nt = self.orbit_rate * t
             o = (C @ np.array([math.sin(nt), 0.0, math.cos(nt)])).tolist()
         return self._fast_core(q, w, w[:3].tolist(), u, o)
+
+    def batch_parts(self, t, p, z, u):
+        n = self.n
+        B = len(z)
+        q, om, qd = z[:, :n], z[:, n : n + 3], z[:, n + 3 :]
+        a, Y, Jc = self._batch_inertia(q)
+        s = np.empty((B, self._fs.size))
+        s[:, 0] = 1.0
+        s[:, 1:7] = self._sym3(om)
+        c = cross(np.einsum("bij,bj->bi", Jc, om), om)  # -om x (Jc om)
+        i = 7
+        if self.gravity_gradient:
+            nt = self.orbit_rate * np.asarray(t, float)
+            sn, cs = np.sin(nt), np.cos(nt)
+            qw, qx, qy, qz = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+            o = np.empty((B, 3))
+            o[:, 0] = sn * (1 - 2 * (qy * qy + qz * qz)) + cs * (2 * (qx * qz - qw * qy))
+            o[:, 1] = sn * (2 * (qx * qy - qw * qz)) + cs * (2 * (qy * qz + qw * qx))
+            o[:, 2] = sn * (2 * (qx * qz + qw * qy)) + cs * (1 - 2 * (qx * qx + qy * qy))
+            c += self._f3n2 * cross(o, np.einsum("bij,bj->bi", Jc, o))
+            s[:, 7:13] = self._sym3(o)
+            i = 13
+        s[:, i : i + 3] = c
+        s[:, i + 3 : i + 8] = u
+        s[:, i + 8 : i + 8 + n] = qd
+        s[:, i + 8 + n :] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
+        f = self._batch_f(s, a)
+        # M = [[Jc, Hr], [Hr', Mr]] with Mr constant: its Schur complement, a 3 x 3 solve
+        Mi = self._modal_inverse()
+        Hr = Y[:, 9 : self._fK].reshape(B, 3, n)
+        G = (Hr.reshape(B * 3, n) @ Mi).reshape(B, 3, n)  # Hr Mr^-1
+        y2 = f[:, 3:] @ Mi
+        w = np.empty((B, 3 + n))
+        w[:, :3] = _solve3(Jc - G @ np.swapaxes(Hr, 1, 2), f[:, :3] - np.einsum("bin,bn->bi", Hr, y2))
+        w[:, 3:] = y2 - np.einsum("bin,bi->bn", G, w[:, :3])
+        return self._batch_qdot(p, om), w
 
     def energy(self, x):
         """Total mechanical energy (kinetic about the c.m. + strain), gravity gradient excluded (J)."""
@@ -962,6 +1253,50 @@ class LabDynamics(NonlinearDynamics):
     def _accelerations_single(self, C, zeta, w, u, t):
         C = np.asarray(C, dtype=float)
         return self._fast_core(zeta, w, w[:3].tolist(), u, C, (C @ self.g_inertial).tolist())
+
+    def batch_parts(self, t, p, z, u):
+        n, n_c, n_p = self.n, self.n_c, self.n_p
+        B = len(z)
+        q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
+        a, Y, J = self._batch_inertia(q)
+        C = self._batch_dcm(p)
+        s = np.empty((B, self._fs.size))
+        s[:, 0] = 1.0
+        s[:, 1:7] = self._sym3(om)
+        s[:, 7:10] = self._fgz * C[:, :, 2]  # the weight per unit mass, body axes
+        mag = np.sqrt((om * om).sum(1) + self._fws2)[:, None]
+        s[:, 10:13] = -self.friction_viscous * om - self.friction_coulomb * om / mag
+        s[:, 13:16] = cross(np.einsum("bij,bj->bi", J, om), om)  # -om x (J om)
+        s[:, 16:21] = u
+        s[:, 21 : 21 + n] = qd
+        s[:, 21 + n : 21 + 4 * n] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
+        s[:, 21 + 4 * n : 21 + 4 * n + n_c] = z[:, n:n_p]
+        s[:, 21 + 4 * n + n_c :] = z[:, n_p + 3 + n :]
+        f = self._batch_f(s, a)  # [g3, f_om, f_q, f_cl]
+        Psi = (C.reshape(B * 3, 3) @ self.cable_tip).reshape(B, 3, n_c)
+        f[:, 6 + n :] += np.einsum("ba,bac->bc", f[:, :3], Psi)
+        # M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq constant: eliminate the modal
+        # accelerations, solve the (3 + n_c) rest
+        S = Y[:, 9 + 3 * n : self._fK]
+        A = np.swapaxes(cross(S[:, None, :], np.swapaxes(Psi, 1, 2)), 1, 2)  # skew(S) Psi
+        Kb = np.concatenate([np.swapaxes(Y[:, 9 : 9 + 3 * n].reshape(B, 3, n), 1, 2), np.einsum("an,bac->bnc", self.P, Psi)],
+                            axis=2)  # [H', Bq] (B, n, 3 + n_c)
+        Mi = self._modal_inverse()
+        G = (np.swapaxes(Kb, 1, 2).reshape(B * (3 + n_c), n) @ Mi).reshape(B, 3 + n_c, n)  # Kb' Mqq^-1
+        r2 = f[:, 6 : 6 + n]
+        Mred = np.empty((B, 3 + n_c, 3 + n_c))
+        Mred[:, :3, :3] = J
+        Mred[:, :3, 3:] = A
+        Mred[:, 3:, :3] = np.swapaxes(A, 1, 2)
+        Mred[:, 3:, 3:] = self.cable_mass
+        Mred -= G @ Kb
+        rred = np.concatenate([f[:, 3:6], f[:, 6 + n :]], axis=1) - np.einsum("bin,bn->bi", G, r2)
+        v = np.linalg.solve(Mred, rred[:, :, None])[:, :, 0]
+        w = np.empty((B, 3 + n_p))
+        w[:, :3] = v[:, :3]
+        w[:, 3 : 3 + n] = r2 @ Mi - np.einsum("bin,bi->bn", G, v)
+        w[:, 3 + n :] = v[:, 3:]
+        return self._batch_qdot(p, om), w
 
     def energy(self, x):
         """Kinetic + strain + cable + gravitational potential energy (J, up to a constant)."""
