@@ -259,7 +259,12 @@ class NonlinearSim:
         angular acceleration of each copy's maneuver."""
         if len(self.k) > 1:  # a batch: one vectorized evaluation
             t = self.k * self.dt
-            u = du if self.u0 is None else _BatchedReference([self.u0s]).select(None, self.m_idx)(t, None) + du
+            u = du
+            if self.u0 is not None:
+                ref = self.__dict__.get("_ref")
+                if ref is None:
+                    ref = self._ref = _BatchedReference([self.u0s])
+                u = ref.select(None, self.m_idx)(t, None) + du
             out = self.dyn.batch_parts(t, self.x[:, :4], self.x[:, 4:], u)[1]
             for m in np.unique(self.m_idx):
                 sel = self.m_idx == m

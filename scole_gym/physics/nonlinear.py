@@ -315,27 +315,53 @@ class NonlinearDynamics(RebindsViews):
     def _batch_f(self, s, a):
         """f (B, R) from the feature vectors s (B, n_s + 3) and a = [1, q] (B, n + 1): :meth:`_fast_f` batched.
 
-        Always in the split form (one product with the Python features, one with the array
-        features, most of whose coefficients are the structural zeros of ``_fit_rhs``)."""
-        B, n1, R = len(s), self.n + 1, self._fR
-        n_py, n_a = self._fn_py, self._fn_a
-        if self._fsplit:
-            G0, G1 = self._fG, self._fG1
-        else:  # the split coefficients, made once from the whole ones
-            split = self.__dict__.get("_batch_G")
-            if split is None:
-                G = self._fG.reshape(len(self._fG), R, n1)
-                A = G[n_py:]
-                split = self._batch_G = (
-                    np.ascontiguousarray(G[:n_py].reshape(n_py, -1)),
-                    np.ascontiguousarray(np.concatenate([A[:, :n_a].reshape(len(A), -1), A[:, n_a:, 0]], axis=1)),
-                )
-            G0, G1 = split
-        f = ((s[:, :n_py] @ G0).reshape(B, R, n1) @ a[:, :, None])[:, :, 0]
-        zz = s[:, n_py:] @ G1
-        f[:, :n_a] += (zz[:, : n_a * n1].reshape(B, n_a, n1) @ a[:, :, None])[:, :, 0]
-        f[:, n_a:] += zz[:, n_a * n1 :]
+        f = s G[:, :, 0] + (the q-dependent part), the latter formed only for the features and
+        rows whose coefficients of q are not all exactly zero (:meth:`_batch_coefficients`)."""
+        W0, blocks = self._batch_coefficients()
+        f = s @ W0
+        B, n = len(s), self.n
+        q = a[:, 1:, None]
+        for k, r, Wq in blocks:
+            g = ((s[:, k] @ Wq).reshape(B, -1, n) @ q)[:, :, 0]
+            if isinstance(r, slice):
+                f[:, r] += g
+            else:
+                f[:, r] = f[:, r] + g
         return f
+
+    def _batch_coefficients(self):
+        """(G[:, :, 0] (K, R), [(features, rows, their coefficients of q (|features|, |rows| n))])
+        of the fitted f = sum_kj G[k, r, j] sigma_k a_j, for the Python and the array features
+        apart; made once (the exact zeros of the fit left out: nothing is rounded away)."""
+        out = self.__dict__.get("_batch_G")
+        if out is not None:
+            return out
+        R, n1, n_py, n_a = self._fR, self.n + 1, self._fn_py, self._fn_a
+        if self._fsplit:  # the whole G from its split form
+            A1 = self._fG1
+            K = n_py + len(A1)
+            G = np.zeros((K, R, n1))
+            G[:n_py] = self._fG.reshape(n_py, R, n1)
+            G[n_py:, :n_a] = A1[:, : n_a * n1].reshape(-1, n_a, n1)
+            G[n_py:, n_a:, 0] = A1[:, n_a * n1 :]
+        else:
+            G = self._fG.reshape(len(self._fG), R, n1)
+
+        def index(ix):  # a slice where the indices are a range (no gather)
+            if ix.size and np.array_equal(ix, np.arange(ix[0], ix[-1] + 1)):
+                return slice(int(ix[0]), int(ix[-1]) + 1)
+            return ix
+
+        Q = G[:, :, 1:] != 0.0
+        blocks = []
+        for lo, hi in ((0, n_py), (n_py, len(G))):
+            k = lo + np.flatnonzero(Q[lo:hi].any(axis=(1, 2)))
+            r = np.flatnonzero(Q[lo:hi].any(axis=(0, 2)))
+            if k.size:
+                Wq = np.ascontiguousarray(G[k][:, r, 1:].reshape(k.size, -1))
+                blocks.append((index(k), index(r), Wq))
+        out = self._batch_G = (np.ascontiguousarray(G[:, :, 0]), blocks)
+        return out
 
     @staticmethod
     def _batch_qdot(p, om):
@@ -591,6 +617,11 @@ class BatchedLawsonRK4:
     exponentials its own :meth:`LawsonRK4.step` would use: it agrees with that to rounding.
     """
 
+    #: the most copies stepped in one go: a larger batch steps in pieces of this many, whose
+    #: working arrays stay in the core's cache (at 1,024 copies in one go, the stages ran at
+    #: half the speed per copy of 512)
+    chunk = 512
+
     def __init__(self, integrators):
         self.integs = list(integrators)
         ig = self.integs[0]
@@ -626,11 +657,17 @@ class BatchedLawsonRK4:
             if inside.any():
                 cut = np.flatnonzero(inside.any(axis=1))
         if cut is None:
-            self._pieces(None, a, b, P, Z, ufun, s_idx)
+            if B <= self.chunk:
+                self._pieces(None, a, b, P, Z, ufun, s_idx)
+            else:
+                for c0 in range(0, B, self.chunk):
+                    rows = slice(c0, min(B, c0 + self.chunk))
+                    self._pieces(rows, a[rows], b[rows], P, Z, ufun, s_idx)
         else:
             plain = np.setdiff1d(np.arange(B), cut)
-            if plain.size:
-                self._pieces(plain, a[plain], b[plain], P, Z, ufun, s_idx)
+            for c0 in range(0, plain.size, self.chunk):
+                rows = plain[c0 : c0 + self.chunk]
+                self._pieces(rows, a[rows], b[rows], P, Z, ufun, s_idx)
             # the other copies' pieces, in order: [a, bp_1, ..., b]
             cuts = {int(i): [a[i], *bp[i][inside[i]].tolist(), b[i]] for i in cut}
             for r in range(max(len(c) for c in cuts.values()) - 1):
@@ -647,8 +684,9 @@ class BatchedLawsonRK4:
         return out
 
     def _pieces(self, rows, lo, hi, P, Z, ufun, s_idx):
-        """``n_substeps`` substeps over [lo, hi] (per copy) of the copies ``rows`` (None: all) of
-        P and Z (updated in place), their pieces of one length (one set of exponentials)."""
+        """``n_substeps`` substeps over [lo, hi] (per copy) of the copies ``rows`` (None: all; a
+        slice or an index array) of P and Z (updated in place), their pieces of one length (one
+        set of exponentials)."""
         p, z = (P, Z) if rows is None else (P[rows], Z[rows])
         s = s_idx if (s_idx is None or rows is None) else s_idx[rows]
         groups = None
