@@ -186,3 +186,144 @@ def test_reference_command_scalar_path_equals_batched(config):
         np.testing.assert_allclose(scalar, batched, rtol=1e-12, atol=1e-12 * np.abs(batched).max())
         # within the limits at every instant
         assert np.all(np.abs(batched[:, :3]) <= m.u_max[:3] * (1 + 1e-12))
+
+
+# ---- the batched integrator (BatchedLawsonRK4) ------------------------------------------------
+@pytest.mark.parametrize("config, n_modes", [("orbit", 4), ("lab", 3), ("orbit", 40)])
+def test_batched_fitted_equations_equal_the_batched_formulas(config, n_modes):
+    """NonlinearDynamics.batch_parts (the fitted single-state equations over a batch, the mass
+    matrix solved through the Schur complement of its modal block) against rhs (the formulas);
+    40 modes fit f in its split form."""
+    dyn = scole_gym.make_model(config, n_modes=n_modes).dynamics
+    rng = np.random.default_rng(4)
+    B = 16
+    x = np.tile(dyn.rest_state(), (B, 1))
+    x[:, :4] = rng.standard_normal((B, 4))
+    x[:, :4] /= np.linalg.norm(x[:, :4], axis=1, keepdims=True)
+    x[:, 4:] = 0.02 * rng.standard_normal((B, dyn.n_x - 4))
+    u = rng.uniform(-1, 1, (B, 5)) * scole_gym.make_model(config, n_modes=n_modes).u_max
+    t = rng.uniform(0, 3000, B)
+    d, wdot = dyn.batch_parts(t, x[:, :4], x[:, 4:], u)
+    ref = np.concatenate([dyn.rhs(t[i], x[i : i + 1], u[i : i + 1]) for i in range(B)])  # (the formulas: 2-d states)
+    np.testing.assert_allclose(d, ref[:, :4], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(wdot, ref[:, 4 + dyn.n_p :], rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+def test_batched_lawson_equals_the_single_integrator_per_copy():
+    """One BatchedLawsonRK4 step of copies on two structures, three maneuvers and their own
+    times equals each copy's LawsonRK4.step (the single-state fast path) to rounding: intervals
+    of 0.5 s (20 substeps) holding no breakpoint, the switch, the end of a slew, two
+    breakpoints (a 0.3 s maneuver), or one at their start."""
+    from scole_gym.physics.maneuver import Maneuver
+    from scole_gym.physics.nonlinear import BatchedLawsonRK4
+
+    models = [scole_gym.make_model("orbit", n_modes=4), scole_gym.make_model("orbit", n_modes=4, damping_ratio=0.02)]
+    roll = models[0].maneuver("roll20")
+    short = Maneuver(np.array([0.0, 0.6, 0.8]), roll.alpha * 0.15**2, roll.alpha)  # 0.3 s
+    pitch = models[0].maneuver(([0.0, 1.0, 0.0], 10.0))
+    mans = [roll, short, pitch]
+    T = roll.duration
+    dt = 0.5
+    # (structure, maneuver, start time)
+    copies = [(0, 0, T / 2 - 0.2), (0, 1, 0.0), (0, 0, 1.0), (1, 0, T - 0.25), (1, 1, 0.1), (1, 2, pitch.duration / 2),
+              (0, 2, 3.3), (1, 0, T / 2 - 0.2)]
+    s_idx = np.array([c[0] for c in copies])
+    m_idx = np.array([c[1] for c in copies])
+    t = np.array([c[2] for c in copies])
+    B = len(copies)
+    rng = np.random.default_rng(6)
+    du = rng.uniform(-0.2, 0.2, (B, 5)) * models[0].u_max
+    x = np.tile(models[0].dynamics.rest_state(), (B, 1))
+    x[:, 4:] = 0.01 * rng.standard_normal((B, x.shape[1] - 4))
+    u0 = [[m.reference_command(man) for man in mans] for m in models]
+    ns = models[0].dynamics.lawson_substeps(dt)
+    integs = [[m.dynamics.integrator(dt, ns, man.breakpoints) for man in mans] for m in models]
+    bp = np.full((B, 3), np.inf)
+    for i, m in enumerate(m_idx):
+        bp[i, : len(mans[m].breakpoints)] = mans[m].breakpoints
+
+    def u(tt, rows):
+        idx = np.arange(B)[rows] if rows is not None else np.arange(B)
+        return np.array([u0[s_idx[i]][m_idx[i]](float(ti)) + du[i] for i, ti in zip(idx, tt)])
+
+    batch = BatchedLawsonRK4([integs[0][0], integs[1][0]])
+    xb, xs = x.copy(), x.copy()
+    for step in range(3):
+        xb = batch.step(t + step * dt, xb, u, s_idx, bp)
+        for i in range(B):
+            ui = lambda tt, i=i: u0[s_idx[i]][m_idx[i]](tt) + du[i]  # noqa: E731
+            xs[i] = integs[s_idx[i]][m_idx[i]].step(t[i] + step * dt, xs[i], ui)
+        scale = np.abs(xs).max(axis=1, keepdims=True)
+        assert (np.abs(xb - xs) / scale).max() < 1e-12, step
+    # a held command, no breakpoints
+    plain = [m.dynamics.integrator(dt, ns) for m in models]
+    ref = np.stack([plain[s].step(ti, xi, dui) for s, ti, xi, dui in zip(s_idx, t, x, du)])
+    assert (np.abs(batch.step(t, x, du, s_idx) - ref) / np.abs(ref).max(axis=1, keepdims=True)).max() < 1e-12
+
+
+def _spinning_batch(dyn, B, seed, elastic):
+    rng = np.random.default_rng(seed)
+    X = np.tile(dyn.rest_state(), (B, 1))
+    n_p = dyn.n_p
+    X[:, 4 + n_p : 7 + n_p] = rng.uniform(-0.05, 0.05, (B, 3))
+    X[:, 4 : 4 + n_p] = elastic * rng.standard_normal((B, n_p))
+    X[:, 7 + n_p :] = elastic * rng.standard_normal((B, n_p))
+    return X
+
+
+def test_batched_lawson_conserves_energy_and_angular_momentum_in_orbit():
+    """No damping, no gravity gradient, no command: six spinning, vibrating copies for 100 s in
+    the orbit env's 0.05 s steps (2 substeps), sampled every 0.25 s.  Energy and inertial
+    angular momentum drift by 1.4e-9 of the kinetic energy and 4.7e-10 of |H| (Lawson-RK4's
+    error at 25 ms; DOP853 at rtol 1e-10 holds 1e-8 and 1e-9 in
+    test_orbit_energy_and_angular_momentum_conserved_100s), while 3.7e-4 of it moves between the
+    rotation and the elastic motion: the bounds are 10 times the drifts."""
+    from scole_gym.physics.nonlinear import BatchedLawsonRK4
+
+    dyn = scole_gym.make_model("orbit", n_modes=4, damping_ratio=0.0, gravity_gradient=False).dynamics
+    X = _spinning_batch(dyn, 6, 0, 0.05)
+    n_p = dyn.n_p
+    ke = np.einsum("bi,ij,bj->b", X[:, 4 + n_p : 7 + n_p], dyn.rigid_inertia, X[:, 4 + n_p : 7 + n_p]) / 2
+    E0, H0 = dyn.energy(X), dyn.angular_momentum_inertial(X)
+    el0 = dyn.elastic_energy(X[:, 4 : 4 + n_p], X[:, 7 + n_p :])
+    batch = BatchedLawsonRK4([dyn.integrator(0.05, dyn.lawson_substeps(0.05))])
+    dE = dH = d_el = 0.0
+    for k in range(2000):
+        X = batch.step(np.full(6, 0.05 * k), X, np.zeros((6, 5)))
+        if k % 5:
+            continue
+        dE = max(dE, (np.abs(dyn.energy(X) - E0) / ke).max())
+        dH = max(dH, (np.linalg.norm(dyn.angular_momentum_inertial(X) - H0, axis=1) / np.linalg.norm(H0, axis=1)).max())
+        d_el = max(d_el, (np.abs(dyn.elastic_energy(X[:, 4 : 4 + n_p], X[:, 7 + n_p :]) - el0) / ke).max())
+    print("energy, angular momentum, elastic energy:", dE, dH, d_el)
+    assert d_el > 1e-5  # the elastic energy exchanges with the rotation, 10^3 times the bound below
+    assert dE < 1.4e-8
+    assert dH < 5e-9
+
+
+def test_batched_lawson_conserves_energy_in_the_laboratory_to_fourth_order():
+    """The laboratory without damping or friction (gravity and the cable on), four copies for
+    5 s in its 0.02 s steps, sampled every 0.1 s: the energy drifts by 8.2e-7 of the kinetic
+    energy with the env's 4 substeps and by 3.2e-8 with 8 (26 times less: fourth order, so the
+    drift is the integrator's error, not a wrong term); the bounds: 12 times the drift, a ratio
+    of at least 12."""
+    from scole_gym.physics.nonlinear import BatchedLawsonRK4
+
+    dyn = scole_gym.make_model("lab", n_modes=3, damping_ratio=0.0, cable_damping_ratio=0.0, friction_viscous=0.0,
+                               friction_coulomb=0.0).dynamics
+    X0 = _spinning_batch(dyn, 4, 1, 1e-3)
+    n_p = dyn.n_p
+    ke = np.einsum("bi,ij,bj->b", X0[:, 4 + n_p : 7 + n_p], dyn.rigid_inertia, X0[:, 4 + n_p : 7 + n_p]) / 2
+    E0 = dyn.energy(X0)
+    drift = []
+    for ns in (4, 8):
+        batch = BatchedLawsonRK4([dyn.integrator(0.02, ns)])
+        X, d = X0.copy(), 0.0
+        for k in range(250):
+            X = batch.step(np.full(4, 0.02 * k), X, np.zeros((4, 5)))
+            if k % 5 == 4:
+                d = max(d, (np.abs(dyn.energy(X) - E0) / ke).max())
+        drift.append(d)
+    print("energy drift / kinetic energy, 4 and 8 substeps:", drift)
+    assert drift[0] < 1e-5
+    assert drift[0] / drift[1] > 12
