@@ -225,3 +225,23 @@ def test_step_before_reset_and_non_finite_action():
     bad[1, 2] = np.nan
     with pytest.raises(ValueError, match="finite"):
         venv.step(bad)
+
+
+def test_nonlinear_dynamics_equal_dummy_and_ppo_trains_on_them():
+    """On ``dynamics="nonlinear"`` the batch steps in one vectorized Lawson-RK4 call and the
+    single envs through the integrator's fitted single-state path: the same observations,
+    rewards and episode ends, with an LQR base whose copies settle at different steps (out of
+    lockstep afterwards); and a short PPO run trains on the batched env (a maneuver library)."""
+    from stable_baselines3 import PPO
+
+    kw = {**HOLD, "max_time_s": 6.0, "dynamics": "nonlinear"}
+    ends = _compare(kw, {"base": "lqr", "scale": 0.05}, steps=250, amp=0.1)
+    assert ends["settled"] >= 3
+    env_kwargs = {"n_modes": 3, "max_time_s": 2.0, "dynamics": "nonlinear", "maneuver": [((1, 0, 0), 20), ((0, 1, 0), 10)]}
+    venv = BatchedVecEnv(ENV_ID, 8, env_kwargs)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, seed=0, policy_kwargs={"net_arch": [16]})
+    model.learn(512)
+    assert model.num_timesteps == 512
+    assert len(model.ep_info_buffer) >= 8  # every copy finished its 40-step episode
+    assert all(np.isfinite(p.detach().numpy()).all() for p in model.policy.parameters())
+    venv.close()
