@@ -43,19 +43,54 @@ def _tr(a):
     return a[..., 0, 0] + a[..., 1, 1] + a[..., 2, 2]
 
 
+_R1, _R2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+# the 10 products p_i p_j (i <= j) of a quaternion [w, x, y, z], and the entries of C (the
+# inertial-to-body rotation, row-major) as 1 on the diagonal plus a combination of them
+_QI, _QJ = np.triu_indices(4)
+_QPAIR = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(_QI, _QJ))}
+
+
+def _dcm_map():
+    M = np.zeros((10, 9))
+    w, x, y, z = 0, 1, 2, 3
+    rows = [  # C[r] = sum coef * p_i p_j (plus 1 on the diagonal)
+        {(y, y): -2, (z, z): -2}, {(x, y): 2, (w, z): 2}, {(x, z): 2, (w, y): -2},
+        {(x, y): 2, (w, z): -2}, {(x, x): -2, (z, z): -2}, {(y, z): 2, (w, x): 2},
+        {(x, z): 2, (w, y): 2}, {(y, z): 2, (w, x): -2}, {(x, x): -2, (y, y): -2},
+    ]
+    for r, terms in enumerate(rows):
+        for (i, j), c in terms.items():
+            M[_QPAIR[(min(i, j), max(i, j))], r] = c
+    return M
+
+
+_DCM_MAP = _dcm_map()
+_DCM_ONE = np.array([1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0])
+# dq/dt = 1/2 q (x) [0, om]: (q_i om_a) (12,) -> qdot (4,)
+_QDOT_MAP = np.zeros((12, 4))
+for (_r, _i, _a, _c) in ((0, 1, 0, -1), (0, 2, 1, -1), (0, 3, 2, -1), (1, 0, 0, 1), (1, 2, 2, 1), (1, 3, 1, -1),
+                         (2, 0, 1, 1), (2, 1, 2, -1), (2, 3, 0, 1), (3, 0, 2, 1), (3, 1, 1, 1), (3, 2, 0, -1)):
+    _QDOT_MAP[3 * _i + _a, _r] = 0.5 * _c
+del _r, _i, _a, _c
+
+
+_ORBIT_COLS = np.array([0, 3, 6, 2, 5, 8])  # C[:, 0] and C[:, 2] of the row-major C
+_SYM6_I = np.array([0, 0, 0, 1, 1, 2, 3, 3, 3, 4, 4, 5])
+_SYM6_J = np.array([0, 1, 2, 1, 2, 2, 3, 4, 5, 4, 5, 5])
+
+
+def _adjugate3(M):
+    """The adjugate (B, 3, 3) and determinant (B,) of 3 x 3 matrices M (B, 3, 3): M^-1 = adj / det."""
+    r1, r2 = M[:, _R1], M[:, _R2]  # rows i+1, i+2 for each row i
+    cof = r1[:, :, _R1] * r2[:, :, _R2] - r1[:, :, _R2] * r2[:, :, _R1]  # cof[i] = row_{i+1} x row_{i+2}
+    det = np.einsum("bj,bj->b", M[:, 0], cof[:, 0])
+    return np.swapaxes(cof, 1, 2), det
+
+
 def _solve3(S, r):
-    """x (B, 3) of S x = r for symmetric positive-definite S (B, 3, 3) (its upper triangle), by cofactors."""
-    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
-    d, e, f = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
-    A, Bc, Cc = d * f - e * e, c * e - b * f, b * e - c * d
-    D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
-    inv_det = 1.0 / (a * A + b * Bc + c * Cc)
-    r0, r1, r2 = r[:, 0], r[:, 1], r[:, 2]
-    x = np.empty_like(r)
-    x[:, 0] = (A * r0 + Bc * r1 + Cc * r2) * inv_det
-    x[:, 1] = (Bc * r0 + D * r1 + E * r2) * inv_det
-    x[:, 2] = (Cc * r0 + E * r1 + F * r2) * inv_det
-    return x
+    """x (B, 3) of S x = r for 3 x 3 matrices S (B, 3, 3), by the adjugate."""
+    adj, det = _adjugate3(S)
+    return np.einsum("bij,bj->bi", adj, r) / det[:, None]
 
 
 class NonlinearDynamics(RebindsViews):
@@ -366,30 +401,13 @@ class NonlinearDynamics(RebindsViews):
     @staticmethod
     def _batch_qdot(p, om):
         """The quaternion rate (B, 4) of quaternions p (B, 4) at body rates om (B, 3) (:meth:`_fast_qdot`)."""
-        qw, qx, qy, qz = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
-        wx, wy, wz = om[:, 0], om[:, 1], om[:, 2]
-        out = np.empty_like(p)
-        out[:, 0] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-        out[:, 1] = 0.5 * (qw * wx + qy * wz - qz * wy)
-        out[:, 2] = 0.5 * (qw * wy - qx * wz + qz * wx)
-        out[:, 3] = 0.5 * (qw * wz + qx * wy - qy * wx)
-        return out
+        return (p[:, :, None] * om[:, None, :]).reshape(len(p), 12) @ _QDOT_MAP
 
     @staticmethod
-    def _batch_dcm(p):
-        """The inertial-to-body rotations C (B, 3, 3) of quaternions p (B, 4), as :meth:`LabDynamics._fast_parts` forms them."""
-        qw, qx, qy, qz = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
-        C = np.empty((len(p), 3, 3))
-        C[:, 0, 0] = 1 - 2 * (qy * qy + qz * qz)
-        C[:, 0, 1] = 2 * (qx * qy + qw * qz)
-        C[:, 0, 2] = 2 * (qx * qz - qw * qy)
-        C[:, 1, 0] = 2 * (qx * qy - qw * qz)
-        C[:, 1, 1] = 1 - 2 * (qx * qx + qz * qz)
-        C[:, 1, 2] = 2 * (qy * qz + qw * qx)
-        C[:, 2, 0] = 2 * (qx * qz + qw * qy)
-        C[:, 2, 1] = 2 * (qy * qz - qw * qx)
-        C[:, 2, 2] = 1 - 2 * (qx * qx + qy * qy)
-        return C
+    def _batch_dcm(p, cols=slice(None)):
+        """The inertial-to-body rotations C of quaternions p (B, 4), row-major (B, 9) (the
+        entries ``cols`` of them)."""
+        return (p[:, _QI] * p[:, _QJ]) @ _DCM_MAP[:, cols] + _DCM_ONE[cols]
 
     def _modal_inverse(self):
         """The inverse of the constant modal block of the mass matrix (made once, on first use)."""
@@ -987,20 +1005,23 @@ class OrbitDynamics(NonlinearDynamics):
         a, Y, Jc = self._batch_inertia(q)
         s = np.empty((B, self._fs.size))
         s[:, 0] = 1.0
-        s[:, 1:7] = self._sym3(om)
-        c = cross(np.einsum("bij,bj->bi", Jc, om), om)  # -om x (Jc om)
-        i = 7
         if self.gravity_gradient:
             nt = self.orbit_rate * np.asarray(t, float)
-            sn, cs = np.sin(nt), np.cos(nt)
-            qw, qx, qy, qz = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
-            o = np.empty((B, 3))
-            o[:, 0] = sn * (1 - 2 * (qy * qy + qz * qz)) + cs * (2 * (qx * qz - qw * qy))
-            o[:, 1] = sn * (2 * (qx * qy - qw * qz)) + cs * (2 * (qy * qz + qw * qx))
-            o[:, 2] = sn * (2 * (qx * qz + qw * qy)) + cs * (1 - 2 * (qx * qx + qy * qy))
-            c += self._f3n2 * cross(o, np.einsum("bij,bj->bi", Jc, o))
-            s[:, 7:13] = self._sym3(o)
+            Cc = self._batch_dcm(p, _ORBIT_COLS)  # C's first and last columns
+            v = np.empty((B, 6))
+            v[:, :3] = om
+            v[:, 3:] = np.sin(nt)[:, None] * Cc[:, :3] + np.cos(nt)[:, None] * Cc[:, 3:]  # o = C [sin nt, 0, cos nt]
+            s[:, 1:13] = v[:, _SYM6_I] * v[:, _SYM6_J]  # sym3(om), sym3(o)
+            V = v.reshape(B, 2, 3)
+            PV = np.swapaxes(Jc @ np.swapaxes(V, 1, 2), 1, 2)  # [Jc om, Jc o]
+            X = PV[:, :, _R1] * V[:, :, _R2] - PV[:, :, _R2] * V[:, :, _R1]  # [Jc om x om, Jc o x o]
+            c = X[:, 0] - self._f3n2 * X[:, 1]  # -om x (Jc om) + 3 n^2 o x (Jc o)
             i = 13
+        else:
+            s[:, 1:7] = om[:, _SYM6_I[:6]] * om[:, _SYM6_J[:6]]
+            pJ = np.einsum("bij,bj->bi", Jc, om)
+            c = pJ[:, _R1] * om[:, _R2] - pJ[:, _R2] * om[:, _R1]
+            i = 7
         s[:, i : i + 3] = c
         s[:, i + 3 : i + 8] = u
         s[:, i + 8 : i + 8 + n] = qd
@@ -1297,44 +1318,71 @@ class LabDynamics(NonlinearDynamics):
         B = len(z)
         q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
         a, Y, J = self._batch_inertia(q)
-        C = self._batch_dcm(p)
+        C = self._batch_dcm(p).reshape(B, 3, 3)
         s = np.empty((B, self._fs.size))
         s[:, 0] = 1.0
-        s[:, 1:7] = self._sym3(om)
+        s[:, 1:7] = om[:, _SYM6_I[:6]] * om[:, _SYM6_J[:6]]
         s[:, 7:10] = self._fgz * C[:, :, 2]  # the weight per unit mass, body axes
-        mag = np.sqrt((om * om).sum(1) + self._fws2)[:, None]
-        s[:, 10:13] = -self.friction_viscous * om - self.friction_coulomb * om / mag
-        s[:, 13:16] = cross(np.einsum("bij,bj->bi", J, om), om)  # -om x (J om)
+        mag = np.sqrt(np.einsum("bi,bi->b", om, om) + self._fws2)[:, None]
+        s[:, 10:13] = om * (-self.friction_viscous - self.friction_coulomb / mag)
+        pJ = np.einsum("bij,bj->bi", J, om)
+        s[:, 13:16] = pJ[:, _R1] * om[:, _R2] - pJ[:, _R2] * om[:, _R1]  # -om x (J om)
         s[:, 16:21] = u
         s[:, 21 : 21 + n] = qd
         s[:, 21 + n : 21 + 4 * n] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
         s[:, 21 + 4 * n : 21 + 4 * n + n_c] = z[:, n:n_p]
         s[:, 21 + 4 * n + n_c :] = z[:, n_p + 3 + n :]
         f = self._batch_f(s, a)  # [g3, f_om, f_q, f_cl]
-        Psi = (C.reshape(B * 3, 3) @ self.cable_tip).reshape(B, 3, n_c)
-        f[:, 6 + n :] += np.einsum("ba,bac->bc", f[:, :3], Psi)
-        # M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq constant: eliminate the modal
-        # accelerations, solve the (3 + n_c) rest
-        S = Y[:, 9 + 3 * n : self._fK]
-        A = np.swapaxes(cross(S[:, None, :], np.swapaxes(Psi, 1, 2)), 1, 2)  # skew(S) Psi
-        Kb = np.concatenate([np.swapaxes(Y[:, 9 : 9 + 3 * n].reshape(B, 3, n), 1, 2), np.einsum("an,bac->bnc", self.P, Psi)],
-                            axis=2)  # [H', Bq] (B, n, 3 + n_c)
-        Mi = self._modal_inverse()
-        G = (np.swapaxes(Kb, 1, 2).reshape(B * (3 + n_c), n) @ Mi).reshape(B, 3 + n_c, n)  # Kb' Mqq^-1
+        K = self._batch_cable_constants()
+        Ct = np.swapaxes(C, 1, 2)
+        # M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq and Mc constant and the cable
+        # coupling [A; Bq] = [skew(S); P'] C T of rank 3: with psi = C T c (the cable tip's
+        # acceleration, 3), the modal and cable accelerations are eliminated, leaving (a, psi)
         r2 = f[:, 6 : 6 + n]
-        Mred = np.empty((B, 3 + n_c, 3 + n_c))
-        Mred[:, :3, :3] = J
-        Mred[:, :3, 3:] = A
-        Mred[:, 3:, :3] = np.swapaxes(A, 1, 2)
-        Mred[:, 3:, 3:] = self.cable_mass
-        Mred -= G @ Kb
-        rred = np.concatenate([f[:, 3:6], f[:, 6 + n :]], axis=1) - np.einsum("bin,bn->bi", G, r2)
-        v = np.linalg.solve(Mred, rred[:, :, None])[:, :, 0]
+        r3 = f[:, 6 + n :] + ((Ct @ f[:, :3, None])[:, :, 0] @ self.cable_tip)  # f_c = Psi' g3 + f_cl
+        S = Y[:, 9 + 3 * n : self._fK]
+        H = Y[:, 9 : 9 + 3 * n].reshape(B, 3, n)
+        HM = (H.reshape(B * 3, n) @ K["Mi"]).reshape(B, 3, n)  # H Mqq^-1
+        y2 = r2 @ K["Mi"]
+        Py2 = y2 @ self.P.T
+        E = (HM.reshape(B * 3, n) @ -self.P.T).reshape(B, 3, 3)
+        E[:, 0, 1] -= S[:, 2]
+        E[:, 0, 2] += S[:, 1]
+        E[:, 1, 0] += S[:, 2]
+        E[:, 1, 2] -= S[:, 0]
+        E[:, 2, 0] -= S[:, 1]
+        E[:, 2, 1] += S[:, 0]  # skew(S) - H Mqq^-1 P'
+        Qc = C @ K["Q"] @ Ct  # C T Mc^-1 T' C'
+        alpha = f[:, 3:6] - np.einsum("bin,bn->bi", H, y2)
+        beta = (C @ (r3 @ K["TMcT"])[:, :, None])[:, :, 0] - (Qc @ Py2[:, :, None])[:, :, 0]
+        Nadj, Ndet = _adjugate3(_EYE3 - Qc @ K["W"])  # N = I - Qc W
+        Ninv = Nadj / Ndet[:, None, None]
+        X = Ninv @ Qc
+        Et = np.swapaxes(E, 1, 2)
+        Nb = (Ninv @ beta[:, :, None])[:, :, 0]
         w = np.empty((B, 3 + n_p))
-        w[:, :3] = v[:, :3]
-        w[:, 3 : 3 + n] = r2 @ Mi - np.einsum("bin,bi->bn", G, v)
-        w[:, 3 + n :] = v[:, 3:]
+        acc = w[:, :3]
+        acc[...] = _solve3(J - HM @ np.swapaxes(H, 1, 2) - E @ X @ Et, alpha - (E @ Nb[:, :, None])[:, :, 0])
+        Eta = (Et @ acc[:, :, None])[:, :, 0]
+        psi = Nb - (X @ Eta[:, :, None])[:, :, 0]
+        w[:, 3 : 3 + n] = y2 - np.einsum("bin,bi->bn", HM, acc) - psi @ K["MiPT"].T
+        v3 = Eta - psi @ K["W"] + Py2
+        w[:, 3 + n :] = (r3 - (Ct @ v3[:, :, None])[:, :, 0] @ self.cable_tip) @ K["Mci"]
         return self._batch_qdot(p, om), w
+
+    def _batch_cable_constants(self):
+        """The constant matrices of :meth:`batch_parts`'s elimination (made once, on first use)."""
+        K = self.__dict__.get("_batch_K")
+        if K is None:
+            Mi = self._modal_inverse()
+            Mci = np.linalg.inv(self.cable_mass)
+            Mci = 0.5 * (Mci + Mci.T)
+            T = self.cable_tip
+            K = self._batch_K = {
+                "Mi": Mi, "Mci": Mci, "W": self.P @ Mi @ self.P.T, "Q": T @ Mci @ T.T, "TMcT": np.ascontiguousarray((T @ Mci).T),
+                "MiPT": Mi @ self.P.T,
+            }
+        return K
 
     def energy(self, x):
         """Kinetic + strain + cable + gravitational potential energy (J, up to a constant)."""

@@ -1,0 +1,102 @@
+"""Throughput of the nonlinear dynamics: the single env against the batched env (every copy in
+one vectorized Lawson-RK4 call), measured in the same run.
+
+    OMP_NUM_THREADS=1 python benchmarks/nonlinear_speed.py [--rounds 7] [--num-envs 256 1024]
+
+For each env id (OrbitSlew-v0, LabSlew-v0; ``dynamics="nonlinear"``, 10 modes): the single env
+through ``gymnasium.make`` (its default wrappers) and the vector env through ``gymnasium.make_vec(...,
+vectorization_mode="vector_entry_point")`` at each ``--num-envs``, a zero action, timed in
+interleaved rounds (single, then each batch size; ``--rounds`` times) so that a disturbance of a
+shared machine hits them alike.  Each figure is the best round's environment steps per second
+(all copies together); the speed-up is given for the best rounds and as the median over rounds
+of the per-round ratio.  ``--library`` adds a case of the batch on a maneuver library with
+randomized structures (each copy its own maneuver of 8 and its own structure of 4).  A benchmark
+script, not a test (its figures: ``docs/performance.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import scole_gym  # noqa: F401
+
+IDS = ("scole_gym/OrbitSlew-v0", "scole_gym/LabSlew-v0")
+LIBRARY = {"maneuver": {"axis": "random", "angle_deg": [5, 30], "n": 8, "seed": 0},
+           "randomize": {"initial": 1.0, "stiffness": 0.05, "mass": 0.05, "n_variants": 4}}
+
+
+def _single(env_id, **kw):
+    env = gym.make(env_id, dynamics="nonlinear", **kw)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, env.action_space.dtype)
+
+    def run(steps):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, te, tr, _ = env.step(a)
+            if te or tr:
+                env.reset()
+        return steps / (time.perf_counter() - t0)
+
+    return run
+
+
+def _batched(env_id, n, **kw):
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", dynamics="nonlinear", **kw)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(3):
+        env.step(a)
+
+    def run(steps):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(a)
+        return steps * n / (time.perf_counter() - t0)
+
+    return run
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024])
+    ap.add_argument("--single-steps", type=int, default=600, help="single-env steps per round")
+    ap.add_argument("--batch-steps", type=int, default=24, help="batched steps per round (each of every copy)")
+    ap.add_argument("--n-modes", type=int, default=10)
+    ap.add_argument("--library", action="store_true", help="add the batch on a maneuver library and randomized structures")
+    ap.add_argument("--ids", nargs="+", default=list(IDS))
+    args = ap.parse_args()
+    print("| environment | steps/s (best round) | / single env (best) | / single env (median round) |")
+    print("|---|---:|---:|---:|")
+    for env_id in args.ids:
+        kw = {"n_modes": args.n_modes}
+        cases = {"single": (_single(env_id, **kw), args.single_steps)}
+        for n in args.num_envs:
+            cases[f"x{n}"] = (_batched(env_id, n, **kw), args.batch_steps)
+        if args.library:
+            n = max(args.num_envs)
+            cases[f"x{n}, library"] = (_batched(env_id, n, **kw, **LIBRARY), args.batch_steps)
+        rates = {key: [] for key in cases}
+        for _ in range(args.rounds):
+            for key, (run, steps) in cases.items():
+                rates[key].append(run(steps))
+        single = rates["single"]
+        name = env_id.split("/")[-1]
+        print(f"| {name}, nonlinear, {args.n_modes} modes, gymnasium.make | {max(single):,.0f} | 1 | 1 |")
+        for key, r in rates.items():
+            if key == "single":
+                continue
+            med = statistics.median(x / s for x, s in zip(r, single))
+            what = f"vector env {key}" if "library" not in key else (f"vector env {key.split(',')[0]}, 8 maneuvers, "
+                                                                     "4 randomized structures")
+            print(f"| {name}, nonlinear, {args.n_modes} modes, {what} | {max(r):,.0f} | {max(r) / max(single):.1f} | {med:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
