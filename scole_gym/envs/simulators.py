@@ -322,7 +322,7 @@ class NonlinearBatch:
             ref = self.ref.select(s_idx, m)
 
             def u(tt, rows):
-                return ref(tt, rows) + (du if rows is None else du[rows])
+                return ref(tt, rows) + (du if rows is None else du[rows])[:, None, :]
 
         xn = self.integ.step(t, x, u, s_idx, None if self.bp is None else self.bp[m])
         if s_idx is None:
@@ -355,7 +355,8 @@ class _BatchedReference:
 
     def select(self, s_idx, m_idx):
         """The commands of copies on the structures ``s_idx`` (None: the first) and maneuvers ``m_idx``:
-        a callable ``(tt, rows) -> (len(rows), 5)`` (rows None: every copy)."""
+        a callable ``(tt, rows) -> (len(rows), 5)`` for times tt (len(rows),), ``(len(rows), k, 5)``
+        for tt (len(rows), k) (rows None: every copy)."""
         s = 0 if s_idx is None else s_idx
         P = {key: getattr(self, key)[s, m_idx] for key in ("Je", "gyro", "T", "alpha")}
         if self.lab:
@@ -363,27 +364,33 @@ class _BatchedReference:
         return lambda tt, rows: self._eval(tt, P if rows is None else {k: v[rows] for k, v in P.items()})
 
     def _eval(self, t, P):
-        T, alpha = P["T"], P["alpha"]
+        """u0 (B, 5), or (B, k, 5) for times t (B, k)."""
+        two = np.ndim(t) == 2
+        t = t if two else t[:, None]
+        col = lambda v: v[:, None]  # noqa: E731  (a copy's parameter against its times)
+        vec = lambda v: v[:, None, :]  # noqa: E731
+        T, alpha = col(P["T"]), col(P["alpha"])
         off = (t < 0.0) | (t >= T)
         first = t < T / 2
         td = np.where(off, 0.0, np.where(first, alpha * t, alpha * (T - t)))
         tdd = np.where(off, 0.0, np.where(first, alpha, -alpha))
-        out = np.zeros((len(t), 5))
-        out[:, :3] = tdd[:, None] * P["Je"] + (td * td)[:, None] * P["gyro"]
+        out = np.zeros(t.shape + (5,))
+        out[..., :3] = tdd[..., None] * vec(P["Je"]) + (td * td)[..., None] * vec(P["gyro"])
         if self.lab:  # the weight's moment about B at the nominal attitude
-            angle = P["angle"]
+            angle = col(P["angle"])
             th = np.where(t <= 0.0, 0.0, np.where(t < T / 2, 0.5 * alpha * t * t,
                                                   np.where(t < T, angle - 0.5 * alpha * (T - t) ** 2, angle)))
-            c, s_ = np.cos(th)[:, None], np.sin(th)[:, None]
+            c, s_ = np.cos(th)[..., None], np.sin(th)[..., None]
             g, e = self.g, P["axis"]
-            eg = (e[:, 0] * g[0] + e[:, 1] * g[1] + e[:, 2] * g[2])[:, None]
-            gxe = np.stack([g[1] * e[:, 2] - g[2] * e[:, 1], g[2] * e[:, 0] - g[0] * e[:, 2], g[0] * e[:, 1] - g[1] * e[:, 0]], 1)
-            gb = g * c + gxe * s_ + e * eg * (1 - c)
-            S0 = P["S0"]
-            out[:, 0] -= S0[:, 1] * gb[:, 2] - S0[:, 2] * gb[:, 1]
-            out[:, 1] -= S0[:, 2] * gb[:, 0] - S0[:, 0] * gb[:, 2]
-            out[:, 2] -= S0[:, 0] * gb[:, 1] - S0[:, 1] * gb[:, 0]
-        return out
+            eg = vec((e[:, 0] * g[0] + e[:, 1] * g[1] + e[:, 2] * g[2])[:, None])
+            gxe = vec(np.stack([g[1] * e[:, 2] - g[2] * e[:, 1], g[2] * e[:, 0] - g[0] * e[:, 2],
+                                g[0] * e[:, 1] - g[1] * e[:, 0]], 1))
+            gb = g * c + gxe * s_ + vec(e) * eg * (1 - c)
+            S0 = vec(P["S0"])
+            out[..., 0] -= S0[..., 1] * gb[..., 2] - S0[..., 2] * gb[..., 1]
+            out[..., 1] -= S0[..., 2] * gb[..., 0] - S0[..., 0] * gb[..., 2]
+            out[..., 2] -= S0[..., 0] * gb[..., 1] - S0[..., 1] * gb[..., 0]
+        return out if two else out[:, 0]
 
 
 def _cross(a, b):

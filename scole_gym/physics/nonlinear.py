@@ -652,9 +652,9 @@ class BatchedLawsonRK4:
     def step(self, t, x, u, s_idx=None, breakpoints=None):
         """Advance the states x (B, n_x) from the times t (B,) over ``dt``; returns the new states.
 
-        ``u``: (B, 5) held over the interval, or a callable ``u(tt, rows)`` -> (len(rows), 5), the
-        command of the copies ``rows`` (an index array, or None for every copy) at their times
-        ``tt``; ``s_idx`` (B,): each copy's structure (None: every copy on the first);
+        ``u``: (B, 5) held over the interval, or a callable ``u(tt, rows)`` -> (len(rows), k, 5),
+        the command of the copies ``rows`` (an index array or a slice; None: every copy) at their
+        times ``tt`` (len(rows), k) (all the stages of a piece in one call); ``s_idx`` (B,): each copy's structure (None: every copy on the first);
         ``breakpoints`` (B, n_b): each copy's breakpoints (times where its command jumps),
         padded with inf (None: none).
         """
@@ -662,12 +662,14 @@ class BatchedLawsonRK4:
         B = len(x)
         a = t
         b = t + self.dt
-        if callable(u):
-            ufun = u
-        else:
-            u = np.asarray(u, float)
-            ufun = lambda _t, rows: u if rows is None else u[rows]  # noqa: E731
+        ufun = u if callable(u) else None
+        held = None if ufun is not None else np.asarray(u, float)
         P, Z = x[:, :4].copy(), x[:, 4:].copy()
+
+        def pieces(rows, lo, hi):
+            hu = None if held is None else (held if rows is None else held[rows],) * 3
+            self._pieces(rows, lo, hi, P, Z, ufun, s_idx, hu)
+
         cut = None
         if breakpoints is not None:
             bp = np.asarray(breakpoints, float)
@@ -676,16 +678,16 @@ class BatchedLawsonRK4:
                 cut = np.flatnonzero(inside.any(axis=1))
         if cut is None:
             if B <= self.chunk:
-                self._pieces(None, a, b, P, Z, ufun, s_idx)
+                pieces(None, a, b)
             else:
                 for c0 in range(0, B, self.chunk):
                     rows = slice(c0, min(B, c0 + self.chunk))
-                    self._pieces(rows, a[rows], b[rows], P, Z, ufun, s_idx)
+                    pieces(rows, a[rows], b[rows])
         else:
             plain = np.setdiff1d(np.arange(B), cut)
             for c0 in range(0, plain.size, self.chunk):
                 rows = plain[c0 : c0 + self.chunk]
-                self._pieces(rows, a[rows], b[rows], P, Z, ufun, s_idx)
+                pieces(rows, a[rows], b[rows])
             # the other copies' pieces, in order: [a, bp_1, ..., b]
             cuts = {int(i): [a[i], *bp[i][inside[i]].tolist(), b[i]] for i in cut}
             for r in range(max(len(c) for c in cuts.values()) - 1):
@@ -695,16 +697,17 @@ class BatchedLawsonRK4:
                 key = np.round((hi - lo) / self.n_substeps, 15)
                 for h in np.unique(key):
                     sel = key == h
-                    self._pieces(rows[sel], lo[sel], hi[sel], P, Z, ufun, s_idx)
+                    pieces(rows[sel], lo[sel], hi[sel])
         out = np.empty_like(x)
         out[:, :4] = P
         out[:, 4:] = Z
         return out
 
-    def _pieces(self, rows, lo, hi, P, Z, ufun, s_idx):
+    def _pieces(self, rows, lo, hi, P, Z, ufun, s_idx, held=None):
         """``n_substeps`` substeps over [lo, hi] (per copy) of the copies ``rows`` (None: all; a
         slice or an index array) of P and Z (updated in place), their pieces of one length (one
-        set of exponentials)."""
+        set of exponentials); ``ufun`` the command's function, or None and ``held`` the held
+        commands (u, u, u) of these copies."""
         p, z = (P, Z) if rows is None else (P[rows], Z[rows])
         s = s_idx if (s_idx is None or rows is None) else s_idx[rows]
         groups = None
@@ -716,13 +719,19 @@ class BatchedLawsonRK4:
                 groups = s0
         ns = self.n_substeps
         h = ((hi - lo) / ns)[:, None]
-        eps = 1e-12 * np.maximum(1.0, np.abs(hi))
-
-        def command(tt):  # the command just inside the piece (its own side of a breakpoint)
-            return ufun(np.minimum(np.maximum(tt, lo + eps), hi - eps), rows)
-
+        # every stage's time of the piece's substeps, (copies, substep, [t, t + h/2, t + h]), and
+        # the command there in one call, evaluated just inside the piece (its own side of a breakpoint)
+        tj = lo[:, None] + np.arange(ns) * h
+        times = np.stack([tj, tj + 0.5 * h, tj + h], axis=2)
+        if ufun is None:
+            U = None
+        else:
+            eps = (1e-12 * np.maximum(1.0, np.abs(hi)))[:, None]
+            inside = np.minimum(np.maximum(times.reshape(len(lo), 3 * ns), (lo[:, None] + eps)), hi[:, None] - eps)
+            U = ufun(inside, rows).reshape(len(lo), ns, 3, 5)
         for j in range(ns):
-            p, z = self._substep(lo + j * h[:, 0], p, z, h, float(h[0, 0]), command, groups)
+            uj = held if U is None else (U[:, j, 0], U[:, j, 1], U[:, j, 2])
+            p, z = self._substep(times[:, j], p, z, h, float(h[0, 0]), uj, groups)
         if rows is None:
             P[...] = p
             Z[...] = z
@@ -730,9 +739,10 @@ class BatchedLawsonRK4:
             P[rows] = p
             Z[rows] = z
 
-    def _substep(self, t, p, z, h, h0, command, groups):
-        """:meth:`LawsonRK4._fast_substep` for a batch: t (B,), p (B, 4), z (B, m), h (B, 1) the
-        copies' substeps (of one length h0, which picks the exponentials)."""
+    def _substep(self, times, p, z, h, h0, commands, groups):
+        """:meth:`LawsonRK4._fast_substep` for a batch: ``times`` (B, 3) the stage times [t, t +
+        h/2, t + h], p (B, 4), z (B, m), h (B, 1) the copies' substeps (of one length h0, which
+        picks the exponentials), ``commands`` the inputs (B, 5) at the three times."""
         n_p = self._n_p
         m = z.shape[1]
         if groups is None or isinstance(groups, int):
@@ -763,14 +773,14 @@ class BatchedLawsonRK4:
 
             EzT, EkT, EhwT, LwT = 0, 1, 2, None
         h2, h6 = 0.5 * h, h / 6
-        t2, t4 = t + 0.5 * h[:, 0], t + h[:, 0]
+        t, t2, t4 = times[:, 0], times[:, 1], times[:, 2]
+        u1, u2, u4 = commands
         y = mul(z, EzT)
         Ez, Efz = y[:, :m], y[:, m : 2 * m]
-        d1, f = parts(t, p, z, command(t))
+        d1, f = parts(t, p, z, u1)
         k1 = f - y[:, 2 * m :]
         e1 = mul(k1, EkT)  # [E_h k1, E_f k1]
         z2 = Ez + h2 * e1[:, :m]
-        u2 = command(t2)
         d2, f = parts(t2, p + h2 * d1, z2, u2)
         k2 = f - mul(z2, LwT)
         z3 = Ez.copy()
@@ -778,7 +788,7 @@ class BatchedLawsonRK4:
         d3, f = parts(t2, p + h2 * d2, z3, u2)
         k3 = f - mul(z3, LwT)
         z4 = Efz + mul(h * k3, EhwT)
-        d4, f = parts(t4, p + h * d3, z4, command(t4))
+        d4, f = parts(t4, p + h * d3, z4, u4)
         k4 = f - mul(z4, LwT)
         acc = e1[:, m:] + mul(2.0 * (k2 + k3), EhwT)
         acc[:, n_p:] += k4

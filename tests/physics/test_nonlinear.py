@@ -242,9 +242,9 @@ def test_batched_lawson_equals_the_single_integrator_per_copy():
     for i, m in enumerate(m_idx):
         bp[i, : len(mans[m].breakpoints)] = mans[m].breakpoints
 
-    def u(tt, rows):
+    def u(tt, rows):  # tt (copies, k) -> (copies, k, 5)
         idx = np.arange(B)[rows] if rows is not None else np.arange(B)
-        return np.array([u0[s_idx[i]][m_idx[i]](float(ti)) + du[i] for i, ti in zip(idx, tt)])
+        return np.array([[u0[s_idx[i]][m_idx[i]](float(tk)) + du[i] for tk in ti] for i, ti in zip(idx, tt)])
 
     batch = BatchedLawsonRK4([integs[0][0], integs[1][0]])
     xb, xs = x.copy(), x.copy()
