@@ -648,6 +648,28 @@ class BatchedLawsonRK4:
             if (other.dt, other.n_substeps, other._n_p) != (self.dt, self.n_substeps, self._n_p):
                 raise ValueError("the structures' integrators differ in dt, substeps or state layout")
         self.dyns = [ig.dyn for ig in self.integs]
+        self._exps_cache = [{} for _ in self.integs]
+
+    #: the most substep lengths whose exponentials are kept per structure (a library's pieces
+    #: cut at its maneuvers' breakpoints have a few lengths each)
+    max_cached_lengths = 512
+
+    def __getstate__(self):  # a copy makes its exponentials again, on first use
+        state = self.__dict__.copy()
+        state["_exps_cache"] = [{} for _ in self.integs]
+        return state
+
+    def _exps(self, s, h):
+        """Structure s's :meth:`LawsonRK4._fast_exps` for substeps of h (the same matrices),
+        kept here for every maneuver's piece lengths."""
+        cache = self._exps_cache[s]
+        key = round(h, 15)
+        out = cache.get(key)
+        if out is None:
+            if len(cache) >= self.max_cached_lengths:
+                cache.clear()
+            out = cache[key] = self.integs[s]._fast_exps(h)
+        return out
 
     def step(self, t, x, u, s_idx=None, breakpoints=None):
         """Advance the states x (B, n_x) from the times t (B,) over ``dt``; returns the new states.
@@ -747,13 +769,13 @@ class BatchedLawsonRK4:
         m = z.shape[1]
         if groups is None or isinstance(groups, int):
             k = 0 if groups is None else groups
-            EzT, EkT, EhwT = self.integs[k]._fast_exps(h0)
+            EzT, EkT, EhwT = self._exps(k, h0)
             LwT = self.integs[k]._LwT
             dyn = self.dyns[k]
             mul = lambda A, which: A @ which  # noqa: E731
             parts = dyn.batch_parts
         else:
-            mats = [(self.integs[s]._fast_exps(h0), self.integs[s]._LwT) for s, _ in groups]
+            mats = [(self._exps(s, h0), self.integs[s]._LwT) for s, _ in groups]
 
             def mul(A, which):
                 out = None
