@@ -630,8 +630,8 @@ class BatchedLawsonRK4:
     structure on its copies).  A copy's interval is cut at its own command's breakpoints as
     :meth:`LawsonRK4.step` cuts it: each piece takes ``n_substeps`` equal substeps, and the
     command is evaluated just inside the piece.  The copies with no breakpoint in their
-    interval (nearly all) step together; the pieces of the others step in groups of equal
-    length, each group one batched call.  Every copy gets the substeps, stage times and
+    interval (nearly all) step together, a structure at a time, in chunks of :attr:`chunk`;
+    the pieces of the others step in groups of equal length, each group one batched call.  Every copy gets the substeps, stage times and
     exponentials its own :meth:`LawsonRK4.step` would use: it agrees with that to rounding.
     """
 
@@ -698,18 +698,22 @@ class BatchedLawsonRK4:
             inside = (bp > a[:, None] + 1e-12) & (bp < b[:, None] - 1e-12)
             if inside.any():
                 cut = np.flatnonzero(inside.any(axis=1))
-        if cut is None:
+        mixed = s_idx is not None and len(self.integs) > 1 and not bool((s_idx == s_idx[0]).all())
+        if cut is None and not mixed:
             if B <= self.chunk:
                 pieces(None, a, b)
             else:
                 for c0 in range(0, B, self.chunk):
                     rows = slice(c0, min(B, c0 + self.chunk))
                     pieces(rows, a[rows], b[rows])
-        else:
-            plain = np.setdiff1d(np.arange(B), cut)
-            for c0 in range(0, plain.size, self.chunk):
-                rows = plain[c0 : c0 + self.chunk]
-                pieces(rows, a[rows], b[rows])
+        else:  # the copies with no breakpoint inside, a structure at a time
+            plain = np.arange(B) if cut is None else np.setdiff1d(np.arange(B), cut)
+            sets = [plain] if not mixed else [plain[s_idx[plain] == j] for j in range(len(self.integs))]
+            for rows_s in sets:
+                for c0 in range(0, rows_s.size, self.chunk):
+                    rows = rows_s[c0 : c0 + self.chunk]
+                    pieces(rows, a[rows], b[rows])
+        if cut is not None:
             # the other copies' pieces, in order: [a, bp_1, ..., b]
             cuts = {int(i): [a[i], *bp[i][inside[i]].tolist(), b[i]] for i in cut}
             for r in range(max(len(c) for c in cuts.values()) - 1):
