@@ -10,7 +10,9 @@ interleaved rounds (single, then each batch size; ``--rounds`` times) so that a 
 shared machine hits them alike.  Each figure is the best round's environment steps per second
 (all copies together); the speed-up is given for the best rounds and as the median over rounds
 of the per-round ratio.  ``--library`` adds a case of the batch on a maneuver library with
-randomized structures (each copy its own maneuver of 8 and its own structure of 4).  A benchmark
+randomized structures (each copy its own maneuver of 8 and its own structure of 4).
+``--profile N``: instead, where the batch's time goes: cProfile over 50 steps of N copies of each
+env (the functions by their own time, and the integrator's share of a step).  A benchmark
 script, not a test (its figures: ``docs/performance.md``).
 """
 
@@ -62,6 +64,38 @@ def _batched(env_id, n, **kw):
     return run
 
 
+def profile(env_id, n, n_modes, steps=50):
+    """Print where a step of ``n`` copies goes (cProfile, the functions by their own time)."""
+    import cProfile
+    import pstats
+
+    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", dynamics="nonlinear", n_modes=n_modes)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(3):
+        env.step(a)
+    nb = env.task._nl_batch
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(a)
+    whole = time.perf_counter() - t0
+    x, k = env.task.sim.x.copy(), env.task.sim.k.copy()
+    du = np.zeros((n, 5))
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        nb.step(du)
+        env.task.sim.x[...], env.task.sim.k[...] = x, k
+    integ = time.perf_counter() - t0
+    print(f"{env_id}, {n} copies: {whole / steps * 1e3:.2f} ms per step, of which the integrator "
+          f"{integ / steps * 1e3:.2f} ms ({integ / whole:.0%})")
+    pr = cProfile.Profile()
+    pr.enable()
+    for _ in range(steps):
+        env.step(a)
+    pr.disable()
+    pstats.Stats(pr).sort_stats("tottime").print_stats(12)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=7)
@@ -71,7 +105,12 @@ def main():
     ap.add_argument("--n-modes", type=int, default=10)
     ap.add_argument("--library", action="store_true", help="add the batch on a maneuver library and randomized structures")
     ap.add_argument("--ids", nargs="+", default=list(IDS))
+    ap.add_argument("--profile", type=int, default=0, metavar="N", help="profile a batch of N copies instead")
     args = ap.parse_args()
+    if args.profile:
+        for env_id in args.ids:
+            profile(env_id, args.profile, args.n_modes)
+        return
     print("| environment | steps/s (best round) | / single env (best) | / single env (median round) |")
     print("|---|---:|---:|---:|")
     for env_id in args.ids:

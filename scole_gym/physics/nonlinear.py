@@ -75,6 +75,8 @@ del _r, _i, _a, _c
 
 
 _ORBIT_COLS = np.array([0, 3, 6, 2, 5, 8])  # C[:, 0] and C[:, 2] of the row-major C
+_UPPER3 = np.array([0, 1, 2, 4, 5, 8])  # the upper triangle of a row-major 3 x 3
+_SYM9 = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the row-major 3 x 3 of its upper triangle
 _SYM6_I = np.array([0, 0, 0, 1, 1, 2, 3, 3, 3, 4, 4, 5])
 _SYM6_J = np.array([0, 1, 2, 1, 2, 2, 3, 4, 5, 4, 5, 5])
 
@@ -1038,7 +1040,13 @@ class OrbitDynamics(NonlinearDynamics):
         n = self.n
         B = len(z)
         q, om, qd = z[:, :n], z[:, n : n + 3], z[:, n + 3 :]
-        a, Y, Jc = self._batch_inertia(q)
+        a = np.empty((B, n + 1))
+        a[:, 0] = 1.0
+        a[:, 1:] = q
+        GmT, K = self._batch_mass_fit()
+        Y = a @ GmT  # [Jc (6), S (6) constant + linear, Hr (3 n), their quadratic parts (12, n) @ q]
+        JS = Y[:, :12] + (Y[:, K:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0]
+        Jc = JS[:, _SYM9].reshape(B, 3, 3)
         s = np.empty((B, self._fs.size))
         s[:, 0] = 1.0
         if self.gravity_gradient:
@@ -1063,15 +1071,38 @@ class OrbitDynamics(NonlinearDynamics):
         s[:, i + 8 : i + 8 + n] = qd
         s[:, i + 8 + n :] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
         f = self._batch_f(s, a)
-        # M = [[Jc, Hr], [Hr', Mr]] with Mr constant: its Schur complement, a 3 x 3 solve
+        # M = [[Jc, Hr], [Hr', Mr]] with Mr constant: its Schur complement S = Jc - Hr Mr^-1 Hr'
+        # (fitted, quadratic in q), a 3 x 3 solve
         Mi = self._modal_inverse()
-        Hr = Y[:, 9 : self._fK].reshape(B, 3, n)
-        G = (Hr.reshape(B * 3, n) @ Mi).reshape(B, 3, n)  # Hr Mr^-1
-        y2 = f[:, 3:] @ Mi
+        Hr = Y[:, 12:K].reshape(B, 3, n)
+        f2 = f[:, 3:]
         w = np.empty((B, 3 + n))
-        w[:, :3] = _solve3(Jc - G @ np.swapaxes(Hr, 1, 2), f[:, :3] - np.einsum("bin,bn->bi", Hr, y2))
-        w[:, 3:] = y2 - np.einsum("bin,bi->bn", G, w[:, :3])
+        w[:, :3] = _solve3(JS[:, 6 + _SYM9].reshape(B, 3, 3), f[:, :3] - np.einsum("bin,bn->bi", Hr, f2 @ Mi))
+        w[:, 3:] = (f2 - np.einsum("bin,bi->bn", Hr, w[:, :3])) @ Mi
         return self._batch_qdot(p, om), w
+
+    def _batch_mass_fit(self):
+        """(G' (n + 1, 12 + 3 n + 12 n), 12 + 3 n): the upper triangles of Jc and of the Schur
+        complement Jc - Hr Mr^-1 Hr', and Hr, fitted in q as the fast path fits its mass matrix
+        (:meth:`_fit_mass`): ``[1, q] @ G'`` gives their constant and linear parts and the
+        coefficients (12, n) of the quadratic ones (made once, on first use)."""
+        fit = self.__dict__.get("_batch_M")
+        if fit is None:
+            n, Mi = self.n, self._modal_inverse()
+
+            def fun(Q):
+                zb = np.zeros((len(Q), 3))
+                _, Jc, Hr = self._fast_reference(Q, zb, np.zeros_like(Q), np.zeros((len(Q), 5)), zb)
+                S = Jc - Hr @ Mi @ np.swapaxes(Hr, 1, 2)
+                return np.concatenate([Jc.reshape(-1, 9)[:, _UPPER3], S.reshape(-1, 9)[:, _UPPER3], Hr.reshape(-1, 3 * n)], 1)
+
+            c0, lin, quad = self._fit_in_q(fun, n)
+            K = len(c0)
+            Gq = np.zeros((12, n, n + 1))
+            Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
+            G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
+            fit = self._batch_M = (np.ascontiguousarray(G.T), K)
+        return fit
 
     def energy(self, x):
         """Total mechanical energy (kinetic about the c.m. + strain), gravity gradient excluded (J)."""
