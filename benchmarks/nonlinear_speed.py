@@ -75,19 +75,22 @@ def profile(env_id, n, n_modes, steps=50):
     for _ in range(3):
         env.step(a)
     nb = env.task._nl_batch
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step(a)
-    whole = time.perf_counter() - t0
-    x, k = env.task.sim.x.copy(), env.task.sim.k.copy()
+    sim = env.task.sim
     du = np.zeros((n, 5))
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        nb.step(du)
-        env.task.sim.x[...], env.task.sim.k[...] = x, k
-    integ = time.perf_counter() - t0
-    print(f"{env_id}, {n} copies: {whole / steps * 1e3:.2f} ms per step, of which the integrator "
-          f"{integ / steps * 1e3:.2f} ms ({integ / whole:.0%})")
+    whole = integ = np.inf
+    for _ in range(5):  # alternating rounds, the best of each: the step, and the integrator alone
+        t0 = time.perf_counter()
+        for _ in range(steps // 5):
+            env.step(a)
+        whole = min(whole, (time.perf_counter() - t0) / (steps // 5))
+        x, k = sim.x.copy(), sim.k.copy()
+        t0 = time.perf_counter()
+        for _ in range(steps // 5):
+            nb.step(du)
+        integ = min(integ, (time.perf_counter() - t0) / (steps // 5))
+        sim.x[...], sim.k[...] = x, k
+    print(f"{env_id}, {n} copies: {whole * 1e3:.2f} ms per step, of which the integrator "
+          f"{integ * 1e3:.2f} ms ({integ / whole:.0%})")
     pr = cProfile.Profile()
     pr.enable()
     for _ in range(steps):
