@@ -1384,7 +1384,13 @@ class LabDynamics(NonlinearDynamics):
         n, n_c, n_p = self.n, self.n_c, self.n_p
         B = len(z)
         q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
-        a, Y, J = self._batch_inertia(q)
+        a = np.empty((B, n + 1))
+        a[:, 0] = 1.0
+        a[:, 1:] = q
+        GmT, KY = self._batch_mass_fit()
+        Y = a @ GmT  # [J (6), Sa (6), E (9), H Mqq^-1 (3 n), the quadratic parts of J and Sa (12, n) @ q]
+        JS = Y[:, :12] + (Y[:, KY:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0]
+        J = JS[:, _SYM9].reshape(B, 3, 3)
         C = self._batch_dcm(p).reshape(B, 3, 3)
         s = np.empty((B, self._fs.size))
         s[:, 0] = 1.0
@@ -1407,20 +1413,12 @@ class LabDynamics(NonlinearDynamics):
         # acceleration, 3), the modal and cable accelerations are eliminated, leaving (a, psi)
         r2 = f[:, 6 : 6 + n]
         r3 = f[:, 6 + n :] + ((Ct @ f[:, :3, None])[:, :, 0] @ self.cable_tip)  # f_c = Psi' g3 + f_cl
-        S = Y[:, 9 + 3 * n : self._fK]
-        H = Y[:, 9 : 9 + 3 * n].reshape(B, 3, n)
-        HM = (H.reshape(B * 3, n) @ K["Mi"]).reshape(B, 3, n)  # H Mqq^-1
+        E = Y[:, 12:21].reshape(B, 3, 3)  # skew(S) - H Mqq^-1 P'
+        HM = Y[:, 21:KY].reshape(B, 3, n)  # H Mqq^-1
         y2 = r2 @ K["Mi"]
         Py2 = y2 @ self.P.T
-        E = (HM.reshape(B * 3, n) @ -self.P.T).reshape(B, 3, 3)
-        E[:, 0, 1] -= S[:, 2]
-        E[:, 0, 2] += S[:, 1]
-        E[:, 1, 0] += S[:, 2]
-        E[:, 1, 2] -= S[:, 0]
-        E[:, 2, 0] -= S[:, 1]
-        E[:, 2, 1] += S[:, 0]  # skew(S) - H Mqq^-1 P'
         Qc = C @ K["Q"] @ Ct  # C T Mc^-1 T' C'
-        alpha = f[:, 3:6] - np.einsum("bin,bn->bi", H, y2)
+        alpha = f[:, 3:6] - np.einsum("bin,bn->bi", HM, r2)
         beta = (C @ (r3 @ K["TMcT"])[:, :, None])[:, :, 0] - (Qc @ Py2[:, :, None])[:, :, 0]
         Nadj, Ndet = _adjugate3(_EYE3 - Qc @ K["W"])  # N = I - Qc W
         Ninv = Nadj / Ndet[:, None, None]
@@ -1429,13 +1427,41 @@ class LabDynamics(NonlinearDynamics):
         Nb = (Ninv @ beta[:, :, None])[:, :, 0]
         w = np.empty((B, 3 + n_p))
         acc = w[:, :3]
-        acc[...] = _solve3(J - HM @ np.swapaxes(H, 1, 2) - E @ X @ Et, alpha - (E @ Nb[:, :, None])[:, :, 0])
+        acc[...] = _solve3(JS[:, 6 + _SYM9].reshape(B, 3, 3) - E @ X @ Et, alpha - (E @ Nb[:, :, None])[:, :, 0])
         Eta = (Et @ acc[:, :, None])[:, :, 0]
         psi = Nb - (X @ Eta[:, :, None])[:, :, 0]
         w[:, 3 : 3 + n] = y2 - np.einsum("bin,bi->bn", HM, acc) - psi @ K["MiPT"].T
         v3 = Eta - psi @ K["W"] + Py2
         w[:, 3 + n :] = (r3 - (Ct @ v3[:, :, None])[:, :, 0] @ self.cable_tip) @ K["Mci"]
         return self._batch_qdot(p, om), w
+
+    def _batch_mass_fit(self):
+        """(G' (n + 1, 21 + 3 n + 12 n), 21 + 3 n): the upper triangles of J and of the Schur
+        complement Sa = J - H Mqq^-1 H', E = skew(S) - H Mqq^-1 P' and H Mqq^-1, fitted in q
+        as the fast path fits its mass matrix (:meth:`_fit_mass`): ``[1, q] @ G'`` gives their
+        constant and linear parts and the coefficients (12, n) of the quadratic parts of J and
+        Sa (made once, on first use)."""
+        fit = self.__dict__.get("_batch_M")
+        if fit is None:
+            n, n_c, Mi = self.n, self.n_c, self._modal_inverse()
+
+            def fun(Q):
+                B = len(Q)
+                z = lambda k: np.zeros((B, k))  # noqa: E731
+                _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
+                HM = H @ Mi
+                Sa = J - HM @ np.swapaxes(H, 1, 2)
+                E = skew(S) - HM @ self.P.T
+                return np.concatenate([J.reshape(-1, 9)[:, _UPPER3], Sa.reshape(-1, 9)[:, _UPPER3], E.reshape(-1, 9),
+                                       HM.reshape(-1, 3 * n)], 1)
+
+            c0, lin, quad = self._fit_in_q(fun, n)
+            K = len(c0)
+            Gq = np.zeros((12, n, n + 1))
+            Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
+            G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
+            fit = self._batch_M = (np.ascontiguousarray(G.T), K)
+        return fit
 
     def _batch_cable_constants(self):
         """The constant matrices of :meth:`batch_parts`'s elimination (made once, on first use)."""
