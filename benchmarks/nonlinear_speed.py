@@ -137,7 +137,8 @@ def main():
             med = statistics.median(x / s for x, s in zip(r, single))
             what = f"vector env {key}" if "library" not in key else (f"vector env {key.split(',')[0]}, 8 maneuvers, "
                                                                      "4 randomized structures")
-            print(f"| {name}, nonlinear, {args.n_modes} modes, {what} | {max(r):,.0f} | {max(r) / max(single):.1f} | {med:.1f} |")
+            rate = max(r)
+            print(f"| {name}, nonlinear, {args.n_modes} modes, {what} | {rate:,.0f} | {rate / max(single):.1f} | {med:.1f} |")
 
 
 if __name__ == "__main__":

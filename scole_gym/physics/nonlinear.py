@@ -333,21 +333,39 @@ class NonlinearDynamics(RebindsViews):
         path's fitted equations (:meth:`_fast_parts`) over a leading batch axis.
 
         ``t`` (B,) the times (s), ``p`` (B, 4) the quaternions, ``z`` (B, 2 n_p + 3) the rest of
-        each state (``x[:, 4:]``), ``u`` (B, 5) the inputs; the mass matrix is solved through the
-        Schur complement of its constant modal block.  Equal to :meth:`rhs` to rounding (a test
-        compares them); what :class:`BatchedLawsonRK4` evaluates at its stages.
+        each state (``x[:, 4:]``), ``u`` (B, 5) the inputs.  The mass matrix is solved by
+        eliminating the modal accelerations (its modal block is constant) and, in the laboratory,
+        the cable's, with the Schur complements fitted in q beside the inertia
+        (:meth:`_batch_mass`): a 3 x 3 solve per state.  Equal to :meth:`rhs` to rounding (a
+        test compares them); what :class:`BatchedLawsonRK4` evaluates at its stages.
         """
         raise NotImplementedError
 
-    def _batch_inertia(self, q):
-        """(a = [1, q] (B, n + 1), Y = a @ fGm' (B, K + 9 n), the rotational inertia (B, 3, 3))."""
+    def _batch_mass(self, q):
+        """(a = [1, q] (B, n + 1), Y = a @ G' (B, K + 12 n), the first 12 outputs (B, 12), K) of
+        :meth:`_batch_mass_terms` fitted in q as the fast path fits its mass matrix
+        (:meth:`_fit_mass`): Y holds the K outputs' constant and linear parts and the
+        coefficients (12, n) of the first 12's quadratic parts (the fit made once, on first use)."""
         B, n = q.shape
+        fit = self.__dict__.get("_batch_M")
+        if fit is None:
+            c0, lin, quad = self._fit_in_q(self._batch_mass_terms, n)
+            Gq = np.zeros((12, n, n + 1))
+            Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
+            G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
+            fit = self._batch_M = (np.ascontiguousarray(G.T), len(c0))
+        GmT, K = fit
         a = np.empty((B, n + 1))
         a[:, 0] = 1.0
         a[:, 1:] = q
-        Y = a @ self._fGm.T
-        J = Y[:, :9] + (Y[:, self._fK :].reshape(B, 9, n) @ q[:, :, None])[:, :, 0]
-        return a, Y, J.reshape(B, 3, 3)
+        Y = a @ GmT
+        return a, Y, Y[:, :12] + (Y[:, K:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0], K
+
+    def _batch_mass_terms(self, Q):
+        """The mass matrix's terms :meth:`batch_parts` reads, (B, K) at modal coordinates Q (B,
+        n): the upper triangles of the rotational inertia and of its Schur complement (the
+        first 12, quadratic in q), then terms linear in q."""
+        raise NotImplementedError
 
     def _batch_f(self, s, a):
         """f (B, R) from the feature vectors s (B, n_s + 3) and a = [1, q] (B, n + 1): :meth:`_fast_f` batched.
@@ -633,8 +651,9 @@ class BatchedLawsonRK4:
     :meth:`LawsonRK4.step` cuts it: each piece takes ``n_substeps`` equal substeps, and the
     command is evaluated just inside the piece.  The copies with no breakpoint in their
     interval (nearly all) step together, a structure at a time, in chunks of :attr:`chunk`;
-    the pieces of the others step in groups of equal length, each group one batched call.  Every copy gets the substeps, stage times and
-    exponentials its own :meth:`LawsonRK4.step` would use: it agrees with that to rounding.
+    the pieces of the others step in groups of equal length, each group one batched call.
+    Every copy gets the substeps, stage times and exponentials its own :meth:`LawsonRK4.step`
+    would use: it agrees with that to rounding.
     """
 
     #: the most copies stepped in one go: a larger batch steps in pieces of this many, whose
@@ -678,7 +697,8 @@ class BatchedLawsonRK4:
 
         ``u``: (B, 5) held over the interval, or a callable ``u(tt, rows)`` -> (len(rows), k, 5),
         the command of the copies ``rows`` (an index array or a slice; None: every copy) at their
-        times ``tt`` (len(rows), k) (all the stages of a piece in one call); ``s_idx`` (B,): each copy's structure (None: every copy on the first);
+        times ``tt`` (len(rows), k) (all the stages of a piece in one call); ``s_idx`` (B,): each
+        copy's structure (None: every copy on the first);
         ``breakpoints`` (B, n_b): each copy's breakpoints (times where its command jumps),
         padded with inf (None: none).
         """
@@ -1040,12 +1060,7 @@ class OrbitDynamics(NonlinearDynamics):
         n = self.n
         B = len(z)
         q, om, qd = z[:, :n], z[:, n : n + 3], z[:, n + 3 :]
-        a = np.empty((B, n + 1))
-        a[:, 0] = 1.0
-        a[:, 1:] = q
-        GmT, K = self._batch_mass_fit()
-        Y = a @ GmT  # [Jc (6), S (6) constant + linear, Hr (3 n), their quadratic parts (12, n) @ q]
-        JS = Y[:, :12] + (Y[:, K:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0]
+        a, Y, JS, K = self._batch_mass(q)  # JS = [Jc, S] (upper triangles), Y[:, 12:K] = Hr
         Jc = JS[:, _SYM9].reshape(B, 3, 3)
         s = np.empty((B, self._fs.size))
         s[:, 0] = 1.0
@@ -1081,28 +1096,12 @@ class OrbitDynamics(NonlinearDynamics):
         w[:, 3:] = (f2 - np.einsum("bin,bi->bn", Hr, w[:, :3])) @ Mi
         return self._batch_qdot(p, om), w
 
-    def _batch_mass_fit(self):
-        """(G' (n + 1, 12 + 3 n + 12 n), 12 + 3 n): the upper triangles of Jc and of the Schur
-        complement Jc - Hr Mr^-1 Hr', and Hr, fitted in q as the fast path fits its mass matrix
-        (:meth:`_fit_mass`): ``[1, q] @ G'`` gives their constant and linear parts and the
-        coefficients (12, n) of the quadratic ones (made once, on first use)."""
-        fit = self.__dict__.get("_batch_M")
-        if fit is None:
-            n, Mi = self.n, self._modal_inverse()
-
-            def fun(Q):
-                zb = np.zeros((len(Q), 3))
-                _, Jc, Hr = self._fast_reference(Q, zb, np.zeros_like(Q), np.zeros((len(Q), 5)), zb)
-                S = Jc - Hr @ Mi @ np.swapaxes(Hr, 1, 2)
-                return np.concatenate([Jc.reshape(-1, 9)[:, _UPPER3], S.reshape(-1, 9)[:, _UPPER3], Hr.reshape(-1, 3 * n)], 1)
-
-            c0, lin, quad = self._fit_in_q(fun, n)
-            K = len(c0)
-            Gq = np.zeros((12, n, n + 1))
-            Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
-            G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
-            fit = self._batch_M = (np.ascontiguousarray(G.T), K)
-        return fit
+    def _batch_mass_terms(self, Q):
+        """[Jc, S = Jc - Hr Mr^-1 Hr' (upper triangles), Hr] (see :meth:`NonlinearDynamics._batch_mass_terms`)."""
+        zb = np.zeros((len(Q), 3))
+        _, Jc, Hr = self._fast_reference(Q, zb, np.zeros_like(Q), np.zeros((len(Q), 5)), zb)
+        S = Jc - Hr @ self._modal_inverse() @ np.swapaxes(Hr, 1, 2)
+        return np.concatenate([Jc.reshape(-1, 9)[:, _UPPER3], S.reshape(-1, 9)[:, _UPPER3], Hr.reshape(-1, 3 * self.n)], 1)
 
     def energy(self, x):
         """Total mechanical energy (kinetic about the c.m. + strain), gravity gradient excluded (J)."""
@@ -1384,12 +1383,7 @@ class LabDynamics(NonlinearDynamics):
         n, n_c, n_p = self.n, self.n_c, self.n_p
         B = len(z)
         q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
-        a = np.empty((B, n + 1))
-        a[:, 0] = 1.0
-        a[:, 1:] = q
-        GmT, KY = self._batch_mass_fit()
-        Y = a @ GmT  # [J (6), Sa (6), E (9), H Mqq^-1 (3 n), the quadratic parts of J and Sa (12, n) @ q]
-        JS = Y[:, :12] + (Y[:, KY:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0]
+        a, Y, JS, KY = self._batch_mass(q)  # JS = [J, Sa] (upper triangles), Y[:, 12:KY] = [E, H Mqq^-1]
         J = JS[:, _SYM9].reshape(B, 3, 3)
         C = self._batch_dcm(p).reshape(B, 3, 3)
         s = np.empty((B, self._fs.size))
@@ -1435,33 +1429,17 @@ class LabDynamics(NonlinearDynamics):
         w[:, 3 + n :] = (r3 - (Ct @ v3[:, :, None])[:, :, 0] @ self.cable_tip) @ K["Mci"]
         return self._batch_qdot(p, om), w
 
-    def _batch_mass_fit(self):
-        """(G' (n + 1, 21 + 3 n + 12 n), 21 + 3 n): the upper triangles of J and of the Schur
-        complement Sa = J - H Mqq^-1 H', E = skew(S) - H Mqq^-1 P' and H Mqq^-1, fitted in q
-        as the fast path fits its mass matrix (:meth:`_fit_mass`): ``[1, q] @ G'`` gives their
-        constant and linear parts and the coefficients (12, n) of the quadratic parts of J and
-        Sa (made once, on first use)."""
-        fit = self.__dict__.get("_batch_M")
-        if fit is None:
-            n, n_c, Mi = self.n, self.n_c, self._modal_inverse()
-
-            def fun(Q):
-                B = len(Q)
-                z = lambda k: np.zeros((B, k))  # noqa: E731
-                _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
-                HM = H @ Mi
-                Sa = J - HM @ np.swapaxes(H, 1, 2)
-                E = skew(S) - HM @ self.P.T
-                return np.concatenate([J.reshape(-1, 9)[:, _UPPER3], Sa.reshape(-1, 9)[:, _UPPER3], E.reshape(-1, 9),
-                                       HM.reshape(-1, 3 * n)], 1)
-
-            c0, lin, quad = self._fit_in_q(fun, n)
-            K = len(c0)
-            Gq = np.zeros((12, n, n + 1))
-            Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
-            G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
-            fit = self._batch_M = (np.ascontiguousarray(G.T), K)
-        return fit
+    def _batch_mass_terms(self, Q):
+        """[J, Sa = J - H Mqq^-1 H' (upper triangles), E = skew(S) - H Mqq^-1 P', H Mqq^-1] (see
+        :meth:`NonlinearDynamics._batch_mass_terms`)."""
+        B, n, n_c = len(Q), self.n, self.n_c
+        z = lambda k: np.zeros((B, k))  # noqa: E731
+        _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
+        HM = H @ self._modal_inverse()
+        Sa = J - HM @ np.swapaxes(H, 1, 2)
+        E = skew(S) - HM @ self.P.T
+        return np.concatenate([J.reshape(-1, 9)[:, _UPPER3], Sa.reshape(-1, 9)[:, _UPPER3], E.reshape(-1, 9),
+                               HM.reshape(-1, 3 * n)], 1)
 
     def _batch_cable_constants(self):
         """The constant matrices of :meth:`batch_parts`'s elimination (made once, on first use)."""
@@ -1472,8 +1450,8 @@ class LabDynamics(NonlinearDynamics):
             Mci = 0.5 * (Mci + Mci.T)
             T = self.cable_tip
             K = self._batch_K = {
-                "Mi": Mi, "Mci": Mci, "W": self.P @ Mi @ self.P.T, "Q": T @ Mci @ T.T, "TMcT": np.ascontiguousarray((T @ Mci).T),
-                "MiPT": Mi @ self.P.T,
+                "Mi": Mi, "Mci": Mci, "W": self.P @ Mi @ self.P.T, "Q": T @ Mci @ T.T,
+                "TMcT": np.ascontiguousarray((T @ Mci).T), "MiPT": Mi @ self.P.T,
             }
         return K
 
