@@ -1,25 +1,30 @@
 """Throughput of the nonlinear dynamics: the single env against the batched env (every copy in
 one vectorized Lawson-RK4 call), measured in the same run.
 
-    OMP_NUM_THREADS=1 python benchmarks/nonlinear_speed.py [--rounds 7] [--num-envs 256 1024]
+    OMP_NUM_THREADS=1 python benchmarks/nonlinear_speed.py [--rounds 9] [--num-envs 256 1024] [--library]
 
 For each env id (OrbitSlew-v0, LabSlew-v0; ``dynamics="nonlinear"``, 10 modes): the single env
 through ``gymnasium.make`` (its default wrappers) and the vector env through ``gymnasium.make_vec(...,
-vectorization_mode="vector_entry_point")`` at each ``--num-envs``, a zero action, timed in
-interleaved rounds (single, then each batch size; ``--rounds`` times) so that a disturbance of a
-shared machine hits them alike.  Each figure is the best round's environment steps per second
-(all copies together); the speed-up is given for the best rounds and as the median over rounds
-of the per-round ratio.  ``--library`` adds a case of the batch on a maneuver library with
-randomized structures (each copy its own maneuver of 8 and its own structure of 4).
-``--profile N``: instead, where the batch's time goes: cProfile over 50 steps of N copies of each
-env (the functions by their own time, and the integrator's share of a step).  A benchmark
-script, not a test (its figures: ``docs/performance.md``).
+vectorization_mode="vector_entry_point")`` at each ``--num-envs``, a zero action.  Each case runs
+in a worker process of its own (one thread; so that no case's arrays sit in the cache of
+another's), and the driver asks the workers for one round in turn (``--rounds`` times), so that
+a disturbance of a shared machine hits them alike; one case runs at a time.  Each figure is the
+best round's environment steps per second (all copies together); the speed-up is given for the
+best rounds and as the median over rounds of the per-round ratio.  ``--library`` adds a case of
+the batch on a maneuver library with randomized structures (each copy its own maneuver of 8
+and its own structure of 4).  ``--profile N``: instead, where the batch's time goes: cProfile
+over 50 steps of N copies of each env (the functions by their own time, and the integrator's
+share of a step).  A benchmark script, not a test (its figures: ``docs/performance.md``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -32,36 +37,47 @@ LIBRARY = {"maneuver": {"axis": "random", "angle_deg": [5, 30], "n": 8, "seed": 
            "randomize": {"initial": 1.0, "stiffness": 0.05, "mass": 0.05, "n_variants": 4}}
 
 
-def _single(env_id, **kw):
+WORKER = r"""
+import json, sys, time
+import gymnasium as gym
+import numpy as np
+import scole_gym  # noqa: F401
+env_id, n, kw = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
+if n == 0:  # the single env
     env = gym.make(env_id, dynamics="nonlinear", **kw)
-    env.reset(seed=0)
     a = np.zeros(env.action_space.shape, env.action_space.dtype)
-
-    def run(steps):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            _, _, te, tr, _ = env.step(a)
-            if te or tr:
-                env.reset()
-        return steps / (time.perf_counter() - t0)
-
-    return run
-
-
-def _batched(env_id, n, **kw):
+else:
     env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", dynamics="nonlinear", **kw)
-    env.reset(seed=0)
     a = np.zeros(env.action_space.shape, np.float32)
-    for _ in range(3):
-        env.step(a)
+env.reset(seed=0)
+for _ in range(3):
+    env.step(a)
+print("ready", flush=True)
+for line in sys.stdin:
+    steps = int(line)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        out = env.step(a)
+        if n == 0 and (out[2] or out[3]):
+            env.reset()
+    print(json.dumps(steps * max(n, 1) / (time.perf_counter() - t0)), flush=True)
+"""
 
-    def run(steps):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            env.step(a)
-        return steps * n / (time.perf_counter() - t0)
 
-    return run
+def _worker(env_id, n, kw):
+    """A worker process stepping one case (n copies; 0: the single env), one round per request."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    p = subprocess.Popen([sys.executable, "-c", WORKER, env_id, str(n), json.dumps(kw)], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, text=True, env=env)
+    if p.stdout.readline().strip() != "ready":
+        raise SystemExit(f"the worker for {env_id} x{n} did not start")
+    return p
+
+
+def _round(p, steps):
+    p.stdin.write(f"{steps}\n")
+    p.stdin.flush()
+    return json.loads(p.stdout.readline())
 
 
 def profile(env_id, n, n_modes, steps=50):
@@ -101,7 +117,7 @@ def profile(env_id, n, n_modes, steps=50):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--rounds", type=int, default=9)
     ap.add_argument("--num-envs", type=int, nargs="+", default=[256, 1024])
     ap.add_argument("--single-steps", type=int, default=600, help="single-env steps per round")
     ap.add_argument("--batch-steps", type=int, default=24, help="batched steps per round (each of every copy)")
@@ -118,16 +134,21 @@ def main():
     print("|---|---:|---:|---:|")
     for env_id in args.ids:
         kw = {"n_modes": args.n_modes}
-        cases = {"single": (_single(env_id, **kw), args.single_steps)}
+        cases = {"single": (_worker(env_id, 0, kw), args.single_steps)}
         for n in args.num_envs:
-            cases[f"x{n}"] = (_batched(env_id, n, **kw), args.batch_steps)
+            cases[f"x{n}"] = (_worker(env_id, n, kw), args.batch_steps)
         if args.library:
             n = max(args.num_envs)
-            cases[f"x{n}, library"] = (_batched(env_id, n, **kw, **LIBRARY), args.batch_steps)
+            cases[f"x{n}, library"] = (_worker(env_id, n, {**kw, **LIBRARY}), args.batch_steps)
         rates = {key: [] for key in cases}
-        for _ in range(args.rounds):
-            for key, (run, steps) in cases.items():
-                rates[key].append(run(steps))
+        try:
+            for _ in range(args.rounds):
+                for key, (p, steps) in cases.items():
+                    rates[key].append(_round(p, steps))
+        finally:
+            for p, _ in cases.values():
+                p.stdin.close()
+                p.wait()
         single = rates["single"]
         name = env_id.split("/")[-1]
         print(f"| {name}, nonlinear, {args.n_modes} modes, gymnasium.make | {max(single):,.0f} | 1 | 1 |")
