@@ -10,11 +10,13 @@ The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``
 with the command-line overrides; the run directory (``--out``) receives the model, checkpoints,
 logs, the final comparison with the baselines and the plots.  The final table (``evaluation.md``)
 scores the agent on the distribution it trained for -- the training env's options (randomization,
-dynamics, ...) but the training-only ones (a curriculum) -- on ``--final-episodes`` held-out
-episodes (default 20, from seed 5000), with its residual base beside it on the same episodes, the
-paired difference of settling time (agent - base) and its standard error, and a one-line verdict
-(it wins if mean + 2 SE < 0 and it settles every episode its base settles); it is what the
-``python evaluate.py`` command stated above it gives.  ``train.run(argv)`` does what
+...) but the training-only ones (a curriculum) -- on both dynamics, the perturbation model and the
+nonlinear plant (a block each, the training one first; ``--final-dynamics`` restricts it), on
+``--final-episodes`` held-out episodes (default 20, from seed 5000), with its residual base beside
+it on the same episodes, and per dynamics the paired difference of settling time (agent - base),
+its standard error and a one-line verdict (it wins if mean + 2 SE < 0 and it settles every
+episode its base settles); each block is what the ``python evaluate.py`` command stated above it
+gives.  ``train.run(argv)`` does what
 ``python train.py`` does: it parses the arguments into :class:`agents.training.TrainOptions` and
 calls :func:`agents.training.train_run` (the library function a sweep trial calls too).
 The run directory's files, the budget and resuming: ``docs/training.md``.
@@ -25,9 +27,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.training import ALGOS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run
+from agents.training import ALGOS, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run
 
-__all__ = ["FINAL_EPISODES", "FINAL_SEED", "UsageExit", "build_parser", "main", "options", "run"]
+__all__ = ["FINAL_DYNAMICS", "FINAL_EPISODES", "FINAL_SEED", "UsageExit", "build_parser", "main", "options", "run"]
 
 
 def number(text):
@@ -62,6 +64,10 @@ def build_parser():
     ap.add_argument("--final-episodes", type=int, default=None,
                     help=f"episodes of the final table, per controller, from seed {FINAL_SEED} (default {FINAL_EPISODES}, "
                          "or the YAML's eval.episodes if larger)")
+    ap.add_argument("--final-dynamics", default=None, metavar="DYNAMICS",
+                    help=f"dynamics of the final table, every controller on each: {', '.join(FINAL_DYNAMICS)}, or both "
+                         f"comma-separated (default both: {','.join(FINAL_DYNAMICS)}, the training one first; the nonlinear "
+                         "block costs about 1.5 times the perturbation one)")
     ap.add_argument("--checkpoint-every", type=number, default=None, help="steps between checkpoints (default: the eval interval)")
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help="base controller under the policy (none: a pure policy)")
     ap.add_argument("--residual-scale", type=float, default=None, help="residual authority, a fraction of the actuator limits")
@@ -100,7 +106,8 @@ def options(args):
     return TrainOptions(
         algo=args.algo, env=args.env, env_kwargs=env_kwargs, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
         out=args.out, resume=args.resume, overwrite=args.overwrite, eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes, final_episodes=args.final_episodes, checkpoint_every=args.checkpoint_every,
+        eval_episodes=args.eval_episodes, final_episodes=args.final_episodes,
+        final_dynamics=args.final_dynamics, checkpoint_every=args.checkpoint_every,
         residual=args.residual, residual_scale=args.residual_scale, hyperparams=args.hyperparams,
         progress=not args.no_progress, plots=not args.no_plots, baselines=not args.no_baselines, verbose=int(args.verbose),
     )

@@ -50,17 +50,37 @@ def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BA
     return compare_on_same_episodes(entries, env_id, env_kwargs, episodes, seed, optional=tuple(baselines), progress=progress)
 
 
-def markdown_table(rows, title=None):
-    cells = [[name] + [format_number(None if res is None else res.summary.get(k)) for k, _ in COLUMNS]
-             for name, res, _ in rows]
-    notes = [f"* {name}: n/a ({note})" for name, res, note in rows if res is None]
-    table = _table(["controller"] + [h for _, h in COLUMNS], cells, title)
+def _per_row(dynamics, rows):
+    """The dynamics of each row: ``dynamics`` is None (no column), one name (every row) or one per row."""
+    if dynamics is None or isinstance(dynamics, str):
+        return [dynamics] * len(rows)
+    dynamics = list(dynamics)
+    if len(dynamics) != len(rows):
+        raise ValueError(f"{len(dynamics)} dynamics for {len(rows)} rows")
+    return dynamics
+
+
+def markdown_table(rows, title=None, dynamics=None):
+    """The table of ``rows`` (``[(name, EvaluationResult or None, note)]``); ``dynamics`` (the
+    env option each row was flown on: one name, or one per row) adds a "dynamics" column."""
+    dyn = _per_row(dynamics, rows)
+    lead = (lambda d, name: [name, d]) if dynamics is not None else (lambda d, name: [name])
+    cells = [lead(d, name) + [format_number(None if res is None else res.summary.get(k)) for k, _ in COLUMNS]
+             for d, (name, res, _) in zip(dyn, rows)]
+    notes = [f"* {name}{'' if d is None else f' ({d})'}: n/a ({note})" for d, (name, res, note) in zip(dyn, rows) if res is None]
+    header = ["controller"] + (["dynamics"] if dynamics is not None else []) + [h for _, h in COLUMNS]
+    table = _table(header, cells, title)
     return "\n".join([table] + ([""] + notes if notes else [])) + "\n"
 
 
-def write_csv(rows, path):
-    _write_csv(path, ["controller"] + [k for k, _ in COLUMNS] + ["note"],
-               [[name] + ["" if res is None else res.summary.get(k) for k, _ in COLUMNS] + [note] for name, res, note in rows])
+def write_csv(rows, path, dynamics=None):
+    """``rows`` as CSV (a column per summary key, and the note); ``dynamics`` (one name, or one
+    per row) adds a first column "dynamics": the env option each row's numbers were flown on."""
+    dyn = _per_row(dynamics, rows)
+    lead = (lambda d, name: [d, name]) if dynamics is not None else (lambda d, name: [name])
+    _write_csv(path, lead("dynamics", "controller") + [k for k, _ in COLUMNS] + ["note"],
+               [lead(d, name) + ["" if res is None else res.summary.get(k) for k, _ in COLUMNS] + [note]
+                for d, (name, res, note) in zip(dyn, rows)])
 
 
 def plot_pointing(rows, path, tol=0.02, title=""):

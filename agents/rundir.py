@@ -40,10 +40,13 @@ TENSORBOARD_DIR = "tb"
 EVALUATION_MD = "evaluation.md"
 EVALUATION_CSV = "evaluation.csv"
 POINTING_PLOT = "pointing_error.png"
+#: the final table's pointing plot on one dynamics (``pointing_error_perturbation.png``, ...)
+POINTING_PLOT_OF = "pointing_error_{dynamics}.png"
 LEARNING_CURVE_PLOT = "learning_curve.png"
 #: what a new run removes of a previous one (``--overwrite``, or a run that never reached a checkpoint)
 _RUN_DIRS = (CHECKPOINT_DIR, BEST_DIR, TENSORBOARD_DIR)
-_RUN_FILES = (EVAL_LOG, TRAIN_LOG, MODEL_FILE, VECNORM_FILE, EVALUATION_MD, EVALUATION_CSV, POINTING_PLOT, LEARNING_CURVE_PLOT)
+_RUN_FILES = (EVAL_LOG, TRAIN_LOG, MODEL_FILE, VECNORM_FILE, EVALUATION_MD, EVALUATION_CSV, POINTING_PLOT, LEARNING_CURVE_PLOT,
+              POINTING_PLOT_OF.format(dynamics="perturbation"), POINTING_PLOT_OF.format(dynamics="nonlinear"))
 
 
 def append_csv(path, fields, row):
@@ -110,6 +113,10 @@ class RunDirectory:
     evaluation_md = property(lambda self: self.file(EVALUATION_MD))
     evaluation_csv = property(lambda self: self.file(EVALUATION_CSV))
     pointing_plot = property(lambda self: self.file(POINTING_PLOT))
+
+    def pointing_plot_of(self, dynamics):
+        """The final table's pointing plot on ``dynamics`` (``pointing_error_<dynamics>.png``)."""
+        return self.file(POINTING_PLOT_OF.format(dynamics=dynamics))
     learning_curve_plot = property(lambda self: self.file(LEARNING_CURVE_PLOT))
 
     @property

@@ -9,10 +9,12 @@
 A mistake in the options or their files raises :class:`UserError` before the run directory is
 touched (``train.py`` reports it as ``parser.error`` does).  The final table (``evaluation.md``)
 scores the agent on the distribution it trained for -- the training env's options (randomization,
-dynamics, ...) but the training-only ones (a curriculum) -- on ``final_episodes`` held-out
-episodes (default :data:`FINAL_EPISODES`, from seed :data:`FINAL_SEED`), with its residual base
-beside it on the same episodes and the paired difference of settling time; it is what the
-``python evaluate.py`` command stated above it gives.  The files, the budget and resuming:
+...) but the training-only ones (a curriculum) -- on each of :data:`FINAL_DYNAMICS` (the
+perturbation model and the nonlinear plant, the training one first; ``final_dynamics`` restricts
+it), on ``final_episodes`` held-out episodes (default :data:`FINAL_EPISODES`, from seed
+:data:`FINAL_SEED`), with its residual base beside it on the same episodes and, per dynamics, the
+paired difference of settling time and a verdict; each dynamics' block is what the ``python
+evaluate.py`` command stated above it gives.  The files, the budget and resuming:
 ``docs/training.md``.
 """
 
@@ -30,9 +32,9 @@ from .residual import BASES
 from .rundir import RunDirectory
 
 __all__ = [
-    "ALGOS", "CONTROLLER_OPTIONS", "DEFAULT_ALGO", "DEFAULT_ENV", "FINAL_EPISODES", "FINAL_SEED", "RESIDUAL_CHOICES", "TrainOptions",
-    "TrainingRun", "UserError", "build", "default_algo", "default_out", "final_evaluation_plan", "paired_lines", "report",
-    "resume", "rollout_steps", "steps_to_train", "train", "train_run",
+    "ALGOS", "CONTROLLER_OPTIONS", "DEFAULT_ALGO", "DEFAULT_ENV", "FINAL_DYNAMICS", "FINAL_EPISODES", "FINAL_SEED", "RESIDUAL_CHOICES",
+    "TrainOptions", "TrainingRun", "UserError", "build", "default_algo", "default_out", "final_dynamics", "final_evaluation_plan",
+    "paired_lines", "parse_final_dynamics", "report", "resume", "rollout_steps", "steps_to_train", "train", "train_run",
 ]
 
 #: the algorithm of ``python train.py`` with no arguments: the best learned controller of the
@@ -54,6 +56,10 @@ FINAL_SEED = 5000
 #: the final table's episodes per controller when ``final_episodes`` is not given (the YAML's
 #: ``eval.episodes`` if larger): enough for a paired standard error of the settling time
 FINAL_EPISODES = 20
+#: the dynamics the final table scores every controller on (``--final-dynamics``, default both):
+#: the design model and the plant, the training one first.  A controller scored only on the
+#: model it was designed on has shown nothing about the plant
+FINAL_DYNAMICS = ("perturbation", "nonlinear")
 #: the columns of ``train_log.csv`` (one row per training session)
 TRAIN_FIELDS = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "interrupted", "finished_at")
 
@@ -73,7 +79,8 @@ class TrainOptions:
     ``hyperparams``: a YAML file (default ``agents/hyperparams/<EnvName>_<algo>.yml``) or a
     hyperparameter set (a dict, as :func:`agents.hyperparams.validate_hyperparams` takes it);
     ``env_kwargs`` are merged over its ``env_kwargs``; ``residual`` is a base name or ``"none"``
-    (a pure policy).  None leaves the set's value.  ``progress``, ``plots`` and ``baselines``
+    (a pure policy); ``final_dynamics`` the dynamics of the final table (``--final-dynamics``:
+    names of :data:`FINAL_DYNAMICS`, a tuple or comma-separated; None: both).  None leaves the set's value.  ``progress``, ``plots`` and ``baselines``
     are the negations of ``--no-progress``, ``--no-plots`` and ``--no-baselines``."""
 
     algo: str | None = None
@@ -88,6 +95,7 @@ class TrainOptions:
     eval_every: int | None = None
     eval_episodes: int | None = None
     final_episodes: int | None = None
+    final_dynamics: tuple | str | None = None
     checkpoint_every: int | None = None
     residual: str | None = None
     residual_scale: float | None = None
@@ -115,6 +123,8 @@ class TrainOptions:
                              allowed="a number in [0, 2] (a fraction of the actuator limits)")
             if self.env is not None:
                 self.env = resolve_env_id(self.env, where="--env")
+            if self.final_dynamics is not None:
+                self.final_dynamics = parse_final_dynamics(self.final_dynamics)
         except ValueError as exc:
             _fail(str(exc))
         return self
@@ -132,6 +142,31 @@ class TrainingRun:
         self.hp, self.cfg, self.venv, self.model, self.resumed = hp, cfg, venv, model, resumed
         self.options = options or TrainOptions()
         self.paired = []
+        self.final = []
+
+
+def parse_final_dynamics(value):
+    """``--final-dynamics``: a tuple of distinct names of :data:`FINAL_DYNAMICS`, from a tuple or
+    list or a comma-separated string (``"perturbation"``, ``"nonlinear,perturbation"``; ``"both"``
+    for both); else ``ValueError`` naming the bad value and what is allowed."""
+    from scole_gym.validation import fail
+
+    allowed = (f"one of {', '.join(FINAL_DYNAMICS)}, or several comma-separated (e.g. {','.join(FINAL_DYNAMICS)}), "
+               "or both")
+    names = [v.strip() for v in value.split(",")] if isinstance(value, str) else value
+    if isinstance(names, (list, tuple)) and list(names) == ["both"]:
+        return FINAL_DYNAMICS
+    if (not isinstance(names, (list, tuple)) or not names or any(n not in FINAL_DYNAMICS for n in names)
+            or len(set(names)) != len(names)):
+        fail("--final-dynamics", value, allowed)
+    return tuple(names)
+
+
+def final_dynamics(training_dynamics, chosen=None):
+    """The dynamics of the final table, in its order: of ``chosen`` (default :data:`FINAL_DYNAMICS`),
+    ``training_dynamics`` first, then the others in :data:`FINAL_DYNAMICS`' order."""
+    chosen = FINAL_DYNAMICS if chosen is None else parse_final_dynamics(chosen)
+    return tuple(sorted(chosen, key=lambda d: (d != training_dynamics, FINAL_DYNAMICS.index(d))))
 
 
 def default_algo(hyperparams):
@@ -416,7 +451,7 @@ def _final_controllers(r, label):
     return controllers, paths
 
 
-def final_evaluation_plan(r, with_baselines=True, episodes=None):
+def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
     """The final evaluation, as ``python evaluate.py`` runs it on the run directory: a dict with
     the ``controllers`` (``[(label, agent)]``: the saved agent, and the best-evaluated one when it
     differs), the ``baselines`` (the agent's residual base first, beside it), its ``base`` (None
@@ -425,7 +460,11 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None):
     (:data:`scole_gym.controller_options.TRAINING_ONLY_OPTIONS`, a curriculum) and the
     :data:`CONTROLLER_OPTIONS` that every controller sets for itself -- the ``dropped`` options,
     ``episodes`` (``episodes``, else :data:`FINAL_EPISODES` or the YAML's ``eval.episodes`` if
-    larger), ``seed`` (:data:`FINAL_SEED`, held out) and the equivalent ``command``."""
+    larger), ``seed`` (:data:`FINAL_SEED`, held out), the ``training_dynamics`` and the ``blocks``,
+    one per dynamics scored (``dynamics``, default :data:`FINAL_DYNAMICS`; the training one
+    first, :func:`final_dynamics`): each a dict of its ``dynamics``, ``trained`` (whether it is
+    the training one), its ``env_kwargs`` (the common ones with that ``dynamics``) and the
+    equivalent ``command``."""
     import shlex
 
     from scole_gym.controller_options import split_training_only
@@ -442,12 +481,16 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None):
     # (every evaluation records to the time limit: terminate_on_settle is its own)
     common = {k: v for k, v in kept.items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
     episodes = int(max(FINAL_EPISODES, int(hp["eval"]["episodes"])) if episodes is None else episodes)
-    cmd = ["python", "evaluate.py", "--env", r.env_id, "--controllers", ",".join(list(baselines) + paths),
-           "--episodes", str(episodes), "--seed", str(FINAL_SEED)]
-    if common:
-        cmd += ["--env-kwargs", json.dumps(common, sort_keys=True)]
+    trained_on = common.get("dynamics", FINAL_DYNAMICS[0])
+    blocks = []
+    for dyn in final_dynamics(trained_on, dynamics):
+        kwargs = {**common, "dynamics": dyn}
+        cmd = ["python", "evaluate.py", "--env", r.env_id, "--controllers", ",".join(list(baselines) + paths),
+               "--episodes", str(episodes), "--seed", str(FINAL_SEED), "--env-kwargs", json.dumps(kwargs, sort_keys=True)]
+        blocks.append({"dynamics": dyn, "trained": dyn == trained_on, "env_kwargs": kwargs, "command": shlex.join(cmd)})
     return {"controllers": controllers, "baselines": baselines, "base": base if with_baselines else None,
-            "env_kwargs": common, "dropped": dropped, "episodes": episodes, "seed": FINAL_SEED, "command": shlex.join(cmd)}
+            "env_kwargs": common, "dropped": dropped, "episodes": episodes, "seed": FINAL_SEED,
+            "training_dynamics": trained_on, "blocks": blocks}
 
 
 def paired_lines(rows, base):
@@ -469,34 +512,49 @@ def paired_lines(rows, base):
     return out
 
 
-def _table_header(r, plan, rows):
+def _dynamics_name(block):
+    return f"{block['dynamics']}{' (trained on)' if block['trained'] else ''}"
+
+
+def _table_header(r, plan):
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
+    scored = [b["dynamics"] for b in plan["blocks"]]
+    on = "both dynamics" if len(scored) == 2 else f"the {scored[0]} dynamics only"
     title = (f"{r.algo.upper()} agent ({r.model.num_timesteps} steps){'' if not r.options.baselines else ' vs baselines'} on "
-             f"{r.env_id}, {n} episode(s) per controller ({seeds})")
+             f"{r.env_id}, {on} ({', '.join(_dynamics_name(b) for b in plan['blocks'])}), {n} episode(s) per controller "
+             f"per dynamics ({seeds})")
     dropped = (f"; the training-only options {json.dumps(plan['dropped'], sort_keys=True)} are left out"
                if plan["dropped"] else "")
-    lines = [
-        f"Final evaluation on the distribution the agent trained for: {n} held-out episode(s) ({seeds}; the periodic "
-        f"evaluations of eval_log.csv, which pick best/, use {r.hp['eval']['episodes']} episode(s) from seed {r.hp['eval']['seed']} on), "
-        f"fixed-length records (terminate_on_settle=False), every controller on the training env's options "
-        f"{json.dumps(plan['env_kwargs'], sort_keys=True)} plus the options it needs{dropped}; "
-        f"the same as `{plan['command']}`. Env options per controller:",
-        "",
-    ]
+    others = {k: v for k, v in plan["env_kwargs"].items() if k != "dynamics"}
+    text = (f"Final evaluation on the distribution the agent trained for (trained on the {plan['training_dynamics']} dynamics), "
+            f"on each dynamics of {', '.join(scored)}: {n} held-out episode(s) ({seeds}; the periodic evaluations of "
+            f"eval_log.csv, which pick best/, use {r.hp['eval']['episodes']} episode(s) from seed {r.hp['eval']['seed']} on, "
+            f"on the training dynamics), fixed-length records (terminate_on_settle=False), every controller on the training "
+            f"env's options {json.dumps(others, sort_keys=True)} with the dynamics of its block, plus the options it needs{dropped}.")
+    return f"**{title}**\n\n{text}"
+
+
+def _block_text(block, rows):
+    lines = [f"### dynamics: {_dynamics_name(block)}", "",
+             f"The same as `{block['command']}`. Env options per controller:", ""]
     for name, res, _ in rows:
         if res is not None:
             opts = {k: v for k, v in res.env_kwargs.items() if k != "terminate_on_settle"}
             lines.append(f"- {name}: {json.dumps(opts, sort_keys=True, default=str)}")
-    return f"**{title}**\n\n" + "\n".join(lines)
+    from .report import markdown_table
+
+    return "\n".join(lines) + "\n\n" + markdown_table(rows, dynamics=block["dynamics"])
 
 
-def _verdict(r, plan, pairs):
+def _verdict(r, plan, scored):
+    """The paired comparison with the base, one line per agent row and dynamics."""
     from scole_gym.reporting import PAIRED_RULE
 
     res = r.hp["residual"]
-    if pairs:
-        text = ("\n**Against its base, episode by episode:**\n\n" + "\n".join(f"- {line}" for _, _, line in pairs)
+    lines = [f"- {_dynamics_name(block)}: {line}" for block, _, pairs in scored for _, _, line in pairs]
+    if lines:
+        text = ("\n**Against its base, episode by episode, per dynamics:**\n\n" + "\n".join(lines)
                 + f"\n\nRule: {PAIRED_RULE}.\n")
         if res.get("base_kwargs"):
             text += (f"\n(The {plan['base']} row is the default {plan['base']}; the agent's base has the base_kwargs "
@@ -507,46 +565,65 @@ def _verdict(r, plan, pairs):
     return ""
 
 
-def _plots(r, rows):
+def _plots(r, scored):
     from .report import plot_learning_curve, plot_pointing
 
-    plot_pointing(rows, r.run.pointing_plot, title=f"{r.env_id} {r.hp['env_kwargs'].get('maneuver', '')}")
-    refs = {name: res.summary for name, res, _ in rows[1:] if res is not None and name in ("tracking-lqr", "lqr")}
+    flown = {block["dynamics"] for block, _, _ in scored}
+    for dyn in FINAL_DYNAMICS:  # (a resumed run's plot of a dynamics not scored this time would mislead)
+        if dyn not in flown and os.path.exists(r.run.pointing_plot_of(dyn)):
+            os.unlink(r.run.pointing_plot_of(dyn))
+    for block, rows, _ in scored:
+        plot_pointing(rows, r.run.pointing_plot_of(block["dynamics"]),
+                      title=f"{r.env_id} {r.hp['env_kwargs'].get('maneuver', '')}, dynamics {_dynamics_name(block)}")
+    trained = [rows for block, rows, _ in scored if block["trained"]]  # eval_log.csv is on the training dynamics
+    refs = {name: res.summary for name, res, _ in (trained[0][1:] if trained else [])
+            if res is not None and name in ("tracking-lqr", "lqr")}
     plot_learning_curve(r.run.eval_log, r.run.learning_curve_plot, refs)
 
 
 def report(r):
     """Step 3: the final evaluation of the saved agent, its base and the other baselines as
-    :func:`final_evaluation_plan` describes it, written to ``evaluation.md`` / ``evaluation.csv``
-    with the seeds, the options and the command stated above the table and the paired
-    comparison with the base (:func:`paired_lines`) below it, and the plots.  Returns ``(rows,
-    table, agent)``."""
-    from .report import compare, markdown_table, write_csv
+    :func:`final_evaluation_plan` describes it, on each of its dynamics (a block each: the
+    command and the options above its table), written to ``evaluation.md`` / ``evaluation.csv``
+    (its first column the dynamics of the row) with the paired comparison with the base on each
+    dynamics (:func:`paired_lines`) below, and the plots (``pointing_error_<dynamics>.png``).
+    Sets ``r.final``: ``[{"dynamics", "trained", "command", "rows", "paired"}]`` in the blocks'
+    order, and ``r.paired`` the first block's pairs.  Returns ``(rows, table, agent)``: ``rows``
+    of the first block (the training dynamics, unless ``final_dynamics`` leaves it out)."""
+    from .report import compare, write_csv
 
     opts = r.options
-    plan = final_evaluation_plan(r, with_baselines=opts.baselines, episodes=opts.final_episodes)
-    try:
-        rows = compare(plan["controllers"], r.env_id, plan["env_kwargs"], episodes=plan["episodes"], seed=plan["seed"],
-                       baselines=plan["baselines"], progress=False)
-    except ValueError as exc:
-        _fail(f"the final evaluation cannot run: {exc}")
-    r.paired = paired_lines(rows, plan["base"])
-    table = _table_header(r, plan, rows) + "\n\n" + markdown_table(rows) + _verdict(r, plan, r.paired)
+    plan = final_evaluation_plan(r, with_baselines=opts.baselines, episodes=opts.final_episodes, dynamics=opts.final_dynamics)
+    scored = []
+    for block in plan["blocks"]:
+        try:
+            rows = compare(plan["controllers"], r.env_id, block["env_kwargs"], episodes=plan["episodes"], seed=plan["seed"],
+                           baselines=plan["baselines"], progress=False)
+        except ValueError as exc:
+            _fail(f"the final evaluation cannot run on the {block['dynamics']} dynamics: {exc}")
+        scored.append((block, rows, paired_lines(rows, plan["base"])))
+    r.final = [{"dynamics": b["dynamics"], "trained": b["trained"], "command": b["command"], "rows": rows, "paired": pairs}
+               for b, rows, pairs in scored]
+    r.paired = scored[0][2]
+    table = (_table_header(r, plan) + "\n\n" + "\n".join(_block_text(b, rows) for b, rows, _ in scored)
+             + _verdict(r, plan, scored))
     with open(r.run.evaluation_md, "w") as f:
         f.write(table)
-    write_csv(rows, r.run.evaluation_csv)
+    write_csv([row for _, rows, _ in scored for row in rows], r.run.evaluation_csv,
+              dynamics=[b["dynamics"] for b, rows, _ in scored for _ in rows])
     if opts.verbose:
         print(table)
     if opts.plots:
-        _plots(r, rows)
-    return rows, table, plan["controllers"][0][1]
+        _plots(r, scored)
+    return scored[0][1], table, plan["controllers"][0][1]
 
 
 def train_run(opts, callbacks=None):
     """One whole training run (``python train.py``): :func:`build` or :func:`resume`,
     :func:`train`, :func:`report`; returns a dict (``out``, ``model``, ``agent``,
-    ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``, ``paired``, ``eval_history``,
-    ``hyperparams``, ``config``).  Raises :class:`UserError` for a mistake in the options."""
+    ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``, ``paired``, ``final``, ``eval_history``,
+    ``hyperparams``, ``config``): ``final`` the final table's blocks, one per dynamics
+    (:func:`report`), ``rows`` and ``paired`` those of its first (the training dynamics).  Raises :class:`UserError` for a mistake in the options."""
     import torch
 
     torch.set_num_threads(1)
@@ -557,5 +634,5 @@ def train_run(opts, callbacks=None):
     r.venv.close()
     return {
         "out": r.out, "model": r.model, "agent": agent, "num_timesteps": int(r.model.num_timesteps), "steps_per_s": sps,
-        "rows": rows, "table": table, "paired": r.paired, "eval_history": history, "hyperparams": r.hp, "config": r.cfg,
+        "rows": rows, "table": table, "paired": r.paired, "final": r.final, "eval_history": history, "hyperparams": r.hp, "config": r.cfg,
     }
