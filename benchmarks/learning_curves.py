@@ -6,8 +6,8 @@ Reads each run directory's ``eval_log.csv`` (the periodic evaluations of ``train
 settling time against environment steps) and ``config.json`` (algorithm, residual base), and
 draws one line per run, coloured by algorithm and kind (residual over a base / pure).  The
 baselines of the first run's ``evaluation.csv`` that ``train.py`` scored on the same evaluation
-episodes (tracking-lqr, time-optimal) are drawn as horizontal lines.  Prints a one-line summary
-per run (steps, wall time of the training sessions, last and best evaluation).
+episodes (tracking-lqr, time-optimal; on its first dynamics, the training one) are drawn as
+horizontal lines.  Prints a one-line summary per run (steps, wall time of the training sessions, last and best evaluation).
 """
 
 from __future__ import annotations
@@ -81,8 +81,10 @@ def main(argv=None):
         axes[0].plot([], [], color=colours[lab], label=lab)
     ref_path = os.path.join(args.runs[0], "evaluation.csv")
     if os.path.exists(ref_path):
-        for row in _read_csv(ref_path):
-            if row["controller"] in ("tracking-lqr", "time-optimal") and row.get("return"):
+        table = _read_csv(ref_path)
+        trained = table[0].get("dynamics") if table else None  # the first block: the training dynamics
+        for row in table:
+            if row.get("dynamics") == trained and row["controller"] in ("tracking-lqr", "time-optimal") and row.get("return"):
                 ls = "--" if row["controller"] == "tracking-lqr" else ":"
                 axes[0].axhline(_float(row["return"]), color="k", ls=ls, lw=1, label=row["controller"])
                 axes[1].axhline(_float(row["settling_time_s_median"]), color="k", ls=ls, lw=1, label=row["controller"])

@@ -44,6 +44,10 @@ SAC_HP = {
     "eval": {"every": 80, "episodes": 1, "seed": 7},
 }
 
+#: the final table on the training dynamics only: these tests are about training, saving and
+#: resuming, not the table (whose default, both dynamics, test_train_cli.py tests)
+ONE_DYNAMICS = ["--final-dynamics", "perturbation"]
+
 
 def _yaml(tmp_path, name, hp):
     path = tmp_path / name
@@ -79,7 +83,7 @@ def ppo_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ppo")
     hp = _yaml(tmp, "ppo.yml", PPO_HP)
     out = str(tmp / "run")
-    res = train.run(["--algo", "ppo", "--hyperparams", hp, "--out", out, "--seed", "3", "--no-progress", "--verbose", "0"])
+    res = train.run(["--algo", "ppo", "--hyperparams", hp, "--out", out, "--seed", "3", "--no-progress", "--verbose", "0"] + ONE_DYNAMICS)
     return res, out, hp
 
 
@@ -87,8 +91,9 @@ def test_ppo_run_writes_the_run_directory(ppo_run):
     res, out, _ = ppo_run
     assert res["num_timesteps"] >= 256
     for name in ("model.zip", "vecnormalize.pkl", "config.json", "hyperparams.yml", "eval_log.csv", "train_log.csv",
-                 "evaluation.md", "evaluation.csv", "pointing_error.png", "learning_curve.png"):
+                 "evaluation.md", "evaluation.csv", "pointing_error_perturbation.png", "learning_curve.png"):
         assert os.path.isfile(os.path.join(out, name)), name
+    assert not os.path.exists(os.path.join(out, "pointing_error_nonlinear.png"))  # not scored on it
     assert os.listdir(os.path.join(out, "tb"))
     latest = json.load(open(os.path.join(out, "checkpoints", "latest.json")))
     assert latest["num_timesteps"] == res["num_timesteps"]
@@ -151,7 +156,7 @@ def test_ppo_resume_continues_steps_and_logs(ppo_run, tmp_path):
     before = res["num_timesteps"]
     rows_before = _read_csv(os.path.join(run2, "eval_log.csv"))
     tb_before = sorted(os.listdir(os.path.join(run2, "tb")))
-    res2 = train.run(["--resume", "--out", run2, "--timesteps", "512", "--no-progress", "--no-plots", "--verbose", "0"])
+    res2 = train.run(["--resume", "--out", run2, "--timesteps", "512", "--no-progress", "--no-plots", "--verbose", "0"] + ONE_DYNAMICS)
     assert res2["num_timesteps"] > before and res2["num_timesteps"] >= 512
     assert res2["config"]["algo"] == "ppo"
     rows = _read_csv(os.path.join(run2, "eval_log.csv"))
@@ -164,14 +169,14 @@ def test_ppo_resume_continues_steps_and_logs(ppo_run, tmp_path):
     # the resumed model started from the checkpoint's statistics: they keep accumulating
     assert _vecnorm(res2["model"]).obs_rms.count > _vecnorm(res["model"]).obs_rms.count
     # a run that already met its budget has nothing to train
-    res3 = train.run(["--resume", "--out", run2, "--timesteps", "512", "--no-progress", "--no-plots", "--verbose", "0"])
+    res3 = train.run(["--resume", "--out", run2, "--timesteps", "512", "--no-progress", "--no-plots", "--verbose", "0"] + ONE_DYNAMICS)
     assert res3["num_timesteps"] == res2["num_timesteps"]
 
 
 def test_sac_run_save_load_resume(tmp_path):
     hp = _yaml(tmp_path, "sac.yml", SAC_HP)
     out = str(tmp_path / "sac")
-    res = train.run(["--algo", "sac", "--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"])
+    res = train.run(["--algo", "sac", "--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"] + ONE_DYNAMICS)
     model, vn = res["model"], _vecnorm(res["model"])
     assert res["num_timesteps"] == 160
     agent = agents.load(out)
@@ -183,7 +188,7 @@ def test_sac_run_save_load_resume(tmp_path):
     np.testing.assert_array_equal(agent.predict(obs)[0], _expected_actions(model, vn, base, 0.1, obs).astype(np.float32))
     ck = agents.RunDirectory(out).latest_checkpoint()
     assert ck["replay_buffer"] and os.path.isfile(ck["replay_buffer"])
-    res2 = train.run(["--resume", "--out", out, "--timesteps", "240", "--no-progress", "--no-plots", "--verbose", "0"])
+    res2 = train.run(["--resume", "--out", out, "--timesteps", "240", "--no-progress", "--no-plots", "--verbose", "0"] + ONE_DYNAMICS)
     assert res2["num_timesteps"] == 240 > res["num_timesteps"]
     assert res2["model"].replay_buffer.size() >= 160  # the buffer came back with the checkpoint
     steps = [int(r["timesteps"]) for r in _read_csv(os.path.join(out, "eval_log.csv"))]
@@ -208,7 +213,7 @@ def test_keyboard_interrupt_saves_a_checkpoint_then_resume(tmp_path):
     assert agents.load(out).num_timesteps == ck["num_timesteps"]
     row = _read_csv(os.path.join(out, "train_log.csv"))[-1]
     assert row["interrupted"] == "True"
-    res = train.run(["--resume", "--out", out, "--no-progress", "--no-plots", "--verbose", "0"])
+    res = train.run(["--resume", "--out", out, "--no-progress", "--no-plots", "--verbose", "0"] + ONE_DYNAMICS)
     assert res["num_timesteps"] >= 256
 
 
@@ -323,7 +328,8 @@ def test_pure_agent_has_no_base(tmp_path):
     hp = _yaml(tmp_path, "pure.yml", {**PPO_HP, "n_timesteps": 128, "residual": {"base": None}, "normalize": False,
                                       "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
     out = str(tmp_path / "pure")
-    res = train.run(["--hyperparams", hp, "--out", out, "--residual", "none", "--no-progress", "--no-plots", "--verbose", "0"])
+    res = train.run(["--hyperparams", hp, "--out", out, "--residual", "none", "--no-progress", "--no-plots", "--verbose", "0"]
+                    + ONE_DYNAMICS)
     agent = agents.load(out)
     assert not agent.is_residual and agent.base is None and agent.vecnormalize is None
     obs = _obs_batch(SMALL, n=10)
@@ -339,7 +345,7 @@ def test_pure_agent_with_reduced_authority(tmp_path):
     hp = _yaml(tmp_path, "pure.yml", {**PPO_HP, "n_timesteps": 128, "residual": {"base": None, "scale": 0.05},
                                       "normalize": False, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
     out = str(tmp_path / "pure_scaled")
-    res = train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"])
+    res = train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--verbose", "0"] + ONE_DYNAMICS)
     agent = agents.load(out)
     assert not agent.is_residual
     obs = _obs_batch(SMALL, n=10)
@@ -373,15 +379,20 @@ def test_residual_over_time_optimal_and_baselines_on_their_own_options(tmp_path)
 
 
 def test_no_baselines_evaluates_the_agent_only(tmp_path):
-    """--no-baselines (what sweep.py passes): the final table holds the agent's rows alone."""
+    """--no-baselines (what sweep.py passes): the final table holds the agent's rows alone, on
+    each dynamics (the training one, whose rows sweep.py reports, first)."""
     hp = _yaml(tmp_path, "ppo.yml", {**PPO_HP, "n_timesteps": 128, "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
     out = str(tmp_path / "agent_only")
-    res = train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--no-baselines", "--verbose", "0"])
+    res = train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--no-baselines", "--verbose", "0",
+                     "--final-episodes", "2"])
     names = [name for name, _, _ in res["rows"]]  # the final agent, and the best-evaluated one if it differs
     assert names[0] == "ppo + tracking-lqr" and all(n.startswith("ppo + tracking-lqr") for n in names), names
     assert math.isfinite(res["rows"][0][1].summary["return"])
-    assert [r["controller"] for r in _read_csv(os.path.join(out, "evaluation.csv"))] == names
-    assert "| lqr |" not in open(os.path.join(out, "evaluation.md")).read()
+    assert res["rows"][0][1].env_kwargs["dynamics"] == "perturbation"
+    assert [(r["dynamics"], r["controller"]) for r in _read_csv(os.path.join(out, "evaluation.csv"))] == [
+        (d, n) for d in ("perturbation", "nonlinear") for n in names]
+    md = open(os.path.join(out, "evaluation.md")).read()
+    assert "| lqr |" not in md and "Against its base" not in md and "no paired comparison" in md
 
 
 def test_sigterm_saves_a_checkpoint(tmp_path):
@@ -425,7 +436,7 @@ def test_evaluate_builds_a_residual_agents_base_for_the_evaluation_env(tmp_path)
                                     "residual": {"base": "time-optimal", "scale": 0.02},
                                     "eval": {"every": 10_000, "episodes": 1, "seed": 7}})
     out = str(tmp_path / "to")
-    train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--no-baselines", "--verbose", "0"])
+    train.run(["--hyperparams", hp, "--out", out, "--no-progress", "--no-plots", "--no-baselines", "--verbose", "0"] + ONE_DYNAMICS)
     agent = agents.load(out)
     seen = []
     original = agent.for_env

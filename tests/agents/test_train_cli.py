@@ -25,6 +25,10 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 TO_HP = {**PPO_HP, "n_timesteps": 128, "env_kwargs": {**SMALL, "reference": "none"}, "normalize": False,
          "residual": {"base": "time-optimal", "scale": 0.02}, "eval": {"every": 10_000, "episodes": 2, "seed": 7}}
 
+#: the final table on the training dynamics only, for the tests whose subject is not the table
+#: (its default, both dynamics, is tested on ``to_run`` and ``cond_run``)
+ONE_DYNAMICS = ["--final-dynamics", "perturbation"]
+
 
 def _yaml(tmp_path, name, hp):
     path = tmp_path / name
@@ -58,6 +62,8 @@ def _user_error(argv, capsys):
     (["--final-episodes", "0"], ["--final-episodes", ">= 1"]),
     (["--residual-scale", "-1"], ["--residual-scale", "[0, 2]"]),
     (["--env", "CartPole-v1"], ["--env", "CartPole-v1", "scole_gym/OrbitSlew-v0"]),
+    (["--final-dynamics", "linear"], ["--final-dynamics='linear'", "perturbation", "nonlinear"]),
+    (["--final-dynamics", "perturbation,perturbation"], ["--final-dynamics='perturbation,perturbation'", "nonlinear"]),
 ])
 def test_bad_input_is_an_argparse_error_and_writes_nothing(argv, words, tmp_path, capsys):
     out = tmp_path / "run"
@@ -103,14 +109,14 @@ def test_budget_is_rounded_up_to_whole_rollouts_and_said_so(tmp_path, capsys):
     cb = Total()
     capsys.readouterr()
     res = train.run(["--hyperparams", hp, "--out", str(tmp_path / "r"), "--timesteps", "200", "--no-progress", "--no-plots",
-                     "--no-baselines"], callbacks=[cb])
+                     "--no-baselines"] + ONE_DYNAMICS, callbacks=[cb])
     assert res["num_timesteps"] == 256 and cb.total == 256
     printed = capsys.readouterr().out
     assert "budget 200 steps (200 to go, rounded up to 256 (whole rollouts of 128 steps))" in printed
     # resumed with a larger budget: the rest (512 - 256 = 256) is two whole rollouts, trained exactly
     cb2 = Total()
     res2 = train.run(["--resume", "--out", str(tmp_path / "r"), "--timesteps", "500", "--no-progress", "--no-plots",
-                      "--no-baselines", "--verbose", "0"], callbacks=[cb2])
+                      "--no-baselines", "--verbose", "0"] + ONE_DYNAMICS, callbacks=[cb2])
     assert cb2.total == 256 and res2["num_timesteps"] == 512
 
 
@@ -159,38 +165,106 @@ def _load_evaluate_script():
     return mod
 
 
+def _commands(out):
+    """The argv (less ``python evaluate.py``) of each dynamics' block of the final table, in its order."""
+    import shlex
+
+    md = open(os.path.join(out, "evaluation.md")).read()
+    argvs = [shlex.split(part.split("`", 1)[0]) for part in md.split("The same as `")[1:]]
+    assert all(argv[:2] == ["python", "evaluate.py"] for argv in argvs)
+    return [argv[2:] for argv in argvs]
+
+
 def test_final_table_is_what_evaluate_py_gives_on_the_run(to_run, tmp_path):
-    """The final table states its seeds, options and the evaluate.py command; running that
-    command gives the same agent and baseline rows.  One settling time, under one name."""
+    """The final table states its seeds, options and, for each dynamics, the evaluate.py command;
+    running that command gives the same agent and baseline rows.  One settling time, under one
+    name, in each dynamics' table."""
     res, out = to_run
     md = open(os.path.join(out, "evaluation.md")).read()
     assert "seeds 5000..5001" in md and "terminate_on_settle=False" in md
-    assert "env settle" not in md and md.count("settling time (s, mean)") == 1
+    assert "env settle" not in md and md.count("settling time (s, mean)") == 2
     with open(os.path.join(out, "eval_log.csv")) as f:
         assert "env_settle_time_s" not in next(csv.reader(f))
     with open(os.path.join(out, "evaluation.csv")) as f:
         assert "env_settle_time_s" not in next(csv.reader(f))
-    cmd = md.split("the same as `", 1)[1].split("`", 1)[0]
-    import shlex
-
-    argv = shlex.split(cmd)
-    assert argv[:2] == ["python", "evaluate.py"]
-    assert json.loads(argv[argv.index("--env-kwargs") + 1]) == SMALL
-    assert argv[argv.index("--seed") + 1] == str(train.FINAL_SEED) and argv[argv.index("--episodes") + 1] == "2"
+    commands = _commands(out)
+    assert len(commands) == len(res["final"]) == 2
     script = _load_evaluate_script()
-    runs = script.evaluate_controllers(
-        script.resolve_env_id(argv[argv.index("--env") + 1]),
-        script.resolve_controllers(argv[argv.index("--controllers") + 1]),
-        json.loads(argv[argv.index("--env-kwargs") + 1]), int(argv[argv.index("--episodes") + 1]),
-        int(argv[argv.index("--seed") + 1]), False)
-    by_label = {r["label"]: r["result"] for r in runs}
-    ours = {name: r for name, r, _ in res["rows"]}
-    assert by_label[out].summary["settling_time_s"] == ours["ppo + time-optimal"].summary["settling_time_s"]
-    assert by_label[out].summary["return"] == ours["ppo + time-optimal"].summary["return"]
-    for name in ("bang-bang", "lqr", "tracking-lqr", "time-optimal"):
-        assert by_label[name].summary["return"] == ours[name].summary["return"], name
-        assert by_label[name].env_kwargs == ours[name].env_kwargs, name
-    assert [ep["seed"] for ep in ours["ppo + time-optimal"].episodes] == [train.FINAL_SEED, train.FINAL_SEED + 1]
+    for argv, block in zip(commands, res["final"]):
+        assert json.loads(_opt(argv, "--env-kwargs")) == {**SMALL, "dynamics": block["dynamics"]}
+        assert _opt(argv, "--seed") == str(train.FINAL_SEED) and _opt(argv, "--episodes") == "2"
+        runs = script.evaluate_controllers(
+            script.resolve_env_id(_opt(argv, "--env")), script.resolve_controllers(_opt(argv, "--controllers")),
+            json.loads(_opt(argv, "--env-kwargs")), int(_opt(argv, "--episodes")), int(_opt(argv, "--seed")), False)
+        by_label = {r["label"]: r["result"] for r in runs}
+        ours = {name: r for name, r, _ in block["rows"]}
+        assert by_label[out].summary["settling_time_s"] == ours["ppo + time-optimal"].summary["settling_time_s"]
+        assert by_label[out].summary["return"] == ours["ppo + time-optimal"].summary["return"], block["dynamics"]
+        for name in ("bang-bang", "lqr", "tracking-lqr", "time-optimal"):
+            assert by_label[name].summary["return"] == ours[name].summary["return"], (block["dynamics"], name)
+            assert by_label[name].env_kwargs == ours[name].env_kwargs, (block["dynamics"], name)
+        assert [ep["seed"] for ep in ours["ppo + time-optimal"].episodes] == [train.FINAL_SEED, train.FINAL_SEED + 1]
+
+
+def test_final_table_scores_both_dynamics_with_the_base_and_a_verdict_on_each(to_run):
+    """Trained on the perturbation model, the agent, its base and the baselines are scored on it
+    and on the nonlinear plant (a block each, the training one first); each row, in evaluation.md
+    and in evaluation.csv, names its dynamics; the paired verdict with the base is given per dynamics."""
+    from scole_gym.reporting import paired_settling, paired_verdict
+
+    res, out = to_run
+    assert [(b["dynamics"], b["trained"]) for b in res["final"]] == [("perturbation", True), ("nonlinear", False)]
+    assert res["rows"] is res["final"][0]["rows"] and res["paired"] is res["final"][0]["paired"]
+    names = [n for n, _, _ in res["rows"]]
+    assert names[names.index("time-optimal") - 1].startswith("ppo + time-optimal")  # the base beside the agent
+    assert set(names) >= {"ppo + time-optimal", "time-optimal", "bang-bang", "lqr", "tracking-lqr"}
+    for block in res["final"]:
+        assert [n for n, _, _ in block["rows"]] == names
+        for name, r, _ in block["rows"]:
+            assert r.env_kwargs["dynamics"] == block["dynamics"], (block["dynamics"], name)
+    (_, p, _), (_, nl, _) = res["final"][0]["rows"][0], res["final"][1]["rows"][0]
+    import numpy as np
+
+    assert not np.array_equal(p.episodes[0]["trace"]["pointing_error_deg"], nl.episodes[0]["trace"]["pointing_error_deg"])
+    # evaluation.csv: the dynamics of every number
+    with open(os.path.join(out, "evaluation.csv")) as f:
+        table = list(csv.DictReader(f))
+    assert [(r["dynamics"], r["controller"]) for r in table] == [(d, n) for d in ("perturbation", "nonlinear") for n in names]
+    for row, (name, r, _) in zip(table, res["final"][0]["rows"] + res["final"][1]["rows"]):
+        assert float(row["return"]) == r.summary["return"], (row["dynamics"], name)
+    # evaluation.md: a block per dynamics, the dynamics in every row, the verdict on each
+    md = open(os.path.join(out, "evaluation.md")).read()
+    assert "both dynamics (perturbation (trained on), nonlinear)" in md
+    p_at, nl_at, v_at = (md.index("### dynamics: perturbation (trained on)"), md.index("### dynamics: nonlinear"),
+                         md.index("Against its base, episode by episode, per dynamics"))
+    assert p_at < nl_at < v_at
+    for name in names:
+        assert f"| {name} | perturbation |" in md[p_at:nl_at] and f"| {name} | nonlinear |" in md[nl_at:v_at], name
+    for block, label in zip(res["final"], ("perturbation (trained on)", "nonlinear")):
+        by_name = {n: r for n, r, _ in block["rows"]}
+        [(name, cmp, line)] = [pair for pair in block["paired"] if pair[0] == "ppo + time-optimal"]
+        assert cmp == paired_settling(by_name[name].episodes, by_name["time-optimal"].episodes)
+        assert line == paired_verdict(name, "time-optimal", cmp) and f"- {label}: {line}" in md[v_at:], label
+
+
+def test_final_dynamics_restricts_the_final_table(to_run, tmp_path):
+    """--final-dynamics nonlinear: one block, on the plant, and nothing of the perturbation model
+    in evaluation.md, evaluation.csv or the plots (a resumed run with its budget met only reports)."""
+    import shutil
+
+    _, out = to_run
+    run2 = str(tmp_path / "nl_only")
+    shutil.copytree(out, run2)
+    res = train.run(["--resume", "--out", run2, "--final-dynamics", "nonlinear", "--final-episodes", "1", "--no-baselines",
+                     "--no-progress", "--verbose", "0"])
+    assert [(b["dynamics"], b["trained"]) for b in res["final"]] == [("nonlinear", False)]
+    assert all(r.env_kwargs["dynamics"] == "nonlinear" for _, r, _ in res["rows"])
+    with open(os.path.join(run2, "evaluation.csv")) as f:
+        assert {r["dynamics"] for r in csv.DictReader(f)} == {"nonlinear"}
+    md = open(os.path.join(run2, "evaluation.md")).read()
+    assert "the nonlinear dynamics only" in md and "### dynamics: perturbation" not in md and "| perturbation |" not in md
+    assert os.path.isfile(os.path.join(run2, "pointing_error_nonlinear.png"))
+    assert not os.path.exists(os.path.join(run2, "pointing_error_perturbation.png"))
 
 
 #: the default agent's kind trained on conditions: randomized initial deviations (a condition of
@@ -209,12 +283,8 @@ def cond_run(tmp_path_factory):
 
 
 def _command_argv(out):
-    import shlex
-
-    md = open(os.path.join(out, "evaluation.md")).read()
-    argv = shlex.split(md.split("the same as `", 1)[1].split("`", 1)[0])
-    assert argv[:2] == ["python", "evaluate.py"]
-    return argv[2:]
+    """The evaluate.py command of the first block (the training dynamics)."""
+    return _commands(out)[0]
 
 
 def _opt(argv, flag):
@@ -240,25 +310,31 @@ def test_final_table_flies_the_training_conditions_without_the_curriculum(cond_r
     assert first == [ep["trace"]["pointing_error_deg"][0] for ep in base.episodes]  # ... the same for the base
     argv = _command_argv(out)
     kw = json.loads(_opt(argv, "--env-kwargs"))
-    assert kw == {k: v for k, v in COND_KWARGS.items() if k not in ("curriculum", "reference")}
+    assert kw == {**{k: v for k, v in COND_KWARGS.items() if k not in ("curriculum", "reference")}, "dynamics": "perturbation"}
     assert _opt(argv, "--seed") == str(train.FINAL_SEED) and _opt(argv, "--episodes") == "4"
     md = open(os.path.join(out, "evaluation.md")).read()
     assert '"randomize": {"initial": 1.0}' in md and "training-only options" in md and "seeds 5000..5003" in md
 
 
-def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_run):
+@pytest.mark.parametrize("block", [0, 1], ids=["perturbation", "nonlinear"])
+def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_run, block):
+    """On each dynamics (block 0: the training one, perturbation; 1: nonlinear), the paired
+    difference with the base over the randomized episodes and its verdict line."""
     import numpy as np
 
     from scole_gym.reporting import paired_verdict
 
     res, out = cond_run
-    by_name = {n: r for n, r, _ in res["rows"]}
-    ta = np.array([ep["settling_time_s"] for ep in res["rows"][0][1].episodes])
+    final = res["final"][block]
+    assert final["dynamics"] == ("perturbation", "nonlinear")[block]
+    rows = final["rows"]
+    by_name = {n: r for n, r, _ in rows}
+    ta = np.array([ep["settling_time_s"] for ep in rows[0][1].episodes])
     tb = np.array([ep["settling_time_s"] for ep in by_name["time-optimal"].episodes])
     ok = np.isfinite(ta) & np.isfinite(tb)
     assert ok.sum() >= 2  # the tiny agent is its base plus a small residual: it settles
-    name, cmp, line = res["paired"][0]
-    assert name == res["rows"][0][0] and cmp["n"] == ok.sum() and cmp["episodes"] == 4
+    name, cmp, line = final["paired"][0]
+    assert name == rows[0][0] and cmp["n"] == ok.sum() and cmp["episodes"] == 4
     d = ta[ok] - tb[ok]
     assert cmp["differences"] == pytest.approx(d.tolist())
     assert cmp["mean"] == pytest.approx(ta[ok].mean() - tb[ok].mean(), abs=1e-12)  # mean of differences = difference of means
@@ -267,7 +343,8 @@ def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_
             "it does not win" if cmp["agent_only_unsettled"] or cmp["mean"] - 2 * cmp["se"] > 0 else "not distinguishable")
     assert cmp["verdict"] == rule
     md = open(os.path.join(out, "evaluation.md")).read()
-    assert line == paired_verdict(name, "time-optimal", cmp) and f"- {line}" in md
+    label = final["dynamics"] + (" (trained on)" if final["trained"] else "")
+    assert line == paired_verdict(name, "time-optimal", cmp) and f"- {label}: {line}" in md
     assert "paired difference" in line and "standard error" in line and line.endswith(f": {rule} (rule: mean + 2 SE < 0 to win).")
     assert "mean + 2 SE < 0" in md
 
@@ -309,3 +386,27 @@ def test_final_episodes_default_to_enough_for_a_standard_error(to_run):
     assert training.final_evaluation_plan(s)["episodes"] == 30
     assert training.final_evaluation_plan(s, episodes=3)["episodes"] == 3
     assert "--final-episodes" in train.build_parser().format_help()
+
+
+def test_final_dynamics_order_the_training_one_first(to_run):
+    """The blocks: the training dynamics first (an agent trained on the plant is scored on it
+    first), then the other; --final-dynamics parses names, comma lists and "both", and nothing else."""
+    res, out = to_run
+    hp = res["hyperparams"]
+    s = training.TrainingRun(out, "ppo", ENV_ID, 1, hp, res["config"])
+    blocks = training.final_evaluation_plan(s)["blocks"]
+    assert [(b["dynamics"], b["trained"]) for b in blocks] == [("perturbation", True), ("nonlinear", False)]
+    s.hp = {**hp, "env_kwargs": {**hp["env_kwargs"], "dynamics": "nonlinear"}}
+    plan = training.final_evaluation_plan(s)
+    assert plan["training_dynamics"] == "nonlinear"
+    assert [(b["dynamics"], b["trained"]) for b in plan["blocks"]] == [("nonlinear", True), ("perturbation", False)]
+    assert [b["env_kwargs"]["dynamics"] for b in plan["blocks"]] == ["nonlinear", "perturbation"]
+    assert '"dynamics": "perturbation"' in plan["blocks"][1]["command"]
+    [only] = training.final_evaluation_plan(s, dynamics="perturbation")["blocks"]
+    assert (only["dynamics"], only["trained"]) == ("perturbation", False)
+    assert training.parse_final_dynamics("nonlinear, perturbation") == ("nonlinear", "perturbation")
+    assert training.parse_final_dynamics("both") == training.parse_final_dynamics(["perturbation", "nonlinear"]) == train.FINAL_DYNAMICS
+    for bad in ("", "linear", "perturbation,", [], ["nonlinear", "nonlinear"], 3):
+        with pytest.raises(ValueError, match=r"--final-dynamics=.* is not allowed; allowed: one of perturbation, nonlinear"):
+            training.parse_final_dynamics(bad)
+    assert "--final-dynamics" in train.build_parser().format_help()
