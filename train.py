@@ -67,8 +67,8 @@ def build_parser():
     ap.add_argument("--final-dynamics", default=None, metavar="DYNAMICS",
                     help=f"dynamics of the final table, every controller on each: {', '.join(FINAL_DYNAMICS)}, or both "
                          f"comma-separated (default both: {','.join(FINAL_DYNAMICS)}, the training one first). The nonlinear "
-                         "block costs about 5 times the perturbation one: for the default agent, 20 episodes, every "
-                         "baseline, about 50 s against 9 s on one core")
+                         "block takes about 5 times as long as the perturbation one: for the default agent, 20 episodes, "
+                         "every baseline, 49 s against 9 s on one core)")
     ap.add_argument("--checkpoint-every", type=number, default=None, help="steps between checkpoints (default: the eval interval)")
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help="base controller under the policy (none: a pure policy)")
     ap.add_argument("--residual-scale", type=float, default=None, help="residual authority, a fraction of the actuator limits")

@@ -520,10 +520,12 @@ def _table_header(r, plan):
     n, seed = plan["episodes"], plan["seed"]
     seeds = f"seed {seed}" if n == 1 else f"seeds {seed}..{seed + n - 1}"
     scored = [b["dynamics"] for b in plan["blocks"]]
-    on = "both dynamics" if len(scored) == 2 else f"the {scored[0]} dynamics only"
+    if len(scored) > 1:
+        on = f"both dynamics ({', '.join(_dynamics_name(b) for b in plan['blocks'])})"
+    else:
+        on = f"the {scored[0]} dynamics only{' (trained on)' if plan['blocks'][0]['trained'] else ''}"
     title = (f"{r.algo.upper()} agent ({r.model.num_timesteps} steps){'' if not r.options.baselines else ' vs baselines'} on "
-             f"{r.env_id}, {on} ({', '.join(_dynamics_name(b) for b in plan['blocks'])}), {n} episode(s) per controller "
-             f"per dynamics ({seeds})")
+             f"{r.env_id}, {on}, {n} episode(s) per controller per dynamics ({seeds})")
     dropped = (f"; the training-only options {json.dumps(plan['dropped'], sort_keys=True)} are left out"
                if plan["dropped"] else "")
     others = {k: v for k, v in plan["env_kwargs"].items() if k != "dynamics"}
