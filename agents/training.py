@@ -80,8 +80,9 @@ class TrainOptions:
     hyperparameter set (a dict, as :func:`agents.hyperparams.validate_hyperparams` takes it);
     ``env_kwargs`` are merged over its ``env_kwargs``; ``residual`` is a base name or ``"none"``
     (a pure policy); ``final_dynamics`` the dynamics of the final table (``--final-dynamics``:
-    names of :data:`FINAL_DYNAMICS`, a tuple or comma-separated; None: both).  None leaves the set's value.  ``progress``, ``plots`` and ``baselines``
-    are the negations of ``--no-progress``, ``--no-plots`` and ``--no-baselines``."""
+    names of :data:`FINAL_DYNAMICS`, a tuple or comma-separated; None: both).  None leaves the
+    set's value.  ``progress``, ``plots`` and ``baselines`` are the negations of
+    ``--no-progress``, ``--no-plots`` and ``--no-baselines``."""
 
     algo: str | None = None
     env: str | None = None
@@ -625,7 +626,8 @@ def train_run(opts, callbacks=None):
     :func:`train`, :func:`report`; returns a dict (``out``, ``model``, ``agent``,
     ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``, ``paired``, ``final``, ``eval_history``,
     ``hyperparams``, ``config``): ``final`` the final table's blocks, one per dynamics
-    (:func:`report`), ``rows`` and ``paired`` those of its first (the training dynamics).  Raises :class:`UserError` for a mistake in the options."""
+    (:func:`report`), ``rows`` and ``paired`` those of its first (the training dynamics).
+    Raises :class:`UserError` for a mistake in the options."""
     import torch
 
     torch.set_num_threads(1)
