@@ -125,8 +125,11 @@ def _train(job, seed, params, out, attempt, callbacks):
         set_dotted(hp, key, value)
     resume = RunDirectory(out).has_run()
     attempt["resumed_train_run"] = bool(resume)
+    # a trial is ranked on its training dynamics' rows: its final table scores those alone
+    trained_on = (hp.get("env_kwargs") or {}).get("dynamics", "perturbation")
     opts = TrainOptions(algo=job["algo"], env=job["env_id"], hyperparams=hp, out=out, seed=seed, timesteps=job["timesteps"],
-                        resume=resume, progress=False, baselines=False, plots=bool(job["plots"]), verbose=0)
+                        resume=resume, progress=False, baselines=False, plots=bool(job["plots"]), verbose=0,
+                        final_dynamics=(trained_on,))
     try:
         return train_run(opts, callbacks=list(callbacks))
     except UserError as exc:  # a mistake in the trial's settings: a plain exception for Ray
