@@ -152,15 +152,16 @@ class FastStepper(RebindsViews):
         the feedback's limits, the target, the nominal rate and attitude relative to the target;
         each step's time and the observation's time entries; the target's entries and
         ``info["maneuver"]``."""
+        return [self._rows_of(j) for j in range(self.task.n_maneuvers)]
+
+    def _rows_of(self, j):
+        """Maneuver ``j``'s rows (:meth:`_maneuver_rows`)."""
         task = self.task
-        du_lo = np.maximum(task._du_lo, -task.u_max)
-        du_hi = np.minimum(task._du_hi, task.u_max)
+        du_lo = np.maximum(task._du_lo[j], -task.u_max)
+        du_hi = np.minimum(task._du_hi[j], task.u_max)
         k_all = np.arange(task.max_steps + 1)
-        return [
-            (step_rows(du_lo[j]), step_rows(du_hi[j]), step_rows(task._tgt[j]), step_rows(task._om0[j]),
-             step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j], task._maneuver_info[j])
-            for j in range(task.n_maneuvers)
-        ]
+        return (step_rows(du_lo), step_rows(du_hi), step_rows(task._tgt[j]), step_rows(task._om0[j]),
+                step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j].copy(), task._maneuver_info[j])
 
     def _bind(self):
         """The views of the buffers and the episode counters, and the step for the episode."""
@@ -183,10 +184,12 @@ class FastStepper(RebindsViews):
         """Bind the step to the episode's maneuver (copy 0's) and curriculum band, where they
         changed (a reset)."""
         task = self.task
-        key = (int(task.m_idx[0]), *task.curriculum.band())
+        key = (int(task.m_idx[0]), task.maneuver_draws, *task.curriculum.band())
         if key != self._key:
+            if task.continuous and (self._key is None or key[1] != self._key[1]):  # a fresh draw: its rows
+                self._rows[key[0]] = self._rows_of(key[0])
             self._key, self._m = key, key[0]
-            self._finish = self._make_finish(self._rows[self._m], key[1:])
+            self._finish = self._make_finish(self._rows[self._m], key[2:])
             self.step = self._make_step(self._rows[self._m], self._finish)
 
     def _rebind_views(self):

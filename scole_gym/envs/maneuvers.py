@@ -18,18 +18,29 @@ build, so each library maneuver is built once (and cached on disk,
 :mod:`scole_gym.envs.library`) and a reset only picks one, uniformly, from the episode's own
 generator.  The same options give the same library everywhere, and a reset seed the same
 maneuver.  A list is its own library.
+
+On the nonlinear dynamics (``dynamics="nonlinear"``) a maneuver needs no perturbation model,
+only cheap per-maneuver tables, so a dict may instead ask for a continuous distribution,
+``"n": "continuous"`` (no library, no ``"seed"``): every reset draws a fresh axis and angle from
+the episode's own generator (the same draws as the library's: a normalized Gaussian 3-vector for
+a random axis, then ``lo + (hi - lo) u``), and the copy's tables are made for it.  What the
+maneuvers of a library share (the episode length, the reward's reference time and the divergence
+angle) is then fixed by the distribution's bounds: its longest slew (:func:`longest_slew`), at
+the angle ``hi`` about the axis whose bang-bang slew is slowest.
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..physics.maneuver import PRESETS
 
-__all__ = ["DEFAULT_LIBRARY_SIZE", "MANEUVER_KEYS", "MANEUVER_STREAM", "ManeuverSet", "maneuver_set"]
+__all__ = ["CONTINUOUS", "DEFAULT_LIBRARY_SIZE", "MANEUVER_KEYS", "MANEUVER_STREAM", "ManeuverSet", "draw_maneuver",
+           "longest_slew", "maneuver_set"]
 
 #: the keys of a distribution dict
 MANEUVER_KEYS = ("axis", "angle_deg", "n", "seed")
@@ -39,9 +50,13 @@ DEFAULT_LIBRARY_SIZE = 32
 MAX_LIBRARY_SIZE = 1024
 #: the library's generator: a stream apart from any reset seed's
 MANEUVER_STREAM = 0x5C0AE
+#: the value of ``"n"`` that asks for a continuous distribution (a fresh draw at every reset)
+CONTINUOUS = "continuous"
+#: axes of the search for a random axis's slowest slew (:func:`longest_slew`)
+SEARCH_AXES = 2048
 
 _ALLOWED = (str(sorted(PRESETS)) + " (a preset), an (axis, angle_deg) pair, a list of them, or a dict "
-            "{'axis': 'random' | [x, y, z], 'angle_deg': [lo, hi] | a, 'n': int, 'seed': int}")
+            "{'axis': 'random' | [x, y, z], 'angle_deg': [lo, hi] | a, 'n': int | 'continuous', 'seed': int}")
 
 
 def _fail(value, allowed=_ALLOWED, name="maneuver"):
@@ -98,13 +113,16 @@ class ManeuverSet:
     """The validated ``maneuver`` option: ``spec`` (as given, canonical), ``maneuvers`` (the
     library: preset names and ``(axis, angle_deg)`` pairs), ``distribution`` (whether the option
     was a distribution or a list, so that the observation carries the target), and for a dict
-    the angle range ``angle_range`` (deg) and the axis (``"random"`` or a tuple)."""
+    the angle range ``angle_range`` (deg) and the axis (``"random"`` or a tuple).  A continuous
+    distribution (``continuous``) has no library: ``maneuvers`` is empty, and each reset draws
+    one (:func:`draw_maneuver`)."""
 
     spec: object
     maneuvers: tuple
     distribution: bool
     axis: object = None
     angle_range: tuple | None = None
+    continuous: bool = False
 
     def __len__(self):
         return len(self.maneuvers)
@@ -166,7 +184,7 @@ def _distribution(spec):
         if key not in MANEUVER_KEYS:
             _fail(key, list(MANEUVER_KEYS), "maneuver key")
     if "axis" not in spec or "angle_deg" not in spec:
-        _fail(spec, "a dict with 'axis' and 'angle_deg' (and optionally 'n', 'seed')")
+        _fail(spec, "a dict with 'axis' and 'angle_deg' (and optionally 'n', 'seed', or 'n': 'continuous')")
     axis = spec["axis"]
     if isinstance(axis, str):
         if axis != "random":
@@ -202,8 +220,18 @@ def _distribution(spec):
             _fail(angle, "a range inside (0, 180] (deg)", "maneuver angle_deg")
     one = lo == hi and axis != "random"
     n = spec.get("n", 1 if one else DEFAULT_LIBRARY_SIZE)
+    if isinstance(n, str) and n == CONTINUOUS:
+        if one:
+            _fail(spec, "a continuous distribution of more than one maneuver (a random axis or an angle range "
+                  "[lo, hi]); one maneuver is a fixed one", "maneuver")
+        if "seed" in spec:
+            _fail(spec["seed"], "no 'seed' with n='continuous' (each reset draws from the episode's own generator; "
+                  "'seed' is a library's)", "maneuver seed")
+        canon = {"axis": axis if axis == "random" else list(axis), "angle_deg": lo if lo == hi else [lo, hi], "n": CONTINUOUS}
+        return ManeuverSet(spec=canon, maneuvers=(), distribution=True, axis=axis, angle_range=(lo, hi), continuous=True)
     if not _is_int(n) or not 1 <= n <= MAX_LIBRARY_SIZE:
-        _fail(n, f"an integer in [1, {MAX_LIBRARY_SIZE}] (the library's size)", "maneuver n")
+        _fail(n, f"an integer in [1, {MAX_LIBRARY_SIZE}] (the library's size), or {CONTINUOUS!r} (dynamics='nonlinear' "
+              "only: a fresh draw at every reset)", "maneuver n")
     seed = spec.get("seed", 0)
     if not _is_int(seed) or seed < 0:
         _fail(seed, "an integer >= 0 (the library's seed)", "maneuver seed")
@@ -239,8 +267,84 @@ def distribution_interface(config, env_kwargs):
         out["max_time_s"] = float(kwargs["max_time_s"])
     else:
         model = make_model(config, n_modes=int(kwargs.get("n_modes", 10)), **dict(kwargs.get("model_overrides") or {}))
-        out["max_time_s"] = float(record_length(config, [model.maneuver(m) for m in ms.maneuvers]))
+        specs = [longest_slew(model, ms)] if ms.continuous else ms.maneuvers
+        out["max_time_s"] = float(record_length(config, [model.maneuver(m) for m in specs]))
     return out
+
+
+def draw_maneuver(ms, rng):
+    """A maneuver ``(axis tuple, angle_deg)`` of the continuous distribution ``ms``, drawn from
+    ``rng`` (an episode's generator) as a library draws its maneuvers: for a random axis a
+    normalized Gaussian 3-vector (uniform on the sphere), then for an angle range
+    ``lo + (hi - lo) u``, u uniform in [0, 1)."""
+    lo, hi = ms.angle_range
+    if ms.axis == "random":
+        v = rng.standard_normal(3)
+        axis = v / np.linalg.norm(v)
+    else:
+        axis = unit(ms.axis)
+    angle = lo + (hi - lo) * rng.random() if hi > lo else lo
+    return tuple(axis.tolist()), float(angle)
+
+
+def longest_slew(model, ms):
+    """The longest bang-bang slew ``(axis tuple, angle_deg)`` of the continuous distribution
+    ``ms`` on ``model`` (``model.maneuver``), which fixes what its episodes share.
+
+    The slew time ``T = 2 sqrt(angle / alpha)`` grows with the angle on any axis (alpha, the
+    largest acceleration within the moment limits, shrinks with it), so the longest is at
+    ``hi``; for a fixed axis that is exact.  For a random axis it is the slowest of
+    :data:`SEARCH_AXES` axes spread evenly over the sphere (a Fibonacci lattice), refined by a
+    local search (Nelder-Mead over the axis's two angles) from the best few: the supremum to
+    the search's precision (the test draws thousands of maneuvers none of which is longer).
+    Raises ValueError when the shuttle cannot fly some maneuver of the distribution (the
+    laboratory: the weight's moment beyond the limits)."""
+    lo, hi = ms.angle_range
+    if ms.axis != "random":
+        return tuple(unit(ms.axis).tolist()), hi
+    key = (float(hi), model.config)
+    found = _LONGEST.setdefault(model, {})
+    if key not in found:  # (once per model: the single and the batched env of a process share it)
+        found[key] = _search_longest(model, ms, hi)
+    return found[key]
+
+
+#: the longest slews found, per model and (hi, config)
+_LONGEST = weakref.WeakKeyDictionary()
+
+
+def _search_longest(model, ms, hi):
+    def duration(axis):
+        try:
+            return model.maneuver((axis, hi)).duration
+        except ValueError as err:
+            raise ValueError(f"maneuver={ms.spec!r} is not allowed on {model.config!r}: {err} (about the axis "
+                             f"{np.round(unit(axis), 4).tolist()}); allowed: a distribution whose every maneuver the "
+                             "shuttle can fly (a smaller angle range)") from None
+
+    n = SEARCH_AXES
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = math.pi * (1.0 + math.sqrt(5.0)) * i
+    r = np.sqrt(1.0 - z * z)
+    grid = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    T = np.array([duration(a) for a in grid])
+
+    def axis_of(p):
+        th, ph = p
+        return np.array([math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)])
+
+    from scipy.optimize import minimize
+
+    best_axis, best_T = grid[int(np.argmax(T))], float(T.max())
+    for j in np.argsort(-T)[:4]:
+        a = grid[j]
+        p0 = np.array([math.acos(max(-1.0, min(1.0, a[2]))), math.atan2(a[1], a[0])])
+        res = minimize(lambda p: -duration(axis_of(p)), p0, method="Nelder-Mead",
+                       options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 400})
+        if -res.fun > best_T:
+            best_axis, best_T = axis_of(res.x), float(-res.fun)
+    return tuple(unit(best_axis).tolist()), hi
 
 
 def _is_distribution_spec(spec):

@@ -112,7 +112,11 @@ class TaskOptions:
         elif not isinstance(self.observe_target, (bool, np.bool_)):
             fail("observe_target", self.observe_target, [None, True, False])
         self.observe_target = bool(self.observe_target)
-        if isinstance(self.reference, Maneuver) and len(self.maneuver_set) > 1:
+        if self.maneuver_set.continuous and self.dynamics != "nonlinear":
+            fail("maneuver", self.maneuver, "n='continuous' with dynamics='nonlinear' only (on "
+                 f"dynamics={self.dynamics!r} each maneuver needs a perturbation model, built once per maneuver: "
+                 "a library, 'n': an integer)")
+        if isinstance(self.reference, Maneuver) and (len(self.maneuver_set) > 1 or self.maneuver_set.continuous):
             fail("reference", self.reference, "'bang-bang' or 'none' with a maneuver distribution (a Maneuver reference "
                   "flies one maneuver)")
         if not (isinstance(self.reference, str) and self.reference in REFERENCES) and not isinstance(self.reference, Maneuver):

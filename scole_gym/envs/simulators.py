@@ -14,6 +14,7 @@ measures, rewards and observes it.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -185,8 +186,10 @@ class NonlinearSim:
             n_substeps = self.dyn.lawson_substeps(self.dt)
         self.u0s = [model.reference_command(m) if feedforward else None for m in self.mans]
         self.u0 = self.u0s[0]
-        if feedforward:  # the integrator's pieces end at each reference's breakpoints
-            self.integs = [self.dyn.integrator(self.dt, n_substeps, m.breakpoints) for m in self.mans]
+        if feedforward:  # the integrator's pieces end at each reference's breakpoints (one per maneuver object)
+            made = {}
+            self.integs = [made.get(id(m)) or made.setdefault(id(m), self.dyn.integrator(self.dt, n_substeps, m.breakpoints))
+                           for m in self.mans]
         else:
             self.integs = [self.dyn.integrator(self.dt, n_substeps, ())] * len(self.mans)
         self.integ = self.integs[0]
@@ -199,6 +202,24 @@ class NonlinearSim:
 
     def select(self, m0):
         """Take up the copies' maneuvers (``m_idx``, read at every step: nothing to do)."""
+
+    def set_maneuver(self, j, maneuver):
+        """Make ``maneuver`` the maneuver of slot ``j`` (a continuous distribution's draw, at its
+        copy's reset): its reference command and the integrator's breakpoints (a shallow copy
+        of the slot's integrator, which shares its exponentials)."""
+        self.mans[j] = maneuver
+        if self.u0s[j] is not None:
+            self.u0s[j] = self.model.reference_command(maneuver)
+            integ = copy.copy(self.integs[j])
+            integ.breakpoints = np.sort(np.asarray(maneuver.breakpoints, float))
+            self.integs[j] = integ
+        if j == 0:
+            self.man, self.u0, self.integ = maneuver, self.u0s[0], self.integs[0]
+        ref, batch = self.__dict__.get("_ref"), self.__dict__.get("_batch")
+        if ref is not None:
+            ref.set(0, j, self.u0s[j])
+        if batch is not None:
+            batch.set_maneuver(j)
 
     def reset(self, idx, x_dev):
         """Start from a perturbation-coordinates deviation about the nominal at t = 0."""
@@ -302,6 +323,19 @@ class NonlinearBatch:
             for j, b in enumerate(bps):
                 self.bp[j, : len(b)] = b
 
+    def set_maneuver(self, j):
+        """Take up slot ``j``'s new maneuver (after each simulator's :meth:`NonlinearSim.set_maneuver`):
+        its reference commands and breakpoints."""
+        if self.ref is None:
+            return
+        for s, sim in enumerate(self.sims):
+            self.ref.set(s, j, sim.u0s[j])
+        b = np.sort(np.asarray(self.sims[0].mans[j].breakpoints, float))
+        if len(b) > self.bp.shape[1]:
+            self.bp = np.concatenate([self.bp, np.full((len(self.bp), len(b) - self.bp.shape[1]), np.inf)], axis=1)
+        self.bp[j] = np.inf
+        self.bp[j, : len(b)] = b
+
     def step(self, du, variant=None):
         """Advance every copy one control interval with the feedback ``du`` (n_envs, 5);
         ``variant`` (n_envs,): each copy's structure (an index of ``sims``; None: the first)."""
@@ -352,6 +386,12 @@ class _BatchedReference:
             self.angle = np.array([[c.maneuver.angle for c in row] for row in cmds])
             self.S0 = np.array([[c.S0 for c in row] for row in cmds])
             self.g = np.array(c0.g_I)
+
+    def set(self, s, m, c):
+        """Make ``c`` the command of structure ``s`` and maneuver ``m``."""
+        self.Je[s, m], self.gyro[s, m], self.T[s, m], self.alpha[s, m] = c.Je, c.gyro, c.T, c.alpha
+        if self.lab:
+            self.axis[s, m], self.angle[s, m], self.S0[s, m] = c.e3, c.maneuver.angle, c.S0
 
     def select(self, s_idx, m_idx):
         """The commands of copies on the structures ``s_idx`` (None: the first) and maneuvers ``m_idx``:

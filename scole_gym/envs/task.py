@@ -40,7 +40,7 @@ from .options import (  # noqa: F401 (re-exported)
     curriculum_band,
 )
 from ..physics.maneuver import Maneuver
-from .maneuvers import maneuver_info
+from .maneuvers import draw_maneuver, longest_slew, maneuver_info
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
 from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models  # noqa: F401 (re-exported)
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
@@ -56,16 +56,25 @@ PROBLEM_FIELDS = (
 )
 
 
-def _problems(opts):
-    """The :class:`SlewProblem` of every maneuver of the options' library, of one episode length."""
+def _problems(opts, n_envs=1):
+    """``(problems, specs)``: the :class:`SlewProblem` of every maneuver of the options' library,
+    of one episode length, and the maneuvers; for a continuous distribution one slot per copy,
+    each its longest slew's until a reset draws the copy's own (:func:`~scole_gym.envs.maneuvers.longest_slew`,
+    which fixes the episode length)."""
     from .problem import default_max_time_s, nominal_model
 
-    specs = opts.maneuver_set.maneuvers
+    ms = opts.maneuver_set
+    if ms.continuous:
+        model = nominal_model(opts)
+        longest = longest_slew(model, ms)
+        p = SlewProblem.from_options(opts, longest, default_max_time_s(opts, [model.maneuver(longest)]))
+        return [p] * n_envs, [longest] * n_envs
+    specs = ms.maneuvers
     if len(specs) == 1:
-        return [SlewProblem.from_options(opts)]
+        return [SlewProblem.from_options(opts)], list(specs)
     model = nominal_model(opts)
     max_time_s = default_max_time_s(opts, [model.maneuver(m) for m in specs])
-    return [SlewProblem.from_options(opts, m, max_time_s) for m in specs]
+    return [SlewProblem.from_options(opts, m, max_time_s) for m in specs], list(specs)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -77,12 +86,20 @@ class SlewTask:
     def __init__(self, opts: TaskOptions, n_envs: int = 1):
         self.opts = opts
         self.n_envs = int(n_envs)
+        #: whether the maneuver is a continuous distribution (``"n": "continuous"``): no library,
+        #: a slot of ``problems`` per copy, rewritten with a fresh draw at the copy's reset
+        self.continuous = bool(opts.maneuver_set.continuous)
         #: the nominal problem of each maneuver of the library (:class:`~scole_gym.envs.problem.SlewProblem`:
-        #: what a controller may know), all of one episode length
-        self.problems = _problems(opts)
-        #: each copy's maneuver (an index of ``problems``), drawn at its reset
-        self.m_idx = np.zeros(self.n_envs, dtype=np.int64)
-        self._m0 = 0  # the maneuver of every copy, or None where they differ
+        #: what a controller may know), all of one episode length; a continuous distribution's:
+        #: each copy's episode (before its first reset, the distribution's longest slew)
+        self.problems, self._specs = _problems(opts, self.n_envs)
+        #: each copy's maneuver (an index of ``problems``), drawn at its reset (a continuous
+        #: distribution: copy i's slot, i)
+        self.m_idx = np.arange(self.n_envs, dtype=np.int64) if self.continuous else np.zeros(self.n_envs, dtype=np.int64)
+        self._m0 = 0 if (self.n_envs == 1 or not self.continuous) else None  # the maneuver of every copy, or None where they differ
+        #: the draws made (a continuous distribution's): the single env's step binds the episode's
+        #: tables again when it changes
+        self.maneuver_draws = 0
         #: the curriculum's state (:class:`~scole_gym.envs.curriculum.Curriculum`; inactive without one)
         self.curriculum = Curriculum(opts.curriculum, self.n_envs)
         model = self.nominal_model
@@ -106,15 +123,30 @@ class SlewTask:
 
     @property
     def n_maneuvers(self):
-        """The maneuvers of the library (1 for a fixed maneuver)."""
+        """The maneuvers of the library (1 for a fixed maneuver; a continuous distribution: its
+        slots, one per copy)."""
         return len(self.problems)
+
+    @property
+    def is_distribution(self):
+        """Whether the episodes' maneuver is drawn at each reset (a library of more than one, or
+        a continuous distribution), so that a controller planned for one maneuver is planned
+        again for each episode's."""
+        return self.continuous or len(self.problems) > 1
+
+    def maneuver_key(self, i=0):
+        """A key of copy ``i``'s episode maneuver (for a cache of controllers per maneuver): the
+        library's index, or a continuous distribution's draw ``((x, y, z), angle_deg)``."""
+        return self._maneuver_info[int(self.m_idx[i])] if self.continuous else int(self.m_idx[i])
 
     # (and the problem's fields, read-only: PROBLEM_FIELDS, set after the class)
 
     # ---- setup ----------------------------------------------------------------------------
     def _setup_settling(self, model):
         """The settle test's thresholds, the reward's reference time and the divergence angle
-        (of the longest and largest slew of the library: one reward scale for every episode)."""
+        (of the longest and largest slew of the library: one reward scale for every episode; of
+        a continuous distribution, the bounds': its longest slew and its largest angle, which
+        the slots hold before any reset)."""
         # the settle test (one sample, no dwell): the pointing error within the tolerance, the
         # vibration energy within E_ref (alone it could move the LOS by at most the tolerance,
         # were it all in the first mode) and the rate below the tolerance per 4 s (a slew
@@ -151,7 +183,7 @@ class SlewTask:
         if isinstance(self.opts.reference, Maneuver):  # (one maneuver: the reference's target)
             self._maneuver_info = [maneuver_info((P[0].target_maneuver.axis, P[0].angle_deg))]
         else:  # as the option gives them (a unit axis, the angle as given)
-            self._maneuver_info = [maneuver_info(m) for m in self.opts.maneuver_set.maneuvers]
+            self._maneuver_info = [maneuver_info(m) for m in self._specs]
         self._man_axes = np.array([a for a, _ in self._maneuver_info])
         self._man_angles = np.array([t for _, t in self._maneuver_info])
         dyn = model.dynamics
@@ -285,10 +317,12 @@ class SlewTask:
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
-        M = len(self.problems)
+        M = 1 if self.continuous else len(self.problems)
         for i in np.atleast_1d(idx):
             rng = rngs[i]
-            if M > 1:  # the episode's maneuver, uniform over the library (a fixed one draws nothing)
+            if self.continuous:  # a fresh maneuver, its slot's tables made for it
+                self._set_slot(int(i), draw_maneuver(self.opts.maneuver_set, rng))
+            elif M > 1:  # the episode's maneuver, uniform over the library (a fixed one draws nothing)
                 self.m_idx[i] = int(rng.random() * M)
             if self.curriculum.active:
                 self.curriculum.begin_episode(i, self._k()[i])
@@ -302,6 +336,30 @@ class SlewTask:
             self.last_du[i] = 0.0
         if M > 1:
             self._select_maneuvers()
+
+    def _set_slot(self, j, spec):
+        """Make the fixed maneuver ``spec`` (a pair) the maneuver of slot ``j`` (a continuous
+        distribution's): its problem, of the task's episode length, its rows of the per-maneuver
+        tables and the simulators' reference command and breakpoints.  The cost of one
+        maneuver's tables (docs/performance.md)."""
+        p = SlewProblem.from_options(self.opts, spec, self.problems[j].max_time_s)
+        self.problems[j] = p
+        man = p.maneuver
+        self._du_lo[j], self._du_hi[j], self._u0_start[j] = p.du_lo, p.du_hi, p.u0_start
+        self._C0[j], self._om0[j], self._tgt[j] = p.C0_table, p.om0_table, p.tgt_body
+        self._C0_rel[j] = p.C0_table @ man.dcm(man.duration + 1.0).T
+        self._durations[j] = man.duration
+        self._target_los[j] = p.nominal_model.target_los(p.target_maneuver)
+        self._target_obs[j] = np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi
+        self._maneuver_info[j] = info = maneuver_info(spec)
+        self._man_axes[j], self._man_angles[j] = info
+        if self._gravity is not None:
+            self._gravity[j] = p.C0_table @ p.nominal_model.dynamics.g_inertial
+        for sim in self.sims:
+            sim.set_maneuver(j, man)
+        if self._nl_batch is not None:
+            self._nl_batch.set_maneuver(j)
+        self.maneuver_draws += 1
 
     def _select_maneuvers(self):
         """Take up the copies' maneuvers after a reset drew them: the tables' one maneuver where
