@@ -224,6 +224,8 @@ def _check_env(env_id, kwargs, label):
         bounds["bang_bang_duration_s"] = float(task.maneuver.duration)
         bounds["u_max"] = np.asarray(task.u_max, dtype=float).copy()
         bounds["n_maneuvers"] = int(task.n_maneuvers)
+        bounds["distribution"] = bool(task.is_distribution)  # (a continuous distribution: a fresh maneuver each episode)
+        bounds["continuous"] = bool(task.continuous)
     finally:
         env.close()
     return bounds
@@ -272,7 +274,7 @@ def evaluate_controllers(env_id, controllers, user_kwargs, episodes, seed, progr
                 bar.close()
         # on a maneuver distribution every episode is compared with its own maneuver's bound
         per_episode = ([_episode_bounds(env_id, e.env_kwargs, ep["maneuver"], episode_bounds) for ep in res.episodes]
-                       if bnd["n_maneuvers"] > 1 else [bnd] * len(res.episodes))
+                       if bnd["distribution"] else [bnd] * len(res.episodes))
         for ep, b in zip(res.episodes, per_episode):
             ep["settling_over_flexible_bound"] = _ratio(float(ep["settling_time_s"]), float(b["flexible_min_time_s"]))
         # the mean of the episodes' ratios (for one maneuver: the mean settling time over its bound)
@@ -333,7 +335,8 @@ def _distribution_bounds_text(rs):
     flex = np.array([eb["flexible_min_time_s"] for eb in eps], dtype=float)
     rigid = np.array([eb["rigid_min_time_s"] for eb in eps], dtype=float)
     return [
-        f"Lower bounds{who}: a maneuver distribution of {b['n_maneuvers']} maneuvers, each episode against its own "
+        f"Lower bounds{who}: a maneuver distribution of "
+        f"{'a fresh maneuver per episode' if b.get('continuous') else str(b['n_maneuvers']) + ' maneuvers'}, each episode against its own "
         f"maneuver's bounds (results.csv: maneuver, flexible_min_time_s); actuators {b['actuators']!r}, control interval "
         f"{b['dt']:g} s, {b['n_modes']} modes, record {b['max_time_s']:g} s ({b['max_steps']} steps):",
         "",
@@ -352,7 +355,7 @@ def bounds_text(runs):
     lines = []
     for rs in groups.values():
         b = rs[0]["bounds"]
-        if b["n_maneuvers"] > 1:
+        if b.get("distribution", b["n_maneuvers"] > 1):
             lines += _distribution_bounds_text(rs)
             continue
         who = "" if len(groups) == 1 else f" (for {', '.join(r['label'] for r in rs)})"
@@ -404,7 +407,7 @@ def markdown_report(env_id, runs, user_kwargs, episodes, seed):
 
 
 def _duration_text(b):
-    if b["n_maneuvers"] > 1:
+    if b.get("distribution", b["n_maneuvers"] > 1):
         return "each episode's own maneuver"
     return f"{b['bang_bang_duration_s']:.3f} s"
 

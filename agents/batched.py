@@ -84,7 +84,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         n_act = self.action_space.shape[0]
         self.base = None
         if base_name(res.get("base")) is not None:
-            if self.task.n_maneuvers > 1:
+            if self.task.is_distribution:
                 raise ValueError(f"residual base={res['base']!r} with maneuver={env_kwargs.get('maneuver')!r}: the batched "
                                  "env runs one base for every copy, and a classical base is planned for one maneuver; "
                                  "allowed: a fixed maneuver, or vec_env: dummy (ResidualWrapper builds the base for each "

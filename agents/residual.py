@@ -133,7 +133,7 @@ class ResidualWrapper(gym.Wrapper):
                 raise ValueError(f"ResidualWrapper(base_controller={name!r}): {err}. {_rl_zoo3_hint(name, env)}") from err
             task = getattr(env.unwrapped, "task", None)
             if task is not None:
-                self._bases[int(task.m_idx[0])] = base_controller
+                self._bases[task.maneuver_key(0)] = base_controller
         elif base_controller is None:
             base_controller = ZeroController(env.action_space.shape)
         if not hasattr(base_controller, "predict"):
@@ -159,10 +159,13 @@ class ResidualWrapper(gym.Wrapper):
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         task = getattr(self.env.unwrapped, "task", None)
-        if self._base_name is not None and getattr(task, "n_maneuvers", 1) > 1:
-            # a maneuver distribution: the named base planned for this episode's maneuver (once each)
-            m = int(task.m_idx[0])
+        if self._base_name is not None and getattr(task, "is_distribution", False):
+            # a maneuver distribution: the named base planned for this episode's maneuver (once each;
+            # a continuous one's, for each episode, none kept)
+            m = task.maneuver_key(0)
             if m not in self._bases:
+                if task.continuous:
+                    self._bases.clear()
                 self._bases[m] = make_base(self._base_name, self.env, **self._base_kwargs)
             self.base = self._bases[m]
         if hasattr(self.base, "reset") and callable(self.base.reset):

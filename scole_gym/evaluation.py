@@ -161,8 +161,10 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
     task = env.unwrapped.task
     if per_maneuver is not None:
         builder, cache = per_maneuver
-        m = int(task.m_idx[0])
+        m = task.maneuver_key(0)
         if m not in cache:
+            if task.continuous:  # a fresh maneuver each episode: keep none of the earlier ones' controllers
+                cache.clear()
             cache[m] = build_controller(builder, env)  # the env's problem is the episode's now
         controller = cache[m]
     duration = float(task.maneuver.duration)
@@ -268,7 +270,7 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         task = env.unwrapped.task
         u_max = np.asarray(task.u_max, dtype=float)
         per_maneuver = None
-        if task.n_maneuvers > 1 and not (hasattr(controller, "predict") and not hasattr(controller, "for_env")):
+        if task.is_distribution and not (hasattr(controller, "predict") and not hasattr(controller, "for_env")):
             # a maneuver distribution: a builder (a baseline's from_env, an agent's for_env) is
             # built for each episode's own maneuver; a ready controller flies them all
             per_maneuver = (controller, {})
