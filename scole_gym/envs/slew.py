@@ -148,7 +148,14 @@ _DOC = """
       at reset and every step, and after a reset ``env.unwrapped.task.problem`` is the episode's
       (a baseline's ``from_env`` plans it). The reward's ``T_ref`` and the divergence angle are
       those of the library's longest and largest slews, ``max_time_s`` (default) its longest
-      slew's; ``observe_target``: None (the default: for a distribution), True or False;
+      slew's. On ``dynamics="nonlinear"`` a dict may ask for a continuous distribution instead,
+      ``{{"axis": "random", "angle_deg": [lo, hi], "n": "continuous"}}`` (no library, no ``seed``):
+      every reset draws a fresh axis and angle from the episode's own generator and makes the
+      episode's tables for it; the record, ``T_ref`` and the divergence angle are then those of
+      the distribution's longest slew (at ``hi`` about its slowest axis,
+      ``scole_gym.envs.maneuvers.longest_slew``) and largest angle, whatever the draw (the
+      perturbation dynamics refuse it: each maneuver needs a model); ``observe_target``: None
+      (the default: for a distribution), True or False;
     * ``dynamics``: ``"perturbation"`` (linear time-varying, one matrix-vector product per step)
       or ``"nonlinear"`` (Lawson RK4 in substeps of at most 25 ms, 5 ms in the laboratory: 2 and 4
       per step at the default control intervals);
