@@ -41,7 +41,16 @@ def step_rows(table):
     table = np.ascontiguousarray(table, dtype=np.float64)
     to_tuple = (lambda r: tuple(map(tuple, r))) if table.ndim == 3 else tuple
     shared = {}
-    return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
+    if len(table) < 2:
+        return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
+    # the rows after the last change (after a slew: most of them) are the last row's object, as
+    # the row-by-row lookup would find them (equal bit for bit), without a lookup each
+    bits = table.reshape(len(table), -1).view(np.int64)
+    differs = np.flatnonzero(~(bits == bits[-1]).all(axis=1))
+    end = int(differs[-1]) + 1 if len(differs) else 0
+    rows = [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table[:end]]
+    last = shared.setdefault(table[-1].tobytes(), to_tuple(table[-1].tolist()))
+    return rows + [last] * (len(table) - end)
 
 
 class FastStepper(RebindsViews):
