@@ -197,3 +197,24 @@ def test_tracking_lqr_from_env_flies_the_drawn_maneuver_as_the_fixed_one():
     assert math.isfinite(ts_c) and ts_c < env.max_time_s - 5.0
     assert abs(ts_c - ts_f) <= env.control_dt
     np.testing.assert_allclose(pe_c, pe_f, rtol=1e-6, atol=1e-9)
+
+
+def test_evaluate_plans_each_episode_for_its_draw():
+    """evaluate() builds the baseline for each episode's drawn maneuver: episode 1 (seed 4) is
+    what the fixed maneuver it drew gives with the same record (a controller kept from episode 0
+    would fly it otherwise)."""
+    from baselines import TrackingLQR
+    from scole_gym.evaluation import evaluate
+
+    kw = {**KW, "max_time_s": 12.0, "maneuver": {"axis": "random", "angle_deg": [5, 8], "n": "continuous"}}
+    res = evaluate(TrackingLQR, "orbit", episodes=2, seed=3, env_kwargs=kw, progress=False)
+    m = [ep["maneuver"] for ep in res.episodes]
+    assert m[0] != m[1]
+    fixed = evaluate(TrackingLQR, "orbit", episodes=1, seed=4, env_kwargs={**kw, "maneuver": m[1]}, progress=False)
+    a, b = res.episodes[1], fixed.episodes[0]
+    env = OrbitSlewEnv(**kw)
+    assert [env.reset(seed=s)[1]["maneuver"] for s in (3, 4)] == m
+    # (the brief's measure: the settling time within one control step; the traces agree to ~1e-3
+    # deg, not bit for bit as the direct flight above: see the report)
+    assert a["settling_time_s"] == pytest.approx(b["settling_time_s"], abs=0.05 + 1e-9, nan_ok=True)
+    assert a["final_pointing_error_deg"] == pytest.approx(b["final_pointing_error_deg"], rel=0.05, abs=1e-3)
