@@ -270,7 +270,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
         task = env.unwrapped.task
         u_max = np.asarray(task.u_max, dtype=float)
         per_maneuver = None
-        if task.is_distribution and not (hasattr(controller, "predict") and not hasattr(controller, "for_env")):
+        ready = hasattr(controller, "predict") and not hasattr(controller, "for_env") and not isinstance(controller, type)
+        if task.is_distribution and not ready:
             # a maneuver distribution: a builder (a baseline's from_env, an agent's for_env) is
             # built for each episode's own maneuver; a ready controller flies them all
             per_maneuver = (controller, {})

@@ -214,7 +214,7 @@ def test_evaluate_plans_each_episode_for_its_draw():
     a, b = res.episodes[1], fixed.episodes[0]
     env = OrbitSlewEnv(**kw)
     assert [env.reset(seed=s)[1]["maneuver"] for s in (3, 4)] == m
-    # (the brief's measure: the settling time within one control step; the traces agree to ~1e-3
-    # deg, not bit for bit as the direct flight above does: the cause is not yet found)
+    # the same flight (a class given as the controller is a builder too: it once passed for a ready
+    # controller, having ``predict``, and was built before the first reset, for another maneuver)
     assert a["settling_time_s"] == pytest.approx(b["settling_time_s"], abs=0.05 + 1e-9, nan_ok=True)
-    assert a["final_pointing_error_deg"] == pytest.approx(b["final_pointing_error_deg"], rel=0.05, abs=1e-3)
+    np.testing.assert_allclose(a["trace"]["pointing_error_deg"], b["trace"]["pointing_error_deg"], rtol=1e-9, atol=1e-12)
