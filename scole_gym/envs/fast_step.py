@@ -41,7 +41,16 @@ def step_rows(table):
     table = np.ascontiguousarray(table, dtype=np.float64)
     to_tuple = (lambda r: tuple(map(tuple, r))) if table.ndim == 3 else tuple
     shared = {}
-    return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
+    if len(table) < 2:
+        return [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table]
+    # the rows after the last change (after a slew: most of them) are the last row's object, as
+    # the row-by-row lookup would find them (equal bit for bit), without a lookup each
+    bits = table.reshape(len(table), -1).view(np.int64)
+    differs = np.flatnonzero(~(bits == bits[-1]).all(axis=1))
+    end = int(differs[-1]) + 1 if len(differs) else 0
+    rows = [shared.setdefault(row.tobytes(), to_tuple(row.tolist())) for row in table[:end]]
+    last = shared.setdefault(table[-1].tobytes(), to_tuple(table[-1].tolist()))
+    return rows + [last] * (len(table) - end)
 
 
 class FastStepper(RebindsViews):
@@ -152,15 +161,16 @@ class FastStepper(RebindsViews):
         the feedback's limits, the target, the nominal rate and attitude relative to the target;
         each step's time and the observation's time entries; the target's entries and
         ``info["maneuver"]``."""
+        return [self._rows_of(j) for j in range(self.task.n_maneuvers)]
+
+    def _rows_of(self, j):
+        """Maneuver ``j``'s rows (:meth:`_maneuver_rows`)."""
         task = self.task
-        du_lo = np.maximum(task._du_lo, -task.u_max)
-        du_hi = np.minimum(task._du_hi, task.u_max)
+        du_lo = np.maximum(task._du_lo[j], -task.u_max)
+        du_hi = np.minimum(task._du_hi[j], task.u_max)
         k_all = np.arange(task.max_steps + 1)
-        return [
-            (step_rows(du_lo[j]), step_rows(du_hi[j]), step_rows(task._tgt[j]), step_rows(task._om0[j]),
-             step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j], task._maneuver_info[j])
-            for j in range(task.n_maneuvers)
-        ]
+        return (step_rows(du_lo), step_rows(du_hi), step_rows(task._tgt[j]), step_rows(task._om0[j]),
+                step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j].copy(), task._maneuver_info[j])
 
     def _bind(self):
         """The views of the buffers and the episode counters, and the step for the episode."""
@@ -183,10 +193,12 @@ class FastStepper(RebindsViews):
         """Bind the step to the episode's maneuver (copy 0's) and curriculum band, where they
         changed (a reset)."""
         task = self.task
-        key = (int(task.m_idx[0]), *task.curriculum.band())
+        key = (int(task.m_idx[0]), task.maneuver_draws, *task.curriculum.band())
         if key != self._key:
+            if task.continuous and (self._key is None or key[1] != self._key[1]):  # a fresh draw: its rows
+                self._rows[key[0]] = self._rows_of(key[0])
             self._key, self._m = key, key[0]
-            self._finish = self._make_finish(self._rows[self._m], key[1:])
+            self._finish = self._make_finish(self._rows[self._m], key[2:])
             self.step = self._make_step(self._rows[self._m], self._finish)
 
     def _rebind_views(self):
@@ -308,6 +320,7 @@ class FastStepper(RebindsViews):
         readout, read, read_scalars, z_ext, obs_norm = self._readout, self._read, self._read_scalars, self._z_ext, self._obs_norm
         isc, (counters, settled), nonfinite = task._inv_state_scale.tolist(), self._slots, self._measure_nonfinite
         target_obs = target_obs if task._n_target else None
+        ti = task.problem.time_index  # the observation's layout (SlewProblem): t / max_time_s, phase, target
 
         def finish(view, du, k, settle):
             w, lin, sqs, x, tot = view
@@ -354,13 +367,10 @@ class FastStepper(RebindsViews):
             obs = z_ext.astype(_float32)  # float32, as observe(); the last two are time features
             _arcsinh(obs, obs)
             obs *= obs_norm
-            if target_obs is None:
-                obs[-2] = t_frac
-                obs[-1] = phase
-            else:  # then the episode's target
-                obs[-5] = t_frac
-                obs[-4] = phase
-                obs[-3:] = target_obs
+            obs[ti] = t_frac
+            obs[ti + 1] = phase
+            if target_obs is not None:  # then the episode's target
+                obs[ti + 2 :] = target_obs
             # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
             if diverged or sq > 1e60:
                 obs = np.clip(obs, -10.0, 10.0)

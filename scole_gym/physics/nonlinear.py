@@ -26,7 +26,7 @@ from ..pickling import RebindsViews
 from ..validation import check_positive
 from .rotation import cross, dcm, quat_derivative, skew
 
-__all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics"]
+__all__ = ["NonlinearDynamics", "OrbitDynamics", "LabDynamics", "LawsonRK4", "BatchedLawsonRK4"]
 
 _EYE3 = np.eye(3)
 
@@ -41,6 +41,58 @@ def _spd_solve(M, rhs):
 
 def _tr(a):
     return a[..., 0, 0] + a[..., 1, 1] + a[..., 2, 2]
+
+
+_R1, _R2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+# the 10 products p_i p_j (i <= j) of a quaternion [w, x, y, z], and the entries of C (the
+# inertial-to-body rotation, row-major) as 1 on the diagonal plus a combination of them
+_QI, _QJ = np.triu_indices(4)
+_QPAIR = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(_QI, _QJ))}
+
+
+def _dcm_map():
+    M = np.zeros((10, 9))
+    w, x, y, z = 0, 1, 2, 3
+    rows = [  # C[r] = sum coef * p_i p_j (plus 1 on the diagonal)
+        {(y, y): -2, (z, z): -2}, {(x, y): 2, (w, z): 2}, {(x, z): 2, (w, y): -2},
+        {(x, y): 2, (w, z): -2}, {(x, x): -2, (z, z): -2}, {(y, z): 2, (w, x): 2},
+        {(x, z): 2, (w, y): 2}, {(y, z): 2, (w, x): -2}, {(x, x): -2, (y, y): -2},
+    ]
+    for r, terms in enumerate(rows):
+        for (i, j), c in terms.items():
+            M[_QPAIR[(min(i, j), max(i, j))], r] = c
+    return M
+
+
+_DCM_MAP = _dcm_map()
+_DCM_ONE = np.array([1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0])
+# dq/dt = 1/2 q (x) [0, om]: (q_i om_a) (12,) -> qdot (4,)
+_QDOT_MAP = np.zeros((12, 4))
+for (_r, _i, _a, _c) in ((0, 1, 0, -1), (0, 2, 1, -1), (0, 3, 2, -1), (1, 0, 0, 1), (1, 2, 2, 1), (1, 3, 1, -1),
+                         (2, 0, 1, 1), (2, 1, 2, -1), (2, 3, 0, 1), (3, 0, 2, 1), (3, 1, 1, 1), (3, 2, 0, -1)):
+    _QDOT_MAP[3 * _i + _a, _r] = 0.5 * _c
+del _r, _i, _a, _c
+
+
+_ORBIT_COLS = np.array([0, 3, 6, 2, 5, 8])  # C[:, 0] and C[:, 2] of the row-major C
+_UPPER3 = np.array([0, 1, 2, 4, 5, 8])  # the upper triangle of a row-major 3 x 3
+_SYM9 = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the row-major 3 x 3 of its upper triangle
+_SYM6_I = np.array([0, 0, 0, 1, 1, 2, 3, 3, 3, 4, 4, 5])
+_SYM6_J = np.array([0, 1, 2, 1, 2, 2, 3, 4, 5, 4, 5, 5])
+
+
+def _adjugate3(M):
+    """The adjugate (B, 3, 3) and determinant (B,) of 3 x 3 matrices M (B, 3, 3): M^-1 = adj / det."""
+    r1, r2 = M[:, _R1], M[:, _R2]  # rows i+1, i+2 for each row i
+    cof = r1[:, :, _R1] * r2[:, :, _R2] - r1[:, :, _R2] * r2[:, :, _R1]  # cof[i] = row_{i+1} x row_{i+2}
+    det = np.einsum("bj,bj->b", M[:, 0], cof[:, 0])
+    return np.swapaxes(cof, 1, 2), det
+
+
+def _solve3(S, r):
+    """x (B, 3) of S x = r for 3 x 3 matrices S (B, 3, 3), by the adjugate."""
+    adj, det = _adjugate3(S)
+    return np.einsum("bij,bj->bi", adj, r) / det[:, None]
 
 
 class NonlinearDynamics(RebindsViews):
@@ -275,6 +327,116 @@ class NonlinearDynamics(RebindsViews):
         """(quaternion rate (4 floats), wdot) for quaternion p (4 floats) and z = x[4:]."""
         raise NotImplementedError
 
+    # ---- many-state path: the fitted equations of the fast path, batched ----------------------
+    def batch_parts(self, t, p, z, u):
+        """(quaternion rate (B, 4), wdot (B, 3 + n_p)) of B states at once: the single-state fast
+        path's fitted equations (:meth:`_fast_parts`) over a leading batch axis.
+
+        ``t`` (B,) the times (s), ``p`` (B, 4) the quaternions, ``z`` (B, 2 n_p + 3) the rest of
+        each state (``x[:, 4:]``), ``u`` (B, 5) the inputs.  The mass matrix is solved by
+        eliminating the modal accelerations (its modal block is constant) and, in the laboratory,
+        the cable's, with the Schur complements fitted in q beside the inertia
+        (:meth:`_batch_mass`): a 3 x 3 solve per state.  Equal to :meth:`rhs` to rounding (a
+        test compares them); what :class:`BatchedLawsonRK4` evaluates at its stages.
+        """
+        raise NotImplementedError
+
+    def _batch_mass(self, q):
+        """(a = [1, q] (B, n + 1), Y = a @ G' (B, K + 12 n), the first 12 outputs (B, 12), K) of
+        :meth:`_batch_mass_terms` fitted in q as the fast path fits its mass matrix
+        (:meth:`_fit_mass`): Y holds the K outputs' constant and linear parts and the
+        coefficients (12, n) of the first 12's quadratic parts (the fit made once, on first use)."""
+        B, n = q.shape
+        fit = self.__dict__.get("_batch_M")
+        if fit is None:
+            c0, lin, quad = self._fit_in_q(self._batch_mass_terms, n)
+            Gq = np.zeros((12, n, n + 1))
+            Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
+            G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
+            fit = self._batch_M = (np.ascontiguousarray(G.T), len(c0))
+        GmT, K = fit
+        a = np.empty((B, n + 1))
+        a[:, 0] = 1.0
+        a[:, 1:] = q
+        Y = a @ GmT
+        return a, Y, Y[:, :12] + (Y[:, K:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0], K
+
+    def _batch_mass_terms(self, Q):
+        """The mass matrix's terms :meth:`batch_parts` reads, (B, K) at modal coordinates Q (B,
+        n): the upper triangles of the rotational inertia and of its Schur complement (the
+        first 12, quadratic in q), then terms linear in q."""
+        raise NotImplementedError
+
+    def _batch_f(self, s, a):
+        """f (B, R) from the feature vectors s (B, n_s + 3) and a = [1, q] (B, n + 1): :meth:`_fast_f` batched.
+
+        f = s G[:, :, 0] + (the q-dependent part), the latter formed only for the features and
+        rows whose coefficients of q are not all exactly zero (:meth:`_batch_coefficients`)."""
+        W0, blocks = self._batch_coefficients()
+        f = s @ W0
+        B, n = len(s), self.n
+        q = a[:, 1:, None]
+        for k, r, Wq in blocks:
+            g = ((s[:, k] @ Wq).reshape(B, -1, n) @ q)[:, :, 0]
+            if isinstance(r, slice):
+                f[:, r] += g
+            else:
+                f[:, r] = f[:, r] + g
+        return f
+
+    def _batch_coefficients(self):
+        """(G[:, :, 0] (K, R), [(features, rows, their coefficients of q (|features|, |rows| n))])
+        of the fitted f = sum_kj G[k, r, j] sigma_k a_j, for the Python and the array features
+        apart; made once (the exact zeros of the fit left out: nothing is rounded away)."""
+        out = self.__dict__.get("_batch_G")
+        if out is not None:
+            return out
+        R, n1, n_py, n_a = self._fR, self.n + 1, self._fn_py, self._fn_a
+        if self._fsplit:  # the whole G from its split form
+            A1 = self._fG1
+            K = n_py + len(A1)
+            G = np.zeros((K, R, n1))
+            G[:n_py] = self._fG.reshape(n_py, R, n1)
+            G[n_py:, :n_a] = A1[:, : n_a * n1].reshape(-1, n_a, n1)
+            G[n_py:, n_a:, 0] = A1[:, n_a * n1 :]
+        else:
+            G = self._fG.reshape(len(self._fG), R, n1)
+
+        def index(ix):  # a slice where the indices are a range (no gather)
+            if ix.size and np.array_equal(ix, np.arange(ix[0], ix[-1] + 1)):
+                return slice(int(ix[0]), int(ix[-1]) + 1)
+            return ix
+
+        Q = G[:, :, 1:] != 0.0
+        blocks = []
+        for lo, hi in ((0, n_py), (n_py, len(G))):
+            k = lo + np.flatnonzero(Q[lo:hi].any(axis=(1, 2)))
+            r = np.flatnonzero(Q[lo:hi].any(axis=(0, 2)))
+            if k.size:
+                Wq = np.ascontiguousarray(G[k][:, r, 1:].reshape(k.size, -1))
+                blocks.append((index(k), index(r), Wq))
+        out = self._batch_G = (np.ascontiguousarray(G[:, :, 0]), blocks)
+        return out
+
+    @staticmethod
+    def _batch_qdot(p, om):
+        """The quaternion rate (B, 4) of quaternions p (B, 4) at body rates om (B, 3) (:meth:`_fast_qdot`)."""
+        return (p[:, :, None] * om[:, None, :]).reshape(len(p), 12) @ _QDOT_MAP
+
+    @staticmethod
+    def _batch_dcm(p, cols=slice(None)):
+        """The inertial-to-body rotations C of quaternions p (B, 4), row-major (B, 9) (the
+        entries ``cols`` of them)."""
+        return (p[:, _QI] * p[:, _QJ]) @ _DCM_MAP[:, cols] + _DCM_ONE[cols]
+
+    def _modal_inverse(self):
+        """The inverse of the constant modal block of the mass matrix (made once, on first use)."""
+        Mi = self.__dict__.get("_batch_Mi")
+        if Mi is None:
+            Mi = np.linalg.inv(self._M_buffer[3 : 3 + self.n, 3 : 3 + self.n])
+            Mi = self._batch_Mi = 0.5 * (Mi + Mi.T)
+        return Mi
+
     def _bind_fast_views(self):
         """Make the views of the feature vector ``_fs`` that the fast path writes into."""
 
@@ -475,6 +637,213 @@ class LawsonRK4:
             x[:4] = p
             x[4:] = z
         return x
+
+
+class BatchedLawsonRK4:
+    """:class:`LawsonRK4` over a batch of copies in one call, each copy with its own time,
+    command and structure.
+
+    ``integrators``: one :class:`LawsonRK4` per structure (the same ``dt``, substep count and
+    state layout; their exponentials are shared with them).  :meth:`step` advances every copy
+    over one control interval from its own time ``t[i]``, copy i on structure ``s_idx[i]``,
+    with the stages evaluated by :meth:`NonlinearDynamics.batch_parts` (one product per
+    structure on its copies).  A copy's interval is cut at its own command's breakpoints as
+    :meth:`LawsonRK4.step` cuts it: each piece takes ``n_substeps`` equal substeps, and the
+    command is evaluated just inside the piece.  The copies with no breakpoint in their
+    interval (nearly all) step together, a structure at a time, in chunks of :attr:`chunk`;
+    the pieces of the others step in groups of equal length, each group one batched call.
+    Every copy gets the substeps, stage times and exponentials its own :meth:`LawsonRK4.step`
+    would use: it agrees with that to rounding.
+    """
+
+    #: the most copies stepped in one go: a larger batch steps in pieces of this many, whose
+    #: working arrays stay in the core's cache (at 1,024 copies in one go, the stages ran at
+    #: half the speed per copy of 512)
+    chunk = 512
+
+    def __init__(self, integrators):
+        self.integs = list(integrators)
+        ig = self.integs[0]
+        self.dt, self.n_substeps, self._n_p = ig.dt, ig.n_substeps, ig._n_p
+        for other in self.integs[1:]:
+            if (other.dt, other.n_substeps, other._n_p) != (self.dt, self.n_substeps, self._n_p):
+                raise ValueError("the structures' integrators differ in dt, substeps or state layout")
+        self.dyns = [ig.dyn for ig in self.integs]
+        self._exps_cache = [{} for _ in self.integs]
+
+    #: the most substep lengths whose exponentials are kept per structure (a library's pieces
+    #: cut at its maneuvers' breakpoints have a few lengths each)
+    max_cached_lengths = 512
+
+    def __getstate__(self):  # a copy makes its exponentials again, on first use
+        state = self.__dict__.copy()
+        state["_exps_cache"] = [{} for _ in self.integs]
+        return state
+
+    def _exps(self, s, h):
+        """Structure s's :meth:`LawsonRK4._fast_exps` for substeps of h (the same matrices),
+        kept here for every maneuver's piece lengths."""
+        cache = self._exps_cache[s]
+        key = round(h, 15)
+        out = cache.get(key)
+        if out is None:
+            if len(cache) >= self.max_cached_lengths:
+                cache.clear()
+            out = cache[key] = self.integs[s]._fast_exps(h)
+        return out
+
+    def step(self, t, x, u, s_idx=None, breakpoints=None):
+        """Advance the states x (B, n_x) from the times t (B,) over ``dt``; returns the new states.
+
+        ``u``: (B, 5) held over the interval, or a callable ``u(tt, rows)`` -> (len(rows), k, 5),
+        the command of the copies ``rows`` (an index array or a slice; None: every copy) at their
+        times ``tt`` (len(rows), k) (all the stages of a piece in one call); ``s_idx`` (B,): each
+        copy's structure (None: every copy on the first);
+        ``breakpoints`` (B, n_b): each copy's breakpoints (times where its command jumps),
+        padded with inf (None: none).
+        """
+        t = np.asarray(t, float)
+        B = len(x)
+        a = t
+        b = t + self.dt
+        ufun = u if callable(u) else None
+        held = None if ufun is not None else np.asarray(u, float)
+        P, Z = x[:, :4].copy(), x[:, 4:].copy()
+
+        def pieces(rows, lo, hi):
+            hu = None if held is None else (held if rows is None else held[rows],) * 3
+            self._pieces(rows, lo, hi, P, Z, ufun, s_idx, hu)
+
+        cut = None
+        if breakpoints is not None:
+            bp = np.asarray(breakpoints, float)
+            inside = (bp > a[:, None] + 1e-12) & (bp < b[:, None] - 1e-12)
+            if inside.any():
+                cut = np.flatnonzero(inside.any(axis=1))
+        mixed = s_idx is not None and len(self.integs) > 1 and not bool((s_idx == s_idx[0]).all())
+        if cut is None and not mixed:
+            if B <= self.chunk:
+                pieces(None, a, b)
+            else:
+                for c0 in range(0, B, self.chunk):
+                    rows = slice(c0, min(B, c0 + self.chunk))
+                    pieces(rows, a[rows], b[rows])
+        else:  # the copies with no breakpoint inside, a structure at a time
+            plain = np.arange(B) if cut is None else np.setdiff1d(np.arange(B), cut)
+            sets = [plain] if not mixed else [plain[s_idx[plain] == j] for j in range(len(self.integs))]
+            for rows_s in sets:
+                for c0 in range(0, rows_s.size, self.chunk):
+                    rows = rows_s[c0 : c0 + self.chunk]
+                    pieces(rows, a[rows], b[rows])
+        if cut is not None:
+            # the other copies' pieces, in order: [a, bp_1, ..., b]
+            cuts = {int(i): [a[i], *bp[i][inside[i]].tolist(), b[i]] for i in cut}
+            for r in range(max(len(c) for c in cuts.values()) - 1):
+                rows = np.array([i for i, c in cuts.items() if len(c) > r + 1])
+                lo = np.array([cuts[i][r] for i in rows])
+                hi = np.array([cuts[i][r + 1] for i in rows])
+                key = np.round((hi - lo) / self.n_substeps, 15)
+                for h in np.unique(key):
+                    sel = key == h
+                    pieces(rows[sel], lo[sel], hi[sel])
+        out = np.empty_like(x)
+        out[:, :4] = P
+        out[:, 4:] = Z
+        return out
+
+    def _pieces(self, rows, lo, hi, P, Z, ufun, s_idx, held=None):
+        """``n_substeps`` substeps over [lo, hi] (per copy) of the copies ``rows`` (None: all; a
+        slice or an index array) of P and Z (updated in place), their pieces of one length (one
+        set of exponentials); ``ufun`` the command's function, or None and ``held`` the held
+        commands (u, u, u) of these copies."""
+        p, z = (P, Z) if rows is None else (P[rows], Z[rows])
+        s = s_idx if (s_idx is None or rows is None) else s_idx[rows]
+        groups = None
+        if s is not None and len(self.integs) > 1:
+            s0 = int(s[0])
+            if not bool((s == s0).all()):
+                groups = [(int(j), np.flatnonzero(s == j)) for j in np.unique(s)]
+            else:
+                groups = s0
+        ns = self.n_substeps
+        h = ((hi - lo) / ns)[:, None]
+        # every stage's time of the piece's substeps, (copies, substep, [t, t + h/2, t + h]), and
+        # the command there in one call, evaluated just inside the piece (its own side of a breakpoint)
+        tj = lo[:, None] + np.arange(ns) * h
+        times = np.stack([tj, tj + 0.5 * h, tj + h], axis=2)
+        if ufun is None:
+            U = None
+        else:
+            eps = (1e-12 * np.maximum(1.0, np.abs(hi)))[:, None]
+            inside = np.minimum(np.maximum(times.reshape(len(lo), 3 * ns), (lo[:, None] + eps)), hi[:, None] - eps)
+            U = ufun(inside, rows).reshape(len(lo), ns, 3, 5)
+        for j in range(ns):
+            uj = held if U is None else (U[:, j, 0], U[:, j, 1], U[:, j, 2])
+            p, z = self._substep(times[:, j], p, z, h, float(h[0, 0]), uj, groups)
+        if rows is None:
+            P[...] = p
+            Z[...] = z
+        else:
+            P[rows] = p
+            Z[rows] = z
+
+    def _substep(self, times, p, z, h, h0, commands, groups):
+        """:meth:`LawsonRK4._fast_substep` for a batch: ``times`` (B, 3) the stage times [t, t +
+        h/2, t + h], p (B, 4), z (B, m), h (B, 1) the copies' substeps (of one length h0, which
+        picks the exponentials), ``commands`` the inputs (B, 5) at the three times."""
+        n_p = self._n_p
+        m = z.shape[1]
+        if groups is None or isinstance(groups, int):
+            k = 0 if groups is None else groups
+            EzT, EkT, EhwT = self._exps(k, h0)
+            LwT = self.integs[k]._LwT
+            dyn = self.dyns[k]
+            mul = lambda A, which: A @ which  # noqa: E731
+            parts = dyn.batch_parts
+        else:
+            mats = [(self._exps(s, h0), self.integs[s]._LwT) for s, _ in groups]
+
+            def mul(A, which):
+                out = None
+                for (s, idx), (E, LwT_s) in zip(groups, mats):
+                    M = LwT_s if which is None else E[which]
+                    r = A[idx] @ M
+                    if out is None:
+                        out = np.empty((len(A), r.shape[1]))
+                    out[idx] = r
+                return out
+
+            def parts(tt, pp, zz, uu):
+                d, f = np.empty_like(pp), np.empty((len(zz), m - n_p))
+                for s, idx in groups:
+                    d[idx], f[idx] = self.dyns[s].batch_parts(tt[idx], pp[idx], zz[idx], uu[idx])
+                return d, f
+
+            EzT, EkT, EhwT, LwT = 0, 1, 2, None
+        h2, h6 = 0.5 * h, h / 6
+        t, t2, t4 = times[:, 0], times[:, 1], times[:, 2]
+        u1, u2, u4 = commands
+        y = mul(z, EzT)
+        Ez, Efz = y[:, :m], y[:, m : 2 * m]
+        d1, f = parts(t, p, z, u1)
+        k1 = f - y[:, 2 * m :]
+        e1 = mul(k1, EkT)  # [E_h k1, E_f k1]
+        z2 = Ez + h2 * e1[:, :m]
+        d2, f = parts(t2, p + h2 * d1, z2, u2)
+        k2 = f - mul(z2, LwT)
+        z3 = Ez.copy()
+        z3[:, n_p:] += h2 * k2
+        d3, f = parts(t2, p + h2 * d2, z3, u2)
+        k3 = f - mul(z3, LwT)
+        z4 = Efz + mul(h * k3, EhwT)
+        d4, f = parts(t4, p + h * d3, z4, u4)
+        k4 = f - mul(z4, LwT)
+        acc = e1[:, m:] + mul(2.0 * (k2 + k3), EhwT)
+        acc[:, n_p:] += k4
+        zn = Efz + h6 * acc
+        pn = p + h6 * (d1 + 2 * (d2 + d3) + d4)
+        pn /= np.sqrt((pn * pn).sum(axis=1, keepdims=True))
+        return pn, zn
 
 
 def _last_value_cache(fun):
@@ -686,6 +1055,53 @@ class OrbitDynamics(NonlinearDynamics):
             nt = self.orbit_rate * t
             o = (C @ np.array([math.sin(nt), 0.0, math.cos(nt)])).tolist()
         return self._fast_core(q, w, w[:3].tolist(), u, o)
+
+    def batch_parts(self, t, p, z, u):
+        n = self.n
+        B = len(z)
+        q, om, qd = z[:, :n], z[:, n : n + 3], z[:, n + 3 :]
+        a, Y, JS, K = self._batch_mass(q)  # JS = [Jc, S] (upper triangles), Y[:, 12:K] = Hr
+        Jc = JS[:, _SYM9].reshape(B, 3, 3)
+        s = np.empty((B, self._fs.size))
+        s[:, 0] = 1.0
+        if self.gravity_gradient:
+            nt = self.orbit_rate * np.asarray(t, float)
+            Cc = self._batch_dcm(p, _ORBIT_COLS)  # C's first and last columns
+            v = np.empty((B, 6))
+            v[:, :3] = om
+            v[:, 3:] = np.sin(nt)[:, None] * Cc[:, :3] + np.cos(nt)[:, None] * Cc[:, 3:]  # o = C [sin nt, 0, cos nt]
+            s[:, 1:13] = v[:, _SYM6_I] * v[:, _SYM6_J]  # sym3(om), sym3(o)
+            V = v.reshape(B, 2, 3)
+            PV = np.swapaxes(Jc @ np.swapaxes(V, 1, 2), 1, 2)  # [Jc om, Jc o]
+            X = PV[:, :, _R1] * V[:, :, _R2] - PV[:, :, _R2] * V[:, :, _R1]  # [Jc om x om, Jc o x o]
+            c = X[:, 0] - self._f3n2 * X[:, 1]  # -om x (Jc om) + 3 n^2 o x (Jc o)
+            i = 13
+        else:
+            s[:, 1:7] = om[:, _SYM6_I[:6]] * om[:, _SYM6_J[:6]]
+            pJ = np.einsum("bij,bj->bi", Jc, om)
+            c = pJ[:, _R1] * om[:, _R2] - pJ[:, _R2] * om[:, _R1]
+            i = 7
+        s[:, i : i + 3] = c
+        s[:, i + 3 : i + 8] = u
+        s[:, i + 8 : i + 8 + n] = qd
+        s[:, i + 8 + n :] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
+        f = self._batch_f(s, a)
+        # M = [[Jc, Hr], [Hr', Mr]] with Mr constant: its Schur complement S = Jc - Hr Mr^-1 Hr'
+        # (fitted, quadratic in q), a 3 x 3 solve
+        Mi = self._modal_inverse()
+        Hr = Y[:, 12:K].reshape(B, 3, n)
+        f2 = f[:, 3:]
+        w = np.empty((B, 3 + n))
+        w[:, :3] = _solve3(JS[:, 6 + _SYM9].reshape(B, 3, 3), f[:, :3] - np.einsum("bin,bn->bi", Hr, f2 @ Mi))
+        w[:, 3:] = (f2 - np.einsum("bin,bi->bn", Hr, w[:, :3])) @ Mi
+        return self._batch_qdot(p, om), w
+
+    def _batch_mass_terms(self, Q):
+        """[Jc, S = Jc - Hr Mr^-1 Hr' (upper triangles), Hr] (see :meth:`NonlinearDynamics._batch_mass_terms`)."""
+        zb = np.zeros((len(Q), 3))
+        _, Jc, Hr = self._fast_reference(Q, zb, np.zeros_like(Q), np.zeros((len(Q), 5)), zb)
+        S = Jc - Hr @ self._modal_inverse() @ np.swapaxes(Hr, 1, 2)
+        return np.concatenate([Jc.reshape(-1, 9)[:, _UPPER3], S.reshape(-1, 9)[:, _UPPER3], Hr.reshape(-1, 3 * self.n)], 1)
 
     def energy(self, x):
         """Total mechanical energy (kinetic about the c.m. + strain), gravity gradient excluded (J)."""
@@ -962,6 +1378,82 @@ class LabDynamics(NonlinearDynamics):
     def _accelerations_single(self, C, zeta, w, u, t):
         C = np.asarray(C, dtype=float)
         return self._fast_core(zeta, w, w[:3].tolist(), u, C, (C @ self.g_inertial).tolist())
+
+    def batch_parts(self, t, p, z, u):
+        n, n_c, n_p = self.n, self.n_c, self.n_p
+        B = len(z)
+        q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
+        a, Y, JS, KY = self._batch_mass(q)  # JS = [J, Sa] (upper triangles), Y[:, 12:KY] = [E, H Mqq^-1]
+        J = JS[:, _SYM9].reshape(B, 3, 3)
+        C = self._batch_dcm(p).reshape(B, 3, 3)
+        s = np.empty((B, self._fs.size))
+        s[:, 0] = 1.0
+        s[:, 1:7] = om[:, _SYM6_I[:6]] * om[:, _SYM6_J[:6]]
+        s[:, 7:10] = self._fgz * C[:, :, 2]  # the weight per unit mass, body axes
+        mag = np.sqrt(np.einsum("bi,bi->b", om, om) + self._fws2)[:, None]
+        s[:, 10:13] = om * (-self.friction_viscous - self.friction_coulomb / mag)
+        pJ = np.einsum("bij,bj->bi", J, om)
+        s[:, 13:16] = pJ[:, _R1] * om[:, _R2] - pJ[:, _R2] * om[:, _R1]  # -om x (J om)
+        s[:, 16:21] = u
+        s[:, 21 : 21 + n] = qd
+        s[:, 21 + n : 21 + 4 * n] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
+        s[:, 21 + 4 * n : 21 + 4 * n + n_c] = z[:, n:n_p]
+        s[:, 21 + 4 * n + n_c :] = z[:, n_p + 3 + n :]
+        f = self._batch_f(s, a)  # [g3, f_om, f_q, f_cl]
+        K = self._batch_cable_constants()
+        Ct = np.swapaxes(C, 1, 2)
+        # M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq and Mc constant and the cable
+        # coupling [A; Bq] = [skew(S); P'] C T of rank 3: with psi = C T c (the cable tip's
+        # acceleration, 3), the modal and cable accelerations are eliminated, leaving (a, psi)
+        r2 = f[:, 6 : 6 + n]
+        r3 = f[:, 6 + n :] + ((Ct @ f[:, :3, None])[:, :, 0] @ self.cable_tip)  # f_c = Psi' g3 + f_cl
+        E = Y[:, 12:21].reshape(B, 3, 3)  # skew(S) - H Mqq^-1 P'
+        HM = Y[:, 21:KY].reshape(B, 3, n)  # H Mqq^-1
+        y2 = r2 @ K["Mi"]
+        Py2 = y2 @ self.P.T
+        Qc = C @ K["Q"] @ Ct  # C T Mc^-1 T' C'
+        alpha = f[:, 3:6] - np.einsum("bin,bn->bi", HM, r2)
+        beta = (C @ (r3 @ K["TMcT"])[:, :, None])[:, :, 0] - (Qc @ Py2[:, :, None])[:, :, 0]
+        Nadj, Ndet = _adjugate3(_EYE3 - Qc @ K["W"])  # N = I - Qc W
+        Ninv = Nadj / Ndet[:, None, None]
+        X = Ninv @ Qc
+        Et = np.swapaxes(E, 1, 2)
+        Nb = (Ninv @ beta[:, :, None])[:, :, 0]
+        w = np.empty((B, 3 + n_p))
+        acc = w[:, :3]
+        acc[...] = _solve3(JS[:, 6 + _SYM9].reshape(B, 3, 3) - E @ X @ Et, alpha - (E @ Nb[:, :, None])[:, :, 0])
+        Eta = (Et @ acc[:, :, None])[:, :, 0]
+        psi = Nb - (X @ Eta[:, :, None])[:, :, 0]
+        w[:, 3 : 3 + n] = y2 - np.einsum("bin,bi->bn", HM, acc) - psi @ K["MiPT"].T
+        v3 = Eta - psi @ K["W"] + Py2
+        w[:, 3 + n :] = (r3 - (Ct @ v3[:, :, None])[:, :, 0] @ self.cable_tip) @ K["Mci"]
+        return self._batch_qdot(p, om), w
+
+    def _batch_mass_terms(self, Q):
+        """[J, Sa = J - H Mqq^-1 H' (upper triangles), E = skew(S) - H Mqq^-1 P', H Mqq^-1] (see
+        :meth:`NonlinearDynamics._batch_mass_terms`)."""
+        B, n, n_c = len(Q), self.n, self.n_c
+        z = lambda k: np.zeros((B, k))  # noqa: E731
+        _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
+        HM = H @ self._modal_inverse()
+        Sa = J - HM @ np.swapaxes(H, 1, 2)
+        E = skew(S) - HM @ self.P.T
+        return np.concatenate([J.reshape(-1, 9)[:, _UPPER3], Sa.reshape(-1, 9)[:, _UPPER3], E.reshape(-1, 9),
+                               HM.reshape(-1, 3 * n)], 1)
+
+    def _batch_cable_constants(self):
+        """The constant matrices of :meth:`batch_parts`'s elimination (made once, on first use)."""
+        K = self.__dict__.get("_batch_K")
+        if K is None:
+            Mi = self._modal_inverse()
+            Mci = np.linalg.inv(self.cable_mass)
+            Mci = 0.5 * (Mci + Mci.T)
+            T = self.cable_tip
+            K = self._batch_K = {
+                "Mi": Mi, "Mci": Mci, "W": self.P @ Mi @ self.P.T, "Q": T @ Mci @ T.T,
+                "TMcT": np.ascontiguousarray((T @ Mci).T), "MiPT": Mi @ self.P.T,
+            }
+        return K
 
     def energy(self, x):
         """Kinetic + strain + cable + gravitational potential energy (J, up to a constant)."""
