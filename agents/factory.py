@@ -118,4 +118,29 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
         from . import policies
 
         policy = policies.LinearActorSACPolicy if algo == "sac" else policies.LinearActorPolicy
+    if getattr(policy, "takes_n_unscaled", False) and "n_unscaled" not in kwargs.get("policy_kwargs", {}):
+        # the linear policies leave the observation's trailing entries as they are: the time's,
+        # and on a maneuver distribution the target's (5, not 2)
+        n = _unscaled_entries_of(env)
+        if n is not None:
+            kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "n_unscaled": n}
     return cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
+
+
+def _unscaled_entries_of(env):
+    """The trailing unscaled entries of the SCOLE observation of ``env`` (a SCOLE env, its
+    batched env, or a VecEnv of them: the first copy's), or None where it is no SCOLE env."""
+    from .wrappers import unscaled_entries
+
+    for _ in range(8):  # through VecNormalize / VecMonitor (venv) and DummyVecEnv (envs)
+        try:
+            return unscaled_entries(env)
+        except ValueError:
+            pass
+        if hasattr(env, "venv"):
+            env = env.venv
+        elif getattr(env, "envs", None):
+            env = env.envs[0]
+        else:
+            return None
+    return None

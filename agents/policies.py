@@ -39,17 +39,18 @@ __all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "Line
 class _LinearBesideMlp(MlpExtractor):
     """An ``MlpExtractor`` whose actor latent is ``[f(obs), mlp(obs)]`` (the critic's is the MLP's)."""
 
-    def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale):
+    def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale, n_unscaled=2):
         super().__init__(feature_dim, net_arch, activation_fn, device)
-        self.linear_scale = float(linear_scale)
+        self.linear_scale, self.n_unscaled = float(linear_scale), int(n_unscaled)
         self.n_linear = feature_dim
         self.latent_dim_pi += feature_dim
 
     def linear_features(self, obs):
         """``f(obs)``: the state entries in linear units / ``linear_scale``, clipped to [-1, 1];
-        the two time entries as they are."""
-        f = linear_units(obs, self.linear_scale)
-        return th.cat([th.clamp(f[..., :-2], -1.0, 1.0), f[..., -2:]], dim=-1)
+        the trailing ``n_unscaled`` entries (the time's, and the target's) as they are."""
+        n = self.n_unscaled
+        f = linear_units(obs, self.linear_scale, n)
+        return th.cat([th.clamp(f[..., : f.shape[-1] - n], -1.0, 1.0), f[..., f.shape[-1] - n :]], dim=-1)
 
     def forward_actor(self, features):  # (MlpExtractor.forward calls it)
         return th.cat([self.linear_features(features), self.policy_net(features)], dim=-1)
@@ -59,18 +60,21 @@ class _LinearPathPolicy(ActorCriticPolicy):
     """The part :class:`LinearMlpPolicy` and :class:`LinearActorPolicy` share: ``linear_scale``
     and ``zero_init``, the actor latent built by ``_extractor``, and the action layer's zero start."""
 
-    _extractor = None  # the MlpExtractor class: (feature_dim, net_arch, activation_fn, device, linear_scale)
+    _extractor = None  # the MlpExtractor class: (feature_dim, net_arch, activation_fn, device, linear_scale, n_unscaled)
     _default_scale = 1.0
+    takes_n_unscaled = True  # agents.factory.make_agent sets ``n_unscaled`` from the env
 
-    def __init__(self, *args, linear_scale=None, zero_init=True, **kwargs):
-        from scole_gym.validation import check_bool, check_positive
+    def __init__(self, *args, linear_scale=None, zero_init=True, n_unscaled=2, **kwargs):
+        from scole_gym.validation import check_bool, check_int, check_positive
 
         scale = self._default_scale if linear_scale is None else linear_scale
         self.linear_scale, self.zero_init = check_positive("linear_scale", scale), check_bool("zero_init", zero_init)
+        self.n_unscaled = check_int("n_unscaled", n_unscaled, 0)
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self):
-        self.mlp_extractor = self._extractor(self.features_dim, self.net_arch, self.activation_fn, self.device, self.linear_scale)
+        self.mlp_extractor = self._extractor(self.features_dim, self.net_arch, self.activation_fn, self.device, self.linear_scale,
+                                             self.n_unscaled)
 
     def _build(self, lr_schedule):
         super()._build(lr_schedule)
@@ -81,7 +85,7 @@ class _LinearPathPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self):
         data = super()._get_constructor_parameters()
-        data.update(linear_scale=self.linear_scale, zero_init=self.zero_init)
+        data.update(linear_scale=self.linear_scale, zero_init=self.zero_init, n_unscaled=self.n_unscaled)
         return data
 
 
@@ -166,25 +170,28 @@ def clone_controller(policy, name, env_id, env_kwargs, episodes=64, seed=10_000)
     return clone_linear(policy, *controller_rollouts(name, env_id, env_kwargs, episodes, seed))
 
 
-def linear_units(obs, scale=1.0):
+def linear_units(obs, scale=1.0, n_unscaled=2):
     """The SCOLE env's own (asinh) observation in linear units (one unit one tolerance, the rate,
     amplitude ... that gives it; :func:`agents.wrappers.linear_observation`) divided by
-    ``scale``, the two time entries as they are: a torch tensor of the same shape."""
-    state = th.sinh(th.clamp(obs[..., :-2], -1.5, 1.5) * _ASINH_1000) / scale
-    return th.cat([state, obs[..., -2:]], dim=-1)
+    ``scale``, its trailing ``n_unscaled`` entries as they are (2, the time entries; 5 with the
+    target's, ``observe_target``: :func:`agents.wrappers.unscaled_entries`): a torch tensor of
+    the same shape."""
+    k = obs.shape[-1] - int(n_unscaled)
+    state = th.sinh(th.clamp(obs[..., :k], -1.5, 1.5) * _ASINH_1000) / scale
+    return th.cat([state, obs[..., k:]], dim=-1)
 
 
 class _LinearActorExtractor(MlpExtractor):
     """An ``MlpExtractor`` whose actor latent is the observation in linear units and whose
     critic is the usual MLP of the env's own (asinh) observation."""
 
-    def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale):
+    def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale, n_unscaled=2):
         pi_free = {"pi": [], "vf": net_arch.get("vf", []) if isinstance(net_arch, dict) else list(net_arch)}
         super().__init__(feature_dim, pi_free, activation_fn, device)
-        self.latent_dim_pi, self.linear_scale = feature_dim, float(linear_scale)
+        self.latent_dim_pi, self.linear_scale, self.n_unscaled = feature_dim, float(linear_scale), int(n_unscaled)
 
     def forward_actor(self, features):
-        return linear_units(features, self.linear_scale)
+        return linear_units(features, self.linear_scale, self.n_unscaled)
 
 
 class LinearActorPolicy(_LinearPathPolicy):
@@ -198,7 +205,9 @@ class LinearActorPolicy(_LinearPathPolicy):
     of the standard deviation of each entry of ``E`` (per tolerance).  ``W`` and ``b`` start at
     zero (``zero_init=True``), the policy that adds nothing to the env's reference.  Use
     ``net_arch=dict(vf=[64, 64])`` (the actor has no hidden layer; a ``pi`` entry is ignored).
-    ``linear_scale`` (default 1) divides the state's entries.  The observation must be the SCOLE
+    ``linear_scale`` (default 1) divides the state's entries; ``n_unscaled`` (default 2, set from
+    the env by ``agents.factory.make_agent``) is the number of trailing entries left as they are:
+    the time's, and on a maneuver distribution (``observe_target``) the target's, 5.  The observation must be the SCOLE
     env's own (``observation_transform="asinh"``)."""
 
     _extractor = _LinearActorExtractor
@@ -209,15 +218,15 @@ class LinearUnits(BaseFeaturesExtractor):
     and a constant 1, all divided by ``scale`` (the constant stands for a bias in the same
     units); with ``scale_all=False`` the state entries alone divided by ``scale``, no constant."""
 
-    def __init__(self, observation_space, scale=1.0, scale_all=True):
-        self.scale, self.scale_all = float(scale), bool(scale_all)
+    def __init__(self, observation_space, scale=1.0, scale_all=True, n_unscaled=2):
+        self.scale, self.scale_all, self.n_unscaled = float(scale), bool(scale_all), int(n_unscaled)
         super().__init__(observation_space, int(np.prod(observation_space.shape)) + int(self.scale_all))
 
     def forward(self, observations):
         obs = th.flatten(observations, start_dim=1)
         if not self.scale_all:
-            return linear_units(obs, self.scale)
-        x = linear_units(obs)
+            return linear_units(obs, self.scale, self.n_unscaled)
+        x = linear_units(obs, 1.0, self.n_unscaled)
         return th.cat([x, th.ones_like(x[:, :1])], dim=1) / self.scale
 
 
@@ -280,11 +289,14 @@ class LinearActorSACPolicy(SACPolicy):
     gSDE noise at ``log_std_init`` (no gradient step moves it), so the exploration stays the size
     it was set to.  ``critic_form="quadratic"`` makes the critics :class:`QuadraticCritic` (quadratic
     in the action); ``"mlp"`` (the default) is SB3's.  The name ``LinearActorPolicy`` in a
-    hyperparameter file means this class for SAC."""
+    hyperparameter file means this class for SAC.  ``n_unscaled``: the observation's trailing
+    entries left as they are (as :class:`LinearActorPolicy`'s)."""
+
+    takes_n_unscaled = True
 
     def __init__(self, observation_space, action_space, lr_schedule, net_arch=None, *args, linear_scale=1.0, scale_all=True,
-                 zero_init=True, learn_log_std=True, critic_form="mlp", **kwargs):
-        from scole_gym.validation import check_bool, check_positive, fail
+                 zero_init=True, learn_log_std=True, critic_form="mlp", n_unscaled=2, **kwargs):
+        from scole_gym.validation import check_bool, check_int, check_positive, fail
 
         pi = net_arch.get("pi", []) if isinstance(net_arch, dict) else (None if net_arch is None else list(net_arch))
         if pi not in (None, []):
@@ -293,6 +305,7 @@ class LinearActorSACPolicy(SACPolicy):
         self.linear_scale, self.zero_init = check_positive("linear_scale", linear_scale), check_bool("zero_init", zero_init)
         self.scale_all = check_bool("scale_all", scale_all)
         self.learn_log_std = check_bool("learn_log_std", learn_log_std)
+        self.n_unscaled = check_int("n_unscaled", n_unscaled, 0)
         if critic_form not in ("mlp", "quadratic"):
             fail("critic_form", critic_form, "'mlp' or 'quadratic'")
         self.critic_form = critic_form
@@ -300,7 +313,7 @@ class LinearActorSACPolicy(SACPolicy):
         super().__init__(observation_space, action_space, lr_schedule, {"pi": [], "qf": qf}, *args, **kwargs)
 
     def make_actor(self, features_extractor=None):
-        features = LinearUnits(self.observation_space, self.linear_scale, self.scale_all)
+        features = LinearUnits(self.observation_space, self.linear_scale, self.scale_all, self.n_unscaled)
         actor_kwargs = self._update_features_extractor(self.actor_kwargs, features)
         actor = Actor(**actor_kwargs)
         lin = actor.mu[0] if isinstance(actor.mu, th.nn.Sequential) else actor.mu
@@ -330,7 +343,7 @@ class LinearActorSACPolicy(SACPolicy):
     def _get_constructor_parameters(self):
         data = super()._get_constructor_parameters()
         data.update(linear_scale=self.linear_scale, scale_all=self.scale_all, zero_init=self.zero_init,
-                    learn_log_std=self.learn_log_std, critic_form=self.critic_form)
+                    learn_log_std=self.learn_log_std, critic_form=self.critic_form, n_unscaled=self.n_unscaled)
         return data
 
 

@@ -207,3 +207,37 @@ def test_quadratic_critic_is_a_quadratic_in_the_action_with_its_maximum_at_m(tmp
                                   model.critic.q1_forward(obs, best).detach().numpy())
     with pytest.raises(ValueError, match=r"critic_form='cubic' is not allowed; allowed: 'mlp' or 'quadratic'"):
         _sac(critic_form="cubic")
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_on_a_distribution_the_target_entries_stay_as_they_are(algo):
+    """On a maneuver distribution the observation ends with the two time entries and the
+    target's three (``observe_target``): ``make_agent`` gives the linear actor ``n_unscaled=5``,
+    so its mean is ``W x + b`` with the state in tolerances and those five entries as the env
+    gives them (with 2, as on a fixed maneuver, the target's were taken for asinh-scaled state)."""
+    from agents.factory import make_agent
+
+    kw = {**KW, "maneuver": [((1.0, 0.0, 0.0), 6.0), ((0.0, 1.0, 0.0), 8.0)]}
+    venv = BatchedVecEnv(ENV_ID, 2, kw)
+    hp = {"policy": "LinearActorPolicy", "use_sde": True,
+          "policy_kwargs": {"net_arch": {"vf": [8]} if algo == "ppo" else {"pi": [], "qf": [8]}, "log_std_init": -3.9}}
+    if algo == "ppo":
+        hp.update(n_steps=16, batch_size=32)
+    else:
+        hp.update(learning_starts=8, batch_size=16)
+    model = make_agent(algo, venv, hp)
+    assert model.policy.n_unscaled == 5
+    fixed = make_agent(algo, _venv(), hp)
+    assert fixed.policy.n_unscaled == 2
+    obs = plain_observations(kw, n=20)
+    want = np.array(obs, dtype=np.float64)
+    want[..., :-5] = np.sinh(want[..., :-5] * math.asinh(1000.0))
+    rng = np.random.default_rng(2)
+    W, b = rng.normal(0, 0.01, (5, obs.shape[1])), rng.normal(0, 0.1, 5)
+    if algo == "ppo":
+        _set(model.policy.action_net, W, b)
+        np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], np.clip(want @ W.T + b, -1, 1), atol=2e-5)
+    else:
+        with th.no_grad():
+            model.actor.mu[0].weight[:] = th.as_tensor(np.hstack([W, b[:, None]]), dtype=th.float32)
+        np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], np.tanh(np.clip(want @ W.T + b, -2, 2)), atol=2e-5)
