@@ -23,7 +23,7 @@ process (a baseline is built once per maneuver for all of them: TimeOptimal plan
 once), in ``--workers`` processes with a progress bar.  Writes
 ``results.csv`` (one row per cell: settled fraction, mean settling time of the settled episodes,
 worst final error, diverged fraction) and ``results.md`` (the table, per configuration and
-dynamics, with the command).  A benchmark script, not a test.
+dynamics, with the command); ``--no-run`` writes them from the cells measured so far.  A benchmark script, not a test.
 """
 
 from __future__ import annotations
@@ -176,6 +176,8 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="docs/results/robustness")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--no-run", action="store_true",
+                    help="run no cell: write the tables from the cells already in --out (a missing one is left blank)")
     args = ap.parse_args(argv)
     from scole_gym.validation import check_choice, check_int, parse_number
 
@@ -210,7 +212,7 @@ def main(argv=None):
     for c, config, man, lv, d in todo:
         if (c, config, man, f"{lv:g}", d) not in done:
             jobs.setdefault((c, config, man, d), []).append(lv)
-    pending = [(c, config, man, lvs, d, args.episodes, args.seed) for (c, config, man, d), lvs in jobs.items()]
+    pending = [] if args.no_run else [(c, config, man, lvs, d, args.episodes, args.seed) for (c, config, man, d), lvs in jobs.items()]
     try:
         from tqdm.auto import tqdm
     except ImportError:
@@ -244,7 +246,8 @@ def main(argv=None):
                 keep(cell(t))
     if bar is not None:
         bar.close()
-    rows = [done[(c, config, man, f"{lv:g}", d)] for c, config, man, lv, d in todo]
+    rows = [done[k] for k in ((c, config, man, f"{lv:g}", d) for c, config, man, lv, d in todo) if k in done]
+    missing = len(todo) - len(rows)
     with open(os.path.join(args.out, "results.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, FIELDS)
         w.writeheader()
@@ -252,6 +255,8 @@ def main(argv=None):
     cmd = (f"python benchmarks/robustness.py --controllers {args.controllers} --configs {args.configs} --levels {args.levels} "
            f"--dynamics {args.dynamics} --maneuver {args.maneuver} --episodes {args.episodes} --seed {args.seed} --out {args.out}")
     text = table(rows, cmd)
+    if missing:
+        text += f"\n{missing} of the {len(todo)} cells are not measured yet (blank above): the same command runs them.\n"
     with open(os.path.join(args.out, "results.md"), "w") as f:
         f.write(text)
     print(text)

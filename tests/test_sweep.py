@@ -322,7 +322,9 @@ def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tm
     try:
         while time.monotonic() < deadline and proc.poll() is None and not (gate / "held").exists():
             time.sleep(0.1)
-        assert (gate / "held").exists() and proc.poll() is None, proc.communicate()[0]
+        if not ((gate / "held").exists() and proc.poll() is None):
+            proc.kill()  # (its second trial waits at the gate for good: reading its output would wait too)
+            raise AssertionError("the second trial was not held within 240 s: " + proc.communicate(timeout=60)[0])
         proc.send_signal(signal.SIGINT)
         log = proc.communicate(timeout=180)[0]
     finally:
