@@ -69,7 +69,7 @@ def model_key(model, maneuver, dt, horizon, n_substeps, feedforward):
         return {f.name: _jsonable(getattr(params, f.name)) for f in dataclasses.fields(params)}
 
     params = fields(model.params)
-    ref = getattr(model, "aligned_to", None)
+    ref = model.aligned_to
     desc = {
         "version": FORMAT_VERSION, "config": model.config, "n_modes": int(model.n_modes), "params": params,
         "axis": _jsonable(np.asarray(maneuver.axis, float)), "angle": _jsonable(float(maneuver.angle)),
@@ -186,8 +186,8 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
             todo.append((i, path))
     if todo:
         n_workers = min(len(todo), os.cpu_count() or 1) if workers is None else max(1, int(workers))
-        args = [(model.config, int(model.n_modes), _overrides(model), _overrides(model.aligned_to), maneuvers[i], float(dt), float(horizon), n_substeps,
-                 bool(feedforward)) for i, _ in todo]
+        base = (model.config, int(model.n_modes), _overrides(model), _overrides(model.aligned_to))
+        args = [(*base, maneuvers[i], float(dt), float(horizon), n_substeps, bool(feedforward)) for i, _ in todo]
         show = (len(todo) > 1) if progress is None else bool(progress)
         bar = None
         if show:
