@@ -96,7 +96,6 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         else:
             self.scale = _check_scale(res.get("scale", 1.0), n_act)
         self._rngs = None
-        self._scratch = np.random.default_rng(0)  # absorbs the noise draws of copies not being reset
         self._obs = None
         self._actions = None
         self._ep_return = np.zeros(self.num_envs)
@@ -160,21 +159,13 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
                 info["is_success"] = bool(settled[i])
                 info["final_pointing_error_deg"] = float(m["pointing_error_deg"][i])
             task.reset(idx, self._rngs)
-            m0 = task.measure(np.zeros((self.num_envs, 5)), update=False)
-            obs[idx] = self._observe_rows(m0, idx)
+            m0 = task.measure(np.zeros((len(idx), 5)), update=False, rows=idx)
+            obs[idx] = task.observe(m0, self._rngs, rows=idx)  # (the noise from their generators alone)
             self._reset_base(idx)
             self._ep_return[idx] = 0.0
             self._ep_length[idx] = 0
         self._obs = obs
         return self._out(obs), reward, done, infos
-
-    def _observe_rows(self, m, idx):
-        """Observations of the copies in ``idx`` alone: the sensor noise is drawn from their
-        generators only, so the other copies' streams stay those of single envs."""
-        rngs = [self._scratch] * self.num_envs
-        for i in idx:
-            rngs[i] = self._rngs[i]
-        return self.task.observe(m, rngs)[idx]
 
     def _applied(self, actions):
         a = np.asarray(actions, dtype=np.float32)

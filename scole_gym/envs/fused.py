@@ -55,7 +55,7 @@ def fuse(sim, state_rows, step_rows, next_rows=None, n_scratch=0):
     moves into the current buffer and its maps become views of the fused ones.  Returns the map."""
     if len(sim.k) != 1:
         raise ValueError(f"the fused maps are for a simulator of one env, got n_envs={len(sim.k)}")
-    Gs = _fused_maps(sim._Ms, state_rows, step_rows, next_rows)
+    Gs = _fused_maps(sim.maps(), state_rows, step_rows, next_rows)
     bufs = np.zeros((2, 6 + Gs[0].shape[1] + n_scratch))
     bufs[:, 0] = 1.0
     bufs[:, 6 : sim.n_x + 6] = sim.x[0]

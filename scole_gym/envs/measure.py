@@ -13,30 +13,98 @@ import math
 
 import numpy as np
 
-from .reward import TERMS
+from .reward import TERMS, TOLERANCE_DEG
 from .simulators import _cross
 
 
-def current(task):
-    """(deviation x, scaled deviation z = x / state_scale, finite mask) of the batch, for
-    the variant each env runs."""
-    if len(task.sims) == 1:
+def current(task, rows=None):
+    """(deviation x, scaled deviation z = x / state_scale, finite mask) of the batch (or of the
+    copies ``rows``), for the variant each env runs."""
+    if len(task.sims) == 1 or task._p_batch is not None:  # (a batch: one state, each copy's own structure's)
         x = task.sim.deviation()
+        if rows is not None:
+            x = x[rows]
     else:
-        x = np.empty((task.n_envs, task.sim.n_x))
+        n = task.n_envs if rows is None else len(rows)
+        x = np.empty((n, task.sim.n_x))
+        var = task.variant if rows is None else task.variant[rows]
         for j, sim in enumerate(task.sims):
-            sel = task.variant == j
+            sel = var == j
             if sel.any():
-                x[sel] = sim.deviation()[sel]
+                x[sel] = (sim.deviation() if rows is None else sim.deviation()[rows])[sel]
     z = x * task._inv_state_scale
     # a NaN or an infinity in a row makes its sum of squares non-finite
     finite = np.isfinite(np.einsum("ij,ij->i", z, z))
     return x, z, finite
 
 
-def pointing_and_energy(task, x, k=None, z=None):
-    """Pointing error (deg) and vibration energy (J) of perturbation-coordinate states, each copy
-    of the structure it flies (its own LOS geometry and frequencies, where there are variants).
+def _current_fast(task, rows):
+    """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
+    structure) the energy too, from one product of z^2: ``(x, z, finite, energy or None)``."""
+    if task._static_maps is not None or len(task.sims) > 1:
+        return (*current(task, rows), None)
+    x = task.sim.deviation()
+    if rows is not None:
+        x = x[rows]
+    z = x * task._inv_state_scale
+    sq_energy = (z * z) @ task._sq_energy_weights
+    finite = np.isfinite(sq_energy[:, 0])
+    return x, z, finite, sq_energy[:, 1]
+
+
+def select(task, rows=None, k=None):
+    """``(kk, mm, vv)``: the step indices (clipped to the record), the maneuvers and the
+    structures (None: one structure) of the batch's copies, or of the copies ``rows``; ``kk`` and
+    ``mm`` are Python integers where every copy shares them (a batch in lockstep on one maneuver),
+    which the tables' reads (:func:`table_rows`) broadcast."""
+    if k is None:
+        kk = task._step_index() if rows is None else np.minimum(task._k()[rows], task.max_steps)
+    else:
+        kk = np.minimum(k, task.max_steps)
+        if np.ndim(kk) == 0:
+            kk = int(kk)
+    m0 = task._m0
+    mm = m0 if m0 is not None else (task.m_idx if rows is None else task.m_idx[rows])
+    vv = None if len(task.sims) == 1 else (task.variant if rows is None else task.variant[rows])
+    return kk, mm, vv
+
+
+def table_rows(table, kk, mm):
+    """The rows of a per-maneuver table (M, K + 1, ...) at steps ``kk`` of maneuvers ``mm``
+    (:func:`select`): one row where both are integers, else one per copy."""
+    if isinstance(mm, (int, np.integer)):
+        return table[mm][kk]
+    return table[mm, kk]
+
+
+def _ext(v3):
+    """(3, n) -> (5, n): the rows 0, 1, 2, 0, 1, so that the rolled rows of a cross product are
+    slices."""
+    out = np.empty((5,) + v3.shape[1:])
+    out[:3] = v3
+    out[3:] = v3[:2]
+    return out
+
+
+def _rodrigues_coefficients(th2):
+    """sin(t) / t and (1 - cos t) / t^2 of t = sqrt(th2): their series where t^2 < 1e-2 (to
+    the rounding of doubles: the first term left out is below 3e-18), else the functions."""
+    a = 1.0 + th2 * (-1.0 / 6.0 + th2 * (1.0 / 120.0 + th2 * (-1.0 / 5040.0 + th2 * (1.0 / 362880.0))))
+    b = 0.5 + th2 * (-1.0 / 24.0 + th2 * (1.0 / 720.0 + th2 * (-1.0 / 40320.0 + th2 * (1.0 / 3628800.0))))
+    big = th2 >= 1e-2
+    if big.any():
+        tb = th2[big]
+        t = np.sqrt(tb)
+        a[big] = np.sin(t) / t
+        b[big] = (1.0 - np.cos(t)) / tb
+    return a, b
+
+
+def pointing_and_energy(task, x, k=None, z=None, rows=None, energy=True):
+    """Pointing error (deg) and vibration energy (J) of perturbation-coordinate states ``x`` (of
+    every copy, or of the copies ``rows``), each copy of the structure it flies (its own LOS
+    geometry and frequencies, where there are variants); ``k``: the step indices (default the
+    copies' own).
 
     The LOS of the perturbed attitude C = exp(-skew dphi) C0 is compared with the target in
     nominal body axes: C0 l = exp(skew dphi) r (Rodrigues' formula, exact for any dphi).  The
@@ -44,42 +112,52 @@ def pointing_and_energy(task, x, k=None, z=None):
     attitude C (``dynamics.static_deflection``; zero in orbit, so there it is the elastic
     energy): in the laboratory a structure at rest at any attitude has none.
     """
-    k = np.minimum(task._k() if k is None else k, task.max_steps)
-    several = len(task.sims) > 1  # structural variants: each copy's own structure's LOS and frequencies
-    if not several:
+    kk, mm, vv = select(task, rows, k)
+    n = task._n
+    eta = x[:, 3 : 3 + n]
+    # the vectors as rows (3 or 5, n_copies): every operation below is on contiguous rows
+    if vv is None:
         dyn = task.nominal_model.dynamics
-        r = dyn.los_base + x[:, 3 : 3 + task._n] @ dyn.los_phi.T
+        R = dyn.los_phi @ eta.T
+        R += dyn.los_base[:, None]
     else:
-        v = task.variant
-        r = task._struct_los_base[v] + np.einsum("eij,ej->ei", task._struct_los_phi[v], x[:, 3 : 3 + task._n])
-    phi = x[:, :3]
-    th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
-    # sin(t)/t and (1 - cos t)/t^2 = 0.5 (sin(t/2)/(t/2))^2, both exact at t = 0 via sinc
-    a = np.sinc(th * (1.0 / math.pi))
-    b = 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
-    pr = _cross(phi, r)
-    v = r + a[:, None] * pr + b[:, None] * _cross(phi, pr)
+        R = (task._struct_los_base[vv] + np.einsum("eij,ej->ei", task._struct_los_phi[vv], eta)).T
+    P = _ext(x[:, :3].T)
+    th2 = np.einsum("ij,ij->j", P[:3], P[:3])
+    a, b = _rodrigues_coefficients(th2)
+    R = _ext(R)
+    Q = _ext(P[1:4] * R[2:5] - P[2:5] * R[1:4])  # dphi x r
+    V = _ext(R[:3] + a * Q[:3] + b * (P[1:4] * Q[2:5] - P[2:5] * Q[1:4]))  # + dphi x (dphi x r)
     # the target is the nominal's, an inertial direction whatever the structure: a variant of the
     # laboratory whose sag tilts its LOS at rest has that tilt as an error (docs/scole.md section 4)
-    tgt = task._at(task._tgt, k)
-    if tgt.ndim == 1:  # lockstep: one target for the whole batch
-        tgt = np.broadcast_to(tgt, v.shape)
-    cr = _cross(v, tgt)
-    pe = np.degrees(np.arctan2(np.sqrt(np.einsum("ij,ij->i", cr, cr)), np.einsum("ij,ij->i", v, tgt)))
+    tgt = table_rows(task._tgt, kk, mm)
+    if tgt.ndim == 1:  # one target for every copy
+        T = np.concatenate([tgt, tgt[:2]])[:, None]
+        dot = tgt @ V[:3]
+    else:
+        T = _ext(tgt.T)
+        dot = np.einsum("ij,ij->j", V[:3], T[:3])
+    C = V[1:4] * T[2:5] - V[2:5] * T[1:4]
+    pe = np.arctan2(np.sqrt(np.einsum("ij,ij->j", C, C)), dot)
+    pe *= 180.0 / math.pi  # (numpy's degrees)
+    if not energy:  # (the caller has it)
+        return pe, None
     if z is None:
         z = x * task._inv_state_scale
     if task._static_maps is None:
-        q = task._struct_qdiag_half_scaled[task.variant] if several else task._qdiag_half_scaled
-        energy = np.einsum("ij,ij->i", z, z * q)
+        if vv is None:
+            energy = (z * z) @ task._qdiag_half_scaled
+        else:
+            energy = np.einsum("ij,ij->i", z, z * task._struct_qdiag_half_scaled[vv])
     else:
-        dev = static_offset(task, x, k, a, b)
-        rates = x[:, 6 + task._n_p : 6 + task._n_p + task._n]
-        w2h = task._struct_w2_half[task.variant] if several else task._w2_half
+        dev = static_offset(task, x, kk, a, b, mm=mm, vv=vv)
+        rates = x[:, 6 + task._n_p : 6 + task._n_p + n]
+        w2h = task._struct_w2_half[vv] if vv is not None else task._w2_half
         energy = np.einsum("ij,ij->i", dev, dev * w2h) + 0.5 * np.einsum("ij,ij->i", rates, rates)
     return pe, energy
 
 
-def static_offset(task, x, k, a=None, b=None):
+def static_offset(task, x, k, a=None, b=None, mm=None, vv=None):
     """eta - eta_s (n_envs, n), the laboratory's elastic coordinates less their static
     deflection at the attitude C = exp(-skew dphi) C0[k] of perturbation-coordinate states x
     (``dynamics.static_deflection``, for each env's structure): exact on the nonlinear
@@ -87,9 +165,13 @@ def static_offset(task, x, k, a=None, b=None):
     known); on the perturbation dynamics to first order in dphi (C g = C0 g - dphi x C0 g),
     as the perturbation model's gravity terms are.  (That model's own rest state differs from
     it by a term of second order in the sag, from linearizing M(q)^-1 f about the sagging
-    nominal: ~7e-7 J after roll20, 5e-4 E_ref.)"""
+    nominal: ~7e-7 J after roll20, 5e-4 E_ref.)  ``mm``, ``vv``: the copies' maneuvers and
+    structures (:func:`select`; default every copy's)."""
+    if mm is None:
+        _, mm, vv = select(task, None, k)
+        k = np.minimum(k, task.max_steps)
     phi = x[:, :3]
-    g0 = task._at(task._gravity, k)
+    g0 = table_rows(task._gravity, k, mm)
     if g0.ndim == 1:
         g0 = np.broadcast_to(g0, phi.shape)
     pg = _cross(phi, g0)
@@ -104,32 +186,45 @@ def static_offset(task, x, k, a=None, b=None):
     if len(maps) == 1:
         eta_s = maps[0][:, 0] + gb @ maps[0][:, 1:].T
     else:
-        m = maps[task.variant]
+        m = maps[vv if vv is not None else task.variant]
         eta_s = m[:, :, 0] + np.einsum("eij,ej->ei", m[:, :, 1:], gb)
     return x[:, 3 : 3 + task._n] - eta_s
 
 
-def measure(task, du, update=True):
+def measure(task, du, update=True, rows=None):
     """Measure the batch after a step with the feedback ``du`` (n_envs, 5); ``update=False`` (at
-    reset) leaves the settling counters alone.  Returns the record (a dict of per-copy arrays)."""
-    x, z, finite = current(task)
+    reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
+    the record of those copies alone, ``du`` theirs.  Returns the record (a dict of per-copy
+    arrays, each made for it)."""
+    if rows is not None and update:
+        raise ValueError("measure(rows=...) is a reset's record: update=False")
+    x, z, finite, energy = _current_fast(task, rows)
     all_finite = bool(finite.all())
     if not all_finite:
         x = np.where(np.isfinite(x), x, 0.0)
         z = x * task._inv_state_scale
-    k_now = task._k()
-    k = task._step_index()
-    pe, energy = pointing_and_energy(task, x, k, z)
+        energy = None
+    k_now = task._k() if rows is None else task._k()[rows]
+    kk, mm, _ = select(task, rows)
+    pe, e = pointing_and_energy(task, x, kk if rows is None else None, z, rows, energy=energy is None)
+    if energy is None:
+        energy = e
     t = k_now * task.dt
     n_p = task._n_p
     om_err = x[:, 3 + n_p : 6 + n_p]
     if not task.feedforward:
         # the agent flies the slew: rate error relative to rest at the target
-        om_err = om_err + task._at(task._om0, k)
+        om_err = om_err + table_rows(task._om0, kk, mm)
     rew = task.reward
-    unsettled = ~task.settled
+    settled = task.settled if rows is None else task.settled[rows]
+    unsettled = ~settled
     cur = task.curriculum
-    tol, scale2 = cur.tolerance_deg, cur.spec_scale2  # 0.02 and 1 without a curriculum
+    if cur.active:
+        tol, scale2 = cur.tolerance_deg, cur.spec_scale2
+        if rows is not None:
+            tol, scale2 = tol[rows], scale2[rows]
+    else:
+        tol, scale2 = TOLERANCE_DEG, 1.0
     settle, nonfinite = update, False
     ok = finite & np.isfinite(pe) & np.isfinite(energy)
     if not ok.all():  # a non-finite state, error or energy: diverged, not settled
@@ -137,31 +232,36 @@ def measure(task, du, update=True):
         settle = update & ok
         pe = np.where(np.isfinite(pe), pe, 180.0)
         energy = np.where(np.isfinite(energy), energy, 0.0)
-    total = du + task._at(task._u0_start, np.maximum(k - 1, 0)) if task.feedforward else du.copy()
+    total = du + table_rows(task._u0_start, np.maximum(kk - 1, 0), mm) if task.feedforward else du.copy()
     effort = (total * total) @ task._inv_umax2
     count, newly_settled, diverged, reward, comps = rew.assess(
-        task.in_spec_steps, unsettled, pe, energy, np.einsum("ij,ij->i", om_err, om_err), effort, np.log1p,
-        tol, scale2, nonfinite, settle,
+        task.in_spec_steps if rows is None else task.in_spec_steps[rows], unsettled, pe, energy,
+        np.einsum("ij,ij->i", om_err, om_err), effort, np.log1p, tol, scale2, nonfinite, settle,
     )
     if update:
         task.in_spec_steps[:] = count
         task.settled |= newly_settled
+        settled = task.settled
+    if not isinstance(newly_settled, np.ndarray):  # (assess on a reset's record: settle is False)
+        newly_settled = np.zeros(len(x), dtype=bool)
+    m_idx = task.m_idx if rows is None else task.m_idx[rows]
     m = {
         "x": x,
         "z": z,
         "pointing_error_deg": pe,
         "elastic_energy_j": energy,
-        "settled": task.settled.copy(),
+        "settled": settled.copy(),
         "newly_settled": newly_settled,
         "diverged": diverged,
         "time_s": t.astype(float),
         "command": total,
         "feedback": du.copy(),
         "reward": reward,
-        "reward_components": dict(zip(TERMS, comps)),
-        "maneuver_axis": task._man_axes[task.m_idx],
-        "maneuver_angle_deg": task._man_angles[task.m_idx],
+        "reward_components": dict(zip(TERMS, (np.broadcast_to(c, pe.shape).copy() if np.ndim(c) == 0 else c
+                                              for c in comps))),
+        "maneuver_axis": task._man_axes[m_idx],
+        "maneuver_angle_deg": task._man_angles[m_idx],
     }
     if cur.active:
-        m["tolerance_deg"] = cur.tolerance_deg.copy()
+        m["tolerance_deg"] = tol.copy()
     return m

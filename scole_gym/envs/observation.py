@@ -29,28 +29,31 @@ def obs_dim(task):
     return task.problem.obs_dim  # (the layout: SlewProblem.time_index, obs_dim)
 
 
-def observe(task, m, rngs=None):
+def observe(task, m, rngs=None, rows=None):
     """The observations (n_envs, obs_dim), float32, of the measurement record ``m``; sensor noise
-    from each env's generator in ``rngs`` (None: noise-free)."""
+    from each env's generator in ``rngs`` (None: noise-free).  ``rows``: ``m`` is the record of
+    those copies alone (``measure(..., rows=rows)``), and so are the observations (the noise
+    drawn from their generators only)."""
     x = m["x"]
     t = m["time_s"]
     if task.opts.observation == "state":
         if task.feedforward:
             raw = m["z"]
         else:
-            raw = relative_to_target(task, x.copy(), t) * task._inv_state_scale
+            raw = relative_to_target(task, x.copy(), t, rows) * task._inv_state_scale
     else:
-        raw = sensors(task, x, t, rngs) / task.sensor_scale
+        raw = sensors(task, x, t, rngs, rows) / task.sensor_scale
     d = task.problem.time_index  # (= raw.shape[1])
     obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
-    big = np.abs(raw).max(initial=0.0) > 1e30
+    big = bool(raw.size) and not (raw.min() >= -1e30 and raw.max() <= 1e30)  # (a NaN fails both)
     if big:
         raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
     np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision
     obs[:, :d] *= np.float32(task._asinh_norm)
-    obs[:, d], obs[:, d + 1] = time_entries(task, t)
+    which = None if rows is None or task._m0 is not None else task.m_idx[rows]
+    obs[:, d], obs[:, d + 1] = time_entries(task, t, which)
     if task._n_target:  # the episode's target: the slew's rotation vector over pi
-        obs[:, d + 2 :] = task._target_obs[task.m_idx]
+        obs[:, d + 2 :] = task._target_obs[task.m_idx if rows is None else task.m_idx[rows]]
     if big or bool(m["diverged"].any()):
         obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
     return obs
@@ -58,11 +61,19 @@ def observe(task, m, rngs=None):
 
 def time_entries(task, t, maneuver=None):
     """The observation's two time entries at times ``t`` (s, an array; of every copy, or of
-    the library's maneuver ``maneuver``): ``t / max_time_s`` and the maneuver's phase, from -1
-    at its start to 1 at its end and after."""
+    the library's maneuver(s) ``maneuver``, an index or one per time): ``t / max_time_s`` and
+    the maneuver's phase, from -1 at its start to 1 at its end and after."""
     which = maneuver if maneuver is not None else task._m0 if task._m0 is not None else task.m_idx
     T = task._durations[which]  # one duration, or each copy's
-    safe = np.where(T > 0, T, 1.0)  # (a hold: phase 1 throughout)
+    if np.ndim(T) == 0:
+        T = float(T)
+        if T <= 0:  # (a hold: phase 1 throughout)
+            return t / task.max_time_s, np.ones_like(t)
+        ph = np.minimum(t / T, 1.0)
+        ph *= 2.0
+        ph -= 1.0
+        return t / task.max_time_s, ph
+    safe = np.where(T > 0, T, 1.0)
     return t / task.max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
 
 
@@ -75,22 +86,27 @@ def time_rows(task, k, maneuver=None):
     return list(zip(t.tolist(), *(e.tolist() for e in time_entries(task, t, j))))
 
 
-def relative_to_target(task, z, t):
+def relative_to_target(task, z, t, rows=None):
     """Deviations ``z`` (n, n_x; changed in place and returned) as reference "none" observes
     them: the attitude error relative to the target and the absolute rates, at the control
-    instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate)."""
+    instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate); ``rows``:
+    the copies they are of (default every copy)."""
+    from .measure import table_rows
+
     n_p = task._n_p
     kk = np.clip(np.rint(np.asarray(t) / task.dt).astype(np.int64), 0, task.max_steps)
-    z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ task._at(task._C0_rel, kk))
-    z[:, 3 + n_p : 6 + n_p] += task._at(task._om0, kk)
+    mm = task._m0 if task._m0 is not None else (task.m_idx if rows is None else task.m_idx[rows])
+    z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ table_rows(task._C0_rel, kk, mm))
+    z[:, 3 + n_p : 6 + n_p] += table_rows(task._om0, kk, mm)
     return z
 
 
-def sensors(task, x, t, rngs):
+def sensors(task, x, t, rngs, rows=None):
     """The 14 sensor readings (n_envs, 14) of the batch's current states ``x`` (n_envs, n_x)
     at times ``t`` (s, (n_envs,)): rate gyros (shuttle, reflector), accelerometers (shuttle,
     reflector; from the simulators' accelerations now), LOS sensor (2), each copy's read on the
-    structure it flies (a structural variant's geometry and mode shapes).
+    structure it flies (a structural variant's geometry and mode shapes).  ``rows``: ``x`` and
+    ``t`` are of those copies alone.
 
     Readings are deviations from their nominal values along the reference (known to the
     controller), in body axes, unscaled; noise from each env's own generator in ``rngs``
@@ -98,24 +114,26 @@ def sensors(task, x, t, rngs):
     """
     from .sensors import sensor_readings
 
-    wdot = np.zeros((task.n_envs, 3 + task.nominal_model.dynamics.n_p))
+    idx = np.arange(task.n_envs) if rows is None else np.asarray(rows)
+    variant = task.variant[idx]
+    wdot = np.zeros((len(idx), 3 + task.nominal_model.dynamics.n_p))
     for j, sim in enumerate(task.sims):
-        sel = task.variant == j
+        sel = variant == j
         if sel.any():
-            wdot[sel] = sim.accelerations(task.last_du)[sel]
+            wdot[sel] = sim.accelerations(task.last_du)[idx[sel]]
     if task._m0 is not None and len(task.sims) == 1:
         y = sensor_readings(task.problems[task._m0], x, wdot, t)
     else:  # each copy against its own maneuver's nominal readings, on the structure it flies
         y = np.empty((len(x), 14))
         t = np.broadcast_to(np.asarray(t, float), (len(x),))
-        groups = np.stack([np.broadcast_to(task.m_idx, (len(x),)), task.variant], axis=1)
+        groups = np.stack([task.m_idx[idx], variant], axis=1)
         for j, v in np.unique(groups, axis=0):
             sel = (groups[:, 0] == j) & (groups[:, 1] == v)
             y[sel] = sensor_readings(task.problems[j], x[sel], wdot[sel], t[sel], model=task.models[v])
     if rngs is not None:
         sig = task.opts.sensor_noise
         std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])
-        noise = np.stack([rngs[i].standard_normal(14) for i in range(task.n_envs)]) * std
+        noise = np.stack([rngs[i].standard_normal(14) for i in idx]) * std
         y = y + noise
     return y
 
@@ -156,11 +174,11 @@ def info_of_first(m):
 
 def infos_of_batch(m):
     """The vector env's ``info`` of a batch record ``m``: every entry an array of one value per
-    copy (copied), ``maneuver`` as ``{"axis": (n, 3), "angle_deg": (n,)}`` (:func:`make_info`)."""
+    copy (the record's own arrays, which :func:`~scole_gym.envs.measure.measure` makes for each
+    record), ``maneuver`` as ``{"axis": (n, 3), "angle_deg": (n,)}`` (:func:`make_info`)."""
     return make_info(
-        m["pointing_error_deg"].copy(), m["elastic_energy_j"].copy(), m["settled"].copy(), m["diverged"].copy(),
-        m["time_s"].copy(), m["command"].copy(), m["feedback"].copy(),
-        {k: v.copy() for k, v in m["reward_components"].items()},
-        {"axis": m["maneuver_axis"].copy(), "angle_deg": m["maneuver_angle_deg"].copy()},
-        m["tolerance_deg"].copy() if "tolerance_deg" in m else None,
+        m["pointing_error_deg"], m["elastic_energy_j"], m["settled"], m["diverged"],
+        m["time_s"], m["command"], m["feedback"], dict(m["reward_components"]),
+        {"axis": m["maneuver_axis"], "angle_deg": m["maneuver_angle_deg"]},
+        m.get("tolerance_deg"),
     )

@@ -41,9 +41,9 @@ class PerturbationSim:
             pms = [model.perturbation(m, opts.control_dt, horizon, feedforward=feedforward) for m in maneuvers]
         self.pms = list(pms)
         self.pm = self.pms[0]
-        # one fused affine map per step and maneuver: x_next = M[k] @ [1, du, x]
-        self._Ms = [np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2) for pm in self.pms]
-        self._M = self._Ms[0]
+        # one fused affine map per step and maneuver, x_next = M[k] @ [1, du, x]: made by maps()
+        # where a step needs them (a batch holds its own, PerturbationBatch)
+        self._Ms = self._M = None
         self.n_x = self.pm.n_x
         self.k = np.zeros(n_envs, dtype=np.int64)
         #: each copy's maneuver (an index of ``pms``)
@@ -52,7 +52,6 @@ class PerturbationSim:
         self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
         self._MT = None
         self._stacked = None
-        self._groups = None
         #: the single environment's fused maps (:class:`~scole_gym.envs.fused.FusedMap`, made by
         #: :func:`~scole_gym.envs.fused.fuse`), which then hold the state; None until then
         self.fused = None
@@ -73,17 +72,12 @@ class PerturbationSim:
 
     def select(self, m0):
         """Take up the copies' maneuvers (``m_idx``, after a reset changed them); ``m0`` is the
-        one every copy flies, or None where they differ (the task's ``_m0``)."""
-        m = self.m_idx
-        self._groups = None
-        if m0 is None:  # the copies of each maneuver, for one product per maneuver in lockstep
-            order = np.argsort(m, kind="stable")
-            cuts = np.flatnonzero(np.diff(m[order])) + 1
-            self._groups = [(int(m[g[0]]), g) for g in np.split(order, cuts)]
+        one every copy flies, or None where they differ (the task's ``_m0``): a fused simulator
+        (of one env) binds its maps to it."""
         if m0 != self._m0:
             self._m0 = m0
             self._MT = None
-            if m0 is not None:
+            if m0 is not None and self._Ms is not None:
                 self._M = self._Ms[m0]
                 if self.fused is not None:  # (a batch of one)
                     self.fused.select(m0)
@@ -92,37 +86,44 @@ class PerturbationSim:
         self.x[idx] = x_dev
         self.k[idx] = 0
 
+    def maps(self):
+        """The per-step maps ``M`` of each maneuver (K, n_x, n_x + 6), made again from the
+        perturbation models where a :class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`
+        holds them (:meth:`drop_maps`)."""
+        if self._Ms is None:
+            self._Ms = [np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2) for pm in self.pms]
+            self._M = self._Ms[self._m0 if self._m0 is not None else 0]
+        return self._Ms
+
+    def drop_maps(self):
+        """Let go of the per-step maps (a batch holds them; :meth:`maps` makes them again)."""
+        self._Ms = self._M = self._MT = self._stacked = None
+
+    def share_state(self, aug, k):
+        """Keep the state in ``aug`` ([1, du, x], (n_envs, n_x + 6)) and the step counters in
+        ``k``, arrays shared with a batch (and the other structures' simulators)."""
+        self._aug, self.k = aug, k
+
     def step(self, du):
+        """One control interval of every copy (a simulator of one env fused with its outputs:
+        its one map; else by a :class:`~scole_gym.envs.perturbation_batch.PerturbationBatch` of
+        this structure alone, made at the first step)."""
+        if self.fused is None:
+            batch = self.__dict__.get("_batch")
+            if batch is None:
+                from .perturbation_batch import PerturbationBatch
+
+                batch = self._batch = PerturbationBatch([self], np.zeros(len(self.k), dtype=np.int64), self.m_idx)
+            batch.step(du)
+            return
         aug = self.aug
         aug[:, 1:6] = du
-        if self._m0 is None:  # copies on different maneuvers
-            k0 = int(self.k[0])
-            if bool((self.k == k0).all()):  # in lockstep: one product per maneuver, on its copies
-                nxt = self.__dict__.get("_next")
-                if nxt is None or nxt.shape != (aug.shape[0], self.n_x):
-                    nxt = self._next = np.empty((aug.shape[0], self.n_x))
-                for m, idx in self._groups:
-                    M = self._Ms[m]
-                    nxt[idx] = aug[idx] @ M[min(k0, len(M) - 1)].T
-                aug[:, 6:] = nxt
-                self.k += 1
-                return
-            if self._stacked is None:  # else each copy gathers its own map
-                K = min(len(M) for M in self._Ms)
-                self._stacked = np.stack([M[:K] for M in self._Ms])
-            kk = np.minimum(self.k, self._stacked.shape[1] - 1)
-            aug[:, 6:] = np.einsum("nij,nj->ni", self._stacked[self.m_idx, kk], aug)
-            self.k += 1
-            return
         kk = np.minimum(self.k, len(self._M) - 1)  # (the single-env map may end where it turns constant)
-        if len(kk) == 1 or np.all(kk == kk[0]):
-            if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
-                self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
-                self._next = np.empty((aug.shape[0], self.n_x))
-            np.matmul(aug, self._MT[kk[0]], out=self._next)
-            aug[:, 6:] = self._next
-        else:
-            aug[:, 6:] = np.einsum("nij,nj->ni", self._M[kk], aug)
+        if self._MT is None:  # contiguous transposed maps: a plain row-major GEMM
+            self._MT = np.ascontiguousarray(np.swapaxes(self._M, 1, 2))
+            self._next = np.empty((aug.shape[0], self.n_x))
+        np.matmul(aug, self._MT[kk[0]], out=self._next)
+        aug[:, 6:] = self._next
         self.k += 1
 
     def take_fused_maps(self):

@@ -201,6 +201,8 @@ class SlewTask:
         self._w2_half = 0.5 * model.modal_frequencies_rad**2
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
+        #: z^2 @ these: the squared norm of z and (the orbit) the energy, in one product
+        self._sq_energy_weights = np.stack([np.ones_like(self._qdiag_half), self._qdiag_half_scaled], axis=1)
         self._asinh_norm = 1.0 / math.asinh(1000.0)
         #: the reward, the settle test and the divergence test
         self.reward = SlewReward.from_weights(
@@ -246,6 +248,10 @@ class SlewTask:
         self.sim = self.sims[0]
         #: a batch on the nonlinear equations: one vectorized step for the copies of every structure
         self._nl_batch = NonlinearBatch(self.sims) if (self.opts.dynamics != "perturbation" and self.n_envs > 1) else None
+        #: on the perturbation model, the step of every copy on its own structure, maneuver and step
+        #: (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`), made at the first
+        #: batched step (the single env's fused step needs none)
+        self._p_batch = None
         self._static_maps = (
             None if self._gravity is None else np.stack([m.dynamics.static_deflection_map for m in models])
         )
@@ -334,6 +340,8 @@ class SlewTask:
             self.in_spec_steps[i] = 0
             self.settled[i] = False
             self.last_du[i] = 0.0
+        if self._p_batch is not None:
+            self._p_batch.assign(np.atleast_1d(idx))
         if M > 1:
             self._select_maneuvers()
 
@@ -380,6 +388,10 @@ class SlewTask:
         """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
         (physical units)."""
         a = as_action(action, (self.n_envs, len(self.act_idx)))
+        if a.shape[1] == 5:  # every actuator: no scatter
+            u = np.minimum(np.maximum(a, -1.0), 1.0)
+            u *= self.u_max
+            return u
         u = np.zeros((self.n_envs, 5))
         u[:, self.act_idx] = np.minimum(np.maximum(a, -1.0), 1.0) * self.u_max[self.act_idx]
         return u
@@ -395,9 +407,12 @@ class SlewTask:
         """Advance every env one control interval; returns the per-env step quantities."""
         u = self.scale_action(action)
         k = self._step_index()
-        du = np.minimum(np.maximum(u, self._at(self._du_lo, k)), self._at(self._du_hi, k))  # the total saturates at the limits
+        du = np.maximum(u, self._at(self._du_lo, k), out=u)  # the total saturates at the limits
+        np.minimum(du, self._at(self._du_hi, k), out=du)
         if self._nl_batch is not None:  # (each copy stepped on its own structure only)
             self._nl_batch.step(du, self.variant if len(self.sims) > 1 else None)
+        elif self.sim.is_linear and self.sim.fused is None:
+            self.perturbation_batch().step(du)
         elif len(self.sims) == 1:
             self.sim.step(du)
         else:
@@ -408,6 +423,15 @@ class SlewTask:
 
     def _k(self):
         return self.sim.k
+
+    def perturbation_batch(self):
+        """The batched step of the perturbation simulators (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`),
+        made at the first call; it then holds every structure's maps and the state."""
+        if self._p_batch is None:
+            from .perturbation_batch import PerturbationBatch
+
+            self._p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx)
+        return self._p_batch
 
     # ---- the measurement (:mod:`scole_gym.envs.measure`) ---------------------------------------
     current = _measure.current

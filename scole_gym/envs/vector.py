@@ -78,17 +78,17 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         m = task.step(actions)
         terminated = (m["newly_settled"] & task.opts.terminate_on_settle) | m["diverged"]
         truncated = ~terminated & (task.sim.k >= task.max_steps)
-        reward = m["reward"].copy()
-        if self._prev_done.any():
+        reward = m["reward"]  # (the record's arrays are made for it)
+        if self._prev_done.any():  # autoreset: those copies' records are their reset's
             idx = np.flatnonzero(self._prev_done)
             task.reset(idx, self._rngs)
-            m0 = task.measure(np.zeros((self.num_envs, 5)), update=False)
+            m0 = task.measure(np.zeros((len(idx), 5)), update=False, rows=idx)
             for key, val in m.items():
                 if isinstance(val, dict):
                     for k2 in val:
                         val[k2][idx] = 0.0
-                elif key not in ("reward",):
-                    val[idx] = m0[key][idx]
+                elif key != "reward":
+                    val[idx] = m0[key]
             reward[idx] = 0.0
             terminated[idx] = False
             truncated[idx] = False

@@ -1,0 +1,111 @@
+"""Throughput of the batched perturbation env over whole episodes: one maneuver, per-copy
+maneuvers from a library, and copies that end and reset at different steps (autoreset).
+
+    OMP_NUM_THREADS=1 python benchmarks/batched_speed.py [--config orbit] [--num-envs 1024] [--rounds 3]
+
+Each case steps the native vector env (``gymnasium.make_vec(..., vectorization_mode=
+"vector_entry_point")``, NEXT_STEP autoreset) for ``--records`` whole records (``max_episode_steps``
+of the env, 1,060 steps for the orbit's ``roll20``) after a warm-up, and the cases are timed in
+interleaved rounds in one run, so that a disturbance of a shared machine hits them alike; a
+figure is the median round, with the best beside it, and each ratio to the one-maneuver case is
+the median of the per-round ratios.  The cases:
+
+* ``one maneuver``: ``roll20``, zero actions (every copy in lockstep);
+* ``library of 32``: ``{"axis": "random", "angle_deg": [5, 30]}`` (the default library), zero
+  actions: each copy on its own maneuver, in lockstep;
+* ``resets``: ``roll20`` (and the library), uniform random actions in [-1, 1], which make the
+  copies diverge and reset at different steps, as copies of a training batch end and reset
+  (the warm-up of two records spreads their phases; ``resets/step`` gives how many reset).
+
+A benchmark script, not a test (its figures: ``docs/performance.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import scole_gym  # noqa: F401
+
+ENV_IDS = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
+LIBRARY = {"axis": "random", "angle_deg": [5, 30]}
+LAB_LIBRARY = {"axis": "random", "angle_deg": [5, 20]}
+
+
+class Case:
+    """One timed case: its env, its actions and its record length."""
+
+    def __init__(self, name, env_id, num_envs, random_actions, seed=0, **kw):
+        self.name = name
+        self.env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw)
+        self.env.reset(seed=seed)
+        self.steps = int(self.env.unwrapped.max_episode_steps)
+        self.num_envs = num_envs
+        shape = self.env.action_space.shape
+        self.rng = np.random.default_rng(seed)
+        self.random = random_actions
+        self.zero = np.zeros(shape, np.float32)
+        self.resets = 0
+
+    def actions(self, n):
+        if not self.random:
+            return [self.zero] * n
+        return list(self.rng.uniform(-1.0, 1.0, (n,) + self.zero.shape).astype(np.float32))
+
+    def run(self, n):
+        """steps/s over ``n`` batch steps (the actions drawn before the clock starts)."""
+        acts = self.actions(n)
+        step = self.env.step
+        done = 0
+        t0 = time.perf_counter()
+        for a in acts:
+            _, _, te, tr, _ = step(a)
+            done += int(np.count_nonzero(te | tr))
+        dt = time.perf_counter() - t0
+        self.resets = done / n
+        return n * self.num_envs / dt
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", choices=sorted(ENV_IDS), default="orbit")
+    ap.add_argument("--num-envs", type=int, default=1024)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--records", type=float, default=1.0, help="whole records per round")
+    ap.add_argument("--n-modes", type=int, default=10)
+    args = ap.parse_args()
+    env_id = ENV_IDS[args.config]
+    lib = LIBRARY if args.config == "orbit" else LAB_LIBRARY
+    kw = dict(n_modes=args.n_modes)
+    cases = [
+        Case("one maneuver (roll20), zero actions", env_id, args.num_envs, False, **kw),
+        Case("library of 32, zero actions", env_id, args.num_envs, False, maneuver=lib, **kw),
+        Case("one maneuver (roll20), random actions, resets", env_id, args.num_envs, True, **kw),
+        Case("library of 32, random actions, resets", env_id, args.num_envs, True, maneuver=lib, **kw),
+    ]
+    for c in cases:  # warm-up: the zero-action cases a few steps, the reset cases two records
+        c.run(2 * c.steps if c.random else 20)
+    rates = {c.name: [] for c in cases}
+    resets = {c.name: [] for c in cases}
+    for _ in range(args.rounds):
+        for c in cases:
+            rates[c.name].append(c.run(max(1, int(round(args.records * c.steps)))))
+            resets[c.name].append(c.resets)
+    base = rates[cases[0].name]
+    print(f"{env_id}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of {args.records:g} record(s)")
+    print("| case | steps per round | steps/s (median round) | best round | / one maneuver (median of rounds) | resets/step |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for c in cases:
+        r = rates[c.name]
+        ratio = statistics.median(x / b for x, b in zip(r, base))
+        n = max(1, int(round(args.records * c.steps)))
+        print(f"| {c.name} | {n:,} | {statistics.median(r):,.0f} | {max(r):,.0f} | {ratio:.2f} | "
+              f"{statistics.median(resets[c.name]):.1f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,140 @@
+"""The perturbation model's step for a whole batch: :class:`PerturbationBatch`.
+
+Each copy of a batch flies its own structure (a structural variant), its own maneuver of the
+library and its own step of the episode, so its map ``x_next = M[k] @ [1, du, x]`` is one of
+(structures x maneuvers x steps).  :class:`PerturbationBatch` holds every map once, transposed
+and contiguous in one array (``MT``: the row-major GEMM's operand), and steps the copies in
+classes of equal maps:
+
+* every copy on one map (one maneuver in lockstep, the common case): one GEMM;
+* classes of at least :data:`GROUP_ROWS` copies (a library in lockstep; the laboratory's holds,
+  whose maps stop changing after the maneuver): one GEMM per class, on its rows;
+* the other copies (ones that reset at different steps): one batched product, each copy with its
+  own map, gathered.
+
+The classes are found again only when they may have changed -- at a reset, when a copy reaches
+its maps' last distinct step (where classes of one maneuver merge), or when the step counters
+were set from outside -- and otherwise carried: copies on one map stay on one map.  A reset of
+a few copies only changes their rows (:meth:`assign`), and the partition that follows sorts the
+batch's map indices once.
+
+The state lives in one array ``aug = [1, du, x]`` (n_envs, n_x + 6) and the step counter in
+``k``, which every structure's :class:`~scole_gym.envs.simulators.PerturbationSim` shares (so
+``sim.x``, ``sim.k`` and ``sim.reset`` read and write them): a copy's row is its state on the
+structure it flies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["GROUP_ROWS", "PerturbationBatch"]
+
+#: the least copies of one map stepped by a GEMM of their own (below it the per-copy product
+#: is cheaper per copy; docs/performance.md)
+GROUP_ROWS = 24
+
+
+def _last_change(M):
+    """The first step ``kc`` of a map table (K, ...) from which its maps are the same bit for bit
+    (K - 1 where the last two differ)."""
+    if len(M) < 2:
+        return 0
+    bits = M.reshape(len(M), -1).view(np.int64)
+    differs = np.flatnonzero(~(bits[:-1] == bits[-1]).all(axis=1))
+    return int(differs[-1]) + 1 if len(differs) else 0
+
+
+class PerturbationBatch:
+    """The batched step of the simulators ``sims`` (one :class:`~scole_gym.envs.simulators.PerturbationSim`
+    per structure, each with the maps of every maneuver of the library); ``variant`` and
+    ``m_idx``: the task's arrays of each copy's structure and maneuver (read at :meth:`assign`)."""
+
+    def __init__(self, sims, variant, m_idx):
+        s0 = sims[0]
+        self.n_x = s0.n_x
+        self.n_man = len(s0.pms)
+        blocks, offsets, ends = [], [], []
+        off = 0
+        for sim in sims:
+            for M in sim.maps():
+                kc = _last_change(M)
+                blocks.append(np.swapaxes(M[: kc + 1], 1, 2))
+                offsets.append(off)
+                ends.append(off + kc)
+                off += kc + 1
+        #: every distinct map, transposed: ``x_next = aug @ MT[g]`` for map index g
+        self.MT = np.ascontiguousarray(np.concatenate(blocks))
+        self._offsets = np.array(offsets, dtype=np.int64)
+        self._ends = np.array(ends, dtype=np.int64)
+        self.variant, self.m_idx = variant, m_idx
+        self.aug = s0._aug
+        self.k = s0.k
+        for sim in sims:  # one state for every structure's simulator; the maps are held here
+            sim.share_state(self.aug, self.k)
+            sim.drop_maps()
+        n = len(self.k)
+        self._next = np.empty((n, self.n_x))
+        self._base = np.zeros(n, dtype=np.int64)  # each copy's first map index
+        self._end = np.zeros(n, dtype=np.int64)  # and its last (distinct) one
+        self.assign(np.arange(n))
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_classes"] = None  # (found again)
+        state["_dirty"] = True
+        return state
+
+    def assign(self, idx):
+        """Take up the structure and maneuver of the copies ``idx`` (after their reset)."""
+        blk = self.variant[idx] * self.n_man + self.m_idx[idx]
+        self._base[idx] = self._offsets[blk]
+        self._end[idx] = self._ends[blk]
+        self._dirty = True
+
+    def _partition(self):
+        """Find the classes of copies on one map."""
+        g = np.minimum(self._base + self.k, self._end)
+        self._g = g
+        self._dirty = False
+        if len(g) == 1 or g.min() == g.max():
+            self._classes = ()  # one map for every copy
+            self._rest = None
+            self._watch_end = False
+            return
+        order = np.argsort(g, kind="stable")
+        gs = g[order]
+        starts = np.flatnonzero(np.r_[True, gs[1:] != gs[:-1]])
+        sizes = np.diff(np.r_[starts, len(g)])
+        big = sizes >= GROUP_ROWS
+        self._classes = [order[s : s + n] for s, n in zip(starts[big].tolist(), sizes[big].tolist())]
+        in_small = np.repeat(~big, sizes)  # (in the sorted order: the rest by map index, for the gather)
+        self._rest = order[in_small] if in_small.any() else None
+        # classes of one maneuver merge where their copies reach its last distinct map
+        self._watch_end = bool((self._end > self._base).any())
+        self._n_at_end = int(np.count_nonzero(g == self._end))
+
+    def step(self, du):
+        """One control interval of every copy with the feedback ``du`` (n_envs, 5)."""
+        aug, k, MT, nxt = self.aug, self.k, self.MT, self._next
+        aug[:, 1:6] = du
+        if self._dirty or not np.array_equal(k, self._k_seen):  # a reset, or counters set from outside
+            self._partition()
+        g = self._g
+        classes = self._classes
+        if not classes and self._rest is None:
+            np.matmul(aug, MT[g[0]], out=nxt)
+        else:
+            for rows in classes:
+                nxt[rows] = aug[rows] @ MT[g[rows[0]]]
+            rest = self._rest
+            if rest is not None:
+                nxt[rest] = np.matmul(aug[rest][:, None, :], MT[g[rest]])[:, 0, :]
+        aug[:, 6:] = nxt
+        k += 1
+        self._k_seen = k.copy()
+        np.minimum(g + 1, self._end, out=g)
+        if self._watch_end:
+            n_end = int(np.count_nonzero(g == self._end))
+            if n_end != self._n_at_end:
+                self._dirty = True
