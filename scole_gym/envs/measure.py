@@ -191,11 +191,12 @@ def static_offset(task, x, k, a=None, b=None, mm=None, vv=None):
     return x[:, 3 : 3 + task._n] - eta_s
 
 
-def measure(task, du, update=True, rows=None):
+def measure(task, du, update=True, rows=None, fresh=None):
     """Measure the batch after a step with the feedback ``du`` (n_envs, 5); ``update=False`` (at
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
-    the record of those copies alone, ``du`` theirs.  Returns the record (a dict of per-copy
-    arrays, each made for it)."""
+    the record of those copies alone, ``du`` theirs; ``fresh`` (a mask): the copies just reset,
+    whose rows are their reset's record (no settling, their counters left alone).  Returns the
+    record (a dict of per-copy arrays, each made for it)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
     x, z, finite, energy = _current_fast(task, rows)
@@ -225,7 +226,7 @@ def measure(task, du, update=True, rows=None):
             tol, scale2 = tol[rows], scale2[rows]
     else:
         tol, scale2 = TOLERANCE_DEG, 1.0
-    settle, nonfinite = update, False
+    settle, nonfinite = (update if fresh is None or not update else ~fresh), False
     ok = finite & np.isfinite(pe) & np.isfinite(energy)
     if not ok.all():  # a non-finite state, error or energy: diverged, not settled
         nonfinite = ~ok
@@ -239,7 +240,10 @@ def measure(task, du, update=True, rows=None):
         np.einsum("ij,ij->i", om_err, om_err), effort, np.log1p, tol, scale2, nonfinite, settle,
     )
     if update:
-        task.in_spec_steps[:] = count
+        if fresh is None:
+            task.in_spec_steps[:] = count
+        else:
+            np.copyto(task.in_spec_steps, count, where=~fresh)
         task.settled |= newly_settled
         settled = task.settled
     if not isinstance(newly_settled, np.ndarray):  # (assess on a reset's record: settle is False)

@@ -77,42 +77,75 @@ class PerturbationBatch:
         self._next = np.empty((n, self.n_x))
         self._base = np.zeros(n, dtype=np.int64)  # each copy's first map index
         self._end = np.zeros(n, dtype=np.int64)  # and its last (distinct) one
+        self._dirty = True
         self.assign(np.arange(n))
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_classes"] = None  # (found again)
-        state["_dirty"] = True
+        state["_dirty"] = True  # (the classes are found again)
         return state
 
     def assign(self, idx):
-        """Take up the structure and maneuver of the copies ``idx`` (after their reset)."""
+        """Take up the structure and maneuver of the copies ``idx`` (after their reset, their step
+        counters 0): a few copies join the per-copy product (their former class steps them
+        too, and the product then writes their rows), many or a batch in lockstep make the
+        classes be found again at the next step."""
+        idx = np.asarray(idx, dtype=np.int64)
         blk = self.variant[idx] * self.n_man + self.m_idx[idx]
         self._base[idx] = self._offsets[blk]
         self._end[idx] = self._ends[blk]
-        self._dirty = True
+        if self._dirty or len(idx) >= GROUP_ROWS:
+            self._dirty = True
+            return
+        self._g[idx] = np.minimum(self._base[idx] + self.k[idx], self._end[idx])
+        self._k_seen[idx] = self.k[idx]
+        new = idx[~self._in_rest[idx]]
+        if len(new):
+            self._in_rest[new] = True
+            self._rest = new.copy() if self._rest is None else np.concatenate([self._rest, new])
+            self._n_joined += len(new)
+            if self._n_joined >= GROUP_ROWS:  # enough to make a class, or to leave much work stale
+                self._dirty = True
 
     def _partition(self):
-        """Find the classes of copies on one map."""
+        """Find the classes of copies on one map: ``_g0`` (every copy on one map), else ``_grid``
+        (one row per class of at least :data:`GROUP_ROWS` copies, padded with its first copy's
+        index) with ``_grid_g`` (their maps), and ``_rest`` (the other copies)."""
+        n = len(self.k)
         g = np.minimum(self._base + self.k, self._end)
         self._g = g
+        self._k_seen = self.k.copy()
         self._dirty = False
-        if len(g) == 1 or g.min() == g.max():
-            self._classes = ()  # one map for every copy
-            self._rest = None
-            self._watch_end = False
+        self._n_joined = 0
+        self._in_rest = np.zeros(n, dtype=bool)
+        self._grid = self._rest = None
+        # classes of one maneuver merge where their copies reach its last distinct map: watched
+        self._watch_end = bool((self._end > self._base).any())
+        self._n_at_end = int(np.count_nonzero(g == self._end))
+        if n == 1 or g.min() == g.max():
+            self._g0 = int(g[0])  # one map for every copy
+            self._g0_end = int(self._end[0])
             return
+        self._g0 = None
         order = np.argsort(g, kind="stable")
         gs = g[order]
         starts = np.flatnonzero(np.r_[True, gs[1:] != gs[:-1]])
-        sizes = np.diff(np.r_[starts, len(g)])
+        sizes = np.diff(np.r_[starts, n])
         big = sizes >= GROUP_ROWS
-        self._classes = [order[s : s + n] for s, n in zip(starts[big].tolist(), sizes[big].tolist())]
+        if big.any():
+            cap = int(sizes[big].max())
+            grid = np.empty((int(big.sum()), cap), dtype=np.int64)
+            for j, (s0, m) in enumerate(zip(starts[big].tolist(), sizes[big].tolist())):
+                grid[j, :m] = order[s0 : s0 + m]
+                grid[j, m:] = order[s0]  # (a copy twice: the same row, the same result)
+            self._grid = grid
+            self._grid_g = g[grid[:, 0]]
+            self._grid_end = self._end[grid[:, 0]]
+            self._grid_out = np.empty(grid.shape + (self.n_x,))
         in_small = np.repeat(~big, sizes)  # (in the sorted order: the rest by map index, for the gather)
-        self._rest = order[in_small] if in_small.any() else None
-        # classes of one maneuver merge where their copies reach its last distinct map
-        self._watch_end = bool((self._end > self._base).any())
-        self._n_at_end = int(np.count_nonzero(g == self._end))
+        if in_small.any():
+            self._rest = order[in_small]
+            self._in_rest[self._rest] = True
 
     def step(self, du):
         """One control interval of every copy with the feedback ``du`` (n_envs, 5)."""
@@ -121,18 +154,21 @@ class PerturbationBatch:
         if self._dirty or not np.array_equal(k, self._k_seen):  # a reset, or counters set from outside
             self._partition()
         g = self._g
-        classes = self._classes
-        if not classes and self._rest is None:
-            np.matmul(aug, MT[g[0]], out=nxt)
-        else:
-            for rows in classes:
-                nxt[rows] = aug[rows] @ MT[g[rows[0]]]
-            rest = self._rest
-            if rest is not None:
-                nxt[rest] = np.matmul(aug[rest][:, None, :], MT[g[rest]])[:, 0, :]
+        if self._g0 is not None:  # every copy (but the ones joined since: the rest) on one map
+            np.matmul(aug, MT[self._g0], out=nxt)
+            self._g0 = min(self._g0 + 1, self._g0_end)
+        grid = self._grid
+        if grid is not None:
+            out = self._grid_out
+            np.matmul(aug[grid], MT[self._grid_g], out=out)
+            nxt[grid] = out
+            np.minimum(self._grid_g + 1, self._grid_end, out=self._grid_g)
+        rest = self._rest
+        if rest is not None:  # last: it writes the rows of the copies that joined it
+            nxt[rest] = np.matmul(aug[rest][:, None, :], MT[g[rest]])[:, 0, :]
         aug[:, 6:] = nxt
         k += 1
-        self._k_seen = k.copy()
+        self._k_seen += 1
         np.minimum(g + 1, self._end, out=g)
         if self._watch_end:
             n_end = int(np.count_nonzero(g == self._end))

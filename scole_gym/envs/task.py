@@ -403,8 +403,11 @@ class SlewTask:
         k0 = int(k[0])
         return k0 if (len(k) == 1 or bool((k == k0).all())) else k
 
-    def step(self, action):
-        """Advance every env one control interval; returns the per-env step quantities."""
+    def step(self, action, reset=None, rngs=None):
+        """Advance every env one control interval; returns the per-env step quantities (the
+        record, :func:`~scole_gym.envs.measure.measure`).  ``reset`` (an index array, with the
+        envs' generators ``rngs``): those envs are reset after the step instead (their action
+        ignored), and their rows of the record are their reset's (a NEXT_STEP autoreset)."""
         u = self.scale_action(action)
         k = self._step_index()
         du = np.maximum(u, self._at(self._du_lo, k), out=u)  # the total saturates at the limits
@@ -419,7 +422,13 @@ class SlewTask:
             for sim in self.sims:
                 sim.step(du)
         self.last_du = du.copy()
-        return self.measure(du)
+        if reset is None or len(reset) == 0:
+            return self.measure(du)
+        self.reset(reset, rngs)
+        du[reset] = 0.0
+        fresh = np.zeros(self.n_envs, dtype=bool)
+        fresh[reset] = True
+        return self.measure(du, fresh=fresh)
 
     def _k(self):
         return self.sim.k

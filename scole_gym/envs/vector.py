@@ -75,20 +75,16 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         if self._rngs is None:
             raise RuntimeError("call reset() before step()")
         task = self.task
-        m = task.step(actions)
+        # autoreset: the copies whose episode ended are reset instead of stepped, and their rows
+        # of the record are their reset's
+        idx = np.flatnonzero(self._prev_done) if self._prev_done.any() else None
+        m = task.step(actions, reset=idx, rngs=self._rngs)
         terminated = (m["newly_settled"] & task.opts.terminate_on_settle) | m["diverged"]
         truncated = ~terminated & (task.sim.k >= task.max_steps)
         reward = m["reward"]  # (the record's arrays are made for it)
-        if self._prev_done.any():  # autoreset: those copies' records are their reset's
-            idx = np.flatnonzero(self._prev_done)
-            task.reset(idx, self._rngs)
-            m0 = task.measure(np.zeros((len(idx), 5)), update=False, rows=idx)
-            for key, val in m.items():
-                if isinstance(val, dict):
-                    for k2 in val:
-                        val[k2][idx] = 0.0
-                elif key != "reward":
-                    val[idx] = m0[key]
+        if idx is not None:
+            for val in m["reward_components"].values():
+                val[idx] = 0.0
             reward[idx] = 0.0
             terminated[idx] = False
             truncated[idx] = False

@@ -1,0 +1,182 @@
+"""The batched perturbation step (scole_gym.envs.perturbation_batch.PerturbationBatch) against
+its definition and against the single envs.
+
+The batch steps its copies in classes of equal maps: one GEMM for a batch on one map, one per
+class of at least GROUP_ROWS copies (a library in lockstep, the laboratory's holds), a gathered
+product for the rest (copies that reset at different steps).  Batches of 3 * GROUP_ROWS copies
+on two maneuvers and two structures, with actions large enough that copies diverge and reset at
+different steps and records short enough that they truncate together, go through every path.
+
+The definition is the perturbation model itself, x[k+1] = Phi[k] x + Gamma[k] du + c[k] of each
+copy's structure and maneuver (``sim.pms``), evaluated copy by copy; the batch's products round
+differently (one GEMM or a batched product against a matrix-vector product), so states agree to
+1e-12 of their size in scale units.  The single envs step through their own fused maps (FastStepper), or, with
+structural variants, through a batch of one.
+"""
+
+import numpy as np
+import pytest
+
+from scole_gym.envs import LabSlewEnv, LabSlewVectorEnv, OrbitSlewEnv, OrbitSlewVectorEnv
+from scole_gym.envs.perturbation_batch import GROUP_ROWS
+
+ENVS = {"orbit": (OrbitSlewEnv, OrbitSlewVectorEnv), "lab": (LabSlewEnv, LabSlewVectorEnv)}
+MANEUVERS = [((1, 0, 0), 20), ((0, 1, 0), 10)]
+N = 3 * GROUP_ROWS
+
+
+def _kwargs(config, variants):
+    kw = dict(n_modes=3, control_dt=0.5 if config == "orbit" else 0.05, max_time_s=20.0 if config == "orbit" else 3.0,
+              maneuver=MANEUVERS, randomize={"initial": 2.0})
+    if variants:
+        kw["randomize"] = {"initial": 2.0, "stiffness": 0.05, "mass": 0.05, "n_variants": 1}
+    return kw
+
+
+def _actions(rng, steps, n, n_act):
+    """Small random feedback; every third copy pushed all along by a push of its own size, so
+    that it diverges again and again, each time after its own number of steps (the others run
+    to the time limit together)."""
+    acts = rng.uniform(-0.05, 0.05, (steps, n, n_act)).astype(np.float32)
+    for i in range(0, n, 3):
+        acts[:, i] += rng.uniform(0.3, 1.0)
+    return np.clip(acts, -1.0, 1.0)
+
+
+def _definition(task, x, k, du):
+    """x[k+1] of every copy by the perturbation model's own matrices (its structure's, its
+    maneuver's), copy by copy."""
+    out = np.empty_like(x)
+    for i in range(len(x)):
+        pm = task.sims[int(task.variant[i])].pms[int(task.m_idx[i])]
+        kk = min(int(k[i]), pm.n_steps - 1)
+        out[i] = pm.Phi[kk] @ x[i] + pm.Gamma[kk] @ du[i] + pm.c[kk]
+    return out
+
+
+@pytest.mark.parametrize("config, variants", [("orbit", False), ("orbit", True), ("lab", True)])
+def test_batch_follows_the_perturbation_model_through_every_path(config, variants):
+    _, vec_cls = ENVS[config]
+    venv = vec_cls(num_envs=N, **_kwargs(config, variants))
+    venv.reset(seed=100)
+    task = venv.task
+    if variants:
+        assert len(task.sims) == 2 and len(set(task.variant.tolist())) == 2
+    assert len(set(task.m_idx.tolist())) == 2
+    steps = 3 * task.max_steps
+    acts = _actions(np.random.default_rng(5), steps, N, venv.single_action_space.shape[0])
+    scale = task.state_scale
+    paths = set()
+    for t in range(steps):
+        x, k = task.sim.x.copy(), task.sim.k.copy()
+        resetting = venv._prev_done.copy()
+        venv.step(acts[t])
+        batch = task._p_batch
+        paths.add("one map" if batch._g0 is not None and batch._rest is None else
+                  "one map + rest" if batch._g0 is not None else "classes" if batch._rest is None else
+                  "classes + rest" if batch._grid is not None else "rest")
+        stepped = ~resetting  # (the others were reset instead)
+        if not stepped.any():
+            continue
+        want = _definition(task, x, k, task.last_du)
+        got = task.sim.x
+        size = np.maximum(1.0, np.abs(want[stepped] / scale).max(axis=1, keepdims=True))  # (diverging copies grow)
+        err = np.abs(got[stepped] - want[stepped]) / scale / size
+        assert err.max() <= 1e-12, f"step {t}: {err.max():.3g} of the state's size (in scale units) from the model"
+        assert np.array_equal(task.sim.k[stepped], k[stepped] + 1)
+    # both kinds of product ran: GEMMs of copies on one map (the whole batch's, or a class's)
+    # and the per-copy product (copies that reset at steps of their own), also together
+    assert any(p.startswith(("one map", "classes")) for p in paths) and any("rest" in p for p in paths), paths
+    assert any(p.endswith("+ rest") for p in paths), paths
+
+
+@pytest.mark.parametrize("config, variants", [("orbit", False), ("lab", True)])
+def test_batch_equals_the_single_envs_with_resets_at_different_steps(config, variants):
+    single_cls, vec_cls = ENVS[config]
+    kw = _kwargs(config, variants)
+    n = N
+    venv = vec_cls(num_envs=n, **kw)
+    singles = [single_cls(**kw) for _ in range(n)]
+    vo, _ = venv.reset(seed=200)
+    so = np.stack([e.reset(seed=200 + i)[0] for i, e in enumerate(singles)])
+    np.testing.assert_allclose(vo, so, rtol=1e-6, atol=1e-7)
+    steps = 2 * venv.max_episode_steps
+    acts = _actions(np.random.default_rng(6), steps, n, venv.single_action_space.shape[0])
+    done = [False] * n
+    ends = np.zeros(steps, dtype=int)
+    for t in range(steps):
+        vo, vr, vte, vtr, vinfo = venv.step(acts[t])
+        for i, e in enumerate(singles):
+            if done[i]:  # NEXT_STEP autoreset: this step resets copy i, its action is ignored
+                o, info = e.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, info = e.step(acts[t, i])
+            done[i] = te or tr
+            np.testing.assert_allclose(vo[i], o, rtol=1e-6, atol=1e-7, err_msg=f"copy {i}, step {t}")
+            assert vr[i] == pytest.approx(r, rel=1e-9, abs=1e-12), (i, t)
+            assert (bool(vte[i]), bool(vtr[i])) == (te, tr), (i, t)
+            assert vinfo["pointing_error_deg"][i] == pytest.approx(info["pointing_error_deg"], rel=1e-9, abs=1e-12)
+            assert vinfo["elastic_energy_j"][i] == pytest.approx(info["elastic_energy_j"], rel=1e-9, abs=1e-15)
+            np.testing.assert_allclose(vinfo["command"][i], info["command"], rtol=1e-12, atol=1e-9)
+            assert tuple(vinfo["maneuver"]["axis"][i]) == info["maneuver"][0]
+        ends[t] = int(np.sum(vte | vtr))
+    # copies ended at many different steps (diverged ones), and together (the truncations)
+    assert np.count_nonzero(ends) >= 8 and ends.max() >= GROUP_ROWS
+
+
+def test_a_reset_of_a_few_copies_changes_their_rows_only():
+    venv = OrbitSlewVectorEnv(num_envs=N, **_kwargs("orbit", False))
+    venv.reset(seed=300)
+    task = venv.task
+    zero = np.zeros((N, 5), np.float32)
+    venv.step(zero)
+    batch = task._p_batch
+    assert batch._grid is not None and batch._rest is None  # lockstep: one class per maneuver
+    grid_before = batch._grid.copy()
+    task.reset(np.array([3, 7]), venv._rngs)
+    assert not batch._dirty  # no new partition: the two join the per-copy product
+    np.testing.assert_array_equal(np.sort(batch._rest), [3, 7])
+    x, k = task.sim.x.copy(), task.sim.k.copy()
+    task.step(zero)
+    np.testing.assert_array_equal(batch._grid, grid_before)
+    want = _definition(task, x, k, task.last_du)
+    assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12
+    assert task.sim.k[3] == task.sim.k[7] == 1 and task.sim.k[0] == 2
+    # many copies reset at once form classes of their own at the next step
+    task.reset(np.arange(GROUP_ROWS), venv._rngs)
+    assert batch._dirty
+    task.step(zero)
+    assert not batch._dirty and batch._grid is not None
+
+
+def test_step_counters_set_from_outside_are_taken_up():
+    venv = OrbitSlewVectorEnv(num_envs=N, **_kwargs("orbit", False))
+    venv.reset(seed=400)
+    task = venv.task
+    zero = np.zeros((N, 5), np.float32)
+    for _ in range(3):
+        venv.step(zero)
+    task.sim.k[:GROUP_ROWS] = 10  # (as tests and tools set a state and a time)
+    x, k = task.sim.x.copy(), task.sim.k.copy()
+    task.step(zero)
+    want = _definition(task, x, k, task.last_du)
+    assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12
+    assert np.array_equal(task.sim.k, k + 1)
+
+
+def test_the_maps_are_held_once():
+    venv = OrbitSlewVectorEnv(num_envs=4, **_kwargs("orbit", True))
+    venv.reset(seed=1)
+    venv.step(np.zeros((4, 5), np.float32))
+    task = venv.task
+    batch = task._p_batch
+    for sim in task.sims:
+        assert sim._Ms is None  # the simulators let go of theirs
+        assert sim._aug is batch.aug and sim.k is batch.k
+    n_maps = sum(pm.n_steps for sim in task.sims for pm in sim.pms)
+    assert len(batch.MT) <= n_maps
+    # a simulator asked for its maps makes them again from its models
+    M = task.sims[1].maps()[1]
+    pm = task.sims[1].pms[1]
+    np.testing.assert_array_equal(M[:, :, 6:], pm.Phi)
