@@ -35,7 +35,7 @@ from scole_gym.controller_options import record_env_kwargs
 from scole_gym.envs.reward import TOLERANCE_DEG
 from scole_gym.evaluation import METRICS, build_controller
 from scole_gym.reporting import PAIRED_RULE, format_number, paired_settling, paired_verdict
-from scole_gym.validation import check_int
+from scole_gym.validation import UserError, check_int
 
 #: the default ``--controllers``: the standard baselines (:data:`baselines.STANDARD`)
 DEFAULT_CONTROLLERS = ",".join(STANDARD)
@@ -61,10 +61,6 @@ _DERIVED = {"settling_time_s": ("settling_over_flexible_bound", "settled"), "env
 CSV_METRICS = tuple(c for m in METRICS for c in (m, *_DERIVED.get(m, ()))) + ("n_steps",)
 CSV_BOUNDS = ("flexible_min_time_s", "rigid_min_time_s", "rigid_min_time_shuttle_s")
 CSV_COLUMNS = ("controller", "episode", "seed", "maneuver") + CSV_METRICS + CSV_BOUNDS + ("env_id", "env_kwargs")
-
-
-class UserError(Exception):
-    """A mistake in the command line; :func:`run` reports it through ``parser.error``."""
 
 
 # ---------------------------------------------------------------------------------------------

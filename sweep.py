@@ -20,7 +20,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.sweeps import SweepError, run
+from agents.sweeps import run
+from scole_gym.validation import UserError
 
 __all__ = ["build_parser", "main", "run"]
 
@@ -45,15 +46,19 @@ def build_parser():
 def main(argv=None, train_callbacks=()):
     """``python sweep.py``: exit status 0 when every trial ran (failed ones are in the table),
     1 if none succeeded, 130 when the sweep was interrupted (continue it with ``--resume``).
-    ``train_callbacks``: SB3 callbacks added to every trial's training (:func:`agents.sweeps.run`)."""
+    ``train_callbacks``: SB3 callbacks added to every trial's training (:func:`agents.sweeps.run`).
+    A sweep that cannot run (a :class:`scole_gym.validation.UserError`) exits with status 1 and
+    ``sweep.py: error: ...`` on stderr."""
     args = build_parser().parse_args(argv)
-    if args.retry_errored and not args.resume:
-        raise SweepError("--retry-errored needs --resume")
-    if args.num_cpus is not None and args.address is not None:
-        raise SweepError("--num-cpus is for a local Ray instance; a cluster has its own CPUs (drop --address or --num-cpus)")
     try:
+        if args.retry_errored and not args.resume:
+            raise UserError("--retry-errored needs --resume")
+        if args.num_cpus is not None and args.address is not None:
+            raise UserError("--num-cpus is for a local Ray instance; a cluster has its own CPUs (drop --address or --num-cpus)")
         res = run(args.sweep, out=args.out, resume=args.resume, overwrite=args.overwrite, retry_errored=args.retry_errored,
                   address=args.address, num_cpus=args.num_cpus, storage=args.storage, verbose=args.verbose, train_callbacks=train_callbacks)
+    except UserError as exc:
+        raise SystemExit(f"sweep.py: error: {exc}") from None
     except KeyboardInterrupt:
         return 130
     if not res["complete"]:

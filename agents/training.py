@@ -27,6 +27,8 @@ import os
 import sys
 import time
 
+from scole_gym.validation import UserError
+
 from .hyperparams import ALGOS
 from .residual import BASES
 from .rundir import RunDirectory
@@ -62,10 +64,6 @@ FINAL_EPISODES = 20
 FINAL_DYNAMICS = ("perturbation", "nonlinear")
 #: the columns of ``train_log.csv`` (one row per training session)
 TRAIN_FIELDS = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "interrupted", "finished_at")
-
-
-class UserError(Exception):
-    """A mistake in the options or their files (``train.py`` reports it as ``parser.error`` does)."""
 
 
 def _fail(msg):

@@ -19,8 +19,14 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["check_bool", "check_choice", "check_int", "check_number", "check_positive", "check_whole", "fail", "is_integer", "is_number",
-           "parse_number"]
+__all__ = ["UserError", "check_bool", "check_choice", "check_int", "check_number", "check_positive", "check_whole", "fail", "is_integer",
+           "is_number", "parse_number"]
+
+
+class UserError(Exception):
+    """A mistake in what a user gave (options, files, a command line): the one error class of the
+    house for it.  Library code raises it; the entry points (``train.py``, ``evaluate.py``,
+    ``sweep.py``) turn it into a one-line ``error:`` message and an exit status."""
 
 
 def fail(name, value, allowed, where=None):

@@ -32,6 +32,7 @@ pytest.importorskip("stable_baselines3")
 
 import sweep
 from agents import sweeps
+from scole_gym.validation import UserError
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -179,6 +180,9 @@ def test_missing_ray_gives_the_install_command(tmp_path, monkeypatch):
     with pytest.raises(SystemExit) as exc:
         sweep.main([_write(tmp_path, _description(tmp_path)), "--out", str(tmp_path / "out")])
     assert str(exc.value.code) == 'sweep.py: error: Ray is not installed; pip install -e ".[ray]"'
+    # the library function raises the house's UserError, not SystemExit: sweep.py makes the exit
+    with pytest.raises(UserError, match=r'^Ray is not installed; pip install -e "\.\[ray\]"$'):
+        sweeps.run(_write(tmp_path, _description(tmp_path), "again.yaml"), out=str(tmp_path / "out2"), verbose=0)
 
 
 def test_rank_rows_handles_infinite_settling_times_and_ties():
@@ -256,12 +260,15 @@ def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
     for r in rows:
         assert len(_attempts(out, r["trial"])) == 1 and _mtime(out, r["trial"]) == before[r["trial"]]
-    # a sweep directory needs --resume or --overwrite; a resume runs the same description
-    with pytest.raises(SystemExit, match="already holds a sweep; pass --resume"):
+    # a sweep directory needs --resume or --overwrite; a resume runs the same description.  The
+    # library function raises the house's UserError (not SystemExit); sweep.py turns it into an exit
+    with pytest.raises(UserError, match="already holds a sweep; pass --resume"):
         sweep.run(path, out=out, verbose=0)
     changed = _write(tmp_path, _description(tmp_path, timesteps=512), "changed.yaml")
-    with pytest.raises(SystemExit, match=r"the sweep description changed .*\(hyperparams, timesteps\)"):
+    with pytest.raises(UserError, match=r"the sweep description changed .*\(hyperparams, timesteps\)"):
         sweep.run(changed, out=out, resume=True, verbose=0)
+    with pytest.raises(SystemExit, match=r"^sweep.py: error: .*already holds a sweep; pass --resume"):
+        sweep.main([path, "--out", out, "--verbose", "0"])
 
 
 def test_failing_trial_is_recorded_and_the_other_finishes(ray_local, tmp_path):

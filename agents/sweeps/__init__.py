@@ -10,10 +10,10 @@ Importing the package does not import Ray.  Schema, ranking, outputs and ``--res
 """
 
 from .description import DEFAULT_MODES, SEARCH_TYPES, SWEEP_KEYS, SWEEP_METRICS, load_sweep
-from .driver import RAY_MISSING, SweepError, init_ray, param_space, run, trial
+from .driver import RAY_MISSING, init_ray, param_space, run, trial
 from .results import STATE_FILE, TRIAL_FILE, rank_rows
 
 __all__ = [
-    "DEFAULT_MODES", "RAY_MISSING", "SEARCH_TYPES", "STATE_FILE", "SWEEP_KEYS", "SWEEP_METRICS", "TRIAL_FILE", "SweepError",
+    "DEFAULT_MODES", "RAY_MISSING", "SEARCH_TYPES", "STATE_FILE", "SWEEP_KEYS", "SWEEP_METRICS", "TRIAL_FILE",
     "init_ray", "load_sweep", "param_space", "rank_rows", "run", "trial",
 ]

@@ -12,37 +12,34 @@ import shutil
 import sys
 import time
 
+from scole_gym.validation import UserError
+
 from .description import SWEEP_METRICS, load_sweep, set_dotted
 from .results import (
     BEST_DIR, STATE_FILE, TRIAL_FILE, copy_best, fmt, rank_rows, read_json, remove_best, trial_error, trial_row, write_json, write_tables,
 )
 
-__all__ = ["RAY_MISSING", "REPO", "SweepError", "init_ray", "param_space", "run", "trial"]
+__all__ = ["RAY_MISSING", "REPO", "init_ray", "param_space", "run", "trial"]
 
 #: the repository (what a Ray cluster's job ships as its working_dir, and a local instance's PYTHONPATH)
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 RAY_MISSING = 'Ray is not installed; pip install -e ".[ray]"'
 
 
-class SweepError(SystemExit):
-    """A sweep that cannot run (a bad description, a directory holding another sweep, Ray
-    missing or unreachable): ``sweep.py: error: ...``, exit status 1."""
-
-    def __init__(self, message):
-        super().__init__(f"sweep.py: error: {message}")
-
-
 def _fail(msg):
-    raise SweepError(msg)
+    """A sweep that cannot run (a bad description, a directory holding another sweep, Ray
+    missing or unreachable): :class:`scole_gym.validation.UserError` (``sweep.py`` prints
+    ``sweep.py: error: ...`` and exits with status 1)."""
+    raise UserError(msg)
 
 
 def import_ray():
-    """``(ray, tune)``, or :class:`SweepError` naming the extra when Ray is missing."""
+    """``(ray, tune)``, or a :class:`~scole_gym.validation.UserError` naming the extra when Ray is missing."""
     try:
         import ray
         from ray import tune
     except ImportError:
-        raise SweepError(RAY_MISSING) from None
+        raise UserError(RAY_MISSING) from None
     return ray, tune
 
 
@@ -386,7 +383,7 @@ def run(sweep, out=None, resume=False, overwrite=False, retry_errored=False, add
     ``results`` (Ray Tune's ``ResultGrid``).  Uses the Ray instance already initialized in this
     process if there is one (see :func:`init_ray`).  ``train_callbacks``: SB3 callbacks added to
     every trial's training (as ``train.run``'s ``callbacks``; picklable: each trial gets a copy).
-    A sweep that cannot run raises :class:`SweepError`."""
+    A sweep that cannot run raises :class:`scole_gym.validation.UserError`."""
     try:
         spec = load_sweep(sweep)
     except (ValueError, FileNotFoundError) as exc:
