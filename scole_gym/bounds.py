@@ -22,6 +22,7 @@ import math
 import numpy as np
 import scipy.optimize as so
 
+from .caching import fifo_get
 from .envs.problem import ACTUATORS, DEFAULT_CONTROL_DT, problem_of
 from .physics.maneuver import PRESETS, Maneuver
 from .physics.perturbation import PerturbationModel
@@ -66,15 +67,10 @@ def cache_clear():
 
 
 def _cached(key, build):
-    if key in _CACHE:
-        _STATS["hits"] += 1
-        return _CACHE[key]
-    _STATS["misses"] += 1
-    value = build()
-    if len(_CACHE) >= _CACHE_SIZE:
-        _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = value
-    return value
+    # scole_gym.caching's FIFO, not functools.lru_cache: the key is normalized here (actuator
+    # names to indices, zero offsets to None), and the value holds the model its id names
+    _STATS["hits" if key in _CACHE else "misses"] += 1
+    return fifo_get(_CACHE, key, build, _CACHE_SIZE)
 
 
 def _model_key(model):

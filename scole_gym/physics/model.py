@@ -22,6 +22,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from ..caching import fifo_get, fifo_put
 from .maneuver import bang_bang, resolve_maneuver
 from .nonlinear import LabDynamics, OrbitDynamics
 from .parameters import LabParameters, OrbitParameters
@@ -305,13 +306,9 @@ class SCOLEModel:
         pinned = self.__dict__.setdefault("_pinned_perturbations", {})
         if key in pinned:
             return pinned[key]
-        if key not in self._perturbation_cache:
-            if len(self._perturbation_cache) >= 8:
-                self._perturbation_cache.pop(next(iter(self._perturbation_cache)))
-            self._perturbation_cache[key] = PerturbationModel(
-                self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps, feedforward
-            )
-        return self._perturbation_cache[key]
+        return fifo_get(self._perturbation_cache, key, lambda: PerturbationModel(
+            self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps, feedforward
+        ), _PERTURBATION_CACHE_SIZE)
 
     @staticmethod
     def _perturbation_key(maneuver, dt, horizon, n_substeps, feedforward):
@@ -334,9 +331,7 @@ class SCOLEModel:
         if pin:
             self.__dict__.setdefault("_pinned_perturbations", {})[key] = pm
         elif key not in self._perturbation_cache:
-            if len(self._perturbation_cache) >= 8:
-                self._perturbation_cache.pop(next(iter(self._perturbation_cache)))
-            self._perturbation_cache[key] = pm
+            fifo_put(self._perturbation_cache, key, pm, _PERTURBATION_CACHE_SIZE)
 
     # ---- outputs --------------------------------------------------------------------
     def los_inertial(self, C, zeta):
@@ -433,8 +428,12 @@ class ReferenceCommand:
         return np.concatenate([M, np.zeros(M.shape[:-1] + (2,))], axis=-1)
 
 
+#: make_model's models (scole_gym.caching's FIFO: keyed by the parameters' values, not by the
+#: objects passed, so not functools.lru_cache), and each model's perturbation models (a dict
+#: pickled with the model)
 _MODEL_CACHE: dict = {}
 _MODEL_CACHE_SIZE = 16
+_PERTURBATION_CACHE_SIZE = 8
 
 
 def _freeze(value):
@@ -475,11 +474,8 @@ def make_model(config="orbit", n_modes=10, align_modes_to=None, **overrides):
         _alignment_reference(align_modes_to, config, params, int(n_modes))
     ref_key = None if align_modes_to is None else _model_params_key(align_modes_to)
     key = (config, int(n_modes), key, ref_key)
-    if key not in _MODEL_CACHE:
-        if len(_MODEL_CACHE) >= _MODEL_CACHE_SIZE:
-            _MODEL_CACHE.pop(next(iter(_MODEL_CACHE)))
-        _MODEL_CACHE[key] = SCOLEModel(config, params, int(n_modes), align_modes_to=align_modes_to)
-    return _MODEL_CACHE[key]
+    return fifo_get(_MODEL_CACHE, key, lambda: SCOLEModel(config, params, int(n_modes), align_modes_to=align_modes_to),
+                    _MODEL_CACHE_SIZE)
 
 
 def _model_params_key(model):

@@ -513,6 +513,8 @@ class LawsonRK4:
         self.n_substeps = int(n_substeps)
         self.breakpoints = np.sort(np.asarray(breakpoints, float))
         self._L = dyn._linear_part()
+        # per instance and cleared when full, by hand: the integrator is copied and pickled with
+        # its simulator (its env's), which a per-instance functools.lru_cache wrapper is not
         self._expm_cache = {}
         # single-state fast path: N's zeta rows vanish (L's top rows are [0, I]), so only the
         # w rows of N are formed, N_w = wdot - L_w x[4:]
@@ -669,6 +671,7 @@ class BatchedLawsonRK4:
             if (other.dt, other.n_substeps, other._n_p) != (self.dt, self.n_substeps, self._n_p):
                 raise ValueError("the structures' integrators differ in dt, substeps or state layout")
         self.dyns = [ig.dyn for ig in self.integs]
+        # per structure and cleared when full, by hand: dropped from the pickle (__getstate__)
         self._exps_cache = [{} for _ in self.integs]
 
     #: the most substep lengths whose exponentials are kept per structure (a library's pieces
