@@ -101,8 +101,28 @@ def test_text_changes_only_the_text_region():
     assert np.any(a != c)
 
 
-def test_rendering_is_deterministic():
-    assert np.array_equal(frame(), frame())
+def _centroid(img, name):
+    rows, cols = pixels_of(img, name)
+    return np.array([rows.mean(), cols.mean()])
+
+
+@pytest.mark.parametrize("shift,expected", [
+    ((0.0, 2.0, 0.0), (0.0, 10.0)),  # +2 m along y: the disc 10 px right (columns go with y in view x)
+    ((0.0, 0.0, -2.0), (10.0, 0.0)),  # -2 m along z: 10 px down
+])
+def test_a_moved_reflector_moves_its_disc_and_the_view_by_the_projection(shift, expected):
+    # view x at 0.1 m per pixel, centred on the midpoint of the mast root (fixed at the origin)
+    # and the reflector: moving the reflector by d moves the centre by d / 2, so on the screen the
+    # reflector moves by +d / 2 / 0.1 px and the mast root (and the whole mast) by -d / 2 / 0.1 px
+    before = frame(view="x", scale=0.1)
+    after = frame(view="x", scale=0.1, reflector_center=REFLECTOR + np.array(shift))
+    np.testing.assert_allclose(_centroid(after, "reflector") - _centroid(before, "reflector"), expected, atol=1.0)
+    rows0, cols0 = pixels_of(before, "mast")
+    rows1, cols1 = pixels_of(after, "mast")
+    np.testing.assert_allclose([rows1.min() - rows0.min(), rows1.max() - rows0.max(), np.median(cols1) - np.median(cols0)],
+                               [-expected[0], -expected[0], -expected[1]], atol=1.0)
+    # a frame depends on its arguments only: the other frame drawn in between changed nothing
+    assert np.array_equal(frame(view="x", scale=0.1), before)
 
 
 @pytest.mark.parametrize(
