@@ -62,10 +62,30 @@ def test_bad_progress_raises_naming_it(progress):
         OrbitSlewEnv(**FAST).set_curriculum_progress(0.5)
 
 
-def test_good_curricula_are_accepted():
-    for cur, rnd in (({"tolerance_deg": 10, "steps": 1}, None), ({"tolerance_deg": 0.021, "steps": np.int64(5), "stages": 1}, None),
-                     ({"initial": 0, "steps": 3}, RND), ({"initial": 1.0, "tolerance_deg": 2.0, "steps": 3, "stages": None}, RND)):
-        OrbitSlewEnv(curriculum=cur, randomize=rnd, **FAST)
+GOOD = [
+    # (curriculum, randomize, the validated curriculum, (tolerance_deg, initial_fraction) at p = 0)
+    ({"tolerance_deg": 10, "steps": 1}, None, {"tolerance_deg": 10.0, "steps": 1, "stages": None}, (10.0, 1.0)),
+    ({"tolerance_deg": 0.021, "steps": np.int64(5), "stages": 1}, None, {"tolerance_deg": 0.021, "steps": 5, "stages": 1}, (0.021, 1.0)),
+    ({"initial": 0, "steps": 3}, RND, {"initial": 0.0, "steps": 3, "stages": None}, (0.02, 0.0)),
+    ({"initial": 1.0, "tolerance_deg": 2.0, "steps": 3, "stages": None}, RND,
+     {"initial": 1.0, "tolerance_deg": 2.0, "steps": 3, "stages": None}, (2.0, 1.0)),
+]
+
+
+@pytest.mark.parametrize("curriculum, randomize, validated, start", GOOD, ids=[repr(g[0]) for g in GOOD])
+def test_good_curricula_are_accepted(curriculum, randomize, validated, start):
+    # accepted: held as the validated dict (Python numbers, stages None where not given), and in
+    # force: the first episode has the starting band and fraction, the last the problem's
+    for env in (OrbitSlewEnv(curriculum=curriculum, randomize=randomize, **FAST),
+                OrbitSlewVectorEnv(2, curriculum=curriculum, randomize=randomize, **FAST)):
+        assert env.task.opts.curriculum == validated
+        assert all(type(v) in (int, float, type(None)) for v in env.task.opts.curriculum.values()), env.task.opts.curriculum
+    env = OrbitSlewEnv(curriculum=curriculum, randomize=randomize, **FAST)
+    env.reset(seed=0)
+    assert env.curriculum_progress == 0.0 and (env.tolerance_deg, env.initial_fraction) == start
+    if validated["stages"] == 1:  # one stage: the start until the progress reaches 1
+        assert _band_at(env, 0.99) == start
+    assert _band_at(env, 1.0) == (0.02, 1.0)
 
 
 # ---- the band and the initial fraction ------------------------------------------------------------
