@@ -322,7 +322,7 @@ def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_
     difference with the base over the randomized episodes and its verdict line."""
     import numpy as np
 
-    from scole_gym.reporting import paired_verdict
+    from scole_gym.reporting import paired_settling, paired_verdict
 
     res, out = cond_run
     final = res["final"][block]
@@ -339,14 +339,46 @@ def test_final_table_has_the_paired_difference_with_its_base_and_a_verdict(cond_
     assert cmp["differences"] == pytest.approx(d.tolist())
     assert cmp["mean"] == pytest.approx(ta[ok].mean() - tb[ok].mean(), abs=1e-12)  # mean of differences = difference of means
     assert cmp["se"] == pytest.approx(np.std(d, ddof=1) / np.sqrt(ok.sum()), abs=1e-12)
-    rule = ("it wins" if cmp["mean"] + 2 * cmp["se"] < 0 and cmp["agent_only_unsettled"] == 0 else
-            "it does not win" if cmp["agent_only_unsettled"] or cmp["mean"] - 2 * cmp["se"] > 0 else "not distinguishable")
-    assert cmp["verdict"] == rule
+    # the verdict is the rule's on these episodes: paired_settling's (which the constructed cases
+    # of test_paired_lines_give_the_known_verdicts and tests/test_reporting.py pin)
+    assert cmp == paired_settling(rows[0][1].episodes, by_name["time-optimal"].episodes)
     md = open(os.path.join(out, "evaluation.md")).read()
     label = final["dynamics"] + (" (trained on)" if final["trained"] else "")
     assert line == paired_verdict(name, "time-optimal", cmp) and f"- {label}: {line}" in md
-    assert "paired difference" in line and "standard error" in line and line.endswith(f": {rule} (rule: mean + 2 SE < 0 to win).")
+    assert "paired difference" in line and "standard error" in line
+    assert line.endswith(f": {cmp['verdict']} (rule: mean + 2 SE < 0 to win).")
     assert "mean + 2 SE < 0" in md
+
+
+def _result(times, seed0=train.FINAL_SEED):
+    """A stand-in for an evaluation result: its episodes' seeds and settling times."""
+    import types
+
+    return types.SimpleNamespace(episodes=[{"seed": seed0 + i, "settling_time_s": t} for i, t in enumerate(times)])
+
+
+BASE_TIMES = [4.35, 4.40, 4.35, 4.40]
+#: (agent's settling times against BASE_TIMES, the verdict they must get)
+KNOWN_VERDICTS = [
+    ([4.10, 4.20, 4.10, 4.15], "it wins"),  # 0.24 s faster, SE 0.013 s
+    ([4.60, 4.70, 4.60, 4.65], "it does not win"),  # 0.26 s slower, SE 0.013 s
+    ([4.00, 4.80, 4.10, 4.70], "not distinguishable"),  # 0.03 s slower, SE 0.19 s
+    ([4.10, 4.20, 4.10, float("inf")], "it does not win"),  # faster, but one episode the base settles is left unsettled
+]
+
+
+def test_paired_lines_give_the_known_verdicts():
+    """The final table's comparison (training.paired_lines) on constructed episodes: each agent row
+    before the base gets the verdict known for its settling times, the rows after the base none."""
+    names = [f"agent {i}" for i in range(len(KNOWN_VERDICTS))]
+    rows = ([(n, _result(t), None) for n, (t, _) in zip(names, KNOWN_VERDICTS)]
+            + [("time-optimal", _result(BASE_TIMES), None), ("bang-bang", _result([9.0] * 4), None)])
+    pairs = training.paired_lines(rows, "time-optimal")
+    assert [name for name, _, _ in pairs] == names
+    for (name, cmp, line), (_, verdict) in zip(pairs, KNOWN_VERDICTS):
+        assert cmp["verdict"] == verdict, name
+        assert line.startswith(f"{name} settles ") and line.endswith(f": {verdict} (rule: mean + 2 SE < 0 to win)."), line
+    assert training.paired_lines(rows, None) == [] and training.paired_lines(rows[:-2], "time-optimal") == []
 
 
 def test_the_stated_command_reproduces_the_final_table(cond_run, tmp_path, capsys):
