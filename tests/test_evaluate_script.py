@@ -9,10 +9,12 @@ import sys
 import types
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from baselines import BASELINES, BangBang
 from scole_gym.comparison import plan
+from tests.figures import check_png, record_saved_figures
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = json.dumps({"n_modes": 4, "max_time_s": 20})
@@ -43,19 +45,20 @@ def _user_error(argv, capsys):
 
 @pytest.fixture(scope="module")
 def orbit_run(tmp_path_factory):
+    """The run's directory and what each of its figures plots (tests/figures.py)."""
     out = tmp_path_factory.mktemp("eval")
     argv = ["--env", "orbit", "--controllers", "bang-bang,lqr", "--episodes", "1", "--env-kwargs", SMALL,
             "--out", str(out), "--no-progress"]
-    assert script.run(argv) == 0
-    return out
+    with pytest.MonkeyPatch.context() as mp:
+        figures = record_saved_figures(mp)
+        assert script.run(argv) == 0
+    return out, figures
 
 
 def test_writes_reports_and_plots(orbit_run, capsys):
-    out = orbit_run
+    out, _ = orbit_run
     for name in ("results.md", "results.csv", "pointing_error.png", "elastic_energy.png", "commands.png"):
         assert (out / name).is_file(), name
-    for name in ("pointing_error.png", "elastic_energy.png", "commands.png"):
-        assert (out / name).stat().st_size > 10_000, name
 
     md = (out / "results.md").read_text()
     assert "scole_gym/OrbitSlew-v0" in md
@@ -81,6 +84,29 @@ def test_writes_reports_and_plots(orbit_run, capsys):
         ratio = float(r["settling_over_flexible_bound"])
         assert math.isfinite(settle) and ratio == pytest.approx(settle / 4.25)
         assert json.loads(r["env_kwargs"])["reference"] == "bang-bang"
+
+
+def test_the_plots_show_each_controllers_first_episode(orbit_run):
+    """The figures plot the episodes results.csv reports: per controller a line over the record
+    (n_steps + 1 points from 0 to record_length_s) ending at its final pointing error and residual
+    elastic energy, the commands peaking at its peak command fraction; the PNGs show them."""
+    out, figures = orbit_run
+    rows = {r["controller"]: r for r in _read_csv(out / "results.csv")}
+    assert set(figures) == {"pointing_error.png", "elastic_energy.png", "commands.png"}
+    [pointing], [energy], commands = figures["pointing_error.png"], figures["elastic_energy.png"], figures["commands.png"]
+    assert list(pointing) == ["bang-bang", "lqr", "0.02 deg"] and list(energy) == ["bang-bang", "lqr"]
+    np.testing.assert_array_equal(pointing["0.02 deg"][1], [0.02, 0.02])
+    assert len(commands) == 5  # a panel per actuator: each controller's line and the limits +-1
+    for name, r in rows.items():
+        n, length = int(r["n_steps"]), float(r["record_length_s"])
+        for x, _ in (pointing[name], energy[name], *(panel[name] for panel in commands)):
+            assert len(x) == n + 1 and x[0] == 0.0 and x[-1] == pytest.approx(length), name
+        assert pointing[name][1][-1] == max(float(r["final_pointing_error_deg"]), 1e-7), name
+        assert energy[name][1][-1] == max(float(r["residual_elastic_energy_j"]), 1e-12), name
+        assert max(np.abs(panel[name][1]).max() for panel in commands) == pytest.approx(float(r["peak_command_fraction"])), name
+    assert not np.array_equal(pointing["bang-bang"][1], pointing["lqr"][1])
+    for name, shape in (("pointing_error.png", (500, 900)), ("elastic_energy.png", (500, 900)), ("commands.png", (1000, 900))):
+        check_png(out / name, shape)  # 9 x 5 (9 x 10) inches at 100 dpi, the two controllers' lines C0 and C1
 
 
 def test_conflicting_env_kwargs(capsys):
