@@ -34,21 +34,33 @@ def vecnormalize_of(model):
 
 
 class SpeedCallback(BaseCallback):
-    """Measures training speed (environment steps per wall-clock second, this session) and logs
-    ``time/steps_per_s`` to TensorBoard at every rollout end."""
+    """Measures training speed (environment steps per wall-clock second and per CPU second of
+    the process, this session) and logs ``time/steps_per_s`` to TensorBoard at every rollout end."""
 
     def __init__(self):
         super().__init__()
         self.t0 = None
+        self.c0 = None
         self.steps0 = 0
 
     def _on_training_start(self):
         self.t0 = time.perf_counter()
+        self.c0 = time.process_time()
         self.steps0 = int(self.model.num_timesteps)
 
     @property
     def wall_s(self):
         return 0.0 if self.t0 is None else time.perf_counter() - self.t0
+
+    @property
+    def cpu_s(self):
+        """The process's CPU time (every thread's) this session."""
+        return 0.0 if self.c0 is None else time.process_time() - self.c0
+
+    @property
+    def steps_per_cpu_s(self):
+        c = self.cpu_s
+        return self.steps / c if c > 0 else math.nan
 
     @property
     def steps(self):

@@ -50,8 +50,14 @@ _RUN_FILES = (EVAL_LOG, TRAIN_LOG, MODEL_FILE, VECNORM_FILE, EVALUATION_MD, EVAL
 
 
 def append_csv(path, fields, row):
-    """Append ``row`` (a dict) to the CSV ``path``, writing the header if the file is new."""
+    """Append ``row`` (a dict) to the CSV ``path``, writing the header if the file is new; a file
+    that has a header keeps its columns (one written before a column was added)."""
     new = not os.path.exists(path) or os.path.getsize(path) == 0
+    if not new:
+        with open(path, newline="") as f:
+            header = next(csv.reader(f), None)
+        if header:
+            fields = header
     with open(path, "a", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(fields), extrasaction="ignore")
         if new:

@@ -63,7 +63,8 @@ FINAL_EPISODES = 20
 #: model it was designed on has shown nothing about the plant
 FINAL_DYNAMICS = ("perturbation", "nonlinear")
 #: the columns of ``train_log.csv`` (one row per training session)
-TRAIN_FIELDS = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "interrupted", "finished_at")
+TRAIN_FIELDS = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "cpu_s", "steps_per_cpu_s", "interrupted",
+                "finished_at")
 
 
 def _fail(msg):
@@ -378,10 +379,11 @@ def _callbacks(r, n_train):
 
 
 def _session_row(speed, model, interrupted):
-    sps = speed.steps_per_s
+    sps, spc = speed.steps_per_s, speed.steps_per_cpu_s
     return {
         "start_timesteps": speed.steps0, "end_timesteps": int(model.num_timesteps), "wall_s": round(speed.wall_s, 3),
-        "steps_per_s": round(sps, 2) if math.isfinite(sps) else "", "interrupted": interrupted,
+        "steps_per_s": round(sps, 2) if math.isfinite(sps) else "", "cpu_s": round(speed.cpu_s, 3),
+        "steps_per_cpu_s": round(spc, 2) if math.isfinite(spc) else "", "interrupted": interrupted,
         "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
     }
 
@@ -419,13 +421,15 @@ def train(r, callbacks=None):
         print(_start_message(r, n_train))
     if n_train > 0:
         _learn(r, n_train, cbs + list(callbacks or []), ckpt, speed)
+        row = _session_row(speed, model, False)  # (the learning's time: before the last checkpoint and evaluation)
         if ckpt.last != int(model.num_timesteps):
             ckpt.save()
         if evalcb.last != int(model.num_timesteps):
             evalcb.evaluate_now()
-        r.run.append_train_log(TRAIN_FIELDS, _session_row(speed, model, False))
+        r.run.append_train_log(TRAIN_FIELDS, row)
         if verbose:
-            print(f"trained {speed.steps} steps in {speed.wall_s:.1f} s: {speed.steps_per_s:.0f} steps/s "
+            print(f"trained {row['end_timesteps'] - row['start_timesteps']} steps in {row['wall_s']:.1f} s: "
+                  f"{row['steps_per_s'] or 'nan'} steps/s, {row['steps_per_cpu_s'] or 'nan'} per CPU second "
                   f"(model at {model.num_timesteps} steps)")
     elif verbose:
         print(f"nothing to train: the model has {model.num_timesteps} steps >= the budget {int(r.hp['n_timesteps'])}")

@@ -40,16 +40,18 @@ def current(task, rows=None):
 
 def _current_fast(task, rows):
     """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
-    structure) the energy too, from one product of z^2: ``(x, z, finite, energy or None)``."""
+    structure) the energy too, from one product of z^2 that also gives the squared norm of z:
+    ``(x, z, finite, energy or None, |z|^2 or None)``."""
     if task._static_maps is not None or len(task.sims) > 1:
-        return (*current(task, rows), None)
+        return (*current(task, rows), None, None)
     x = task.sim.deviation()
     if rows is not None:
         x = x[rows]
     z = x * task._inv_state_scale
     sq_energy = (z * z) @ task._sq_energy_weights
-    finite = np.isfinite(sq_energy[:, 0])
-    return x, z, finite, sq_energy[:, 1]
+    sq = sq_energy[:, 0]
+    finite = np.isfinite(sq)
+    return x, z, finite, sq_energy[:, 1], sq
 
 
 def select(task, rows=None, k=None):
@@ -196,15 +198,16 @@ def measure(task, du, update=True, rows=None, fresh=None):
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
     the record of those copies alone, ``du`` theirs; ``fresh`` (a mask): the copies just reset,
     whose rows are their reset's record (no settling, their counters left alone).  Returns the
-    record (a dict of per-copy arrays, each made for it)."""
+    record (a dict of per-copy arrays, each made for it; ``z_norm2``, |z|^2 of each copy, only
+    where the energy's product gives it)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
-    x, z, finite, energy = _current_fast(task, rows)
+    x, z, finite, energy, z_norm2 = _current_fast(task, rows)
     all_finite = bool(finite.all())
     if not all_finite:
         x = np.where(np.isfinite(x), x, 0.0)
         z = x * task._inv_state_scale
-        energy = None
+        energy = z_norm2 = None
     k_now = task._k() if rows is None else task._k()[rows]
     kk, mm, _ = select(task, rows)
     pe, e = pointing_and_energy(task, x, kk if rows is None else None, z, rows, energy=energy is None)
@@ -268,4 +271,6 @@ def measure(task, du, update=True, rows=None, fresh=None):
     }
     if cur.active:
         m["tolerance_deg"] = tol.copy()
+    if z_norm2 is not None:  # (the observation's bound on |z|, where it came with the energy)
+        m["z_norm2"] = z_norm2
     return m

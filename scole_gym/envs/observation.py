@@ -45,7 +45,10 @@ def observe(task, m, rngs=None, rows=None):
         raw = sensors(task, x, t, rngs, rows) / task.sensor_scale
     d = task.problem.time_index  # (= raw.shape[1])
     obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
-    big = bool(raw.size) and not (raw.min() >= -1e30 and raw.max() <= 1e30)  # (a NaN fails both)
+    if raw is m["z"] and "z_norm2" in m:  # |z| <= 1e30 wherever |z|^2 <= 1e60 (the record's)
+        big = not m["z_norm2"].max(initial=0.0) <= 1e60
+    else:
+        big = bool(raw.size) and not (raw.min() >= -1e30 and raw.max() <= 1e30)  # (a NaN fails both)
     if big:
         raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
     np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision

@@ -105,7 +105,13 @@ def test_ppo_run_writes_the_run_directory(ppo_run):
         assert f"| {name} |" in table
     rows = _read_csv(os.path.join(out, "eval_log.csv"))
     assert [int(r["timesteps"]) for r in rows][0] == 0 and int(rows[-1]["timesteps"]) == res["num_timesteps"]
-    assert float(_read_csv(os.path.join(out, "train_log.csv"))[0]["steps_per_s"]) > 0
+    session = _read_csv(os.path.join(out, "train_log.csv"))[0]
+    assert float(session["steps_per_s"]) > 0
+    # the process's CPU time of the session (one torch thread here): at most its wall time, with a margin
+    cpu, wall = float(session["cpu_s"]), float(session["wall_s"])
+    assert 0 < cpu <= 1.1 * wall + 0.05
+    steps = int(session["end_timesteps"]) - int(session["start_timesteps"])
+    assert float(session["steps_per_cpu_s"]) == pytest.approx(steps / cpu, rel=1e-2)
     cfg = json.load(open(os.path.join(out, "config.json")))
     assert cfg["env_kwargs"] == SMALL and cfg["residual"]["base"] == "tracking-lqr" and cfg["algo"] == "ppo"
     # best/: the model of the highest evaluation return, a loadable run directory
@@ -479,3 +485,19 @@ def test_an_interrupt_during_a_save_comes_after_it(tmp_path):
     assert os.path.isfile(run.model_path)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     venv.close()
+
+
+def test_a_log_keeps_the_columns_it_was_written_with(tmp_path):
+    """A run's train_log.csv written before a column was added gets its later rows in its own
+    columns (a resumed run from an earlier version), a new file all of them."""
+    from agents.rundir import append_csv
+
+    old = tmp_path / "old.csv"
+    old.write_text("start_timesteps,end_timesteps,wall_s\n0,10,1.5\n")
+    append_csv(str(old), ("start_timesteps", "end_timesteps", "wall_s", "cpu_s"), {"start_timesteps": 10,
+               "end_timesteps": 20, "wall_s": 2.0, "cpu_s": 1.0})
+    rows = _read_csv(str(old))
+    assert list(rows[1]) == ["start_timesteps", "end_timesteps", "wall_s"] and rows[1]["end_timesteps"] == "20"
+    new = tmp_path / "new.csv"
+    append_csv(str(new), ("a", "b"), {"a": 1, "b": 2})
+    assert _read_csv(str(new)) == [{"a": "1", "b": "2"}]
