@@ -5,6 +5,7 @@
     python benchmarks/train_speed.py --set residual        # the residual files (over TimeOptimal)
     python benchmarks/train_speed.py --cases ppo:batched:256:200000 --override n_epochs=2 batch_size=4096
     python benchmarks/train_speed.py --cases sac:batched:16:4000 sac:reference:1:4000   # SAC beside SB3 on Pendulum-v1
+    python benchmarks/train_speed.py --set residual --cases ars:batched:0:2000000   # ARS (its file's copies: 0)
 
 Every case ``ALGO:VEC_ENV:N_ENVS:STEPS`` trains a fresh agent for STEPS environment steps on the
 shipped hyperparameter files of ``--set`` and prints one row of a Markdown table: environment
@@ -79,8 +80,8 @@ def parse_case(text):
     if len(parts) != 4:
         raise ValueError(f"case {text!r} is not ALGO:VEC_ENV:N_ENVS:STEPS (for example ppo:batched:256:200000)")
     algo, vec_env, n, steps = parts
-    if algo not in ("ppo", "sac"):
-        raise ValueError(f"case {text!r}: algo={algo!r} is not allowed; allowed: ['ppo', 'sac']")
+    if algo not in ("ppo", "sac", "ars"):
+        raise ValueError(f"case {text!r}: algo={algo!r} is not allowed; allowed: ['ppo', 'sac', 'ars']")
     if vec_env not in VEC_ENVS:
         raise ValueError(f"case {text!r}: vec_env={vec_env!r} is not allowed; allowed: {list(VEC_ENVS)}")
     if vec_env == "reference" and algo != "sac":
@@ -89,8 +90,8 @@ def parse_case(text):
         n, steps = int(n), int(float(steps))
     except ValueError:
         raise ValueError(f"case {text!r}: N_ENVS and STEPS must be integers") from None
-    if n < 1 or steps < n:
-        raise ValueError(f"case {text!r}: N_ENVS must be >= 1 and STEPS >= N_ENVS")
+    if (n < 1 and algo != "ars") or n < 0 or steps < n:
+        raise ValueError(f"case {text!r}: N_ENVS must be >= 1 (ARS: 0, the file's 2 n_delta n_eval_episodes) and STEPS >= N_ENVS")
     return algo, vec_env, n, steps
 
 
@@ -111,6 +112,9 @@ def parse_overrides(items):
 def case_hyperparams(hp, algo, vec_env, n_envs, steps):
     """The file's set ``hp`` adapted to a case (``docs/performance.md``, how a case is built); a new dict."""
     hp = dict(hp)
+    if algo == "ars":  # the file's copies (2 n_delta n_eval_episodes) unless given
+        hp.update(vec_env=vec_env, n_timesteps=int(steps), **({"n_envs": int(n_envs)} if n_envs else {}))
+        return hp
     rollout = int(hp["n_envs"]) * int(hp.get("n_steps", 2048))
     hp.update(n_envs=int(n_envs), vec_env=vec_env, n_timesteps=int(steps))
     if algo == "ppo":
@@ -140,7 +144,7 @@ def run_case(env_id, hp, algo, seed=0):
     hp = validate_hyperparams({**hp, "vec_env": "dummy"} if reference else hp, algo)
     venv = _reference_venv(seed) if reference else agents.make_vec_env(env_id, hp, seed=seed, normalize=False)
     timed = TimedVecEnv(venv)
-    env = timed
+    env = venv if algo == "ars" else timed  # (ARS steps its batched env itself, unwrapped: its env share is not measured)
     norm = False if reference else (hp.get("normalize") or False)
     if norm:
         env = VecNormalize(timed, norm_obs=bool(norm["norm_obs"]), norm_reward=bool(norm["norm_reward"]),
@@ -159,12 +163,15 @@ def run_case(env_id, hp, algo, seed=0):
     return {
         "gradient_steps": updates, "gradient_steps_per_cpu_s": updates / learner_cpu_s if updates else float("nan"),
         "steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps / wall, "steps_per_cpu_s": steps / cpu,
-        "env_share": timed.env_s / wall, "env_cpu_share": timed.env_cpu_s / cpu,
+        "env_share": timed.env_s / wall if algo != "ars" else float("nan"),
+        "env_cpu_share": timed.env_cpu_s / cpu if algo != "ars" else float("nan"),
         "env_steps_per_cpu_s": timed.steps / timed.env_cpu_s if timed.env_cpu_s > 0 else float("nan"),
     }
 
 
 def _describe(algo, hp):
+    if algo == "ars":
+        return f"n_delta {hp['n_delta']}, n_eval_episodes {hp.get('n_eval_episodes', 1)}, {hp['n_envs']} copies"
     if algo == "ppo":
         return f"n_steps {hp['n_steps']}, batch {hp['batch_size']}, epochs {hp.get('n_epochs', 10)}"
     net = (hp.get("policy_kwargs") or {}).get("net_arch", "default")
@@ -226,7 +233,7 @@ def main(argv=None):
     print("|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for algo, vec_env, n, chp, r in rows:
         name = f"reference ({REFERENCE_ENV})" if vec_env == "reference" else vec_env
-        print(f"| {algo.upper()} | {name} | {n} | {_describe(algo, chp)} | {r['steps']:,} | {r['wall_s']:.1f} | "
+        print(f"| {algo.upper()} | {name} | {chp.get('n_envs', n)} | {_describe(algo, chp)} | {r['steps']:,} | {r['wall_s']:.1f} | "
               f"{r['cpu_s']:.1f} | {r['steps_per_s']:,.0f} | {r['steps_per_cpu_s']:,.0f} | {100 * r['env_share']:.0f} % | "
               f"{100 * r['env_cpu_share']:.0f} % | {r['env_steps_per_cpu_s']:,.0f} | {r['gradient_steps']:,} | "
               f"{r['gradient_steps_per_cpu_s']:,.1f} |")

@@ -33,6 +33,10 @@ def test_bad_case(text, match):
 
 def test_case_keeps_the_algorithm():
     assert train_speed.parse_case("sac:dummy:1:3e3") == ("sac", "dummy", 1, 3000)
+    # ARS: 0 copies keeps the file's (2 n_delta n_eval_episodes)
+    assert train_speed.parse_case("ars:batched:0:1000") == ("ars", "batched", 0, 1000)
+    ars = train_speed.case_hyperparams({"n_envs": 128, "n_delta": 16, "n_eval_episodes": 4}, "ars", "batched", 0, 5000)
+    assert (ars["n_envs"], ars["n_timesteps"], ars["vec_env"]) == (128, 5000, "batched")
     # PPO: the file's rollout (8 x 1024 = 8192 steps per update) over 256 copies
     hp = {"n_envs": 8, "n_steps": 1024, "batch_size": 512}
     ppo = train_speed.case_hyperparams(hp, "ppo", "batched", 256, 200_000)
