@@ -13,9 +13,11 @@ the median of the per-round ratios.  The cases:
 * ``one maneuver``: ``roll20``, zero actions (every copy in lockstep);
 * ``library of 32``: ``{"axis": "random", "angle_deg": [5, 30]}`` (the default library), zero
   actions: each copy on its own maneuver, in lockstep;
-* ``resets``: ``roll20`` (and the library), uniform random actions in [-1, 1], which make the
-  copies diverge and reset at different steps, as copies of a training batch end and reset
-  (the warm-up of two records spreads their phases; ``resets/step`` gives how many reset).
+* ``resets``: ``roll20`` (and the library), random actions: a push of each copy's own (uniform
+  in [-1, 1] on every actuator, drawn once) plus uniform noise of 0.2, which make the copies
+  diverge and reset, each after its own time, as copies of a training batch end and reset at
+  steps of their own (the warm-up of two records spreads their phases; ``resets/step`` gives
+  how many reset).
 
 A benchmark script, not a test (its figures: ``docs/performance.md``).
 """
@@ -49,12 +51,15 @@ class Case:
         self.rng = np.random.default_rng(seed)
         self.random = random_actions
         self.zero = np.zeros(shape, np.float32)
+        #: each copy's own push (the reset cases): the copies diverge, each after its own time
+        self.bias = self.rng.uniform(-1.0, 1.0, shape).astype(np.float32)
         self.resets = 0
 
     def actions(self, n):
         if not self.random:
             return [self.zero] * n
-        return list(self.rng.uniform(-1.0, 1.0, (n,) + self.zero.shape).astype(np.float32))
+        noise = self.rng.uniform(-0.2, 0.2, (n,) + self.zero.shape).astype(np.float32)
+        return list(np.clip(self.bias + noise, -1.0, 1.0))
 
     def run(self, n):
         """steps/s over ``n`` batch steps (the actions drawn before the clock starts)."""
@@ -84,8 +89,8 @@ def main():
     cases = [
         Case("one maneuver (roll20), zero actions", env_id, args.num_envs, False, **kw),
         Case("library of 32, zero actions", env_id, args.num_envs, False, maneuver=lib, **kw),
-        Case("one maneuver (roll20), random actions, resets", env_id, args.num_envs, True, **kw),
-        Case("library of 32, random actions, resets", env_id, args.num_envs, True, maneuver=lib, **kw),
+        Case("one maneuver (roll20), pushed, resets", env_id, args.num_envs, True, **kw),
+        Case("library of 32, pushed, resets", env_id, args.num_envs, True, maneuver=lib, **kw),
     ]
     for c in cases:  # warm-up: the zero-action cases a few steps, the reset cases two records
         c.run(2 * c.steps if c.random else 20)

@@ -57,8 +57,10 @@ def observe(task, m, rngs=None, rows=None):
     obs[:, d], obs[:, d + 1] = time_entries(task, t, which)
     if task._n_target:  # the episode's target: the slew's rotation vector over pi
         obs[:, d + 2 :] = task._target_obs[task.m_idx if rows is None else task.m_idx[rows]]
-    if big or bool(m["diverged"].any()):
+    if big:
         obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
+    elif bool(m["diverged"].any()):  # (finite: |raw| <= 1e30)
+        np.clip(obs, -10.0, 10.0, out=obs)
     return obs
 
 

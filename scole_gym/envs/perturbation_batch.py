@@ -119,9 +119,10 @@ class PerturbationBatch:
         self._n_joined = 0
         self._in_rest = np.zeros(n, dtype=bool)
         self._grid = self._rest = None
-        # classes of one maneuver merge where their copies reach its last distinct map: watched
+        # copies of one maneuver meet on its last distinct map (the laboratory's hold): watched, and
+        # found again once GROUP_ROWS of the rest are there
         self._watch_end = bool((self._end > self._base).any())
-        self._n_at_end = int(np.count_nonzero(g == self._end))
+        self._n_rest_at_end = 0
         if n == 1 or g.min() == g.max():
             self._g0 = int(g[0])  # one map for every copy
             self._g0_end = int(self._end[0])
@@ -146,6 +147,7 @@ class PerturbationBatch:
         if in_small.any():
             self._rest = order[in_small]
             self._in_rest[self._rest] = True
+            self._n_rest_at_end = int(np.count_nonzero(g[self._rest] == self._end[self._rest]))
 
     def step(self, du):
         """One control interval of every copy with the feedback ``du`` (n_envs, 5)."""
@@ -165,12 +167,13 @@ class PerturbationBatch:
             np.minimum(self._grid_g + 1, self._grid_end, out=self._grid_g)
         rest = self._rest
         if rest is not None:  # last: it writes the rows of the copies that joined it
-            nxt[rest] = np.matmul(aug[rest][:, None, :], MT[g[rest]])[:, 0, :]
+            g_rest = g[rest]
+            nxt[rest] = np.matmul(aug[rest][:, None, :], MT[g_rest])[:, 0, :]
         aug[:, 6:] = nxt
         k += 1
         self._k_seen += 1
         np.minimum(g + 1, self._end, out=g)
-        if self._watch_end:
-            n_end = int(np.count_nonzero(g == self._end))
-            if n_end != self._n_at_end:
+        if self._watch_end and rest is not None:
+            n_end = int(np.count_nonzero(g_rest + 1 >= self._end[rest]))
+            if n_end - self._n_rest_at_end >= GROUP_ROWS:
                 self._dirty = True
