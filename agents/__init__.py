@@ -4,6 +4,7 @@ sb3-contrib's ARS (:class:`agents.ars.BatchedARS`, the ``contrib`` extra; a line
 The default agent is *residual*: a bounded correction added to a stabilizing classical controller
 (the shipped files: ``baselines.TimeOptimal``), because a plain policy on the double-integrator
 attitude drifts.  A "pure" agent (no ``env_wrapper``) acts on the env's action directly.
+In code::
 
     hp = agents.load_hyperparams("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml
     venv = agents.make_vec_env("scole_gym/OrbitSlew-v0", hp, seed=0)     # ResidualWrapper, VecNormalize

@@ -103,14 +103,16 @@ class InputShaped(Baseline):
     """Shaped bang-bang slew plus LQR on the deviation from it (``docs/baselines.md``).
 
     Args (of :meth:`from_env`):
-        shaper: ``"zvd"`` (default) or ``"zv"``.
-        modes: indices (0-based) of the retained modes to shape; None: automatic selection.
-        max_modes, threshold: the automatic selection (the modes with pointing participation
-            >= threshold x the largest, at most max_modes).
-        authority: fraction of the shuttle moment limits the shaped command uses (0 < a <= 1).
-        feedback: False for the open-loop shaped slew.
-        terminal_correction: add the least-squares rigid-state terminal correction.
-        q, r: the LQR weights (see :class:`baselines.lqr.LQR`).
+
+    * shaper: ``"zvd"`` (default) or ``"zv"``.
+    * modes: indices (0-based) of the retained modes to shape; None: automatic selection.
+    * max_modes, threshold: the automatic selection (the modes with pointing participation
+      >= threshold x the largest, at most max_modes).
+    * authority: fraction of the shuttle moment limits the shaped command uses (0 < a <= 1).
+    * feedback: False for the open-loop shaped slew.
+    * terminal_correction: add the least-squares rigid-state terminal correction.
+    * q, r: the LQR weights (see :class:`baselines.lqr.LQR`).
+
     Attributes: ``modes``, ``frequencies_hz``, ``participation`` (rad), ``amplitudes``, ``times``,
     ``duration`` (s), ``n_shaped`` (N_s), ``u_s`` (N_s, n_act), ``x_s`` (N_s + 1, n_x), ``u_rigid``
     and ``correction`` (N_s, 5), ``lqr`` (the :class:`LQR` design), ``K``.

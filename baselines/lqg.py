@@ -51,10 +51,11 @@ class LQG(Baseline):
     """Kalman filter on the sensors + LQR / tracking-LQR gains (see the module docstring).
 
     Args (of :meth:`from_env`):
-        gain: ``"tracking"`` or ``"lqr"``; default ``"tracking"`` for ``reference="bang-bang"``,
-            ``"lqr"`` for ``reference="none"`` (which allows only ``"lqr"``).
-        q, r: the LQR weights (see :mod:`baselines.lqr`).
-        process_noise: dict with keys of :data:`DEFAULT_PROCESS_NOISE` (missing -> default).
+
+    * gain: ``"tracking"`` or ``"lqr"``; default ``"tracking"`` for ``reference="bang-bang"``,
+      ``"lqr"`` for ``reference="none"`` (which allows only ``"lqr"``).
+    * q, r: the LQR weights (see :mod:`baselines.lqr`).
+    * process_noise: dict with keys of :data:`DEFAULT_PROCESS_NOISE` (missing -> default).
 
     Attributes: ``controller`` (the :class:`LQR` / :class:`TrackingLQR` design), ``pm`` (the
     discretized model), ``x_hat`` and ``P`` (estimate and its covariance, physical units),

@@ -165,7 +165,7 @@ def convexify(shooting, u0, x0, target, limit, act, rows, x_scale, path=None, to
         rows: the entries of x_N constrained (``scole_gym.bounds.constrained_states``).
         x_scale: the observation scales of the state (the unit of the miss).
         path: the LP's path constraint (``(E, limit)``) or None.
-        tolerance: the terminal miss (max over ``rows`` of |x_N - target| / x_scale) that ends it.
+        tolerance: the terminal miss (max over ``rows`` of ``|x_N - target| / x_scale``) that ends it.
     Returns a dict: ``u`` (N, 5), ``states`` (N + 1, n_x) (its nonlinear flight), ``n_steps``,
     ``terminal_miss`` (per accepted iterate, the first one's included), ``iterations`` (LPs
     solved), ``converged``.

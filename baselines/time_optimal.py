@@ -52,16 +52,18 @@ class TimeOptimal(Baseline):
     """Flexible time-optimal open-loop slew plus LQR tracking (``docs/baselines.md``).
 
     Args (of :meth:`from_env`):
-        margin: fraction of each actuator limit the LP command may use (0 < margin <= 1).
-        q, r: state and input weights (observation scales, actuator limits), as for LQR.
-        correct: on ``dynamics="nonlinear"``, convexify the LP command on the nonlinear plant
-            (:meth:`_correct_for_nonlinear`); False: the linear LP command as is.
-        max_iterations, tolerance: the convexification's LPs at most, and the terminal miss
-            (observation-scale units) that ends it.
-        relinearize: with ``correct``, solve the LP about an eigen-axis bang-bang slew of its own
-            duration (:meth:`_relinearize`); False: about the env's bang-bang slew.
-        path_limit_deg: path limits (deg from the eigen-axis path) tried in turn where the free LP
-            is not usable: an angle, a sequence, None, or ``"auto"`` (:data:`DEFAULT_PATH_LIMIT_DEG`).
+
+    * margin: fraction of each actuator limit the LP command may use (0 < margin <= 1).
+    * q, r: state and input weights (observation scales, actuator limits), as for LQR.
+    * correct: on ``dynamics="nonlinear"``, convexify the LP command on the nonlinear plant
+      (:meth:`_correct_for_nonlinear`); False: the linear LP command as is.
+    * max_iterations, tolerance: the convexification's LPs at most, and the terminal miss
+      (observation-scale units) that ends it.
+    * relinearize: with ``correct``, solve the LP about an eigen-axis bang-bang slew of its own
+      duration (:meth:`_relinearize`); False: about the env's bang-bang slew.
+    * path_limit_deg: path limits (deg from the eigen-axis path) tried in turn where the free LP
+      is not usable: an angle, a sequence, None, or ``"auto"`` (:data:`DEFAULT_PATH_LIMIT_DEG`).
+
     Attributes: ``path``, ``path_limits``, ``bound`` (the LP result), ``n_lp``, ``u_lp``, ``x_lp``,
     ``K``, ``A``, ``B``, ``closed_loop_spectral_radius``.
     """

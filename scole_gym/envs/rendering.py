@@ -298,7 +298,7 @@ def render_frame(
     Args:
         mast_points: (M, 3) inertial positions (m) along the deformed mast, root first (the shuttle
             box is centred on it); reflector_center: (3,) the reflector c.m. (m); both exaggerated.
-        los, target_los: (3,) inertial, drawn from the root, |reflector - root| long (solid,
+        los, target_los: (3,) inertial, drawn from the root, ``|reflector - root|`` long (solid,
             dashed); a zero one is skipped.
         shuttle_axes: (3, 3) body-to-inertial; shuttle_size: (3,) the box's half-extents (m).
         exaggeration, time_s, pointing_error_deg: printed (the last two if not None).

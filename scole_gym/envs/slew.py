@@ -257,6 +257,12 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         return float(values[0])
 
     def reset(self, *, seed=None, options=None):
+        """Start an episode: ``(observation, info)``.
+
+        ``seed`` seeds the env's generator (the maneuver picked from a distribution, the
+        randomized initial state, the structural variant picked, the sensor noise); ``options``
+        must be empty (``ValueError``): the env's options are its constructor's arguments.
+        """
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")
@@ -273,6 +279,12 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         return obs, info
 
     def step(self, action):
+        """Apply ``action`` for one control interval: ``(observation, reward, terminated,
+        truncated, info)``, as the class docstring describes them ("Action Space" to "Episode
+        End").
+
+        ``RuntimeError`` before the first :meth:`reset` and after an episode has ended.
+        """
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         out = self.stepper.step(action)

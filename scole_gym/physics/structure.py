@@ -32,11 +32,12 @@ class MassModel:
     """A flexible body as mass points and rotary inertias with linear displacement maps.
 
     Attributes (n generalized coordinates):
-        masses (Np,), positions (Np, 3), phi (Np, 3, n): point masses, undeformed positions a_j
-            relative to the body origin, displacement maps.
-        inertias (Nr, 3, 3), psi (Nr, 3, n): rotary inertias (about their own c.m.) and rotation maps.
-        stiffness (n, n): the strain-energy matrix K (their K_A, Eq. 14).
-        reflector_phi (3, n), reflector_position (3,): the reflector c.m. map and position (LOS).
+
+    * masses (Np,), positions (Np, 3), phi (Np, 3, n): point masses, undeformed positions a_j
+      relative to the body origin, displacement maps.
+    * inertias (Nr, 3, 3), psi (Nr, 3, n): rotary inertias (about their own c.m.) and rotation maps.
+    * stiffness (n, n): the strain-energy matrix K (their K_A, Eq. 14).
+    * reflector_phi (3, n), reflector_position (3,): the reflector c.m. map and position (LOS).
     """
 
     masses: np.ndarray
