@@ -17,8 +17,8 @@ ENV_ALIASES = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
 def resolve_env_id(env_id, where=None):
     """The registered id for ``env_id``: an id, its bare name (``OrbitSlew-v0``), ``orbit`` /
     ``lab``, or the ``scole_gym:`` form that names the module to import; else ``ValueError``
-    listing the allowed names (after ``where: ``, what gave it: ``--env``, a file's key), the
-    one resolution of every command line and file."""
+    listing the allowed names (prefixed by ``where`` and a colon: what gave it, ``--env`` or a
+    file's key), the one resolution of every command line and file."""
     if isinstance(env_id, str):
         key = env_id.split(":", 1)[1] if env_id.startswith("scole_gym:") else env_id
         if key in ENV_ALIASES:
