@@ -31,7 +31,6 @@ extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
-    "sphinx.ext.mathjax",
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
@@ -42,9 +41,8 @@ html_theme = "alabaster"
 # the docstrings quote dicts and strings in prose ({'gyro': 1e-06, ...}): keep their quotes straight
 smartquotes = False
 
-# myst: "#" headings get anchors (links such as scole.md#the-line-of-sight), $...$ maths
+# myst: "#" headings get anchors (links such as scole.md#the-line-of-sight)
 myst_heading_anchors = 4
-myst_enable_extensions = ["dollarmath"]
 
 autosummary_generate = True
 # autosummary writes a page per module into api/ (git-ignored); start from none, so that a module
