@@ -130,23 +130,6 @@ def _point_markdown_docstrings_to_their_page(app, what, name, obj, options, line
         lines[:] = [lines[0], "", f"Its documentation page: :doc:`/{page}`.", ""]
 
 
-#: docstrings in files being edited elsewhere that docutils misreads, and how each is escaped here
-#: until the file itself is fixed (then remove its entry): qualified name -> (old, new)
-_ESCAPES = {
-    # scole_gym/envs/measure.py, static_offset: "|dphi|" reads as a substitution reference
-    # ('Undefined substitution referenced: "dphi"'); also bound as a method of the task
-    "scole_gym.envs.measure.static_offset": ("|dphi|", "``|dphi|``"),
-}
-
-
-def _escape_pending_docstrings(app, what, name, obj, options, lines):
-    func = getattr(obj, "__func__", obj)
-    qualname = f"{getattr(func, '__module__', '')}.{getattr(func, '__qualname__', '')}"
-    if qualname in _ESCAPES:
-        old, new = _ESCAPES[qualname]
-        lines[:] = [line.replace(old, new) for line in lines]
-
-
 #: napoleon's reading of the docstrings' Google-style sections ("Args:", "Returns:", ...)
 _NAPOLEON = NapoleonConfig(napoleon_numpy_docstring=False)
 
@@ -182,7 +165,6 @@ def setup(app):
         _MARKDOWN_CLASSES[id(_resolve(qualname))] = page
     app.connect("source-read", _insert_env_docstrings)
     app.connect("source-read", _title_records)
-    app.connect("autodoc-process-docstring", _escape_pending_docstrings)
     app.connect("source-read", _records_toctree)
     app.connect("env-get-outdated", _always_reread_generated_pages)
     app.connect("autodoc-process-docstring", _point_markdown_docstrings_to_their_page)

@@ -41,7 +41,7 @@ def current(task, rows=None):
 def _current_fast(task, rows):
     """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
     structure) the energy too, from one product of z^2 that also gives the squared norm of z:
-    ``(x, z, finite, energy or None, |z|^2 or None)``."""
+    ``(x, z, finite, energy or None, z_norm2 or None)``."""
     if task._static_maps is not None or len(task.sims) > 1:
         return (*current(task, rows), None, None)
     x = task.sim.deviation()
@@ -163,7 +163,7 @@ def static_offset(task, x, k, a=None, b=None, mm=None, vv=None):
     """eta - eta_s (n_envs, n), the laboratory's elastic coordinates less their static
     deflection at the attitude C = exp(-skew dphi) C0[k] of perturbation-coordinate states x
     (``dynamics.static_deflection``, for each env's structure): exact on the nonlinear
-    dynamics (C g by Rodrigues' formula; a, b = sin t / t, (1 - cos t) / t^2 of |dphi| if
+    dynamics (C g by Rodrigues' formula; a, b = sin t / t, (1 - cos t) / t^2 of ``|dphi|`` if
     known); on the perturbation dynamics to first order in dphi (C g = C0 g - dphi x C0 g),
     as the perturbation model's gravity terms are.  (That model's own rest state differs from
     it by a term of second order in the sag, from linearizing M(q)^-1 f about the sagging
@@ -198,7 +198,7 @@ def measure(task, du, update=True, rows=None, fresh=None):
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
     the record of those copies alone, ``du`` theirs; ``fresh`` (a mask): the copies just reset,
     whose rows are their reset's record (no settling, their counters left alone).  Returns the
-    record (a dict of per-copy arrays, each made for it; ``z_norm2``, |z|^2 of each copy, only
+    record (a dict of per-copy arrays, each made for it; ``z_norm2``, ``|z|^2`` of each copy, only
     where the energy's product gives it)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")

@@ -53,6 +53,10 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         return self.task.max_steps
 
     def reset(self, *, seed=None, options=None):
+        """Reset every copy: ``seed`` an integer (copy i seeded ``seed + i``, as the single env
+        reset with that seed), a list of one seed per copy, or None; ``options`` are not
+        supported.  Returns the observations (num_envs, d) and the info of the batch (arrays of
+        one entry per copy)."""
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")
         if seed is None:
@@ -72,6 +76,9 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
         return self.task.observe(m, self._rngs), infos_of_batch(m)
 
     def step(self, actions):
+        """Step every copy with ``actions`` (num_envs, n_act); a copy whose episode ended at the
+        last step is reset instead (NEXT_STEP autoreset: its action ignored, reward 0).  Returns
+        ``(obs, rewards, terminated, truncated, info)``, arrays of one entry per copy."""
         if self._rngs is None:
             raise RuntimeError("call reset() before step()")
         task = self.task
@@ -94,8 +101,16 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
 
 
 class OrbitSlewVectorEnv(SCOLESlewVectorEnv):
+    """``num_envs`` copies of ``scole_gym/OrbitSlew-v0`` in one batch (``gymnasium.make_vec(
+    "scole_gym/OrbitSlew-v0", num_envs=n, vectorization_mode="vector_entry_point")``); the
+    options are the single env's (:class:`scole_gym.envs.OrbitSlewEnv`)."""
+
     config = "orbit"
 
 
 class LabSlewVectorEnv(SCOLESlewVectorEnv):
+    """``num_envs`` copies of ``scole_gym/LabSlew-v0`` in one batch (``gymnasium.make_vec(
+    "scole_gym/LabSlew-v0", num_envs=n, vectorization_mode="vector_entry_point")``); the
+    options are the single env's (:class:`scole_gym.envs.LabSlewEnv`)."""
+
     config = "lab"
