@@ -75,6 +75,21 @@ class Case:
         return n * self.num_envs / dt
 
 
+def bare_matmul_rows_per_s(num_envs, n_in=32, n_out=26, reps=2000):
+    """Rows per second of a bare ``numpy.matmul`` of (num_envs x n_in) by (n_in x n_out), the
+    orbit's state map (10 modes): the machine's pace at the step's one product, best of 3."""
+    rng = np.random.default_rng(0)
+    a, m = rng.standard_normal((num_envs, n_in)), rng.standard_normal((n_in, n_out))
+    out = np.empty((num_envs, n_out))
+    best = 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            np.matmul(a, m, out=out)
+        best = max(best, reps * num_envs / (time.perf_counter() - t0))
+    return best
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", choices=sorted(ENV_IDS), default="orbit")
@@ -101,7 +116,9 @@ def main():
             rates[c.name].append(c.run(max(1, int(round(args.records * c.steps)))))
             resets[c.name].append(c.resets)
     base = rates[cases[0].name]
-    print(f"{env_id}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of {args.records:g} record(s)")
+    print(f"{env_id}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of {args.records:g} record(s); "
+          f"a bare numpy.matmul of ({args.num_envs} x 32) by (32 x 26) on this core: "
+          f"{bare_matmul_rows_per_s(args.num_envs) / 1e6:.1f} M rows/s")
     print("| case | steps per round | steps/s (median round) | best round | / one maneuver (median of rounds) | resets/step |")
     print("|---|---:|---:|---:|---:|---:|")
     for c in cases:

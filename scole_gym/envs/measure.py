@@ -88,6 +88,20 @@ def _ext(v3):
     return out
 
 
+def _pr_rows(task):
+    """The rows (10, n_x) that take a state to dphi and the LOS r less its constant part, each
+    extended (rows 0, 1, 2, 0, 1): the task's, made once."""
+    W = task.__dict__.get("_pr_rows_cache")
+    if W is None:
+        dyn = task.nominal_model.dynamics
+        W = np.zeros((10, task.sim.n_x))
+        for j, c in enumerate((0, 1, 2, 0, 1)):
+            W[j, c] = 1.0
+            W[5 + j, 3 : 3 + task._n] = dyn.los_phi[c]
+        task._pr_rows_cache = W
+    return W
+
+
 def _rodrigues_coefficients(th2):
     """sin(t) / t and (1 - cos t) / t^2 of t = sqrt(th2): their series where t^2 < 1e-2 (to
     the rounding of doubles: the first term left out is below 3e-18), else the functions."""
@@ -117,17 +131,17 @@ def pointing_and_energy(task, x, k=None, z=None, rows=None, energy=True):
     kk, mm, vv = select(task, rows, k)
     n = task._n
     eta = x[:, 3 : 3 + n]
-    # the vectors as rows (3 or 5, n_copies): every operation below is on contiguous rows
-    if vv is None:
-        dyn = task.nominal_model.dynamics
-        R = dyn.los_phi @ eta.T
-        R += dyn.los_base[:, None]
+    # the vectors as rows (5, n_copies: rows 0, 1, 2, 0, 1, so that a cross product's rolled rows
+    # are slices): every operation below is on contiguous rows
+    if vv is None:  # dphi and the LOS r, extended, in one product
+        PR = _pr_rows(task) @ x.T
+        PR[5:] += task.nominal_model.dynamics.los_base[[0, 1, 2, 0, 1], None]
+        P, R = PR[:5], PR[5:]
     else:
-        R = (task._struct_los_base[vv] + np.einsum("eij,ej->ei", task._struct_los_phi[vv], eta)).T
-    P = _ext(x[:, :3].T)
+        P = _ext(x[:, :3].T)
+        R = _ext((task._struct_los_base[vv] + np.einsum("eij,ej->ei", task._struct_los_phi[vv], eta)).T)
     th2 = np.einsum("ij,ij->j", P[:3], P[:3])
     a, b = _rodrigues_coefficients(th2)
-    R = _ext(R)
     Q = _ext(P[1:4] * R[2:5] - P[2:5] * R[1:4])  # dphi x r
     V = _ext(R[:3] + a * Q[:3] + b * (P[1:4] * Q[2:5] - P[2:5] * Q[1:4]))  # + dphi x (dphi x r)
     # the target is the nominal's, an inertial direction whatever the structure: a variant of the

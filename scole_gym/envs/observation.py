@@ -51,8 +51,9 @@ def observe(task, m, rngs=None, rows=None):
         big = bool(raw.size) and not (raw.min() >= -1e30 and raw.max() <= 1e30)  # (a NaN fails both)
     if big:
         raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
-    np.arcsinh(raw.astype(np.float32), out=obs[:, :d])  # float32: the observation's precision
-    obs[:, :d] *= np.float32(task._asinh_norm)
+    r32 = raw.astype(np.float32)  # float32: the observation's precision
+    np.arcsinh(r32, out=r32)
+    np.multiply(r32, np.float32(task._asinh_norm), out=obs[:, :d])
     which = None if rows is None or task._m0 is not None else task.m_idx[rows]
     obs[:, d], obs[:, d + 1] = time_entries(task, t, which)
     if task._n_target:  # the episode's target: the slew's rotation vector over pi
