@@ -2,6 +2,7 @@
 maneuvers from a library, and copies that end and reset at different steps (autoreset).
 
     OMP_NUM_THREADS=1 python benchmarks/batched_speed.py [--config orbit] [--num-envs 1024] [--rounds 3]
+    OMP_NUM_THREADS=1 python benchmarks/batched_speed.py --trees BEFORE_TREE AFTER_TREE   # a change's before and after
 
 Each case steps the native vector env (``gymnasium.make_vec(..., vectorization_mode=
 "vector_entry_point")``, NEXT_STEP autoreset) for ``--records`` whole records (``max_episode_steps``
@@ -19,13 +20,22 @@ the median of the per-round ratios.  The cases:
   steps of their own (the warm-up of two records spreads their phases; ``resets/step`` gives
   how many reset).
 
+With ``--trees``, each source tree (a checkout of this repository, for example ``git worktree
+add --detach /tmp/before COMMIT``) runs the cases in a worker process of its own with that tree
+on ``sys.path``, and the driver asks the workers for one round in turn: both trees in one run,
+in alternation, each case's after / before the median of the per-round ratios.
+
 A benchmark script, not a test (its figures: ``docs/performance.md``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
 
 import gymnasium as gym
@@ -90,6 +100,90 @@ def bare_matmul_rows_per_s(num_envs, n_in=32, n_out=26, reps=2000):
     return best
 
 
+def make_cases(config, num_envs, n_modes):
+    env_id = ENV_IDS[config]
+    lib = LIBRARY if config == "orbit" else LAB_LIBRARY
+    kw = dict(n_modes=n_modes)
+    return [
+        Case("one maneuver (roll20), zero actions", env_id, num_envs, False, **kw),
+        Case("library of 32, zero actions", env_id, num_envs, False, maneuver=lib, **kw),
+        Case("one maneuver (roll20), pushed, resets", env_id, num_envs, True, **kw),
+        Case("library of 32, pushed, resets", env_id, num_envs, True, maneuver=lib, **kw),
+    ]
+
+
+def warm_up(cases):
+    for c in cases:  # the zero-action cases a few steps, the reset cases two records
+        c.run(2 * c.steps if c.random else 20)
+
+
+def one_round(cases, records):
+    """``{case name: (steps/s, resets per step, steps)}`` of one round of every case."""
+    out = {}
+    for c in cases:
+        n = max(1, int(round(records * c.steps)))
+        out[c.name] = (c.run(n), c.resets, n)
+    return out
+
+
+def _worker(args):
+    """The worker of ``--trees``: the cases of this process's tree, one round per input line."""
+    import scole_gym as sg
+
+    tree = os.path.abspath(args.worker_tree)
+    if not os.path.abspath(sg.__file__).startswith(tree):
+        raise SystemExit(f"the worker imported {sg.__file__}, not the tree {tree}")
+    cases = make_cases(args.config, args.num_envs, args.n_modes)
+    warm_up(cases)
+    print("ready", flush=True)
+    for _ in sys.stdin:
+        print(json.dumps(one_round(cases, args.records)), flush=True)
+
+
+def _start(tree, args):
+    tree = os.path.abspath(tree)
+    if not os.path.isfile(os.path.join(tree, "scole_gym", "__init__.py")):
+        raise SystemExit(f"{tree} is not a source tree of this repository (no scole_gym/__init__.py)")
+    env = {**os.environ, "PYTHONPATH": tree, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker-tree", tree, "--config", args.config,
+           "--num-envs", str(args.num_envs), "--n-modes", str(args.n_modes), "--records", str(args.records)]
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, cwd=tree)
+    if p.stdout.readline().strip() != "ready":
+        raise SystemExit(f"the worker for {tree} did not start")
+    return p
+
+
+def _trees(args):
+    workers = [_start(t, args) for t in args.trees]
+    rounds = [[], []]
+    try:
+        for _ in range(args.rounds):
+            for p, r in zip(workers, rounds):
+                p.stdin.write("round\n")
+                p.stdin.flush()
+                r.append(json.loads(p.stdout.readline()))
+    finally:
+        for p in workers:
+            p.stdin.close()
+            p.wait()
+    names = list(rounds[0][0])
+    print(f"before: {os.path.abspath(args.trees[0])}\nafter: {os.path.abspath(args.trees[1])}\n"
+          f"{ENV_IDS[args.config]}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} interleaved rounds of "
+          f"{args.records:g} record(s) per case; a bare numpy.matmul of ({args.num_envs} x 32) by (32 x 26) on this core: "
+          f"{bare_matmul_rows_per_s(args.num_envs) / 1e6:.1f} M rows/s\n")
+    print("| case | before: steps/s (median round) | after: steps/s (median round) | after / before (median of rounds) "
+          "| before / one maneuver | after / one maneuver |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name in names:
+        b = [r[name][0] for r in rounds[0]]
+        a = [r[name][0] for r in rounds[1]]
+        b1 = [r[names[0]][0] for r in rounds[0]]
+        a1 = [r[names[0]][0] for r in rounds[1]]
+        print(f"| {name} | {statistics.median(b):,.0f} | {statistics.median(a):,.0f} | "
+              f"{statistics.median(x / y for x, y in zip(a, b)):.2f} | {statistics.median(x / y for x, y in zip(b, b1)):.2f} | "
+              f"{statistics.median(x / y for x, y in zip(a, a1)):.2f} |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", choices=sorted(ENV_IDS), default="orbit")
@@ -97,36 +191,28 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--records", type=float, default=1.0, help="whole records per round")
     ap.add_argument("--n-modes", type=int, default=10)
+    ap.add_argument("--trees", nargs=2, metavar="TREE", help="run the before and after source trees in alternation")
+    ap.add_argument("--worker-tree", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    env_id = ENV_IDS[args.config]
-    lib = LIBRARY if args.config == "orbit" else LAB_LIBRARY
-    kw = dict(n_modes=args.n_modes)
-    cases = [
-        Case("one maneuver (roll20), zero actions", env_id, args.num_envs, False, **kw),
-        Case("library of 32, zero actions", env_id, args.num_envs, False, maneuver=lib, **kw),
-        Case("one maneuver (roll20), pushed, resets", env_id, args.num_envs, True, **kw),
-        Case("library of 32, pushed, resets", env_id, args.num_envs, True, maneuver=lib, **kw),
-    ]
-    for c in cases:  # warm-up: the zero-action cases a few steps, the reset cases two records
-        c.run(2 * c.steps if c.random else 20)
-    rates = {c.name: [] for c in cases}
-    resets = {c.name: [] for c in cases}
-    for _ in range(args.rounds):
-        for c in cases:
-            rates[c.name].append(c.run(max(1, int(round(args.records * c.steps)))))
-            resets[c.name].append(c.resets)
-    base = rates[cases[0].name]
-    print(f"{env_id}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of {args.records:g} record(s); "
-          f"a bare numpy.matmul of ({args.num_envs} x 32) by (32 x 26) on this core: "
+    if args.worker_tree:
+        return _worker(args)
+    if args.trees:
+        return _trees(args)
+    cases = make_cases(args.config, args.num_envs, args.n_modes)
+    warm_up(cases)
+    rounds = [one_round(cases, args.records) for _ in range(args.rounds)]
+    names = [c.name for c in cases]
+    base = [r[names[0]][0] for r in rounds]
+    print(f"{ENV_IDS[args.config]}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of "
+          f"{args.records:g} record(s); a bare numpy.matmul of ({args.num_envs} x 32) by (32 x 26) on this core: "
           f"{bare_matmul_rows_per_s(args.num_envs) / 1e6:.1f} M rows/s")
     print("| case | steps per round | steps/s (median round) | best round | / one maneuver (median of rounds) | resets/step |")
     print("|---|---:|---:|---:|---:|---:|")
-    for c in cases:
-        r = rates[c.name]
+    for name in names:
+        r = [x[name][0] for x in rounds]
         ratio = statistics.median(x / b for x, b in zip(r, base))
-        n = max(1, int(round(args.records * c.steps)))
-        print(f"| {c.name} | {n:,} | {statistics.median(r):,.0f} | {max(r):,.0f} | {ratio:.2f} | "
-              f"{statistics.median(resets[c.name]):.1f} |")
+        print(f"| {name} | {rounds[0][name][2]:,} | {statistics.median(r):,.0f} | {max(r):,.0f} | {ratio:.2f} | "
+              f"{statistics.median(x[name][1] for x in rounds):.1f} |")
 
 
 if __name__ == "__main__":
