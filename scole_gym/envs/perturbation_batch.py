@@ -80,11 +80,6 @@ class PerturbationBatch:
         self._dirty = True
         self.assign(np.arange(n))
 
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_dirty"] = True  # (the classes are found again)
-        return state
-
     def assign(self, idx):
         """Take up the structure and maneuver of the copies ``idx`` (after their reset, their step
         counters 0): a few copies join the per-copy product (their former class steps them

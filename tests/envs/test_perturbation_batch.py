@@ -180,3 +180,26 @@ def test_the_maps_are_held_once():
     M = task.sims[1].maps()[1]
     pm = task.sims[1].pms[1]
     np.testing.assert_array_equal(M[:, :, 6:], pm.Phi)
+
+
+def test_a_copy_and_a_pickle_step_as_the_batch_does():
+    """deepcopy and pickle of a vector env mid-run (classes, joined copies): the copies hold their
+    own maps, state and counters, and step as the original does, bit for bit."""
+    import copy
+    import pickle
+
+    venv = OrbitSlewVectorEnv(num_envs=N, **_kwargs("orbit", False))
+    venv.reset(seed=500)
+    acts = _actions(np.random.default_rng(7), 60, N, venv.single_action_space.shape[0])
+    for a in acts[:25]:
+        venv.step(a)
+    venv.task.reset(np.array([1, 2]), venv._rngs)  # (two joined to the per-copy product)
+    twins = [copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
+    for twin in twins:
+        assert twin.task._p_batch.aug is twin.task.sim._aug and twin.task._p_batch.aug is not venv.task._p_batch.aug
+    for a in acts[25:]:
+        want = venv.step(a)
+        for twin in twins:
+            got = twin.step(a)
+            for w, g in zip(want[:4], got[:4]):
+                np.testing.assert_array_equal(g, w)
