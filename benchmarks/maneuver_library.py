@@ -87,10 +87,11 @@ def memory(config, spec, n_modes):
     tables = _nbytes(single._du_lo, single._du_hi, single._u0_start, single._C0, single._om0, single._tgt, single._C0_rel,
                      single._gravity if single._gravity is not None else None) / single.n_maneuvers
     venv = gym.make_vec(IDS[config], num_envs=2, vectorization_mode="vector_entry_point", maneuver=spec, n_modes=n_modes)
-    bsim = venv.unwrapped.task.sim
-    bmaps = _nbytes(*bsim._Ms) / len(bsim._Ms)
-    return {"single_fused_bytes": fused, "tables_bytes": tables, "batched_maps_bytes": bmaps,
-            "batched_gather_bytes": bmaps}  # the stacked copy the per-copy gather reads (made on first use)
+    venv.reset(seed=0)
+    venv.step(np.zeros(venv.action_space.shape, np.float32))  # (the batch and its maps are made at the first step)
+    task = venv.unwrapped.task
+    bmaps = task.perturbation_batch().MT.nbytes / task.n_maneuvers  # every map once (the simulators hold none)
+    return {"single_fused_bytes": fused, "tables_bytes": tables, "batched_maps_bytes": bmaps}
 
 
 def resets(config, spec, n_modes, rounds):
@@ -127,7 +128,7 @@ def batched(config, spec, n_modes, num_envs, steps, rounds):
     for _ in range(rounds):
         for name, env in envs.items():
             env.reset(seed=0)
-            env.step(acts)  # (the gather's stacked maps are made on the first step)
+            env.step(acts)  # (the batch and its maps are made on the first step)
             t0 = time.perf_counter()
             for _ in range(steps):
                 env.step(acts)
@@ -155,8 +156,7 @@ def main(argv=None):
     mib = 2.0**20
     print(f"  memory per maneuver: maps (Phi, Gamma, c) {b['map_bytes'] / mib:.2f} MiB (file {b['file_bytes'] / mib:.2f} MiB); "
           f"single env's fused maps {mem['single_fused_bytes'] / mib:.2f} MiB and tables {mem['tables_bytes'] / mib:.2f} MiB; "
-          f"batched env's step maps {mem['batched_maps_bytes'] / mib:.2f} MiB plus the gather's stacked copy "
-          f"{mem['batched_gather_bytes'] / mib:.2f} MiB")
+          f"batched env's step maps {mem['batched_maps_bytes'] / mib:.2f} MiB (each map once: its one copy)")
     r = resets(args.config, spec, args.n_modes, args.rounds)
     print(f"  single env reset() with a seed: distribution {r[('distribution', True)]:.1f} us, one maneuver "
           f"{r[('one maneuver', True)]:.1f} us; without: {r[('distribution', False)]:.1f} us, {r[('one maneuver', False)]:.1f} us")
