@@ -40,10 +40,10 @@ def current(task, rows=None):
 
 def _current_fast(task, rows):
     """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
-    structure) the energy too, from one product of z^2 that also gives the squared norm of z:
-    ``(x, z, finite, energy or None, z_norm2 or None)``."""
+    structure) the energy too, from one product of z^2 that also gives the squared norm of z and
+    the squared rate deviation: ``(x, z, finite, energy or None, z_norm2 or None, rate2 or None)``."""
     if task._static_maps is not None or len(task.sims) > 1:
-        return (*current(task, rows), None, None)
+        return (*current(task, rows), None, None, None)
     x = task.sim.deviation()
     if rows is not None:
         x = x[rows]
@@ -51,7 +51,7 @@ def _current_fast(task, rows):
     sq_energy = (z * z) @ task._sq_energy_weights
     sq = sq_energy[:, 0]
     finite = np.isfinite(sq)
-    return x, z, finite, sq_energy[:, 1], sq
+    return x, z, finite, sq_energy[:, 1], sq, sq_energy[:, 2]
 
 
 def select(task, rows=None, k=None):
@@ -88,23 +88,12 @@ def _ext(v3):
     return out
 
 
-def _pr_rows(task):
-    """The rows (10, n_x) that take a state to dphi and the LOS r less its constant part, each
-    extended (rows 0, 1, 2, 0, 1): the task's, made once."""
-    W = task.__dict__.get("_pr_rows_cache")
-    if W is None:
-        dyn = task.nominal_model.dynamics
-        W = np.zeros((10, task.sim.n_x))
-        for j, c in enumerate((0, 1, 2, 0, 1)):
-            W[j, c] = 1.0
-            W[5 + j, 3 : 3 + task._n] = dyn.los_phi[c]
-        task._pr_rows_cache = W
-    return W
-
-
 def _rodrigues_coefficients(th2):
     """sin(t) / t and (1 - cos t) / t^2 of t = sqrt(th2): their series where t^2 < 1e-2 (to
-    the rounding of doubles: the first term left out is below 3e-18), else the functions."""
+    the rounding of doubles: the first term left out is below 3e-18; three terms where every
+    t^2 < 1e-6), else the functions."""
+    if th2.max(initial=0.0) < 1e-6:  # (the terms from t^6 on below 2e-22)
+        return 1.0 + th2 * (-1.0 / 6.0 + th2 * (1.0 / 120.0)), 0.5 + th2 * (-1.0 / 24.0 + th2 * (1.0 / 720.0))
     a = 1.0 + th2 * (-1.0 / 6.0 + th2 * (1.0 / 120.0 + th2 * (-1.0 / 5040.0 + th2 * (1.0 / 362880.0))))
     b = 0.5 + th2 * (-1.0 / 24.0 + th2 * (1.0 / 720.0 + th2 * (-1.0 / 40320.0 + th2 * (1.0 / 3628800.0))))
     big = th2 >= 1e-2
@@ -134,7 +123,7 @@ def pointing_and_energy(task, x, k=None, z=None, rows=None, energy=True):
     # the vectors as rows (5, n_copies: rows 0, 1, 2, 0, 1, so that a cross product's rolled rows
     # are slices): every operation below is on contiguous rows
     if vv is None:  # dphi and the LOS r, extended, in one product
-        PR = _pr_rows(task) @ x.T
+        PR = task._pr_rows @ x.T
         PR[5:] += task.nominal_model.dynamics.los_base[[0, 1, 2, 0, 1], None]
         P, R = PR[:5], PR[5:]
     else:
@@ -216,12 +205,12 @@ def measure(task, du, update=True, rows=None, fresh=None):
     where the energy's product gives it)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
-    x, z, finite, energy, z_norm2 = _current_fast(task, rows)
+    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, rows)
     all_finite = bool(finite.all())
     if not all_finite:
         x = np.where(np.isfinite(x), x, 0.0)
         z = x * task._inv_state_scale
-        energy = z_norm2 = None
+        energy = z_norm2 = rate2 = None
     k_now = task._k() if rows is None else task._k()[rows]
     kk, mm, _ = select(task, rows)
     pe, e = pointing_and_energy(task, x, kk if rows is None else None, z, rows, energy=energy is None)
@@ -233,6 +222,9 @@ def measure(task, du, update=True, rows=None, fresh=None):
     if not task.feedforward:
         # the agent flies the slew: rate error relative to rest at the target
         om_err = om_err + table_rows(task._om0, kk, mm)
+        rate2 = None
+    if rate2 is None:
+        rate2 = np.einsum("ij,ij->i", om_err, om_err)
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
     unsettled = ~settled
@@ -254,7 +246,7 @@ def measure(task, du, update=True, rows=None, fresh=None):
     effort = (total * total) @ task._inv_umax2
     count, newly_settled, diverged, reward, comps = rew.assess(
         task.in_spec_steps if rows is None else task.in_spec_steps[rows], unsettled, pe, energy,
-        np.einsum("ij,ij->i", om_err, om_err), effort, np.log1p, tol, scale2, nonfinite, settle,
+        rate2, effort, np.log1p, tol, scale2, nonfinite, settle,
     )
     if update:
         if fresh is None:
@@ -274,7 +266,7 @@ def measure(task, du, update=True, rows=None, fresh=None):
         "settled": settled.copy(),
         "newly_settled": newly_settled,
         "diverged": diverged,
-        "time_s": t.astype(float),
+        "time_s": t if t.dtype == np.float64 else t.astype(float),
         "command": total,
         "feedback": du.copy(),
         "reward": reward,

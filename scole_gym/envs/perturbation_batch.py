@@ -167,7 +167,8 @@ class PerturbationBatch:
         aug[:, 6:] = nxt
         k += 1
         self._k_seen += 1
-        np.minimum(g + 1, self._end, out=g)
+        if rest is not None:  # (the others' map indices are their class's; found again at a partition)
+            g[rest] = np.minimum(g_rest + 1, self._end[rest])
         if self._watch_end and rest is not None:
             n_end = int(np.count_nonzero(g_rest + 1 >= self._end[rest]))
             if n_end - self._n_rest_at_end >= GROUP_ROWS:

@@ -201,8 +201,17 @@ class SlewTask:
         self._w2_half = 0.5 * model.modal_frequencies_rad**2
         self._inv_state_scale = 1.0 / self.state_scale
         self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
-        #: z^2 @ these: the squared norm of z and (the orbit) the energy, in one product
-        self._sq_energy_weights = np.stack([np.ones_like(self._qdiag_half), self._qdiag_half_scaled], axis=1)
+        #: the rows that take a state to dphi and to the LOS vector less its constant part, each
+        #: extended (rows 0, 1, 2, 0, 1: a cross product's rolled rows are slices; measure)
+        self._pr_rows = np.zeros((10, 6 + 2 * n_p))
+        for j, c in enumerate((0, 1, 2, 0, 1)):
+            self._pr_rows[j, c] = 1.0
+            self._pr_rows[5 + j, 3 : 3 + n] = dyn.los_phi[c]
+        #: z^2 @ these: the squared norm of z, (the orbit) the energy and the squared rate
+        #: deviation (rad/s)^2, in one product
+        rate_w = np.zeros_like(self._qdiag_half)
+        rate_w[3 + n_p : 6 + n_p] = self.state_scale[3 + n_p : 6 + n_p] ** 2
+        self._sq_energy_weights = np.stack([np.ones_like(self._qdiag_half), self._qdiag_half_scaled, rate_w], axis=1)
         self._asinh_norm = 1.0 / math.asinh(1000.0)
         #: the reward, the settle test and the divergence test
         self.reward = SlewReward.from_weights(
