@@ -7,16 +7,19 @@ and contiguous in one array (``MT``: the row-major GEMM's operand), and steps th
 classes of equal maps:
 
 * every copy on one map (one maneuver in lockstep, the common case): one GEMM;
-* classes of at least :data:`GROUP_ROWS` copies (a library in lockstep; the laboratory's holds,
-  whose maps stop changing after the maneuver): one GEMM per class, on its rows;
-* the other copies (ones that reset at different steps): one batched product, each copy with its
-  own map, gathered.
+* classes of at least :data:`GROUP_ROWS` copies on one map (a library in lockstep; the
+  laboratory's holds, whose maps stop changing after the maneuver): one stacked GEMM over a grid
+  of the classes' rows (each padded with its first copy);
+* the other copies (ones that reset at steps of their own): one batched product, each copy with
+  its own map, gathered.
 
-The classes are found again only when they may have changed -- at a reset, when a copy reaches
-its maps' last distinct step (where classes of one maneuver merge), or when the step counters
-were set from outside -- and otherwise carried: copies on one map stay on one map.  A reset of
-a few copies only changes their rows (:meth:`assign`), and the partition that follows sorts the
-batch's map indices once.
+The classes are found (a sort of the copies' map indices) only when they may have changed and
+otherwise carried, since copies on one map stay on one map: after a reset of ``GROUP_ROWS``
+copies or more, where ``GROUP_ROWS`` of the per-copy product's copies have reached their
+maneuver's last distinct map (where they could share one), or where the step counters were set
+from outside.  A reset of fewer copies (:meth:`assign`) puts them in the per-copy product --
+their former class still steps them, and the product, last, writes their rows -- so that its
+cost is in proportion to them.
 
 The state lives in one array ``aug = [1, du, x]`` (n_envs, n_x + 6) and the step counter in
 ``k``, which every structure's :class:`~scole_gym.envs.simulators.PerturbationSim` shares (so
