@@ -42,7 +42,10 @@ def observe(task, m, rngs=None, rows=None):
         else:
             raw = relative_to_target(task, x.copy(), t, rows) * task._inv_state_scale
     else:
-        raw = sensors(task, x, t, rngs, rows) / task.sensor_scale
+        y = sensors(task, x, t, rngs, rows)
+        if task.challenge is not None:  # bias, LOS quantization, dropped and stuck readings
+            y = task.challenge.sense(y, rows)
+        raw = y / task.sensor_scale
     d = task.problem.time_index  # (= raw.shape[1])
     obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
     if raw is m["z"] and "z_norm2" in m:  # |z| <= 1e30 wherever |z|^2 <= 1e60 (the record's)
@@ -62,6 +65,8 @@ def observe(task, m, rngs=None, rows=None):
         obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
     elif bool(m["diverged"].any()):  # (finite: |raw| <= 1e30)
         np.clip(obs, -10.0, 10.0, out=obs)
+    if task.challenge is not None:  # the observation delay (the measured entries)
+        obs = task.challenge.delay(obs, rows)
     return obs
 
 
@@ -123,10 +128,11 @@ def sensors(task, x, t, rngs, rows=None):
     idx = np.arange(task.n_envs) if rows is None else np.asarray(rows)
     variant = task.variant[idx]
     wdot = np.zeros((len(idx), 3 + task.nominal_model.dynamics.n_p))
+    du = task.last_du if task.challenge is None else task.challenge.applied(task.last_du)  # (a disturbance's too)
     for j, sim in enumerate(task.sims):
         sel = variant == j
         if sel.any():
-            wdot[sel] = sim.accelerations(task.last_du)[idx[sel]]
+            wdot[sel] = sim.accelerations(du)[idx[sel]]
     if task._m0 is not None and len(task.sims) == 1:
         y = sensor_readings(task.problems[task._m0], x, wdot, t)
     else:  # each copy against its own maneuver's nominal readings, on the structure it flies

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..physics.maneuver import Maneuver
 from ..validation import check_int, check_number, check_positive, fail
+from .challenge import check_challenge
 from .maneuvers import maneuver_set
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT
 from .randomizer import RANDOMIZE_KEYS
@@ -94,6 +95,7 @@ class TaskOptions:
     model_overrides: dict | None = None
     curriculum: dict | None = None
     observe_target: bool | None = None
+    challenge: object = None
 
     def __post_init__(self):
         if self.dynamics not in DYNAMICS:
@@ -143,6 +145,8 @@ class TaskOptions:
         if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
             fail("terminate_on_settle", self.terminate_on_settle, [True, False])
         self.curriculum = check_curriculum(self.curriculum, self.randomize)
+        #: the validated challenges (:mod:`scole_gym.envs.challenge`): None, or a dict of single challenges
+        self.challenge = check_challenge(self.challenge, self.observation)
 
 
 #: the keys of the ``curriculum`` option (:func:`check_curriculum`)

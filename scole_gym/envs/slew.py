@@ -173,6 +173,23 @@ _DOC = """
     * ``curriculum``: None or a dict with ``tolerance_deg`` (in (0.02, 10]), ``initial`` (in
       [0, 1]), ``steps`` (an integer >= 1, required) and ``stages`` (None or an integer >= 1);
       see Curriculum;
+    * ``challenge``: None (the default: the ideal problem, stepped as without the option), a tier
+      ``"easy"``, ``"medium"`` or ``"hard"`` (values provisional, to be measured:
+      ``scole_gym.envs.challenge.TIERS``), or a dict of single challenges
+      (``scole_gym.envs.challenge``; docs/scole.md, "Real-world challenges"): ``action_delay`` and
+      ``observation_delay`` (control steps; the observation's measured entries, not its time and
+      target entries); on the agent's scaled command (the feedback with ``reference="bang-bang"``),
+      before the saturation, which stays as it is: ``dead_band`` and ``quantization`` (fractions
+      of the limit), ``lag_hz`` (a first-order lag of that bandwidth), ``rate_limit`` (a fraction
+      of the limit per second, or ``{{"torque": r, "force": r}}``); ``disturbance``
+      (``{{"torque": a, "noise": s}}``, fractions of the shuttle's torque limit: a torque on the
+      shuttle, constant per episode about a random axis, plus white noise; 1e-4 is ~1.4 N m, the
+      aerodynamic torque at 300 km); with ``observation="sensors"`` only, ``bias`` (1 sigma per
+      kind as ``sensor_noise``, drawn per episode), ``los_quantization`` (rad), ``dropped`` and
+      ``stuck`` (``{{"probability": p, "steps": n}}``: a sensor reads zero or repeats its last
+      reading for n observations). Every draw is from the episode's own generator; a tier's
+      sensing entries do not apply on ``observation="state"``. A challenge steps by the batched
+      path (slower than the single env's fast step);
     * ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_exaggeration`` (default 100).
 
     ## Version History
@@ -204,6 +221,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         model_overrides=None,
         curriculum=None,
         observe_target=None,
+        challenge=None,
         render_mode=None,
         render_exaggeration=100.0,
     ):
@@ -215,7 +233,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
             max_time_s=max_time_s, reference=reference, actuators=actuators, observation=observation,
             sensor_noise=sensor_noise, randomize=randomize, reward_weights=reward_weights,
             terminate_on_settle=terminate_on_settle, model_overrides=model_overrides, curriculum=curriculum,
-            observe_target=observe_target,
+            observe_target=observe_target, challenge=challenge,
         )
         self.task = SlewTask(opts, n_envs=1)
         self.model = self.task.nominal_model
@@ -270,7 +288,9 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         task = self.task
         task.ensure_variants()
         if self.stepper is None:
-            self.stepper = FastStepper(task) if FastStepper.applies(task) else BatchedStepper(task)
+            # (with a challenge, the batched path: its hooks are there)
+            fast = FastStepper.applies(task) and task.challenge is None
+            self.stepper = FastStepper(task) if fast else BatchedStepper(task)
         task.reset(np.array([0]), self._rngs)
         self._needs_reset = False
         obs, info = self.stepper.reset(self._rngs)

@@ -114,6 +114,12 @@ class SlewTask:
         self.settled = np.zeros(self.n_envs, dtype=bool)
         self._last_fb = None  # the fast step's feedback: a view of the fused map's du slot
         self.last_du = np.zeros((self.n_envs, 5))
+        #: the real-world challenges (:class:`~scole_gym.envs.challenge.Challenge`; None without them)
+        self.challenge = None
+        if opts.challenge is not None:
+            from .challenge import Challenge
+
+            self.challenge = Challenge(opts.challenge, self.n_envs, self.dt, self.u_max, self.problem.time_index)
 
     @property
     def problem(self):
@@ -349,6 +355,8 @@ class SlewTask:
             self.in_spec_steps[i] = 0
             self.settled[i] = False
             self.last_du[i] = 0.0
+            if self.challenge is not None:  # (its draws after the episode's others)
+                self.challenge.reset(i, rng)
         if self._p_batch is not None:
             self._p_batch.assign(np.atleast_1d(idx))
         if M > 1:
@@ -418,18 +426,22 @@ class SlewTask:
         envs' generators ``rngs``): those envs are reset after the step instead (their action
         ignored), and their rows of the record are their reset's (a NEXT_STEP autoreset)."""
         u = self.scale_action(action)
+        ch = self.challenge
+        if ch is not None:  # the delays and the actuators, on the scaled command
+            u = ch.act(u)
         k = self._step_index()
         du = np.maximum(u, self._at(self._du_lo, k), out=u)  # the total saturates at the limits
         np.minimum(du, self._at(self._du_hi, k), out=du)
+        du_in = du if ch is None else ch.disturb(du, reset)  # (with a disturbance torque on the shuttle)
         if self._nl_batch is not None:  # (each copy stepped on its own structure only)
-            self._nl_batch.step(du, self.variant if len(self.sims) > 1 else None)
+            self._nl_batch.step(du_in, self.variant if len(self.sims) > 1 else None)
         elif self.sim.is_linear and self.sim.fused is None:
-            self.perturbation_batch().step(du)
+            self.perturbation_batch().step(du_in)
         elif len(self.sims) == 1:
-            self.sim.step(du)
+            self.sim.step(du_in)
         else:
             for sim in self.sims:
-                sim.step(du)
+                sim.step(du_in)
         self.last_du = du.copy()
         if reset is None or len(reset) == 0:
             return self.measure(du)

@@ -1,0 +1,365 @@
+"""Real-world challenges (the ``challenge`` option): what a flight controller meets, on top of
+the ideal problem (issue 30, part 1).
+
+``challenge=None`` (the default) makes no :class:`Challenge` at all: the task's hooks are
+``if task.challenge is not None`` and the envs step as they did, bit for bit.  Otherwise the
+option is a tier name (:data:`TIERS`) or a dict of single challenges (:data:`CHALLENGE_KEYS`),
+validated by :func:`check_challenge`, and the task holds a :class:`Challenge` of its batch of
+copies (arrays with a leading copy axis: the single env is a batch of one, the vector and the
+batched envs share the code).
+
+The single challenges, in the order a step applies them:
+
+* the action side, on the scaled command (the feedback with ``reference="bang-bang"``, the whole
+  command with ``"none"``), before the task's saturation of the total, which stays as it is:
+
+  - ``action_delay`` (control steps, an integer >= 0): the command applied over step k is the
+    action given at step k - d (zero before the episode's first d steps);
+  - ``dead_band`` (a fraction of the limit in (0, 1)): a command component smaller than
+    ``dead_band * u_max`` gives none (a thruster's minimum impulse); larger ones pass unchanged;
+  - ``quantization`` (a fraction of the limit in (0, 1]): the command is rounded to a multiple of
+    ``quantization * u_max`` (a DAC's or a thruster valve's resolution);
+  - ``lag_hz`` (the bandwidth f, Hz, > 0): a first-order lag ``u' = 2 pi f (c - u)``, exact for
+    a command held over the step: ``u_k = u_{k-1} + (1 - exp(-2 pi f dt)) (c_k - u_{k-1})``,
+    from rest at the reset; the output over step k is u_k;
+  - ``rate_limit`` (a fraction of the limit per second, > 0; a number for both, or a dict
+    ``{"torque": r, "force": r}``, either left out: no limit on it): the command changes by at
+    most ``r * u_max * dt`` from one step to the next (from zero at the reset): it holds at
+    every step, on the command before the saturation;
+
+* ``disturbance`` (``{"torque": a, "noise": s}``, fractions of the shuttle's torque limit): a
+  torque on the shuttle, added to what the actuators apply (not saturated, not part of
+  ``info["command"]``, not in the effort): a constant per episode of magnitude ``a * M_max``
+  about an axis uniform on the sphere, plus white noise of ``s * M_max`` (1 sigma per axis) drawn
+  each control step and held over it.  The accelerometers feel it.  Levels: see
+  :data:`DISTURBANCE_LEVELS`;
+
+* the sensing, on the 14 sensor readings (``observation="sensors"`` only), after their white
+  noise (``sensor_noise``):
+
+  - ``bias`` (a dict with ``gyro`` (rad/s), ``accel`` (m/s^2), ``los`` (rad), 1 sigma): a bias
+    per reading, drawn once per episode at its reset (Gaussian), constant within the episode;
+  - ``los_quantization`` (rad, > 0): the LOS sensor's two readings rounded to its multiples;
+  - ``dropped`` and ``stuck`` (each ``{"probability": p, "steps": n}``): at every observation
+    each of the five sensors (shuttle gyro, reflector gyro, root accelerometer, reflector
+    accelerometer, LOS sensor) not already in a fault starts one with probability p (a drop
+    first, then a stick), which lasts n observations (the first included): a dropped sensor reads
+    zero (its nominal value: the readings are deviations from it), a stuck one repeats the
+    reading it gave at the observation before the fault began (the first observation of an
+    episode cannot stick);
+
+* ``observation_delay`` (control steps, an integer >= 0): the observation's measured entries (the
+  state or the sensor readings; not the time and target entries, which the controller knows) at
+  step k are those of step max(k - d, 0).
+
+Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
+per-copy generators), a fixed number of draws per copy at each reset, step and observation
+whatever the state, so that the same seed gives the same draws in the single, the vector and the
+batched envs.  With ``observation="state"`` a tier's sensing entries do not apply (the state
+observation is an ideal estimator's); a dict that asks for them raises ValueError.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..validation import check_int, check_number, fail, is_number
+
+#: the sensing challenges (``observation="sensors"`` only)
+SENSING_KEYS = ("bias", "dropped", "stuck", "los_quantization")
+#: the keys of a dict of single challenges
+CHALLENGE_KEYS = ("action_delay", "observation_delay", "rate_limit", "lag_hz", "quantization", "dead_band",
+                  "disturbance", *SENSING_KEYS)
+#: the most control steps of a delay
+MAX_DELAY_STEPS = 1000
+#: the sensor groups (columns of the 14 readings) that fail together: gyros (shuttle, reflector),
+#: accelerometers (root, reflector), the LOS sensor
+SENSOR_GROUPS = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 14))
+
+#: The disturbance torques in orbit (300 km, the Shuttle with the SCOLE mast and reflector), in
+#: order of magnitude, and what they are as a fraction of the 13,558 N m torque limit.
+#: Aerodynamic: dynamic pressure 0.5 rho v^2 with rho ~ 1e-11 to 5e-11 kg/m^3 (solar minimum to
+#: maximum) and v = 7.7 km/s is ~3e-4 to 1.5e-3 Pa; on ~100 to 400 m^2 of projected area (drag
+#: coefficient ~2.2) a force of ~0.1 to 1 N, ~1 to 10 m from the centre of mass (the reflector at
+#: the end of the 40 m mast moves the centre of pressure further): ~0.1 to 10 N m, about 1 N m
+#: typical, nearly constant over an episode (its period is the 90 min orbit's).  Solar pressure:
+#: 4.6e-6 N/m^2 on ~300 m^2, ~5 m off: ~1e-2 N m.  Residual magnetic dipole: ~10 A m^2 in
+#: 3e-5 T: ~3e-4 N m.  Gravity gradient: modelled by the env itself.  Crew motion, venting and
+#: thermal snaps: transients of ~0.1 to 10 N m.  So the constant part ~1 N m, a fraction ~1e-4 of
+#: the limit, and the noise ~0.1 N m, ~1e-5; on the roll inertia (~1.6e6 kg m^2 with the mast and
+#: reflector) 1 N m unopposed turns the shuttle by T t^2 / (2 I) ~ 5e-4 rad = 0.03 deg in 40 s:
+#: about the 0.02 deg band, so this size matters.  (In the laboratory, a fraction 1e-4 of its
+#: 50 N m limit is 5e-3 N m: a draft of air or the cable's torsion.)
+DISTURBANCE_LEVELS = {"torque": 1e-4, "noise": 1e-5}
+
+#: The tiers.  PROVISIONAL, TO BE MEASURED (issue 30, part 2): these values are placeholders of
+#: a plausible size, not yet chosen by the measurements the issue asks for (LQG settles at least
+#: 90 % of easy episodes, a classical controller at least 50 % of medium ones, none 50 % of hard).
+TIERS = {
+    "easy": {  # provisional, to be measured
+        "action_delay": 1,
+        "lag_hz": 5.0,
+        "disturbance": {"torque": 2e-5, "noise": 2e-6},
+        "bias": {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6},
+    },
+    "medium": {  # provisional, to be measured
+        "action_delay": 2,
+        "observation_delay": 1,
+        "lag_hz": 2.0,
+        "rate_limit": 2.0,
+        "quantization": 1e-3,
+        "disturbance": dict(DISTURBANCE_LEVELS),
+        "bias": {"gyro": 1e-5, "accel": 1e-4, "los": 1e-5},
+        "los_quantization": 1e-5,
+        "dropped": {"probability": 0.005, "steps": 5},
+    },
+    "hard": {  # provisional, to be measured
+        "action_delay": 4,
+        "observation_delay": 2,
+        "lag_hz": 1.0,
+        "rate_limit": 1.0,
+        "quantization": 5e-3,
+        "dead_band": 2e-3,
+        "disturbance": {"torque": 5e-4, "noise": 5e-5},
+        "bias": {"gyro": 5e-5, "accel": 5e-4, "los": 5e-5},
+        "los_quantization": 5e-5,
+        "dropped": {"probability": 0.01, "steps": 10},
+        "stuck": {"probability": 0.01, "steps": 10},
+    },
+}
+
+_BIAS_KEYS = ("gyro", "accel", "los")
+_FAULT_KEYS = ("probability", "steps")
+
+
+def _number_dict(name, value, keys, check, required=()):
+    allowed = f"a dict with keys {list(keys)}"
+    if not isinstance(value, dict):
+        fail(name, value, allowed)
+    out = {}
+    for key, val in value.items():
+        if key not in keys:
+            fail(f"{name} key", key, list(keys))
+        out[key] = check(f"{name}[{key!r}]", key, val)
+    for key in required:
+        if key not in out:
+            fail(name, value, f"{allowed}, {key!r} required")
+    return out
+
+
+def check_challenge(challenge, observation="state"):
+    """The validated ``challenge`` option: None, or a dict of single challenges (a copy, numbers
+    as Python numbers; a tier's values, :data:`TIERS`, less its sensing entries where
+    ``observation="state"``).  Raises ValueError naming the bad key or value and what is allowed
+    (see the module docstring for each key)."""
+    if challenge is None:
+        return None
+    if isinstance(challenge, str):
+        if challenge not in TIERS:
+            fail("challenge", challenge, f"None, one of {list(TIERS)} or a dict with keys {list(CHALLENGE_KEYS)}")
+        spec = check_challenge(TIERS[challenge], "sensors")
+        if observation != "sensors":
+            spec = {k: v for k, v in spec.items() if k not in SENSING_KEYS}
+        return spec
+    if not isinstance(challenge, dict):
+        fail("challenge", challenge, f"None, one of {list(TIERS)} or a dict with keys {list(CHALLENGE_KEYS)}")
+    out = {}
+    for key, val in challenge.items():
+        if key not in CHALLENGE_KEYS:
+            fail("challenge key", key, list(CHALLENGE_KEYS))
+        name = f"challenge[{key!r}]"
+        if key in SENSING_KEYS and observation != "sensors":
+            fail(name, val, f"only with observation='sensors' (a sensing challenge), but observation={observation!r}")
+        if key in ("action_delay", "observation_delay"):
+            out[key] = check_int(name, val, 0, MAX_DELAY_STEPS, allowed=f"an integer in [0, {MAX_DELAY_STEPS}] (control steps)")
+        elif key == "rate_limit":
+            if is_number(val):
+                r = check_number(name, val, 0, lo_open=True, allowed="a finite number > 0 (fraction of the limit per s) "
+                                 "or a dict with keys ['torque', 'force']")
+                out[key] = {"torque": r, "force": r}
+            else:
+                out[key] = _number_dict(name, val, ("torque", "force"), lambda n, k, v: check_number(
+                    n, v, 0, lo_open=True, allowed="a finite number > 0 (fraction of the limit per s)"))
+        elif key == "lag_hz":
+            out[key] = check_number(name, val, 0, lo_open=True, allowed="a finite number > 0 (the lag's bandwidth, Hz)")
+        elif key == "quantization":
+            out[key] = check_number(name, val, 0, 1, lo_open=True, allowed="a fraction of the limit in (0, 1]")
+        elif key == "dead_band":
+            out[key] = check_number(name, val, 0, 1, lo_open=True, hi_open=True, allowed="a fraction of the limit in (0, 1)")
+        elif key == "disturbance":
+            out[key] = _number_dict(name, val, ("torque", "noise"), lambda n, k, v: check_number(
+                n, v, 0, 1, allowed="a fraction of the shuttle's torque limit in [0, 1]"))
+            out[key].setdefault("torque", 0.0)
+            out[key].setdefault("noise", 0.0)
+        elif key == "bias":
+            out[key] = _number_dict(name, val, _BIAS_KEYS, lambda n, k, v: check_number(n, v, 0))
+            for k in _BIAS_KEYS:
+                out[key].setdefault(k, 0.0)
+        elif key in ("dropped", "stuck"):
+            out[key] = _number_dict(name, val, _FAULT_KEYS, lambda n, k, v: (
+                check_number(n, v, 0, 1) if k == "probability" else check_int(n, v, 1, allowed="an integer >= 1 (observations)")),
+                required=_FAULT_KEYS)
+        elif key == "los_quantization":
+            out[key] = check_number(name, val, 0, lo_open=True, allowed="a finite number > 0 (rad)")
+    return out
+
+
+class Challenge:
+    """The challenges of a batch of ``n_envs`` copies: their state (delay lines, the actuators'
+    state, the episode's bias and disturbance, the sensors' faults) and the task's hooks,
+    :meth:`reset`, :meth:`act`, :meth:`disturb`, :meth:`applied`, :meth:`sense` and
+    :meth:`delay`.  ``spec``: a validated option (:func:`check_challenge`)."""
+
+    def __init__(self, spec, n_envs, dt, u_max, n_measured):
+        self.spec = spec
+        n = self.n_envs = int(n_envs)
+        u_max = np.asarray(u_max, dtype=float)
+        self._rngs = [None] * n  # each copy's episode generator, taken at its reset
+        d = spec.get("action_delay", 0)
+        self._abuf = np.zeros((n, d, 5)) if d else None
+        self._dead = spec["dead_band"] * u_max if "dead_band" in spec else None
+        self._quant = spec["quantization"] * u_max if "quantization" in spec else None
+        self._lag = -math.expm1(-2.0 * math.pi * spec["lag_hz"] * dt) if "lag_hz" in spec else None
+        self._lag_state = np.zeros((n, 5))
+        rl = spec.get("rate_limit")
+        if rl is not None:
+            r = np.full(5, np.inf)
+            if "torque" in rl:
+                r[:3] = rl["torque"] * u_max[:3] * dt
+            if "force" in rl:
+                r[3:] = rl["force"] * u_max[3:] * dt
+            self._rate = r
+        else:
+            self._rate = None
+        self._rate_prev = np.zeros((n, 5))
+        dist = spec.get("disturbance")
+        self._dist = None if dist is None else (dist["torque"] * u_max[:3], dist["noise"] * u_max[:3])
+        self._dist_const = np.zeros((n, 3))
+        #: the disturbance of each copy's last step (n_envs, 5: the shuttle's three moments, then zeros)
+        self.disturbance = np.zeros((n, 5))
+        b = spec.get("bias")
+        self._bias_std = None if b is None else np.repeat([b["gyro"], b["accel"], b["los"]], [6, 6, 2])
+        #: each copy's sensor bias of its episode (n_envs, 14)
+        self.bias = np.zeros((n, 14))
+        self._losq = spec.get("los_quantization")
+        self._faults = spec.get("dropped"), spec.get("stuck")
+        self._fault_left = np.zeros((n, len(SENSOR_GROUPS)), dtype=np.int64)
+        self._fault_kind = np.zeros((n, len(SENSOR_GROUPS)), dtype=np.int64)  # 1 dropped, 2 stuck
+        self._last_y = np.zeros((n, 14))
+        od = spec.get("observation_delay", 0)
+        self._obuf = np.zeros((n, od + 1, n_measured), dtype=np.float32) if od else None
+        self._fresh = np.ones(n, dtype=bool)  # the copy's next observation is its reset's
+
+    # ---- the hooks ------------------------------------------------------------------------
+    def reset(self, i, rng):
+        """Start copy ``i``'s episode, drawing its bias and disturbance from ``rng`` (its episode
+        generator, kept for the episode's later draws)."""
+        self._rngs[i] = rng
+        if self._abuf is not None:
+            self._abuf[i] = 0.0
+        self._lag_state[i] = 0.0
+        self._rate_prev[i] = 0.0
+        self.disturbance[i] = 0.0
+        if self._dist is not None:  # a magnitude about an axis uniform on the sphere
+            v = rng.standard_normal(3)
+            v /= max(np.linalg.norm(v), 1e-300)
+            self._dist_const[i] = v * self._dist[0]
+        if self._bias_std is not None:
+            self.bias[i] = rng.standard_normal(14) * self._bias_std
+        self._fault_left[i] = 0
+        self._fault_kind[i] = 0
+        self._fresh[i] = True
+
+    def act(self, u):
+        """The scaled commands ``u`` (n_envs, 5) as the actuators give them, before the
+        saturation: delayed, dead band, quantized, lagged, rate limited (a new array)."""
+        if self._abuf is not None:
+            buf = self._abuf
+            out = buf[:, 0].copy()
+            buf[:, :-1] = buf[:, 1:]
+            buf[:, -1] = u
+            u = out
+        else:
+            u = u.copy()
+        if self._dead is not None:
+            u[np.abs(u) < self._dead] = 0.0
+        if self._quant is not None:
+            u = np.rint(u / self._quant) * self._quant
+        if self._lag is not None:
+            s = self._lag_state
+            s += self._lag * (u - s)
+            u = s.copy()
+        if self._rate is not None:
+            prev = self._rate_prev
+            u = prev + np.clip(u - prev, -self._rate, self._rate)
+            self._rate_prev[:] = u
+        return u
+
+    def disturb(self, du, skip=None):
+        """The input the structure feels over the step: the saturated command ``du`` plus each
+        copy's disturbance torque (the noise drawn from its generator, but for the copies
+        ``skip``, which the step resets instead)."""
+        if self._dist is None:
+            return du
+        noise = np.zeros((self.n_envs, 3))
+        if self._dist[1].any():
+            drop = set() if skip is None else set(np.atleast_1d(skip).tolist())
+            for i in range(self.n_envs):
+                if i not in drop:
+                    noise[i] = self._rngs[i].standard_normal(3)
+        self.disturbance[:, :3] = self._dist_const + noise * self._dist[1]
+        return du + self.disturbance
+
+    def applied(self, du):
+        """The last step's input of every copy from its feedback ``du`` (the accelerometers')."""
+        return du if self._dist is None else du + self.disturbance
+
+    def sense(self, y, rows=None):
+        """The sensor readings ``y`` (n, 14; of every copy, or of the copies ``rows``) with the
+        episode's bias, the LOS quantization and the sensors' faults (a new array)."""
+        idx = np.arange(self.n_envs) if rows is None else np.asarray(rows)
+        y = y + self.bias[idx]
+        if self._losq is not None:
+            q = self._losq
+            y[:, 12:14] = np.rint(y[:, 12:14] / q) * q
+        drop, stick = self._faults
+        if drop is not None or stick is not None:
+            groups = len(SENSOR_GROUPS)
+            for r, i in enumerate(idx.tolist()):
+                draws = self._rngs[i].random(2 * groups)
+                left, kind = self._fault_left[i], self._fault_kind[i]
+                free = left == 0
+                if drop is not None:
+                    start = free & (draws[:groups] < drop["probability"])
+                    left[start], kind[start] = drop["steps"], 1
+                    free &= ~start
+                if stick is not None and not self._fresh[i]:
+                    start = free & (draws[groups:] < stick["probability"])
+                    left[start], kind[start] = stick["steps"], 2
+                for g in np.flatnonzero(left).tolist():
+                    a, b = SENSOR_GROUPS[g]
+                    y[r, a:b] = 0.0 if kind[g] == 1 else self._last_y[i, a:b]
+                np.maximum(left - 1, 0, out=left)
+                self._last_y[i] = y[r]
+        return y
+
+    def delay(self, obs, rows=None, n_measured=None):
+        """The observations ``obs`` (n, d; changed in place and returned) with their measured
+        entries (the first ``n_measured``) delayed; every call is an observation of its copies
+        (the last hook of one)."""
+        idx = np.arange(self.n_envs) if rows is None else np.asarray(rows)
+        buf = self._obuf
+        if buf is not None:
+            d = buf.shape[2]
+            fresh = self._fresh[idx]
+            if fresh.any():
+                buf[idx[fresh]] = obs[fresh, None, :d]
+            b = buf[idx]
+            b[:, :-1] = b[:, 1:]
+            b[:, -1] = obs[:, :d]
+            buf[idx] = b
+            obs[:, :d] = b[:, 0]
+        self._fresh[idx] = False
+        return obs

@@ -1,0 +1,366 @@
+"""The ``challenge`` option (scole_gym.envs.challenge): each single challenge does what it says,
+the same seed gives the same draws in the single, vector and batched envs, bad specs raise, and
+no challenge (or an empty one) steps as before."""
+
+import copy
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+import scole_gym  # noqa: F401  (registers the ids)
+from scole_gym.envs import LabSlewEnv, OrbitSlewEnv, OrbitSlewVectorEnv
+from scole_gym.envs.challenge import CHALLENGE_KEYS, TIERS, check_challenge
+from scole_gym.envs.fast_step import FastStepper
+from scole_gym.envs.slew import BatchedStepper
+
+FAST = dict(n_modes=4, max_time_s=4.0)
+QUIET = dict(observation="sensors", sensor_noise={"gyro": 0.0, "accel": 0.0, "los": 0.0})
+
+
+def _state(env):
+    return env.unwrapped.task.current()[0][0].copy()
+
+
+def _actions(n, n_act, seed=0, amp=1.0):
+    return np.random.default_rng(seed).uniform(-amp, amp, (n, n_act)).astype(np.float32)
+
+
+def _run(env, actions, seed=0):
+    """Observations (the reset's first), infos and states of a rollout with ``actions``."""
+    obs, info = env.reset(seed=seed)
+    out = {"obs": [obs], "info": [info], "x": [_state(env)]}
+    for a in actions:
+        obs, r, te, tr, info = env.step(a)
+        out["obs"].append(obs)
+        out["info"].append(info)
+        out["x"].append(_state(env))
+        if te or tr:
+            break
+    return out
+
+
+def _decode(env, obs):
+    """The 14 sensor readings of an observation (the inverse of its asinh scaling)."""
+    task = env.unwrapped.task
+    return np.sinh(obs[:14].astype(float) / task._asinh_norm) * task.sensor_scale
+
+
+# ---- none -------------------------------------------------------------------------------------
+def test_no_challenge_keeps_the_fast_path_and_an_empty_one_steps_the_same():
+    acts = _actions(40, 5)
+    plain = OrbitSlewEnv(**FAST)
+    slow = OrbitSlewEnv(**FAST)
+    slow.stepper = BatchedStepper(slow.task)  # (kept at the reset: the batched path without a challenge)
+    empty = OrbitSlewEnv(challenge={}, **FAST)
+    a, b, c = _run(plain, acts), _run(empty, acts), _run(slow, acts)
+    assert plain.task.challenge is None and isinstance(plain.stepper, FastStepper)
+    assert isinstance(empty.stepper, BatchedStepper)
+    for x, y, z in zip(a["obs"], b["obs"], c["obs"]):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-7)  # (the fast path: to the rounding)
+        np.testing.assert_array_equal(y, z)
+    for x, y in zip(b["x"], c["x"]):
+        np.testing.assert_array_equal(x, y)
+    # the sensors (the batched path either way): bit for bit
+    c = _run(OrbitSlewEnv(observation="sensors", **FAST), acts)
+    d = _run(OrbitSlewEnv(observation="sensors", challenge={}, **FAST), acts)
+    for x, y in zip(c["obs"], d["obs"]):
+        np.testing.assert_array_equal(x, y)
+
+
+# ---- delays -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("d", [1, 3])
+@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
+def test_an_action_impulse_shows_in_the_state_exactly_d_steps_later(d, dynamics):
+    n = 8
+    zero = np.zeros((n, 5), np.float32)
+    impulse = zero.copy()
+    impulse[0, 1] = 0.5  # pitch moment (roll20's reference torque is about x)
+    kw = dict(FAST, dynamics=dynamics, challenge={"action_delay": d})
+    a = _run(OrbitSlewEnv(**kw), impulse)
+    b = _run(OrbitSlewEnv(**kw), zero)
+    for k in range(d + 1):  # the states after steps 1..d are the unforced ones
+        np.testing.assert_array_equal(a["x"][k], b["x"][k])
+    assert not np.allclose(a["x"][d + 1], b["x"][d + 1], rtol=0, atol=1e-12)
+    fb = [info["feedback"][1] for info in a["info"][1:]]
+    u_max = OrbitSlewEnv(**FAST).task.u_max
+    assert fb[d] == pytest.approx(0.5 * u_max[1], rel=1e-12) and not any(fb[:d]) and not any(fb[d + 1 :])
+
+
+def test_an_observation_delay_shows_the_measured_entries_d_steps_late():
+    d, acts = 2, _actions(15, 5)
+    env = OrbitSlewEnv(challenge={"observation_delay": d}, **FAST)
+    late, now = _run(env, acts), _run(OrbitSlewEnv(challenge={}, **FAST), acts)
+    m = env.task.problem.time_index
+    for k, obs in enumerate(late["obs"]):
+        np.testing.assert_array_equal(obs[:m], now["obs"][max(k - d, 0)][:m])
+        np.testing.assert_array_equal(obs[m:], now["obs"][k][m:])  # the time entries are the current ones
+    for k in range(1, len(acts)):  # the state itself is not delayed
+        np.testing.assert_array_equal(late["x"][k], now["x"][k])
+
+
+# ---- actuators --------------------------------------------------------------------------------
+@pytest.mark.parametrize("reference", ["none", "bang-bang"])
+def test_a_rate_limit_holds_at_every_step(reference):
+    """With reference "none" on the applied command itself; with "bang-bang" on the feedback
+    before the saturation (which stays as it is: the saturated feedback is that command within
+    the step's bounds)."""
+    rate = {"torque": 0.5, "force": 2.0}  # of the limit per second
+    env = OrbitSlewEnv(reference=reference, challenge={"rate_limit": rate}, **FAST)
+    task = env.task
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    cmds, pre = [np.zeros(5)], [np.zeros(5)]
+    for _ in range(60):
+        k = int(task.sim.k[0])
+        info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))[4]
+        pre.append(task.challenge._rate_prev[0].copy())
+        np.testing.assert_array_equal(info["feedback"], np.clip(pre[-1], task._du_lo[0][k], task._du_hi[0][k]))
+        cmds.append(info["command"] if reference == "none" else pre[-1])
+    step = np.r_[np.full(3, rate["torque"]), np.full(2, rate["force"])] * task.u_max * task.dt
+    du = np.abs(np.diff(np.stack(cmds), axis=0))
+    assert np.all(du <= step * (1 + 1e-12)), (du / step).max(axis=0)
+    assert np.any(du >= step * (1 - 1e-9), axis=0).all()  # the limit is reached on every axis
+
+
+def test_a_first_order_lag_of_the_stated_bandwidth():
+    f, c = 2.0, float(np.float32(0.3))
+    env = OrbitSlewEnv(reference="none", challenge={"lag_hz": f}, **FAST)
+    out = _run(env, np.full((20, 5), c, np.float32))
+    task = env.task
+    k = np.arange(1, 21)
+    want = c * task.u_max * (1.0 - np.exp(-2 * math.pi * f * task.dt * k))[:, None]
+    got = np.stack([info["command"] for info in out["info"][1:]])
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_quantization_and_dead_band():
+    q, b = 0.01, 0.05
+    env = OrbitSlewEnv(reference="none", challenge={"quantization": q, "dead_band": b}, **FAST)
+    acts = _actions(40, 5, amp=0.2)
+    out = _run(env, acts)
+    u_max = env.task.u_max
+    for a, info in zip(acts, out["info"][1:]):
+        u = info["command"]
+        n = u / (q * u_max)
+        np.testing.assert_allclose(n, np.rint(n), atol=1e-9)  # multiples of the quantum
+        small = np.abs(a) < b
+        assert np.all(u[small] == 0.0)
+        np.testing.assert_allclose(u[~small], np.rint(a[~small] / q) * q * u_max[~small], rtol=1e-6)
+
+
+# ---- sensing ----------------------------------------------------------------------------------
+def test_a_bias_is_constant_within_an_episode_and_differs_across_seeds():
+    bias = {"gyro": 1e-4, "accel": 1e-3, "los": 1e-4}
+    acts = np.zeros((30, 5), np.float32)
+    env = OrbitSlewEnv(challenge={"bias": bias}, **FAST, **QUIET)
+    clean = OrbitSlewEnv(**FAST, **QUIET)
+    diffs = {}
+    for seed in (1, 2):
+        a, b = _run(env, acts, seed), _run(clean, acts, seed)
+        drawn = env.task.challenge.bias[0].copy()
+        y = np.stack([_decode(clean, y) for y in b["obs"]])
+        d = np.stack([_decode(env, x) for x in a["obs"]]) - y
+        scale = np.repeat([bias["gyro"], bias["accel"], bias["los"]], [6, 6, 2])
+        # (to the float32 rounding of the observation: ~1e-6 of a reading)
+        assert np.all(np.abs(d - drawn) <= 1e-5 * (np.abs(y) + np.abs(drawn)) + 1e-9 * scale), np.abs(d - drawn).max(axis=0)
+        assert np.all(np.abs(drawn) > 0) and np.all(np.abs(drawn) < 6 * scale)
+        diffs[seed] = drawn
+    assert not np.allclose(diffs[1], diffs[2])
+
+
+@pytest.mark.parametrize("kind", ["stuck", "dropped"])
+def test_a_stuck_reading_repeats_and_a_dropped_one_reads_zero(kind):
+    n = 4
+    acts = _actions(150, 5, amp=0.3)
+    kw = dict(FAST, max_time_s=10.0, **QUIET)
+    env = OrbitSlewEnv(challenge={kind: {"probability": 0.05, "steps": n}}, **kw)
+    a, b = _run(env, acts), _run(OrbitSlewEnv(**kw), acts)
+    faults = 0
+    for k in range(1, len(a["obs"])):
+        got, clean, prev = a["obs"][k], b["obs"][k], a["obs"][k - 1]
+        for lo, hi in ((0, 3), (3, 6), (6, 9), (9, 12), (12, 14)):
+            if np.array_equal(got[lo:hi], clean[lo:hi]):
+                continue
+            faults += 1
+            if kind == "stuck":
+                np.testing.assert_array_equal(got[lo:hi], prev[lo:hi])  # it repeats
+            else:
+                assert np.all(got[lo:hi] == 0.0)
+    assert faults >= n  # (about 150 x 5 x 0.05 x n / (1 + 0.05 n) of them)
+    np.testing.assert_array_equal(a["obs"][0], b["obs"][0])  # the first observation cannot be stuck or lost
+    if kind == "dropped":
+        assert faults > 0
+
+
+def test_the_los_sensor_quantization():
+    q = 2e-5
+    env = OrbitSlewEnv(challenge={"los_quantization": q}, **FAST, **QUIET)
+    clean = OrbitSlewEnv(**FAST, **QUIET)
+    acts = _actions(30, 5, amp=0.01)
+    a, b = _run(env, acts), _run(clean, acts)
+    levels = set()
+    for x, y in zip(a["obs"], b["obs"]):
+        los, want = _decode(env, x)[12:], _decode(clean, y)[12:]
+        tol = 1e-6 * np.abs(want) + 1e-12  # (the float32 observation's rounding)
+        assert np.all(np.abs(los / q - np.rint(los / q)) <= tol / q), los / q  # multiples of q
+        assert np.all(np.abs(los - want) <= q / 2 + tol)  # the nearest one
+        np.testing.assert_array_equal(x[:12], y[:12])  # the other readings as they were
+        levels.update(np.rint(los / q).tolist())
+    assert len(levels) > 3
+
+
+def test_sensing_needs_the_sensor_observation():
+    with pytest.raises(ValueError, match=r"challenge\['bias'\].*observation='sensors'"):
+        OrbitSlewEnv(challenge={"bias": {"gyro": 1e-6}})
+    # a tier leaves its sensing out on the state observation
+    assert set(check_challenge("hard", "state")) == set(TIERS["hard"]) - {"bias", "dropped", "stuck", "los_quantization"}
+
+
+# ---- disturbance ------------------------------------------------------------------------------
+def test_a_constant_disturbance_is_a_shuttle_torque_constant_per_episode():
+    a_frac = 1e-4
+    env = OrbitSlewEnv(reference="none", challenge={"disturbance": {"torque": a_frac}}, **FAST)
+    env.reset(seed=3)
+    d = env.task.challenge._dist_const[0].copy()
+    assert np.linalg.norm(d) == pytest.approx(a_frac * env.task.u_max[0], rel=1e-12)
+    out = _run(env, np.zeros((30, 5), np.float32), seed=3)
+    assert np.all(np.stack([i["command"] for i in out["info"]]) == 0.0)  # not part of the command
+    # the same motion as the clean env commanding that torque
+    push = np.zeros(5)
+    push[:3] = d / env.task.u_max[:3]
+    ref = _run(OrbitSlewEnv(reference="none", **FAST), np.tile(push.astype(np.float64), (30, 1)), seed=3)
+    for x, y in zip(out["x"], ref["x"]):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-12 * np.abs(y).max())
+    assert np.abs(out["x"][-1][:3]).max() > 0
+    env.reset(seed=4)
+    assert not np.allclose(env.task.challenge._dist_const[0], d)
+
+
+def test_disturbance_noise_is_white_of_the_stated_size():
+    s = 1e-4
+    env = OrbitSlewEnv(challenge={"disturbance": {"torque": 0.0, "noise": s}}, maneuver="hold", max_time_s=60.0, n_modes=4)
+    env.reset(seed=0)
+    draws = []
+    for _ in range(400):
+        env.step(np.zeros(5, np.float32))
+        draws.append(env.task.challenge.disturbance[0].copy())
+    draws = np.stack(draws)
+    assert np.all(draws[:, 3:] == 0.0)
+    std = draws[:, :3].std(axis=0) / (s * env.task.u_max[:3])
+    assert np.all(np.abs(std - 1.0) < 0.15), std
+    assert abs(np.corrcoef(draws[1:, 0], draws[:-1, 0])[0, 1]) < 0.15
+
+
+# ---- one generator: the same draws in every env ---------------------------------------------
+def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs():
+    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors",
+              randomize={"initial": 1.0})
+    n = 3
+    venv = OrbitSlewVectorEnv(num_envs=n, **kw)
+    singles = [OrbitSlewEnv(**kw) for _ in range(n)]
+    vo, _ = venv.reset(seed=10)
+    so = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(vo, np.stack(so))
+    rng = np.random.default_rng(0)
+    done = [False] * n
+    resets = 0
+    for _ in range(35):  # three episodes a copy: the draws across autoresets
+        act = rng.uniform(-1, 1, (n, 5)).astype(np.float32)
+        vo, vr, vte, vtr, _ = venv.step(act)
+        for i, e in enumerate(singles):
+            if done[i]:
+                o, _ = e.reset()
+                r, te, tr = 0.0, False, False
+                resets += 1
+            else:
+                o, r, te, tr, _ = e.step(act[i])
+            done[i] = te or tr
+            np.testing.assert_array_equal(vo[i], o)
+            assert vr[i] == pytest.approx(r, rel=1e-12) and (vte[i], vtr[i]) == (te, tr)  # (a batch's rounding)
+        for i, e in enumerate(singles):
+            np.testing.assert_array_equal(venv.task.challenge.bias[i], e.task.challenge.bias[0])
+    assert resets >= 2 * n
+
+
+def test_the_same_seed_gives_the_same_draws_in_the_batched_env():
+    pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+
+    from agents.batched import BatchedVecEnv
+
+    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors")
+    n = 2
+    venv = BatchedVecEnv("scole_gym/OrbitSlew-v0", n, kw)
+    venv.seed(5)
+    obs = venv.reset()
+    singles = [gym.make("scole_gym/OrbitSlew-v0", **kw) for _ in range(n)]
+    so = [e.reset(seed=5 + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(obs, np.stack(so))
+    rng = np.random.default_rng(1)
+    for _ in range(25):
+        act = rng.uniform(-1, 1, (n, 5)).astype(np.float32)
+        obs, rew, done, infos = venv.step(act)
+        for i, e in enumerate(singles):
+            o, r, te, tr, _ = e.step(act[i])
+            assert done[i] == (te or tr)
+            if te or tr:
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                o, _ = e.reset()
+            np.testing.assert_array_equal(obs[i], o)
+
+
+def test_a_copy_and_a_pickle_step_as_the_original():
+    env = OrbitSlewEnv(challenge="hard", observation="sensors", **FAST)
+    acts = _actions(30, 5)
+    env.reset(seed=2)
+    for a in acts[:10]:
+        env.step(a)
+    twins = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    for a in acts[10:]:
+        want = env.step(a)[0]
+        for t in twins:
+            np.testing.assert_array_equal(t.step(a)[0], want)
+
+
+def test_every_tier_on_both_configs_passes_the_env_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    for cls in (OrbitSlewEnv, LabSlewEnv):
+        for tier in TIERS:
+            check_env(cls(challenge=tier, observation="sensors", n_modes=3, max_time_s=1.0), skip_render_check=True)
+
+
+# ---- validation -------------------------------------------------------------------------------
+@pytest.mark.parametrize("spec, match", [
+    ("extreme", r"challenge='extreme' is not allowed; allowed: None, one of \['easy', 'medium', 'hard'\]"),
+    (3, r"challenge=3 is not allowed"),
+    ({"delay": 1}, r"challenge key='delay' is not allowed; allowed: \['action_delay'"),
+    ({"action_delay": -1}, r"challenge\['action_delay'\]=-1 is not allowed; allowed: an integer in \[0, 1000\]"),
+    ({"observation_delay": 1.5}, r"challenge\['observation_delay'\]=1.5 is not allowed"),
+    ({"rate_limit": 0}, r"challenge\['rate_limit'\]=0 is not allowed; allowed: a finite number > 0"),
+    ({"rate_limit": {"moment": 1}}, r"challenge\['rate_limit'\] key='moment' is not allowed; allowed: \['torque', 'force'\]"),
+    ({"lag_hz": float("nan")}, r"challenge\['lag_hz'\]=nan is not allowed"),
+    ({"quantization": 2.0}, r"challenge\['quantization'\]=2.0 is not allowed; allowed: a fraction of the limit in \(0, 1\]"),
+    ({"dead_band": 1.0}, r"challenge\['dead_band'\]=1.0 is not allowed"),
+    ({"disturbance": {"torque": -1}}, r"challenge\['disturbance'\]\['torque'\]=-1 is not allowed"),
+    ({"disturbance": 1e-4}, r"challenge\['disturbance'\]=0.0001 is not allowed; allowed: a dict with keys \['torque', 'noise'\]"),
+    ({"bias": {"gyro": -1e-6}}, r"challenge\['bias'\]\['gyro'\]=-1e-06 is not allowed"),
+    ({"bias": {"mag": 1}}, r"challenge\['bias'\] key='mag' is not allowed; allowed: \['gyro', 'accel', 'los'\]"),
+    ({"dropped": {"probability": 0.1}}, r"challenge\['dropped'\]=.* 'steps' required"),
+    ({"stuck": {"probability": 1.5, "steps": 2}}, r"challenge\['stuck'\]\['probability'\]=1.5 is not allowed"),
+    ({"stuck": {"probability": 0.5, "steps": 0}}, r"challenge\['stuck'\]\['steps'\]=0 is not allowed"),
+    ({"los_quantization": 0.0}, r"challenge\['los_quantization'\]=0.0 is not allowed"),
+])
+def test_bad_challenges_raise_naming_the_value(spec, match):
+    with pytest.raises(ValueError, match=match):
+        OrbitSlewEnv(challenge=spec, observation="sensors", n_modes=3)
+    with pytest.raises(ValueError, match=match):
+        OrbitSlewVectorEnv(num_envs=2, challenge=spec, observation="sensors", n_modes=3)
+
+
+def test_the_tiers_are_valid_and_use_only_known_keys():
+    for name, spec in TIERS.items():
+        assert set(spec) <= set(CHALLENGE_KEYS)
+        assert check_challenge(name, "sensors") == check_challenge(spec, "sensors")
