@@ -52,6 +52,13 @@ The single challenges, in the order a step applies them:
   state or the sensor readings; not the time and target entries, which the controller knows) at
   step k are those of step max(k - d, 0).
 
+The structural-load cost, ``loads`` (True, or a dict of limits ``{"bending_nm", "torsion_nm",
+"accel_ms2"}``, each left out: :data:`LOAD_LIMITS`, provisional): at every step (and reset) the
+record, and ``info``, get ``cost``, the number of limits exceeded (0 to 3; the Safety-Gymnasium
+convention of a cost beside the reward, which stays as it is), and ``structural_loads``, the
+mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s^2)
+(:meth:`Challenge.loads`).  (Not yet in the evaluator's per-episode totals.)
+
 Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
 per-copy generators), a fixed number of draws per copy at each reset, step and observation
 whatever the state, so that the same seed gives the same draws in the single, the vector and the
@@ -67,11 +74,23 @@ import numpy as np
 
 from ..validation import check_int, check_number, fail, is_number
 
+#: the structural loads' limits of the cost (``"loads"``): the mast-root bending moment (N m),
+#: its torsion (N m) and the reflector's acceleration (m/s^2).  PROVISIONAL, TO BE MEASURED: about
+#: 1.5 times the peaks of the zero-order bang-bang roll20 flown without feedback (10 modes; orbit:
+#: 6.7e3 N m, 890 N m, 0.75 m/s^2; laboratory: 128 N m, of which 74 N m at rest under its own
+#: weight at the reflector's offset, 17 N m, 1.1 m/s^2), so that the ideal slew is within them and
+#: a harsher one is not; not a strength of the SCOLE mast, which no source at hand gives
+LOAD_LIMITS = {
+    "orbit": {"bending_nm": 1e4, "torsion_nm": 1.5e3, "accel_ms2": 1.0},  # provisional, to be measured
+    "lab": {"bending_nm": 200.0, "torsion_nm": 25.0, "accel_ms2": 1.5},  # provisional, to be measured
+}
+_LOAD_KEYS = ("bending_nm", "torsion_nm", "accel_ms2")
+
 #: the sensing challenges (``observation="sensors"`` only)
 SENSING_KEYS = ("bias", "dropped", "stuck", "los_quantization")
 #: the keys of a dict of single challenges
 CHALLENGE_KEYS = ("action_delay", "observation_delay", "rate_limit", "lag_hz", "quantization", "dead_band",
-                  "disturbance", *SENSING_KEYS)
+                  "disturbance", *SENSING_KEYS, "loads")
 #: the most control steps of a delay
 MAX_DELAY_STEPS = 1000
 #: the sensor groups (columns of the 14 readings) that fail together: gyros (shuttle, reflector),
@@ -149,7 +168,7 @@ def _number_dict(name, value, keys, check, required=()):
     return out
 
 
-def check_challenge(challenge, observation="state"):
+def check_challenge(challenge, observation="state", config="orbit"):
     """The validated ``challenge`` option: None, or a dict of single challenges (a copy, numbers
     as Python numbers; a tier's values, :data:`TIERS`, less its sensing entries where
     ``observation="state"``).  Raises ValueError naming the bad key or value and what is allowed
@@ -159,7 +178,7 @@ def check_challenge(challenge, observation="state"):
     if isinstance(challenge, str):
         if challenge not in TIERS:
             fail("challenge", challenge, f"None, one of {list(TIERS)} or a dict with keys {list(CHALLENGE_KEYS)}")
-        spec = check_challenge(TIERS[challenge], "sensors")
+        spec = check_challenge(TIERS[challenge], "sensors", config)
         if observation != "sensors":
             spec = {k: v for k, v in spec.items() if k not in SENSING_KEYS}
         return spec
@@ -203,6 +222,15 @@ def check_challenge(challenge, observation="state"):
                 required=_FAULT_KEYS)
         elif key == "los_quantization":
             out[key] = check_number(name, val, 0, lo_open=True, allowed="a finite number > 0 (rad)")
+        elif key == "loads":
+            if val is True or val is False:
+                if val:
+                    out[key] = dict(LOAD_LIMITS[config])
+            else:
+                if not isinstance(val, dict):
+                    fail(name, val, f"True, False or a dict of limits with keys {list(_LOAD_KEYS)}")
+                out[key] = dict(LOAD_LIMITS[config])
+                out[key].update(_number_dict(name, val, _LOAD_KEYS, lambda n, k, v: check_number(n, v, 0, lo_open=True)))
     return out
 
 
@@ -251,6 +279,11 @@ class Challenge:
         od = spec.get("observation_delay", 0)
         self._obuf = np.zeros((n, od + 1, n_measured), dtype=np.float32) if od else None
         self._fresh = np.ones(n, dtype=bool)  # the copy's next observation is its reset's
+        lim = spec.get("loads")
+        #: whether the step's record has the structural-load cost (``"loads"``)
+        self.has_loads = lim is not None
+        self._limits = None if lim is None else np.array([lim[k] for k in _LOAD_KEYS])
+        self._load_rows = None
 
     # ---- the hooks ------------------------------------------------------------------------
     def reset(self, i, rng):
@@ -363,3 +396,85 @@ class Challenge:
             obs[:, :d] = b[:, 0]
         self._fresh[idx] = False
         return obs
+
+    # ---- the structural loads (``"loads"``) ----------------------------------------------
+    def loads(self, task, x, t, rows=None):
+        """The structural loads of perturbation-coordinate states ``x`` (of every copy, or of the
+        copies ``rows``) at times ``t``, each on the structure it flies, and their cost: ``{"cost":
+        (n,), the number of limits exceeded (0 to 3), "structural_loads": (n, 3), the mast-root
+        bending moment (N m), its torsion (N m) and the reflector's acceleration (m/s^2)}``.
+
+        The root moments are the root element's internal moments, ``EI w''`` and ``GJ theta'``
+        at the root (:func:`root_load_rows`, the mode-displacement method) of the deflection
+        (the laboratory's includes its sag under its weight); the acceleration is that of the
+        reflector's c.m.: the nominal rigid slew's (:meth:`_nominal_acceleration`) plus the
+        deviation from it (the reflector accelerometer's noise-free reading, ``observation.sensors``),
+        without the orbit's own terms (the orbital rate's, ~1e-3 rad/s)."""
+        from .observation import sensors
+
+        key = id(task.models), len(task.models)
+        if self._load_rows is None or self._load_rows[0] != key:
+            G, g0 = zip(*(root_load_rows(m) for m in task.models))
+            self._load_rows = key, np.stack(G), np.stack(g0)
+        _, G, g0 = self._load_rows
+        eta = x[:, 3 : 3 + task._n]
+        if len(G) == 1:
+            L = eta @ G[0].T + g0[0]
+        else:
+            v = task.variant if rows is None else task.variant[rows]
+            L = np.einsum("eij,ej->ei", G[v], eta) + g0[v]
+        acc = sensors(task, x, t, None, rows)[:, 9:12] + self._nominal_acceleration(task, t, rows)
+        acc = np.linalg.norm(acc, axis=1)
+        out = np.stack([np.hypot(L[:, 0], L[:, 1]), np.abs(L[:, 2]), acc], axis=1)
+        cost = (out > self._limits).sum(axis=1).astype(float)
+        return {"cost": cost, "structural_loads": out}
+
+
+    def _nominal_acceleration(self, task, t, rows=None):
+        """The reflector c.m.'s acceleration (body axes, m/s^2) in each copy's nominal rigid slew
+        at times ``t``: ``w' x r + w x (w x r)``, ``r`` from the point it turns about (in orbit the
+        c.m., in the laboratory the joint B), of the nominal model."""
+        dyn = task.nominal_model.dynamics
+        if task.nominal_model.config == "orbit":
+            r = dyn.los_base - dyn.S0 / dyn.m
+        else:
+            r = dyn.los_base - task.nominal_model.joint_position
+        m_idx = task.m_idx if rows is None else task.m_idx[rows]
+        t = np.broadcast_to(np.asarray(t, float), m_idx.shape)
+        out = np.empty((len(m_idx), 3))
+        for j in np.unique(m_idx).tolist():
+            sel = m_idx == j
+            man = task.problems[j].maneuver
+            w, wd = man.omega(t[sel]).reshape(-1, 3), man.omega_dot(t[sel]).reshape(-1, 3)
+            out[sel] = np.cross(wd, r) + np.cross(w, np.cross(w, r))
+        return out
+
+
+def root_rows(model):
+    """(3, ndof): the mast-root moments about body x, y and z (N m; the moments the shuttle
+    applies to the mast's root, which hold it deflected) of the appendage's finite-element
+    coordinates q (:func:`~scole_gym.physics.structure.discretize_appendage`): the root element's
+    stiffness rows at its root node, which are its internal moments there, ``EI w''(0)`` and
+    ``GJ theta'(0)``, exactly, for its cubic and linear shape functions."""
+    from ..physics.structure import _bending_stiffness
+
+    p = model.params
+    le = p.mast_length / p.n_elements
+    R = np.zeros((3, model.mode_shapes.shape[0]))  # node 1's dofs: ux, theta_y, uy, theta_x, theta_z
+    kb_y = _bending_stiffness(p.mast_ei_y, le)  # uy, theta_x: the moment about x
+    R[0, 2], R[0, 3] = kb_y[1, 2], kb_y[1, 3]
+    kb_x = _bending_stiffness(p.mast_ei_x, le)  # ux, theta_y (w' = -theta_y): the moment about y
+    R[1, 0], R[1, 1] = -kb_x[1, 2], kb_x[1, 3]
+    R[2, 4] = -p.mast_gj / le  # theta_z: the torsion
+    return R
+
+
+def root_load_rows(model):
+    """``(G, g0)``: the mast-root moments (:func:`root_rows`) of a structure's elastic
+    coordinates, ``G @ eta + g0``: the rows times the mode shapes, and ``g0`` the laboratory's
+    sag under its own weight (``model.static_deflection``, about which its modes are; zero in
+    orbit)."""
+    R = root_rows(model)
+    q0 = getattr(model, "static_deflection", None)
+    g0 = np.zeros(3) if q0 is None else R @ q0
+    return R @ model.mode_shapes, g0

@@ -279,4 +279,6 @@ def measure(task, du, update=True, rows=None, fresh=None):
         m["tolerance_deg"] = tol.copy()
     if z_norm2 is not None:  # (the observation's bound on |z|, where it came with the energy)
         m["z_norm2"] = z_norm2
+    if task.challenge is not None and task.challenge.has_loads:  # the structural-load cost (challenge "loads")
+        m.update(task.challenge.loads(task, x, t, rows))
     return m

@@ -151,11 +151,12 @@ def sensors(task, x, t, rngs, rows=None):
 
 
 def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, command, feedback, reward_components,
-              maneuver, tolerance_deg=None):
+              maneuver, tolerance_deg=None, cost=None, structural_loads=None):
     """The ``info`` of a step or reset, the one builder of every path (the single env's batched and
     fast steps, the vector env): its keys, in the order the env docs list them, with the values
     given -- Python scalars and one env's arrays, or a batch's arrays, one entry per copy --
-    and ``tolerance_deg`` (a curriculum's band) only where it is given."""
+    and ``tolerance_deg`` (a curriculum's band), ``cost`` and ``structural_loads`` (the challenge
+    ``"loads"``) only where they are given."""
     info = {
         "pointing_error_deg": pointing_error_deg,
         "elastic_energy_j": elastic_energy_j,
@@ -169,6 +170,8 @@ def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, c
     }
     if tolerance_deg is not None:
         info["tolerance_deg"] = tolerance_deg
+    if cost is not None:
+        info["cost"], info["structural_loads"] = cost, structural_loads
     return info
 
 
@@ -181,6 +184,7 @@ def info_of_first(m):
         {k: float(v[0]) for k, v in m["reward_components"].items()},
         (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
         float(m["tolerance_deg"][0]) if "tolerance_deg" in m else None,
+        *((float(m["cost"][0]), m["structural_loads"][0].copy()) if "cost" in m else ()),
     )
 
 
@@ -192,5 +196,5 @@ def infos_of_batch(m):
         m["pointing_error_deg"], m["elastic_energy_j"], m["settled"], m["diverged"],
         m["time_s"], m["command"], m["feedback"], dict(m["reward_components"]),
         {"axis": m["maneuver_axis"], "angle_deg": m["maneuver_angle_deg"]},
-        m.get("tolerance_deg"),
+        m.get("tolerance_deg"), m.get("cost"), m.get("structural_loads"),
     )

@@ -146,7 +146,7 @@ class TaskOptions:
             fail("terminate_on_settle", self.terminate_on_settle, [True, False])
         self.curriculum = check_curriculum(self.curriculum, self.randomize)
         #: the validated challenges (:mod:`scole_gym.envs.challenge`): None, or a dict of single challenges
-        self.challenge = check_challenge(self.challenge, self.observation)
+        self.challenge = check_challenge(self.challenge, self.observation, self.config)
 
 
 #: the keys of the ``curriculum`` option (:func:`check_curriculum`)

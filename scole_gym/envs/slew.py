@@ -106,7 +106,8 @@ _DOC = """
     ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j`` (the vibration energy E),
     ``settled``, ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
     ``feedback`` (the part added to the reference) and ``reward_components``; with a curriculum
-    also ``tolerance_deg``, the episode's band.
+    also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also ``cost`` and
+    ``structural_loads``.
 
     ## Curriculum
 
@@ -187,7 +188,10 @@ _DOC = """
       aerodynamic torque at 300 km); with ``observation="sensors"`` only, ``bias`` (1 sigma per
       kind as ``sensor_noise``, drawn per episode), ``los_quantization`` (rad), ``dropped`` and
       ``stuck`` (``{{"probability": p, "steps": n}}``: a sensor reads zero or repeats its last
-      reading for n observations). Every draw is from the episode's own generator; a tier's
+      reading for n observations); ``loads`` (True, or a dict of limits ``bending_nm``,
+      ``torsion_nm``, ``accel_ms2``, provisional defaults): ``info["cost"]`` at every step, the
+      number of limits exceeded by the mast-root bending moment and torsion and the reflector's
+      acceleration (``info["structural_loads"]``), the reward unchanged. Every draw is from the episode's own generator; a tier's
       sensing entries do not apply on ``observation="state"``. A challenge steps by the batched
       path (slower than the single env's fast step);
     * ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_exaggeration`` (default 100).

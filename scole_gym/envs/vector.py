@@ -93,6 +93,8 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
             for val in m["reward_components"].values():
                 val[idx] = 0.0
             reward[idx] = 0.0
+            if "cost" in m:  # (the challenge "loads": no cost for a reset, as no reward)
+                m["cost"][idx] = 0.0
             terminated[idx] = False
             truncated[idx] = False
         obs = task.observe(m, self._rngs)

@@ -253,6 +253,82 @@ def test_disturbance_noise_is_white_of_the_stated_size():
     assert abs(np.corrcoef(draws[1:, 0], draws[:-1, 0])[0, 1]) < 0.15
 
 
+# ---- the structural-load cost -----------------------------------------------------------------
+def test_the_root_moment_of_a_static_case_is_that_of_the_statics():
+    """In the laboratory at rest the mast carries the reflector's weight at its offset: the cost's
+    root moment is that moment (the mast's own weight acts along it), and the torsion zero."""
+    env = LabSlewEnv(n_modes=6, challenge={"loads": True})
+    _, info = env.reset(seed=0)
+    p = env.model.params
+    r = np.array([0.0, 0.0, -p.mast_length]) + p.reflector_offset  # the reflector c.m. from the root
+    weight = p.reflector_mass * np.array([0.0, 0.0, -p.gravity])
+    moment = np.cross(r, weight)
+    assert moment[2] == 0.0 and np.hypot(moment[0], moment[1]) > 50.0
+    loads = info["structural_loads"]
+    assert loads[0] == pytest.approx(np.hypot(moment[0], moment[1]), rel=1e-9)
+    assert loads[1] == pytest.approx(0.0, abs=1e-9 * loads[0])
+    assert loads[2] < 0.01  # (at rest: the nominal slew's acceleration and the deviation's cancel)
+
+
+@pytest.mark.parametrize("config", ["orbit", "lab"])
+def test_the_root_rows_give_the_statics_of_a_tip_load(config):
+    """The finite-element mast, clamped at the root, under a force and a torque at the
+    reflector's c.m.: the rows' root moments are -(r x F) - T."""
+    from scole_gym.envs.challenge import root_rows
+    from scole_gym.physics import make_model
+
+    model = make_model(config, n_modes=4)
+    mm = model.full_mass_model
+    p = model.params
+    F, T = np.array([3.0, -2.0, 5.0]), np.array([0.7, 0.4, -1.1])
+    psi_tip = mm.tip_psi
+    f = mm.reflector_phi.T @ F + psi_tip.T @ T
+    q = np.linalg.solve(mm.stiffness, f)
+    r = np.array([0.0, 0.0, -p.mast_length]) + p.reflector_offset
+    np.testing.assert_allclose(root_rows(model) @ q, -(np.cross(r, F) + T), rtol=1e-7, atol=1e-9)
+
+
+def test_the_cost_counts_the_limits_exceeded_at_every_step():
+    lim = {"bending_nm": 3e3, "torsion_nm": 400.0, "accel_ms2": 0.5}
+    env = OrbitSlewEnv(n_modes=6, challenge={"loads": lim})
+    out = _run(env, np.zeros((400, 5), np.float32))
+    limits = np.array([lim["bending_nm"], lim["torsion_nm"], lim["accel_ms2"]])
+    costs = []
+    for info in out["info"]:
+        assert info["cost"] == float(np.sum(info["structural_loads"] > limits))
+        costs.append(info["cost"])
+    assert max(costs) >= 2 and min(costs) == 0.0
+    # the defaults hold the ideal slew
+    env = OrbitSlewEnv(n_modes=6, challenge={"loads": True})
+    assert all(info["cost"] == 0.0 for info in _run(env, np.zeros((400, 5), np.float32))["info"])
+    assert "cost" not in OrbitSlewEnv(**FAST).reset(seed=0)[1]
+
+
+def test_the_vector_env_gives_the_single_envs_cost():
+    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge={"loads": {"bending_nm": 1e3}, "action_delay": 1})
+    venv = OrbitSlewVectorEnv(num_envs=2, **kw)
+    singles = [OrbitSlewEnv(**kw) for _ in range(2)]
+    venv.reset(seed=3)
+    for i, e in enumerate(singles):
+        e.reset(seed=3 + i)
+    rng = np.random.default_rng(2)
+    done, resets = [False, False], 0
+    for _ in range(25):  # across autoresets: a reset's step has no cost, as no reward
+        act = rng.uniform(-1, 1, (2, 5)).astype(np.float32)
+        _, _, _, _, vinfo = venv.step(act)
+        for i, e in enumerate(singles):
+            if done[i]:
+                info, cost, te, tr = e.reset()[1], 0.0, False, False
+                resets += 1
+            else:
+                _, _, te, tr, info = e.step(act[i])
+                cost = info["cost"]
+            done[i] = te or tr
+            assert vinfo["cost"][i] == cost
+            np.testing.assert_allclose(vinfo["structural_loads"][i], info["structural_loads"], rtol=1e-9)
+    assert resets >= 2
+
+
 # ---- one generator: the same draws in every env ---------------------------------------------
 def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs():
     kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors",
@@ -352,6 +428,9 @@ def test_every_tier_on_both_configs_passes_the_env_checker():
     ({"stuck": {"probability": 1.5, "steps": 2}}, r"challenge\['stuck'\]\['probability'\]=1.5 is not allowed"),
     ({"stuck": {"probability": 0.5, "steps": 0}}, r"challenge\['stuck'\]\['steps'\]=0 is not allowed"),
     ({"los_quantization": 0.0}, r"challenge\['los_quantization'\]=0.0 is not allowed"),
+    ({"loads": 1}, r"challenge\['loads'\]=1 is not allowed; allowed: True, False or a dict of limits"),
+    ({"loads": {"bending": 1}}, r"challenge\['loads'\] key='bending' is not allowed; allowed: \['bending_nm'"),
+    ({"loads": {"torsion_nm": -1.0}}, r"challenge\['loads'\]\['torsion_nm'\]=-1.0 is not allowed"),
 ])
 def test_bad_challenges_raise_naming_the_value(spec, match):
     with pytest.raises(ValueError, match=match):
