@@ -96,6 +96,7 @@ MAX_DELAY_STEPS = 1000
 #: the sensor groups (columns of the 14 readings) that fail together: gyros (shuttle, reflector),
 #: accelerometers (root, reflector), the LOS sensor
 SENSOR_GROUPS = ((0, 3), (3, 6), (6, 9), (9, 12), (12, 14))
+_GROUP_OF_COLUMN = np.repeat(np.arange(len(SENSOR_GROUPS)), [b - a for a, b in SENSOR_GROUPS])
 
 #: The disturbance torques in orbit (300 km, the Shuttle with the SCOLE mast and reflector), in
 #: order of magnitude, and what they are as a fraction of the 13,558 N m torque limit.
@@ -338,10 +339,12 @@ class Challenge:
             return du
         noise = np.zeros((self.n_envs, 3))
         if self._dist[1].any():
-            drop = set() if skip is None else set(np.atleast_1d(skip).tolist())
-            for i in range(self.n_envs):
-                if i not in drop:
-                    noise[i] = self._rngs[i].standard_normal(3)
+            idx = np.arange(self.n_envs)
+            if skip is not None and len(skip):
+                idx = np.setdiff1d(idx, skip)
+            rngs = self._rngs
+            if len(idx):
+                noise[idx] = np.stack([rngs[i].standard_normal(3) for i in idx.tolist()])
         self.disturbance[:, :3] = self._dist_const + noise * self._dist[1]
         return du + self.disturbance
 
@@ -358,24 +361,28 @@ class Challenge:
             q = self._losq
             y[:, 12:14] = np.rint(y[:, 12:14] / q) * q
         drop, stick = self._faults
-        if drop is not None or stick is not None:
+        if drop is not None or stick is not None:  # (a fixed number of draws per copy, whatever its state)
             groups = len(SENSOR_GROUPS)
-            for r, i in enumerate(idx.tolist()):
-                draws = self._rngs[i].random(2 * groups)
-                left, kind = self._fault_left[i], self._fault_kind[i]
-                free = left == 0
-                if drop is not None:
-                    start = free & (draws[:groups] < drop["probability"])
-                    left[start], kind[start] = drop["steps"], 1
-                    free &= ~start
-                if stick is not None and not self._fresh[i]:
-                    start = free & (draws[groups:] < stick["probability"])
-                    left[start], kind[start] = stick["steps"], 2
-                for g in np.flatnonzero(left).tolist():
-                    a, b = SENSOR_GROUPS[g]
-                    y[r, a:b] = 0.0 if kind[g] == 1 else self._last_y[i, a:b]
-                np.maximum(left - 1, 0, out=left)
-                self._last_y[i] = y[r]
+            rngs = self._rngs
+            draws = np.stack([rngs[i].random(2 * groups) for i in idx.tolist()])
+            left, kind = self._fault_left[idx], self._fault_kind[idx]
+            free = left == 0
+            if drop is not None:
+                start = free & (draws[:, :groups] < drop["probability"])
+                left[start], kind[start] = drop["steps"], 1
+                free &= ~start
+            if stick is not None:  # (not at an episode's first observation: no reading before it)
+                start = free & (draws[:, groups:] < stick["probability"]) & ~self._fresh[idx, None]
+                left[start], kind[start] = stick["steps"], 2
+            active = left > 0
+            if active.any():
+                on, k = active[:, _GROUP_OF_COLUMN], kind[:, _GROUP_OF_COLUMN]
+                y[on & (k == 1)] = 0.0
+                stuck = on & (k == 2)
+                y[stuck] = self._last_y[idx][stuck]
+            self._fault_left[idx] = np.maximum(left - 1, 0)
+            self._fault_kind[idx] = kind
+            self._last_y[idx] = y
         return y
 
     def delay(self, obs, rows=None, n_measured=None):
