@@ -400,12 +400,17 @@ def test_a_copy_and_a_pickle_step_as_the_original():
             np.testing.assert_array_equal(t.step(a)[0], want)
 
 
-def test_every_tier_on_both_configs_passes_the_env_checker():
+def test_every_tier_on_both_configs_passes_the_env_checkers():
     from gymnasium.utils.env_checker import check_env
 
+    sb3 = pytest.importorskip("stable_baselines3.common.env_checker")
     for cls in (OrbitSlewEnv, LabSlewEnv):
         for tier in TIERS:
-            check_env(cls(challenge=tier, observation="sensors", n_modes=3, max_time_s=1.0), skip_render_check=True)
+            for observation in ("sensors", "state"):
+                env = cls(challenge=tier, observation=observation, n_modes=3, max_time_s=1.0)
+                check_env(env, skip_render_check=True)
+                sb3.check_env(env, warn=True)
+        check_env(cls(challenge={"loads": True}, n_modes=3, max_time_s=1.0), skip_render_check=True)
 
 
 # ---- validation -------------------------------------------------------------------------------
