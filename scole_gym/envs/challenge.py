@@ -114,32 +114,38 @@ _GROUP_OF_COLUMN = np.repeat(np.arange(len(SENSOR_GROUPS)), [b - a for a, b in S
 #: 50 N m limit is 5e-3 N m: a draft of air or the cable's torsion.)
 DISTURBANCE_LEVELS = {"torque": 1e-4, "noise": 1e-5}
 
-#: The tiers.  PROVISIONAL, TO BE MEASURED (issue 30, part 2): these values are placeholders of
-#: a plausible size, not yet chosen by the measurements the issue asks for (LQG settles at least
-#: 90 % of easy episodes, a classical controller at least 50 % of medium ones, none 50 % of hard).
+#: The tiers.  PROVISIONAL, TO BE MEASURED (issue 30, part 2): placeholders of a plausible size,
+#: not yet chosen by the measurements the issue asks for (LQG settles at least 90 % of easy
+#: episodes, a classical controller at least 50 % of medium ones, none 50 % of hard).  A first
+#: look (LQG on the sensors, orbit roll20, 2 to 3 episodes each, not a measurement): it settled
+#: with each of the easy entries and with rate_limit 1, lag_hz 20, dead_band 2e-3,
+#: quantization 1e-3, the medium disturbance, bias and los_quantization; it did not settle with
+#: an action or an observation delay of one step, lag_hz 5, rate_limit 0.5, or dropped or stuck
+#: readings (its filter takes them as measurements).  With these tiers it settled 3 of 3 easy
+#: episodes, 0 of 3 medium and 0 of 3 hard ones (seeds 0-2).
 TIERS = {
     "easy": {  # provisional, to be measured
-        "action_delay": 1,
-        "lag_hz": 5.0,
-        "disturbance": {"torque": 2e-5, "noise": 2e-6},
-        "bias": {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6},
-    },
-    "medium": {  # provisional, to be measured
-        "action_delay": 2,
-        "observation_delay": 1,
-        "lag_hz": 2.0,
         "rate_limit": 2.0,
         "quantization": 1e-3,
+        "disturbance": {"torque": 2e-5, "noise": 2e-6},
+        "bias": {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6},
+        "los_quantization": 1e-5,
+    },
+    "medium": {  # provisional, to be measured
+        "lag_hz": 20.0,
+        "rate_limit": 1.0,
+        "quantization": 1e-3,
+        "dead_band": 1e-3,
         "disturbance": dict(DISTURBANCE_LEVELS),
         "bias": {"gyro": 1e-5, "accel": 1e-4, "los": 1e-5},
         "los_quantization": 1e-5,
-        "dropped": {"probability": 0.005, "steps": 5},
+        "dropped": {"probability": 0.002, "steps": 3},
     },
     "hard": {  # provisional, to be measured
-        "action_delay": 4,
-        "observation_delay": 2,
-        "lag_hz": 1.0,
-        "rate_limit": 1.0,
+        "action_delay": 1,
+        "observation_delay": 1,
+        "lag_hz": 5.0,
+        "rate_limit": 0.5,
         "quantization": 5e-3,
         "dead_band": 2e-3,
         "disturbance": {"torque": 5e-4, "noise": 5e-5},
