@@ -175,6 +175,7 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
     energy = [float(info["elastic_energy_j"])]
     commands = []
     total_reward = 0.0
+    total_cost = 0.0 if "cost" in info else None  # (the challenge "loads": the cost's total, of the steps)
     state = None
     first = True
     diverged = False
@@ -184,6 +185,8 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
         first = False
         obs, reward, terminated, truncated, info = env.step(action)
         total_reward += float(reward)
+        if total_cost is not None:
+            total_cost += float(info["cost"])
         times.append(float(info["time_s"]))
         pe.append(float(info["pointing_error_deg"]))
         energy.append(float(info["elastic_energy_j"]))
@@ -202,6 +205,7 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
     dt = np.diff(t)
     frac = np.abs(cmd) / u_max
     after = e[t >= duration - 1e-9]
+    extra = {} if total_cost is None else {"total_cost": total_cost}
     return {
         "seed": seed,
         "maneuver": info["maneuver"],
@@ -220,6 +224,7 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
         "record_length_s": float(t[-1] - t[0]),
         "n_steps": len(commands),
         "trace": {"time_s": t, "pointing_error_deg": e, "elastic_energy_j": en, "command": cmd},
+        **extra,
     }
 
 
@@ -233,6 +238,8 @@ def _summarize(episodes):
     summary["settled_fraction"] = float(np.mean(np.isfinite(settle)))
     summary["diverged_fraction"] = summary["diverged"]
     summary["episodes"] = len(episodes)
+    if episodes and all("total_cost" in ep for ep in episodes):  # (the challenge "loads")
+        summary["total_cost"] = float(np.mean([ep["total_cost"] for ep in episodes]))
     return summary
 
 

@@ -57,7 +57,8 @@ The structural-load cost, ``loads`` (True, or a dict of limits ``{"bending_nm", 
 record, and ``info``, get ``cost``, the number of limits exceeded (0 to 3; the Safety-Gymnasium
 convention of a cost beside the reward, which stays as it is), and ``structural_loads``, the
 mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s^2)
-(:meth:`Challenge.loads`).  (Not yet in the evaluator's per-episode totals.)
+(:meth:`Challenge.loads`); :func:`scole_gym.evaluation.evaluate` totals it per episode
+(``total_cost``).
 
 Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
 per-copy generators), a fixed number of draws per copy at each reset, step and observation

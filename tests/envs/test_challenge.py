@@ -329,6 +329,25 @@ def test_the_vector_env_gives_the_single_envs_cost():
     assert resets >= 2
 
 
+def test_the_evaluator_totals_the_cost_per_episode():
+    from scole_gym.evaluation import evaluate
+
+    class Zero:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros(5, np.float32), state
+
+    kw = dict(n_modes=4, max_time_s=12.0, challenge={"loads": {"bending_nm": 3e3, "torsion_nm": 400.0}})
+    r = evaluate(Zero(), "orbit", episodes=2, seed=0, env_kwargs=kw, progress=False)
+    env = OrbitSlewEnv(terminate_on_settle=False, **kw)
+    totals = []
+    for seed in (0, 1):
+        out = _run(env, np.zeros((10_000, 5), np.float32), seed)
+        totals.append(sum(info["cost"] for info in out["info"][1:]))
+    assert [ep["total_cost"] for ep in r.episodes] == totals and totals[0] > 0
+    assert r.summary["total_cost"] == pytest.approx(np.mean(totals))
+    assert "total_cost" not in evaluate(Zero(), "orbit", env_kwargs=dict(n_modes=4, max_time_s=2.0), progress=False).summary
+
+
 # ---- one generator: the same draws in every env ---------------------------------------------
 def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs():
     kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors",
