@@ -349,15 +349,20 @@ def test_the_evaluator_totals_the_cost_per_episode():
 
 
 # ---- one generator: the same draws in every env ---------------------------------------------
-def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs():
+@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
+def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynamics):
+    """Bit for bit on the perturbation dynamics; on the nonlinear ones to the batch's rounding
+    (a draw taken otherwise would differ by far more)."""
     kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors",
-              randomize={"initial": 1.0})
+              randomize={"initial": 1.0}, dynamics=dynamics)
+    same = np.testing.assert_array_equal if dynamics == "perturbation" else (
+        lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6))
     n = 3
     venv = OrbitSlewVectorEnv(num_envs=n, **kw)
     singles = [OrbitSlewEnv(**kw) for _ in range(n)]
     vo, _ = venv.reset(seed=10)
     so = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
-    np.testing.assert_array_equal(vo, np.stack(so))
+    same(vo, np.stack(so))
     rng = np.random.default_rng(0)
     done = [False] * n
     resets = 0
@@ -372,8 +377,9 @@ def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs():
             else:
                 o, r, te, tr, _ = e.step(act[i])
             done[i] = te or tr
-            np.testing.assert_array_equal(vo[i], o)
-            assert vr[i] == pytest.approx(r, rel=1e-12) and (vte[i], vtr[i]) == (te, tr)  # (a batch's rounding)
+            same(vo[i], o)
+            rel = 1e-12 if dynamics == "perturbation" else 1e-6  # (a batch's rounding)
+            assert vr[i] == pytest.approx(r, rel=rel) and (vte[i], vtr[i]) == (te, tr)
         for i, e in enumerate(singles):
             np.testing.assert_array_equal(venv.task.challenge.bias[i], e.task.challenge.bias[0])
     assert resets >= 2 * n
