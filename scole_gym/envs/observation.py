@@ -42,7 +42,10 @@ def observe(task, m, rngs=None, rows=None):
         else:
             raw = relative_to_target(task, x.copy(), t, rows) * task._inv_state_scale
     else:
-        raw = sensors(task, x, t, rngs, rows) / task.sensor_scale
+        y = sensors(task, x, t, rngs, rows)
+        if task.challenge is not None:  # bias, LOS quantization, dropped and stuck readings
+            y = task.challenge.sense(y, rows)
+        raw = y / task.sensor_scale
     d = task.problem.time_index  # (= raw.shape[1])
     obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
     if raw is m["z"] and "z_norm2" in m:  # |z| <= 1e30 wherever |z|^2 <= 1e60 (the record's)
@@ -62,6 +65,8 @@ def observe(task, m, rngs=None, rows=None):
         obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
     elif bool(m["diverged"].any()):  # (finite: |raw| <= 1e30)
         np.clip(obs, -10.0, 10.0, out=obs)
+    if task.challenge is not None:  # the observation delay (the measured entries)
+        obs = task.challenge.delay(obs, rows)
     return obs
 
 
@@ -123,10 +128,11 @@ def sensors(task, x, t, rngs, rows=None):
     idx = np.arange(task.n_envs) if rows is None else np.asarray(rows)
     variant = task.variant[idx]
     wdot = np.zeros((len(idx), 3 + task.nominal_model.dynamics.n_p))
+    du = task.last_du if task.challenge is None else task.challenge.applied(task.last_du)  # (a disturbance's too)
     for j, sim in enumerate(task.sims):
         sel = variant == j
         if sel.any():
-            wdot[sel] = sim.accelerations(task.last_du)[idx[sel]]
+            wdot[sel] = sim.accelerations(du)[idx[sel]]
     if task._m0 is not None and len(task.sims) == 1:
         y = sensor_readings(task.problems[task._m0], x, wdot, t)
     else:  # each copy against its own maneuver's nominal readings, on the structure it flies
@@ -145,11 +151,12 @@ def sensors(task, x, t, rngs, rows=None):
 
 
 def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, command, feedback, reward_components,
-              maneuver, tolerance_deg=None):
+              maneuver, tolerance_deg=None, cost=None, structural_loads=None):
     """The ``info`` of a step or reset, the one builder of every path (the single env's batched and
     fast steps, the vector env): its keys, in the order the env docs list them, with the values
     given -- Python scalars and one env's arrays, or a batch's arrays, one entry per copy --
-    and ``tolerance_deg`` (a curriculum's band) only where it is given."""
+    and ``tolerance_deg`` (a curriculum's band), ``cost`` and ``structural_loads`` (the challenge
+    ``"loads"``) only where they are given."""
     info = {
         "pointing_error_deg": pointing_error_deg,
         "elastic_energy_j": elastic_energy_j,
@@ -163,6 +170,8 @@ def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, c
     }
     if tolerance_deg is not None:
         info["tolerance_deg"] = tolerance_deg
+    if cost is not None:
+        info["cost"], info["structural_loads"] = cost, structural_loads
     return info
 
 
@@ -175,6 +184,7 @@ def info_of_first(m):
         {k: float(v[0]) for k, v in m["reward_components"].items()},
         (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
         float(m["tolerance_deg"][0]) if "tolerance_deg" in m else None,
+        *((float(m["cost"][0]), m["structural_loads"][0].copy()) if "cost" in m else ()),
     )
 
 
@@ -186,5 +196,5 @@ def infos_of_batch(m):
         m["pointing_error_deg"], m["elastic_energy_j"], m["settled"], m["diverged"],
         m["time_s"], m["command"], m["feedback"], dict(m["reward_components"]),
         {"axis": m["maneuver_axis"], "angle_deg": m["maneuver_angle_deg"]},
-        m.get("tolerance_deg"),
+        m.get("tolerance_deg"), m.get("cost"), m.get("structural_loads"),
     )
