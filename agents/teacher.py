@@ -40,10 +40,12 @@ import sys
 
 import numpy as np
 
-__all__ = ["FORMAT_VERSION", "TEACHERS", "TeacherData", "TeacherSpec", "build", "fly_teacher", "load"]
+__all__ = ["FORMAT_VERSION", "TEACHERS", "TeacherData", "TeacherSpec", "build", "fixed_env", "fly_teacher", "load",
+           "observe_state", "record_settling_time"]
 
-#: the files' format (a change of it makes every key new)
-FORMAT_VERSION = 1
+#: the files' format (a change of it makes every key new; 2: the settling times the evaluator's,
+#: one step later than format 1's)
+FORMAT_VERSION = 2
 #: the classical controllers a maneuver's teacher is chosen from, each with its reference
 TEACHERS = {"time-optimal": "none", "tracking-lqr": "bang-bang"}
 ENV_IDS = {"orbit": "scole_gym/OrbitSlew-v0", "lab": "scole_gym/LabSlew-v0"}
@@ -137,7 +139,9 @@ class TeacherData:
     path: str
 
 
-def _env(spec, maneuver, reference, extra=None):
+def fixed_env(spec, maneuver, reference, extra=None):
+    """The env of the fixed ``maneuver`` inside the spec's distribution (its ``observe_target`` and
+    record length), on ``reference``, fixed-length records; ``extra``: more options."""
     import gymnasium as gym
 
     import scole_gym  # noqa: F401
@@ -148,15 +152,12 @@ def _env(spec, maneuver, reference, extra=None):
     return gym.make(ENV_IDS[spec.config], **kw)
 
 
-def _settling_time(pe, dt, tol=0.02):
-    """The settling time (s) of a record of pointing errors: the step after which it stays in
-    the band (inf where the last is out of it)."""
-    out = np.flatnonzero(np.asarray(pe) > tol)
-    if len(out) == 0:
-        return 0.0
-    if out[-1] == len(pe) - 1:
-        return math.inf
-    return float((out[-1] + 1) * dt)
+def record_settling_time(pe, dt):
+    """The settling time (s) of a record of the pointing errors after each control step (the
+    sample of step j at ``(j + 1) dt``): :func:`scole_gym.evaluation.settling_time`'s."""
+    from scole_gym.evaluation import settling_time
+
+    return settling_time(dt * np.arange(1, len(pe) + 1), pe)
 
 
 def fly_teacher(spec, maneuver, name, seed):
@@ -166,7 +167,7 @@ def fly_teacher(spec, maneuver, name, seed):
     from baselines import make_baseline
 
     extra = None if seed == 0 else {"randomize": {"initial": spec.initial}}
-    student = _env(spec, maneuver, "none", extra)
+    student = fixed_env(spec, maneuver, "none", extra)
     u_max = student.unwrapped.task.u_max[student.unwrapped.task.act_idx]
     if TEACHERS[name] == "none":  # it flies the student's env itself
         ctl = make_baseline(name, student)
@@ -180,9 +181,9 @@ def fly_teacher(spec, maneuver, name, seed):
             A.append(np.clip(a, -1.0, 1.0))
             obs, _, _, _, info = student.step(a)
             pe.append(info["pointing_error_deg"])
-        return np.array(X, np.float32), np.array(A, np.float32), _settling_time(pe, student.unwrapped.control_dt)
+        return np.array(X, np.float32), np.array(A, np.float32), record_settling_time(pe, student.unwrapped.control_dt)
     # on its own reference; its states observed as the student's env observes them
-    own = _env(spec, maneuver, TEACHERS[name], extra)
+    own = fixed_env(spec, maneuver, TEACHERS[name], extra)
     ctl = make_baseline(name, own)
     obs, _ = own.reset(seed=seed)
     student.reset(seed=seed)  # (its task's tables: the student's observation of a state)
@@ -196,7 +197,7 @@ def fly_teacher(spec, maneuver, name, seed):
         obs, _, _, _, info = own.step(a)
         A.append(np.clip(info["command"][act_idx] / u_max, -1.0, 1.0))
         pe.append(info["pointing_error_deg"])
-    return np.array(X, np.float32), np.array(A, np.float32), _settling_time(pe, own.unwrapped.control_dt)
+    return np.array(X, np.float32), np.array(A, np.float32), record_settling_time(pe, own.unwrapped.control_dt)
 
 
 def observe_state(student_task, task):

@@ -66,12 +66,12 @@ def dagger_round(model, spec, maneuvers):
     record ends) and the teacher's actions there: ``(obs, act)``."""
     import torch as th
 
-    from agents.teacher import _env
+    from agents.teacher import fixed_env
     from baselines import make_baseline
 
     X, A = [], []
     for m in maneuvers:
-        env = _env(spec, m, "none")
+        env = fixed_env(spec, m, "none")
         teacher = make_baseline("time-optimal", env)
         obs, _ = env.reset(seed=0)
         if hasattr(teacher, "reset"):
@@ -91,9 +91,9 @@ def dagger_round(model, spec, maneuvers):
 def fly(model, spec, maneuver):
     import torch as th
 
-    from agents.teacher import _env
+    from agents.teacher import fixed_env
 
-    env = _env(spec, maneuver, "none")
+    env = fixed_env(spec, maneuver, "none")
     obs, _ = env.reset(seed=0)
     pe = []
     with th.no_grad():
@@ -103,10 +103,10 @@ def fly(model, spec, maneuver):
             pe.append(info["pointing_error_deg"])
             if terminated or truncated:  # (on a fixed-length record: diverged, or its end)
                 break
-    from agents.teacher import _settling_time
+    from agents.teacher import record_settling_time
 
     diverged = bool(info["diverged"])
-    return (float("inf") if diverged else _settling_time(pe, env.unwrapped.control_dt)), float(pe[-1]), diverged
+    return (float("inf") if diverged else record_settling_time(pe, env.unwrapped.control_dt)), float(pe[-1]), diverged
 
 
 def main(argv=None):

@@ -20,10 +20,8 @@ from .simulators import _cross
 def current(task, rows=None):
     """(deviation x, scaled deviation z = x / state_scale, finite mask) of the batch (or of the
     copies ``rows``), for the variant each env runs."""
-    if len(task.sims) == 1 or task._p_batch is not None:  # (a batch: one state, each copy's own structure's)
-        x = task.sim.deviation()
-        if rows is not None:
-            x = x[rows]
+    if _one_state(task):
+        x = _deviation(task, rows)
     else:
         n = task.n_envs if rows is None else len(rows)
         x = np.empty((n, task.sim.n_x))
@@ -38,15 +36,23 @@ def current(task, rows=None):
     return x, z, finite
 
 
+def _one_state(task):
+    """Whether one simulator's state is every copy's (one structure, or a batch's shared state)."""
+    return len(task.sims) == 1 or task._p_batch is not None
+
+
+def _deviation(task, rows):
+    x = task.sim.deviation()
+    return x if rows is None else x[rows]
+
+
 def _current_fast(task, rows):
     """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
     structure) the energy too, from one product of z^2 that also gives the squared norm of z and
     the squared rate deviation: ``(x, z, finite, energy or None, z_norm2 or None, rate2 or None)``."""
     if task._static_maps is not None or len(task.sims) > 1:
         return (*current(task, rows), None, None, None)
-    x = task.sim.deviation()
-    if rows is not None:
-        x = x[rows]
+    x = _deviation(task, rows)
     z = x * task._inv_state_scale
     sq_energy = (z * z) @ task._sq_energy_weights
     sq = sq_energy[:, 0]
@@ -255,8 +261,6 @@ def measure(task, du, update=True, rows=None, fresh=None):
             np.copyto(task.in_spec_steps, count, where=~fresh)
         task.settled |= newly_settled
         settled = task.settled
-    if not isinstance(newly_settled, np.ndarray):  # (assess on a reset's record: settle is False)
-        newly_settled = np.zeros(len(x), dtype=bool)
     m_idx = task.m_idx if rows is None else task.m_idx[rows]
     m = {
         "x": x,
@@ -270,8 +274,7 @@ def measure(task, du, update=True, rows=None, fresh=None):
         "command": total,
         "feedback": du.copy(),
         "reward": reward,
-        "reward_components": dict(zip(TERMS, (np.broadcast_to(c, pe.shape).copy() if np.ndim(c) == 0 else c
-                                              for c in comps))),
+        "reward_components": dict(zip(TERMS, comps)),
         "maneuver_axis": task._man_axes[m_idx],
         "maneuver_angle_deg": task._man_angles[m_idx],
     }

@@ -102,11 +102,11 @@ def relative_to_target(task, z, t, rows=None):
     them: the attitude error relative to the target and the absolute rates, at the control
     instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate); ``rows``:
     the copies they are of (default every copy)."""
-    from .measure import table_rows
+    from .measure import select, table_rows
 
     n_p = task._n_p
     kk = np.clip(np.rint(np.asarray(t) / task.dt).astype(np.int64), 0, task.max_steps)
-    mm = task._m0 if task._m0 is not None else (task.m_idx if rows is None else task.m_idx[rows])
+    _, mm, _ = select(task, rows, kk)
     z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ table_rows(task._C0_rel, kk, mm))
     z[:, 3 + n_p : 6 + n_p] += table_rows(task._om0, kk, mm)
     return z

@@ -51,7 +51,6 @@ class PerturbationSim:
         self._m0 = 0  # the one maneuver of every copy, or None where they differ
         self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
         self._MT = None
-        self._stacked = None
         #: the single environment's fused maps (:class:`~scole_gym.envs.fused.FusedMap`, made by
         #: :func:`~scole_gym.envs.fused.fuse`), which then hold the state; None until then
         self.fused = None
@@ -97,7 +96,7 @@ class PerturbationSim:
 
     def drop_maps(self):
         """Let go of the per-step maps (a batch holds them; :meth:`maps` makes them again)."""
-        self._Ms = self._M = self._MT = self._stacked = None
+        self._Ms = self._M = self._MT = None
 
     def share_state(self, aug, k):
         """Keep the state in ``aug`` ([1, du, x], (n_envs, n_x + 6)) and the step counters in
@@ -132,16 +131,14 @@ class PerturbationSim:
         fused map's buffers (``aug``)."""
         self._Ms = self.fused.state_maps()
         self._M = self._Ms[self.fused.m]
-        self._MT = self._stacked = self._aug = None
+        self._MT = self._aug = None
         self.__dict__.pop("_next", None)
 
     def __getstate__(self):
         state = self.__dict__.copy()
         if state.get("fused") is not None:  # the maps' views are made again on the copy's arrays
-            for key in ("_M", "_Ms", "_MT", "_next", "_stacked"):
+            for key in ("_M", "_Ms", "_MT", "_next"):
                 state.pop(key, None)
-        else:  # the gather's stacked copy of the maps is made again on first use
-            state["_stacked"] = None
         return state
 
     def __setstate__(self, state):

@@ -228,11 +228,8 @@ class SlewTask:
 
     def _at(self, table, k):
         """Rows of a per-maneuver table (M, K + 1, ...) at step(s) ``k`` for every copy: one
-        maneuver's rows where every copy flies it, else each copy's own."""
-        m0 = self._m0
-        if m0 is not None:
-            return table[m0][k]
-        return table[self.m_idx, k]
+        maneuver's rows where every copy flies it, else each copy's own (:func:`~scole_gym.envs.measure.table_rows`)."""
+        return _measure.table_rows(table, k, self._m0 if self._m0 is not None else self.m_idx)
 
     @property
     def target_los(self):

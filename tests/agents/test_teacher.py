@@ -17,7 +17,7 @@ def test_the_time_optimal_flight_is_the_students_env_flown():
     spec = T.TeacherSpec(**SMALL)
     m = spec.maneuvers()[0]
     X, A, settle = T.fly_teacher(spec, m, "time-optimal", 1)
-    env = T._env(spec, m, "none", {"randomize": {"initial": spec.initial}})
+    env = T.fixed_env(spec, m, "none", {"randomize": {"initial": spec.initial}})
     obs, _ = env.reset(seed=1)
     assert X.shape == (env.unwrapped.max_episode_steps,) + env.observation_space.shape and A.shape[1] == 5
     pe = []
@@ -25,13 +25,13 @@ def test_the_time_optimal_flight_is_the_students_env_flown():
         np.testing.assert_array_equal(obs, x)
         obs, _, _, _, info = env.step(a)
         pe.append(info["pointing_error_deg"])
-    assert settle == T._settling_time(pe, env.unwrapped.control_dt) < env.unwrapped.max_time_s
+    assert settle == T.record_settling_time(pe, env.unwrapped.control_dt) < env.unwrapped.max_time_s
 
 
 def test_a_tracking_lqr_flight_is_observed_as_the_student_observes():
     spec = T.TeacherSpec(**SMALL)
     m = spec.maneuvers()[1]
-    student = T._env(spec, m, "none")
+    student = T.fixed_env(spec, m, "none")
     obs, _ = student.reset(seed=0)
     task = student.unwrapped.task
     np.testing.assert_array_equal(T.observe_state(task, task), obs)  # the helper is the env's observation
@@ -42,7 +42,7 @@ def test_a_tracking_lqr_flight_is_observed_as_the_student_observes():
     np.testing.assert_array_equal(X[0], student.reset(seed=0)[0])  # the same initial state
     assert np.all(np.abs(A) <= 1.0) and np.isfinite(settle)
     # the bang-bang reference's own command, over the limits, is the label while the slew runs
-    own = T._env(spec, m, "bang-bang")
+    own = T.fixed_env(spec, m, "bang-bang")
     own.reset(seed=0)
     _, _, _, _, info = own.step(np.zeros(5, np.float32))
     assert np.abs(A[0] - info["command"] / own.unwrapped.task.u_max).max() < 0.5
