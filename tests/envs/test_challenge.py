@@ -351,12 +351,14 @@ def test_the_evaluator_totals_the_cost_per_episode():
 # ---- one generator: the same draws in every env ---------------------------------------------
 @pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
 def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynamics):
-    """Bit for bit on the perturbation dynamics; on the nonlinear ones to the batch's rounding
-    (a draw taken otherwise would differ by far more)."""
+    """To the rounding of a batch's products (a batch of 3 and one of 1 may take other BLAS
+    kernels on another machine; a draw taken otherwise would differ by far more)."""
     kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors",
               randomize={"initial": 1.0}, dynamics=dynamics)
-    same = np.testing.assert_array_equal if dynamics == "perturbation" else (
-        lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6))
+    tol = (1e-6, 1e-7) if dynamics == "perturbation" else (1e-5, 1e-6)
+
+    def same(a, b):
+        np.testing.assert_allclose(a, b, rtol=tol[0], atol=tol[1])
     n = 3
     venv = OrbitSlewVectorEnv(num_envs=n, **kw)
     singles = [OrbitSlewEnv(**kw) for _ in range(n)]
@@ -378,7 +380,7 @@ def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynami
                 o, r, te, tr, _ = e.step(act[i])
             done[i] = te or tr
             same(vo[i], o)
-            rel = 1e-12 if dynamics == "perturbation" else 1e-6  # (a batch's rounding)
+            rel = 1e-9 if dynamics == "perturbation" else 1e-6  # (a batch's rounding)
             assert vr[i] == pytest.approx(r, rel=rel) and (vte[i], vtr[i]) == (te, tr)
         for i, e in enumerate(singles):
             np.testing.assert_array_equal(venv.task.challenge.bias[i], e.task.challenge.bias[0])
@@ -398,7 +400,8 @@ def test_the_same_seed_gives_the_same_draws_in_the_batched_env():
     obs = venv.reset()
     singles = [gym.make("scole_gym/OrbitSlew-v0", **kw) for _ in range(n)]
     so = [e.reset(seed=5 + i)[0] for i, e in enumerate(singles)]
-    np.testing.assert_array_equal(obs, np.stack(so))
+    close = lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)  # noqa: E731 (batches of 2 and 1: their rounding)
+    close(obs, np.stack(so))
     rng = np.random.default_rng(1)
     for _ in range(25):
         act = rng.uniform(-1, 1, (n, 5)).astype(np.float32)
@@ -407,9 +410,9 @@ def test_the_same_seed_gives_the_same_draws_in_the_batched_env():
             o, r, te, tr, _ = e.step(act[i])
             assert done[i] == (te or tr)
             if te or tr:
-                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                close(infos[i]["terminal_observation"], o)
                 o, _ = e.reset()
-            np.testing.assert_array_equal(obs[i], o)
+            close(obs[i], o)
 
 
 def test_a_copy_and_a_pickle_step_as_the_original():
