@@ -3,6 +3,7 @@ maneuvers from a library, and copies that end and reset at different steps (auto
 
     OMP_NUM_THREADS=1 python benchmarks/batched_speed.py [--config orbit] [--num-envs 1024] [--rounds 3]
     OMP_NUM_THREADS=1 python benchmarks/batched_speed.py --trees BEFORE_TREE AFTER_TREE   # a change's before and after
+    OMP_NUM_THREADS=1 python benchmarks/batched_speed.py --challenges medium [--observation sensors]
 
 Each case steps the native vector env (``gymnasium.make_vec(..., vectorization_mode=
 "vector_entry_point")``, NEXT_STEP autoreset) for ``--records`` whole records (``max_episode_steps``
@@ -18,7 +19,11 @@ the median of the per-round ratios.  The cases:
   in [-1, 1] on every actuator, drawn once) plus uniform noise of 0.2, which make the copies
   diverge and reset, each after its own time, as copies of a training batch end and reset at
   steps of their own (the warm-up of two records spreads their phases; ``resets/step`` gives
-  how many reset).
+  how many reset);
+* with ``--challenges TIER,...``: for each tier, the one-maneuver case and the library's reset
+  case with the env option ``challenge=TIER`` (issue 30: the medium tier's cost beside the plain
+  env's, in the same run; ``--observation sensors`` gives every case the sensor observation, on
+  which a tier's sensing challenges act).
 
 With ``--trees``, each source tree (a checkout of this repository, for example ``git worktree
 add --detach /tmp/before COMMIT``) runs the cases in a worker process of its own with that tree
@@ -100,16 +105,23 @@ def bare_matmul_rows_per_s(num_envs, n_in=32, n_out=26, reps=2000):
     return best
 
 
-def make_cases(config, num_envs, n_modes):
+def make_cases(config, num_envs, n_modes, challenges=(), observation="state"):
     env_id = ENV_IDS[config]
     lib = LIBRARY if config == "orbit" else LAB_LIBRARY
-    kw = dict(n_modes=n_modes)
-    return [
+    kw = dict(n_modes=n_modes, observation=observation)
+    cases = [
         Case("one maneuver (roll20), zero actions", env_id, num_envs, False, **kw),
         Case("library of 32, zero actions", env_id, num_envs, False, maneuver=lib, **kw),
         Case("one maneuver (roll20), pushed, resets", env_id, num_envs, True, **kw),
         Case("library of 32, pushed, resets", env_id, num_envs, True, maneuver=lib, **kw),
     ]
+    for tier in challenges:
+        cases += [
+            Case(f"one maneuver (roll20), zero actions, challenge {tier}", env_id, num_envs, False, challenge=tier, **kw),
+            Case(f"library of 32, pushed, resets, challenge {tier}", env_id, num_envs, True, maneuver=lib, challenge=tier,
+                 **kw),
+        ]
+    return cases
 
 
 def warm_up(cases):
@@ -133,7 +145,7 @@ def _worker(args):
     tree = os.path.abspath(args.worker_tree)
     if not os.path.abspath(sg.__file__).startswith(tree):
         raise SystemExit(f"the worker imported {sg.__file__}, not the tree {tree}")
-    cases = make_cases(args.config, args.num_envs, args.n_modes)
+    cases = make_cases(args.config, args.num_envs, args.n_modes, _challenges(args), args.observation)
     warm_up(cases)
     print("ready", flush=True)
     for _ in sys.stdin:
@@ -146,7 +158,8 @@ def _start(tree, args):
         raise SystemExit(f"{tree} is not a source tree of this repository (no scole_gym/__init__.py)")
     env = {**os.environ, "PYTHONPATH": tree, "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, os.path.abspath(__file__), "--worker-tree", tree, "--config", args.config,
-           "--num-envs", str(args.num_envs), "--n-modes", str(args.n_modes), "--records", str(args.records)]
+           "--num-envs", str(args.num_envs), "--n-modes", str(args.n_modes), "--records", str(args.records),
+           "--observation", args.observation] + (["--challenges", args.challenges] if args.challenges else [])
     p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env, cwd=tree)
     if p.stdout.readline().strip() != "ready":
         raise SystemExit(f"the worker for {tree} did not start")
@@ -184,6 +197,17 @@ def _trees(args):
               f"{statistics.median(x / y for x, y in zip(a, a1)):.2f} |")
 
 
+def _challenges(args):
+    """The tiers of ``--challenges`` (a ValueError naming a bad one)."""
+    from scole_gym.envs.challenge import TIERS
+    from scole_gym.validation import check_choice
+
+    tiers = [t for t in args.challenges.split(",") if t]
+    for t in tiers:
+        check_choice("--challenges", t, tuple(TIERS))
+    return tiers
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", choices=sorted(ENV_IDS), default="orbit")
@@ -191,19 +215,23 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--records", type=float, default=1.0, help="whole records per round")
     ap.add_argument("--n-modes", type=int, default=10)
+    ap.add_argument("--observation", choices=["state", "sensors"], default="state", help="every case's observation")
+    ap.add_argument("--challenges", default="", help="tiers (comma-separated) whose cases to add: each the one-maneuver "
+                    "case and the library's reset case with the env option challenge=TIER")
     ap.add_argument("--trees", nargs=2, metavar="TREE", help="run the before and after source trees in alternation")
     ap.add_argument("--worker-tree", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    _challenges(args)
     if args.worker_tree:
         return _worker(args)
     if args.trees:
         return _trees(args)
-    cases = make_cases(args.config, args.num_envs, args.n_modes)
+    cases = make_cases(args.config, args.num_envs, args.n_modes, _challenges(args), args.observation)
     warm_up(cases)
     rounds = [one_round(cases, args.records) for _ in range(args.rounds)]
     names = [c.name for c in cases]
     base = [r[names[0]][0] for r in rounds]
-    print(f"{ENV_IDS[args.config]}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of "
+    print(f"{ENV_IDS[args.config]}, observation={args.observation!r}, {args.n_modes} modes, {args.num_envs} copies, {args.rounds} rounds of "
           f"{args.records:g} record(s); a bare numpy.matmul of ({args.num_envs} x 32) by (32 x 26) on this core: "
           f"{bare_matmul_rows_per_s(args.num_envs) / 1e6:.1f} M rows/s")
     print("| case | steps per round | steps/s (median round) | best round | / one maneuver (median of rounds) | resets/step |")

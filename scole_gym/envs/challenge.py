@@ -115,45 +115,63 @@ _GROUP_OF_COLUMN = np.repeat(np.arange(len(SENSOR_GROUPS)), [b - a for a, b in S
 #: 50 N m limit is 5e-3 N m: a draft of air or the cable's torsion.)
 DISTURBANCE_LEVELS = {"torque": 1e-4, "noise": 1e-5}
 
-#: The tiers.  PROVISIONAL, TO BE MEASURED (issue 30, part 2): placeholders of a plausible size,
-#: not yet chosen by the measurements the issue asks for (LQG settles at least 90 % of easy
-#: episodes, a classical controller at least 50 % of medium ones, none 50 % of hard).  A first
-#: look (LQG on the sensors, orbit roll20, 2 to 3 episodes each, not a measurement): it settled
-#: with each of the easy entries and with rate_limit 1, lag_hz 20, dead_band 2e-3,
-#: quantization 1e-3, the medium disturbance, bias and los_quantization; it did not settle with
-#: an action or an observation delay of one step, lag_hz 5, rate_limit 0.5, or dropped or stuck
-#: readings (its filter takes them as measurements).  With these tiers it settled 3 of 3 easy
-#: episodes, 0 of 3 medium and 0 of 3 hard ones (seeds 0-2).
+#: The tiers, chosen by measurement (``benchmarks/challenge_tiers.py``; the table and its
+#: command in docs/results/challenge_tiers/results.md): LQG on the sensors settles at least
+#: 90 % of easy episodes, at least one classical controller settles at least 50 % of medium ones
+#: (LQG does not on the orbit: the 20 Hz lag and the rate limit together break its filter,
+#: which assumes the command it gave was applied), and none settles 50 % of hard ones (every
+#: baseline's design assumes no delay, and a one-step delay of the action or of the observation
+#: alone stops each of them from settling).  Every tier turns on the structural-load cost.  What
+#: each value stands for:
+#:
+#: * ``lag_hz``, ``rate_limit``: the actuators' bandwidth and slew rate (50, 20, 10 Hz; 50, 20,
+#:   10 times the limit per second: a full swing in 20, 50, 100 ms);
+#: * ``quantization``, ``dead_band``: a valve's or a DAC's resolution and a thruster's minimum
+#:   impulse (0.1 to 1 % and 0.1 to 0.5 % of the limit);
+#: * ``disturbance``: 1, 5 and 10 times :data:`DISTURBANCE_LEVELS` (the aerodynamic torque's
+#:   typical size, then a high solar activity's and a venting's);
+#: * ``bias``, ``los_quantization``: a gyro's bias of 1e-6 to 5e-5 rad/s (0.2 to 10 deg/h, a
+#:   tactical to an industrial gyro), an accelerometer's of 1e-5 to 5e-4 m/s^2 (1 to 50 ug), the
+#:   LOS sensor's of 1e-6 to 5e-5 rad (0.2 to 10 arcsec) and its resolution 1e-5 to 5e-5 rad
+#:   (2 to 10 arcsec, against the 0.02 deg = 3.5e-4 rad band);
+#: * ``dropped``, ``stuck``: a sensor's frame lost or frozen (0.2 % of the observations for
+#:   3 steps; 1 % for 10 steps);
+#: * ``action_delay``, ``observation_delay`` (hard only): one control step each way.
 TIERS = {
-    "easy": {  # provisional, to be measured
-        "rate_limit": 2.0,
-        "quantization": 1e-3,
-        "disturbance": {"torque": 2e-5, "noise": 2e-6},
-        "bias": {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6},
-        "los_quantization": 1e-5,
-    },
-    "medium": {  # provisional, to be measured
-        "lag_hz": 20.0,
-        "rate_limit": 1.0,
+    "easy": {
+        "lag_hz": 50.0,
+        "rate_limit": 50.0,
         "quantization": 1e-3,
         "dead_band": 1e-3,
         "disturbance": dict(DISTURBANCE_LEVELS),
-        "bias": {"gyro": 1e-5, "accel": 1e-4, "los": 1e-5},
+        "bias": {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6},
         "los_quantization": 1e-5,
-        "dropped": {"probability": 0.002, "steps": 3},
+        "loads": True,
     },
-    "hard": {  # provisional, to be measured
-        "action_delay": 1,
-        "observation_delay": 1,
-        "lag_hz": 5.0,
-        "rate_limit": 0.5,
+    "medium": {
+        "lag_hz": 20.0,
+        "rate_limit": 20.0,
         "quantization": 5e-3,
         "dead_band": 2e-3,
         "disturbance": {"torque": 5e-4, "noise": 5e-5},
+        "bias": {"gyro": 1e-5, "accel": 1e-4, "los": 1e-5},
+        "los_quantization": 2e-5,
+        "dropped": {"probability": 0.002, "steps": 3},
+        "loads": True,
+    },
+    "hard": {
+        "action_delay": 1,
+        "observation_delay": 1,
+        "lag_hz": 10.0,
+        "rate_limit": 10.0,
+        "quantization": 1e-2,
+        "dead_band": 5e-3,
+        "disturbance": {"torque": 1e-3, "noise": 1e-4},
         "bias": {"gyro": 5e-5, "accel": 5e-4, "los": 5e-5},
         "los_quantization": 5e-5,
         "dropped": {"probability": 0.01, "steps": 10},
         "stuck": {"probability": 0.01, "steps": 10},
+        "loads": True,
     },
 }
 
