@@ -32,6 +32,7 @@ from baselines import STANDARD, NamedBaseline
 from scole_gym import reporting
 from scole_gym.comparison import plan, run_plan
 from scole_gym.controller_options import record_env_kwargs
+from scole_gym.envs.maneuvers import pair_of_info
 from scole_gym.envs.reward import TOLERANCE_DEG
 from scole_gym.evaluation import METRICS, build_controller
 from scole_gym.reporting import PAIRED_RULE, format_number, paired_settling, paired_verdict
@@ -228,9 +229,10 @@ def _check_env(env_id, kwargs, label):
 
 
 def _episode_bounds(env_id, kwargs, maneuver, cache):
-    """The lower bounds of one episode's maneuver ``(axis, angle_deg)`` on a maneuver distribution:
-    the env's options with that fixed maneuver (cached per maneuver)."""
-    man = (tuple(float(a) for a in maneuver[0]), float(maneuver[1]))
+    """The lower bounds of one episode's maneuver on a maneuver distribution (an episode record's
+    ``(axis, angle_deg)``, or one env's ``info["maneuver"]``): the env's options with that fixed
+    maneuver (cached per maneuver)."""
+    man = pair_of_info(maneuver) if isinstance(maneuver, dict) else (tuple(float(a) for a in maneuver[0]), float(maneuver[1]))
     key = (env_id, json.dumps({k: v for k, v in kwargs.items() if k != "maneuver"}, sort_keys=True, default=str), man)
     if key not in cache:
         cache[key] = _check_env(env_id, {**kwargs, "maneuver": man}, "")
@@ -317,9 +319,12 @@ def _bounds_key(b):
 
 
 def _maneuver_text(man):
-    """A preset's name, or ``"<angle> deg about [x, y, z]"``."""
+    """A preset's name, or ``"<angle> deg about [x, y, z]"`` of an ``(axis, angle_deg)`` pair (an
+    episode record's) or of one env's ``info["maneuver"]``."""
     if isinstance(man, str):
         return man
+    if isinstance(man, dict):
+        man = pair_of_info(man)
     return f"{float(man[1]):g} deg about [{', '.join(f'{float(a):.4f}' for a in man[0])}]"
 
 

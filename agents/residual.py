@@ -20,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from baselines import STANDARD
+from scole_gym.envs.maneuvers import maneuver_key
 from scole_gym.validation import fail
 
 __all__ = ["BASES", "ResidualWrapper", "ZeroController", "base_name", "make_base"]
@@ -162,7 +163,7 @@ class ResidualWrapper(gym.Wrapper):
         if self._base_name is not None and getattr(task, "is_distribution", False):
             # a maneuver distribution: the named base planned for this episode's maneuver (once each;
             # a continuous one's, for each episode, none kept)
-            m = task.maneuver_key(0)
+            m = maneuver_key(info["maneuver"], task.continuous)  # (task.maneuver_key(0), as __init__ keys its base)
             if m not in self._bases:
                 if task.continuous:
                     self._bases.clear()

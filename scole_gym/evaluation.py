@@ -22,6 +22,7 @@ import numpy as np
 
 from .controller_options import controller_env_kwargs, record_env_kwargs, required_env_options
 from .envs import resolve_env_id
+from .envs.maneuvers import maneuver_key, pair_of_info
 from .envs.task import TOLERANCE_DEG
 from .validation import check_int
 
@@ -87,8 +88,10 @@ class EvaluationResult:
 
     Attributes:
         episodes: one dict per episode with the metrics of :data:`METRICS`, plus ``seed``,
-            ``settled`` (finite settling time), ``env_settled`` (the env's own flag came on),
-            ``n_steps`` and ``trace``:
+            ``maneuver`` (the episode's ``((x, y, z), angle_deg)``, a unit axis: the pair
+            :func:`~scole_gym.envs.maneuvers.pair_of_info` makes of ``info["maneuver"]``;
+            hashable, and a ``maneuver`` option that flies it again), ``settled`` (finite
+            settling time), ``env_settled`` (the env's own flag came on), ``n_steps`` and ``trace``:
             ``time_s`` (T+1,), ``pointing_error_deg`` (T+1,), ``elastic_energy_j`` (T+1,) from
             the reset sample on, and ``command`` (T, 5), the total command held over
             ``[time_s[i], time_s[i+1])`` in physical units ([Mx, My, Mz] N m, [Fx, Fy] N).
@@ -161,7 +164,7 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
     task = env.unwrapped.task
     if per_maneuver is not None:
         builder, cache = per_maneuver
-        m = task.maneuver_key(0)
+        m = maneuver_key(info["maneuver"], task.continuous)
         if m not in cache:
             if task.continuous:  # a fresh maneuver each episode: keep none of the earlier ones' controllers
                 cache.clear()
@@ -208,7 +211,7 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
     extra = {} if total_cost is None else {"total_cost": total_cost}
     return {
         "seed": seed,
-        "maneuver": info["maneuver"],
+        "maneuver": pair_of_info(info["maneuver"]),
         "settling_time_s": math.inf if diverged else settling_time(t, e),
         "env_settle_time_s": math.inf if diverged else env_settle_time,
         "peak_pointing_error_deg": float(np.max(e)),

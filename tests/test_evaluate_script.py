@@ -220,6 +220,7 @@ def test_a_distribution_compares_each_episode_with_its_own_maneuvers_bound(tmp_p
 
     import scole_gym  # noqa: F401
     from scole_gym.bounds import lower_bounds
+    from scole_gym.envs.maneuvers import pair_of_info
 
     dist = {"axis": "random", "angle_deg": [5, 30], "n": 2, "seed": 4}
     kw = {"n_modes": 2, "max_time_s": 20, "maneuver": dist}
@@ -232,7 +233,7 @@ def test_a_distribution_compares_each_episode_with_its_own_maneuvers_bound(tmp_p
     for r in rows:
         _, info = env.reset(seed=int(r["seed"]))
         assert script._maneuver_text(info["maneuver"]) == r["maneuver"]
-        axis, angle = info["maneuver"]
+        axis, angle = pair_of_info(info["maneuver"])
         own = lower_bounds(gym.make("scole_gym/OrbitSlew-v0", **{**kw, "maneuver": (axis, angle)}))
         assert float(r["flexible_min_time_s"]) == pytest.approx(own["flexible_min_time_s"])
         assert float(r["settling_over_flexible_bound"]) == pytest.approx(float(r["settling_time_s"]) / own["flexible_min_time_s"])

@@ -22,7 +22,7 @@ import numpy as np
 from ..physics.rotation import relative_rotvec_one
 from ..pickling import RebindsViews
 from .fused import fuse
-from .observation import info_of_first, make_info as _make_info, time_rows
+from .observation import info_of_first, make_info as _make_info, maneuver_entry as _maneuver_entry, time_rows
 from .options import as_action
 from .simulators import _skew_batch
 
@@ -159,8 +159,8 @@ class FastStepper(RebindsViews):
     def _maneuver_rows(self):
         """Each maneuver's per-step rows as shared tuples of Python floats (:func:`step_rows`):
         the feedback's limits, the target, the nominal rate and attitude relative to the target;
-        each step's time and the observation's time entries; the target's entries and
-        ``info["maneuver"]``."""
+        each step's time and the observation's time entries; the target's entries and the axis
+        and angle of ``info["maneuver"]``."""
         return [self._rows_of(j) for j in range(self.task.n_maneuvers)]
 
     def _rows_of(self, j):
@@ -170,7 +170,8 @@ class FastStepper(RebindsViews):
         du_hi = np.minimum(task._du_hi[j], task.u_max)
         k_all = np.arange(task.max_steps + 1)
         return (step_rows(du_lo), step_rows(du_hi), step_rows(task._tgt[j]), step_rows(task._om0[j]),
-                step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j].copy(), task._maneuver_info[j])
+                step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j].copy(),
+                (task._man_axes[j].copy(), float(task._man_angles[j])))
 
     def _bind(self):
         """The views of the buffers and the episode counters, and the step for the episode."""
@@ -312,10 +313,11 @@ class FastStepper(RebindsViews):
         for maneuver rows ``rows`` and the episode's band ``(tolerance_deg, spec_scale2)``:
         the env's ``(obs, reward, terminated, truncated, info)``."""
         task = self.task
-        _, _, tgt_body, om0, c0_rel, time_table, target_obs, man_info = rows
+        _, _, tgt_body, om0, c0_rel, time_table, target_obs, (man_axis, man_angle) = rows
         tol, scale2 = band
-        terminate_on_settle, make_info = task.opts.terminate_on_settle, _make_info
+        terminate_on_settle, make_info, maneuver_entry = task.opts.terminate_on_settle, _make_info, _maneuver_entry
         band_tol = tol if task.curriculum.active else None  # info["tolerance_deg"]: a curriculum's band
+        index = -1 if task.continuous else self._m  # info["maneuver"]["index"] (a continuous distribution has no library)
         max_steps, feedforward, n_p, rew, j = task.max_steps, task.feedforward, task._n_p, task.reward, self._m
         readout, read, read_scalars, z_ext, obs_norm = self._readout, self._read, self._read_scalars, self._z_ext, self._obs_norm
         isc, (counters, settled), nonfinite = task._inv_state_scale.tolist(), self._slots, self._measure_nonfinite
@@ -374,7 +376,8 @@ class FastStepper(RebindsViews):
             # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
             if diverged or sq > 1e60:
                 obs = np.clip(obs, -10.0, 10.0)
-            info = make_info(pe, energy, was_settled or newly, diverged, t, tot.copy(), du, comp, man_info, band_tol)
+            info = make_info(pe, energy, was_settled or newly, diverged, t, tot.copy(), du, comp,
+                             maneuver_entry(man_axis.copy(), man_angle, index), band_tol)
             terminated = (newly and terminate_on_settle) or diverged
             return obs, reward, terminated, (not terminated) and k >= max_steps, info
 

@@ -153,11 +153,36 @@ def resolve(maneuver):
     return unit(axis), float(angle)
 
 
-def maneuver_info(maneuver):
-    """``info["maneuver"]``: ``((x, y, z), angle_deg)`` of a fixed maneuver, the axis a unit
-    vector of Python floats."""
+def maneuver_pair(maneuver):
+    """``((x, y, z), angle_deg)`` of a fixed maneuver (preset name or pair), the axis a unit
+    vector of Python floats: hashable, a ``maneuver`` option that flies it again, and the form of
+    an evaluation's episode record (``scole_gym.evaluation``)."""
     axis, angle = resolve(maneuver)
     return tuple(axis.tolist()), angle
+
+
+def pair_of_info(entry):
+    """The :func:`maneuver_pair` of one env's ``info["maneuver"]`` (``{"axis": (3,) array,
+    "angle_deg": float, "index": int}``); raises ValueError naming ``entry`` if it is not one
+    env's (a vector env's entry holds a row per copy: pass ``{"axis": axis[i], "angle_deg":
+    angle_deg[i]}``)."""
+    try:
+        axis = np.asarray(entry["axis"], dtype=float)
+        angle = float(entry["angle_deg"])
+    except (TypeError, KeyError, IndexError, ValueError):
+        axis = None
+    if axis is None or axis.shape != (3,):
+        raise ValueError(f"info['maneuver'] of one env must be a dict with an axis of 3 numbers and a number "
+                         f"angle_deg, got {entry!r}")
+    return tuple(axis.tolist()), angle
+
+
+def maneuver_key(entry, continuous):
+    """A key of the maneuver of one env's ``info["maneuver"]`` (for a cache of controllers per
+    maneuver; :meth:`~scole_gym.envs.task.SlewTask.maneuver_key` gives the same of a copy): the
+    library's ``index``, or on a continuous distribution (``continuous``: no library, index -1)
+    the draw's :func:`pair_of_info`."""
+    return pair_of_info(entry) if continuous else int(entry["index"])
 
 
 def maneuver_set(spec):

@@ -277,6 +277,7 @@ def measure(task, du, update=True, rows=None, fresh=None):
         "reward_components": dict(zip(TERMS, comps)),
         "maneuver_axis": task._man_axes[m_idx],
         "maneuver_angle_deg": task._man_angles[m_idx],
+        "maneuver_index": np.full(len(m_idx), -1, dtype=np.int64) if task.continuous else m_idx.copy(),  # (-1: no library)
     }
     if cur.active:
         m["tolerance_deg"] = tol.copy()

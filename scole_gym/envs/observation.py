@@ -5,8 +5,10 @@
 An observation is ``asinh(value / scale) / asinh(1000)`` of the scaled state (reference
 "none": relative to the target) or of the 14 sensor readings, then two time entries (``t /
 max_time_s`` and the maneuver's phase) and, with ``observe_target``, the slew's rotation vector
-over pi.  :func:`make_info` builds every ``info``; :func:`info_of_first` and :func:`infos_of_batch`
-are the single env's and the vector env's of a batch record.
+over pi.  :func:`make_info` builds every ``info``; :func:`info_of_copy` (:func:`info_of_first`) and
+:func:`infos_of_batch` are one env's and the vector env's of a batch record.  An ``info`` is of one
+form everywhere: numbers, numpy arrays and dicts of them (no tuples, no object arrays), the vector
+env's the single env's stacked as Gymnasium's vector envs stack them, with their ``_key`` masks.
 """
 
 from __future__ import annotations
@@ -156,7 +158,7 @@ def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, c
     fast steps, the vector env): its keys, in the order the env docs list them, with the values
     given -- Python scalars and one env's arrays, or a batch's arrays, one entry per copy --
     and ``tolerance_deg`` (a curriculum's band), ``cost`` and ``structural_loads`` (the challenge
-    ``"loads"``) only where they are given."""
+    ``"loads"``) only where they are given.  ``maneuver`` is :func:`maneuver_entry`'s dict."""
     info = {
         "pointing_error_deg": pointing_error_deg,
         "elastic_energy_j": elastic_energy_j,
@@ -175,26 +177,54 @@ def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, c
     return info
 
 
-def info_of_first(m):
-    """The single env's ``info`` of a batch record ``m`` (:func:`~scole_gym.envs.measure.measure`):
-    copy 0's entries as Python scalars and its own arrays (:func:`make_info`)."""
+def maneuver_entry(axis, angle_deg, index):
+    """``info["maneuver"]``: ``{"axis": the unit axis (3,) float64, "angle_deg": float, "index":
+    int}`` of one env (``index``: the maneuver's index in the library, ``task.problems``, 0 for a
+    fixed maneuver, -1 on a continuous distribution, which has no library), or of a batch the same
+    keys with one row per copy (``(n, 3)``, ``(n,)``, ``(n,)`` int64)."""
+    return {"axis": axis, "angle_deg": angle_deg, "index": index}
+
+
+def info_of_copy(m, i):
+    """One env's ``info`` of copy ``i`` of a batch record ``m``
+    (:func:`~scole_gym.envs.measure.measure`): its entries as Python scalars and its own arrays
+    (:func:`make_info`)."""
     return make_info(
-        float(m["pointing_error_deg"][0]), float(m["elastic_energy_j"][0]), bool(m["settled"][0]), bool(m["diverged"][0]),
-        float(m["time_s"][0]), m["command"][0].copy(), m["feedback"][0].copy(),
-        {k: float(v[0]) for k, v in m["reward_components"].items()},
-        (tuple(m["maneuver_axis"][0].tolist()), float(m["maneuver_angle_deg"][0])),
-        float(m["tolerance_deg"][0]) if "tolerance_deg" in m else None,
-        *((float(m["cost"][0]), m["structural_loads"][0].copy()) if "cost" in m else ()),
+        float(m["pointing_error_deg"][i]), float(m["elastic_energy_j"][i]), bool(m["settled"][i]), bool(m["diverged"][i]),
+        float(m["time_s"][i]), m["command"][i].copy(), m["feedback"][i].copy(),
+        {k: float(v[i]) for k, v in m["reward_components"].items()},
+        maneuver_entry(m["maneuver_axis"][i].copy(), float(m["maneuver_angle_deg"][i]), int(m["maneuver_index"][i])),
+        float(m["tolerance_deg"][i]) if "tolerance_deg" in m else None,
+        *((float(m["cost"][i]), m["structural_loads"][i].copy()) if "cost" in m else ()),
     )
+
+
+def info_of_first(m):
+    """The single env's ``info`` of a batch record ``m``: copy 0's (:func:`info_of_copy`)."""
+    return info_of_copy(m, 0)
 
 
 def infos_of_batch(m):
     """The vector env's ``info`` of a batch record ``m``: every entry an array of one value per
     copy (the record's own arrays, which :func:`~scole_gym.envs.measure.measure` makes for each
-    record), ``maneuver`` as ``{"axis": (n, 3), "angle_deg": (n,)}`` (:func:`make_info`)."""
-    return make_info(
+    record), ``maneuver`` as ``{"axis": (n, 3), "angle_deg": (n,), "index": (n,)}``
+    (:func:`make_info`), and beside each entry, nested ones too, its mask ``_key``, true for every
+    copy (:func:`with_masks`): what Gymnasium's ``SyncVectorEnv`` makes of the single envs' infos."""
+    info = make_info(
         m["pointing_error_deg"], m["elastic_energy_j"], m["settled"], m["diverged"],
         m["time_s"], m["command"], m["feedback"], dict(m["reward_components"]),
-        {"axis": m["maneuver_axis"], "angle_deg": m["maneuver_angle_deg"]},
+        maneuver_entry(m["maneuver_axis"], m["maneuver_angle_deg"], m["maneuver_index"]),
         m.get("tolerance_deg"), m.get("cost"), m.get("structural_loads"),
     )
+    return with_masks(info, len(m["pointing_error_deg"]))
+
+
+def with_masks(info, n):
+    """``info`` (a batch's, of ``n`` copies) with Gymnasium's vector-env mask ``_key`` (a bool
+    array (n,), all true) after each entry ``key``, in a nested dict's too
+    (``gymnasium.vector.VectorEnv._add_info``); a new dict, the values not copied."""
+    out = {}
+    for key, val in info.items():
+        out[key] = with_masks(val, n) if isinstance(val, dict) else val
+        out[f"_{key}"] = np.ones(n, dtype=bool)
+    return out

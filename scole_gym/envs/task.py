@@ -40,7 +40,7 @@ from .options import (  # noqa: F401 (re-exported)
     curriculum_band,
 )
 from ..physics.maneuver import Maneuver
-from .maneuvers import draw_maneuver, longest_slew, maneuver_info
+from .maneuvers import draw_maneuver, longest_slew, maneuver_pair
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
 from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models  # noqa: F401 (re-exported)
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
@@ -142,8 +142,9 @@ class SlewTask:
 
     def maneuver_key(self, i=0):
         """A key of copy ``i``'s episode maneuver (for a cache of controllers per maneuver): the
-        library's index, or a continuous distribution's draw ``((x, y, z), angle_deg)``."""
-        return self._maneuver_info[int(self.m_idx[i])] if self.continuous else int(self.m_idx[i])
+        library's index, or a continuous distribution's draw ``((x, y, z), angle_deg)``; what
+        :func:`~scole_gym.envs.maneuvers.maneuver_key` gives of the copy's ``info["maneuver"]``."""
+        return self._maneuver_pairs[int(self.m_idx[i])] if self.continuous else int(self.m_idx[i])
 
     # (and the problem's fields, read-only: PROBLEM_FIELDS, set after the class)
 
@@ -185,13 +186,14 @@ class SlewTask:
         self._target_obs = np.stack([np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi for p in P]
                                     ).astype(np.float32)
         self._n_target = P[0].n_target  # (the problem's layout: every maneuver's is the same)
-        #: ``info["maneuver"]`` of each: ((x, y, z), angle_deg)
+        #: each maneuver's ((x, y, z), angle_deg) (:func:`~scole_gym.envs.maneuvers.maneuver_pair`),
+        #: and as the arrays of ``info["maneuver"]``: its axes (M, 3) and angles (M,)
         if isinstance(self.opts.reference, Maneuver):  # (one maneuver: the reference's target)
-            self._maneuver_info = [maneuver_info((P[0].target_maneuver.axis, P[0].angle_deg))]
+            self._maneuver_pairs = [maneuver_pair((P[0].target_maneuver.axis, P[0].angle_deg))]
         else:  # as the option gives them (a unit axis, the angle as given)
-            self._maneuver_info = [maneuver_info(m) for m in self._specs]
-        self._man_axes = np.array([a for a, _ in self._maneuver_info])
-        self._man_angles = np.array([t for _, t in self._maneuver_info])
+            self._maneuver_pairs = [maneuver_pair(m) for m in self._specs]
+        self._man_axes = np.array([a for a, _ in self._maneuver_pairs])
+        self._man_angles = np.array([t for _, t in self._maneuver_pairs])
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
         self._n, self._n_p = n, n_p
@@ -373,8 +375,8 @@ class SlewTask:
         self._durations[j] = man.duration
         self._target_los[j] = p.nominal_model.target_los(p.target_maneuver)
         self._target_obs[j] = np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi
-        self._maneuver_info[j] = info = maneuver_info(spec)
-        self._man_axes[j], self._man_angles[j] = info
+        self._maneuver_pairs[j] = pair = maneuver_pair(spec)
+        self._man_axes[j], self._man_angles[j] = pair
         if self._gravity is not None:
             self._gravity[j] = p.C0_table @ p.nominal_model.dynamics.g_inertial
         for sim in self.sims:

@@ -9,6 +9,7 @@ import pytest
 
 import scole_gym  # noqa: F401
 from agents import teacher as T
+from scole_gym.envs.maneuvers import pair_of_info
 
 SMALL = dict(n_maneuvers=2, episodes=2, n_modes=3, control_dt=0.5)
 
@@ -57,7 +58,7 @@ def test_the_student_observes_the_dataset_as_its_distribution_env_does():
     checked = set()
     for seed in range(8):  # a nominal episode of the drawn maneuver starts where the teacher's did
         obs, info = dist.reset(seed=seed)
-        j = data.maneuvers.index(info["maneuver"])
+        j = data.maneuvers.index(pair_of_info(info["maneuver"]))
         if seed == 0 or j not in (0, 1):
             continue
         start = j * spec.episodes * steps

@@ -29,6 +29,7 @@ import torch
 import agents
 import train
 from agents.hyperparams import from_file_document, validate_hyperparams
+from scole_gym.envs.maneuvers import pair_of_info
 from scole_gym.evaluation import evaluate
 
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL, plain_observations
@@ -212,7 +213,7 @@ def test_linear_observation_leaves_the_target_entries_as_they_are(vec_env):
                                "observation_transform": "linear"}, "ppo")
     venv = agents.make_vec_env(ENV_ID, hp, seed=5, normalize=False)
     plain, info = gym.make(ENV_ID, **kw).reset(seed=5)
-    axis, angle = info["maneuver"]
+    axis, angle = pair_of_info(info["maneuver"])
     np.testing.assert_allclose(plain[-3:], np.asarray(axis) * math.radians(angle) / math.pi, rtol=1e-6)
     obs = venv.reset()
     np.testing.assert_allclose(obs[0], _linear_by_hand(plain, tail=5), rtol=1e-5)

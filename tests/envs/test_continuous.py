@@ -14,7 +14,7 @@ import pytest
 
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs import LabSlewEnv, LabSlewVectorEnv, OrbitSlewEnv, OrbitSlewVectorEnv
-from scole_gym.envs.maneuvers import draw_maneuver, longest_slew, maneuver_set
+from scole_gym.envs.maneuvers import draw_maneuver, longest_slew, maneuver_set, pair_of_info
 from scole_gym.envs.problem import EXTRA_TIME_S
 
 LO, HI = 5.0, 12.0
@@ -32,7 +32,7 @@ def _flight(env, seed, steps, act_seed=0):
         out.append(np.append(obs, r))
         if te or tr:
             break
-    return env.unwrapped.task.problem.maneuver, info["maneuver"], out
+    return env.unwrapped.task.problem.maneuver, pair_of_info(info["maneuver"]), out
 
 
 def test_same_seed_same_maneuver_and_flight():
@@ -54,7 +54,7 @@ def test_same_seed_same_maneuver_and_flight():
 @pytest.mark.parametrize("axis", ["random", [1.0, 2.0, 0.5]])
 def test_draws_cover_the_bounds(axis):
     env = OrbitSlewEnv(**{**KW, "maneuver": {"axis": axis, "angle_deg": [LO, HI], "n": "continuous"}})
-    infos = [env.reset(seed=s)[1]["maneuver"] for s in range(40)]
+    infos = [pair_of_info(env.reset(seed=s)[1]["maneuver"]) for s in range(40)]
     axes = np.array([a for a, _ in infos])
     angles = np.array([t for _, t in infos])
     np.testing.assert_allclose(np.linalg.norm(axes, axis=1), 1.0, atol=1e-12)
@@ -105,8 +105,10 @@ def test_batch_copies_draw_their_own_and_match_the_single_env(config):
     infos = [e.reset(seed=20 + i)[1] for i, e in enumerate(singles)]
     task = venv.task
     for i in range(n):
-        assert (tuple(vinfo["maneuver"]["axis"][i]), vinfo["maneuver"]["angle_deg"][i]) == infos[i]["maneuver"]
-    assert len({m for _, m in [(0, inf["maneuver"]) for inf in infos]}) == n
+        assert (tuple(vinfo["maneuver"]["axis"][i]), vinfo["maneuver"]["angle_deg"][i]) == pair_of_info(infos[i]["maneuver"])
+    assert len({pair_of_info(inf["maneuver"]) for inf in infos}) == n
+    np.testing.assert_array_equal(vinfo["maneuver"]["index"], np.full(n, -1))  # no library
+    assert [inf["maneuver"]["index"] for inf in infos] == [-1] * n
     rng = np.random.default_rng(3)
     done = [False] * n
     draws = [set() for _ in range(n)]
@@ -121,8 +123,8 @@ def test_batch_copies_draw_their_own_and_match_the_single_env(config):
             else:
                 o, r, te, tr, inf = e.step(act[i])
             done[i] = te or tr
-            draws[i].add(inf["maneuver"])
-            assert (tuple(vi["maneuver"]["axis"][i]), vi["maneuver"]["angle_deg"][i]) == inf["maneuver"]
+            draws[i].add(pair_of_info(inf["maneuver"]))
+            assert (tuple(vi["maneuver"]["axis"][i]), vi["maneuver"]["angle_deg"][i]) == pair_of_info(inf["maneuver"])
             xs, xv = e.unwrapped.task.sim.x[0], task.sim.x[i]
             assert np.abs(xv - xs).max() <= 1e-8 * np.abs(xs).max(), (step, i)
             np.testing.assert_allclose(vo[i], o, rtol=1e-5, atol=1e-6)
@@ -188,7 +190,7 @@ def test_tracking_lqr_from_env_flies_the_drawn_maneuver_as_the_fixed_one():
     kw = {**KW, "terminate_on_settle": False, "maneuver": {"axis": "random", "angle_deg": [5, 8], "n": "continuous"}}
     env = OrbitSlewEnv(**kw)
     env._last_reset = env.reset(seed=2)
-    drawn = env._last_reset[1]["maneuver"]
+    drawn = pair_of_info(env._last_reset[1]["maneuver"])
     ts_c, pe_c = fly(env)
     fixed = OrbitSlewEnv(**{**kw, "maneuver": drawn, "max_time_s": env.max_time_s})
     fixed._last_reset = fixed.reset(seed=2)
@@ -213,7 +215,7 @@ def test_evaluate_plans_each_episode_for_its_draw():
     fixed = evaluate(TrackingLQR, "orbit", episodes=1, seed=4, env_kwargs={**kw, "maneuver": m[1]}, progress=False)
     a, b = res.episodes[1], fixed.episodes[0]
     env = OrbitSlewEnv(**kw)
-    assert [env.reset(seed=s)[1]["maneuver"] for s in (3, 4)] == m
+    assert [pair_of_info(env.reset(seed=s)[1]["maneuver"]) for s in (3, 4)] == m
     # the same flight (a class given as the controller is a builder too: it once passed for a ready
     # controller, having ``predict``, and was built before the first reset, for another maneuver)
     assert a["settling_time_s"] == pytest.approx(b["settling_time_s"], abs=0.05 + 1e-9, nan_ok=True)

@@ -16,7 +16,7 @@ from scipy import stats
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs import OrbitSlewEnv
 from scole_gym.envs.library import CACHE_ENV, model_key, perturbation_models
-from scole_gym.envs.maneuvers import MANEUVER_STREAM, maneuver_set, resolve
+from scole_gym.envs.maneuvers import MANEUVER_STREAM, maneuver_set, pair_of_info, resolve
 from scole_gym.physics import make_model
 
 ENV_ID = "scole_gym/OrbitSlew-v0"
@@ -25,7 +25,7 @@ SMALL = {"n_modes": 2, "max_time_s": 3.0}
 
 
 def _maneuver_of(info):
-    axis, angle = info["maneuver"]
+    axis, angle = pair_of_info(info["maneuver"])
     return np.asarray(axis), angle
 
 
@@ -112,10 +112,13 @@ def test_same_seed_same_maneuver_single_vector_and_batched():
         _, info = env.reset(seed=seed)
         axis, angle = _maneuver_of(info)
         _, again = env.reset(seed=seed)
-        assert again["maneuver"] == info["maneuver"]
-        seen[seed] = info["maneuver"]
-        # it is one of the library's
-        assert any(np.allclose(axis, resolve(m)[0]) and angle == pytest.approx(resolve(m)[1]) for m in lib)
+        assert pair_of_info(again["maneuver"]) == pair_of_info(info["maneuver"])
+        seen[seed] = pair_of_info(info["maneuver"])
+        # it is the library's maneuver of the index info gives, the task's
+        j = info["maneuver"]["index"]
+        assert type(j) is int and j == env.unwrapped.task.m_idx[0]
+        np.testing.assert_allclose(axis, resolve(lib[j])[0], rtol=1e-12)
+        assert angle == pytest.approx(resolve(lib[j])[1])
     assert len(set(seen.values())) >= 3  # 12 draws from 4 maneuvers
     # the vector env: copy i is the single env reset with seed s + i
     venv = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", maneuver=RANDOM, **SMALL)
@@ -124,6 +127,7 @@ def test_same_seed_same_maneuver_single_vector_and_batched():
         axis, angle = seen[5 + i]
         np.testing.assert_array_equal(vinfo["maneuver"]["axis"][i], axis)
         assert vinfo["maneuver"]["angle_deg"][i] == angle
+    np.testing.assert_array_equal(vinfo["maneuver"]["index"], venv.unwrapped.task.m_idx)
     pytest.importorskip("stable_baselines3")
     from agents.batched import BatchedVecEnv
 
@@ -145,7 +149,9 @@ def test_info_and_observation_carry_the_episode_maneuver():
         np.testing.assert_allclose(obs[-3:], target, rtol=1e-6)
         for _ in range(3):
             obs, _, _, _, step_info = env.step(np.zeros(5, np.float32))
-            assert step_info["maneuver"] == info["maneuver"]
+            assert pair_of_info(step_info["maneuver"]) == pair_of_info(info["maneuver"])
+            assert step_info["maneuver"]["index"] == info["maneuver"]["index"]
+            assert step_info["maneuver"]["axis"] is not info["maneuver"]["axis"]  # each info its own array
             np.testing.assert_allclose(obs[-3:], target, rtol=1e-6)
         # the task's problem is the episode's: a controller built after the reset flies it
         assert env.task.problem.angle_deg == pytest.approx(angle)
@@ -153,7 +159,7 @@ def test_info_and_observation_carry_the_episode_maneuver():
     # a fixed maneuver may observe its target too (a policy trained on a distribution flies it)
     one = OrbitSlewEnv(maneuver=((0, 0, 1), 10.0), observe_target=True, **SMALL)
     obs, info = one.reset(seed=0)
-    assert info["maneuver"] == ((0.0, 0.0, 1.0), 10.0)
+    assert pair_of_info(info["maneuver"]) == ((0.0, 0.0, 1.0), 10.0) and info["maneuver"]["index"] == 0
     np.testing.assert_allclose(obs[-3:], [0.0, 0.0, math.radians(10.0) / math.pi], rtol=1e-6)
     with pytest.raises(ValueError, match="observe_target='yes'"):
         OrbitSlewEnv(maneuver="roll20", observe_target="yes", **SMALL)
@@ -192,7 +198,7 @@ def test_a_fixed_maneuver_draws_nothing_for_it():
     lobs, linfo = listed.reset(seed=7)
     np.testing.assert_array_equal(listed.task.sim.x[0], fixed.task.sim.x[0])
     np.testing.assert_array_equal(lobs[:-3], obs)
-    assert info["maneuver"] == linfo["maneuver"] == ((1.0, 0.0, 0.0), 20.0)
+    assert pair_of_info(info["maneuver"]) == pair_of_info(linfo["maneuver"]) == ((1.0, 0.0, 0.0), 20.0)
     assert obs.shape == (fixed.task.sim.n_x + 2,) and lobs.shape == (fixed.task.sim.n_x + 5,)
 
 
@@ -252,11 +258,12 @@ def test_lower_bounds_bound_the_episode_maneuver():
     seen = set()
     for seed in range(8):
         _, info = env.reset(seed=seed)
-        if info["maneuver"] in seen:
+        man = pair_of_info(info["maneuver"])
+        if man in seen:
             continue
-        seen.add(info["maneuver"])
+        seen.add(man)
         b = bounds.lower_bounds(env)
-        fixed = gym.make(ENV_ID, maneuver=info["maneuver"], max_time_s=env.unwrapped.max_time_s, **kw)
+        fixed = gym.make(ENV_ID, maneuver=man, max_time_s=env.unwrapped.max_time_s, **kw)
         want = bounds.lower_bounds(fixed)
         assert math.isfinite(b["flexible_min_time_s"]) and math.isfinite(b["rigid_min_time_s"])
         assert b["flexible_min_time_s"] == pytest.approx(want["flexible_min_time_s"], abs=1e-9)
@@ -274,7 +281,7 @@ def test_a_script_without_a_main_guard_builds_in_parallel(tmp_path):
     script.write_text(
         "import gymnasium as gym\nimport scole_gym\n"
         f"env = gym.make({ENV_ID!r}, maneuver={RANDOM!r}, n_modes=2, max_time_s=3.0)\n"
-        "obs, info = env.reset(seed=0)\nprint('RAN', info['maneuver'][1])\n"
+        "obs, info = env.reset(seed=0)\nprint('RAN', info['maneuver']['angle_deg'])\n"
     )
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env = {**os.environ, CACHE_ENV: "off", "PYTHONPATH": root, "OMP_NUM_THREADS": "1"}

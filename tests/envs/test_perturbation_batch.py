@@ -119,7 +119,8 @@ def test_batch_equals_the_single_envs_with_resets_at_different_steps(config, var
             assert vinfo["pointing_error_deg"][i] == pytest.approx(info["pointing_error_deg"], rel=1e-9, abs=1e-12)
             assert vinfo["elastic_energy_j"][i] == pytest.approx(info["elastic_energy_j"], rel=1e-9, abs=1e-15)
             np.testing.assert_allclose(vinfo["command"][i], info["command"], rtol=1e-12, atol=1e-9)
-            assert tuple(vinfo["maneuver"]["axis"][i]) == info["maneuver"][0]
+            np.testing.assert_array_equal(vinfo["maneuver"]["axis"][i], info["maneuver"]["axis"])
+            assert vinfo["maneuver"]["index"][i] == info["maneuver"]["index"]
         ends[t] = int(np.sum(vte | vtr))
     # copies ended at many different steps (diverged ones), and together (the truncations)
     assert np.count_nonzero(ends) >= 8 and ends.max() >= GROUP_ROWS

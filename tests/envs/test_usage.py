@@ -30,8 +30,10 @@ def _assert_same_step(a, b):
     assert (ra, ta, tra) == (rb, tb, trb)
     assert set(ia) == set(ib)
     for key in ia:
-        if key in ("reward_components", "maneuver"):
-            assert ia[key] == ib[key]
+        if isinstance(ia[key], dict):  # (reward_components, maneuver)
+            assert list(ia[key]) == list(ib[key]), key
+            for sub in ia[key]:
+                np.testing.assert_array_equal(ia[key][sub], ib[key][sub], err_msg=f"{key}[{sub!r}]")
         else:
             np.testing.assert_array_equal(ia[key], ib[key], err_msg=key)
 
