@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.task import CurriculumAccess
 
 from .residual import _check_scale, base_name, make_base, residual_action
@@ -57,8 +58,10 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             agent with reduced authority), as :func:`agents.factory.make_env` builds it.
         observation_transform: ``"asinh"`` (the env's own observation) or ``"linear"``
             (:func:`agents.wrappers.linear_observation`).
-        info_keys: per-step entries of the env's info to copy into every copy's info dict
-            (default none: only what SB3 reads, which keeps a step of 1,024 copies cheap).
+        info_keys: per-step entries of the env's info to put in every copy's info dict, each in
+            the single env's form (``info["maneuver"]`` a dict of a (3,) axis, an angle and an
+            index; a key the env's info lacks: ValueError naming it) (default none: only what SB3
+            reads, which keeps a step of 1,024 copies cheap).
     """
 
     def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform="asinh"):
@@ -141,10 +144,13 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self._ep_return += m["reward"]
         self._ep_length += 1
         infos = [{} for _ in range(self.num_envs)]
-        for key in self.info_keys:
-            val = m[key]
+        if self.info_keys:
             for i in range(self.num_envs):
-                infos[i][key] = val[i].copy() if isinstance(val[i], np.ndarray) else val[i].item()
+                full = info_of_copy(m, i)  # copy i's info, as the single env gives it
+                for key in self.info_keys:
+                    if key not in full:
+                        raise ValueError(f"info_keys entry {key!r} is not a key of the env's info; allowed: {list(full)}")
+                    infos[i][key] = full[key]
         if done.any():
             idx = np.flatnonzero(done)
             now = time.time()
