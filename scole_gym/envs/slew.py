@@ -105,9 +105,13 @@ _DOC = """
 
     ``info`` always holds ``pointing_error_deg``, ``elastic_energy_j`` (the vibration energy E),
     ``settled``, ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
-    ``feedback`` (the part added to the reference) and ``reward_components``; with a curriculum
-    also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also ``cost`` and
-    ``structural_loads``.
+    ``feedback`` (the part added to the reference), ``reward_components`` (a dict of the terms) and
+    ``maneuver``, ``{{"axis": the unit axis (3,), "angle_deg": float, "index": int}}`` (the
+    maneuver's index in the library; 0 for a fixed maneuver, -1 on a continuous distribution); with
+    a curriculum also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also
+    ``cost`` and ``structural_loads``. Every value is a number, a numpy array or a dict of them, so
+    that Gymnasium's vector envs stack it into numeric arrays; the vector env gives that stacked
+    form itself (one row per copy, and a bool mask ``_key`` beside each entry, nested ones too).
 
     ## Curriculum
 
@@ -145,8 +149,8 @@ _DOC = """
       the angle uniform in the range), ``{{"axis": [x, y, z], "angle_deg": [lo, hi]}}``, or a list
       of maneuvers. A distribution is a library of ``n`` maneuvers (default 32) drawn once from
       its own ``seed`` (default 0), each with its perturbation model built once and cached on disk
-      (``scole_gym.envs.library``); ``info["maneuver"]`` is the episode's ``((x, y, z), angle_deg)``
-      at reset and every step, and after a reset ``env.unwrapped.task.problem`` is the episode's
+      (``scole_gym.envs.library``); ``info["maneuver"]`` is the episode's axis, angle and library
+      index at reset and every step, and after a reset ``env.unwrapped.task.problem`` is the episode's
       (a baseline's ``from_env`` plans it). The reward's ``T_ref`` and the divergence angle are
       those of the library's longest and largest slews, ``max_time_s`` (default) its longest
       slew's. On ``dynamics="nonlinear"`` a dict may ask for a continuous distribution instead,

@@ -55,8 +55,10 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
     def reset(self, *, seed=None, options=None):
         """Reset every copy: ``seed`` an integer (copy i seeded ``seed + i``, as the single env
         reset with that seed), a list of one seed per copy, or None; ``options`` are not
-        supported.  Returns the observations (num_envs, d) and the info of the batch (arrays of
-        one entry per copy)."""
+        supported.  Returns the observations (num_envs, d) and the info of the batch: the single
+        env's keys, each an array of one entry per copy (``maneuver``'s too: ``{"axis": (n, 3),
+        "angle_deg": (n,), "index": (n,)}``) with its mask ``_key`` beside it, as Gymnasium's
+        ``SyncVectorEnv`` stacks the single envs' infos."""
         if options:
             raise ValueError(f"reset options are not supported, got {options!r}")
         if seed is None:
@@ -78,7 +80,8 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
     def step(self, actions):
         """Step every copy with ``actions`` (num_envs, n_act); a copy whose episode ended at the
         last step is reset instead (NEXT_STEP autoreset: its action ignored, reward 0).  Returns
-        ``(obs, rewards, terminated, truncated, info)``, arrays of one entry per copy."""
+        ``(obs, rewards, terminated, truncated, info)``, arrays of one entry per copy (the info
+        as :meth:`reset` gives it)."""
         if self._rngs is None:
             raise RuntimeError("call reset() before step()")
         task = self.task
