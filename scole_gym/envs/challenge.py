@@ -91,7 +91,7 @@ _LOAD_KEYS = ("bending_nm", "torsion_nm", "accel_ms2")
 SENSING_KEYS = ("bias", "dropped", "stuck", "los_quantization")
 #: the keys of a dict of single challenges
 CHALLENGE_KEYS = ("action_delay", "observation_delay", "rate_limit", "lag_hz", "quantization", "dead_band",
-                  "disturbance", *SENSING_KEYS, "loads")
+                  "disturbance", *SENSING_KEYS, "loads", "structure")
 #: the most control steps of a delay
 MAX_DELAY_STEPS = 1000
 #: the sensor groups (columns of the 14 readings) that fail together: gyros (shuttle, reflector),
@@ -158,6 +158,15 @@ TIERS = {
 }
 
 _BIAS_KEYS = ("gyro", "accel", "los")
+#: the keys of the challenge ``"structure"``: ``randomize``'s structural keys (the per-episode
+#: draw, :mod:`scole_gym.envs.randomizer`) and the drift's
+STRUCTURE_KEYS = ("stiffness", "mass", "damping", "n_variants", "variant_seed", "drift", "drift_steps")
+#: the defaults of the challenge ``"structure"``'s keys (``n_variants`` and ``variant_seed`` as
+#: ``randomize``'s)
+STRUCTURE_DEFAULTS = {"stiffness": 0.0, "mass": 0.0, "damping": 0.0, "n_variants": 4, "variant_seed": 0, "drift": 0.0,
+                      "drift_steps": 8}
+#: the most structures of a drift's chain (``drift_steps``)
+MAX_DRIFT_STEPS = 64
 _FAULT_KEYS = ("probability", "steps")
 
 
@@ -173,6 +182,27 @@ def _number_dict(name, value, keys, check, required=()):
     for key in required:
         if key not in out:
             fail(name, value, f"{allowed}, {key!r} required")
+    return out
+
+
+def _check_structure(name, value):
+    """The validated ``"structure"`` challenge: a dict of :data:`STRUCTURE_KEYS`, the defaults
+    (:data:`STRUCTURE_DEFAULTS`) filled in."""
+    def check(n, key, v):
+        if key == "n_variants":
+            return check_int(n, v, 1, 64)
+        if key == "variant_seed":
+            return check_int(n, v, 0)
+        if key == "drift_steps":
+            return check_int(n, v, 1, MAX_DRIFT_STEPS, allowed=f"an integer in [1, {MAX_DRIFT_STEPS}] (the structures of "
+                             "the drift's chain)")
+        if key == "drift":
+            return check_number(n, v, -1.0, 1.0, lo_open=True, hi_open=True, allowed="a finite number in (-1, 1) (the "
+                                "relative change of the mast's stiffnesses over the record)")
+        return check_number(n, v, 0, 1.0, hi_open=True, allowed="a relative spread in [0, 1)")
+
+    out = dict(STRUCTURE_DEFAULTS)
+    out.update(_number_dict(name, value, STRUCTURE_KEYS, check))
     return out
 
 
@@ -230,6 +260,8 @@ def check_challenge(challenge, observation="state", config="orbit"):
                 required=_FAULT_KEYS)
         elif key == "los_quantization":
             out[key] = check_number(name, val, 0, lo_open=True, allowed="a finite number > 0 (rad)")
+        elif key == "structure":
+            out[key] = _check_structure(name, val)
         elif key == "loads":
             if val is True or val is False:
                 if val:

@@ -147,6 +147,12 @@ class TaskOptions:
         self.curriculum = check_curriculum(self.curriculum, self.randomize)
         #: the validated challenges (:mod:`scole_gym.envs.challenge`): None, or a dict of single challenges
         self.challenge = check_challenge(self.challenge, self.observation, self.config)
+        if self.challenge is not None and "structure" in self.challenge:
+            given = sorted(set(self.randomize or {}) - {"initial"})
+            if given:  # one source of the structures (randomize's "initial" is the initial state's)
+                fail("challenge['structure']", self.challenge["structure"], "only without randomize's structural keys "
+                     f"{[k for k in RANDOMIZE_KEYS if k != 'initial']} (the challenge builds and draws the structures "
+                     f"itself; randomize={{'initial': s}} goes with it), but randomize={self.randomize!r} gives {given}")
 
 
 #: the keys of the ``curriculum`` option (:func:`check_curriculum`)

@@ -20,11 +20,24 @@ RANDOMIZE_KEYS = ("stiffness", "damping", "mass", "initial", "n_variants", "vari
 VARIANT_STREAM = 0x5C01E  # the structural variants' generator: a stream apart from any reset seed's
 
 
-def variant_models(opts, nominal_model):
+def structural_spec(opts):
+    """The structural randomization of validated options: ``randomize`` (its structural keys and
+    ``"initial"``, which :func:`variant_models` ignores), or the challenge ``"structure"``'s (the
+    two cannot both give structural keys: :class:`~scole_gym.envs.options.TaskOptions`); None
+    without either."""
+    ch = opts.challenge
+    if ch is not None and "structure" in ch:
+        return ch["structure"]
+    return opts.randomize
+
+
+def variant_models(opts, nominal_model, rnd=None):
     """``(models, n_draws)`` for validated options: the randomized structures (a list, empty
     where only the initial state is randomized) and the number of choices each reset draws
-    from (the nominal and the variants; 1 without randomization)."""
-    rnd = opts.randomize
+    from (the nominal and the variants; 1 without randomization).  ``rnd``: the structural
+    spread, a dict of ``randomize``'s keys (default :func:`structural_spec`'s)."""
+    if rnd is None:
+        rnd = structural_spec(opts)
     if not rnd:
         return [], 1
     rng = np.random.default_rng(np.random.SeedSequence(int(rnd.get("variant_seed", 0)), spawn_key=(VARIANT_STREAM,)))
@@ -61,3 +74,36 @@ def pick_variant(rng, n_draws, n_structures):
     episode's later draws do not depend on whether variants were built)."""
     v = int(rng.integers(n_draws)) if n_draws > 1 else 0
     return v if n_structures > 1 else 0
+
+
+def drift_segments(n_steps, drift_steps):
+    """The chain of a stiffness drift over a record of ``n_steps`` control steps (T = n_steps dt)
+    in ``drift_steps`` segments of equal length (to a step; at most one per step): ``(starts,
+    mids)``, the first step of each segment (``starts[0] = 0``, increasing) and its midpoint's
+    time over T, at which the segment's structure has the drift's stiffness factor
+    ``1 + drift * t / T`` (the midpoint rule: the piecewise constant stiffness's error in the
+    accumulated phase of a mode falls as the square of the segment length)."""
+    n = max(1, min(int(drift_steps), int(n_steps)))
+    edges = np.array([(j * int(n_steps)) // n for j in range(n + 1)], dtype=np.int64)
+    mid = 0.5 * (edges[:-1] + edges[1:]) / float(n_steps)
+    return edges[:-1], mid
+
+
+def drift_models(opts, nominal_model, bases, drift, mids):
+    """The chain of every base structure (``bases``: the nominal, then the variants): for each,
+    one structure per segment, its mast stiffnesses (``EI_x``, ``EI_y``, ``GJ``) the base's times
+    ``1 + drift * mid`` (``mids``: :func:`drift_segments`'s), its mass and damping the base's, its
+    modes aligned to the nominal's; in the order base-major (structure ``b * len(mids) + j``
+    is base ``b``'s segment ``j``).  Scaling every stiffness of the axially rigid mast by one
+    factor scales its stiffness matrix, so a chain's modes are its base's (to the eigensolver's
+    rounding) and its frequencies the base's times the factor's square root."""
+    out = []
+    for base in bases:
+        p = base.params
+        ov = dict(opts.model_overrides or {})
+        ov.update(mast_mass_per_length=p.mast_mass_per_length, reflector_mass=p.reflector_mass, damping_ratio=p.damping_ratio)
+        for mid in np.asarray(mids, float).tolist():
+            f = 1.0 + drift * mid
+            ov.update(mast_ei_x=p.mast_ei_x * f, mast_ei_y=p.mast_ei_y * f, mast_gj=p.mast_gj * f)
+            out.append(make_model(opts.config, n_modes=int(opts.n_modes), align_modes_to=nominal_model, **ov))
+    return out

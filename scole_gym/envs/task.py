@@ -42,7 +42,7 @@ from .options import (  # noqa: F401 (re-exported)
 from ..physics.maneuver import Maneuver
 from .maneuvers import draw_maneuver, longest_slew, maneuver_info
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
-from .randomizer import RANDOMIZE_KEYS, pick_variant, variant_models  # noqa: F401 (re-exported)
+from .randomizer import RANDOMIZE_KEYS, drift_models, drift_segments, pick_variant, structural_spec, variant_models  # noqa: F401 (re-exported)
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
 from .simulators import NonlinearBatch, NonlinearSim, PerturbationSim
 
@@ -107,6 +107,13 @@ class SlewTask:
         self._setup_tables(model)
         self._variants = None
         self._n_variant_draws = 1
+        #: the challenge "structure"'s drift (:meth:`ensure_variants`): each base structure's chain
+        #: of ``_n_chain`` structures, the first step of each segment (None without a drift) and
+        #: each step's segment
+        self._n_chain = 1
+        self._chain_starts = self._segment_of_step = None
+        #: the stiffness factor of each segment of a drift's chain (None without a drift)
+        self.drift_factors = None
         self._build_sims([model])
         # episode bookkeeping
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
@@ -241,6 +248,9 @@ class SlewTask:
         # controller does not know the randomized truth)
         horizon = self.max_time_s + self.dt
         self.models = models
+        #: the structures a reset picks among (the nominal and the variants); each is its chain's
+        #: first where there is a drift (structure ``b * _n_chain + j``: base b's segment j)
+        self._n_bases = len(models) // self._n_chain
         maneuvers = [p.maneuver for p in self.problems]
         if self.opts.dynamics == "perturbation":
             self.sims = []
@@ -291,12 +301,46 @@ class SlewTask:
 
     def ensure_variants(self, rng=None):
         """Build the randomized structures, once per task (:mod:`scole_gym.envs.randomizer`:
-        from a generator of their own, so ``rng``, an episode's generator, is not used)."""
-        if not self.opts.randomize or self._variants is not None:
+        from a generator of their own, so ``rng``, an episode's generator, is not used), of
+        ``randomize`` or of the challenge ``"structure"``; with the latter's drift, the chain of
+        each (:func:`~scole_gym.envs.randomizer.drift_models`)."""
+        rnd = structural_spec(self.opts)
+        if not rnd or self._variants is not None:
             return
-        self._variants, self._n_variant_draws = variant_models(self.opts, self.nominal_model)
-        if self._variants:
-            self._build_sims([self.nominal_model, *self._variants])
+        self._variants, self._n_variant_draws = variant_models(self.opts, self.nominal_model, rnd)
+        bases = [self.nominal_model, *self._variants]
+        drift = float(rnd.get("drift", 0.0))  # (randomize has none; a drift of 0 builds no chain)
+        if drift:
+            starts, mids = drift_segments(self.max_steps, rnd["drift_steps"])
+            self._n_chain = len(starts)
+            self._chain_starts = starts
+            seg = np.zeros(self.max_steps + 1, dtype=np.int64)
+            seg[starts[1:]] = 1
+            self._segment_of_step = np.cumsum(seg)
+            self.drift_factors = 1.0 + drift * mids
+            self._build_sims(drift_models(self.opts, self.nominal_model, bases, drift, mids))
+        elif self._variants:
+            self._build_sims(bases)
+
+    def _advance_chain(self):
+        """After a step: the copies whose step counter entered the next segment of a drift's
+        chain fly its structure from now on, their state carried over as it is (the chain's modes
+        are its base's, so a modal coordinate means the same motion on both: the deflection and
+        its rate stay continuous; in the laboratory about each structure's own static deflection,
+        so the sag follows the stiffness)."""
+        k = np.minimum(self._k(), self.max_steps)
+        v = self.variant
+        seg = self._segment_of_step[k]
+        new = v - v % self._n_chain + seg
+        moved = np.flatnonzero(new != v)
+        if not len(moved):
+            return
+        if not self.sim.is_linear:  # each structure's simulator holds its own state
+            for i in moved.tolist():
+                self.sims[int(new[i])].x[i] = self.sims[int(v[i])].x[i]
+        v[moved] = new[moved]  # (in place: the batches hold the array)
+        if self._p_batch is not None:  # (the perturbation batch's state is every structure's)
+            self._p_batch.assign(moved)
 
     @property
     def last_du(self):
@@ -344,7 +388,8 @@ class SlewTask:
                 self.m_idx[i] = int(rng.random() * M)
             if self.curriculum.active:
                 self.curriculum.begin_episode(i, self._k()[i])
-            self.variant[i] = pick_variant(rng, self._n_variant_draws, len(self.sims))
+            # (with a drift's chain, its first structure: structure b * _n_chain of base b)
+            self.variant[i] = pick_variant(rng, self._n_variant_draws, self._n_bases) * self._n_chain
             x0 = self.initial_deviation(rng, self.curriculum.initial_fraction[i], int(self.m_idx[i]))  # fraction 1 without a curriculum
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)
@@ -436,9 +481,18 @@ class SlewTask:
             self.perturbation_batch().step(du_in)
         elif len(self.sims) == 1:
             self.sim.step(du_in)
+        elif self._chain_starts is not None:  # the single env on a drift's chain: its structure's alone
+            v = int(self.variant[0])
+            for j, sim in enumerate(self.sims):
+                if j == v:
+                    sim.step(du_in)
+                else:
+                    sim.k += 1
         else:
             for sim in self.sims:
                 sim.step(du_in)
+        if self._chain_starts is not None:
+            self._advance_chain()
         self.last_du = du.copy()
         if reset is None or len(reset) == 0:
             return self.measure(du)
