@@ -105,6 +105,11 @@ class PerturbationBatch:
             if self._n_joined >= GROUP_ROWS:  # enough to make a class, or to leave much work stale
                 self._dirty = True
 
+    def regroup(self):
+        """Find the classes again at the next step (after :meth:`assign` moved every copy, say:
+        they may share a map again)."""
+        self._dirty = True
+
     def _partition(self):
         """Find the classes of copies on one map: ``_g0`` (every copy on one map), else ``_grid``
         (one row per class of at least :data:`GROUP_ROWS` copies, padded with its first copy's

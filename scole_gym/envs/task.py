@@ -341,6 +341,8 @@ class SlewTask:
         v[moved] = new[moved]  # (in place: the batches hold the array)
         if self._p_batch is not None:  # (the perturbation batch's state is every structure's)
             self._p_batch.assign(moved)
+            if len(moved) == self.n_envs:  # (every copy moved: they may share one map again)
+                self._p_batch.regroup()
 
     @property
     def last_du(self):

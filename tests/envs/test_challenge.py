@@ -349,11 +349,18 @@ def test_the_evaluator_totals_the_cost_per_episode():
 
 
 # ---- one generator: the same draws in every env ---------------------------------------------
+#: the hard tier with the structural challenge: variants drawn per episode and a drift's chain
+#: (3 segments of the 10-step record)
+HARD_STRUCTURE = {**TIERS["hard"], "structure": {"stiffness": 0.2, "mass": 0.1, "n_variants": 2, "drift": 0.3,
+                                                 "drift_steps": 3}}
+
+
+@pytest.mark.parametrize("challenge", ["hard", HARD_STRUCTURE], ids=["hard", "hard+structure"])
 @pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
-def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynamics):
+def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynamics, challenge):
     """To the rounding of a batch's products (a batch of 3 and one of 1 may take other BLAS
     kernels on another machine; a draw taken otherwise would differ by far more)."""
-    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors",
+    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge=challenge, observation="sensors",
               randomize={"initial": 1.0}, dynamics=dynamics)
     tol = (1e-6, 1e-7) if dynamics == "perturbation" else (1e-5, 1e-6)
 
@@ -384,16 +391,23 @@ def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynami
             assert vr[i] == pytest.approx(r, rel=rel) and (vte[i], vtr[i]) == (te, tr)
         for i, e in enumerate(singles):
             np.testing.assert_array_equal(venv.task.challenge.bias[i], e.task.challenge.bias[0])
+            assert venv.task.variant[i] == e.task.variant[0]  # (the structure and its chain's segment)
     assert resets >= 2 * n
+    if challenge is not HARD_STRUCTURE:
+        return
+    assert len(venv.task.sims) == 9  # the nominal and 2 variants, each a chain of 3
+    picked = {int(e.task.variant[0]) // 3 for e in singles} | {int(v) // 3 for v in venv.task.variant}
+    assert len(picked) > 1
 
 
-def test_the_same_seed_gives_the_same_draws_in_the_batched_env():
+@pytest.mark.parametrize("challenge", ["hard", HARD_STRUCTURE], ids=["hard", "hard+structure"])
+def test_the_same_seed_gives_the_same_draws_in_the_batched_env(challenge):
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym
 
     from agents.batched import BatchedVecEnv
 
-    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge="hard", observation="sensors")
+    kw = dict(n_modes=3, max_time_s=1.0, control_dt=0.1, challenge=challenge, observation="sensors")
     n = 2
     venv = BatchedVecEnv("scole_gym/OrbitSlew-v0", n, kw)
     venv.seed(5)

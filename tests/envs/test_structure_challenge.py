@@ -99,3 +99,124 @@ def test_the_chain_switches_structure_at_its_segments(dynamics):
             assert getattr(m.params, key) == getattr(m0.params, key)
         np.testing.assert_allclose(m.mode_shapes, m0.mode_shapes, atol=1e-8 * np.abs(m0.mode_shapes).max())
         np.testing.assert_allclose(m.modal_frequencies_rad, m0.modal_frequencies_rad * np.sqrt(f), rtol=1e-7)
+
+
+def _crossings(t, y):
+    """The times where ``y`` crosses zero (linear interpolation between samples)."""
+    i = np.flatnonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)
+    return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def _free_decay(dynamics, structure, n_modes=2, max_time_s=40.0):
+    """The task and its states (perturbation coordinates, every step) of the orbit's ``hold``
+    (the first two modes ringing) flown without feedback."""
+    env = OrbitSlewEnv(n_modes=n_modes, max_time_s=max_time_s, control_dt=0.1, maneuver="hold", dynamics=dynamics,
+                       challenge={"structure": structure})
+    env.reset(seed=0)
+    xs = [env.task.current()[0][0].copy()]
+    for _ in range(env.task.max_steps):
+        env.step(np.zeros(5, np.float32))
+        xs.append(env.task.current()[0][0].copy())
+    return env.task, np.stack(xs)
+
+
+@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
+def test_a_drift_moves_the_first_modes_frequency_by_the_square_root_of_the_stiffness(dynamics):
+    """The first mode's free decay in each half of the record (a chain of 2): its frequency,
+    from the spacing of its zero crossings, is the nominal's times the square root of the half's
+    stiffness factor, 1 + r t / T at its midpoint (t / T = 1/4, 3/4).
+
+    The tolerance, 3e-5: the damped frequency is lower by zeta^2 / 2 = 4.5e-6 (zeta = 0.003);
+    the crossings interpolated linearly between samples 0.1 s apart are off by up to
+    (w dt)^2 dt / 24 ~ 1.3e-4 s each (w = 1.75 rad/s), over ~11 crossings ~20 s apart: ~1e-5 in
+    the fitted spacing; the gravity gradient stiffens the mode by ~3 n^2 / w^2 ~ 1e-6 (n the
+    orbital rate).  A drift of 0.01 moves the second half's frequency against the first's by
+    2.4e-3, 80 times the tolerance; it changes the flight a little: the first mode's phase at the
+    end by w (r / 4 + 3 r / 4) (T / 2) / 2 = w r T / 4 = 0.175 rad, so its (eta, eta' / w) moves
+    by that fraction of its size, to ~5 % (the switch changes its amplitude by up to r / 4, the
+    chord is 2 sin(phi / 2))."""
+    out = {}
+    for r in (0.0, 0.01, 0.2):
+        task, xs = _free_decay(dynamics, {"drift": r, "drift_steps": 2})
+        t = np.arange(len(xs)) * task.dt
+        half = task.max_steps // 2
+        w0 = task.nominal_model.modal_frequencies_rad[0]
+        f = np.ones(2) if r == 0 else task.drift_factors
+        np.testing.assert_allclose(f, [1 + r / 4, 1 + 3 * r / 4], rtol=1e-15)
+        for j, (a, b) in enumerate(((0, half), (half, task.max_steps))):
+            c = _crossings(t[a : b + 1], xs[a : b + 1, 3])
+            assert len(c) >= 10
+            w = np.pi / np.polyfit(np.arange(len(c)), c, 1)[0]
+            assert w / (w0 * np.sqrt(f[j])) == pytest.approx(1.0, abs=3e-5), (r, j)
+        n_p = task._n_p
+        out[r] = np.array([xs[-1, 3], xs[-1, 6 + n_p] / (w0 * np.sqrt(f[-1]))])  # mode 1's (eta, eta' / w) at the end
+    T = task.max_steps * task.dt
+    phase = np.linalg.norm(out[0.01] - out[0.0]) / np.linalg.norm(out[0.0])
+    assert phase == pytest.approx(w0 * 0.01 * T / 4, rel=0.05)
+
+
+@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
+def test_a_finer_chain_converges(dynamics):
+    """The final state of the free decay (8 s, r = 0.2) on chains of 10, 20 and 40 segments:
+    the change from 20 to 40 is under half that from 10 to 20 (about a quarter: the midpoint
+    rule's second order, once a segment is short against the modes' periods, 3.2 s here)."""
+    fin = {n: _free_decay(dynamics, {"drift": 0.2, "drift_steps": n}, max_time_s=8.0)[1][-1] for n in (10, 20, 40)}
+    coarse, fine = np.linalg.norm(fin[20] - fin[10]), np.linalg.norm(fin[40] - fin[20])
+    assert 0 < fine < 0.5 * coarse, (coarse, fine)
+
+
+def test_the_laboratory_flies_a_drift_on_both_dynamics():
+    """In the laboratory (each structure's modes about its own sag, which follows the
+    stiffness), both dynamics fly the chain, on the same structures, and agree with each other
+    to the linearization."""
+    kw = dict(n_modes=3, max_time_s=1.0, challenge={"structure": {"stiffness": 0.1, "n_variants": 1, "drift": 0.2,
+                                                                  "drift_steps": 4}})
+    envs = {d: LabSlewEnv(dynamics=d, **kw) for d in ("perturbation", "nonlinear")}
+    acts = _actions(60, amp=0.05)
+    xs = {d: _states(e, acts, 0)[0] for d, e in envs.items()}
+    for e in envs.values():
+        assert int(e.task.variant[0]) == 7 and len(e.task.sims) == 8  # (seed 0 draws the variant; its last segment)
+    scale = envs["perturbation"].task.state_scale
+    err = np.abs(xs["perturbation"] - xs["nonlinear"]) / scale
+    assert err.max() < 1e-2 * np.abs(xs["nonlinear"] / scale).max(), err.max()
+
+
+@pytest.mark.parametrize("spec, match", [
+    (0.1, r"challenge\['structure'\]=0.1 is not allowed; allowed: a dict with keys \['stiffness', 'mass', 'damping', "
+          r"'n_variants', 'variant_seed', 'drift', 'drift_steps'\]"),
+    ({"spread": 0.1}, r"challenge\['structure'\] key='spread' is not allowed; allowed: \['stiffness'"),
+    ({"stiffness": 1.0}, r"challenge\['structure'\]\['stiffness'\]=1.0 is not allowed; allowed: a relative spread in \[0, 1\)"),
+    ({"mass": -0.1}, r"challenge\['structure'\]\['mass'\]=-0.1 is not allowed; allowed: a relative spread"),
+    ({"damping": float("nan")}, r"challenge\['structure'\]\['damping'\]=nan is not allowed"),
+    ({"n_variants": 0}, r"challenge\['structure'\]\['n_variants'\]=0 is not allowed; allowed: an integer in \[1, 64\]"),
+    ({"variant_seed": 1.5}, r"challenge\['structure'\]\['variant_seed'\]=1.5 is not allowed"),
+    ({"drift": -1.0}, r"challenge\['structure'\]\['drift'\]=-1.0 is not allowed; allowed: a finite number in \(-1, 1\)"),
+    ({"drift": True}, r"challenge\['structure'\]\['drift'\]=True is not allowed"),
+    ({"drift": 0.1, "drift_steps": 0}, r"challenge\['structure'\]\['drift_steps'\]=0 is not allowed; allowed: an integer "
+                                       r"in \[1, 64\]"),
+])
+def test_bad_structures_raise_naming_the_value(spec, match):
+    with pytest.raises(ValueError, match=match):
+        OrbitSlewEnv(challenge={"structure": spec}, n_modes=3)
+    with pytest.raises(ValueError, match=match):
+        OrbitSlewVectorEnv(num_envs=2, challenge={"structure": spec}, n_modes=3)
+
+
+def test_randomize_and_the_structure_cannot_both_give_the_structures():
+    match = (r"challenge\['structure'\]=\{.*'stiffness': 0.1.*\} is not allowed; allowed: only without randomize's "
+             r"structural keys \['stiffness', 'damping', 'mass', 'n_variants', 'variant_seed'\].*but "
+             r"randomize=\{'initial': 0.5, 'mass': 0.2\} gives \['mass'\]")
+    with pytest.raises(ValueError, match=match):
+        OrbitSlewEnv(challenge={"structure": {"stiffness": 0.1}}, randomize={"initial": 0.5, "mass": 0.2}, n_modes=3)
+    # the initial state's spread goes with it; the defaults are filled in
+    env = OrbitSlewEnv(challenge={"structure": {"stiffness": 0.1}}, randomize={"initial": 0.5}, n_modes=3)
+    assert env.task.opts.challenge["structure"] == {"stiffness": 0.1, "mass": 0.0, "damping": 0.0, "n_variants": 4,
+                                                     "variant_seed": 0, "drift": 0.0, "drift_steps": 8}
+
+
+def test_a_chain_has_at_most_a_segment_per_step():
+    starts, mids = drift_segments(5, 8)
+    assert starts.tolist() == [0, 1, 2, 3, 4]
+    np.testing.assert_allclose(mids, (np.arange(5) + 0.5) / 5)
+    starts, mids = drift_segments(10, 3)
+    assert starts.tolist() == [0, 3, 6] and mids.tolist() == [0.15, 0.45, 0.8]
