@@ -87,9 +87,11 @@ The structure, ``structure`` (a dict with ``randomize``'s structural keys, ``sti
   against the modes' periods the staircase converges to the ramp (about as the square of the
   segment's length); with the default 8 segments over a record much longer than the modes'
   periods it is a stiffness that changes in 8 small steps.  A drift of 0 builds no chain: the
-  flight is the drift-free one, bit for bit.  Each structure of a chain has its own
-  perturbation maps over the whole record (memory and build time: ``drift_steps`` times
-  ``randomize``'s).
+  flight is the drift-free one, bit for bit.  On the perturbation dynamics each structure of a
+  chain holds the maps of its segment alone (a ``window`` of
+  :class:`~scole_gym.physics.perturbation.PerturbationModel`: the record's maps of those steps),
+  so a chain costs about one structure's maps, plus a model (an eigensolve) per segment; a
+  maneuver library's chains hold the whole record's maps for every structure (its disk cache's).
 
 Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
 per-copy generators), a fixed number of draws per copy at each reset, step and observation

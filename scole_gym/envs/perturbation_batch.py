@@ -21,6 +21,10 @@ from outside.  A reset of fewer copies (:meth:`assign`) puts them in the per-cop
 their former class still steps them, and the product, last, writes their rows -- so that its
 cost is in proportion to them.
 
+A structure of a stiffness drift's chain (:mod:`scole_gym.envs.randomizer`) holds the maps of
+its segment alone, from its simulator's ``first_step`` on; the copies fly it only there, so its
+maps are indexed from that step.
+
 The state lives in one array ``aug = [1, du, x]`` (n_envs, n_x + 6) and the step counter in
 ``k``, which every structure's :class:`~scole_gym.envs.simulators.PerturbationSim` shares (so
 ``sim.x``, ``sim.k`` and ``sim.reset`` read and write them): a copy's row is its state on the
@@ -60,10 +64,11 @@ class PerturbationBatch:
         blocks, offsets, ends = [], [], []
         off = 0
         for sim in sims:
+            k0 = sim.__dict__.get("first_step", 0)  # (a drift's chain: maps from that step on, the copies there)
             for M in sim.maps():
                 kc = _last_change(M)
                 blocks.append(np.swapaxes(M[: kc + 1], 1, 2))
-                offsets.append(off)
+                offsets.append(off - k0)
                 ends.append(off + kc)
                 off += kc + 1
         #: every distinct map, transposed: ``x_next = aug @ MT[g]`` for map index g

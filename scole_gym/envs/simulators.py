@@ -34,13 +34,16 @@ class PerturbationSim:
 
     is_linear = True  # its state *is* the deviation
 
-    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs, pms=None):
+    def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs, pms=None, window=None):
         self.model = model
         maneuvers = list(maneuver) if isinstance(maneuver, (list, tuple)) else [maneuver]
         if pms is None:
-            pms = [model.perturbation(m, opts.control_dt, horizon, feedforward=feedforward) for m in maneuvers]
+            pms = [model.perturbation(m, opts.control_dt, horizon, feedforward=feedforward, window=window) for m in maneuvers]
         self.pms = list(pms)
         self.pm = self.pms[0]
+        #: the first step the maps cover (``window``'s: a structure of a drift's chain, flown from
+        #: that step on; 0: every step), the index of step k's map being ``k - first_step``
+        self.first_step = self.pm.__dict__.get("first_step", 0)
         # one fused affine map per step and maneuver, x_next = M[k] @ [1, du, x]: made by maps()
         # where a step needs them (a batch holds its own, PerturbationBatch)
         self._Ms = self._M = None

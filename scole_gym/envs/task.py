@@ -243,9 +243,11 @@ class SlewTask:
         """The target LOS in inertial axes of copy 0's maneuver."""
         return self._target_los[int(self.m_idx[0])]
 
-    def _build_sims(self, models):
+    def _build_sims(self, models, windows=None):
         # every variant flies the same zero-order slews, designed on the nominal model (a
-        # controller does not know the randomized truth)
+        # controller does not know the randomized truth); ``windows``: each structure's steps
+        # (a drift's chain: ``(k0, k1)``, the perturbation maps of its segment alone, for one
+        # maneuver; a library's are the whole record's, from its disk cache)
         horizon = self.max_time_s + self.dt
         self.models = models
         #: the structures a reset picks among (the nominal and the variants); each is its chain's
@@ -254,13 +256,15 @@ class SlewTask:
         maneuvers = [p.maneuver for p in self.problems]
         if self.opts.dynamics == "perturbation":
             self.sims = []
-            for m in models:
+            for s, m in enumerate(models):
                 pms = None
                 if len(maneuvers) > 1:  # a library: built once, shared, cached on disk
                     from .library import perturbation_models
 
                     pms = perturbation_models(m, maneuvers, self.dt, horizon, self.feedforward)
-                self.sims.append(PerturbationSim(m, maneuvers, self.opts, horizon, self.feedforward, self.n_envs, pms=pms))
+                window = None if (windows is None or pms is not None) else windows[s]
+                self.sims.append(PerturbationSim(m, maneuvers, self.opts, horizon, self.feedforward, self.n_envs, pms=pms,
+                                                 window=window))
         else:
             self.sims = [NonlinearSim(m, maneuvers, self.opts, self.feedforward, self.n_envs) for m in models]
             for sim in self.sims:
@@ -318,7 +322,9 @@ class SlewTask:
             seg[starts[1:]] = 1
             self._segment_of_step = np.cumsum(seg)
             self.drift_factors = 1.0 + drift * mids
-            self._build_sims(drift_models(self.opts, self.nominal_model, bases, drift, mids))
+            ends = [*starts[1:].tolist(), None]  # (the last segment's maps to the record's end)
+            windows = [(int(k0), k1) for _ in bases for k0, k1 in zip(starts.tolist(), ends)]
+            self._build_sims(drift_models(self.opts, self.nominal_model, bases, drift, mids), windows)
         elif self._variants:
             self._build_sims(bases)
 

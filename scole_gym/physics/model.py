@@ -296,18 +296,21 @@ class SCOLEModel:
         (a :class:`ReferenceCommand`, which pickles)."""
         return ReferenceCommand(self, maneuver)
 
-    def perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True):
+    def perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True, window=None):
         """The discretized first-order model about ``maneuver`` (cached per model instance).
 
         ``feedforward=False``: linearized about the maneuver, but its command is not applied (the
-        input is the whole command); see :class:`~scole_gym.physics.perturbation.PerturbationModel`.
+        input is the whole command); ``window``: the maps of some intervals alone; see
+        :class:`~scole_gym.physics.perturbation.PerturbationModel`.
         """
         key = self._perturbation_key(maneuver, dt, horizon, n_substeps, feedforward)
+        if window is not None:
+            key = key + (tuple(window),)
         pinned = self.__dict__.setdefault("_pinned_perturbations", {})
         if key in pinned:
             return pinned[key]
         return fifo_get(self._perturbation_cache, key, lambda: PerturbationModel(
-            self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps, feedforward
+            self.dynamics, maneuver, self.reference_command(maneuver), dt, horizon, n_substeps, feedforward, window=window
         ), _PERTURBATION_CACHE_SIZE)
 
     @staticmethod

@@ -41,10 +41,15 @@ class PerturbationModel:
         n_substeps: Magnus substeps per control interval (per piece between breakpoints; default
             the dynamics' ``default_magnus_substeps``: 2 in orbit, 4 in the laboratory, whose stiff
             cable modes are coupled to the rotation).
+        window: None (default: every interval), or ``(k0, k1)``: the maps of the intervals
+            ``k0 <= k < k1`` alone (``k1`` None: to ``n_steps``), ``Phi[k - k0]`` that of interval
+            k (``first_step`` = k0); for a structure flown over part of the record only (a
+            stiffness drift's chain, :mod:`scole_gym.envs.randomizer`).
     """
 
     def __init__(
-        self, dynamics, maneuver, reference_command, dt, horizon, n_substeps=None, feedforward=True, discretize=True
+        self, dynamics, maneuver, reference_command, dt, horizon, n_substeps=None, feedforward=True, discretize=True,
+        window=None,
     ):
         self.dyn = dynamics
         self.maneuver = maneuver
@@ -63,6 +68,14 @@ class PerturbationModel:
         self.n_x = 6 + 2 * n_p
         self.n_u = dynamics.n_u
         self.n_steps = max(1, int(math.ceil(self.horizon / self.dt - 1e-9)))
+        k0, k1 = (0, None) if window is None else window
+        k1 = self.n_steps if k1 is None else k1
+        if not (isinstance(k0, (int, np.integer)) and isinstance(k1, (int, np.integer)) and 0 <= k0 < k1 <= self.n_steps):
+            raise ValueError(f"window={window!r} is not allowed; allowed: None or (k0, k1), integers with "
+                             f"0 <= k0 < k1 <= n_steps = {self.n_steps} (k1 None: n_steps)")
+        #: the first interval the maps cover (``Phi[k - first_step]``; 0 without a window), and the
+        #: first they do not
+        self.first_step, self.end_step = int(k0), int(k1)
         if discretize:  # discretize=False: only the continuous-time coefficients are wanted
             self.Phi, self.Gamma, self.c = self._discretize()
 
@@ -153,16 +166,16 @@ class PerturbationModel:
         return A[0] @ x + B[0] @ du + d[0]
 
     # ---- discretization --------------------------------------------------------------
-    def _substeps(self):
-        """(interval index, start, length) of every Magnus substep."""
+    def _substeps(self, k0, k1):
+        """(interval index less k0, start, length) of every Magnus substep of the intervals k0..k1 - 1."""
         bps = self.maneuver.breakpoints
         rows = []
-        for k in range(self.n_steps):
+        for k in range(k0, k1):
             a, b = k * self.dt, (k + 1) * self.dt
             cuts = [a] + [p for p in bps if a + 1e-12 < p < b - 1e-12] + [b]
             for lo, hi in zip(cuts[:-1], cuts[1:]):
                 h = (hi - lo) / self.n_substeps
-                rows.extend((k, lo + j * h, h) for j in range(self.n_substeps))
+                rows.extend((k - k0, lo + j * h, h) for j in range(self.n_substeps))
         return rows
 
     def _discretize(self):
@@ -170,29 +183,30 @@ class PerturbationModel:
         N = n_x + n_u + 1
         T_man = self.maneuver.duration
         k_post = int(math.ceil(T_man / self.dt - 1e-9))  # first interval entirely after the slew
+        k0, k1 = self.first_step, self.end_step
         if getattr(self.dyn, "harmonic_rate", None) is None and k_post < self.n_steps:
             # at rest after the slew an autonomous model is time-invariant: one exponential
             A, B, d = self._coefficients(np.array([max(T_man, k_post * self.dt)]))
             Aug = np.zeros((N, N))
             Aug[:n_x, :n_x], Aug[:n_x, n_x : n_x + n_u], Aug[:n_x, -1] = A[0], B[0], d[0]
             post = sla.expm(Aug * self.dt)
-            n_steps, self.n_steps = self.n_steps, k_post
-            if k_post > 0:
-                Phi, Gamma, c = self._discretize_general(N)
+            kg = min(max(k_post, k0), k1)  # the window's intervals before it: [k0, kg)
+            if kg > k0:
+                Phi, Gamma, c = self._discretize_general(N, k0, kg)
             else:
                 Phi, Gamma, c = np.empty((0, n_x, n_x)), np.empty((0, n_x, n_u)), np.empty((0, n_x))
-            self.n_steps = n_steps
-            reps = n_steps - k_post
+            reps = k1 - kg
             return (
                 np.concatenate([Phi, np.broadcast_to(post[:n_x, :n_x], (reps, n_x, n_x))]),
                 np.concatenate([Gamma, np.broadcast_to(post[:n_x, n_x : n_x + n_u], (reps, n_x, n_u))]),
                 np.concatenate([c, np.broadcast_to(post[:n_x, -1], (reps, n_x))]),
             )
-        return self._discretize_general(N)
+        return self._discretize_general(N, k0, k1)
 
-    def _discretize_general(self, N):
+    def _discretize_general(self, N, k0, k1):
+        """The maps of the intervals k0..k1 - 1 (one Magnus exponential per substep)."""
         n_x, n_u = self.n_x, self.n_u
-        rows = self._substeps()
+        rows = self._substeps(k0, k1)
         k_idx = np.array([r[0] for r in rows])
         starts = np.array([r[1] for r in rows])
         hs = np.array([r[2] for r in rows])
@@ -207,7 +221,7 @@ class PerturbationModel:
         h = hs[:, None, None]
         omega = 0.5 * h * (A1 + A2) + (math.sqrt(3) / 12) * h**2 * (A2 @ A1 - A1 @ A2)
         expo = sla.expm(omega)
-        Phi_aug = np.broadcast_to(np.eye(N), (self.n_steps, N, N)).copy()
+        Phi_aug = np.broadcast_to(np.eye(N), (k1 - k0, N, N)).copy()
         for s in range(len(rows)):
             k = k_idx[s]
             Phi_aug[k] = expo[s] @ Phi_aug[k]
@@ -224,7 +238,11 @@ class PerturbationModel:
         return self._grid
 
     def step_index(self, k):
-        return min(int(k), self.n_steps - 1)
+        """The index of interval k's maps (the last one's beyond them; a window's first before it)."""
+        k0 = self.__dict__.get("first_step", 0)
+        if k0 == 0 and self.__dict__.get("end_step", self.n_steps) == self.n_steps:
+            return min(int(k), self.n_steps - 1)
+        return min(max(int(k) - k0, 0), self.end_step - k0 - 1)
 
     def step(self, k, x, du):
         """x[k+1] from x[k] and the feedback du[k] (batched x and du are allowed)."""

@@ -220,3 +220,45 @@ def test_a_chain_has_at_most_a_segment_per_step():
     np.testing.assert_allclose(mids, (np.arange(5) + 0.5) / 5)
     starts, mids = drift_segments(10, 3)
     assert starts.tolist() == [0, 3, 6] and mids.tolist() == [0.15, 0.45, 0.8]
+
+
+@pytest.mark.parametrize("config, dt, horizon", [("orbit", 0.1, 16.0), ("lab", 0.02, 8.0)])
+def test_a_windows_maps_are_the_whole_records(config, dt, horizon):
+    """A drift's chain builds each structure's perturbation maps over its segment alone: they are
+    the whole record's maps of those steps (to the rounding; windows within the slew, across
+    its end, where the laboratory's maps turn constant, and to the record's end)."""
+    from scole_gym.physics import make_model
+
+    m = make_model(config, n_modes=3)
+    man = m.maneuver("roll20")
+    full = m.perturbation(man, dt, horizon)
+    kp = int(np.ceil(man.duration / dt - 1e-9))
+    for k0, k1 in ((0, 7), (7, 40), (kp - 2, kp + 5), (kp, kp + 3), (kp + 1, None)):
+        pw = m.perturbation(man, dt, horizon, window=(k0, k1))
+        end = full.n_steps if k1 is None else k1
+        assert pw.first_step == k0 and len(pw.Phi) == end - k0
+        for a, b in ((pw.Phi, full.Phi), (pw.Gamma, full.Gamma), (pw.c, full.c)):
+            np.testing.assert_allclose(a, b[k0:end], rtol=0, atol=1e-13 * np.abs(b).max())
+        assert pw.step_index(k0) == 0 and pw.step_index(end + 5) == end - k0 - 1
+    with pytest.raises(ValueError, match=r"window=\(5, 5\) is not allowed; allowed: None or \(k0, k1\)"):
+        m.perturbation(man, dt, horizon, window=(5, 5))
+
+
+def test_the_vector_env_flies_the_windowed_chain_as_the_whole_records_maps():
+    """The copies of a vector env on their structures' chains (the batch indexes each segment's
+    maps from its first step): as a chain whose structures hold the whole record's maps."""
+    kw = dict(SMALL, challenge={"structure": {"stiffness": 0.2, "n_variants": 3, "drift": 0.3, "drift_steps": 4}})
+    a, b = OrbitSlewVectorEnv(num_envs=3, **kw), OrbitSlewVectorEnv(num_envs=3, **kw)
+    b.task.ensure_variants()
+    b.task._build_sims(b.task.models)  # (the same structures, each with the whole record's maps)
+    assert len(b.task.sims) == 16 and all(s.first_step == 0 for s in b.task.sims)
+    a.task.ensure_variants()
+    assert [s.first_step for s in a.task.sims[:4]] == [0, 5, 10, 15]
+    acts = np.random.default_rng(0).uniform(-0.5, 0.5, (45, 3, 5)).astype(np.float32)
+    oa, ob = a.reset(seed=4)[0], b.reset(seed=4)[0]
+    assert len(set((a.task.variant // 4).tolist())) > 1  # (copies on different structures)
+    for act in acts:  # (two episodes and more: across an autoreset)
+        np.testing.assert_array_equal(oa, ob)
+        np.testing.assert_array_equal(a.task.variant, b.task.variant)
+        oa, ob = a.step(act)[0], b.step(act)[0]
+    np.testing.assert_array_equal(oa, ob)
