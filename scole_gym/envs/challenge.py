@@ -63,7 +63,8 @@ mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s
 The structure, ``structure`` (a dict with ``randomize``'s structural keys, ``stiffness``,
 ``mass``, ``damping`` (relative spreads in [0, 1), default 0), ``n_variants`` (1 to 64, default
 4), ``variant_seed`` (default 0), and the drift's, ``drift`` (in (-1, 1), default 0) and
-``drift_steps`` (1 to :data:`MAX_DRIFT_STEPS`, default 8)):
+``drift_steps`` (1 to :data:`MAX_DRIFT_STEPS`, default 8) and ``drift_sign`` (``"fixed"``, the
+default, or ``"random"``)):
 
 * the per-episode part is ``randomize``'s (:mod:`scole_gym.envs.randomizer`), bit for bit: the
   ``n_variants`` structures built once from ``variant_seed``'s generator, their modes aligned
@@ -72,7 +73,9 @@ The structure, ``structure`` (a dict with ``randomize``'s structural keys, ``sti
   ValueError naming both); its ``initial`` goes with it;
 * the drift: the mast's stiffnesses ``EI_x``, ``EI_y`` and ``GJ`` (not its mass, nor the
   damping ratio) change within the episode by the factor ``1 + drift * t / T`` (``T`` the
-  record's length, ``max_steps * dt``), the same every episode, on the structure drawn.  Both
+  record's length, ``max_steps * dt``), on the structure drawn: the same every episode, or with
+  ``drift_sign="random"`` ``1 +- drift * t / T``, the sign drawn at each reset (one draw, after
+  the structure's; a chain for each sign).  Both
   dynamics fly it as a chain: each structure is ``drift_steps`` structures (at most one per
   step), the record cut into segments of equal length (to a step), each of the factor at its
   midpoint; a copy flies segment j's from its first step, its state carried over as it is.
@@ -193,11 +196,14 @@ TIERS = {
 _BIAS_KEYS = ("gyro", "accel", "los")
 #: the keys of the challenge ``"structure"``: ``randomize``'s structural keys (the per-episode
 #: draw, :mod:`scole_gym.envs.randomizer`) and the drift's
-STRUCTURE_KEYS = ("stiffness", "mass", "damping", "n_variants", "variant_seed", "drift", "drift_steps")
+STRUCTURE_KEYS = ("stiffness", "mass", "damping", "n_variants", "variant_seed", "drift", "drift_steps", "drift_sign")
 #: the defaults of the challenge ``"structure"``'s keys (``n_variants`` and ``variant_seed`` as
 #: ``randomize``'s)
 STRUCTURE_DEFAULTS = {"stiffness": 0.0, "mass": 0.0, "damping": 0.0, "n_variants": 4, "variant_seed": 0, "drift": 0.0,
-                      "drift_steps": 8}
+                      "drift_steps": 8, "drift_sign": "fixed"}
+#: the ``drift_sign`` of the challenge ``"structure"``: the drift as given in every episode, or
+#: its sign drawn per episode
+DRIFT_SIGNS = ("fixed", "random")
 #: the most structures of a drift's chain (``drift_steps``)
 MAX_DRIFT_STEPS = 64
 _FAULT_KEYS = ("probability", "steps")
@@ -229,6 +235,10 @@ def _check_structure(name, value):
         if key == "drift_steps":
             return check_int(n, v, 1, MAX_DRIFT_STEPS, allowed=f"an integer in [1, {MAX_DRIFT_STEPS}] (the structures of "
                              "the drift's chain)")
+        if key == "drift_sign":
+            if not isinstance(v, str) or v not in DRIFT_SIGNS:
+                fail(n, v, list(DRIFT_SIGNS))
+            return v
         if key == "drift":
             return check_number(n, v, -1.0, 1.0, lo_open=True, hi_open=True, allowed="a finite number in (-1, 1) (the "
                                 "relative change of the mast's stiffnesses over the record)")
@@ -236,6 +246,8 @@ def _check_structure(name, value):
 
     out = dict(STRUCTURE_DEFAULTS)
     out.update(_number_dict(name, value, STRUCTURE_KEYS, check))
+    if out["drift_sign"] == "random" and not out["drift"]:
+        fail(name, value, "drift_sign='random' only with a drift other than 0 (its sign is drawn)")
     return out
 
 

@@ -192,9 +192,10 @@ _DOC = """
       ``torsion_nm``, ``accel_ms2``, provisional defaults): ``info["cost"]`` at every step, the
       number of limits exceeded by the mast-root bending moment and torsion and the reflector's
       acceleration (``info["structural_loads"]``), the reward unchanged; ``structure`` (``randomize``'s
-      structural keys, which ``randomize`` may then not give, and ``drift``, ``drift_steps``): the
-      per-episode structure ``randomize`` draws, and the mast's stiffnesses times
-      ``1 + drift * t / T`` within the episode (a chain of ``drift_steps`` structures). Every draw is from the episode's own generator; a tier's
+      structural keys, which ``randomize`` may then not give, and ``drift``, ``drift_steps``,
+      ``drift_sign``): the per-episode structure ``randomize`` draws, and the mast's stiffnesses
+      times ``1 + drift * t / T`` within the episode (a chain of ``drift_steps`` structures; with
+      ``drift_sign="random"`` the sign drawn per episode). Every draw is from the episode's own generator; a tier's
       sensing entries do not apply on ``observation="state"``. A challenge steps by the batched
       path (slower than the single env's fast step);
     * ``render_mode``: ``"rgb_array"`` or ``"human"``; ``render_exaggeration`` (default 100).

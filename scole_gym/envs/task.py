@@ -110,10 +110,14 @@ class SlewTask:
         #: the challenge "structure"'s drift (:meth:`ensure_variants`): each base structure's chain
         #: of ``_n_chain`` structures, the first step of each segment (None without a drift) and
         #: each step's segment
-        self._n_chain = 1
+        self._n_chain = self._n_signs = 1
         self._chain_starts = self._segment_of_step = None
-        #: the stiffness factor of each segment of a drift's chain (None without a drift)
+        #: the stiffness factor of each segment of a drift's chain (None without a drift), of the
+        #: drift as given (``drift_sign="random"``: those of its episodes with a + sign; the others'
+        #: are ``2 - drift_factors``)
         self.drift_factors = None
+        #: each copy's episode's drift sign (+1, or -1 where ``drift_sign="random"`` drew it)
+        self.drift_signs = np.ones(self.n_envs, dtype=np.int64)
         self._build_sims([model])
         # episode bookkeeping
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
@@ -251,8 +255,9 @@ class SlewTask:
         horizon = self.max_time_s + self.dt
         self.models = models
         #: the structures a reset picks among (the nominal and the variants); each is its chain's
-        #: first where there is a drift (structure ``b * _n_chain + j``: base b's segment j)
-        self._n_bases = len(models) // self._n_chain
+        #: first where there is a drift (structure ``(b * _n_signs + s) * _n_chain + j``: base b's
+        #: segment j, of the drift's sign s: 0 +, 1 -)
+        self._n_bases = len(models) // (self._n_chain * self._n_signs)
         maneuvers = [p.maneuver for p in self.problems]
         if self.opts.dynamics == "perturbation":
             self.sims = []
@@ -322,9 +327,12 @@ class SlewTask:
             seg[starts[1:]] = 1
             self._segment_of_step = np.cumsum(seg)
             self.drift_factors = 1.0 + drift * mids
+            signs = (1.0, -1.0) if rnd["drift_sign"] == "random" else (1.0,)
+            self._n_signs = len(signs)
+            models = [m for b in bases for sg in signs for m in drift_models(self.opts, self.nominal_model, [b], sg * drift, mids)]
             ends = [*starts[1:].tolist(), None]  # (the last segment's maps to the record's end)
-            windows = [(int(k0), k1) for _ in bases for k0, k1 in zip(starts.tolist(), ends)]
-            self._build_sims(drift_models(self.opts, self.nominal_model, bases, drift, mids), windows)
+            windows = [(int(k0), k1) for _ in range(len(bases) * len(signs)) for k0, k1 in zip(starts.tolist(), ends)]
+            self._build_sims(models, windows)
         elif self._variants:
             self._build_sims(bases)
 
@@ -396,8 +404,13 @@ class SlewTask:
                 self.m_idx[i] = int(rng.random() * M)
             if self.curriculum.active:
                 self.curriculum.begin_episode(i, self._k()[i])
-            # (with a drift's chain, its first structure: structure b * _n_chain of base b)
-            self.variant[i] = pick_variant(rng, self._n_variant_draws, self._n_bases) * self._n_chain
+            # (with a drift's chain, its first structure; drift_sign "random": the sign drawn next)
+            v = pick_variant(rng, self._n_variant_draws, self._n_bases) * self._n_signs
+            if self._n_signs > 1:
+                s = int(rng.integers(2))
+                v += s
+                self.drift_signs[i] = 1 - 2 * s
+            self.variant[i] = v * self._n_chain
             x0 = self.initial_deviation(rng, self.curriculum.initial_fraction[i], int(self.m_idx[i]))  # fraction 1 without a curriculum
             for j, sim in enumerate(self.sims):
                 # every variant's simulator holds a state for every env (only env i's variant is used)

@@ -350,9 +350,9 @@ def test_the_evaluator_totals_the_cost_per_episode():
 
 # ---- one generator: the same draws in every env ---------------------------------------------
 #: the hard tier with the structural challenge: variants drawn per episode and a drift's chain
-#: (3 segments of the 10-step record)
+#: (3 segments of the 10-step record), its sign drawn per episode
 HARD_STRUCTURE = {**TIERS["hard"], "structure": {"stiffness": 0.2, "mass": 0.1, "n_variants": 2, "drift": 0.3,
-                                                 "drift_steps": 3}}
+                                                 "drift_steps": 3, "drift_sign": "random"}}
 
 
 @pytest.mark.parametrize("challenge", ["hard", HARD_STRUCTURE], ids=["hard", "hard+structure"])
@@ -391,11 +391,12 @@ def test_the_same_seed_gives_the_same_draws_in_the_single_and_vector_envs(dynami
             assert vr[i] == pytest.approx(r, rel=rel) and (vte[i], vtr[i]) == (te, tr)
         for i, e in enumerate(singles):
             np.testing.assert_array_equal(venv.task.challenge.bias[i], e.task.challenge.bias[0])
-            assert venv.task.variant[i] == e.task.variant[0]  # (the structure and its chain's segment)
+            assert venv.task.variant[i] == e.task.variant[0]  # (the structure, its drift's sign and its segment)
+            assert venv.task.drift_signs[i] == e.task.drift_signs[0]
     assert resets >= 2 * n
     if challenge is not HARD_STRUCTURE:
         return
-    assert len(venv.task.sims) == 9  # the nominal and 2 variants, each a chain of 3
+    assert len(venv.task.sims) == 18  # the nominal and 2 variants, each a chain of 3 for each sign
     picked = {int(e.task.variant[0]) // 3 for e in singles} | {int(v) // 3 for v in venv.task.variant}
     assert len(picked) > 1
 

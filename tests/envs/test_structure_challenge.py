@@ -183,7 +183,7 @@ def test_the_laboratory_flies_a_drift_on_both_dynamics():
 
 @pytest.mark.parametrize("spec, match", [
     (0.1, r"challenge\['structure'\]=0.1 is not allowed; allowed: a dict with keys \['stiffness', 'mass', 'damping', "
-          r"'n_variants', 'variant_seed', 'drift', 'drift_steps'\]"),
+          r"'n_variants', 'variant_seed', 'drift', 'drift_steps', 'drift_sign'\]"),
     ({"spread": 0.1}, r"challenge\['structure'\] key='spread' is not allowed; allowed: \['stiffness'"),
     ({"stiffness": 1.0}, r"challenge\['structure'\]\['stiffness'\]=1.0 is not allowed; allowed: a relative spread in \[0, 1\)"),
     ({"mass": -0.1}, r"challenge\['structure'\]\['mass'\]=-0.1 is not allowed; allowed: a relative spread"),
@@ -194,6 +194,10 @@ def test_the_laboratory_flies_a_drift_on_both_dynamics():
     ({"drift": True}, r"challenge\['structure'\]\['drift'\]=True is not allowed"),
     ({"drift": 0.1, "drift_steps": 0}, r"challenge\['structure'\]\['drift_steps'\]=0 is not allowed; allowed: an integer "
                                        r"in \[1, 64\]"),
+    ({"drift": 0.1, "drift_sign": "up"}, r"challenge\['structure'\]\['drift_sign'\]='up' is not allowed; allowed: "
+                                         r"\['fixed', 'random'\]"),
+    ({"drift_sign": "random"}, r"challenge\['structure'\]=\{'drift_sign': 'random'\} is not allowed; allowed: "
+                               r"drift_sign='random' only with a drift other than 0"),
 ])
 def test_bad_structures_raise_naming_the_value(spec, match):
     with pytest.raises(ValueError, match=match):
@@ -211,7 +215,7 @@ def test_randomize_and_the_structure_cannot_both_give_the_structures():
     # the initial state's spread goes with it; the defaults are filled in
     env = OrbitSlewEnv(challenge={"structure": {"stiffness": 0.1}}, randomize={"initial": 0.5}, n_modes=3)
     assert env.task.opts.challenge["structure"] == {"stiffness": 0.1, "mass": 0.0, "damping": 0.0, "n_variants": 4,
-                                                     "variant_seed": 0, "drift": 0.0, "drift_steps": 8}
+                                                     "variant_seed": 0, "drift": 0.0, "drift_steps": 8, "drift_sign": "fixed"}
 
 
 def test_a_chain_has_at_most_a_segment_per_step():
@@ -262,3 +266,29 @@ def test_the_vector_env_flies_the_windowed_chain_as_the_whole_records_maps():
         np.testing.assert_array_equal(a.task.variant, b.task.variant)
         oa, ob = a.step(act)[0], b.step(act)[0]
     np.testing.assert_array_equal(oa, ob)
+
+
+def test_a_random_drift_sign_is_drawn_per_episode():
+    """``drift_sign="random"``: each reset draws the drift's sign after the structure (one draw);
+    the episode flies its structure's chain of that sign, 1 +- r t / T, and the structure drawn
+    is the one of the fixed sign's draw."""
+    r, n = 0.3, 4
+    spec = {"stiffness": 0.1, "n_variants": 2, "drift": r, "drift_steps": n}
+    env = OrbitSlewEnv(challenge={"structure": {**spec, "drift_sign": "random"}}, **SMALL)
+    fixed = OrbitSlewEnv(challenge={"structure": spec}, **SMALL)
+    task = env.task
+    signs = []
+    for seed in range(8):
+        env.reset(seed=seed)
+        fixed.reset(seed=seed)
+        v, sign = int(task.variant[0]), int(task.drift_signs[0])
+        assert v % n == 0 and (v // n) % 2 == (sign < 0)
+        assert v // (2 * n) == int(fixed.task.variant[0]) // n and fixed.task.drift_signs[0] == 1
+        base = task.models[v]
+        for j in range(n):
+            m = task.models[v + j]
+            f = (1 + sign * r * (j + 0.5) / n) / (1 + sign * r * 0.5 / n)
+            for key in ("mast_ei_x", "mast_ei_y", "mast_gj"):
+                assert getattr(m.params, key) == pytest.approx(getattr(base.params, key) * f, rel=1e-14)
+        signs.append(sign)
+    assert set(signs) == {-1, 1} and len(task.sims) == 3 * 2 * n
