@@ -292,3 +292,26 @@ def test_a_random_drift_sign_is_drawn_per_episode():
                 assert getattr(m.params, key) == pytest.approx(getattr(base.params, key) * f, rel=1e-14)
         signs.append(sign)
     assert set(signs) == {-1, 1} and len(task.sims) == 3 * 2 * n
+
+
+@pytest.mark.parametrize("dynamics", ["perturbation", "nonlinear"])
+def test_a_copy_and_a_pickle_on_a_chain_step_as_the_original(dynamics):
+    import copy
+    import pickle
+
+    from gymnasium.utils.env_checker import check_env
+
+    kw = dict(SMALL, dynamics=dynamics, challenge={"structure": {"mass": 0.1, "n_variants": 2, "drift": 0.2, "drift_steps": 4,
+                                                                 "drift_sign": "random"}})
+    env = OrbitSlewEnv(**kw)
+    acts = _actions(20)
+    env.reset(seed=2)
+    for a in acts[:7]:  # (past the first switch, at step 5)
+        env.step(a)
+    assert int(env.task.variant[0]) % 4 == 1
+    twins = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    for a in acts[7:]:
+        want = env.step(a)[0]
+        for t in twins:
+            np.testing.assert_array_equal(t.step(a)[0], want)
+    check_env(OrbitSlewEnv(**kw), skip_render_check=True)
