@@ -60,11 +60,11 @@ mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s
 (:meth:`Challenge.loads`); :func:`scole_gym.evaluation.evaluate` totals it per episode
 (``total_cost``).
 
-The structure, ``structure`` (a dict with ``randomize``'s structural keys, ``stiffness``,
+The structure, ``structure``: a dict of ``randomize``'s structural keys, ``stiffness``,
 ``mass``, ``damping`` (relative spreads in [0, 1), default 0), ``n_variants`` (1 to 64, default
-4), ``variant_seed`` (default 0), and the drift's, ``drift`` (in (-1, 1), default 0) and
+4) and ``variant_seed`` (default 0), and the drift's, ``drift`` (in (-1, 1), default 0),
 ``drift_steps`` (1 to :data:`MAX_DRIFT_STEPS`, default 8) and ``drift_sign`` (``"fixed"``, the
-default, or ``"random"``)):
+default, or ``"random"``):
 
 * the per-episode part is ``randomize``'s (:mod:`scole_gym.envs.randomizer`), bit for bit: the
   ``n_variants`` structures built once from ``variant_seed``'s generator, their modes aligned
@@ -73,28 +73,31 @@ default, or ``"random"``)):
   ValueError naming both); its ``initial`` goes with it;
 * the drift: the mast's stiffnesses ``EI_x``, ``EI_y`` and ``GJ`` (not its mass, nor the
   damping ratio) change within the episode by the factor ``1 + drift * t / T`` (``T`` the
-  record's length, ``max_steps * dt``), on the structure drawn: the same every episode, or with
-  ``drift_sign="random"`` ``1 +- drift * t / T``, the sign drawn at each reset (one draw, after
-  the structure's; a chain for each sign).  Both
-  dynamics fly it as a chain: each structure is ``drift_steps`` structures (at most one per
-  step), the record cut into segments of equal length (to a step), each of the factor at its
-  midpoint; a copy flies segment j's from its first step, its state carried over as it is.
+  record's length, ``max_steps * dt``) on the structure drawn, the same every episode; with
+  ``drift_sign="random"`` by ``1 +- drift * t / T``, the sign drawn at each reset (one draw,
+  after the structure's; a chain for each sign).  Both dynamics fly it as a chain: each
+  structure is ``drift_steps`` structures (at most one per step), one per segment of the record
+  (of equal lengths, to a step), each at the factor of its segment's midpoint; a copy flies
+  segment j's structure from the segment's first step on, its state carried over as it is
+  (``task.variant``: each copy's structure, ``task.drift_factors`` and ``task.drift_signs``).
   The mast is axially rigid, so scaling its three stiffnesses by one factor scales its
-  stiffness matrix: a chain's modes are its base's and its frequencies the base's times the
-  factor's square root, and a modal coordinate means the same motion on every structure of the
-  chain (the deflection and its rate are continuous at a switch; in the laboratory they are
-  about each structure's own sag under its weight, so the sag follows the stiffness, quasi-
-  statically).  What is approximated: the stiffness is a staircase, not a ramp; each switch is a
-  sudden change by ``drift / drift_steps``, which changes a mode's amplitude and phase by up to
-  about half that fraction, depending on its phase at the switch.  Once a segment is short
-  against the modes' periods the staircase converges to the ramp (about as the square of the
-  segment's length); with the default 8 segments over a record much longer than the modes'
-  periods it is a stiffness that changes in 8 small steps.  A drift of 0 builds no chain: the
-  flight is the drift-free one, bit for bit.  On the perturbation dynamics each structure of a
-  chain holds the maps of its segment alone (a ``window`` of
-  :class:`~scole_gym.physics.perturbation.PerturbationModel`: the record's maps of those steps),
-  so a chain costs about one structure's maps, plus a model (an eigensolve) per segment; a
-  maneuver library's chains hold the whole record's maps for every structure (its disk cache's).
+  stiffness matrix: a chain's modes are its base's (to the eigensolver's accuracy) and its
+  frequencies the base's times the factor's square root, so a modal coordinate means the same
+  motion on every structure of the chain and the deflection and its rate are continuous at a
+  switch (in the laboratory the coordinates are about each structure's own sag under its
+  weight: the sag follows the stiffness at each switch, quasi-statically, and with it the LOS
+  at rest, by a fraction of the sag's).  What is approximated: the stiffness is a staircase,
+  not a ramp; each switch is a sudden change by about ``drift / drift_steps``, which changes a
+  mode's amplitude by up to half that fraction (its phase by up to a quarter), depending on its
+  phase at the switch.  Once a segment is short against the modes' periods the staircase
+  converges to the ramp (about as the square of the segment's length: the midpoint rule); with
+  the default 8 segments over a record much longer than the modes' periods it is a stiffness
+  that changes in 8 small steps.  A drift of 0 builds no chain: the flight is the drift-free
+  one, bit for bit.  On the perturbation dynamics each structure of a chain holds the maps of
+  its segment alone (a ``window`` of :class:`~scole_gym.physics.perturbation.PerturbationModel`:
+  the record's maps of those steps), so a chain costs about one structure's maps, plus a model
+  (an eigensolve) per segment; a maneuver library's chains hold the whole record's maps for
+  every structure (its disk cache's).
 
 Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
 per-copy generators), a fixed number of draws per copy at each reset, step and observation

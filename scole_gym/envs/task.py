@@ -42,7 +42,14 @@ from .options import (  # noqa: F401 (re-exported)
 from ..physics.maneuver import Maneuver
 from .maneuvers import draw_maneuver, longest_slew, maneuver_info
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT, MAX_STEPS, MAX_TABLE_GIB, SlewProblem  # noqa: F401 (re-exported)
-from .randomizer import RANDOMIZE_KEYS, drift_models, drift_segments, pick_variant, structural_spec, variant_models  # noqa: F401 (re-exported)
+from .randomizer import (  # noqa: F401 (re-exported)
+    RANDOMIZE_KEYS,
+    drift_models,
+    drift_segments,
+    pick_variant,
+    structural_spec,
+    variant_models,
+)
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
 from .simulators import NonlinearBatch, NonlinearSim, PerturbationSim
 
@@ -329,7 +336,8 @@ class SlewTask:
             self.drift_factors = 1.0 + drift * mids
             signs = (1.0, -1.0) if rnd["drift_sign"] == "random" else (1.0,)
             self._n_signs = len(signs)
-            models = [m for b in bases for sg in signs for m in drift_models(self.opts, self.nominal_model, [b], sg * drift, mids)]
+            models = [m for b in bases for sg in signs
+                      for m in drift_models(self.opts, self.nominal_model, [b], sg * drift, mids)]
             ends = [*starts[1:].tolist(), None]  # (the last segment's maps to the record's end)
             windows = [(int(k0), k1) for _ in range(len(bases) * len(signs)) for k0, k1 in zip(starts.tolist(), ends)]
             self._build_sims(models, windows)
