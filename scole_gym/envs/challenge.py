@@ -60,6 +60,45 @@ mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s
 (:meth:`Challenge.loads`); :func:`scole_gym.evaluation.evaluate` totals it per episode
 (``total_cost``).
 
+The structure, ``structure``: a dict of ``randomize``'s structural keys, ``stiffness``,
+``mass``, ``damping`` (relative spreads in [0, 1), default 0), ``n_variants`` (1 to 64, default
+4) and ``variant_seed`` (default 0), and the drift's, ``drift`` (in (-1, 1), default 0),
+``drift_steps`` (1 to :data:`MAX_DRIFT_STEPS`, default 8) and ``drift_sign`` (``"fixed"``, the
+default, or ``"random"``):
+
+* the per-episode part is ``randomize``'s (:mod:`scole_gym.envs.randomizer`), bit for bit: the
+  ``n_variants`` structures built once from ``variant_seed``'s generator, their modes aligned
+  to the nominal's, and each reset's one draw (:func:`~scole_gym.envs.randomizer.pick_variant`)
+  of the nominal or one of them.  ``randomize`` may not give structural keys beside it (a
+  ValueError naming both); its ``initial`` goes with it;
+* the drift: the mast's stiffnesses ``EI_x``, ``EI_y`` and ``GJ`` (not its mass, nor the
+  damping ratio) change within the episode by the factor ``1 + drift * t / T`` (``T`` the
+  record's length, ``max_steps * dt``) on the structure drawn, the same every episode; with
+  ``drift_sign="random"`` by ``1 +- drift * t / T``, the sign drawn at each reset (one draw,
+  after the structure's; a chain for each sign).  Both dynamics fly it as a chain: each
+  structure is ``drift_steps`` structures (at most one per step), one per segment of the record
+  (of equal lengths, to a step), each at the factor of its segment's midpoint; a copy flies
+  segment j's structure from the segment's first step on, its state carried over as it is
+  (``task.variant``: each copy's structure, ``task.drift_factors`` and ``task.drift_signs``).
+  The mast is axially rigid, so scaling its three stiffnesses by one factor scales its
+  stiffness matrix: a chain's modes are its base's (to the eigensolver's accuracy) and its
+  frequencies the base's times the factor's square root, so a modal coordinate means the same
+  motion on every structure of the chain and the deflection and its rate are continuous at a
+  switch (in the laboratory the coordinates are about each structure's own sag under its
+  weight: the sag follows the stiffness at each switch, quasi-statically, and with it the LOS
+  at rest, by a fraction of the sag's).  What is approximated: the stiffness is a staircase,
+  not a ramp; each switch is a sudden change by about ``drift / drift_steps``, which changes a
+  mode's amplitude by up to half that fraction (its phase by up to a quarter), depending on its
+  phase at the switch.  Once a segment is short against the modes' periods the staircase
+  converges to the ramp (about as the square of the segment's length: the midpoint rule); with
+  the default 8 segments over a record much longer than the modes' periods it is a stiffness
+  that changes in 8 small steps.  A drift of 0 builds no chain: the flight is the drift-free
+  one, bit for bit.  On the perturbation dynamics each structure of a chain holds the maps of
+  its segment alone (a ``window`` of :class:`~scole_gym.physics.perturbation.PerturbationModel`:
+  the record's maps of those steps), so a chain costs about one structure's maps, plus a model
+  (an eigensolve) per segment; a maneuver library's chains hold the whole record's maps for
+  every structure (its disk cache's).
+
 Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
 per-copy generators), a fixed number of draws per copy at each reset, step and observation
 whatever the state, so that the same seed gives the same draws in the single, the vector and the
@@ -91,7 +130,7 @@ _LOAD_KEYS = ("bending_nm", "torsion_nm", "accel_ms2")
 SENSING_KEYS = ("bias", "dropped", "stuck", "los_quantization")
 #: the keys of a dict of single challenges
 CHALLENGE_KEYS = ("action_delay", "observation_delay", "rate_limit", "lag_hz", "quantization", "dead_band",
-                  "disturbance", *SENSING_KEYS, "loads")
+                  "disturbance", *SENSING_KEYS, "loads", "structure")
 #: the most control steps of a delay
 MAX_DELAY_STEPS = 1000
 #: the sensor groups (columns of the 14 readings) that fail together: gyros (shuttle, reflector),
@@ -176,6 +215,18 @@ TIERS = {
 }
 
 _BIAS_KEYS = ("gyro", "accel", "los")
+#: the keys of the challenge ``"structure"``: ``randomize``'s structural keys (the per-episode
+#: draw, :mod:`scole_gym.envs.randomizer`) and the drift's
+STRUCTURE_KEYS = ("stiffness", "mass", "damping", "n_variants", "variant_seed", "drift", "drift_steps", "drift_sign")
+#: the defaults of the challenge ``"structure"``'s keys (``n_variants`` and ``variant_seed`` as
+#: ``randomize``'s)
+STRUCTURE_DEFAULTS = {"stiffness": 0.0, "mass": 0.0, "damping": 0.0, "n_variants": 4, "variant_seed": 0, "drift": 0.0,
+                      "drift_steps": 8, "drift_sign": "fixed"}
+#: the ``drift_sign`` of the challenge ``"structure"``: the drift as given in every episode, or
+#: its sign drawn per episode
+DRIFT_SIGNS = ("fixed", "random")
+#: the most structures of a drift's chain (``drift_steps``)
+MAX_DRIFT_STEPS = 64
 _FAULT_KEYS = ("probability", "steps")
 
 
@@ -191,6 +242,33 @@ def _number_dict(name, value, keys, check, required=()):
     for key in required:
         if key not in out:
             fail(name, value, f"{allowed}, {key!r} required")
+    return out
+
+
+def _check_structure(name, value):
+    """The validated ``"structure"`` challenge: a dict of :data:`STRUCTURE_KEYS`, the defaults
+    (:data:`STRUCTURE_DEFAULTS`) filled in."""
+    def check(n, key, v):
+        if key == "n_variants":
+            return check_int(n, v, 1, 64)
+        if key == "variant_seed":
+            return check_int(n, v, 0)
+        if key == "drift_steps":
+            return check_int(n, v, 1, MAX_DRIFT_STEPS, allowed=f"an integer in [1, {MAX_DRIFT_STEPS}] (the structures of "
+                             "the drift's chain)")
+        if key == "drift_sign":
+            if not isinstance(v, str) or v not in DRIFT_SIGNS:
+                fail(n, v, list(DRIFT_SIGNS))
+            return v
+        if key == "drift":
+            return check_number(n, v, -1.0, 1.0, lo_open=True, hi_open=True, allowed="a finite number in (-1, 1) (the "
+                                "relative change of the mast's stiffnesses over the record)")
+        return check_number(n, v, 0, 1.0, hi_open=True, allowed="a relative spread in [0, 1)")
+
+    out = dict(STRUCTURE_DEFAULTS)
+    out.update(_number_dict(name, value, STRUCTURE_KEYS, check))
+    if out["drift_sign"] == "random" and not out["drift"]:
+        fail(name, value, "drift_sign='random' only with a drift other than 0 (its sign is drawn)")
     return out
 
 
@@ -248,6 +326,8 @@ def check_challenge(challenge, observation="state", config="orbit"):
                 required=_FAULT_KEYS)
         elif key == "los_quantization":
             out[key] = check_number(name, val, 0, lo_open=True, allowed="a finite number > 0 (rad)")
+        elif key == "structure":
+            out[key] = _check_structure(name, val)
         elif key == "loads":
             if val is True or val is False:
                 if val:
