@@ -61,9 +61,11 @@ mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s
 (``total_cost``).
 
 Every draw comes from the copy's own episode generator (the env's ``np_random``; the vector env's
-per-copy generators), a fixed number of draws per copy at each reset, step and observation
-whatever the state, so that the same seed gives the same draws in the single, the vector and the
-batched envs.  With ``observation="state"`` a tier's sensing entries do not apply (the state
+per-copy generators), a fixed number of draws per copy whatever its state: the bias and the
+disturbance's constant at each reset, and the disturbance's noise and the sensors' fault draws in
+blocks of a record's steps (or observations), drawn at the reset and again whenever a block runs
+out; so the same seed gives the same draws in the single, the vector and the batched envs, and a
+step draws nothing one copy at a time.  With ``observation="state"`` a tier's sensing entries do not apply (the state
 observation is an ideal estimator's); a dict that asks for them raises ValueError.
 """
 
@@ -266,9 +268,12 @@ class Challenge:
     :meth:`reset`, :meth:`act`, :meth:`disturb`, :meth:`applied`, :meth:`sense` and
     :meth:`delay`.  ``spec``: a validated option (:func:`check_challenge`)."""
 
-    def __init__(self, spec, n_envs, dt, u_max, n_measured):
+    def __init__(self, spec, n_envs, dt, u_max, n_measured, block=1):
         self.spec = spec
         n = self.n_envs = int(n_envs)
+        #: the draws of a copy's episode made at once, at its reset (and again whenever they run
+        #: out): a record's steps (the disturbance noise) or observations (the sensors' faults)
+        self.block = max(1, int(block))
         u_max = np.asarray(u_max, dtype=float)
         self._rngs = [None] * n  # each copy's episode generator, taken at its reset
         d = spec.get("action_delay", 0)
@@ -291,6 +296,9 @@ class Challenge:
         dist = spec.get("disturbance")
         self._dist = None if dist is None else (dist["torque"] * u_max[:3], dist["noise"] * u_max[:3])
         self._dist_const = np.zeros((n, 3))
+        noisy = self._dist is not None and bool(self._dist[1].any())
+        self._noise = np.zeros((self.block, n, 3)) if noisy else None  # each copy's block of noise draws (a column)
+        self._noise_at = np.zeros(n, dtype=np.int64)  # the next one's index in it
         #: the disturbance of each copy's last step (n_envs, 5: the shuttle's three moments, then zeros)
         self.disturbance = np.zeros((n, 5))
         b = spec.get("bias")
@@ -302,6 +310,11 @@ class Challenge:
         self._fault_left = np.zeros((n, len(SENSOR_GROUPS)), dtype=np.int64)
         self._fault_kind = np.zeros((n, len(SENSOR_GROUPS)), dtype=np.int64)  # 1 dropped, 2 stuck
         self._last_y = np.zeros((n, 14))
+        groups = len(SENSOR_GROUPS)
+        # each copy's block of fault draws, one row an observation: whether a drop, and a stick,
+        # would start in each sensor group (its uniforms against the probabilities)
+        self._fault_draws = np.zeros((n, self.block, 2, groups), dtype=bool) if any(self._faults) else None
+        self._fault_at = np.zeros(n, dtype=np.int64)
         od = spec.get("observation_delay", 0)
         self._obuf = np.zeros((n, od + 1, n_measured), dtype=np.float32) if od else None
         self._fresh = np.ones(n, dtype=bool)  # the copy's next observation is its reset's
@@ -310,6 +323,12 @@ class Challenge:
         self.has_loads = lim is not None
         self._limits = None if lim is None else np.array([lim[k] for k in _LOAD_KEYS])
         self._load_rows = None
+        self._acc_key = self._acc_tables = None  # the reflector acceleration's tables, and what they are of
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_acc_key"] = state["_acc_tables"] = None  # (tables of the task's models: rebuilt from them)
+        return state
 
     # ---- the hooks ------------------------------------------------------------------------
     def reset(self, i, rng):
@@ -327,9 +346,28 @@ class Challenge:
             self._dist_const[i] = v * self._dist[0]
         if self._bias_std is not None:
             self.bias[i] = rng.standard_normal(14) * self._bias_std
+        if self._noise is not None:
+            self._draw_noise(i)
+        if self._fault_draws is not None:
+            self._draw_faults(i)
         self._fault_left[i] = 0
         self._fault_kind[i] = 0
         self._fresh[i] = True
+
+    def _draw_noise(self, i):
+        """Copy ``i``'s next block of disturbance noise (standard normal, per axis), from its generator."""
+        self._noise[:, i] = self._rngs[i].standard_normal((self.block, 3))
+        self._noise_at[i] = 0
+
+    def _draw_faults(self, i):
+        """Copy ``i``'s next block of fault draws, from its generator: a uniform per sensor group
+        and kind at every observation, against the kind's probability."""
+        groups = len(SENSOR_GROUPS)
+        u = self._rngs[i].random((self.block, 2, groups))
+        drop, stick = self._faults
+        self._fault_draws[i, :, 0] = u[:, 0] < (drop["probability"] if drop is not None else -1.0)
+        self._fault_draws[i, :, 1] = u[:, 1] < (stick["probability"] if stick is not None else -1.0)
+        self._fault_at[i] = 0
 
     def act(self, u):
         """The scaled commands ``u`` (n_envs, 5) as the actuators give them, before the
@@ -343,17 +381,23 @@ class Challenge:
         else:
             u = u.copy()
         if self._dead is not None:
-            u[np.abs(u) < self._dead] = 0.0
+            np.copyto(u, 0.0, where=np.abs(u) < self._dead)
         if self._quant is not None:
-            u = np.rint(u / self._quant) * self._quant
+            np.divide(u, self._quant, out=u)
+            np.rint(u, out=u)
+            u *= self._quant
         if self._lag is not None:
             s = self._lag_state
-            s += self._lag * (u - s)
+            u -= s
+            u *= self._lag
+            s += u
             u = s.copy()
         if self._rate is not None:
             prev = self._rate_prev
-            u = prev + np.clip(u - prev, -self._rate, self._rate)
-            self._rate_prev[:] = u
+            u -= prev
+            np.clip(u, -self._rate, self._rate, out=u)
+            prev += u
+            u = prev.copy()
         return u
 
     def disturb(self, du, skip=None):
@@ -362,15 +406,22 @@ class Challenge:
         ``skip``, which the step resets instead)."""
         if self._dist is None:
             return du
-        noise = np.zeros((self.n_envs, 3))
-        if self._dist[1].any():
-            idx = np.arange(self.n_envs)
+        if self._noise is None:
+            self.disturbance[:, :3] = self._dist_const
+        else:
+            at = self._noise_at
             if skip is not None and len(skip):
-                idx = np.setdiff1d(idx, skip)
-            rngs = self._rngs
-            if len(idx):
-                noise[idx] = np.stack([rngs[i].standard_normal(3) for i in idx.tolist()])
-        self.disturbance[:, :3] = self._dist_const + noise * self._dist[1]
+                idx = np.setdiff1d(np.arange(self.n_envs), skip)
+                noise = np.zeros((self.n_envs, 3))
+                noise[idx] = self._noise[at[idx], idx]
+                at[idx] += 1
+            else:
+                a0 = at[0]
+                noise = self._noise[a0] if (at == a0).all() else self._noise[at, np.arange(self.n_envs)]
+                at += 1
+            for i in np.flatnonzero(at >= self.block).tolist():  # (a block used up: the next one)
+                self._draw_noise(i)
+            self.disturbance[:, :3] = self._dist_const + noise * self._dist[1]
         return du + self.disturbance
 
     def applied(self, du):
@@ -386,18 +437,20 @@ class Challenge:
             q = self._losq
             y[:, 12:14] = np.rint(y[:, 12:14] / q) * q
         drop, stick = self._faults
-        if drop is not None or stick is not None:  # (a fixed number of draws per copy, whatever its state)
-            groups = len(SENSOR_GROUPS)
-            rngs = self._rngs
-            draws = np.stack([rngs[i].random(2 * groups) for i in idx.tolist()])
+        if drop is not None or stick is not None:  # (one row of draws per copy, whatever its state)
+            at = self._fault_at[idx]
+            draws = self._fault_draws[idx, at]
+            self._fault_at[idx] = at + 1
+            for i in idx[at + 1 >= self.block].tolist():  # (a block used up: the next one)
+                self._draw_faults(i)
             left, kind = self._fault_left[idx], self._fault_kind[idx]
             free = left == 0
             if drop is not None:
-                start = free & (draws[:, :groups] < drop["probability"])
+                start = free & draws[:, 0]
                 left[start], kind[start] = drop["steps"], 1
                 free &= ~start
             if stick is not None:  # (not at an episode's first observation: no reading before it)
-                start = free & (draws[:, groups:] < stick["probability"]) & ~self._fresh[idx, None]
+                start = free & draws[:, 1] & ~self._fresh[idx, None]
                 left[start], kind[start] = stick["steps"], 2
             active = left > 0
             if active.any():
@@ -441,45 +494,132 @@ class Challenge:
         (the laboratory's includes its sag under its weight); the acceleration is that of the
         reflector's c.m.: the nominal rigid slew's (:meth:`_nominal_acceleration`) plus the
         deviation from it (the reflector accelerometer's noise-free reading, ``observation.sensors``),
-        without the orbit's own terms (the orbital rate's, ~1e-3 rad/s)."""
-        from .observation import sensors
+        without the orbit's own terms (the orbital rate's, ~1e-3 rad/s).  On the perturbation
+        dynamics both are rows of the state and the step's input (:meth:`_load_tables`): one
+        product a step."""
+        tables = self._load_tables(task)
+        if tables is None:
+            L, acc = self._loads_of_sensors(task, x, t, rows)
+        else:
+            La = self._table_product(task, tables, x, rows)
+            L, acc = La[:, 3:], La[:, :3]
+        out = np.empty((len(x), 3))
+        out[:, 0] = np.hypot(L[:, 0], L[:, 1])
+        np.abs(L[:, 2], out=out[:, 1])
+        out[:, 2] = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+        cost = (out > self._limits).sum(axis=1).astype(float)
+        return {"cost": cost, "structural_loads": out}
 
+
+    def _root_rows(self, task):
+        """``(G, g0)`` of :func:`root_load_rows`, stacked over the task's structures."""
         key = id(task.models), len(task.models)
         if self._load_rows is None or self._load_rows[0] != key:
             G, g0 = zip(*(root_load_rows(m) for m in task.models))
             self._load_rows = key, np.stack(G), np.stack(g0)
-        _, G, g0 = self._load_rows
+        return self._load_rows[1:]
+
+    def _loads_of_sensors(self, task, x, t, rows=None):
+        """The root moments (n, 3) and the reflector c.m.'s acceleration (n, 3) of states ``x``
+        (every copy's, or the copies ``rows``) at times ``t``: the root rows of the elastic
+        coordinates, and the reflector accelerometer's noise-free reading of the simulators'
+        accelerations (``observation.sensors``) plus the nominal slew's.  The nonlinear
+        dynamics' path, and the definition that :meth:`_load_tables` gives in rows."""
+        from .observation import sensors
+
+        G, g0 = self._root_rows(task)
         eta = x[:, 3 : 3 + task._n]
         if len(G) == 1:
             L = eta @ G[0].T + g0[0]
         else:
             v = task.variant if rows is None else task.variant[rows]
             L = np.einsum("eij,ej->ei", G[v], eta) + g0[v]
-        acc = sensors(task, x, t, None, rows)[:, 9:12] + self._nominal_acceleration(task, t, rows)
-        acc = np.linalg.norm(acc, axis=1)
-        out = np.stack([np.hypot(L[:, 0], L[:, 1]), np.abs(L[:, 2]), acc], axis=1)
-        cost = (out > self._limits).sum(axis=1).astype(float)
-        return {"cost": cost, "structural_loads": out}
+        return L, sensors(task, x, t, None, rows)[:, 9:12] + self._nominal_acceleration(task, t, rows)
 
+    def _load_tables(self, task):
+        """The loads as rows of the perturbation model, one table per structure:
+        ``(n_maneuvers, max_steps + 1, 6, n_x + 6)``; at step k of maneuver j, the rows that give
+        from ``[x, du, 1]`` the reflector c.m.'s acceleration (3: the reflector accelerometer's
+        readings of the model's accelerations, ``observation.sensors``, and the nominal rigid slew's,
+        :meth:`_nominal_acceleration`, in the last column), then the root moments (3: :func:`root_load_rows`,
+        the sag's in the last column).  None on the nonlinear dynamics (its accelerations are not
+        rows of the state).  Built at the first call, kept while the task's structures are."""
+        key = id(task.models), len(task.models), id(task.sims), len(task.sims)
+        if self._acc_key == key:
+            return self._acc_tables
+        from .sensors import sensor_readings
+        from .simulators import PerturbationSim
+
+        self._acc_key, self._acc_tables = key, None
+        if not all(isinstance(s, PerturbationSim) for s in task.sims):
+            return None
+        G, g0 = self._root_rows(task)
+        steps = np.arange(task.max_steps + 1)
+        nominal = [nominal_acceleration(task, np.full(len(steps), j), steps * task.dt) for j in range(len(task.problems))]
+        tables = []
+        for v, sim in enumerate(task.sims):
+            n_x, n_w, n = sim.n_x, sim.n_x - 3 - sim.pm.n_p, task._n
+            # the accelerometer's reading is linear in the accelerations, whatever the state: its rows
+            R = sensor_readings(task.problems[0], np.zeros((n_w, n_x)), np.eye(n_w), np.zeros(n_w),
+                                model=task.models[v])[:, 9:12].T
+            T = np.zeros((len(sim.pms), len(steps), 6, n_x + 6))
+            for j, pm in enumerate(sim.pms):
+                A, B, d = pm.grid_coefficients()
+                kk = np.minimum(steps, pm.n_steps)
+                T[j, :, :3, :n_x] = R @ A[kk][:, n_x - n_w :]
+                T[j, :, :3, n_x : n_x + 5] = R @ B[kk][:, n_x - n_w :]
+                T[j, :, :3, -1] = d[kk][:, n_x - n_w :] @ R.T + nominal[j]
+            T[:, :, 3:, 3 : 3 + n] = G[v]
+            T[:, :, 3:, -1] = g0[v]
+            tables.append(T)
+        self._acc_tables = tables
+        return tables
+
+    def _table_product(self, task, tables, x, rows=None):
+        """The loads' rows of :meth:`_load_tables` times ``[x, du, 1]`` (n, 6) of states ``x``
+        (every copy's, or the copies ``rows``), each copy on its maneuver, step and structure:
+        one gathered product (one GEMM where the copies are in lockstep on one map)."""
+        idx = slice(None) if rows is None else np.asarray(rows)
+        k = np.minimum(task._k()[idx], task.max_steps)
+        m = task.m_idx[idx]
+        du = self.applied(task.last_du)
+        du = np.broadcast_to(du, (task.n_envs, 5))[idx]
+        aug = np.concatenate([x, du, np.ones((len(x), 1))], axis=1)
+        if len(tables) == 1:
+            if len(k) and k.min() == k.max() and m.min() == m.max():  # (copies in lockstep: one product)
+                return aug @ tables[0][m[0], k[0]].T
+            return np.einsum("nij,nj->ni", tables[0][m, k], aug)
+        v = task.variant[idx]
+        out = np.empty((len(x), 6))
+        for j, T in enumerate(tables):
+            sel = v == j
+            if sel.any():
+                out[sel] = np.einsum("nij,nj->ni", T[m[sel], k[sel]], aug[sel])
+        return out
 
     def _nominal_acceleration(self, task, t, rows=None):
-        """The reflector c.m.'s acceleration (body axes, m/s^2) in each copy's nominal rigid slew
-        at times ``t``: ``w' x r + w x (w x r)``, ``r`` from the point it turns about (in orbit the
-        c.m., in the laboratory the joint B), of the nominal model."""
-        dyn = task.nominal_model.dynamics
-        if task.nominal_model.config == "orbit":
-            r = dyn.los_base - dyn.S0 / dyn.m
-        else:
-            r = dyn.los_base - task.nominal_model.joint_position
-        m_idx = task.m_idx if rows is None else task.m_idx[rows]
-        t = np.broadcast_to(np.asarray(t, float), m_idx.shape)
-        out = np.empty((len(m_idx), 3))
-        for j in np.unique(m_idx).tolist():
-            sel = m_idx == j
-            man = task.problems[j].maneuver
-            w, wd = man.omega(t[sel]).reshape(-1, 3), man.omega_dot(t[sel]).reshape(-1, 3)
-            out[sel] = np.cross(wd, r) + np.cross(w, np.cross(w, r))
-        return out
+        """:func:`nominal_acceleration` of every copy (or of the copies ``rows``) at times ``t``."""
+        return nominal_acceleration(task, task.m_idx if rows is None else task.m_idx[rows], t)
+
+
+def nominal_acceleration(task, m_idx, t):
+    """The reflector c.m.'s acceleration (body axes, m/s^2) in the nominal rigid slews of the
+    task's maneuvers ``m_idx`` (n,) at times ``t``: ``w' x r + w x (w x r)``, ``r`` from the
+    point it turns about (in orbit the c.m., in the laboratory the joint B), of the nominal model."""
+    dyn = task.nominal_model.dynamics
+    if task.nominal_model.config == "orbit":
+        r = dyn.los_base - dyn.S0 / dyn.m
+    else:
+        r = dyn.los_base - task.nominal_model.joint_position
+    m_idx = np.asarray(m_idx)
+    t = np.broadcast_to(np.asarray(t, float), m_idx.shape)
+    out = np.empty((len(m_idx), 3))
+    for j in np.unique(m_idx).tolist():
+        sel = m_idx == j
+        man = task.problems[j].maneuver
+        w, wd = man.omega(t[sel]).reshape(-1, 3), man.omega_dot(t[sel]).reshape(-1, 3)
+        out[sel] = np.cross(wd, r) + np.cross(w, np.cross(w, r))
+    return out
 
 
 def root_rows(model):

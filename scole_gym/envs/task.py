@@ -119,7 +119,8 @@ class SlewTask:
         if opts.challenge is not None:
             from .challenge import Challenge
 
-            self.challenge = Challenge(opts.challenge, self.n_envs, self.dt, self.u_max, self.problem.time_index)
+            self.challenge = Challenge(opts.challenge, self.n_envs, self.dt, self.u_max, self.problem.time_index,
+                                       block=self.max_steps + 1)
 
     @property
     def problem(self):

@@ -178,20 +178,18 @@ def test_a_stuck_reading_repeats_and_a_dropped_one_reads_zero(kind):
     env = OrbitSlewEnv(challenge={kind: {"probability": 0.05, "steps": n}}, **kw)
     a, b = _run(env, acts), _run(OrbitSlewEnv(**kw), acts)
     faults = 0
-    for k in range(1, len(a["obs"])):
-        got, clean, prev = a["obs"][k], b["obs"][k], a["obs"][k - 1]
+    for k in range(len(a["obs"])):
+        got, clean, prev = a["obs"][k], b["obs"][k], a["obs"][k - 1] if k else None
         for lo, hi in ((0, 3), (3, 6), (6, 9), (9, 12), (12, 14)):
             if np.array_equal(got[lo:hi], clean[lo:hi]):
                 continue
             faults += 1
             if kind == "stuck":
+                assert k > 0  # the first observation cannot be stuck (there is no reading before it)
                 np.testing.assert_array_equal(got[lo:hi], prev[lo:hi])  # it repeats
             else:
                 assert np.all(got[lo:hi] == 0.0)
     assert faults >= n  # (about 150 x 5 x 0.05 x n / (1 + 0.05 n) of them)
-    np.testing.assert_array_equal(a["obs"][0], b["obs"][0])  # the first observation cannot be stuck or lost
-    if kind == "dropped":
-        assert faults > 0
 
 
 def test_the_los_sensor_quantization():
@@ -327,6 +325,50 @@ def test_the_vector_env_gives_the_single_envs_cost():
             assert vinfo["cost"][i] == cost
             np.testing.assert_allclose(vinfo["structural_loads"][i], info["structural_loads"], rtol=1e-9)
     assert resets >= 2
+
+
+@pytest.mark.parametrize("config", ["orbit", "lab"])
+def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(config):
+    """The cost's loads from its tables (one gathered product a step) equal their definition:
+    the root rows of the elastic coordinates, and the reflector accelerometer's noise-free
+    reading of the model's accelerations plus the nominal slew's (the sensor model's path), on
+    every copy, each on its maneuver and structure, at steps of their own, with a disturbance
+    in the input, and on a reset's rows."""
+    from scole_gym.envs import LabSlewVectorEnv
+    from scole_gym.envs.measure import measure
+
+    cls = OrbitSlewVectorEnv if config == "orbit" else LabSlewVectorEnv
+    man = {"axis": "random", "angle_deg": [5, 20], "n": 3}
+    venv = cls(num_envs=6, n_modes=3, max_time_s=1.0, maneuver=man,
+               randomize={"stiffness": 0.1, "mass": 0.1, "n_variants": 2},
+               challenge={"loads": True, "disturbance": {"torque": 1e-2, "noise": 1e-2}})
+    venv.reset(seed=4)
+    task = venv.task
+    ch = task.challenge
+    rng = np.random.default_rng(0)
+    checked = 0
+    for step in range(40):
+        act = rng.uniform(-1, 1, (6, 5)).astype(np.float32)
+        if step in (3, 9):  # copies reset at steps of their own (the autoreset's path)
+            task.step(act, reset=np.array([step % 6, 5]), rngs=venv._rngs)
+        else:
+            venv.step(act)
+        if step % 7:
+            continue
+        x = measure(task, np.broadcast_to(task.last_du, (6, 5)).copy(), update=False)["x"]  # (the copies' states)
+        t = task._k() * task.dt
+        tables = ch._load_tables(task)
+        assert tables is not None
+        L, acc = ch._loads_of_sensors(task, x, t)
+        want = np.concatenate([acc, L], axis=1)
+        for rows in (None, np.array([4, 1])):
+            got = ch._table_product(task, tables, x if rows is None else x[rows], rows)
+            ref = want if rows is None else want[rows]
+            for part in (slice(0, 3), slice(3, 6)):
+                np.testing.assert_allclose(got[:, part], ref[:, part], rtol=1e-9, atol=1e-9 * np.abs(ref[:, part]).max())
+        checked += 1
+    assert checked == 6 and len(np.unique(task.m_idx)) > 1 and len(np.unique(task.variant)) > 1
+    assert len(np.unique(task._k())) > 1
 
 
 def test_the_evaluator_totals_the_cost_per_episode():
