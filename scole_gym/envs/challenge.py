@@ -617,43 +617,49 @@ class Challenge:
         return L, sensors(task, x, t, None, rows)[:, 9:12] + self._nominal_acceleration(task, t, rows)
 
     def _load_tables(self, task):
-        """The loads as rows of the perturbation model, one table per structure:
-        ``(n_maneuvers, max_steps + 1, 6, n_x + 6)``; at step k of maneuver j, the rows that give
-        from ``[x, du, 1]`` the reflector c.m.'s acceleration (3: the reflector accelerometer's
-        readings of the model's accelerations, ``observation.sensors``, and the nominal rigid slew's,
-        :meth:`_nominal_acceleration`, in the last column), then the root moments (3: :func:`root_load_rows`,
-        the sag's in the last column).  None on the nonlinear dynamics (its accelerations are not
-        rows of the state).  Built at the first call, kept while the task's structures are."""
+        """The loads as rows of the perturbation model, a table per structure (made by
+        :meth:`_load_table` when a copy first flies it: a list, None where not yet made); None
+        on the nonlinear dynamics (its accelerations are not rows of the state).  Kept while
+        the task's structures are."""
         key = id(task.models), len(task.models), id(task.sims), len(task.sims)
-        if self._acc_key == key:
-            return self._acc_tables
-        from .sensors import sensor_readings
-        from .simulators import PerturbationSim
+        if self._acc_key != key:
+            from .simulators import PerturbationSim
 
-        self._acc_key, self._acc_tables = key, None
-        if not all(isinstance(s, PerturbationSim) for s in task.sims):
-            return None
+            self._acc_key = key
+            self._acc_tables = [None] * len(task.sims) if all(isinstance(s, PerturbationSim) for s in task.sims) else None
+        return self._acc_tables
+
+    def _load_table(self, task, v):
+        """Structure ``v``'s table ``(n_maneuvers, max_steps + 1, 6, n_x + 6)``: at step k of
+        maneuver j, the rows that give from ``[x, du, 1]`` the reflector c.m.'s acceleration (3:
+        the reflector accelerometer's readings of the model's accelerations,
+        ``observation.sensors``, and the nominal rigid slew's, :meth:`_nominal_acceleration`, in
+        the last column), then the root moments (3: :func:`root_load_rows`, the sag's in the
+        last column)."""
+        from .sensors import sensor_readings
+
+        tables = self._acc_tables
+        if tables[v] is not None:
+            return tables[v]
+        sim = task.sims[v]
         G, g0 = self._root_rows(task)
         steps = np.arange(task.max_steps + 1)
-        nominal = [nominal_acceleration(task, np.full(len(steps), j), steps * task.dt) for j in range(len(task.problems))]
-        tables = []
-        for v, sim in enumerate(task.sims):
-            n_x, n_w, n = sim.n_x, sim.n_x - 3 - sim.pm.n_p, task._n
-            # the accelerometer's reading is linear in the accelerations, whatever the state: its rows
-            R = sensor_readings(task.problems[0], np.zeros((n_w, n_x)), np.eye(n_w), np.zeros(n_w),
-                                model=task.models[v])[:, 9:12].T
-            T = np.zeros((len(sim.pms), len(steps), 6, n_x + 6))
-            for j, pm in enumerate(sim.pms):
-                A, B, d = pm.grid_coefficients()
-                kk = np.minimum(steps, pm.n_steps)
-                T[j, :, :3, :n_x] = R @ A[kk][:, n_x - n_w :]
-                T[j, :, :3, n_x : n_x + 5] = R @ B[kk][:, n_x - n_w :]
-                T[j, :, :3, -1] = d[kk][:, n_x - n_w :] @ R.T + nominal[j]
-            T[:, :, 3:, 3 : 3 + n] = G[v]
-            T[:, :, 3:, -1] = g0[v]
-            tables.append(T)
-        self._acc_tables = tables
-        return tables
+        n_x, n_w, n = sim.n_x, sim.n_x - 3 - sim.pm.n_p, task._n
+        # the accelerometer's reading is linear in the accelerations, whatever the state: its rows
+        R = sensor_readings(task.problems[0], np.zeros((n_w, n_x)), np.eye(n_w), np.zeros(n_w),
+                            model=task.models[v])[:, 9:12].T
+        T = np.zeros((len(sim.pms), len(steps), 6, n_x + 6))
+        for j, pm in enumerate(sim.pms):
+            A, B, d = pm.grid_coefficients(keep=False)  # (the table keeps what it needs of them)
+            kk = np.minimum(steps, pm.n_steps)
+            T[j, :, :3, :n_x] = R @ A[kk][:, n_x - n_w :]
+            T[j, :, :3, n_x : n_x + 5] = R @ B[kk][:, n_x - n_w :]
+            nominal = nominal_acceleration(task, np.full(len(steps), j), steps * task.dt)
+            T[j, :, :3, -1] = d[kk][:, n_x - n_w :] @ R.T + nominal
+        T[:, :, 3:, 3 : 3 + n] = G[v]
+        T[:, :, 3:, -1] = g0[v]
+        tables[v] = T
+        return T
 
     def _table_product(self, task, tables, x, rows=None):
         """The loads' rows of :meth:`_load_tables` times ``[x, du, 1]`` (n, 6) of states ``x``
@@ -666,15 +672,15 @@ class Challenge:
         du = np.broadcast_to(du, (task.n_envs, 5))[idx]
         aug = np.concatenate([x, du, np.ones((len(x), 1))], axis=1)
         if len(tables) == 1:
+            T = self._load_table(task, 0)
             if len(k) and k.min() == k.max() and m.min() == m.max():  # (copies in lockstep: one product)
-                return aug @ tables[0][m[0], k[0]].T
-            return np.einsum("nij,nj->ni", tables[0][m, k], aug)
+                return aug @ T[m[0], k[0]].T
+            return np.einsum("nij,nj->ni", T[m, k], aug)
         v = task.variant[idx]
         out = np.empty((len(x), 6))
-        for j, T in enumerate(tables):
+        for j in np.unique(v).tolist():
             sel = v == j
-            if sel.any():
-                out[sel] = np.einsum("nij,nj->ni", T[m[sel], k[sel]], aug[sel])
+            out[sel] = np.einsum("nij,nj->ni", self._load_table(task, j)[m[sel], k[sel]], aug[sel])
         return out
 
     def _nominal_acceleration(self, task, t, rows=None):

@@ -231,11 +231,16 @@ class PerturbationModel:
             Phi_aug[:, :n_x, -1].copy(),
         )
 
-    def grid_coefficients(self):
-        """A, B, d at the control instants t_k = k dt, k = 0..n_steps (cached; for sensor models)."""
-        if not hasattr(self, "_grid"):
-            self._grid = self.coefficients(self.dt * np.arange(self.n_steps + 1))
-        return self._grid
+    def grid_coefficients(self, keep=True):
+        """A, B, d at the control instants t_k = k dt, k = 0..n_steps (for sensor models; kept
+        for the next call, or with ``keep=False`` made without keeping them where they are not
+        kept yet: for a caller that keeps what it makes of them)."""
+        if "_grid" in self.__dict__:
+            return self._grid
+        grid = self.coefficients(self.dt * np.arange(self.n_steps + 1))
+        if keep:
+            self._grid = grid
+        return grid
 
     def step_index(self, k):
         """The index of interval k's maps (the last one's beyond them; a window's first before it)."""

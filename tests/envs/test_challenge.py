@@ -327,8 +327,8 @@ def test_the_vector_env_gives_the_single_envs_cost():
     assert resets >= 2
 
 
-@pytest.mark.parametrize("config", ["orbit", "lab"])
-def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(config):
+@pytest.mark.parametrize("config, drift", [("orbit", False), ("lab", False), ("orbit", True)])
+def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(config, drift):
     """The cost's loads from its tables (one gathered product a step) equal their definition:
     the root rows of the elastic coordinates, and the reflector accelerometer's noise-free
     reading of the model's accelerations plus the nominal slew's (the sensor model's path), on
@@ -339,9 +339,12 @@ def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(
 
     cls = OrbitSlewVectorEnv if config == "orbit" else LabSlewVectorEnv
     man = {"axis": "random", "angle_deg": [5, 20], "n": 3}
-    venv = cls(num_envs=6, n_modes=3, max_time_s=1.0, maneuver=man,
-               randomize={"stiffness": 0.1, "mass": 0.1, "n_variants": 2},
-               challenge={"loads": True, "disturbance": {"torque": 1e-2, "noise": 1e-2}})
+    structure = {"stiffness": 0.1, "mass": 0.1, "n_variants": 2}
+    challenge = {"loads": True, "disturbance": {"torque": 1e-2, "noise": 1e-2}}
+    if drift:  # (a stiffness drift: each copy switches along its chain of structures)
+        challenge["structure"] = {**structure, "drift": 0.05, "drift_steps": 4}
+    venv = cls(num_envs=6, n_modes=3, max_time_s=1.0, maneuver=man, randomize=None if drift else structure,
+               challenge=challenge)
     venv.reset(seed=4)
     task = venv.task
     ch = task.challenge
