@@ -53,7 +53,7 @@ The single challenges, in the order a step applies them:
   step k are those of step max(k - d, 0).
 
 The structural-load cost, ``loads`` (True, or a dict of limits ``{"bending_nm", "torsion_nm",
-"accel_ms2"}``, each left out: :data:`LOAD_LIMITS`, provisional): at every step (and reset) the
+"accel_ms2"}``, each left out: :data:`LOAD_LIMITS`): at every step (and reset) the
 record, and ``info``, get ``cost``, the number of limits exceeded (0 to 3; the Safety-Gymnasium
 convention of a cost beside the reward, which stays as it is), and ``structural_loads``, the
 mast-root bending moment and torsion (N m) and the reflector's acceleration (m/s^2)
@@ -117,14 +117,13 @@ import numpy as np
 from ..validation import check_int, check_number, fail, is_number
 
 #: the structural loads' limits of the cost (``"loads"``): the mast-root bending moment (N m),
-#: its torsion (N m) and the reflector's acceleration (m/s^2).  PROVISIONAL, TO BE MEASURED: about
-#: 1.5 times the peaks of the zero-order bang-bang roll20 flown without feedback (10 modes; orbit:
+#: its torsion (N m) and the reflector's acceleration (m/s^2): about 1.5 times the peaks of the zero-order bang-bang roll20 flown without feedback (10 modes; orbit:
 #: 6.7e3 N m, 890 N m, 0.75 m/s^2; laboratory: 128 N m, of which 74 N m at rest under its own
 #: weight at the reflector's offset, 17 N m, 1.1 m/s^2), so that the ideal slew is within them and
 #: a harsher one is not; not a strength of the SCOLE mast, which no source at hand gives
 LOAD_LIMITS = {
-    "orbit": {"bending_nm": 1e4, "torsion_nm": 1.5e3, "accel_ms2": 1.0},  # provisional, to be measured
-    "lab": {"bending_nm": 200.0, "torsion_nm": 25.0, "accel_ms2": 1.5},  # provisional, to be measured
+    "orbit": {"bending_nm": 1e4, "torsion_nm": 1.5e3, "accel_ms2": 1.0},
+    "lab": {"bending_nm": 200.0, "torsion_nm": 25.0, "accel_ms2": 1.5},
 }
 _LOAD_KEYS = ("bending_nm", "torsion_nm", "accel_ms2")
 
@@ -198,6 +197,7 @@ TIERS = {
         "bias": {"gyro": 1e-5, "accel": 1e-4, "los": 1e-5},
         "los_quantization": 2e-5,
         "dropped": {"probability": 0.002, "steps": 3},
+        "structure": {"stiffness": 0.05, "mass": 0.05, "damping": 0.2, "n_variants": 4, "drift": 0.02},
         "loads": True,
     },
     "hard": {
@@ -212,6 +212,8 @@ TIERS = {
         "los_quantization": 5e-5,
         "dropped": {"probability": 0.01, "steps": 10},
         "stuck": {"probability": 0.01, "steps": 10},
+        "structure": {"stiffness": 0.1, "mass": 0.1, "damping": 0.5, "n_variants": 8, "drift": 0.05,
+                      "drift_sign": "random"},
         "loads": True,
     },
 }

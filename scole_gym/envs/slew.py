@@ -179,8 +179,8 @@ _DOC = """
       [0, 1]), ``steps`` (an integer >= 1, required) and ``stages`` (None or an integer >= 1);
       see Curriculum;
     * ``challenge``: None (the default: the ideal problem, stepped as without the option), a tier
-      ``"easy"``, ``"medium"`` or ``"hard"`` (values provisional, to be measured:
-      ``scole_gym.envs.challenge.TIERS``), or a dict of single challenges
+      ``"easy"``, ``"medium"`` or ``"hard"`` (``scole_gym.envs.challenge.TIERS``, chosen by
+      measurement: docs/scole.md's table of them), or a dict of single challenges
       (``scole_gym.envs.challenge``; docs/scole.md, "Real-world challenges"): ``action_delay`` and
       ``observation_delay`` (control steps; the observation's measured entries, not its time and
       target entries); on the agent's scaled command (the feedback with ``reference="bang-bang"``),
@@ -193,7 +193,7 @@ _DOC = """
       kind as ``sensor_noise``, drawn per episode), ``los_quantization`` (rad), ``dropped`` and
       ``stuck`` (``{{"probability": p, "steps": n}}``: a sensor reads zero or repeats its last
       reading for n observations); ``loads`` (True, or a dict of limits ``bending_nm``,
-      ``torsion_nm``, ``accel_ms2``, provisional defaults): ``info["cost"]`` at every step, the
+      ``torsion_nm``, ``accel_ms2``; defaults ``LOAD_LIMITS``): ``info["cost"]`` at every step, the
       number of limits exceeded by the mast-root bending moment and torsion and the reflector's
       acceleration (``info["structural_loads"]``), the reward unchanged; ``structure`` (``randomize``'s
       structural keys, which ``randomize`` may then not give, and ``drift``, ``drift_steps``,
