@@ -38,6 +38,7 @@ def test_the_site_builds_without_warnings(tmp_path):
         assert (out / f"{page}.html").is_file(), page
     # the API reference: a page per public module of the three packages
     for module in ("scole_gym", "scole_gym.envs.slew", "scole_gym.envs.vector", "scole_gym.physics.nonlinear",
+                   "scole_gym.bounds", "scole_gym.bounds.spec", "scole_gym.bounds.flexible",
                    "agents", "agents.training", "agents.sweeps.driver", "baselines", "baselines.time_optimal"):
         assert (out / "api" / f"{module}.html").is_file(), module
     assert not (out / "api" / "scole_gym.__main__.html").exists()

@@ -63,7 +63,7 @@ def test_writes_reports_and_plots(orbit_run, capsys):
     md = (out / "results.md").read_text()
     assert "scole_gym/OrbitSlew-v0" in md
     assert "rigid time-optimal" in md and "flexible time-optimal" in md and "shuttle moments only" in md
-    # orbit roll20, all actuators, dt 0.05 (scole_gym/bounds.py): rigid 3.85 s, flexible 4.25 s,
+    # orbit roll20, all actuators, dt 0.05 (scole_gym/bounds): rigid 3.85 s, flexible 4.25 s,
     # shuttle-only bang-bang 13.00 s on the control grid
     assert "**3.850 s**" in md and "**4.250 s**" in md and "13.000 s" in md
     table = [line for line in md.splitlines() if line.startswith("| ")]

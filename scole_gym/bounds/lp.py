@@ -15,10 +15,11 @@ import scipy.optimize as so
 __all__ = ["PATH_CHECK_INTERVAL_S", "PATH_TOLERANCE"]
 
 #: the path constraint of :func:`~scole_gym.bounds.flexible.flexible_min_time` (``path_limit``):
-#: the least spacing (s) of the steps constrained in one round of its constraint generation, and
-#: the excess over the limit (relative) accepted at the other steps (the defaults of
-#: :class:`_LinearProblem`'s ``path_check_interval_s`` and ``path_tolerance``)
+#: the least spacing (s) of the steps constrained in one round of its constraint generation (the
+#: default of ``BoundSpec.path_check_interval_s``)
 PATH_CHECK_INTERVAL_S = 0.25
+#: the excess of the path over its limit (relative) accepted at the steps not constrained (the
+#: default of ``BoundSpec.path_tolerance``)
 PATH_TOLERANCE = 0.02
 
 

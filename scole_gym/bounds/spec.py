@@ -158,8 +158,8 @@ class BoundSpec:
     """
 
     model: SCOLEModel
-    maneuver: Maneuver = dataclasses.field(default="roll20", compare=False)
-    actuators: tuple = "both"
+    maneuver: Maneuver | str | tuple = dataclasses.field(default="roll20", compare=False)
+    actuators: tuple | str = "both"
     dt: float = 0.05
     _: dataclasses.KW_ONLY
     bound: str = "flexible"
