@@ -151,6 +151,8 @@ def _spec(model, options):
     """A BoundSpec from a bound function's arguments (``options``: {name: value} of
     :data:`_OPTIONS`' names), or ``model`` itself when it is one and no option is given."""
     if isinstance(model, BoundSpec):
+        if model.bound != "flexible":
+            raise ValueError(f"the flexible bound needs a flexible BoundSpec, got bound={model.bound!r}")
         return spec_alone(model, {k: (v, _OPTIONS[k]) for k, v in options.items()})
     options = dict(options)
     model = with_modes(model, options.pop("n_modes", None))

@@ -85,6 +85,9 @@ def test_the_bound_functions_take_a_spec(model, spec):
     assert rigid.bound == "rigid" and bounds.rigid_min_time(rigid) == bounds.rigid_min_time(model, "roll20", "both", DT)
     with pytest.raises(ValueError, match="rigid BoundSpec"):
         bounds.rigid_min_time(spec)
+    for flexible in (bounds.flexible_min_time, lambda s: bounds.flexible_feasible(s, n_steps=1)):
+        with pytest.raises(ValueError, match="flexible BoundSpec, got bound='rigid'"):
+            flexible(rigid)
     with pytest.raises(ValueError, match="no other problem options.*margin"):
         bounds.flexible_min_time(spec, margin=0.5)
     with pytest.raises(ValueError, match="no other problem options.*dt"):
