@@ -20,10 +20,12 @@ the median of the per-round ratios.  The cases:
   diverge and reset, each after its own time, as copies of a training batch end and reset at
   steps of their own (the warm-up of two records spreads their phases; ``resets/step`` gives
   how many reset);
-* with ``--challenges TIER,...``: for each tier, the one-maneuver case and the library's reset
-  case with the env option ``challenge=TIER`` (issue 30: the medium tier's cost beside the plain
-  env's, in the same run; ``--observation sensors`` gives every case the sensor observation, on
-  which a tier's sensing challenges act).
+* with ``--challenges TIER,...``: for each tier, the two one-maneuver cases (zero actions, and
+  pushed with resets) with the env option ``challenge=TIER`` (issue 30: a tier's cost beside the
+  plain env's, in the same run; ``--observation sensors`` gives every case the sensor
+  observation, on which a tier's sensing challenges act).  Not on the library: the medium and
+  hard tiers' structural uncertainty needs every structure's maps of every maneuver (medium: 40
+  structures, each of the 32 maneuvers), more than this machine's memory.
 
 With ``--trees``, each source tree (a checkout of this repository, for example ``git worktree
 add --detach /tmp/before COMMIT``) runs the cases in a worker process of its own with that tree
@@ -58,6 +60,7 @@ class Case:
 
     def __init__(self, name, env_id, num_envs, random_actions, seed=0, **kw):
         self.name = name
+        self.challenge = kw.get("challenge")
         self.env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw)
         self.env.reset(seed=seed)
         self.steps = int(self.env.unwrapped.max_episode_steps)
@@ -118,15 +121,15 @@ def make_cases(config, num_envs, n_modes, challenges=(), observation="state"):
     for tier in challenges:
         cases += [
             Case(f"one maneuver (roll20), zero actions, challenge {tier}", env_id, num_envs, False, challenge=tier, **kw),
-            Case(f"library of 32, pushed, resets, challenge {tier}", env_id, num_envs, True, maneuver=lib, challenge=tier,
-                 **kw),
+            Case(f"one maneuver (roll20), pushed, resets, challenge {tier}", env_id, num_envs, True, challenge=tier, **kw),
         ]
     return cases
 
 
 def warm_up(cases):
-    for c in cases:  # the zero-action cases a few steps, the reset cases two records
-        c.run(2 * c.steps if c.random else 20)
+    for c in cases:  # the zero-action cases a few steps, the reset cases two records, a challenge's
+        # zero-action case one record (the structures of its drift, made when first flown, all made)
+        c.run(2 * c.steps if c.random else c.steps + 20 if c.challenge else 20)
 
 
 def one_round(cases, records):

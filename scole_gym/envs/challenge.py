@@ -104,8 +104,9 @@ per-copy generators), a fixed number of draws per copy whatever its state: the b
 disturbance's constant at each reset, and the disturbance's noise and the sensors' fault draws in
 blocks of a record's steps (or observations), drawn at the reset and again whenever a block runs
 out; so the same seed gives the same draws in the single, the vector and the batched envs, and a
-step draws nothing one copy at a time.  With ``observation="state"`` a tier's sensing entries do not apply (the state
-observation is an ideal estimator's); a dict that asks for them raises ValueError.
+step draws nothing one copy at a time.  With ``observation="state"`` a tier's sensing entries
+do not apply (the state observation is an ideal estimator's); a dict that asks for them raises
+ValueError.
 """
 
 from __future__ import annotations
@@ -117,7 +118,8 @@ import numpy as np
 from ..validation import check_int, check_number, fail, is_number
 
 #: the structural loads' limits of the cost (``"loads"``): the mast-root bending moment (N m),
-#: its torsion (N m) and the reflector's acceleration (m/s^2): about 1.5 times the peaks of the zero-order bang-bang roll20 flown without feedback (10 modes; orbit:
+#: its torsion (N m) and the reflector's acceleration (m/s^2): about 1.5 times the peaks of the
+#: zero-order bang-bang roll20 flown without feedback (10 modes; orbit:
 #: 6.7e3 N m, 890 N m, 0.75 m/s^2; laboratory: 128 N m, of which 74 N m at rest under its own
 #: weight at the reflector's offset, 17 N m, 1.1 m/s^2), so that the ideal slew is within them and
 #: a harsher one is not; not a strength of the SCOLE mast, which no source at hand gives
@@ -674,20 +676,25 @@ class Challenge:
         du = np.broadcast_to(du, (task.n_envs, 5))[idx]
         aug = np.concatenate([x, du, np.ones((len(x), 1))], axis=1)
         if len(tables) == 1:
-            T = self._load_table(task, 0)
-            if len(k) and k.min() == k.max() and m.min() == m.max():  # (copies in lockstep: one product)
-                return aug @ T[m[0], k[0]].T
-            return np.einsum("nij,nj->ni", T[m, k], aug)
+            return _rows_times(self._load_table(task, 0), m, k, aug)
         v = task.variant[idx]
         out = np.empty((len(x), 6))
         for j in np.unique(v).tolist():
             sel = v == j
-            out[sel] = np.einsum("nij,nj->ni", self._load_table(task, j)[m[sel], k[sel]], aug[sel])
+            out[sel] = _rows_times(self._load_table(task, j), m[sel], k[sel], aug[sel])
         return out
 
     def _nominal_acceleration(self, task, t, rows=None):
         """:func:`nominal_acceleration` of every copy (or of the copies ``rows``) at times ``t``."""
         return nominal_acceleration(task, task.m_idx if rows is None else task.m_idx[rows], t)
+
+
+def _rows_times(T, m, k, aug):
+    """Each copy's rows ``T[m, k]`` times its ``aug``: one GEMM where the copies are in lockstep
+    on one maneuver, else a gathered product."""
+    if len(k) and k.min() == k.max() and m.min() == m.max():
+        return aug @ T[m[0], k[0]].T
+    return np.einsum("nij,nj->ni", T[m, k], aug)
 
 
 def nominal_acceleration(task, m_idx, t):

@@ -2,8 +2,8 @@
 
 The run directories under ``docs/results/learned/runs/`` are the ones the tables of
 docs/results.md were made from.  Each must load with ``agents.load`` and, on the first recorded
-episode (seed 5000, perturbation dynamics; the one policy for every slew: its first held-out
-flight), repeat what its ``results.csv`` (``flights.csv``) row holds: the same
+episode (seed 5000, perturbation dynamics, with the run's own challenge tier where it has one;
+the one policy for every slew: its first held-out flight), repeat what its ``results.csv`` (``flights.csv``) row holds: the same
 verdict (settled or not), the settling time within one control step and the final error within
 :data:`FINAL_ERROR_RTOL`.  Not the same bits: the replay is ~1,000 closed-loop steps through
 torch's and BLAS's float32 and float64 kernels, which round differently on another CPU (on one,
@@ -25,7 +25,8 @@ RUNS = os.path.join(LEARNED, "runs")
 SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if os.path.isfile(os.path.join(RUNS, d, "config.json")))
 #: the evaluation folder of each kind of run (its perturbation-dynamics table)
 FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
-          "ars_lab_residual": "lab_residual_perturbation", "ppo_scratch": "scratch_perturbation", "sac_scratch": "scratch_perturbation"}
+          "ars_lab_residual": "lab_residual_perturbation", "ppo_scratch": "scratch_perturbation", "sac_scratch": "scratch_perturbation",
+          "ars_medium": "medium_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
 #: the runs of the one policy for every slew repeat their first recorded held-out flight instead
 #: (docs/results/learned/any_slew/flights.csv: the first maneuver of the library of 100 of seed
@@ -69,7 +70,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 24, SHIPPED
+    assert len(SHIPPED) == 25, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
@@ -87,7 +88,8 @@ def test_shipped_model_repeats_its_recorded_episode(run, rel):
         res = evaluate(agent, agent.env_id, episodes=1, seed=0, env_kwargs=kwargs, progress=False)
         rec = _recorded_flight(run, maneuver)
     else:
-        kwargs = perturbed_kwargs(config, EVAL_KWARGS, rel)
+        own = {"challenge": agent.env_kwargs["challenge"]} if "challenge" in agent.env_kwargs else {}  # (a tier's run)
+        kwargs = perturbed_kwargs(config, {**EVAL_KWARGS, **own}, rel)
         res = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=kwargs, progress=False)
         rec = _recorded(run)
     ep, dt = res.episodes[0], _control_dt(agent, kwargs.get("maneuver"))

@@ -476,14 +476,20 @@ def test_an_interrupt_during_a_save_comes_after_it(tmp_path):
         save(f)
 
     model.save = interrupted_save
-    with pytest.raises(KeyboardInterrupt):
-        run.save_checkpoint(model, _vecnorm(model))
-    ck = run.latest_checkpoint()
-    assert ck["num_timesteps"] == 0 and agents.load(ck["model"]).num_timesteps == 0
-    with pytest.raises(KeyboardInterrupt):
-        run.save_model(model)
-    assert os.path.isfile(run.model_path)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # Python's own Ctrl-C handler, whatever an earlier test of this worker process left: in the
+    # full suite the interrupt did not come (SIGINT handled otherwise) where alone it did
+    prev = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run.save_checkpoint(model, _vecnorm(model))
+        ck = run.latest_checkpoint()
+        assert ck["num_timesteps"] == 0 and agents.load(ck["model"]).num_timesteps == 0
+        with pytest.raises(KeyboardInterrupt):
+            run.save_model(model)
+        assert os.path.isfile(run.model_path)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, prev)
     venv.close()
 
 

@@ -7,14 +7,20 @@
 # (docs/results/challenge_tiers/results.md); the residual learns what the tier costs it.
 #
 #     python train.py --hyperparams agents/hyperparams/medium/OrbitSlew-v0_ars.yml --seed 0 --out runs/ars_medium_s0
+#
+# rl-zoo3 (its evaluation env from the command line only, so the command repeats the env kwargs):
+#
+#     python -m rl_zoo3.train --algo ars --env scole_gym/OrbitSlew-v0 --gym-packages scole_gym \
+#         -conf agents/hyperparams/medium/OrbitSlew-v0_ars.yml \
+#         --eval-env-kwargs maneuver:"'roll20'" reference:"'none'" randomize:"{'initial': 1.0}" challenge:"'medium'"
 scole_gym/OrbitSlew-v0:
   policy: LinearPolicy
-  n_timesteps: 4000000
+  n_timesteps: 8000000
   n_delta: 16
   n_top: 8
-  learning_rate: 0.02
+  learning_rate: 0.01
   delta_std: 0.02
-  n_eval_episodes: 4
+  n_eval_episodes: 8
   zero_policy: true
   alive_bonus_offset: 0
   normalize: false
@@ -25,4 +31,4 @@ scole_gym/OrbitSlew-v0:
 train.py:
   vec_env: batched
   observation_transform: linear
-  eval: {every: 1000000, episodes: 10, seed: 1000}
+  eval: {every: 2000000, episodes: 10, seed: 1000}
