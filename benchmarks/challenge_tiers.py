@@ -42,7 +42,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
 
-from robustness import DISTRIBUTION, IDS, _load, _PlannedOnce, run_config  # noqa: E402  (the same controllers and maneuvers)
+from robustness import (DISTRIBUTION, IDS, _load, _PlannedOnce, run_cells, run_config, summary,  # noqa: E402
+                        write_results)  # (the same controllers, maneuvers, cells and files)
 
 FIELDS = ["controller", "config", "maneuver", "tier", "dynamics", "episodes", "settled_fraction", "mean_settling_s",
           "mean_final_error_deg", "worst_final_error_deg", "mean_total_cost", "diverged_fraction", "settling_times_s",
@@ -73,17 +74,11 @@ def cell(args):
         kw = {"maneuver": DISTRIBUTION if maneuver == "distribution" else maneuver, "dynamics": dynamics,
               "randomize": {"initial": 1.0}, "challenge": challenge(tier)}
         res = evaluate(ctrl, IDS[config], episodes=episodes, seed=seed, env_kwargs=kw, progress=False)
-        st = np.array([ep["settling_time_s"] for ep in res.episodes], dtype=float)
-        fe = np.array([ep["final_pointing_error_deg"] for ep in res.episodes], dtype=float)
-        ok = np.isfinite(st)
         rows.append({
             "controller": controller, "config": config, "maneuver": maneuver, "tier": tier, "dynamics": dynamics,
-            "episodes": episodes, "settled_fraction": float(ok.mean()),
-            "mean_settling_s": float(st[ok].mean()) if ok.any() else math.inf,
-            "mean_final_error_deg": float(fe.mean()), "worst_final_error_deg": float(fe.max()),
-            "mean_total_cost": float(np.mean([ep["total_cost"] for ep in res.episodes])),
-            "diverged_fraction": float(np.mean([ep["diverged"] for ep in res.episodes])),
-            "settling_times_s": " ".join(f"{t:.2f}" for t in st), "wall_s": time.perf_counter() - t0,
+            "episodes": episodes, **summary(res.episodes),
+            "mean_final_error_deg": float(np.mean([ep["final_pointing_error_deg"] for ep in res.episodes])),
+            "mean_total_cost": float(np.mean([ep["total_cost"] for ep in res.episodes])), "wall_s": time.perf_counter() - t0,
         })
     return rows
 
@@ -182,53 +177,18 @@ def main(argv=None):
         if (c, config, man, t, d) not in done:
             jobs.setdefault((c, config, man, d), []).append(t)
     pending = [] if args.no_run else [(c, config, man, ts, d, args.episodes, args.seed) for (c, config, man, d), ts in jobs.items()]
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        tqdm = None
-    bar = None if (tqdm is None or args.no_progress) else tqdm(total=sum(len(t[3]) for t in pending), desc="tier cells",
-                                                               unit="cell")
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, FIELDS)
-        if not done:
-            w.writeheader()
-
-        def keep(rows):
-            for row in rows:
-                w.writerow(row)
-                done[_key(row)] = row
-            f.flush()
-            if bar is not None:
-                bar.update(len(rows))
-
-        if args.workers > 1 and len(pending) > 1:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-
-            # the slow cells (nonlinear, TimeOptimal's plans) first, so that the pool ends together
-            pending.sort(key=lambda t: (t[4] != "nonlinear", t[0] != "time-optimal"))
-            with cf.ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
-                for fut in cf.as_completed([pool.submit(cell, t) for t in pending]):
-                    keep(fut.result())
-        else:
-            for t in pending:
-                keep(cell(t))
-    if bar is not None:
-        bar.close()
+    if args.workers > 1:  # the slow cells (nonlinear, TimeOptimal's plans) first, so that the pool ends together
+        pending.sort(key=lambda t: (t[4] != "nonlinear", t[0] != "time-optimal"))
+    run_cells(path, FIELDS, _key, done, pending, cell, args.workers, not args.no_progress, "tier cells", lambda t: len(t[3]))
     rows = [done[k] for k in todo if k in done]
     missing = len(todo) - len(rows)
-    with open(os.path.join(args.out, "results.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, FIELDS)
-        w.writeheader()
-        w.writerows(rows)
     cmd = (f"python benchmarks/challenge_tiers.py --controllers {args.controllers} --configs {args.configs} "
            f"--tiers {args.tiers} --dynamics {args.dynamics} --maneuver {args.maneuver} --episodes {args.episodes} "
            f"--seed {args.seed} --out {args.out}")
     text = table(rows, cmd)
     if missing:
         text += f"\n{missing} of the {len(todo)} cells are not measured yet (blank above): the same command runs them.\n"
-    with open(os.path.join(args.out, "results.md"), "w") as f:
-        f.write(text)
+    write_results(args.out, FIELDS, rows, text)
     print(text)
     return rows
 

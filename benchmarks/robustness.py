@@ -100,17 +100,70 @@ def cell(args):
         kw = {"maneuver": DISTRIBUTION if maneuver == "distribution" else maneuver, "dynamics": dynamics,
               "randomize": randomize(level)}
         res = evaluate(ctrl, IDS[config], episodes=episodes, seed=seed, env_kwargs=kw, progress=False)
-        st = np.array([ep["settling_time_s"] for ep in res.episodes], dtype=float)
-        ok = np.isfinite(st)
-        rows.append({
-            "controller": controller, "config": config, "maneuver": maneuver, "level": level, "dynamics": dynamics,
-            "episodes": episodes, "settled_fraction": float(ok.mean()),
-            "mean_settling_s": float(st[ok].mean()) if ok.any() else math.inf,
-            "worst_final_error_deg": float(max(ep["final_pointing_error_deg"] for ep in res.episodes)),
-            "diverged_fraction": float(np.mean([ep["diverged"] for ep in res.episodes])),
-            "settling_times_s": " ".join(f"{t:.2f}" for t in st), "wall_s": time.perf_counter() - t0,
-        })
+        rows.append({"controller": controller, "config": config, "maneuver": maneuver, "level": level, "dynamics": dynamics,
+                     "episodes": episodes, **summary(res.episodes), "wall_s": time.perf_counter() - t0})
     return rows
+
+
+def summary(episodes):
+    """A cell's figures of its evaluated episodes: the settled fraction, the mean settling time of
+    the settled ones (inf where none), the worst final error, the diverged fraction and every
+    settling time (a string)."""
+    st = np.array([ep["settling_time_s"] for ep in episodes], dtype=float)
+    ok = np.isfinite(st)
+    return {
+        "settled_fraction": float(ok.mean()), "mean_settling_s": float(st[ok].mean()) if ok.any() else math.inf,
+        "worst_final_error_deg": float(max(ep["final_pointing_error_deg"] for ep in episodes)),
+        "diverged_fraction": float(np.mean([ep["diverged"] for ep in episodes])),
+        "settling_times_s": " ".join(f"{t:.2f}" for t in st),
+    }
+
+
+def run_cells(path, fields, key, done, pending, cell, workers=1, progress=True, desc="cells", n_rows=len):
+    """Run the jobs ``pending`` (each ``cell(job)`` returns its rows of ``fields``), appending each
+    job's rows to the CSV ``path`` as it finishes (its header first where ``done``, the rows read
+    from it, is empty) and to ``done`` under ``key(row)``; in ``workers`` spawned processes (the
+    jobs already sorted as they should start), with a progress bar of ``n_rows(job)`` rows a job."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        tqdm = None
+    bar = None if (tqdm is None or not progress) else tqdm(total=sum(n_rows(t) for t in pending), desc=desc, unit="cell")
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fields)
+        if not done:
+            w.writeheader()
+
+        def keep(rows):
+            for row in rows:
+                w.writerow(row)
+                done[key(row)] = row
+            f.flush()
+            if bar is not None:
+                bar.update(len(rows))
+
+        if workers > 1 and len(pending) > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+                for fut in cf.as_completed([pool.submit(cell, t) for t in pending]):
+                    keep(fut.result())
+        else:
+            for t in pending:
+                keep(cell(t))
+    if bar is not None:
+        bar.close()
+
+
+def write_results(out, fields, rows, text):
+    """``results.csv`` (the rows of ``fields``) and ``results.md`` (``text``) in ``out``."""
+    with open(os.path.join(out, "results.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fields)
+        w.writeheader()
+        w.writerows(rows)
+    with open(os.path.join(out, "results.md"), "w") as f:
+        f.write(text)
 
 
 def _load(path):
@@ -213,52 +266,18 @@ def main(argv=None):
         if (c, config, man, f"{lv:g}", d) not in done:
             jobs.setdefault((c, config, man, d), []).append(lv)
     pending = [] if args.no_run else [(c, config, man, lvs, d, args.episodes, args.seed) for (c, config, man, d), lvs in jobs.items()]
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        tqdm = None
-    bar = None if (tqdm is None or args.no_progress) else tqdm(total=sum(len(t[3]) for t in pending), desc="robustness cells",
-                                                               unit="cell")
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, FIELDS)
-        if not done:
-            w.writeheader()
-
-        def keep(rows):
-            for row in rows:
-                w.writerow(row)
-                done[_key(row)] = row
-            f.flush()
-            if bar is not None:
-                bar.update(len(rows))
-
-        if args.workers > 1 and len(pending) > 1:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-
-            # the slow cells (nonlinear, TimeOptimal's plans) first, so that the pool ends together
-            pending.sort(key=lambda t: (t[4] != "nonlinear", t[0] != "time-optimal"))
-            with cf.ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
-                for fut in cf.as_completed([pool.submit(cell, t) for t in pending]):
-                    keep(fut.result())
-        else:
-            for t in pending:
-                keep(cell(t))
-    if bar is not None:
-        bar.close()
+    if args.workers > 1:  # the slow cells (nonlinear, TimeOptimal's plans) first, so that the pool ends together
+        pending.sort(key=lambda t: (t[4] != "nonlinear", t[0] != "time-optimal"))
+    run_cells(path, FIELDS, _key, done, pending, cell, args.workers, not args.no_progress, "robustness cells",
+              lambda t: len(t[3]))
     rows = [done[k] for k in ((c, config, man, f"{lv:g}", d) for c, config, man, lv, d in todo) if k in done]
     missing = len(todo) - len(rows)
-    with open(os.path.join(args.out, "results.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, FIELDS)
-        w.writeheader()
-        w.writerows(rows)
     cmd = (f"python benchmarks/robustness.py --controllers {args.controllers} --configs {args.configs} --levels {args.levels} "
            f"--dynamics {args.dynamics} --maneuver {args.maneuver} --episodes {args.episodes} --seed {args.seed} --out {args.out}")
     text = table(rows, cmd)
     if missing:
         text += f"\n{missing} of the {len(todo)} cells are not measured yet (blank above): the same command runs them.\n"
-    with open(os.path.join(args.out, "results.md"), "w") as f:
-        f.write(text)
+    write_results(args.out, FIELDS, rows, text)
     print(text)
     return rows
 
