@@ -125,6 +125,37 @@ def test_a_moved_reflector_moves_its_disc_and_the_view_by_the_projection(shift, 
     assert np.array_equal(frame(view="x", scale=0.1), before)
 
 
+@pytest.mark.parametrize("view,axis,tip,right", [
+    # right: the sign of the bend's axis along the screen's right
+    ("x", 1, 3.0, +1),  # the tip 3 m along +y: screen right in view x
+    ("x", 1, -3.0, +1),  # along -y: screen left
+    ("y", 0, 3.0, -1),  # along +x in view y: screen left (screen right is -x)
+])
+def test_a_bent_mast_is_drawn_where_its_deflection_puts_it(view, axis, tip, right):
+    """The mast bent sideways, ``tip * (z / L)^2`` (root fixed, the reflector and so the view
+    centre unmoved): at 0.1 m per pixel each row of the drawn mast moves sideways, in the
+    deflection's direction, by the deflection at that row's height over 0.1 m (30 px at the tip)."""
+    bent = MAST.copy()
+    bent[:, axis] += tip * (MAST[:, 2] / -MAST_LENGTH) ** 2
+    no_los = dict(los=np.zeros(3), target_los=np.zeros(3))  # nothing drawn over the mast
+    straight = frame(view=view, scale=0.1, **no_los)
+    drawn = frame(view=view, scale=0.1, mast_points=bent, **no_los)
+    rows0, cols0 = pixels_of(straight, "mast")
+    rows1, cols1 = pixels_of(drawn, "mast")
+    assert abs(rows0.min() - (240 - 19.8 / 0.1)) <= 3 and abs(rows0.max() - (240 + 19.8 / 0.1)) <= 3
+    inner = np.arange(rows0.min() + 4, rows0.max() - 3)  # the rows between the line's end caps
+    shift = np.array([cols1[rows1 == r].mean() - cols0[rows0 == r].mean() for r in inner])
+    z = -19.8 - (inner + 0.5 - 240) * 0.1  # each row's height (m): the view is centred at z = -19.8
+    # (atol: pixels are whole, so a drawn line's mean column is the point's up to a pixel each way)
+    np.testing.assert_allclose(shift, right * tip * (z / -MAST_LENGTH) ** 2 / 0.1, atol=1.5)
+    assert np.sign(shift[-1]) == right * np.sign(tip) and abs(shift[-1]) > 25  # the tip moved its way
+    assert abs(shift[0]) <= 1  # the root did not
+    # the same bend along the view's own axis (depth) moves nothing on the screen
+    depth = MAST.copy()
+    depth[:, "xyz".index(view)] += tip * (MAST[:, 2] / -MAST_LENGTH) ** 2
+    assert np.array_equal(frame(view=view, scale=0.1, mast_points=depth, **no_los), straight)
+
+
 @pytest.mark.parametrize(
     "name",
     ["mast_points", "reflector_center", "los", "target_los", "shuttle_axes", "shuttle_size",
