@@ -4,6 +4,7 @@ a final evaluation that evaluate.py repeats, and a loaded agent evaluated on the
 import csv
 import importlib.util
 import json
+import math
 import os
 import subprocess
 import sys
@@ -358,25 +359,44 @@ def _result(times, seed0=train.FINAL_SEED):
 
 
 BASE_TIMES = [4.35, 4.40, 4.35, 4.40]
-#: (agent's settling times against BASE_TIMES, the verdict they must get)
+#: (agent's settling times against BASE_TIMES, the verdict they must get, the paired differences'
+#: mean and standard error worked out by hand: agent minus base per episode, over those both
+#: settle; SE = sample standard deviation / sqrt(n); the rule: a win if mean + 2 SE < 0 and no
+#: episode only the base settles, a loss if mean - 2 SE > 0 or one is, else not distinguishable)
 KNOWN_VERDICTS = [
-    ([4.10, 4.20, 4.10, 4.15], "it wins"),  # 0.24 s faster, SE 0.013 s
-    ([4.60, 4.70, 4.60, 4.65], "it does not win"),  # 0.26 s slower, SE 0.013 s
-    ([4.00, 4.80, 4.10, 4.70], "not distinguishable"),  # 0.03 s slower, SE 0.19 s
-    ([4.10, 4.20, 4.10, float("inf")], "it does not win"),  # faster, but one episode the base settles is left unsettled
+    # d = (-0.25, -0.20, -0.25, -0.25): mean -0.2375, SE 0.0125; -0.2375 + 0.025 < 0
+    ([4.10, 4.20, 4.10, 4.15], "it wins", -0.2375, 0.0125),
+    # d = (0.25, 0.30, 0.25, 0.25): mean 0.2625, SE 0.0125; 0.2625 - 0.025 > 0
+    ([4.60, 4.70, 4.60, 4.65], "it does not win", 0.2625, 0.0125),
+    # d = (-0.35, 0.40, -0.25, 0.30): mean 0.025, squares about it 0.4325, SE sqrt(0.4325 / 3) / 2 = 0.19
+    ([4.00, 4.80, 4.10, 4.70], "not distinguishable", 0.025, (0.4325 / 3) ** 0.5 / 2),
+    # faster on the 3 both settle, d = (-0.25, -0.20, -0.25): mean -0.7 / 3, SE 1 / 60; but the
+    # fourth the base settles is left unsettled
+    ([4.10, 4.20, 4.10, float("inf")], "it does not win", -0.7 / 3, 1 / 60),
+    # the factor 2 at both ends: d = (-0.2, 0, -0.2, 0), mean -0.1, SE 0.1 / sqrt(3) = 0.0577:
+    # mean + 2 SE = +0.015 (a 1 SE rule would call it a win)
+    ([4.15, 4.40, 4.15, 4.40], "not distinguishable", -0.1, 0.1 / 3**0.5),
+    # d = (0.2, 0, 0.2, 0): mean - 2 SE = -0.015 (a 1 SE rule would call it a loss)
+    ([4.55, 4.40, 4.55, 4.40], "not distinguishable", 0.1, 0.1 / 3**0.5),
+    # d = (-0.18, -0.02, -0.18, -0.02): mean -0.1, SE 0.08 / sqrt(3) = 0.0462, mean + 2 SE = -0.0076
+    # (a 3 SE rule would not call it a win)
+    ([4.17, 4.38, 4.17, 4.38], "it wins", -0.1, 0.08 / 3**0.5),
 ]
 
 
 def test_paired_lines_give_the_known_verdicts():
     """The final table's comparison (training.paired_lines) on constructed episodes: each agent row
-    before the base gets the verdict known for its settling times, the rows after the base none."""
+    before the base gets the verdict, mean and standard error known for its settling times, the
+    rows after the base none."""
     names = [f"agent {i}" for i in range(len(KNOWN_VERDICTS))]
-    rows = ([(n, _result(t), None) for n, (t, _) in zip(names, KNOWN_VERDICTS)]
+    rows = ([(n, _result(t), None) for n, (t, *_) in zip(names, KNOWN_VERDICTS)]
             + [("time-optimal", _result(BASE_TIMES), None), ("bang-bang", _result([9.0] * 4), None)])
     pairs = training.paired_lines(rows, "time-optimal")
     assert [name for name, _, _ in pairs] == names
-    for (name, cmp, line), (_, verdict) in zip(pairs, KNOWN_VERDICTS):
+    for (name, cmp, line), (times, verdict, mean, se) in zip(pairs, KNOWN_VERDICTS):
         assert cmp["verdict"] == verdict, name
+        assert cmp["mean"] == pytest.approx(mean, abs=1e-9) and cmp["se"] == pytest.approx(se, abs=1e-9), name
+        assert cmp["n"] == sum(map(math.isfinite, times)) and cmp["agent_only_unsettled"] == 4 - cmp["n"], name
         assert line.startswith(f"{name} settles ") and line.endswith(f": {verdict} (rule: mean + 2 SE < 0 to win)."), line
     assert training.paired_lines(rows, None) == [] and training.paired_lines(rows[:-2], "time-optimal") == []
 
