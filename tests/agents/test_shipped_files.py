@@ -108,4 +108,5 @@ def test_a_shipped_sac_file_takes_gradient_steps_through_train_py(path, tmp_path
     for part in ("actor", "critic"):
         assert not torch.equal(watch.before[part], watch.after[part]), part
     saved = agents.load(out)
+    assert saved.model._n_updates == watch.n_updates  # the saved model is the trained one, its count too
     assert torch.equal(parameters_to_vector(saved.model.actor.parameters()).detach(), watch.after["actor"])
