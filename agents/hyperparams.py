@@ -229,31 +229,51 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         _check_ars(hp, source)
     if "policy_kwargs" in hp:
         hp["policy_kwargs"] = _parse_policy_kwargs(hp["policy_kwargs"], source)
+    for key, check in _AGENT_KEY_CHECKS:
+        hp[key] = check(hp, algo, source)
+    _check_clone(hp, algo, source)
+    return hp
+
+
+def _n_timesteps(hp, algo, source):
     if "n_timesteps" not in hp:
         raise ValueError(f"{source}: n_timesteps (the training budget) is required")
-    hp["n_timesteps"] = check_int("n_timesteps", int(float(hp["n_timesteps"])), 1, where=source)
+    return check_int("n_timesteps", int(float(hp["n_timesteps"])), 1, where=source)
+
+
+def _n_envs(hp, algo, source):
     if algo == "ars":
         need = 2 * hp["n_delta"] * hp["n_eval_episodes"]
         if "n_envs" in hp and int(hp["n_envs"]) != need:
             raise ValueError(f"{source}: n_envs={hp['n_envs']!r} is not allowed for ARS: it is 2 * n_delta * n_eval_episodes = "
                              f"{need} (one copy per candidate and episode; leave n_envs out and it is derived)")
         hp["n_envs"] = need
-    hp["n_envs"] = check_int("n_envs", int(hp.get("n_envs", 1)), 1, where=source)
-    hp["vec_env"] = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
-    if hp["vec_env"] not in VEC_ENVS:
-        raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed; allowed: {list(VEC_ENVS)}")
-    if algo == "ars" and hp["vec_env"] != "batched":
-        raise ValueError(f"{source}: vec_env={hp['vec_env']!r} is not allowed for ARS; allowed: ['batched'] "
+    return check_int("n_envs", int(hp.get("n_envs", 1)), 1, where=source)
+
+
+def _vec_env(hp, algo, source):
+    vec_env = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"{source}: vec_env={vec_env!r} is not allowed; allowed: {list(VEC_ENVS)}")
+    if algo == "ars" and vec_env != "batched":
+        raise ValueError(f"{source}: vec_env={vec_env!r} is not allowed for ARS; allowed: ['batched'] "
                          "(BatchedARS evaluates every candidate in one batched env)")
+    return vec_env
+
+
+def _observation_transform(hp, algo, source):
     transform = hp.get("observation_transform", "asinh")
     from .wrappers import OBSERVATION_TRANSFORMS
 
     if transform not in OBSERVATION_TRANSFORMS:
         raise ValueError(f"{source}: observation_transform={transform!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
-    hp["observation_transform"] = transform
     if hp.get("policy") == "LinearActorPolicy" and transform != "asinh":
         raise ValueError(f"{source}: observation_transform={transform!r} is not allowed with policy {hp['policy']}; allowed: "
                          "['asinh'] (the policy reads the env's own observation and takes the linear units itself)")
+    return transform
+
+
+def _normalize(hp, algo, source):
     norm = hp.get("normalize", False)
     if norm is True:
         norm = dict(_NORMALIZE_KEYS)
@@ -271,7 +291,10 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     if algo == "ars" and norm:
         raise ValueError(f"{source}: normalize={hp['normalize']!r} is not allowed for ARS; allowed: false "
                          "(BatchedARS acts on the observation itself; observation_transform: linear gives it linear units)")
-    hp["normalize"] = norm
+    return norm
+
+
+def _env_kwargs(hp, algo, source):
     env_kwargs = hp.get("env_kwargs") or {}
     if not isinstance(env_kwargs, dict):
         raise ValueError(f"{source}: env_kwargs must be a mapping, got {env_kwargs!r}")
@@ -279,7 +302,10 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         json.dumps(env_kwargs)
     except TypeError as exc:
         raise ValueError(f"{source}: env_kwargs must be JSON-serializable (they are saved with the model): {exc}") from exc
-    hp["env_kwargs"] = env_kwargs
+    return env_kwargs
+
+
+def _residual(hp, algo, source):
     res = hp.get("residual")
     if res is None:
         res = {"base": None}
@@ -294,20 +320,41 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         base = base_name(res.get("base"))
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
-    res = {"base": base, "scale": res.get("scale", 0.1 if base else 1.0), "base_kwargs": dict(res.get("base_kwargs") or {})}
-    hp["residual"] = res
+    return {"base": base, "scale": res.get("scale", 0.1 if base else 1.0), "base_kwargs": dict(res.get("base_kwargs") or {})}
+
+
+def _eval(hp, algo, source):
     ev = {**_EVAL_DEFAULTS, **(hp.get("eval") or {})}
     bad = sorted(set(ev) - set(_EVAL_DEFAULTS))
     if bad:
         raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(_EVAL_DEFAULTS)}")
-    ev = {k: int(float(v)) for k, v in ev.items()}
-    hp["eval"] = ev
+    return {k: int(float(v)) for k, v in ev.items()}
+
+
+def _checkpoint_every(hp, algo, source):
     # the one rule of the checkpoints' interval: eval.every where it is not given (set_eval
     # clears it when it moves eval.every and the checkpoints follow)
-    hp["checkpoint_every"] = int(float(hp.get("checkpoint_every") or ev["every"]))
-    hp["save_replay_buffer"] = bool(hp.get("save_replay_buffer", True))
-    _check_clone(hp, algo, source)
-    return hp
+    return int(float(hp.get("checkpoint_every") or hp["eval"]["every"]))
+
+
+def _save_replay_buffer(hp, algo, source):
+    return bool(hp.get("save_replay_buffer", True))
+
+
+#: the agent keys that :func:`validate_hyperparams` fills and checks, in order, each with its
+#: check ``(hp, algo, source) -> value`` (a check may read the keys before it, already checked)
+_AGENT_KEY_CHECKS = (
+    ("n_timesteps", _n_timesteps),
+    ("n_envs", _n_envs),
+    ("vec_env", _vec_env),
+    ("observation_transform", _observation_transform),
+    ("normalize", _normalize),
+    ("env_kwargs", _env_kwargs),
+    ("residual", _residual),
+    ("eval", _eval),
+    ("checkpoint_every", _checkpoint_every),
+    ("save_replay_buffer", _save_replay_buffer),
+)
 
 
 def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, checkpoints_follow=True):
