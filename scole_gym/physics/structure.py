@@ -200,6 +200,42 @@ def _tip_shapes(tip, ndof):
     return phi_tip, psi_tip
 
 
+def _node_dofs(node):
+    """Global indices of ``[ux, theta_y, uy, theta_x, theta_z]`` at a node, or -1 at the clamped root."""
+    if node == 0:
+        return np.full(DOF_PER_NODE, -1)
+    return np.arange(DOF_PER_NODE) + DOF_PER_NODE * (node - 1)
+
+
+def _scatter(mat, idx, k_local):
+    """Add the element matrix ``k_local`` into ``mat`` at the dofs ``idx`` (-1, clamped: left out)."""
+    keep = idx >= 0
+    mat[np.ix_(idx[keep], idx[keep])] += k_local[np.ix_(keep, keep)]
+
+
+def _assemble_mast(ne, le, ndof, ei_x, ei_y, gj, mass_per_length, torsional_inertia_per_length):
+    """The stiffness matrix (ndof, ndof) of the ``ne`` mast elements of length ``le`` and their
+    Gauss points as lists ``(masses, positions, phis, inertias, psis)`` (see :func:`_element_points`)."""
+    points = ([], [], [], [], [])
+    K = np.zeros((ndof, ndof))
+    kb_x = _bending_stiffness(ei_x, le)
+    kb_y = _bending_stiffness(ei_y, le)
+    kt = gj / le * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    sign_x = np.array([1.0, -1.0, 1.0, -1.0])  # (ux, theta_y) -> (w, w'): w' = -theta_y
+    for e in range(ne):
+        da, db = _node_dofs(e), _node_dofs(e + 1)
+        ix = np.array([da[0], da[1], db[0], db[1]])  # ux, theta_y
+        iy = np.array([da[2], da[3], db[2], db[3]])  # uy, theta_x
+        it = np.array([da[4], db[4]])  # theta_z
+        _scatter(K, ix, sign_x[:, None] * kb_x * sign_x[None, :])
+        _scatter(K, iy, kb_y)
+        _scatter(K, it, kt)
+        for point in _element_points(e, le, (ix, iy, it), sign_x, ndof, mass_per_length, torsional_inertia_per_length):
+            for values, value in zip(points, point):
+                values.append(value)
+    return K, points
+
+
 def discretize_appendage(
     *,
     length,
@@ -227,41 +263,9 @@ def discretize_appendage(
     ne = int(n_elements)
     le = length / ne
     ndof = DOF_PER_NODE * ne  # the root node (index 0) is clamped
-
-    def node_dofs(node):
-        # global indices of [ux, theta_y, uy, theta_x, theta_z] at a node, or -1 at the clamped root
-        if node == 0:
-            return np.full(DOF_PER_NODE, -1)
-        return np.arange(DOF_PER_NODE) + DOF_PER_NODE * (node - 1)
-
-    masses, positions, phis, inertias, psis = [], [], [], [], []
-    K = np.zeros((ndof, ndof))
-    kb_x = _bending_stiffness(ei_x, le)
-    kb_y = _bending_stiffness(ei_y, le)
-    kt = gj / le * np.array([[1.0, -1.0], [-1.0, 1.0]])
-    sign_x = np.array([1.0, -1.0, 1.0, -1.0])  # (ux, theta_y) -> (w, w'): w' = -theta_y
-    for e in range(ne):
-        da, db = node_dofs(e), node_dofs(e + 1)
-        ix = np.array([da[0], da[1], db[0], db[1]])  # ux, theta_y
-        iy = np.array([da[2], da[3], db[2], db[3]])  # uy, theta_x
-        it = np.array([da[4], db[4]])  # theta_z
-
-        def scatter(mat, idx, k_local):
-            keep = idx >= 0
-            mat[np.ix_(idx[keep], idx[keep])] += k_local[np.ix_(keep, keep)]
-
-        scatter(K, ix, sign_x[:, None] * kb_x * sign_x[None, :])
-        scatter(K, iy, kb_y)
-        scatter(K, it, kt)
-        for mass, position, phi, inertia, psi in _element_points(e, le, (ix, iy, it), sign_x, ndof, mass_per_length,
-                                                                 torsional_inertia_per_length):
-            masses.append(mass)
-            positions.append(position)
-            phis.append(phi)
-            inertias.append(inertia)
-            psis.append(psi)
-
-    phi_tip, psi_tip = _tip_shapes(node_dofs(ne), ndof)
+    K, (masses, positions, phis, inertias, psis) = _assemble_mast(ne, le, ndof, ei_x, ei_y, gj, mass_per_length,
+                                                                   torsional_inertia_per_length)
+    phi_tip, psi_tip = _tip_shapes(_node_dofs(ne), ndof)
     tip_position = np.array([0.0, 0.0, -length])
     refl_position = tip_position + tip_offset
     refl_phi = phi_tip - skew(tip_offset) @ psi_tip  # u_R = u_tip + theta_tip x r
