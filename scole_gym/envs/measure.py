@@ -202,6 +202,52 @@ def static_offset(task, x, k, a=None, b=None, mm=None, vv=None):
     return x[:, 3 : 3 + task._n] - eta_s
 
 
+def _errors(task, rows):
+    """The batch's state after a step and its errors: ``(x, z, finite, pe, energy, z_norm2, rate2,
+    kk, mm)``, a non-finite state zeroed (``finite`` marks the copies whose state was finite),
+    ``rate2`` the squared rate error, ``kk``, ``mm`` the table rows of :func:`select`."""
+    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, rows)
+    if not bool(finite.all()):
+        x = np.where(np.isfinite(x), x, 0.0)
+        z = x * task._inv_state_scale
+        energy = z_norm2 = rate2 = None
+    kk, mm, _ = select(task, rows)
+    pe, e = pointing_and_energy(task, x, kk if rows is None else None, z, rows, energy=energy is None)
+    if energy is None:
+        energy = e
+    n_p = task._n_p
+    om_err = x[:, 3 + n_p : 6 + n_p]
+    if not task.feedforward:
+        # the agent flies the slew: rate error relative to rest at the target
+        om_err = om_err + table_rows(task._om0, kk, mm)
+        rate2 = None
+    if rate2 is None:
+        rate2 = np.einsum("ij,ij->i", om_err, om_err)
+    return x, z, finite, pe, energy, z_norm2, rate2, kk, mm
+
+
+def _tolerance(cur, rows):
+    """The pointing tolerance (deg) and the spec's squared scale: the curriculum's (per copy, of
+    ``rows`` where given) while it is active, else the fixed ones."""
+    if cur.active:
+        tol, scale2 = cur.tolerance_deg, cur.spec_scale2
+        if rows is not None:
+            tol, scale2 = tol[rows], scale2[rows]
+        return tol, scale2
+    return TOLERANCE_DEG, 1.0
+
+
+def _count_settling(task, count, newly_settled, fresh):
+    """Keep the settling counters of a step (``count``, in-spec steps; ``newly_settled``), the
+    copies just reset (``fresh``) left alone; returns the settled mask."""
+    if fresh is None:
+        task.in_spec_steps[:] = count
+    else:
+        np.copyto(task.in_spec_steps, count, where=~fresh)
+    task.settled |= newly_settled
+    return task.settled
+
+
 def measure(task, du, update=True, rows=None, fresh=None):
     """Measure the batch after a step with the feedback ``du`` (n_envs, 5); ``update=False`` (at
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
@@ -211,36 +257,13 @@ def measure(task, du, update=True, rows=None, fresh=None):
     where the energy's product gives it)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
-    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, rows)
-    all_finite = bool(finite.all())
-    if not all_finite:
-        x = np.where(np.isfinite(x), x, 0.0)
-        z = x * task._inv_state_scale
-        energy = z_norm2 = rate2 = None
-    k_now = task._k() if rows is None else task._k()[rows]
-    kk, mm, _ = select(task, rows)
-    pe, e = pointing_and_energy(task, x, kk if rows is None else None, z, rows, energy=energy is None)
-    if energy is None:
-        energy = e
-    t = k_now * task.dt
-    n_p = task._n_p
-    om_err = x[:, 3 + n_p : 6 + n_p]
-    if not task.feedforward:
-        # the agent flies the slew: rate error relative to rest at the target
-        om_err = om_err + table_rows(task._om0, kk, mm)
-        rate2 = None
-    if rate2 is None:
-        rate2 = np.einsum("ij,ij->i", om_err, om_err)
+    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, rows)
+    t = (task._k() if rows is None else task._k()[rows]) * task.dt
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
     unsettled = ~settled
     cur = task.curriculum
-    if cur.active:
-        tol, scale2 = cur.tolerance_deg, cur.spec_scale2
-        if rows is not None:
-            tol, scale2 = tol[rows], scale2[rows]
-    else:
-        tol, scale2 = TOLERANCE_DEG, 1.0
+    tol, scale2 = _tolerance(cur, rows)
     settle, nonfinite = (update if fresh is None or not update else ~fresh), False
     ok = finite & np.isfinite(pe) & np.isfinite(energy)
     if not ok.all():  # a non-finite state, error or energy: diverged, not settled
@@ -255,12 +278,7 @@ def measure(task, du, update=True, rows=None, fresh=None):
         rate2, effort, np.log1p, tol, scale2, nonfinite, settle,
     )
     if update:
-        if fresh is None:
-            task.in_spec_steps[:] = count
-        else:
-            np.copyto(task.in_spec_steps, count, where=~fresh)
-        task.settled |= newly_settled
-        settled = task.settled
+        settled = _count_settling(task, count, newly_settled, fresh)
     m_idx = task.m_idx if rows is None else task.m_idx[rows]
     m = {
         "x": x,
