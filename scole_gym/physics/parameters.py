@@ -254,6 +254,42 @@ STEEL_G = 79.3e9  # Pa
 ALUMINIUM_DENSITY = 2700.0  # kg/m^3
 
 
+def _steel_plate(a, b, t):
+    """Mass and inertia (3, 3) about its c.m. of a steel plate ``a`` (x) by ``b`` (y) by ``t`` (z)."""
+    ms = STEEL_DENSITY * a * b * t
+    js = np.diag([ms * (b**2 + t**2) / 12, ms * (a**2 + t**2) / 12, ms * (a**2 + b**2) / 12])
+    return ms, js
+
+
+def _steel_tube(do, wall):
+    """Mass per length, bending and torsional stiffness and torsional inertia per length of a
+    steel tube of outer diameter ``do`` and wall ``wall``."""
+    di = do - 2 * wall
+    area = math.pi / 4 * (do**2 - di**2)
+    i_area = math.pi / 64 * (do**4 - di**4)
+    rho_a = STEEL_DENSITY * area
+    ei = STEEL_E * i_area
+    gj = STEEL_G * 2 * i_area
+    rho_ip = STEEL_DENSITY * 2 * i_area
+    return rho_a, ei, gj, rho_ip
+
+
+def _aluminium_hexagon(s, thickness):
+    """Mass and inertia (3, 3) about its c.m. of a regular hexagonal aluminium plate of side ``s``
+    (normal: z)."""
+    hex_area = 3 * math.sqrt(3) / 2 * s**2
+    mr = ALUMINIUM_DENSITY * hex_area * thickness
+    # regular hexagon plate: polar moment 5/12 m s^2, in-plane moments 5/24 m s^2 (+ thickness)
+    jr = np.diag(
+        [
+            5 / 24 * mr * s**2 + mr * thickness**2 / 12,
+            5 / 24 * mr * s**2 + mr * thickness**2 / 12,
+            5 / 12 * mr * s**2,
+        ]
+    )
+    return mr, jr
+
+
 def lab_article(
     plate_length=2.40,
     plate_width=1.20,
@@ -279,27 +315,9 @@ def lab_article(
     stiff enough that its gravity sag does not cancel the pendulum stiffness m g e (with a 1 in
     tube and this plate, the elastic "gravity softening" makes the hanging equilibrium unstable).
     """
-    a, b, t = plate_length, plate_width, plate_thickness
-    ms = STEEL_DENSITY * a * b * t
-    js = np.diag([ms * (b**2 + t**2) / 12, ms * (a**2 + t**2) / 12, ms * (a**2 + b**2) / 12])
-    do, di = mast_outer_diameter, mast_outer_diameter - 2 * mast_wall
-    area = math.pi / 4 * (do**2 - di**2)
-    i_area = math.pi / 64 * (do**4 - di**4)
-    rho_a = STEEL_DENSITY * area
-    ei = STEEL_E * i_area
-    gj = STEEL_G * 2 * i_area
-    rho_ip = STEEL_DENSITY * 2 * i_area
-    s = hexagon_side
-    hex_area = 3 * math.sqrt(3) / 2 * s**2
-    mr = ALUMINIUM_DENSITY * hex_area * hexagon_thickness
-    # regular hexagon plate: polar moment 5/12 m s^2, in-plane moments 5/24 m s^2 (+ thickness)
-    jr = np.diag(
-        [
-            5 / 24 * mr * s**2 + mr * hexagon_thickness**2 / 12,
-            5 / 24 * mr * s**2 + mr * hexagon_thickness**2 / 12,
-            5 / 12 * mr * s**2,
-        ]
-    )
+    ms, js = _steel_plate(plate_length, plate_width, plate_thickness)
+    rho_a, ei, gj, rho_ip = _steel_tube(mast_outer_diameter, mast_wall)
+    mr, jr = _aluminium_hexagon(hexagon_side, hexagon_thickness)
     offset = np.array([18.75, -32.5, 0.0]) / 130.0 * mast_length
     cable_mpl = STEEL_DENSITY * math.pi / 4 * cable_diameter**2
     return dict(
