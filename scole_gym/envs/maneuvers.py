@@ -204,45 +204,69 @@ def maneuver_set(spec):
     _fail(spec)
 
 
+def _distribution_axis(axis):
+    """A distribution's ``axis``: ``"random"``, or a 3-vector (checked, :func:`_check_axis`)."""
+    if isinstance(axis, str):
+        if axis != "random":
+            _fail(axis, "'random' or a 3-vector", "maneuver axis")
+        return axis
+    try:
+        a = np.asarray(axis, dtype=float)
+    except (TypeError, ValueError):
+        _fail(axis, "'random' or a 3-vector", "maneuver axis")
+    if a.shape != (3,):
+        _fail(axis, "'random' or a 3-vector", "maneuver axis")
+    return _check_axis(a, axis)
+
+
+def _angle_range(angle):
+    """A distribution's ``angle_deg`` as ``(lo, hi)`` (deg): one angle in (0, 180] (``lo == hi``)
+    or a range inside it with ``lo < hi``."""
+    if _is_num(angle):
+        lo = hi = float(angle)
+        if not (math.isfinite(lo) and 0.0 < lo <= 180.0):
+            _fail(angle, "an angle in (0, 180] (deg) or a range [lo, hi] inside it", "maneuver angle_deg")
+        return lo, hi
+    try:
+        lo, hi = angle
+    except (TypeError, ValueError):
+        _fail(angle, "a range [lo, hi] (deg) with 0 < lo < hi <= 180, or one angle", "maneuver angle_deg")
+    if not (_is_num(lo) and _is_num(hi)):
+        _fail(angle, "a range [lo, hi] of numbers (deg)", "maneuver angle_deg")
+    lo, hi = float(lo), float(hi)
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+        _fail(angle, "a range [lo, hi] with lo < hi (this one is reversed)" if lo > hi else "finite bounds",
+              "maneuver angle_deg")
+    if lo == hi:
+        _fail(angle, "a range [lo, hi] with lo < hi (this one is empty: give one angle as a number)",
+              "maneuver angle_deg")
+    if not (0.0 < lo and hi <= 180.0):
+        _fail(angle, "a range inside (0, 180] (deg)", "maneuver angle_deg")
+    return lo, hi
+
+
+def _draw_library(axis, lo, hi, n, seed):
+    """The ``n`` maneuvers ``((axis), angle_deg)`` of a library drawn with ``seed`` (the
+    maneuver stream's generator): axes uniform on the sphere where ``axis`` is ``"random"``,
+    angles uniform in ``[lo, hi]``."""
+    rng = np.random.default_rng([MANEUVER_STREAM, seed])
+    if axis == "random":  # uniform on the sphere: a normalized Gaussian vector
+        v = rng.standard_normal((n, 3))
+        axes = v / np.linalg.norm(v, axis=1, keepdims=True)
+    else:
+        axes = np.tile(unit(axis), (n, 1))
+    angles = lo + (hi - lo) * rng.random(n) if hi > lo else np.full(n, lo)
+    return tuple((tuple(a.tolist()), float(t)) for a, t in zip(axes, angles))
+
+
 def _distribution(spec):
     for key in spec:
         if key not in MANEUVER_KEYS:
             _fail(key, list(MANEUVER_KEYS), "maneuver key")
     if "axis" not in spec or "angle_deg" not in spec:
         _fail(spec, "a dict with 'axis' and 'angle_deg' (and optionally 'n', 'seed', or 'n': 'continuous')")
-    axis = spec["axis"]
-    if isinstance(axis, str):
-        if axis != "random":
-            _fail(axis, "'random' or a 3-vector", "maneuver axis")
-    else:
-        try:
-            a = np.asarray(axis, dtype=float)
-        except (TypeError, ValueError):
-            _fail(axis, "'random' or a 3-vector", "maneuver axis")
-        if a.shape != (3,):
-            _fail(axis, "'random' or a 3-vector", "maneuver axis")
-        axis = _check_axis(a, axis)
-    angle = spec["angle_deg"]
-    if _is_num(angle):
-        lo = hi = float(angle)
-        if not (math.isfinite(lo) and 0.0 < lo <= 180.0):
-            _fail(angle, "an angle in (0, 180] (deg) or a range [lo, hi] inside it", "maneuver angle_deg")
-    else:
-        try:
-            lo, hi = angle
-        except (TypeError, ValueError):
-            _fail(angle, "a range [lo, hi] (deg) with 0 < lo < hi <= 180, or one angle", "maneuver angle_deg")
-        if not (_is_num(lo) and _is_num(hi)):
-            _fail(angle, "a range [lo, hi] of numbers (deg)", "maneuver angle_deg")
-        lo, hi = float(lo), float(hi)
-        if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-            _fail(angle, "a range [lo, hi] with lo < hi (this one is reversed)" if lo > hi else "finite bounds",
-                  "maneuver angle_deg")
-        if lo == hi:
-            _fail(angle, "a range [lo, hi] with lo < hi (this one is empty: give one angle as a number)",
-                  "maneuver angle_deg")
-        if not (0.0 < lo and hi <= 180.0):
-            _fail(angle, "a range inside (0, 180] (deg)", "maneuver angle_deg")
+    axis = _distribution_axis(spec["axis"])
+    lo, hi = _angle_range(spec["angle_deg"])
     one = lo == hi and axis != "random"
     n = spec.get("n", 1 if one else DEFAULT_LIBRARY_SIZE)
     if isinstance(n, str) and n == CONTINUOUS:
@@ -261,14 +285,7 @@ def _distribution(spec):
     if not _is_int(seed) or seed < 0:
         _fail(seed, "an integer >= 0 (the library's seed)", "maneuver seed")
     n, seed = int(n), int(seed)
-    rng = np.random.default_rng([MANEUVER_STREAM, seed])
-    if axis == "random":  # uniform on the sphere: a normalized Gaussian vector
-        v = rng.standard_normal((n, 3))
-        axes = v / np.linalg.norm(v, axis=1, keepdims=True)
-    else:
-        axes = np.tile(unit(axis), (n, 1))
-    angles = lo + (hi - lo) * rng.random(n) if hi > lo else np.full(n, lo)
-    items = tuple((tuple(a.tolist()), float(t)) for a, t in zip(axes, angles))
+    items = _draw_library(axis, lo, hi, n, seed)
     canon = {"axis": axis if axis == "random" else list(axis), "angle_deg": lo if lo == hi else [lo, hi], "n": n, "seed": seed}
     return ManeuverSet(spec=canon, maneuvers=items, distribution=True, axis=axis, angle_range=(lo, hi))
 
