@@ -317,7 +317,29 @@ def render_frame(
     los_lines = _los_lines(root, reflector, los, target_los)
     corners, edges, signs = _box_corners(root, axes, np.abs(half))
 
-    # Projection: metres on the screen plane, then pixels.
+    to_px, disc_r = _projection(mast, reflector, corners, los_lines, right, up, width, height, scale)
+    short = min(width, height)
+    base = max(1, round(short / 160))  # 3 px at 480
+    thin = max(1, base - 1)
+    text_scale = max(1, round(short / 240))
+    canvas = np.empty((height, width, 3), dtype=np.uint8)
+    canvas[...] = PALETTE["background"]
+    _draw_structure(canvas, to_px, mast, reflector, corners, edges, signs, los_lines, base, thin, disc_r)
+
+    # Texts: top-left status, top-right legend, bottom-left view triad.
+    pad = 4 * text_scale
+    _draw_status(canvas, exaggeration, time_s, pointing_error_deg, text_scale, pad)
+    _draw_legend(canvas, text_scale, pad)
+    _draw_view_triad(canvas, view, right, up, text_scale, pad)
+    return canvas
+
+
+def _projection(mast, reflector, corners, los_lines, right, up, width, height, scale):
+    """The projection of a frame, metres on the screen plane (``right``, ``up``) and then pixels,
+    centred between the mast root and the reflector (``scale``: metres per pixel, None to fit
+    the scene): ``(to_px, disc_r)``, the map of (N, 3) points to (N, 2) pixels and the radius
+    (px) of the reflector's disc."""
+    root = mast[0]
     center3 = 0.5 * (root + reflector)
     cu, cv = float(center3 @ right), float(center3 @ up)
     short = min(width, height)
@@ -332,19 +354,7 @@ def render_frame(
         y = 0.5 * height - (points @ up - cv) / scale
         return np.stack([x, y], axis=-1)
 
-    base = max(1, round(short / 160))  # 3 px at 480
-    thin = max(1, base - 1)
-    text_scale = max(1, round(short / 240))
-    canvas = np.empty((height, width, 3), dtype=np.uint8)
-    canvas[...] = PALETTE["background"]
-    _draw_structure(canvas, to_px, mast, reflector, corners, edges, signs, los_lines, base, thin, disc_r)
-
-    # Texts: top-left status, top-right legend, bottom-left view triad.
-    pad = 4 * text_scale
-    _draw_status(canvas, exaggeration, time_s, pointing_error_deg, text_scale, pad)
-    _draw_legend(canvas, text_scale, pad)
-    _draw_view_triad(canvas, view, right, up, text_scale, pad)
-    return canvas
+    return to_px, disc_r
 
 
 def _check_frame_inputs(mast_points, reflector_center, los, target_los, shuttle_axes, shuttle_size,
