@@ -126,16 +126,7 @@ class InputShaped(Baseline):
         super().__init__(task)
         problem = problem_of(task)
         self.require(problem, "InputShaped", **self.env_options, observation="state", why=" (its action is the whole shaped command)")
-        if shaper not in SHAPERS:
-            raise ValueError(f"shaper={shaper!r} is not allowed; allowed: {list(SHAPERS)}")
-        if not {0, 1, 2} <= set(self.act_idx.tolist()):
-            raise ValueError(f"InputShaped needs the shuttle moments; actuators={problem.actuators!r}")
-        if isinstance(authority, bool) or not (np.isscalar(authority) and 0.0 < authority <= 1.0):
-            raise ValueError(f"authority={authority!r} is not allowed; allowed: a number in (0, 1]")
-        if isinstance(max_modes, bool) or not isinstance(max_modes, (int, np.integer)) or max_modes < 1:
-            raise ValueError(f"max_modes={max_modes!r} is not allowed; allowed: an integer >= 1")
-        if isinstance(threshold, bool) or not (np.isscalar(threshold) and 0.0 <= threshold <= 1.0):
-            raise ValueError(f"threshold={threshold!r} is not allowed; allowed: a number in [0, 1]")
+        self._check_options(problem, shaper, authority, max_modes, threshold)
         model = problem.nominal_model
         dyn = model.dynamics
         self.shaper = shaper
@@ -147,18 +138,7 @@ class InputShaped(Baseline):
         self.K = self.lqr.K
         self.pm = pm = self.lqr.pm  # feedforward=False: the env's own model
         self.participation = self._participation(model, pm)
-        if modes is None:
-            order = np.argsort(-self.participation, kind="stable")
-            pmax = float(self.participation[order[0]])
-            modes = [int(j) for j in order[:max_modes] if self.participation[j] >= threshold * pmax]
-        else:
-            try:
-                modes = [int(j) for j in np.atleast_1d(modes)]
-            except (TypeError, ValueError):
-                raise ValueError(f"modes={modes!r} is not allowed; allowed: None or indices in [0, {n - 1}]") from None
-            if not modes or any(j < 0 or j >= n for j in modes) or len(set(modes)) != len(modes):
-                raise ValueError(f"modes={modes!r} is not allowed; allowed: None or distinct indices in [0, {n - 1}]")
-        self.modes = modes
+        self.modes = modes = self._select_modes(modes, max_modes, threshold, n)
         self.frequencies_hz = np.asarray(model.modal_frequencies_hz, float)[modes]
         self.damping_ratio = float(model.params.damping_ratio)
         self.amplitudes, self.times = convolve_shapers(
@@ -183,6 +163,34 @@ class InputShaped(Baseline):
         self.u_s = table[:, self.act_idx]
         self.x_s = self._simulate(pm, table)
         self._C_T = self.maneuver.dcm(self.maneuver.duration + 1.0)
+
+    def _check_options(self, problem, shaper, authority, max_modes, threshold):
+        """Check the options of :meth:`__init__` that need no design (and the shuttle moments)."""
+        if shaper not in SHAPERS:
+            raise ValueError(f"shaper={shaper!r} is not allowed; allowed: {list(SHAPERS)}")
+        if not {0, 1, 2} <= set(self.act_idx.tolist()):
+            raise ValueError(f"InputShaped needs the shuttle moments; actuators={problem.actuators!r}")
+        if isinstance(authority, bool) or not (np.isscalar(authority) and 0.0 < authority <= 1.0):
+            raise ValueError(f"authority={authority!r} is not allowed; allowed: a number in (0, 1]")
+        if isinstance(max_modes, bool) or not isinstance(max_modes, (int, np.integer)) or max_modes < 1:
+            raise ValueError(f"max_modes={max_modes!r} is not allowed; allowed: an integer >= 1")
+        if isinstance(threshold, bool) or not (np.isscalar(threshold) and 0.0 <= threshold <= 1.0):
+            raise ValueError(f"threshold={threshold!r} is not allowed; allowed: a number in [0, 1]")
+
+    def _select_modes(self, modes, max_modes, threshold, n):
+        """The shaped modes (indices of the ``n`` retained ones): ``modes`` checked, or where None
+        those with participation >= ``threshold`` x the largest, at most ``max_modes``."""
+        if modes is None:
+            order = np.argsort(-self.participation, kind="stable")
+            pmax = float(self.participation[order[0]])
+            return [int(j) for j in order[:max_modes] if self.participation[j] >= threshold * pmax]
+        try:
+            modes = [int(j) for j in np.atleast_1d(modes)]
+        except (TypeError, ValueError):
+            raise ValueError(f"modes={modes!r} is not allowed; allowed: None or indices in [0, {n - 1}]") from None
+        if not modes or any(j < 0 or j >= n for j in modes) or len(set(modes)) != len(modes):
+            raise ValueError(f"modes={modes!r} is not allowed; allowed: None or distinct indices in [0, {n - 1}]")
+        return modes
 
     # ---- design pieces --------------------------------------------------------------------
     def _simulate(self, pm, table):
