@@ -157,22 +157,23 @@ def _progress(iterable, enabled, total):
     return tqdm(iterable, total=total, desc="evaluate", unit="episode")
 
 
-def _run_episode(env, controller, seed, u_max, per_maneuver=None):
-    """One fixed-length episode; ``per_maneuver`` (a maneuver library's env): ``(builder,
-    cache)``, the controller built after the reset for the episode's maneuver (once each)."""
-    obs, info = env.reset(seed=seed)
-    task = env.unwrapped.task
-    if per_maneuver is not None:
-        builder, cache = per_maneuver
-        m = maneuver_key(info["maneuver"], task.continuous)
-        if m not in cache:
-            if task.continuous:  # a fresh maneuver each episode: keep none of the earlier ones' controllers
-                cache.clear()
-            cache[m] = build_controller(builder, env)  # the env's problem is the episode's now
-        controller = cache[m]
-    duration = float(task.maneuver.duration)
-    if hasattr(controller, "reset") and callable(controller.reset):
-        controller.reset()
+def _episode_controller(env, task, info, per_maneuver):
+    """The controller of a maneuver library's episode (its maneuver in ``info``): ``per_maneuver``'s
+    ``(builder, cache)``, built after the reset for the episode's maneuver (once each)."""
+    builder, cache = per_maneuver
+    m = maneuver_key(info["maneuver"], task.continuous)
+    if m not in cache:
+        if task.continuous:  # a fresh maneuver each episode: keep none of the earlier ones' controllers
+            cache.clear()
+        cache[m] = build_controller(builder, env)  # the env's problem is the episode's now
+    return cache[m]
+
+
+def _fly(env, controller, obs, info):
+    """Fly the episode from the reset's ``(obs, info)`` until it ends or diverges: the records
+    ``(times, pe, energy, commands)`` (lists, the reset's entry first but for the commands), the
+    return, the cost's total (None without a cost), whether it diverged, the env's settling time
+    and the last ``info``."""
     times = [float(info["time_s"])]
     pe = [float(info["pointing_error_deg"])]
     energy = [float(info["elastic_energy_j"])]
@@ -201,6 +202,20 @@ def _run_episode(env, controller, seed, u_max, per_maneuver=None):
             break
         if terminated or truncated:
             break
+    return times, pe, energy, commands, total_reward, total_cost, diverged, env_settle_time, info
+
+
+def _run_episode(env, controller, seed, u_max, per_maneuver=None):
+    """One fixed-length episode; ``per_maneuver`` (a maneuver library's env): ``(builder,
+    cache)``, the controller built after the reset for the episode's maneuver (once each)."""
+    obs, info = env.reset(seed=seed)
+    task = env.unwrapped.task
+    if per_maneuver is not None:
+        controller = _episode_controller(env, task, info, per_maneuver)
+    duration = float(task.maneuver.duration)
+    if hasattr(controller, "reset") and callable(controller.reset):
+        controller.reset()
+    times, pe, energy, commands, total_reward, total_cost, diverged, env_settle_time, info = _fly(env, controller, obs, info)
     t = np.array(times)
     e = np.array(pe)
     en = np.array(energy)
