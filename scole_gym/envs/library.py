@@ -161,6 +161,37 @@ def _main_not_reimported():
         vars(main).update(saved)
 
 
+def _progress_bar(model, total):
+    """A tqdm bar for building ``total`` perturbation models of ``model``, or None without tqdm."""
+    try:
+        from tqdm.auto import tqdm
+
+        return tqdm(total=total, desc=f"perturbation models ({model.config}, {model.n_modes} modes)", unit="model")
+    except ImportError:
+        return None
+
+
+def _build_all(args, n_workers, bar):
+    """:func:`_build` of each of ``args``, in their order: in ``n_workers`` spawned processes where
+    more than one (and more than one to build), else in this process; ``bar`` (or None) counts them."""
+    results = []
+    if n_workers > 1 and len(args) > 1:
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        with _main_not_reimported(), cf.ProcessPoolExecutor(n_workers, mp_context=mp.get_context("spawn")) as pool:
+            for res in pool.map(_build, args):
+                results.append(res)
+                if bar is not None:
+                    bar.update(1)
+    else:
+        for a in args:
+            results.append(_build(a))
+            if bar is not None:
+                bar.update(1)
+    return results
+
+
 def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_substeps=None, progress=None, workers=None):
     """The perturbation models of ``model`` about each of ``maneuvers`` (zero-order
     :class:`~scole_gym.physics.maneuver.Maneuver` objects), as a list in their order (module
@@ -189,30 +220,8 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
         base = (model.config, int(model.n_modes), _overrides(model), _overrides(model.aligned_to))
         args = [(*base, maneuvers[i], float(dt), float(horizon), n_substeps, bool(feedforward)) for i, _ in todo]
         show = (len(todo) > 1) if progress is None else bool(progress)
-        bar = None
-        if show:
-            try:
-                from tqdm.auto import tqdm
-
-                bar = tqdm(total=len(todo), desc=f"perturbation models ({model.config}, {model.n_modes} modes)", unit="model")
-            except ImportError:
-                bar = None
-        if n_workers > 1 and len(todo) > 1:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-
-            with _main_not_reimported(), cf.ProcessPoolExecutor(n_workers, mp_context=mp.get_context("spawn")) as pool:
-                results = []
-                for res in pool.map(_build, args):
-                    results.append(res)
-                    if bar is not None:
-                        bar.update(1)
-        else:
-            results = []
-            for a in args:
-                results.append(_build(a))
-                if bar is not None:
-                    bar.update(1)
+        bar = _progress_bar(model, len(todo)) if show else None
+        results = _build_all(args, n_workers, bar)
         if bar is not None:
             bar.close()
         for (i, path), (Phi, Gamma, c) in zip(todo, results):
