@@ -76,13 +76,8 @@ class TimeOptimal(Baseline):
         self.require(task, "TimeOptimal", **self.env_options, observation="state", why=" (its action is the whole command)")
         super().__init__(task)
         shoot = task.opts.dynamics == "nonlinear" and correct
-        if isinstance(path_limit_deg, str) and path_limit_deg == "auto":
-            path_limit_deg = DEFAULT_PATH_LIMIT_DEG["shooting" if shoot else "linear"]
-        limits = () if path_limit_deg is None else np.atleast_1d(np.asarray(path_limit_deg, dtype=object)).tolist()
-        if not all(not isinstance(d, bool) and isinstance(d, (int, float)) and math.isfinite(d) and d > 0 for d in limits):
-            raise ValueError(f"path_limit_deg must be None, an angle > 0 (degrees) or a sequence of them, got {path_limit_deg!r}")
         #: the path limits (rad) tried, in order, where the LP without one is unusable
-        self.path_limits = tuple(math.radians(d) for d in limits)
+        self.path_limits = self._path_limits(path_limit_deg, shoot)
         model = task.nominal_model
         self.maneuver = task.maneuver
         self.n_p = model.dynamics.n_p
@@ -90,6 +85,36 @@ class TimeOptimal(Baseline):
         #: the maneuver's, whether its env is the maneuver's alone or a library's (which diverges later)
         self.diverge_deg = float(task.problem.diverge_deg)
         horizon = self.max_time_s + self.dt
+        self._design_model(model, horizon)
+        if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
+            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+        self._max_iterations = int(max_iterations)
+        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
+        self._tolerance = float(tolerance)
+        self._choose_plan(task, margin, horizon, shoot, relinearize)
+        self._C_T = self.maneuver.dcm(self.maneuver.duration)
+        # nominal attitude and rate along the LP horizon (for the coordinate change)
+        t = self.dt * np.arange(self.n_lp + 1)
+        self._C0 = self.linearization.dcm(t)
+        self._om0 = np.asarray(self.linearization.omega(t)).reshape(len(t), 3)
+        # C_T C0[k]' per step, as nested lists for the scalar log map (relative_rotvec_one)
+        self._rel_list = (self._C_T[None] @ np.swapaxes(self._C0, -1, -2)).tolist()
+        self._design_lqr(q, r)
+
+    @staticmethod
+    def _path_limits(path_limit_deg, shoot):
+        """The path limits (rad) of ``path_limit_deg`` (see the class), checked."""
+        if isinstance(path_limit_deg, str) and path_limit_deg == "auto":
+            path_limit_deg = DEFAULT_PATH_LIMIT_DEG["shooting" if shoot else "linear"]
+        limits = () if path_limit_deg is None else np.atleast_1d(np.asarray(path_limit_deg, dtype=object)).tolist()
+        if not all(not isinstance(d, bool) and isinstance(d, (int, float)) and math.isfinite(d) and d > 0 for d in limits):
+            raise ValueError(f"path_limit_deg must be None, an angle > 0 (degrees) or a sequence of them, got {path_limit_deg!r}")
+        return tuple(math.radians(d) for d in limits)
+
+    def _design_model(self, model, horizon):
+        """The LQR design model (``A``, ``B``, at ``design_step``) and the pointing equilibrium
+        ``(x_star, u_star)`` it holds."""
         # the LQR design model at rest at the target: the first interval after the bang-bang
         pm = model.perturbation(self.maneuver, self.dt, horizon, feedforward=False)
         k = min(math.ceil(self.maneuver_duration / self.dt - 1e-9), pm.n_steps - 1)
@@ -100,14 +125,10 @@ class TimeOptimal(Baseline):
         # in orbit; in the laboratory the tilted article sags differently and gravity needs a
         # holding command, so the LP ends there and the feedback holds it
         self.x_star, self.u_star = pointing_equilibrium(model, self.A, self.B, pm.c[k], self.state_scale, self.u_max_act)
-        if not (isinstance(max_iterations, (int, np.integer)) and max_iterations >= 1):
-            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
-        self._max_iterations = int(max_iterations)
-        if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (math.isfinite(tolerance) and tolerance > 0):
-            raise ValueError(f"tolerance must be a finite number > 0, got {tolerance!r}")
-        self._tolerance = float(tolerance)
-        # the plan without a path constraint first; the path-limited one where it is unusable
-        # (the first usable one is kept, else the best by _score)
+
+    def _choose_plan(self, task, margin, horizon, shoot, relinearize):
+        """Plan without a path constraint first, then with each of ``path_limits`` while the plan
+        is unusable; keeps the first usable one, else the best by :meth:`_score`."""
         best = None
         for limit in (None,) + self.path_limits:
             if self._plan(task, margin, horizon, limit, shoot, relinearize):
@@ -123,14 +144,9 @@ class TimeOptimal(Baseline):
                 f"no command within {margin:.0%} of the limits of actuators={task.opts.actuators!r} brings the "
                 f"structure to rest at the target within {horizon:.1f} s"
             )
-        self._C_T = self.maneuver.dcm(self.maneuver.duration)
-        # nominal attitude and rate along the LP horizon (for the coordinate change)
-        t = self.dt * np.arange(self.n_lp + 1)
-        self._C0 = self.linearization.dcm(t)
-        self._om0 = np.asarray(self.linearization.omega(t)).reshape(len(t), 3)
-        # C_T C0[k]' per step, as nested lists for the scalar log map (relative_rotvec_one)
-        self._rel_list = (self._C_T[None] @ np.swapaxes(self._C0, -1, -2)).tolist()
-        # LQR on the design model (A, B above)
+
+    def _design_lqr(self, q, r):
+        """The feedback gain ``K`` (and ``Q``, ``R``) of LQR on the design model (``A``, ``B``)."""
         sx, su = self.state_scale, self.u_max_act
         qw = np.broadcast_to(np.asarray(q, float), (self.n_x,))
         rw = np.broadcast_to(np.asarray(r, float), (len(su),))
