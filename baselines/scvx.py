@@ -152,6 +152,26 @@ class NonlinearShooting:
         return A, B, c
 
 
+def _miss(states, N, target, rows, x_scale):
+    """The terminal miss of the flight ``states`` at step ``N``: the max and the sum over ``rows``
+    of ``|x_N - target(N)| / x_scale`` (the miss, and the merit the trust region judges)."""
+    err = np.abs(states[N] - target(N))[rows] / x_scale[rows]
+    return float(err.max()), float(err.sum())
+
+
+def _trust_update(merit, merit_new, slack, radius):
+    """The trust region's verdict on an iterate of merit ``merit_new`` (the LP predicted
+    ``slack``): ``(accept, radius, stop)``, the radius doubled (up to ``RADIUS[2]``) where the
+    prediction held well, quartered where the iterate is rejected; ``stop`` where it fell below
+    ``RADIUS[1]``."""
+    predicted = merit - slack
+    rho = (merit - merit_new) / predicted if predicted > 0 else -1.0
+    if rho >= 0.1:
+        return True, (min(2.0 * radius, RADIUS[2]) if rho >= 0.75 else radius), False
+    radius *= 0.25
+    return False, radius, radius < RADIUS[1]
+
+
 def convexify(shooting, u0, x0, target, limit, act, rows, x_scale, path=None, tolerance=0.1, max_iterations=30,
               xs0=None, dt=None):
     """Successive convexification of the command ``u0`` (N, 5) (module docstring).
@@ -177,13 +197,8 @@ def convexify(shooting, u0, x0, target, limit, act, rows, x_scale, path=None, to
     limit = np.asarray(limit, float)
     u = np.array(u0, float)
     xs = shooting.fly(x0, u) if xs0 is None else np.asarray(xs0, float)
-
-    def miss_of(states, N):
-        err = np.abs(states[N] - target(N))[rows] / x_scale[rows]
-        return float(err.max()), float(err.sum())
-
     N = len(u)
-    miss, merit = miss_of(xs, N)
+    miss, merit = _miss(xs, N, target, rows, x_scale)
     misses, radius, n_lp = [miss], RADIUS[0], 0
     extra = iter(EXTRA_STEPS[1:])
     N0 = N
@@ -203,20 +218,15 @@ def convexify(shooting, u0, x0, target, limit, act, rows, x_scale, path=None, to
                 break
             u = np.vstack([u, np.zeros((N - len(u), 5))])
             xs = shooting.fly(x0, u)
-            miss, merit = miss_of(xs, N)
+            miss, merit = _miss(xs, N, target, rows, x_scale)
             misses.append(miss)
             continue
         xs_new = shooting.fly(x0, u_new)
-        miss_new, merit_new = miss_of(xs_new, N)
-        predicted = merit - slack
-        rho = (merit - merit_new) / predicted if predicted > 0 else -1.0
-        if rho >= 0.1:
+        miss_new, merit_new = _miss(xs_new, N, target, rows, x_scale)
+        accept, radius, stop = _trust_update(merit, merit_new, slack, radius)
+        if accept:
             u, xs, miss, merit = u_new, xs_new, miss_new, merit_new
             misses.append(miss)
-            if rho >= 0.75:
-                radius = min(2.0 * radius, RADIUS[2])
-        else:
-            radius *= 0.25
-            if radius < RADIUS[1]:
-                break
+        elif stop:
+            break
     return {"u": u, "states": xs, "n_steps": N, "terminal_miss": misses, "iterations": n_lp, "converged": miss < tolerance}
