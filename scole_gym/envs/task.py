@@ -187,7 +187,19 @@ class SlewTask:
 
     def _setup_tables(self, model):
         """Per-step nominal quantities of every maneuver (M, K + 1, ...), so that a step needs
-        no trigonometry."""
+        no trigonometry, the measurement's weights and the reward."""
+        self._setup_maneuver_tables(model)
+        self._setup_measure_weights(model)
+        #: the reward, the settle test and the divergence test
+        self.reward = SlewReward.from_weights(
+            self.opts.reward_weights, self.dt, self.t_ref, self.energy_ref_j, energy_in_spec_j=self.energy_ref_j,
+            rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
+        )
+        self._inv_umax2 = 1.0 / self.u_max**2
+
+    def _setup_maneuver_tables(self, model):
+        """The per-step nominal tables of every maneuver (M, K + 1, ...) and its target and
+        ``info["maneuver"]`` entries."""
         P = self.problems
         self._du_lo = np.stack([p.du_lo for p in P])
         self._du_hi = np.stack([p.du_hi for p in P])
@@ -213,6 +225,10 @@ class SlewTask:
             self._maneuver_pairs = [maneuver_pair(m) for m in self._specs]
         self._man_axes = np.array([a for a, _ in self._maneuver_pairs])
         self._man_angles = np.array([t for _, t in self._maneuver_pairs])
+
+    def _setup_measure_weights(self, model):
+        """The measurement's weights: the elastic energy's, the state's scales, the rows of the
+        pointing error and the product of the squared norm, energy and rate."""
         dyn = model.dynamics
         n, n_p = model.n_modes, dyn.n_p
         self._n, self._n_p = n, n_p
@@ -240,12 +256,6 @@ class SlewTask:
         rate_w[3 + n_p : 6 + n_p] = self.state_scale[3 + n_p : 6 + n_p] ** 2
         self._sq_energy_weights = np.stack([np.ones_like(self._qdiag_half), self._qdiag_half_scaled, rate_w], axis=1)
         self._asinh_norm = 1.0 / math.asinh(1000.0)
-        #: the reward, the settle test and the divergence test
-        self.reward = SlewReward.from_weights(
-            self.opts.reward_weights, self.dt, self.t_ref, self.energy_ref_j, energy_in_spec_j=self.energy_ref_j,
-            rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
-        )
-        self._inv_umax2 = 1.0 / self.u_max**2
 
     def _at(self, table, k):
         """Rows of a per-maneuver table (M, K + 1, ...) at step(s) ``k`` for every copy: one
