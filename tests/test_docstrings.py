@@ -48,7 +48,7 @@ def _public_docstrings():
 def test_the_walk_reaches_the_envs_and_the_physics():
     names = {name for name, _ in _public_docstrings()}
     assert {"scole_gym.envs.slew.OrbitSlewEnv", "scole_gym.envs.slew.LabSlewEnv",
-            "scole_gym.physics.nonlinear.OrbitDynamics", "scole_gym.physics.nonlinear.LabDynamics"} <= names
+            "scole_gym.physics.nonlinear.orbit.OrbitDynamics", "scole_gym.physics.nonlinear.lab.LabDynamics"} <= names
 
 
 def test_no_public_docstring_cites_the_seed():

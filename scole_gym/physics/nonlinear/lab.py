@@ -1,0 +1,393 @@
+"""The SCOLE laboratory article hanging from a cable (:class:`LabDynamics`): Eq. (33) of
+Meirovitch, Quinn and Norris (1984), with gravity, the cable's coordinates and the joint's
+friction; its single-state fast path and batched equations, and the static deflection under the
+article's weight.  The state, inputs and models: :mod:`scole_gym.physics.nonlinear`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..rotation import cross, dcm, skew
+from .base import _EYE3, _R1, _R2, _SYM6_I, _SYM6_J, _SYM9, _UPPER3, NonlinearDynamics, _adjugate3, _solve3, _spd_solve
+
+__all__ = ["LabDynamics"]
+
+
+class LabDynamics(NonlinearDynamics):
+    """Meirovitch, Quinn and Norris (1984), Eq. 33: the laboratory article hanging from a cable
+    (see :mod:`scole_gym.physics.nonlinear`)."""
+
+    def __init__(
+        self,
+        mass_model,
+        n_modes,
+        frequencies_rad,
+        damping_ratio,
+        u_max,
+        *,
+        static_force,
+        los_base,
+        los_phi,
+        gravity,
+        cable_mass,
+        cable_stiffness,
+        cable_damping,
+        cable_tip,
+        friction_viscous,
+        friction_coulomb,
+        friction_smoothing_rate,
+    ):
+        super().__init__(mass_model, n_modes, frequencies_rad, damping_ratio, u_max)
+        self.static_force = np.asarray(static_force, float)  # -Phi_m' K q_s
+        self.los_base = np.asarray(los_base, float)
+        self.los_phi = np.asarray(los_phi, float)
+        self.g_inertial = np.array([0.0, 0.0, -float(gravity)])
+        self.cable_mass = np.asarray(cable_mass, float)  # M_C of the report's Eq. 27a, structure mass at the end included
+        self.cable_stiffness = np.asarray(cable_stiffness, float)
+        self.cable_damping = np.asarray(cable_damping, float)
+        self.cable_tip = np.asarray(cable_tip, float)  # (3, n_c): displacement of B, inertial axes
+        self.n_c = self.cable_tip.shape[1]
+        self.friction_viscous = float(friction_viscous)
+        self.friction_coulomb = float(friction_coulomb)
+        self.friction_smoothing_rate = float(friction_smoothing_rate)
+        n = self.n
+        self._M_buffer = np.zeros((3 + self.n_p, 3 + self.n_p))
+        self._M_buffer[3 : 3 + n, 3 : 3 + n] = self.Mqq
+        self._M_buffer[3 + n :, 3 + n :] = self.cable_mass
+        self._fast_setup()
+
+    @property
+    def n_p(self):
+        return self.n + self.n_c
+
+    harmonic_rate = None  # autonomous: no explicit time dependence
+    default_magnus_substeps = 4
+    #: the longest Lawson-RK4 substep (s), 4 per 0.02 s control interval: with 2, the RK4 part
+    #: (h w ~ 6-11 in the 94-180 Hz modes) leaves a sustained numerical vibration of ~5e-3 J in
+    #: them after a slew (4 E_ref); with 4 it is ~1e-5 J (docs/settling.md)
+    max_lawson_substep_s = 0.005
+
+    def _blocks(self, C, zeta):
+        n = self.n
+        q, ec = zeta[..., :n], zeta[..., n:]
+        S = self.S0 + q @ self.P.T
+        Psi_b = C @ self.cable_tip  # (...,3,n_c)
+        return q, ec, S, Psi_b
+
+    def _mass(self, J, H, S, Psi_b):
+        batch = J.shape[:-2]
+        skS = skew(S)
+        A = skS @ Psi_b  # (...,3,n_c)
+        Bq = self.P.T @ Psi_b  # (...,n,n_c)
+        Mq = np.broadcast_to(self.Mqq, batch + self.Mqq.shape)
+        Mc = np.broadcast_to(self.cable_mass, batch + self.cable_mass.shape)
+        sw = lambda a: np.swapaxes(a, -1, -2)  # noqa: E731
+        return np.concatenate(
+            [
+                np.concatenate([J, H, A], axis=-1),
+                np.concatenate([sw(H), Mq, Bq], axis=-1),
+                np.concatenate([sw(A), sw(Bq), Mc], axis=-1),
+            ],
+            axis=-2,
+        )
+
+    def mass_matrix(self, C, zeta):
+        q, ec, S, Psi_b = self._blocks(C, zeta)
+        _, J, H, *_ = self._structure_terms(q, np.zeros_like(q), np.zeros(q.shape[:-1] + (3,)))
+        return self._mass(J, H, S, Psi_b)
+
+    def friction_moment(self, om):
+        mag = np.sqrt((om * om).sum(-1, keepdims=True) + self.friction_smoothing_rate**2)
+        return -self.friction_viscous * om - self.friction_coulomb * om / mag
+
+    def accelerations(self, C, zeta, w, u, t):
+        if zeta.ndim == 1 and not np.iscomplexobj(zeta) and not np.iscomplexobj(w) and not np.iscomplexobj(C):
+            return self._accelerations_single(C, zeta, w, u, t)
+        om = w[..., :3]
+        g_b = C @ self.g_inertial
+        f, J, H, S = self._fast_reference(zeta, om, w[..., 3:], u, g_b, self.friction_moment(om))
+        Psi_b = C @ self.cable_tip
+        # f_c = Psi_b' g3 + f_cl (the cable rows see the structure's force through B)
+        f_c = (np.swapaxes(Psi_b, -1, -2) @ f[..., :3, None])[..., 0] + f[..., 3 + 3 + self.n :]
+        rhs = np.concatenate([f[..., 3 : 6 + self.n], f_c], axis=-1)
+        M = self._mass(J, H, S, Psi_b)
+        return np.linalg.solve(M, rhs[..., None])[..., 0]
+
+    # ---- single-state fast path (see NonlinearDynamics) -------------------------------------
+    def _fast_reference(self, zeta, om, w3, u, g_b, fom):
+        """Batched f = [g3, f_om, f_q, f_cl] and J, H, S, with f_c = Psi_b' g3 + f_cl.
+
+        The equations up to the solve (:meth:`accelerations` solves with them; the fast
+        single-state path is fitted to them), with the weight g_b (body axes) and the friction
+        moment fom as inputs; ``w3`` = w[3:].
+        """
+        n = self.n
+        q, ec = zeta[..., :n], zeta[..., n:]
+        qd, ecd = w3[..., :n], w3[..., n:]
+        S, J, H, Wq, Pqd, b_om, b_q = self._structure_terms(q, qd, om)
+        Mc, F = u[..., :3], np.concatenate([u[..., 3:5], np.zeros_like(u[..., :1])], axis=-1)
+        r_R = self.refl_pos + q @ self.refl_phi.T
+        f_om = Mc + cross(r_R, F) + cross(S, g_b) + fom - b_om
+        f_q = F @ self.refl_phi + g_b @ self.P + self.static_force - q @ self.K_eta.T - qd @ self.D_eta.T - b_q
+        g3 = F - (cross(om, cross(om, S)) + 2.0 * cross(om, Pqd))
+        f_cl = -ec @ self.cable_stiffness.T - ecd @ self.cable_damping.T
+        return np.concatenate([g3, f_om, f_q, f_cl], axis=-1), J, H, S
+
+    def _fast_setup(self):
+        """Fit the single-state coefficients (see NonlinearDynamics) to :meth:`_fast_reference`."""
+        n, n_c = self.n, self.n_c
+        n_p = n + n_c
+
+        def mass(Q):
+            B = len(Q)
+            z = lambda k: np.zeros((B, k))  # noqa: E731
+            _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n_p), z(5), z(3), z(3))
+            return np.concatenate([J.reshape(-1, 9), H.reshape(-1, 3 * n), S], axis=1)
+
+        self._fit_mass(mass, 9)
+        # feature points: 0; om = e_a, e_a + e_b; g_b = e_a; fom = e_a; u = e_k; qd = e_l;
+        # om = e_a with qd = e_l; ec = e_c; ecd = e_c
+        e3 = np.eye(3)
+        pair = e3[[0, 0, 1]] + e3[[1, 2, 2]]
+        n_s = 1 + 6 + 3 + 3 + 5 + n + 3 * n + 2 * n_c
+        om, gb, fom = np.zeros((n_s, 3)), np.zeros((n_s, 3)), np.zeros((n_s, 3))
+        u, zeta, w3 = np.zeros((n_s, 5)), np.zeros((n_s, n_p)), np.zeros((n_s, n_p))
+        i = 1
+        om[i : i + 3] = e3
+        om[i + 3 : i + 6] = pair
+        i += 6
+        gb[i : i + 3] = e3
+        i += 3
+        fom[i : i + 3] = e3
+        i += 3
+        u[i : i + 5] = np.eye(5)
+        i += 5
+        w3[i : i + n, :n] = np.eye(n)
+        i += n
+        om[i : i + 3 * n] = np.repeat(e3, n, axis=0)
+        w3[i : i + 3 * n, :n] = np.tile(np.eye(n), (3, 1))
+        i += 3 * n
+        zeta[i : i + n_c, n:] = np.eye(n_c)
+        i += n_c
+        w3[i : i + n_c, n:] = np.eye(n_c)
+        qd = w3[:, :n]
+        py = [np.ones((n_s, 1)), self._sym3(om), gb, fom]
+        arr = [u, qd, (om[:, :, None] * qd[:, None, :]).reshape(n_s, 3 * n), zeta[:, n:], w3[:, n:]]
+        sigma = np.concatenate(py + arr, axis=1)
+
+        def f_lin(Q):
+            nq = len(Q)
+            b = lambda v: np.repeat(v, nq, axis=0)  # noqa: E731
+            zz = b(zeta)
+            zz[:, :n] = np.tile(Q, (n_s, 1))
+            f, J, _, _ = self._fast_reference(zz, b(om), b(w3), b(u), b(gb), b(fom))
+            f[:, 3:6] += cross(b(om), (J @ b(om)[..., None])[..., 0])
+            return f.reshape(n_s, nq, -1)
+
+        self._fit_rhs(f_lin, sigma, 13, 6, [3, 4, 5])
+        self._bind_fast_views()
+        self._fskP = np.zeros((3 + n, 3))
+        self._fskP[3:] = self.P.T
+        self._fgz = float(self.g_inertial[2])  # g_inertial = [0, 0, -gravity]
+        self._fws2 = self.friction_smoothing_rate**2
+
+    def _bind_fast_views(self):
+        n, n_c, s = self.n, self.n_c, self._fs[self._fn_py :]
+        self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
+        self._fs_omqd = s[5 + n : 5 + 4 * n].reshape(3, n)
+        self._fs_ec, self._fs_ecd = s[5 + 4 * n : 5 + 4 * n + n_c], s[5 + 4 * n + n_c :]
+
+    def _fast_core(self, zeta, w, om, u, C, gb):
+        """wdot for one state; om = w[:3] and gb = C g (body axes) as Python floats."""
+        n = self.n
+        q = zeta[:n]
+        a = self._fa
+        a[1:] = q
+        Y = self._fGm @ a  # [J constant + linear (9), H (3n), S (3), J quadratic (9, n) @ q]
+        J = Y[:9] + Y[self._fK :].reshape(9, n) @ q
+        j00, j01, j02, j10, j11, j12, j20, j21, j22 = J.tolist()
+        wx, wy, wz = om
+        p0 = j00 * wx + j01 * wy + j02 * wz
+        p1 = j10 * wx + j11 * wy + j12 * wz
+        p2 = j20 * wx + j21 * wy + j22 * wz
+        mag = math.sqrt(wx * wx + wy * wy + wz * wz + self._fws2)
+        cv, cc = self.friction_viscous, self.friction_coulomb
+        s = self._fs
+        s[: self._fn_py] = (
+            1.0, wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz, gb[0], gb[1], gb[2],
+            -cv * wx - cc * wx / mag, -cv * wy - cc * wy / mag, -cv * wz - cc * wz / mag,
+            wz * p1 - wy * p2, wx * p2 - wz * p0, wy * p0 - wx * p1,
+        )
+        w3 = w[3:]
+        self._fs_u[:] = u
+        qd = w3[:n]
+        self._fs_qd[:] = qd
+        np.multiply(w[:3, None], qd, out=self._fs_omqd)
+        self._fs_ec[:] = zeta[n:]
+        self._fs_ecd[:] = w3[n:]
+        f = self._fast_f()  # [g3, f_om, f_q, f_cl]
+        Psi_b = C @ self.cable_tip
+        f[6 + n :] += f[:3] @ Psi_b
+        S0, S1, S2 = Y[9 + 3 * n : self._fK].tolist()
+        skP = self._fskP
+        skP[:3] = ((0.0, -S2, S1), (S2, 0.0, -S0), (-S1, S0, 0.0))
+        M = self._M_buffer
+        M[:3, :3] = J.reshape(3, 3)
+        M[:3, 3 : 3 + n] = Y[9 : 9 + 3 * n].reshape(3, n)
+        M[: 3 + n, 3 + n :] = skP @ Psi_b
+        return _spd_solve(M, f[3:])
+
+    def _fast_parts(self, t, p, z, u):
+        n_p = self.n_p
+        om = z[n_p : n_p + 3].tolist()
+        qw, qx, qy, qz = p
+        c02, c12, c22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+        C = np.array(
+            [
+                [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz), c02],
+                [2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), c12],
+                [2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), c22],
+            ]
+        )
+        g = self._fgz
+        return self._fast_qdot(p, om), self._fast_core(z[:n_p], z[n_p:], om, u, C, (g * c02, g * c12, g * c22))
+
+    def _accelerations_single(self, C, zeta, w, u, t):
+        C = np.asarray(C, dtype=float)
+        return self._fast_core(zeta, w, w[:3].tolist(), u, C, (C @ self.g_inertial).tolist())
+
+    def batch_parts(self, t, p, z, u):
+        n, n_c, n_p = self.n, self.n_c, self.n_p
+        B = len(z)
+        q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
+        a, Y, JS, KY = self._batch_mass(q)  # JS = [J, Sa] (upper triangles), Y[:, 12:KY] = [E, H Mqq^-1]
+        J = JS[:, _SYM9].reshape(B, 3, 3)
+        C = self._batch_dcm(p).reshape(B, 3, 3)
+        s = np.empty((B, self._fs.size))
+        s[:, 0] = 1.0
+        s[:, 1:7] = om[:, _SYM6_I[:6]] * om[:, _SYM6_J[:6]]
+        s[:, 7:10] = self._fgz * C[:, :, 2]  # the weight per unit mass, body axes
+        mag = np.sqrt(np.einsum("bi,bi->b", om, om) + self._fws2)[:, None]
+        s[:, 10:13] = om * (-self.friction_viscous - self.friction_coulomb / mag)
+        pJ = np.einsum("bij,bj->bi", J, om)
+        s[:, 13:16] = pJ[:, _R1] * om[:, _R2] - pJ[:, _R2] * om[:, _R1]  # -om x (J om)
+        s[:, 16:21] = u
+        s[:, 21 : 21 + n] = qd
+        s[:, 21 + n : 21 + 4 * n] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
+        s[:, 21 + 4 * n : 21 + 4 * n + n_c] = z[:, n:n_p]
+        s[:, 21 + 4 * n + n_c :] = z[:, n_p + 3 + n :]
+        f = self._batch_f(s, a)  # [g3, f_om, f_q, f_cl]
+        K = self._batch_cable_constants()
+        Ct = np.swapaxes(C, 1, 2)
+        # M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq and Mc constant and the cable
+        # coupling [A; Bq] = [skew(S); P'] C T of rank 3: with psi = C T c (the cable tip's
+        # acceleration, 3), the modal and cable accelerations are eliminated, leaving (a, psi)
+        r2 = f[:, 6 : 6 + n]
+        r3 = f[:, 6 + n :] + ((Ct @ f[:, :3, None])[:, :, 0] @ self.cable_tip)  # f_c = Psi' g3 + f_cl
+        E = Y[:, 12:21].reshape(B, 3, 3)  # skew(S) - H Mqq^-1 P'
+        HM = Y[:, 21:KY].reshape(B, 3, n)  # H Mqq^-1
+        y2 = r2 @ K["Mi"]
+        Py2 = y2 @ self.P.T
+        Qc = C @ K["Q"] @ Ct  # C T Mc^-1 T' C'
+        alpha = f[:, 3:6] - np.einsum("bin,bn->bi", HM, r2)
+        beta = (C @ (r3 @ K["TMcT"])[:, :, None])[:, :, 0] - (Qc @ Py2[:, :, None])[:, :, 0]
+        Nadj, Ndet = _adjugate3(_EYE3 - Qc @ K["W"])  # N = I - Qc W
+        Ninv = Nadj / Ndet[:, None, None]
+        X = Ninv @ Qc
+        Et = np.swapaxes(E, 1, 2)
+        Nb = (Ninv @ beta[:, :, None])[:, :, 0]
+        w = np.empty((B, 3 + n_p))
+        acc = w[:, :3]
+        acc[...] = _solve3(JS[:, 6 + _SYM9].reshape(B, 3, 3) - E @ X @ Et, alpha - (E @ Nb[:, :, None])[:, :, 0])
+        Eta = (Et @ acc[:, :, None])[:, :, 0]
+        psi = Nb - (X @ Eta[:, :, None])[:, :, 0]
+        w[:, 3 : 3 + n] = y2 - np.einsum("bin,bi->bn", HM, acc) - psi @ K["MiPT"].T
+        v3 = Eta - psi @ K["W"] + Py2
+        w[:, 3 + n :] = (r3 - (Ct @ v3[:, :, None])[:, :, 0] @ self.cable_tip) @ K["Mci"]
+        return self._batch_qdot(p, om), w
+
+    def _batch_mass_terms(self, Q):
+        """[J, Sa = J - H Mqq^-1 H' (upper triangles), E = skew(S) - H Mqq^-1 P', H Mqq^-1] (see
+        :meth:`NonlinearDynamics._batch_mass_terms`)."""
+        B, n, n_c = len(Q), self.n, self.n_c
+        z = lambda k: np.zeros((B, k))  # noqa: E731
+        _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
+        HM = H @ self._modal_inverse()
+        Sa = J - HM @ np.swapaxes(H, 1, 2)
+        E = skew(S) - HM @ self.P.T
+        return np.concatenate([J.reshape(-1, 9)[:, _UPPER3], Sa.reshape(-1, 9)[:, _UPPER3], E.reshape(-1, 9),
+                               HM.reshape(-1, 3 * n)], 1)
+
+    def _batch_cable_constants(self):
+        """The constant matrices of :meth:`batch_parts`'s elimination (made once, on first use)."""
+        K = self.__dict__.get("_batch_K")
+        if K is None:
+            Mi = self._modal_inverse()
+            Mci = np.linalg.inv(self.cable_mass)
+            Mci = 0.5 * (Mci + Mci.T)
+            T = self.cable_tip
+            K = self._batch_K = {
+                "Mi": Mi, "Mci": Mci, "W": self.P @ Mi @ self.P.T, "Q": T @ Mci @ T.T,
+                "TMcT": np.ascontiguousarray((T @ Mci).T), "MiPT": Mi @ self.P.T,
+            }
+        return K
+
+    def energy(self, x):
+        """Kinetic + strain + cable + gravitational potential energy (J, up to a constant)."""
+        quat, zeta, w = self.split(x)
+        C = dcm(quat)
+        M = self.mass_matrix(C, zeta)
+        q, ec, S, _ = self._blocks(C, zeta)
+        g_b = C @ self.g_inertial
+        return (
+            0.5 * np.einsum("...i,...ij,...j->...", w, M, w)
+            - (S * g_b).sum(-1)
+            - q @ self.static_force
+            + 0.5 * np.einsum("...i,ij,...j->...", q, self.K_eta, q)
+            + 0.5 * np.einsum("...i,ij,...j->...", ec, self.cable_stiffness, ec)
+        )
+
+    def _linear_matrices(self):
+        M0 = self.mass_matrix(np.eye(3), np.zeros(self.n_p))
+        n, n_p = self.n, self.n_p
+        Kz = np.zeros((3 + n_p, n_p))
+        Kz[3 : 3 + n, :n] = self.K_eta
+        Kz[3 + n :, n:] = self.cable_stiffness
+        Dw = np.zeros((3 + n_p, 3 + n_p))
+        Dw[3 : 3 + n, 3 : 3 + n] = self.D_eta
+        Dw[3 + n :, 3 + n :] = self.cable_damping
+        return M0, Kz, Dw
+
+    @property
+    def rigid_inertia(self):
+        """Inertia of the (statically deflected) structure about the ball joint B."""
+        return self.J0
+
+    def static_deflection(self, C):
+        """eta_s(C) = W^-2 (P' C g + f_s): the elastic coordinates at which the structure rests,
+        held at attitude C under its weight (no command, no rates).
+
+        At rest the modal equations reduce to ``K eta = P' g_b + f_s`` (the weight's modal force
+        at the attitude, g_b = C g, plus the modal force ``static_force`` of the deflection that
+        the modes are measured from, upright), exactly: the weight's modal force does not depend
+        on eta, and the cable then hangs straight (eta_c = 0) with the shuttle moment holding
+        the weight's moment about B.  eta_s(I) = 0: the modes are measured from the upright
+        static deflection.
+        """
+        g_b = np.asarray(C, dtype=float) @ self.g_inertial
+        return (g_b @ self.P + self.static_force) / self.omega_modes**2
+
+    @property
+    def static_deflection_map(self):
+        """(n, 4): ``static_deflection_map @ [1, g_b]`` = eta_s for the body-axes weight per
+        unit mass g_b (:meth:`static_deflection`, affine in g_b)."""
+        w2 = self.omega_modes**2
+        return np.concatenate([(self.static_force / w2)[:, None], self.P.T / w2[:, None]], axis=1)
+
+    def rigid_gravity_torque(self, C):
+        """Moment of the weight about B for the rigid structure at attitude C (body axes)."""
+        g_b = np.asarray(C) @ self.g_inertial
+        return cross(np.broadcast_to(self.S0, g_b.shape), g_b)

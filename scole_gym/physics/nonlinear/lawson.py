@@ -1,0 +1,174 @@
+"""The integrating-factor (Lawson) RK4 integrator of the nonlinear equations
+(:class:`LawsonRK4`): the stiff linear part exactly, RK4 on the rest, substeps cut at a
+command's breakpoints; one state through the fitted fast path, or states with a leading batch
+axis, all at one time, through the reference formulas (``rhs``).  A batch of copies each on its
+own time, command and structure: :mod:`scole_gym.physics.nonlinear.batched`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["LawsonRK4"]
+
+
+class LawsonRK4:
+    """Integrating-factor (Lawson) RK4 for x' = L x + N(x, t).
+
+    The stiff, constant linear part L (elastic and cable stiffness and damping at rest) is
+    integrated exactly through exp(L h); RK4 is applied to the slow remainder (gyroscopic,
+    centrifugal, gravity and attitude terms), so the step is not limited by the highest retained
+    mode.  Substeps never straddle a ``breakpoint`` (a jump of a continuous reference command,
+    such as the bang-bang switch), which keeps the scheme fourth order.  The quaternion is
+    renormalized after each step.
+    """
+
+    def __init__(self, dyn, dt, n_substeps=1, breakpoints=()):
+        self.dyn = dyn
+        self.dt = float(dt)
+        self.n_substeps = int(n_substeps)
+        self.breakpoints = np.sort(np.asarray(breakpoints, float))
+        self._L = dyn._linear_part()
+        # per instance and cleared when full, by hand: the integrator is copied and pickled with
+        # its simulator (its env's), which a per-instance functools.lru_cache wrapper is not
+        self._expm_cache = {}
+        # single-state fast path: N's zeta rows vanish (L's top rows are [0, I]), so only the
+        # w rows of N are formed, N_w = wdot - L_w x[4:]
+        self._n_p = dyn.n_p
+        self._LwT = np.ascontiguousarray(self._L[dyn.n_p :].T)
+        self._fast_cache = {}
+
+    def _exps(self, h):
+        key = round(h, 15)
+        if key not in self._expm_cache:
+            if len(self._expm_cache) > 64:
+                self._expm_cache.clear()
+            E_half = sla.expm(self._L * (h / 2))
+            self._expm_cache[key] = (E_half.T.copy(), (E_half @ E_half).T.copy())
+        return self._expm_cache[key]
+
+    def _fast_exps(self, h):
+        """(x[4:] -> [E_h x, E_f x, L_w x], N_w -> [E_h N, E_f N] (rows of the w part), E_h's w rows)."""
+        key = round(h, 15)
+        if key not in self._fast_cache:
+            if len(self._fast_cache) > 64:
+                self._fast_cache.clear()
+            EhT, EfT = self._exps(h)
+            n_p = self._n_p
+            self._fast_cache[key] = (
+                np.ascontiguousarray(np.concatenate([EhT, EfT, self._LwT], axis=1)),
+                np.ascontiguousarray(np.concatenate([EhT[n_p:], EfT[n_p:]], axis=1)),
+                np.ascontiguousarray(EhT[n_p:]),
+            )
+        return self._fast_cache[key]
+
+    def _N(self, t, x, u):
+        f = self.dyn.rhs(t, x, u)
+        f[..., 4:] -= x[..., 4:] @ self._L.T
+        return f
+
+    def _substep(self, t, x, h, ufun):
+        EhT, EfT = self._exps(h)
+
+        def ap(ET, y):
+            out = y.copy()
+            out[..., 4:] = y[..., 4:] @ ET
+            return out
+
+        k1 = self._N(t, x, ufun(t))
+        k2 = self._N(t + h / 2, ap(EhT, x + 0.5 * h * k1), ufun(t + h / 2))
+        k3 = self._N(t + h / 2, ap(EhT, x) + 0.5 * h * k2, ufun(t + h / 2))
+        k4 = self._N(t + h, ap(EfT, x) + h * ap(EhT, k3), ufun(t + h))
+        x = ap(EfT, x) + (h / 6) * (ap(EfT, k1) + 2 * ap(EhT, k2 + k3) + k4)
+        x[..., :4] /= np.sqrt(np.sum(x[..., :4] ** 2, axis=-1, keepdims=True))
+        return x
+
+    def _fast_substep(self, t, p, z, h, ufun):
+        """:meth:`_substep` for one state: quaternion p (4 floats), z = x[4:] (not modified)."""
+        EzT, EkT, EhwT = self._fast_exps(h)
+        parts = self.dyn._fast_parts
+        LwT = self._LwT
+        n_p, m = self._n_p, z.size
+        h2, h6 = 0.5 * h, h / 6
+        t2, t4 = t + h / 2, t + h
+        p0, p1, p2, p3 = p
+        y = z @ EzT
+        Ez, Efz = y[:m], y[m : 2 * m]
+        d, f = parts(t, p, z, ufun(t))
+        k1 = f - y[2 * m :]
+        e1 = k1 @ EkT  # [E_h k1, E_f k1]
+        d1 = d
+        z2 = Ez + h2 * e1[:m]
+        d, f = parts(t2, (p0 + h2 * d[0], p1 + h2 * d[1], p2 + h2 * d[2], p3 + h2 * d[3]), z2, ufun(t2))
+        k2 = f - z2 @ LwT
+        d2 = d
+        z3 = Ez.copy()
+        z3[n_p:] += h2 * k2
+        d, f = parts(t2, (p0 + h2 * d[0], p1 + h2 * d[1], p2 + h2 * d[2], p3 + h2 * d[3]), z3, ufun(t2))
+        k3 = f - z3 @ LwT
+        d3 = d
+        z4 = Efz + (h * k3) @ EhwT
+        d, f = parts(t4, (p0 + h * d[0], p1 + h * d[1], p2 + h * d[2], p3 + h * d[3]), z4, ufun(t4))
+        k4 = f - z4 @ LwT
+        acc = e1[m:] + (2.0 * (k2 + k3)) @ EhwT
+        acc[n_p:] += k4
+        zn = Efz + h6 * acc
+        pn = [pi + h6 * (a + 2 * (b + c) + e) for pi, a, b, c, e in zip(p, d1, d2, d3, d)]
+        r = math.sqrt(pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2] + pn[3] * pn[3])
+        return [pi / r for pi in pn], zn
+
+    def step(self, t, x, u):
+        """Advance x (batched allowed) from t over dt with u held constant (zero-order hold).
+
+        ``u`` may also be a callable ``u(t)`` (a continuous reference command plus a held
+        feedback); it is evaluated at the RK stages, just inside each piece between breakpoints.
+        """
+        t = float(t)
+        if callable(u):
+            ufun = u
+        else:
+            ufun = lambda _t: u  # noqa: E731
+        fast = (
+            isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64 and hasattr(self.dyn, "_fast_parts")
+        )
+        a, b = t, t + self.dt
+        bp = self.breakpoints
+        inside = bp[(bp > a + 1e-12) & (bp < b - 1e-12)] if bp.size else bp
+        cuts = [a, *inside.tolist(), b]
+        if fast:
+            p, z = x[:4].tolist(), x[4:]
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            h = (hi - lo) / self.n_substeps
+            eps = 1e-12 * max(1.0, abs(hi))
+            # evaluate a piecewise command on the piece's own side of a breakpoint
+            pf = (lambda _t, lo=lo, hi=hi, eps=eps: ufun(min(max(_t, lo + eps), hi - eps))) if callable(u) else ufun
+            if not fast:
+                for j in range(self.n_substeps):
+                    x = self._substep(lo + j * h, x, h, pf)
+                continue
+            if callable(u):
+                pf = _last_value_cache(pf)
+            for j in range(self.n_substeps):
+                p, z = self._fast_substep(lo + j * h, p, z, h, pf)
+        if fast:
+            x = np.empty_like(x)
+            x[:4] = p
+            x[4:] = z
+        return x
+
+
+def _last_value_cache(fun):
+    """fun, re-using its last value when called again at the same time (two RK stages share
+    t + h/2, and a substep's last stage time is usually the next one's first)."""
+    last_t, last_v = None, None
+
+    def cached(t):
+        nonlocal last_t, last_v
+        if t != last_t:
+            last_t, last_v = t, fun(t)
+        return last_v
+
+    return cached
