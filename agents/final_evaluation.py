@@ -1,8 +1,10 @@
 """Step 3 of a training run (:func:`agents.training.train_run`): the final evaluation of the saved
-agent, its base and the other baselines (:func:`final_evaluation_plan`, as ``python
-evaluate.py`` runs it on the run directory), on each dynamics of the final table, and the
-report (:func:`report`): ``evaluation.md`` / ``evaluation.csv``, the paired comparison with the
-base (:func:`paired_lines`) and the plots.  Imported from :mod:`agents.training` too.
+agent, its base and the other baselines (:func:`~agents.final_evaluation.final_evaluation_plan`,
+as ``python evaluate.py`` runs it on the run directory), on each dynamics of the final table,
+and the report (:func:`~agents.final_evaluation.report`): ``evaluation.md`` /
+``evaluation.csv``, the paired comparison with the base
+(:func:`~agents.final_evaluation.paired_lines`) and the plots.  Imported from
+:mod:`agents.training` too.
 """
 
 from __future__ import annotations

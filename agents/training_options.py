@@ -1,7 +1,8 @@
-"""The options of a training run (:class:`TrainOptions`: ``python train.py``'s, by name) and what
-the steps of :func:`agents.training.train_run` share (:class:`TrainingRun`); the defaults (the
-algorithm, the env, the run directory) and the final table's constants (its seed, episodes and
-dynamics, :func:`final_dynamics`).  Imported from :mod:`agents.training` too.
+"""The options of a training run (:class:`~agents.training_options.TrainOptions`: ``python
+train.py``'s, by name) and what the steps of :func:`agents.training.train_run` share
+(:class:`~agents.training_options.TrainingRun`); the defaults (the algorithm, the env, the run
+directory) and the final table's constants (its seed, episodes and dynamics,
+:func:`~agents.training_options.final_dynamics`).  Imported from :mod:`agents.training` too.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class TrainOptions:
     hyperparameter set (a dict, as :func:`agents.hyperparams.validate_hyperparams` takes it);
     ``env_kwargs`` are merged over its ``env_kwargs``; ``residual`` is a base name or ``"none"``
     (a pure policy); ``final_dynamics`` the dynamics of the final table (``--final-dynamics``:
-    names of :data:`FINAL_DYNAMICS`, a tuple or comma-separated; None: both).  None leaves the
+    names of :data:`~agents.training_options.FINAL_DYNAMICS`, a tuple or comma-separated; None: both).  None leaves the
     set's value.  ``progress``, ``plots`` and ``baselines`` are the negations of
     ``--no-progress``, ``--no-plots`` and ``--no-baselines``."""
 
@@ -119,7 +120,7 @@ class TrainingRun:
 
 
 def parse_final_dynamics(value):
-    """``--final-dynamics``: a tuple of distinct names of :data:`FINAL_DYNAMICS`, from a tuple or
+    """``--final-dynamics``: a tuple of distinct names of :data:`~agents.training_options.FINAL_DYNAMICS`, from a tuple or
     list or a comma-separated string (``"perturbation"``, ``"nonlinear,perturbation"``; ``"both"``
     for both); else ``ValueError`` naming the bad value and what is allowed."""
     from scole_gym.validation import fail
@@ -136,14 +137,14 @@ def parse_final_dynamics(value):
 
 
 def final_dynamics(training_dynamics, chosen=None):
-    """The dynamics of the final table, in its order: of ``chosen`` (default :data:`FINAL_DYNAMICS`),
-    ``training_dynamics`` first, then the others in :data:`FINAL_DYNAMICS`' order."""
+    """The dynamics of the final table, in its order: of ``chosen`` (default :data:`~agents.training_options.FINAL_DYNAMICS`),
+    ``training_dynamics`` first, then the others in :data:`~agents.training_options.FINAL_DYNAMICS`' order."""
     chosen = FINAL_DYNAMICS if chosen is None else parse_final_dynamics(chosen)
     return tuple(sorted(chosen, key=lambda d: (d != training_dynamics, FINAL_DYNAMICS.index(d))))
 
 
 def default_algo(hyperparams):
-    """The algorithm when none is given: :data:`DEFAULT_ALGO` for the shipped files; for a
+    """The algorithm when none is given: :data:`~agents.training_options.DEFAULT_ALGO` for the shipped files; for a
     hyperparameter file, the ``_<algo>`` of its name (``OrbitSlew-v0_sac.yml``), else PPO."""
     if hyperparams is None:
         return DEFAULT_ALGO

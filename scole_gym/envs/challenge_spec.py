@@ -1,8 +1,9 @@
 """The ``challenge`` option's values (:mod:`scole_gym.envs.challenge`, whose docstring says what
-each challenge does): the keys of a dict of single challenges (:data:`CHALLENGE_KEYS`), the
-tiers (:data:`TIERS`) and the levels and bounds they are chosen from, and the validation
-(:func:`check_challenge`), which raises ValueError naming the bad key or value and what is
-allowed.
+each challenge does): the keys of a dict of single challenges
+(:data:`~scole_gym.envs.challenge_spec.CHALLENGE_KEYS`), the tiers
+(:data:`~scole_gym.envs.challenge_spec.TIERS`) and the levels and bounds they are chosen from,
+and the validation (:func:`~scole_gym.envs.challenge_spec.check_challenge`), which raises
+ValueError naming the bad key or value and what is allowed.
 """
 
 from __future__ import annotations

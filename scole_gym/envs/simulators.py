@@ -309,7 +309,7 @@ class NonlinearBatch:
     command and that command's breakpoints) with its feedback.
 
     Each copy takes the substeps its single environment takes (:meth:`LawsonRK4.step
-    <scole_gym.physics.nonlinear.LawsonRK4.step>`); the copies a structure's simulator holds for
+    <scole_gym.physics.nonlinear.lawson.LawsonRK4.step>`); the copies a structure's simulator holds for
     the other structures are not stepped (nothing reads them; a reset sets them again)."""
 
     def __init__(self, sims):

@@ -1,11 +1,12 @@
 """The structural-load cost of the ``challenge`` option's ``"loads"``
 (:mod:`scole_gym.envs.challenge`): the mast-root bending moment and torsion and the reflector's
-acceleration of every copy, against their limits (:data:`LOAD_LIMITS`).  The root moments are
-rows of the elastic coordinates (:func:`root_rows`, :func:`root_load_rows`); on the perturbation
-dynamics the loads are rows of the state and the step's input, a table per structure
-(:meth:`StructuralLoads._load_table`), on the nonlinear dynamics they are taken from its
-accelerations.  :class:`StructuralLoads` is the part of
-:class:`~scole_gym.envs.challenge.Challenge` that computes them.
+acceleration of every copy, against their limits
+(:data:`~scole_gym.envs.structural_loads.LOAD_LIMITS`).  The root moments are rows of the
+elastic coordinates (:func:`root_rows`, :func:`root_load_rows`); on the perturbation dynamics
+the loads are rows of the state and the step's input, a table per structure (made when a copy
+first flies it), on the nonlinear dynamics they are taken from its accelerations.
+:class:`StructuralLoads` is the part of :class:`~scole_gym.envs.challenge.Challenge` that
+computes them.
 """
 
 from __future__ import annotations

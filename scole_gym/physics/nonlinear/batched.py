@@ -19,14 +19,14 @@ class BatchedLawsonRK4:
     ``dt``, substep count and state layout; their exponentials are shared with them).
     :meth:`step` advances every copy over one control interval from its own time ``t[i]``, copy
     i on structure ``s_idx[i]``, with the stages evaluated by :meth:`NonlinearDynamics.batch_parts
-    <scole_gym.physics.nonlinear.NonlinearDynamics.batch_parts>` (one product per structure on
+    <scole_gym.physics.nonlinear.base.NonlinearDynamics.batch_parts>` (one product per structure on
     its copies).  A copy's interval is cut at its own command's breakpoints as
-    :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.LawsonRK4.step>` cuts it: each piece takes
+    :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.lawson.LawsonRK4.step>` cuts it: each piece takes
     ``n_substeps`` equal substeps, and the command is evaluated just inside the piece.  The
     copies with no breakpoint in their interval (nearly all) step together, a structure at a
     time, in chunks of :attr:`chunk`; the pieces of the others step in groups of equal length,
     each group one batched call.  Every copy gets the substeps, stage times and exponentials its
-    own :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.LawsonRK4.step>` would use: it agrees
+    own :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.lawson.LawsonRK4.step>` would use: it agrees
     with that to rounding.
     """
 
