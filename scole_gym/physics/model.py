@@ -433,9 +433,12 @@ class ReferenceCommand:
 
 #: make_model's models (scole_gym.caching's FIFO: keyed by the parameters' values, not by the
 #: objects passed, so not functools.lru_cache), and each model's perturbation models (a dict
-#: pickled with the model)
+#: pickled with the model).  160 holds the hard challenge tier's structures (9 structures, each
+#: in a drift chain of 8 segments of both signs: 153 models; a model without its perturbation
+#: models is about 0.5 MB, a drift segment's maps are windowed to its segment), so that a second
+#: env on a tier rebuilds none of them; at 16 every build of that tier missed every one
 _MODEL_CACHE: dict = {}
-_MODEL_CACHE_SIZE = 16
+_MODEL_CACHE_SIZE = 160
 _PERTURBATION_CACHE_SIZE = 8
 
 

@@ -46,7 +46,7 @@ SAC_HP = {
 
 #: the final table on the training dynamics only: these tests are about training, saving and
 #: resuming, not the table (whose default, both dynamics, test_train_cli.py tests)
-ONE_DYNAMICS = ["--final-dynamics", "perturbation"]
+ONE_DYNAMICS = ["--final-dynamics", "perturbation", "--final-episodes", "2"]  # (the final table of a few episodes: its contents are not what these tests check)
 
 
 def _yaml(tmp_path, name, hp):
