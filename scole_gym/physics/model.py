@@ -329,7 +329,7 @@ class SCOLEModel:
         model, e.g. read from the disk cache of :mod:`scole_gym.envs.library`) as what
         :meth:`perturbation` returns for its maneuver and discretization; ``pin``: never evicted
         (a maneuver library's models)."""
-        key = self._perturbation_key(pm.maneuver, pm.dt, pm.horizon, None if pm._n_substeps_given is None else pm.n_substeps,
+        key = self._perturbation_key(pm.maneuver, pm.dt, pm.horizon, None if pm.n_substeps_given is None else pm.n_substeps,
                                      pm.feedforward)
         if pin:
             self.__dict__.setdefault("_pinned_perturbations", {})[key] = pm

@@ -57,7 +57,9 @@ class PerturbationModel:
         self.feedforward = bool(feedforward)
         self.dt = float(dt)
         self.horizon = float(horizon)
-        self._n_substeps_given = n_substeps  # (the key of SCOLEModel.perturbation's store)
+        #: ``n_substeps`` as given (None: the dynamics' default), the key of
+        #: :meth:`SCOLEModel.perturbation <scole_gym.physics.model.SCOLEModel.perturbation>`'s store
+        self.n_substeps_given = n_substeps
         if n_substeps is None:
             n_substeps = getattr(dynamics, "default_magnus_substeps", 2)
         if not (isinstance(n_substeps, (int, np.integer)) and 1 <= n_substeps <= 64):

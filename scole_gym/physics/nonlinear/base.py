@@ -205,7 +205,7 @@ class NonlinearDynamics(RebindsViews):
 
     def _rhs_single(self, t, x, u):
         n_p = self.n_p
-        d, wdot = self._fast_parts(t, x[:4].tolist(), x[4:], u)
+        d, wdot = self.fast_parts(t, x[:4].tolist(), x[4:], u)
         out = np.empty_like(x)
         out[:4] = d
         out[4 : 4 + n_p] = x[7 + n_p :]
@@ -315,14 +315,16 @@ class NonlinearDynamics(RebindsViews):
             0.5 * (qw * wz + qx * wy - qy * wx),
         )
 
-    def _fast_parts(self, t, p, z, u):
-        """(quaternion rate (4 floats), wdot) for quaternion p (4 floats) and z = x[4:]."""
+    def fast_parts(self, t, p, z, u):
+        """The single-state fast path's right-hand side: (quaternion rate (4 floats), wdot) at
+        time ``t`` for quaternion ``p`` (4 floats), ``z = x[4:]`` and input ``u`` (the
+        integrator's :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.lawson.LawsonRK4.step>`)."""
         raise NotImplementedError
 
     # ---- many-state path: the fitted equations of the fast path, batched ----------------------
     def batch_parts(self, t, p, z, u):
         """(quaternion rate (B, 4), wdot (B, 3 + n_p)) of B states at once: the single-state fast
-        path's fitted equations (:meth:`_fast_parts`) over a leading batch axis.
+        path's fitted equations (:meth:`fast_parts`) over a leading batch axis.
 
         ``t`` (B,) the times (s), ``p`` (B, 4) the quaternions, ``z`` (B, 2 n_p + 3) the rest of
         each state (``x[:, 4:]``), ``u`` (B, 5) the inputs.  The mass matrix is solved by
@@ -473,7 +475,7 @@ class NonlinearDynamics(RebindsViews):
         return self.los_base + eta @ self.los_phi.T
 
     # ---- integration -------------------------------------------------------------------
-    def _linear_part(self):
+    def linear_part(self):
         """Constant linear part L of the (zeta, w) dynamics for the Lawson integrator."""
         n_p = self.n_p
         M0, Kz, Dw = self._linear_matrices()

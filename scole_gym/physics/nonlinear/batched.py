@@ -38,9 +38,9 @@ class BatchedLawsonRK4:
     def __init__(self, integrators):
         self.integs = list(integrators)
         ig = self.integs[0]
-        self.dt, self.n_substeps, self._n_p = ig.dt, ig.n_substeps, ig._n_p
+        self.dt, self.n_substeps, self._n_p = ig.dt, ig.n_substeps, ig.n_p
         for other in self.integs[1:]:
-            if (other.dt, other.n_substeps, other._n_p) != (self.dt, self.n_substeps, self._n_p):
+            if (other.dt, other.n_substeps, other.n_p) != (self.dt, self.n_substeps, self._n_p):
                 raise ValueError("the structures' integrators differ in dt, substeps or state layout")
         self.dyns = [ig.dyn for ig in self.integs]
         # per structure and cleared when full, by hand: dropped from the pickle (__getstate__)
@@ -56,7 +56,7 @@ class BatchedLawsonRK4:
         return state
 
     def _exps(self, s, h):
-        """Structure s's :meth:`LawsonRK4._fast_exps` for substeps of h (the same matrices),
+        """Structure s's :meth:`LawsonRK4.fast_exps` for substeps of h (the same matrices),
         kept here for every maneuver's piece lengths."""
         cache = self._exps_cache[s]
         key = round(h, 15)
@@ -64,7 +64,7 @@ class BatchedLawsonRK4:
         if out is None:
             if len(cache) >= self.max_cached_lengths:
                 cache.clear()
-            out = cache[key] = self.integs[s]._fast_exps(h)
+            out = cache[key] = self.integs[s].fast_exps(h)
         return out
 
     def step(self, t, x, u, s_idx=None, breakpoints=None):
@@ -171,12 +171,12 @@ class BatchedLawsonRK4:
         if groups is None or isinstance(groups, int):
             k = 0 if groups is None else groups
             EzT, EkT, EhwT = self._exps(k, h0)
-            LwT = self.integs[k]._LwT
+            LwT = self.integs[k].LwT
             dyn = self.dyns[k]
             mul = lambda A, which: A @ which  # noqa: E731
             parts = dyn.batch_parts
         else:
-            mats = [(self._exps(s, h0), self.integs[s]._LwT) for s, _ in groups]
+            mats = [(self._exps(s, h0), self.integs[s].LwT) for s, _ in groups]
 
             def mul(A, which):
                 out = None

@@ -240,7 +240,7 @@ class LabDynamics(NonlinearDynamics):
         M[: 3 + n, 3 + n :] = skP @ Psi_b
         return _spd_solve(M, f[3:])
 
-    def _fast_parts(self, t, p, z, u):
+    def fast_parts(self, t, p, z, u):
         n_p = self.n_p
         om = z[n_p : n_p + 3].tolist()
         qw, qx, qy, qz = p

@@ -31,14 +31,16 @@ class LawsonRK4:
         self.dt = float(dt)
         self.n_substeps = int(n_substeps)
         self.breakpoints = np.sort(np.asarray(breakpoints, float))
-        self._L = dyn._linear_part()
+        self._L = dyn.linear_part()
         # per instance and cleared when full, by hand: the integrator is copied and pickled with
         # its simulator (its env's), which a per-instance functools.lru_cache wrapper is not
         self._expm_cache = {}
         # single-state fast path: N's zeta rows vanish (L's top rows are [0, I]), so only the
         # w rows of N are formed, N_w = wdot - L_w x[4:]
-        self._n_p = dyn.n_p
-        self._LwT = np.ascontiguousarray(self._L[dyn.n_p :].T)
+        #: the dynamics' elastic coordinates (``dyn.n_p``): x[4:] is ``[zeta (n_p), w (3 + n_p)]``
+        self.n_p = dyn.n_p
+        #: the w rows of the linear part L, transposed (2 n_p + 3, 3 + n_p): ``x[4:] @ LwT = L_w x[4:]``
+        self.LwT = np.ascontiguousarray(self._L[dyn.n_p :].T)
         self._fast_cache = {}
 
     def _exps(self, h):
@@ -50,16 +52,18 @@ class LawsonRK4:
             self._expm_cache[key] = (E_half.T.copy(), (E_half @ E_half).T.copy())
         return self._expm_cache[key]
 
-    def _fast_exps(self, h):
-        """(x[4:] -> [E_h x, E_f x, L_w x], N_w -> [E_h N, E_f N] (rows of the w part), E_h's w rows)."""
+    def fast_exps(self, h):
+        """The exponentials of a substep of ``h`` for the single-state path, as products on the
+        right: (x[4:] -> [E_h x, E_f x, L_w x], N_w -> [E_h N, E_f N] (rows of the w part), E_h's
+        w rows), with E_h = exp(L h / 2), E_f = exp(L h); kept per ``h``."""
         key = round(h, 15)
         if key not in self._fast_cache:
             if len(self._fast_cache) > 64:
                 self._fast_cache.clear()
             EhT, EfT = self._exps(h)
-            n_p = self._n_p
+            n_p = self.n_p
             self._fast_cache[key] = (
-                np.ascontiguousarray(np.concatenate([EhT, EfT, self._LwT], axis=1)),
+                np.ascontiguousarray(np.concatenate([EhT, EfT, self.LwT], axis=1)),
                 np.ascontiguousarray(np.concatenate([EhT[n_p:], EfT[n_p:]], axis=1)),
                 np.ascontiguousarray(EhT[n_p:]),
             )
@@ -88,10 +92,10 @@ class LawsonRK4:
 
     def _fast_substep(self, t, p, z, h, ufun):
         """:meth:`_substep` for one state: quaternion p (4 floats), z = x[4:] (not modified)."""
-        EzT, EkT, EhwT = self._fast_exps(h)
-        parts = self.dyn._fast_parts
-        LwT = self._LwT
-        n_p, m = self._n_p, z.size
+        EzT, EkT, EhwT = self.fast_exps(h)
+        parts = self.dyn.fast_parts
+        LwT = self.LwT
+        n_p, m = self.n_p, z.size
         h2, h6 = 0.5 * h, h / 6
         t2, t4 = t + h / 2, t + h
         p0, p1, p2, p3 = p
@@ -132,7 +136,7 @@ class LawsonRK4:
         else:
             ufun = lambda _t: u  # noqa: E731
         fast = (
-            isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64 and hasattr(self.dyn, "_fast_parts")
+            isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64 and hasattr(self.dyn, "fast_parts")
         )
         a, b = t, t + self.dt
         bp = self.breakpoints

@@ -190,7 +190,7 @@ class OrbitDynamics(NonlinearDynamics):
         M[:3, 3:] = Y[9 : self._fK].reshape(3, n)
         return _spd_solve(M, f)
 
-    def _fast_parts(self, t, p, z, u):
+    def fast_parts(self, t, p, z, u):
         n = self.n
         om = z[n : n + 3].tolist()
         qw, qx, qy, qz = p
