@@ -59,7 +59,7 @@ def fuse(sim, state_rows, step_rows, next_rows=None, n_scratch=0):
     bufs = np.zeros((2, 6 + Gs[0].shape[1] + n_scratch))
     bufs[:, 0] = 1.0
     bufs[:, 6 : sim.n_x + 6] = sim.x[0]
-    m0 = sim._m0 if sim._m0 is not None else int(sim.m_idx[0])
+    m0 = sim.m0 if sim.m0 is not None else int(sim.m_idx[0])
     sim.fused = FusedMap(Gs, bufs, sim.n_x, sim.k, m0)
     sim.take_fused_maps()
     return sim.fused

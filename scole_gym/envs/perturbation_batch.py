@@ -76,7 +76,7 @@ class PerturbationBatch:
         self._offsets = np.array(offsets, dtype=np.int64)
         self._ends = np.array(ends, dtype=np.int64)
         self.variant, self.m_idx = variant, m_idx
-        self.aug = s0._aug
+        self.aug = s0.aug  # (its own array: a batch's simulators are not fused)
         self.k = s0.k
         for sim in sims:  # one state for every structure's simulator; the maps are held here
             sim.share_state(self.aug, self.k)

@@ -51,7 +51,9 @@ class PerturbationSim:
         self.k = np.zeros(n_envs, dtype=np.int64)
         #: each copy's maneuver (an index of ``pms``)
         self.m_idx = np.zeros(n_envs, dtype=np.int64)
-        self._m0 = 0  # the one maneuver of every copy, or None where they differ
+        #: the one maneuver every copy flies (an index of ``pms``), or None where they differ
+        #: (:meth:`select`)
+        self.m0 = 0
         self._aug = np.ones((n_envs, self.n_x + 6))  # [1, du, x]: the state lives in here
         self._MT = None
         #: the single environment's fused maps (:class:`~scole_gym.envs.fused.FusedMap`, made by
@@ -74,10 +76,10 @@ class PerturbationSim:
 
     def select(self, m0):
         """Take up the copies' maneuvers (``m_idx``, after a reset changed them); ``m0`` is the
-        one every copy flies, or None where they differ (the task's ``_m0``): a fused simulator
+        one every copy flies, or None where they differ (the task's ``m0``): a fused simulator
         (of one env) binds its maps to it."""
-        if m0 != self._m0:
-            self._m0 = m0
+        if m0 != self.m0:
+            self.m0 = m0
             self._MT = None
             if m0 is not None and self._Ms is not None:
                 self._M = self._Ms[m0]
@@ -94,7 +96,7 @@ class PerturbationSim:
         holds them (:meth:`drop_maps`)."""
         if self._Ms is None:
             self._Ms = [np.concatenate([pm.c[:, :, None], pm.Gamma, pm.Phi], axis=2) for pm in self.pms]
-            self._M = self._Ms[self._m0 if self._m0 is not None else 0]
+            self._M = self._Ms[self.m0 if self.m0 is not None else 0]
         return self._Ms
 
     def drop_maps(self):
