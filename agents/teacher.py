@@ -205,7 +205,7 @@ def observe_state(student_task, task):
     of the state of ``task`` (one env, any reference: the same perturbation coordinates about
     the bang-bang nominal) now, noise-free."""
     x, z, _ = task.current()
-    t = task._k() * task.dt
+    t = task.k * task.dt
     m = {"x": x, "z": z, "time_s": np.asarray(t, float), "diverged": np.zeros(1, dtype=bool)}
     return student_task.observe(m, None)[0]
 

@@ -84,8 +84,9 @@ def memory(config, spec, n_modes):
     single = env.unwrapped.task
     sim = single.sim
     fused = _nbytes(*sim.fused.Gs) / len(sim.fused.Gs)
-    tables = _nbytes(single._du_lo, single._du_hi, single._u0_start, single._C0, single._om0, single._tgt, single._C0_rel,
-                     single._gravity if single._gravity is not None else None) / single.n_maneuvers
+    tb = single.tables
+    tables = _nbytes(tb.du_lo, tb.du_hi, tb.u0_start, tb.C0, tb.om0, tb.tgt_body, tb.C0_rel,
+                     tb.gravity if tb.gravity is not None else None) / single.n_maneuvers
     venv = gym.make_vec(IDS[config], num_envs=2, vectorization_mode="vector_entry_point", maneuver=spec, n_modes=n_modes)
     venv.reset(seed=0)
     venv.step(np.zeros(venv.action_space.shape, np.float32))  # (the batch and its maps are made at the first step)

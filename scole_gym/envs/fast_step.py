@@ -61,7 +61,8 @@ class FastStepper(RebindsViews):
     #: the readout's scalars, in this order, then z = x / scale and two zeros
     READ = ("energy", "sq", "effort", "rate2", "th2", "p0", "p1", "p2", "r0", "r1", "r2", "w0", "w1", "w2")
     #: what a copy or a pickle drops (views, memoryviews, closures) and :meth:`_bind` makes again
-    _VIEWS = ("step", "_finish", "_views", "_fb_views", "_read_scalars", "_z_ext", "_slots", "_key")
+    _VIEWS = ("step", "_finish", "_views", "_fb_views", "_read_scalars", "_z_ext", "_slots", "_key", "_u0_start",
+              "_static_maps")
 
     @staticmethod
     def applies(task):
@@ -73,16 +74,17 @@ class FastStepper(RebindsViews):
         if not self.applies(task):
             raise ValueError("FastStepper needs a task of one env, the state observation and no structural variants")
         self.task = task
+        tables = task.tables
         sim, n_x = task.sim, task.sim.n_x
         dyn = task.nominal_model.dynamics
         # outputs after [1, du, x_next]: the body LOS vector (these 3 rows, on [x_next, 1]), the
         # total command (5, per step), (laboratory) eta - eta_s (n, per step)
         rows = np.zeros((3, n_x + 1))
-        rows[:, 3 : 3 + task._n] = dyn.los_phi
+        rows[:, 3 : 3 + tables.n_modes] = dyn.los_phi
         rows[:, n_x] = dyn.los_base
         self._los_rows = rows
         self._o_tot = n_x + 9  # where the total command is in a buffer
-        n_out = self._o_tot - 1 + (0 if task._static_maps is None else task._n)  # entries from x on
+        n_out = self._o_tot - 1 + (0 if tables.static_maps is None else tables.n_modes)  # entries from x on
         if sim.is_linear:
             self._fuse(n_out)
             self._bufs = None  # the fused map's
@@ -90,7 +92,7 @@ class FastStepper(RebindsViews):
             self._bufs = np.zeros((1, 6 + 2 * n_out))
         self._readout = self._make_readout(n_out)
         self._read = np.zeros(len(self._readout))
-        self._obs_norm = np.full(n_x + 2 + task._n_target, task._asinh_norm, dtype=np.float32)
+        self._obs_norm = np.full(n_x + 2 + tables.n_target, tables.asinh_norm, dtype=np.float32)
         act = task.act_idx.tolist()
         self._act = (
             (len(act),), list(zip(act, task.u_max[task.act_idx].tolist())),
@@ -107,20 +109,21 @@ class FastStepper(RebindsViews):
         ``[1, du (5), x, LOS (3), total (5), (eta - eta_s (n)), then the squares of the entries
         from x on]``, two that the step alternates between (:func:`scole_gym.envs.fused.fuse`)."""
         task = self.task
+        tables = task.tables
         sim, n_x = task.sim, task.sim.n_x
         K = sim.pm.n_steps
         steps = np.minimum(np.arange(K) + 1, task.max_steps)
-        totals, nexts = [], None if task._static_maps is None else []
+        totals, nexts = [], None if tables.static_maps is None else []
         for j in range(task.n_maneuvers):
             total_rows = np.zeros((K, 5, n_x + 6))
             total_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
             if task.feedforward:  # total = du + u0 at the interval's start
-                total_rows[:, :, 0] = task._u0_start[j][steps - 1]
+                total_rows[:, :, 0] = tables.u0_start[j][steps - 1]
             totals.append(total_rows)
             if nexts is not None:  # the laboratory: eta - eta_s after the total
-                n = task._n
-                smap = task._static_maps[0]
-                g0 = task._gravity[j][steps]
+                n = tables.n_modes
+                smap = tables.static_maps[0]
+                g0 = tables.gravity[j][steps]
                 A = smap[:, 1:]
                 next_rows = np.zeros((K, n, n_x + 1))
                 next_rows[:, :, :3] = -np.einsum("ij,kjl->kil", A, _skew_batch(g0))  # -A skew(C0 g) dphi
@@ -138,22 +141,23 @@ class FastStepper(RebindsViews):
         the deviation's rates; then z = x / scale (each entry one product, as ``measure``'s) and
         two zeros where the observation's time entries go (then the target's three)."""
         task = self.task
-        n_x, n, n_p = task.sim.n_x, task._n, task._n_p
+        tables = task.tables
+        n_x, n, n_p = task.sim.n_x, tables.n_modes, tables.n_p
         m = len(self.READ)
-        R = np.zeros((m + n_x + 2 + task._n_target, 2 * n_out))
+        R = np.zeros((m + n_x + 2 + tables.n_target, 2 * n_out))
         sq = R[:, n_out:]  # on the squares; the entries' offsets from x on: x 0, LOS n_x, total n_x + 3
-        sq[0, :n_x] = task._qdiag_half
-        if task._static_maps is not None:
+        sq[0, :n_x] = tables.qdiag_half
+        if tables.static_maps is not None:
             sq[0, 3 : 3 + n] = 0.0
-            sq[0, n_x + 8 :] = task._w2_half
-        sq[1, :n_x] = task._inv_state_scale**2
-        sq[2, n_x + 3 : n_x + 8] = task._inv_umax2
+            sq[0, n_x + 8 :] = tables.w2_half
+        sq[1, :n_x] = tables.inv_state_scale**2
+        sq[2, n_x + 3 : n_x + 8] = tables.inv_umax2
         sq[3, 3 + n_p : 6 + n_p] = 1.0
         sq[4, :3] = 1.0
         R[5:8, :3] = np.eye(3)
         R[8:11, n_x : n_x + 3] = np.eye(3)
         R[11:14, 3 + n_p : 6 + n_p] = np.eye(3)
-        R[m + np.arange(n_x), np.arange(n_x)] = task._inv_state_scale
+        R[m + np.arange(n_x), np.arange(n_x)] = tables.inv_state_scale
         return R
 
     def _maneuver_rows(self):
@@ -166,12 +170,13 @@ class FastStepper(RebindsViews):
     def _rows_of(self, j):
         """Maneuver ``j``'s rows (:meth:`_maneuver_rows`)."""
         task = self.task
-        du_lo = np.maximum(task._du_lo[j], -task.u_max)
-        du_hi = np.minimum(task._du_hi[j], task.u_max)
+        tables = task.tables
+        du_lo = np.maximum(tables.du_lo[j], -task.u_max)
+        du_hi = np.minimum(tables.du_hi[j], task.u_max)
         k_all = np.arange(task.max_steps + 1)
-        return (step_rows(du_lo), step_rows(du_hi), step_rows(task._tgt[j]), step_rows(task._om0[j]),
-                step_rows(task._C0_rel[j]), time_rows(task, k_all, j), task._target_obs[j].copy(),
-                (task._man_axes[j].copy(), float(task._man_angles[j])))
+        return (step_rows(du_lo), step_rows(du_hi), step_rows(tables.tgt_body[j]), step_rows(tables.om0[j]),
+                step_rows(tables.C0_rel[j]), time_rows(task, k_all, j), tables.target_obs[j].copy(),
+                (tables.axes[j].copy(), float(tables.angles_deg[j])))
 
     def _bind(self):
         """The views of the buffers and the episode counters, and the step for the episode."""
@@ -187,6 +192,9 @@ class FastStepper(RebindsViews):
         self._read_scalars, self._z_ext = self._read[:m], self._read[m:]
         # the episode counters, read and written through memoryviews (both updated in place)
         self._slots = (memoryview(task.in_spec_steps), memoryview(task.settled))
+        # what the nonlinear simulator's step reads of the tables (_fill_outputs; the per-maneuver
+        # tables are written in place, never replaced)
+        self._u0_start, self._static_maps = task.tables.u0_start, task.tables.static_maps
         self._key = None
         self._select()
 
@@ -231,8 +239,8 @@ class FastStepper(RebindsViews):
             x[:] = task.sim.deviation()[0]
         rows, n_x, kk = self._los_rows, len(x), min(k, task.max_steps)
         lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
-        tot[:] = du + task._u0_start[self._m][max(kk - 1, 0)] if task.feedforward else du
-        if task._static_maps is not None:  # after x, the LOS and the total
+        tot[:] = du + self._u0_start[self._m][max(kk - 1, 0)] if task.feedforward else du
+        if self._static_maps is not None:  # after x, the LOS and the total
             lin[n_x + 8 :] = task.static_offset(x[None, :], kk)[0]
         return view
 
@@ -298,7 +306,7 @@ class FastStepper(RebindsViews):
                 nxt = step_one(k0)
                 # the feedback stays in the input buffer's du slot until the step after next
                 fb = fb_views[1 - nxt]
-                task._last_fb = fb  # last_du, without building its (1, 5) view every step
+                task.feedback_view = fb  # last_du, without building its (1, 5) view every step
                 return finish(views[nxt], fb.copy(), k, True)
             du = np.array(dul)
             task.last_du = du[None, :].copy()  # not a view of info["feedback"]: reset zeroes it
@@ -318,10 +326,11 @@ class FastStepper(RebindsViews):
         terminate_on_settle, make_info, maneuver_entry = task.opts.terminate_on_settle, _make_info, _maneuver_entry
         band_tol = tol if task.curriculum.active else None  # info["tolerance_deg"]: a curriculum's band
         index = -1 if task.continuous else self._m  # info["maneuver"]["index"] (a continuous distribution has no library)
-        max_steps, feedforward, n_p, rew, j = task.max_steps, task.feedforward, task._n_p, task.reward, self._m
+        tables = task.tables
+        max_steps, feedforward, n_p, rew, j = task.max_steps, task.feedforward, tables.n_p, task.reward, self._m
         readout, read, read_scalars, z_ext, obs_norm = self._readout, self._read, self._read_scalars, self._z_ext, self._obs_norm
-        isc, (counters, settled), nonfinite = task._inv_state_scale.tolist(), self._slots, self._measure_nonfinite
-        target_obs = target_obs if task._n_target else None
+        isc, (counters, settled), nonfinite = tables.inv_state_scale.tolist(), self._slots, self._measure_nonfinite
+        target_obs = target_obs if tables.n_target else None
         ti = task.problem.time_index  # the observation's layout (SlewProblem): t / max_time_s, phase, target
 
         def finish(view, du, k, settle):

@@ -1,6 +1,7 @@
 """The measurement of a batch of slew episodes: functions of a
-:class:`~scole_gym.envs.task.SlewTask` (its nominal problems' per-step tables, its simulators'
-states and its episode counters); :class:`SlewTask` binds them as its methods.
+:class:`~scole_gym.envs.task.SlewTask` (its tables, ``task.tables``:
+:class:`~scole_gym.envs.tables.TaskTables`; its simulators' states and its episode counters);
+:class:`SlewTask` binds them as its methods.
 
 :func:`measure` gives the record of a step (or of a reset's state): the deviation, the pointing
 error, the vibration energy, the reward and its terms, the settle and divergence tests (which it
@@ -30,7 +31,7 @@ def current(task, rows=None):
             sel = var == j
             if sel.any():
                 x[sel] = (sim.deviation() if rows is None else sim.deviation()[rows])[sel]
-    z = x * task._inv_state_scale
+    z = x * task.tables.inv_state_scale
     # a NaN or an infinity in a row makes its sum of squares non-finite
     finite = np.isfinite(np.einsum("ij,ij->i", z, z))
     return x, z, finite
@@ -38,7 +39,7 @@ def current(task, rows=None):
 
 def _one_state(task):
     """Whether one simulator's state is every copy's (one structure, or a batch's shared state)."""
-    return len(task.sims) == 1 or task._p_batch is not None
+    return len(task.sims) == 1 or task.p_batch is not None
 
 
 def _deviation(task, rows):
@@ -46,15 +47,16 @@ def _deviation(task, rows):
     return x if rows is None else x[rows]
 
 
-def _current_fast(task, rows):
+def _current_fast(task, tables, rows):
     """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
     structure) the energy too, from one product of z^2 that also gives the squared norm of z and
-    the squared rate deviation: ``(x, z, finite, energy or None, z_norm2 or None, rate2 or None)``."""
-    if task._static_maps is not None or len(task.sims) > 1:
+    the squared rate deviation: ``(x, z, finite, energy or None, z_norm2 or None, rate2 or None)``
+    (``tables``: ``task.tables``)."""
+    if tables.static_maps is not None or len(task.sims) > 1:
         return (*current(task, rows), None, None, None)
     x = _deviation(task, rows)
-    z = x * task._inv_state_scale
-    sq_energy = (z * z) @ task._sq_energy_weights
+    z = x * tables.inv_state_scale
+    sq_energy = (z * z) @ tables.sq_energy_weights
     sq = sq_energy[:, 0]
     finite = np.isfinite(sq)
     return x, z, finite, sq_energy[:, 1], sq, sq_energy[:, 2]
@@ -66,12 +68,12 @@ def select(task, rows=None, k=None):
     ``mm`` are Python integers where every copy shares them (a batch in lockstep on one maneuver),
     which the tables' reads (:func:`table_rows`) broadcast."""
     if k is None:
-        kk = task._step_index() if rows is None else np.minimum(task._k()[rows], task.max_steps)
+        kk = task.step_index() if rows is None else np.minimum(task.k[rows], task.max_steps)
     else:
         kk = np.minimum(k, task.max_steps)
         if np.ndim(kk) == 0:
             kk = int(kk)
-    m0 = task._m0
+    m0 = task.m0
     mm = m0 if m0 is not None else (task.m_idx if rows is None else task.m_idx[rows])
     vv = None if len(task.sims) == 1 else (task.variant if rows is None else task.variant[rows])
     return kk, mm, vv
@@ -124,24 +126,30 @@ def pointing_and_energy(task, x, k=None, z=None, rows=None, energy=True):
     energy): in the laboratory a structure at rest at any attitude has none.
     """
     kk, mm, vv = select(task, rows, k)
-    n = task._n
+    return _pointing_and_energy(task, task.tables, x, kk, mm, vv, z, energy)
+
+
+def _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy):
+    """:func:`pointing_and_energy` of the copies whose step indices, maneuvers and structures
+    :func:`select` gave (``tables``: ``task.tables``)."""
+    n = tables.n_modes
     eta = x[:, 3 : 3 + n]
     # the vectors as rows (5, n_copies: rows 0, 1, 2, 0, 1, so that a cross product's rolled rows
     # are slices): every operation below is on contiguous rows
     if vv is None:  # dphi and the LOS r, extended, in one product
-        PR = task._pr_rows @ x.T
+        PR = tables.pr_rows @ x.T
         PR[5:] += task.nominal_model.dynamics.los_base[[0, 1, 2, 0, 1], None]
         P, R = PR[:5], PR[5:]
     else:
         P = _ext(x[:, :3].T)
-        R = _ext((task._struct_los_base[vv] + np.einsum("eij,ej->ei", task._struct_los_phi[vv], eta)).T)
+        R = _ext((tables.struct_los_base[vv] + np.einsum("eij,ej->ei", tables.struct_los_phi[vv], eta)).T)
     th2 = np.einsum("ij,ij->j", P[:3], P[:3])
     a, b = _rodrigues_coefficients(th2)
     Q = _ext(P[1:4] * R[2:5] - P[2:5] * R[1:4])  # dphi x r
     V = _ext(R[:3] + a * Q[:3] + b * (P[1:4] * Q[2:5] - P[2:5] * Q[1:4]))  # + dphi x (dphi x r)
     # the target is the nominal's, an inertial direction whatever the structure: a variant of the
     # laboratory whose sag tilts its LOS at rest has that tilt as an error (docs/scole.md section 4)
-    tgt = table_rows(task._tgt, kk, mm)
+    tgt = table_rows(tables.tgt_body, kk, mm)
     if tgt.ndim == 1:  # one target for every copy
         T = np.concatenate([tgt, tgt[:2]])[:, None]
         dot = tgt @ V[:3]
@@ -154,16 +162,17 @@ def pointing_and_energy(task, x, k=None, z=None, rows=None, energy=True):
     if not energy:  # (the caller has it)
         return pe, None
     if z is None:
-        z = x * task._inv_state_scale
-    if task._static_maps is None:
+        z = x * tables.inv_state_scale
+    if tables.static_maps is None:
         if vv is None:
-            energy = (z * z) @ task._qdiag_half_scaled
+            energy = (z * z) @ tables.qdiag_half_scaled
         else:
-            energy = np.einsum("ij,ij->i", z, z * task._struct_qdiag_half_scaled[vv])
+            energy = np.einsum("ij,ij->i", z, z * tables.struct_qdiag_half_scaled[vv])
     else:
-        dev = static_offset(task, x, kk, a, b, mm=mm, vv=vv)
-        rates = x[:, 6 + task._n_p : 6 + task._n_p + n]
-        w2h = task._struct_w2_half[vv] if vv is not None else task._w2_half
+        dev = _static_offset(task, tables, x, kk, a, b, mm, vv)
+        n_p = tables.n_p
+        rates = x[:, 6 + n_p : 6 + n_p + n]
+        w2h = tables.struct_w2_half[vv] if vv is not None else tables.w2_half
         energy = np.einsum("ij,ij->i", dev, dev * w2h) + 0.5 * np.einsum("ij,ij->i", rates, rates)
     return pe, energy
 
@@ -179,10 +188,15 @@ def static_offset(task, x, k, a=None, b=None, mm=None, vv=None):
     nominal: ~7e-7 J after roll20, 5e-4 E_ref.)  ``mm``, ``vv``: the copies' maneuvers and
     structures (:func:`select`; default every copy's)."""
     if mm is None:
-        _, mm, vv = select(task, None, k)
-        k = np.minimum(k, task.max_steps)
+        k, mm, vv = select(task, None, k)  # (k clipped to the record)
+    return _static_offset(task, task.tables, x, k, a, b, mm, vv)
+
+
+def _static_offset(task, tables, x, k, a, b, mm, vv):
+    """:func:`static_offset` at the step indices ``k`` (clipped to the record) of the copies'
+    maneuvers ``mm`` and structures ``vv`` (``tables``: ``task.tables``)."""
     phi = x[:, :3]
-    g0 = table_rows(task._gravity, k, mm)
+    g0 = table_rows(tables.gravity, k, mm)
     if g0.ndim == 1:
         g0 = np.broadcast_to(g0, phi.shape)
     pg = _cross(phi, g0)
@@ -193,33 +207,34 @@ def static_offset(task, x, k, a=None, b=None, mm=None, vv=None):
             th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
             a, b = np.sinc(th * (1.0 / math.pi)), 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
         gb = g0 - a[:, None] * pg + b[:, None] * _cross(phi, pg)
-    maps = task._static_maps
+    maps = tables.static_maps
     if len(maps) == 1:
         eta_s = maps[0][:, 0] + gb @ maps[0][:, 1:].T
     else:
         m = maps[vv if vv is not None else task.variant]
         eta_s = m[:, :, 0] + np.einsum("eij,ej->ei", m[:, :, 1:], gb)
-    return x[:, 3 : 3 + task._n] - eta_s
+    return x[:, 3 : 3 + tables.n_modes] - eta_s
 
 
-def _errors(task, rows):
+def _errors(task, tables, rows):
     """The batch's state after a step and its errors: ``(x, z, finite, pe, energy, z_norm2, rate2,
     kk, mm)``, a non-finite state zeroed (``finite`` marks the copies whose state was finite),
-    ``rate2`` the squared rate error, ``kk``, ``mm`` the table rows of :func:`select`."""
-    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, rows)
+    ``rate2`` the squared rate error, ``kk``, ``mm`` the table rows of :func:`select`
+    (``tables``: ``task.tables``)."""
+    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, tables, rows)
     if not bool(finite.all()):
         x = np.where(np.isfinite(x), x, 0.0)
-        z = x * task._inv_state_scale
+        z = x * tables.inv_state_scale
         energy = z_norm2 = rate2 = None
-    kk, mm, _ = select(task, rows)
-    pe, e = pointing_and_energy(task, x, kk if rows is None else None, z, rows, energy=energy is None)
+    kk, mm, vv = select(task, rows)
+    pe, e = _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy is None)
     if energy is None:
         energy = e
-    n_p = task._n_p
+    n_p = tables.n_p
     om_err = x[:, 3 + n_p : 6 + n_p]
     if not task.feedforward:
         # the agent flies the slew: rate error relative to rest at the target
-        om_err = om_err + table_rows(task._om0, kk, mm)
+        om_err = om_err + table_rows(tables.om0, kk, mm)
         rate2 = None
     if rate2 is None:
         rate2 = np.einsum("ij,ij->i", om_err, om_err)
@@ -257,8 +272,9 @@ def measure(task, du, update=True, rows=None, fresh=None):
     where the energy's product gives it)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
-    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, rows)
-    t = (task._k() if rows is None else task._k()[rows]) * task.dt
+    tables = task.tables
+    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, tables, rows)
+    t = (task.k if rows is None else task.k[rows]) * task.dt
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
     unsettled = ~settled
@@ -271,8 +287,8 @@ def measure(task, du, update=True, rows=None, fresh=None):
         settle = update & ok
         pe = np.where(np.isfinite(pe), pe, 180.0)
         energy = np.where(np.isfinite(energy), energy, 0.0)
-    total = du + table_rows(task._u0_start, np.maximum(kk - 1, 0), mm) if task.feedforward else du.copy()
-    effort = (total * total) @ task._inv_umax2
+    total = du + table_rows(tables.u0_start, np.maximum(kk - 1, 0), mm) if task.feedforward else du.copy()
+    effort = (total * total) @ tables.inv_umax2
     count, newly_settled, diverged, reward, comps = rew.assess(
         task.in_spec_steps if rows is None else task.in_spec_steps[rows], unsettled, pe, energy,
         rate2, effort, np.log1p, tol, scale2, nonfinite, settle,
@@ -293,8 +309,8 @@ def measure(task, du, update=True, rows=None, fresh=None):
         "feedback": du.copy(),
         "reward": reward,
         "reward_components": dict(zip(TERMS, comps)),
-        "maneuver_axis": task._man_axes[m_idx],
-        "maneuver_angle_deg": task._man_angles[m_idx],
+        "maneuver_axis": tables.axes[m_idx],
+        "maneuver_angle_deg": tables.angles_deg[m_idx],
         "maneuver_index": np.full(len(m_idx), -1, dtype=np.int64) if task.continuous else m_idx.copy(),  # (-1: no library)
     }
     if cur.active:

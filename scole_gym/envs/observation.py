@@ -1,5 +1,6 @@
 """The observation of a batch of slew episodes, and the sensors: functions of a
-:class:`~scole_gym.envs.task.SlewTask` (its constants and episode state) and a measurement record
+:class:`~scole_gym.envs.task.SlewTask` (its tables, ``task.tables``:
+:class:`~scole_gym.envs.tables.TaskTables`, and its episode state) and a measurement record
 (:func:`scole_gym.envs.measure.measure`); :class:`SlewTask` binds them as its methods.
 
 An observation is ``asinh(value / scale) / asinh(1000)`` of the scaled state (reference
@@ -22,7 +23,7 @@ def n_unscaled(task):
     """The observation's trailing entries that are not asinh-scaled values: the two time entries
     and, with ``observe_target``, the target's three (what a linear-units transform leaves as
     they are)."""
-    return 2 + task._n_target
+    return 2 + task.tables.n_target
 
 
 def obs_dim(task):
@@ -36,20 +37,22 @@ def observe(task, m, rngs=None, rows=None):
     from each env's generator in ``rngs`` (None: noise-free).  ``rows``: ``m`` is the record of
     those copies alone (``measure(..., rows=rows)``), and so are the observations (the noise
     drawn from their generators only)."""
+    tables = task.tables
     x = m["x"]
     t = m["time_s"]
     if task.opts.observation == "state":
         if task.feedforward:
             raw = m["z"]
         else:
-            raw = relative_to_target(task, x.copy(), t, rows) * task._inv_state_scale
+            raw = _relative_to_target(task, tables, x.copy(), t, rows) * tables.inv_state_scale
     else:
         y = sensors(task, x, t, rngs, rows)
         if task.challenge is not None:  # bias, LOS quantization, dropped and stuck readings
             y = task.challenge.sense(y, rows)
         raw = y / task.sensor_scale
     d = task.problem.time_index  # (= raw.shape[1])
-    obs = np.empty((raw.shape[0], d + 2 + task._n_target), dtype=np.float32)
+    n_target = tables.n_target
+    obs = np.empty((raw.shape[0], d + 2 + n_target), dtype=np.float32)
     if raw is m["z"] and "z_norm2" in m:  # |z| <= 1e30 wherever |z|^2 <= 1e60 (the record's)
         big = not m["z_norm2"].max(initial=0.0) <= 1e60
     else:
@@ -58,11 +61,12 @@ def observe(task, m, rngs=None, rows=None):
         raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
     r32 = raw.astype(np.float32)  # float32: the observation's precision
     np.arcsinh(r32, out=r32)
-    np.multiply(r32, np.float32(task._asinh_norm), out=obs[:, :d])
-    which = None if rows is None or task._m0 is not None else task.m_idx[rows]
-    obs[:, d], obs[:, d + 1] = time_entries(task, t, which)
-    if task._n_target:  # the episode's target: the slew's rotation vector over pi
-        obs[:, d + 2 :] = task._target_obs[task.m_idx if rows is None else task.m_idx[rows]]
+    np.multiply(r32, np.float32(tables.asinh_norm), out=obs[:, :d])
+    m0 = task.m0  # the maneuver whose duration the phase is of: every copy's, else each copy's own
+    which = m0 if m0 is not None else task.m_idx if rows is None else task.m_idx[rows]
+    obs[:, d], obs[:, d + 1] = _time_entries(tables.durations[which], t, task.max_time_s)
+    if n_target:  # the episode's target: the slew's rotation vector over pi
+        obs[:, d + 2 :] = tables.target_obs[task.m_idx if rows is None else task.m_idx[rows]]
     if big:
         obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
     elif bool(m["diverged"].any()):  # (finite: |raw| <= 1e30)
@@ -76,18 +80,23 @@ def time_entries(task, t, maneuver=None):
     """The observation's two time entries at times ``t`` (s, an array; of every copy, or of
     the library's maneuver(s) ``maneuver``, an index or one per time): ``t / max_time_s`` and
     the maneuver's phase, from -1 at its start to 1 at its end and after."""
-    which = maneuver if maneuver is not None else task._m0 if task._m0 is not None else task.m_idx
-    T = task._durations[which]  # one duration, or each copy's
+    which = maneuver if maneuver is not None else task.m0 if task.m0 is not None else task.m_idx
+    return _time_entries(task.tables.durations[which], t, task.max_time_s)
+
+
+def _time_entries(T, t, max_time_s):
+    """:func:`time_entries` of maneuvers of durations ``T`` (s: one, or one per time) in an
+    episode of ``max_time_s``."""
     if np.ndim(T) == 0:
         T = float(T)
         if T <= 0:  # (a hold: phase 1 throughout)
-            return t / task.max_time_s, np.ones_like(t)
+            return t / max_time_s, np.ones_like(t)
         ph = np.minimum(t / T, 1.0)
         ph *= 2.0
         ph -= 1.0
-        return t / task.max_time_s, ph
+        return t / max_time_s, ph
     safe = np.where(T > 0, T, 1.0)
-    return t / task.max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
+    return t / max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
 
 
 def time_rows(task, k, maneuver=None):
@@ -104,13 +113,18 @@ def relative_to_target(task, z, t, rows=None):
     them: the attitude error relative to the target and the absolute rates, at the control
     instants ``t`` (s, (n,); the per-step tables of the nominal attitude and rate); ``rows``:
     the copies they are of (default every copy)."""
+    return _relative_to_target(task, task.tables, z, t, rows)
+
+
+def _relative_to_target(task, tables, z, t, rows):
+    """:func:`relative_to_target` (``tables``: ``task.tables``)."""
     from .measure import select, table_rows
 
-    n_p = task._n_p
+    n_p = tables.n_p
     kk = np.clip(np.rint(np.asarray(t) / task.dt).astype(np.int64), 0, task.max_steps)
     _, mm, _ = select(task, rows, kk)
-    z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ table_rows(task._C0_rel, kk, mm))
-    z[:, 3 + n_p : 6 + n_p] += table_rows(task._om0, kk, mm)
+    z[:, :3] = -rotvec_from_dcm(rotvec_to_dcm(z[:, :3]) @ table_rows(tables.C0_rel, kk, mm))
+    z[:, 3 + n_p : 6 + n_p] += table_rows(tables.om0, kk, mm)
     return z
 
 
@@ -135,8 +149,9 @@ def sensors(task, x, t, rngs, rows=None):
         sel = variant == j
         if sel.any():
             wdot[sel] = sim.accelerations(du)[idx[sel]]
-    if task._m0 is not None and len(task.sims) == 1:
-        y = sensor_readings(task.problems[task._m0], x, wdot, t)
+    m0 = task.m0
+    if m0 is not None and len(task.sims) == 1:
+        y = sensor_readings(task.problems[m0], x, wdot, t)
     else:  # each copy against its own maneuver's nominal readings, on the structure it flies
         y = np.empty((len(x), 14))
         t = np.broadcast_to(np.asarray(t, float), (len(x),))

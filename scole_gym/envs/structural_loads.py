@@ -78,7 +78,7 @@ class StructuralLoads:
         from .observation import sensors
 
         G, g0 = self._root_rows(task)
-        eta = x[:, 3 : 3 + task._n]
+        eta = x[:, 3 : 3 + task.tables.n_modes]
         if len(G) == 1:
             L = eta @ G[0].T + g0[0]
         else:
@@ -114,7 +114,7 @@ class StructuralLoads:
         sim = task.sims[v]
         G, g0 = self._root_rows(task)
         steps = np.arange(task.max_steps + 1)
-        n_x, n_w, n = sim.n_x, sim.n_x - 3 - sim.pm.n_p, task._n
+        n_x, n_w, n = sim.n_x, sim.n_x - 3 - sim.pm.n_p, task.tables.n_modes
         # the accelerometer's reading is linear in the accelerations, whatever the state: its rows
         R = sensor_readings(task.problems[0], np.zeros((n_w, n_x)), np.eye(n_w), np.zeros(n_w),
                             model=task.models[v])[:, 9:12].T
@@ -136,7 +136,7 @@ class StructuralLoads:
         (every copy's, or the copies ``rows``), each copy on its maneuver, step and structure:
         one gathered product (one GEMM where the copies are in lockstep on one map)."""
         idx = slice(None) if rows is None else np.asarray(rows)
-        k = np.minimum(task._k()[idx], task.max_steps)
+        k = np.minimum(task.k[idx], task.max_steps)
         m = task.m_idx[idx]
         du = self.applied(task.last_du)
         du = np.broadcast_to(du, (task.n_envs, 5))[idx]

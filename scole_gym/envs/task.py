@@ -5,11 +5,14 @@ The physics (``scole_gym.physics``) knows nothing of this.  The task is made of
 :class:`~scole_gym.envs.problem.SlewProblem` (``task.problem``), the frozen nominal problem a
 controller may know; the simulators (:mod:`scole_gym.envs.simulators`); the randomizer
 (:mod:`scole_gym.envs.randomizer`); the reward, settle and divergence tests
-(:mod:`scole_gym.envs.reward`); the curriculum (:mod:`scole_gym.envs.curriculum`); and
-:class:`SlewTask`, here: the per-maneuver tables, the episode state, reset and the batched step.
-The measurement (:mod:`scole_gym.envs.measure`) and the observation and sensors
-(:mod:`scole_gym.envs.observation`) are functions of the task, bound as its methods; the single
-environment's fast step is :class:`~scole_gym.envs.fast_step.FastStepper`, made from a ready task.
+(:mod:`scole_gym.envs.reward`); the curriculum (:mod:`scole_gym.envs.curriculum`); the tables
+(:class:`~scole_gym.envs.tables.TaskTables`, ``task.tables``: each maneuver's per-step nominal
+tables, the state's layout, the measurement's weights and each structure's geometry); and
+:class:`SlewTask`, here: the episode state, reset and the batched step.  The measurement
+(:mod:`scole_gym.envs.measure`) and the observation and sensors
+(:mod:`scole_gym.envs.observation`) are functions of the task, bound as its methods, that read
+its public fields (``task.tables`` and the episode state); the single environment's fast step is
+:class:`~scole_gym.envs.fast_step.FastStepper`, made from a ready task.
 
 :class:`SlewTask` works on arrays with a leading batch axis; the single environment is a batch of
 one, so that single and batched environments run the same code and return the same numbers.
@@ -52,6 +55,7 @@ from .randomizer import (  # noqa: F401 (re-exported)
 )
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
 from .simulators import NonlinearBatch, NonlinearSim, PerturbationSim
+from .tables import TaskTables
 
 _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names older code imports
 
@@ -88,7 +92,20 @@ def _problems(opts, n_envs=1):
 # the task
 # ---------------------------------------------------------------------------------------------
 class SlewTask:
-    """Options, simulator, observation, reward and termination for a batch of ``n_envs``."""
+    """Options, simulator, observation, reward and termination for a batch of ``n_envs``.
+
+    Its parts, each a public field that the other modules read (and none of its private
+    attributes): ``opts`` (:class:`~scole_gym.envs.options.TaskOptions`), ``problems`` (the
+    nominal :class:`~scole_gym.envs.problem.SlewProblem` of each maneuver; :attr:`problem`,
+    copy 0's, and its fields, ``PROBLEM_FIELDS``), ``tables``
+    (:class:`~scole_gym.envs.tables.TaskTables`: the maneuvers' per-step tables, the state's
+    layout, the measurement's weights and the structures' geometry), ``models`` and ``sims``
+    (the structures and their simulators; ``p_batch``, a batch's perturbation step),
+    ``reward``, ``curriculum`` and ``challenge``; and the episode state: each copy's maneuver
+    ``m_idx`` (``m0``: the one every copy flies, or None), structure ``variant``, step index
+    :attr:`k` (:meth:`step_index`), settle counters ``in_spec_steps`` and ``settled``, and
+    last feedback :attr:`last_du`.
+    """
 
     def __init__(self, opts: TaskOptions, n_envs: int = 1):
         self.opts = opts
@@ -103,7 +120,9 @@ class SlewTask:
         #: each copy's maneuver (an index of ``problems``), drawn at its reset (a continuous
         #: distribution: copy i's slot, i)
         self.m_idx = np.arange(self.n_envs, dtype=np.int64) if self.continuous else np.zeros(self.n_envs, dtype=np.int64)
-        self._m0 = 0 if (self.n_envs == 1 or not self.continuous) else None  # the maneuver of every copy, or None where they differ
+        #: the maneuver every copy flies (an index of ``problems``), or None where they differ (a
+        #: per-maneuver table's rows are then each copy's own: :func:`~scole_gym.envs.measure.select`)
+        self.m0 = 0 if (self.n_envs == 1 or not self.continuous) else None
         #: the draws made (a continuous distribution's): the single env's step binds the episode's
         #: tables again when it changes
         self.maneuver_draws = 0
@@ -130,7 +149,10 @@ class SlewTask:
         self.variant = np.zeros(self.n_envs, dtype=np.int64)
         self.in_spec_steps = np.zeros(self.n_envs, dtype=np.int64)
         self.settled = np.zeros(self.n_envs, dtype=bool)
-        self._last_fb = None  # the fast step's feedback: a view of the fused map's du slot
+        #: the single env's fast step's feedback of its last step (5,), a view of the fused
+        #: map's du slot, which :attr:`last_du` reads (None where :attr:`last_du` holds it; set
+        #: by :class:`~scole_gym.envs.fast_step.FastStepper`)
+        self.feedback_view = None
         self.last_du = np.zeros((self.n_envs, 5))
         #: the real-world challenges (:class:`~scole_gym.envs.challenge.Challenge`; None without them)
         self.challenge = None
@@ -163,7 +185,7 @@ class SlewTask:
         """A key of copy ``i``'s episode maneuver (for a cache of controllers per maneuver): the
         library's index, or a continuous distribution's draw ``((x, y, z), angle_deg)``; what
         :func:`~scole_gym.envs.maneuvers.maneuver_key` gives of the copy's ``info["maneuver"]``."""
-        return self._maneuver_pairs[int(self.m_idx[i])] if self.continuous else int(self.m_idx[i])
+        return self.tables.pairs[int(self.m_idx[i])] if self.continuous else int(self.m_idx[i])
 
     # (and the problem's fields, read-only: PROBLEM_FIELDS, set after the class)
 
@@ -187,85 +209,26 @@ class SlewTask:
 
     def _setup_tables(self, model):
         """Per-step nominal quantities of every maneuver (M, K + 1, ...), so that a step needs
-        no trigonometry, the measurement's weights and the reward."""
-        self._setup_maneuver_tables(model)
-        self._setup_measure_weights(model)
+        no trigonometry, and the measurement's weights (:attr:`tables`), then the reward."""
+        P = self.problems
+        # each maneuver's ((x, y, z), angle_deg), the entries of info["maneuver"]
+        if isinstance(self.opts.reference, Maneuver):  # (one maneuver: the reference's target)
+            pairs = [maneuver_pair((P[0].target_maneuver.axis, P[0].angle_deg))]
+        else:  # as the option gives them (a unit axis, the angle as given)
+            pairs = [maneuver_pair(m) for m in self._specs]
+        #: the tables (:class:`~scole_gym.envs.tables.TaskTables`) of the maneuvers, the state
+        #: and the structures, which the measurement, the observation and the fast step read
+        self.tables = TaskTables.build(P, pairs, model)
         #: the reward, the settle test and the divergence test
         self.reward = SlewReward.from_weights(
             self.opts.reward_weights, self.dt, self.t_ref, self.energy_ref_j, energy_in_spec_j=self.energy_ref_j,
             rate_tol=self.rate_tol, dwell_steps=self.dwell_steps, diverge_deg=self.diverge_deg,
         )
-        self._inv_umax2 = 1.0 / self.u_max**2
-
-    def _setup_maneuver_tables(self, model):
-        """The per-step nominal tables of every maneuver (M, K + 1, ...) and its target and
-        ``info["maneuver"]`` entries."""
-        P = self.problems
-        self._du_lo = np.stack([p.du_lo for p in P])
-        self._du_hi = np.stack([p.du_hi for p in P])
-        self._u0_start = np.stack([p.u0_start for p in P])
-        self._C0 = np.stack([p.C0_table for p in P])
-        self._om0 = np.stack([p.om0_table for p in P])
-        self._tgt = np.stack([p.tgt_body for p in P])
-        # reference "none": the nominal attitude relative to the target at every step
-        self._C0_rel = np.stack([p.C0_table @ p.maneuver.dcm(p.maneuver.duration + 1.0).T for p in P])
-        self._durations = np.array([p.maneuver.duration for p in P])
-        #: the target LOS (inertial axes) of each maneuver
-        self._target_los = np.stack([model.target_los(p.target_maneuver) for p in P])
-        #: the observation's target entries of each maneuver (observe_target): the rotation vector
-        #: of the slew (axis times angle, rad) over pi
-        self._target_obs = np.stack([np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi for p in P]
-                                    ).astype(np.float32)
-        self._n_target = P[0].n_target  # (the problem's layout: every maneuver's is the same)
-        #: each maneuver's ((x, y, z), angle_deg) (:func:`~scole_gym.envs.maneuvers.maneuver_pair`),
-        #: and as the arrays of ``info["maneuver"]``: its axes (M, 3) and angles (M,)
-        if isinstance(self.opts.reference, Maneuver):  # (one maneuver: the reference's target)
-            self._maneuver_pairs = [maneuver_pair((P[0].target_maneuver.axis, P[0].angle_deg))]
-        else:  # as the option gives them (a unit axis, the angle as given)
-            self._maneuver_pairs = [maneuver_pair(m) for m in self._specs]
-        self._man_axes = np.array([a for a, _ in self._maneuver_pairs])
-        self._man_angles = np.array([t for _, t in self._maneuver_pairs])
-
-    def _setup_measure_weights(self, model):
-        """The measurement's weights: the elastic energy's, the state's scales, the rows of the
-        pointing error and the product of the squared norm, energy and rate."""
-        dyn = model.dynamics
-        n, n_p = model.n_modes, dyn.n_p
-        self._n, self._n_p = n, n_p
-        # elastic energy = 0.5 sum(qdiag * x^2)
-        qdiag = np.zeros(6 + 2 * n_p)
-        qdiag[3 : 3 + n] = model.modal_frequencies_rad**2
-        qdiag[6 + n_p : 6 + n_p + n] = 1.0
-        self._qdiag_half = 0.5 * qdiag
-        # the laboratory: the energy is that of the vibration about the static deflection at the
-        # current attitude, eta_s = map @ [1, C g] (dynamics.static_deflection); the weight in
-        # nominal body axes C0 g per step, rotated by the attitude error at each measurement
-        self._gravity = None if dyn.static_deflection_map is None else self._C0 @ dyn.g_inertial
-        self._w2_half = 0.5 * model.modal_frequencies_rad**2
-        self._inv_state_scale = 1.0 / self.state_scale
-        self._qdiag_half_scaled = self._qdiag_half * self.state_scale**2  # energy from z = x / scale
-        #: the rows that take a state to dphi and to the LOS vector less its constant part, each
-        #: extended (rows 0, 1, 2, 0, 1: a cross product's rolled rows are slices; measure)
-        self._pr_rows = np.zeros((10, 6 + 2 * n_p))
-        for j, c in enumerate((0, 1, 2, 0, 1)):
-            self._pr_rows[j, c] = 1.0
-            self._pr_rows[5 + j, 3 : 3 + n] = dyn.los_phi[c]
-        #: z^2 @ these: the squared norm of z, (the orbit) the energy and the squared rate
-        #: deviation (rad/s)^2, in one product
-        rate_w = np.zeros_like(self._qdiag_half)
-        rate_w[3 + n_p : 6 + n_p] = self.state_scale[3 + n_p : 6 + n_p] ** 2
-        self._sq_energy_weights = np.stack([np.ones_like(self._qdiag_half), self._qdiag_half_scaled, rate_w], axis=1)
-        self._asinh_norm = 1.0 / math.asinh(1000.0)
-
-    def _at(self, table, k):
-        """Rows of a per-maneuver table (M, K + 1, ...) at step(s) ``k`` for every copy: one
-        maneuver's rows where every copy flies it, else each copy's own (:func:`~scole_gym.envs.measure.table_rows`)."""
-        return _measure.table_rows(table, k, self._m0 if self._m0 is not None else self.m_idx)
 
     @property
     def target_los(self):
         """The target LOS in inertial axes of copy 0's maneuver."""
-        return self._target_los[int(self.m_idx[0])]
+        return self.tables.target_los[int(self.m_idx[0])]
 
     def _build_sims(self, models, windows=None):
         # every variant flies the same zero-order slews, designed on the nominal model (a
@@ -293,7 +256,7 @@ class SlewTask:
         else:
             self.sims = [NonlinearSim(m, maneuvers, self.opts, self.feedforward, self.n_envs) for m in models]
             for sim in self.sims:
-                sim.set_tables(self._C0, self._om0)
+                sim.set_tables(self.tables.C0, self.tables.om0)
         for sim in self.sims:
             sim.m_idx = self.m_idx  # one array: the task draws the copies' maneuvers at their resets
         self.sim = self.sims[0]
@@ -301,32 +264,21 @@ class SlewTask:
         self._nl_batch = NonlinearBatch(self.sims) if (self.opts.dynamics != "perturbation" and self.n_envs > 1) else None
         #: on the perturbation model, the step of every copy on its own structure, maneuver and step
         #: (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`), made at the first
-        #: batched step (the single env's fused step needs none)
-        self._p_batch = None
-        self._static_maps = (
-            None if self._gravity is None else np.stack([m.dynamics.static_deflection_map for m in models])
-        )
-        # each structure's own geometry and frequencies, for what the task measures of the structure
-        # that flies (its LOS and vibration energy) where there are several (structural variants)
-        self._struct_los_base = np.stack([m.dynamics.los_base for m in models])
-        self._struct_los_phi = np.stack([m.dynamics.los_phi for m in models])
-        w2 = np.stack([m.modal_frequencies_rad**2 for m in models])
-        self._struct_w2_half = 0.5 * w2
-        qd = np.zeros((len(models), len(self._qdiag_half)))
-        qd[:] = self._qdiag_half
-        qd[:, 3 : 3 + self._n] = 0.5 * w2
-        self._struct_qdiag_half_scaled = qd * self.state_scale**2
+        #: batched step (:meth:`perturbation_batch`; the single env's fused step needs none); None
+        #: until then
+        self.p_batch = None
+        self.tables = self.tables.with_structures(models, self.state_scale)
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        fb = self._last_fb  # a view of one of the fused simulator's buffers (a copy would not keep it one): which
-        state["_last_fb"] = None if fb is None else next(i for i, b in enumerate(self.sim.fused.bufs) if np.shares_memory(fb, b))
+        fb = self.feedback_view  # a view of one of the fused simulator's buffers (a copy would not keep it one): which
+        state["feedback_view"] = None if fb is None else next(i for i, b in enumerate(self.sim.fused.bufs) if np.shares_memory(fb, b))
         return state
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        if self._last_fb is not None:
-            self._last_fb = self.sim.fused.bufs[self._last_fb, 1:6]
+        if self.feedback_view is not None:
+            self.feedback_view = self.sim.fused.bufs[self.feedback_view, 1:6]
 
     def ensure_variants(self, rng=None):
         """Build the randomized structures, once per task (:mod:`scole_gym.envs.randomizer`:
@@ -363,7 +315,7 @@ class SlewTask:
         are its base's, so a modal coordinate means the same motion on both: the deflection and
         its rate stay continuous; in the laboratory about each structure's own static deflection,
         so the sag follows the stiffness)."""
-        k = np.minimum(self._k(), self.max_steps)
+        k = np.minimum(self.k, self.max_steps)
         v = self.variant
         seg = self._segment_of_step[k]
         new = v - v % self._n_chain + seg
@@ -374,20 +326,20 @@ class SlewTask:
             for i in moved.tolist():
                 self.sims[int(new[i])].x[i] = self.sims[int(v[i])].x[i]
         v[moved] = new[moved]  # (in place: the batches hold the array)
-        if self._p_batch is not None:  # (the perturbation batch's state is every structure's)
-            self._p_batch.assign(moved)
+        if self.p_batch is not None:  # (the perturbation batch's state is every structure's)
+            self.p_batch.assign(moved)
             if len(moved) == self.n_envs:  # (every copy moved: they may share one map again)
-                self._p_batch.regroup()
+                self.p_batch.regroup()
 
     @property
     def last_du(self):
         """The feedback of the last step, (n_envs, 5) (zero after a reset)."""
-        fb = self._last_fb
+        fb = self.feedback_view
         return self._last_du if fb is None else fb[None, :]
 
     @last_du.setter
     def last_du(self, value):
-        self._last_du, self._last_fb = value, None
+        self._last_du, self.feedback_view = value, None
 
     # ---- episode -----------------------------------------------------------------------
     def initial_deviation(self, rng, fraction=1.0, maneuver=0):
@@ -399,20 +351,20 @@ class SlewTask:
     # ---- the curriculum (:class:`~scole_gym.envs.curriculum.Curriculum`) ---------------------
     def curriculum_steps(self):
         """The steps each copy has taken (n_envs,), counted across its episodes."""
-        return self.curriculum.steps(self._k())
+        return self.curriculum.steps(self.k)
 
     @property
     def curriculum_progress(self):
         """The curriculum's progress in [0, 1] (copy 0's; every copy of a batch steps together):
         ``min(1, steps / curriculum["steps"])``, before any quantization into stages; 1 without
         a curriculum."""
-        return self.curriculum.progress(self._k())
+        return self.curriculum.progress(self.k)
 
     def set_curriculum_progress(self, progress):
         """Set the progress of every copy to ``progress`` in [0, 1] (its step count to
         ``progress * steps``); the band and initial fraction follow from the next reset of each
         copy on.  Raises ValueError without a curriculum or for a progress outside [0, 1]."""
-        self.curriculum.set_progress(progress, self._k())
+        self.curriculum.set_progress(progress, self.k)
 
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
@@ -424,7 +376,7 @@ class SlewTask:
             elif M > 1:  # the episode's maneuver, uniform over the library (a fixed one draws nothing)
                 self.m_idx[i] = int(rng.random() * M)
             if self.curriculum.active:
-                self.curriculum.begin_episode(i, self._k()[i])
+                self.curriculum.begin_episode(i, self.k[i])
             # (with a drift's chain, its first structure; drift_sign "random": the sign drawn next)
             v = pick_variant(rng, self._n_variant_draws, self._n_bases) * self._n_signs
             if self._n_signs > 1:
@@ -441,8 +393,8 @@ class SlewTask:
             self.last_du[i] = 0.0
             if self.challenge is not None:  # (its draws after the episode's others)
                 self.challenge.reset(i, rng)
-        if self._p_batch is not None:
-            self._p_batch.assign(np.atleast_1d(idx))
+        if self.p_batch is not None:
+            self.p_batch.assign(np.atleast_1d(idx))
         if M > 1:
             self._select_maneuvers()
 
@@ -454,16 +406,17 @@ class SlewTask:
         p = SlewProblem.from_options(self.opts, spec, self.problems[j].max_time_s)
         self.problems[j] = p
         man = p.maneuver
-        self._du_lo[j], self._du_hi[j], self._u0_start[j] = p.du_lo, p.du_hi, p.u0_start
-        self._C0[j], self._om0[j], self._tgt[j] = p.C0_table, p.om0_table, p.tgt_body
-        self._C0_rel[j] = p.C0_table @ man.dcm(man.duration + 1.0).T
-        self._durations[j] = man.duration
-        self._target_los[j] = p.nominal_model.target_los(p.target_maneuver)
-        self._target_obs[j] = np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi
-        self._maneuver_pairs[j] = pair = maneuver_pair(spec)
-        self._man_axes[j], self._man_angles[j] = pair
-        if self._gravity is not None:
-            self._gravity[j] = p.C0_table @ p.nominal_model.dynamics.g_inertial
+        tb = self.tables
+        tb.du_lo[j], tb.du_hi[j], tb.u0_start[j] = p.du_lo, p.du_hi, p.u0_start
+        tb.C0[j], tb.om0[j], tb.tgt_body[j] = p.C0_table, p.om0_table, p.tgt_body
+        tb.C0_rel[j] = p.C0_table @ man.dcm(man.duration + 1.0).T
+        tb.durations[j] = man.duration
+        tb.target_los[j] = p.nominal_model.target_los(p.target_maneuver)
+        tb.target_obs[j] = np.asarray(p.target_maneuver.axis) * p.target_maneuver.angle / math.pi
+        tb.pairs[j] = pair = maneuver_pair(spec)
+        tb.axes[j], tb.angles_deg[j] = pair
+        if tb.gravity is not None:
+            tb.gravity[j] = p.C0_table @ p.nominal_model.dynamics.g_inertial
         for sim in self.sims:
             sim.set_maneuver(j, man)
         if self._nl_batch is not None:
@@ -477,13 +430,13 @@ class SlewTask:
         m = self.m_idx
         m0 = int(m[0])
         if len(m) == 1:
-            if m0 == self._m0:  # the single env on the same maneuver again: nothing to change
+            if m0 == self.m0:  # the single env on the same maneuver again: nothing to change
                 return
-            self._m0 = m0
+            self.m0 = m0
         else:
-            self._m0 = m0 if bool((m == m0).all()) else None
+            self.m0 = m0 if bool((m == m0).all()) else None
         for sim in self.sims:
-            sim.select(self._m0)
+            sim.select(self.m0)
 
     def scale_action(self, action):
         """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
@@ -497,10 +450,11 @@ class SlewTask:
         u[:, self.act_idx] = np.minimum(np.maximum(a, -1.0), 1.0) * self.u_max[self.act_idx]
         return u
 
-    def _step_index(self):
-        """The control-step index of the batch: one integer when the envs are in lockstep (the
-        common case, which avoids gathering per-step tables), else the per-env array."""
-        k = np.minimum(self._k(), self.max_steps)
+    def step_index(self):
+        """The control-step index of the batch, clipped to the record: one integer when the envs
+        are in lockstep (the common case, which avoids gathering per-step tables), else the
+        per-env array."""
+        k = np.minimum(self.k, self.max_steps)
         k0 = int(k[0])
         return k0 if (len(k) == 1 or bool((k == k0).all())) else k
 
@@ -513,9 +467,11 @@ class SlewTask:
         ch = self.challenge
         if ch is not None:  # the delays and the actuators, on the scaled command
             u = ch.act(u)
-        k = self._step_index()
-        du = np.maximum(u, self._at(self._du_lo, k), out=u)  # the total saturates at the limits
-        np.minimum(du, self._at(self._du_hi, k), out=du)
+        k = self.step_index()
+        tables, m0 = self.tables, self.m0  # (the rows of one maneuver where every copy flies it, else each copy's own)
+        mm = m0 if m0 is not None else self.m_idx
+        du = np.maximum(u, _measure.table_rows(tables.du_lo, k, mm), out=u)  # the total saturates at the limits
+        np.minimum(du, _measure.table_rows(tables.du_hi, k, mm), out=du)
         du_in = du if ch is None else ch.disturb(du, reset)  # (with a disturbance torque on the shuttle)
         if self._nl_batch is not None:  # (each copy stepped on its own structure only)
             self._nl_batch.step(du_in, self.variant if len(self.sims) > 1 else None)
@@ -544,17 +500,20 @@ class SlewTask:
         fresh[reset] = True
         return self.measure(du, fresh=fresh)
 
-    def _k(self):
+    @property
+    def k(self):
+        """Each copy's control-step index in its episode (n_envs,), int64: the simulators' step
+        counters (``sim.k``, not a copy)."""
         return self.sim.k
 
     def perturbation_batch(self):
         """The batched step of the perturbation simulators (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`),
         made at the first call; it then holds every structure's maps and the state."""
-        if self._p_batch is None:
+        if self.p_batch is None:
             from .perturbation_batch import PerturbationBatch
 
-            self._p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx)
-        return self._p_batch
+            self.p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx)
+        return self.p_batch
 
     # ---- the measurement (:mod:`scole_gym.envs.measure`) ---------------------------------------
     current = _measure.current

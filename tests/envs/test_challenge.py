@@ -44,7 +44,7 @@ def _run(env, actions, seed=0):
 def _decode(env, obs):
     """The 14 sensor readings of an observation (the inverse of its asinh scaling)."""
     task = env.unwrapped.task
-    return np.sinh(obs[:14].astype(float) / task._asinh_norm) * task.sensor_scale
+    return np.sinh(obs[:14].astype(float) / task.tables.asinh_norm) * task.sensor_scale
 
 
 # ---- none -------------------------------------------------------------------------------------
@@ -116,7 +116,7 @@ def test_a_rate_limit_holds_at_every_step(reference):
         k = int(task.sim.k[0])
         info = env.step(rng.uniform(-1, 1, 5).astype(np.float32))[4]
         pre.append(task.challenge._rate_prev[0].copy())
-        np.testing.assert_array_equal(info["feedback"], np.clip(pre[-1], task._du_lo[0][k], task._du_hi[0][k]))
+        np.testing.assert_array_equal(info["feedback"], np.clip(pre[-1], task.tables.du_lo[0][k], task.tables.du_hi[0][k]))
         cmds.append(info["command"] if reference == "none" else pre[-1])
     step = np.r_[np.full(3, rate["torque"]), np.full(2, rate["force"])] * task.u_max * task.dt
     du = np.abs(np.diff(np.stack(cmds), axis=0))
@@ -359,7 +359,7 @@ def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(
         if step % 7:
             continue
         x = measure(task, np.broadcast_to(task.last_du, (6, 5)).copy(), update=False)["x"]  # (the copies' states)
-        t = task._k() * task.dt
+        t = task.k * task.dt
         tables = ch._load_tables(task)
         assert tables is not None
         L, acc = ch._loads_of_sensors(task, x, t)
@@ -371,7 +371,7 @@ def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(
                 np.testing.assert_allclose(got[:, part], ref[:, part], rtol=1e-9, atol=1e-9 * np.abs(ref[:, part]).max())
         checked += 1
     assert checked == 6 and len(np.unique(task.m_idx)) > 1 and len(np.unique(task.variant)) > 1
-    assert len(np.unique(task._k())) > 1
+    assert len(np.unique(task.k)) > 1
 
 
 def test_the_evaluator_totals_the_cost_per_episode():

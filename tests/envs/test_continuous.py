@@ -146,7 +146,7 @@ def test_make_vec_and_batched_vec_env():
     batched = BatchedVecEnv("scole_gym/OrbitSlew-v0", n, KW)
     batched.seed(5)
     obs = batched.reset()
-    np.testing.assert_array_equal(batched.task._man_angles, a["maneuver"]["angle_deg"])
+    np.testing.assert_array_equal(batched.task.tables.angles_deg, a["maneuver"]["angle_deg"])
     for _ in range(3):
         obs, r, d, _ = batched.step(np.zeros((n, 5), np.float32))
     assert np.all(np.isfinite(obs))

@@ -110,7 +110,7 @@ def test_single_env_info_is_numbers_arrays_and_dicts(case):
         np.testing.assert_allclose(np.linalg.norm(man["axis"]), 1.0, rtol=1e-12)
         task = env.unwrapped.task
         assert man["index"] == (-1 if task.continuous else task.m_idx[0])  # (a continuous distribution: no library)
-        assert pair_of_info(man) == task._maneuver_pairs[task.m_idx[0]]
+        assert pair_of_info(man) == task.tables.pairs[task.m_idx[0]]
     assert ("tolerance_deg" in info) == ("curriculum" in CASES[case])
     assert infos[1]["maneuver"]["axis"] is not infos[2]["maneuver"]["axis"]  # each info its own array
 

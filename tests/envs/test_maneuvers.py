@@ -174,7 +174,7 @@ def test_copies_fly_distinct_maneuvers_as_the_single_envs_do(dynamics):
     venv = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
     obs, vinfo = venv.reset(seed=40)
     assert len({tuple(a) for a in vinfo["maneuver"]["axis"]}) >= 2
-    assert venv.unwrapped.task._m0 is None  # the copies differ
+    assert venv.unwrapped.task.m0 is None  # the copies differ
     singles = [gym.make(ENV_ID, **kw) for _ in range(n)]
     sobs = [e.reset(seed=40 + i)[0] for i, e in enumerate(singles)]
     np.testing.assert_allclose(obs, np.array(sobs), rtol=1e-6, atol=1e-7)

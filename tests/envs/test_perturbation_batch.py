@@ -71,7 +71,7 @@ def test_batch_follows_the_perturbation_model_through_every_path(config, variant
         x, k = task.sim.x.copy(), task.sim.k.copy()
         resetting = venv._prev_done.copy()
         venv.step(acts[t])
-        batch = task._p_batch
+        batch = task.p_batch
         paths.add("one map" if batch._g0 is not None and batch._rest is None else
                   "one map + rest" if batch._g0 is not None else "classes" if batch._rest is None else
                   "classes + rest" if batch._grid is not None else "rest")
@@ -132,7 +132,7 @@ def test_a_reset_of_a_few_copies_changes_their_rows_only():
     task = venv.task
     zero = np.zeros((N, 5), np.float32)
     venv.step(zero)
-    batch = task._p_batch
+    batch = task.p_batch
     assert batch._grid is not None and batch._rest is None  # lockstep: one class per maneuver
     grid_before = batch._grid.copy()
     task.reset(np.array([3, 7]), venv._rngs)
@@ -171,7 +171,7 @@ def test_the_maps_are_held_once():
     venv.reset(seed=1)
     venv.step(np.zeros((4, 5), np.float32))
     task = venv.task
-    batch = task._p_batch
+    batch = task.p_batch
     for sim in task.sims:
         assert sim._Ms is None  # the simulators let go of theirs
         assert sim._aug is batch.aug and sim.k is batch.k
@@ -197,7 +197,7 @@ def test_a_copy_and_a_pickle_step_as_the_batch_does():
     venv.task.reset(np.array([1, 2]), venv._rngs)  # (two joined to the per-copy product)
     twins = [copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
     for twin in twins:
-        assert twin.task._p_batch.aug is twin.task.sim._aug and twin.task._p_batch.aug is not venv.task._p_batch.aug
+        assert twin.task.p_batch.aug is twin.task.sim._aug and twin.task.p_batch.aug is not venv.task.p_batch.aug
     for a in acts[25:]:
         want = venv.step(a)
         for twin in twins:

@@ -148,7 +148,7 @@ def test_a_drift_moves_the_first_modes_frequency_by_the_square_root_of_the_stiff
             assert len(c) >= 10
             w = np.pi / np.polyfit(np.arange(len(c)), c, 1)[0]
             assert w / (w0 * np.sqrt(f[j])) == pytest.approx(1.0, abs=3e-5), (r, j)
-        n_p = task._n_p
+        n_p = task.tables.n_p
         out[r] = np.array([xs[-1, 3], xs[-1, 6 + n_p] / (w0 * np.sqrt(f[-1]))])  # mode 1's (eta, eta' / w) at the end
     T = task.max_steps * task.dt
     phase = np.linalg.norm(out[0.01] - out[0.0]) / np.linalg.norm(out[0.0])
