@@ -25,7 +25,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.task import CurriculumAccess
 
-from .residual import _check_scale, base_name, make_base, residual_action
+from .residual import _check_scale, base_name, default_scale, make_base, residual_action
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, LinearObservation, transform_observation, unscaled_entries
 
 __all__ = ["BatchedVecEnv"]
 
@@ -64,7 +65,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             reads, which keeps a step of 1,024 copies cheap).
     """
 
-    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform="asinh"):
+    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform=DEFAULT_OBSERVATION_TRANSFORM):
         from scole_gym.validation import check_int
 
         n_envs = check_int("n_envs", n_envs, 1)
@@ -75,7 +76,6 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self.venv = cls(num_envs=int(n_envs), **env_kwargs)
         self.task = self.venv.task
         self.render_mode = None
-        from .wrappers import LinearObservation, transform_observation, unscaled_entries
 
         self._transform = transform_observation(observation_transform, unscaled_entries(self.venv))
         obs_space = self.venv.single_observation_space
@@ -95,9 +95,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             single = gym.make(self.env_id, **env_kwargs)
             self.base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
             single.close()
-            self.scale = _check_scale(res.get("scale", 0.1), n_act)
-        else:
-            self.scale = _check_scale(res.get("scale", 1.0), n_act)
+        self.scale = _check_scale(res.get("scale", default_scale(res.get("base"))), n_act)
         self._rngs = None
         self._obs = None
         self._actions = None

@@ -6,7 +6,8 @@ import gymnasium as gym
 import numpy as np
 
 from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
-from .residual import ResidualWrapper, ZeroController, make_base
+from .residual import DEFAULT_RESIDUAL_SCALE, PURE_SCALE, ResidualWrapper, ZeroController, make_base
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["algo_class", "make_agent", "make_env", "make_vec_env"]
 
@@ -28,7 +29,7 @@ def algo_class(algo):
     return {"ppo": PPO, "sac": SAC}[algo]
 
 
-def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform="asinh"):
+def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform=DEFAULT_OBSERVATION_TRANSFORM):
     """One training environment: ``gym.make(env_id, **env_kwargs)``, wrapped in
     :class:`ResidualWrapper` when ``residual["base"]`` names a base controller (built for this
     env, acting on the env's own observation), then in
@@ -42,8 +43,8 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
     res = residual or {}
     base = make_base(res.get("base"), env, **dict(res.get("base_kwargs") or {}))
     if base is not None:
-        env = ResidualWrapper(env, base, res.get("scale", 0.1))
-    elif res and not np.all(np.asarray(res.get("scale", 1.0)) == 1.0):
+        env = ResidualWrapper(env, base, res.get("scale", DEFAULT_RESIDUAL_SCALE))
+    elif res and not np.all(np.asarray(res.get("scale", PURE_SCALE)) == PURE_SCALE):
         # a pure agent with a reduced authority: applied = scale * a (a residual over zero)
         env = ResidualWrapper(env, ZeroController(env.action_space.shape), res["scale"])
     if transform_observation(observation_transform) is not None:
@@ -72,7 +73,7 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     n = int(n_envs or hyperparams.get("n_envs", 1))
     env_kwargs = hyperparams.get("env_kwargs") or {}
     residual = hyperparams.get("residual") or {}
-    transform = hyperparams.get("observation_transform", "asinh")
+    transform = hyperparams.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
     is_ars = "n_delta" in hyperparams
     if is_ars:
         from .ars import BatchedARS

@@ -27,11 +27,14 @@ from scole_gym.envs import resolve_env_id
 from scole_gym.validation import check_int, check_whole, fail
 from scole_gym.envs.options import parse_env_kwargs  # noqa: F401  (re-exported: train.py reads it here)
 
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
+
 __all__ = [
     "AGENT_KEYS",
     "ALGOS",
     "ARS_KEYS",
     "DEFAULT_HYPERPARAMS_DIR",
+    "EVAL_DEFAULTS",
     "env_name",
     "from_file_document",
     "hyperparams_path",
@@ -57,7 +60,9 @@ AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "re
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
-_EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
+#: the periodic evaluation (``eval``) where a set does not give it, key by key: its interval in
+#: steps, its episodes and its first seed (:func:`set_eval`, a sweep's ``eval``)
+EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
 #: the keys of :data:`PROJECT_SECTION`
@@ -140,9 +145,11 @@ def to_file_document(env_id, hp):
     section = {k: copy.deepcopy(v) for k, v in hp.items() if k not in PROJECT_KEYS and k != "residual"}
     if section.get("policy_kwargs"):
         section["policy_kwargs"] = _policy_kwargs_text(section["policy_kwargs"])
+    from .residual import PURE_SCALE
+
     res = hp.get("residual") or {"base": None}
-    scale = res.get("scale", 1.0)
-    if res.get("base") is not None or not _all_one(scale):
+    scale = res.get("scale", PURE_SCALE)
+    if res.get("base") is not None or not _all_one(scale):  # else the file's default, PURE_SCALE
         kwargs = {"base_controller": res.get("base"), "scale": scale}
         if res.get("base_kwargs"):
             kwargs["base_kwargs"] = dict(res["base_kwargs"])
@@ -151,7 +158,9 @@ def to_file_document(env_id, hp):
 
 
 def _all_one(scale):
-    return all(float(v) == 1.0 for v in (scale if isinstance(scale, (list, tuple)) else [scale]))
+    from .residual import PURE_SCALE
+
+    return all(float(v) == PURE_SCALE for v in (scale if isinstance(scale, (list, tuple)) else [scale]))
 
 
 def _policy_kwargs_text(pk):
@@ -262,14 +271,13 @@ def _vec_env(hp, algo, source):
 
 
 def _observation_transform(hp, algo, source):
-    transform = hp.get("observation_transform", "asinh")
-    from .wrappers import OBSERVATION_TRANSFORMS
-
+    transform = hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
     if transform not in OBSERVATION_TRANSFORMS:
-        raise ValueError(f"{source}: observation_transform={transform!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
-    if hp.get("policy") == "LinearActorPolicy" and transform != "asinh":
+        fail("observation_transform", transform, list(OBSERVATION_TRANSFORMS), where=source)
+    if hp.get("policy") == "LinearActorPolicy" and transform != DEFAULT_OBSERVATION_TRANSFORM:
         raise ValueError(f"{source}: observation_transform={transform!r} is not allowed with policy {hp['policy']}; allowed: "
-                         "['asinh'] (the policy reads the env's own observation and takes the linear units itself)")
+                         f"[{DEFAULT_OBSERVATION_TRANSFORM!r}] (the policy reads the env's own observation and takes the linear "
+                         "units itself)")
     return transform
 
 
@@ -314,20 +322,20 @@ def _residual(hp, algo, source):
     bad = sorted(set(res) - {"base", "scale", "base_kwargs"})
     if bad:
         raise ValueError(f"{source}: unknown residual key(s) {bad}; allowed: ['base', 'scale', 'base_kwargs']")
-    from .residual import base_name
+    from .residual import base_name, default_scale
 
     try:
         base = base_name(res.get("base"))
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
-    return {"base": base, "scale": res.get("scale", 0.1 if base else 1.0), "base_kwargs": dict(res.get("base_kwargs") or {})}
+    return {"base": base, "scale": res.get("scale", default_scale(base)), "base_kwargs": dict(res.get("base_kwargs") or {})}
 
 
 def _eval(hp, algo, source):
-    ev = {**_EVAL_DEFAULTS, **(hp.get("eval") or {})}
-    bad = sorted(set(ev) - set(_EVAL_DEFAULTS))
+    ev = {**EVAL_DEFAULTS, **(hp.get("eval") or {})}
+    bad = sorted(set(ev) - set(EVAL_DEFAULTS))
     if bad:
-        raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(_EVAL_DEFAULTS)}")
+        raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(EVAL_DEFAULTS)}")
     return {k: int(float(v)) for k, v in ev.items()}
 
 
@@ -399,9 +407,9 @@ def _check_clone(hp, algo, source):
     if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != 1.0:
         raise ValueError(f"{source}: clone={clone!r} needs a pure policy at full authority (residual base null, scale 1); "
                          f"got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
-    if hp["observation_transform"] != "asinh":
-        raise ValueError(f"{source}: clone={clone!r} needs observation_transform: asinh (LinearMlpPolicy reads the env's own "
-                         f"observation); got {hp['observation_transform']!r}")
+    if hp["observation_transform"] != DEFAULT_OBSERVATION_TRANSFORM:
+        raise ValueError(f"{source}: clone={clone!r} needs observation_transform: {DEFAULT_OBSERVATION_TRANSFORM} (LinearMlpPolicy "
+                         f"reads the env's own observation); got {hp['observation_transform']!r}")
 
 
 def _positive_int(hp, key, default, source, minimum=1):

@@ -42,9 +42,9 @@ class LoadedAgent:
         self.env_kwargs = dict(config.get("env_kwargs") or {})
         self.residual = dict(config.get("residual") or {"base": None})
         self.config = dict(config)
-        from .wrappers import transform_observation, unscaled_entries
+        from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, transform_observation, unscaled_entries
 
-        self.observation_transform = config.get("observation_transform") or "asinh"
+        self.observation_transform = config.get("observation_transform") or DEFAULT_OBSERVATION_TRANSFORM
         observe_target = bool(self.env_options.get("observe_target", False))
         self._transform = transform_observation(self.observation_transform, unscaled_entries(observe_target))
         #: the VecNormalize whose statistics normalize the observation (only ``normalize_obs`` is

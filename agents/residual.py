@@ -23,11 +23,23 @@ from baselines import STANDARD
 from scole_gym.envs.maneuvers import maneuver_key
 from scole_gym.validation import fail
 
-__all__ = ["BASES", "ResidualWrapper", "ZeroController", "base_name", "make_base"]
+__all__ = ["BASES", "DEFAULT_RESIDUAL_SCALE", "PURE_SCALE", "ResidualWrapper", "ZeroController", "base_name", "default_scale",
+           "make_base"]
 
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base): the
 #: standard baselines (:data:`baselines.STANDARD`)
 BASES = STANDARD
+#: the residual authority over a base controller where none is given: 10 % of the actuator
+#: limits (:class:`ResidualWrapper`, :class:`agents.batched.BatchedVecEnv`, a hyperparameter set)
+DEFAULT_RESIDUAL_SCALE = 0.1
+#: the authority of a pure policy (no base) where none is given: the whole actuator limits
+PURE_SCALE = 1.0
+
+
+def default_scale(base):
+    """The residual scale where none is given: :data:`DEFAULT_RESIDUAL_SCALE` over a base
+    (``base`` a name or controller), :data:`PURE_SCALE` for none (``None`` or ``"none"``)."""
+    return PURE_SCALE if base is None or base == "none" else DEFAULT_RESIDUAL_SCALE
 
 
 def _rl_zoo3_hint(name, env):
@@ -118,7 +130,7 @@ class ResidualWrapper(gym.Wrapper):
     and, on every step, in ``info["residual"]`` = {"base": ..., "applied": ...}.
     """
 
-    def __init__(self, env, base_controller, scale=0.1, base_kwargs=None):
+    def __init__(self, env, base_controller, scale=DEFAULT_RESIDUAL_SCALE, base_kwargs=None):
         super().__init__(env)
         if isinstance(base_controller, str):
             base_controller = base_name(base_controller)

@@ -96,14 +96,14 @@ def steps_to_train(algo, hp, num_timesteps):
 # step 1: build or resume
 # ---------------------------------------------------------------------------------------------
 def _override_residual(hp, opts, resumed):
-    from .residual import base_name
+    from .residual import PURE_SCALE, base_name
 
     if opts.residual is not None:
         base = base_name(opts.residual)
         if resumed and base != hp["residual"]["base"]:
             _fail(f"--residual cannot change on --resume (the run's base is {hp['residual']['base']})")
         if base != hp["residual"]["base"]:
-            hp["residual"] = {"base": base, "scale": hp["residual"]["scale"] if base else 1.0, "base_kwargs": {}}
+            hp["residual"] = {"base": base, "scale": hp["residual"]["scale"] if base else PURE_SCALE, "base_kwargs": {}}
     if opts.residual_scale is not None:
         if resumed and opts.residual_scale != hp["residual"]["scale"]:
             _fail("--residual-scale cannot change on --resume")

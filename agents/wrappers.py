@@ -24,11 +24,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation", "transform_observation",
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation", "transform_observation",
            "unscaled_entries"]
 
+#: the ``observation_transform`` where none is given: the env's own (asinh) observation, as it is
+DEFAULT_OBSERVATION_TRANSFORM = "asinh"
 #: accepted values of ``observation_transform``
-OBSERVATION_TRANSFORMS = ("asinh", "linear")
+OBSERVATION_TRANSFORMS = (DEFAULT_OBSERVATION_TRANSFORM, "linear")
 _ASINH_1000 = math.asinh(1000.0)
 _LIMIT = 1.0e7  # |linear| bound (a diverged state), to keep the float32 finite
 
@@ -67,9 +69,9 @@ def unscaled_entries(env_or_observe_target):
 
 
 def transform_observation(name, n_unscaled=N_UNSCALED):
-    """The function of the observation transform ``name`` (None for ``"asinh"``, the env's own);
-    ``n_unscaled`` as for :func:`linear_observation`."""
-    if name in (None, "asinh"):
+    """The function of the observation transform ``name`` (None for ``"asinh"``, the env's own:
+    :data:`DEFAULT_OBSERVATION_TRANSFORM`); ``n_unscaled`` as for :func:`linear_observation`."""
+    if name in (None, DEFAULT_OBSERVATION_TRANSFORM):
         return None
     if name == "linear":
         return functools.partial(linear_observation, n_unscaled=int(n_unscaled))

@@ -250,6 +250,16 @@ class _Policy:
         return a.astype(np.float32), state
 
 
+def _controller(predict, cfg):
+    """Row ``cfg``'s trained policy as a controller: its authority ``scale`` (a row without one:
+    a pure policy's, :data:`agents.residual.PURE_SCALE`), its ``transform`` (else the env's own,
+    :data:`agents.wrappers.DEFAULT_OBSERVATION_TRANSFORM`) and its ``base``."""
+    from agents.residual import PURE_SCALE
+    from agents.wrappers import DEFAULT_OBSERVATION_TRANSFORM
+
+    return _Policy(predict, cfg.get("scale", PURE_SCALE), cfg.get("transform", DEFAULT_OBSERVATION_TRANSFORM), cfg.get("base"))
+
+
 def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
     import torch
 
@@ -361,7 +371,7 @@ def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
     return _learn_for(model, minutes, progress, curve, int(cfg.get("critic_warmup", 0)))
 
 
-def _behaviour_clone(model, teacher_name, kw, transform="asinh", epochs=300):
+def _behaviour_clone(model, teacher_name, kw, transform, epochs=300):
     """Fit the PPO actor's mean to a classical controller's actions on its own rollouts: the
     linear path of a :class:`agents.policies.LinearMlpPolicy` by least squares, an MLP by
     regression."""
@@ -396,7 +406,7 @@ def _curve_writer(path, name, seed, cfg):
     from scole_gym.evaluation import evaluate
 
     def record(predict, steps, wall):
-        controller = _Policy(predict, cfg.get("scale", 1.0), cfg.get("transform", "asinh"), cfg.get("base"))
+        controller = _controller(predict, cfg)
         s = evaluate(controller, cfg.get("env", ENV_ID), episodes=5, seed=1000, env_kwargs={**BASE_KW, **cfg.get("eval_kw", {})},
                      progress=False).summary
         new = not os.path.exists(path)
@@ -429,7 +439,7 @@ def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curv
         predict, steps, wall = _train_ppo(cfg, kw, seed, cfg.get("minutes", minutes), bar,
                                           clone_from=cfg.get("teacher", "tracking-lqr"),
                                           curve=_curve_writer(curve_csv, name, seed, cfg))
-    controller = _Policy(predict, cfg.get("scale", 1.0), cfg.get("transform", "asinh"), cfg.get("base"))
+    controller = _controller(predict, cfg)
     rows = []
     for dyn in eval_dynamics:
         res = evaluate(controller, cfg.get("env", ENV_ID), episodes=episodes, seed=2000,

@@ -10,7 +10,7 @@ import os
 from scole_gym.evaluation import SUMMARY_METRICS
 from scole_gym.validation import check_int, parse_number
 
-from ..hyperparams import ALGOS
+from ..hyperparams import ALGOS, EVAL_DEFAULTS
 
 __all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]
 
@@ -27,7 +27,7 @@ SWEEP_KEYS = {
     "overrides": (False, "fixed hyperparameters over the base set"),
     "seeds": (True, "a list of integer training seeds"),
     "timesteps": (True, "the training budget of every trial"),
-    "eval": (False, "{every, episodes, seed} of the evaluations"),
+    "eval": (False, f"{{{', '.join(EVAL_DEFAULTS)}}} of the evaluations"),
     "search": (False, "the hyperparameter search space"),
     "num_samples": (False, "repeats of the grid (random search)"),
     "metric": (True, "the metric to optimize"),
@@ -209,8 +209,8 @@ def _base_hyperparams(doc, source, base_dir, algo, env_id, timesteps, allowed):
         except ValueError as exc:
             raise ValueError(f"{source}: overrides.{exc}") from None
     ev = doc.get("eval") or {}
-    bad = sorted(set(ev) - {"every", "episodes", "seed"})
-    _check(not bad, source, f"eval: unknown key(s) {bad}; allowed: ['every', 'episodes', 'seed']")
+    bad = sorted(set(ev) - set(EVAL_DEFAULTS))
+    _check(not bad, source, f"eval: unknown key(s) {bad}; allowed: {list(EVAL_DEFAULTS)}")
     set_eval(hp, **{k: _number(v, source, f"eval.{k}", integer=True) for k, v in ev.items()},
              checkpoints_follow="checkpoint_every" not in overrides)
     hp["n_timesteps"] = timesteps
