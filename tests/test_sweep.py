@@ -156,6 +156,16 @@ def test_bad_descriptions_name_the_key_and_what_is_allowed(tmp_path, changes, ma
         sweeps.load_sweep(_description(tmp_path, **changes))
 
 
+def test_every_agent_key_but_the_sweeps_own_may_be_overridden(tmp_path):
+    # the sweep's overridable keys derive from agents.hyperparams.AGENT_KEYS: a key added there is one here
+    from agents.hyperparams import AGENT_KEYS
+    from agents.sweeps.description import _AGENT_KEYS, _RESERVED
+
+    assert set(_AGENT_KEYS) == {"policy", "policy_kwargs"} | (set(AGENT_KEYS) - set(_RESERVED))
+    desc = sweeps.load_sweep(_description(tmp_path, overrides={"observation_transform": "linear", "critic_warmup": 10}))
+    assert desc["hyperparams"]["observation_transform"] == "linear" and desc["hyperparams"]["critic_warmup"] == 10
+
+
 def test_missing_keys_and_command_line_errors(tmp_path, capsys):
     desc = _description(tmp_path)
     del desc["metric"], desc["seeds"]

@@ -10,7 +10,7 @@ import os
 from scole_gym.evaluation import SUMMARY_METRICS
 from scole_gym.validation import check_int, parse_number
 
-from ..hyperparams import ALGOS, EVAL_DEFAULTS
+from ..hyperparams import AGENT_KEYS, ALGOS, EVAL_DEFAULTS
 
 __all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]
 
@@ -43,11 +43,12 @@ SEARCH_TYPES = {
     "loguniform": ("low", "high"),
     "randint": ("low", "high"),
 }
-#: hyperparameters of a base set that are not SB3 constructor arguments but may be overridden
-_AGENT_KEYS = ("policy", "policy_kwargs", "n_envs", "normalize", "env_kwargs", "residual", "checkpoint_every", "save_replay_buffer")
-#: ... and those that may not (the sweep has its own keys for them)
+#: hyperparameters of a base set that a sweep may not override (it has its own keys for them)
 _RESERVED = {"n_timesteps": "the budget is the sweep's 'timesteps'", "eval": "the evaluation is the sweep's 'eval'",
              "seed": "the seeds are the sweep's 'seeds'"}
+#: hyperparameters of a base set that are not SB3 constructor arguments but may be overridden:
+#: the policy and every agent key of :data:`agents.hyperparams.AGENT_KEYS` but the reserved ones
+_AGENT_KEYS = ("policy", "policy_kwargs", *(k for k in AGENT_KEYS if k not in _RESERVED))
 _NOT_HYPERPARAMS = ("self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model", "kwargs")
 
 
