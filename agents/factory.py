@@ -5,6 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
+from scole_gym.validation import fail
+
 from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
 from .residual import DEFAULT_RESIDUAL_SCALE, PURE_SCALE, ResidualWrapper, ZeroController, make_base
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
@@ -17,7 +19,7 @@ def algo_class(algo):
     :class:`agents.ars.BatchedARS` (sb3-contrib's ARS on a batched env; imported here, on first
     use, and an ``ImportError`` naming the ``contrib`` extra when sb3-contrib is missing)."""
     if algo not in ALGOS:
-        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
+        fail("algo", algo, list(ALGOS))
     if algo == "ars":
         try:
             from .ars import BatchedARS

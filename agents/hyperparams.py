@@ -65,14 +65,18 @@ _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "cli
 EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
-#: the keys of :data:`PROJECT_SECTION`
-PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup")
+#: the agent keys that rl-zoo3 reads too (its env section; ``residual`` as ``env_wrapper``)
+_ZOO_AGENT_KEYS = ("n_timesteps", "n_envs", "normalize", "env_kwargs", "residual")
+#: the keys of :data:`PROJECT_SECTION`: the other agent keys, in their order
+PROJECT_KEYS = tuple(k for k in AGENT_KEYS if k not in _ZOO_AGENT_KEYS)
 #: the keys of an ARS set besides the agent keys (sb3-contrib ARS constructor arguments)
 ARS_KEYS = ("policy", "policy_kwargs", "n_delta", "n_top", "learning_rate", "delta_std", "n_eval_episodes", "zero_policy",
             "alive_bonus_offset")
 #: the dotted name of the residual wrapper in ``env_wrapper`` (rl-zoo3 imports it)
 RESIDUAL_WRAPPER = "agents.residual.ResidualWrapper"
 _WRAPPER_KEYS = ("base_controller", "scale", "base_kwargs")
+#: the keys of a set's ``residual`` (those of :data:`_WRAPPER_KEYS`, ``base_controller`` as ``base``)
+_RESIDUAL_KEYS = ("base", "scale", "base_kwargs")
 #: activation names of ``policy_kwargs`` and the torch class each stands for
 _ACTIVATION_CLASSES = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU"}
 
@@ -84,7 +88,7 @@ def env_name(env_id):
 
 def _check_algo(algo):
     if algo not in ALGOS:
-        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
+        fail("algo", algo, list(ALGOS))
 
 
 def hyperparams_path(env_id, algo, directory=None):
@@ -196,8 +200,8 @@ def _parse_policy_kwargs(pk, source):
         raise ValueError(f"{source}: policy_kwargs must be a mapping or rl-zoo3's \"dict(...)\" string, got {pk!r}")
     act = pk.get("activation_fn")
     if act is not None and act not in _ACTIVATION_CLASSES:
-        raise ValueError(f"{source}: policy_kwargs.activation_fn={act!r} is not allowed; allowed: {list(_ACTIVATION_CLASSES)} "
-                         f"(nn.{', nn.'.join(_ACTIVATION_CLASSES.values())} in the string form)")
+        fail("policy_kwargs.activation_fn", act,
+             f"{list(_ACTIVATION_CLASSES)} (nn.{', nn.'.join(_ACTIVATION_CLASSES.values())} in the string form)", where=source)
     return dict(pk)
 
 
@@ -263,7 +267,7 @@ def _n_envs(hp, algo, source):
 def _vec_env(hp, algo, source):
     vec_env = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
     if vec_env not in VEC_ENVS:
-        raise ValueError(f"{source}: vec_env={vec_env!r} is not allowed; allowed: {list(VEC_ENVS)}")
+        fail("vec_env", vec_env, list(VEC_ENVS), where=source)
     if algo == "ars" and vec_env != "batched":
         raise ValueError(f"{source}: vec_env={vec_env!r} is not allowed for ARS; allowed: ['batched'] "
                          "(BatchedARS evaluates every candidate in one batched env)")
@@ -319,9 +323,9 @@ def _residual(hp, algo, source):
         res = {"base": None}
     if not isinstance(res, dict):
         raise ValueError(f"{source}: residual must be a mapping {{base, scale}}, got {res!r}")
-    bad = sorted(set(res) - {"base", "scale", "base_kwargs"})
+    bad = sorted(set(res) - set(_RESIDUAL_KEYS))
     if bad:
-        raise ValueError(f"{source}: unknown residual key(s) {bad}; allowed: ['base', 'scale', 'base_kwargs']")
+        raise ValueError(f"{source}: unknown residual key(s) {bad}; allowed: {list(_RESIDUAL_KEYS)}")
     from .residual import base_name, default_scale
 
     try:
@@ -400,7 +404,7 @@ def _check_clone(hp, algo, source):
     from baselines import BASELINES
 
     if clone not in BASELINES:
-        raise ValueError(f"{source}: clone={clone!r} is not allowed; allowed: {sorted(BASELINES)} or null")
+        fail("clone", clone, f"{sorted(BASELINES)} or null", where=source)
     if algo != "ppo" or hp.get("policy") != "LinearMlpPolicy":
         raise ValueError(f"{source}: clone={clone!r} needs algo ppo with policy: LinearMlpPolicy (it sets the linear path); "
                          f"got {algo} with policy {hp.get('policy')!r}")

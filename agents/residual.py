@@ -64,7 +64,7 @@ def base_name(name):
     if name is None or name == "none":
         return None
     if name not in BASES:
-        raise ValueError(f"residual base={name!r} is not allowed; allowed: {list(BASES) + [None]}")
+        fail("residual base", name, list(BASES) + [None])
     return name
 
 

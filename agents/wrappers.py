@@ -24,6 +24,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from scole_gym.validation import fail
+
 __all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation", "transform_observation",
            "unscaled_entries"]
 
@@ -46,7 +48,7 @@ def linear_observation(obs, n_unscaled=N_UNSCALED):
     obs = np.asarray(obs, dtype=np.float32)
     n = int(n_unscaled)
     if not 0 <= n <= obs.shape[-1]:
-        raise ValueError(f"n_unscaled={n_unscaled!r} is not allowed; allowed: 0 to the observation's {obs.shape[-1]} entries")
+        fail("n_unscaled", n_unscaled, f"0 to the observation's {obs.shape[-1]} entries")
     out = obs.copy()
     k = obs.shape[-1] - n
     z = np.sinh(obs[..., :k].astype(np.float64) * _ASINH_1000)
@@ -75,7 +77,7 @@ def transform_observation(name, n_unscaled=N_UNSCALED):
         return None
     if name == "linear":
         return functools.partial(linear_observation, n_unscaled=int(n_unscaled))
-    raise ValueError(f"observation_transform={name!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
+    fail("observation_transform", name, list(OBSERVATION_TRANSFORMS))
 
 
 class LinearObservation(gym.ObservationWrapper):

@@ -8,7 +8,7 @@ import json
 import os
 
 from scole_gym.evaluation import SUMMARY_METRICS
-from scole_gym.validation import check_int, parse_number
+from scole_gym.validation import check_choice, check_int, fail, parse_number
 
 from ..hyperparams import AGENT_KEYS, ALGOS, EVAL_DEFAULTS
 
@@ -106,14 +106,14 @@ def _search_spec(key, spec, source):
     if isinstance(spec, list):
         spec = {"grid": spec}
     if not isinstance(spec, dict):
-        raise ValueError(f"{source}: {where}={spec!r} is not allowed; allowed: a list (a grid) or a mapping "  # noqa: TRY004
-                         f"{{type: {'|'.join(SEARCH_TYPES)}, ...}} (a fixed value goes in 'overrides')")
+        fail(where, spec, f"a list (a grid) or a mapping {{type: {'|'.join(SEARCH_TYPES)}, ...}} (a fixed value goes in 'overrides')",
+             where=source)
     if "grid" in spec and "type" not in spec:
         _check(set(spec) == {"grid"}, source, f"{where}: a grid is {{grid: [values]}}, got keys {sorted(spec)}")
         spec = {"type": "grid", "values": spec["grid"]}
     kind = spec.get("type")
     if kind not in SEARCH_TYPES:
-        raise ValueError(f"{source}: {where}: type={kind!r} is not allowed; allowed: {list(SEARCH_TYPES)} (or a list: a grid)")
+        fail("type", kind, f"{list(SEARCH_TYPES)} (or a list: a grid)", where=f"{source}: {where}")
     keys = SEARCH_TYPES[kind]
     bad = sorted(set(spec) - {"type", *keys})
     missing = [k for k in keys if k not in spec]
@@ -121,7 +121,8 @@ def _search_spec(key, spec, source):
     _check(not missing, source, f"{where}: type {kind} needs {list(keys)}, missing {missing}")
     if kind in ("grid", "choice"):
         vals = spec["values"]
-        _check(isinstance(vals, list) and vals, source, f"{where}: values={vals!r} is not allowed; allowed: a non-empty list")
+        if not (isinstance(vals, list) and vals):
+            fail("values", vals, "a non-empty list", where=f"{source}: {where}")
         return {"type": kind, "values": copy.deepcopy(vals)}
     integer = kind == "randint"
     low = _number(spec["low"], source, f"{where}.low", integer)
@@ -158,7 +159,8 @@ def _check_keys(doc, source):
     _check(not missing, source, f"missing required key(s) {missing} ({'; '.join(f'{k}: {SWEEP_KEYS[k][1]}' for k in missing)})")
     for key in ("env_kwargs", "overrides", "eval", "search"):
         val = doc.get(key)
-        _check(val is None or isinstance(val, dict), source, f"{key}={val!r} is not allowed; allowed: a mapping")
+        if not (val is None or isinstance(val, dict)):
+            fail(key, val, "a mapping", where=source)
 
 
 def _settings(doc, source):
@@ -167,14 +169,15 @@ def _settings(doc, source):
     from scole_gym.envs import resolve_env_id
 
     algo = doc["algo"]
-    _check(algo in ALGOS, source, f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
+    check_choice("algo", algo, ALGOS, where=source)
     env_id = resolve_env_id(doc["env"], where=f"{source}: env")
     metric = doc["metric"]
     _check(metric in SWEEP_METRICS, source, f"metric={metric!r} is not allowed; allowed (the evaluator's metrics): {list(SWEEP_METRICS)}")
     mode = doc.get("mode") or DEFAULT_MODES.get(metric, "min")
-    _check(mode in ("min", "max"), source, f"mode={mode!r} is not allowed; allowed: ['min', 'max']")
+    check_choice("mode", mode, ("min", "max"), where=source)
     seeds = doc["seeds"]
-    _check(isinstance(seeds, list) and seeds, source, f"seeds={seeds!r} is not allowed; allowed: a non-empty list of integers")
+    if not (isinstance(seeds, list) and seeds):
+        fail("seeds", seeds, "a non-empty list of integers", where=source)
     seeds = [_number(s, source, "seeds[]", integer=True) for s in seeds]
     _check(len(set(seeds)) == len(seeds), source, f"seeds={seeds!r} repeats a seed")
     timesteps = _count(doc["timesteps"], source, "timesteps")
@@ -183,7 +186,8 @@ def _settings(doc, source):
     if mct is not None:
         mct = _count(mct, source, "max_concurrent_trials")
     plots = doc.get("plots", True)
-    _check(isinstance(plots, bool), source, f"plots={plots!r} is not allowed; allowed: true or false")
+    if not isinstance(plots, bool):
+        fail("plots", plots, "true or false", where=source)
     return {"algo": algo, "env_id": env_id, "metric": metric, "mode": mode, "seeds": seeds, "timesteps": timesteps,
             "num_samples": num_samples, "max_concurrent_trials": mct, "plots": plots}
 
@@ -195,7 +199,8 @@ def _base_hyperparams(doc, source, base_dir, algo, env_id, timesteps, allowed):
 
     hp_file = doc.get("hyperparams_file")
     if hp_file is not None:
-        _check(isinstance(hp_file, str), source, f"hyperparams_file={hp_file!r} is not allowed; allowed: a path")
+        if not isinstance(hp_file, str):
+            fail("hyperparams_file", hp_file, "a path", where=source)
         hp_file = os.path.normpath(os.path.join(base_dir, os.path.expanduser(hp_file)))
     try:
         hp = load_hyperparams(env_id, algo, hp_file)
