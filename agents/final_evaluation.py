@@ -12,7 +12,9 @@ from __future__ import annotations
 import json
 import os
 
-from .training_options import CONTROLLER_OPTIONS, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, _fail, final_dynamics
+from scole_gym.validation import UserError
+
+from .training_options import CONTROLLER_OPTIONS, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, final_dynamics
 
 
 def _final_controllers(r, label):
@@ -182,7 +184,7 @@ def report(r):
             rows = compare(plan["controllers"], r.env_id, block["env_kwargs"], episodes=plan["episodes"], seed=plan["seed"],
                            baselines=plan["baselines"], progress=False)
         except ValueError as exc:
-            _fail(f"the final evaluation cannot run on the {block['dynamics']} dynamics: {exc}")
+            raise UserError(f"the final evaluation cannot run on the {block['dynamics']} dynamics: {exc}")
         scored.append((block, rows, paired_lines(rows, plan["base"])))
     r.final = [{"dynamics": b["dynamics"], "trained": b["trained"], "command": b["command"], "rows": rows, "paired": pairs}
                for b, rows, pairs in scored]

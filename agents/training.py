@@ -45,7 +45,6 @@ from .training_options import (
     RESIDUAL_CHOICES,
     TrainingRun,
     TrainOptions,
-    _fail,
     default_algo,
     default_out,
     final_dynamics,
@@ -101,12 +100,12 @@ def _override_residual(hp, opts, resumed):
     if opts.residual is not None:
         base = base_name(opts.residual)
         if resumed and base != hp["residual"]["base"]:
-            _fail(f"--residual cannot change on --resume (the run's base is {hp['residual']['base']})")
+            raise UserError(f"--residual cannot change on --resume (the run's base is {hp['residual']['base']})")
         if base != hp["residual"]["base"]:
             hp["residual"] = {"base": base, "scale": hp["residual"]["scale"] if base else PURE_SCALE, "base_kwargs": {}}
     if opts.residual_scale is not None:
         if resumed and opts.residual_scale != hp["residual"]["scale"]:
-            _fail("--residual-scale cannot change on --resume")
+            raise UserError("--residual-scale cannot change on --resume")
         hp["residual"]["scale"] = float(opts.residual_scale)
 
 
@@ -117,7 +116,7 @@ def _apply_overrides(hp, opts, algo, resumed):
     if opts.env_kwargs is not None:
         merged = {**hp["env_kwargs"], **opts.env_kwargs}
         if resumed and merged != hp["env_kwargs"]:
-            _fail(f"--env-kwargs cannot change on --resume (the run was trained on {hp['env_kwargs']})")
+            raise UserError(f"--env-kwargs cannot change on --resume (the run was trained on {hp['env_kwargs']})")
         hp["env_kwargs"] = merged
     _override_residual(hp, opts, resumed)
     if opts.timesteps is not None:
@@ -129,7 +128,7 @@ def _apply_overrides(hp, opts, algo, resumed):
     try:
         return validate_hyperparams(hp, algo)
     except ValueError as exc:
-        _fail(str(exc))
+        raise UserError(str(exc))
 
 
 def _load_hyperparams(env_id, algo, hyperparams):
@@ -142,7 +141,7 @@ def _load_hyperparams(env_id, algo, hyperparams):
             return validate_hyperparams(copy.deepcopy(hyperparams), algo)
         return load_hyperparams(env_id, algo, hyperparams)
     except (OSError, ValueError) as exc:
-        _fail(f"--hyperparams: {exc}")
+        raise UserError(f"--hyperparams: {exc}")
 
 
 def _build_venv(env_id, hp, seed, normalize=True):
@@ -152,7 +151,7 @@ def _build_venv(env_id, hp, seed, normalize=True):
     try:
         return make_vec_env(env_id, hp, seed=seed, normalize=normalize)
     except (ValueError, TypeError) as exc:
-        _fail(f"the env options {json.dumps(hp['env_kwargs'], sort_keys=True)} (with residual base {hp['residual']['base']!r}) "
+        raise UserError(f"the env options {json.dumps(hp['env_kwargs'], sort_keys=True)} (with residual base {hp['residual']['base']!r}) "
               f"are not valid for {env_id}: {exc}")
 
 
@@ -163,7 +162,7 @@ def _make_model(algo, venv, hp, seed, run, env_id, verbose):
         model = make_agent(algo, venv, hp, seed=seed, tensorboard_log=run.tensorboard_dir, verbose=1 if verbose >= 2 else 0)
     except (ValueError, TypeError, ImportError) as exc:
         venv.close()
-        _fail(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
+        raise UserError(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
     if hp.get("clone"):
         from .policies import clone_controller
 
@@ -182,7 +181,7 @@ def build(opts):
     env_id = opts.env or DEFAULT_ENV
     run = RunDirectory(opts.out or default_out(env_id, algo, opts.seed))
     if run.has_run() and not opts.overwrite:
-        _fail(f"{run.path} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
+        raise UserError(f"{run.path} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
     hp = _apply_overrides(_load_hyperparams(env_id, algo, opts.hyperparams), opts, algo, resumed=False)
     venv = _build_venv(env_id, hp, opts.seed)
     model = _make_model(algo, venv, hp, opts.seed, run, env_id, opts.verbose)
@@ -197,15 +196,15 @@ def resume(opts):
     run = RunDirectory(opts.out or default_out(opts.env, opts.algo, opts.seed))
     cfg = run.read_config()
     if opts.algo is not None and opts.algo != cfg["algo"]:
-        _fail(f"--algo {opts.algo} but the run in {run.path} is {cfg['algo']}")
+        raise UserError(f"--algo {opts.algo} but the run in {run.path} is {cfg['algo']}")
     if opts.env is not None and opts.env != cfg["env_id"]:
-        _fail(f"--env {opts.env} but the run in {run.path} is on {cfg['env_id']}")
+        raise UserError(f"--env {opts.env} but the run in {run.path} is on {cfg['env_id']}")
     algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg.get("seed", opts.seed))
     hp = _apply_overrides(run.read_hyperparams(env_id, algo), opts, algo, resumed=True)
     ck = run.latest_checkpoint()  # clear error if missing / corrupt index
     steps = ck["num_timesteps"]
     if hp["normalize"] and ck["vecnormalize"] is None:
-        _fail(f"the checkpoint {ck['model']} has no normalization statistics but the run normalizes")
+        raise UserError(f"the checkpoint {ck['model']} has no normalization statistics but the run normalizes")
     venv = _build_venv(env_id, hp, seed + steps, normalize=False)
     model, venv = run.load_checkpoint(algo, venv, normalize=bool(hp["normalize"]))
     model.tensorboard_log = run.tensorboard_dir

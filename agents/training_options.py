@@ -41,10 +41,6 @@ FINAL_EPISODES = 20
 FINAL_DYNAMICS = ("perturbation", "nonlinear")
 
 
-def _fail(msg):
-    raise UserError(msg)
-
-
 @dataclasses.dataclass
 class TrainOptions:
     """The options of one training run: ``python train.py``'s (``docs/training.md``), by name.
@@ -100,7 +96,7 @@ class TrainOptions:
             if self.final_dynamics is not None:
                 self.final_dynamics = parse_final_dynamics(self.final_dynamics)
         except ValueError as exc:
-            _fail(str(exc))
+            raise UserError(str(exc))
         return self
 
 

@@ -26,8 +26,8 @@ from gymnasium import spaces
 
 from scole_gym.validation import fail
 
-__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation", "transform_observation",
-           "unscaled_entries"]
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation",
+           "transform_observation", "unscaled_entries"]
 
 #: the ``observation_transform`` where none is given: the env's own (asinh) observation, as it is
 DEFAULT_OBSERVATION_TRANSFORM = "asinh"

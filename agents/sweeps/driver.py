@@ -26,13 +26,6 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 RAY_MISSING = 'Ray is not installed; pip install -e ".[ray]"'
 
 
-def _fail(msg):
-    """A sweep that cannot run (a bad description, a directory holding another sweep, Ray
-    missing or unreachable): :class:`scole_gym.validation.UserError` (``sweep.py`` prints
-    ``sweep.py: error: ...`` and exits with status 1)."""
-    raise UserError(msg)
-
-
 def import_ray():
     """``(ray, tune)``, or a :class:`~scole_gym.validation.UserError` naming the extra when Ray is missing."""
     try:
@@ -258,7 +251,7 @@ def _sweep_state(out, resume, overwrite):
     """The sweep already in ``out`` (its ``sweep.json``; None for a new sweep), after the checks
     of ``--resume`` / ``--overwrite``; ``--overwrite`` deletes it and its experiment."""
     if resume and overwrite:
-        _fail("--resume and --overwrite exclude each other")
+        raise UserError("--resume and --overwrite exclude each other")
     state = read_json(os.path.join(out, STATE_FILE))
     if state is not None and state.get("experiment"):
         if overwrite:
@@ -266,12 +259,12 @@ def _sweep_state(out, resume, overwrite):
             shutil.rmtree(out, ignore_errors=True)
             return None
         if not resume:
-            _fail(f"{out} already holds a sweep; pass --resume to continue it, --overwrite to start over, or another --out")
+            raise UserError(f"{out} already holds a sweep; pass --resume to continue it, --overwrite to start over, or another --out")
         return state
     if os.path.isdir(out) and os.listdir(out):
-        _fail(f"{out} exists and does not hold a sweep ({STATE_FILE} missing): pass another --out")
+        raise UserError(f"{out} exists and does not hold a sweep ({STATE_FILE} missing): pass another --out")
     if resume:
-        _fail(f"nothing to resume: {out} holds no sweep")
+        raise UserError(f"nothing to resume: {out} holds no sweep")
     return None
 
 
@@ -284,10 +277,10 @@ def _experiment(out, name, storage, state, spec):
     if state is None:
         return experiment, storage_path
     if storage is not None and state["experiment"] != experiment:
-        _fail(f"--storage {storage}: the sweep in {out} is stored in {state['experiment']}")
+        raise UserError(f"--storage {storage}: the sweep in {out} is stored in {state['experiment']}")
     if state["spec"] != spec:
         changed = sorted(k for k in set(spec) | set(state["spec"]) if spec.get(k) != state["spec"].get(k))
-        _fail(f"the sweep description changed since the sweep in {out} started ({', '.join(changed)}); "
+        raise UserError(f"the sweep description changed since the sweep in {out} started ({', '.join(changed)}); "
               "a resume runs the same sweep: restore the file, or start over with --overwrite or another --out")
     return state["experiment"], state["storage_path"]
 
@@ -325,7 +318,7 @@ def _fit(spec, out, state, experiment, storage_path, address, num_cpus, retry_er
         try:
             init_ray(address, num_cpus, verbose)
         except (ConnectionError, RuntimeError, ValueError) as exc:
-            _fail(f"cannot start or reach {f'the Ray cluster at {address}' if address else 'a local Ray instance'}: {exc}")
+            raise UserError(f"cannot start or reach {f'the Ray cluster at {address}' if address else 'a local Ray instance'}: {exc}")
     restore = state is not None and tune.Tuner.can_restore(experiment)
     if not restore:
         write_json(os.path.join(out, STATE_FILE), {"format": 1, "spec": spec, "experiment": experiment, "storage_path": storage_path,
@@ -387,7 +380,7 @@ def run(sweep, out=None, resume=False, overwrite=False, retry_errored=False, add
     try:
         spec = load_sweep(sweep)
     except (ValueError, FileNotFoundError) as exc:
-        _fail(str(exc))
+        raise UserError(str(exc))
     stem = os.path.splitext(os.path.basename(sweep))[0] if isinstance(sweep, (str, os.PathLike)) else "sweep"
     out = os.path.abspath(out or os.path.join("runs", "sweeps", stem))
     state = _sweep_state(out, resume, overwrite)
