@@ -34,7 +34,7 @@ from scole_gym.comparison import plan, run_plan
 from scole_gym.controller_options import record_env_kwargs
 from scole_gym.envs.maneuvers import pair_of_info
 from scole_gym.envs.reward import TOLERANCE_DEG
-from scole_gym.evaluation import METRICS, build_controller
+from scole_gym.evaluation import DEFAULT_ENV, METRICS, build_controller
 from scole_gym.reporting import PAIRED_RULE, format_number, paired_settling, paired_verdict
 from scole_gym.validation import UserError, check_int
 
@@ -72,8 +72,8 @@ def build_parser():
         prog="python evaluate.py",
         description="Evaluate SCOLE baselines and agents on fixed-length records and compare them with the lower bounds.",
     )
-    ap.add_argument("--env", default="scole_gym/OrbitSlew-v0",
-                    help="scole_gym/OrbitSlew-v0 (default) or scole_gym/LabSlew-v0; 'orbit' and 'lab' are accepted")
+    ap.add_argument("--env", default=DEFAULT_ENV,
+                    help=f"{DEFAULT_ENV} (default) or scole_gym/LabSlew-v0; 'orbit' and 'lab' are accepted")
     ap.add_argument("--controllers", default=DEFAULT_CONTROLLERS,
                     help=f"comma-separated baseline names and/or agent paths (default {DEFAULT_CONTROLLERS})")
     ap.add_argument("--episodes", type=int, default=1, help="episodes per controller (default 1)")

@@ -27,7 +27,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.training import ALGOS, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run
+from agents.training import (
+    ALGOS, DEFAULT_ENV, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run,
+)
 
 __all__ = ["FINAL_DYNAMICS", "FINAL_EPISODES", "FINAL_SEED", "UsageExit", "build_parser", "main", "options", "run"]
 
@@ -44,7 +46,7 @@ def build_parser():
     ap.add_argument("--algo", choices=ALGOS, default=None,
                     help="algorithm (default ars; with --hyperparams the _<algo> of the file's name, else ppo; "
                          "with --resume the run's own); ars needs the contrib extra")
-    ap.add_argument("--env", default=None, help="environment id (default scole_gym/OrbitSlew-v0; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
+    ap.add_argument("--env", default=None, help=f"environment id (default {DEFAULT_ENV}; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
     ap.add_argument("--timesteps", type=number, default=None,
                     help="total training budget in env steps (default: the YAML's n_timesteps), rounded up to whole "

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import os
 
+from scole_gym.evaluation import DEFAULT_ENV as _DEFAULT_ENV
 from scole_gym.validation import UserError
 
 from .hyperparams import ALGOS
@@ -19,7 +20,8 @@ from .rundir import RunDirectory
 #: the algorithm of ``python train.py`` with no arguments: the best learned controller of the
 #: study in docs/results.md (a linear residual over TimeOptimal, agents/hyperparams/OrbitSlew-v0_ars.yml)
 DEFAULT_ALGO = "ars"
-DEFAULT_ENV = "scole_gym/OrbitSlew-v0"
+#: the env of ``python train.py`` with no ``--env``: :data:`scole_gym.evaluation.DEFAULT_ENV`, evaluate.py's too
+DEFAULT_ENV = _DEFAULT_ENV
 #: the ``residual`` option's values (``--residual``): a base of :data:`agents.residual.BASES`, or "none"
 RESIDUAL_CHOICES = BASES + ("none",)
 #: the env options that each controller sets for itself in the final comparison (the agent its

@@ -26,7 +26,11 @@ from .envs.maneuvers import maneuver_key, pair_of_info
 from .envs.task import TOLERANCE_DEG
 from .validation import check_int
 
-__all__ = ["EvaluationResult", "build_controller", "evaluate", "settling_time"]
+__all__ = ["DEFAULT_ENV", "EvaluationResult", "build_controller", "evaluate", "settling_time"]
+
+#: the environment where none is given: the orbiting spacecraft (:func:`evaluate`,
+#: ``evaluate.py --env``, ``train.py --env``)
+DEFAULT_ENV = "scole_gym/OrbitSlew-v0"
 
 #: per-episode scalar metrics that :attr:`EvaluationResult.summary` averages
 METRICS = (
@@ -261,7 +265,7 @@ def _summarize(episodes):
     return summary
 
 
-def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, progress=True):
+def evaluate(controller, env_id=DEFAULT_ENV, episodes=1, seed=0, env_kwargs=None, progress=True):
     """Run ``controller`` for ``episodes`` fixed-length episodes and measure them.
 
     Args:
@@ -273,7 +277,8 @@ def evaluate(controller, env_id="orbit", episodes=1, seed=0, env_kwargs=None, pr
             a dict or list) such a builder is called after each reset, for the episode's own
             maneuver (once per maneuver of the library), and each episode records its
             ``maneuver``.
-        env_id: a registered id or ``"orbit"`` / ``"lab"`` (else ``ValueError``); episodes, seed:
+        env_id: a registered id (default :data:`DEFAULT_ENV`) or ``"orbit"`` / ``"lab"`` (else
+            ``ValueError``); episodes, seed:
             episode i is reset with ``seed + i``.
         env_kwargs: the env's options (``terminate_on_settle`` forced to False, ``curriculum``
             dropped); the controller adds the options it needs, its ``env_options`` (a saved
