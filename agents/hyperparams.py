@@ -27,11 +27,14 @@ from scole_gym.envs import resolve_env_id
 from scole_gym.validation import check_int, check_whole, fail
 from scole_gym.envs.options import parse_env_kwargs  # noqa: F401  (re-exported: train.py reads it here)
 
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
+
 __all__ = [
     "AGENT_KEYS",
     "ALGOS",
     "ARS_KEYS",
     "DEFAULT_HYPERPARAMS_DIR",
+    "EVAL_DEFAULTS",
     "env_name",
     "from_file_document",
     "hyperparams_path",
@@ -57,17 +60,23 @@ AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "re
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
-_EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
+#: the periodic evaluation (``eval``) where a set does not give it, key by key: its interval in
+#: steps, its episodes and its first seed (:func:`set_eval`, a sweep's ``eval``)
+EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
-#: the keys of :data:`PROJECT_SECTION`
-PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup")
+#: the agent keys that rl-zoo3 reads too (its env section; ``residual`` as ``env_wrapper``)
+_ZOO_AGENT_KEYS = ("n_timesteps", "n_envs", "normalize", "env_kwargs", "residual")
+#: the keys of :data:`PROJECT_SECTION`: the other agent keys, in their order
+PROJECT_KEYS = tuple(k for k in AGENT_KEYS if k not in _ZOO_AGENT_KEYS)
 #: the keys of an ARS set besides the agent keys (sb3-contrib ARS constructor arguments)
 ARS_KEYS = ("policy", "policy_kwargs", "n_delta", "n_top", "learning_rate", "delta_std", "n_eval_episodes", "zero_policy",
             "alive_bonus_offset")
 #: the dotted name of the residual wrapper in ``env_wrapper`` (rl-zoo3 imports it)
 RESIDUAL_WRAPPER = "agents.residual.ResidualWrapper"
 _WRAPPER_KEYS = ("base_controller", "scale", "base_kwargs")
+#: the keys of a set's ``residual`` (those of :data:`_WRAPPER_KEYS`, ``base_controller`` as ``base``)
+_RESIDUAL_KEYS = ("base", "scale", "base_kwargs")
 #: activation names of ``policy_kwargs`` and the torch class each stands for
 _ACTIVATION_CLASSES = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU"}
 
@@ -79,7 +88,7 @@ def env_name(env_id):
 
 def _check_algo(algo):
     if algo not in ALGOS:
-        raise ValueError(f"algo={algo!r} is not allowed; allowed: {list(ALGOS)}")
+        fail("algo", algo, list(ALGOS))
 
 
 def hyperparams_path(env_id, algo, directory=None):
@@ -140,9 +149,11 @@ def to_file_document(env_id, hp):
     section = {k: copy.deepcopy(v) for k, v in hp.items() if k not in PROJECT_KEYS and k != "residual"}
     if section.get("policy_kwargs"):
         section["policy_kwargs"] = _policy_kwargs_text(section["policy_kwargs"])
+    from .residual import PURE_SCALE
+
     res = hp.get("residual") or {"base": None}
-    scale = res.get("scale", 1.0)
-    if res.get("base") is not None or not _all_one(scale):
+    scale = res.get("scale", PURE_SCALE)
+    if res.get("base") is not None or not _all_one(scale):  # else the file's default, PURE_SCALE
         kwargs = {"base_controller": res.get("base"), "scale": scale}
         if res.get("base_kwargs"):
             kwargs["base_kwargs"] = dict(res["base_kwargs"])
@@ -151,7 +162,9 @@ def to_file_document(env_id, hp):
 
 
 def _all_one(scale):
-    return all(float(v) == 1.0 for v in (scale if isinstance(scale, (list, tuple)) else [scale]))
+    from .residual import PURE_SCALE
+
+    return all(float(v) == PURE_SCALE for v in (scale if isinstance(scale, (list, tuple)) else [scale]))
 
 
 def _policy_kwargs_text(pk):
@@ -187,8 +200,8 @@ def _parse_policy_kwargs(pk, source):
         raise ValueError(f"{source}: policy_kwargs must be a mapping or rl-zoo3's \"dict(...)\" string, got {pk!r}")
     act = pk.get("activation_fn")
     if act is not None and act not in _ACTIVATION_CLASSES:
-        raise ValueError(f"{source}: policy_kwargs.activation_fn={act!r} is not allowed; allowed: {list(_ACTIVATION_CLASSES)} "
-                         f"(nn.{', nn.'.join(_ACTIVATION_CLASSES.values())} in the string form)")
+        fail("policy_kwargs.activation_fn", act,
+             f"{list(_ACTIVATION_CLASSES)} (nn.{', nn.'.join(_ACTIVATION_CLASSES.values())} in the string form)", where=source)
     return dict(pk)
 
 
@@ -254,7 +267,7 @@ def _n_envs(hp, algo, source):
 def _vec_env(hp, algo, source):
     vec_env = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
     if vec_env not in VEC_ENVS:
-        raise ValueError(f"{source}: vec_env={vec_env!r} is not allowed; allowed: {list(VEC_ENVS)}")
+        fail("vec_env", vec_env, list(VEC_ENVS), where=source)
     if algo == "ars" and vec_env != "batched":
         raise ValueError(f"{source}: vec_env={vec_env!r} is not allowed for ARS; allowed: ['batched'] "
                          "(BatchedARS evaluates every candidate in one batched env)")
@@ -262,14 +275,13 @@ def _vec_env(hp, algo, source):
 
 
 def _observation_transform(hp, algo, source):
-    transform = hp.get("observation_transform", "asinh")
-    from .wrappers import OBSERVATION_TRANSFORMS
-
+    transform = hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
     if transform not in OBSERVATION_TRANSFORMS:
-        raise ValueError(f"{source}: observation_transform={transform!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
-    if hp.get("policy") == "LinearActorPolicy" and transform != "asinh":
+        fail("observation_transform", transform, list(OBSERVATION_TRANSFORMS), where=source)
+    if hp.get("policy") == "LinearActorPolicy" and transform != DEFAULT_OBSERVATION_TRANSFORM:
         raise ValueError(f"{source}: observation_transform={transform!r} is not allowed with policy {hp['policy']}; allowed: "
-                         "['asinh'] (the policy reads the env's own observation and takes the linear units itself)")
+                         f"[{DEFAULT_OBSERVATION_TRANSFORM!r}] (the policy reads the env's own observation and takes the linear "
+                         "units itself)")
     return transform
 
 
@@ -311,23 +323,23 @@ def _residual(hp, algo, source):
         res = {"base": None}
     if not isinstance(res, dict):
         raise ValueError(f"{source}: residual must be a mapping {{base, scale}}, got {res!r}")
-    bad = sorted(set(res) - {"base", "scale", "base_kwargs"})
+    bad = sorted(set(res) - set(_RESIDUAL_KEYS))
     if bad:
-        raise ValueError(f"{source}: unknown residual key(s) {bad}; allowed: ['base', 'scale', 'base_kwargs']")
-    from .residual import base_name
+        raise ValueError(f"{source}: unknown residual key(s) {bad}; allowed: {list(_RESIDUAL_KEYS)}")
+    from .residual import base_name, default_scale
 
     try:
         base = base_name(res.get("base"))
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
-    return {"base": base, "scale": res.get("scale", 0.1 if base else 1.0), "base_kwargs": dict(res.get("base_kwargs") or {})}
+    return {"base": base, "scale": res.get("scale", default_scale(base)), "base_kwargs": dict(res.get("base_kwargs") or {})}
 
 
 def _eval(hp, algo, source):
-    ev = {**_EVAL_DEFAULTS, **(hp.get("eval") or {})}
-    bad = sorted(set(ev) - set(_EVAL_DEFAULTS))
+    ev = {**EVAL_DEFAULTS, **(hp.get("eval") or {})}
+    bad = sorted(set(ev) - set(EVAL_DEFAULTS))
     if bad:
-        raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(_EVAL_DEFAULTS)}")
+        raise ValueError(f"{source}: unknown eval key(s) {bad}; allowed: {list(EVAL_DEFAULTS)}")
     return {k: int(float(v)) for k, v in ev.items()}
 
 
@@ -392,16 +404,16 @@ def _check_clone(hp, algo, source):
     from baselines import BASELINES
 
     if clone not in BASELINES:
-        raise ValueError(f"{source}: clone={clone!r} is not allowed; allowed: {sorted(BASELINES)} or null")
+        fail("clone", clone, f"{sorted(BASELINES)} or null", where=source)
     if algo != "ppo" or hp.get("policy") != "LinearMlpPolicy":
         raise ValueError(f"{source}: clone={clone!r} needs algo ppo with policy: LinearMlpPolicy (it sets the linear path); "
                          f"got {algo} with policy {hp.get('policy')!r}")
     if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != 1.0:
         raise ValueError(f"{source}: clone={clone!r} needs a pure policy at full authority (residual base null, scale 1); "
                          f"got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
-    if hp["observation_transform"] != "asinh":
-        raise ValueError(f"{source}: clone={clone!r} needs observation_transform: asinh (LinearMlpPolicy reads the env's own "
-                         f"observation); got {hp['observation_transform']!r}")
+    if hp["observation_transform"] != DEFAULT_OBSERVATION_TRANSFORM:
+        raise ValueError(f"{source}: clone={clone!r} needs observation_transform: {DEFAULT_OBSERVATION_TRANSFORM} (LinearMlpPolicy "
+                         f"reads the env's own observation); got {hp['observation_transform']!r}")
 
 
 def _positive_int(hp, key, default, source, minimum=1):

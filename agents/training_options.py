@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import os
 
+from scole_gym.evaluation import DEFAULT_ENV as _DEFAULT_ENV
 from scole_gym.validation import UserError
 
 from .hyperparams import ALGOS
@@ -19,7 +20,8 @@ from .rundir import RunDirectory
 #: the algorithm of ``python train.py`` with no arguments: the best learned controller of the
 #: study in docs/results.md (a linear residual over TimeOptimal, agents/hyperparams/OrbitSlew-v0_ars.yml)
 DEFAULT_ALGO = "ars"
-DEFAULT_ENV = "scole_gym/OrbitSlew-v0"
+#: the env of ``python train.py`` with no ``--env``: :data:`scole_gym.evaluation.DEFAULT_ENV`, evaluate.py's too
+DEFAULT_ENV = _DEFAULT_ENV
 #: the ``residual`` option's values (``--residual``): a base of :data:`agents.residual.BASES`, or "none"
 RESIDUAL_CHOICES = BASES + ("none",)
 #: the env options that each controller sets for itself in the final comparison (the agent its
@@ -39,10 +41,6 @@ FINAL_EPISODES = 20
 #: the design model and the plant, the training one first.  A controller scored only on the
 #: model it was designed on has shown nothing about the plant
 FINAL_DYNAMICS = ("perturbation", "nonlinear")
-
-
-def _fail(msg):
-    raise UserError(msg)
 
 
 @dataclasses.dataclass
@@ -100,7 +98,7 @@ class TrainOptions:
             if self.final_dynamics is not None:
                 self.final_dynamics = parse_final_dynamics(self.final_dynamics)
         except ValueError as exc:
-            _fail(str(exc))
+            raise UserError(str(exc))
         return self
 
 

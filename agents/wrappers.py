@@ -24,11 +24,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation", "transform_observation",
-           "unscaled_entries"]
+from scole_gym.validation import fail
 
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation",
+           "transform_observation", "unscaled_entries"]
+
+#: the ``observation_transform`` where none is given: the env's own (asinh) observation, as it is
+DEFAULT_OBSERVATION_TRANSFORM = "asinh"
 #: accepted values of ``observation_transform``
-OBSERVATION_TRANSFORMS = ("asinh", "linear")
+OBSERVATION_TRANSFORMS = (DEFAULT_OBSERVATION_TRANSFORM, "linear")
 _ASINH_1000 = math.asinh(1000.0)
 _LIMIT = 1.0e7  # |linear| bound (a diverged state), to keep the float32 finite
 
@@ -44,7 +48,7 @@ def linear_observation(obs, n_unscaled=N_UNSCALED):
     obs = np.asarray(obs, dtype=np.float32)
     n = int(n_unscaled)
     if not 0 <= n <= obs.shape[-1]:
-        raise ValueError(f"n_unscaled={n_unscaled!r} is not allowed; allowed: 0 to the observation's {obs.shape[-1]} entries")
+        fail("n_unscaled", n_unscaled, f"0 to the observation's {obs.shape[-1]} entries")
     out = obs.copy()
     k = obs.shape[-1] - n
     z = np.sinh(obs[..., :k].astype(np.float64) * _ASINH_1000)
@@ -67,13 +71,13 @@ def unscaled_entries(env_or_observe_target):
 
 
 def transform_observation(name, n_unscaled=N_UNSCALED):
-    """The function of the observation transform ``name`` (None for ``"asinh"``, the env's own);
-    ``n_unscaled`` as for :func:`linear_observation`."""
-    if name in (None, "asinh"):
+    """The function of the observation transform ``name`` (None for ``"asinh"``, the env's own:
+    :data:`DEFAULT_OBSERVATION_TRANSFORM`); ``n_unscaled`` as for :func:`linear_observation`."""
+    if name in (None, DEFAULT_OBSERVATION_TRANSFORM):
         return None
     if name == "linear":
         return functools.partial(linear_observation, n_unscaled=int(n_unscaled))
-    raise ValueError(f"observation_transform={name!r} is not allowed; allowed: {list(OBSERVATION_TRANSFORMS)}")
+    fail("observation_transform", name, list(OBSERVATION_TRANSFORMS))
 
 
 class LinearObservation(gym.ObservationWrapper):
