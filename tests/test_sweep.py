@@ -48,7 +48,7 @@ def _description(tmp_path, **changes):
     desc = {
         "algo": "ppo", "env": "orbit", "hyperparams_file": str(hp_file), "seeds": [0], "timesteps": 256,
         "eval": {"every": 10_000, "episodes": 1, "seed": 7}, "search": {"learning_rate": [1.0e-3, 5.0e-4]},
-        "metric": "return", "plots": False,
+        "metric": "return", "plots": False, "final_episodes": 2,
     }
     desc.update(changes)
     return desc
@@ -104,6 +104,9 @@ def test_load_sweep_normalizes_the_description(tmp_path):
     assert hp["env_kwargs"] == {**SMALL, "n_modes": 6} and hp["n_envs"] == 1 and hp["n_timesteps"] == 256
     assert hp["policy_kwargs"] == {"net_arch": {"pi": [16, 16], "vf": [16, 16]}, "log_std_init": -2.0}
     assert hp["eval"] == {"every": 10_000, "episodes": 1, "seed": 7} and hp["checkpoint_every"] == 10_000
+    default = _description(tmp_path)
+    del default["final_episodes"]
+    assert spec["final_episodes"] == 2 and sweeps.load_sweep(default)["final_episodes"] == 20  # (FINAL_EPISODES)
     s = spec["search"]
     assert s["learning_rate"] == {"type": "grid", "values": [1.0e-3, 3.0e-4]}
     assert s["clip_range"] == {"type": "grid", "values": [0.1, 0.2, 0.3]}
@@ -135,6 +138,7 @@ def test_the_documented_example_is_a_valid_description():
     ({"seeds": []}, r"seeds=\[\] is not allowed; allowed: a non-empty list of integers"),
     ({"seeds": [0, 0]}, r"repeats a seed"),
     ({"timesteps": 0}, r"timesteps=0 is not allowed; allowed: an integer >= 1"),
+    ({"final_episodes": 0}, r"final_episodes=0 is not allowed; allowed: an integer >= 1"),
     ({"search": {"learning_rate": 3e-4}}, r"search.learning_rate=0.0003 is not allowed; allowed: a list \(a grid\) or a mapping"),
     ({"search": {"learning_rate": {"type": "normal", "mean": 0}}}, r"type='normal' is not allowed; allowed: \['grid', 'choice'"),
     ({"search": {"learning_rate": {"type": "uniform", "low": 1}}}, r"type uniform needs \['low', 'high'\], missing \['high'\]"),
@@ -251,6 +255,9 @@ def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
     ray_best = res["results"].get_best_result("return", "max")
     assert res["best"]["trial"] == ray_best.metrics["trial_id"] and res["best"]["return"] == ray_best.metrics["return"]
     own = {r["trial"]: float(_read_csv(os.path.join(r["run_dir"], "evaluation.csv"))[0]["return"]) for r in rows}
+    # each trial's final table flew the description's final_episodes (2), from the held-out seed 5000
+    assert all("2 episode(s)" in Path(r["run_dir"], "evaluation.md").read_text() and "seeds 5000..5001" in
+               Path(r["run_dir"], "evaluation.md").read_text() for r in rows)
     assert own[res["best"]["trial"]] == max(own.values()) and res["best"]["return"] == pytest.approx(own[res["best"]["trial"]])
     best = next(t for t in table if t["trial"] == res["best"]["trial"])
     assert best["rank"] == "1" and float(best["return"]) == pytest.approx(own[best["trial"]])

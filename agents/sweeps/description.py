@@ -11,6 +11,7 @@ from scole_gym.evaluation import SUMMARY_METRICS
 from scole_gym.validation import check_choice, check_int, fail, parse_number
 
 from ..hyperparams import AGENT_KEYS, ALGOS, EVAL_DEFAULTS
+from ..training_options import FINAL_EPISODES
 
 __all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]
 
@@ -33,6 +34,7 @@ SWEEP_KEYS = {
     "metric": (True, "the metric to optimize"),
     "mode": (False, "min | max"),
     "plots": (False, "train.py's plots in every run directory"),
+    "final_episodes": (False, f"held-out episodes of each trial's final table, which ranks it (default {FINAL_EPISODES})"),
     "max_concurrent_trials": (False, "the most trials at once"),
 }
 #: ``{type: ...}`` search specifications and their keys
@@ -188,8 +190,9 @@ def _settings(doc, source):
     plots = doc.get("plots", True)
     if not isinstance(plots, bool):
         fail("plots", plots, "true or false", where=source)
+    final_episodes = _count(doc.get("final_episodes", FINAL_EPISODES), source, "final_episodes")
     return {"algo": algo, "env_id": env_id, "metric": metric, "mode": mode, "seeds": seeds, "timesteps": timesteps,
-            "num_samples": num_samples, "max_concurrent_trials": mct, "plots": plots}
+            "num_samples": num_samples, "max_concurrent_trials": mct, "plots": plots, "final_episodes": final_episodes}
 
 
 def _base_hyperparams(doc, source, base_dir, algo, env_id, timesteps, allowed):
@@ -253,8 +256,8 @@ def load_sweep(sweep, source=None):
     (``FileNotFoundError`` for a missing file).  The result holds ``algo``, ``env_id``, the
     resolved base ``hyperparams`` (file, ``env_kwargs``, ``overrides``, ``eval`` and the budget
     applied), ``hyperparams_file``, ``search`` (``{key: {type, ...}}``), ``seeds``,
-    ``num_samples``, ``timesteps``, ``metric``, ``mode``, ``plots``, ``max_concurrent_trials`` and
-    ``n_trials`` (seeds x grid points x ``num_samples``)."""
+    ``num_samples``, ``timesteps``, ``metric``, ``mode``, ``plots``, ``final_episodes``,
+    ``max_concurrent_trials`` and ``n_trials`` (seeds x grid points x ``num_samples``)."""
     doc, base_dir, source = _read_document(sweep, source)
     _check_keys(doc, source)
     settings = _settings(doc, source)
@@ -268,7 +271,7 @@ def load_sweep(sweep, source=None):
             n_grid *= len(spec["values"])
     out = {"format": 1, "algo": algo, "env_id": settings["env_id"], "hyperparams_file": hp_file, "hyperparams": hp,
            "search": search, **{k: settings[k] for k in ("seeds", "num_samples", "timesteps", "metric", "mode", "plots",
-                                                        "max_concurrent_trials")},
+                                                        "final_episodes", "max_concurrent_trials")},
            "n_trials": len(settings["seeds"]) * n_grid * settings["num_samples"]}
     try:
         return json.loads(json.dumps(out))
