@@ -85,7 +85,7 @@ class BatchedARS(ARS):
         # copy c * n_ep + e flies candidate c; +delta (c < n_delta) and -delta share initial states
         seeds = self._episode_rng.integers(0, 2**31 - 1, size=(self.n_delta, n_ep))
         mirror = seeds if self.common_random_numbers else self._episode_rng.integers(0, 2**31 - 1, size=seeds.shape)
-        env._seeds = [int(s) for s in np.concatenate([seeds, mirror]).ravel()]
+        env.set_seeds(np.concatenate([seeds, mirror]).ravel().tolist())
         obs = env.reset().astype(np.float64)
         owner = np.repeat(np.arange(n_cand), n_ep)
         Wc = W[owner]

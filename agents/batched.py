@@ -104,6 +104,15 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self._t0 = time.time()
 
     # ---- the SB3 interface ------------------------------------------------------------------
+    def set_seeds(self, seeds):
+        """The seed of each copy's next reset (``num_envs`` integers, or None for a copy that
+        goes on from its generator): SB3's ``seed(seed)`` gives copy ``i`` the seed ``seed + i``;
+        this gives each its own (ARS: a candidate and its mirror share their initial states)."""
+        seeds = [None if s is None else int(s) for s in seeds]
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"set_seeds: {len(seeds)} seeds is not allowed; allowed: one per copy ({self.num_envs})")
+        self._seeds = seeds
+
     def reset(self):
         from gymnasium.utils import seeding
 

@@ -10,6 +10,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.callbacks import CheckpointCallback as SB3CheckpointCallback
 
+from .hyperparams import EVAL_DEFAULTS
 from .inference import LoadedAgent
 from .rundir import RunDirectory
 
@@ -131,7 +132,8 @@ class EvalCallback(BaseCallback):
     ``evaluate_policy``; the project's evaluator flies its own envs, the residual base included,
     and returns its metrics.)"""
 
-    def __init__(self, config, every, episodes=3, seed=1000, run_dir=None, at_start=None, speed=None, verbose=0):
+    def __init__(self, config, every, episodes=EVAL_DEFAULTS["episodes"], seed=EVAL_DEFAULTS["seed"], run_dir=None, at_start=None,
+                 speed=None, verbose=0):
         super().__init__(verbose)
         self.config = dict(config)
         self.every = max(1, int(every))

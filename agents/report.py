@@ -11,6 +11,8 @@ from scole_gym.reporting import format_number
 from scole_gym.reporting import markdown_table as _table
 from scole_gym.reporting import write_csv as _write_csv
 
+from .hyperparams import EVAL_DEFAULTS
+
 __all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
 
 #: the baselines the agent is compared with (:data:`baselines.STANDARD`), each on the common env
@@ -33,7 +35,8 @@ COLUMNS = (
 )
 
 
-def compare(controllers, env_id, env_kwargs, episodes=3, seed=1000, baselines=BASELINE_NAMES, progress=False):
+def compare(controllers, env_id, env_kwargs, episodes=EVAL_DEFAULTS["episodes"], seed=EVAL_DEFAULTS["seed"], baselines=BASELINE_NAMES,
+            progress=False):
     """Evaluate each ``(name, controller)`` of ``controllers`` (the agents) and each baseline on
     the same seeds by the path ``evaluate.py`` takes (:func:`scole_gym.comparison.compare`):
     every controller on the common ``env_kwargs`` plus the options it needs (an agent: its

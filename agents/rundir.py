@@ -23,6 +23,7 @@ import shutil
 from .persistence import (
     CorruptFileError, MissingFileError, atomic_save, atomic_write, deferred_interrupts, load_model, load_vecnormalize, write_text,
 )
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["RunDirectory", "append_csv", "run_config"]
 
@@ -78,7 +79,7 @@ def run_config(algo, env_id, seed, hp):
         "residual": hp["residual"],
         "normalize": hp["normalize"],
         "policy": hp.get("policy", "MlpPolicy"),
-        "observation_transform": hp.get("observation_transform", "asinh"),
+        "observation_transform": hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM),
         "note": (
             "agents.load(run_dir) acts on gym.make(env_id, **env_kwargs) (any terminate_on_settle); "
             "a residual agent rebuilds its base controller for those kwargs"

@@ -25,13 +25,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGES = ("scole_gym", "agents", "baselines")
 
 #: ``(module path, attribute): reason`` of the reads the rule would flag that stay
-ALLOWED = {
-    ("agents/ars.py", "_seeds"): (
-        "the next reset's seeds of each copy of the agents.batched.BatchedVecEnv, an SB3 VecEnv: SB3 keeps them "
-        "in VecEnv._seeds (what its seed() writes, seed + i, and its reset reads) and has no public setter of a "
-        "list; ARS gives each candidate pair its own"
-    ),
-}
+ALLOWED = {}
 #: attributes private by name only, public by design: a namedtuple's API (underscored so as not
 #: to clash with its field names)
 PUBLIC_BY_DESIGN = frozenset({"_replace", "_asdict", "_fields", "_field_defaults", "_make"})

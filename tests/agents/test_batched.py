@@ -150,6 +150,16 @@ def test_seeds_per_copy():
     other = BatchedVecEnv(ENV_ID, 3, kw)
     other.seed(21)
     np.testing.assert_array_equal(other.reset()[:2], obs[1:])
+    # set_seeds: a seed of each copy's own (ARS's candidates and their mirrors), the same states
+    # as the single env reset with it; two copies given one seed start alike
+    own = BatchedVecEnv(ENV_ID, 3, kw)
+    own.set_seeds([22, 20, 22])
+    got = own.reset()
+    np.testing.assert_array_equal(got[1], obs[0])
+    np.testing.assert_array_equal(got[0], got[2])
+    np.testing.assert_array_equal(got[0], gym.make(ENV_ID, **kw).reset(seed=22)[0])
+    with pytest.raises(ValueError, match=r"set_seeds: 2 seeds is not allowed; allowed: one per copy \(3\)"):
+        own.set_seeds([1, 2])
 
 
 def _norm(venv):
