@@ -85,8 +85,8 @@ def main():
             best = _best(batch_round, max(a.rounds, 3 if k == n else 20))
             print(f"  batch of {n}, {name}: task.reset of {k} copies: {best * 1e6:,.0f} us per copy")
         if name == "continuous":
-            tables = ("_du_lo", "_du_hi", "_u0_start", "_C0", "_om0", "_tgt", "_C0_rel")
-            slot = sum(getattr(task, t)[0].nbytes for t in tables)
+            tables = ("du_lo", "du_hi", "u0_start", "C0", "om0", "tgt_body", "C0_rel")
+            slot = sum(getattr(task.tables, t)[0].nbytes for t in tables)
             p = task.problems[0]
             own = sum(getattr(p, f).nbytes for f in ("du_lo", "du_hi", "u0_start", "C0_table", "om0_table", "tgt_body"))
             print(f"  memory per copy's slot: task tables {slot / 2**20:.2f} MiB, its problem's own {own / 2**20:.2f} MiB "

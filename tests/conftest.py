@@ -5,6 +5,15 @@ import os
 
 import pytest
 
+# pytest-xdist runs a worker per core (README: python -m pytest -n 2 on 2 cores): each worker on one
+# thread of OpenMP, OpenBLAS and MKL (torch reads OMP_NUM_THREADS at its import), since two workers
+# of two threads each oversubscribe the cores (measured: tests/agents/test_train.py with
+# test_structure_challenge.py under -n 2, 32 s with the libraries' default threads, 21 s with one).
+# Set before the tests import numpy or torch; a value the user set is kept.
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
 
 @pytest.fixture(scope="session", autouse=True)
 def _library_cache(tmp_path_factory):

@@ -115,12 +115,8 @@ def test_no_module_uses_another_modules_private_attributes():
     bad = [use for key, uses in sorted(found.items()) if key not in ALLOWED for use in uses]
     assert bad == [], ("private attributes of another module's object (read them through a public field, "
                        "property or method, or list them in ALLOWED with the reason):\n" + "\n".join(bad))
-
-
-def test_every_allowed_use_is_still_there():
-    found = _uses()
-    assert [key for key in ALLOWED if key not in found] == []
-    assert all(reason for reason in ALLOWED.values())
+    # and the allowlist holds no entry that the code no longer needs, each with its reason
+    assert [key for key in ALLOWED if key not in found] == [] and all(ALLOWED.values())
 
 
 @pytest.mark.parametrize("source, flagged", [

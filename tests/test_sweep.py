@@ -106,7 +106,7 @@ def test_load_sweep_normalizes_the_description(tmp_path):
     assert hp["eval"] == {"every": 10_000, "episodes": 1, "seed": 7} and hp["checkpoint_every"] == 10_000
     default = _description(tmp_path)
     del default["final_episodes"]
-    assert spec["final_episodes"] == 2 and sweeps.load_sweep(default)["final_episodes"] == 20  # (FINAL_EPISODES)
+    assert spec["final_episodes"] == 2 and sweeps.load_sweep(default)["final_episodes"] is None  # (train.py's rule)
     s = spec["search"]
     assert s["learning_rate"] == {"type": "grid", "values": [1.0e-3, 3.0e-4]}
     assert s["clip_range"] == {"type": "grid", "values": [0.1, 0.2, 0.3]}
@@ -161,13 +161,13 @@ def test_bad_descriptions_name_the_key_and_what_is_allowed(tmp_path, changes, ma
 
 
 def test_every_agent_key_but_the_sweeps_own_may_be_overridden(tmp_path):
-    # the sweep's overridable keys derive from agents.hyperparams.AGENT_KEYS: a key added there is one here
-    from agents.hyperparams import AGENT_KEYS
-    from agents.sweeps.description import _AGENT_KEYS, _RESERVED
-
-    assert set(_AGENT_KEYS) == {"policy", "policy_kwargs"} | (set(AGENT_KEYS) - set(_RESERVED))
-    desc = sweeps.load_sweep(_description(tmp_path, overrides={"observation_transform": "linear", "critic_warmup": 10}))
-    assert desc["hyperparams"]["observation_transform"] == "linear" and desc["hyperparams"]["critic_warmup"] == 10
+    # the keys train.py reads beside SB3's (agents.hyperparams.AGENT_KEYS), those a hand-kept list
+    # had left out included, are overrides of a sweep; its own (the budget, eval, seed) are not
+    over = {"observation_transform": "linear", "critic_warmup": 10, "vec_env": "batched", "save_replay_buffer": False}
+    hp = sweeps.load_sweep(_description(tmp_path, overrides=over))["hyperparams"]
+    assert {k: hp[k] for k in over} == over
+    with pytest.raises(ValueError, match=r"the seeds are the sweep's 'seeds'"):
+        sweeps.load_sweep(_description(tmp_path, overrides={"seed": 3}))
 
 
 def test_missing_keys_and_command_line_errors(tmp_path, capsys):

@@ -34,7 +34,8 @@ SWEEP_KEYS = {
     "metric": (True, "the metric to optimize"),
     "mode": (False, "min | max"),
     "plots": (False, "train.py's plots in every run directory"),
-    "final_episodes": (False, f"held-out episodes of each trial's final table, which ranks it (default {FINAL_EPISODES})"),
+    "final_episodes": (False, f"held-out episodes of each trial's final table, which ranks it (default train.py's: "
+                              f"{FINAL_EPISODES}, or eval.episodes if more)"),
     "max_concurrent_trials": (False, "the most trials at once"),
 }
 #: ``{type: ...}`` search specifications and their keys
@@ -190,7 +191,9 @@ def _settings(doc, source):
     plots = doc.get("plots", True)
     if not isinstance(plots, bool):
         fail("plots", plots, "true or false", where=source)
-    final_episodes = _count(doc.get("final_episodes", FINAL_EPISODES), source, "final_episodes")
+    final_episodes = doc.get("final_episodes")  # (None: train.py's rule, FINAL_EPISODES or eval.episodes if more)
+    if final_episodes is not None:
+        final_episodes = _count(final_episodes, source, "final_episodes")
     return {"algo": algo, "env_id": env_id, "metric": metric, "mode": mode, "seeds": seeds, "timesteps": timesteps,
             "num_samples": num_samples, "max_concurrent_trials": mct, "plots": plots, "final_episodes": final_episodes}
 

@@ -14,7 +14,6 @@ import time
 
 from scole_gym.validation import UserError
 
-from ..training_options import FINAL_EPISODES
 from .description import SWEEP_METRICS, load_sweep, set_dotted
 from .results import (
     BEST_DIR, STATE_FILE, TRIAL_FILE, copy_best, fmt, rank_rows, read_json, remove_best, trial_error, trial_row, write_json, write_tables,
@@ -57,7 +56,8 @@ def param_space(spec, runs_dir=None, checkpoint=False, name="sweep"):
     _, tune = import_ray()
     job = {
         "algo": spec["algo"], "env_id": spec["env_id"], "hyperparams": spec["hyperparams"], "timesteps": spec["timesteps"],
-        "plots": spec["plots"], "final_episodes": spec["final_episodes"], "runs_dir": runs_dir, "checkpoint": bool(checkpoint), "repo": REPO, "name": name,
+        "plots": spec["plots"], "final_episodes": spec["final_episodes"],
+        "runs_dir": runs_dir, "checkpoint": bool(checkpoint), "repo": REPO, "name": name,
     }
     return {
         "seed": tune.grid_search(list(spec["seeds"])),
@@ -120,7 +120,7 @@ def _train(job, seed, params, out, attempt, callbacks):
     trained_on = (hp.get("env_kwargs") or {}).get("dynamics", "perturbation")
     opts = TrainOptions(algo=job["algo"], env=job["env_id"], hyperparams=hp, out=out, seed=seed, timesteps=job["timesteps"],
                         resume=resume, progress=False, baselines=False, plots=bool(job["plots"]), verbose=0,
-                        final_episodes=int(job.get("final_episodes", FINAL_EPISODES)),
+                        final_episodes=job.get("final_episodes"),
                         final_dynamics=(trained_on,))
     try:
         return train_run(opts, callbacks=list(callbacks))
@@ -280,12 +280,12 @@ def _experiment(out, name, storage, state, spec):
         return experiment, storage_path
     if storage is not None and state["experiment"] != experiment:
         raise UserError(f"--storage {storage}: the sweep in {out} is stored in {state['experiment']}")
-    # (a sweep started before its description had final_episodes ran the default)
-    state["spec"].setdefault("final_episodes", FINAL_EPISODES)
+    # (a sweep started before its description had final_episodes ran train.py's rule, None)
+    state["spec"].setdefault("final_episodes", None)
     if state["spec"] != spec:
         changed = sorted(k for k in set(spec) | set(state["spec"]) if spec.get(k) != state["spec"].get(k))
         raise UserError(f"the sweep description changed since the sweep in {out} started ({', '.join(changed)}); "
-              "a resume runs the same sweep: restore the file, or start over with --overwrite or another --out")
+                        "a resume runs the same sweep: restore the file, or start over with --overwrite or another --out")
     return state["experiment"], state["storage_path"]
 
 

@@ -324,6 +324,13 @@ class SCOLEModel:
         key = self._perturbation_key(maneuver, dt, horizon, n_substeps, feedforward)
         return self.__dict__.get("_pinned_perturbations", {}).get(key) or self._perturbation_cache.get(key)
 
+    def drop_perturbations(self):
+        """Forget every perturbation model this model holds (:meth:`perturbation`'s cache and the
+        pinned ones of :meth:`store_perturbation`); whoever holds one keeps it.  The model cache
+        of :func:`make_model` calls it on the models past its newest ones."""
+        self._perturbation_cache.clear()
+        self.__dict__.pop("_pinned_perturbations", None)
+
     def store_perturbation(self, pm, pin=False):
         """Keep ``pm`` (a :class:`~scole_gym.physics.perturbation.PerturbationModel` of this
         model, e.g. read from the disk cache of :mod:`scole_gym.envs.library`) as what
@@ -434,12 +441,25 @@ class ReferenceCommand:
 #: make_model's models (scole_gym.caching's FIFO: keyed by the parameters' values, not by the
 #: objects passed, so not functools.lru_cache), and each model's perturbation models (a dict
 #: pickled with the model).  160 holds the hard challenge tier's structures (9 structures, each
-#: in a drift chain of 8 segments of both signs: 153 models; a model without its perturbation
-#: models is about 0.5 MB, a drift segment's maps are windowed to its segment), so that a second
-#: env on a tier rebuilds none of them; at 16 every build of that tier missed every one
+#: in a drift chain of 8 segments of both signs: 153 models), so that a second env on a tier
+#: solves no eigenproblem again; at 16 every build of that tier missed every one.  A model is
+#: about 0.5 MB, but its perturbation models are up to 6.7 MB each (the orbit's roll20 record):
+#: only the newest :data:`_MODELS_WITH_MAPS` models inserted keep theirs, an older one drops them
+#: when a new model comes in (an env that flies them holds them still; a later one builds or
+#: reads them again), so the maps kept stay what a cache of 16 models kept.
 _MODEL_CACHE: dict = {}
 _MODEL_CACHE_SIZE = 160
+_MODELS_WITH_MAPS = 16
 _PERTURBATION_CACHE_SIZE = 8
+
+
+def _insert_model(key, build):
+    """Build the model of ``key`` into the cache (a miss), and drop the perturbation models of
+    the one that falls past the newest :data:`_MODELS_WITH_MAPS`."""
+    model = fifo_put(_MODEL_CACHE, key, build(), _MODEL_CACHE_SIZE)
+    if len(_MODEL_CACHE) > _MODELS_WITH_MAPS:
+        _MODEL_CACHE[list(_MODEL_CACHE)[-_MODELS_WITH_MAPS - 1]].drop_perturbations()
+    return model
 
 
 def _freeze(value):
@@ -480,8 +500,9 @@ def make_model(config="orbit", n_modes=10, align_modes_to=None, **overrides):
         _alignment_reference(align_modes_to, config, params, int(n_modes))
     ref_key = None if align_modes_to is None else _model_params_key(align_modes_to)
     key = (config, int(n_modes), key, ref_key)
-    return fifo_get(_MODEL_CACHE, key, lambda: SCOLEModel(config, params, int(n_modes), align_modes_to=align_modes_to),
-                    _MODEL_CACHE_SIZE)
+    if key in _MODEL_CACHE:
+        return _MODEL_CACHE[key]
+    return _insert_model(key, lambda: SCOLEModel(config, params, int(n_modes), align_modes_to=align_modes_to))
 
 
 def _model_params_key(model):

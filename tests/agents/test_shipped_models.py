@@ -43,12 +43,14 @@ from tests.sensitivity import PERTURBATIONS, perturbed_kwargs
 FINAL_ERROR_RTOL = 1e-3
 #: and absolute (deg), for an error near zero: 5e-5 of the band
 FINAL_ERROR_ATOL = 1e-6
-#: absolute (deg) for a run with a challenge tier: the tier's quantization and dead band make the
-#: command a discontinuous function of the state, so a change of the plant in its last digits can
-#: move a rounding boundary and the hold's phase at the record's end; ars_medium_s1's final error
-#: of seed 5000 took 4.0e-5 to 6.7e-5 deg at plant perturbations of 1e-12 to 1e-10 (its settling
-#: time 7.15 s at every one): 1e-4 deg, 3.7 times that spread, 0.5 % of the band
-CHALLENGE_FINAL_ERROR_ATOL = 1e-4
+#: absolute (deg), by run, where the recorded episode's final error sits on a quantization's
+#: levels: the medium tier's command quantization and dead band make the command a discontinuous
+#: function of the state, so a change of the plant in its last digits can move a rounding
+#: boundary and the hold's phase at the record's end.  ars_medium_s1's final error of seed 5000
+#: took the levels 4.0e-5, 5.3e-5, 6.0e-5, 6.4e-5 and 6.7e-5 deg at 15 plant perturbations from
+#: 1e-12 to 1e-9 (its settling time 7.15 s at every one): at most 2.4e-5 from the recorded
+#: 6.43e-5; 4e-5 is 1.6 times that.  (s0 and s2 gave their recorded error at the 5 of 1e-12 to 1e-10 tried.)
+QUANTIZED_FINAL_ERROR_ATOL = {"ars_medium_s1": 4e-5}
 
 
 def _held_out_maneuver():
@@ -103,7 +105,7 @@ def test_shipped_model_repeats_its_recorded_episode(run, rel):
     assert math.isfinite(t) == math.isfinite(t_rec), (t, t_rec)  # the same verdict
     if math.isfinite(t_rec):
         assert abs(t - t_rec) <= dt * (1 + 1e-9), f"settles at {t} s, recorded {t_rec} s (control step {dt} s)"
-    atol = CHALLENGE_FINAL_ERROR_ATOL if "challenge" in agent.env_kwargs else FINAL_ERROR_ATOL
+    atol = QUANTIZED_FINAL_ERROR_ATOL.get(run, FINAL_ERROR_ATOL)
     assert ep["final_pointing_error_deg"] == pytest.approx(float(rec["final_pointing_error_deg"]), rel=FINAL_ERROR_RTOL, abs=atol)
 
 
