@@ -20,6 +20,7 @@ import copy
 import json
 import math
 import os
+import types
 
 import yaml
 
@@ -61,8 +62,9 @@ AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "re
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
 #: the periodic evaluation (``eval``) where a set does not give it, key by key: its interval in
-#: steps, its episodes and its first seed (:func:`set_eval`, a sweep's ``eval``)
-EVAL_DEFAULTS = {"every": 50_000, "episodes": 3, "seed": 1000}
+#: steps, its episodes and its first seed (:func:`set_eval`, a sweep's ``eval``; read-only: the
+#: defaults of ``EvalCallback`` and ``report.compare`` are taken from it at import)
+EVAL_DEFAULTS = types.MappingProxyType({"every": 50_000, "episodes": 3, "seed": 1000})
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 PROJECT_SECTION = "train.py"
 #: the agent keys that rl-zoo3 reads too (its env section; ``residual`` as ``env_wrapper``)
