@@ -81,7 +81,9 @@ def init_ray(address=None, num_cpus=None, verbose=1):
     else:
         runtime_env = {
             "env_vars": env_vars, "working_dir": REPO,
-            "excludes": [".git", "runs", "*.egg-info", ".venv*", "__pycache__", ".pytest_cache", ".ruff_cache", "*.pyc"],
+            # (docs/results: the recorded results and shipped models, 34 MB, which no trial reads)
+            "excludes": [".git", "runs", "docs/results", "docs/_build", "*.egg-info", ".venv*", "__pycache__", ".pytest_cache",
+                         ".ruff_cache", "*.pyc"],
         }
         kwargs = {"address": address}
     ray.init(**kwargs, runtime_env=runtime_env, log_to_driver=verbose >= 2, logging_level=logging.WARNING,
