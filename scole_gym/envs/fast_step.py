@@ -61,8 +61,7 @@ class FastStepper(RebindsViews):
     #: the readout's scalars, in this order, then z = x / scale and two zeros
     READ = ("energy", "sq", "effort", "rate2", "th2", "p0", "p1", "p2", "r0", "r1", "r2", "w0", "w1", "w2")
     #: what a copy or a pickle drops (views, memoryviews, closures) and :meth:`_bind` makes again
-    _VIEWS = ("step", "_finish", "_views", "_fb_views", "_read_scalars", "_z_ext", "_slots", "_key", "_u0_start",
-              "_static_maps")
+    _VIEWS = ("step", "_finish", "_views", "_fb_views", "_read_scalars", "_z_ext", "_slots", "_key")
 
     @staticmethod
     def applies(task):
@@ -192,9 +191,6 @@ class FastStepper(RebindsViews):
         self._read_scalars, self._z_ext = self._read[:m], self._read[m:]
         # the episode counters, read and written through memoryviews (both updated in place)
         self._slots = (memoryview(task.in_spec_steps), memoryview(task.settled))
-        # what the nonlinear simulator's step reads of the tables (_fill_outputs; the per-maneuver
-        # tables are written in place, never replaced)
-        self._u0_start, self._static_maps = task.tables.u0_start, task.tables.static_maps
         self._key = None
         self._select()
 
@@ -234,13 +230,14 @@ class FastStepper(RebindsViews):
         step ``k``: the LOS vector, the total command with feedback ``du`` and (laboratory)
         eta - eta_s, as the fused map writes them; returns ``view``."""
         task = self.task
+        tables = task.tables
         w, lin, sqs, x, tot = view
         if not task.sim.is_linear:
             x[:] = task.sim.deviation()[0]
         rows, n_x, kk = self._los_rows, len(x), min(k, task.max_steps)
         lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
-        tot[:] = du + self._u0_start[self._m][max(kk - 1, 0)] if task.feedforward else du
-        if self._static_maps is not None:  # after x, the LOS and the total
+        tot[:] = du + tables.u0_start[self._m][max(kk - 1, 0)] if task.feedforward else du
+        if tables.static_maps is not None:  # after x, the LOS and the total
             lin[n_x + 8 :] = task.static_offset(x[None, :], kk)[0]
         return view
 

@@ -160,9 +160,10 @@ class TaskTables:
 
     def with_structures(self, models, state_scale):
         """These tables with the structures ``models`` (the task's, in the order of
-        ``task.sims``; ``state_scale``: the problems' scale of the state, ``1 / inv_state_scale``): each one's own geometry and frequencies, for what the task measures of
-        the structure that flies (its LOS and vibration energy) where there are several
-        (structural variants), and (the laboratory) its static deflection."""
+        ``task.sims``; ``state_scale``: the problems' scale of the state, ``1 / inv_state_scale``):
+        each one's own geometry and frequencies, for what the task measures of the structure that
+        flies (its LOS and vibration energy) where there are several (structural variants), and
+        (the laboratory) its static deflection."""
         w2 = np.stack([m.modal_frequencies_rad**2 for m in models])
         qd = np.zeros((len(models), len(self.qdiag_half)))
         qd[:] = self.qdiag_half
