@@ -47,14 +47,20 @@ def _deviation(task, rows):
     return x if rows is None else x[rows]
 
 
-def _current_fast(task, tables, rows):
+def _current_fast(task, tables, rows, x=None):
     """:func:`current`, and where the energy is a diagonal quadratic form of z (the orbit, one
     structure) the energy too, from one product of z^2 that also gives the squared norm of z and
     the squared rate deviation: ``(x, z, finite, energy or None, z_norm2 or None, rate2 or None)``
-    (``tables``: ``task.tables``)."""
-    if tables.static_maps is not None or len(task.sims) > 1:
-        return (*current(task, rows), None, None, None)
-    x = _deviation(task, rows)
+    (``tables``: ``task.tables``; ``x``: the batch's state where the caller has it, contiguous,
+    else the simulators')."""
+    if x is None:
+        if tables.static_maps is not None or len(task.sims) > 1:
+            return (*current(task, rows), None, None, None)
+        x = _deviation(task, rows)
+    elif tables.static_maps is not None or len(task.sims) > 1:  # (the squared norm of z also bounds the observation)
+        z = x * tables.inv_state_scale
+        sq = np.einsum("ij,ij->i", z, z)
+        return x, z, np.isfinite(sq), None, sq, None
     z = x * tables.inv_state_scale
     sq_energy = (z * z) @ tables.sq_energy_weights
     sq = sq_energy[:, 0]
@@ -136,10 +142,10 @@ def _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy):
     eta = x[:, 3 : 3 + n]
     # the vectors as rows (5, n_copies: rows 0, 1, 2, 0, 1, so that a cross product's rolled rows
     # are slices): every operation below is on contiguous rows
-    if vv is None:  # dphi and the LOS r, extended, in one product
-        PR = tables.pr_rows @ x.T
-        PR[5:] += task.nominal_model.dynamics.los_base[[0, 1, 2, 0, 1], None]
-        P, R = PR[:5], PR[5:]
+    if vv is None:  # dphi, and the LOS r by one product of the elastic coordinates
+        dyn = task.nominal_model.dynamics
+        P = _ext(x[:, :3].T)
+        R = _ext(dyn.los_phi @ eta.T + dyn.los_base[:, None])
     else:
         P = _ext(x[:, :3].T)
         R = _ext((tables.struct_los_base[vv] + np.einsum("eij,ej->ei", tables.struct_los_phi[vv], eta)).T)
@@ -197,6 +203,15 @@ def _static_offset(task, tables, x, k, a, b, mm, vv):
     maneuvers ``mm`` and structures ``vv`` (``tables``: ``task.tables``)."""
     phi = x[:, :3]
     g0 = table_rows(tables.gravity, k, mm)
+    maps = tables.static_maps
+    if g0.ndim == 1 and task.sim.is_linear and len(maps) == 1:
+        # one gravity row for every copy, to first order: eta_s = c + A C0 g - A skew(C0 g) dphi,
+        # the rows of the single env's fused map (one product of dphi)
+        A = maps[0][:, 1:]
+        skew_g = np.array([[0.0, -g0[2], g0[1]], [g0[2], 0.0, -g0[0]], [-g0[1], g0[0], 0.0]])
+        dev = x[:, 3 : 3 + tables.n_modes] - (maps[0][:, 0] + A @ g0)
+        dev -= phi @ (A @ skew_g).T
+        return dev
     if g0.ndim == 1:
         g0 = np.broadcast_to(g0, phi.shape)
     pg = _cross(phi, g0)
@@ -207,7 +222,6 @@ def _static_offset(task, tables, x, k, a, b, mm, vv):
             th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
             a, b = np.sinc(th * (1.0 / math.pi)), 0.5 * np.sinc(th * (0.5 / math.pi)) ** 2
         gb = g0 - a[:, None] * pg + b[:, None] * _cross(phi, pg)
-    maps = tables.static_maps
     if len(maps) == 1:
         eta_s = maps[0][:, 0] + gb @ maps[0][:, 1:].T
     else:
@@ -216,17 +230,18 @@ def _static_offset(task, tables, x, k, a, b, mm, vv):
     return x[:, 3 : 3 + tables.n_modes] - eta_s
 
 
-def _errors(task, tables, rows):
+def _errors(task, tables, rows, x=None, k=None):
     """The batch's state after a step and its errors: ``(x, z, finite, pe, energy, z_norm2, rate2,
     kk, mm)``, a non-finite state zeroed (``finite`` marks the copies whose state was finite),
     ``rate2`` the squared rate error, ``kk``, ``mm`` the table rows of :func:`select`
-    (``tables``: ``task.tables``)."""
-    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, tables, rows)
+    (``tables``: ``task.tables``; ``x``, ``k``: the state and the step index where the caller has
+    them, :func:`measure`)."""
+    x, z, finite, energy, z_norm2, rate2 = _current_fast(task, tables, rows, x)
     if not bool(finite.all()):
         x = np.where(np.isfinite(x), x, 0.0)
         z = x * tables.inv_state_scale
         energy = z_norm2 = rate2 = None
-    kk, mm, vv = select(task, rows)
+    kk, mm, vv = select(task, rows, k)
     pe, e = _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy is None)
     if energy is None:
         energy = e
@@ -263,17 +278,22 @@ def _count_settling(task, count, newly_settled, fresh):
     return task.settled
 
 
-def measure(task, du, update=True, rows=None, fresh=None):
+def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None):
     """Measure the batch after a step with the feedback ``du`` (n_envs, 5); ``update=False`` (at
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
     the record of those copies alone, ``du`` theirs; ``fresh`` (a mask): the copies just reset,
-    whose rows are their reset's record (no settling, their counters left alone).  Returns the
-    record (a dict of per-copy arrays, each made for it; ``z_norm2``, ``|z|^2`` of each copy, only
-    where the energy's product gives it)."""
+    whose rows are their reset's record (no settling, their counters left alone); ``x``: every
+    copy's deviation (n_envs, n_x), where the caller has it as a contiguous array (the batch's
+    last product, :attr:`~scole_gym.envs.perturbation_batch.PerturbationBatch.next_state`, with
+    the reset rows written in), else the simulators' state is read; ``k``: the step index of
+    every copy where the caller knows it is one integer (a batch in lockstep).  Returns the
+    record (a dict of per-copy arrays, each made for it; ``z_norm2``, ``|z|^2`` of each copy, only where the energy's product gives it;
+    ``step_index``, the step indices clipped to the record, one integer where every copy is at
+    one step)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
     tables = task.tables
-    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, tables, rows)
+    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, tables, rows, x, k)
     t = (task.k if rows is None else task.k[rows]) * task.dt
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
@@ -295,7 +315,13 @@ def measure(task, du, update=True, rows=None, fresh=None):
     )
     if update:
         settled = _count_settling(task, count, newly_settled, fresh)
-    m_idx = task.m_idx if rows is None else task.m_idx[rows]
+    n = len(x)
+    if task.m0 is not None:  # every copy on one maneuver: its entries, copied (not gathered)
+        man_axis, man_angle, man_index = task.maneuver_entries(n)
+    else:
+        m_idx = task.m_idx if rows is None else task.m_idx[rows]
+        man_axis, man_angle = tables.axes[m_idx], tables.angles_deg[m_idx]
+        man_index = np.full(n, -1, dtype=np.int64) if task.continuous else m_idx.copy()  # (-1: no library)
     m = {
         "x": x,
         "z": z,
@@ -309,9 +335,10 @@ def measure(task, du, update=True, rows=None, fresh=None):
         "feedback": du.copy(),
         "reward": reward,
         "reward_components": dict(zip(TERMS, comps)),
-        "maneuver_axis": tables.axes[m_idx],
-        "maneuver_angle_deg": tables.angles_deg[m_idx],
-        "maneuver_index": np.full(len(m_idx), -1, dtype=np.int64) if task.continuous else m_idx.copy(),  # (-1: no library)
+        "maneuver_axis": man_axis,
+        "maneuver_angle_deg": man_angle,
+        "maneuver_index": man_index,
+        "step_index": kk,  # (clipped to the record: one integer where every copy is at one step)
     }
     if cur.active:
         m["tolerance_deg"] = tol.copy()

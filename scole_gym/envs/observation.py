@@ -64,7 +64,10 @@ def observe(task, m, rngs=None, rows=None):
     np.multiply(r32, np.float32(tables.asinh_norm), out=obs[:, :d])
     m0 = task.m0  # the maneuver whose duration the phase is of: every copy's, else each copy's own
     which = m0 if m0 is not None else task.m_idx if rows is None else task.m_idx[rows]
-    obs[:, d], obs[:, d + 1] = _time_entries(tables.durations[which], t, task.max_time_s)
+    if isinstance(m.get("step_index"), int) and m0 is not None and len(t):  # every copy at one time
+        obs[:, d], obs[:, d + 1] = _time_entries_one(float(tables.durations[m0]), float(t[0]), task.max_time_s)
+    else:
+        obs[:, d], obs[:, d + 1] = _time_entries(tables.durations[which], t, task.max_time_s)
     if n_target:  # the episode's target: the slew's rotation vector over pi
         obs[:, d + 2 :] = tables.target_obs[task.m_idx if rows is None else task.m_idx[rows]]
     if big:
@@ -97,6 +100,14 @@ def _time_entries(T, t, max_time_s):
         return t / max_time_s, ph
     safe = np.where(T > 0, T, 1.0)
     return t / max_time_s, np.where(T > 0, 2.0 * np.minimum(t / safe, 1.0) - 1.0, 1.0)
+
+
+def _time_entries_one(T, t, max_time_s):
+    """:func:`_time_entries` of one time ``t`` and duration ``T`` (Python floats; the same
+    operations, so the same numbers)."""
+    if T <= 0:
+        return t / max_time_s, 1.0
+    return t / max_time_s, 2.0 * min(t / T, 1.0) - 1.0
 
 
 def time_rows(task, k, maneuver=None):
@@ -234,12 +245,16 @@ def infos_of_batch(m):
     return with_masks(info, len(m["pointing_error_deg"]))
 
 
-def with_masks(info, n):
+def with_masks(info, n, mask=None):
     """``info`` (a batch's, of ``n`` copies) with Gymnasium's vector-env mask ``_key`` (a bool
     array (n,), all true) after each entry ``key``, in a nested dict's too
-    (``gymnasium.vector.VectorEnv._add_info``); a new dict, the values not copied."""
+    (``gymnasium.vector.VectorEnv._add_info``); a new dict, the values not copied.  Every mask of
+    one info is one array (a native batch's masks are all true; one array of trues made per
+    info instead of one per entry)."""
+    if mask is None:
+        mask = np.ones(n, dtype=bool)
     out = {}
     for key, val in info.items():
-        out[key] = with_masks(val, n) if isinstance(val, dict) else val
-        out[f"_{key}"] = np.ones(n, dtype=bool)
+        out[key] = with_masks(val, n, mask) if isinstance(val, dict) else val
+        out[f"_{key}"] = mask
     return out

@@ -34,9 +34,10 @@ DEFAULT_REWARD_WEIGHTS = {
 DEFAULT_SENSOR_NOISE = {"gyro": 1e-6, "accel": 1e-5, "los": 1e-6}  # rad/s, m/s^2, rad (1 sigma)
 
 
-def as_action(action, shape):
-    """``action`` as a float64 array of ``shape``; raises ValueError, naming the value and what is
-    allowed, for another shape, a complex or non-numeric value, a NaN or an infinity."""
+def as_action(action, shape, cast=True):
+    """``action`` as a float64 array of ``shape`` (``cast=False``: as an array of its own real
+    dtype, not copied); raises ValueError, naming the value and what is allowed, for another
+    shape, a complex or non-numeric value, a NaN or an infinity."""
     try:
         a = np.asarray(action)
     except (TypeError, ValueError):  # ragged nesting
@@ -45,8 +46,9 @@ def as_action(action, shape):
         fail("action", action, f"a real (float or integer) array of shape {shape}, not dtype {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}; expected {shape}")
-    a = a.astype(np.float64, copy=False)
-    if not math.isfinite(float(a.sum())):  # a NaN or an infinity anywhere makes the sum one
+    if cast:
+        a = a.astype(np.float64, copy=False)
+    if not math.isfinite(float(a.sum(dtype=np.float64))):  # a NaN or an infinity anywhere makes the sum one
         raise ValueError(f"action must be finite, got {a.tolist()!r}")
     return a
 

@@ -157,6 +157,13 @@ class PerturbationBatch:
             self._in_rest[self._rest] = True
             self._n_rest_at_end = int(np.count_nonzero(g[self._rest] == self._end[self._rest]))
 
+    @property
+    def next_state(self):
+        """The state that the last :meth:`step` wrote, every copy's row (n_envs, n_x), as one
+        contiguous array (the state ``aug[:, 6:]`` is a strided view): this batch's buffer, valid
+        until the next step and blind to resets since (whose rows the caller writes in)."""
+        return self._next
+
     def step(self, du):
         """One control interval of every copy with the feedback ``du`` (n_envs, 5)."""
         aug, k, MT, nxt = self.aug, self.k, self.MT, self._next

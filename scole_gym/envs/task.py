@@ -126,6 +126,7 @@ class SlewTask:
         #: the draws made (a continuous distribution's): the single env's step binds the episode's
         #: tables again when it changes
         self.maneuver_draws = 0
+        self._entries = (None, None)  # (key, arrays) of maneuver_entries
         #: the curriculum's state (:class:`~scole_gym.envs.curriculum.Curriculum`; inactive without one)
         self.curriculum = Curriculum(opts.curriculum, self.n_envs)
         model = self.nominal_model
@@ -438,6 +439,19 @@ class SlewTask:
         for sim in self.sims:
             sim.select(self.m0)
 
+    def maneuver_entries(self, n):
+        """The record's maneuver entries ``(axis (n, 3), angle_deg (n,), index (n,))`` of ``n``
+        copies all on the maneuver :attr:`m0` (not None), new arrays: copies of ones made once
+        per maneuver, size and draw (a gather of the tables at every step costs more)."""
+        key = (self.m0, int(n), self.maneuver_draws, self.tables)
+        old = self._entries[0]
+        if old is None or old[:3] != key[:3] or old[3] is not key[3]:
+            tb, m0 = self.tables, self.m0
+            arrays = (np.tile(tb.axes[m0], (n, 1)), np.full(n, tb.angles_deg[m0]),
+                      np.full(n, -1 if self.continuous else m0, dtype=np.int64))
+            self._entries = (key, arrays)
+        return tuple(a.copy() for a in self._entries[1])
+
     def scale_action(self, action):
         """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
         (physical units)."""
@@ -463,20 +477,32 @@ class SlewTask:
         record, :func:`~scole_gym.envs.measure.measure`).  ``reset`` (an index array, with the
         envs' generators ``rngs``): those envs are reset after the step instead (their action
         ignored), and their rows of the record are their reset's (a NEXT_STEP autoreset)."""
-        u = self.scale_action(action)
         ch = self.challenge
-        if ch is not None:  # the delays and the actuators, on the scaled command
-            u = ch.act(u)
         k = self.step_index()
         tables, m0 = self.tables, self.m0  # (the rows of one maneuver where every copy flies it, else each copy's own)
         mm = m0 if m0 is not None else self.m_idx
-        du = np.maximum(u, _measure.table_rows(tables.du_lo, k, mm), out=u)  # the total saturates at the limits
-        np.minimum(du, _measure.table_rows(tables.du_hi, k, mm), out=du)
+        lo, hi = _measure.table_rows(tables.du_lo, k, mm), _measure.table_rows(tables.du_hi, k, mm)
+        if ch is None and len(self.act_idx) == 5:
+            # every actuator, no challenge: clip(a, -1, 1) * u_max clipped to [lo, hi] in one
+            # clip, to [lo, hi] within +-u_max (the same numbers: |a| <= 1 keeps |a u_max| <= u_max)
+            u_max = self.u_max
+            du = np.multiply(as_action(action, (self.n_envs, 5), cast=False), u_max)
+            np.maximum(du, np.maximum(lo, -u_max), out=du)
+            np.minimum(du, np.minimum(hi, u_max), out=du)
+        else:
+            u = self.scale_action(action)
+            if ch is not None:  # the delays and the actuators, on the scaled command
+                u = ch.act(u)
+            du = np.maximum(u, lo, out=u)  # the total saturates at the limits
+            np.minimum(du, hi, out=du)
         du_in = du if ch is None else ch.disturb(du, reset)  # (with a disturbance torque on the shuttle)
+        x = None  # the state after the step, where the batch's product has it contiguous
         if self._nl_batch is not None:  # (each copy stepped on its own structure only)
             self._nl_batch.step(du_in, self.variant if len(self.sims) > 1 else None)
         elif self.sim.is_linear and self.sim.fused is None:
-            self.perturbation_batch().step(du_in)
+            pb = self.perturbation_batch()
+            pb.step(du_in)
+            x = pb.next_state
         elif len(self.sims) == 1:
             self.sim.step(du_in)
         elif self._chain_starts is not None:  # the single env on a drift's chain: its structure's alone
@@ -491,14 +517,17 @@ class SlewTask:
                 sim.step(du_in)
         if self._chain_starts is not None:
             self._advance_chain()
+            x = None
         self.last_du = du.copy()
-        if reset is None or len(reset) == 0:
-            return self.measure(du)
+        if reset is None or len(reset) == 0:  # (a batch in lockstep stays in it)
+            return self.measure(du, x=x, k=k + 1 if isinstance(k, int) else None)
         self.reset(reset, rngs)
+        if x is not None:  # the reset copies' rows are their reset's state
+            x[reset] = self.sim.x[reset]
         du[reset] = 0.0
         fresh = np.zeros(self.n_envs, dtype=bool)
         fresh[reset] = True
-        return self.measure(du, fresh=fresh)
+        return self.measure(du, fresh=fresh, x=x)
 
     @property
     def k(self):
