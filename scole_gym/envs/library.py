@@ -16,6 +16,13 @@ maneuver of its library; :func:`perturbation_models` gives them, in this order o
 3. built, in parallel worker processes where there are several to build and cores to build them
    on, with a progress bar (tqdm) on the way.
 
+The pool is a spawn :class:`concurrent.futures.ProcessPoolExecutor` beside a tqdm bar, not
+``tqdm.contrib.concurrent.process_map``, because tqdm is no dependency of the env (only of the
+``learn`` extra), so the pool must run without it, and because where the default start method is
+fork (Linux before Python 3.14) process_map's default lock, tqdm's ``mp_lock``, is made in that
+context and cannot be sent to spawned workers ("A SemLock created in a fork context is being
+shared with a process in a spawn context").
+
 The cache directory is ``$SCOLE_GYM_CACHE`` if set (``off`` or an empty string: no disk cache),
 else ``~/.cache/scole_gym``.
 """
