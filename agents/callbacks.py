@@ -1,4 +1,11 @@
-"""Training callbacks: periodic evaluation with the shared evaluator, atomic checkpoints, speed."""
+"""Training callbacks: periodic evaluation with the shared evaluator, atomic checkpoints, speed.
+
+:class:`SpeedCallback` stays beside SB3's own counter, ``time/fps`` (an ``int`` of wall-clock steps
+per second, recorded only at the logger's dumps inside ``learn``), because ``train_log.csv`` and
+``eval_log.csv`` record what SB3 does not measure or does not keep for a caller: the float
+``steps_per_s`` and ``wall_s`` of the session at any step, the process's CPU time ``cpu_s`` and
+``steps_per_cpu_s``.
+"""
 
 from __future__ import annotations
 

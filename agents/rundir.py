@@ -10,6 +10,14 @@ A run directory holds ``model.zip``, ``vecnormalize.pkl`` (``VecNormalize.save``
 (:func:`agents.persistence.atomic_write`), and a checkpoint becomes the latest only once all its
 files are in place, so an interrupted run always leaves the last good checkpoint.  Each file's
 contents: ``docs/training.md``.
+
+``eval_log.csv`` and ``train_log.csv`` are written by :func:`append_csv`, not by SB3's logger
+(``stable_baselines3.common.logger.CSVOutputFormat``), because that one opens its file with
+``"w+"``, so a resumed run would lose the rows of its earlier sessions (``train_log.csv`` holds
+one a session, and tests/agents/test_train.py reads two after a resume), orders new columns by a
+set difference of key names instead of :data:`agents.training.TRAIN_FIELDS` and
+:data:`agents.callbacks.EVAL_FIELDS`, rewrites an older file's header where this keeps it, and
+writes every key recorded through the logger (``train/*``, ``rollout/*``) at every dump.
 """
 
 from __future__ import annotations
