@@ -14,6 +14,8 @@ import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs.maneuvers import maneuver_key, pair_of_info
 
 ENV_ID = "scole_gym/LabSlew-v0"
+#: the single-env and vector-env checks run on both configurations
+ENV_IDS = ("scole_gym/OrbitSlew-v0", ENV_ID)
 N = 3
 #: options that take every path that builds an info: the fast step, the batched step (sensors),
 #: a continuous distribution (nonlinear), a library with a curriculum (``tolerance_deg``)
@@ -95,9 +97,10 @@ def test_the_form_check_refuses_a_tuple_and_an_object_array():
 
 
 # ---- the single env --------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("case", list(CASES))
-def test_single_env_info_is_numbers_arrays_and_dicts(case):
-    env = gym.make(ENV_ID, **CASES[case])
+def test_single_env_info_is_numbers_arrays_and_dicts(case, env_id):
+    env = gym.make(env_id, **CASES[case])
     _, info = env.reset(seed=1)
     infos = [info] + [env.step(a[0])[-1] for a in _actions(env.action_space.shape[0])]
     for inf in infos:
@@ -116,16 +119,17 @@ def test_single_env_info_is_numbers_arrays_and_dicts(case):
 
 
 # ---- the vector envs -------------------------------------------------------------------------
+@pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("case", list(CASES))
-def test_the_vector_envs_info_is_the_single_envs_stacked(case):
+def test_the_vector_envs_info_is_the_single_envs_stacked(case, env_id):
     """Gymnasium's SyncVectorEnv stacks the single env's info; the native vector env gives the
     same keys, masks, dtypes, shapes and values (copy i seeded s + i in both)."""
     kw = CASES[case]
-    single = gym.make(ENV_ID, **kw)
+    single = gym.make(env_id, **kw)
     _, info = single.reset(seed=7)
     want = _stacked(_signature(info), N)
-    sync = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, **kw) for _ in range(N)])
-    native = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kw) for _ in range(N)])
+    native = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kw)
     _, sinfo = sync.reset(seed=7)
     _, ninfo = native.reset(seed=7)
     pairs = [("reset", sinfo, ninfo)]
