@@ -6,6 +6,12 @@ a bool mask ``_key`` beside each entry, in a nested dict too), so that a reader 
 leaf into a tensor (TorchRL's) takes it.
 """
 
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import gymnasium as gym
@@ -215,6 +221,55 @@ def test_tensordict_takes_the_vector_info():
     _, info = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", n_modes=2).reset(seed=0)
     td = tensordict.TensorDict(info, batch_size=[N])
     assert td["maneuver", "axis"].shape == (N, 3) and td["reward_components", "_time"].all()
+
+
+# ---- TorchRL itself, where it is installed (optional) -----------------------------------------
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+#: TorchRL 0.15's failure on any vector env whose info holds a nested dict (its info reader makes
+#: one leaf spec of the dict, then primes it without ``expand_specs``)
+TORCHRL_NESTED_INFO = "expand_specs wasn't specified in the TensorDictPrimer constructor"
+
+
+@pytest.fixture(scope="module")
+def torchrl_probe():
+    """tests/envs/torchrl_probe.py's findings, from a process of its own: ``import torchrl`` sets
+    the multiprocessing start method to spawn for the rest of a process (so not
+    ``pytest.importorskip("torchrl")`` here, which would import it into the test process)."""
+    if importlib.util.find_spec("torchrl") is None:
+        pytest.skip("TorchRL is not installed (optional: pip install torchrl)")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    out = subprocess.run([sys.executable, "-m", "tests.envs.torchrl_probe"], cwd=ROOT, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_torchrl_reads_every_leaf_of_the_vector_info(torchrl_probe):
+    """TorchRL's GymWrapper around a SyncVectorEnv of the orbit env (info flattened one level:
+    ``maneuver.axis`` ...) reads every leaf of the info, each with the single env's shape behind
+    the batch (4 copies, a rollout of 3 steps), and passes its ``check_env_specs``."""
+    res = torchrl_probe["flat"]
+    assert res["ok"], res.get("trace")
+    assert res["batch"] == [4, 3]
+    assert {"maneuver.axis", "maneuver.index", "reward_components.time", "time_s"} <= set(res["single"])
+    for key, shape in res["single"].items():
+        for where in (key, f"next/{key}"):
+            assert res["leaves"].get(where) == [4, 3, *shape], where
+
+
+def test_torchrl_gym_env_with_num_envs(torchrl_probe):
+    """``GymEnv("scole_gym:scole_gym/OrbitSlew-v0", num_envs=4)``, reset and a rollout of 3 steps.
+    Expected to fail where TorchRL cannot read a nested info dict from a vector env (0.15: a
+    minimal env whose info holds one nested dict fails the same way, and that env with a flat
+    info passes): then an xfail, any other failure a failure."""
+    scole, nested, flat = (torchrl_probe["gym_env"][k] for k in ("scole", "nested", "flat"))
+    assert flat["ok"], flat.get("trace")  # TorchRL's vector GymEnv itself works here
+    if not scole["ok"] and not nested["ok"] and all(TORCHRL_NESTED_INFO in r["error"] for r in (scole, nested)):
+        pytest.xfail("TorchRL's GymEnv(num_envs=n) cannot read a nested info dict (a minimal env's fails alike): "
+                     + scole["error"][:120])
+    assert scole["ok"], scole.get("trace")
+    assert scole["batch"] == [4, 3]
+    assert scole["leaves"].get("next/maneuver/axis") == [4, 3, 3]
 
 
 # ---- the maneuver's key and pair ------------------------------------------------------------
