@@ -6,20 +6,23 @@ library and its own step of the episode, so its map ``x_next = M[k] @ [1, du, x]
 and contiguous in one array (``MT``: the row-major GEMM's operand), and steps the copies in
 classes of equal maps:
 
-* every copy on one map (one maneuver in lockstep, the common case): one GEMM;
-* classes of at least :data:`GROUP_ROWS` copies on one map (a library in lockstep; the
-  laboratory's holds, whose maps stop changing after the maneuver): one stacked GEMM over a grid
-  of the classes' rows (each padded with its first copy);
-* the other copies (ones that reset at steps of their own): one batched product, each copy with
-  its own map, gathered.
+* in cohorts, the copies on one map: copies that reset together on one maneuver and structure
+  stay on one map (their step counters and maps advance together), so a cohort is found once
+  and kept;
+* the main cohort (every copy in lockstep on one maneuver, the common case; else one of at
+  least half the batch) by one GEMM of the whole batch, first;
+* the other cohorts binned by size, each bin padded to a size of its own (:func:`_bins`), one
+  stacked product a bin (:func:`numpy.matmul` over (cohorts, size, n_x + 6) against the cohorts' maps), after
+  the main one, whose rows of their copies they overwrite: a map is read once per cohort, not
+  once per copy.
 
-The classes are found (a sort of the copies' map indices) only when they may have changed and
-otherwise carried, since copies on one map stay on one map: after a reset of ``GROUP_ROWS``
-copies or more, where ``GROUP_ROWS`` of the per-copy product's copies have reached their
-maneuver's last distinct map (where they could share one), or where the step counters were set
-from outside.  A reset of fewer copies (:meth:`assign`) puts them in the per-copy product --
-their former class still steps them, and the product, last, writes their rows -- so that its
-cost is in proportion to them.
+The cohorts are found (a sort of the copies' map indices) at the first step, after a reset of
+:data:`GROUP_ROWS` copies or more, where many cohorts have met on a maneuver's last distinct
+map (the laboratory's hold, whose maps stop changing), where the slots left empty by resets
+add up to a quarter of the batch, where the main cohort keeps fewer than a quarter, or where
+the step counters were set from outside.  A reset of fewer copies (:meth:`assign`) empties
+their slots (they then point at a scratch row) and makes new cohorts of them: its cost is in
+proportion to them.
 
 A structure of a stiffness drift's chain (:mod:`scole_gym.envs.randomizer`) holds the maps of
 its segment alone, from its simulator's ``first_step`` on; the copies fly it only there, so its
@@ -37,9 +40,15 @@ import numpy as np
 
 __all__ = ["GROUP_ROWS", "PerturbationBatch"]
 
-#: the least copies of one map stepped by a GEMM of their own (below it the per-copy product
-#: is cheaper per copy; docs/performance.md)
+#: the least copies reset at once that make the cohorts be found again (fewer join as new cohorts)
 GROUP_ROWS = 24
+
+
+def _bins(sizes):
+    """Each cohort's bin, the padded size that holds it: a power of two up to 8 copies, then a
+    multiple of 8 (at most 7 empty rows a cohort: a library's cohorts of 20-45 copies in 4 bins)."""
+    sizes = np.maximum(sizes, 1)
+    return np.where(sizes <= 8, np.left_shift(1, np.ceil(np.log2(sizes)).astype(np.int64)), (sizes + 7) // 8 * 8)
 
 
 def _last_change(M):
@@ -52,6 +61,23 @@ def _last_change(M):
     return int(differs[-1]) + 1 if len(differs) else 0
 
 
+class _Bin:
+    """The cohorts of one padded size: ``rows`` (C, size) the copies of each (an empty slot: the
+    scratch row, n_envs), ``g`` and ``end`` their maps' indices now and last (C,)."""
+
+    __slots__ = ("rows", "g", "end", "out")
+
+    def __init__(self, rows, g, end):
+        self.rows, self.g, self.end = rows, g, end
+        self.out = None
+
+    def add(self, rows, g, end):
+        self.rows = np.concatenate([self.rows, rows])
+        self.g = np.concatenate([self.g, g])
+        self.end = np.concatenate([self.end, end])
+        self.out = None
+
+
 class PerturbationBatch:
     """The batched step of the simulators ``sims`` (one :class:`~scole_gym.envs.simulators.PerturbationSim`
     per structure, each with the maps of every maneuver of the library); ``variant`` and
@@ -61,7 +87,7 @@ class PerturbationBatch:
         s0 = sims[0]
         self.n_x = s0.n_x
         self.n_man = len(s0.pms)
-        blocks, offsets, ends = [], [], []
+        blocks, offsets, ends, early = [], [], [], []
         off = 0
         for sim in sims:
             k0 = sim.__dict__.get("first_step", 0)  # (a drift's chain: maps from that step on, the copies there)
@@ -70,11 +96,15 @@ class PerturbationBatch:
                 blocks.append(np.swapaxes(M[: kc + 1], 1, 2))
                 offsets.append(off - k0)
                 ends.append(off + kc)
+                early.append(kc < len(M) - 1)
                 off += kc + 1
         #: every distinct map, transposed: ``x_next = aug @ MT[g]`` for map index g
         self.MT = np.ascontiguousarray(np.concatenate(blocks))
         self._offsets = np.array(offsets, dtype=np.int64)
         self._ends = np.array(ends, dtype=np.int64)
+        #: whether a block's maps stop changing before its table's end (the laboratory's hold),
+        #: where its cohorts meet on one map
+        self._meets = bool(np.any(early))
         self.variant, self.m_idx = variant, m_idx
         self.aug = s0.aug  # (its own array: a batch's simulators are not fused)
         self.k = s0.k
@@ -82,17 +112,17 @@ class PerturbationBatch:
             sim.share_state(self.aug, self.k)
             sim.drop_maps()
         n = len(self.k)
-        self._next = np.empty((n, self.n_x))
+        self._next = np.empty((n + 1, self.n_x))  # (row n: the empty slots' scratch row)
         self._base = np.zeros(n, dtype=np.int64)  # each copy's first map index
         self._end = np.zeros(n, dtype=np.int64)  # and its last (distinct) one
         self._dirty = True
         self.assign(np.arange(n))
 
     def assign(self, idx):
-        """Take up the structure and maneuver of the copies ``idx`` (after their reset, their step
-        counters 0): a few copies join the per-copy product (their former class steps them
-        too, and the product then writes their rows), many or a batch in lockstep make the
-        classes be found again at the next step."""
+        """Take up the structure and maneuver of the copies ``idx`` (after their reset, or a
+        drift's change of structure): a few copies leave their cohorts and make new ones (their
+        maps found from their step counters), many make the cohorts be found again at the next
+        step."""
         idx = np.asarray(idx, dtype=np.int64)
         blk = self.variant[idx] * self.n_man + self.m_idx[idx]
         self._base[idx] = self._offsets[blk]
@@ -100,96 +130,145 @@ class PerturbationBatch:
         if self._dirty or len(idx) >= GROUP_ROWS:
             self._dirty = True
             return
-        self._g[idx] = np.minimum(self._base[idx] + self.k[idx], self._end[idx])
+        n = len(self.k)
+        b_of = self._bin_of[idx]
+        in_main = b_of == 0
+        self._main_live -= int(np.count_nonzero(in_main))  # (the main cohort's GEMM still writes their rows: overwritten)
+        if not in_main.all():  # their slots in the binned cohorts: emptied
+            for b in np.unique(b_of[~in_main]).tolist():
+                j = idx[b_of == b]
+                self._bins[b].rows[self._row_of[j], self._col_of[j]] = n
+                self._empty += len(j)
+        g = np.minimum(self._base[idx] + self.k[idx], self._end[idx])
+        if len(idx) > 1:
+            order = np.argsort(g, kind="stable")
+            idx, g = idx[order], g[order]
+        self._add_cohorts(idx, g)
         self._k_seen[idx] = self.k[idx]
-        new = idx[~self._in_rest[idx]]
-        if len(new):
-            self._in_rest[new] = True
-            self._rest = new.copy() if self._rest is None else np.concatenate([self._rest, new])
-            self._n_joined += len(new)
-            if self._n_joined >= GROUP_ROWS:  # enough to make a class, or to leave much work stale
-                self._dirty = True
+        if self._empty >= max(GROUP_ROWS, n // 4) or (self._g0 is not None and self._main_live < n // 4):
+            self._dirty = True  # enough work wasted to find the cohorts again
+
+    def regroup_pending(self):
+        """Whether the cohorts will be found again at the next step."""
+        return self._dirty
 
     def regroup(self):
-        """Find the classes again at the next step (after :meth:`assign` moved every copy, say:
+        """Find the cohorts again at the next step (after :meth:`assign` moved every copy, say:
         they may share a map again)."""
         self._dirty = True
 
+    def _add_cohorts(self, copies, g):
+        """Make cohorts of ``copies`` (sorted by their map indices ``g``): one per map, each put
+        in its bin."""
+        n = len(self.k)
+        if g[0] == g[-1]:  # one cohort (a reset of a few copies on one maneuver, say)
+            b = int(_bins(len(copies)))
+            rows = np.full((1, b), n, dtype=np.int64)
+            rows[0, : len(copies)] = copies
+            self._put(b, rows, copies, np.zeros(len(copies), dtype=np.int64), np.arange(len(copies)), g[:1].copy(),
+                      self._end[copies[:1]])
+            self._n_cohorts += 1
+            return
+        starts = np.concatenate([[0], np.flatnonzero(g[1:] != g[:-1]) + 1])
+        sizes = np.diff(np.append(starts, len(copies)))
+        bins = _bins(sizes)
+        for b in np.unique(bins).tolist():
+            sel = np.flatnonzero(bins == b)
+            c_starts, c_sizes = starts[sel], sizes[sel]
+            rows = np.full((len(sel), b), n, dtype=np.int64)
+            r = np.repeat(np.arange(len(sel)), c_sizes)
+            c = np.arange(int(c_sizes.sum())) - np.repeat(np.cumsum(c_sizes) - c_sizes, c_sizes)
+            members = copies[np.repeat(c_starts, c_sizes) + c]
+            rows[r, c] = members
+            self._put(b, rows, members, r, c, g[c_starts], self._end[copies[c_starts]])
+        self._n_cohorts += len(starts)
+
+    def _put(self, b, rows, members, r, c, g, end):
+        """Put cohorts (``rows`` (C, b), their ``members`` at rows ``r`` and columns ``c``, their
+        maps now and last ``g``, ``end``) in bin ``b``."""
+        bn = self._bins.get(b)
+        r0 = 0 if bn is None else len(bn.rows)
+        self._bin_of[members], self._row_of[members], self._col_of[members] = b, r0 + r, c
+        if bn is None:
+            self._bins[b] = _Bin(rows, g, end)
+        else:
+            bn.add(rows, g, end)
+
     def _partition(self):
-        """Find the classes of copies on one map: ``_g0`` (every copy on one map), else ``_grid``
-        (one row per class of at least :data:`GROUP_ROWS` copies, padded with its first copy's
-        index) with ``_grid_g`` (their maps), and ``_rest`` (the other copies)."""
+        """Find the cohorts: the main one (``_g0``: its map index, or None) and the bins of the
+        others."""
         n = len(self.k)
         g = np.minimum(self._base + self.k, self._end)
-        self._g = g
         self._k_seen = self.k.copy()
         self._dirty = False
-        self._n_joined = 0
-        self._in_rest = np.zeros(n, dtype=bool)
-        self._grid = self._rest = None
-        # copies of one maneuver meet on its last distinct map (the laboratory's hold): watched, and
-        # found again once GROUP_ROWS of the rest are there
-        self._watch_end = bool((self._end > self._base).any())
-        self._n_rest_at_end = 0
-        if n == 1 or g.min() == g.max():
-            self._g0 = int(g[0])  # one map for every copy
-            self._g0_end = int(self._end[0])
-            return
-        self._g0 = None
+        self._empty = 0
+        self._bins = {}
+        self._n_cohorts = 0
+        self._bin_of = np.zeros(n, dtype=np.int64)  # (0: the main cohort)
+        self._row_of = np.zeros(n, dtype=np.int64)
+        self._col_of = np.zeros(n, dtype=np.int64)
         order = np.argsort(g, kind="stable")
         gs = g[order]
         starts = np.flatnonzero(np.r_[True, gs[1:] != gs[:-1]])
         sizes = np.diff(np.r_[starts, n])
-        big = sizes >= GROUP_ROWS
-        if big.any():
-            cap = int(sizes[big].max())
-            grid = np.empty((int(big.sum()), cap), dtype=np.int64)
-            for j, (s0, m) in enumerate(zip(starts[big].tolist(), sizes[big].tolist())):
-                grid[j, :m] = order[s0 : s0 + m]
-                grid[j, m:] = order[s0]  # (a copy twice: the same row, the same result)
-            self._grid = grid
-            self._grid_g = g[grid[:, 0]]
-            self._grid_end = self._end[grid[:, 0]]
-            self._grid_out = np.empty(grid.shape + (self.n_x,))
-        in_small = np.repeat(~big, sizes)  # (in the sorted order: the rest by map index, for the gather)
-        if in_small.any():
-            self._rest = order[in_small]
-            self._in_rest[self._rest] = True
-            self._n_rest_at_end = int(np.count_nonzero(g[self._rest] == self._end[self._rest]))
+        big = int(np.argmax(sizes))
+        self._g0 = None
+        self._main_live = 0
+        if 2 * sizes[big] >= n:  # the main cohort: a GEMM of the whole batch
+            s0 = starts[big]
+            main = order[s0 : s0 + sizes[big]]
+            self._g0, self._g0_end, self._main_live = int(gs[s0]), int(self._end[main[0]]), int(sizes[big])
+            keep = np.ones(n, dtype=bool)
+            keep[s0 : s0 + sizes[big]] = False
+            order, gs = order[keep], gs[keep]
+            self._n_cohorts = 1
+        if len(order):
+            self._add_cohorts(order, gs)
+        # cohorts of one maneuver meet on its last distinct map (the laboratory's hold): counted,
+        # and found again once GROUP_ROWS more are there
+        self._watch_end = self._meets
+        self._n_at_end = self._cohorts_at_end() if self._meets else 0
+
+    def _cohorts_at_end(self):
+        return sum(int(np.count_nonzero(bn.g == bn.end)) for bn in self._bins.values())
+
+    def layout(self):
+        """How the copies are stepped now: ``{"main": bool, "cohorts": int, "bins": {size:
+        cohorts}}`` (whether a main cohort's GEMM steps the whole batch, how many cohorts, and
+        those of each bin: one map, no bins, is a batch in lockstep)."""
+        return {"main": self._g0 is not None, "cohorts": self._n_cohorts,
+                "bins": {b: len(bn.rows) for b, bn in self._bins.items()}}
 
     @property
     def next_state(self):
         """The state that the last :meth:`step` wrote, every copy's row (n_envs, n_x), as one
         contiguous array (the state ``aug[:, 6:]`` is a strided view): this batch's buffer, valid
         until the next step and blind to resets since (whose rows the caller writes in)."""
-        return self._next
+        return self._next[: len(self.k)]
 
     def step(self, du):
         """One control interval of every copy with the feedback ``du`` (n_envs, 5)."""
-        aug, k, MT, nxt = self.aug, self.k, self.MT, self._next
+        aug, k, MT = self.aug, self.k, self.MT
+        n = len(k)
+        nxt = self._next[:n]
         aug[:, 1:6] = du
         if self._dirty or not np.array_equal(k, self._k_seen):  # a reset, or counters set from outside
             self._partition()
-        g = self._g
-        if self._g0 is not None:  # every copy (but the ones joined since: the rest) on one map
+        if self._g0 is not None:  # the main cohort (in lockstep: every copy), the whole batch
             np.matmul(aug, MT[self._g0], out=nxt)
             self._g0 = min(self._g0 + 1, self._g0_end)
-        grid = self._grid
-        if grid is not None:
-            out = self._grid_out
-            np.matmul(aug[grid], MT[self._grid_g], out=out)
-            nxt[grid] = out
-            np.minimum(self._grid_g + 1, self._grid_end, out=self._grid_g)
-        rest = self._rest
-        if rest is not None:  # last: it writes the rows of the copies that joined it
-            g_rest = g[rest]
-            nxt[rest] = np.matmul(aug[rest][:, None, :], MT[g_rest])[:, 0, :]
+        if self._bins:  # the other cohorts, after it (their rows overwrite its)
+            full = self._next
+            for bn in self._bins.values():
+                rows = bn.rows
+                src = np.take(aug, rows, axis=0, mode="clip")  # (an empty slot reads the last copy, writes the scratch row)
+                if bn.out is None or bn.out.shape[0] != len(rows):
+                    bn.out = np.empty(rows.shape + (self.n_x,))
+                np.matmul(src, MT[bn.g], out=bn.out)
+                full[rows] = bn.out
+                np.minimum(bn.g + 1, bn.end, out=bn.g)
+            if self._watch_end and self._cohorts_at_end() - self._n_at_end >= GROUP_ROWS:
+                self._dirty = True
         aug[:, 6:] = nxt
         k += 1
         self._k_seen += 1
-        if rest is not None:  # (the others' map indices are their class's; found again at a partition)
-            g[rest] = np.minimum(g_rest + 1, self._end[rest])
-        if self._watch_end and rest is not None:
-            n_end = int(np.count_nonzero(g_rest + 1 >= self._end[rest]))
-            if n_end - self._n_rest_at_end >= GROUP_ROWS:
-                self._dirty = True

@@ -370,7 +370,9 @@ class SlewTask:
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
         M = 1 if self.continuous else len(self.problems)
-        for i in np.atleast_1d(idx):
+        idx = np.atleast_1d(idx)
+        x0s = []
+        for i in idx:
             rng = rngs[i]
             if self.continuous:  # a fresh maneuver, its slot's tables made for it
                 self._set_slot(int(i), draw_maneuver(self.opts.maneuver_set, rng))
@@ -385,17 +387,18 @@ class SlewTask:
                 v += s
                 self.drift_signs[i] = 1 - 2 * s
             self.variant[i] = v * self._n_chain
-            x0 = self.initial_deviation(rng, self.curriculum.initial_fraction[i], int(self.m_idx[i]))  # fraction 1 without a curriculum
-            for j, sim in enumerate(self.sims):
-                # every variant's simulator holds a state for every env (only env i's variant is used)
-                sim.reset(np.array([i]), x0[None, :])
-            self.in_spec_steps[i] = 0
-            self.settled[i] = False
-            self.last_du[i] = 0.0
+            x0s.append(self.initial_deviation(rng, self.curriculum.initial_fraction[i], int(self.m_idx[i])))  # fraction 1 without a curriculum
             if self.challenge is not None:  # (its draws after the episode's others)
                 self.challenge.reset(i, rng)
+        x0 = np.array(x0s)
+        for sim in self.sims:
+            # every variant's simulator holds a state for every env (only env i's variant is used)
+            sim.reset(idx, x0)
+        self.in_spec_steps[idx] = 0
+        self.settled[idx] = False
+        self.last_du[idx] = 0.0
         if self.p_batch is not None:
-            self.p_batch.assign(np.atleast_1d(idx))
+            self.p_batch.assign(idx)
         if M > 1:
             self._select_maneuvers()
 

@@ -1,11 +1,12 @@
 """The batched perturbation step (scole_gym.envs.perturbation_batch.PerturbationBatch) against
 its definition and against the single envs.
 
-The batch steps its copies in classes of equal maps: one GEMM for a batch on one map, one per
-class of at least GROUP_ROWS copies (a library in lockstep, the laboratory's holds), a gathered
-product for the rest (copies that reset at different steps).  Batches of 3 * GROUP_ROWS copies
-on two maneuvers and two structures, with actions large enough that copies diverge and reset at
-different steps and records short enough that they truncate together, go through every path.
+The batch steps its copies in cohorts of equal maps: a main cohort (a batch in lockstep; else
+one of half the batch or more) by one GEMM of the whole batch, the others (a library, copies
+that reset at steps of their own) by one stacked product per bin of cohorts of one padded size.
+Batches of 3 * GROUP_ROWS copies on two maneuvers and two structures, with actions large enough
+that copies diverge and reset at different steps and records short enough that they truncate
+together, go through every path.
 
 The definition is the perturbation model itself, x[k+1] = Phi[k] x + Gamma[k] du + c[k] of each
 copy's structure and maneuver (``sim.pms``), evaluated copy by copy; the batch's products round
@@ -66,15 +67,15 @@ def test_batch_follows_the_perturbation_model_through_every_path(config, variant
     steps = 3 * task.max_steps
     acts = _actions(np.random.default_rng(5), steps, N, venv.single_action_space.shape[0])
     scale = task.state_scale
-    paths = set()
+    paths, sizes = set(), set()
     for t in range(steps):
         x, k = task.sim.x.copy(), task.sim.k.copy()
         resetting = venv._prev_done.copy()
         venv.step(acts[t])
         batch = task.p_batch
-        paths.add("one map" if batch._g0 is not None and batch._rest is None else
-                  "one map + rest" if batch._g0 is not None else "classes" if batch._rest is None else
-                  "classes + rest" if batch._grid is not None else "rest")
+        lay = batch.layout()
+        paths.add(("main" if lay["main"] else "") + (" + bins" if lay["bins"] else ""))
+        sizes.update(lay["bins"])
         stepped = ~resetting  # (the others were reset instead)
         if not stepped.any():
             continue
@@ -84,10 +85,11 @@ def test_batch_follows_the_perturbation_model_through_every_path(config, variant
         err = np.abs(got[stepped] - want[stepped]) / scale / size
         assert err.max() <= 1e-12, f"step {t}: {err.max():.3g} of the state's size (in scale units) from the model"
         assert np.array_equal(task.sim.k[stepped], k[stepped] + 1)
-    # both kinds of product ran: GEMMs of copies on one map (the whole batch's, or a class's)
-    # and the per-copy product (copies that reset at steps of their own), also together
-    assert any(p.startswith(("one map", "classes")) for p in paths) and any("rest" in p for p in paths), paths
-    assert any(p.endswith("+ rest") for p in paths), paths
+    # both kinds of step ran (two maneuvers: never one cohort): the main cohort's GEMM with bins,
+    # and bins alone (with two structures too, four blocks: no cohort holds half the batch);
+    # bins of single copies (reset at steps of their own) and of larger cohorts
+    assert ({" + bins"} if variants else {"main + bins", " + bins"}) <= paths, paths
+    assert 1 in sizes and max(sizes) >= 8, sizes
 
 
 @pytest.mark.parametrize("config, variants", [("orbit", False), ("lab", True)])
@@ -133,22 +135,51 @@ def test_a_reset_of_a_few_copies_changes_their_rows_only():
     zero = np.zeros((N, 5), np.float32)
     venv.step(zero)
     batch = task.p_batch
-    assert batch._grid is not None and batch._rest is None  # lockstep: one class per maneuver
-    grid_before = batch._grid.copy()
+    lay = batch.layout()  # lockstep on two maneuvers: a main cohort and one binned
+    assert lay["main"] and lay["cohorts"] == 2 and sum(lay["bins"].values()) == 1, lay
     task.reset(np.array([3, 7]), venv._rngs)
-    assert not batch._dirty  # no new partition: the two join the per-copy product
-    np.testing.assert_array_equal(np.sort(batch._rest), [3, 7])
+    lay2 = batch.layout()  # no new partition: the two make a cohort of their own (their maneuvers' own if they differ)
+    assert not batch.regroup_pending() and lay2["cohorts"] in (3, 4), lay2
     x, k = task.sim.x.copy(), task.sim.k.copy()
     task.step(zero)
-    np.testing.assert_array_equal(batch._grid, grid_before)
+    assert batch.layout() == lay2
     want = _definition(task, x, k, task.last_du)
     assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12
     assert task.sim.k[3] == task.sim.k[7] == 1 and task.sim.k[0] == 2
-    # many copies reset at once form classes of their own at the next step
-    task.reset(np.arange(GROUP_ROWS), venv._rngs)
-    assert batch._dirty
+    # a reset of a copy of a new cohort empties its slot there and makes a cohort again
+    task.reset(np.array([3]), venv._rngs)
+    x, k = task.sim.x.copy(), task.sim.k.copy()
     task.step(zero)
-    assert not batch._dirty and batch._grid is not None
+    want = _definition(task, x, k, task.last_du)
+    assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12
+    # many copies reset at once: the cohorts found again at the next step
+    task.reset(np.arange(GROUP_ROWS), venv._rngs)
+    assert batch.regroup_pending()
+    task.step(zero)
+    assert not batch.regroup_pending() and batch.layout()["cohorts"] <= 4  # (two maneuvers, two phases)
+
+
+def test_cohorts_are_found_again_once_resets_leave_much_work_empty():
+    """Copies that reset one by one, each at a step of its own, leave empty slots in their
+    cohorts (and the main cohort's GEMM steps copies it no longer holds); past a quarter of the
+    batch the cohorts are found again, and the state follows the model throughout."""
+    venv = OrbitSlewVectorEnv(num_envs=N, **{**_kwargs("orbit", False), "maneuver": ((1, 0, 0), 20)})
+    venv.reset(seed=310)
+    task = venv.task
+    zero = np.zeros((N, 5), np.float32)
+    venv.step(zero)
+    batch = task.p_batch
+    assert batch.layout() == {"main": True, "cohorts": 1, "bins": {}}  # lockstep: one GEMM
+    regrouped = 0
+    for i in list(range(N)) * 2:
+        task.reset(np.array([i]), venv._rngs)
+        regrouped += batch.regroup_pending()
+        x, k = task.sim.x.copy(), task.sim.k.copy()
+        task.step(zero)
+        want = _definition(task, x, k, task.last_du)
+        assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12, i
+    assert regrouped >= 2  # (the main cohort down to a quarter, and empty slots a quarter of the batch)
+    assert batch.layout()["cohorts"] <= N
 
 
 def test_step_counters_set_from_outside_are_taken_up():
@@ -184,7 +215,7 @@ def test_the_maps_are_held_once():
 
 
 def test_a_copy_and_a_pickle_step_as_the_batch_does():
-    """deepcopy and pickle of a vector env mid-run (classes, joined copies): the copies hold their
+    """deepcopy and pickle of a vector env mid-run (cohorts, two copies reset alone): the copies hold their
     own maps, state and counters, and step as the original does, bit for bit."""
     import copy
     import pickle
@@ -194,7 +225,7 @@ def test_a_copy_and_a_pickle_step_as_the_batch_does():
     acts = _actions(np.random.default_rng(7), 60, N, venv.single_action_space.shape[0])
     for a in acts[:25]:
         venv.step(a)
-    venv.task.reset(np.array([1, 2]), venv._rngs)  # (two joined to the per-copy product)
+    venv.task.reset(np.array([1, 2]), venv._rngs)  # (two in a cohort of their own)
     twins = [copy.deepcopy(venv), pickle.loads(pickle.dumps(venv))]
     for twin in twins:
         assert twin.task.p_batch.aug is twin.task.sim._aug and twin.task.p_batch.aug is not venv.task.p_batch.aug
