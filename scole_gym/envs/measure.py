@@ -210,7 +210,7 @@ def _static_offset(task, tables, x, k, a, b, mm, vv):
     g0 = table_rows(tables.gravity, k, mm)
     maps = tables.static_maps
     if g0.ndim == 1 and task.sim.is_linear and len(maps) == 1:
-        # one gravity row for every copy, to first order: eta_s = c + A C0 g - A skew(C0 g) dphi,
+        # one gravity row for every copy, to first order: eta_s = c + A C0 g + A skew(C0 g) dphi,
         # the rows of the single env's fused map (one product of dphi)
         A = maps[0][:, 1:]
         skew_g = np.array([[0.0, -g0[2], g0[1]], [g0[2], 0.0, -g0[0]], [-g0[1], g0[0], 0.0]])
@@ -292,7 +292,9 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None):
     last product, :attr:`~scole_gym.envs.perturbation_batch.PerturbationBatch.next_state`, with
     the reset rows written in), else the simulators' state is read; ``k``: the step index of
     every copy where the caller knows it is one integer (a batch in lockstep).  Returns the
-    record (a dict of per-copy arrays, each made for it; ``z_norm2``, ``|z|^2`` of each copy, only where the energy's product gives it;
+    record (a dict of per-copy arrays, each made for it but ``x``, which may be the batch's product
+    buffer (:attr:`~scole_gym.envs.perturbation_batch.PerturbationBatch.next_state`), valid until
+    the next step; ``z_norm2``, ``|z|^2`` of each copy, only where the energy's product gives it;
     ``step_index``, the step indices clipped to the record, one integer where every copy is at
     one step)."""
     if rows is not None and update:

@@ -4,7 +4,7 @@ Each copy of a batch flies its own structure (a structural variant), its own man
 library and its own step of the episode, so its map ``x_next = M[k] @ [1, du, x]`` is one of
 (structures x maneuvers x steps).  :class:`PerturbationBatch` holds every map once, transposed
 and contiguous in one array (``MT``: the row-major GEMM's operand), and steps the copies in
-classes of equal maps:
+cohorts of equal maps:
 
 * in cohorts, the copies on one map: copies that reset together on one maneuver and structure
   stay on one map (their step counters and maps advance together), so a cohort is found once
@@ -19,8 +19,8 @@ classes of equal maps:
 The cohorts are found (a sort of the copies' map indices) at the first step, after a reset of
 :data:`GROUP_ROWS` copies or more, where many cohorts have met on a maneuver's last distinct
 map (the laboratory's hold, whose maps stop changing), where the slots left empty by resets
-add up to a quarter of the batch, where the main cohort keeps fewer than a quarter, or where
-the step counters were set from outside.  A reset of fewer copies (:meth:`assign`) empties
+add up to a quarter of the batch, where the main cohort keeps fewer than a quarter of it, or
+where the step counters were set from outside.  A reset of fewer copies (:meth:`assign`) empties
 their slots (they then point at a scratch row) and makes new cohorts of them: its cost is in
 proportion to them.
 
@@ -145,7 +145,7 @@ class PerturbationBatch:
             idx, g = idx[order], g[order]
         self._add_cohorts(idx, g)
         self._k_seen[idx] = self.k[idx]
-        if self._empty >= max(GROUP_ROWS, n // 4) or (self._g0 is not None and self._main_live < n // 4):
+        if 4 * self._empty >= n or (self._g0 is not None and 4 * self._main_live < n):
             self._dirty = True  # enough work wasted to find the cohorts again
 
     def regroup_pending(self):
@@ -167,7 +167,6 @@ class PerturbationBatch:
             rows[0, : len(copies)] = copies
             self._put(b, rows, copies, np.zeros(len(copies), dtype=np.int64), np.arange(len(copies)), g[:1].copy(),
                       self._end[copies[:1]])
-            self._n_cohorts += 1
             return
         starts = np.concatenate([[0], np.flatnonzero(g[1:] != g[:-1]) + 1])
         sizes = np.diff(np.append(starts, len(copies)))
@@ -181,7 +180,6 @@ class PerturbationBatch:
             members = copies[np.repeat(c_starts, c_sizes) + c]
             rows[r, c] = members
             self._put(b, rows, members, r, c, g[c_starts], self._end[copies[c_starts]])
-        self._n_cohorts += len(starts)
 
     def _put(self, b, rows, members, r, c, g, end):
         """Put cohorts (``rows`` (C, b), their ``members`` at rows ``r`` and columns ``c``, their
@@ -203,7 +201,6 @@ class PerturbationBatch:
         self._dirty = False
         self._empty = 0
         self._bins = {}
-        self._n_cohorts = 0
         self._bin_of = np.zeros(n, dtype=np.int64)  # (0: the main cohort)
         self._row_of = np.zeros(n, dtype=np.int64)
         self._col_of = np.zeros(n, dtype=np.int64)
@@ -221,7 +218,6 @@ class PerturbationBatch:
             keep = np.ones(n, dtype=bool)
             keep[s0 : s0 + sizes[big]] = False
             order, gs = order[keep], gs[keep]
-            self._n_cohorts = 1
         if len(order):
             self._add_cohorts(order, gs)
         # cohorts of one maneuver meet on its last distinct map (the laboratory's hold): counted,
@@ -234,10 +230,12 @@ class PerturbationBatch:
 
     def layout(self):
         """How the copies are stepped now: ``{"main": bool, "cohorts": int, "bins": {size:
-        cohorts}}`` (whether a main cohort's GEMM steps the whole batch, how many cohorts, and
-        those of each bin: one map, no bins, is a batch in lockstep)."""
-        return {"main": self._g0 is not None, "cohorts": self._n_cohorts,
-                "bins": {b: len(bn.rows) for b, bn in self._bins.items()}}
+        cohorts}}`` (whether a main cohort's GEMM steps the whole batch, how many cohorts hold a
+        copy, and those of each bin: a main cohort and no bins is a batch in lockstep)."""
+        n = len(self.k)
+        live = {b: int(np.count_nonzero((bn.rows < n).any(axis=1))) for b, bn in self._bins.items()}
+        main = self._g0 is not None and self._main_live > 0
+        return {"main": main, "cohorts": int(main) + sum(live.values()), "bins": {b: c for b, c in live.items() if c}}
 
     @property
     def next_state(self):

@@ -371,6 +371,8 @@ class SlewTask:
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
         M = 1 if self.continuous else len(self.problems)
         idx = np.atleast_1d(idx)
+        if not len(idx):
+            return
         x0s = []
         for i in idx:
             rng = rngs[i]
@@ -445,15 +447,16 @@ class SlewTask:
     def maneuver_entries(self, n):
         """The record's maneuver entries ``(axis (n, 3), angle_deg (n,), index (n,))`` of ``n``
         copies all on the maneuver :attr:`m0` (not None), new arrays: copies of ones made once
-        per maneuver, size and draw (a gather of the tables at every step costs more)."""
-        key = (self.m0, int(n), self.maneuver_draws, self.tables)
+        per maneuver and draw for the whole batch (a gather of the tables at every step costs
+        more)."""
+        key = (self.m0, self.maneuver_draws, self.tables)
         old = self._entries[0]
-        if old is None or old[:3] != key[:3] or old[3] is not key[3]:
-            tb, m0 = self.tables, self.m0
-            arrays = (np.tile(tb.axes[m0], (n, 1)), np.full(n, tb.angles_deg[m0]),
-                      np.full(n, -1 if self.continuous else m0, dtype=np.int64))
+        if old is None or old[:2] != key[:2] or old[2] is not key[2]:
+            tb, m0, n_all = self.tables, self.m0, self.n_envs
+            arrays = (np.tile(tb.axes[m0], (n_all, 1)), np.full(n_all, tb.angles_deg[m0]),
+                      np.full(n_all, -1 if self.continuous else m0, dtype=np.int64))
             self._entries = (key, arrays)
-        return tuple(a.copy() for a in self._entries[1])
+        return tuple(a[:n].copy() for a in self._entries[1])
 
     def scale_action(self, action):
         """Validated actions, (n_envs, n_act) in [-1, 1] (clipped) -> (n_envs, 5) commands
@@ -489,7 +492,7 @@ class SlewTask:
             # every actuator, no challenge: clip(a, -1, 1) * u_max clipped to [lo, hi] in one
             # clip, to [lo, hi] within +-u_max (the same numbers: |a| <= 1 keeps |a u_max| <= u_max)
             u_max = self.u_max
-            du = np.multiply(as_action(action, (self.n_envs, 5), cast=False), u_max)
+            du = np.multiply(as_action(action, (self.n_envs, 5), cast=False), u_max, dtype=np.float64)
             np.maximum(du, np.maximum(lo, -u_max), out=du)
             np.minimum(du, np.minimum(hi, u_max), out=du)
         else:

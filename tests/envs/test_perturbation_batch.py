@@ -23,6 +23,7 @@ from scole_gym.envs.perturbation_batch import GROUP_ROWS
 
 ENVS = {"orbit": (OrbitSlewEnv, OrbitSlewVectorEnv), "lab": (LabSlewEnv, LabSlewVectorEnv)}
 MANEUVERS = [((1, 0, 0), 20), ((0, 1, 0), 10)]
+ROLL20, PITCH10 = MANEUVERS
 N = 3 * GROUP_ROWS
 
 
@@ -92,10 +93,15 @@ def test_batch_follows_the_perturbation_model_through_every_path(config, variant
     assert 1 in sizes and max(sizes) >= 8, sizes
 
 
-@pytest.mark.parametrize("config, variants", [("orbit", False), ("lab", True)])
-def test_batch_equals_the_single_envs_with_resets_at_different_steps(config, variants):
+@pytest.mark.parametrize("config, variants, maneuver", [("orbit", False, None), ("lab", True, None),
+                                                         ("orbit", False, ROLL20), ("lab", False, PITCH10)])
+def test_batch_equals_the_single_envs_with_resets_at_different_steps(config, variants, maneuver):
+    """With two maneuvers (no lockstep) and with one (a main cohort, the lockstep shortcuts of the
+    measurement and observation, and in the laboratory its one-product static offset)."""
     single_cls, vec_cls = ENVS[config]
     kw = _kwargs(config, variants)
+    if maneuver is not None:
+        kw["maneuver"] = maneuver
     n = N
     venv = vec_cls(num_envs=n, **kw)
     singles = [single_cls(**kw) for _ in range(n)]
@@ -161,7 +167,7 @@ def test_a_reset_of_a_few_copies_changes_their_rows_only():
 
 def test_cohorts_are_found_again_once_resets_leave_much_work_empty():
     """Copies that reset one by one, each at a step of its own, leave empty slots in their
-    cohorts (and the main cohort's GEMM steps copies it no longer holds); past a quarter of the
+    cohorts (and the main cohort's GEMM steps copies it no longer holds); at a quarter of the
     batch the cohorts are found again, and the state follows the model throughout."""
     venv = OrbitSlewVectorEnv(num_envs=N, **{**_kwargs("orbit", False), "maneuver": ((1, 0, 0), 20)})
     venv.reset(seed=310)
@@ -179,7 +185,13 @@ def test_cohorts_are_found_again_once_resets_leave_much_work_empty():
         want = _definition(task, x, k, task.last_du)
         assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12, i
     assert regrouped >= 2  # (the main cohort down to a quarter, and empty slots a quarter of the batch)
-    assert batch.layout()["cohorts"] <= N
+    # right after the cohorts are found again: one cohort per map in use (one maneuver, one
+    # structure, maps that change at every step: one per step index, the record's last for the
+    # copies stepped past it), none left empty
+    batch.regroup()
+    task.step(zero)
+    last = task.sim.pms[0].n_steps - 1
+    assert batch.layout()["cohorts"] == len(np.unique(np.minimum(task.sim.k - 1, last)))
 
 
 def test_step_counters_set_from_outside_are_taken_up():
@@ -195,6 +207,44 @@ def test_step_counters_set_from_outside_are_taken_up():
     want = _definition(task, x, k, task.last_du)
     assert (np.abs(task.sim.x - want) / task.state_scale).max() <= 1e-12
     assert np.array_equal(task.sim.k, k + 1)
+
+
+@pytest.mark.parametrize("config", ["orbit", "lab"])
+def test_a_stiffness_drift_moves_copies_mid_episode_onto_their_next_structure(config):
+    """The challenge "structure"'s drift: at each segment's first step the copies move onto the
+    next structure of their chain (a cohort made for them at their step counter, not at its
+    start); every step follows the model of the structure each copy flew, with copies resetting
+    at steps of their own and both drift signs."""
+    _, vec_cls = ENVS[config]
+    kw = _kwargs(config, False)
+    kw["challenge"] = {"structure": {"stiffness": 0.05, "mass": 0.05, "n_variants": 2, "drift": 0.05,
+                                     "drift_steps": 4, "drift_sign": "random"}}
+    n = 30
+    venv = vec_cls(num_envs=n, **kw)
+    venv.reset(seed=600)
+    task = venv.task
+    rng = np.random.default_rng(8)
+    moved = 0
+    for t in range(3 * task.max_steps):
+        x, k = task.sim.x.copy(), task.sim.k.copy()
+        variant, m_idx = task.variant.copy(), task.m_idx.copy()
+        resetting = venv._prev_done.copy()
+        a = rng.uniform(-1.0, 1.0, (n, venv.single_action_space.shape[0])).astype(np.float32)
+        venv.step(a)
+        moved += int(np.count_nonzero((task.variant != variant) & ~resetting & (task.sim.k > 0)))
+        want = np.empty_like(x)
+        for i in range(n):
+            sim = task.sims[int(variant[i])]
+            pm = sim.pms[int(m_idx[i])]
+            kk = min(int(k[i]) - sim.first_step, pm.n_steps - 1)
+            want[i] = pm.Phi[kk] @ x[i] + pm.Gamma[kk] @ task.last_du[i] + pm.c[kk]
+        stepped = ~resetting
+        if not stepped.any():  # (every copy reset at this step)
+            continue
+        size = np.maximum(1.0, np.abs(want[stepped] / task.state_scale).max(axis=1, keepdims=True))
+        err = np.abs(task.sim.x[stepped] - want[stepped]) / task.state_scale / size
+        assert err.max() <= 1e-12, f"step {t}: {err.max():.3g}"
+    assert moved >= n  # (copies moved mid-episode, at every segment's start)
 
 
 def test_the_maps_are_held_once():
@@ -235,3 +285,26 @@ def test_a_copy_and_a_pickle_step_as_the_batch_does():
             got = twin.step(a)
             for w, g in zip(want[:4], got[:4]):
                 np.testing.assert_array_equal(g, w)
+
+
+def test_an_empty_reset_changes_nothing_and_any_real_action_dtype_steps_alike():
+    venv = OrbitSlewVectorEnv(num_envs=6, **_kwargs("orbit", False))
+    venv.reset(seed=700)
+    task = venv.task
+    venv.step(np.zeros((6, 5), np.float32))
+    x, k = task.sim.x.copy(), task.sim.k.copy()
+    task.reset(np.array([], dtype=np.int64), venv._rngs)
+    np.testing.assert_array_equal(task.sim.x, x)
+    np.testing.assert_array_equal(task.sim.k, k)
+    # the same action as float64, float32, longdouble and integers: the same float64 command
+    a = np.random.default_rng(9).uniform(-1.5, 1.5, (6, 5)).round(0)
+    got = []
+    for dtype in (np.float64, np.float32, np.longdouble, np.int64):
+        twin = OrbitSlewVectorEnv(num_envs=6, **_kwargs("orbit", False))
+        twin.reset(seed=700)
+        _, r, _, _, info = twin.step(a.astype(dtype))
+        assert info["command"].dtype == np.float64 and info["feedback"].dtype == np.float64, dtype
+        got.append((r, info["command"]))
+    for r, cmd in got[1:]:
+        np.testing.assert_array_equal(r, got[0][0])
+        np.testing.assert_array_equal(cmd, got[0][1])
