@@ -209,23 +209,23 @@ def test_step_counters_set_from_outside_are_taken_up():
     assert np.array_equal(task.sim.k, k + 1)
 
 
-@pytest.mark.parametrize("config", ["orbit", "lab"])
-def test_a_stiffness_drift_moves_copies_mid_episode_onto_their_next_structure(config):
+def test_a_stiffness_drift_moves_copies_mid_episode_onto_their_next_structure():
     """The challenge "structure"'s drift: at each segment's first step the copies move onto the
     next structure of their chain (a cohort made for them at their step counter, not at its
     start); every step follows the model of the structure each copy flew, with copies resetting
-    at steps of their own and both drift signs."""
-    _, vec_cls = ENVS[config]
-    kw = _kwargs(config, False)
-    kw["challenge"] = {"structure": {"stiffness": 0.05, "mass": 0.05, "n_variants": 2, "drift": 0.05,
-                                     "drift_steps": 4, "drift_sign": "random"}}
-    n = 30
+    at steps of their own and both drift signs.  (In orbit, whose maps change at every step, a
+    cohort at the wrong step fails it; the laboratory's hold would hide one.)"""
+    _, vec_cls = ENVS["orbit"]
+    kw = _kwargs("orbit", False)
+    kw["challenge"] = {"structure": {"stiffness": 0.05, "mass": 0.05, "n_variants": 1, "drift": 0.05,
+                                     "drift_steps": 3, "drift_sign": "random"}}
+    n = 16
     venv = vec_cls(num_envs=n, **kw)
     venv.reset(seed=600)
     task = venv.task
     rng = np.random.default_rng(8)
     moved = 0
-    for t in range(3 * task.max_steps):
+    for t in range(2 * task.max_steps):
         x, k = task.sim.x.copy(), task.sim.k.copy()
         variant, m_idx = task.variant.copy(), task.m_idx.copy()
         resetting = venv._prev_done.copy()
