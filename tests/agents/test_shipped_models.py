@@ -3,7 +3,7 @@
 The run directories under ``docs/results/learned/runs/`` are the ones the tables of
 docs/results.md were made from.  Each must load with ``agents.load`` and, on the first recorded
 episode (seed 5000, perturbation dynamics, with the run's own challenge tier where it has one;
-the one policy for every slew: its first held-out flight), repeat what its ``results.csv`` (``flights.csv``) row holds: the same
+the one policy for every slew, trained on the nominal or the +-10 % structure: its first held-out flight), repeat what its ``results.csv`` (``flights.csv``) row holds: the same
 verdict (settled or not), the settling time within one control step and the final error within
 :data:`FINAL_ERROR_RTOL`.  Not the same bits: the replay is ~1,000 closed-loop steps through
 torch's and BLAS's float32 and float64 kernels, which round differently on another CPU (on one,
@@ -33,6 +33,9 @@ EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"
 #: 9001, perturbation dynamics, nominal initial state): one fixed maneuver's model, where the
 #: distribution's episodes need the library of 32 (a minute and a half of the suite, twice)
 ANY_SLEW = os.path.join(LEARNED, "any_slew", "flights.csv")
+#: the same for the one policy for every slew trained on the +-10 % structure (ars_robust_s*):
+#: its flights of the same held-out maneuver (docs/results/learned/robust_slew/flights.csv)
+HELD_OUT_FLIGHTS = {"ars_any": ANY_SLEW, "ars_robust": os.path.join(LEARNED, "robust_slew", "flights.csv")}
 
 pytest.importorskip("stable_baselines3")
 
@@ -61,7 +64,7 @@ def _held_out_maneuver():
 
 
 def _recorded_flight(run, maneuver):
-    with open(ANY_SLEW, newline="") as f:
+    with open(HELD_OUT_FLIGHTS[run.rsplit("_", 1)[0]], newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["run"] == f"docs/results/learned/runs/{run}" and r["dynamics"] == "perturbation"
                 and float(r["angle_deg"]) == maneuver[1]]
     assert len(rows) == 1, (run, maneuver)
@@ -78,7 +81,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 27, SHIPPED
+    assert len(SHIPPED) == 30, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
@@ -90,7 +93,7 @@ def test_shipped_model_repeats_its_recorded_episode(run, rel):
 
     agent = agents.load(os.path.join(RUNS, run))
     config = "lab" if "Lab" in agent.env_id else "orbit"
-    if run.startswith("ars_any_"):
+    if run.rsplit("_", 1)[0] in HELD_OUT_FLIGHTS:
         maneuver = _held_out_maneuver()
         kwargs = perturbed_kwargs(config, {"maneuver": maneuver, "dynamics": "perturbation", "n_modes": 10}, rel)
         res = evaluate(agent, agent.env_id, episodes=1, seed=0, env_kwargs=kwargs, progress=False)
