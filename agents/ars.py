@@ -10,6 +10,17 @@ episodes, an order of magnitude faster than the sequential loop.  A candidate an
 image (``+delta`` and ``-delta``) fly the same initial states (common random numbers), so their
 return difference measures the direction, not the draw.
 
+The candidates are scored by their episode returns (``objective="return"``, sb3-contrib's rule),
+or by the evaluator's settling time (``objective="settling_time"``: minus the mean over the
+candidate's episodes of :func:`scole_gym.evaluation.settling_time` of the record flown, the time
+of the first sample of the record's final run in the band; an episode that ends out of the band
+scores the record's length plus one interval, one that diverges twice that).  The second is
+the figure the evaluation judges (the env's own settle test, which ends an episode and stops
+its time term, also wants the vibration energy and the rate in specification for a dwell, and
+an error that leaves the band after it is not seen); it is meant with
+``terminate_on_settle=False`` (else an episode ends at the env's settle, before a later exit),
+and a ``max_time_s`` long enough for the last exit.
+
 Only the linear policy (``policy="LinearPolicy"``) is batched; the candidates' actions are
 ``clip(W_c obs, -1, 1)``.  Needs the ``contrib`` extra (``pip install -e ".[contrib]"``).
 """
@@ -39,6 +50,14 @@ class BatchedARS(ARS):
 
     #: a candidate and its mirror fly the same initial states (False: independent draws)
     common_random_numbers = True
+    #: what scores a candidate (the module docstring)
+    OBJECTIVES = ("return", "settling_time")
+
+    def __init__(self, *args, objective="return", **kwargs):
+        if objective not in self.OBJECTIVES:
+            raise ValueError(f"objective={objective!r} is not allowed; allowed: {list(self.OBJECTIVES)}")
+        self.objective = objective
+        super().__init__(*args, **kwargs)
 
     @staticmethod
     def n_envs_for(n_delta, n_eval_episodes=1):
@@ -92,6 +111,14 @@ class BatchedARS(ARS):
         returns = np.zeros(env.num_envs)
         lengths = np.zeros(env.num_envs, dtype=np.int64)
         alive = np.ones(env.num_envs, dtype=bool)
+        by_settling = self.objective == "settling_time"
+        if by_settling:
+            from scole_gym.evaluation import TOLERANCE_DEG
+
+            tol = TOLERANCE_DEG  # the evaluation's band (not a curriculum's tolerance_deg)
+            # the last sample out of the band: 0 the reset's, -1 none (settling_time: times[0])
+            last_out = np.where(env.last_pointing_error_deg <= tol, -1, 0).astype(np.int64)
+            diverged = np.zeros(env.num_envs, dtype=bool)
         self.ep_info_buffer = []
         callback.on_rollout_start()
         while alive.any():
@@ -100,11 +127,21 @@ class BatchedARS(ARS):
             obs = obs.astype(np.float64)
             returns += np.where(alive, reward, 0.0)
             lengths += alive
+            if by_settling:
+                out = alive & ~(env.last_pointing_error_deg <= tol)  # (a NaN error is out of the band, as settling_time counts it)
+                last_out = np.where(out, lengths, last_out)
+                diverged |= alive & env.last_diverged  # the env's own flag (the evaluation's: an infinite settling time)
             self.num_timesteps += int(alive.sum())
             alive &= ~done
             if callback.on_step() is False:
                 break
         self._mimic_monitor_wrapper(returns, lengths)
         callback.on_rollout_end()
+        if by_settling:
+            dt = float(env.task.dt)
+            settle = (last_out + 1) * dt  # settling_time: the first sample of the final run in the band
+            worst = (env.task.max_steps + 1) * dt
+            settle = np.where(diverged, 2.0 * worst, settle)
+            return th.as_tensor(-settle.reshape(n_cand, n_ep).mean(axis=1), dtype=th.float32, device=self.device)
         per_cand = returns.reshape(n_cand, n_ep).sum(axis=1) + self.alive_bonus_offset * lengths.reshape(n_cand, n_ep).sum(axis=1)
         return th.as_tensor(per_cand, dtype=th.float32, device=self.device)

@@ -127,6 +127,8 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
         n = _unscaled_entries_of(env)
         if n is not None:
             kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "n_unscaled": n}
+    if algo == "ars" and "ars_objective" in hyperparams:
+        kwargs["objective"] = hyperparams["ars_objective"]  # BatchedARS's own (rl-zoo3's ARS has none)
     return cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
 
 

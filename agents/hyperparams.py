@@ -57,7 +57,7 @@ ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
 AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer",
-              "observation_transform", "clone", "critic_warmup")
+              "observation_transform", "clone", "critic_warmup", "ars_objective")
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -247,7 +247,25 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     for key, check in _AGENT_KEY_CHECKS:
         hp[key] = check(hp, algo, source)
     _check_clone(hp, algo, source)
+    _check_ars_objective(hp, algo, source)
     return hp
+
+
+#: what scores an ARS candidate (``ars_objective``, :class:`agents.ars.BatchedARS`'s
+#: ``objective``): its episode returns (the default) or the evaluator's settling time
+ARS_OBJECTIVES = ("return", "settling_time")
+
+
+def _check_ars_objective(hp, algo, source):
+    """``ars_objective`` (ARS only; left out where the set does not give it: the return)."""
+    if "ars_objective" not in hp:
+        return
+    value = hp["ars_objective"]
+    if value not in ARS_OBJECTIVES:
+        fail("ars_objective", value, list(ARS_OBJECTIVES), where=source)
+    if algo != "ars" and value != "return":
+        raise ValueError(f"{source}: ars_objective={value!r} is not allowed for {algo.upper()}; allowed: 'return' or none "
+                         "(it scores ARS's candidates)")
 
 
 def _n_timesteps(hp, algo, source):
