@@ -35,8 +35,9 @@ def _env_and_algo(path):
 def test_every_shipped_file_is_found():
     # ppo, sac, ars (residual) for both envs; pure: orbit ppo, sac, ars and lab ars; any (the distribution): orbit ars;
     # scratch (PPO and SAC from scratch): orbit ppo, sac; medium (the challenge tier): orbit ars;
-    # robust (the distribution on the +-10 % structure): orbit ars
-    assert len(FILES) == 15, FILES
+    # robust (the distribution on the +-10 % structure): orbit ars; settle (the laboratory residual
+    # scored by its settling time, ars_objective, which rl-zoo3 does not read: it trains on the return): lab ars
+    assert len(FILES) == 16, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
