@@ -26,7 +26,8 @@ from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.task import CurriculumAccess
 
 from .residual import _check_scale, base_name, default_scale, make_base, residual_action
-from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, LinearObservation, transform_observation, unscaled_entries
+from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, past_actions_space, transform_observation,
+                       unscaled_entries)
 
 __all__ = ["BatchedVecEnv"]
 
@@ -63,9 +64,13 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             the single env's form (``info["maneuver"]`` a dict of a (3,) axis, an angle and an
             index; a key the env's info lacks: ValueError naming it) (default none: only what SB3
             reads, which keeps a step of 1,024 copies cheap).
+        past_actions: the last ``k`` actions of each copy appended to its observation
+            (:class:`agents.wrappers.ActionHistory`, as :class:`agents.wrappers.PastActions` gives
+            them on the single env; default 0: none).
     """
 
-    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform=DEFAULT_OBSERVATION_TRANSFORM):
+    def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform=DEFAULT_OBSERVATION_TRANSFORM,
+                 past_actions=0):
         from scole_gym.validation import check_int
 
         n_envs = check_int("n_envs", n_envs, 1)
@@ -81,6 +86,11 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         obs_space = self.venv.single_observation_space
         if self._transform is not None:
             obs_space = LinearObservation(gym.make(self.env_id, **env_kwargs)).observation_space
+        n_act0 = int(np.prod(self.venv.single_action_space.shape))
+        self.history = ActionHistory(past_actions, n_envs, n_act0)
+        self.past_actions = self.history.k
+        if self.past_actions:
+            obs_space = past_actions_space(obs_space, self.past_actions, n_act0)
         super().__init__(int(n_envs), obs_space, self.venv.single_action_space)
         self.info_keys = tuple(info_keys)
         res = dict(residual or {})
@@ -128,13 +138,15 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self.last_pointing_error_deg = np.asarray(m["pointing_error_deg"], dtype=np.float64).copy()
         self.last_diverged = np.zeros(self.num_envs, dtype=bool)
         self._reset_base(idx)
+        self.history.reset()
         self._ep_return[:] = 0.0
         self._ep_length[:] = 0
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self._out(self._obs)
 
-    def _out(self, obs):
-        return obs.copy() if self._transform is None else self._transform(obs)
+    def _out(self, obs, rows=None):
+        out = obs.copy() if self._transform is None else self._transform(obs)
+        return self.history.append_to(out, rows)
 
     def step_async(self, actions):
         self._actions = actions
@@ -144,6 +156,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             raise RuntimeError("call reset() before step()")
         task = self.task
         applied = self._applied(self._actions)
+        self.history.push(self._actions)
         m = task.step(applied)
         terminated = (m["newly_settled"] & bool(task.opts.terminate_on_settle)) | m["diverged"]
         truncated = ~terminated & (task.sim.k >= task.max_steps)
@@ -171,7 +184,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             settled = m["settled"]
             for i in idx:
                 info = infos[i]
-                info["terminal_observation"] = self._out(obs[i])
+                info["terminal_observation"] = self._out(obs[i], i)
                 info["TimeLimit.truncated"] = bool(truncated[i])
                 info["episode"] = {
                     "r": round(float(self._ep_return[i]), 6), "l": int(self._ep_length[i]), "t": round(now - self._t0, 6),
@@ -182,6 +195,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             m0 = task.measure(np.zeros((len(idx), 5)), update=False, rows=idx)
             obs[idx] = task.observe(m0, self._rngs, rows=idx)  # (the noise from their generators alone)
             self._reset_base(idx)
+            self.history.reset(idx)
             self._ep_return[idx] = 0.0
             self._ep_length[idx] = 0
         self._obs = obs

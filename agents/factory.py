@@ -31,13 +31,14 @@ def algo_class(algo):
     return {"ppo": PPO, "sac": SAC}[algo]
 
 
-def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform=DEFAULT_OBSERVATION_TRANSFORM):
+def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform=DEFAULT_OBSERVATION_TRANSFORM, past_actions=0):
     """One training environment: ``gym.make(env_id, **env_kwargs)``, wrapped in
     :class:`ResidualWrapper` when ``residual["base"]`` names a base controller (built for this
     env, acting on the env's own observation), then in
     :class:`agents.wrappers.LinearObservation` for ``observation_transform="linear"`` (what the
-    policy observes), then in SB3's ``Monitor`` if ``monitor``."""
-    from .wrappers import LinearObservation, transform_observation
+    policy observes), then in :class:`agents.wrappers.PastActions` for ``past_actions`` > 0 (the
+    policy's last actions appended), then in SB3's ``Monitor`` if ``monitor``."""
+    from .wrappers import LinearObservation, PastActions, check_past_actions, transform_observation
 
     import scole_gym  # noqa: F401  (registers the ids)
 
@@ -51,6 +52,8 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
         env = ResidualWrapper(env, ZeroController(env.action_space.shape), res["scale"])
     if transform_observation(observation_transform) is not None:
         env = LinearObservation(env)
+    if check_past_actions(past_actions):
+        env = PastActions(env, past_actions)
     if monitor:
         from stable_baselines3.common.monitor import Monitor
 
@@ -76,6 +79,7 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     env_kwargs = hyperparams.get("env_kwargs") or {}
     residual = hyperparams.get("residual") or {}
     transform = hyperparams.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
+    past = hyperparams.get("past_actions", 0)
     is_ars = "n_delta" in hyperparams
     if is_ars:
         from .ars import BatchedARS
@@ -87,9 +91,9 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     if is_ars or hyperparams.get("vec_env", "dummy") == "batched":
         from .batched import BatchedVecEnv
 
-        venv = BatchedVecEnv(env_id, n, env_kwargs, residual, observation_transform=transform)
+        venv = BatchedVecEnv(env_id, n, env_kwargs, residual, observation_transform=transform, past_actions=past)
     else:
-        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True, observation_transform=transform)
+        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True, observation_transform=transform, past_actions=past)
                             for _ in range(n)])
     venv.seed(int(seed))
     norm = hyperparams.get("normalize") or False

@@ -57,7 +57,7 @@ ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
 AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer",
-              "observation_transform", "clone", "critic_warmup", "ars_objective")
+              "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions")
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -246,6 +246,8 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         hp["policy_kwargs"] = _parse_policy_kwargs(hp["policy_kwargs"], source)
     for key, check in _AGENT_KEY_CHECKS:
         hp[key] = check(hp, algo, source)
+    if "past_actions" in hp:  # (left out where the set does not give it: none)
+        hp["past_actions"] = _past_actions(hp, algo, source)
     _check_clone(hp, algo, source)
     _check_ars_objective(hp, algo, source)
     return hp
@@ -303,6 +305,18 @@ def _observation_transform(hp, algo, source):
                          f"[{DEFAULT_OBSERVATION_TRANSFORM!r}] (the policy reads the env's own observation and takes the linear "
                          "units itself)")
     return transform
+
+
+def _past_actions(hp, algo, source):
+    """``past_actions`` (default 0): the policy's last k actions appended to its observation
+    (:class:`agents.wrappers.PastActions`; the batched env's ``past_actions``)."""
+    from .wrappers import check_past_actions
+
+    k = check_past_actions(hp.get("past_actions", 0), where=source)
+    if k and hp.get("policy") in ("LinearActorPolicy", "LinearMlpPolicy"):
+        raise ValueError(f"{source}: past_actions={k} is not allowed with policy {hp['policy']}; allowed: 0 (the policy reads "
+                         "the env's own observation layout, its trailing entries the time's)")
+    return k
 
 
 def _normalize(hp, algo, source):

@@ -25,6 +25,9 @@ class LoadedAgent:
     ``norm_obs``) and the policy, and for a residual agent returns
     ``clip(base.predict(observation) + scale * a, -1, 1)``; a 2-D batch gives a batch of actions.
     ``reset()`` resets the base controller (``evaluate`` calls it at every episode start).
+    Trained with ``past_actions`` k, it appends its own last k actions to what the policy
+    observes (:class:`agents.wrappers.ActionHistory`, of the batch it was last given, each
+    :meth:`policy_action` one step), cleared by ``reset()`` and by ``episode_start``.
 
     The base is built lazily for ``gym.make(env_id, **env_kwargs)`` (it depends on the maneuver,
     modes, control interval, record length, reference, actuators and model overrides, not on the
@@ -54,6 +57,10 @@ class LoadedAgent:
         self._base = None
         n_act = int(np.prod(model.action_space.shape))
         self._scale = np.broadcast_to(np.asarray(self.residual.get("scale", 1.0), dtype=np.float32), (n_act,))
+        #: the policy's last actions it observes (``past_actions``; 0: none)
+        self.past_actions = int(config.get("past_actions") or 0)
+        self._n_act = n_act
+        self._history = None
 
     @property
     def num_timesteps(self):
@@ -104,11 +111,13 @@ class LoadedAgent:
         """A copy of this agent whose base controller is built for ``env``."""
         other = copy.copy(self)
         other._base = other._make_base(env) if self.is_residual else None
+        other._history = None
         return other
 
     def reset(self):
         if self._base is not None and hasattr(self._base, "reset"):
             self._base.reset()
+        self._history = None
 
     def normalize_obs(self, observation):
         """What the policy observes: the plain env's ``observation`` transformed, then
@@ -121,14 +130,28 @@ class LoadedAgent:
         return obs
 
     def policy_action(self, observation, deterministic=True):
-        """The policy's own action (the residual ``a`` for a residual agent)."""
-        act, _ = self.model.predict(self.normalize_obs(observation), deterministic=deterministic)
-        return np.asarray(act, dtype=np.float32)
+        """The policy's own action (the residual ``a`` for a residual agent); with
+        ``past_actions``, one step of the episode (its action joins the history)."""
+        obs = self.normalize_obs(observation)
+        if self.past_actions:
+            from .wrappers import ActionHistory
+
+            rows = 1 if obs.ndim == 1 else obs.shape[0]
+            if self._history is None or self._history.buf.shape[0] != rows:
+                self._history = ActionHistory(self.past_actions, rows, self._n_act)
+            obs = self._history.append_to(obs)
+        act, _ = self.model.predict(obs, deterministic=deterministic)
+        act = np.asarray(act, dtype=np.float32)
+        if self.past_actions:
+            self._history.push(act)
+        return act
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
         from .residual import residual_action
 
+        if self.past_actions and episode_start is not None and np.all(episode_start):
+            self._history = None
         a = self.policy_action(obs, deterministic=deterministic)
         # a pure agent of reduced authority is a residual over zero (agents.factory.make_env)
         base = self.base.predict(obs, deterministic=True)[0] if self.is_residual else None

@@ -26,8 +26,8 @@ from gymnasium import spaces
 
 from scole_gym.validation import fail
 
-__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "LinearObservation", "linear_observation",
-           "transform_observation", "unscaled_entries"]
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "ActionHistory", "LinearObservation", "PastActions",
+           "check_past_actions", "linear_observation", "transform_observation", "unscaled_entries"]
 
 #: the ``observation_transform`` where none is given: the env's own (asinh) observation, as it is
 DEFAULT_OBSERVATION_TRANSFORM = "asinh"
@@ -93,3 +93,84 @@ class LinearObservation(gym.ObservationWrapper):
 
     def observation(self, observation):
         return linear_observation(observation, self.n_unscaled)
+
+
+# ---- the policy's past actions in its observation (``past_actions``) ---------------------------
+#: the largest ``past_actions`` accepted (the record's steps are far more; a linear policy of a
+#: plant with a delay of d steps needs d of them)
+MAX_PAST_ACTIONS = 16
+
+
+def check_past_actions(k, where=None):
+    """``past_actions``: a whole number 0 .. :data:`MAX_PAST_ACTIONS` (0: none); a ValueError
+    naming it otherwise."""
+    ok = isinstance(k, (int, np.integer)) and not isinstance(k, (bool, np.bool_)) and 0 <= int(k) <= MAX_PAST_ACTIONS
+    if not ok:
+        fail("past_actions", k, f"a whole number 0 .. {MAX_PAST_ACTIONS}", where=where)
+    return int(k)
+
+
+class ActionHistory:
+    """The last ``k`` actions of each of ``n`` copies, newest first: ``flat()`` is (n, k n_act),
+    entries ``[a(t-1), a(t-2), ..., a(t-k)]`` (zeros before the episode's first step), each
+    clipped to the action space [-1, 1] as the env clips it (the action the env acted on)."""
+
+    def __init__(self, k, n, n_act):
+        self.k = check_past_actions(k)
+        self.buf = np.zeros((int(n), self.k, int(n_act)), dtype=np.float32)
+
+    def push(self, actions):
+        if self.k:
+            self.buf[:, 1:] = self.buf[:, :-1]
+            self.buf[:, 0] = np.clip(np.asarray(actions, dtype=np.float32).reshape(self.buf.shape[0], -1), -1.0, 1.0)
+
+    def reset(self, idx=None):
+        if idx is None:
+            self.buf[:] = 0.0
+        else:
+            self.buf[idx] = 0.0
+
+    def flat(self, rows=None):
+        b = self.buf if rows is None else self.buf[rows]
+        return b.reshape(b.shape[0], -1)
+
+    def append_to(self, obs, rows=None):
+        """``obs`` (n, d) (or one (d,) observation of copy ``rows``) with the history appended."""
+        if not self.k:
+            return obs
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.ndim == 1:
+            return np.concatenate([obs, self.buf[0 if rows is None else rows].ravel()])
+        return np.concatenate([obs, self.flat(rows)], axis=1)
+
+
+def past_actions_space(observation_space, k, n_act):
+    """``observation_space`` (a Box) with ``k n_act`` entries in [-1, 1] appended."""
+    low = np.concatenate([observation_space.low, -np.ones(k * n_act, np.float32)]).astype(np.float32)
+    high = np.concatenate([observation_space.high, np.ones(k * n_act, np.float32)]).astype(np.float32)
+    return spaces.Box(low, high, low.shape, np.float32)
+
+
+class PastActions(gym.Wrapper):
+    """A single env whose observation has its last ``k`` actions appended (:class:`ActionHistory`:
+    newest first, zeros before the first step): the actions this wrapper was stepped with, the
+    policy's own (a residual wrapper under it turns them into the applied command).  A policy of a
+    plant with a delay of d control steps (``challenge``'s ``action_delay`` and
+    ``observation_delay``) is Markov on the observation and its last d actions."""
+
+    def __init__(self, env, k):
+        super().__init__(env)
+        self.k = check_past_actions(k)
+        n_act = int(np.prod(env.action_space.shape))
+        self.history = ActionHistory(self.k, 1, n_act)
+        self.observation_space = past_actions_space(env.observation_space, self.k, n_act)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.history.reset()
+        return self.history.append_to(obs), info
+
+    def step(self, action):
+        self.history.push(action)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self.history.append_to(obs), reward, terminated, truncated, info
