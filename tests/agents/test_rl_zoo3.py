@@ -36,8 +36,9 @@ def test_every_shipped_file_is_found():
     # ppo, sac, ars (residual) for both envs; pure: orbit ppo, sac, ars and lab ars; any (the distribution): orbit ars;
     # scratch (PPO and SAC from scratch): orbit ppo, sac; medium (the challenge tier): orbit ars;
     # robust (the distribution on the +-10 % structure): orbit ars; settle (the laboratory residual
-    # scored by its settling time, ars_objective, which rl-zoo3 does not read: it trains on the return): lab ars
-    assert len(FILES) == 16, FILES
+    # scored by its settling time, ars_objective, which rl-zoo3 does not read: it trains on the return): lab ars;
+    # hard (the challenge tier, past_actions, which rl-zoo3 does not read: it trains without them): orbit ars
+    assert len(FILES) == 17, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
