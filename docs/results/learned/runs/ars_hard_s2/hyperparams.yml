@@ -1,0 +1,34 @@
+scole_gym/OrbitSlew-v0:
+  policy: LinearPolicy
+  n_timesteps: 16000000
+  n_delta: 16
+  n_top: 8
+  learning_rate: 0.02
+  delta_std: 0.02
+  n_eval_episodes: 4
+  zero_policy: true
+  alive_bonus_offset: 0
+  normalize: false
+  env_kwargs:
+    maneuver: roll20
+    randomize:
+      initial: 1.0
+    terminate_on_settle: false
+    challenge: hard
+  n_envs: 128
+  env_wrapper:
+  - agents.residual.ResidualWrapper:
+      base_controller: null
+      scale: 0.1
+train.py:
+  vec_env: batched
+  eval:
+    every: 4000000
+    episodes: 10
+    seed: 1000
+  checkpoint_every: 4000000
+  save_replay_buffer: true
+  observation_transform: linear
+  clone: null
+  critic_warmup: 0
+  past_actions: 2
