@@ -13,8 +13,10 @@
 # from the zero policy, on the linear observation) with the policy's own last two actions in
 # its observation (past_actions: 2, agents.wrappers.PastActions: one for the action delay, one
 # for the observation delay): the delayed plant is Markov on the observation and those, so W is
-# a state feedback of the delayed plant.  Without them (past_actions: 0) the same search does
-# worse: docs/results.md, "A learned controller on hard".
+# a state feedback of the delayed plant.  3 seeds: 20/20, 19/20 and 20/20 of 20 held-out hard
+# episodes on both dynamics, where LQR, TrackingLQR, TimeOptimal and InputShaped settle none.
+# Without them (past_actions: 0) the same search settled 9/20, 20/20 and 20/20 on the
+# perturbation model: they are not needed for every seed (docs/results.md, the challenge tiers).
 # rl-zoo3 reads only the first section: it trains sb3-contrib's sequential ARS on the env's own
 # (asinh) observation, without the past actions; its evaluation env from the command line only,
 # so the command repeats the env kwargs:
