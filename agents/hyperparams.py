@@ -5,7 +5,7 @@
 (the stable-baselines3 arguments, ``policy``/``policy_kwargs``, ``n_timesteps``, ``n_envs``,
 ``normalize``, ``env_kwargs`` and the residual as ``env_wrapper``), which rl-zoo3 reads, and
 ``train.py`` (:data:`PROJECT_SECTION`: ``vec_env``, ``eval``, ``checkpoint_every``,
-``save_replay_buffer``, ``observation_transform``), which only this project reads.
+``save_replay_buffer``, ``observation_transform``, ``past_actions`` ...), which only this project reads.
 
 In memory (what :func:`load_hyperparams` and :func:`validate_hyperparams` return, and what
 ``train.py`` and ``sweep.py`` work on) a set is one flat dict: the keys of the env section, with
