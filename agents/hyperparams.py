@@ -268,6 +268,11 @@ def _check_ars_objective(hp, algo, source):
     if algo != "ars" and value != "return":
         raise ValueError(f"{source}: ars_objective={value!r} is not allowed for {algo.upper()}; allowed: 'return' or none "
                          "(it scores ARS's candidates)")
+    if value == "settling_time" and (hp.get("env_kwargs") or {}).get("terminate_on_settle", True) is not False:
+        # an episode that ends at the env's settle test would hide a later exit from the band
+        raise ValueError(f"{source}: ars_objective='settling_time' needs env_kwargs.terminate_on_settle: false (the episodes "
+                         f"fly on past the env's settle test, so that a later exit from the band is scored); got "
+                         f"terminate_on_settle={(hp.get('env_kwargs') or {}).get('terminate_on_settle', True)!r}")
 
 
 def _n_timesteps(hp, algo, source):

@@ -121,7 +121,8 @@ class LoadedAgent:
 
     def normalize_obs(self, observation):
         """What the policy observes: the plain env's ``observation`` transformed, then
-        normalized."""
+        normalized (an agent with ``past_actions``: the observation its training env gave, the
+        transformed observation with the history appended, normalized)."""
         obs = np.asarray(observation, dtype=np.float32)
         if self._transform is not None:
             obs = self._transform(obs)
@@ -129,17 +130,26 @@ class LoadedAgent:
             obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
         return obs
 
+    def _history_for(self, rows):
+        from .wrappers import ActionHistory
+
+        if self._history is None or self._history.buf.shape[0] != rows:
+            self._history = ActionHistory(self.past_actions, rows, self._n_act)
+        return self._history
+
     def policy_action(self, observation, deterministic=True):
         """The policy's own action (the residual ``a`` for a residual agent); with
         ``past_actions``, one step of the episode (its action joins the history)."""
-        obs = self.normalize_obs(observation)
         if self.past_actions:
-            from .wrappers import ActionHistory
-
-            rows = 1 if obs.ndim == 1 else obs.shape[0]
-            if self._history is None or self._history.buf.shape[0] != rows:
-                self._history = ActionHistory(self.past_actions, rows, self._n_act)
-            obs = self._history.append_to(obs)
+            # as in training: the transform, the history appended, then VecNormalize over both
+            obs = np.asarray(observation, dtype=np.float32)
+            if self._transform is not None:
+                obs = self._transform(obs)
+            obs = self._history_for(1 if obs.ndim == 1 else obs.shape[0]).append_to(obs)
+            if self.vecnormalize is not None and self.vecnormalize.norm_obs:
+                obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
+        else:
+            obs = self.normalize_obs(observation)
         act, _ = self.model.predict(obs, deterministic=deterministic)
         act = np.asarray(act, dtype=np.float32)
         if self.past_actions:
@@ -150,8 +160,12 @@ class LoadedAgent:
         obs = np.asarray(observation, dtype=np.float32)
         from .residual import residual_action
 
-        if self.past_actions and episode_start is not None and np.all(episode_start):
-            self._history = None
+        if self.past_actions and episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if start.all():
+                self._history = None
+            elif start.any() and self._history is not None and self._history.buf.shape[0] == start.size:
+                self._history.reset(np.flatnonzero(start))  # only the copies that start an episode
         a = self.policy_action(obs, deterministic=deterministic)
         # a pure agent of reduced authority is a residual over zero (agents.factory.make_env)
         base = self.base.predict(obs, deterministic=True)[0] if self.is_residual else None

@@ -113,7 +113,10 @@ def check_past_actions(k, where=None):
 class ActionHistory:
     """The last ``k`` actions of each of ``n`` copies, newest first: ``flat()`` is (n, k n_act),
     entries ``[a(t-1), a(t-2), ..., a(t-k)]`` (zeros before the episode's first step), each
-    clipped to the action space [-1, 1] as the env clips it (the action the env acted on)."""
+    clipped to the action space [-1, 1] as the env clips it: the policy's own action (for a
+    pure agent the command the env acted on; for a residual agent the residual ``a``, not the
+    applied ``base + scale a``, so over a base that feeds back on the observation the history is
+    not the delayed plant's whole pending command)."""
 
     def __init__(self, k, n, n_act):
         self.k = check_past_actions(k)

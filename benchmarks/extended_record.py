@@ -58,7 +58,8 @@ def fly(agent, env_kwargs, seed):
         "long_record_s": float(t[-1]),
         "settling_own_s": math.inf if diverged else settling_time(t[:n_own], e[:n_own]),
         "settling_long_s": math.inf if diverged else settling_time(t, e),
-        "max_error_after_own_deg": float(e[n_own:].max()),
+        # (nan where the flight ended within the agent's own record: diverged, or no longer record)
+        "max_error_after_own_deg": float(e[n_own:].max()) if len(e) > n_own else math.nan,
     }
 
 

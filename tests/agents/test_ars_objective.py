@@ -34,9 +34,9 @@ class _Seeds:
         return self.seeds
 
 
-def _single_settling_time(W, seed, scale):
+def _single_settling_time(W, seed, scale, kw=KW):
     """The settling time of one episode of the single env under ``clip(base + scale clip(W obs))``."""
-    env = make_env(ENV_ID, KW, {"base": "time-optimal", "scale": scale}, observation_transform="linear")
+    env = make_env(ENV_ID, kw, {"base": "time-optimal", "scale": scale}, observation_transform="linear")
     obs, info = env.reset(seed=int(seed))
     errors, done, diverged = [info["pointing_error_deg"]], False, False
     while not done:
@@ -80,7 +80,29 @@ def test_settling_time_objective_scores_what_the_evaluation_measures():
     assert len(set(np.round(scores, 6))) > 1  # the correction changes what is scored
 
 
+def test_an_episode_unsettled_at_the_record_end_scores_the_record_plus_one_step():
+    # 1 s records: no laboratory slew settles in them (TimeOptimal takes 2.2-3.3 s), so every
+    # candidate scores minus the record's length plus one interval, the documented rule
+    hp = validate_hyperparams({**HP, "env_kwargs": {**KW, "max_time_s": 1.0}}, "ars")
+    venv = make_vec_env(ENV_ID, hp, seed=0)
+    model = make_agent("ars", venv, hp, seed=0)
+    model._episode_rng = _Seeds([[21, 22], [23, 24]])
+    model._setup_learn(1)
+    from stable_baselines3.common.callbacks import CallbackList
+
+    cb = CallbackList([])
+    cb.init_callback(model)
+    W = np.zeros((4, model._n_act * model._n_obs))
+    scores = model.evaluate_candidates(th.as_tensor(W, dtype=th.float32), cb, None).numpy()
+    for s in (21, 22):  # the base alone is out of the band at the record's end
+        t, diverged = _single_settling_time(np.zeros((model._n_act, model._n_obs), np.float32), s, 0.02, {**KW, "max_time_s": 1.0})
+        assert math.isinf(t) and not diverged
+    np.testing.assert_allclose(scores, -(venv.task.max_steps + 1) * venv.task.dt, rtol=0, atol=1e-6)
+
+
 def test_ars_objective_is_checked():
+    with pytest.raises(ValueError, match=r"ars_objective='settling_time' needs env_kwargs.terminate_on_settle: false"):
+        validate_hyperparams({**HP, "env_kwargs": {k: v for k, v in KW.items() if k != "terminate_on_settle"}}, "ars")
     assert "ars_objective" not in validate_hyperparams({k: v for k, v in HP.items() if k != "ars_objective"}, "ars")
     with pytest.raises(ValueError, match=r"ars_objective='time' is not allowed; allowed: \['return', 'settling_time'\]"):
         validate_hyperparams({**HP, "ars_objective": "time"}, "ars")

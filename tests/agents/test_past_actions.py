@@ -108,13 +108,61 @@ def test_loaded_agent_keeps_its_own_history():
               "past_actions": 2}
     agent = LoadedAgent(model, config)
     wrapped = make_env(ENV_ID, kw, hp["residual"], observation_transform="linear", past_actions=2)
-    for seed in (5, 6):
+    # two episodes in one evaluate call (one agent, so its history must be cleared between them)
+    res = evaluate(agent, ENV_ID, episodes=2, seed=5, env_kwargs=kw, progress=False)
+    for i, seed in enumerate((5, 6)):
         obs, _ = wrapped.reset(seed=seed)
         plain = []
         for _ in range(15):
             a, _ = model.predict(obs, deterministic=True)
             obs, *_, info = wrapped.step(a)
             plain.append(info["pointing_error_deg"])
-        res = evaluate(agent, ENV_ID, episodes=1, seed=seed, env_kwargs=kw, progress=False)
-        flown = res.episodes[0]["trace"]["pointing_error_deg"][1:16]
+        flown = res.episodes[i]["trace"]["pointing_error_deg"][1:16]
         np.testing.assert_allclose(flown, plain, rtol=1e-9)
+
+
+def _loaded_ppo(past_actions, normalize):
+    from agents.factory import make_agent, make_vec_env
+    from agents.inference import LoadedAgent
+
+    kw = {**SHORT, "challenge": "hard"}
+    hp = validate_hyperparams({"n_timesteps": 1, "n_envs": 2, "n_steps": 8, "batch_size": 16, "env_kwargs": kw,
+                               "past_actions": past_actions, "normalize": normalize}, "ppo")
+    venv = make_vec_env(ENV_ID, hp, seed=0)
+    model = make_agent("ppo", venv, hp, seed=0)
+    config = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": kw, "residual": hp["residual"], "past_actions": past_actions}
+    return model, venv, LoadedAgent(model, config, venv if normalize else None), kw
+
+
+def test_loaded_agent_with_normalization_normalizes_the_history_too():
+    # VecNormalize wraps the training env's observation with its history appended: a loaded
+    # agent normalizes the same vector (the statistics move off zero mean / unit variance first)
+    model, venv, agent, kw = _loaded_ppo(2, {"norm_obs": True, "norm_reward": False})
+    venv.reset()
+    for _ in range(20):
+        venv.step(np.random.default_rng(0).uniform(-1, 1, (2, 5)).astype(np.float32))
+    venv.training = False
+    env = make_env(ENV_ID, kw)
+    wrapped = make_env(ENV_ID, kw, past_actions=2)
+    obs, _ = env.reset(seed=3)
+    wobs, _ = wrapped.reset(seed=3)
+    agent.reset()
+    for _ in range(5):
+        a = agent.policy_action(obs)
+        expected, _ = model.predict(venv.normalize_obs(wobs), deterministic=True)
+        np.testing.assert_array_equal(a, expected)
+        obs, *_ = env.step(a)
+        wobs, *_ = wrapped.step(a)
+
+
+def test_loaded_agent_clears_the_history_of_the_copies_that_start_an_episode():
+    model, _, agent, _ = _loaded_ppo(2, False)
+    obs = np.random.default_rng(1).uniform(-3, 3, (2, model.observation_space.shape[0] - 10)).astype(np.float32)
+    for _ in range(3):
+        agent.predict(obs, episode_start=np.array([False, False]))
+    before = agent._history.buf.copy()
+    assert np.abs(before).min() > 0  # (the policy's actions are not zero)
+    agent.predict(obs, episode_start=np.array([True, False]))
+    # copy 0 started an episode: its history is its new action and zeros; copy 1's shifted on
+    np.testing.assert_array_equal(agent._history.buf[0, 1], np.zeros(5, np.float32))
+    np.testing.assert_array_equal(agent._history.buf[1, 1], before[1, 0])
