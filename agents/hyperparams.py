@@ -57,7 +57,7 @@ ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
 AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer",
-              "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions")
+              "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student")
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -250,6 +250,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         hp["past_actions"] = _past_actions(hp, algo, source)
     _check_clone(hp, algo, source)
     _check_ars_objective(hp, algo, source)
+    from .student import check_student
+
+    check_student(hp, algo, source)
     return hp
 
 
@@ -278,7 +281,10 @@ def _check_ars_objective(hp, algo, source):
 def _n_timesteps(hp, algo, source):
     if "n_timesteps" not in hp:
         raise ValueError(f"{source}: n_timesteps (the training budget) is required")
-    return check_int("n_timesteps", int(float(hp["n_timesteps"])), 1, where=source)
+    # a student may train no step: n_timesteps 0 is the clone alone
+    lo = 0 if hp.get("student") is not None else 1
+    return check_int("n_timesteps", int(float(hp["n_timesteps"])), lo, where=source,
+                     allowed="an integer >= 1 (0 only with a student: the clone alone)" if lo else None)
 
 
 def _n_envs(hp, algo, source):

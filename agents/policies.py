@@ -32,7 +32,7 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from .wrappers import _ASINH_1000
 
-__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "clone_controller",
+__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "SaturatedLinearHead", "clone_controller",
            "clone_linear", "controller_rollouts", "linear_units"]
 
 
@@ -89,16 +89,61 @@ class _LinearPathPolicy(ActorCriticPolicy):
         return data
 
 
+class SaturatedLinearHead(th.nn.Module):
+    """The action layer of :class:`LinearMlpPolicy` with ``saturate_linear=True``: of the latent
+    ``[f, h]`` (the linear path's ``n_linear`` features, then the MLP's), the mean
+    ``clip(W_f f + b, -bound, bound) + W_h h``.  The linear path is clipped at the actuator limits
+    (``bound`` 1), as the env clips a command: alone it flies as the controller it was cloned
+    from, however high its gain, and the MLP's share stays within a few limits.  ``weight`` and
+    ``bias`` have the layout of ``nn.Linear``'s (``set_linear``, ``clone_linear`` work on it)."""
+
+    def __init__(self, in_features, out_features, n_linear, bound=1.0):
+        super().__init__()
+        self.in_features, self.out_features, self.n_linear, self.bound = int(in_features), int(out_features), int(n_linear), float(bound)
+        self.weight = th.nn.Parameter(th.zeros(self.out_features, self.in_features))
+        self.bias = th.nn.Parameter(th.zeros(self.out_features))
+
+    def forward(self, latent):
+        n = self.n_linear
+        lin = th.nn.functional.linear(latent[..., :n], self.weight[:, :n], self.bias)
+        return th.clamp(lin, -self.bound, self.bound) + th.nn.functional.linear(latent[..., n:], self.weight[:, n:])
+
+
 class LinearMlpPolicy(_LinearPathPolicy):
     """``ActorCriticPolicy`` with a linear path beside the actor's MLP (see the module).
 
     Extra keyword arguments: ``linear_scale`` (linear units per unit of the linear path's
-    input, default 1000: one unit is 1000 tolerances, 20 deg) and ``zero_init`` (start both
-    output weights and the bias at zero, default True).  The observation must be the SCOLE
-    env's own (``observation_transform="asinh"``)."""
+    input, default 1000: one unit is 1000 tolerances, 20 deg), ``zero_init`` (start both
+    output weights and the bias at zero, default True) and ``saturate_linear`` (default False:
+    the mean ``W [f, mlp] + b``; True: ``clip(W_f f + b, -1, 1) + W_mlp mlp``,
+    :class:`SaturatedLinearHead`, the student's: :mod:`agents.student`).  The observation must
+    be the SCOLE env's own (``observation_transform="asinh"``)."""
 
     _extractor = _LinearBesideMlp
     _default_scale = 1000.0
+
+    def __init__(self, *args, saturate_linear=False, **kwargs):
+        from scole_gym.validation import check_bool
+
+        self.saturate_linear = check_bool("saturate_linear", saturate_linear)
+        super().__init__(*args, **kwargs)
+
+    def _build(self, lr_schedule):
+        super()._build(lr_schedule)
+        if self.saturate_linear:
+            old = self.action_net
+            head = SaturatedLinearHead(old.in_features, old.out_features, self.mlp_extractor.n_linear)
+            with th.no_grad():
+                head.weight.copy_(old.weight)
+                head.bias.copy_(old.bias)
+            self.action_net = head.to(old.weight.device)
+            # the optimizer of the new parameters (SB3 made it for the old layer's)
+            self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def _get_constructor_parameters(self):
+        data = super()._get_constructor_parameters()
+        data.update(saturate_linear=self.saturate_linear)
+        return data
 
     def set_linear(self, weight, bias):
         """Set the linear path to ``mean = weight @ f(obs) + bias`` and the MLP's output weights

@@ -155,7 +155,35 @@ def _build_venv(env_id, hp, seed, normalize=True):
               f"are not valid for {env_id}: {exc}")
 
 
-def _make_model(algo, venv, hp, seed, run, env_id, verbose):
+def _student_spec(hp, env_id):
+    """The teacher's spec of a set with a ``student`` (None without one); a mismatch of the
+    student and its env is a user error, raised before the run directory is touched."""
+    if not hp.get("student"):
+        return None
+    from .student import teacher_spec
+
+    try:
+        return teacher_spec(hp["student"], env_id, hp["env_kwargs"])
+    except ValueError as exc:
+        raise UserError(f"--hyperparams: {exc}") from None
+
+
+def _fit_student(model, hp, env_id, seed, opts_progress=True, verbose=1):
+    """Fit the new model's policy to the teacher's dataset (made first where missing): the
+    student's behaviour cloning and DAgger rounds (:func:`agents.student.fit_student`)."""
+    from .student import fit_student
+
+    spec = _student_spec(hp, env_id)
+    if verbose:
+        print(f"the student: the teacher's dataset {spec.key()} under {hp['student']['root']} ({spec.n_maneuvers} maneuvers, "
+              f"{spec.dynamics}); behaviour cloning, {hp['student']['dagger']['rounds']} DAgger round(s)")
+    report = fit_student(model.policy, hp["student"], spec, seed=int(seed), progress=opts_progress, verbose=verbose)
+    if verbose:
+        print(f"the student's fit: {report.summary()}")
+    return report
+
+
+def _make_model(algo, venv, hp, seed, run, env_id, verbose, progress=True):
     from .factory import make_agent
 
     try:
@@ -163,6 +191,8 @@ def _make_model(algo, venv, hp, seed, run, env_id, verbose):
     except (ValueError, TypeError, ImportError) as exc:
         venv.close()
         raise UserError(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
+    if hp.get("student"):
+        _fit_student(model, hp, env_id, seed, opts_progress=progress, verbose=verbose)
     if hp.get("clone"):
         from .policies import clone_controller
 
@@ -183,8 +213,9 @@ def build(opts):
     if run.has_run() and not opts.overwrite:
         raise UserError(f"{run.path} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
     hp = _apply_overrides(_load_hyperparams(env_id, algo, opts.hyperparams), opts, algo, resumed=False)
+    _student_spec(hp, env_id)  # (a student that does not fit its env: before anything is built)
     venv = _build_venv(env_id, hp, opts.seed)
-    model = _make_model(algo, venv, hp, opts.seed, run, env_id, opts.verbose)
+    model = _make_model(algo, venv, hp, opts.seed, run, env_id, opts.verbose, progress=opts.progress)
     run.clean()
     cfg = run.write_run_files(algo, env_id, opts.seed, hp)
     return TrainingRun(run, algo, env_id, opts.seed, hp, cfg, venv, model, resumed=False, options=opts)

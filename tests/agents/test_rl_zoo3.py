@@ -37,8 +37,9 @@ def test_every_shipped_file_is_found():
     # scratch (PPO and SAC from scratch): orbit ppo, sac; medium (the challenge tier): orbit ars;
     # robust (the distribution on the +-10 % structure): orbit ars; settle (the laboratory residual
     # scored by its settling time, ars_objective, which rl-zoo3 does not read: it trains on the return): lab ars;
-    # hard (the challenge tier, past_actions, which rl-zoo3 does not read: it trains without them): orbit ars
-    assert len(FILES) == 17, FILES
+    # hard (the challenge tier, past_actions, which rl-zoo3 does not read: it trains without them): orbit ars;
+    # student (the planner's clone, fine-tuned; the student key, which rl-zoo3 does not read): orbit ppo
+    assert len(FILES) == 18, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
