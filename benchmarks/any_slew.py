@@ -74,6 +74,9 @@ def summarize(rows, run, dynamics):
     diff = ts[both] - tl[both]
     se = diff.std(ddof=1) / math.sqrt(diff.size) if diff.size > 1 else math.nan
     ratio = ts[both] / to[both]
+    if not both.any():  # (a run that settles none: no paired columns)
+        return (f"| {run} | {dynamics} | {len(sel)} | {ok.mean():.0%} | {np.mean(ts[ok]) if ok.any() else math.inf:.2f} | "
+                "- | - | - | - | - |")
     return (f"| {run} | {dynamics} | {len(sel)} | {ok.mean():.0%} | {np.mean(ts[ok]) if ok.any() else math.inf:.2f} | "
             f"{np.mean(tl[both]):.2f} | {np.mean(to[both]):.2f} | {diff.mean():+.2f} +- {se:.2f} | "
             f"{np.mean(diff < 0):.0%} | {ratio.mean():.3f} / {np.quantile(ratio, 0.95):.3f} / {ratio.max():.3f} |")
