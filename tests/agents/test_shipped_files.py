@@ -21,8 +21,11 @@ import train
 from scole_gym.evaluation import evaluate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# (the student's file is not here: its fit needs the teacher's dataset of its 64-maneuver library, the
+# data of 4 s records on 4 modes being another; tests/agents/test_student.py checks the file and trains
+# a small student through train.py)
 FILES = sorted(os.path.relpath(p, ROOT) for p in glob.glob(os.path.join(ROOT, "agents", "hyperparams", "**", "*.yml"), recursive=True)
-               if p.endswith(("_ppo.yml", "_sac.yml")))
+               if p.endswith(("_ppo.yml", "_sac.yml")) and os.sep + "student" + os.sep not in p)
 
 
 def test_the_files_are_found():

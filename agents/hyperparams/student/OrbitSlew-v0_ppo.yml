@@ -22,7 +22,7 @@
 #         --gym-packages scole_gym agents.policies \
 #         -conf agents/hyperparams/student/OrbitSlew-v0_ppo.yml \
 #         --eval-env-kwargs maneuver:"{'axis': 'random', 'angle_deg': [5, 30], 'n': 64, 'seed': 29000}" \
-#         reference:"'none'" randomize:"{'initial': 1.0}" terminate_on_settle:False
+#         reference:"'none'" dynamics:"'perturbation'" randomize:"{'initial': 1.0}" terminate_on_settle:False
 scole_gym/OrbitSlew-v0:
   policy: LinearMlpPolicy
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=-4.0, saturate_linear=True)"
