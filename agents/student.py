@@ -6,7 +6,9 @@ The policy is :class:`agents.policies.LinearMlpPolicy` (an MLP beside a linear p
 ``MlpPolicy``.  With ``base: lqr`` (the default) the linear path is a stabilizing regulator: LQR
 on reference ``"none"``, built for each maneuver of the teacher's library and fitted by least
 squares on the teacher's states (:func:`agents.policies.clone_linear`, one gain and an affine
-term of the target and the time for the whole distribution); it alone flies every slew, slowly.
+term of the target and the time for the whole distribution); it alone flies every slew, slowly
+(as slowly as LQR built for each maneuver: neither settles most slews within the orbit's 76 s
+record, docs/training.md "The student").
 The MLP is then fitted by behaviour cloning to what the teacher adds to it: the action mean is
 ``lin(obs) + mlp(obs)``, trained with the linear path held fixed, so that a poor fit of the
 time-optimal feed-forward is still corrected by the regulator near the band while a good fit
