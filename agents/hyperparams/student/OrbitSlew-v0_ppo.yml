@@ -15,8 +15,10 @@
 # settles first; a loss that asks only "beyond the limit" where the teacher is saturated), runs
 # the DAgger rounds (the student flies 16 maneuvers a round, TimeOptimal labels the states it
 # visits), then fine-tunes with PPO from that start (the critic alone first: critic_warmup).
-# Results and what is missing: docs/training.md, "The student".  rl-zoo3 (which knows no student)
-# trains the same policy from its zero start:
+# Results and what is missing: docs/training.md, "The student" (seed 0, 2026-12-25: the clone settles
+# 1 of 20 held-out slews, at the record's last step, and diverges on 2; PPO's 1 M steps, as shipped,
+# change nothing measurable: 0 of 20).  rl-zoo3 (which knows no student) trains the same policy from
+# its zero start:
 #
 #     python -m rl_zoo3.train --algo ppo --env scole_gym/OrbitSlew-v0 \
 #         --gym-packages scole_gym agents.policies \
