@@ -84,7 +84,26 @@ def check_student(hp, algo, source="hyperparameters"):
     if bad:
         raise ValueError(f"{source}: unknown student key(s) {bad}; allowed: {list(DEFAULTS)}")
     out = {**copy.deepcopy(DEFAULTS), **copy.deepcopy(st)}
-    teacher = out["teacher"] if out["teacher"] is not None else {}
+    out["teacher"] = _check_teacher(out["teacher"], source)
+    if out["base"] not in BASES:
+        fail("student.base", out["base"], "'lqr' (the linear path a regulator, the MLP the rest) or null (the whole actor)",
+             where=source)
+    if not isinstance(out["root"], str) or not out["root"]:
+        fail("student.root", out["root"], "a directory (the teacher datasets' root)", where=source)
+    out["workers"] = check_whole("student.workers", out["workers"], 1, where=source)
+    out["epochs"] = check_whole("student.epochs", out["epochs"], 0, where=source)
+    out["batch_size"] = check_whole("student.batch_size", out["batch_size"], 1, where=source)
+    out["learning_rate"] = check_number("student.learning_rate", out["learning_rate"], 0, lo_open=True, where=source)
+    out["dagger"] = _check_dagger(out["dagger"], source)
+    _check_student_set(hp, algo, out, source)
+    hp["student"] = out
+    return out
+
+
+def _check_teacher(teacher, source):
+    """The student's ``teacher`` keys (a mapping of :data:`TEACHER_KEYS`), checked by
+    :class:`agents.teacher.TeacherSpec`'s own checks."""
+    teacher = teacher if teacher is not None else {}
     if not isinstance(teacher, dict):
         fail("student.teacher", teacher, f"a mapping with keys {list(TEACHER_KEYS)}", where=source)
     derived = sorted(set(teacher) & set(FROM_ENV))
@@ -96,23 +115,18 @@ def check_student(hp, algo, source="hyperparameters"):
         raise ValueError(f"{source}: unknown student.teacher key(s) {bad}; allowed: {list(TEACHER_KEYS)}")
     if "teachers" in teacher and isinstance(teacher["teachers"], tuple):
         teacher["teachers"] = list(teacher["teachers"])  # (a list: the set is saved as YAML)
-    out["teacher"] = teacher
     try:  # the teacher's own checks (TeacherSpec's), on a spec of the defaults and these keys
         from .teacher import TeacherSpec
 
         TeacherSpec(**_spec_keys(teacher))
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{source}: student.teacher: {exc}") from None
-    if out["base"] not in BASES:
-        fail("student.base", out["base"], "'lqr' (the linear path a regulator, the MLP the rest) or null (the whole actor)",
-             where=source)
-    if not isinstance(out["root"], str) or not out["root"]:
-        fail("student.root", out["root"], "a directory (the teacher datasets' root)", where=source)
-    out["workers"] = check_whole("student.workers", out["workers"], 1, where=source)
-    out["epochs"] = check_whole("student.epochs", out["epochs"], 0, where=source)
-    out["batch_size"] = check_whole("student.batch_size", out["batch_size"], 1, where=source)
-    out["learning_rate"] = check_number("student.learning_rate", out["learning_rate"], 0, lo_open=True, where=source)
-    dag = out["dagger"] if out["dagger"] is not None else {"rounds": 0}
+    return teacher
+
+
+def _check_dagger(dag, source):
+    """The student's ``dagger`` keys (:data:`DAGGER_KEYS`), filled from the defaults."""
+    dag = dag if dag is not None else {"rounds": 0}
     if not isinstance(dag, dict):
         fail("student.dagger", dag, f"a mapping with keys {list(DAGGER_KEYS)}", where=source)
     bad = sorted(set(dag) - set(DAGGER_KEYS))
@@ -122,7 +136,12 @@ def check_student(hp, algo, source="hyperparameters"):
     dag["rounds"] = check_whole("student.dagger.rounds", dag["rounds"], 0, where=source)
     dag["maneuvers"] = check_whole("student.dagger.maneuvers", dag["maneuvers"], 1, where=source)
     dag["epochs"] = check_whole("student.dagger.epochs", dag["epochs"], 0, where=source)
-    out["dagger"] = dag
+    return dag
+
+
+def _check_student_set(hp, algo, out, source):
+    """What a student needs of the rest of the set: PPO with its policy, no clone, a pure policy
+    at full authority on the env's own observation, no observation normalization."""
     policy = hp.get("policy")
     need = "LinearMlpPolicy" if out["base"] else "MlpPolicy or LinearMlpPolicy"
     if algo != "ppo" or policy not in (("LinearMlpPolicy",) if out["base"] else ("LinearMlpPolicy", "MlpPolicy")):
@@ -142,8 +161,6 @@ def check_student(hp, algo, source="hyperparameters"):
     if hp["normalize"] and hp["normalize"].get("norm_obs"):
         raise ValueError(f"{source}: student needs normalize.norm_obs: false (the policy is fitted on the env's own observation); "
                          f"got normalize={hp['normalize']!r}")
-    hp["student"] = out
-    return out
 
 
 def teacher_spec(student, env_id, env_kwargs):
@@ -310,6 +327,31 @@ def _fly_and_label(policy, spec, maneuver, teacher, seed):
     return np.array(X, np.float32), np.array(A, np.float32)
 
 
+def _dagger_round(policy, spec, data, picks, teachers, r, progress):
+    """DAgger round ``r``: the student (float32, as SB3 flies it) on the maneuvers ``picks`` of
+    the dataset from the initial state of seed ``r``, every state it visits labelled by
+    TimeOptimal built for the maneuver (kept in ``teachers`` over the rounds); the states and
+    labels, stacked."""
+    import torch as th
+    from baselines import make_baseline
+    from tqdm.auto import tqdm
+
+    from . import teacher as T
+
+    Xs, As = [], []
+    policy.to(th.float32)
+    for j in tqdm(picks, desc=f"DAgger round {r + 1}", unit="maneuver", disable=not progress, leave=False):
+        if j not in teachers:
+            env = T.fixed_env(spec, data.maneuvers[j], "none")
+            env.reset(seed=0)
+            teachers[j] = make_baseline("time-optimal", env)
+        x, a = _fly_and_label(policy, spec, data.maneuvers[j], teachers[j], r)
+        Xs.append(x)
+        As.append(a)
+    policy.to(th.float64)
+    return np.concatenate(Xs), np.concatenate(As)
+
+
 def fit_student(policy, student, spec, seed=0, data=None, progress=True, verbose=0):
     """Fit ``policy`` (an SB3 ``ActorCriticPolicy``: :class:`agents.policies.LinearMlpPolicy`
     with ``base``, or any with ``base: null``) to the teacher's dataset of ``spec`` (made first
@@ -320,7 +362,6 @@ def fit_student(policy, student, spec, seed=0, data=None, progress=True, verbose
     import time
 
     import torch as th
-    from baselines import make_baseline
     from tqdm.auto import tqdm
 
     from . import teacher as T
@@ -351,18 +392,7 @@ def fit_student(policy, student, spec, seed=0, data=None, progress=True, verbose
             raise ValueError("DAgger needs maneuvers whose teacher is time-optimal; the dataset has none")
         for r in range(dag["rounds"]):
             picks = rng.choice(eligible, size=min(dag["maneuvers"], len(eligible)), replace=False)
-            Xs, As = [], []
-            policy.to(th.float32)
-            for j in tqdm(picks, desc=f"DAgger round {r + 1}", unit="maneuver", disable=not progress, leave=False):
-                if j not in teachers:
-                    env = T.fixed_env(spec, data.maneuvers[j], "none")
-                    env.reset(seed=0)
-                    teachers[j] = make_baseline("time-optimal", env)
-                x, a = _fly_and_label(policy, spec, data.maneuvers[j], teachers[j], r)
-                Xs.append(x)
-                As.append(a)
-            policy.to(th.float64)
-            x, a = np.concatenate(Xs), np.concatenate(As)
+            x, a = _dagger_round(policy, spec, data, picks, teachers, r, progress)
             rounds.append({"states": len(x), "mean_steps": len(x) / len(picks)})
             obs, act = np.concatenate([obs, x]), np.concatenate([act, a])
             X, Y = th.as_tensor(obs, dtype=th.float64), th.as_tensor(act, dtype=th.float64)
