@@ -242,6 +242,9 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
     hp.setdefault("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
     if algo == "ars":
         _check_ars(hp, source)
+    elif "n_delta" in hp:  # (the factory would build ARS's batched env for it)
+        raise ValueError(f"{source}: n_delta={hp['n_delta']!r} is ARS's hyperparameter, not {algo.upper()}'s: pass --algo ars "
+                         "(train.py takes the algorithm from a file's name, OrbitSlew-v0_ars.yml, else PPO)")
     if "policy_kwargs" in hp:
         hp["policy_kwargs"] = _parse_policy_kwargs(hp["policy_kwargs"], source)
     for key, check in _AGENT_KEY_CHECKS:

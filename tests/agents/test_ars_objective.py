@@ -111,3 +111,10 @@ def test_ars_objective_is_checked():
         validate_hyperparams(ppo, "ppo")
     with pytest.raises(ValueError, match=r"objective='x' is not allowed"):
         agents.algo_class("ars")("LinearPolicy", "CartPole-v1", objective="x", _init_setup_model=False)
+
+
+def test_an_ars_set_read_as_another_algorithm_is_refused_by_name():
+    # train.py takes the algorithm from a file's name (else PPO): an ARS set in a file named
+    # otherwise gets an error that names n_delta and --algo ars, not a failure deep in the factory
+    with pytest.raises(ValueError, match=r"n_delta=2 is ARS's hyperparameter, not PPO's: pass --algo ars"):
+        validate_hyperparams(HP, "ppo")
