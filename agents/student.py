@@ -41,7 +41,7 @@ import numpy as np
 
 from scole_gym.validation import check_number, check_whole, fail
 
-__all__ = ["DEFAULTS", "SATURATED", "StudentReport", "check_student", "fit_student", "student_loss", "teacher_spec"]
+__all__ = ["DEFAULTS", "SATURATED", "StudentReport", "check_student", "fit_student", "student_loss", "teacher_spec", "train_epochs"]
 
 #: a teacher's command at least this far out (of the limit 1) is saturated: the loss asks only
 #: that the student's mean be beyond the limit in its direction
@@ -263,7 +263,11 @@ def _fit_linear_base(policy, spec, data, base):
     return clone_linear(policy, data.obs, np.concatenate(labels))
 
 
-def _train(policy, params, X, Y, epochs, batch_size, lr, gen, bar=None):
+def train_epochs(params, predict, loss_fn, X, Y, epochs, batch_size, lr, gen, bar=None):
+    """Minibatch Adam on ``params``: ``epochs`` passes over ``(X, Y)`` in an order drawn by the
+    torch ``Generator`` ``gen``, each minibatch's loss ``loss_fn(predict(x), y)``; the mean loss of
+    each epoch (``bar``: a tqdm bar advanced once an epoch).  The student's fit, and the plain
+    clone of ``benchmarks/clone_student.py``."""
     import torch as th
 
     opt = th.optim.Adam(params, lr=lr)
@@ -273,7 +277,7 @@ def _train(policy, params, X, Y, epochs, batch_size, lr, gen, bar=None):
         total = 0.0
         for i in range(0, len(X), batch_size):
             idx = perm[i : i + batch_size]
-            loss = student_loss(_actor_mean(policy, X[idx]), Y[idx])
+            loss = loss_fn(predict(X[idx]), Y[idx])
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -283,6 +287,10 @@ def _train(policy, params, X, Y, epochs, batch_size, lr, gen, bar=None):
             bar.update()
             bar.set_postfix(loss=f"{losses[-1]:.4g}")
     return losses
+
+
+def _train(policy, params, X, Y, epochs, batch_size, lr, gen, bar=None):
+    return train_epochs(params, lambda x: _actor_mean(policy, x), student_loss, X, Y, epochs, batch_size, lr, gen, bar)
 
 
 def _trainable(policy, base):

@@ -43,21 +43,11 @@ def train(obs, act, net, epochs, seed, batch=4096, lr=1e-3, model=None):
             d = h
         layers += [th.nn.Linear(d, act.shape[1]), th.nn.Tanh()]
         model = th.nn.Sequential(*layers).double()
+    from agents.student import train_epochs
+
     X, Y = th.as_tensor(obs, dtype=th.float64), th.as_tensor(act, dtype=th.float64)
-    opt = th.optim.Adam(model.parameters(), lr=lr)
     gen = th.Generator().manual_seed(seed)
-    losses = []
-    for _ in range(epochs):
-        perm = th.randperm(len(X), generator=gen)
-        total = 0.0
-        for i in range(0, len(X), batch):
-            idx = perm[i : i + batch]
-            loss = th.mean((model(X[idx]) - Y[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(idx)
-        losses.append(total / len(X))
+    losses = train_epochs(model.parameters(), model, lambda m, y: th.mean((m - y) ** 2), X, Y, epochs, batch, lr, gen)
     return model, losses
 
 
