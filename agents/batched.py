@@ -135,7 +135,7 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self.task.reset(idx, self._rngs)
         m = self.task.measure(np.zeros((self.num_envs, 5)), update=False)
         self._obs = self.task.observe(m, self._rngs)
-        self.last_pointing_error_deg = np.asarray(m["pointing_error_deg"], dtype=np.float64).copy()
+        self.last_pointing_error_deg = np.asarray(m["pointing_error_deg"], dtype=np.float64)
         self.last_diverged = np.zeros(self.num_envs, dtype=bool)
         self._reset_base(idx)
         self.history.reset()
@@ -165,8 +165,8 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         #: every copy's pointing error (deg) after the last step (before any reset; the reset's
         #: sample after reset()) and its divergence flag: what BatchedARS's objective
         #: "settling_time" reads
-        self.last_pointing_error_deg = np.asarray(m["pointing_error_deg"], dtype=np.float64).copy()
-        self.last_diverged = np.asarray(m["diverged"], dtype=bool).copy()
+        self.last_pointing_error_deg = np.asarray(m["pointing_error_deg"], dtype=np.float64)
+        self.last_diverged = np.asarray(m["diverged"], dtype=bool)
         obs = task.observe(m, self._rngs)
         self._ep_return += m["reward"]
         self._ep_length += 1
