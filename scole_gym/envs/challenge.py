@@ -211,15 +211,13 @@ class Challenge(StructuralLoads):
         return state
 
     # ---- the hooks ------------------------------------------------------------------------
-    def reset(self, i, rng):
+    def reset(self, i, rng, clear=True):
         """Start copy ``i``'s episode, drawing its bias and disturbance from ``rng`` (its episode
-        generator, kept for the episode's later draws)."""
+        generator, kept for the episode's later draws); ``clear=False``: its actuators' state and
+        faults are left for :meth:`clear` (of the copies reset together, at once)."""
         self._rngs[i] = rng
-        if self._abuf is not None:
-            self._abuf[i] = 0.0
-        self._lag_state[i] = 0.0
-        self._rate_prev[i] = 0.0
-        self.disturbance[i] = 0.0
+        if clear:
+            self.clear(i)
         if self._dist is not None:  # a magnitude about an axis uniform on the sphere
             v = rng.standard_normal(3)
             v /= max(np.linalg.norm(v), 1e-300)
@@ -230,9 +228,19 @@ class Challenge(StructuralLoads):
             self._draw_noise(i)
         if self._fault_draws is not None:
             self._draw_faults(i)
-        self._fault_left[i] = 0
-        self._fault_kind[i] = 0
-        self._fresh[i] = True
+
+    def clear(self, idx):
+        """Clear the state of the copies ``idx`` (an index or an index array) for their new
+        episodes (:meth:`reset`'s): the delay line, the actuators' state, the disturbance of the
+        last step and the sensors' faults; their next observation is their reset's."""
+        if self._abuf is not None:
+            self._abuf[idx] = 0.0
+        self._lag_state[idx] = 0.0
+        self._rate_prev[idx] = 0.0
+        self.disturbance[idx] = 0.0
+        self._fault_left[idx] = 0
+        self._fault_kind[idx] = 0
+        self._fresh[idx] = True
 
     def _draw_noise(self, i):
         """Copy ``i``'s next block of disturbance noise (standard normal, per axis), from its generator."""
@@ -290,19 +298,29 @@ class Challenge(StructuralLoads):
             self.disturbance[:, :3] = self._dist_const
         else:
             at = self._noise_at
-            if skip is not None and len(skip):
-                idx = np.setdiff1d(np.arange(self.n_envs), skip)
-                noise = np.zeros((self.n_envs, 3))
-                noise[idx] = self._noise[at[idx], idx]
-                at[idx] += 1
-            else:
-                a0 = at[0]
-                noise = self._noise[a0] if (at == a0).all() else self._noise[at, np.arange(self.n_envs)]
-                at += 1
+            a0 = at[0]
+            if (at == a0).all():  # (every copy at one draw of its block: one row of them)
+                noise = self._noise[a0]
+            else:  # each copy's own draw (a take of the flattened blocks: a third of fancy indexing's time)
+                n = self.n_envs
+                noise = np.take(self._noise.reshape(-1, 3), at * n + self._copy_index(), axis=0)
+            at += 1
+            if skip is not None and len(skip):  # (no draw used; their rows zero)
+                if noise.base is not None:
+                    noise = noise.copy()
+                noise[skip] = 0.0
+                at[skip] -= 1
             for i in np.flatnonzero(at >= self.block).tolist():  # (a block used up: the next one)
                 self._draw_noise(i)
             self.disturbance[:, :3] = self._dist_const + noise * self._dist[1]
         return du + self.disturbance
+
+    def _copy_index(self):
+        """``arange(n_envs)``, made once."""
+        r = self.__dict__.get("_arange")
+        if r is None or len(r) != self.n_envs:
+            r = self._arange = np.arange(self.n_envs)
+        return r
 
     def applied(self, du):
         """The last step's input of every copy from its feedback ``du`` (the accelerometers')."""

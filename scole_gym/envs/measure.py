@@ -283,7 +283,7 @@ def _count_settling(task, count, newly_settled, fresh):
     return task.settled
 
 
-def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None):
+def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, loads=None):
     """Measure the batch after a step with the feedback ``du`` (n_envs, 5); ``update=False`` (at
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
     the record of those copies alone, ``du`` theirs; ``fresh`` (a mask): the copies just reset,
@@ -296,7 +296,9 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None):
     buffer (:attr:`~scole_gym.envs.perturbation_batch.PerturbationBatch.next_state`), valid until
     the next step; ``z_norm2``, ``|z|^2`` of each copy, only where the energy's product gives it;
     ``step_index``, the step indices clipped to the record, one integer where every copy is at
-    one step)."""
+    one step).  ``loads``: the challenge "loads"' rows of the step's product and the copies they
+    are not of (:meth:`~scole_gym.envs.structural_loads.StructuralLoads.loads`'s ``fused``; the
+    copies whose state was not finite are added to them here)."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
     tables = task.tables
@@ -352,5 +354,8 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None):
     if z_norm2 is not None:  # (the observation's bound on |z|, where it came with the energy)
         m["z_norm2"] = z_norm2
     if task.challenge is not None and task.challenge.has_loads:  # the structural-load cost (challenge "loads")
-        m.update(task.challenge.loads(task, x, t, rows))
+        if loads is not None and not bool(finite.all()):  # (their loads of the zeroed state, as without the product's)
+            bad = np.flatnonzero(~finite)
+            loads = (loads[0], bad if loads[1] is None or not len(loads[1]) else np.union1d(loads[1], bad))
+        m.update(task.challenge.loads(task, x, t, rows, fused=loads))
     return m

@@ -65,41 +65,53 @@ class _Bin:
     """The cohorts of one padded size: ``rows`` (C, size) the copies of each (an empty slot: the
     scratch row, n_envs), ``g`` and ``end`` their maps' indices now and last (C,)."""
 
-    __slots__ = ("rows", "g", "end", "out")
+    __slots__ = ("rows", "g", "end", "out", "eout")
 
     def __init__(self, rows, g, end):
         self.rows, self.g, self.end = rows, g, end
-        self.out = None
+        self.out = self.eout = None
 
     def add(self, rows, g, end):
         self.rows = np.concatenate([self.rows, rows])
         self.g = np.concatenate([self.g, g])
         self.end = np.concatenate([self.end, end])
-        self.out = None
+        self.out = self.eout = None
 
 
 class PerturbationBatch:
     """The batched step of the simulators ``sims`` (one :class:`~scole_gym.envs.simulators.PerturbationSim`
     per structure, each with the maps of every maneuver of the library); ``variant`` and
-    ``m_idx``: the task's arrays of each copy's structure and maneuver (read at :meth:`assign`)."""
+    ``m_idx``: the task's arrays of each copy's structure and maneuver (read at :meth:`assign`).
 
-    def __init__(self, sims, variant, m_idx):
+    ``extra``: None, or ``extra(s, j, k0, M)``, the rows of further outputs linear in ``[1, du, x]``
+    that the step gives beside the next state (the challenge "loads"' rows of the state after the
+    step, :meth:`~scole_gym.envs.structural_loads.StructuralLoads.fused_load_rows`) of structure
+    ``s``'s maneuver ``j``, whose maps ``M`` (K, n_x, n_x + 6) are of the steps ``k0`` to ``k0 + K - 1``:
+    an array (K, n_e, n_x + 6), called here only (not kept); a product of their own beside the
+    state's, by cohort as it (:attr:`extra_out`), so that the state's is as without them."""
+
+    def __init__(self, sims, variant, m_idx, extra=None):
         s0 = sims[0]
         self.n_x = s0.n_x
         self.n_man = len(s0.pms)
-        blocks, offsets, ends, early = [], [], [], []
+        blocks, eblocks, offsets, ends, early = [], [], [], [], []
         off = 0
-        for sim in sims:
+        for s, sim in enumerate(sims):
             k0 = sim.__dict__.get("first_step", 0)  # (a drift's chain: maps from that step on, the copies there)
-            for M in sim.maps():
-                kc = _last_change(M)
+            for j, M in enumerate(sim.maps()):
+                E = None if extra is None else extra(s, j, k0, M)
+                kc = _last_change(M if E is None else np.concatenate([M, E], axis=1))  # (where both stop changing)
                 blocks.append(np.swapaxes(M[: kc + 1], 1, 2))
+                if E is not None:
+                    eblocks.append(np.swapaxes(E[: kc + 1], 1, 2))
                 offsets.append(off - k0)
                 ends.append(off + kc)
                 early.append(kc < len(M) - 1)
                 off += kc + 1
         #: every distinct map, transposed: ``x_next = aug @ MT[g]`` for map index g
         self.MT = np.ascontiguousarray(np.concatenate(blocks))
+        #: the ``extra`` outputs' rows, transposed, indexed as ``MT`` (None without them)
+        self.ET = np.ascontiguousarray(np.concatenate(eblocks)) if eblocks else None
         self._offsets = np.array(offsets, dtype=np.int64)
         self._ends = np.array(ends, dtype=np.int64)
         #: whether a block's maps stop changing before its table's end (the laboratory's hold),
@@ -113,6 +125,7 @@ class PerturbationBatch:
             sim.drop_maps()
         n = len(self.k)
         self._next = np.empty((n + 1, self.n_x))  # (row n: the empty slots' scratch row)
+        self._extra = None if self.ET is None else np.empty((n + 1, self.ET.shape[2]))
         self._base = np.zeros(n, dtype=np.int64)  # each copy's first map index
         self._end = np.zeros(n, dtype=np.int64)  # and its last (distinct) one
         self._dirty = True
@@ -244,6 +257,13 @@ class PerturbationBatch:
         until the next step and blind to resets since (whose rows the caller writes in)."""
         return self._next[: len(self.k)]
 
+    @property
+    def extra_out(self):
+        """The ``extra`` outputs (n_envs, n_e) that the last :meth:`step` gave (this batch's
+        buffer, valid until the next step and blind to resets and to changes of structure since),
+        or None without them."""
+        return None if self._extra is None else self._extra[: len(self.k)]
+
     def step(self, du):
         """One control interval of every copy with the feedback ``du`` (n_envs, 5)."""
         aug, k, MT = self.aug, self.k, self.MT
@@ -252,8 +272,11 @@ class PerturbationBatch:
         aug[:, 1:6] = du
         if self._dirty or not np.array_equal(k, self._k_seen):  # a reset, or counters set from outside
             self._partition()
+        ET = self.ET
         if self._g0 is not None:  # the main cohort (in lockstep: every copy), the whole batch
             np.matmul(aug, MT[self._g0], out=nxt)
+            if ET is not None:
+                np.matmul(aug, ET[self._g0], out=self._extra[:n])
             self._g0 = min(self._g0 + 1, self._g0_end)
         if self._bins:  # the other cohorts, after it (their rows overwrite its)
             full = self._next
@@ -262,8 +285,12 @@ class PerturbationBatch:
                 src = np.take(aug, rows, axis=0, mode="clip")  # (an empty slot reads the last copy, writes the scratch row)
                 if bn.out is None or bn.out.shape[0] != len(rows):
                     bn.out = np.empty(rows.shape + (self.n_x,))
+                    bn.eout = None if ET is None else np.empty(rows.shape + (ET.shape[2],))
                 np.matmul(src, MT[bn.g], out=bn.out)
                 full[rows] = bn.out
+                if ET is not None:
+                    np.matmul(src, ET[bn.g], out=bn.eout)
+                    self._extra[rows] = bn.eout
                 np.minimum(bn.g + 1, bn.end, out=bn.g)
             if self._watch_end and self._cohorts_at_end() - self._n_at_end >= GROUP_ROWS:
                 self._dirty = True

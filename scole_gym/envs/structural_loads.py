@@ -24,6 +24,11 @@ LOAD_LIMITS = {
     "lab": {"bending_nm": 200.0, "torsion_nm": 25.0, "accel_ms2": 1.5},
 }
 _LOAD_KEYS = ("bending_nm", "torsion_nm", "accel_ms2")
+#: the least copies of a batch whose loads' rows go into the perturbation batch's product
+#: (:meth:`StructuralLoads.fused_load_rows`, every structure's table made with the batch); a smaller
+#: batch (the single env) takes the gathered product of :meth:`StructuralLoads._table_product`,
+#: whose tables are made as its copies first fly each structure
+FUSED_LOADS_MIN_COPIES = 64
 
 
 class StructuralLoads:
@@ -33,7 +38,7 @@ class StructuralLoads:
     (``applied``), and ``_load_rows`` and ``_acc_key`` / ``_acc_tables`` (made on first use;
     the tables are left out of a pickle)."""
 
-    def loads(self, task, x, t, rows=None):
+    def loads(self, task, x, t, rows=None, fused=None):
         """The structural loads of perturbation-coordinate states ``x`` (of every copy, or of the
         copies ``rows``) at times ``t``, each on the structure it flies, and their cost: ``{"cost":
         (n,), the number of limits exceeded (0 to 3), "structural_loads": (n, 3), the mast-root
@@ -46,12 +51,23 @@ class StructuralLoads:
         deviation from it (the reflector accelerometer's noise-free reading, ``observation.sensors``),
         without the orbit's own terms (the orbital rate's, ~1e-3 rad/s).  On the perturbation
         dynamics both are rows of the state and the step's input (:meth:`_load_tables`): one
-        product a step."""
+        product a step.
+
+        ``fused``: ``(La, stale)`` where the step's product gave every copy's loads (``La`` (n_envs,
+        6), the rows of :meth:`fused_load_rows`; ``stale``, an index array or None: the copies whose
+        rows it did not give, reset or moved to another structure since, or whose state was not
+        finite, taken by the gathered product), for ``rows=None``."""
         tables = self._load_tables(task)
         if tables is None:
             L, acc = self._loads_of_sensors(task, x, t, rows)
         else:
-            La = self._table_product(task, tables, x, rows)
+            if fused is not None and rows is None:
+                La, stale = fused
+                if stale is not None and len(stale):
+                    La = La.copy()
+                    La[stale] = self._table_product(task, tables, x[stale], stale)
+            else:
+                La = self._table_product(task, tables, x, rows)
             L, acc = La[:, 3:], La[:, :3]
         out = np.empty((len(x), 3))
         out[:, 0] = np.hypot(L[:, 0], L[:, 1])
@@ -131,6 +147,22 @@ class StructuralLoads:
         tables[v] = T
         return T
 
+    def fused_load_rows(self, task, v, j, k0, M):
+        """The loads' rows (K, 6, n_x + 6) on ``[1, du, x]`` before a step of structure ``v``'s
+        maps ``M`` (K, n_x, n_x + 6) of maneuver ``j`` at the steps ``k0`` to ``k0 + K - 1``: the
+        rows of :meth:`_load_table` at the step after (its state ``M @ [1, du, x]``, its input
+        ``du``), the extra outputs of the perturbation batch's product
+        (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`'s ``extra``): the loads of
+        a copy that stays on its structure, to the rounding of the products."""
+        self._load_tables(task)
+        T = self._load_table(task, v)[j]
+        n_x = M.shape[1]
+        Tn = T[np.minimum(k0 + np.arange(len(M)) + 1, task.max_steps)]
+        E = np.matmul(Tn[:, :, :n_x], M)
+        E[:, :, 1:6] += Tn[:, :, n_x : n_x + 5]
+        E[:, :, 0] += Tn[:, :, n_x + 5]
+        return E
+
     def _table_product(self, task, tables, x, rows=None):
         """The loads' rows of :meth:`_load_tables` times ``[x, du, 1]`` (n, 6) of states ``x``
         (every copy's, or the copies ``rows``), each copy on its maneuver, step and structure:
@@ -144,6 +176,9 @@ class StructuralLoads:
         if len(tables) == 1:
             return _rows_times(self._load_table(task, 0), m, k, aug)
         v = task.variant[idx]
+        if len(x) <= 32:  # a few copies (a step's resets, say): each one's rows, gathered
+            Tr = np.stack([self._load_table(task, vi)[mi, ki] for vi, mi, ki in zip(v.tolist(), m.tolist(), k.tolist())])
+            return np.einsum("nij,nj->ni", Tr, aug)
         out = np.empty((len(x), 6))
         for j in np.unique(v).tolist():
             sel = v == j

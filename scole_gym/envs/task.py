@@ -55,6 +55,7 @@ from .randomizer import (  # noqa: F401 (re-exported)
 )
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
 from .simulators import NonlinearBatch, NonlinearSim, PerturbationSim
+from .structural_loads import FUSED_LOADS_MIN_COPIES
 from .tables import TaskTables
 
 _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names older code imports
@@ -315,14 +316,14 @@ class SlewTask:
         chain fly its structure from now on, their state carried over as it is (the chain's modes
         are its base's, so a modal coordinate means the same motion on both: the deflection and
         its rate stay continuous; in the laboratory about each structure's own static deflection,
-        so the sag follows the stiffness)."""
+        so the sag follows the stiffness).  Returns the copies moved (an index array)."""
         k = np.minimum(self.k, self.max_steps)
         v = self.variant
         seg = self._segment_of_step[k]
         new = v - v % self._n_chain + seg
         moved = np.flatnonzero(new != v)
         if not len(moved):
-            return
+            return moved
         if not self.sim.is_linear:  # each structure's simulator holds its own state
             for i in moved.tolist():
                 self.sims[int(new[i])].x[i] = self.sims[int(v[i])].x[i]
@@ -331,6 +332,7 @@ class SlewTask:
             self.p_batch.assign(moved)
             if len(moved) == self.n_envs:  # (every copy moved: they may share one map again)
                 self.p_batch.regroup()
+        return moved
 
     @property
     def last_du(self):
@@ -391,10 +393,13 @@ class SlewTask:
             self.variant[i] = v * self._n_chain
             x0s.append(self.initial_deviation(rng, self.curriculum.initial_fraction[i], int(self.m_idx[i])))  # fraction 1 without a curriculum
             if self.challenge is not None:  # (its draws after the episode's others)
-                self.challenge.reset(i, rng)
+                self.challenge.reset(i, rng, clear=False)
+        if self.challenge is not None:
+            self.challenge.clear(idx)
         x0 = np.array(x0s)
-        for sim in self.sims:
-            # every variant's simulator holds a state for every env (only env i's variant is used)
+        # every variant's simulator holds a state for every env (only env i's variant is used);
+        # a perturbation batch's is one, every structure's
+        for sim in (self.sims[:1] if self.p_batch is not None else self.sims):
             sim.reset(idx, x0)
         self.in_spec_steps[idx] = 0
         self.settled[idx] = False
@@ -503,12 +508,14 @@ class SlewTask:
             np.minimum(du, hi, out=du)
         du_in = du if ch is None else ch.disturb(du, reset)  # (with a disturbance torque on the shuttle)
         x = None  # the state after the step, where the batch's product has it contiguous
+        fused = None  # the challenge "loads"' rows of the step's product, where it has them
         if self._nl_batch is not None:  # (each copy stepped on its own structure only)
             self._nl_batch.step(du_in, self.variant if len(self.sims) > 1 else None)
         elif self.sim.is_linear and self.sim.fused is None:
             pb = self.perturbation_batch()
             pb.step(du_in)
             x = pb.next_state
+            fused = pb.extra_out
         elif len(self.sims) == 1:
             self.sim.step(du_in)
         elif self._chain_starts is not None:  # the single env on a drift's chain: its structure's alone
@@ -521,19 +528,23 @@ class SlewTask:
         else:
             for sim in self.sims:
                 sim.step(du_in)
+        stale = None  # the copies whose rows of ``fused`` are not theirs (moved to another structure, reset)
         if self._chain_starts is not None:
-            self._advance_chain()
+            stale = self._advance_chain()
             x = None
         self.last_du = du.copy()
         if reset is None or len(reset) == 0:  # (a batch in lockstep stays in it)
-            return self.measure(du, x=x, k=k + 1 if isinstance(k, int) else None)
+            return self.measure(du, x=x, k=k + 1 if isinstance(k, int) else None,
+                                loads=None if fused is None else (fused, stale))
         self.reset(reset, rngs)
         if x is not None:  # the reset copies' rows are their reset's state
             x[reset] = self.sim.x[reset]
         du[reset] = 0.0
         fresh = np.zeros(self.n_envs, dtype=bool)
         fresh[reset] = True
-        return self.measure(du, fresh=fresh, x=x)
+        if fused is not None:
+            stale = reset if stale is None or not len(stale) else np.union1d(stale, reset)
+        return self.measure(du, fresh=fresh, x=x, loads=None if fused is None else (fused, stale))
 
     @property
     def k(self):
@@ -547,7 +558,13 @@ class SlewTask:
         if self.p_batch is None:
             from .perturbation_batch import PerturbationBatch
 
-            self.p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx)
+            extra = None
+            ch = self.challenge
+            if ch is not None and ch.has_loads and self.n_envs >= FUSED_LOADS_MIN_COPIES:
+                # the loads' rows in the maps' product (every structure's tables made now)
+                def extra(s, j, k0, M):
+                    return ch.fused_load_rows(self, s, j, k0, M)
+            self.p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx, extra)
         return self.p_batch
 
     # ---- the measurement (:mod:`scole_gym.envs.measure`) ---------------------------------------

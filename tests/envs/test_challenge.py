@@ -374,6 +374,49 @@ def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(
     assert len(np.unique(task.k)) > 1
 
 
+def test_the_loads_in_the_batchs_product_equal_the_gathered_ones(monkeypatch):
+    """A batch of FUSED_LOADS_MIN_COPIES copies or more gets its loads from the perturbation
+    batch's product (the loads' rows fused into the maps', :meth:`fused_load_rows`): the same
+    loads as the gathered product to the rounding of the products, the same cost, and the
+    state, observations and rewards bit for bit, across resets at steps of their own, copies
+    on structures and maneuvers of their own and their switches along a drift's chain."""
+    import scole_gym.envs.task as task_module
+
+    man = {"axis": "random", "angle_deg": [5, 20], "n": 2}
+    challenge = {"loads": {"bending_nm": 60.0, "torsion_nm": 5.0, "accel_ms2": 0.05},
+                 "disturbance": {"torque": 1e-2, "noise": 1e-2}, "lag_hz": 5.0, "quantization": 1e-3}
+    challenge["structure"] = {"stiffness": 0.1, "mass": 0.1, "n_variants": 1, "drift": 0.05, "drift_steps": 3}
+    kw = dict(num_envs=8, n_modes=3, max_time_s=1.0, control_dt=0.1, maneuver=man, challenge=challenge)
+    envs = []
+    for least in (10**9, 1):  # the gathered product, then the fused one
+        monkeypatch.setattr(task_module, "FUSED_LOADS_MIN_COPIES", least)
+        env = OrbitSlewVectorEnv(**kw)
+        env.reset(seed=7)
+        env.task.perturbation_batch()  # (made now, under this least)
+        envs.append(env)
+    rng = np.random.default_rng(3)
+    costs = 0
+    for step in range(120):
+        act = rng.uniform(-1, 1, (8, 5)).astype(np.float32)
+        if step in (5, 17, 30):  # copies reset at steps of their own (the autoreset's path)
+            ma, mb = (e.task.step(act, reset=np.array([step % 8, 3]), rngs=e._rngs) for e in envs)
+            np.testing.assert_array_equal(ma["x"], mb["x"])
+            np.testing.assert_allclose(mb["structural_loads"], ma["structural_loads"], rtol=1e-9,
+                                       atol=1e-12 * np.abs(ma["structural_loads"]).max())
+            continue
+        (oa, ra, ta, tra, ia), (ob, rb, tb, trb, ib) = (e.step(act) for e in envs)
+        if step == 0:
+            assert envs[0].task.p_batch.extra_out is None and envs[1].task.p_batch.extra_out is not None
+        for a, b in ((oa, ob), (ra, rb), (ta, tb), (tra, trb), (envs[0].task.sim.x, envs[1].task.sim.x)):
+            np.testing.assert_array_equal(a, b)
+        la, lb = ia["structural_loads"], ib["structural_loads"]
+        np.testing.assert_allclose(lb, la, rtol=1e-9, atol=1e-12 * np.abs(la).max())
+        np.testing.assert_array_equal(ib["cost"], ia["cost"])
+        costs += int(np.count_nonzero(ia["cost"]))
+    task = envs[1].task
+    assert costs > 0 and len(np.unique(task.k)) > 1 and len(np.unique(task.variant)) > 1
+
+
 def test_the_evaluator_totals_the_cost_per_episode():
     from scole_gym.evaluation import evaluate
 
