@@ -140,9 +140,15 @@ def pointing_and_energy(task, x, k=None, z=None, rows=None, energy=True):
     return _pointing_and_energy(task, task.tables, x, kk, mm, vv, z, energy)
 
 
-def _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy):
+def _los_vectors(tables, x, vv):
+    """The LOS vectors (n, 3) of states ``x`` on the structures ``vv``: ``los_base + los_phi @ eta``."""
+    return tables.struct_los_base[vv] + np.einsum("eij,ej->ei", tables.struct_los_phi[vv], x[:, 3 : 3 + tables.n_modes])
+
+
+def _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy, los=None):
     """:func:`pointing_and_energy` of the copies whose step indices, maneuvers and structures
-    :func:`select` gave (``tables``: ``task.tables``)."""
+    :func:`select` gave (``tables``: ``task.tables``; ``los``: the LOS vectors (n, 3) of the
+    copies on their structures where the caller has them, :func:`_los_vectors`'s to the rounding)."""
     n = tables.n_modes
     eta = x[:, 3 : 3 + n]
     # the vectors as rows (5, n_copies: rows 0, 1, 2, 0, 1, so that a cross product's rolled rows
@@ -153,7 +159,7 @@ def _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy):
         R = _ext(dyn.los_phi @ eta.T + dyn.los_base[:, None])
     else:
         P = _ext(x[:, :3].T)
-        R = _ext((tables.struct_los_base[vv] + np.einsum("eij,ej->ei", tables.struct_los_phi[vv], eta)).T)
+        R = _ext((_los_vectors(tables, x, vv) if los is None else los).T)
     th2 = np.einsum("ij,ij->j", P[:3], P[:3])
     a, b = _rodrigues_coefficients(th2)
     Q = _ext(P[1:4] * R[2:5] - P[2:5] * R[1:4])  # dphi x r
@@ -235,7 +241,16 @@ def _static_offset(task, tables, x, k, a, b, mm, vv):
     return x[:, 3 : 3 + tables.n_modes] - eta_s
 
 
-def _errors(task, tables, rows, x=None, k=None):
+def _stale(stale, finite):
+    """The copies whose rows of a step's extra outputs are not theirs: ``stale`` (an index array
+    or None) and those whose state was not finite (``finite``, a mask), an index array or None."""
+    if bool(finite.all()):
+        return stale
+    bad = np.flatnonzero(~finite)
+    return bad if stale is None or not len(stale) else np.union1d(stale, bad)
+
+
+def _errors(task, tables, rows, x=None, k=None, fused=None):
     """The batch's state after a step and its errors: ``(x, z, finite, pe, energy, z_norm2, rate2,
     kk, mm)``, a non-finite state zeroed (``finite`` marks the copies whose state was finite),
     ``rate2`` the squared rate error, ``kk``, ``mm`` the table rows of :func:`select`
@@ -247,7 +262,14 @@ def _errors(task, tables, rows, x=None, k=None):
         z = x * tables.inv_state_scale
         energy = z_norm2 = rate2 = None
     kk, mm, vv = select(task, rows, k)
-    pe, e = _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy is None)
+    los = None
+    if fused is not None and fused[1]["los"] is not None and vv is not None:  # the LOS vectors of the step's product
+        los = fused[0][:, fused[1]["los"]]
+        stale = _stale(fused[2], finite)
+        if stale is not None and len(stale):
+            los = los.copy()
+            los[stale] = _los_vectors(tables, x[stale], vv[stale])
+    pe, e = _pointing_and_energy(task, tables, x, kk, mm, vv, z, energy is None, los)
     if energy is None:
         energy = e
     n_p = tables.n_p
@@ -283,7 +305,7 @@ def _count_settling(task, count, newly_settled, fresh):
     return task.settled
 
 
-def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, loads=None):
+def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=None):
     """Measure the batch after a step with the feedback ``du`` (n_envs, 5); ``update=False`` (at
     reset) leaves the settling counters alone; ``rows`` (an index array, with ``update=False``):
     the record of those copies alone, ``du`` theirs; ``fresh`` (a mask): the copies just reset,
@@ -296,13 +318,17 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, loads=
     buffer (:attr:`~scole_gym.envs.perturbation_batch.PerturbationBatch.next_state`), valid until
     the next step; ``z_norm2``, ``|z|^2`` of each copy, only where the energy's product gives it;
     ``step_index``, the step indices clipped to the record, one integer where every copy is at
-    one step).  ``loads``: the challenge "loads"' rows of the step's product and the copies they
-    are not of (:meth:`~scole_gym.envs.structural_loads.StructuralLoads.loads`'s ``fused``; the
-    copies whose state was not finite are added to them here)."""
+    one step).  ``fused``: ``(out, cols, stale)``, the extra outputs of the step's product
+    (:meth:`~scole_gym.envs.task.SlewTask._fused_rows`: the LOS vectors and the challenge "loads"'
+    rows, ``cols`` their columns) and the copies they are not of (an index array or None: reset or
+    moved to another structure since; the copies whose state was not finite are added here), for
+    ``rows=None``: those copies' LOS and loads are computed as without them."""
     if rows is not None and update:
         raise ValueError("measure(rows=...) is a reset's record: update=False")
     tables = task.tables
-    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, tables, rows, x, k)
+    if fused is not None and rows is not None:
+        fused = None
+    x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, tables, rows, x, k, fused)
     t = (task.k if rows is None else task.k[rows]) * task.dt
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
@@ -354,8 +380,8 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, loads=
     if z_norm2 is not None:  # (the observation's bound on |z|, where it came with the energy)
         m["z_norm2"] = z_norm2
     if task.challenge is not None and task.challenge.has_loads:  # the structural-load cost (challenge "loads")
-        if loads is not None and not bool(finite.all()):  # (their loads of the zeroed state, as without the product's)
-            bad = np.flatnonzero(~finite)
-            loads = (loads[0], bad if loads[1] is None or not len(loads[1]) else np.union1d(loads[1], bad))
+        loads = None
+        if fused is not None and fused[1]["loads"] is not None:  # (a state not finite: the loads of the zeroed state)
+            loads = (fused[0][:, fused[1]["loads"]], _stale(fused[2], finite))
         m.update(task.challenge.loads(task, x, t, rows, fused=loads))
     return m

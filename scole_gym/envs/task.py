@@ -269,6 +269,7 @@ class SlewTask:
         #: batched step (:meth:`perturbation_batch`; the single env's fused step needs none); None
         #: until then
         self.p_batch = None
+        self._fused_cols = None  # (the columns of its extra outputs: _fused_rows)
         self.tables = self.tables.with_structures(models, self.state_scale)
 
     def __getstate__(self):
@@ -508,7 +509,7 @@ class SlewTask:
             np.minimum(du, hi, out=du)
         du_in = du if ch is None else ch.disturb(du, reset)  # (with a disturbance torque on the shuttle)
         x = None  # the state after the step, where the batch's product has it contiguous
-        fused = None  # the challenge "loads"' rows of the step's product, where it has them
+        fused = None  # the extra outputs of the step's product (:meth:`_fused_rows`), where it has them
         if self._nl_batch is not None:  # (each copy stepped on its own structure only)
             self._nl_batch.step(du_in, self.variant if len(self.sims) > 1 else None)
         elif self.sim.is_linear and self.sim.fused is None:
@@ -516,6 +517,7 @@ class SlewTask:
             pb.step(du_in)
             x = pb.next_state
             fused = pb.extra_out
+            cols = self._fused_cols
         elif len(self.sims) == 1:
             self.sim.step(du_in)
         elif self._chain_starts is not None:  # the single env on a drift's chain: its structure's alone
@@ -535,7 +537,7 @@ class SlewTask:
         self.last_du = du.copy()
         if reset is None or len(reset) == 0:  # (a batch in lockstep stays in it)
             return self.measure(du, x=x, k=k + 1 if isinstance(k, int) else None,
-                                loads=None if fused is None else (fused, stale))
+                                fused=None if fused is None else (fused, cols, stale))
         self.reset(reset, rngs)
         if x is not None:  # the reset copies' rows are their reset's state
             x[reset] = self.sim.x[reset]
@@ -544,7 +546,7 @@ class SlewTask:
         fresh[reset] = True
         if fused is not None:
             stale = reset if stale is None or not len(stale) else np.union1d(stale, reset)
-        return self.measure(du, fresh=fresh, x=x, loads=None if fused is None else (fused, stale))
+        return self.measure(du, fresh=fresh, x=x, fused=None if fused is None else (fused, cols, stale))
 
     @property
     def k(self):
@@ -558,14 +560,37 @@ class SlewTask:
         if self.p_batch is None:
             from .perturbation_batch import PerturbationBatch
 
-            extra = None
-            ch = self.challenge
-            if ch is not None and ch.has_loads and self.n_envs >= FUSED_LOADS_MIN_COPIES:
-                # the loads' rows in the maps' product (every structure's tables made now)
-                def extra(s, j, k0, M):
-                    return ch.fused_load_rows(self, s, j, k0, M)
-            self.p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx, extra)
+            self.p_batch = PerturbationBatch(self.sims, self.variant, self.m_idx, self._fused_rows())
         return self.p_batch
+
+    def _fused_rows(self):
+        """The ``extra`` rows of a perturbation batch of FUSED_LOADS_MIN_COPIES copies or more
+        (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`), linear outputs of the state
+        after the step that its product gives beside it: with several structures the LOS vector
+        of the structure flown (``los_base + los_phi @ eta``, 3 columns, :func:`~scole_gym.envs.measure.measure`'s
+        pointing error), then with the challenge "loads" the loads' rows (6 columns, every
+        structure's tables made now); None where neither applies (``_fused_cols``: the columns of
+        each, or None)."""
+        ch = self.challenge
+        loads = ch is not None and ch.has_loads
+        los = len(self.sims) > 1
+        self._fused_cols = None
+        if self.n_envs < FUSED_LOADS_MIN_COPIES or not (loads or los):
+            return None
+        n = self.tables.n_modes
+        self._fused_cols = {"los": slice(0, 3) if los else None, "loads": slice(3 * los, 3 * los + 6) if loads else None}
+        tb = self.tables
+
+        def extra(s, j, k0, M):
+            parts = []
+            if los:  # the next state's eta is rows 3 : 3 + n of M @ [1, du, x]
+                E = np.matmul(tb.struct_los_phi[s], M[:, 3 : 3 + n, :])
+                E[:, :, 0] += tb.struct_los_base[s]
+                parts.append(E)
+            if loads:
+                parts.append(ch.fused_load_rows(self, s, j, k0, M))
+            return np.concatenate(parts, axis=1)
+        return extra
 
     # ---- the measurement (:mod:`scole_gym.envs.measure`) ---------------------------------------
     current = _measure.current

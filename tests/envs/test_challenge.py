@@ -375,11 +375,12 @@ def test_the_load_tables_give_the_root_rows_and_the_accelerometers_acceleration(
 
 
 def test_the_loads_in_the_batchs_product_equal_the_gathered_ones(monkeypatch):
-    """A batch of FUSED_LOADS_MIN_COPIES copies or more gets its loads from the perturbation
-    batch's product (the loads' rows fused into the maps', :meth:`fused_load_rows`): the same
-    loads as the gathered product to the rounding of the products, the same cost, and the
-    state, observations and rewards bit for bit, across resets at steps of their own, copies
-    on structures and maneuvers of their own and their switches along a drift's chain."""
+    """A batch of FUSED_LOADS_MIN_COPIES copies or more gets its loads and its LOS vectors from
+    the perturbation batch's product (their rows fused into the maps', ``SlewTask._fused_rows``):
+    the same loads and pointing errors (so rewards) as the gathered products to the rounding of
+    the products, the same cost, and the state, observations and flags bit for bit, across resets
+    at steps of their own, copies on structures and maneuvers of their own and their switches
+    along a drift's chain."""
     import scole_gym.envs.task as task_module
 
     man = {"axis": "random", "angle_deg": [5, 20], "n": 2}
@@ -401,14 +402,17 @@ def test_the_loads_in_the_batchs_product_equal_the_gathered_ones(monkeypatch):
         if step in (5, 17, 30):  # copies reset at steps of their own (the autoreset's path)
             ma, mb = (e.task.step(act, reset=np.array([step % 8, 3]), rngs=e._rngs) for e in envs)
             np.testing.assert_array_equal(ma["x"], mb["x"])
+            np.testing.assert_allclose(mb["pointing_error_deg"], ma["pointing_error_deg"], rtol=1e-9, atol=1e-12)
             np.testing.assert_allclose(mb["structural_loads"], ma["structural_loads"], rtol=1e-9,
                                        atol=1e-12 * np.abs(ma["structural_loads"]).max())
             continue
         (oa, ra, ta, tra, ia), (ob, rb, tb, trb, ib) = (e.step(act) for e in envs)
         if step == 0:
             assert envs[0].task.p_batch.extra_out is None and envs[1].task.p_batch.extra_out is not None
-        for a, b in ((oa, ob), (ra, rb), (ta, tb), (tra, trb), (envs[0].task.sim.x, envs[1].task.sim.x)):
+        for a, b in ((oa, ob), (ta, tb), (tra, trb), (envs[0].task.sim.x, envs[1].task.sim.x)):
             np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(rb, ra, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(ib["pointing_error_deg"], ia["pointing_error_deg"], rtol=1e-9, atol=1e-12)
         la, lb = ia["structural_loads"], ib["structural_loads"]
         np.testing.assert_allclose(lb, la, rtol=1e-9, atol=1e-12 * np.abs(la).max())
         np.testing.assert_array_equal(ib["cost"], ia["cost"])
