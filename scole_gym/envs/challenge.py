@@ -283,10 +283,19 @@ class Challenge(StructuralLoads):
         if self._rate is not None:
             prev = self._rate_prev
             u -= prev
-            np.clip(u, -self._rate, self._rate, out=u)
+            r = self._rate
+            np.minimum(u, r, out=u)  # (np.clip's bounds, without its wrapper's checks)
+            np.maximum(u, self._neg_rate(), out=u)
             prev += u
             u = prev.copy()
         return u
+
+    def _neg_rate(self):
+        """``-rate`` of the rate limit, made once."""
+        r = self.__dict__.get("_rate_lo")
+        if r is None:
+            r = self._rate_lo = -self._rate
+        return r
 
     def disturb(self, du, skip=None):
         """The input the structure feels over the step: the saturated command ``du`` plus each

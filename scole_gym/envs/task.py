@@ -531,9 +531,8 @@ class SlewTask:
             for sim in self.sims:
                 sim.step(du_in)
         stale = None  # the copies whose rows of ``fused`` are not theirs (moved to another structure, reset)
-        if self._chain_starts is not None:
+        if self._chain_starts is not None:  # (a batch's state is every structure's: its product stays the state)
             stale = self._advance_chain()
-            x = None
         self.last_du = du.copy()
         if reset is None or len(reset) == 0:  # (a batch in lockstep stays in it)
             return self.measure(du, x=x, k=k + 1 if isinstance(k, int) else None,
