@@ -25,9 +25,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.task import CurriculumAccess
 
-from .residual import _check_scale, base_name, default_scale, make_base, residual_action
-from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, past_actions_space, transform_observation,
-                       unscaled_entries)
+from .residual import PER_COPY_BASES, _check_scale, base_name, default_scale, make_base, residual_action
+from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, frame_stack_space,
+                       past_actions_space, transform_observation, unscaled_entries)
 
 __all__ = ["BatchedVecEnv"]
 
@@ -67,10 +67,14 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         past_actions: the last ``k`` actions of each copy appended to its observation
             (:class:`agents.wrappers.ActionHistory`, as :class:`agents.wrappers.PastActions` gives
             them on the single env; default 0: none).
+        frame_stack: each copy observes its last ``k`` (transformed) observations side by side,
+            oldest first, zeros before the episode's first (:class:`agents.wrappers.
+            ObservationStack`: SB3's ``VecFrameStack`` stacker, its terminal observations
+            included), then the ``past_actions`` appended (default 1: the observation alone).
     """
 
     def __init__(self, env_id, n_envs, env_kwargs=None, residual=None, info_keys=(), observation_transform=DEFAULT_OBSERVATION_TRANSFORM,
-                 past_actions=0):
+                 past_actions=0, frame_stack=1):
         from scole_gym.validation import check_int
 
         n_envs = check_int("n_envs", n_envs, 1)
@@ -87,6 +91,13 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         if self._transform is not None:
             obs_space = LinearObservation(gym.make(self.env_id, **env_kwargs)).observation_space
         n_act0 = int(np.prod(self.venv.single_action_space.shape))
+        from .wrappers import check_frame_stack
+
+        self.frame_stack = check_frame_stack(frame_stack)
+        self._stack = None
+        if self.frame_stack > 1:
+            obs_space = frame_stack_space(obs_space, self.frame_stack)
+            self._stack = ObservationStack(self.frame_stack, n_envs, obs_space.shape[0] // self.frame_stack)
         self.history = ActionHistory(past_actions, n_envs, n_act0)
         self.past_actions = self.history.k
         if self.past_actions:
@@ -105,6 +116,15 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             single = gym.make(self.env_id, **env_kwargs)
             self.base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
             single.close()
+        #: a base with a state over the episode (:data:`agents.residual.PER_COPY_BASES`, LQG's
+        #: filter): one for each copy, sharing the design (a shallow copy, its state its own)
+        self.bases = None
+        if base_name(res.get("base")) in PER_COPY_BASES:
+            import copy
+
+            self.bases = [copy.copy(self.base) for _ in range(self.num_envs)]
+            for b in self.bases:
+                b.reset()
         self.scale = _check_scale(res.get("scale", default_scale(res.get("base"))), n_act)
         self._rngs = None
         self._obs = None
@@ -139,14 +159,25 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         self.last_diverged = np.zeros(self.num_envs, dtype=bool)
         self._reset_base(idx)
         self.history.reset()
+        if self._stack is not None:
+            self._stack.reset()
         self._ep_return[:] = 0.0
         self._ep_length[:] = 0
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self._out(self._obs)
 
-    def _out(self, obs, rows=None):
-        out = obs.copy() if self._transform is None else self._transform(obs)
-        return self.history.append_to(out, rows)
+    def _plain(self, obs):
+        """What the policy observes of the env's observation ``obs`` alone: transformed."""
+        return obs.copy() if self._transform is None else self._transform(obs)
+
+    def _out(self, obs):
+        """The policy's observation of every copy after a reset or step with observations
+        ``obs``: transformed, stacked (``frame_stack``: this step's the newest), the history
+        appended."""
+        out = self._plain(obs)
+        if self._stack is not None:
+            out = self._stack.push(out)
+        return self.history.append_to(out)
 
     def step_async(self, actions):
         self._actions = actions
@@ -182,9 +213,13 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             idx = np.flatnonzero(done)
             now = time.time()
             settled = m["settled"]
-            for i in idx:
+            terminal = self._plain(obs[idx])
+            if self._stack is not None:  # the episode's last k: its stack shifted on by this one
+                terminal = np.concatenate([self._stack.buf[idx, terminal.shape[1]:], terminal], axis=1)
+            terminal = self.history.append_to(terminal, idx)  # (its history before the reset)
+            for j, i in enumerate(idx):
                 info = infos[i]
-                info["terminal_observation"] = self._out(obs[i], i)
+                info["terminal_observation"] = terminal[j]
                 info["TimeLimit.truncated"] = bool(truncated[i])
                 info["episode"] = {
                     "r": round(float(self._ep_return[i]), 6), "l": int(self._ep_length[i]), "t": round(now - self._t0, 6),
@@ -196,6 +231,8 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
             obs[idx] = task.observe(m0, self._rngs, rows=idx)  # (the noise from their generators alone)
             self._reset_base(idx)
             self.history.reset(idx)
+            if self._stack is not None:
+                self._stack.reset(idx)
             self._ep_return[idx] = 0.0
             self._ep_length[idx] = 0
         self._obs = obs
@@ -206,13 +243,20 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         expected = (self.num_envs,) + self.action_space.shape
         if a.shape != expected:
             raise ValueError(f"actions have shape {a.shape}; expected {expected}")
-        base = None if self.base is None else self.base.predict(self._obs, deterministic=True)[0]
+        if self.bases is not None:
+            base = np.stack([b.predict(self._obs[i], deterministic=True)[0] for i, b in enumerate(self.bases)])
+        else:
+            base = None if self.base is None else self.base.predict(self._obs, deterministic=True)[0]
         return residual_action(base, a, self.scale)
 
     def _reset_base(self, idx):
-        """Reset the base for the copies in ``idx``: the residual bases (:data:`agents.residual.BASES`)
-        are memoryless, so their ``reset()`` is called once for the batch."""
-        if self.base is not None and hasattr(self.base, "reset"):
+        """Reset the base for the copies in ``idx``: a base of :data:`agents.residual.PER_COPY_BASES`
+        (a filter) those copies' own; the other bases are memoryless, so their ``reset()`` is
+        called once for the batch."""
+        if self.bases is not None:
+            for i in np.atleast_1d(idx):
+                self.bases[int(i)].reset()
+        elif self.base is not None and hasattr(self.base, "reset"):
             self.base.reset()
 
     def close(self):

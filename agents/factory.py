@@ -31,14 +31,17 @@ def algo_class(algo):
     return {"ppo": PPO, "sac": SAC}[algo]
 
 
-def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform=DEFAULT_OBSERVATION_TRANSFORM, past_actions=0):
+def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_transform=DEFAULT_OBSERVATION_TRANSFORM, past_actions=0,
+             frame_stack=1):
     """One training environment: ``gym.make(env_id, **env_kwargs)``, wrapped in
     :class:`ResidualWrapper` when ``residual["base"]`` names a base controller (built for this
     env, acting on the env's own observation), then in
     :class:`agents.wrappers.LinearObservation` for ``observation_transform="linear"`` (what the
-    policy observes), then in :class:`agents.wrappers.PastActions` for ``past_actions`` > 0 (the
-    policy's last actions appended), then in SB3's ``Monitor`` if ``monitor``."""
-    from .wrappers import LinearObservation, PastActions, check_past_actions, transform_observation
+    policy observes), then stacked for ``frame_stack`` > 1 (:func:`agents.wrappers.stack_frames`:
+    gymnasium's ``FrameStackObservation``, the last k observations, zeros before the first),
+    then in :class:`agents.wrappers.PastActions` for ``past_actions`` > 0 (the policy's last
+    actions appended), then in SB3's ``Monitor`` if ``monitor``."""
+    from .wrappers import LinearObservation, PastActions, check_past_actions, stack_frames, transform_observation
 
     import scole_gym  # noqa: F401  (registers the ids)
 
@@ -52,6 +55,7 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
         env = ResidualWrapper(env, ZeroController(env.action_space.shape), res["scale"])
     if transform_observation(observation_transform) is not None:
         env = LinearObservation(env)
+    env = stack_frames(env, frame_stack)
     if check_past_actions(past_actions):
         env = PastActions(env, past_actions)
     if monitor:
@@ -80,6 +84,7 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     residual = hyperparams.get("residual") or {}
     transform = hyperparams.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
     past = hyperparams.get("past_actions", 0)
+    stack = hyperparams.get("frame_stack", 1)
     is_ars = "n_delta" in hyperparams
     if is_ars:
         from .ars import BatchedARS
@@ -91,9 +96,11 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     if is_ars or hyperparams.get("vec_env", "dummy") == "batched":
         from .batched import BatchedVecEnv
 
-        venv = BatchedVecEnv(env_id, n, env_kwargs, residual, observation_transform=transform, past_actions=past)
+        venv = BatchedVecEnv(env_id, n, env_kwargs, residual, observation_transform=transform, past_actions=past,
+                             frame_stack=stack)
     else:
-        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True, observation_transform=transform, past_actions=past)
+        venv = DummyVecEnv([lambda: make_env(env_id, env_kwargs, residual, monitor=True, observation_transform=transform, past_actions=past,
+                                             frame_stack=stack)
                             for _ in range(n)])
     venv.seed(int(seed))
     norm = hyperparams.get("normalize") or False

@@ -57,7 +57,8 @@ ALGOS = ("ppo", "sac", "ars")
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 #: keys of a hyperparameter set that are not constructor arguments of the SB3 algorithm
 AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every", "save_replay_buffer",
-              "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student")
+              "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student",
+              "frame_stack")
 #: the training vector envs (``vec_env``)
 VEC_ENVS = ("dummy", "batched")
 _NORMALIZE_KEYS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
@@ -251,6 +252,8 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
         hp[key] = check(hp, algo, source)
     if "past_actions" in hp:  # (left out where the set does not give it: none)
         hp["past_actions"] = _past_actions(hp, algo, source)
+    if "frame_stack" in hp:  # (left out where the set does not give it: 1, the observation alone)
+        hp["frame_stack"] = _frame_stack(hp, algo, source)
     _check_clone(hp, algo, source)
     _check_ars_objective(hp, algo, source)
     from .student import check_student
@@ -329,6 +332,18 @@ def _past_actions(hp, algo, source):
     k = check_past_actions(hp.get("past_actions", 0), where=source)
     if k and hp.get("policy") in ("LinearActorPolicy", "LinearMlpPolicy"):
         raise ValueError(f"{source}: past_actions={k} is not allowed with policy {hp['policy']}; allowed: 0 (the policy reads "
+                         "the env's own observation layout, its trailing entries the time's)")
+    return k
+
+
+def _frame_stack(hp, algo, source):
+    """``frame_stack`` (default 1): the policy observes its last k (transformed) observations
+    side by side (:func:`agents.wrappers.stack_frames`; the batched env's ``frame_stack``)."""
+    from .wrappers import check_frame_stack
+
+    k = check_frame_stack(hp.get("frame_stack", 1), where=source)
+    if k > 1 and hp.get("policy") in ("LinearActorPolicy", "LinearMlpPolicy"):
+        raise ValueError(f"{source}: frame_stack={k} is not allowed with policy {hp['policy']}; allowed: 1 (the policy reads "
                          "the env's own observation layout, its trailing entries the time's)")
     return k
 

@@ -28,6 +28,10 @@ class LoadedAgent:
     Trained with ``past_actions`` k, it appends its own last k actions to what the policy
     observes (:class:`agents.wrappers.ActionHistory`, of the batch it was last given, each
     :meth:`policy_action` one step), cleared by ``reset()`` and by ``episode_start``.
+    Trained with ``frame_stack`` k, it keeps its own stack of the last k (transformed)
+    observations (:class:`agents.wrappers.ObservationStack`: oldest first, zeros before the
+    episode's first, as the training env stacked them), cleared alike; the policy observes the
+    stack, then the history, then ``VecNormalize`` over both, the training env's order.
 
     The base is built lazily for ``gym.make(env_id, **env_kwargs)`` (it depends on the maneuver,
     modes, control interval, record length, reference, actuators and model overrides, not on the
@@ -61,6 +65,9 @@ class LoadedAgent:
         self.past_actions = int(config.get("past_actions") or 0)
         self._n_act = n_act
         self._history = None
+        #: the observations the policy observes side by side (``frame_stack``; 1: the observation alone)
+        self.frame_stack = int(config.get("frame_stack") or 1)
+        self._stack = None
 
     @property
     def num_timesteps(self):
@@ -112,12 +119,14 @@ class LoadedAgent:
         other = copy.copy(self)
         other._base = other._make_base(env) if self.is_residual else None
         other._history = None
+        other._stack = None
         return other
 
     def reset(self):
         if self._base is not None and hasattr(self._base, "reset"):
             self._base.reset()
         self._history = None
+        self._stack = None
 
     def normalize_obs(self, observation):
         """What the policy observes: the plain env's ``observation`` transformed, then
@@ -137,15 +146,33 @@ class LoadedAgent:
             self._history = ActionHistory(self.past_actions, rows, self._n_act)
         return self._history
 
+    def _stack_for(self, rows, n_obs):
+        from .wrappers import ObservationStack
+
+        if self._stack is None or self._stack.buf.shape[0] != rows:
+            self._stack = ObservationStack(self.frame_stack, rows, n_obs)
+        return self._stack
+
+    @property
+    def has_memory(self):
+        """Whether the policy observes more than this observation (``past_actions``, ``frame_stack``)."""
+        return bool(self.past_actions) or self.frame_stack > 1
+
     def policy_action(self, observation, deterministic=True):
         """The policy's own action (the residual ``a`` for a residual agent); with
-        ``past_actions``, one step of the episode (its action joins the history)."""
-        if self.past_actions:
-            # as in training: the transform, the history appended, then VecNormalize over both
+        ``past_actions`` or ``frame_stack``, one step of the episode (its observation joins the
+        stack, its action the history)."""
+        if self.has_memory:
+            # as in training: the transform, the stack, the history appended, then VecNormalize over all
             obs = np.asarray(observation, dtype=np.float32)
             if self._transform is not None:
                 obs = self._transform(obs)
-            obs = self._history_for(1 if obs.ndim == 1 else obs.shape[0]).append_to(obs)
+            rows = 1 if obs.ndim == 1 else obs.shape[0]
+            if self.frame_stack > 1:
+                stacked = self._stack_for(rows, obs.shape[-1]).push(obs)
+                obs = stacked[0] if obs.ndim == 1 else stacked
+            if self.past_actions:
+                obs = self._history_for(rows).append_to(obs)
             if self.vecnormalize is not None and self.vecnormalize.norm_obs:
                 obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
         else:
@@ -160,12 +187,15 @@ class LoadedAgent:
         obs = np.asarray(observation, dtype=np.float32)
         from .residual import residual_action
 
-        if self.past_actions and episode_start is not None:
+        if self.has_memory and episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(-1)
             if start.all():
                 self._history = None
-            elif start.any() and self._history is not None and self._history.buf.shape[0] == start.size:
-                self._history.reset(np.flatnonzero(start))  # only the copies that start an episode
+                self._stack = None
+            elif start.any():
+                for memory in (self._history, self._stack):
+                    if memory is not None and memory.buf.shape[0] == start.size:
+                        memory.reset(np.flatnonzero(start))  # only the copies that start an episode
         a = self.policy_action(obs, deterministic=deterministic)
         # a pure agent of reduced authority is a residual over zero (agents.factory.make_env)
         base = self.base.predict(obs, deterministic=True)[0] if self.is_residual else None

@@ -23,12 +23,16 @@ from baselines import STANDARD
 from scole_gym.envs.maneuvers import maneuver_key
 from scole_gym.validation import fail
 
-__all__ = ["BASES", "DEFAULT_RESIDUAL_SCALE", "PURE_SCALE", "ResidualWrapper", "ZeroController", "base_name", "default_scale",
+__all__ = ["BASES", "DEFAULT_RESIDUAL_SCALE", "PER_COPY_BASES", "PURE_SCALE", "ResidualWrapper", "ZeroController", "base_name", "default_scale",
            "make_base"]
 
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base): the
-#: standard baselines (:data:`baselines.STANDARD`)
-BASES = STANDARD
+#: standard baselines (:data:`baselines.STANDARD`) and LQG (``observation="sensors"`` only: it
+#: filters the sensor readings)
+BASES = STANDARD + ("lqg",)
+#: the bases with a state of their own over an episode (LQG's Kalman filter): the batched env
+#: keeps one for each copy (:class:`agents.batched.BatchedVecEnv`), reset with that copy
+PER_COPY_BASES = ("lqg",)
 #: the residual authority over a base controller where none is given: 10 % of the actuator
 #: limits (:class:`ResidualWrapper`, :class:`agents.batched.BatchedVecEnv`, a hyperparameter set)
 DEFAULT_RESIDUAL_SCALE = 0.1

@@ -89,6 +89,7 @@ def run_config(algo, env_id, seed, hp):
         "policy": hp.get("policy", "MlpPolicy"),
         "observation_transform": hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM),
         **({"past_actions": int(hp["past_actions"])} if hp.get("past_actions") else {}),
+        **({"frame_stack": int(hp["frame_stack"])} if int(hp.get("frame_stack") or 1) > 1 else {}),
         "note": (
             "agents.load(run_dir) acts on gym.make(env_id, **env_kwargs) (any terminate_on_settle); "
             "a residual agent rebuilds its base controller for those kwargs"

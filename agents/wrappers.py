@@ -26,8 +26,9 @@ from gymnasium import spaces
 
 from scole_gym.validation import fail
 
-__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "ActionHistory", "LinearObservation", "PastActions",
-           "check_past_actions", "linear_observation", "transform_observation", "unscaled_entries"]
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "ActionHistory", "LinearObservation",
+           "ObservationStack", "PastActions", "check_frame_stack", "check_past_actions", "frame_stack_space", "linear_observation",
+           "stack_frames", "transform_observation", "unscaled_entries"]
 
 #: the ``observation_transform`` where none is given: the env's own (asinh) observation, as it is
 DEFAULT_OBSERVATION_TRANSFORM = "asinh"
@@ -177,3 +178,77 @@ class PastActions(gym.Wrapper):
         self.history.push(action)
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self.history.append_to(obs), reward, terminated, truncated, info
+
+
+# ---- the last k observations (``frame_stack``) ---------------------------------------------------
+#: the largest ``frame_stack`` accepted
+MAX_FRAME_STACK = 16
+
+
+def check_frame_stack(k, where=None):
+    """``frame_stack``: a whole number 1 .. :data:`MAX_FRAME_STACK` (1: the observation alone);
+    a ValueError naming it otherwise."""
+    ok = isinstance(k, (int, np.integer)) and not isinstance(k, (bool, np.bool_)) and 1 <= int(k) <= MAX_FRAME_STACK
+    if not ok:
+        fail("frame_stack", k, f"a whole number 1 .. {MAX_FRAME_STACK} (1: the observation alone)", where=where)
+    return int(k)
+
+
+def frame_stack_space(observation_space, k):
+    """The space of ``k`` observations of the Box ``observation_space`` (1-D) side by side,
+    oldest first: its bounds tiled ``k`` times."""
+    if len(observation_space.shape) != 1:
+        raise ValueError(f"frame_stack stacks 1-D observations; got the space {observation_space!r}")
+    low = np.tile(observation_space.low, k).astype(np.float32)
+    high = np.tile(observation_space.high, k).astype(np.float32)
+    return spaces.Box(low, high, low.shape, np.float32)
+
+
+class ObservationStack:
+    """The last ``k`` (1-D) observations of each of ``n`` copies side by side, oldest first and the
+    newest last, zeros in place of those before the episode's first: SB3's ``VecFrameStack``
+    convention, kept by its own stacker (``stable_baselines3.common.vec_env.stacked_observations.
+    StackedObservations``); gymnasium's ``FrameStackObservation(env, k, padding_type="zero")``,
+    flattened, gives the same entries on a single env (:func:`stack_frames`)."""
+
+    def __init__(self, k, n, n_obs):
+        from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
+
+        self.k = check_frame_stack(k)
+        self.n = int(n)
+        self.n_obs = int(n_obs)
+        space = spaces.Box(-np.inf, np.inf, (self.n_obs,), np.float32)
+        self.stacker = StackedObservations(self.n, self.k, space, channels_order="last")
+
+    @property
+    def buf(self):
+        """(n, k n_obs): the stack of every copy."""
+        return self.stacker.stacked_obs
+
+    def reset(self, idx=None):
+        """Clear the stack of the copies ``idx`` (all of them for None)."""
+        if idx is None:
+            self.stacker.stacked_obs[:] = 0.0
+        else:
+            self.stacker.stacked_obs[idx] = 0.0
+
+    def push(self, obs):
+        """Add ``obs`` (n, n_obs) as every copy's newest observation; returns the stacks (a copy)."""
+        obs = np.asarray(obs, dtype=np.float32).reshape(self.n, self.n_obs)
+        out, _ = self.stacker.update(obs, np.zeros(self.n, dtype=bool), [{} for _ in range(self.n)])
+        return out.copy()
+
+
+def stack_frames(env, k):
+    """A single env observed as its last ``k`` observations side by side (oldest first, zeros
+    before the episode's first): gymnasium's ``FrameStackObservation(env, k, padding_type="zero")``
+    flattened (``FlattenObservation``); ``k`` = 1 returns ``env`` as it is."""
+    k = check_frame_stack(k)
+    if k == 1:
+        return env
+    from gymnasium.wrappers import FlattenObservation, FrameStackObservation
+
+    space = frame_stack_space(env.observation_space, k)
+    env = FlattenObservation(FrameStackObservation(env, k, padding_type="zero"))
+    env.observation_space = space
+    return env
