@@ -38,8 +38,10 @@ def test_every_shipped_file_is_found():
     # robust (the distribution on the +-10 % structure): orbit ars; settle (the laboratory residual
     # scored by its settling time, ars_objective, which rl-zoo3 does not read: it trains on the return): lab ars;
     # hard (the challenge tier, past_actions, which rl-zoo3 does not read: it trains without them): orbit ars;
-    # student (the planner's clone, fine-tuned; the student key, which rl-zoo3 does not read): orbit ppo
-    assert len(FILES) == 18, FILES
+    # student (the planner's clone, fine-tuned; the student key, which rl-zoo3 does not read): orbit ppo;
+    # sensors (a residual over LQG on the sensor observation) and sensors_pure (a pure policy on it),
+    # frame_stack and past_actions, which rl-zoo3 does not read: orbit ars each
+    assert len(FILES) == 20, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
