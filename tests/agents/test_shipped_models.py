@@ -26,7 +26,8 @@ SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if
 #: the evaluation folder of each kind of run (its perturbation-dynamics table)
 FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
           "ars_lab_residual": "lab_residual_perturbation", "ppo_scratch": "scratch_perturbation", "sac_scratch": "scratch_perturbation",
-          "ars_medium": "medium_perturbation", "ars_lab_settle": "lab_settle_perturbation", "ars_hard": "hard_perturbation"}
+          "ars_medium": "medium_perturbation", "ars_lab_settle": "lab_settle_perturbation", "ars_hard": "hard_perturbation",
+          "ars_sensors": "sensors_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
 #: the runs of the one policy for every slew repeat their first recorded held-out flight instead
 #: (docs/results/learned/any_slew/flights.csv: the first maneuver of the library of 100 of seed
@@ -53,7 +54,12 @@ FINAL_ERROR_ATOL = 1e-6
 #: took the levels 4.0e-5, 5.3e-5, 6.0e-5, 6.4e-5 and 6.7e-5 deg at 15 plant perturbations from
 #: 1e-12 to 1e-9 (its settling time 7.15 s at every one): at most 2.4e-5 from the recorded
 #: 6.43e-5; 4e-5 is 1.6 times that.  (s0 and s2 gave their recorded error at the 5 of 1e-12 to 1e-10 tried.)
-QUANTIZED_FINAL_ERROR_ATOL = {"ars_medium_s1": 4e-5}
+#: The residuals over LQG on the sensors (ars_sensors_s*, easy tier: its quantization and dead band
+#: of 1e-3, the filter on the noisy readings) end on no fixed level: seed 5000's final error at the
+#: plant perturbations 0, 1e-12, 3e-12, 1e-11, 1e-10, 1e-9 took 0.00061-0.00186 (s0), 0.00033-0.00514
+#: (s1) and 0.00023-0.00204 deg (s2), at most 1.25e-3, 3.91e-3 and 1.02e-3 from the recorded one (the
+#: settling time the same at every one); 1.6 times those, each well inside the 0.02 deg band.
+QUANTIZED_FINAL_ERROR_ATOL = {"ars_medium_s1": 4e-5, "ars_sensors_s0": 2e-3, "ars_sensors_s1": 6.3e-3, "ars_sensors_s2": 1.7e-3}
 
 
 def _held_out_maneuver():
@@ -81,7 +87,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 36, SHIPPED
+    assert len(SHIPPED) == 39, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
