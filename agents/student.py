@@ -161,6 +161,10 @@ def _check_student_set(hp, algo, out, source):
     if hp["normalize"] and hp["normalize"].get("norm_obs"):
         raise ValueError(f"{source}: student needs normalize.norm_obs: false (the policy is fitted on the env's own observation); "
                          f"got normalize={hp['normalize']!r}")
+    for key, none in (("past_actions", 0), ("frame_stack", 1)):
+        if hp.get(key, none) != none:
+            raise ValueError(f"{source}: student and {key}={hp[key]!r} are not allowed together; allowed: {key}: {none} "
+                             "(the teacher's data is the env's own observation, and the student is fitted on it)")
 
 
 def teacher_spec(student, env_id, env_kwargs):

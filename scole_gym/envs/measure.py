@@ -241,12 +241,15 @@ def _static_offset(task, tables, x, k, a, b, mm, vv):
     return x[:, 3 : 3 + tables.n_modes] - eta_s
 
 
-def _stale(stale, finite):
-    """The copies whose rows of a step's extra outputs are not theirs: ``stale`` (an index array
-    or None) and those whose state was not finite (``finite``, a mask), an index array or None."""
-    if bool(finite.all()):
+def _stale(stale, finite, out):
+    """The copies whose rows of a step's extra outputs ``out`` (n, c) are not theirs: ``stale``
+    (an index array or None), those whose state was not finite (``finite``, a mask) and those
+    whose rows are not (a finite but huge state overflows the product, where the state's own
+    rows give inf), an index array or None."""
+    ok = finite & np.isfinite(out).all(axis=1)
+    if bool(ok.all()):
         return stale
-    bad = np.flatnonzero(~finite)
+    bad = np.flatnonzero(~ok)
     return bad if stale is None or not len(stale) else np.union1d(stale, bad)
 
 
@@ -265,7 +268,7 @@ def _errors(task, tables, rows, x=None, k=None, fused=None):
     los = None
     if fused is not None and fused[1]["los"] is not None and vv is not None:  # the LOS vectors of the step's product
         los = fused[0][:, fused[1]["los"]]
-        stale = _stale(fused[2], finite)
+        stale = _stale(fused[2], finite, los)
         if stale is not None and len(stale):
             los = los.copy()
             los[stale] = _los_vectors(tables, x[stale], vv[stale])
@@ -382,6 +385,7 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
     if task.challenge is not None and task.challenge.has_loads:  # the structural-load cost (challenge "loads")
         loads = None
         if fused is not None and fused[1]["loads"] is not None:  # (a state not finite: the loads of the zeroed state)
-            loads = (fused[0][:, fused[1]["loads"]], _stale(fused[2], finite))
+            La = fused[0][:, fused[1]["loads"]]
+            loads = (La, _stale(fused[2], finite, La))
         m.update(task.challenge.loads(task, x, t, rows, fused=loads))
     return m

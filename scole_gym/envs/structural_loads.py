@@ -73,7 +73,7 @@ class StructuralLoads:
         out[:, 0] = np.hypot(L[:, 0], L[:, 1])
         np.abs(L[:, 2], out=out[:, 1])
         out[:, 2] = np.sqrt(np.einsum("ij,ij->i", acc, acc))
-        cost = (out > self._limits).sum(axis=1).astype(float)
+        cost = (~(out <= self._limits)).sum(axis=1).astype(float)  # (a load that is not a number: over every limit)
         return {"cost": cost, "structural_loads": out}
 
 
@@ -196,6 +196,29 @@ def _rows_times(T, m, k, aug):
     if len(k) and k.min() == k.max() and m.min() == m.max():
         return aug @ T[m[0], k[0]].T
     return np.einsum("nij,nj->ni", T[m, k], aug)
+
+
+def fused_extra_rows(task, los, loads):
+    """The ``extra`` rows function of a perturbation batch
+    (:class:`~scole_gym.envs.perturbation_batch.PerturbationBatch`; :meth:`SlewTask._fused_rows
+    <scole_gym.envs.task.SlewTask._fused_rows>`): ``extra(s, j, k0, M)``, for structure ``s``,
+    maneuver ``j`` and the maps ``M`` from step ``k0``, the rows of the linear outputs of the state
+    after the step that the batch's product gives beside it: with ``los`` the LOS vector of the
+    structure flown (``los_base + los_phi @ eta``, 3 columns), then with ``loads`` the loads' rows
+    (6 columns, :meth:`StructuralLoads.fused_load_rows`)."""
+    n = task.tables.n_modes
+    tb, ch = task.tables, task.challenge
+
+    def extra(s, j, k0, M):
+        parts = []
+        if los:  # the next state's eta is rows 3 : 3 + n of M @ [1, du, x]
+            E = np.matmul(tb.struct_los_phi[s], M[:, 3 : 3 + n, :])
+            E[:, :, 0] += tb.struct_los_base[s]
+            parts.append(E)
+        if loads:
+            parts.append(ch.fused_load_rows(task, s, j, k0, M))
+        return np.concatenate(parts, axis=1)
+    return extra
 
 
 def nominal_acceleration(task, m_idx, t):

@@ -55,7 +55,7 @@ from .randomizer import (  # noqa: F401 (re-exported)
 )
 from .reward import TERMS, TOLERANCE_DEG, TOLERANCE_RAD, SlewReward  # noqa: F401 (re-exported)
 from .simulators import NonlinearBatch, NonlinearSim, PerturbationSim
-from .structural_loads import FUSED_LOADS_MIN_COPIES
+from .structural_loads import FUSED_LOADS_MIN_COPIES, fused_extra_rows
 from .tables import TaskTables
 
 _NonlinearSim, _PerturbationSim = NonlinearSim, PerturbationSim  # the names older code imports
@@ -576,20 +576,8 @@ class SlewTask:
         self._fused_cols = None
         if self.n_envs < FUSED_LOADS_MIN_COPIES or not (loads or los):
             return None
-        n = self.tables.n_modes
         self._fused_cols = {"los": slice(0, 3) if los else None, "loads": slice(3 * los, 3 * los + 6) if loads else None}
-        tb = self.tables
-
-        def extra(s, j, k0, M):
-            parts = []
-            if los:  # the next state's eta is rows 3 : 3 + n of M @ [1, du, x]
-                E = np.matmul(tb.struct_los_phi[s], M[:, 3 : 3 + n, :])
-                E[:, :, 0] += tb.struct_los_base[s]
-                parts.append(E)
-            if loads:
-                parts.append(ch.fused_load_rows(self, s, j, k0, M))
-            return np.concatenate(parts, axis=1)
-        return extra
+        return fused_extra_rows(self, los, loads)
 
     # ---- the measurement (:mod:`scole_gym.envs.measure`) ---------------------------------------
     current = _measure.current

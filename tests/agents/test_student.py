@@ -149,6 +149,10 @@ def test_bad_student_options_are_named(change, match):
         ({"clone": "lqr"}, r"student and clone='lqr' are not allowed together"),
         ({"normalize": {"norm_obs": True}}, r"student needs normalize.norm_obs: false"),
         ({"residual": {"base": "lqr", "scale": 0.1}}, r"student needs a pure policy at full authority"),
+        ({"past_actions": 2, "policy": "MlpPolicy", "student": {**STUDENT, "base": None}},
+         r"student and past_actions=2 are not allowed together; allowed: past_actions: 0"),
+        ({"frame_stack": 3, "policy": "MlpPolicy", "student": {**STUDENT, "base": None}},
+         r"student and frame_stack=3 are not allowed together; allowed: frame_stack: 1"),
         ({"n_timesteps": -1}, r"n_timesteps=-1 is not allowed"),
     ],
 )
