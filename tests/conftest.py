@@ -13,6 +13,13 @@ import pytest
 if os.environ.get("PYTEST_XDIST_WORKER"):
     for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(_var, "1")
+    # and a maneuver library's perturbation models built in the worker itself, not in a pool of
+    # spawned processes (scole_gym.envs.library, SCOLE_GYM_WORKERS): the cores are the workers'
+    # already, and each pool is a fresh interpreter per core importing numpy, scipy and the package
+    # (test_perturbation_batch.py's structure drift, 13 pools: 87 s of its 93 s waiting on them).
+    # The maps are the same either way (the same _build); the pool itself has its own test
+    # (tests/envs/test_maneuvers.py::test_a_script_without_a_main_guard_builds_in_parallel).
+    os.environ.setdefault("SCOLE_GYM_WORKERS", "1")
 
 
 @pytest.fixture(scope="session", autouse=True)

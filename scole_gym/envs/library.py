@@ -24,7 +24,9 @@ context and cannot be sent to spawned workers ("A SemLock created in a fork cont
 shared with a process in a spawn context").
 
 The cache directory is ``$SCOLE_GYM_CACHE`` if set (``off`` or an empty string: no disk cache),
-else ``~/.cache/scole_gym``.
+else ``~/.cache/scole_gym``.  The number of build processes is ``$SCOLE_GYM_WORKERS`` if set (1:
+in this process; the test suite's choice under pytest-xdist, whose workers already take a core
+each), else one per core.
 """
 
 from __future__ import annotations
@@ -38,10 +40,12 @@ import tempfile
 
 import numpy as np
 
-__all__ = ["CACHE_ENV", "cache_dir", "model_key", "perturbation_models"]
+__all__ = ["CACHE_ENV", "WORKERS_ENV", "build_workers", "cache_dir", "model_key", "perturbation_models"]
 
 #: the environment variable naming the cache directory ("off" or "": none)
 CACHE_ENV = "SCOLE_GYM_CACHE"
+#: the environment variable giving the number of build processes (default: the cores)
+WORKERS_ENV = "SCOLE_GYM_WORKERS"
 #: the format of the cached files; a change of the discretization must change it
 FORMAT_VERSION = 1
 
@@ -54,6 +58,18 @@ def cache_dir():
     if value.strip() in ("", "off", "0", "none"):
         return None
     return value
+
+
+def build_workers():
+    """The processes that build a library's models by default: ``$SCOLE_GYM_WORKERS`` if set
+    (at least 1), else the cores."""
+    value = os.environ.get(WORKERS_ENV, "").strip()
+    if value:
+        try:
+            return max(1, int(value))
+        except ValueError:
+            raise ValueError(f"{WORKERS_ENV}={value!r}: expected a number of processes (1: build in this process)") from None
+    return os.cpu_count() or 1
 
 
 def _jsonable(v):
@@ -205,8 +221,8 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
     docstring: in-process store, disk cache, or built).
 
     ``progress``: a progress bar while building (default: when more than one is built);
-    ``workers``: processes that build in parallel (default: the cores, at most one per model to
-    build; 1: in this process).
+    ``workers``: processes that build in parallel (default: :func:`build_workers`, the cores or
+    ``$SCOLE_GYM_WORKERS``, at most one per model to build; 1: in this process).
     """
     from ..physics.perturbation import PerturbationModel
 
@@ -223,7 +239,7 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
         if out[i] is None:
             todo.append((i, path))
     if todo:
-        n_workers = min(len(todo), os.cpu_count() or 1) if workers is None else max(1, int(workers))
+        n_workers = min(len(todo), build_workers()) if workers is None else max(1, int(workers))
         base = (model.config, int(model.n_modes), _overrides(model), _overrides(model.aligned_to))
         args = [(*base, maneuvers[i], float(dt), float(horizon), n_substeps, bool(feedforward)) for i, _ in todo]
         show = (len(todo) > 1) if progress is None else bool(progress)

@@ -15,7 +15,7 @@ from scipy import stats
 
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs import OrbitSlewEnv
-from scole_gym.envs.library import CACHE_ENV, model_key, perturbation_models
+from scole_gym.envs.library import CACHE_ENV, WORKERS_ENV, model_key, perturbation_models
 from scole_gym.envs.maneuvers import MANEUVER_STREAM, maneuver_set, pair_of_info, resolve
 from scole_gym.physics import make_model
 
@@ -285,6 +285,7 @@ def test_a_script_without_a_main_guard_builds_in_parallel(tmp_path):
     )
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env = {**os.environ, CACHE_ENV: "off", "PYTHONPATH": root, "OMP_NUM_THREADS": "1"}
+    env.pop(WORKERS_ENV, None)  # (the suite's workers build in-process: tests/conftest.py)
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.count("RAN") == 1 and "bootstrapping" not in out.stderr
