@@ -11,8 +11,8 @@ maneuver of its library; :func:`perturbation_models` gives them, in this order o
    everything that defines it (:func:`model_key`: the code's format version, the configuration,
    every physical parameter, the nominal model a variant's modes are aligned to (``aligned_to``),
    the number of modes, the maneuver's axis, angle and acceleration,
-   the control interval, the horizon, the Magnus substeps and the feedforward flag), written
-   atomically, so that a hit gives bit-identical maps and a changed option misses;
+   the control interval, the horizon, the Magnus substeps, the feedforward flag and a window's
+   intervals (a stiffness drift's chain: each segment's maps alone), written atomically, so that a hit gives bit-identical maps and a changed option misses;
 3. built, in parallel worker processes where there are several to build and cores to build them
    on, with a progress bar (tqdm) on the way.
 
@@ -84,8 +84,10 @@ def _jsonable(v):
     return v
 
 
-def model_key(model, maneuver, dt, horizon, n_substeps, feedforward):
-    """The hash naming a perturbation model: of everything that defines it (module docstring)."""
+def model_key(model, maneuver, dt, horizon, n_substeps, feedforward, window=None):
+    """The hash naming a perturbation model: of everything that defines it (module docstring);
+    ``window``: ``(k0, k1)`` (:class:`~scole_gym.physics.perturbation.PerturbationModel`'s, k1
+    None: the record's end), None: every interval (the key it always had)."""
     import dataclasses
 
     def fields(params):
@@ -101,6 +103,8 @@ def model_key(model, maneuver, dt, horizon, n_substeps, feedforward):
     }
     if ref is not None:  # a structural variant, its modes aligned to the nominal's (an unaligned one misses)
         desc["aligned_to"] = fields(ref.params)
+    if window is not None:  # (absent without one: the whole record's keys are unchanged)
+        desc["window"] = [int(window[0]), None if window[1] is None else int(window[1])]
     return hashlib.sha256(json.dumps(desc, sort_keys=True).encode()).hexdigest()[:32]
 
 
@@ -108,7 +112,7 @@ def _path(directory, key):
     return os.path.join(directory, f"perturbation-{key}.npz")
 
 
-def _load(model, maneuver, dt, horizon, n_substeps, feedforward, path):
+def _load(model, maneuver, dt, horizon, n_substeps, feedforward, path, window=None):
     from ..physics.perturbation import PerturbationModel
 
     try:
@@ -117,8 +121,9 @@ def _load(model, maneuver, dt, horizon, n_substeps, feedforward, path):
     except (OSError, KeyError, ValueError, EOFError):  # missing, truncated or corrupt: build it again
         return None
     pm = PerturbationModel(model.dynamics, maneuver, model.reference_command(maneuver), dt, horizon, n_substeps,
-                           feedforward, discretize=False)
-    if Phi.shape != (pm.n_steps, pm.n_x, pm.n_x) or Gamma.shape != (pm.n_steps, pm.n_x, pm.n_u) or c.shape != (pm.n_steps, pm.n_x):
+                           feedforward, discretize=False, window=window)
+    n = pm.end_step - pm.first_step  # (n_steps without a window)
+    if Phi.shape != (n, pm.n_x, pm.n_x) or Gamma.shape != (n, pm.n_x, pm.n_u) or c.shape != (n, pm.n_x):
         return None
     pm.Phi, pm.Gamma, pm.c = Phi, Gamma, c
     return pm
@@ -215,10 +220,15 @@ def _build_all(args, n_workers, bar):
     return results
 
 
-def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_substeps=None, progress=None, workers=None):
+def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_substeps=None, progress=None, workers=None,
+                        window=None):
     """The perturbation models of ``model`` about each of ``maneuvers`` (zero-order
     :class:`~scole_gym.physics.maneuver.Maneuver` objects), as a list in their order (module
     docstring: in-process store, disk cache, or built).
+
+    ``window``: None (every interval), or ``(k0, k1)``, the maps of those intervals alone
+    (:class:`~scole_gym.physics.perturbation.PerturbationModel`'s ``window``: a segment of a
+    stiffness drift's chain).
 
     ``progress``: a progress bar while building (default: when more than one is built);
     ``workers``: processes that build in parallel (default: :func:`build_workers`, the cores or
@@ -226,16 +236,16 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
     """
     from ..physics.perturbation import PerturbationModel
 
-    out = [model.stored_perturbation(m, dt, horizon, n_substeps, feedforward) for m in maneuvers]
+    out = [model.stored_perturbation(m, dt, horizon, n_substeps, feedforward, window=window) for m in maneuvers]
     directory = cache_dir()
     todo = []
     for i, m in enumerate(maneuvers):
         if out[i] is not None:
             continue
-        key = model_key(model, m, dt, horizon, n_substeps, feedforward)
+        key = model_key(model, m, dt, horizon, n_substeps, feedforward, window)
         path = None if directory is None else _path(directory, key)
         if path is not None and os.path.exists(path):
-            out[i] = _load(model, m, dt, horizon, n_substeps, feedforward, path)
+            out[i] = _load(model, m, dt, horizon, n_substeps, feedforward, path, window)
         if out[i] is None:
             todo.append((i, path))
     if todo:
@@ -244,17 +254,24 @@ def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_subst
         args = [(*base, maneuvers[i], float(dt), float(horizon), n_substeps, bool(feedforward)) for i, _ in todo]
         show = (len(todo) > 1) if progress is None else bool(progress)
         bar = _progress_bar(model, len(todo)) if show else None
-        results = _build_all(args, n_workers, bar)
+        if window is None:
+            results = _build_all(args, n_workers, bar)
+        else:  # a chain's segment (one maneuver): built here on ``model`` itself, as model.perturbation builds it
+            results = []
+            for i, _ in todo:
+                pm = PerturbationModel(model.dynamics, maneuvers[i], model.reference_command(maneuvers[i]), dt, horizon,
+                                       n_substeps, feedforward, window=window)
+                results.append((pm.Phi, pm.Gamma, pm.c))
         if bar is not None:
             bar.close()
         for (i, path), (Phi, Gamma, c) in zip(todo, results):
             m = maneuvers[i]
             pm = PerturbationModel(model.dynamics, m, model.reference_command(m), dt, horizon, n_substeps, feedforward,
-                                   discretize=False)
+                                   discretize=False, window=window)
             pm.Phi, pm.Gamma, pm.c = Phi, Gamma, c
             if path is not None:
                 _save(pm, path)
             out[i] = pm
     for m, pm in zip(maneuvers, out):
-        model.store_perturbation(pm, pin=len(maneuvers) > 1)
+        model.store_perturbation(pm, pin=len(maneuvers) > 1, window=window)
     return out

@@ -236,7 +236,8 @@ class SlewTask:
         # every variant flies the same zero-order slews, designed on the nominal model (a
         # controller does not know the randomized truth); ``windows``: each structure's steps
         # (a drift's chain: ``(k0, k1)``, the perturbation maps of its segment alone, for one
-        # maneuver; a library's are the whole record's, from its disk cache)
+        # maneuver; a library's are the whole record's); both from the disk cache of
+        # scole_gym.envs.library (a chain is some hundred segments: the hard tier's 146)
         horizon = self.max_time_s + self.dt
         self.models = models
         #: the structures a reset picks among (the nominal and the variants); each is its chain's
@@ -252,9 +253,11 @@ class SlewTask:
                     from .library import perturbation_models
 
                     pms = perturbation_models(m, maneuvers, self.dt, horizon, self.feedforward)
-                window = None if (windows is None or pms is not None) else windows[s]
-                self.sims.append(PerturbationSim(m, maneuvers, self.opts, horizon, self.feedforward, self.n_envs, pms=pms,
-                                                 window=window))
+                elif windows is not None:  # a chain's segment: likewise
+                    from .library import perturbation_models
+
+                    pms = perturbation_models(m, maneuvers, self.dt, horizon, self.feedforward, window=windows[s])
+                self.sims.append(PerturbationSim(m, maneuvers, self.opts, horizon, self.feedforward, self.n_envs, pms=pms))
         else:
             self.sims = [NonlinearSim(m, maneuvers, self.opts, self.feedforward, self.n_envs) for m in models]
             for sim in self.sims:

@@ -318,10 +318,12 @@ class SCOLEModel:
         return (tuple(np.asarray(maneuver.axis, float).tolist()), float(maneuver.angle), float(maneuver.alpha),
                 float(dt), float(horizon), n_substeps, bool(feedforward))
 
-    def stored_perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True):
+    def stored_perturbation(self, maneuver, dt, horizon, n_substeps=None, feedforward=True, window=None):
         """The perturbation model :meth:`perturbation` would return, if this model holds it
         already (else None): nothing is built."""
         key = self._perturbation_key(maneuver, dt, horizon, n_substeps, feedforward)
+        if window is not None:
+            key = key + (tuple(window),)
         return self.__dict__.get("_pinned_perturbations", {}).get(key) or self._perturbation_cache.get(key)
 
     def drop_perturbations(self):
@@ -331,13 +333,15 @@ class SCOLEModel:
         self._perturbation_cache.clear()
         self.__dict__.pop("_pinned_perturbations", None)
 
-    def store_perturbation(self, pm, pin=False):
+    def store_perturbation(self, pm, pin=False, window=None):
         """Keep ``pm`` (a :class:`~scole_gym.physics.perturbation.PerturbationModel` of this
         model, e.g. read from the disk cache of :mod:`scole_gym.envs.library`) as what
-        :meth:`perturbation` returns for its maneuver and discretization; ``pin``: never evicted
-        (a maneuver library's models)."""
+        :meth:`perturbation` returns for its maneuver and discretization (and ``window``, as
+        :meth:`perturbation` was given it); ``pin``: never evicted (a maneuver library's models)."""
         key = self._perturbation_key(pm.maneuver, pm.dt, pm.horizon, None if pm.n_substeps_given is None else pm.n_substeps,
                                      pm.feedforward)
+        if window is not None:
+            key = key + (tuple(window),)
         if pin:
             self.__dict__.setdefault("_pinned_perturbations", {})[key] = pm
         elif key not in self._perturbation_cache:
