@@ -240,6 +240,29 @@ def test_library_cache_hit_is_bit_identical_and_a_changed_option_misses(tmp_path
         np.testing.assert_array_equal(a.Phi, b.Phi)
 
 
+def test_a_windows_maps_from_the_cache_are_those_the_model_builds(tmp_path, monkeypatch):
+    """A drift chain's segment (``window``): its own file, keyed by the window, read back bit for
+    bit as :meth:`SCOLEModel.perturbation` builds it, first step and all."""
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    model = make_model("orbit", n_modes=2)
+    man = model.maneuver(((0.0, 0.0, 1.0), 7.0))
+    want = model.perturbation(man, 0.05, 2.0, window=(10, 25))
+    built = perturbation_models(model, [man], 0.05, 2.0, window=(10, 25), progress=False)[0]
+    assert built is want  # (the in-process store: model.perturbation's own entry)
+    model._perturbation_cache.clear()
+    written = perturbation_models(model, [man], 0.05, 2.0, window=(10, 25), progress=False)[0]
+    assert len(os.listdir(tmp_path)) == 1
+    model._perturbation_cache.clear()
+    loaded = perturbation_models(model, [man], 0.05, 2.0, window=(10, 25), progress=False)[0]
+    assert loaded is not written and (loaded.first_step, loaded.end_step) == (written.first_step, written.end_step) == (10, 25)
+    for name in ("Phi", "Gamma", "c"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(want, name))
+        np.testing.assert_array_equal(getattr(written, name), getattr(want, name))
+    base = model_key(model, man, 0.05, 2.0, None, True)
+    assert len({base, model_key(model, man, 0.05, 2.0, None, True, (10, 25)),
+                model_key(model, man, 0.05, 2.0, None, True, (10, None))}) == 3
+
+
 def test_the_cache_can_be_turned_off(tmp_path, monkeypatch):
     monkeypatch.setenv(CACHE_ENV, "off")
     model = make_model("orbit", n_modes=1)
