@@ -159,17 +159,21 @@ def sensors(task, x, t, rngs, rows=None):
     for j, sim in enumerate(task.sims):
         sel = variant == j
         if sel.any():
-            wdot[sel] = sim.accelerations(du)[idx[sel]]
+            wdot[sel] = sim.accelerations(du, idx[sel])
     m0 = task.m0
     if m0 is not None and len(task.sims) == 1:
         y = sensor_readings(task.problems[m0], x, wdot, t)
-    else:  # each copy against its own maneuver's nominal readings, on the structure it flies
+    else:  # each copy against its own maneuver's target (a row of the tables), on the structure it flies
+        from .measure import table_rows
+
         y = np.empty((len(x), 14))
         t = np.broadcast_to(np.asarray(t, float), (len(x),))
-        groups = np.stack([task.m_idx[idx], variant], axis=1)
-        for j, v in np.unique(groups, axis=0):
-            sel = (groups[:, 0] == j) & (groups[:, 1] == v)
-            y[sel] = sensor_readings(task.problems[j], x[sel], wdot[sel], t[sel], model=task.models[v])
+        kk = np.clip(np.rint(t / task.dt).astype(np.int64), 0, task.max_steps)
+        tgt_b = table_rows(task.tables.tgt_body, kk, task.m_idx[idx])
+        p0 = task.problems[0]  # (its dt and steps are every maneuver's; the target is tgt_b)
+        for v in np.unique(variant).tolist():
+            sel = variant == v
+            y[sel] = sensor_readings(p0, x[sel], wdot[sel], t[sel], model=task.models[v], tgt_b=tgt_b[sel])
     if rngs is not None:
         sig = task.opts.sensor_noise
         std = np.concatenate([np.full(6, sig["gyro"]), np.full(6, sig["accel"]), np.full(2, sig["los"])])

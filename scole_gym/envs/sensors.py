@@ -21,13 +21,15 @@ import numpy as np
 from ..physics.rotation import cross, rotvec_to_dcm
 
 
-def sensor_readings(problem, x, wdot, t, model=None):
+def sensor_readings(problem, x, wdot, t, model=None, tgt_b=None):
     """The 14 noise-free readings (n_envs, 14) of perturbation-coordinate states ``x`` (n_envs,
     n_x) with accelerations ``wdot`` (n_envs, 3 + n_p: d domega / dt, then the elastic
     coordinates' second derivatives) at times ``t`` (s), for a
     :class:`~scole_gym.envs.problem.SlewProblem` (its target table) on the structure ``model``
     that flies (its geometry and mode shapes: a structural variant's; default the problem's
-    nominal model)."""
+    nominal model).  ``tgt_b`` (n_envs, 3): each copy's target LOS in nominal body axes at its
+    step, where the copies fly maneuvers of their own (rows of the task's ``tables.tgt_body``);
+    default the problem's, at the steps of ``t``."""
     model = problem.nominal_model if model is None else model
     dyn = model.dynamics
     n, n_p = model.n_modes, dyn.n_p
@@ -51,7 +53,8 @@ def sensor_readings(problem, x, wdot, t, model=None):
     r = dyn.los_base + x[:, 3 : 3 + n] @ dyn.los_phi.T
     v = (np.swapaxes(rotvec_to_dcm(x[:, :3]), -1, -2) @ r[..., None])[..., 0]
     v = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    k = np.clip(np.rint(np.asarray(t, float) / problem.dt).astype(int), 0, problem.max_steps)
-    tgt_b = problem.tgt_body[k]  # the target: an inertial direction, the nominal's whatever the structure
+    if tgt_b is None:  # the target: an inertial direction, the nominal's whatever the structure
+        k = np.clip(np.rint(np.asarray(t, float) / problem.dt).astype(int), 0, problem.max_steps)
+        tgt_b = problem.tgt_body[k]
     los = (v - tgt_b)[:, :2]
     return np.concatenate([gyro_s, gyro_r, a_root, a_refl, los], axis=1)

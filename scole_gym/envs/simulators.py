@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..physics.maneuver import bang_bang_rates
 from ..physics.nonlinear import BatchedLawsonRK4
 from ..physics.rotation import dcm, rotvec_from_dcm, rotvec_to_dcm
 
@@ -154,17 +155,20 @@ class PerturbationSim:
     def deviation(self):
         return self.x
 
-    def accelerations(self, du):
-        """d w / dt at the current instant (for the accelerometers), each copy on its maneuver."""
-        rows = slice(3 + self.pm.n_p, None)
-        out = np.empty((len(self.k), self.n_x - 3 - self.pm.n_p))
-        for j in np.unique(self.m_idx):
-            sel = self.m_idx == j
+    def accelerations(self, du, rows=None):
+        """d w / dt at the current instant (for the accelerometers), each copy on its maneuver;
+        ``du`` (n_envs, 5) every copy's feedback; ``rows``: of those copies alone (default all)."""
+        idx = np.arange(len(self.k)) if rows is None else np.asarray(rows)
+        x, k, m_idx, du = self.x[idx], self.k[idx], self.m_idx[idx], du[idx]
+        cols = slice(3 + self.pm.n_p, None)
+        out = np.empty((len(idx), self.n_x - 3 - self.pm.n_p))
+        for j in np.unique(m_idx):
+            sel = m_idx == j
             pm = self.pms[j]
             A, B, d = pm.grid_coefficients()
-            kk = np.minimum(self.k[sel], pm.n_steps)
-            out[sel] = (np.einsum("nij,nj->ni", A[kk][:, rows], self.x[sel]) + np.einsum("nij,nj->ni", B[kk][:, rows], du[sel])
-                        + d[kk][:, rows])
+            kk = np.minimum(k[sel], pm.n_steps)
+            out[sel] = (np.einsum("nij,nj->ni", A[kk][:, cols], x[sel]) + np.einsum("nij,nj->ni", B[kk][:, cols], du[sel])
+                        + d[kk][:, cols])
         return out
 
 
@@ -278,22 +282,26 @@ class NonlinearSim:
         out[:, 3 + n_p : 6 + n_p] -= self._om0[self.m_idx, kk]
         return out
 
-    def accelerations(self, du):
+    def accelerations(self, du, rows=None):
         """d w / dt at the current instant (for the accelerometers), less the nominal
-        angular acceleration of each copy's maneuver."""
+        angular acceleration of each copy's maneuver; ``du`` (n_envs, 5) every copy's feedback;
+        ``rows``: of those copies alone (default all)."""
         if len(self.k) > 1:  # a batch: one vectorized evaluation
-            t = self.k * self.dt
-            u = du
+            idx = slice(None) if rows is None else np.asarray(rows)
+            m_idx = self.m_idx[idx]
+            t = self.k[idx] * self.dt
+            u = du[idx]
             if self.u0 is not None:
                 ref = self.__dict__.get("_ref")
                 if ref is None:
                     ref = self._ref = _BatchedReference([self.u0s])
-                u = ref.select(None, self.m_idx)(t, None) + du
-            out = self.dyn.batch_parts(t, self.x[:, :4], self.x[:, 4:], u)[1]
-            for m in np.unique(self.m_idx):
-                sel = self.m_idx == m
-                out[sel, :3] -= self.mans[m].omega_dot(t[sel])
+                u = ref.select(None, m_idx)(t, None) + u
+            x = self.x[idx]
+            out = self.dyn.batch_parts(t, x[:, :4], x[:, 4:], u)[1]
+            out[:, :3] -= bang_bang_rates(self.mans, m_idx, t)[1]
             return out
+        if rows is not None:
+            return self.accelerations(du)[np.asarray(rows)]
         out = np.empty((len(self.k), 3 + self.n_p))
         for i in range(len(self.k)):
             t = self.k[i] * self.dt

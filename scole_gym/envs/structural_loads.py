@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..physics.maneuver import bang_bang_rates
+
 #: the structural loads' limits of the cost (``"loads"``): the mast-root bending moment (N m),
 #: its torsion (N m) and the reflector's acceleration (m/s^2): about 1.5 times the peaks of the
 #: zero-order bang-bang roll20 flown without feedback (10 modes; orbit:
@@ -230,15 +232,8 @@ def nominal_acceleration(task, m_idx, t):
         r = dyn.los_base - dyn.S0 / dyn.m
     else:
         r = dyn.los_base - task.nominal_model.joint_position
-    m_idx = np.asarray(m_idx)
-    t = np.broadcast_to(np.asarray(t, float), m_idx.shape)
-    out = np.empty((len(m_idx), 3))
-    for j in np.unique(m_idx).tolist():
-        sel = m_idx == j
-        man = task.problems[j].maneuver
-        w, wd = man.omega(t[sel]).reshape(-1, 3), man.omega_dot(t[sel]).reshape(-1, 3)
-        out[sel] = np.cross(wd, r) + np.cross(w, np.cross(w, r))
-    return out
+    w, wd = bang_bang_rates([p.maneuver for p in task.problems], m_idx, t)
+    return np.cross(wd, r) + np.cross(w, np.cross(w, r))
 
 
 def root_rows(model):

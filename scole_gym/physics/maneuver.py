@@ -23,7 +23,7 @@ import numpy as np
 
 from .rotation import quat_from_axis_angle, rotation_matrix
 
-__all__ = ["Maneuver", "PRESETS", "bang_bang", "resolve_maneuver"]
+__all__ = ["Maneuver", "PRESETS", "bang_bang", "bang_bang_rates", "resolve_maneuver"]
 
 PRESETS = {
     "roll20": (np.array([1.0, 0.0, 0.0]), 20.0),
@@ -116,6 +116,30 @@ class Maneuver:
         if gravity_torque is not None:
             M = M - gravity_torque(self.dcm(t))
         return M
+
+
+def bang_bang_rates(maneuvers, m_idx, t):
+    """The body rate and acceleration (n, 3) of the maneuvers ``maneuvers[m_idx]`` at times ``t``
+    (n,): each row's :meth:`Maneuver.omega` and :meth:`Maneuver.omega_dot`, the same operations
+    element for element, in one pass over the rows (a batch whose copies fly maneuvers of their
+    own)."""
+    m_idx = np.asarray(m_idx)
+    t = np.broadcast_to(np.asarray(t, float), m_idx.shape)
+    if m_idx.size and m_idx.min() == m_idx.max():  # one maneuver: its own functions
+        man = maneuvers[int(m_idx.flat[0])]
+        return man.omega(t).reshape(-1, 3), man.omega_dot(t).reshape(-1, 3)
+    uniq, inv = np.unique(m_idx, return_inverse=True)
+    mans = [maneuvers[int(j)] for j in uniq]
+    axis = np.stack([np.asarray(m.axis, float) for m in mans])[inv]
+    T = np.array([m.duration for m in mans])[inv]
+    a = np.array([m.alpha for m in mans])[inv]
+    tc = np.clip(t, 0.0, T)
+    td = np.where(tc <= T / 2, a * tc, a * (T - tc)) * ((t >= 0) & (t <= T))
+    tdd = np.where((t >= 0) & (t < T / 2), a, np.where((t >= T / 2) & (t < T), -a, 0.0))
+    hold = T == 0  # (a hold: at rest)
+    td[hold] = 0.0
+    tdd[hold] = 0.0
+    return td[:, None] * axis, tdd[:, None] * axis
 
 
 def bang_bang(axis, angle_deg, inertia, moment_max, gravity_torque=None, authority=1.0, name="custom"):

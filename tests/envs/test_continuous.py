@@ -220,3 +220,40 @@ def test_evaluate_plans_each_episode_for_its_draw():
     # controller, having ``predict``, and was built before the first reset, for another maneuver)
     assert a["settling_time_s"] == pytest.approx(b["settling_time_s"], abs=0.05 + 1e-9, nan_ok=True)
     np.testing.assert_allclose(a["trace"]["pointing_error_deg"], b["trace"]["pointing_error_deg"], rtol=1e-9, atol=1e-12)
+
+
+def test_sensors_and_loads_of_copies_on_their_own_maneuvers_and_structures():
+    """The sensor readings and the load cost of a batch whose copies fly drawn maneuvers on
+    structures of their own (one vectorized reading a structure) equal each copy's readings by
+    its own problem (its target table) and structure, ``sensor_readings`` copy by copy, and the
+    cost's acceleration the accelerometer's plus each copy's own nominal slew's."""
+    from scole_gym.envs.observation import sensors
+    from scole_gym.envs.sensors import sensor_readings
+    from scole_gym.envs.structural_loads import nominal_acceleration
+
+    n = 5
+    venv = OrbitSlewVectorEnv(num_envs=n, dynamics="nonlinear", n_modes=3, maneuver=CONT, observation="sensors",
+                              max_time_s=4.0, randomize={"initial": 1.0, "stiffness": 0.1, "n_variants": 2},
+                              challenge={"loads": True})
+    venv.reset(seed=4)
+    rng = np.random.default_rng(1)
+    for _ in range(30):  # (into the slews: the nominal rates and accelerations are not zero)
+        venv.step(rng.uniform(-1, 1, (n, 5)).astype(np.float32))
+    task = venv.task
+    assert len(set(task.variant.tolist())) > 1 and len({p.maneuver.angle for p in task.problems}) == n
+    x = np.stack([task.sims[v].deviation()[i] for i, v in enumerate(task.variant)])
+    t = task.k * task.dt
+    y = sensors(task, x, t, None)
+    du = task.challenge.applied(task.last_du)
+    for i in range(n):
+        v = int(task.variant[i])
+        wdot = task.sims[v].accelerations(du)[i : i + 1]
+        one = sensor_readings(task.problems[int(task.m_idx[i])], x[i : i + 1], wdot, t[i : i + 1], model=task.models[v])
+        np.testing.assert_allclose(y[i], one[0], rtol=1e-12, atol=1e-12 * np.abs(one).max())
+    acc = nominal_acceleration(task, task.m_idx, t)
+    for i in range(n):
+        man = task.problems[int(task.m_idx[i])].maneuver
+        w, wd = man.omega(t[i]), man.omega_dot(t[i])
+        r = task.nominal_model.dynamics.los_base - task.nominal_model.dynamics.S0 / task.nominal_model.dynamics.m
+        np.testing.assert_array_equal(acc[i], np.cross(wd, r) + np.cross(w, np.cross(w, r)))
+    assert np.abs(acc).max() > 1e-6

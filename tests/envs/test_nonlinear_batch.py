@@ -134,3 +134,27 @@ def test_sensor_accelerations_of_a_batch_equal_the_per_copy_ones():
         finally:
             sim.k, sim.m_idx, sim.x = k, venv.task.m_idx, x
         np.testing.assert_allclose(batch, np.array(one), rtol=1e-12, atol=1e-13 * np.abs(one).max())
+        rows = np.array([3, 0])  # of some copies alone: theirs
+        np.testing.assert_allclose(sim.accelerations(du, rows), batch[rows], rtol=1e-12, atol=1e-13 * np.abs(one).max())
+
+
+def test_bang_bang_rates_are_each_maneuvers_own():
+    """The rates and accelerations of a batch whose copies fly maneuvers of their own, in one
+    pass, equal each Maneuver's omega and omega_dot: on the breakpoints, before, inside and
+    after the slews, and for a hold."""
+    from scole_gym.physics.maneuver import Maneuver, bang_bang_rates
+
+    rng = np.random.default_rng(0)
+    mans = [Maneuver(axis=v / np.linalg.norm(v), angle=float(rng.uniform(0.1, 0.5)), alpha=float(rng.uniform(1e-3, 1e-2)))
+            for v in rng.standard_normal((6, 3))]
+    mans.append(Maneuver(axis=np.array([1.0, 0.0, 0.0]), angle=0.0, alpha=1.0))
+    m = rng.integers(0, len(mans), 400)
+    t = rng.choice(np.arange(-2, 600) * 0.05, 400)
+    m[:21] = np.repeat(np.arange(7), 3)
+    t[:21] = [tt for man in mans for tt in (man.duration / 2, man.duration, 0.0)]
+    w, wd = bang_bang_rates(mans, m, t)
+    np.testing.assert_array_equal(w, np.stack([mans[j].omega(ti) for j, ti in zip(m, t)]))
+    np.testing.assert_array_equal(wd, np.stack([mans[j].omega_dot(ti) for j, ti in zip(m, t)]))
+    assert np.abs(wd).max() > 0 and np.abs(w).max() > 0
+    one = bang_bang_rates(mans, np.full(5, 2), t[:5])  # one maneuver: its own functions
+    np.testing.assert_array_equal(one[0], mans[2].omega(t[:5]))
