@@ -12,7 +12,12 @@ a disturbance of a shared machine hits them alike; one case runs at a time.  Eac
 best round's environment steps per second (all copies together); the speed-up is given for the
 best rounds and as the median over rounds of the per-round ratio.  ``--library`` adds a case of
 the batch on a maneuver library with randomized structures (each copy its own maneuver of 8
-and its own structure of 4).  ``--profile N``: instead, where the batch's time goes: cProfile
+and its own structure of 4); ``--challenge TIER`` (issue 30's tiers, ``easy``, ``medium``, ``hard``)
+a case of the batch at the largest ``--num-envs`` with the env option ``challenge=TIER`` (the
+state observation; with ``--observation sensors`` the sensor one, every case), and its ratio to
+the plain batch of the same size in the same run; ``--continuous``: every case on the continuous
+distribution (``{"axis": "random", "angle_deg": [5, 30], "n": "continuous"}``, each copy its own
+maneuver, drawn at each reset) instead of ``roll20``.  ``--profile N``: instead, where the batch's time goes: cProfile
 over 50 steps of N copies of each env (the functions by their own time, and the integrator's
 share of a step).  A benchmark script, not a test (its figures: ``docs/performance.md``).
 """
@@ -123,6 +128,9 @@ def main():
     ap.add_argument("--batch-steps", type=int, default=24, help="batched steps per round (each of every copy)")
     ap.add_argument("--n-modes", type=int, default=10)
     ap.add_argument("--library", action="store_true", help="add the batch on a maneuver library and randomized structures")
+    ap.add_argument("--challenge", nargs="+", default=[], metavar="TIER", help="add the batch with each challenge tier")
+    ap.add_argument("--observation", default="state", choices=["state", "sensors"])
+    ap.add_argument("--continuous", action="store_true", help="every case on the continuous maneuver distribution")
     ap.add_argument("--ids", nargs="+", default=list(IDS))
     ap.add_argument("--profile", type=int, default=0, metavar="N", help="profile a batch of N copies instead")
     args = ap.parse_args()
@@ -133,13 +141,18 @@ def main():
     print("| environment | steps/s (best round) | / single env (best) | / single env (median round) |")
     print("|---|---:|---:|---:|")
     for env_id in args.ids:
-        kw = {"n_modes": args.n_modes}
+        kw = {"n_modes": args.n_modes, "observation": args.observation}
+        if args.continuous:
+            kw["maneuver"] = {"axis": "random", "angle_deg": [5, 30], "n": "continuous"}
         cases = {"single": (_worker(env_id, 0, kw), args.single_steps)}
         for n in args.num_envs:
             cases[f"x{n}"] = (_worker(env_id, n, kw), args.batch_steps)
         if args.library:
             n = max(args.num_envs)
             cases[f"x{n}, library"] = (_worker(env_id, n, {**kw, **LIBRARY}), args.batch_steps)
+        for tier in args.challenge:
+            n = max(args.num_envs)
+            cases[f"x{n}, challenge {tier}"] = (_worker(env_id, n, {**kw, "challenge": tier}), args.batch_steps)
         rates = {key: [] for key in cases}
         try:
             for _ in range(args.rounds):
@@ -158,8 +171,15 @@ def main():
             med = statistics.median(x / s for x, s in zip(r, single))
             what = f"vector env {key}" if "library" not in key else (f"vector env {key.split(',')[0]}, 8 maneuvers, "
                                                                      "4 randomized structures")
+            if "challenge" in key:
+                what = f"vector env {key}"
             rate = max(r)
             print(f"| {name}, nonlinear, {args.n_modes} modes, {what} | {rate:,.0f} | {rate / max(single):.1f} | {med:.1f} |")
+        for tier in args.challenge:
+            n = max(args.num_envs)
+            r, plain = rates[f"x{n}, challenge {tier}"], rates[f"x{n}"]
+            print(f"| {name}: challenge {tier} / plain batch x{n} | | {max(r) / max(plain):.2f} (best) | "
+                  f"{statistics.median(x / y for x, y in zip(r, plain)):.2f} (median) |")
 
 
 if __name__ == "__main__":
