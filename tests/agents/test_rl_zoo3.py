@@ -40,8 +40,10 @@ def test_every_shipped_file_is_found():
     # hard (the challenge tier, past_actions, which rl-zoo3 does not read: it trains without them): orbit ars;
     # student (the planner's clone, fine-tuned; the student key, which rl-zoo3 does not read): orbit ppo;
     # sensors (a residual over LQG on the sensor observation) and sensors_pure (a pure policy on it),
-    # frame_stack and past_actions, which rl-zoo3 does not read: orbit ars each
-    assert len(FILES) == 20, FILES
+    # frame_stack and past_actions, which rl-zoo3 does not read: orbit ars each;
+    # easy (the challenge tier): orbit ars; any_hard (the distribution on the hard tier's delays and
+    # actuators, past_actions): orbit ars
+    assert len(FILES) == 22, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))

@@ -27,7 +27,7 @@ SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if
 FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
           "ars_lab_residual": "lab_residual_perturbation", "ppo_scratch": "scratch_perturbation", "sac_scratch": "scratch_perturbation",
           "ars_medium": "medium_perturbation", "ars_lab_settle": "lab_settle_perturbation", "ars_hard": "hard_perturbation",
-          "ars_sensors": "sensors_perturbation"}
+          "ars_sensors": "sensors_perturbation", "ars_easy": "easy_perturbation", "ars_any_hard": "any_hard_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
 #: the runs of the one policy for every slew repeat their first recorded held-out flight instead
 #: (docs/results/learned/any_slew/flights.csv: the first maneuver of the library of 100 of seed
@@ -87,7 +87,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 39, SHIPPED
+    assert len(SHIPPED) == 45, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
