@@ -15,7 +15,7 @@ the batch on a maneuver library with randomized structures (each copy its own ma
 and its own structure of 4); ``--challenge TIER`` (issue 30's tiers, ``easy``, ``medium``, ``hard``)
 a case of the batch at the largest ``--num-envs`` with the env option ``challenge=TIER`` (the
 state observation; with ``--observation sensors`` the sensor one, every case), and its ratio to
-the plain batch of the same size in the same run; ``--continuous``: every case on the continuous
+the plain batch of the same size in the same run; ``--continuous``: every case but ``--library``'s on the continuous
 distribution (``{"axis": "random", "angle_deg": [5, 30], "n": "continuous"}``, each copy its own
 maneuver, drawn at each reset) instead of ``roll20``.  ``--profile N``: instead, where the batch's time goes: cProfile
 over 50 steps of N copies of each env (the functions by their own time, and the integrator's

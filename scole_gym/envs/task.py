@@ -237,7 +237,7 @@ class SlewTask:
         # controller does not know the randomized truth); ``windows``: each structure's steps
         # (a drift's chain: ``(k0, k1)``, the perturbation maps of its segment alone, for one
         # maneuver; a library's are the whole record's); both from the disk cache of
-        # scole_gym.envs.library (a chain is some hundred segments: the hard tier's 146)
+        # scole_gym.envs.library (a chain is some hundred segments: the hard tier's 144)
         horizon = self.max_time_s + self.dt
         self.models = models
         #: the structures a reset picks among (the nominal and the variants); each is its chain's

@@ -59,7 +59,7 @@ FINAL_ERROR_ATOL = 1e-6
 #: plant perturbations 0, 1e-12, 3e-12, 1e-11, 1e-10, 1e-9 took 0.00061-0.00186 (s0), 0.00033-0.00514
 #: (s1) and 0.00023-0.00204 deg (s2), at most 1.25e-3, 3.91e-3 and 1.02e-3 from the recorded one (the
 #: settling time the same at every one); 1.6 times those, each well inside the 0.02 deg band.
-#: ars_easy_s0-s2 (the easy tier's quantization and dead band of 0.1 % of the limit, as medium's):
+#: ars_easy_s0-s2 (the easy tier quantizes the command, 0.1 % of the limit, with a 0.1 % dead band):
 #: at the perturbations 1e-12, 3e-12, 1e-11, 3e-11, 1e-10, 1e-9 the final error of seed 5000 took
 #: 0.00183-0.00194 (s0), 0.00355-0.00372 (s1) and 0.00295-0.00312 deg (s2), at most 8.8e-5, 1.0e-4
 #: and 1.26e-4 from the recorded one (the settling time the same at every one); 1.6 times those.

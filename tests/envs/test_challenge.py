@@ -583,3 +583,20 @@ def test_the_tiers_are_valid_and_use_only_known_keys():
     for name, spec in TIERS.items():
         assert set(spec) <= set(CHALLENGE_KEYS)
         assert check_challenge(name, "sensors") == check_challenge(spec, "sensors")
+
+
+@pytest.mark.parametrize("n", [64, 8], ids=["fused", "gathered"])
+def test_a_blown_up_copy_exceeds_every_load_limit(n):
+    """A copy whose state is finite but huge (1e308: its products overflow) is over every load
+    limit, cost 3, whether its loads come from the batch's fused product (64 copies or more) or
+    from the gathered one; the others' cost is unchanged by it."""
+    env = OrbitSlewVectorEnv(num_envs=n, dynamics="perturbation", n_modes=3, maneuver="roll20", challenge={"loads": True},
+                             randomize={"initial": 1.0, "stiffness": 0.1, "n_variants": 2})
+    env.reset(seed=0)
+    a = np.zeros((n, 5), np.float32)
+    for _ in range(3):
+        env.step(a)
+    env.task.sims[0].x[5] = 1e308
+    _, _, _, _, info = env.step(a)
+    assert info["cost"][5] == 3
+    assert np.delete(info["cost"], 5).max() == 0

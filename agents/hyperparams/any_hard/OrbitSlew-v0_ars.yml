@@ -6,13 +6,14 @@
 # quantization of 1 % and a dead band of 0.5 % of the limit, a disturbance torque of 1e-3 of the
 # torque limit plus noise; on the state observation the tier's sensing entries do not apply),
 # with the policy's own last two actions in its observation (past_actions: 2, as
-# hard/OrbitSlew-v0_ars.yml). The structure is left nominal in training: the hard tier's 8
-# structures x 8 drift segments x 2 signs of the library's 32 maneuvers are more perturbation
-# models than this machine holds (docs/scole.md), and its nonlinear batched env runs at ~1,100
-# steps/s with 128 copies (docs/performance.md). It is scored on the whole hard tier, structure
+# hard/OrbitSlew-v0_ars.yml). The structure is left nominal in training: the hard tier's 9
+# structures (the nominal and 8 variants) x 8 drift segments x 2 signs of the library's 32
+# maneuvers are more perturbation models than this machine holds (docs/scole.md), and its
+# nonlinear batched env runs at 0.08x of the plain nonlinear batch with 128 copies
+# (docs/performance.md, "A challenge tier on the nonlinear batch"). It is scored on the whole hard tier, structure
 # and drift included, on the nonlinear dynamics (docs/results/challenge_tiers/distribution).
 #
-#     python train.py --hyperparams agents/hyperparams/any_hard/OrbitSlew-v0_ars.yml --seed 0 --out runs/ars_any_hard_s0
+#     python train.py --hyperparams agents/hyperparams/any_hard/OrbitSlew-v0_ars.yml --seed 0 --out runs/ars_any_hard_s0 --no-baselines
 #
 # rl-zoo3 reads only the first section: it trains sb3-contrib's sequential ARS on the env's own
 # (asinh) observation, without the past actions; its evaluation env from the command line only,
