@@ -26,8 +26,8 @@ from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.task import CurriculumAccess
 
 from .residual import PER_COPY_BASES, _check_scale, base_name, default_scale, make_base, residual_action
-from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, frame_stack_space,
-                       past_actions_space, transform_observation, unscaled_entries)
+from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, check_frame_stack,
+                       frame_stack_space, past_actions_space, transform_observation, unscaled_entries)
 
 __all__ = ["BatchedVecEnv"]
 
@@ -91,8 +91,6 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         if self._transform is not None:
             obs_space = LinearObservation(gym.make(self.env_id, **env_kwargs)).observation_space
         n_act0 = int(np.prod(self.venv.single_action_space.shape))
-        from .wrappers import check_frame_stack
-
         self.frame_stack = check_frame_stack(frame_stack)
         self._stack = None
         if self.frame_stack > 1:

@@ -5,25 +5,16 @@ nested functions included) over 60 lines."""
 import ast
 import os
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ("scole_gym", "agents", "baselines")
+from tests.source_files import ROOT, python_sources
+
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 60
 MAX_LONG_FUNCTIONS = 4
 
 
-def _sources():
-    for pkg in PACKAGES:
-        for dirpath, dirnames, filenames in os.walk(os.path.join(ROOT, pkg)):
-            dirnames[:] = sorted(d for d in dirnames if not d.startswith((".", "__")))
-            for name in sorted(filenames):
-                if name.endswith(".py"):
-                    yield os.path.join(dirpath, name)
-
-
 def test_no_file_is_over_600_lines():
     long = {}
-    for path in _sources():
+    for path in python_sources():
         with open(path, encoding="utf-8") as fh:
             n = sum(1 for _ in fh)
         if n > MAX_FILE_LINES:
@@ -33,7 +24,7 @@ def test_no_file_is_over_600_lines():
 
 def test_at_most_4_functions_are_over_60_lines():
     long = []
-    for path in _sources():
+    for path in python_sources():
         with open(path, encoding="utf-8") as fh:
             tree = ast.parse(fh.read(), filename=path)
         for node in ast.walk(tree):

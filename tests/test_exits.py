@@ -16,8 +16,7 @@ import textwrap
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ("scole_gym", "agents", "baselines")
+from tests.source_files import PACKAGES, ROOT, python_sources
 EXIT_CALLS = {("sys", "exit"), ("os", "_exit"), (None, "exit"), (None, "quit")}
 ENTRY_FUNCTIONS = {"main"}
 
@@ -90,15 +89,6 @@ def exits(source, filename="<source>"):
     return found
 
 
-def _sources():
-    for package in PACKAGES:
-        for dirpath, dirnames, filenames in os.walk(os.path.join(ROOT, package)):
-            dirnames[:] = sorted(d for d in dirnames if not d.startswith((".", "__")))
-            for name in sorted(filenames):
-                if name.endswith(".py"):
-                    yield os.path.join(dirpath, name)
-
-
 def test_the_check_finds_every_kind_of_exit_outside_an_entry_point():
     source = textwrap.dedent('''
         import argparse, os, sys
@@ -141,7 +131,7 @@ def test_the_check_finds_every_kind_of_exit_outside_an_entry_point():
 @pytest.mark.parametrize("package", PACKAGES)
 def test_library_code_raises_instead_of_exiting(package):
     found = []
-    for path in _sources():
+    for path in python_sources():
         rel = os.path.relpath(path, ROOT)
         if rel.split(os.sep)[0] != package:
             continue

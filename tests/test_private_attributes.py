@@ -21,8 +21,7 @@ import os
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ("scole_gym", "agents", "baselines")
+from tests.source_files import PACKAGES, ROOT, python_sources
 
 #: ``(module path, attribute): reason`` of the reads the rule would flag that stay
 ALLOWED = {}
@@ -85,13 +84,8 @@ def private_uses(source, path="<source>"):
 
 
 def _sources(root):
-    for package in PACKAGES:
-        for dirpath, dirnames, filenames in os.walk(os.path.join(root, package)):
-            dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
-            for name in sorted(filenames):
-                if name.endswith(".py"):
-                    path = os.path.join(dirpath, name)
-                    yield os.path.relpath(path, root).replace(os.sep, "/"), path
+    for path in python_sources(root, PACKAGES):
+        yield os.path.relpath(path, root).replace(os.sep, "/"), path
 
 
 def _uses(root=ROOT):

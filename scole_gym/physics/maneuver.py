@@ -74,18 +74,17 @@ class Maneuver:
 
     def theta_dot(self, t):
         t = np.asarray(t, float)
-        T, a = self.duration, self.alpha
+        T = self.duration
         if T == 0:
             return np.zeros_like(t)
-        tc = np.clip(t, 0.0, T)
-        return np.where(tc <= T / 2, a * tc, a * (T - tc)) * ((t >= 0) & (t <= T))
+        return _theta_dot(t, T, self.alpha)
 
     def theta_ddot(self, t):
         t = np.asarray(t, float)
-        T, a = self.duration, self.alpha
+        T = self.duration
         if T == 0:
             return np.zeros_like(t)
-        return np.where((t >= 0) & (t < T / 2), a, np.where((t >= T / 2) & (t < T), -a, 0.0))
+        return _theta_ddot(t, T, self.alpha)
 
     def omega(self, t):
         """Nominal body angular velocity (for an eigen-axis slew body and inertial axis agree)."""
@@ -118,6 +117,18 @@ class Maneuver:
         return M
 
 
+def _theta_dot(t, T, a):
+    """The bang-bang slew's rate at times ``t`` for durations ``T`` > 0 and accelerations ``a``
+    (numbers or arrays of one shape): :meth:`Maneuver.theta_dot`'s formula."""
+    tc = np.clip(t, 0.0, T)
+    return np.where(tc <= T / 2, a * tc, a * (T - tc)) * ((t >= 0) & (t <= T))
+
+
+def _theta_ddot(t, T, a):
+    """The bang-bang slew's acceleration (:meth:`Maneuver.theta_ddot`'s formula), as :func:`_theta_dot`."""
+    return np.where((t >= 0) & (t < T / 2), a, np.where((t >= T / 2) & (t < T), -a, 0.0))
+
+
 def bang_bang_rates(maneuvers, m_idx, t):
     """The body rate and acceleration (n, 3) of the maneuvers ``maneuvers[m_idx]`` at times ``t``
     (n,): each row's :meth:`Maneuver.omega` and :meth:`Maneuver.omega_dot`, the same operations
@@ -133,9 +144,7 @@ def bang_bang_rates(maneuvers, m_idx, t):
     axis = np.stack([np.asarray(m.axis, float) for m in mans])[inv]
     T = np.array([m.duration for m in mans])[inv]
     a = np.array([m.alpha for m in mans])[inv]
-    tc = np.clip(t, 0.0, T)
-    td = np.where(tc <= T / 2, a * tc, a * (T - tc)) * ((t >= 0) & (t <= T))
-    tdd = np.where((t >= 0) & (t < T / 2), a, np.where((t >= T / 2) & (t < T), -a, 0.0))
+    td, tdd = _theta_dot(t, T, a), _theta_ddot(t, T, a)
     hold = T == 0  # (a hold: at rest)
     td[hold] = 0.0
     tdd[hold] = 0.0

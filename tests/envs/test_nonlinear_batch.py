@@ -158,3 +158,20 @@ def test_bang_bang_rates_are_each_maneuvers_own():
     assert np.abs(wd).max() > 0 and np.abs(w).max() > 0
     one = bang_bang_rates(mans, np.full(5, 2), t[:5])  # one maneuver: its own functions
     np.testing.assert_array_equal(one[0], mans[2].omega(t[:5]))
+
+
+def test_the_bang_bang_rate_and_acceleration_are_the_angles_derivatives():
+    """The formulas bang_bang_rates and Maneuver share: theta' and theta'' are the central
+    differences of theta and theta' (away from the breakpoints, to the differences' truncation and
+    rounding), theta reaches the angle at the duration, and the slew is at rest outside [0, T]."""
+    from scole_gym.physics.maneuver import Maneuver
+
+    man = Maneuver(axis=np.array([0.0, 0.6, 0.8]), angle=0.35, alpha=4e-3)
+    T, h = man.duration, 1e-4
+    t = np.linspace(-1.0, T + 1.0, 997)
+    t = t[np.min(np.abs(t[:, None] - man.breakpoints[None, :]), axis=1) > 10 * h]
+    np.testing.assert_allclose(man.theta_dot(t), (man.theta(t + h) - man.theta(t - h)) / (2 * h), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(man.theta_ddot(t), (man.theta_dot(t + h) - man.theta_dot(t - h)) / (2 * h), rtol=0, atol=1e-9)
+    assert man.theta(T) == pytest.approx(man.angle, rel=1e-15)
+    outside = (t < 0) | (t > T)
+    assert outside.any() and not np.any(man.theta_dot(t[outside])) and not np.any(man.theta_ddot(t[outside]))
