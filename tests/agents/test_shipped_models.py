@@ -114,7 +114,7 @@ def test_shipped_model_repeats_its_recorded_episode(run, rel):
         kwargs = perturbed_kwargs(config, {**EVAL_KWARGS, **own}, rel)
         res = evaluate(agent, agent.env_id, episodes=1, seed=5000, env_kwargs=kwargs, progress=False)
         rec = _recorded(run)
-    ep, dt = res.episodes[0], _control_dt(agent, kwargs.get("maneuver"))
+    ep, dt = res.episodes[0], _control_dt(res.env_id, res.env_kwargs)
     t, t_rec = ep["settling_time_s"], float(rec["settling_time_s"])
     assert math.isfinite(t) == math.isfinite(t_rec), (t, t_rec)  # the same verdict
     if math.isfinite(t_rec):
@@ -123,8 +123,12 @@ def test_shipped_model_repeats_its_recorded_episode(run, rel):
     assert ep["final_pointing_error_deg"] == pytest.approx(float(rec["final_pointing_error_deg"]), rel=FINAL_ERROR_RTOL, abs=atol)
 
 
-def _control_dt(agent, maneuver=None):
+def _control_dt(env_id, kwargs):
+    """The control step of the env the episode flew (``kwargs``: the options the evaluation used,
+    the agent's own interface included, e.g. sac_scratch's ``control_dt`` of 0.5 s): its
+    maneuver's models are those the evaluation built (the in-process cache); not the agent's
+    training env, whose library of 32 maneuvers on the hard tier took 40 s of the suite to build
+    for one number."""
     import gymnasium as gym
 
-    kwargs = {**agent.env_kwargs, "maneuver": maneuver} if isinstance(maneuver, tuple) else agent.env_kwargs
-    return gym.make(agent.env_id, **kwargs).unwrapped.task.dt
+    return gym.make(env_id, **kwargs).unwrapped.task.dt
