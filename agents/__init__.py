@@ -6,7 +6,8 @@ The default agent is *residual*: a bounded correction added to a stabilizing cla
 attitude drifts.  A "pure" agent (no ``env_wrapper``) acts on the env's action directly.
 In code::
 
-    hp = agents.load_hyperparams("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml
+    cfg = agents.RunConfig.load("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml, validated
+    hp = cfg.hyperparams()                                               # its flat set (agents.load_hyperparams too)
     venv = agents.make_vec_env("scole_gym/OrbitSlew-v0", hp, seed=0)     # ResidualWrapper, VecNormalize
     model = agents.make_agent("ppo", venv, hp, seed=0, tensorboard_log=None)
     model.learn(10_000)
@@ -17,6 +18,7 @@ A whole training run, as ``python train.py`` does it: :func:`agents.training.tra
 From the command line: ``python train.py`` (``docs/training.md``).
 """
 
+from .config import RunConfig
 from .factory import algo_class, make_agent, make_env, make_vec_env
 from .hyperparams import (
     ALGOS,
@@ -39,6 +41,7 @@ __all__ = [
     "LoadedAgent",
     "MissingFileError",
     "ResidualWrapper",
+    "RunConfig",
     "RunDirectory",
     "algo_class",
     "env_name",

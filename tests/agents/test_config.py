@@ -36,3 +36,83 @@ def test_shipped_file_loads_as_on_main(rel):
 @pytest.mark.parametrize("name,algo,hp", GOOD + BAD, ids=[c[0] for c in GOOD + BAD])
 def test_case_validates_as_on_main(name, algo, hp):
     assert snap.case_record(algo, hp) == SNAPSHOT["cases"][name]
+
+
+# -- the configuration type ------------------------------------------------------------------------
+#: main's hand-written key lists (agents/hyperparams.py at 3adac6f), which the type now derives
+MAIN_AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every",
+                   "save_replay_buffer", "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student",
+                   "frame_stack")
+MAIN_PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup",
+                     "ars_objective", "past_actions", "student", "frame_stack")
+
+
+def test_the_key_lists_come_from_the_type_as_main_wrote_them():
+    from agents.config import AGENT_KEYS, EVAL_DEFAULTS, PROJECT_KEYS, SETTINGS, EvalConfig, RunConfig
+
+    assert AGENT_KEYS == MAIN_AGENT_KEYS and PROJECT_KEYS == MAIN_PROJECT_KEYS
+    assert tuple(SETTINGS) == tuple(f for f in RunConfig.__dataclass_fields__ if f in SETTINGS)
+    assert dict(EVAL_DEFAULTS) == {"every": 50_000, "episodes": 3, "seed": 1000} == EvalConfig().as_dict()
+
+
+@pytest.mark.parametrize("rel", sorted(SNAPSHOT["files"]))
+def test_shipped_file_round_trips_through_the_type(rel):
+    import agents.hyperparams as H
+    from agents.config import RunConfig
+
+    want = SNAPSHOT["files"][rel]
+    cfg = RunConfig.load(want["env_id"], want["algo"], os.path.join(H.DEFAULT_HYPERPARAMS_DIR, rel))
+    assert snap.tag(cfg.hyperparams()) == want["hyperparams"] and list(cfg.hyperparams()) == want["keys"]
+    again = RunConfig.from_document(cfg.to_document(want["env_id"]), want["env_id"], want["algo"])
+    assert again == cfg and RunConfig.from_hyperparams(cfg.hyperparams(), cfg.algo) == cfg
+    assert cfg.eval.as_dict() == want["hyperparams"]["eval"] and cfg.residual.as_dict() == want["hyperparams"]["residual"]
+    assert cfg.n_timesteps == want["hyperparams"]["n_timesteps"] and cfg.agent["policy"] == want["hyperparams"]["policy"]
+
+
+def test_the_type_is_frozen_and_its_constructor_validates():
+    import dataclasses
+
+    from agents.config import ResidualConfig, RunConfig
+    from agents.residual import DEFAULT_RESIDUAL_SCALE, PURE_SCALE
+
+    cfg = RunConfig("ppo", n_timesteps=1000, residual=ResidualConfig("lqr"))
+    assert cfg.residual.scale == DEFAULT_RESIDUAL_SCALE and ResidualConfig().scale == PURE_SCALE
+    assert cfg.vec_env == "dummy" and cfg.checkpoint_every == cfg.eval.every and cfg.agent == {"policy": "MlpPolicy"}
+    assert cfg == RunConfig.from_hyperparams({"n_timesteps": 1000, "residual": {"base": "lqr"}}, "ppo")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.n_timesteps = 5
+    with pytest.raises(ValueError, match=r"n_timesteps=0 is not allowed; allowed: an integer >= 1"):
+        RunConfig("ppo", n_timesteps=0)
+    with pytest.raises(ValueError, match=r"vec_env='dummy' is not allowed for ARS; allowed: \['batched'\]"):
+        RunConfig("ars", n_timesteps=10, vec_env="dummy")
+
+
+def test_unknown_keys_are_refused_by_name():
+    from agents.config import RunConfig
+
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['gamma'\] for ARS"):
+        RunConfig.from_hyperparams({"n_timesteps": 10, "gamma": 0.9}, "ars")
+    doc = {"scole_gym/OrbitSlew-v0": {"n_timesteps": 10}, "train.py": {"evaluation": {}}}
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['evaluation'\] in the 'train.py' section; allowed: \['vec_env'"):
+        RunConfig.from_document(doc, "scole_gym/OrbitSlew-v0", "ppo")
+    with pytest.raises(ValueError, match=r"unknown override\(s\) \['timestep'\]; allowed: \['env_kwargs'"):
+        RunConfig("ppo", n_timesteps=10).with_overrides(timestep=5)
+
+
+def test_overrides_go_through_the_rules():
+    from agents.config import RunConfig
+    from scole_gym.validation import UserError
+
+    cfg = RunConfig.from_hyperparams({"n_timesteps": 10, "eval": {"every": 100}, "checkpoint_every": 100,
+                                      "residual": {"base": "lqr", "scale": 0.2}}, "ppo")
+    moved = cfg.with_overrides(eval_every=50, timesteps=20, env_kwargs={"maneuver": "roll20"}, eval_seed=7)
+    assert (moved.eval.every, moved.checkpoint_every, moved.n_timesteps, moved.eval.seed) == (50, 50, 20, 7)
+    assert moved.env_kwargs == {"maneuver": "roll20"} and cfg.env_kwargs == {}
+    assert cfg.with_overrides(eval_every=50, resumed=True).checkpoint_every == 100  # a resumed run keeps its checkpoints
+    assert cfg.with_overrides(residual="none").residual.as_dict() == {"base": None, "scale": 1.0, "base_kwargs": {}}
+    assert cfg.with_overrides(residual="time-optimal").residual.scale == 0.2
+    assert cfg.with_overrides(settings={"policy_kwargs.log_std_init": -1.0}).agent["policy_kwargs"] == {"log_std_init": -1.0}
+    with pytest.raises(UserError, match=r"--residual cannot change on --resume \(the run's base is lqr\)"):
+        cfg.with_overrides(residual="none", resumed=True)
+    with pytest.raises(ValueError, match=r"n_envs=0 is not allowed"):
+        cfg.with_overrides(n_envs=0)

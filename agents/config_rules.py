@@ -1,0 +1,392 @@
+"""The rules of a run's configuration (:class:`agents.config.RunConfig`): the :class:`Setting`
+of each project setting (its check and its declared algorithm and policy rules), the checks
+themselves, and the rules of the agent's own arguments (ARS's, ``policy_kwargs``, rl-zoo3's
+``env_wrapper``).  Every error is a ``ValueError`` ``"<source>: <key>=<value> is not allowed;
+allowed: ..."`` or ``"<source>: unknown <what>(s) [...]; allowed: [...]"`` naming the bad key or
+value and what is allowed.  Used through :func:`agents.config.validate`.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from scole_gym.validation import check_int, check_whole, fail
+
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
+
+__all__ = ["ACTIVATION_CLASSES", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "NORMALIZE_DEFAULTS", "RESIDUAL_WRAPPER", "VEC_ENVS", "Setting",
+           "check_agent_args", "parse_policy_kwargs", "refuse_unknown", "set_dotted", "set_eval"]
+
+#: the algorithms, the one list of them (``train.py --algo``, a sweep's ``algo``, :func:`agents.factory.algo_class`)
+ALGOS = ("ppo", "sac", "ars")
+#: the training vector envs (``vec_env``)
+VEC_ENVS = ("dummy", "batched")
+#: the ``normalize`` mapping's keys and their values where ``normalize: true`` or a mapping leaves them out
+NORMALIZE_DEFAULTS = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 10.0}
+#: the keys of an ARS set besides the settings (sb3-contrib ARS constructor arguments)
+ARS_KEYS = ("policy", "policy_kwargs", "n_delta", "n_top", "learning_rate", "delta_std", "n_eval_episodes", "zero_policy",
+            "alive_bonus_offset")
+#: what scores an ARS candidate (``ars_objective``, :class:`agents.ars.BatchedARS`'s
+#: ``objective``): its episode returns (the default) or the evaluator's settling time
+ARS_OBJECTIVES = ("return", "settling_time")
+#: the dotted name of the residual wrapper in ``env_wrapper`` (rl-zoo3 imports it)
+RESIDUAL_WRAPPER = "agents.residual.ResidualWrapper"
+#: its arguments (``base_controller`` is the flat set's ``residual.base``)
+WRAPPER_KEYS = ("base_controller", "scale", "base_kwargs")
+#: the keys of a set's ``residual``
+RESIDUAL_KEYS = ("base", "scale", "base_kwargs")
+#: activation names of ``policy_kwargs`` and the torch class each stands for
+ACTIVATION_CLASSES = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU"}
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One project setting of :class:`agents.config.RunConfig` (the metadata of its field).
+
+    ``step``: when :func:`agents.config.validate` fills it (a check may read the settings of
+    earlier steps, already checked); ``check(hp, algo, source)``: its value, from its default
+    where ``hp`` lacks it; ``zoo``: rl-zoo3 reads it too (the file's env section), else it is in
+    the project section; ``omit``: left out of the flat set where not given.  The declared
+    rules, applied after the check: for the algorithms ``algos`` the value must pass
+    ``algo_ok`` (``algo_allowed``, ``algo_why`` say what is allowed and why); with a policy of
+    ``policies`` it must be ``neutral`` (``policy_allowed``, default its repr, and ``policy_why``);
+    then ``then(value, hp, algo, source)``, a rule across settings."""
+
+    step: int
+    check: Callable
+    zoo: bool = False
+    omit: bool = False
+    nullable: bool = False
+    algos: tuple = ()
+    algo_ok: Callable | None = None
+    algo_allowed: str = ""
+    algo_why: str = ""
+    policies: tuple = ()
+    neutral: Any = None
+    policy_allowed: str | None = None
+    policy_why: str = ""
+    then: Callable | None = None
+
+    def apply(self, name, hp, algo, source):
+        """The checked value of setting ``name`` in the set ``hp`` (not yet stored), held to the rules."""
+        value = self.check(hp, algo, source)
+        if algo in self.algos and not self.algo_ok(value):
+            raise ValueError(f"{source}: {name}={hp.get(name, value)!r} is not allowed for {algo.upper()}; allowed: "
+                             f"{self.algo_allowed} ({self.algo_why})")
+        if hp.get("policy") in self.policies and value != self.neutral:
+            allowed = self.policy_allowed or repr(self.neutral)
+            raise ValueError(f"{source}: {name}={value!r} is not allowed with policy {hp['policy']}; allowed: {allowed} "
+                             f"({self.policy_why})")
+        if self.then is not None:
+            self.then(value, hp, algo, source)
+        return value
+
+
+def refuse_unknown(what, given, allowed, source, allowed_text=None):
+    """``ValueError`` ``"<source>: unknown <what>(s) [...]; allowed: [...]"`` where ``given``
+    (keys) holds any not in ``allowed``."""
+    bad = sorted(set(given) - set(allowed))
+    if bad:
+        raise ValueError(f"{source}: unknown {what}(s) {bad}{allowed_text or f'; allowed: {list(allowed)}'}")
+
+
+def _mapping(key, value, source, what):
+    if not isinstance(value, dict):
+        raise ValueError(f"{source}: {key} must be {what}, got {value!r}")  # noqa: TRY004 (a configuration error)
+    return value
+
+
+# -- the agent's own arguments ------------------------------------------------------------------
+def check_agent_args(hp, algo, source, agent_keys):
+    """A new copy of the set ``hp`` with the agent's own arguments checked: the algorithm, the
+    residual of rl-zoo3's ``env_wrapper`` as ``residual``, the default ``policy``, ARS's keys
+    (or none of them for PPO and SAC) and ``policy_kwargs``."""
+    if algo not in ALGOS:
+        fail("algo", algo, list(ALGOS))
+    if not isinstance(hp, dict):
+        raise ValueError(f"{source}: expected a mapping, got {hp!r}")  # noqa: TRY004 (a configuration error)
+    hp = copy.deepcopy(hp)
+    if "env_wrapper" in hp:
+        if "residual" in hp:
+            raise ValueError(f"{source}: give the residual either as env_wrapper or as residual, not both")
+        hp["residual"] = residual_from_wrapper(hp.pop("env_wrapper"), source)
+    hp.setdefault("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
+    if algo == "ars":
+        _check_ars(hp, source, agent_keys)
+    elif "n_delta" in hp:  # (the factory would build ARS's batched env for it)
+        raise ValueError(f"{source}: n_delta={hp['n_delta']!r} is ARS's hyperparameter, not {algo.upper()}'s: pass --algo ars "
+                         "(train.py takes the algorithm from a file's name, OrbitSlew-v0_ars.yml, else PPO)")
+    if "policy_kwargs" in hp:
+        hp["policy_kwargs"] = parse_policy_kwargs(hp["policy_kwargs"], source)
+    return hp
+
+
+def _positive_number(key, val, source):
+    """ARS's ``learning_rate`` / ``delta_std``: a number > 0 (as a float) or ``"lin_<number>"``."""
+    try:
+        num = float(val[4:] if isinstance(val, str) and val.startswith("lin_") else val)
+        ok = num > 0 and math.isfinite(num) and not isinstance(val, bool)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        fail(key, val, 'a number > 0 or "lin_<number>"', where=source)
+    return val if isinstance(val, str) else float(val)
+
+
+def _check_ars(hp, source, agent_keys):
+    """The ARS keys of a set (in place): known keys only, whole numbers, ``n_top <= n_delta``,
+    the linear policy."""
+    refuse_unknown("key", hp, set(ARS_KEYS) | set(agent_keys), source,
+                   allowed_text=f" for ARS; allowed: {list(ARS_KEYS)} and {list(agent_keys)}")
+    if hp["policy"] != "LinearPolicy":
+        raise ValueError(f"{source}: policy={hp['policy']!r} is not allowed for ARS; allowed: ['LinearPolicy'] "
+                         "(BatchedARS batches the linear policy only)")
+    for key, default in (("n_delta", 8), ("n_eval_episodes", 1)):
+        hp[key] = check_whole(key, hp.get(key, default), 1, where=source)
+    if hp.get("n_top") is not None:
+        hp["n_top"] = check_whole("n_top", hp["n_top"], 1, where=source)
+        if hp["n_top"] > hp["n_delta"]:
+            raise ValueError(f"{source}: n_top={hp['n_top']} is not allowed with n_delta={hp['n_delta']}; allowed: 1 .. n_delta "
+                             "(the best directions kept out of the n_delta tried)")
+    for key in ("learning_rate", "delta_std"):
+        if key in hp:
+            hp[key] = _positive_number(key, hp[key], source)
+
+
+def parse_policy_kwargs(pk, source):
+    """``policy_kwargs`` as a mapping with activation names: a mapping is checked, rl-zoo3's
+    string (``"dict(net_arch=[64], activation_fn=nn.Tanh)"``) is evaluated with ``dict`` and the
+    activations of :data:`ACTIVATION_CLASSES` as ``nn.<Class>`` and nothing else in scope."""
+    if pk is None:
+        return {}
+    if isinstance(pk, str):
+        import types
+
+        nn = types.SimpleNamespace(**{cls: name for name, cls in ACTIVATION_CLASSES.items()})
+        try:
+            pk = eval(pk, {"__builtins__": {}}, {"dict": dict, "nn": nn})  # noqa: S307 (rl-zoo3's notation)
+        except Exception as exc:
+            allowed = [f"nn.{c}" for c in ACTIVATION_CLASSES.values()]
+            raise ValueError(f"{source}: policy_kwargs={pk!r} cannot be read ({exc}); write it as "
+                             f"\"dict(net_arch=..., activation_fn=nn.Tanh)\" with activation_fn one of {allowed}") from None
+    _mapping("policy_kwargs", pk, source, "a mapping or rl-zoo3's \"dict(...)\" string")
+    act = pk.get("activation_fn")
+    if act is not None and act not in ACTIVATION_CLASSES:
+        fail("policy_kwargs.activation_fn", act,
+             f"{list(ACTIVATION_CLASSES)} (nn.{', nn.'.join(ACTIVATION_CLASSES.values())} in the string form)", where=source)
+    return dict(pk)
+
+
+def residual_from_wrapper(wrapper, source):
+    """The ``residual`` mapping of an ``env_wrapper`` entry naming :data:`RESIDUAL_WRAPPER`."""
+    entries = wrapper if isinstance(wrapper, list) else [wrapper]
+    if len(entries) != 1:
+        raise ValueError(f"{source}: env_wrapper must name one wrapper, {RESIDUAL_WRAPPER}, got {wrapper!r}")
+    entry = entries[0]
+    name, kwargs = (next(iter(entry.items())) if isinstance(entry, dict) and len(entry) == 1 else (entry, {}))
+    if name != RESIDUAL_WRAPPER:
+        raise ValueError(f"{source}: env_wrapper={wrapper!r} is not allowed; train.py applies only {RESIDUAL_WRAPPER} "
+                         "(with base_controller, scale, base_kwargs)")
+    kwargs = _mapping(f"the arguments of {RESIDUAL_WRAPPER}", kwargs or {}, source, "a mapping")
+    refuse_unknown(f"{RESIDUAL_WRAPPER} argument", kwargs, WRAPPER_KEYS, source)
+    res = {"base": kwargs.get("base_controller"), "base_kwargs": kwargs.get("base_kwargs") or {}}
+    if "scale" in kwargs:
+        res["scale"] = kwargs["scale"]
+    return res
+
+
+# -- the settings' checks: (hp, algo, source) -> value -------------------------------------------
+def n_timesteps(hp, algo, source):
+    """The budget, required: an integer >= 1 (0 with a student: the clone alone)."""
+    if "n_timesteps" not in hp:
+        raise ValueError(f"{source}: n_timesteps (the training budget) is required")
+    lo = 0 if hp.get("student") is not None else 1
+    return check_int("n_timesteps", int(float(hp["n_timesteps"])), lo, where=source,
+                     allowed="an integer >= 1 (0 only with a student: the clone alone)" if lo else None)
+
+
+def n_envs(hp, algo, source):
+    """The copies (default 1); ARS's is derived, ``2 n_delta n_eval_episodes``."""
+    if algo == "ars":
+        need = 2 * hp["n_delta"] * hp["n_eval_episodes"]
+        if "n_envs" in hp and int(hp["n_envs"]) != need:
+            raise ValueError(f"{source}: n_envs={hp['n_envs']!r} is not allowed for ARS: it is 2 * n_delta * n_eval_episodes = "
+                             f"{need} (one copy per candidate and episode; leave n_envs out and it is derived)")
+        hp["n_envs"] = need
+    return check_int("n_envs", int(hp.get("n_envs", 1)), 1, where=source)
+
+
+def vec_env(hp, algo, source):
+    """One of :data:`VEC_ENVS` (default ``batched`` for ARS, else ``dummy``)."""
+    value = hp.get("vec_env", "batched" if algo == "ars" else "dummy")
+    if value not in VEC_ENVS:
+        fail("vec_env", value, list(VEC_ENVS), where=source)
+    return value
+
+
+def observation_transform(hp, algo, source):
+    """One of :data:`agents.wrappers.OBSERVATION_TRANSFORMS` (default :data:`agents.wrappers.DEFAULT_OBSERVATION_TRANSFORM`)."""
+    value = hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
+    if value not in OBSERVATION_TRANSFORMS:
+        fail("observation_transform", value, list(OBSERVATION_TRANSFORMS), where=source)
+    return value
+
+
+def normalize(hp, algo, source):
+    """False, or the ``VecNormalize`` options (:data:`NORMALIZE_DEFAULTS` filled); ``true``: all defaults."""
+    norm = hp.get("normalize", False)
+    if norm is True:
+        return dict(NORMALIZE_DEFAULTS)
+    if norm in (False, None):
+        return False
+    _mapping("normalize", norm, source, "true, false or a mapping")
+    refuse_unknown("normalize key", norm, NORMALIZE_DEFAULTS, source)
+    norm = {**NORMALIZE_DEFAULTS, **norm}
+    return norm if norm["norm_obs"] or norm["norm_reward"] else False
+
+
+def env_kwargs(hp, algo, source):
+    """The env options: a JSON-serializable mapping (saved with the model), default none."""
+    value = _mapping("env_kwargs", hp.get("env_kwargs") or {}, source, "a mapping")
+    try:
+        json.dumps(value)
+    except TypeError as exc:
+        raise ValueError(f"{source}: env_kwargs must be JSON-serializable (they are saved with the model): {exc}") from exc
+    return value
+
+
+def residual(hp, algo, source):
+    """``{base, scale, base_kwargs}``: the base a name of :data:`agents.residual.BASES` or None
+    (default), the scale :func:`agents.residual.default_scale` of it where not given."""
+    res = hp.get("residual")
+    res = _mapping("residual", {"base": None} if res is None else res, source, "a mapping {base, scale}")
+    refuse_unknown("residual key", res, RESIDUAL_KEYS, source)
+    from .residual import base_name, default_scale
+
+    try:
+        base = base_name(res.get("base"))
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+    return {"base": base, "scale": res.get("scale", default_scale(base)), "base_kwargs": dict(res.get("base_kwargs") or {})}
+
+
+def evaluation(hp, algo, source):
+    """``eval``: :data:`agents.config.EVAL_DEFAULTS` with the set's keys over them, whole numbers."""
+    from .config import EVAL_DEFAULTS
+
+    ev = {**EVAL_DEFAULTS, **(hp.get("eval") or {})}
+    refuse_unknown("eval key", ev, EVAL_DEFAULTS, source)
+    return {k: int(float(v)) for k, v in ev.items()}
+
+
+def checkpoint_every(hp, algo, source):
+    """The checkpoints' interval: ``eval.every`` where not given (:func:`set_eval` clears it
+    when it moves ``eval.every`` and the checkpoints follow)."""
+    return int(float(hp.get("checkpoint_every") or hp["eval"]["every"]))
+
+
+def save_replay_buffer(hp, algo, source):
+    """Whether SAC's checkpoints hold the replay buffer (default true)."""
+    return bool(hp.get("save_replay_buffer", True))
+
+
+def past_actions(hp, algo, source):
+    """The policy's last k actions appended to its observation (:class:`agents.wrappers.PastActions`)."""
+    from .wrappers import check_past_actions
+
+    return check_past_actions(hp.get("past_actions", 0), where=source)
+
+
+def frame_stack(hp, algo, source):
+    """The last k (transformed) observations side by side (:func:`agents.wrappers.stack_frames`)."""
+    from .wrappers import check_frame_stack
+
+    return check_frame_stack(hp.get("frame_stack", 1), where=source)
+
+
+def critic_warmup(hp, algo, source):
+    """Steps of critic-only training first (PPO or SAC): a whole number >= 0, default 0."""
+    return check_whole("critic_warmup", hp.get("critic_warmup", 0), 0, where=source)
+
+
+def clone(hp, algo, source):
+    """A classical controller whose gain starts the policy's linear path, or None: it needs PPO
+    with ``policy: LinearMlpPolicy`` on the env's own observation, a pure policy at full authority."""
+    name = hp.get("clone")
+    if name is None:
+        return None
+    from baselines import BASELINES
+
+    if name not in BASELINES:
+        fail("clone", name, f"{sorted(BASELINES)} or null", where=source)
+    if algo != "ppo" or hp.get("policy") != "LinearMlpPolicy":
+        raise ValueError(f"{source}: clone={name!r} needs algo ppo with policy: LinearMlpPolicy (it sets the linear path); "
+                         f"got {algo} with policy {hp.get('policy')!r}")
+    if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != 1.0:
+        raise ValueError(f"{source}: clone={name!r} needs a pure policy at full authority (residual base null, scale 1); "
+                         f"got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
+    if hp["observation_transform"] != DEFAULT_OBSERVATION_TRANSFORM:
+        raise ValueError(f"{source}: clone={name!r} needs observation_transform: {DEFAULT_OBSERVATION_TRANSFORM} (LinearMlpPolicy "
+                         f"reads the env's own observation); got {hp['observation_transform']!r}")
+    return name
+
+
+def ars_objective(hp, algo, source):
+    """What scores ARS's candidates: one of :data:`ARS_OBJECTIVES` (left out: the return)."""
+    value = hp["ars_objective"]
+    if value not in ARS_OBJECTIVES:
+        fail("ars_objective", value, list(ARS_OBJECTIVES), where=source)
+    return value
+
+
+def objective_needs_run_on(value, hp, algo, source):
+    """``ars_objective: settling_time`` needs episodes that fly on past the env's settle test."""
+    run_on = (hp.get("env_kwargs") or {}).get("terminate_on_settle", True)
+    if value == "settling_time" and run_on is not False:
+        # an episode that ends at the env's settle test would hide a later exit from the band
+        raise ValueError(f"{source}: ars_objective='settling_time' needs env_kwargs.terminate_on_settle: false (the episodes "
+                         f"fly on past the env's settle test, so that a later exit from the band is scored); got "
+                         f"terminate_on_settle={run_on!r}")
+
+
+def student(hp, algo, source):
+    """The student (:func:`agents.student.check_student`: None, or its mapping filled and checked)."""
+    from .student import check_student
+
+    return check_student(dict(hp), algo, source)
+
+
+# -- editing a flat set -------------------------------------------------------------------------
+def set_dotted(hp, key, value):
+    """``hp[a][b] = value`` for ``key = "a.b"`` (mappings created where missing); in place."""
+    parts = key.split(".")
+    node = hp
+    for i, part in enumerate(parts[:-1]):
+        if node.get(part) is None:
+            node[part] = {}
+        if not isinstance(node[part], dict):
+            raise ValueError(f"{key}: {'.'.join(parts[:i + 1])} is {node[part]!r}, not a mapping")  # noqa: TRY004 (a description error)
+        node = node[part]
+    node[parts[-1]] = copy.deepcopy(value)
+    return hp
+
+
+def set_eval(hp, every=None, episodes=None, seed=None, checkpoint_every=None, checkpoints_follow=True):
+    """Set the periodic evaluation of the flat set ``hp`` (in place; None leaves a key as it
+    is): ``eval.every``, ``eval.episodes``, ``eval.seed`` and ``checkpoint_every``.  A new
+    ``every`` moves the checkpoints with it unless ``checkpoint_every`` is given or
+    ``checkpoints_follow`` is false: it clears ``checkpoint_every``, whose default (the
+    evaluation interval) the validation fills.  Returns ``hp``."""
+    ev = hp.setdefault("eval", {})
+    for key, value in (("every", every), ("episodes", episodes), ("seed", seed)):
+        if value is not None:
+            ev[key] = int(value)
+    if checkpoint_every is not None:
+        hp["checkpoint_every"] = int(checkpoint_every)
+    elif every is not None and checkpoints_follow:
+        hp.pop("checkpoint_every", None)
+    return hp
