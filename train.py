@@ -27,9 +27,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from agents.config import OVERRIDES
 from agents.training import (
     ALGOS, DEFAULT_ENV, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, RESIDUAL_CHOICES, TrainOptions, UserError, train_run,
 )
+from agents.training_options import OVERRIDE_FIELDS
 
 __all__ = ["FINAL_DYNAMICS", "FINAL_EPISODES", "FINAL_SEED", "UsageExit", "build_parser", "main", "options", "run"]
 
@@ -47,7 +49,7 @@ def build_parser():
                     help="algorithm (default ars; with --hyperparams the _<algo> of the file's name, else ppo; "
                          "with --resume the run's own); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help=f"environment id (default {DEFAULT_ENV}; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
-    ap.add_argument("--env-kwargs", default=None, metavar="JSON", help="env keyword arguments, merged over the YAML's env_kwargs")
+    ap.add_argument("--env-kwargs", default=None, metavar="JSON", help=OVERRIDES["env_kwargs"][1])
     ap.add_argument("--timesteps", type=number, default=None,
                     help="total training budget in env steps (default: the YAML's n_timesteps), rounded up to whole "
                          "rollouts: PPO collects n_envs x n_steps steps per update, SAC n_envs x train_freq; the start "
@@ -56,13 +58,13 @@ def build_parser():
                          "seen at least the budget")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-envs", type=int, default=None,
-                    help="parallel envs (default: the YAML's n_envs; ARS: 2 n_delta n_eval_episodes, derived)")
+                    help=OVERRIDES["n_envs"][1])
     ap.add_argument("--out", default=None, help="run directory (default runs/<EnvName>_<algo>_<seed>)")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     ap.add_argument("--overwrite", action="store_true", help="start a new run in an --out that already holds one")
-    ap.add_argument("--eval-every", type=number, default=None, help="steps between evaluations (default: the YAML's eval.every)")
+    ap.add_argument("--eval-every", type=number, default=None, help=OVERRIDES["eval_every"][1])
     ap.add_argument("--eval-episodes", type=int, default=None,
-                    help="episodes per periodic evaluation (default: the YAML's eval.episodes)")
+                    help=OVERRIDES["eval_episodes"][1])
     ap.add_argument("--final-episodes", type=int, default=None,
                     help=f"episodes of the final table, per controller, from seed {FINAL_SEED} (default {FINAL_EPISODES}, "
                          "or the YAML's eval.episodes if larger)")
@@ -71,9 +73,9 @@ def build_parser():
                          f"comma-separated (default both: {','.join(FINAL_DYNAMICS)}, the training one first). The nonlinear "
                          "block takes about 5 times as long as the perturbation one: for the default agent, 20 episodes, "
                          "every baseline, 49 s against 9 s on one core)")
-    ap.add_argument("--checkpoint-every", type=number, default=None, help="steps between checkpoints (default: the eval interval)")
-    ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help="base controller under the policy (none: a pure policy)")
-    ap.add_argument("--residual-scale", type=float, default=None, help="residual authority, a fraction of the actuator limits")
+    ap.add_argument("--checkpoint-every", type=number, default=None, help=OVERRIDES["checkpoint_every"][1])
+    ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help=OVERRIDES["residual"][1])
+    ap.add_argument("--residual-scale", type=float, default=None, help=OVERRIDES["residual_scale"][1])
     ap.add_argument("--hyperparams", default=None, metavar="YAML", help="hyperparameter file (default agents/hyperparams/<EnvName>_<algo>.yml)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--no-plots", action="store_true", help="do not write the plots")
@@ -106,13 +108,12 @@ def options(args):
             env_kwargs = parse_env_kwargs(args.env_kwargs)
         except ValueError as exc:
             raise UserError(str(exc)) from None
+    overrides = {name: getattr(args, name) for name in OVERRIDE_FIELDS}  # (agents.config.OVERRIDES: their flags)
     return TrainOptions(
-        algo=args.algo, env=args.env, env_kwargs=env_kwargs, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
-        out=args.out, resume=args.resume, overwrite=args.overwrite, eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes, final_episodes=args.final_episodes,
-        final_dynamics=args.final_dynamics, checkpoint_every=args.checkpoint_every,
-        residual=args.residual, residual_scale=args.residual_scale, hyperparams=args.hyperparams,
-        progress=not args.no_progress, plots=not args.no_plots, baselines=not args.no_baselines, verbose=int(args.verbose),
+        **{**overrides, "env_kwargs": env_kwargs}, algo=args.algo, env=args.env, seed=args.seed, out=args.out, resume=args.resume,
+        overwrite=args.overwrite, final_episodes=args.final_episodes, final_dynamics=args.final_dynamics,
+        hyperparams=args.hyperparams, progress=not args.no_progress, plots=not args.no_plots, baselines=not args.no_baselines,
+        verbose=int(args.verbose),
     )
 
 

@@ -183,20 +183,27 @@ class RunDirectory:
 
     def write_run_files(self, algo, env_id, seed, hp):
         """``config.json`` (:func:`run_config`) and ``hyperparams.yml`` (the file layout of ``hp``,
-        what ``--hyperparams`` and rl-zoo3 read); returns the config."""
+        a flat set or an :class:`agents.config.RunConfig`, what ``--hyperparams`` and rl-zoo3
+        read); returns the config."""
         import yaml
 
         from .hyperparams import to_file_document
 
+        if not isinstance(hp, dict):
+            hp = hp.hyperparams()
         cfg = self.write_config(run_config(algo, env_id, seed, hp))
         write_text(self.hyperparams_path, yaml.safe_dump(to_file_document(env_id, hp), sort_keys=False))
         return cfg
 
     def read_hyperparams(self, env_id, algo):
-        """The validated set of ``hyperparams.yml`` (the run's own, to resume it)."""
+        """The validated flat set of ``hyperparams.yml`` (:meth:`read_run_config`'s)."""
+        return self.read_run_config(env_id, algo).hyperparams()
+
+    def read_run_config(self, env_id, algo):
+        """The :class:`agents.config.RunConfig` of ``hyperparams.yml`` (the run's own, to resume it)."""
         import yaml
 
-        from .hyperparams import from_file_document
+        from .config import RunConfig
 
         path = self.hyperparams_path
         if not os.path.isfile(path):
@@ -204,7 +211,7 @@ class RunDirectory:
         try:
             with open(path) as f:
                 doc = yaml.safe_load(f)
-            return from_file_document(doc, env_id, algo, source=path)
+            return RunConfig.from_document(doc, env_id, algo, source=path)
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
             raise CorruptFileError(f"cannot resume: {path} is corrupt: {exc!r}", path) from exc
 

@@ -94,54 +94,30 @@ def steps_to_train(algo, hp, num_timesteps):
 # ---------------------------------------------------------------------------------------------
 # step 1: build or resume
 # ---------------------------------------------------------------------------------------------
-def _override_residual(hp, opts, resumed):
-    from .residual import PURE_SCALE, base_name
-
-    if opts.residual is not None:
-        base = base_name(opts.residual)
-        if resumed and base != hp["residual"]["base"]:
-            raise UserError(f"--residual cannot change on --resume (the run's base is {hp['residual']['base']})")
-        if base != hp["residual"]["base"]:
-            hp["residual"] = {"base": base, "scale": hp["residual"]["scale"] if base else PURE_SCALE, "base_kwargs": {}}
-    if opts.residual_scale is not None:
-        if resumed and opts.residual_scale != hp["residual"]["scale"]:
-            raise UserError("--residual-scale cannot change on --resume")
-        hp["residual"]["scale"] = float(opts.residual_scale)
-
-
-def _apply_overrides(hp, opts, algo, resumed):
-    """The options' overrides of a hyperparameter set (in place); returns it validated."""
-    from .hyperparams import set_eval, validate_hyperparams
-
-    if opts.env_kwargs is not None:
-        merged = {**hp["env_kwargs"], **opts.env_kwargs}
-        if resumed and merged != hp["env_kwargs"]:
-            raise UserError(f"--env-kwargs cannot change on --resume (the run was trained on {hp['env_kwargs']})")
-        hp["env_kwargs"] = merged
-    _override_residual(hp, opts, resumed)
-    if opts.timesteps is not None:
-        hp["n_timesteps"] = int(opts.timesteps)
-    if opts.n_envs is not None:
-        hp["n_envs"] = int(opts.n_envs)
-    set_eval(hp, every=opts.eval_every, episodes=opts.eval_episodes, checkpoint_every=opts.checkpoint_every,
-             checkpoints_follow=not resumed)
+def _apply_overrides(config, opts, resumed):
+    """The configuration ``config`` with the options' overrides (:meth:`TrainOptions.overrides`,
+    :meth:`agents.config.RunConfig.with_overrides`), validated; a bad value is a :class:`UserError`."""
     try:
-        return validate_hyperparams(hp, algo)
+        return config.with_overrides(**opts.overrides(), resumed=resumed)
     except ValueError as exc:
-        raise UserError(str(exc))
+        raise UserError(str(exc)) from None
 
 
-def _load_hyperparams(env_id, algo, hyperparams):
-    import copy
-
-    from .hyperparams import load_hyperparams, validate_hyperparams
+def _load_config(env_id, algo, hyperparams):
+    """The run's :class:`agents.config.RunConfig`: ``hyperparams`` as :class:`TrainOptions` takes
+    it (a file, None for the shipped one, a flat set or a configuration); a bad one is a :class:`UserError`."""
+    from .config import RunConfig
 
     try:
+        if isinstance(hyperparams, RunConfig):
+            if hyperparams.algo != algo:
+                raise ValueError(f"the configuration is {hyperparams.algo}'s, not {algo}'s")
+            return hyperparams
         if isinstance(hyperparams, dict):
-            return validate_hyperparams(copy.deepcopy(hyperparams), algo)
-        return load_hyperparams(env_id, algo, hyperparams)
+            return RunConfig.from_hyperparams(hyperparams, algo)
+        return RunConfig.load(env_id, algo, hyperparams)
     except (OSError, ValueError) as exc:
-        raise UserError(f"--hyperparams: {exc}")
+        raise UserError(f"--hyperparams: {exc}") from None
 
 
 def _build_venv(env_id, hp, seed, normalize=True):
@@ -212,13 +188,14 @@ def build(opts):
     run = RunDirectory(opts.out or default_out(env_id, algo, opts.seed))
     if run.has_run() and not opts.overwrite:
         raise UserError(f"{run.path} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
-    hp = _apply_overrides(_load_hyperparams(env_id, algo, opts.hyperparams), opts, algo, resumed=False)
+    config = _apply_overrides(_load_config(env_id, algo, opts.hyperparams), opts, resumed=False)
+    hp = config.hyperparams()
     _student_spec(hp, env_id)  # (a student that does not fit its env: before anything is built)
     venv = _build_venv(env_id, hp, opts.seed)
     model = _make_model(algo, venv, hp, opts.seed, run, env_id, opts.verbose, progress=opts.progress)
     run.clean()
-    cfg = run.write_run_files(algo, env_id, opts.seed, hp)
-    return TrainingRun(run, algo, env_id, opts.seed, hp, cfg, venv, model, resumed=False, options=opts)
+    cfg = run.write_run_files(algo, env_id, opts.seed, config)
+    return TrainingRun(run, algo, env_id, opts.seed, hp, cfg, venv, model, resumed=False, options=opts, config=config)
 
 
 def resume(opts):
@@ -231,7 +208,8 @@ def resume(opts):
     if opts.env is not None and opts.env != cfg["env_id"]:
         raise UserError(f"--env {opts.env} but the run in {run.path} is on {cfg['env_id']}")
     algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg.get("seed", opts.seed))
-    hp = _apply_overrides(run.read_hyperparams(env_id, algo), opts, algo, resumed=True)
+    config = _apply_overrides(run.read_run_config(env_id, algo), opts, resumed=True)
+    hp = config.hyperparams()
     ck = run.latest_checkpoint()  # clear error if missing / corrupt index
     steps = ck["num_timesteps"]
     if hp["normalize"] and ck["vecnormalize"] is None:
@@ -243,10 +221,10 @@ def resume(opts):
     curriculum = hp["env_kwargs"].get("curriculum")
     if curriculum:  # the fresh envs count from 0: give them the steps each copy has taken
         venv.env_method("set_curriculum_progress", min(1.0, model.num_timesteps / hp["n_envs"] / curriculum["steps"]))
-    cfg = run.write_run_files(algo, env_id, seed, hp)
+    cfg = run.write_run_files(algo, env_id, seed, config)
     if opts.verbose:
         print(f"resuming {run.path} from {ck['model']} at {model.num_timesteps} steps")
-    return TrainingRun(run, algo, env_id, seed, hp, cfg, venv, model, resumed=True, options=opts)
+    return TrainingRun(run, algo, env_id, seed, hp, cfg, venv, model, resumed=True, options=opts, config=config)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -346,7 +324,9 @@ def train_run(opts, callbacks=None):
     """One whole training run (``python train.py``): :func:`build` or :func:`resume`,
     :func:`train`, :func:`report`; returns a dict (``out``, ``model``, ``agent``,
     ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``, ``paired``, ``final``, ``eval_history``,
-    ``hyperparams``, ``config``): ``final`` the final table's blocks, one per dynamics
+    ``hyperparams``, ``config``, ``run_config``): ``run_config`` the run's one
+    :class:`agents.config.RunConfig` (loaded, overridden and validated once, in step 1),
+    ``hyperparams`` its flat set, ``config`` the run's ``config.json``; ``final`` the final table's blocks, one per dynamics
     (:func:`report`), ``rows`` and ``paired`` those of its first (the training dynamics).
     Raises :class:`UserError` for a mistake in the options."""
     import torch
@@ -360,4 +340,5 @@ def train_run(opts, callbacks=None):
     return {
         "out": r.out, "model": r.model, "agent": agent, "num_timesteps": int(r.model.num_timesteps), "steps_per_s": sps,
         "rows": rows, "table": table, "paired": r.paired, "final": r.final, "eval_history": history, "hyperparams": r.hp, "config": r.cfg,
+        "run_config": r.config,
     }

@@ -47,8 +47,13 @@ FINAL_DYNAMICS = ("perturbation", "nonlinear")
 class TrainOptions:
     """The options of one training run: ``python train.py``'s (``docs/training.md``), by name.
 
-    ``hyperparams``: a YAML file (default ``agents/hyperparams/<EnvName>_<algo>.yml``) or a
-    hyperparameter set (a dict, as :func:`agents.hyperparams.validate_hyperparams` takes it);
+    ``hyperparams``: a YAML file (default ``agents/hyperparams/<EnvName>_<algo>.yml``), a
+    hyperparameter set (a dict, as :func:`agents.hyperparams.validate_hyperparams` takes it) or
+    an :class:`agents.config.RunConfig`.  The overrides of it (:meth:`overrides`: ``env_kwargs``,
+    ``residual``, ``residual_scale``, ``timesteps``, ``n_envs``, ``eval_every``,
+    ``eval_episodes``, ``checkpoint_every``) are names of :data:`agents.config.OVERRIDES`, and
+    go through :meth:`agents.config.RunConfig.with_overrides`; the other fields are the run's
+    own (seed, run directory, resuming, the final table, output), not its configuration.
     ``env_kwargs`` are merged over its ``env_kwargs``; ``residual`` is a base name or ``"none"``
     (a pure policy); ``final_dynamics`` the dynamics of the final table (``--final-dynamics``:
     names of :data:`~agents.training_options.FINAL_DYNAMICS`, a tuple or comma-separated; None: both).  None leaves the
@@ -71,11 +76,16 @@ class TrainOptions:
     checkpoint_every: int | None = None
     residual: str | None = None
     residual_scale: float | None = None
-    hyperparams: str | dict | None = None
+    hyperparams: str | dict | object | None = None
     progress: bool = True
     plots: bool = True
     baselines: bool = True
     verbose: int = 1
+
+    def overrides(self):
+        """The overrides of the run's configuration given here (None: not given), by their
+        names in :data:`agents.config.OVERRIDES` (:meth:`agents.config.RunConfig.with_overrides`)."""
+        return {name: getattr(self, name) for name in OVERRIDE_FIELDS}
 
     def check(self):
         """The numeric options: whole step counts >= 1, a finite residual scale
@@ -102,15 +112,23 @@ class TrainOptions:
         return self
 
 
+#: the fields of :class:`TrainOptions` that override the run's configuration (names of
+#: :data:`agents.config.OVERRIDES`)
+OVERRIDE_FIELDS = ("env_kwargs", "residual", "residual_scale", "timesteps", "n_envs", "eval_every", "eval_episodes", "checkpoint_every")
+
+
 class TrainingRun:
     """What the steps of :func:`~agents.training.train_run` share: the run directory (``run``, a
-    :class:`RunDirectory`, and its path ``out``), the algorithm, env, seed, hyperparameters and
-    config, the training env and model, and the options."""
+    :class:`RunDirectory`, and its path ``out``), the algorithm, env, seed, the run's
+    configuration (``config``, an :class:`agents.config.RunConfig`), its flat set ``hp`` (what
+    the factory, callbacks and final table read; ``config.hyperparams()`` where not given) and
+    the run's ``config.json`` (``cfg``), the training env and model, and the options."""
 
-    def __init__(self, out, algo, env_id, seed, hp, cfg, venv=None, model=None, resumed=False, options=None):
+    def __init__(self, out, algo, env_id, seed, hp, cfg, venv=None, model=None, resumed=False, options=None, config=None):
         self.run = out if isinstance(out, RunDirectory) else RunDirectory(out)
         self.out = self.run.path
-        self.algo, self.env_id, self.seed = algo, env_id, seed
+        self.algo, self.env_id, self.seed, self.config = algo, env_id, seed, config
+        hp = config.hyperparams() if hp is None and config is not None else hp
         self.hp, self.cfg, self.venv, self.model, self.resumed = hp, cfg, venv, model, resumed
         self.options = options or TrainOptions()
         self.paired = []

@@ -10,10 +10,11 @@ import os
 from scole_gym.evaluation import SUMMARY_METRICS
 from scole_gym.validation import check_choice, check_int, fail, parse_number
 
-from ..hyperparams import AGENT_KEYS, ALGOS, EVAL_DEFAULTS
+from ..config import ALGOS, EVAL_DEFAULTS, setting_names
+from ..config_rules import set_dotted
 from ..training_options import FINAL_EPISODES
 
-__all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]
+__all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]  # (set_dotted: agents.config_rules')
 
 #: the metrics a sweep can rank by: the evaluator's summary (``EvaluationResult.summary``)
 SWEEP_METRICS = SUMMARY_METRICS
@@ -49,10 +50,6 @@ SEARCH_TYPES = {
 #: hyperparameters of a base set that a sweep may not override (it has its own keys for them)
 _RESERVED = {"n_timesteps": "the budget is the sweep's 'timesteps'", "eval": "the evaluation is the sweep's 'eval'",
              "seed": "the seeds are the sweep's 'seeds'"}
-#: hyperparameters of a base set that are not SB3 constructor arguments but may be overridden:
-#: the policy and every agent key of :data:`agents.hyperparams.AGENT_KEYS` but the reserved ones
-_AGENT_KEYS = ("policy", "policy_kwargs", *(k for k in AGENT_KEYS if k not in _RESERVED))
-_NOT_HYPERPARAMS = ("self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model", "kwargs")
 
 
 def _check(cond, source, msg):
@@ -70,12 +67,9 @@ def _count(value, source, key):
 
 
 def _hyperparam_names(algo):
-    import inspect
-
-    from agents.factory import algo_class
-
-    names = [p for p in inspect.signature(algo_class(algo).__init__).parameters if p not in _NOT_HYPERPARAMS]
-    return sorted(set(names) | set(_AGENT_KEYS))
+    """The keys a sweep may set: :func:`agents.config.setting_names` (the algorithm's arguments,
+    the policy and every setting of :class:`agents.config.RunConfig`) but the sweep's own."""
+    return [k for k in setting_names(algo) if k not in _RESERVED]
 
 
 def _check_hyperparam_key(key, allowed, source, where):
@@ -87,20 +81,6 @@ def _check_hyperparam_key(key, allowed, source, where):
         raise ValueError(f"{source}: {where} key {key!r} is not a hyperparameter of this algorithm; allowed: {allowed} "
                          "(a dotted key such as policy_kwargs.log_std_init sets one entry of a mapping)")
     _check(all(key.split(".")), source, f"{where} key {key!r} has an empty part")
-
-
-def set_dotted(hp, key, value):
-    """``hp[a][b] = value`` for ``key = "a.b"`` (mappings created where missing); in place."""
-    parts = key.split(".")
-    node = hp
-    for i, part in enumerate(parts[:-1]):
-        if node.get(part) is None:
-            node[part] = {}
-        if not isinstance(node[part], dict):
-            raise ValueError(f"{key}: {'.'.join(parts[:i + 1])} is {node[part]!r}, not a mapping")  # noqa: TRY004 (a description error)
-        node = node[part]
-    node[parts[-1]] = copy.deepcopy(value)
-    return hp
 
 
 def _search_spec(key, spec, source):
@@ -198,10 +178,12 @@ def _settings(doc, source):
             "num_samples": num_samples, "max_concurrent_trials": mct, "plots": plots, "final_episodes": final_episodes}
 
 
-def _base_hyperparams(doc, source, base_dir, algo, env_id, timesteps, allowed):
-    """``(hyperparams, file)``: the base set of every trial, the file's with the description's
-    ``env_kwargs``, ``overrides``, ``eval`` and budget applied, validated."""
-    from agents.hyperparams import hyperparams_path, load_hyperparams, set_eval, validate_hyperparams
+def _base_config(doc, source, base_dir, algo, env_id, timesteps, allowed):
+    """``(config, file)``: the :class:`agents.config.RunConfig` of every trial, the file's with
+    the description's ``env_kwargs``, ``overrides``, ``eval`` and budget applied
+    (:meth:`~agents.config.RunConfig.with_overrides`)."""
+    from agents.config import RunConfig
+    from agents.hyperparams import hyperparams_path
 
     hp_file = doc.get("hyperparams_file")
     if hp_file is not None:
@@ -209,34 +191,28 @@ def _base_hyperparams(doc, source, base_dir, algo, env_id, timesteps, allowed):
             fail("hyperparams_file", hp_file, "a path", where=source)
         hp_file = os.path.normpath(os.path.join(base_dir, os.path.expanduser(hp_file)))
     try:
-        hp = load_hyperparams(env_id, algo, hp_file)
+        config = RunConfig.load(env_id, algo, hp_file)
     except (FileNotFoundError, ValueError) as exc:
         raise ValueError(f"{source}: hyperparams_file: {exc}") from None
-    hp["env_kwargs"] = {**hp["env_kwargs"], **(doc.get("env_kwargs") or {})}
     overrides = doc.get("overrides") or {}
-    for key, value in overrides.items():
+    for key in overrides:
         _check_hyperparam_key(key, allowed, source, "overrides")
-        try:
-            set_dotted(hp, key, value)
-        except ValueError as exc:
-            raise ValueError(f"{source}: overrides.{exc}") from None
     ev = doc.get("eval") or {}
     bad = sorted(set(ev) - set(EVAL_DEFAULTS))
     _check(not bad, source, f"eval: unknown key(s) {bad}; allowed: {list(EVAL_DEFAULTS)}")
-    set_eval(hp, **{k: _number(v, source, f"eval.{k}", integer=True) for k, v in ev.items()},
-             checkpoints_follow="checkpoint_every" not in overrides)
-    hp["n_timesteps"] = timesteps
+    ev = {f"eval_{k}": _number(v, source, f"eval.{k}", integer=True) for k, v in ev.items()}
     try:
-        hp = validate_hyperparams(hp, algo, source=f"{source} (hyperparameters)")
+        config = config.with_overrides(env_kwargs=doc.get("env_kwargs") or {}, settings=overrides, timesteps=timesteps,
+                                       checkpoints_follow="checkpoint_every" not in overrides, source=f"{source} (hyperparameters)", **ev)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{source}: {exc}" if isinstance(exc, TypeError) else str(exc)) from None
-    return hp, hp_file or hyperparams_path(env_id, algo)
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(source) else f"{source}: overrides.{msg}" if msg.split(":")[0] in overrides
+                         else f"{source}: {msg}") from None
+    return config, hp_file or hyperparams_path(env_id, algo)
 
 
-def _search(doc, source, hp, algo, allowed):
-    """The normalized search space, each grid value checked on the base set."""
-    from agents.hyperparams import validate_hyperparams
-
+def _search(doc, source, config, allowed):
+    """The normalized search space, each grid value checked on the base configuration."""
     search = {}
     for key, spec in (doc.get("search") or {}).items():
         _check_hyperparam_key(key, allowed, source, "search")
@@ -244,7 +220,7 @@ def _search(doc, source, hp, algo, allowed):
         for value in search[key].get("values", ()):  # what can be checked before a trial runs
             where = f"{source}: search.{key}={value!r}"
             try:
-                validate_hyperparams(set_dotted(copy.deepcopy(hp), key, value), algo, source=where)
+                config.with_overrides(settings={key: value}, source=where)
             except (TypeError, ValueError) as exc:
                 msg = str(exc)
                 raise ValueError(msg if msg.startswith(where) else f"{where}: {msg}") from None
@@ -266,13 +242,13 @@ def load_sweep(sweep, source=None):
     settings = _settings(doc, source)
     algo = settings["algo"]
     allowed = _hyperparam_names(algo)
-    hp, hp_file = _base_hyperparams(doc, source, base_dir, algo, settings["env_id"], settings["timesteps"], allowed)
-    search = _search(doc, source, hp, algo, allowed)
+    config, hp_file = _base_config(doc, source, base_dir, algo, settings["env_id"], settings["timesteps"], allowed)
+    search = _search(doc, source, config, allowed)
     n_grid = 1
     for spec in search.values():
         if spec["type"] == "grid":
             n_grid *= len(spec["values"])
-    out = {"format": 1, "algo": algo, "env_id": settings["env_id"], "hyperparams_file": hp_file, "hyperparams": hp,
+    out = {"format": 1, "algo": algo, "env_id": settings["env_id"], "hyperparams_file": hp_file, "hyperparams": config.hyperparams(),
            "search": search, **{k: settings[k] for k in ("seeds", "num_samples", "timesteps", "metric", "mode", "plots",
                                                         "final_episodes", "max_concurrent_trials")},
            "n_trials": len(settings["seeds"]) * n_grid * settings["num_samples"]}

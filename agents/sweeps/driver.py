@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import copy
 import logging
 import math
 import os
@@ -14,7 +13,7 @@ import time
 
 from scole_gym.validation import UserError
 
-from .description import SWEEP_METRICS, load_sweep, set_dotted
+from .description import SWEEP_METRICS, load_sweep
 from .results import (
     BEST_DIR, STATE_FILE, TRIAL_FILE, copy_best, fmt, rank_rows, read_json, remove_best, trial_error, trial_row, write_json, write_tables,
 )
@@ -110,17 +109,19 @@ def _trial_dir(job, trial_id):
 def _train(job, seed, params, out, attempt, callbacks):
     """One :func:`agents.training.train_run` of the trial's seed and hyperparameters in ``out``
     (resumed when it already holds a run: an interrupted trial continues); its result dict."""
+    from agents.config import RunConfig
     from agents.rundir import RunDirectory
     from agents.training import TrainOptions, UserError, train_run
 
-    hp = copy.deepcopy(job["hyperparams"])
-    for key, value in params.items():
-        set_dotted(hp, key, value)
+    try:  # the trial's configuration: the base set with its search values
+        config = RunConfig.from_hyperparams(job["hyperparams"], job["algo"]).with_overrides(settings=params)
+    except ValueError as exc:  # a mistake in the trial's settings: a plain exception for Ray
+        raise RuntimeError(f"train.py: error: --hyperparams: {exc}") from None
     resume = RunDirectory(out).has_run()
     attempt["resumed_train_run"] = bool(resume)
     # a trial is ranked on its training dynamics' rows: its final table scores those alone
-    trained_on = (hp.get("env_kwargs") or {}).get("dynamics", "perturbation")
-    opts = TrainOptions(algo=job["algo"], env=job["env_id"], hyperparams=hp, out=out, seed=seed, timesteps=job["timesteps"],
+    trained_on = config.env_kwargs.get("dynamics", "perturbation")
+    opts = TrainOptions(algo=job["algo"], env=job["env_id"], hyperparams=config, out=out, seed=seed, timesteps=job["timesteps"],
                         resume=resume, progress=False, baselines=False, plots=bool(job["plots"]), verbose=0,
                         final_episodes=job.get("final_episodes"),
                         final_dynamics=(trained_on,))

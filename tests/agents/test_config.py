@@ -116,3 +116,21 @@ def test_overrides_go_through_the_rules():
         cfg.with_overrides(residual="none", resumed=True)
     with pytest.raises(ValueError, match=r"n_envs=0 is not allowed"):
         cfg.with_overrides(n_envs=0)
+
+
+def test_train_py_flags_and_train_options_are_the_configurations_overrides():
+    import dataclasses
+
+    import train
+    from agents.config import OVERRIDES
+    from agents.training_options import OVERRIDE_FIELDS, TrainOptions
+
+    assert OVERRIDE_FIELDS == tuple(name for name, (flag, _) in OVERRIDES.items() if flag)
+    assert set(OVERRIDE_FIELDS) <= {f.name for f in dataclasses.fields(TrainOptions)}
+    parser = train.build_parser()
+    text, parsed = parser.format_help(), vars(parser.parse_args([]))
+    for name in OVERRIDE_FIELDS:
+        assert OVERRIDES[name][0] in text and name in parsed, name
+    args = parser.parse_args(["--eval-every", "500", "--residual", "none", "--env-kwargs", '{"maneuver": "roll20"}'])
+    assert train.options(args).overrides() == {**dict.fromkeys(OVERRIDE_FIELDS), "eval_every": 500, "residual": "none",
+                                               "env_kwargs": {"maneuver": "roll20"}}

@@ -119,6 +119,13 @@ def test_budget_is_rounded_up_to_whole_rollouts_and_said_so(tmp_path, capsys):
     res2 = train.run(["--resume", "--out", str(tmp_path / "r"), "--timesteps", "500", "--no-progress", "--no-plots",
                       "--no-baselines", "--verbose", "0"] + ONE_DYNAMICS, callbacks=[cb2])
     assert cb2.total == 256 and res2["num_timesteps"] == 512
+    # the run's configuration is one RunConfig, the flags applied to it; hyperparams.yml holds it
+    from agents.config import RunConfig
+
+    cfg, cfg2 = res["run_config"], res2["run_config"]
+    assert isinstance(cfg, RunConfig) and cfg.hyperparams() == res["hyperparams"] and cfg.n_timesteps == 200
+    assert cfg2.n_timesteps == 500 and cfg2.eval.seed == 7 and cfg2 == cfg.with_overrides(timesteps=500, resumed=True)
+    assert agents.RunDirectory(tmp_path / "r").read_run_config(ENV_ID, "ppo") == cfg2
 
 
 @pytest.fixture(scope="module")
