@@ -8,7 +8,7 @@ import numpy as np
 from scole_gym.validation import fail
 
 from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
-from .residual import DEFAULT_RESIDUAL_SCALE, PURE_SCALE, ResidualWrapper, ZeroController, make_base
+from .residual import PURE_SCALE, ResidualWrapper, ZeroController, default_scale, make_base
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["algo_class", "make_agent", "make_env", "make_vec_env"]
@@ -48,11 +48,12 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
     env = gym.make(resolve_env_id(env_id), **dict(env_kwargs or {}))
     res = residual or {}
     base = make_base(res.get("base"), env, **dict(res.get("base_kwargs") or {}))
+    scale = res.get("scale", default_scale(res.get("base")))  # (the one rule of the default scale)
     if base is not None:
-        env = ResidualWrapper(env, base, res.get("scale", DEFAULT_RESIDUAL_SCALE))
-    elif res and not np.all(np.asarray(res.get("scale", PURE_SCALE)) == PURE_SCALE):
+        env = ResidualWrapper(env, base, scale)
+    elif res and not np.all(np.asarray(scale) == PURE_SCALE):
         # a pure agent with a reduced authority: applied = scale * a (a residual over zero)
-        env = ResidualWrapper(env, ZeroController(env.action_space.shape), res["scale"])
+        env = ResidualWrapper(env, ZeroController(env.action_space.shape), scale)
     if transform_observation(observation_transform) is not None:
         env = LinearObservation(env)
     env = stack_frames(env, frame_stack)
