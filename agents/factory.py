@@ -11,7 +11,7 @@ from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
 from .residual import PURE_SCALE, ResidualWrapper, ZeroController, default_scale, make_base
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
-__all__ = ["algo_class", "make_agent", "make_env", "make_vec_env"]
+__all__ = ["algo_class", "make_agent", "make_env", "make_vec_env", "policy_class"]
 
 
 def algo_class(algo):
@@ -117,6 +117,21 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     return venv
 
 
+def policy_class(algo, name):
+    """The policy of ``algo`` that a set's ``policy`` ``name`` stands for: this project's classes
+    (``LinearMlpPolicy``; ``LinearActorPolicy``, SAC's :class:`agents.policies.LinearActorSACPolicy`)
+    as classes, any other name as it is (SB3's own: ``MlpPolicy``, ``LinearPolicy``)."""
+    if name == "LinearMlpPolicy":
+        from .policies import LinearMlpPolicy
+
+        return LinearMlpPolicy
+    if name == "LinearActorPolicy":  # PPO's or SAC's (agents.policies registers both names)
+        from . import policies
+
+        return policies.LinearActorSACPolicy if algo == "sac" else policies.LinearActorPolicy
+    return name
+
+
 def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, device="cpu"):
     """A new SB3 ``PPO`` or ``SAC`` (or :class:`agents.ars.BatchedARS`) on ``env`` (a VecEnv, for example :func:`make_vec_env`, or a
     gym env) with the constructor arguments of ``hyperparams`` (a hyperparameter set, see
@@ -126,13 +141,7 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
         hyperparams = validate_hyperparams({"n_timesteps": 1, **hyperparams}, algo)
     cls = algo_class(algo)
     kwargs = sb3_kwargs(hyperparams)
-    policy = hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
-    if policy == "LinearMlpPolicy":
-        from .policies import LinearMlpPolicy as policy
-    elif policy == "LinearActorPolicy":  # PPO's or SAC's (agents.policies registers both names)
-        from . import policies
-
-        policy = policies.LinearActorSACPolicy if algo == "sac" else policies.LinearActorPolicy
+    policy = policy_class(algo, hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy"))
     if getattr(policy, "takes_n_unscaled", False) and "n_unscaled" not in kwargs.get("policy_kwargs", {}):
         # the linear policies leave the observation's trailing entries as they are: the time's,
         # and on a maneuver distribution the target's (5, not 2)

@@ -10,6 +10,10 @@ randomized episodes (seeds 2000-2019) and appends a line to ``--csv``::
 
 Every row is a pure policy on the bang-bang reference (no classical controller in the loop)
 unless it says otherwise; the recorded table and its commands are in ``docs/results.md``.
+A row's configuration is an :class:`agents.config.RunConfig` (:func:`row_config`): its
+algorithm's base set of :data:`STUDY_SETS` with the row's settings over it (the row's shorthand
+names, :data:`ROW_SETTINGS`, are keys of the flat set), validated by the same rules as
+``train.py``'s; the trainers build the env and the model from it.
 """
 
 from __future__ import annotations
@@ -51,6 +55,38 @@ def _sac_moonshot(cfg, train_kw):
     tolerance; trained on ``train_kw``."""
     return {**_sac_scaled(cfg, 300.0, noise=0.002), "scale": 1.0, "buffer": 30_000, "train_kw": {**train_kw, "reference": "none"},
             "eval_kw": {**cfg["eval_kw"], "reference": "none"}}
+
+
+#: the study's base set of each algorithm (a flat set of :class:`agents.config.RunConfig`, over
+#: which a row's settings go: :func:`row_config`); the budget is a wall time (``--minutes``), which
+#: stops every row long before its ``n_timesteps``
+STUDY_SETS = {
+    "ars": {"n_timesteps": 10**12, "n_delta": 16, "n_eval_episodes": 4, "n_top": 8, "learning_rate": 0.02, "delta_std": 0.02},
+    "ppo": {"n_timesteps": 10**12, "n_envs": 256, "vec_env": "batched", "normalize": {"norm_obs": False, "norm_reward": True},
+            "n_steps": 64, "batch_size": 4096, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.995, "gae_lambda": 0.95,
+            "clip_range": 0.2, "target_kl": 0.02, "use_sde": False, "sde_sample_freq": -1,
+            "policy_kwargs": {"net_arch": {"vf": [64, 64]}, "activation_fn": "tanh"}},
+    "sac": {"n_timesteps": 10**12, "n_envs": 16, "vec_env": "batched", "normalize": {"norm_obs": False, "norm_reward": True},
+            "buffer_size": 1_000_000, "learning_starts": 10_000, "batch_size": 256, "train_freq": 4, "gradient_steps": 8,
+            "n_steps": 1, "learning_rate": 3e-4, "gamma": 0.995, "tau": 0.005, "ent_coef": "auto", "target_entropy": "auto",
+            "use_sde": False, "sde_sample_freq": -1, "use_sde_at_warmup": False, "policy_kwargs": {"net_arch": {"qf": [256, 256]}}},
+}
+#: the env options each algorithm's training env has whatever the row: PPO and SAC fly on past settling
+STUDY_ENV = {"ars": {}, "ppo": {"terminate_on_settle": False}, "sac": {"terminate_on_settle": False}}
+#: the algorithm of each learner (None: no training)
+LEARNER_ALGOS = {"none": None, "ars": "ars", "ppo": "ppo", "bc-ppo": "ppo", "sac": "sac"}
+#: a row's shorthand settings and the key of the flat set (dotted: an entry of a mapping) each one sets
+ROW_SETTINGS = {"scale": "residual.scale", "base": "residual.base", "transform": "observation_transform", "lr": "learning_rate",
+                "buffer": "buffer_size", "batch": "batch_size", "sde": "use_sde", "warmup_sde": "use_sde_at_warmup",
+                "log_std": "policy_kwargs.log_std_init", "net": "policy_kwargs.net_arch.pi", "qf": "policy_kwargs.net_arch.qf",
+                **{k: k for k in ("gamma", "gae_lambda", "n_steps", "n_envs", "learning_starts", "train_freq", "gradient_steps", "tau",
+                                  "ent_coef", "target_entropy", "sde_sample_freq", "critic_warmup", "n_delta", "n_top",
+                                  "n_eval_episodes", "delta_std")}}
+#: a row's ``policy`` and the set's policy it names
+ROW_POLICIES = {"linear-mlp": "LinearMlpPolicy", "linear-actor": "LinearActorPolicy"}
+#: a row's keys beside :data:`ROW_SETTINGS`: the study's own (``train_kw``: env options over
+#: :data:`BASE_KW`; ``policy_kwargs``: entries over the set's; ``eval_kw``: the evaluation env's options)
+STUDY_KEYS = ("learner", "minutes", "teacher", "crn", "no_time", "shaping", "eval_kw", "env", "train_kw", "policy", "policy_kwargs")
 
 
 #: name -> (what changed, settings); learner "ars" (BatchedARS, linear policy), "ppo" or "sac" (SB3), "bc-ppo"
@@ -250,27 +286,59 @@ class _Policy:
         return a.astype(np.float32), state
 
 
-def _controller(predict, cfg):
-    """Row ``cfg``'s trained policy as a controller: its authority ``scale`` (a row without one:
-    a pure policy's, :data:`agents.residual.PURE_SCALE`), its ``transform`` (else the env's own,
-    :data:`agents.wrappers.DEFAULT_OBSERVATION_TRANSFORM`) and its ``base``."""
-    from agents.residual import PURE_SCALE
+def row_config(name):
+    """Row ``name``'s :class:`agents.config.RunConfig` (None for a row that trains nothing): its
+    algorithm's :data:`STUDY_SETS` entry on :data:`BASE_KW`, the row's ``train_kw`` (then
+    :data:`STUDY_ENV`), settings (:data:`ROW_SETTINGS`), ``policy`` and ``policy_kwargs`` over it,
+    validated; a key that is neither a setting nor one of :data:`STUDY_KEYS` is a ``ValueError``."""
+    from agents.config import RunConfig
+    from scole_gym.validation import check_choice
+
+    cfg = ROWS[name][1]
+    algo = LEARNER_ALGOS[check_choice("learner", cfg["learner"], LEARNER_ALGOS, where=f"row {name}")]
+    bad = sorted(set(cfg) - set(ROW_SETTINGS) - set(STUDY_KEYS))
+    if bad:
+        raise ValueError(f"row {name}: unknown key(s) {bad}; allowed: {sorted(ROW_SETTINGS)} and {list(STUDY_KEYS)}")
+    if algo is None:
+        return None
+    settings = {ROW_SETTINGS[k]: v for k, v in cfg.items() if k in ROW_SETTINGS}
+    if cfg.get("policy"):
+        settings["policy"] = ROW_POLICIES[check_choice("policy", cfg["policy"], ROW_POLICIES, where=f"row {name}")]
+    settings.update({f"policy_kwargs.{k}": v for k, v in cfg.get("policy_kwargs", {}).items()})
+    if algo == "ppo" and cfg.get("sde"):
+        settings["policy_kwargs.full_std"] = True
+    base = RunConfig.from_hyperparams({**STUDY_SETS[algo], "env_kwargs": BASE_KW}, algo, source="the study's set")
+    return base.with_overrides(env_kwargs={**cfg.get("train_kw", {}), **STUDY_ENV[algo]}, settings=settings, source=f"row {name}")
+
+
+def _controller(predict, config):
+    """A row's trained policy as a controller: the authority, observation transform and base of
+    its configuration ``config`` (None, a row that trains nothing: a pure policy's on the env's
+    own observation, :class:`agents.config.ResidualConfig`'s and :class:`agents.config.RunConfig`'s defaults)."""
+    from agents.config import ResidualConfig
     from agents.wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
-    return _Policy(predict, cfg.get("scale", PURE_SCALE), cfg.get("transform", DEFAULT_OBSERVATION_TRANSFORM), cfg.get("base"))
+    res = config.residual if config is not None else ResidualConfig()
+    transform = config.observation_transform if config is not None else DEFAULT_OBSERVATION_TRANSFORM
+    return _Policy(predict, res.scale, transform, res.base)
 
 
-def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
+def _batched_env(env_id, config):
+    """The training env of a row: the batched env of its configuration's copies, options,
+    residual and observation transform."""
+    from agents.batched import BatchedVecEnv
+
+    return BatchedVecEnv(env_id, config.n_envs, config.env_kwargs, residual={"base": config.residual.base, "scale": config.residual.scale},
+                         observation_transform=config.observation_transform)
+
+
+def _train_ars(cfg, config, seed, minutes, progress, curve=None):
     import torch
 
     from agents.ars import BatchedARS
-    from agents.batched import BatchedVecEnv
 
-    n_delta, n_ep = cfg.get("n_delta", 16), cfg.get("n_eval_episodes", 4)
-    venv = BatchedVecEnv(cfg.get("env", ENV_ID), BatchedARS.n_envs_for(n_delta, n_ep), kw,
-                         residual={"base": cfg.get("base"), "scale": cfg["scale"]}, observation_transform=cfg["transform"])
-    model = BatchedARS("LinearPolicy", venv, n_delta=n_delta, n_top=cfg.get("n_top", 8), learning_rate=cfg.get("lr", 0.02),
-                       delta_std=cfg.get("delta_std", 0.02), n_eval_episodes=n_ep, seed=seed, device="cpu")
+    venv = _batched_env(cfg.get("env", ENV_ID), config)
+    model = BatchedARS(config.agent["policy"], venv, seed=seed, device="cpu", **config.sb3_kwargs())
     if cfg.get("crn") is False:
         model.common_random_numbers = False
     t0, next_eval = time.time(), 0.0
@@ -286,9 +354,9 @@ def _train_ars(cfg, kw, seed, minutes, progress, curve=None):
     return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
 
 
-def _learn_for(model, minutes, progress, curve, critic_warmup):
+def _learn_for(model, minutes, progress, curve, config):
     """Train an SB3 model for ``minutes`` of wall time (its critic alone for the first
-    ``critic_warmup`` steps), recording the curve every 30 s between rollouts; returns the
+    ``config.critic_warmup`` steps), recording the curve every 30 s between rollouts; returns the
     deterministic policy, the steps and the wall time."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
@@ -307,68 +375,45 @@ def _learn_for(model, minutes, progress, curve, critic_warmup):
             progress(self.num_timesteps, time.time() - t0)
             return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
 
-    model.learn(10**12, callback=CallbackList([CriticWarmup(critic_warmup), Stop()]))
+    model.learn(config.n_timesteps, callback=CallbackList([CriticWarmup(config.critic_warmup), Stop()]))
     return predict, model.num_timesteps, time.time() - t0
 
 
-def _train_ppo(cfg, kw, seed, minutes, progress, clone_from=None, curve=None):
-    import torch
-    from stable_baselines3 import PPO
+def _normalized_env(cfg, config, seed):
+    """PPO's and SAC's training env: the batched env (seeded), the potential shaping where the
+    row asks for it, the return normalization of the configuration."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.batched import BatchedVecEnv
-    from agents.policies import LinearActorPolicy, LinearMlpPolicy
-
-    gamma = cfg.get("gamma", 0.995)
-    venv = BatchedVecEnv(ENV_ID, cfg.get("n_envs", 256), {**kw, "terminate_on_settle": False},
-                         residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
+    venv = _batched_env(ENV_ID, config)
     venv.seed(seed)
+    gamma = config.agent["gamma"]
     if cfg.get("shaping"):
         from agents.shaping import PotentialShaping
 
         venv = PotentialShaping(venv, gamma=gamma)
-    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
-    net = cfg["net"]
-    policy_kwargs = {"net_arch": {"pi": net, "vf": [64, 64]}, "activation_fn": torch.nn.Tanh, "log_std_init": cfg["log_std"]}
-    policy = "MlpPolicy"
-    if cfg.get("policy") == "linear-mlp":
-        policy = LinearMlpPolicy
-    elif cfg.get("policy") == "linear-actor":
-        policy = LinearActorPolicy
-    if cfg.get("sde"):
-        policy_kwargs["full_std"] = True
-    model = PPO(policy, venv, n_steps=cfg.get("n_steps", 64), batch_size=4096, n_epochs=5, learning_rate=cfg.get("lr", 3e-4),
-                gamma=gamma, gae_lambda=cfg.get("gae_lambda", 0.95), clip_range=0.2, target_kl=0.02, seed=seed, device="cpu",
-                policy_kwargs=policy_kwargs, use_sde=bool(cfg.get("sde")), sde_sample_freq=cfg.get("sde_sample_freq", -1))
+    return VecNormalize(venv, norm_obs=config.normalize["norm_obs"], norm_reward=config.normalize["norm_reward"], gamma=gamma)
+
+
+def _train_ppo(cfg, config, seed, minutes, progress, clone_from=None, kw=None, curve=None):
+    from stable_baselines3 import PPO
+
+    from agents.factory import policy_class
+
+    venv = _normalized_env(cfg, config, seed)
+    model = PPO(policy_class("ppo", config.agent["policy"]), venv, seed=seed, device="cpu", **config.sb3_kwargs())
     if clone_from is not None:
-        _behaviour_clone(model, clone_from, kw, cfg["transform"])
-    return _learn_for(model, minutes, progress, curve, int(cfg.get("critic_warmup", 0)))
+        _behaviour_clone(model, clone_from, kw, config.observation_transform)
+    return _learn_for(model, minutes, progress, curve, config)
 
 
-def _train_sac(cfg, kw, seed, minutes, progress, curve=None):
+def _train_sac(cfg, config, seed, minutes, progress, curve=None):
     from stable_baselines3 import SAC
-    from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.batched import BatchedVecEnv
+    from agents.factory import policy_class
 
-    gamma = cfg.get("gamma", 0.995)
-    venv = BatchedVecEnv(ENV_ID, cfg.get("n_envs", 16), {**kw, "terminate_on_settle": False},
-                         residual={"base": None, "scale": cfg["scale"]}, observation_transform=cfg["transform"])
-    venv.seed(seed)
-    venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
-    policy_kwargs = {"net_arch": {"pi": cfg["net"], "qf": cfg.get("qf", [256, 256])}, "log_std_init": cfg["log_std"],
-                     **cfg.get("policy_kwargs", {})}
-    from agents.policies import LinearActorSACPolicy
-
-    policy = LinearActorSACPolicy if cfg.get("policy") == "linear-actor" else "MlpPolicy"
-    model = SAC(policy, venv, buffer_size=cfg.get("buffer", 1_000_000), learning_starts=cfg.get("learning_starts", 10_000),
-                batch_size=cfg.get("batch", 256), train_freq=cfg.get("train_freq", 4), gradient_steps=cfg.get("gradient_steps", 8),
-                n_steps=cfg.get("n_steps", 1),
-                learning_rate=cfg.get("lr", 3e-4), gamma=gamma, tau=cfg.get("tau", 0.005), ent_coef=cfg.get("ent_coef", "auto"),
-                target_entropy=cfg.get("target_entropy", "auto"), use_sde=bool(cfg.get("sde")),
-                sde_sample_freq=cfg.get("sde_sample_freq", -1), use_sde_at_warmup=bool(cfg.get("warmup_sde")), seed=seed, device="cpu",
-                policy_kwargs=policy_kwargs)
-    return _learn_for(model, minutes, progress, curve, int(cfg.get("critic_warmup", 0)))
+    venv = _normalized_env(cfg, config, seed)
+    model = SAC(policy_class("sac", config.agent["policy"]), venv, seed=seed, device="cpu", **config.sb3_kwargs())
+    return _learn_for(model, minutes, progress, curve, config)
 
 
 def _behaviour_clone(model, teacher_name, kw, transform, epochs=300):
@@ -399,14 +444,14 @@ def _behaviour_clone(model, teacher_name, kw, transform, epochs=300):
             opt.step()
 
 
-def _curve_writer(path, name, seed, cfg):
+def _curve_writer(path, name, seed, cfg, config):
     """A learning-curve recorder (5 evaluation episodes, seeds 1000-1004) appending to ``path``."""
     if path is None:
         return None
     from scole_gym.evaluation import evaluate
 
     def record(predict, steps, wall):
-        controller = _controller(predict, cfg)
+        controller = _controller(predict, config)
         s = evaluate(controller, cfg.get("env", ENV_ID), episodes=5, seed=1000, env_kwargs={**BASE_KW, **cfg.get("eval_kw", {})},
                      progress=False).summary
         new = not os.path.exists(path)
@@ -425,21 +470,20 @@ def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curv
     from scole_gym.evaluation import evaluate
 
     what, cfg = ROWS[name]
-    kw = {**BASE_KW, **cfg.get("train_kw", {})}
-    bar = _bar(progress, minutes)
+    config = row_config(name)
+    bar, curve = _bar(progress, minutes), _curve_writer(curve_csv, name, seed, cfg, config)
     if cfg["learner"] == "none":
         predict, steps, wall = (lambda o: np.zeros(o.shape[:-1] + (5,), np.float32)), 0, 0.0
     elif cfg["learner"] == "ars":
-        predict, steps, wall = _train_ars(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
+        predict, steps, wall = _train_ars(cfg, config, seed, minutes, bar, curve=curve)
     elif cfg["learner"] == "sac":
-        predict, steps, wall = _train_sac(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
+        predict, steps, wall = _train_sac(cfg, config, seed, minutes, bar, curve=curve)
     elif cfg["learner"] == "ppo":
-        predict, steps, wall = _train_ppo(cfg, kw, seed, minutes, bar, curve=_curve_writer(curve_csv, name, seed, cfg))
-    else:
-        predict, steps, wall = _train_ppo(cfg, kw, seed, cfg.get("minutes", minutes), bar,
-                                          clone_from=cfg.get("teacher", "tracking-lqr"),
-                                          curve=_curve_writer(curve_csv, name, seed, cfg))
-    controller = _controller(predict, cfg)
+        predict, steps, wall = _train_ppo(cfg, config, seed, minutes, bar, curve=curve)
+    else:  # bc-ppo: cloned on the row's own env options (BASE_KW and its train_kw)
+        predict, steps, wall = _train_ppo(cfg, config, seed, cfg.get("minutes", minutes), bar, clone_from=cfg.get("teacher", "tracking-lqr"),
+                                          kw={**BASE_KW, **cfg.get("train_kw", {})}, curve=curve)
+    controller = _controller(predict, config)
     rows = []
     for dyn in eval_dynamics:
         res = evaluate(controller, cfg.get("env", ENV_ID), episodes=episodes, seed=2000,
