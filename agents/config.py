@@ -17,7 +17,8 @@ run is configured goes through it:
     doc = cfg.to_document("scole_gym/OrbitSlew-v0")                  # the file layout (hyperparams.yml)
 
 Every constructor validates (a bad key or value is a ``ValueError`` naming it and what is
-allowed) and the result is validated again by nothing: a :class:`RunConfig` is valid.  The flat
+allowed; an unknown key is refused by name), so a :class:`RunConfig` is valid by construction
+and its readers check nothing again.  The flat
 set (:meth:`RunConfig.hyperparams`) is what :func:`agents.hyperparams.validate_hyperparams` has
 always returned, key for key and in the same order; ``train.py`` (:func:`agents.training.train_run`),
 ``sweep.py`` (:func:`agents.sweeps.description.load_sweep`) and the run directory read and write
@@ -103,8 +104,11 @@ class RunConfig:
     Build it with :meth:`load` (a YAML file), :meth:`from_document` (a parsed file),
     :meth:`from_hyperparams` (a flat set) or :meth:`with_overrides` (a changed copy); the
     constructor itself (``RunConfig("ppo", n_timesteps=1000, agent={...})``) validates too, None
-    standing for "not given" (the setting's default).  Do not mutate the dicts it holds: derive
-    a new configuration with :meth:`with_overrides`."""
+    standing for "not given" (the setting's default).  ``agent``: the constructor arguments of
+    the algorithm (``policy`` filled); each setting a field (:data:`SETTINGS`: its default and
+    rules); ``order``: the flat set's key order (not compared: the flat set and
+    ``hyperparams.yml`` keep the order of the file they came from).  Do not mutate the dicts it
+    holds: derive a new configuration with :meth:`with_overrides`."""
 
     algo: str
     n_timesteps: int = _setting(1, rules.n_timesteps, zoo=True)

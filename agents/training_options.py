@@ -13,6 +13,7 @@ import os
 from scole_gym.evaluation import DEFAULT_ENV as _DEFAULT_ENV
 from scole_gym.validation import UserError
 
+from .config import OVERRIDES
 from .hyperparams import ALGOS
 from .residual import BASES
 from .rundir import RunDirectory
@@ -112,9 +113,9 @@ class TrainOptions:
         return self
 
 
-#: the fields of :class:`TrainOptions` that override the run's configuration (names of
-#: :data:`agents.config.OVERRIDES`)
-OVERRIDE_FIELDS = ("env_kwargs", "residual", "residual_scale", "timesteps", "n_envs", "eval_every", "eval_episodes", "checkpoint_every")
+#: the fields of :class:`TrainOptions` that override the run's configuration: the names of
+#: :data:`agents.config.OVERRIDES` that have a ``train.py`` flag
+OVERRIDE_FIELDS = tuple(name for name, (flag, _) in OVERRIDES.items() if flag)
 
 
 class TrainingRun:
