@@ -17,7 +17,7 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.callbacks import CheckpointCallback as SB3CheckpointCallback
 
-from .hyperparams import EVAL_DEFAULTS
+from .config import EVAL_DEFAULTS
 from .inference import LoadedAgent
 from .rundir import RunDirectory
 

@@ -11,7 +11,7 @@ from scole_gym.reporting import format_number
 from scole_gym.reporting import markdown_table as _table
 from scole_gym.reporting import write_csv as _write_csv
 
-from .hyperparams import EVAL_DEFAULTS
+from .config import EVAL_DEFAULTS
 
 __all__ = ["BASELINE_NAMES", "COLUMNS", "compare", "markdown_table", "plot_learning_curve", "plot_pointing", "write_csv"]
 
