@@ -135,3 +135,47 @@ def test_train_py_flags_and_train_options_are_the_configurations_overrides():
     args = parser.parse_args(["--eval-every", "500", "--residual", "none", "--env-kwargs", '{"maneuver": "roll20"}'])
     assert train.options(args).overrides() == {**dict.fromkeys(OVERRIDE_FIELDS), "eval_every": 500, "residual": "none",
                                                "env_kwargs": {"maneuver": "roll20"}}
+
+
+def _literals(path):
+    """``(value, line)`` of the constants of the source file ``path`` but its docstrings."""
+    import ast
+
+    with open(path) as f:
+        tree = ast.parse(f.read())
+    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                  if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body
+                  and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
+    return [(node.value, node.lineno) for node in ast.walk(tree) if isinstance(node, ast.Constant) and id(node) not in docstrings]
+
+
+def test_each_default_is_written_once_in_agents():
+    """The observation transform's default ("asinh"), the residual scale's (0.1) and the periodic
+    evaluation's (50,000 steps, seed 1000) appear once in agents/ (the shaping's 0.1 is its own
+    weight); the functions that take them as defaults take those values."""
+    import glob
+    import inspect
+
+    import agents
+    from agents.batched import BatchedVecEnv
+    from agents.callbacks import EvalCallback
+    from agents.config import EVAL_DEFAULTS, RunConfig
+    from agents.factory import make_env
+    from agents.report import compare
+    from agents.residual import DEFAULT_RESIDUAL_SCALE, ResidualWrapper
+    from agents.wrappers import DEFAULT_OBSERVATION_TRANSFORM
+
+    root = os.path.dirname(os.path.abspath(agents.__file__))
+    where = {}
+    for path in sorted(glob.glob(os.path.join(root, "**", "*.py"), recursive=True)):
+        for value, line in _literals(path):
+            if (type(value), value) in ((str, "asinh"), (int, 50_000), (int, 1000), (float, 0.1)):
+                where.setdefault(repr(value), []).append(f"{os.path.relpath(path, root)}:{line}")
+    assert {k: [p.split(":")[0] for p in v] for k, v in where.items()} == {
+        "'asinh'": ["wrappers.py"], "50000": ["config.py"], "1000": ["config.py"], "0.1": ["residual.py", "shaping.py"]}, where
+    assert inspect.signature(EvalCallback).parameters["seed"].default == EVAL_DEFAULTS["seed"]
+    assert inspect.signature(compare).parameters["episodes"].default == EVAL_DEFAULTS["episodes"]
+    assert inspect.signature(ResidualWrapper).parameters["scale"].default == DEFAULT_RESIDUAL_SCALE
+    for func in (BatchedVecEnv, make_env):
+        assert inspect.signature(func).parameters["observation_transform"].default == DEFAULT_OBSERVATION_TRANSFORM
+    assert RunConfig("ppo", n_timesteps=1).observation_transform == DEFAULT_OBSERVATION_TRANSFORM
