@@ -162,11 +162,14 @@ def final_dynamics(training_dynamics, chosen=None):
 
 def default_algo(hyperparams):
     """The algorithm when none is given: :data:`~agents.training_options.DEFAULT_ALGO` for the shipped files; for a
-    hyperparameter file, the ``_<algo>`` of its name (``OrbitSlew-v0_sac.yml``), else PPO."""
+    hyperparameter file, the ``_<algo>`` of its name (``OrbitSlew-v0_sac.yml``), else PPO; for
+    an :class:`agents.config.RunConfig`, its algorithm."""
     if hyperparams is None:
         return DEFAULT_ALGO
     if isinstance(hyperparams, dict):
         return "ppo"
+    if not isinstance(hyperparams, (str, os.PathLike)):  # an agents.config.RunConfig: its own
+        return hyperparams.algo
     stem = os.path.splitext(os.path.basename(hyperparams))[0]
     suffix = stem.rsplit("_", 1)[-1] if "_" in stem else None
     return suffix if suffix in ALGOS else "ppo"

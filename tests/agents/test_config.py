@@ -179,3 +179,25 @@ def test_each_default_is_written_once_in_agents():
     for func in (BatchedVecEnv, make_env):
         assert inspect.signature(func).parameters["observation_transform"].default == DEFAULT_OBSERVATION_TRANSFORM
     assert RunConfig("ppo", n_timesteps=1).observation_transform == DEFAULT_OBSERVATION_TRANSFORM
+
+
+def test_train_run_takes_a_run_config_and_passes_it_on(tmp_path):
+    """A RunConfig given as TrainOptions(hyperparams=...) is the run's (its algorithm the default
+    one), its overrides applied once; the run's hyperparams.yml reads back as it; one for another
+    algorithm is a user error before anything is written."""
+    from agents.config import RunConfig
+    from agents.training import TrainOptions, UserError, train_run
+    from tests.tiny_config import ENV_ID, PPO_HP
+
+    cfg = RunConfig.from_hyperparams(PPO_HP, "ppo")
+    opts = dict(env=ENV_ID, progress=False, plots=False, baselines=False, verbose=0, final_episodes=1,
+                final_dynamics="perturbation")
+    res = train_run(TrainOptions(hyperparams=cfg, out=str(tmp_path / "run"), timesteps=128, **opts))
+    assert res["run_config"] == cfg.with_overrides(timesteps=128) and res["num_timesteps"] == 128
+    assert res["hyperparams"] == res["run_config"].hyperparams()
+    import agents
+
+    assert agents.RunDirectory(tmp_path / "run").read_run_config(ENV_ID, "ppo") == res["run_config"]
+    with pytest.raises(UserError, match=r"--hyperparams: the configuration is ppo's, not sac's"):
+        train_run(TrainOptions(hyperparams=cfg, algo="sac", out=str(tmp_path / "sac"), **opts))
+    assert not (tmp_path / "sac").exists()
