@@ -10,7 +10,7 @@ The hyperparameters come from ``agents/hyperparams/<EnvName>_<algo>.yml`` (or ``
 with the command-line overrides; the run directory (``--out``) receives the model, checkpoints,
 logs, the final comparison with the baselines and the plots.  The final table (``evaluation.md``)
 scores the agent on the distribution it trained for -- the training env's options (randomization,
-...) but the training-only ones (a curriculum) -- on both dynamics, the perturbation model and the
+...) -- on both dynamics, the perturbation model and the
 nonlinear plant (a block each, the training one first; ``--final-dynamics`` restricts it), on
 ``--final-episodes`` held-out episodes (default 20, from seed 5000), with its residual base beside
 it on the same episodes, and per dynamics the paired difference of settling time (agent - base),

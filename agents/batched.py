@@ -8,8 +8,9 @@ with ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]``, Monitor-
 ``DummyVecEnv([Monitor(gym.make(id)) ...])`` returns (``tests/agents/test_batched.py``).  A
 residual base (:mod:`agents.residual`) runs on the whole batch.
 
-An env ``curriculum`` counts the batch's steps (as each env of a ``DummyVecEnv`` counts its own);
-``curriculum_progress``, ``set_curriculum_progress`` and ``tolerance_deg`` read and set it.
+Each copy's band (:mod:`scole_gym.envs.band`) is set with ``set_band`` or
+``env_method("set_band", ...)``, as on a ``DummyVecEnv`` (what a curriculum's
+:class:`agents.callbacks.CurriculumCallback` calls), and read with ``get_attr("tolerance_deg")``.
 Use it through ``vec_env: batched`` in a hyperparameter file or as ``BatchedVecEnv(
 "scole_gym/OrbitSlew-v0", n_envs=256, env_kwargs={...})``; the semantics: ``docs/training.md``.
 """
@@ -23,7 +24,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from scole_gym.envs.observation import info_of_copy
-from scole_gym.envs.task import CurriculumAccess
+from scole_gym.envs.band import BandAccess
 
 from .residual import PER_COPY_BASES, _check_scale, base_name, default_scale, make_base, residual_action
 from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, check_frame_stack,
@@ -48,7 +49,7 @@ def _vector_class(env_id):
     return spec, entry
 
 
-class BatchedVecEnv(CurriculumAccess, VecEnv):
+class BatchedVecEnv(BandAccess, VecEnv):
     """``n_envs`` copies of a SCOLE slew env as one SB3 ``VecEnv`` (see the module docstring).
 
     Args:
@@ -278,13 +279,11 @@ class BatchedVecEnv(CurriculumAccess, VecEnv):
         setattr(self.venv, attr_name, value)
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-        if method_name == "set_curriculum_progress":  # the batch's, set once for every copy
-            n = len(list(self._get_indices(indices)))
-            if n != self.num_envs:
-                raise ValueError(f"set_curriculum_progress sets every copy of a BatchedVecEnv; got indices={indices!r}")
-            self.set_curriculum_progress(*method_args, **method_kwargs)
-            return [None] * n
-        raise NotImplementedError(f"BatchedVecEnv has no per-copy env_method ({method_name!r})")
+        if method_name == "set_band":  # the copies' band from their next reset on, set on the batch at once
+            idx = list(self._get_indices(indices))
+            self.set_band(*method_args, **method_kwargs, indices=None if indices is None else idx)
+            return [None] * len(idx)
+        raise NotImplementedError(f"BatchedVecEnv has no per-copy env_method ({method_name!r}); allowed: 'set_band'")
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         from stable_baselines3.common.monitor import Monitor

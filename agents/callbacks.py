@@ -22,7 +22,7 @@ from .inference import LoadedAgent
 from .rundir import RunDirectory
 
 __all__ = [
-    "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
+    "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "CurriculumCallback", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
     "vecnormalize_of",
 ]
 
@@ -83,6 +83,69 @@ class SpeedCallback(BaseCallback):
         self.logger.record("time/steps_per_s", self.steps_per_s)
 
     def _on_step(self):
+        return True
+
+
+class CurriculumCallback(BaseCallback):
+    """Drives a training curriculum (:mod:`agents.curriculum`) from the model's own step count.
+
+    Each copy of the training env takes ``num_timesteps / n_envs`` steps; an episode that a copy
+    begins at a reset after its ``s``-th step (``s = 0``: the reset before the first) runs with the
+    band of :func:`~agents.curriculum.curriculum_band` at ``progress_of(curriculum, s)``.  The
+    callback sets it before each step on every copy (``env_method("set_band", tolerance_deg,
+    initial_fraction)``: a ``DummyVecEnv`` of SCOLE envs, the project's ``BatchedVecEnv``, through
+    a ``VecNormalize``), for the resets that step makes, and only where it changed; the env holds
+    no count of its own, so a resumed run goes on where the model's step count says.
+
+    ``learn`` resets the env before it starts its callbacks: :meth:`prime` (or ``model`` given
+    here) sets the band of those first episodes and must come before ``model.learn``::
+
+        cb = CurriculumCallback(hp["curriculum"], model)
+        model.learn(n, callback=cb, reset_num_timesteps=False)
+
+    ``curriculum`` is validated with :func:`~agents.curriculum.check_curriculum` (``randomize``:
+    the env's, for its ``initial``).  Starting ``learn`` unprimed raises RuntimeError.
+    """
+
+    def __init__(self, curriculum, model=None, randomize=None):
+        super().__init__()
+        from .curriculum import check_curriculum
+
+        if curriculum is None:
+            raise ValueError("CurriculumCallback(curriculum=None) is not allowed; allowed: a curriculum dict "
+                             "(agents.curriculum.check_curriculum)")
+        self.curriculum = check_curriculum(curriculum, randomize)
+        self._band = None  # the band last set on the env
+        self.primed = False
+        if model is not None:
+            self.prime(model)
+
+    def band_after(self, copy_steps):
+        """``(tolerance_deg, initial_fraction)`` of an episode begun after ``copy_steps`` steps of its copy."""
+        from .curriculum import curriculum_band, progress_of
+
+        return curriculum_band(self.curriculum, progress_of(self.curriculum, copy_steps))
+
+    def prime(self, model):
+        """Set the band of the episodes ``model.learn`` begins with (its env's reset), from the
+        model's step count; call it before ``learn``."""
+        self._set(model.get_env(), model.num_timesteps / model.n_envs)
+        self.primed = True
+
+    def _set(self, env, copy_steps):
+        band = self.band_after(copy_steps)
+        if band != self._band:
+            env.env_method("set_band", *band)
+            self._band = band
+
+    def _on_training_start(self):
+        if not self.primed:
+            raise RuntimeError("CurriculumCallback: call prime(model) (or pass model=) before model.learn: learn resets the env "
+                               "before it starts its callbacks, and the first episodes' band must be set before that")
+        self._set(self.training_env, self.num_timesteps / self.model.n_envs + 1)
+
+    def _on_step(self):  # (after the step that made num_timesteps: the band of the resets the next one makes)
+        self._set(self.training_env, self.num_timesteps / self.model.n_envs + 1)
         return True
 
 

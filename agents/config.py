@@ -137,6 +137,7 @@ class RunConfig:
     student: dict | None = _setting(16, rules.student, nullable=True)
     frame_stack: int | None = _setting(12, rules.frame_stack, omit=True, policies=_OWN_LAYOUT, neutral=1,
                                        policy_why=_LAYOUT_WHY)
+    curriculum: dict | None = _setting(17, rules.curriculum, omit=True)
     agent: dict = field(default_factory=dict)
     order: tuple = field(default=(), compare=False, repr=False)
 

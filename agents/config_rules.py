@@ -18,9 +18,12 @@ from scole_gym.validation import check_int, check_whole, fail
 
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
 
-__all__ = ["ACTIVATION_CLASSES", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "NORMALIZE_DEFAULTS", "RESIDUAL_WRAPPER", "VEC_ENVS", "Setting",
+__all__ = ["ACTIVATION_CLASSES", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "NORMALIZE_DEFAULTS", "PROJECT_SECTION", "RESIDUAL_WRAPPER", "VEC_ENVS", "Setting",
            "check_agent_args", "parse_policy_kwargs", "refuse_unknown", "set_dotted", "set_eval"]
 
+#: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
+#: (:data:`agents.hyperparams.PROJECT_SECTION`)
+PROJECT_SECTION = "train.py"
 #: the algorithms, the one list of them (``train.py --algo``, a sweep's ``algo``, :func:`agents.factory.algo_class`)
 ALGOS = ("ppo", "sac", "ars")
 #: the training vector envs (``vec_env``)
@@ -250,8 +253,13 @@ def normalize(hp, algo, source):
 
 
 def env_kwargs(hp, algo, source):
-    """The env options: a JSON-serializable mapping (saved with the model), default none."""
+    """The env options: a JSON-serializable mapping (saved with the model), default none; no
+    ``curriculum`` (a training device: the :func:`curriculum` setting)."""
     value = _mapping("env_kwargs", hp.get("env_kwargs") or {}, source, "a mapping")
+    if "curriculum" in value:  # (an env option no more: the schedule is the training's)
+        raise ValueError(f"{source}: env_kwargs.curriculum={value['curriculum']!r} is not allowed; allowed: curriculum as a key "
+                         f"of the {PROJECT_SECTION!r} section (a flat set's own 'curriculum'), where the training's callback "
+                         "reads it (agents.callbacks.CurriculumCallback); the env holds no curriculum")
     try:
         json.dumps(value)
     except TypeError as exc:
@@ -306,6 +314,14 @@ def frame_stack(hp, algo, source):
     from .wrappers import check_frame_stack
 
     return check_frame_stack(hp.get("frame_stack", 1), where=source)
+
+
+def curriculum(hp, algo, source):
+    """The training's schedule of the band and initial deviation (:func:`agents.curriculum.check_curriculum`,
+    its ``initial`` held to the env options' ``randomize``), or None (default: none)."""
+    from .curriculum import check_curriculum
+
+    return check_curriculum(hp.get("curriculum"), hp["env_kwargs"].get("randomize"), where=source)
 
 
 def critic_warmup(hp, algo, source):

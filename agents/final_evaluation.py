@@ -36,10 +36,9 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
     the ``controllers`` (``[(label, agent)]``: the saved agent, and the best-evaluated one when it
     differs), the ``baselines`` (the agent's residual base first, beside it), its ``base`` (None
     for a pure agent or without baselines), the common ``env_kwargs`` -- the training env's
-    options, so its conditions (randomization, dynamics, ...), less the training-only ones
-    (:data:`scole_gym.controller_options.TRAINING_ONLY_OPTIONS`, a curriculum) and the
-    :data:`~agents.training_options.CONTROLLER_OPTIONS` that every controller sets for itself --
-    the ``dropped`` options, ``episodes`` (``episodes``, else
+    options, so its conditions (randomization, dynamics, ...), less the
+    :data:`~agents.training_options.CONTROLLER_OPTIONS` that every controller sets for itself
+    (a curriculum is no env option: nothing to leave out) -- ``episodes`` (``episodes``, else
     :data:`~agents.training_options.FINAL_EPISODES` or the YAML's ``eval.episodes`` if larger),
     ``seed`` (:data:`~agents.training_options.FINAL_SEED`, held out), the ``training_dynamics``
     and the ``blocks``, one per dynamics scored (``dynamics``, default
@@ -49,8 +48,6 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
     equivalent ``command``."""
     import shlex
 
-    from scole_gym.controller_options import split_training_only
-
     from .report import BASELINE_NAMES
 
     hp = r.hp
@@ -59,9 +56,8 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
     baselines = ()
     if with_baselines:
         baselines = tuple(([base] if base else []) + [b for b in BASELINE_NAMES if b != base])
-    kept, dropped = split_training_only(hp["env_kwargs"])
     # (every evaluation records to the time limit: terminate_on_settle is its own)
-    common = {k: v for k, v in kept.items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
+    common = {k: v for k, v in hp["env_kwargs"].items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
     episodes = int(max(FINAL_EPISODES, int(hp["eval"]["episodes"])) if episodes is None else episodes)
     trained_on = common.get("dynamics", FINAL_DYNAMICS[0])
     blocks = []
@@ -71,7 +67,7 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
                "--episodes", str(episodes), "--seed", str(FINAL_SEED), "--env-kwargs", json.dumps(kwargs, sort_keys=True)]
         blocks.append({"dynamics": dyn, "trained": dyn == trained_on, "env_kwargs": kwargs, "command": shlex.join(cmd)})
     return {"controllers": controllers, "baselines": baselines, "base": base if with_baselines else None,
-            "env_kwargs": common, "dropped": dropped, "episodes": episodes, "seed": FINAL_SEED,
+            "env_kwargs": common, "episodes": episodes, "seed": FINAL_SEED,
             "training_dynamics": trained_on, "blocks": blocks}
 
 
@@ -108,14 +104,12 @@ def _table_header(r, plan):
         on = f"the {scored[0]} dynamics only{' (trained on)' if plan['blocks'][0]['trained'] else ''}"
     title = (f"{r.algo.upper()} agent ({r.model.num_timesteps} steps){'' if not r.options.baselines else ' vs baselines'} on "
              f"{r.env_id}, {on}, {n} episode(s) per controller per dynamics ({seeds})")
-    dropped = (f"; the training-only options {json.dumps(plan['dropped'], sort_keys=True)} are left out"
-               if plan["dropped"] else "")
     others = {k: v for k, v in plan["env_kwargs"].items() if k != "dynamics"}
     text = (f"Final evaluation on the distribution the agent trained for (trained on the {plan['training_dynamics']} dynamics), "
             f"on each dynamics of {', '.join(scored)}: {n} held-out episode(s) ({seeds}; the periodic evaluations of "
             f"eval_log.csv, which pick best/, use {r.hp['eval']['episodes']} episode(s) from seed {r.hp['eval']['seed']} on, "
             f"on the training dynamics), fixed-length records (terminate_on_settle=False), every controller on the training "
-            f"env's options {json.dumps(others, sort_keys=True)} with the dynamics of its block, plus the options it needs{dropped}.")
+            f"env's options {json.dumps(others, sort_keys=True)} with the dynamics of its block, plus the options it needs.")
     return f"**{title}**\n\n{text}"
 
 

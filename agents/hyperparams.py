@@ -31,7 +31,7 @@ from scole_gym.envs.options import parse_env_kwargs  # noqa: F401  (re-exported:
 from scole_gym.validation import fail
 
 from .config import AGENT_KEYS, ALGOS, ARS_KEYS, ARS_OBJECTIVES, EVAL_DEFAULTS, PROJECT_KEYS, VEC_ENVS, RunConfig
-from .config_rules import ACTIVATION_CLASSES, RESIDUAL_WRAPPER, parse_policy_kwargs, refuse_unknown, set_eval
+from .config_rules import ACTIVATION_CLASSES, PROJECT_SECTION, RESIDUAL_WRAPPER, parse_policy_kwargs, refuse_unknown, set_eval
 
 __all__ = [
     "AGENT_KEYS",
@@ -59,8 +59,6 @@ __all__ = [
 ]
 
 DEFAULT_HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
-#: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
-PROJECT_SECTION = "train.py"
 
 
 def env_name(env_id):

@@ -9,7 +9,7 @@
 A mistake in the options or their files raises :class:`UserError` before the run directory is
 touched (``train.py`` reports it as ``parser.error`` does).  The final table (``evaluation.md``)
 scores the agent on the distribution it trained for -- the training env's options (randomization,
-...) but the training-only ones (a curriculum) -- on each of
+...; a curriculum is a training device, no env option) -- on each of
 :data:`~agents.training_options.FINAL_DYNAMICS` (the perturbation model and the nonlinear plant,
 the training one first; ``final_dynamics`` restricts it), on ``final_episodes`` held-out episodes
 (default :data:`~agents.training_options.FINAL_EPISODES`, from seed
@@ -218,9 +218,6 @@ def resume(opts):
     model, venv = run.load_checkpoint(algo, venv, normalize=bool(hp["normalize"]))
     model.tensorboard_log = run.tensorboard_dir
     model.set_random_seed(seed + steps)
-    curriculum = hp["env_kwargs"].get("curriculum")
-    if curriculum:  # the fresh envs count from 0: give them the steps each copy has taken
-        venv.env_method("set_curriculum_progress", min(1.0, model.num_timesteps / hp["n_envs"] / curriculum["steps"]))
     cfg = run.write_run_files(algo, env_id, seed, config)
     if opts.verbose:
         print(f"resuming {run.path} from {ck['model']} at {model.num_timesteps} steps")
@@ -246,7 +243,7 @@ def _start_message(r, n_train):
 
 def _callbacks(r, n_train):
     """``(speed, checkpoints, evaluations, [all of them in order])`` of a training session."""
-    from .callbacks import CheckpointCallback, CriticWarmup, EvalCallback, SpeedCallback, TimestepsProgressBar
+    from .callbacks import CheckpointCallback, CriticWarmup, CurriculumCallback, EvalCallback, SpeedCallback, TimestepsProgressBar
 
     hp, opts = r.hp, r.options
     speed = SpeedCallback()
@@ -256,6 +253,8 @@ def _callbacks(r, n_train):
     cbs = [speed, ckpt, evalcb]
     if hp.get("critic_warmup"):
         cbs.insert(0, CriticWarmup(hp["critic_warmup"]))
+    if hp.get("curriculum"):  # the band of every episode from the model's step count (a resumed one's too)
+        cbs.insert(0, CurriculumCallback(hp["curriculum"], r.model, randomize=hp["env_kwargs"].get("randomize")))
     if r.algo == "ars" and opts.progress:  # SB3's bar would count every copy at every batched step
         cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {int(hp['n_timesteps'])})"))
     return speed, ckpt, evalcb, cbs

@@ -81,7 +81,7 @@ ROW_SETTINGS = {"scale": "residual.scale", "base": "residual.base", "transform":
                 "log_std": "policy_kwargs.log_std_init", "net": "policy_kwargs.net_arch.pi", "qf": "policy_kwargs.net_arch.qf",
                 **{k: k for k in ("gamma", "gae_lambda", "n_steps", "n_envs", "learning_starts", "train_freq", "gradient_steps", "tau",
                                   "ent_coef", "target_entropy", "sde_sample_freq", "critic_warmup", "n_delta", "n_top",
-                                  "n_eval_episodes", "delta_std")}}
+                                  "n_eval_episodes", "delta_std", "curriculum")}}
 #: a row's ``policy`` and the set's policy it names
 ROW_POLICIES = {"linear-mlp": "LinearMlpPolicy", "linear-actor": "LinearActorPolicy"}
 #: a row's keys beside :data:`ROW_SETTINGS`: the study's own (``train_kw``: env options over
@@ -153,12 +153,12 @@ ROWS = {
     "ars-curriculum": ("ARS as ars-linear, the band tightened from 0.2 deg to 0.02 deg over the first 40,000 steps of each copy "
                        "(5.1 M steps in all)",
                        {"learner": "ars", "scale": 0.1, "transform": "linear",
-                        "train_kw": {"curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}}),
+                        "curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}),
     "ppo-curriculum": ("ppo-linear-mlp with a curriculum: initial deviations grown from 0 and the band tightened from 1 deg "
                        "to 0.02 deg over the first 8,000 steps of each copy (2 M steps in all)",
                        {"learner": "ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0,
                         "policy": "linear-mlp",
-                        "train_kw": {"curriculum": {"tolerance_deg": 1.0, "initial": 0.0, "steps": 8_000}}}),
+                        "curriculum": {"tolerance_deg": 1.0, "initial": 0.0, "steps": 8_000}}),
     "ars-moonshot-asinh-notime": ("ars-moonshot-asinh with the policy's weights on the two time entries held at zero "
                                   "(a pure state feedback: no time-varying bias)",
                                   {"learner": "ars", "scale": 1.0, "transform": "asinh", "no_time": True,
@@ -166,7 +166,7 @@ ROWS = {
     "ars-run-on-curriculum": ("ars-run-on with the band tightened from 0.2 deg to 0.02 deg over the first 40,000 steps "
                               "of each copy (5.1 M steps in all)",
                               {"learner": "ars", "scale": 0.1, "transform": "linear",
-                               "train_kw": {"terminate_on_settle": False, "curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}}),
+                               "train_kw": {"terminate_on_settle": False}, "curriculum": {"tolerance_deg": 0.2, "steps": 40_000}}),
     "ppo-linear-mlp-shaped": ("ppo-linear-mlp with potential-based shaping, Phi = -0.1 log1p(norm of the attitude deviation in "
                               "tolerances) (agents.shaping)",
                               {"learner": "ppo", "scale": 1.0, "transform": "asinh", "net": [64, 64], "log_std": -3.0,
@@ -341,12 +341,13 @@ def _train_ars(cfg, config, seed, minutes, progress, curve=None):
     model = BatchedARS(config.agent["policy"], venv, seed=seed, device="cpu", **config.sb3_kwargs())
     if cfg.get("crn") is False:
         model.common_random_numbers = False
+    callback = _curriculum(config, model)
     t0, next_eval = time.time(), 0.0
     while time.time() - t0 < 60 * minutes:
         if curve is not None and time.time() - t0 >= next_eval:
             curve(lambda o: model.predict(o, deterministic=True)[0], model.num_timesteps, time.time() - t0)
             next_eval += 30.0
-        model.learn(1, reset_num_timesteps=False)
+        model.learn(1, reset_num_timesteps=False, callback=callback)
         if cfg.get("no_time"):  # the policy's weights on the two time entries held at zero
             with torch.no_grad():
                 model.policy.action_net[0].weight[:, -2:] = 0.0
@@ -354,10 +355,20 @@ def _train_ars(cfg, config, seed, minutes, progress, curve=None):
     return (lambda o: model.predict(o, deterministic=True)[0]), model.num_timesteps, time.time() - t0
 
 
+def _curriculum(config, model):
+    """The row's ``curriculum`` setting driven from ``model``'s steps
+    (:class:`agents.callbacks.CurriculumCallback`, primed), or None."""
+    if not config.curriculum:
+        return None
+    from agents.callbacks import CurriculumCallback
+
+    return CurriculumCallback(config.curriculum, model, randomize=config.env_kwargs.get("randomize"))
+
+
 def _learn_for(model, minutes, progress, curve, config):
     """Train an SB3 model for ``minutes`` of wall time (its critic alone for the first
-    ``config.critic_warmup`` steps), recording the curve every 30 s between rollouts; returns the
-    deterministic policy, the steps and the wall time."""
+    ``config.critic_warmup`` steps, the band of ``config.curriculum`` where it has one), recording
+    the curve every 30 s between rollouts; returns the deterministic policy, the steps and the wall time."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
     from agents.callbacks import CriticWarmup
@@ -375,7 +386,9 @@ def _learn_for(model, minutes, progress, curve, config):
             progress(self.num_timesteps, time.time() - t0)
             return time.time() - t0 < 60 * minutes  # minutes 0: stops before the first update
 
-    model.learn(config.n_timesteps, callback=CallbackList([CriticWarmup(config.critic_warmup), Stop()]))
+    callbacks = [CriticWarmup(config.critic_warmup), Stop()]
+    curriculum = _curriculum(config, model)
+    model.learn(config.n_timesteps, callback=CallbackList(callbacks + ([curriculum] if curriculum else [])))
     return predict, model.num_timesteps, time.time() - t0
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .controller_options import controller_env_kwargs, required_env_options, split_training_only
+from .controller_options import controller_env_kwargs, required_env_options
 
 __all__ = ["Entry", "compare", "plan", "run_plan"]
 
@@ -25,7 +25,7 @@ __all__ = ["Entry", "compare", "plan", "run_plan"]
 @dataclass
 class Entry:
     """One controller of a comparison: its ``label``, the ``controller`` and the ``env_kwargs``
-    it runs on (the common options, its own, the training-only ones left out)."""
+    it runs on (the common options and its own)."""
 
     label: str
     controller: object
@@ -34,10 +34,9 @@ class Entry:
 
 def plan(controllers, env_kwargs, source="env_kwargs"):
     """The :class:`Entry` of each ``(label, controller)``: ``env_kwargs`` (named ``source`` in a
-    conflict's message) with the options the controller needs, less the training-only options.
+    conflict's message) with the options the controller needs.
     Raises ``ValueError`` for the first contradiction, before anything runs."""
-    return [Entry(label, ctrl, split_training_only(controller_env_kwargs(label, env_kwargs, required_env_options(ctrl),
-                                                                         source=source))[0])
+    return [Entry(label, ctrl, controller_env_kwargs(label, env_kwargs, required_env_options(ctrl), source=source))
             for label, ctrl in controllers]
 
 

@@ -17,30 +17,18 @@ from __future__ import annotations
 
 import json
 
-__all__ = ["AGENT_INTERFACE_OPTIONS", "TRAINING_ONLY_OPTIONS", "controller_env_kwargs", "record_env_kwargs", "required_env_options",
-           "split_training_only"]
+__all__ = ["AGENT_INTERFACE_OPTIONS", "controller_env_kwargs", "record_env_kwargs", "required_env_options"]
 
 #: the env options of a saved agent that define its observation and action (the others it was
 #: trained with -- dynamics, randomize, terminate_on_settle, ... -- are evaluation conditions)
 AGENT_INTERFACE_OPTIONS = ("maneuver", "reference", "observation", "actuators", "n_modes", "control_dt", "max_time_s",
                            "observe_target")
-#: the env options that are training devices: every evaluation drops them (it scores the problem itself)
-TRAINING_ONLY_OPTIONS = ("curriculum",)
-
-
-def split_training_only(env_kwargs):
-    """``(kept, dropped)``: ``env_kwargs`` without the :data:`TRAINING_ONLY_OPTIONS`, and those of
-    them it sets (the one place an evaluation leaves the training devices out)."""
-    kwargs = dict(env_kwargs or {})
-    dropped = {k: kwargs.pop(k) for k in TRAINING_ONLY_OPTIONS if k in kwargs}
-    return kwargs, dropped
-
-
 def record_env_kwargs(env_kwargs):
-    """The options an evaluation makes its env with: ``env_kwargs`` less the training-only options
-    (:func:`split_training_only`), with ``terminate_on_settle=False``: a fixed-length record, which
-    the settling time is measured on (``scole_gym.evaluation``)."""
-    kwargs = split_training_only(env_kwargs)[0]
+    """The options an evaluation makes its env with: ``env_kwargs`` with ``terminate_on_settle=False``:
+    a fixed-length record, which the settling time is measured on (``scole_gym.evaluation``).  (A
+    training curriculum is no env option, so there is nothing to leave out: the env flies the
+    problem's 0.02 deg band unless a band is set on it.)"""
+    kwargs = dict(env_kwargs or {})
     kwargs["terminate_on_settle"] = False
     return kwargs
 

@@ -280,8 +280,7 @@ def evaluate(controller, env_id=DEFAULT_ENV, episodes=1, seed=0, env_kwargs=None
         env_id: a registered id (default :data:`DEFAULT_ENV`) or ``"orbit"`` / ``"lab"`` (else
             ``ValueError``); episodes, seed:
             episode i is reset with ``seed + i``.
-        env_kwargs: the env's options (``terminate_on_settle`` forced to False, ``curriculum``
-            dropped); the controller adds the options it needs, its ``env_options`` (a saved
+        env_kwargs: the env's options (``terminate_on_settle`` forced to False); the controller adds the options it needs, its ``env_options`` (a saved
             agent's interface, a baseline's reference; a contradiction: ValueError).
         progress: a tqdm bar over the episodes (silently none if tqdm is missing).
     Returns an :class:`EvaluationResult`; the metrics of :data:`METRICS`: ``docs/training.md``.

@@ -1,6 +1,6 @@
 """What benchmarks/learnability.py builds for each row, without training it: the arguments of
 every constructor its trainers call (the batched env, the return normalization, the shaping,
-the PPO / SAC / ARS model, the behaviour cloning) and the controller and options of its
+the PPO / SAC / ARS model, the behaviour cloning, the curriculum's callback) and the controller and options of its
 evaluation, captured with those replaced by stand-ins (:func:`capture_row`).
 tests/test_learnability_rows.py holds them to tests/data/learnability_rows.json, written by
 ``PYTHONPATH=. python tests/learnability_capture.py OUT.json`` from the study as of 3adac6f
@@ -78,6 +78,7 @@ def capture_row(name, monkeypatch):
 
     import agents.ars
     import agents.batched
+    import agents.callbacks
     import agents.policies  # noqa: F401  (it registers its policies with the real PPO and SAC)
     import agents.shaping
     import scole_gym.evaluation
@@ -92,7 +93,7 @@ def capture_row(name, monkeypatch):
         calls.append({"call": "behaviour_clone", "args": describe([teacher, kw, transform]), "kwargs": {}})
 
     for obj, attr in ((agents.batched, "BatchedVecEnv"), (agents.shaping, "PotentialShaping"), (vec_env, "VecNormalize"),
-                      (stable_baselines3, "PPO"), (stable_baselines3, "SAC")):
+                      (stable_baselines3, "PPO"), (stable_baselines3, "SAC"), (agents.callbacks, "CurriculumCallback")):
         monkeypatch.setattr(obj, attr, _Recorder(calls, attr))
     monkeypatch.setattr(agents.ars, "BatchedARS", _Recorder(calls, "BatchedARS", real=agents.ars.BatchedARS))
     monkeypatch.setattr(scole_gym.evaluation, "evaluate", evaluate)

@@ -1,7 +1,10 @@
 """benchmarks/learnability.py builds every row as it did before its rows went through
 :class:`agents.config.RunConfig`: the same batched env, normalization, shaping, model
 arguments, behaviour cloning and evaluated controller (tests/learnability_capture.py; the
-record tests/data/learnability_rows.json, made from the study at 3adac6f).  Nothing is trained."""
+record tests/data/learnability_rows.json, made from the study at 3adac6f; its three curriculum
+rows rewritten since for the curriculum's move alone: their env options lose ``curriculum``, the
+row's ``curriculum`` setting builds an agents.callbacks.CurriculumCallback after the model).
+Nothing is trained."""
 
 import json
 import os

@@ -287,8 +287,9 @@ def _errors(task, tables, rows, x=None, k=None, fused=None):
 
 
 def _tolerance(cur, rows):
-    """The pointing tolerance (deg) and the spec's squared scale: the curriculum's (per copy, of
-    ``rows`` where given) while it is active, else the fixed ones."""
+    """The pointing tolerance (deg) and the spec's squared scale: the episodes' band (per copy,
+    of ``rows`` where given; :class:`~scole_gym.envs.band.EpisodeBand`) once one was set, else
+    the fixed ones."""
     if cur.active:
         tol, scale2 = cur.tolerance_deg, cur.spec_scale2
         if rows is not None:
@@ -336,7 +337,7 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
     unsettled = ~settled
-    cur = task.curriculum
+    cur = task.band
     tol, scale2 = _tolerance(cur, rows)
     settle, nonfinite = (update if fresh is None or not update else ~fresh), False
     ok = finite & np.isfinite(pe) & np.isfinite(energy)

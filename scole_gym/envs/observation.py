@@ -187,7 +187,7 @@ def make_info(pointing_error_deg, elastic_energy_j, settled, diverged, time_s, c
     """The ``info`` of a step or reset, the one builder of every path (the single env's batched and
     fast steps, the vector env): its keys, in the order the env docs list them, with the values
     given -- Python scalars and one env's arrays, or a batch's arrays, one entry per copy --
-    and ``tolerance_deg`` (a curriculum's band), ``cost`` and ``structural_loads`` (the challenge
+    and ``tolerance_deg`` (the episode's band, once one was set), ``cost`` and ``structural_loads`` (the challenge
     ``"loads"``) only where they are given.  ``maneuver`` is :func:`maneuver_entry`'s dict."""
     info = {
         "pointing_error_deg": pointing_error_deg,

@@ -1,4 +1,4 @@
-"""The options of a SCOLE slew environment, validated: :class:`TaskOptions` and the curriculum.
+"""The options of a SCOLE slew environment, validated: :class:`TaskOptions`.
 
 Every bad value raises ValueError naming the option, the value and what is allowed
 (``name=value is not allowed; allowed: ...``, :mod:`scole_gym.validation`).  :func:`as_action`
@@ -18,7 +18,6 @@ from .challenge import check_challenge
 from .maneuvers import maneuver_set
 from .problem import ACTUATORS, DEFAULT_CONTROL_DT
 from .randomizer import RANDOMIZE_KEYS
-from .reward import TOLERANCE_DEG
 
 DYNAMICS = ("perturbation", "nonlinear")
 REFERENCES = ("bang-bang", "none")
@@ -95,7 +94,7 @@ class TaskOptions:
     reward_weights: dict | None = None
     terminate_on_settle: bool = True
     model_overrides: dict | None = None
-    curriculum: dict | None = None
+    curriculum: object = None  # refused (see __post_init__): a training device, not an env option
     observe_target: bool | None = None
     challenge: object = None
 
@@ -146,7 +145,11 @@ class TaskOptions:
                                  allowed="a relative spread in [0, 1)" if key != "initial" else "a scale in [0, 10)")
         if not isinstance(self.terminate_on_settle, (bool, np.bool_)):
             fail("terminate_on_settle", self.terminate_on_settle, [True, False])
-        self.curriculum = check_curriculum(self.curriculum, self.randomize)
+        if self.curriculum is not None:  # (no longer an env option: the env holds no count across episodes)
+            fail("curriculum", self.curriculum, "None only: the curriculum is a training device now, the 'curriculum' key of "
+                 "a hyperparameter set's 'train.py' section (agents.callbacks.CurriculumCallback drives it from the model's "
+                 "steps; agents.curriculum.CurriculumWrapper for a single env); an episode's band is set with "
+                 "env.unwrapped.set_band(tolerance_deg=..., initial_fraction=...) or reset(options={...})")
         #: the validated challenges (:mod:`scole_gym.envs.challenge`): None, or a dict of single challenges
         self.challenge = check_challenge(self.challenge, self.observation, self.config)
         if self.challenge is not None and "structure" in self.challenge:
@@ -155,73 +158,3 @@ class TaskOptions:
                 fail("challenge['structure']", self.challenge["structure"], "only without randomize's structural keys "
                      f"{[k for k in RANDOMIZE_KEYS if k != 'initial']} (the challenge builds and draws the structures "
                      f"itself; randomize={{'initial': s}} goes with it), but randomize={self.randomize!r} gives {given}")
-
-
-#: the keys of the ``curriculum`` option (:func:`check_curriculum`)
-CURRICULUM_KEYS = ("tolerance_deg", "initial", "steps", "stages")
-#: the loosest starting band of a curriculum (deg)
-MAX_CURRICULUM_TOLERANCE_DEG = 10.0
-
-
-def check_curriculum(curriculum, randomize=None):
-    """The validated ``curriculum`` option: None, or a dict of the given keys of
-    :data:`CURRICULUM_KEYS` as Python numbers (``stages`` None where not given).
-
-    * ``tolerance_deg``: the starting band (deg), a finite number in (0.02, 10];
-    * ``initial``: the starting fraction of the randomized initial deviation, in [0, 1] (needs
-      ``randomize["initial"] > 0``);
-    * ``steps``: the steps of each copy over which the progress goes from 0 to 1, an integer >= 1;
-    * ``stages``: None (continuous progress) or an integer >= 1 (the progress in as many equal steps).
-
-    At least one of ``tolerance_deg`` and ``initial``, and ``steps``, are required.  Raises
-    ValueError naming the bad key or value and what is allowed.
-    """
-    if curriculum is None:
-        return None
-    allowed = f"None or a dict with keys {list(CURRICULUM_KEYS)} (steps and one of tolerance_deg, initial required)"
-    if not isinstance(curriculum, dict):
-        fail("curriculum", curriculum, allowed)
-    for key in curriculum:
-        if key not in CURRICULUM_KEYS:
-            fail("curriculum key", key, list(CURRICULUM_KEYS))
-    if "tolerance_deg" not in curriculum and "initial" not in curriculum:
-        fail("curriculum", curriculum, "a dict with at least one of 'tolerance_deg', 'initial' (and 'steps')")
-    out = {"stages": None}
-    if "tolerance_deg" in curriculum:
-        out["tolerance_deg"] = check_number(
-            "curriculum['tolerance_deg']", curriculum["tolerance_deg"], TOLERANCE_DEG, MAX_CURRICULUM_TOLERANCE_DEG, lo_open=True,
-            allowed=f"a finite number in ({TOLERANCE_DEG}, {MAX_CURRICULUM_TOLERANCE_DEG}] (deg)")
-    if "initial" in curriculum:
-        frac = check_number("curriculum['initial']", curriculum["initial"], 0.0, 1.0,
-                            allowed="a fraction in [0, 1] of the randomized initial deviation")
-        if not (randomize or {}).get("initial", 0.0):
-            fail("curriculum['initial']", curriculum["initial"], "only with randomize['initial'] > 0 (it scales that deviation), "
-                  f"but randomize={randomize!r}")
-        out["initial"] = float(frac)
-    if "steps" not in curriculum:
-        fail("curriculum", curriculum, "a dict with 'steps' (an integer >= 1: the steps of each copy over which the band tightens)")
-    out["steps"] = check_int("curriculum['steps']", curriculum["steps"], 1)
-    stages = curriculum.get("stages")
-    if stages is not None:
-        out["stages"] = check_int("curriculum['stages']", stages, 1, allowed="None (continuous) or an integer >= 1")
-    return out
-
-
-def curriculum_band(curriculum, progress):
-    """``(tolerance_deg, initial_fraction)`` of a validated curriculum at ``progress`` in [0, 1]
-    (before quantization): the band ``start * (0.02 / start) ** p`` (exactly 0.02 at p = 1) and
-    the fraction ``start + (1 - start) p`` (exactly 1 at p = 1), with p the progress quantized
-    down to ``k / stages`` where ``stages`` is given; 0.02 and 1 for a key not given."""
-    p = min(max(float(progress), 0.0), 1.0)
-    stages = curriculum["stages"]
-    if stages is not None:
-        p = math.floor(p * stages + 1e-9) / stages
-    tol, frac = TOLERANCE_DEG, 1.0
-    if p < 1.0:
-        start = curriculum.get("tolerance_deg")
-        if start is not None:
-            tol = start * (TOLERANCE_DEG / start) ** p
-        start = curriculum.get("initial")
-        if start is not None:
-            frac = start + (1.0 - start) * p
-    return tol, frac

@@ -136,7 +136,7 @@ class SlewProblem:
         structure ringing in its first two modes, each giving a LOS error of 5 x the tolerance.
         With a generator, plus ``fraction * initial_spread * state_scale * uniform(-1, 1)`` per
         entry (the env's reset draws it from the episode's generator; ``fraction``, in [0, 1], is
-        a curriculum's: the draw is made whatever its value, so the generator's later draws do
+        the episode band's (:mod:`scole_gym.envs.band`): the draw is made whatever its value, so the generator's later draws do
         not depend on it).
         """
         x = np.zeros(self.n_x)

@@ -10,7 +10,8 @@ The reward of a step is the sum of six terms (time, pointing, energy, effort, a 
 a divergence penalty, weighted by ``reward_weights``); the episode settles at the
 ``dwell_steps``-th consecutive step with the pointing error, the vibration energy and the rate
 error in specification.  The formulas: ``docs/scole.md`` section 4, "The reward".
-The band is 0.02 deg (:data:`TOLERANCE_DEG`); a ``curriculum`` passes a looser ``tolerance_deg``
+The band is 0.02 deg (:data:`TOLERANCE_DEG`); an episode's band set from outside (``set_band``, :mod:`scole_gym.envs.band`; a training
+curriculum sets it) passes another ``tolerance_deg``
 (and ``spec_scale2``, the energy and squared-rate thresholds' factor): ``docs/scole.md``.
 """
 
@@ -75,7 +76,7 @@ class SlewReward:
         episode had not settled before it (``unsettled``), its pointing error ``pe`` (deg),
         vibration energy (J), squared rate error ``rate2`` ((rad/s)^2) and ``effort =
         sum((u / u_max)^2)`` of the total command; the band ``tolerance_deg`` (deg) and
-        ``spec_scale2``, the factor of the energy and squared-rate thresholds (a curriculum's
+        ``spec_scale2``, the factor of the energy and squared-rate thresholds (the episode band's
         ``(tolerance_deg / 0.02) ** 2``); ``nonfinite``: the state is not finite (diverged);
         ``settle=False``: it may not settle now (a reset's record; the caller keeps its count).
         Returns ``(count, newly, diverged, reward, terms)``: the count after this step, whether

@@ -7,7 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..validation import check_positive
-from .curriculum import CurriculumAccess
+from .band import BandAccess, split_band_options
 from .fast_step import FastStepper
 from .observation import info_of_first
 from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions, as_action
@@ -67,7 +67,7 @@ _DOC = """
     about their static deflection at the current attitude: in the laboratory a structure at rest
     at any attitude has none; in orbit it is the elastic energy), ``E_ref`` the energy of a
     first-mode vibration whose LOS amplitude is the tolerance. Default weights: {weights}. Every component is in
-    ``info["reward_components"]``. A curriculum puts its band in place of the 0.02 deg (see Curriculum).
+    ``info["reward_components"]``. An episode's band set from outside takes the place of the 0.02 deg (see Band).
 
     ## Starting State
 
@@ -107,30 +107,27 @@ _DOC = """
     ``settled``, ``diverged``, ``time_s``, ``command`` (total [Mx, My, Mz] N m and [Fx, Fy] N),
     ``feedback`` (the part added to the reference), ``reward_components`` (a dict of the terms) and
     ``maneuver``, ``{{"axis": the unit axis (3,), "angle_deg": float, "index": int}}`` (the
-    maneuver's index in the library; 0 for a fixed maneuver, -1 on a continuous distribution); with
-    a curriculum also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also
+    maneuver's index in the library; 0 for a fixed maneuver, -1 on a continuous distribution); once
+    a band was set (see Band) also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also
     ``cost`` and ``structural_loads``. Every value is a number, a numpy array or a dict of them, so
     that Gymnasium's vector envs stack it into numeric arrays; the vector env gives that stacked
     form itself (one row per copy, and a bool mask ``_key`` beside each entry, nested ones too).
 
-    ## Curriculum
+    ## Band
 
-    A training device, off by default (``curriculum=None``). ``curriculum={{"tolerance_deg": 2.0,
-    "steps": 200_000}}`` starts the band of the reward's pointing term and of the settle test at
-    2 deg and tightens it geometrically to 0.02 deg, ``tol(p) = start (0.02 / start)^p``, as the
-    progress p = min(1, steps taken / ``steps``) goes from 0 to 1; the settle test's energy and
-    rate thresholds scale with the band (by ``(tol / 0.02)^2`` and ``tol / 0.02``).
-    ``"initial": f`` (with ``randomize["initial"] > 0``) starts the randomized initial deviation
-    at the fraction f of its size and grows it linearly to 1 (the draw is made and then scaled, so
-    a seed draws what it draws without a curriculum). ``"stages": k`` moves p in k equal steps
-    instead of continuously. The env counts its own steps across episodes (a batched env of n
-    copies its batch steps, so ``steps`` x n in all), so any learner drives it; each episode's
-    band and fraction are fixed at its reset. ``env.unwrapped.curriculum_progress``,
-    ``set_curriculum_progress(p)`` (for a callback that drives it), ``tolerance_deg`` and
-    ``initial_fraction`` (the current episode's) read and set it; copies and pickles keep it
-    (``train.py --resume`` sets it from the run's steps). At p = 1 the env steps as the one
-    without a curriculum. ``scole_gym.evaluation.evaluate`` always measures at 0.02 deg and
-    drops the option.
+    The band of the reward's pointing term and of the settle test is 0.02 deg unless set from
+    outside, for the episodes from the next reset on: ``env.unwrapped.set_band(tolerance_deg=t,
+    initial_fraction=f)`` or ``env.reset(options={{"tolerance_deg": t, "initial_fraction": f}})``
+    (the same, at this reset; either key may be left out). ``t`` (deg, in [0.02, 10]) replaces the
+    0.02 deg in the pointing term and the settle test, whose energy and rate thresholds scale with
+    it (by ``(t / 0.02)^2`` and ``t / 0.02``); ``f`` (in [0, 1], with ``randomize["initial"] > 0``)
+    scales the randomized initial deviation (the draw is made and then scaled, so a seed draws
+    what it draws with f = 1). Each reset fixes its episode's band (``env.unwrapped.tolerance_deg``,
+    ``initial_fraction``). The env counts nothing across episodes: a training curriculum
+    (``agents.curriculum``, the ``curriculum`` key of a hyperparameter file's ``train.py``
+    section) is a schedule of bands that ``agents.callbacks.CurriculumCallback`` sets from the
+    model's steps. The env option ``curriculum`` is refused with that pointer. With the band at
+    0.02 deg and 1 the env steps as one with none set (``info`` then still holds ``tolerance_deg``).
 
     ## Arguments
 
@@ -175,9 +172,6 @@ _DOC = """
       ``accel`` (m/s^2), ``los`` (rad);
     * ``randomize``: None or a dict (see Starting State); ``reward_weights``: dict of weights;
     * ``model_overrides``: physical parameters passed to ``scole_gym.make_model``;
-    * ``curriculum``: None or a dict with ``tolerance_deg`` (in (0.02, 10]), ``initial`` (in
-      [0, 1]), ``steps`` (an integer >= 1, required) and ``stages`` (None or an integer >= 1);
-      see Curriculum;
     * ``challenge``: None (the default: the ideal problem, stepped as without the option), a tier
       ``"easy"``, ``"medium"`` or ``"hard"`` (``scole_gym.envs.challenge.TIERS``, chosen by
       measurement: docs/scole.md's table of them), or a dict of single challenges
@@ -210,7 +204,7 @@ _DOC = """
 """
 
 
-class SCOLESlewEnv(CurriculumAccess, gym.Env):
+class SCOLESlewEnv(BandAccess, gym.Env):
     """Base class; use :class:`OrbitSlewEnv` or :class:`LabSlewEnv`."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
@@ -283,7 +277,7 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
         return self.task.max_steps
 
     @staticmethod
-    def _per_copy(values):  # the curriculum's per-copy values (CurriculumAccess) of a batch of one
+    def _per_copy(values):  # the band's per-copy values (BandAccess) of a batch of one
         return float(values[0])
 
     def reset(self, *, seed=None, options=None):
@@ -291,11 +285,14 @@ class SCOLESlewEnv(CurriculumAccess, gym.Env):
 
         ``seed`` seeds the env's generator (the maneuver picked from a distribution, the
         randomized initial state, the structural variant picked, the sensor noise); ``options``
-        must be empty (``ValueError``): the env's options are its constructor's arguments.
+        may hold the band of this episode and the next ones, ``tolerance_deg`` and
+        ``initial_fraction`` (:meth:`set_band`; see Band), and nothing else (``ValueError``:
+        the env's other options are its constructor's arguments).
         """
+        band = split_band_options(options)
         super().reset(seed=seed)
-        if options:
-            raise ValueError(f"reset options are not supported, got {options!r}")
+        if band:
+            self.set_band(**band)
         self._rngs = [self.np_random]
         task = self.task
         task.ensure_variants()

@@ -5,7 +5,7 @@ The physics (``scole_gym.physics``) knows nothing of this.  The task is made of
 :class:`~scole_gym.envs.problem.SlewProblem` (``task.problem``), the frozen nominal problem a
 controller may know; the simulators (:mod:`scole_gym.envs.simulators`); the randomizer
 (:mod:`scole_gym.envs.randomizer`); the reward, settle and divergence tests
-(:mod:`scole_gym.envs.reward`); the curriculum (:mod:`scole_gym.envs.curriculum`); the tables
+(:mod:`scole_gym.envs.reward`); the episodes' band (:mod:`scole_gym.envs.band`); the tables
 (:class:`~scole_gym.envs.tables.TaskTables`, ``task.tables``: each maneuver's per-step nominal
 tables, the state's layout, the measurement's weights and each structure's geometry); and
 :class:`SlewTask`, here: the episode state, reset and the batched step.  The measurement
@@ -26,21 +26,17 @@ from operator import attrgetter
 import numpy as np
 
 from . import measure as _measure, observation as _observation
-from .curriculum import Curriculum, CurriculumAccess  # noqa: F401 (re-exported)
+from .band import BandAccess, EpisodeBand  # noqa: F401 (re-exported)
 from .fast_step import step_rows  # noqa: F401 (re-exported)
 from .observation import info_of_first  # noqa: F401 (re-exported)
 from .options import (  # noqa: F401 (re-exported)
-    CURRICULUM_KEYS,
     DEFAULT_REWARD_WEIGHTS,
     DEFAULT_SENSOR_NOISE,
     DYNAMICS,
-    MAX_CURRICULUM_TOLERANCE_DEG,
     OBSERVATIONS,
     REFERENCES,
     TaskOptions,
     as_action,
-    check_curriculum,
-    curriculum_band,
 )
 from ..physics.maneuver import Maneuver
 from .maneuvers import draw_maneuver, longest_slew, maneuver_pair
@@ -102,7 +98,7 @@ class SlewTask:
     (:class:`~scole_gym.envs.tables.TaskTables`: the maneuvers' per-step tables, the state's
     layout, the measurement's weights and the structures' geometry), ``models`` and ``sims``
     (the structures and their simulators; ``p_batch``, a batch's perturbation step),
-    ``reward``, ``curriculum`` and ``challenge``; and the episode state: each copy's maneuver
+    ``reward``, ``band`` and ``challenge``; and the episode state: each copy's maneuver
     ``m_idx`` (``m0``: the one every copy flies, or None), structure ``variant``, step index
     :attr:`k` (:meth:`step_index`), settle counters ``in_spec_steps`` and ``settled``, and
     last feedback :attr:`last_du`.
@@ -128,8 +124,8 @@ class SlewTask:
         #: tables again when it changes
         self.maneuver_draws = 0
         self._entries = (None, None)  # (key, arrays) of maneuver_entries
-        #: the curriculum's state (:class:`~scole_gym.envs.curriculum.Curriculum`; inactive without one)
-        self.curriculum = Curriculum(opts.curriculum, self.n_envs)
+        #: each copy's band, set from outside (:class:`~scole_gym.envs.band.EpisodeBand`; the problem's unless set)
+        self.band = EpisodeBand(self.n_envs, randomized=bool((opts.randomize or {}).get("initial", 0.0)))
         model = self.nominal_model
         self._setup_settling(model)
         self._setup_tables(model)
@@ -355,24 +351,6 @@ class SlewTask:
         (:meth:`SlewProblem.initial_state <scole_gym.envs.problem.SlewProblem.initial_state>`)."""
         return self.problems[maneuver].initial_state(rng, float(fraction))
 
-    # ---- the curriculum (:class:`~scole_gym.envs.curriculum.Curriculum`) ---------------------
-    def curriculum_steps(self):
-        """The steps each copy has taken (n_envs,), counted across its episodes."""
-        return self.curriculum.steps(self.k)
-
-    @property
-    def curriculum_progress(self):
-        """The curriculum's progress in [0, 1] (copy 0's; every copy of a batch steps together):
-        ``min(1, steps / curriculum["steps"])``, before any quantization into stages; 1 without
-        a curriculum."""
-        return self.curriculum.progress(self.k)
-
-    def set_curriculum_progress(self, progress):
-        """Set the progress of every copy to ``progress`` in [0, 1] (its step count to
-        ``progress * steps``); the band and initial fraction follow from the next reset of each
-        copy on.  Raises ValueError without a curriculum or for a progress outside [0, 1]."""
-        self.curriculum.set_progress(progress, self.k)
-
     def reset(self, idx, rngs):
         """Reset the envs in ``idx`` (an index array), each with its own generator."""
         M = 1 if self.continuous else len(self.problems)
@@ -386,8 +364,7 @@ class SlewTask:
                 self._set_slot(int(i), draw_maneuver(self.opts.maneuver_set, rng))
             elif M > 1:  # the episode's maneuver, uniform over the library (a fixed one draws nothing)
                 self.m_idx[i] = int(rng.random() * M)
-            if self.curriculum.active:
-                self.curriculum.begin_episode(i, self.k[i])
+            self.band.begin_episode(i)
             # (with a drift's chain, its first structure; drift_sign "random": the sign drawn next)
             v = pick_variant(rng, self._n_variant_draws, self._n_bases) * self._n_signs
             if self._n_signs > 1:
@@ -395,7 +372,7 @@ class SlewTask:
                 v += s
                 self.drift_signs[i] = 1 - 2 * s
             self.variant[i] = v * self._n_chain
-            x0s.append(self.initial_deviation(rng, self.curriculum.initial_fraction[i], int(self.m_idx[i])))  # fraction 1 without a curriculum
+            x0s.append(self.initial_deviation(rng, self.band.initial_fraction[i], int(self.m_idx[i])))  # fraction 1 unless set
             if self.challenge is not None:  # (its draws after the episode's others)
                 self.challenge.reset(i, rng, clear=False)
         if self.challenge is not None:

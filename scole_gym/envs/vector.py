@@ -6,10 +6,9 @@ Autoreset follows Gymnasium's ``NEXT_STEP`` mode: the step after an episode ends
 ``reset(seed=s)`` draws from the same generator as a single environment reset with seed s + i, so
 for the same seeds and actions the batch returns what the single environments return.
 
-A ``curriculum`` (see :class:`scole_gym.envs.OrbitSlewEnv`) counts the batch's steps: every copy
-steps with the batch, so its progress after N batch steps is that of a single env after N
-steps (N x num_envs environment steps in all); each copy's band is fixed at its own reset
-(``tolerance_deg``, one entry per copy).
+Each copy's band (see :class:`scole_gym.envs.OrbitSlewEnv`, "Band") is set from outside with
+``set_band(..., indices=...)`` or ``reset(options=...)`` (every copy) and fixed at the copy's own
+reset, an autoreset's too (``tolerance_deg``, one entry per copy).
 """
 
 from __future__ import annotations
@@ -20,12 +19,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..validation import check_int
-from .curriculum import CurriculumAccess
+from .band import BandAccess, split_band_options
 from .observation import infos_of_batch
 from .task import SlewTask, TaskOptions
 
 
-class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
+class SCOLESlewVectorEnv(BandAccess, VectorEnv):
     """``num_envs`` copies of a SCOLE slew environment; see :class:`scole_gym.envs.OrbitSlewEnv`."""
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -54,13 +53,13 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
 
     def reset(self, *, seed=None, options=None):
         """Reset every copy: ``seed`` an integer (copy i seeded ``seed + i``, as the single env
-        reset with that seed), a list of one seed per copy, or None; ``options`` are not
-        supported.  Returns the observations (num_envs, d) and the info of the batch: the single
+        reset with that seed), a list of one seed per copy, or None; ``options`` may hold the
+        band of every copy's episodes from this reset on (``tolerance_deg``, ``initial_fraction``:
+        :meth:`set_band`), nothing else.  Returns the observations (num_envs, d) and the info of the batch: the single
         env's keys, each an array of one entry per copy (``maneuver``'s too: ``{"axis": (n, 3),
         "angle_deg": (n,), "index": (n,)}``) with its mask ``_key`` beside it, as Gymnasium's
         ``SyncVectorEnv`` stacks the single envs' infos."""
-        if options:
-            raise ValueError(f"reset options are not supported, got {options!r}")
+        band = split_band_options(options)
         if seed is None:
             seeds = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)):
@@ -69,6 +68,8 @@ class SCOLESlewVectorEnv(CurriculumAccess, VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed has {len(seeds)} entries; expected num_envs={self.num_envs}")
+        if band:
+            self.set_band(**band)
         self._rngs = [seeding.np_random(s)[0] for s in seeds]
         self._np_random = self._rngs[0]
         self.task.ensure_variants()

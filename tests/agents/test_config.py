@@ -22,6 +22,26 @@ def test_the_snapshot_covers_every_shipped_file_and_case():
     assert sorted(SNAPSHOT["cases"]) == sorted(name for name, _, _ in GOOD + BAD)
 
 
+def test_the_curriculum_is_a_setting_checked_by_check_curriculum():
+    """``curriculum``: a RunConfig field (default None, left out of the flat set where not given),
+    checked by agents.curriculum.check_curriculum with the set's randomize; in env_kwargs refused."""
+    from agents.config import SETTINGS, RunConfig
+
+    hp = {"n_timesteps": 100, "env_kwargs": {"randomize": {"initial": 0.5}}}
+    assert RunConfig("ppo", n_timesteps=100).curriculum is None and "curriculum" not in RunConfig("ppo", n_timesteps=100).hyperparams()
+    assert not SETTINGS["curriculum"].zoo
+    cfg = RunConfig.from_hyperparams({**hp, "curriculum": {"initial": 0, "steps": 10}}, "ppo")
+    assert cfg.curriculum == {"stages": None, "initial": 0.0, "steps": 10} and cfg.hyperparams()["curriculum"] == cfg.curriculum
+    assert cfg.to_document("scole_gym/OrbitSlew-v0")["train.py"]["curriculum"] == cfg.curriculum
+    with pytest.raises(ValueError, match=r"row x: curriculum\['initial'\]=0.5 is not allowed; allowed: only with randomize"):
+        RunConfig.from_hyperparams({"n_timesteps": 100, "curriculum": {"initial": 0.5, "steps": 10}}, "ppo", source="row x")
+    with pytest.raises(ValueError, match=r"curriculum\['steps'\]"):
+        RunConfig.from_hyperparams({**hp, "curriculum": {"tolerance_deg": 1.0, "steps": 0}}, "ars")
+    with pytest.raises(ValueError, match=r"env_kwargs.curriculum=\{'steps': 5\} is not allowed; allowed: curriculum as a key of the "
+                                         r"'train.py' section"):
+        RunConfig.from_hyperparams({"n_timesteps": 100, "env_kwargs": {"curriculum": {"steps": 5}}}, "sac")
+
+
 @pytest.mark.parametrize("rel", sorted(SNAPSHOT["files"]))
 def test_shipped_file_loads_as_on_main(rel):
     import agents.hyperparams as H
@@ -39,12 +59,13 @@ def test_case_validates_as_on_main(name, algo, hp):
 
 
 # -- the configuration type ------------------------------------------------------------------------
-#: main's hand-written key lists (agents/hyperparams.py at 3adac6f), which the type now derives
+#: main's hand-written key lists (agents/hyperparams.py at 3adac6f), which the type now derives,
+#: with the curriculum's setting (branch curric: a key of the train.py section, no env option) last
 MAIN_AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every",
                    "save_replay_buffer", "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student",
-                   "frame_stack")
+                   "frame_stack", "curriculum")
 MAIN_PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup",
-                     "ars_objective", "past_actions", "student", "frame_stack")
+                     "ars_objective", "past_actions", "student", "frame_stack", "curriculum")
 
 
 def test_the_key_lists_come_from_the_type_as_main_wrote_them():

@@ -276,9 +276,10 @@ def test_final_dynamics_restricts_the_final_table(to_run, tmp_path):
 
 
 #: the default agent's kind trained on conditions: randomized initial deviations (a condition of
-#: the problem, which the final table must fly) and a curriculum (a training device, which it must not)
-COND_KWARGS = {**SMALL, "reference": "none", "randomize": {"initial": 1.0}, "curriculum": {"tolerance_deg": 1.0, "steps": 1000}}
-COND_HP = {**TO_HP, "env_kwargs": COND_KWARGS}
+#: the problem, which the final table must fly) and a curriculum (a training device, no env option:
+#: the set's own key, which the final table has nothing to do with)
+COND_KWARGS = {**SMALL, "reference": "none", "randomize": {"initial": 1.0}}
+COND_HP = {**TO_HP, "env_kwargs": COND_KWARGS, "curriculum": {"tolerance_deg": 1.0, "steps": 1000}}
 
 
 @pytest.fixture(scope="module")
@@ -301,7 +302,7 @@ def _opt(argv, flag):
 
 def test_final_table_flies_the_training_conditions_without_the_curriculum(cond_run):
     """The final table scores the agent on the distribution it trained on (randomize), not on
-    one unrandomized episode; the curriculum (training only) is dropped; the seeds are the held-out
+    one unrandomized episode; the curriculum (the training's) is no env option; the seeds are the held-out
     final ones; its base sits beside it."""
     res, out = cond_run
     names = [name for name, _, _ in res["rows"]]
@@ -318,10 +319,11 @@ def test_final_table_flies_the_training_conditions_without_the_curriculum(cond_r
     assert first == [ep["trace"]["pointing_error_deg"][0] for ep in base.episodes]  # ... the same for the base
     argv = _command_argv(out)
     kw = json.loads(_opt(argv, "--env-kwargs"))
-    assert kw == {**{k: v for k, v in COND_KWARGS.items() if k not in ("curriculum", "reference")}, "dynamics": "perturbation"}
+    assert kw == {**{k: v for k, v in COND_KWARGS.items() if k != "reference"}, "dynamics": "perturbation"}
     assert _opt(argv, "--seed") == str(train.FINAL_SEED) and _opt(argv, "--episodes") == "4"
     md = open(os.path.join(out, "evaluation.md")).read()
-    assert '"randomize": {"initial": 1.0}' in md and "training-only options" in md and "seeds 5000..5003" in md
+    assert '"randomize": {"initial": 1.0}' in md and "curriculum" not in md and "seeds 5000..5003" in md
+    assert res["hyperparams"]["curriculum"] == {"tolerance_deg": 1.0, "steps": 1000, "stages": None}
 
 
 @pytest.mark.parametrize("block", [0, 1], ids=["perturbation", "nonlinear"])

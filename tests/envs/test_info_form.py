@@ -24,15 +24,17 @@ ENV_ID = "scole_gym/LabSlew-v0"
 ENV_IDS = ("scole_gym/OrbitSlew-v0", ENV_ID)
 N = 3
 #: options that take every path that builds an info: the fast step, the batched step (sensors),
-#: a continuous distribution (nonlinear), a library with a curriculum (``tolerance_deg``)
+#: a continuous distribution (nonlinear), a library with a band set (``tolerance_deg``: its
+#: resets' ``options``, :data:`OPTIONS`)
 CASES = {
     "fast step": {"n_modes": 2},
     "batched step": {"n_modes": 2, "observation": "sensors"},
     "continuous": {"n_modes": 2, "dynamics": "nonlinear", "maneuver": {"axis": "random", "angle_deg": [5.0, 10.0],
                                                                         "n": "continuous"}},
-    "library, curriculum": {"n_modes": 2, "maneuver": ["roll20", ((0.0, 1.0, 1.0), 8.0)],
-                            "curriculum": {"tolerance_deg": 2.0, "steps": 100}},
+    "library, band": {"n_modes": 2, "maneuver": ["roll20", ((0.0, 1.0, 1.0), 8.0)]},
 }
+#: each case's reset options (the band of its episodes)
+OPTIONS = {"library, band": {"tolerance_deg": 2.0}}
 NUMBER = (bool, int, float, np.bool_, np.number)
 
 
@@ -107,7 +109,7 @@ def test_the_form_check_refuses_a_tuple_and_an_object_array():
 @pytest.mark.parametrize("case", list(CASES))
 def test_single_env_info_is_numbers_arrays_and_dicts(case, env_id):
     env = gym.make(env_id, **CASES[case])
-    _, info = env.reset(seed=1)
+    _, info = env.reset(seed=1, options=OPTIONS.get(case))
     infos = [info] + [env.step(a[0])[-1] for a in _actions(env.action_space.shape[0])]
     for inf in infos:
         _check_form(inf)
@@ -120,7 +122,7 @@ def test_single_env_info_is_numbers_arrays_and_dicts(case, env_id):
         task = env.unwrapped.task
         assert man["index"] == (-1 if task.continuous else task.m_idx[0])  # (a continuous distribution: no library)
         assert pair_of_info(man) == task.tables.pairs[task.m_idx[0]]
-    assert ("tolerance_deg" in info) == ("curriculum" in CASES[case])
+    assert ("tolerance_deg" in info) == (case in OPTIONS)
     assert infos[1]["maneuver"]["axis"] is not infos[2]["maneuver"]["axis"]  # each info its own array
 
 
@@ -132,12 +134,12 @@ def test_the_vector_envs_info_is_the_single_envs_stacked(case, env_id):
     same keys, masks, dtypes, shapes and values (copy i seeded s + i in both)."""
     kw = CASES[case]
     single = gym.make(env_id, **kw)
-    _, info = single.reset(seed=7)
+    _, info = single.reset(seed=7, options=OPTIONS.get(case))
     want = _stacked(_signature(info), N)
     sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kw) for _ in range(N)])
     native = gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kw)
-    _, sinfo = sync.reset(seed=7)
-    _, ninfo = native.reset(seed=7)
+    _, sinfo = sync.reset(seed=7, options=OPTIONS.get(case))
+    _, ninfo = native.reset(seed=7, options=OPTIONS.get(case))
     pairs = [("reset", sinfo, ninfo)]
     for t, a in enumerate(_actions(sync.single_action_space.shape[0])):
         pairs.append((f"step {t}", sync.step(a)[-1], native.step(a)[-1]))
@@ -176,15 +178,16 @@ def test_batched_vec_env_gives_each_copy_the_single_env_form():
     pytest.importorskip("stable_baselines3")
     from agents.batched import BatchedVecEnv
 
-    kw = CASES["library, curriculum"]
+    kw = CASES["library, band"]
     single = gym.make(ENV_ID, **kw)
-    _, info = single.reset(seed=11)
+    _, info = single.reset(seed=11, options=OPTIONS["library, band"])
     keys = list(info)
     venv = BatchedVecEnv(ENV_ID, N, kw, info_keys=keys, observation_transform="asinh")
     venv.seed(11)
+    venv.set_band(**OPTIONS["library, band"])
     venv.reset()
     native = gym.make_vec(ENV_ID, num_envs=N, vectorization_mode="vector_entry_point", **kw)
-    native.reset(seed=11)
+    native.reset(seed=11, options=OPTIONS["library, band"])
     for a in _actions(venv.action_space.shape[0]):
         _, _, _, infos = venv.step(a)
         ninfo = native.step(a)[-1]
@@ -274,7 +277,7 @@ def test_torchrl_gym_env_with_num_envs(torchrl_probe):
 
 # ---- the maneuver's key and pair ------------------------------------------------------------
 def test_maneuver_key_of_the_info_is_the_tasks():
-    for case in ("continuous", "library, curriculum"):
+    for case in ("continuous", "library, band"):
         env = gym.make(ENV_ID, **CASES[case])
         task = env.unwrapped.task
         keys = set()
@@ -300,7 +303,7 @@ def test_residual_wrapper_plans_a_base_for_each_maneuver_of_the_info():
     pytest.importorskip("stable_baselines3")
     from agents.residual import ResidualWrapper
 
-    env = ResidualWrapper(gym.make(ENV_ID, n_modes=2, maneuver=CASES["library, curriculum"]["maneuver"]), "lqr")
+    env = ResidualWrapper(gym.make(ENV_ID, n_modes=2, maneuver=CASES["library, band"]["maneuver"]), "lqr")
     seen = set()
     for seed in range(6):
         _, info = env.reset(seed=seed)

@@ -58,7 +58,7 @@ def test_in_spec_and_diverged_thresholds():
     assert not in_spec(1.001 * TOLERANCE_DEG, 0.0, 0.0)
     assert not in_spec(0.0, 2.001, 0.0)
     assert not in_spec(0.0, 0.0, 1.001e-6)
-    # a curriculum's band: the tolerance, and the energy and squared-rate thresholds x scale2
+    # an episode's band (set_band): the tolerance, and the energy and squared-rate thresholds x scale2
     assert in_spec(0.1, 2.0 * 25.0, 0.99 * 25e-6, tolerance_deg=0.1, spec_scale2=25.0)
     assert not in_spec(0.1, 0.0, 1.01 * 25e-6, tolerance_deg=0.1, spec_scale2=25.0)
     assert not in_spec(0.1, 2.001 * 25.0, 0.0, tolerance_deg=0.1, spec_scale2=25.0)
