@@ -26,7 +26,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.band import BandAccess
 
-from .residual import PER_COPY_BASES, _check_scale, base_name, default_scale, make_base, residual_action
+from .residual import PER_COPY_BASES, ResidualPipeline, base_name, default_scale, make_base
 from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, check_frame_stack,
                        frame_stack_space, past_actions_space, transform_observation, unscaled_entries)
 
@@ -105,7 +105,7 @@ class BatchedVecEnv(BandAccess, VecEnv):
         self.info_keys = tuple(info_keys)
         res = dict(residual or {})
         n_act = self.action_space.shape[0]
-        self.base = None
+        base = None
         if base_name(res.get("base")) is not None:
             if self.task.is_distribution:
                 raise ValueError(f"residual base={res['base']!r} with maneuver={env_kwargs.get('maneuver')!r}: the batched "
@@ -113,24 +113,34 @@ class BatchedVecEnv(BandAccess, VecEnv):
                                  "allowed: a fixed maneuver, or vec_env: dummy (ResidualWrapper builds the base for each "
                                  "episode's maneuver), or no base")
             single = gym.make(self.env_id, **env_kwargs)
-            self.base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
+            base = make_base(res["base"], single, **dict(res.get("base_kwargs") or {}))
             single.close()
-        #: a base with a state over the episode (:data:`agents.residual.PER_COPY_BASES`, LQG's
-        #: filter): one for each copy, sharing the design (a shallow copy, its state its own)
-        self.bases = None
-        if base_name(res.get("base")) in PER_COPY_BASES:
-            import copy
-
-            self.bases = [copy.copy(self.base) for _ in range(self.num_envs)]
-            for b in self.bases:
-                b.reset()
-        self.scale = _check_scale(res.get("scale", default_scale(res.get("base"))), n_act)
+        #: the residual rule (:class:`agents.residual.ResidualPipeline`): the base on the whole
+        #: batch, or with a state over the episode (:data:`agents.residual.PER_COPY_BASES`, LQG's
+        #: filter) one for each copy, sharing the design (a shallow copy, its state its own)
+        self.pipeline = ResidualPipeline(base, res.get("scale", default_scale(res.get("base"))), n_act,
+                                         copies=self.num_envs if base_name(res.get("base")) in PER_COPY_BASES else None)
         self._rngs = None
         self._obs = None
         self._actions = None
         self._ep_return = np.zeros(self.num_envs)
         self._ep_length = np.zeros(self.num_envs, dtype=np.int64)
         self._t0 = time.time()
+
+    @property
+    def base(self):
+        """The base controller (None: none); with per-copy bases, the design they copy."""
+        return self.pipeline.base
+
+    @property
+    def bases(self):
+        """Each copy's base (a base of :data:`agents.residual.PER_COPY_BASES`), else None."""
+        return self.pipeline.bases
+
+    @property
+    def scale(self):
+        """The residual authority per actuator (float32)."""
+        return self.pipeline.scale
 
     # ---- the SB3 interface ------------------------------------------------------------------
     def set_seeds(self, seeds):
@@ -156,7 +166,7 @@ class BatchedVecEnv(BandAccess, VecEnv):
         self._obs = self.task.observe(m, self._rngs)
         self.last_pointing_error_deg = np.asarray(m["pointing_error_deg"], dtype=np.float64)
         self.last_diverged = np.zeros(self.num_envs, dtype=bool)
-        self._reset_base(idx)
+        self.pipeline.reset(idx)
         self.history.reset()
         if self._stack is not None:
             self._stack.reset()
@@ -228,7 +238,7 @@ class BatchedVecEnv(BandAccess, VecEnv):
             task.reset(idx, self._rngs)
             m0 = task.measure(np.zeros((len(idx), 5)), update=False, rows=idx)
             obs[idx] = task.observe(m0, self._rngs, rows=idx)  # (the noise from their generators alone)
-            self._reset_base(idx)
+            self.pipeline.reset(idx)
             self.history.reset(idx)
             if self._stack is not None:
                 self._stack.reset(idx)
@@ -242,21 +252,7 @@ class BatchedVecEnv(BandAccess, VecEnv):
         expected = (self.num_envs,) + self.action_space.shape
         if a.shape != expected:
             raise ValueError(f"actions have shape {a.shape}; expected {expected}")
-        if self.bases is not None:
-            base = np.stack([b.predict(self._obs[i], deterministic=True)[0] for i, b in enumerate(self.bases)])
-        else:
-            base = None if self.base is None else self.base.predict(self._obs, deterministic=True)[0]
-        return residual_action(base, a, self.scale)
-
-    def _reset_base(self, idx):
-        """Reset the base for the copies in ``idx``: a base of :data:`agents.residual.PER_COPY_BASES`
-        (a filter) those copies' own; the other bases are memoryless, so their ``reset()`` is
-        called once for the batch."""
-        if self.bases is not None:
-            for i in np.atleast_1d(idx):
-                self.bases[int(i)].reset()
-        elif self.base is not None and hasattr(self.base, "reset"):
-            self.base.reset()
+        return self.pipeline.apply(self._obs, a)[1]
 
     def close(self):
         self.venv.close()

@@ -60,7 +60,11 @@ class LoadedAgent:
         self.path = path
         self._base = None
         n_act = int(np.prod(model.action_space.shape))
-        self._scale = np.broadcast_to(np.asarray(self.residual.get("scale", 1.0), dtype=np.float32), (n_act,))
+        from .residual import ResidualPipeline
+
+        #: the residual rule (:class:`agents.residual.ResidualPipeline`), its base set once built
+        #: (:attr:`base`); a pure agent of reduced authority is a residual over no base
+        self.pipeline = ResidualPipeline(None, self.residual.get("scale", 1.0), n_act)
         #: the policy's last actions it observes (``past_actions``; 0: none)
         self.past_actions = int(config.get("past_actions") or 0)
         self._n_act = n_act
@@ -104,7 +108,7 @@ class LoadedAgent:
 
             env = gym.make(self.env_id, disable_env_checker=True, **self.env_kwargs)
             try:
-                self._base = self._make_base(env)
+                self._base = self.pipeline.base = self._make_base(env)
             finally:
                 env.close()
         return self._base
@@ -117,14 +121,15 @@ class LoadedAgent:
     def for_env(self, env):
         """A copy of this agent whose base controller is built for ``env``."""
         other = copy.copy(self)
-        other._base = other._make_base(env) if self.is_residual else None
+        other.pipeline = copy.copy(self.pipeline)
+        other._base = other.pipeline.base = other._make_base(env) if self.is_residual else None
         other._history = None
         other._stack = None
         return other
 
     def reset(self):
-        if self._base is not None and hasattr(self._base, "reset"):
-            self._base.reset()
+        """An episode starts: the base's reset (once built) and the agent's own memory cleared."""
+        self.pipeline.reset()
         self._history = None
         self._stack = None
 
@@ -185,8 +190,6 @@ class LoadedAgent:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
-        from .residual import residual_action
-
         if self.has_memory and episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(-1)
             if start.all():
@@ -197,9 +200,9 @@ class LoadedAgent:
                     if memory is not None and memory.buf.shape[0] == start.size:
                         memory.reset(np.flatnonzero(start))  # only the copies that start an episode
         a = self.policy_action(obs, deterministic=deterministic)
-        # a pure agent of reduced authority is a residual over zero (agents.factory.make_env)
-        base = self.base.predict(obs, deterministic=True)[0] if self.is_residual else None
-        return residual_action(base, a, self._scale), state
+        if self.is_residual and self.pipeline.base is None:
+            self.pipeline.base = self.base  # (built on first use)
+        return self.pipeline.apply(obs, a)[1], state
 
     def __repr__(self):
         return (

@@ -2,15 +2,18 @@
 
 The rigid attitude of the spacecraft is a double integrator, so a policy that leaves any bias in
 its command drifts off the target; a learner that starts from a stabilizing controller and adds a
-bounded correction does not have to discover stabilization first.  :class:`ResidualWrapper`
-applies
+bounded correction does not have to discover stabilization first.  The applied action is
 
-    applied = clip(base.predict(obs) + scale * a, -1, 1)
+    applied = clip(base.predict(obs) + scale * clip(a, -1, 1), -1, 1)
 
-to the wrapped environment, where ``a`` in [-1, 1] is the agent's action and ``base`` a controller
-with the stable-baselines3 ``predict`` interface (the classical baselines of ``baselines``), built
-for the wrapped environment and reset with it.  ``scale`` is the residual authority: a fraction of
-the actuator limits (one number, or one per actuator of the env).
+where ``a`` is the agent's action and ``base`` a controller with the stable-baselines3 ``predict``
+interface (the classical baselines of ``baselines``), built for the environment and reset at each
+episode's start; ``scale`` is the residual authority, a fraction of the actuator limits (one
+number, or one per actuator of the env).  :class:`ResidualPipeline` is its one definition -- the
+base's stepping and reset, one base or one per copy of a batch, and :func:`residual_action` --
+which every path uses: :class:`ResidualWrapper` (a single training env), the batched env
+(:class:`agents.batched.BatchedVecEnv`), a loaded agent (:meth:`agents.inference.LoadedAgent.predict`)
+and the learnability study's policy (``benchmarks/learnability.py``).
 """
 
 from __future__ import annotations
@@ -23,8 +26,8 @@ from baselines import STANDARD
 from scole_gym.envs.maneuvers import maneuver_key
 from scole_gym.validation import fail
 
-__all__ = ["BASES", "DEFAULT_RESIDUAL_SCALE", "PER_COPY_BASES", "PURE_SCALE", "ResidualWrapper", "ZeroController", "base_name", "default_scale",
-           "make_base"]
+__all__ = ["BASES", "DEFAULT_RESIDUAL_SCALE", "PER_COPY_BASES", "PURE_SCALE", "ResidualPipeline", "ResidualWrapper", "ZeroController",
+           "base_name", "default_scale", "make_base", "residual_action"]
 
 #: base controller names accepted by :func:`make_base` (``None`` / ``"none"``: no base): the
 #: standard baselines (:data:`baselines.STANDARD`) and LQG (``observation="sensors"`` only: it
@@ -117,6 +120,63 @@ def _check_scale(scale, n_act):
     return np.broadcast_to(s, (n_act,)).astype(np.float32)
 
 
+class ResidualPipeline:
+    """The residual rule, one definition for every path (see the module docstring): the base
+    controller's stepping and reset, and the applied action :func:`residual_action`.
+
+    Args:
+        base: None (a pure policy: ``applied = scale * clip(a, -1, 1)``) or a controller with the
+            SB3 ``predict`` (and optionally ``reset()``) on the plain env's observation: one
+            observation, or a batch where the controller takes one (the baselines do).
+        scale: the authority, a number or ``n_act`` numbers in [0, 2] (ValueError otherwise).
+        n_act: the number of actuators of the action.
+        copies: for a batch whose base has a state over the episode (:data:`PER_COPY_BASES`,
+            LQG's filter): the number of copies, each with its own shallow copy of ``base`` (the
+            design shared, the state its own), reset now; None: one base for the batch.
+
+    ``base`` may be replaced (a maneuver distribution's base planned for each episode's maneuver).
+    Use :meth:`apply` at each step and :meth:`reset` at each episode's start.
+    """
+
+    def __init__(self, base, scale, n_act, copies=None):
+        #: the base controller (None: none)
+        self.base = base
+        #: the authority per actuator (float32, ``n_act``)
+        self.scale = _check_scale(scale, n_act)
+        #: each copy's base (``copies`` given), else None
+        self.bases = None
+        if copies is not None:
+            import copy
+
+            self.bases = [copy.copy(base) for _ in range(int(copies))]
+            for b in self.bases:
+                b.reset()
+
+    def reset(self, idx=None):
+        """An episode starts: reset the base of the copies ``idx`` (per-copy bases; None: every
+        one), else the one base's ``reset()`` (the memoryless bases' is a no-op)."""
+        if self.bases is not None:
+            for i in (range(len(self.bases)) if idx is None else np.atleast_1d(idx)):
+                self.bases[int(i)].reset()
+        elif self.base is not None and callable(getattr(self.base, "reset", None)):
+            self.base.reset()
+
+    def base_action(self, obs):
+        """The base's action (float32, in [-1, 1]) for the plain observation ``obs`` (a batch's
+        rows, one per copy, with per-copy bases); None without a base."""
+        if self.bases is not None:
+            return np.stack([b.predict(obs[i], deterministic=True)[0] for i, b in enumerate(self.bases)]).astype(np.float32)
+        if self.base is None:
+            return None
+        return np.asarray(self.base.predict(obs, deterministic=True)[0], dtype=np.float32)
+
+    def apply(self, obs, action):
+        """``(base, applied)``: the base's action for ``obs`` (None without a base) and the
+        applied action :func:`residual_action` of it and the policy's ``action``."""
+        base = self.base_action(obs)
+        return base, residual_action(base, action, self.scale)
+
+
 class ResidualWrapper(gym.Wrapper):
     """Residual action wrapper: the applied action is ``clip(base.predict(obs) + scale * a, -1, 1)``.
 
@@ -158,16 +218,25 @@ class ResidualWrapper(gym.Wrapper):
         space = env.action_space
         if not isinstance(space, spaces.Box) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
             raise ValueError(f"ResidualWrapper needs a Box(-1, 1) action space, got {space!r}")
-        self.base = base_controller
-        self.scale = _check_scale(scale, space.shape[0])
+        #: the residual rule (:class:`ResidualPipeline`): the base and the authority
+        self.pipeline = ResidualPipeline(base_controller, scale, space.shape[0])
         self.action_space = spaces.Box(-1.0, 1.0, space.shape, np.float32)
         self._obs = None
         self.last_applied = None
 
+    @property
+    def base(self):
+        """The base controller (the episode's maneuver's, on a distribution)."""
+        return self.pipeline.base
+
+    @property
+    def scale(self):
+        """The residual authority per actuator (float32)."""
+        return self.pipeline.scale
+
     def base_action(self, obs):
         """The base controller's action (in [-1, 1]) for an unnormalized observation."""
-        act, _ = self.base.predict(obs, deterministic=True)
-        return np.asarray(act, dtype=np.float32)
+        return self.pipeline.base_action(obs)
 
     def combine(self, base_action, action):
         """clip(base_action + scale * clip(action, -1, 1), -1, 1) (:func:`residual_action`)."""
@@ -184,9 +253,8 @@ class ResidualWrapper(gym.Wrapper):
                 if task.continuous:
                     self._bases.clear()
                 self._bases[m] = make_base(self._base_name, self.env, **self._base_kwargs)
-            self.base = self._bases[m]
-        if hasattr(self.base, "reset") and callable(self.base.reset):
-            self.base.reset()
+            self.pipeline.base = self._bases[m]
+        self.pipeline.reset()
         self._obs = obs
         return obs, info
 
@@ -196,8 +264,7 @@ class ResidualWrapper(gym.Wrapper):
         a = np.asarray(action, dtype=np.float32)
         if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite with shape {self.action_space.shape}, got {np.asarray(action).tolist()!r}")
-        base = self.base_action(self._obs)
-        applied = self.combine(base, a)
+        base, applied = self.pipeline.apply(self._obs, a)
         self.last_applied = applied
         obs, reward, terminated, truncated, info = self.env.step(applied)
         self._obs = obs

@@ -23,7 +23,6 @@ import numpy as np
 
 import agents
 import scole_gym  # noqa: F401  (registers the ids)
-from agents.residual import residual_action
 from scole_gym.controller_options import record_env_kwargs
 from scole_gym.evaluation import settling_time
 
@@ -37,14 +36,13 @@ def fly(agent, env_kwargs, seed):
     ti, t_long = task.problem.time_index, float(task.max_time_s)
     a = agent.for_env(env)
     a.reset()
-    scale = np.asarray(agent.residual.get("scale", 1.0), dtype=np.float32)
     obs, info = env.reset(seed=seed)
     errors, done, diverged = [info["pointing_error_deg"]], False, False
     while not done:
         seen = np.array(obs, dtype=np.float32)
         seen[ti] = obs[ti] * (t_long / t_own)  # the agent's own time entry t / t_own
-        base = a.base.predict(obs, deterministic=True)[0] if a.is_residual else None  # on the long env's own observation
-        obs, _, terminated, truncated, info = env.step(residual_action(base, a.policy_action(seen), scale))
+        # the agent's residual rule, its base on the long env's own observation
+        obs, _, terminated, truncated, info = env.step(a.pipeline.apply(obs, a.policy_action(seen))[1])
         errors.append(info["pointing_error_deg"])
         diverged |= bool(info["diverged"])
         done = terminated or truncated

@@ -262,28 +262,39 @@ FIELDS = ["row", "what", "learner", "seed", "minutes", "steps", "wall_s", "eval_
 
 
 class _Policy:
-    """The trained policy as a controller of the single env: transform, policy, authority, and
-    the residual base (built for the evaluation env by ``for_env``)."""
+    """The trained policy as a controller of the single env: transform, policy, and the residual
+    rule (:class:`agents.residual.ResidualPipeline`: the authority and the base, built for the
+    evaluation env by ``for_env``)."""
 
     def __init__(self, predict, scale, transform, base=None):
         from agents.wrappers import transform_observation
 
         self._predict, self.scale, self._t = predict, scale, transform_observation(transform)
-        self.base_name, self.base = base, None
+        self.base_name, self.pipeline = base, None
 
     def for_env(self, env):
-        if self.base_name is not None:
-            from agents.residual import make_base
+        from agents.residual import ResidualPipeline, make_base
 
-            self.base = make_base(self.base_name, env)
+        base = make_base(self.base_name, env) if self.base_name is not None else None
+        self.pipeline = ResidualPipeline(base, self.scale, env.action_space.shape[0])
         return self
+
+    @property
+    def base(self):
+        return None if self.pipeline is None else self.pipeline.base
+
+    def reset(self):
+        if self.pipeline is not None:
+            self.pipeline.reset()
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         o = observation if self._t is None else self._t(observation)
-        a = self.scale * np.clip(np.asarray(self._predict(o), dtype=np.float32), -1.0, 1.0)
-        if self.base is not None:
-            a = np.clip(self.base.predict(observation)[0] + a, -1.0, 1.0)
-        return a.astype(np.float32), state
+        a = np.asarray(self._predict(o), dtype=np.float32)
+        if self.pipeline is None:  # (no env given: a pure policy of the action's actuators)
+            from agents.residual import ResidualPipeline
+
+            self.pipeline = ResidualPipeline(None, self.scale, a.shape[-1])
+        return self.pipeline.apply(observation, a)[1], state
 
 
 def row_config(name):

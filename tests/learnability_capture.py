@@ -28,6 +28,10 @@ def describe(value):
     return f"<{type(value).__name__}>"
 
 
+#: what the record holds of a row's evaluated controller (learnability._Policy)
+CONTROLLER_ATTRIBUTES = ("_predict", "_t", "base", "base_name", "scale")
+
+
 class _Recorder:
     """A stand-in constructor that records ``(call, args, kwargs)`` and returns a stand-in object."""
 
@@ -86,7 +90,10 @@ def capture_row(name, monkeypatch):
     calls = []
 
     def evaluate(controller, env_id, **kwargs):
-        calls.append({"call": "evaluate", "args": [env_id, describe(vars(controller))], "kwargs": describe(kwargs)})
+        # the controller by what it acts with (its policy, transform, authority and base: None
+        # before the evaluation's for_env), not by how it holds them (a ResidualPipeline since 68d3092)
+        held = {k: getattr(controller, k) for k in CONTROLLER_ATTRIBUTES}
+        calls.append({"call": "evaluate", "args": [env_id, describe(held)], "kwargs": describe(kwargs)})
         return _Result()
 
     def clone(model, teacher, kw, transform):

@@ -96,7 +96,7 @@ def test_lqg_base_is_each_copys_own():
     batched.seed(11)
     batched.reset()
     obs, _ = single.reset(seed=12)
-    batched._reset_base([0])  # (copy 0 alone: copy 1's filter must not notice)
+    batched.pipeline.reset([0])  # (copy 0 alone: copy 1's filter must not notice)
     for _ in range(10):
         a = np.zeros((2, 5), np.float32)
         ob, *_ = batched.step(a)

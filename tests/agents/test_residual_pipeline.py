@@ -1,0 +1,122 @@
+"""One residual rule (:class:`agents.residual.ResidualPipeline`) on every path: the single
+training env's :class:`~agents.residual.ResidualWrapper`, the batched env
+(:class:`~agents.batched.BatchedVecEnv`), a loaded shipped agent
+(:meth:`~agents.inference.LoadedAgent.predict`) and the learnability study's policy
+(``benchmarks.learnability._Policy``) give the same applied action, bit for bit, on the same
+observation and policy action -- and that action is the formula written out here,
+``clip(base(obs) + scale * clip(a, -1, 1), -1, 1)`` in float32 with a base of its own
+(``scale * clip(a, -1, 1)`` without one).  Three shipped runs: a residual over TimeOptimal, one
+over LQG on the sensors (a filter: one base per copy of the batch), a pure policy of reduced
+authority."""
+
+import os
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import agents
+from agents.batched import BatchedVecEnv
+from agents.factory import make_env
+from agents.residual import ResidualPipeline, make_base
+from benchmarks.learnability import _Policy
+
+RUNS = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs", "results", "learned", "runs")
+SEEDS = (5000, 5001)
+STEPS = 40
+
+
+def _formula(base, a, scale):
+    """The residual rule, written out: float32 throughout."""
+    a = np.clip(np.asarray(a, np.float32), -1.0, 1.0)
+    s = np.asarray(scale, np.float32)
+    if base is None:
+        return (s * a).astype(np.float32)
+    return np.clip(np.asarray(base, np.float32) + s * a, -1.0, 1.0).astype(np.float32)
+
+
+class _Copy:
+    """One copy's other paths, fed the observation the path under test saw: the policy's own
+    action (a loaded agent's copy), the loaded agent's predict, the study's policy and a base of
+    the formula's own."""
+
+    def __init__(self, agent, kw):
+        plain = lambda: gym.make(agent.env_id, disable_env_checker=True, **kw)  # noqa: E731
+        self.policy, self.loaded = agent.for_env(plain()), agent.for_env(plain())
+        self.action = None
+        self.study = _Policy(lambda o: self.action, agent.residual["scale"], "asinh", agent.residual["base"]).for_env(plain())
+        self.base = make_base(agent.residual["base"], plain())
+        for c in (self.policy, self.loaded, self.study) + ((self.base,) if self.base is not None else ()):
+            c.reset()
+        self.scale = agent.residual["scale"]
+
+    def step(self, obs):
+        """The policy's action for ``obs`` and what every path applies: (a, loaded, study, formula)."""
+        self.action = self.policy.policy_action(obs)
+        base = None if self.base is None else self.base.predict(obs, deterministic=True)[0]
+        return (self.action, self.loaded.predict(obs)[0], self.study.predict(obs)[0],
+                _formula(base, self.action, self.scale))
+
+
+@pytest.mark.parametrize("run", ["ars_residual_s0", "ars_sensors_s0", "ars_pure_s0"])
+def test_every_path_applies_the_same_action(run):
+    agent = agents.load(os.path.join(RUNS, run))
+    kw = dict(agent.env_kwargs)
+    # the single training env (ResidualWrapper) on each seed
+    for seed in SEEDS:
+        env = make_env(agent.env_id, kw, agent.residual)
+        assert isinstance(env, agents.ResidualWrapper)
+        other = _Copy(agent, kw)
+        obs, _ = env.reset(seed=seed)
+        for t in range(STEPS):
+            a, loaded, study, want = other.step(obs)
+            obs, _, te, tr, info = env.step(a)
+            applied = info["residual"]["applied"]
+            assert applied.dtype == np.float32
+            for name, got in (("loaded", loaded), ("study", study), ("formula", want)):
+                assert np.array_equal(applied, got), (run, seed, t, name, applied, got)
+            assert not (te or tr)
+    # the batched env: each copy's row of what it steps the task with
+    venv = BatchedVecEnv(agent.env_id, len(SEEDS), kw, agent.residual)
+    assert venv.pipeline.bases is None or len(venv.pipeline.bases) == len(SEEDS)
+    stepped, task_step = [], venv.task.step
+    venv.task.step = lambda action, *args, **kwargs: stepped.append(np.array(action)) or task_step(action, *args, **kwargs)
+    venv.set_seeds(list(SEEDS))
+    obs = venv.reset()
+    others = [_Copy(agent, kw) for _ in SEEDS]
+    for t in range(STEPS):
+        rows = [o.step(obs[i]) for i, o in enumerate(others)]
+        obs, _, done, _ = venv.step(np.stack([r[0] for r in rows]))
+        assert stepped[-1].dtype == np.float32 and not done.any()
+        for i, (_, loaded, study, want) in enumerate(rows):
+            for name, got in (("loaded", loaded), ("study", study), ("formula", want)):
+                assert np.array_equal(stepped[-1][i], got), (run, "batched", t, i, name)
+    if agent.residual["base"] is not None:
+        assert np.abs(stepped[-1]).max() > 0
+
+
+def test_the_pipeline_resets_its_copies_and_checks_its_scale():
+    class Count:
+        def __init__(self):
+            self.resets = 0
+
+        def reset(self):
+            self.resets += 1
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.full(np.shape(obs)[-1:], 0.5, np.float32), state
+
+    base = Count()
+    pipe = ResidualPipeline(base, 0.5, 1, copies=3)
+    assert [b.resets for b in pipe.bases] == [1, 1, 1] and all(b is not base for b in pipe.bases)
+    pipe.reset([0, 2])
+    assert [b.resets for b in pipe.bases] == [2, 1, 2]
+    b, applied = pipe.apply(np.zeros((3, 1)), np.array([[1.0], [3.0], [-3.0]], np.float32))
+    np.testing.assert_array_equal(b, np.full((3, 1), 0.5, np.float32))
+    np.testing.assert_array_equal(applied, np.array([[1.0], [1.0], [0.0]], np.float32))
+    single = ResidualPipeline(None, [0.5, 2.0], 2)
+    assert single.apply(np.zeros(4), np.array([1.0, -0.25]))[0] is None
+    np.testing.assert_array_equal(single.apply(np.zeros(4), np.array([1.0, -0.25]))[1], np.array([0.5, -0.5], np.float32))
+    for bad in (2.5, -0.1, [0.1, 0.2, 0.3], np.nan):
+        with pytest.raises(ValueError, match="residual scale="):
+            ResidualPipeline(None, bad, 2)
