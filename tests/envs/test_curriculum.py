@@ -348,6 +348,18 @@ def test_batched_vec_env_equals_single_envs_with_the_same_bands():
         batched.env_method("set_curriculum_progress", 0.5)
 
 
+def test_a_dummy_vec_env_s_set_options_sets_the_band_of_its_next_reset():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([lambda: gym.make(ENV_ID, **HOLD) for _ in range(2)])
+    venv.set_options({"tolerance_deg": 1.5})
+    venv.reset()
+    assert venv.get_attr("tolerance_deg") == [1.5, 1.5]
+    venv.set_options({"tolerance": 1.5})
+    with pytest.raises(ValueError, match=r"reset option='tolerance'"):
+        venv.reset()
+
+
 def test_copies_and_pickles_keep_their_own_band():
     env = OrbitSlewEnv(**FAST)
     env.reset(seed=3, options={"tolerance_deg": 2.0})
