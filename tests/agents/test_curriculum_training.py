@@ -1,83 +1,77 @@
 """The curriculum in training (:class:`agents.callbacks.CurriculumCallback`, the ``curriculum``
-key of a hyperparameter set): the same trajectory as the env-side curriculum it replaced, a
-resumed run that goes on with the schedule, and the evaluation of a curriculum-trained agent at
-the problem's 0.02 deg with nothing left out.
+key of a hyperparameter set): the same schedule as the env-side curriculum it replaced, a
+resumed run that goes on with it, and the evaluation of a curriculum-trained agent at the
+problem's 0.02 deg with nothing left out.
 
-``curriculum_reference.json`` holds two tiny PPO runs (a ``DummyVecEnv`` of 2 under
-``VecNormalize``, a continuous schedule of the band and the initial fraction; a
-``BatchedVecEnv`` of 3, a staged one) made by :func:`_run` on main 3adac6f, where the curriculum
-was the env option ``env_kwargs["curriculum"]`` and each env counted its own steps: every step's
-rewards, every copy's band (``info["tolerance_deg"]``, ``get_attr``) and the SHA-256 of the final
-policy parameters.  Here the callback drives the same schedule from ``model.num_timesteps``.
+``curriculum_reference.json`` holds the runs of ``tests/agents/make_curriculum_reference.py``
+made on main, where the curriculum was the env option ``env_kwargs["curriculum"]`` and each env
+counted its own steps; here the callback drives the same schedule.  What is compared how:
+
+* every copy's band and initial fraction at every step (``get_attr``), the infos' band and the
+  dones are functions of step counts and of where episodes end: exactly;
+* the fixed-action runs (no torch: numpy actions from a seeded generator) step the env's own
+  float64 arithmetic, which is the same code on both trees: their rewards to 1e-12 relative,
+  not bit for bit, as the batched path's products go through OpenBLAS, whose kernel (and
+  summation order) is picked per CPU (~1e-16 per product over at most 20 steps of a stable
+  episode: far below 1e-12, while a band off by one step of the schedule moves a reward by
+  1e-3 or more);
+* the PPO runs go through torch's float32 kernels (the policy's products, the gradients'
+  reductions, Adam), which round differently on another CPU (~1e-7 relative per operation,
+  grown through 3 updates): rewards and final parameters to 1e-4 relative (of each tensor's
+  largest entry for the parameters, whose biases start at 0), three orders above that and far
+  below what a changed band, rollout or update does; their bands exactly, given the same
+  episode ends (a settle is a threshold test, off its edge by far more than 1e-4);
 """
 
-import hashlib
 import json
 import math
 import os
 
 import numpy as np
 import pytest
-import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.callbacks import CurriculumCallback
 from agents.factory import make_agent, make_vec_env
 from agents.hyperparams import validate_hyperparams
+from tests.agents.make_curriculum_reference import CASES, ENV_ID, KW, drive_fixed, run_ppo
 
-ENV_ID = "scole_gym/OrbitSlew-v0"
-KW = {"maneuver": "hold", "n_modes": 3, "max_time_s": 1.0, "randomize": {"initial": 1.0}}
-CASES = {
-    "dummy": dict(vec_env="dummy", n_envs=2, normalize=True, curriculum={"tolerance_deg": 1.0, "initial": 0.25, "steps": 80}),
-    "batched": dict(vec_env="batched", n_envs=3, normalize=False,
-                    curriculum={"tolerance_deg": 0.5, "initial": 0.5, "steps": 60, "stages": 3}),
-}
 REFERENCE = os.path.join(os.path.dirname(__file__), "curriculum_reference.json")
+RTOL_FLOAT64, RTOL_TORCH = 1e-12, 1e-4
 
 
-class _Record(BaseCallback):
-    """Every step's rewards, its infos' band and every copy's band and fraction."""
-
-    def __init__(self):
-        super().__init__()
-        self.rewards, self.bands, self.attr = [], [], []
-
-    def _on_step(self):
-        self.rewards.append([float(r) for r in self.locals["rewards"]])
-        self.bands.append([float(i["tolerance_deg"]) if "tolerance_deg" in i else None for i in self.locals["infos"]])
-        self.attr.append([float(t) for t in self.training_env.get_attr("tolerance_deg")]
-                         + [float(f) for f in self.training_env.get_attr("initial_fraction")])
-        return True
+def _reference(kind):
+    with open(REFERENCE) as f:
+        return json.load(f)[kind]
 
 
-def _run(name):
-    torch.set_num_threads(1)
-    c = CASES[name]
-    hp = validate_hyperparams({"n_timesteps": 1, "n_steps": 32, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_arch": [8]},
-                               "n_envs": c["n_envs"], "vec_env": c["vec_env"], "normalize": c["normalize"], "env_kwargs": dict(KW),
-                               "curriculum": c["curriculum"]}, "ppo")
-    venv = make_vec_env(ENV_ID, hp, seed=5)
-    model = make_agent("ppo", venv, hp, seed=5)
-    rec = _Record()
-    model.learn(32 * c["n_envs"] * 3, callback=[CurriculumCallback(hp["curriculum"], model, randomize=KW["randomize"]), rec])
-    params = b"".join(p.detach().numpy().tobytes() for p in model.policy.parameters())
-    return {"rewards": rec.rewards, "bands": rec.bands, "attr": rec.attr, "params_sha256": hashlib.sha256(params).hexdigest(),
-            "num_timesteps": int(model.num_timesteps)}
+def _exactly(got, ref, keys):
+    for key in keys:
+        assert len(got[key]) == len(ref[key]), key
+        for t, (a, b) in enumerate(zip(got[key], ref[key])):
+            assert a == b, (key, t, a, b)
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_training_with_a_curriculum_is_the_env_curriculum_s_trajectory(name):
-    with open(REFERENCE) as f:
-        ref = json.load(f)[name]
-    got = _run(name)
-    assert got["num_timesteps"] == ref["num_timesteps"]
-    for key in ("attr", "bands", "rewards"):  # bit for bit (JSON floats read back exactly)
-        for t, (a, b) in enumerate(zip(got[key], ref[key])):
-            assert a == b, (key, t, a, b)
-        assert len(got[key]) == len(ref[key])
-    assert got["params_sha256"] == ref["params_sha256"]
-    tols = {x for row in got["attr"] for x in row[:CASES[name]["n_envs"]]}
-    assert len(tols) >= 4 and 0.02 in tols  # the band moved (3 stages and the end), to the problem's at the end
+def test_fixed_actions_through_the_callback_fly_the_env_curriculum_s_bands(name):
+    ref, got = _reference("fixed")[name], drive_fixed(name, old=False)
+    _exactly(got, ref, ("attr", "bands", "dones"))
+    np.testing.assert_allclose(got["rewards"], ref["rewards"], rtol=RTOL_FLOAT64, atol=0)
+    n = CASES[name]["n_envs"]
+    tols = {x for row in got["attr"] for x in row[:n]}
+    assert len(tols) >= 4 and 0.02 in tols  # the band moved, to the problem's at the end
+    assert 5 <= sum(map(sum, got["dones"])) < len(got["dones"]) * n  # episodes of many lengths
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_ppo_with_the_callback_is_the_env_curriculum_s_run_to_float32_rounding(name):
+    ref, got = _reference("ppo")[name], run_ppo(name, old=False)
+    assert got["final_num_timesteps"] == ref["final_num_timesteps"]
+    _exactly(got, ref, ("num_timesteps", "attr", "bands", "rollout_start"))
+    np.testing.assert_allclose(got["rewards"], ref["rewards"], rtol=RTOL_TORCH, atol=0)
+    assert len(got["params"]) == len(ref["params"])
+    for a, b in zip(got["params"], ref["params"]):
+        np.testing.assert_allclose(a, b, rtol=0, atol=RTOL_TORCH * np.max(np.abs(b)))
 
 
 def test_an_unprimed_callback_refuses_to_start():
