@@ -46,7 +46,18 @@ class BatchedARS(ARS):
     ``env`` must be a :class:`~agents.batched.BatchedVecEnv` with exactly ``2 * n_delta *
     n_eval_episodes`` copies (:meth:`n_envs_for` computes it) and ``terminate_on_settle`` as
     the task wants it; every other argument is ARS's own.
+
+    ``num_timesteps`` counts the steps of the copies still in their episode of the iteration;
+    every copy steps with the batch, though (one that ended begins another episode, which no
+    candidate's score counts), so each copy's own steps across its episodes are the batch's
+    step calls, ``copy_steps``: what a curriculum's schedule reads
+    (:class:`agents.callbacks.CurriculumCallback`), as the env-side curriculum counted them.
+    ``copy_steps`` is saved with the model; a model saved before it was kept (None) starts
+    from ``num_timesteps / n_envs``, the progress a resume gave the env then.
     """
+
+    #: the steps each copy of the batch has taken, over every iteration (None: not counted yet)
+    copy_steps = None
 
     #: a candidate and its mirror fly the same initial states (False: independent draws)
     common_random_numbers = True
@@ -91,6 +102,12 @@ class BatchedARS(ARS):
         super().set_random_seed(seed)
         self._episode_rng = np.random.default_rng(seed)
 
+    def _setup_learn(self, total_timesteps, callback=None, reset_num_timesteps=True, *args, **kwargs):
+        out = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, *args, **kwargs)
+        if reset_num_timesteps or self.copy_steps is None:  # (num_timesteps is 0 after a reset)
+            self.copy_steps = self.num_timesteps / self.n_envs if self.num_timesteps else 0
+        return out
+
     def _update_current_progress_remaining(self, num_timesteps, total_timesteps):
         # ARS.learn passes the steps of this call, not the target step count that _setup_learn
         # made of them: on a continued run (reset_num_timesteps=False) the progress went
@@ -132,6 +149,7 @@ class BatchedARS(ARS):
                 last_out = np.where(out, lengths, last_out)
                 diverged |= alive & env.last_diverged  # the env's own flag (the evaluation's: an infinite settling time)
             self.num_timesteps += int(alive.sum())
+            self.copy_steps = (self.copy_steps or 0) + 1  # (every copy stepped; None: called outside learn)
             alive &= ~done
             if callback.on_step() is False:
                 break

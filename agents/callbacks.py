@@ -23,7 +23,7 @@ from .rundir import RunDirectory
 
 __all__ = [
     "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "CurriculumCallback", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
-    "vecnormalize_of",
+    "copy_steps", "vecnormalize_of",
 ]
 
 #: columns of ``eval_log.csv`` (the learning curve)
@@ -89,13 +89,18 @@ class SpeedCallback(BaseCallback):
 class CurriculumCallback(BaseCallback):
     """Drives a training curriculum (:mod:`agents.curriculum`) from the model's own step count.
 
-    Each copy of the training env takes ``num_timesteps / n_envs`` steps; an episode that a copy
-    begins at a reset after its ``s``-th step (``s = 0``: the reset before the first) runs with the
-    band of :func:`~agents.curriculum.curriculum_band` at ``progress_of(curriculum, s)``.  The
-    callback sets it before each step on every copy (``env_method("set_band", tolerance_deg,
-    initial_fraction)``: a ``DummyVecEnv`` of SCOLE envs, the project's ``BatchedVecEnv``, through
-    a ``VecNormalize``), for the resets that step makes, and only where it changed; the env holds
-    no count of its own, so a resumed run goes on where the model's step count says.
+    Each copy of the training env has taken :func:`copy_steps` steps: ``num_timesteps /
+    n_envs``, or the model's ``copy_steps`` where it keeps its own (:class:`agents.ars.BatchedARS`,
+    whose ``num_timesteps`` counts only the copies still in their episode of the iteration,
+    while every copy steps with the batch).  An episode that a copy begins at a reset after its
+    ``s``-th step runs with the band of :func:`~agents.curriculum.curriculum_band` at
+    ``progress_of(curriculum, s)``, the rule of the env-side curriculum this replaced.  The
+    callback sets it on every copy (``env_method("set_band", tolerance_deg, initial_fraction)``:
+    a ``DummyVecEnv`` of SCOLE envs, the project's ``BatchedVecEnv``, through a ``VecNormalize``),
+    only where it changed, for the resets to come: ``s + 1`` for those a step makes (after each
+    step and at a rollout's start), ``s`` for a reset with no step before it (at the training's
+    start and a rollout's end: BatchedARS resets every copy when its next iteration begins).  The
+    env holds no count of its own, so a resumed run goes on where the model's step count says.
 
     ``learn`` resets the env before it starts its callbacks: :meth:`prime` (or ``model`` given
     here) sets the band of those first episodes and must come before ``model.learn``::
@@ -129,11 +134,11 @@ class CurriculumCallback(BaseCallback):
     def prime(self, model):
         """Set the band of the episodes ``model.learn`` begins with (its env's reset), from the
         model's step count; call it before ``learn``."""
-        self._set(model.get_env(), model.num_timesteps / model.n_envs)
+        self._set(model.get_env(), copy_steps(model))
         self.primed = True
 
-    def _set(self, env, copy_steps):
-        band = self.band_after(copy_steps)
+    def _set(self, env, steps):
+        band = self.band_after(steps)
         if band != self._band:
             env.env_method("set_band", *band)
             self._band = band
@@ -142,11 +147,25 @@ class CurriculumCallback(BaseCallback):
         if not self.primed:
             raise RuntimeError("CurriculumCallback: call prime(model) (or pass model=) before model.learn: learn resets the env "
                                "before it starts its callbacks, and the first episodes' band must be set before that")
-        self._set(self.training_env, self.num_timesteps / self.model.n_envs + 1)
+        self._set(self.training_env, copy_steps(self.model))
 
-    def _on_step(self):  # (after the step that made num_timesteps: the band of the resets the next one makes)
-        self._set(self.training_env, self.num_timesteps / self.model.n_envs + 1)
+    def _on_rollout_start(self):  # the resets the rollout's steps make
+        self._set(self.training_env, copy_steps(self.model) + 1)
+
+    def _on_step(self):  # (after the step that made the count: the band of the resets the next one makes)
+        self._set(self.training_env, copy_steps(self.model) + 1)
         return True
+
+    def _on_rollout_end(self):  # a reset before any further step (BatchedARS's next iteration)
+        self._set(self.training_env, copy_steps(self.model))
+
+
+def copy_steps(model):
+    """The steps each copy of ``model``'s training env has taken, over every episode: the model's
+    ``copy_steps`` where it keeps one and has counted (:class:`agents.ars.BatchedARS`), else
+    ``num_timesteps / n_envs`` (every copy steps at every step of an SB3 algorithm)."""
+    steps = getattr(model, "copy_steps", None)
+    return model.num_timesteps / model.n_envs if steps is None else steps
 
 
 class CheckpointCallback(SB3CheckpointCallback):

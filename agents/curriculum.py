@@ -8,7 +8,8 @@ schedule of that band, ``{"tolerance_deg": start, "initial": start, "steps": N, 
 
 * in training, ``curriculum`` in the ``train.py`` section of a hyperparameter file;
   :class:`agents.callbacks.CurriculumCallback` computes each copy's progress from the model's
-  own step count (``num_timesteps / n_envs / N``) and sets the band of each copy's next episode,
+  own step count (``num_timesteps / n_envs / N``, or BatchedARS's ``copy_steps / N``: the
+  batch's step calls, every copy's own steps) and sets the band of each copy's next episode,
   so a resumed run goes on where it left off and an evaluation flies the problem's 0.02 deg;
 * on a single env outside training, :class:`CurriculumWrapper` counts the env's steps itself.
 

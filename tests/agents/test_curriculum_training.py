@@ -21,6 +21,9 @@ counted its own steps; here the callback drives the same schedule.  What is comp
   largest entry for the parameters, whose biases start at 0), three orders above that and far
   below what a changed band, rollout or update does; their bands exactly, given the same
   episode ends (a settle is a threshold test, off its edge by far more than 1e-4);
+* the ARS run's candidates are near zero (zero policy, ``delta_std`` 1e-12), so its episodes
+  end where the env's arithmetic says, whatever torch's rounding: the bands at every step and
+  every iteration's start and the model's step count (the live copies' steps) exactly.
 """
 
 import json
@@ -31,10 +34,10 @@ import numpy as np
 import pytest
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.callbacks import CurriculumCallback
+from agents.callbacks import CurriculumCallback, copy_steps
 from agents.factory import make_agent, make_vec_env
 from agents.hyperparams import validate_hyperparams
-from tests.agents.make_curriculum_reference import CASES, ENV_ID, KW, drive_fixed, run_ppo
+from tests.agents.make_curriculum_reference import CASES, ENV_ID, KW, drive_fixed, run_ars, run_ppo
 
 REFERENCE = os.path.join(os.path.dirname(__file__), "curriculum_reference.json")
 RTOL_FLOAT64, RTOL_TORCH = 1e-12, 1e-4
@@ -74,6 +77,44 @@ def test_ppo_with_the_callback_is_the_env_curriculum_s_run_to_float32_rounding(n
         np.testing.assert_allclose(a, b, rtol=0, atol=RTOL_TORCH * np.max(np.abs(b)))
 
 
+@pytest.mark.parametrize("chunked", [False, True], ids=["one-learn", "learn-per-iteration"])
+def test_ars_with_the_callback_is_the_env_curriculum_s_schedule(chunked):
+    """BatchedARS's ``num_timesteps`` counts the live copies only; the schedule follows each
+    copy's own steps (every copy steps with the batch), as the env counted them, in one
+    ``learn`` and in benchmarks/learnability.py's ``learn(1)`` an iteration."""
+    ref, got = _reference("ars_chunked" if chunked else "ars"), run_ars(old=False, chunked=chunked)
+    assert got["final_num_timesteps"] == ref["final_num_timesteps"]
+    _exactly(got, ref, ("num_timesteps", "attr", "rollout_start"))
+    steps = np.diff([0] + got["num_timesteps"])
+    assert (steps < 8).any() and (steps == 8).any()  # some iterations' copies ended at different steps
+    assert len({row[0] for row in got["rollout_start"]}) >= 10
+
+
+def test_a_resumed_model_goes_on_with_its_copies_steps(tmp_path):
+    """PPO and ARS, saved and loaded on a fresh env, begin where their copies' steps say:
+    ``num_timesteps / n_envs`` for PPO, the saved ``copy_steps`` for ARS (not its
+    ``num_timesteps / n_envs``: some of its episodes ended early)."""
+    from stable_baselines3 import PPO
+
+    from agents.ars import BatchedARS
+    from tests.agents.make_curriculum_reference import ARS_CURRICULUM, ARS_HP, _ppo_hp, _recorder, hyperparams
+
+    for algo, cls, hp, n in (("ppo", PPO, _ppo_hp("batched", old=False), 3 * 32 * 2),
+                             ("ars", BatchedARS, hyperparams("ars", ARS_HP, ARS_CURRICULUM, old=False), 300)):
+        model = make_agent(algo, make_vec_env(ENV_ID, hp, seed=1), hp, seed=1)
+        model.learn(n, callback=CurriculumCallback(hp["curriculum"], model, randomize=KW["randomize"]))
+        model.save(tmp_path / algo)
+        s = copy_steps(model)
+        if algo == "ars":
+            assert s == model.copy_steps and s != model.num_timesteps / model.n_envs
+        loaded = cls.load(tmp_path / algo, env=make_vec_env(ENV_ID, hp, seed=2))
+        assert copy_steps(loaded) == s
+        cb, rec = CurriculumCallback(hp["curriculum"], loaded, randomize=KW["randomize"]), _recorder()
+        loaded.learn(1, callback=[cb, rec], reset_num_timesteps=False)
+        assert rec.rec["rollout_start"][0] == [cb.band_after(s)[0]] * loaded.n_envs + [cb.band_after(s)[1]] * loaded.n_envs
+        assert copy_steps(loaded) > s
+
+
 def test_an_unprimed_callback_refuses_to_start():
     hp = validate_hyperparams({"n_timesteps": 1, "n_steps": 8, "batch_size": 8, "n_envs": 1, "env_kwargs": dict(KW)}, "ppo")
     model = make_agent("ppo", make_vec_env(ENV_ID, hp, seed=0), hp, seed=0)
@@ -82,8 +123,9 @@ def test_an_unprimed_callback_refuses_to_start():
 
 
 def test_the_callback_sets_the_band_of_the_next_resets_from_the_model_s_steps():
-    """After the step that brings a copy to s steps, the band of a reset in the next step is
-    that of s + 1 steps: a copy resets after its step, the one that ends the episode."""
+    """A reset with no step before it (learn's first, BatchedARS's at each iteration: at the
+    training's start and after a rollout's end) begins its episode after s steps of its copy; a
+    reset that a step makes (during a rollout), after s + 1 steps: the step that ends the episode."""
     cur = {"tolerance_deg": 2.0, "steps": 100}
     hp = validate_hyperparams({"n_timesteps": 1, "n_steps": 8, "batch_size": 8, "n_envs": 4, "vec_env": "batched",
                                "env_kwargs": dict(KW)}, "ppo")
@@ -91,12 +133,20 @@ def test_the_callback_sets_the_band_of_the_next_resets_from_the_model_s_steps():
     model.num_timesteps = 4 * 30  # as a resumed model: 30 steps of each copy
     cb = CurriculumCallback(cur, model)
     venv = model.get_env()
+    at = {s: [2.0 * 0.01 ** (s / 100)] * 4 for s in (30, 31, 40, 41)}
     venv.reset()
-    assert venv.get_attr("tolerance_deg") == [2.0 * 0.01 ** 0.3] * 4  # the first episodes: 30 steps
+    assert venv.get_attr("tolerance_deg") == at[30]  # the first episodes: 30 steps
     cb.init_callback(model)
-    cb.on_training_start({}, {})
-    venv.reset()
-    assert venv.get_attr("tolerance_deg") == [2.0 * 0.01 ** 0.31] * 4
+    for hook, s in ((lambda: cb.on_training_start({}, {}), 30), (cb.on_rollout_start, 31), (cb.on_step, 31),
+                    (cb.on_rollout_end, 30)):
+        hook()
+        venv.reset()
+        assert venv.get_attr("tolerance_deg") == at[s]
+    model.copy_steps = 40  # a model that counts its copies' steps itself (BatchedARS) is read instead
+    for hook, s in ((cb.on_step, 41), (cb.on_rollout_end, 40)):
+        hook()
+        venv.reset()
+        assert venv.get_attr("tolerance_deg") == at[s]
     assert cb.band_after(250) == (0.02, 1.0)
 
 
@@ -139,11 +189,12 @@ def test_a_resumed_run_goes_on_with_the_schedule_and_the_evaluation_flies_the_pr
     # the periodic evaluation (on the training kwargs as they are) saw the same episode, at 0.02 deg
     assert ev.summary["return"] == pytest.approx(float(_rows(f"{out}/eval_log.csv")[-1]["return"]), rel=1e-9)
     # a resumed run's fresh envs begin at the model's steps (its first iteration's episodes: after
-    # 2 ITERATION / 4 steps of each copy, + 1 as every reset after a step), and go on from there
+    # 2 ITERATION / 4 steps of each copy, a reset before any step), and go on from there
     first = _FirstRollout()
     res2 = train.run(["--resume", "--out", out, "--timesteps", str(2 * ITERATION + 1)] + ARGS, callbacks=[first])
     assert res2["num_timesteps"] == 3 * ITERATION
-    assert first.bands == [pytest.approx(1.0 * 0.02 ** ((2 * ITERATION / 4 + 1) / steps), rel=1e-12)] * 4
+    assert res["model"].copy_steps == 2 * ITERATION / 4  # (no episode ends early here: as num_timesteps / 4)
+    assert first.bands == [pytest.approx(1.0 * 0.02 ** ((2 * ITERATION / 4) / steps), rel=1e-12)] * 4
     tol2 = res2["model"].env.get_attr("tolerance_deg")[0]
     assert tol2 == pytest.approx(1.0 * 0.02 ** ((3 * ITERATION / 4) / steps), rel=1e-12)
     assert 0.02 < tol2 < tol
