@@ -10,7 +10,9 @@ residual base (:mod:`agents.residual`) runs on the whole batch.
 
 Each copy's band (:mod:`scole_gym.envs.band`) is set with ``set_band`` or
 ``env_method("set_band", ...)``, as on a ``DummyVecEnv`` (what a curriculum's
-:class:`agents.callbacks.CurriculumCallback` calls), and read with ``get_attr("tolerance_deg")``.
+:class:`agents.callbacks.CurriculumCallback` calls), or with SB3's ``set_options({"tolerance_deg":
+..., "initial_fraction": ...})`` (a dict, or one per copy) for the next ``reset()`` on, an unknown
+key refused as a single env's reset refuses it; it is read with ``get_attr("tolerance_deg")``.
 Use it through ``vec_env: batched`` in a hyperparameter file or as ``BatchedVecEnv(
 "scole_gym/OrbitSlew-v0", n_envs=256, env_kwargs={...})``; the semantics: ``docs/training.md``.
 """
@@ -24,7 +26,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from scole_gym.envs.observation import info_of_copy
-from scole_gym.envs.band import BandAccess
+from scole_gym.envs.band import BandAccess, split_band_options
 
 from .residual import PER_COPY_BASES, ResidualPipeline, base_name, default_scale, make_base
 from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, check_frame_stack,
@@ -155,6 +157,10 @@ class BatchedVecEnv(BandAccess, VecEnv):
     def reset(self):
         from gymnasium.utils import seeding
 
+        for i, options in enumerate(self._options):  # SB3's set_options: each copy's band from this reset on
+            band = split_band_options(options)
+            if band:
+                self.set_band(**band, indices=[i])
         if self._rngs is None or any(s is not None for s in self._seeds):
             self._rngs = [seeding.np_random(s)[0] for s in self._seeds]
             self.task.ensure_variants(self._rngs[0])

@@ -31,8 +31,14 @@ class EpisodeBand:
 
     def __init__(self, n, randomized=False):
         self.randomized = bool(randomized)
-        #: whether a band was ever set (then ``info`` carries the episode's ``tolerance_deg``,
-        #: and the reward and settle test read the per-copy arrays)
+        self.n = int(n)
+        #: each copy's flag for its next episodes: a value was set for it (:meth:`set`)
+        self.next_active = np.zeros(n, dtype=bool)
+        #: each copy's flag of the current episode, fixed at its reset (:meth:`begin_episode`):
+        #: a band was set before the episode began (then its ``info`` carries ``tolerance_deg``)
+        self.active_rows = np.zeros(n, dtype=bool)
+        #: whether any copy's current episode runs with a set band (then the reward and settle
+        #: test read the per-copy arrays, the record carries ``tolerance_deg`` and ``band_active``)
         self.active = False
         #: each copy's band for its next episodes (deg) and fraction of the initial deviation
         self.next_tolerance_deg = np.full(n, TOLERANCE_DEG)
@@ -48,7 +54,9 @@ class EpisodeBand:
         """Set the band of the copies ``indices`` (None: every copy) from their next reset on:
         ``tolerance_deg`` a finite number in [0.02, 10] (deg), ``initial_fraction`` one in
         [0, 1] (other than 1 only where the initial state is randomized); None leaves it as it
-        is.  Raises ValueError naming the bad value and what is allowed."""
+        is (neither given: nothing changes, the band stays off where it was).  ``indices``: whole
+        numbers in [0, n).  Raises ValueError naming the bad value and what is allowed."""
+        idx = self._indices(indices)
         if tolerance_deg is not None:
             tolerance_deg = check_number("tolerance_deg", tolerance_deg, TOLERANCE_DEG, MAX_BAND_DEG,
                                          allowed=f"a finite number in [{TOLERANCE_DEG}, {MAX_BAND_DEG}] (deg)")
@@ -57,21 +65,38 @@ class EpisodeBand:
                                             allowed="a fraction in [0, 1] of the randomized initial deviation")
             if initial_fraction != 1.0 and not self.randomized:
                 fail("initial_fraction", initial_fraction, "1 only, without randomize['initial'] > 0 (it scales that deviation)")
-        idx = slice(None) if indices is None else np.asarray(indices, dtype=np.int64)
         if tolerance_deg is not None:
             self.next_tolerance_deg[idx] = tolerance_deg
         if initial_fraction is not None:
             self.next_initial_fraction[idx] = initial_fraction
-        self.active = True
+        if tolerance_deg is not None or initial_fraction is not None:
+            self.next_active[idx] = True
+
+    def _indices(self, indices):
+        """``indices`` as an index of the per-copy arrays (None: every copy); ValueError unless
+        each is a whole number (a bool is not) in [0, n)."""
+        if indices is None:
+            return slice(None)
+        allowed = f"None or whole numbers in [0, {self.n}) (the copies)"
+        try:
+            items = list(indices)
+        except TypeError:
+            fail("indices", indices, allowed)
+        for j in items:
+            if isinstance(j, (bool, np.bool_)) or not isinstance(j, (int, np.integer)) or not 0 <= j < self.n:
+                fail("indices", indices, allowed)
+        return np.asarray(items, dtype=np.int64)
 
     def begin_episode(self, i):
-        """Fix copy i's band and fraction for the episode it begins: its next ones."""
+        """Fix copy i's band, fraction and flag for the episode it begins: its next ones."""
         tol = float(self.next_tolerance_deg[i])
         self.tolerance_deg[i], self.initial_fraction[i] = tol, self.next_initial_fraction[i]
         self.spec_scale2[i] = (tol / TOLERANCE_DEG) ** 2
+        self.active_rows[i] = self.next_active[i]
+        self.active = bool(self.active_rows.any())
 
     def band(self):
-        """Copy 0's ``(tolerance_deg, spec_scale2)`` as Python floats (the single env's step)."""
+        """Copy 0's ``(tolerance_deg, spec_scale2)`` of its episode as Python floats (the single env's step)."""
         return float(self.tolerance_deg[0]), float(self.spec_scale2[0])
 
 

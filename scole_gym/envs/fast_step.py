@@ -198,7 +198,7 @@ class FastStepper(RebindsViews):
         """Bind the step to the episode's maneuver (copy 0's) and band, where they changed (a
         reset)."""
         task = self.task
-        key = (int(task.m_idx[0]), task.maneuver_draws, *task.band.band(), task.band.active)
+        key = (int(task.m_idx[0]), task.maneuver_draws, *task.band.band(), bool(task.band.active_rows[0]))
         if key != self._key:
             if task.continuous and (self._key is None or key[1] != self._key[1]):  # a fresh draw: its rows
                 self._rows[key[0]] = self._rows_of(key[0])
@@ -321,7 +321,7 @@ class FastStepper(RebindsViews):
         _, _, tgt_body, om0, c0_rel, time_table, target_obs, (man_axis, man_angle) = rows
         tol, scale2 = band
         terminate_on_settle, make_info, maneuver_entry = task.opts.terminate_on_settle, _make_info, _maneuver_entry
-        band_tol = tol if task.band.active else None  # info["tolerance_deg"]: a band set from outside
+        band_tol = tol if task.band.active_rows[0] else None  # info["tolerance_deg"]: a band set from outside
         index = -1 if task.continuous else self._m  # info["maneuver"]["index"] (a continuous distribution has no library)
         tables = task.tables
         max_steps, feedforward, n_p, rew, j = task.max_steps, task.feedforward, tables.n_p, task.reward, self._m

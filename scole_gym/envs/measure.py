@@ -286,12 +286,12 @@ def _errors(task, tables, rows, x=None, k=None, fused=None):
     return x, z, finite, pe, energy, z_norm2, rate2, kk, mm
 
 
-def _tolerance(cur, rows):
+def _tolerance(band, rows):
     """The pointing tolerance (deg) and the spec's squared scale: the episodes' band (per copy,
     of ``rows`` where given; :class:`~scole_gym.envs.band.EpisodeBand`) once one was set, else
     the fixed ones."""
-    if cur.active:
-        tol, scale2 = cur.tolerance_deg, cur.spec_scale2
+    if band.active:
+        tol, scale2 = band.tolerance_deg, band.spec_scale2
         if rows is not None:
             tol, scale2 = tol[rows], scale2[rows]
         return tol, scale2
@@ -337,8 +337,7 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
     unsettled = ~settled
-    cur = task.band
-    tol, scale2 = _tolerance(cur, rows)
+    tol, scale2 = _tolerance(task.band, rows)
     settle, nonfinite = (update if fresh is None or not update else ~fresh), False
     ok = finite & np.isfinite(pe) & np.isfinite(energy)
     if not ok.all():  # a non-finite state, error or energy: diverged, not settled
@@ -379,8 +378,9 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
         "maneuver_index": man_index,
         "step_index": kk,  # (clipped to the record: one integer where every copy is at one step)
     }
-    if cur.active:
+    if task.band.active:  # (the copies whose episode runs with a set band: ``band_active``)
         m["tolerance_deg"] = tol.copy()
+        m["band_active"] = task.band.active_rows.copy() if rows is None else task.band.active_rows[rows]
     if z_norm2 is not None:  # (the observation's bound on |z|, where it came with the energy)
         m["z_norm2"] = z_norm2
     if task.challenge is not None and task.challenge.has_loads:  # the structural-load cost (challenge "loads")

@@ -224,7 +224,7 @@ def info_of_copy(m, i):
         float(m["time_s"][i]), m["command"][i].copy(), m["feedback"][i].copy(),
         {k: float(v[i]) for k, v in m["reward_components"].items()},
         maneuver_entry(m["maneuver_axis"][i].copy(), float(m["maneuver_angle_deg"][i]), int(m["maneuver_index"][i])),
-        float(m["tolerance_deg"][i]) if "tolerance_deg" in m else None,
+        float(m["tolerance_deg"][i]) if "tolerance_deg" in m and m["band_active"][i] else None,
         *((float(m["cost"][i]), m["structural_loads"][i].copy()) if "cost" in m else ()),
     )
 
@@ -246,7 +246,10 @@ def infos_of_batch(m):
         maneuver_entry(m["maneuver_axis"], m["maneuver_angle_deg"], m["maneuver_index"]),
         m.get("tolerance_deg"), m.get("cost"), m.get("structural_loads"),
     )
-    return with_masks(info, len(m["pointing_error_deg"]))
+    info = with_masks(info, len(m["pointing_error_deg"]))
+    if "tolerance_deg" in info:  # (only the copies whose episode runs with a set band carry it)
+        info["_tolerance_deg"] = m["band_active"].copy()
+    return info
 
 
 def with_masks(info, n, mask=None):

@@ -290,9 +290,9 @@ class SCOLESlewEnv(BandAccess, gym.Env):
         the env's other options are its constructor's arguments).
         """
         band = split_band_options(options)
-        super().reset(seed=seed)
-        if band:
+        if band:  # (checked before the generator is re-seeded: a bad value changes nothing)
             self.set_band(**band)
+        super().reset(seed=seed)
         self._rngs = [self.np_random]
         task = self.task
         task.ensure_variants()

@@ -403,12 +403,117 @@ class _Zero:
         return np.zeros(5, dtype=np.float32), state
 
 
-def test_evaluate_flies_the_problem_and_refuses_a_curriculum_option():
+def test_evaluate_flies_the_problem_and_refuses_a_curriculum_option(monkeypatch):
+    from scole_gym.envs.band import EpisodeBand
     from scole_gym.evaluation import evaluate
 
+    begun, infos = [], []
+    begin, step = EpisodeBand.begin_episode, OrbitSlewEnv.step
+
+    def record_begin(band, i):
+        begin(band, i)
+        begun.append((float(band.tolerance_deg[i]), float(band.spec_scale2[i]), bool(band.active_rows[i]), band.active))
+
+    def record_step(env, action):
+        out = step(env, action)
+        infos.append(out[4])
+        return out
+
+    monkeypatch.setattr(EpisodeBand, "begin_episode", record_begin)
+    monkeypatch.setattr(OrbitSlewEnv, "step", record_step)
     kw = dict(HOLD, max_time_s=2.0, randomize={"initial": 1.0})
     res = evaluate(_Zero(), ENV_ID, episodes=2, seed=3, env_kwargs=kw, progress=False)
     assert res.env_kwargs == {**kw, "terminate_on_settle": False}
+    # no band active: every episode began at the problem's 0.02 deg, no info carries a band
+    assert len(begun) >= 2 and set(begun) == {(0.02, 1.0, False, False)}
+    assert infos and not any("tolerance_deg" in info for info in infos)
     with pytest.raises(ValueError, match=r"curriculum=.*'train.py' section"):
         evaluate(_Zero(), ENV_ID, episodes=1, seed=3, env_kwargs={**kw, "curriculum": {"tolerance_deg": 1.0, "steps": 10}},
                  progress=False)
+
+
+# ---- the band's interface: SB3's set_options, the info from the next episode on, indices ------------
+def test_a_batched_vec_env_s_set_options_sets_the_band_as_a_dummy_vec_env_s():
+    from agents.batched import BatchedVecEnv
+
+    venv = BatchedVecEnv(ENV_ID, 2, HOLD, None)
+    venv.set_options({"tolerance_deg": 1.5})
+    venv.reset()
+    assert venv.get_attr("tolerance_deg") == [1.5, 1.5]
+    venv.set_options([{"tolerance_deg": 0.5}, {}])  # one per copy
+    venv.reset()
+    assert venv.get_attr("tolerance_deg") == [0.5, 1.5]
+    venv.reset()  # (the options are for one reset; the band stays for the episodes after it)
+    assert venv.get_attr("tolerance_deg") == [0.5, 1.5]
+    venv.set_options({"tolerance": 1.5})
+    with pytest.raises(ValueError, match=r"reset option='tolerance' is not allowed; allowed: \['tolerance_deg', 'initial_fraction'\]"):
+        venv.reset()
+
+
+def _single(batched_path):
+    env = OrbitSlewEnv(**FAST)
+    if batched_path:
+        env.stepper = BatchedStepper(env.task)
+    return env
+
+
+def _first_info(env, seed):
+    """The info of a SCOLE env's first step after a reset (a vector env's: copy 0's)."""
+    env.reset(seed=seed)
+    return _step_info(env)
+
+
+def _step_info(env):
+    if isinstance(env, OrbitSlewVectorEnv):
+        info = env.step(np.zeros((env.num_envs, 5), np.float32))[4]
+        return {k: v[0] for k, v in info.items() if not k.startswith("_") and not isinstance(v, dict)
+                and (f"_{k}" not in info or info[f"_{k}"][0])}
+    return env.step(ZERO)[4]
+
+
+@pytest.mark.parametrize("path", ["fast", "batched-step", "vector"])
+def test_a_band_set_mid_episode_enters_the_info_from_the_next_episode_on(path):
+    env = {"fast": lambda: _single(False), "batched-step": lambda: _single(True), "vector": lambda: OrbitSlewVectorEnv(2, **FAST)}[path]()
+    assert "tolerance_deg" not in _first_info(env, 1)
+    env.set_band(tolerance_deg=1.0)
+    assert "tolerance_deg" not in _step_info(env)  # the episode runs on as it began: no band, no key
+    assert _first_info(env, 2)["tolerance_deg"] == 1.0  # the next one runs with it
+    assert _step_info(env)["tolerance_deg"] == 1.0
+
+
+def test_a_vector_env_s_info_carries_the_band_of_the_copies_that_began_with_one():
+    venv = OrbitSlewVectorEnv(2, **HOLD)
+    venv.reset(seed=0)
+    venv.set_band(tolerance_deg=2.0, indices=[1])
+    _, info = venv.reset(seed=0)
+    np.testing.assert_array_equal(info["_tolerance_deg"], [False, True])  # copy 0 has none set
+    assert info["tolerance_deg"][1] == 2.0 and info["_pointing_error_deg"].all()
+
+
+@pytest.mark.parametrize("indices", [[0.7], [True], [2], [-1], [0, 5], 3, "0"])
+def test_bad_indices_of_set_band_are_refused_naming_them_and_the_range(indices):
+    from agents.batched import BatchedVecEnv
+
+    for venv in (OrbitSlewVectorEnv(2, **HOLD), BatchedVecEnv(ENV_ID, 2, HOLD, None)):
+        with pytest.raises(ValueError, match=r"indices=.* is not allowed; allowed: None or whole numbers in \[0, 2\)"):
+            venv.set_band(tolerance_deg=1.0, indices=indices)
+        np.testing.assert_array_equal(venv.task.band.next_tolerance_deg, [0.02, 0.02])  # nothing set
+    venv.set_band(tolerance_deg=1.0, indices=np.array([1]))  # an integer array is whole numbers
+    np.testing.assert_array_equal(venv.task.band.next_tolerance_deg, [0.02, 1.0])
+
+
+def test_a_band_without_values_switches_nothing_on():
+    env = OrbitSlewEnv(**FAST)
+    env.set_band()
+    env.reset(seed=1, options={"tolerance_deg": None, "initial_fraction": None})
+    assert "tolerance_deg" not in env.step(ZERO)[4] and not env.task.band.active
+    assert env.tolerance_deg == 0.02
+
+
+def test_a_bad_band_option_is_refused_before_the_reset_re_seeds_the_env():
+    env, twin = OrbitSlewEnv(randomize=RND, **FAST), OrbitSlewEnv(randomize=RND, **FAST)
+    env.reset(seed=4)
+    twin.reset(seed=4)
+    with pytest.raises(ValueError, match="tolerance_deg=50"):
+        env.reset(seed=99, options={"tolerance_deg": 50})
+    np.testing.assert_array_equal(env.reset()[0], twin.reset()[0])  # its generator goes on as the twin's
