@@ -1,4 +1,6 @@
-"""Training callbacks: periodic evaluation with the shared evaluator, atomic checkpoints, speed.
+"""Training callbacks: periodic evaluation with the shared evaluator, atomic checkpoints, speed,
+the critic's warm-up (:class:`CriticWarmup`) and a curriculum's band driven from the model's steps
+(:class:`CurriculumCallback`).
 
 :class:`SpeedCallback` stays beside SB3's own counter, ``time/fps`` (an ``int`` of wall-clock steps
 per second, recorded only at the logger's dumps inside ``learn``), because ``train_log.csv`` and
@@ -108,8 +110,12 @@ class CurriculumCallback(BaseCallback):
         cb = CurriculumCallback(hp["curriculum"], model)
         model.learn(n, callback=cb, reset_num_timesteps=False)
 
-    ``curriculum`` is validated with :func:`~agents.curriculum.check_curriculum` (``randomize``:
-    the env's, for its ``initial``).  Starting ``learn`` unprimed raises RuntimeError.
+    ``curriculum`` is validated with :func:`~agents.curriculum.check_curriculum`; its
+    ``initial`` against ``randomize`` where given (the env's option), else by the env itself,
+    which refuses a fraction other than 1 without a randomized initial state when the band is
+    set (:meth:`prime`).  The band last set is remembered per env, and forgotten by
+    :meth:`prime` and at the training's start: a new env (``model.set_env``) gets its band.
+    Starting ``learn`` unprimed raises RuntimeError.
     """
 
     def __init__(self, curriculum, model=None, randomize=None):
@@ -119,8 +125,8 @@ class CurriculumCallback(BaseCallback):
         if curriculum is None:
             raise ValueError("CurriculumCallback(curriculum=None) is not allowed; allowed: a curriculum dict "
                              "(agents.curriculum.check_curriculum)")
-        self.curriculum = check_curriculum(curriculum, randomize)
-        self._band = None  # the band last set on the env
+        self.curriculum = check_curriculum(curriculum, randomize, initial_needs_randomize=randomize is not None)
+        self._set_on = None  # (env, band): the band last set, and on which env
         self.primed = False
         if model is not None:
             self.prime(model)
@@ -134,19 +140,21 @@ class CurriculumCallback(BaseCallback):
     def prime(self, model):
         """Set the band of the episodes ``model.learn`` begins with (its env's reset), from the
         model's step count; call it before ``learn``."""
+        self._set_on = None  # (whatever env it is now: set its band)
         self._set(model.get_env(), copy_steps(model))
         self.primed = True
 
     def _set(self, env, steps):
         band = self.band_after(steps)
-        if band != self._band:
+        if self._set_on is None or self._set_on[0] is not env or self._set_on[1] != band:
             env.env_method("set_band", *band)
-            self._band = band
+            self._set_on = (env, band)
 
     def _on_training_start(self):
         if not self.primed:
             raise RuntimeError("CurriculumCallback: call prime(model) (or pass model=) before model.learn: learn resets the env "
                                "before it starts its callbacks, and the first episodes' band must be set before that")
+        self._set_on = None
         self._set(self.training_env, copy_steps(self.model))
 
     def _on_rollout_start(self):  # the resets the rollout's steps make

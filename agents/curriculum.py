@@ -36,13 +36,14 @@ CURRICULUM_KEYS = ("tolerance_deg", "initial", "steps", "stages")
 MAX_CURRICULUM_TOLERANCE_DEG = MAX_BAND_DEG
 
 
-def check_curriculum(curriculum, randomize=None, where=None):
+def check_curriculum(curriculum, randomize=None, where=None, initial_needs_randomize=True):
     """The validated curriculum: None, or a dict of the given keys of :data:`CURRICULUM_KEYS`
     as Python numbers (``stages`` None where not given).
 
     * ``tolerance_deg``: the starting band (deg), a finite number in (0.02, 10];
     * ``initial``: the starting fraction of the randomized initial deviation, in [0, 1] (needs
-      ``randomize["initial"] > 0``, the env option ``randomize`` given here);
+      ``randomize["initial"] > 0``, the env option ``randomize`` given here; not checked with
+      ``initial_needs_randomize=False``, where the env checks the fraction it is given);
     * ``steps``: the steps of each copy over which the progress goes from 0 to 1, an integer >= 1;
     * ``stages``: None (continuous progress) or an integer >= 1 (the progress in as many equal steps).
 
@@ -67,7 +68,7 @@ def check_curriculum(curriculum, randomize=None, where=None):
     if "initial" in curriculum:
         frac = check_number("curriculum['initial']", curriculum["initial"], 0.0, 1.0,
                             allowed="a fraction in [0, 1] of the randomized initial deviation", where=where)
-        if not (randomize or {}).get("initial", 0.0):
+        if initial_needs_randomize and not (randomize or {}).get("initial", 0.0):
             fail("curriculum['initial']", curriculum["initial"], "only with randomize['initial'] > 0 (it scales that deviation), "
                   f"but randomize={randomize!r}", where)
         out["initial"] = float(frac)

@@ -218,3 +218,51 @@ def test_the_file_layout_keeps_the_curriculum_in_the_project_section():
     assert doc[PROJECT_SECTION]["curriculum"] == hp["curriculum"] and "curriculum" not in doc[ENV_ID]
     assert from_file_document(doc, ENV_ID, "ppo")["curriculum"] == hp["curriculum"]
     assert math.isclose(CurriculumCallback(hp["curriculum"]).band_after(50)[0], math.sqrt(2.0 * 0.02), rel_tol=1e-12)
+
+
+class _Model:
+    """A stand-in model for the callback: its env and step count."""
+
+    def __init__(self, env, num_timesteps=0):
+        self.env, self.num_timesteps, self.n_envs = env, num_timesteps, env.num_envs
+
+    def get_env(self):
+        return self.env
+
+
+def _dummy(n=2, **kw):
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    return DummyVecEnv([lambda: gym.make(ENV_ID, **{**KW, **kw}) for _ in range(n)])
+
+
+def test_a_new_env_gets_the_band_from_prime_and_from_the_training_s_start():
+    """The band last set is the env's: after ``set_env`` (a new env) prime and the training's start set it again."""
+    cb = CurriculumCallback({"tolerance_deg": 1.0, "steps": 100})
+    first = _dummy()
+    model = _Model(first)
+    cb.prime(model)
+    first.reset()
+    assert first.get_attr("tolerance_deg") == [1.0, 1.0]
+    model.env = second = _dummy()  # model.set_env(second)
+    cb.prime(model)
+    second.reset()
+    assert second.get_attr("tolerance_deg") == [1.0, 1.0]
+    model.env = third = _dummy()  # a new env after priming, before learn
+    cb.init_callback(model)
+    cb.on_training_start({}, {})
+    third.reset()
+    assert third.get_attr("tolerance_deg") == [1.0, 1.0]
+
+
+def test_a_curriculum_with_initial_needs_no_randomize_argument_the_env_checks_the_fraction():
+    cur = {"tolerance_deg": 1.0, "initial": 0.25, "steps": 100}
+    env = _dummy(randomize={"initial": 1.0})
+    CurriculumCallback(cur, _Model(env))  # (the env's randomize is read by the env: no randomize= needed)
+    env.reset()
+    assert env.get_attr("initial_fraction") == [0.25, 0.25]
+    with pytest.raises(ValueError, match=r"initial_fraction=0.25 is not allowed; allowed: 1 only, without randomize\['initial'\] > 0"):
+        CurriculumCallback(cur, _Model(_dummy(randomize={"initial": 0.0})))
+    with pytest.raises(ValueError, match=r"curriculum\['initial'\]=0.25 is not allowed; allowed: only with randomize"):
+        CurriculumCallback(cur, randomize={})  # (randomize given: checked against it)
