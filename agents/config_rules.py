@@ -257,9 +257,11 @@ def env_kwargs(hp, algo, source):
     ``curriculum`` (a training device: the :func:`curriculum` setting)."""
     value = _mapping("env_kwargs", hp.get("env_kwargs") or {}, source, "a mapping")
     if "curriculum" in value:  # (an env option no more: the schedule is the training's)
-        raise ValueError(f"{source}: env_kwargs.curriculum={value['curriculum']!r} is not allowed; allowed: curriculum as a key "
-                         f"of the {PROJECT_SECTION!r} section (a flat set's own 'curriculum'), where the training's callback "
-                         "reads it (agents.callbacks.CurriculumCallback); the env holds no curriculum")
+        raise ValueError(f"{source}: env_kwargs.curriculum={value['curriculum']!r} is not allowed (nor --env-kwargs with it); "
+                         f"allowed: curriculum as a key of a hyperparameter file's {PROJECT_SECTION!r} section, given with "
+                         f"train.py --hyperparams FILE (a file whose {PROJECT_SECTION}: section has curriculum; a flat set's own "
+                         "'curriculum'), where the training's callback reads it (agents.callbacks.CurriculumCallback); "
+                         "the env holds no curriculum")
     try:
         json.dumps(value)
     except TypeError as exc:

@@ -37,8 +37,8 @@ def test_the_curriculum_is_a_setting_checked_by_check_curriculum():
         RunConfig.from_hyperparams({"n_timesteps": 100, "curriculum": {"initial": 0.5, "steps": 10}}, "ppo", source="row x")
     with pytest.raises(ValueError, match=r"curriculum\['steps'\]"):
         RunConfig.from_hyperparams({**hp, "curriculum": {"tolerance_deg": 1.0, "steps": 0}}, "ars")
-    with pytest.raises(ValueError, match=r"env_kwargs.curriculum=\{'steps': 5\} is not allowed; allowed: curriculum as a key of the "
-                                         r"'train.py' section"):
+    with pytest.raises(ValueError, match=r"env_kwargs.curriculum=\{'steps': 5\} is not allowed .*; allowed: curriculum as a key of a "
+                                         r"hyperparameter file's 'train.py' section, given with train.py --hyperparams FILE"):
         RunConfig.from_hyperparams({"n_timesteps": 100, "env_kwargs": {"curriculum": {"steps": 5}}}, "sac")
 
 

@@ -56,6 +56,8 @@ def _user_error(argv, capsys):
     (["--env-kwargs", '{"maneuver": '], ["--env-kwargs", "JSON"]),
     (["--env-kwargs", "[1]"], ["--env-kwargs", "JSON object"]),
     (["--env-kwargs", '{"reference": "bang-bang"}'], ["TimeOptimal", "reference='none'"]),  # the default base needs "none"
+    (["--env-kwargs", '{"curriculum": {"steps": 5}}'], ["env_kwargs.curriculum", "--env-kwargs", "--hyperparams FILE",
+                                                       "train.py: section has curriculum"]),  # (the training's, no env option)
     (["--timesteps", "0"], ["--timesteps", ">= 1", "0"]),
     (["--timesteps", "12.5"], ["--timesteps", "whole number"]),
     (["--n-envs", "0"], ["--n-envs"]),
