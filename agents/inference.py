@@ -58,7 +58,6 @@ class LoadedAgent:
         #: used, which reads and never updates them)
         self.vecnormalize = vecnormalize
         self.path = path
-        self._base = None
         n_act = int(np.prod(model.action_space.shape))
         from .residual import ResidualPipeline
 
@@ -101,17 +100,17 @@ class LoadedAgent:
     @property
     def base(self):
         """The base controller (None for a pure agent), built on first use."""
-        if self.is_residual and self._base is None:
+        if self.is_residual and self.pipeline.base is None:
             import gymnasium as gym
 
             import scole_gym  # noqa: F401  (registers the ids)
 
             env = gym.make(self.env_id, disable_env_checker=True, **self.env_kwargs)
             try:
-                self._base = self.pipeline.base = self._make_base(env)
+                self.pipeline.base = self._make_base(env)
             finally:
                 env.close()
-        return self._base
+        return self.pipeline.base
 
     def _make_base(self, env):
         from .residual import make_base
@@ -122,7 +121,7 @@ class LoadedAgent:
         """A copy of this agent whose base controller is built for ``env``."""
         other = copy.copy(self)
         other.pipeline = copy.copy(self.pipeline)
-        other._base = other.pipeline.base = other._make_base(env) if self.is_residual else None
+        other.pipeline.base = other._make_base(env) if self.is_residual else None
         other._history = None
         other._stack = None
         return other
@@ -200,8 +199,7 @@ class LoadedAgent:
                     if memory is not None and memory.buf.shape[0] == start.size:
                         memory.reset(np.flatnonzero(start))  # only the copies that start an episode
         a = self.policy_action(obs, deterministic=deterministic)
-        if self.is_residual and self.pipeline.base is None:
-            self.pipeline.base = self.base  # (built on first use)
+        self.base  # noqa: B018  (a residual agent's base, built on first use, into the pipeline)
         return self.pipeline.apply(obs, a)[1], state
 
     def __repr__(self):

@@ -103,11 +103,17 @@ class ZeroController:
 def residual_action(base, action, scale):
     """The applied action of a residual policy, the one rule of every path (the wrapper, the
     batched env, a loaded agent): ``clip(base + scale * clip(a, -1, 1), -1, 1)``; with no base
-    (``base=None``) ``scale * clip(a, -1, 1)``, a pure policy of authority ``scale``. float32, as
-    the action space is; rows of a batch alike."""
+    (``base=None``) ``clip(scale * clip(a, -1, 1), -1, 1)``, a pure policy of authority ``scale``:
+    what :class:`ResidualWrapper` (None) gives with its :class:`ZeroController` (but the sign of
+    a zero: 0 + -0 is +0 there).  The outer clip acts only at a scale above 1 (every shipped and
+    study scale is at most 1: the same numbers as without it), and never changes a trajectory:
+    the env clips its action to [-1, 1] first.  float32, as the action space is; rows of a batch alike."""
     a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
     if base is None:
-        return a if np.all(scale == 1.0) else (scale * a).astype(np.float32)
+        if np.all(scale == 1.0):
+            return a
+        applied = (scale * a).astype(np.float32)
+        return np.clip(applied, -1.0, 1.0) if np.any(np.abs(scale) > 1.0) else applied
     return np.clip(np.asarray(base, dtype=np.float32) + scale * a, -1.0, 1.0).astype(np.float32)
 
 
@@ -125,7 +131,7 @@ class ResidualPipeline:
     controller's stepping and reset, and the applied action :func:`residual_action`.
 
     Args:
-        base: None (a pure policy: ``applied = scale * clip(a, -1, 1)``) or a controller with the
+        base: None (a pure policy: ``applied = clip(scale * clip(a, -1, 1), -1, 1)``) or a controller with the
             SB3 ``predict`` (and optionally ``reset()``) on the plain env's observation: one
             observation, or a batch where the controller takes one (the baselines do).
         scale: the authority, a number or ``n_act`` numbers in [0, 2] (ValueError otherwise).
@@ -237,10 +243,6 @@ class ResidualWrapper(gym.Wrapper):
     def base_action(self, obs):
         """The base controller's action (in [-1, 1]) for an unnormalized observation."""
         return self.pipeline.base_action(obs)
-
-    def combine(self, base_action, action):
-        """clip(base_action + scale * clip(action, -1, 1), -1, 1) (:func:`residual_action`)."""
-        return residual_action(base_action, action, self.scale)
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)

@@ -3,11 +3,10 @@ training env's :class:`~agents.residual.ResidualWrapper`, the batched env
 (:class:`~agents.batched.BatchedVecEnv`), a loaded shipped agent
 (:meth:`~agents.inference.LoadedAgent.predict`) and the learnability study's policy
 (``benchmarks.learnability._Policy``) give the same applied action, bit for bit, on the same
-observation and policy action -- and that action is the formula written out here,
-``clip(base(obs) + scale * clip(a, -1, 1), -1, 1)`` in float32 with a base of its own
-(``scale * clip(a, -1, 1)`` without one).  Three shipped runs: a residual over TimeOptimal, one
-over LQG on the sensors (a filter: one base per copy of the batch), a pure policy of reduced
-authority."""
+observation and policy action (three shipped runs: a residual over TimeOptimal, one over LQG on
+the sensors (a filter: one base per copy of the batch), a pure policy of reduced authority); and
+the rule gives hand-computed numbers for a base action, a policy action and a scale (the
+saturation and a pure policy's authority, above 1 too) on the pipeline and the single env's wrapper."""
 
 import os
 
@@ -18,7 +17,7 @@ import pytest
 import agents
 from agents.batched import BatchedVecEnv
 from agents.factory import make_env
-from agents.residual import ResidualPipeline, make_base
+from agents.residual import ResidualPipeline
 from benchmarks.learnability import _Policy
 
 RUNS = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs", "results", "learned", "runs")
@@ -26,36 +25,22 @@ SEEDS = (5000, 5001)
 STEPS = 40
 
 
-def _formula(base, a, scale):
-    """The residual rule, written out: float32 throughout."""
-    a = np.clip(np.asarray(a, np.float32), -1.0, 1.0)
-    s = np.asarray(scale, np.float32)
-    if base is None:
-        return (s * a).astype(np.float32)
-    return np.clip(np.asarray(base, np.float32) + s * a, -1.0, 1.0).astype(np.float32)
-
-
 class _Copy:
     """One copy's other paths, fed the observation the path under test saw: the policy's own
-    action (a loaded agent's copy), the loaded agent's predict, the study's policy and a base of
-    the formula's own."""
+    action (a loaded agent's copy), the loaded agent's predict and the study's policy."""
 
     def __init__(self, agent, kw):
         plain = lambda: gym.make(agent.env_id, disable_env_checker=True, **kw)  # noqa: E731
         self.policy, self.loaded = agent.for_env(plain()), agent.for_env(plain())
         self.action = None
         self.study = _Policy(lambda o: self.action, agent.residual["scale"], "asinh", agent.residual["base"]).for_env(plain())
-        self.base = make_base(agent.residual["base"], plain())
-        for c in (self.policy, self.loaded, self.study) + ((self.base,) if self.base is not None else ()):
+        for c in (self.policy, self.loaded, self.study):
             c.reset()
-        self.scale = agent.residual["scale"]
 
     def step(self, obs):
-        """The policy's action for ``obs`` and what every path applies: (a, loaded, study, formula)."""
+        """The policy's action for ``obs`` and what the other paths apply: (a, loaded, study)."""
         self.action = self.policy.policy_action(obs)
-        base = None if self.base is None else self.base.predict(obs, deterministic=True)[0]
-        return (self.action, self.loaded.predict(obs)[0], self.study.predict(obs)[0],
-                _formula(base, self.action, self.scale))
+        return self.action, self.loaded.predict(obs)[0], self.study.predict(obs)[0]
 
 
 @pytest.mark.parametrize("run", ["ars_residual_s0", "ars_sensors_s0", "ars_pure_s0"])
@@ -69,16 +54,20 @@ def test_every_path_applies_the_same_action(run):
         other = _Copy(agent, kw)
         obs, _ = env.reset(seed=seed)
         for t in range(STEPS):
-            a, loaded, study, want = other.step(obs)
+            a, loaded, study = other.step(obs)
             obs, _, te, tr, info = env.step(a)
             applied = info["residual"]["applied"]
             assert applied.dtype == np.float32
-            for name, got in (("loaded", loaded), ("study", study), ("formula", want)):
+            for name, got in (("loaded", loaded), ("study", study)):
                 assert np.array_equal(applied, got), (run, seed, t, name, applied, got)
             assert not (te or tr)
     # the batched env: each copy's row of what it steps the task with
     venv = BatchedVecEnv(agent.env_id, len(SEEDS), kw, agent.residual)
-    assert venv.pipeline.bases is None or len(venv.pipeline.bases) == len(SEEDS)
+    if run == "ars_sensors_s0":  # LQG's filter: a base per copy
+        assert venv.pipeline.bases is not None and len(venv.pipeline.bases) == len(SEEDS)
+        assert venv.pipeline.bases[0] is not venv.pipeline.bases[1]
+    else:
+        assert venv.pipeline.bases is None
     stepped, task_step = [], venv.task.step
     venv.task.step = lambda action, *args, **kwargs: stepped.append(np.array(action)) or task_step(action, *args, **kwargs)
     venv.set_seeds(list(SEEDS))
@@ -88,8 +77,8 @@ def test_every_path_applies_the_same_action(run):
         rows = [o.step(obs[i]) for i, o in enumerate(others)]
         obs, _, done, _ = venv.step(np.stack([r[0] for r in rows]))
         assert stepped[-1].dtype == np.float32 and not done.any()
-        for i, (_, loaded, study, want) in enumerate(rows):
-            for name, got in (("loaded", loaded), ("study", study), ("formula", want)):
+        for i, (_, loaded, study) in enumerate(rows):
+            for name, got in (("loaded", loaded), ("study", study)):
                 assert np.array_equal(stepped[-1][i], got), (run, "batched", t, i, name)
     if agent.residual["base"] is not None:
         assert np.abs(stepped[-1]).max() > 0
@@ -120,3 +109,45 @@ def test_the_pipeline_resets_its_copies_and_checks_its_scale():
     for bad in (2.5, -0.1, [0.1, 0.2, 0.3], np.nan):
         with pytest.raises(ValueError, match="residual scale="):
             ResidualPipeline(None, bad, 2)
+
+
+class _Constant:
+    """A base that commands ``action`` whatever it observes."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, np.float32)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.action, state
+
+    def reset(self):
+        pass
+
+
+#: (base action or None, policy action, scale, applied): numbers by hand
+BY_HAND = [
+    # base + 0.2 a: 0.5 + 0.1, -0.25 + 0.1, 0 + 0.2 (a clipped to -1: -0.2), 0.9 + 0.2 saturates at 1, -0.9 - 0.2 at -1
+    ([0.5, -0.25, 0.0, 0.9, -0.9], [0.5, 0.5, -3.0, 1.0, -1.0], 0.2, [0.6, -0.15, -0.2, 1.0, -1.0]),
+    # per actuator: 0.5 + 0.5 * 1, 0 + 0 * 1, -1 + 2 * 0.25, 0.25 + 1 * -0.5, 1 + 0.1 * 1 saturates
+    ([0.5, 0.0, -1.0, 0.25, 1.0], [1.0, 1.0, 0.25, -0.5, 1.0], [0.5, 0.0, 2.0, 1.0, 0.1], [1.0, 0.0, -0.5, -0.25, 1.0]),
+    # a pure policy of authority 0.5: half the clipped action
+    (None, [0.5, -2.0, 1.0, 0.0, 0.25], 0.5, [0.25, -0.5, 0.5, 0.0, 0.125]),
+    # a pure policy of authority 2: twice the clipped action, saturated at the limits
+    (None, [0.75, -0.75, 0.25, 1.5, -2.0], 2.0, [1.0, -1.0, 0.5, 1.0, -1.0]),
+]
+
+
+@pytest.mark.parametrize("base, action, scale, want", BY_HAND)
+def test_the_rule_gives_the_hand_computed_action(base, action, scale, want):
+    want = np.asarray(want, np.float32)
+    pipe = ResidualPipeline(None if base is None else _Constant(base), scale, 5)
+    got = pipe.apply(np.zeros(10), np.asarray(action, np.float32))[1]
+    assert got.dtype == np.float32
+    np.testing.assert_allclose(got, want, rtol=2e-7, atol=0)  # (float32: 0.6 is 0.5f + 0.2f * 0.5f)
+    assert np.array_equal(got[np.abs(want) == 1.0], want[np.abs(want) == 1.0])  # the saturation exactly
+    # the single env's wrapper (None: its ZeroController) applies the same
+    env = agents.ResidualWrapper(gym.make("scole_gym/OrbitSlew-v0", maneuver="roll20", n_modes=3),
+                                 None if base is None else _Constant(base), scale)
+    env.reset(seed=0)
+    applied = env.step(np.asarray(action, np.float32))[4]["residual"]["applied"]
+    np.testing.assert_allclose(applied, want, rtol=2e-7, atol=0)
