@@ -27,10 +27,12 @@ import json
 import math
 import os
 import shutil
+import warnings
 
 from .persistence import (
     CorruptFileError, MissingFileError, atomic_save, atomic_write, deferred_interrupts, load_model, load_vecnormalize, write_text,
 )
+from .config_rules import PROJECT_SECTION
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["RunDirectory", "append_csv", "run_config"]
@@ -95,6 +97,16 @@ def run_config(algo, env_id, seed, hp):
             "a residual agent rebuilds its base controller for those kwargs"
         ),
     }
+
+
+def _moved_curriculum(env_kwargs, path):
+    """Take the env option ``curriculum`` of a run saved before it became the training's setting
+    out of ``env_kwargs`` (in place) and return it, with a warning: the env holds no curriculum
+    now, the ``train.py:`` section's ``curriculum`` is its place (:class:`agents.config.RunConfig`)."""
+    value = env_kwargs.pop("curriculum")
+    warnings.warn(f"{path}: env_kwargs.curriculum={value!r} (saved before the curriculum became a training setting) is read as "
+                  "the 'train.py' section's curriculum; the env is made without it", UserWarning, stacklevel=3)
+    return value
 
 
 def _checkpoint_names(steps):
@@ -179,6 +191,9 @@ class RunDirectory:
                 cfg[key]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise CorruptFileError(f"agent config {path} is corrupt: {exc!r}", path) from exc
+        if isinstance(cfg["env_kwargs"], dict) and "curriculum" in cfg["env_kwargs"]:
+            cfg["env_kwargs"] = dict(cfg["env_kwargs"])
+            cfg["curriculum"] = _moved_curriculum(cfg["env_kwargs"], path)
         return cfg
 
     def write_run_files(self, algo, env_id, seed, hp):
@@ -211,6 +226,12 @@ class RunDirectory:
         try:
             with open(path) as f:
                 doc = yaml.safe_load(f)
+            env_kwargs = (doc.get(env_id) or {}).get("env_kwargs") if isinstance(doc, dict) else None
+            if isinstance(env_kwargs, dict) and "curriculum" in env_kwargs:  # (a run of before the move)
+                project = doc.setdefault(PROJECT_SECTION, {})
+                moved = _moved_curriculum(env_kwargs, path)
+                if project.get("curriculum") is None:
+                    project["curriculum"] = moved
             return RunConfig.from_document(doc, env_id, algo, source=path)
         except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
             raise CorruptFileError(f"cannot resume: {path} is corrupt: {exc!r}", path) from exc

@@ -266,3 +266,38 @@ def test_a_curriculum_with_initial_needs_no_randomize_argument_the_env_checks_th
         CurriculumCallback(cur, _Model(_dummy(randomize={"initial": 0.0})))
     with pytest.raises(ValueError, match=r"curriculum\['initial'\]=0.25 is not allowed; allowed: only with randomize"):
         CurriculumCallback(cur, randomize={})  # (randomize given: checked against it)
+
+
+def test_a_run_saved_with_the_env_option_curriculum_loads_with_it_moved_to_the_setting(tmp_path):
+    """A run directory of before the move (``env_kwargs.curriculum`` in config.json and
+    hyperparams.yml): agents.load's base / predict (no for_env) and an evaluation work, its
+    resume configuration has the curriculum as the train.py section's setting, with a warning."""
+    import shutil
+
+    import yaml
+
+    import agents
+    from agents.rundir import RunDirectory
+    from scole_gym.evaluation import evaluate
+
+    src = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs", "results", "learned",
+                       "runs", "ars_residual_s0")
+    run = tmp_path / "run"
+    shutil.copytree(src, run)
+    cur = {"tolerance_deg": 0.2, "steps": 40000}
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["env_kwargs"]["curriculum"] = cur
+    (run / "config.json").write_text(json.dumps(cfg))
+    doc = yaml.safe_load((run / "hyperparams.yml").read_text())
+    doc[cfg["env_id"]]["env_kwargs"]["curriculum"] = cur
+    (run / "hyperparams.yml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.warns(UserWarning, match=r"env_kwargs.curriculum=.* is read as the 'train.py' section's curriculum"):
+        agent = agents.load(str(run))
+    assert "curriculum" not in agent.env_kwargs and agent.base is not None
+    obs = np.zeros(agent.model.observation_space.shape, np.float32)
+    assert agent.predict(obs)[0].shape == (5,)
+    res = evaluate(agent, cfg["env_id"], episodes=1, seed=5000, progress=False)
+    assert "curriculum" not in res.env_kwargs and len(res.episodes) == 1
+    with pytest.warns(UserWarning, match="curriculum"):
+        config = RunDirectory(str(run)).read_run_config(cfg["env_id"], cfg["algo"])
+    assert config.curriculum == {**cur, "stages": None} and "curriculum" not in config.env_kwargs
