@@ -108,7 +108,7 @@ _DOC = """
     ``feedback`` (the part added to the reference), ``reward_components`` (a dict of the terms) and
     ``maneuver``, ``{{"axis": the unit axis (3,), "angle_deg": float, "index": int}}`` (the
     maneuver's index in the library; 0 for a fixed maneuver, -1 on a continuous distribution); once
-    a band was set (see Band) also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also
+    a band was set before the episode began (see Band) also ``tolerance_deg``, the episode's band; with the challenge ``loads`` also
     ``cost`` and ``structural_loads``. Every value is a number, a numpy array or a dict of them, so
     that Gymnasium's vector envs stack it into numeric arrays; the vector env gives that stacked
     form itself (one row per copy, and a bool mask ``_key`` beside each entry, nested ones too).
@@ -128,6 +128,8 @@ _DOC = """
     section) is a schedule of bands that ``agents.callbacks.CurriculumCallback`` sets from the
     model's steps. The env option ``curriculum`` is refused with that pointer. With the band at
     0.02 deg and 1 the env steps as one with none set (``info`` then still holds ``tolerance_deg``).
+    ``info`` holds ``tolerance_deg`` from the first episode begun after a value was set (a band set
+    mid-episode enters the next one's, as its values do); ``set_band()`` with no value sets nothing.
 
     ## Arguments
 
