@@ -154,13 +154,30 @@ class BatchedVecEnv(BandAccess, VecEnv):
             raise ValueError(f"set_seeds: {len(seeds)} seeds is not allowed; allowed: one per copy ({self.num_envs})")
         self._seeds = seeds
 
+    def _apply_band_options(self):
+        """SB3's ``set_options``: each copy's band from this reset on.  Every copy's options are
+        checked (keys and values, naming the copy) before any is applied, so a bad entry changes
+        no copy's band."""
+        if len(self._options) != self.num_envs:
+            raise ValueError(f"set_options: {len(self._options)} entries is not allowed; allowed: one dict (or None) per copy "
+                             f"({self.num_envs}), or one dict for every copy")
+        bands = []
+        for i, options in enumerate(self._options):
+            try:
+                band = split_band_options(options)
+                if band:
+                    self.task.band.check(**band)
+            except ValueError as exc:
+                raise ValueError(f"set_options, copy {i}: {exc}") from None
+            bands.append(band)
+        for i, band in enumerate(bands):
+            if band:
+                self.set_band(**band, indices=[i])
+
     def reset(self):
         from gymnasium.utils import seeding
 
-        for i, options in enumerate(self._options):  # SB3's set_options: each copy's band from this reset on
-            band = split_band_options(options)
-            if band:
-                self.set_band(**band, indices=[i])
+        self._apply_band_options()
         if self._rngs is None or any(s is not None for s in self._seeds):
             self._rngs = [seeding.np_random(s)[0] for s in self._seeds]
             self.task.ensure_variants(self._rngs[0])

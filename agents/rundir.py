@@ -228,7 +228,8 @@ class RunDirectory:
                 doc = yaml.safe_load(f)
             env_kwargs = (doc.get(env_id) or {}).get("env_kwargs") if isinstance(doc, dict) else None
             if isinstance(env_kwargs, dict) and "curriculum" in env_kwargs:  # (a run of before the move)
-                project = doc.setdefault(PROJECT_SECTION, {})
+                project = doc.get(PROJECT_SECTION) or {}  # (an empty section reads as None)
+                doc[PROJECT_SECTION] = project
                 moved = _moved_curriculum(env_kwargs, path)
                 if project.get("curriculum") is None:
                     project["curriculum"] = moved

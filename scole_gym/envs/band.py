@@ -57,6 +57,17 @@ class EpisodeBand:
         is (neither given: nothing changes, the band stays off where it was).  ``indices``: whole
         numbers in [0, n).  Raises ValueError naming the bad value and what is allowed."""
         idx = self._indices(indices)
+        tolerance_deg, initial_fraction = self.check(tolerance_deg, initial_fraction)
+        if tolerance_deg is not None:
+            self.next_tolerance_deg[idx] = tolerance_deg
+        if initial_fraction is not None:
+            self.next_initial_fraction[idx] = initial_fraction
+        if tolerance_deg is not None or initial_fraction is not None:
+            self.next_active[idx] = True
+
+    def check(self, tolerance_deg=None, initial_fraction=None):
+        """The band's values as :meth:`set` takes them, checked (None stays None), changing
+        nothing: ``(tolerance_deg, initial_fraction)`` as floats; ValueError naming a bad one."""
         if tolerance_deg is not None:
             tolerance_deg = check_number("tolerance_deg", tolerance_deg, TOLERANCE_DEG, MAX_BAND_DEG,
                                          allowed=f"a finite number in [{TOLERANCE_DEG}, {MAX_BAND_DEG}] (deg)")
@@ -65,12 +76,7 @@ class EpisodeBand:
                                             allowed="a fraction in [0, 1] of the randomized initial deviation")
             if initial_fraction != 1.0 and not self.randomized:
                 fail("initial_fraction", initial_fraction, "1 only, without randomize['initial'] > 0 (it scales that deviation)")
-        if tolerance_deg is not None:
-            self.next_tolerance_deg[idx] = tolerance_deg
-        if initial_fraction is not None:
-            self.next_initial_fraction[idx] = initial_fraction
-        if tolerance_deg is not None or initial_fraction is not None:
-            self.next_active[idx] = True
+        return tolerance_deg, initial_fraction
 
     def _indices(self, indices):
         """``indices`` as an index of the per-copy arrays (None: every copy); ValueError unless

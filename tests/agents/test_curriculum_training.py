@@ -301,3 +301,9 @@ def test_a_run_saved_with_the_env_option_curriculum_loads_with_it_moved_to_the_s
     with pytest.warns(UserWarning, match="curriculum"):
         config = RunDirectory(str(run)).read_run_config(cfg["env_id"], cfg["algo"])
     assert config.curriculum == {**cur, "stages": None} and "curriculum" not in config.env_kwargs
+    # an empty train.py section (``train.py:`` with nothing under it reads as None) takes the moved key too
+    doc["train.py"] = None
+    (run / "hyperparams.yml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.warns(UserWarning, match="curriculum"):
+        config = RunDirectory(str(run)).read_run_config(cfg["env_id"], cfg["algo"])
+    assert config.curriculum == {**cur, "stages": None}

@@ -450,6 +450,25 @@ def test_a_batched_vec_env_s_set_options_sets_the_band_as_a_dummy_vec_env_s():
         venv.reset()
 
 
+def test_a_bad_set_options_entry_changes_no_copy_s_band():
+    """Every copy's options are checked before any is applied: a bad value for copy 1 leaves
+    copy 0's band as it was (and says which copy); a list of another length is refused."""
+    from agents.batched import BatchedVecEnv
+
+    venv = BatchedVecEnv(ENV_ID, 2, HOLD, None)
+    venv.reset()
+    venv.set_options([{"tolerance_deg": 1.0}, {"tolerance_deg": 50.0}])
+    with pytest.raises(ValueError, match=r"tolerance_deg=50.0 is not allowed") as exc:
+        venv.reset()
+    venv.set_options(None)
+    venv.reset()
+    assert venv.get_attr("tolerance_deg") == [0.02, 0.02]
+    assert str(exc.value).startswith("set_options, copy 1: ")
+    venv.set_options([{"tolerance_deg": 1.0}])
+    with pytest.raises(ValueError, match=r"set_options: 1 entries is not allowed; allowed: one dict \(or None\) per copy \(2\)"):
+        venv.reset()
+
+
 def _single(batched_path):
     env = OrbitSlewEnv(**FAST)
     if batched_path:
