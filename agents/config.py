@@ -39,7 +39,58 @@ from .config_rules import ALGOS, ARS_KEYS, ARS_OBJECTIVES, VEC_ENVS, Setting
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["AGENT_KEYS", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "EVAL_DEFAULTS", "OVERRIDES", "PROJECT_KEYS", "SETTINGS", "VEC_ENVS",
-           "EvalConfig", "ResidualConfig", "RunConfig", "Setting", "setting_names", "validate"]
+           "EvalConfig", "FrozenDict", "FrozenList", "ResidualConfig", "RunConfig", "Setting", "setting_names", "validate"]
+
+
+def _refuse_mutation(*args, **kwargs):
+    raise TypeError("a RunConfig is frozen: derive a changed one with with_overrides (hyperparams() gives a new plain dict)")
+
+
+class FrozenDict(dict):
+    """A read-only dict (a :class:`RunConfig`'s mappings): every mutation is a ``TypeError``;
+    equal to the plain dict of its items, pickled and copied as itself, not hashable."""
+
+    __slots__ = ()
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse_mutation
+
+    def __reduce__(self):
+        return (FrozenDict, (dict(self),))
+
+
+class FrozenList(list):
+    """A read-only list (a :class:`RunConfig`'s lists, kept lists so that the flat set's types
+    are the file's): every mutation is a ``TypeError``; equal to the plain list of its items."""
+
+    __slots__ = ()
+
+    __setitem__ = __delitem__ = __iadd__ = __imul__ = append = clear = extend = insert = pop = remove = reverse = sort = _refuse_mutation
+
+    def __reduce__(self):
+        return (FrozenList, (list(self),))
+
+
+def _freeze(value):
+    """``value`` with each dict and list in it, deeply, a new :class:`FrozenDict` / :class:`FrozenList`
+    (tuples stay tuples, their items frozen)."""
+    if isinstance(value, dict):
+        return FrozenDict({k: _freeze(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return FrozenList(_freeze(v) for v in value)
+    if type(value) is tuple:
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _thaw(value):
+    """A new plain copy of ``value`` (the inverse of :func:`_freeze`: dicts and lists plain again)."""
+    if isinstance(value, dict):
+        return {k: _thaw(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_thaw(v) for v in value]
+    if type(value) is tuple:
+        return tuple(_thaw(v) for v in value)
+    return copy.deepcopy(value)
 
 
 @dataclass(frozen=True)
@@ -48,7 +99,10 @@ class ResidualConfig:
     ``base`` under the policy (a name of :data:`agents.residual.BASES`, None for a pure policy),
     the policy's authority ``scale`` (a fraction of the actuator limits, a number or one per
     actuator; None: :func:`agents.residual.default_scale` of the base, the one rule of it) and
-    the base's keyword arguments ``base_kwargs``."""
+    the base's keyword arguments ``base_kwargs`` (held read-only: :class:`FrozenDict`, a list
+    scale a :class:`FrozenList`; not hashable, as :class:`RunConfig`)."""
+
+    __hash__ = None
 
     base: str | None = None
     scale: float | list | None = None
@@ -58,13 +112,13 @@ class ResidualConfig:
         from .residual import base_name, default_scale
 
         object.__setattr__(self, "base", base_name(self.base))
-        if self.scale is None:
-            object.__setattr__(self, "scale", default_scale(self.base))
-        object.__setattr__(self, "base_kwargs", dict(self.base_kwargs or {}))
+        scale = default_scale(self.base) if self.scale is None else self.scale
+        object.__setattr__(self, "scale", _freeze(scale))
+        object.__setattr__(self, "base_kwargs", _freeze(dict(self.base_kwargs or {})))
 
     def as_dict(self):
-        """The flat set's ``residual``: ``{base, scale, base_kwargs}`` (a new dict)."""
-        return {"base": self.base, "scale": copy.deepcopy(self.scale), "base_kwargs": copy.deepcopy(self.base_kwargs)}
+        """The flat set's ``residual``: ``{base, scale, base_kwargs}`` (a new plain dict)."""
+        return {"base": self.base, "scale": _thaw(self.scale), "base_kwargs": _thaw(self.base_kwargs)}
 
 
 @dataclass(frozen=True)
@@ -107,8 +161,15 @@ class RunConfig:
     standing for "not given" (the setting's default).  ``agent``: the constructor arguments of
     the algorithm (``policy`` filled); each setting a field (:data:`SETTINGS`: its default and
     rules); ``order``: the flat set's key order (not compared: the flat set and
-    ``hyperparams.yml`` keep the order of the file they came from).  Do not mutate the dicts it
-    holds: derive a new configuration with :meth:`with_overrides`."""
+    ``hyperparams.yml`` keep the order of the file they came from).  Its dicts and lists
+    (``agent``, ``env_kwargs``, ``normalize``, ``student``, the residual's, deeply) are read-only
+    (:class:`FrozenDict`, :class:`FrozenList`: a mutation is a ``TypeError``); derive a new
+    configuration with :meth:`with_overrides`.
+
+    Not hashable (``__hash__ = None``): its read-only dicts are still dicts, and a hash of a
+    configuration would have to define one for every value a set may hold; compare with ``==``."""
+
+    __hash__ = None
 
     algo: str
     n_timesteps: int = _setting(1, rules.n_timesteps, zoo=True)
@@ -142,27 +203,31 @@ class RunConfig:
     order: tuple = field(default=(), compare=False, repr=False)
 
     def __post_init__(self):
+        misplaced = [k for k in self.agent if k in SETTINGS]
+        if misplaced:
+            raise ValueError(f"RunConfig: {misplaced} in agent are project settings, not the algorithm's arguments: give "
+                             f"them as fields (RunConfig({self.algo!r}, {misplaced[0]}=...))")
         flat = validate(self._given(), self.algo)
         for name, value in _fields_of(flat).items():
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, _freeze(value))
 
     # -- the flat set ---------------------------------------------------------------------------
     def _given(self):
-        """The flat set of the fields as given (None: not given), in :attr:`order`."""
-        given = {k: v for k, v in self.agent.items() if k not in AGENT_KEYS}
+        """The flat set of the fields as given (None: not given), in :attr:`order` (a new plain dict)."""
+        given = {k: _thaw(v) for k, v in self.agent.items()}
         for name in AGENT_KEYS:
             value = getattr(self, name)
             if isinstance(value, (ResidualConfig, EvalConfig)):
                 value = value.as_dict()
             if value is not None or SETTINGS[name].nullable:
-                given[name] = value
+                given[name] = _thaw(value)
         first = [k for k in self.order if k in given]
         return {k: given[k] for k in first + [k for k in given if k not in first]}
 
     def hyperparams(self):
         """The flat set (a new dict): what :func:`agents.hyperparams.validate_hyperparams`
         returns, the agent's arguments and the settings side by side, in the set's key order."""
-        return copy.deepcopy(self._given())
+        return self._given()
 
     @classmethod
     def from_hyperparams(cls, hp, algo, source="hyperparameters"):

@@ -69,10 +69,9 @@ MAIN_PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer"
 
 
 def test_the_key_lists_come_from_the_type_as_main_wrote_them():
-    from agents.config import AGENT_KEYS, EVAL_DEFAULTS, PROJECT_KEYS, SETTINGS, EvalConfig, RunConfig
+    from agents.config import AGENT_KEYS, EVAL_DEFAULTS, PROJECT_KEYS, EvalConfig
 
     assert AGENT_KEYS == MAIN_AGENT_KEYS and PROJECT_KEYS == MAIN_PROJECT_KEYS
-    assert tuple(SETTINGS) == tuple(f for f in RunConfig.__dataclass_fields__ if f in SETTINGS)
     assert dict(EVAL_DEFAULTS) == {"every": 50_000, "episodes": 3, "seed": 1000} == EvalConfig().as_dict()
 
 
@@ -106,6 +105,82 @@ def test_the_type_is_frozen_and_its_constructor_validates():
         RunConfig("ppo", n_timesteps=0)
     with pytest.raises(ValueError, match=r"vec_env='dummy' is not allowed for ARS; allowed: \['batched'\]"):
         RunConfig("ars", n_timesteps=10, vec_env="dummy")
+
+
+def test_settings_given_in_agent_are_refused_by_name():
+    """A setting inside ``agent`` is refused (it was silently dropped), naming every one."""
+    from agents.config import RunConfig
+
+    with pytest.raises(ValueError, match=r"\['n_timesteps', 'n_envs'\] in agent are project settings.*give them as fields"):
+        RunConfig("ppo", n_timesteps=10, agent={"n_timesteps": 99, "n_envs": 4, "learning_rate": 1e-3})
+    with pytest.raises(ValueError, match=r"\['n_timesteps'\] in agent are project settings"):
+        RunConfig("ppo", agent={"n_timesteps": 99})
+    assert RunConfig("ppo", n_timesteps=10, agent={"learning_rate": 1e-3}).agent["learning_rate"] == 1e-3
+
+
+def _mutations(cfg):
+    """Every way to change a configuration's held dicts and lists in place (each a callable)."""
+    return {
+        "agent[k]=": lambda: cfg.agent.__setitem__("learning_rate", 123),
+        "agent.update": lambda: cfg.agent.update(learning_rate=123),
+        "agent.pop": lambda: cfg.agent.pop("policy"),
+        "agent.setdefault": lambda: cfg.agent.setdefault("gamma", 0.5),
+        "del agent[k]": lambda: cfg.agent.__delitem__("policy"),
+        "agent |=": lambda: cfg.agent.__ior__({"gamma": 0.5}),
+        "policy_kwargs[k]=": lambda: cfg.agent["policy_kwargs"].__setitem__("log_std_init", 9.0),
+        "net_arch.append": lambda: cfg.agent["policy_kwargs"]["net_arch"].append(7),
+        "net_arch[0]=": lambda: cfg.agent["policy_kwargs"]["net_arch"].__setitem__(0, 7),
+        "env_kwargs[k]=": lambda: cfg.env_kwargs.__setitem__("maneuver", "roll20"),
+        "env_kwargs nested": lambda: cfg.env_kwargs["nested"].__setitem__("a", 2),
+        "normalize[k]=": lambda: cfg.normalize.__setitem__("norm_obs", False),
+        "base_kwargs[k]=": lambda: cfg.residual.base_kwargs.__setitem__("q", 1),
+        "scale[0]=": lambda: cfg.residual.scale.__setitem__(0, 0.9),
+        "scale +=": lambda: cfg.residual.scale.__iadd__([0.9]),
+    }
+
+
+def test_the_type_is_deeply_read_only():
+    """A configuration's dicts and lists cannot be changed in place (each mutation a TypeError,
+    the flat set, the file and the SB3 arguments as before); hyperparams() gives new plain
+    containers; pickling, deepcopy and equality keep it; hashing is refused."""
+    import copy
+    import pickle
+
+    import yaml
+
+    from agents.config import RunConfig
+
+    hp = {"n_timesteps": 10, "learning_rate": 1e-3, "policy_kwargs": {"net_arch": [8, 8], "log_std_init": -1.0},
+          "normalize": {"norm_obs": True, "norm_reward": False}, "env_kwargs": {"nested": {"a": 1}},
+          "residual": {"base": "lqr", "scale": [0.1, 0.2, 0.3, 0.4], "base_kwargs": {"q": 2}}}
+    cfg = RunConfig.from_hyperparams(hp, "ppo")
+    before = (cfg.hyperparams(), cfg.to_document("scole_gym/OrbitSlew-v0"), cfg.sb3_kwargs())
+    for name, mutate in _mutations(cfg).items():
+        with pytest.raises(TypeError, match="frozen"):
+            mutate()
+        assert (cfg.hyperparams(), cfg.to_document("scole_gym/OrbitSlew-v0"), cfg.sb3_kwargs()) == before, name
+    flat = cfg.hyperparams()
+    assert type(flat["policy_kwargs"]) is dict and type(flat["policy_kwargs"]["net_arch"]) is list
+    assert type(flat["residual"]["scale"]) is list and type(flat["env_kwargs"]["nested"]) is dict
+    flat["policy_kwargs"]["net_arch"].append(7)
+    assert cfg.hyperparams() == before[0]
+    yaml.safe_dump(cfg.to_document("scole_gym/OrbitSlew-v0"))  # plain containers: the safe dumper takes them
+    for again in (pickle.loads(pickle.dumps(cfg)), copy.deepcopy(cfg), copy.copy(cfg)):
+        assert again == cfg and again.hyperparams() == before[0]
+        with pytest.raises(TypeError, match="frozen"):
+            again.agent["policy_kwargs"]["net_arch"].append(7)
+    with pytest.raises(TypeError, match="unhashable"):
+        hash(cfg)
+    with pytest.raises(TypeError, match="unhashable"):
+        hash(cfg.residual)
+    import agents.hyperparams as H
+
+    student = RunConfig.load("scole_gym/OrbitSlew-v0", "ppo", os.path.join(H.DEFAULT_HYPERPARAMS_DIR, "student", "OrbitSlew-v0_ppo.yml"))
+    flat = student.hyperparams()
+    for mutate in (lambda: student.student.__setitem__("epochs", 99), lambda: student.student["teacher"].__setitem__("episodes", 1)):
+        with pytest.raises(TypeError, match="frozen"):
+            mutate()
+    assert student.hyperparams() == flat and type(flat["student"]) is dict
 
 
 def test_unknown_keys_are_refused_by_name():
