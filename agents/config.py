@@ -177,6 +177,7 @@ class RunConfig:
     vec_env: str = _setting(3, rules.vec_env, algos=("ars",), algo_ok=lambda v: v == "batched", algo_allowed="['batched']",
                             algo_why="BatchedARS evaluates every candidate in one batched env")
     normalize: dict | bool = _setting(5, rules.normalize, zoo=True, algos=("ars",), algo_ok=lambda v: not v, algo_allowed="false",
+                                      algo_shows_given=True,
                                       algo_why="BatchedARS acts on the observation itself; observation_transform: linear gives "
                                                "it linear units")
     env_kwargs: dict = _setting(6, rules.env_kwargs, zoo=True)

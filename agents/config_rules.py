@@ -55,7 +55,9 @@ class Setting:
     where ``hp`` lacks it; ``zoo``: rl-zoo3 reads it too (the file's env section), else it is in
     the project section; ``omit``: left out of the flat set where not given.  The declared
     rules, applied after the check: for the algorithms ``algos`` the value must pass
-    ``algo_ok`` (``algo_allowed``, ``algo_why`` say what is allowed and why); with a policy of
+    ``algo_ok`` (``algo_allowed``, ``algo_why`` say what is allowed and why; the refusal names
+    the checked value, ``critic_warmup=3`` for 3.0, or with ``algo_shows_given`` the value as
+    given, ``normalize=True``, as the code before the type did); with a policy of
     ``policies`` it must be ``neutral`` (``policy_allowed``, default its repr, and ``policy_why``);
     then ``then(value, hp, algo, source)``, a rule across settings."""
 
@@ -68,6 +70,7 @@ class Setting:
     algo_ok: Callable | None = None
     algo_allowed: str = ""
     algo_why: str = ""
+    algo_shows_given: bool = False
     policies: tuple = ()
     neutral: Any = None
     policy_allowed: str | None = None
@@ -78,7 +81,8 @@ class Setting:
         """The checked value of setting ``name`` in the set ``hp`` (not yet stored), held to the rules."""
         value = self.check(hp, algo, source)
         if algo in self.algos and not self.algo_ok(value):
-            raise ValueError(f"{source}: {name}={hp.get(name, value)!r} is not allowed for {algo.upper()}; allowed: "
+            shown = hp.get(name, value) if self.algo_shows_given else value
+            raise ValueError(f"{source}: {name}={shown!r} is not allowed for {algo.upper()}; allowed: "
                              f"{self.algo_allowed} ({self.algo_why})")
         if hp.get("policy") in self.policies and value != self.neutral:
             allowed = self.policy_allowed or repr(self.neutral)

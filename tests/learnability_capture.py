@@ -3,11 +3,14 @@ every constructor its trainers call (the batched env, the return normalization, 
 the PPO / SAC / ARS model, the behaviour cloning, the curriculum's callback) and the controller and options of its
 evaluation, captured with those replaced by stand-ins (:func:`capture_row`).
 tests/test_learnability_rows.py holds them to tests/data/learnability_rows.json, written by
-``PYTHONPATH=. python tests/learnability_capture.py OUT.json`` from the study as of 3adac6f
-(its rows' private settings, before they went through :class:`agents.config.RunConfig`)."""
+``PYTHONPATH=<tree> python tests/learnability_capture.py OUT.json`` from the study as of 0a4f338
+(its rows' private settings, before they went through :class:`agents.config.RunConfig`), every
+value tagged with its type (:func:`describe`) and the record stamped with the commit it ran on
+(``commit``; the test refuses a record made from another)."""
 
 import json
 import os
+import subprocess
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
@@ -15,17 +18,38 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 import learnability  # noqa: E402
 
 
+#: the scalar types recorded by name (bool before int: a bool is an int)
+SCALARS = (("None", type(None)), ("bool", bool), ("int", int), ("float", float), ("str", str))
+
+
 def describe(value):
-    """``value`` as JSON: classes and functions by name, tuples as lists, mappings sorted."""
+    """``value`` as JSON with its type beside it (1, 1.0 and True, a tuple and a list apart):
+    a scalar ``{"int": 1}``, ``{"list": [...]}`` / ``{"tuple": [...]}``, a mapping
+    ``{"dict": {...}}`` (sorted), classes and functions by name, other objects by type."""
     if isinstance(value, dict):
-        return {str(k): describe(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
+        return {"dict": {str(k): describe(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}}
     if isinstance(value, (list, tuple)):
-        return [describe(v) for v in value]
+        return {type(value).__name__ if type(value) in (list, tuple) else "list": [describe(v) for v in value]}
     if isinstance(value, type) or callable(value):
         return f"<{getattr(value, '__name__', type(value).__name__)}>"
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
+    for name, cls in SCALARS:
+        if isinstance(value, cls):
+            return {name: value}
     return f"<{type(value).__name__}>"
+
+
+def describe_callback(callback):
+    """A learn's ``callback``: its class, a list's callbacks, a critic warm-up's steps."""
+    if callback is None:
+        return None
+    if isinstance(callback, _Dummy):  # a stand-in (the curriculum's callback): the class it stands for
+        return {"class": callback.name}
+    out = {"class": type(callback).__name__}
+    if hasattr(callback, "callbacks"):
+        out["callbacks"] = [describe_callback(c) for c in callback.callbacks]
+    if type(callback).__name__ == "CriticWarmup":
+        out["steps"] = describe(callback.steps)
+    return out
 
 
 #: what the record holds of a row's evaluated controller (learnability._Policy)
@@ -61,7 +85,9 @@ class _Dummy:
     def seed(self, seed):
         return None
 
-    def learn(self, *args, **kwargs):
+    def learn(self, *args, callback=None, **kwargs):
+        self.calls.append({"call": f"{self.name}.learn", "args": describe(list(args)), "kwargs": describe(kwargs),
+                           "callback": describe_callback(callback)})
         return self
 
     def predict(self, observation, deterministic=True):
@@ -116,7 +142,13 @@ class _Patch:
         setattr(obj, name, value)
 
 
+def source_commit():
+    """``git rev-parse HEAD`` of the tree the study is imported from (the code a record is made from)."""
+    return subprocess.run(["git", "-C", os.path.dirname(os.path.abspath(learnability.__file__)), "rev-parse", "HEAD"], check=True,
+                          capture_output=True, text=True).stdout.strip()
+
+
 if __name__ == "__main__":
     rows = {name: capture_row(name, _Patch()) for name in learnability.ROWS}
     with open(sys.argv[1], "w") as f:
-        json.dump(rows, f, indent=1, sort_keys=True)
+        json.dump({"commit": source_commit(), "rows": rows}, f, indent=1, sort_keys=True)

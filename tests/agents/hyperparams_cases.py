@@ -1,6 +1,6 @@
 """Hyperparameter sets for the configuration snapshot test (tests/agents/test_config.py): good
 ones, whose validated set is recorded, and bad ones, whose error message is recorded (from
-main's ``agents.hyperparams.validate_hyperparams`` at 3adac6f, by tests/agents/make_config_snapshot.py)."""
+main's ``agents.hyperparams.validate_hyperparams`` at 0a4f338, by tests/agents/make_config_snapshot.py)."""
 
 KW = {"maneuver": "roll20"}
 ARS = {"n_timesteps": 100, "n_delta": 2, "n_eval_episodes": 1}
@@ -77,6 +77,7 @@ BAD = [
     ("frame-stack-policy", "ppo", {**PPO, "frame_stack": 2, "policy": "LinearActorPolicy"}),
     ("critic-warmup-neg", "ppo", {**PPO, "critic_warmup": -1}),
     ("critic-warmup-ars", "ars", {**ARS, "critic_warmup": 3}),
+    ("critic-warmup-ars-float", "ars", {**ARS, "critic_warmup": 3.0}),
     ("clone-name", "ppo", {**PPO, "policy": "LinearMlpPolicy", "clone": "pid"}),
     ("clone-policy", "ppo", {**PPO, "clone": "lqr"}),
     ("clone-sac", "sac", {"n_timesteps": 1, "policy": "LinearMlpPolicy", "clone": "lqr"}),

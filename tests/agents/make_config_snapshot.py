@@ -1,13 +1,16 @@
 """Write tests/agents/data/hyperparams_snapshot.json: what ``agents.hyperparams`` makes of every
 shipped hyperparameter file (the validated set, its key order, the file layout it writes back as
 ``hyperparams.yml``, its SB3 arguments) and of the sets of tests/agents/hyperparams_cases.py (the
-validated set, or the error's type and message).  Made once from main's code at 3adac6f, before
-the configuration type (agents/config.py); tests/agents/test_config.py compares the current code
-with it.  ``PYTHONPATH=. python tests/agents/make_config_snapshot.py OUT.json``."""
+validated set, or the error's type and message), every value tagged with its type (:func:`tag`)
+and the record stamped with the commit of the code it ran on (``commit``).  Made from main's code
+at 0a4f338, before the configuration type (agents/config.py); tests/agents/test_config.py
+compares the current code with it (and refuses a record made from another commit).
+``PYTHONPATH=<tree> python tests/agents/make_config_snapshot.py OUT.json``, the tree the code's."""
 
 import glob
 import json
 import os
+import subprocess
 import sys
 
 import yaml
@@ -16,17 +19,30 @@ import agents.hyperparams as H
 from tests.agents.hyperparams_cases import BAD, GOOD
 
 
+#: the scalar types a set holds, by the name :func:`tag` writes (bool before int: a bool is an int)
+SCALARS = (("None", type(None)), ("bool", bool), ("int", int), ("float", float), ("str", str))
+
+
 def tag(v):
-    """``v`` as JSON with its tuples marked (``{"__tuple__": [...]}``), so that a tuple turned list shows."""
+    """``v`` as JSON with every value's type written beside it, so that none is taken for
+    another (1, 1.0 and True; a tuple and a list): a scalar ``{"int": 1}``, a sequence
+    ``{"list": [...]}`` or ``{"tuple": [...]}``, a mapping ``{"dict": {key: ...}}``."""
     if isinstance(v, tuple):
-        return {"__tuple__": [tag(x) for x in v]}
+        return {"tuple": [tag(x) for x in v]}
     if isinstance(v, list):
-        return [tag(x) for x in v]
+        return {"list": [tag(x) for x in v]}
     if isinstance(v, dict):
-        return {str(k): tag(x) for k, x in v.items()}
-    if v is None or isinstance(v, (bool, int, float, str)):
-        return v
+        return {"dict": {str(k): tag(x) for k, x in v.items()}}
+    for name, cls in SCALARS:
+        if isinstance(v, cls):
+            return {name: v}
     raise TypeError(f"{type(v)} in a hyperparameter set")
+
+
+def source_commit(path):
+    """``git rev-parse HEAD`` of the tree that holds ``path`` (the code a record is made from)."""
+    return subprocess.run(["git", "-C", os.path.dirname(os.path.abspath(path)), "rev-parse", "HEAD"], check=True,
+                          capture_output=True, text=True).stdout.strip()
 
 
 def shipped_files():
@@ -62,7 +78,7 @@ def snapshot():
         path = os.path.join(H.DEFAULT_HYPERPARAMS_DIR, rel)
         files[rel] = {"env_id": env_id, "algo": algo, **file_record(env_id, H.load_hyperparams(env_id, algo, path))}
     cases = {name: case_record(algo, hp) for name, algo, hp in GOOD + BAD}
-    return {"files": files, "cases": cases}
+    return {"commit": source_commit(H.__file__), "files": files, "cases": cases}
 
 
 if __name__ == "__main__":

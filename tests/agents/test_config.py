@@ -2,7 +2,8 @@
 hyperparameter file and every set of tests/agents/hyperparams_cases.py gives the validated set
 (its values, types and key order), the ``hyperparams.yml`` and the SB3 arguments, or the error
 message, that main's ``agents.hyperparams`` gave (tests/agents/data/hyperparams_snapshot.json,
-written by tests/agents/make_config_snapshot.py from 3adac6f)."""
+written by tests/agents/make_config_snapshot.py from 0a4f338, every value tagged with its type;
+kept as generated, the curriculum's move applied to the expectation by _after_the_curriculum_move)."""
 
 import json
 import os
@@ -15,6 +16,18 @@ from tests.agents.hyperparams_cases import BAD, GOOD
 SNAPSHOT_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "hyperparams_snapshot.json")
 with open(SNAPSHOT_PATH) as _f:
     SNAPSHOT = json.load(_f)
+
+
+#: the code before the configuration type: the snapshot must be made from it
+SOURCE_COMMIT = "0a4f338"
+
+
+def test_the_snapshot_is_made_from_the_code_before_the_change():
+    assert SNAPSHOT["commit"].startswith(SOURCE_COMMIT), SNAPSHOT["commit"]
+
+
+def test_the_snapshot_tells_types_apart():
+    assert len({json.dumps(snap.tag(v)) for v in (1, 1.0, True, "1", None, [1], (1,), {"a": 1})}) == 8
 
 
 def test_the_snapshot_covers_every_shipped_file_and_case():
@@ -53,9 +66,23 @@ def test_shipped_file_loads_as_on_main(rel):
         assert got[key] == want[key], key
 
 
+#: the snapshot's last allowed project key at 0a4f338 and the curriculum's setting after it
+_LAST_PROJECT_KEY, _CURRICULUM_KEY = "'frame_stack']", "'frame_stack', 'curriculum']"
+
+
+def _after_the_curriculum_move(name, record):
+    """The case's expectation since the curriculum's move (branch curric), from its record at
+    0a4f338 (the snapshot is kept as generated): ``ars-unknown``'s list of allowed keys ends in
+    the new ``curriculum`` setting (RunConfig's SETTINGS, last); every other case its record."""
+    if name != "ars-unknown":
+        return record
+    assert record["message"].endswith(_LAST_PROJECT_KEY), record["message"]
+    return {**record, "message": record["message"][:-len(_LAST_PROJECT_KEY)] + _CURRICULUM_KEY}
+
+
 @pytest.mark.parametrize("name,algo,hp", GOOD + BAD, ids=[c[0] for c in GOOD + BAD])
 def test_case_validates_as_on_main(name, algo, hp):
-    assert snap.case_record(algo, hp) == SNAPSHOT["cases"][name]
+    assert snap.case_record(algo, hp) == _after_the_curriculum_move(name, SNAPSHOT["cases"][name])
 
 
 # -- the configuration type ------------------------------------------------------------------------
@@ -85,8 +112,9 @@ def test_shipped_file_round_trips_through_the_type(rel):
     assert snap.tag(cfg.hyperparams()) == want["hyperparams"] and list(cfg.hyperparams()) == want["keys"]
     again = RunConfig.from_document(cfg.to_document(want["env_id"]), want["env_id"], want["algo"])
     assert again == cfg and RunConfig.from_hyperparams(cfg.hyperparams(), cfg.algo) == cfg
-    assert cfg.eval.as_dict() == want["hyperparams"]["eval"] and cfg.residual.as_dict() == want["hyperparams"]["residual"]
-    assert cfg.n_timesteps == want["hyperparams"]["n_timesteps"] and cfg.agent["policy"] == want["hyperparams"]["policy"]
+    flat = want["hyperparams"]["dict"]
+    assert snap.tag(cfg.eval.as_dict()) == flat["eval"] and snap.tag(cfg.residual.as_dict()) == flat["residual"]
+    assert snap.tag(cfg.n_timesteps) == flat["n_timesteps"] and snap.tag(cfg.agent["policy"]) == flat["policy"]
 
 
 def test_the_type_is_frozen_and_its_constructor_validates():
