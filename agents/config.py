@@ -375,8 +375,12 @@ def _override_residual(hp, residual, residual_scale, resumed):
         if resumed and base != hp["residual"]["base"]:
             raise UserError(f"--residual cannot change on --resume (the run's base is {hp['residual']['base']})")
         if base != hp["residual"]["base"]:
+            # a new base keeps the set's scale, not default_scale(base), as train.py did before the
+            # configuration type: --residual lqr over a pure set flies the base at the pure scale
+            # 1.0 (give --residual-scale for another); "none" is a pure policy at PURE_SCALE
             hp["residual"] = {"base": base, "scale": hp["residual"]["scale"] if base else PURE_SCALE, "base_kwargs": {}}
     if residual_scale is not None:
         if resumed and residual_scale != hp["residual"]["scale"]:
-            raise UserError("--residual-scale cannot change on --resume")
+            raise UserError(f"--residual-scale cannot change on --resume (the run's scale is {hp['residual']['scale']!r}, "
+                            f"given {residual_scale!r})")
         hp["residual"]["scale"] = float(residual_scale)

@@ -19,7 +19,7 @@ from scole_gym.validation import check_int, check_whole, fail
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
 
 __all__ = ["ACTIVATION_CLASSES", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "NORMALIZE_DEFAULTS", "PROJECT_SECTION", "RESIDUAL_WRAPPER", "VEC_ENVS", "Setting",
-           "check_agent_args", "parse_policy_kwargs", "refuse_unknown", "set_dotted", "set_eval"]
+           "check_agent_args", "default_policy", "parse_policy_kwargs", "refuse_unknown", "set_dotted", "set_eval"]
 
 #: the top-level mapping of a hyperparameter file that this project reads and rl-zoo3 ignores
 #: (:data:`agents.hyperparams.PROJECT_SECTION`)
@@ -108,6 +108,12 @@ def _mapping(key, value, source, what):
 
 
 # -- the agent's own arguments ------------------------------------------------------------------
+def default_policy(algo):
+    """The ``policy`` of a set of ``algo`` that gives none (the one rule of it): ARS's
+    ``LinearPolicy``, PPO's and SAC's ``MlpPolicy``."""
+    return "LinearPolicy" if algo == "ars" else "MlpPolicy"
+
+
 def check_agent_args(hp, algo, source, agent_keys):
     """A new copy of the set ``hp`` with the agent's own arguments checked: the algorithm, the
     residual of rl-zoo3's ``env_wrapper`` as ``residual``, the default ``policy``, ARS's keys
@@ -121,7 +127,7 @@ def check_agent_args(hp, algo, source, agent_keys):
         if "residual" in hp:
             raise ValueError(f"{source}: give the residual either as env_wrapper or as residual, not both")
         hp["residual"] = residual_from_wrapper(hp.pop("env_wrapper"), source)
-    hp.setdefault("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy")
+    hp.setdefault("policy", default_policy(algo))
     if algo == "ars":
         _check_ars(hp, source, agent_keys)
     elif "n_delta" in hp:  # (the factory would build ARS's batched env for it)
@@ -348,7 +354,9 @@ def clone(hp, algo, source):
     if algo != "ppo" or hp.get("policy") != "LinearMlpPolicy":
         raise ValueError(f"{source}: clone={name!r} needs algo ppo with policy: LinearMlpPolicy (it sets the linear path); "
                          f"got {algo} with policy {hp.get('policy')!r}")
-    if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != 1.0:
+    from .residual import PURE_SCALE
+
+    if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != PURE_SCALE:
         raise ValueError(f"{source}: clone={name!r} needs a pure policy at full authority (residual base null, scale 1); "
                          f"got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
     if hp["observation_transform"] != DEFAULT_OBSERVATION_TRANSFORM:

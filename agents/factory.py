@@ -7,6 +7,7 @@ import numpy as np
 
 from scole_gym.validation import fail
 
+from .config_rules import default_policy
 from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
 from .residual import PURE_SCALE, ResidualWrapper, ZeroController, default_scale, make_base
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
@@ -141,7 +142,7 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
         hyperparams = validate_hyperparams({"n_timesteps": 1, **hyperparams}, algo)
     cls = algo_class(algo)
     kwargs = sb3_kwargs(hyperparams)
-    policy = policy_class(algo, hyperparams.get("policy", "LinearPolicy" if algo == "ars" else "MlpPolicy"))
+    policy = policy_class(algo, hyperparams.get("policy", default_policy(algo)))
     if getattr(policy, "takes_n_unscaled", False) and "n_unscaled" not in kwargs.get("policy_kwargs", {}):
         # the linear policies leave the observation's trailing entries as they are: the time's,
         # and on a maneuver distribution the target's (5, not 2)

@@ -13,7 +13,7 @@ import os
 from scole_gym.evaluation import DEFAULT_ENV as _DEFAULT_ENV
 from scole_gym.validation import UserError
 
-from .config import OVERRIDES
+from .config import OVERRIDES, RunConfig
 from .hyperparams import ALGOS
 from .residual import BASES
 from .rundir import RunDirectory
@@ -163,13 +163,16 @@ def final_dynamics(training_dynamics, chosen=None):
 def default_algo(hyperparams):
     """The algorithm when none is given: :data:`~agents.training_options.DEFAULT_ALGO` for the shipped files; for a
     hyperparameter file, the ``_<algo>`` of its name (``OrbitSlew-v0_sac.yml``), else PPO; for
-    an :class:`agents.config.RunConfig`, its algorithm."""
+    an :class:`agents.config.RunConfig`, its algorithm; anything else a :class:`UserError`."""
     if hyperparams is None:
         return DEFAULT_ALGO
     if isinstance(hyperparams, dict):
         return "ppo"
-    if not isinstance(hyperparams, (str, os.PathLike)):  # an agents.config.RunConfig: its own
+    if isinstance(hyperparams, RunConfig):
         return hyperparams.algo
+    if not isinstance(hyperparams, (str, os.PathLike)):
+        raise UserError(f"--hyperparams: got a value of type {type(hyperparams).__name__}; allowed: a path, a dict "
+                        "(a flat set) or an agents.config.RunConfig")
     stem = os.path.splitext(os.path.basename(hyperparams))[0]
     suffix = stem.rsplit("_", 1)[-1] if "_" in stem else None
     return suffix if suffix in ALGOS else "ppo"

@@ -11,10 +11,9 @@ from scole_gym.evaluation import SUMMARY_METRICS
 from scole_gym.validation import check_choice, check_int, fail, parse_number
 
 from ..config import ALGOS, EVAL_DEFAULTS, setting_names
-from ..config_rules import set_dotted
 from ..training_options import FINAL_EPISODES
 
-__all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep", "set_dotted"]  # (set_dotted: agents.config_rules')
+__all__ = ["DEFAULT_MODES", "SEARCH_TYPES", "SWEEP_KEYS", "SWEEP_METRICS", "load_sweep"]
 
 #: the metrics a sweep can rank by: the evaluator's summary (``EvaluationResult.summary``)
 SWEEP_METRICS = SUMMARY_METRICS

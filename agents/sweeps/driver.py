@@ -113,12 +113,12 @@ def _train(job, seed, params, out, attempt, callbacks):
     from agents.rundir import RunDirectory
     from agents.training import TrainOptions, UserError, train_run
 
+    resume = RunDirectory(out).has_run()
+    attempt["resumed_train_run"] = bool(resume)  # (set first: a failing attempt records it too)
     try:  # the trial's configuration: the base set with its search values
         config = RunConfig.from_hyperparams(job["hyperparams"], job["algo"]).with_overrides(settings=params)
     except ValueError as exc:  # a mistake in the trial's settings: a plain exception for Ray
         raise RuntimeError(f"train.py: error: --hyperparams: {exc}") from None
-    resume = RunDirectory(out).has_run()
-    attempt["resumed_train_run"] = bool(resume)
     # a trial is ranked on its training dynamics' rows: its final table scores those alone
     trained_on = config.env_kwargs.get("dynamics", "perturbation")
     opts = TrainOptions(algo=job["algo"], env=job["env_id"], hyperparams=config, out=out, seed=seed, timesteps=job["timesteps"],

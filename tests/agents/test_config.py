@@ -325,3 +325,52 @@ def test_train_run_takes_a_run_config_and_passes_it_on(tmp_path):
     with pytest.raises(UserError, match=r"--hyperparams: the configuration is ppo's, not sac's"):
         train_run(TrainOptions(hyperparams=cfg, algo="sac", out=str(tmp_path / "sac"), **opts))
     assert not (tmp_path / "sac").exists()
+
+
+def test_default_algo_takes_a_path_a_dict_or_a_run_config():
+    from agents.config import RunConfig
+    from agents.training_options import default_algo
+    from scole_gym.validation import UserError
+
+    assert default_algo(RunConfig("sac", n_timesteps=10, agent={"buffer_size": 100})) == "sac"
+    assert (default_algo({"n_timesteps": 10}), default_algo("x/OrbitSlew-v0_ars.yml"), default_algo(None)) == ("ppo", "ars", "ars")
+    for bad, name in ((3, "int"), (["a.yml"], "list"), (object(), "object")):
+        with pytest.raises(UserError, match=rf"--hyperparams: got a value of type {name}; allowed: a path, a dict .*RunConfig"):
+            default_algo(bad)
+
+
+def test_a_resumed_runs_scale_change_names_both_scales():
+    from agents.config import RunConfig
+    from scole_gym.validation import UserError
+
+    cfg = RunConfig.from_hyperparams({"n_timesteps": 10, "residual": {"base": "lqr", "scale": 0.2}}, "ppo")
+    with pytest.raises(UserError, match=r"--residual-scale cannot change on --resume \(the run's scale is 0.2, given 0.5\)"):
+        cfg.with_overrides(residual_scale=0.5, resumed=True)
+    assert cfg.with_overrides(residual_scale=0.2, resumed=True) == cfg
+
+
+def test_a_sweep_attempt_records_resumption_before_its_configuration_fails(tmp_path):
+    """A trial whose search values are refused still has ``resumed_train_run`` in its attempt."""
+    from agents.sweeps import driver
+
+    job = {"hyperparams": {"n_timesteps": 10}, "algo": "ppo"}
+    attempt = {}
+    with pytest.raises(RuntimeError, match=r"--hyperparams: .*n_timesteps=0 is not allowed"):
+        driver._train(job, 0, {"n_timesteps": 0}, str(tmp_path), attempt, [])
+    assert attempt == {"resumed_train_run": False}
+
+
+def test_the_default_policy_is_written_once():
+    """The rule "ARS: LinearPolicy, else MlpPolicy" is agents.config_rules.default_policy's alone
+    (the factory's fallback takes it too)."""
+    import glob
+
+    import agents
+    from agents.config_rules import default_policy
+
+    root = os.path.dirname(os.path.abspath(agents.__file__))
+    rule = '"LinearPolicy" if algo == "ars" else "MlpPolicy"'
+    where = [os.path.relpath(p, root) for p in sorted(glob.glob(os.path.join(root, "**", "*.py"), recursive=True))
+             for line in open(p) if rule in line]
+    assert where == ["config_rules.py"], where
+    assert (default_policy("ars"), default_policy("ppo"), default_policy("sac")) == ("LinearPolicy", "MlpPolicy", "MlpPolicy")
