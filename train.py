@@ -50,12 +50,7 @@ def build_parser():
                          "with --resume the run's own); ars needs the contrib extra")
     ap.add_argument("--env", default=None, help=f"environment id (default {DEFAULT_ENV}; OrbitSlew-v0, LabSlew-v0, orbit, lab)")
     ap.add_argument("--env-kwargs", default=None, metavar="JSON", help=OVERRIDES["env_kwargs"][1])
-    ap.add_argument("--timesteps", type=number, default=None,
-                    help="total training budget in env steps (default: the YAML's n_timesteps), rounded up to whole "
-                         "rollouts: PPO collects n_envs x n_steps steps per update, SAC n_envs x train_freq; the start "
-                         "message and the progress bar show the steps that will be trained. ARS trains whole iterations "
-                         "(2 n_delta x n_eval_episodes episodes, of lengths not known in advance) until the model has "
-                         "seen at least the budget")
+    ap.add_argument("--timesteps", type=number, default=None, help=OVERRIDES["timesteps"][1])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-envs", type=int, default=None,
                     help=OVERRIDES["n_envs"][1])

@@ -17,8 +17,10 @@ run is configured goes through it:
     doc = cfg.to_document("scole_gym/OrbitSlew-v0")                  # the file layout (hyperparams.yml)
 
 Every constructor validates (a bad key or value is a ``ValueError`` naming it and what is
-allowed; an unknown key is refused by name), so a :class:`RunConfig` is valid by construction
-and its readers check nothing again.  The flat
+allowed; an unknown project key, file section key, ARS argument or override is refused by name;
+an unknown PPO or SAC argument, ``gama``, is not checked here: SB3 itself refuses it, a
+``TypeError`` naming it, when the model is built), so a :class:`RunConfig` holds checked
+settings and its readers check nothing again.  The flat
 set (:meth:`RunConfig.hyperparams`) is what :func:`agents.hyperparams.validate_hyperparams` has
 always returned, key for key and in the same order; ``train.py`` (:func:`agents.training.train_run`),
 ``sweep.py`` (:func:`agents.sweeps.description.load_sweep`) and the run directory read and write
@@ -302,7 +304,11 @@ OVERRIDES = {
     "env_kwargs": ("--env-kwargs", "env keyword arguments, merged over the YAML's env_kwargs"),
     "residual": ("--residual", "base controller under the policy (none: a pure policy)"),
     "residual_scale": ("--residual-scale", "residual authority, a fraction of the actuator limits"),
-    "timesteps": ("--timesteps", "n_timesteps, the training budget"),
+    "timesteps": ("--timesteps", "total training budget in env steps (default: the YAML's n_timesteps), rounded up to "
+                                 "whole rollouts: PPO collects n_envs x n_steps steps per update, SAC n_envs x train_freq; "
+                                 "the start message and the progress bar show the steps that will be trained. ARS trains whole "
+                                 "iterations (2 n_delta x n_eval_episodes episodes, of lengths not known in advance) until the "
+                                 "model has seen at least the budget"),
     "n_envs": ("--n-envs", "parallel envs (default: the YAML's n_envs; ARS: 2 n_delta n_eval_episodes, derived)"),
     "eval_every": ("--eval-every", "steps between evaluations (default: the YAML's eval.every)"),
     "eval_episodes": ("--eval-episodes", "episodes per periodic evaluation (default: the YAML's eval.episodes)"),

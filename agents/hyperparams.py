@@ -1,14 +1,15 @@
 """Hyperparameters: YAML files in the rl-zoo3 layout, one per environment id and algorithm.
 
 ``agents/hyperparams/<EnvName>_<algo>.yml`` loads in rl-zoo3 as it is and in ``train.py``
-(:func:`load_hyperparams`).  It holds two top-level mappings: one keyed by the full environment id
+(as a :class:`agents.config.RunConfig`, :meth:`~agents.config.RunConfig.load`).  It holds two top-level mappings: one keyed by the full environment id
 (the stable-baselines3 arguments, ``policy``/``policy_kwargs``, ``n_timesteps``, ``n_envs``,
 ``normalize``, ``env_kwargs`` and the residual as ``env_wrapper``), which rl-zoo3 reads, and
 ``train.py`` (:data:`PROJECT_SECTION`: ``vec_env``, ``eval``, ``checkpoint_every``,
 ``save_replay_buffer``, ``observation_transform``, ``past_actions`` ...), which only this project reads.
 
-In memory (what :func:`load_hyperparams` and :func:`validate_hyperparams` return, and what
-``train.py`` and ``sweep.py`` work on) a set is one flat dict: the keys of the env section, with
+As a flat set (what :func:`load_hyperparams` and :func:`validate_hyperparams` return and
+:meth:`agents.config.RunConfig.hyperparams` gives; ``train.py`` and ``sweep.py`` work on the
+:class:`~agents.config.RunConfig` itself) a set is one flat dict: the keys of the env section, with
 ``env_wrapper`` replaced by ``residual: {base, scale, base_kwargs}``, plus ``eval``,
 ``checkpoint_every`` and ``save_replay_buffer``; :func:`to_file_document` turns it back into the
 file layout.  Every key, ARS's included: ``docs/training.md``.

@@ -254,8 +254,10 @@ def test_train_py_flags_and_train_options_are_the_configurations_overrides():
     assert set(OVERRIDE_FIELDS) <= {f.name for f in dataclasses.fields(TrainOptions)}
     parser = train.build_parser()
     text, parsed = parser.format_help(), vars(parser.parse_args([]))
+    flowing = " ".join(text.split())  # (argparse wraps the help text)
     for name in OVERRIDE_FIELDS:
         assert OVERRIDES[name][0] in text and name in parsed, name
+        assert OVERRIDES[name][1] in flowing, name  # each flag's help is its override's
     args = parser.parse_args(["--eval-every", "500", "--residual", "none", "--env-kwargs", '{"maneuver": "roll20"}'])
     assert train.options(args).overrides() == {**dict.fromkeys(OVERRIDE_FIELDS), "eval_every": 500, "residual": "none",
                                                "env_kwargs": {"maneuver": "roll20"}}
