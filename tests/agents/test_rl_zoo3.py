@@ -42,8 +42,9 @@ def test_every_shipped_file_is_found():
     # sensors (a residual over LQG on the sensor observation) and sensors_pure (a pure policy on it),
     # frame_stack and past_actions, which rl-zoo3 does not read: orbit ars each;
     # easy (the challenge tier): orbit ars; any_hard (the distribution on the hard tier's delays and
-    # actuators, past_actions): orbit ars
-    assert len(FILES) == 22, FILES
+    # actuators, past_actions): orbit ars; hard also the laboratory's (a residual over a detuned LQR,
+    # base_kwargs, past_actions and ars_objective): lab ars
+    assert len(FILES) == 23, FILES
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: os.path.relpath(p, DEFAULT_HYPERPARAMS_DIR))
