@@ -27,7 +27,8 @@ SHIPPED = sorted(d for d in (os.listdir(RUNS) if os.path.isdir(RUNS) else []) if
 FOLDER = {"ars_pure": "perturbation", "ppo_pure": "perturbation", "ars_residual": "residual_perturbation", "ars_lab": "lab_perturbation",
           "ars_lab_residual": "lab_residual_perturbation", "ppo_scratch": "scratch_perturbation", "sac_scratch": "scratch_perturbation",
           "ars_medium": "medium_perturbation", "ars_lab_settle": "lab_settle_perturbation", "ars_hard": "hard_perturbation",
-          "ars_sensors": "sensors_perturbation", "ars_easy": "easy_perturbation", "ars_any_hard": "any_hard_perturbation"}
+          "ars_sensors": "sensors_perturbation", "ars_easy": "easy_perturbation", "ars_any_hard": "any_hard_perturbation",
+          "ars_lab_hard": "lab_hard_perturbation"}
 EVAL_KWARGS = {"maneuver": "roll20", "dynamics": "perturbation", "randomize": {"initial": 1.0}}
 #: the runs of the one policy for every slew repeat their first recorded held-out flight instead
 #: (docs/results/learned/any_slew/flights.csv: the first maneuver of the library of 100 of seed
@@ -63,6 +64,10 @@ FINAL_ERROR_ATOL = 1e-6
 #: at the perturbations 1e-12, 3e-12, 1e-11, 3e-11, 1e-10, 1e-9 the final error of seed 5000 took
 #: 0.00183-0.00194 (s0), 0.00355-0.00372 (s1) and 0.00295-0.00312 deg (s2), at most 8.8e-5, 1.0e-4
 #: and 1.26e-4 from the recorded one (the settling time the same at every one); 1.6 times those.
+#: ars_lab_hard_s0-s2 (the laboratory's hard tier, 1 % quantization, 0.5 % dead band) need no entry: at
+#: the same six perturbations seed 5000's final error moved by at most 9.6e-9 deg (s0, 0.013442 deg),
+#: 7.8e-9 (s1, 0.0082685) and 9.9e-9 (s2, 0.016015) from the unperturbed replay, relative < 1e-6, and the
+#: settling time not at all (4.08, 3.06 and 4.58 s): the default tolerances hold them.
 QUANTIZED_FINAL_ERROR_ATOL = {"ars_medium_s1": 4e-5, "ars_sensors_s0": 2e-3, "ars_sensors_s1": 6.3e-3, "ars_sensors_s2": 1.7e-3,
                               "ars_easy_s0": 1.4e-4, "ars_easy_s1": 1.6e-4, "ars_easy_s2": 2.0e-4}
 
@@ -92,7 +97,7 @@ def _recorded(run, seed=5000):
 
 def test_the_results_file_cites_every_shipped_run():
     text = open(os.path.join(ROOT, "docs", "results.md")).read()
-    assert len(SHIPPED) == 45, SHIPPED
+    assert len(SHIPPED) == 48, SHIPPED
     assert all(f"{d.rsplit('_', 1)[0]}_s" in text for d in SHIPPED)
 
 
