@@ -39,9 +39,12 @@ DISTURBANCE_LEVELS = {"torque": 1e-4, "noise": 1e-5}
 #: command in docs/results/challenge_tiers/results.md): LQG on the sensors settles at least
 #: 90 % of easy episodes, at least one classical controller settles at least 50 % of medium ones
 #: (LQG does not on the orbit: the 20 Hz lag and the rate limit together break its filter,
-#: which assumes the command it gave was applied), and none settles 50 % of hard ones (every
-#: baseline's design assumes no delay, and a one-step delay of the action or of the observation
-#: alone stops each of them from settling).  Every tier turns on the structural-load cost.  What
+#: which assumes the command it gave was applied), and none at its default tuning settles 50 % of
+#: hard ones (every baseline's design assumes no delay, and a one-step delay of the action or of
+#: the observation alone stops each of them from settling).  In the laboratory a retuned LQR
+#: (input weight r = 1000) settles 16 of 20 hard episodes: there hard is met by a classical
+#: design (docs/results.md, "The laboratory's hard tier").  Every tier turns on the
+#: structural-load cost.  What
 #: each value stands for:
 #:
 #: * ``lag_hz``, ``rate_limit``: the actuators' bandwidth and slew rate (50, 20, 10 Hz; 50, 20,

@@ -5,7 +5,9 @@
 # random sign, the load cost; on the state observation the tier's sensing entries do not apply),
 # scole_gym/LabSlew-v0, roll20 (the laboratory article hung from its cable), where none of the
 # classical controllers at their default tuning settles an episode (docs/results/challenge_tiers/
-# results.md).
+# results.md).  The result: the base alone (LQR, r = 1000) settles 16 of 20 held-out hard
+# episodes, and the residual's 3 seeds 16, 15 and 15 (docs/results.md, "The laboratory's hard
+# tier"): it does not beat its base, and a retuned classical controller meets this tier.
 #
 #     python train.py --env LabSlew-v0 --hyperparams agents/hyperparams/hard/LabSlew-v0_ars.yml --seed 0 --out runs/ars_lab_hard_s0
 #
