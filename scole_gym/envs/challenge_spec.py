@@ -41,9 +41,9 @@ DISTURBANCE_LEVELS = {"torque": 1e-4, "noise": 1e-5}
 #: (LQG does not on the orbit: the 20 Hz lag and the rate limit together break its filter,
 #: which assumes the command it gave was applied), and none at its default tuning settles 50 % of
 #: hard ones (every baseline's design assumes no delay, and a one-step delay of the action or of
-#: the observation alone stops each of them from settling).  In the laboratory a retuned LQR
-#: (input weight r = 1000) settles 16 of 20 hard episodes: there hard is met by a classical
-#: design (docs/results.md, "The laboratory's hard tier").  Every tier turns on the
+#: the observation alone stops each of them from settling).  A retuned LQR meets hard on both
+#: configurations: input weight r = 1000 settles 16 of 20 laboratory episodes, r = 3e5 18-19 of
+#: 20 orbit ones (docs/results/challenge_tiers/detuned_lqr/results.md).  Every tier turns on the
 #: structural-load cost.  What
 #: each value stands for:
 #:
