@@ -7,9 +7,9 @@ attitude drifts.  A "pure" agent (no ``env_wrapper``) acts on the env's action d
 In code::
 
     cfg = agents.RunConfig.load("scole_gym/OrbitSlew-v0", "ppo")       # agents/hyperparams/*.yml, validated
+    venv = agents.make_vec_env("scole_gym/OrbitSlew-v0", cfg, seed=0)    # ResidualWrapper, VecNormalize
+    model = agents.make_agent("ppo", venv, cfg, seed=0, tensorboard_log=None)  # (a flat set works too)
     hp = cfg.hyperparams()                                               # its flat set (agents.load_hyperparams too)
-    venv = agents.make_vec_env("scole_gym/OrbitSlew-v0", hp, seed=0)     # ResidualWrapper, VecNormalize
-    model = agents.make_agent("ppo", venv, hp, seed=0, tensorboard_log=None)
     model.learn(10_000)
     agent = agents.load("runs/OrbitSlew-v0_ppo_0")                        # run dir or model .zip
     agents.RunDirectory("runs/OrbitSlew-v0_ppo_0").latest_checkpoint()    # its files

@@ -107,7 +107,7 @@ class CurriculumCallback(BaseCallback):
     ``learn`` resets the env before it starts its callbacks: :meth:`prime` (or ``model`` given
     here) sets the band of those first episodes and must come before ``model.learn``::
 
-        cb = CurriculumCallback(hp["curriculum"], model)
+        cb = CurriculumCallback(config.curriculum, model)  # (config: the run's agents.config.RunConfig)
         model.learn(n, callback=cb, reset_num_timesteps=False)
 
     ``curriculum`` is validated with :func:`~agents.curriculum.check_curriculum`; its

@@ -41,7 +41,7 @@ from .config_rules import ALGOS, ARS_KEYS, ARS_OBJECTIVES, VEC_ENVS, Setting
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["AGENT_KEYS", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "EVAL_DEFAULTS", "OVERRIDES", "PROJECT_KEYS", "SETTINGS", "VEC_ENVS",
-           "EvalConfig", "FrozenDict", "FrozenList", "ResidualConfig", "RunConfig", "Setting", "setting_names", "validate"]
+           "EvalConfig", "FrozenDict", "FrozenList", "ResidualConfig", "RunConfig", "Setting", "setting_names", "thawed", "validate"]
 
 
 def _refuse_mutation(*args, **kwargs):
@@ -93,6 +93,13 @@ def _thaw(value):
     if type(value) is tuple:
         return tuple(_thaw(v) for v in value)
     return copy.deepcopy(value)
+
+
+def thawed(value):
+    """A new plain, mutable copy of a :class:`RunConfig`'s value (its dicts and lists plain
+    again, deeply): what the flat set holds, for the code that builds envs, policies and files
+    from it (an env, a callback or a file writer may keep or change what it is given)."""
+    return _thaw(value)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Building the environments and the stable-baselines3 agents from a hyperparameter set."""
+"""Building the environments and the stable-baselines3 agents from a run's configuration (an
+:class:`agents.config.RunConfig`, or a flat hyperparameter set)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ import numpy as np
 
 from scole_gym.validation import fail
 
+from .config import RunConfig, thawed
 from .config_rules import default_policy
-from .hyperparams import ALGOS, resolve_env_id, sb3_kwargs, validate_hyperparams
+from .hyperparams import ALGOS, resolve_env_id
 from .residual import PURE_SCALE, ResidualWrapper, ZeroController, default_scale, make_base
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
@@ -67,35 +69,51 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
     return env
 
 
-def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
-    """The training vector env of a hyperparameter set: ``n_envs`` (default ``hyperparams
-    ["n_envs"]``) monitored envs in a ``DummyVecEnv`` (or, with ``vec_env: batched``, the copies
-    of one :class:`agents.batched.BatchedVecEnv`), observed through the set's
-    ``observation_transform``, seeded ``seed, seed + 1, ...``, under a ``VecNormalize`` with the
-    set's ``normalize`` options (gamma: the algorithm's) when ``normalize`` is true and the set
-    normalizes anything.
+def _vec_settings(hyperparams):
+    """What :func:`make_vec_env` reads of its set: of a :class:`agents.config.RunConfig`, its
+    fields (plain copies: the envs may keep them); of a flat set, whole or in part, its keys
+    with these defaults (the flat set as the callers outside ``train.py`` pass it)."""
+    if isinstance(hyperparams, RunConfig):
+        cfg = hyperparams
+        ars = (cfg.agent["n_delta"], cfg.agent.get("n_eval_episodes", 1)) if "n_delta" in cfg.agent else None
+        return {"n_envs": cfg.n_envs, "env_kwargs": thawed(cfg.env_kwargs), "residual": cfg.residual.as_dict(),
+                "transform": cfg.observation_transform, "past": cfg.past_actions or 0, "stack": cfg.frame_stack or 1, "ars": ars,
+                "vec_env": cfg.vec_env, "normalize": thawed(cfg.normalize) or False, "gamma": cfg.agent.get("gamma", 0.99)}
+    hp = hyperparams
+    ars = (hp["n_delta"], hp.get("n_eval_episodes", 1)) if "n_delta" in hp else None
+    return {"n_envs": hp.get("n_envs", 1), "env_kwargs": hp.get("env_kwargs") or {}, "residual": hp.get("residual") or {},
+            "transform": hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM), "past": hp.get("past_actions", 0),
+            "stack": hp.get("frame_stack", 1), "ars": ars, "vec_env": hp.get("vec_env", "dummy"),
+            "normalize": hp.get("normalize") or False, "gamma": hp.get("gamma", 0.99)}
 
-    An ARS set (``algo: ars``, recognized by its ``n_delta``) always gets the batched env of
+
+def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
+    """The training vector env of a run's configuration ``hyperparams`` (an
+    :class:`agents.config.RunConfig`, or a hyperparameter set: a flat dict, whole or in part):
+    ``n_envs`` (default the configuration's ``n_envs``) monitored envs in a ``DummyVecEnv`` (or,
+    with ``vec_env: batched``, the copies of one :class:`agents.batched.BatchedVecEnv`), observed
+    through its ``observation_transform``, seeded ``seed, seed + 1, ...``, under a
+    ``VecNormalize`` with its ``normalize`` options (gamma: the algorithm's) when ``normalize``
+    is true and the configuration normalizes anything.
+
+    An ARS configuration (``algo: ars``, recognized by its ``n_delta``) always gets the batched env of
     ``BatchedARS.n_envs_for(n_delta, n_eval_episodes)`` copies and no ``VecNormalize``
     (:func:`agents.hyperparams.validate_hyperparams` derives its ``n_envs`` and refuses
     anything else); an ``n_envs`` argument that disagrees is a ``ValueError``."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    n = int(n_envs or hyperparams.get("n_envs", 1))
-    env_kwargs = hyperparams.get("env_kwargs") or {}
-    residual = hyperparams.get("residual") or {}
-    transform = hyperparams.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)
-    past = hyperparams.get("past_actions", 0)
-    stack = hyperparams.get("frame_stack", 1)
-    is_ars = "n_delta" in hyperparams
+    s = _vec_settings(hyperparams)
+    n = int(n_envs or s["n_envs"])
+    env_kwargs, residual, transform, past, stack = s["env_kwargs"], s["residual"], s["transform"], s["past"], s["stack"]
+    is_ars = s["ars"] is not None
     if is_ars:
         from .ars import BatchedARS
 
-        need = BatchedARS.n_envs_for(hyperparams["n_delta"], hyperparams.get("n_eval_episodes", 1))
+        need = BatchedARS.n_envs_for(*s["ars"])
         if n != need:
             raise ValueError(f"n_envs={n} is not allowed for ARS: it needs 2 * n_delta * n_eval_episodes = {need} copies")
         normalize = False
-    if is_ars or hyperparams.get("vec_env", "dummy") == "batched":
+    if is_ars or s["vec_env"] == "batched":
         from .batched import BatchedVecEnv
 
         venv = BatchedVecEnv(env_id, n, env_kwargs, residual, observation_transform=transform, past_actions=past,
@@ -105,7 +123,7 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
                                              frame_stack=stack)
                             for _ in range(n)])
     venv.seed(int(seed))
-    norm = hyperparams.get("normalize") or False
+    norm = s["normalize"]
     if normalize and norm:
         venv = VecNormalize(
             venv,
@@ -113,7 +131,7 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
             norm_reward=bool(norm["norm_reward"]),
             clip_obs=float(norm["clip_obs"]),
             clip_reward=float(norm["clip_reward"]),
-            gamma=float(hyperparams.get("gamma", 0.99)),
+            gamma=float(s["gamma"]),
         )
     return venv
 
@@ -135,23 +153,34 @@ def policy_class(algo, name):
 
 def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, device="cpu"):
     """A new SB3 ``PPO`` or ``SAC`` (or :class:`agents.ars.BatchedARS`) on ``env`` (a VecEnv, for example :func:`make_vec_env`, or a
-    gym env) with the constructor arguments of ``hyperparams`` (a hyperparameter set, see
-    :mod:`agents.hyperparams`; the agent keys -- budget, normalization, residual ... -- are not
-    constructor arguments and are ignored here)."""
-    if not {"n_timesteps", "residual"} <= set(hyperparams):
-        hyperparams = validate_hyperparams({"n_timesteps": 1, **hyperparams}, algo)
+    gym env) with the constructor arguments of ``hyperparams``: an :class:`agents.config.RunConfig`
+    (its ``agent``), or a hyperparameter set (a flat dict, see :mod:`agents.hyperparams`; one
+    without a budget or residual is completed and validated first), made a configuration once
+    here.  The project's settings -- budget, normalization, residual ... -- are not constructor
+    arguments and are not read here."""
     cls = algo_class(algo)
-    kwargs = sb3_kwargs(hyperparams)
-    policy = policy_class(algo, hyperparams.get("policy", default_policy(algo)))
+    config = _config_of(hyperparams, algo)
+    kwargs = config.sb3_kwargs()
+    policy = policy_class(algo, config.agent.get("policy", default_policy(algo)))
     if getattr(policy, "takes_n_unscaled", False) and "n_unscaled" not in kwargs.get("policy_kwargs", {}):
         # the linear policies leave the observation's trailing entries as they are: the time's,
         # and on a maneuver distribution the target's (5, not 2)
         n = _unscaled_entries_of(env)
         if n is not None:
             kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "n_unscaled": n}
-    if algo == "ars" and "ars_objective" in hyperparams:
-        kwargs["objective"] = hyperparams["ars_objective"]  # BatchedARS's own (rl-zoo3's ARS has none)
+    if algo == "ars" and config.ars_objective is not None:
+        kwargs["objective"] = config.ars_objective  # BatchedARS's own (rl-zoo3's ARS has none)
     return cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
+
+
+def _config_of(hyperparams, algo):
+    """``hyperparams`` as a :class:`agents.config.RunConfig`: itself, or of a flat set (one
+    without ``n_timesteps`` or ``residual`` a set in part: a budget of 1 filled before it is validated)."""
+    if isinstance(hyperparams, RunConfig):
+        return hyperparams
+    if not {"n_timesteps", "residual"} <= set(hyperparams):
+        hyperparams = {"n_timesteps": 1, **hyperparams}
+    return RunConfig.from_hyperparams(hyperparams, algo)
 
 
 def _unscaled_entries_of(env):

@@ -14,6 +14,7 @@ import os
 
 from scole_gym.validation import UserError
 
+from .config import thawed
 from .training_options import CONTROLLER_OPTIONS, FINAL_DYNAMICS, FINAL_EPISODES, FINAL_SEED, final_dynamics
 
 
@@ -50,15 +51,15 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
 
     from .report import BASELINE_NAMES
 
-    hp = r.hp
-    base = hp["residual"]["base"]
+    cfg = r.config
+    base = cfg.residual.base
     controllers, paths = _final_controllers(r, r.algo + (f" + {base}" if base else ""))
     baselines = ()
     if with_baselines:
         baselines = tuple(([base] if base else []) + [b for b in BASELINE_NAMES if b != base])
     # (every evaluation records to the time limit: terminate_on_settle is its own)
-    common = {k: v for k, v in hp["env_kwargs"].items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
-    episodes = int(max(FINAL_EPISODES, int(hp["eval"]["episodes"])) if episodes is None else episodes)
+    common = {k: v for k, v in thawed(cfg.env_kwargs).items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
+    episodes = int(max(FINAL_EPISODES, int(cfg.eval.episodes)) if episodes is None else episodes)
     trained_on = common.get("dynamics", FINAL_DYNAMICS[0])
     blocks = []
     for dyn in final_dynamics(trained_on, dynamics):
@@ -107,7 +108,7 @@ def _table_header(r, plan):
     others = {k: v for k, v in plan["env_kwargs"].items() if k != "dynamics"}
     text = (f"Final evaluation on the distribution the agent trained for (trained on the {plan['training_dynamics']} dynamics), "
             f"on each dynamics of {', '.join(scored)}: {n} held-out episode(s) ({seeds}; the periodic evaluations of "
-            f"eval_log.csv, which pick best/, use {r.hp['eval']['episodes']} episode(s) from seed {r.hp['eval']['seed']} on, "
+            f"eval_log.csv, which pick best/, use {r.config.eval.episodes} episode(s) from seed {r.config.eval.seed} on, "
             f"on the training dynamics), fixed-length records (terminate_on_settle=False), every controller on the training "
             f"env's options {json.dumps(others, sort_keys=True)} with the dynamics of its block, plus the options it needs.")
     return f"**{title}**\n\n{text}"
@@ -129,17 +130,17 @@ def _verdict(r, plan, scored):
     """The paired comparison with the base, one line per agent row and dynamics."""
     from scole_gym.reporting import PAIRED_RULE
 
-    res = r.hp["residual"]
+    res = r.config.residual
     lines = [f"- {_dynamics_name(block)}: {line}" for block, _, pairs in scored for _, _, line in pairs]
     if lines:
         text = ("\n**Against its base, episode by episode, per dynamics:**\n\n" + "\n".join(lines)
                 + f"\n\nRule: {PAIRED_RULE}.\n")
-        if res.get("base_kwargs"):
+        if res.base_kwargs:
             text += (f"\n(The {plan['base']} row is the default {plan['base']}; the agent's base has the base_kwargs "
-                     f"{json.dumps(res['base_kwargs'], sort_keys=True)}.)\n")
+                     f"{json.dumps(res.base_kwargs, sort_keys=True)}.)\n")
         return text
-    if res["base"] and not r.options.baselines:
-        return f"\n(--no-baselines: its base, {res['base']}, is not flown; no paired comparison.)\n"
+    if res.base and not r.options.baselines:
+        return f"\n(--no-baselines: its base, {res.base}, is not flown; no paired comparison.)\n"
     return ""
 
 
@@ -152,7 +153,7 @@ def _plots(r, scored):
             os.unlink(r.run.pointing_plot_of(dyn))
     for block, rows, _ in scored:
         plot_pointing(rows, r.run.pointing_plot_of(block["dynamics"]),
-                      title=f"{r.env_id} {r.hp['env_kwargs'].get('maneuver', '')}, dynamics {_dynamics_name(block)}")
+                      title=f"{r.env_id} {r.config.env_kwargs.get('maneuver', '')}, dynamics {_dynamics_name(block)}")
     trained = [rows for block, rows, _ in scored if block["trained"]]  # eval_log.csv is on the training dynamics
     refs = {name: res.summary for name, res, _ in (trained[0][1:] if trained else [])
             if res is not None and name in ("tracking-lqr", "lqr")}

@@ -33,7 +33,6 @@ from .persistence import (
     CorruptFileError, MissingFileError, atomic_save, atomic_write, deferred_interrupts, load_model, load_vecnormalize, write_text,
 )
 from .config_rules import PROJECT_SECTION
-from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["RunDirectory", "append_csv", "run_config"]
 
@@ -77,21 +76,26 @@ def append_csv(path, fields, row):
         f.flush()
 
 
-def run_config(algo, env_id, seed, hp):
+def run_config(algo, env_id, seed, config):
     """The ``config.json`` of a run: what :func:`agents.load` needs to act (algorithm, env id and
-    options, residual, normalization, policy, observation transform) and the seed."""
+    options, residual, normalization, policy, observation transform) and the seed, of the run's
+    :class:`agents.config.RunConfig` ``config`` (or a validated flat set of ``algo``, made one first)."""
+    from .config import RunConfig, thawed
+
+    if not isinstance(config, RunConfig):
+        config = RunConfig.from_hyperparams(config, algo)
     return {
         "format": 1,
         "algo": algo,
         "env_id": env_id,
         "seed": int(seed),
-        "env_kwargs": hp["env_kwargs"],
-        "residual": hp["residual"],
-        "normalize": hp["normalize"],
-        "policy": hp.get("policy", "MlpPolicy"),
-        "observation_transform": hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM),
-        **({"past_actions": int(hp["past_actions"])} if hp.get("past_actions") else {}),
-        **({"frame_stack": int(hp["frame_stack"])} if int(hp.get("frame_stack") or 1) > 1 else {}),
+        "env_kwargs": thawed(config.env_kwargs),
+        "residual": config.residual.as_dict(),
+        "normalize": thawed(config.normalize),
+        "policy": config.agent.get("policy", "MlpPolicy"),
+        "observation_transform": config.observation_transform,
+        **({"past_actions": int(config.past_actions)} if config.past_actions else {}),
+        **({"frame_stack": int(config.frame_stack)} if int(config.frame_stack or 1) > 1 else {}),
         "note": (
             "agents.load(run_dir) acts on gym.make(env_id, **env_kwargs) (any terminate_on_settle); "
             "a residual agent rebuilds its base controller for those kwargs"
@@ -196,18 +200,19 @@ class RunDirectory:
             cfg["curriculum"] = _moved_curriculum(cfg["env_kwargs"], path)
         return cfg
 
-    def write_run_files(self, algo, env_id, seed, hp):
-        """``config.json`` (:func:`run_config`) and ``hyperparams.yml`` (the file layout of ``hp``,
-        a flat set or an :class:`agents.config.RunConfig`, what ``--hyperparams`` and rl-zoo3
-        read); returns the config."""
+    def write_run_files(self, algo, env_id, seed, config):
+        """``config.json`` (:func:`run_config`) and ``hyperparams.yml`` (the file layout of
+        ``config``, an :class:`agents.config.RunConfig` or a validated flat set of ``algo``, what
+        ``--hyperparams`` and rl-zoo3 read); returns the config."""
         import yaml
 
-        from .hyperparams import to_file_document
+        from .config import RunConfig
 
-        if not isinstance(hp, dict):
-            hp = hp.hyperparams()
-        cfg = self.write_config(run_config(algo, env_id, seed, hp))
-        write_text(self.hyperparams_path, yaml.safe_dump(to_file_document(env_id, hp), sort_keys=False))
+        if not isinstance(config, RunConfig):
+            config = RunConfig.from_hyperparams(config, algo)
+        cfg = self.write_config(run_config(algo, env_id, seed, config))
+        # the file layout is of the flat set: RunConfig.to_document computes it here, once
+        write_text(self.hyperparams_path, yaml.safe_dump(config.to_document(env_id), sort_keys=False))
         return cfg
 
     def read_hyperparams(self, env_id, algo):

@@ -32,6 +32,7 @@ import time
 
 from scole_gym.validation import UserError
 
+from .config import RunConfig, thawed
 from .final_evaluation import final_evaluation_plan, paired_lines, report
 from .hyperparams import ALGOS
 from .rundir import RunDirectory
@@ -62,33 +63,41 @@ TRAIN_FIELDS = ("start_timesteps", "end_timesteps", "wall_s", "steps_per_s", "cp
                 "finished_at")
 
 
-def rollout_steps(algo, hp):
+def rollout_steps(algo, config):
     """The environment steps of one collection between updates (all envs together): ``learn``
     trains whole ones, so a budget is rounded up to a multiple of this.  None for ARS, whose
-    iteration (``2 n_delta x n_eval_episodes`` episodes) has no length known in advance."""
+    iteration (``2 n_delta x n_eval_episodes`` episodes) has no length known in advance.
+    ``config``: the run's :class:`agents.config.RunConfig` (or a flat set of ``algo``, made one)."""
     if algo == "ars":
         return None
-    n_envs = int(hp["n_envs"])
+    config = _config_of(config, algo)
+    n_envs = int(config.n_envs)
     if algo == "ppo":
-        return n_envs * int(float(hp.get("n_steps", 2048)))
-    freq = hp.get("train_freq", 1)
+        return n_envs * int(float(config.agent.get("n_steps", 2048)))
+    freq = config.agent.get("train_freq", 1)
     if isinstance(freq, (list, tuple)):
         freq = int(freq[0]) if len(freq) == 2 and str(freq[1]) == "step" else 1  # episodes: no fixed length
     return n_envs * int(freq)
 
 
-def steps_to_train(algo, hp, num_timesteps):
-    """The steps this session trains: what the budget ``hp["n_timesteps"]`` leaves after
+def steps_to_train(algo, config, num_timesteps):
+    """The steps this session trains: what the budget ``config.n_timesteps`` leaves after
     ``num_timesteps``, rounded up to whole rollouts (:func:`rollout_steps`); 0 when met.  For
     ARS the steps left themselves: it trains until ``num_timesteps`` reaches the budget and
-    ends with the iteration that passes it."""
-    remaining = int(hp["n_timesteps"]) - int(num_timesteps)
+    ends with the iteration that passes it.  ``config`` as :func:`rollout_steps` takes it."""
+    config = _config_of(config, algo)
+    remaining = int(config.n_timesteps) - int(num_timesteps)
     if remaining <= 0:
         return 0
-    per = rollout_steps(algo, hp)
+    per = rollout_steps(algo, config)
     if per is None:
         return remaining
     return -(-remaining // per) * per
+
+
+def _config_of(config, algo):
+    """``config`` as a :class:`agents.config.RunConfig` (a flat set of ``algo`` made one)."""
+    return config if isinstance(config, RunConfig) else RunConfig.from_hyperparams(config, algo)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -106,8 +115,6 @@ def _apply_overrides(config, opts, resumed):
 def _load_config(env_id, algo, hyperparams):
     """The run's :class:`agents.config.RunConfig`: ``hyperparams`` as :class:`TrainOptions` takes
     it (a file, None for the shipped one, a flat set or a configuration); a bad one is a :class:`UserError`."""
-    from .config import RunConfig
-
     try:
         if isinstance(hyperparams, RunConfig):
             if hyperparams.algo != algo:
@@ -120,61 +127,61 @@ def _load_config(env_id, algo, hyperparams):
         raise UserError(f"--hyperparams: {exc}") from None
 
 
-def _build_venv(env_id, hp, seed, normalize=True):
+def _build_venv(env_id, config, seed, normalize=True):
     """The training env; invalid env options or an impossible residual base are user errors."""
     from .factory import make_vec_env
 
     try:
-        return make_vec_env(env_id, hp, seed=seed, normalize=normalize)
+        return make_vec_env(env_id, config, seed=seed, normalize=normalize)
     except (ValueError, TypeError) as exc:
-        raise UserError(f"the env options {json.dumps(hp['env_kwargs'], sort_keys=True)} (with residual base {hp['residual']['base']!r}) "
+        raise UserError(f"the env options {json.dumps(config.env_kwargs, sort_keys=True)} (with residual base {config.residual.base!r}) "
               f"are not valid for {env_id}: {exc}")
 
 
-def _student_spec(hp, env_id):
-    """The teacher's spec of a set with a ``student`` (None without one); a mismatch of the
-    student and its env is a user error, raised before the run directory is touched."""
-    if not hp.get("student"):
+def _student_spec(config, env_id):
+    """The teacher's spec of a configuration with a ``student`` (None without one); a mismatch of
+    the student and its env is a user error, raised before the run directory is touched."""
+    if not config.student:
         return None
     from .student import teacher_spec
 
     try:
-        return teacher_spec(hp["student"], env_id, hp["env_kwargs"])
+        return teacher_spec(thawed(config.student), env_id, thawed(config.env_kwargs))
     except ValueError as exc:
         raise UserError(f"--hyperparams: {exc}") from None
 
 
-def _fit_student(model, hp, env_id, seed, opts_progress=True, verbose=1):
+def _fit_student(model, config, env_id, seed, opts_progress=True, verbose=1):
     """Fit the new model's policy to the teacher's dataset (made first where missing): the
     student's behaviour cloning and DAgger rounds (:func:`agents.student.fit_student`)."""
     from .student import fit_student
 
-    spec = _student_spec(hp, env_id)
+    spec, student = _student_spec(config, env_id), config.student
     if verbose:
-        print(f"the student: the teacher's dataset {spec.key()} under {hp['student']['root']} ({spec.n_maneuvers} maneuvers, "
-              f"{spec.dynamics}); behaviour cloning, {hp['student']['dagger']['rounds']} DAgger round(s)")
-    report = fit_student(model.policy, hp["student"], spec, seed=int(seed), progress=opts_progress, verbose=verbose)
+        print(f"the student: the teacher's dataset {spec.key()} under {student['root']} ({spec.n_maneuvers} maneuvers, "
+              f"{spec.dynamics}); behaviour cloning, {student['dagger']['rounds']} DAgger round(s)")
+    report = fit_student(model.policy, thawed(student), spec, seed=int(seed), progress=opts_progress, verbose=verbose)
     if verbose:
         print(f"the student's fit: {report.summary()}")
     return report
 
 
-def _make_model(algo, venv, hp, seed, run, env_id, verbose, progress=True):
+def _make_model(algo, venv, config, seed, run, env_id, verbose, progress=True):
     from .factory import make_agent
 
     try:
-        model = make_agent(algo, venv, hp, seed=seed, tensorboard_log=run.tensorboard_dir, verbose=1 if verbose >= 2 else 0)
+        model = make_agent(algo, venv, config, seed=seed, tensorboard_log=run.tensorboard_dir, verbose=1 if verbose >= 2 else 0)
     except (ValueError, TypeError, ImportError) as exc:
         venv.close()
         raise UserError(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
-    if hp.get("student"):
-        _fit_student(model, hp, env_id, seed, opts_progress=progress, verbose=verbose)
-    if hp.get("clone"):
+    if config.student:
+        _fit_student(model, config, env_id, seed, opts_progress=progress, verbose=verbose)
+    if config.clone:
         from .policies import clone_controller
 
-        r2 = clone_controller(model.policy, hp["clone"], env_id, hp["env_kwargs"], seed=10_000 + int(seed))
+        r2 = clone_controller(model.policy, config.clone, env_id, thawed(config.env_kwargs), seed=10_000 + int(seed))
         if verbose:
-            print(f"the policy's linear path starts as {hp['clone']} (least squares on its own rollouts, "
+            print(f"the policy's linear path starts as {config.clone} (least squares on its own rollouts, "
                   f"R^2 per actuator {', '.join(f'{v:.4f}' for v in r2)})")
     return model
 
@@ -189,13 +196,12 @@ def build(opts):
     if run.has_run() and not opts.overwrite:
         raise UserError(f"{run.path} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
     config = _apply_overrides(_load_config(env_id, algo, opts.hyperparams), opts, resumed=False)
-    hp = config.hyperparams()
-    _student_spec(hp, env_id)  # (a student that does not fit its env: before anything is built)
-    venv = _build_venv(env_id, hp, opts.seed)
-    model = _make_model(algo, venv, hp, opts.seed, run, env_id, opts.verbose, progress=opts.progress)
+    _student_spec(config, env_id)  # (a student that does not fit its env: before anything is built)
+    venv = _build_venv(env_id, config, opts.seed)
+    model = _make_model(algo, venv, config, opts.seed, run, env_id, opts.verbose, progress=opts.progress)
     run.clean()
     cfg = run.write_run_files(algo, env_id, opts.seed, config)
-    return TrainingRun(run, algo, env_id, opts.seed, hp, cfg, venv, model, resumed=False, options=opts, config=config)
+    return TrainingRun(run, algo, env_id, opts.seed, config, cfg, venv, model, resumed=False, options=opts)
 
 
 def resume(opts):
@@ -209,35 +215,34 @@ def resume(opts):
         raise UserError(f"--env {opts.env} but the run in {run.path} is on {cfg['env_id']}")
     algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg.get("seed", opts.seed))
     config = _apply_overrides(run.read_run_config(env_id, algo), opts, resumed=True)
-    hp = config.hyperparams()
     ck = run.latest_checkpoint()  # clear error if missing / corrupt index
     steps = ck["num_timesteps"]
-    if hp["normalize"] and ck["vecnormalize"] is None:
+    if config.normalize and ck["vecnormalize"] is None:
         raise UserError(f"the checkpoint {ck['model']} has no normalization statistics but the run normalizes")
-    venv = _build_venv(env_id, hp, seed + steps, normalize=False)
-    model, venv = run.load_checkpoint(algo, venv, normalize=bool(hp["normalize"]))
+    venv = _build_venv(env_id, config, seed + steps, normalize=False)
+    model, venv = run.load_checkpoint(algo, venv, normalize=bool(config.normalize))
     model.tensorboard_log = run.tensorboard_dir
     model.set_random_seed(seed + steps)
     cfg = run.write_run_files(algo, env_id, seed, config)
     if opts.verbose:
         print(f"resuming {run.path} from {ck['model']} at {model.num_timesteps} steps")
-    return TrainingRun(run, algo, env_id, seed, hp, cfg, venv, model, resumed=True, options=opts, config=config)
+    return TrainingRun(run, algo, env_id, seed, config, cfg, venv, model, resumed=True, options=opts)
 
 
 # ---------------------------------------------------------------------------------------------
 # step 2: train
 # ---------------------------------------------------------------------------------------------
 def _start_message(r, n_train):
-    hp, total = r.hp, int(r.hp["n_timesteps"])
-    base = hp["residual"]["base"]
-    kind = f"residual over {base} (scale {hp['residual']['scale']})" if base else "pure (no base controller)"
+    config, total = r.config, int(r.config.n_timesteps)
+    base = config.residual.base
+    kind = f"residual over {base} (scale {config.residual.scale})" if base else "pure (no base controller)"
     left = max(total - int(r.model.num_timesteps), 0)
     if r.algo == "ars":
-        rounded = (f"; whole iterations of {2 * hp['n_delta']} candidates x {hp['n_eval_episodes']} episode(s) "
+        rounded = (f"; whole iterations of {2 * config.agent['n_delta']} candidates x {config.agent['n_eval_episodes']} episode(s) "
                    f"until the model has seen {total}")
     else:
-        rounded = f", rounded up to {n_train} (whole rollouts of {rollout_steps(r.algo, hp)} steps)" if n_train != left else ""
-    return (f"{r.algo.upper()} on {r.env_id} {hp['env_kwargs']}, {kind}; {hp['n_envs']} env(s), "
+        rounded = f", rounded up to {n_train} (whole rollouts of {rollout_steps(r.algo, config)} steps)" if n_train != left else ""
+    return (f"{r.algo.upper()} on {r.env_id} {config.env_kwargs}, {kind}; {config.n_envs} env(s), "
             f"budget {total} steps ({left} to go{rounded}); run dir {r.out}")
 
 
@@ -245,18 +250,18 @@ def _callbacks(r, n_train):
     """``(speed, checkpoints, evaluations, [all of them in order])`` of a training session."""
     from .callbacks import CheckpointCallback, CriticWarmup, CurriculumCallback, EvalCallback, SpeedCallback, TimestepsProgressBar
 
-    hp, opts = r.hp, r.options
+    config, opts = r.config, r.options
     speed = SpeedCallback()
-    ckpt = CheckpointCallback(r.run, hp["checkpoint_every"], save_replay_buffer=hp["save_replay_buffer"] and r.algo == "sac")
-    ev = hp["eval"]
-    evalcb = EvalCallback(r.cfg, ev["every"], ev["episodes"], ev["seed"], run_dir=r.run, speed=speed, verbose=1 if opts.verbose else 0)
+    ckpt = CheckpointCallback(r.run, config.checkpoint_every, save_replay_buffer=config.save_replay_buffer and r.algo == "sac")
+    ev = config.eval
+    evalcb = EvalCallback(r.cfg, ev.every, ev.episodes, ev.seed, run_dir=r.run, speed=speed, verbose=1 if opts.verbose else 0)
     cbs = [speed, ckpt, evalcb]
-    if hp.get("critic_warmup"):
-        cbs.insert(0, CriticWarmup(hp["critic_warmup"]))
-    if hp.get("curriculum"):  # the band of every episode from the model's step count (a resumed one's too)
-        cbs.insert(0, CurriculumCallback(hp["curriculum"], r.model, randomize=hp["env_kwargs"].get("randomize")))
+    if config.critic_warmup:
+        cbs.insert(0, CriticWarmup(config.critic_warmup))
+    if config.curriculum:  # the band of every episode from the model's step count (a resumed one's too)
+        cbs.insert(0, CurriculumCallback(thawed(config.curriculum), r.model, randomize=thawed(config.env_kwargs.get("randomize"))))
     if r.algo == "ars" and opts.progress:  # SB3's bar would count every copy at every batched step
-        cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {int(hp['n_timesteps'])})"))
+        cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {int(config.n_timesteps)})"))
     return speed, ckpt, evalcb, cbs
 
 
@@ -297,7 +302,7 @@ def train(r, callbacks=None):
     from .callbacks import vecnormalize_of
 
     model, verbose = r.model, r.options.verbose
-    n_train = steps_to_train(r.algo, r.hp, model.num_timesteps)
+    n_train = steps_to_train(r.algo, r.config, model.num_timesteps)
     speed, ckpt, evalcb, cbs = _callbacks(r, n_train)
     if verbose:
         print(_start_message(r, n_train))
@@ -314,7 +319,7 @@ def train(r, callbacks=None):
                   f"{row['steps_per_s'] or 'nan'} steps/s, {row['steps_per_cpu_s'] or 'nan'} per CPU second "
                   f"(model at {model.num_timesteps} steps)")
     elif verbose:
-        print(f"nothing to train: the model has {model.num_timesteps} steps >= the budget {int(r.hp['n_timesteps'])}")
+        print(f"nothing to train: the model has {model.num_timesteps} steps >= the budget {int(r.config.n_timesteps)}")
     r.run.save_model(model, vecnormalize_of(model))
     return speed.steps_per_s, evalcb.history
 
@@ -336,8 +341,10 @@ def train_run(opts, callbacks=None):
     sps, history = train(r, callbacks)
     rows, table, agent = report(r)
     r.venv.close()
+    # "hyperparams": the flat set, a documented key of the returned dict (computed here, once)
     return {
         "out": r.out, "model": r.model, "agent": agent, "num_timesteps": int(r.model.num_timesteps), "steps_per_s": sps,
-        "rows": rows, "table": table, "paired": r.paired, "final": r.final, "eval_history": history, "hyperparams": r.hp, "config": r.cfg,
+        "rows": rows, "table": table, "paired": r.paired, "final": r.final, "eval_history": history, "hyperparams": r.config.hyperparams(),
+        "config": r.cfg,
         "run_config": r.config,
     }

@@ -120,20 +120,34 @@ OVERRIDE_FIELDS = tuple(name for name, (flag, _) in OVERRIDES.items() if flag)
 
 class TrainingRun:
     """What the steps of :func:`~agents.training.train_run` share: the run directory (``run``, a
-    :class:`RunDirectory`, and its path ``out``), the algorithm, env, seed, the run's
-    configuration (``config``, an :class:`agents.config.RunConfig`), its flat set ``hp`` (what
-    the factory, callbacks and final table read; ``config.hyperparams()`` where not given) and
-    the run's ``config.json`` (``cfg``), the training env and model, and the options."""
+    :class:`RunDirectory`, and its path ``out``), the algorithm, env, seed, the run's one
+    configuration (``config``, an :class:`agents.config.RunConfig`: what the factory, callbacks,
+    start message and final table read; a flat set given here is made one, once) and the run's
+    ``config.json`` (``cfg``), the training env and model, and the options.  There is no flat
+    set here: ``hp`` is refused (an ``AttributeError``), read ``config``'s fields."""
 
-    def __init__(self, out, algo, env_id, seed, hp, cfg, venv=None, model=None, resumed=False, options=None, config=None):
+    def __init__(self, out, algo, env_id, seed, config, cfg, venv=None, model=None, resumed=False, options=None):
         self.run = out if isinstance(out, RunDirectory) else RunDirectory(out)
         self.out = self.run.path
+        if not isinstance(config, RunConfig):
+            config = RunConfig.from_hyperparams(config, algo)
         self.algo, self.env_id, self.seed, self.config = algo, env_id, seed, config
-        hp = config.hyperparams() if hp is None and config is not None else hp
-        self.hp, self.cfg, self.venv, self.model, self.resumed = hp, cfg, venv, model, resumed
+        self.cfg, self.venv, self.model, self.resumed = cfg, venv, model, resumed
         self.options = options or TrainOptions()
         self.paired = []
         self.final = []
+
+    @property
+    def hp(self):
+        """Refused: the run holds one configuration, :attr:`config` (an ``AttributeError`` saying so)."""
+        raise AttributeError("TrainingRun has no flat set hp: read TrainingRun.config (an agents.config.RunConfig; "
+                             "config.hyperparams() gives its flat set)")
+
+    @hp.setter
+    def hp(self, value):
+        """Refused: set :attr:`config` (an ``AttributeError`` saying so)."""
+        raise AttributeError("TrainingRun has no flat set hp: set TrainingRun.config (an agents.config.RunConfig, "
+                             "config.with_overrides(...) derives a changed one)")
 
 
 def parse_final_dynamics(value):

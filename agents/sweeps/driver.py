@@ -352,6 +352,8 @@ def _fit(spec, out, state, experiment, storage_path, address, num_cpus, retry_er
 
 def _title(name, spec, rows, best):
     n_ok, n_err, n_unf = (sum(r["status"] == s for r in rows) for s in ("ok", "error", "unfinished"))
+    # the description's flat set (load_sweep's "hyperparams": JSON, as it travels to the trials, which
+    # make it a RunConfig once, _train): read here for the title only
     hp = spec["hyperparams"]
     return (f"Sweep {name}: {spec['algo'].upper()} on {spec['env_id']} {hp['env_kwargs']}, {spec['timesteps']} "
             f"steps per trial, evaluated on {hp['eval']['episodes']} episode(s) from seed {hp['eval']['seed']}; "

@@ -329,6 +329,40 @@ def test_train_run_takes_a_run_config_and_passes_it_on(tmp_path):
     assert not (tmp_path / "sac").exists()
 
 
+def test_train_runs_steps_receive_the_one_run_config(tmp_path, monkeypatch):
+    """The run's one RunConfig (the object train_run returns as run_config) is what the factory
+    builds the env and the model from and what the final table reads; the TrainingRun that the
+    steps share holds no flat set (its hp is refused, read or written)."""
+    import agents.factory as factory
+    import agents.training as training
+    from agents.config import RunConfig
+    from agents.training import TrainOptions, train_run
+    from tests.tiny_config import ENV_ID, PPO_HP
+
+    seen = {}
+
+    def spy(name, func):
+        def wrapper(*args, **kwargs):
+            seen.setdefault(name, []).append(args)
+            return func(*args, **kwargs)
+        return wrapper
+
+    monkeypatch.setattr(factory, "make_vec_env", spy("make_vec_env", factory.make_vec_env))
+    monkeypatch.setattr(factory, "make_agent", spy("make_agent", factory.make_agent))
+    monkeypatch.setattr(training, "report", spy("report", training.report))
+    res = train_run(TrainOptions(hyperparams=dict(PPO_HP), env=ENV_ID, out=str(tmp_path / "run"), timesteps=128, progress=False,
+                                 plots=False, baselines=False, verbose=0, final_episodes=1, final_dynamics="perturbation"))
+    config = res["run_config"]
+    assert isinstance(config, RunConfig) and config.n_timesteps == 128
+    [(_, venv_config)] = [args for args in seen["make_vec_env"]]
+    [(_, _, agent_config)] = [args for args in seen["make_agent"]]
+    [(r,)] = seen["report"]
+    assert venv_config is config and agent_config is config and r.config is config
+    assert not hasattr(r, "hp") and "hp" not in vars(r)
+    with pytest.raises(AttributeError, match="TrainingRun has no flat set hp"):
+        r.hp = config.hyperparams()
+
+
 def test_default_algo_takes_a_path_a_dict_or_a_run_config():
     from agents.config import RunConfig
     from agents.training_options import default_algo

@@ -442,10 +442,9 @@ def test_final_episodes_default_to_enough_for_a_standard_error(to_run):
     """Without --final-episodes the final table flies FINAL_EPISODES (20) episodes, or the YAML's
     eval.episodes if more; --final-episodes sets it."""
     res, out = to_run
-    hp = res["hyperparams"]
-    s = training.TrainingRun(out, "ppo", ENV_ID, 1, hp, res["config"])
+    s = training.TrainingRun(out, "ppo", ENV_ID, 1, res["hyperparams"], res["config"])  # (a flat set: made a RunConfig)
     assert train.FINAL_EPISODES >= 20 and training.final_evaluation_plan(s)["episodes"] == train.FINAL_EPISODES
-    s.hp = {**hp, "eval": {**hp["eval"], "episodes": 30}}
+    s.config = s.config.with_overrides(eval_episodes=30)
     assert training.final_evaluation_plan(s)["episodes"] == 30
     assert training.final_evaluation_plan(s, episodes=3)["episodes"] == 3
     assert "--final-episodes" in train.build_parser().format_help()
@@ -455,11 +454,10 @@ def test_final_dynamics_order_the_training_one_first(to_run):
     """The blocks: the training dynamics first (an agent trained on the plant is scored on it
     first), then the other; --final-dynamics parses names, comma lists and "both", and nothing else."""
     res, out = to_run
-    hp = res["hyperparams"]
-    s = training.TrainingRun(out, "ppo", ENV_ID, 1, hp, res["config"])
+    s = training.TrainingRun(out, "ppo", ENV_ID, 1, res["run_config"], res["config"])
     blocks = training.final_evaluation_plan(s)["blocks"]
     assert [(b["dynamics"], b["trained"]) for b in blocks] == [("perturbation", True), ("nonlinear", False)]
-    s.hp = {**hp, "env_kwargs": {**hp["env_kwargs"], "dynamics": "nonlinear"}}
+    s.config = s.config.with_overrides(env_kwargs={"dynamics": "nonlinear"})
     plan = training.final_evaluation_plan(s)
     assert plan["training_dynamics"] == "nonlinear"
     assert [(b["dynamics"], b["trained"]) for b in plan["blocks"]] == [("nonlinear", True), ("perturbation", False)]
