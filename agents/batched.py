@@ -26,7 +26,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from scole_gym.envs.observation import info_of_copy
-from scole_gym.envs.band import BandAccess, split_band_options
+from scole_gym.envs.band import BAND_INFO_KEYS, BandAccess, split_band_options
 
 from .residual import PER_COPY_BASES, ResidualPipeline, base_name, default_scale, make_base
 from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, check_frame_stack,
@@ -65,8 +65,9 @@ class BatchedVecEnv(BandAccess, VecEnv):
             (:func:`agents.wrappers.linear_observation`).
         info_keys: per-step entries of the env's info to put in every copy's info dict, each in
             the single env's form (``info["maneuver"]`` a dict of a (3,) axis, an angle and an
-            index; a key the env's info lacks: ValueError naming it) (default none: only what SB3
-            reads, which keeps a step of 1,024 copies cheap).
+            index; a key the env's info lacks: ValueError naming it; ``"tolerance_deg"`` is in the
+            infos of the copies whose episode runs with a set band only, as in the single env's)
+            (default none: only what SB3 reads, which keeps a step of 1,024 copies cheap).
         past_actions: the last ``k`` actions of each copy appended to its observation
             (:class:`agents.wrappers.ActionHistory`, as :class:`agents.wrappers.PastActions` gives
             them on the single env; default 0: none).
@@ -238,9 +239,11 @@ class BatchedVecEnv(BandAccess, VecEnv):
             for i in range(self.num_envs):
                 full = info_of_copy(m, i)  # copy i's info, as the single env gives it
                 for key in self.info_keys:
-                    if key not in full:
-                        raise ValueError(f"info_keys entry {key!r} is not a key of the env's info; allowed: {list(full)}")
-                    infos[i][key] = full[key]
+                    if key in full:
+                        infos[i][key] = full[key]
+                    elif key not in BAND_INFO_KEYS:  # (a band's key: only the copies running with a set band carry it)
+                        raise ValueError(f"info_keys entry {key!r} is not a key of the env's info; allowed: "
+                                         f"{sorted(set(full) | set(BAND_INFO_KEYS))}")
         if done.any():
             idx = np.flatnonzero(done)
             now = time.time()

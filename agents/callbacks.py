@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import weakref
 
 import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
@@ -126,7 +127,7 @@ class CurriculumCallback(BaseCallback):
             raise ValueError("CurriculumCallback(curriculum=None) is not allowed; allowed: a curriculum dict "
                              "(agents.curriculum.check_curriculum)")
         self.curriculum = check_curriculum(curriculum, randomize, initial_needs_randomize=randomize is not None)
-        self._set_on = None  # (env, band): the band last set, and on which env
+        self._set_on = None  # (a weak reference to the env, band): the band last set, and on which env
         self.primed = False
         if model is not None:
             self.prime(model)
@@ -146,9 +147,9 @@ class CurriculumCallback(BaseCallback):
 
     def _set(self, env, steps):
         band = self.band_after(steps)
-        if self._set_on is None or self._set_on[0] is not env or self._set_on[1] != band:
+        if self._set_on is None or self._set_on[0]() is not env or self._set_on[1] != band:
             env.env_method("set_band", *band)
-            self._set_on = (env, band)
+            self._set_on = (weakref.ref(env), band)  # (weak: the callback keeps no env alive)
 
     def _on_training_start(self):
         if not self.primed:

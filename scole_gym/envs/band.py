@@ -21,6 +21,8 @@ from .reward import TOLERANCE_DEG
 MAX_BAND_DEG = 10.0
 #: the keys of a reset's ``options`` (the band of the episode it begins and of those after it)
 BAND_OPTIONS = ("tolerance_deg", "initial_fraction")
+#: the ``info`` entries that only the copies whose episode runs with a set band carry
+BAND_INFO_KEYS = ("tolerance_deg",)
 
 
 class EpisodeBand:

@@ -307,3 +307,24 @@ def test_a_run_saved_with_the_env_option_curriculum_loads_with_it_moved_to_the_s
     with pytest.warns(UserWarning, match="curriculum"):
         config = RunDirectory(str(run)).read_run_config(cfg["env_id"], cfg["algo"])
     assert config.curriculum == {**cur, "stages": None}
+
+
+def test_the_callback_keeps_no_env_alive():
+    """The band last set is remembered against a weak reference: an env the model no longer uses is
+    freed with the callback alive (it had been held by the callback), and a new env at the same
+    address, if one comes, still gets its band (the dead reference matches no env)."""
+    import gc
+    import weakref
+
+    cb = CurriculumCallback({"tolerance_deg": 1.0, "steps": 100})
+    first = _dummy()
+    model = _Model(first)
+    cb.prime(model)
+    gone = weakref.ref(first)
+    model.env = second = _dummy()
+    del first
+    gc.collect()
+    assert gone() is None
+    cb.prime(model)
+    second.reset()
+    assert second.get_attr("tolerance_deg") == [1.0, 1.0]

@@ -203,6 +203,34 @@ def test_batched_vec_env_gives_each_copy_the_single_env_form():
         bad.step(np.zeros((1, bad.action_space.shape[0]), np.float32))
 
 
+def test_batched_vec_env_band_key_only_on_the_copies_with_a_band():
+    """``info_keys=("tolerance_deg",)`` gives the band's entry to the copies whose episode runs with
+    a set band and leaves it out of the others' infos, as each single env's info would (it had raised
+    for the copies without a band); a key no info can carry still raises."""
+    pytest.importorskip("stable_baselines3")
+    from agents.batched import BatchedVecEnv
+
+    kw = CASES["library, band"]
+    venv = BatchedVecEnv(ENV_ID, N, kw, info_keys=("tolerance_deg", "time_s"))
+    venv.seed(5)
+    venv.set_band(tolerance_deg=2.0, indices=[1])
+    venv.reset()
+    act = np.zeros((N, venv.action_space.shape[0]), np.float32)
+    for _ in range(3):
+        infos = venv.step(act)[-1]
+        assert [("tolerance_deg" in inf) for inf in infos] == [False, True, False]
+        assert infos[1]["tolerance_deg"] == 2.0
+        assert all("time_s" in inf for inf in infos)
+    single = gym.make(ENV_ID, **kw)
+    single.reset(seed=5)
+    assert "tolerance_deg" not in single.step(act[0])[-1]  # (the single env without a band: no entry)
+    bad = BatchedVecEnv(ENV_ID, 1, kw, info_keys=("cost",))  # (no challenge with loads: never in an info)
+    bad.seed(0)
+    bad.reset()
+    with pytest.raises(ValueError, match="info_keys entry 'cost' is not a key of the env's info"):
+        bad.step(act[:1])
+
+
 # ---- a reader that makes tensors of it (TorchRL's, without the dependency) ---------------------
 def test_every_leaf_of_every_info_is_a_tensor():
     torch = pytest.importorskip("torch")
