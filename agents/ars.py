@@ -59,6 +59,10 @@ class BatchedARS(ARS):
     #: the steps each copy of the batch has taken, over every iteration (None: not counted yet)
     copy_steps = None
 
+    #: set by a callback (:class:`agents.callbacks.WallClockStop`) to end ``learn`` before its next
+    #: iteration; cleared when ``learn`` starts
+    stop_requested = False
+
     #: a candidate and its mirror fly the same initial states (False: independent draws)
     common_random_numbers = True
     #: what scores a candidate (the module docstring)
@@ -113,6 +117,24 @@ class BatchedARS(ARS):
         # made of them: on a continued run (reset_num_timesteps=False) the progress went
         # negative and a "lin_" schedule gave a negative learning rate
         super()._update_current_progress_remaining(num_timesteps, self._total_timesteps)
+
+    def learn(self, total_timesteps, callback=None, log_interval=1, tb_log_name="ARS", reset_num_timesteps=True, async_eval=None,
+              progress_bar=False):
+        """sb3-contrib's ``ARS.learn`` (the same loop, the same arguments), ended also before the next
+        iteration once a callback sets :attr:`stop_requested` (a wall-clock budget: ARS's
+        ``on_step`` returning False would cut an iteration's episodes and still make its update)."""
+        self.stop_requested = False
+        total_steps, callback = self._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        callback.on_training_start(locals(), globals())
+        while self.num_timesteps < total_steps and not self.stop_requested:
+            self._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            self._do_one_update(callback, async_eval)
+            if log_interval is not None and self._n_updates % log_interval == 0:
+                self.dump_logs()
+        if async_eval is not None:
+            async_eval.close()
+        callback.on_training_end()
+        return self
 
     def evaluate_candidates(self, candidate_weights, callback, async_eval):
         env = self.env

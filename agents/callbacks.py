@@ -26,7 +26,7 @@ from .rundir import RunDirectory
 
 __all__ = [
     "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "CurriculumCallback", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
-    "copy_steps", "vecnormalize_of",
+    "WallClockStop", "copy_steps", "vecnormalize_of",
 ]
 
 #: columns of ``eval_log.csv`` (the learning curve)
@@ -86,6 +86,64 @@ class SpeedCallback(BaseCallback):
         self.logger.record("time/steps_per_s", self.steps_per_s)
 
     def _on_step(self):
+        return True
+
+
+#: the clock of :class:`WallClockStop`, in seconds (a module attribute, so that a test replaces it
+#: instead of sleeping)
+clock = time.monotonic
+
+
+class WallClockStop(BaseCallback):
+    """Ends a training session once ``minutes`` of wall-clock time have passed since its start
+    (the ``max_minutes`` setting of :class:`agents.config.RunConfig`; ``train_run`` adds it).
+
+    PPO and SAC: checked at every step; the step at which the budget is met ends ``learn`` (its
+    ``on_step`` returns False), so ``minutes`` 0 ends it at the first step, before any update.
+    :class:`agents.ars.BatchedARS`: checked at the training's start and after each iteration's
+    episodes (an iteration once begun is flown whole and its update made): the budget met sets
+    the model's ``stop_requested``, and its ``learn`` ends before the next iteration (``minutes``
+    0: before the first).  The time counts everything in the session, the periodic evaluations
+    and checkpoints too.  After the session: ``stopped`` (whether the budget ended it),
+    ``stopped_at`` (the model's steps then) and ``elapsed_s``.  The clock is the module's
+    :data:`clock` (``time.monotonic``)."""
+
+    def __init__(self, minutes):
+        super().__init__()
+        from scole_gym.validation import check_number
+
+        self.minutes = check_number("max_minutes", minutes, 0, allowed="a finite number of minutes >= 0")
+        self.t0 = None
+        self.stopped, self.stopped_at, self.elapsed_s = False, None, None
+
+    def _batched(self):
+        return hasattr(self.model, "stop_requested")  # BatchedARS: between iterations
+
+    def _expired(self):
+        self.elapsed_s = clock() - self.t0
+        return self.elapsed_s >= 60.0 * self.minutes
+
+    def _stop(self):
+        self.stopped, self.stopped_at = True, int(self.model.num_timesteps)
+        if self._batched():
+            self.model.stop_requested = True
+
+    def _on_training_start(self):
+        self.t0 = clock()
+        self.stopped, self.stopped_at, self.elapsed_s = False, None, 0.0
+        if self._batched() and self.minutes == 0:  # (met at the start: no iteration)
+            self._stop()
+
+    def _on_rollout_end(self):  # BatchedARS: after an iteration's episodes, before its update
+        if self._batched() and not self.stopped and self._expired():
+            self._stop()
+
+    def _on_step(self):
+        if self._batched():
+            return True
+        if self._expired():
+            self._stop()
+            return False
         return True
 
 

@@ -5,7 +5,7 @@ A run trains one algorithm on one env with one hyperparameter set.  Its configur
 (``agent``: ``policy``, ``policy_kwargs``, ``learning_rate`` ...) and the project's settings, one
 field each (the budget, the vector env, the normalization, the env options, the residual
 (:class:`ResidualConfig`), the periodic evaluation (:class:`EvalConfig`), the checkpoints, the
-observation transform, the clone, the student ...).  Each setting's default and its rules are
+observation transform, the clone, the student, the wall-clock budget ...).  Each setting's default and its rules are
 declared beside it (the :data:`SETTINGS` table: a :class:`Setting` per field), and every way a
 run is configured goes through it:
 
@@ -209,6 +209,7 @@ class RunConfig:
     frame_stack: int | None = _setting(12, rules.frame_stack, omit=True, policies=_OWN_LAYOUT, neutral=1,
                                        policy_why=_LAYOUT_WHY)
     curriculum: dict | None = _setting(17, rules.curriculum, omit=True)
+    max_minutes: float | None = _setting(18, rules.max_minutes, omit=True)
     agent: dict = field(default_factory=dict)
     order: tuple = field(default=(), compare=False, repr=False)
 

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from scole_gym.validation import check_int, check_whole, fail
+from scole_gym.validation import check_int, check_number, check_whole, fail
 
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
 
@@ -334,6 +334,17 @@ def curriculum(hp, algo, source):
     from .curriculum import check_curriculum
 
     return check_curriculum(hp.get("curriculum"), hp["env_kwargs"].get("randomize"), where=source)
+
+
+def max_minutes(hp, algo, source):
+    """The training session's wall-clock budget in minutes (:class:`agents.callbacks.WallClockStop`):
+    a finite number >= 0 (0: PPO and SAC stop at their first step, ARS before its first
+    iteration), or None (left out: no limit but the step budget)."""
+    value = hp.get("max_minutes")
+    if value is None:
+        return None
+    return check_number("max_minutes", value, 0, where=source,
+                        allowed="a finite number of minutes >= 0 (the training's wall-clock budget), or null for none")
 
 
 def critic_warmup(hp, algo, source):

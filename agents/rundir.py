@@ -78,7 +78,8 @@ def append_csv(path, fields, row):
 
 def run_config(algo, env_id, seed, config):
     """The ``config.json`` of a run: what :func:`agents.load` needs to act (algorithm, env id and
-    options, residual, normalization, policy, observation transform) and the seed, of the run's
+    options, residual, normalization, policy, observation transform), the seed and the training's
+    wall-clock budget where it has one (``max_minutes``), of the run's
     :class:`agents.config.RunConfig` ``config`` (or a validated flat set of ``algo``, made one first)."""
     from .config import RunConfig, thawed
 
@@ -96,6 +97,7 @@ def run_config(algo, env_id, seed, config):
         "observation_transform": config.observation_transform,
         **({"past_actions": int(config.past_actions)} if config.past_actions else {}),
         **({"frame_stack": int(config.frame_stack)} if int(config.frame_stack or 1) > 1 else {}),
+        **({"max_minutes": float(config.max_minutes)} if config.max_minutes is not None else {}),
         "note": (
             "agents.load(run_dir) acts on gym.make(env_id, **env_kwargs) (any terminate_on_settle); "
             "a residual agent rebuilds its base controller for those kwargs"

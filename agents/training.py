@@ -242,13 +242,15 @@ def _start_message(r, n_train):
                    f"until the model has seen {total}")
     else:
         rounded = f", rounded up to {n_train} (whole rollouts of {rollout_steps(r.algo, config)} steps)" if n_train != left else ""
+    clock = f", or {config.max_minutes:g} min of wall-clock time, whichever comes first" if config.max_minutes is not None else ""
     return (f"{r.algo.upper()} on {r.env_id} {config.env_kwargs}, {kind}; {config.n_envs} env(s), "
-            f"budget {total} steps ({left} to go{rounded}); run dir {r.out}")
+            f"budget {total} steps ({left} to go{rounded}){clock}; run dir {r.out}")
 
 
 def _callbacks(r, n_train):
     """``(speed, checkpoints, evaluations, [all of them in order])`` of a training session."""
-    from .callbacks import CheckpointCallback, CriticWarmup, CurriculumCallback, EvalCallback, SpeedCallback, TimestepsProgressBar
+    from .callbacks import (CheckpointCallback, CriticWarmup, CurriculumCallback, EvalCallback, SpeedCallback, TimestepsProgressBar,
+                            WallClockStop)
 
     config, opts = r.config, r.options
     speed = SpeedCallback()
@@ -260,6 +262,9 @@ def _callbacks(r, n_train):
         cbs.insert(0, CriticWarmup(config.critic_warmup))
     if config.curriculum:  # the band of every episode from the model's step count (a resumed one's too)
         cbs.insert(0, CurriculumCallback(thawed(config.curriculum), r.model, randomize=thawed(config.env_kwargs.get("randomize"))))
+    if config.max_minutes is not None:  # the session's wall-clock budget (r.clock_stop: whether it ended the session)
+        r.clock_stop = WallClockStop(config.max_minutes)
+        cbs.append(r.clock_stop)
     if r.algo == "ars" and opts.progress:  # SB3's bar would count every copy at every batched step
         cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {int(config.n_timesteps)})"))
     return speed, ckpt, evalcb, cbs
@@ -314,6 +319,8 @@ def train(r, callbacks=None):
         if evalcb.last != int(model.num_timesteps):
             evalcb.evaluate_now()
         r.run.append_train_log(TRAIN_FIELDS, row)
+        if verbose and r.clock_stop is not None and r.clock_stop.stopped:
+            print(f"the wall-clock budget of {r.config.max_minutes:g} min ended the session at {r.clock_stop.stopped_at} steps")
         if verbose:
             print(f"trained {row['end_timesteps'] - row['start_timesteps']} steps in {row['wall_s']:.1f} s: "
                   f"{row['steps_per_s'] or 'nan'} steps/s, {row['steps_per_cpu_s'] or 'nan'} per CPU second "
@@ -328,11 +335,12 @@ def train_run(opts, callbacks=None):
     """One whole training run (``python train.py``): :func:`build` or :func:`resume`,
     :func:`train`, :func:`report`; returns a dict (``out``, ``model``, ``agent``,
     ``num_timesteps``, ``steps_per_s``, ``rows``, ``table``, ``paired``, ``final``, ``eval_history``,
-    ``hyperparams``, ``config``, ``run_config``): ``run_config`` the run's one
+    ``hyperparams``, ``config``, ``run_config``, ``stopped_by_clock``): ``run_config`` the run's one
     :class:`agents.config.RunConfig` (loaded, overridden and validated once, in step 1),
     ``hyperparams`` its flat set, ``config`` the run's ``config.json``; ``final`` the final table's blocks, one per dynamics
-    (:func:`report`), ``rows`` and ``paired`` those of its first (the training dynamics).
-    Raises :class:`UserError` for a mistake in the options."""
+    (:func:`report`), ``rows`` and ``paired`` those of its first (the training dynamics);
+    ``stopped_by_clock`` whether the configuration's ``max_minutes`` ended the training
+    (:class:`agents.callbacks.WallClockStop`; the final evaluation runs either way).  Raises :class:`UserError` for a mistake in the options."""
     import torch
 
     torch.set_num_threads(1)
@@ -347,4 +355,5 @@ def train_run(opts, callbacks=None):
         "rows": rows, "table": table, "paired": r.paired, "final": r.final, "eval_history": history, "hyperparams": r.config.hyperparams(),
         "config": r.cfg,
         "run_config": r.config,
+        "stopped_by_clock": r.clock_stop is not None and r.clock_stop.stopped,
     }

@@ -136,6 +136,8 @@ class TrainingRun:
         self.options = options or TrainOptions()
         self.paired = []
         self.final = []
+        #: the session's :class:`agents.callbacks.WallClockStop` (None: no ``max_minutes``)
+        self.clock_stop = None
 
     @property
     def hp(self):

@@ -3,7 +3,8 @@ hyperparameter file and every set of tests/agents/hyperparams_cases.py gives the
 (its values, types and key order), the ``hyperparams.yml`` and the SB3 arguments, or the error
 message, that main's ``agents.hyperparams`` gave (tests/agents/data/hyperparams_snapshot.json,
 written by tests/agents/make_config_snapshot.py from 0a4f338, every value tagged with its type;
-kept as generated, the curriculum's move applied to the expectation by _after_the_curriculum_move)."""
+kept as generated, the settings added since (the curriculum's, the wall-clock budget's) applied to the expectation by
+_after_the_new_settings)."""
 
 import json
 import os
@@ -66,33 +67,36 @@ def test_shipped_file_loads_as_on_main(rel):
         assert got[key] == want[key], key
 
 
-#: the snapshot's last allowed project key at 0a4f338 and the curriculum's setting after it
-_LAST_PROJECT_KEY, _CURRICULUM_KEY = "'frame_stack']", "'frame_stack', 'curriculum']"
+#: the snapshot's last allowed project key at 0a4f338, and the settings added after it: the
+#: curriculum's (branch curric) and the wall-clock budget's (branch files)
+_LAST_PROJECT_KEY, _NEW_SETTINGS_KEYS = "'frame_stack']", "'frame_stack', 'curriculum', 'max_minutes']"
 
 
-def _after_the_curriculum_move(name, record):
-    """The case's expectation since the curriculum's move (branch curric), from its record at
-    0a4f338 (the snapshot is kept as generated): ``ars-unknown``'s list of allowed keys ends in
-    the new ``curriculum`` setting (RunConfig's SETTINGS, last); every other case its record."""
+def _after_the_new_settings(name, record):
+    """The case's expectation since the settings added after 0a4f338, from its record then (the
+    snapshot is kept as generated): ``ars-unknown``'s list of allowed keys ends in the new
+    ``curriculum`` (the curriculum's move, branch curric) and ``max_minutes`` (the wall-clock
+    budget, branch files) settings (RunConfig's SETTINGS, last); every other case its record."""
     if name != "ars-unknown":
         return record
     assert record["message"].endswith(_LAST_PROJECT_KEY), record["message"]
-    return {**record, "message": record["message"][:-len(_LAST_PROJECT_KEY)] + _CURRICULUM_KEY}
+    return {**record, "message": record["message"][:-len(_LAST_PROJECT_KEY)] + _NEW_SETTINGS_KEYS}
 
 
 @pytest.mark.parametrize("name,algo,hp", GOOD + BAD, ids=[c[0] for c in GOOD + BAD])
 def test_case_validates_as_on_main(name, algo, hp):
-    assert snap.case_record(algo, hp) == _after_the_curriculum_move(name, SNAPSHOT["cases"][name])
+    assert snap.case_record(algo, hp) == _after_the_new_settings(name, SNAPSHOT["cases"][name])
 
 
 # -- the configuration type ------------------------------------------------------------------------
 #: main's hand-written key lists (agents/hyperparams.py at 3adac6f), which the type now derives,
-#: with the curriculum's setting (branch curric: a key of the train.py section, no env option) last
+#: with the curriculum's setting (branch curric: a key of the train.py section, no env option) and
+#: the wall-clock budget's (branch files: max_minutes, agents.callbacks.WallClockStop) last
 MAIN_AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every",
                    "save_replay_buffer", "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student",
-                   "frame_stack", "curriculum")
+                   "frame_stack", "curriculum", "max_minutes")
 MAIN_PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup",
-                     "ars_objective", "past_actions", "student", "frame_stack", "curriculum")
+                     "ars_objective", "past_actions", "student", "frame_stack", "curriculum", "max_minutes")
 
 
 def test_the_key_lists_come_from_the_type_as_main_wrote_them():

@@ -1,0 +1,109 @@
+"""The training's wall-clock budget (``max_minutes``, :class:`agents.callbacks.WallClockStop`)
+through :func:`agents.training.train_run`: a run whose budget is met stops long before its step
+budget, records the budget in ``config.json`` and still writes its final evaluation; a bad value
+is refused by name.  The time is a replaced clock (``agents.callbacks.clock``), not a sleep: each
+reading advances it by a fixed step, so where the run stops is known in advance."""
+
+import csv
+import json
+
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("sb3_contrib")
+
+import agents.callbacks
+from agents.config import RunConfig
+from agents.training import TrainOptions, UserError, train_run
+
+from tests.tiny_config import ENV_ID, PPO_HP, SMALL
+
+#: the tiny ARS of tests/agents/test_train_ars.py: 4 copies, 2 s records, so every iteration is 4 x 40 steps
+ARS_KW = {**SMALL, "max_time_s": 2.0}
+ITERATION = 4 * 40
+ARS_HP = {"policy": "LinearPolicy", "n_timesteps": 100 * ITERATION, "n_delta": 2, "n_top": 1, "n_eval_episodes": 1,
+          "learning_rate": 0.02, "delta_std": 0.02, "env_kwargs": ARS_KW, "residual": {"base": None, "scale": 0.1},
+          "observation_transform": "linear", "eval": {"every": 10**9, "episodes": 1, "seed": 7}}
+QUIET = {"progress": False, "plots": False, "baselines": False, "verbose": 0, "final_episodes": 1, "final_dynamics": "perturbation"}
+
+
+class StepClock:
+    """A clock that advances ``step_s`` seconds at every reading (from 0)."""
+
+    def __init__(self, step_s):
+        self.step_s, self.now, self.readings = float(step_s), 0.0, 0
+
+    def __call__(self):
+        self.readings += 1
+        self.now += self.step_s
+        return self.now - self.step_s
+
+
+def _run(tmp_path, hp, algo, monkeypatch, step_s, max_minutes):
+    monkeypatch.setattr(agents.callbacks, "clock", StepClock(step_s))
+    config = RunConfig.from_hyperparams({**hp, "max_minutes": max_minutes}, algo)
+    return train_run(TrainOptions(algo=algo, hyperparams=config, out=str(tmp_path / "run"), **QUIET))
+
+
+def _final_rows(res):
+    with open(f"{res['out']}/evaluation.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def test_ppo_stops_at_its_wall_clock_budget(tmp_path, monkeypatch):
+    # 1 minute at 10 s a reading: the start's reading and five steps are under it, the sixth step's
+    # reading (60 s) meets it, so the session ends after 6 vector steps of 2 copies
+    hp = {**PPO_HP, "n_timesteps": 10**6, "eval": {"every": 10**9, "episodes": 1, "seed": 7}}
+    res = _run(tmp_path, hp, "ppo", monkeypatch, 10.0, 1.0)
+    assert res["stopped_by_clock"] is True
+    assert res["num_timesteps"] == 6 * 2
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert cfg["max_minutes"] == 1.0
+    assert yaml.safe_load((tmp_path / "run" / "hyperparams.yml").read_text())["train.py"]["max_minutes"] == 1.0
+    rows = _final_rows(res)
+    assert [r["dynamics"] for r in rows] == ["perturbation"] and len(res["final"]) == 1
+
+
+def test_ppo_without_the_budget_met_trains_its_steps(tmp_path, monkeypatch):
+    res = _run(tmp_path, {**PPO_HP, "eval": {"every": 10**9, "episodes": 1, "seed": 7}}, "ppo", monkeypatch, 1e-6, 10.0)
+    assert res["stopped_by_clock"] is False
+    assert res["num_timesteps"] == PPO_HP["n_timesteps"]
+
+
+def test_ars_stops_between_iterations(tmp_path, monkeypatch):
+    # readings at the start (0 s) and after each iteration (30, 60 s): the second iteration's meets
+    # the minute, so ARS makes exactly 2 whole iterations (of 100 in its step budget)
+    res = _run(tmp_path, ARS_HP, "ars", monkeypatch, 30.0, 1.0)
+    assert res["stopped_by_clock"] is True
+    assert res["num_timesteps"] == 2 * ITERATION
+    assert res["model"]._n_updates == 2
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["max_minutes"] == 1.0
+    assert len(_final_rows(res)) == 1
+
+
+def test_a_zero_budget_trains_no_ars_iteration(tmp_path, monkeypatch):
+    res = _run(tmp_path, ARS_HP, "ars", monkeypatch, 1.0, 0)
+    assert res["stopped_by_clock"] is True
+    assert res["num_timesteps"] == 0 and res["model"]._n_updates == 0
+    assert len(_final_rows(res)) == 1  # the final evaluation still runs
+
+
+def test_no_budget_is_no_setting():
+    config = RunConfig.from_hyperparams(dict(PPO_HP), "ppo")
+    assert config.max_minutes is None
+    assert "max_minutes" not in config.hyperparams() and "max_minutes" not in config.to_document(ENV_ID)["train.py"]
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("inf"), float("nan"), "5", True, [1]])
+def test_bad_budgets_are_refused_by_name(bad):
+    with pytest.raises(ValueError, match=r"max_minutes=.* is not allowed; allowed: a finite number of minutes >= 0"):
+        RunConfig.from_hyperparams({**PPO_HP, "max_minutes": bad}, "ppo")
+
+
+def test_a_bad_budget_in_a_file_is_a_user_error(tmp_path):
+    path = tmp_path / "OrbitSlew-v0_ppo.yml"
+    hp = {k: v for k, v in PPO_HP.items() if k not in ("residual", "eval")}
+    path.write_text(yaml.safe_dump({ENV_ID: hp, "train.py": {"max_minutes": -2}}))
+    with pytest.raises(UserError, match=r"max_minutes=-2 is not allowed"):
+        train_run(TrainOptions(hyperparams=str(path), out=str(tmp_path / "run"), **QUIET))
