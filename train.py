@@ -69,6 +69,7 @@ def build_parser():
                          "block takes about 5 times as long as the perturbation one: for the default agent, 20 episodes, "
                          "every baseline, 49 s against 9 s on one core)")
     ap.add_argument("--checkpoint-every", type=number, default=None, help=OVERRIDES["checkpoint_every"][1])
+    ap.add_argument("--max-minutes", type=float, default=None, help=OVERRIDES["max_minutes"][1])
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help=OVERRIDES["residual"][1])
     ap.add_argument("--residual-scale", type=float, default=None, help=OVERRIDES["residual_scale"][1])
     ap.add_argument("--hyperparams", default=None, metavar="YAML", help="hyperparameter file (default agents/hyperparams/<EnvName>_<algo>.yml)")

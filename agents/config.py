@@ -299,6 +299,8 @@ class RunConfig:
         for name, key in (("timesteps", "n_timesteps"), ("n_envs", "n_envs")):
             if overrides.get(name) is not None:
                 hp[key] = int(overrides[name])
+        if overrides.get("max_minutes") is not None:  # (a resumed session may have another budget)
+            hp["max_minutes"] = overrides["max_minutes"]
         rules.set_eval(hp, every=overrides.get("eval_every"), episodes=overrides.get("eval_episodes"),
                        seed=overrides.get("eval_seed"), checkpoint_every=overrides.get("checkpoint_every"),
                        checkpoints_follow=not resumed if checkpoints_follow is None else checkpoints_follow)
@@ -322,6 +324,8 @@ OVERRIDES = {
     "eval_episodes": ("--eval-episodes", "episodes per periodic evaluation (default: the YAML's eval.episodes)"),
     "eval_seed": (None, "the first seed of the periodic evaluations (a sweep's eval.seed)"),
     "checkpoint_every": ("--checkpoint-every", "steps between checkpoints (default: the eval interval)"),
+    "max_minutes": ("--max-minutes", "the training session's wall-clock budget in minutes (the max_minutes setting; default: "
+                                     "the YAML's, else none): whichever of it and the step budget comes first ends the training"),
     "settings": (None, "{dotted key: value} of the flat set (a sweep's overrides and search values)"),
 }
 

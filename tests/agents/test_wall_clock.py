@@ -107,3 +107,27 @@ def test_a_bad_budget_in_a_file_is_a_user_error(tmp_path):
     path.write_text(yaml.safe_dump({ENV_ID: hp, "train.py": {"max_minutes": -2}}))
     with pytest.raises(UserError, match=r"max_minutes=-2 is not allowed"):
         train_run(TrainOptions(hyperparams=str(path), out=str(tmp_path / "run"), **QUIET))
+
+
+def test_train_py_takes_the_budget_as_a_flag(tmp_path, monkeypatch):
+    import train
+
+    monkeypatch.setattr(agents.callbacks, "clock", StepClock(30.0))
+    path = tmp_path / "OrbitSlew-v0_ars.yml"
+    hp = {k: v for k, v in ARS_HP.items() if k not in ("residual", "observation_transform", "eval")}
+    path.write_text(yaml.safe_dump({ENV_ID: {**hp, "env_wrapper": [{"agents.residual.ResidualWrapper": {"base_controller": None,
+                                                                                                         "scale": 0.1}}]},
+                                    "train.py": {"observation_transform": "linear", "eval": ARS_HP["eval"]}}))
+    res = train.run(["--hyperparams", str(path), "--out", str(tmp_path / "run"), "--max-minutes", "1", "--no-progress", "--no-plots",
+                     "--no-baselines", "--verbose", "0", "--final-episodes", "1", "--final-dynamics", "perturbation"])
+    assert res["num_timesteps"] == 2 * ITERATION
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["max_minutes"] == 1.0
+
+
+def test_train_py_refuses_a_bad_budget_flag(tmp_path, capsys):
+    import train
+
+    with pytest.raises(SystemExit) as exc:
+        train.run(["--algo", "ppo", "--max-minutes", "-1", "--out", str(tmp_path / "run"), "--no-progress"])
+    assert exc.value.code == 2
+    assert "max_minutes=-1.0 is not allowed" in capsys.readouterr().err
