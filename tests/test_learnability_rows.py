@@ -1,5 +1,5 @@
-"""benchmarks/learnability.py builds every row as it did before its rows went through
-:class:`agents.config.RunConfig`: the same batched env, normalization, shaping, model
+"""benchmarks/learnability.py builds every row, from its file (benchmarks/study/), as it did
+before its rows went through :class:`agents.config.RunConfig` and into files: the same batched env, normalization, shaping, model
 arguments, behaviour cloning and evaluated controller (tests/learnability_capture.py; the
 record tests/data/learnability_rows.json, made from the study at 0a4f338, its values tagged with
 their types, the learn's budget and critic warm-up in it).  The record is kept as generated (its

@@ -1,0 +1,176 @@
+"""Write the learnability study's rows as hyperparameter files, once: ``benchmarks/study/<row>_<algo>.yml``.
+
+The rows were a dict of shorthand settings in ``benchmarks/learnability.py`` (``ROWS``, mapped to an
+:class:`agents.config.RunConfig` by its ``row_config``).  This script reads that module as it was
+at :data:`SOURCE_COMMIT` (``git show``; the study reads the files since, and holds no dict) and
+writes, for each row, the file of its configuration (:meth:`agents.config.RunConfig.to_document`:
+rl-zoo3's layout, the ``train.py:`` section; loadable by ``train.py --hyperparams`` and
+:func:`agents.training.train_run`) with the settings the shorthand meant beside it:
+
+* ``max_minutes``: the row's own wall-clock budget where it had one (``minutes``: the ``bc`` rows'
+  0, the clone before any update); the other rows take the study's ``--minutes``;
+* ``eval.every`` :data:`NO_PERIODIC` (the checkpoints with it): no periodic evaluation inside the
+  wall time, as the study made none;
+* ``clone``: a ``bc-ppo`` row's teacher where its policy is ``LinearMlpPolicy`` (the study cloned
+  the linear path by least squares on 64 of the teacher's episodes, from seed 10,000, what
+  ``clone`` does in ``train_run``, from seed 10,000 + the run's seed);
+
+and a ``learnability:`` section (rl-zoo3 and ``train.py`` ignore it) with what the study reads
+beyond the configuration: the row's name, its ``what``, the ``learner``, the evaluation's env
+options (``eval_env_kwargs``: the study's base options with the row's ``eval_kw``), the row's own
+devices (``teacher`` and ``clone_env_kwargs`` for a clone into an MLP, ``crn``, ``no_time``,
+``shaping``), and ``missing``: what ``train_run`` does not do of the row (empty: the file alone
+is the row).  A row that trains nothing (``nothing``) is a file with only that section.
+
+    python benchmarks/make_study_files.py            # writes benchmarks/study/ (refuses to overwrite)
+    python benchmarks/make_study_files.py --check    # the files are what it would write
+
+Each file read back is the configuration written (checked before it is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import types
+
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+#: the commit whose benchmarks/learnability.py holds the rows' shorthand settings (the last before the files)
+SOURCE_COMMIT = "e1aff98"
+#: where the files go
+STUDY_DIR = os.path.join(ROOT, "benchmarks", "study")
+#: the study's own keys of the ``learnability:`` section
+SECTION = "learnability"
+#: ``eval.every`` (and so ``checkpoint_every``) of every file: the study's rows evaluated and saved
+#: nothing while they trained, so a run of the file makes its periodic evaluation at the start
+#: and at the end only (``--curve-every`` of the study gives a learning curve)
+NO_PERIODIC = 10**12
+
+
+class _Dumper(yaml.SafeDumper):
+    """``yaml.safe_dump`` without anchors: every mapping written out where it is."""
+
+    def ignore_aliases(self, data):
+        return True
+
+
+def old_study():
+    """benchmarks/learnability.py at :data:`SOURCE_COMMIT`, as a module (its rows and ``row_config``)."""
+    src = subprocess.run(["git", "-C", ROOT, "show", f"{SOURCE_COMMIT}:benchmarks/learnability.py"], check=True, capture_output=True,
+                         text=True).stdout
+    module = types.ModuleType("learnability_at_" + SOURCE_COMMIT)
+    module.__file__ = os.path.join(ROOT, "benchmarks", "learnability.py")
+    exec(compile(src, f"{SOURCE_COMMIT}:benchmarks/learnability.py", "exec"), module.__dict__)  # noqa: S102 (the project's own file)
+    return module
+
+
+def _missing(cfg, config, train_kw, eval_kw):
+    """What ``train_run`` does not do of a row (a list of sentences; empty: the file is the row)."""
+    from scole_gym.controller_options import AGENT_INTERFACE_OPTIONS
+
+    out = []
+    if config is None:
+        out.append("training nothing: train_run trains n_timesteps >= 1; the study flies a zero policy")
+        return out
+    if cfg["learner"] == "bc-ppo" and config.clone is None:
+        out.append(f"behaviour cloning of the MLP policy by regression on {cfg.get('teacher', 'tracking-lqr')}'s rollouts before PPO "
+                   "(train_run's clone sets a LinearMlpPolicy's linear path only)")
+    if cfg.get("crn") is False:
+        out.append("ARS's mirror candidates on independent initial states (BatchedARS.common_random_numbers False)")
+    if cfg.get("no_time"):
+        out.append("the linear policy's weights on the two time entries held at zero after each iteration")
+    if cfg.get("shaping"):
+        out.append("potential-based shaping of the training reward (agents.shaping.PotentialShaping)")
+    differ = sorted(k for k in AGENT_INTERFACE_OPTIONS if train_kw.get(k) != eval_kw.get(k))
+    if differ:
+        out.append(f"an evaluation env other than the training's in {differ} (train_run's final table flies the agent on "
+                   f"its training options: {', '.join(f'{k}={train_kw.get(k)!r}' for k in differ)})")
+    return out
+
+
+def row_document(old, name):
+    """``(file name, document, configuration)`` of row ``name`` of the study module ``old``."""
+    from agents.config import RunConfig
+
+    what, cfg = old.ROWS[name]
+    algo = old.LEARNER_ALGOS[cfg["learner"]]
+    env_id = cfg.get("env", old.ENV_ID)
+    config = old.row_config(name)
+    settings = {}
+    if "minutes" in cfg:
+        settings["max_minutes"] = float(cfg["minutes"])
+    if cfg["learner"] == "bc-ppo" and config.agent["policy"] == "LinearMlpPolicy":
+        settings["clone"] = cfg.get("teacher", "tracking-lqr")
+    if config is not None:  # (no periodic evaluation nor checkpoint inside the wall time: the study had none)
+        config = config.with_overrides(settings=settings, eval_every=NO_PERIODIC, source=f"row {name}")
+    eval_kw = {**old.BASE_KW, **cfg.get("eval_kw", {})}
+    section = {"row": name, "what": what, "learner": cfg["learner"], "eval_env_kwargs": eval_kw}
+    if config is None:
+        section["env"] = env_id
+    if cfg["learner"] == "bc-ppo" and config.clone is None:
+        section["teacher"] = cfg.get("teacher", "tracking-lqr")
+    if cfg["learner"] == "bc-ppo":
+        section["clone_env_kwargs"] = {**old.BASE_KW, **cfg.get("train_kw", {})}
+    for key in ("crn", "no_time", "shaping"):
+        if key in cfg:
+            section[key] = cfg[key]
+    section["missing"] = _missing(cfg, config, config.env_kwargs if config is not None else {}, eval_kw)
+    doc = {} if config is None else config.to_document(env_id)
+    doc[SECTION] = section
+    if config is not None:
+        again = RunConfig.from_document(yaml.safe_load(yaml.safe_dump(doc, sort_keys=False)), env_id, algo, source=f"row {name}")
+        assert again == config and again.hyperparams() == config.hyperparams(), name
+    return (f"{name}_{algo}.yml" if algo else f"{name}.yml"), doc, config
+
+
+def header(name, what, file_name, config):
+    """The file's comment lines: what the row is and how to train it alone."""
+    lines = [f"# The learnability study's row {name} (benchmarks/learnability.py; docs/results.md, 'The learnability study'):",
+             f"#   {what}",
+             f"# Written once by benchmarks/make_study_files.py from the row's settings at {SOURCE_COMMIT}; the study reads this file."]
+    if config is not None:
+        lines += ["# Trained alone as the study trains it (its budget a wall time: n_timesteps is never reached):",
+                  f"#   python benchmarks/learnability.py {name} --minutes 3 --seed 0",
+                  f"#   python train.py --hyperparams benchmarks/study/{file_name} --max-minutes 3 --seed 0"]
+    lines.append("# The learnability section: what the study reads beyond the configuration, and what train_run does not do of the row.")
+    return "\n".join(lines) + "\n"
+
+
+def render(old, name):
+    file_name, doc, config = row_document(old, name)
+    return file_name, header(name, old.ROWS[name][0], file_name, config) + yaml.dump(doc, Dumper=_Dumper, sort_keys=False, width=120)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python benchmarks/make_study_files.py", description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="compare the files with what would be written; exit 1 where one differs")
+    ap.add_argument("--out", default=STUDY_DIR)
+    args = ap.parse_args(argv)
+    old = old_study()
+    texts = dict(render(old, name) for name in old.ROWS)
+    if args.check:
+        bad = [f for f, text in texts.items() if not os.path.isfile(os.path.join(args.out, f))
+               or open(os.path.join(args.out, f)).read() != text]
+        extra = sorted(set(os.listdir(args.out)) - set(texts)) if os.path.isdir(args.out) else []
+        print(f"{len(texts) - len(bad)} of {len(texts)} files as written" + (f"; differ: {bad}" if bad else "")
+              + (f"; not the study's: {extra}" if extra else ""))
+        return 1 if bad or extra else 0
+    if os.path.isdir(args.out) and os.listdir(args.out):
+        print(f"{args.out} is not empty: the files are the study's source now (--check compares them)", file=sys.stderr)
+        return 2
+    os.makedirs(args.out, exist_ok=True)
+    for file_name, text in texts.items():
+        with open(os.path.join(args.out, file_name), "w") as f:
+            f.write(text)
+    print(f"wrote {len(texts)} files to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

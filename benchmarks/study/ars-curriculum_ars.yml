@@ -1,0 +1,51 @@
+# The learnability study's row ars-curriculum (benchmarks/learnability.py; docs/results.md, 'The learnability study'):
+#   ARS as ars-linear, the band tightened from 0.2 deg to 0.02 deg over the first 40,000 steps of each copy (5.1 M steps in all)
+# Written once by benchmarks/make_study_files.py from the row's settings at e1aff98; the study reads this file.
+# Trained alone as the study trains it (its budget a wall time: n_timesteps is never reached):
+#   python benchmarks/learnability.py ars-curriculum --minutes 3 --seed 0
+#   python train.py --hyperparams benchmarks/study/ars-curriculum_ars.yml --max-minutes 3 --seed 0
+# The learnability section: what the study reads beyond the configuration, and what train_run does not do of the row.
+scole_gym/OrbitSlew-v0:
+  n_timesteps: 1000000000000
+  n_delta: 16
+  n_eval_episodes: 4
+  n_top: 8
+  learning_rate: 0.02
+  delta_std: 0.02
+  env_kwargs:
+    maneuver: roll20
+    randomize:
+      initial: 1.0
+  policy: LinearPolicy
+  n_envs: 128
+  normalize: false
+  env_wrapper:
+  - agents.residual.ResidualWrapper:
+      base_controller: null
+      scale: 0.1
+train.py:
+  vec_env: batched
+  eval:
+    every: 1000000000000
+    episodes: 3
+    seed: 1000
+  checkpoint_every: 1000000000000
+  save_replay_buffer: true
+  observation_transform: linear
+  clone: null
+  critic_warmup: 0
+  student: null
+  curriculum:
+    stages: null
+    tolerance_deg: 0.2
+    steps: 40000
+learnability:
+  row: ars-curriculum
+  what: ARS as ars-linear, the band tightened from 0.2 deg to 0.02 deg over the first 40,000 steps of each copy (5.1 M steps
+    in all)
+  learner: ars
+  eval_env_kwargs:
+    maneuver: roll20
+    randomize:
+      initial: 1.0
+  missing: []

@@ -1,0 +1,57 @@
+# The learnability study's row bc-lqr-ppo-warm (benchmarks/learnability.py; docs/results.md, 'The learnability study'):
+#   PPO from bc-lqr, the critic trained alone on the clone's rollouts for the first 1 M steps
+# Written once by benchmarks/make_study_files.py from the row's settings at e1aff98; the study reads this file.
+# Trained alone as the study trains it (its budget a wall time: n_timesteps is never reached):
+#   python benchmarks/learnability.py bc-lqr-ppo-warm --minutes 3 --seed 0
+#   python train.py --hyperparams benchmarks/study/bc-lqr-ppo-warm_ppo.yml --max-minutes 3 --seed 0
+# The learnability section: what the study reads beyond the configuration, and what train_run does not do of the row.
+scole_gym/OrbitSlew-v0:
+  n_timesteps: 1000000000000
+  n_envs: 256
+  normalize:
+    norm_obs: false
+    norm_reward: true
+    clip_obs: 10.0
+    clip_reward: 10.0
+  n_steps: 64
+  batch_size: 4096
+  n_epochs: 5
+  learning_rate: 0.0003
+  gamma: 0.995
+  gae_lambda: 0.95
+  clip_range: 0.2
+  target_kl: 0.02
+  use_sde: false
+  sde_sample_freq: -1
+  policy_kwargs: 'dict(net_arch={''vf'': [64, 64], ''pi'': [64, 64]}, activation_fn=nn.Tanh, log_std_init=-3.0)'
+  env_kwargs:
+    maneuver: roll20
+    randomize:
+      initial: 1.0
+    terminate_on_settle: false
+  policy: LinearMlpPolicy
+train.py:
+  vec_env: batched
+  eval:
+    every: 1000000000000
+    episodes: 3
+    seed: 1000
+  checkpoint_every: 1000000000000
+  save_replay_buffer: true
+  observation_transform: asinh
+  clone: lqr
+  critic_warmup: 1000000
+  student: null
+learnability:
+  row: bc-lqr-ppo-warm
+  what: PPO from bc-lqr, the critic trained alone on the clone's rollouts for the first 1 M steps
+  learner: bc-ppo
+  eval_env_kwargs:
+    maneuver: roll20
+    randomize:
+      initial: 1.0
+  clone_env_kwargs:
+    maneuver: roll20
+    randomize:
+      initial: 1.0
+  missing: []

@@ -1,0 +1,75 @@
+"""The learnability study's rows as files (benchmarks/study/, read by benchmarks/learnability.py):
+every file loads as a row and as ``train.py``'s configuration (the algorithm ``train.py`` takes
+from its name, validated by its rules), its ``learnability:`` section holds what the study reads,
+and the files are what benchmarks/make_study_files.py writes from the rows at its source commit
+(where the git history is there to read it).  What each row builds from its file is held to the
+record of 0a4f338 by tests/test_learnability_rows.py."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from agents.config import RunConfig
+from agents.training_options import default_algo
+
+BENCH = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks")
+sys.path.insert(0, BENCH)
+
+import learnability  # noqa: E402
+import make_study_files  # noqa: E402
+
+FILES = sorted(f for f in os.listdir(learnability.STUDY_DIR) if f.endswith(".yml"))
+
+
+def test_every_row_has_one_file():
+    assert len(FILES) == len(learnability.ROWS) == 58
+    assert sorted(os.path.basename(r.path) for r in learnability.ROWS.values()) == FILES
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_file_loads_and_validates(name):
+    path = os.path.join(learnability.STUDY_DIR, name)
+    row = learnability.Row(path)
+    if row.algo is None:
+        assert row.learner == "none" and row.config() is None and row.study["missing"]
+        return
+    assert default_algo(path) == row.algo  # what train.py --hyperparams takes from the name
+    config = RunConfig.load(row.env_id, row.algo, path)
+    assert config == row.config() == learnability.row_config(row.name)
+    assert config.eval.every == make_study_files.NO_PERIODIC == config.checkpoint_every
+    assert RunConfig.from_document(config.to_document(row.env_id), row.env_id, row.algo) == config
+    assert isinstance(row.study["missing"], list) and all(isinstance(m, str) for m in row.study["missing"])
+    assert set(row.study["eval_env_kwargs"]) >= {"maneuver", "randomize"}
+    if row.learner == "bc-ppo":  # the clone: train_run's setting (a linear path), or the study's own (an MLP)
+        assert (config.clone is None) == ("teacher" in row.study) and row.study["clone_env_kwargs"]
+        assert bool(row.study["missing"]) or config.clone is not None
+
+
+def test_a_bad_section_is_refused_by_name(tmp_path):
+    src = os.path.join(learnability.STUDY_DIR, "ars-linear_ars.yml")
+    text = open(src).read()
+    (tmp_path / "ars-linear_ars.yml").write_text(text.replace("learnability:\n", "learnability:\n  minutes: 3\n"))
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['minutes'\] in the 'learnability' section"):
+        learnability.Row(str(tmp_path / "ars-linear_ars.yml"))
+    (tmp_path / "ars-linear_ppo.yml").write_text(text)
+    with pytest.raises(ValueError, match=r"is named ars-linear_ars.yml"):
+        learnability.Row(str(tmp_path / "ars-linear_ppo.yml"))
+
+
+def test_the_rows_train_run_cannot_express_are_stated():
+    missing = {name: row.study["missing"] for name, row in learnability.ROWS.items() if row.study["missing"]}
+    assert sorted(missing) == ["ars-horizon30", "ars-moonshot-asinh-notime", "ars-no-crn", "ars-run-on-30", "bc", "bc-lqr-ppo-warm-shaped",
+                               "bc-lqr-ppo-warm-shaped-none", "bc-ppo", "nothing", "ppo-linear-mlp-shaped"]
+
+
+def test_the_files_are_what_the_generator_writes():
+    try:
+        old = make_study_files.old_study()
+    except (subprocess.CalledProcessError, FileNotFoundError):
+        pytest.skip(f"no git history with {make_study_files.SOURCE_COMMIT} here")
+    for name in old.ROWS:
+        file_name, text = make_study_files.render(old, name)
+        with open(os.path.join(learnability.STUDY_DIR, file_name)) as f:
+            assert f.read() == text, file_name
