@@ -375,8 +375,107 @@ def _bar(progress, minutes):
     return update
 
 
+# ---------------------------------------------------------------------------------------------
+# a row through train_run: its file, the wall-clock stop, a run directory
+# ---------------------------------------------------------------------------------------------
+#: the file a study run adds to its run directory: the row, its file, the seed and the final episodes
+ROW_FILE = "learnability.json"
+
+
+def train_config(name, minutes):
+    """Row ``name``'s configuration as the study trains it through ``train_run``: its file's, with
+    ``max_minutes`` = ``minutes`` where the file has none (the study's budget is a wall time)."""
+    config = ROWS[name].config()
+    if config is None:
+        raise ValueError(f"row {name!r} trains nothing: train_run cannot run it (--study-trainers flies its zero policy)")
+    return config if config.max_minutes is not None else config.with_overrides(max_minutes=minutes, source=ROWS[name].path)
+
+
+def run_directory(runs, name, seed):
+    """The run directory of row ``name`` and ``seed`` under ``runs``: ``<runs>/<row>_s<seed>``."""
+    return os.path.join(runs, f"{name}_s{seed}")
+
+
+def run_row_train_run(name, seed, minutes, runs, eval_dynamics=("perturbation", "nonlinear"), episodes=20, progress=True,
+                      overwrite=False, curve_every=None):
+    """Train row ``name`` with :func:`agents.training.train_run` from its file (the wall-clock stop
+    ``max_minutes``, :func:`train_config`) into :func:`run_directory`, whose final table scores the
+    agent alone on ``episodes`` held-out episodes (seeds 5000 on) of each of ``eval_dynamics``, on
+    its training options; returns the table's rows read back from the run directory
+    (:func:`run_directory_rows`).  ``curve_every``: a periodic evaluation every so many steps
+    (``eval_log.csv``, the learning curve; default none).  A row whose file states what
+    ``train_run`` does not do of it (``missing``) is a ``ValueError`` naming it."""
+    from agents.training import TrainOptions, train_run
+
+    row = ROWS[name]
+    if row.study["missing"]:
+        raise ValueError(f"row {name!r}: train_run does not do {row.study['missing']}; run it with --study-trainers")
+    config = train_config(name, minutes)
+    if curve_every is not None:
+        config = config.with_overrides(eval_every=int(curve_every), source=row.path)
+    out = run_directory(runs, name, seed)
+    opts = TrainOptions(algo=row.algo, env=row.env_id, hyperparams=config, seed=int(seed), out=out, overwrite=overwrite,
+                        final_episodes=int(episodes), final_dynamics=tuple(eval_dynamics), baselines=False, plots=False,
+                        progress=progress, verbose=1 if progress else 0)
+    train_run(opts)
+    with open(os.path.join(out, ROW_FILE), "w") as f:
+        json.dump({"row": name, "file": os.path.relpath(row.path, os.path.dirname(STUDY_DIR)), "seed": int(seed),
+                   "episodes": int(episodes)}, f, indent=1)
+    return run_directory_rows(out)
+
+
+#: the columns of a row of the run directories' table (:func:`run_directory_rows`)
+RUN_FIELDS = ["row", "what", "learner", "seed", "max_minutes", "steps", "wall_s", "eval_dynamics", "episodes", "settled_fraction",
+              "settling_time_s", "settling_time_s_median", "final_pointing_error_deg", "return"]
+
+
+def run_directory_rows(path):
+    """The study's rows of the run directory ``path``, read from its files: the row and seed
+    (``learnability.json``), the wall-clock budget (``config.json``'s ``max_minutes``), the
+    steps and wall time trained (``train_log.csv``: the last session's end, the sessions' wall
+    time) and, for each dynamics of the final table (``evaluation.csv``), the agent's row (the
+    first of its dynamics): settled fraction, mean and median settling time (the mean infinite
+    where an episode did not settle), mean final error and return."""
+    with open(os.path.join(path, ROW_FILE)) as f:
+        meta = json.load(f)
+    with open(os.path.join(path, "config.json")) as f:
+        cfg = json.load(f)
+    with open(os.path.join(path, "train_log.csv"), newline="") as f:
+        sessions = list(csv.DictReader(f))
+    with open(os.path.join(path, "evaluation.csv"), newline="") as f:
+        final = list(csv.DictReader(f))
+    row = ROWS.get(meta["row"])
+    steps = int(sessions[-1]["end_timesteps"]) if sessions else 0
+    wall = sum(float(s["wall_s"]) for s in sessions)
+    out, seen = [], set()
+    for r in final:
+        if r["dynamics"] in seen:  # (best/ after the agent, where it differs)
+            continue
+        seen.add(r["dynamics"])
+        out.append({"row": meta["row"], "what": row.what if row else "", "learner": row.learner if row else cfg["algo"], "seed": meta["seed"],
+                    "max_minutes": cfg.get("max_minutes"), "steps": steps, "wall_s": round(wall, 1), "eval_dynamics": r["dynamics"],
+                    "episodes": meta["episodes"], **{k: float(r[k]) for k in RUN_FIELDS[9:]}})
+    return out
+
+
+def run_directories_table(runs):
+    """The Markdown table of every study run directory under ``runs`` (those with a
+    ``learnability.json``), by row and seed, read from their files (:func:`run_directory_rows`)."""
+    from scole_gym.reporting import format_number as fmt
+
+    lines = ["| row | what changed | seed | steps | wall time (s) | dynamics | settled | settling time (s), mean / median | "
+             "final error (deg), mean | return |", "|---|---|---:|---:|---:|---|---:|---:|---:|---:|"]
+    dirs = sorted(d for d in os.listdir(runs) if os.path.isfile(os.path.join(runs, d, ROW_FILE)))
+    for d in dirs:
+        for r in run_directory_rows(os.path.join(runs, d)):
+            lines.append(f"| {r['row']} | {r['what']} | {r['seed']} | {r['steps']:,} | {r['wall_s']:.0f} | {r['eval_dynamics']} | "
+                         f"{r['settled_fraction'] * r['episodes']:.0f}/{r['episodes']} | {fmt(r['settling_time_s'])} / "
+                         f"{fmt(r['settling_time_s_median'])} | {fmt(r['final_pointing_error_deg'])} | {r['return']:.2f} |")
+    return "\n".join(lines)
+
+
 def markdown_table(path):
-    """The rows of a study CSV as the Markdown ablation table of docs/results.md."""
+    """The rows of a study CSV (``--study-trainers``' ``--csv``) as the Markdown ablation table of docs/results.md."""
     from scole_gym.reporting import format_number as fmt
 
     lines = ["| row | what changed | seed | steps | wall time (s) | dynamics | settled | mean settling time (s) +- std | "
@@ -395,30 +494,47 @@ def markdown_table(path):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python benchmarks/learnability.py", description=__doc__.splitlines()[0])
     ap.add_argument("rows", nargs="*", help="row names (see --list)")
-    ap.add_argument("--list", action="store_true", help="list the rows and exit")
+    ap.add_argument("--list", action="store_true", help="list the rows and exit (* : train_run does not do all of the row)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--minutes", type=float, default=5.0, help="training wall time per row")
+    ap.add_argument("--minutes", type=float, default=5.0, help="training wall time per row (the file's max_minutes where it has one)")
     ap.add_argument("--dynamics", default="perturbation,nonlinear", help="evaluation dynamics, comma-separated")
     ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--csv", default="runs/learnability.csv")
-    ap.add_argument("--curve-csv", default=None, help="a learning curve (every 30 s of training) appended here")
+    ap.add_argument("--runs", default="runs/learnability", help="the run directories (<runs>/<row>_s<seed>), through train_run")
+    ap.add_argument("--overwrite", action="store_true", help="start over in a run directory that holds a run")
+    ap.add_argument("--curve-every", type=int, default=None, metavar="STEPS",
+                    help="a periodic evaluation every STEPS steps (the run directory's eval_log.csv: a learning curve)")
+    ap.add_argument("--study-trainers", action="store_true",
+                    help="train with the study's own trainers (no run directory; the rows' CSV --csv): the rows train_run "
+                         "does not do, and the table recorded in docs/results.md")
+    ap.add_argument("--csv", default="runs/learnability.csv", help="--study-trainers: the rows' CSV")
+    ap.add_argument("--curve-csv", default=None, help="--study-trainers: a learning curve (every 30 s of training) appended here")
     ap.add_argument("--no-progress", action="store_true")
-    ap.add_argument("--table", metavar="CSV", help="print the Markdown table of a study CSV and exit")
+    ap.add_argument("--table", metavar="PATH", help="print the Markdown table of a directory of run directories, or of a study CSV, "
+                                                    "and exit")
     args = ap.parse_args(argv)
     if args.table:
-        print(markdown_table(args.table))
+        print(run_directories_table(args.table) if os.path.isdir(args.table) else markdown_table(args.table))
         return 0
     if args.list or not args.rows:
         for k, row in ROWS.items():
-            print(f"{k:20s} {row.what}")
+            print(f"{k:28s}{'*' if row.study['missing'] else ' '} {row.what}")
         return 0
     bad = [r for r in args.rows if r not in ROWS]
     if bad:
         ap.error(f"unknown row(s) {bad}; allowed: {list(ROWS)}")
+    cannot = {r: ROWS[r].study["missing"] for r in args.rows if ROWS[r].study["missing"]}
+    if cannot and not args.study_trainers:
+        ap.error(f"train_run does not do all of row(s) {cannot}; pass --study-trainers")
     dyn = [d for d in args.dynamics.split(",") if d]
     import torch
 
     torch.set_num_threads(1)
+    if not args.study_trainers:
+        for name in args.rows:
+            for r in run_row_train_run(name, args.seed, args.minutes, args.runs, dyn, args.episodes, progress=not args.no_progress,
+                                       overwrite=args.overwrite, curve_every=args.curve_every):
+                print(json.dumps(r))
+        return 0
     os.makedirs(os.path.dirname(os.path.abspath(args.csv)), exist_ok=True)
     for name in args.rows:
         for r in run_row(name, args.seed, args.minutes, dyn, args.episodes, progress=not args.no_progress, curve_csv=args.curve_csv):
