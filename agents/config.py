@@ -210,6 +210,11 @@ class RunConfig:
                                        policy_why=_LAYOUT_WHY)
     curriculum: dict | None = _setting(17, rules.curriculum, omit=True)
     max_minutes: float | None = _setting(18, rules.max_minutes, omit=True)
+    shaping: bool | None = _setting(19, rules.shaping, omit=True, algos=("ars",), algo_ok=lambda v: not v, algo_allowed="false",
+                                    algo_why="BatchedARS takes no VecEnv wrapper on its env")
+    ars_common_random_numbers: bool | None = _setting(20, rules.ars_common_random_numbers, omit=True, algos=("ppo", "sac"),
+                                                      algo_ok=lambda v: v, algo_allowed="true or none",
+                                                      algo_why="it pairs ARS's mirror candidates")
     agent: dict = field(default_factory=dict)
     order: tuple = field(default=(), compare=False, repr=False)
 

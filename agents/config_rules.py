@@ -347,6 +347,34 @@ def max_minutes(hp, algo, source):
                         allowed="a finite number of minutes >= 0 (the training's wall-clock budget), or null for none")
 
 
+def _flag(name, hp, source, default):
+    value = hp.get(name, default)
+    if not isinstance(value, bool):
+        fail(name, value, "true or false", where=source)
+    return value
+
+
+def shaping(hp, algo, source):
+    """Potential-based shaping of the training reward (:class:`agents.shaping.PotentialShaping`
+    with :func:`agents.shaping.attitude_potential`, under the normalization): true or false
+    (default).  Its potential reads the env's own observation: no ``observation_transform``
+    but the default, no ``past_actions`` or ``frame_stack``."""
+    value = _flag("shaping", hp, source, False)
+    if value:
+        layout = {"observation_transform": DEFAULT_OBSERVATION_TRANSFORM, "past_actions": 0, "frame_stack": 1}
+        for key, neutral in layout.items():
+            if hp.get(key, neutral) != neutral:
+                raise ValueError(f"{source}: shaping=True is not allowed with {key}={hp[key]!r}; allowed: {key} {neutral!r} "
+                                 "(the potential reads the env's own observation layout)")
+    return value
+
+
+def ars_common_random_numbers(hp, algo, source):
+    """ARS: a candidate and its mirror fly the same initial states (true, the default) or
+    independent draws (false; :attr:`agents.ars.BatchedARS.common_random_numbers`)."""
+    return _flag("ars_common_random_numbers", hp, source, True)
+
+
 def critic_warmup(hp, algo, source):
     """Steps of critic-only training first (PPO or SAC): a whole number >= 0, default 0."""
     return check_whole("critic_warmup", hp.get("critic_warmup", 0), 0, where=source)

@@ -78,13 +78,14 @@ def _vec_settings(hyperparams):
         ars = (cfg.agent["n_delta"], cfg.agent.get("n_eval_episodes", 1)) if "n_delta" in cfg.agent else None
         return {"n_envs": cfg.n_envs, "env_kwargs": thawed(cfg.env_kwargs), "residual": cfg.residual.as_dict(),
                 "transform": cfg.observation_transform, "past": cfg.past_actions or 0, "stack": cfg.frame_stack or 1, "ars": ars,
-                "vec_env": cfg.vec_env, "normalize": thawed(cfg.normalize) or False, "gamma": cfg.agent.get("gamma", 0.99)}
+                "vec_env": cfg.vec_env, "normalize": thawed(cfg.normalize) or False, "gamma": cfg.agent.get("gamma", 0.99),
+                "shaping": bool(cfg.shaping)}
     hp = hyperparams
     ars = (hp["n_delta"], hp.get("n_eval_episodes", 1)) if "n_delta" in hp else None
     return {"n_envs": hp.get("n_envs", 1), "env_kwargs": hp.get("env_kwargs") or {}, "residual": hp.get("residual") or {},
             "transform": hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM), "past": hp.get("past_actions", 0),
             "stack": hp.get("frame_stack", 1), "ars": ars, "vec_env": hp.get("vec_env", "dummy"),
-            "normalize": hp.get("normalize") or False, "gamma": hp.get("gamma", 0.99)}
+            "normalize": hp.get("normalize") or False, "gamma": hp.get("gamma", 0.99), "shaping": bool(hp.get("shaping"))}
 
 
 def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
@@ -94,7 +95,8 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
     with ``vec_env: batched``, the copies of one :class:`agents.batched.BatchedVecEnv`), observed
     through its ``observation_transform``, seeded ``seed, seed + 1, ...``, under a
     ``VecNormalize`` with its ``normalize`` options (gamma: the algorithm's) when ``normalize``
-    is true and the configuration normalizes anything.
+    is true and the configuration normalizes anything; with ``shaping``, the potential-based
+    shaping of the reward under it (:class:`agents.shaping.PotentialShaping`, the algorithm's gamma).
 
     An ARS configuration (``algo: ars``, recognized by its ``n_delta``) always gets the batched env of
     ``BatchedARS.n_envs_for(n_delta, n_eval_episodes)`` copies and no ``VecNormalize``
@@ -123,6 +125,10 @@ def make_vec_env(env_id, hyperparams, seed=0, n_envs=None, normalize=True):
                                              frame_stack=stack)
                             for _ in range(n)])
     venv.seed(int(seed))
+    if s["shaping"]:  # (under the normalization, with the learner's gamma: agents.shaping)
+        from .shaping import PotentialShaping
+
+        venv = PotentialShaping(venv, gamma=float(s["gamma"]))
     norm = s["normalize"]
     if normalize and norm:
         venv = VecNormalize(
@@ -157,7 +163,8 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
     (its ``agent``), or a hyperparameter set (a flat dict, see :mod:`agents.hyperparams`; one
     without a budget or residual is completed and validated first), made a configuration once
     here.  The project's settings -- budget, normalization, residual ... -- are not constructor
-    arguments and are not read here."""
+    arguments and are not read here, but BatchedARS's ``ars_objective`` (its ``objective``) and
+    ``ars_common_random_numbers`` (false: its ``common_random_numbers`` set after it is made)."""
     cls = algo_class(algo)
     config = _config_of(hyperparams, algo)
     kwargs = config.sb3_kwargs()
@@ -170,7 +177,10 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
             kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "n_unscaled": n}
     if algo == "ars" and config.ars_objective is not None:
         kwargs["objective"] = config.ars_objective  # BatchedARS's own (rl-zoo3's ARS has none)
-    return cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
+    model = cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
+    if algo == "ars" and config.ars_common_random_numbers is False:
+        model.common_random_numbers = False  # (mirror candidates on independent initial states)
+    return model
 
 
 def _config_of(hyperparams, algo):

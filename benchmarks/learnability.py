@@ -42,7 +42,7 @@ _NOT_ENV = ("train.py", SECTION)
 #: the learners of the rows and the algorithm each trains (None: nothing)
 LEARNER_ALGOS = {"none": None, "ars": "ars", "ppo": "ppo", "bc-ppo": "ppo", "sac": "sac"}
 #: the keys of a file's ``learnability:`` section (``env``: a file with no run section's env id)
-SECTION_KEYS = ("row", "what", "learner", "eval_env_kwargs", "env", "teacher", "clone_env_kwargs", "crn", "no_time", "shaping", "missing")
+SECTION_KEYS = ("row", "what", "learner", "eval_env_kwargs", "env", "teacher", "clone_env_kwargs", "no_time", "missing")
 
 
 class Row:
@@ -176,7 +176,7 @@ def _train_ars(row, config, seed, minutes, progress, curve=None):
 
     venv = _batched_env(row.env_id, config)
     model = BatchedARS(config.agent["policy"], venv, seed=seed, device="cpu", **config.sb3_kwargs())
-    if row.study.get("crn") is False:
+    if config.ars_common_random_numbers is False:
         model.common_random_numbers = False
     callback = _curriculum(config, model)
     t0, next_eval = time.time(), 0.0
@@ -237,7 +237,7 @@ def _normalized_env(row, config, seed):
     venv = _batched_env(row.env_id, config)
     venv.seed(seed)
     gamma = config.agent["gamma"]
-    if row.study.get("shaping"):
+    if config.shaping:
         from agents.shaping import PotentialShaping
 
         venv = PotentialShaping(venv, gamma=gamma)

@@ -11,6 +11,8 @@ rl-zoo3's layout, the ``train.py:`` section; loadable by ``train.py --hyperparam
   0, the clone before any update); the other rows take the study's ``--minutes``;
 * ``eval.every`` :data:`NO_PERIODIC` (the checkpoints with it): no periodic evaluation inside the
   wall time, as the study made none;
+* ``shaping`` (the ``*-shaped`` rows) and ``ars_common_random_numbers`` false (``ars-no-crn``),
+  the settings of the rows' ``shaping`` and ``crn``;
 * ``clone``: a ``bc-ppo`` row's teacher where its policy is ``LinearMlpPolicy`` (the study cloned
   the linear path by least squares on 64 of the teacher's episodes, from seed 10,000, what
   ``clone`` does in ``train_run``, from seed 10,000 + the run's seed);
@@ -18,8 +20,7 @@ rl-zoo3's layout, the ``train.py:`` section; loadable by ``train.py --hyperparam
 and a ``learnability:`` section (rl-zoo3 and ``train.py`` ignore it) with what the study reads
 beyond the configuration: the row's name, its ``what``, the ``learner``, the evaluation's env
 options (``eval_env_kwargs``: the study's base options with the row's ``eval_kw``), the row's own
-devices (``teacher`` and ``clone_env_kwargs`` for a clone into an MLP, ``crn``, ``no_time``,
-``shaping``), and ``missing``: what ``train_run`` does not do of the row (empty: the file alone
+devices (``teacher`` and ``clone_env_kwargs`` for a clone into an MLP, ``no_time``), and ``missing``: what ``train_run`` does not do of the row (empty: the file alone
 is the row).  A row that trains nothing (``nothing``) is a file with only that section.
 
     python benchmarks/make_study_files.py            # writes benchmarks/study/ (refuses to overwrite)
@@ -81,12 +82,10 @@ def _missing(cfg, config, train_kw, eval_kw):
     if cfg["learner"] == "bc-ppo" and config.clone is None:
         out.append(f"behaviour cloning of the MLP policy by regression on {cfg.get('teacher', 'tracking-lqr')}'s rollouts before PPO "
                    "(train_run's clone sets a LinearMlpPolicy's linear path only)")
-    if cfg.get("crn") is False:
-        out.append("ARS's mirror candidates on independent initial states (BatchedARS.common_random_numbers False)")
     if cfg.get("no_time"):
-        out.append("the linear policy's weights on the two time entries held at zero after each iteration")
-    if cfg.get("shaping"):
-        out.append("potential-based shaping of the training reward (agents.shaping.PotentialShaping)")
+        out.append("the policy's weights on the two time entries set to zero after each iteration (the study set the "
+                   "policy's, not ARS's own weight vector, so each next update restored them: only the evaluated policy "
+                   "has them at zero)")
     differ = sorted(k for k in AGENT_INTERFACE_OPTIONS if train_kw.get(k) != eval_kw.get(k))
     if differ:
         out.append(f"an evaluation env other than the training's in {differ} (train_run's final table flies the agent on "
@@ -107,6 +106,10 @@ def row_document(old, name):
         settings["max_minutes"] = float(cfg["minutes"])
     if cfg["learner"] == "bc-ppo" and config.agent["policy"] == "LinearMlpPolicy":
         settings["clone"] = cfg.get("teacher", "tracking-lqr")
+    if cfg.get("shaping"):
+        settings["shaping"] = True
+    if cfg.get("crn") is False:
+        settings["ars_common_random_numbers"] = False
     if config is not None:  # (no periodic evaluation nor checkpoint inside the wall time: the study had none)
         config = config.with_overrides(settings=settings, eval_every=NO_PERIODIC, source=f"row {name}")
     eval_kw = {**old.BASE_KW, **cfg.get("eval_kw", {})}
@@ -117,9 +120,8 @@ def row_document(old, name):
         section["teacher"] = cfg.get("teacher", "tracking-lqr")
     if cfg["learner"] == "bc-ppo":
         section["clone_env_kwargs"] = {**old.BASE_KW, **cfg.get("train_kw", {})}
-    for key in ("crn", "no_time", "shaping"):
-        if key in cfg:
-            section[key] = cfg[key]
+    if "no_time" in cfg:
+        section["no_time"] = cfg["no_time"]
     section["missing"] = _missing(cfg, config, config.env_kwargs if config is not None else {}, eval_kw)
     doc = {} if config is None else config.to_document(env_id)
     doc[SECTION] = section

@@ -59,9 +59,10 @@ def test_a_row_runs_through_train_run_into_a_run_directory(name, steps, tmp_path
 
 
 def test_a_row_train_run_cannot_do_is_refused_by_name(capsys):
+    assert learnability.ROWS["bc-ppo"].study["missing"]
     with pytest.raises(SystemExit):
-        learnability.main(["ars-no-crn", "--no-progress"])
+        learnability.main(["bc-ppo", "--no-progress"])
     err = capsys.readouterr().err
-    assert "ars-no-crn" in err and "independent initial states" in err and "--study-trainers" in err
+    assert "bc-ppo" in err and "by regression" in err and "--study-trainers" in err
     with pytest.raises(ValueError, match="train_run does not do"):
-        learnability.run_row_train_run("ars-no-crn", 0, 1.0, "unused")
+        learnability.run_row_train_run("bc-ppo", 0, 1.0, "unused")

@@ -200,7 +200,7 @@ def _learn(model, study_callback, n_timesteps, env):
 
 
 def test_the_rows_built_here_are_those_train_run_does():
-    assert len(ROWS) == 48 and set(ROWS) <= set(RECORD)
+    assert len(ROWS) == 52 and set(ROWS) <= set(RECORD)
 
 
 @pytest.mark.parametrize("name", ROWS)

@@ -60,8 +60,12 @@ def test_a_bad_section_is_refused_by_name(tmp_path):
 
 def test_the_rows_train_run_cannot_express_are_stated():
     missing = {name: row.study["missing"] for name, row in learnability.ROWS.items() if row.study["missing"]}
-    assert sorted(missing) == ["ars-horizon30", "ars-moonshot-asinh-notime", "ars-no-crn", "ars-run-on-30", "bc", "bc-lqr-ppo-warm-shaped",
-                               "bc-lqr-ppo-warm-shaped-none", "bc-ppo", "nothing", "ppo-linear-mlp-shaped"]
+    assert sorted(missing) == ["ars-horizon30", "ars-moonshot-asinh-notime", "ars-run-on-30", "bc", "bc-ppo", "nothing"]
+    # the rows' shaping and independent mirror draws are train_run's settings
+    assert [n for n, r in learnability.ROWS.items() if r.config() is not None and r.config().shaping] == [
+        "bc-lqr-ppo-warm-shaped", "bc-lqr-ppo-warm-shaped-none", "ppo-linear-mlp-shaped"]
+    assert [n for n, r in learnability.ROWS.items() if r.config() is not None and r.config().ars_common_random_numbers is False] == [
+        "ars-no-crn"]
 
 
 def test_the_files_are_what_the_generator_writes():

@@ -44,4 +44,5 @@ learnability:
     reference: none
   no_time: true
   missing:
-  - the linear policy's weights on the two time entries held at zero after each iteration
+  - 'the policy''s weights on the two time entries set to zero after each iteration (the study set the policy''s, not ARS''s
+    own weight vector, so each next update restored them: only the evaluated policy has them at zero)'

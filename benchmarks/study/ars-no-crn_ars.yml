@@ -35,6 +35,7 @@ train.py:
   clone: null
   critic_warmup: 0
   student: null
+  ars_common_random_numbers: false
 learnability:
   row: ars-no-crn
   what: ARS as ars-linear, mirror candidates on independent initial states
@@ -43,6 +44,4 @@ learnability:
     maneuver: roll20
     randomize:
       initial: 1.0
-  crn: false
-  missing:
-  - ARS's mirror candidates on independent initial states (BatchedARS.common_random_numbers False)
+  missing: []

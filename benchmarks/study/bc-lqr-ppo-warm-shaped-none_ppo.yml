@@ -43,6 +43,7 @@ train.py:
   clone: lqr
   critic_warmup: 1000000
   student: null
+  shaping: true
 learnability:
   row: bc-lqr-ppo-warm-shaped-none
   what: bc-lqr-ppo-warm-shaped flying the whole slew (reference none; the clone is LQR's on it)
@@ -57,6 +58,4 @@ learnability:
     randomize:
       initial: 1.0
     reference: none
-  shaping: true
-  missing:
-  - potential-based shaping of the training reward (agents.shaping.PotentialShaping)
+  missing: []

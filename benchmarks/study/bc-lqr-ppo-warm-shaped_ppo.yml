@@ -42,6 +42,7 @@ train.py:
   clone: lqr
   critic_warmup: 1000000
   student: null
+  shaping: true
 learnability:
   row: bc-lqr-ppo-warm-shaped
   what: bc-lqr-ppo-warm with the potential-based shaping of ppo-linear-mlp-shaped
@@ -54,6 +55,4 @@ learnability:
     maneuver: roll20
     randomize:
       initial: 1.0
-  shaping: true
-  missing:
-  - potential-based shaping of the training reward (agents.shaping.PotentialShaping)
+  missing: []

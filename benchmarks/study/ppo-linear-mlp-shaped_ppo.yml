@@ -42,6 +42,7 @@ train.py:
   clone: null
   critic_warmup: 0
   student: null
+  shaping: true
 learnability:
   row: ppo-linear-mlp-shaped
   what: ppo-linear-mlp with potential-based shaping, Phi = -0.1 log1p(norm of the attitude deviation in tolerances) (agents.shaping)
@@ -50,6 +51,4 @@ learnability:
     maneuver: roll20
     randomize:
       initial: 1.0
-  shaping: true
-  missing:
-  - potential-based shaping of the training reward (agents.shaping.PotentialShaping)
+  missing: []

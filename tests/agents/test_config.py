@@ -68,15 +68,17 @@ def test_shipped_file_loads_as_on_main(rel):
 
 
 #: the snapshot's last allowed project key at 0a4f338, and the settings added after it: the
-#: curriculum's (branch curric) and the wall-clock budget's (branch files)
-_LAST_PROJECT_KEY, _NEW_SETTINGS_KEYS = "'frame_stack']", "'frame_stack', 'curriculum', 'max_minutes']"
+#: curriculum's (branch curric), the wall-clock budget's and the study's rows' (branch files)
+_LAST_PROJECT_KEY, _NEW_SETTINGS_KEYS = ("'frame_stack']",
+                                         "'frame_stack', 'curriculum', 'max_minutes', 'shaping', 'ars_common_random_numbers']")
 
 
 def _after_the_new_settings(name, record):
     """The case's expectation since the settings added after 0a4f338, from its record then (the
     snapshot is kept as generated): ``ars-unknown``'s list of allowed keys ends in the new
-    ``curriculum`` (the curriculum's move, branch curric) and ``max_minutes`` (the wall-clock
-    budget, branch files) settings (RunConfig's SETTINGS, last); every other case its record."""
+    ``curriculum`` (the curriculum's move, branch curric), ``max_minutes`` (the wall-clock
+    budget), ``shaping`` and ``ars_common_random_numbers`` (the study's rows as files, branch
+    files) settings (RunConfig's SETTINGS, last); every other case its record."""
     if name != "ars-unknown":
         return record
     assert record["message"].endswith(_LAST_PROJECT_KEY), record["message"]
@@ -91,12 +93,14 @@ def test_case_validates_as_on_main(name, algo, hp):
 # -- the configuration type ------------------------------------------------------------------------
 #: main's hand-written key lists (agents/hyperparams.py at 3adac6f), which the type now derives,
 #: with the curriculum's setting (branch curric: a key of the train.py section, no env option) and
-#: the wall-clock budget's (branch files: max_minutes, agents.callbacks.WallClockStop) last
+#: the wall-clock budget's and the study rows' (branch files: max_minutes, agents.callbacks.WallClockStop; shaping,
+#: ars_common_random_numbers) last
 MAIN_AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every",
                    "save_replay_buffer", "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student",
-                   "frame_stack", "curriculum", "max_minutes")
+                   "frame_stack", "curriculum", "max_minutes", "shaping", "ars_common_random_numbers")
 MAIN_PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup",
-                     "ars_objective", "past_actions", "student", "frame_stack", "curriculum", "max_minutes")
+                     "ars_objective", "past_actions", "student", "frame_stack", "curriculum", "max_minutes", "shaping",
+                     "ars_common_random_numbers")
 
 
 def test_the_key_lists_come_from_the_type_as_main_wrote_them():
