@@ -71,6 +71,17 @@ def test_ppo_without_the_budget_met_trains_its_steps(tmp_path, monkeypatch):
     assert res["num_timesteps"] == PPO_HP["n_timesteps"]
 
 
+def test_sac_stops_at_its_wall_clock_budget(tmp_path, monkeypatch):
+    # as PPO: a reading a step, the sixth meets the minute; one copy, so 6 steps
+    hp = {"policy": "MlpPolicy", "policy_kwargs": {"net_arch": [16, 16]}, "n_timesteps": 10**6, "n_envs": 1, "buffer_size": 1000,
+          "learning_starts": 2, "batch_size": 4, "train_freq": 1, "gradient_steps": 1, "env_kwargs": SMALL,
+          "residual": {"base": "tracking-lqr", "scale": 0.1}, "eval": {"every": 10**9, "episodes": 1, "seed": 7}}
+    res = _run(tmp_path, hp, "sac", monkeypatch, 10.0, 1.0)
+    assert res["stopped_by_clock"] is True and res["num_timesteps"] == 6
+    assert res["model"]._n_updates >= 1  # (it trained past learning_starts before the budget ended it)
+    assert len(_final_rows(res)) == 1
+
+
 def test_ars_stops_between_iterations(tmp_path, monkeypatch):
     # readings at the start (0 s) and after each iteration (30, 60 s): the second iteration's meets
     # the minute, so ARS makes exactly 2 whole iterations (of 100 in its step budget)
