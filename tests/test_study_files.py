@@ -77,3 +77,22 @@ def test_the_files_are_what_the_generator_writes():
         file_name, text = make_study_files.render(old, name)
         with open(os.path.join(learnability.STUDY_DIR, file_name)) as f:
             assert f.read() == text, file_name
+
+
+def test_the_cli_lists_the_rows_and_helps(capsys):
+    assert learnability.main(["--list"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == sorted(learnability.ROWS)
+    starred = sorted(line.split()[0] for line in lines if line[28] == "*")
+    assert starred == sorted(n for n, r in learnability.ROWS.items() if r.study["missing"])
+    with pytest.raises(SystemExit) as exc:
+        learnability.main(["--help"])
+    assert exc.value.code == 0 and "--study-trainers" in capsys.readouterr().out
+
+
+def test_the_recorded_table_is_the_recorded_csvs():
+    root = os.path.dirname(BENCH)
+    table = learnability.markdown_table(os.path.join(root, "docs", "results", "learnability.csv")).splitlines()
+    with open(os.path.join(root, "docs", "results.md")) as f:
+        doc = f.read().splitlines()
+    assert len(table) > 100 and [line for line in table if line not in doc] == []
