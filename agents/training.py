@@ -262,9 +262,9 @@ def _callbacks(r, n_train):
         cbs.insert(0, CriticWarmup(config.critic_warmup))
     if config.curriculum:  # the band of every episode from the model's step count (a resumed one's too)
         cbs.insert(0, CurriculumCallback(thawed(config.curriculum), r.model, randomize=thawed(config.env_kwargs.get("randomize"))))
-    if config.max_minutes is not None:  # the session's wall-clock budget (r.clock_stop: whether it ended the session)
-        r.clock_stop = WallClockStop(config.max_minutes)
-        cbs.append(r.clock_stop)
+    if config.max_minutes is not None:  # the session's wall-clock budget (r.clock_stop: whether it ended the session),
+        r.clock_stop = WallClockStop(config.max_minutes)  # first: its clock starts before the evaluation at the start
+        cbs.insert(0, r.clock_stop)
     if r.algo == "ars" and opts.progress:  # SB3's bar would count every copy at every batched step
         cbs.append(TimestepsProgressBar(n_train, desc=f"ARS steps (until {int(config.n_timesteps)})"))
     return speed, ckpt, evalcb, cbs

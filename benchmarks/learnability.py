@@ -382,13 +382,20 @@ def _bar(progress, minutes):
 ROW_FILE = "learnability.json"
 
 
-def train_config(name, minutes):
+def train_config(name, minutes, curve_every=None):
     """Row ``name``'s configuration as the study trains it through ``train_run``: its file's, with
-    ``max_minutes`` = ``minutes`` where the file has none (the study's budget is a wall time)."""
-    config = ROWS[name].config()
+    ``max_minutes`` = ``minutes`` where the file has none (the study's budget is a wall time), and
+    with ``curve_every`` a periodic evaluation every so many steps (the learning curve; the
+    checkpoints stay as the file has them: a SAC checkpoint pickles its whole replay buffer)."""
+    row = ROWS[name]
+    config = row.config()
     if config is None:
         raise ValueError(f"row {name!r} trains nothing: train_run cannot run it (--study-trainers flies its zero policy)")
-    return config if config.max_minutes is not None else config.with_overrides(max_minutes=minutes, source=ROWS[name].path)
+    if config.max_minutes is None:
+        config = config.with_overrides(max_minutes=minutes, source=row.path)
+    if curve_every is not None:
+        config = config.with_overrides(eval_every=int(curve_every), checkpoints_follow=False, source=row.path)
+    return config
 
 
 def run_directory(runs, name, seed):
@@ -410,9 +417,7 @@ def run_row_train_run(name, seed, minutes, runs, eval_dynamics=("perturbation", 
     row = ROWS[name]
     if row.study["missing"]:
         raise ValueError(f"row {name!r}: train_run does not do {row.study['missing']}; run it with --study-trainers")
-    config = train_config(name, minutes)
-    if curve_every is not None:
-        config = config.with_overrides(eval_every=int(curve_every), source=row.path)
+    config = train_config(name, minutes, curve_every)
     out = run_directory(runs, name, seed)
     opts = TrainOptions(algo=row.algo, env=row.env_id, hyperparams=config, seed=int(seed), out=out, overwrite=overwrite,
                         final_episodes=int(episodes), final_dynamics=tuple(eval_dynamics), baselines=False, plots=False,
@@ -445,6 +450,10 @@ def run_directory_rows(path):
     with open(os.path.join(path, "evaluation.csv"), newline="") as f:
         final = list(csv.DictReader(f))
     row = ROWS.get(meta["row"])
+    # the final table flies the training's options: its return is under the training's reward
+    # weights, which for some rows are not the study's evaluation's (the settling columns are not affected)
+    weights = cfg.get("env_kwargs", {}).get("reward_weights")
+    own_weights = row is not None and weights != row.study["eval_env_kwargs"].get("reward_weights")
     steps = int(sessions[-1]["end_timesteps"]) if sessions else 0
     wall = sum(float(s["wall_s"]) for s in sessions)
     out, seen = [], set()
@@ -454,7 +463,8 @@ def run_directory_rows(path):
         seen.add(r["dynamics"])
         out.append({"row": meta["row"], "what": row.what if row else "", "learner": row.learner if row else cfg["algo"], "seed": meta["seed"],
                     "max_minutes": cfg.get("max_minutes"), "steps": steps, "wall_s": round(wall, 1), "eval_dynamics": r["dynamics"],
-                    "episodes": meta["episodes"], **{k: float(r[k]) for k in RUN_FIELDS[9:]}})
+                    "episodes": meta["episodes"], **{k: float(r[k]) for k in RUN_FIELDS[9:]},
+                    "return_reward_weights": weights if own_weights else None})
     return out
 
 
@@ -466,11 +476,17 @@ def run_directories_table(runs):
     lines = ["| row | what changed | seed | steps | wall time (s) | dynamics | settled | settling time (s), mean / median | "
              "final error (deg), mean | return |", "|---|---|---:|---:|---:|---|---:|---:|---:|---:|"]
     dirs = sorted(d for d in os.listdir(runs) if os.path.isfile(os.path.join(runs, d, ROW_FILE)))
+    marked = False
     for d in dirs:
         for r in run_directory_rows(os.path.join(runs, d)):
+            mark = " (a)" if r["return_reward_weights"] is not None else ""
+            marked = marked or bool(mark)
             lines.append(f"| {r['row']} | {r['what']} | {r['seed']} | {r['steps']:,} | {r['wall_s']:.0f} | {r['eval_dynamics']} | "
                          f"{r['settled_fraction'] * r['episodes']:.0f}/{r['episodes']} | {fmt(r['settling_time_s'])} / "
-                         f"{fmt(r['settling_time_s_median'])} | {fmt(r['final_pointing_error_deg'])} | {r['return']:.2f} |")
+                         f"{fmt(r['settling_time_s_median'])} | {fmt(r['final_pointing_error_deg'])} | {r['return']:.2f}{mark} |")
+    if marked:
+        lines += ["", "(a) the return under the row's training reward weights (the final table flies the training's "
+                      "options), not the study evaluation's: not comparable with the other rows' returns."]
     return "\n".join(lines)
 
 

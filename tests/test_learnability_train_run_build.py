@@ -191,12 +191,13 @@ def _learn(model, study_callback, n_timesteps, env):
     first = [c for c in study if c["class"] == "CurriculumCallback"]
     first += [c for c in study if c["class"] == "CriticWarmup" and c["steps"] != _tag(0)]
     assert [c["class"] for c in study if c["class"] not in ("CurriculumCallback", "CriticWarmup")] == ["Stop"]
-    ours = [{"class": "SpeedCallback"}, {"class": "CheckpointCallback"}, {"class": "EvalCallback"}, {"class": "WallClockStop"}]
+    ours = [{"class": "SpeedCallback"}, {"class": "CheckpointCallback"}, {"class": "EvalCallback"}]
     name = "BatchedARS" if algo == "BatchedARS" else algo
     return {"call": f"{name}.learn", "args": {"list": []},
             "kwargs": _tag({"total_timesteps": total, "tb_log_name": "ARS" if algo == "BatchedARS" else algo, "reset_num_timesteps": True,
                             "progress_bar": False}),
-            "callback": {"class": "CallbackList", "callbacks": first + ours}}
+            # (the wall-clock stop first: its clock starts before the evaluation at the start)
+            "callback": {"class": "CallbackList", "callbacks": [{"class": "WallClockStop"}] + first + ours}}
 
 
 def test_the_rows_built_here_are_those_train_run_does():

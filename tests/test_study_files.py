@@ -96,3 +96,15 @@ def test_the_recorded_table_is_the_recorded_csvs():
     with open(os.path.join(root, "docs", "results.md")) as f:
         doc = f.read().splitlines()
     assert len(table) > 100 and [line for line in table if line not in doc] == []
+
+
+def test_a_learning_curve_moves_the_evaluations_not_the_checkpoints():
+    """``--curve-every``: the evaluation every so many steps, the checkpoints as the file has them
+    (RunConfig.with_overrides would move them with the evaluation: a SAC row would pickle its replay
+    buffer at every point of its curve); the study's budget where the file has none."""
+    plain = learnability.train_config("sac-dt05", 3.0)
+    curve = learnability.train_config("sac-dt05", 3.0, curve_every=20000)
+    assert curve.eval.every == 20000 and plain.eval.every != 20000
+    assert curve.checkpoint_every == plain.checkpoint_every == learnability.ROWS["sac-dt05"].config().checkpoint_every
+    assert plain.max_minutes == curve.max_minutes == 3.0
+    assert learnability.train_config("bc-lqr", 3.0).max_minutes == 0.0  # (the file's own budget)

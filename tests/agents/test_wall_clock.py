@@ -142,3 +142,80 @@ def test_train_py_refuses_a_bad_budget_flag(tmp_path, capsys):
         train.run(["--algo", "ppo", "--max-minutes", "-1", "--out", str(tmp_path / "run"), "--no-progress"])
     assert exc.value.code == 2
     assert "max_minutes=-1.0 is not allowed" in capsys.readouterr().err
+
+
+def test_the_evaluation_at_the_start_counts_against_the_budget(tmp_path, monkeypatch):
+    """The clock starts before the start's evaluation (WallClockStop is the session's first
+    callback): an evaluation at the start that takes the whole minute leaves PPO one step (the
+    first step's reading meets the budget); had the clock started after it, PPO would train 6."""
+    clk = StepClock(10.0)
+    orig = agents.callbacks.EvalCallback.evaluate_now
+
+    def slow_evaluation(self):
+        clk.now += 60.0  # (the evaluation takes a minute of the replaced clock)
+        return orig(self)
+
+    monkeypatch.setattr(agents.callbacks.EvalCallback, "evaluate_now", slow_evaluation)
+    monkeypatch.setattr(agents.callbacks, "clock", clk)
+    hp = {**PPO_HP, "n_timesteps": 10**6, "eval": {"every": 10**9, "episodes": 1, "seed": 7}}
+    config = RunConfig.from_hyperparams({**hp, "max_minutes": 1.0}, "ppo")
+    res = train_run(TrainOptions(algo="ppo", hyperparams=config, out=str(tmp_path / "run"), **QUIET))
+    assert res["stopped_by_clock"] is True
+    assert res["num_timesteps"] == 1 * 2
+
+
+def test_batched_ars_learn_is_sb3_contrib_s_loop_with_the_stop():
+    """BatchedARS.learn is sb3-contrib's ARS.learn with one test added (``stop_requested``): the
+    library's own loop run on the same model gives the same weights, step and update counts,
+    callback events and log lines, over a session and its continuation (sb3-contrib is not pinned:
+    this fails where its loop changes)."""
+    import contextlib
+    import io
+
+    import numpy as np
+    import torch
+    from sb3_contrib import ARS
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import HumanOutputFormat, Logger
+
+    from agents.factory import make_agent, make_vec_env
+
+    hp = {**ARS_HP, "n_timesteps": 10**5, "learning_rate": "lin_0.02", "n_envs": 4}
+    hp.pop("eval")
+
+    class Events(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.events = []
+
+        def _on_training_start(self):
+            self.events.append(("start", self.model.num_timesteps))
+
+        def _on_rollout_start(self):
+            self.events.append(("rollout start", self.model.num_timesteps))
+
+        def _on_rollout_end(self):
+            self.events.append(("rollout end", self.model.num_timesteps))
+
+        def _on_step(self):
+            return True
+
+        def _on_training_end(self):
+            self.events.append(("end", self.model.num_timesteps))
+
+    def run(library_loop):
+        torch.manual_seed(0)
+        model = make_agent("ars", make_vec_env(ENV_ID, hp, seed=0), hp, seed=0, verbose=1)
+        events, out = Events(), io.StringIO()
+        model.set_logger(Logger(None, [HumanOutputFormat(out)]))
+        learn = (lambda *a, **k: ARS.learn(model, *a, **k)) if library_loop else model.learn
+        with contextlib.redirect_stdout(out):
+            learn(1000, callback=events, log_interval=2)
+            learn(700, callback=events, reset_num_timesteps=False)
+        log = [line for line in out.getvalue().splitlines() if "fps" not in line and "time_elapsed" not in line]
+        return model.weights.detach().numpy().copy(), model.num_timesteps, model._n_updates, model.copy_steps, events.events, log
+
+    ours, library = run(False), run(True)
+    np.testing.assert_array_equal(ours[0], library[0])
+    assert ours[1:] == library[1:]
+    assert ours[2] >= 4 and len(ours[5]) > 10  # (several updates, and a log to compare)
