@@ -29,8 +29,8 @@ from scole_gym.envs.observation import info_of_copy
 from scole_gym.envs.band import BAND_INFO_KEYS, BandAccess, split_band_options
 
 from .residual import PER_COPY_BASES, ResidualPipeline, base_name, default_scale, make_base
-from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, LinearObservation, ObservationStack, check_frame_stack,
-                       frame_stack_space, past_actions_space, transform_observation, unscaled_entries)
+from .wrappers import (DEFAULT_OBSERVATION_TRANSFORM, ActionHistory, ObservationStack, check_frame_stack, frame_stack_space,
+                       past_actions_space, transform_observation, transformed_space, unscaled_entries)
 
 __all__ = ["BatchedVecEnv"]
 
@@ -61,8 +61,9 @@ class BatchedVecEnv(BandAccess, VecEnv):
         residual: ``{"base": name or None, "scale": s, "base_kwargs": {...}}``: the applied action
             is ``clip(base + s a, -1, 1)``; with no base and ``s != 1`` it is ``s a`` (a pure
             agent with reduced authority), as :func:`agents.factory.make_env` builds it.
-        observation_transform: ``"asinh"`` (the env's own observation) or ``"linear"``
-            (:func:`agents.wrappers.linear_observation`).
+        observation_transform: what the policy observes of the env's observation (in linear
+            units): ``"asinh"`` or ``"linear"`` (its round trip; :mod:`agents.wrappers`).  The
+            residual base acts on the env's own observation (:attr:`env_observation`).
         info_keys: per-step entries of the env's info to put in every copy's info dict, each in
             the single env's form (``info["maneuver"]`` a dict of a (3,) axis, an angle and an
             index; a key the env's info lacks: ValueError naming it; ``"tolerance_deg"`` is in the
@@ -90,10 +91,9 @@ class BatchedVecEnv(BandAccess, VecEnv):
         self.task = self.venv.task
         self.render_mode = None
 
-        self._transform = transform_observation(observation_transform, unscaled_entries(self.venv))
-        obs_space = self.venv.single_observation_space
-        if self._transform is not None:
-            obs_space = LinearObservation(gym.make(self.env_id, **env_kwargs)).observation_space
+        n_unscaled = unscaled_entries(self.venv)
+        self._transform = transform_observation(observation_transform, n_unscaled)
+        obs_space = transformed_space(self.venv.single_observation_space, observation_transform, n_unscaled)
         n_act0 = int(np.prod(self.venv.single_action_space.shape))
         self.frame_stack = check_frame_stack(frame_stack)
         self._stack = None
@@ -199,9 +199,17 @@ class BatchedVecEnv(BandAccess, VecEnv):
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self._out(self._obs)
 
+    @property
+    def env_observation(self):
+        """The env's own observation of every copy now (linear units, (n, d), a copy): what the
+        residual base acts on, and what a classical controller flying the batch reads."""
+        if self._obs is None:
+            raise RuntimeError("call reset() before reading env_observation")
+        return self._obs.copy()
+
     def _plain(self, obs):
         """What the policy observes of the env's observation ``obs`` alone: transformed."""
-        return obs.copy() if self._transform is None else self._transform(obs)
+        return self._transform(obs)
 
     def _out(self, obs):
         """The policy's observation of every copy after a reset or step with observations

@@ -38,13 +38,13 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
              frame_stack=1):
     """One training environment: ``gym.make(env_id, **env_kwargs)``, wrapped in
     :class:`ResidualWrapper` when ``residual["base"]`` names a base controller (built for this
-    env, acting on the env's own observation), then in
-    :class:`agents.wrappers.LinearObservation` for ``observation_transform="linear"`` (what the
-    policy observes), then stacked for ``frame_stack`` > 1 (:func:`agents.wrappers.stack_frames`:
+    env, acting on the env's own observation, in linear units), then in the wrapper of
+    ``observation_transform`` (what the policy observes: :func:`agents.wrappers.wrap_observation`,
+    the asinh observation or its round trip), then stacked for ``frame_stack`` > 1 (:func:`agents.wrappers.stack_frames`:
     gymnasium's ``FrameStackObservation``, the last k observations, zeros before the first),
     then in :class:`agents.wrappers.PastActions` for ``past_actions`` > 0 (the policy's last
     actions appended), then in SB3's ``Monitor`` if ``monitor``."""
-    from .wrappers import LinearObservation, PastActions, check_past_actions, stack_frames, transform_observation
+    from .wrappers import PastActions, check_past_actions, stack_frames, wrap_observation
 
     import scole_gym  # noqa: F401  (registers the ids)
 
@@ -57,8 +57,7 @@ def make_env(env_id, env_kwargs=None, residual=None, monitor=False, observation_
     elif res and not np.all(np.asarray(scale) == PURE_SCALE):
         # a pure agent with a reduced authority: applied = scale * a (a residual over zero)
         env = ResidualWrapper(env, ZeroController(env.action_space.shape), scale)
-    if transform_observation(observation_transform) is not None:
-        env = LinearObservation(env)
+    env = wrap_observation(env, observation_transform)
     env = stack_frames(env, frame_stack)
     if check_past_actions(past_actions):
         env = PastActions(env, past_actions)

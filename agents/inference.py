@@ -136,9 +136,7 @@ class LoadedAgent:
         """What the policy observes: the plain env's ``observation`` transformed, then
         normalized (an agent with ``past_actions``: the observation its training env gave, the
         transformed observation with the history appended, normalized)."""
-        obs = np.asarray(observation, dtype=np.float32)
-        if self._transform is not None:
-            obs = self._transform(obs)
+        obs = self._transform(np.asarray(observation, dtype=np.float32))
         if self.vecnormalize is not None and self.vecnormalize.norm_obs:
             obs = self.vecnormalize.normalize_obs(obs).astype(np.float32)
         return obs
@@ -168,9 +166,7 @@ class LoadedAgent:
         stack, its action the history)."""
         if self.has_memory:
             # as in training: the transform, the stack, the history appended, then VecNormalize over all
-            obs = np.asarray(observation, dtype=np.float32)
-            if self._transform is not None:
-                obs = self._transform(obs)
+            obs = self._transform(np.asarray(observation, dtype=np.float32))
             rows = 1 if obs.ndim == 1 else obs.shape[0]
             if self.frame_stack > 1:
                 stacked = self._stack_for(rows, obs.shape[-1]).push(obs)

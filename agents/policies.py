@@ -6,7 +6,7 @@
 
 ``f`` the observation in linear units divided by ``linear_scale`` (:func:`agents.wrappers.
 linear_observation`: one unit is one tolerance, or the rate, amplitude ... that gives it) and
-clipped to [-1, 1]; ``mlp`` the usual tanh MLP of the env's own (asinh) observation.  The linear
+clipped to [-1, 1]; ``mlp`` the usual tanh MLP of the asinh observation.  The linear
 path is a state feedback, the form LQR proves sufficient near the band; the MLP adds a bounded
 correction.  Both output weights start at zero (``zero_init=True``); :func:`clone_linear` sets
 the linear path to a classical controller's gain by least squares.  Use it by class, ``PPO(LinearMlpPolicy, env, policy_kwargs={...})``, or by name
@@ -16,7 +16,7 @@ with PPO, which is how rl-zoo3 finds it (``--gym-packages agents.policies``).
 :class:`LinearActorPolicy` (PPO) and :class:`LinearActorSACPolicy` (SAC; both ``policy:
 LinearActorPolicy`` in a file, registered with each algorithm) have no MLP in the actor: the
 action mean is the linear state feedback ``W x + b`` of the observation in tolerances, from zero,
-and the critics are MLPs of the env's own asinh observation.  With gSDE their exploration is a
+and the critics are MLPs of the asinh observation.  With gSDE their exploration is a
 perturbation of the gain, ``E x``, as ARS explores: the policy PPO learns from scratch
 (``agents/hyperparams/scratch/``; docs/results.md).
 """
@@ -117,7 +117,7 @@ class LinearMlpPolicy(_LinearPathPolicy):
     output weights and the bias at zero, default True) and ``saturate_linear`` (default False:
     the mean ``W [f, mlp] + b``; True: ``clip(W_f f + b, -1, 1) + W_mlp mlp``,
     :class:`SaturatedLinearHead`, the student's: :mod:`agents.student`).  The observation must
-    be the SCOLE env's own (``observation_transform="asinh"``)."""
+    be the asinh one (``observation_transform="asinh"``, :class:`scole_gym.wrappers.AsinhObservation`)."""
 
     _extractor = _LinearBesideMlp
     _default_scale = 1000.0
@@ -186,7 +186,9 @@ def clone_linear(policy, observations, actions, margin=0.999):
 def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000):
     """A classical controller's (``baselines`` name) observations and actions on ``episodes``
     of its own whole records (one batched env, copy i seeded ``seed + i``, running on after
-    settling): two arrays (episodes x steps, n_obs) and (episodes x steps, n_act)."""
+    settling): two arrays (episodes x steps, n_obs) and (episodes x steps, n_act), the
+    observations the asinh ones a policy of ``observation_transform: asinh`` observes, the
+    controller flying on the env's own (linear units)."""
     import gymnasium as gym
 
     from baselines import make_baseline
@@ -199,7 +201,7 @@ def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000):
     teacher = make_baseline(name, gym.make(env_id, **kw))
     obs, xs, ys = venv.reset(), [], []
     for _ in range(venv.task.max_steps):
-        act, _ = teacher.predict(obs)
+        act, _ = teacher.predict(venv.env_observation)
         xs.append(obs.copy())
         ys.append(act)
         obs, *_ = venv.step(act)
@@ -216,7 +218,7 @@ def clone_controller(policy, name, env_id, env_kwargs, episodes=64, seed=10_000)
 
 
 def linear_units(obs, scale=1.0, n_unscaled=2):
-    """The SCOLE env's own (asinh) observation in linear units (one unit one tolerance, the rate,
+    """The asinh observation (:class:`scole_gym.wrappers.AsinhObservation`) in linear units (one unit one tolerance, the rate,
     amplitude ... that gives it; :func:`agents.wrappers.linear_observation`) divided by
     ``scale``, its trailing ``n_unscaled`` entries as they are (2, the time entries; 5 with the
     target's, ``observe_target``: :func:`agents.wrappers.unscaled_entries`): a torch tensor of
@@ -228,7 +230,7 @@ def linear_units(obs, scale=1.0, n_unscaled=2):
 
 class _LinearActorExtractor(MlpExtractor):
     """An ``MlpExtractor`` whose actor latent is the observation in linear units and whose
-    critic is the usual MLP of the env's own (asinh) observation."""
+    critic is the usual MLP of the asinh observation."""
 
     def __init__(self, feature_dim, net_arch, activation_fn, device, linear_scale, n_unscaled=2):
         pi_free = {"pi": [], "vf": net_arch.get("vf", []) if isinstance(net_arch, dict) else list(net_arch)}
@@ -242,7 +244,7 @@ class _LinearActorExtractor(MlpExtractor):
 class LinearActorPolicy(_LinearPathPolicy):
     """``ActorCriticPolicy`` (PPO) whose action mean is a linear state feedback,
     ``mean = W x + b`` with ``x`` the observation in linear units (:func:`linear_units`: the
-    policy ARS finds, and LQR's form), and whose critic is an MLP of the env's own asinh
+    policy ARS finds, and LQR's form), and whose critic is an MLP of the asinh
     observation: the critic's inputs stay within [-1.5, 1.5] while the actor acts on tolerances.
 
     With ``use_sde=True`` the exploration (gSDE) is ``E x``, a perturbation of the feedback gain
@@ -252,8 +254,8 @@ class LinearActorPolicy(_LinearPathPolicy):
     ``net_arch=dict(vf=[64, 64])`` (the actor has no hidden layer; a ``pi`` entry is ignored).
     ``linear_scale`` (default 1) divides the state's entries; ``n_unscaled`` (default 2, set from
     the env by ``agents.factory.make_agent``) is the number of trailing entries left as they are:
-    the time's, and on a maneuver distribution (``observe_target``) the target's, 5.  The observation must be the SCOLE
-    env's own (``observation_transform="asinh"``)."""
+    the time's, and on a maneuver distribution (``observe_target``) the target's, 5.  The observation must be the asinh
+    one (``observation_transform="asinh"``, :class:`scole_gym.wrappers.AsinhObservation`)."""
 
     _extractor = _LinearActorExtractor
 
@@ -323,7 +325,7 @@ class QuadraticCritic(ContinuousCritic):
 class LinearActorSACPolicy(SACPolicy):
     """SAC's policy with a linear actor, ``mean = [W b] [x 1] / linear_scale`` on the observation
     in linear units (features extractor :class:`LinearUnits`, no hidden layer), and critics that
-    are MLPs of the env's own asinh observation (``net_arch=dict(pi=[], qf=[256, 256])``; a
+    are MLPs of the asinh observation (``net_arch=dict(pi=[], qf=[256, 256])``; a
     ``pi`` entry other than [] is an error).  Every actor parameter, the bias and the weights of
     the time entries included, is in units of ``1 / linear_scale``: Adam moves each parameter by
     about the learning rate per step, so ``linear_scale`` divides the actor's steps in the gain

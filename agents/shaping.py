@@ -21,8 +21,9 @@ __all__ = ["PotentialShaping", "attitude_potential"]
 
 def attitude_potential(obs, weight=0.1):
     """``Phi = -weight * log1p(|attitude error| in tolerances)`` of SCOLE observations (n, n_obs)
-    in the env's own (asinh) units: the deviation from the reference, or the error to the target
-    with ``reference="none"``."""
+    as the policy observes them with the default ``observation_transform`` (the asinh
+    observation, :class:`scole_gym.wrappers.AsinhObservation`): the deviation from the reference,
+    or the error to the target with ``reference="none"``."""
     att = linear_observation(obs)[..., :3].astype(np.float64)
     return -float(weight) * np.log1p(np.sqrt((att * att).sum(axis=-1)))
 

@@ -246,11 +246,14 @@ def _base_labels(spec, maneuvers, obs_per_maneuver, base):
     from .teacher import fixed_env
 
     out = []
+    from scole_gym.wrappers import linear_preimage, unscaled_entries
+
     for m, X in zip(maneuvers, obs_per_maneuver):
         env = fixed_env(spec, m, "none")
         env.reset(seed=0)
         ctl = make_baseline(base, env)
-        out.append(ctl.predict(X)[0])
+        # X is the student's (asinh): the controller reads the linear units that gave it
+        out.append(ctl.predict(linear_preimage(X, unscaled_entries(env)))[0])
         env.close()
     return out
 
@@ -319,7 +322,7 @@ def _trainable(policy, base):
 def _fly_and_label(policy, spec, maneuver, teacher, seed):
     """The states the student visits on ``maneuver`` from the initial state of ``seed`` (until it
     diverges or the record ends) and ``teacher``'s actions there; the steps flown."""
-    from .teacher import fixed_env
+    from .teacher import fixed_env, student_observation
 
     extra = None if seed == 0 else {"randomize": {"initial": spec.initial}}
     env = fixed_env(spec, maneuver, "none", extra)
@@ -328,10 +331,11 @@ def _fly_and_label(policy, spec, maneuver, teacher, seed):
         teacher.reset()
     X, A = [], []
     for _ in range(env.unwrapped.max_episode_steps):
-        label, _ = teacher.predict(obs)
-        X.append(obs)
+        label, _ = teacher.predict(obs)  # (the env's own observation, linear units)
+        seen = student_observation(obs, env)
+        X.append(seen)
         A.append(np.clip(label, -1.0, 1.0))
-        act, _ = policy.predict(obs, deterministic=True)
+        act, _ = policy.predict(seen, deterministic=True)
         obs, _, terminated, truncated, _ = env.step(act)
         if terminated or truncated:
             break

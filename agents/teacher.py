@@ -41,7 +41,7 @@ import sys
 import numpy as np
 
 __all__ = ["FORMAT_VERSION", "TEACHERS", "TeacherData", "TeacherSpec", "build", "fixed_env", "fly_teacher", "load",
-           "observe_state", "record_settling_time"]
+           "observe_state", "record_settling_time", "student_observation"]
 
 #: the files' format (a change of it makes every key new; 2: the settling times the evaluator's,
 #: one step later than format 1's)
@@ -176,8 +176,8 @@ def fly_teacher(spec, maneuver, name, seed):
             ctl.reset()
         X, A, pe = [], [], []
         for _ in range(student.unwrapped.max_episode_steps):
-            a, _ = ctl.predict(obs)
-            X.append(obs)
+            a, _ = ctl.predict(obs)  # (the env's own observation, linear units)
+            X.append(student_observation(obs, student))
             A.append(np.clip(a, -1.0, 1.0))
             obs, _, _, _, info = student.step(a)
             pe.append(info["pointing_error_deg"])
@@ -192,7 +192,7 @@ def fly_teacher(spec, maneuver, name, seed):
     act_idx = own.unwrapped.task.act_idx
     X, A, pe = [], [], []
     for _ in range(own.unwrapped.max_episode_steps):
-        X.append(observe_state(student.unwrapped.task, own.unwrapped.task))
+        X.append(student_observation(observe_state(student.unwrapped.task, own.unwrapped.task), student))
         a, _ = ctl.predict(obs)
         obs, _, _, _, info = own.step(a)
         A.append(np.clip(info["command"][act_idx] / u_max, -1.0, 1.0))
@@ -200,10 +200,20 @@ def fly_teacher(spec, maneuver, name, seed):
     return np.array(X, np.float32), np.array(A, np.float32), record_settling_time(pe, own.unwrapped.control_dt)
 
 
+def student_observation(obs, env):
+    """What the student observes of ``env``'s own observation ``obs`` (linear units): the asinh
+    observation (:func:`scole_gym.wrappers.asinh_observation`; the student's
+    ``observation_transform`` is the default, ``asinh``)."""
+    from scole_gym.wrappers import asinh_observation, unscaled_entries
+
+    return asinh_observation(obs, unscaled_entries(env))
+
+
 def observe_state(student_task, task):
-    """The student's observation (its task: reference ``"none"``, the same maneuver and record)
-    of the state of ``task`` (one env, any reference: the same perturbation coordinates about
-    the bang-bang nominal) now, noise-free."""
+    """The env's own observation (linear units) of the student's task (reference ``"none"``, the
+    same maneuver and record) of the state of ``task`` (one env, any reference: the same
+    perturbation coordinates about the bang-bang nominal) now, noise-free
+    (:func:`student_observation` of it is the student's)."""
     x, z, _ = task.current()
     t = task.k * task.dt
     m = {"x": x, "z": z, "time_s": np.asarray(t, float), "diverged": np.zeros(1, dtype=bool)}

@@ -1,99 +1,92 @@
-"""Observation transforms for learners: the SCOLE observation in linear units.
+"""Wrappers for learners: the observation transform a run names, the policy's past actions and
+its last observations.
 
-The environments observe every state entry as ``asinh(value / scale) / asinh(1000)`` (one
-*scale* is the 0.02 degree tolerance or the rate, modal amplitude or acceleration that produces
-it), which keeps the small errors that matter visible but makes a state feedback ``u = -K x``
-nonlinear in the observation.  :func:`linear_observation` undoes the asinh:
+The environments observe linear units (``value / scale``: one unit one tolerance, or the rate,
+amplitude ... that gives it; :mod:`scole_gym.wrappers`).  A run's ``observation_transform`` is
+what its policy observes of them (:data:`TRANSFORMS`):
 
-    linear = value / scale        (1 means one tolerance, or the rate, amplitude ... that gives it)
+* ``"asinh"`` (the default): ``asinh(value / scale) / asinh(1000)`` in float32
+  (:class:`scole_gym.wrappers.AsinhObservation`), which keeps the small errors that matter
+  visible to a neural network and a diverged state within [-10, 10];
+* ``"linear"``: the linear units through that asinh and back
+  (:class:`scole_gym.wrappers.AsinhRoundTrip`: ``value / scale`` up to the float32 rounding of
+  the asinh), on which a linear policy is exactly a linear state feedback (the constant-gain LQR
+  of ``baselines.LQR`` is one), the form that random search (ARS) finds quickly.  It is the
+  round trip and not the env's own linear observation because the shipped agents of
+  ``observation_transform: linear`` were trained on it, when the env observed the asinh and
+  this transform undid it.
 
-on every entry but the trailing ones that are no scaled value -- the two time entries and, on a
-maneuver distribution (``observe_target``), the target's three -- which stay as they are.  A linear policy of the linear
-observation is then exactly a linear state feedback (the constant-gain LQR of ``baselines.LQR``
-is one), the form that random search (ARS) finds quickly.  :class:`LinearObservation` applies
-it to a single env; :class:`agents.batched.BatchedVecEnv` takes ``observation_transform=
-"linear"``; a saved agent records it (``config.json``) and :func:`agents.load` applies it.
+Either leaves the trailing entries that are no scaled value -- the two time entries and, on a
+maneuver distribution (``observe_target``), the target's three -- as they are.  The one
+implementation of each serves every path: :func:`wrap_observation` on a single env
+(:func:`agents.factory.make_env`), :func:`transform_observation` on a batch
+(:class:`agents.batched.BatchedVecEnv`, :class:`agents.inference.LoadedAgent`, the study's
+policies), :func:`transformed_space` for their spaces; a saved agent records it
+(``config.json``) and :func:`agents.load` applies it.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from scole_gym.validation import fail
+from scole_gym.wrappers import ASINH_1000 as _ASINH_1000  # noqa: F401  (the linear policies' sinh)
+from scole_gym.wrappers import (N_UNSCALED, AsinhObservation, AsinhRoundTrip, asinh_observation, asinh_round_trip, asinh_space,
+                                linear_of_asinh, round_trip_space, unscaled_entries)
 
-__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "ActionHistory", "LinearObservation",
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "TRANSFORMS", "ActionHistory",
            "ObservationStack", "PastActions", "check_frame_stack", "check_past_actions", "frame_stack_space", "linear_observation",
-           "stack_frames", "transform_observation", "unscaled_entries"]
+           "stack_frames", "transform_observation", "transformed_space", "unscaled_entries", "wrap_observation"]
 
-#: the ``observation_transform`` where none is given: the env's own (asinh) observation, as it is
+#: the ``observation_transform`` where none is given: the asinh observation
 DEFAULT_OBSERVATION_TRANSFORM = "asinh"
+#: each ``observation_transform``: its function of an observation or a batch (and the number of
+#: trailing entries it leaves), its single-env wrapper, and its space of the env's space
+TRANSFORMS = {
+    DEFAULT_OBSERVATION_TRANSFORM: (asinh_observation, AsinhObservation, asinh_space),
+    "linear": (asinh_round_trip, AsinhRoundTrip, round_trip_space),
+}
 #: accepted values of ``observation_transform``
-OBSERVATION_TRANSFORMS = (DEFAULT_OBSERVATION_TRANSFORM, "linear")
-_ASINH_1000 = math.asinh(1000.0)
-_LIMIT = 1.0e7  # |linear| bound (a diverged state), to keep the float32 finite
-
-
-#: the trailing entries of an observation without target entries: the two time entries
-N_UNSCALED = 2
+OBSERVATION_TRANSFORMS = tuple(TRANSFORMS)
 
 
 def linear_observation(obs, n_unscaled=N_UNSCALED):
-    """The linear-units observation (float32) of a SCOLE observation or a batch of them;
-    ``n_unscaled``: its trailing entries that stay as they are (2, the time entries; 5 with the
-    target's three, ``observe_target``: :func:`unscaled_entries`)."""
-    obs = np.asarray(obs, dtype=np.float32)
-    n = int(n_unscaled)
-    if not 0 <= n <= obs.shape[-1]:
-        fail("n_unscaled", n_unscaled, f"0 to the observation's {obs.shape[-1]} entries")
-    out = obs.copy()
-    k = obs.shape[-1] - n
-    z = np.sinh(obs[..., :k].astype(np.float64) * _ASINH_1000)
-    out[..., :k] = np.clip(z, -_LIMIT, _LIMIT)
-    return out
+    """The linear units (float32) of an *asinh* observation (or a batch of them), the inverse
+    of :func:`scole_gym.wrappers.asinh_observation` up to rounding
+    (:func:`scole_gym.wrappers.linear_of_asinh`); ``n_unscaled``: its trailing entries that stay
+    as they are (2, the time entries; 5 with the target's three, ``observe_target``:
+    :func:`unscaled_entries`)."""
+    return linear_of_asinh(obs, n_unscaled)
 
 
-def unscaled_entries(env_or_observe_target):
-    """The trailing unscaled entries of a SCOLE env's observation (possibly wrapped, or its
-    batched env), or of one with or without ``observe_target`` (a bool): 2 or 5."""
-    if isinstance(env_or_observe_target, (bool, np.bool_)):
-        return N_UNSCALED + 3 * bool(env_or_observe_target)
-    from scole_gym.envs.observation import n_unscaled
-
-    env = env_or_observe_target
-    task = getattr(env, "task", None) or getattr(getattr(env, "unwrapped", env), "task", None)
-    if task is None:
-        raise ValueError(f"expected a SCOLE env (possibly wrapped) or a bool, got {env!r}")
-    return n_unscaled(task)
+def _entry(name):
+    if name is None:
+        name = DEFAULT_OBSERVATION_TRANSFORM
+    if name not in TRANSFORMS:
+        fail("observation_transform", name, list(OBSERVATION_TRANSFORMS))
+    return TRANSFORMS[name]
 
 
 def transform_observation(name, n_unscaled=N_UNSCALED):
-    """The function of the observation transform ``name`` (None for ``"asinh"``, the env's own:
-    :data:`DEFAULT_OBSERVATION_TRANSFORM`); ``n_unscaled`` as for :func:`linear_observation`."""
-    if name in (None, DEFAULT_OBSERVATION_TRANSFORM):
-        return None
-    if name == "linear":
-        return functools.partial(linear_observation, n_unscaled=int(n_unscaled))
-    fail("observation_transform", name, list(OBSERVATION_TRANSFORMS))
+    """The function of the observation transform ``name`` (None: the default,
+    :data:`DEFAULT_OBSERVATION_TRANSFORM`) on an env's observation or a batch of them;
+    ``n_unscaled``: its trailing entries left as they are (:func:`unscaled_entries`)."""
+    return functools.partial(_entry(name)[0], n_unscaled=int(n_unscaled))
 
 
-class LinearObservation(gym.ObservationWrapper):
-    """A single SCOLE env observed in linear units (:func:`linear_observation`)."""
+def wrap_observation(env, name):
+    """The single env ``env`` observed through the transform ``name``
+    (:class:`scole_gym.wrappers.AsinhObservation` or :class:`scole_gym.wrappers.AsinhRoundTrip`)."""
+    return _entry(name)[1](env)
 
-    def __init__(self, env):
-        super().__init__(env)
-        n = env.observation_space.shape[0]
-        self.n_unscaled = unscaled_entries(env)
-        low = np.full(n, -_LIMIT, np.float32)
-        low[n - self.n_unscaled:] = -1.0  # the time entries, and the target's rotation vector over pi
-        self.observation_space = spaces.Box(low, -low, (n,), np.float32)
 
-    def observation(self, observation):
-        return linear_observation(observation, self.n_unscaled)
+def transformed_space(space, name, n_unscaled=N_UNSCALED):
+    """The space of the observation transform ``name`` of an env's observation space ``space``."""
+    return _entry(name)[2](space, int(n_unscaled))
 
 
 # ---- the policy's past actions in its observation (``past_actions``) ---------------------------

@@ -15,16 +15,12 @@ what :meth:`Baseline.command` gives it alone (``tests/baselines/test_batch_predi
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from scole_gym.envs.problem import problem_of
+from scole_gym.wrappers import asinh_round_trip64
 
 __all__ = ["BangBang", "Baseline"]
-
-_ASINH_1000 = math.asinh(1000.0)
-
 
 def task_of(env):
     """The :class:`~scole_gym.envs.task.SlewTask` of a (possibly wrapped) single SCOLE env."""
@@ -120,8 +116,11 @@ class Baseline:
         return int(round(float(obs[self.time_index]) * self.max_time_s / self.dt))
 
     def decode_state(self, obs):
-        """The perturbation state x (physical units) of a ``observation="state"`` observation."""
-        return np.sinh(np.asarray(obs[: self.n_x], dtype=float) * _ASINH_1000) * self.state_scale
+        """The perturbation state x (physical units) of a ``observation="state"`` observation
+        (linear units): its entries times the state scales, each entry as
+        :func:`scole_gym.wrappers.asinh_round_trip64` gives it (the units to 1e-7 relative; the
+        numbers the recorded results were made on)."""
+        return asinh_round_trip64(obs, self.n_x) * self.state_scale
 
     def step_indices(self, obs):
         """:meth:`step_index` of every row of a batch ``(n, obs_dim)``: an ``(n,)`` int array."""
@@ -129,7 +128,7 @@ class Baseline:
 
     def decode_states(self, obs):
         """:meth:`decode_state` of every row of a batch: ``(n, n_x)``."""
-        return np.sinh(np.asarray(obs, dtype=float)[:, : self.n_x] * _ASINH_1000) * self.state_scale
+        return asinh_round_trip64(obs, self.n_x) * self.state_scale
 
     # ---- SB3 interface ----------------------------------------------------------------------
     def command(self, obs):

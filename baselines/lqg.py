@@ -21,13 +21,13 @@ import scipy.linalg as sla
 
 from scole_gym.envs.problem import problem_of
 from scole_gym.physics.rotation import rotvec_from_dcm, rotvec_to_dcm, skew
+from scole_gym.wrappers import asinh_round_trip64
 
 from .bang_bang import Baseline
 from .lqr import LQR, TrackingLQR
 
 __all__ = ["DEFAULT_PROCESS_NOISE", "LQG"]
 
-_ASINH_1000 = math.asinh(1000.0)
 #: process noise, 1 sigma per control interval: ``input`` in units of each actuator limit
 #: (through Gamma[k]), ``state`` in units of the observation's state scales
 DEFAULT_PROCESS_NOISE = {"input": 1e-3, "state": 1e-5}
@@ -208,8 +208,10 @@ class LQG(Baseline):
         return self._Pz * np.outer(sx, sx)
 
     def decode_sensors(self, obs):
-        """The 14 readings (physical units) of a ``observation="sensors"`` observation."""
-        return np.sinh(np.asarray(obs[:_N_Y], dtype=float) * _ASINH_1000) * self.sensor_scale
+        """The 14 readings (physical units) of a ``observation="sensors"`` observation (linear
+        units): its entries times the sensor scales, each as
+        :func:`scole_gym.wrappers.asinh_round_trip64` gives it (see ``Baseline.decode_state``)."""
+        return asinh_round_trip64(obs, _N_Y) * self.sensor_scale
 
     def _time_update(self, j, du):
         jj = self.pm.step_index(j)

@@ -56,7 +56,7 @@ def dagger_round(model, spec, maneuvers):
     record ends) and the teacher's actions there: ``(obs, act)``."""
     import torch as th
 
-    from agents.teacher import fixed_env
+    from agents.teacher import fixed_env, student_observation
     from baselines import make_baseline
 
     X, A = [], []
@@ -68,10 +68,11 @@ def dagger_round(model, spec, maneuvers):
             teacher.reset()
         with th.no_grad():
             for _ in range(env.unwrapped.max_episode_steps):
-                label, _ = teacher.predict(obs)
-                X.append(obs)
+                label, _ = teacher.predict(obs)  # (the env's own observation, linear units)
+                seen = student_observation(obs, env)  # (the student's: asinh)
+                X.append(seen)
                 A.append(np.clip(label, -1.0, 1.0))
-                a = model(th.as_tensor(obs, dtype=th.float64)[None])[0].numpy().astype(np.float32)
+                a = model(th.as_tensor(seen, dtype=th.float64)[None])[0].numpy().astype(np.float32)
                 obs, _, terminated, truncated, _ = env.step(a)
                 if terminated or truncated:
                     break
@@ -81,14 +82,14 @@ def dagger_round(model, spec, maneuvers):
 def fly(model, spec, maneuver):
     import torch as th
 
-    from agents.teacher import fixed_env
+    from agents.teacher import fixed_env, student_observation
 
     env = fixed_env(spec, maneuver, "none")
     obs, _ = env.reset(seed=0)
     pe = []
     with th.no_grad():
         for _ in range(env.unwrapped.max_episode_steps):
-            a = model(th.as_tensor(obs, dtype=th.float64)[None])[0].numpy().astype(np.float32)
+            a = model(th.as_tensor(student_observation(obs, env), dtype=th.float64)[None])[0].numpy().astype(np.float32)
             obs, _, terminated, truncated, info = env.step(a)
             pe.append(info["pointing_error_deg"])
             if terminated or truncated:  # (on a fixed-length record: diverged, or its end)

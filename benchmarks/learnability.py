@@ -133,7 +133,7 @@ class _Policy:
             self.pipeline.reset()
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        o = observation if self._t is None else self._t(observation)
+        o = self._t(observation)
         a = np.asarray(self._predict(o), dtype=np.float32)
         if self.pipeline is None:  # (no env given: a pure policy of the action's actuators)
             from agents.residual import ResidualPipeline
@@ -282,7 +282,7 @@ def _behaviour_clone(model, teacher_name, kw, transform, epochs=300):
         return
     xs, ys = controller_rollouts(teacher_name, ENV_ID, kw)
     t = transform_observation(transform)
-    x = torch.as_tensor(xs if t is None else t(xs))
+    x = torch.as_tensor(t(xs))
     y = torch.as_tensor(ys)
     opt = torch.optim.Adam(pol.parameters(), lr=1e-3)
     for _ in range(epochs):

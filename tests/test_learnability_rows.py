@@ -5,7 +5,8 @@ record tests/data/learnability_rows.json, made from the study at 0a4f338, its va
 their types, the learn's budget and critic warm-up in it).  The record is kept as generated (its
 ``commit`` says what made it); the one intended difference since, the curriculum's move out of
 the env (branch curric), is applied to the expectation by :func:`_after_the_curriculum_move`
-for the rows of :data:`CURRICULUM_ROWS` alone.  Nothing is trained."""
+for the rows of :data:`CURRICULUM_ROWS` alone, and the env's observing linear units (branch
+obsunits) by :func:`_after_the_observation_units`.  Nothing is trained."""
 
 import json
 import os
@@ -80,6 +81,38 @@ def test_the_curriculum_rows_are_those_whose_env_had_a_curriculum():
     assert had == sorted(CURRICULUM_ROWS)
 
 
+def _after_the_observation_units(record):
+    """What a row builds since the env observes linear units (branch obsunits), from its
+    expectation before (a new list): the evaluated controller's transform ``_t`` of a row of
+    ``transform: asinh``, None at 0a4f338 (the env's own observation was the asinh one), is the
+    asinh transform's function (a partial, as the linear rows' was and is:
+    :func:`test_the_evaluated_controller_transforms_the_linear_units`)."""
+    out = json.loads(json.dumps(record))
+    for call in out:
+        if call["call"] == "evaluate":
+            controller = call["args"][1]["dict"]
+            if controller["_t"] == {"None": None}:
+                controller["_t"] = "<partial>"
+    return out
+
+
 @pytest.mark.parametrize("name", sorted(RECORD))
 def test_row_is_built_as_recorded(name, monkeypatch):
-    assert capture.capture_row(name, monkeypatch) == _after_the_curriculum_move(name, RECORD[name])
+    want = _after_the_observation_units(_after_the_curriculum_move(name, RECORD[name]))
+    assert capture.capture_row(name, monkeypatch) == want
+
+
+@pytest.mark.parametrize("transform", ["asinh", "linear"])
+def test_the_evaluated_controller_transforms_the_linear_units(transform):
+    """The study's controller (``learnability._Policy``) observes the env's linear units through
+    its row's transform: the asinh observation, or its round trip."""
+    import numpy as np
+
+    from scole_gym.wrappers import asinh_observation, asinh_round_trip
+
+    seen = []
+    policy = capture.learnability._Policy(lambda o: seen.append(o) or np.zeros(5, np.float32), 0.1, transform)
+    obs = np.linspace(-50.0, 50.0, 16).astype(np.float32)
+    policy.predict(obs)
+    want = {"asinh": asinh_observation, "linear": asinh_round_trip}[transform](obs)
+    np.testing.assert_array_equal(seen[0], want)

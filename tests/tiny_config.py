@@ -20,12 +20,23 @@ PPO_HP = {
 }
 
 
-def plain_observations(env_kwargs, n=40, seed=3, env_id=ENV_ID):
-    """Observations of the plain env along a rollout with small random actions (resets included)."""
+def asinh_observations(env_kwargs, n=40, seed=3, env_id=ENV_ID):
+    """:func:`plain_observations` of the rollout as the asinh observation (the default
+    ``observation_transform``, what a policy of it observes; ``scole_gym.wrappers.AsinhObservation``)."""
+    return plain_observations(env_kwargs, n, seed, env_id, asinh=True)
+
+
+def plain_observations(env_kwargs, n=40, seed=3, env_id=ENV_ID, asinh=False):
+    """Observations of the plain env (linear units) along a rollout with small random actions
+    (resets included); ``asinh``: through :class:`scole_gym.wrappers.AsinhObservation`."""
     import gymnasium as gym
     import numpy as np
 
+    from scole_gym.wrappers import AsinhObservation
+
     env = gym.make(env_id, **env_kwargs)
+    if asinh:
+        env = AsinhObservation(env)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     out = [obs]

@@ -22,7 +22,7 @@ import numpy as np
 from ..physics.rotation import relative_rotvec_one
 from ..pickling import RebindsViews
 from .fused import fuse
-from .observation import info_of_first, make_info as _make_info, maneuver_entry as _maneuver_entry, time_rows
+from .observation import LINEAR_BOUND, info_of_first, make_info as _make_info, maneuver_entry as _maneuver_entry, time_rows
 from .options import as_action
 from .simulators import _skew_batch
 
@@ -30,7 +30,7 @@ from .simulators import _skew_batch
 _INF, _isfinite, _sqrt, _sin, _cos = math.inf, math.isfinite, math.sqrt, math.sin, math.cos
 _atan2, _log1p = math.atan2, math.log1p
 _RAD2DEG = 180.0 / math.pi  # numpy's degrees(): x * (180 / pi)
-_float32, _ndarray, _square, _arcsinh = np.float32, np.ndarray, np.square, np.arcsinh
+_float32, _ndarray, _square = np.float32, np.ndarray, np.square
 _F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)  # the actions the step takes as they are
 
 
@@ -91,7 +91,6 @@ class FastStepper(RebindsViews):
             self._bufs = np.zeros((1, 6 + 2 * n_out))
         self._readout = self._make_readout(n_out)
         self._read = np.zeros(len(self._readout))
-        self._obs_norm = np.full(n_x + 2 + tables.n_target, tables.asinh_norm, dtype=np.float32)
         act = task.act_idx.tolist()
         self._act = (
             (len(act),), list(zip(act, task.u_max[task.act_idx].tolist())),
@@ -325,7 +324,7 @@ class FastStepper(RebindsViews):
         index = -1 if task.continuous else self._m  # info["maneuver"]["index"] (a continuous distribution has no library)
         tables = task.tables
         max_steps, feedforward, n_p, rew, j = task.max_steps, task.feedforward, tables.n_p, task.reward, self._m
-        readout, read, read_scalars, z_ext, obs_norm = self._readout, self._read, self._read_scalars, self._z_ext, self._obs_norm
+        readout, read, read_scalars, z_ext = self._readout, self._read, self._read_scalars, self._z_ext
         isc, (counters, settled), nonfinite = tables.inv_state_scale.tolist(), self._slots, self._measure_nonfinite
         target_obs = target_obs if tables.n_target else None
         ti = task.problem.time_index  # the observation's layout (SlewProblem): t / max_time_s, phase, target
@@ -373,15 +372,12 @@ class FastStepper(RebindsViews):
                 z_ext[4 + n_p] = w1 * isc[4 + n_p]
                 z_ext[5 + n_p] = w2 * isc[5 + n_p]
             obs = z_ext.astype(_float32)  # float32, as observe(); the last two are time features
-            _arcsinh(obs, obs)
-            obs *= obs_norm
+            if sq > 1e60:  # |z| beyond 1e30 units somewhere: observed at +-1e30, as observe() does
+                np.clip(obs, -LINEAR_BOUND, LINEAR_BOUND, out=obs)
             obs[ti] = t_frac
             obs[ti + 1] = phase
             if target_obs is not None:  # then the episode's target
                 obs[ti + 2 :] = target_obs
-            # asinh(z)/asinh(1000) exceeds 10 only for |z| > 1e32: the cheap bound decides
-            if diverged or sq > 1e60:
-                obs = np.clip(obs, -10.0, 10.0)
             info = make_info(pe, energy, was_settled or newly, diverged, t, tot.copy(), du, comp,
                              maneuver_entry(man_axis.copy(), man_angle, index), band_tol)
             terminated = (newly and terminate_on_settle) or diverged

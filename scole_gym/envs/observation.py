@@ -3,10 +3,12 @@
 :class:`~scole_gym.envs.tables.TaskTables`, and its episode state) and a measurement record
 (:func:`scole_gym.envs.measure.measure`); :class:`SlewTask` binds them as its methods.
 
-An observation is ``asinh(value / scale) / asinh(1000)`` of the scaled state (reference
-"none": relative to the target) or of the 14 sensor readings, then two time entries (``t /
-max_time_s`` and the maneuver's phase) and, with ``observe_target``, the slew's rotation vector
-over pi.  :func:`make_info` builds every ``info``; :func:`info_of_copy` (:func:`info_of_first`) and
+An observation is in linear units: ``value / scale`` (float32) of the state (reference "none":
+relative to the target) or of the 14 sensor readings (:func:`observation_scale`: one unit one
+tolerance, or the rate, amplitude ... that gives it), then two time entries (``t / max_time_s``
+and the maneuver's phase) and, with ``observe_target``, the slew's rotation vector over pi.  A
+state beyond 1e30 units (or not finite) is observed clipped to +-1e30 (a NaN as 0).  The asinh
+observation the learners default to is a wrapper's (:mod:`scole_gym.wrappers`).  :func:`make_info` builds every ``info``; :func:`info_of_copy` (:func:`info_of_first`) and
 :func:`infos_of_batch` are one env's and the vector env's of a batch record.  An ``info`` is of one
 form everywhere: numbers, numpy arrays and dicts of them (no tuples, no object arrays), the vector
 env's the single env's stacked as Gymnasium's vector envs stack them, with their ``_key`` masks.
@@ -20,10 +22,38 @@ from ..physics.rotation import rotvec_from_dcm, rotvec_to_dcm
 
 
 def n_unscaled(task):
-    """The observation's trailing entries that are not asinh-scaled values: the two time entries
-    and, with ``observe_target``, the target's three (what a linear-units transform leaves as
-    they are)."""
+    """The observation's trailing entries that are no scaled value: the two time entries and,
+    with ``observe_target``, the target's three (what an observation transform leaves as they
+    are, :mod:`scole_gym.wrappers`)."""
     return 2 + task.tables.n_target
+
+
+#: the largest magnitude of a measured entry (units): a state beyond it is observed at it
+LINEAR_BOUND = 1.0e30
+
+
+def observation_scale(task):
+    """The physical size of one unit of each measured entry of the observation (float64, a new
+    array): ``observation="state"``, the state scales (n_x: the attitude error's rad, the modal
+    amplitudes, the rates' rad/s and the modal rates that give the tolerance), else the 14 sensor
+    readings' (rad/s, m/s^2, rad); an entry is ``value / scale``."""
+    if task.opts.observation == "state":
+        return np.asarray(task.state_scale, dtype=np.float64).copy()
+    return np.asarray(task.sensor_scale, dtype=np.float64).copy()
+
+
+def observation_space(task, n_envs=None):
+    """The observation space of one env of ``task`` (or, ``n_envs``, of a batch of them):
+    float32, the measured entries in +-:data:`LINEAR_BOUND`, the time entries and the target's
+    in [-10, 10] (they lie in [-1, 1])."""
+    from gymnasium import spaces
+
+    d, n = task.problem.obs_dim, task.problem.time_index
+    high = np.full(d, 10.0, np.float32)
+    high[:n] = LINEAR_BOUND
+    if n_envs is not None:
+        high = np.tile(high, (int(n_envs), 1))
+    return spaces.Box(-high, high, high.shape, np.float32)
 
 
 def obs_dim(task):
@@ -58,10 +88,8 @@ def observe(task, m, rngs=None, rows=None):
     else:
         big = bool(raw.size) and not (raw.min() >= -1e30 and raw.max() <= 1e30)  # (a NaN fails both)
     if big:
-        raw = np.clip(np.nan_to_num(raw, nan=0.0), -1e30, 1e30)
-    r32 = raw.astype(np.float32)  # float32: the observation's precision
-    np.arcsinh(r32, out=r32)
-    np.multiply(r32, np.float32(tables.asinh_norm), out=obs[:, :d])
+        raw = np.clip(np.nan_to_num(raw, nan=0.0), -LINEAR_BOUND, LINEAR_BOUND)
+    obs[:, :d] = raw  # float32: the observation's precision
     m0 = task.m0  # the maneuver whose duration the phase is of: every copy's, else each copy's own
     which = m0 if m0 is not None else task.m_idx if rows is None else task.m_idx[rows]
     if isinstance(m.get("step_index"), int) and m0 is not None and len(t):  # every copy at one time
@@ -70,10 +98,6 @@ def observe(task, m, rngs=None, rows=None):
         obs[:, d], obs[:, d + 1] = _time_entries(tables.durations[which], t, task.max_time_s)
     if n_target:  # the episode's target: the slew's rotation vector over pi
         obs[:, d + 2 :] = tables.target_obs[task.m_idx if rows is None else task.m_idx[rows]]
-    if big:
-        obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=10.0, neginf=-10.0), -10.0, 10.0)
-    elif bool(m["diverged"].any()):  # (finite: |raw| <= 1e30)
-        np.clip(obs, -10.0, 10.0, out=obs)
     if task.challenge is not None:  # the observation delay (the measured entries)
         obs = task.challenge.delay(obs, rows)
     return obs

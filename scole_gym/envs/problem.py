@@ -99,8 +99,8 @@ class SlewProblem:
 
     @property
     def n_measured(self):
-        """The observation's leading asinh-scaled entries: the state's n_x (``observation="state"``)
-        or the 14 sensor readings (``"sensors"``)."""
+        """The observation's leading measured entries (linear units, ``value / scale``): the
+        state's n_x (``observation="state"``) or the 14 sensor readings (``"sensors"``)."""
         return self.n_x if self.observation == "state" else 14
 
     @property

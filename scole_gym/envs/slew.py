@@ -9,7 +9,7 @@ from gymnasium import spaces
 from ..validation import check_positive
 from .band import BandAccess, split_band_options
 from .fast_step import FastStepper
-from .observation import info_of_first
+from .observation import info_of_first, observation_scale, observation_space
 from .task import DEFAULT_REWARD_WEIGHTS, DEFAULT_SENSOR_NOISE, TOLERANCE_DEG, SlewTask, TaskOptions, as_action
 
 _DOC = """
@@ -40,9 +40,15 @@ _DOC = """
 
     ## Observation Space
 
-    ``Box(-10, 10, (d,), float32)``. Every entry is ``asinh(value / scale) / asinh(1000)``: one
-    *scale* is the 0.02 degree tolerance (or the rate, modal amplitude or acceleration that
-    produces it), so 1 means 1000 tolerances and the small errors that matter stay visible.
+    ``Box(low, high, (d,), float32)``, in linear units: every measured entry is ``value / scale``
+    (within +-1e30, where a diverged state is held), one *scale* the 0.02 degree tolerance (or
+    the rate, modal amplitude or acceleration that produces it), so 1 means one tolerance; the
+    scales are ``env.unwrapped.observation_scale`` (rad, rad/s, the modal coordinates' units;
+    the sensors' rad/s, m/s^2, rad). The trailing entries lie in [-1, 1] (bounds +-10). A
+    state feedback is linear in it. ``scole_gym.wrappers.AsinhObservation(env)`` observes
+    ``asinh(value / scale) / asinh(1000)`` instead (``Box(-10, 10)``: 1 means 1000
+    tolerances, so the small errors that matter stay visible to a neural network), the
+    learners' default.
 
     * ``observation="state"`` (d = 6 + 2 n_p + 2): attitude error (3, body, relative to the
       nominal maneuver; relative to the target with ``reference="none"``), the generalized
@@ -249,7 +255,7 @@ class SCOLESlewEnv(BandAccess, gym.Env):
         self.render_exaggeration = float(render_exaggeration)
         n_act = len(self.task.act_idx)
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
-        self.observation_space = spaces.Box(-10.0, 10.0, (self.task.obs_dim,), np.float32)
+        self.observation_space = observation_space(self.task)
         self._rngs = None
         self._window = None
         self._needs_reset = True
@@ -277,6 +283,14 @@ class SCOLESlewEnv(BandAccess, gym.Env):
     def max_episode_steps(self):
         """The steps after which an episode is truncated: ceil(max_time_s / control_dt)."""
         return self.task.max_steps
+
+    @property
+    def observation_scale(self):
+        """The physical size of one unit of each measured entry of the observation (float64, a
+        new array; see "Observation Space"): with ``observation="state"`` the n_x state scales,
+        else the 14 sensor readings'; an observation's entry i < len(observation_scale) is
+        ``value_i / observation_scale[i]``."""
+        return observation_scale(self.task)
 
     @staticmethod
     def _per_copy(values):  # the band's per-copy values (BandAccess) of a batch of one

@@ -84,8 +84,6 @@ class TaskTables:
     #: ``z^2 @`` these (n_x, 3): the squared norm of z, (the orbit) the energy and the squared
     #: rate deviation (rad/s)^2, in one product
     sq_energy_weights: np.ndarray
-    #: the observation's scale ``1 / asinh(1000)``: an entry is ``asinh(value) * asinh_norm``
-    asinh_norm: float
     #: the effort's weights ``1 / u_max^2`` (5,)
     inv_umax2: np.ndarray
 
@@ -154,7 +152,6 @@ class TaskTables:
             qdiag_half_scaled=qdiag_half_scaled,
             pr_rows=pr_rows,
             sq_energy_weights=np.stack([np.ones_like(qdiag_half), qdiag_half_scaled, rate_w], axis=1),
-            asinh_norm=1.0 / math.asinh(1000.0),
             inv_umax2=1.0 / p0.u_max**2,
         )
 

@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..validation import check_int
 from .band import BandAccess, split_band_options
-from .observation import infos_of_batch
+from .observation import infos_of_batch, observation_scale, observation_space
 from .task import SlewTask, TaskOptions
 
 
@@ -39,9 +39,9 @@ class SCOLESlewVectorEnv(BandAccess, VectorEnv):
         self.model = self.task.nominal_model
         n_act = len(self.task.act_idx)
         self.single_action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
-        self.single_observation_space = spaces.Box(-10.0, 10.0, (self.task.obs_dim,), np.float32)
+        self.single_observation_space = observation_space(self.task)
         self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, n_act), np.float32)
-        self.observation_space = spaces.Box(-10.0, 10.0, (self.num_envs, self.task.obs_dim), np.float32)
+        self.observation_space = observation_space(self.task, self.num_envs)
         self.render_mode = None
         self._rngs = None
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
@@ -50,6 +50,12 @@ class SCOLESlewVectorEnv(BandAccess, VectorEnv):
     def max_episode_steps(self):
         """The steps after which a copy's episode is truncated (see the single env's docs)."""
         return self.task.max_steps
+
+    @property
+    def observation_scale(self):
+        """The physical size of one unit of each measured entry of a copy's observation (see the
+        single env's ``observation_scale``)."""
+        return observation_scale(self.task)
 
     def reset(self, *, seed=None, options=None):
         """Reset every copy: ``seed`` an integer (copy i seeded ``seed + i``, as the single env

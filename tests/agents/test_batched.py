@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from agents.batched import BatchedVecEnv
 from agents.factory import make_env, make_vec_env
+from scole_gym.wrappers import asinh_observation
 
 ENV_ID = "scole_gym/OrbitSlew-v0"
 HOLD = {"maneuver": "hold", "n_modes": 4, "max_time_s": 4.0}
@@ -140,7 +141,8 @@ def test_seeds_per_copy():
     obs = venv.reset()
     for i in range(3):  # copy i is the single env reset with seed 20 + i
         single, _ = gym.make(ENV_ID, **kw).reset(seed=20 + i)
-        np.testing.assert_array_equal(obs[i], single)
+        np.testing.assert_array_equal(venv.env_observation[i], single)
+        np.testing.assert_array_equal(obs[i], asinh_observation(single))  # (the default transform's)
     assert not np.array_equal(obs[0], obs[1])
     again = BatchedVecEnv(ENV_ID, 3, kw)
     again.seed(20)
@@ -157,7 +159,7 @@ def test_seeds_per_copy():
     got = own.reset()
     np.testing.assert_array_equal(got[1], obs[0])
     np.testing.assert_array_equal(got[0], got[2])
-    np.testing.assert_array_equal(got[0], gym.make(ENV_ID, **kw).reset(seed=22)[0])
+    np.testing.assert_array_equal(own.env_observation[0], gym.make(ENV_ID, **kw).reset(seed=22)[0])
     with pytest.raises(ValueError, match=r"set_seeds: 2 seeds is not allowed; allowed: one per copy \(3\)"):
         own.set_seeds([1, 2])
 

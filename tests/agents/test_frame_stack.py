@@ -5,6 +5,7 @@ stack_frames`), SB3's stacker in ``BatchedVecEnv(frame_stack=k)``, a loaded agen
 (:class:`agents.inference.LoadedAgent`); the ``past_actions`` come after the stack.  And the
 LQG base of a residual, which the batched env keeps one of for each copy (its filter)."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -19,6 +20,7 @@ from agents.factory import make_env
 from agents.hyperparams import validate_hyperparams
 from agents.rundir import run_config
 from agents.wrappers import ObservationStack, linear_observation, stack_frames
+from scole_gym.wrappers import asinh_observation
 
 ENV_ID = "scole_gym/OrbitSlew-v0"
 SHORT = {"maneuver": "roll20", "n_modes": 4, "max_time_s": 2.0, "randomize": {"initial": 0.5}, "challenge": "easy",
@@ -88,11 +90,12 @@ def test_lqg_base_is_each_copys_own():
     # copies that reset at different steps keep their own filters: copy 1's residual is the
     # same as a single env's ResidualWrapper over its own LQG, though copy 0 resets in between
     from agents.residual import ResidualWrapper
+    from scole_gym.wrappers import AsinhObservation
 
     kw = {**SHORT, "max_time_s": 1.0}
     batched = BatchedVecEnv(ENV_ID, 2, kw, {"base": "lqg", "scale": 0.1})
     assert batched.bases[0] is not batched.bases[1]
-    single = ResidualWrapper(make_env(ENV_ID, kw), "lqg", 0.1)
+    single = AsinhObservation(ResidualWrapper(gym.make(ENV_ID, **kw), "lqg", 0.1))  # (the base on the env's own observation)
     batched.seed(11)
     batched.reset()
     obs, _ = single.reset(seed=12)
@@ -149,7 +152,7 @@ def test_loaded_agent_normalizes_the_stack_and_clears_the_copies_that_start():
         venv.step(np.random.default_rng(0).uniform(-1, 1, (2, 5)).astype(np.float32))
     venv.training = False
     agent = LoadedAgent(model, run_config("ppo", ENV_ID, 0, hp), venv)
-    env, wrapped = make_env(ENV_ID, SHORT), make_env(ENV_ID, SHORT, past_actions=1, frame_stack=2)
+    env, wrapped = gym.make(ENV_ID, **SHORT), make_env(ENV_ID, SHORT, past_actions=1, frame_stack=2)  # (the plain env, the training env)
     obs, wobs = env.reset(seed=3)[0], wrapped.reset(seed=3)[0]
     agent.reset()
     for _ in range(4):
@@ -162,7 +165,7 @@ def test_loaded_agent_normalizes_the_stack_and_clears_the_copies_that_start():
         agent.predict(batch, episode_start=np.array([False, False]))
     agent.predict(batch, episode_start=np.array([True, False]))
     np.testing.assert_array_equal(agent._stack.buf[0, :16], 0.0)
-    np.testing.assert_array_equal(agent._stack.buf[1, :16], batch[1])
+    np.testing.assert_array_equal(agent._stack.buf[1, :16], asinh_observation(batch[1]))  # (the transformed observation)
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2", 17, None])

@@ -18,7 +18,7 @@ from agents.batched import BatchedVecEnv
 from agents.callbacks import CriticWarmup
 from agents.policies import LinearActorPolicy, LinearActorSACPolicy
 
-from tests.tiny_config import ENV_ID, SMALL, plain_observations
+from tests.tiny_config import ENV_ID, SMALL, asinh_observations
 
 KW = {**SMALL, "max_time_s": 4.0, "randomize": {"initial": 1.0}}
 
@@ -57,7 +57,7 @@ def _set(layer, W, b):
 def test_zero_start_and_the_affine_feedback_in_tolerances():
     """Both start at the policy that adds nothing, and their mean is W x + b on the state in
     tolerances (PPO clips it to the action box; SAC squashes it with tanh)."""
-    obs = plain_observations(KW, n=30)
+    obs = asinh_observations(KW, n=30)
     rng = np.random.default_rng(1)
     W, b = rng.normal(0, 0.01, (5, obs.shape[1])), rng.normal(0, 0.1, 5)
     ppo, sac = _ppo(linear_scale=10.0), _sac(linear_scale=10.0)
@@ -75,7 +75,7 @@ def test_the_critics_read_the_asinh_observation():
     """A state thousands of tolerances off reaches the critic within [-1.5, 1.5]: its value is
     the MLP of the observation itself, not of the linear units."""
     ppo = _ppo()
-    obs = th.as_tensor(plain_observations(KW, n=5), dtype=th.float32)
+    obs = th.as_tensor(asinh_observations(KW, n=5), dtype=th.float32)
     pol = ppo.policy
     want = pol.value_net(pol.mlp_extractor.value_net(obs))
     th.testing.assert_close(pol.predict_values(obs), want)
@@ -87,7 +87,7 @@ def test_gsde_exploration_is_a_perturbation_of_the_gain():
     """With gSDE the exploration is E x (one draw of E shared by the rows here): from the zero
     start the noise of the state 2 x is twice that of x (time entries at zero), and the zero
     state gets none."""
-    x = np.array(plain_observations(KW, n=1), dtype=np.float64)
+    x = np.array(asinh_observations(KW, n=1), dtype=np.float64)
     x[..., -2:] = 0.0
     x2 = x.copy()
     x2[..., :-2] = np.arcsinh(2 * _linear(x)[..., :-2]) / math.asinh(1000.0)
@@ -112,7 +112,7 @@ def test_save_load_and_bad_arguments(tmp_path):
         model.save(tmp_path / "m.zip")
         back = cls.load(tmp_path / "m.zip", device="cpu")
         assert back.policy.linear_scale == 50.0
-        obs = plain_observations(KW, n=10)
+        obs = asinh_observations(KW, n=10)
         np.testing.assert_array_equal(back.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     with pytest.raises(ValueError, match="linear_scale=-2"):
         _ppo(linear_scale=-2.0)
@@ -182,7 +182,7 @@ def test_quadratic_critic_is_a_quadratic_in_the_action_with_its_maximum_at_m(tmp
     model = _sac(critic_form="quadratic")
     critic = model.critic
     assert isinstance(critic, QuadraticCritic) and isinstance(model.critic_target, QuadraticCritic)
-    obs = th.as_tensor(plain_observations(KW, n=4))
+    obs = th.as_tensor(asinh_observations(KW, n=4))
     gen = th.Generator().manual_seed(0)
     a = (th.rand(4, 5, generator=gen, dtype=th.float32) * 2 - 1).requires_grad_(True)
     (q,) = critic(obs, a)[:1]
@@ -229,7 +229,7 @@ def test_on_a_distribution_the_target_entries_stay_as_they_are(algo):
     assert model.policy.n_unscaled == 5
     fixed = make_agent(algo, _venv(), hp)
     assert fixed.policy.n_unscaled == 2
-    obs = plain_observations(kw, n=20)
+    obs = asinh_observations(kw, n=20)
     want = np.array(obs, dtype=np.float64)
     want[..., :-5] = np.sinh(want[..., :-5] * math.asinh(1000.0))
     rng = np.random.default_rng(2)

@@ -3,6 +3,7 @@
 trained agent's :class:`agents.inference.LoadedAgent`), what a linear policy of a plant with a
 delay (``challenge``'s ``action_delay``, ``observation_delay``) needs to be a state feedback."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -142,7 +143,7 @@ def test_loaded_agent_with_normalization_normalizes_the_history_too():
     for _ in range(20):
         venv.step(np.random.default_rng(0).uniform(-1, 1, (2, 5)).astype(np.float32))
     venv.training = False
-    env = make_env(ENV_ID, kw)
+    env = gym.make(ENV_ID, **kw)  # the plain env, which the loaded agent flies
     wrapped = make_env(ENV_ID, kw, past_actions=2)
     obs, _ = env.reset(seed=3)
     wobs, _ = wrapped.reset(seed=3)

@@ -19,7 +19,8 @@ from agents.callbacks import CriticWarmup
 from agents.policies import LinearMlpPolicy, clone_linear, controller_rollouts
 from baselines import make_baseline
 
-from tests.tiny_config import ENV_ID, SMALL, plain_observations
+from scole_gym.wrappers import linear_preimage
+from tests.tiny_config import ENV_ID, SMALL, asinh_observations
 
 KW = {**SMALL, "max_time_s": 4.0}
 
@@ -40,7 +41,7 @@ def _linear_units(obs, scale=1000.0):
 
 def test_zero_start_and_set_linear_give_the_affine_feedback():
     model = _model()
-    obs = plain_observations(KW, n=30)
+    obs = asinh_observations(KW, n=30)
     mean0 = model.predict(obs, deterministic=True)[0]
     assert np.all(mean0 == 0.0)
     rng = np.random.default_rng(1)
@@ -63,8 +64,9 @@ def test_bad_arguments_are_named():
 
 
 def _lqr_rollouts(n, seed):
-    """LQR's observations on its own randomized episodes (n copies of the batched env)."""
-    return controller_rollouts("lqr", ENV_ID, {**KW, "randomize": {"initial": 1.0}}, episodes=n, seed=seed)[0]
+    """LQR's observations (the policy's: asinh) and actions on its own randomized episodes (n
+    copies of the batched env)."""
+    return controller_rollouts("lqr", ENV_ID, {**KW, "randomize": {"initial": 1.0}}, episodes=n, seed=seed)
 
 
 def test_clone_of_lqr_acts_as_lqr():
@@ -72,11 +74,11 @@ def test_clone_of_lqr_acts_as_lqr():
     policy's actions equal LQR's on states where LQR does not saturate."""
     model = _model()
     lqr = make_baseline("lqr", gym.make(ENV_ID, **KW, randomize={"initial": 1.0}))
-    obs = _lqr_rollouts(4, seed=0)
-    r2 = clone_linear(model.policy, obs, lqr.predict(obs)[0])
+    obs, acts = _lqr_rollouts(4, seed=0)
+    np.testing.assert_array_equal(acts, lqr.predict(linear_preimage(obs))[0])  # (LQR flew the env's linear units)
+    r2 = clone_linear(model.policy, obs, acts)
     np.testing.assert_allclose(r2, 1.0, atol=1e-6)
-    new = _lqr_rollouts(2, seed=11)
-    want = lqr.predict(new)[0]
+    new, want = _lqr_rollouts(2, seed=11)
     ok = np.all(np.abs(want) < 0.99, axis=1)
     assert ok.sum() > 50
     np.testing.assert_allclose(model.predict(new, deterministic=True)[0][ok], want[ok], atol=1e-4)
@@ -89,7 +91,7 @@ def test_save_and_load_keep_the_linear_path(tmp_path):
     model.save(tmp_path / "m.zip")
     back = PPO.load(tmp_path / "m.zip", device="cpu")
     assert isinstance(back.policy, LinearMlpPolicy) and back.policy.linear_scale == 500.0
-    obs = plain_observations(KW, n=10)
+    obs = asinh_observations(KW, n=10)
     np.testing.assert_array_equal(back.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
 
 

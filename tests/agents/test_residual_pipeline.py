@@ -49,7 +49,7 @@ def test_every_path_applies_the_same_action(run):
     kw = dict(agent.env_kwargs)
     # the single training env (ResidualWrapper) on each seed
     for seed in SEEDS:
-        env = make_env(agent.env_id, kw, agent.residual)
+        env = make_env(agent.env_id, kw, agent.residual).env  # (under the policy's observation transform)
         assert isinstance(env, agents.ResidualWrapper)
         other = _Copy(agent, kw)
         obs, _ = env.reset(seed=seed)
@@ -71,11 +71,12 @@ def test_every_path_applies_the_same_action(run):
     stepped, task_step = [], venv.task.step
     venv.task.step = lambda action, *args, **kwargs: stepped.append(np.array(action)) or task_step(action, *args, **kwargs)
     venv.set_seeds(list(SEEDS))
-    obs = venv.reset()
+    venv.reset()
     others = [_Copy(agent, kw) for _ in SEEDS]
     for t in range(STEPS):
+        obs = venv.env_observation  # (the env's own: what the loaded agent and the study are given)
         rows = [o.step(obs[i]) for i, o in enumerate(others)]
-        obs, _, done, _ = venv.step(np.stack([r[0] for r in rows]))
+        _, _, done, _ = venv.step(np.stack([r[0] for r in rows]))
         assert stepped[-1].dtype == np.float32 and not done.any()
         for i, (_, loaded, study) in enumerate(rows):
             for name, got in (("loaded", loaded), ("study", study)):

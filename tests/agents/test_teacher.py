@@ -22,8 +22,8 @@ def test_the_time_optimal_flight_is_the_students_env_flown():
     obs, _ = env.reset(seed=1)
     assert X.shape == (env.unwrapped.max_episode_steps,) + env.observation_space.shape and A.shape[1] == 5
     pe = []
-    for x, a in zip(X, A):  # the recorded actions, flown again, give the recorded observations
-        np.testing.assert_array_equal(obs, x)
+    for x, a in zip(X, A):  # the recorded actions, flown again, give the recorded observations (the student's: asinh)
+        np.testing.assert_array_equal(T.student_observation(obs, env), x)
         obs, _, _, _, info = env.step(a)
         pe.append(info["pointing_error_deg"])
     assert settle == T.record_settling_time(pe, env.unwrapped.control_dt) < env.unwrapped.max_time_s
@@ -40,7 +40,7 @@ def test_a_tracking_lqr_flight_is_observed_as_the_student_observes():
         obs, *_ = student.step(np.full(5, 0.3, np.float32))
         np.testing.assert_array_equal(T.observe_state(task, task), obs)
     X, A, settle = T.fly_teacher(spec, m, "tracking-lqr", 0)
-    np.testing.assert_array_equal(X[0], student.reset(seed=0)[0])  # the same initial state
+    np.testing.assert_array_equal(X[0], T.student_observation(student.reset(seed=0)[0], student))  # the same initial state
     assert np.all(np.abs(A) <= 1.0) and np.isfinite(settle)
     # the bang-bang reference's own command, over the limits, is the label while the slew runs
     own = T.fixed_env(spec, m, "bang-bang")
@@ -62,11 +62,11 @@ def test_the_student_observes_the_dataset_as_its_distribution_env_does():
         if seed == 0 or j not in (0, 1):
             continue
         start = j * spec.episodes * steps
-        np.testing.assert_array_equal(obs, data.obs[start])
+        np.testing.assert_array_equal(T.student_observation(obs, dist), data.obs[start])
         if data.teacher[j] == "time-optimal":  # its flight was the student's env flown: so is it here
             for i in range(20):
                 obs, *_ = dist.step(data.act[start + i])
-                np.testing.assert_allclose(obs, data.obs[start + i + 1], rtol=1e-5, atol=1e-6)
+                np.testing.assert_allclose(T.student_observation(obs, dist), data.obs[start + i + 1], rtol=1e-5, atol=1e-6)
             checked.add(j)
     assert checked or "time-optimal" not in data.teacher
 

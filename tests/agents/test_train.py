@@ -24,6 +24,7 @@ import agents
 import train
 from agents.persistence import CorruptFileError, MissingFileError
 
+from scole_gym.wrappers import AsinhObservation, asinh_observation
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL, plain_observations
 
 SAC_HP = {
@@ -72,8 +73,10 @@ def _vecnorm(model):
 
 
 def _expected_actions(model, vecnorm, base, scale, obs):
-    """The action a residual agent must take, from the in-memory training objects."""
-    a, _ = model.predict(vecnorm.normalize_obs(obs) if vecnorm is not None else obs, deterministic=True)
+    """The action a residual agent must take, from the in-memory training objects: the policy
+    of the asinh observation (normalized), the base of the env's own (linear units)."""
+    seen = asinh_observation(obs)
+    a, _ = model.predict(vecnorm.normalize_obs(seen) if vecnorm is not None else seen, deterministic=True)
     b, _ = base.predict(obs)
     return np.clip(b + scale * np.clip(a, -1, 1), -1, 1)
 
@@ -339,7 +342,7 @@ def test_pure_agent_has_no_base(tmp_path):
     agent = agents.load(out)
     assert not agent.is_residual and agent.base is None and agent.vecnormalize is None
     obs = _obs_batch(SMALL, n=10)
-    a, _ = res["model"].predict(obs, deterministic=True)
+    a, _ = res["model"].predict(asinh_observation(obs), deterministic=True)
     np.testing.assert_array_equal(agent.predict(obs)[0], np.clip(a, -1, 1).astype(np.float32))
 
 
@@ -355,13 +358,14 @@ def test_pure_agent_with_reduced_authority(tmp_path):
     agent = agents.load(out)
     assert not agent.is_residual
     obs = _obs_batch(SMALL, n=10)
-    a, _ = res["model"].predict(obs, deterministic=True)
+    a, _ = res["model"].predict(asinh_observation(obs), deterministic=True)
     np.testing.assert_allclose(agent.predict(obs)[0], 0.05 * np.clip(a, -1, 1), rtol=1e-6)
     env = agents.make_env(ENV_ID, SMALL, {"base": None, "scale": 0.05})
     env.reset(seed=0)
     *_, info = env.step(np.ones(env.action_space.shape, np.float32))
     np.testing.assert_allclose(info["residual"]["applied"], 0.05)
-    assert not isinstance(agents.make_env(ENV_ID, SMALL, {"base": None, "scale": 1.0}), agents.ResidualWrapper)
+    plain = agents.make_env(ENV_ID, SMALL, {"base": None, "scale": 1.0})  # (the policy's observation transform over the env)
+    assert isinstance(plain, AsinhObservation) and not isinstance(plain.env, agents.ResidualWrapper)
 
 
 def test_residual_over_time_optimal_and_baselines_on_their_own_options(tmp_path):
@@ -370,7 +374,7 @@ def test_residual_over_time_optimal_and_baselines_on_their_own_options(tmp_path)
     from agents.report import compare
 
     kw = {**SMALL, "reference": "none"}
-    env = agents.make_env(ENV_ID, kw, {"base": "time-optimal", "scale": 0.02})
+    env = agents.make_env(ENV_ID, kw, {"base": "time-optimal", "scale": 0.02}).env  # (under the observation transform)
     assert isinstance(env, agents.ResidualWrapper) and env.base.name == "time-optimal"
     with pytest.raises(ValueError, match="reference"):
         agents.make_env(ENV_ID, SMALL, {"base": "time-optimal", "scale": 0.02})  # the default bang-bang reference

@@ -62,11 +62,13 @@ def _saved_weights(model_zip):
 
 
 def _linear_by_hand(obs, tail=2):
-    """The observation in linear units: value / scale = sinh(observation * asinh(1000)), the
-    ``tail`` trailing entries (the two time entries, and the target's three on a distribution)
-    as they are."""
+    """The ``linear`` transform of the env's observation (linear units) by hand: its entries
+    through float32 ``asinh(v) / asinh(1000)`` and back by float64 ``sinh`` (the round trip the
+    shipped linear agents observed), the ``tail`` trailing entries (the two time entries, and the
+    target's three on a distribution) as they are."""
     out = np.array(obs, dtype=np.float64)
-    out[..., :-tail] = np.sinh(out[..., :-tail] * math.asinh(1000.0))
+    a = np.arcsinh(np.asarray(obs, np.float32)[..., :-tail]) * np.float32(1.0 / math.asinh(1000.0))
+    out[..., :-tail] = np.sinh(a.astype(np.float64) * math.asinh(1000.0))
     return out
 
 
@@ -188,15 +190,16 @@ def test_algo_ars_without_sb3_contrib_names_the_extra(monkeypatch):
 @pytest.mark.parametrize("vec_env", ["dummy", "batched"])
 def test_linear_observation_transform_on_both_vec_envs(vec_env):
     """PPO's training env with ``observation_transform: linear`` observes the plain env's
-    observation with the asinh undone (seed 5 on both)."""
+    observation (linear units) through the asinh and back (seed 5 on both)."""
     kw = {**SMALL, "randomize": {"initial": 1.0}}  # initial deviations of about a tolerance
     hp = validate_hyperparams({**PPO_HP, "env_kwargs": kw, "n_envs": 1, "vec_env": vec_env, "observation_transform": "linear"}, "ppo")
     venv = agents.make_vec_env(ENV_ID, hp, seed=5, normalize=False)
     plain, _ = gym.make(ENV_ID, **kw).reset(seed=5)
     obs = venv.reset()
     assert obs.dtype == np.float32 and venv.observation_space.shape == plain.shape
-    np.testing.assert_allclose(obs[0], _linear_by_hand(plain), rtol=1e-5)
-    assert np.abs(obs[0] - plain).max() > 0.5  # not the env's own observation
+    np.testing.assert_allclose(obs[0], _linear_by_hand(plain), rtol=1e-6)
+    np.testing.assert_allclose(obs[0], plain, rtol=1e-5)  # the env's own, to the rounding
+    assert np.abs(agents.wrappers.transform_observation("asinh")(plain) - plain).max() > 0.5  # (which the default is not)
     venv.close()
 
 
@@ -238,7 +241,7 @@ def test_observation_transform_round_trips_through_the_file_layout():
 
 def test_loaded_ppo_agent_applies_the_linear_transform():
     """A PPO run recorded with ``observation_transform: linear``: the loaded agent's policy sees
-    the plain observation with the asinh undone, as in training."""
+    the plain observation through the asinh and back, as in training."""
     from agents.inference import LoadedAgent
 
     hp = validate_hyperparams({**PPO_HP, "normalize": False, "observation_transform": "linear"}, "ppo")

@@ -136,13 +136,13 @@ def _batched(env_id, kwargs, seed, name):
     venv = BatchedVecEnv(env_id, 1, {**kwargs, "terminate_on_settle": False}, info_keys=("time_s", "pointing_error_deg"))
     venv.seed(seed)
 
-    def reset():
-        obs = venv.reset()
-        return obs, float(venv.task.measure(np.zeros((1, 5)), update=False)["pointing_error_deg"][0])
+    def reset():  # (the controller flies the env's own observation: env_observation, not the policy's transformed one)
+        venv.reset()
+        return venv.env_observation, float(venv.task.measure(np.zeros((1, 5)), update=False)["pointing_error_deg"][0])
 
     def step(ctrl, obs):
-        obs, _, done, infos = venv.step(ctrl.predict(obs)[0])
-        return obs, float(infos[0]["time_s"]), float(infos[0]["pointing_error_deg"]), bool(done[0])
+        _, _, done, infos = venv.step(ctrl.predict(obs)[0])
+        return venv.env_observation, float(infos[0]["time_s"]), float(infos[0]["pointing_error_deg"]), bool(done[0])
 
     return _fly_vector(venv, name, reset, step)
 

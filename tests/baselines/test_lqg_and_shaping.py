@@ -82,7 +82,7 @@ def test_lqg_measurement_model_matches_env_sensors(sensor_env):
 
 
 def test_lqg_decodes_the_observation():
-    """The inverse of asinh(y / sensor_scale) / asinh(1000) (float32): noise-free readings back to
+    """The observation's y / sensor_scale (float32) times the scales: noise-free readings back to
     the env's own values within the float32 rounding (1e-6 relative + 1e-9 of the scale)."""
     env = OrbitSlewEnv(**SENSORS, sensor_noise={"gyro": 0.0, "accel": 0.0, "los": 0.0})
     task = env.unwrapped.task

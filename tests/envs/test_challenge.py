@@ -42,9 +42,8 @@ def _run(env, actions, seed=0):
 
 
 def _decode(env, obs):
-    """The 14 sensor readings of an observation (the inverse of its asinh scaling)."""
-    task = env.unwrapped.task
-    return np.sinh(obs[:14].astype(float) / task.tables.asinh_norm) * task.sensor_scale
+    """The 14 sensor readings of an observation (linear units: times the sensor scales)."""
+    return obs[:14].astype(float) * env.unwrapped.observation_scale
 
 
 # ---- none -------------------------------------------------------------------------------------
@@ -505,7 +504,9 @@ def test_the_same_seed_gives_the_same_draws_in_the_batched_env(challenge):
     venv = BatchedVecEnv("scole_gym/OrbitSlew-v0", n, kw)
     venv.seed(5)
     obs = venv.reset()
-    singles = [gym.make("scole_gym/OrbitSlew-v0", **kw) for _ in range(n)]
+    from scole_gym.wrappers import AsinhObservation
+
+    singles = [AsinhObservation(gym.make("scole_gym/OrbitSlew-v0", **kw)) for _ in range(n)]  # (the batched env's default transform)
     so = [e.reset(seed=5 + i)[0] for i, e in enumerate(singles)]
     close = lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7)  # noqa: E731 (batches of 2 and 1: their rounding)
     close(obs, np.stack(so))

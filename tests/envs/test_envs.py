@@ -12,6 +12,7 @@ from scole_gym.envs import LabSlewEnv, LabSlewVectorEnv, OrbitSlewEnv, OrbitSlew
 from scole_gym.envs.fast_step import FastStepper
 from scole_gym.envs.slew import BatchedStepper
 from scole_gym.envs.task import TOLERANCE_DEG
+from scole_gym.wrappers import asinh_observation
 
 ENVS = {"orbit": (OrbitSlewEnv, OrbitSlewVectorEnv), "lab": (LabSlewEnv, LabSlewVectorEnv)}
 FAST = dict(n_modes=4, max_time_s=6.0)
@@ -279,7 +280,7 @@ def test_observation_layout_and_scale():
     for _ in range(400):
         obs, r, te, tr, info = env.step(rng.uniform(-0.2, 0.2, 5).astype(np.float32))
         assert env.observation_space.contains(obs)
-        worst = max(worst, np.abs(obs).max())
+        worst = max(worst, np.abs(asinh_observation(obs)).max())  # (in the learners' default asinh units)
         for key in ("pointing_error_deg", "elastic_energy_j", "settled", "time_s", "command", "reward_components"):
             assert key in info
         assert r == pytest.approx(sum(info["reward_components"].values()))
@@ -331,7 +332,7 @@ def test_reference_none_observation_is_the_error_relative_to_the_target():
         want = x.copy()
         want[:3] = -rotvec_from_dcm(rotvec_to_dcm(x[:3]) @ man.dcm(t) @ C_tgt.T)
         want[3 + n_p : 6 + n_p] += man.omega(t)
-        z = np.sinh(obs[: len(x)].astype(np.float64) * np.arcsinh(1000.0)) * task.state_scale
+        z = obs[: len(x)].astype(np.float64) * task.state_scale  # (linear units)
         np.testing.assert_allclose(z, want, rtol=2e-6, atol=1e-9 * task.state_scale.max())
         got_batched = task.relative_to_target(x[None, :].copy(), np.array([t]))[0]
         np.testing.assert_allclose(got_batched, want, rtol=1e-9, atol=1e-15)
