@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 from scole_gym.validation import check_int, check_number, check_whole, fail
 
-from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, OBSERVATION_TRANSFORMS, TRANSFORM_WRAPPERS
 
 __all__ = ["ACTIVATION_CLASSES", "ALGOS", "ARS_KEYS", "ARS_OBJECTIVES", "NORMALIZE_DEFAULTS", "PROJECT_SECTION", "RESIDUAL_WRAPPER", "VEC_ENVS", "Setting",
            "check_agent_args", "default_policy", "parse_policy_kwargs", "refuse_unknown", "set_dotted", "set_eval"]
@@ -124,9 +124,11 @@ def check_agent_args(hp, algo, source, agent_keys):
         raise ValueError(f"{source}: expected a mapping, got {hp!r}")  # noqa: TRY004 (a configuration error)
     hp = copy.deepcopy(hp)
     if "env_wrapper" in hp:
-        if "residual" in hp:
-            raise ValueError(f"{source}: give the residual either as env_wrapper or as residual, not both")
-        hp["residual"] = residual_from_wrapper(hp.pop("env_wrapper"), source)
+        wrapper, transform = split_transform_wrapper(hp.pop("env_wrapper"), hp.get("observation_transform"), source)
+        if wrapper is not None:
+            if "residual" in hp:
+                raise ValueError(f"{source}: give the residual either as env_wrapper or as residual, not both")
+            hp["residual"] = residual_from_wrapper(wrapper, source)
     hp.setdefault("policy", default_policy(algo))
     if algo == "ars":
         _check_ars(hp, source, agent_keys)
@@ -192,6 +194,25 @@ def parse_policy_kwargs(pk, source):
         fail("policy_kwargs.activation_fn", act,
              f"{list(ACTIVATION_CLASSES)} (nn.{', nn.'.join(ACTIVATION_CLASSES.values())} in the string form)", where=source)
     return dict(pk)
+
+
+def split_transform_wrapper(wrapper, observation_transform, source):
+    """``(the residual's env_wrapper entries or None, the transform)`` of an ``env_wrapper``: a
+    last entry naming an observation transform's wrapper (:data:`agents.wrappers.TRANSFORM_WRAPPERS`,
+    what rl-zoo3 applies over the residual so that it trains on what train.py's policy observes)
+    is taken off and must be the set's ``observation_transform`` (default
+    :data:`DEFAULT_OBSERVATION_TRANSFORM`); a ``ValueError`` naming both otherwise."""
+    entries = list(wrapper) if isinstance(wrapper, list) else [wrapper]
+    by_name = {v: k for k, v in TRANSFORM_WRAPPERS.items()}
+    if not entries or not isinstance(entries[-1], str) or entries[-1] not in by_name:
+        return wrapper, None
+    transform = by_name[entries.pop()]
+    given = DEFAULT_OBSERVATION_TRANSFORM if observation_transform is None else observation_transform
+    if given != transform:
+        raise ValueError(f"{source}: env_wrapper's {TRANSFORM_WRAPPERS[transform]} is observation_transform: {transform}, not the "
+                         f"set's {given!r}; allowed: {TRANSFORM_WRAPPERS.get(given, 'none')} (the train.py section's "
+                         "observation_transform), last in env_wrapper")
+    return (entries if entries else None), transform
 
 
 def residual_from_wrapper(wrapper, source):

@@ -33,6 +33,7 @@ from scole_gym.validation import fail
 
 from .config import AGENT_KEYS, ALGOS, ARS_KEYS, ARS_OBJECTIVES, EVAL_DEFAULTS, PROJECT_KEYS, VEC_ENVS, RunConfig
 from .config_rules import ACTIVATION_CLASSES, PROJECT_SECTION, RESIDUAL_WRAPPER, parse_policy_kwargs, refuse_unknown, set_eval
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM, TRANSFORM_WRAPPERS
 
 __all__ = [
     "AGENT_KEYS",
@@ -140,7 +141,8 @@ def validate_hyperparams(hp, algo, source="hyperparameters"):
 def to_file_document(env_id, hp):
     """The file layout (a dict for ``yaml.safe_dump``) of the flat set ``hp``: what
     :func:`load_hyperparams` reads back and rl-zoo3 loads (``policy_kwargs`` as rl-zoo3's
-    string, the residual as ``env_wrapper``, the project's keys in :data:`PROJECT_SECTION`)."""
+    string, the residual and then the observation transform's wrapper as ``env_wrapper``, the
+    project's keys in :data:`PROJECT_SECTION`)."""
     section = {k: copy.deepcopy(v) for k, v in hp.items() if k not in PROJECT_KEYS and k != "residual"}
     if section.get("policy_kwargs"):
         section["policy_kwargs"] = _policy_kwargs_text(section["policy_kwargs"])
@@ -153,6 +155,8 @@ def to_file_document(env_id, hp):
         if res.get("base_kwargs"):
             kwargs["base_kwargs"] = dict(res["base_kwargs"])
         section["env_wrapper"] = [{RESIDUAL_WRAPPER: kwargs}]
+    # then what the policy observes (rl-zoo3 applies it; train.py reads observation_transform)
+    section.setdefault("env_wrapper", []).append(TRANSFORM_WRAPPERS[hp.get("observation_transform", DEFAULT_OBSERVATION_TRANSFORM)])
     return {env_id: section, PROJECT_SECTION: {k: copy.deepcopy(hp[k]) for k in PROJECT_KEYS if k in hp}}
 
 

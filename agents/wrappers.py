@@ -38,7 +38,7 @@ from scole_gym.wrappers import ASINH_1000 as _ASINH_1000  # noqa: F401  (the lin
 from scole_gym.wrappers import (N_UNSCALED, AsinhObservation, AsinhRoundTrip, asinh_observation, asinh_round_trip, asinh_space,
                                 linear_of_asinh, round_trip_space, unscaled_entries)
 
-__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "TRANSFORMS", "ActionHistory",
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "TRANSFORMS", "TRANSFORM_WRAPPERS", "ActionHistory",
            "ObservationStack", "PastActions", "check_frame_stack", "check_past_actions", "frame_stack_space", "linear_observation",
            "stack_frames", "transform_observation", "transformed_space", "unscaled_entries", "wrap_observation"]
 
@@ -52,6 +52,9 @@ TRANSFORMS = {
 }
 #: accepted values of ``observation_transform``
 OBSERVATION_TRANSFORMS = tuple(TRANSFORMS)
+#: each transform's wrapper by its dotted name, as a hyperparameter file's ``env_wrapper`` lists it
+#: after the residual (rl-zoo3 imports it; train.py reads the transform from ``observation_transform``)
+TRANSFORM_WRAPPERS = {name: f"{entry[1].__module__}.{entry[1].__qualname__}" for name, entry in TRANSFORMS.items()}
 
 
 def linear_observation(obs, n_unscaled=N_UNSCALED):

@@ -37,6 +37,7 @@ scole_gym/LabSlew-v0:
   env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, terminate_on_settle: false}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: lqr, scale: 0.05}
+    - scole_gym.wrappers.AsinhObservation  # what the policy observes (observation_transform: asinh)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched    # every copy in one native batched env (agents.batched): the same episodes, faster

@@ -35,6 +35,7 @@ scole_gym/OrbitSlew-v0:
   env_kwargs: {maneuver: roll20, dynamics: perturbation, n_modes: 10, reference: none, terminate_on_settle: false, randomize: {initial: 1.0}}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
+    - scole_gym.wrappers.AsinhObservation  # what the policy observes (observation_transform: asinh)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   eval: {every: 20000, episodes: 3, seed: 1000}

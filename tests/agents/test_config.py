@@ -63,8 +63,23 @@ def test_shipped_file_loads_as_on_main(rel):
     want = SNAPSHOT["files"][rel]
     hp = H.load_hyperparams(want["env_id"], want["algo"], os.path.join(H.DEFAULT_HYPERPARAMS_DIR, rel))
     got = snap.file_record(want["env_id"], hp)
-    for key in ("hyperparams", "keys", "hyperparams_yml", "sb3_kwargs"):
+    for key in ("hyperparams", "keys", "sb3_kwargs"):
         assert got[key] == want[key], key
+    assert got["hyperparams_yml"] == _with_the_transform_wrapper(want["env_id"], hp, want["hyperparams_yml"])
+
+
+def _with_the_transform_wrapper(env_id, hp, yml):
+    """The file layout's expectation since the env observes linear units (branch obsunits), from
+    its record at 0a4f338: the same document with the set's observation transform's wrapper
+    (``scole_gym.wrappers.AsinhObservation`` for ``asinh``, ``AsinhRoundTrip`` for ``linear``)
+    appended to the env section's ``env_wrapper`` (made if absent, last), which rl-zoo3 applies."""
+    import yaml
+
+    doc = yaml.safe_load(yml)
+    name = {"asinh": "scole_gym.wrappers.AsinhObservation", "linear": "scole_gym.wrappers.AsinhRoundTrip"}[hp["observation_transform"]]
+    section = doc[env_id]
+    section["env_wrapper"] = section.pop("env_wrapper", []) + [name]
+    return yaml.safe_dump(doc, sort_keys=False)
 
 
 #: the snapshot's last allowed project key at 0a4f338, and the settings added after it: the
@@ -418,3 +433,23 @@ def test_the_default_policy_is_written_once():
              for line in open(p) if rule in line]
     assert where == ["config_rules.py"], where
     assert (default_policy("ars"), default_policy("ppo"), default_policy("sac")) == ("LinearPolicy", "MlpPolicy", "MlpPolicy")
+
+
+def test_a_files_transform_wrapper_must_be_its_observation_transform():
+    """``env_wrapper`` may end in the observation transform's wrapper (what rl-zoo3 applies): it
+    is taken off, and must be the set's ``observation_transform``; the residual is the entry before."""
+    from agents.hyperparams import validate_hyperparams
+
+    residual = {"agents.residual.ResidualWrapper": {"base_controller": "lqr", "scale": 0.1}}
+    hp = {"n_timesteps": 1, "env_wrapper": [residual, "scole_gym.wrappers.AsinhObservation"]}
+    out = validate_hyperparams(hp, "ppo")
+    assert out["observation_transform"] == "asinh" and out["residual"]["base"] == "lqr" and "env_wrapper" not in out
+    assert out == validate_hyperparams({"n_timesteps": 1, "env_wrapper": [residual]}, "ppo")
+    with pytest.raises(ValueError, match=r"env_wrapper's scole_gym.wrappers.AsinhObservation is observation_transform: asinh, not the "
+                                         r"set's 'linear'; allowed: scole_gym.wrappers.AsinhRoundTrip"):
+        validate_hyperparams({**hp, "observation_transform": "linear"}, "ppo")
+    pure = validate_hyperparams({"n_timesteps": 1, "env_wrapper": ["scole_gym.wrappers.AsinhRoundTrip"], "observation_transform": "linear"},
+                                "ppo")
+    assert pure["residual"]["base"] is None and pure["observation_transform"] == "linear"
+    with pytest.raises(ValueError, match=r"env_wrapper must name one wrapper"):
+        validate_hyperparams({"n_timesteps": 1, "env_wrapper": [residual, residual, "scole_gym.wrappers.AsinhObservation"]}, "ppo")

@@ -76,7 +76,15 @@ def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeyp
     env_kwargs = dict(em.env_kwargs)
     if isinstance(env_kwargs.get("maneuver"), dict):  # a distribution: a library of 2 of it (its 32 take a minute)
         env_kwargs["maneuver"] = {**env_kwargs["maneuver"], "n": 2}
-    env = wrapper(gym.make(env_id, **env_kwargs))
+    zoo_env = wrapper(gym.make(env_id, **env_kwargs))
+    # over the residual, the observation transform train.py's policy observes (observation_transform)
+    from scole_gym.wrappers import AsinhObservation, AsinhRoundTrip
+
+    transform = ours["observation_transform"]
+    assert type(zoo_env) is {"asinh": AsinhObservation, "linear": AsinhRoundTrip}[transform]
+    env = zoo_env.env
+    assert zoo_env.observation_space == agents.wrappers.transformed_space(env.observation_space, transform,
+                                                                          agents.wrappers.unscaled_entries(env))
     assert isinstance(env, agents.ResidualWrapper)
     base = ours["residual"]["base"]
     assert (getattr(env.base, "name", None) == base) if base else isinstance(env.base, agents.residual.ZeroController)
@@ -88,7 +96,7 @@ def test_shipped_file_goes_through_rl_zoo3_preprocessing(path, tmp_path, monkeyp
     small = {**kwargs, "buffer_size": 1000} if "buffer_size" in kwargs else dict(kwargs)
     if "n_steps" in small and "batch_size" in small:
         small["batch_size"] = min(small["batch_size"], small["n_steps"])
-    model = cls(env=DummyVecEnv([lambda: env]), device="cpu", **small)
+    model = cls(env=DummyVecEnv([lambda: zoo_env]), device="cpu", **small)
     act = (ours.get("policy_kwargs") or {}).get("activation_fn")
     if act is not None:  # rl-zoo3's nn.Tanh is the activation train.py's "tanh" names
         assert act == "tanh" and any(isinstance(m, torch.nn.Tanh) for m in model.policy.modules())

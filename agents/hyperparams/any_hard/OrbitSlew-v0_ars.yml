@@ -42,6 +42,7 @@ scole_gym/OrbitSlew-v0:
                 disturbance: {torque: 0.001, noise: 0.0001}}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
+    - scole_gym.wrappers.AsinhRoundTrip  # what the policy observes (observation_transform: linear)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched

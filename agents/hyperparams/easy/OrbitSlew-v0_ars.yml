@@ -28,6 +28,7 @@ scole_gym/OrbitSlew-v0:
   env_kwargs: {maneuver: roll20, reference: none, randomize: {initial: 1.0}, challenge: easy}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: time-optimal, scale: 0.02}
+    - scole_gym.wrappers.AsinhRoundTrip  # what the policy observes (observation_transform: linear)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched

@@ -43,6 +43,7 @@ scole_gym/LabSlew-v0:
   env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: false, challenge: hard}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: lqr, scale: 0.1, base_kwargs: {r: 1000.0}}
+    - scole_gym.wrappers.AsinhRoundTrip  # what the policy observes (observation_transform: linear)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched

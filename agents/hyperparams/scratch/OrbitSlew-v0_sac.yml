@@ -53,6 +53,7 @@ scole_gym/OrbitSlew-v0:
                reward_weights: {time: 0.0, settle_bonus: 0.0}}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
+    - scole_gym.wrappers.AsinhObservation  # what the policy observes (observation_transform: asinh)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched

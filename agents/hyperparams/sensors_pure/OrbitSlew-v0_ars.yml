@@ -33,6 +33,7 @@ scole_gym/OrbitSlew-v0:
   env_kwargs: {maneuver: roll20, randomize: {initial: 1.0}, terminate_on_settle: false, challenge: easy, observation: sensors}
   env_wrapper:
     - agents.residual.ResidualWrapper: {base_controller: null, scale: 0.1}
+    - scole_gym.wrappers.AsinhRoundTrip  # what the policy observes (observation_transform: linear)
 # read by train.py (agents/hyperparams.py), ignored by rl-zoo3
 train.py:
   vec_env: batched
