@@ -8,7 +8,9 @@ relative to the target) or of the 14 sensor readings (:func:`observation_scale`:
 tolerance, or the rate, amplitude ... that gives it), then two time entries (``t / max_time_s``
 and the maneuver's phase) and, with ``observe_target``, the slew's rotation vector over pi.  A
 state beyond 1e30 units (or not finite) is observed clipped to +-1e30 (a NaN as 0).  The asinh
-observation the learners default to is a wrapper's (:mod:`scole_gym.wrappers`).  :func:`make_info` builds every ``info``; :func:`info_of_copy` (:func:`info_of_first`) and
+observation the learners default to is a wrapper's (:mod:`scole_gym.wrappers`).
+
+:func:`make_info` builds every ``info``; :func:`info_of_copy` (:func:`info_of_first`) and
 :func:`infos_of_batch` are one env's and the vector env's of a batch record.  An ``info`` is of one
 form everywhere: numbers, numpy arrays and dicts of them (no tuples, no object arrays), the vector
 env's the single env's stacked as Gymnasium's vector envs stack them, with their ``_key`` masks.
