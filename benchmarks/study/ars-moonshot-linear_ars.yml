@@ -20,6 +20,8 @@ scole_gym/OrbitSlew-v0:
   policy: LinearPolicy
   n_envs: 128
   normalize: false
+  env_wrapper:
+  - scole_gym.wrappers.AsinhRoundTrip
 train.py:
   vec_env: batched
   eval:

@@ -24,6 +24,7 @@ scole_gym/OrbitSlew-v0:
   - agents.residual.ResidualWrapper:
       base_controller: null
       scale: 0.1
+  - scole_gym.wrappers.AsinhRoundTrip
 train.py:
   vec_env: batched
   eval:

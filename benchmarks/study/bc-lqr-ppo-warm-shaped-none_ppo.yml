@@ -31,6 +31,8 @@ scole_gym/OrbitSlew-v0:
     reference: none
     terminate_on_settle: false
   policy: LinearMlpPolicy
+  env_wrapper:
+  - scole_gym.wrappers.AsinhObservation
 train.py:
   vec_env: batched
   eval:

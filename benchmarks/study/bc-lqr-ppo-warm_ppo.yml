@@ -30,6 +30,8 @@ scole_gym/OrbitSlew-v0:
       initial: 1.0
     terminate_on_settle: false
   policy: LinearMlpPolicy
+  env_wrapper:
+  - scole_gym.wrappers.AsinhObservation
 train.py:
   vec_env: batched
   eval:

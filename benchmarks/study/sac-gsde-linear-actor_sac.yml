@@ -38,6 +38,7 @@ scole_gym/OrbitSlew-v0:
   - agents.residual.ResidualWrapper:
       base_controller: null
       scale: 0.1
+  - scole_gym.wrappers.AsinhObservation
 train.py:
   vec_env: batched
   eval:

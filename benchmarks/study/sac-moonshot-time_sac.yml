@@ -36,6 +36,8 @@ scole_gym/OrbitSlew-v0:
     reference: none
     terminate_on_settle: false
   policy: LinearActorPolicy
+  env_wrapper:
+  - scole_gym.wrappers.AsinhObservation
 train.py:
   vec_env: batched
   eval:
