@@ -40,3 +40,13 @@ def _library_cache(tmp_path_factory):
         os.environ.pop(CACHE_ENV, None)
     else:
         os.environ[CACHE_ENV] = old
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Under pytest-xdist: the long tests first, at the heads of the workers' shares
+    (:mod:`tests.schedule`); a plain run keeps the collected order."""
+    from tests import schedule
+
+    workers = schedule.n_workers()
+    if os.environ.get("PYTEST_XDIST_WORKER") and workers > 1:
+        items[:] = [items[i] for i in schedule.order([it.nodeid for it in items], workers)]
