@@ -21,6 +21,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from scole_gym.envs.library import perturbation_model
 from scole_gym.envs.problem import problem_of
 from scole_gym.envs.reward import TOLERANCE_RAD
 
@@ -142,7 +143,8 @@ class LQR(Baseline):
         self.require(task, type(self).__name__, observation="state")
         problem = problem_of(task)
         model = problem.nominal_model
-        self.pm = model.perturbation(problem.maneuver, problem.dt, problem.max_time_s + problem.dt, feedforward=problem.feedforward)
+        self.pm = perturbation_model(model, problem.maneuver, problem.dt, problem.max_time_s + problem.dt,
+                                     feedforward=problem.feedforward)  # (disk-cached)
         pm = self.pm
         n_p = pm.n_p
         self.q = _state_weights(q, n_p, self.n_x)

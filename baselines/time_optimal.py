@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from scole_gym.bounds import flexible_min_time, nominal_initial_state
+from scole_gym.envs.library import perturbation_model
 from scole_gym.physics.maneuver import Maneuver
 from scole_gym.physics.rotation import relative_rotvec_one, rotvec_to_dcm
 
@@ -116,7 +117,7 @@ class TimeOptimal(Baseline):
         """The LQR design model (``A``, ``B``, at ``design_step``) and the pointing equilibrium
         ``(x_star, u_star)`` it holds."""
         # the LQR design model at rest at the target: the first interval after the bang-bang
-        pm = model.perturbation(self.maneuver, self.dt, horizon, feedforward=False)
+        pm = perturbation_model(model, self.maneuver, self.dt, horizon, feedforward=False)  # (disk-cached)
         k = min(math.ceil(self.maneuver_duration / self.dt - 1e-9), pm.n_steps - 1)
         self.design_step = k
         self.A = pm.Phi[k]

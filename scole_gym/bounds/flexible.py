@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..envs.library import perturbation_model
 from ..physics.perturbation import PerturbationModel
 from ..physics.rotation import rotvec_from_dcm, rotvec_to_dcm
 from .cache import cached
@@ -127,7 +128,7 @@ def _flexible_problem(spec, horizon):
     path = _path_constraint(maneuver, n_x, dt, spec.path_limit)
     tols = {"path_tolerance": spec.path_tolerance, "path_check_interval_s": spec.path_check_interval_s}
     if spec.linearization == "slew":
-        pm = model.perturbation(maneuver, dt, horizon, feedforward=False)
+        pm = perturbation_model(model, maneuver, dt, horizon, feedforward=False)
         prob = _LinearProblem(pm.Phi, pm.Gamma, pm.c, x0, lambda N: target_state(maneuver, N * dt, n_p), model.u_max,
                               spec.actuators, rows, path, **tols)
     else:

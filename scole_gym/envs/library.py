@@ -3,7 +3,10 @@
 The discrete perturbation model of one maneuver (:class:`~scole_gym.physics.perturbation.PerturbationModel`:
 ``Phi``, ``Gamma``, ``c`` for every control interval) takes about a second to build.  An
 environment with a maneuver distribution (:mod:`scole_gym.envs.maneuvers`) needs one for every
-maneuver of its library; :func:`perturbation_models` gives them, in this order of preference:
+maneuver of its library; :func:`perturbation_models` gives them (and :func:`perturbation_model`
+the one of a fixed maneuver: the env's, LQR's and TimeOptimal's design models and the flexible
+bound's, so that another process, an xdist worker of the test suite or the next run of a script,
+reads them instead of building them again), in this order of preference:
 
 1. the model's own in-process store (``SCOLEModel.perturbation``, which every env, baseline and
    bound of the process shares; a library's models are pinned there, not evicted);
@@ -40,7 +43,7 @@ import tempfile
 
 import numpy as np
 
-__all__ = ["CACHE_ENV", "WORKERS_ENV", "build_workers", "cache_dir", "model_key", "perturbation_models"]
+__all__ = ["CACHE_ENV", "WORKERS_ENV", "build_workers", "cache_dir", "model_key", "perturbation_model", "perturbation_models"]
 
 #: the environment variable naming the cache directory ("off" or "": none)
 CACHE_ENV = "SCOLE_GYM_CACHE"
@@ -218,6 +221,13 @@ def _build_all(args, n_workers, bar):
             if bar is not None:
                 bar.update(1)
     return results
+
+
+def perturbation_model(model, maneuver, dt, horizon, feedforward=True, n_substeps=None):
+    """:meth:`SCOLEModel.perturbation <scole_gym.physics.model.SCOLEModel.perturbation>` of one
+    maneuver through the disk cache: the in-process store's model, else the cached file's, else
+    built (in this process) and written; kept in the in-process store as that method keeps it."""
+    return perturbation_models(model, [maneuver], dt, horizon, feedforward, n_substeps, progress=False, workers=1)[0]
 
 
 def perturbation_models(model, maneuvers, dt, horizon, feedforward=True, n_substeps=None, progress=None, workers=None,

@@ -38,8 +38,10 @@ class PerturbationSim:
     def __init__(self, model, maneuver, opts, horizon, feedforward, n_envs, pms=None, window=None):
         self.model = model
         maneuvers = list(maneuver) if isinstance(maneuver, (list, tuple)) else [maneuver]
-        if pms is None:
-            pms = [model.perturbation(m, opts.control_dt, horizon, feedforward=feedforward, window=window) for m in maneuvers]
+        if pms is None:  # (through the disk cache of scole_gym.envs.library)
+            from .library import perturbation_models
+
+            pms = perturbation_models(model, maneuvers, opts.control_dt, horizon, feedforward, progress=False, window=window)
         self.pms = list(pms)
         self.pm = self.pms[0]
         #: the first step the maps cover (``window``'s: a structure of a drift's chain, flown from

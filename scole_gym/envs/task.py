@@ -232,8 +232,9 @@ class SlewTask:
         # every variant flies the same zero-order slews, designed on the nominal model (a
         # controller does not know the randomized truth); ``windows``: each structure's steps
         # (a drift's chain: ``(k0, k1)``, the perturbation maps of its segment alone, for one
-        # maneuver; a library's are the whole record's); both from the disk cache of
-        # scole_gym.envs.library (a chain is some hundred segments: the hard tier's 144)
+        # maneuver; a library's are the whole record's); from the disk cache of
+        # scole_gym.envs.library (a chain is some hundred segments: the hard tier's 144), as a
+        # fixed maneuver's are (PerturbationSim's own)
         horizon = self.max_time_s + self.dt
         self.models = models
         #: the structures a reset picks among (the nominal and the variants); each is its chain's

@@ -15,7 +15,7 @@ from scipy import stats
 
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.envs import OrbitSlewEnv
-from scole_gym.envs.library import CACHE_ENV, WORKERS_ENV, model_key, perturbation_models
+from scole_gym.envs.library import CACHE_ENV, WORKERS_ENV, model_key, perturbation_model, perturbation_models
 from scole_gym.envs.maneuvers import MANEUVER_STREAM, maneuver_set, pair_of_info, resolve
 from scole_gym.physics import make_model
 
@@ -261,6 +261,44 @@ def test_a_windows_maps_from_the_cache_are_those_the_model_builds(tmp_path, monk
     base = model_key(model, man, 0.05, 2.0, None, True)
     assert len({base, model_key(model, man, 0.05, 2.0, None, True, (10, 25)),
                 model_key(model, man, 0.05, 2.0, None, True, (10, None))}) == 3
+
+
+def test_a_fixed_maneuvers_maps_come_from_the_disk_cache(tmp_path, monkeypatch):
+    """A fixed maneuver's env (and LQR's and TimeOptimal's design model, ``feedforward=False``)
+    reads its maps from the disk cache another process wrote, bit for bit, without building;
+    another maneuver misses; a corrupt file is built again."""
+    from scole_gym.physics.perturbation import PerturbationModel
+
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    kw = {"maneuver": ((0.0, 1.0, 1.0), 8.5), "n_modes": 2, "max_time_s": 3.0}
+    env = OrbitSlewEnv(**kw)
+    model, built = env.task.models[0], env.task.sim.pm
+    files = sorted(os.listdir(tmp_path))
+    assert len(files) == 1 and files[0].startswith("perturbation-") and files[0].endswith(".npz")
+    design = perturbation_model(model, built.maneuver, built.dt, built.horizon, feedforward=False)
+    assert len(os.listdir(tmp_path)) == 2 and not np.array_equal(design.c, built.c)  # its own file
+
+    def no_build(self):
+        raise AssertionError("built, not read from the disk cache")
+
+    model.drop_perturbations()  # (as a fresh process: the disk alone holds them)
+    with monkeypatch.context() as m:
+        m.setattr(PerturbationModel, "_discretize", no_build)
+        read = OrbitSlewEnv(**kw).task.sim.pm
+        read_design = perturbation_model(model, built.maneuver, built.dt, built.horizon, feedforward=False)
+        with pytest.raises(AssertionError, match="built, not read"):  # another maneuver: a miss
+            OrbitSlewEnv(**{**kw, "maneuver": ((0.0, 1.0, 1.0), 8.0)})
+    assert read is not built and read_design is not design
+    for a, b in ((read, built), (read_design, design)):
+        for name in ("Phi", "Gamma", "c"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    # a corrupt file is built again (and written whole)
+    (tmp_path / files[0]).write_bytes(b"not an npz")
+    model.drop_perturbations()
+    again = OrbitSlewEnv(**kw).task.sim.pm
+    np.testing.assert_array_equal(again.Phi, built.Phi)
+    with np.load(tmp_path / files[0]) as f:
+        np.testing.assert_array_equal(f["Phi"], built.Phi)
 
 
 def test_the_cache_can_be_turned_off(tmp_path, monkeypatch):
