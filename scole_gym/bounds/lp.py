@@ -1,6 +1,7 @@
 """The linear program of the bounds: :class:`_LinearProblem`, a discrete linear model
 x[k+1] = Phi[k] x + Gamma[k] u + c[k] with bounded inputs and a required final state, its
-feasibility LP at a horizon (HiGHS, ``scipy.optimize.linprog``), the LP of the command nearest a
+feasibility LP at a horizon (HiGHS, ``scipy.optimize.linprog``, solved once across processes by the
+disk cache of :mod:`scole_gym.bounds.lp_cache`), the LP of the command nearest a
 given one, the trust-region subproblem of successive convexification (``baselines.scvx``) and the
 path constraint's constraint generation.
 """
@@ -10,7 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.optimize as so
+
+from .lp_cache import linprog
 
 __all__ = ["PATH_CHECK_INTERVAL_S", "PATH_TOLERANCE"]
 
@@ -160,7 +162,7 @@ class _LinearProblem:
 
         def lp(A_ub, b_ub):
             # (dense path rows: the interior-point method is many times faster than the simplex)
-            out = so.linprog(np.zeros(A_s.shape[1]), A_ub=A_ub, b_ub=b_ub, A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0),
+            out = linprog(np.zeros(A_s.shape[1]), A_ub=A_ub, b_ub=b_ub, A_eq=A_s, b_eq=r_s, bounds=(-1.0, 1.0),
                              method="highs" if A_ub is None else "highs-ipm")
             info = {"status": int(out.status), "message": str(out.message)}
             if out.status != 0:
@@ -201,7 +203,7 @@ class _LinearProblem:
             if P_ub is not None:
                 A_ub = sp.vstack([A_ub, sp.hstack([sp.csr_matrix(P_ub), sp.csr_matrix((P_ub.shape[0], n))])], format="csr")
                 b_ub = np.concatenate([b_ub, p_ub])
-            out = so.linprog(np.concatenate([np.zeros(n), np.ones(n)]), A_ub=A_ub, b_ub=b_ub,
+            out = linprog(np.concatenate([np.zeros(n), np.ones(n)]), A_ub=A_ub, b_ub=b_ub,
                              A_eq=A_eq, b_eq=r_s, bounds=[(-1.0, 1.0)] * n + [(0.0, None)] * n,
                              method="highs" if P_ub is None else "highs-ipm")
             if out.status != 0:
@@ -243,7 +245,7 @@ class _LinearProblem:
             if P_ub is not None:
                 A_ub = sp.vstack([A_ub, sp.hstack([sp.csr_matrix(P_ub), sp.csr_matrix((P_ub.shape[0], n + 2 * m))])], format="csr")
                 b_ub = np.concatenate([b_ub, p_ub])
-            out = so.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=r_s, bounds=bounds, method="highs")
+            out = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=r_s, bounds=bounds, method="highs")
             if out.status != 0:
                 return False, None, {"status": int(out.status)}
             s = out.x[2 * n :]
