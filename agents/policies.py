@@ -183,12 +183,13 @@ def clone_linear(policy, observations, actions, margin=0.999):
     return r2
 
 
-def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000):
+def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000, observation_transform="asinh"):
     """A classical controller's (``baselines`` name) observations and actions on ``episodes``
     of its own whole records (one batched env, copy i seeded ``seed + i``, running on after
     settling): two arrays (episodes x steps, n_obs) and (episodes x steps, n_act), the
-    observations the asinh ones a policy of ``observation_transform: asinh`` observes, the
-    controller flying on the env's own (linear units)."""
+    observations those a policy of ``observation_transform`` observes (the transform applied
+    once, by the batched env, to the env's observation; default ``"asinh"``), the controller
+    flying on the env's own (linear units)."""
     import gymnasium as gym
 
     from baselines import make_baseline
@@ -196,7 +197,7 @@ def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000):
     from .batched import BatchedVecEnv
 
     kw = {**(env_kwargs or {}), "terminate_on_settle": False}
-    venv = BatchedVecEnv(env_id, episodes, kw)
+    venv = BatchedVecEnv(env_id, episodes, kw, observation_transform=observation_transform)
     venv.seed(seed)
     teacher = make_baseline(name, gym.make(env_id, **kw))
     obs, xs, ys = venv.reset(), [], []

@@ -269,20 +269,19 @@ def _train_sac(row, config, seed, minutes, progress, curve=None):
 def _behaviour_clone(model, teacher_name, kw, transform, epochs=300):
     """Fit the PPO actor's mean to a classical controller's actions on its own rollouts: the
     linear path of a :class:`agents.policies.LinearMlpPolicy` by least squares, an MLP by
-    regression."""
+    regression on the observation of the row's ``transform`` (applied once, by
+    :func:`agents.policies.controller_rollouts`)."""
     import torch
 
     from agents.policies import LinearMlpPolicy, clone_controller, controller_rollouts
-    from agents.wrappers import transform_observation
 
     pol = model.policy
     if isinstance(pol, LinearMlpPolicy):
         r2 = clone_controller(pol, teacher_name, ENV_ID, kw)
         print(f"cloned {teacher_name} into the linear path: R^2 per actuator {np.round(r2, 4).tolist()}")
         return
-    xs, ys = controller_rollouts(teacher_name, ENV_ID, kw)
-    t = transform_observation(transform)
-    x = torch.as_tensor(t(xs))
+    xs, ys = controller_rollouts(teacher_name, ENV_ID, kw, observation_transform=transform)
+    x = torch.as_tensor(xs)
     y = torch.as_tensor(ys)
     opt = torch.optim.Adam(pol.parameters(), lr=1e-3)
     for _ in range(epochs):
