@@ -25,6 +25,7 @@ from gymnasium import spaces
 from baselines import STANDARD
 from scole_gym.envs.maneuvers import maneuver_key
 from scole_gym.validation import fail
+from scole_gym.wrappers import transform_wrapper
 
 __all__ = ["BASES", "DEFAULT_RESIDUAL_SCALE", "PER_COPY_BASES", "PURE_SCALE", "ResidualPipeline", "ResidualWrapper", "ZeroController",
            "base_name", "default_scale", "make_base", "residual_action"]
@@ -187,7 +188,10 @@ class ResidualWrapper(gym.Wrapper):
     """Residual action wrapper: the applied action is ``clip(base.predict(obs) + scale * a, -1, 1)``.
 
     Args:
-        env: a single SCOLE slew env (or any env with a ``Box(-1, 1)`` action space).
+        env: a single SCOLE slew env (or any env with a ``Box(-1, 1)`` action space), observing
+            its own linear units: one under an observation transform's wrapper
+            (:class:`scole_gym.wrappers.TransformedObservation`) is refused, the transform goes
+            outside the residual (``agents.factory.make_env(..., residual=...)`` builds that).
         base_controller: an object with the SB3 ``predict`` (and optionally ``reset()``), acting
             on the *unnormalized* observation of ``env``; or a base name (:data:`BASES`), built
             with :func:`make_base`; or None: the zero command (a pure policy of authority ``scale``).
@@ -201,6 +205,14 @@ class ResidualWrapper(gym.Wrapper):
     """
 
     def __init__(self, env, base_controller, scale=DEFAULT_RESIDUAL_SCALE, base_kwargs=None):
+        transformed = transform_wrapper(env)
+        if transformed is not None:  # the base would read the transform's numbers as linear units
+            raise ValueError(f"ResidualWrapper over {type(transformed).__name__}: the residual's base reads the env's own "
+                             "observation (linear units), and under an observation transform it would read the "
+                             "transformed one; build it with make_env(..., residual=...) (agents.factory), or wrap the "
+                             "residual inside the transform: "
+                             f"{type(transformed).__name__}(ResidualWrapper(gym.make(...), ...)) (an env_wrapper list "
+                             "names the transform's wrapper last)")
         super().__init__(env)
         if isinstance(base_controller, str):
             base_controller = base_name(base_controller)

@@ -45,8 +45,8 @@ from gymnasium import spaces
 from .validation import fail
 
 __all__ = ["ASINH_BOUND", "ASINH_NORM", "N_UNSCALED", "ROUND_TRIP_LIMIT", "AsinhObservation", "AsinhRoundTrip",
-           "AsinhVectorObservation", "asinh_observation", "asinh_round_trip", "asinh_round_trip64", "linear_of_asinh",
-           "linear_preimage", "unscaled_entries"]
+           "AsinhVectorObservation", "TransformedObservation", "asinh_observation", "asinh_round_trip", "asinh_round_trip64",
+           "linear_of_asinh", "linear_preimage", "transform_wrapper", "unscaled_entries"]
 
 #: ``asinh(1000)``: the asinh observation's scale (an entry of 1000 units observes as 1)
 ASINH_1000 = math.asinh(1000.0)
@@ -148,9 +148,11 @@ def round_trip_space(space, n_unscaled=N_UNSCALED):
     return spaces.Box(low, -low, space.shape, np.float32)
 
 
-class _Transformed(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+class TransformedObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """A single SCOLE env observed through ``transform`` (a function of the observation and its
-    ``n_unscaled``), its space ``space_of(env's space, n_unscaled)``."""
+    ``n_unscaled``), its space ``space_of(env's space, n_unscaled)``: the base of
+    :class:`AsinhObservation` and :class:`AsinhRoundTrip` (:func:`transform_wrapper` finds one in
+    a wrapper chain)."""
 
     transform = staticmethod(asinh_observation)
     space_of = staticmethod(asinh_space)
@@ -166,17 +168,27 @@ class _Transformed(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
         return self.transform(observation, self.n_unscaled)
 
 
-class AsinhObservation(_Transformed):
+class AsinhObservation(TransformedObservation):
     """A single SCOLE env observed as ``asinh(v) / asinh(1000)`` of its linear units ``v``
     (:func:`asinh_observation`; ``Box(-10, 10)``): ``AsinhObservation(gym.make(id, ...))``."""
 
 
-class AsinhRoundTrip(_Transformed):
+class AsinhRoundTrip(TransformedObservation):
     """A single SCOLE env observed through the asinh and back (:func:`asinh_round_trip`): what
     ``observation_transform: linear`` observes."""
 
     transform = staticmethod(asinh_round_trip)
     space_of = staticmethod(round_trip_space)
+
+
+def transform_wrapper(env):
+    """The first :class:`TransformedObservation` (an observation transform's wrapper) in the
+    wrapper chain of the single env ``env``, outermost first; None where it holds none."""
+    while isinstance(env, gym.Wrapper):
+        if isinstance(env, TransformedObservation):
+            return env
+        env = env.env
+    return None
 
 
 class AsinhVectorObservation(gym.vector.VectorObservationWrapper):

@@ -152,3 +152,19 @@ def test_the_rule_gives_the_hand_computed_action(base, action, scale, want):
     env.reset(seed=0)
     applied = env.step(np.asarray(action, np.float32))[4]["residual"]["applied"]
     np.testing.assert_allclose(applied, want, rtol=2e-7, atol=0)
+
+
+@pytest.mark.parametrize("transform", ["asinh", "linear"])
+@pytest.mark.parametrize("base", ["lqr", None])
+def test_a_residual_over_a_transformed_env_is_refused(transform, base):
+    # the base reads the env's own observation (linear units); over a transform wrapper it would
+    # read the asinh numbers (or their round trip) as linear units, silently
+    env = make_env("scole_gym/OrbitSlew-v0", {"maneuver": "roll20", "n_modes": 3}, observation_transform=transform)
+    with pytest.raises(ValueError, match=r"Asinh(Observation|RoundTrip).*make_env\(\.\.\., residual=\.\.\.\)"):
+        agents.ResidualWrapper(env, base, 0.1)
+    # under the wrapper's own wrappers too, and inside: the transform over the residual is the order
+    with pytest.raises(ValueError, match="transform"):
+        agents.ResidualWrapper(gym.wrappers.ClipReward(env, -1.0, 1.0), base, 0.1)
+    ok = make_env("scole_gym/OrbitSlew-v0", {"maneuver": "roll20", "n_modes": 3}, {"base": base, "scale": 0.1},
+                  observation_transform=transform)
+    ok.reset(seed=0)
