@@ -30,7 +30,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy, ContinuousCriti
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor, create_mlp
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
-from .wrappers import _ASINH_1000
+from .wrappers import _ASINH_1000, DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "SaturatedLinearHead", "clone_controller",
            "clone_linear", "controller_rollouts", "linear_units"]
@@ -183,12 +183,12 @@ def clone_linear(policy, observations, actions, margin=0.999):
     return r2
 
 
-def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000, observation_transform="asinh"):
+def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000, observation_transform=DEFAULT_OBSERVATION_TRANSFORM):
     """A classical controller's (``baselines`` name) observations and actions on ``episodes``
     of its own whole records (one batched env, copy i seeded ``seed + i``, running on after
     settling): two arrays (episodes x steps, n_obs) and (episodes x steps, n_act), the
     observations those a policy of ``observation_transform`` observes (the transform applied
-    once, by the batched env, to the env's observation; default ``"asinh"``), the controller
+    once, by the batched env, to the env's observation; default the asinh one), the controller
     flying on the env's own (linear units)."""
     import gymnasium as gym
 
