@@ -155,9 +155,9 @@ def _setting(step, check, **rule):
     return field(default=None, metadata={"setting": Setting(step, check, **rule)})
 
 
-#: policies that read the env's own observation layout (no transform, no extra entries)
+#: policies that read one asinh observation (the default transform, no entries appended)
 _OWN_LAYOUT = ("LinearActorPolicy", "LinearMlpPolicy")
-_LAYOUT_WHY = "the policy reads the env's own observation layout, its trailing entries the time's"
+_LAYOUT_WHY = "the policy reads one asinh observation, no entries appended, its trailing entries the time's"
 
 
 @dataclass(frozen=True)
@@ -196,7 +196,7 @@ class RunConfig:
     save_replay_buffer: bool = _setting(10, rules.save_replay_buffer)
     observation_transform: str = _setting(4, rules.observation_transform, policies=("LinearActorPolicy",),
                                           neutral=DEFAULT_OBSERVATION_TRANSFORM, policy_allowed=f"[{DEFAULT_OBSERVATION_TRANSFORM!r}]",
-                                          policy_why="the policy reads the env's own observation and takes the linear units itself")
+                                          policy_why="the policy reads the asinh observation and takes the linear units itself")
     clone: str | None = _setting(14, rules.clone, nullable=True)
     critic_warmup: int = _setting(13, rules.critic_warmup, algos=("ars",), algo_ok=lambda v: not v, algo_allowed="0",
                                   algo_why="it is PPO's and SAC's")

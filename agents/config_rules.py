@@ -378,15 +378,15 @@ def _flag(name, hp, source, default):
 def shaping(hp, algo, source):
     """Potential-based shaping of the training reward (:class:`agents.shaping.PotentialShaping`
     with :func:`agents.shaping.attitude_potential`, under the normalization): true or false
-    (default).  Its potential reads the env's own observation: no ``observation_transform``
-    but the default, no ``past_actions`` or ``frame_stack``."""
+    (default).  Its potential reads the asinh observation (the default transform's): no
+    ``observation_transform`` but the default, no ``past_actions`` or ``frame_stack``."""
     value = _flag("shaping", hp, source, False)
     if value:
         layout = {"observation_transform": DEFAULT_OBSERVATION_TRANSFORM, "past_actions": 0, "frame_stack": 1}
         for key, neutral in layout.items():
             if hp.get(key, neutral) != neutral:
                 raise ValueError(f"{source}: shaping=True is not allowed with {key}={hp[key]!r}; allowed: {key} {neutral!r} "
-                                 "(the potential reads the env's own observation layout)")
+                                 "(the potential reads one asinh observation, no entries appended)")
     return value
 
 
@@ -403,7 +403,7 @@ def critic_warmup(hp, algo, source):
 
 def clone(hp, algo, source):
     """A classical controller whose gain starts the policy's linear path, or None: it needs PPO
-    with ``policy: LinearMlpPolicy`` on the env's own observation, a pure policy at full authority."""
+    with ``policy: LinearMlpPolicy`` on the asinh observation, a pure policy at full authority."""
     name = hp.get("clone")
     if name is None:
         return None
@@ -421,7 +421,7 @@ def clone(hp, algo, source):
                          f"got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
     if hp["observation_transform"] != DEFAULT_OBSERVATION_TRANSFORM:
         raise ValueError(f"{source}: clone={name!r} needs observation_transform: {DEFAULT_OBSERVATION_TRANSFORM} (LinearMlpPolicy "
-                         f"reads the env's own observation); got {hp['observation_transform']!r}")
+                         f"reads the asinh observation); got {hp['observation_transform']!r}")
     return name
 
 

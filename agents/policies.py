@@ -262,7 +262,7 @@ class LinearActorPolicy(_LinearPathPolicy):
 
 
 class LinearUnits(BaseFeaturesExtractor):
-    """Features extractor: the SCOLE env's own observation in linear units (:func:`linear_units`)
+    """Features extractor: the SCOLE env's asinh observation in linear units (:func:`linear_units`)
     and a constant 1, all divided by ``scale`` (the constant stands for a bias in the same
     units); with ``scale_all=False`` the state entries alone divided by ``scale``, no constant."""
 

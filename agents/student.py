@@ -72,8 +72,8 @@ _FIXED_ENV_OPTIONS = ("observation", "actuators", "max_time_s", "observe_target"
 def check_student(hp, algo, source="hyperparameters"):
     """The ``student`` key of the set ``hp`` (in place): None, or a mapping of :data:`DEFAULTS`'
     keys, filled and checked; a student needs PPO with ``LinearMlpPolicy`` (``base: lqr``) or
-    ``MlpPolicy`` (``base: null``), a pure policy at full authority on the env's own
-    observation, no ``clone`` and no observation normalization."""
+    ``MlpPolicy`` (``base: null``), a pure policy at full authority on the asinh observation
+    (the default transform's), no ``clone`` and no observation normalization."""
     st = hp.get("student")
     if st is None:
         hp["student"] = None
@@ -141,7 +141,7 @@ def _check_dagger(dag, source):
 
 def _check_student_set(hp, algo, out, source):
     """What a student needs of the rest of the set: PPO with its policy, no clone, a pure policy
-    at full authority on the env's own observation, no observation normalization."""
+    at full authority on the asinh observation, no observation normalization."""
     policy = hp.get("policy")
     need = "LinearMlpPolicy" if out["base"] else "MlpPolicy or LinearMlpPolicy"
     if algo != "ppo" or policy not in (("LinearMlpPolicy",) if out["base"] else ("LinearMlpPolicy", "MlpPolicy")):
@@ -157,14 +157,14 @@ def _check_student_set(hp, algo, out, source):
 
     if hp["observation_transform"] != DEFAULT_OBSERVATION_TRANSFORM:
         raise ValueError(f"{source}: student needs observation_transform: {DEFAULT_OBSERVATION_TRANSFORM} (the teacher's data is "
-                         f"the env's own observation); got {hp['observation_transform']!r}")
+                         f"the asinh observation); got {hp['observation_transform']!r}")
     if hp["normalize"] and hp["normalize"].get("norm_obs"):
-        raise ValueError(f"{source}: student needs normalize.norm_obs: false (the policy is fitted on the env's own observation); "
+        raise ValueError(f"{source}: student needs normalize.norm_obs: false (the policy is fitted on the asinh observation); "
                          f"got normalize={hp['normalize']!r}")
     for key, none in (("past_actions", 0), ("frame_stack", 1)):
         if hp.get(key, none) != none:
             raise ValueError(f"{source}: student and {key}={hp[key]!r} are not allowed together; allowed: {key}: {none} "
-                             "(the teacher's data is the env's own observation, and the student is fitted on it)")
+                             "(the teacher's data is one asinh observation, and the student is fitted on it)")
 
 
 def teacher_spec(student, env_id, env_kwargs):

@@ -100,9 +100,36 @@ def _after_the_new_settings(name, record):
     return {**record, "message": record["message"][:-len(_LAST_PROJECT_KEY)] + _NEW_SETTINGS_KEYS}
 
 
+#: the reasons of the refusals that called the asinh observation the env's own, as recorded at
+#: 0a4f338, and as they read since the env observes linear units (branch obsfix)
+_ASINH_REASONS = (
+    ("(the policy reads the env's own observation layout, its trailing entries the time's)",
+     "(the policy reads one asinh observation, no entries appended, its trailing entries the time's)"),
+    ("(the policy reads the env's own observation and takes the linear units itself)",
+     "(the policy reads the asinh observation and takes the linear units itself)"),
+    ("(LinearMlpPolicy reads the env's own observation)", "(LinearMlpPolicy reads the asinh observation)"),
+)
+#: the cases whose recorded message gives one of those reasons
+_ASINH_REASON_CASES = ("transform-linear-actor", "past-actions-policy", "frame-stack-policy", "clone-transform")
+
+
+def _after_the_observation_units(name, record):
+    """The case's expectation since the env observes linear units (branch obsfix), from its
+    record: the cases of :data:`_ASINH_REASON_CASES` give their reason as the asinh observation
+    (:data:`_ASINH_REASONS`: the old text must be in the record, once), the message otherwise
+    the same; every other case its record."""
+    if name not in _ASINH_REASON_CASES:
+        return record
+    message = record["message"]
+    hits = [(old, new) for old, new in _ASINH_REASONS if old in message]
+    assert len(hits) == 1 and message.count(hits[0][0]) == 1, message
+    return {**record, "message": message.replace(*hits[0])}
+
+
 @pytest.mark.parametrize("name,algo,hp", GOOD + BAD, ids=[c[0] for c in GOOD + BAD])
 def test_case_validates_as_on_main(name, algo, hp):
-    assert snap.case_record(algo, hp) == _after_the_new_settings(name, SNAPSHOT["cases"][name])
+    want = _after_the_observation_units(name, _after_the_new_settings(name, SNAPSHOT["cases"][name]))
+    assert snap.case_record(algo, hp) == want
 
 
 # -- the configuration type ------------------------------------------------------------------------
