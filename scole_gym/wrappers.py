@@ -214,15 +214,19 @@ def linear_preimage(obs, n_unscaled=N_UNSCALED):
     (:func:`asinh_round_trip64`).  ``ValueError`` where an entry is no asinh observation's."""
     obs, k = _measured(obs, n_unscaled)
     want = obs[..., :k]
+    if np.isnan(want).any():  # (a NaN compares neither low nor high: it would pass as it is)
+        raise ValueError("an observation entry is NaN, no float32 asinh observation (no linear units give it)")
     lin = obs.copy()
     big = float(np.finfo(np.float32).max)
-    lin[..., :k] = np.clip(np.sinh(want.astype(np.float64) * ASINH_1000), -big, big)  # (not clipped to the round trip's)
+    with np.errstate(over="ignore"):  # (beyond float32's asinh: clipped, then refused below)
+        lin[..., :k] = np.clip(np.sinh(want.astype(np.float64) * ASINH_1000), -big, big)  # (not clipped to the round trip's)
     z = lin[..., :k]
     for _ in range(16):
         got = asinh_observation(z, 0)
         low, high = got < want, got > want
         if not (low.any() or high.any()):
             return lin
-        z[low] = np.nextafter(z[low], np.float32(np.inf))
+        with np.errstate(over="ignore"):  # (float32's largest moved up: infinity, refused)
+            z[low] = np.nextafter(z[low], np.float32(np.inf))
         z[high] = np.nextafter(z[high], np.float32(-np.inf))
     raise ValueError("an observation entry is no float32 asinh observation (no linear units give it)")

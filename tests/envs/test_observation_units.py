@@ -25,7 +25,7 @@ import pytest
 
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.wrappers import (AsinhObservation, AsinhRoundTrip, AsinhVectorObservation, asinh_observation, asinh_round_trip,
-                                linear_of_asinh)
+                                linear_of_asinh, linear_preimage)
 from tests.envs.observation_cases import CASES, ORBIT, LAB, fly
 
 RECORD_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "observation_record.json")
@@ -180,3 +180,28 @@ def test_transforms_leave_the_callers_array_as_it_is():
     asinh_observation(obs)
     asinh_round_trip(obs)
     np.testing.assert_array_equal(obs, before)
+
+
+@pytest.mark.parametrize("n_unscaled", [2, 5])
+def test_linear_preimage_gives_the_asinh_observation_back_bit_for_bit(n_unscaled):
+    # random linear units of magnitudes 1e-8 to 1e30, both signs, the trailing entries in [-1, 1]
+    rng = np.random.default_rng(31)
+    n, width = 4000, 30
+    mag = 10.0 ** rng.uniform(-8.0, 30.0, (n, width))
+    v = (np.where(rng.random((n, width)) < 0.5, -1.0, 1.0) * mag).astype(np.float32)
+    v[:, width - n_unscaled:] = rng.uniform(-1.0, 1.0, (n, n_unscaled)).astype(np.float32)
+    obs = asinh_observation(v, n_unscaled)
+    pre = linear_preimage(obs, n_unscaled)
+    assert pre.dtype == np.float32 and pre.shape == obs.shape
+    assert np.array_equal(asinh_observation(pre, n_unscaled), obs)
+    assert np.array_equal(pre[:, width - n_unscaled:], obs[:, width - n_unscaled:])  # the trailing entries as they are
+    # (the measured entries keep their signs)
+    assert np.array_equal(np.sign(pre[:, :width - n_unscaled]), np.sign(v[:, :width - n_unscaled]))
+
+
+@pytest.mark.parametrize("bad", [np.nan, 12.0])
+def test_linear_preimage_refuses_an_entry_no_asinh_observation_gives(bad):
+    obs = asinh_observation(np.array([3.0, -2.0, 0.5, 0.1, 0.2], np.float32))
+    obs[1] = bad
+    with pytest.raises(ValueError, match="no float32 asinh observation"):
+        linear_preimage(obs)
