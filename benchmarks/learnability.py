@@ -114,12 +114,15 @@ class _Policy:
     def __init__(self, predict, scale, transform, base=None):
         from agents.wrappers import transform_observation
 
-        self._predict, self.scale, self._t = predict, scale, transform_observation(transform)
+        # (the transform of an env without target entries until ``for_env`` builds the env's)
+        self._predict, self.scale, self.transform, self._t = predict, scale, transform, transform_observation(transform)
         self.base_name, self.pipeline = base, None
 
     def for_env(self, env):
         from agents.residual import ResidualPipeline, make_base
+        from agents.wrappers import transform_observation, unscaled_entries
 
+        self._t = transform_observation(self.transform, unscaled_entries(env))  # (5 trailing entries with observe_target)
         base = make_base(self.base_name, env) if self.base_name is not None else None
         self.pipeline = ResidualPipeline(base, self.scale, env.action_space.shape[0])
         return self

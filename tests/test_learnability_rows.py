@@ -116,3 +116,26 @@ def test_the_evaluated_controller_transforms_the_linear_units(transform):
     policy.predict(obs)
     want = {"asinh": asinh_observation, "linear": asinh_round_trip}[transform](obs)
     np.testing.assert_array_equal(seen[0], want)
+
+
+@pytest.mark.parametrize("transform", ["asinh", "linear"])
+def test_the_evaluated_controller_leaves_an_observe_target_envs_target_as_it_is(transform):
+    """On a maneuver distribution (``observe_target``: 5 trailing entries, the time's and the
+    target's) the study's controller, built for the env (``for_env``), transforms the measured
+    entries alone, as the env's transform wrapper does."""
+    import gymnasium as gym
+    import numpy as np
+
+    import scole_gym  # noqa: F401
+    from agents.wrappers import unscaled_entries, wrap_observation
+
+    kw = {"maneuver": {"axis": "random", "angle_deg": [5, 30], "n": 2, "seed": 1}, "n_modes": 3}
+    env = gym.make("scole_gym/OrbitSlew-v0", **kw)
+    assert unscaled_entries(env) == 5
+    wrapped = wrap_observation(gym.make("scole_gym/OrbitSlew-v0", **kw), transform)
+    obs, _ = env.reset(seed=4)
+    want, _ = wrapped.reset(seed=4)
+    seen = []
+    policy = capture.learnability._Policy(lambda o: seen.append(o) or np.zeros(5, np.float32), 1.0, transform).for_env(env)
+    policy.predict(obs)
+    np.testing.assert_array_equal(seen[0], want)
