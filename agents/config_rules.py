@@ -218,6 +218,10 @@ def split_transform_wrapper(wrapper, observation_transform, source):
 def residual_from_wrapper(wrapper, source):
     """The ``residual`` mapping of an ``env_wrapper`` entry naming :data:`RESIDUAL_WRAPPER`."""
     entries = wrapper if isinstance(wrapper, list) else [wrapper]
+    misplaced = [e for e in entries if isinstance(e, str) and e in TRANSFORM_WRAPPERS.values()]
+    if misplaced:  # (split_transform_wrapper took a last one off: this one is elsewhere, or a second)
+        raise ValueError(f"{source}: env_wrapper's {misplaced[0]} goes last, after {RESIDUAL_WRAPPER} (rl-zoo3 applies the "
+                         f"list in order, and the residual's base reads the env's own observation), once; got {wrapper!r}")
     if len(entries) != 1:
         raise ValueError(f"{source}: env_wrapper must name one wrapper, {RESIDUAL_WRAPPER}, got {wrapper!r}")
     entry = entries[0]

@@ -480,3 +480,9 @@ def test_a_files_transform_wrapper_must_be_its_observation_transform():
     assert pure["residual"]["base"] is None and pure["observation_transform"] == "linear"
     with pytest.raises(ValueError, match=r"env_wrapper must name one wrapper"):
         validate_hyperparams({"n_timesteps": 1, "env_wrapper": [residual, residual, "scole_gym.wrappers.AsinhObservation"]}, "ppo")
+    # a transform's wrapper elsewhere than last: the refusal says where it goes
+    for wrapper in (["scole_gym.wrappers.AsinhObservation", residual],
+                    [residual, "scole_gym.wrappers.AsinhRoundTrip", "scole_gym.wrappers.AsinhObservation"]):
+        with pytest.raises(ValueError, match=r"env_wrapper's scole_gym.wrappers.Asinh(Observation|RoundTrip) goes last, after "
+                                             r"agents.residual.ResidualWrapper"):
+            validate_hyperparams({"n_timesteps": 1, "env_wrapper": wrapper}, "ppo")
