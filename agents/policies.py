@@ -30,7 +30,9 @@ from stable_baselines3.common.policies import ActorCriticPolicy, ContinuousCriti
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, MlpExtractor, create_mlp
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
-from .wrappers import _ASINH_1000, DEFAULT_OBSERVATION_TRANSFORM
+from scole_gym.wrappers import ASINH_1000
+
+from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
 __all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "SaturatedLinearHead", "clone_controller",
            "clone_linear", "controller_rollouts", "linear_units"]
@@ -225,7 +227,10 @@ def linear_units(obs, scale=1.0, n_unscaled=2):
     target's, ``observe_target``: :func:`agents.wrappers.unscaled_entries`): a torch tensor of
     the same shape."""
     k = obs.shape[-1] - int(n_unscaled)
-    state = th.sinh(th.clamp(obs[..., :k], -1.5, 1.5) * _ASINH_1000) / scale
+    # (not scole_gym.wrappers.linear_of_asinh: this is the inverse in torch, inside the policy's
+    # graph (gradients, the device), and clamped at 1.5, ~3e4 units, so that a diverged state's
+    # 10 gives no overflowing feature; the numpy one clips at ROUND_TRIP_LIMIT)
+    state = th.sinh(th.clamp(obs[..., :k], -1.5, 1.5) * ASINH_1000) / scale
     return th.cat([state, obs[..., k:]], dim=-1)
 
 

@@ -34,7 +34,6 @@ import numpy as np
 from gymnasium import spaces
 
 from scole_gym.validation import fail
-from scole_gym.wrappers import ASINH_1000 as _ASINH_1000  # noqa: F401  (the linear policies' sinh)
 from scole_gym.wrappers import (N_UNSCALED, AsinhObservation, AsinhRoundTrip, asinh_observation, asinh_round_trip, asinh_space,
                                 linear_of_asinh, round_trip_space, unscaled_entries)
 

@@ -44,7 +44,7 @@ from gymnasium import spaces
 
 from .validation import fail
 
-__all__ = ["ASINH_BOUND", "ASINH_NORM", "N_UNSCALED", "ROUND_TRIP_LIMIT", "AsinhObservation", "AsinhRoundTrip",
+__all__ = ["ASINH_1000", "ASINH_BOUND", "ASINH_NORM", "N_UNSCALED", "ROUND_TRIP_LIMIT", "AsinhObservation", "AsinhRoundTrip",
            "AsinhVectorObservation", "TransformedObservation", "asinh_observation", "asinh_round_trip", "asinh_round_trip64",
            "linear_of_asinh", "linear_preimage", "transform_wrapper", "unscaled_entries"]
 

@@ -114,3 +114,23 @@ def test_critic_warmup_freezes_the_actor_only_while_warming():
     model.learn(32, callback=CriticWarmup(64), reset_num_timesteps=False)  # 96 > 64: the actor trains
     a2, _ = _actor_critic_params(model)
     assert not th.equal(a2, a1)
+
+
+def test_linear_units_is_the_numpy_inverse_in_torch_clamped():
+    """``agents.policies.linear_units`` (torch, in the graph) gives the linear units of
+    ``scole_gym.wrappers.linear_of_asinh`` (numpy) to float32 rounding within the asinh
+    observation's working range, and the state at 1.5 (1.5 asinh(1000) = ~3e4 units) beyond it;
+    its constant is the public ``scole_gym.wrappers.ASINH_1000`` (agents.wrappers re-exports
+    no private copy)."""
+    import agents.wrappers
+    from agents.policies import linear_units
+    from scole_gym.wrappers import ASINH_1000, linear_of_asinh
+
+    assert not hasattr(agents.wrappers, "_ASINH_1000")
+    obs = np.linspace(-1.4, 1.4, 29).astype(np.float32)
+    obs = np.concatenate([obs, [0.25, -0.5]]).astype(np.float32)
+    got = linear_units(th.as_tensor(obs), 2.0).numpy()
+    np.testing.assert_allclose(got[:-2], linear_of_asinh(obs)[:-2] / 2.0, rtol=2e-6)
+    assert np.array_equal(got[-2:], obs[-2:])
+    beyond = linear_units(th.as_tensor(np.array([3.0, -9.0, 0.0, 0.0], np.float32))).numpy()
+    np.testing.assert_allclose(beyond[:2], [math.sinh(1.5 * ASINH_1000), -math.sinh(1.5 * ASINH_1000)], rtol=1e-6)
