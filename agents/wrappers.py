@@ -37,7 +37,7 @@ from scole_gym.validation import fail
 from scole_gym.wrappers import (N_UNSCALED, AsinhObservation, AsinhRoundTrip, asinh_observation, asinh_round_trip, asinh_space,
                                 linear_of_asinh, round_trip_space, unscaled_entries)
 
-__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "TRANSFORMS", "TRANSFORM_WRAPPERS", "ActionHistory",
+__all__ = ["DEFAULT_OBSERVATION_TRANSFORM", "FlatFrames", "MAX_FRAME_STACK", "N_UNSCALED", "OBSERVATION_TRANSFORMS", "TRANSFORMS", "TRANSFORM_WRAPPERS", "ActionHistory",
            "ObservationStack", "PastActions", "check_frame_stack", "check_past_actions", "frame_stack_space", "linear_observation",
            "stack_frames", "transform_observation", "transformed_space", "unscaled_entries", "wrap_observation"]
 
@@ -234,16 +234,27 @@ class ObservationStack:
         return out.copy()
 
 
+class FlatFrames(gym.ObservationWrapper):
+    """A stack of frames (``FrameStackObservation``'s ``(k, n)`` Box) as one flat observation of
+    ``k * n`` entries, oldest first: what gymnasium's ``FlattenObservation`` gives of a Box
+    (``spaces.utils.flatten``: the array in its own dtype, flattened), as a picklable wrapper (the
+    library's keeps a lambda, so an env with it cannot be pickled or sent to a subprocess)."""
+
+    def __init__(self, env, observation_space):
+        super().__init__(env)
+        self.observation_space = observation_space
+
+    def observation(self, observation):
+        return np.asarray(observation, dtype=self.observation_space.dtype).reshape(-1)
+
+
 def stack_frames(env, k):
     """A single env observed as its last ``k`` observations side by side (oldest first, zeros
     before the episode's first): gymnasium's ``FrameStackObservation(env, k, padding_type="zero")``
-    flattened (``FlattenObservation``); ``k`` = 1 returns ``env`` as it is."""
+    flattened (:class:`FlatFrames`); ``k`` = 1 returns ``env`` as it is."""
     k = check_frame_stack(k)
     if k == 1:
         return env
-    from gymnasium.wrappers import FlattenObservation, FrameStackObservation
+    from gymnasium.wrappers import FrameStackObservation
 
-    space = frame_stack_space(env.observation_space, k)
-    env = FlattenObservation(FrameStackObservation(env, k, padding_type="zero"))
-    env.observation_space = space
-    return env
+    return FlatFrames(FrameStackObservation(env, k, padding_type="zero"), frame_stack_space(env.observation_space, k))

@@ -193,3 +193,34 @@ def test_linear_transform_comes_before_the_stack():
     a, _ = env.reset(seed=1)
     b, _ = lin.reset(seed=1)
     np.testing.assert_allclose(b, linear_observation(a.reshape(2, -1)).ravel(), rtol=1e-6)
+
+
+def test_a_frame_stacked_env_pickles_and_flies_as_gymnasium_s_flatten():
+    """make_env with a residual, the linear transform, a frame stack and past actions can be pickled
+    and deep-copied (subprocess vector envs send their envs so; gymnasium's FlattenObservation keeps a
+    lambda, which had made such an env unpicklable), and the copy flies as the original; the stack's
+    flattening gives what gymnasium's FlattenObservation gives of it, bit for bit."""
+    import copy
+    import pickle
+
+    from gymnasium.wrappers import FlattenObservation, FrameStackObservation
+
+    res = {"base": "lqg", "scale": 0.1}  # (SHORT observes the sensors)
+    env = make_env(ENV_ID, SHORT, res, observation_transform="linear", past_actions=1, frame_stack=2)
+    env.reset(seed=3)
+    twins = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        obs = env.step(a)[0]
+        for twin in twins:
+            np.testing.assert_array_equal(twin.step(a)[0], obs)
+    plain = gym.make(ENV_ID, **SHORT)
+    ours = stack_frames(gym.make(ENV_ID, **SHORT), 3)
+    theirs = FlattenObservation(FrameStackObservation(plain, 3, padding_type="zero"))
+    o1, o2 = ours.reset(seed=4)[0], theirs.reset(seed=4)[0]
+    assert o1.dtype == o2.dtype == np.float32 and ours.observation_space.shape == o1.shape
+    np.testing.assert_array_equal(o1, o2)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, plain.action_space.shape).astype(np.float32)
+        np.testing.assert_array_equal(ours.step(a)[0], theirs.step(a)[0])
