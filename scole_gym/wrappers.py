@@ -172,6 +172,19 @@ class AsinhObservation(TransformedObservation):
     """A single SCOLE env observed as ``asinh(v) / asinh(1000)`` of its linear units ``v``
     (:func:`asinh_observation`; ``Box(-10, 10)``): ``AsinhObservation(gym.make(id, ...))``."""
 
+    def observation(self, observation):
+        # the env's own observation (1-D float32): asinh_observation's operations on the same
+        # contiguous entries, with less per-call overhead (a step of one env is mostly overhead)
+        if type(observation) is not np.ndarray or observation.dtype != np.float32 or observation.ndim != 1:
+            return asinh_observation(observation, self.n_unscaled)
+        out = observation.copy()
+        z = out[: out.shape[0] - self.n_unscaled]
+        np.arcsinh(z, out=z)
+        np.multiply(z, ASINH_NORM, out=z)
+        np.minimum(z, ASINH_BOUND, out=z)  # (np.clip's [-10, 10], NaN kept as it keeps it)
+        np.maximum(z, -ASINH_BOUND, out=z)
+        return out
+
 
 class AsinhRoundTrip(TransformedObservation):
     """A single SCOLE env observed through the asinh and back (:func:`asinh_round_trip`): what

@@ -205,3 +205,24 @@ def test_linear_preimage_refuses_an_entry_no_asinh_observation_gives(bad):
     obs[1] = bad
     with pytest.raises(ValueError, match="no float32 asinh observation"):
         linear_preimage(obs)
+
+
+@pytest.mark.parametrize("observe_target", [False, True])
+def test_the_single_env_wrapper_s_fast_path_is_asinh_observation_bit_for_bit(observe_target):
+    """AsinhObservation's path for the env's own 1-D float32 observation gives what
+    asinh_observation gives, bit for bit: random entries from 1e-8 to 1e38 units of both signs,
+    zeros, infinities and NaN, the trailing entries as they are; anything else (a float64 array,
+    a batch) takes asinh_observation itself."""
+    env = AsinhObservation(gym.make(ORBIT, n_modes=2, observe_target=observe_target, maneuver="roll20"))
+    n = env.observation_space.shape[0]
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        v = (rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-8, 38, n)).astype(np.float32)
+        v[rng.integers(n)] = rng.choice([0.0, np.inf, -np.inf, np.nan])
+        got, want = env.observation(v), asinh_observation(v, env.n_unscaled)
+        assert got.dtype == np.float32 and got.tobytes() == want.tobytes()
+        np.testing.assert_array_equal(v[n - env.n_unscaled:], got[n - env.n_unscaled:])
+    batch = rng.uniform(-1e3, 1e3, (3, n)).astype(np.float32)
+    assert env.observation(batch).tobytes() == asinh_observation(batch, env.n_unscaled).tobytes()
+    v64 = rng.uniform(-1e3, 1e3, n)
+    assert env.observation(v64).tobytes() == asinh_observation(v64, env.n_unscaled).tobytes()
