@@ -6,6 +6,10 @@ episodes on the new code -- the env observing linear units, :class:`scole_gym.wr
 over it -- and compares.  It refuses to run on any code but e1aff98's (a clean tree at that commit):
 the record is of that code, not of whatever the tree holds now.
 
+It also records :func:`~tests.envs.observation_cases.arithmetic_probe` and every
+``SAMPLE_EVERY``-th observation as numbers: where another machine's arithmetic differs (the probe),
+the test compares the numbers to a tolerance instead of the digests.
+
 ``PYTHONPATH=<tree at e1aff98> python tests/envs/make_observation_record.py OUT.json``"""
 
 import json
@@ -16,7 +20,7 @@ import sys
 import gymnasium as gym
 
 import scole_gym  # noqa: F401  (registers the ids)
-from tests.envs.observation_cases import CASES, fly
+from tests.envs.observation_cases import CASES, arithmetic_probe, fly
 
 #: the commit whose code the record is of
 SOURCE_COMMIT = "e1aff98"
@@ -54,6 +58,10 @@ def make_old(case):
 
 if __name__ == "__main__":
     commit = source_commit()
-    record = {"commit": commit, "cases": {case[0]: fly(make_old, case) for case in CASES}}
+    cases, samples = {}, {}
+    for case in CASES:
+        samples[case[0]] = []
+        cases[case[0]] = fly(make_old, case, samples=samples[case[0]])
+    record = {"commit": commit, "probe": arithmetic_probe(), "cases": cases, "samples": samples}
     with open(sys.argv[1], "w") as f:
         json.dump(record, f, indent=0, sort_keys=True)

@@ -65,38 +65,68 @@ def digest(obs):
     return hashlib.sha256(repr(a.shape).encode() + a.tobytes()).hexdigest()[:16]
 
 
-def fly(make, case, seed=0):
+#: every so many observations of an episode are kept as numbers (:func:`fly`'s ``samples``)
+SAMPLE_EVERY = 25
+
+
+def arithmetic_probe():
+    """The digest of float32 ``arcsinh``, float64 ``sinh`` and ``exp`` and a matrix product on
+    fixed inputs: equal on two machines when they do this arithmetic alike (the CPU's vector
+    kernels, the BLAS), so that a closed loop flown on both gives the same bits."""
+    x = np.linspace(-1e4, 1e4, 4099, dtype=np.float32)
+    a = np.sin(np.arange(64 * 28, dtype=np.float64)).reshape(64, 28)
+    b = np.cos(np.arange(28 * 36, dtype=np.float64)).reshape(28, 36)
+    parts = (np.arcsinh(x), np.sinh(x.astype(np.float64) / 2e3), np.exp(-np.abs(x.astype(np.float64)) / 1e3), a @ b)
+    return hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for p in parts)).hexdigest()[:16]
+
+
+def fly(make, case, seed=0, samples=None):
     """The digests of every observation of ``case`` flown from ``reset(seed=seed)`` (the vector
     kinds: every step's batch) with :func:`actions` of ``seed``: ``make(case)`` builds the env
-    (the caller's code: old or new), which returns observations as its kind does."""
+    (the caller's code: old or new), which returns observations as its kind does.  ``samples``
+    (a list): every :data:`SAMPLE_EVERY`-th observation is appended to it as a nested list of
+    floats (the numbers, to compare where the arithmetic is another machine's)."""
     name, kind, env_id, kw, n, steps, extra = case
     env = make(case)
-    out = []
+    out = _Digests(samples)
     if kind in ("single", "make_env"):
         obs, _ = env.reset(seed=seed)
         acts = actions(seed, 1, env.action_space.shape[0], steps, extra.get("bias", 0.0))
-        out.append(digest(obs))
+        out.append(obs)
         for k in range(steps):
             obs, _, terminated, truncated, _ = env.step(acts[k, 0])
-            out.append(digest(obs))
+            out.append(obs)
             if terminated or truncated:
                 break
     elif kind == "vector":
         obs, _ = env.reset(seed=seed)
         acts = actions(seed, n, env.single_action_space.shape[0], steps)
-        out.append(digest(obs))
+        out.append(obs)
         for k in range(steps):
             obs = env.step(acts[k])[0]
-            out.append(digest(obs))
+            out.append(obs)
     else:  # batched: SB3's VecEnv
         env.seed(seed)
         obs = env.reset()
         acts = actions(seed, n, env.action_space.shape[0], steps)
-        out.append(digest(obs))
+        out.append(obs)
         for k in range(steps):
             obs, _, done, infos = env.step(acts[k])
-            out.append(digest(obs))
+            out.append(obs)
             for i in np.flatnonzero(done):
-                out.append(digest(infos[i]["terminal_observation"]))
+                out.append(infos[i]["terminal_observation"])
     env.close()
-    return out
+    return list(out)
+
+
+class _Digests(list):
+    """The digests of an episode's observations, every :data:`SAMPLE_EVERY`-th also kept in ``samples``."""
+
+    def __init__(self, samples):
+        super().__init__()
+        self.samples = samples
+
+    def append(self, obs):
+        if self.samples is not None and len(self) % SAMPLE_EVERY == 0:
+            self.samples.append(np.asarray(obs, dtype=np.float32).astype(np.float64).tolist())
+        super().append(digest(obs))

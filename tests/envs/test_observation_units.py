@@ -26,7 +26,7 @@ import pytest
 import scole_gym  # noqa: F401  (registers the ids)
 from scole_gym.wrappers import (AsinhObservation, AsinhRoundTrip, AsinhVectorObservation, asinh_observation, asinh_round_trip,
                                 linear_of_asinh, linear_preimage)
-from tests.envs.observation_cases import CASES, ORBIT, LAB, fly
+from tests.envs.observation_cases import CASES, ORBIT, LAB, arithmetic_probe, fly
 
 RECORD_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "observation_record.json")
 RECORD = json.load(open(RECORD_PATH))
@@ -54,11 +54,35 @@ def test_the_record_is_of_main_before_the_change():
     assert sorted(RECORD["cases"]) == sorted(c[0] for c in CASES)
 
 
+#: this machine does the record's arithmetic (vector kernels, BLAS) as the one that made it did
+SAME_ARITHMETIC = RECORD["probe"] == arithmetic_probe()
+
+
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c[0])
 def test_asinh_wrapper_gives_mains_observations_bit_for_bit(case):
-    got, want = fly(make_new, case), RECORD["cases"][case[0]]
-    first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
-    assert first is None and len(got) == len(want), f"{case[0]}: {len(got)} observations against {len(want)}, first differs at {first}"
+    """Bit for bit (every observation's digest) where this machine's arithmetic is the record's
+    (its probe); elsewhere a closed loop's rounding differs from the first step, and the recorded
+    numbers (every SAMPLE_EVERY-th observation) are met to float32 rounding carried over the
+    episode (1e-4 relative; the asinh units' 1e-5 absolute), with as many observations."""
+    samples = []
+    got, want = fly(make_new, case, samples=samples), RECORD["cases"][case[0]]
+    if SAME_ARITHMETIC:
+        first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
+        assert first is None and len(got) == len(want), f"{case[0]}: {len(got)} observations against {len(want)}, first differs at {first}"
+    else:
+        assert len(got) == len(want) and len(samples) == len(RECORD["samples"][case[0]])
+        for k, (a, b) in enumerate(zip(samples, RECORD["samples"][case[0]])):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5, err_msg=f"{case[0]} sample {k}")
+
+
+def test_the_recorded_numbers_are_the_recorded_observations():
+    """The sampled numbers are the observations whose digests the record holds (so the tolerance
+    path compares with the same flight)."""
+    from tests.envs.observation_cases import SAMPLE_EVERY, digest
+
+    for name, digests in RECORD["cases"].items():
+        for k, obs in enumerate(RECORD["samples"][name]):
+            assert digest(np.asarray(obs, dtype=np.float32)) == digests[k * SAMPLE_EVERY], (name, k)
 
 
 def test_the_baselines_read_the_linear_units_to_float32_rounding():
