@@ -213,6 +213,48 @@ def test_rank_rows_handles_infinite_settling_times_and_ties():
     assert [r["trial"] for r in sweeps.rank_rows(rows, "settling_time_s", "max")][:2] == ["f", "a"]
 
 
+def _result(metrics, path, error=None):
+    """A stand-in for Ray Tune's ``Result`` of one trial (what ``trial_row`` reads)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(config={"seed": 0, "params": {"learning_rate": 1e-3}}, metrics=metrics, path=path, error=error)
+
+
+def test_trial_row_takes_a_finished_trial_from_its_own_record(tmp_path):
+    """A sweep restored from an experiment state saved between a trial's report and its end gives
+    the trial's ``Result`` without ``done`` (or without any metrics): the row is that trial's,
+    from Ray's metrics where they hold the sweep's metric, else from the last finished attempt of
+    its ``sweep_trial.json``; a trial whose last attempt did not finish stays unfinished."""
+    from agents.sweeps.results import finished_attempt, trial_row, write_json
+
+    spec = {"search": {"learning_rate": [1e-3]}, "metric": "return"}
+    metrics = {k: float(i) + 0.5 for i, k in enumerate(sweeps.SWEEP_METRICS)}
+    metrics["settling_time_s"] = math.inf
+    run = tmp_path / "abc"
+    run.mkdir()
+    record = {"trial_id": "abc", "seed": 0, "params": {}, "attempts": [
+        {"status": "error", "wall_s": 1.25},
+        {"status": "ok", "wall_s": 2.5, "metrics": metrics, "timesteps": 256},
+    ]}
+    write_json(str(run / sweeps.TRIAL_FILE), record)
+    path = str(tmp_path / "trial_abc")
+    reported = {**metrics, "timesteps": 256, "wall_s": 3.75, "trial_id": "abc", "run_dir": str(run)}
+    for ray_metrics in ({**reported, "done": True}, {**reported, "done": False}, {}, {"trial_id": "abc"}):
+        row = trial_row(_result(ray_metrics, path), spec, str(tmp_path))
+        assert row["status"] == "ok" and row["trial"] == "abc" and row["run_dir"] == str(run), ray_metrics
+        assert {k: row[k] for k in sweeps.SWEEP_METRICS} == metrics and row["timesteps"] == 256
+        assert row["wall_s"] == pytest.approx(3.75) and row["attempts"] == 2 and row["learning_rate"] == 1e-3
+    assert finished_attempt(record)["wall_s"] == pytest.approx(3.75)
+    # a last attempt still running (an interruption), or one recorded without timesteps (a record
+    # written before they were kept): unfinished, as Ray's result says
+    for last in ({"status": "running"}, {"status": "ok", "wall_s": 2.5, "metrics": metrics}):
+        write_json(str(run / sweeps.TRIAL_FILE), {**record, "attempts": [record["attempts"][0], last]})
+        assert trial_row(_result({}, path), spec, str(tmp_path))["status"] == "unfinished", last
+    # an error of Ray's result wins over the record
+    row = trial_row(_result({}, path, error=RuntimeError("boom")), spec, str(tmp_path))
+    assert row["status"] == "error" and "boom" in row["error"]
+
+
 def test_param_space_maps_the_search_to_ray_domains(tmp_path):
     pytest.importorskip("ray")
     from ray import tune
@@ -277,6 +319,7 @@ def test_two_trial_sweep_table_best_and_resume(ray_local, tmp_path):
     assert [r["return"] for r in again["rows"]] == [r["return"] for r in rows]
     for r in rows:
         assert len(_attempts(out, r["trial"])) == 1 and _mtime(out, r["trial"]) == before[r["trial"]]
+        assert _attempts(out, r["trial"])[0]["timesteps"] == r["timesteps"]  # the record a restored row may need
     # a sweep directory needs --resume or --overwrite; a resume runs the same description.  The
     # library function raises the house's UserError (not SystemExit); sweep.py turns it into an exit
     with pytest.raises(UserError, match="already holds a sweep; pass --resume"):

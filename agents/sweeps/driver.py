@@ -170,7 +170,8 @@ def trial(config, train_callbacks=()):
         attempt.update({"status": "error", "error": f"{type(exc).__name__}: {exc}", "wall_s": round(time.perf_counter() - t0, 3)})
         write_json(record_path, record)
         raise
-    attempt.update({"status": "ok", "wall_s": round(metrics["wall_s"] - before, 3), "metrics": {k: metrics[k] for k in SWEEP_METRICS}})
+    attempt.update({"status": "ok", "wall_s": round(metrics["wall_s"] - before, 3), "metrics": {k: metrics[k] for k in SWEEP_METRICS},
+                    "timesteps": metrics["timesteps"]})
     write_json(record_path, record)
     checkpoint = tune.Checkpoint.from_directory(out) if job["checkpoint"] else None
     tune.report(metrics, checkpoint=checkpoint)

@@ -16,7 +16,7 @@ from agents.rundir import RunDirectory
 
 from .description import SWEEP_METRICS
 
-__all__ = ["STATE_FILE", "TRIAL_FILE", "columns", "copy_best", "error_message", "rank_rows", "read_json", "remove_best", "trial_error",
+__all__ = ["STATE_FILE", "TRIAL_FILE", "columns", "copy_best", "error_message", "finished_attempt", "rank_rows", "read_json", "remove_best", "trial_error",
            "trial_row", "write_json", "write_tables"]
 
 #: a trial's record of its attempts, in its run directory
@@ -97,9 +97,26 @@ def rank_rows(rows, metric, mode):
     return [r for _, r in sorted(ok, key=key)]
 
 
+def finished_attempt(record):
+    """The metrics, timesteps and wall time (of all attempts) of a trial whose last attempt in
+    its ``sweep_trial.json`` record finished ("ok", with its metrics), else None."""
+    attempts = record.get("attempts") or []
+    last = attempts[-1] if attempts else {}
+    if last.get("status") != "ok" or not isinstance(last.get("metrics"), dict) or "timesteps" not in last:
+        return None
+    wall = sum(float(a.get("wall_s") or 0.0) for a in attempts)
+    return {**last["metrics"], "timesteps": last["timesteps"], "wall_s": wall}
+
+
 def trial_row(result, spec, runs_dir):
     """The row of one trial: its seed and settings, status, metrics (a finished trial's), wall
-    time, attempts and run directory, from Ray's ``Result`` and the trial's ``sweep_trial.json``."""
+    time, attempts and run directory, from Ray's ``Result`` and the trial's ``sweep_trial.json``.
+
+    A trial reports once, when it has finished, so its metrics are those of Ray's result where
+    they hold the sweep's metric.  Where they do not, and the trial's own record says that its
+    last attempt finished, the row takes that attempt's metrics: Ray's experiment state can be
+    saved between a trial's report and its end, and a sweep restored from it (``--resume``)
+    then gives the trial's result without them."""
     cfg = result.config or {}
     m = dict(result.metrics or {})
     path = str(result.path or "")
@@ -114,10 +131,14 @@ def trial_row(result, spec, runs_dir):
     last = (record.get("attempts") or [{}])[-1]
     if result.error is not None:
         row.update({"status": "error", "error": error_message(result.error), "wall_s": last.get("wall_s")})
-    elif m.get("done") and spec["metric"] in m:
+    elif spec["metric"] in m:
         row.update({"status": "ok", "error": ""})
         row.update({k: m.get(k) for k in SWEEP_METRICS})
         row.update({"timesteps": m.get("timesteps"), "wall_s": m.get("wall_s")})
+    elif (own := finished_attempt(record)) is not None:
+        row.update({"status": "ok", "error": ""})
+        row.update({k: own.get(k) for k in SWEEP_METRICS})
+        row.update({"timesteps": own["timesteps"], "wall_s": own["wall_s"]})
     else:
         row.update({"status": "unfinished", "error": ""})
     row["attempts"] = len(record.get("attempts") or []) or None
