@@ -67,6 +67,12 @@ class BatchedARS(ARS):
     common_random_numbers = True
     #: what scores a candidate (the module docstring)
     OBJECTIVES = ("return", "settling_time")
+    #: after every update, the weights on the observation's last two entries (the time's) set
+    #: to zero, ARS's own ``weights`` (the search's centre) and the policy's: the flown,
+    #: evaluated and saved policy is a state feedback without the time's terms; the next
+    #: iteration's candidates perturb them again (the ``ars_zero_time_weights`` setting; the
+    #: learnability study's ars-moonshot-asinh-notime)
+    zero_time_weights = False
 
     def __init__(self, *args, objective="return", **kwargs):
         if objective not in self.OBJECTIVES:
@@ -135,6 +141,15 @@ class BatchedARS(ARS):
             async_eval.close()
         callback.on_training_end()
         return self
+
+    def _do_one_update(self, callback, async_eval):
+        super()._do_one_update(callback, async_eval)
+        if self.zero_time_weights:
+            # (the policy's weight is a view of ``weights`` after load_from_vector, as it was when
+            # the study zeroed the policy's alone: both are set, and the policy loaded again)
+            with th.no_grad():
+                self.weights.view(self._n_act, self._n_obs)[:, -2:] = 0.0
+            self.policy.load_from_vector(self.weights.cpu())
 
     def evaluate_candidates(self, candidate_weights, callback, async_eval):
         env = self.env

@@ -22,7 +22,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback as SB3Checkpoi
 
 from .config import EVAL_DEFAULTS
 from .inference import LoadedAgent
-from .rundir import RunDirectory
+from .rundir import RunDirectory, evaluation_env_kwargs
 
 __all__ = [
     "EVAL_FIELDS", "CheckpointCallback", "CriticWarmup", "CurriculumCallback", "EvalCallback", "SpeedCallback", "TimestepsProgressBar",
@@ -275,7 +275,8 @@ class CheckpointCallback(SB3CheckpointCallback):
 
 class EvalCallback(BaseCallback):
     """Every ``every`` steps, evaluate the current policy with :func:`scole_gym.evaluation.evaluate`
-    (``episodes`` fixed episodes from ``seed``, on ``config["env_kwargs"]``, through a
+    (``episodes`` fixed episodes from ``seed``, on ``config["env_kwargs"]`` with its ``eval_env_kwargs``
+    over them, :func:`agents.rundir.evaluation_env_kwargs`, through a
     :class:`~agents.inference.LoadedAgent` that applies the current normalization statistics and
     the base controller); log ``eval/*`` to TensorBoard and, with a ``run_dir``, append a row to
     its ``eval_log.csv`` and keep in its ``best/`` the model with the highest evaluation return so
@@ -321,7 +322,7 @@ class EvalCallback(BaseCallback):
 
         res = evaluate(
             self.agent(), self.config["env_id"], episodes=self.episodes, seed=self.seed,
-            env_kwargs=self.config["env_kwargs"], progress=False,
+            env_kwargs=evaluation_env_kwargs(self.config), progress=False,
         )
         s = res.summary
         row = {"timesteps": int(self.model.num_timesteps)}

@@ -5,7 +5,8 @@ A run trains one algorithm on one env with one hyperparameter set.  Its configur
 (``agent``: ``policy``, ``policy_kwargs``, ``learning_rate`` ...) and the project's settings, one
 field each (the budget, the vector env, the normalization, the env options, the residual
 (:class:`ResidualConfig`), the periodic evaluation (:class:`EvalConfig`), the checkpoints, the
-observation transform, the clone, the student, the wall-clock budget ...).  Each setting's default and its rules are
+observation transform, the clone, the student, the wall-clock budget, the evaluations' own env
+options, the behaviour cloning ...).  Each setting's default and its rules are
 declared beside it (the :data:`SETTINGS` table: a :class:`Setting` per field), and every way a
 run is configured goes through it:
 
@@ -215,6 +216,11 @@ class RunConfig:
     ars_common_random_numbers: bool | None = _setting(20, rules.ars_common_random_numbers, omit=True, algos=("ppo", "sac"),
                                                       algo_ok=lambda v: v, algo_allowed="true or none",
                                                       algo_why="it pairs ARS's mirror candidates")
+    eval_env_kwargs: dict | None = _setting(21, rules.eval_env_kwargs, omit=True)
+    behaviour_cloning: dict | None = _setting(22, rules.behaviour_cloning, omit=True)
+    ars_zero_time_weights: bool | None = _setting(23, rules.ars_zero_time_weights, omit=True, algos=("ppo", "sac"),
+                                                  algo_ok=lambda v: not v, algo_allowed="false or none",
+                                                  algo_why="it sets ARS's linear policy's weights")
     agent: dict = field(default_factory=dict)
     order: tuple = field(default=(), compare=False, repr=False)
 

@@ -239,12 +239,16 @@ def residual_from_wrapper(wrapper, source):
 
 # -- the settings' checks: (hp, algo, source) -> value -------------------------------------------
 def n_timesteps(hp, algo, source):
-    """The budget, required: an integer >= 1 (0 with a student: the clone alone)."""
+    """The budget, required: an integer >= 1, or 0 (nothing trained: the model as built is saved
+    and evaluated) with a student (the clone alone) or for ARS starting from its zero policy
+    (``zero_policy``, its default: the zero policy flown untrained, a "do nothing" run)."""
     if "n_timesteps" not in hp:
         raise ValueError(f"{source}: n_timesteps (the training budget) is required")
-    lo = 0 if hp.get("student") is not None else 1
+    zero_ars = algo == "ars" and hp.get("zero_policy", True) is True
+    lo = 0 if hp.get("student") is not None or zero_ars else 1
     return check_int("n_timesteps", int(float(hp["n_timesteps"])), lo, where=source,
-                     allowed="an integer >= 1 (0 only with a student: the clone alone)" if lo else None)
+                     allowed="an integer >= 1 (0 only with a student: the clone alone, or for ARS with zero_policy: the "
+                             "zero policy untrained)" if lo else None)
 
 
 def n_envs(hp, algo, source):
@@ -427,6 +431,90 @@ def clone(hp, algo, source):
         raise ValueError(f"{source}: clone={name!r} needs observation_transform: {DEFAULT_OBSERVATION_TRANSFORM} (LinearMlpPolicy "
                          f"reads the asinh observation); got {hp['observation_transform']!r}")
     return name
+
+
+#: the env options an evaluation may set otherwise than the training (``eval_env_kwargs``):
+#: conditions of the episodes and the record length, none that changes the observation's layout
+#: or the action (the agent flies its training's interface: n_modes, actuators, maneuver ...)
+EVAL_ENV_OPTIONS = ("max_time_s", "randomize", "reward_weights")
+
+
+def eval_env_kwargs(hp, algo, source):
+    """The env options of the run's evaluations (the periodic ones and the final table) that
+    differ from the training env's (``env_kwargs``), merged over them: a mapping of keys of
+    :data:`EVAL_ENV_OPTIONS` (``max_time_s: null``: the maneuver's full record), default none
+    (``{}``: the evaluations fly the training's options).  The values are the env's to check
+    (``agents.training.build`` makes the evaluation env once, before anything is trained)."""
+    value = hp.get("eval_env_kwargs", {})
+    if value is None:
+        return {}
+    _mapping("eval_env_kwargs", value, source, "a mapping of env options")
+    refuse_unknown("eval_env_kwargs key", value, EVAL_ENV_OPTIONS, source,
+                   allowed_text=f"; allowed: {list(EVAL_ENV_OPTIONS)} (an evaluation flies the training's observation and action)")
+    if value.get("max_time_s") is not None:
+        check_number("eval_env_kwargs.max_time_s", value["max_time_s"], 0, lo_open=True, where=source,
+                     allowed="a record length in seconds > 0, or null for the maneuver's full record")
+    return copy.deepcopy(value)
+
+
+#: ``behaviour_cloning``'s keys and their defaults (the learnability study's fit of its bc rows)
+BEHAVIOUR_CLONING_DEFAULTS = {"teacher": None, "episodes": 64, "epochs": 300, "batch_size": 4096, "learning_rate": 1e-3}
+
+
+def behaviour_cloning(hp, algo, source):
+    """PPO's actor pretrained by regression on a classical controller's actions before any
+    update (:func:`agents.policies.behaviour_clone`): None (default), or a mapping of
+    :data:`BEHAVIOUR_CLONING_DEFAULTS`' keys: ``teacher`` (a ``baselines`` name, required), the
+    teacher's ``episodes`` (its own whole records from seed 10,000 + the run's seed, on the
+    training env's options), the fit's ``epochs``, ``batch_size`` and Adam ``learning_rate``.
+    The actor's mean is fitted to the actions: a pure policy at full authority (its action the
+    env's), on observations that are the transform's alone (no ``norm_obs``, ``past_actions``
+    or ``frame_stack``); not with ``clone`` (the linear path's least squares) or a ``student``."""
+    value = hp.get("behaviour_cloning")
+    if value is None:
+        return None
+    _mapping("behaviour_cloning", value, source, f"a mapping of {list(BEHAVIOUR_CLONING_DEFAULTS)}")
+    refuse_unknown("behaviour_cloning key", value, BEHAVIOUR_CLONING_DEFAULTS, source)
+    out = {**BEHAVIOUR_CLONING_DEFAULTS, **value}
+    from baselines import BASELINES
+
+    if out["teacher"] not in BASELINES:
+        fail("behaviour_cloning.teacher", out["teacher"], f"one of {sorted(BASELINES)}", where=source)
+    for key in ("episodes", "epochs", "batch_size"):
+        out[key] = check_whole(f"behaviour_cloning.{key}", out[key], 1, where=source)
+    out["learning_rate"] = check_number("behaviour_cloning.learning_rate", out["learning_rate"], 0, lo_open=True, where=source)
+    name = f"behaviour_cloning.teacher={out['teacher']!r}"
+    if algo != "ppo" or hp.get("policy") == "LinearMlpPolicy":
+        raise ValueError(f"{source}: {name} needs algo ppo with a policy other than LinearMlpPolicy (whose linear path the clone "
+                         f"setting fits); got {algo} with policy {hp.get('policy')!r}")
+    from .residual import PURE_SCALE
+
+    if hp["residual"]["base"] is not None or float(hp["residual"]["scale"]) != PURE_SCALE:
+        raise ValueError(f"{source}: {name} needs a pure policy at full authority (residual base null, scale 1: the teacher's "
+                         f"action is the policy's); got base {hp['residual']['base']!r}, scale {hp['residual']['scale']!r}")
+    if isinstance(hp["normalize"], dict) and hp["normalize"].get("norm_obs"):
+        raise ValueError(f"{source}: {name} needs normalize.norm_obs false (the fit reads the transform's observation, "
+                         "which the policy would observe normalized)")
+    for key, neutral in (("past_actions", 0), ("frame_stack", 1), ("clone", None), ("student", None)):
+        if hp.get(key) is not None and hp[key] != neutral:
+            raise ValueError(f"{source}: {name} is not allowed with {key}={hp[key]!r}; allowed: {key} {neutral!r} (the fit "
+                             "reads the transform's observation alone and is the policy's only start)")
+    return out
+
+
+def ars_zero_time_weights(hp, algo, source):
+    """ARS: the weights on the observation's two time entries (its last two) set to zero after
+    every update (true), ARS's own (the search's centre) and the policy's, or not (false, the
+    default): the flown, evaluated and saved policy is a state feedback without the time's
+    terms, while each iteration's candidates perturb them (:attr:`agents.ars.BatchedARS.zero_time_weights`).
+    Not with ``past_actions`` or ``frame_stack`` (the time entries are then not the last two)."""
+    value = _flag("ars_zero_time_weights", hp, source, False)
+    if value:
+        for key, neutral in (("past_actions", 0), ("frame_stack", 1)):
+            if hp.get(key) is not None and hp[key] != neutral:
+                raise ValueError(f"{source}: ars_zero_time_weights=True is not allowed with {key}={hp[key]!r}; allowed: {key} "
+                                 f"{neutral!r} (the time entries must be the observation's last two)")
+    return value
 
 
 def ars_objective(hp, algo, source):

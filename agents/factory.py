@@ -162,8 +162,9 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
     (its ``agent``), or a hyperparameter set (a flat dict, see :mod:`agents.hyperparams`; one
     without a budget or residual is completed and validated first), made a configuration once
     here.  The project's settings -- budget, normalization, residual ... -- are not constructor
-    arguments and are not read here, but BatchedARS's ``ars_objective`` (its ``objective``) and
-    ``ars_common_random_numbers`` (false: its ``common_random_numbers`` set after it is made)."""
+    arguments and are not read here, but BatchedARS's ``ars_objective`` (its ``objective``),
+    ``ars_common_random_numbers`` (false: its ``common_random_numbers`` set after it is made) and
+    ``ars_zero_time_weights`` (true: its ``zero_time_weights``, likewise)."""
     cls = algo_class(algo)
     config = _config_of(hyperparams, algo)
     kwargs = config.sb3_kwargs()
@@ -179,6 +180,12 @@ def make_agent(algo, env, hyperparams, seed=0, tensorboard_log=None, verbose=0, 
     model = cls(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
     if algo == "ars" and config.ars_common_random_numbers is False:
         model.common_random_numbers = False  # (mirror candidates on independent initial states)
+    if algo == "ars" and config.ars_zero_time_weights:
+        n = _unscaled_entries_of(env)
+        if n not in (None, 2):
+            raise ValueError(f"ars_zero_time_weights=True needs the env's time entries last (2 trailing entries); its "
+                             f"observation has {n} (the target's with observe_target)")
+        model.zero_time_weights = True  # (the flown policy's weights on the time entries zeroed after each iteration)
     return model
 
 

@@ -37,7 +37,8 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
     the ``controllers`` (``[(label, agent)]``: the saved agent, and the best-evaluated one when it
     differs), the ``baselines`` (the agent's residual base first, beside it), its ``base`` (None
     for a pure agent or without baselines), the common ``env_kwargs`` -- the training env's
-    options, so its conditions (randomization, dynamics, ...), less the
+    options, so its conditions (randomization, dynamics, ...), with the ``eval_env_kwargs``
+    setting's over them (a record length, randomization or reward weights of its own), less the
     :data:`~agents.training_options.CONTROLLER_OPTIONS` that every controller sets for itself
     (a curriculum is no env option: nothing to leave out) -- ``episodes`` (``episodes``, else
     :data:`~agents.training_options.FINAL_EPISODES` or the YAML's ``eval.episodes`` if larger),
@@ -58,7 +59,9 @@ def final_evaluation_plan(r, with_baselines=True, episodes=None, dynamics=None):
     if with_baselines:
         baselines = tuple(([base] if base else []) + [b for b in BASELINE_NAMES if b != base])
     # (every evaluation records to the time limit: terminate_on_settle is its own)
-    common = {k: v for k, v in thawed(cfg.env_kwargs).items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
+    # (the evaluations' own options over the training's: the eval_env_kwargs setting)
+    flown = {**thawed(cfg.env_kwargs), **thawed(cfg.eval_env_kwargs or {})}
+    common = {k: v for k, v in flown.items() if k not in CONTROLLER_OPTIONS and k != "terminate_on_settle"}
     episodes = int(max(FINAL_EPISODES, int(cfg.eval.episodes)) if episodes is None else episodes)
     trained_on = common.get("dynamics", FINAL_DYNAMICS[0])
     blocks = []
@@ -111,6 +114,10 @@ def _table_header(r, plan):
             f"eval_log.csv, which pick best/, use {r.config.eval.episodes} episode(s) from seed {r.config.eval.seed} on, "
             f"on the training dynamics), fixed-length records (terminate_on_settle=False), every controller on the training "
             f"env's options {json.dumps(others, sort_keys=True)} with the dynamics of its block, plus the options it needs.")
+    if r.config.eval_env_kwargs:
+        own = json.dumps(thawed(r.config.eval_env_kwargs), sort_keys=True)
+        text = text.replace("on the training env's options", f"on the training env's options with the run's eval_env_kwargs {own} "
+                                                            "over them,", 1)
     return f"**{title}**\n\n{text}"
 
 

@@ -80,12 +80,17 @@ class LoadedAgent:
     def env_options(self):
         """The env options this agent needs, which every evaluator makes its env with: those of
         its ``env_kwargs`` that define its observation and action
-        (:data:`scole_gym.controller_options.AGENT_INTERFACE_OPTIONS`); the others it was trained
-        with are conditions of the training."""
+        (:data:`scole_gym.controller_options.AGENT_INTERFACE_OPTIONS`), the run's
+        ``eval_env_kwargs`` over them (a record length its evaluations fly otherwise than the
+        training: :func:`agents.rundir.evaluation_env_kwargs`); the others it was trained with
+        are conditions of the training."""
         from scole_gym.controller_options import AGENT_INTERFACE_OPTIONS
         from scole_gym.envs.maneuvers import distribution_interface
 
-        opts = {k: v for k, v in self.env_kwargs.items() if k in AGENT_INTERFACE_OPTIONS}
+        from .rundir import evaluation_env_kwargs
+
+        # (the run's evaluations' own options over the training's: eval_env_kwargs' record length)
+        opts = {k: v for k, v in evaluation_env_kwargs(self.config).items() if k in AGENT_INTERFACE_OPTIONS}
         # trained on a maneuver distribution: its observation's target entries and time scale
         # (the library's record length) go with it to a fixed maneuver inside the distribution
         config = "lab" if "LabSlew" in self.env_id else "orbit"

@@ -34,8 +34,8 @@ from scole_gym.wrappers import ASINH_1000
 
 from .wrappers import DEFAULT_OBSERVATION_TRANSFORM
 
-__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "SaturatedLinearHead", "clone_controller",
-           "clone_linear", "controller_rollouts", "linear_units"]
+__all__ = ["LinearActorPolicy", "LinearActorSACPolicy", "LinearMlpPolicy", "LinearUnits", "QuadraticCritic", "SaturatedLinearHead",
+           "behaviour_clone", "clone_controller", "clone_linear", "controller_rollouts", "linear_units", "regression_loss"]
 
 
 class _LinearBesideMlp(MlpExtractor):
@@ -218,6 +218,41 @@ def clone_controller(policy, name, env_id, env_kwargs, episodes=64, seed=10_000)
     if not isinstance(policy, LinearMlpPolicy):
         raise ValueError(f"cloning {name!r} needs a LinearMlpPolicy; got {type(policy).__name__}")
     return clone_linear(policy, *controller_rollouts(name, env_id, env_kwargs, episodes, seed))
+
+
+def _actor_mean(policy, x):
+    """The actor's mean action of an ``ActorCriticPolicy`` on the observations ``x`` (a tensor)."""
+    return policy.action_net(policy.mlp_extractor.forward_actor(policy.extract_features(x, policy.pi_features_extractor)))
+
+
+def regression_loss(policy, xs, ys):
+    """The mean squared difference of ``policy``'s actor mean on the observations ``xs`` and the
+    actions ``ys`` (arrays, as :func:`controller_rollouts` gives them): what :func:`behaviour_clone`
+    lowers, a float."""
+    with th.no_grad():
+        return float(((_actor_mean(policy, th.as_tensor(xs)) - th.as_tensor(ys)) ** 2).mean())
+
+
+def behaviour_clone(policy, name, env_id, env_kwargs, observation_transform=DEFAULT_OBSERVATION_TRANSFORM, episodes=64, seed=10_000,
+                    epochs=300, batch_size=4096, learning_rate=1e-3):
+    """Fit the actor mean of ``policy`` (an ``ActorCriticPolicy``, PPO's: an MLP) to the classical
+    controller ``name``'s actions on ``episodes`` of its own rollouts (:func:`controller_rollouts`,
+    on ``env_kwargs``, from ``seed``, observed through ``observation_transform``): ``epochs`` passes
+    of Adam (``learning_rate``) on the mean squared error, in shuffled minibatches of ``batch_size``
+    (torch's generator: the model's seed).  The learnability study's fit of its ``bc`` rows, the
+    ``behaviour_cloning`` setting of ``train_run``.  Returns ``(loss before, loss after)`` on the
+    rollouts (:func:`regression_loss`)."""
+    xs, ys = controller_rollouts(name, env_id, env_kwargs, episodes, seed, observation_transform=observation_transform)
+    before = regression_loss(policy, xs, ys)
+    x, y = th.as_tensor(xs), th.as_tensor(ys)
+    opt = th.optim.Adam(policy.parameters(), lr=learning_rate)
+    for _ in range(int(epochs)):
+        for idx in th.randperm(len(x)).split(int(batch_size)):
+            loss = ((_actor_mean(policy, x[idx]) - y[idx]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return before, regression_loss(policy, xs, ys)
 
 
 def linear_units(obs, scale=1.0, n_unscaled=2):

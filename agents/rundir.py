@@ -34,7 +34,7 @@ from .persistence import (
 )
 from .config_rules import PROJECT_SECTION
 
-__all__ = ["RunDirectory", "append_csv", "run_config"]
+__all__ = ["RunDirectory", "append_csv", "evaluation_env_kwargs", "run_config"]
 
 CONFIG_FILE = "config.json"
 HYPERPARAMS_FILE = "hyperparams.yml"
@@ -76,10 +76,18 @@ def append_csv(path, fields, row):
         f.flush()
 
 
+def evaluation_env_kwargs(cfg):
+    """The env options a run's evaluations fly (the periodic ones, the final table, an
+    ``agents.load`` agent's interface): its ``config.json`` ``cfg``'s ``env_kwargs`` with its
+    ``eval_env_kwargs`` (the ``eval_env_kwargs`` setting; none: the training's) over them (a new dict)."""
+    return {**dict(cfg.get("env_kwargs") or {}), **dict(cfg.get("eval_env_kwargs") or {})}
+
+
 def run_config(algo, env_id, seed, config):
     """The ``config.json`` of a run: what :func:`agents.load` needs to act (algorithm, env id and
     options, residual, normalization, policy, observation transform), the seed and the training's
-    wall-clock budget where it has one (``max_minutes``), of the run's
+    wall-clock budget where it has one (``max_minutes``), the evaluations' own env options where
+    it has them (``eval_env_kwargs``, :func:`evaluation_env_kwargs`), of the run's
     :class:`agents.config.RunConfig` ``config`` (or a validated flat set of ``algo``, made one first)."""
     from .config import RunConfig, thawed
 
@@ -98,6 +106,7 @@ def run_config(algo, env_id, seed, config):
         **({"past_actions": int(config.past_actions)} if config.past_actions else {}),
         **({"frame_stack": int(config.frame_stack)} if int(config.frame_stack or 1) > 1 else {}),
         **({"max_minutes": float(config.max_minutes)} if config.max_minutes is not None else {}),
+        **({"eval_env_kwargs": thawed(config.eval_env_kwargs)} if config.eval_env_kwargs else {}),
         "note": (
             "agents.load(run_dir) acts on gym.make(env_id, **env_kwargs) (any terminate_on_settle); "
             "a residual agent rebuilds its base controller for those kwargs"

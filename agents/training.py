@@ -166,6 +166,25 @@ def _fit_student(model, config, env_id, seed, opts_progress=True, verbose=1):
     return report
 
 
+def _check_eval_env(env_id, config):
+    """The evaluations' env options (the training's with ``eval_env_kwargs`` over them) make an
+    env; a bad value is a user error naming it, raised before anything is built."""
+    if not config.eval_env_kwargs:
+        return
+    import gymnasium as gym
+
+    import scole_gym  # noqa: F401  (registers the ids)
+
+    from .rundir import evaluation_env_kwargs
+
+    kwargs = evaluation_env_kwargs({"env_kwargs": thawed(config.env_kwargs), "eval_env_kwargs": thawed(config.eval_env_kwargs)})
+    try:
+        gym.make(env_id, disable_env_checker=True, **kwargs).close()
+    except (ValueError, TypeError) as exc:
+        raise UserError(f"eval_env_kwargs {json.dumps(thawed(config.eval_env_kwargs), sort_keys=True)} over the training's options "
+                        f"are not valid for {env_id}: {exc}") from None
+
+
 def _make_model(algo, venv, config, seed, run, env_id, verbose, progress=True):
     from .factory import make_agent
 
@@ -176,6 +195,16 @@ def _make_model(algo, venv, config, seed, run, env_id, verbose, progress=True):
         raise UserError(f"the hyperparameters are not valid for {algo.upper()}: {exc}")
     if config.student:
         _fit_student(model, config, env_id, seed, opts_progress=progress, verbose=verbose)
+    if config.behaviour_cloning:
+        from .policies import behaviour_clone
+
+        bc = config.behaviour_cloning
+        before, after = behaviour_clone(model.policy, bc["teacher"], env_id, thawed(config.env_kwargs), config.observation_transform,
+                                        episodes=bc["episodes"], seed=10_000 + int(seed), epochs=bc["epochs"],
+                                        batch_size=bc["batch_size"], learning_rate=bc["learning_rate"])
+        if verbose:
+            print(f"the policy's actor cloned from {bc['teacher']} by regression ({bc['episodes']} of its episodes, "
+                  f"{bc['epochs']} epochs): mean squared error {before:.4g} -> {after:.4g}")
     if config.clone:
         from .policies import clone_controller
 
@@ -197,6 +226,7 @@ def build(opts):
         raise UserError(f"{run.path} already holds a run; pass --resume to continue it, --overwrite to start over, or another --out")
     config = _apply_overrides(_load_config(env_id, algo, opts.hyperparams), opts, resumed=False)
     _student_spec(config, env_id)  # (a student that does not fit its env: before anything is built)
+    _check_eval_env(env_id, config)
     venv = _build_venv(env_id, config, opts.seed)
     model = _make_model(algo, venv, config, opts.seed, run, env_id, opts.verbose, progress=opts.progress)
     run.clean()

@@ -4,8 +4,10 @@ Each row is a hyperparameter file, ``benchmarks/study/<row>_<algo>.yml`` (:data:
 written once by ``benchmarks/make_study_files.py`` from the rows' former shorthand; the files are
 the study's source): its configuration (an :class:`agents.config.RunConfig`, loadable by
 ``train.py --hyperparams`` and validated by its rules) and a ``learnability:`` section of what the
-study reads beside it (the row's ``what``, its learner, the evaluation's env options, the row's
-own devices, and ``missing``: what ``train_run`` does not do of the row).  Each row trains one
+study reads beside it (the row's ``what``, its learner, the study's evaluation's env options, the
+bc rows' ``clone_env_kwargs`` for ``--study-trainers``, and ``missing``: what ``train_run`` does
+not do of the row, empty for every row since its settings ``behaviour_cloning``,
+``ars_zero_time_weights``, ``eval_env_kwargs`` and a budget of 0 steps).  Each row trains one
 learner for a wall-time budget on the batched environment (:class:`agents.batched.BatchedVecEnv`),
 then scores it with the shared evaluator on 20 randomized episodes (seeds 2000-2019) and appends
 a line to ``--csv``::
@@ -39,18 +41,19 @@ STUDY_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "study")
 SECTION = "learnability"
 #: the sections of a file that are not its env's
 _NOT_ENV = ("train.py", SECTION)
-#: the learners of the rows and the algorithm each trains (None: nothing)
-LEARNER_ALGOS = {"none": None, "ars": "ars", "ppo": "ppo", "bc-ppo": "ppo", "sac": "sac"}
-#: the keys of a file's ``learnability:`` section (``env``: a file with no run section's env id)
-SECTION_KEYS = ("row", "what", "learner", "eval_env_kwargs", "env", "teacher", "clone_env_kwargs", "no_time", "missing")
+#: the learners of the rows and the algorithm of each one's file ("none": ARS's zero policy, 0 steps)
+LEARNER_ALGOS = {"none": "ars", "ars": "ars", "ppo": "ppo", "bc-ppo": "ppo", "sac": "sac"}
+#: the keys of a file's ``learnability:`` section
+SECTION_KEYS = ("row", "what", "learner", "eval_env_kwargs", "clone_env_kwargs", "missing")
 
 
 class Row:
     """One row of the study, read from its file ``path`` (``<row>_<algo>.yml`` in :data:`STUDY_DIR`):
-    ``name``, ``what``, ``learner``, ``algo`` (None: the row trains nothing), ``env_id`` (the
-    file's env section), ``study`` (its ``learnability:`` section: the evaluation's env options,
-    the row's own devices, ``missing``: what ``train_run`` does not do of it) and ``doc`` (the
-    parsed file); :meth:`config` is its :class:`agents.config.RunConfig`."""
+    ``name``, ``what``, ``learner``, ``algo`` (the file's algorithm; a row that trains nothing,
+    ``learner: none``, is ARS's zero policy at ``n_timesteps`` 0), ``env_id`` (the file's env
+    section), ``study`` (its ``learnability:`` section: the study's evaluation's env options, the
+    bc rows' ``clone_env_kwargs`` for ``--study-trainers``, ``missing``: what ``train_run`` does
+    not do of it) and ``doc`` (the parsed file); :meth:`config` is its :class:`agents.config.RunConfig`."""
 
     def __init__(self, path):
         import yaml
@@ -70,26 +73,21 @@ class Row:
         self.learner = check_choice("learner", study["learner"], LEARNER_ALGOS, where=path)
         self.algo = LEARNER_ALGOS[self.learner]
         stem = os.path.splitext(os.path.basename(path))[0]
-        if stem != (f"{self.name}_{self.algo}" if self.algo else self.name):
+        if stem != f"{self.name}_{self.algo}":
             raise ValueError(f"{path}: the file of row {self.name!r} ({self.learner}) is named {self.name}_{self.algo}.yml")
         envs = [k for k in self.doc if k not in _NOT_ENV]
-        if self.algo is None:
-            if envs:
-                raise ValueError(f"{path}: row {self.name!r} trains nothing but has a run section {envs}")
-            self.env_id = study.get("env", ENV_ID)
-        else:
-            if len(envs) != 1:
-                raise ValueError(f"{path}: one env section expected, found {envs}")
-            self.env_id = envs[0]
+        if len(envs) != 1:
+            raise ValueError(f"{path}: one env section expected, found {envs}")
+        self.env_id = envs[0]
 
     def config(self):
-        """The row's :class:`agents.config.RunConfig` (validated by ``train.py``'s rules; None for
-        a row that trains nothing)."""
+        """The row's :class:`agents.config.RunConfig` (validated by ``train.py``'s rules)."""
         from agents.config import RunConfig
 
-        if self.algo is None:
-            return None
-        return RunConfig.from_document(self.doc, self.env_id, self.algo, source=self.path)
+        config = RunConfig.from_document(self.doc, self.env_id, self.algo, source=self.path)
+        if self.learner == "none" and config.n_timesteps != 0:
+            raise ValueError(f"{self.path}: row {self.name!r} trains nothing (learner none) but its n_timesteps is {config.n_timesteps}")
+        return config
 
 
 def read_rows(directory=STUDY_DIR):
@@ -188,7 +186,7 @@ def _train_ars(row, config, seed, minutes, progress, curve=None):
             curve(lambda o: model.predict(o, deterministic=True)[0], model.num_timesteps, time.time() - t0)
             next_eval += 30.0
         model.learn(1, reset_num_timesteps=False, callback=callback)
-        if row.study.get("no_time"):  # the policy's weights on the two time entries held at zero
+        if config.ars_zero_time_weights:  # the flown policy's weights on the two time entries zeroed (ARS's own kept)
             with torch.no_grad():
                 model.policy.action_net[0].weight[:, -2:] = 0.0
         progress(model.num_timesteps, time.time() - t0)
@@ -273,27 +271,16 @@ def _behaviour_clone(model, teacher_name, kw, transform, epochs=300):
     """Fit the PPO actor's mean to a classical controller's actions on its own rollouts: the
     linear path of a :class:`agents.policies.LinearMlpPolicy` by least squares, an MLP by
     regression on the observation of the row's ``transform`` (applied once, by
-    :func:`agents.policies.controller_rollouts`)."""
-    import torch
-
-    from agents.policies import LinearMlpPolicy, clone_controller, controller_rollouts
+    :func:`agents.policies.controller_rollouts`; :func:`agents.policies.behaviour_clone`, the
+    ``behaviour_cloning`` setting of train_run)."""
+    from agents.policies import LinearMlpPolicy, behaviour_clone, clone_controller
 
     pol = model.policy
     if isinstance(pol, LinearMlpPolicy):
         r2 = clone_controller(pol, teacher_name, ENV_ID, kw)
         print(f"cloned {teacher_name} into the linear path: R^2 per actuator {np.round(r2, 4).tolist()}")
         return
-    xs, ys = controller_rollouts(teacher_name, ENV_ID, kw, observation_transform=transform)
-    x = torch.as_tensor(xs)
-    y = torch.as_tensor(ys)
-    opt = torch.optim.Adam(pol.parameters(), lr=1e-3)
-    for _ in range(epochs):
-        for idx in torch.randperm(len(x)).split(4096):
-            mean = pol.action_net(pol.mlp_extractor.forward_actor(pol.extract_features(x[idx], pol.pi_features_extractor)))
-            loss = ((mean - y[idx]) ** 2).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
+    behaviour_clone(pol, teacher_name, ENV_ID, kw, transform, epochs=epochs)
 
 
 def _curve_writer(path, name, seed, row, config):
@@ -337,7 +324,8 @@ def run_row(name, seed, minutes, eval_dynamics, episodes=20, progress=True, curv
     elif row.learner == "ppo":
         predict, steps, wall = _train_ppo(row, config, seed, minutes, bar, curve=curve)
     else:  # bc-ppo: cloned on the row's own env options (the file's clone_env_kwargs)
-        predict, steps, wall = _train_ppo(row, config, seed, minutes, bar, clone_from=config.clone or row.study["teacher"],
+        teacher = config.clone or config.behaviour_cloning["teacher"]
+        predict, steps, wall = _train_ppo(row, config, seed, minutes, bar, clone_from=teacher,
                                           kw=row.study["clone_env_kwargs"], curve=curve)
     controller = _controller(predict, config)
     rows = []
@@ -391,8 +379,6 @@ def train_config(name, minutes, curve_every=None):
     checkpoints stay as the file has them: a SAC checkpoint pickles its whole replay buffer)."""
     row = ROWS[name]
     config = row.config()
-    if config is None:
-        raise ValueError(f"row {name!r} trains nothing: train_run cannot run it (--study-trainers flies its zero policy)")
     if config.max_minutes is None:
         config = config.with_overrides(max_minutes=minutes, source=row.path)
     if curve_every is not None:
@@ -413,12 +399,14 @@ def run_row_train_run(name, seed, minutes, runs, eval_dynamics=("perturbation", 
     its training options; returns the table's rows read back from the run directory
     (:func:`run_directory_rows`).  ``curve_every``: a periodic evaluation every so many steps
     (``eval_log.csv``, the learning curve; default none).  A row whose file states what
-    ``train_run`` does not do of it (``missing``) is a ``ValueError`` naming it."""
+    ``train_run`` does not do of it (``missing``; none does) is trained with a warning naming it."""
+    import warnings
+
     from agents.training import TrainOptions, train_run
 
     row = ROWS[name]
     if row.study["missing"]:
-        raise ValueError(f"row {name!r}: train_run does not do {row.study['missing']}; run it with --study-trainers")
+        warnings.warn(f"row {name!r}: train_run does not do {row.study['missing']} (--study-trainers does)", stacklevel=2)
     config = train_config(name, minutes, curve_every)
     out = run_directory(runs, name, seed)
     opts = TrainOptions(algo=row.algo, env=row.env_id, hyperparams=config, seed=int(seed), out=out, overwrite=overwrite,
@@ -440,21 +428,25 @@ def run_directory_rows(path):
     """The study's rows of the run directory ``path``, read from its files: the row and seed
     (``learnability.json``), the wall-clock budget (``config.json``'s ``max_minutes``), the
     steps and wall time trained (``train_log.csv``: the last session's end, the sessions' wall
-    time) and, for each dynamics of the final table (``evaluation.csv``), the agent's row (the
+    time; none, 0 and 0, where nothing was trained) and, for each dynamics of the final table (``evaluation.csv``), the agent's row (the
     first of its dynamics): settled fraction, mean and median settling time (the mean infinite
     where an episode did not settle), mean final error and return."""
     with open(os.path.join(path, ROW_FILE)) as f:
         meta = json.load(f)
     with open(os.path.join(path, "config.json")) as f:
         cfg = json.load(f)
-    with open(os.path.join(path, "train_log.csv"), newline="") as f:
-        sessions = list(csv.DictReader(f))
+    log = os.path.join(path, "train_log.csv")  # (none where nothing was trained: n_timesteps 0)
+    sessions = []
+    if os.path.exists(log):
+        with open(log, newline="") as f:
+            sessions = list(csv.DictReader(f))
     with open(os.path.join(path, "evaluation.csv"), newline="") as f:
         final = list(csv.DictReader(f))
     row = ROWS.get(meta["row"])
-    # the final table flies the training's options: its return is under the training's reward
-    # weights, which for some rows are not the study's evaluation's (the settling columns are not affected)
-    weights = cfg.get("env_kwargs", {}).get("reward_weights")
+    # the final table flies the training's options (with the run's eval_env_kwargs over them): its
+    # return is under the training's reward weights, which for some rows are not the study's
+    # evaluation's (the settling columns are not affected)
+    weights = {**cfg.get("env_kwargs", {}), **(cfg.get("eval_env_kwargs") or {})}.get("reward_weights")
     own_weights = row is not None and weights != row.study["eval_env_kwargs"].get("reward_weights")
     steps = int(sessions[-1]["end_timesteps"]) if sessions else 0
     wall = sum(float(s["wall_s"]) for s in sessions)
@@ -522,8 +514,8 @@ def main(argv=None):
     ap.add_argument("--curve-every", type=int, default=None, metavar="STEPS",
                     help="a periodic evaluation every STEPS steps (the run directory's eval_log.csv: a learning curve)")
     ap.add_argument("--study-trainers", action="store_true",
-                    help="train with the study's own trainers (no run directory; the rows' CSV --csv): the rows train_run "
-                         "does not do, and the table recorded in docs/results.md")
+                    help="train with the study's own trainers (no run directory; the rows' CSV --csv): the table "
+                         "recorded in docs/results.md was made so")
     ap.add_argument("--csv", default="runs/learnability.csv", help="--study-trainers: the rows' CSV")
     ap.add_argument("--curve-csv", default=None, help="--study-trainers: a learning curve (every 30 s of training) appended here")
     ap.add_argument("--no-progress", action="store_true")
@@ -540,9 +532,6 @@ def main(argv=None):
     bad = [r for r in args.rows if r not in ROWS]
     if bad:
         ap.error(f"unknown row(s) {bad}; allowed: {list(ROWS)}")
-    cannot = {r: ROWS[r].study["missing"] for r in args.rows if ROWS[r].study["missing"]}
-    if cannot and not args.study_trainers:
-        ap.error(f"train_run does not do all of row(s) {cannot}; pass --study-trainers")
     dyn = [d for d in args.dynamics.split(",") if d]
     import torch
 

@@ -71,25 +71,47 @@ def old_study():
     return module
 
 
+#: the rows' ``what`` where the text at :data:`SOURCE_COMMIT` said otherwise than the row did:
+#: "held at zero" -- the study zeroed the policy's time weights after each iteration, and so ARS's
+#: own (the policy's weight was a view of them), but each iteration's candidates perturbed them
+WHAT = {"ars-moonshot-asinh-notime": "ars-moonshot-asinh with the weights on the two time entries set to zero after each ARS "
+                                     "update (the flown policy a pure state feedback; the candidates still perturb them)"}
+#: the configuration of a row that trains nothing (``learner: none``): ARS's linear policy at its
+#: zero start (``zero_policy``) trained 0 steps, a pure policy at full authority: it acts 0, the
+#: study's zero policy (one candidate pair: the smallest batched env that is built and never flown)
+NOTHING = {"n_timesteps": 0, "policy": "LinearPolicy", "n_delta": 1, "n_eval_episodes": 1, "zero_policy": True,
+           "residual": {"base": None, "scale": 1.0}}
+
+
 def _missing(cfg, config, train_kw, eval_kw):
-    """What ``train_run`` does not do of a row (a list of sentences; empty: the file is the row)."""
+    """What ``train_run`` does not do of a row (a list of sentences; empty: the file is the row).
+    Since the settings ``behaviour_cloning``, ``ars_zero_time_weights``, ``eval_env_kwargs`` and a
+    budget of 0 (:func:`_train_run_settings`) nothing is left: every row is its file."""
+    return []
+
+
+def _interface_differences(train_kw, eval_kw):
+    """The env options of the agent's interface that the study's evaluation ``eval_kw`` sets
+    otherwise than the row's training ``train_kw`` (sorted)."""
     from scole_gym.controller_options import AGENT_INTERFACE_OPTIONS
 
-    out = []
-    if config is None:
-        out.append("training nothing: train_run trains n_timesteps >= 1; the study flies a zero policy")
-        return out
-    if cfg["learner"] == "bc-ppo" and config.clone is None:
-        out.append(f"behaviour cloning of the MLP policy by regression on {cfg.get('teacher', 'tracking-lqr')}'s rollouts before PPO "
-                   "(train_run's clone sets a LinearMlpPolicy's linear path only)")
+    return sorted(k for k in AGENT_INTERFACE_OPTIONS if train_kw.get(k) != eval_kw.get(k))
+
+
+def _train_run_settings(cfg, config, eval_kw):
+    """The settings of train_run that do what the study's own trainer did beyond the
+    configuration of a row (``cfg``: its shorthand, ``config``: its RunConfig): a bc-ppo row's
+    MLP clone (``behaviour_cloning``, its teacher, the study's fit's defaults), ``no_time``
+    (``ars_zero_time_weights``) and an evaluation on a record length of its own
+    (``eval_env_kwargs``: the study evaluated on ``eval_kw``)."""
+    out = {}
+    if cfg["learner"] == "bc-ppo" and config.agent["policy"] != "LinearMlpPolicy":
+        out["behaviour_cloning"] = {"teacher": cfg.get("teacher", "tracking-lqr")}
     if cfg.get("no_time"):
-        out.append("the policy's weights on the two time entries set to zero after each iteration (the study set the "
-                   "policy's, not ARS's own weight vector, so each next update restored them: only the evaluated policy "
-                   "has them at zero)")
-    differ = sorted(k for k in AGENT_INTERFACE_OPTIONS if train_kw.get(k) != eval_kw.get(k))
+        out["ars_zero_time_weights"] = True
+    differ = _interface_differences(config.env_kwargs, eval_kw)
     if differ:
-        out.append(f"an evaluation env other than the training's in {differ} (train_run's final table flies the agent on "
-                   f"its training options: {', '.join(f'{k}={train_kw.get(k)!r}' for k in differ)})")
+        out["eval_env_kwargs"] = {k: eval_kw.get(k) for k in differ}
     return out
 
 
@@ -98,10 +120,14 @@ def row_document(old, name):
     from agents.config import RunConfig
 
     what, cfg = old.ROWS[name]
-    algo = old.LEARNER_ALGOS[cfg["learner"]]
+    what = WHAT.get(name, what)
+    algo = old.LEARNER_ALGOS[cfg["learner"]] or "ars"
     env_id = cfg.get("env", old.ENV_ID)
+    eval_kw = {**old.BASE_KW, **cfg.get("eval_kw", {})}
     config = old.row_config(name)
-    settings = {}
+    if config is None:  # (trains nothing: ARS's zero policy, 0 steps, on the study's options)
+        config = RunConfig.from_hyperparams({**NOTHING, "env_kwargs": dict(old.BASE_KW)}, "ars", source=f"row {name}")
+    settings = _train_run_settings(cfg, config, eval_kw)
     if "minutes" in cfg:
         settings["max_minutes"] = float(cfg["minutes"])
     if cfg["learner"] == "bc-ppo" and config.agent["policy"] == "LinearMlpPolicy":
@@ -110,25 +136,17 @@ def row_document(old, name):
         settings["shaping"] = True
     if cfg.get("crn") is False:
         settings["ars_common_random_numbers"] = False
-    if config is not None:  # (no periodic evaluation nor checkpoint inside the wall time: the study had none)
-        config = config.with_overrides(settings=settings, eval_every=NO_PERIODIC, source=f"row {name}")
-    eval_kw = {**old.BASE_KW, **cfg.get("eval_kw", {})}
+    # (no periodic evaluation nor checkpoint inside the wall time: the study had none)
+    config = config.with_overrides(settings=settings, eval_every=NO_PERIODIC, source=f"row {name}")
     section = {"row": name, "what": what, "learner": cfg["learner"], "eval_env_kwargs": eval_kw}
-    if config is None:
-        section["env"] = env_id
-    if cfg["learner"] == "bc-ppo" and config.clone is None:
-        section["teacher"] = cfg.get("teacher", "tracking-lqr")
     if cfg["learner"] == "bc-ppo":
         section["clone_env_kwargs"] = {**old.BASE_KW, **cfg.get("train_kw", {})}
-    if "no_time" in cfg:
-        section["no_time"] = cfg["no_time"]
-    section["missing"] = _missing(cfg, config, config.env_kwargs if config is not None else {}, eval_kw)
-    doc = {} if config is None else config.to_document(env_id)
+    section["missing"] = _missing(cfg, config, config.env_kwargs, eval_kw)
+    doc = config.to_document(env_id)
     doc[SECTION] = section
-    if config is not None:
-        again = RunConfig.from_document(yaml.safe_load(yaml.safe_dump(doc, sort_keys=False)), env_id, algo, source=f"row {name}")
-        assert again == config and again.hyperparams() == config.hyperparams(), name
-    return (f"{name}_{algo}.yml" if algo else f"{name}.yml"), doc, config
+    again = RunConfig.from_document(yaml.safe_load(yaml.safe_dump(doc, sort_keys=False)), env_id, algo, source=f"row {name}")
+    assert again == config and again.hyperparams() == config.hyperparams(), name
+    return f"{name}_{algo}.yml", doc, config
 
 
 def header(name, what, file_name, config):
@@ -136,7 +154,11 @@ def header(name, what, file_name, config):
     lines = [f"# The learnability study's row {name} (benchmarks/learnability.py; docs/results.md, 'The learnability study'):",
              f"#   {what}",
              f"# Written once by benchmarks/make_study_files.py from the row's settings at {SOURCE_COMMIT}; the study reads this file."]
-    if config is not None:
+    if config.n_timesteps == 0:
+        lines += ["# Trains nothing (n_timesteps 0: ARS's zero policy, flown untrained):",
+                  f"#   python benchmarks/learnability.py {name} --seed 0",
+                  f"#   python train.py --hyperparams benchmarks/study/{file_name} --seed 0"]
+    else:
         lines += ["# Trained alone as the study trains it (its budget a wall time: n_timesteps is never reached):",
                   f"#   python benchmarks/learnability.py {name} --minutes 3 --seed 0",
                   f"#   python train.py --hyperparams benchmarks/study/{file_name} --max-minutes 3 --seed 0"]
@@ -146,7 +168,7 @@ def header(name, what, file_name, config):
 
 def render(old, name):
     file_name, doc, config = row_document(old, name)
-    return file_name, header(name, old.ROWS[name][0], file_name, config) + yaml.dump(doc, Dumper=_Dumper, sort_keys=False, width=120)
+    return file_name, header(name, doc[SECTION]["what"], file_name, config) + yaml.dump(doc, Dumper=_Dumper, sort_keys=False, width=120)
 
 
 def main(argv=None):

@@ -72,6 +72,11 @@ def test_behaviour_clone_regresses_on_the_transform_applied_once(transform):
     pol = _Recorder(own.shape[1], n_act)
     model = type("Model", (), {"policy": pol})()
     learnability._behaviour_clone(model, TEACHER, KW, transform, epochs=1)
-    seen = np.concatenate(pol.seen)
+    # (agents.policies.behaviour_clone: the loss on all the rollouts before and after the fit,
+    # first and last, around the epoch's shuffled minibatches)
+    before, *batches, after = pol.seen
+    np.testing.assert_array_equal(before, expected.astype(before.dtype))
+    np.testing.assert_array_equal(after, before)
+    seen = np.concatenate(batches)
     assert seen.shape == expected.shape
     np.testing.assert_array_equal(_rows(seen), _rows(expected.astype(seen.dtype)))

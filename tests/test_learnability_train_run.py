@@ -2,7 +2,10 @@
 one PPO row and one ARS row trained from their files with the wall-clock stop (a replaced clock,
 ``agents.callbacks.clock``: PPO stops at its first step of 256 copies, ARS after its first
 iteration), each writing a run directory whose files give the study's table row: its steps are
-the run's, its numbers the final table's, which the saved agent flies again."""
+the run's, its numbers the final table's, which the saved agent flies again.  The six rows that
+only the study's own trainers did before train_run's settings for them (the bc rows' MLP clone,
+the zeroed time weights, the 30 s rows' evaluation on the full record, the row that trains
+nothing) run so too, each with a check of what its setting does."""
 
 import json
 import os
@@ -59,14 +62,107 @@ def test_a_row_runs_through_train_run_into_a_run_directory(name, steps, tmp_path
     assert table.splitlines()[2].startswith(f"| {name} | {learnability.ROWS[name].what} | 0 | {row['steps']:,} |")
 
 
-def test_a_row_train_run_cannot_do_is_refused_by_name(capsys):
-    assert learnability.ROWS["bc-ppo"].study["missing"]
-    with pytest.raises(SystemExit):
-        learnability.main(["bc-ppo", "--no-progress"])
-    err = capsys.readouterr().err
-    assert "bc-ppo" in err and "by regression" in err and "--study-trainers" in err
-    with pytest.raises(ValueError, match="train_run does not do"):
-        learnability.run_row_train_run("bc-ppo", 0, 1.0, "unused")
+def _run(name, tmp_path, monkeypatch, **settings):
+    """Row ``name`` trained through ``benchmarks/learnability.py``'s default path (train_run, the
+    replaced clock of 60 s a reading: PPO stops at its first step, ARS after its first iteration;
+    ``settings``, dotted keys, over its file's), one final episode on the perturbation dynamics;
+    returns the run directory, its table row and its config.json."""
+    monkeypatch.setattr(agents.callbacks, "clock", StepClock(60.0))
+    if settings:
+        plain = learnability.train_config
+        monkeypatch.setattr(learnability, "train_config", lambda *a, **k: plain(*a, **k).with_overrides(settings=settings, source="test"))
+    argv = [name, "--minutes", "0.5", "--episodes", "1", "--dynamics", "perturbation", "--runs", str(tmp_path), "--no-progress"]
+    assert learnability.main(argv) == 0
+    out = learnability.run_directory(str(tmp_path), name, 0)
+    (row,) = learnability.run_directory_rows(out)
+    table = learnability.run_directories_table(str(tmp_path))
+    assert row["row"] == name and row["episodes"] == 1
+    assert table.splitlines()[2].startswith(f"| {name} | {learnability.ROWS[name].what} | 0 | {row['steps']:,} |")
+    return out, row, json.load(open(os.path.join(out, "config.json")))
+
+
+#: the teacher's episodes, the fit's epochs and batch of the bc rows' short runs (the files': 64, 300 and 4096)
+SHORT_CLONE = {"behaviour_cloning.episodes": 2, "behaviour_cloning.epochs": 10, "behaviour_cloning.batch_size": 256}
+
+
+@pytest.mark.parametrize("name", ["bc", "bc-ppo"])
+def test_a_bc_row_runs_its_behaviour_cloning_through_train_run(name, tmp_path, monkeypatch):
+    """The MLP rows cloned from TrackingLQR (the ``behaviour_cloning`` setting): the saved policy,
+    cloned before PPO's first step (no update: the clock stops it there), fits the teacher's
+    actions better than the same model unfitted (same seed)."""
+    from agents.config import thawed
+    from agents.factory import make_agent, make_vec_env
+    from agents.policies import controller_rollouts, regression_loss
+
+    out, row, cfg = _run(name, tmp_path, monkeypatch, **SHORT_CLONE)
+    assert row["steps"] == 256 and cfg["algo"] == "ppo"
+    config = learnability.train_config(name, 0.5).with_overrides(settings=SHORT_CLONE, source="test")
+    xs, ys = controller_rollouts("tracking-lqr", learnability.ENV_ID, thawed(config.env_kwargs), 2, 10_000,
+                                 observation_transform=config.observation_transform)
+    fresh = make_agent("ppo", make_vec_env(learnability.ENV_ID, config.with_overrides(n_envs=1, source="test"), seed=0), config, seed=0)
+    cloned, unfitted = regression_loss(agents.load(out).model.policy, xs, ys), regression_loss(fresh.policy, xs, ys)
+    assert cloned < 0.75 * unfitted, (cloned, unfitted)  # (10 epochs of 2 episodes: 0.53 x measured)
+
+
+def test_the_no_time_row_zeroes_the_time_weights_after_each_update(tmp_path, monkeypatch):
+    """ars-moonshot-asinh-notime (``ars_zero_time_weights``): after ARS's first update from its zero
+    start, the saved policy's and ARS's own weights on the two time entries are zero, the others
+    those of the same run without the setting (the same candidates, returns and update), whose
+    time weights the update moved."""
+    import numpy as np
+
+    name = "ars-moonshot-asinh-notime"
+    out, row, cfg = _run(name, tmp_path / "notime", monkeypatch)
+    model = agents.load(out).model
+    plain_out, plain_row, _ = _run(name, tmp_path / "plain", monkeypatch, ars_zero_time_weights=False)
+    plain = agents.load(plain_out).model
+    assert model._n_updates == plain._n_updates == 1 and model.zero_time_weights and not plain.zero_time_weights
+    policy = model.policy.action_net[0].weight.detach().numpy()
+    own = model.weights.numpy().reshape(policy.shape)
+    plain_w = plain.weights.numpy().reshape(policy.shape)
+    assert np.all(policy[:, -2:] == 0.0) and np.all(own[:, -2:] == 0.0) and np.all(plain_w[:, -2:] != 0.0)
+    np.testing.assert_array_equal(policy[:, :-2], plain_w[:, :-2])
+    np.testing.assert_array_equal(own, policy)
+
+
+@pytest.mark.parametrize("name", ["ars-horizon30", "ars-run-on-30"])
+def test_a_30_s_row_is_evaluated_on_the_full_record(name, tmp_path, monkeypatch):
+    """The rows trained on 30 s records (``max_time_s`` 30) and evaluated on the maneuver's full
+    53 s (``eval_env_kwargs: {max_time_s: null}``): the iteration's episodes are at most 30 s
+    long (600 steps of 0.05 s), the final table's episode is 53 s long (its numbers the saved
+    agent's on the 53 s record, not on a 30 s one)."""
+    out, row, cfg = _run(name, tmp_path, monkeypatch)
+    assert cfg["env_kwargs"]["max_time_s"] == 30.0 and cfg["eval_env_kwargs"] == {"max_time_s": None}
+    assert 128 <= row["steps"] <= 128 * 600
+    agent = agents.load(out)
+    kw = {"maneuver": "roll20", "randomize": {"initial": 1.0}, "dynamics": "perturbation"}
+    full = evaluate(agent, cfg["env_id"], episodes=1, seed=5000, env_kwargs=kw, progress=False)
+    assert full.episodes[0]["record_length_s"] == 53.0 and full.episodes[0]["n_steps"] == 1060
+    assert row["return"] == pytest.approx(full.summary["return"], rel=1e-12)
+    agent.config.pop("eval_env_kwargs")  # (the agent on its training's record length)
+    short = evaluate(agent, cfg["env_id"], episodes=1, seed=5000, env_kwargs=kw, progress=False)
+    assert short.episodes[0]["record_length_s"] == 30.0 and short.summary["return"] != full.summary["return"]
+
+
+def test_the_row_that_trains_nothing_flies_the_zero_policy(tmp_path, monkeypatch):
+    """``nothing`` (ARS's zero policy, ``n_timesteps`` 0): no step trained, no session logged (its
+    table row says 0 steps, 0 s), and the saved agent acts 0: the final table's episode is the
+    zero controller's."""
+    import numpy as np
+
+    out, row, cfg = _run("nothing", tmp_path, monkeypatch)
+    assert row["steps"] == 0 and row["wall_s"] == 0 and not os.path.exists(os.path.join(out, "train_log.csv"))
+    agent = agents.load(out)
+    obs = np.random.default_rng(0).normal(size=(4, agent.model.observation_space.shape[0])).astype(np.float32)
+    assert np.all(agent.predict(obs)[0] == 0.0)
+    class Zero:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.zeros(5, np.float32), state
+
+    kw = {"maneuver": "roll20", "randomize": {"initial": 1.0}, "dynamics": "perturbation"}
+    zero = evaluate(Zero(), cfg["env_id"], episodes=1, seed=5000, env_kwargs=kw, progress=False)
+    assert row["return"] == pytest.approx(zero.summary["return"], rel=1e-12)
+    assert row["final_pointing_error_deg"] == pytest.approx(zero.summary["final_pointing_error_deg"], rel=1e-12)
 
 
 def _fake_run(runs, name, reward_weights):

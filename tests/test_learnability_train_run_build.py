@@ -5,9 +5,10 @@ normalization, model arguments, clone and curriculum, and a ``learn`` with train
 The constructors are stand-ins; the capture ends at ``learn`` (nothing is trained, saved or
 evaluated).  The intended differences, train_run's own ways, are written out by
 :func:`through_train_run`; the study's evaluation (the record's ``evaluate``) is not train_run's
-final table, which tests/test_learnability_train_run.py reads back from a run directory.  The rows
-whose file states what train_run does not do (``missing``) are not built here: the study's own
-trainers build them (tests/test_learnability_rows.py)."""
+final table, which tests/test_learnability_train_run.py reads back from a run directory.  Every
+row is built here: the six whose files stated what train_run did not do (``missing``) until its
+settings for them (``behaviour_cloning``, ``ars_zero_time_weights``, ``eval_env_kwargs``, a budget of
+0 steps) are built as recorded with the differences :func:`through_train_run` writes out."""
 
 import json
 import os
@@ -22,8 +23,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 
 import learnability  # noqa: E402
 
-#: the rows train_run builds (their files state nothing missing)
-ROWS = sorted(name for name, row in learnability.ROWS.items() if not row.study["missing"])
+#: the rows train_run builds: all of them (no file states anything missing)
+ROWS = sorted(learnability.ROWS)
 #: the run directory's TensorBoard folder in a model's arguments (its path is the test's)
 TB = "<run>/tb"
 
@@ -66,6 +67,9 @@ class _Model(capture._Dummy):
 
     policy = None
 
+    def get_env(self):  # (a run that trains nothing: its model's env before the saving)
+        return None
+
     def learn(self, *args, callback=None, **kwargs):
         super().learn(*args, callback=callback, **kwargs)
         raise _Learned
@@ -82,6 +86,7 @@ def capture_train_run(name, monkeypatch, tmp_path):
     import agents.batched
     import agents.callbacks
     import agents.policies
+    import agents.rundir
     import agents.shaping
     from agents.training import TrainOptions, train_run
 
@@ -99,6 +104,18 @@ def capture_train_run(name, monkeypatch, tmp_path):
         return [1.0] * 5
 
     monkeypatch.setattr(agents.policies, "clone_controller", clone)
+
+    def behaviour_clone(policy, teacher, env_id, env_kwargs, transform, **kwargs):
+        calls.append({"call": "behaviour_clone", "args": capture.describe([teacher, env_id, env_kwargs, transform]),
+                      "kwargs": capture.describe(kwargs)})
+        return 1.0, 0.5
+
+    monkeypatch.setattr(agents.policies, "behaviour_clone", behaviour_clone)
+
+    def saved(self, *args, **kwargs):  # (a run that trains nothing calls no learn: its capture ends at the saving)
+        raise _Learned
+
+    monkeypatch.setattr(agents.rundir.RunDirectory, "save_model", saved)
     row = learnability.ROWS[name]
     opts = TrainOptions(algo=row.algo, env=row.env_id, hyperparams=learnability.train_config(name, 0.0), seed=0, out=str(tmp_path / "run"),
                         baselines=False, plots=False, progress=False, verbose=0)
@@ -136,9 +153,26 @@ def through_train_run(name, record):
       critic's warm-up where it has steps, then train_run's speed, checkpoints and evaluation
       and the wall-clock stop (the study's ``Stop``) last.  ARS, which the study trained in
       ``learn(1)`` calls (none at 0 minutes, so the record has none), gets the same one call;
-    * the study's evaluation (``evaluate``) is not built: train_run's final table is its own.
+    * the study's evaluation (``evaluate``) is not built: train_run's final table is its own (an
+      evaluation env of its own, ``eval_env_kwargs``, changes nothing that is built);
+
+    and the settings of the six rows the study's trainers alone did before them:
+
+    * the study's MLP clone (``behaviour_clone(teacher, env options, "asinh")``, rows bc and bc-ppo)
+      is the ``behaviour_cloning`` setting's ``agents.policies.behaviour_clone(policy, teacher, env
+      id, training env options, transform, episodes=64, seed=10,000 + seed, epochs=300,
+      batch_size=4096, learning_rate=0.001)``: the study's fit (its defaults, its 64 episodes from
+      seed 10,000) on the training options, which differ from the clone's by
+      ``terminate_on_settle`` false alone, which the rollouts set themselves;
+    * ``ars_zero_time_weights`` (ars-moonshot-asinh-notime) sets ``zero_time_weights`` on the
+      BatchedARS just after it is made (the study zeroed the policy's weights itself after each
+      ``learn(1)``; none at 0 minutes);
+    * the row that trains nothing (``nothing``: the record holds its evaluation alone) builds ARS's
+      zero policy (:func:`_nothing_built`) and calls no ``learn``.
     """
     out = json.loads(json.dumps(record))
+    if name == "nothing":
+        return _nothing_built([c for c in out if c["call"] == "evaluate"][0])
     expected = []
     env = next(c for c in out if c["call"] == "BatchedVecEnv")
     for c in out:
@@ -161,17 +195,44 @@ def through_train_run(name, record):
             assert transform == _tag("asinh")
             train_kw = env["args"]["list"][2]
             assert {**kw["dict"], "terminate_on_settle": _tag(False)} == train_kw["dict"]
-            c = {"call": "clone_controller", "args": {"list": [teacher, env["args"]["list"][0], train_kw]}, "kwargs": _tag({"seed": 10_000})}
+            if model["args"]["list"][0] == "<LinearMlpPolicy>":
+                c = {"call": "clone_controller", "args": {"list": [teacher, env["args"]["list"][0], train_kw]},
+                     "kwargs": _tag({"seed": 10_000})}
+            else:
+                c = {"call": "behaviour_clone", "args": {"list": [teacher, env["args"]["list"][0], train_kw, transform]},
+                     "kwargs": _tag({"episodes": 64, "seed": 10_000, "epochs": 300, "batch_size": 4096, "learning_rate": 0.001})}
         elif call.endswith(".learn"):
             c = _learn(model, c["callback"], c["args"]["list"][0]["int"], env)
         elif call == "evaluate":
             continue
         expected.append(c)
+        if call == "BatchedARS" and name == "ars-moonshot-asinh-notime":
+            expected.append({"call": "BatchedARS.zero_time_weights", "args": _tag([True]), "kwargs": {}})
     if model["call"] == "BatchedARS":  # (the record: no learn at 0 minutes)
         has_curriculum = any(c["call"] == "CurriculumCallback" for c in out)
         study_callbacks = {"class": "CallbackList", "callbacks": [{"class": "Stop"}] + has_curriculum * [{"class": "CurriculumCallback"}]}
         expected.append(_learn(model, study_callbacks, None, env))
     return expected
+
+
+def _nothing_built(evaluation):
+    """What train_run builds of the row that trains nothing, from the study's evaluation of its
+    zero policy (``evaluation``, the record's call): the batched env of two copies (ARS's one
+    candidate pair) on the evaluation's options less its dynamics, the zero policy's pure
+    residual at the evaluated controller's authority and the default transform (the record's
+    ``_t`` None: the env's own, asinh, observation then); BatchedARS's LinearPolicy at its zero
+    start (``zero_policy``), one pair of candidates, one episode each; no ``learn``."""
+    env_id, controller = evaluation["args"]
+    held = controller["dict"]
+    assert held["_t"] == {"None": None} and held["base_name"] == {"None": None}
+    options = {k: v for k, v in evaluation["kwargs"]["dict"]["env_kwargs"]["dict"].items() if k != "dynamics"}
+    residual = {"dict": {"base": {"None": None}, "base_kwargs": {"dict": {}}, "scale": held["scale"]}}
+    env = {"call": "BatchedVecEnv", "args": {"list": [_tag(env_id), _tag(2), {"dict": options}, residual]},
+           "kwargs": _tag({"observation_transform": "asinh", "past_actions": 0, "frame_stack": 1})}
+    model = {"call": "BatchedARS", "args": {"list": [_tag("LinearPolicy"), "<_Dummy>"]},
+             "kwargs": _tag({"device": "cpu", "n_delta": 1, "n_eval_episodes": 1, "seed": 0, "tensorboard_log": TB, "verbose": 0,
+                             "zero_policy": True})}
+    return [env, model]
 
 
 def _learn(model, study_callback, n_timesteps, env):
@@ -200,8 +261,8 @@ def _learn(model, study_callback, n_timesteps, env):
             "callback": {"class": "CallbackList", "callbacks": [{"class": "WallClockStop"}] + first + ours}}
 
 
-def test_the_rows_built_here_are_those_train_run_does():
-    assert len(ROWS) == 52 and set(ROWS) <= set(RECORD)
+def test_the_rows_built_here_are_every_row():
+    assert len(ROWS) == 58 and set(ROWS) == set(RECORD)
 
 
 @pytest.mark.parametrize("name", ROWS)

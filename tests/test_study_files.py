@@ -32,19 +32,18 @@ def test_every_row_has_one_file():
 def test_file_loads_and_validates(name):
     path = os.path.join(learnability.STUDY_DIR, name)
     row = learnability.Row(path)
-    if row.algo is None:
-        assert row.learner == "none" and row.config() is None and row.study["missing"]
-        return
     assert default_algo(path) == row.algo  # what train.py --hyperparams takes from the name
     config = RunConfig.load(row.env_id, row.algo, path)
     assert config == row.config() == learnability.row_config(row.name)
     assert config.eval.every == make_study_files.NO_PERIODIC == config.checkpoint_every
     assert RunConfig.from_document(config.to_document(row.env_id), row.env_id, row.algo) == config
-    assert isinstance(row.study["missing"], list) and all(isinstance(m, str) for m in row.study["missing"])
+    assert row.study["missing"] == []  # (train_run does every row)
     assert set(row.study["eval_env_kwargs"]) >= {"maneuver", "randomize"}
-    if row.learner == "bc-ppo":  # the clone: train_run's setting (a linear path), or the study's own (an MLP)
-        assert (config.clone is None) == ("teacher" in row.study) and row.study["clone_env_kwargs"]
-        assert bool(row.study["missing"]) or config.clone is not None
+    if row.learner == "bc-ppo":  # the clone: the linear path's least squares (clone) or the MLP's regression (behaviour_cloning)
+        assert (config.clone is None) != (config.behaviour_cloning is None) and row.study["clone_env_kwargs"]
+        assert (config.clone or config.behaviour_cloning["teacher"]) in ("lqr", "tracking-lqr")
+    if row.learner == "none":  # trains nothing: ARS's zero policy, 0 steps
+        assert config.n_timesteps == 0 and config.agent["zero_policy"] is True and row.algo == "ars"
 
 
 def test_a_bad_section_is_refused_by_name(tmp_path):
@@ -58,9 +57,18 @@ def test_a_bad_section_is_refused_by_name(tmp_path):
         learnability.Row(str(tmp_path / "ars-linear_ppo.yml"))
 
 
-def test_the_rows_train_run_cannot_express_are_stated():
-    missing = {name: row.study["missing"] for name, row in learnability.ROWS.items() if row.study["missing"]}
-    assert sorted(missing) == ["ars-horizon30", "ars-moonshot-asinh-notime", "ars-run-on-30", "bc", "bc-ppo", "nothing"]
+def test_the_rows_train_run_could_not_express_are_its_settings_now():
+    """The six rows whose files stated what train_run did not do (``missing``) until its settings
+    for them: the MLP clones (``behaviour_cloning``), the zeroed time weights
+    (``ars_zero_time_weights``), the evaluation on the full record (``eval_env_kwargs``) and the row
+    that trains nothing (0 steps); no file states anything missing."""
+    assert [n for n, r in learnability.ROWS.items() if r.study["missing"]] == []
+    rows = {n: r.config() for n, r in learnability.ROWS.items()}
+    assert [n for n, c in rows.items() if c.behaviour_cloning] == ["bc", "bc-ppo"]
+    assert [n for n, c in rows.items() if c.ars_zero_time_weights] == ["ars-moonshot-asinh-notime"]
+    assert {n: dict(c.eval_env_kwargs) for n, c in rows.items() if c.eval_env_kwargs} == {
+        "ars-horizon30": {"max_time_s": None}, "ars-run-on-30": {"max_time_s": None}}
+    assert [n for n, c in rows.items() if c.n_timesteps == 0] == ["nothing"]
     # the rows' shaping and independent mirror draws are train_run's settings
     assert [n for n, r in learnability.ROWS.items() if r.config() is not None and r.config().shaping] == [
         "bc-lqr-ppo-warm-shaped", "bc-lqr-ppo-warm-shaped-none", "ppo-linear-mlp-shaped"]
@@ -83,8 +91,7 @@ def test_the_cli_lists_the_rows_and_helps(capsys):
     assert learnability.main(["--list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == sorted(learnability.ROWS)
-    starred = sorted(line.split()[0] for line in lines if line[28] == "*")
-    assert starred == sorted(n for n, r in learnability.ROWS.items() if r.study["missing"])
+    assert [line.split()[0] for line in lines if line[28] == "*"] == []  # (no row states anything missing)
     with pytest.raises(SystemExit) as exc:
         learnability.main(["--help"])
     assert exc.value.code == 0 and "--study-trainers" in capsys.readouterr().out

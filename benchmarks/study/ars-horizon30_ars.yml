@@ -37,6 +37,8 @@ train.py:
   clone: null
   critic_warmup: 0
   student: null
+  eval_env_kwargs:
+    max_time_s: null
 learnability:
   row: ars-horizon30
   what: ARS as ars-linear, training episodes cut at 30 s (evaluated on the full 53 s)
@@ -45,6 +47,4 @@ learnability:
     maneuver: roll20
     randomize:
       initial: 1.0
-  missing:
-  - 'an evaluation env other than the training''s in [''max_time_s''] (train_run''s final table flies the agent on its training
-    options: max_time_s=30.0)'
+  missing: []

@@ -1,5 +1,5 @@
 # The learnability study's row ars-moonshot-asinh-notime (benchmarks/learnability.py; docs/results.md, 'The learnability study'):
-#   ars-moonshot-asinh with the policy's weights on the two time entries held at zero (a pure state feedback: no time-varying bias)
+#   ars-moonshot-asinh with the weights on the two time entries set to zero after each ARS update (the flown policy a pure state feedback; the candidates still perturb them)
 # Written once by benchmarks/make_study_files.py from the row's settings at e1aff98; the study reads this file.
 # Trained alone as the study trains it (its budget a wall time: n_timesteps is never reached):
 #   python benchmarks/learnability.py ars-moonshot-asinh-notime --minutes 3 --seed 0
@@ -34,17 +34,15 @@ train.py:
   clone: null
   critic_warmup: 0
   student: null
+  ars_zero_time_weights: true
 learnability:
   row: ars-moonshot-asinh-notime
-  what: 'ars-moonshot-asinh with the policy''s weights on the two time entries held at zero (a pure state feedback: no time-varying
-    bias)'
+  what: ars-moonshot-asinh with the weights on the two time entries set to zero after each ARS update (the flown policy a
+    pure state feedback; the candidates still perturb them)
   learner: ars
   eval_env_kwargs:
     maneuver: roll20
     randomize:
       initial: 1.0
     reference: none
-  no_time: true
-  missing:
-  - 'the policy''s weights on the two time entries set to zero after each iteration (the study set the policy''s, not ARS''s
-    own weight vector, so each next update restored them: only the evaluated policy has them at zero)'
+  missing: []

@@ -44,6 +44,12 @@ train.py:
   clone: null
   critic_warmup: 0
   student: null
+  behaviour_cloning:
+    teacher: tracking-lqr
+    episodes: 64
+    epochs: 300
+    batch_size: 4096
+    learning_rate: 0.001
 learnability:
   row: bc-ppo
   what: PPO from a policy cloned from TrackingLQR (MLP 64x64, full authority)
@@ -52,11 +58,8 @@ learnability:
     maneuver: roll20
     randomize:
       initial: 1.0
-  teacher: tracking-lqr
   clone_env_kwargs:
     maneuver: roll20
     randomize:
       initial: 1.0
-  missing:
-  - behaviour cloning of the MLP policy by regression on tracking-lqr's rollouts before PPO (train_run's clone sets a LinearMlpPolicy's
-    linear path only)
+  missing: []

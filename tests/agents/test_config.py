@@ -83,9 +83,11 @@ def _with_the_transform_wrapper(env_id, hp, yml):
 
 
 #: the snapshot's last allowed project key at 0a4f338, and the settings added after it: the
-#: curriculum's (branch curric), the wall-clock budget's and the study's rows' (branch files)
+#: curriculum's (branch curric), the wall-clock budget's and the study's rows' (branch files),
+#: the last six rows' (branch rows: eval_env_kwargs, behaviour_cloning, ars_zero_time_weights)
 _LAST_PROJECT_KEY, _NEW_SETTINGS_KEYS = ("'frame_stack']",
-                                         "'frame_stack', 'curriculum', 'max_minutes', 'shaping', 'ars_common_random_numbers']")
+                                         "'frame_stack', 'curriculum', 'max_minutes', 'shaping', 'ars_common_random_numbers', "
+                                         "'eval_env_kwargs', 'behaviour_cloning', 'ars_zero_time_weights']")
 
 
 def _after_the_new_settings(name, record):
@@ -93,7 +95,15 @@ def _after_the_new_settings(name, record):
     snapshot is kept as generated): ``ars-unknown``'s list of allowed keys ends in the new
     ``curriculum`` (the curriculum's move, branch curric), ``max_minutes`` (the wall-clock
     budget), ``shaping`` and ``ars_common_random_numbers`` (the study's rows as files, branch
-    files) settings (RunConfig's SETTINGS, last); every other case its record."""
+    files), ``eval_env_kwargs``, ``behaviour_cloning`` and ``ars_zero_time_weights`` (the last six
+    rows, branch rows) settings (RunConfig's SETTINGS, last); ``budget-zero``'s refusal of 0 steps
+    says that ARS with its zero policy may train none too (branch rows: the row that trains
+    nothing); every other case its record."""
+    if name == "budget-zero":
+        old = "(0 only with a student: the clone alone)"
+        assert record["message"].endswith(old), record["message"]
+        new = "(0 only with a student: the clone alone, or for ARS with zero_policy: the zero policy untrained)"
+        return {**record, "message": record["message"][:-len(old)] + new}
     if name != "ars-unknown":
         return record
     assert record["message"].endswith(_LAST_PROJECT_KEY), record["message"]
@@ -136,13 +146,14 @@ def test_case_validates_as_on_main(name, algo, hp):
 #: main's hand-written key lists (agents/hyperparams.py at 3adac6f), which the type now derives,
 #: with the curriculum's setting (branch curric: a key of the train.py section, no env option) and
 #: the wall-clock budget's and the study rows' (branch files: max_minutes, agents.callbacks.WallClockStop; shaping,
-#: ars_common_random_numbers) last
+#: ars_common_random_numbers; branch rows: eval_env_kwargs, behaviour_cloning, ars_zero_time_weights) last
 MAIN_AGENT_KEYS = ("n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "residual", "eval", "checkpoint_every",
                    "save_replay_buffer", "observation_transform", "clone", "critic_warmup", "ars_objective", "past_actions", "student",
-                   "frame_stack", "curriculum", "max_minutes", "shaping", "ars_common_random_numbers")
+                   "frame_stack", "curriculum", "max_minutes", "shaping", "ars_common_random_numbers", "eval_env_kwargs",
+                   "behaviour_cloning", "ars_zero_time_weights")
 MAIN_PROJECT_KEYS = ("vec_env", "eval", "checkpoint_every", "save_replay_buffer", "observation_transform", "clone", "critic_warmup",
                      "ars_objective", "past_actions", "student", "frame_stack", "curriculum", "max_minutes", "shaping",
-                     "ars_common_random_numbers")
+                     "ars_common_random_numbers", "eval_env_kwargs", "behaviour_cloning", "ars_zero_time_weights")
 
 
 def test_the_key_lists_come_from_the_type_as_main_wrote_them():

@@ -1,8 +1,12 @@
 """The settings that the learnability study's rows brought to train_run (benchmarks/study/):
 ``shaping`` (potential-based shaping of the training reward, :class:`agents.shaping.PotentialShaping`
-under the normalization) and ``ars_common_random_numbers`` (ARS's mirror candidates on the same
-or independent initial states).  The factory builds them, bad values are refused by name; the
-rows that use them are held to the record of 0a4f338 by tests/test_learnability_train_run_build.py."""
+under the normalization), ``ars_common_random_numbers`` (ARS's mirror candidates on the same
+or independent initial states), ``behaviour_cloning`` (PPO's actor fitted to a classical
+controller by regression first), ``ars_zero_time_weights`` (the time entries' weights zeroed after
+each ARS update), ``eval_env_kwargs`` (the evaluations' own env options) and a budget of 0 steps
+(ARS's zero policy, untrained).  The factory builds them, bad values are refused by name; the
+rows that use them are held to the record of 0a4f338 by tests/test_learnability_train_run_build.py
+and run by tests/test_learnability_train_run.py."""
 
 import numpy as np
 import pytest
@@ -18,6 +22,8 @@ from agents.shaping import PotentialShaping, attitude_potential
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL
 
 PURE = {**PPO_HP, "residual": {"base": None, "scale": 0.1}, "vec_env": "batched"}
+#: a pure PPO at full authority on the plain observation: what behaviour_cloning fits
+CLONED = {**PPO_HP, "residual": {"base": None, "scale": 1.0}, "normalize": {"norm_obs": False, "norm_reward": True}}
 ARS = {"policy": "LinearPolicy", "n_timesteps": 100, "n_delta": 2, "n_eval_episodes": 1, "env_kwargs": {**SMALL, "max_time_s": 2.0},
        "residual": {"base": None, "scale": 0.1}}
 
@@ -54,7 +60,118 @@ def test_independent_mirror_draws_are_set_on_the_model():
     ("ars", {**ARS, "shaping": True}, r"shaping=True is not allowed for ARS"),
     ("ars", {**ARS, "ars_common_random_numbers": "no"}, r"ars_common_random_numbers='no' is not allowed; allowed: true or false"),
     ("ppo", {**PURE, "ars_common_random_numbers": False}, r"ars_common_random_numbers=False is not allowed for PPO"),
+    ("ppo", {**PURE, "eval_env_kwargs": {"n_modes": 3}}, r"unknown eval_env_kwargs key\(s\) \['n_modes'\]; allowed: \['max_time_s'"),
+    ("ppo", {**PURE, "eval_env_kwargs": {"max_time_s": -5.0}}, r"eval_env_kwargs.max_time_s=-5.0 is not allowed; allowed: a record"),
+    ("ppo", {**PURE, "eval_env_kwargs": [1]}, r"eval_env_kwargs must be a mapping of env options, got \[1\]"),
+    ("ppo", {**CLONED, "behaviour_cloning": {"teacher": "pid"}}, r"behaviour_cloning.teacher='pid' is not allowed; allowed: one of"),
+    ("ppo", {**CLONED, "behaviour_cloning": {"teacher": "lqr", "epochs": 0}}, r"behaviour_cloning.epochs=0 is not allowed"),
+    ("ppo", {**CLONED, "behaviour_cloning": {"teacher": "lqr", "epoch": 3}}, r"unknown behaviour_cloning key\(s\) \['epoch'\]"),
+    ("ppo", {**CLONED, "behaviour_cloning": {"teacher": "lqr"}, "residual": {"base": "lqr", "scale": 0.1}},
+     r"behaviour_cloning.teacher='lqr' needs a pure policy at full authority"),
+    ("ppo", {**CLONED, "behaviour_cloning": {"teacher": "lqr"}, "normalize": {"norm_obs": True}},
+     r"behaviour_cloning.teacher='lqr' needs normalize.norm_obs false"),
+    ("ppo", {**CLONED, "behaviour_cloning": {"teacher": "lqr"}, "past_actions": 2},
+     r"behaviour_cloning.teacher='lqr' is not allowed with past_actions=2"),
+    ("sac", {**CLONED, "behaviour_cloning": {"teacher": "lqr"}, "buffer_size": 100},
+     r"behaviour_cloning.teacher='lqr' needs algo ppo"),
+    ("ars", {**ARS, "ars_zero_time_weights": "yes"}, r"ars_zero_time_weights='yes' is not allowed; allowed: true or false"),
+    ("ppo", {**PURE, "ars_zero_time_weights": True}, r"ars_zero_time_weights=True is not allowed for PPO"),
+    ("ars", {**ARS, "ars_zero_time_weights": True, "past_actions": 1}, r"ars_zero_time_weights=True is not allowed with past_actions=1"),
+    ("ppo", {**PURE, "n_timesteps": 0}, r"n_timesteps=0 is not allowed; allowed: .*or for ARS with zero_policy"),
+    ("ars", {**ARS, "n_timesteps": 0, "zero_policy": False}, r"n_timesteps=0 is not allowed"),
 ])
 def test_bad_values_are_refused_by_name(algo, hp, match):
     with pytest.raises(ValueError, match=match):
         RunConfig.from_hyperparams(hp, algo)
+
+
+def test_behaviour_cloning_lowers_the_regression_loss_on_the_teacher_s_actions():
+    """agents.policies.behaviour_clone (the ``behaviour_cloning`` setting's fit): on TrackingLQR's
+    own rollouts the PPO actor's mean squared error to its actions falls, the fit seeded by
+    torch's generator (the same seed, the same fit)."""
+    import torch
+
+    from agents.policies import behaviour_clone, controller_rollouts, regression_loss
+
+    config = RunConfig.from_hyperparams({**CLONED, "behaviour_cloning": {"teacher": "tracking-lqr"}}, "ppo")
+    fits = []
+    for _ in range(2):
+        model = make_agent("ppo", make_vec_env(ENV_ID, config, seed=0), config, seed=0)
+        torch.manual_seed(5)
+        fits.append(behaviour_clone(model.policy, "tracking-lqr", ENV_ID, SMALL, episodes=2, epochs=20, batch_size=128))
+    (before, after), again = fits
+    xs, ys = controller_rollouts("tracking-lqr", ENV_ID, SMALL, 2, 10_000)
+    assert after == regression_loss(model.policy, xs, ys) and again == (before, after)
+    assert after < 0.5 * before, (before, after)
+
+
+def test_train_run_clones_the_policy_before_training(tmp_path):
+    """``behaviour_cloning`` in train_run: the saved policy (no step trained: the wall-clock budget
+    0) is the fitted one, 10,000 + the seed the teacher's first episode; its config and
+    hyperparams.yml keep the setting."""
+    import yaml
+
+    import agents
+    from agents.policies import controller_rollouts, regression_loss
+    from agents.training import TrainOptions, train_run
+
+    bc = {"teacher": "tracking-lqr", "episodes": 2, "epochs": 20, "batch_size": 128}
+    hp = {**CLONED, "behaviour_cloning": bc, "max_minutes": 0.0}
+    res = train_run(TrainOptions(algo="ppo", hyperparams=hp, seed=1, out=str(tmp_path / "run"), final_episodes=1,
+                                 final_dynamics=("perturbation",), baselines=False, plots=False, progress=False, verbose=0))
+    assert res["run_config"].behaviour_cloning == {**bc, "learning_rate": 0.001}
+    doc = yaml.safe_load(open(tmp_path / "run" / "hyperparams.yml"))
+    assert doc["train.py"]["behaviour_cloning"]["teacher"] == "tracking-lqr"
+    xs, ys = controller_rollouts("tracking-lqr", ENV_ID, {**SMALL}, 2, 10_001)
+    config = RunConfig.from_hyperparams(CLONED, "ppo")
+    fresh = make_agent("ppo", make_vec_env(ENV_ID, config, seed=1), config, seed=1)
+    assert regression_loss(agents.load(str(tmp_path / "run")).model.policy, xs, ys) < 0.5 * regression_loss(fresh.policy, xs, ys)
+
+
+def test_zero_time_weights_are_set_on_the_model_and_need_the_time_entries_last():
+    config = RunConfig.from_hyperparams({**ARS, "ars_zero_time_weights": True}, "ars")
+    assert make_agent("ars", make_vec_env(ENV_ID, config), config).zero_time_weights is True
+    plain = RunConfig.from_hyperparams(ARS, "ars")
+    assert make_agent("ars", make_vec_env(ENV_ID, plain), plain).zero_time_weights is False
+    target = {**ARS, "ars_zero_time_weights": True, "env_kwargs": {**SMALL, "observe_target": True}}
+    config = RunConfig.from_hyperparams(target, "ars")
+    with pytest.raises(ValueError, match=r"ars_zero_time_weights=True needs the env's time entries last .* has 5"):
+        make_agent("ars", make_vec_env(ENV_ID, config), config)
+
+
+def test_a_bad_evaluation_env_option_is_a_user_error_before_the_run_directory(tmp_path):
+    from agents.training import TrainOptions, UserError, train_run
+
+    hp = {**PURE, "eval_env_kwargs": {"randomize": {"initial": -1.0}}}
+    with pytest.raises(UserError, match=r"eval_env_kwargs \{\"randomize\": \{\"initial\": -1.0\}\} over the training's options"):
+        train_run(TrainOptions(algo="ppo", hyperparams=hp, out=str(tmp_path / "run"), baselines=False, plots=False, progress=False,
+                               verbose=0))
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_evaluations_fly_the_evaluation_env_options(tmp_path):
+    """``eval_env_kwargs``: a run trained on 2 s records (``max_time_s`` 2) and evaluated on 4 s
+    ones: the final table's episode is 4 s long, the saved agent's interface the 4 s record
+    (``agents.load``: it flies the final table's episode again), config.json keeps the setting."""
+    import json
+
+    import agents
+    from agents.training import TrainOptions, train_run
+    from scole_gym.evaluation import evaluate
+
+    hp = {**PURE, "eval_env_kwargs": {"max_time_s": 4.0}, "n_timesteps": 128, "eval": {"every": 128, "episodes": 1, "seed": 7}}
+    res = train_run(TrainOptions(algo="ppo", hyperparams={**hp, "env_kwargs": {**SMALL, "max_time_s": 2.0}}, seed=0,
+                                 out=str(tmp_path / "run"), final_episodes=1, final_dynamics=("perturbation",), baselines=False,
+                                 plots=False, progress=False, verbose=0))
+    cfg = json.load(open(tmp_path / "run" / "config.json"))
+    assert cfg["eval_env_kwargs"] == {"max_time_s": 4.0} and cfg["env_kwargs"]["max_time_s"] == 2.0
+    agent = agents.load(str(tmp_path / "run"))
+    assert agent.env_options["max_time_s"] == 4.0
+    (block,) = res["final"]
+    assert '"max_time_s": 4.0' in block["command"]
+    (agent_row, *_) = block["rows"]
+    episodes = agent_row[1].episodes
+    assert [e["record_length_s"] for e in episodes] == [4.0]
+    again = evaluate(agent, ENV_ID, episodes=1, seed=5000, env_kwargs={k: v for k, v in SMALL.items() if k != "max_time_s"},
+                     progress=False).episodes[0]
+    assert again["record_length_s"] == 4.0 and again["return"] == episodes[0]["return"]
