@@ -70,6 +70,7 @@ def build_parser():
                          "every baseline, 49 s against 9 s on one core)")
     ap.add_argument("--checkpoint-every", type=number, default=None, help=OVERRIDES["checkpoint_every"][1])
     ap.add_argument("--max-minutes", type=float, default=None, help=OVERRIDES["max_minutes"][1])
+    ap.add_argument("--eval-env-kwargs", default=None, metavar="JSON", help=OVERRIDES["eval_env_kwargs"][1])
     ap.add_argument("--residual", choices=RESIDUAL_CHOICES, default=None, help=OVERRIDES["residual"][1])
     ap.add_argument("--residual-scale", type=float, default=None, help=OVERRIDES["residual_scale"][1])
     ap.add_argument("--hyperparams", default=None, metavar="YAML", help="hyperparameter file (default agents/hyperparams/<EnvName>_<algo>.yml)")
@@ -94,19 +95,20 @@ class UsageExit(SystemExit):
 
 
 def options(args):
-    """The :class:`agents.training.TrainOptions` of parsed arguments (``--env-kwargs`` parsed);
-    a malformed ``--env-kwargs`` is a :class:`agents.training.UserError`."""
+    """The :class:`agents.training.TrainOptions` of parsed arguments (``--env-kwargs`` and
+    ``--eval-env-kwargs`` parsed); a malformed one is a :class:`agents.training.UserError`."""
     from agents.hyperparams import parse_env_kwargs
 
-    env_kwargs = None
-    if args.env_kwargs is not None:
+    parsed = {}
+    for name, flag in (("env_kwargs", "--env-kwargs"), ("eval_env_kwargs", "--eval-env-kwargs")):
+        text = getattr(args, name)
         try:
-            env_kwargs = parse_env_kwargs(args.env_kwargs)
+            parsed[name] = None if text is None else parse_env_kwargs(text, flag)
         except ValueError as exc:
             raise UserError(str(exc)) from None
     overrides = {name: getattr(args, name) for name in OVERRIDE_FIELDS}  # (agents.config.OVERRIDES: their flags)
     return TrainOptions(
-        **{**overrides, "env_kwargs": env_kwargs}, algo=args.algo, env=args.env, seed=args.seed, out=args.out, resume=args.resume,
+        **{**overrides, **parsed}, algo=args.algo, env=args.env, seed=args.seed, out=args.out, resume=args.resume,
         overwrite=args.overwrite, final_episodes=args.final_episodes, final_dynamics=args.final_dynamics,
         hyperparams=args.hyperparams, progress=not args.no_progress, plots=not args.no_plots, baselines=not args.no_baselines,
         verbose=int(args.verbose),

@@ -293,7 +293,7 @@ class RunConfig:
     # -- overrides ------------------------------------------------------------------------------
     def with_overrides(self, *, resumed=False, checkpoints_follow=None, source="hyperparameters", **overrides):
         """A new configuration with ``overrides`` applied (names of :data:`OVERRIDES`; None
-        leaves a value as it is), validated.  ``env_kwargs`` merge over the set's; ``settings``
+        leaves a value as it is), validated.  ``env_kwargs`` and ``eval_env_kwargs`` merge over the set's; ``settings``
         (``{dotted key: value}``, a sweep's ``overrides`` and search values) set keys of the flat
         set; ``residual`` a base name ("none": a pure policy, at the pure scale); a new
         ``eval_every`` moves the checkpoints with it unless ``checkpoint_every`` is given or
@@ -304,6 +304,7 @@ class RunConfig:
             raise ValueError(f"unknown override(s) {bad}; allowed: {list(OVERRIDES)}")
         hp = self.hyperparams()
         _override_env_kwargs(hp, overrides.get("env_kwargs"), resumed)
+        _override_eval_env_kwargs(hp, overrides.get("eval_env_kwargs"), resumed)
         for key, value in (overrides.get("settings") or {}).items():
             rules.set_dotted(hp, key, value)
         _override_residual(hp, overrides.get("residual"), overrides.get("residual_scale"), resumed)
@@ -337,6 +338,9 @@ OVERRIDES = {
     "checkpoint_every": ("--checkpoint-every", "steps between checkpoints (default: the eval interval)"),
     "max_minutes": ("--max-minutes", "the training session's wall-clock budget in minutes (the max_minutes setting; default: "
                                      "the YAML's, else none): whichever of it and the step budget comes first ends the training"),
+    "eval_env_kwargs": ("--eval-env-kwargs", "the evaluations' own env options (max_time_s, randomize, reward_weights; the "
+                                             "eval_env_kwargs setting), merged over the YAML's: the periodic evaluations and the "
+                                             "final table fly them over the training's options"),
     "settings": (None, "{dotted key: value} of the flat set (a sweep's overrides and search values)"),
 }
 
@@ -393,6 +397,19 @@ def _override_env_kwargs(hp, env_kwargs, resumed):
     if resumed and merged != hp["env_kwargs"]:
         raise UserError(f"--env-kwargs cannot change on --resume (the run was trained on {hp['env_kwargs']})")
     hp["env_kwargs"] = merged
+
+
+def _override_eval_env_kwargs(hp, eval_env_kwargs, resumed):
+    """``--eval-env-kwargs`` merged over the flat set's ``eval_env_kwargs`` (in place; a resumed
+    run's may not change: its evaluations, which pick ``best/``, are of one env)."""
+    if eval_env_kwargs is None:
+        return
+    if not isinstance(eval_env_kwargs, dict):
+        raise ValueError(f"--eval-env-kwargs must be a mapping of env options, got {eval_env_kwargs!r}")  # noqa: TRY004
+    merged = {**(hp.get("eval_env_kwargs") or {}), **eval_env_kwargs}
+    if resumed and merged != (hp.get("eval_env_kwargs") or {}):
+        raise UserError(f"--eval-env-kwargs cannot change on --resume (the run is evaluated on {hp.get('eval_env_kwargs') or {}})")
+    hp["eval_env_kwargs"] = merged
 
 
 def _override_residual(hp, residual, residual_scale, resumed):

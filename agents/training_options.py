@@ -52,7 +52,7 @@ class TrainOptions:
     hyperparameter set (a dict, as :func:`agents.hyperparams.validate_hyperparams` takes it) or
     an :class:`agents.config.RunConfig`.  The overrides of it (:meth:`overrides`: ``env_kwargs``,
     ``residual``, ``residual_scale``, ``timesteps``, ``n_envs``, ``eval_every``,
-    ``eval_episodes``, ``checkpoint_every``, ``max_minutes``) are names of :data:`agents.config.OVERRIDES`, and
+    ``eval_episodes``, ``checkpoint_every``, ``max_minutes``, ``eval_env_kwargs``) are names of :data:`agents.config.OVERRIDES`, and
     go through :meth:`agents.config.RunConfig.with_overrides`; the other fields are the run's
     own (seed, run directory, resuming, the final table, output), not its configuration.
     ``env_kwargs`` are merged over its ``env_kwargs``; ``residual`` is a base name or ``"none"``
@@ -76,6 +76,7 @@ class TrainOptions:
     final_dynamics: tuple | str | None = None
     checkpoint_every: int | None = None
     max_minutes: float | None = None
+    eval_env_kwargs: dict | None = None
     residual: str | None = None
     residual_scale: float | None = None
     hyperparams: str | dict | object | None = None

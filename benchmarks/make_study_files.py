@@ -16,12 +16,18 @@ rl-zoo3's layout, the ``train.py:`` section; loadable by ``train.py --hyperparam
 * ``clone``: a ``bc-ppo`` row's teacher where its policy is ``LinearMlpPolicy`` (the study cloned
   the linear path by least squares on 64 of the teacher's episodes, from seed 10,000, what
   ``clone`` does in ``train_run``, from seed 10,000 + the run's seed);
+* ``behaviour_cloning``: the teacher of a ``bc-ppo`` row with an MLP (the study's regression, its
+  defaults: 64 episodes, 300 epochs, batches of 4096, Adam at 0.001), ``ars_zero_time_weights``
+  (``no_time``) and ``eval_env_kwargs`` (the agent-interface options, ``max_time_s``, where the
+  study's evaluation differed from the training: ``ars-horizon30``, ``ars-run-on-30``);
+* a row that trains nothing (``nothing``): ARS's zero policy at ``n_timesteps`` 0 (:data:`NOTHING`);
 
 and a ``learnability:`` section (rl-zoo3 and ``train.py`` ignore it) with what the study reads
-beyond the configuration: the row's name, its ``what``, the ``learner``, the evaluation's env
-options (``eval_env_kwargs``: the study's base options with the row's ``eval_kw``), the row's own
-devices (``teacher`` and ``clone_env_kwargs`` for a clone into an MLP, ``no_time``), and ``missing``: what ``train_run`` does not do of the row (empty: the file alone
-is the row).  A row that trains nothing (``nothing``) is a file with only that section.
+beyond the configuration: the row's name, its ``what`` (:data:`WHAT` where the shorthand's text
+was wrong), the ``learner``, the evaluation's env options (``eval_env_kwargs``: the study's base
+options with the row's ``eval_kw``), ``clone_env_kwargs`` for a bc row (``--study-trainers``), and
+``missing``: what ``train_run`` does not do of the row (empty for every row: the file alone is the
+row).
 
     python benchmarks/make_study_files.py            # writes benchmarks/study/ (refuses to overwrite)
     python benchmarks/make_study_files.py --check    # the files are what it would write

@@ -311,7 +311,8 @@ def test_train_py_flags_and_train_options_are_the_configurations_overrides():
     from agents.training_options import OVERRIDE_FIELDS, TrainOptions
 
     assert OVERRIDE_FIELDS == ("env_kwargs", "residual", "residual_scale", "timesteps", "n_envs", "eval_every", "eval_episodes",
-                               "checkpoint_every", "max_minutes")  # (main's train.py flags that changed a set, and the wall-clock budget's)
+                               "checkpoint_every", "max_minutes", "eval_env_kwargs")  # (main's train.py flags that changed a
+    # set, the wall-clock budget's and the evaluations' env options' (branch rows))
     assert set(OVERRIDE_FIELDS) <= {f.name for f in dataclasses.fields(TrainOptions)}
     parser = train.build_parser()
     text, parsed = parser.format_help(), vars(parser.parse_args([]))

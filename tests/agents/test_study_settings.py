@@ -175,3 +175,25 @@ def test_the_evaluations_fly_the_evaluation_env_options(tmp_path):
     again = evaluate(agent, ENV_ID, episodes=1, seed=5000, env_kwargs={k: v for k, v in SMALL.items() if k != "max_time_s"},
                      progress=False).episodes[0]
     assert again["record_length_s"] == 4.0 and again["return"] == episodes[0]["return"]
+
+
+def test_the_eval_env_kwargs_flag_merges_over_the_file_s():
+    """``train.py --eval-env-kwargs JSON``: parsed (a malformed one is a user error naming the flag),
+    merged over the set's ``eval_env_kwargs``, validated (a key that is no evaluation's refused by
+    name) and unchangeable on ``--resume``."""
+    import train
+    from agents.training import UserError
+
+    parser = train.build_parser()
+    opts = train.options(parser.parse_args(["--eval-env-kwargs", '{"max_time_s": 4.0}']))
+    assert opts.eval_env_kwargs == {"max_time_s": 4.0}
+    with pytest.raises(UserError, match=r"--eval-env-kwargs is not valid JSON"):
+        train.options(parser.parse_args(["--eval-env-kwargs", "{max_time_s: 4}"]))
+    config = RunConfig.from_hyperparams({**PURE, "eval_env_kwargs": {"randomize": {"initial": 0.5}}}, "ppo")
+    merged = config.with_overrides(**opts.overrides())
+    assert merged.eval_env_kwargs == {"randomize": {"initial": 0.5}, "max_time_s": 4.0}
+    with pytest.raises(ValueError, match=r"unknown eval_env_kwargs key\(s\) \['n_modes'\]"):
+        config.with_overrides(eval_env_kwargs={"n_modes": 3})
+    with pytest.raises(UserError, match=r"--eval-env-kwargs cannot change on --resume"):
+        config.with_overrides(eval_env_kwargs={"max_time_s": 4.0}, resumed=True)
+    assert config.with_overrides(eval_env_kwargs={"randomize": {"initial": 0.5}}, resumed=True) == config
