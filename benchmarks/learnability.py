@@ -374,12 +374,13 @@ ROW_FILE = "learnability.json"
 
 def train_config(name, minutes, curve_every=None):
     """Row ``name``'s configuration as the study trains it through ``train_run``: its file's, with
-    ``max_minutes`` = ``minutes`` where the file has none (the study's budget is a wall time), and
+    ``max_minutes`` = ``minutes`` where the file has none and the row trains (the study's budget
+    is a wall time; ``nothing``, 0 steps, has none), and
     with ``curve_every`` a periodic evaluation every so many steps (the learning curve; the
     checkpoints stay as the file has them: a SAC checkpoint pickles its whole replay buffer)."""
     row = ROWS[name]
     config = row.config()
-    if config.max_minutes is None:
+    if config.max_minutes is None and config.n_timesteps > 0:  # (a row that trains nothing has no budget to give)
         config = config.with_overrides(max_minutes=minutes, source=row.path)
     if curve_every is not None:
         config = config.with_overrides(eval_every=int(curve_every), checkpoints_follow=False, source=row.path)

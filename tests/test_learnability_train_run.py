@@ -152,6 +152,7 @@ def test_the_row_that_trains_nothing_flies_the_zero_policy(tmp_path, monkeypatch
 
     out, row, cfg = _run("nothing", tmp_path, monkeypatch)
     assert row["steps"] == 0 and row["wall_s"] == 0 and not os.path.exists(os.path.join(out, "train_log.csv"))
+    assert row["max_minutes"] is None and "max_minutes" not in cfg  # (no wall-clock budget given to a run of 0 steps)
     agent = agents.load(out)
     obs = np.random.default_rng(0).normal(size=(4, agent.model.observation_space.shape[0])).astype(np.float32)
     assert np.all(agent.predict(obs)[0] == 0.0)
