@@ -5,7 +5,8 @@ iteration), each writing a run directory whose files give the study's table row:
 the run's, its numbers the final table's, which the saved agent flies again.  The six rows that
 only the study's own trainers did before train_run's settings for them (the bc rows' MLP clone,
 the zeroed time weights, the 30 s rows' evaluation on the full record, the row that trains
-nothing) run so too, each with a check of what its setting does."""
+nothing) run so too, each with a check of what its setting does; the bc clone and the zeroed time
+weights are the study's own trainer's, bit for bit, at seed 0."""
 
 import json
 import os
@@ -193,3 +194,60 @@ def test_a_return_under_the_training_s_own_reward_weights_is_marked(tmp_path):
     assert lines[2].startswith("| ars-bonus10 |") and lines[2].endswith("| -3.00 (a) |")
     assert lines[3].startswith("| ars-linear |") and lines[3].endswith("| -3.00 |")
     assert lines[-1].startswith("(a) the return under the row's training reward weights")
+
+
+def test_train_run_clones_bc_as_the_study_s_trainer_did(tmp_path, monkeypatch):
+    """Row bc (``behaviour_cloning``): the policy train_run builds is the one the study's own trainer
+    (``--study-trainers``: ``learnability._behaviour_clone`` after its PPO) cloned, bit for bit, at
+    seed 0 (the fit cut to 3 epochs on both sides; the teacher's 64 episodes from seed 10,000)."""
+    import torch
+
+    from agents.training import TrainOptions, build
+
+    study_fit = learnability._behaviour_clone
+    monkeypatch.setattr(learnability, "_behaviour_clone", lambda m, t, kw, tr, epochs=300: study_fit(m, t, kw, tr, epochs=3))
+    seen = {}
+
+    def learn_for(model, minutes, progress, curve, config):
+        seen.update(model.policy.state_dict())
+        raise _Stop
+
+    monkeypatch.setattr(learnability, "_learn_for", learn_for)
+    with pytest.raises(_Stop):
+        learnability.run_row("bc", 0, 0.0, ["perturbation"], episodes=1, progress=False)
+    config = learnability.train_config("bc", 0.0).with_overrides(settings={"behaviour_cloning.epochs": 3}, source="test")
+    built = build(TrainOptions(algo="ppo", hyperparams=config, seed=0, out=str(tmp_path / "run"), progress=False, verbose=0))
+    ours = built.model.policy.state_dict()
+    assert sorted(ours) == sorted(seen) and all(torch.equal(ours[k], seen[k]) for k in ours)
+
+
+class _Stop(Exception):
+    """The study trainer's run cut where its model is built."""
+
+
+def test_train_run_zeroes_the_time_weights_as_the_study_s_trainer_did(tmp_path, monkeypatch):
+    """ars-moonshot-asinh-notime (``ars_zero_time_weights``): after one iteration, ARS's weights and
+    its policy's are those of the study's own trainer (``--study-trainers``, which zeroed the
+    policy's after its ``learn(1)``), bit for bit, at seed 0; their time weights zero."""
+    import time
+
+    import numpy as np
+    import torch
+
+    from agents.training import TrainOptions, build, train
+
+    name = "ars-moonshot-asinh-notime"
+    row = learnability.ROWS[name]
+    monkeypatch.setattr(time, "time", StepClock(1.0))  # (readings 0, 1: one iteration; 2, 3: stop)
+    predict, steps, _ = learnability._train_ars(row, row.config(), 0, 1.5 / 60, lambda steps, wall: None)
+    monkeypatch.undo()
+    study = predict.__closure__[0].cell_contents  # (the BatchedARS the study's predict flies)
+    monkeypatch.setattr(agents.callbacks, "clock", StepClock(60.0))
+    r = build(TrainOptions(algo="ars", hyperparams=learnability.train_config(name, 0.5), seed=0, out=str(tmp_path / "run"),
+                           progress=False, verbose=0))
+    train(r)
+    assert study._n_updates == r.model._n_updates == 1 and steps == r.model.num_timesteps
+    assert torch.equal(r.model.weights, study.weights)
+    assert torch.equal(r.model.policy.action_net[0].weight, study.policy.action_net[0].weight)
+    assert np.all(study.weights.numpy().reshape(5, -1)[:, -2:] == 0.0)
+    r.venv.close()
