@@ -131,7 +131,7 @@ def test_a_30_s_row_is_evaluated_on_the_full_record(name, tmp_path, monkeypatch)
     """The rows trained on 30 s records (``max_time_s`` 30) and evaluated on the maneuver's full
     53 s (``eval_env_kwargs: {max_time_s: null}``): the iteration's episodes are at most 30 s
     long (600 steps of 0.05 s), the final table's episode is 53 s long (its numbers the saved
-    agent's on the 53 s record, not on a 30 s one)."""
+    agent's on the 53 s record, not on a 30 s one, and the study's own evaluation's of the policy)."""
     out, row, cfg = _run(name, tmp_path, monkeypatch)
     assert cfg["env_kwargs"]["max_time_s"] == 30.0 and cfg["eval_env_kwargs"] == {"max_time_s": None}
     assert 128 <= row["steps"] <= 128 * 600
@@ -140,6 +140,12 @@ def test_a_30_s_row_is_evaluated_on_the_full_record(name, tmp_path, monkeypatch)
     full = evaluate(agent, cfg["env_id"], episodes=1, seed=5000, env_kwargs=kw, progress=False)
     assert full.episodes[0]["record_length_s"] == 53.0 and full.episodes[0]["n_steps"] == 1060
     assert row["return"] == pytest.approx(full.summary["return"], rel=1e-12)
+    # the study's own evaluation of the same policy (its controller on its eval_env_kwargs) on that episode
+    model = agent.model
+    study = learnability._controller(lambda o: model.predict(o, deterministic=True)[0], learnability.ROWS[name].config())
+    env_kwargs = {**learnability.ROWS[name].study["eval_env_kwargs"], "dynamics": "perturbation"}
+    theirs = evaluate(study, cfg["env_id"], episodes=1, seed=5000, env_kwargs=env_kwargs, progress=False)
+    assert theirs.episodes[0]["record_length_s"] == 53.0 and theirs.summary["return"] == pytest.approx(row["return"], rel=1e-9)
     agent.config.pop("eval_env_kwargs")  # (the agent on its training's record length)
     short = evaluate(agent, cfg["env_id"], episodes=1, seed=5000, env_kwargs=kw, progress=False)
     assert short.episodes[0]["record_length_s"] == 30.0 and short.summary["return"] != full.summary["return"]
