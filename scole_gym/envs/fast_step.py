@@ -11,6 +11,33 @@ needs, and what a step reads is bound once, as the closures' own variables
 (:meth:`FastStepper._make_step`, :meth:`FastStepper._make_finish`), for the episode's maneuver
 and band at each reset.  A non-finite state is measured by the batched
 path, which sanitizes it.
+
+What the two paths share, each defined once: the state's maps (the simulator's maps are views
+of the fused ones), the tables and the weights the readout is made of
+(:class:`~scole_gym.envs.tables.TaskTables`), the action's validation
+(:func:`~scole_gym.envs.options.as_action`), the reward and the settle and divergence tests
+(:meth:`SlewReward.assess <scole_gym.envs.reward.SlewReward.assess>`), the episode's end after a
+step (:func:`~scole_gym.envs.reward.step_end`: settled, terminated, truncated), the time
+entries (:func:`~scole_gym.envs.observation.time_rows`, of ``time_entries``) and the info
+(:func:`~scole_gym.envs.observation.make_info`): each runs on Python scalars here and on arrays
+in the batch, by the same operations.
+
+What stays in two forms, here in scalars and in :func:`~scole_gym.envs.measure.measure` and
+:func:`~scole_gym.envs.observation.observe` on arrays, and why: the arithmetic that gives the
+reward's scalars and the observation's entries from the state.  Here the LOS vector, the total
+command and the laboratory's ``eta - eta_s`` are rows of the fused map (premultiplied into the
+step's map), the energy, ``|z|^2``, the effort and the rate error one readout product of them and
+their squares, the Rodrigues coefficients ``sin t / t`` and ``(1 - cos t) / t^2`` the functions
+above ``t^2 = 1e-8``, and reference "none"'s attitude relative to the target
+:func:`~scole_gym.physics.rotation.relative_rotvec_one`; the batch computes the same quantities
+from the state after the step (``los_phi @ eta``, ``(z * z) @ weights``, a series below
+``t^2 = 1e-2``, a product of rotation matrices).  They agree to rounding (~1e-15 relative:
+``tests/envs/test_envs.py``'s fast-against-batched tests, which keep them equal), not bit for
+bit, and both are pinned bit for bit: the single envs' observations and the vector and batched
+envs' by the observation record (``tests/envs/data/observation_record.json``), the shipped
+results by ``tests/agents/test_shipped_models.py``.  One arithmetic for both would move one path's
+numbers by that rounding; and the batch's arithmetic on a batch of one (numpy calls on arrays of
+one row) runs at ~0.16 x Pendulum-v1 against this step's ~1.3 x (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -24,6 +51,7 @@ from ..pickling import RebindsViews
 from .fused import fuse
 from .observation import LINEAR_BOUND, info_of_first, make_info as _make_info, maneuver_entry as _maneuver_entry, time_rows
 from .options import as_action
+from .reward import step_end
 from .simulators import _skew_batch
 
 # the step's scalar functions, bound once
@@ -245,7 +273,7 @@ class FastStepper(RebindsViews):
         which sanitizes it (``task.measure``)."""
         task = self.task
         m = task.measure(task.last_du, update=settle)
-        return task.observe(m)[0], float(m["reward"][0]), True, False, info_of_first(m)
+        return task.observe(m)[0], float(m["reward"][0]), bool(m["terminated"][0]), bool(m["truncated"][0]), info_of_first(m)
 
     # ---- the step ---------------------------------------------------------------------------
     def _make_step(self, rows, finish):
@@ -319,7 +347,7 @@ class FastStepper(RebindsViews):
         task = self.task
         _, _, tgt_body, om0, c0_rel, time_table, target_obs, (man_axis, man_angle) = rows
         tol, scale2 = band
-        terminate_on_settle, make_info, maneuver_entry = task.opts.terminate_on_settle, _make_info, _maneuver_entry
+        terminate_on_settle, make_info, maneuver_entry = bool(task.opts.terminate_on_settle), _make_info, _maneuver_entry
         band_tol = tol if task.band.active_rows[0] else None  # info["tolerance_deg"]: a band set from outside
         index = -1 if task.continuous else self._m  # info["maneuver"]["index"] (a continuous distribution has no library)
         tables = task.tables
@@ -353,14 +381,14 @@ class FastStepper(RebindsViews):
                 o0, o1, o2 = om0[kk]
                 w0, w1, w2 = w0 + o0, w1 + o1, w2 + o2
                 rate2 = w0 * w0 + w1 * w1 + w2 * w2
-            was_settled = settled[0]
+            unsettled = not settled[0]
             count, newly, diverged, reward, terms = rew.assess(
-                counters[0], not was_settled, pe, energy, rate2, effort, _log1p, tol, scale2, False, settle
+                counters[0], unsettled, pe, energy, rate2, effort, _log1p, tol, scale2, False, settle
             )
+            now_settled, terminated, truncated = step_end(unsettled, newly, diverged, k, max_steps, terminate_on_settle)
             if settle:
                 counters[0] = count
-                if newly:
-                    settled[0] = True
+                settled[0] = now_settled
             r_time, r_point, r_energy, r_effort, r_settle, r_div = terms
             comp = {"time": r_time, "pointing": r_point, "energy": r_energy, "effort": r_effort,
                     "settle_bonus": r_settle, "diverge_penalty": r_div}  # the keys of TERMS (a literal is faster)
@@ -378,9 +406,8 @@ class FastStepper(RebindsViews):
             obs[ti + 1] = phase
             if target_obs is not None:  # then the episode's target
                 obs[ti + 2 :] = target_obs
-            info = make_info(pe, energy, was_settled or newly, diverged, t, tot.copy(), du, comp,
+            info = make_info(pe, energy, now_settled, diverged, t, tot.copy(), du, comp,
                              maneuver_entry(man_axis.copy(), man_angle, index), band_tol)
-            terminated = (newly and terminate_on_settle) or diverged
-            return obs, reward, terminated, (not terminated) and k >= max_steps, info
+            return obs, reward, terminated, truncated, info
 
         return finish

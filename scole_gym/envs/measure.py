@@ -5,7 +5,12 @@
 
 :func:`measure` gives the record of a step (or of a reset's state): the deviation, the pointing
 error, the vibration energy, the reward and its terms, the settle and divergence tests (which it
-applies to the episode counters), the total command and the maneuver.
+applies to the episode counters), the episode's end (:func:`~scole_gym.envs.reward.step_end`),
+the total command and the maneuver.  The single env's fast step
+(:class:`~scole_gym.envs.fast_step.FastStepper`) computes the same quantities in scalars by its
+own arithmetic, equal to rounding, and shares with this the reward, the settle and divergence
+tests and the episode's end (:mod:`scole_gym.envs.reward`): its module docstring says what is in
+two forms and why.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import math
 
 import numpy as np
 
-from .reward import TERMS, TOLERANCE_DEG
+from .reward import TERMS, TOLERANCE_DEG, step_end
 from .simulators import _cross
 
 
@@ -298,15 +303,15 @@ def _tolerance(band, rows):
     return TOLERANCE_DEG, 1.0
 
 
-def _count_settling(task, count, newly_settled, fresh):
-    """Keep the settling counters of a step (``count``, in-spec steps; ``newly_settled``), the
-    copies just reset (``fresh``) left alone; returns the settled mask."""
+def _keep_settling(task, count, settled, fresh):
+    """Keep the settling counters of a step (``count``, in-spec steps; ``settled``, the mask
+    :func:`~scole_gym.envs.reward.step_end` gave), the copies just reset (``fresh``) left alone
+    (their settled flag is their reset's, which it gave them)."""
     if fresh is None:
         task.in_spec_steps[:] = count
     else:
         np.copyto(task.in_spec_steps, count, where=~fresh)
-    task.settled |= newly_settled
-    return task.settled
+    task.settled[:] = settled
 
 
 def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=None):
@@ -322,7 +327,8 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
     buffer (:attr:`~scole_gym.envs.perturbation_batch.PerturbationBatch.next_state`), valid until
     the next step; ``z_norm2``, ``|z|^2`` of each copy, only where the energy's product gives it;
     ``step_index``, the step indices clipped to the record, one integer where every copy is at
-    one step).  ``fused``: ``(out, cols, stale)``, the extra outputs of the step's product
+    one step; ``settled``, ``terminated``, ``truncated``: the episode's end after the step,
+    :func:`~scole_gym.envs.reward.step_end`'s, which the envs return).  ``fused``: ``(out, cols, stale)``, the extra outputs of the step's product
     (:meth:`~scole_gym.envs.task.SlewTask._fused_rows`: the LOS vectors and the challenge "loads"'
     rows, ``cols`` their columns) and the copies they are not of (an index array or None: reset or
     moved to another structure since; the copies whose state was not finite are added here), for
@@ -333,7 +339,8 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
     if fused is not None and rows is not None:
         fused = None
     x, z, finite, pe, energy, z_norm2, rate2, kk, mm = _errors(task, tables, rows, x, k, fused)
-    t = (task.k if rows is None else task.k[rows]) * task.dt
+    k_after = task.k if rows is None else task.k[rows]
+    t = k_after * task.dt
     rew = task.reward
     settled = task.settled if rows is None else task.settled[rows]
     unsettled = ~settled
@@ -351,8 +358,10 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
         task.in_spec_steps if rows is None else task.in_spec_steps[rows], unsettled, pe, energy,
         rate2, effort, np.log1p, tol, scale2, nonfinite, settle,
     )
+    settled, terminated, truncated = step_end(unsettled, newly_settled, diverged, k_after, task.max_steps,
+                                              task.opts.terminate_on_settle)
     if update:
-        settled = _count_settling(task, count, newly_settled, fresh)
+        _keep_settling(task, count, settled, fresh)
     n = len(x)
     if task.m0 is not None:  # every copy on one maneuver: its entries, copied (not gathered)
         man_axis, man_angle, man_index = task.maneuver_entries(n)
@@ -365,9 +374,11 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
         "z": z,
         "pointing_error_deg": pe,
         "elastic_energy_j": energy,
-        "settled": settled.copy(),
+        "settled": settled,
         "newly_settled": newly_settled,
         "diverged": diverged,
+        "terminated": terminated,
+        "truncated": truncated,
         "time_s": t if t.dtype == np.float64 else t.astype(float),
         "command": total,
         "feedback": du.copy(),

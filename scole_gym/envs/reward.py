@@ -6,6 +6,9 @@ Python scalars (the single-environment fast step, :mod:`scole_gym.envs.fast_step
 numbers for both: only ``+``, ``*``, ``&``, ``|`` and comparisons are used, and the logarithm is passed
 in (``numpy.log1p`` for arrays, ``math.log1p``, the default, for floats).
 
+:func:`step_end` is the episode's end after a step (settled, terminated, truncated), one
+definition for the single env's two steps and the vector env.
+
 The reward of a step is the sum of six terms (time, pointing, energy, effort, a settle bonus and
 a divergence penalty, weighted by ``reward_weights``); the episode settles at the
 ``dwell_steps``-th consecutive step with the pointing error, the vibration energy and the rate
@@ -99,3 +102,20 @@ class SlewReward:
         )
         t0, t1, t2, t3, t4, t5 = terms
         return count, newly, diverged, t0 + t1 + t2 + t3 + t4 + t5, terms
+
+
+def step_end(unsettled, newly, diverged, k, max_steps, terminate_on_settle):
+    """The episode's state after a step, the one definition of it: ``(settled, terminated,
+    truncated)``.
+
+    Takes what :meth:`SlewReward.assess` took and gave (``unsettled``: the episode had not
+    settled before the step; ``newly``: it settles now; ``diverged``), the step index after the
+    step ``k``, the episode's length ``max_steps`` and the option ``terminate_on_settle`` (a
+    Python bool).  The episode is settled once it settled; it terminates where it settles now
+    (with ``terminate_on_settle``) or diverged; it is truncated at ``max_steps`` unless it
+    terminated.  Python bools and ints (the single env's fast step: Python bools back) or numpy
+    arrays of one entry per copy (the batched record, :func:`~scole_gym.envs.measure.measure`),
+    by the same operations (``&``, ``|``, ``^``, ``>=``), so both give the same flags.
+    """
+    terminated = (newly & terminate_on_settle) | diverged
+    return (unsettled ^ True) | newly, terminated, (terminated ^ True) & (k >= max_steps)

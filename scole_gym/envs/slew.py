@@ -415,11 +415,8 @@ class BatchedStepper:
         task = self.task
         m = self._last = task.step(as_action(action, (len(task.act_idx),))[None, :])
         obs = task.observe(m, self._rngs)[0]
-        settled = bool(m["newly_settled"][0]) and task.opts.terminate_on_settle
-        diverged = bool(m["diverged"][0])
-        terminated = settled or diverged
-        truncated = bool((not terminated) and task.sim.k[0] >= task.max_steps)
-        return obs, float(m["reward"][0]), terminated, truncated, info_of_first(m)
+        # the record's end of the episode (scole_gym.envs.reward.step_end)
+        return obs, float(m["reward"][0]), bool(m["terminated"][0]), bool(m["truncated"][0]), info_of_first(m)
 
     def record(self):
         """The batched record of the last step or reset."""

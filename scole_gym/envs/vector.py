@@ -96,8 +96,7 @@ class SCOLESlewVectorEnv(BandAccess, VectorEnv):
         # of the record are their reset's
         idx = np.flatnonzero(self._prev_done) if self._prev_done.any() else None
         m = task.step(actions, reset=idx, rngs=self._rngs)
-        terminated = (m["newly_settled"] & task.opts.terminate_on_settle) | m["diverged"]
-        truncated = ~terminated & (task.sim.k >= task.max_steps)
+        terminated, truncated = m["terminated"], m["truncated"]  # (the record's arrays: reward.step_end)
         reward = m["reward"]  # (the record's arrays are made for it)
         if idx is not None:
             for val in m["reward_components"].values():

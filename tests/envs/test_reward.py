@@ -1,13 +1,14 @@
 """The reward, settle and divergence tests of scole_gym.envs.reward (SlewReward.assess):
 analytic values, and the same numbers for Python floats (the single-env fast path) as for arrays
-(the batched path), but for the last bit of a logarithm."""
+(the batched path), but for the last bit of a logarithm; and the episode's end after a step
+(step_end), the one definition of the single env's and the vector env's flags."""
 
 import math
 
 import numpy as np
 import pytest
 
-from scole_gym.envs.reward import TERMS, TOLERANCE_DEG, SlewReward
+from scole_gym.envs.reward import TERMS, TOLERANCE_DEG, SlewReward, step_end
 
 WEIGHTS = {"time": 1.0, "pointing": 2.0, "energy": 0.5, "effort": 0.1, "settle_bonus": 3.0, "diverge_penalty": 10.0}
 
@@ -98,3 +99,40 @@ def test_floats_give_what_arrays_give():
         assert one == pytest.approx(want, rel=1e-14, abs=0.0)
         assert [one[j] for j in (0, 3, 4, 5)] == [want[j] for j in (0, 3, 4, 5)]
         assert reward_i == pytest.approx(float(reward[i]), rel=1e-14, abs=1e-15)
+
+
+#: the episode's end as the env docs state it ("Episode End"), by hand: (unsettled, newly,
+#: diverged, k, terminate_on_settle) -> (settled, terminated, truncated), with max_steps 10
+END_CASES = (
+    ((True, False, False, 3, True), (False, False, False)),  # flying on
+    ((True, True, False, 3, True), (True, True, False)),  # settles now: terminated
+    ((True, True, False, 10, True), (True, True, False)),  # settles at the last step: terminated, not truncated
+    ((True, True, False, 3, False), (True, False, False)),  # terminate_on_settle=False: settled, flies on
+    ((False, False, False, 3, False), (True, False, False)),  # settled before: stays settled
+    ((False, False, False, 10, False), (True, False, True)),  # settled, the time limit: truncated
+    ((True, False, False, 10, True), (False, False, True)),  # the time limit: truncated
+    ((True, False, False, 11, True), (False, False, True)),  # (past it, a nonlinear step's record)
+    ((True, False, True, 3, True), (False, True, False)),  # diverged: terminated
+    ((True, False, True, 10, True), (False, True, False)),  # diverged at the last step: terminated, not truncated
+    ((True, False, True, 3, False), (False, True, False)),  # diverged without terminate_on_settle: terminated
+)
+
+
+@pytest.mark.parametrize("args, want", END_CASES)
+def test_step_end_on_python_scalars(args, want):
+    """step_end gives the documented flags, as Python bools (what the single env returns)."""
+    unsettled, newly, diverged, k, tos = args
+    got = step_end(unsettled, newly, diverged, k, 10, tos)
+    assert got == want
+    assert all(type(v) is bool for v in got)
+
+
+def test_step_end_on_arrays_gives_what_scalars_give():
+    """One call on arrays of every case (the batched record's) gives each case's scalar flags,
+    terminate_on_settle a Python bool for the whole batch as the task has it."""
+    for tos in (True, False):
+        cases = [(a, w) for a, w in END_CASES if a[4] is tos]
+        cols = [np.array([a[i] for a, _ in cases]) for i in range(4)]
+        settled, terminated, truncated = step_end(*cols, 10, tos)
+        assert settled.dtype == terminated.dtype == truncated.dtype == np.dtype(bool)
+        np.testing.assert_array_equal(np.stack([settled, terminated, truncated], axis=1), [w for _, w in cases])
