@@ -230,8 +230,7 @@ class BatchedVecEnv(BandAccess, VecEnv):
         applied = self._applied(self._actions)
         self.history.push(self._actions)
         m = task.step(applied)
-        terminated = (m["newly_settled"] & bool(task.opts.terminate_on_settle)) | m["diverged"]
-        truncated = ~terminated & (task.sim.k >= task.max_steps)
+        terminated, truncated = m["terminated"], m["truncated"]  # (the record's: scole_gym.envs.reward.step_end)
         done = terminated | truncated
         reward = np.asarray(m["reward"], dtype=np.float32)
         #: every copy's pointing error (deg) after the last step (before any reset; the reset's

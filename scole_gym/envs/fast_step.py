@@ -15,7 +15,9 @@ path, which sanitizes it.
 What the two paths share, each defined once: the state's maps (the simulator's maps are views
 of the fused ones), the tables and the weights the readout is made of
 (:class:`~scole_gym.envs.tables.TaskTables`), the action's validation
-(:func:`~scole_gym.envs.options.as_action`), the reward and the settle and divergence tests
+(:func:`~scole_gym.envs.options.as_action`) and limits
+(:func:`~scole_gym.envs.options.feedback_bounds`), the reference command's row of the total
+command (:func:`~scole_gym.envs.measure.reference_row`), the reward and the settle and divergence tests
 (:meth:`SlewReward.assess <scole_gym.envs.reward.SlewReward.assess>`), the episode's end after a
 step (:func:`~scole_gym.envs.reward.step_end`: settled, terminated, truncated), the time
 entries (:func:`~scole_gym.envs.observation.time_rows`, of ``time_entries``) and the info
@@ -50,7 +52,8 @@ from ..physics.rotation import relative_rotvec_one
 from ..pickling import RebindsViews
 from .fused import fuse
 from .observation import LINEAR_BOUND, info_of_first, make_info as _make_info, maneuver_entry as _maneuver_entry, time_rows
-from .options import as_action
+from .measure import reference_row
+from .options import as_action, feedback_bounds
 from .reward import step_end
 from .simulators import _skew_batch
 
@@ -144,7 +147,7 @@ class FastStepper(RebindsViews):
             total_rows = np.zeros((K, 5, n_x + 6))
             total_rows[:, np.arange(5), 1 + np.arange(5)] = 1.0
             if task.feedforward:  # total = du + u0 at the interval's start
-                total_rows[:, :, 0] = tables.u0_start[j][steps - 1]
+                total_rows[:, :, 0] = tables.u0_start[j][reference_row(steps)]
             totals.append(total_rows)
             if nexts is not None:  # the laboratory: eta - eta_s after the total
                 n = tables.n_modes
@@ -197,8 +200,7 @@ class FastStepper(RebindsViews):
         """Maneuver ``j``'s rows (:meth:`_maneuver_rows`)."""
         task = self.task
         tables = task.tables
-        du_lo = np.maximum(tables.du_lo[j], -task.u_max)
-        du_hi = np.minimum(tables.du_hi[j], task.u_max)
+        du_lo, du_hi = feedback_bounds(tables.du_lo[j], tables.du_hi[j], task.u_max)
         k_all = np.arange(task.max_steps + 1)
         return (step_rows(du_lo), step_rows(du_hi), step_rows(tables.tgt_body[j]), step_rows(tables.om0[j]),
                 step_rows(tables.C0_rel[j]), time_rows(task, k_all, j), tables.target_obs[j].copy(),
@@ -263,7 +265,7 @@ class FastStepper(RebindsViews):
             x[:] = task.sim.deviation()[0]
         rows, n_x, kk = self._los_rows, len(x), min(k, task.max_steps)
         lin[n_x : n_x + 3] = rows[:, :-1] @ x + rows[:, -1]
-        tot[:] = du + tables.u0_start[self._m][max(kk - 1, 0)] if task.feedforward else du
+        tot[:] = du + tables.u0_start[self._m][reference_row(kk)] if task.feedforward else du
         if tables.static_maps is not None:  # after x, the LOS and the total
             lin[n_x + 8 :] = task.static_offset(x[None, :], kk)[0]
         return view

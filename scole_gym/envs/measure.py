@@ -303,6 +303,14 @@ def _tolerance(band, rows):
     return TOLERANCE_DEG, 1.0
 
 
+def reference_row(kk):
+    """The row of the reference command table (``u0_start``) that the total command of the record
+    at step ``kk`` (clipped to the record: an integer or an array) adds to the feedback: the
+    command at the start of the interval that led to it, ``max(kk - 1, 0)``; the one definition
+    for the batch's record and the single env's fused maps and records."""
+    return np.maximum(kk - 1, 0)
+
+
 def _keep_settling(task, count, settled, fresh):
     """Keep the settling counters of a step (``count``, in-spec steps; ``settled``, the mask
     :func:`~scole_gym.envs.reward.step_end` gave), the copies just reset (``fresh``) left alone
@@ -352,7 +360,7 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
         settle = update & ok
         pe = np.where(np.isfinite(pe), pe, 180.0)
         energy = np.where(np.isfinite(energy), energy, 0.0)
-    total = du + table_rows(tables.u0_start, np.maximum(kk - 1, 0), mm) if task.feedforward else du.copy()
+    total = du + table_rows(tables.u0_start, reference_row(kk), mm) if task.feedforward else du.copy()
     effort = (total * total) @ tables.inv_umax2
     count, newly_settled, diverged, reward, comps = rew.assess(
         task.in_spec_steps if rows is None else task.in_spec_steps[rows], unsettled, pe, energy,

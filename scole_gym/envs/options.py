@@ -52,6 +52,14 @@ def as_action(action, shape, cast=True):
     return a
 
 
+def feedback_bounds(lo, hi, u_max):
+    """The feedback's limits of a step, the one definition for the single env's step and the
+    batch's: the maneuver's per-step bounds ``lo``, ``hi`` (``du_lo``, ``du_hi``: the total command
+    within the actuators' limits) within the action's own range ``+-u_max``; rows or whole tables
+    (numpy's maximum and minimum, exact)."""
+    return np.maximum(lo, -u_max), np.minimum(hi, u_max)
+
+
 def parse_env_kwargs(text, flag="--env-kwargs"):
     """The env options of a command-line JSON object ``text`` (``train.py``'s and ``evaluate.py``'s
     ``--env-kwargs``); ``ValueError`` naming ``flag`` and the text."""

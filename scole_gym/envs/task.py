@@ -37,6 +37,7 @@ from .options import (  # noqa: F401 (re-exported)
     REFERENCES,
     TaskOptions,
     as_action,
+    feedback_bounds,
 )
 from ..physics.maneuver import Maneuver
 from .maneuvers import draw_maneuver, longest_slew, maneuver_pair
@@ -480,8 +481,9 @@ class SlewTask:
             # clip, to [lo, hi] within +-u_max (the same numbers: |a| <= 1 keeps |a u_max| <= u_max)
             u_max = self.u_max
             du = np.multiply(as_action(action, (self.n_envs, 5), cast=False), u_max, dtype=np.float64)
-            np.maximum(du, np.maximum(lo, -u_max), out=du)
-            np.minimum(du, np.minimum(hi, u_max), out=du)
+            lo, hi = feedback_bounds(lo, hi, u_max)
+            np.maximum(du, lo, out=du)
+            np.minimum(du, hi, out=du)
         else:
             u = self.scale_action(action)
             if ch is not None:  # the delays and the actuators, on the scaled command
