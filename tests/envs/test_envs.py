@@ -336,3 +336,46 @@ def test_reference_none_observation_is_the_error_relative_to_the_target():
         np.testing.assert_allclose(z, want, rtol=2e-6, atol=1e-9 * task.state_scale.max())
         got_batched = task.relative_to_target(x[None, :].copy(), np.array([t]))[0]
         np.testing.assert_allclose(got_batched, want, rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("path", ["fast", "batched", "vector", "agents-batched"])
+def test_every_step_takes_the_episode_s_end_from_step_end(path, monkeypatch):
+    """The single env's fast and batched steps, the vector env and agents.batched.BatchedVecEnv
+    all take their flags from scole_gym.envs.reward.step_end, the one definition: with it made
+    to end every episode at step 3 (a time limit of 3), each path truncates there (their own
+    limit is 120 steps)."""
+    from scole_gym.envs import fast_step, measure, reward
+
+    def three_steps(unsettled, newly, diverged, k, max_steps, terminate_on_settle):
+        return reward.step_end(unsettled, newly, diverged, k, 3, terminate_on_settle)
+
+    monkeypatch.setattr(fast_step, "step_end", three_steps)
+    monkeypatch.setattr(measure, "step_end", three_steps)
+    kw = dict(n_modes=3, max_time_s=6.0)
+    if path in ("fast", "batched"):
+        env = OrbitSlewEnv(**kw)
+        if path == "batched":
+            env.stepper = BatchedStepper(env.task)
+        env.reset(seed=0)
+        assert env.max_episode_steps == 120
+        flags = [env.step(np.zeros(5, np.float32))[2:4] for _ in range(3)]
+        assert flags == [(False, False), (False, False), (False, True)]
+        assert isinstance(env.stepper, FastStepper if path == "fast" else BatchedStepper)
+        return
+    if path == "vector":
+        venv = OrbitSlewVectorEnv(num_envs=2, **kw)
+        venv.reset(seed=0)
+        for k in (1, 2, 3):
+            _, _, te, tr, _ = venv.step(np.zeros((2, 5), np.float32))
+            np.testing.assert_array_equal(tr, [k == 3] * 2)
+            assert not te.any()
+        return
+    from agents.batched import BatchedVecEnv
+
+    venv = BatchedVecEnv("scole_gym/OrbitSlew-v0", 2, kw, observation_transform="linear")
+    venv.reset()
+    for k in (1, 2, 3):
+        venv.step_async(np.zeros((2, 5), np.float32))
+        _, _, done, infos = venv.step_wait()
+        np.testing.assert_array_equal(done, [k == 3] * 2)
+    assert all(info["TimeLimit.truncated"] for info in infos)
