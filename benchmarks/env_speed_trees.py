@@ -1,12 +1,13 @@
 """The single env's speed in two source trees, in one run: a change's before and after.
 
-    python benchmarks/env_speed_trees.py BEFORE_TREE AFTER_TREE [--chunk 2000] [--rounds 20]
+    python benchmarks/env_speed_trees.py BEFORE_TREE AFTER_TREE [--chunk 2000] [--rounds 20] [--dynamics nonlinear]
 
 Each tree (a checkout of this repository, for example ``git worktree add --detach /tmp/before
 COMMIT``) runs in its own worker process with that tree first on ``sys.path``, so each imports
 its own ``scole_gym``.  The driver asks the workers for one round in turn, so that a disturbance
 of a shared machine hits both alike: a round steps Pendulum-v1 and the single orbit and laboratory
-envs (``gymnasium.make``, default options, zero action) ``--chunk`` steps each.  Reported per
+envs (``gymnasium.make``, default options or ``dynamics=`` the ``--dynamics`` given, zero action)
+``--chunk`` steps each.  Reported per
 tree and env: the best round's steps per second and the median over rounds of the per-round ratio
 to Pendulum-v1 in the same worker; and the after/before ratio of those medians.  A benchmark
 script, not a test.
@@ -29,10 +30,10 @@ import gymnasium as gym
 import numpy as np
 import scole_gym  # noqa: F401
 assert scole_gym.__file__.startswith(sys.argv[1]), (scole_gym.__file__, sys.argv[1])
-ids = json.loads(sys.argv[2])
+ids, kwargs = json.loads(sys.argv[2]), json.loads(sys.argv[3])
 envs = {}
 for i in ids:
-    env = gym.make(i)
+    env = gym.make(i, **(kwargs if i.startswith("scole_gym/") else {}))
     env.reset(seed=0)
     envs[i] = (env, np.zeros(env.action_space.shape, env.action_space.dtype))
 print("ready", flush=True)
@@ -50,12 +51,12 @@ for line in sys.stdin:
 """
 
 
-def _start(tree):
+def _start(tree, kwargs):
     tree = os.path.abspath(tree)
     if not os.path.isfile(os.path.join(tree, "scole_gym", "__init__.py")):
         raise SystemExit(f"{tree} is not a source tree of this repository (no scole_gym/__init__.py)")
     env = {**os.environ, "PYTHONPATH": tree, "OMP_NUM_THREADS": "1"}
-    p = subprocess.Popen([sys.executable, "-c", WORKER, tree, json.dumps(IDS)], stdin=subprocess.PIPE,
+    p = subprocess.Popen([sys.executable, "-c", WORKER, tree, json.dumps(IDS), json.dumps(kwargs)], stdin=subprocess.PIPE,
                          stdout=subprocess.PIPE, text=True, env=env, cwd=tree)
     if p.stdout.readline().strip() != "ready":
         raise SystemExit(f"the worker for {tree} did not start")
@@ -67,10 +68,13 @@ def main(argv=None):
     ap.add_argument("trees", nargs=2, metavar="TREE", help="the before and after source trees")
     ap.add_argument("--chunk", type=int, default=2000)
     ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--dynamics", choices=("perturbation", "nonlinear"), default=None,
+                    help="the scole envs' dynamics (default: the envs' default)")
     args = ap.parse_args(argv)
     if args.chunk < 1 or args.rounds < 1:
         ap.error(f"--chunk and --rounds must be >= 1, got {args.chunk} and {args.rounds}")
-    workers = [_start(t) for t in args.trees]
+    kwargs = {} if args.dynamics is None else {"dynamics": args.dynamics}
+    workers = [_start(t, kwargs) for t in args.trees]
     rates = [{i: [] for i in IDS} for _ in workers]
     try:
         for _ in range(args.rounds):
@@ -91,7 +95,7 @@ def main(argv=None):
                else f"1 | 1 | {max(rates[1][i]) / max(rates[0][i]):.3f}")
         lines.append(f"| {i} | {max(rates[0][i]):,.0f} | {max(rates[1][i]):,.0f} | {rel} |")
     print(f"before: {os.path.abspath(args.trees[0])}\nafter: {os.path.abspath(args.trees[1])}\n"
-          f"{args.rounds} interleaved rounds of {args.chunk} steps per env\n")
+          f"{args.rounds} interleaved rounds of {args.chunk} steps per env, options {kwargs}\n")
     print("\n".join(lines))
 
 

@@ -176,7 +176,7 @@ class PerturbationSim:
 
 class NonlinearSim:
     """The nonlinear model of one structure: a single environment steps through the Lawson-RK4
-    integrator's single-state fast path, a batch (``n_envs > 1``) in one vectorized call for
+    integrator on its one state, a batch (``n_envs > 1``) in one vectorized call for
     every copy (:class:`NonlinearBatch`; the task's makes one call for the copies of all its
     structures).
 
@@ -299,7 +299,7 @@ class NonlinearSim:
                     ref = self._ref = _BatchedReference([self.u0s])
                 u = ref.select(None, m_idx)(t, None) + u
             x = self.x[idx]
-            out = self.dyn.batch_parts(t, x[:, :4], x[:, 4:], u)[1]
+            out = self.dyn.parts(t, x[:, :4], x[:, 4:], u)[1]
             out[:, :3] -= bang_bang_rates(self.mans, m_idx, t)[1]
             return out
         if rows is not None:

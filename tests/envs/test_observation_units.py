@@ -57,16 +57,24 @@ def test_the_record_is_of_main_before_the_change():
 #: this machine does the record's arithmetic (vector kernels, BLAS) as the one that made it did
 SAME_ARITHMETIC = RECORD["probe"] == arithmetic_probe()
 
+#: the cases whose flights a later change rounds otherwise, held to the recorded numbers (the
+#: tolerance path) on every machine, with the reason: the intended differences.  lab-diverges:
+#: the nonlinear laboratory's one state steps through the equations a batch's copies step through
+#: (scole_gym.physics.nonlinear's ``parts``, one fit of the mass matrix for both): on the record's
+#: arithmetic its 162 observations are the record's bytes up to the 125th, which differs by one
+#: float32 rounding (9.1e-13 absolute, 8.8e-8 relative), and its recorded numbers are met to 1e-12.
+ROUNDED_SINCE_THE_RECORD = {"lab-diverges": "the nonlinear equations' one fitted definition (one state and a batch)"}
+
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c[0])
 def test_asinh_wrapper_gives_mains_observations_bit_for_bit(case):
     """Bit for bit (every observation's digest) where this machine's arithmetic is the record's
-    (its probe); elsewhere a closed loop's rounding differs from the first step, and the recorded
+    (its probe), but for :data:`ROUNDED_SINCE_THE_RECORD`; elsewhere a closed loop's rounding differs from the first step, and the recorded
     numbers (every SAMPLE_EVERY-th observation) are met to float32 rounding carried over the
     episode (1e-4 relative; the asinh units' 1e-5 absolute), with as many observations."""
     samples = []
     got, want = fly(make_new, case, samples=samples), RECORD["cases"][case[0]]
-    if SAME_ARITHMETIC:
+    if SAME_ARITHMETIC and case[0] not in ROUNDED_SINCE_THE_RECORD:
         first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), None)
         assert first is None and len(got) == len(want), f"{case[0]}: {len(got)} observations against {len(want)}, first differs at {first}"
     else:

@@ -192,7 +192,7 @@ def test_orbit_energy_is_the_elastic_energy_and_unchanged():
     # along the local vertical and across it: its static deflection's strain energy
     z = lambda k: np.zeros((1, k))  # noqa: E731
     for o in np.eye(3):
-        f = dyn._fast_reference(z(n), z(3), z(n), z(5), o[None])[0][0, 3:]
+        f = dyn._reference_terms(z(n), z(3), z(n), z(5), o[None])[0][0, 3:]
         assert 0.5 * np.sum(f**2 / dyn.omega_modes**2) < 1e-5 * task.energy_ref_j
 
 

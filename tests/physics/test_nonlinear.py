@@ -74,19 +74,34 @@ def test_energy_never_increases_with_damping(config):
     assert np.all(np.diff(E) <= 1e-9 * scale)  # and never gains
 
 
-@pytest.mark.parametrize("config", ["orbit", "lab"])
-def test_single_state_fast_path_equals_batched(config):
-    m = scole_gym.make_model(config)
+@pytest.mark.parametrize("config, n_modes", [("orbit", 10), ("lab", 10), ("orbit", 40)])
+def test_one_state_takes_the_batch_s_fitted_equations(config, n_modes):
+    """NonlinearDynamics.parts, the one definition of the fitted equations: one state (1-d
+    arrays, its small vector algebra in Python floats; the laboratory's mass matrix by Cholesky)
+    gives what the same state gives in a batch with others (columns; the laboratory's by
+    elimination) to rounding, and what the formulas give (rhs of a 2-d state); rhs of a 1-d state
+    is the fitted equations.  40 modes: one state's f through the blocks of nonzero
+    coefficients, as a batch's."""
+    m = scole_gym.make_model(config, n_modes=n_modes)
     dyn = m.dynamics
     rng = np.random.default_rng(2)
-    for _ in range(3):
-        x = dyn.rest_state()
-        x[:4] = rng.standard_normal(4)
-        x[:4] /= np.linalg.norm(x[:4])
-        x[4:] = 0.01 * rng.standard_normal(x.size - 4)
-        u = rng.uniform(-1, 1, 5) * m.u_max
-        f1 = dyn.rhs(7.0, x, u)
-        f2 = dyn.rhs(7.0, x[None], u[None])[0]
+    B = 5
+    x = np.tile(dyn.rest_state(), (B, 1))
+    x[:, :4] = rng.standard_normal((B, 4))
+    x[:, :4] /= np.linalg.norm(x[:, :4], axis=1, keepdims=True)
+    x[:, 4:] = 0.01 * rng.standard_normal((B, x.shape[1] - 4))
+    u = rng.uniform(-1, 1, (B, 5)) * m.u_max
+    t = rng.uniform(0, 3000, B)
+    d_b, w_b = dyn.parts(t, x[:, :4], x[:, 4:], u)
+    n_p = dyn.n_p
+    for i in range(B):
+        d, w = dyn.parts(float(t[i]), x[i, :4], x[i, 4:], u[i])
+        assert d.shape == (4,) and w.shape == (3 + n_p,)
+        np.testing.assert_allclose(d, d_b[i], rtol=1e-14, atol=1e-16)
+        np.testing.assert_allclose(w, w_b[i], rtol=1e-11, atol=1e-13 * np.abs(w_b[i]).max())
+        f1 = dyn.rhs(t[i], x[i], u[i])
+        f2 = dyn.rhs(t[i], x[i][None], u[i][None])[0]
+        np.testing.assert_allclose(f1[4 + n_p :], w, rtol=0, atol=0)
         np.testing.assert_allclose(f1, f2, rtol=1e-10, atol=1e-12 * np.abs(f2).max())
 
 
@@ -191,9 +206,8 @@ def test_reference_command_scalar_path_equals_batched(config):
 # ---- the batched integrator (BatchedLawsonRK4) ------------------------------------------------
 @pytest.mark.parametrize("config, n_modes", [("orbit", 4), ("lab", 3), ("orbit", 40)])
 def test_batched_fitted_equations_equal_the_batched_formulas(config, n_modes):
-    """NonlinearDynamics.batch_parts (the fitted single-state equations over a batch, the mass
-    matrix solved through the Schur complement of its modal block) against rhs (the formulas);
-    40 modes fit f in its split form."""
+    """NonlinearDynamics.parts over a batch (the fitted equations, the mass matrix solved
+    through the Schur complement of its modal block) against rhs (the formulas); 40 modes."""
     dyn = scole_gym.make_model(config, n_modes=n_modes).dynamics
     rng = np.random.default_rng(4)
     B = 16
@@ -203,7 +217,7 @@ def test_batched_fitted_equations_equal_the_batched_formulas(config, n_modes):
     x[:, 4:] = 0.02 * rng.standard_normal((B, dyn.n_x - 4))
     u = rng.uniform(-1, 1, (B, 5)) * scole_gym.make_model(config, n_modes=n_modes).u_max
     t = rng.uniform(0, 3000, B)
-    d, wdot = dyn.batch_parts(t, x[:, :4], x[:, 4:], u)
+    d, wdot = dyn.parts(t, x[:, :4], x[:, 4:], u)
     ref = np.concatenate([dyn.rhs(t[i], x[i : i + 1], u[i : i + 1]) for i in range(B)])  # (the formulas: 2-d states)
     np.testing.assert_allclose(d, ref[:, :4], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(wdot, ref[:, 4 + dyn.n_p :], rtol=1e-10, atol=1e-12 * np.abs(ref).max())
@@ -211,7 +225,8 @@ def test_batched_fitted_equations_equal_the_batched_formulas(config, n_modes):
 
 def test_batched_lawson_equals_the_single_integrator_per_copy():
     """One BatchedLawsonRK4 step of copies on two structures, three maneuvers and their own
-    times equals each copy's LawsonRK4.step (the single-state fast path) to rounding: intervals
+    times equals each copy's LawsonRK4.step (one state through the same lawson_substep and
+    fitted equations) to rounding: intervals
     of 0.5 s (20 substeps) holding no breakpoint, the switch, the end of a slew, two
     breakpoints (a 0.3 s maneuver), or one at their start."""
     from scole_gym.physics.maneuver import Maneuver

@@ -14,8 +14,8 @@ so complex-step differentiation gives its exact Jacobian.  The frames, gravity, 
 models: ``docs/physics.md``.
 
 The package's modules: :mod:`~scole_gym.physics.nonlinear.base` (:class:`NonlinearDynamics`:
-the tensors of the reduced structure, the state layout, the single-state fast path and its
-batched form), :mod:`~scole_gym.physics.nonlinear.orbit` (:class:`OrbitDynamics`, Eq. 18),
+the tensors of the reduced structure, the state layout, the fitted equations that one state
+and a batch are stepped through), :mod:`~scole_gym.physics.nonlinear.orbit` (:class:`OrbitDynamics`, Eq. 18),
 :mod:`~scole_gym.physics.nonlinear.lab` (:class:`LabDynamics`, Eq. 33),
 :mod:`~scole_gym.physics.nonlinear.lawson` (:class:`LawsonRK4`, the integrator of one state or a
 batch in lockstep) and :mod:`~scole_gym.physics.nonlinear.batched` (:class:`BatchedLawsonRK4`,

@@ -1,9 +1,9 @@
 """The machinery common to the orbit's and the laboratory's equations
 (:class:`NonlinearDynamics`): the tensors of the reduced structure and the state layout, the
-inertial terms of the mass points, the single-state fast path's fit and its batched form, the
-energies, and the linear part that the Lawson integrator takes exactly; with the index tables
-and the small solves (3 x 3 adjugates, the mass matrix's Cholesky solve) that the two
-configurations share.  The state, the inputs and the models: :mod:`scole_gym.physics.nonlinear`.
+inertial terms of the mass points, the fit of the equations that one state and a batch are
+stepped through (:meth:`NonlinearDynamics.parts`), the energies, and the linear part that the
+Lawson integrator takes exactly; with the index tables and the small solves (3 x 3 adjugates)
+and scalar helpers that the two configurations share.  The state, the inputs and the models: :mod:`scole_gym.physics.nonlinear`.
 """
 
 from __future__ import annotations
@@ -11,9 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import lapack as _lapack
 
-from ...pickling import RebindsViews
 from ...validation import check_positive
 from ..rotation import cross, dcm, quat_derivative
 from .lawson import LawsonRK4
@@ -23,71 +21,42 @@ __all__ = ["NonlinearDynamics"]
 _EYE3 = np.eye(3)
 
 
-def _spd_solve(M, rhs):
-    """Solve with the symmetric positive-definite mass matrix (Cholesky, LAPACK dposv)."""
-    _, x, info = _lapack.dposv(M, rhs)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"mass matrix is not positive definite (dposv info={info})")
-    return x
-
-
 def _tr(a):
     return a[..., 0, 0] + a[..., 1, 1] + a[..., 2, 2]
 
 
 _R1, _R2 = np.array([1, 2, 0]), np.array([2, 0, 1])
-# the 10 products p_i p_j (i <= j) of a quaternion [w, x, y, z], and the entries of C (the
-# inertial-to-body rotation, row-major) as 1 on the diagonal plus a combination of them
-_QI, _QJ = np.triu_indices(4)
-_QPAIR = {(int(i), int(j)): k for k, (i, j) in enumerate(zip(_QI, _QJ))}
-
-
-def _dcm_map():
-    M = np.zeros((10, 9))
-    w, x, y, z = 0, 1, 2, 3
-    rows = [  # C[r] = sum coef * p_i p_j (plus 1 on the diagonal)
-        {(y, y): -2, (z, z): -2}, {(x, y): 2, (w, z): 2}, {(x, z): 2, (w, y): -2},
-        {(x, y): 2, (w, z): -2}, {(x, x): -2, (z, z): -2}, {(y, z): 2, (w, x): 2},
-        {(x, z): 2, (w, y): 2}, {(y, z): 2, (w, x): -2}, {(x, x): -2, (y, y): -2},
-    ]
-    for r, terms in enumerate(rows):
-        for (i, j), c in terms.items():
-            M[_QPAIR[(min(i, j), max(i, j))], r] = c
-    return M
-
-
-_DCM_MAP = _dcm_map()
-_DCM_ONE = np.array([1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0])
-# dq/dt = 1/2 q (x) [0, om]: (q_i om_a) (12,) -> qdot (4,)
-_QDOT_MAP = np.zeros((12, 4))
-for (_r, _i, _a, _c) in ((0, 1, 0, -1), (0, 2, 1, -1), (0, 3, 2, -1), (1, 0, 0, 1), (1, 2, 2, 1), (1, 3, 1, -1),
-                         (2, 0, 1, 1), (2, 1, 2, -1), (2, 3, 0, 1), (3, 0, 2, 1), (3, 1, 1, 1), (3, 2, 0, -1)):
-    _QDOT_MAP[3 * _i + _a, _r] = 0.5 * _c
-del _r, _i, _a, _c
-
-
-_ORBIT_COLS = np.array([0, 3, 6, 2, 5, 8])  # C[:, 0] and C[:, 2] of the row-major C
 _UPPER3 = np.array([0, 1, 2, 4, 5, 8])  # the upper triangle of a row-major 3 x 3
 _SYM9 = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the row-major 3 x 3 of its upper triangle
-_SYM6_I = np.array([0, 0, 0, 1, 1, 2, 3, 3, 3, 4, 4, 5])
-_SYM6_J = np.array([0, 1, 2, 1, 2, 2, 3, 4, 5, 4, 5, 5])
 
 
 def _adjugate3(M):
-    """The adjugate (B, 3, 3) and determinant (B,) of 3 x 3 matrices M (B, 3, 3): M^-1 = adj / det."""
-    r1, r2 = M[:, _R1], M[:, _R2]  # rows i+1, i+2 for each row i
-    cof = r1[:, :, _R1] * r2[:, :, _R2] - r1[:, :, _R2] * r2[:, :, _R1]  # cof[i] = row_{i+1} x row_{i+2}
-    det = np.einsum("bj,bj->b", M[:, 0], cof[:, 0])
-    return np.swapaxes(cof, 1, 2), det
+    """The adjugate (..., 3, 3) and determinant (...) of 3 x 3 matrices M (..., 3, 3): M^-1 = adj / det
+    (one matrix in Python floats)."""
+    if M.ndim == 2:
+        (a, b, c), (d, e, f), (g, h, i) = M.tolist()
+        A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+        adj = np.array(((A, c * h - b * i, b * f - c * e), (B, a * i - c * g, c * d - a * f), (C, b * g - a * h, a * e - b * d)))
+        return adj, a * A + b * B + c * C
+    r1, r2 = M[..., _R1, :], M[..., _R2, :]  # rows i+1, i+2 for each row i
+    cof = r1[..., _R1] * r2[..., _R2] - r1[..., _R2] * r2[..., _R1]  # cof[i] = row_{i+1} x row_{i+2}
+    det = (M[..., 0, :] * cof[..., 0, :]).sum(axis=-1)
+    return cof.swapaxes(-1, -2), det
 
 
 def _solve3(S, r):
-    """x (B, 3) of S x = r for 3 x 3 matrices S (B, 3, 3), by the adjugate."""
+    """x (..., 3) of S x = r for 3 x 3 matrices S (..., 3, 3), by the adjugate."""
     adj, det = _adjugate3(S)
-    return np.einsum("bij,bj->bi", adj, r) / det[:, None]
+    return _mv(adj, r) / (det if S.ndim == 2 else det[..., None])
 
 
-class NonlinearDynamics(RebindsViews):
+def _inv3(M):
+    """The inverses (..., 3, 3) of 3 x 3 matrices M (..., 3, 3), by the adjugate."""
+    adj, det = _adjugate3(M)
+    return adj / (det if M.ndim == 2 else det[..., None, None])
+
+
+class NonlinearDynamics:
     """Common machinery: tensors of the reduced structure, the state layout, integration."""
 
     n_u = 5
@@ -205,27 +174,28 @@ class NonlinearDynamics(RebindsViews):
 
     def _rhs_single(self, t, x, u):
         n_p = self.n_p
-        d, wdot = self.fast_parts(t, x[:4].tolist(), x[4:], u)
+        d, wdot = self.parts(t, x[:4], x[4:], u)
         out = np.empty_like(x)
         out[:4] = d
         out[4 : 4 + n_p] = x[7 + n_p :]
         out[4 + n_p :] = wdot
         return out
 
-    # ---- single-state fast path -------------------------------------------------------------
+    # ---- the fitted equations: one definition for one state and for a batch -------------------
     #
-    # For one real state the equations are evaluated from coefficients fitted once (in
-    # ``_fast_setup``) to the batched formulas above; being polynomials, the fit is exact to
-    # rounding.  With a = [1, q]:
+    # The equations are evaluated from coefficients fitted once (in ``_fit``) to the reference
+    # formulas (``_reference_terms``); being polynomials, the fit is exact to rounding.  With
+    # a = [1, q]:
     #
-    # * the rotational inertia (Jc in orbit, J in the laboratory) is the only part of M(zeta)
-    #   and of the right-hand side f (of M wdot = f) that is of second order in q; it is
-    #   evaluated as c0 + L q + (A q) q and enters f through -om x (J om) (+ 3 n^2 o x (Jc o));
-    # * the rest of f is bilinear, f = sum_kj G[k, r, j] sigma_k a_j, in a and a feature
-    #   vector sigma of the other variables (om om', o o', u, zeta_dot, om zeta_dot', ...),
-    #   evaluated as one vector-matrix product (sigma @ G) followed by one with a.
+    # * the rotational inertia (Jc in orbit, J in the laboratory) and the Schur complements of
+    #   the mass matrix are of second order in q (:meth:`_fitted_mass`); the inertia enters f
+    #   (of M wdot = f) through -om x (J om) (+ 3 n^2 o x (Jc o));
+    # * the rest of f is bilinear, f = sum_kj G[k, r, j] sigma_k a_j, in a and a feature vector
+    #   sigma of the other variables (om om', o o', u, zeta_dot, om zeta_dot', ...)
+    #   (:meth:`_fitted_f`).
     #
-    # Only the upper triangle of the mass-matrix buffer is kept current (dposv reads that one).
+    # :meth:`parts` takes one state (1-d arrays, its small vector algebra in Python floats) or a
+    # batch (a leading axis, the same algebra on columns): the same operations either way.
 
     @staticmethod
     def _fit_in_q(fun, n):
@@ -241,19 +211,6 @@ class NonlinearDynamics(RebindsViews):
         quad[ju, iu] = off
         return f0, 0.5 * (fp - fm), quad
 
-    def _fit_mass(self, fun, n_quad):
-        """Fit fun(Q) -> (B, K), whose first n_quad outputs may be quadratic in q, the rest linear.
-
-        ``self._fGm @ a`` is then [constant + linear part (K), quadratic part (n_quad, n) @ q].
-        """
-        n = self.n
-        c0, lin, quad = self._fit_in_q(fun, n)
-        Gq = np.zeros((n_quad, n, n + 1))
-        Gq[:, :, 1:] = quad[:, :, :n_quad].transpose(2, 0, 1)
-        self._fK = len(c0)
-        lin_part = np.concatenate([c0[:, None], lin.T], axis=1)
-        self._fGm = np.ascontiguousarray(np.concatenate([lin_part, Gq.reshape(-1, n + 1)]))
-
     @staticmethod
     def _sym3(v):
         """[v0 v0, v0 v1, v0 v2, v1 v1, v1 v2, v2 v2] (batched)."""
@@ -265,10 +222,10 @@ class NonlinearDynamics(RebindsViews):
 
         ``f_lin(Q)`` -> (n_s, n+1, R): f less its second-order (inertia) terms at the n_s feature
         points and at q in Q = [0, e_1, ..., e_n]; ``sigma`` (n_s, n_s): the feature vectors at the
-        points, the first ``n_py`` of them the ones built from Python floats (paired with a for
-        every row), the others array features, paired with a for the first ``n_a`` rows of f and
-        with 1 for the rest.  ``quad_rows``: the rows of f receiving the three inertia terms,
-        which are appended to the Python features.
+        points, the first ``n_py`` of them the ones built from scalars (paired with a for every
+        row), the others array features, paired with a for the first ``n_a`` rows of f and with
+        1 for the rest.  ``quad_rows``: the rows of f receiving the three inertia terms, which
+        are appended to the scalar features.
         """
         n = self.n
         F = f_lin(np.concatenate([np.zeros((1, n)), np.eye(n)]))
@@ -279,168 +236,86 @@ class NonlinearDynamics(RebindsViews):
         Tq = np.zeros((3, R, n + 1))
         Tq[np.arange(3), quad_rows, 0] = 1.0
         G = np.concatenate([T[:n_py], Tq, T[n_py:]])
-        self._fR, self._fn_py, self._fn_a = R, n_py + 3, n_a
-        # one product with all of sigma, or (for many modes, where most of that matrix would be
-        # the zeros above) one with the Python features and one with the array features
-        self._fsplit = (n_s - n_py) * (R - n_a) * n > 40000
-        if self._fsplit:
-            self._fG = np.ascontiguousarray(G[: n_py + 3].reshape(n_py + 3, -1))
-            A = G[n_py + 3 :]
-            self._fG1 = np.ascontiguousarray(np.concatenate([A[:, :n_a].reshape(len(A), -1), A[:, n_a:, 0]], axis=1))
-        else:
-            self._fG = np.ascontiguousarray(G.reshape(n_s + 3, -1))
-        self._fa = np.ones(n + 1)
-        self._fs = np.zeros(n_s + 3)
+        #: the length of the feature vector s (:meth:`_features`)
+        self._n_features = n_s + 3
+        self._f_coefficients = _coefficients(G, n_py + 3)
+        # one state's f in two products with the whole of G, where that is small (for many
+        # modes most of it is the zeros that the blocks of _f_coefficients leave out)
+        self._f_dense = np.ascontiguousarray(G.reshape(len(G), -1)) if G.size <= 200_000 else None
 
-    def _fast_f(self):
-        """f (R,) from the feature vector self._fs and a = self._fa."""
-        s, a, n1 = self._fs, self._fa, self.n + 1
-        if not self._fsplit:
-            return (s @ self._fG).reshape(self._fR, n1) @ a
-        n_py, n_a = self._fn_py, self._fn_a
-        f = (s[:n_py] @ self._fG).reshape(self._fR, n1) @ a
-        z = s[n_py:] @ self._fG1
-        f[:n_a] += z[: n_a * n1].reshape(n_a, n1) @ a
-        f[n_a:] += z[n_a * n1 :]
-        return f
+    def parts(self, t, p, z, u):
+        """The fitted equations: (quaternion rate, wdot) at time ``t`` of quaternion ``p``, the
+        rest of the state ``z = x[4:]`` and the input ``u``.
 
-    @staticmethod
-    def _fast_qdot(p, om):
-        qw, qx, qy, qz = p
-        wx, wy, wz = om
-        return (
-            0.5 * (-qx * wx - qy * wy - qz * wz),
-            0.5 * (qw * wx + qy * wz - qz * wy),
-            0.5 * (qw * wy - qx * wz + qz * wx),
-            0.5 * (qw * wz + qx * wy - qy * wx),
-        )
-
-    def fast_parts(self, t, p, z, u):
-        """The single-state fast path's right-hand side: (quaternion rate (4 floats), wdot) at
-        time ``t`` for quaternion ``p`` (4 floats), ``z = x[4:]`` and input ``u`` (the
-        integrator's :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.lawson.LawsonRK4.step>`)."""
-        raise NotImplementedError
-
-    # ---- many-state path: the fitted equations of the fast path, batched ----------------------
-    def batch_parts(self, t, p, z, u):
-        """(quaternion rate (B, 4), wdot (B, 3 + n_p)) of B states at once: the single-state fast
-        path's fitted equations (:meth:`fast_parts`) over a leading batch axis.
-
-        ``t`` (B,) the times (s), ``p`` (B, 4) the quaternions, ``z`` (B, 2 n_p + 3) the rest of
-        each state (``x[:, 4:]``), ``u`` (B, 5) the inputs.  The mass matrix is solved by
-        eliminating the modal accelerations (its modal block is constant) and, in the laboratory,
-        the cable's, with the Schur complements fitted in q beside the inertia
-        (:meth:`_batch_mass`): a 3 x 3 solve per state.  Equal to :meth:`rhs` to rounding (a
-        test compares them); what :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4` evaluates at its stages.
+        One state: ``t`` a float, ``p`` (4,), ``z`` (2 n_p + 3,), ``u`` (5,); or a batch: ``t``
+        (B,), ``p`` (B, 4), ``z`` (B, 2 n_p + 3), ``u`` (B, 5).  Returns arrays (4,) and (3 + n_p,)
+        (or with the leading B).  The mass matrix is solved by eliminating the modal accelerations
+        (its modal block is constant) and, in the laboratory, the cable's, with the Schur
+        complements fitted in q beside the inertia (:meth:`_fitted_mass`): a 3 x 3 solve per
+        state.  Equal to :meth:`rhs`'s formulas to rounding (a test compares them); what
+        :class:`~scole_gym.physics.nonlinear.LawsonRK4` (one state) and
+        :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4` (a batch) evaluate at their stages.
         """
         raise NotImplementedError
 
-    def _batch_mass(self, q):
-        """(a = [1, q] (B, n + 1), Y = a @ G' (B, K + 12 n), the first 12 outputs (B, 12), K) of
-        :meth:`_batch_mass_terms` fitted in q as the fast path fits its mass matrix
-        (:meth:`_fit_mass`): Y holds the K outputs' constant and linear parts and the
+    def _fitted_mass(self, q):
+        """(a = [1, q], Y = a @ G', the first 12 outputs) of :meth:`_mass_terms` fitted in q
+        (q (n,) or (B, n)): Y holds the outputs' constant and linear parts (its first K) and the
         coefficients (12, n) of the first 12's quadratic parts (the fit made once, on first use)."""
-        B, n = q.shape
-        fit = self.__dict__.get("_batch_M")
+        n = q.shape[-1]
+        fit = self.__dict__.get("_mass_fit")
         if fit is None:
-            c0, lin, quad = self._fit_in_q(self._batch_mass_terms, n)
+            c0, lin, quad = self._fit_in_q(self._mass_terms, n)
             Gq = np.zeros((12, n, n + 1))
             Gq[:, :, 1:] = quad[:, :, :12].transpose(2, 0, 1)
             G = np.concatenate([np.concatenate([c0[:, None], lin.T], axis=1), Gq.reshape(-1, n + 1)])
-            fit = self._batch_M = (np.ascontiguousarray(G.T), len(c0))
+            fit = self._mass_fit = (np.ascontiguousarray(G.T), len(c0))
         GmT, K = fit
-        a = np.empty((B, n + 1))
-        a[:, 0] = 1.0
-        a[:, 1:] = q
+        a = np.empty(q.shape[:-1] + (n + 1,))
+        a[..., 0] = 1.0
+        a[..., 1:] = q
         Y = a @ GmT
-        return a, Y, Y[:, :12] + (Y[:, K:].reshape(B, 12, n) @ q[:, :, None])[:, :, 0], K
+        return a, Y, Y[..., :12] + _mv(Y[..., K:].reshape(q.shape[:-1] + (12, n)), q)
 
-    def _batch_mass_terms(self, Q):
-        """The mass matrix's terms :meth:`batch_parts` reads, (B, K) at modal coordinates Q (B,
-        n): the upper triangles of the rotational inertia and of its Schur complement (the
-        first 12, quadratic in q), then terms linear in q."""
+    def _mass_terms(self, Q):
+        """The mass matrix's terms :meth:`parts` reads, (B, K) at modal coordinates Q (B, n): the
+        upper triangles of the rotational inertia and of its Schur complement (the first 12,
+        quadratic in q), then terms linear in q."""
         raise NotImplementedError
 
-    def _batch_f(self, s, a):
-        """f (B, R) from the feature vectors s (B, n_s + 3) and a = [1, q] (B, n + 1): :meth:`_fast_f` batched.
+    @staticmethod
+    def _features(lead, scalars, *arrays):
+        """The feature vector s (``lead + (K,)``): 1, the ``scalars`` (floats, or columns (B,)),
+        then the ``arrays`` (``lead + (k,)`` each)."""
+        return np.concatenate((_stack((1.0 if not lead else np.ones(lead), *scalars)), *arrays), axis=-1)
 
-        f = s G[:, :, 0] + (the q-dependent part), the latter formed only for the features and
-        rows whose coefficients of q are not all exactly zero (:meth:`_batch_coefficients`)."""
-        W0, blocks = self._batch_coefficients()
+    def _fitted_f(self, s, a):
+        """f (R,) or (B, R) of the fitted f = sum_kj G[k, r, j] s_k a_j, from the feature vectors s
+        and a = [1, q]: for a batch f = s G[:, :, 0] plus the q-dependent part, formed only for the
+        features and rows whose coefficients of q are not all exactly zero (:func:`_coefficients`);
+        for one state (s (K,)) the same sum in two products with the whole of G."""
+        if s.ndim == 1 and self._f_dense is not None:
+            return (s @ self._f_dense).reshape(-1, a.size) @ a
+        W0, blocks = self._f_coefficients
         f = s @ W0
-        B, n = len(s), self.n
-        q = a[:, 1:, None]
+        n = self.n
+        q = a[..., 1:]
+        lead = s.shape[:-1]
         for k, r, Wq in blocks:
-            g = ((s[:, k] @ Wq).reshape(B, -1, n) @ q)[:, :, 0]
+            g = _mv((s[..., k] @ Wq).reshape(lead + (-1, n)), q)
             if isinstance(r, slice):
-                f[:, r] += g
+                f[..., r] += g
             else:
-                f[:, r] = f[:, r] + g
+                f[..., r] = f[..., r] + g
         return f
-
-    def _batch_coefficients(self):
-        """(G[:, :, 0] (K, R), [(features, rows, their coefficients of q (|features|, |rows| n))])
-        of the fitted f = sum_kj G[k, r, j] sigma_k a_j, for the Python and the array features
-        apart; made once (the exact zeros of the fit left out: nothing is rounded away)."""
-        out = self.__dict__.get("_batch_G")
-        if out is not None:
-            return out
-        R, n1, n_py, n_a = self._fR, self.n + 1, self._fn_py, self._fn_a
-        if self._fsplit:  # the whole G from its split form
-            A1 = self._fG1
-            K = n_py + len(A1)
-            G = np.zeros((K, R, n1))
-            G[:n_py] = self._fG.reshape(n_py, R, n1)
-            G[n_py:, :n_a] = A1[:, : n_a * n1].reshape(-1, n_a, n1)
-            G[n_py:, n_a:, 0] = A1[:, n_a * n1 :]
-        else:
-            G = self._fG.reshape(len(self._fG), R, n1)
-
-        def index(ix):  # a slice where the indices are a range (no gather)
-            if ix.size and np.array_equal(ix, np.arange(ix[0], ix[-1] + 1)):
-                return slice(int(ix[0]), int(ix[-1]) + 1)
-            return ix
-
-        Q = G[:, :, 1:] != 0.0
-        blocks = []
-        for lo, hi in ((0, n_py), (n_py, len(G))):
-            k = lo + np.flatnonzero(Q[lo:hi].any(axis=(1, 2)))
-            r = np.flatnonzero(Q[lo:hi].any(axis=(0, 2)))
-            if k.size:
-                Wq = np.ascontiguousarray(G[k][:, r, 1:].reshape(k.size, -1))
-                blocks.append((index(k), index(r), Wq))
-        out = self._batch_G = (np.ascontiguousarray(G[:, :, 0]), blocks)
-        return out
-
-    @staticmethod
-    def _batch_qdot(p, om):
-        """The quaternion rate (B, 4) of quaternions p (B, 4) at body rates om (B, 3) (:meth:`_fast_qdot`)."""
-        return (p[:, :, None] * om[:, None, :]).reshape(len(p), 12) @ _QDOT_MAP
-
-    @staticmethod
-    def _batch_dcm(p, cols=slice(None)):
-        """The inertial-to-body rotations C of quaternions p (B, 4), row-major (B, 9) (the
-        entries ``cols`` of them)."""
-        return (p[:, _QI] * p[:, _QJ]) @ _DCM_MAP[:, cols] + _DCM_ONE[cols]
 
     def _modal_inverse(self):
         """The inverse of the constant modal block of the mass matrix (made once, on first use)."""
-        Mi = self.__dict__.get("_batch_Mi")
+        Mi = self.__dict__.get("_modal_Mi")
         if Mi is None:
-            Mi = np.linalg.inv(self._M_buffer[3 : 3 + self.n, 3 : 3 + self.n])
-            Mi = self._batch_Mi = 0.5 * (Mi + Mi.T)
+            Mi = np.linalg.inv(self._modal_block)
+            Mi = self._modal_Mi = 0.5 * (Mi + Mi.T)
         return Mi
-
-    def _bind_fast_views(self):
-        """Make the views of the feature vector ``_fs`` that the fast path writes into."""
-
-    #: views of ``_fs``: a copy or a pickle drops them and makes them again on the copy's ``_fs``
-    #: (numpy's copies do not keep one array a view of another)
-    _VIEWS = ("_fs_u", "_fs_qd", "_fs_omqd", "_fs_ec", "_fs_ecd")
-
-    def _rebind_views(self):
-        if "_fs" in self.__dict__:
-            self._bind_fast_views()
 
     def elastic_coordinates(self, zeta):
         return zeta[..., : self.n]
@@ -489,3 +364,85 @@ class NonlinearDynamics(RebindsViews):
         """A :class:`LawsonRK4` stepping over control intervals of ``dt``."""
         return LawsonRK4(self, dt, n_substeps, breakpoints)
 
+
+
+def _cols(a):
+    """The entries of a vector (m,) as Python floats, or the columns (B,) of a batch (B, m): the
+    scalars of :meth:`NonlinearDynamics.parts`'s small vector algebra."""
+    return a.tolist() if a.ndim == 1 else a.T
+
+
+def _stack(values):
+    """An array (k,) of k floats, or (B, k) of k columns (B,)."""
+    return np.array(values).T
+
+
+def _outer(a, b):
+    """The outer products a b' (``lead + (i j,)``, row-major) of vectors a (..., i) and b (..., j)."""
+    return (a[..., :, None] * b[..., None, :]).reshape(a.shape[:-1] + (-1,))
+
+
+def _sincos(x):
+    """(sin x, cos x) of a float (as floats) or an array."""
+    if isinstance(x, float):
+        return math.sin(x), math.cos(x)
+    return np.sin(x), np.cos(x)
+
+
+def _sqrt(x):
+    """The square root of a float (a float) or an array."""
+    return math.sqrt(x) if isinstance(x, float) else np.sqrt(x)
+
+
+def _mv(A, v):
+    """A v of matrices A (..., r, k) and vectors v (..., k)."""
+    return A @ v if v.ndim == 1 else (A @ v[..., None])[..., 0]
+
+
+def _vm(v, A):
+    """v' A of vectors v (..., r) and matrices A (..., r, k)."""
+    return v @ A if v.ndim == 1 else (v[..., None, :] @ A)[..., 0, :]
+
+
+def _solve_sym3(S, r):
+    """x (3 scalars) of S x = r for a symmetric 3 x 3 S given by its upper triangle ``S`` =
+    (s00, s01, s02, s11, s12, s22) and ``r`` (3 scalars): floats, or columns of a batch (by the
+    adjugate)."""
+    a, b, c, d, e, g = S
+    r0, r1, r2 = r
+    c00, c01, c02 = d * g - e * e, c * e - b * g, b * e - c * d
+    c11, c12, c22 = a * g - c * c, b * c - a * e, a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    return ((c00 * r0 + c01 * r1 + c02 * r2) / det, (c01 * r0 + c11 * r1 + c12 * r2) / det,
+            (c02 * r0 + c12 * r1 + c22 * r2) / det)
+
+
+def _quat_rate(p, om):
+    """dq/dt = 1/2 q (x) [0, om] ((4,) or (B, 4)) of the quaternion p and the body rate om (4 and
+    3 scalars)."""
+    qw, qx, qy, qz = p
+    wx, wy, wz = om
+    return _stack((0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
+                   0.5 * (qw * wy - qx * wz + qz * wx), 0.5 * (qw * wz + qx * wy - qy * wx)))
+
+
+def _coefficients(G, n_py):
+    """(G[:, :, 0] (K, R), [(features, rows, their coefficients of q (|features|, |rows| n))])
+    of the fitted f = sum_kj G[k, r, j] sigma_k a_j (G (K, R, n + 1)), for the scalar features
+    (the first ``n_py``) and the array features apart (the exact zeros of the fit left out:
+    nothing is rounded away)."""
+
+    def index(ix):  # a slice where the indices are a range (no gather)
+        if ix.size and np.array_equal(ix, np.arange(ix[0], ix[-1] + 1)):
+            return slice(int(ix[0]), int(ix[-1]) + 1)
+        return ix
+
+    Q = G[:, :, 1:] != 0.0
+    blocks = []
+    for lo, hi in ((0, n_py), (n_py, len(G))):
+        k = lo + np.flatnonzero(Q[lo:hi].any(axis=(1, 2)))
+        r = np.flatnonzero(Q[lo:hi].any(axis=(0, 2)))
+        if k.size:
+            Wq = np.ascontiguousarray(G[k][:, r, 1:].reshape(k.size, -1))
+            blocks.append((index(k), index(r), Wq))
+    return np.ascontiguousarray(G[:, :, 0]), blocks

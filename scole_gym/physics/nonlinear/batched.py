@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .lawson import lawson_substep
+
 __all__ = ["BatchedLawsonRK4"]
 
 
@@ -18,8 +20,8 @@ class BatchedLawsonRK4:
     ``integrators``: one :class:`~scole_gym.physics.nonlinear.LawsonRK4` per structure (the same
     ``dt``, substep count and state layout; their exponentials are shared with them).
     :meth:`step` advances every copy over one control interval from its own time ``t[i]``, copy
-    i on structure ``s_idx[i]``, with the stages evaluated by :meth:`NonlinearDynamics.batch_parts
-    <scole_gym.physics.nonlinear.base.NonlinearDynamics.batch_parts>` (one product per structure on
+    i on structure ``s_idx[i]``, with the stages evaluated by :meth:`NonlinearDynamics.parts
+    <scole_gym.physics.nonlinear.base.NonlinearDynamics.parts>` (one product per structure on
     its copies).  A copy's interval is cut at its own command's breakpoints as
     :meth:`LawsonRK4.step <scole_gym.physics.nonlinear.lawson.LawsonRK4.step>` cuts it: each piece takes
     ``n_substeps`` equal substeps, and the command is evaluated just inside the piece.  The
@@ -163,26 +165,23 @@ class BatchedLawsonRK4:
             Z[rows] = z
 
     def _substep(self, times, p, z, h, h0, commands, groups):
-        """:meth:`LawsonRK4._fast_substep` for a batch: ``times`` (B, 3) the stage times [t, t +
-        h/2, t + h], p (B, 4), z (B, m), h (B, 1) the copies' substeps (of one length h0, which
-        picks the exponentials), ``commands`` the inputs (B, 5) at the three times."""
+        """:func:`~scole_gym.physics.nonlinear.lawson.lawson_substep` for a batch: ``times`` (B, 3)
+        the stage times [t, t + h/2, t + h], p (B, 4), z (B, m), h (B, 1) the copies' substeps (of
+        one length h0, which picks the exponentials), ``commands`` the inputs (B, 5) at the three
+        times; ``groups`` None or a structure's index (every copy on it), or [(structure, rows)]."""
         n_p = self._n_p
         m = z.shape[1]
         if groups is None or isinstance(groups, int):
             k = 0 if groups is None else groups
-            EzT, EkT, EhwT = self._exps(k, h0)
-            LwT = self.integs[k].LwT
-            dyn = self.dyns[k]
-            mul = lambda A, which: A @ which  # noqa: E731
-            parts = dyn.batch_parts
+            mats = (*self._exps(k, h0), self.integs[k].LwT)
+            parts = self.dyns[k].parts
         else:
-            mats = [(self._exps(s, h0), self.integs[s].LwT) for s, _ in groups]
+            per = [(*self._exps(s, h0), self.integs[s].LwT) for s, _ in groups]
 
-            def mul(A, which):
+            def mats(A, which):
                 out = None
-                for (s, idx), (E, LwT_s) in zip(groups, mats):
-                    M = LwT_s if which is None else E[which]
-                    r = A[idx] @ M
+                for (_, idx), M in zip(groups, per):
+                    r = A[idx] @ M[which]
                     if out is None:
                         out = np.empty((len(A), r.shape[1]))
                     out[idx] = r
@@ -191,31 +190,7 @@ class BatchedLawsonRK4:
             def parts(tt, pp, zz, uu):
                 d, f = np.empty_like(pp), np.empty((len(zz), m - n_p))
                 for s, idx in groups:
-                    d[idx], f[idx] = self.dyns[s].batch_parts(tt[idx], pp[idx], zz[idx], uu[idx])
+                    d[idx], f[idx] = self.dyns[s].parts(tt[idx], pp[idx], zz[idx], uu[idx])
                 return d, f
 
-            EzT, EkT, EhwT, LwT = 0, 1, 2, None
-        h2, h6 = 0.5 * h, h / 6
-        t, t2, t4 = times[:, 0], times[:, 1], times[:, 2]
-        u1, u2, u4 = commands
-        y = mul(z, EzT)
-        Ez, Efz = y[:, :m], y[:, m : 2 * m]
-        d1, f = parts(t, p, z, u1)
-        k1 = f - y[:, 2 * m :]
-        e1 = mul(k1, EkT)  # [E_h k1, E_f k1]
-        z2 = Ez + h2 * e1[:, :m]
-        d2, f = parts(t2, p + h2 * d1, z2, u2)
-        k2 = f - mul(z2, LwT)
-        z3 = Ez.copy()
-        z3[:, n_p:] += h2 * k2
-        d3, f = parts(t2, p + h2 * d2, z3, u2)
-        k3 = f - mul(z3, LwT)
-        z4 = Efz + mul(h * k3, EhwT)
-        d4, f = parts(t4, p + h * d3, z4, u4)
-        k4 = f - mul(z4, LwT)
-        acc = e1[:, m:] + mul(2.0 * (k2 + k3), EhwT)
-        acc[:, n_p:] += k4
-        zn = Efz + h6 * acc
-        pn = p + h6 * (d1 + 2 * (d2 + d3) + d4)
-        pn /= np.sqrt((pn * pn).sum(axis=1, keepdims=True))
-        return pn, zn
+        return lawson_substep(parts, mats, (times[:, 0], times[:, 1], times[:, 2]), p, z, h, commands, n_p)

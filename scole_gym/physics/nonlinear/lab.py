@@ -1,17 +1,16 @@
 """The SCOLE laboratory article hanging from a cable (:class:`LabDynamics`): Eq. (33) of
 Meirovitch, Quinn and Norris (1984), with gravity, the cable's coordinates and the joint's
-friction; its single-state fast path and batched equations, and the static deflection under the
+friction; its fitted equations (one state or a batch), and the static deflection under the
 article's weight.  The state, inputs and models: :mod:`scole_gym.physics.nonlinear`.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 from ..rotation import cross, dcm, skew
-from .base import _EYE3, _R1, _R2, _SYM6_I, _SYM6_J, _SYM9, _UPPER3, NonlinearDynamics, _adjugate3, _solve3, _spd_solve
+from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _sqrt, _stack, _vm
 
 __all__ = ["LabDynamics"]
 
@@ -53,11 +52,8 @@ class LabDynamics(NonlinearDynamics):
         self.friction_viscous = float(friction_viscous)
         self.friction_coulomb = float(friction_coulomb)
         self.friction_smoothing_rate = float(friction_smoothing_rate)
-        n = self.n
-        self._M_buffer = np.zeros((3 + self.n_p, 3 + self.n_p))
-        self._M_buffer[3 : 3 + n, 3 : 3 + n] = self.Mqq
-        self._M_buffer[3 + n :, 3 + n :] = self.cable_mass
-        self._fast_setup()
+        self._modal_block = self.Mqq
+        self._fit()
 
     @property
     def n_p(self):
@@ -104,11 +100,9 @@ class LabDynamics(NonlinearDynamics):
         return -self.friction_viscous * om - self.friction_coulomb * om / mag
 
     def accelerations(self, C, zeta, w, u, t):
-        if zeta.ndim == 1 and not np.iscomplexobj(zeta) and not np.iscomplexobj(w) and not np.iscomplexobj(C):
-            return self._accelerations_single(C, zeta, w, u, t)
         om = w[..., :3]
         g_b = C @ self.g_inertial
-        f, J, H, S = self._fast_reference(zeta, om, w[..., 3:], u, g_b, self.friction_moment(om))
+        f, J, H, S = self._reference_terms(zeta, om, w[..., 3:], u, g_b, self.friction_moment(om))
         Psi_b = C @ self.cable_tip
         # f_c = Psi_b' g3 + f_cl (the cable rows see the structure's force through B)
         f_c = (np.swapaxes(Psi_b, -1, -2) @ f[..., :3, None])[..., 0] + f[..., 3 + 3 + self.n :]
@@ -116,12 +110,12 @@ class LabDynamics(NonlinearDynamics):
         M = self._mass(J, H, S, Psi_b)
         return np.linalg.solve(M, rhs[..., None])[..., 0]
 
-    # ---- single-state fast path (see NonlinearDynamics) -------------------------------------
-    def _fast_reference(self, zeta, om, w3, u, g_b, fom):
+    # ---- the fitted equations (see NonlinearDynamics) -----------------------------------------
+    def _reference_terms(self, zeta, om, w3, u, g_b, fom):
         """Batched f = [g3, f_om, f_q, f_cl] and J, H, S, with f_c = Psi_b' g3 + f_cl.
 
-        The equations up to the solve (:meth:`accelerations` solves with them; the fast
-        single-state path is fitted to them), with the weight g_b (body axes) and the friction
+        The equations up to the solve (:meth:`accelerations` solves with them; the fitted
+        equations, :meth:`parts`, are fitted to them), with the weight g_b (body axes) and the friction
         moment fom as inputs; ``w3`` = w[3:].
         """
         n = self.n
@@ -136,18 +130,10 @@ class LabDynamics(NonlinearDynamics):
         f_cl = -ec @ self.cable_stiffness.T - ecd @ self.cable_damping.T
         return np.concatenate([g3, f_om, f_q, f_cl], axis=-1), J, H, S
 
-    def _fast_setup(self):
-        """Fit the single-state coefficients (see NonlinearDynamics) to :meth:`_fast_reference`."""
+    def _fit(self):
+        """Fit the coefficients of :meth:`parts` (see NonlinearDynamics) to :meth:`_reference_terms`."""
         n, n_c = self.n, self.n_c
         n_p = n + n_c
-
-        def mass(Q):
-            B = len(Q)
-            z = lambda k: np.zeros((B, k))  # noqa: E731
-            _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n_p), z(5), z(3), z(3))
-            return np.concatenate([J.reshape(-1, 9), H.reshape(-1, 3 * n), S], axis=1)
-
-        self._fit_mass(mass, 9)
         # feature points: 0; om = e_a, e_a + e_b; g_b = e_a; fom = e_a; u = e_k; qd = e_l;
         # om = e_a with qd = e_l; ec = e_c; ecd = e_c
         e3 = np.eye(3)
@@ -183,146 +169,110 @@ class LabDynamics(NonlinearDynamics):
             b = lambda v: np.repeat(v, nq, axis=0)  # noqa: E731
             zz = b(zeta)
             zz[:, :n] = np.tile(Q, (n_s, 1))
-            f, J, _, _ = self._fast_reference(zz, b(om), b(w3), b(u), b(gb), b(fom))
+            f, J, _, _ = self._reference_terms(zz, b(om), b(w3), b(u), b(gb), b(fom))
             f[:, 3:6] += cross(b(om), (J @ b(om)[..., None])[..., 0])
             return f.reshape(n_s, nq, -1)
 
         self._fit_rhs(f_lin, sigma, 13, 6, [3, 4, 5])
-        self._bind_fast_views()
-        self._fskP = np.zeros((3 + n, 3))
-        self._fskP[3:] = self.P.T
         self._fgz = float(self.g_inertial[2])  # g_inertial = [0, 0, -gravity]
         self._fws2 = self.friction_smoothing_rate**2
 
-    def _bind_fast_views(self):
-        n, n_c, s = self.n, self.n_c, self._fs[self._fn_py :]
-        self._fs_u, self._fs_qd = s[:5], s[5 : 5 + n]
-        self._fs_omqd = s[5 + n : 5 + 4 * n].reshape(3, n)
-        self._fs_ec, self._fs_ecd = s[5 + 4 * n : 5 + 4 * n + n_c], s[5 + 4 * n + n_c :]
-
-    def _fast_core(self, zeta, w, om, u, C, gb):
-        """wdot for one state; om = w[:3] and gb = C g (body axes) as Python floats."""
-        n = self.n
-        q = zeta[:n]
-        a = self._fa
-        a[1:] = q
-        Y = self._fGm @ a  # [J constant + linear (9), H (3n), S (3), J quadratic (9, n) @ q]
-        J = Y[:9] + Y[self._fK :].reshape(9, n) @ q
-        j00, j01, j02, j10, j11, j12, j20, j21, j22 = J.tolist()
-        wx, wy, wz = om
-        p0 = j00 * wx + j01 * wy + j02 * wz
-        p1 = j10 * wx + j11 * wy + j12 * wz
-        p2 = j20 * wx + j21 * wy + j22 * wz
-        mag = math.sqrt(wx * wx + wy * wy + wz * wz + self._fws2)
-        cv, cc = self.friction_viscous, self.friction_coulomb
-        s = self._fs
-        s[: self._fn_py] = (
-            1.0, wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz, gb[0], gb[1], gb[2],
-            -cv * wx - cc * wx / mag, -cv * wy - cc * wy / mag, -cv * wz - cc * wz / mag,
-            wz * p1 - wy * p2, wx * p2 - wz * p0, wy * p0 - wx * p1,
-        )
-        w3 = w[3:]
-        self._fs_u[:] = u
-        qd = w3[:n]
-        self._fs_qd[:] = qd
-        np.multiply(w[:3, None], qd, out=self._fs_omqd)
-        self._fs_ec[:] = zeta[n:]
-        self._fs_ecd[:] = w3[n:]
-        f = self._fast_f()  # [g3, f_om, f_q, f_cl]
-        Psi_b = C @ self.cable_tip
-        f[6 + n :] += f[:3] @ Psi_b
-        S0, S1, S2 = Y[9 + 3 * n : self._fK].tolist()
-        skP = self._fskP
-        skP[:3] = ((0.0, -S2, S1), (S2, 0.0, -S0), (-S1, S0, 0.0))
-        M = self._M_buffer
-        M[:3, :3] = J.reshape(3, 3)
-        M[:3, 3 : 3 + n] = Y[9 : 9 + 3 * n].reshape(3, n)
-        M[: 3 + n, 3 + n :] = skP @ Psi_b
-        return _spd_solve(M, f[3:])
-
-    def fast_parts(self, t, p, z, u):
-        n_p = self.n_p
-        om = z[n_p : n_p + 3].tolist()
-        qw, qx, qy, qz = p
+    def parts(self, t, p, z, u):
+        n, n_p = self.n, self.n_p
+        lead = z.shape[:-1]
+        q, om, qd = z[..., :n], z[..., n_p : n_p + 3], z[..., n_p + 3 : n_p + 3 + n]
+        a, Y, JS = self._fitted_mass(q)  # JS = [J, Sa] (upper triangles), Y[..., 12:K] = [E, H Mqq^-1]
+        qw, qx, qy, qz = _cols(p)
+        wx, wy, wz = _cols(om)
+        j00, j01, j02, j11, j12, j22 = _cols(JS[..., :6])
+        p0, p1, p2 = j00 * wx + j01 * wy + j02 * wz, j01 * wx + j11 * wy + j12 * wz, j02 * wx + j12 * wy + j22 * wz
         c02, c12, c22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
-        C = np.array(
-            [
-                [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz), c02],
-                [2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), c12],
-                [2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), c22],
-            ]
-        )
+        C = _stack((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz), c02, 2 * (qx * qy - qw * qz),
+                    1 - 2 * (qx * qx + qz * qz), c12, 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), c22))
+        C = C.reshape(lead + (3, 3))
         g = self._fgz
-        return self._fast_qdot(p, om), self._fast_core(z[:n_p], z[n_p:], om, u, C, (g * c02, g * c12, g * c22))
+        mag = _sqrt(wx * wx + wy * wy + wz * wz + self._fws2)
+        cv, cc = self.friction_viscous, self.friction_coulomb
+        # 1, om om', the weight g_b = C g, the friction moment, -om x (J om); u, qd, om qd', the cable's
+        scalars = (wx * wx, wx * wy, wx * wz, wy * wy, wy * wz, wz * wz, g * c02, g * c12, g * c22,
+                   -cv * wx - cc * wx / mag, -cv * wy - cc * wy / mag, -cv * wz - cc * wz / mag,
+                   wz * p1 - wy * p2, wx * p2 - wz * p0, wy * p0 - wx * p1)
+        s = self._features(lead, scalars, u, qd, _outer(om, qd), z[..., n:n_p], z[..., n_p + 3 + n :])
+        d = _quat_rate((qw, qx, qy, qz), (wx, wy, wz))
+        f = self._fitted_f(s, a)  # [g3, f_om, f_q, f_cl]
+        return d, (self._solve(C, JS[..., 6:], Y, f) if lead else self._solve_one(C, JS[:6], Y, f))
 
-    def _accelerations_single(self, C, zeta, w, u, t):
-        C = np.asarray(C, dtype=float)
-        return self._fast_core(zeta, w, w[:3].tolist(), u, C, (C @ self.g_inertial).tolist())
+    def _solve_one(self, C, J, Y, f):
+        """:meth:`_solve` for one state, by the Cholesky factors of the whole mass matrix (one
+        LAPACK call; the elimination's 3 x 3 products would cost more calls), ``J`` its upper
+        triangle (6,); ``f`` is modified."""
+        n = self.n
+        M, skP = self._cable_constants()["one"]
+        M, skP = M.copy(), skP.copy()
+        Psi_b = C @ self.cable_tip
+        f[6 + n :] += f[:3] @ Psi_b  # f_c = Psi' g3 + f_cl
+        j00, j01, j02, j11, j12, j22 = J.tolist()
+        M[:3, :3] = ((j00, j01, j02), (j01, j11, j12), (j02, j12, j22))
+        M[:3, 3 : 3 + n] = Y[21 + 3 * n : 21 + 6 * n].reshape(3, n)  # H
+        S0, S1, S2 = Y[21 + 6 * n : 24 + 6 * n].tolist()
+        skP[:3] = ((0.0, -S2, S1), (S2, 0.0, -S0), (-S1, S0, 0.0))  # [skew(S); P']
+        M[: 3 + n, 3 + n :] = skP @ Psi_b
+        _, x, info = _lapack.dposv(M, f[3:])
+        if info != 0:
+            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (dposv info={info})")
+        return x
 
-    def batch_parts(self, t, p, z, u):
-        n, n_c, n_p = self.n, self.n_c, self.n_p
-        B = len(z)
-        q, om, qd = z[:, :n], z[:, n_p : n_p + 3], z[:, n_p + 3 : n_p + 3 + n]
-        a, Y, JS, KY = self._batch_mass(q)  # JS = [J, Sa] (upper triangles), Y[:, 12:KY] = [E, H Mqq^-1]
-        J = JS[:, _SYM9].reshape(B, 3, 3)
-        C = self._batch_dcm(p).reshape(B, 3, 3)
-        s = np.empty((B, self._fs.size))
-        s[:, 0] = 1.0
-        s[:, 1:7] = om[:, _SYM6_I[:6]] * om[:, _SYM6_J[:6]]
-        s[:, 7:10] = self._fgz * C[:, :, 2]  # the weight per unit mass, body axes
-        mag = np.sqrt(np.einsum("bi,bi->b", om, om) + self._fws2)[:, None]
-        s[:, 10:13] = om * (-self.friction_viscous - self.friction_coulomb / mag)
-        pJ = np.einsum("bij,bj->bi", J, om)
-        s[:, 13:16] = pJ[:, _R1] * om[:, _R2] - pJ[:, _R2] * om[:, _R1]  # -om x (J om)
-        s[:, 16:21] = u
-        s[:, 21 : 21 + n] = qd
-        s[:, 21 + n : 21 + 4 * n] = (om[:, :, None] * qd[:, None, :]).reshape(B, 3 * n)
-        s[:, 21 + 4 * n : 21 + 4 * n + n_c] = z[:, n:n_p]
-        s[:, 21 + 4 * n + n_c :] = z[:, n_p + 3 + n :]
-        f = self._batch_f(s, a)  # [g3, f_om, f_q, f_cl]
-        K = self._batch_cable_constants()
-        Ct = np.swapaxes(C, 1, 2)
-        # M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq and Mc constant and the cable
-        # coupling [A; Bq] = [skew(S); P'] C T of rank 3: with psi = C T c (the cable tip's
-        # acceleration, 3), the modal and cable accelerations are eliminated, leaving (a, psi)
-        r2 = f[:, 6 : 6 + n]
-        r3 = f[:, 6 + n :] + ((Ct @ f[:, :3, None])[:, :, 0] @ self.cable_tip)  # f_c = Psi' g3 + f_cl
-        E = Y[:, 12:21].reshape(B, 3, 3)  # skew(S) - H Mqq^-1 P'
-        HM = Y[:, 21:KY].reshape(B, 3, n)  # H Mqq^-1
+    def _solve(self, C, Sa, Y, f):
+        """wdot of M wdot = f (``f`` = [g3, f_om, f_q, f_cl], see :meth:`_reference_terms`) at the
+        attitude C, with ``Sa`` (the upper triangle of J - H Mqq^-1 H') and ``Y`` of
+        :meth:`_fitted_mass`.
+
+        M = [[J, H, A], [H', Mqq, Bq], [A', Bq', Mc]] with Mqq and Mc constant and the cable
+        coupling [A; Bq] = [skew(S); P'] C T of rank 3: with psi = C T c (the cable tip's
+        acceleration, 3), the modal and cable accelerations are eliminated, leaving (a, psi)."""
+        n, n_p = self.n, self.n_p
+        lead = f.shape[:-1]
+        K = self._cable_constants()
+        T = self.cable_tip
+        Ct = C.swapaxes(-1, -2)
+        r2 = f[..., 6 : 6 + n]
+        r3 = f[..., 6 + n :] + _mv(Ct, f[..., :3]) @ T  # f_c = Psi' g3 + f_cl
+        E = Y[..., 12:21].reshape(lead + (3, 3))  # skew(S) - H Mqq^-1 P'
+        HM = Y[..., 21 : 21 + 3 * n].reshape(lead + (3, n))  # H Mqq^-1
         y2 = r2 @ K["Mi"]
         Py2 = y2 @ self.P.T
         Qc = C @ K["Q"] @ Ct  # C T Mc^-1 T' C'
-        alpha = f[:, 3:6] - np.einsum("bin,bn->bi", HM, r2)
-        beta = (C @ (r3 @ K["TMcT"])[:, :, None])[:, :, 0] - (Qc @ Py2[:, :, None])[:, :, 0]
-        Nadj, Ndet = _adjugate3(_EYE3 - Qc @ K["W"])  # N = I - Qc W
-        Ninv = Nadj / Ndet[:, None, None]
+        alpha = f[..., 3:6] - _mv(HM, r2)
+        beta = _mv(C, r3 @ K["TMcT"]) - _mv(Qc, Py2)
+        Ninv = _inv3(_EYE3 - Qc @ K["W"])  # N = I - Qc W
         X = Ninv @ Qc
-        Et = np.swapaxes(E, 1, 2)
-        Nb = (Ninv @ beta[:, :, None])[:, :, 0]
-        w = np.empty((B, 3 + n_p))
-        acc = w[:, :3]
-        acc[...] = _solve3(JS[:, 6 + _SYM9].reshape(B, 3, 3) - E @ X @ Et, alpha - (E @ Nb[:, :, None])[:, :, 0])
-        Eta = (Et @ acc[:, :, None])[:, :, 0]
-        psi = Nb - (X @ Eta[:, :, None])[:, :, 0]
-        w[:, 3 : 3 + n] = y2 - np.einsum("bin,bi->bn", HM, acc) - psi @ K["MiPT"].T
+        Et = E.swapaxes(-1, -2)
+        Nb = _mv(Ninv, beta)
+        w = np.empty(lead + (3 + n_p,))
+        acc = w[..., :3]
+        acc[...] = _solve3(Sa[..., _SYM9].reshape(lead + (3, 3)) - E @ X @ Et, alpha - _mv(E, Nb))
+        Eta = _mv(Et, acc)
+        psi = Nb - _mv(X, Eta)
+        w[..., 3 : 3 + n] = y2 - _vm(acc, HM) - psi @ K["MiPT"].T
         v3 = Eta - psi @ K["W"] + Py2
-        w[:, 3 + n :] = (r3 - (Ct @ v3[:, :, None])[:, :, 0] @ self.cable_tip) @ K["Mci"]
-        return self._batch_qdot(p, om), w
+        w[..., 3 + n :] = (r3 - _mv(Ct, v3) @ T) @ K["Mci"]
+        return w
 
-    def _batch_mass_terms(self, Q):
-        """[J, Sa = J - H Mqq^-1 H' (upper triangles), E = skew(S) - H Mqq^-1 P', H Mqq^-1] (see
-        :meth:`NonlinearDynamics._batch_mass_terms`)."""
+    def _mass_terms(self, Q):
+        """[J, Sa = J - H Mqq^-1 H' (upper triangles), E = skew(S) - H Mqq^-1 P', H Mqq^-1, H, S]
+        (see :meth:`NonlinearDynamics._mass_terms`)."""
         B, n, n_c = len(Q), self.n, self.n_c
         z = lambda k: np.zeros((B, k))  # noqa: E731
-        _, J, H, S = self._fast_reference(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
+        _, J, H, S = self._reference_terms(np.concatenate([Q, z(n_c)], 1), z(3), z(n + n_c), z(5), z(3), z(3))
         HM = H @ self._modal_inverse()
         Sa = J - HM @ np.swapaxes(H, 1, 2)
         E = skew(S) - HM @ self.P.T
         return np.concatenate([J.reshape(-1, 9)[:, _UPPER3], Sa.reshape(-1, 9)[:, _UPPER3], E.reshape(-1, 9),
-                               HM.reshape(-1, 3 * n)], 1)
+                               HM.reshape(-1, 3 * n), H.reshape(-1, 3 * n), S], 1)
 
-    def _batch_cable_constants(self):
-        """The constant matrices of :meth:`batch_parts`'s elimination (made once, on first use)."""
+    def _cable_constants(self):
+        """The constant matrices of :meth:`_solve`'s elimination and :meth:`_solve_one`'s
+        templates (made once, on first use)."""
         K = self.__dict__.get("_batch_K")
         if K is None:
             Mi = self._modal_inverse()
@@ -332,6 +282,7 @@ class LabDynamics(NonlinearDynamics):
             K = self._batch_K = {
                 "Mi": Mi, "Mci": Mci, "W": self.P @ Mi @ self.P.T, "Q": T @ Mci @ T.T,
                 "TMcT": np.ascontiguousarray((T @ Mci).T), "MiPT": Mi @ self.P.T,
+                "one": (self.mass_matrix(np.eye(3), np.zeros(self.n_p)), np.concatenate([np.zeros((3, 3)), self.P.T])),
             }
         return K
 

@@ -1,18 +1,17 @@
 """The integrating-factor (Lawson) RK4 integrator of the nonlinear equations
 (:class:`LawsonRK4`): the stiff linear part exactly, RK4 on the rest, substeps cut at a
-command's breakpoints; one state through the fitted fast path, or states with a leading batch
-axis, all at one time, through the reference formulas (``rhs``).  A batch of copies each on its
+command's breakpoints; one state through the fitted equations (:func:`lawson_substep`, the
+step a batch takes too), or states with a leading batch axis, all at one time, through the
+reference formulas (``rhs``).  A batch of copies each on its
 own time, command and structure: :mod:`scole_gym.physics.nonlinear.batched`.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["LawsonRK4"]
+__all__ = ["LawsonRK4", "lawson_substep"]
 
 
 class LawsonRK4:
@@ -35,8 +34,8 @@ class LawsonRK4:
         # per instance and cleared when full, by hand: the integrator is copied and pickled with
         # its simulator (its env's), which a per-instance functools.lru_cache wrapper is not
         self._expm_cache = {}
-        # single-state fast path: N's zeta rows vanish (L's top rows are [0, I]), so only the
-        # w rows of N are formed, N_w = wdot - L_w x[4:]
+        # the fitted path (lawson_substep): N's zeta rows vanish (L's top rows are [0, I]), so
+        # only the w rows of N are formed, N_w = wdot - L_w x[4:]
         #: the dynamics' elastic coordinates (``dyn.n_p``): x[4:] is ``[zeta (n_p), w (3 + n_p)]``
         self.n_p = dyn.n_p
         #: the w rows of the linear part L, transposed (2 n_p + 3, 3 + n_p): ``x[4:] @ LwT = L_w x[4:]``
@@ -53,8 +52,8 @@ class LawsonRK4:
         return self._expm_cache[key]
 
     def fast_exps(self, h):
-        """The exponentials of a substep of ``h`` for the single-state path, as products on the
-        right: (x[4:] -> [E_h x, E_f x, L_w x], N_w -> [E_h N, E_f N] (rows of the w part), E_h's
+        """The exponentials of a substep of ``h`` for the fitted path (:func:`lawson_substep`, one
+        state or a batch), as products on the right: (x[4:] -> [E_h x, E_f x, L_w x], N_w -> [E_h N, E_f N] (rows of the w part), E_h's
         w rows), with E_h = exp(L h / 2), E_f = exp(L h); kept per ``h``."""
         key = round(h, 15)
         if key not in self._fast_cache:
@@ -90,40 +89,6 @@ class LawsonRK4:
         x[..., :4] /= np.sqrt(np.sum(x[..., :4] ** 2, axis=-1, keepdims=True))
         return x
 
-    def _fast_substep(self, t, p, z, h, ufun):
-        """:meth:`_substep` for one state: quaternion p (4 floats), z = x[4:] (not modified)."""
-        EzT, EkT, EhwT = self.fast_exps(h)
-        parts = self.dyn.fast_parts
-        LwT = self.LwT
-        n_p, m = self.n_p, z.size
-        h2, h6 = 0.5 * h, h / 6
-        t2, t4 = t + h / 2, t + h
-        p0, p1, p2, p3 = p
-        y = z @ EzT
-        Ez, Efz = y[:m], y[m : 2 * m]
-        d, f = parts(t, p, z, ufun(t))
-        k1 = f - y[2 * m :]
-        e1 = k1 @ EkT  # [E_h k1, E_f k1]
-        d1 = d
-        z2 = Ez + h2 * e1[:m]
-        d, f = parts(t2, (p0 + h2 * d[0], p1 + h2 * d[1], p2 + h2 * d[2], p3 + h2 * d[3]), z2, ufun(t2))
-        k2 = f - z2 @ LwT
-        d2 = d
-        z3 = Ez.copy()
-        z3[n_p:] += h2 * k2
-        d, f = parts(t2, (p0 + h2 * d[0], p1 + h2 * d[1], p2 + h2 * d[2], p3 + h2 * d[3]), z3, ufun(t2))
-        k3 = f - z3 @ LwT
-        d3 = d
-        z4 = Efz + (h * k3) @ EhwT
-        d, f = parts(t4, (p0 + h * d[0], p1 + h * d[1], p2 + h * d[2], p3 + h * d[3]), z4, ufun(t4))
-        k4 = f - z4 @ LwT
-        acc = e1[m:] + (2.0 * (k2 + k3)) @ EhwT
-        acc[n_p:] += k4
-        zn = Efz + h6 * acc
-        pn = [pi + h6 * (a + 2 * (b + c) + e) for pi, a, b, c, e in zip(p, d1, d2, d3, d)]
-        r = math.sqrt(pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2] + pn[3] * pn[3])
-        return [pi / r for pi in pn], zn
-
     def step(self, t, x, u):
         """Advance x (batched allowed) from t over dt with u held constant (zero-order hold).
 
@@ -135,15 +100,13 @@ class LawsonRK4:
             ufun = u
         else:
             ufun = lambda _t: u  # noqa: E731
-        fast = (
-            isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64 and hasattr(self.dyn, "fast_parts")
-        )
+        fast = isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64
         a, b = t, t + self.dt
         bp = self.breakpoints
         inside = bp[(bp > a + 1e-12) & (bp < b - 1e-12)] if bp.size else bp
         cuts = [a, *inside.tolist(), b]
         if fast:
-            p, z = x[:4].tolist(), x[4:]
+            p, z = x[:4].copy(), x[4:]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
             h = (hi - lo) / self.n_substeps
             eps = 1e-12 * max(1.0, abs(hi))
@@ -155,8 +118,11 @@ class LawsonRK4:
                 continue
             if callable(u):
                 pf = _last_value_cache(pf)
+            mats = (*self.fast_exps(h), self.LwT)
             for j in range(self.n_substeps):
-                p, z = self._fast_substep(lo + j * h, p, z, h, pf)
+                tj = lo + j * h
+                times = (tj, tj + h / 2, tj + h)
+                p, z = lawson_substep(self.dyn.parts, mats, times, p, z, h, [pf(tt) for tt in times], self.n_p)
         if fast:
             x = np.empty_like(x)
             x[:4] = p
@@ -176,3 +142,43 @@ def _last_value_cache(fun):
         return last_v
 
     return cached
+
+
+def lawson_substep(parts, mats, times, p, z, h, commands, n_p):
+    """One Lawson-RK4 substep of h of the fitted equations ``parts`` (:meth:`NonlinearDynamics.parts
+    <scole_gym.physics.nonlinear.base.NonlinearDynamics.parts>`): the one definition of the step
+    that :class:`LawsonRK4` takes for one state and
+    :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4` for a batch.
+
+    ``p`` the quaternion (4,) and ``z = x[4:]`` (m,) of one state, ``h`` and the stage ``times``
+    [t, t + h/2, t + h] floats, ``commands`` the inputs (5,) at those times; or a batch: p (B, 4),
+    z (B, m), h (B, 1), the times (B,) each, the commands (B, 5).  ``mats`` are the products on the
+    right (:meth:`LawsonRK4.fast_exps`'s three and ``LwT``), or a callable ``mats(A, k)`` giving
+    ``A @ M_k`` (a batch on several structures).  Returns the new (p, z); z is not modified.
+    """
+    mul = mats if callable(mats) else (lambda A, k: A @ mats[k])  # noqa: E731
+    m = z.shape[-1]
+    h2, h6 = 0.5 * h, h / 6
+    t, t2, t4 = times
+    u1, u2, u4 = commands
+    y = mul(z, 0)  # [E_h z, E_f z, L_w z]
+    Ez, Efz = y[..., :m], y[..., m : 2 * m]
+    d1, f = parts(t, p, z, u1)
+    k1 = f - y[..., 2 * m :]
+    e1 = mul(k1, 1)  # [E_h k1, E_f k1]
+    z2 = Ez + h2 * e1[..., :m]
+    d2, f = parts(t2, p + h2 * d1, z2, u2)
+    k2 = f - mul(z2, 3)
+    z3 = Ez.copy()
+    z3[..., n_p:] += h2 * k2
+    d3, f = parts(t2, p + h2 * d2, z3, u2)
+    k3 = f - mul(z3, 3)
+    z4 = Efz + mul(h * k3, 2)
+    d4, f = parts(t4, p + h * d3, z4, u4)
+    k4 = f - mul(z4, 3)
+    acc = e1[..., m:] + mul(2.0 * (k2 + k3), 2)
+    acc[..., n_p:] += k4
+    zn = Efz + h6 * acc
+    pn = p + h6 * (d1 + 2 * (d2 + d3) + d4)
+    pn /= np.sqrt((pn * pn).sum(axis=-1, keepdims=True))
+    return pn, zn
