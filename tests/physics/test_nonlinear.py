@@ -96,7 +96,7 @@ def test_one_state_takes_the_batch_s_fitted_equations(config, n_modes):
     n_p = dyn.n_p
     for i in range(B):
         d, w = dyn.parts(float(t[i]), x[i, :4], x[i, 4:], u[i])
-        assert d.shape == (4,) and w.shape == (3 + n_p,)
+        assert len(d) == 4 and w.shape == (3 + n_p,)
         np.testing.assert_allclose(d, d_b[i], rtol=1e-14, atol=1e-16)
         np.testing.assert_allclose(w, w_b[i], rtol=1e-11, atol=1e-13 * np.abs(w_b[i]).max())
         f1 = dyn.rhs(t[i], x[i], u[i])

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import lapack as _lapack
 
 from ...validation import check_positive
 from ..rotation import cross, dcm, quat_derivative
@@ -42,6 +43,14 @@ def _adjugate3(M):
     cof = r1[..., _R1] * r2[..., _R2] - r1[..., _R2] * r2[..., _R1]  # cof[i] = row_{i+1} x row_{i+2}
     det = (M[..., 0, :] * cof[..., 0, :]).sum(axis=-1)
     return cof.swapaxes(-1, -2), det
+
+
+def _spd_solve(M, rhs):
+    """x of M x = rhs for one symmetric positive-definite M (its upper triangle read: LAPACK dposv)."""
+    _, x, info = _lapack.dposv(M, rhs)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"mass matrix is not positive definite (dposv info={info})")
+    return x
 
 
 def _solve3(S, r):
@@ -247,9 +256,9 @@ class NonlinearDynamics:
         """The fitted equations: (quaternion rate, wdot) at time ``t`` of quaternion ``p``, the
         rest of the state ``z = x[4:]`` and the input ``u``.
 
-        One state: ``t`` a float, ``p`` (4,), ``z`` (2 n_p + 3,), ``u`` (5,); or a batch: ``t``
-        (B,), ``p`` (B, 4), ``z`` (B, 2 n_p + 3), ``u`` (B, 5).  Returns arrays (4,) and (3 + n_p,)
-        (or with the leading B).  The mass matrix is solved by eliminating the modal accelerations
+        One state: ``t`` a float, ``p`` (4,) (or a list of 4 floats), ``z`` (2 n_p + 3,), ``u``
+        (5,), and it returns (4 floats, an array (3 + n_p,)); or a batch: ``t`` (B,), ``p`` (B, 4),
+        ``z`` (B, 2 n_p + 3), ``u`` (B, 5), and it returns arrays (B, 4) and (B, 3 + n_p).  The mass matrix is solved by eliminating the modal accelerations
         (its modal block is constant) and, in the laboratory, the cable's, with the Schur
         complements fitted in q beside the inertia (:meth:`_fitted_mass`): a 3 x 3 solve per
         state.  Equal to :meth:`rhs`'s formulas to rounding (a test compares them); what
@@ -287,7 +296,9 @@ class NonlinearDynamics:
     def _features(lead, scalars, *arrays):
         """The feature vector s (``lead + (K,)``): 1, the ``scalars`` (floats, or columns (B,)),
         then the ``arrays`` (``lead + (k,)`` each)."""
-        return np.concatenate((_stack((1.0 if not lead else np.ones(lead), *scalars)), *arrays), axis=-1)
+        if not lead:
+            return np.concatenate(((1.0, *scalars), *arrays))
+        return np.concatenate((_stack((np.ones(lead), *scalars)), *arrays), axis=-1)
 
     def _fitted_f(self, s, a):
         """f (R,) or (B, R) of the fitted f = sum_kj G[k, r, j] s_k a_j, from the feature vectors s
@@ -368,7 +379,9 @@ class NonlinearDynamics:
 
 def _cols(a):
     """The entries of a vector (m,) as Python floats, or the columns (B,) of a batch (B, m): the
-    scalars of :meth:`NonlinearDynamics.parts`'s small vector algebra."""
+    scalars of :meth:`NonlinearDynamics.parts`'s small vector algebra (a list is taken as it is)."""
+    if isinstance(a, list):
+        return a
     return a.tolist() if a.ndim == 1 else a.T
 
 
@@ -379,6 +392,8 @@ def _stack(values):
 
 def _outer(a, b):
     """The outer products a b' (``lead + (i j,)``, row-major) of vectors a (..., i) and b (..., j)."""
+    if a.ndim == 1:
+        return (a[:, None] * b).ravel()
     return (a[..., :, None] * b[..., None, :]).reshape(a.shape[:-1] + (-1,))
 
 
@@ -418,12 +433,13 @@ def _solve_sym3(S, r):
 
 
 def _quat_rate(p, om):
-    """dq/dt = 1/2 q (x) [0, om] ((4,) or (B, 4)) of the quaternion p and the body rate om (4 and
-    3 scalars)."""
+    """dq/dt = 1/2 q (x) [0, om] (4 floats, or (B, 4)) of the quaternion p and the body rate om
+    (4 and 3 scalars)."""
     qw, qx, qy, qz = p
     wx, wy, wz = om
-    return _stack((0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
-                   0.5 * (qw * wy - qx * wz + qz * wx), 0.5 * (qw * wz + qx * wy - qy * wx)))
+    rate = (0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy - qx * wz + qz * wx), 0.5 * (qw * wz + qx * wy - qy * wx))
+    return rate if isinstance(qw, float) else _stack(rate)
 
 
 def _coefficients(G, n_py):

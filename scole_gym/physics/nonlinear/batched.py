@@ -177,15 +177,7 @@ class BatchedLawsonRK4:
             parts = self.dyns[k].parts
         else:
             per = [(*self._exps(s, h0), self.integs[s].LwT) for s, _ in groups]
-
-            def mats(A, which):
-                out = None
-                for (_, idx), M in zip(groups, per):
-                    r = A[idx] @ M[which]
-                    if out is None:
-                        out = np.empty((len(A), r.shape[1]))
-                    out[idx] = r
-                return out
+            mats = [_PerStructure(groups, [M[k] for M in per]) for k in range(4)]
 
             def parts(tt, pp, zz, uu):
                 d, f = np.empty_like(pp), np.empty((len(zz), m - n_p))
@@ -194,3 +186,22 @@ class BatchedLawsonRK4:
                 return d, f
 
         return lawson_substep(parts, mats, (times[:, 0], times[:, 1], times[:, 2]), p, z, h, commands, n_p)
+
+
+class _PerStructure:
+    """A matrix per structure: ``A @ this`` multiplies the rows ``idx`` of A (copies) by their
+    structure's matrix, for the ``groups`` [(structure, idx)] (numpy defers ``@`` to it)."""
+
+    __array_ufunc__ = None
+
+    def __init__(self, groups, mats):
+        self.groups, self.mats = groups, mats
+
+    def __rmatmul__(self, A):
+        out = None
+        for (_, idx), M in zip(self.groups, self.mats):
+            r = A[idx] @ M
+            if out is None:
+                out = np.empty((len(A), r.shape[1]))
+            out[idx] = r
+        return out

@@ -7,10 +7,9 @@ article's weight.  The state, inputs and models: :mod:`scole_gym.physics.nonline
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack as _lapack
 
 from ..rotation import cross, dcm, skew
-from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _sqrt, _stack, _vm
+from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _spd_solve, _sqrt, _stack, _vm
 
 __all__ = ["LabDynamics"]
 
@@ -217,10 +216,7 @@ class LabDynamics(NonlinearDynamics):
         S0, S1, S2 = Y[21 + 6 * n : 24 + 6 * n].tolist()
         skP[:3] = ((0.0, -S2, S1), (S2, 0.0, -S0), (-S1, S0, 0.0))  # [skew(S); P']
         M[: 3 + n, 3 + n :] = skP @ Psi_b
-        _, x, info = _lapack.dposv(M, f[3:])
-        if info != 0:
-            raise np.linalg.LinAlgError(f"mass matrix is not positive definite (dposv info={info})")
-        return x
+        return _spd_solve(M, f[3:])
 
     def _solve(self, C, Sa, Y, f):
         """wdot of M wdot = f (``f`` = [g3, f_om, f_q, f_cl], see :meth:`_reference_terms`) at the

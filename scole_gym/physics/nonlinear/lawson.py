@@ -8,6 +8,8 @@ own time, command and structure: :mod:`scole_gym.physics.nonlinear.batched`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 
@@ -106,7 +108,7 @@ class LawsonRK4:
         inside = bp[(bp > a + 1e-12) & (bp < b - 1e-12)] if bp.size else bp
         cuts = [a, *inside.tolist(), b]
         if fast:
-            p, z = x[:4].copy(), x[4:]
+            p, z = x[:4].tolist(), x[4:]
         for lo, hi in zip(cuts[:-1], cuts[1:]):
             h = (hi - lo) / self.n_substeps
             eps = 1e-12 * max(1.0, abs(hi))
@@ -150,35 +152,46 @@ def lawson_substep(parts, mats, times, p, z, h, commands, n_p):
     that :class:`LawsonRK4` takes for one state and
     :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4` for a batch.
 
-    ``p`` the quaternion (4,) and ``z = x[4:]`` (m,) of one state, ``h`` and the stage ``times``
+    ``p`` the quaternion (a list of 4 floats) and ``z = x[4:]`` (m,) of one state, ``h`` and the stage ``times``
     [t, t + h/2, t + h] floats, ``commands`` the inputs (5,) at those times; or a batch: p (B, 4),
     z (B, m), h (B, 1), the times (B,) each, the commands (B, 5).  ``mats`` are the products on the
-    right (:meth:`LawsonRK4.fast_exps`'s three and ``LwT``), or a callable ``mats(A, k)`` giving
-    ``A @ M_k`` (a batch on several structures).  Returns the new (p, z); z is not modified.
+    right (:meth:`LawsonRK4.fast_exps`'s three and ``LwT``), each an array or an object whose
+    ``A @ M`` multiplies each copy by its own structure's (a batch on several structures).  Returns the new (p, z); z is not modified.
     """
-    mul = mats if callable(mats) else (lambda A, k: A @ mats[k])  # noqa: E731
+    EzT, EkT, EhwT, LwT = mats
     m = z.shape[-1]
     h2, h6 = 0.5 * h, h / 6
     t, t2, t4 = times
     u1, u2, u4 = commands
-    y = mul(z, 0)  # [E_h z, E_f z, L_w z]
+    y = z @ EzT  # [E_h z, E_f z, L_w z]
     Ez, Efz = y[..., :m], y[..., m : 2 * m]
     d1, f = parts(t, p, z, u1)
     k1 = f - y[..., 2 * m :]
-    e1 = mul(k1, 1)  # [E_h k1, E_f k1]
+    e1 = k1 @ EkT  # [E_h k1, E_f k1]
     z2 = Ez + h2 * e1[..., :m]
-    d2, f = parts(t2, p + h2 * d1, z2, u2)
-    k2 = f - mul(z2, 3)
+    d2, f = parts(t2, _along(p, h2, d1), z2, u2)
+    k2 = f - z2 @ LwT
     z3 = Ez.copy()
     z3[..., n_p:] += h2 * k2
-    d3, f = parts(t2, p + h2 * d2, z3, u2)
-    k3 = f - mul(z3, 3)
-    z4 = Efz + mul(h * k3, 2)
-    d4, f = parts(t4, p + h * d3, z4, u4)
-    k4 = f - mul(z4, 3)
-    acc = e1[..., m:] + mul(2.0 * (k2 + k3), 2)
+    d3, f = parts(t2, _along(p, h2, d2), z3, u2)
+    k3 = f - z3 @ LwT
+    z4 = Efz + (h * k3) @ EhwT
+    d4, f = parts(t4, _along(p, h, d3), z4, u4)
+    k4 = f - z4 @ LwT
+    acc = e1[..., m:] + (2.0 * (k2 + k3)) @ EhwT
     acc[..., n_p:] += k4
     zn = Efz + h6 * acc
+    if isinstance(p, list):  # one state's quaternion in Python floats
+        pn = [pi + h6 * (a + 2 * (b + c) + e) for pi, a, b, c, e in zip(p, d1, d2, d3, d4)]
+        r = math.sqrt(pn[0] * pn[0] + pn[1] * pn[1] + pn[2] * pn[2] + pn[3] * pn[3])
+        return [pi / r for pi in pn], zn
     pn = p + h6 * (d1 + 2 * (d2 + d3) + d4)
     pn /= np.sqrt((pn * pn).sum(axis=-1, keepdims=True))
     return pn, zn
+
+
+def _along(p, h, d):
+    """p + h d of a quaternion (4 floats, a list) or quaternions (B, 4)."""
+    if isinstance(p, list):
+        return [pi + h * di for pi, di in zip(p, d)]
+    return p + h * d

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rotation import cross, dcm, skew
-from .base import _EYE3, _UPPER3, NonlinearDynamics, _cols, _mv, _outer, _quat_rate, _sincos, _solve_sym3, _stack, _vm
+from .base import _EYE3, _UPPER3, NonlinearDynamics, _cols, _mv, _outer, _quat_rate, _sincos, _solve_sym3, _spd_solve, _stack, _vm
 
 __all__ = ["OrbitDynamics"]
 
@@ -25,6 +25,8 @@ class OrbitDynamics(NonlinearDynamics):
         self.los_base = self.refl_pos.copy()
         self.los_phi = self.refl_phi.copy()
         self._modal_block = self._Mr_qq
+        #: one state's mass matrix at q = 0 (its constant modal block; the rest is written at each stage)
+        self._M_one = self.mass_matrix(np.zeros(self.n))
         self._fit()
 
     @property
@@ -156,21 +158,27 @@ class OrbitDynamics(NonlinearDynamics):
         scalars += [c0, c1, c2]
         s = self._features(lead, scalars, u, qd, _outer(om, qd))
         f = self._fitted_f(s, a)
-        # M = [[Jc, Hr], [Hr', Mr]] with Mr constant: with its Schur complement S = Jc - Hr Mr^-1 Hr'
-        # and HM = Hr Mr^-1 (fitted in q), a 3 x 3 solve
+        d = _quat_rate((qw, qx, qy, qz), (wx, wy, wz))
+        if not lead:  # one state: the Cholesky factors of M = [[Jc, Hr], [Hr', Mr]] (one LAPACK call)
+            M = self._M_one.copy()
+            M[:3, :3] = ((j00, j01, j02), (j01, j11, j12), (j02, j12, j22))
+            M[:3, 3:] = Y[12 + 3 * n : 12 + 6 * n].reshape(3, n)  # Hr
+            return d, _spd_solve(M, f)
+        # a batch: with M's Schur complement S = Jc - Hr Mr^-1 Hr' and HM = Hr Mr^-1 (fitted in
+        # q; Mr is constant), a 3 x 3 solve
         HM = Y[..., 12 : 12 + 3 * n].reshape(lead + (3, n))
         f2 = f[..., 3:]
         acc = _stack(_solve_sym3(S, _cols(f[..., :3] - _mv(HM, f2))))
-        w = np.concatenate((acc, f2 @ self._modal_inverse() - _vm(acc, HM)), axis=-1)
-        return _quat_rate((qw, qx, qy, qz), (wx, wy, wz)), w
+        return d, np.concatenate((acc, f2 @ self._modal_inverse() - _vm(acc, HM)), axis=-1)
 
     def _mass_terms(self, Q):
-        """[Jc, S = Jc - Hr Mr^-1 Hr' (upper triangles), Hr Mr^-1] (see :meth:`NonlinearDynamics._mass_terms`)."""
+        """[Jc, S = Jc - Hr Mr^-1 Hr' (upper triangles), Hr Mr^-1, Hr] (see :meth:`NonlinearDynamics._mass_terms`)."""
         zb = np.zeros((len(Q), 3))
         _, Jc, Hr = self._reference_terms(Q, zb, np.zeros_like(Q), np.zeros((len(Q), 5)), zb)
         HM = Hr @ self._modal_inverse()
         S = Jc - HM @ np.swapaxes(Hr, 1, 2)
-        return np.concatenate([Jc.reshape(-1, 9)[:, _UPPER3], S.reshape(-1, 9)[:, _UPPER3], HM.reshape(-1, 3 * self.n)], 1)
+        return np.concatenate([Jc.reshape(-1, 9)[:, _UPPER3], S.reshape(-1, 9)[:, _UPPER3], HM.reshape(-1, 3 * self.n),
+                               Hr.reshape(-1, 3 * self.n)], 1)
 
     def energy(self, x):
         """Total mechanical energy (kinetic about the c.m. + strain), gravity gradient excluded (J)."""
