@@ -185,23 +185,35 @@ def clone_linear(policy, observations, actions, margin=0.999):
     return r2
 
 
+def controller_teacher(name, env_id, env_kwargs):
+    """The classical controller ``name`` (a ``baselines`` name) built for ``gym.make(env_id,
+    **env_kwargs)`` run on after settling, as :func:`controller_rollouts` builds its teacher; a
+    controller that does not suit the env (its reference, observation ...) raises ``ValueError``
+    saying why.  An env the options cannot make raises the env's own error."""
+    import gymnasium as gym
+
+    from baselines import make_baseline
+
+    env = gym.make(env_id, **{**(env_kwargs or {}), "terminate_on_settle": False})
+    try:
+        return make_baseline(name, env)
+    finally:
+        env.close()
+
+
 def controller_rollouts(name, env_id, env_kwargs, episodes=64, seed=10_000, observation_transform=DEFAULT_OBSERVATION_TRANSFORM):
     """A classical controller's (``baselines`` name) observations and actions on ``episodes``
     of its own whole records (one batched env, copy i seeded ``seed + i``, running on after
     settling): two arrays (episodes x steps, n_obs) and (episodes x steps, n_act), the
     observations those a policy of ``observation_transform`` observes (the transform applied
     once, by the batched env, to the env's observation; default the asinh one), the controller
-    flying on the env's own (linear units)."""
-    import gymnasium as gym
-
-    from baselines import make_baseline
-
+    flying on the env's own (linear units; built by :func:`controller_teacher`)."""
     from .batched import BatchedVecEnv
 
     kw = {**(env_kwargs or {}), "terminate_on_settle": False}
     venv = BatchedVecEnv(env_id, episodes, kw, observation_transform=observation_transform)
     venv.seed(seed)
-    teacher = make_baseline(name, gym.make(env_id, **kw))
+    teacher = controller_teacher(name, env_id, kw)
     obs, xs, ys = venv.reset(), [], []
     for _ in range(venv.task.max_steps):
         act, _ = teacher.predict(venv.env_observation)

@@ -185,6 +185,34 @@ def _check_eval_env(env_id, config):
                         f"are not valid for {env_id}: {exc}") from None
 
 
+def _check_teachers(env_id, config):
+    """The classical controllers that start the policy (``behaviour_cloning.teacher``, ``clone``)
+    suit the training env: each is built for it as its fit builds it
+    (:func:`agents.policies.controller_teacher`); one that does not (TimeOptimal on the
+    bang-bang reference, LQG without ``observation: sensors`` ...) is a user error naming the
+    setting, the teacher and why, raised before anything is built."""
+    import gymnasium as gym
+
+    import scole_gym  # noqa: F401  (registers the ids)
+
+    from .policies import controller_teacher
+
+    if not (config.behaviour_cloning or config.clone):
+        return
+    try:
+        gym.make(env_id, disable_env_checker=True, **thawed(config.env_kwargs)).close()
+    except (ValueError, TypeError):
+        return  # (options the env refuses: the training env's build reports them)
+    named = ((f"behaviour_cloning.teacher={config.behaviour_cloning['teacher']!r}", config.behaviour_cloning["teacher"])
+             if config.behaviour_cloning else None, (f"clone={config.clone!r}", config.clone) if config.clone else None)
+    for setting, name in filter(None, named):
+        try:
+            controller_teacher(name, env_id, thawed(config.env_kwargs))
+        except (ValueError, TypeError) as exc:
+            raise UserError(f"{setting}: the teacher {name} does not suit the training env {env_id} "
+                            f"{json.dumps(thawed(config.env_kwargs), sort_keys=True)}: {exc}") from None
+
+
 def _make_model(algo, venv, config, seed, run, env_id, verbose, progress=True):
     from .factory import make_agent
 
@@ -227,6 +255,7 @@ def build(opts):
     config = _apply_overrides(_load_config(env_id, algo, opts.hyperparams), opts, resumed=False)
     _student_spec(config, env_id)  # (a student that does not fit its env: before anything is built)
     _check_eval_env(env_id, config)
+    _check_teachers(env_id, config)
     venv = _build_venv(env_id, config, opts.seed)
     model = _make_model(algo, venv, config, opts.seed, run, env_id, opts.verbose, progress=opts.progress)
     run.clean()

@@ -186,7 +186,9 @@ def _train_ars(row, config, seed, minutes, progress, curve=None):
             curve(lambda o: model.predict(o, deterministic=True)[0], model.num_timesteps, time.time() - t0)
             next_eval += 30.0
         model.learn(1, reset_num_timesteps=False, callback=callback)
-        if config.ars_zero_time_weights:  # the flown policy's weights on the two time entries zeroed (ARS's own kept)
+        # the flown policy's weights on the two time entries zeroed, and so ARS's own: after load_from_vector
+        # the policy's weight is a view of ARS's weights (the next iteration's candidates perturb them again)
+        if config.ars_zero_time_weights:
             with torch.no_grad():
                 model.policy.action_net[0].weight[:, -2:] = 0.0
         progress(model.num_timesteps, time.time() - t0)
@@ -400,14 +402,13 @@ def run_row_train_run(name, seed, minutes, runs, eval_dynamics=("perturbation", 
     its training options; returns the table's rows read back from the run directory
     (:func:`run_directory_rows`).  ``curve_every``: a periodic evaluation every so many steps
     (``eval_log.csv``, the learning curve; default none).  A row whose file states what
-    ``train_run`` does not do of it (``missing``; none does) is trained with a warning naming it."""
-    import warnings
-
+    ``train_run`` does not do of it (``missing``; none does now) is a ``ValueError`` naming it and
+    what is missing, before anything is trained."""
     from agents.training import TrainOptions, train_run
 
     row = ROWS[name]
     if row.study["missing"]:
-        warnings.warn(f"row {name!r}: train_run does not do {row.study['missing']} (--study-trainers does)", stacklevel=2)
+        raise ValueError(f"row {name!r}: train_run does not do {row.study['missing']}; run it with --study-trainers")
     config = train_config(name, minutes, curve_every)
     out = run_directory(runs, name, seed)
     opts = TrainOptions(algo=row.algo, env=row.env_id, hyperparams=config, seed=int(seed), out=out, overwrite=overwrite,
@@ -533,6 +534,9 @@ def main(argv=None):
     bad = [r for r in args.rows if r not in ROWS]
     if bad:
         ap.error(f"unknown row(s) {bad}; allowed: {list(ROWS)}")
+    cannot = {r: ROWS[r].study["missing"] for r in args.rows if ROWS[r].study["missing"]}
+    if cannot and not args.study_trainers:
+        ap.error(f"train_run does not do all of row(s) {cannot}; pass --study-trainers")
     dyn = [d for d in args.dynamics.split(",") if d]
     import torch
 

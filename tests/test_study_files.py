@@ -76,6 +76,25 @@ def test_the_rows_train_run_could_not_express_are_its_settings_now():
         "ars-no-crn"]
 
 
+def test_a_row_that_states_something_missing_is_refused_by_name(monkeypatch, tmp_path, capsys):
+    """A file whose ``missing`` is not empty (none is now): ``learnability.py ROW`` refuses it
+    by name, pointing to ``--study-trainers``, and so does run_row_train_run; nothing is trained."""
+    import agents.training
+
+    def trained(*args, **kwargs):
+        raise AssertionError("the row was trained")
+
+    monkeypatch.setitem(learnability.ROWS["bc"].study, "missing", ["the clone"])
+    monkeypatch.setattr(agents.training, "train_run", trained)
+    with pytest.raises(SystemExit) as exc:
+        learnability.main(["bc", "--runs", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "train_run does not do all of row(s) {'bc': ['the clone']}; pass --study-trainers" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"row 'bc': train_run does not do \['the clone'\]; run it with --study-trainers"):
+        learnability.run_row_train_run("bc", 0, 0.1, str(tmp_path))
+    assert os.listdir(tmp_path) == []
+
+
 def test_the_files_are_what_the_generator_writes():
     try:
         old = make_study_files.old_study()

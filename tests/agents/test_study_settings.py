@@ -128,6 +128,27 @@ def test_train_run_clones_the_policy_before_training(tmp_path):
     assert regression_loss(agents.load(str(tmp_path / "run")).model.policy, xs, ys) < 0.5 * regression_loss(fresh.policy, xs, ys)
 
 
+@pytest.mark.parametrize("setting,env_kwargs,match", [
+    ({"behaviour_cloning": {"teacher": "time-optimal"}}, SMALL,
+     r"behaviour_cloning.teacher='time-optimal': the teacher time-optimal does not suit the training env .*reference='none'"),
+    ({"behaviour_cloning": {"teacher": "lqg"}}, SMALL, r"behaviour_cloning.teacher='lqg': .*needs observation='sensors'"),
+    ({"behaviour_cloning": {"teacher": "tracking-lqr"}}, {**SMALL, "reference": "none"},
+     r"behaviour_cloning.teacher='tracking-lqr': .*needs the env created with reference='bang-bang'"),
+    ({"clone": "time-optimal", "policy": "LinearMlpPolicy"}, SMALL, r"clone='time-optimal': the teacher time-optimal does not suit"),
+])
+def test_a_teacher_that_does_not_suit_the_env_is_a_user_error_before_the_run_directory(tmp_path, setting, env_kwargs, match):
+    """A classical controller that starts the policy (``behaviour_cloning.teacher``, ``clone``)
+    and cannot fly the training env: a user error naming the setting, the teacher and why, before
+    the training env or the run directory exists."""
+    from agents.training import TrainOptions, UserError, train_run
+
+    hp = {**CLONED, **setting, "env_kwargs": env_kwargs}
+    with pytest.raises(UserError, match=match):
+        train_run(TrainOptions(algo="ppo", hyperparams=hp, out=str(tmp_path / "run"), baselines=False, plots=False, progress=False,
+                               verbose=0))
+    assert not (tmp_path / "run").exists()
+
+
 def test_zero_time_weights_are_set_on_the_model_and_need_the_time_entries_last():
     config = RunConfig.from_hyperparams({**ARS, "ars_zero_time_weights": True}, "ars")
     assert make_agent("ars", make_vec_env(ENV_ID, config), config).zero_time_weights is True
