@@ -109,13 +109,16 @@ def _table_header(r, plan):
     title = (f"{r.algo.upper()} agent ({r.model.num_timesteps} steps){'' if not r.options.baselines else ' vs baselines'} on "
              f"{r.env_id}, {on}, {n} episode(s) per controller per dynamics ({seeds})")
     others = {k: v for k, v in plan["env_kwargs"].items() if k != "dynamics"}
-    text = (f"Final evaluation on the distribution the agent trained for (trained on the {plan['training_dynamics']} dynamics), "
+    own = json.dumps(thawed(r.config.eval_env_kwargs or {}), sort_keys=True)
+    # (with eval_env_kwargs the evaluation's distribution is not the training's: the opening says so)
+    where = f"the evaluation options {own} (eval_env_kwargs) over the training's" if r.config.eval_env_kwargs else \
+        "the distribution the agent trained for"
+    text = (f"Final evaluation on {where} (trained on the {plan['training_dynamics']} dynamics), "
             f"on each dynamics of {', '.join(scored)}: {n} held-out episode(s) ({seeds}; the periodic evaluations of "
             f"eval_log.csv, which pick best/, use {r.config.eval.episodes} episode(s) from seed {r.config.eval.seed} on, "
             f"on the training dynamics), fixed-length records (terminate_on_settle=False), every controller on the training "
             f"env's options {json.dumps(others, sort_keys=True)} with the dynamics of its block, plus the options it needs.")
     if r.config.eval_env_kwargs:
-        own = json.dumps(thawed(r.config.eval_env_kwargs), sort_keys=True)
         text = text.replace("on the training env's options", f"on the training env's options with the run's eval_env_kwargs {own} "
                                                             "over them,", 1)
     return f"**{title}**\n\n{text}"

@@ -9,7 +9,8 @@
 A mistake in the options or their files raises :class:`UserError` before the run directory is
 touched (``train.py`` reports it as ``parser.error`` does).  The final table (``evaluation.md``)
 scores the agent on the distribution it trained for -- the training env's options (randomization,
-...; a curriculum is a training device, no env option) -- on each of
+...; a curriculum is a training device, no env option), with ``eval_env_kwargs`` over them where
+the run has them (the table's opening then names them) -- on each of
 :data:`~agents.training_options.FINAL_DYNAMICS` (the perturbation model and the nonlinear plant,
 the training one first; ``final_dynamics`` restricts it), on ``final_episodes`` held-out episodes
 (default :data:`~agents.training_options.FINAL_EPISODES`, from seed
@@ -263,6 +264,21 @@ def build(opts):
     return TrainingRun(run, algo, env_id, opts.seed, config, cfg, venv, model, resumed=False, options=opts)
 
 
+def _latest_checkpoint(run, recorded):
+    """The run's latest checkpoint (:meth:`RunDirectory.latest_checkpoint`: a clear error if it is
+    missing or its index corrupt); a run of 0 timesteps (``recorded``, its configuration) has none,
+    which the missing one's error says."""
+    from .persistence import MissingFileError
+
+    try:
+        return run.latest_checkpoint()
+    except MissingFileError as exc:
+        if int(recorded.n_timesteps) != 0:
+            raise
+        raise MissingFileError(f"{exc}: a run of 0 timesteps has no checkpoint (it saves model.zip alone) and cannot be resumed; "
+                               f"train it afresh with --overwrite and a budget of steps", exc.path) from None
+
+
 def resume(opts):
     """Step 1, ``resume``: the run's config and hyperparameters (with the overrides that may
     change), its latest checkpoint and normalization statistics.  Returns a :class:`TrainingRun`."""
@@ -273,8 +289,9 @@ def resume(opts):
     if opts.env is not None and opts.env != cfg["env_id"]:
         raise UserError(f"--env {opts.env} but the run in {run.path} is on {cfg['env_id']}")
     algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg.get("seed", opts.seed))
-    config = _apply_overrides(run.read_run_config(env_id, algo), opts, resumed=True)
-    ck = run.latest_checkpoint()  # clear error if missing / corrupt index
+    recorded = run.read_run_config(env_id, algo)
+    config = _apply_overrides(recorded, opts, resumed=True)
+    ck = _latest_checkpoint(run, recorded)
     steps = ck["num_timesteps"]
     if config.normalize and ck["vecnormalize"] is None:
         raise UserError(f"the checkpoint {ck['model']} has no normalization statistics but the run normalizes")

@@ -218,3 +218,42 @@ def test_the_eval_env_kwargs_flag_merges_over_the_file_s():
     with pytest.raises(UserError, match=r"--eval-env-kwargs cannot change on --resume"):
         config.with_overrides(eval_env_kwargs={"max_time_s": 4.0}, resumed=True)
     assert config.with_overrides(eval_env_kwargs={"randomize": {"initial": 0.5}}, resumed=True) == config
+
+
+def test_a_run_of_0_timesteps_has_no_checkpoint_and_says_so_on_resume(tmp_path, capsys):
+    """``n_timesteps: 0`` (ARS's zero policy, the study's ``nothing``): the run saves model.zip and
+    no checkpoint; ``train.py --resume --timesteps 100`` on it fails saying that a run of 0
+    timesteps has no checkpoint (the run directory as it was)."""
+    import train
+    from agents.training import TrainOptions, train_run
+
+    out = tmp_path / "run"
+    hp = {**ARS, "n_timesteps": 0, "eval": {"every": 100, "episodes": 1, "seed": 7}}
+    train_run(TrainOptions(algo="ars", hyperparams=hp, seed=0, out=str(out), final_episodes=1, final_dynamics=("perturbation",),
+                           baselines=False, plots=False, progress=False, verbose=0))
+    assert (out / "model.zip").is_file() and not any((out / "checkpoints").glob("*.zip"))
+    before = sorted(p.name for p in out.iterdir())
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--resume", "--out", str(out), "--timesteps", "100", "--no-progress", "--no-plots"])
+    assert "no checkpoint to resume from" in str(exc.value.code)
+    assert "a run of 0 timesteps has no checkpoint (it saves model.zip alone) and cannot be resumed" in str(exc.value.code)
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
+def test_the_final_table_opens_on_the_evaluation_options_where_the_run_has_them(tmp_path):
+    """The final table's text (evaluation.md) opens on the distribution the agent trained for
+    without ``eval_env_kwargs``, and on the evaluation options over the training's with them (ARS's
+    zero policy at 0 steps: the table alone)."""
+    from agents.training import TrainOptions, train_run
+
+    hp = {**ARS, "n_timesteps": 0, "eval": {"every": 100, "episodes": 1, "seed": 7}}
+    texts = {}
+    for name, extra in (("plain", {}), ("own", {"eval_env_kwargs": {"max_time_s": 3.0}})):
+        train_run(TrainOptions(algo="ars", hyperparams={**hp, **extra}, seed=0, out=str(tmp_path / name), final_episodes=1,
+                               final_dynamics=("perturbation",), baselines=False, plots=False, progress=False, verbose=0))
+        texts[name] = (tmp_path / name / "evaluation.md").read_text().split("\n\n")[1]
+    assert texts["plain"].startswith("Final evaluation on the distribution the agent trained for (trained on the perturbation")
+    assert texts["own"].startswith('Final evaluation on the evaluation options {"max_time_s": 3.0} (eval_env_kwargs) over the '
+                                   "training's (trained on the perturbation dynamics)")
+    assert "the agent trained for" not in texts["own"]
+    assert 'with the run\'s eval_env_kwargs {"max_time_s": 3.0} over them' in texts["own"]
