@@ -435,15 +435,20 @@ def clone(hp, algo, source):
 
 #: the env options an evaluation may set otherwise than the training (``eval_env_kwargs``):
 #: conditions of the episodes and the record length, none that changes the observation's layout
-#: or the action (the agent flies its training's interface: n_modes, actuators, maneuver ...)
+#: or the action (n_modes, actuators, maneuver ...); ``max_time_s`` rescales the observation's
+#: first time entry (``t / max_time_s``) and becomes part of the saved agent's interface
 EVAL_ENV_OPTIONS = ("max_time_s", "randomize", "reward_weights")
 
 
 def eval_env_kwargs(hp, algo, source):
     """The env options of the run's evaluations (the periodic ones and the final table) that
-    differ from the training env's (``env_kwargs``), merged over them: a mapping of keys of
+    differ from the training env's (``env_kwargs``), merged over them key by key (shallow: a
+    ``randomize`` here replaces the training's whole ``randomize``): a mapping of keys of
     :data:`EVAL_ENV_OPTIONS` (``max_time_s: null``: the maneuver's full record), default none
-    (``{}``: the evaluations fly the training's options).  The values are the env's to check
+    (``{}``: the evaluations fly the training's options).  A ``max_time_s`` rescales the
+    observation's first time entry (``t / max_time_s``: trained on 30 s, evaluated on 53 s, the
+    policy observes ``t / 53``) and is then the saved agent's record length
+    (``agents.LoadedAgent.env_options``).  The values are the env's to check
     (``agents.training.build`` makes the evaluation env once, before anything is trained)."""
     value = hp.get("eval_env_kwargs", {})
     if value is None:

@@ -36,6 +36,10 @@ class LoadedAgent:
     The base is built lazily for ``gym.make(env_id, **env_kwargs)`` (it depends on the maneuver,
     modes, control interval, record length, reference, actuators and model overrides, not on the
     dynamics, randomization or reward); ``agent.for_env(env)`` returns a copy built for ``env``.
+    A run with ``eval_env_kwargs`` is evaluated on them: :attr:`env_options` carry its evaluation
+    ``max_time_s``, which rescales the observation's first time entry (``t / max_time_s``; trained
+    on 30 s, evaluated on 53 s, the policy observes ``t / 53``), so that record length is part of
+    the agent's interface (an evaluator that sets another is refused).
 
     Attributes: ``model``, ``algo``, ``env_id``, ``env_kwargs``, ``env_options`` (the interface
     options of ``env_kwargs``, which the evaluators set), ``residual``, ``observation_transform``,
@@ -220,9 +224,11 @@ def load(path, device="cpu"):
     A directory loads its ``model.zip`` (or, if there is none, its latest checkpoint) with its
     ``vecnormalize.pkl``; a ``.zip`` path loads that model with the statistics saved beside it
     (``checkpoints/ckpt_N.zip`` -> ``ckpt_N_vecnormalize.pkl``).  The run directory's
-    ``config.json`` supplies ``algo``, ``env_id``, ``env_kwargs`` and the residual base.  A
-    missing or corrupt file raises :class:`MissingFileError` / :class:`CorruptFileError` naming
-    its path.
+    ``config.json`` supplies ``algo``, ``env_id``, ``env_kwargs`` and the residual base, and the
+    run's ``eval_env_kwargs`` where it has them (over ``env_kwargs`` in the agent's
+    ``env_options``: an evaluation ``max_time_s`` is then the record length it is flown on, its
+    time entry ``t / max_time_s`` scaled by it).  A missing or corrupt file raises
+    :class:`MissingFileError` / :class:`CorruptFileError` naming its path.
     """
     path = os.fspath(path)
     if os.path.isdir(path):

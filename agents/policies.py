@@ -246,24 +246,34 @@ def regression_loss(policy, xs, ys):
 
 
 def behaviour_clone(policy, name, env_id, env_kwargs, observation_transform=DEFAULT_OBSERVATION_TRANSFORM, episodes=64, seed=10_000,
-                    epochs=300, batch_size=4096, learning_rate=1e-3):
+                    epochs=300, batch_size=4096, learning_rate=1e-3, progress=False):
     """Fit the actor mean of ``policy`` (an ``ActorCriticPolicy``, PPO's: an MLP) to the classical
     controller ``name``'s actions on ``episodes`` of its own rollouts (:func:`controller_rollouts`,
     on ``env_kwargs``, from ``seed``, observed through ``observation_transform``): ``epochs`` passes
-    of Adam (``learning_rate``) on the mean squared error, in shuffled minibatches of ``batch_size``
-    (torch's generator: the model's seed).  The learnability study's fit of its ``bc`` rows, the
+    of Adam (``learning_rate``) on the mean squared error, in shuffled minibatches of ``batch_size``.
+    The shuffles are ``th.randperm`` draws from torch's *global* generator, in the state it is in
+    when called: in ``train_run``, as SB3's ``set_random_seed`` (the model's seed) and the model's
+    construction left it (seed it, or fork it with ``torch.random.fork_rng``, for a fit of its own).
+    ``progress``: a bar over the epochs on stderr (the last minibatch's loss beside it; it draws
+    nothing, the fit is the same without it).  The learnability study's fit of its ``bc`` rows, the
     ``behaviour_cloning`` setting of ``train_run``.  Returns ``(loss before, loss after)`` on the
     rollouts (:func:`regression_loss`)."""
+    from tqdm.auto import tqdm
+
     xs, ys = controller_rollouts(name, env_id, env_kwargs, episodes, seed, observation_transform=observation_transform)
     before = regression_loss(policy, xs, ys)
     x, y = th.as_tensor(xs), th.as_tensor(ys)
     opt = th.optim.Adam(policy.parameters(), lr=learning_rate)
-    for _ in range(int(epochs)):
+    bar = tqdm(range(int(epochs)), desc=f"behaviour cloning of {name} (epochs)", disable=not progress)
+    for _ in bar:
         for idx in th.randperm(len(x)).split(int(batch_size)):
             loss = ((_actor_mean(policy, x[idx]) - y[idx]) ** 2).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
+        if progress:
+            bar.set_postfix(mse=f"{loss.item():.4g}", refresh=False)
+    bar.close()
     return before, regression_loss(policy, xs, ys)
 
 

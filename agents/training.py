@@ -230,7 +230,7 @@ def _make_model(algo, venv, config, seed, run, env_id, verbose, progress=True):
         bc = config.behaviour_cloning
         before, after = behaviour_clone(model.policy, bc["teacher"], env_id, thawed(config.env_kwargs), config.observation_transform,
                                         episodes=bc["episodes"], seed=10_000 + int(seed), epochs=bc["epochs"],
-                                        batch_size=bc["batch_size"], learning_rate=bc["learning_rate"])
+                                        batch_size=bc["batch_size"], learning_rate=bc["learning_rate"], progress=progress)
         if verbose:
             print(f"the policy's actor cloned from {bc['teacher']} by regression ({bc['episodes']} of its episodes, "
                   f"{bc['epochs']} epochs): mean squared error {before:.4g} -> {after:.4g}")

@@ -205,7 +205,8 @@ def test_a_return_under_the_training_s_own_reward_weights_is_marked(tmp_path):
 def test_train_run_clones_bc_as_the_study_s_trainer_did(tmp_path, monkeypatch):
     """Row bc (``behaviour_cloning``): the policy train_run builds is the one the study's own trainer
     (``--study-trainers``: ``learnability._behaviour_clone`` after its PPO) cloned, bit for bit, at
-    seed 0 (the fit cut to 3 epochs on both sides; the teacher's 64 episodes from seed 10,000)."""
+    seed 0 (the fit cut to 3 epochs on both sides; the teacher's 64 episodes from seed 10,000;
+    train_run's with its progress bar over the epochs, which draws nothing)."""
     import torch
 
     from agents.training import TrainOptions, build
@@ -222,7 +223,7 @@ def test_train_run_clones_bc_as_the_study_s_trainer_did(tmp_path, monkeypatch):
     with pytest.raises(_Stop):
         learnability.run_row("bc", 0, 0.0, ["perturbation"], episodes=1, progress=False)
     config = learnability.train_config("bc", 0.0).with_overrides(settings={"behaviour_cloning.epochs": 3}, source="test")
-    built = build(TrainOptions(algo="ppo", hyperparams=config, seed=0, out=str(tmp_path / "run"), progress=False, verbose=0))
+    built = build(TrainOptions(algo="ppo", hyperparams=config, seed=0, out=str(tmp_path / "run"), progress=True, verbose=0))
     ours = built.model.policy.state_dict()
     assert sorted(ours) == sorted(seen) and all(torch.equal(ours[k], seen[k]) for k in ours)
 

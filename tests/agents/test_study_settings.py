@@ -85,21 +85,26 @@ def test_bad_values_are_refused_by_name(algo, hp, match):
         RunConfig.from_hyperparams(hp, algo)
 
 
-def test_behaviour_cloning_lowers_the_regression_loss_on_the_teacher_s_actions():
+def test_behaviour_cloning_lowers_the_regression_loss_on_the_teacher_s_actions(capsys):
     """agents.policies.behaviour_clone (the ``behaviour_cloning`` setting's fit): on TrackingLQR's
-    own rollouts the PPO actor's mean squared error to its actions falls, the fit seeded by
-    torch's generator (the same seed, the same fit)."""
+    own rollouts the PPO actor's mean squared error to its actions falls, the fit's shuffles drawn
+    from torch's global generator as the model's build left it, as in train_run (the same seed,
+    the same fit, with its progress bar on or off; the generator forked, so that the test leaves
+    the global state as it found it)."""
     import torch
 
     from agents.policies import behaviour_clone, controller_rollouts, regression_loss
 
     config = RunConfig.from_hyperparams({**CLONED, "behaviour_cloning": {"teacher": "tracking-lqr"}}, "ppo")
-    fits = []
-    for _ in range(2):
-        model = make_agent("ppo", make_vec_env(ENV_ID, config, seed=0), config, seed=0)
-        torch.manual_seed(5)
-        fits.append(behaviour_clone(model.policy, "tracking-lqr", ENV_ID, SMALL, episodes=2, epochs=20, batch_size=128))
+    fits, state = [], torch.random.get_rng_state()
+    for progress in (False, True):
+        with torch.random.fork_rng():
+            model = make_agent("ppo", make_vec_env(ENV_ID, config, seed=0), config, seed=0)  # (SB3's set_random_seed(0))
+            fits.append(behaviour_clone(model.policy, "tracking-lqr", ENV_ID, SMALL, episodes=2, epochs=20, batch_size=128,
+                                        progress=progress))
+    assert torch.equal(torch.random.get_rng_state(), state)
     (before, after), again = fits
+    assert "behaviour cloning of tracking-lqr (epochs)" in capsys.readouterr().err  # (the bar of the second fit)
     xs, ys = controller_rollouts("tracking-lqr", ENV_ID, SMALL, 2, 10_000)
     assert after == regression_loss(model.policy, xs, ys) and again == (before, after)
     assert after < 0.5 * before, (before, after)
@@ -257,3 +262,22 @@ def test_the_final_table_opens_on_the_evaluation_options_where_the_run_has_them(
                                    "training's (trained on the perturbation dynamics)")
     assert "the agent trained for" not in texts["own"]
     assert 'with the run\'s eval_env_kwargs {"max_time_s": 3.0} over them' in texts["own"]
+    # (docs/training.md: the evaluation's max_time_s is the saved agent's record; another is refused)
+    import agents
+    from scole_gym.evaluation import evaluate
+
+    agent = agents.load(str(tmp_path / "own"))
+    assert agent.env_options["max_time_s"] == 3.0
+    with pytest.raises(ValueError, match=r"needs the env option max_time_s=3.0, but env_kwargs sets max_time_s=2.0"):
+        evaluate(agent, ENV_ID, episodes=1, seed=1, env_kwargs={**SMALL, "max_time_s": 2.0}, progress=False)
+
+
+def test_the_evaluation_options_merge_key_by_key():
+    """``eval_env_kwargs`` over ``env_kwargs`` (agents.rundir.evaluation_env_kwargs): shallow, an
+    evaluation's ``randomize`` replacing the training's whole (docs/training.md)."""
+    from agents.rundir import evaluation_env_kwargs
+
+    cfg = {"env_kwargs": {**SMALL, "randomize": {"initial": 1.0, "actuator_bias": 0.1}},
+           "eval_env_kwargs": {"randomize": {"initial": 0.5}, "max_time_s": None}}
+    assert evaluation_env_kwargs(cfg) == {**SMALL, "randomize": {"initial": 0.5}, "max_time_s": None}
+    assert evaluation_env_kwargs({"env_kwargs": SMALL}) == SMALL
