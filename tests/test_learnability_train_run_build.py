@@ -105,7 +105,8 @@ def capture_train_run(name, monkeypatch, tmp_path):
 
     monkeypatch.setattr(agents.policies, "clone_controller", clone)
 
-    def behaviour_clone(policy, teacher, env_id, env_kwargs, transform, **kwargs):
+    def behaviour_clone(policy, teacher, env_id, env_kwargs, transform, progress=False, **kwargs):
+        # (progress: the fit's bar, no part of what is built; the record has no such argument)
         calls.append({"call": "behaviour_clone", "args": capture.describe([teacher, env_id, env_kwargs, transform]),
                       "kwargs": capture.describe(kwargs)})
         return 1.0, 0.5
