@@ -19,21 +19,11 @@ pytest.importorskip("sb3_contrib")
 import agents
 import agents.callbacks
 from scole_gym.evaluation import evaluate
+from tests.clocks import StepClock
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
 
 import learnability  # noqa: E402
-
-
-class StepClock:
-    """A clock that advances ``step_s`` seconds at every reading."""
-
-    def __init__(self, step_s):
-        self.step_s, self.now = float(step_s), -float(step_s)
-
-    def __call__(self):
-        self.now += self.step_s
-        return self.now
 
 
 @pytest.mark.parametrize("name,steps", [("ppo-linear", 256), ("ars-linear", None)])

@@ -17,6 +17,7 @@ import agents.callbacks
 from agents.config import RunConfig
 from agents.training import TrainOptions, UserError, train_run
 
+from tests.clocks import StepClock
 from tests.tiny_config import ENV_ID, PPO_HP, SMALL
 
 #: the tiny ARS of tests/agents/test_train_ars.py: 4 copies, 2 s records, so every iteration is 4 x 40 steps
@@ -26,18 +27,6 @@ ARS_HP = {"policy": "LinearPolicy", "n_timesteps": 100 * ITERATION, "n_delta": 2
           "learning_rate": 0.02, "delta_std": 0.02, "env_kwargs": ARS_KW, "residual": {"base": None, "scale": 0.1},
           "observation_transform": "linear", "eval": {"every": 10**9, "episodes": 1, "seed": 7}}
 QUIET = {"progress": False, "plots": False, "baselines": False, "verbose": 0, "final_episodes": 1, "final_dynamics": "perturbation"}
-
-
-class StepClock:
-    """A clock that advances ``step_s`` seconds at every reading (from 0)."""
-
-    def __init__(self, step_s):
-        self.step_s, self.now, self.readings = float(step_s), 0.0, 0
-
-    def __call__(self):
-        self.readings += 1
-        self.now += self.step_s
-        return self.now - self.step_s
 
 
 def _run(tmp_path, hp, algo, monkeypatch, step_s, max_minutes):
