@@ -357,7 +357,7 @@ def measure(task, du, update=True, rows=None, fresh=None, x=None, k=None, fused=
     ok = finite & np.isfinite(pe) & np.isfinite(energy)
     if not ok.all():  # a non-finite state, error or energy: diverged, not settled
         nonfinite = ~ok
-        settle = update & ok
+        settle = settle & ok  # (the copies just reset stay out of it)
         pe = np.where(np.isfinite(pe), pe, 180.0)
         energy = np.where(np.isfinite(energy), energy, 0.0)
     total = du + table_rows(tables.u0_start, reference_row(kk), mm) if task.feedforward else du.copy()
