@@ -3,8 +3,9 @@
 * :class:`PerturbationSim`: the discrete perturbation model about the nominal maneuver,
   ``x[k+1] = Phi[k] x + Gamma[k] du + c[k]`` (one fused affine map per step; for a single
   environment, maps that also give the task's linear outputs: :mod:`scole_gym.envs.fused`);
-* :class:`NonlinearSim`: the nonlinear equations: a single environment one Lawson-RK4 call (the
-  fitted single-state path), a batch one vectorized call for every copy (:class:`NonlinearBatch`,
+* :class:`NonlinearSim`: the nonlinear equations: a single environment one Lawson-RK4 call on one
+  state, a batch one vectorized call for every copy (both the fitted equations'
+  one definition, ``NonlinearDynamics.parts``) (:class:`NonlinearBatch`,
   :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4`).
 
 Both hold the state of every environment, step with the feedback ``du`` (n_envs, 5) and report

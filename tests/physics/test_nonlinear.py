@@ -105,6 +105,37 @@ def test_one_state_takes_the_batch_s_fitted_equations(config, n_modes):
         np.testing.assert_allclose(f1, f2, rtol=1e-10, atol=1e-12 * np.abs(f2).max())
 
 
+@pytest.mark.parametrize("q", [1e2, 1e6])
+def test_a_state_far_outside_the_fit_diverges_as_in_a_batch(q):
+    """The laboratory's mass matrix at modal coordinates of 1e2-1e6 (a diverging state) is not
+    positive definite in floating point: one state's Cholesky factorization fails, and the step
+    solves it as a batch of one, so the single env ends the episode as diverged, as the vector
+    env does for the same copy, rather than raising LinAlgError."""
+    from scole_gym.envs import LabSlewEnv
+    from scole_gym.envs.vector import LabSlewVectorEnv
+
+    single = LabSlewEnv(dynamics="nonlinear", n_modes=10)
+    single.reset(seed=0)
+    single.task.sim.x[..., 4:14] = q
+    with np.errstate(all="ignore"):
+        *_, terminated, truncated, info = single.step(np.zeros(5, np.float32))
+    assert terminated and not truncated and info["diverged"]
+    vec = LabSlewVectorEnv(num_envs=2, dynamics="nonlinear", n_modes=10)
+    vec.reset(seed=0)
+    vec.task.sim.x[0, 4:14] = q
+    with np.errstate(all="ignore"):
+        *_, terminated, truncated, info = vec.step(np.zeros((2, 5), np.float32))
+    assert terminated.tolist() == [True, False] and np.asarray(info["diverged"]).tolist() == [True, False]
+    # and the one state's equations are the batch of one's where the factorization fails
+    dyn = scole_gym.make_model("lab", n_modes=10).dynamics
+    x = dyn.rest_state()
+    x[4:14] = q
+    u = np.zeros(5)
+    w = dyn.parts(0.0, x[:4], x[4:], u)[1]
+    w1 = dyn.parts(np.zeros(1), x[None, :4], x[None, 4:], u[None])[1][0]
+    np.testing.assert_allclose(w, w1, rtol=1e-9, atol=0)
+
+
 def test_lawson_integrator_converges_fourth_order():
     m = scole_gym.make_model("orbit", n_modes=6)
     dyn = m.dynamics

@@ -46,11 +46,17 @@ def _adjugate3(M):
 
 
 def _spd_solve(M, rhs):
-    """x of M x = rhs for one symmetric positive-definite M (its upper triangle read: LAPACK dposv)."""
+    """x of M x = rhs for one symmetric positive-definite M (its upper triangle read: LAPACK
+    dposv), or None where the factorization fails (M not positive definite in floating point:
+    a state far outside the fit, such as a diverging one; the caller then solves it as a batch
+    of one, by the elimination)."""
     _, x, info = _lapack.dposv(M, rhs)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"mass matrix is not positive definite (dposv info={info})")
-    return x
+    return x if info == 0 else None
+
+
+def _as_batch_of_one(t, p, z, u):
+    """The arguments of one state to :meth:`NonlinearDynamics.parts` as a batch of one."""
+    return np.array([float(t)]), np.asarray(p, dtype=float)[None], np.asarray(z)[None], np.asarray(u)[None]
 
 
 def _solve3(S, r):
@@ -258,10 +264,12 @@ class NonlinearDynamics:
 
         One state: ``t`` a float, ``p`` (4,) (or a list of 4 floats), ``z`` (2 n_p + 3,), ``u``
         (5,), and it returns (4 floats, an array (3 + n_p,)); or a batch: ``t`` (B,), ``p`` (B, 4),
-        ``z`` (B, 2 n_p + 3), ``u`` (B, 5), and it returns arrays (B, 4) and (B, 3 + n_p).  The mass matrix is solved by eliminating the modal accelerations
-        (its modal block is constant) and, in the laboratory, the cable's, with the Schur
-        complements fitted in q beside the inertia (:meth:`_fitted_mass`): a 3 x 3 solve per
-        state.  Equal to :meth:`rhs`'s formulas to rounding (a test compares them); what
+        ``z`` (B, 2 n_p + 3), ``u`` (B, 5), and it returns arrays (B, 4) and (B, 3 + n_p).  A batch's
+        mass matrix is solved by eliminating the modal accelerations (its modal block is
+        constant) and, in the laboratory, the cable's, with the Schur complements fitted in q
+        beside the inertia (:meth:`_fitted_mass`): a 3 x 3 solve per state; one state's by the
+        Cholesky factors of the whole matrix (one LAPACK call), or, where they fail (a state far
+        outside the fit), as a batch of one.  Equal to :meth:`rhs`'s formulas to rounding (a test compares them); what
         :class:`~scole_gym.physics.nonlinear.LawsonRK4` (one state) and
         :class:`~scole_gym.physics.nonlinear.BatchedLawsonRK4` (a batch) evaluate at their stages.
         """

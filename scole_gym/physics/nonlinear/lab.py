@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rotation import cross, dcm, skew
-from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _spd_solve, _sqrt, _stack, _vm
+from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _as_batch_of_one, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _spd_solve, _sqrt, _stack, _vm
 
 __all__ = ["LabDynamics"]
 
@@ -199,12 +199,15 @@ class LabDynamics(NonlinearDynamics):
         s = self._features(lead, scalars, u, qd, _outer(om, qd), z[..., n:n_p], z[..., n_p + 3 + n :])
         d = _quat_rate((qw, qx, qy, qz), (wx, wy, wz))
         f = self._fitted_f(s, a)  # [g3, f_om, f_q, f_cl]
-        return d, (self._solve(C, JS[..., 6:], Y, f) if lead else self._solve_one(C, JS[:6], Y, f))
+        if lead:
+            return d, self._solve(C, JS[..., 6:], Y, f)
+        w = self._solve_one(C, JS[:6], Y, f)
+        return (d, w) if w is not None else (d, self.parts(*_as_batch_of_one(t, p, z, u))[1][0])
 
     def _solve_one(self, C, J, Y, f):
         """:meth:`_solve` for one state, by the Cholesky factors of the whole mass matrix (one
         LAPACK call; the elimination's 3 x 3 products would cost more calls), ``J`` its upper
-        triangle (6,); ``f`` is modified."""
+        triangle (6,); ``f`` is modified; None where the factorization fails."""
         n = self.n
         M, skP = self._cable_constants()["one"]
         M, skP = M.copy(), skP.copy()
