@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["DURATIONS", "SPLIT", "order", "shares"]
+__all__ = ["DURATIONS", "SPLIT", "durations_of", "order", "shares", "simulate"]
 
 #: seconds per test (a node id, or its path and function without the parameters; setup, call and
 #: teardown) in one run of README's command on the 2-core machine shared with other engineers' jobs
@@ -238,3 +238,51 @@ def n_workers():
         return max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
     except ValueError:
         return 1
+
+
+def simulate(nodeids, durations, n_workers=2):
+    """The time (s) each of ``n_workers`` workers finishes at in a model of README's run: the
+    workers take their contiguous shares of :func:`order`'s order (:func:`shares`), each runs its
+    queue from the head, and a worker whose queue is empty takes the tail half of the longest
+    other queue (pytest-xdist's worksteal, without its messages' latency), until nothing is left
+    to take.  ``durations``: seconds by node id (a test not in it: 0).  Compares orders; the run
+    itself is what to measure."""
+    n = len(nodeids)
+    perm = order(nodeids, n_workers)
+    queues, start = [], 0
+    for size in shares(n, n_workers):
+        queues.append(perm[start:start + size])
+        start += size
+    clock, done = [0.0] * n_workers, [False] * n_workers
+    while not all(done):
+        w = min((j for j in range(n_workers) if not done[j]), key=lambda j: (clock[j], j))
+        if not queues[w]:
+            victim = max(range(n_workers), key=lambda j: len(queues[j]))
+            take = len(queues[victim]) // 2
+            if take == 0:
+                done[w] = True
+                continue
+            queues[w], queues[victim] = queues[victim][-take:], queues[victim][:-take]
+        clock[w] += durations.get(nodeids[queues[w].pop(0)], 0.0)
+    return clock
+
+
+def durations_of(text):
+    """Seconds by node id (setup, call and teardown summed) from pytest's ``--durations`` lines in
+    ``text`` (``12.34s call     tests/x.py::test_y``)."""
+    import re
+
+    out = {}
+    for m in re.finditer(r"^([0-9.]+)s (?:call|setup|teardown)\s+(\S+)$", text, re.MULTILINE):
+        out[m.group(2)] = out.get(m.group(2), 0.0) + float(m.group(1))
+    return out
+
+
+if __name__ == "__main__":  # python -m tests.schedule IDS DURATIONS: the simulated finish of each worker
+    import sys
+
+    ids = [line.strip() for line in open(sys.argv[1]) if "::" in line]
+    times = durations_of(open(sys.argv[2]).read())
+    ends = simulate(ids, times, 2)
+    print(f"{len(ids)} tests, {sum(times.get(i, 0.0) for i in ids):.0f} s in all; the workers finish at "
+          + ", ".join(f"{t:.0f}" for t in ends) + " s")

@@ -44,3 +44,16 @@ def test_the_long_tests_head_the_shares_balanced_and_a_fixture_module_stays_one_
     short = [nid for nid in out if schedule.duration(nid) < schedule.LONG_S and not nid.startswith("tests/test_sweep.py")]
     assert short == [nid for nid in ids if nid in short]
     assert schedule.duration(first[0]) >= schedule.LONG_S and schedule.duration(second[0]) >= schedule.LONG_S
+
+
+def test_the_simulation_balances_by_stealing_and_ends_at_the_longest_test():
+    ids = _ids()
+    # light tests only: the workers split their time by stealing
+    light = {nid: 1.0 for nid in ids if "tests/b.py" in nid}
+    ends = schedule.simulate(ids, light, 2)
+    assert sum(ends) == 20.0 and max(ends) - min(ends) <= 1.0
+    # one long test: the other worker takes every other test, and the run lasts the long one
+    one = {**light, ids[1]: 100.0}
+    assert sorted(schedule.simulate(ids, one, 2)) == [20.0, 100.0]
+    text = "12.50s call     tests/b.py::test_1\n0.50s setup    tests/b.py::test_1\n3.00s teardown tests/b.py::test_2\n"
+    assert schedule.durations_of(text) == {"tests/b.py::test_1": 13.0, "tests/b.py::test_2": 3.0}
