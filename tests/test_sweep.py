@@ -385,13 +385,16 @@ def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tm
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "tests.sweep_interrupt", str(gate), *cmd], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 240
+    # (waits for a condition, so a long limit costs nothing where the machine is quick: under a load
+    # of 8-9 on 2 cores the first trial's training alone ran past 240 s)
+    wait_s = 600
+    deadline = time.monotonic() + wait_s
     try:
         while time.monotonic() < deadline and proc.poll() is None and not (gate / "held").exists():
             time.sleep(0.1)
         if not ((gate / "held").exists() and proc.poll() is None):
             proc.kill()  # (its second trial waits at the gate for good: reading its output would wait too)
-            raise AssertionError("the second trial was not held within 240 s: " + proc.communicate(timeout=60)[0])
+            raise AssertionError(f"the second trial was not held within {wait_s} s: " + proc.communicate(timeout=60)[0])
         proc.send_signal(signal.SIGINT)
         log = proc.communicate(timeout=180)[0]
     finally:
@@ -404,7 +407,7 @@ def test_interrupted_sweep_resumes_without_redoing_finished_trials(ray_local, tm
     mtime = _mtime(out, done[0])
 
     again = subprocess.run([sys.executable, str(ROOT / "sweep.py"), *cmd, "--resume"], check=False, cwd=ROOT, env=env,
-                           capture_output=True, text=True, timeout=240)
+                           capture_output=True, text=True, timeout=wait_s)
     assert again.returncode == 0, again.stdout + again.stderr
     table = {t["trial"]: t for t in _read_csv(os.path.join(out, "results.csv"))}
     assert set(table) == set(first) and {t["status"] for t in table.values()} == {"ok"}
