@@ -15,7 +15,7 @@ from scole_gym.validation import UserError
 
 from .description import SWEEP_METRICS, load_sweep
 from .results import (
-    BEST_DIR, STATE_FILE, TRIAL_FILE, copy_best, fmt, rank_rows, read_json, remove_best, trial_error, trial_row, write_json, write_tables,
+    BEST_DIR, STATE_FILE, TRIAL_FILE, attempts_wall_s, copy_best, fmt, rank_rows, read_json, remove_best, trial_error, trial_row, write_json, write_tables,
 )
 
 __all__ = ["RAY_MISSING", "REPO", "init_ray", "param_space", "run", "trial"]
@@ -162,7 +162,7 @@ def trial(config, train_callbacks=()):
     record["attempts"].append(attempt)
     write_json(record_path, record)
     t0 = time.perf_counter()
-    before = sum(float(a.get("wall_s") or 0.0) for a in record["attempts"][:-1])  # earlier attempts at this trial
+    before = attempts_wall_s(record["attempts"][:-1])  # earlier attempts at this trial
     try:
         res = _train(job, seed, params, out, attempt, train_callbacks)
         metrics = _metrics(res, before, t0, out, len(record["attempts"]))

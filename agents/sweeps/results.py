@@ -16,7 +16,7 @@ from agents.rundir import RunDirectory
 
 from .description import SWEEP_METRICS
 
-__all__ = ["STATE_FILE", "TRIAL_FILE", "columns", "copy_best", "error_message", "finished_attempt", "rank_rows", "read_json", "remove_best", "trial_error",
+__all__ = ["STATE_FILE", "TRIAL_FILE", "attempts_wall_s", "columns", "copy_best", "error_message", "finished_attempt", "rank_rows", "read_json", "remove_best", "trial_error",
            "trial_row", "write_json", "write_tables"]
 
 #: a trial's record of its attempts, in its run directory
@@ -97,6 +97,11 @@ def rank_rows(rows, metric, mode):
     return [r for _, r in sorted(ok, key=key)]
 
 
+def attempts_wall_s(attempts):
+    """The wall time (s) of a trial's recorded attempts, summed (an attempt without one: 0)."""
+    return sum(float(a.get("wall_s") or 0.0) for a in attempts)
+
+
 def finished_attempt(record):
     """The metrics, timesteps and wall time (of all attempts) of a trial whose last attempt in
     its ``sweep_trial.json`` record finished ("ok", with its metrics), else None."""
@@ -104,8 +109,7 @@ def finished_attempt(record):
     last = attempts[-1] if attempts else {}
     if last.get("status") != "ok" or not isinstance(last.get("metrics"), dict) or "timesteps" not in last:
         return None
-    wall = sum(float(a.get("wall_s") or 0.0) for a in attempts)
-    return {**last["metrics"], "timesteps": last["timesteps"], "wall_s": wall}
+    return {**last["metrics"], "timesteps": last["timesteps"], "wall_s": attempts_wall_s(attempts)}
 
 
 def trial_row(result, spec, runs_dir):

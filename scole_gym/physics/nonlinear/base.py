@@ -54,11 +54,6 @@ def _spd_solve(M, rhs):
     return x if info == 0 else None
 
 
-def _as_batch_of_one(t, p, z, u):
-    """The arguments of one state to :meth:`NonlinearDynamics.parts` as a batch of one."""
-    return np.array([float(t)]), np.asarray(p, dtype=float)[None], np.asarray(z)[None], np.asarray(u)[None]
-
-
 def _solve3(S, r):
     """x (..., 3) of S x = r for 3 x 3 matrices S (..., 3, 3), by the adjugate."""
     adj, det = _adjugate3(S)
@@ -257,6 +252,11 @@ class NonlinearDynamics:
         # one state's f in two products with the whole of G, where that is small (for many
         # modes most of it is the zeros that the blocks of _f_coefficients leave out)
         self._f_dense = np.ascontiguousarray(G.reshape(len(G), -1)) if G.size <= 200_000 else None
+
+    def _wdot_as_batch_of_one(self, t, p, z, u):
+        """wdot of one state by the batch's solve (:meth:`parts` on a batch of one): where one
+        state's Cholesky factorization fails (a state far outside the fit)."""
+        return self.parts(np.array([float(t)]), np.asarray(p, dtype=float)[None], np.asarray(z)[None], np.asarray(u)[None])[1][0]
 
     def parts(self, t, p, z, u):
         """The fitted equations: (quaternion rate, wdot) at time ``t`` of quaternion ``p``, the

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rotation import cross, dcm, skew
-from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _as_batch_of_one, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _spd_solve, _sqrt, _stack, _vm
+from .base import _EYE3, _SYM9, _UPPER3, NonlinearDynamics, _cols, _inv3, _mv, _outer, _quat_rate, _solve3, _spd_solve, _sqrt, _stack, _vm
 
 __all__ = ["LabDynamics"]
 
@@ -202,7 +202,7 @@ class LabDynamics(NonlinearDynamics):
         if lead:
             return d, self._solve(C, JS[..., 6:], Y, f)
         w = self._solve_one(C, JS[:6], Y, f)
-        return (d, w) if w is not None else (d, self.parts(*_as_batch_of_one(t, p, z, u))[1][0])
+        return (d, w) if w is not None else (d, self._wdot_as_batch_of_one(t, p, z, u))
 
     def _solve_one(self, C, J, Y, f):
         """:meth:`_solve` for one state, by the Cholesky factors of the whole mass matrix (one

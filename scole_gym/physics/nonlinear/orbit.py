@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rotation import cross, dcm, skew
-from .base import _EYE3, _UPPER3, NonlinearDynamics, _as_batch_of_one, _cols, _mv, _outer, _quat_rate, _sincos, _solve_sym3, _spd_solve, _stack, _vm
+from .base import _EYE3, _UPPER3, NonlinearDynamics, _cols, _mv, _outer, _quat_rate, _sincos, _solve_sym3, _spd_solve, _stack, _vm
 
 __all__ = ["OrbitDynamics"]
 
@@ -164,7 +164,7 @@ class OrbitDynamics(NonlinearDynamics):
             M[:3, :3] = ((j00, j01, j02), (j01, j11, j12), (j02, j12, j22))
             M[:3, 3:] = Y[12 + 3 * n : 12 + 6 * n].reshape(3, n)  # Hr
             w = _spd_solve(M, f)
-            return (d, w) if w is not None else (d, self.parts(*_as_batch_of_one(t, p, z, u))[1][0])
+            return (d, w) if w is not None else (d, self._wdot_as_batch_of_one(t, p, z, u))
         # a batch: with M's Schur complement S = Jc - Hr Mr^-1 Hr' and HM = Hr Mr^-1 (fitted in
         # q; Mr is constant), a 3 x 3 solve
         HM = Y[..., 12 : 12 + 3 * n].reshape(lead + (3, n))
