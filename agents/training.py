@@ -204,14 +204,14 @@ def _check_teachers(env_id, config):
         gym.make(env_id, disable_env_checker=True, **thawed(config.env_kwargs)).close()
     except (ValueError, TypeError):
         return  # (options the env refuses: the training env's build reports them)
-    named = ((f"behaviour_cloning.teacher={config.behaviour_cloning['teacher']!r}", config.behaviour_cloning["teacher"])
-             if config.behaviour_cloning else None, (f"clone={config.clone!r}", config.clone) if config.clone else None)
-    for setting, name in filter(None, named):
-        try:
-            controller_teacher(name, env_id, thawed(config.env_kwargs))
-        except (ValueError, TypeError) as exc:
-            raise UserError(f"{setting}: the teacher {name} does not suit the training env {env_id} "
-                            f"{json.dumps(thawed(config.env_kwargs), sort_keys=True)}: {exc}") from None
+    # (one of the two at most: the behaviour_cloning rule refuses clone beside it)
+    name = config.behaviour_cloning["teacher"] if config.behaviour_cloning else config.clone
+    setting = f"behaviour_cloning.teacher={name!r}" if config.behaviour_cloning else f"clone={name!r}"
+    try:
+        controller_teacher(name, env_id, thawed(config.env_kwargs))
+    except (ValueError, TypeError) as exc:
+        raise UserError(f"{setting}: the teacher {name} does not suit the training env {env_id} "
+                        f"{json.dumps(thawed(config.env_kwargs), sort_keys=True)}: {exc}") from None
 
 
 def _make_model(algo, venv, config, seed, run, env_id, verbose, progress=True):

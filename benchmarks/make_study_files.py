@@ -89,13 +89,6 @@ NOTHING = {"n_timesteps": 0, "policy": "LinearPolicy", "n_delta": 1, "n_eval_epi
            "residual": {"base": None, "scale": 1.0}}
 
 
-def _missing(cfg, config, train_kw, eval_kw):
-    """What ``train_run`` does not do of a row (a list of sentences; empty: the file is the row).
-    Since the settings ``behaviour_cloning``, ``ars_zero_time_weights``, ``eval_env_kwargs`` and a
-    budget of 0 (:func:`_train_run_settings`) nothing is left: every row is its file."""
-    return []
-
-
 def _interface_differences(train_kw, eval_kw):
     """The env options of the agent's interface that the study's evaluation ``eval_kw`` sets
     otherwise than the row's training ``train_kw`` (sorted)."""
@@ -147,7 +140,7 @@ def row_document(old, name):
     section = {"row": name, "what": what, "learner": cfg["learner"], "eval_env_kwargs": eval_kw}
     if cfg["learner"] == "bc-ppo":
         section["clone_env_kwargs"] = {**old.BASE_KW, **cfg.get("train_kw", {})}
-    section["missing"] = _missing(cfg, config, config.env_kwargs, eval_kw)
+    section["missing"] = []  # what train_run does not do of the row: nothing, for every row
     doc = config.to_document(env_id)
     doc[SECTION] = section
     again = RunConfig.from_document(yaml.safe_load(yaml.safe_dump(doc, sort_keys=False)), env_id, algo, source=f"row {name}")

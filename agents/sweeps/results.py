@@ -135,14 +135,9 @@ def trial_row(result, spec, runs_dir):
     last = (record.get("attempts") or [{}])[-1]
     if result.error is not None:
         row.update({"status": "error", "error": error_message(result.error), "wall_s": last.get("wall_s")})
-    elif spec["metric"] in m:
+    elif (done := m if spec["metric"] in m else finished_attempt(record)) is not None:
         row.update({"status": "ok", "error": ""})
-        row.update({k: m.get(k) for k in SWEEP_METRICS})
-        row.update({"timesteps": m.get("timesteps"), "wall_s": m.get("wall_s")})
-    elif (own := finished_attempt(record)) is not None:
-        row.update({"status": "ok", "error": ""})
-        row.update({k: own.get(k) for k in SWEEP_METRICS})
-        row.update({"timesteps": own["timesteps"], "wall_s": own["wall_s"]})
+        row.update({k: done.get(k) for k in (*SWEEP_METRICS, "timesteps", "wall_s")})
     else:
         row.update({"status": "unfinished", "error": ""})
     row["attempts"] = len(record.get("attempts") or []) or None

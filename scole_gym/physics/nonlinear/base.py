@@ -32,13 +32,7 @@ _SYM9 = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])  # the row-major 3 x 3 of its uppe
 
 
 def _adjugate3(M):
-    """The adjugate (..., 3, 3) and determinant (...) of 3 x 3 matrices M (..., 3, 3): M^-1 = adj / det
-    (one matrix in Python floats)."""
-    if M.ndim == 2:
-        (a, b, c), (d, e, f), (g, h, i) = M.tolist()
-        A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
-        adj = np.array(((A, c * h - b * i, b * f - c * e), (B, a * i - c * g, c * d - a * f), (C, b * g - a * h, a * e - b * d)))
-        return adj, a * A + b * B + c * C
+    """The adjugate (..., 3, 3) and determinant (...) of 3 x 3 matrices M (..., 3, 3): M^-1 = adj / det."""
     r1, r2 = M[..., _R1, :], M[..., _R2, :]  # rows i+1, i+2 for each row i
     cof = r1[..., _R1] * r2[..., _R2] - r1[..., _R2] * r2[..., _R1]  # cof[i] = row_{i+1} x row_{i+2}
     det = (M[..., 0, :] * cof[..., 0, :]).sum(axis=-1)
@@ -57,13 +51,13 @@ def _spd_solve(M, rhs):
 def _solve3(S, r):
     """x (..., 3) of S x = r for 3 x 3 matrices S (..., 3, 3), by the adjugate."""
     adj, det = _adjugate3(S)
-    return _mv(adj, r) / (det if S.ndim == 2 else det[..., None])
+    return _mv(adj, r) / det[..., None]
 
 
 def _inv3(M):
     """The inverses (..., 3, 3) of 3 x 3 matrices M (..., 3, 3), by the adjugate."""
     adj, det = _adjugate3(M)
-    return adj / (det if M.ndim == 2 else det[..., None, None])
+    return adj / det[..., None, None]
 
 
 class NonlinearDynamics:
@@ -246,8 +240,6 @@ class NonlinearDynamics:
         Tq = np.zeros((3, R, n + 1))
         Tq[np.arange(3), quad_rows, 0] = 1.0
         G = np.concatenate([T[:n_py], Tq, T[n_py:]])
-        #: the length of the feature vector s (:meth:`_features`)
-        self._n_features = n_s + 3
         self._f_coefficients = _coefficients(G, n_py + 3)
         # one state's f in two products with the whole of G, where that is small (for many
         # modes most of it is the zeros that the blocks of _f_coefficients leave out)

@@ -201,19 +201,19 @@ class LabDynamics(NonlinearDynamics):
         f = self._fitted_f(s, a)  # [g3, f_om, f_q, f_cl]
         if lead:
             return d, self._solve(C, JS[..., 6:], Y, f)
-        w = self._solve_one(C, JS[:6], Y, f)
+        w = self._solve_one(C, (j00, j01, j02, j11, j12, j22), Y, f)
         return (d, w) if w is not None else (d, self._wdot_as_batch_of_one(t, p, z, u))
 
     def _solve_one(self, C, J, Y, f):
         """:meth:`_solve` for one state, by the Cholesky factors of the whole mass matrix (one
         LAPACK call; the elimination's 3 x 3 products would cost more calls), ``J`` its upper
-        triangle (6,); ``f`` is modified; None where the factorization fails."""
+        triangle (6 floats); ``f`` is modified; None where the factorization fails."""
         n = self.n
         M, skP = self._cable_constants()["one"]
         M, skP = M.copy(), skP.copy()
         Psi_b = C @ self.cable_tip
         f[6 + n :] += f[:3] @ Psi_b  # f_c = Psi' g3 + f_cl
-        j00, j01, j02, j11, j12, j22 = J.tolist()
+        j00, j01, j02, j11, j12, j22 = J
         M[:3, :3] = ((j00, j01, j02), (j01, j11, j12), (j02, j12, j22))
         M[:3, 3 : 3 + n] = Y[21 + 3 * n : 21 + 6 * n].reshape(3, n)  # H
         S0, S1, S2 = Y[21 + 6 * n : 24 + 6 * n].tolist()
